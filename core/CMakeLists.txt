@@ -1,0 +1,20 @@
+# kinematch::core: motion model, kinetic intervals, segmentation, index,
+# matching. Knows Eigen (public) and Ceres (private, inside KI fitting); never
+# files, sockets or log sinks.
+add_library(kinematch_core
+  motion.cc
+  features.cc
+  kinetic_interval.cc
+  reconstruction.cc
+  ddtw.cc
+  gaussian_segmenter.cc
+  kmeans_tree.cc
+  two_level_matcher.cc
+  database.cc
+)
+add_library(kinematch::core ALIAS kinematch_core)
+target_include_directories(kinematch_core PUBLIC ${PROJECT_SOURCE_DIR})
+target_compile_features(kinematch_core PUBLIC cxx_std_17)
+target_link_libraries(kinematch_core
+  PUBLIC Eigen3::Eigen
+  PRIVATE Ceres::ceres kinematch_warnings)

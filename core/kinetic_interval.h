@@ -1,0 +1,137 @@
+// core/kinetic_interval.h: kinetic intervals (paper section 3).
+//
+// Each tracked joint, expressed in its parent's frame, moves on a sphere
+// around the parent. A run of frames whose points lie near one plane is an arc
+// (plane ∩ sphere). A kinetic interval is a run of frames over which every
+// tracked joint stays near its own plane; all joints share the interval
+// boundaries. For each joint the interval's feature is the arc
+// {u, v, c, R, p_start, p_end} (plus what reconstruction needs).
+//
+// Input layout, stated once: a frame is num_tracks x 3 floats, row-major,
+// track t at [3t, 3t+3): the joint's position minus its parent's position
+// (in whatever frame and unit the caller chose; tau is in the same unit).
+//
+// Interval end: with running moments (sum p, sum p p^T) per joint the RMS
+// point-plane distance of the best plane through the open run is the square
+// root of the smallest eigenvalue of the run's covariance, O(1) per frame and
+// joint (PAPER-NOTES: eq. 5's mean |distance| costs O(run) per frame). When
+// any joint's RMS reaches tau, the open interval closes before the current
+// frame, and the current frame starts the next interval.
+//
+// The segmenter grows one frame at a time (the live service feeds it frame by
+// frame); the batch function is the same code fed in a loop, so the two agree
+// bit for bit.
+//
+// Thread safety: a KineticIntervalSegmenter is not thread-safe; use one per
+// stream. The free functions are pure.
+
+#ifndef KINEMATCH_CORE_KINETIC_INTERVAL_H_
+#define KINEMATCH_CORE_KINETIC_INTERVAL_H_
+
+#include <Eigen/Core>
+#include <deque>
+#include <string>
+#include <vector>
+
+namespace kinematch {
+
+struct KineticIntervalOptions {
+  // RMS point-plane distance (input units) at which an interval closes.
+  double tau = 0.01;
+  // An interval holds at least this many frames (3 points always fit a
+  // plane exactly, so shorter runs carry no information).
+  int min_frames = 3;
+  // 0 = unbounded. Otherwise an interval is closed after this many frames
+  // (bounds the live path's latency on very planar motion).
+  int max_frames = 0;
+  // Refine each closed interval's plane by Levenberg-Marquardt (Ceres),
+  // seeded by the closed-form (eigenvector) plane.
+  bool refine_with_lm = true;
+
+  bool IsValid(std::string* error) const;
+};
+
+// One joint over one interval: the arc c + R (u cos t + v sin t).
+struct ArcFeature {
+  Eigen::Vector3f normal = Eigen::Vector3f::UnitY();  // unit plane normal n
+  Eigen::Vector3f u = Eigen::Vector3f::UnitX();       // unit, in the plane
+  Eigen::Vector3f v = Eigen::Vector3f::UnitZ();       // n x u
+  Eigen::Vector3f center = Eigen::Vector3f::Zero();   // c, on the plane
+  float radius = 0;         // R, arc radius
+  float sphere_radius = 0;  // r, mean |p| over the interval
+  Eigen::Vector3f p_start = Eigen::Vector3f::Zero();
+  Eigen::Vector3f p_end = Eigen::Vector3f::Zero();
+  float theta_start = 0;  // angle of p_start in (u, v), atan2
+  float theta_end = 0;    // angle of p_end, unwrapped across the frames
+  float rms_error = 0;    // RMS point-plane distance of the fitted plane
+  // Angle at knot frames (offsets from the interval start, strictly
+  // increasing, first 0 and last length-1), for reconstruction; empty means
+  // uniform angular speed from theta_start to theta_end.
+  std::vector<int> knot_frames;
+  std::vector<float> knot_thetas;
+
+  // Point on the arc at normalised time s in [0, 1] across the interval,
+  // scaled so that its norm is the sphere radius r.
+  Eigen::Vector3f Evaluate(float s, int interval_length) const;
+};
+
+struct KineticInterval {
+  int start = 0;  // first frame
+  int end = 0;    // one past the last frame
+  std::vector<ArcFeature> arcs;  // one per track
+  int length() const { return end - start; }
+};
+
+struct KineticIntervalStats {
+  int intervals = 0;
+  int frames = 0;
+  int lm_refinements = 0;
+  int lm_not_converged = 0;  // kept the closed-form plane
+};
+
+// Incremental segmentation: AddFrame() one frame at a time, then drain the
+// closed intervals with PopInterval(); Finish() closes the open run.
+class KineticIntervalSegmenter {
+ public:
+  KineticIntervalSegmenter(int num_tracks, const KineticIntervalOptions& options);
+  KineticIntervalSegmenter(const KineticIntervalSegmenter&) = delete;
+  KineticIntervalSegmenter& operator=(const KineticIntervalSegmenter&) = delete;
+
+  // REQUIRES: points has num_tracks * 3 finite floats.
+  void AddFrame(const float* points);
+  // Closes the open interval, if it has any frame.
+  void Finish();
+  // Moves the oldest closed interval into *out; false when none is ready.
+  bool PopInterval(KineticInterval* out);
+
+  int num_tracks() const { return num_tracks_; }
+  int frames_seen() const { return frames_seen_; }
+  const KineticIntervalStats& stats() const { return stats_; }
+
+ private:
+  struct Moments;
+  void CloseInterval();
+
+  const int num_tracks_;
+  const KineticIntervalOptions options_;
+  int frames_seen_ = 0;
+  int open_start_ = 0;
+  std::vector<float> open_points_;  // frames of the open run (for the fit)
+  std::vector<double> moments_;     // per track: n, sum p (3), sum pp^T (6)
+  std::deque<KineticInterval> ready_;
+  KineticIntervalStats stats_;
+};
+
+// Batch form: the segmenter fed frame by frame, then Finish().
+std::vector<KineticInterval> SegmentKineticIntervals(
+    const float* points, int num_frames, int num_tracks,
+    const KineticIntervalOptions& options, KineticIntervalStats* stats);
+
+// Fits an arc to `n` points (n x 3 floats). With refine_with_lm the plane is
+// refined by Ceres' Levenberg-Marquardt from the closed-form seed.
+ArcFeature FitArc(const float* points, int n, int stride_floats,
+                  bool refine_with_lm, bool* lm_converged);
+
+}  // namespace kinematch
+
+#endif  // KINEMATCH_CORE_KINETIC_INTERVAL_H_

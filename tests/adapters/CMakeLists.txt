@@ -1,0 +1,8 @@
+kinematch_test(adapters_test
+  SOURCES
+    bvh_reader_test.cc
+    asf_amc_reader_test.cc
+    joint_map_test.cc
+    motion_io_test.cc
+    index_file_test.cc
+  LIBS kinematch::adapters kinematch::core)

@@ -1,0 +1,12 @@
+kinematch_test(core_test
+  SOURCES
+    motion_test.cc
+    features_test.cc
+    kinetic_interval_test.cc
+    reconstruction_test.cc
+    ddtw_test.cc
+    gaussian_segmenter_test.cc
+    kmeans_tree_test.cc
+    two_level_matcher_test.cc
+    database_test.cc
+  LIBS kinematch::core)
