@@ -1,1 +1,445 @@
-// Placeholder: being written.
+// core/ddtw.cc: see ddtw.h.
+
+#include "core/ddtw.h"
+
+#include <algorithm>
+#include <cassert>
+#include <cmath>
+#include <cstdlib>
+#include <utility>
+
+namespace kinematch {
+namespace {
+
+constexpr float kInf = std::numeric_limits<float>::infinity();
+
+inline float SquaredDistance(const float* x, const float* y, int dims) {
+  float sum = 0;
+  for (int k = 0; k < dims; ++k) {
+    const float d = x[k] - y[k];
+    sum += d * d;
+  }
+  return sum;
+}
+
+// The largest denominator a normalisation can divide a raw cost by for a
+// query of m frames against n frames (full DTW: the exact (m + n); a path has
+// at most m + n - 1 cells).
+double MaxDenominator(int m, int n, DtwNormalization normalization) {
+  switch (normalization) {
+    case DtwNormalization::kNone:
+      return 1.0;
+    case DtwNormalization::kPathLength:
+      return std::max(1, m + n - 1);
+    case DtwNormalization::kSumOfLengths:
+      return std::max(1, m + n);
+  }
+  return 1.0;
+}
+
+// Raw-cost threshold above which a row minimum proves the (normalised)
+// result exceeds abandon_above. With a normalisation the result is a rounded
+// quotient, so the threshold gets a few ulps of slack: abandoning must never
+// hide a result that rounds to <= abandon_above.
+double AbandonThreshold(float abandon_above, int m, int n,
+                        DtwNormalization normalization) {
+  const double den = MaxDenominator(m, n, normalization);
+  const double slack =
+      normalization == DtwNormalization::kNone ? 1.0 : 1.0 + 1e-6;
+  return static_cast<double>(abandon_above) * den * slack;
+}
+
+void Grow(std::vector<float>* v, size_t n) {
+  if (v->size() < n) v->resize(n);
+}
+void Grow(std::vector<int>* v, size_t n) {
+  if (v->size() < n) v->resize(n);
+}
+
+// The DTW recurrence over rows of `a` (i) and columns of `b` (j), two rows of
+// storage. Storage index j + 1 holds column j; index 0 is column -1 (a
+// sentinel). kLen tracks the path length, kSub runs the subsequence variant
+// (open begin/end along b, no band). Returns false when abandoned; otherwise
+// the last row is left in *last_cost (and *last_len, *last_start).
+template <bool kLen, bool kSub>
+bool RunDp(SeqView a, SeqView b, int w, double abandon_raw,
+           DtwScratch* scratch, DtwStats* stats, const float** last_cost,
+           const int** last_len, const int** last_start) {
+  const int m = a.length;
+  const int n = b.length;
+  const int dims = a.dims;
+  const size_t width = static_cast<size_t>(n) + 2;
+  Grow(&scratch->row0, width);
+  Grow(&scratch->row1, width);
+  if (kLen) {
+    Grow(&scratch->len0, width);
+    Grow(&scratch->len1, width);
+  }
+  if (kSub) {
+    Grow(&scratch->start0, width);
+    Grow(&scratch->start1, width);
+  }
+  float* prev = scratch->row0.data();
+  float* curr = scratch->row1.data();
+  int* prev_len = kLen ? scratch->len0.data() : nullptr;
+  int* curr_len = kLen ? scratch->len1.data() : nullptr;
+  int* prev_start = kSub ? scratch->start0.data() : nullptr;
+  int* curr_start = kSub ? scratch->start1.data() : nullptr;
+
+  int64_t cells = 0;
+  int first_row = 0;
+  if (kSub) {
+    // Row 0: every column may start a window, D(0, j) = c(0, j).
+    const float* q = a.frame(0);
+    prev[0] = kInf;  // column -1 of row 0
+    for (int j = 0; j < n; ++j) {
+      prev[j + 1] = SquaredDistance(q, b.frame(j), dims);
+      if (kLen) prev_len[j + 1] = 1;
+      prev_start[j + 1] = j;
+    }
+    cells += n;
+    first_row = 1;
+    float row_min = kInf;
+    for (int j = 0; j < n; ++j) row_min = std::min(row_min, prev[j + 1]);
+    if (static_cast<double>(row_min) > abandon_raw) {
+      if (stats) stats->cells += cells;
+      return false;
+    }
+  } else {
+    // Row -1: only the corner D(-1, -1) = 0 is reachable.
+    prev[0] = 0;
+    std::fill(prev + 1, prev + n + 1, kInf);
+    if (kLen) prev_len[0] = 0;
+  }
+
+  for (int i = first_row; i < m; ++i) {
+    const int jlo = kSub ? 0 : std::max(0, i - w);
+    const int jhi = kSub ? n - 1 : std::min(n - 1, i + w);
+    const float* x = a.frame(i);
+    curr[jlo] = kInf;  // column jlo - 1
+    float row_min = kInf;
+    for (int j = jlo; j <= jhi; ++j) {
+      const float cost = SquaredDistance(x, b.frame(j), dims);
+      // Predecessors: diagonal (i-1, j-1), vertical (i-1, j), horizontal
+      // (i, j-1); ties prefer that order.
+      float best = prev[j];
+      int pick = 0;
+      if (prev[j + 1] < best) {
+        best = prev[j + 1];
+        pick = 1;
+      }
+      if (curr[j] < best) {
+        best = curr[j];
+        pick = 2;
+      }
+      const float value = cost + best;
+      curr[j + 1] = value;
+      if (kLen) {
+        curr_len[j + 1] =
+            1 + (pick == 0 ? prev_len[j] : pick == 1 ? prev_len[j + 1]
+                                                     : curr_len[j]);
+      }
+      if (kSub) {
+        curr_start[j + 1] = pick == 0   ? prev_start[j]
+                            : pick == 1 ? prev_start[j + 1]
+                                        : curr_start[j];
+      }
+      row_min = std::min(row_min, value);
+    }
+    if (jhi + 1 < n) curr[jhi + 2] = kInf;  // column jhi + 1, read next row
+    cells += jhi - jlo + 1;
+    std::swap(prev, curr);
+    if (kLen) std::swap(prev_len, curr_len);
+    if (kSub) std::swap(prev_start, curr_start);
+    if (static_cast<double>(row_min) > abandon_raw) {
+      if (stats) stats->cells += cells;
+      return false;
+    }
+  }
+  if (stats) stats->cells += cells;
+  *last_cost = prev + 1;
+  if (kLen) *last_len = prev_len + 1;
+  if (kSub) *last_start = prev_start + 1;
+  return true;
+}
+
+// Runs the subsequence DP and leaves the normalised distance and the start of
+// every end column in scratch->end_cost / end_start. False when abandoned.
+bool RunSubsequence(SeqView query, SeqView series, const DtwOptions& options,
+                    DtwScratch* scratch, float abandon_above,
+                    DtwStats* stats) {
+  assert(query.dims == series.dims);
+  if (stats) ++stats->calls;
+  const int m = query.length;
+  const int n = series.length;
+  if (m <= 0 || n <= 0) return false;
+  const double abandon_raw =
+      AbandonThreshold(abandon_above, m, n, options.normalization);
+  const float* cost = nullptr;
+  const int* len = nullptr;
+  const int* start = nullptr;
+  const bool path = options.normalization == DtwNormalization::kPathLength;
+  const bool done =
+      path ? RunDp<true, true>(query, series, n, abandon_raw, scratch, stats,
+                               &cost, &len, &start)
+           : RunDp<false, true>(query, series, n, abandon_raw, scratch, stats,
+                                &cost, &len, &start);
+  if (!done) {
+    if (stats) ++stats->abandoned;
+    return false;
+  }
+  scratch->end_cost.resize(n);
+  scratch->end_start.resize(n);
+  for (int j = 0; j < n; ++j) {
+    float d = cost[j];
+    switch (options.normalization) {
+      case DtwNormalization::kNone:
+        break;
+      case DtwNormalization::kPathLength:
+        d = d / static_cast<float>(len[j]);
+        break;
+      case DtwNormalization::kSumOfLengths:
+        d = d / static_cast<float>(m + (j - start[j] + 1));
+        break;
+    }
+    scratch->end_cost[j] = d;
+    scratch->end_start[j] = start[j];
+  }
+  return true;
+}
+
+}  // namespace
+
+bool DtwOptions::IsValid(std::string* error) const {
+  if (std::isnan(band_fraction)) {
+    if (error) *error = "band_fraction is NaN";
+    return false;
+  }
+  if (band_fraction >= 0 && !std::isfinite(band_fraction)) {
+    if (error) *error = "band_fraction must be finite (or < 0 for no band)";
+    return false;
+  }
+  return true;
+}
+
+int DtwBandHalfWidth(int m, int n, const DtwOptions& options) {
+  const int longest = std::max(m, n);
+  int w = longest;
+  if (options.band_fraction >= 0) {
+    // The small slack keeps 0.2 * 1000 at 200 despite 0.2's binary value.
+    const double wf = std::ceil(options.band_fraction * longest - 1e-9);
+    w = std::min(w, static_cast<int>(std::max(0.0, wf)));
+  }
+  if (options.band_frames >= 0) w = std::min(w, options.band_frames);
+  w = std::max(w, std::abs(m - n));
+  return std::min(w, longest);
+}
+
+void DerivativeTransform(SeqView in, std::vector<float>* out) {
+  const int n = in.length;
+  const int d = in.dims;
+  out->resize(static_cast<size_t>(std::max(0, n)) * std::max(0, d));
+  if (n <= 0 || d <= 0) return;
+  float* o = out->data();
+  if (n == 1) {
+    std::fill(o, o + d, 0.0f);
+    return;
+  }
+  if (n == 2) {
+    for (int k = 0; k < d; ++k) o[k] = o[d + k] = in.data[d + k] - in.data[k];
+    return;
+  }
+  for (int i = 1; i + 1 < n; ++i) {
+    const float* p = in.frame(i - 1);
+    const float* x = in.frame(i);
+    const float* q = in.frame(i + 1);
+    float* y = o + static_cast<size_t>(i) * d;
+    for (int k = 0; k < d; ++k) {
+      y[k] = ((x[k] - p[k]) + (q[k] - p[k]) * 0.5f) * 0.5f;
+    }
+  }
+  std::copy(o + d, o + 2 * d, o);
+  std::copy(o + static_cast<size_t>(n - 2) * d,
+            o + static_cast<size_t>(n - 1) * d,
+            o + static_cast<size_t>(n - 1) * d);
+}
+
+float DtwDistance(SeqView a, SeqView b, const DtwOptions& options,
+                  DtwScratch* scratch, float abandon_above, DtwStats* stats) {
+  assert(a.dims == b.dims);
+  if (stats) ++stats->calls;
+  const int m = a.length;
+  const int n = b.length;
+  if (m <= 0 || n <= 0) return (m <= 0 && n <= 0) ? 0.0f : kInf;
+  const int w = DtwBandHalfWidth(m, n, options);
+  const double abandon_raw =
+      AbandonThreshold(abandon_above, m, n, options.normalization);
+  const float* cost = nullptr;
+  const int* len = nullptr;
+  const int* start = nullptr;
+  const bool path = options.normalization == DtwNormalization::kPathLength;
+  const bool done =
+      path ? RunDp<true, false>(a, b, w, abandon_raw, scratch, stats, &cost,
+                                &len, &start)
+           : RunDp<false, false>(a, b, w, abandon_raw, scratch, stats, &cost,
+                                 &len, &start);
+  if (!done) {
+    if (stats) ++stats->abandoned;
+    return kInf;
+  }
+  const float raw = cost[n - 1];
+  switch (options.normalization) {
+    case DtwNormalization::kNone:
+      return raw;
+    case DtwNormalization::kPathLength:
+      return raw / static_cast<float>(len[n - 1]);
+    case DtwNormalization::kSumOfLengths:
+      return raw / static_cast<float>(m + n);
+  }
+  return raw;
+}
+
+float DdtwDistance(SeqView a, SeqView b, const DtwOptions& options,
+                   DtwScratch* scratch, float abandon_above, DtwStats* stats) {
+  DerivativeTransform(a, &scratch->deriv_a);
+  DerivativeTransform(b, &scratch->deriv_b);
+  return DtwDistance(SeqView{scratch->deriv_a.data(), a.length, a.dims},
+                     SeqView{scratch->deriv_b.data(), b.length, b.dims},
+                     options, scratch, abandon_above, stats);
+}
+
+SubsequenceMatch BestSubsequence(SeqView query, SeqView series,
+                                 const DtwOptions& options, DtwScratch* scratch,
+                                 float abandon_above, DtwStats* stats) {
+  SubsequenceMatch best;
+  if (!RunSubsequence(query, series, options, scratch, abandon_above, stats)) {
+    return best;
+  }
+  for (int j = 0; j < series.length; ++j) {
+    if (scratch->end_cost[j] < best.distance) {
+      best.distance = scratch->end_cost[j];
+      best.start = scratch->end_start[j];
+      best.end = j + 1;
+    }
+  }
+  if (best.distance > abandon_above) return SubsequenceMatch();
+  return best;
+}
+
+void BestSubsequences(SeqView query, SeqView series, int k,
+                      const DtwOptions& options, DtwScratch* scratch,
+                      float abandon_above, DtwStats* stats,
+                      std::vector<SubsequenceMatch>* out) {
+  out->clear();
+  if (k <= 0) return;
+  if (!RunSubsequence(query, series, options, scratch, abandon_above, stats)) {
+    return;
+  }
+  const int n = series.length;
+  std::vector<int> order;
+  order.reserve(n);
+  for (int j = 0; j < n; ++j) {
+    if (scratch->end_cost[j] <= abandon_above) order.push_back(j);
+  }
+  const std::vector<float>& cost = scratch->end_cost;
+  std::sort(order.begin(), order.end(), [&cost](int x, int y) {
+    return cost[x] < cost[y] || (cost[x] == cost[y] && x < y);
+  });
+  for (int j : order) {
+    const int start = scratch->end_start[j];
+    const int end = j + 1;
+    bool overlaps = false;
+    for (const SubsequenceMatch& taken : *out) {
+      if (start < taken.end && taken.start < end) {
+        overlaps = true;
+        break;
+      }
+    }
+    if (overlaps) continue;
+    out->push_back(SubsequenceMatch{cost[j], start, end});
+    if (static_cast<int>(out->size()) == k) break;
+  }
+}
+
+SubsequenceMatch DdtwBestSubsequence(SeqView query, SeqView series,
+                                     const DtwOptions& options,
+                                     DtwScratch* scratch, float abandon_above,
+                                     DtwStats* stats) {
+  DerivativeTransform(query, &scratch->deriv_a);
+  DerivativeTransform(series, &scratch->deriv_b);
+  return BestSubsequence(
+      SeqView{scratch->deriv_a.data(), query.length, query.dims},
+      SeqView{scratch->deriv_b.data(), series.length, series.dims}, options,
+      scratch, abandon_above, stats);
+}
+
+float NormalizeLowerBound(float raw, int m, int n,
+                          DtwNormalization normalization) {
+  return static_cast<float>(raw / MaxDenominator(m, n, normalization));
+}
+
+float LbKim(SeqView a, SeqView b, const DtwOptions& options) {
+  const int m = a.length;
+  const int n = b.length;
+  if (m <= 0 || n <= 0) return 0;
+  float raw = SquaredDistance(a.frame(0), b.frame(0), a.dims);
+  if (m > 1 || n > 1) {
+    raw += SquaredDistance(a.frame(m - 1), b.frame(n - 1), a.dims);
+  }
+  return NormalizeLowerBound(raw, m, n, options.normalization);
+}
+
+void ComputeEnvelope(SeqView candidate, int query_length, int w,
+                     std::vector<float>* lower, std::vector<float>* upper) {
+  const int n = candidate.length;
+  const int d = candidate.dims;
+  const size_t size = static_cast<size_t>(std::max(0, query_length)) * d;
+  lower->resize(size);
+  upper->resize(size);
+  for (int i = 0; i < query_length; ++i) {
+    const int jlo = std::max(0, i - w);
+    const int jhi = std::min(n - 1, i + w);
+    float* lo = lower->data() + static_cast<size_t>(i) * d;
+    float* hi = upper->data() + static_cast<size_t>(i) * d;
+    std::fill(lo, lo + d, kInf);
+    std::fill(hi, hi + d, -kInf);
+    for (int j = jlo; j <= jhi; ++j) {
+      const float* c = candidate.frame(j);
+      for (int k = 0; k < d; ++k) {
+        lo[k] = std::min(lo[k], c[k]);
+        hi[k] = std::max(hi[k], c[k]);
+      }
+    }
+  }
+}
+
+float LbKeoghFromEnvelope(SeqView query, const float* lower,
+                          const float* upper) {
+  const size_t size = static_cast<size_t>(query.length) * query.dims;
+  float sum = 0;
+  for (size_t t = 0; t < size; ++t) {
+    const float q = query.data[t];
+    if (q > upper[t]) {
+      const float e = q - upper[t];
+      sum += e * e;
+    } else if (q < lower[t]) {
+      const float e = lower[t] - q;
+      sum += e * e;
+    }
+  }
+  return sum;
+}
+
+float LbKeogh(SeqView query, SeqView candidate, const DtwOptions& options,
+              DtwScratch* scratch) {
+  const int m = query.length;
+  const int n = candidate.length;
+  if (m <= 0 || n <= 0) return 0;
+  const int w = DtwBandHalfWidth(m, n, options);
+  ComputeEnvelope(candidate, m, w, &scratch->lower, &scratch->upper);
+  const float raw = LbKeoghFromEnvelope(query, scratch->lower.data(),
+                                        scratch->upper.data());
+  return NormalizeLowerBound(raw, m, n, options.normalization);
+}
+
+}  // namespace kinematch
