@@ -13,3 +13,4 @@ target_include_directories(kinematch_adapters PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(kinematch_adapters
   PUBLIC kinematch::core
   PRIVATE kinematch_warnings)
+add_subdirectory(wire)

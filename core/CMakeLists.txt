@@ -11,6 +11,7 @@ add_library(kinematch_core
   kmeans_tree.cc
   two_level_matcher.cc
   database.cc
+  live_analyzer.cc
 )
 add_library(kinematch::core ALIAS kinematch_core)
 target_include_directories(kinematch_core PUBLIC ${PROJECT_SOURCE_DIR})

@@ -1,0 +1,202 @@
+// adapters/wire/wire_codec.cc
+#include "adapters/wire/wire_codec.h"
+
+#include <string>
+
+namespace kinematch {
+
+namespace {
+
+Status Bad(size_t size, const std::string& why) {
+  return Status::Corruption("wire message (" + std::to_string(size) +
+                            " bytes): " + why);
+}
+
+}  // namespace
+
+std::string FrameTopic(std::string_view session) {
+  std::string t(kFrameTopicPrefix);
+  t.append(session.data(), session.size());
+  return t;
+}
+
+std::string MatchTopic(std::string_view session) {
+  std::string t(kMatchTopicPrefix);
+  t.append(session.data(), session.size());
+  return t;
+}
+
+bool ParseFrameTopic(std::string_view topic, std::string_view* session) {
+  if (topic.size() <= kFrameTopicPrefix.size() ||
+      topic.substr(0, kFrameTopicPrefix.size()) != kFrameTopicPrefix) {
+    return false;
+  }
+  std::string_view s = topic.substr(kFrameTopicPrefix.size());
+  if (s.size() > kMaxSessionName) return false;
+  *session = s;
+  return true;
+}
+
+Status SkeletonFromWire(const wire::Skeleton& in, Skeleton* out) {
+  const auto* names = in.joint_names();
+  const auto* parents = in.parents();
+  const size_t n = names ? names->size() : 0;
+  const size_t np = parents ? parents->size() : 0;
+  if (n == 0) return Status::Corruption("skeleton has no joints");
+  if (n != np) {
+    return Status::Corruption("skeleton has " + std::to_string(n) +
+                              " names but " + std::to_string(np) + " parents");
+  }
+  out->names.resize(n);
+  out->parents.resize(n);
+  out->offsets.assign(n, Eigen::Vector3f::Zero());
+  for (size_t j = 0; j < n; ++j) {
+    const flatbuffers::String* name = names->Get(static_cast<uint32_t>(j));
+    out->names[j] = name ? name->str() : std::string();
+    const int p = parents->Get(static_cast<uint32_t>(j));
+    if (p < -1 || p >= static_cast<int>(j) || (j == 0) != (p == -1)) {
+      return Status::Corruption("skeleton joint " + std::to_string(j) +
+                                " has parent " + std::to_string(p));
+    }
+    out->parents[j] = p;
+  }
+  return Status::Ok();
+}
+
+bool SameSkeleton(const wire::Skeleton& in, const Skeleton& known) {
+  const auto* names = in.joint_names();
+  const auto* parents = in.parents();
+  const size_t n = known.names.size();
+  if (!names || !parents || names->size() != n || parents->size() != n) {
+    return false;
+  }
+  for (size_t j = 0; j < n; ++j) {
+    const flatbuffers::String* name = names->Get(static_cast<uint32_t>(j));
+    if (!name || name->string_view() != known.names[j]) return false;
+    if (parents->Get(static_cast<uint32_t>(j)) != known.parents[j]) {
+      return false;
+    }
+  }
+  return true;
+}
+
+std::string_view WireEncoder::Finished() {
+  return std::string_view(reinterpret_cast<const char*>(fbb_.GetBufferPointer()),
+                          fbb_.GetSize());
+}
+
+std::string_view WireEncoder::EncodeFrame(const FrameData& frame) {
+  fbb_.Clear();
+  flatbuffers::Offset<wire::Skeleton> skel;
+  if (frame.skeleton != nullptr) {
+    const Skeleton& s = *frame.skeleton;
+    names_.clear();
+    parents_.clear();
+    for (int j = 0; j < s.num_joints(); ++j) {
+      names_.push_back(fbb_.CreateString(s.names[j]));
+      parents_.push_back(static_cast<int16_t>(s.parents[j]));
+    }
+    auto n = fbb_.CreateVector(names_);
+    auto p = fbb_.CreateVector(parents_);
+    skel = wire::CreateSkeleton(fbb_, n, p);
+  }
+  auto session = fbb_.CreateString(frame.session.data(), frame.session.size());
+  auto positions = fbb_.CreateVector(frame.positions, frame.num_positions);
+  wire::FrameBuilder b(fbb_);
+  b.add_session(session);
+  b.add_seq(frame.seq);
+  b.add_capture_time_us(frame.capture_time_us);
+  b.add_fps(frame.fps);
+  if (frame.skeleton != nullptr) b.add_skeleton(skel);
+  b.add_positions(positions);
+  auto f = b.Finish();
+  auto env = wire::CreateEnvelope(fbb_, wire::Payload::Frame, f.Union());
+  wire::FinishEnvelopeBuffer(fbb_, env);
+  return Finished();
+}
+
+std::string_view WireEncoder::EncodeMatchSet(const MatchSetData& set) {
+  fbb_.Clear();
+  matches_.clear();
+  for (const MatchData& m : set.matches) {
+    auto name = fbb_.CreateString(m.motion);
+    matches_.push_back(wire::CreateMatch(fbb_, name, m.start_frame,
+                                         m.end_frame, m.distance));
+  }
+  auto matches = fbb_.CreateVector(matches_);
+  auto session = fbb_.CreateString(set.session);
+  wire::MatchSetBuilder b(fbb_);
+  b.add_session(session);
+  b.add_seq(set.seq);
+  b.add_capture_time_us(set.capture_time_us);
+  b.add_window_first_seq(set.window_first_seq);
+  b.add_matches(matches);
+  b.add_reason(set.reason);
+  b.add_window_frames(set.window_frames);
+  auto ms = b.Finish();
+  auto env = wire::CreateEnvelope(fbb_, wire::Payload::MatchSet, ms.Union());
+  wire::FinishEnvelopeBuffer(fbb_, env);
+  return Finished();
+}
+
+Status VerifyEnvelope(const void* data, size_t size,
+                      const wire::Envelope** out) {
+  *out = nullptr;
+  if (data == nullptr || size < 8) return Bad(size, "too short");
+  const auto* bytes = static_cast<const uint8_t*>(data);
+  if (!wire::EnvelopeBufferHasIdentifier(bytes)) {
+    return Bad(size, "file identifier is not KMW1");
+  }
+  flatbuffers::Verifier verifier(bytes, size);
+  if (!wire::VerifyEnvelopeBuffer(verifier)) {
+    return Bad(size, "FlatBuffers verification failed");
+  }
+  *out = wire::GetEnvelope(bytes);
+  return Status::Ok();
+}
+
+Status DecodeFrame(const void* data, size_t size, FrameView* out) {
+  const wire::Envelope* env = nullptr;
+  Status st = VerifyEnvelope(data, size, &env);
+  if (!st.ok()) return st;
+  const wire::Frame* f = env->payload_as_Frame();
+  if (f == nullptr) return Bad(size, "payload is not a Frame");
+  if (f->positions() == nullptr) return Bad(size, "Frame has no positions");
+  out->session = f->session() ? f->session()->string_view() : std::string_view();
+  out->seq = f->seq();
+  out->capture_time_us = f->capture_time_us();
+  out->fps = f->fps();
+  out->skeleton = f->skeleton();
+  out->positions = f->positions()->data();
+  out->num_positions = f->positions()->size();
+  return Status::Ok();
+}
+
+Status DecodeMatchSet(const void* data, size_t size, MatchSetData* out) {
+  const wire::Envelope* env = nullptr;
+  Status st = VerifyEnvelope(data, size, &env);
+  if (!st.ok()) return st;
+  const wire::MatchSet* m = env->payload_as_MatchSet();
+  if (m == nullptr) return Bad(size, "payload is not a MatchSet");
+  out->session = m->session() ? m->session()->str() : std::string();
+  out->seq = m->seq();
+  out->capture_time_us = m->capture_time_us();
+  out->window_first_seq = m->window_first_seq();
+  out->reason = m->reason();
+  out->window_frames = m->window_frames();
+  out->matches.clear();
+  if (m->matches() != nullptr) {
+    for (const wire::Match* x : *m->matches()) {
+      if (x == nullptr) continue;
+      MatchData d;
+      d.motion = x->motion() ? x->motion()->str() : std::string();
+      d.start_frame = x->start_frame();
+      d.end_frame = x->end_frame();
+      d.distance = x->distance();
+      out->matches.push_back(std::move(d));
+    }
+  }
+  return Status::Ok();
+}
+
+}  // namespace kinematch

@@ -1,0 +1,131 @@
+// adapters/wire/wire_codec.h: encode and decode kinematch wire messages.
+//
+// The schema is adapters/wire/kinematch.fbs (namespace kinematch.wire, file
+// identifier "KMW1", root Envelope { payload: Payload { Frame, MatchSet } });
+// docs/wire.md is the prose spec. A ZeroMQ message is [topic][payload]:
+// "frame.<session>" carries an Envelope{Frame}, "match.<session>" an
+// Envelope{MatchSet}.
+//
+// Encoding goes into a caller-owned WireEncoder whose FlatBufferBuilder is
+// reused (Clear()ed) between messages, so steady-state encoding does not
+// allocate once the builder has grown to the largest message.
+//
+// Decoding runs the FlatBuffers Verifier over every buffer before reading
+// it; a buffer that fails verification, carries the wrong file identifier or
+// the wrong payload type gives Status::Corruption naming the byte count and
+// the reason. FrameView points into the caller's buffer (zero copy): it is
+// valid while that buffer is.
+//
+// Thread safety: a WireEncoder is not thread-safe (one per thread); the
+// decode functions are pure.
+
+#ifndef KINEMATCH_ADAPTERS_WIRE_WIRE_CODEC_H_
+#define KINEMATCH_ADAPTERS_WIRE_WIRE_CODEC_H_
+
+#include <flatbuffers/flatbuffers.h>
+
+#include <cstddef>
+#include <cstdint>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "adapters/wire/kinematch_generated.h"
+#include "core/motion.h"
+#include "core/status.h"
+
+namespace kinematch {
+
+inline constexpr std::string_view kFrameTopicPrefix = "frame.";
+inline constexpr std::string_view kMatchTopicPrefix = "match.";
+inline constexpr std::string_view kStatsTopic = "stats";
+// Sessions are at most this many bytes (topics stay short, names printable).
+inline constexpr size_t kMaxSessionName = 128;
+
+// "frame.<session>", "match.<session>".
+std::string FrameTopic(std::string_view session);
+std::string MatchTopic(std::string_view session);
+// The session named by a "frame.<session>" topic; false (and *session
+// untouched) for any other topic or an empty/over-long session.
+bool ParseFrameTopic(std::string_view topic, std::string_view* session);
+
+// What a sender puts into one Frame.
+struct FrameData {
+  std::string_view session;
+  uint64_t seq = 0;
+  uint64_t capture_time_us = 0;
+  float fps = 0;
+  // Optional: send on the first frame of a session and when the rig changes.
+  // Only names and parents go on the wire. Does NOT take ownership.
+  const Skeleton* skeleton = nullptr;
+  const float* positions = nullptr;  // num_positions floats (joints x 3)
+  size_t num_positions = 0;
+};
+
+// A decoded Frame, pointing into the received buffer.
+struct FrameView {
+  std::string_view session;
+  uint64_t seq = 0;
+  uint64_t capture_time_us = 0;
+  float fps = 0;
+  const wire::Skeleton* skeleton = nullptr;  // null when absent
+  const float* positions = nullptr;          // num_positions floats
+  size_t num_positions = 0;
+};
+
+// Copies a wire skeleton into a core Skeleton (names, parents; offsets are
+// zero: the wire carries positions, not rest offsets). Corruption when the
+// name and parent counts differ or a parent is not in [-1, j).
+Status SkeletonFromWire(const wire::Skeleton& in, Skeleton* out);
+// True when `in` names the same joints with the same parents as `known`.
+bool SameSkeleton(const wire::Skeleton& in, const Skeleton& known);
+
+struct MatchData {
+  std::string motion;
+  uint32_t start_frame = 0;
+  uint32_t end_frame = 0;
+  float distance = 0;
+};
+
+struct MatchSetData {
+  std::string session;
+  uint64_t seq = 0;
+  uint64_t capture_time_us = 0;
+  uint64_t window_first_seq = 0;
+  std::vector<MatchData> matches;  // best first
+  wire::MatchReason reason = wire::MatchReason::Periodic;
+  uint32_t window_frames = 0;
+};
+
+class WireEncoder {
+ public:
+  WireEncoder() : fbb_(1024) {}
+  WireEncoder(const WireEncoder&) = delete;
+  WireEncoder& operator=(const WireEncoder&) = delete;
+
+  // Encodes and returns a view of the finished buffer, valid until the next
+  // Encode call on this encoder.
+  std::string_view EncodeFrame(const FrameData& frame);
+  std::string_view EncodeMatchSet(const MatchSetData& set);
+
+ private:
+  std::string_view Finished();
+  flatbuffers::FlatBufferBuilder fbb_;
+  std::vector<flatbuffers::Offset<flatbuffers::String>> names_;  // scratch
+  std::vector<int16_t> parents_;                                 // scratch
+  std::vector<flatbuffers::Offset<wire::Match>> matches_;        // scratch
+};
+
+// Verifies the buffer and returns its Envelope (null plus Corruption when it
+// does not verify or lacks the "KMW1" identifier).
+Status VerifyEnvelope(const void* data, size_t size,
+                      const wire::Envelope** out);
+// Verifies and decodes a Frame message. Also Corruption when the payload is
+// not a Frame or positions is absent.
+Status DecodeFrame(const void* data, size_t size, FrameView* out);
+// Verifies and decodes a MatchSet message into owned values (clients).
+Status DecodeMatchSet(const void* data, size_t size, MatchSetData* out);
+
+}  // namespace kinematch
+
+#endif  // KINEMATCH_ADAPTERS_WIRE_WIRE_CODEC_H_

@@ -1,0 +1,211 @@
+// core/live_analyzer.cc
+#include "core/live_analyzer.h"
+
+#include <algorithm>
+#include <cassert>
+#include <cmath>
+
+namespace kinematch {
+
+bool LiveAnalyzerOptions::IsValid(std::string* error) const {
+  if (!analysis.IsValid(error)) return false;
+  if (!std::isfinite(window_seconds)) {
+    if (error) *error = "window_seconds must be finite";
+    return false;
+  }
+  return true;
+}
+
+// Kept identical to the derivation inside AnalyzeMotion() (core/database.cc):
+// the live and batch paths must segment with the same options.
+GaussianSegmenterOptions GaussianOptionsFor(const DatabaseOptions& o) {
+  GaussianSegmenterOptions g;
+  g.range = o.segment_range;
+  g.min_frames = std::max(
+      1, static_cast<int>(std::lround(o.segment_min_seconds * o.normalize.fps)));
+  g.sigma_floor = o.segment_sigma_floor;
+  return g;
+}
+
+// Same arithmetic, same order, as AnalyzeMotion(): float sums then a divide.
+void FeatureCentroid(const float* x, int num_joints, float* out) {
+  out[0] = out[1] = out[2] = 0.0f;
+  for (int j = 0; j < num_joints; ++j) {
+    for (int k = 0; k < 3; ++k) out[k] += x[3 * j + k];
+  }
+  for (int k = 0; k < 3; ++k) out[k] /= num_joints;
+}
+
+LiveAnalyzer::LiveAnalyzer(const LiveAnalyzerOptions& options,
+                           double source_fps)
+    : options_(options),
+      source_fps_(source_fps),
+      dims_(options.analysis.normalize.dims()),
+      num_tracks_(options.analysis.normalize.num_joints()),
+      window_frames_(options.window_seconds > 0
+                         ? std::max(1, static_cast<int>(std::lround(
+                                           options.window_seconds *
+                                           options.analysis.normalize.fps)))
+                         : 0),
+      normalizer_(options.analysis.normalize, source_fps),
+      ki_(options.analysis.normalize.num_joints(), options.analysis.ki),
+      gs_(3, GaussianOptionsFor(options.analysis)),
+      gs_min_frames_(GaussianOptionsFor(options.analysis).min_frames) {
+  if (window_frames_ > 0) {
+    // Two windows plus slack: compaction happens at most every window.
+    const size_t cap = static_cast<size_t>(2 * window_frames_ + 64);
+    features_.reserve(cap * dims_);
+    tracks_.reserve(cap * num_tracks_ * 3);
+  }
+}
+
+const float* LiveAnalyzer::feature(int abs_frame) const {
+  return features_.data() + static_cast<size_t>(abs_frame - base_) * dims_;
+}
+
+const float* LiveAnalyzer::track(int abs_frame) const {
+  return tracks_.data() +
+         static_cast<size_t>(abs_frame - base_) * num_tracks_ * 3;
+}
+
+int64_t LiveAnalyzer::SourceFrame(int feature_frame) const {
+  const double fps = options_.analysis.normalize.fps;
+  return static_cast<int64_t>(
+      std::floor(feature_frame * source_fps_ / fps + 1e-9));
+}
+
+void LiveAnalyzer::Drain() {
+  while (ki_.PopInterval(&scratch_interval_)) {
+    ki_open_start_ = scratch_interval_.end;
+    intervals_.push_back(std::move(scratch_interval_));
+    scratch_interval_ = KineticInterval();
+    ++intervals_closed_;
+  }
+  while (gs_.PopSegment(&scratch_segment_)) {
+    gs_open_start_ = scratch_segment_.end;
+    segments_.push_back(SegmentRange{scratch_segment_.start,
+                                     scratch_segment_.end});
+    ++segments_closed_;
+  }
+}
+
+int LiveAnalyzer::AddFrame(const float* body) {
+  const int before = intervals_closed_;
+  const int first_new = normalizer_.frames_out();
+  const int added = normalizer_.Push(body, &features_, &tracks_);
+  for (int i = 0; i < added; ++i) {
+    const int f = first_new + i;
+    ki_.AddFrame(track(f));
+    FeatureCentroid(feature(f), num_tracks_, centroid_);
+    gs_.AddFrame(centroid_);
+    Drain();
+  }
+  if (window_frames_ > 0 &&
+      normalizer_.frames_out() - base_ > 2 * window_frames_ + 32) {
+    Compact();
+  }
+  return intervals_closed_ - before;
+}
+
+void LiveAnalyzer::Finish() {
+  ki_.Finish();
+  gs_.Finish();
+  Drain();
+}
+
+void LiveAnalyzer::Compact() {
+  // Keep the last window plus the open runs (a provisional tail interval or
+  // segment may start before the window; BuildWindow clips them to it).
+  const int now = normalizer_.frames_out();
+  const int keep_from = std::max(base_, now - window_frames_ - 16);
+  const int drop = keep_from - base_;
+  if (drop <= 0) return;
+  features_.erase(features_.begin(),
+                  features_.begin() + static_cast<size_t>(drop) * dims_);
+  tracks_.erase(tracks_.begin(),
+                tracks_.begin() + static_cast<size_t>(drop) * num_tracks_ * 3);
+  base_ = keep_from;
+  while (!intervals_.empty() && intervals_.front().start < base_) {
+    intervals_.pop_front();
+  }
+  while (!segments_.empty() && segments_.front().end <= base_) {
+    segments_.pop_front();
+  }
+}
+
+bool LiveAnalyzer::BuildWindow(AnalyzedMotion* out, int min_frames) const {
+  const int now = normalizer_.frames_out();
+  const int target =
+      window_frames_ > 0 ? std::max(base_, now - window_frames_) : base_;
+  // Window start: the first closed interval beginning inside the window.
+  size_t first_iv = intervals_.size();
+  for (size_t i = 0; i < intervals_.size(); ++i) {
+    if (intervals_[i].start >= target) {
+      first_iv = i;
+      break;
+    }
+  }
+  int w0 = first_iv < intervals_.size() ? intervals_[first_iv].start
+                                        : std::max(target, ki_open_start_);
+  w0 = std::max(w0, base_);
+  const int n = now - w0;
+  if (n < std::max(1, min_frames)) return false;
+
+  const int tail_start = std::max(ki_open_start_, w0);
+  const int tail_len = now - tail_start;
+  const bool tail_interval = tail_len >= std::max(1, options_.analysis.ki.min_frames);
+  const size_t closed = intervals_.size() - first_iv;
+  if (closed == 0 && !tail_interval) return false;
+
+  // Features and tracks.
+  FeatureSequence& s = out->seq;
+  s.fps = options_.analysis.normalize.fps;
+  s.num_frames = n;
+  s.dims = dims_;
+  s.num_tracks = num_tracks_;
+  s.body_size = normalizer_.body_size();
+  s.source_fps = source_fps_;
+  s.features.assign(feature(w0), feature(w0) + static_cast<size_t>(n) * dims_);
+  s.tracks.assign(track(w0),
+                  track(w0) + static_cast<size_t>(n) * num_tracks_ * 3);
+
+  // Intervals: the whole closed ones, then the provisional tail.
+  out->intervals.resize(closed + (tail_interval ? 1 : 0));
+  for (size_t i = 0; i < closed; ++i) {
+    KineticInterval& dst = out->intervals[i];
+    dst = intervals_[first_iv + i];
+    dst.start -= w0;
+    dst.end -= w0;
+  }
+  if (tail_interval) {
+    KineticInterval& t = out->intervals.back();
+    t.start = tail_start - w0;
+    t.end = now - w0;
+    t.arcs.resize(num_tracks_);
+    if (options_.analysis.ki.fit_arcs) {
+      for (int j = 0; j < num_tracks_; ++j) {
+        t.arcs[j] = FitArc(track(tail_start) + 3 * j, tail_len,
+                           num_tracks_ * 3, /*refine_with_lm=*/false,
+                           nullptr, /*knot_tolerance=*/-1.0);
+      }
+    }
+  }
+
+  // Segments overlapping the window, clipped to its start, plus the open one.
+  out->segments.clear();
+  for (const SegmentRange& r : segments_) {
+    if (r.end <= w0) continue;
+    out->segments.push_back(SegmentRange{std::max(r.start, w0) - w0, r.end - w0});
+  }
+  const int seg_tail = std::max(gs_open_start_, w0);
+  if (now - seg_tail > 0 &&
+      (now - seg_tail >= gs_min_frames_ || out->segments.empty())) {
+    out->segments.push_back(SegmentRange{seg_tail - w0, now - w0});
+  }
+  ComputeSummaries(out);
+  last_window_start_ = w0;
+  last_window_end_ = now;
+  return true;
+}
+
+}  // namespace kinematch
