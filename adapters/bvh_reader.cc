@@ -1,1 +1,539 @@
-// Placeholder: being written.
+#include "adapters/bvh_reader.h"
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+
+#include "adapters/text_scanner.h"
+
+namespace kinematch {
+namespace {
+
+constexpr int kMaxChannelsPerJoint = 6;
+constexpr double kDegToRad = 3.14159265358979323846 / 180.0;
+
+bool ChannelFromName(std::string_view name, BvhChannel* channel) {
+  static constexpr struct {
+    const char* name;
+    BvhChannel channel;
+  } kNames[] = {
+      {"Xposition", BvhChannel::kXposition},
+      {"Yposition", BvhChannel::kYposition},
+      {"Zposition", BvhChannel::kZposition},
+      {"Xrotation", BvhChannel::kXrotation},
+      {"Yrotation", BvhChannel::kYrotation},
+      {"Zrotation", BvhChannel::kZrotation},
+  };
+  for (const auto& entry : kNames) {
+    if (name == entry.name) {
+      *channel = entry.channel;
+      return true;
+    }
+  }
+  return false;
+}
+
+bool IsPosition(BvhChannel c) { return c <= BvhChannel::kZposition; }
+
+class HierarchyParser {
+ public:
+  HierarchyParser(TextScanner* scanner, const BvhOptions& options,
+                  BvhDocument* document)
+      : scanner_(*scanner), options_(options), document_(*document) {}
+
+  // Parses from "ROOT" up to and including the root's closing brace.
+  Status ParseRoot() {
+    std::string_view keyword = scanner_.Next();
+    if (keyword != "ROOT") {
+      return scanner_.Error("expected 'ROOT' after HIERARCHY, found '" +
+                            std::string(keyword) + "'");
+    }
+    return ParseJoint(/*parent=*/-1, /*depth=*/0);
+  }
+
+ private:
+  static constexpr int kMaxDepth = 1000;
+
+  Status ParseOffset(const std::string& owner, Eigen::Vector3d* offset) {
+    std::string_view token = scanner_.Next();
+    if (token != "OFFSET") {
+      return scanner_.Error("expected 'OFFSET' for " + owner + ", found '" +
+                            std::string(token) + "'");
+    }
+    Status s;
+    for (int k = 0; k < 3; ++k) {
+      s = scanner_.NextDouble("OFFSET of " + owner, &(*offset)[k]);
+      if (!s.ok()) return s;
+    }
+    return Status::Ok();
+  }
+
+  // After "ROOT" or "JOINT": name, '{', OFFSET, CHANNELS, children, '}'.
+  Status ParseJoint(int parent, int depth) {
+    if (depth > kMaxDepth) {
+      return scanner_.Error("hierarchy nested deeper than " +
+                            std::to_string(kMaxDepth) + " levels");
+    }
+    std::string_view name = scanner_.RestOfLine();
+    if (!name.empty() && name.back() == '{') {
+      return scanner_.Error("put '{' on its own line after joint '" +
+                            std::string(name) + "'");
+    }
+    if (name.empty()) return scanner_.Error("joint without a name");
+    if (static_cast<int>(document_.joints.size()) >= options_.max_joints) {
+      return scanner_.Error("more than " + std::to_string(options_.max_joints) +
+                            " joints");
+    }
+    const int index = static_cast<int>(document_.joints.size());
+    document_.joints.emplace_back();
+    {
+      BvhJoint& joint = document_.joints.back();
+      joint.name = std::string(name);
+      joint.parent = parent;
+    }
+    const std::string owner = "joint " + std::string(name);
+    Status s = scanner_.Expect("{");
+    if (!s.ok()) return s;
+    Eigen::Vector3d offset;
+    s = ParseOffset(owner, &offset);
+    if (!s.ok()) return s;
+    document_.joints[index].offset = offset;
+
+    if (scanner_.Peek() == "CHANNELS") {
+      scanner_.Next();
+      int64_t count = 0;
+      std::string_view token = scanner_.Next();
+      std::string problem;
+      if (!ParseStrictInt(token, 0, kMaxChannelsPerJoint, &count, &problem)) {
+        return scanner_.Error("CHANNELS of " + owner + ": " + problem +
+                              " (a joint has 0 to 6 channels)");
+      }
+      std::vector<BvhChannel> channels;
+      for (int64_t c = 0; c < count; ++c) {
+        std::string_view channel_name = scanner_.Next();
+        BvhChannel channel;
+        if (!ChannelFromName(channel_name, &channel)) {
+          return scanner_.Error(
+              "CHANNELS of " + owner + " says " + std::to_string(count) +
+              " channels but lists " + std::to_string(c) +
+              (channel_name.empty() ? std::string(" before the end of file")
+                                    : " and then '" +
+                                          std::string(channel_name) +
+                                          "', which is not a channel name"));
+        }
+        if (std::find(channels.begin(), channels.end(), channel) !=
+            channels.end()) {
+          return scanner_.Error("CHANNELS of " + owner + " lists " +
+                                std::string(channel_name) + " twice");
+        }
+        channels.push_back(channel);
+      }
+      BvhJoint& joint = document_.joints[index];
+      joint.channels = std::move(channels);
+      joint.first_value = document_.num_channels;
+      document_.num_channels += static_cast<int>(count);
+    } else {
+      document_.joints[index].first_value = document_.num_channels;
+    }
+
+    for (;;) {
+      std::string_view token = scanner_.Next();
+      if (token == "}") return Status::Ok();
+      if (token == "JOINT") {
+        s = ParseJoint(index, depth + 1);
+        if (!s.ok()) return s;
+      } else if (token == "End") {
+        s = scanner_.Expect("Site");
+        if (!s.ok()) return s;
+        s = scanner_.Expect("{");
+        if (!s.ok()) return s;
+        BvhEndSite site;
+        site.parent = index;
+        s = ParseOffset("the End Site of " + owner, &site.offset);
+        if (!s.ok()) return s;
+        s = scanner_.Expect("}");
+        if (!s.ok()) return s;
+        document_.end_sites.push_back(site);
+      } else if (token.empty()) {
+        return scanner_.Error("file ends inside " + owner + " (truncated?)");
+      } else {
+        return scanner_.Error("unexpected '" + std::string(token) + "' in " +
+                              owner +
+                              " (expected JOINT, End Site or '}')");
+      }
+    }
+  }
+
+  TextScanner& scanner_;
+  const BvhOptions& options_;
+  BvhDocument& document_;
+};
+
+// Names the joint whose channels hold value `index` of a frame.
+std::string JointOfValue(const BvhDocument& document, int index) {
+  for (const BvhJoint& joint : document.joints) {
+    if (index >= joint.first_value &&
+        index < joint.first_value + static_cast<int>(joint.channels.size())) {
+      return joint.name;
+    }
+  }
+  return "?";
+}
+
+Status ParseMotion(TextScanner& scanner, const BvhOptions& options,
+                   std::string_view text_size_hint, BvhDocument* document) {
+  Status s = scanner.Expect("MOTION");
+  if (!s.ok()) return s;
+  // "Frames:" then the count; some writers glue them ("Frames:12").
+  std::string_view token = scanner.Next();
+  std::string_view count_token;
+  if (token == "Frames:") {
+    count_token = scanner.Next();
+  } else if (token.substr(0, 7) == "Frames:") {
+    count_token = token.substr(7);
+  } else {
+    return scanner.Error("expected 'Frames:' after MOTION, found '" +
+                         std::string(token) + "'");
+  }
+  int64_t frames = 0;
+  std::string problem;
+  if (!ParseStrictInt(count_token, 0, options.max_frames, &frames, &problem)) {
+    return scanner.Error("Frames: " + problem);
+  }
+  s = scanner.Expect("Frame");
+  if (!s.ok()) return s;
+  token = scanner.Next();
+  std::string_view time_token;
+  if (token == "Time:") {
+    time_token = scanner.Next();
+  } else if (token.substr(0, 5) == "Time:") {
+    time_token = token.substr(5);
+  } else {
+    return scanner.Error("expected 'Time:' after 'Frame', found '" +
+                         std::string(token) + "'");
+  }
+  double frame_time = 0;
+  if (!ParseStrictDouble(time_token, &frame_time, &problem)) {
+    return scanner.Error("Frame Time: " + problem);
+  }
+  if (!(frame_time > 0)) {
+    return scanner.Error("Frame Time must be positive, got " +
+                         std::string(time_token));
+  }
+  if (!scanner.RestOfLine().empty()) {
+    return scanner.Error("unexpected text after the Frame Time");
+  }
+  if (document->num_channels == 0 && frames > 0) {
+    return Status::NotSupported(std::string(scanner.source_name()) +
+                                ": no joint has channels");
+  }
+  // Every value takes at least two bytes (a digit and a separator), so the
+  // frame count must fit in what is left of the file: checked before
+  // allocating (a corrupt "Frames: 2000000000" must not allocate 2e9 rows).
+  const int64_t values = frames * document->num_channels;
+  if (values > static_cast<int64_t>(text_size_hint.size()) / 2 + 1) {
+    return scanner.Error("Frames: " + std::to_string(frames) + " x " +
+                         std::to_string(document->num_channels) +
+                         " channels cannot fit in a file of " +
+                         std::to_string(text_size_hint.size()) +
+                         " bytes (truncated file?)");
+  }
+  document->num_frames = static_cast<int>(frames);
+  document->frame_time = frame_time;
+  document->values.resize(static_cast<size_t>(values));
+
+  const int channels = document->num_channels;
+  double* out = document->values.data();
+  std::string_view line;
+  for (int f = 0; f < frames; ++f) {
+    // Skip blank lines between frames.
+    bool got = false;
+    while (scanner.NextLine(&line)) {
+      if (line.find_first_not_of(" \t\v\f") != std::string_view::npos) {
+        got = true;
+        break;
+      }
+    }
+    if (!got) {
+      return scanner.Error("file ends after " + std::to_string(f) + " of " +
+                           std::to_string(frames) +
+                           " frames (truncated?)");
+    }
+    const char* p = line.data();
+    const char* end = p + line.size();
+    int n = 0;
+    while (true) {
+      while (p < end && (*p == ' ' || *p == '\t' || *p == '\v' || *p == '\f')) {
+        ++p;
+      }
+      if (p >= end) break;
+      const char* start = p;
+      while (p < end && *p != ' ' && *p != '\t' && *p != '\v' && *p != '\f') {
+        ++p;
+      }
+      if (n >= channels) {
+        ++n;
+        continue;  // counting the surplus for the message
+      }
+      double v = 0;
+      std::string_view token_view(start, static_cast<size_t>(p - start));
+      // Fast path: from_chars on a plain token; the strict parser explains.
+      auto [ptr, ec] = std::from_chars(start, p, v);
+      if (ec != std::errc() || ptr != p || !std::isfinite(v)) {
+        if (!ParseStrictDouble(token_view, &v, &problem)) {
+          return scanner.Error("frame " + std::to_string(f + 1) +
+                               ", value " + std::to_string(n + 1) +
+                               " (joint " + JointOfValue(*document, n) +
+                               "): " + problem);
+        }
+      }
+      out[n] = v;
+      ++n;
+    }
+    if (n != channels) {
+      std::string message = "frame " + std::to_string(f + 1) + ": expected " +
+                            std::to_string(channels) + " channel values, got " +
+                            std::to_string(n);
+      if (n < channels) {
+        message += " (ran out in joint " + JointOfValue(*document, n) + ")";
+      }
+      return scanner.Error(message);
+    }
+    out += channels;
+  }
+  while (scanner.NextLine(&line)) {
+    if (line.find_first_not_of(" \t\v\f") != std::string_view::npos) {
+      return scanner.Error("more frame lines than 'Frames: " +
+                           std::to_string(frames) + "'");
+    }
+  }
+  return Status::Ok();
+}
+
+// Rotation about one axis, as a 3x3 matrix, angle in degrees.
+inline Eigen::Matrix3d AxisRotation(BvhChannel channel, double degrees) {
+  const double r = degrees * kDegToRad;
+  const double c = std::cos(r);
+  const double s = std::sin(r);
+  Eigen::Matrix3d m;
+  switch (channel) {
+    case BvhChannel::kXrotation:
+      m << 1, 0, 0, 0, c, -s, 0, s, c;
+      break;
+    case BvhChannel::kYrotation:
+      m << c, 0, s, 0, 1, 0, -s, 0, c;
+      break;
+    default:  // kZrotation
+      m << c, -s, 0, s, c, 0, 0, 0, 1;
+      break;
+  }
+  return m;
+}
+
+}  // namespace
+
+bool BvhOptions::IsValid(std::string* error) const {
+  if (!(scale_to_metres >= 0) || !std::isfinite(scale_to_metres)) {
+    *error = "scale_to_metres must be >= 0 (0 = detect)";
+    return false;
+  }
+  if (max_joints < 1 || max_frames < 0) {
+    *error = "max_joints must be >= 1 and max_frames >= 0";
+    return false;
+  }
+  return true;
+}
+
+const char* BvhChannelName(BvhChannel channel) {
+  switch (channel) {
+    case BvhChannel::kXposition:
+      return "Xposition";
+    case BvhChannel::kYposition:
+      return "Yposition";
+    case BvhChannel::kZposition:
+      return "Zposition";
+    case BvhChannel::kXrotation:
+      return "Xrotation";
+    case BvhChannel::kYrotation:
+      return "Yrotation";
+    case BvhChannel::kZrotation:
+      return "Zrotation";
+  }
+  return "?";
+}
+
+int BvhDocument::FindJoint(std::string_view name) const {
+  for (size_t j = 0; j < joints.size(); ++j) {
+    if (joints[j].name == name) return static_cast<int>(j);
+  }
+  return -1;
+}
+
+StatusOr<BvhDocument> ParseBvhDocument(std::string_view text,
+                                       std::string_view source_name,
+                                       const BvhOptions& options) {
+  std::string error;
+  if (!options.IsValid(&error)) return Status::InvalidArgument(error);
+  TextScanner scanner(text, source_name);
+  BvhDocument document;
+  if (scanner.AtEnd()) {
+    return scanner.Error("empty file (expected HIERARCHY)");
+  }
+  std::string_view first = scanner.Next();
+  // A UTF-8 byte order mark is allowed in front of HIERARCHY.
+  if (first.substr(0, 3) == "\xEF\xBB\xBF") first.remove_prefix(3);
+  if (first != "HIERARCHY") {
+    return scanner.Error("not a BVH file: expected HIERARCHY, found '" +
+                         std::string(first.substr(0, 40)) + "'");
+  }
+  HierarchyParser hierarchy(&scanner, options, &document);
+  Status s = hierarchy.ParseRoot();
+  if (!s.ok()) return s;
+  if (scanner.Peek() == "ROOT") {
+    return Status::NotSupported(std::string(source_name) + ":" +
+                                std::to_string(scanner.line()) +
+                                ": more than one ROOT");
+  }
+  // The size of the text bounds the frame count (see ParseMotion).
+  s = ParseMotion(scanner, options, text, &document);
+  if (!s.ok()) return s;
+  return document;
+}
+
+double DetectBvhScale(const BvhDocument& document) {
+  // Longest path through the tree, edge length = |OFFSET| of the child
+  // (the root's own OFFSET is a placement, not a bone).
+  const int n = static_cast<int>(document.joints.size());
+  if (n == 0) return 0.01;
+  std::vector<double> down(n, 0.0);  // longest path from joint into subtree
+  double diameter = 0;
+  std::vector<double> best2(n, 0.0);  // second longest child branch
+  auto add_branch = [&](int parent, double length) {
+    if (length > down[parent]) {
+      best2[parent] = down[parent];
+      down[parent] = length;
+    } else if (length > best2[parent]) {
+      best2[parent] = length;
+    }
+  };
+  for (const BvhEndSite& site : document.end_sites) {
+    add_branch(site.parent, site.offset.norm());
+  }
+  for (int j = n - 1; j >= 0; --j) {
+    diameter = std::max(diameter, down[j] + best2[j]);
+    const int parent = document.joints[j].parent;
+    if (parent >= 0) {
+      add_branch(parent, down[j] + document.joints[j].offset.norm());
+    }
+  }
+  if (diameter < 10) return 1.0;
+  if (diameter >= 40 && diameter < 90) return 0.0254;
+  return 0.01;
+}
+
+Motion BvhToMotion(const BvhDocument& document, double scale_to_metres) {
+  const double scale =
+      scale_to_metres > 0 ? scale_to_metres : DetectBvhScale(document);
+  const int n = static_cast<int>(document.joints.size());
+  Motion motion;
+  motion.fps = 1.0 / document.frame_time;
+  motion.num_frames = document.num_frames;
+  motion.skeleton.names.reserve(n);
+  motion.skeleton.parents.reserve(n);
+  motion.skeleton.offsets.reserve(n);
+  for (const BvhJoint& joint : document.joints) {
+    motion.skeleton.names.push_back(joint.name);
+    motion.skeleton.parents.push_back(joint.parent);
+    motion.skeleton.offsets.push_back((joint.offset * scale).cast<float>());
+  }
+
+  // Per joint, decided once: which values feed its translation and rotation.
+  struct Plan {
+    int position_value[3];  // value index per axis, -1 if none
+    int rotation_begin;     // into rotation_steps
+    int rotation_end;
+  };
+  struct RotationStep {
+    BvhChannel axis;
+    int value;
+  };
+  std::vector<Plan> plans(n);
+  std::vector<RotationStep> rotation_steps;
+  for (int j = 0; j < n; ++j) {
+    const BvhJoint& joint = document.joints[j];
+    Plan& plan = plans[j];
+    plan.position_value[0] = plan.position_value[1] = plan.position_value[2] =
+        -1;
+    plan.rotation_begin = static_cast<int>(rotation_steps.size());
+    for (size_t c = 0; c < joint.channels.size(); ++c) {
+      const int value = joint.first_value + static_cast<int>(c);
+      if (IsPosition(joint.channels[c])) {
+        plan.position_value[static_cast<int>(joint.channels[c])] = value;
+      } else {
+        rotation_steps.push_back({joint.channels[c], value});
+      }
+    }
+    plan.rotation_end = static_cast<int>(rotation_steps.size());
+  }
+
+  motion.positions.resize(static_cast<size_t>(document.num_frames) * n * 3);
+  std::vector<Eigen::Matrix3d> rotation(n);
+  std::vector<Eigen::Vector3d> position(n);
+  for (int f = 0; f < document.num_frames; ++f) {
+    const double* values =
+        document.values.data() + static_cast<size_t>(f) * document.num_channels;
+    float* out = motion.positions.data() + static_cast<size_t>(f) * n * 3;
+    for (int j = 0; j < n; ++j) {
+      const BvhJoint& joint = document.joints[j];
+      const Plan& plan = plans[j];
+      Eigen::Vector3d t;
+      for (int k = 0; k < 3; ++k) {
+        const int v = plan.position_value[k];
+        if (v < 0) {
+          t[k] = joint.offset[k];
+        } else if (joint.parent < 0) {
+          t[k] = joint.offset[k] + values[v];
+        } else {
+          t[k] = values[v];
+        }
+      }
+      t *= scale;
+      Eigen::Matrix3d local = Eigen::Matrix3d::Identity();
+      for (int r = plan.rotation_begin; r < plan.rotation_end; ++r) {
+        local = local * AxisRotation(rotation_steps[r].axis,
+                                     values[rotation_steps[r].value]);
+      }
+      if (joint.parent < 0) {
+        position[j] = t;
+        rotation[j] = local;
+      } else {
+        const int p = joint.parent;
+        position[j] = position[p] + rotation[p] * t;
+        rotation[j] = rotation[p] * local;
+      }
+      out[3 * j + 0] = static_cast<float>(position[j].x());
+      out[3 * j + 1] = static_cast<float>(position[j].y());
+      out[3 * j + 2] = static_cast<float>(position[j].z());
+    }
+  }
+  return motion;
+}
+
+StatusOr<Motion> ParseBvh(std::string_view text, const std::string& source_name,
+                          const BvhOptions& options) {
+  StatusOr<BvhDocument> document =
+      ParseBvhDocument(text, source_name, options);
+  if (!document.ok()) return document.status();
+  return BvhToMotion(*document, options.scale_to_metres);
+}
+
+StatusOr<Motion> ReadBvhFile(const std::string& path,
+                             const BvhOptions& options) {
+  std::string text;
+  Status s = ReadTextFile(path, &text);
+  if (!s.ok()) return s;
+  return ParseBvh(text, path, options);
+}
+
+}  // namespace kinematch

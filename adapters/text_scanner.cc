@@ -1,1 +1,272 @@
-// Placeholder: being written.
+#include "adapters/text_scanner.h"
+
+#include <cctype>
+#include <cerrno>
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+#include <system_error>
+
+namespace kinematch {
+namespace {
+
+bool IsBlank(char c) { return c == ' ' || c == '\t' || c == '\v' || c == '\f'; }
+bool IsBreak(char c) { return c == '\n' || c == '\r'; }
+
+std::string Quote(std::string_view token) {
+  constexpr size_t kMaxShown = 40;
+  std::string out = "'";
+  out.append(token.substr(0, kMaxShown));
+  if (token.size() > kMaxShown) out += "...";
+  out += "'";
+  return out;
+}
+
+// True when `token` spells NaN or an infinity in a way strtod would accept.
+bool LooksNonFinite(std::string_view token) {
+  if (!token.empty() && (token[0] == '+' || token[0] == '-')) {
+    token.remove_prefix(1);
+  }
+  if (token.size() < 3) return false;
+  auto lower = [](char c) {
+    return static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  };
+  std::string head;
+  for (size_t i = 0; i < 3; ++i) head += lower(token[i]);
+  return head == "nan" || head == "inf";
+}
+
+}  // namespace
+
+bool ParseStrictDouble(std::string_view token, double* value,
+                       std::string* problem) {
+  if (token.empty()) {
+    *problem = "expected a number, found the end of the input";
+    return false;
+  }
+  if (LooksNonFinite(token)) {
+    *problem = Quote(token) +
+               " is not a finite number (NaN and infinity are not allowed)";
+    return false;
+  }
+  std::string_view digits = token;
+  // from_chars takes no leading '+'; accept one in front of a digit or '.'.
+  if (digits.size() > 1 && digits[0] == '+' && digits[1] != '-' &&
+      digits[1] != '+') {
+    digits.remove_prefix(1);
+  }
+  double parsed = 0;
+  const char* end = digits.data() + digits.size();
+  auto [ptr, ec] = std::from_chars(digits.data(), end, parsed,
+                                   std::chars_format::general);
+  if (ec == std::errc::result_out_of_range) {
+    *problem = Quote(token) + " is out of range for a double";
+    return false;
+  }
+  if (ec != std::errc() || ptr != end) {
+    *problem = Quote(token) + " is not a number";
+    return false;
+  }
+  if (!std::isfinite(parsed)) {
+    *problem = Quote(token) + " is not a finite number";
+    return false;
+  }
+  *value = parsed;
+  return true;
+}
+
+bool ParseStrictInt(std::string_view token, int64_t min_value,
+                    int64_t max_value, int64_t* value, std::string* problem) {
+  if (token.empty()) {
+    *problem = "expected an integer, found the end of the input";
+    return false;
+  }
+  std::string_view digits = token;
+  if (digits.size() > 1 && digits[0] == '+' && digits[1] != '-') {
+    digits.remove_prefix(1);
+  }
+  int64_t parsed = 0;
+  const char* end = digits.data() + digits.size();
+  auto [ptr, ec] = std::from_chars(digits.data(), end, parsed);
+  if (ec == std::errc::result_out_of_range) {
+    *problem = Quote(token) + " is out of range";
+    return false;
+  }
+  if (ec != std::errc() || ptr != end) {
+    *problem = Quote(token) + " is not an integer";
+    return false;
+  }
+  if (parsed < min_value || parsed > max_value) {
+    *problem = Quote(token) + " is outside [" + std::to_string(min_value) +
+               ", " + std::to_string(max_value) + "]";
+    return false;
+  }
+  *value = parsed;
+  return true;
+}
+
+TextScanner::TextScanner(std::string_view text, std::string_view source_name,
+                         int first_line)
+    : text_(text),
+      source_name_(source_name),
+      line_(first_line),
+      token_line_(first_line) {}
+
+bool TextScanner::ConsumeLineBreak() {
+  if (pos_ >= text_.size()) return false;
+  if (text_[pos_] == '\r') {
+    ++pos_;
+    if (pos_ < text_.size() && text_[pos_] == '\n') ++pos_;
+  } else if (text_[pos_] == '\n') {
+    ++pos_;
+  } else {
+    return false;
+  }
+  ++line_;
+  return true;
+}
+
+void TextScanner::SkipBlanks(bool cross_lines) {
+  while (pos_ < text_.size()) {
+    const char c = text_[pos_];
+    if (IsBlank(c)) {
+      ++pos_;
+    } else if (cross_lines && IsBreak(c)) {
+      ConsumeLineBreak();
+    } else {
+      break;
+    }
+  }
+}
+
+bool TextScanner::AtEnd() {
+  SkipBlanks(/*cross_lines=*/true);
+  token_line_ = line_;
+  return pos_ >= text_.size();
+}
+
+std::string_view TextScanner::Next() {
+  SkipBlanks(/*cross_lines=*/true);
+  token_line_ = line_;
+  const size_t start = pos_;
+  while (pos_ < text_.size() && !IsBlank(text_[pos_]) &&
+         !IsBreak(text_[pos_])) {
+    ++pos_;
+  }
+  return text_.substr(start, pos_ - start);
+}
+
+std::string_view TextScanner::Peek() {
+  const size_t saved_pos = pos_;
+  const int saved_line = line_;
+  const int saved_token_line = token_line_;
+  std::string_view token = Next();
+  pos_ = saved_pos;
+  line_ = saved_line;
+  token_line_ = saved_token_line;
+  return token;
+}
+
+bool TextScanner::NextOnLine(std::string_view* token) {
+  SkipBlanks(/*cross_lines=*/false);
+  if (pos_ >= text_.size() || IsBreak(text_[pos_])) return false;
+  *token = Next();
+  return true;
+}
+
+std::string_view TextScanner::RestOfLine() {
+  SkipBlanks(/*cross_lines=*/false);
+  token_line_ = line_;
+  const size_t start = pos_;
+  while (pos_ < text_.size() && !IsBreak(text_[pos_])) ++pos_;
+  size_t end = pos_;
+  while (end > start && IsBlank(text_[end - 1])) --end;
+  ConsumeLineBreak();
+  return text_.substr(start, end - start);
+}
+
+bool TextScanner::NextLine(std::string_view* line) {
+  if (pos_ >= text_.size()) return false;
+  token_line_ = line_;
+  const size_t start = pos_;
+  while (pos_ < text_.size() && !IsBreak(text_[pos_])) ++pos_;
+  *line = text_.substr(start, pos_ - start);
+  ConsumeLineBreak();
+  return true;
+}
+
+Status TextScanner::NextDouble(std::string_view what, double* value) {
+  std::string_view token = Next();
+  std::string problem;
+  if (!ParseStrictDouble(token, value, &problem)) {
+    return Error(std::string(what) + ": " + problem);
+  }
+  return Status::Ok();
+}
+
+Status TextScanner::NextInt(std::string_view what, int64_t min_value,
+                            int64_t max_value, int64_t* value) {
+  std::string_view token = Next();
+  std::string problem;
+  if (!ParseStrictInt(token, min_value, max_value, value, &problem)) {
+    return Error(std::string(what) + ": " + problem);
+  }
+  return Status::Ok();
+}
+
+Status TextScanner::Expect(std::string_view keyword) {
+  std::string_view token = Next();
+  if (token == keyword) return Status::Ok();
+  if (token.empty()) {
+    return Error("expected '" + std::string(keyword) +
+                 "', found the end of the file (truncated?)");
+  }
+  return Error("expected '" + std::string(keyword) + "', found " +
+               Quote(token));
+}
+
+Status TextScanner::Error(std::string_view message) const {
+  return ErrorAtLine(token_line_, message);
+}
+
+Status TextScanner::ErrorAtLine(int line, std::string_view message) const {
+  return Status::Corruption(std::string(source_name_) + ":" +
+                            std::to_string(line) + ": " +
+                            std::string(message));
+}
+
+Status ReadTextFile(const std::string& path, std::string* contents,
+                    int64_t max_bytes) {
+  std::FILE* file = std::fopen(path.c_str(), "rb");
+  if (file == nullptr) {
+    return Status::NotFound(path + ": cannot open: " +
+                            std::generic_category().message(errno));
+  }
+  Status status;
+  if (std::fseek(file, 0, SEEK_END) != 0) {
+    status = Status::IoError(path + ": cannot seek");
+  } else {
+    const long size = std::ftell(file);
+    if (size < 0) {
+      status = Status::IoError(path + ": cannot tell its size");
+    } else if (size > max_bytes) {
+      status = Status::NotSupported(path + ": " + std::to_string(size) +
+                                    " bytes is over the limit of " +
+                                    std::to_string(max_bytes));
+    } else {
+      std::rewind(file);
+      contents->resize(static_cast<size_t>(size));
+      const size_t got =
+          size == 0 ? 0 : std::fread(contents->data(), 1, contents->size(), file);
+      if (got != contents->size()) {
+        status = Status::IoError(path + ": short read (" +
+                                 std::to_string(got) + " of " +
+                                 std::to_string(size) + " bytes)");
+      }
+    }
+  }
+  std::fclose(file);
+  return status;
+}
+
+}  // namespace kinematch

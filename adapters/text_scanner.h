@@ -1,0 +1,97 @@
+// adapters/text_scanner.h: a small tokenizer over text in memory, shared by
+// the BVH and ASF/AMC readers.
+//
+// TextScanner walks a std::string_view token by token (tokens are separated
+// by spaces, tabs and line breaks) or line by line, and knows the 1-based
+// line number of what it returned. A line break is "\n", "\r\n" or a lone
+// "\r". Numbers are parsed strictly: the whole token must be a decimal
+// number ("1", "-0.5", "+2e-3"); trailing garbage, hexadecimal, NaN and
+// infinities are rejected with a message that says so. Errors are
+// Status::Corruption with the message "<source>:<line>: <problem>".
+//
+// Thread safety: a TextScanner is a cursor; use one per thread. The free
+// functions are pure.
+
+#ifndef KINEMATCH_ADAPTERS_TEXT_SCANNER_H_
+#define KINEMATCH_ADAPTERS_TEXT_SCANNER_H_
+
+#include <cstdint>
+#include <string>
+#include <string_view>
+
+#include "core/status.h"
+
+namespace kinematch {
+
+// Parses all of `token` as a finite decimal number. On failure returns false
+// and sets *problem to e.g. "'1.5x' is not a number" or "'nan' is not a
+// finite number (NaN and infinity are not allowed)".
+bool ParseStrictDouble(std::string_view token, double* value,
+                       std::string* problem);
+// Same for a decimal integer in [min_value, max_value].
+bool ParseStrictInt(std::string_view token, int64_t min_value,
+                    int64_t max_value, int64_t* value, std::string* problem);
+
+class TextScanner {
+ public:
+  // Neither `text` nor `source_name` is copied: both must outlive the
+  // scanner. `first_line` numbers the first line of `text` (for scanning one
+  // line cut out of a larger file).
+  TextScanner(std::string_view text, std::string_view source_name,
+              int first_line = 1);
+
+  std::string_view source_name() const { return source_name_; }
+  // Line of the most recently returned token or line; before any, the line
+  // the cursor is on.
+  int line() const { return token_line_; }
+
+  // Skips whitespace and line breaks; true when nothing but those is left.
+  bool AtEnd();
+  // The next token, crossing line breaks; empty at the end of the text.
+  std::string_view Next();
+  // The next token without consuming it.
+  std::string_view Peek();
+  // The next token on the current line; false (nothing consumed) when the
+  // line has no more tokens.
+  bool NextOnLine(std::string_view* token);
+  // The rest of the current line, trimmed of spaces and tabs, and moves to
+  // the start of the next line.
+  std::string_view RestOfLine();
+  // The next line (without its line break) and moves past it; false at the
+  // end of the text. Blank lines are returned too.
+  bool NextLine(std::string_view* line);
+
+  // The next token as a finite number; `what` names it in the error
+  // ("OFFSET x of joint Hips").
+  Status NextDouble(std::string_view what, double* value);
+  // The next token as an integer in [min_value, max_value].
+  Status NextInt(std::string_view what, int64_t min_value, int64_t max_value,
+                 int64_t* value);
+  // Consumes the next token, which must equal `keyword`.
+  Status Expect(std::string_view keyword);
+
+  // Status::Corruption("<source>:<line()>: <message>").
+  Status Error(std::string_view message) const;
+  Status ErrorAtLine(int line, std::string_view message) const;
+
+ private:
+  // Advances over spaces and tabs (and line breaks when `cross_lines`).
+  void SkipBlanks(bool cross_lines);
+  // If pos_ is at a line break, moves past it, counts it and returns true.
+  bool ConsumeLineBreak();
+
+  std::string_view text_;
+  std::string_view source_name_;
+  size_t pos_ = 0;
+  int line_;        // line of text_[pos_]
+  int token_line_;  // line of the last token returned
+};
+
+// Reads a whole file into *contents. Files over `max_bytes` are refused
+// (Status::NotSupported) before anything is allocated.
+Status ReadTextFile(const std::string& path, std::string* contents,
+                    int64_t max_bytes = int64_t{4} << 30);
+
+}  // namespace kinematch
+
+#endif  // KINEMATCH_ADAPTERS_TEXT_SCANNER_H_
