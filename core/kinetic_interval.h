@@ -47,6 +47,15 @@ struct KineticIntervalOptions {
   // Refine each closed interval's plane by Levenberg-Marquardt (Ceres),
   // seeded by the closed-form (eigenvector) plane.
   bool refine_with_lm = true;
+  // Fit an ArcFeature per track when an interval closes. false: boundaries
+  // only, KineticInterval::arcs left empty (callers that refit, e.g.
+  // reconstruction.h, skip the work).
+  bool fit_arcs = true;
+  // Knot tolerance (input units) for ArcFeature::knot_frames/knot_thetas:
+  // knots are chosen by Douglas-Peucker on theta(t) so that R * |theta(t) -
+  // interpolated theta| <= knot_tolerance at every frame. 0 = use tau;
+  // negative = store no knots (uniform angular speed, the paper's scheme).
+  double knot_tolerance = 0;
 
   bool IsValid(std::string* error) const;
 };
@@ -127,10 +136,25 @@ std::vector<KineticInterval> SegmentKineticIntervals(
     const float* points, int num_frames, int num_tracks,
     const KineticIntervalOptions& options, KineticIntervalStats* stats);
 
-// Fits an arc to `n` points (n x 3 floats). With refine_with_lm the plane is
-// refined by Ceres' Levenberg-Marquardt from the closed-form seed.
+// Fits an arc to `n` points, point i at points + i * stride_floats (3
+// floats). The plane seed is closed form (mean + smallest eigenvector of the
+// covariance: the least-squares plane). With refine_with_lm it is refined by
+// Ceres' Levenberg-Marquardt (point-plane residual per point, normal on
+// SphereManifold<3>, offset free); the refined plane is kept only if its RMS
+// is not above the seed's. *lm_converged (may be null) is true when LM was
+// not asked for or reported convergence. The normal is oriented so that the
+// angle sweep theta_end - theta_start is >= 0. knot_tolerance as in
+// KineticIntervalOptions (< 0: no knots; 0 here also means no knots).
+// n == 0 gives the default arc; degenerate runs (constant point, zero-length
+// bone, collinear points) give finite values.
 ArcFeature FitArc(const float* points, int n, int stride_floats,
-                  bool refine_with_lm, bool* lm_converged);
+                  bool refine_with_lm, bool* lm_converged,
+                  double knot_tolerance = -1.0);
+
+// Fills u, v from normal: u = normalize(n x z) (the paper's [B, -A, 0]),
+// falling back to n x x when n is within ~25 degrees of z; v = n x u.
+void ArcBasis(const Eigen::Vector3f& normal, Eigen::Vector3f* u,
+              Eigen::Vector3f* v);
 
 }  // namespace kinematch
 

@@ -1,1 +1,141 @@
+#include "core/reconstruction.h"
+
 #include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <cmath>
+#include <vector>
+
+namespace kinematch {
+namespace {
+
+using Eigen::Vector3d;
+
+// root -> a (0.3 m) -> b (0.25 m) -> c (zero-length); root -> d (0.2 m).
+// The root moves on two straight lines; a moves on three great-circle arcs
+// (perpendicular planes), b on a small circle with varying speed, d is
+// still. Everything a kinetic-interval arc can represent.
+Motion SyntheticArcMotion(int frames) {
+  Motion m;
+  m.skeleton.names = {"root", "a", "b", "c", "d"};
+  m.skeleton.parents = {-1, 0, 1, 2, 0};
+  m.skeleton.offsets.assign(5, Eigen::Vector3f::Zero());
+  m.fps = 120;
+  m.num_frames = frames;
+  const double step = 0.03;
+  Vector3d axis_a(1, 0, 0), normal(0, 0, 1);
+  std::vector<Vector3d> a_rel;
+  while (static_cast<int>(a_rel.size()) < frames) {
+    const Vector3d b = normal.cross(axis_a);
+    for (int i = 1; i <= 40 && static_cast<int>(a_rel.size()) < frames; ++i) {
+      a_rel.push_back(0.3 * (axis_a * std::cos(step * i) + b * std::sin(step * i)));
+    }
+    axis_a = a_rel.back().normalized();
+    normal = axis_a.cross(normal).normalized();
+  }
+  for (int f = 0; f < frames; ++f) {
+    const Vector3d root = f < frames / 2
+                              ? Vector3d(0.01 * f, 1.0, 0.0)
+                              : Vector3d(0.01 * (frames / 2), 1.0, 0.005 * (f - frames / 2));
+    const Vector3d pa = root + a_rel[f];
+    const double t = 0.5 * std::sin(0.05 * f);
+    const Vector3d nb = Vector3d(0, 1, 1).normalized();
+    const Vector3d ub = nb.unitOrthogonal(), vb = nb.cross(ub);
+    const double db = 0.1, rb = std::sqrt(0.25 * 0.25 - db * db);
+    const Vector3d pb = pa + db * nb + rb * (ub * std::cos(t) + vb * std::sin(t));
+    const Vector3d pd = root + Vector3d(0, -0.2, 0);
+    for (const Vector3d& p : {root, pa, pb, pb, pd}) {
+      for (int k = 0; k < 3; ++k) m.positions.push_back(static_cast<float>(p[k]));
+    }
+  }
+  return m;
+}
+
+TEST(Reconstruction, SyntheticArcMotionIsNearExact) {
+  const Motion m = SyntheticArcMotion(120);
+  ReconstructionOptions opt;
+  opt.ki.tau = 0.001;
+  opt.knot_tolerance = 0.0005;
+  CompressionStats stats;
+  const CompressedMotion c = CompressMotion(m, opt, &stats);
+  EXPECT_EQ(c.intervals.size(), 3u);
+  EXPECT_EQ(c.tracked_joints, (std::vector<int>{1, 2, 3, 4}));
+  const Motion r = ReconstructMotion(c);
+  ASSERT_EQ(r.positions.size(), m.positions.size());
+  const ReconstructionError e = MeasureError(m, r, c.StoredFloats());
+  EXPECT_LT(e.mean_cm, 0.02);
+  EXPECT_LT(e.max_cm, 0.1);
+  EXPECT_GT(e.ratio, 5.0);
+  for (float x : r.positions) ASSERT_TRUE(std::isfinite(x));
+  EXPECT_EQ(stats.arcs, 12);
+  EXPECT_EQ(stats.root_knots, 3);
+  EXPECT_EQ(stats.lm_not_converged, 0);
+}
+
+TEST(Reconstruction, StoredFloatsCountsEverything) {
+  const Motion m = SyntheticArcMotion(120);
+  ReconstructionOptions opt;
+  opt.ki.tau = 0.001;
+  const CompressedMotion c = CompressMotion(m, opt);
+  size_t expect = 0;
+  for (const RootTrack& root : c.roots) expect += 4 * root.frames.size() - 2;
+  for (const KineticInterval& ki : c.intervals) {
+    expect += 1;
+    for (const ArcFeature& arc : ki.arcs) {
+      expect += arc.sphere_radius == 0 ? 1 : 4 + 2 * arc.knot_thetas.size() - 2;
+    }
+  }
+  EXPECT_EQ(c.StoredFloats(), expect);
+  EXPECT_EQ(c.RawFloats(), 120u * 5 * 3);
+}
+
+TEST(Reconstruction, ClosedLoopDoesNotAccumulateAlongTheChain) {
+  const Motion m = SyntheticArcMotion(120);
+  ReconstructionOptions opt;
+  opt.ki.tau = 0.01;
+  opt.knot_tolerance = 0.01;
+  opt.closed_loop = false;
+  const ReconstructionError open = EvaluateCompression(m, opt);
+  opt.closed_loop = true;
+  const ReconstructionError closed = EvaluateCompression(m, opt);
+  EXPECT_LE(closed.mean_cm, open.mean_cm + 1e-6);
+}
+
+TEST(Reconstruction, PaperSchemeWithoutKnotsIsFinite) {
+  const Motion m = SyntheticArcMotion(120);
+  ReconstructionOptions opt;
+  opt.store_knots = false;
+  const ReconstructionError e = EvaluateCompression(m, opt);
+  EXPECT_TRUE(std::isfinite(e.mean_cm));
+  EXPECT_GT(e.ratio, 1.0);
+}
+
+TEST(Reconstruction, KeyframeBaselineIsExactOnLinearMotion) {
+  Motion m;
+  m.skeleton.names = {"root", "a"};
+  m.skeleton.parents = {-1, 0};
+  m.skeleton.offsets.assign(2, Eigen::Vector3f::Zero());
+  m.fps = 30;
+  m.num_frames = 31;
+  for (int f = 0; f < 31; ++f) {
+    m.positions.insert(m.positions.end(), {0.01f * f, 1.0f, 0.0f, 0.01f * f, 1.5f, 0.02f * f});
+  }
+  const KeyframeResult k = KeyframeBaseline(m, 6 * 4);
+  EXPECT_EQ(k.keyframes, 4);
+  EXPECT_EQ(k.stored_floats, 24u);
+  EXPECT_LT(k.error.max_cm, 1e-4);
+  EXPECT_NEAR(k.error.ratio, 31.0 * 6 / 24, 1e-9);
+  // A budget below two frames still stores the two end frames.
+  EXPECT_EQ(KeyframeBaseline(m, 1).keyframes, 2);
+}
+
+TEST(Reconstruction, OptionsValidation) {
+  ReconstructionOptions opt;
+  EXPECT_TRUE(opt.IsValid(nullptr));
+  opt.knot_tolerance = -1;
+  std::string err;
+  EXPECT_FALSE(opt.IsValid(&err));
+}
+
+}  // namespace
+}  // namespace kinematch

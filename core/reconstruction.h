@@ -1,0 +1,137 @@
+// core/reconstruction.h: motion compression and reconstruction from kinetic
+// interval features (paper section 3), and the keyframe baseline it is
+// measured against.
+//
+// CompressMotion takes a raw Motion (every joint of the rig, global
+// positions, metres) and stores:
+//   - the root trajectory (each joint with parent -1) as Douglas-Peucker
+//     knots of its global position (linear interpolation in time);
+//   - the kinetic-interval boundaries, found on the tracks "joint minus
+//     parent" (translation-only parent frame, so |p| is the bone length);
+//   - per interval and non-root joint one arc: the plane normal (2 angles),
+//     the plane offset |c| (c = offset * n, eq. 3), the sphere radius r (R
+//     follows: sqrt(r^2 - offset^2)), and the angle theta at knot frames
+//     (linear interpolation between knots, Douglas-Peucker on theta with
+//     tolerance knot_tolerance in metres along the arc).
+//
+// Error does not accumulate down the chain: with closed_loop (default) each
+// joint's arc is fitted to "true global position minus the *reconstructed*
+// parent", joints in file order (parents first), so a joint's error is its
+// own fit error, not the sum of its ancestors' (as in DPCM coding). The
+// segmentation itself is on the true parent-relative tracks.
+//
+// Storage is counted honestly (StoredFloats): every float the decoder reads,
+// knot frame indices included (the first and last knot of an arc or of the
+// root trajectory sit at the interval ends, so they are implied), one
+// length per interval. The skeleton (names, parents, rest offsets) is
+// metadata that neither side counts; the decoder never reads its offsets.
+//
+// Thread safety: pure functions.
+
+#ifndef KINEMATCH_CORE_RECONSTRUCTION_H_
+#define KINEMATCH_CORE_RECONSTRUCTION_H_
+
+#include <cstddef>
+#include <string>
+#include <vector>
+
+#include "core/kinetic_interval.h"
+#include "core/motion.h"
+
+namespace kinematch {
+
+struct ReconstructionOptions {
+  // Segmentation (tau in metres; ki.fit_arcs and ki.knot_tolerance are
+  // ignored: arcs are refitted here). ki.refine_with_lm applies to the fits.
+  KineticIntervalOptions ki;
+  // Metres along the arc; 0 = ki.tau.
+  double knot_tolerance = 0;
+  // Metres, for the root trajectory's knots; 0 = knot_tolerance.
+  double root_tolerance = 0;
+  // Fit each joint against its reconstructed parent (no error accumulation).
+  // false: against the true parent (the paper's open-loop scheme).
+  bool closed_loop = true;
+  // Store knot angles (false: theta_start/theta_end only, uniform angular
+  // speed, the paper's features; for comparison).
+  bool store_knots = true;
+
+  bool IsValid(std::string* error) const;
+};
+
+// One stored root trajectory: global positions at knot frames.
+struct RootTrack {
+  int joint = 0;
+  std::vector<int> frames;   // increasing, first 0, last num_frames - 1
+  std::vector<float> xyz;    // frames.size() x 3, metres
+};
+
+struct CompressedMotion {
+  Skeleton skeleton;  // metadata (names, parents), not counted
+  double fps = 0;
+  int num_frames = 0;
+  std::vector<RootTrack> roots;
+  // Joint index of each track (every joint with a parent, file order).
+  std::vector<int> tracked_joints;
+  // arcs[t] belongs to tracked_joints[t]. An arc with sphere_radius == 0 is
+  // a zero-length bone (1 float). Fields that the decoder derives (u, v,
+  // center direction, R) are recomputed from the stored ones at compression,
+  // so reconstruction uses exactly what StoredFloats counts.
+  std::vector<KineticInterval> intervals;
+
+  size_t StoredFloats() const;
+  // frames x joints x 3.
+  size_t RawFloats() const {
+    return static_cast<size_t>(num_frames) * skeleton.num_joints() * 3;
+  }
+};
+
+struct CompressionStats {
+  KineticIntervalStats segmentation;  // boundaries only (no arcs fitted)
+  int arcs = 0;
+  int knots = 0;           // arc knots, endpoints included
+  int root_knots = 0;
+  int lm_refinements = 0;  // arcs refined by LM
+  int lm_not_converged = 0;
+};
+
+// REQUIRES: options.IsValid(), motion.positions.size() == frames*joints*3.
+CompressedMotion CompressMotion(const Motion& motion,
+                                const ReconstructionOptions& options,
+                                CompressionStats* stats = nullptr);
+
+// Global positions of every joint at every frame.
+Motion ReconstructMotion(const CompressedMotion& compressed);
+
+struct ReconstructionError {
+  double mean_cm = 0;  // mean over frames and joints of |x - x'|, cm
+  double max_cm = 0;
+  double ratio = 0;    // raw floats / stored floats
+};
+
+// Error of `reconstructed` against `original` (same shape), with ratio =
+// original's raw floats / stored_floats (0 if stored_floats == 0).
+ReconstructionError MeasureError(const Motion& original,
+                                 const Motion& reconstructed,
+                                 size_t stored_floats);
+
+// Compress, reconstruct, measure.
+ReconstructionError EvaluateCompression(const Motion& motion,
+                                        const ReconstructionOptions& options,
+                                        size_t* stored_floats = nullptr,
+                                        CompressionStats* stats = nullptr);
+
+struct KeyframeResult {
+  Motion motion;  // reconstructed
+  ReconstructionError error;
+  int keyframes = 0;
+  size_t stored_floats = 0;  // keyframes x joints x 3 (uniform: no indices)
+};
+
+// Plain keyframe interpolation of global positions: K = float_budget /
+// (joints * 3) key frames (at least 2, at most num_frames), uniformly
+// spaced, first and last frame included, linear interpolation between them.
+KeyframeResult KeyframeBaseline(const Motion& motion, size_t float_budget);
+
+}  // namespace kinematch
+
+#endif  // KINEMATCH_CORE_RECONSTRUCTION_H_
