@@ -1,0 +1,108 @@
+// tests/core/kernels_benchmark.cc: micro-benchmarks of the hot kernels.
+//
+// BM_Dtw / BM_Ddtw: full and banded DTW of two random-walk sequences of the
+// given length (F15-like 45 channels would be heavier; 3 channels shows the
+// recurrence itself). Counters: cells/s ("distance cells computed").
+// BM_Subsequence: a 60-frame query over the given series length.
+// BM_TreeSearch: best-first search of a 100k-point, 16-D tree, max_leaves as
+// the argument; counter: candidate points per query.
+
+#include <benchmark/benchmark.h>
+
+#include <algorithm>
+#include <random>
+#include <vector>
+
+#include "core/ddtw.h"
+#include "core/kmeans_tree.h"
+
+namespace kinematch {
+namespace {
+
+std::vector<float> Walk(int n, int d, uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<float> step(0.0f, 1.0f);
+  std::vector<float> x(static_cast<size_t>(n) * d);
+  for (int k = 0; k < d; ++k) {
+    float v = 0;
+    for (int i = 0; i < n; ++i) x[static_cast<size_t>(i) * d + k] = v += step(rng);
+  }
+  return x;
+}
+
+void RunDtw(benchmark::State& state, bool derivative, double band) {
+  const int n = static_cast<int>(state.range(0));
+  const int d = 3;
+  // Several prepared pairs, cycled, so the branch predictor cannot learn one.
+  std::vector<std::vector<float>> seqs;
+  for (uint32_t s = 0; s < 8; ++s) seqs.push_back(Walk(n, d, s));
+  DtwOptions o;
+  o.band_fraction = band;
+  DtwScratch scratch;
+  DtwStats stats;
+  size_t i = 0;
+  for (auto _ : state) {
+    const SeqView a{seqs[i % 8].data(), n, d};
+    const SeqView b{seqs[(i + 1) % 8].data(), n, d};
+    const float r = derivative
+                        ? DdtwDistance(a, b, o, &scratch, 1e30f, &stats)
+                        : DtwDistance(a, b, o, &scratch, 1e30f, &stats);
+    benchmark::DoNotOptimize(r);
+    ++i;
+  }
+  state.counters["cells/s"] = benchmark::Counter(
+      static_cast<double>(stats.cells), benchmark::Counter::kIsRate);
+}
+
+void BM_Dtw(benchmark::State& state) { RunDtw(state, false, -1); }
+void BM_DtwBand20(benchmark::State& state) { RunDtw(state, false, 0.2); }
+void BM_Ddtw(benchmark::State& state) { RunDtw(state, true, -1); }
+BENCHMARK(BM_Dtw)->Arg(500)->Arg(1000)->Arg(2000);
+BENCHMARK(BM_DtwBand20)->Arg(500)->Arg(1000)->Arg(2000);
+BENCHMARK(BM_Ddtw)->Arg(500)->Arg(1000)->Arg(2000);
+
+void BM_Subsequence(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0));
+  const std::vector<float> q = Walk(60, 3, 100);
+  const std::vector<float> s = Walk(n, 3, 101);
+  DtwScratch scratch;
+  DtwStats stats;
+  for (auto _ : state) {
+    const SubsequenceMatch m = BestSubsequence(SeqView{q.data(), 60, 3},
+                                               SeqView{s.data(), n, 3},
+                                               DtwOptions(), &scratch, 1e30f,
+                                               &stats);
+    benchmark::DoNotOptimize(m);
+  }
+  state.counters["cells/s"] = benchmark::Counter(
+      static_cast<double>(stats.cells), benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_Subsequence)->Arg(2000)->Arg(10000);
+
+void BM_TreeSearch(benchmark::State& state) {
+  const int n = 100000, d = 16;
+  static KMeansTree* tree = [] {
+    auto* t = new KMeansTree();
+    const std::vector<float> x = Walk(n, d, 7);
+    (void)t->Build(x.data(), n, d, KMeansTreeOptions(), nullptr);
+    return t;
+  }();
+  const std::vector<float> queries = Walk(256, d, 8);
+  const int max_leaves = static_cast<int>(state.range(0));
+  std::vector<TreeNeighbor> out;
+  TreeSearchStats stats;
+  size_t i = 0;
+  for (auto _ : state) {
+    tree->SearchKnn(queries.data() + (i % 256) * d, 10, max_leaves, &out, &stats);
+    benchmark::DoNotOptimize(out.data());
+    ++i;
+  }
+  state.counters["points/query"] =
+      static_cast<double>(stats.point_distances) / std::max<size_t>(1, i);
+}
+BENCHMARK(BM_TreeSearch)->Arg(1)->Arg(8)->Arg(32);
+
+}  // namespace
+}  // namespace kinematch
+
+BENCHMARK_MAIN();
