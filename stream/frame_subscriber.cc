@@ -1,0 +1,77 @@
+// stream/frame_subscriber.cc
+#include "stream/frame_subscriber.h"
+
+#include <zmq.hpp>
+
+namespace kinematch {
+
+struct FrameSubscriber::Impl {
+  zmq::context_t context{1};
+  zmq::socket_t socket{context, zmq::socket_type::sub};
+  zmq::message_t topic;
+  zmq::message_t payload;
+  zmq::message_t extra;
+  bool open = false;
+};
+
+FrameSubscriber::FrameSubscriber() : impl_(std::make_unique<Impl>()) {}
+FrameSubscriber::~FrameSubscriber() { Close(); }
+
+Status FrameSubscriber::Open(const SubscriberOptions& options) {
+  try {
+    impl_->socket.set(zmq::sockopt::rcvhwm, options.rcvhwm);
+    impl_->socket.set(zmq::sockopt::rcvtimeo, options.poll_timeout_ms);
+    impl_->socket.set(zmq::sockopt::linger, 0);
+    impl_->socket.set(zmq::sockopt::subscribe, "");
+    if (options.connect) {
+      impl_->socket.connect(options.endpoint);
+      endpoint_ = options.endpoint;
+    } else {
+      impl_->socket.bind(options.endpoint);
+      endpoint_ = impl_->socket.get(zmq::sockopt::last_endpoint);
+    }
+    impl_->open = true;
+  } catch (const zmq::error_t& e) {
+    return Status::IoError("frames endpoint " + options.endpoint + ": " +
+                           e.what());
+  }
+  return Status::Ok();
+}
+
+FrameSubscriber::Result FrameSubscriber::Receive(std::string_view* topic,
+                                                 std::string_view* payload) {
+  if (!impl_->open) return Result::kClosed;
+  try {
+    if (!impl_->socket.recv(impl_->topic, zmq::recv_flags::none)) {
+      return Result::kTimeout;  // EAGAIN: nothing within the timeout
+    }
+    if (!impl_->topic.more()) return Result::kMalformed;
+    // The rest of a multipart message is already here (atomic delivery).
+    if (!impl_->socket.recv(impl_->payload, zmq::recv_flags::dontwait)) {
+      return Result::kMalformed;
+    }
+    if (impl_->payload.more()) {
+      while (impl_->socket.recv(impl_->extra, zmq::recv_flags::dontwait) &&
+             impl_->extra.more()) {
+      }
+      return Result::kMalformed;
+    }
+  } catch (const zmq::error_t& e) {
+    if (e.num() == ETERM) return Result::kClosed;
+    return Result::kMalformed;
+  }
+  *topic = std::string_view(static_cast<const char*>(impl_->topic.data()),
+                            impl_->topic.size());
+  *payload = std::string_view(static_cast<const char*>(impl_->payload.data()),
+                              impl_->payload.size());
+  return Result::kMessage;
+}
+
+void FrameSubscriber::Close() {
+  if (impl_ && impl_->open) {
+    impl_->socket.close();
+    impl_->open = false;
+  }
+}
+
+}  // namespace kinematch

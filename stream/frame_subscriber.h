@@ -1,0 +1,58 @@
+// stream/frame_subscriber.h: the ZeroMQ SUB edge of the live service.
+//
+// Receives [topic][payload] multipart messages. It subscribes to every topic
+// (so unknown topics reach the session manager and are counted rather than
+// silently filtered) and hands out views of the last message, valid until
+// the next Receive(). zmq::error_t never leaves this class: Open() returns a
+// Status; Receive() reports a malformed multipart as kMalformed.
+//
+// Thread safety: not thread-safe; one thread owns a subscriber.
+
+#ifndef KINEMATCH_STREAM_FRAME_SUBSCRIBER_H_
+#define KINEMATCH_STREAM_FRAME_SUBSCRIBER_H_
+
+#include <memory>
+#include <string>
+#include <string_view>
+
+#include "core/status.h"
+
+namespace kinematch {
+
+struct SubscriberOptions {
+  std::string endpoint;  // e.g. tcp://127.0.0.1:5555, tcp://127.0.0.1:*
+  bool connect = false;  // connect (to an XPUB proxy) instead of bind
+  // Receive high-water mark, messages. Frames beyond it are dropped by
+  // ZeroMQ; the session manager sees them as seq gaps.
+  int rcvhwm = 100000;
+  int poll_timeout_ms = 20;  // Receive() waits at most this long
+};
+
+class FrameSubscriber {
+ public:
+  enum class Result { kMessage, kTimeout, kMalformed, kClosed };
+
+  FrameSubscriber();
+  ~FrameSubscriber();
+  FrameSubscriber(const FrameSubscriber&) = delete;
+  FrameSubscriber& operator=(const FrameSubscriber&) = delete;
+
+  Status Open(const SubscriberOptions& options);
+  // The endpoint actually bound (resolves tcp://host:* to the port chosen).
+  const std::string& endpoint() const { return endpoint_; }
+
+  // Waits up to poll_timeout_ms. kMessage: *topic, *payload view the message
+  // until the next call. kMalformed: a message that is not exactly two parts
+  // (drained and discarded).
+  Result Receive(std::string_view* topic, std::string_view* payload);
+  void Close();
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  std::string endpoint_;
+};
+
+}  // namespace kinematch
+
+#endif  // KINEMATCH_STREAM_FRAME_SUBSCRIBER_H_

@@ -1,0 +1,83 @@
+// stream/match_publisher.cc
+#include "stream/match_publisher.h"
+
+#include <chrono>
+#include <thread>
+#include <zmq.hpp>
+
+namespace kinematch {
+
+struct MatchPublisher::Impl {
+  zmq::context_t context{1};
+  zmq::socket_t socket{context, zmq::socket_type::pub};
+  bool open = false;
+};
+
+MatchPublisher::MatchPublisher() : impl_(std::make_unique<Impl>()) {}
+MatchPublisher::~MatchPublisher() { Close(); }
+
+Status MatchPublisher::Open(const PublisherOptions& options) {
+  std::lock_guard<std::mutex> lock(mu_);
+  try {
+    impl_->socket.set(zmq::sockopt::sndhwm, options.sndhwm);
+    impl_->socket.set(zmq::sockopt::linger, options.linger_ms);
+    if (options.nodrop) impl_->socket.set(zmq::sockopt::xpub_nodrop, 1);
+    if (options.connect) {
+      impl_->socket.connect(options.endpoint);
+      endpoint_ = options.endpoint;
+    } else {
+      impl_->socket.bind(options.endpoint);
+      endpoint_ = impl_->socket.get(zmq::sockopt::last_endpoint);
+    }
+    impl_->open = true;
+  } catch (const zmq::error_t& e) {
+    return Status::IoError("publish endpoint " + options.endpoint + ": " +
+                           e.what());
+  }
+  return Status::Ok();
+}
+
+bool MatchPublisher::Publish(std::string_view topic, std::string_view payload,
+                             bool block) {
+  for (;;) {
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      if (!impl_->open) {
+        dropped_.fetch_add(1);
+        return false;
+      }
+      try {
+        auto r = impl_->socket.send(zmq::const_buffer(topic.data(), topic.size()),
+                                    zmq::send_flags::sndmore |
+                                        zmq::send_flags::dontwait);
+        if (r) {
+          // The second part of a multipart message always goes once the
+          // first did (ZeroMQ queues multipart messages atomically).
+          impl_->socket.send(zmq::const_buffer(payload.data(), payload.size()),
+                             zmq::send_flags::none);
+          sent_.fetch_add(1);
+          return true;
+        }
+      } catch (const zmq::error_t&) {
+        dropped_.fetch_add(1);
+        return false;
+      }
+    }
+    if (!block || closing_.load()) {
+      dropped_.fetch_add(1);
+      return false;
+    }
+    std::this_thread::sleep_for(std::chrono::microseconds(200));
+  }
+}
+
+void MatchPublisher::Close() {
+  closing_.store(true);
+  std::lock_guard<std::mutex> lock(mu_);
+  if (impl_ && impl_->open) {
+    impl_->socket.close();
+    impl_->open = false;
+  }
+}
+
+}  // namespace kinematch

@@ -1,0 +1,288 @@
+// stream/service.cc
+#include "stream/service.h"
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+#include "adapters/wire/wire_codec.h"
+
+namespace kinematch {
+
+int64_t MonotonicMicros() {
+  return std::chrono::duration_cast<std::chrono::microseconds>(
+             std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+
+bool ServiceOptions::IsValid(std::string* error) const {
+  auto fail = [&](const char* m) {
+    if (error) *error = m;
+    return false;
+  };
+  if (frames.endpoint.empty()) return fail("frames endpoint is empty");
+  if (matches.endpoint.empty()) return fail("matches endpoint is empty");
+  if (workers < 1 || workers > 64) return fail("workers must be in [1, 64]");
+  if (!(match_rate_hz >= 0) || !std::isfinite(match_rate_hz)) {
+    return fail("match rate must be >= 0");
+  }
+  if (!(min_window_seconds >= 0)) return fail("min window must be >= 0");
+  if (!(sessions.idle_timeout_seconds > 0)) {
+    return fail("idle timeout must be > 0");
+  }
+  if (!search.IsValid(error)) return false;
+  return true;
+}
+
+void LatencyHistogram::Add(int64_t us) {
+  if (us < 0) us = 0;
+  const int64_t b = std::min<int64_t>(us / 10, kBuckets - 1);
+  ++buckets_[static_cast<size_t>(b)];
+  ++count_;
+  max_ = std::max(max_, us);
+}
+
+int64_t LatencyHistogram::Percentile(double p) const {
+  if (count_ == 0) return 0;
+  const uint64_t rank = static_cast<uint64_t>(std::ceil(p / 100.0 * count_));
+  uint64_t seen = 0;
+  for (int b = 0; b < kBuckets; ++b) {
+    seen += buckets_[b];
+    if (seen >= std::max<uint64_t>(rank, 1)) {
+      return b == kBuckets - 1 ? max_ : std::min<int64_t>((b + 1) * 10, max_);
+    }
+  }
+  return max_;
+}
+
+void LatencyHistogram::Merge(const LatencyHistogram& o) {
+  for (int b = 0; b < kBuckets; ++b) buckets_[b] += o.buckets_[b];
+  count_ += o.count_;
+  max_ = std::max(max_, o.max_);
+}
+
+Service::Service(const Database* db, const ServiceOptions& options)
+    : db_(db), options_(options) {
+  options_.sessions.analyzer.analysis = db->options();
+  options_.sessions.log = options_.log;
+  sessions_ = std::make_unique<SessionManager>(options_.sessions);
+  min_window_frames_ = std::max<int64_t>(
+      1, std::lround(options_.min_window_seconds * db->options().normalize.fps));
+  period_us_ = options_.match_rate_hz > 0
+                   ? static_cast<int64_t>(1e6 / options_.match_rate_hz)
+                   : 0;
+}
+
+Service::~Service() { Stop(); }
+
+Status Service::Start() {
+  std::string error;
+  if (!options_.IsValid(&error)) return Status::InvalidArgument(error);
+  if (!db_->has_index() && options_.search.method == SearchMethod::kTwoLevel) {
+    return Status::InvalidArgument("the database has no index");
+  }
+  Status st = subscriber_.Open(options_.frames);
+  if (!st.ok()) return st;
+  st = publisher_.Open(options_.matches);
+  if (!st.ok()) return st;
+  started_ = true;
+  for (int i = 0; i < options_.workers; ++i) {
+    workers_.emplace_back([this] { WorkerLoop(); });
+  }
+  ingest_ = std::thread([this] { IngestLoop(); });
+  if (options_.log) {
+    spdlog::info("serving: frames on {}, matches on {}, {} motions, {} workers",
+                 subscriber_.endpoint(), publisher_.endpoint(),
+                 db_->num_motions(), options_.workers);
+  }
+  return Status::Ok();
+}
+
+void Service::Stop() {
+  if (!started_) return;
+  started_ = false;
+  stop_ingest_.store(true);
+  if (ingest_.joinable()) ingest_.join();
+  {
+    std::lock_guard<std::mutex> lock(queue_mu_);
+    stop_workers_ = true;  // workers finish what is queued, then exit
+  }
+  queue_cv_.notify_all();
+  for (std::thread& t : workers_) t.join();
+  workers_.clear();
+  subscriber_.Close();
+  publisher_.Close();
+  if (options_.log) {
+    spdlog::info("stopped");
+    LogStats();
+  }
+}
+
+void Service::MaybeRequest(const std::shared_ptr<Session>& s,
+                           bool interval_closed, int64_t now_us) {
+  if (interval_closed) s->want_interval = true;
+  const bool periodic_due =
+      period_us_ > 0 && now_us - s->last_request_us >= period_us_;
+  if (!s->want_interval && !s->want_match && !periodic_due) return;
+  if (s->job.in_flight.load(std::memory_order_acquire)) {
+    if (!s->want_match) {
+      std::lock_guard<std::mutex> lock(stats_mu_);
+      ++stats_.match_coalesced;
+    }
+    s->want_match = true;
+    return;
+  }
+  MatchJob& job = s->job;
+  if (!s->analyzer->BuildWindow(&job.window,
+                                static_cast<int>(min_window_frames_))) {
+    return;  // too little yet; the next frame tries again
+  }
+  const LiveAnalyzer& a = *s->analyzer;
+  const int64_t first_src = a.SourceFrame(a.window_start());
+  job.seq = s->last_seq;
+  job.capture_time_us = s->last_capture_time_us;
+  job.window_first_seq = s->SeqOf(first_src);
+  job.window_frames =
+      static_cast<uint32_t>(std::max<int64_t>(0, a.source_frames() - first_src));
+  job.newest_recv_us = now_us;
+  job.interval_closed = s->want_interval;
+  s->want_interval = false;
+  s->want_match = false;
+  s->last_request_us = now_us;
+  job.in_flight.store(true, std::memory_order_release);
+  {
+    std::lock_guard<std::mutex> lock(queue_mu_);
+    queue_.push_back(s);
+  }
+  queue_cv_.notify_one();
+  std::lock_guard<std::mutex> lock(stats_mu_);
+  ++stats_.match_requests;
+}
+
+void Service::IngestLoop() {
+  int64_t last_idle_check = MonotonicMicros();
+  int64_t last_stats = last_idle_check;
+  const int64_t stats_us =
+      static_cast<int64_t>(options_.stats_interval_seconds * 1e6);
+  while (!stop_ingest_.load()) {
+    std::string_view topic, payload;
+    FrameSubscriber::Result r = subscriber_.Receive(&topic, &payload);
+    const int64_t now = MonotonicMicros();
+    if (r == FrameSubscriber::Result::kClosed) break;
+    if (r == FrameSubscriber::Result::kMalformed) {
+      sessions_->CountMalformed();
+    } else if (r == FrameSubscriber::Result::kMessage) {
+      IngestResult res =
+          sessions_->OnMessage(topic, payload.data(), payload.size(), now);
+      if (res.session != nullptr) {
+        // The manager's map holds the shared owner; find it without a
+        // lookup by name on the common path.
+        const auto& map = sessions_->sessions();
+        auto it = map.find(res.session->name);
+        if (it != map.end()) MaybeRequest(it->second, res.intervals_closed > 0, now);
+      }
+    }
+    if (now - last_idle_check >= 200000) {
+      last_idle_check = now;
+      sessions_->DropIdle(now);
+      // Serve coalesced requests of sessions that went quiet.
+      for (const auto& kv : sessions_->sessions()) {
+        if (kv.second->want_match || kv.second->want_interval) {
+          MaybeRequest(kv.second, false, now);
+        }
+      }
+    }
+    {
+      std::lock_guard<std::mutex> lock(stats_mu_);
+      stats_.ingest = sessions_->counters();
+      stats_.sessions_active = sessions_->num_sessions();
+    }
+    if (stats_us > 0 && now - last_stats >= stats_us && options_.log) {
+      last_stats = now;
+      LogStats();
+    }
+  }
+}
+
+void Service::WorkerLoop() {
+  WireEncoder encoder;
+  MatchSetData set;
+  SearchStats search_stats;
+  std::string topic;
+  for (;;) {
+    std::shared_ptr<Session> s;
+    {
+      std::unique_lock<std::mutex> lock(queue_mu_);
+      queue_cv_.wait(lock, [&] { return stop_workers_ || !queue_.empty(); });
+      if (queue_.empty()) return;  // stop_workers_ and drained
+      s = std::move(queue_.front());
+      queue_.pop_front();
+    }
+    MatchJob& job = s->job;
+    const int64_t t0 = MonotonicMicros();
+    std::vector<Hit> hits = db_->Search(job.window, options_.search, &search_stats);
+    const int64_t t1 = MonotonicMicros();
+    set.session = s->name;
+    set.seq = job.seq;
+    set.capture_time_us = job.capture_time_us;
+    set.window_first_seq = job.window_first_seq;
+    set.window_frames = job.window_frames;
+    set.reason = job.interval_closed ? wire::MatchReason::IntervalClosed
+                                     : wire::MatchReason::Periodic;
+    set.matches.resize(hits.size());
+    for (size_t i = 0; i < hits.size(); ++i) {
+      const Hit& h = hits[i];
+      set.matches[i].motion = db_->info(h.motion).name;
+      set.matches[i].start_frame = static_cast<uint32_t>(std::max(0, h.start_frame));
+      set.matches[i].end_frame = static_cast<uint32_t>(std::max(0, h.end_frame));
+      set.matches[i].distance = h.distance;
+    }
+    const int64_t newest = job.newest_recv_us;
+    job.in_flight.store(false, std::memory_order_release);
+    std::string_view bytes = encoder.EncodeMatchSet(set);
+    topic.assign(kMatchTopicPrefix.data(), kMatchTopicPrefix.size());
+    topic += set.session;
+    const bool ok = publisher_.Publish(topic, bytes);
+    const int64_t t2 = MonotonicMicros();
+    std::lock_guard<std::mutex> lock(stats_mu_);
+    if (ok) {
+      ++stats_.matches_published;
+      stats_.latency.Add(t2 - newest);
+    } else {
+      ++stats_.matches_dropped;
+    }
+    stats_.search_time.Add(t1 - t0);
+  }
+}
+
+ServiceStats Service::Snapshot() const {
+  std::lock_guard<std::mutex> lock(stats_mu_);
+  return stats_;
+}
+
+void Service::LogStats() const {
+  ServiceStats s = Snapshot();
+  std::string drops;
+  for (int r = 0; r < static_cast<int>(DropReason::kCount); ++r) {
+    if (s.ingest.drops[r] == 0) continue;
+    drops += fmt::format(" {}={}", DropReasonName(static_cast<DropReason>(r)),
+                         s.ingest.drops[r]);
+  }
+  spdlog::info(
+      "stats: messages={} accepted={} dropped={}{}{} seq_gap_frames={} "
+      "sessions={} (created={} reset={} expired={}) intervals={} "
+      "match_requests={} coalesced={} published={} publish_drops={} "
+      "latency_us p50={} p99={} max={} search_us p50={} p99={}",
+      s.ingest.messages, s.ingest.frames_accepted, s.ingest.dropped_total(),
+      drops.empty() ? "" : " [", drops.empty() ? "" : drops + " ]",
+      s.ingest.seq_gap_frames, s.sessions_active, s.ingest.sessions_created,
+      s.ingest.sessions_reset, s.ingest.sessions_expired,
+      s.ingest.intervals_closed, s.match_requests, s.match_coalesced,
+      s.matches_published, s.matches_dropped, s.latency.Percentile(50),
+      s.latency.Percentile(99), s.latency.max(), s.search_time.Percentile(50),
+      s.search_time.Percentile(99));
+}
+
+}  // namespace kinematch

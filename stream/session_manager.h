@@ -1,0 +1,156 @@
+// stream/session_manager.h: live sessions, keyed by name, and validation of
+// every incoming frame.
+//
+// A plain object (no socket): OnMessage() takes one received [topic][payload]
+// and either feeds the frame to its session's LiveAnalyzer or drops it with a
+// reason. Each session has its own skeleton, joint map (adapters/joint_map.h
+// MapToBody, as offline), frame rate and analyser. A frame carrying a
+// different skeleton (or rate) than its session's starts that session afresh
+// (other sessions carry on); sessions quiet for idle_timeout are dropped by
+// DropIdle().
+//
+// Bad input never stops the service: each class below is counted, logged at
+// most once per second per class (with the number suppressed), and dropped.
+//
+// Thread safety: not thread-safe; the ingest thread owns the manager. A
+// Session's `job` block is shared with match workers through `in_flight`
+// (see stream/service.h).
+
+#ifndef KINEMATCH_STREAM_SESSION_MANAGER_H_
+#define KINEMATCH_STREAM_SESSION_MANAGER_H_
+
+#include <array>
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <string_view>
+#include <unordered_map>
+#include <vector>
+
+#include "core/database.h"
+#include "core/live_analyzer.h"
+#include "core/motion.h"
+#include "core/status.h"
+
+namespace kinematch {
+
+enum class DropReason : int {
+  kUndecodable = 0,     // FlatBuffers verification failed / wrong identifier
+  kMalformedMessage,    // not exactly [topic][payload]
+  kUnknownTopic,        // not "frame.<session>"
+  kSessionMismatch,     // Frame.session differs from the topic's session
+  kNoSkeleton,          // first frame of a session without a skeleton
+  kBadSkeleton,         // skeleton names/parents inconsistent
+  kUnmappableSkeleton,  // MapToBody failed (unsupported rig)
+  kBadFps,              // fps not finite and > 0
+  kWrongPositionCount,  // positions != 3 x joints
+  kNonFinite,           // NaN or infinity in positions
+  kSeqBackwards,        // seq <= the session's last seq
+  kTooManySessions,     // max_sessions reached
+  kCount
+};
+const char* DropReasonName(DropReason reason);
+
+struct SessionManagerOptions {
+  LiveAnalyzerOptions analyzer;
+  double idle_timeout_seconds = 10.0;
+  int max_sessions = 1024;
+  bool log = true;  // rate-limited spdlog warnings for drops
+};
+
+// What a match worker needs; written by the ingest thread while !in_flight,
+// read by one worker while in_flight.
+struct MatchJob {
+  AnalyzedMotion window;
+  uint64_t seq = 0;               // newest frame
+  uint64_t capture_time_us = 0;   // of the newest frame
+  uint64_t window_first_seq = 0;
+  uint32_t window_frames = 0;     // source frames
+  int64_t newest_recv_us = 0;     // service clock when the newest arrived
+  bool interval_closed = false;
+  std::atomic<bool> in_flight{false};
+};
+
+struct Session {
+  std::string name;
+  Skeleton skeleton;
+  std::vector<int> mapping;  // body joint -> skeleton joint
+  float fps = 0;
+  std::unique_ptr<LiveAnalyzer> analyzer;
+  uint64_t last_seq = 0;
+  uint64_t last_capture_time_us = 0;
+  int64_t last_seen_us = 0;
+  int64_t last_request_us = 0;  // last match request (service)
+  bool want_match = false;      // a request waits for the job to free up
+  bool want_interval = false;
+  std::vector<uint64_t> seq_ring;  // source frame index -> seq
+  std::vector<float> body;         // scratch: kBodyJointCount x 3
+  MatchJob job;
+
+  // Seq of source frame `index` (clamped to what the ring still holds).
+  uint64_t SeqOf(int64_t index) const;
+};
+
+struct SessionCounters {
+  uint64_t messages = 0;
+  uint64_t frames_accepted = 0;
+  std::array<uint64_t, static_cast<int>(DropReason::kCount)> drops{};
+  uint64_t seq_gap_frames = 0;  // frames missing between accepted seqs
+  uint64_t sessions_created = 0;
+  uint64_t sessions_reset = 0;  // skeleton or rate changed
+  uint64_t sessions_expired = 0;
+  uint64_t intervals_closed = 0;
+  uint64_t dropped_total() const;
+};
+
+struct IngestResult {
+  Session* session = nullptr;  // null when dropped
+  int intervals_closed = 0;
+  DropReason reason = DropReason::kCount;
+};
+
+class SessionManager {
+ public:
+  explicit SessionManager(const SessionManagerOptions& options);
+  SessionManager(const SessionManager&) = delete;
+  SessionManager& operator=(const SessionManager&) = delete;
+
+  // One received message. now_us: the service's clock.
+  IngestResult OnMessage(std::string_view topic, const void* data, size_t size,
+                         int64_t now_us);
+  // Counts (and logs) a message the subscriber could not split.
+  void CountMalformed();
+  // Drops sessions not seen for idle_timeout; returns how many.
+  int DropIdle(int64_t now_us);
+
+  size_t num_sessions() const { return sessions_.size(); }
+  // Shared so an in-flight match job keeps a dropped/reset session alive.
+  std::shared_ptr<Session> Find(const std::string& name) const;
+  const std::unordered_map<std::string, std::shared_ptr<Session>>& sessions()
+      const {
+    return sessions_;
+  }
+  const SessionCounters& counters() const { return counters_; }
+
+ private:
+  IngestResult Drop(DropReason reason, const Status& why);
+  Status NewSession(const std::string& name, const Skeleton& skeleton,
+                    float fps, std::shared_ptr<Session>* out);
+
+  const SessionManagerOptions options_;
+  std::unordered_map<std::string, std::shared_ptr<Session>> sessions_;
+  SessionCounters counters_;
+  std::string key_;     // scratch: session name
+  Skeleton skeleton_;   // scratch: decoded skeleton
+  struct LogLimit {
+    int64_t last_us = -1;
+    uint64_t suppressed = 0;
+  };
+  std::array<LogLimit, static_cast<int>(DropReason::kCount)> log_limits_{};
+  int64_t now_us_ = 0;
+};
+
+}  // namespace kinematch
+
+#endif  // KINEMATCH_STREAM_SESSION_MANAGER_H_
