@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cassert>
 #include <cmath>
+#include <limits>
 
 namespace kinematch {
 
@@ -91,19 +92,30 @@ size_t ArcFloats(const ArcFeature& arc) {
   return 4 + k + (k >= 2 ? k - 2 : 0);
 }
 
-void EvaluateRoot(const RootTrack& root, int num_joints, float* out) {
-  const size_t k = root.frames.size();
-  for (size_t i = 0; i + 1 < k || (k == 1 && i == 0); ++i) {
-    const int a = root.frames[i];
-    const int b = k == 1 ? a : root.frames[i + 1];
-    const float* xa = &root.xyz[3 * i];
-    const float* xb = k == 1 ? xa : &root.xyz[3 * (i + 1)];
-    for (int f = (i == 0 ? a : a + 1); f <= b; ++f) {
-      const float w = b > a ? static_cast<float>(f - a) / (b - a) : 0.0f;
-      float* p = out + (static_cast<size_t>(f) * num_joints + root.joint) * 3;
-      for (int d = 0; d < 3; ++d) p[d] = xa[d] + w * (xb[d] - xa[d]);
+// Writes a free track's joint: linear interpolation between its knots, plus
+// the reconstructed parent (if any).
+void EvaluateFree(const FreeTrack& track, int parent, int num_joints, float* out) {
+  const size_t k = track.frames.size();
+  if (k == 0) return;
+  auto write = [&](int f, const float* xa, const float* xb, float w) {
+    float* p = out + (static_cast<size_t>(f) * num_joints + track.joint) * 3;
+    const float* pp = parent >= 0 ? out + (static_cast<size_t>(f) * num_joints + parent) * 3
+                                  : nullptr;
+    for (int d = 0; d < 3; ++d) {
+      p[d] = xa[d] + w * (xb[d] - xa[d]) + (pp != nullptr ? pp[d] : 0.0f);
     }
-    if (k == 1) break;
+  };
+  if (k == 1) {
+    write(track.frames[0], &track.xyz[0], &track.xyz[0], 0.0f);
+    return;
+  }
+  for (size_t i = 0; i + 1 < k; ++i) {
+    const int a = track.frames[i];
+    const int b = track.frames[i + 1];
+    for (int f = (i == 0 ? a : a + 1); f <= b; ++f) {
+      write(f, &track.xyz[3 * i], &track.xyz[3 * (i + 1)],
+            b > a ? static_cast<float>(f - a) / (b - a) : 0.0f);
+    }
   }
 }
 
@@ -137,7 +149,7 @@ bool ReconstructionOptions::IsValid(std::string* error) const {
 
 size_t CompressedMotion::StoredFloats() const {
   size_t total = 0;
-  for (const RootTrack& r : roots) {
+  for (const FreeTrack& r : free_tracks) {
     const size_t k = r.frames.size();
     total += 3 * k + (k >= 2 ? k - 2 : 0);
   }
@@ -164,10 +176,22 @@ CompressedMotion CompressMotion(const Motion& motion,
   const double root_tol = options.root_tolerance > 0 ? options.root_tolerance : knot_tol;
   const std::vector<int>& parents = motion.skeleton.parents;
 
-  // Open-loop tracks (joint minus true parent) for the boundaries.
+  // Joints with a parent and a constant bone length are arc tracks; roots
+  // and joints whose distance to the parent varies (e.g. a BVH Hips under a
+  // static root) are free tracks.
+  std::vector<char> is_free(num_joints, 1);
   for (int j = 0; j < num_joints; ++j) {
-    if (parents[j] >= 0) out.tracked_joints.push_back(j);
+    if (parents[j] < 0) continue;
+    float lo = std::numeric_limits<float>::infinity(), hi = 0;
+    for (int f = 0; f < num_frames; ++f) {
+      const float len = (motion.joint(f, j) - motion.joint(f, parents[j])).norm();
+      lo = std::min(lo, len);
+      hi = std::max(hi, len);
+    }
+    is_free[j] = num_frames > 0 && hi - lo > options.rigid_tolerance;
+    if (!is_free[j]) out.tracked_joints.push_back(j);
   }
+  // Boundaries from the open-loop tracks (joint minus true parent).
   const int num_tracks = static_cast<int>(out.tracked_joints.size());
   std::vector<float> tracks(static_cast<size_t>(num_frames) * num_tracks * 3);
   for (int f = 0; f < num_frames; ++f) {
@@ -182,42 +206,43 @@ CompressedMotion CompressMotion(const Motion& motion,
   ki.fit_arcs = false;
   out.intervals = SegmentKineticIntervals(tracks.data(), num_frames, num_tracks, ki,
                                           &local_stats.segmentation);
+  for (KineticInterval& interval : out.intervals) interval.arcs.resize(num_tracks);
 
-  // Root trajectories.
+  // Joint by joint, parents first (parents[j] < j), each against the
+  // reconstructed (closed loop) or true (open loop) parent.
   std::vector<float> rebuilt(static_cast<size_t>(num_frames) * num_joints * 3, 0.0f);
-  for (int j = 0; j < num_joints; ++j) {
-    if (parents[j] >= 0) continue;
-    RootTrack root;
-    root.joint = j;
-    TimeSeriesKnots(motion.positions.data() + 3 * j, num_frames, 3 * num_joints, 3, root_tol,
-                    &root.frames);
-    for (int f : root.frames) {
-      const float* p = motion.frame(f) + 3 * j;
-      root.xyz.insert(root.xyz.end(), p, p + 3);
-    }
-    EvaluateRoot(root, num_joints, rebuilt.data());
-    local_stats.root_knots += static_cast<int>(root.frames.size());
-    out.roots.push_back(std::move(root));
-  }
-
-  // Arcs, parents first, each against the reconstructed (closed loop) or
-  // true (open loop) parent.
   std::vector<float> q;
-  for (KineticInterval& interval : out.intervals) {
-    const int len = interval.length();
-    q.resize(static_cast<size_t>(len) * 3);
-    interval.arcs.resize(num_tracks);
-    for (int k = 0; k < num_tracks; ++k) {
-      const int j = out.tracked_joints[k];
-      const int parent = parents[j];
-      for (int i = 0; i < len; ++i) {
-        const size_t f = static_cast<size_t>(interval.start + i);
-        const float* x = motion.positions.data() + f * num_joints * 3;
-        const float* px = options.closed_loop ? rebuilt.data() + f * num_joints * 3 : x;
-        for (int d = 0; d < 3; ++d) q[3 * i + d] = x[3 * j + d] - px[3 * parent + d];
+  int track = 0;
+  for (int j = 0; j < num_joints; ++j) {
+    const int parent = parents[j];
+    auto target = [&](int f, float* dst) {
+      const float* x = motion.frame(f);
+      const float* px = options.closed_loop
+                            ? rebuilt.data() + static_cast<size_t>(f) * num_joints * 3
+                            : x;
+      for (int d = 0; d < 3; ++d) dst[d] = x[3 * j + d] - (parent >= 0 ? px[3 * parent + d] : 0.0f);
+    };
+    if (is_free[j]) {
+      FreeTrack free_track;
+      free_track.joint = j;
+      q.resize(static_cast<size_t>(num_frames) * 3);
+      for (int f = 0; f < num_frames; ++f) target(f, &q[3 * static_cast<size_t>(f)]);
+      TimeSeriesKnots(q.data(), num_frames, 3, 3, root_tol, &free_track.frames);
+      for (int f : free_track.frames) {
+        free_track.xyz.insert(free_track.xyz.end(), &q[3 * static_cast<size_t>(f)],
+                              &q[3 * static_cast<size_t>(f)] + 3);
       }
+      EvaluateFree(free_track, parent, num_joints, rebuilt.data());
+      local_stats.root_knots += static_cast<int>(free_track.frames.size());
+      out.free_tracks.push_back(std::move(free_track));
+      continue;
+    }
+    for (KineticInterval& interval : out.intervals) {
+      const int len = interval.length();
+      q.resize(static_cast<size_t>(len) * 3);
+      for (int i = 0; i < len; ++i) target(interval.start + i, &q[3 * static_cast<size_t>(i)]);
       bool converged = true;
-      ArcFeature& arc = interval.arcs[k];
+      ArcFeature& arc = interval.arcs[track];
       arc = FitArc(q.data(), len, 3, options.ki.refine_with_lm, &converged,
                    options.store_knots ? knot_tol : -1.0);
       if (options.ki.refine_with_lm && len >= 3) {
@@ -229,6 +254,7 @@ CompressedMotion CompressMotion(const Motion& motion,
       local_stats.knots += static_cast<int>(arc.knot_thetas.size());
       EvaluateArc(arc, interval, j, parent, num_joints, rebuilt.data());
     }
+    ++track;
   }
   if (stats != nullptr) *stats = local_stats;
   return out;
@@ -241,14 +267,23 @@ Motion ReconstructMotion(const CompressedMotion& compressed) {
   m.num_frames = compressed.num_frames;
   const int num_joints = m.num_joints();
   m.positions.assign(static_cast<size_t>(m.num_frames) * num_joints * 3, 0.0f);
-  for (const RootTrack& root : compressed.roots) {
-    EvaluateRoot(root, num_joints, m.positions.data());
+  // Same order as CompressMotion: joint by joint, parents first.
+  std::vector<int> free_of(num_joints, -1), track_of(num_joints, -1);
+  for (size_t i = 0; i < compressed.free_tracks.size(); ++i) {
+    free_of[compressed.free_tracks[i].joint] = static_cast<int>(i);
   }
-  for (const KineticInterval& interval : compressed.intervals) {
-    for (size_t k = 0; k < interval.arcs.size(); ++k) {
-      const int j = compressed.tracked_joints[k];
-      EvaluateArc(interval.arcs[k], interval, j, m.skeleton.parents[j], num_joints,
-                  m.positions.data());
+  for (size_t k = 0; k < compressed.tracked_joints.size(); ++k) {
+    track_of[compressed.tracked_joints[k]] = static_cast<int>(k);
+  }
+  for (int j = 0; j < num_joints; ++j) {
+    const int parent = m.skeleton.parents[j];
+    if (free_of[j] >= 0) {
+      EvaluateFree(compressed.free_tracks[free_of[j]], parent, num_joints, m.positions.data());
+    } else if (track_of[j] >= 0) {
+      for (const KineticInterval& interval : compressed.intervals) {
+        EvaluateArc(interval.arcs[track_of[j]], interval, j, parent, num_joints,
+                    m.positions.data());
+      }
     }
   }
   return m;

@@ -4,8 +4,10 @@
 //
 // CompressMotion takes a raw Motion (every joint of the rig, global
 // positions, metres) and stores:
-//   - the root trajectory (each joint with parent -1) as Douglas-Peucker
-//     knots of its global position (linear interpolation in time);
+//   - free tracks: each root (parent -1), and each joint whose distance to
+//     its parent is not constant (a BVH Hips under a static root), as
+//     Douglas-Peucker knots of its position (global, or minus the
+//     reconstructed parent), linear interpolation in time;
 //   - the kinetic-interval boundaries, found on the tracks "joint minus
 //     parent" (translation-only parent frame, so |p| is the bone length);
 //   - per interval and non-root joint one arc: the plane normal (2 angles),
@@ -46,8 +48,12 @@ struct ReconstructionOptions {
   KineticIntervalOptions ki;
   // Metres along the arc; 0 = ki.tau.
   double knot_tolerance = 0;
-  // Metres, for the root trajectory's knots; 0 = knot_tolerance.
+  // Metres, for the knots of free tracks (roots, non-rigid joints); 0 =
+  // knot_tolerance.
   double root_tolerance = 0;
+  // Metres: a joint whose distance to its parent varies by more than this
+  // over the motion is not on a sphere and becomes a free track.
+  double rigid_tolerance = 0.002;
   // Fit each joint against its reconstructed parent (no error accumulation).
   // false: against the true parent (the paper's open-loop scheme).
   bool closed_loop = true;
@@ -58,8 +64,11 @@ struct ReconstructionOptions {
   bool IsValid(std::string* error) const;
 };
 
-// One stored root trajectory: global positions at knot frames.
-struct RootTrack {
+// A joint stored as a trajectory rather than arcs: a root (global
+// position) or a joint whose distance to its parent is not constant (its
+// position minus the reconstructed parent). Douglas-Peucker knots, linear
+// interpolation in time.
+struct FreeTrack {
   int joint = 0;
   std::vector<int> frames;   // increasing, first 0, last num_frames - 1
   std::vector<float> xyz;    // frames.size() x 3, metres
@@ -69,8 +78,9 @@ struct CompressedMotion {
   Skeleton skeleton;  // metadata (names, parents), not counted
   double fps = 0;
   int num_frames = 0;
-  std::vector<RootTrack> roots;
-  // Joint index of each track (every joint with a parent, file order).
+  std::vector<FreeTrack> free_tracks;
+  // Joint index of each arc track (joints with a parent and a constant bone
+  // length, file order).
   std::vector<int> tracked_joints;
   // arcs[t] belongs to tracked_joints[t]. An arc with sphere_radius == 0 is
   // a zero-length bone (1 float). Fields that the decoder derives (u, v,
@@ -89,7 +99,7 @@ struct CompressionStats {
   KineticIntervalStats segmentation;  // boundaries only (no arcs fitted)
   int arcs = 0;
   int knots = 0;           // arc knots, endpoints included
-  int root_knots = 0;
+  int root_knots = 0;      // knots of free tracks
   int lm_refinements = 0;  // arcs refined by LM
   int lm_not_converged = 0;
 };

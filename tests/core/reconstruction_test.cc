@@ -78,7 +78,7 @@ TEST(Reconstruction, StoredFloatsCountsEverything) {
   opt.ki.tau = 0.001;
   const CompressedMotion c = CompressMotion(m, opt);
   size_t expect = 0;
-  for (const RootTrack& root : c.roots) expect += 4 * root.frames.size() - 2;
+  for (const FreeTrack& root : c.free_tracks) expect += 4 * root.frames.size() - 2;
   for (const KineticInterval& ki : c.intervals) {
     expect += 1;
     for (const ArcFeature& arc : ki.arcs) {
