@@ -10,3 +10,8 @@ kinematch_test(core_test
     two_level_matcher_test.cc
     database_test.cc
   LIBS kinematch::core)
+
+# The live analyser against the batch one on real files (needs the readers).
+kinematch_test(core_live_test
+  SOURCES live_analyzer_test.cc
+  LIBS kinematch::core kinematch::adapters)
