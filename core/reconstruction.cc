@@ -140,8 +140,11 @@ void EvaluateArc(const ArcFeature& arc, const KineticInterval& interval, int joi
 bool ReconstructionOptions::IsValid(std::string* error) const {
   if (!ki.IsValid(error)) return false;
   if (!(knot_tolerance >= 0) || !(root_tolerance >= 0) || !std::isfinite(knot_tolerance) ||
-      !std::isfinite(root_tolerance)) {
-    if (error != nullptr) *error = "knot_tolerance and root_tolerance must be >= 0";
+      !std::isfinite(root_tolerance) || !(rigid_tolerance >= 0) ||
+      !std::isfinite(rigid_tolerance)) {
+    if (error != nullptr) {
+      *error = "knot_tolerance, root_tolerance and rigid_tolerance must be finite and >= 0";
+    }
     return false;
   }
   return true;

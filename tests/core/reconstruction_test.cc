@@ -4,7 +4,12 @@
 
 #include <Eigen/Geometry>
 #include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <string>
 #include <vector>
+
+#include "tests/test_data.h"
 
 namespace kinematch {
 namespace {
@@ -129,12 +134,71 @@ TEST(Reconstruction, KeyframeBaselineIsExactOnLinearMotion) {
   EXPECT_EQ(KeyframeBaseline(m, 1).keyframes, 2);
 }
 
+TEST(Reconstruction, NonRigidJointBecomesAFreeTrack) {
+  // A static root with a "hips" child that translates (its distance to the
+  // root varies, as in Bandai's BVH), and a rigid child of the hips.
+  Motion m;
+  m.skeleton.names = {"root", "hips", "spine"};
+  m.skeleton.parents = {-1, 0, 1};
+  m.skeleton.offsets.assign(3, Eigen::Vector3f::Zero());
+  m.fps = 30;
+  m.num_frames = 60;
+  for (int f = 0; f < 60; ++f) {
+    const float x = -1.0f + 0.04f * f;
+    m.positions.insert(m.positions.end(),
+                       {0, 0, 0, x, 0.9f, 0, x + 0.2f * std::sin(0.05f * f), 0.9f,
+                        0.2f * std::cos(0.05f * f)});
+  }
+  ReconstructionOptions opt;
+  opt.ki.tau = 0.002;
+  const CompressedMotion c = CompressMotion(m, opt);
+  EXPECT_EQ(c.free_tracks.size(), 2u);  // root and hips
+  EXPECT_EQ(c.tracked_joints, (std::vector<int>{2}));
+  const ReconstructionError e = MeasureError(m, ReconstructMotion(c), c.StoredFloats());
+  EXPECT_LT(e.max_cm, 0.3);
+}
+
 TEST(Reconstruction, OptionsValidation) {
   ReconstructionOptions opt;
   EXPECT_TRUE(opt.IsValid(nullptr));
   opt.knot_tolerance = -1;
   std::string err;
   EXPECT_FALSE(opt.IsValid(&err));
+}
+
+// Value of "key": in a one-line JSON object, or NaN.
+double JsonNumber(const std::string& json, const std::string& key) {
+  const size_t at = json.find("\"" + key + "\":");
+  if (at == std::string::npos) return std::nan("");
+  return std::strtod(json.c_str() + at + key.size() + 3, nullptr);
+}
+
+// Real data, through the CLI (core_test links kinematch::core only, so the
+// AMC reader is reached through the built `kinematch` binary; skipped when
+// that binary or the data is absent). Measured: mean 0.758 cm, max 5.76 cm,
+// ratio 28.5; keyframes at the same budget 1.45 cm (tau 1 cm).
+TEST(Reconstruction, RealHdm05FileBeatsKeyframesAtEqualBudget) {
+  const std::string amc =
+      testing::DataPath("hdm05/train/1/HDM_bd_depositFloorR_001_120.amc");
+  const std::string bin = testing::KinematchBinary();
+  if (!std::ifstream(amc).good() || !std::ifstream(bin).good()) {
+    GTEST_SKIP() << "needs " << amc << " and " << bin;
+  }
+  const std::string cmd = "'" + bin + "' reconstruct '" + amc + "' --tau 1 --json";
+  FILE* pipe = popen(cmd.c_str(), "r");
+  ASSERT_NE(pipe, nullptr);
+  std::string out;
+  char buf[512];
+  while (std::fgets(buf, sizeof(buf), pipe) != nullptr) out += buf;
+  ASSERT_EQ(pclose(pipe), 0) << out;
+  const double mean = JsonNumber(out, "mean_cm"), max = JsonNumber(out, "max_cm");
+  const double ratio = JsonNumber(out, "ratio");
+  const double keyframe = JsonNumber(out, "keyframe_mean_cm");
+  EXPECT_LT(mean, 1.0) << out;
+  EXPECT_LT(max, 10.0) << out;
+  EXPECT_GT(ratio, 20.0) << out;
+  EXPECT_LT(mean, 0.8 * keyframe) << out;
+  EXPECT_EQ(JsonNumber(out, "lm_not_converged"), 0) << out;
 }
 
 }  // namespace
