@@ -132,7 +132,8 @@ class AsfParser {
       }
       const int count = n;
       if (tokens[0][0] == ':') {
-        if (bone != nullptr) return Error("bone " + bone->name + " has no 'end'");
+        if (bone != nullptr)
+          return Error("bone " + bone->name + " has no 'end'");
         section = Lower(tokens[0]);
         if (section == ":root") saw_root = true;
         if (section == ":bonedata") saw_bonedata = true;
@@ -165,8 +166,9 @@ class AsfParser {
     }
     if (!saw_root || !saw_bonedata || !saw_hierarchy) {
       return Error(std::string("missing section ") +
-                   (!saw_root ? ":root" : !saw_bonedata ? ":bonedata"
-                                                        : ":hierarchy") +
+                   (!saw_root       ? ":root"
+                    : !saw_bonedata ? ":bonedata"
+                                    : ":hierarchy") +
                    " (truncated or not an ASF file?)");
     }
     if (in_hierarchy_block) {
@@ -174,8 +176,8 @@ class AsfParser {
     }
     for (const AsfBone& b : skeleton_->bones) {
       if (b.parent == -2) {
-        return scanner_.ErrorAtLine(
-            b.line, "bone " + b.name + " is not in :hierarchy");
+        return scanner_.ErrorAtLine(b.line,
+                                    "bone " + b.name + " is not in :hierarchy");
       }
     }
     return Status::Ok();
@@ -229,8 +231,9 @@ class AsfParser {
   Status ParseRoot(const std::string_view* t, int n) {
     const std::string key = Lower(t[0]);
     if (key == "order") {
-      if (n != 7) return Error("root order needs 6 channels, got " +
-                               std::to_string(n - 1));
+      if (n != 7)
+        return Error("root order needs 6 channels, got " +
+                     std::to_string(n - 1));
       bool used[6] = {false, false, false, false, false, false};
       for (int i = 0; i < 6; ++i) {
         const std::string c = Lower(t[i + 1]);
@@ -299,8 +302,8 @@ class AsfParser {
     } else if (key == "direction") {
       if (n != 4) return Error("direction needs 3 numbers");
       for (int k = 0; k < 3; ++k) {
-        Status s = Number(t[k + 1], "direction of bone " + b.name,
-                          &b.direction[k]);
+        Status s =
+            Number(t[k + 1], "direction of bone " + b.name, &b.direction[k]);
         if (!s.ok()) return s;
       }
       const double norm = b.direction.norm();
@@ -314,13 +317,13 @@ class AsfParser {
     } else if (key == "axis") {
       if (n != 5) return Error("axis needs 3 angles and an order such as XYZ");
       for (int k = 0; k < 3; ++k) {
-        Status s = Number(t[k + 1], "axis of bone " + b.name,
-                          &b.axis_angles[k]);
+        Status s =
+            Number(t[k + 1], "axis of bone " + b.name, &b.axis_angles[k]);
         if (!s.ok()) return s;
       }
       if (!ParseAxisOrder(t[4], b.axis_order)) {
-        return Error("axis order of bone " + b.name + " must be like XYZ, got '" +
-                     std::string(t[4]) + "'");
+        return Error("axis order of bone " + b.name +
+                     " must be like XYZ, got '" + std::string(t[4]) + "'");
       }
     } else if (key == "dof") {
       b.dofs.clear();
@@ -496,8 +499,8 @@ StatusOr<Motion> ParseAsfAmc(std::string_view asf, std::string_view amc,
     if (num_frames == 0) return Status::Ok();
     if (!seen[num_bones]) {
       return amc_scanner.ErrorAtLine(
-          frame_line, "frame " + std::to_string(last_frame_number) +
-                          " has no root line");
+          frame_line,
+          "frame " + std::to_string(last_frame_number) + " has no root line");
     }
     for (int b = 0; b < num_bones; ++b) {
       if (!seen[b] && !sk.bones[b].dofs.empty()) {
@@ -539,9 +542,8 @@ StatusOr<Motion> ParseAsfAmc(std::string_view asf, std::string_view amc,
                                  std::to_string(last_frame_number));
       }
       if (num_frames >= options.max_frames) {
-        return amc_scanner.Error("more than " +
-                                 std::to_string(options.max_frames) +
-                                 " frames");
+        return amc_scanner.Error(
+            "more than " + std::to_string(options.max_frames) + " frames");
       }
       last_frame_number = number;
       frame_line = amc_scanner.line();
@@ -591,9 +593,8 @@ StatusOr<Motion> ParseAsfAmc(std::string_view asf, std::string_view amc,
                   static_cast<size_t>(num_frames - 1) * num_values + first_slot;
     for (int i = 0; i < count; ++i) {
       if (!ParseStrictDouble(tokens[i + 1], &out[i], &problem)) {
-        return amc_scanner.Error("bone " + std::string(bone_name) +
-                                 ", value " + std::to_string(i + 1) + ": " +
-                                 problem);
+        return amc_scanner.Error("bone " + std::string(bone_name) + ", value " +
+                                 std::to_string(i + 1) + ": " + problem);
       }
     }
   }
@@ -653,8 +654,8 @@ StatusOr<Motion> ParseAsfAmc(std::string_view asf, std::string_view amc,
     const Eigen::Matrix3d root_global =
         root_c * ComposeApplied(rotation_order, root_radians) * root_c_inv;
     const Eigen::Vector3d root_position = translation * scale;
-    float* out = motion.positions.data() +
-                 static_cast<size_t>(f) * num_joints * 3;
+    float* out =
+        motion.positions.data() + static_cast<size_t>(f) * num_joints * 3;
     out[0] = static_cast<float>(root_position.x());
     out[1] = static_cast<float>(root_position.y());
     out[2] = static_cast<float>(root_position.z());
@@ -683,7 +684,8 @@ StatusOr<Motion> ParseAsfAmc(std::string_view asf, std::string_view amc,
 StatusOr<std::string> FindAsfForAmc(const std::string& amc_path) {
   namespace fs = std::filesystem;
   const fs::path amc(amc_path);
-  const fs::path dir = amc.has_parent_path() ? amc.parent_path() : fs::path(".");
+  const fs::path dir =
+      amc.has_parent_path() ? amc.parent_path() : fs::path(".");
   const std::string stem = amc.filename().string();
   std::string tried;
   // HDM_<actor>_<class>_<take>_120.amc -> HDM_<actor>.asf
@@ -705,10 +707,10 @@ StatusOr<std::string> FindAsfForAmc(const std::string& amc_path) {
     }
   }
   if (found.size() == 1) return found[0];
-  return Status::NotFound(
-      amc_path + ": no ASF skeleton found: tried " + tried +
-      "then the only .asf in " + dir.string() + " (found " +
-      std::to_string(found.size()) + "); pass the ASF path explicitly");
+  return Status::NotFound(amc_path + ": no ASF skeleton found: tried " + tried +
+                          "then the only .asf in " + dir.string() + " (found " +
+                          std::to_string(found.size()) +
+                          "); pass the ASF path explicitly");
 }
 
 StatusOr<Motion> ReadAmcFile(const std::string& amc_path,

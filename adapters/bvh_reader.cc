@@ -102,6 +102,7 @@ class HierarchyParser {
 
     if (scanner_.Peek() == "CHANNELS") {
       scanner_.Next();
+      const int channels_line = scanner_.line();
       int64_t count = 0;
       std::string_view token = scanner_.Next();
       std::string problem;
@@ -114,13 +115,14 @@ class HierarchyParser {
         std::string_view channel_name = scanner_.Next();
         BvhChannel channel;
         if (!ChannelFromName(channel_name, &channel)) {
-          return scanner_.Error(
+          return scanner_.ErrorAtLine(
+              channels_line,
               "CHANNELS of " + owner + " says " + std::to_string(count) +
-              " channels but lists " + std::to_string(c) +
-              (channel_name.empty() ? std::string(" before the end of file")
-                                    : " and then '" +
-                                          std::string(channel_name) +
-                                          "', which is not a channel name"));
+                  " channels but lists " + std::to_string(c) +
+                  (channel_name.empty()
+                       ? std::string(" before the end of file")
+                       : " and then '" + std::string(channel_name) +
+                             "', which is not a channel name"));
         }
         if (std::find(channels.begin(), channels.end(), channel) !=
             channels.end()) {
@@ -159,8 +161,7 @@ class HierarchyParser {
         return scanner_.Error("file ends inside " + owner + " (truncated?)");
       } else {
         return scanner_.Error("unexpected '" + std::string(token) + "' in " +
-                              owner +
-                              " (expected JOINT, End Site or '}')");
+                              owner + " (expected JOINT, End Site or '}')");
       }
     }
   }
@@ -196,6 +197,7 @@ Status ParseMotion(TextScanner& scanner, const BvhOptions& options,
     return scanner.Error("expected 'Frames:' after MOTION, found '" +
                          std::string(token) + "'");
   }
+  const int frames_line = scanner.line();
   int64_t frames = 0;
   std::string problem;
   if (!ParseStrictInt(count_token, 0, options.max_frames, &frames, &problem)) {
@@ -233,11 +235,12 @@ Status ParseMotion(TextScanner& scanner, const BvhOptions& options,
   // allocating (a corrupt "Frames: 2000000000" must not allocate 2e9 rows).
   const int64_t values = frames * document->num_channels;
   if (values > static_cast<int64_t>(text_size_hint.size()) / 2 + 1) {
-    return scanner.Error("Frames: " + std::to_string(frames) + " x " +
-                         std::to_string(document->num_channels) +
-                         " channels cannot fit in a file of " +
-                         std::to_string(text_size_hint.size()) +
-                         " bytes (truncated file?)");
+    return scanner.ErrorAtLine(frames_line,
+                               "Frames: " + std::to_string(frames) + " x " +
+                                   std::to_string(document->num_channels) +
+                                   " channels cannot fit in a file of " +
+                                   std::to_string(text_size_hint.size()) +
+                                   " bytes (truncated file?)");
   }
   document->num_frames = static_cast<int>(frames);
   document->frame_time = frame_time;
@@ -257,8 +260,7 @@ Status ParseMotion(TextScanner& scanner, const BvhOptions& options,
     }
     if (!got) {
       return scanner.Error("file ends after " + std::to_string(f) + " of " +
-                           std::to_string(frames) +
-                           " frames (truncated?)");
+                           std::to_string(frames) + " frames (truncated?)");
     }
     const char* p = line.data();
     const char* end = p + line.size();
@@ -282,10 +284,9 @@ Status ParseMotion(TextScanner& scanner, const BvhOptions& options,
       auto [ptr, ec] = std::from_chars(start, p, v);
       if (ec != std::errc() || ptr != p || !std::isfinite(v)) {
         if (!ParseStrictDouble(token_view, &v, &problem)) {
-          return scanner.Error("frame " + std::to_string(f + 1) +
-                               ", value " + std::to_string(n + 1) +
-                               " (joint " + JointOfValue(*document, n) +
-                               "): " + problem);
+          return scanner.Error("frame " + std::to_string(f + 1) + ", value " +
+                               std::to_string(n + 1) + " (joint " +
+                               JointOfValue(*document, n) + "): " + problem);
         }
       }
       out[n] = v;
@@ -304,8 +305,8 @@ Status ParseMotion(TextScanner& scanner, const BvhOptions& options,
   }
   while (scanner.NextLine(&line)) {
     if (line.find_first_not_of(" \t\v\f") != std::string_view::npos) {
-      return scanner.Error("more frame lines than 'Frames: " +
-                           std::to_string(frames) + "'");
+      return scanner.Error(
+          "more frame lines than 'Frames: " + std::to_string(frames) + "'");
     }
   }
   return Status::Ok();
@@ -522,8 +523,7 @@ Motion BvhToMotion(const BvhDocument& document, double scale_to_metres) {
 
 StatusOr<Motion> ParseBvh(std::string_view text, const std::string& source_name,
                           const BvhOptions& options) {
-  StatusOr<BvhDocument> document =
-      ParseBvhDocument(text, source_name, options);
+  StatusOr<BvhDocument> document = ParseBvhDocument(text, source_name, options);
   if (!document.ok()) return document.status();
   return BvhToMotion(*document, options.scale_to_metres);
 }

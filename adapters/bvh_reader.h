@@ -68,14 +68,14 @@ const char* BvhChannelName(BvhChannel channel);
 
 struct BvhJoint {
   std::string name;
-  int parent = -1;                           // -1 for the root
+  int parent = -1;                                   // -1 for the root
   Eigen::Vector3d offset = Eigen::Vector3d::Zero();  // file units
-  std::vector<BvhChannel> channels;          // file order
+  std::vector<BvhChannel> channels;                  // file order
   int first_value = 0;  // index of its first channel within a frame's values
 };
 
 struct BvhEndSite {
-  int parent = -1;  // the joint it ends
+  int parent = -1;                                   // the joint it ends
   Eigen::Vector3d offset = Eigen::Vector3d::Zero();  // file units
 };
 

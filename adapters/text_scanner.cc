@@ -57,8 +57,8 @@ bool ParseStrictDouble(std::string_view token, double* value,
   }
   double parsed = 0;
   const char* end = digits.data() + digits.size();
-  auto [ptr, ec] = std::from_chars(digits.data(), end, parsed,
-                                   std::chars_format::general);
+  auto [ptr, ec] =
+      std::from_chars(digits.data(), end, parsed, std::chars_format::general);
   if (ec == std::errc::result_out_of_range) {
     *problem = Quote(token) + " is out of range for a double";
     return false;
@@ -231,16 +231,15 @@ Status TextScanner::Error(std::string_view message) const {
 
 Status TextScanner::ErrorAtLine(int line, std::string_view message) const {
   return Status::Corruption(std::string(source_name_) + ":" +
-                            std::to_string(line) + ": " +
-                            std::string(message));
+                            std::to_string(line) + ": " + std::string(message));
 }
 
 Status ReadTextFile(const std::string& path, std::string* contents,
                     int64_t max_bytes) {
   std::FILE* file = std::fopen(path.c_str(), "rb");
   if (file == nullptr) {
-    return Status::NotFound(path + ": cannot open: " +
-                            std::generic_category().message(errno));
+    return Status::NotFound(
+        path + ": cannot open: " + std::generic_category().message(errno));
   }
   Status status;
   if (std::fseek(file, 0, SEEK_END) != 0) {
@@ -257,11 +256,11 @@ Status ReadTextFile(const std::string& path, std::string* contents,
       std::rewind(file);
       contents->resize(static_cast<size_t>(size));
       const size_t got =
-          size == 0 ? 0 : std::fread(contents->data(), 1, contents->size(), file);
+          size == 0 ? 0
+                    : std::fread(contents->data(), 1, contents->size(), file);
       if (got != contents->size()) {
-        status = Status::IoError(path + ": short read (" +
-                                 std::to_string(got) + " of " +
-                                 std::to_string(size) + " bytes)");
+        status = Status::IoError(path + ": short read (" + std::to_string(got) +
+                                 " of " + std::to_string(size) + " bytes)");
       }
     }
   }

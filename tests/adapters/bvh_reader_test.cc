@@ -1,1 +1,382 @@
+// Tests for adapters/bvh_reader: forward kinematics against hand-worked
+// numbers, the facts another parser's suite checks on the peer files, bone
+// lengths over real files, and every class of malformed input.
+#include "adapters/bvh_reader.h"
+
 #include <gtest/gtest.h>
+
+#include <cmath>
+#include <string>
+
+#include "adapters/text_scanner.h"
+#include "tests/test_data.h"
+
+namespace kinematch {
+namespace {
+
+using ::kinematch::testing::DataPath;
+
+// Root at OFFSET (1,2,3) with six channels (Z X Y rotation order), a child
+// Knee with rotations in X Y Z order, and Ankle below it.
+constexpr char kTwoBone[] =
+    "HIERARCHY\n"
+    "ROOT Hips\n"
+    "{\n"
+    "  OFFSET 1 2 3\n"
+    "  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation "
+    "Yrotation\n"
+    "  JOINT Knee\n"
+    "  {\n"
+    "    OFFSET 0 -10 0\n"
+    "    CHANNELS 3 Xrotation Yrotation Zrotation\n"
+    "    JOINT Ankle\n"
+    "    {\n"
+    "      OFFSET 8 0 0\n"
+    "      CHANNELS 3 Zrotation Xrotation Yrotation\n"
+    "      End Site\n"
+    "      {\n"
+    "        OFFSET 0 0 1\n"
+    "      }\n"
+    "    }\n"
+    "  }\n"
+    "}\n"
+    "MOTION\n"
+    "Frames: 2\n"
+    "Frame Time: 0.04\n"
+    "10 20 30 90 90 0 0 90 90 0 0 0\n"
+    "0 0 0 0 0 0 0 0 0 0 0 0\n";
+
+void ExpectNear(const Eigen::Vector3f& got, const Eigen::Vector3f& want) {
+  EXPECT_NEAR(got.x(), want.x(), 1e-5) << got.transpose();
+  EXPECT_NEAR(got.y(), want.y(), 1e-5) << got.transpose();
+  EXPECT_NEAR(got.z(), want.z(), 1e-5) << got.transpose();
+}
+
+TEST(BvhReader, ForwardKinematicsMatchesHandComputedTwoBoneCase) {
+  // Worked by hand, scale 1. Rx90 = [1 0 0; 0 0 -1; 0 1 0],
+  // Ry90 = [0 0 1; 0 1 0; -1 0 0], Rz90 = [0 -1 0; 1 0 0; 0 0 1].
+  // Frame 0:
+  //   Hips  = OFFSET + channels = (1,2,3) + (10,20,30) = (11,22,33);
+  //           R_hips = Rz90 * Rx90 (channel order Z, X, Y; Y = 0).
+  //   Knee  = Hips + Rz90 * Rx90 * (0,-10,0) = Hips + Rz90 * (0,0,-10)
+  //         = (11,22,33) + (0,0,-10) = (11,22,23).
+  //   R_knee = R_hips * Rx0 * Ry90 * Rz90.
+  //   Ankle = Knee + R_hips * Ry90 * Rz90 * (8,0,0)
+  //         : Rz90 (8,0,0) = (0,8,0); Ry90 -> (0,8,0); Rx90 -> (0,0,8);
+  //           Rz90 -> (0,0,8); Ankle = (11,22,31).
+  //   (The other order, Rz90 * Ry90, would give (3,22,23).)
+  // Frame 1 (all zero): Hips (1,2,3), Knee (1,-8,3), Ankle (9,-8,3).
+  BvhOptions options;
+  options.scale_to_metres = 1;
+  StatusOr<Motion> motion = ParseBvh(kTwoBone, "two_bone.bvh", options);
+  ASSERT_TRUE(motion.ok()) << motion.status().ToString();
+  ASSERT_EQ(motion->num_joints(), 3);  // the End Site is not a joint
+  ASSERT_EQ(motion->num_frames, 2);
+  EXPECT_NEAR(motion->fps, 25.0, 1e-9);
+  EXPECT_EQ(motion->skeleton.names[2], "Ankle");
+  EXPECT_EQ(motion->skeleton.parents[2], 1);
+  ExpectNear(motion->joint(0, 0), {11, 22, 33});
+  ExpectNear(motion->joint(0, 1), {11, 22, 23});
+  ExpectNear(motion->joint(0, 2), {11, 22, 31});
+  ExpectNear(motion->joint(1, 0), {1, 2, 3});
+  ExpectNear(motion->joint(1, 1), {1, -8, 3});
+  ExpectNear(motion->joint(1, 2), {9, -8, 3});
+  ExpectNear(motion->skeleton.offsets[1], {0, -10, 0});
+}
+
+TEST(BvhReader, CentimetresBecomeMetres) {
+  BvhOptions options;
+  options.scale_to_metres = 0.01;
+  StatusOr<Motion> motion = ParseBvh(kTwoBone, "two_bone.bvh", options);
+  ASSERT_TRUE(motion.ok());
+  ExpectNear(motion->joint(0, 2), {0.11f, 0.22f, 0.31f});
+}
+
+TEST(BvhReader, NonRootPositionChannelsReplaceTheOffset) {
+  // Bandai style: the child's position channels repeat its OFFSET; adding
+  // them would put the child at 2 * OFFSET.
+  const char text[] =
+      "HIERARCHY\nROOT A\n{\n OFFSET 0 0 0\n CHANNELS 3 Xposition Yposition "
+      "Zposition\n JOINT B\n {\n  OFFSET 0 5 0\n  CHANNELS 6 Xposition "
+      "Yposition Zposition Zrotation Xrotation Yrotation\n  End Site\n  {\n"
+      "   OFFSET 0 1 0\n  }\n }\n}\nMOTION\nFrames: 1\nFrame Time: 0.1\n"
+      "0 0 0 0 5 0 0 0 0\n";
+  BvhOptions options;
+  options.scale_to_metres = 1;
+  StatusOr<Motion> motion = ParseBvh(text, "replace.bvh", options);
+  ASSERT_TRUE(motion.ok()) << motion.status().ToString();
+  ExpectNear(motion->joint(0, 1), {0, 5, 0});
+}
+
+TEST(BvhReader, ReadsCrlfTabsAndTabAfterFrames) {
+  std::string text = kTwoBone;
+  std::string crlf;
+  for (char c : text) {
+    if (c == '\n')
+      crlf += "\r\n";
+    else if (c == ' ')
+      crlf += '\t';
+    else
+      crlf += c;
+  }
+  BvhOptions options;
+  options.scale_to_metres = 1;
+  StatusOr<Motion> motion = ParseBvh(crlf, "crlf.bvh", options);
+  ASSERT_TRUE(motion.ok()) << motion.status().ToString();
+  ExpectNear(motion->joint(0, 2), {11, 22, 31});
+}
+
+std::string ScaledRig(double bone) {
+  // A chain of four bones of length `bone` (file units): D = 4 * bone.
+  const std::string b = std::to_string(bone);
+  return "HIERARCHY\nROOT R\n{\n OFFSET 0 0 0\n CHANNELS 3 Xposition "
+         "Yposition Zposition\n JOINT A\n {\n  OFFSET 0 " +
+         b + " 0\n  JOINT B\n  {\n   OFFSET 0 " + b +
+         " 0\n   JOINT C\n   {\n"
+         "    OFFSET 0 " +
+         b + " 0\n    End Site\n    {\n     OFFSET 0 " + b +
+         " 0\n    }\n   }\n  }\n }\n}\nMOTION\nFrames: 1\nFrame Time: 0.1\n"
+         "0 0 0\n";
+}
+
+TEST(BvhReader, AutoUnitsFollowTheRestSkeletonSize) {
+  for (const auto& [bone, scale] :
+       {std::pair{0.42, 1.0}, std::pair{16.5, 0.0254}, std::pair{42.0, 0.01},
+        std::pair{5.0, 0.01}}) {
+    StatusOr<BvhDocument> doc = ParseBvhDocument(ScaledRig(bone), "units.bvh");
+    ASSERT_TRUE(doc.ok()) << doc.status().ToString();
+    EXPECT_DOUBLE_EQ(DetectBvhScale(*doc), scale) << "bone " << bone;
+  }
+}
+
+// ---- Peer files: facts from another parser's test suite (SOURCE.txt). ----
+
+TEST(BvhReaderPeer, MocapbankMatchesThePeerSuiteFacts) {
+  std::string text;
+  const std::string path = DataPath("peer/test_mocapbank.bvh");
+  ASSERT_TRUE(ReadTextFile(path, &text).ok());
+  StatusOr<BvhDocument> doc = ParseBvhDocument(text, path);
+  ASSERT_TRUE(doc.ok()) << doc.status().ToString();
+  ASSERT_EQ(doc->joints.size(), 19u);  // ROOT + 18 JOINT
+  EXPECT_EQ(doc->num_frames, 455);
+  EXPECT_DOUBLE_EQ(doc->frame_time, 0.033333);
+  EXPECT_EQ(doc->joints[0].offset, Eigen::Vector3d::Zero());
+  const int elbow = doc->FindJoint("RightElbow");
+  ASSERT_GE(elbow, 0);
+  EXPECT_EQ(doc->joints[elbow].offset,
+            Eigen::Vector3d(-2.6865, -25.0857, 1.2959));
+  using C = BvhChannel;
+  EXPECT_EQ(doc->joints[doc->FindJoint("LeftElbow")].channels,
+            (std::vector<C>{C::kZrotation, C::kXrotation, C::kYrotation}));
+  EXPECT_EQ(doc->joints[0].channels,
+            (std::vector<C>{C::kXposition, C::kYposition, C::kZposition,
+                            C::kZrotation, C::kXrotation, C::kYrotation}));
+  // Frame 22 (0-based); rotation channel index within each joint: Z X Y.
+  EXPECT_DOUBLE_EQ(doc->value(22, 0, 4), -20.98);  // Hips X
+  EXPECT_DOUBLE_EQ(doc->value(22, doc->FindJoint("Chest"), 1), 17.65);  // X
+  EXPECT_DOUBLE_EQ(doc->value(22, doc->FindJoint("Neck"), 1), -6.77);   // X
+  EXPECT_DOUBLE_EQ(doc->value(22, doc->FindJoint("Head"), 2), 8.47);    // Y
+  double sum = 0;
+  for (int f = 0; f < doc->num_frames; ++f) sum += doc->value(f, 0, 0);
+  EXPECT_NEAR(sum, -19735.9027, 1e-6);
+  EXPECT_EQ(doc->joints[17].name, "RightKnee");
+
+  // And through forward kinematics: the root has OFFSET 0, so its global x
+  // in metres sums to the same figure / 100.
+  Motion motion = BvhToMotion(*doc, 0);
+  double x_sum = 0;
+  for (int f = 0; f < motion.num_frames; ++f) x_sum += motion.joint(f, 0).x();
+  EXPECT_NEAR(x_sum * 100, -19735.9027, 1e-2);
+  EXPECT_NEAR(motion.fps, 1 / 0.033333, 1e-9);
+}
+
+TEST(BvhReaderPeer, FreebvhMatchesThePeerSuiteFacts) {
+  std::string text;
+  const std::string path = DataPath("peer/test_freebvh.bvh");
+  ASSERT_TRUE(ReadTextFile(path, &text).ok());
+  StatusOr<BvhDocument> doc = ParseBvhDocument(text, path);
+  ASSERT_TRUE(doc.ok()) << doc.status().ToString();
+  EXPECT_EQ(doc->num_frames, 69);
+  EXPECT_DOUBLE_EQ(doc->frame_time, 0.0333333);
+  EXPECT_DOUBLE_EQ(doc->value(22, doc->FindJoint("mixamorig:Hips"), 0), 4.3314);
+  EXPECT_EQ(doc->joints[17].name, "mixamorig:LeftHandThumb2");
+  EXPECT_EQ(doc->joints[22].name, "mixamorig:LeftHandRing1");
+  EXPECT_EQ(doc->joints[30].name, "mixamorig:RightForeArm");
+}
+
+// ---- Real files: bone lengths and the floor. ----
+
+// Every bone whose length the file fixes (joints without varying position
+// channels; Bandai's repeat their OFFSETs to ~1e-6 cm) keeps its frame-0 length
+// in every frame. Tolerance 0.1 mm: float positions a few metres from the
+// origin carry ~1e-6 m of rounding.
+void ExpectRigidBones(const std::string& relative) {
+  std::string text;
+  const std::string path = DataPath(relative);
+  ASSERT_TRUE(ReadTextFile(path, &text).ok()) << path;
+  StatusOr<BvhDocument> doc = ParseBvhDocument(text, path);
+  ASSERT_TRUE(doc.ok()) << doc.status().ToString();
+  const Motion motion = BvhToMotion(*doc, 0);
+  int checked = 0;
+  for (int j = 1; j < motion.num_joints(); ++j) {
+    const BvhJoint& joint = doc->joints[j];
+    bool translating = false;
+    for (size_t c = 0; c < joint.channels.size(); ++c) {
+      if (joint.channels[c] > BvhChannel::kZposition) continue;
+      for (int f = 1; f < doc->num_frames; ++f) {
+        if (std::abs(doc->value(f, j, c) - doc->value(0, j, c)) > 1e-3) {
+          translating = true;
+        }
+      }
+    }
+    if (translating) continue;  // Bandai's Hips carries the root motion
+    const int p = motion.skeleton.parents[j];
+    const float rest = (motion.joint(0, j) - motion.joint(0, p)).norm();
+    for (int f = 0; f < motion.num_frames; ++f) {
+      const float length = (motion.joint(f, j) - motion.joint(f, p)).norm();
+      ASSERT_NEAR(length, rest, 1e-4)
+          << relative << " joint " << joint.name << " frame " << f;
+    }
+    ++checked;
+  }
+  EXPECT_GE(checked, motion.num_joints() - 2) << relative;
+}
+
+constexpr char kBandaiWalk[] =
+    "bandai-namco/dataset/Bandai-Namco-Research-Motiondataset-1/data/"
+    "dataset-1_walk_normal_001.bvh";
+
+TEST(BvhReaderRealFiles, BoneLengthsAreConstantOverEveryFrame) {
+  ExpectRigidBones(kBandaiWalk);
+  ExpectRigidBones("cmu-iclone/All_BVH/subjects/002/002_01.bvh");
+  ExpectRigidBones("cmu-iclone/All_BVH/subjects/002/002_04.bvh");
+  ExpectRigidBones("peer/test_mocapbank.bvh");
+  ExpectRigidBones("peer/test_freebvh.bvh");
+}
+
+// The lowest point over the take is within a few cm of the floor: the CMU
+// root OFFSET rule (CC_Base_Hip OFFSET adds 1.05 m) and the Bandai rule
+// (position channels replace OFFSETs) both hold.
+TEST(BvhReaderRealFiles, FeetTouchTheFloorInBandaiAndCmuRigs) {
+  for (const char* relative :
+       {kBandaiWalk, "cmu-iclone/All_BVH/subjects/002/002_01.bvh",
+        "cmu-iclone/All_BVH/subjects/002/002_03.bvh",
+        "peer/test_freebvh.bvh"}) {
+    StatusOr<Motion> motion = ReadBvhFile(DataPath(relative));
+    ASSERT_TRUE(motion.ok()) << motion.status().ToString();
+    float lowest = 1e9f, highest = -1e9f;
+    for (int f = 0; f < motion->num_frames; ++f) {
+      for (int j = 0; j < motion->num_joints(); ++j) {
+        lowest = std::min(lowest, motion->joint(f, j).y());
+        highest = std::max(highest, motion->joint(f, j).y());
+      }
+    }
+    EXPECT_NEAR(lowest, 0.0f, 0.05f) << relative;
+    EXPECT_GT(highest, 1.3f) << relative;
+    EXPECT_LT(highest, 2.0f) << relative;
+  }
+}
+
+TEST(BvhReaderRealFiles, CmuHipRootedFileHasItsPelvisAboveTheFloor) {
+  // 002_04 has root CC_Base_Hip, OFFSET (0, 105.2, 0) cm; the channels alone
+  // would put the hip near y = 0.06 m.
+  StatusOr<Motion> motion =
+      ReadBvhFile(DataPath("cmu-iclone/All_BVH/subjects/002/002_04.bvh"));
+  ASSERT_TRUE(motion.ok()) << motion.status().ToString();
+  EXPECT_EQ(motion->skeleton.names[0], "CC_Base_Hip");
+  EXPECT_NEAR(motion->joint(1, 0).y(), 1.1, 0.15);
+  EXPECT_NEAR(motion->fps, 60.0, 0.01);
+}
+
+// ---- Malformed input: every error names the file, the line, the problem.
+
+Status ParseError(const std::string& text) {
+  StatusOr<Motion> motion = ParseBvh(text, "bad.bvh");
+  EXPECT_FALSE(motion.ok());
+  return motion.ok() ? Status::Ok() : motion.status();
+}
+
+std::string Replace(std::string text, const std::string& from,
+                    const std::string& to) {
+  const size_t at = text.find(from);
+  EXPECT_NE(at, std::string::npos) << from;
+  if (at != std::string::npos) text.replace(at, from.size(), to);
+  return text;
+}
+
+void ExpectError(const std::string& text, const std::string& line,
+                 const std::string& problem) {
+  Status s = ParseError(text);
+  EXPECT_EQ(s.code(), Status::Code::kCorruption) << s.ToString();
+  EXPECT_NE(s.message().find("bad.bvh:" + line + ":"), std::string::npos)
+      << s.ToString();
+  EXPECT_NE(s.message().find(problem), std::string::npos) << s.ToString();
+}
+
+TEST(BvhReaderMalformed, TruncatedHierarchyIsAnError) {
+  const std::string text = kTwoBone;
+  ExpectError(text.substr(0, text.find("    JOINT Ankle")), "10",
+              "file ends inside joint Knee");
+}
+
+TEST(BvhReaderMalformed, TruncatedMotionIsAnError) {
+  const std::string text = kTwoBone;
+  ExpectError(text.substr(0, text.rfind("0 0 0 0 0 0 0 0 0 0 0 0")), "24",
+              "file ends after 1 of 2 frames");
+}
+
+TEST(BvhReaderMalformed, GarbageIsAnError) {
+  ExpectError("\x01\x02garbage\nmore", "1", "not a BVH file");
+  ExpectError("", "1", "empty file");
+  ExpectError(Replace(kTwoBone, "OFFSET 0 -10 0", "OFFSET 0 -1x0 0"), "8",
+              "'-1x0' is not a number");
+  ExpectError(Replace(kTwoBone, "  JOINT Knee", "  BONE Knee"), "6",
+              "unexpected 'BONE'");
+}
+
+TEST(BvhReaderMalformed, WrongChannelCountIsAnError) {
+  ExpectError(Replace(kTwoBone, "CHANNELS 3 Xrotation Yrotation Zrotation",
+                      "CHANNELS 4 Xrotation Yrotation Zrotation"),
+              "9", "CHANNELS of joint Knee says 4 channels but lists 3");
+  ExpectError(Replace(kTwoBone, "CHANNELS 3 Xrotation", "CHANNELS 7 Xrotation"),
+              "9", "a joint has 0 to 6 channels");
+  ExpectError(Replace(kTwoBone, "Yrotation Zrotation", "Xrotation Zrotation"),
+              "9", "lists Xrotation twice");
+}
+
+TEST(BvhReaderMalformed, WrongValueCountPerFrameIsAnError) {
+  ExpectError(Replace(kTwoBone, "10 20 30 90 90 0 0 90 90 0 0 0",
+                      "10 20 30 90 90 0 0 90 90 0 0"),
+              "24",
+              "frame 1: expected 12 channel values, got 11 (ran out in "
+              "joint Ankle)");
+  ExpectError(Replace(kTwoBone, "10 20 30 90 90 0 0 90 90 0 0 0",
+                      "10 20 30 90 90 0 0 90 90 0 0 0 7"),
+              "24", "expected 12 channel values, got 13");
+  ExpectError(std::string(kTwoBone) + "1 2 3 4 5 6 7 8 9 10 11 12\n", "26",
+              "more frame lines than 'Frames: 2'");
+}
+
+TEST(BvhReaderMalformed, NanAndInfinityAreRejected) {
+  ExpectError(Replace(kTwoBone, "10 20 30 90", "10 20 30 nan"), "24",
+              "'nan' is not a finite number");
+  ExpectError(Replace(kTwoBone, "10 20 30 90", "10 -inf 30 90"), "24",
+              "value 2 (joint Hips): '-inf' is not a finite number");
+  ExpectError(Replace(kTwoBone, "OFFSET 1 2 3", "OFFSET 1 NaN 3"), "4",
+              "'NaN' is not a finite number");
+  ExpectError(Replace(kTwoBone, "10 20 30 90", "10 20 30 1e999"), "24",
+              "out of range");
+}
+
+TEST(BvhReaderMalformed, BadFrameHeaderIsAnError) {
+  ExpectError(Replace(kTwoBone, "Frame Time: 0.04", "Frame Time: 0"), "23",
+              "Frame Time must be positive");
+  ExpectError(Replace(kTwoBone, "Frames: 2", "Frames: -2"), "22",
+              "Frames: '-2' is outside");
+  // A huge frame count is refused before anything is allocated.
+  ExpectError(Replace(kTwoBone, "Frames: 2", "Frames: 40000000"), "22",
+              "cannot fit in a file of");
+}
+
+}  // namespace
+}  // namespace kinematch
