@@ -112,7 +112,7 @@ Motion BvhToMotion(const BvhDocument& document, double scale_to_metres);
 // ParseBvhDocument + BvhToMotion.
 StatusOr<Motion> ParseBvh(std::string_view text, const std::string& source_name,
                           const BvhOptions& options = {});
-// Reads `path` and parses it; errors name the file's base name.
+// Reads `path` and parses it; errors name `path`.
 StatusOr<Motion> ReadBvhFile(const std::string& path,
                              const BvhOptions& options = {});
 
