@@ -22,7 +22,12 @@ Status FrameSubscriber::Open(const SubscriberOptions& options) {
     impl_->socket.set(zmq::sockopt::rcvhwm, options.rcvhwm);
     impl_->socket.set(zmq::sockopt::rcvtimeo, options.poll_timeout_ms);
     impl_->socket.set(zmq::sockopt::linger, 0);
-    impl_->socket.set(zmq::sockopt::subscribe, "");
+    if (options.topics.empty()) {
+      impl_->socket.set(zmq::sockopt::subscribe, "");
+    }
+    for (const std::string& t : options.topics) {
+      impl_->socket.set(zmq::sockopt::subscribe, t);
+    }
     if (options.connect) {
       impl_->socket.connect(options.endpoint);
       endpoint_ = options.endpoint;

@@ -1,7 +1,7 @@
 // stream/frame_subscriber.h: the ZeroMQ SUB edge of the live service.
 //
-// Receives [topic][payload] multipart messages. It subscribes to every topic
-// (so unknown topics reach the session manager and are counted rather than
+// Receives [topic][payload] multipart messages. By default it subscribes to
+// every topic (so unknown topics reach the session manager and are counted rather than
 // silently filtered) and hands out views of the last message, valid until
 // the next Receive(). zmq::error_t never leaves this class: Open() returns a
 // Status; Receive() reports a malformed multipart as kMalformed.
@@ -14,6 +14,7 @@
 #include <memory>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "core/status.h"
 
@@ -26,6 +27,8 @@ struct SubscriberOptions {
   // ZeroMQ; the session manager sees them as seq gaps.
   int rcvhwm = 100000;
   int poll_timeout_ms = 20;  // Receive() waits at most this long
+  // Topic prefixes to subscribe to; empty = every topic (the service).
+  std::vector<std::string> topics;
 };
 
 class FrameSubscriber {
@@ -52,6 +55,9 @@ class FrameSubscriber {
   std::unique_ptr<Impl> impl_;
   std::string endpoint_;
 };
+
+// Clients (kinematch watch, tests) read MatchSets through the same edge.
+using MatchSubscriber = FrameSubscriber;
 
 }  // namespace kinematch
 
