@@ -1,1 +1,330 @@
-// Placeholder: being written.
+#include "core/database.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <unordered_map>
+#include <utility>
+
+#include "core/ddtw.h"
+#include "core/gaussian_segmenter.h"
+#include "core/kmeans_tree.h"
+#include "core/two_level_matcher.h"
+
+namespace kinematch {
+
+bool DatabaseOptions::IsValid(std::string* error) const {
+  if (!normalize.IsValid(error)) return false;
+  if (!ki.IsValid(error)) return false;
+  if (!(segment_range > 0) || !std::isfinite(segment_range)) {
+    *error = "segment range must be > 0";
+    return false;
+  }
+  if (!(segment_min_seconds >= 0) || !std::isfinite(segment_min_seconds)) {
+    *error = "segment minimum length must be >= 0 seconds";
+    return false;
+  }
+  if (!(segment_sigma_floor > 0)) {
+    *error = "segment sigma floor must be > 0";
+    return false;
+  }
+  if (tree_branching < 2 || tree_leaf_size < 1) {
+    *error = "tree branching must be >= 2 and leaf size >= 1";
+    return false;
+  }
+  return true;
+}
+
+bool ParseSearchMethod(const std::string& name, SearchMethod* out) {
+  if (name == "two-level") {
+    *out = SearchMethod::kTwoLevel;
+  } else if (name == "exhaustive") {
+    *out = SearchMethod::kExhaustive;
+  } else {
+    return false;
+  }
+  return true;
+}
+
+bool SearchOptions::IsValid(std::string* error) const {
+  if (top_k < 1) {
+    *error = "top must be >= 1";
+    return false;
+  }
+  if (max_leaves < 1) {
+    *error = "max leaves must be >= 1";
+    return false;
+  }
+  if (!(band > 0 && band <= 1)) {
+    *error = "band must be in (0, 1]";
+    return false;
+  }
+  TwoLevelOptions t;
+  t.w_d = w_d;
+  t.w_i = w_i;
+  t.joint_weights = joint_weights;
+  return t.IsValid(error);
+}
+
+namespace {
+
+// Mean of frames [start, end) of a frames x dims sequence into out[0..dims).
+void MeanOfRange(const float* data, int dims, int start, int end, float* out) {
+  std::fill(out, out + dims, 0.0f);
+  for (int f = start; f < end; ++f) {
+    const float* x = data + static_cast<size_t>(f) * dims;
+    for (int k = 0; k < dims; ++k) out[k] += x[k];
+  }
+  const float inv = end > start ? 1.0f / (end - start) : 0.0f;
+  for (int k = 0; k < dims; ++k) out[k] *= inv;
+}
+
+GaussianSegmenterOptions SegmenterOptions(const DatabaseOptions& o) {
+  GaussianSegmenterOptions g;
+  g.range = o.segment_range;
+  g.min_frames = std::max(
+      1, static_cast<int>(std::lround(o.segment_min_seconds * o.normalize.fps)));
+  g.sigma_floor = o.segment_sigma_floor;
+  return g;
+}
+
+}  // namespace
+
+void ComputeSummaries(AnalyzedMotion* m) {
+  const int d = m->seq.dims;
+  m->interval_means.assign(m->intervals.size() * d, 0.0f);
+  for (size_t i = 0; i < m->intervals.size(); ++i) {
+    MeanOfRange(m->seq.features.data(), d, m->intervals[i].start,
+                m->intervals[i].end, m->interval_means.data() + i * d);
+  }
+  m->segment_descriptors.assign(m->segments.size() * d, 0.0f);
+  for (size_t s = 0; s < m->segments.size(); ++s) {
+    MeanOfRange(m->seq.features.data(), d, m->segments[s].start,
+                m->segments[s].end, m->segment_descriptors.data() + s * d);
+  }
+}
+
+AnalyzedMotion AnalyzeMotion(const BodyMotion& motion,
+                             const DatabaseOptions& options) {
+  AnalyzedMotion out;
+  out.seq = NormalizeMotion(motion, options.normalize);
+  const int n = out.seq.num_frames;
+  if (n == 0) return out;
+  out.intervals = SegmentKineticIntervals(out.seq.tracks.data(), n,
+                                          out.seq.num_tracks, options.ki,
+                                          nullptr);
+  // Gaussian segmentation of the normalised centroid of the feature joints.
+  const int joints = out.seq.num_tracks;
+  std::vector<float> centroid(static_cast<size_t>(n) * 3, 0.0f);
+  for (int f = 0; f < n; ++f) {
+    const float* x = out.seq.feature(f);
+    for (int j = 0; j < joints; ++j) {
+      for (int k = 0; k < 3; ++k) centroid[3 * f + k] += x[3 * j + k];
+    }
+    for (int k = 0; k < 3; ++k) centroid[3 * f + k] /= joints;
+  }
+  for (const GaussianSegment& g :
+       SegmentGaussian(centroid.data(), n, 3, SegmenterOptions(options), nullptr)) {
+    out.segments.push_back(SegmentRange{g.start, g.end});
+  }
+  ComputeSummaries(&out);
+  return out;
+}
+
+Database::Database(const DatabaseOptions& options) : options_(options) {}
+Database::~Database() = default;
+Database::Database(Database&&) noexcept = default;
+Database& Database::operator=(Database&&) noexcept = default;
+
+int Database::Add(MotionInfo info, AnalyzedMotion motion) {
+  infos_.push_back(std::move(info));
+  motions_.push_back(std::move(motion));
+  tree_.reset();
+  const int id = static_cast<int>(motions_.size()) - 1;
+  for (int s = 0; s < static_cast<int>(motions_[id].segments.size()); ++s) {
+    segment_owner_.push_back(id);
+    segment_local_.push_back(s);
+  }
+  return id;
+}
+
+int64_t Database::total_frames() const {
+  int64_t n = 0;
+  for (const AnalyzedMotion& m : motions_) n += m.seq.num_frames;
+  return n;
+}
+
+Status Database::BuildIndex() {
+  const int d = options_.normalize.dims();
+  const int n = total_segments();
+  if (n == 0) return Status::InvalidArgument("no segments to index");
+  std::vector<float> points(static_cast<size_t>(n) * d);
+  for (int g = 0; g < n; ++g) {
+    const AnalyzedMotion& m = motions_[segment_owner_[g]];
+    std::copy_n(m.segment_descriptors.data() +
+                    static_cast<size_t>(segment_local_[g]) * d,
+                d, points.data() + static_cast<size_t>(g) * d);
+  }
+  KMeansTreeOptions to;
+  to.branching = options_.tree_branching;
+  to.leaf_size = options_.tree_leaf_size;
+  auto tree = std::make_unique<KMeansTree>();
+  Status s = tree->Build(points.data(), n, d, to, nullptr);
+  if (!s.ok()) return s;
+  tree_ = std::move(tree);
+  return Status::Ok();
+}
+
+void Database::SetTree(std::unique_ptr<KMeansTree> tree) {
+  tree_ = std::move(tree);
+}
+
+int Database::ToSourceFrame(int motion, double feature_frame) const {
+  const AnalyzedMotion& m = motions_[motion];
+  const MotionInfo& info = infos_[motion];
+  const double src = feature_frame * info.source_fps / m.seq.fps;
+  int f = static_cast<int>(std::lround(src));
+  return std::clamp(f, 0, std::max(0, info.source_frames));
+}
+
+std::vector<Hit> Database::Search(const AnalyzedMotion& query,
+                                  const SearchOptions& options,
+                                  SearchStats* stats) const {
+  SearchStats local;
+  if (stats == nullptr) stats = &local;
+  if (query.seq.num_frames == 0) return {};
+  if (options.method == SearchMethod::kExhaustive) {
+    return SearchExhaustive(query, options, stats);
+  }
+  return SearchTwoLevel(query, options, stats);
+}
+
+namespace {
+void KeepTop(std::vector<Hit>* hits, int k) {
+  std::sort(hits->begin(), hits->end(), [](const Hit& a, const Hit& b) {
+    if (a.distance != b.distance) return a.distance < b.distance;
+    return a.motion < b.motion;
+  });
+  if (static_cast<int>(hits->size()) > k) hits->resize(k);
+}
+}  // namespace
+
+std::vector<Hit> Database::SearchExhaustive(const AnalyzedMotion& query,
+                                            const SearchOptions& options,
+                                            SearchStats* stats) const {
+  // Subsequence DTW of the query's frames over every frame of every motion,
+  // normalised by the query length. The best window of each motion ranks it.
+  DtwOptions dtw;
+  dtw.warp_penalty = options.warp_penalty;
+  DtwScratch scratch;
+  DtwStats dstats;
+  const SeqView q{query.seq.features.data(), query.seq.num_frames,
+                  query.seq.dims};
+  std::vector<Hit> hits;
+  float kth = std::numeric_limits<float>::infinity();
+  std::vector<float> best;
+  for (int id = 0; id < num_motions(); ++id) {
+    if (!options.exclude_name.empty() && infos_[id].name == options.exclude_name)
+      continue;
+    const AnalyzedMotion& m = motions_[id];
+    if (m.seq.num_frames == 0) continue;
+    const SeqView s{m.seq.features.data(), m.seq.num_frames, m.seq.dims};
+    const SubsequenceMatch match =
+        BestSubsequence(q, s, dtw, &scratch, kth * q.length, &dstats);
+    if (!std::isfinite(match.distance)) continue;
+    Hit h;
+    h.motion = id;
+    h.start_frame = ToSourceFrame(id, match.start);
+    h.end_frame = ToSourceFrame(id, match.end);
+    h.distance = match.distance / q.length;
+    hits.push_back(h);
+    ++stats->candidate_motions;
+    // Keep the k-th best distance as the abandoning threshold.
+    best.push_back(h.distance);
+    if (static_cast<int>(best.size()) >= options.top_k) {
+      std::nth_element(best.begin(), best.begin() + (options.top_k - 1),
+                       best.end());
+      kth = best[options.top_k - 1];
+    }
+  }
+  stats->cells += dstats.cells;
+  stats->cell_dims += dstats.cells * q.dims;
+  KeepTop(&hits, options.top_k);
+  return hits;
+}
+
+std::vector<Hit> Database::SearchTwoLevel(const AnalyzedMotion& query,
+                                          const SearchOptions& options,
+                                          SearchStats* stats) const {
+  if (tree_ == nullptr || query.intervals.empty()) return {};
+  const int d = query.seq.dims;
+  // Steps 5–6: candidate segments from the tree, grouped per motion as
+  // regions widened by the query's length on both sides.
+  struct Region {
+    int first_frame, last_frame;
+  };
+  std::unordered_map<int, Region> regions;
+  std::vector<int> found;
+  const int qlen = query.seq.num_frames;
+  for (size_t s = 0; s < query.segments.size(); ++s) {
+    found.clear();
+    tree_->Search(query.segment_descriptors.data() + s * d, options.max_leaves,
+                  &found, nullptr);
+    stats->candidate_segments += static_cast<int>(found.size());
+    for (int g : found) {
+      const int id = segment_owner_[g];
+      if (!options.exclude_name.empty() &&
+          infos_[id].name == options.exclude_name)
+        continue;
+      const SegmentRange& r = motions_[id].segments[segment_local_[g]];
+      // The query segment sits somewhere in the query: the window can begin
+      // up to its offset before the database segment and end after it.
+      const int lo = r.start - query.segments[s].end;
+      const int hi = r.end + (qlen - query.segments[s].start);
+      auto it = regions.find(id);
+      if (it == regions.end()) {
+        regions.emplace(id, Region{lo, hi});
+      } else {
+        it->second.first_frame = std::min(it->second.first_frame, lo);
+        it->second.last_frame = std::max(it->second.last_frame, hi);
+      }
+    }
+  }
+  stats->candidate_motions = static_cast<int>(regions.size());
+
+  // Step 7: two-level matching of each candidate region.
+  TwoLevelOptions tl;
+  tl.w_d = options.w_d;
+  tl.w_i = options.w_i;
+  tl.joint_weights = options.joint_weights;
+  tl.warp_penalty = options.interval_warp_penalty;
+  tl.value_weight = options.value_weight;
+  tl.length_weighted = options.length_weighted;
+  TwoLevelScratch scratch;
+  const IntervalView q{query.interval_means.data(), query.intervals.data(),
+                       query.num_intervals(), d};
+  std::vector<Hit> hits;
+  for (const auto& [id, region] : regions) {
+    const AnalyzedMotion& m = motions_[id];
+    // Intervals overlapping the region.
+    int a = 0, b = m.num_intervals();
+    while (a < b && m.intervals[a].end <= region.first_frame) ++a;
+    while (b > a && m.intervals[b - 1].start >= region.last_frame) --b;
+    if (a >= b) continue;
+    const IntervalView c{m.interval_means.data() + static_cast<size_t>(a) * d,
+                         m.intervals.data() + a, b - a, d};
+    const TwoLevelResult r = MatchTwoLevel(q, c, tl, &scratch);
+    stats->cells += r.cells;
+    stats->cell_dims += r.cell_dims;
+    Hit h;
+    h.motion = id;
+    h.start_frame = ToSourceFrame(id, m.intervals[a + r.first].start);
+    h.end_frame = ToSourceFrame(id, m.intervals[a + r.last - 1].end);
+    h.distance = r.distance;
+    hits.push_back(h);
+  }
+  KeepTop(&hits, options.top_k);
+  return hits;
+}
+
+}  // namespace kinematch

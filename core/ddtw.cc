@@ -64,7 +64,7 @@ void Grow(std::vector<int>* v, size_t n) {
 template <bool kLen, bool kSub>
 bool RunDp(SeqView a, SeqView b, int w, double abandon_raw,
            DtwScratch* scratch, DtwStats* stats, const float** last_cost,
-           const int** last_len, const int** last_start) {
+           const int** last_len, const int** last_start, float warp_penalty) {
   const int m = a.length;
   const int n = b.length;
   const int dims = a.dims;
@@ -124,12 +124,12 @@ bool RunDp(SeqView a, SeqView b, int w, double abandon_raw,
       // (i, j-1); ties prefer that order.
       float best = prev[j];
       int pick = 0;
-      if (prev[j + 1] < best) {
-        best = prev[j + 1];
+      if (prev[j + 1] + warp_penalty < best) {
+        best = prev[j + 1] + warp_penalty;
         pick = 1;
       }
-      if (curr[j] < best) {
-        best = curr[j];
+      if (curr[j] + warp_penalty < best) {
+        best = curr[j] + warp_penalty;
         pick = 2;
       }
       const float value = cost + best;
@@ -181,9 +181,9 @@ bool RunSubsequence(SeqView query, SeqView series, const DtwOptions& options,
   const bool path = options.normalization == DtwNormalization::kPathLength;
   const bool done =
       path ? RunDp<true, true>(query, series, n, abandon_raw, scratch, stats,
-                               &cost, &len, &start)
+                               &cost, &len, &start, options.warp_penalty)
            : RunDp<false, true>(query, series, n, abandon_raw, scratch, stats,
-                                &cost, &len, &start);
+                                &cost, &len, &start, options.warp_penalty);
   if (!done) {
     if (stats) ++stats->abandoned;
     return false;
@@ -211,6 +211,10 @@ bool RunSubsequence(SeqView query, SeqView series, const DtwOptions& options,
 }  // namespace
 
 bool DtwOptions::IsValid(std::string* error) const {
+  if (!(warp_penalty >= 0) || !std::isfinite(warp_penalty)) {
+    *error = "warp_penalty must be finite and >= 0";
+    return false;
+  }
   if (std::isnan(band_fraction)) {
     if (error) *error = "band_fraction is NaN";
     return false;
@@ -280,9 +284,9 @@ float DtwDistance(SeqView a, SeqView b, const DtwOptions& options,
   const bool path = options.normalization == DtwNormalization::kPathLength;
   const bool done =
       path ? RunDp<true, false>(a, b, w, abandon_raw, scratch, stats, &cost,
-                                &len, &start)
+                                &len, &start, options.warp_penalty)
            : RunDp<false, false>(a, b, w, abandon_raw, scratch, stats, &cost,
-                                 &len, &start);
+                                 &len, &start, options.warp_penalty);
   if (!done) {
     if (stats) ++stats->abandoned;
     return kInf;

@@ -65,6 +65,11 @@ struct DtwOptions {
   // alignment is unconstrained.
   int band_frames = -1;
   DtwNormalization normalization = DtwNormalization::kNone;
+  // Added to every vertical or horizontal step (a frame of one sequence held
+  // while the other advances). 0 is classic DTW. Subsequence search needs it:
+  // without it a whole query folds into a window of a few frames that
+  // resembles its average pose.
+  float warp_penalty = 0;
 
   bool IsValid(std::string* error) const;
 };

@@ -1,1 +1,241 @@
-// Placeholder: being written.
+#include "core/features.h"
+
+#include <algorithm>
+#include <cassert>
+#include <cctype>
+#include <cmath>
+
+namespace kinematch {
+
+namespace {
+
+// Root channels are scaled to a quarter second: a walking pelvis moves about
+// 0.3 body sizes in that time, comparable with the pose coordinates.
+constexpr float kRootSeconds = 0.25f;
+constexpr float kPi = 3.14159265358979f;
+
+float Dist(const float* body, int a, int b) {
+  const float dx = body[3 * a] - body[3 * b];
+  const float dy = body[3 * a + 1] - body[3 * b + 1];
+  const float dz = body[3 * a + 2] - body[3 * b + 2];
+  return std::sqrt(dx * dx + dy * dy + dz * dz);
+}
+
+float WrapAngle(float a) {
+  while (a > kPi) a -= 2 * kPi;
+  while (a < -kPi) a += 2 * kPi;
+  return a;
+}
+
+// Heading (yaw about +Y) of the body's facing direction: perpendicular to
+// the sum of the hip and shoulder lines (left minus right), in the XZ plane.
+float Heading(const float* body) {
+  const float lx = (body[3 * kLHip] - body[3 * kRHip]) +
+                   (body[3 * kLShoulder] - body[3 * kRShoulder]);
+  const float lz = (body[3 * kLHip + 2] - body[3 * kRHip + 2]) +
+                   (body[3 * kLShoulder + 2] - body[3 * kRShoulder + 2]);
+  // In a Y-up right-handed frame a body facing +Z has its left side on +X.
+  // Rotating (x, z) by the returned yaw (see Emit) maps `left` onto +X.
+  return std::atan2(-lz, lx);
+}
+
+}  // namespace
+
+bool ParseFeatureSet(const std::string& name, FeatureSet* out) {
+  std::string n;
+  for (char c : name) n += static_cast<char>(std::tolower(c));
+  if (n == "f15") {
+    *out = FeatureSet::kF15;
+  } else if (n == "f30") {
+    *out = FeatureSet::kF30;
+  } else if (n == "f39") {
+    *out = FeatureSet::kF39;
+  } else if (n == "all") {
+    *out = FeatureSet::kAll;
+  } else {
+    return false;
+  }
+  return true;
+}
+
+const char* FeatureSetName(FeatureSet set) {
+  switch (set) {
+    case FeatureSet::kF15:
+      return "F15";
+    case FeatureSet::kF30:
+      return "F30";
+    case FeatureSet::kF39:
+      return "F39";
+    case FeatureSet::kAll:
+      return "all";
+  }
+  return "?";
+}
+
+const std::vector<int>& FeatureJoints(FeatureSet set) {
+  static const std::vector<int> f15 = {kLWrist, kRWrist, kLAnkle, kRAnkle,
+                                       kHead};
+  static const std::vector<int> f30 = {kLWrist, kRWrist, kLAnkle, kRAnkle,
+                                       kHead,   kLElbow, kRElbow, kLKnee,
+                                       kRKnee,  kChest};
+  static const std::vector<int> f39 = {
+      kLWrist, kRWrist, kLAnkle, kRAnkle,    kHead,      kLElbow, kRElbow,
+      kLKnee,  kRKnee,  kChest,  kLShoulder, kRShoulder, kLowerBack};
+  static const std::vector<int> all = [] {
+    std::vector<int> v;
+    for (int b = 1; b < kBodyJointCount; ++b) v.push_back(b);
+    return v;
+  }();
+  switch (set) {
+    case FeatureSet::kF15:
+      return f15;
+    case FeatureSet::kF30:
+      return f30;
+    case FeatureSet::kF39:
+      return f39;
+    case FeatureSet::kAll:
+      return all;
+  }
+  return f15;
+}
+
+bool NormalizeOptions::IsValid(std::string* error) const {
+  if (!(fps > 0 && fps <= 1000)) {
+    *error = "feature fps must be in (0, 1000]";
+    return false;
+  }
+  if (!(root_weight >= 0 && std::isfinite(root_weight))) {
+    *error = "root_weight must be finite and >= 0";
+    return false;
+  }
+  return true;
+}
+
+float BodySize(const float* body) {
+  const float leg = 0.5f * (Dist(body, kLHip, kLKnee) +
+                            Dist(body, kLKnee, kLAnkle) +
+                            Dist(body, kRHip, kRKnee) +
+                            Dist(body, kRKnee, kRAnkle));
+  const float spine = Dist(body, kPelvis, kLowerBack) +
+                      Dist(body, kLowerBack, kChest) +
+                      Dist(body, kChest, kNeck) + Dist(body, kNeck, kHead);
+  return leg + spine;
+}
+
+FrameNormalizer::FrameNormalizer(const NormalizeOptions& options,
+                                 double source_fps)
+    : options_(options), source_fps_(source_fps) {
+  assert(source_fps > 0);
+  prev_in_.resize(kBodyJointCount * 3);
+  interp_.resize(kBodyJointCount * 3);
+  prev_body_.resize(kBodyJointCount * 3);
+}
+
+int FrameNormalizer::Push(const float* body, std::vector<float>* features,
+                          std::vector<float>* tracks) {
+  const int k = frames_in_++;
+  const int before = frames_out_;
+  if (k == 0) {
+    body_size_ = std::max(BodySize(body), 1e-3f);
+  }
+  if (std::abs(source_fps_ - options_.fps) < 1e-9) {
+    Emit(body, features, tracks);
+  } else {
+    // Output frame i sits at source frame t_i = i * source_fps / fps. Emit
+    // every output whose time lies in (k-1, k], interpolating linearly.
+    const double step = source_fps_ / options_.fps;
+    while (true) {
+      const double t = frames_out_ * step;
+      if (t > k + 1e-9) break;
+      if (k == 0 || t <= k - 1) {
+        // Only frame 0 (t == 0) takes this branch: t > k - 1 otherwise.
+        Emit(body, features, tracks);
+        continue;
+      }
+      const float w = static_cast<float>(t - (k - 1));
+      for (int i = 0; i < kBodyJointCount * 3; ++i) {
+        interp_[i] = prev_in_[i] + w * (body[i] - prev_in_[i]);
+      }
+      Emit(interp_.data(), features, tracks);
+    }
+    std::copy(body, body + kBodyJointCount * 3, prev_in_.begin());
+  }
+  return frames_out_ - before;
+}
+
+void FrameNormalizer::Emit(const float* body, std::vector<float>* features,
+                           std::vector<float>* tracks) {
+  const std::vector<int>& joints = FeatureJoints(options_.feature_set);
+  const float inv = 1.0f / body_size_;
+  const float yaw = Heading(body);
+  const float c = std::cos(yaw), s = std::sin(yaw);
+  // Rotation by -yaw about +Y applied to (x, z).
+  auto rotate = [c, s](float x, float z, float* ox, float* oz) {
+    *ox = c * x - s * z;
+    *oz = s * x + c * z;
+  };
+  const float px = body[3 * kPelvis], py = body[3 * kPelvis + 1],
+              pz = body[3 * kPelvis + 2];
+  for (int b : joints) {
+    float x, z;
+    rotate(body[3 * b] - px, body[3 * b + 2] - pz, &x, &z);
+    features->push_back(x * inv);
+    features->push_back((body[3 * b + 1] - py) * inv);
+    features->push_back(z * inv);
+  }
+  for (int b : joints) {
+    const int p = BodyJointParent(b);
+    float x, z;
+    rotate(body[3 * b] - body[3 * p], body[3 * b + 2] - body[3 * p + 2], &x,
+           &z);
+    tracks->push_back(x * inv);
+    tracks->push_back((body[3 * b + 1] - body[3 * p + 1]) * inv);
+    tracks->push_back(z * inv);
+  }
+  // Root channels.
+  const float w = options_.root_weight;
+  const float floor_y =
+      std::min(body[3 * kLAnkle + 1], body[3 * kRAnkle + 1]);
+  float fwd = 0, lat = 0, yaw_rate = 0;
+  if (frames_out_ > 0) {
+    const float scale = static_cast<float>(options_.fps) * kRootSeconds * inv;
+    rotate(px - prev_body_[3 * kPelvis], pz - prev_body_[3 * kPelvis + 2],
+           &lat, &fwd);
+    fwd *= scale;
+    lat *= scale;
+    yaw_rate = WrapAngle(yaw - prev_yaw_) * static_cast<float>(options_.fps) *
+               kRootSeconds;
+  }
+  features->push_back(w * (py - floor_y) * inv);
+  features->push_back(w * fwd);
+  features->push_back(w * lat);
+  features->push_back(w * yaw_rate);
+  std::copy(body, body + kBodyJointCount * 3, prev_body_.begin());
+  prev_yaw_ = yaw;
+  ++frames_out_;
+}
+
+FeatureSequence NormalizeMotion(const BodyMotion& motion,
+                                const NormalizeOptions& options) {
+  FeatureSequence out;
+  out.fps = options.fps;
+  out.dims = options.dims();
+  out.num_tracks = options.num_joints();
+  out.source_fps = motion.fps;
+  if (motion.num_frames == 0 || motion.fps <= 0) return out;
+  FrameNormalizer normalizer(options, motion.fps);
+  const size_t expect =
+      static_cast<size_t>(motion.num_frames * options.fps / motion.fps + 2);
+  out.features.reserve(expect * out.dims);
+  out.tracks.reserve(expect * out.num_tracks * 3);
+  for (int f = 0; f < motion.num_frames; ++f) {
+    normalizer.Push(
+        motion.positions.data() + static_cast<size_t>(f) * kBodyJointCount * 3,
+        &out.features, &out.tracks);
+  }
+  out.num_frames = normalizer.frames_out();
+  out.body_size = normalizer.body_size();
+  return out;
+}
+
+}  // namespace kinematch

@@ -1,4 +1,12 @@
 add_executable(kinematch
   kinematch_main.cc
+  flags.cc
+  common.cc
+  cmd_build_query.cc
+  cmd_match.cc
+  cmd_reconstruct.cc
+  cmd_info.cc
+  cmd_eval.cc
 )
+target_include_directories(kinematch PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(kinematch PRIVATE kinematch::adapters kinematch::core kinematch_warnings)

@@ -1,1 +1,137 @@
+#include "core/features.h"
+
 #include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+namespace kinematch {
+namespace {
+
+// A plausible standing body (metres, facing +Z, left on +X) with a little
+// per-frame motion of the arms, so frames differ.
+BodyMotion MakeBody(int frames, double fps) {
+  static const float kRest[kBodyJointCount][3] = {
+      {0, 1.0f, 0},       {0, 1.1f, 0},        {0, 1.35f, 0},
+      {0, 1.5f, 0},       {0, 1.6f, 0},        {0.18f, 1.45f, 0},
+      {0.2f, 1.15f, 0},   {0.22f, 0.9f, 0.05f}, {-0.18f, 1.45f, 0},
+      {-0.2f, 1.15f, 0},  {-0.22f, 0.9f, 0.05f}, {0.1f, 0.95f, 0},
+      {0.1f, 0.5f, 0.02f}, {0.1f, 0.08f, 0},    {0.1f, 0.02f, 0.12f},
+      {-0.1f, 0.95f, 0},  {-0.1f, 0.5f, 0.02f}, {-0.1f, 0.08f, 0},
+      {-0.1f, 0.02f, 0.12f}};
+  BodyMotion m;
+  m.fps = fps;
+  m.num_frames = frames;
+  for (int f = 0; f < frames; ++f) {
+    const float t = static_cast<float>(f / fps);
+    for (int b = 0; b < kBodyJointCount; ++b) {
+      float x = kRest[b][0], y = kRest[b][1], z = kRest[b][2];
+      if (b == kLWrist || b == kRWrist) z += 0.2f * std::sin(3 * t + b);
+      // Walk forward along +Z.
+      z += 0.8f * t;
+      m.positions.push_back(x);
+      m.positions.push_back(y);
+      m.positions.push_back(z);
+    }
+  }
+  return m;
+}
+
+// Rigid transform: rotate about +Y by `yaw`, scale, then translate.
+BodyMotion Transform(const BodyMotion& in, float yaw, float scale,
+                     Eigen::Vector3f shift) {
+  BodyMotion out = in;
+  const float c = std::cos(yaw), s = std::sin(yaw);
+  for (size_t i = 0; i < in.positions.size(); i += 3) {
+    const float x = in.positions[i], y = in.positions[i + 1],
+                z = in.positions[i + 2];
+    out.positions[i] = scale * (c * x + s * z) + shift.x();
+    out.positions[i + 1] = scale * y + shift.y();
+    out.positions[i + 2] = scale * (-s * x + c * z) + shift.z();
+  }
+  return out;
+}
+
+TEST(FeatureSet, ParsesNamesAndSizes) {
+  FeatureSet set;
+  ASSERT_TRUE(ParseFeatureSet("f30", &set));
+  EXPECT_EQ(set, FeatureSet::kF30);
+  EXPECT_FALSE(ParseFeatureSet("F16", &set));
+  EXPECT_EQ(FeatureJoints(FeatureSet::kF15).size() * 3, 15u);
+  EXPECT_EQ(FeatureJoints(FeatureSet::kF30).size() * 3, 30u);
+  EXPECT_EQ(FeatureJoints(FeatureSet::kF39).size() * 3, 39u);
+  EXPECT_EQ(FeatureJoints(FeatureSet::kAll).size(),
+            static_cast<size_t>(kBodyJointCount - 1));
+}
+
+TEST(NormalizeMotion, InvariantToPlacementHeadingAndSize) {
+  const BodyMotion a = MakeBody(90, 30);
+  const BodyMotion b = Transform(a, 2.1f, 1.25f, Eigen::Vector3f(3, 0.0f, -7));
+  NormalizeOptions o;
+  o.feature_set = FeatureSet::kAll;
+  const FeatureSequence fa = NormalizeMotion(a, o);
+  const FeatureSequence fb = NormalizeMotion(b, o);
+  ASSERT_EQ(fa.num_frames, fb.num_frames);
+  ASSERT_EQ(fa.features.size(), fb.features.size());
+  EXPECT_NEAR(fb.body_size / fa.body_size, 1.25f, 1e-4);
+  for (size_t i = 0; i < fa.features.size(); ++i) {
+    ASSERT_NEAR(fa.features[i], fb.features[i], 2e-4) << "index " << i;
+  }
+  for (size_t i = 0; i < fa.tracks.size(); ++i) {
+    ASSERT_NEAR(fa.tracks[i], fb.tracks[i], 2e-4) << "index " << i;
+  }
+}
+
+TEST(NormalizeMotion, FacesPlusZAndMeasuresForwardSpeed) {
+  // The body walks along +Z at 0.8 m/s while facing +Z; after rotating the
+  // whole scene the forward channel must still read 0.8 m/s (in body sizes
+  // per quarter second) and the lateral one zero.
+  const BodyMotion a = Transform(MakeBody(60, 30), 0.7f, 1, {0, 0, 0});
+  NormalizeOptions o;
+  const FeatureSequence f = NormalizeMotion(a, o);
+  const float size = f.body_size;
+  const int d = f.dims;
+  const float fwd = f.features[static_cast<size_t>(10) * d + d - 3];
+  const float lat = f.features[static_cast<size_t>(10) * d + d - 2];
+  EXPECT_NEAR(fwd, 0.8f * 0.25f / size, 1e-4);
+  EXPECT_NEAR(lat, 0.0f, 1e-4);
+  // Left wrist (first F15 joint) sits on +X.
+  EXPECT_GT(f.features[0], 0.0f);
+}
+
+TEST(NormalizeMotion, ResamplesToTheFeatureRate) {
+  const BodyMotion a = MakeBody(121, 120);  // exactly one second
+  NormalizeOptions o;
+  o.fps = 30;
+  const FeatureSequence f = NormalizeMotion(a, o);
+  EXPECT_EQ(f.num_frames, 31);
+  // Frame 1 at 30 Hz is source frame 4 at 120 Hz: equal to normalising that
+  // source frame alone (same body size, same pose).
+  BodyMotion one;
+  one.fps = 30;
+  one.num_frames = 1;
+  one.positions.assign(a.positions.begin() + 4 * kBodyJointCount * 3,
+                       a.positions.begin() + 5 * kBodyJointCount * 3);
+  NormalizeOptions o1 = o;
+  const FeatureSequence g = NormalizeMotion(one, o1);
+  // Pose channels only (root velocity needs a previous frame).
+  for (int k = 0; k < 3 * o.num_joints(); ++k) {
+    EXPECT_NEAR(f.features[f.dims + k], g.features[k], 1e-5);
+  }
+}
+
+TEST(FrameNormalizer, IncrementalEqualsBatchBitForBit) {
+  const BodyMotion a = MakeBody(50, 120);
+  NormalizeOptions o;
+  const FeatureSequence batch = NormalizeMotion(a, o);
+  FrameNormalizer n(o, a.fps);
+  std::vector<float> feats, tracks;
+  for (int f = 0; f < a.num_frames; ++f) {
+    n.Push(a.positions.data() + f * kBodyJointCount * 3, &feats, &tracks);
+  }
+  EXPECT_EQ(feats, batch.features);
+  EXPECT_EQ(tracks, batch.tracks);
+}
+
+}  // namespace
+}  // namespace kinematch

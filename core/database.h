@@ -1,0 +1,185 @@
+// core/database.h: the motion database, its index, and retrieval (paper §5–6).
+//
+// Offline (steps 1–3): each motion is normalised (core/features.h), cut into
+// kinetic intervals (core/kinetic_interval.h) and Gaussian segments
+// (core/gaussian_segmenter.h); the segments' descriptors (their mean feature
+// vector) are clustered into a multilayer k-means tree (core/kmeans_tree.h).
+//
+// Query (steps 4–7): the query is analysed the same way; each of its segments
+// descends the tree to its nearest leaves; the database segments found there
+// name candidate regions of candidate motions; each candidate region is
+// ranked by two-level matching (core/two_level_matcher.h) of the query's
+// kinetic intervals against the region's. The exhaustive baseline instead
+// runs subsequence DTW over every frame of every database motion.
+//
+// A Hit names a database motion and the matched window in that motion's own
+// source frames (the frame numbers of the file as built).
+//
+// Thread safety: a built Database is immutable; Search() is const and may be
+// called from many threads at once. Add()/BuildIndex() need exclusive access.
+
+#ifndef KINEMATCH_CORE_DATABASE_H_
+#define KINEMATCH_CORE_DATABASE_H_
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "core/features.h"
+#include "core/kinetic_interval.h"
+#include "core/motion.h"
+#include "core/status.h"
+
+namespace kinematch {
+
+class KMeansTree;
+
+struct DatabaseOptions {
+  NormalizeOptions normalize;
+  // Kinetic intervals on the normalised tracks: tau is in body sizes (1 body
+  // size ≈ 1.5 m, so 0.01 ≈ 1.5 cm).
+  KineticIntervalOptions ki;
+  // Gaussian segmentation of the normalised body centroid.
+  double segment_range = 2.0;
+  double segment_min_seconds = 0.25;
+  double segment_sigma_floor = 0.005;  // body sizes
+  // Multilayer k-means tree over segment descriptors.
+  int tree_branching = 8;
+  int tree_leaf_size = 16;
+
+  bool IsValid(std::string* error) const;
+};
+
+// Everything retrieval needs about one motion (a database entry or a query).
+struct SegmentRange {
+  int start = 0;  // feature frames, end exclusive
+  int end = 0;
+};
+
+struct AnalyzedMotion {
+  FeatureSequence seq;                      // normalised frames
+  std::vector<KineticInterval> intervals;   // over seq.tracks
+  std::vector<float> interval_means;        // intervals x seq.dims
+  std::vector<SegmentRange> segments;       // Gaussian segments
+  std::vector<float> segment_descriptors;   // segments x seq.dims (means)
+
+  int num_intervals() const { return static_cast<int>(intervals.size()); }
+};
+
+// Analyses a whole body motion (steps 1–2, or 4 for a query).
+AnalyzedMotion AnalyzeMotion(const BodyMotion& motion,
+                             const DatabaseOptions& options);
+// Fills interval_means and segment_descriptors from seq, intervals, segments.
+void ComputeSummaries(AnalyzedMotion* motion);
+
+struct MotionInfo {
+  std::string name;   // path as given to build
+  std::string label;  // optional class label
+  double source_fps = 0;
+  int source_frames = 0;
+};
+
+enum class SearchMethod { kTwoLevel, kExhaustive };
+bool ParseSearchMethod(const std::string& name, SearchMethod* out);
+
+struct SearchOptions {
+  SearchMethod method = SearchMethod::kTwoLevel;
+  int top_k = 10;
+  // Tree leaves visited per query segment (two-level only).
+  int max_leaves = 8;
+  // Eq. 9: Sim' = w_d * Sim + w_i * sum over matched intervals of
+  // speed_ratio * weighted arc distance.
+  float w_d = 1.0f;
+  float w_i = 1.0f;
+  // Per feature joint weights omega (empty: all 1).
+  std::vector<float> joint_weights;
+  // Sakoe-Chiba band of the exhaustive DTW, as a fraction of the query.
+  float band = 0.2f;
+  // Cost of a non-diagonal DTW step (frames for exhaustive, intervals for
+  // two-level level 1), in squared feature units; see DtwOptions.
+  float warp_penalty = 0.2f;
+  float interval_warp_penalty = 0.05f;
+  // Level-1 value term weight and interval-length weighting (see
+  // TwoLevelOptions).
+  float value_weight = 8.0f;
+  bool length_weighted = false;
+  // Skip database motions whose name equals this (leave-one-out queries).
+  std::string exclude_name;
+
+  bool IsValid(std::string* error) const;
+};
+
+struct Hit {
+  int motion = -1;
+  int start_frame = 0;  // source frames of the database motion
+  int end_frame = 0;    // exclusive
+  float distance = 0;
+};
+
+struct SearchStats {
+  int64_t cells = 0;              // distance cells (one per pair compared)
+  int64_t cell_dims = 0;          // cells x floats compared in each
+  int candidate_segments = 0;
+  int candidate_motions = 0;
+};
+
+class Database {
+ public:
+  explicit Database(const DatabaseOptions& options);
+  ~Database();
+  Database(const Database&) = delete;
+  Database& operator=(const Database&) = delete;
+  Database(Database&&) noexcept;
+  Database& operator=(Database&&) noexcept;
+
+  const DatabaseOptions& options() const { return options_; }
+
+  // Adds an analysed motion; returns its id. Invalidates the index.
+  int Add(MotionInfo info, AnalyzedMotion motion);
+  // Clusters every segment descriptor into the k-means tree (step 3).
+  Status BuildIndex();
+  bool has_index() const { return tree_ != nullptr; }
+
+  int num_motions() const { return static_cast<int>(motions_.size()); }
+  const MotionInfo& info(int id) const { return infos_[id]; }
+  const AnalyzedMotion& motion(int id) const { return motions_[id]; }
+  int64_t total_frames() const;  // feature frames
+  int total_segments() const { return static_cast<int>(segment_owner_.size()); }
+
+  // Ranked hits, best first, at most top_k, one per database motion.
+  // REQUIRES: has_index() for kTwoLevel.
+  std::vector<Hit> Search(const AnalyzedMotion& query,
+                          const SearchOptions& options,
+                          SearchStats* stats) const;
+
+  // The tree, for the index file. nullptr before BuildIndex().
+  const KMeansTree* tree() const { return tree_.get(); }
+  // Installs a tree read back from an index file (validated by the caller
+  // against total_segments()).
+  void SetTree(std::unique_ptr<KMeansTree> tree);
+
+  // Feature frame of a motion -> source frame of its file.
+  int ToSourceFrame(int motion, double feature_frame) const;
+
+ private:
+  void RebuildSegmentTable();
+  std::vector<Hit> SearchExhaustive(const AnalyzedMotion& query,
+                                    const SearchOptions& options,
+                                    SearchStats* stats) const;
+  std::vector<Hit> SearchTwoLevel(const AnalyzedMotion& query,
+                                  const SearchOptions& options,
+                                  SearchStats* stats) const;
+
+  DatabaseOptions options_;
+  std::vector<MotionInfo> infos_;
+  std::vector<AnalyzedMotion> motions_;
+  // Global segment id -> (motion, local segment index).
+  std::vector<int> segment_owner_;
+  std::vector<int> segment_local_;
+  std::unique_ptr<KMeansTree> tree_;
+};
+
+}  // namespace kinematch
+
+#endif  // KINEMATCH_CORE_DATABASE_H_

@@ -1,0 +1,100 @@
+// core/two_level_matcher.h: two-level matching on kinetic intervals (paper §4).
+//
+// Level 1 aligns the query's sequence of per-interval mean feature vectors
+// with a candidate's by DDTW (eq. 6–7): O((m/K)(n/L)) cells instead of the
+// O(mn) of frame-level DTW. Level 2 refines the score along the level-1
+// path: each matched pair of intervals (KI_i with N frames, KI_j with M
+// frames) is resampled on its arcs at min(N, M) instants and compared with a
+// per-joint weighted Euclidean distance, scaled by the speed ratio. Eq. 9:
+//   Sim' = w_d * Sim + w_i * sum over the path of ratio * arc_distance.
+//
+// Where the paper is ambiguous we chose (and measured, see docs/design.md):
+//   - the speed ratio is max(N, M) / min(N, M) >= 1, so that a speed
+//     mismatch costs the same whichever motion is the faster one (the text's
+//     N / M is asymmetric);
+//   - the arc distance of a pair is the mean over its samples of
+//     sum_s omega_s |S_i - S_j|^2, sampled at the interval midpoints of
+//     (k + 0.5) / m, with arcs evaluated from their fitted planes and angles;
+//   - level 1 may add a value term (plain DTW on the means) to the
+//     derivative term: DDTW alone is blind to a constant offset, which on
+//     short interval sequences confuses a raised arm with a lowered one.
+//   - with open_begin_end the candidate side is free at both ends
+//     (subsequence matching: the query may match any stretch of a longer
+//     database motion); otherwise both sequences are aligned whole.
+//
+// Thread safety: pure functions; each thread brings its own scratch.
+
+#ifndef KINEMATCH_CORE_TWO_LEVEL_MATCHER_H_
+#define KINEMATCH_CORE_TWO_LEVEL_MATCHER_H_
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "core/kinetic_interval.h"
+
+namespace kinematch {
+
+// A borrowed run of kinetic intervals with their mean feature vectors.
+// Does NOT own its data.
+struct IntervalView {
+  const float* means = nullptr;                 // count x dims
+  const KineticInterval* intervals = nullptr;   // count
+  int count = 0;
+  int dims = 0;
+};
+
+struct TwoLevelOptions {
+  float w_d = 1.0f;  // weight of the level-1 (DDTW) score
+  float w_i = 1.0f;  // weight of the level-2 (arc interpolation) score
+  // Weight of the plain value term added to level 1's derivative cost.
+  float value_weight = 1.0f;
+  // Per-track weights omega (empty: 1 for every track).
+  std::vector<float> joint_weights;
+  // Added to each non-diagonal level-1 step: keeps a query from folding
+  // many of its intervals onto one candidate interval.
+  float warp_penalty = 0.0f;
+  // Weight each level-1 cell by the mean length of its two intervals
+  // (relative to the query's mean interval length), so long intervals count
+  // like the many frames they stand for.
+  bool length_weighted = false;
+  // Subsequence alignment (free ends on the candidate side).
+  bool open_begin_end = true;
+  // Cap on the resampling grain (min(N, M) samples), bounding level-2 work
+  // on very long intervals. 0 = no cap.
+  int max_samples = 16;
+
+  bool IsValid(std::string* error) const;
+};
+
+struct TwoLevelResult {
+  float distance = 0;   // Sim', divided by the number of query intervals
+  float level1 = 0;     // Sim (same normalisation)
+  float level2 = 0;     // the interpolation sum (same normalisation)
+  int first = 0;        // candidate intervals matched: [first, last)
+  int last = 0;
+  int64_t cells = 0;      // level-1 cells + level-2 sample comparisons
+  int64_t cell_dims = 0;  // floats compared
+};
+
+struct TwoLevelScratch {
+  std::vector<float> dq, dc;     // derivatives
+  std::vector<float> cost;       // m x n accumulated costs
+  std::vector<int> start;        // m x n path starts (subsequence)
+};
+
+// REQUIRES: query.count >= 1, candidate.count >= 1, equal dims, equal
+// track counts in the intervals' arcs.
+TwoLevelResult MatchTwoLevel(const IntervalView& query,
+                             const IntervalView& candidate,
+                             const TwoLevelOptions& options,
+                             TwoLevelScratch* scratch);
+
+// The level-2 distance of one pair of intervals (exposed for tests).
+float ArcPairDistance(const KineticInterval& a, const KineticInterval& b,
+                      const std::vector<float>& joint_weights, int max_samples,
+                      int64_t* samples);
+
+}  // namespace kinematch
+
+#endif  // KINEMATCH_CORE_TWO_LEVEL_MATCHER_H_

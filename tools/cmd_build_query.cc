@@ -1,0 +1,182 @@
+// kinematch build / query.
+#include <algorithm>
+#include <cstdio>
+#include <thread>
+
+#include "adapters/index_file.h"
+#include "core/features.h"
+#include "tools/commands.h"
+#include "tools/common.h"
+#include "tools/flags.h"
+
+namespace kinematch::tools {
+
+int RunBuild(const std::vector<std::string>& args) {
+  Flags flags("kinematch build --out INDEX [options] PATH...",
+              "Builds an index over motion files. PATH is a .bvh/.amc file, a "
+              "folder (searched\nrecursively) or a CSV with a `path` column "
+              "(resolved against --root; a `label`\ncolumn is kept). Bad files "
+              "are listed and skipped; the exit code is 0 when some\nfile was "
+              "indexed (1 with --strict, or when none was).");
+  std::string out, root = DefaultDataRoot();
+  bool strict = false, quiet = false;
+  double amc_fps = 120;
+  int threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  AnalysisFlags analysis;
+  flags.AddString("out", &out, "index file to write");
+  flags.AddString("root", &root, "folder CSV paths are relative to");
+  flags.AddBool("strict", &strict, "exit 1 if any file is bad");
+  flags.AddBool("quiet", &quiet, "no progress on stderr");
+  flags.AddDouble("amc-fps", &amc_fps, "frame rate of AMC files");
+  flags.AddInt("threads", &threads, "worker threads");
+  analysis.Register(&flags);
+  if (int rc = flags.Parse(args); rc >= 0) return rc;
+  if (out.empty()) return flags.UsageError("--out is required");
+  if (flags.positional().empty()) return flags.UsageError("no input PATH");
+  if (!(amc_fps > 0)) return flags.UsageError("--amc-fps must be > 0");
+  DatabaseOptions options;
+  if (std::string e = analysis.ToOptions(&options); !e.empty()) {
+    return flags.UsageError(e);
+  }
+  std::vector<InputFile> inputs;
+  if (Status s = CollectInputs(flags.positional(), root, &inputs); !s.ok()) {
+    std::fprintf(stderr, "error: %s\n", s.ToString().c_str());
+    return kExitBadInput;
+  }
+  if (inputs.empty()) {
+    std::fprintf(stderr, "error: no .bvh or .amc files in the given paths\n");
+    return kExitBadInput;
+  }
+  BuildReport report;
+  auto progress = [&](int done, int total) {
+    if (quiet) return;
+    if (done == total || done % 25 == 0) {
+      std::fprintf(stderr, "\ranalysed %d/%d files", done, total);
+      if (done == total) std::fprintf(stderr, "\n");
+    }
+  };
+  StatusOr<std::unique_ptr<Database>> db =
+      BuildDatabase(inputs, options, amc_fps, threads, progress, &report);
+  if (!db.ok()) {
+    std::fprintf(stderr, "error: %s\n", db.status().ToString().c_str());
+    return kExitBadInput;
+  }
+  for (const auto& [name, error] : report.bad) {
+    std::fprintf(stderr, "bad file: %s\n", error.c_str());
+  }
+  if (report.indexed == 0) {
+    std::fprintf(stderr, "error: no file could be indexed (%zu bad)\n",
+                 report.bad.size());
+    return kExitBadInput;
+  }
+  if (Status s = SaveIndex(**db, out); !s.ok()) {
+    std::fprintf(stderr, "error: %s\n", s.ToString().c_str());
+    return kExitBadInput;
+  }
+  int64_t intervals = 0;
+  for (int i = 0; i < (*db)->num_motions(); ++i) {
+    intervals += (*db)->motion(i).num_intervals();
+  }
+  std::fprintf(stderr,
+               "indexed %d motions (%lld feature frames at %g Hz, %lld "
+               "kinetic intervals, %d segments), %zu bad, in %.2f s -> %s\n",
+               report.indexed, static_cast<long long>((*db)->total_frames()),
+               options.normalize.fps, static_cast<long long>(intervals),
+               (*db)->total_segments(), report.bad.size(), report.seconds,
+               out.c_str());
+  if (strict && !report.bad.empty()) return kExitBadInput;
+  return kExitOk;
+}
+
+int RunQuery(const std::vector<std::string>& args) {
+  Flags flags(
+      "kinematch query --index INDEX [options] QUERY [--range A:B]",
+      "Ranks the database motions most similar to QUERY (a .bvh/.amc file), "
+      "best first.\nWith --json, one object per line: "
+      "{\"rank\":1,\"motion\":\"...\",\"start\":S,\"end\":E,\"distance\":D}.");
+  std::string index, method = "two-level", range;
+  int top = 10, max_leaves = 8;
+  bool json = false;
+  double amc_fps = 120, w_d = 1, w_i = 1;
+  flags.AddString("index", &index, "index file from `kinematch build`");
+  flags.AddInt("top", &top, "number of matches");
+  flags.AddBool("json", &json, "one JSON object per match");
+  flags.AddString("method", &method, "two-level or exhaustive");
+  flags.AddString("range", &range, "query frames A:B (source frames, B exclusive)");
+  flags.AddInt("max-leaves", &max_leaves, "tree leaves per query segment");
+  flags.AddDouble("w-d", &w_d, "eq. 9 weight of the level-1 score");
+  flags.AddDouble("w-i", &w_i, "eq. 9 weight of the level-2 score");
+  flags.AddDouble("amc-fps", &amc_fps, "frame rate of an AMC query");
+  if (int rc = flags.Parse(args); rc >= 0) return rc;
+  if (index.empty()) return flags.UsageError("--index is required");
+  if (flags.positional().size() != 1) {
+    return flags.UsageError("exactly one QUERY file expected");
+  }
+  SearchOptions so;
+  if (!ParseSearchMethod(method, &so.method)) {
+    return flags.UsageError("--method must be two-level or exhaustive");
+  }
+  so.top_k = top;
+  so.max_leaves = max_leaves;
+  so.w_d = static_cast<float>(w_d);
+  so.w_i = static_cast<float>(w_i);
+  if (std::string e; !so.IsValid(&e)) return flags.UsageError(e);
+  int range_a = -1, range_b = -1;
+  if (!range.empty()) {
+    if (std::sscanf(range.c_str(), "%d:%d", &range_a, &range_b) != 2 ||
+        range_a < 0 || range_b <= range_a) {
+      return flags.UsageError("--range must be A:B with 0 <= A < B");
+    }
+  }
+  StatusOr<std::unique_ptr<Database>> db = LoadIndex(index);
+  if (!db.ok()) {
+    std::fprintf(stderr, "error: %s\n", db.status().ToString().c_str());
+    return kExitBadInput;
+  }
+  const std::string& qpath = flags.positional()[0];
+  StatusOr<LoadedBody> q = LoadBody(qpath, amc_fps);
+  if (!q.ok()) {
+    std::fprintf(stderr, "error: %s\n", q.status().ToString().c_str());
+    return kExitBadInput;
+  }
+  BodyMotion body = std::move(q->body);
+  if (range_a >= 0) {
+    if (range_b > body.num_frames) {
+      std::fprintf(stderr, "error: --range %s is past the query's %d frames\n",
+                   range.c_str(), body.num_frames);
+      return kExitBadInput;
+    }
+    body = CropBody(body, range_a, range_b);
+  }
+  const double t0 = NowSeconds();
+  const AnalyzedMotion query = AnalyzeMotion(body, (*db)->options());
+  SearchStats stats;
+  const std::vector<Hit> hits = (*db)->Search(query, so, &stats);
+  const double seconds = NowSeconds() - t0;
+  if (hits.empty()) {
+    std::fprintf(stderr, "no match (the query has %d intervals, %zu segments)\n",
+                 query.num_intervals(), query.segments.size());
+  }
+  for (size_t r = 0; r < hits.size(); ++r) {
+    const Hit& h = hits[r];
+    const MotionInfo& info = (*db)->info(h.motion);
+    if (json) {
+      std::printf("{\"rank\":%zu,\"motion\":%s,\"start\":%d,\"end\":%d,"
+                  "\"distance\":%.6g,\"label\":%s}\n",
+                  r + 1, JsonString(info.name).c_str(), h.start_frame,
+                  h.end_frame, h.distance, JsonString(info.label).c_str());
+    } else {
+      std::printf("%3zu  %10.5f  %-28s %6d-%-6d %s\n", r + 1, h.distance,
+                  info.label.c_str(), h.start_frame, h.end_frame,
+                  info.name.c_str());
+    }
+  }
+  std::fprintf(stderr,
+               "%s: %d candidate motions, %lld distance cells, %.2f ms "
+               "(analysis + search)\n",
+               method.c_str(), stats.candidate_motions,
+               static_cast<long long>(stats.cells), seconds * 1e3);
+  return kExitOk;
+}
+
+}  // namespace kinematch::tools

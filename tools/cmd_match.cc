@@ -1,0 +1,128 @@
+// kinematch match A B: the distance between two whole motions and the time
+// it took (the paper's Table 1).
+#include <algorithm>
+#include <cstdio>
+#include <vector>
+
+#include "core/ddtw.h"
+#include "core/two_level_matcher.h"
+#include "tools/commands.h"
+#include "tools/common.h"
+#include "tools/flags.h"
+
+namespace kinematch::tools {
+
+namespace {
+// Median of `repeat` timed runs of fn (at least one).
+template <typename Fn>
+double MedianSeconds(int repeat, Fn&& fn) {
+  std::vector<double> t;
+  for (int r = 0; r < std::max(1, repeat); ++r) {
+    const double t0 = NowSeconds();
+    fn();
+    t.push_back(NowSeconds() - t0);
+  }
+  std::sort(t.begin(), t.end());
+  return t[t.size() / 2];
+}
+}  // namespace
+
+int RunMatch(const std::vector<std::string>& args) {
+  Flags flags("kinematch match A B [--method two-level|ddtw] [--json] [options]",
+              "Aligns two whole motions and prints their distance and the "
+              "seconds the matching\ntook (median of --repeat runs; feature "
+              "extraction is timed separately). Features\nrun at A's own frame "
+              "rate unless --fps is given. With --json: "
+              "{\"distance\":D,\"seconds\":S,...}.");
+  std::string method = "two-level";
+  bool json = false;
+  int repeat = 5;
+  double amc_fps = 120;
+  AnalysisFlags analysis;
+  analysis.fps = 0;
+  flags.AddString("method", &method, "two-level or ddtw (full frame DDTW)");
+  flags.AddBool("json", &json, "print one JSON object");
+  flags.AddInt("repeat", &repeat, "timed runs (the median is reported)");
+  flags.AddDouble("amc-fps", &amc_fps, "frame rate of AMC files");
+  analysis.Register(&flags);
+  if (int rc = flags.Parse(args); rc >= 0) return rc;
+  if (flags.positional().size() != 2) {
+    return flags.UsageError("expected two motion files A B");
+  }
+  if (method != "two-level" && method != "ddtw") {
+    return flags.UsageError("--method must be two-level or ddtw");
+  }
+  StatusOr<LoadedBody> a = LoadBody(flags.positional()[0], amc_fps);
+  if (!a.ok()) {
+    std::fprintf(stderr, "error: %s\n", a.status().ToString().c_str());
+    return kExitBadInput;
+  }
+  StatusOr<LoadedBody> b = LoadBody(flags.positional()[1], amc_fps);
+  if (!b.ok()) {
+    std::fprintf(stderr, "error: %s\n", b.status().ToString().c_str());
+    return kExitBadInput;
+  }
+  if (analysis.fps == 0) analysis.fps = a->body.fps;
+  DatabaseOptions options;
+  if (std::string e = analysis.ToOptions(&options); !e.empty()) {
+    return flags.UsageError(e);
+  }
+  const double t0 = NowSeconds();
+  const AnalyzedMotion ma = AnalyzeMotion(a->body, options);
+  const AnalyzedMotion mb = AnalyzeMotion(b->body, options);
+  const double analyze_seconds = NowSeconds() - t0;
+
+  float distance = 0;
+  int64_t cells = 0;
+  double seconds = 0;
+  if (method == "ddtw") {
+    DtwOptions dtw;
+    dtw.normalization = DtwNormalization::kSumOfLengths;
+    DtwScratch scratch;
+    const SeqView sa{ma.seq.features.data(), ma.seq.num_frames, ma.seq.dims};
+    const SeqView sb{mb.seq.features.data(), mb.seq.num_frames, mb.seq.dims};
+    seconds = MedianSeconds(repeat, [&] {
+      DtwStats st;
+      distance = DdtwDistance(sa, sb, dtw, &scratch,
+                              std::numeric_limits<float>::infinity(), &st);
+      cells = st.cells;
+    });
+  } else {
+    if (ma.intervals.empty() || mb.intervals.empty()) {
+      std::fprintf(stderr, "error: a motion has no kinetic interval\n");
+      return kExitBadInput;
+    }
+    TwoLevelOptions tl;
+    tl.open_begin_end = false;
+    TwoLevelScratch scratch;
+    const IntervalView va{ma.interval_means.data(), ma.intervals.data(),
+                          ma.num_intervals(), ma.seq.dims};
+    const IntervalView vb{mb.interval_means.data(), mb.intervals.data(),
+                          mb.num_intervals(), mb.seq.dims};
+    seconds = MedianSeconds(repeat, [&] {
+      const TwoLevelResult r = MatchTwoLevel(va, vb, tl, &scratch);
+      distance = r.distance;
+      cells = r.cells;
+    });
+  }
+  if (json) {
+    std::printf(
+        "{\"distance\":%.6g,\"seconds\":%.9f,\"analyze_seconds\":%.6f,"
+        "\"cells\":%lld,\"frames_a\":%d,\"frames_b\":%d,\"intervals_a\":%d,"
+        "\"intervals_b\":%d,\"method\":%s}\n",
+        distance, seconds, analyze_seconds, static_cast<long long>(cells),
+        ma.seq.num_frames, mb.seq.num_frames, ma.num_intervals(),
+        mb.num_intervals(), JsonString(method).c_str());
+  } else {
+    std::printf("%s distance %.6g in %.6f s (median of %d; %lld cells)\n",
+                method.c_str(), distance, seconds, std::max(1, repeat),
+                static_cast<long long>(cells));
+    std::printf("A: %d frames, %d intervals; B: %d frames, %d intervals; "
+                "features at %g Hz took %.3f s\n",
+                ma.seq.num_frames, ma.num_intervals(), mb.seq.num_frames,
+                mb.num_intervals(), options.normalize.fps, analyze_seconds);
+  }
+  return kExitOk;
+}
+
+}  // namespace kinematch::tools

@@ -1,0 +1,290 @@
+#include "tools/common.h"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <mutex>
+#include <optional>
+#include <thread>
+
+#include "adapters/joint_map.h"
+#include "adapters/motion_io.h"
+
+namespace kinematch::tools {
+
+namespace fs = std::filesystem;
+
+std::string DefaultDataRoot() {
+  const char* env = std::getenv("KINEMATCH_DATA");
+  if (env != nullptr && env[0] != '\0') return env;
+  // From the checkout root or from build/: ../shared/data.
+  for (const char* candidate : {"../shared/data", "../../shared/data"}) {
+    std::error_code ec;
+    if (fs::is_directory(candidate, ec)) {
+      return fs::weakly_canonical(candidate, ec).string();
+    }
+  }
+  return "../shared/data";
+}
+
+namespace {
+
+bool IsMotionFile(const fs::path& p) {
+  std::string ext = p.extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), ::tolower);
+  return ext == ".bvh" || ext == ".amc";
+}
+
+// Splits one CSV line (RFC 4180 quotes, no embedded newlines).
+std::vector<std::string> SplitCsv(const std::string& line) {
+  std::vector<std::string> out;
+  std::string cur;
+  bool quoted = false;
+  for (size_t i = 0; i < line.size(); ++i) {
+    const char c = line[i];
+    if (quoted) {
+      if (c == '"' && i + 1 < line.size() && line[i + 1] == '"') {
+        cur += '"';
+        ++i;
+      } else if (c == '"') {
+        quoted = false;
+      } else {
+        cur += c;
+      }
+    } else if (c == '"') {
+      quoted = true;
+    } else if (c == ',') {
+      out.push_back(cur);
+      cur.clear();
+    } else if (c != '\r') {
+      cur += c;
+    }
+  }
+  out.push_back(cur);
+  return out;
+}
+
+Status ReadCsv(const std::string& csv, const std::string& root,
+               std::vector<InputFile>* out) {
+  std::ifstream f(csv);
+  if (!f) return Status::NotFound(csv + ": cannot open");
+  std::string line;
+  if (!std::getline(f, line)) return Status::Corruption(csv + ": empty CSV");
+  const std::vector<std::string> header = SplitCsv(line);
+  int path_col = -1, label_col = -1;
+  for (int i = 0; i < static_cast<int>(header.size()); ++i) {
+    if (header[i] == "path") path_col = i;
+    if (header[i] == "label") label_col = i;
+  }
+  if (path_col < 0) {
+    return Status::Corruption(csv + ":1: no `path` column in the header");
+  }
+  int lineno = 1;
+  while (std::getline(f, line)) {
+    ++lineno;
+    if (line.empty() || line == "\r") continue;
+    const std::vector<std::string> cols = SplitCsv(line);
+    if (static_cast<int>(cols.size()) <= path_col) {
+      return Status::Corruption(csv + ":" + std::to_string(lineno) +
+                                ": fewer columns than the header");
+    }
+    InputFile in;
+    in.name = cols[path_col];
+    in.path = (fs::path(root) / cols[path_col]).string();
+    if (label_col >= 0 && label_col < static_cast<int>(cols.size())) {
+      in.label = cols[label_col];
+    }
+    if (in.label.empty()) in.label = GuessLabel(in.name);
+    out->push_back(std::move(in));
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
+Status CollectInputs(const std::vector<std::string>& args,
+                     const std::string& root, std::vector<InputFile>* out) {
+  for (const std::string& arg : args) {
+    std::error_code ec;
+    const fs::path p(arg);
+    if (fs::is_directory(p, ec)) {
+      std::vector<std::string> found;
+      for (fs::recursive_directory_iterator it(p, ec), end; !ec && it != end;
+           it.increment(ec)) {
+        if (it->is_regular_file(ec) && IsMotionFile(it->path())) {
+          found.push_back(it->path().string());
+        }
+      }
+      if (ec) return Status::IoError(arg + ": " + ec.message());
+      std::sort(found.begin(), found.end());
+      for (const std::string& f : found) {
+        out->push_back(InputFile{f, f, GuessLabel(f)});
+      }
+    } else if (p.extension() == ".csv") {
+      Status s = ReadCsv(arg, root, out);
+      if (!s.ok()) return s;
+    } else if (fs::is_regular_file(p, ec)) {
+      out->push_back(InputFile{arg, arg, GuessLabel(arg)});
+    } else {
+      return Status::NotFound(arg + ": no such file or folder");
+    }
+  }
+  return Status::Ok();
+}
+
+std::string GuessLabel(const std::string& path) {
+  const std::string stem = fs::path(path).stem().string();
+  std::vector<std::string> parts;
+  size_t start = 0;
+  while (true) {
+    const size_t us = stem.find('_', start);
+    parts.push_back(stem.substr(start, us - start));
+    if (us == std::string::npos) break;
+    start = us + 1;
+  }
+  // HDM_<actor>_<class>_<take>_120
+  if (parts.size() >= 5 && parts[0] == "HDM") return parts[2];
+  // dataset-N_<content>_<style>_<id>
+  if (parts.size() >= 4 && parts[0].rfind("dataset-", 0) == 0) return parts[1];
+  return stem;
+}
+
+std::string GuessPerformer(const std::string& path) {
+  const std::string stem = fs::path(path).stem().string();
+  std::vector<std::string> parts;
+  size_t start = 0;
+  while (true) {
+    const size_t us = stem.find('_', start);
+    parts.push_back(stem.substr(start, us - start));
+    if (us == std::string::npos) break;
+    start = us + 1;
+  }
+  if (parts.size() >= 5 && parts[0] == "HDM") return parts[1];
+  if (parts.size() >= 4 && parts[0].rfind("dataset-", 0) == 0) return parts[2];
+  return "";
+}
+
+StatusOr<LoadedBody> LoadBody(const std::string& path, double amc_fps) {
+  LoadOptions lo;
+  lo.amc_fps = amc_fps;
+  StatusOr<Motion> motion = LoadMotionFile(path, lo);
+  if (!motion.ok()) return motion.status();
+  if (motion->num_frames < 2) {
+    return Status::Corruption(path + ": has " +
+                              std::to_string(motion->num_frames) +
+                              " frame(s); need at least 2");
+  }
+  StatusOr<std::vector<int>> mapping = MapToBody(motion->skeleton);
+  if (!mapping.ok()) return mapping.status().WithPrefix(path);
+  LoadedBody out;
+  out.body = ExtractBody(*motion, *mapping);
+  out.motion = std::move(motion).value();
+  return out;
+}
+
+BodyMotion CropBody(const BodyMotion& body, int a, int b) {
+  BodyMotion out;
+  out.fps = body.fps;
+  out.num_frames = b - a;
+  const size_t stride = kBodyJointCount * 3;
+  out.positions.assign(body.positions.begin() + a * stride,
+                       body.positions.begin() + b * stride);
+  return out;
+}
+
+StatusOr<std::unique_ptr<Database>> BuildDatabase(
+    const std::vector<InputFile>& inputs, const DatabaseOptions& options,
+    double amc_fps, int threads, const std::function<void(int, int)>& progress,
+    BuildReport* report) {
+  const double t0 = NowSeconds();
+  const int n = static_cast<int>(inputs.size());
+  struct Result {
+    std::optional<AnalyzedMotion> motion;
+    MotionInfo info;
+    std::string error;
+  };
+  std::vector<Result> results(n);
+  std::atomic<int> next{0}, done{0};
+  std::mutex progress_mu;
+  auto worker = [&] {
+    while (true) {
+      const int i = next.fetch_add(1);
+      if (i >= n) break;
+      StatusOr<LoadedBody> body = LoadBody(inputs[i].path, amc_fps);
+      if (!body.ok()) {
+        results[i].error = body.status().ToString();
+      } else {
+        results[i].info.name = inputs[i].name;
+        results[i].info.label = inputs[i].label;
+        results[i].info.source_fps = body->body.fps;
+        results[i].info.source_frames = body->body.num_frames;
+        results[i].motion = AnalyzeMotion(body->body, options);
+      }
+      const int d = done.fetch_add(1) + 1;
+      if (progress) {
+        std::lock_guard<std::mutex> lock(progress_mu);
+        progress(d, n);
+      }
+    }
+  };
+  threads = std::max(1, std::min(threads, n));
+  std::vector<std::thread> pool;
+  for (int t = 0; t < threads; ++t) pool.emplace_back(worker);
+  for (std::thread& t : pool) t.join();
+
+  auto db = std::make_unique<Database>(options);
+  for (int i = 0; i < n; ++i) {
+    if (results[i].motion) {
+      db->Add(std::move(results[i].info), std::move(*results[i].motion));
+      ++report->indexed;
+    } else {
+      report->bad.emplace_back(inputs[i].name, results[i].error);
+    }
+  }
+  if (report->indexed > 0) {
+    Status s = db->BuildIndex();
+    if (!s.ok()) return s;
+  }
+  report->seconds = NowSeconds() - t0;
+  return db;
+}
+
+std::string JsonString(const std::string& s) {
+  std::string out = "\"";
+  for (char c : s) {
+    switch (c) {
+      case '"':
+        out += "\\\"";
+        break;
+      case '\\':
+        out += "\\\\";
+        break;
+      case '\n':
+        out += "\\n";
+        break;
+      case '\t':
+        out += "\\t";
+        break;
+      default:
+        if (static_cast<unsigned char>(c) < 0x20) {
+          char buf[8];
+          std::snprintf(buf, sizeof(buf), "\\u%04x", c);
+          out += buf;
+        } else {
+          out += c;
+        }
+    }
+  }
+  return out + "\"";
+}
+
+double NowSeconds() {
+  return std::chrono::duration<double>(
+             std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+
+}  // namespace kinematch::tools

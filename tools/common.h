@@ -1,0 +1,126 @@
+// tools/common.h: what several kinematch commands share: finding input files,
+// loading a file onto the canonical body, building a database in parallel,
+// labels, JSON output.
+//
+// Thread safety: BuildDatabase runs its own worker threads; the rest is
+// plain functions.
+
+#ifndef KINEMATCH_TOOLS_COMMON_H_
+#define KINEMATCH_TOOLS_COMMON_H_
+
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "core/database.h"
+#include "core/motion.h"
+#include "core/status.h"
+#include "tools/flags.h"
+
+namespace kinematch::tools {
+
+// One input file: the path as the user gave it (or as the CSV has it), the
+// path to open, and its label when known.
+struct InputFile {
+  std::string name;
+  std::string path;
+  std::string label;
+};
+
+// $KINEMATCH_DATA, else ../shared/data beside the current directory's
+// checkout (the layout the README describes).
+std::string DefaultDataRoot();
+
+// Expands files, folders (searched recursively for .bvh and .amc) and CSV
+// files with a `path` column (resolved against `root`; a `label` column is
+// used when present). Unknown or missing paths are an error naming them.
+Status CollectInputs(const std::vector<std::string>& args,
+                     const std::string& root, std::vector<InputFile>* out);
+
+// Label from a file name when no CSV gives one: HDM05 class, Bandai content,
+// else the file's stem.
+std::string GuessLabel(const std::string& path);
+// The performer (HDM05 actor, Bandai style), or "" when unknown.
+std::string GuessPerformer(const std::string& path);
+
+struct LoadedBody {
+  Motion motion;     // as read
+  BodyMotion body;   // mapped onto the canonical body
+};
+
+// Reads a BVH or AMC file and maps it onto the canonical body.
+// amc_fps: the frame rate of AMC files (they carry none).
+StatusOr<LoadedBody> LoadBody(const std::string& path, double amc_fps);
+
+// Keeps source frames [a, b) of a body motion. REQUIRES: 0 <= a < b <= n.
+BodyMotion CropBody(const BodyMotion& body, int a, int b);
+
+struct BuildReport {
+  int indexed = 0;
+  std::vector<std::pair<std::string, std::string>> bad;  // name, error
+  double seconds = 0;
+};
+
+// Loads and analyses every input on `threads` workers, adds the good ones in
+// input order, then builds the index. `progress` (may be empty) is called
+// after each file with (done, total).
+StatusOr<std::unique_ptr<Database>> BuildDatabase(
+    const std::vector<InputFile>& inputs, const DatabaseOptions& options,
+    double amc_fps, int threads,
+    const std::function<void(int, int)>& progress, BuildReport* report);
+
+// Flags that shape the analysis, shared by build and match.
+struct AnalysisFlags {
+  std::string feature_set = "F15";
+  double tau = 0.01;
+  double fps = 30;
+  double segment_range = 2.0;
+  double segment_min_seconds = 0.25;
+  int branching = 8;
+  int leaf_size = 16;
+  bool no_lm = false;
+
+  void Register(Flags* flags) {
+    flags->AddString("feature-set", &feature_set, "F15, F30, F39 or all");
+    flags->AddDouble("tau", &tau,
+                     "kinetic-interval threshold, body sizes (0.01 ~ 1.5 cm)");
+    flags->AddDouble("fps", &fps, "feature frame rate, Hz");
+    flags->AddDouble("segment-range", &segment_range,
+                     "Gaussian segmentation range (sigmas)");
+    flags->AddDouble("segment-min-seconds", &segment_min_seconds,
+                     "minimum Gaussian segment length (epsilon), seconds");
+    flags->AddInt("branching", &branching, "k-means tree branching factor");
+    flags->AddInt("leaf-size", &leaf_size, "k-means tree leaf size");
+    flags->AddBool("no-lm", &no_lm,
+                   "skip the Levenberg-Marquardt plane refinement");
+  }
+  // Returns an error message, or "" when fine.
+  std::string ToOptions(DatabaseOptions* o) const {
+    if (!ParseFeatureSet(feature_set, &o->normalize.feature_set)) {
+      return "--feature-set must be F15, F30, F39 or all, got '" +
+             feature_set + "'";
+    }
+    o->normalize.fps = fps;
+    o->ki.tau = tau;
+    o->ki.refine_with_lm = !no_lm;
+    o->segment_range = segment_range;
+    o->segment_min_seconds = segment_min_seconds;
+    o->tree_branching = branching;
+    o->tree_leaf_size = leaf_size;
+    std::string error;
+    if (!o->IsValid(&error)) return error;
+    return "";
+  }
+};
+
+
+// JSON string literal with escapes.
+std::string JsonString(const std::string& s);
+
+// Seconds on a monotonic clock.
+double NowSeconds();
+
+}  // namespace kinematch::tools
+
+#endif  // KINEMATCH_TOOLS_COMMON_H_
