@@ -9,4 +9,4 @@ add_executable(kinematch
   cmd_eval.cc
 )
 target_include_directories(kinematch PRIVATE ${PROJECT_SOURCE_DIR})
-target_link_libraries(kinematch PRIVATE kinematch::adapters kinematch::core kinematch_warnings)
+target_link_libraries(kinematch PRIVATE kinematch::stream kinematch::adapters kinematch::core kinematch_warnings)

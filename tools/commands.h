@@ -15,6 +15,10 @@ int RunMatch(const std::vector<std::string>& args);
 int RunReconstruct(const std::vector<std::string>& args);
 int RunInfo(const std::vector<std::string>& args);
 int RunEval(const std::vector<std::string>& args);
+int RunServe(const std::vector<std::string>& args);
+int RunReplay(const std::vector<std::string>& args);
+int RunWatch(const std::vector<std::string>& args);
+int RunBench(const std::vector<std::string>& args);
 
 }  // namespace kinematch::tools
 

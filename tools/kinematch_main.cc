@@ -25,6 +25,13 @@ const Command kCommands[] = {
     {"info", "describe a motion file or an index", kinematch::tools::RunInfo},
     {"eval", "retrieval quality (P@1, P@5, mAP) on a labelled split",
      kinematch::tools::RunEval},
+    {"serve", "live service: frames in over ZeroMQ, matches out",
+     kinematch::tools::RunServe},
+    {"replay", "publish BVH/AMC files as a live frame stream",
+     kinematch::tools::RunReplay},
+    {"watch", "print the matches a service publishes",
+     kinematch::tools::RunWatch},
+    {"bench", "benchmark workloads (stream, ...)", kinematch::tools::RunBench},
 };
 
 void PrintUsage(std::FILE* out) {

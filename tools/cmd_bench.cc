@@ -1,0 +1,305 @@
+// tools/cmd_bench.cc: `kinematch bench WORKLOAD...`, named benchmark
+// workloads in the manner of leveldb's db_bench: a setup header, then one
+// result block per workload. Add a workload by writing a function with the
+// Workload signature and a row in kWorkloads.
+//
+//   stream  frame -> match latency (p50/p99/max) and frames dropped of the
+//           live service, in process over loopback TCP, at N sessions x HZ.
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <sstream>
+#include <thread>
+#include <unistd.h>
+
+#include "adapters/index_file.h"
+#include "adapters/wire/wire_codec.h"
+#include "stream/frame_subscriber.h"
+#include "stream/match_publisher.h"
+#include "stream/service.h"
+#include "tools/commands.h"
+#include "tools/common.h"
+#include "tools/flags.h"
+
+namespace kinematch::tools {
+
+namespace {
+
+// Shared by every workload: parsed once, printed in the setup header.
+struct BenchContext {
+  std::string index_path;
+  std::unique_ptr<Database> db;
+  std::vector<std::string> args;  // the workload's own flags
+};
+
+using Workload = int (*)(BenchContext* ctx);
+
+std::vector<int> ParseList(const std::string& s) {
+  std::vector<int> out;
+  std::stringstream in(s);
+  std::string item;
+  while (std::getline(in, item, ',')) {
+    if (!item.empty()) out.push_back(std::atoi(item.c_str()));
+  }
+  return out;
+}
+
+// --- stream -----------------------------------------------------------------
+
+struct StreamResult {
+  uint64_t frames_sent = 0;
+  uint64_t frames_accepted = 0;
+  uint64_t frames_dropped = 0;  // sent but never analysed
+  uint64_t matches = 0;
+  LatencyHistogram client;   // capture -> MatchSet received (client clock)
+  ServiceStats service;
+};
+
+StreamResult RunStreamOnce(const Database* db, const std::vector<Motion>& clips,
+                           int sessions, double hz, double seconds,
+                           const ServiceOptions& base) {
+  StreamResult res;
+  ServiceOptions o = base;
+  o.frames.endpoint = "tcp://127.0.0.1:*";
+  o.matches.endpoint = "tcp://127.0.0.1:*";
+  o.log = false;
+  Service service(db, o);
+  if (Status st = service.Start(); !st.ok()) {
+    std::fprintf(stderr, "error: %s\n", st.ToString().c_str());
+    return res;
+  }
+  MatchSubscriber sub;
+  SubscriberOptions so;
+  so.endpoint = service.matches_endpoint();
+  so.connect = true;
+  so.topics = {"match."};
+  so.poll_timeout_ms = 20;
+  (void)sub.Open(so);
+  FramePublisher pub;
+  PublisherOptions po;
+  po.endpoint = service.frames_endpoint();
+  po.connect = true;
+  po.sndhwm = 100000;
+  (void)pub.Open(po);
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));  // slow joiner
+
+  std::atomic<bool> sending{true};
+  std::thread receiver([&] {
+    MatchSetData set;
+    while (true) {
+      std::string_view topic, payload;
+      if (sub.Receive(&topic, &payload) == MatchSubscriber::Result::kMessage) {
+        const int64_t now = MonotonicMicros();
+        if (DecodeMatchSet(payload.data(), payload.size(), &set).ok()) {
+          res.client.Add(now - static_cast<int64_t>(set.capture_time_us));
+          ++res.matches;
+        }
+      } else if (!sending.load()) {
+        break;
+      }
+    }
+  });
+
+  // One sender thread paces every session at hz (sessions start staggered
+  // across one period so they do not all arrive in one burst).
+  WireEncoder enc;
+  std::vector<std::string> names, topics;
+  for (int s = 0; s < sessions; ++s) {
+    names.push_back("bench" + std::to_string(s));
+    topics.push_back(FrameTopic(names.back()));
+  }
+  std::vector<int> cursor(sessions, 0);
+  const int64_t period_us = static_cast<int64_t>(1e6 / hz);
+  const int64_t t0 = MonotonicMicros();
+  const int64_t ticks = static_cast<int64_t>(seconds * hz);
+  for (int64_t k = 0; k < ticks; ++k) {
+    for (int s = 0; s < sessions; ++s) {
+      const int64_t at = t0 + k * period_us + (period_us * s) / sessions;
+      int64_t now = MonotonicMicros();
+      if (at > now) std::this_thread::sleep_for(std::chrono::microseconds(at - now));
+      const Motion& m = clips[s % clips.size()];
+      FrameData d;
+      d.session = names[s];
+      d.seq = static_cast<uint64_t>(k + 1);
+      d.fps = static_cast<float>(hz);
+      d.skeleton = k % static_cast<int64_t>(hz) == 0 ? &m.skeleton : nullptr;
+      d.positions = m.frame(cursor[s]);
+      d.num_positions = static_cast<size_t>(m.num_joints()) * 3;
+      cursor[s] = (cursor[s] + 1) % m.num_frames;
+      d.capture_time_us = static_cast<uint64_t>(MonotonicMicros());
+      if (pub.Publish(topics[s], enc.EncodeFrame(d))) ++res.frames_sent;
+    }
+  }
+  // Let the last frames and matches through, then stop.
+  for (int i = 0; i < 100; ++i) {
+    if (service.Snapshot().ingest.messages >= res.frames_sent) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  sending.store(false);
+  receiver.join();
+  service.Stop();
+  res.service = service.Snapshot();
+  res.frames_accepted = res.service.ingest.frames_accepted;
+  res.frames_dropped = res.frames_sent - std::min(res.frames_sent, res.frames_accepted);
+  pub.Close();
+  sub.Close();
+  return res;
+}
+
+int BenchStream(BenchContext* ctx) {
+  Flags flags("kinematch bench stream --index INDEX [options]",
+              "Live-service latency at N sessions x HZ.");
+  std::string sessions_list = "1,8,32", root = DefaultDataRoot(), clips_csv;
+  double hz = 120, seconds = 10, rate = 4, window = 4;
+  int workers = 2, top = 5;
+  flags.AddString("sessions", &sessions_list, "session counts, comma-separated");
+  flags.AddDouble("hz", &hz, "frames per second per session");
+  flags.AddDouble("seconds", &seconds, "run length per session count");
+  flags.AddDouble("rate", &rate, "periodic MatchSets per session per second");
+  flags.AddDouble("window", &window, "sliding window, seconds");
+  flags.AddInt("workers", &workers, "match worker threads");
+  flags.AddInt("top", &top, "matches per MatchSet");
+  flags.AddString("root", &root, "data root (clips: HDM05 dev files, 120 Hz)");
+  if (int rc = flags.Parse(ctx->args); rc >= 0) return rc;
+  const std::vector<int> counts = ParseList(sessions_list);
+  if (counts.empty()) return flags.UsageError("--sessions is empty");
+
+  // Clips: the HDM05 files of the dev split (120 Hz, one rig per actor).
+  std::vector<InputFile> inputs;
+  if (Status st = CollectInputs({root + "/splits/dev.csv"}, root, &inputs);
+      !st.ok()) {
+    std::fprintf(stderr, "error: %s\n", st.ToString().c_str());
+    return kExitBadInput;
+  }
+  std::vector<Motion> clips;
+  for (const InputFile& f : inputs) {
+    if (f.path.find(".amc") == std::string::npos) continue;
+    StatusOr<LoadedBody> b = LoadBody(f.path, 120);
+    if (b.ok()) clips.push_back(std::move(b->motion));
+  }
+  if (clips.empty()) {
+    std::fprintf(stderr, "error: no HDM05 clips under %s\n", root.c_str());
+    return kExitBadInput;
+  }
+  ServiceOptions o;
+  o.workers = workers;
+  o.match_rate_hz = rate;
+  o.search.top_k = top;
+  o.sessions.analyzer.window_seconds = window;
+  std::printf("stream: %zu clips, %.0f Hz, %.0f s per run, window %.1f s, "
+              "rate %.1f Hz, %d workers, top %d\n",
+              clips.size(), hz, seconds, window, rate, workers, top);
+  std::printf("%8s %10s %9s %9s %9s %9s %9s %9s %10s %10s\n", "sessions",
+              "frames", "dropped", "matches", "p50_ms", "p99_ms", "max_ms",
+              "srch_p99", "svc_p99_ms", "coalesced");
+  for (int n : counts) {
+    StreamResult r = RunStreamOnce(ctx->db.get(), clips, n, hz, seconds, o);
+    std::printf("%8d %10llu %9llu %9llu %9.3f %9.3f %9.3f %9.3f %10.3f %10llu\n",
+                n, static_cast<unsigned long long>(r.frames_sent),
+                static_cast<unsigned long long>(r.frames_dropped),
+                static_cast<unsigned long long>(r.matches),
+                r.client.Percentile(50) / 1e3, r.client.Percentile(99) / 1e3,
+                r.client.max() / 1e3, r.service.search_time.Percentile(99) / 1e3,
+                r.service.latency.Percentile(99) / 1e3,
+                static_cast<unsigned long long>(r.service.match_coalesced));
+    std::fflush(stdout);
+  }
+  return kExitOk;
+}
+
+struct WorkloadRow {
+  const char* name;
+  const char* summary;
+  Workload run;
+};
+
+const WorkloadRow kWorkloads[] = {
+    {"stream", "live frame->match latency and drops at 1/8/32 sessions",
+     BenchStream},
+};
+
+void PrintSetup(const BenchContext& ctx) {
+  char host[256] = "?";
+  gethostname(host, sizeof(host) - 1);
+  std::printf("kinematch bench\n");
+  std::printf("host:      %s, %u hardware threads\n", host,
+              std::thread::hardware_concurrency());
+  std::printf("index:     %s: %d motions, %lld feature frames, %d segments\n",
+              ctx.index_path.c_str(), ctx.db->num_motions(),
+              static_cast<long long>(ctx.db->total_frames()),
+              ctx.db->total_segments());
+  std::printf("features:  %s at %.0f Hz, tau %.3g\n",
+              FeatureSetName(ctx.db->options().normalize.feature_set),
+              ctx.db->options().normalize.fps, ctx.db->options().ki.tau);
+  std::printf("------------------------------------------------\n");
+}
+
+}  // namespace
+
+int RunBench(const std::vector<std::string>& args) {
+  if (args.empty() || args[0] == "--help" || args[0] == "-h") {
+    std::FILE* out = args.empty() ? stderr : stdout;
+    std::fprintf(out,
+                 "usage: kinematch bench WORKLOAD[,WORKLOAD...] --index INDEX "
+                 "[workload options]\n\nworkloads:\n");
+    for (const WorkloadRow& w : kWorkloads) {
+      std::fprintf(out, "  %-10s %s\n", w.name, w.summary);
+    }
+    std::fprintf(out, "\n`kinematch bench WORKLOAD --help` lists its options.\n");
+    return args.empty() ? kExitUsage : kExitOk;
+  }
+  BenchContext ctx;
+  std::vector<std::string> names;
+  {
+    std::stringstream in(args[0]);
+    std::string item;
+    while (std::getline(in, item, ',')) names.push_back(item);
+  }
+  for (size_t i = 1; i < args.size(); ++i) {
+    if (args[i] == "--index" && i + 1 < args.size()) {
+      ctx.index_path = args[++i];
+    } else if (args[i].rfind("--index=", 0) == 0) {
+      ctx.index_path = args[i].substr(8);
+    } else {
+      ctx.args.push_back(args[i]);
+    }
+  }
+  std::vector<Workload> runs;
+  for (const std::string& n : names) {
+    const WorkloadRow* row = nullptr;
+    for (const WorkloadRow& w : kWorkloads) {
+      if (n == w.name) row = &w;
+    }
+    if (row == nullptr) {
+      std::fprintf(stderr, "error: unknown workload '%s'\n", n.c_str());
+      return kExitUsage;
+    }
+    runs.push_back(row->run);
+  }
+  const bool help = std::find(ctx.args.begin(), ctx.args.end(), "--help") !=
+                    ctx.args.end();
+  if (!help) {
+    if (ctx.index_path.empty()) {
+      std::fprintf(stderr, "error: --index is required\n");
+      return kExitUsage;
+    }
+    StatusOr<std::unique_ptr<Database>> db = LoadIndex(ctx.index_path);
+    if (!db.ok()) {
+      std::fprintf(stderr, "error: %s\n", db.status().ToString().c_str());
+      return kExitBadInput;
+    }
+    ctx.db = std::move(db.value());
+    spdlog::set_level(spdlog::level::warn);
+    PrintSetup(ctx);
+  }
+  for (Workload w : runs) {
+    if (int rc = w(&ctx); rc != kExitOk) return rc;
+  }
+  return kExitOk;
+}
+
+}  // namespace kinematch::tools
