@@ -7,6 +7,10 @@ add_executable(kinematch
   cmd_reconstruct.cc
   cmd_info.cc
   cmd_eval.cc
+  cmd_serve.cc
+  cmd_replay.cc
+  cmd_watch.cc
+  cmd_bench.cc
 )
 target_include_directories(kinematch PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(kinematch PRIVATE kinematch::stream kinematch::adapters kinematch::core kinematch_warnings)
