@@ -155,7 +155,7 @@ int BenchStream(BenchContext* ctx) {
               "Live-service latency at N sessions x HZ.");
   std::string sessions_list = "1,8,32", root = DefaultDataRoot(), clips_csv;
   double hz = 120, seconds = 10, rate = 4, window = 4;
-  int workers = 2, top = 5;
+  int workers = 2, top = 5, max_leaves = 8;
   flags.AddString("sessions", &sessions_list, "session counts, comma-separated");
   flags.AddDouble("hz", &hz, "frames per second per session");
   flags.AddDouble("seconds", &seconds, "run length per session count");
@@ -163,6 +163,7 @@ int BenchStream(BenchContext* ctx) {
   flags.AddDouble("window", &window, "sliding window, seconds");
   flags.AddInt("workers", &workers, "match worker threads");
   flags.AddInt("top", &top, "matches per MatchSet");
+  flags.AddInt("max-leaves", &max_leaves, "tree leaves per query segment");
   flags.AddString("root", &root, "data root (clips: HDM05 dev files, 120 Hz)");
   if (int rc = flags.Parse(ctx->args); rc >= 0) return rc;
   const std::vector<int> counts = ParseList(sessions_list);
@@ -189,10 +190,11 @@ int BenchStream(BenchContext* ctx) {
   o.workers = workers;
   o.match_rate_hz = rate;
   o.search.top_k = top;
+  o.search.max_leaves = max_leaves;
   o.sessions.analyzer.window_seconds = window;
   std::printf("stream: %zu clips, %.0f Hz, %.0f s per run, window %.1f s, "
-              "rate %.1f Hz, %d workers, top %d\n",
-              clips.size(), hz, seconds, window, rate, workers, top);
+              "rate %.1f Hz, %d workers, top %d, max_leaves %d\n",
+              clips.size(), hz, seconds, window, rate, workers, top, max_leaves);
   std::printf("%8s %10s %9s %9s %9s %9s %9s %9s %10s %10s\n", "sessions",
               "frames", "dropped", "matches", "p50_ms", "p99_ms", "max_ms",
               "srch_p99", "svc_p99_ms", "coalesced");
