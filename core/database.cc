@@ -300,9 +300,13 @@ std::vector<Hit> Database::SearchTwoLevel(const AnalyzedMotion& query,
   tl.warp_penalty = options.interval_warp_penalty;
   tl.value_weight = options.value_weight;
   tl.length_weighted = options.length_weighted;
+  tl.level2 = options.level2 == 0   ? Level2::kArcs
+              : options.level2 == 1 ? Level2::kFrames
+                                    : Level2::kCorridor;
+  tl.frame_warp_penalty = options.warp_penalty;
   TwoLevelScratch scratch;
   const IntervalView q{query.interval_means.data(), query.intervals.data(),
-                       query.num_intervals(), d};
+                       query.num_intervals(), d, query.seq.features.data()};
   std::vector<Hit> hits;
   for (const auto& [id, region] : regions) {
     const AnalyzedMotion& m = motions_[id];
@@ -312,18 +316,53 @@ std::vector<Hit> Database::SearchTwoLevel(const AnalyzedMotion& query,
     while (b > a && m.intervals[b - 1].start >= region.last_frame) --b;
     if (a >= b) continue;
     const IntervalView c{m.interval_means.data() + static_cast<size_t>(a) * d,
-                         m.intervals.data() + a, b - a, d};
+                         m.intervals.data() + a, b - a, d,
+                         m.seq.features.data()};
     const TwoLevelResult r = MatchTwoLevel(q, c, tl, &scratch);
     stats->cells += r.cells;
     stats->cell_dims += r.cell_dims;
     Hit h;
     h.motion = id;
-    h.start_frame = ToSourceFrame(id, m.intervals[a + r.first].start);
-    h.end_frame = ToSourceFrame(id, m.intervals[a + r.last - 1].end);
+    h.start_frame = a + r.first;  // interval indices until the end
+    h.end_frame = a + r.last;
     h.distance = r.distance;
     hits.push_back(h);
   }
-  KeepTop(&hits, options.top_k);
+  KeepTop(&hits, std::max(options.top_k, options.refine_top));
+  // Re-rank the head by the frame corridor of its level-1 path.
+  if (options.refine_top > 0 && tl.level2 != Level2::kCorridor) {
+    TwoLevelOptions fine = tl;
+    fine.level2 = Level2::kCorridor;
+    fine.corridor_margin = options.corridor_margin;
+    const int r = std::min<int>(options.refine_top, hits.size());
+    for (int k = 0; k < r; ++k) {
+      Hit& h = hits[k];
+      const AnalyzedMotion& m = motions_[h.motion];
+      const Region& region = regions.at(h.motion);
+      int a = 0, b = m.num_intervals();
+      while (a < b && m.intervals[a].end <= region.first_frame) ++a;
+      while (b > a && m.intervals[b - 1].start >= region.last_frame) --b;
+      const IntervalView c{m.interval_means.data() + static_cast<size_t>(a) * d,
+                           m.intervals.data() + a, b - a, d,
+                           m.seq.features.data()};
+      const TwoLevelResult rr = MatchTwoLevel(q, c, fine, &scratch);
+      stats->cells += rr.cells;
+      stats->cell_dims += rr.cell_dims;
+      h.distance = rr.distance;
+    }
+    std::sort(hits.begin(), hits.begin() + r, [](const Hit& x, const Hit& y) {
+      return x.distance != y.distance ? x.distance < y.distance
+                                      : x.motion < y.motion;
+    });
+  }
+  if (static_cast<int>(hits.size()) > options.top_k) hits.resize(options.top_k);
+  for (Hit& h : hits) {
+    const AnalyzedMotion& m = motions_[h.motion];
+    const int first = m.intervals[h.start_frame].start;
+    const int last = m.intervals[h.end_frame - 1].end;
+    h.start_frame = ToSourceFrame(h.motion, first);
+    h.end_frame = ToSourceFrame(h.motion, last);
+  }
   return hits;
 }
 

@@ -104,6 +104,13 @@ struct SearchOptions {
   // TwoLevelOptions).
   float value_weight = 8.0f;
   bool length_weighted = false;
+  // What level 2 refines with (see Level2 in two_level_matcher.h): 0 arcs
+  // (the paper), 1 resampled frames, 2 the frame corridor.
+  int level2 = 0;
+  // The best refine_top candidates of level 2 are re-ranked by the frame
+  // corridor (Level2::kCorridor) and stay ahead of the rest; 0 = none.
+  int refine_top = 6;
+  int corridor_margin = 1;  // frames added around the matched intervals
   // Skip database motions whose name equals this (leave-one-out queries).
   std::string exclude_name;
 

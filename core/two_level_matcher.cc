@@ -47,9 +47,118 @@ float ArcPairDistance(const KineticInterval& a, const KineticInterval& b,
       sum += w * (pa - pb).squaredNorm();
     }
   }
-  if (samples != nullptr) *samples += static_cast<int64_t>(m) * tracks;
+  // One sample compares every track of a frame: one frame-pair cell.
+  if (samples != nullptr) *samples += m;
   return static_cast<float>(sum / m);
 }
+
+namespace {
+// Linear interpolation of frame x (fractional index) of a sequence into out.
+inline void Sample(const float* data, int first, int last, float x, int dims,
+                   float* out) {
+  const int n = last - first;
+  if (n <= 1) {
+    std::copy_n(data + static_cast<size_t>(first) * dims, dims, out);
+    return;
+  }
+  int i = static_cast<int>(x);
+  if (i >= n - 1) i = n - 2;
+  const float w = x - i;
+  const float* p = data + static_cast<size_t>(first + i) * dims;
+  const float* q = p + dims;
+  for (int k = 0; k < dims; ++k) out[k] = p[k] + w * (q[k] - p[k]);
+}
+}  // namespace
+
+float FramePairDistance(const float* a, int a0, int a1, const float* b, int b0,
+                        int b1, int dims, int max_samples, int64_t* samples) {
+  const int la = a1 - a0, lb = b1 - b0;
+  int m = std::max(1, std::min(la, lb));
+  if (max_samples > 0) m = std::min(m, max_samples);
+  float pa[256], pb[256];
+  assert(dims <= 256);
+  double sum = 0;
+  for (int k = 0; k < m; ++k) {
+    // Instant k of m spans each interval end to end.
+    const float s = m == 1 ? 0.5f : static_cast<float>(k) / (m - 1);
+    Sample(a, a0, a1, s * (la - 1), dims, pa);
+    Sample(b, b0, b1, s * (lb - 1), dims, pb);
+    float d = 0;
+    for (int j = 0; j < dims; ++j) {
+      const float x = pa[j] - pb[j];
+      d += x * x;
+    }
+    sum += d;
+  }
+  if (samples != nullptr) *samples += m;
+  return static_cast<float>(sum / m);
+}
+
+namespace {
+
+// Frame-level subsequence DTW of the query's frames against the candidate's,
+// restricted per query interval i to the candidate frames of intervals
+// [jlo[i], jhi[i]] (from the level-1 path) widened by the margin. Returns the
+// cost divided by the query's frame count.
+float CorridorDtw(const IntervalView& query, const IntervalView& candidate,
+                  const TwoLevelOptions& options, TwoLevelScratch* scratch,
+                  int64_t* cells) {
+  const int d = query.dims;
+  const int q0 = query.intervals[0].start;
+  const int q1 = query.intervals[query.count - 1].end;
+  const int c0 = candidate.intervals[0].start;
+  const int c1 = candidate.intervals[candidate.count - 1].end;
+  const int width = c1 - c0;
+  const float kInf = std::numeric_limits<float>::infinity();
+  const float penalty = options.frame_warp_penalty;
+  scratch->row0.assign(width + 1, kInf);
+  scratch->row1.assign(width + 1, kInf);
+  float* prev = scratch->row0.data();  // index c - c0 + 1; 0 is a sentinel
+  float* curr = scratch->row1.data();
+  int prev_lo = 0, prev_hi = 0;        // allowed [lo, hi) of the last row
+  int qi = 0;
+  for (int r = q0; r < q1; ++r) {
+    while (r >= query.intervals[qi].end) ++qi;
+    const int lo = std::max(
+        c0, candidate.intervals[scratch->jlo[qi]].start - options.corridor_margin);
+    const int hi = std::min(
+        c1, candidate.intervals[scratch->jhi[qi]].end + options.corridor_margin);
+    const float* x = query.frames + static_cast<size_t>(r) * d;
+    curr[lo - c0] = kInf;
+    for (int c = lo; c < hi; ++c) {
+      const float* y = candidate.frames + static_cast<size_t>(c) * d;
+      float cost = 0;
+      for (int k = 0; k < d; ++k) {
+        const float t = x[k] - y[k];
+        cost += t * t;
+      }
+      const int s = c - c0 + 1;
+      float best;
+      if (r == q0) {
+        best = options.open_begin_end ? 0 : (c == c0 ? 0 : curr[s - 1] + penalty);
+      } else {
+        const float diag = (c - 1 >= prev_lo && c - 1 < prev_hi) ? prev[s - 1] : kInf;
+        const float up = (c >= prev_lo && c < prev_hi) ? prev[s] + penalty : kInf;
+        const float left = c > lo ? curr[s - 1] + penalty : kInf;
+        best = std::min({diag, up, left});
+      }
+      curr[s] = cost + best;
+    }
+    *cells += hi - lo;
+    std::swap(prev, curr);
+    prev_lo = lo;
+    prev_hi = hi;
+  }
+  float best = kInf;
+  if (options.open_begin_end) {
+    for (int c = prev_lo; c < prev_hi; ++c) best = std::min(best, prev[c - c0 + 1]);
+  } else if (prev_hi == c1) {
+    best = prev[c1 - c0];
+  }
+  return best / std::max(1, q1 - q0);
+}
+
+}  // namespace
 
 TwoLevelResult MatchTwoLevel(const IntervalView& query,
                              const IntervalView& candidate,
@@ -125,15 +234,30 @@ TwoLevelResult MatchTwoLevel(const IntervalView& query,
   // Level 2 along the path, walked back from (m-1, end).
   int64_t samples = 0;
   double refine = 0;
+  const bool corridor = options.level2 == Level2::kCorridor &&
+                        query.frames != nullptr && candidate.frames != nullptr;
+  scratch->jlo.assign(m, n);
+  scratch->jhi.assign(m, -1);
   int i = m - 1, j = end;
   while (true) {
+    scratch->jlo[i] = std::min(scratch->jlo[i], j);
+    scratch->jhi[i] = std::max(scratch->jhi[i], j);
     const KineticInterval& a = query.intervals[i];
     const KineticInterval& b = candidate.intervals[j];
     const int la = std::max(1, a.length()), lb = std::max(1, b.length());
     const float ratio = static_cast<float>(std::max(la, lb)) /
                         static_cast<float>(std::min(la, lb));
-    refine += ratio * ArcPairDistance(a, b, options.joint_weights,
-                                      options.max_samples, &samples);
+    if (corridor) {
+      // Scored below on the whole corridor.
+    } else if (options.level2 == Level2::kFrames && query.frames != nullptr &&
+               candidate.frames != nullptr) {
+      refine += ratio * FramePairDistance(query.frames, a.start, a.end,
+                                          candidate.frames, b.start, b.end, d,
+                                          options.max_samples, &samples);
+    } else {
+      refine += ratio * ArcPairDistance(a, b, options.joint_weights,
+                                        options.max_samples, &samples);
+    }
     if (i == 0 && (options.open_begin_end || j == 0)) break;
     if (i == 0) {
       --j;
@@ -157,8 +281,13 @@ TwoLevelResult MatchTwoLevel(const IntervalView& query,
   }
   result.first = j;
   result.last = end + 1;
+  if (corridor) {
+    int64_t cells = 0;
+    refine = CorridorDtw(query, candidate, options, scratch, &cells) * m;
+    samples += cells;
+  }
   result.cells += samples;
-  result.cell_dims += samples * 3 * 2;
+  result.cell_dims += samples * (options.level2 == Level2::kFrames ? d : 3);
   const float inv_m = 1.0f / m;
   result.level1 = sim * inv_m;
   result.level2 = static_cast<float>(refine) * inv_m;

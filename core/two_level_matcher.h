@@ -42,6 +42,24 @@ struct IntervalView {
   const KineticInterval* intervals = nullptr;   // count
   int count = 0;
   int dims = 0;
+  // The motion's frames (frames x dims) that intervals[].start/end index;
+  // needed by Level2::kFrames only.
+  const float* frames = nullptr;
+};
+
+// What level 2 resamples along the level-1 path.
+enum class Level2 {
+  // The fitted arcs of each track, evaluated at min(N, M) instants (the
+  // paper's reading): compares bone directions only.
+  kArcs,
+  // The stored normalised frames of both intervals, linearly resampled to
+  // min(N, M) instants: also compares root-relative positions and the root
+  // speed channels. Measured better on real data (docs/design.md).
+  kFrames,
+  // Frame-level DTW (with the warp penalty) restricted to the corridor of
+  // frame pairs that the level-1 path matched, widened by corridor_margin
+  // frames: the refinement a multiresolution DTW would do.
+  kCorridor,
 };
 
 struct TwoLevelOptions {
@@ -63,6 +81,11 @@ struct TwoLevelOptions {
   // Cap on the resampling grain (min(N, M) samples), bounding level-2 work
   // on very long intervals. 0 = no cap.
   int max_samples = 16;
+  Level2 level2 = Level2::kFrames;
+  // kCorridor: frames added on each side of the matched intervals, and the
+  // cost of a non-diagonal frame step.
+  int corridor_margin = 2;
+  float frame_warp_penalty = 0.2f;
 
   bool IsValid(std::string* error) const;
 };
@@ -81,6 +104,8 @@ struct TwoLevelScratch {
   std::vector<float> dq, dc;     // derivatives
   std::vector<float> cost;       // m x n accumulated costs
   std::vector<int> start;        // m x n path starts (subsequence)
+  std::vector<int> jlo, jhi;     // level-1 path: candidate range per row
+  std::vector<float> row0, row1; // corridor DP rows
 };
 
 // REQUIRES: query.count >= 1, candidate.count >= 1, equal dims, equal
@@ -89,6 +114,12 @@ TwoLevelResult MatchTwoLevel(const IntervalView& query,
                              const IntervalView& candidate,
                              const TwoLevelOptions& options,
                              TwoLevelScratch* scratch);
+
+// Level2::kFrames distance of frames [a0, a1) of `a` against [b0, b1) of
+// `b` (dims floats per frame): both linearly resampled to
+// m = min(lengths) (capped by max_samples) instants, mean squared distance.
+float FramePairDistance(const float* a, int a0, int a1, const float* b, int b0,
+                        int b1, int dims, int max_samples, int64_t* samples);
 
 // The level-2 distance of one pair of intervals (exposed for tests).
 float ArcPairDistance(const KineticInterval& a, const KineticInterval& b,

@@ -82,6 +82,10 @@ int RunEval(const std::vector<std::string>& args) {
   double w_d = 1, w_i = 1, warp = 0.2, iwarp = 0.05, value_weight = 8;
   AnalysisFlags analysis;
   bool length_weighted = false;
+  int level2 = 0, refine_top = 6, margin = 1;
+  flags.AddInt("corridor-margin", &margin, "frames around the matched intervals");
+  flags.AddInt("refine-top", &refine_top, "re-rank this many by the frame corridor");
+  flags.AddInt("level2", &level2, "level 2: 0 arcs (paper), 1 resampled frames, 2 frame corridor for all");
   flags.AddDouble("value-weight", &value_weight, "level-1 value term weight");
   flags.AddBool("length-weighted", &length_weighted, "weight level-1 cells by interval length");
   flags.AddDouble("warp-penalty", &warp, "exhaustive DTW non-diagonal step cost");
@@ -208,6 +212,9 @@ int RunEval(const std::vector<std::string>& args) {
   base.interval_warp_penalty = static_cast<float>(iwarp);
   base.value_weight = static_cast<float>(value_weight);
   base.length_weighted = length_weighted;
+  base.level2 = level2;
+  base.refine_top = refine_top;
+  base.corridor_margin = margin;
   int64_t db_frames_total = 0;
   for (const Fold& fold : folds) {
     // With --exclude-same-style the database differs per query style.

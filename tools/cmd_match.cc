@@ -96,9 +96,11 @@ int RunMatch(const std::vector<std::string>& args) {
     tl.open_begin_end = false;
     TwoLevelScratch scratch;
     const IntervalView va{ma.interval_means.data(), ma.intervals.data(),
-                          ma.num_intervals(), ma.seq.dims};
+                          ma.num_intervals(), ma.seq.dims,
+                          ma.seq.features.data()};
     const IntervalView vb{mb.interval_means.data(), mb.intervals.data(),
-                          mb.num_intervals(), mb.seq.dims};
+                          mb.num_intervals(), mb.seq.dims,
+                          mb.seq.features.data()};
     seconds = MedianSeconds(repeat, [&] {
       const TwoLevelResult r = MatchTwoLevel(va, vb, tl, &scratch);
       distance = r.distance;
