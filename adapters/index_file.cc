@@ -326,9 +326,14 @@ Status SerializeIndex(const Database& db, std::string* out) {
 
 StatusOr<std::unique_ptr<Database>> ParseIndex(const std::string& bytes,
                                                const std::string& name) {
-  if (bytes.size() < kHeaderSize ||
+  if (bytes.size() < sizeof(kMagic) ||
       std::memcmp(bytes.data(), kMagic, sizeof(kMagic)) != 0) {
     return Status::Corruption(name + ": not a kinematch index (bad magic)");
+  }
+  if (bytes.size() < kHeaderSize) {
+    return Status::Corruption(name + ": index header truncated (" +
+                              std::to_string(bytes.size()) + " of " +
+                              std::to_string(kHeaderSize) + " bytes)");
   }
   uint32_t version, flags, crc;
   uint64_t size;
