@@ -1,1 +1,642 @@
+// End-to-end tests of the kinematch CLI on real data: build / info / query /
+// match / reconstruct through the binary (exit codes, stderr messages, JSON
+// output), plus an in-process invariance check of retrieval under a rigid
+// motion and a uniform scale of the query.
 #include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <memory>
+#include <sstream>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <Eigen/Geometry>
+
+#include "adapters/joint_map.h"
+#include "adapters/motion_io.h"
+#include "core/database.h"
+#include "tests/test_data.h"
+
+namespace kinematch {
+namespace {
+
+using ::kinematch::testing::DataDir;
+using ::kinematch::testing::DataPath;
+using ::kinematch::testing::KinematchBinary;
+using ::kinematch::testing::TempDir;
+
+#define EXPECT_CONTAINS(text, part)                                  \
+  EXPECT_NE(std::string(text).find(part), std::string::npos)         \
+      << "\"" << (text) << "\" does not contain \"" << (part) << "\""
+
+// Held-out queries: HDM05 takes of actor dg, whom splits/dev.csv (actor bd
+// only) lacks; the first dg take of each class.
+const char kKickQuery[] = "hdm05/train/6/HDM_dg_kickLFront1Reps_013_120.amc";
+const char kSquatQuery[] = "hdm05/train/10/HDM_dg_squat1Reps_025_120.amc";
+// Small real files.
+const char kSmallAmc[] = "hdm05/train/4/HDM_bd_hopBothLegs1hops_001_120.amc";
+const char kSmallBvh[] =
+    "bandai-namco/dataset/Bandai-Namco-Research-Motiondataset-1/data/"
+    "dataset-1_bow_normal_001.bvh";
+
+// ---------------------------------------------------------------------------
+// Running the binary.
+
+struct RunResult {
+  int code = -1;
+  std::string out, err;
+};
+
+std::string Quote(const std::string& s) {
+  std::string q = "'";
+  for (char c : s) {
+    if (c == '\'') {
+      q += "'\\''";
+    } else {
+      q += c;
+    }
+  }
+  return q + "'";
+}
+
+std::string ReadAll(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(f)),
+                     std::istreambuf_iterator<char>());
+}
+
+void WriteAll(const std::string& path, const std::string& bytes) {
+  std::ofstream f(path, std::ios::binary | std::ios::trunc);
+  f.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+}
+
+RunResult Kinematch(const std::vector<std::string>& args) {
+  static int counter = 0;
+  const std::string base = TempDir() + "/run" + std::to_string(++counter);
+  std::string cmd = Quote(KinematchBinary());
+  for (const std::string& a : args) cmd += " " + Quote(a);
+  cmd += " >" + Quote(base + ".out") + " 2>" + Quote(base + ".err") +
+         " </dev/null";
+  const int status = std::system(cmd.c_str());
+  RunResult r;
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+  r.out = ReadAll(base + ".out");
+  r.err = ReadAll(base + ".err");
+  return r;
+}
+
+std::string Describe(const RunResult& r) {
+  return "exit " + std::to_string(r.code) + "\nstdout:\n" + r.out +
+         "\nstderr:\n" + r.err;
+}
+
+std::vector<std::string> Lines(const std::string& text) {
+  std::vector<std::string> lines;
+  std::istringstream in(text);
+  for (std::string line; std::getline(in, line);) {
+    if (!line.empty()) lines.push_back(line);
+  }
+  return lines;
+}
+
+// ---------------------------------------------------------------------------
+// A strict parser for the flat JSON objects the CLI prints: string and number
+// values only. Keys in order; false on anything else.
+
+struct JsonObject {
+  std::vector<std::string> keys;
+  std::map<std::string, std::string> strings;
+  std::map<std::string, double> numbers;
+};
+
+bool ParseJsonString(const std::string& s, size_t* i, std::string* out) {
+  if (*i >= s.size() || s[*i] != '"') return false;
+  ++*i;
+  out->clear();
+  while (*i < s.size() && s[*i] != '"') {
+    char c = s[(*i)++];
+    if (c == '\\') {
+      if (*i >= s.size()) return false;
+      const char e = s[(*i)++];
+      switch (e) {
+        case 'n': c = '\n'; break;
+        case 't': c = '\t'; break;
+        case 'r': c = '\r'; break;
+        case 'u':
+          if (*i + 4 > s.size()) return false;
+          c = static_cast<char>(std::stoi(s.substr(*i, 4), nullptr, 16));
+          *i += 4;
+          break;
+        default: c = e;
+      }
+    }
+    out->push_back(c);
+  }
+  if (*i >= s.size()) return false;
+  ++*i;
+  return true;
+}
+
+bool ParseJsonObject(const std::string& s, JsonObject* obj) {
+  size_t i = 0;
+  if (s.empty() || s[i++] != '{') return false;
+  while (i < s.size()) {
+    std::string key;
+    if (!ParseJsonString(s, &i, &key)) return false;
+    if (i >= s.size() || s[i++] != ':') return false;
+    obj->keys.push_back(key);
+    if (i < s.size() && s[i] == '"') {
+      std::string v;
+      if (!ParseJsonString(s, &i, &v)) return false;
+      obj->strings[key] = v;
+    } else {
+      const char* begin = s.c_str() + i;
+      char* end = nullptr;
+      const double v = std::strtod(begin, &end);
+      if (end == begin) return false;
+      obj->numbers[key] = v;
+      i += static_cast<size_t>(end - begin);
+    }
+    if (i >= s.size()) return false;
+    if (s[i] == '}') return i + 1 == s.size();
+    if (s[i++] != ',') return false;
+  }
+  return false;
+}
+
+// Class of an HDM05 file name HDM_<actor>_<class>_<take>_120.amc, or "".
+std::string HdmClass(const std::string& path) {
+  const std::string stem = std::filesystem::path(path).stem().string();
+  std::vector<std::string> parts;
+  std::istringstream in(stem);
+  for (std::string p; std::getline(in, p, '_');) parts.push_back(p);
+  if (parts.size() != 5 || parts[0] != "HDM") return "";
+  return parts[2];
+}
+
+// Dev CSV paths (first column), in order.
+std::vector<std::string> DevPaths() {
+  std::ifstream f(DataPath("splits/dev.csv"));
+  std::vector<std::string> paths;
+  std::string line;
+  std::getline(f, line);  // header
+  while (std::getline(f, line)) {
+    if (!line.empty()) paths.push_back(line.substr(0, line.find(',')));
+  }
+  return paths;
+}
+
+// ---------------------------------------------------------------------------
+// The dev index, built once through the CLI.
+
+class CliTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    index_ = new std::string(TempDir() + "/dev.kmi");
+    build_ = new RunResult(Kinematch({"build", "--out", *index_, "--root", DataDir(),
+                                "--threads", "2",
+                                DataPath("splits/dev.csv")}));
+  }
+  static void TearDownTestSuite() {
+    delete index_;
+    delete build_;
+  }
+
+  // Runs query --json and checks the shape of every line; returns the hits.
+  static std::vector<JsonObject> Query(const std::string& query,
+                                       const std::string& method, int top) {
+    const RunResult r = Kinematch({"query", "--index", *index_, "--json", "--top",
+                             std::to_string(top), "--method", method,
+                             DataPath(query)});
+    EXPECT_EQ(r.code, 0) << Describe(r);
+    std::vector<JsonObject> hits;
+    for (const std::string& line : Lines(r.out)) {
+      JsonObject obj;
+      EXPECT_TRUE(ParseJsonObject(line, &obj)) << line;
+      hits.push_back(obj);
+    }
+    return hits;
+  }
+
+  static std::string* index_;
+  static RunResult* build_;
+};
+
+std::string* CliTest::index_ = nullptr;
+RunResult* CliTest::build_ = nullptr;
+
+TEST_F(CliTest, BuildOverTheDevSplitSucceeds) {
+  EXPECT_EQ(build_->code, 0) << Describe(*build_);
+  EXPECT_TRUE(std::filesystem::exists(*index_));
+  EXPECT_CONTAINS(build_->err, "indexed 30 motions");
+  EXPECT_CONTAINS(build_->err, "0 bad");
+}
+
+TEST_F(CliTest, InfoDescribesThirtyMotions) {
+  const RunResult r = Kinematch({"info", *index_});
+  ASSERT_EQ(r.code, 0) << Describe(r);
+  EXPECT_CONTAINS(r.out, "motions        30 ");
+}
+
+TEST_F(CliTest, InfoDescribesAMotionFile) {
+  const RunResult r = Kinematch({"info", DataPath(kSmallAmc)});
+  ASSERT_EQ(r.code, 0) << Describe(r);
+  EXPECT_CONTAINS(r.out, "82 at 120 Hz");
+  EXPECT_CONTAINS(r.out, "body map:");
+}
+
+void ExpectWellFormedRanking(const std::vector<JsonObject>& hits, int top) {
+  ASSERT_EQ(static_cast<int>(hits.size()), top);
+  const std::vector<std::string> keys = {"rank", "motion", "start", "end",
+                                         "distance"};
+  double previous = -1;
+  for (int r = 0; r < top; ++r) {
+    const JsonObject& h = hits[r];
+    SCOPED_TRACE("rank " + std::to_string(r + 1));
+    ASSERT_GE(h.keys.size(), keys.size());
+    EXPECT_EQ(std::vector<std::string>(h.keys.begin(), h.keys.begin() + 5),
+              keys);
+    if (h.keys.size() > keys.size()) {
+      EXPECT_EQ(h.keys.size(), keys.size() + 1);
+      EXPECT_EQ(h.keys.back(), "label");
+    }
+    EXPECT_EQ(h.numbers.at("rank"), r + 1);
+    EXPECT_TRUE(h.strings.count("motion"));
+    EXPECT_GE(h.numbers.at("start"), 0);
+    EXPECT_GT(h.numbers.at("end"), h.numbers.at("start"));
+    const double d = h.numbers.at("distance");
+    EXPECT_TRUE(std::isfinite(d));
+    EXPECT_GE(d, previous);
+    previous = d;
+  }
+}
+
+TEST_F(CliTest, HeldOutQueriesRankTheirOwnClassFirst) {
+  ASSERT_EQ(build_->code, 0);
+  const std::vector<std::string> dev = DevPaths();
+  for (const char* query : {kKickQuery, kSquatQuery}) {
+    ASSERT_EQ(std::count(dev.begin(), dev.end(), query), 0) << query;
+    for (const char* method : {"two-level", "exhaustive"}) {
+      SCOPED_TRACE(std::string(query) + " " + method);
+      const std::vector<JsonObject> hits = Query(query, method, 5);
+      ExpectWellFormedRanking(hits, 5);
+      if (hits.empty()) continue;
+      EXPECT_EQ(HdmClass(hits[0].strings.at("motion")), HdmClass(query));
+      // The motions are distinct (one hit per database motion).
+      std::vector<std::string> motions;
+      for (const JsonObject& h : hits) motions.push_back(h.strings.at("motion"));
+      std::sort(motions.begin(), motions.end());
+      EXPECT_EQ(std::unique(motions.begin(), motions.end()), motions.end());
+    }
+  }
+}
+
+TEST_F(CliTest, QueryRangeCropsTheQuery) {
+  ASSERT_EQ(build_->code, 0);
+  const RunResult r = Kinematch({"query", "--index", *index_, "--json", "--top", "3",
+                           "--range", "20:140", DataPath(kSquatQuery)});
+  ASSERT_EQ(r.code, 0) << Describe(r);
+  std::vector<JsonObject> hits;
+  for (const std::string& line : Lines(r.out)) {
+    JsonObject obj;
+    ASSERT_TRUE(ParseJsonObject(line, &obj)) << line;
+    hits.push_back(obj);
+  }
+  ExpectWellFormedRanking(hits, 3);
+}
+
+TEST_F(CliTest, BadQueryRangeIsAnErrorWithAMessage) {
+  ASSERT_EQ(build_->code, 0);
+  for (const char* range : {"5:2", "abc", "-3:10", "7:7", "0:100000000"}) {
+    SCOPED_TRACE(range);
+    const RunResult r = Kinematch(
+        {"query", "--index", *index_, "--range", range, DataPath(kSquatQuery)});
+    EXPECT_TRUE(r.code == 1 || r.code == 2) << Describe(r);
+    EXPECT_CONTAINS(r.err, "--range");
+    EXPECT_TRUE(r.out.empty()) << r.out;
+  }
+}
+
+TEST_F(CliTest, QueryWithACorruptIndexNamesTheFile) {
+  ASSERT_EQ(build_->code, 0);
+  const std::string bytes = ReadAll(*index_);
+  const std::string cut = TempDir() + "/cut.kmi";
+  WriteAll(cut, bytes.substr(0, bytes.size() / 2));
+  std::string flipped_bytes = bytes;
+  flipped_bytes[bytes.size() / 2] ^= 0x01;
+  const std::string flipped = TempDir() + "/flipped.kmi";
+  WriteAll(flipped, flipped_bytes);
+  const std::string foreign = DataPath(kSmallBvh);
+  for (const std::string& index : {cut, flipped, foreign}) {
+    SCOPED_TRACE(index);
+    const RunResult r = Kinematch({"query", "--index", index, DataPath(kSquatQuery)});
+    EXPECT_EQ(r.code, 1) << Describe(r);
+    EXPECT_CONTAINS(r.err, index);
+    EXPECT_TRUE(r.out.empty()) << r.out;
+  }
+}
+
+TEST_F(CliTest, QueryWithAMissingIndexIsExitOne) {
+  const std::string missing = TempDir() + "/missing.kmi";
+  const RunResult r = Kinematch({"query", "--index", missing, DataPath(kSquatQuery)});
+  EXPECT_EQ(r.code, 1) << Describe(r);
+  EXPECT_CONTAINS(r.err, missing);
+}
+
+// ---------------------------------------------------------------------------
+// build with bad inputs, usage errors, --help.
+
+class CliBadFilesTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = TempDir() + "/mixed";
+    bad_dir_ = TempDir() + "/only-bad";
+    std::filesystem::create_directories(dir_);
+    std::filesystem::create_directories(bad_dir_);
+    const std::string bvh = ReadAll(DataPath(kSmallBvh));
+    ASSERT_GT(bvh.size(), 1000u);
+    WriteAll(dir_ + "/good.bvh", bvh);
+    for (const std::string& d : {dir_, bad_dir_}) {
+      WriteAll(d + "/truncated.bvh", bvh.substr(0, bvh.size() / 2 + 7));
+      WriteAll(d + "/garbage.bvh", "this is not a motion file\n\x01\x02\x03");
+    }
+  }
+  std::string dir_, bad_dir_;
+};
+
+TEST_F(CliBadFilesTest, BadFilesAreListedAndSkipped) {
+  const std::string out = TempDir() + "/mixed.kmi";
+  const RunResult r = Kinematch({"build", "--out", out, dir_});
+  ASSERT_EQ(r.code, 0) << Describe(r);
+  EXPECT_CONTAINS(r.err, "truncated.bvh");
+  EXPECT_CONTAINS(r.err, "garbage.bvh");
+  EXPECT_CONTAINS(r.err, "indexed 1 motions");
+  EXPECT_CONTAINS(r.err, "2 bad");
+  const RunResult info = Kinematch({"info", out});
+  ASSERT_EQ(info.code, 0) << Describe(info);
+  EXPECT_CONTAINS(info.out, "motions        1 ");
+}
+
+TEST_F(CliBadFilesTest, StrictBuildFailsOnAnyBadFile) {
+  const RunResult r = Kinematch({"build", "--strict", "--out",
+                           TempDir() + "/strict.kmi", dir_});
+  EXPECT_EQ(r.code, 1) << Describe(r);
+  EXPECT_CONTAINS(r.err, "truncated.bvh");
+  EXPECT_CONTAINS(r.err, "garbage.bvh");
+}
+
+TEST_F(CliBadFilesTest, BuildOfOnlyBadFilesFailsAndWritesNothing) {
+  const std::string out = TempDir() + "/none.kmi";
+  const RunResult r = Kinematch({"build", "--out", out, bad_dir_});
+  EXPECT_EQ(r.code, 1) << Describe(r);
+  EXPECT_CONTAINS(r.err, "truncated.bvh");
+  EXPECT_CONTAINS(r.err, "garbage.bvh");
+  EXPECT_FALSE(std::filesystem::exists(out));
+}
+
+TEST(Cli, MissingInputPathIsExitOneNamingIt) {
+  const std::string missing = TempDir() + "/no-such-file.bvh";
+  const RunResult r = Kinematch({"build", "--out", TempDir() + "/x.kmi", missing});
+  EXPECT_EQ(r.code, 1) << Describe(r);
+  EXPECT_CONTAINS(r.err, missing);
+}
+
+TEST(Cli, UsageErrorsAreExitTwo) {
+  const std::vector<std::vector<std::string>> cases = {
+      {},
+      {"no-such-command"},
+      {"build"},
+      {"build", "--out", TempDir() + "/u.kmi"},
+      {"build", "--bogus-flag", DataPath(kSmallAmc)},
+      {"build", DataPath(kSmallAmc)},
+      {"query", DataPath(kSmallAmc)},
+      {"query", "--index", TempDir() + "/u.kmi", "--method", "nope",
+       DataPath(kSmallAmc)},
+      {"match", DataPath(kSmallAmc)},
+      {"match", "--method", "nope", DataPath(kSmallAmc), DataPath(kSmallAmc)},
+      {"reconstruct"},
+      {"info"},
+  };
+  for (const auto& args : cases) {
+    std::string joined;
+    for (const std::string& a : args) joined += a + " ";
+    SCOPED_TRACE(joined);
+    const RunResult r = Kinematch(args);
+    EXPECT_EQ(r.code, 2) << Describe(r);
+    EXPECT_FALSE(r.err.empty());
+  }
+  EXPECT_FALSE(std::filesystem::exists(TempDir() + "/u.kmi"));
+}
+
+TEST(Cli, HelpIsExitZeroForEveryCommand) {
+  for (const char* command : {"build", "query", "match", "reconstruct", "info",
+                              "eval", "serve", "replay", "watch", "bench"}) {
+    SCOPED_TRACE(command);
+    const RunResult r = Kinematch({command, "--help"});
+    EXPECT_EQ(r.code, 0) << Describe(r);
+    EXPECT_CONTAINS(r.out + r.err, std::string("kinematch ") + command);
+  }
+  const RunResult top = Kinematch({"--help"});
+  EXPECT_EQ(top.code, 0) << Describe(top);
+  EXPECT_CONTAINS(top.out, "commands:");
+}
+
+// ---------------------------------------------------------------------------
+// match.
+
+TEST(Cli, MatchOfAMotionWithItselfIsZero) {
+  for (const char* method : {"two-level", "ddtw"}) {
+    SCOPED_TRACE(method);
+    const RunResult r = Kinematch({"match", DataPath(kSmallAmc), DataPath(kSmallAmc),
+                             "--json", "--repeat", "1", "--method", method});
+    ASSERT_EQ(r.code, 0) << Describe(r);
+    const std::vector<std::string> lines = Lines(r.out);
+    ASSERT_EQ(lines.size(), 1u) << r.out;
+    JsonObject obj;
+    ASSERT_TRUE(ParseJsonObject(lines[0], &obj)) << lines[0];
+    ASSERT_GE(obj.keys.size(), 2u);
+    EXPECT_EQ(obj.keys[0], "distance");
+    EXPECT_EQ(obj.keys[1], "seconds");
+    EXPECT_LE(std::abs(obj.numbers.at("distance")), 1e-6);
+    EXPECT_GE(obj.numbers.at("seconds"), 0);
+    EXPECT_EQ(obj.strings.at("method"), method);
+  }
+}
+
+TEST(Cli, MatchOfDifferentMotionsIsPositiveAndSymmetricForDdtw) {
+  const std::string a = DataPath(kSmallAmc), b = DataPath(kSquatQuery);
+  double d[2] = {0, 0};
+  for (int k = 0; k < 2; ++k) {
+    const RunResult r = Kinematch({"match", k == 0 ? a : b, k == 0 ? b : a, "--json",
+                             "--repeat", "1", "--method", "ddtw", "--fps",
+                             "30"});
+    ASSERT_EQ(r.code, 0) << Describe(r);
+    JsonObject obj;
+    ASSERT_TRUE(ParseJsonObject(Lines(r.out).at(0), &obj)) << r.out;
+    d[k] = obj.numbers.at("distance");
+  }
+  EXPECT_GT(d[0], 0);
+  EXPECT_NEAR(d[0], d[1], 1e-4 * d[0]);
+}
+
+// ---------------------------------------------------------------------------
+// reconstruct.
+
+// Mean over frames and joints of |a - b| in cm, joints paired by name.
+double MeanErrorCm(const Motion& a, const Motion& b) {
+  double sum = 0;
+  int64_t n = 0;
+  for (int j = 0; j < a.num_joints(); ++j) {
+    const int k = b.skeleton.Find(a.skeleton.names[j]);
+    EXPECT_GE(k, 0) << a.skeleton.names[j];
+    if (k < 0) continue;
+    for (int f = 0; f < a.num_frames; ++f) {
+      sum += (a.joint(f, j) - b.joint(f, k)).cast<double>().norm() * 100.0;
+      ++n;
+    }
+  }
+  return n > 0 ? sum / n : 0;
+}
+
+TEST(Cli, ReconstructReportsTheErrorOfTheFileItWrites) {
+  for (const char* input : {kSmallAmc, kSmallBvh}) {
+    SCOPED_TRACE(input);
+    const std::string out =
+        TempDir() + "/rebuilt_" +
+        std::filesystem::path(input).stem().string() + ".bvh";
+    const RunResult r =
+        Kinematch({"reconstruct", DataPath(input), "--out", out, "--json"});
+    ASSERT_EQ(r.code, 0) << Describe(r);
+    const std::vector<std::string> lines = Lines(r.out);
+    ASSERT_EQ(lines.size(), 1u) << r.out;
+    JsonObject obj;
+    ASSERT_TRUE(ParseJsonObject(lines[0], &obj)) << lines[0];
+    ASSERT_TRUE(obj.numbers.count("mean_cm"));
+    ASSERT_TRUE(obj.numbers.count("max_cm"));
+    ASSERT_TRUE(obj.numbers.count("ratio"));
+    const double mean_cm = obj.numbers.at("mean_cm");
+    EXPECT_GT(mean_cm, 0);
+    EXPECT_GE(obj.numbers.at("max_cm"), mean_cm);
+    EXPECT_GT(obj.numbers.at("ratio"), 1);
+
+    StatusOr<Motion> original = LoadMotionFile(DataPath(input));
+    ASSERT_TRUE(original.ok()) << original.status().ToString();
+    StatusOr<Motion> rebuilt = LoadMotionFile(out);
+    ASSERT_TRUE(rebuilt.ok()) << rebuilt.status().ToString();
+    EXPECT_EQ(rebuilt->num_frames, original->num_frames);
+    EXPECT_EQ(rebuilt->num_joints(), original->num_joints());
+    // Independent oracle: the error recomputed from the two files. The BVH's
+    // decimal printing costs well under a micrometre.
+    EXPECT_NEAR(MeanErrorCm(*original, *rebuilt), mean_cm,
+                1e-3 + 1e-4 * mean_cm);
+  }
+}
+
+TEST(Cli, ReconstructOfAMissingFileIsExitOne) {
+  const std::string missing = TempDir() + "/missing.amc";
+  const RunResult r = Kinematch(
+      {"reconstruct", missing, "--out", TempDir() + "/never.bvh", "--json"});
+  EXPECT_EQ(r.code, 1) << Describe(r);
+  EXPECT_CONTAINS(r.err, missing);
+  EXPECT_FALSE(std::filesystem::exists(TempDir() + "/never.bvh"));
+}
+
+// ---------------------------------------------------------------------------
+// Invariance of retrieval (in-process, library path).
+
+StatusOr<BodyMotion> ToBody(const Motion& motion) {
+  StatusOr<std::vector<int>> map = MapToBody(motion.skeleton);
+  if (!map.ok()) return map.status();
+  return ExtractBody(motion, *map);
+}
+
+// Rotates every global position about +Y by `angle`, scales it by `scale`
+// and translates it by `t` (metres).
+Motion Transform(const Motion& m, float angle, float scale,
+                 const Eigen::Vector3f& t) {
+  Motion out = m;
+  const Eigen::Matrix3f r =
+      Eigen::AngleAxisf(angle, Eigen::Vector3f::UnitY()).toRotationMatrix();
+  for (size_t i = 0; i + 2 < out.positions.size(); i += 3) {
+    const Eigen::Vector3f p(m.positions[i], m.positions[i + 1],
+                            m.positions[i + 2]);
+    const Eigen::Vector3f q = scale * (r * p) + t;
+    out.positions[i] = q.x();
+    out.positions[i + 1] = q.y();
+    out.positions[i + 2] = q.z();
+  }
+  for (Eigen::Vector3f& o : out.skeleton.offsets) o *= scale;
+  return out;
+}
+
+TEST(Invariance, RankingIgnoresWhereFacingAndHowTallTheQueryIs) {
+  DatabaseOptions options;
+  Database db(options);
+  for (const std::string& path : DevPaths()) {
+    StatusOr<Motion> motion = LoadMotionFile(DataPath(path));
+    ASSERT_TRUE(motion.ok()) << motion.status().ToString();
+    StatusOr<BodyMotion> body = ToBody(*motion);
+    ASSERT_TRUE(body.ok()) << body.status().ToString();
+    MotionInfo info;
+    info.name = path;
+    info.source_fps = motion->fps;
+    info.source_frames = motion->num_frames;
+    db.Add(std::move(info), AnalyzeMotion(*body, options));
+  }
+  ASSERT_EQ(db.num_motions(), 30);
+  ASSERT_TRUE(db.BuildIndex().ok());
+
+  for (const char* query : {kKickQuery, kSquatQuery}) {
+    SCOPED_TRACE(query);
+    StatusOr<Motion> original = LoadMotionFile(DataPath(query));
+    ASSERT_TRUE(original.ok()) << original.status().ToString();
+    const std::string moved_path =
+        TempDir() + "/moved_" + std::filesystem::path(query).stem().string() +
+        ".bvh";
+    ASSERT_TRUE(WriteBvhPositions(
+                    Transform(*original, 1.0f, 1.2f, {3.0f, 0.0f, -2.0f}),
+                    moved_path)
+                    .ok());
+    StatusOr<Motion> moved = LoadMotionFile(moved_path);
+    ASSERT_TRUE(moved.ok()) << moved.status().ToString();
+    ASSERT_EQ(moved->num_frames, original->num_frames);
+    // The copy really moved: its first root sample is metres away.
+    ASSERT_GT((moved->joint(0, 0) - original->joint(0, 0)).norm(), 1.0f);
+    StatusOr<BodyMotion> a = ToBody(*original);
+    StatusOr<BodyMotion> b = ToBody(*moved);
+    ASSERT_TRUE(a.ok() && b.ok());
+    const AnalyzedMotion qa = AnalyzeMotion(*a, options);
+    const AnalyzedMotion qb = AnalyzeMotion(*b, options);
+    EXPECT_EQ(qa.num_intervals(), qb.num_intervals());
+    EXPECT_EQ(qa.segments.size(), qb.segments.size());
+    for (SearchMethod method :
+         {SearchMethod::kTwoLevel, SearchMethod::kExhaustive}) {
+      SCOPED_TRACE(method == SearchMethod::kTwoLevel ? "two-level"
+                                                     : "exhaustive");
+      SearchOptions so;
+      so.method = method;
+      so.top_k = 10;
+      const std::vector<Hit> ha = db.Search(qa, so, nullptr);
+      const std::vector<Hit> hb = db.Search(qb, so, nullptr);
+      ASSERT_FALSE(ha.empty());
+      ASSERT_EQ(hb.size(), ha.size());
+      for (size_t r = 0; r < ha.size(); ++r) {
+        EXPECT_EQ(hb[r].motion, ha[r].motion) << "rank " << r + 1;
+        EXPECT_NEAR(hb[r].distance, ha[r].distance,
+                    1e-3 * std::abs(ha[r].distance) + 1e-5)
+            << "rank " << r + 1;
+      }
+    }
+  }
+}
+
+}  // namespace
+}  // namespace kinematch
