@@ -10,6 +10,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -467,6 +468,64 @@ TEST_F(IndexFileTest, InvalidOptionsAreCorruption) {
   Put<double>(&bytes, kHeader + 4, -30.0);  // feature fps
   Reseal(&bytes);
   EXPECT_CONTAINS(ExpectCorrupt(bytes), "options");
+}
+
+// Payload offset of the tree's permutation count (the arrays close the file:
+// ..., u64 n + n ints of permutation, u64 n*dims + floats of points).
+size_t PermutationCount(const std::string& bytes, const Database& db) {
+  const size_t n = static_cast<size_t>(db.total_segments());
+  const size_t dims = static_cast<size_t>(db.options().normalize.dims());
+  return bytes.size() - (8 + n * dims * 4) - (8 + n * 4);
+}
+
+TEST_F(IndexFileTest, TreeWhosePermutationIsNotOneIsCorruption) {
+  const size_t at = PermutationCount(bytes_, *db_);
+  ASSERT_EQ(Get<uint64_t>(bytes_, at),
+            static_cast<uint64_t>(db_->total_segments()));
+  for (int32_t id : {-1, db_->total_segments(), INT32_MAX}) {
+    SCOPED_TRACE(id);
+    std::string bytes = bytes_;
+    Put<int32_t>(&bytes, at + 8, id);
+    Reseal(&bytes);
+    EXPECT_CONTAINS(ExpectCorrupt(bytes), "permutation");
+  }
+  // A repeated id.
+  std::string bytes = bytes_;
+  Put<int32_t>(&bytes, at + 8, Get<int32_t>(bytes_, at + 12));
+  Reseal(&bytes);
+  EXPECT_CONTAINS(ExpectCorrupt(bytes), "permutation");
+}
+
+TEST_F(IndexFileTest, NonFiniteTreePointIsCorruption) {
+  std::string bytes = bytes_;
+  Put<float>(&bytes, bytes.size() - 4, std::numeric_limits<float>::quiet_NaN());
+  Reseal(&bytes);
+  EXPECT_CONTAINS(ExpectCorrupt(bytes), "non-finite");
+}
+
+TEST_F(IndexFileTest, TreeDimensionOtherThanTheFeaturesIsCorruption) {
+  // The tree's i32 dims field sits just before the nodes array. Walk back
+  // from the permutation over centroids (u64 + nodes * dims floats) and nodes
+  // (u64 + 16-byte nodes), trying node counts until both counts agree.
+  const size_t dims = static_cast<size_t>(db_->options().normalize.dims());
+  const size_t perm = PermutationCount(bytes_, *db_);
+  size_t at = 0;
+  for (size_t nodes = 1; nodes < 100000; ++nodes) {
+    const size_t centroids_at = perm - (8 + nodes * dims * 4);
+    if (centroids_at < 8 + nodes * 16 + 4) break;
+    const size_t nodes_at = centroids_at - (8 + nodes * 16);
+    if (Get<uint64_t>(bytes_, centroids_at) == nodes * dims &&
+        Get<uint64_t>(bytes_, nodes_at) == nodes) {
+      at = nodes_at - 4;
+      break;
+    }
+  }
+  ASSERT_GT(at, 0u);
+  ASSERT_EQ(Get<int32_t>(bytes_, at), static_cast<int32_t>(dims));
+  std::string bytes = bytes_;
+  Put<int32_t>(&bytes, at, static_cast<int32_t>(dims) + 1);
+  Reseal(&bytes);
+  ExpectCorrupt(bytes);
 }
 
 TEST_F(IndexFileTest, TrailingBytesBehindAValidChecksumAreCorruption) {
