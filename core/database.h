@@ -38,8 +38,16 @@ class KMeansTree;
 struct DatabaseOptions {
   NormalizeOptions normalize;
   // Kinetic intervals on the normalised tracks: tau is in body sizes (1 body
-  // size ≈ 1.5 m, so 0.01 ≈ 1.5 cm).
-  KineticIntervalOptions ki;
+  // size ≈ 1.5 m, so 0.01 ≈ 1.5 cm). Intervals are also closed after
+  // max_frames = 10 feature frames (1/3 s): level 1 of two-level matching
+  // needs several intervals per query, and near-planar stretches otherwise
+  // make a short query one or two intervals long (kinematch eval: P@5 on
+  // hdm05-xsubject 0.937 -> 0.957, bandai2-content 0.957 -> 0.969).
+  KineticIntervalOptions ki = [] {
+    KineticIntervalOptions k;
+    k.max_frames = 10;
+    return k;
+  }();
   // Gaussian segmentation of the normalised body centroid.
   double segment_range = 2.0;
   double segment_min_seconds = 0.25;
@@ -87,7 +95,7 @@ struct SearchOptions {
   SearchMethod method = SearchMethod::kTwoLevel;
   int top_k = 10;
   // Tree leaves visited per query segment (two-level only).
-  int max_leaves = 8;
+  int max_leaves = 16;
   // Eq. 9: Sim' = w_d * Sim + w_i * sum over matched intervals of
   // speed_ratio * weighted arc distance.
   float w_d = 1.0f;
@@ -99,7 +107,7 @@ struct SearchOptions {
   // Cost of a non-diagonal DTW step (frames for exhaustive, intervals for
   // two-level level 1), in squared feature units; see DtwOptions.
   float warp_penalty = 0.2f;
-  float interval_warp_penalty = 0.05f;
+  float interval_warp_penalty = 1.0f;
   // Level-1 value term weight and interval-length weighting (see
   // TwoLevelOptions).
   float value_weight = 8.0f;
@@ -111,6 +119,7 @@ struct SearchOptions {
   // corridor (Level2::kCorridor) and stay ahead of the rest; 0 = none.
   int refine_top = 6;
   int corridor_margin = 1;  // frames added around the matched intervals
+  int corridor_intervals = 1;  // neighbouring intervals added, each side
   // Skip database motions whose name equals this (leave-one-out queries).
   std::string exclude_name;
 

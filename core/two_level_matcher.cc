@@ -119,10 +119,13 @@ float CorridorDtw(const IntervalView& query, const IntervalView& candidate,
   int qi = 0;
   for (int r = q0; r < q1; ++r) {
     while (r >= query.intervals[qi].end) ++qi;
-    const int lo = std::max(
-        c0, candidate.intervals[scratch->jlo[qi]].start - options.corridor_margin);
-    const int hi = std::min(
-        c1, candidate.intervals[scratch->jhi[qi]].end + options.corridor_margin);
+    const int jl = std::max(0, scratch->jlo[qi] - options.corridor_intervals);
+    const int jh = std::min(candidate.count - 1,
+                            scratch->jhi[qi] + options.corridor_intervals);
+    const int lo =
+        std::max(c0, candidate.intervals[jl].start - options.corridor_margin);
+    const int hi =
+        std::min(c1, candidate.intervals[jh].end + options.corridor_margin);
     const float* x = query.frames + static_cast<size_t>(r) * d;
     curr[lo - c0] = kInf;
     for (int c = lo; c < hi; ++c) {

@@ -85,6 +85,9 @@ struct TwoLevelOptions {
   // kCorridor: frames added on each side of the matched intervals, and the
   // cost of a non-diagonal frame step.
   int corridor_margin = 2;
+  // kCorridor: neighbouring candidate intervals added on each side of those
+  // the level-1 path matched (a coarse path may be off by one interval).
+  int corridor_intervals = 1;
   float frame_warp_penalty = 0.2f;
 
   bool IsValid(std::string* error) const;

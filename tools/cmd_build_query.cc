@@ -95,9 +95,10 @@ int RunQuery(const std::vector<std::string>& args) {
       "best first.\nWith --json, one object per line: "
       "{\"rank\":1,\"motion\":\"...\",\"start\":S,\"end\":E,\"distance\":D}.");
   std::string index, method = "two-level", range;
-  int top = 10, max_leaves = 8;
+  const SearchOptions defaults;
+  int top = defaults.top_k, max_leaves = defaults.max_leaves;
   bool json = false;
-  double amc_fps = 120, w_d = 1, w_i = 1;
+  double amc_fps = 120, w_d = defaults.w_d, w_i = defaults.w_i;
   flags.AddString("index", &index, "index file from `kinematch build`");
   flags.AddInt("top", &top, "number of matches");
   flags.AddBool("json", &json, "one JSON object per match");

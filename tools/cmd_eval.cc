@@ -76,13 +76,19 @@ int RunEval(const std::vector<std::string>& args) {
               "bandai2-content needs the unpacked data "
               "(../shared/data/unpack_all.sh).");
   std::string protocol = "hdm05-xsubject", root = DefaultDataRoot();
-  int top = 50, max_leaves = 8, limit = 0;
+  SearchOptions defaults;
+  int top = 50, max_leaves = defaults.max_leaves, limit = 0;
   int threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   bool exclude_style = false, json = false;
-  double w_d = 1, w_i = 1, warp = 0.2, iwarp = 0.05, value_weight = 8;
+  double w_d = defaults.w_d, w_i = defaults.w_i, warp = defaults.warp_penalty,
+         iwarp = defaults.interval_warp_penalty,
+         value_weight = defaults.value_weight;
   AnalysisFlags analysis;
-  bool length_weighted = false;
-  int level2 = 0, refine_top = 6, margin = 1;
+  bool length_weighted = defaults.length_weighted;
+  int level2 = defaults.level2, refine_top = defaults.refine_top,
+      margin = defaults.corridor_margin,
+      corridor_intervals = defaults.corridor_intervals;
+  flags.AddInt("corridor-intervals", &corridor_intervals, "neighbouring intervals in the corridor");
   flags.AddInt("corridor-margin", &margin, "frames around the matched intervals");
   flags.AddInt("refine-top", &refine_top, "re-rank this many by the frame corridor");
   flags.AddInt("level2", &level2, "level 2: 0 arcs (paper), 1 resampled frames, 2 frame corridor for all");
@@ -215,6 +221,7 @@ int RunEval(const std::vector<std::string>& args) {
   base.level2 = level2;
   base.refine_top = refine_top;
   base.corridor_margin = margin;
+  base.corridor_intervals = corridor_intervals;
   int64_t db_frames_total = 0;
   for (const Fold& fold : folds) {
     // With --exclude-same-style the database differs per query style.

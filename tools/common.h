@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "core/database.h"
+#include "core/features.h"
 #include "core/motion.h"
 #include "core/status.h"
 #include "tools/flags.h"
@@ -71,15 +72,19 @@ StatusOr<std::unique_ptr<Database>> BuildDatabase(
     const std::function<void(int, int)>& progress, BuildReport* report);
 
 // Flags that shape the analysis, shared by build and match.
+// Flags that shape the analysis (build, match, eval). Defaults are those of
+// DatabaseOptions, so they live in one place.
 struct AnalysisFlags {
-  std::string feature_set = "F15";
-  double tau = 0.01;
-  double fps = 30;
-  double segment_range = 2.0;
-  double segment_min_seconds = 0.25;
-  int branching = 8;
-  int leaf_size = 16;
-  bool no_lm = false;
+  DatabaseOptions defaults;
+  std::string feature_set = FeatureSetName(defaults.normalize.feature_set);
+  double tau = defaults.ki.tau;
+  double fps = defaults.normalize.fps;
+  double segment_range = defaults.segment_range;
+  double segment_min_seconds = defaults.segment_min_seconds;
+  int branching = defaults.tree_branching;
+  int leaf_size = defaults.tree_leaf_size;
+  int ki_max_frames = defaults.ki.max_frames;
+  bool no_lm = !defaults.ki.refine_with_lm;
 
   void Register(Flags* flags) {
     flags->AddString("feature-set", &feature_set, "F15, F30, F39 or all");
@@ -92,11 +97,15 @@ struct AnalysisFlags {
                      "minimum Gaussian segment length (epsilon), seconds");
     flags->AddInt("branching", &branching, "k-means tree branching factor");
     flags->AddInt("leaf-size", &leaf_size, "k-means tree leaf size");
+    flags->AddInt("ki-max-frames", &ki_max_frames,
+                  "close a kinetic interval after this many feature frames "
+                  "(0 = only by tau)");
     flags->AddBool("no-lm", &no_lm,
                    "skip the Levenberg-Marquardt plane refinement");
   }
   // Returns an error message, or "" when fine.
   std::string ToOptions(DatabaseOptions* o) const {
+    *o = defaults;
     if (!ParseFeatureSet(feature_set, &o->normalize.feature_set)) {
       return "--feature-set must be F15, F30, F39 or all, got '" +
              feature_set + "'";
@@ -104,6 +113,7 @@ struct AnalysisFlags {
     o->normalize.fps = fps;
     o->ki.tau = tau;
     o->ki.refine_with_lm = !no_lm;
+    o->ki.max_frames = ki_max_frames;
     o->segment_range = segment_range;
     o->segment_min_seconds = segment_min_seconds;
     o->tree_branching = branching;

@@ -1,1 +1,181 @@
+#include "core/database.h"
+
 #include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "core/ddtw.h"
+#include "core/kmeans_tree.h"
+
+namespace kinematch {
+namespace {
+
+// A synthetic body (metres, Y up) whose arms and legs swing at a per-motion
+// frequency and amplitude, walking forward: distinct motions with known
+// structure. Synthetic data tests the mechanics only; retrieval quality is
+// measured on real data (kinematch eval).
+BodyMotion SwingBody(int frames, double fps, float freq, float amp,
+                     float phase) {
+  static const float kRest[kBodyJointCount][3] = {
+      {0, 1.0f, 0},        {0, 1.1f, 0},         {0, 1.35f, 0},
+      {0, 1.5f, 0},        {0, 1.6f, 0},         {0.18f, 1.45f, 0},
+      {0.2f, 1.15f, 0},    {0.22f, 0.9f, 0.05f}, {-0.18f, 1.45f, 0},
+      {-0.2f, 1.15f, 0},   {-0.22f, 0.9f, 0.05f}, {0.1f, 0.95f, 0},
+      {0.1f, 0.5f, 0.02f}, {0.1f, 0.08f, 0},     {0.1f, 0.02f, 0.12f},
+      {-0.1f, 0.95f, 0},   {-0.1f, 0.5f, 0.02f}, {-0.1f, 0.08f, 0},
+      {-0.1f, 0.02f, 0.12f}};
+  BodyMotion m;
+  m.fps = fps;
+  m.num_frames = frames;
+  for (int f = 0; f < frames; ++f) {
+    const float t = static_cast<float>(f / fps);
+    // A chirp, so that no stretch repeats, and out-of-plane components at
+    // other rates, so that kinetic intervals close now and then.
+    const float w = amp * std::sin(freq * t * (1 + 0.25f * t) + phase);
+    const float wx = 0.5f * amp * std::sin(0.37f * freq * t * t + phase);
+    const float wy = 0.5f * amp * std::cos(1.9f * freq * t);
+    for (int b = 0; b < kBodyJointCount; ++b) {
+      float x = kRest[b][0], y = kRest[b][1], z = kRest[b][2];
+      if (b == kLWrist || b == kLElbow) z += w * (b == kLWrist ? 1.0f : 0.5f);
+      if (b == kRWrist || b == kRElbow) z -= w * (b == kRWrist ? 1.0f : 0.5f);
+      if (b == kLWrist || b == kRWrist) {
+        x += wx;
+        y += wy;
+      }
+      if (b == kLAnkle || b == kLToe) z -= 0.6f * w;
+      if (b == kRAnkle || b == kRToe) z += 0.6f * w;
+      if (b == kHead) y += 0.05f * w;
+      m.positions.insert(m.positions.end(), {x, y, z + 0.5f * t});
+    }
+  }
+  return m;
+}
+
+class DatabaseTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    for (int i = 0; i < 8; ++i) {
+      const BodyMotion body =
+          SwingBody(150 + 20 * i, 30, 2.0f + 1.3f * i, 0.15f + 0.04f * i,
+                    0.5f * i);
+      bodies_.push_back(body);
+      MotionInfo info;
+      info.name = "synthetic_" + std::to_string(i);
+      info.label = "class_" + std::to_string(i % 4);
+      info.source_fps = body.fps;
+      info.source_frames = body.num_frames;
+      db_.Add(info, AnalyzeMotion(body, options_));
+    }
+    ASSERT_TRUE(db_.BuildIndex().ok());
+  }
+
+  DatabaseOptions options_;
+  Database db_{options_};
+  std::vector<BodyMotion> bodies_;
+};
+
+TEST_F(DatabaseTest, ExhaustiveEqualsBruteForceSubsequenceDtw) {
+  const AnalyzedMotion query =
+      AnalyzeMotion(SwingBody(60, 30, 4.6f, 0.23f, 0.1f), options_);
+  SearchOptions so;
+  so.method = SearchMethod::kExhaustive;
+  so.top_k = 8;
+  const std::vector<Hit> hits = db_.Search(query, so, nullptr);
+
+  // Oracle: every motion scanned without early abandoning, then sorted.
+  DtwOptions dtw;
+  dtw.warp_penalty = so.warp_penalty;
+  DtwScratch scratch;
+  std::vector<std::pair<float, int>> expect;
+  const SeqView q{query.seq.features.data(), query.seq.num_frames,
+                  query.seq.dims};
+  for (int id = 0; id < db_.num_motions(); ++id) {
+    const AnalyzedMotion& m = db_.motion(id);
+    const SubsequenceMatch s = BestSubsequence(
+        q, SeqView{m.seq.features.data(), m.seq.num_frames, m.seq.dims}, dtw,
+        &scratch, std::numeric_limits<float>::infinity(), nullptr);
+    expect.emplace_back(s.distance / q.length, id);
+  }
+  std::sort(expect.begin(), expect.end());
+  ASSERT_EQ(hits.size(), expect.size());
+  for (size_t k = 0; k < hits.size(); ++k) {
+    EXPECT_EQ(hits[k].motion, expect[k].second) << "rank " << k;
+    EXPECT_NEAR(hits[k].distance, expect[k].first, 1e-5);
+  }
+}
+
+TEST_F(DatabaseTest, AStretchOfADatabaseMotionFindsItFirst) {
+  for (SearchMethod method :
+       {SearchMethod::kExhaustive, SearchMethod::kTwoLevel}) {
+    for (int id : {1, 5, 6}) {
+      SCOPED_TRACE(testing::Message() << "method " << static_cast<int>(method)
+                                      << " motion " << id);
+      BodyMotion part;
+      part.fps = bodies_[id].fps;
+      part.num_frames = 90;
+      const size_t stride = kBodyJointCount * 3;
+      part.positions.assign(bodies_[id].positions.begin() + 30 * stride,
+                            bodies_[id].positions.begin() + 120 * stride);
+      SearchOptions so;
+      so.method = method;
+      so.top_k = 3;
+      SearchStats stats;
+      const std::vector<Hit> hits =
+          db_.Search(AnalyzeMotion(part, options_), so, &stats);
+      ASSERT_FALSE(hits.empty());
+      EXPECT_EQ(hits[0].motion, id);
+      // The window lies around source frames [30, 120).
+      EXPECT_NEAR(hits[0].start_frame, 30, 12);
+      EXPECT_NEAR(hits[0].end_frame, 120, 12);
+      EXPECT_GT(stats.cells, 0);
+    }
+  }
+}
+
+TEST_F(DatabaseTest, ExcludeNameSkipsThatMotion) {
+  const AnalyzedMotion query = db_.motion(2);
+  for (SearchMethod method :
+       {SearchMethod::kExhaustive, SearchMethod::kTwoLevel}) {
+    SearchOptions so;
+    so.method = method;
+    so.exclude_name = "synthetic_2";
+    for (const Hit& h : db_.Search(query, so, nullptr)) {
+      EXPECT_NE(h.motion, 2);
+    }
+  }
+}
+
+TEST_F(DatabaseTest, EverySegmentFindsItselfInItsLeaf) {
+  // Candidates contain the brute-force nearest segment (itself, distance 0)
+  // at one leaf per query segment: the level the search relies on.
+  std::vector<int> found;
+  int global = 0;
+  for (int id = 0; id < db_.num_motions(); ++id) {
+    const AnalyzedMotion& m = db_.motion(id);
+    for (size_t s = 0; s < m.segments.size(); ++s, ++global) {
+      found.clear();
+      db_.tree()->Search(m.segment_descriptors.data() + s * m.seq.dims, 1,
+                         &found, nullptr);
+      EXPECT_NE(std::find(found.begin(), found.end(), global), found.end())
+          << "motion " << id << " segment " << s;
+    }
+  }
+  EXPECT_EQ(global, db_.total_segments());
+}
+
+TEST(DatabaseOptions, RejectsBadValues) {
+  DatabaseOptions o;
+  std::string error;
+  EXPECT_TRUE(o.IsValid(&error));
+  o.segment_range = 0;
+  EXPECT_FALSE(o.IsValid(&error));
+  SearchOptions s;
+  EXPECT_TRUE(s.IsValid(&error));
+  s.top_k = 0;
+  EXPECT_FALSE(s.IsValid(&error));
+}
+
+}  // namespace
+}  // namespace kinematch

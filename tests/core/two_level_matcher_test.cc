@@ -1,1 +1,226 @@
+#include "core/two_level_matcher.h"
+
 #include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <random>
+
+#include "core/ddtw.h"
+
+namespace kinematch {
+namespace {
+
+// A synthetic analysed motion: random-walk frames (dims floats), one track
+// on a unit sphere, intervals of the given lengths tiling the frames, their
+// means and fitted arcs.
+struct Synthetic {
+  int dims = 0;
+  std::vector<float> frames;
+  std::vector<float> track;  // frames x 3
+  std::vector<KineticInterval> intervals;
+  std::vector<float> means;
+
+  IntervalView View() const {
+    return IntervalView{means.data(), intervals.data(),
+                        static_cast<int>(intervals.size()), dims,
+                        frames.data()};
+  }
+};
+
+Synthetic MakeSynthetic(const std::vector<int>& lengths, int dims,
+                        uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<float> noise(0, 0.1f);
+  Synthetic s;
+  s.dims = dims;
+  int total = 0;
+  for (int l : lengths) total += l;
+  std::vector<float> x(dims, 0.0f);
+  Eigen::Vector3f p(1, 0, 0);
+  for (int f = 0; f < total; ++f) {
+    for (int k = 0; k < dims; ++k) {
+      x[k] += noise(rng);
+      s.frames.push_back(x[k]);
+    }
+    p += Eigen::Vector3f(noise(rng), noise(rng), noise(rng));
+    p.normalize();
+    s.track.insert(s.track.end(), {p.x(), p.y(), p.z()});
+  }
+  int start = 0;
+  for (int l : lengths) {
+    KineticInterval ki;
+    ki.start = start;
+    ki.end = start + l;
+    ki.arcs.push_back(
+        FitArc(s.track.data() + 3 * start, l, 3, false, nullptr));
+    std::vector<float> mean(dims, 0.0f);
+    for (int f = start; f < start + l; ++f) {
+      for (int k = 0; k < dims; ++k) mean[k] += s.frames[f * dims + k] / l;
+    }
+    s.means.insert(s.means.end(), mean.begin(), mean.end());
+    s.intervals.push_back(ki);
+    start += l;
+  }
+  return s;
+}
+
+// Eq. 6 written out plainly (interior points; endpoints copy neighbours).
+std::vector<float> NaiveDerivative(const std::vector<float>& x, int n, int d) {
+  std::vector<float> out(x.size(), 0.0f);
+  if (n < 3) {
+    for (int i = 0; i < n && n == 2; ++i) {
+      for (int k = 0; k < d; ++k) out[i * d + k] = x[d + k] - x[k];
+    }
+    return out;
+  }
+  for (int i = 1; i < n - 1; ++i) {
+    for (int k = 0; k < d; ++k) {
+      out[i * d + k] = ((x[i * d + k] - x[(i - 1) * d + k]) +
+                        (x[(i + 1) * d + k] - x[(i - 1) * d + k]) / 2) /
+                       2;
+    }
+  }
+  for (int k = 0; k < d; ++k) {
+    out[k] = out[d + k];
+    out[(n - 1) * d + k] = out[(n - 2) * d + k];
+  }
+  return out;
+}
+
+TEST(TwoLevelMatcher, IdenticalSequencesScoreZero) {
+  const Synthetic a = MakeSynthetic({8, 12, 9, 15, 10}, 6, 1);
+  TwoLevelOptions o;
+  o.open_begin_end = false;
+  TwoLevelScratch scratch;
+  const TwoLevelResult r = MatchTwoLevel(a.View(), a.View(), o, &scratch);
+  EXPECT_NEAR(r.distance, 0.0f, 1e-6);
+  EXPECT_EQ(r.first, 0);
+  EXPECT_EQ(r.last, 5);
+}
+
+TEST(TwoLevelMatcher, LevelOneEqualsNaiveDtwOnDerivativeAndValue) {
+  const Synthetic a = MakeSynthetic({8, 12, 9, 15, 10, 7}, 5, 2);
+  const Synthetic b = MakeSynthetic({11, 6, 14, 9}, 5, 3);
+  TwoLevelOptions o;
+  o.open_begin_end = false;
+  o.w_i = 0;
+  o.value_weight = 2.5f;
+  o.warp_penalty = 0.3f;
+  TwoLevelScratch scratch;
+  const TwoLevelResult r = MatchTwoLevel(a.View(), b.View(), o, &scratch);
+
+  const int m = 6, n = 4, d = 5;
+  const std::vector<float> da = NaiveDerivative(a.means, m, d);
+  const std::vector<float> db = NaiveDerivative(b.means, n, d);
+  auto cost = [&](int i, int j) {
+    double c = 0;
+    for (int k = 0; k < d; ++k) {
+      c += std::pow(da[i * d + k] - db[j * d + k], 2) +
+           2.5 * std::pow(a.means[i * d + k] - b.means[j * d + k], 2);
+    }
+    return c;
+  };
+  const double inf = std::numeric_limits<double>::infinity();
+  std::vector<std::vector<double>> D(m, std::vector<double>(n, inf));
+  for (int i = 0; i < m; ++i) {
+    for (int j = 0; j < n; ++j) {
+      double best = (i == 0 && j == 0) ? 0 : inf;
+      if (i > 0 && j > 0) best = std::min(best, D[i - 1][j - 1]);
+      if (i > 0) best = std::min(best, D[i - 1][j] + 0.3);
+      if (j > 0) best = std::min(best, D[i][j - 1] + 0.3);
+      D[i][j] = cost(i, j) + best;
+    }
+  }
+  EXPECT_NEAR(r.level1, D[m - 1][n - 1] / m, 1e-4 * (1 + D[m - 1][n - 1]));
+  EXPECT_FLOAT_EQ(r.distance, r.level1);
+}
+
+TEST(TwoLevelMatcher, SubsequenceFindsAPlantedStretch) {
+  const Synthetic c = MakeSynthetic({9, 10, 12, 8, 11, 10, 9, 13, 10}, 4, 4);
+  // The query is intervals 3..6 of the candidate, re-based to frame 0.
+  Synthetic q;
+  q.dims = 4;
+  const int first = 3, last = 7;
+  const int f0 = c.intervals[first].start, f1 = c.intervals[last - 1].end;
+  q.frames.assign(c.frames.begin() + f0 * 4, c.frames.begin() + f1 * 4);
+  q.track.assign(c.track.begin() + f0 * 3, c.track.begin() + f1 * 3);
+  for (int i = first; i < last; ++i) {
+    KineticInterval ki = c.intervals[i];
+    ki.start -= f0;
+    ki.end -= f0;
+    q.intervals.push_back(ki);
+    q.means.insert(q.means.end(), c.means.begin() + i * 4,
+                   c.means.begin() + (i + 1) * 4);
+  }
+  TwoLevelOptions o;
+  o.warp_penalty = 0.05f;
+  TwoLevelScratch scratch;
+  const TwoLevelResult r = MatchTwoLevel(q.View(), c.View(), o, &scratch);
+  EXPECT_EQ(r.first, first);
+  EXPECT_EQ(r.last, last);
+  // The arcs of the matched pairs are the same arcs: level 2 is zero.
+  EXPECT_NEAR(r.level2, 0.0f, 1e-6);
+}
+
+TEST(TwoLevelMatcher, CorridorOverEverythingEqualsFrameSubsequenceDtw) {
+  // One interval on each side: the corridor is the whole frame matrix, so
+  // level 2 must equal plain subsequence DTW with the same step penalty.
+  const Synthetic q = MakeSynthetic({23}, 3, 5);
+  const Synthetic c = MakeSynthetic({61}, 3, 6);
+  TwoLevelOptions o;
+  o.level2 = Level2::kCorridor;
+  o.corridor_margin = 0;
+  o.frame_warp_penalty = 0.2f;
+  o.w_d = 0;
+  TwoLevelScratch scratch;
+  const TwoLevelResult r = MatchTwoLevel(q.View(), c.View(), o, &scratch);
+
+  DtwOptions dtw;
+  dtw.warp_penalty = 0.2f;
+  DtwScratch ds;
+  const SubsequenceMatch best =
+      BestSubsequence(SeqView{q.frames.data(), 23, 3},
+                      SeqView{c.frames.data(), 61, 3}, dtw, &ds,
+                      std::numeric_limits<float>::infinity(), nullptr);
+  EXPECT_NEAR(r.level2, best.distance / 23, 1e-4 * (1 + best.distance));
+  EXPECT_NEAR(r.distance, r.level2, 1e-6);
+}
+
+TEST(FramePairDistance, HandComputedCase) {
+  // a = [0, 2], b = [0, 1, 4]: m = 2 instants, at the ends of both:
+  // (0-0)^2 and (2-4)^2, mean 2.
+  const float a[] = {0, 2};
+  const float b[] = {0, 1, 4};
+  int64_t samples = 0;
+  EXPECT_FLOAT_EQ(FramePairDistance(a, 0, 2, b, 0, 3, 1, 0, &samples), 2.0f);
+  EXPECT_EQ(samples, 2);
+}
+
+TEST(ArcPairDistance, SameArcIsZeroAndGrowsWithSeparation) {
+  const Synthetic s = MakeSynthetic({12, 12}, 2, 7);
+  const KineticInterval& a = s.intervals[0];
+  EXPECT_NEAR(ArcPairDistance(a, a, {}, 16, nullptr), 0.0f, 1e-10);
+  // Evaluate() lies on the sphere of radius r: two arcs on the unit sphere
+  // are at most 2 apart, so the mean squared distance is in [0, 4].
+  const float d = ArcPairDistance(a, s.intervals[1], {}, 16, nullptr);
+  EXPECT_GE(d, 0.0f);
+  EXPECT_LE(d, 4.0f + 1e-4);
+  // A zero weight removes the track.
+  EXPECT_EQ(ArcPairDistance(a, s.intervals[1], {0.0f}, 16, nullptr), 0.0f);
+}
+
+TEST(TwoLevelOptions, RejectsNegativeWeights) {
+  TwoLevelOptions o;
+  std::string error;
+  EXPECT_TRUE(o.IsValid(&error));
+  o.w_i = -1;
+  EXPECT_FALSE(o.IsValid(&error));
+  o.w_i = 1;
+  o.joint_weights = {1, NAN};
+  EXPECT_FALSE(o.IsValid(&error));
+}
+
+}  // namespace
+}  // namespace kinematch
