@@ -179,6 +179,7 @@ void WriteOptions(Writer* w, const DatabaseOptions& o) {
   w->Pod(o.segment_sigma_floor);
   w->Pod<int32_t>(o.tree_branching);
   w->Pod<int32_t>(o.tree_leaf_size);
+  w->Pod<int32_t>(static_cast<int32_t>(o.index_unit));
 }
 
 DatabaseOptions ReadOptions(Reader* r) {
@@ -199,6 +200,11 @@ DatabaseOptions ReadOptions(Reader* r) {
   o.segment_sigma_floor = r->Pod<double>("segment sigma floor");
   o.tree_branching = r->Pod<int32_t>("tree branching");
   o.tree_leaf_size = r->Pod<int32_t>("tree leaf size");
+  const int32_t unit = r->Pod<int32_t>("index unit");
+  if (r->ok() && unit != 0 && unit != 1) {
+    r->Fail("unknown index unit " + std::to_string(unit));
+  }
+  o.index_unit = static_cast<DatabaseOptions::IndexUnit>(unit);
   std::string error;
   if (r->ok() && !o.IsValid(&error)) r->Fail("options: " + error);
   return o;
@@ -383,11 +389,11 @@ StatusOr<std::unique_ptr<Database>> ParseIndex(const std::string& bytes,
   Status s = tree->FromArrays(dims, std::move(nodes), std::move(centroids),
                               std::move(permutation), std::move(points));
   if (!s.ok()) return s.WithPrefix(name);
-  if (tree->num_points() != db->total_segments()) {
+  if (tree->num_points() != db->total_units()) {
     return Status::Corruption(name + ": tree holds " +
                               std::to_string(tree->num_points()) +
-                              " segments, the motions " +
-                              std::to_string(db->total_segments()));
+                              " units, the motions " +
+                              std::to_string(db->total_units()));
   }
   db->SetTree(std::move(tree));
   return db;

@@ -141,12 +141,37 @@ int Database::Add(MotionInfo info, AnalyzedMotion motion) {
   motions_.push_back(std::move(motion));
   tree_.reset();
   const int id = static_cast<int>(motions_.size()) - 1;
-  for (int s = 0; s < static_cast<int>(motions_[id].segments.size()); ++s) {
-    segment_owner_.push_back(id);
-    segment_local_.push_back(s);
+  const int units = options_.index_unit == DatabaseOptions::IndexUnit::kSegments
+                        ? static_cast<int>(motions_[id].segments.size())
+                        : motions_[id].num_intervals();
+  for (int u = 0; u < units; ++u) {
+    unit_owner_.push_back(id);
+    unit_local_.push_back(u);
   }
   return id;
 }
+
+int Database::total_segments() const {
+  int n = 0;
+  for (const AnalyzedMotion& m : motions_) n += static_cast<int>(m.segments.size());
+  return n;
+}
+
+namespace {
+bool BySegments(const DatabaseOptions& o) {
+  return o.index_unit == DatabaseOptions::IndexUnit::kSegments;
+}
+// Descriptor of unit u of a motion, and its frame range.
+const float* UnitDescriptor(const AnalyzedMotion& m, bool segments, int u) {
+  const size_t d = m.seq.dims;
+  return segments ? m.segment_descriptors.data() + u * d
+                  : m.interval_means.data() + u * d;
+}
+SegmentRange UnitRange(const AnalyzedMotion& m, bool segments, int u) {
+  if (segments) return m.segments[u];
+  return SegmentRange{m.intervals[u].start, m.intervals[u].end};
+}
+}  // namespace
 
 int64_t Database::total_frames() const {
   int64_t n = 0;
@@ -156,13 +181,12 @@ int64_t Database::total_frames() const {
 
 Status Database::BuildIndex() {
   const int d = options_.normalize.dims();
-  const int n = total_segments();
-  if (n == 0) return Status::InvalidArgument("no segments to index");
+  const int n = total_units();
+  if (n == 0) return Status::InvalidArgument("nothing to index (no segments)");
+  const bool segments = BySegments(options_);
   std::vector<float> points(static_cast<size_t>(n) * d);
   for (int g = 0; g < n; ++g) {
-    const AnalyzedMotion& m = motions_[segment_owner_[g]];
-    std::copy_n(m.segment_descriptors.data() +
-                    static_cast<size_t>(segment_local_[g]) * d,
+    std::copy_n(UnitDescriptor(motions_[unit_owner_[g]], segments, unit_local_[g]),
                 d, points.data() + static_cast<size_t>(g) * d);
   }
   KMeansTreeOptions to;
@@ -266,21 +290,25 @@ std::vector<Hit> Database::SearchTwoLevel(const AnalyzedMotion& query,
   std::unordered_map<int, Region> regions;
   std::vector<int> found;
   const int qlen = query.seq.num_frames;
-  for (size_t s = 0; s < query.segments.size(); ++s) {
+  const bool segments = BySegments(options_);
+  const int qunits = segments ? static_cast<int>(query.segments.size())
+                              : query.num_intervals();
+  for (int s = 0; s < qunits; ++s) {
     found.clear();
-    tree_->Search(query.segment_descriptors.data() + s * d, options.max_leaves,
+    tree_->Search(UnitDescriptor(query, segments, s), options.max_leaves,
                   &found, nullptr);
     stats->candidate_segments += static_cast<int>(found.size());
+    const SegmentRange qr = UnitRange(query, segments, s);
     for (int g : found) {
-      const int id = segment_owner_[g];
+      const int id = unit_owner_[g];
       if (!options.exclude_name.empty() &&
           infos_[id].name == options.exclude_name)
         continue;
-      const SegmentRange& r = motions_[id].segments[segment_local_[g]];
-      // The query segment sits somewhere in the query: the window can begin
-      // up to its offset before the database segment and end after it.
-      const int lo = r.start - query.segments[s].end;
-      const int hi = r.end + (qlen - query.segments[s].start);
+      const SegmentRange r = UnitRange(motions_[id], segments, unit_local_[g]);
+      // The query unit sits somewhere in the query: the window can begin
+      // up to its offset before the database unit and end after it.
+      const int lo = r.start - qr.end;
+      const int hi = r.end + (qlen - qr.start);
       auto it = regions.find(id);
       if (it == regions.end()) {
         regions.emplace(id, Region{lo, hi});
@@ -291,6 +319,32 @@ std::vector<Hit> Database::SearchTwoLevel(const AnalyzedMotion& query,
     }
   }
   stats->candidate_motions = static_cast<int>(regions.size());
+
+  if (!options.match_intervals) {
+    // M_GS: frame-level subsequence DTW over each candidate region.
+    DtwOptions dtw;
+    dtw.warp_penalty = options.warp_penalty;
+    DtwScratch dscratch;
+    DtwStats dstats;
+    const SeqView qv{query.seq.features.data(), qlen, d};
+    std::vector<Hit> hits;
+    for (const auto& [id, region] : regions) {
+      const AnalyzedMotion& m = motions_[id];
+      const int a = std::max(0, region.first_frame);
+      const int b = std::min(m.seq.num_frames, region.last_frame);
+      if (a >= b) continue;
+      const SubsequenceMatch r = BestSubsequence(
+          qv, SeqView{m.seq.feature(a), b - a, d}, dtw, &dscratch,
+          std::numeric_limits<float>::infinity(), &dstats);
+      if (!std::isfinite(r.distance)) continue;
+      hits.push_back(Hit{id, ToSourceFrame(id, a + r.start),
+                         ToSourceFrame(id, a + r.end), r.distance / qlen});
+    }
+    stats->cells += dstats.cells;
+    stats->cell_dims += dstats.cells * d;
+    KeepTop(&hits, options.top_k);
+    return hits;
+  }
 
   // Step 7: two-level matching of each candidate region.
   TwoLevelOptions tl;

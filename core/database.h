@@ -52,7 +52,12 @@ struct DatabaseOptions {
   double segment_range = 2.0;
   double segment_min_seconds = 0.25;
   double segment_sigma_floor = 0.005;  // body sizes
-  // Multilayer k-means tree over segment descriptors.
+  // What the k-means tree indexes: Gaussian segments (the paper's M_KI +
+  // M_GS, default) or kinetic intervals (M_KI alone: many more, shorter
+  // units; for the Table 2 comparison).
+  enum class IndexUnit { kSegments = 0, kIntervals = 1 };
+  IndexUnit index_unit = IndexUnit::kSegments;
+  // Multilayer k-means tree over the units' descriptors (mean features).
   int tree_branching = 8;
   int tree_leaf_size = 16;
 
@@ -120,6 +125,10 @@ struct SearchOptions {
   int refine_top = 6;
   int corridor_margin = 1;  // frames added around the matched intervals
   int corridor_intervals = 1;  // neighbouring intervals added, each side
+  // false: rank candidates by frame-level subsequence DTW over their
+  // regions instead of two-level matching (the paper's M_GS, Gaussian
+  // segments only; for the Table 2 comparison).
+  bool match_intervals = true;
   // Skip database motions whose name equals this (leave-one-out queries).
   std::string exclude_name;
 
@@ -161,7 +170,9 @@ class Database {
   const MotionInfo& info(int id) const { return infos_[id]; }
   const AnalyzedMotion& motion(int id) const { return motions_[id]; }
   int64_t total_frames() const;  // feature frames
-  int total_segments() const { return static_cast<int>(segment_owner_.size()); }
+  int total_segments() const;
+  // Units the tree indexes (segments or intervals, see IndexUnit).
+  int total_units() const { return static_cast<int>(unit_owner_.size()); }
 
   // Ranked hits, best first, at most top_k, one per database motion.
   // REQUIRES: has_index() for kTwoLevel.
@@ -172,14 +183,13 @@ class Database {
   // The tree, for the index file. nullptr before BuildIndex().
   const KMeansTree* tree() const { return tree_.get(); }
   // Installs a tree read back from an index file (validated by the caller
-  // against total_segments()).
+  // against total_units()).
   void SetTree(std::unique_ptr<KMeansTree> tree);
 
   // Feature frame of a motion -> source frame of its file.
   int ToSourceFrame(int motion, double feature_frame) const;
 
  private:
-  void RebuildSegmentTable();
   std::vector<Hit> SearchExhaustive(const AnalyzedMotion& query,
                                     const SearchOptions& options,
                                     SearchStats* stats) const;
@@ -190,9 +200,9 @@ class Database {
   DatabaseOptions options_;
   std::vector<MotionInfo> infos_;
   std::vector<AnalyzedMotion> motions_;
-  // Global segment id -> (motion, local segment index).
-  std::vector<int> segment_owner_;
-  std::vector<int> segment_local_;
+  // Global unit id (segment or interval) -> (motion, local index).
+  std::vector<int> unit_owner_;
+  std::vector<int> unit_local_;
   std::unique_ptr<KMeansTree> tree_;
 };
 
