@@ -2,6 +2,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <thread>
+#include <unistd.h>
 
 #include "adapters/index_file.h"
 #include "core/features.h"
@@ -48,8 +49,9 @@ int RunBuild(const std::vector<std::string>& args) {
     return kExitBadInput;
   }
   BuildReport report;
+  const bool tty = ::isatty(2) != 0;
   auto progress = [&](int done, int total) {
-    if (quiet) return;
+    if (quiet || !tty) return;
     if (done == total || done % 25 == 0) {
       std::fprintf(stderr, "\ranalysed %d/%d files", done, total);
       if (done == total) std::fprintf(stderr, "\n");
