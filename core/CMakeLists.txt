@@ -12,6 +12,7 @@ add_library(kinematch_core
   two_level_matcher.cc
   database.cc
   live_analyzer.cc
+  variants.cc
 )
 add_library(kinematch::core ALIAS kinematch_core)
 target_include_directories(kinematch_core PUBLIC ${PROJECT_SOURCE_DIR})

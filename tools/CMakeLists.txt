@@ -11,6 +11,9 @@ add_executable(kinematch
   cmd_replay.cc
   cmd_watch.cc
   cmd_bench.cc
+  cmd_plot.cc
+  svg.cc
+  bench_retrieval.cc
 )
 target_include_directories(kinematch PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(kinematch PRIVATE kinematch::stream kinematch::adapters kinematch::core kinematch_warnings)

@@ -3,8 +3,17 @@
 // result block per workload. Add a workload by writing a function with the
 // Workload signature and a row in kWorkloads.
 //
-//   stream  frame -> match latency (p50/p99/max) and frames dropped of the
-//           live service, in process over loopback TCP, at N sessions x HZ.
+//   stream    frame -> match latency (p50/p99/max) and frames dropped of the
+//             live service, in process over loopback TCP, at N sessions x HZ.
+//   match     Table 1: two-level vs DDTW on intervals vs full DDTW on pairs
+//             of 500/1000/2000 native-rate frames (bench_retrieval.cc).
+//   build     Table 2: pre-compute and index time at four database sizes.
+//   query     Table 2: retrieval time and recall@10 against exhaustive, for
+//             KI+Gaussian, Gaussian-only and KI-only indexing.
+//   features  Table 3: build and query for F15, F30, F39, all.
+//   quality   P@1, P@5, mAP, recall@10 per feature set on the eval protocols.
+//
+// --json OUT.jsonl appends one flat JSON object per result row.
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
@@ -23,17 +32,11 @@
 #include "tools/commands.h"
 #include "tools/common.h"
 #include "tools/flags.h"
+#include "tools/bench_retrieval.h"
 
 namespace kinematch::tools {
 
 namespace {
-
-// Shared by every workload: parsed once, printed in the setup header.
-struct BenchContext {
-  std::string index_path;
-  std::unique_ptr<Database> db;
-  std::vector<std::string> args;  // the workload's own flags
-};
 
 using Workload = int (*)(BenchContext* ctx);
 
@@ -217,26 +220,35 @@ struct WorkloadRow {
   const char* name;
   const char* summary;
   Workload run;
+  bool needs_index;
 };
 
 const WorkloadRow kWorkloads[] = {
     {"stream", "live frame->match latency and drops at 1/8/32 sessions",
-     BenchStream},
+     BenchStream, true},
+    {"match", "Table 1: two-level vs DDTW-on-intervals vs full DDTW, pairs",
+     BenchMatch, false},
+    {"build", "Table 2: pre-compute + index time at 4 database sizes",
+     BenchBuild, false},
+    {"query", "Table 2: retrieval time, recall@10 (KI+GS, GS, KI) by size",
+     BenchQuery, false},
+    {"features", "Table 3: build and query for F15, F30, F39, all",
+     BenchFeatures, false},
+    {"quality", "P@1, P@5, mAP, recall@10 per feature set (eval protocols)",
+     BenchQuality, false},
 };
 
 void PrintSetup(const BenchContext& ctx) {
-  char host[256] = "?";
-  gethostname(host, sizeof(host) - 1);
-  std::printf("kinematch bench\n");
-  std::printf("host:      %s, %u hardware threads\n", host,
-              std::thread::hardware_concurrency());
-  std::printf("index:     %s: %d motions, %lld feature frames, %d segments\n",
-              ctx.index_path.c_str(), ctx.db->num_motions(),
-              static_cast<long long>(ctx.db->total_frames()),
-              ctx.db->total_segments());
-  std::printf("features:  %s at %.0f Hz, tau %.3g\n",
-              FeatureSetName(ctx.db->options().normalize.feature_set),
-              ctx.db->options().normalize.fps, ctx.db->options().ki.tau);
+  PrintMachine();
+  if (ctx.db) {
+    std::printf("index:     %s: %d motions, %lld feature frames, %d segments\n",
+                ctx.index_path.c_str(), ctx.db->num_motions(),
+                static_cast<long long>(ctx.db->total_frames()),
+                ctx.db->total_segments());
+    std::printf("features:  %s at %.0f Hz, tau %.3g\n",
+                FeatureSetName(ctx.db->options().normalize.feature_set),
+                ctx.db->options().normalize.fps, ctx.db->options().ki.tau);
+  }
   std::printf("------------------------------------------------\n");
 }
 
@@ -246,8 +258,8 @@ int RunBench(const std::vector<std::string>& args) {
   if (args.empty() || args[0] == "--help" || args[0] == "-h") {
     std::FILE* out = args.empty() ? stderr : stdout;
     std::fprintf(out,
-                 "usage: kinematch bench WORKLOAD[,WORKLOAD...] --index INDEX "
-                 "[workload options]\n\nworkloads:\n");
+                 "usage: kinematch bench WORKLOAD[,WORKLOAD...] [--index INDEX] "
+                 "[--json OUT.jsonl] [workload options]\n(--index: stream only)\n\nworkloads:\n");
     for (const WorkloadRow& w : kWorkloads) {
       std::fprintf(out, "  %-10s %s\n", w.name, w.summary);
     }
@@ -266,12 +278,21 @@ int RunBench(const std::vector<std::string>& args) {
       ctx.index_path = args[++i];
     } else if (args[i].rfind("--index=", 0) == 0) {
       ctx.index_path = args[i].substr(8);
+    } else if (args[i] == "--json" && i + 1 < args.size()) {
+      ctx.json_path = args[++i];
+    } else if (args[i].rfind("--json=", 0) == 0) {
+      ctx.json_path = args[i].substr(7);
     } else {
       ctx.args.push_back(args[i]);
     }
   }
   std::vector<Workload> runs;
+  bool need_index = false;
+  // build,query: query measures the builds too, so build is not run twice.
+  const bool has_query =
+      std::find(names.begin(), names.end(), "query") != names.end();
   for (const std::string& n : names) {
+    if (n == "build" && has_query) continue;
     const WorkloadRow* row = nullptr;
     for (const WorkloadRow& w : kWorkloads) {
       if (n == w.name) row = &w;
@@ -281,10 +302,21 @@ int RunBench(const std::vector<std::string>& args) {
       return kExitUsage;
     }
     runs.push_back(row->run);
+    need_index = need_index || row->needs_index;
   }
   const bool help = std::find(ctx.args.begin(), ctx.args.end(), "--help") !=
                     ctx.args.end();
-  if (!help) {
+  if (!help && !ctx.json_path.empty()) {
+    ctx.json = std::fopen(ctx.json_path.c_str(), "a");
+    if (ctx.json == nullptr) {
+      std::fprintf(stderr, "error: cannot open %s\n", ctx.json_path.c_str());
+      return kExitBadInput;
+    }
+  }
+  if (!help && !need_index) {
+    spdlog::set_level(spdlog::level::warn);
+    PrintSetup(ctx);
+  } else if (!help) {
     if (ctx.index_path.empty()) {
       std::fprintf(stderr, "error: --index is required\n");
       return kExitUsage;
@@ -299,8 +331,12 @@ int RunBench(const std::vector<std::string>& args) {
     PrintSetup(ctx);
   }
   for (Workload w : runs) {
-    if (int rc = w(&ctx); rc != kExitOk) return rc;
+    if (int rc = w(&ctx); rc != kExitOk) {
+      if (ctx.json) std::fclose(ctx.json);
+      return rc;
+    }
   }
+  if (ctx.json) std::fclose(ctx.json);
   return kExitOk;
 }
 

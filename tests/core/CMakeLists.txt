@@ -9,6 +9,7 @@ kinematch_test(core_test
     kmeans_tree_test.cc
     two_level_matcher_test.cc
     database_test.cc
+    variants_test.cc
   LIBS kinematch::core)
 
 # The live analyser against the batch one on real files (needs the readers).

@@ -1,0 +1,42 @@
+// core/variants.h: documented synthetic variants of real motions, used to
+// grow a benchmark database past the real data (the paper's "variants" of
+// CMU, §7.2). Each variant is a plain BodyMotion; its name is the source
+// name plus a suffix: "<name>#mirror", "<name>#speed0.8".
+//
+//   MirrorLeftRight: reflection in the body's sagittal plane as captured:
+//     X is negated in every frame and every l_/r_ joint pair is swapped, so
+//     a left-hand raise becomes a right-hand raise (a proper mirror image:
+//     bone lengths and heights are unchanged, handedness flips).
+//   ResampleSpeed: the motion played `factor` times as fast, at the same
+//     frame rate: output frame i samples the source at time i * factor
+//     (linear interpolation between neighbouring frames); the output has
+//     floor((n - 1) / factor) + 1 frames, so the last sample never
+//     extrapolates. factor 0.8 = slower (more frames), 1.25 = faster.
+//
+// Thread safety: pure functions.
+
+#ifndef KINEMATCH_CORE_VARIANTS_H_
+#define KINEMATCH_CORE_VARIANTS_H_
+
+#include <string>
+
+#include "core/motion.h"
+
+namespace kinematch {
+
+// The body joint whose left/right counterpart `j` is (itself for the
+// pelvis, spine, neck and head).
+int MirrorBodyJoint(int j);
+
+BodyMotion MirrorLeftRight(const BodyMotion& motion);
+
+// REQUIRES: factor > 0.
+BodyMotion ResampleSpeed(const BodyMotion& motion, double factor);
+
+// "#mirror", "#speed0.8" (factor printed with %g).
+std::string MirrorSuffix();
+std::string SpeedSuffix(double factor);
+
+}  // namespace kinematch
+
+#endif  // KINEMATCH_CORE_VARIANTS_H_

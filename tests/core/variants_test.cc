@@ -1,0 +1,131 @@
+// tests/core/variants_test.cc: mirrored and speed-resampled variants.
+#include "core/variants.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+namespace kinematch {
+namespace {
+
+// A standing body: left side at +X, right side at -X, with per-frame motion
+// so frames differ.
+BodyMotion StandingBody(int frames) {
+  BodyMotion m;
+  m.fps = 30;
+  m.num_frames = frames;
+  m.positions.resize(static_cast<size_t>(frames) * kBodyJointCount * 3);
+  for (int f = 0; f < frames; ++f) {
+    for (int j = 0; j < kBodyJointCount; ++j) {
+      const std::string name = BodyJointName(j);
+      float x = 0.01f * j;
+      if (name.rfind("l_", 0) == 0) x = 0.2f + 0.01f * j;
+      if (name.rfind("r_", 0) == 0) x = -0.2f - 0.01f * j;
+      float* p = m.positions.data() + (static_cast<size_t>(f) * kBodyJointCount + j) * 3;
+      p[0] = x + 0.001f * f;
+      p[1] = 1.0f + 0.03f * j + 0.002f * f * f;
+      p[2] = 0.5f * f + 0.01f * j;
+    }
+  }
+  return m;
+}
+
+void SetJoint(BodyMotion* m, int f, int j, float x, float y, float z) {
+  float* p = m->positions.data() + (static_cast<size_t>(f) * kBodyJointCount + j) * 3;
+  p[0] = x;
+  p[1] = y;
+  p[2] = z;
+}
+
+TEST(Variants, MirrorPairsEveryLeftJointWithItsRight) {
+  EXPECT_EQ(MirrorBodyJoint(kLWrist), kRWrist);
+  EXPECT_EQ(MirrorBodyJoint(kRToe), kLToe);
+  EXPECT_EQ(MirrorBodyJoint(kLowerBack), kLowerBack);
+  EXPECT_EQ(MirrorBodyJoint(kHead), kHead);
+  for (int j = 0; j < kBodyJointCount; ++j) {
+    EXPECT_EQ(MirrorBodyJoint(MirrorBodyJoint(j)), j);
+  }
+}
+
+TEST(Variants, MirroringTwiceIsIdentity) {
+  const BodyMotion m = StandingBody(7);
+  const BodyMotion twice = MirrorLeftRight(MirrorLeftRight(m));
+  ASSERT_EQ(twice.num_frames, m.num_frames);
+  EXPECT_EQ(twice.fps, m.fps);
+  for (size_t k = 0; k < m.positions.size(); ++k) {
+    EXPECT_EQ(twice.positions[k], m.positions[k]) << k;
+  }
+}
+
+TEST(Variants, LeftHandRaiseBecomesRightHandRaise) {
+  BodyMotion m = StandingBody(2);
+  // Frame 1: the left wrist above the head, on the left (+X) side.
+  SetJoint(&m, 1, kLWrist, 0.25f, 2.2f, 0.5f);
+  const BodyMotion mirrored = MirrorLeftRight(m);
+  const Eigen::Vector3f rw = mirrored.joint(1, kRWrist);
+  const Eigen::Vector3f lw = mirrored.joint(1, kLWrist);
+  EXPECT_FLOAT_EQ(rw.x(), -0.25f);
+  EXPECT_FLOAT_EQ(rw.y(), 2.2f);
+  EXPECT_FLOAT_EQ(rw.z(), 0.5f);
+  // The raised hand is now the right one, above the head; the left is low.
+  EXPECT_GT(rw.y(), mirrored.joint(1, kHead).y());
+  EXPECT_LT(lw.y(), rw.y());
+  // and the right side is still at -X.
+  EXPECT_LT(mirrored.joint(1, kRShoulder).x(), 0);
+}
+
+TEST(Variants, MirrorPreservesBoneLengths) {
+  const BodyMotion m = StandingBody(3);
+  const BodyMotion mirrored = MirrorLeftRight(m);
+  for (int f = 0; f < m.num_frames; ++f) {
+    for (int j = 1; j < kBodyJointCount; ++j) {
+      const int p = BodyJointParent(j);
+      const float before = (m.joint(f, j) - m.joint(f, p)).norm();
+      // Joint j's mirror image is stored at MirrorBodyJoint(j), and its
+      // parent's at MirrorBodyJoint(p) (the tree is symmetric).
+      const int mj = MirrorBodyJoint(j), mp = MirrorBodyJoint(p);
+      ASSERT_EQ(BodyJointParent(mj), mp);
+      const float after = (mirrored.joint(f, mj) - mirrored.joint(f, mp)).norm();
+      EXPECT_NEAR(after, before, 1e-6f) << BodyJointName(j);
+    }
+  }
+}
+
+TEST(Variants, SpeedResamplingMatchesHandComputedFrames) {
+  BodyMotion m = StandingBody(5);
+  for (int f = 0; f < 5; ++f) SetJoint(&m, f, kPelvis, 10.0f * f, f * f, 0);
+  // factor 1.5: samples at t = 0, 1.5, 3 (4.5 > 4 would extrapolate).
+  const BodyMotion fast = ResampleSpeed(m, 1.5);
+  ASSERT_EQ(fast.num_frames, 3);
+  EXPECT_EQ(fast.fps, m.fps);
+  EXPECT_FLOAT_EQ(fast.joint(0, kPelvis).x(), 0.0f);
+  EXPECT_FLOAT_EQ(fast.joint(1, kPelvis).x(), 15.0f);
+  EXPECT_FLOAT_EQ(fast.joint(1, kPelvis).y(), 2.5f);  // (1 + 4) / 2
+  EXPECT_FLOAT_EQ(fast.joint(2, kPelvis).x(), 30.0f);
+  EXPECT_FLOAT_EQ(fast.joint(2, kPelvis).y(), 9.0f);
+  // factor 0.8: t = 0, 0.8, ..., 4.0 -> 6 frames.
+  const BodyMotion slow = ResampleSpeed(m, 0.8);
+  ASSERT_EQ(slow.num_frames, 6);
+  EXPECT_NEAR(slow.joint(1, kPelvis).x(), 8.0f, 1e-5f);
+  EXPECT_NEAR(slow.joint(1, kPelvis).y(), 0.8f, 1e-5f);  // 0 + 0.8 * (1 - 0)
+  EXPECT_NEAR(slow.joint(3, kPelvis).y(), 6.0f, 1e-5f);  // t 2.4: 4 + 0.4 * (9 - 4)
+  EXPECT_NEAR(slow.joint(5, kPelvis).x(), 40.0f, 1e-4f);
+}
+
+TEST(Variants, SpeedOneIsIdentity) {
+  const BodyMotion m = StandingBody(6);
+  const BodyMotion same = ResampleSpeed(m, 1.0);
+  ASSERT_EQ(same.num_frames, m.num_frames);
+  for (size_t k = 0; k < m.positions.size(); ++k) {
+    EXPECT_EQ(same.positions[k], m.positions[k]);
+  }
+}
+
+TEST(Variants, SuffixesNameTheVariant) {
+  EXPECT_EQ(MirrorSuffix(), "#mirror");
+  EXPECT_EQ(SpeedSuffix(0.8), "#speed0.8");
+  EXPECT_EQ(SpeedSuffix(1.25), "#speed1.25");
+}
+
+}  // namespace
+}  // namespace kinematch
