@@ -97,6 +97,7 @@ void ComputeSummaries(AnalyzedMotion* m) {
     MeanOfRange(m->seq.features.data(), d, m->intervals[i].start,
                 m->intervals[i].end, m->interval_means.data() + i * d);
   }
+  SampleArcs(m->intervals.data(), m->num_intervals(), &m->interval_samples);
   m->segment_descriptors.assign(m->segments.size() * d, 0.0f);
   for (size_t s = 0; s < m->segments.size(); ++s) {
     MeanOfRange(m->seq.features.data(), d, m->segments[s].start,
@@ -360,7 +361,16 @@ std::vector<Hit> Database::SearchTwoLevel(const AnalyzedMotion& query,
   tl.frame_warp_penalty = options.warp_penalty;
   TwoLevelScratch scratch;
   const IntervalView q{query.interval_means.data(), query.intervals.data(),
-                       query.num_intervals(), d, query.seq.features.data()};
+                       query.num_intervals(), d, query.seq.features.data(),
+                       query.interval_samples.empty()
+                           ? nullptr
+                           : query.interval_samples.data()};
+  // Samples of intervals [a, ...) of a motion, or nullptr.
+  auto samples_of = [](const AnalyzedMotion& m, int a) -> const float* {
+    if (m.interval_samples.empty() || m.intervals.empty()) return nullptr;
+    const size_t stride = m.interval_samples.size() / m.intervals.size();
+    return m.interval_samples.data() + a * stride;
+  };
   std::vector<Hit> hits;
   for (const auto& [id, region] : regions) {
     const AnalyzedMotion& m = motions_[id];
@@ -371,7 +381,7 @@ std::vector<Hit> Database::SearchTwoLevel(const AnalyzedMotion& query,
     if (a >= b) continue;
     const IntervalView c{m.interval_means.data() + static_cast<size_t>(a) * d,
                          m.intervals.data() + a, b - a, d,
-                         m.seq.features.data()};
+                         m.seq.features.data(), samples_of(m, a)};
     const TwoLevelResult r = MatchTwoLevel(q, c, tl, &scratch);
     stats->cells += r.cells;
     stats->cell_dims += r.cell_dims;
@@ -399,7 +409,7 @@ std::vector<Hit> Database::SearchTwoLevel(const AnalyzedMotion& query,
       while (b > a && m.intervals[b - 1].start >= region.last_frame) --b;
       const IntervalView c{m.interval_means.data() + static_cast<size_t>(a) * d,
                            m.intervals.data() + a, b - a, d,
-                           m.seq.features.data()};
+                           m.seq.features.data(), samples_of(m, a)};
       const TwoLevelResult rr = MatchTwoLevel(q, c, fine, &scratch);
       stats->cells += rr.cells;
       stats->cell_dims += rr.cell_dims;

@@ -76,6 +76,8 @@ struct AnalyzedMotion {
   std::vector<float> interval_means;        // intervals x seq.dims
   std::vector<SegmentRange> segments;       // Gaussian segments
   std::vector<float> segment_descriptors;   // segments x seq.dims (means)
+  // Arcs sampled for level 2 (SampleArcs): intervals x tracks x 8 x 3.
+  std::vector<float> interval_samples;
 
   int num_intervals() const { return static_cast<int>(intervals.size()); }
 };
@@ -83,7 +85,8 @@ struct AnalyzedMotion {
 // Analyses a whole body motion (steps 1–2, or 4 for a query).
 AnalyzedMotion AnalyzeMotion(const BodyMotion& motion,
                              const DatabaseOptions& options);
-// Fills interval_means and segment_descriptors from seq, intervals, segments.
+// Fills interval_means, interval_samples and segment_descriptors from seq,
+// intervals and segments.
 void ComputeSummaries(AnalyzedMotion* motion);
 
 struct MotionInfo {

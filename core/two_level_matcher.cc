@@ -163,6 +163,45 @@ float CorridorDtw(const IntervalView& query, const IntervalView& candidate,
 
 }  // namespace
 
+void SampleArcs(const KineticInterval* intervals, int count,
+                std::vector<float>* out) {
+  out->clear();
+  if (count == 0) return;
+  const int tracks = static_cast<int>(intervals[0].arcs.size());
+  out->reserve(static_cast<size_t>(count) * tracks * kArcSamples * 3);
+  for (int i = 0; i < count; ++i) {
+    const KineticInterval& ki = intervals[i];
+    for (int t = 0; t < tracks; ++t) {
+      for (int k = 0; k < kArcSamples; ++k) {
+        const Eigen::Vector3f p =
+            ki.arcs[t].Evaluate((k + 0.5f) / kArcSamples, ki.length());
+        out->insert(out->end(), {p.x(), p.y(), p.z()});
+      }
+    }
+  }
+}
+
+namespace {
+// Level-2 arc distance from precomputed samples (see SampleArcs).
+float SampledPairDistance(const float* a, const float* b, int tracks,
+                          const std::vector<float>& weights) {
+  double sum = 0;
+  for (int t = 0; t < tracks; ++t) {
+    const float w = t < static_cast<int>(weights.size()) ? weights[t] : 1.0f;
+    if (w == 0) continue;
+    const float* x = a + static_cast<size_t>(t) * kArcSamples * 3;
+    const float* y = b + static_cast<size_t>(t) * kArcSamples * 3;
+    float d = 0;
+    for (int k = 0; k < kArcSamples * 3; ++k) {
+      const float e = x[k] - y[k];
+      d += e * e;
+    }
+    sum += w * d;
+  }
+  return static_cast<float>(sum / kArcSamples);
+}
+}  // namespace
+
 TwoLevelResult MatchTwoLevel(const IntervalView& query,
                              const IntervalView& candidate,
                              const TwoLevelOptions& options,
@@ -257,6 +296,13 @@ TwoLevelResult MatchTwoLevel(const IntervalView& query,
       refine += ratio * FramePairDistance(query.frames, a.start, a.end,
                                           candidate.frames, b.start, b.end, d,
                                           options.max_samples, &samples);
+    } else if (query.samples != nullptr && candidate.samples != nullptr) {
+      const int tracks = static_cast<int>(a.arcs.size());
+      const size_t stride = static_cast<size_t>(tracks) * kArcSamples * 3;
+      refine += ratio * SampledPairDistance(query.samples + i * stride,
+                                            candidate.samples + j * stride,
+                                            tracks, options.joint_weights);
+      samples += kArcSamples;
     } else {
       refine += ratio * ArcPairDistance(a, b, options.joint_weights,
                                         options.max_samples, &samples);

@@ -35,6 +35,12 @@
 
 namespace kinematch {
 
+// Level 2 (kArcs) compares arcs at this many instants, (k + 0.5) / 8 of each
+// interval. The paper's grain is min(N, M) frames; with intervals capped at
+// 10 feature frames (DatabaseOptions) that is 8–10, and a fixed grain lets
+// the database side be sampled once (SampleArcs) instead of per query.
+constexpr int kArcSamples = 8;
+
 // A borrowed run of kinetic intervals with their mean feature vectors.
 // Does NOT own its data.
 struct IntervalView {
@@ -45,7 +51,15 @@ struct IntervalView {
   // The motion's frames (frames x dims) that intervals[].start/end index;
   // needed by Level2::kFrames only.
   const float* frames = nullptr;
+  // Optional SampleArcs() output for these intervals (count x tracks x
+  // kArcSamples x 3); when both sides have it, kArcs uses it.
+  const float* samples = nullptr;
 };
+
+// Evaluates every arc of `count` intervals at the kArcSamples instants:
+// out = count x tracks x kArcSamples x 3 floats.
+void SampleArcs(const KineticInterval* intervals, int count,
+                std::vector<float>* out);
 
 // What level 2 resamples along the level-1 path.
 enum class Level2 {

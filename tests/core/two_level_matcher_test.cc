@@ -211,6 +211,28 @@ TEST(ArcPairDistance, SameArcIsZeroAndGrowsWithSeparation) {
   EXPECT_EQ(ArcPairDistance(a, s.intervals[1], {0.0f}, 16, nullptr), 0.0f);
 }
 
+TEST(TwoLevelMatcher, PrecomputedArcSamplesEqualEvaluatingTheArcs) {
+  // Intervals of >= kArcSamples frames: ArcPairDistance with that grain
+  // samples the same instants as SampleArcs, so both paths must agree.
+  const Synthetic a = MakeSynthetic({9, 12, 10, 14}, 4, 8);
+  const Synthetic b = MakeSynthetic({11, 8, 13, 10, 9}, 4, 9);
+  TwoLevelOptions o;
+  o.max_samples = kArcSamples;
+  TwoLevelScratch scratch;
+  const TwoLevelResult plain = MatchTwoLevel(a.View(), b.View(), o, &scratch);
+  std::vector<float> sa, sb;
+  SampleArcs(a.intervals.data(), 4, &sa);
+  SampleArcs(b.intervals.data(), 5, &sb);
+  ASSERT_EQ(sa.size(), 4u * 1 * kArcSamples * 3);
+  IntervalView va = a.View(), vb = b.View();
+  va.samples = sa.data();
+  vb.samples = sb.data();
+  const TwoLevelResult fast = MatchTwoLevel(va, vb, o, &scratch);
+  EXPECT_EQ(fast.first, plain.first);
+  EXPECT_EQ(fast.last, plain.last);
+  EXPECT_NEAR(fast.level2, plain.level2, 1e-5 * (1 + plain.level2));
+}
+
 TEST(TwoLevelOptions, RejectsNegativeWeights) {
   TwoLevelOptions o;
   std::string error;
