@@ -611,17 +611,27 @@ struct QuerySet {
   std::vector<double> analyze_ms;
 };
 
-QuerySet MakeQueries(const Corpus& c, const std::vector<int>& pool, int frames,
-                     const DatabaseOptions& options) {
+// `count` queries of `frames` source frames: each pool file gives
+// ceil(count / pool) cuts at evenly spaced offsets (overlapping where the file
+// is shorter than that many disjoint cuts; few real files reach 800 frames).
+QuerySet MakeQueries(const Corpus& c, const std::vector<int>& pool, int count,
+                     int frames, const DatabaseOptions& options) {
   QuerySet q;
-  for (int i : pool) {
-    const BodyMotion& b = c.files[i].body;
-    const int a = (b.num_frames - frames) / 2;
-    const BodyMotion crop = CropBody(b, a, a + frames);
-    const double t0 = NowSeconds();
-    q.motions.push_back(AnalyzeMotion(crop, options));
-    q.analyze_ms.push_back((NowSeconds() - t0) * 1e3);
-    q.names.push_back(c.files[i].input.name);
+  if (pool.empty()) return q;
+  const int per = (count + static_cast<int>(pool.size()) - 1) / static_cast<int>(pool.size());
+  for (int cut = 0; cut < per; ++cut) {
+    for (int i : pool) {
+      if (static_cast<int>(q.motions.size()) >= count) break;
+      const BodyMotion& b = c.files[i].body;
+      const int a = per == 1 ? (b.num_frames - frames) / 2
+                             : static_cast<int>(static_cast<int64_t>(b.num_frames - frames) *
+                                                cut / (per - 1));
+      const BodyMotion crop = CropBody(b, a, a + frames);
+      const double t0 = NowSeconds();
+      q.motions.push_back(AnalyzeMotion(crop, options));
+      q.analyze_ms.push_back((NowSeconds() - t0) * 1e3);
+      q.names.push_back(c.files[i].input.name);
+    }
   }
   return q;
 }
@@ -630,7 +640,7 @@ QuerySet MakeQueries(const Corpus& c, const std::vector<int>& pool, int frames,
 int RunScale(BenchContext* ctx, const char* workload, const ScaleFlags& sf,
              const DatabaseOptions& options, const std::vector<MethodSpec>& methods,
              const Corpus& corpus, bool run_queries, bool print_header) {
-  const std::vector<int> pool = QueryPool(corpus, sf.queries, sf.query_frames);
+  const std::vector<int> pool = QueryPool(corpus, sf.queries, sf.query_frames);  // <= queries files
   const std::vector<Entry> order = EntryOrder(corpus, pool);
   // Targets -> entry counts.
   std::vector<std::pair<std::string, int>> targets;  // label, entries
@@ -644,16 +654,17 @@ int RunScale(BenchContext* ctx, const char* workload, const ScaleFlags& sf,
   }
   const char* fs = FeatureSetName(options.normalize.feature_set);
   QuerySet queries;
-  if (run_queries) queries = MakeQueries(corpus, pool, sf.query_frames, options);
+  if (run_queries) queries = MakeQueries(corpus, pool, sf.queries, sf.query_frames, options);
   if (print_header) {
     std::printf("%s: feature set %s at %.0f Hz, tau %.3g, %d pre-compute threads, "
                 "max_leaves %d, top %d\n",
                 workload, fs, options.normalize.fps, options.ki.tau, sf.threads,
                 sf.max_leaves, sf.top);
     if (run_queries) {
-      std::printf("queries: %zu x %d source frames from the middle of real files "
-                  "(own file excluded by name), analysis median %.2f ms\n",
-                  queries.motions.size(), sf.query_frames, Median(queries.analyze_ms));
+      std::printf("queries: %zu x %d source frames cut from %zu real files of >= %d "
+                  "frames (own file excluded by name), analysis median %.2f ms\n",
+                  queries.motions.size(), sf.query_frames, pool.size(), sf.query_frames,
+                  Median(queries.analyze_ms));
     }
     std::printf("%9s %9s %8s %6s %9s %9s %8s %8s %8s %9s %9s\n", "src_frames",
                 "feat_frm", "motions", "varnts", "precmp_s", "normlz_ts", "ki_ts",
