@@ -19,6 +19,7 @@ int RunServe(const std::vector<std::string>& args);
 int RunReplay(const std::vector<std::string>& args);
 int RunWatch(const std::vector<std::string>& args);
 int RunBench(const std::vector<std::string>& args);
+int RunPlot(const std::vector<std::string>& args);
 
 }  // namespace kinematch::tools
 
