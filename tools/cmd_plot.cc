@@ -333,11 +333,14 @@ int RunPlotIntervals(const std::vector<std::string>& args) {
   char sub[512];
   std::snprintf(sub, sizeof(sub),
                 "%d frames at %g Hz (%.2f s) · feature set %s · tau %g body "
-                "sizes · interval cap %d frames · %d kinetic intervals · %zu "
-                "Gaussian segments",
+                "sizes · %s · %d kinetic intervals · %zu Gaussian segments",
                 n, seq.fps, seconds, FeatureSetName(options.normalize.feature_set),
-                options.ki.tau, options.ki.max_frames, am.num_intervals(),
-                am.segments.size());
+                options.ki.tau,
+                options.ki.max_frames > 0
+                    ? ("intervals capped at " + std::to_string(options.ki.max_frames) +
+                       " frames").c_str()
+                    : "no interval cap",
+                am.num_intervals(), am.segments.size());
   doc.Text(L, 47, sub, kSubAttrs);
 
   // Poses (Fig. 3a), each at its own time.
@@ -377,8 +380,11 @@ int RunPlotIntervals(const std::vector<std::string>& args) {
     }
   }
   for (double& r : radius) r = std::max(r / n, 1e-6);
-  const int bins = std::min(n, static_cast<int>(plot_w));
-  const int levels = 24;
+  // Columns: at most one per pixel and about 9000 cells in all (the file
+  // stays small for long motions and the 'all' set).
+  const int bins = std::min({n, static_cast<int>(plot_w),
+                             std::max(120, 9000 / rows)});
+  const int levels = 16;
   auto gray = [&](double v) {  // v in [-1, 1]
     const double q = std::round((std::clamp(v, -1.0, 1.0) + 1) / 2 * (levels - 1)) /
                      (levels - 1);
@@ -452,13 +458,23 @@ int RunPlotIntervals(const std::vector<std::string>& args) {
              "lateral x red, up y green, forward z blue)",
              kPanelAttrs);
     svg::CellBatch planes;
-    for (const KineticInterval& ki : am.intervals) {
-      for (int t = 0; t < tracks; ++t) {
-        const Eigen::Vector3f nrm = ki.arcs[t].normal.cwiseAbs();
-        auto q = [](float v) { return std::round(v * 5) / 5; };
-        planes.Add(X(ki.start), plane_top + t * ph, X(ki.end) - X(ki.start),
-                   ph, svg::Rgb(0.18 + 0.78 * q(nrm.x()), 0.18 + 0.78 * q(nrm.y()),
-                                0.18 + 0.78 * q(nrm.z())));
+    auto color = [](const Eigen::Vector3f& normal) {
+      const Eigen::Vector3f a = normal.cwiseAbs();
+      auto q = [](float v) { return 0.3 + 0.62 * std::round(v * 4) / 4; };
+      return svg::Rgb(q(a.x()), q(a.y()), q(a.z()));
+    };
+    for (int t = 0; t < tracks; ++t) {
+      // Run-length merge of equal colours along the row.
+      int run = 0;
+      for (int i = 1; i <= am.num_intervals(); ++i) {
+        const std::string c = color(am.intervals[run].arcs[t].normal);
+        if (i < am.num_intervals() && color(am.intervals[i].arcs[t].normal) == c) {
+          continue;
+        }
+        const double xa = X(am.intervals[run].start);
+        planes.Add(xa, plane_top + t * ph, X(am.intervals[i - 1].end) - xa + 0.25,
+                   ph, c);
+        run = i;
       }
     }
     doc.Open("g", " class=\"planes\" shape-rendering=\"crispEdges\"");
@@ -473,8 +489,9 @@ int RunPlotIntervals(const std::vector<std::string>& args) {
     doc.Rect(L, plane_top, plot_w, plane_h, " fill=\"none\" stroke=\"#444444\"");
   }
 
-  // Interval boundaries across the matrix and the plane rows.
-  {
+  // Interval boundaries across the matrix and the plane rows (when they
+  // are far enough apart to read).
+  if (plot_w / std::max(1, am.num_intervals()) >= 6) {
     std::string d;
     for (size_t i = 1; i < am.intervals.size(); ++i) {
       const double x = X(am.intervals[i].start);
@@ -497,8 +514,9 @@ int RunPlotIntervals(const std::vector<std::string>& args) {
                   ki.start, ki.end - 1, ki.start / seq.fps, ki.end / seq.fps);
     doc.Rect(X(ki.start), ki_top, X(ki.end) - X(ki.start), band_h,
              std::string(" class=\"ki\" fill=\"") +
-                 (i % 2 ? "#98df8a" : "#2ca02c") +
-                 "\" stroke=\"#ffffff\" stroke-width=\"0.6\"",
+                 (i % 2 ? "#98df8a" : "#2ca02c") + "\"" +
+                 (X(ki.end) - X(ki.start) >= 4
+                      ? " stroke=\"#ffffff\" stroke-width=\"0.6\"" : ""),
              title);
   }
   doc.Text(L - 8, ki_top + 15, "intervals",
@@ -515,8 +533,9 @@ int RunPlotIntervals(const std::vector<std::string>& args) {
                   s.start, s.end - 1, s.start / seq.fps, s.end / seq.fps);
     doc.Rect(X(s.start), gs_top, X(s.end) - X(s.start), band_h,
              std::string(" class=\"gs\" fill=\"") +
-                 (i % 2 ? "#aec7e8" : "#4e79a7") +
-                 "\" stroke=\"#ffffff\" stroke-width=\"0.6\"",
+                 (i % 2 ? "#aec7e8" : "#4e79a7") + "\"" +
+                 (X(s.end) - X(s.start) >= 4
+                      ? " stroke=\"#ffffff\" stroke-width=\"0.6\"" : ""),
              title);
   }
   doc.Text(L - 8, gs_top + 15, "segments",
@@ -1226,7 +1245,17 @@ int RunPlotCurves(const std::vector<std::string>& args) {
   }
   doc.Text(L, 49, sub, kSubAttrs);
   doc.Rect(L, T, plot_w, plot_h, " fill=\"#fbfbfb\" stroke=\"none\"");
-  // Grid and ticks.
+  // Grid and ticks (minor grid lines on log axes).
+  if (ax.log) {
+    for (double t : svg::LogMinorTicks(std::pow(10, ax.lo), std::pow(10, ax.hi))) {
+      doc.Line(PX(t), T, PX(t), T + plot_h, " stroke=\"#f0f0f0\"");
+    }
+  }
+  if (ay.log) {
+    for (double t : svg::LogMinorTicks(std::pow(10, ay.lo), std::pow(10, ay.hi))) {
+      doc.Line(L, PY(t), L + plot_w, PY(t), " stroke=\"#f0f0f0\"");
+    }
+  }
   for (double t : ax.ticks) {
     const double x = PX(t);
     if (x < L - 0.5 || x > L + plot_w + 0.5) continue;

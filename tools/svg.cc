@@ -136,8 +136,8 @@ void CellBatch::Add(double x, double y, double w, double h,
                     const std::string& fill) {
   if (w <= 0 || h <= 0) return;
   std::string& d = paths_[fill];
-  d += "M" + Num(x) + " " + Num(y) + "h" + Num(w) + "v" + Num(h) + "h-" +
-       Num(w) + "z";
+  d += "M" + Num(x, 1) + " " + Num(y, 1) + "h" + Num(w, 1) + "v" + Num(h, 1) + "h-" +
+       Num(w, 1) + "z";
 }
 
 void CellBatch::Emit(Document* doc, const std::string& attrs) const {
@@ -171,12 +171,26 @@ std::vector<double> LogTicks(double lo, double hi) {
   if (!(lo > 0) || !(hi >= lo)) return ticks;
   const int d0 = static_cast<int>(std::floor(std::log10(lo) + 1e-9));
   const int d1 = static_cast<int>(std::ceil(std::log10(hi) - 1e-9));
-  const bool fine = d1 - d0 <= 2;
+  const bool fine = std::log10(hi) - std::log10(lo) <= 2.6;
   for (int d = d0; d <= d1; ++d) {
     for (double m : fine ? std::vector<double>{1, 2, 5}
                          : std::vector<double>{1}) {
       const double t = m * std::pow(10.0, d);
       if (t >= lo * (1 - 1e-9) && t <= hi * (1 + 1e-9)) ticks.push_back(t);
+    }
+  }
+  return ticks;
+}
+
+std::vector<double> LogMinorTicks(double lo, double hi) {
+  std::vector<double> ticks;
+  if (!(lo > 0) || !(hi >= lo)) return ticks;
+  const int d0 = static_cast<int>(std::floor(std::log10(lo)));
+  const int d1 = static_cast<int>(std::ceil(std::log10(hi)));
+  for (int d = d0; d <= d1; ++d) {
+    for (int m = 1; m <= 9; ++m) {
+      const double t = m * std::pow(10.0, d);
+      if (t >= lo && t <= hi) ticks.push_back(t);
     }
   }
   return ticks;

@@ -80,6 +80,8 @@ std::vector<double> NiceTicks(double lo, double hi, int target);
 // Ticks for a log axis over [lo, hi] (lo > 0): decades, or 1-2-5 within
 // decades when the range is under three decades.
 std::vector<double> LogTicks(double lo, double hi);
+// Every m x 10^k (m = 1..9) within [lo, hi]: minor grid of a log axis.
+std::vector<double> LogMinorTicks(double lo, double hi);
 // Short tick label: 0.001, 25, 1.5k, 2M, 1e-05.
 std::string TickLabel(double v);
 
