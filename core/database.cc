@@ -399,6 +399,7 @@ std::vector<Hit> Database::SearchTwoLevel(const AnalyzedMotion& query,
     fine.level2 = Level2::kCorridor;
     fine.corridor_margin = options.corridor_margin;
     fine.corridor_intervals = options.corridor_intervals;
+    fine.w_d = options.refine_w_d;
     const int r = std::min<int>(options.refine_top, hits.size());
     for (int k = 0; k < r; ++k) {
       Hit& h = hits[k];

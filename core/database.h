@@ -128,6 +128,10 @@ struct SearchOptions {
   int refine_top = 6;
   int corridor_margin = 1;  // frames added around the matched intervals
   int corridor_intervals = 1;  // neighbouring intervals added, each side
+  // Weight of the level-1 score in the re-ranked head's distance (w_d of the
+  // head); 0 ranks the head by the corridor DTW alone, which then estimates
+  // the exhaustive distance (for recall against exhaustive search).
+  float refine_w_d = 0.0f;
   // false: rank candidates by frame-level subsequence DTW over their
   // regions instead of two-level matching (the paper's M_GS, Gaussian
   // segments only; for the Table 2 comparison).

@@ -88,6 +88,8 @@ int RunEval(const std::vector<std::string>& args) {
   int level2 = defaults.level2, refine_top = defaults.refine_top,
       margin = defaults.corridor_margin,
       corridor_intervals = defaults.corridor_intervals;
+  double refine_w_d = defaults.refine_w_d;
+  flags.AddDouble("refine-w-d", &refine_w_d, "level-1 weight in the re-ranked head");
   flags.AddInt("corridor-intervals", &corridor_intervals, "neighbouring intervals in the corridor");
   flags.AddInt("corridor-margin", &margin, "frames around the matched intervals");
   flags.AddInt("refine-top", &refine_top, "re-rank this many by the frame corridor");
@@ -222,6 +224,7 @@ int RunEval(const std::vector<std::string>& args) {
   base.refine_top = refine_top;
   base.corridor_margin = margin;
   base.corridor_intervals = corridor_intervals;
+  base.refine_w_d = static_cast<float>(refine_w_d);
   int64_t db_frames_total = 0;
   for (const Fold& fold : folds) {
     // With --exclude-same-style the database differs per query style.
