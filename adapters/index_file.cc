@@ -180,6 +180,7 @@ void WriteOptions(Writer* w, const DatabaseOptions& o) {
   w->Pod<int32_t>(o.tree_branching);
   w->Pod<int32_t>(o.tree_leaf_size);
   w->Pod<int32_t>(static_cast<int32_t>(o.index_unit));
+  w->Pod(o.interval_max_seconds);
 }
 
 DatabaseOptions ReadOptions(Reader* r) {
@@ -205,6 +206,7 @@ DatabaseOptions ReadOptions(Reader* r) {
     r->Fail("unknown index unit " + std::to_string(unit));
   }
   o.index_unit = static_cast<DatabaseOptions::IndexUnit>(unit);
+  o.interval_max_seconds = r->Pod<double>("interval max seconds");
   std::string error;
   if (r->ok() && !o.IsValid(&error)) r->Fail("options: " + error);
   return o;

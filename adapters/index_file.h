@@ -31,7 +31,7 @@
 
 namespace kinematch {
 
-constexpr uint32_t kIndexFormatVersion = 2;
+constexpr uint32_t kIndexFormatVersion = 3;
 
 // REQUIRES: db.has_index().
 Status SaveIndex(const Database& db, const std::string& path);

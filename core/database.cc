@@ -20,6 +20,10 @@ bool DatabaseOptions::IsValid(std::string* error) const {
     *error = "segment range must be > 0";
     return false;
   }
+  if (!(interval_max_seconds >= 0) || !std::isfinite(interval_max_seconds)) {
+    *error = "interval maximum length must be >= 0 seconds";
+    return false;
+  }
   if (!(segment_min_seconds >= 0) || !std::isfinite(segment_min_seconds)) {
     *error = "segment minimum length must be >= 0 seconds";
     return false;
@@ -105,6 +109,16 @@ void ComputeSummaries(AnalyzedMotion* m) {
   }
 }
 
+KineticIntervalOptions EffectiveKiOptions(const DatabaseOptions& options) {
+  KineticIntervalOptions ki = options.ki;
+  if (options.interval_max_seconds > 0) {
+    ki.max_frames = std::max(
+        ki.min_frames, static_cast<int>(std::lround(options.interval_max_seconds *
+                                                    options.normalize.fps)));
+  }
+  return ki;
+}
+
 AnalyzedMotion AnalyzeMotion(const BodyMotion& motion,
                              const DatabaseOptions& options) {
   AnalyzedMotion out;
@@ -112,8 +126,8 @@ AnalyzedMotion AnalyzeMotion(const BodyMotion& motion,
   const int n = out.seq.num_frames;
   if (n == 0) return out;
   out.intervals = SegmentKineticIntervals(out.seq.tracks.data(), n,
-                                          out.seq.num_tracks, options.ki,
-                                          nullptr);
+                                          out.seq.num_tracks,
+                                          EffectiveKiOptions(options), nullptr);
   // Gaussian segmentation of the normalised centroid of the feature joints.
   const int joints = out.seq.num_tracks;
   std::vector<float> centroid(static_cast<size_t>(n) * 3, 0.0f);

@@ -38,16 +38,16 @@ class KMeansTree;
 struct DatabaseOptions {
   NormalizeOptions normalize;
   // Kinetic intervals on the normalised tracks: tau is in body sizes (1 body
-  // size ≈ 1.5 m, so 0.01 ≈ 1.5 cm). Intervals are also closed after
-  // max_frames = 10 feature frames (1/3 s): level 1 of two-level matching
-  // needs several intervals per query, and near-planar stretches otherwise
-  // make a short query one or two intervals long (kinematch eval: P@5 on
-  // hdm05-xsubject 0.937 -> 0.957, bandai2-content 0.957 -> 0.969).
-  KineticIntervalOptions ki = [] {
-    KineticIntervalOptions k;
-    k.max_frames = 10;
-    return k;
-  }();
+  // size ≈ 1.5 m, so 0.01 ≈ 1.5 cm). ki.max_frames is derived from
+  // interval_max_seconds (see EffectiveKiOptions), so leave it 0.
+  KineticIntervalOptions ki;
+  // Intervals also close after this long (0 = only by tau): level 1 of
+  // two-level matching needs several intervals per query, and near-planar
+  // stretches otherwise make a short query one or two intervals long
+  // (kinematch eval: P@5 on hdm05-xsubject 0.937 -> 0.957, bandai2-content
+  // 0.957 -> 0.969 with 1/3 s). In seconds so that `match` at 120 Hz cuts
+  // like retrieval at 30 Hz.
+  double interval_max_seconds = 1.0 / 3.0;
   // Gaussian segmentation of the normalised body centroid.
   double segment_range = 2.0;
   double segment_min_seconds = 0.25;
@@ -81,6 +81,10 @@ struct AnalyzedMotion {
 
   int num_intervals() const { return static_cast<int>(intervals.size()); }
 };
+
+// The kinetic-interval options in force: ki with max_frames set from
+// interval_max_seconds at the feature rate.
+KineticIntervalOptions EffectiveKiOptions(const DatabaseOptions& options);
 
 // Analyses a whole body motion (steps 1–2, or 4 for a query).
 AnalyzedMotion AnalyzeMotion(const BodyMotion& motion,

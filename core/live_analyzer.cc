@@ -48,7 +48,8 @@ LiveAnalyzer::LiveAnalyzer(const LiveAnalyzerOptions& options,
                                            options.analysis.normalize.fps)))
                          : 0),
       normalizer_(options.analysis.normalize, source_fps),
-      ki_(options.analysis.normalize.num_joints(), options.analysis.ki),
+      ki_(options.analysis.normalize.num_joints(),
+          EffectiveKiOptions(options.analysis)),
       gs_(3, GaussianOptionsFor(options.analysis)),
       gs_min_frames_(GaussianOptionsFor(options.analysis).min_frames) {
   if (window_frames_ > 0) {

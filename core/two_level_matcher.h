@@ -95,7 +95,7 @@ struct TwoLevelOptions {
   // Cap on the resampling grain (min(N, M) samples), bounding level-2 work
   // on very long intervals. 0 = no cap.
   int max_samples = 16;
-  Level2 level2 = Level2::kFrames;
+  Level2 level2 = Level2::kArcs;
   // kCorridor: frames added on each side of the matched intervals, and the
   // cost of a non-diagonal frame step.
   int corridor_margin = 2;

@@ -97,10 +97,10 @@ int RunMatch(const std::vector<std::string>& args) {
     TwoLevelScratch scratch;
     const IntervalView va{ma.interval_means.data(), ma.intervals.data(),
                           ma.num_intervals(), ma.seq.dims,
-                          ma.seq.features.data()};
+                          ma.seq.features.data(), ma.interval_samples.data()};
     const IntervalView vb{mb.interval_means.data(), mb.intervals.data(),
                           mb.num_intervals(), mb.seq.dims,
-                          mb.seq.features.data()};
+                          mb.seq.features.data(), mb.interval_samples.data()};
     seconds = MedianSeconds(repeat, [&] {
       const TwoLevelResult r = MatchTwoLevel(va, vb, tl, &scratch);
       distance = r.distance;

@@ -336,8 +336,9 @@ int RunPlotIntervals(const std::vector<std::string>& args) {
                 "sizes · %s · %d kinetic intervals · %zu Gaussian segments",
                 n, seq.fps, seconds, FeatureSetName(options.normalize.feature_set),
                 options.ki.tau,
-                options.ki.max_frames > 0
-                    ? ("intervals capped at " + std::to_string(options.ki.max_frames) +
+                EffectiveKiOptions(options).max_frames > 0
+                    ? ("intervals capped at " +
+                       std::to_string(EffectiveKiOptions(options).max_frames) +
                        " frames").c_str()
                     : "no interval cap",
                 am.num_intervals(), am.segments.size());

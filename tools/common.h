@@ -8,6 +8,7 @@
 #ifndef KINEMATCH_TOOLS_COMMON_H_
 #define KINEMATCH_TOOLS_COMMON_H_
 
+#include <cmath>
 #include <functional>
 #include <memory>
 #include <string>
@@ -83,7 +84,8 @@ struct AnalysisFlags {
   double segment_min_seconds = defaults.segment_min_seconds;
   int branching = defaults.tree_branching;
   int leaf_size = defaults.tree_leaf_size;
-  int ki_max_frames = defaults.ki.max_frames;
+  int ki_max_frames = static_cast<int>(
+      std::lround(defaults.interval_max_seconds * defaults.normalize.fps));
   bool no_lm = !defaults.ki.refine_with_lm;
 
   void Register(Flags* flags) {
@@ -98,8 +100,8 @@ struct AnalysisFlags {
     flags->AddInt("branching", &branching, "k-means tree branching factor");
     flags->AddInt("leaf-size", &leaf_size, "k-means tree leaf size");
     flags->AddInt("ki-max-frames", &ki_max_frames,
-                  "close a kinetic interval after this many feature frames "
-                  "(0 = only by tau)");
+                  "close a kinetic interval after this many frames at the "
+                  "feature rate (0 = only by tau)");
     flags->AddBool("no-lm", &no_lm,
                    "skip the Levenberg-Marquardt plane refinement");
   }
@@ -113,7 +115,7 @@ struct AnalysisFlags {
     o->normalize.fps = fps;
     o->ki.tau = tau;
     o->ki.refine_with_lm = !no_lm;
-    o->ki.max_frames = ki_max_frames;
+    o->interval_max_seconds = ki_max_frames / fps;
     o->segment_range = segment_range;
     o->segment_min_seconds = segment_min_seconds;
     o->tree_branching = branching;

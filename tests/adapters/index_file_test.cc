@@ -34,8 +34,9 @@ using ::kinematch::testing::TempDir;
 constexpr size_t kHeader = 32;
 // Bytes of the options block that opens the payload (see WriteOptions):
 // i32 set, f64 fps, f32 root weight, f64 tau, i32 min, i32 max, u8 lm,
-// 3 x f64 segment options, 2 x i32 tree options, i32 index unit.
-constexpr size_t kOptionsBytes = 4 + 8 + 4 + 8 + 4 + 4 + 1 + 24 + 8 + 4;
+// 3 x f64 segment options, 2 x i32 tree options, i32 index unit,
+// f64 interval max seconds.
+constexpr size_t kOptionsBytes = 4 + 8 + 4 + 8 + 4 + 4 + 1 + 24 + 8 + 4 + 8;
 
 // Small dev files: four HDM05 AMC clips and two Bandai BVH takes.
 const char* const kFiles[] = {

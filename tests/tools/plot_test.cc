@@ -4,6 +4,8 @@
 // one green block per kinetic interval AnalyzeMotion finds, one row per
 // match with the labels `kinematch query` ranks, one polyline per series.
 #include <gtest/gtest.h>
+
+#include <cmath>
 #include <sys/wait.h>
 
 #include <algorithm>
@@ -247,7 +249,8 @@ TEST(PlotIntervals, OneGreenBlockPerKineticIntervalAndOneBandPerSegment) {
   };
   const std::vector<Case> cases = {
       {kWalk, {}, FeatureSet::kF15, DatabaseOptions().ki.tau,
-       DatabaseOptions().ki.max_frames},
+       static_cast<int>(std::lround(DatabaseOptions().interval_max_seconds *
+                                    DatabaseOptions().normalize.fps))},
       {kKickQuery,
        {"--feature-set", "F30", "--tau", "0.005", "--ki-max-frames", "0"},
        FeatureSet::kF30, 0.005, 0},
@@ -269,7 +272,7 @@ TEST(PlotIntervals, OneGreenBlockPerKineticIntervalAndOneBandPerSegment) {
     DatabaseOptions options;
     options.normalize.feature_set = c.set;
     options.ki.tau = c.tau;
-    options.ki.max_frames = c.max_frames;
+    options.interval_max_seconds = c.max_frames / options.normalize.fps;
     const AnalyzedMotion am = AnalyzeMotion(*body, options);
     ASSERT_GT(am.num_intervals(), 3);
     EXPECT_EQ(static_cast<int>(doc.Find("rect", "ki").size()), am.num_intervals());
