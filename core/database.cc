@@ -83,7 +83,10 @@ void MeanOfRange(const float* data, int dims, int start, int end, float* out) {
   for (int k = 0; k < dims; ++k) out[k] *= inv;
 }
 
-GaussianSegmenterOptions SegmenterOptions(const DatabaseOptions& o) {
+
+}  // namespace
+
+GaussianSegmenterOptions EffectiveSegmenterOptions(const DatabaseOptions& o) {
   GaussianSegmenterOptions g;
   g.range = o.segment_range;
   g.min_frames = std::max(
@@ -92,7 +95,15 @@ GaussianSegmenterOptions SegmenterOptions(const DatabaseOptions& o) {
   return g;
 }
 
-}  // namespace
+void FeatureCentroid(const float* x, int num_joints, float* out) {
+  // Float sums in joint order, then one divide: the live path must repeat
+  // exactly this arithmetic.
+  out[0] = out[1] = out[2] = 0.0f;
+  for (int j = 0; j < num_joints; ++j) {
+    for (int k = 0; k < 3; ++k) out[k] += x[3 * j + k];
+  }
+  for (int k = 0; k < 3; ++k) out[k] /= num_joints;
+}
 
 void ComputeSummaries(AnalyzedMotion* m) {
   const int d = m->seq.dims;
@@ -129,17 +140,13 @@ AnalyzedMotion AnalyzeMotion(const BodyMotion& motion,
                                           out.seq.num_tracks,
                                           EffectiveKiOptions(options), nullptr);
   // Gaussian segmentation of the normalised centroid of the feature joints.
-  const int joints = out.seq.num_tracks;
-  std::vector<float> centroid(static_cast<size_t>(n) * 3, 0.0f);
+  std::vector<float> centroid(static_cast<size_t>(n) * 3);
   for (int f = 0; f < n; ++f) {
-    const float* x = out.seq.feature(f);
-    for (int j = 0; j < joints; ++j) {
-      for (int k = 0; k < 3; ++k) centroid[3 * f + k] += x[3 * j + k];
-    }
-    for (int k = 0; k < 3; ++k) centroid[3 * f + k] /= joints;
+    FeatureCentroid(out.seq.feature(f), out.seq.num_tracks, &centroid[3 * f]);
   }
   for (const GaussianSegment& g :
-       SegmentGaussian(centroid.data(), n, 3, SegmenterOptions(options), nullptr)) {
+       SegmentGaussian(centroid.data(), n, 3, EffectiveSegmenterOptions(options),
+                       nullptr)) {
     out.segments.push_back(SegmentRange{g.start, g.end});
   }
   ComputeSummaries(&out);
@@ -368,7 +375,6 @@ std::vector<Hit> Database::SearchTwoLevel(const AnalyzedMotion& query,
   tl.joint_weights = options.joint_weights;
   tl.warp_penalty = options.interval_warp_penalty;
   tl.value_weight = options.value_weight;
-  tl.length_weighted = options.length_weighted;
   tl.level2 = options.level2 == 0   ? Level2::kArcs
               : options.level2 == 1 ? Level2::kFrames
                                     : Level2::kCorridor;

@@ -27,6 +27,7 @@
 #include <vector>
 
 #include "core/features.h"
+#include "core/gaussian_segmenter.h"
 #include "core/kinetic_interval.h"
 #include "core/motion.h"
 #include "core/status.h"
@@ -86,6 +87,15 @@ struct AnalyzedMotion {
 // interval_max_seconds at the feature rate.
 KineticIntervalOptions EffectiveKiOptions(const DatabaseOptions& options);
 
+// The Gaussian segmenter options in force (minimum length converted from
+// seconds at the feature rate).
+GaussianSegmenterOptions EffectiveSegmenterOptions(const DatabaseOptions& options);
+
+// The segmented signal: the centroid of a feature frame's joints (the first
+// 3 * num_joints floats). AnalyzeMotion and the live analyser share it, so
+// batch and incremental segments agree bit for bit.
+void FeatureCentroid(const float* feature, int num_joints, float* out);
+
 // Analyses a whole body motion (steps 1–2, or 4 for a query).
 AnalyzedMotion AnalyzeMotion(const BodyMotion& motion,
                              const DatabaseOptions& options);
@@ -120,10 +130,8 @@ struct SearchOptions {
   // two-level level 1), in squared feature units; see DtwOptions.
   float warp_penalty = 0.2f;
   float interval_warp_penalty = 1.0f;
-  // Level-1 value term weight and interval-length weighting (see
-  // TwoLevelOptions).
+  // Level-1 value term weight (see TwoLevelOptions).
   float value_weight = 8.0f;
-  bool length_weighted = false;
   // What level 2 refines with (see Level2 in two_level_matcher.h): 0 arcs
   // (the paper), 1 resampled frames, 2 the frame corridor.
   int level2 = 0;

@@ -16,26 +16,8 @@ bool LiveAnalyzerOptions::IsValid(std::string* error) const {
   return true;
 }
 
-// Kept identical to the derivation inside AnalyzeMotion() (core/database.cc):
-// the live and batch paths must segment with the same options.
-GaussianSegmenterOptions GaussianOptionsFor(const DatabaseOptions& o) {
-  GaussianSegmenterOptions g;
-  g.range = o.segment_range;
-  g.min_frames = std::max(
-      1, static_cast<int>(std::lround(o.segment_min_seconds * o.normalize.fps)));
-  g.sigma_floor = o.segment_sigma_floor;
-  return g;
-}
-
-// Same arithmetic, same order, as AnalyzeMotion(): float sums then a divide.
-void FeatureCentroid(const float* x, int num_joints, float* out) {
-  out[0] = out[1] = out[2] = 0.0f;
-  for (int j = 0; j < num_joints; ++j) {
-    for (int k = 0; k < 3; ++k) out[k] += x[3 * j + k];
-  }
-  for (int k = 0; k < 3; ++k) out[k] /= num_joints;
-}
-
+// The segmenters take their options from the same EffectiveKiOptions /
+// EffectiveSegmenterOptions as AnalyzeMotion(), so live and batch agree.
 LiveAnalyzer::LiveAnalyzer(const LiveAnalyzerOptions& options,
                            double source_fps)
     : options_(options),
@@ -50,8 +32,8 @@ LiveAnalyzer::LiveAnalyzer(const LiveAnalyzerOptions& options,
       normalizer_(options.analysis.normalize, source_fps),
       ki_(options.analysis.normalize.num_joints(),
           EffectiveKiOptions(options.analysis)),
-      gs_(3, GaussianOptionsFor(options.analysis)),
-      gs_min_frames_(GaussianOptionsFor(options.analysis).min_frames) {
+      gs_(3, EffectiveSegmenterOptions(options.analysis)),
+      gs_min_frames_(EffectiveSegmenterOptions(options.analysis).min_frames) {
   if (window_frames_ > 0) {
     // Two windows plus slack: compaction happens at most every window.
     const size_t cap = static_cast<size_t>(2 * window_frames_ + 64);

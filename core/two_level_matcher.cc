@@ -215,9 +215,6 @@ TwoLevelResult MatchTwoLevel(const IntervalView& query,
   DerivativeTransform(SeqView{query.means, m, d}, &scratch->dq);
   DerivativeTransform(SeqView{candidate.means, n, d}, &scratch->dc);
   const float alpha = options.value_weight;
-  const float inv_mean_len =
-      static_cast<float>(m) /
-      std::max(1, query.intervals[m - 1].end - query.intervals[0].start);
   auto cell = [&](int i, int j) {
     const float* dq = scratch->dq.data() + static_cast<size_t>(i) * d;
     const float* dc = scratch->dc.data() + static_cast<size_t>(j) * d;
@@ -230,10 +227,7 @@ TwoLevelResult MatchTwoLevel(const IntervalView& query,
       der += x * x;
       val += y * y;
     }
-    if (!options.length_weighted) return der + alpha * val;
-    const float w = 0.5f * (query.intervals[i].length() +
-                            candidate.intervals[j].length()) * inv_mean_len;
-    return w * (der + alpha * val);
+    return der + alpha * val;
   };
   scratch->cost.assign(static_cast<size_t>(m) * n, 0.0f);
   float* D = scratch->cost.data();

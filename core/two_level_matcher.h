@@ -86,10 +86,6 @@ struct TwoLevelOptions {
   // Added to each non-diagonal level-1 step: keeps a query from folding
   // many of its intervals onto one candidate interval.
   float warp_penalty = 0.0f;
-  // Weight each level-1 cell by the mean length of its two intervals
-  // (relative to the query's mean interval length), so long intervals count
-  // like the many frames they stand for.
-  bool length_weighted = false;
   // Subsequence alignment (free ends on the candidate side).
   bool open_begin_end = true;
   // Cap on the resampling grain (min(N, M) samples), bounding level-2 work

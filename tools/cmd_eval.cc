@@ -84,7 +84,6 @@ int RunEval(const std::vector<std::string>& args) {
          iwarp = defaults.interval_warp_penalty,
          value_weight = defaults.value_weight;
   AnalysisFlags analysis;
-  bool length_weighted = defaults.length_weighted;
   int level2 = defaults.level2, refine_top = defaults.refine_top,
       margin = defaults.corridor_margin,
       corridor_intervals = defaults.corridor_intervals;
@@ -95,7 +94,6 @@ int RunEval(const std::vector<std::string>& args) {
   flags.AddInt("refine-top", &refine_top, "re-rank this many by the frame corridor");
   flags.AddInt("level2", &level2, "level 2: 0 arcs (paper), 1 resampled frames, 2 frame corridor for all");
   flags.AddDouble("value-weight", &value_weight, "level-1 value term weight");
-  flags.AddBool("length-weighted", &length_weighted, "weight level-1 cells by interval length");
   flags.AddDouble("warp-penalty", &warp, "exhaustive DTW non-diagonal step cost");
   flags.AddDouble("interval-warp-penalty", &iwarp,
                   "two-level level-1 non-diagonal step cost");
@@ -219,7 +217,6 @@ int RunEval(const std::vector<std::string>& args) {
   base.warp_penalty = static_cast<float>(warp);
   base.interval_warp_penalty = static_cast<float>(iwarp);
   base.value_weight = static_cast<float>(value_weight);
-  base.length_weighted = length_weighted;
   base.level2 = level2;
   base.refine_top = refine_top;
   base.corridor_margin = margin;
