@@ -2,6 +2,9 @@
 
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <sys/wait.h>
 #include <unistd.h>
 
 namespace kinematch::testing {
@@ -29,6 +32,45 @@ std::string TempDir() {
 
 std::string KinematchBinary() {
   return std::string(KINEMATCH_BINARY_DIR) + "/bin/kinematch";
+}
+
+namespace {
+std::string Quote(const std::string& s) {
+  std::string q = "'";
+  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+}  // namespace
+
+std::string ReadAll(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(f)),
+                     std::istreambuf_iterator<char>());
+}
+
+void WriteAll(const std::string& path, const std::string& bytes) {
+  std::ofstream f(path, std::ios::binary | std::ios::trunc);
+  f.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+}
+
+RunResult Kinematch(const std::vector<std::string>& args) {
+  static int counter = 0;
+  const std::string base = TempDir() + "/run" + std::to_string(++counter);
+  std::string cmd = Quote(KinematchBinary());
+  for (const std::string& a : args) cmd += " " + Quote(a);
+  cmd += " >" + Quote(base + ".out") + " 2>" + Quote(base + ".err") +
+         " </dev/null";
+  const int status = std::system(cmd.c_str());
+  RunResult r;
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+  r.out = ReadAll(base + ".out");
+  r.err = ReadAll(base + ".err");
+  return r;
+}
+
+std::string Describe(const RunResult& r) {
+  return "exit " + std::to_string(r.code) + "\nstdout:\n" + r.out +
+         "\nstderr:\n" + r.err;
 }
 
 }  // namespace kinematch::testing

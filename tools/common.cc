@@ -135,7 +135,9 @@ Status CollectInputs(const std::vector<std::string>& args,
   return Status::Ok();
 }
 
-std::string GuessLabel(const std::string& path) {
+namespace {
+// The '_'-separated fields of a file's stem.
+std::vector<std::string> StemFields(const std::string& path) {
   const std::string stem = fs::path(path).stem().string();
   std::vector<std::string> parts;
   size_t start = 0;
@@ -145,25 +147,27 @@ std::string GuessLabel(const std::string& path) {
     if (us == std::string::npos) break;
     start = us + 1;
   }
-  // HDM_<actor>_<class>_<take>_120
-  if (parts.size() >= 5 && parts[0] == "HDM") return parts[2];
-  // dataset-N_<content>_<style>_<id>
-  if (parts.size() >= 4 && parts[0].rfind("dataset-", 0) == 0) return parts[1];
-  return stem;
+  return parts;
+}
+bool IsHdm05(const std::vector<std::string>& f) {
+  return f.size() >= 5 && f[0] == "HDM";  // HDM_<actor>_<class>_<take>_120
+}
+bool IsBandai(const std::vector<std::string>& f) {
+  return f.size() >= 4 && f[0].rfind("dataset-", 0) == 0;  // dataset-N_<content>_<style>_<id>
+}
+}  // namespace
+
+std::string GuessLabel(const std::string& path) {
+  const std::vector<std::string> f = StemFields(path);
+  if (IsHdm05(f)) return f[2];
+  if (IsBandai(f)) return f[1];
+  return fs::path(path).stem().string();
 }
 
 std::string GuessPerformer(const std::string& path) {
-  const std::string stem = fs::path(path).stem().string();
-  std::vector<std::string> parts;
-  size_t start = 0;
-  while (true) {
-    const size_t us = stem.find('_', start);
-    parts.push_back(stem.substr(start, us - start));
-    if (us == std::string::npos) break;
-    start = us + 1;
-  }
-  if (parts.size() >= 5 && parts[0] == "HDM") return parts[1];
-  if (parts.size() >= 4 && parts[0].rfind("dataset-", 0) == 0) return parts[2];
+  const std::vector<std::string> f = StemFields(path);
+  if (IsHdm05(f)) return f[1];
+  if (IsBandai(f)) return f[2];
   return "";
 }
 

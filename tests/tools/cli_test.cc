@@ -32,10 +32,11 @@ using ::kinematch::testing::DataDir;
 using ::kinematch::testing::DataPath;
 using ::kinematch::testing::KinematchBinary;
 using ::kinematch::testing::TempDir;
-
-#define EXPECT_CONTAINS(text, part)                                  \
-  EXPECT_NE(std::string(text).find(part), std::string::npos)         \
-      << "\"" << (text) << "\" does not contain \"" << (part) << "\""
+using ::kinematch::testing::Describe;
+using ::kinematch::testing::Kinematch;
+using ::kinematch::testing::ReadAll;
+using ::kinematch::testing::RunResult;
+using ::kinematch::testing::WriteAll;
 
 // Held-out queries: HDM05 takes of actor dg, whom splits/dev.csv (actor bd
 // only) lacks; the first dg take of each class.
@@ -49,54 +50,6 @@ const char kSmallBvh[] =
 
 // ---------------------------------------------------------------------------
 // Running the binary.
-
-struct RunResult {
-  int code = -1;
-  std::string out, err;
-};
-
-std::string Quote(const std::string& s) {
-  std::string q = "'";
-  for (char c : s) {
-    if (c == '\'') {
-      q += "'\\''";
-    } else {
-      q += c;
-    }
-  }
-  return q + "'";
-}
-
-std::string ReadAll(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  return std::string((std::istreambuf_iterator<char>(f)),
-                     std::istreambuf_iterator<char>());
-}
-
-void WriteAll(const std::string& path, const std::string& bytes) {
-  std::ofstream f(path, std::ios::binary | std::ios::trunc);
-  f.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-}
-
-RunResult Kinematch(const std::vector<std::string>& args) {
-  static int counter = 0;
-  const std::string base = TempDir() + "/run" + std::to_string(++counter);
-  std::string cmd = Quote(KinematchBinary());
-  for (const std::string& a : args) cmd += " " + Quote(a);
-  cmd += " >" + Quote(base + ".out") + " 2>" + Quote(base + ".err") +
-         " </dev/null";
-  const int status = std::system(cmd.c_str());
-  RunResult r;
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-  r.out = ReadAll(base + ".out");
-  r.err = ReadAll(base + ".err");
-  return r;
-}
-
-std::string Describe(const RunResult& r) {
-  return "exit " + std::to_string(r.code) + "\nstdout:\n" + r.out +
-         "\nstderr:\n" + r.err;
-}
 
 std::vector<std::string> Lines(const std::string& text) {
   std::vector<std::string> lines;

@@ -30,58 +30,17 @@ using ::kinematch::testing::DataDir;
 using ::kinematch::testing::DataPath;
 using ::kinematch::testing::KinematchBinary;
 using ::kinematch::testing::TempDir;
-
-#define EXPECT_CONTAINS(text, part)                          \
-  EXPECT_NE(std::string(text).find(part), std::string::npos) \
-      << "\"" << (text) << "\" does not contain \"" << (part) << "\""
+using ::kinematch::testing::Describe;
+using ::kinematch::testing::Kinematch;
+using ::kinematch::testing::ReadAll;
+using ::kinematch::testing::RunResult;
+using ::kinematch::testing::WriteAll;
 
 const char kWalk[] =
     "bandai-namco/dataset/Bandai-Namco-Research-Motiondataset-1/data/"
     "dataset-1_walk_normal_001.bvh";
 const char kHop[] = "hdm05/train/4/HDM_bd_hopBothLegs1hops_001_120.amc";
 const char kKickQuery[] = "hdm05/train/6/HDM_dg_kickLFront1Reps_013_120.amc";
-
-struct RunResult {
-  int code = -1;
-  std::string out, err;
-};
-
-std::string Quote(const std::string& s) {
-  std::string q = "'";
-  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
-  return q + "'";
-}
-
-std::string ReadAll(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  return std::string((std::istreambuf_iterator<char>(f)),
-                     std::istreambuf_iterator<char>());
-}
-
-void WriteAll(const std::string& path, const std::string& bytes) {
-  std::ofstream f(path, std::ios::binary | std::ios::trunc);
-  f << bytes;
-}
-
-RunResult Kinematch(const std::vector<std::string>& args) {
-  static int counter = 0;
-  const std::string base = TempDir() + "/plot" + std::to_string(++counter);
-  std::string cmd = Quote(KinematchBinary());
-  for (const std::string& a : args) cmd += " " + Quote(a);
-  cmd += " >" + Quote(base + ".out") + " 2>" + Quote(base + ".err") +
-         " </dev/null";
-  const int status = std::system(cmd.c_str());
-  RunResult r;
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-  r.out = ReadAll(base + ".out");
-  r.err = ReadAll(base + ".err");
-  return r;
-}
-
-std::string Describe(const RunResult& r) {
-  return "exit " + std::to_string(r.code) + "\nstdout:\n" + r.out +
-         "\nstderr:\n" + r.err;
-}
 
 // ---------------------------------------------------------------------------
 // A minimal XML reader: elements with attributes, balanced tags, entities.
