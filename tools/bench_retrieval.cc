@@ -152,25 +152,17 @@ AnalyzedMotion TimedAnalyze(const BodyMotion& motion,
   const int n = out.seq.num_frames;
   if (n == 0) return out;
   out.intervals = SegmentKineticIntervals(out.seq.tracks.data(), n,
-                                          out.seq.num_tracks, options.ki,
-                                          nullptr);
+                                          out.seq.num_tracks,
+                                          EffectiveKiOptions(options), nullptr);
   c0 = ThreadSeconds();
   t->ki += c0 - c1;
-  const int joints = out.seq.num_tracks;
-  std::vector<float> centroid(static_cast<size_t>(n) * 3, 0.0f);
+  std::vector<float> centroid(static_cast<size_t>(n) * 3);
   for (int f = 0; f < n; ++f) {
-    const float* x = out.seq.feature(f);
-    for (int j = 0; j < joints; ++j) {
-      for (int k = 0; k < 3; ++k) centroid[3 * f + k] += x[3 * j + k];
-    }
-    for (int k = 0; k < 3; ++k) centroid[3 * f + k] /= joints;
+    FeatureCentroid(out.seq.feature(f), out.seq.num_tracks, &centroid[3 * f]);
   }
-  GaussianSegmenterOptions g;
-  g.range = options.segment_range;
-  g.min_frames = std::max(1, static_cast<int>(std::lround(
-                                 options.segment_min_seconds * options.normalize.fps)));
-  g.sigma_floor = options.segment_sigma_floor;
-  for (const GaussianSegment& s : SegmentGaussian(centroid.data(), n, 3, g, nullptr)) {
+  for (const GaussianSegment& s :
+       SegmentGaussian(centroid.data(), n, 3, EffectiveSegmenterOptions(options),
+                       nullptr)) {
     out.segments.push_back(SegmentRange{s.start, s.end});
   }
   c1 = ThreadSeconds();
