@@ -2,6 +2,8 @@
 
 #include "core/reconstruction.h"
 
+#include <Eigen/Cholesky>
+#include <Eigen/QR>
 #include <algorithm>
 #include <cassert>
 #include <cmath>
@@ -85,13 +87,6 @@ void CanonicaliseArc(ArcFeature* arc) {
   for (float& t : arc->knot_thetas) t -= phi;
 }
 
-size_t ArcFloats(const ArcFeature& arc) {
-  if (arc.sphere_radius == 0) return 1;  // r = 0 marks a zero-length bone
-  const size_t k = arc.knot_thetas.size();
-  if (k == 0) return 4 + 2;  // theta_start, theta_end
-  return 4 + k + (k >= 2 ? k - 2 : 0);
-}
-
 // Writes a free track's joint: linear interpolation between its knots, plus
 // the reconstructed parent (if any).
 void EvaluateFree(const FreeTrack& track, int parent, int num_joints, float* out) {
@@ -119,16 +114,162 @@ void EvaluateFree(const FreeTrack& track, int parent, int num_joints, float* out
   }
 }
 
+// Uniform knots: K knot angles at frames k (len - 1) / (K - 1), Catmull-Rom
+// interpolation between them (end tangents by linear extrapolation), so a
+// frame's angle is a fixed linear combination of at most 4 knot angles.
+// Writes the weights of frame i into w[0..K) (w zeroed by the caller).
+void KnotWeights(int i, int len, int K, double* w) {
+  if (K == 1) {
+    w[0] = 1;
+    return;
+  }
+  const double x = len > 1 ? static_cast<double>(i) * (K - 1) / (len - 1) : 0.0;
+  int k = std::min(static_cast<int>(x), K - 2);
+  const double t = x - k;
+  if (K == 2) {
+    w[0] += 1 - t;
+    w[1] += t;
+    return;
+  }
+  // Catmull-Rom: p(t) = p1 + t (p2 - p0)/2 + t^2 (p0 - 5/2 p1 + 2 p2 - p3/2)
+  //                     + t^3 (-p0/2 + 3/2 p1 - 3/2 p2 + p3/2).
+  const double t2 = t * t, t3 = t2 * t;
+  const double c0 = -0.5 * t + t2 - 0.5 * t3;
+  const double c1 = 1 - 2.5 * t2 + 1.5 * t3;
+  const double c2 = 0.5 * t + 2 * t2 - 1.5 * t3;
+  const double c3 = -0.5 * t2 + 0.5 * t3;
+  // Phantom knots: p(-1) = 2 p0 - p1, p(K) = 2 p(K-1) - p(K-2).
+  auto add = [&](int idx, double c) {
+    if (idx < 0) {
+      w[0] += 2 * c;
+      w[1] -= c;
+    } else if (idx >= K) {
+      w[K - 1] += 2 * c;
+      w[K - 2] -= c;
+    } else {
+      w[idx] += c;
+    }
+  };
+  add(k - 1, c0);
+  add(k, c1);
+  add(k + 1, c2);
+  add(k + 2, c3);
+}
+
+// Angle of frame i of an arc (see KnotWeights; no knots: uniform speed from
+// theta_start to theta_end).
+float ArcTheta(const ArcFeature& arc, int i, int len) {
+  const int K = static_cast<int>(arc.knot_thetas.size());
+  if (K == 0) {
+    const float s = len > 1 ? static_cast<float>(i) / (len - 1) : 0.0f;
+    return arc.theta_start + s * (arc.theta_end - arc.theta_start);
+  }
+  double w[64 + 4];
+  std::vector<double> big;
+  double* wp = w;
+  if (K > 64) {
+    big.assign(K, 0.0);
+    wp = big.data();
+  } else {
+    std::fill(w, w + K, 0.0);
+  }
+  KnotWeights(i, len, K, wp);
+  double theta = 0;
+  for (int k = 0; k < K; ++k) theta += wp[k] * arc.knot_thetas[k];
+  return static_cast<float>(theta);
+}
+
+// Point of frame i on the arc, scaled to the sphere radius r.
+Eigen::Vector3f ArcPoint(const ArcFeature& arc, int i, int len) {
+  if (arc.sphere_radius == 0) return Eigen::Vector3f::Zero();
+  const float theta = ArcTheta(arc, i, len);
+  Eigen::Vector3f p = arc.center + arc.radius * (arc.u * std::cos(theta) + arc.v * std::sin(theta));
+  const float norm = p.norm();
+  return norm > 1e-12f ? Eigen::Vector3f(p * (arc.sphere_radius / norm))
+                       : Eigen::Vector3f::Zero();
+}
+
+// Least-squares knot angles for `theta` (n frames) with K uniform knots.
+// Returns the RMS along-arc error R |theta - fit| over the frames.
+double FitUniformKnots(const std::vector<double>& theta, int K, double R,
+                       std::vector<float>* knots) {
+  const int n = static_cast<int>(theta.size());
+  // Normal equations (each row has at most 4 non-zero weights).
+  Eigen::MatrixXd AtA = Eigen::MatrixXd::Zero(K, K);
+  Eigen::VectorXd Atb = Eigen::VectorXd::Zero(K);
+  std::vector<double> w(K);
+  std::vector<int> nz;
+  for (int i = 0; i < n; ++i) {
+    std::fill(w.begin(), w.end(), 0.0);
+    KnotWeights(i, n, K, w.data());
+    nz.clear();
+    for (int k = 0; k < K; ++k) {
+      if (w[k] != 0) nz.push_back(k);
+    }
+    for (int a : nz) {
+      Atb[a] += w[a] * theta[i];
+      for (int c : nz) AtA(a, c) += w[a] * w[c];
+    }
+  }
+  Eigen::VectorXd x = AtA.ldlt().solve(Atb);
+  if (!x.allFinite()) x = AtA.colPivHouseholderQr().solve(Atb);
+  knots->resize(K);
+  for (int k = 0; k < K; ++k) (*knots)[k] = static_cast<float>(x[k]);
+  // Error with the float knots, as the decoder sees them.
+  double worst = 0;
+  for (int i = 0; i < n; ++i) {
+    std::fill(w.begin(), w.end(), 0.0);
+    KnotWeights(i, n, K, w.data());
+    double f = 0;
+    for (int k = 0; k < K; ++k) f += w[k] * (*knots)[k];
+    worst += (f - theta[i]) * (f - theta[i]);
+  }
+  return R * std::sqrt(worst / std::max(n, 1));
+}
+
+// Replaces an arc's knots by the fewest uniform knots (least squares) whose
+// RMS along-arc error on `points` (n x 3, the fit target) is within
+// tolerance; the arc must be canonical.
+void FitArcKnots(const float* points, int n, double tolerance, ArcFeature* arc) {
+  if (arc->sphere_radius == 0 || n <= 0) return;
+  std::vector<double> theta(n);
+  const Eigen::Vector3d u = arc->u.cast<double>(), v = arc->v.cast<double>();
+  for (int i = 0; i < n; ++i) {
+    const Eigen::Vector3d q(points[3 * i], points[3 * i + 1], points[3 * i + 2]);
+    double t = std::atan2(q.dot(v), q.dot(u));
+    if (i > 0) t += 2 * M_PI * std::round((theta[i - 1] - t) / (2 * M_PI));
+    theta[i] = t;
+  }
+  const double R = arc->radius;
+  // Fewest K: doubling, then bisection (the error is close to monotone in K).
+  std::vector<float> knots, best;
+  int lo = 1, hi = std::min(2, n);
+  while (FitUniformKnots(theta, hi, R, &knots) > tolerance && hi < n) {
+    lo = hi;
+    hi = std::min(2 * hi, n);
+  }
+  best = knots;
+  while (hi - lo > 1) {
+    const int mid = (lo + hi) / 2;
+    if (FitUniformKnots(theta, mid, R, &knots) <= tolerance) {
+      hi = mid;
+      best = knots;
+    } else {
+      lo = mid;
+    }
+  }
+  arc->knot_thetas = best;
+  arc->knot_frames.clear();  // uniform: implied
+}
+
 // Writes joint `joint` over `interval` from its arc and the (already
 // reconstructed) parent.
 void EvaluateArc(const ArcFeature& arc, const KineticInterval& interval, int joint,
                  int parent, int num_joints, float* out) {
   const int len = interval.length();
-  const float denom = len > 1 ? static_cast<float>(len - 1) : 1.0f;
   for (int i = 0; i < len; ++i) {
     const size_t f = static_cast<size_t>(interval.start + i);
-    const Eigen::Vector3f q =
-        arc.sphere_radius == 0 ? Eigen::Vector3f::Zero() : arc.Evaluate(i / denom, len);
+    const Eigen::Vector3f q = ArcPoint(arc, i, len);
     const float* pp = out + (f * num_joints + parent) * 3;
     float* p = out + (f * num_joints + joint) * 3;
     for (int d = 0; d < 3; ++d) p[d] = pp[d] + q[d];
@@ -150,15 +291,28 @@ bool ReconstructionOptions::IsValid(std::string* error) const {
   return true;
 }
 
+size_t ArcStoredFloats(const ArcFeature& arc, bool radius_per_arc) {
+  if (arc.sphere_radius == 0) return 0;  // zero-length bone: r = 0 says it all
+  if (radius_per_arc) return 1 + ArcStoredFloats(arc, false);
+  const size_t k = arc.knot_thetas.size();
+  if (k == 0) return 3 + 2;  // normal (2), offset; theta_start, theta_end
+  return 3 + 1 + k;          // normal (2), offset; K; K uniform knot angles
+}
+
 size_t CompressedMotion::StoredFloats() const {
   size_t total = 0;
   for (const FreeTrack& r : free_tracks) {
     const size_t k = r.frames.size();
     total += 3 * k + (k >= 2 ? k - 2 : 0);
   }
-  for (const KineticInterval& interval : intervals) {
-    total += 1;  // its length
-    for (const ArcFeature& arc : interval.arcs) total += ArcFloats(arc);
+  if (!radius_per_arc) total += bone_lengths.size();
+  for (size_t t = 0; t < track_intervals.size(); ++t) {
+    const std::vector<KineticInterval>& ivs = track_intervals[t];
+    // Interval lengths: the last one is implied by num_frames.
+    if ((!shared_boundaries || t == 0) && !ivs.empty()) total += ivs.size() - 1;
+    for (const KineticInterval& iv : ivs) {
+      for (const ArcFeature& arc : iv.arcs) total += ArcStoredFloats(arc, radius_per_arc);
+    }
   }
   return total;
 }
@@ -175,6 +329,8 @@ CompressedMotion CompressMotion(const Motion& motion,
   out.skeleton = motion.skeleton;
   out.fps = motion.fps;
   out.num_frames = num_frames;
+  out.shared_boundaries = !options.per_joint_intervals;
+  out.radius_per_arc = options.radius_per_arc;
   const double knot_tol = options.knot_tolerance > 0 ? options.knot_tolerance : options.ki.tau;
   const double root_tol = options.root_tolerance > 0 ? options.root_tolerance : knot_tol;
   const std::vector<int>& parents = motion.skeleton.parents;
@@ -183,16 +339,24 @@ CompressedMotion CompressMotion(const Motion& motion,
   // and joints whose distance to the parent varies (e.g. a BVH Hips under a
   // static root) are free tracks.
   std::vector<char> is_free(num_joints, 1);
+  std::vector<int> track_of(num_joints, -1);
   for (int j = 0; j < num_joints; ++j) {
     if (parents[j] < 0) continue;
     float lo = std::numeric_limits<float>::infinity(), hi = 0;
+    double sum = 0;
     for (int f = 0; f < num_frames; ++f) {
       const float len = (motion.joint(f, j) - motion.joint(f, parents[j])).norm();
       lo = std::min(lo, len);
       hi = std::max(hi, len);
+      sum += len;
     }
     is_free[j] = num_frames > 0 && hi - lo > options.rigid_tolerance;
-    if (!is_free[j]) out.tracked_joints.push_back(j);
+    if (!is_free[j]) {
+      track_of[j] = static_cast<int>(out.tracked_joints.size());
+      out.tracked_joints.push_back(j);
+      const float r = num_frames > 0 ? static_cast<float>(sum / num_frames) : 0.0f;
+      out.bone_lengths.push_back(r >= kZeroBone ? r : 0.0f);
+    }
   }
   // Boundaries from the open-loop tracks (joint minus true parent).
   const int num_tracks = static_cast<int>(out.tracked_joints.size());
@@ -207,15 +371,41 @@ CompressedMotion CompressMotion(const Motion& motion,
   }
   KineticIntervalOptions ki = options.ki;
   ki.fit_arcs = false;
-  out.intervals = SegmentKineticIntervals(tracks.data(), num_frames, num_tracks, ki,
-                                          &local_stats.segmentation);
-  for (KineticInterval& interval : out.intervals) interval.arcs.resize(num_tracks);
+  out.track_intervals.resize(num_tracks);
+  auto strip = [](std::vector<KineticInterval> ivs) {
+    for (KineticInterval& iv : ivs) iv.arcs.assign(1, ArcFeature());
+    return ivs;
+  };
+  if (options.per_joint_intervals) {
+    std::vector<float> one(static_cast<size_t>(num_frames) * 3);
+    for (int k = 0; k < num_tracks; ++k) {
+      if (out.bone_lengths[k] == 0) {
+        // Zero-length bone: one interval, nothing stored.
+        KineticInterval iv;
+        iv.start = 0;
+        iv.end = num_frames;
+        out.track_intervals[k] = strip({iv});
+        continue;
+      }
+      for (int f = 0; f < num_frames; ++f) {
+        std::copy_n(tracks.data() + (static_cast<size_t>(f) * num_tracks + k) * 3, 3,
+                    one.data() + static_cast<size_t>(f) * 3);
+      }
+      KineticIntervalStats s;
+      out.track_intervals[k] = strip(SegmentKineticIntervals(one.data(), num_frames, 1, ki, &s));
+      local_stats.segmentation.intervals += s.intervals;
+      local_stats.segmentation.frames = s.frames;
+    }
+  } else {
+    const std::vector<KineticInterval> shared = strip(SegmentKineticIntervals(
+        tracks.data(), num_frames, num_tracks, ki, &local_stats.segmentation));
+    for (int k = 0; k < num_tracks; ++k) out.track_intervals[k] = shared;
+  }
 
   // Joint by joint, parents first (parents[j] < j), each against the
   // reconstructed (closed loop) or true (open loop) parent.
   std::vector<float> rebuilt(static_cast<size_t>(num_frames) * num_joints * 3, 0.0f);
   std::vector<float> q;
-  int track = 0;
   for (int j = 0; j < num_joints; ++j) {
     const int parent = parents[j];
     auto target = [&](int f, float* dst) {
@@ -240,24 +430,32 @@ CompressedMotion CompressMotion(const Motion& motion,
       out.free_tracks.push_back(std::move(free_track));
       continue;
     }
-    for (KineticInterval& interval : out.intervals) {
+    if (track_of[j] < 0) continue;
+    const int track = track_of[j];
+    const float r = out.bone_lengths[track];
+    for (KineticInterval& interval : out.track_intervals[track]) {
+      ArcFeature& arc = interval.arcs[0];
       const int len = interval.length();
-      q.resize(static_cast<size_t>(len) * 3);
-      for (int i = 0; i < len; ++i) target(interval.start + i, &q[3 * static_cast<size_t>(i)]);
-      bool converged = true;
-      ArcFeature& arc = interval.arcs[track];
-      arc = FitArc(q.data(), len, 3, options.ki.refine_with_lm, &converged,
-                   options.store_knots ? knot_tol : -1.0);
-      if (options.ki.refine_with_lm && len >= 3) {
-        ++local_stats.lm_refinements;
-        if (!converged) ++local_stats.lm_not_converged;
+      if (r == 0) {
+        arc = ArcFeature();
+        CanonicaliseArc(&arc);  // the zero-bone arc
+      } else {
+        q.resize(static_cast<size_t>(len) * 3);
+        for (int i = 0; i < len; ++i) target(interval.start + i, &q[3 * static_cast<size_t>(i)]);
+        bool converged = true;
+        arc = FitArc(q.data(), len, 3, options.ki.refine_with_lm, &converged, -1.0);
+        if (options.ki.refine_with_lm && len >= 3) {
+          ++local_stats.lm_refinements;
+          if (!converged) ++local_stats.lm_not_converged;
+        }
+        if (!options.radius_per_arc) arc.sphere_radius = r;  // per bone
+        CanonicaliseArc(&arc);
+        if (options.store_knots) FitArcKnots(q.data(), len, knot_tol, &arc);
+        ++local_stats.arcs;
+        local_stats.knots += static_cast<int>(arc.knot_thetas.size());
       }
-      CanonicaliseArc(&arc);
-      ++local_stats.arcs;
-      local_stats.knots += static_cast<int>(arc.knot_thetas.size());
       EvaluateArc(arc, interval, j, parent, num_joints, rebuilt.data());
     }
-    ++track;
   }
   if (stats != nullptr) *stats = local_stats;
   return out;
@@ -283,9 +481,8 @@ Motion ReconstructMotion(const CompressedMotion& compressed) {
     if (free_of[j] >= 0) {
       EvaluateFree(compressed.free_tracks[free_of[j]], parent, num_joints, m.positions.data());
     } else if (track_of[j] >= 0) {
-      for (const KineticInterval& interval : compressed.intervals) {
-        EvaluateArc(interval.arcs[track_of[j]], interval, j, parent, num_joints,
-                    m.positions.data());
+      for (const KineticInterval& interval : compressed.track_intervals[track_of[j]]) {
+        EvaluateArc(interval.arcs[0], interval, j, parent, num_joints, m.positions.data());
       }
     }
   }

@@ -9,12 +9,16 @@
 //     Douglas-Peucker knots of its position (global, or minus the
 //     reconstructed parent), linear interpolation in time;
 //   - the kinetic-interval boundaries, found on the tracks "joint minus
-//     parent" (translation-only parent frame, so |p| is the bone length);
+//     parent" (translation-only parent frame, so |p| is the bone length):
+//     by default each joint's own track alone (per_joint_intervals; the
+//     shared boundaries of the paper's retrieval design are kept behind
+//     per_joint_intervals = false / --shared-boundaries);
+//   - the sphere radius r once per rigid bone (radius_per_arc: per arc);
 //   - per interval and non-root joint one arc: the plane normal (2 angles),
-//     the plane offset |c| (c = offset * n, eq. 3), the sphere radius r (R
-//     follows: sqrt(r^2 - offset^2)), and the angle theta at knot frames
-//     (linear interpolation between knots, Douglas-Peucker on theta with
-//     tolerance knot_tolerance in metres along the arc).
+//     the plane offset |c| (c = offset * n, eq. 3; R = sqrt(r^2 -
+//     offset^2)), and K uniformly spaced knot angles (K stored, knot frames
+//     implied) with Catmull-Rom interpolation, least-squares knot values,
+//     the fewest K whose RMS along-arc error is within knot_tolerance.
 //
 // Error does not accumulate down the chain: with closed_loop (default) each
 // joint's arc is fitted to "true global position minus the *reconstructed*
@@ -60,6 +64,14 @@ struct ReconstructionOptions {
   // Store knot angles (false: theta_start/theta_end only, uniform angular
   // speed, the paper's features; for comparison).
   bool store_knots = true;
+  // Each joint gets its own interval boundaries (segmentation of that joint's
+  // track alone, at the same tau), so a joint that moves on one plane for a
+  // long time is one arc however busy the rest of the body is. false: the
+  // shared boundaries of the paper (what retrieval needs; stored once).
+  bool per_joint_intervals = true;
+  // Store r per arc (mean |target| over the interval, absorbs the rebuilt
+  // parent's radial error) instead of once per bone.
+  bool radius_per_arc = false;
 
   bool IsValid(std::string* error) const;
 };
@@ -82,18 +94,38 @@ struct CompressedMotion {
   // Joint index of each arc track (joints with a parent and a constant bone
   // length, file order).
   std::vector<int> tracked_joints;
-  // arcs[t] belongs to tracked_joints[t]. An arc with sphere_radius == 0 is
-  // a zero-length bone (1 float). Fields that the decoder derives (u, v,
-  // center direction, R) are recomputed from the stored ones at compression,
-  // so reconstruction uses exactly what StoredFloats counts.
-  std::vector<KineticInterval> intervals;
+  // bone_lengths[t]: the sphere radius r of track t, stored once per rigid
+  // bone (1 float each); 0 marks a zero-length bone (its arcs store nothing).
+  std::vector<float> bone_lengths;
+  // true: every track has the same interval boundaries (the paper's
+  // retrieval design), stored once; false: each track has its own.
+  bool shared_boundaries = false;
+  // true: each arc stores its own r (1 float, arc.sphere_radius), and
+  // bone_lengths is not read (not counted) except for r == 0.
+  bool radius_per_arc = false;
+  // track_intervals[t]: the intervals of tracked_joints[t], covering
+  // [0, num_frames) in order, each with exactly one arc (arcs[0]). Fields
+  // that the decoder derives (u, v, centre direction, R, r) are recomputed
+  // from the stored ones at compression, so reconstruction uses exactly what
+  // StoredFloats counts.
+  std::vector<std::vector<KineticInterval>> track_intervals;
 
+  // Floats the decoder reads: free-track knots (xyz, interior frame
+  // indices), one r per track, interval lengths (all but the last of each
+  // boundary list: num_frames implies it; once if shared_boundaries), and
+  // per arc with r > 0: normal (2 angles), plane offset, knot angles and
+  // interior knot frames (no knots: theta_start, theta_end).
   size_t StoredFloats() const;
   // frames x joints x 3.
   size_t RawFloats() const {
     return static_cast<size_t>(num_frames) * skeleton.num_joints() * 3;
   }
 };
+
+// The floats one arc stores (r is per bone, not per arc): 0 when
+// sphere_radius == 0, else 3 + knots + interior knot frames (2 angles when
+// there are no knots).
+size_t ArcStoredFloats(const ArcFeature& arc, bool radius_per_arc);
 
 struct CompressionStats {
   KineticIntervalStats segmentation;  // boundaries only (no arcs fitted)

@@ -31,6 +31,8 @@ int RunReconstruct(const std::vector<std::string>& args) {
   bool json = false;
   bool no_lm = false;
   bool open_loop = false;
+  bool shared_boundaries = false;
+  bool radius_per_arc = false;
   flags.AddString("out", &out_path, "output BVH (positions only); optional");
   flags.AddDouble("tau", &tau_cm, "interval threshold, cm (RMS point-plane distance)");
   flags.AddDouble("knot-tol", &knot_cm, "knot tolerance along the arc, cm (0 = tau)");
@@ -39,6 +41,11 @@ int RunReconstruct(const std::vector<std::string>& args) {
   flags.AddBool("no-lm", &no_lm, "skip the Levenberg-Marquardt plane refinement");
   flags.AddBool("open-loop", &open_loop,
                 "fit arcs against the true parent (errors accumulate)");
+  flags.AddBool("shared-boundaries", &shared_boundaries,
+                "one set of interval boundaries for all joints (the paper's retrieval\n"
+                "design); default: each joint segmented on its own track");
+  flags.AddBool("radius-per-arc", &radius_per_arc,
+                "store the sphere radius per arc (default: once per rigid bone)");
   if (int rc = flags.Parse(args); rc >= 0) return rc;
   if (flags.positional().size() != 1) return flags.UsageError("expected one input file IN");
   if (!(tau_cm > 0)) return flags.UsageError("--tau must be > 0");
@@ -62,6 +69,8 @@ int RunReconstruct(const std::vector<std::string>& args) {
   options.ki.refine_with_lm = !no_lm;
   options.knot_tolerance = knot_cm / 100;
   options.closed_loop = !open_loop;
+  options.per_joint_intervals = !shared_boundaries;
+  options.radius_per_arc = radius_per_arc;
   std::string error;
   if (!options.IsValid(&error)) return flags.UsageError(error);
 

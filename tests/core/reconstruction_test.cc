@@ -61,37 +61,77 @@ TEST(Reconstruction, SyntheticArcMotionIsNearExact) {
   ReconstructionOptions opt;
   opt.ki.tau = 0.001;
   opt.knot_tolerance = 0.0005;
+  opt.per_joint_intervals = false;  // the paper's shared boundaries
   CompressionStats stats;
   const CompressedMotion c = CompressMotion(m, opt, &stats);
-  EXPECT_EQ(c.intervals.size(), 3u);
+  ASSERT_EQ(c.track_intervals.size(), 4u);
+  for (const auto& ivs : c.track_intervals) EXPECT_EQ(ivs.size(), 3u);
   EXPECT_EQ(c.tracked_joints, (std::vector<int>{1, 2, 3, 4}));
   const Motion r = ReconstructMotion(c);
   ASSERT_EQ(r.positions.size(), m.positions.size());
   const ReconstructionError e = MeasureError(m, r, c.StoredFloats());
   EXPECT_LT(e.mean_cm, 0.02);
-  EXPECT_LT(e.max_cm, 0.1);
+  EXPECT_LT(e.max_cm, 0.2);  // measured 0.153 (RMS knot criterion)
   EXPECT_GT(e.ratio, 5.0);
   for (float x : r.positions) ASSERT_TRUE(std::isfinite(x));
-  EXPECT_EQ(stats.arcs, 12);
+  EXPECT_EQ(stats.arcs, 9);  // the zero-length bone stores no arc
   EXPECT_EQ(stats.root_knots, 3);
   EXPECT_EQ(stats.lm_not_converged, 0);
 }
 
-TEST(Reconstruction, StoredFloatsCountsEverything) {
-  const Motion m = SyntheticArcMotion(120);
-  ReconstructionOptions opt;
-  opt.ki.tau = 0.001;
-  const CompressedMotion c = CompressMotion(m, opt);
-  size_t expect = 0;
-  for (const FreeTrack& root : c.free_tracks) expect += 4 * root.frames.size() - 2;
-  for (const KineticInterval& ki : c.intervals) {
-    expect += 1;
-    for (const ArcFeature& arc : ki.arcs) {
-      expect += arc.sphere_radius == 0 ? 1 : 4 + 2 * arc.knot_thetas.size() - 2;
+// Independent oracle: every float the decoder reads, from the contents.
+size_t CountFloats(const CompressedMotion& c) {
+  size_t n = 0;
+  for (const FreeTrack& t : c.free_tracks) {
+    n += 3 * t.xyz.size() / 3 + (t.frames.size() - 2);  // xyz + interior frames
+  }
+  if (!c.radius_per_arc) n += c.bone_lengths.size();
+  for (size_t t = 0; t < c.track_intervals.size(); ++t) {
+    const auto& ivs = c.track_intervals[t];
+    if (!c.shared_boundaries || t == 0) n += ivs.size() - 1;  // last implied
+    for (const KineticInterval& iv : ivs) {
+      EXPECT_EQ(iv.arcs.size(), 1u);
+      const ArcFeature& a = iv.arcs[0];
+      if (a.sphere_radius == 0) continue;
+      n += 2 + 1;  // normal angles, offset
+      if (c.radius_per_arc) n += 1;
+      n += a.knot_thetas.empty() ? 2 : 1 + a.knot_thetas.size();
+      EXPECT_TRUE(a.knot_frames.empty());  // uniform knots: implied
     }
   }
-  EXPECT_EQ(c.StoredFloats(), expect);
-  EXPECT_EQ(c.RawFloats(), 120u * 5 * 3);
+  return n;
+}
+
+TEST(Reconstruction, StoredFloatsCountsEverything) {
+  const Motion m = SyntheticArcMotion(120);
+  for (bool per_joint : {true, false}) {
+    for (bool per_arc : {true, false}) {
+      ReconstructionOptions opt;
+      opt.ki.tau = 0.001;
+      opt.per_joint_intervals = per_joint;
+      opt.radius_per_arc = per_arc;
+      const CompressedMotion c = CompressMotion(m, opt);
+      EXPECT_EQ(c.StoredFloats(), CountFloats(c));
+      // Decoding reads exactly these: the round trip is deterministic.
+      const Motion r1 = ReconstructMotion(c), r2 = ReconstructMotion(c);
+      EXPECT_EQ(r1.positions, r2.positions);
+      if (c.shared_boundaries) {
+        for (const auto& ivs : c.track_intervals) {
+          ASSERT_EQ(ivs.size(), c.track_intervals[0].size());
+          for (size_t i = 0; i < ivs.size(); ++i) {
+            EXPECT_EQ(ivs[i].start, c.track_intervals[0][i].start);
+          }
+        }
+      }
+      for (const auto& ivs : c.track_intervals) {
+        ASSERT_FALSE(ivs.empty());
+        EXPECT_EQ(ivs.front().start, 0);
+        EXPECT_EQ(ivs.back().end, 120);
+        for (size_t i = 1; i < ivs.size(); ++i) EXPECT_EQ(ivs[i].start, ivs[i - 1].end);
+      }
+    }
+  }
+  EXPECT_EQ(CompressMotion(m, ReconstructionOptions()).RawFloats(), 120u * 5 * 3);
 }
 
 TEST(Reconstruction, ClosedLoopDoesNotAccumulateAlongTheChain) {
@@ -175,8 +215,9 @@ double JsonNumber(const std::string& json, const std::string& key) {
 
 // Real data, through the CLI (core_test links kinematch::core only, so the
 // AMC reader is reached through the built `kinematch` binary; skipped when
-// that binary or the data is absent). Measured: mean 0.758 cm, max 5.76 cm,
-// ratio 28.5; keyframes at the same budget 1.45 cm (tau 1 cm).
+// that binary or the data is absent). Shared boundaries, r per arc, tau 0.5
+// cm. Measured: mean 0.634 cm, max 4.20 cm, ratio 25.5; keyframes at the
+// same budget 1.21 cm.
 TEST(Reconstruction, RealHdm05FileBeatsKeyframesAtEqualBudget) {
   const std::string amc =
       testing::DataPath("hdm05/train/1/HDM_bd_depositFloorR_001_120.amc");
@@ -184,7 +225,8 @@ TEST(Reconstruction, RealHdm05FileBeatsKeyframesAtEqualBudget) {
   if (!std::ifstream(amc).good() || !std::ifstream(bin).good()) {
     GTEST_SKIP() << "needs " << amc << " and " << bin;
   }
-  const std::string cmd = "'" + bin + "' reconstruct '" + amc + "' --tau 1 --json";
+  const std::string cmd = "'" + bin + "' reconstruct '" + amc +
+                          "' --tau 0.5 --shared-boundaries --radius-per-arc --json";
   FILE* pipe = popen(cmd.c_str(), "r");
   ASSERT_NE(pipe, nullptr);
   std::string out;
@@ -194,11 +236,34 @@ TEST(Reconstruction, RealHdm05FileBeatsKeyframesAtEqualBudget) {
   const double mean = JsonNumber(out, "mean_cm"), max = JsonNumber(out, "max_cm");
   const double ratio = JsonNumber(out, "ratio");
   const double keyframe = JsonNumber(out, "keyframe_mean_cm");
-  EXPECT_LT(mean, 1.0) << out;
-  EXPECT_LT(max, 10.0) << out;
-  EXPECT_GT(ratio, 20.0) << out;
+  EXPECT_LT(mean, 0.75) << out;
+  EXPECT_LT(max, 6.0) << out;
+  EXPECT_GT(ratio, 22.0) << out;
   EXPECT_LT(mean, 0.8 * keyframe) << out;
   EXPECT_EQ(JsonNumber(out, "lm_not_converged"), 0) << out;
+}
+
+// Bandai (30 Hz BVH, 22 joints), per-joint intervals (default), tau 0.5 cm.
+// Measured: mean 0.875 cm, ratio 7.14; keyframes at the same budget 2.10 cm.
+TEST(Reconstruction, RealBandaiFileBeatsKeyframesAtEqualBudget) {
+  const std::string bvh = testing::DataPath(
+      "bandai-namco/dataset/Bandai-Namco-Research-Motiondataset-1/data/"
+      "dataset-1_walk_normal_001.bvh");
+  const std::string bin = testing::KinematchBinary();
+  if (!std::ifstream(bvh).good() || !std::ifstream(bin).good()) {
+    GTEST_SKIP() << "needs " << bvh << " and " << bin;
+  }
+  const std::string cmd = "'" + bin + "' reconstruct '" + bvh + "' --tau 0.5 --json";
+  FILE* pipe = popen(cmd.c_str(), "r");
+  ASSERT_NE(pipe, nullptr);
+  std::string out;
+  char buf[512];
+  while (std::fgets(buf, sizeof(buf), pipe) != nullptr) out += buf;
+  ASSERT_EQ(pclose(pipe), 0) << out;
+  const double mean = JsonNumber(out, "mean_cm"), ratio = JsonNumber(out, "ratio");
+  EXPECT_LT(mean, 1.0) << out;
+  EXPECT_GT(ratio, 6.5) << out;
+  EXPECT_LT(mean, 0.6 * JsonNumber(out, "keyframe_mean_cm")) << out;
 }
 
 }  // namespace
