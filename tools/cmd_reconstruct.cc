@@ -31,8 +31,8 @@ int RunReconstruct(const std::vector<std::string>& args) {
   bool json = false;
   bool no_lm = false;
   bool open_loop = false;
-  bool shared_boundaries = false;
-  bool radius_per_arc = false;
+  bool per_joint = false;
+  bool radius_per_bone = false;
   flags.AddString("out", &out_path, "output BVH (positions only); optional");
   flags.AddDouble("tau", &tau_cm, "interval threshold, cm (RMS point-plane distance)");
   flags.AddDouble("knot-tol", &knot_cm, "knot tolerance along the arc, cm (0 = tau)");
@@ -41,11 +41,11 @@ int RunReconstruct(const std::vector<std::string>& args) {
   flags.AddBool("no-lm", &no_lm, "skip the Levenberg-Marquardt plane refinement");
   flags.AddBool("open-loop", &open_loop,
                 "fit arcs against the true parent (errors accumulate)");
-  flags.AddBool("shared-boundaries", &shared_boundaries,
-                "one set of interval boundaries for all joints (the paper's retrieval\n"
-                "design); default: each joint segmented on its own track");
-  flags.AddBool("radius-per-arc", &radius_per_arc,
-                "store the sphere radius per arc (default: once per rigid bone)");
+  flags.AddBool("per-joint-boundaries", &per_joint,
+                "segment each joint on its own track (default: the paper's\n"
+                "shared boundaries)");
+  flags.AddBool("radius-per-bone", &radius_per_bone,
+                "store the sphere radius once per rigid bone (default: per arc)");
   if (int rc = flags.Parse(args); rc >= 0) return rc;
   if (flags.positional().size() != 1) return flags.UsageError("expected one input file IN");
   if (!(tau_cm > 0)) return flags.UsageError("--tau must be > 0");
@@ -69,8 +69,8 @@ int RunReconstruct(const std::vector<std::string>& args) {
   options.ki.refine_with_lm = !no_lm;
   options.knot_tolerance = knot_cm / 100;
   options.closed_loop = !open_loop;
-  options.per_joint_intervals = !shared_boundaries;
-  options.radius_per_arc = radius_per_arc;
+  options.per_joint_intervals = per_joint;
+  options.radius_per_arc = !radius_per_bone;
   std::string error;
   if (!options.IsValid(&error)) return flags.UsageError(error);
 

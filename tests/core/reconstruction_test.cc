@@ -226,7 +226,7 @@ TEST(Reconstruction, RealHdm05FileBeatsKeyframesAtEqualBudget) {
     GTEST_SKIP() << "needs " << amc << " and " << bin;
   }
   const std::string cmd = "'" + bin + "' reconstruct '" + amc +
-                          "' --tau 0.5 --shared-boundaries --radius-per-arc --json";
+                          "' --tau 0.5 --json";
   FILE* pipe = popen(cmd.c_str(), "r");
   ASSERT_NE(pipe, nullptr);
   std::string out;
@@ -243,8 +243,7 @@ TEST(Reconstruction, RealHdm05FileBeatsKeyframesAtEqualBudget) {
   EXPECT_EQ(JsonNumber(out, "lm_not_converged"), 0) << out;
 }
 
-// Bandai (30 Hz BVH, 22 joints), per-joint intervals (default), tau 0.5 cm.
-// Measured: mean 0.875 cm, ratio 7.14; keyframes at the same budget 2.10 cm.
+// Bandai (30 Hz BVH, 22 joints), default options.
 TEST(Reconstruction, RealBandaiFileBeatsKeyframesAtEqualBudget) {
   const std::string bvh = testing::DataPath(
       "bandai-namco/dataset/Bandai-Namco-Research-Motiondataset-1/data/"
@@ -253,7 +252,9 @@ TEST(Reconstruction, RealBandaiFileBeatsKeyframesAtEqualBudget) {
   if (!std::ifstream(bvh).good() || !std::ifstream(bin).good()) {
     GTEST_SKIP() << "needs " << bvh << " and " << bin;
   }
-  const std::string cmd = "'" + bin + "' reconstruct '" + bvh + "' --tau 0.5 --json";
+  // Measured (shared boundaries, r per arc): tau 2 cm -> 1.96 cm at 23.8x,
+  // keyframes with the same floats 9.42 cm.
+  const std::string cmd = "'" + bin + "' reconstruct '" + bvh + "' --tau 2 --json";
   FILE* pipe = popen(cmd.c_str(), "r");
   ASSERT_NE(pipe, nullptr);
   std::string out;
@@ -261,9 +262,9 @@ TEST(Reconstruction, RealBandaiFileBeatsKeyframesAtEqualBudget) {
   while (std::fgets(buf, sizeof(buf), pipe) != nullptr) out += buf;
   ASSERT_EQ(pclose(pipe), 0) << out;
   const double mean = JsonNumber(out, "mean_cm"), ratio = JsonNumber(out, "ratio");
-  EXPECT_LT(mean, 1.0) << out;
-  EXPECT_GT(ratio, 6.5) << out;
-  EXPECT_LT(mean, 0.6 * JsonNumber(out, "keyframe_mean_cm")) << out;
+  EXPECT_LT(mean, 2.3) << out;
+  EXPECT_GT(ratio, 20) << out;
+  EXPECT_LT(mean, 0.5 * JsonNumber(out, "keyframe_mean_cm")) << out;
 }
 
 }  // namespace
