@@ -428,7 +428,8 @@ int BenchMatch(BenchContext* ctx) {
   std::string root = DefaultDataRoot(), pairs_list = "500x500,500x1000,1000x1000,1000x2000,2000x2000";
   int repeat = 5;
   AnalysisFlags analysis;
-  analysis.fps = 0;
+  analysis.fps = 0;             // native rate
+  analysis.ki_max_frames = -1;  // the default cap in seconds at that rate
   flags.AddString("root", &root, "data root (unpacked)");
   flags.AddString("pairs", &pairs_list, "AxB frame counts, comma-separated");
   flags.AddInt("repeat", &repeat, "timed runs per method (median)");
@@ -486,12 +487,16 @@ int BenchMatch(BenchContext* ctx) {
   }
   DatabaseOptions options;
   if (analysis.fps == 0) analysis.fps = recs[0].second.fps;
+  if (analysis.ki_max_frames < 0) {
+    analysis.ki_max_frames = static_cast<int>(
+        std::lround(DatabaseOptions().interval_max_seconds * analysis.fps));
+  }
   if (std::string e = analysis.ToOptions(&options); !e.empty()) return flags.UsageError(e);
-  std::printf("match: A = %s, B = %s (%.0f Hz native, features at %.0f Hz, %s), "
-              "median of %d\n",
+  std::printf("match: A = %s, B = %s (%.0f Hz native, features at %.0f Hz, %s, "
+              "interval cap %d frames), median of %d\n",
               recs[0].first.c_str(), recs[1].first.c_str(), recs[0].second.fps,
               options.normalize.fps, FeatureSetName(options.normalize.feature_set),
-              repeat);
+              analysis.ki_max_frames, repeat);
   std::printf("%-11s %5s %5s %12s %12s %12s %10s %10s %12s %12s %12s\n", "pair",
               "KI_a", "KI_b", "two-lvl_ms", "dd-ki_ms", "ddtw_ms", "ddtw/2lvl",
               "ddki/2lvl", "cells_2lvl", "cells_ddki", "cells_ddtw");
@@ -502,9 +507,11 @@ int BenchMatch(BenchContext* ctx) {
     tl.open_begin_end = false;
     TwoLevelScratch tls;
     const IntervalView va{a.interval_means.data(), a.intervals.data(),
-                          a.num_intervals(), a.seq.dims, a.seq.features.data()};
+                          a.num_intervals(), a.seq.dims, a.seq.features.data(),
+                          a.interval_samples.data()};
     const IntervalView vb{b.interval_means.data(), b.intervals.data(),
-                          b.num_intervals(), b.seq.dims, b.seq.features.data()};
+                          b.num_intervals(), b.seq.dims, b.seq.features.data(),
+                          b.interval_samples.data()};
     TwoLevelResult two;
     // Two-level takes microseconds: time batches so the clock resolves it.
     const int batch = 50;
