@@ -315,17 +315,35 @@ std::vector<Hit> Database::SearchTwoLevel(const AnalyzedMotion& query,
   const bool segments = BySegments(options_);
   const int qunits = segments ? static_cast<int>(query.segments.size())
                               : query.num_intervals();
+  // Votes: a motion gains (worst - its best) descriptor distance for every
+  // query unit that found one of its units, so motions that resemble more
+  // of the query, more closely, rank first; the best max_candidates are
+  // matched.
+  std::unordered_map<int, float> gain;
+  std::unordered_map<int, float> best_of_unit;
   for (int s = 0; s < qunits; ++s) {
     found.clear();
-    tree_->Search(UnitDescriptor(query, segments, s), options.max_leaves,
-                  &found, nullptr);
+    const float* qd = UnitDescriptor(query, segments, s);
+    tree_->Search(qd, options.max_leaves, &found, nullptr);
     stats->candidate_segments += static_cast<int>(found.size());
     const SegmentRange qr = UnitRange(query, segments, s);
+    best_of_unit.clear();
+    float worst = 0;
     for (int g : found) {
       const int id = unit_owner_[g];
       if (!options.exclude_name.empty() &&
           infos_[id].name == options.exclude_name)
         continue;
+      const float* gd = UnitDescriptor(motions_[id], segments, unit_local_[g]);
+      float dist = 0;
+      for (int k = 0; k < d; ++k) dist += (qd[k] - gd[k]) * (qd[k] - gd[k]);
+      worst = std::max(worst, dist);
+      auto b = best_of_unit.find(id);
+      if (b == best_of_unit.end()) {
+        best_of_unit.emplace(id, dist);
+      } else {
+        b->second = std::min(b->second, dist);
+      }
       const SegmentRange r = UnitRange(motions_[id], segments, unit_local_[g]);
       // The query unit sits somewhere in the query: the window can begin
       // up to its offset before the database unit and end after it.
@@ -338,6 +356,18 @@ std::vector<Hit> Database::SearchTwoLevel(const AnalyzedMotion& query,
         it->second.first_frame = std::min(it->second.first_frame, lo);
         it->second.last_frame = std::max(it->second.last_frame, hi);
       }
+    }
+    for (const auto& [id, dist] : best_of_unit) gain[id] += worst - dist;
+  }
+  if (options.max_candidates > 0 &&
+      static_cast<int>(regions.size()) > options.max_candidates) {
+    std::vector<std::pair<float, int>> order;
+    order.reserve(gain.size());
+    for (const auto& [id, g] : gain) order.emplace_back(-g, id);
+    std::nth_element(order.begin(), order.begin() + options.max_candidates,
+                     order.end());
+    for (size_t k = options.max_candidates; k < order.size(); ++k) {
+      regions.erase(order[k].second);
     }
   }
   stats->candidate_motions = static_cast<int>(regions.size());

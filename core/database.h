@@ -118,6 +118,9 @@ struct SearchOptions {
   int top_k = 10;
   // Tree leaves visited per query segment (two-level only).
   int max_leaves = 16;
+  // Candidate motions matched (two-level only), the best by segment votes;
+  // 0 = all that the tree found.
+  int max_candidates = 0;
   // Eq. 9: Sim' = w_d * Sim + w_i * sum over matched intervals of
   // speed_ratio * weighted arc distance.
   float w_d = 1.0f;

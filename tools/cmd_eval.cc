@@ -77,7 +77,8 @@ int RunEval(const std::vector<std::string>& args) {
               "(../shared/data/unpack_all.sh).");
   std::string protocol = "hdm05-xsubject", root = DefaultDataRoot();
   SearchOptions defaults;
-  int top = 50, max_leaves = defaults.max_leaves, limit = 0;
+  int top = 50, max_leaves = defaults.max_leaves, limit = 0,
+      max_candidates = defaults.max_candidates;
   int threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   bool exclude_style = false, json = false;
   double w_d = defaults.w_d, w_i = defaults.w_i, warp = defaults.warp_penalty,
@@ -101,6 +102,8 @@ int RunEval(const std::vector<std::string>& args) {
   flags.AddString("root", &root, "data folder");
   flags.AddInt("top", &top, "ranked list length for mAP");
   flags.AddInt("max-leaves", &max_leaves, "tree leaves per query segment");
+  flags.AddInt("max-candidates", &max_candidates,
+               "candidate motions matched, best by segment votes (0 = all)");
   flags.AddInt("limit", &limit, "at most this many queries per fold (0 = all)");
   flags.AddInt("threads", &threads, "analysis threads");
   flags.AddBool("exclude-same-style", &exclude_style,
@@ -212,6 +215,7 @@ int RunEval(const std::vector<std::string>& args) {
   SearchOptions base;
   base.top_k = top;
   base.max_leaves = max_leaves;
+  base.max_candidates = max_candidates;
   base.w_d = static_cast<float>(w_d);
   base.w_i = static_cast<float>(w_i);
   base.warp_penalty = static_cast<float>(warp);

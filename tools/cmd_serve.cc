@@ -33,7 +33,12 @@ int RunServe(const std::vector<std::string>& args) {
   bool frames_connect = false, matches_connect = false, nodrop = false;
   double window = 4.0, rate = 4.0, idle = 10.0, stats = 10.0, min_window = 0.5;
   int top = 5, workers = 1, sndhwm = 1000, rcvhwm = 100000, max_sessions = 1024;
-  int max_leaves = 8;
+  // Live defaults trade depth of ranking for latency: the first hits are
+  // what a live client shows. kinematch eval with --max-leaves 8
+  // --max-candidates 16: P@1 1.000 / 0.971, P@5 0.966 / 0.943 on
+  // hdm05-xsubject / bandai2-content (all candidates: 1.000 / 0.957,
+  // 0.979 / 0.949); bench stream p99 at 8 sessions 2.5 -> 1.6 ms.
+  int max_leaves = 8, max_candidates = 16, refine_top = 3;
   flags.AddString("index", &index, "index file from `kinematch build`");
   flags.AddString("frames", &frames, "endpoint for frames, e.g. tcp://*:5555");
   flags.AddString("matches", &matches, "endpoint for matches, e.g. tcp://*:5556");
@@ -52,6 +57,10 @@ int RunServe(const std::vector<std::string>& args) {
   flags.AddInt("workers", &workers, "match worker threads");
   flags.AddString("method", &method, "two-level or exhaustive");
   flags.AddInt("max-leaves", &max_leaves, "tree leaves per query segment");
+  flags.AddInt("max-candidates", &max_candidates,
+               "candidate motions matched, best by segment votes (0 = all)");
+  flags.AddInt("refine-top", &refine_top,
+               "best candidates re-ranked by frame-level DTW");
   flags.AddInt("sndhwm", &sndhwm, "match PUB high-water mark, messages");
   flags.AddInt("rcvhwm", &rcvhwm, "frame SUB high-water mark, messages");
   flags.AddBool("matches-nodrop", &nodrop,
@@ -83,6 +92,8 @@ int RunServe(const std::vector<std::string>& args) {
   }
   o.search.top_k = top;
   o.search.max_leaves = max_leaves;
+  o.search.max_candidates = max_candidates;
+  o.search.refine_top = refine_top;
   o.match_rate_hz = rate;
   o.min_window_seconds = min_window;
   o.workers = workers;
