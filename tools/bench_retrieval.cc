@@ -429,7 +429,9 @@ int BenchMatch(BenchContext* ctx) {
   int repeat = 5;
   AnalysisFlags analysis;
   analysis.fps = 0;             // native rate
-  analysis.ki_max_frames = -1;  // the default cap in seconds at that rate
+  // As `kinematch match`: the paper's intervals, closed by tau only (the
+  // retrieval cap is --interval-max-seconds 0.333).
+  analysis.interval_max_seconds = 0;
   flags.AddString("root", &root, "data root (unpacked)");
   flags.AddString("pairs", &pairs_list, "AxB frame counts, comma-separated");
   flags.AddInt("repeat", &repeat, "timed runs per method (median)");
@@ -487,16 +489,13 @@ int BenchMatch(BenchContext* ctx) {
   }
   DatabaseOptions options;
   if (analysis.fps == 0) analysis.fps = recs[0].second.fps;
-  if (analysis.ki_max_frames < 0) {
-    analysis.ki_max_frames = static_cast<int>(
-        std::lround(DatabaseOptions().interval_max_seconds * analysis.fps));
-  }
   if (std::string e = analysis.ToOptions(&options); !e.empty()) return flags.UsageError(e);
+  const int cap_frames = EffectiveKiOptions(options).max_frames;
   std::printf("match: A = %s, B = %s (%.0f Hz native, features at %.0f Hz, %s, "
               "interval cap %d frames), median of %d\n",
               recs[0].first.c_str(), recs[1].first.c_str(), recs[0].second.fps,
               options.normalize.fps, FeatureSetName(options.normalize.feature_set),
-              analysis.ki_max_frames, repeat);
+              cap_frames, repeat);
   std::printf("%-11s %5s %5s %12s %12s %12s %10s %10s %12s %12s %12s\n", "pair",
               "KI_a", "KI_b", "two-lvl_ms", "dd-ki_ms", "ddtw_ms", "ddtw/2lvl",
               "ddki/2lvl", "cells_2lvl", "cells_ddki", "cells_ddtw");

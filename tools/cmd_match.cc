@@ -32,7 +32,8 @@ int RunMatch(const std::vector<std::string>& args) {
               "Aligns two whole motions and prints their distance and the "
               "seconds the matching\ntook (median of --repeat runs; feature "
               "extraction is timed separately). Features\nrun at A's own frame "
-              "rate unless --fps is given. With --json: "
+              "rate unless --fps is given, intervals are closed by tau only\n"
+              "unless --interval-max-seconds is given. With --json: "
               "{\"distance\":D,\"seconds\":S,...}.");
   std::string method = "two-level";
   bool json = false;
@@ -40,6 +41,9 @@ int RunMatch(const std::vector<std::string>& args) {
   double amc_fps = 120;
   AnalysisFlags analysis;
   analysis.fps = 0;
+  // Whole-file matching uses the paper's intervals, closed by tau only; the
+  // 1/3 s cap is a retrieval choice for short queries (docs/design.md).
+  analysis.interval_max_seconds = 0;
   flags.AddString("method", &method, "two-level or ddtw (full frame DDTW)");
   flags.AddBool("json", &json, "print one JSON object");
   flags.AddInt("repeat", &repeat, "timed runs (the median is reported)");

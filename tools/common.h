@@ -84,8 +84,8 @@ struct AnalysisFlags {
   double segment_min_seconds = defaults.segment_min_seconds;
   int branching = defaults.tree_branching;
   int leaf_size = defaults.tree_leaf_size;
-  int ki_max_frames = static_cast<int>(
-      std::lround(defaults.interval_max_seconds * defaults.normalize.fps));
+  double interval_max_seconds = defaults.interval_max_seconds;
+  int ki_max_frames = -1;  // >= 0 overrides interval_max_seconds
   bool no_lm = !defaults.ki.refine_with_lm;
 
   void Register(Flags* flags) {
@@ -99,9 +99,12 @@ struct AnalysisFlags {
                      "minimum Gaussian segment length (epsilon), seconds");
     flags->AddInt("branching", &branching, "k-means tree branching factor");
     flags->AddInt("leaf-size", &leaf_size, "k-means tree leaf size");
+    flags->AddDouble("interval-max-seconds", &interval_max_seconds,
+                     "close a kinetic interval after this long (0 = only by "
+                     "tau)");
     flags->AddInt("ki-max-frames", &ki_max_frames,
-                  "close a kinetic interval after this many frames at the "
-                  "feature rate (0 = only by tau)");
+                  "the same cap in frames at the feature rate (0 = only by "
+                  "tau; overrides --interval-max-seconds)");
     flags->AddBool("no-lm", &no_lm,
                    "skip the Levenberg-Marquardt plane refinement");
   }
@@ -115,7 +118,8 @@ struct AnalysisFlags {
     o->normalize.fps = fps;
     o->ki.tau = tau;
     o->ki.refine_with_lm = !no_lm;
-    o->interval_max_seconds = ki_max_frames / fps;
+    o->interval_max_seconds =
+        ki_max_frames >= 0 ? ki_max_frames / fps : interval_max_seconds;
     o->segment_range = segment_range;
     o->segment_min_seconds = segment_min_seconds;
     o->tree_branching = branching;
