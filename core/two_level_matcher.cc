@@ -111,6 +111,19 @@ float CorridorDtw(const IntervalView& query, const IntervalView& candidate,
   const int width = c1 - c0;
   const float kInf = std::numeric_limits<float>::infinity();
   const float penalty = options.frame_warp_penalty;
+  // Per-dimension weights from omega: 3 pose dims per track (the frame
+  // layout of core/features.h), 1 for the root channels.
+  std::vector<float>& weights = scratch->dim_weights;
+  weights.clear();
+  if (!options.joint_weights.empty()) {
+    weights.assign(d, 1.0f);
+    const int tracks = static_cast<int>(query.intervals[0].arcs.size());
+    for (int t = 0; t < tracks && t < static_cast<int>(options.joint_weights.size()); ++t) {
+      for (int k = 0; k < 3 && 3 * t + k < d; ++k) {
+        weights[3 * t + k] = options.joint_weights[t];
+      }
+    }
+  }
   scratch->row0.assign(width + 1, kInf);
   scratch->row1.assign(width + 1, kInf);
   float* prev = scratch->row0.data();  // index c - c0 + 1; 0 is a sentinel
@@ -131,9 +144,16 @@ float CorridorDtw(const IntervalView& query, const IntervalView& candidate,
     for (int c = lo; c < hi; ++c) {
       const float* y = candidate.frames + static_cast<size_t>(c) * d;
       float cost = 0;
-      for (int k = 0; k < d; ++k) {
-        const float t = x[k] - y[k];
-        cost += t * t;
+      if (weights.empty()) {
+        for (int k = 0; k < d; ++k) {
+          const float t = x[k] - y[k];
+          cost += t * t;
+        }
+      } else {
+        for (int k = 0; k < d; ++k) {
+          const float t = x[k] - y[k];
+          cost += weights[k] * t * t;
+        }
       }
       const int s = c - c0 + 1;
       float best;

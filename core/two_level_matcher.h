@@ -81,7 +81,8 @@ struct TwoLevelOptions {
   float w_i = 1.0f;  // weight of the level-2 (arc interpolation) score
   // Weight of the plain value term added to level 1's derivative cost.
   float value_weight = 1.0f;
-  // Per-track weights omega (empty: 1 for every track).
+  // Per-track weights omega (empty: 1 for every track); level 2 weighs each
+  // track's arc distance, the corridor each track's three pose channels.
   std::vector<float> joint_weights;
   // Added to each non-diagonal level-1 step: keeps a query from folding
   // many of its intervals onto one candidate interval.
@@ -119,6 +120,7 @@ struct TwoLevelScratch {
   std::vector<int> start;        // m x n path starts (subsequence)
   std::vector<int> jlo, jhi;     // level-1 path: candidate range per row
   std::vector<float> row0, row1; // corridor DP rows
+  std::vector<float> dim_weights; // corridor: omega per feature dimension
 };
 
 // REQUIRES: query.count >= 1, candidate.count >= 1, equal dims, equal

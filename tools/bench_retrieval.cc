@@ -573,6 +573,8 @@ struct ScaleFlags {
   int query_frames = 800;
   int top = 10;
   int max_leaves = SearchOptions().max_leaves;
+  int refine_top = SearchOptions().refine_top;
+  int max_candidates = SearchOptions().max_candidates;
   int seed = 1;
   int repeat = 1;
   int exhaustive_threads = DefaultThreads();
@@ -589,6 +591,10 @@ struct ScaleFlags {
     f->AddInt("query-frames", &query_frames, "query length, source frames");
     f->AddInt("top", &top, "hits per query (recall@top vs exhaustive)");
     f->AddInt("max-leaves", &max_leaves, "tree leaves per query segment");
+    f->AddInt("refine-top", &refine_top,
+              "candidates re-ranked by the frame corridor");
+    f->AddInt("max-candidates", &max_candidates,
+              "candidate motions matched (0 = all)");
     f->AddInt("seed", &seed, "file order shuffle seed");
     f->AddInt("repeat", &repeat, "timed searches per query (median of each)");
     f->AddInt("exhaustive-threads", &exhaustive_threads,
@@ -746,6 +752,8 @@ int RunScale(BenchContext* ctx, const char* workload, const ScaleFlags& sf,
       SearchOptions base;
       base.top_k = sf.top;
       base.max_leaves = sf.max_leaves;
+      base.refine_top = sf.refine_top;
+      base.max_candidates = sf.max_candidates;
       if (!have_exh && sf.exhaustive_threads > 0) {
         have_exh = true;
         ParallelFor(static_cast<int>(queries.motions.size()), sf.exhaustive_threads,

@@ -1,6 +1,7 @@
 // kinematch build / query.
 #include <algorithm>
 #include <cstdio>
+#include <cstdlib>
 #include <thread>
 #include <unistd.h>
 
@@ -49,12 +50,17 @@ int RunBuild(const std::vector<std::string>& args) {
     return kExitBadInput;
   }
   BuildReport report;
+  // A terminal gets one updating line; a log or pipe a line per tenth.
   const bool tty = ::isatty(2) != 0;
   auto progress = [&](int done, int total) {
-    if (quiet || !tty) return;
-    if (done == total || done % 25 == 0) {
-      std::fprintf(stderr, "\ranalysed %d/%d files", done, total);
-      if (done == total) std::fprintf(stderr, "\n");
+    if (quiet) return;
+    if (tty) {
+      if (done == total || done % 25 == 0) {
+        std::fprintf(stderr, "\ranalysed %d/%d files", done, total);
+        if (done == total) std::fprintf(stderr, "\n");
+      }
+    } else if (done == total || done % std::max(1, total / 10) == 0) {
+      std::fprintf(stderr, "analysed %d/%d files\n", done, total);
     }
   };
   StatusOr<std::unique_ptr<Database>> db =
@@ -109,6 +115,10 @@ int RunQuery(const std::vector<std::string>& args) {
   flags.AddInt("max-leaves", &max_leaves, "tree leaves per query segment");
   flags.AddDouble("w-d", &w_d, "eq. 9 weight of the level-1 score");
   flags.AddDouble("w-i", &w_i, "eq. 9 weight of the level-2 score");
+  std::string joint_weights;
+  flags.AddString("joint-weights", &joint_weights,
+                  "eq. 9 per-joint weights omega, comma-separated, in the "
+                  "feature set's joint order (see `info INDEX`)");
   flags.AddDouble("amc-fps", &amc_fps, "frame rate of an AMC query");
   if (int rc = flags.Parse(args); rc >= 0) return rc;
   if (index.empty()) return flags.UsageError("--index is required");
@@ -123,6 +133,22 @@ int RunQuery(const std::vector<std::string>& args) {
   so.max_leaves = max_leaves;
   so.w_d = static_cast<float>(w_d);
   so.w_i = static_cast<float>(w_i);
+  if (!joint_weights.empty()) {
+    size_t start = 0;
+    while (start <= joint_weights.size()) {
+      const size_t comma = joint_weights.find(',', start);
+      const std::string item = joint_weights.substr(
+          start, comma == std::string::npos ? std::string::npos : comma - start);
+      char* end = nullptr;
+      const float w = std::strtof(item.c_str(), &end);
+      if (item.empty() || end != item.c_str() + item.size()) {
+        return flags.UsageError("--joint-weights: not a number: '" + item + "'");
+      }
+      so.joint_weights.push_back(w);
+      if (comma == std::string::npos) break;
+      start = comma + 1;
+    }
+  }
   if (std::string e; !so.IsValid(&e)) return flags.UsageError(e);
   int range_a = -1, range_b = -1;
   if (!range.empty()) {
@@ -135,6 +161,15 @@ int RunQuery(const std::vector<std::string>& args) {
   if (!db.ok()) {
     std::fprintf(stderr, "error: %s\n", db.status().ToString().c_str());
     return kExitBadInput;
+  }
+  if (!so.joint_weights.empty() &&
+      static_cast<int>(so.joint_weights.size()) !=
+          (*db)->options().normalize.num_joints()) {
+    return flags.UsageError(
+        "--joint-weights has " + std::to_string(so.joint_weights.size()) +
+        " values; the index's feature set " +
+        FeatureSetName((*db)->options().normalize.feature_set) + " has " +
+        std::to_string((*db)->options().normalize.num_joints()) + " joints");
   }
   const std::string& qpath = flags.positional()[0];
   StatusOr<LoadedBody> q = LoadBody(qpath, amc_fps);

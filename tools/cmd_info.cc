@@ -43,6 +43,11 @@ int DescribeIndex(const std::string& path) {
   std::printf("  features       %s, %d dims at %g Hz (%lld frames)\n",
               FeatureSetName(o.normalize.feature_set), o.normalize.dims(),
               o.normalize.fps, static_cast<long long>(d.total_frames()));
+  std::string joints;
+  for (int b : FeatureJoints(o.normalize.feature_set)) {
+    joints += std::string(joints.empty() ? "" : ",") + BodyJointName(b);
+  }
+  std::printf("  joints         %s\n", joints.c_str());
   std::printf("  intervals      %lld (tau %g body sizes, %.2f per second)\n",
               static_cast<long long>(intervals), o.ki.tau,
               seconds > 0 ? intervals / seconds : 0.0);

@@ -188,6 +188,27 @@ TEST(TwoLevelMatcher, CorridorOverEverythingEqualsFrameSubsequenceDtw) {
   EXPECT_NEAR(r.distance, r.level2, 1e-6);
 }
 
+TEST(TwoLevelMatcher, CorridorScalesWithTheJointWeight) {
+  // With no step penalty the optimal path does not depend on a common scale
+  // of the local cost: weight 2 on the only track doubles the corridor DTW
+  // (dims 0-2 are that track's pose channels; synthetic frames have 3 dims).
+  const Synthetic q = MakeSynthetic({12, 11}, 3, 10);
+  const Synthetic c = MakeSynthetic({20, 25}, 3, 11);
+  TwoLevelOptions o;
+  o.level2 = Level2::kCorridor;
+  o.frame_warp_penalty = 0;
+  o.corridor_intervals = 1;
+  TwoLevelScratch scratch;
+  const float plain = MatchTwoLevel(q.View(), c.View(), o, &scratch).level2;
+  o.joint_weights = {2.0f};
+  const float doubled = MatchTwoLevel(q.View(), c.View(), o, &scratch).level2;
+  o.joint_weights = {0.0f};
+  const float zero = MatchTwoLevel(q.View(), c.View(), o, &scratch).level2;
+  EXPECT_GT(plain, 0.0f);
+  EXPECT_NEAR(doubled, 2 * plain, 1e-5 * plain);
+  EXPECT_EQ(zero, 0.0f);
+}
+
 TEST(FramePairDistance, HandComputedCase) {
   // a = [0, 2], b = [0, 1, 4]: m = 2 instants, at the ends of both:
   // (0-0)^2 and (2-4)^2, mean 2.
