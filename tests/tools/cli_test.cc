@@ -4,6 +4,7 @@
 // motion and a uniform scale of the query.
 #include <gtest/gtest.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
@@ -433,6 +434,36 @@ TEST(Cli, UsageErrorsAreExitTwo) {
     EXPECT_FALSE(r.err.empty());
   }
   EXPECT_FALSE(std::filesystem::exists(TempDir() + "/u.kmi"));
+}
+
+// serve binds real loopback sockets, then drains and exits 0 on SIGTERM and
+// on SIGINT (what a process manager and Ctrl-C send).
+TEST(Cli, ServeExitsZeroOnSigtermAndSigint) {
+  const std::string index = TempDir() + "/serve.kmi";
+  const RunResult b = Kinematch({"build", "--quiet", "--out", index,
+                                 DataPath(kSmallAmc), DataPath(kSmallBvh)});
+  ASSERT_EQ(b.code, 0) << Describe(b);
+  int port = 40000 + static_cast<int>(::getpid() % 20000);
+  for (const char* signal : {"TERM", "INT"}) {
+    SCOPED_TRACE(signal);
+    const std::string frames = "tcp://127.0.0.1:" + std::to_string(port++);
+    const std::string matches = "tcp://127.0.0.1:" + std::to_string(port++);
+    const std::string log = TempDir() + "/serve_" + signal + ".log";
+    const std::string script =
+        "'" + KinematchBinary() + "' serve --index '" + index + "' --frames " +
+        frames + " --matches " + matches + " --stats-every 0 >'" + log +
+        "' 2>&1 & pid=$!; sleep 1; kill -" + signal +
+        " $pid; for i in $(seq 50); do kill -0 $pid 2>/dev/null || break; "
+        "sleep 0.1; done; wait $pid";
+    const std::string file = TempDir() + "/serve_" + signal + ".sh";
+    WriteAll(file, script + "\n");
+    const int status = std::system(("bash '" + file + "'").c_str());
+    ASSERT_TRUE(WIFEXITED(status)) << ReadAll(log);
+    EXPECT_EQ(WEXITSTATUS(status), 0) << ReadAll(log);
+    // It was serving (both endpoints bound) before the signal, and drained.
+    EXPECT_CONTAINS(ReadAll(log), "serving: frames on " + frames);
+    EXPECT_CONTAINS(ReadAll(log), "draining");
+  }
 }
 
 TEST(Cli, HelpIsExitZeroForEveryCommand) {
