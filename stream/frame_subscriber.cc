@@ -1,6 +1,8 @@
 // stream/frame_subscriber.cc
 #include "stream/frame_subscriber.h"
 
+#include "stream/zmq_endpoint.h"
+
 #include <zmq.hpp>
 
 namespace kinematch {
@@ -28,13 +30,7 @@ Status FrameSubscriber::Open(const SubscriberOptions& options) {
     for (const std::string& t : options.topics) {
       impl_->socket.set(zmq::sockopt::subscribe, t);
     }
-    if (options.connect) {
-      impl_->socket.connect(options.endpoint);
-      endpoint_ = options.endpoint;
-    } else {
-      impl_->socket.bind(options.endpoint);
-      endpoint_ = impl_->socket.get(zmq::sockopt::last_endpoint);
-    }
+    endpoint_ = AttachSocket(impl_->socket, options.endpoint, options.connect);
     impl_->open = true;
   } catch (const zmq::error_t& e) {
     return Status::IoError("frames endpoint " + options.endpoint + ": " +

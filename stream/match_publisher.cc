@@ -1,6 +1,8 @@
 // stream/match_publisher.cc
 #include "stream/match_publisher.h"
 
+#include "stream/zmq_endpoint.h"
+
 #include <chrono>
 #include <thread>
 #include <zmq.hpp>
@@ -22,13 +24,7 @@ Status MatchPublisher::Open(const PublisherOptions& options) {
     impl_->socket.set(zmq::sockopt::sndhwm, options.sndhwm);
     impl_->socket.set(zmq::sockopt::linger, options.linger_ms);
     if (options.nodrop) impl_->socket.set(zmq::sockopt::xpub_nodrop, 1);
-    if (options.connect) {
-      impl_->socket.connect(options.endpoint);
-      endpoint_ = options.endpoint;
-    } else {
-      impl_->socket.bind(options.endpoint);
-      endpoint_ = impl_->socket.get(zmq::sockopt::last_endpoint);
-    }
+    endpoint_ = AttachSocket(impl_->socket, options.endpoint, options.connect);
     impl_->open = true;
   } catch (const zmq::error_t& e) {
     return Status::IoError("publish endpoint " + options.endpoint + ": " +

@@ -1,4 +1,5 @@
 #include "core/database.h"
+#include "tests/core/standing_body.h"
 
 #include <gtest/gtest.h>
 
@@ -18,14 +19,7 @@ namespace {
 // measured on real data (kinematch eval).
 BodyMotion SwingBody(int frames, double fps, float freq, float amp,
                      float phase) {
-  static const float kRest[kBodyJointCount][3] = {
-      {0, 1.0f, 0},        {0, 1.1f, 0},         {0, 1.35f, 0},
-      {0, 1.5f, 0},        {0, 1.6f, 0},         {0.18f, 1.45f, 0},
-      {0.2f, 1.15f, 0},    {0.22f, 0.9f, 0.05f}, {-0.18f, 1.45f, 0},
-      {-0.2f, 1.15f, 0},   {-0.22f, 0.9f, 0.05f}, {0.1f, 0.95f, 0},
-      {0.1f, 0.5f, 0.02f}, {0.1f, 0.08f, 0},     {0.1f, 0.02f, 0.12f},
-      {-0.1f, 0.95f, 0},   {-0.1f, 0.5f, 0.02f}, {-0.1f, 0.08f, 0},
-      {-0.1f, 0.02f, 0.12f}};
+  const auto& kRest = testing::kStandingBody;
   BodyMotion m;
   m.fps = fps;
   m.num_frames = frames;
@@ -110,7 +104,7 @@ TEST_F(DatabaseTest, AStretchOfADatabaseMotionFindsItFirst) {
   for (SearchMethod method :
        {SearchMethod::kExhaustive, SearchMethod::kTwoLevel}) {
     for (int id : {1, 5, 6}) {
-      SCOPED_TRACE(testing::Message() << "method " << static_cast<int>(method)
+      SCOPED_TRACE(::testing::Message() << "method " << static_cast<int>(method)
                                       << " motion " << id);
       BodyMotion part;
       part.fps = bodies_[id].fps;

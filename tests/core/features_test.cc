@@ -1,4 +1,5 @@
 #include "core/features.h"
+#include "tests/core/standing_body.h"
 
 #include <gtest/gtest.h>
 
@@ -11,14 +12,7 @@ namespace {
 // A plausible standing body (metres, facing +Z, left on +X) with a little
 // per-frame motion of the arms, so frames differ.
 BodyMotion MakeBody(int frames, double fps) {
-  static const float kRest[kBodyJointCount][3] = {
-      {0, 1.0f, 0},       {0, 1.1f, 0},        {0, 1.35f, 0},
-      {0, 1.5f, 0},       {0, 1.6f, 0},        {0.18f, 1.45f, 0},
-      {0.2f, 1.15f, 0},   {0.22f, 0.9f, 0.05f}, {-0.18f, 1.45f, 0},
-      {-0.2f, 1.15f, 0},  {-0.22f, 0.9f, 0.05f}, {0.1f, 0.95f, 0},
-      {0.1f, 0.5f, 0.02f}, {0.1f, 0.08f, 0},    {0.1f, 0.02f, 0.12f},
-      {-0.1f, 0.95f, 0},  {-0.1f, 0.5f, 0.02f}, {-0.1f, 0.08f, 0},
-      {-0.1f, 0.02f, 0.12f}};
+  const auto& kRest = testing::kStandingBody;
   BodyMotion m;
   m.fps = fps;
   m.num_frames = frames;
