@@ -59,8 +59,14 @@ bool SearchOptions::IsValid(std::string* error) const {
     *error = "max leaves must be >= 1";
     return false;
   }
-  if (!(band > 0 && band <= 1)) {
-    *error = "band must be in (0, 1]";
+  if (!(warp_penalty >= 0 && interval_warp_penalty >= 0) ||
+      !std::isfinite(warp_penalty) || !std::isfinite(interval_warp_penalty)) {
+    *error = "step penalties must be finite and >= 0";
+    return false;
+  }
+  if (refine_top < 0 || max_candidates < 0 || corridor_margin < 0 ||
+      corridor_intervals < 0 || level2 < 0 || level2 > 2) {
+    *error = "refine_top, max_candidates, corridor sizes must be >= 0, level2 0-2";
     return false;
   }
   TwoLevelOptions t;

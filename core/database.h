@@ -127,10 +127,10 @@ struct SearchOptions {
   float w_i = 1.0f;
   // Per feature joint weights omega (empty: all 1).
   std::vector<float> joint_weights;
-  // Sakoe-Chiba band of the exhaustive DTW, as a fraction of the query.
-  float band = 0.2f;
-  // Cost of a non-diagonal DTW step (frames for exhaustive, intervals for
-  // two-level level 1), in squared feature units; see DtwOptions.
+  // Cost of a non-diagonal DTW step (frames for exhaustive search and the
+  // corridor re-rank, intervals for level 1), in squared feature units; see
+  // DtwOptions. Subsequence search has no band: the penalty is what keeps a
+  // query from folding onto a few frames.
   float warp_penalty = 0.2f;
   float interval_warp_penalty = 1.0f;
   // Level-1 value term weight (see TwoLevelOptions).

@@ -169,6 +169,12 @@ TEST(DatabaseOptions, RejectsBadValues) {
   EXPECT_TRUE(s.IsValid(&error));
   s.top_k = 0;
   EXPECT_FALSE(s.IsValid(&error));
+  s.top_k = 10;
+  s.warp_penalty = -1;
+  EXPECT_FALSE(s.IsValid(&error));
+  s.warp_penalty = 0.2f;
+  s.refine_top = -1;
+  EXPECT_FALSE(s.IsValid(&error));
 }
 
 }  // namespace
