@@ -443,11 +443,11 @@ TEST(Cli, ServeExitsZeroOnSigtermAndSigint) {
   const RunResult b = Kinematch({"build", "--quiet", "--out", index,
                                  DataPath(kSmallAmc), DataPath(kSmallBvh)});
   ASSERT_EQ(b.code, 0) << Describe(b);
-  int port = 40000 + static_cast<int>(::getpid() % 20000);
   for (const char* signal : {"TERM", "INT"}) {
     SCOPED_TRACE(signal);
-    const std::string frames = "tcp://127.0.0.1:" + std::to_string(port++);
-    const std::string matches = "tcp://127.0.0.1:" + std::to_string(port++);
+    // Wildcard ports: the system picks free ones, serve logs what it bound.
+    const std::string frames = "'tcp://127.0.0.1:*'";
+    const std::string matches = "'tcp://127.0.0.1:*'";
     const std::string log = TempDir() + "/serve_" + signal + ".log";
     const std::string script =
         "'" + KinematchBinary() + "' serve --index '" + index + "' --frames " +
@@ -461,7 +461,7 @@ TEST(Cli, ServeExitsZeroOnSigtermAndSigint) {
     ASSERT_TRUE(WIFEXITED(status)) << ReadAll(log);
     EXPECT_EQ(WEXITSTATUS(status), 0) << ReadAll(log);
     // It was serving (both endpoints bound) before the signal, and drained.
-    EXPECT_CONTAINS(ReadAll(log), "serving: frames on " + frames);
+    EXPECT_CONTAINS(ReadAll(log), "serving: frames on tcp://127.0.0.1:");
     EXPECT_CONTAINS(ReadAll(log), "draining");
   }
 }
