@@ -4,7 +4,6 @@
 // motion and a uniform scale of the query.
 #include <gtest/gtest.h>
 #include <sys/wait.h>
-#include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
