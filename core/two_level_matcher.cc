@@ -9,6 +9,21 @@
 
 namespace kinematch {
 
+namespace {
+// |x - y|^2 over n floats, vectorised by Eigen (its packet sums reorder the
+// additions: results match the plain loop to rounding, which the tests'
+// scalar references allow for).
+inline float SquaredDistance(const float* x, const float* y, int n) {
+  using V = Eigen::Map<const Eigen::VectorXf>;
+  return (V(x, n) - V(y, n)).squaredNorm();
+}
+inline float WeightedSquaredDistance(const float* x, const float* y,
+                                     const float* w, int n) {
+  using V = Eigen::Map<const Eigen::VectorXf>;
+  return (V(w, n).array() * (V(x, n) - V(y, n)).array().square()).sum();
+}
+}  // namespace
+
 bool TwoLevelOptions::IsValid(std::string* error) const {
   if (!(w_d >= 0 && w_i >= 0 && value_weight >= 0) || !std::isfinite(w_d) ||
       !std::isfinite(w_i) || !std::isfinite(value_weight)) {
@@ -143,18 +158,9 @@ float CorridorDtw(const IntervalView& query, const IntervalView& candidate,
     curr[lo - c0] = kInf;
     for (int c = lo; c < hi; ++c) {
       const float* y = candidate.frames + static_cast<size_t>(c) * d;
-      float cost = 0;
-      if (weights.empty()) {
-        for (int k = 0; k < d; ++k) {
-          const float t = x[k] - y[k];
-          cost += t * t;
-        }
-      } else {
-        for (int k = 0; k < d; ++k) {
-          const float t = x[k] - y[k];
-          cost += weights[k] * t * t;
-        }
-      }
+      const float cost = weights.empty()
+                             ? SquaredDistance(x, y, d)
+                             : WeightedSquaredDistance(x, y, weights.data(), d);
       const int s = c - c0 + 1;
       float best;
       if (r == q0) {
@@ -211,12 +217,7 @@ float SampledPairDistance(const float* a, const float* b, int tracks,
     if (w == 0) continue;
     const float* x = a + static_cast<size_t>(t) * kArcSamples * 3;
     const float* y = b + static_cast<size_t>(t) * kArcSamples * 3;
-    float d = 0;
-    for (int k = 0; k < kArcSamples * 3; ++k) {
-      const float e = x[k] - y[k];
-      d += e * e;
-    }
-    sum += w * d;
+    sum += w * SquaredDistance(x, y, kArcSamples * 3);
   }
   return static_cast<float>(sum / kArcSamples);
 }
@@ -240,14 +241,7 @@ TwoLevelResult MatchTwoLevel(const IntervalView& query,
     const float* dc = scratch->dc.data() + static_cast<size_t>(j) * d;
     const float* q = query.means + static_cast<size_t>(i) * d;
     const float* c = candidate.means + static_cast<size_t>(j) * d;
-    float der = 0, val = 0;
-    for (int k = 0; k < d; ++k) {
-      const float x = dq[k] - dc[k];
-      const float y = q[k] - c[k];
-      der += x * x;
-      val += y * y;
-    }
-    return der + alpha * val;
+    return SquaredDistance(dq, dc, d) + alpha * SquaredDistance(q, c, d);
   };
   scratch->cost.assign(static_cast<size_t>(m) * n, 0.0f);
   float* D = scratch->cost.data();
