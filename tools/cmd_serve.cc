@@ -34,10 +34,10 @@ int RunServe(const std::vector<std::string>& args) {
   double window = 4.0, rate = 4.0, idle = 10.0, stats = 10.0, min_window = 0.5;
   int top = 5, workers = 1, sndhwm = 1000, rcvhwm = 100000, max_sessions = 1024;
   // Live defaults trade depth of ranking for latency: the first hits are
-  // what a live client shows. kinematch eval with --max-leaves 8
-  // --max-candidates 16: P@1 1.000 / 0.971, P@5 0.966 / 0.943 on
-  // hdm05-xsubject / bandai2-content (all candidates: 1.000 / 0.957,
-  // 0.979 / 0.949); bench stream p99 at 8 sessions 2.5 -> 1.6 ms.
+  // what a live client shows. kinematch eval --max-leaves 8
+  // --max-candidates 16 --refine-top 3: P@1 1.000 / 0.957, P@5 0.967 / 0.949
+  // on hdm05-xsubject / bandai2-content (offline defaults: 1.000 / 0.957,
+  // 0.979 / 0.949); bench stream p99 at 8 sessions 2.5 -> ~1.7 ms.
   int max_leaves = 8, max_candidates = 16, refine_top = 3;
   flags.AddString("index", &index, "index file from `kinematch build`");
   flags.AddString("frames", &frames, "endpoint for frames, e.g. tcp://*:5555");
