@@ -443,8 +443,8 @@ std::vector<Hit> Database::SearchTwoLevel(const AnalyzedMotion& query,
     stats->cell_dims += r.cell_dims;
     Hit h;
     h.motion = id;
-    h.start_frame = a + r.first;  // interval indices until the end
-    h.end_frame = a + r.last;
+    h.start_frame = m.intervals[a + r.first].start;  // feature frames until
+    h.end_frame = m.intervals[a + r.last - 1].end;   // the end
     h.distance = r.distance;
     hits.push_back(h);
   }
@@ -471,6 +471,10 @@ std::vector<Hit> Database::SearchTwoLevel(const AnalyzedMotion& query,
       stats->cells += rr.cells;
       stats->cell_dims += rr.cell_dims;
       h.distance = rr.distance;
+      if (rr.first_frame >= 0) {  // the frame-precise window
+        h.start_frame = rr.first_frame;
+        h.end_frame = rr.last_frame;
+      }
     }
     std::sort(hits.begin(), hits.begin() + r, [](const Hit& x, const Hit& y) {
       return x.distance != y.distance ? x.distance < y.distance
@@ -479,11 +483,8 @@ std::vector<Hit> Database::SearchTwoLevel(const AnalyzedMotion& query,
   }
   if (static_cast<int>(hits.size()) > options.top_k) hits.resize(options.top_k);
   for (Hit& h : hits) {
-    const AnalyzedMotion& m = motions_[h.motion];
-    const int first = m.intervals[h.start_frame].start;
-    const int last = m.intervals[h.end_frame - 1].end;
-    h.start_frame = ToSourceFrame(h.motion, first);
-    h.end_frame = ToSourceFrame(h.motion, last);
+    h.start_frame = ToSourceFrame(h.motion, h.start_frame);
+    h.end_frame = ToSourceFrame(h.motion, h.end_frame);
   }
   return hits;
 }

@@ -115,9 +115,15 @@ namespace {
 // restricted per query interval i to the candidate frames of intervals
 // [jlo[i], jhi[i]] (from the level-1 path) widened by the margin. Returns the
 // cost divided by the query's frame count.
-float CorridorDtw(const IntervalView& query, const IntervalView& candidate,
-                  const TwoLevelOptions& options, TwoLevelScratch* scratch,
-                  int64_t* cells) {
+struct CorridorMatch {
+  float distance;  // cost / query frames
+  int first, last;  // candidate frames of the best path, last exclusive
+};
+
+CorridorMatch CorridorDtw(const IntervalView& query,
+                          const IntervalView& candidate,
+                          const TwoLevelOptions& options,
+                          TwoLevelScratch* scratch, int64_t* cells) {
   const int d = query.dims;
   const int q0 = query.intervals[0].start;
   const int q1 = query.intervals[query.count - 1].end;
@@ -141,8 +147,12 @@ float CorridorDtw(const IntervalView& query, const IntervalView& candidate,
   }
   scratch->row0.assign(width + 1, kInf);
   scratch->row1.assign(width + 1, kInf);
+  scratch->start0.assign(width + 1, c0);
+  scratch->start1.assign(width + 1, c0);
   float* prev = scratch->row0.data();  // index c - c0 + 1; 0 is a sentinel
   float* curr = scratch->row1.data();
+  int* prev_start = scratch->start0.data();  // first candidate frame of the path
+  int* curr_start = scratch->start1.data();
   int prev_lo = 0, prev_hi = 0;        // allowed [lo, hi) of the last row
   int qi = 0;
   for (int r = q0; r < q1; ++r) {
@@ -163,28 +173,54 @@ float CorridorDtw(const IntervalView& query, const IntervalView& candidate,
                              : WeightedSquaredDistance(x, y, weights.data(), d);
       const int s = c - c0 + 1;
       float best;
+      int start;
       if (r == q0) {
-        best = options.open_begin_end ? 0 : (c == c0 ? 0 : curr[s - 1] + penalty);
+        if (options.open_begin_end || c == c0) {
+          best = 0;
+          start = c;
+        } else {
+          best = curr[s - 1] + penalty;
+          start = curr_start[s - 1];
+        }
       } else {
         const float diag = (c - 1 >= prev_lo && c - 1 < prev_hi) ? prev[s - 1] : kInf;
         const float up = (c >= prev_lo && c < prev_hi) ? prev[s] + penalty : kInf;
         const float left = c > lo ? curr[s - 1] + penalty : kInf;
-        best = std::min({diag, up, left});
+        best = diag;
+        start = prev_start[s - 1];
+        if (up < best) {
+          best = up;
+          start = prev_start[s];
+        }
+        if (left < best) {
+          best = left;
+          start = curr_start[s - 1];
+        }
       }
       curr[s] = cost + best;
+      curr_start[s] = start;
     }
     *cells += hi - lo;
     std::swap(prev, curr);
+    std::swap(prev_start, curr_start);
     prev_lo = lo;
     prev_hi = hi;
   }
-  float best = kInf;
+  CorridorMatch m{kInf, c0, c1};
   if (options.open_begin_end) {
-    for (int c = prev_lo; c < prev_hi; ++c) best = std::min(best, prev[c - c0 + 1]);
+    for (int c = prev_lo; c < prev_hi; ++c) {
+      if (prev[c - c0 + 1] < m.distance) {
+        m.distance = prev[c - c0 + 1];
+        m.first = prev_start[c - c0 + 1];
+        m.last = c + 1;
+      }
+    }
   } else if (prev_hi == c1) {
-    best = prev[c1 - c0];
+    m.distance = prev[c1 - c0];
+    m.first = prev_start[c1 - c0];
   }
-  return best / std::max(1, q1 - q0);
+  m.distance /= std::max(1, q1 - q0);
+  return m;
 }
 
 }  // namespace
@@ -340,7 +376,10 @@ TwoLevelResult MatchTwoLevel(const IntervalView& query,
   result.last = end + 1;
   if (corridor) {
     int64_t cells = 0;
-    refine = CorridorDtw(query, candidate, options, scratch, &cells) * m;
+    const CorridorMatch cm = CorridorDtw(query, candidate, options, scratch, &cells);
+    refine = static_cast<double>(cm.distance) * m;
+    result.first_frame = cm.first;
+    result.last_frame = cm.last;
     samples += cells;
   }
   result.cells += samples;

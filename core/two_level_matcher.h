@@ -110,6 +110,10 @@ struct TwoLevelResult {
   float level2 = 0;     // the interpolation sum (same normalisation)
   int first = 0;        // candidate intervals matched: [first, last)
   int last = 0;
+  // kCorridor: the candidate frames of the best frame-level path, [first_frame,
+  // last_frame), in the candidate's frame numbering; -1 otherwise.
+  int first_frame = -1;
+  int last_frame = -1;
   int64_t cells = 0;      // level-1 cells + level-2 sample comparisons
   int64_t cell_dims = 0;  // floats compared
 };
@@ -120,6 +124,7 @@ struct TwoLevelScratch {
   std::vector<int> start;        // m x n path starts (subsequence)
   std::vector<int> jlo, jhi;     // level-1 path: candidate range per row
   std::vector<float> row0, row1; // corridor DP rows
+  std::vector<int> start0, start1;  // corridor: first frame of each path
   std::vector<float> dim_weights; // corridor: omega per feature dimension
 };
 

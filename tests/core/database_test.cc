@@ -120,9 +120,10 @@ TEST_F(DatabaseTest, AStretchOfADatabaseMotionFindsItFirst) {
           db_.Search(AnalyzeMotion(part, options_), so, &stats);
       ASSERT_FALSE(hits.empty());
       EXPECT_EQ(hits[0].motion, id);
-      // The window lies around source frames [30, 120).
-      EXPECT_NEAR(hits[0].start_frame, 30, 12);
-      EXPECT_NEAR(hits[0].end_frame, 120, 12);
+      // The window is source frames [30, 120): exact for the frame-level
+      // searches (exhaustive, and two-level's re-ranked head).
+      EXPECT_NEAR(hits[0].start_frame, 30, 1);
+      EXPECT_NEAR(hits[0].end_frame, 120, 1);
       EXPECT_GT(stats.cells, 0);
     }
   }

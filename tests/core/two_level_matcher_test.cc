@@ -186,6 +186,9 @@ TEST(TwoLevelMatcher, CorridorOverEverythingEqualsFrameSubsequenceDtw) {
                       std::numeric_limits<float>::infinity(), nullptr);
   EXPECT_NEAR(r.level2, best.distance / 23, 1e-4 * (1 + best.distance));
   EXPECT_NEAR(r.distance, r.level2, 1e-6);
+  // And the same window of candidate frames.
+  EXPECT_EQ(r.first_frame, best.start);
+  EXPECT_EQ(r.last_frame, best.end);
 }
 
 TEST(TwoLevelMatcher, CorridorScalesWithTheJointWeight) {
