@@ -7,6 +7,7 @@
 #include <chrono>
 #include <map>
 #include <thread>
+#include <zmq.hpp>
 
 #include "adapters/joint_map.h"
 #include "adapters/motion_io.h"
@@ -195,6 +196,125 @@ TEST(Service, BadInputOnTheWireDoesNotStopOtherSessions) {
             static_cast<uint64_t>(n));
   EXPECT_EQ(s.ingest.drops[static_cast<int>(DropReason::kUnknownTopic)],
             static_cast<uint64_t>(n));
+}
+
+}  // namespace
+}  // namespace kinematch
+
+namespace kinematch {
+namespace {
+
+// Two XSUB/XPUB proxies (frames, matches) on their own context, as a site
+// would run in front of several services; both bound on ephemeral ports.
+class Proxies {
+ public:
+  Proxies() {
+    for (int i = 0; i < 2; ++i) {
+      xsub_[i] = zmq::socket_t(ctx_, zmq::socket_type::xsub);
+      xpub_[i] = zmq::socket_t(ctx_, zmq::socket_type::xpub);
+      xsub_[i].bind("tcp://127.0.0.1:*");
+      xpub_[i].bind("tcp://127.0.0.1:*");
+      in_[i] = xsub_[i].get(zmq::sockopt::last_endpoint);
+      out_[i] = xpub_[i].get(zmq::sockopt::last_endpoint);
+    }
+    for (int i = 0; i < 2; ++i) {
+      threads_[i] = std::thread([this, i] {
+        try {
+          zmq::proxy(xsub_[i], xpub_[i]);
+        } catch (const zmq::error_t&) {
+          // ETERM: the context was shut down.
+        }
+      });
+    }
+  }
+  ~Proxies() {
+    ctx_.shutdown();
+    for (std::thread& t : threads_) t.join();
+    for (int i = 0; i < 2; ++i) {
+      xsub_[i].close();
+      xpub_[i].close();
+    }
+  }
+  // Publishers connect to in(), subscribers to out(); 0 frames, 1 matches.
+  const std::string& in(int i) const { return in_[i]; }
+  const std::string& out(int i) const { return out_[i]; }
+
+ private:
+  zmq::context_t ctx_;
+  zmq::socket_t xsub_[2], xpub_[2];
+  std::string in_[2], out_[2];
+  std::thread threads_[2];
+};
+
+TEST(Service, ConnectsThroughXsubXpubProxies) {
+  std::unique_ptr<Database> db = BuildSmallDatabase();
+  ASSERT_TRUE(db->has_index());
+  Proxies proxies;
+
+  ServiceOptions options;
+  options.frames.endpoint = proxies.out(0);  // SUB -> frames proxy's XPUB
+  options.frames.connect = true;
+  options.matches.endpoint = proxies.in(1);  // PUB -> matches proxy's XSUB
+  options.matches.connect = true;
+  options.search.top_k = 3;
+  options.match_rate_hz = 4;
+  options.log = false;
+  Service service(db.get(), options);
+  ASSERT_TRUE(service.Start().ok());
+
+  MatchSubscriber watcher;
+  SubscriberOptions w;
+  w.endpoint = proxies.out(1);
+  w.connect = true;
+  w.topics = {"match.proxied"};
+  w.poll_timeout_ms = 50;
+  ASSERT_TRUE(watcher.Open(w).ok());
+
+  const Motion kick = Load(std::string(kDir) + kFiles[0]);
+  FramePublisher frames;
+  PublisherOptions p;
+  p.endpoint = proxies.in(0);
+  p.connect = true;
+  ASSERT_TRUE(frames.Open(p).ok());
+  ReplayOptions r;
+  r.session = "proxied";
+  r.rate = 4.0;
+  r.start_delay_seconds = 1.0;  // subscriptions travel through two hops
+  ReplayStats replay_stats;
+  Status replay_status;
+  std::thread replay([&] {
+    replay_status = Replay({kick}, r, &frames, nullptr, &replay_stats);
+  });
+
+  std::map<std::string, int> top1;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  auto done_at = deadline;
+  bool replay_done = false;
+  while (std::chrono::steady_clock::now() < deadline) {
+    std::string_view topic, payload;
+    if (watcher.Receive(&topic, &payload) == MatchSubscriber::Result::kMessage) {
+      MatchSetData set;
+      ASSERT_TRUE(DecodeMatchSet(payload.data(), payload.size(), &set).ok());
+      EXPECT_EQ(set.session, "proxied");
+      if (!set.matches.empty()) ++top1[set.matches[0].motion];
+    }
+    if (!replay_done && replay_stats.files == 1) {
+      replay_done = true;
+      done_at = std::chrono::steady_clock::now() + std::chrono::seconds(1);
+    }
+    if (replay_done && std::chrono::steady_clock::now() > done_at) break;
+  }
+  replay.join();
+  service.Stop();
+  ASSERT_TRUE(replay_status.ok()) << replay_status.ToString();
+  EXPECT_GT(service.Snapshot().ingest.frames_accepted, 0u);
+  ASSERT_FALSE(top1.empty()) << "no MatchSet came through the proxies";
+  std::string best;
+  int best_n = 0;
+  for (const auto& kv : top1) {
+    if (kv.second > best_n) best = kv.first, best_n = kv.second;
+  }
+  EXPECT_EQ(best, kFiles[0]);
 }
 
 }  // namespace
