@@ -54,6 +54,39 @@ std::unique_ptr<Database> BuildSmallDatabase() {
   return db;
 }
 
+// Receives MatchSets until one second after the replay finished (or 30 s),
+// handing each decoded set to `on_set`.
+template <typename OnSet>
+void WatchUntilReplayDone(MatchSubscriber* watcher, const ReplayStats& replay,
+                          OnSet&& on_set) {
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  auto done_at = deadline;
+  bool replay_done = false;
+  while (std::chrono::steady_clock::now() < deadline) {
+    std::string_view topic, payload;
+    if (watcher->Receive(&topic, &payload) == MatchSubscriber::Result::kMessage) {
+      MatchSetData set;
+      ASSERT_TRUE(DecodeMatchSet(payload.data(), payload.size(), &set).ok());
+      on_set(topic, set);
+    }
+    if (!replay_done && replay.files == 1) {
+      replay_done = true;
+      done_at = std::chrono::steady_clock::now() + std::chrono::seconds(1);
+    }
+    if (replay_done && std::chrono::steady_clock::now() > done_at) break;
+  }
+}
+
+// The motion ranked first most often.
+std::string MostFrequent(const std::map<std::string, int>& counts) {
+  std::string best;
+  int best_n = 0;
+  for (const auto& kv : counts) {
+    if (kv.second > best_n) best = kv.first, best_n = kv.second;
+  }
+  return best;
+}
+
 TEST(Service, ReplayServeWatchFindsTheReplayedMotion) {
   std::unique_ptr<Database> db = BuildSmallDatabase();
   ASSERT_TRUE(db->has_index());
@@ -104,31 +137,19 @@ TEST(Service, ReplayServeWatchFindsTheReplayedMotion) {
   std::map<std::string, int> top1;
   int sets = 0;
   uint64_t last_seq = 0;
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
-  bool replay_done = false;
-  auto done_at = deadline;
-  while (std::chrono::steady_clock::now() < deadline) {
-    std::string_view topic, payload;
-    if (watcher.Receive(&topic, &payload) == MatchSubscriber::Result::kMessage) {
-      MatchSetData set;
-      ASSERT_TRUE(DecodeMatchSet(payload.data(), payload.size(), &set).ok());
-      EXPECT_EQ(topic, "match.e2e");
-      EXPECT_EQ(set.session, "e2e");
-      EXPECT_LE(set.window_first_seq, set.seq);
-      EXPECT_GE(set.seq, last_seq);
-      last_seq = set.seq;
-      ++sets;
-      if (!set.matches.empty()) ++top1[set.matches[0].motion];
-      for (size_t i = 1; i < set.matches.size(); ++i) {
-        EXPECT_LE(set.matches[i - 1].distance, set.matches[i].distance);
-      }
+  WatchUntilReplayDone(&watcher, replay_stats,
+                       [&](std::string_view topic, const MatchSetData& set) {
+    EXPECT_EQ(topic, "match.e2e");
+    EXPECT_EQ(set.session, "e2e");
+    EXPECT_LE(set.window_first_seq, set.seq);
+    EXPECT_GE(set.seq, last_seq);
+    last_seq = set.seq;
+    ++sets;
+    if (!set.matches.empty()) ++top1[set.matches[0].motion];
+    for (size_t i = 1; i < set.matches.size(); ++i) {
+      EXPECT_LE(set.matches[i - 1].distance, set.matches[i].distance);
     }
-    if (!replay_done && replay_stats.files == 1) {
-      replay_done = true;
-      done_at = std::chrono::steady_clock::now() + std::chrono::seconds(1);
-    }
-    if (replay_done && std::chrono::steady_clock::now() > done_at) break;
-  }
+  });
   replay.join();
   ASSERT_TRUE(replay_status.ok()) << replay_status.ToString();
   EXPECT_EQ(replay_stats.frames_sent, static_cast<uint64_t>(kick.num_frames));
@@ -146,12 +167,7 @@ TEST(Service, ReplayServeWatchFindsTheReplayedMotion) {
   EXPECT_GT(stats.latency.count(), 0u);
 
   ASSERT_GT(sets, 0);
-  std::string best;
-  int best_n = 0;
-  for (const auto& kv : top1) {
-    if (kv.second > best_n) best = kv.first, best_n = kv.second;
-  }
-  EXPECT_EQ(best, kFiles[0]) << sets << " match sets";
+  EXPECT_EQ(MostFrequent(top1), kFiles[0]) << sets << " match sets";
 }
 
 TEST(Service, BadInputOnTheWireDoesNotStopOtherSessions) {
@@ -197,12 +213,6 @@ TEST(Service, BadInputOnTheWireDoesNotStopOtherSessions) {
   EXPECT_EQ(s.ingest.drops[static_cast<int>(DropReason::kUnknownTopic)],
             static_cast<uint64_t>(n));
 }
-
-}  // namespace
-}  // namespace kinematch
-
-namespace kinematch {
-namespace {
 
 // Two XSUB/XPUB proxies (frames, matches) on their own context, as a site
 // would run in front of several services; both bound on ephemeral ports.
@@ -287,34 +297,17 @@ TEST(Service, ConnectsThroughXsubXpubProxies) {
   });
 
   std::map<std::string, int> top1;
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
-  auto done_at = deadline;
-  bool replay_done = false;
-  while (std::chrono::steady_clock::now() < deadline) {
-    std::string_view topic, payload;
-    if (watcher.Receive(&topic, &payload) == MatchSubscriber::Result::kMessage) {
-      MatchSetData set;
-      ASSERT_TRUE(DecodeMatchSet(payload.data(), payload.size(), &set).ok());
-      EXPECT_EQ(set.session, "proxied");
-      if (!set.matches.empty()) ++top1[set.matches[0].motion];
-    }
-    if (!replay_done && replay_stats.files == 1) {
-      replay_done = true;
-      done_at = std::chrono::steady_clock::now() + std::chrono::seconds(1);
-    }
-    if (replay_done && std::chrono::steady_clock::now() > done_at) break;
-  }
+  WatchUntilReplayDone(&watcher, replay_stats,
+                       [&](std::string_view, const MatchSetData& set) {
+    EXPECT_EQ(set.session, "proxied");
+    if (!set.matches.empty()) ++top1[set.matches[0].motion];
+  });
   replay.join();
   service.Stop();
   ASSERT_TRUE(replay_status.ok()) << replay_status.ToString();
   EXPECT_GT(service.Snapshot().ingest.frames_accepted, 0u);
   ASSERT_FALSE(top1.empty()) << "no MatchSet came through the proxies";
-  std::string best;
-  int best_n = 0;
-  for (const auto& kv : top1) {
-    if (kv.second > best_n) best = kv.first, best_n = kv.second;
-  }
-  EXPECT_EQ(best, kFiles[0]);
+  EXPECT_EQ(MostFrequent(top1), kFiles[0]);
 }
 
 }  // namespace
