@@ -6,6 +6,8 @@ add_library(kinematch_adapters
   asf_amc_reader.cc
   joint_map.cc
   motion_io.cc
+  crc32c.cc
+  mapped_file.cc
   index_file.cc
 )
 add_library(kinematch::adapters ALIAS kinematch_adapters)

@@ -1,6 +1,6 @@
 #include "adapters/index_file.h"
 
-#include <array>
+#include <algorithm>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
@@ -9,6 +9,8 @@
 #include <unistd.h>
 #include <vector>
 
+#include "adapters/crc32c.h"
+#include "adapters/mapped_file.h"
 #include "core/kmeans_tree.h"
 
 namespace kinematch {
@@ -16,7 +18,9 @@ namespace kinematch {
 namespace {
 
 constexpr char kMagic[8] = {'K', 'M', 'I', 'N', 'D', 'E', 'X', '\0'};
-constexpr size_t kHeaderSize = 32;
+
+static_assert(__BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__,
+              "the index file is little-endian and mapped as is");
 
 // --- writing ---------------------------------------------------------------
 
@@ -62,7 +66,7 @@ class Reader {
   void Fail(const std::string& what) {
     if (!ok()) return;
     std::ostringstream s;
-    s << name_ << ": corrupt index at payload byte " << pos_ << ": " << what;
+    s << name_ << ": corrupt index options at byte " << pos_ << ": " << what;
     error_ = s.str();
   }
 
@@ -132,40 +136,6 @@ class Reader {
   std::string error_;
 };
 
-void WriteArc(Writer* w, const ArcFeature& a) {
-  w->Vec3(a.normal);
-  w->Vec3(a.u);
-  w->Vec3(a.v);
-  w->Vec3(a.center);
-  w->Pod(a.radius);
-  w->Pod(a.sphere_radius);
-  w->Vec3(a.p_start);
-  w->Vec3(a.p_end);
-  w->Pod(a.theta_start);
-  w->Pod(a.theta_end);
-  w->Pod(a.rms_error);
-  w->Vector(a.knot_frames);
-  w->Vector(a.knot_thetas);
-}
-
-ArcFeature ReadArc(Reader* r) {
-  ArcFeature a;
-  a.normal = r->Vec3("arc normal");
-  a.u = r->Vec3("arc u");
-  a.v = r->Vec3("arc v");
-  a.center = r->Vec3("arc centre");
-  a.radius = r->Pod<float>("arc radius");
-  a.sphere_radius = r->Pod<float>("arc sphere radius");
-  a.p_start = r->Vec3("arc p_start");
-  a.p_end = r->Vec3("arc p_end");
-  a.theta_start = r->Pod<float>("arc theta_start");
-  a.theta_end = r->Pod<float>("arc theta_end");
-  a.rms_error = r->Pod<float>("arc rms");
-  a.knot_frames = r->Vector<int>("arc knot frames");
-  a.knot_thetas = r->Vector<float>("arc knot angles", a.knot_frames.size());
-  return a;
-}
-
 void WriteOptions(Writer* w, const DatabaseOptions& o) {
   w->Pod<int32_t>(static_cast<int32_t>(o.normalize.feature_set));
   w->Pod(o.normalize.fps);
@@ -212,213 +182,317 @@ DatabaseOptions ReadOptions(Reader* r) {
   return o;
 }
 
-void WriteMotion(Writer* w, const MotionInfo& info, const AnalyzedMotion& m) {
-  w->String(info.name);
-  w->String(info.label);
-  w->Pod(info.source_fps);
-  w->Pod<int32_t>(info.source_frames);
-  w->Pod(m.seq.fps);
-  w->Pod<int32_t>(m.seq.num_frames);
-  w->Pod(m.seq.body_size);
-  w->Pod(m.seq.source_fps);
-  w->Vector(m.seq.features);
-  w->Pod<uint32_t>(static_cast<uint32_t>(m.intervals.size()));
-  for (const KineticInterval& ki : m.intervals) {
-    w->Pod<int32_t>(ki.start);
-    w->Pod<int32_t>(ki.end);
-    for (const ArcFeature& a : ki.arcs) WriteArc(w, a);
-  }
-  w->Pod<uint32_t>(static_cast<uint32_t>(m.segments.size()));
-  for (const SegmentRange& s : m.segments) {
-    w->Pod<int32_t>(s.start);
-    w->Pod<int32_t>(s.end);
-  }
+
+// One motion in the kMotions section (64 bytes, naturally aligned).
+struct MotionRecord {
+  uint64_t strings_offset;  // name then label in kStrings
+  double source_fps;
+  int64_t frame_begin;
+  uint32_t name_size;
+  uint32_t label_size;
+  int32_t source_frames;
+  int32_t num_frames;
+  int32_t interval_begin;
+  int32_t num_intervals;
+  int32_t segment_begin;
+  int32_t num_segments;
+  float body_size;
+  uint32_t reserved;
+};
+static_assert(sizeof(MotionRecord) == 64, "MotionRecord is 64 bytes on disk");
+static_assert(sizeof(FrameRange) == 8, "FrameRange is two i32 on disk");
+static_assert(sizeof(KMeansTreeNode) == 16, "KMeansTreeNode is four i32 on disk");
+
+template <typename T>
+void PutAt(std::string* out, size_t at, T v) {
+  std::memcpy(&(*out)[at], &v, sizeof(T));
+}
+template <typename T>
+T GetAt(const char* data, size_t at) {
+  T v;
+  std::memcpy(&v, data + at, sizeof(T));
+  return v;
 }
 
-bool ReadMotion(Reader* r, const DatabaseOptions& o, MotionInfo* info,
-                AnalyzedMotion* m) {
-  info->name = r->String("motion name");
-  info->label = r->String("motion label");
-  info->source_fps = r->Pod<double>("source fps");
-  info->source_frames = r->Pod<int32_t>("source frames");
-  m->seq.fps = r->Pod<double>("feature fps");
-  m->seq.num_frames = r->Pod<int32_t>("feature frames");
-  m->seq.body_size = r->Pod<float>("body size");
-  m->seq.source_fps = r->Pod<double>("source fps");
-  m->seq.dims = o.normalize.dims();
-  m->seq.num_tracks = o.normalize.num_joints();
-  if (r->ok() && (m->seq.num_frames < 0 || !(info->source_fps > 0))) {
-    r->Fail("motion '" + info->name + "' has bad frame counts or rate");
-    return false;
-  }
-  m->seq.features = r->Vector<float>(
-      "features", static_cast<uint64_t>(m->seq.num_frames) * m->seq.dims);
-  const size_t arc_min = 23 * sizeof(float) + 2 * sizeof(uint64_t);
-  const uint32_t ni =
-      r->Count("interval count", 8 + arc_min * m->seq.num_tracks);
-  m->intervals.resize(ni);
-  for (uint32_t i = 0; i < ni && r->ok(); ++i) {
-    KineticInterval& ki = m->intervals[i];
-    ki.start = r->Pod<int32_t>("interval start");
-    ki.end = r->Pod<int32_t>("interval end");
-    if (r->ok() && !(0 <= ki.start && ki.start < ki.end &&
-                     ki.end <= m->seq.num_frames)) {
-      r->Fail("interval " + std::to_string(i) + " of '" + info->name +
-              "' is outside its frames");
-    }
-    ki.arcs.resize(m->seq.num_tracks);
-    for (ArcFeature& a : ki.arcs) a = ReadArc(r);
-  }
-  const uint32_t ns = r->Count("segment count", 8);
-  m->segments.resize(ns);
-  for (uint32_t s = 0; s < ns && r->ok(); ++s) {
-    m->segments[s].start = r->Pod<int32_t>("segment start");
-    m->segments[s].end = r->Pod<int32_t>("segment end");
-    if (r->ok() && !(0 <= m->segments[s].start &&
-                     m->segments[s].start < m->segments[s].end &&
-                     m->segments[s].end <= m->seq.num_frames)) {
-      r->Fail("segment " + std::to_string(s) + " of '" + info->name +
-              "' is outside its frames");
-    }
-  }
-  if (!r->ok()) return false;
-  ComputeSummaries(m);
-  return true;
+struct SectionSpec {
+  IndexSection id;
+  uint32_t element_size;
+  const char* name;
+};
+constexpr SectionSpec kSections[] = {
+    {IndexSection::kOptions, 1, "options"},
+    {IndexSection::kMotions, sizeof(MotionRecord), "motions"},
+    {IndexSection::kStrings, 1, "strings"},
+    {IndexSection::kFeatures, 4, "features"},
+    {IndexSection::kIntervals, 8, "intervals"},
+    {IndexSection::kIntervalMeans, 4, "interval means"},
+    {IndexSection::kIntervalSamples, 4, "interval samples"},
+    {IndexSection::kSegments, 8, "segments"},
+    {IndexSection::kSegmentDescriptors, 4, "segment descriptors"},
+    {IndexSection::kTreeNodes, sizeof(KMeansTreeNode), "tree nodes"},
+    {IndexSection::kTreeCentroids, 4, "tree centroids"},
+    {IndexSection::kTreePermutation, 4, "tree permutation"},
+    {IndexSection::kTreePoints, 4, "tree points"},
+};
+constexpr size_t kNumSections = sizeof(kSections) / sizeof(kSections[0]);
+
+template <typename T>
+std::string Bytes(Span<T> v) {
+  return std::string(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(T));
 }
 
 }  // namespace
 
-uint32_t Crc32(const void* data, size_t size) {
-  // Slicing-by-8 (Intel's method): eight table lookups per 8 bytes, the same
-  // values as the bytewise reflected CRC-32 (zlib's crc32). The index is
-  // verified whole on every load, so this runs at load time on every byte.
-  static const auto tables = [] {
-    std::array<std::array<uint32_t, 256>, 8> t{};
-    for (uint32_t i = 0; i < 256; ++i) {
-      uint32_t c = i;
-      for (int k = 0; k < 8; ++k) c = (c & 1) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
-      t[0][i] = c;
-    }
-    for (uint32_t i = 0; i < 256; ++i) {
-      for (int s = 1; s < 8; ++s) {
-        t[s][i] = (t[s - 1][i] >> 8) ^ t[0][t[s - 1][i] & 0xFF];
-      }
-    }
-    return t;
-  }();
-  uint32_t crc = 0xFFFFFFFFu;
-  const auto* p = static_cast<const unsigned char*>(data);
-  while (size >= 8) {
-    uint32_t lo, hi;
-    std::memcpy(&lo, p, 4);
-    std::memcpy(&hi, p + 4, 4);
-    lo ^= crc;  // little-endian hosts (x86-64, aarch64)
-    crc = tables[7][lo & 0xFF] ^ tables[6][(lo >> 8) & 0xFF] ^
-          tables[5][(lo >> 16) & 0xFF] ^ tables[4][lo >> 24] ^
-          tables[3][hi & 0xFF] ^ tables[2][(hi >> 8) & 0xFF] ^
-          tables[1][(hi >> 16) & 0xFF] ^ tables[0][hi >> 24];
-    p += 8;
-    size -= 8;
-  }
-  while (size-- > 0) crc = tables[0][(crc ^ *p++) & 0xFF] ^ (crc >> 8);
-  return crc ^ 0xFFFFFFFFu;
-}
-
 Status SerializeIndex(const Database& db, std::string* out) {
   if (!db.has_index()) return Status::InvalidArgument("database has no index");
-  std::string payload;
-  Writer w(&payload);
-  WriteOptions(&w, db.options());
-  w.Pod<uint32_t>(static_cast<uint32_t>(db.num_motions()));
-  for (int id = 0; id < db.num_motions(); ++id) {
-    WriteMotion(&w, db.info(id), db.motion(id));
+  std::vector<std::string> body(kNumSections);
+  {
+    Writer w(&body[0]);
+    WriteOptions(&w, db.options());
   }
+  std::string& motions = body[1];
+  std::string& strings = body[2];
+  for (int id = 0; id < db.num_motions(); ++id) {
+    const MotionInfo& info = db.info(id);
+    const MotionExtent& e = db.extent(id);
+    MotionRecord r{};
+    r.strings_offset = strings.size();
+    r.source_fps = info.source_fps;
+    r.frame_begin = e.frame_begin;
+    r.name_size = static_cast<uint32_t>(info.name.size());
+    r.label_size = static_cast<uint32_t>(info.label.size());
+    r.source_frames = info.source_frames;
+    r.num_frames = e.num_frames;
+    r.interval_begin = e.interval_begin;
+    r.num_intervals = e.num_intervals;
+    r.segment_begin = e.segment_begin;
+    r.num_segments = e.num_segments;
+    r.body_size = e.body_size;
+    strings += info.name;
+    strings += info.label;
+    motions.append(reinterpret_cast<const char*>(&r), sizeof(r));
+  }
+  const Database::Columns& c = db.columns();
+  body[3] = Bytes(c.features);
+  body[4] = Bytes(c.intervals);
+  body[5] = Bytes(c.interval_means);
+  body[6] = Bytes(c.interval_samples);
+  body[7] = Bytes(c.segments);
+  body[8] = Bytes(c.segment_descriptors);
   const KMeansTree& tree = *db.tree();
-  w.Pod<int32_t>(tree.dim());
-  w.Vector(tree.nodes());
-  w.Vector(tree.centroids());
-  w.Vector(tree.permutation());
-  w.Vector(tree.points());
+  body[9] = Bytes(Span<KMeansTreeNode>(tree.nodes()));
+  body[10] = Bytes(Span<float>(tree.centroids()));
+  body[11] = Bytes(Span<int>(tree.permutation()));
+  body[12] = Bytes(Span<float>(tree.points()));
 
-  out->clear();
-  out->append(kMagic, sizeof(kMagic));
-  Writer h(out);
-  h.Pod<uint32_t>(kIndexFormatVersion);
-  h.Pod<uint32_t>(0);
-  h.Pod<uint64_t>(payload.size());
-  h.Pod<uint32_t>(Crc32(payload.data(), payload.size()));
-  h.Pod<uint32_t>(0);
-  out->append(payload);
+  auto align = [](size_t n) {
+    return (n + kIndexSectionAlignment - 1) / kIndexSectionAlignment * kIndexSectionAlignment;
+  };
+  const size_t table = kIndexHeaderSize;
+  size_t at = align(table + kNumSections * kIndexSectionEntrySize);
+  std::vector<size_t> offsets(kNumSections);
+  for (size_t k = 0; k < kNumSections; ++k) {
+    offsets[k] = at;
+    at = align(at + body[k].size());
+  }
+  out->assign(at, '\0');
+  std::memcpy(&(*out)[0], kMagic, sizeof(kMagic));
+  PutAt<uint32_t>(out, 8, kIndexFormatVersion);
+  PutAt<uint32_t>(out, 12, 0);
+  PutAt<uint64_t>(out, 16, out->size());
+  PutAt<uint32_t>(out, 24, static_cast<uint32_t>(kNumSections));
+  PutAt<uint64_t>(out, 32, table);
+  for (size_t k = 0; k < kNumSections; ++k) {
+    const size_t e = table + k * kIndexSectionEntrySize;
+    PutAt<uint32_t>(out, e, static_cast<uint32_t>(kSections[k].id));
+    PutAt<uint32_t>(out, e + 4, kSections[k].element_size);
+    PutAt<uint64_t>(out, e + 8, offsets[k]);
+    PutAt<uint64_t>(out, e + 16, body[k].size());
+    PutAt<uint32_t>(out, e + 24, Crc32c(body[k].data(), body[k].size()));
+    if (!body[k].empty()) std::memcpy(&(*out)[offsets[k]], body[k].data(), body[k].size());
+  }
+  PutAt<uint32_t>(out, 28, Crc32c(out->data() + table, kNumSections * kIndexSectionEntrySize));
+  PutAt<uint32_t>(out, 60, Crc32c(out->data(), 60));
   return Status::Ok();
 }
 
-StatusOr<std::unique_ptr<Database>> ParseIndex(const std::string& bytes,
-                                               const std::string& name) {
-  if (bytes.size() < sizeof(kMagic) ||
-      std::memcmp(bytes.data(), kMagic, sizeof(kMagic)) != 0) {
+StatusOr<std::vector<IndexSectionEntry>> ReadIndexSections(const char* data,
+                                                           size_t size,
+                                                           const std::string& name) {
+  if (size < sizeof(kMagic) || std::memcmp(data, kMagic, sizeof(kMagic)) != 0) {
     return Status::Corruption(name + ": not a kinematch index (bad magic)");
   }
-  if (bytes.size() < kHeaderSize) {
-    return Status::Corruption(name + ": index header truncated (" +
-                              std::to_string(bytes.size()) + " of " +
-                              std::to_string(kHeaderSize) + " bytes)");
+  if (size < 12) {
+    return Status::Corruption(name + ": index header truncated (" + std::to_string(size) +
+                              " of " + std::to_string(kIndexHeaderSize) + " bytes)");
   }
-  uint32_t version, flags, crc;
-  uint64_t size;
-  std::memcpy(&version, bytes.data() + 8, 4);
-  std::memcpy(&flags, bytes.data() + 12, 4);
-  std::memcpy(&size, bytes.data() + 16, 8);
-  std::memcpy(&crc, bytes.data() + 24, 4);
+  const uint32_t version = GetAt<uint32_t>(data, 8);
   if (version != kIndexFormatVersion) {
-    return Status::NotSupported(name + ": index format version " +
-                                std::to_string(version) + ", this build reads " +
-                                std::to_string(kIndexFormatVersion) +
+    return Status::NotSupported(name + ": index format version " + std::to_string(version) +
+                                ", this build reads " + std::to_string(kIndexFormatVersion) +
                                 " (rebuild the index)");
   }
-  if (size != bytes.size() - kHeaderSize) {
-    return Status::Corruption(
-        name + ": index payload is " + std::to_string(bytes.size() - kHeaderSize) +
-        " bytes, header says " + std::to_string(size) + " (truncated?)");
+  if (size < kIndexHeaderSize) {
+    return Status::Corruption(name + ": index header truncated (" + std::to_string(size) +
+                              " of " + std::to_string(kIndexHeaderSize) + " bytes)");
   }
-  const char* payload = bytes.data() + kHeaderSize;
-  if (Crc32(payload, size) != crc) {
-    return Status::Corruption(name + ": index checksum mismatch");
+  if (GetAt<uint32_t>(data, 60) != Crc32c(data, 60)) {
+    return Status::Corruption(name + ": index header checksum mismatch");
   }
-  Reader r(payload, size, name);
+  const uint64_t file_size = GetAt<uint64_t>(data, 16);
+  if (file_size != size) {
+    return Status::Corruption(name + ": index is " + std::to_string(size) +
+                              " bytes, header says " + std::to_string(file_size) +
+                              (size < file_size ? " (truncated)" : " (trailing bytes)"));
+  }
+  const uint32_t count = GetAt<uint32_t>(data, 24);
+  const uint64_t table = GetAt<uint64_t>(data, 32);
+  if (table != kIndexHeaderSize || count > (size - table) / kIndexSectionEntrySize) {
+    return Status::Corruption(name + ": section table (" + std::to_string(count) +
+                              " entries at byte " + std::to_string(table) +
+                              ") is outside the file");
+  }
+  if (GetAt<uint32_t>(data, 28) != Crc32c(data + table, count * kIndexSectionEntrySize)) {
+    return Status::Corruption(name + ": index section table checksum mismatch");
+  }
+  std::vector<IndexSectionEntry> out(count);
+  const uint64_t data_begin = table + static_cast<uint64_t>(count) * kIndexSectionEntrySize;
+  for (uint32_t k = 0; k < count; ++k) {
+    const char* e = data + table + k * kIndexSectionEntrySize;
+    IndexSectionEntry& s = out[k];
+    s.id = GetAt<uint32_t>(e, 0);
+    s.element_size = GetAt<uint32_t>(e, 4);
+    s.offset = GetAt<uint64_t>(e, 8);
+    s.size = GetAt<uint64_t>(e, 16);
+    s.crc = GetAt<uint32_t>(e, 24);
+    if (s.offset % kIndexSectionAlignment != 0 || s.offset < data_begin ||
+        s.offset > size || s.size > size - s.offset || s.element_size == 0 ||
+        s.size % s.element_size != 0) {
+      return Status::Corruption(name + ": section " + std::to_string(s.id) + " (" +
+                                std::to_string(s.size) + " bytes at " +
+                                std::to_string(s.offset) +
+                                ") is misaligned, outside the file or not whole elements");
+    }
+  }
+  // No two sections may share bytes.
+  std::vector<IndexSectionEntry> sorted = out;
+  std::sort(sorted.begin(), sorted.end(),
+            [](const IndexSectionEntry& a, const IndexSectionEntry& b) { return a.offset < b.offset; });
+  for (size_t k = 1; k < sorted.size(); ++k) {
+    if (sorted[k].offset < sorted[k - 1].offset + sorted[k - 1].size) {
+      return Status::Corruption(name + ": sections " + std::to_string(sorted[k - 1].id) +
+                                " and " + std::to_string(sorted[k].id) + " overlap");
+    }
+  }
+  return out;
+}
+
+namespace {
+
+StatusOr<std::unique_ptr<Database>> ParseMapped(const char* data, size_t size,
+                                                std::shared_ptr<const void> owner,
+                                                const std::string& name) {
+  StatusOr<std::vector<IndexSectionEntry>> table = ReadIndexSections(data, size, name);
+  if (!table.ok()) return table.status();
+  if ((reinterpret_cast<uintptr_t>(data) & 7) != 0) {
+    return Status::InvalidArgument(name + ": index bytes are not 8-byte aligned in memory");
+  }
+  // Find each known section once, check its element size and checksum.
+  std::vector<const IndexSectionEntry*> found(kNumSections, nullptr);
+  for (const IndexSectionEntry& e : *table) {
+    for (size_t k = 0; k < kNumSections; ++k) {
+      if (e.id != static_cast<uint32_t>(kSections[k].id)) continue;
+      if (found[k] != nullptr) {
+        return Status::Corruption(name + ": section '" + kSections[k].name + "' appears twice");
+      }
+      if (e.element_size != kSections[k].element_size) {
+        return Status::Corruption(name + ": section '" + kSections[k].name + "' has " +
+                                  std::to_string(e.element_size) + "-byte elements, expected " +
+                                  std::to_string(kSections[k].element_size));
+      }
+      found[k] = &e;
+    }
+    if (Crc32c(data + e.offset, e.size) != e.crc) {
+      return Status::Corruption(name + ": checksum mismatch in section " + std::to_string(e.id) +
+                                " (bytes " + std::to_string(e.offset) + "-" +
+                                std::to_string(e.offset + e.size) + ")");
+    }
+  }
+  for (size_t k = 0; k < kNumSections; ++k) {
+    if (found[k] == nullptr) {
+      return Status::Corruption(name + ": section '" + kSections[k].name + "' is missing");
+    }
+  }
+  auto span_of = [&](size_t k, auto tag) {
+    using T = decltype(tag);
+    return Span<T>(reinterpret_cast<const T*>(data + found[k]->offset),
+                   found[k]->size / sizeof(T));
+  };
+
+  Reader r(data + found[0]->offset, found[0]->size, name);
   const DatabaseOptions options = ReadOptions(&r);
   if (!r.ok()) return Status::Corruption(r.error());
-  auto db = std::make_unique<Database>(options);
-  const uint32_t n = r.Count("motion count", 40);
-  for (uint32_t i = 0; i < n && r.ok(); ++i) {
-    MotionInfo info;
-    AnalyzedMotion m;
-    if (!ReadMotion(&r, options, &info, &m)) break;
-    db->Add(std::move(info), std::move(m));
+  if (!r.AtEnd()) return Status::Corruption(name + ": trailing bytes in the options section");
+
+  const Span<MotionRecord> records = span_of(1, MotionRecord{});
+  const Span<char> strings = span_of(2, char{});
+  std::vector<MotionInfo> infos(records.size());
+  std::vector<MotionExtent> extents(records.size());
+  for (size_t id = 0; id < records.size(); ++id) {
+    const MotionRecord& m = records[id];
+    if (m.strings_offset > strings.size() ||
+        static_cast<uint64_t>(m.name_size) + m.label_size > strings.size() - m.strings_offset) {
+      return Status::Corruption(name + ": motion " + std::to_string(id) +
+                                " has a name outside the strings section");
+    }
+    infos[id].name.assign(strings.data() + m.strings_offset, m.name_size);
+    infos[id].label.assign(strings.data() + m.strings_offset + m.name_size, m.label_size);
+    infos[id].source_fps = m.source_fps;
+    infos[id].source_frames = m.source_frames;
+    MotionExtent& e = extents[id];
+    e.frame_begin = m.frame_begin;
+    e.num_frames = m.num_frames;
+    e.interval_begin = m.interval_begin;
+    e.num_intervals = m.num_intervals;
+    e.segment_begin = m.segment_begin;
+    e.num_segments = m.num_segments;
+    e.body_size = m.body_size;
   }
-  const int32_t dims = r.Pod<int32_t>("tree dims");
-  auto nodes = r.Vector<KMeansTreeNode>("tree nodes");
-  auto centroids = r.Vector<float>("tree centroids");
-  auto permutation = r.Vector<int>("tree permutation");
-  auto points = r.Vector<float>("tree points");
-  if (!r.ok()) return Status::Corruption(r.error());
-  if (!r.AtEnd()) return Status::Corruption(name + ": trailing bytes in index");
-  if (dims != options.normalize.dims()) {
-    return Status::Corruption(name + ": tree dimension " + std::to_string(dims) +
-                              " does not match the features' " +
-                              std::to_string(options.normalize.dims()));
-  }
+  Database::Columns c;
+  c.features = span_of(3, float{});
+  c.intervals = span_of(4, FrameRange{});
+  c.interval_means = span_of(5, float{});
+  c.interval_samples = span_of(6, float{});
+  c.segments = span_of(7, FrameRange{});
+  c.segment_descriptors = span_of(8, float{});
+  StatusOr<std::unique_ptr<Database>> db = Database::FromColumns(
+      options, std::move(infos), std::move(extents), c, std::move(owner));
+  if (!db.ok()) return db.status().WithPrefix(name);
+
+  auto copy = [](auto span) {
+    return std::vector<typename std::decay_t<decltype(*span.data())>>(span.begin(), span.end());
+  };
   auto tree = std::make_unique<KMeansTree>();
-  Status s = tree->FromArrays(dims, std::move(nodes), std::move(centroids),
-                              std::move(permutation), std::move(points));
+  Status s = tree->FromArrays(options.normalize.dims(), copy(span_of(9, KMeansTreeNode{})),
+                              copy(span_of(10, float{})), copy(span_of(11, int{})),
+                              copy(span_of(12, float{})));
   if (!s.ok()) return s.WithPrefix(name);
-  if (tree->num_points() != db->total_units()) {
-    return Status::Corruption(name + ": tree holds " +
-                              std::to_string(tree->num_points()) +
-                              " units, the motions " +
-                              std::to_string(db->total_units()));
+  if (tree->num_points() != (*db)->total_units()) {
+    return Status::Corruption(name + ": tree holds " + std::to_string(tree->num_points()) +
+                              " units, the motions " + std::to_string((*db)->total_units()));
   }
-  db->SetTree(std::move(tree));
+  (*db)->SetTree(std::move(tree));
   return db;
+}
+
+}  // namespace
+
+StatusOr<std::unique_ptr<Database>> ParseIndex(const std::string& bytes,
+                                               const std::string& name) {
+  auto copy = std::make_shared<const std::string>(bytes);
+  const char* data = copy->data();
+  const size_t size = copy->size();
+  return ParseMapped(data, size, std::move(copy), name);
 }
 
 Status SaveIndex(const Database& db, const std::string& path) {
@@ -444,20 +518,16 @@ Status SaveIndex(const Database& db, const std::string& path) {
 }
 
 StatusOr<std::unique_ptr<Database>> LoadIndex(const std::string& path) {
-  std::FILE* f = std::fopen(path.c_str(), "rb");
-  if (f == nullptr) return Status::NotFound(path + ": cannot open index");
-  std::string bytes;
-  if (std::fseek(f, 0, SEEK_END) == 0) {
-    const long size = std::ftell(f);
-    if (size > 0) bytes.resize(static_cast<size_t>(size));
-    std::rewind(f);
+  StatusOr<std::shared_ptr<MappedFile>> file = MappedFile::Open(path);
+  if (!file.ok()) {
+    if (file.status().code() == Status::Code::kNotFound) {
+      return Status::NotFound(path + ": cannot open index");
+    }
+    return file.status();
   }
-  const size_t got = bytes.empty() ? 0 : std::fread(bytes.data(), 1, bytes.size(), f);
-  const bool failed = std::ferror(f) != 0;
-  std::fclose(f);
-  if (failed) return Status::IoError(path + ": read failed");
-  bytes.resize(got);
-  return ParseIndex(bytes, path);
+  const char* data = (*file)->data();
+  const size_t size = (*file)->size();
+  return ParseMapped(data, size, std::move(*file), path);
 }
 
 }  // namespace kinematch

@@ -1,20 +1,29 @@
 // adapters/index_file.h: the kinematch index file (a built Database on disk).
 //
-// Layout (little-endian), documented for other readers in docs/index_format.md:
+// Format 4 is columnar and loads without parsing: the file is mapped into
+// memory and the Database's columns (features, intervals, their means and
+// sampled arcs, segments, descriptors) point straight into the mapping.
+// Layout (little-endian; docs/index_format.md has the full table):
 //   offset 0   8 bytes  magic "KMINDEX\0"
 //          8   u32      format version (kIndexFormatVersion)
 //         12   u32      flags (0)
-//         16   u64      payload size in bytes
-//         24   u32      CRC-32 (IEEE) of the payload
-//         28   u32      reserved (0)
-//         32   payload: options, then each motion (name, label, rates,
-//              features, intervals with their arcs, segments), then the
-//              k-means tree arrays.
-// Every count read from the payload is checked against the bytes left before
-// anything is allocated, so a corrupt or foreign file gives a clear error
-// (never a crash or a huge allocation). Files are written to a temporary
-// name beside the target and renamed into place, so a reader never sees a
-// half-written index.
+//         16   u64      file size in bytes
+//         24   u32      number of sections
+//         28   u32      CRC-32C of the section table
+//         32   u64      offset of the section table (64)
+//         40   20 bytes reserved (0)
+//         60   u32      CRC-32C of bytes [0, 60)
+//         64   section table: one 32-byte entry per section
+//              {u32 id, u32 element size, u64 offset, u64 bytes, u32 CRC-32C,
+//              u32 reserved}, then the sections, each at a multiple of 64.
+// Load checks the header, the table, every section's CRC-32C (all bytes,
+// hardware CRC: ~10 ms for the 477 k-frame index), the sizes against the
+// options, and every frame range and tree link against what it indexes
+// (Database::FromColumns, KMeansTree::FromArrays), so a damaged or foreign
+// file gives a clear error (never a crash or a huge allocation). Files are
+// written to a temporary name beside the target and renamed into place, so
+// a reader never sees a half-written index; a mapped index stays valid
+// while it is replaced (rename keeps the old inode).
 //
 // Thread safety: the functions are reentrant; concurrent writers to the same
 // path race on the final rename (the last one wins, both files are whole).
@@ -25,27 +34,60 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "core/database.h"
 #include "core/status.h"
 
 namespace kinematch {
 
-constexpr uint32_t kIndexFormatVersion = 3;
+constexpr uint32_t kIndexFormatVersion = 4;
+constexpr size_t kIndexHeaderSize = 64;
+constexpr size_t kIndexSectionEntrySize = 32;
+constexpr size_t kIndexSectionAlignment = 64;
+
+// Section ids (the order they are written in).
+enum class IndexSection : uint32_t {
+  kOptions = 1,            // DatabaseOptions, packed fields (bytes)
+  kMotions = 2,            // one 64-byte record per motion
+  kStrings = 3,            // names and labels (bytes)
+  kFeatures = 4,           // f32, frames x dims
+  kIntervals = 5,          // i32 pairs (start, end), frames local to the motion
+  kIntervalMeans = 6,      // f32, intervals x dims
+  kIntervalSamples = 7,    // f32, intervals x tracks x kArcSamples x 3
+  kSegments = 8,           // i32 pairs
+  kSegmentDescriptors = 9, // f32, segments x dims
+  kTreeNodes = 10,         // i32 x 4 per node (KMeansTreeNode)
+  kTreeCentroids = 11,     // f32, nodes x dims
+  kTreePermutation = 12,   // i32, units
+  kTreePoints = 13,        // f32, units x dims
+};
+
+struct IndexSectionEntry {
+  uint32_t id = 0;
+  uint32_t element_size = 0;
+  uint64_t offset = 0;
+  uint64_t size = 0;  // bytes
+  uint32_t crc = 0;   // CRC-32C of the section's bytes
+};
 
 // REQUIRES: db.has_index().
 Status SaveIndex(const Database& db, const std::string& path);
 
-// Loads an index written by SaveIndex.
+// Maps and loads an index written by SaveIndex.
 StatusOr<std::unique_ptr<Database>> LoadIndex(const std::string& path);
 
-// In-memory forms (tests feed damaged bytes through these).
+// In-memory forms (tests feed damaged bytes through these; ParseIndex keeps
+// its own copy of the bytes for the database's columns).
 Status SerializeIndex(const Database& db, std::string* out);
 StatusOr<std::unique_ptr<Database>> ParseIndex(const std::string& bytes,
                                                const std::string& name);
 
-// CRC-32 (IEEE 802.3, reflected, as zlib's crc32).
-uint32_t Crc32(const void* data, size_t size);
+// The section table of index bytes after checking the header and the
+// table's own CRC (not the sections'); for tests and `kinematch info`.
+StatusOr<std::vector<IndexSectionEntry>> ReadIndexSections(const char* data,
+                                                           size_t size,
+                                                           const std::string& name);
 
 }  // namespace kinematch
 

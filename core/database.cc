@@ -1,6 +1,7 @@
 #include "core/database.h"
 
 #include <algorithm>
+#include <cassert>
 #include <cmath>
 #include <limits>
 #include <unordered_map>
@@ -113,6 +114,10 @@ void FeatureCentroid(const float* x, int num_joints, float* out) {
 
 void ComputeSummaries(AnalyzedMotion* m) {
   const int d = m->seq.dims;
+  m->interval_ranges.resize(m->intervals.size());
+  for (size_t i = 0; i < m->intervals.size(); ++i) {
+    m->interval_ranges[i] = FrameRange{m->intervals[i].start, m->intervals[i].end};
+  }
   m->interval_means.assign(m->intervals.size() * d, 0.0f);
   for (size_t i = 0; i < m->intervals.size(); ++i) {
     MeanOfRange(m->seq.features.data(), d, m->intervals[i].start,
@@ -153,36 +158,221 @@ AnalyzedMotion AnalyzeMotion(const BodyMotion& motion,
   for (const GaussianSegment& g :
        SegmentGaussian(centroid.data(), n, 3, EffectiveSegmenterOptions(options),
                        nullptr)) {
-    out.segments.push_back(SegmentRange{g.start, g.end});
+    out.segments.push_back(FrameRange{g.start, g.end});
   }
   ComputeSummaries(&out);
   return out;
 }
 
-Database::Database(const DatabaseOptions& options) : options_(options) {}
+MotionView ViewOf(const AnalyzedMotion& m) {
+  MotionView v;
+  v.num_frames = m.seq.num_frames;
+  v.dims = m.seq.dims;
+  v.num_tracks = m.seq.num_tracks;
+  v.fps = m.seq.fps;
+  v.body_size = m.seq.body_size;
+  v.features = Span<float>(m.seq.features.data(),
+                           static_cast<size_t>(m.seq.num_frames) * m.seq.dims);
+  assert(m.interval_ranges.size() == m.intervals.size());
+  v.intervals = m.interval_ranges;
+  v.interval_means = m.interval_means;
+  v.interval_samples = m.interval_samples;
+  v.segments = m.segments;
+  v.segment_descriptors = m.segment_descriptors;
+  return v;
+}
+
+struct Database::OwnedColumns {
+  std::vector<float> features;
+  std::vector<FrameRange> intervals;
+  std::vector<float> interval_means;
+  std::vector<float> interval_samples;
+  std::vector<FrameRange> segments;
+  std::vector<float> segment_descriptors;
+};
+
+Database::Database(const DatabaseOptions& options)
+    : options_(options), owned_(std::make_unique<OwnedColumns>()) {}
 Database::~Database() = default;
 Database::Database(Database&&) noexcept = default;
 Database& Database::operator=(Database&&) noexcept = default;
 
-int Database::Add(MotionInfo info, AnalyzedMotion motion) {
-  infos_.push_back(std::move(info));
-  motions_.push_back(std::move(motion));
-  tree_.reset();
-  const int id = static_cast<int>(motions_.size()) - 1;
-  const int units = options_.index_unit == DatabaseOptions::IndexUnit::kSegments
-                        ? static_cast<int>(motions_[id].segments.size())
-                        : motions_[id].num_intervals();
-  for (int u = 0; u < units; ++u) {
-    unit_owner_.push_back(id);
-    unit_local_.push_back(u);
-  }
-  return id;
+namespace {
+template <typename T>
+void Append(std::vector<T>* to, Span<T> from) {
+  to->insert(to->end(), from.begin(), from.end());
+}
+}  // namespace
+
+void Database::BindOwnedColumns() {
+  columns_.features = owned_->features;
+  columns_.intervals = owned_->intervals;
+  columns_.interval_means = owned_->interval_means;
+  columns_.interval_samples = owned_->interval_samples;
+  columns_.segments = owned_->segments;
+  columns_.segment_descriptors = owned_->segment_descriptors;
 }
 
-int Database::total_segments() const {
-  int n = 0;
-  for (const AnalyzedMotion& m : motions_) n += static_cast<int>(m.segments.size());
-  return n;
+void Database::OwnColumns() {
+  if (owned_ != nullptr) return;
+  owned_ = std::make_unique<OwnedColumns>();
+  Append(&owned_->features, columns_.features);
+  Append(&owned_->intervals, columns_.intervals);
+  Append(&owned_->interval_means, columns_.interval_means);
+  Append(&owned_->interval_samples, columns_.interval_samples);
+  Append(&owned_->segments, columns_.segments);
+  Append(&owned_->segment_descriptors, columns_.segment_descriptors);
+  BindOwnedColumns();
+  borrowed_owner_.reset();
+}
+
+void Database::AddUnits(int id) {
+  const MotionExtent& e = extents_[id];
+  const int units = options_.index_unit == DatabaseOptions::IndexUnit::kSegments
+                        ? e.num_segments
+                        : e.num_intervals;
+  unit_owner_.insert(unit_owner_.end(), units, id);
+}
+
+int Database::Add(MotionInfo info, const MotionView& view) {
+  // The view may point into this database's own columns (re-adding one of
+  // its motions, borrowed or owned): copy its rows out before the columns
+  // are copied or grow, and keep borrowed storage alive until then.
+  const std::shared_ptr<const void> keep = borrowed_owner_;
+  OwnedColumns rows;
+  Append(&rows.features, view.features);
+  Append(&rows.intervals, view.intervals);
+  Append(&rows.interval_means, view.interval_means);
+  Append(&rows.interval_samples, view.interval_samples);
+  Append(&rows.segments, view.segments);
+  Append(&rows.segment_descriptors, view.segment_descriptors);
+  OwnColumns();
+  assert(view.dims == options_.normalize.dims() &&
+         view.num_tracks == options_.normalize.num_joints());
+  MotionExtent e;
+  e.frame_begin = total_frames();
+  e.num_frames = view.num_frames;
+  e.interval_begin = static_cast<int32_t>(owned_->intervals.size());
+  e.num_intervals = view.num_intervals();
+  e.segment_begin = static_cast<int32_t>(owned_->segments.size());
+  e.num_segments = view.num_segments();
+  e.body_size = view.body_size;
+  auto move_in = [](auto* to, auto& from) { to->insert(to->end(), from.begin(), from.end()); };
+  move_in(&owned_->features, rows.features);
+  move_in(&owned_->intervals, rows.intervals);
+  move_in(&owned_->interval_means, rows.interval_means);
+  move_in(&owned_->interval_samples, rows.interval_samples);
+  move_in(&owned_->segments, rows.segments);
+  move_in(&owned_->segment_descriptors, rows.segment_descriptors);
+  BindOwnedColumns();
+  infos_.push_back(std::move(info));
+  extents_.push_back(e);
+  tree_.reset();
+  AddUnits(num_motions() - 1);
+  return num_motions() - 1;
+}
+
+StatusOr<std::unique_ptr<Database>> Database::FromColumns(
+    const DatabaseOptions& options, std::vector<MotionInfo> infos,
+    std::vector<MotionExtent> extents, const Columns& c,
+    std::shared_ptr<const void> owner) {
+  std::string error;
+  if (!options.IsValid(&error)) return Status::Corruption("options: " + error);
+  if (infos.size() != extents.size()) {
+    return Status::Corruption(std::to_string(infos.size()) + " motion names for " +
+                              std::to_string(extents.size()) + " motions");
+  }
+  const size_t d = options.normalize.dims();
+  const size_t sample_floats =
+      static_cast<size_t>(options.normalize.num_joints()) * kArcSamples * 3;
+  int64_t frames = 0, intervals = 0, segments = 0;
+  for (size_t id = 0; id < extents.size(); ++id) {
+    const MotionExtent& e = extents[id];
+    auto bad = [&](const std::string& what) {
+      return Status::Corruption("motion " + std::to_string(id) + " ('" +
+                                infos[id].name + "'): " + what);
+    };
+    if (e.frame_begin != frames || e.interval_begin != intervals ||
+        e.segment_begin != segments) {
+      return bad("rows do not follow the previous motion's");
+    }
+    if (e.num_frames < 0 || e.num_intervals < 0 || e.num_segments < 0) {
+      return bad("negative count");
+    }
+    if (!(infos[id].source_fps > 0) || infos[id].source_frames < 0) {
+      return bad("bad source frame count or rate");
+    }
+    frames += e.num_frames;
+    intervals += e.num_intervals;
+    segments += e.num_segments;
+    if (static_cast<uint64_t>(frames) * d > c.features.size() ||
+        static_cast<uint64_t>(intervals) > c.intervals.size() ||
+        static_cast<uint64_t>(segments) > c.segments.size()) {
+      return bad("rows past the end of the stored columns");
+    }
+    int last_end = 0;
+    for (int i = 0; i < e.num_intervals; ++i) {
+      const FrameRange& r = c.intervals[e.interval_begin + i];
+      if (!(last_end <= r.start && r.start < r.end && r.end <= e.num_frames)) {
+        return bad("interval " + std::to_string(i) + " [" + std::to_string(r.start) +
+                   ", " + std::to_string(r.end) +
+                   ") is outside its frames or out of order");
+      }
+      last_end = r.end;
+    }
+    for (int s = 0; s < e.num_segments; ++s) {
+      const FrameRange& r = c.segments[e.segment_begin + s];
+      if (!(0 <= r.start && r.start < r.end && r.end <= e.num_frames)) {
+        return bad("segment " + std::to_string(s) + " is outside its frames");
+      }
+    }
+  }
+  auto size_is = [](const char* what, size_t got, uint64_t want) -> Status {
+    if (got == want) return Status::Ok();
+    return Status::Corruption(std::string(what) + " column holds " + std::to_string(got) +
+                              " values, the motions need " + std::to_string(want));
+  };
+  for (const Status& s :
+       {size_is("feature", c.features.size(), static_cast<uint64_t>(frames) * d),
+        size_is("interval", c.intervals.size(), intervals),
+        size_is("interval mean", c.interval_means.size(), static_cast<uint64_t>(intervals) * d),
+        size_is("interval sample", c.interval_samples.size(),
+                static_cast<uint64_t>(intervals) * sample_floats),
+        size_is("segment", c.segments.size(), segments),
+        size_is("segment descriptor", c.segment_descriptors.size(),
+                static_cast<uint64_t>(segments) * d)}) {
+    if (!s.ok()) return s;
+  }
+  auto db = std::make_unique<Database>(options);
+  db->owned_.reset();
+  db->borrowed_owner_ = std::move(owner);
+  db->columns_ = c;
+  db->infos_ = std::move(infos);
+  db->extents_ = std::move(extents);
+  for (int id = 0; id < db->num_motions(); ++id) db->AddUnits(id);
+  return db;
+}
+
+MotionView Database::motion(int id) const {
+  const MotionExtent& e = extents_[id];
+  const size_t d = options_.normalize.dims();
+  MotionView v;
+  v.num_frames = e.num_frames;
+  v.dims = static_cast<int>(d);
+  v.num_tracks = options_.normalize.num_joints();
+  v.fps = options_.normalize.fps;
+  v.body_size = e.body_size;
+  v.features = columns_.features.subspan(e.frame_begin * d, e.num_frames * d);
+  v.intervals = columns_.intervals.subspan(e.interval_begin, e.num_intervals);
+  v.interval_means =
+      columns_.interval_means.subspan(e.interval_begin * d, e.num_intervals * d);
+  const size_t sf = static_cast<size_t>(v.num_tracks) * kArcSamples * 3;
+  v.interval_samples =
+      columns_.interval_samples.subspan(e.interval_begin * sf, e.num_intervals * sf);
+  v.segments = columns_.segments.subspan(e.segment_begin, e.num_segments);
+  v.segment_descriptors = columns_.segment_descriptors.subspan(
+      e.segment_begin * d, e.num_segments * d);
+  return v;
 }
 
 namespace {
@@ -190,33 +380,29 @@ bool BySegments(const DatabaseOptions& o) {
   return o.index_unit == DatabaseOptions::IndexUnit::kSegments;
 }
 // Descriptor of unit u of a motion, and its frame range.
-const float* UnitDescriptor(const AnalyzedMotion& m, bool segments, int u) {
-  const size_t d = m.seq.dims;
+const float* UnitDescriptor(const MotionView& m, bool segments, int u) {
+  const size_t d = m.dims;
   return segments ? m.segment_descriptors.data() + u * d
                   : m.interval_means.data() + u * d;
 }
-SegmentRange UnitRange(const AnalyzedMotion& m, bool segments, int u) {
-  if (segments) return m.segments[u];
-  return SegmentRange{m.intervals[u].start, m.intervals[u].end};
+FrameRange UnitRange(const MotionView& m, bool segments, int u) {
+  return segments ? m.segments[u] : m.intervals[u];
 }
 }  // namespace
 
 int64_t Database::total_frames() const {
-  int64_t n = 0;
-  for (const AnalyzedMotion& m : motions_) n += m.seq.num_frames;
-  return n;
+  return static_cast<int64_t>(columns_.features.size()) /
+         std::max(1, options_.normalize.dims());
 }
 
 Status Database::BuildIndex() {
   const int d = options_.normalize.dims();
   const int n = total_units();
   if (n == 0) return Status::InvalidArgument("nothing to index (no segments)");
-  const bool segments = BySegments(options_);
-  std::vector<float> points(static_cast<size_t>(n) * d);
-  for (int g = 0; g < n; ++g) {
-    std::copy_n(UnitDescriptor(motions_[unit_owner_[g]], segments, unit_local_[g]),
-                d, points.data() + static_cast<size_t>(g) * d);
-  }
+  // Unit g is row g of the segment (or interval) columns.
+  const Span<float> points =
+      BySegments(options_) ? columns_.segment_descriptors : columns_.interval_means;
+  assert(points.size() == static_cast<size_t>(n) * d);
   KMeansTreeOptions to;
   to.branching = options_.tree_branching;
   to.leaf_size = options_.tree_leaf_size;
@@ -232,26 +418,41 @@ void Database::SetTree(std::unique_ptr<KMeansTree> tree) {
 }
 
 int Database::ToSourceFrame(int motion, double feature_frame) const {
-  const AnalyzedMotion& m = motions_[motion];
   const MotionInfo& info = infos_[motion];
-  const double src = feature_frame * info.source_fps / m.seq.fps;
+  const double src = feature_frame * info.source_fps / options_.normalize.fps;
   int f = static_cast<int>(std::lround(src));
   return std::clamp(f, 0, std::max(0, info.source_frames));
 }
 
-std::vector<Hit> Database::Search(const AnalyzedMotion& query,
+std::vector<Hit> Database::Search(const MotionView& query,
                                   const SearchOptions& options,
                                   SearchStats* stats) const {
   SearchStats local;
   if (stats == nullptr) stats = &local;
-  if (query.seq.num_frames == 0) return {};
+  if (query.num_frames == 0) return {};
   if (options.method == SearchMethod::kExhaustive) {
     return SearchExhaustive(query, options, stats);
   }
   return SearchTwoLevel(query, options, stats);
 }
 
+IntervalView IntervalsOf(const MotionView& m, int a, int b) {
+  const size_t stride = static_cast<size_t>(m.num_tracks) * kArcSamples * 3;
+  IntervalView v;
+  v.means = m.interval_means.data() + static_cast<size_t>(a) * m.dims;
+  v.intervals = m.intervals.data() + a;
+  v.count = b - a;
+  v.dims = m.dims;
+  v.tracks = m.num_tracks;
+  v.frames = m.features.data();
+  v.samples = m.interval_samples.empty()
+                  ? nullptr
+                  : m.interval_samples.data() + static_cast<size_t>(a) * stride;
+  return v;
+}
+
 namespace {
+
 void KeepTop(std::vector<Hit>* hits, int k) {
   std::sort(hits->begin(), hits->end(), [](const Hit& a, const Hit& b) {
     if (a.distance != b.distance) return a.distance < b.distance;
@@ -261,7 +462,7 @@ void KeepTop(std::vector<Hit>* hits, int k) {
 }
 }  // namespace
 
-std::vector<Hit> Database::SearchExhaustive(const AnalyzedMotion& query,
+std::vector<Hit> Database::SearchExhaustive(const MotionView& query,
                                             const SearchOptions& options,
                                             SearchStats* stats) const {
   // Subsequence DTW of the query's frames over every frame of every motion,
@@ -270,17 +471,17 @@ std::vector<Hit> Database::SearchExhaustive(const AnalyzedMotion& query,
   dtw.warp_penalty = options.warp_penalty;
   DtwScratch scratch;
   DtwStats dstats;
-  const SeqView q{query.seq.features.data(), query.seq.num_frames,
-                  query.seq.dims};
+  const SeqView q{query.features.data(), query.num_frames,
+                  query.dims};
   std::vector<Hit> hits;
   float kth = std::numeric_limits<float>::infinity();
   std::vector<float> best;
   for (int id = 0; id < num_motions(); ++id) {
     if (!options.exclude_name.empty() && infos_[id].name == options.exclude_name)
       continue;
-    const AnalyzedMotion& m = motions_[id];
-    if (m.seq.num_frames == 0) continue;
-    const SeqView s{m.seq.features.data(), m.seq.num_frames, m.seq.dims};
+    const MotionView m = motion(id);
+    if (m.num_frames == 0) continue;
+    const SeqView s{m.features.data(), m.num_frames, m.dims};
     const SubsequenceMatch match =
         BestSubsequence(q, s, dtw, &scratch, kth * q.length, &dstats);
     if (!std::isfinite(match.distance)) continue;
@@ -305,11 +506,11 @@ std::vector<Hit> Database::SearchExhaustive(const AnalyzedMotion& query,
   return hits;
 }
 
-std::vector<Hit> Database::SearchTwoLevel(const AnalyzedMotion& query,
+std::vector<Hit> Database::SearchTwoLevel(const MotionView& query,
                                           const SearchOptions& options,
                                           SearchStats* stats) const {
   if (tree_ == nullptr || query.intervals.empty()) return {};
-  const int d = query.seq.dims;
+  const int d = query.dims;
   // Steps 5–6: candidate segments from the tree, grouped per motion as
   // regions widened by the query's length on both sides.
   struct Region {
@@ -317,7 +518,7 @@ std::vector<Hit> Database::SearchTwoLevel(const AnalyzedMotion& query,
   };
   std::unordered_map<int, Region> regions;
   std::vector<int> found;
-  const int qlen = query.seq.num_frames;
+  const int qlen = query.num_frames;
   const bool segments = BySegments(options_);
   const int qunits = segments ? static_cast<int>(query.segments.size())
                               : query.num_intervals();
@@ -327,12 +528,17 @@ std::vector<Hit> Database::SearchTwoLevel(const AnalyzedMotion& query,
   // matched.
   std::unordered_map<int, float> gain;
   std::unordered_map<int, float> best_of_unit;
+  // Unit g is row g of these columns.
+  const float* unit_descriptors = segments ? columns_.segment_descriptors.data()
+                                           : columns_.interval_means.data();
+  const FrameRange* unit_ranges =
+      segments ? columns_.segments.data() : columns_.intervals.data();
   for (int s = 0; s < qunits; ++s) {
     found.clear();
     const float* qd = UnitDescriptor(query, segments, s);
     tree_->Search(qd, options.max_leaves, &found, nullptr);
     stats->candidate_segments += static_cast<int>(found.size());
-    const SegmentRange qr = UnitRange(query, segments, s);
+    const FrameRange qr = UnitRange(query, segments, s);
     best_of_unit.clear();
     float worst = 0;
     for (int g : found) {
@@ -340,7 +546,7 @@ std::vector<Hit> Database::SearchTwoLevel(const AnalyzedMotion& query,
       if (!options.exclude_name.empty() &&
           infos_[id].name == options.exclude_name)
         continue;
-      const float* gd = UnitDescriptor(motions_[id], segments, unit_local_[g]);
+      const float* gd = unit_descriptors + static_cast<size_t>(g) * d;
       float dist = 0;
       for (int k = 0; k < d; ++k) dist += (qd[k] - gd[k]) * (qd[k] - gd[k]);
       worst = std::max(worst, dist);
@@ -350,7 +556,7 @@ std::vector<Hit> Database::SearchTwoLevel(const AnalyzedMotion& query,
       } else {
         b->second = std::min(b->second, dist);
       }
-      const SegmentRange r = UnitRange(motions_[id], segments, unit_local_[g]);
+      const FrameRange r = unit_ranges[g];
       // The query unit sits somewhere in the query: the window can begin
       // up to its offset before the database unit and end after it.
       const int lo = r.start - qr.end;
@@ -384,15 +590,15 @@ std::vector<Hit> Database::SearchTwoLevel(const AnalyzedMotion& query,
     dtw.warp_penalty = options.warp_penalty;
     DtwScratch dscratch;
     DtwStats dstats;
-    const SeqView qv{query.seq.features.data(), qlen, d};
+    const SeqView qv{query.features.data(), qlen, d};
     std::vector<Hit> hits;
     for (const auto& [id, region] : regions) {
-      const AnalyzedMotion& m = motions_[id];
+      const MotionView m = motion(id);
       const int a = std::max(0, region.first_frame);
-      const int b = std::min(m.seq.num_frames, region.last_frame);
+      const int b = std::min(m.num_frames, region.last_frame);
       if (a >= b) continue;
       const SubsequenceMatch r = BestSubsequence(
-          qv, SeqView{m.seq.feature(a), b - a, d}, dtw, &dscratch,
+          qv, SeqView{m.feature(a), b - a, d}, dtw, &dscratch,
           std::numeric_limits<float>::infinity(), &dstats);
       if (!std::isfinite(r.distance)) continue;
       hits.push_back(Hit{id, ToSourceFrame(id, a + r.start),
@@ -416,28 +622,16 @@ std::vector<Hit> Database::SearchTwoLevel(const AnalyzedMotion& query,
                                     : Level2::kCorridor;
   tl.frame_warp_penalty = options.warp_penalty;
   TwoLevelScratch scratch;
-  const IntervalView q{query.interval_means.data(), query.intervals.data(),
-                       query.num_intervals(), d, query.seq.features.data(),
-                       query.interval_samples.empty()
-                           ? nullptr
-                           : query.interval_samples.data()};
-  // Samples of intervals [a, ...) of a motion, or nullptr.
-  auto samples_of = [](const AnalyzedMotion& m, int a) -> const float* {
-    if (m.interval_samples.empty() || m.intervals.empty()) return nullptr;
-    const size_t stride = m.interval_samples.size() / m.intervals.size();
-    return m.interval_samples.data() + a * stride;
-  };
+  const IntervalView q = IntervalsOf(query, 0, query.num_intervals());
   std::vector<Hit> hits;
   for (const auto& [id, region] : regions) {
-    const AnalyzedMotion& m = motions_[id];
+    const MotionView m = motion(id);
     // Intervals overlapping the region.
     int a = 0, b = m.num_intervals();
     while (a < b && m.intervals[a].end <= region.first_frame) ++a;
     while (b > a && m.intervals[b - 1].start >= region.last_frame) --b;
     if (a >= b) continue;
-    const IntervalView c{m.interval_means.data() + static_cast<size_t>(a) * d,
-                         m.intervals.data() + a, b - a, d,
-                         m.seq.features.data(), samples_of(m, a)};
+    const IntervalView c = IntervalsOf(m, a, b);
     const TwoLevelResult r = MatchTwoLevel(q, c, tl, &scratch);
     stats->cells += r.cells;
     stats->cell_dims += r.cell_dims;
@@ -459,14 +653,12 @@ std::vector<Hit> Database::SearchTwoLevel(const AnalyzedMotion& query,
     const int r = std::min<int>(options.refine_top, hits.size());
     for (int k = 0; k < r; ++k) {
       Hit& h = hits[k];
-      const AnalyzedMotion& m = motions_[h.motion];
+      const MotionView m = motion(h.motion);
       const Region& region = regions.at(h.motion);
       int a = 0, b = m.num_intervals();
       while (a < b && m.intervals[a].end <= region.first_frame) ++a;
       while (b > a && m.intervals[b - 1].start >= region.last_frame) --b;
-      const IntervalView c{m.interval_means.data() + static_cast<size_t>(a) * d,
-                           m.intervals.data() + a, b - a, d,
-                           m.seq.features.data(), samples_of(m, a)};
+      const IntervalView c = IntervalsOf(m, a, b);
       const TwoLevelResult rr = MatchTwoLevel(q, c, fine, &scratch);
       stats->cells += rr.cells;
       stats->cell_dims += rr.cell_dims;

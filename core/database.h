@@ -24,13 +24,16 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "core/features.h"
 #include "core/gaussian_segmenter.h"
 #include "core/kinetic_interval.h"
 #include "core/motion.h"
+#include "core/span.h"
 #include "core/status.h"
+#include "core/two_level_matcher.h"
 
 namespace kinematch {
 
@@ -66,22 +69,51 @@ struct DatabaseOptions {
 };
 
 // Everything retrieval needs about one motion (a database entry or a query).
-struct SegmentRange {
-  int start = 0;  // feature frames, end exclusive
-  int end = 0;
-};
-
 struct AnalyzedMotion {
   FeatureSequence seq;                      // normalised frames
   std::vector<KineticInterval> intervals;   // over seq.tracks
-  std::vector<float> interval_means;        // intervals x seq.dims
-  std::vector<SegmentRange> segments;       // Gaussian segments
-  std::vector<float> segment_descriptors;   // segments x seq.dims (means)
-  // Arcs sampled for level 2 (SampleArcs): intervals x tracks x 8 x 3.
+  std::vector<FrameRange> segments;         // Gaussian segments
+  // Summaries (ComputeSummaries): the intervals' frame ranges, contiguous
+  // for views; their mean feature vectors (intervals x seq.dims); their arcs
+  // sampled for level 2 (SampleArcs: intervals x tracks x kArcSamples x 3);
+  // the segments' mean feature vectors (segments x seq.dims).
+  std::vector<FrameRange> interval_ranges;
+  std::vector<float> interval_means;
   std::vector<float> interval_samples;
+  std::vector<float> segment_descriptors;
 
   int num_intervals() const { return static_cast<int>(intervals.size()); }
 };
+
+// One motion as retrieval reads it: borrowed arrays, from an AnalyzedMotion
+// (ViewOf) or from the database's columnar storage (Database::motion), which
+// may be an index file mapped into memory. Does NOT own its data.
+struct MotionView {
+  int num_frames = 0;
+  int dims = 0;        // floats per feature frame
+  int num_tracks = 0;  // feature joints (3 pose floats each, then the root)
+  double fps = 0;      // feature frame rate
+  float body_size = 0;  // metres
+  Span<float> features;             // num_frames x dims
+  Span<FrameRange> intervals;       // kinetic intervals, in frame order
+  Span<float> interval_means;       // intervals x dims
+  Span<float> interval_samples;     // intervals x num_tracks x kArcSamples x 3
+  Span<FrameRange> segments;        // Gaussian segments
+  Span<float> segment_descriptors;  // segments x dims
+
+  int num_intervals() const { return static_cast<int>(intervals.size()); }
+  int num_segments() const { return static_cast<int>(segments.size()); }
+  const float* feature(int f) const {
+    return features.data() + static_cast<size_t>(f) * dims;
+  }
+};
+
+// Intervals [first, last) of a motion as the two-level matcher reads them.
+IntervalView IntervalsOf(const MotionView& m, int first, int last);
+
+// The view of an analysed motion. REQUIRES: its summaries are computed
+// (AnalyzeMotion and the live analyser do that). m must outlive the view.
+MotionView ViewOf(const AnalyzedMotion& m);
 
 // The kinetic-interval options in force: ki with max_frames set from
 // interval_max_seconds at the feature rate.
@@ -99,8 +131,8 @@ void FeatureCentroid(const float* feature, int num_joints, float* out);
 // Analyses a whole body motion (steps 1–2, or 4 for a query).
 AnalyzedMotion AnalyzeMotion(const BodyMotion& motion,
                              const DatabaseOptions& options);
-// Fills interval_means, interval_samples and segment_descriptors from seq,
-// intervals and segments.
+// Fills interval_ranges, interval_means, interval_samples and
+// segment_descriptors from seq, intervals and segments.
 void ComputeSummaries(AnalyzedMotion* motion);
 
 struct MotionInfo {
@@ -171,8 +203,33 @@ struct SearchStats {
   int candidate_motions = 0;
 };
 
+// Where one motion's rows lie in the database's columns (see
+// Database::Columns): frames [frame_begin, frame_begin + num_frames) and so
+// on. Motions are stored in id order, each one's rows right after the
+// previous one's.
+struct MotionExtent {
+  int64_t frame_begin = 0;
+  int32_t num_frames = 0;
+  int32_t interval_begin = 0;
+  int32_t num_intervals = 0;
+  int32_t segment_begin = 0;
+  int32_t num_segments = 0;
+  float body_size = 0;
+};
+
 class Database {
  public:
+  // Every motion's arrays, concatenated in motion order (columnar storage).
+  // Interval and segment frame numbers are local to their motion.
+  struct Columns {
+    Span<float> features;             // total frames x dims
+    Span<FrameRange> intervals;       // total intervals
+    Span<float> interval_means;       // total intervals x dims
+    Span<float> interval_samples;     // total intervals x tracks x kArcSamples x 3
+    Span<FrameRange> segments;        // total segments
+    Span<float> segment_descriptors;  // total segments x dims
+  };
+
   explicit Database(const DatabaseOptions& options);
   ~Database();
   Database(const Database&) = delete;
@@ -180,27 +237,53 @@ class Database {
   Database(Database&&) noexcept;
   Database& operator=(Database&&) noexcept;
 
+  // A database over columns that live elsewhere (an index file mapped into
+  // memory): nothing is copied; `owner` keeps the storage alive as long as
+  // the database (and anything moved out of it) lives. Checks what search
+  // relies on: one info per extent, extents that tile the columns in order,
+  // column sizes that match the options' dims and tracks, intervals in frame
+  // order inside their motion, segments inside their motion. Corruption
+  // (naming the motion) otherwise. Floats are not inspected.
+  static StatusOr<std::unique_ptr<Database>> FromColumns(
+      const DatabaseOptions& options, std::vector<MotionInfo> infos,
+      std::vector<MotionExtent> extents, const Columns& columns,
+      std::shared_ptr<const void> owner);
+
   const DatabaseOptions& options() const { return options_; }
 
-  // Adds an analysed motion; returns its id. Invalidates the index.
-  int Add(MotionInfo info, AnalyzedMotion motion);
+  // Copies an analysed motion into the database; returns its id.
+  // Invalidates the index. A database over borrowed columns first copies
+  // them into storage of its own.
+  int Add(MotionInfo info, const MotionView& motion);
+  int Add(MotionInfo info, const AnalyzedMotion& motion) {
+    return Add(std::move(info), ViewOf(motion));
+  }
   // Clusters every segment descriptor into the k-means tree (step 3).
   Status BuildIndex();
   bool has_index() const { return tree_ != nullptr; }
 
-  int num_motions() const { return static_cast<int>(motions_.size()); }
+  int num_motions() const { return static_cast<int>(infos_.size()); }
   const MotionInfo& info(int id) const { return infos_[id]; }
-  const AnalyzedMotion& motion(int id) const { return motions_[id]; }
+  // A view of motion id, valid while the database lives and is not changed.
+  MotionView motion(int id) const;
+  const MotionExtent& extent(int id) const { return extents_[id]; }
+  const Columns& columns() const { return columns_; }
   int64_t total_frames() const;  // feature frames
-  int total_segments() const;
-  // Units the tree indexes (segments or intervals, see IndexUnit).
+  int total_segments() const { return static_cast<int>(columns_.segments.size()); }
+  int total_intervals() const { return static_cast<int>(columns_.intervals.size()); }
+  // Units the tree indexes (segments or intervals, see IndexUnit). Unit ids
+  // are global segment (or interval) rows of the columns.
   int total_units() const { return static_cast<int>(unit_owner_.size()); }
 
   // Ranked hits, best first, at most top_k, one per database motion.
   // REQUIRES: has_index() for kTwoLevel.
+  std::vector<Hit> Search(const MotionView& query, const SearchOptions& options,
+                          SearchStats* stats) const;
   std::vector<Hit> Search(const AnalyzedMotion& query,
                           const SearchOptions& options,
-                          SearchStats* stats) const;
+                          SearchStats* stats) const {
+    return Search(ViewOf(query), options, stats);
+  }
 
   // The tree, for the index file. nullptr before BuildIndex().
   const KMeansTree* tree() const { return tree_.get(); }
@@ -212,19 +295,28 @@ class Database {
   int ToSourceFrame(int motion, double feature_frame) const;
 
  private:
-  std::vector<Hit> SearchExhaustive(const AnalyzedMotion& query,
+  struct OwnedColumns;
+
+  std::vector<Hit> SearchExhaustive(const MotionView& query,
                                     const SearchOptions& options,
                                     SearchStats* stats) const;
-  std::vector<Hit> SearchTwoLevel(const AnalyzedMotion& query,
+  std::vector<Hit> SearchTwoLevel(const MotionView& query,
                                   const SearchOptions& options,
                                   SearchStats* stats) const;
+  // Copies borrowed columns into owned_ (before the first Add on them).
+  void OwnColumns();
+  // Points columns_ at owned_.
+  void BindOwnedColumns();
+  void AddUnits(int id);
 
   DatabaseOptions options_;
   std::vector<MotionInfo> infos_;
-  std::vector<AnalyzedMotion> motions_;
-  // Global unit id (segment or interval) -> (motion, local index).
+  std::vector<MotionExtent> extents_;
+  Columns columns_;
+  std::unique_ptr<OwnedColumns> owned_;  // built in memory, or null
+  std::shared_ptr<const void> borrowed_owner_;  // mapped storage, or null
+  // Global unit id (segment or interval row) -> motion.
   std::vector<int> unit_owner_;
-  std::vector<int> unit_local_;
   std::unique_ptr<KMeansTree> tree_;
 };
 

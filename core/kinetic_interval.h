@@ -28,6 +28,7 @@
 #ifndef KINEMATCH_CORE_KINETIC_INTERVAL_H_
 #define KINEMATCH_CORE_KINETIC_INTERVAL_H_
 
+#include <cstdint>
 #include <Eigen/Core>
 #include <deque>
 #include <string>
@@ -82,6 +83,13 @@ struct ArcFeature {
   // Point on the arc at normalised time s in [0, 1] across the interval,
   // scaled so that its norm is the sphere radius r.
   Eigen::Vector3f Evaluate(float s, int interval_length) const;
+};
+
+// A run of frames [start, end) of one motion.
+struct FrameRange {
+  int32_t start = 0;
+  int32_t end = 0;  // exclusive
+  int length() const { return end - start; }
 };
 
 struct KineticInterval {

@@ -66,7 +66,7 @@ void LiveAnalyzer::Drain() {
   }
   while (gs_.PopSegment(&scratch_segment_)) {
     gs_open_start_ = scratch_segment_.end;
-    segments_.push_back(SegmentRange{scratch_segment_.start,
+    segments_.push_back(FrameRange{scratch_segment_.start,
                                      scratch_segment_.end});
     ++segments_closed_;
   }
@@ -176,14 +176,14 @@ bool LiveAnalyzer::BuildWindow(AnalyzedMotion* out, int min_frames) const {
 
   // Segments overlapping the window, clipped to its start, plus the open one.
   out->segments.clear();
-  for (const SegmentRange& r : segments_) {
+  for (const FrameRange& r : segments_) {
     if (r.end <= w0) continue;
-    out->segments.push_back(SegmentRange{std::max(r.start, w0) - w0, r.end - w0});
+    out->segments.push_back(FrameRange{std::max(r.start, w0) - w0, r.end - w0});
   }
   const int seg_tail = std::max(gs_open_start_, w0);
   if (now - seg_tail > 0 &&
       (now - seg_tail >= gs_min_frames_ || out->segments.empty())) {
-    out->segments.push_back(SegmentRange{seg_tail - w0, now - w0});
+    out->segments.push_back(FrameRange{seg_tail - w0, now - w0});
   }
   ComputeSummaries(out);
   last_window_start_ = w0;

@@ -138,7 +138,7 @@ CorridorMatch CorridorDtw(const IntervalView& query,
   weights.clear();
   if (!options.joint_weights.empty()) {
     weights.assign(d, 1.0f);
-    const int tracks = static_cast<int>(query.intervals[0].arcs.size());
+    const int tracks = query.tracks;
     for (int t = 0; t < tracks && t < static_cast<int>(options.joint_weights.size()); ++t) {
       for (int k = 0; k < 3 && 3 * t + k < d; ++k) {
         weights[3 * t + k] = options.joint_weights[t];
@@ -264,7 +264,7 @@ TwoLevelResult MatchTwoLevel(const IntervalView& query,
                              const TwoLevelOptions& options,
                              TwoLevelScratch* scratch) {
   assert(query.count >= 1 && candidate.count >= 1);
-  assert(query.dims == candidate.dims);
+  assert(query.dims == candidate.dims && query.tracks == candidate.tracks);
   const int m = query.count, n = candidate.count, d = query.dims;
   TwoLevelResult result;
 
@@ -328,8 +328,8 @@ TwoLevelResult MatchTwoLevel(const IntervalView& query,
   while (true) {
     scratch->jlo[i] = std::min(scratch->jlo[i], j);
     scratch->jhi[i] = std::max(scratch->jhi[i], j);
-    const KineticInterval& a = query.intervals[i];
-    const KineticInterval& b = candidate.intervals[j];
+    const FrameRange& a = query.intervals[i];
+    const FrameRange& b = candidate.intervals[j];
     const int la = std::max(1, a.length()), lb = std::max(1, b.length());
     const float ratio = static_cast<float>(std::max(la, lb)) /
                         static_cast<float>(std::min(la, lb));
@@ -340,16 +340,14 @@ TwoLevelResult MatchTwoLevel(const IntervalView& query,
       refine += ratio * FramePairDistance(query.frames, a.start, a.end,
                                           candidate.frames, b.start, b.end, d,
                                           options.max_samples, &samples);
-    } else if (query.samples != nullptr && candidate.samples != nullptr) {
-      const int tracks = static_cast<int>(a.arcs.size());
+    } else {
+      assert(query.samples != nullptr && candidate.samples != nullptr);
+      const int tracks = query.tracks;
       const size_t stride = static_cast<size_t>(tracks) * kArcSamples * 3;
       refine += ratio * SampledPairDistance(query.samples + i * stride,
                                             candidate.samples + j * stride,
                                             tracks, options.joint_weights);
       samples += kArcSamples;
-    } else {
-      refine += ratio * ArcPairDistance(a, b, options.joint_weights,
-                                        options.max_samples, &samples);
     }
     if (i == 0 && (options.open_begin_end || j == 0)) break;
     if (i == 0) {

@@ -41,18 +41,19 @@ namespace kinematch {
 // the database side be sampled once (SampleArcs) instead of per query.
 constexpr int kArcSamples = 8;
 
-// A borrowed run of kinetic intervals with their mean feature vectors.
-// Does NOT own its data.
+// A borrowed run of kinetic intervals: their frame ranges, mean feature
+// vectors and sampled arcs. Does NOT own its data.
 struct IntervalView {
-  const float* means = nullptr;                 // count x dims
-  const KineticInterval* intervals = nullptr;   // count
+  const float* means = nullptr;           // count x dims
+  const FrameRange* intervals = nullptr;  // count, in frame order
   int count = 0;
   int dims = 0;
+  int tracks = 0;  // feature joints (the first 3 * tracks dims are poses)
   // The motion's frames (frames x dims) that intervals[].start/end index;
-  // needed by Level2::kFrames only.
+  // needed by Level2::kFrames and kCorridor.
   const float* frames = nullptr;
-  // Optional SampleArcs() output for these intervals (count x tracks x
-  // kArcSamples x 3); when both sides have it, kArcs uses it.
+  // SampleArcs() output for these intervals (count x tracks x kArcSamples
+  // x 3); needed by Level2::kArcs.
   const float* samples = nullptr;
 };
 
@@ -128,8 +129,8 @@ struct TwoLevelScratch {
   std::vector<float> dim_weights; // corridor: omega per feature dimension
 };
 
-// REQUIRES: query.count >= 1, candidate.count >= 1, equal dims, equal
-// track counts in the intervals' arcs.
+// REQUIRES: query.count >= 1, candidate.count >= 1, equal dims and tracks;
+// samples on both sides for Level2::kArcs, frames for kFrames / kCorridor.
 TwoLevelResult MatchTwoLevel(const IntervalView& query,
                              const IntervalView& candidate,
                              const TwoLevelOptions& options,
@@ -141,7 +142,9 @@ TwoLevelResult MatchTwoLevel(const IntervalView& query,
 float FramePairDistance(const float* a, int a0, int a1, const float* b, int b0,
                         int b1, int dims, int max_samples, int64_t* samples);
 
-// The level-2 distance of one pair of intervals (exposed for tests).
+// The level-2 distance of one pair of intervals from their fitted arcs, at
+// min(N, M) instants (capped by max_samples): the scalar reference of the
+// sampled kernel MatchTwoLevel uses (exposed for tests and `kinematch match`).
 float ArcPairDistance(const KineticInterval& a, const KineticInterval& b,
                       const std::vector<float>& joint_weights, int max_samples,
                       int64_t* samples);

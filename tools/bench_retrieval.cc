@@ -163,7 +163,7 @@ AnalyzedMotion TimedAnalyze(const BodyMotion& motion,
   for (const GaussianSegment& s :
        SegmentGaussian(centroid.data(), n, 3, EffectiveSegmenterOptions(options),
                        nullptr)) {
-    out.segments.push_back(SegmentRange{s.start, s.end});
+    out.segments.push_back(FrameRange{s.start, s.end});
   }
   c1 = ThreadSeconds();
   t->gaussian += c1 - c0;
@@ -505,12 +505,10 @@ int BenchMatch(BenchContext* ctx) {
     TwoLevelOptions tl;
     tl.open_begin_end = false;
     TwoLevelScratch tls;
-    const IntervalView va{a.interval_means.data(), a.intervals.data(),
-                          a.num_intervals(), a.seq.dims, a.seq.features.data(),
-                          a.interval_samples.data()};
-    const IntervalView vb{b.interval_means.data(), b.intervals.data(),
-                          b.num_intervals(), b.seq.dims, b.seq.features.data(),
-                          b.interval_samples.data()};
+    const MotionView a_view = ViewOf(a);
+    const IntervalView va = IntervalsOf(a_view, 0, a.num_intervals());
+    const MotionView b_view = ViewOf(b);
+    const IntervalView vb = IntervalsOf(b_view, 0, b.num_intervals());
     TwoLevelResult two;
     // Two-level takes microseconds: time batches so the clock resolves it.
     const int batch = 50;

@@ -249,7 +249,7 @@ int RunEval(const std::vector<std::string>& args) {
     for (int qi : fold.queries) {
       if (limit > 0 && done >= limit) break;
       ++done;
-      const AnalyzedMotion& q = (*whole)->motion(item_motion[qi]);
+      const MotionView q = (*whole)->motion(item_motion[qi]);
       Database& db = db_for(items[qi].performer);
       const std::string& label = items[qi].input.label;
       int relevant = 0;

@@ -99,12 +99,10 @@ int RunMatch(const std::vector<std::string>& args) {
     TwoLevelOptions tl;
     tl.open_begin_end = false;
     TwoLevelScratch scratch;
-    const IntervalView va{ma.interval_means.data(), ma.intervals.data(),
-                          ma.num_intervals(), ma.seq.dims,
-                          ma.seq.features.data(), ma.interval_samples.data()};
-    const IntervalView vb{mb.interval_means.data(), mb.intervals.data(),
-                          mb.num_intervals(), mb.seq.dims,
-                          mb.seq.features.data(), mb.interval_samples.data()};
+    const MotionView ma_view = ViewOf(ma);
+    const IntervalView va = IntervalsOf(ma_view, 0, ma.num_intervals());
+    const MotionView mb_view = ViewOf(mb);
+    const IntervalView vb = IntervalsOf(mb_view, 0, mb.num_intervals());
     seconds = MedianSeconds(repeat, [&] {
       const TwoLevelResult r = MatchTwoLevel(va, vb, tl, &scratch);
       distance = r.distance;

@@ -17,6 +17,7 @@
 //   curves IN.jsonl scaling curves from bench JSON lines: one polyline per
 //                   series value, linear or log axes, ticks, legend.
 #include <algorithm>
+#include <deque>
 #include <array>
 #include <cerrno>
 #include <cmath>
@@ -527,7 +528,7 @@ int RunPlotIntervals(const std::vector<std::string>& args) {
                std::to_string(am.segments.size()) + ")",
            kPanelAttrs);
   for (size_t i = 0; i < am.segments.size(); ++i) {
-    const SegmentRange& s = am.segments[i];
+    const FrameRange& s = am.segments[i];
     char title[128];
     std::snprintf(title, sizeof(title),
                   "Gaussian segment %zu: frames %d-%d (%.2f-%.2f s)", i + 1,
@@ -673,10 +674,19 @@ int RunPlotMatch(const std::vector<std::string>& args) {
     rows.push_back(std::move(r));
   }
   int reloaded = 0;
+  std::deque<FeatureSequence> hit_seqs;  // stable addresses for rows
   for (size_t i = 0; i < hits.size(); ++i) {
     const Hit& h = hits[i];
     const MotionInfo& info = (*db)->info(h.motion);
-    const FeatureSequence& seq = (*db)->motion(h.motion).seq;
+    const MotionView view = (*db)->motion(h.motion);
+    FeatureSequence& seq = hit_seqs.emplace_back();
+    seq.fps = view.fps;
+    seq.num_frames = view.num_frames;
+    seq.dims = view.dims;
+    seq.num_tracks = view.num_tracks;
+    seq.body_size = view.body_size;
+    seq.source_fps = info.source_fps;
+    seq.features.assign(view.features.begin(), view.features.end());
     MatchRow r;
     r.rank = static_cast<int>(i + 1);
     r.label = info.label.empty() ? GuessLabel(info.name) : info.label;

@@ -1,6 +1,7 @@
 // Tests for adapters/index_file: the save/load round trip of a database built
 // from real files, damage of every kind (each a clear Corruption, never a
-// crash or a huge allocation), atomic writes and the CRC-32 check value.
+// crash or a huge allocation) both caught by the checksums and behind valid
+// ones, atomic writes, and CRC-32C against a bitwise oracle.
 #include "adapters/index_file.h"
 
 #include <gtest/gtest.h>
@@ -12,9 +13,11 @@
 #include <fstream>
 #include <limits>
 #include <memory>
+#include <random>
 #include <string>
 #include <vector>
 
+#include "adapters/crc32c.h"
 #include "adapters/joint_map.h"
 #include "adapters/motion_io.h"
 #include "core/database.h"
@@ -30,13 +33,6 @@ using ::kinematch::testing::TempDir;
 #define EXPECT_CONTAINS(text, part)                                   \
   EXPECT_NE(std::string(text).find(part), std::string::npos)          \
       << "\"" << (text) << "\" does not contain \"" << (part) << "\""
-
-constexpr size_t kHeader = 32;
-// Bytes of the options block that opens the payload (see WriteOptions):
-// i32 set, f64 fps, f32 root weight, f64 tau, i32 min, i32 max, u8 lm,
-// 3 x f64 segment options, 2 x i32 tree options, i32 index unit,
-// f64 interval max seconds.
-constexpr size_t kOptionsBytes = 4 + 8 + 4 + 8 + 4 + 4 + 1 + 24 + 8 + 4 + 8;
 
 // Small dev files: four HDM05 AMC clips and two Bandai BVH takes.
 const char* const kFiles[] = {
@@ -110,13 +106,59 @@ void Put(std::string* bytes, size_t offset, T v) {
   std::memcpy(&(*bytes)[offset], &v, sizeof(T));
 }
 
-// Recomputes the header's payload size and CRC after an edit, so the
-// payload's own bounds checks are what the parser has to rely on.
-void Reseal(std::string* bytes) {
-  Put<uint64_t>(bytes, 16, bytes->size() - kHeader);
-  Put<uint32_t>(bytes, 24, Crc32(bytes->data() + kHeader,
-                                 bytes->size() - kHeader));
+// CRC-32C one bit at a time: the oracle for both implementations.
+uint32_t BitwiseCrc32c(const void* data, size_t size) {
+  const auto* p = static_cast<const unsigned char*>(data);
+  uint32_t c = 0xFFFFFFFFu;
+  for (size_t i = 0; i < size; ++i) {
+    c ^= p[i];
+    for (int k = 0; k < 8; ++k) c = (c & 1) ? (c >> 1) ^ 0x82F63B78u : c >> 1;
+  }
+  return c ^ 0xFFFFFFFFu;
 }
+
+// The file layout as documented in index_file.h, read directly (not through
+// the code under test).
+constexpr size_t kHeader = 64;
+constexpr size_t kEntry = 32;
+uint32_t SectionCount(const std::string& b) { return Get<uint32_t>(b, 24); }
+size_t EntryAt(uint32_t k) { return kHeader + k * kEntry; }
+// Table index of the section with this id (the writer's order is the id
+// order, checked by LayoutMatchesTheDocumentedFormat).
+uint32_t IndexOf(IndexSection id) { return static_cast<uint32_t>(id) - 1; }
+uint64_t SectionOffset(const std::string& b, IndexSection id) {
+  return Get<uint64_t>(b, EntryAt(IndexOf(id)) + 8);
+}
+uint64_t SectionSize(const std::string& b, IndexSection id) {
+  return Get<uint64_t>(b, EntryAt(IndexOf(id)) + 16);
+}
+
+// Recomputes the file size, every section CRC, the table CRC and the header
+// CRC after an edit, so the loader's own structure checks are what has to
+// catch it.
+void Reseal(std::string* b) {
+  Put<uint64_t>(b, 16, b->size());
+  const uint32_t n = SectionCount(*b);
+  for (uint32_t k = 0; k < n && EntryAt(k) + kEntry <= b->size(); ++k) {
+    const uint64_t off = Get<uint64_t>(*b, EntryAt(k) + 8);
+    const uint64_t size = Get<uint64_t>(*b, EntryAt(k) + 16);
+    if (off <= b->size() && size <= b->size() - off) {
+      Put<uint32_t>(b, EntryAt(k) + 24, BitwiseCrc32c(b->data() + off, size));
+    }
+  }
+  if (kHeader + size_t{n} * kEntry <= b->size()) {
+    Put<uint32_t>(b, 28, BitwiseCrc32c(b->data() + kHeader, n * kEntry));
+  }
+  Put<uint32_t>(b, 60, BitwiseCrc32c(b->data(), 60));
+}
+
+// Byte offsets inside the first motion record (64 bytes, index_file.cc):
+// u64 strings offset, f64 source fps, i64 frame begin, u32 name size,
+// u32 label size, i32 source frames, i32 frames, i32 interval begin,
+// i32 intervals, i32 segment begin, i32 segments, f32 body size.
+constexpr size_t kRecStrings = 0, kRecSourceFps = 8, kRecFrameBegin = 16,
+                 kRecNameSize = 24, kRecFrames = 36, kRecIntervalBegin = 40,
+                 kRecIntervals = 44, kRecSegments = 52;
 
 class IndexFileTest : public ::testing::Test {
  protected:
@@ -130,16 +172,8 @@ class IndexFileTest : public ::testing::Test {
     db_ = nullptr;
   }
 
-  // Payload offset of the first motion's fields (name, label known).
-  static size_t FirstMotion() { return kHeader + kOptionsBytes + 4; }
-  static size_t FirstFeatureCount() {
-    const MotionInfo& info = db_->info(0);
-    return FirstMotion() + 4 + info.name.size() + 4 + info.label.size() + 8 +
-           4 + 8 + 4 + 4 + 8;
-  }
-  static size_t FirstIntervalCount() {
-    const AnalyzedMotion& m = db_->motion(0);
-    return FirstFeatureCount() + 8 + m.seq.features.size() * sizeof(float);
+  static size_t Record(int motion) {
+    return SectionOffset(bytes_, IndexSection::kMotions) + 64 * motion;
   }
 
   // Parses damaged bytes; expects Corruption whose message names the index.
@@ -152,6 +186,11 @@ class IndexFileTest : public ::testing::Test {
     EXPECT_CONTAINS(db.status().message(), "dmg.kmi");
     return db.status().message();
   }
+  // The same after resealing.
+  static std::string ExpectCorruptResealed(std::string bytes) {
+    Reseal(&bytes);
+    return ExpectCorrupt(bytes);
+  }
 
   static Database* db_;
   static std::string bytes_;
@@ -160,22 +199,54 @@ class IndexFileTest : public ::testing::Test {
 Database* IndexFileTest::db_ = nullptr;
 std::string IndexFileTest::bytes_;
 
+template <typename T>
+std::vector<T> ToVector(Span<T> s) {
+  return std::vector<T>(s.begin(), s.end());
+}
+
 // ---------------------------------------------------------------------------
 // Round trip.
 
-TEST_F(IndexFileTest, LayoutOffsetsUsedByTheseTestsMatchTheFile) {
+TEST_F(IndexFileTest, LayoutMatchesTheDocumentedFormat) {
   EXPECT_EQ(std::string(bytes_.data(), 8), std::string("KMINDEX\0", 8));
   EXPECT_EQ(Get<uint32_t>(bytes_, 8), kIndexFormatVersion);
-  EXPECT_EQ(Get<uint64_t>(bytes_, 16), bytes_.size() - kHeader);
-  EXPECT_EQ(Get<uint32_t>(bytes_, kHeader + kOptionsBytes),
-            static_cast<uint32_t>(db_->num_motions()));
-  EXPECT_EQ(Get<uint64_t>(bytes_, FirstFeatureCount()),
-            db_->motion(0).seq.features.size());
-  EXPECT_EQ(Get<uint32_t>(bytes_, FirstIntervalCount()),
-            static_cast<uint32_t>(db_->motion(0).num_intervals()));
-  ASSERT_GT(db_->motion(0).num_intervals(), 0);
-  EXPECT_EQ(Get<int32_t>(bytes_, FirstIntervalCount() + 4),
-            db_->motion(0).intervals[0].start);
+  EXPECT_EQ(Get<uint64_t>(bytes_, 16), bytes_.size());
+  EXPECT_EQ(Get<uint64_t>(bytes_, 32), kHeader);
+  EXPECT_EQ(Get<uint32_t>(bytes_, 60), BitwiseCrc32c(bytes_.data(), 60));
+  const uint32_t n = SectionCount(bytes_);
+  ASSERT_EQ(n, 13u);
+  EXPECT_EQ(Get<uint32_t>(bytes_, 28), BitwiseCrc32c(bytes_.data() + kHeader, n * kEntry));
+  for (uint32_t k = 0; k < n; ++k) {
+    SCOPED_TRACE(k);
+    EXPECT_EQ(Get<uint32_t>(bytes_, EntryAt(k)), k + 1);  // ids in order
+    const uint64_t off = Get<uint64_t>(bytes_, EntryAt(k) + 8);
+    const uint64_t size = Get<uint64_t>(bytes_, EntryAt(k) + 16);
+    EXPECT_EQ(off % 64, 0u);
+    ASSERT_LE(off + size, bytes_.size());
+    EXPECT_EQ(Get<uint32_t>(bytes_, EntryAt(k) + 24),
+              BitwiseCrc32c(bytes_.data() + off, size));
+  }
+  const Database& db = *db_;
+  const size_t d = db.options().normalize.dims();
+  EXPECT_EQ(SectionSize(bytes_, IndexSection::kMotions), 64u * db.num_motions());
+  EXPECT_EQ(SectionSize(bytes_, IndexSection::kFeatures), 4u * d * db.total_frames());
+  EXPECT_EQ(SectionSize(bytes_, IndexSection::kIntervals), 8u * db.total_intervals());
+  EXPECT_EQ(SectionSize(bytes_, IndexSection::kSegments), 8u * db.total_segments());
+  // The second motion's record, field by field.
+  const size_t r = Record(1);
+  EXPECT_EQ(Get<uint64_t>(bytes_, r + kRecStrings),
+            db.info(0).name.size() + db.info(0).label.size());
+  EXPECT_EQ(Get<double>(bytes_, r + kRecSourceFps), db.info(1).source_fps);
+  EXPECT_EQ(Get<int64_t>(bytes_, r + kRecFrameBegin), db.motion(0).num_frames);
+  EXPECT_EQ(Get<uint32_t>(bytes_, r + kRecNameSize), db.info(1).name.size());
+  EXPECT_EQ(Get<int32_t>(bytes_, r + kRecFrames), db.motion(1).num_frames);
+  EXPECT_EQ(Get<int32_t>(bytes_, r + kRecIntervalBegin), db.motion(0).num_intervals());
+  EXPECT_EQ(Get<int32_t>(bytes_, r + kRecIntervals), db.motion(1).num_intervals());
+  EXPECT_EQ(Get<int32_t>(bytes_, r + kRecSegments), db.motion(1).num_segments());
+  // The first interval of the intervals column.
+  const size_t iv = SectionOffset(bytes_, IndexSection::kIntervals);
+  EXPECT_EQ(Get<int32_t>(bytes_, iv), db.motion(0).intervals[0].start);
+  EXPECT_EQ(Get<int32_t>(bytes_, iv + 4), db.motion(0).intervals[0].end);
 }
 
 TEST_F(IndexFileTest, SaveThenLoadKeepsEveryMotion) {
@@ -195,33 +266,48 @@ TEST_F(IndexFileTest, SaveThenLoadKeepsEveryMotion) {
     EXPECT_EQ(b.info(i).label, db_->info(i).label);
     EXPECT_EQ(b.info(i).source_fps, db_->info(i).source_fps);
     EXPECT_EQ(b.info(i).source_frames, db_->info(i).source_frames);
-    const AnalyzedMotion& x = db_->motion(i);
-    const AnalyzedMotion& y = b.motion(i);
-    EXPECT_EQ(y.seq.num_frames, x.seq.num_frames);
-    EXPECT_EQ(y.seq.dims, x.seq.dims);
-    EXPECT_EQ(y.seq.features, x.seq.features);
-    EXPECT_EQ(y.seq.body_size, x.seq.body_size);
+    const MotionView x = db_->motion(i);
+    const MotionView y = b.motion(i);
+    EXPECT_EQ(y.num_frames, x.num_frames);
+    EXPECT_EQ(y.dims, x.dims);
+    EXPECT_EQ(y.body_size, x.body_size);
+    EXPECT_EQ(ToVector(y.features), ToVector(x.features));
     ASSERT_EQ(y.num_intervals(), x.num_intervals());
+    ASSERT_GT(x.num_intervals(), 0);
     for (int k = 0; k < x.num_intervals(); ++k) {
       EXPECT_EQ(y.intervals[k].start, x.intervals[k].start);
       EXPECT_EQ(y.intervals[k].end, x.intervals[k].end);
-      ASSERT_EQ(y.intervals[k].arcs.size(), x.intervals[k].arcs.size());
-      for (size_t a = 0; a < x.intervals[k].arcs.size(); ++a) {
-        EXPECT_EQ(y.intervals[k].arcs[a].theta_start,
-                  x.intervals[k].arcs[a].theta_start);
-        EXPECT_EQ(y.intervals[k].arcs[a].radius, x.intervals[k].arcs[a].radius);
-        EXPECT_EQ(y.intervals[k].arcs[a].knot_frames,
-                  x.intervals[k].arcs[a].knot_frames);
-      }
     }
-    EXPECT_EQ(y.interval_means, x.interval_means);
+    EXPECT_EQ(ToVector(y.interval_means), ToVector(x.interval_means));
+    EXPECT_EQ(ToVector(y.interval_samples), ToVector(x.interval_samples));
     ASSERT_EQ(y.segments.size(), x.segments.size());
     for (size_t s = 0; s < x.segments.size(); ++s) {
       EXPECT_EQ(y.segments[s].start, x.segments[s].start);
       EXPECT_EQ(y.segments[s].end, x.segments[s].end);
     }
-    EXPECT_EQ(y.segment_descriptors, x.segment_descriptors);
+    EXPECT_EQ(ToVector(y.segment_descriptors), ToVector(x.segment_descriptors));
   }
+}
+
+TEST_F(IndexFileTest, LoadedDatabaseBorrowsTheMappedBytes) {
+  // The loaded columns are the file's bytes, not a parsed copy.
+  StatusOr<std::unique_ptr<Database>> loaded = ParseIndex(bytes_, "mem");
+  ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
+  const Database::Columns& c = (*loaded)->columns();
+  const char* f = reinterpret_cast<const char*>(c.features.data());
+  const char* iv = reinterpret_cast<const char*>(c.intervals.data());
+  EXPECT_EQ(iv - f, static_cast<ptrdiff_t>(SectionOffset(bytes_, IndexSection::kIntervals) -
+                                           SectionOffset(bytes_, IndexSection::kFeatures)));
+  // Adding a motion copies the columns into the database's own storage and
+  // keeps every earlier motion.
+  Database& db = **loaded;
+  const std::vector<float> first(db.motion(0).features.begin(), db.motion(0).features.end());
+  const int id = db.Add(db.info(2), db.motion(2));
+  EXPECT_EQ(id, db_->num_motions());
+  EXPECT_EQ(ToVector(db.motion(0).features), first);
+  EXPECT_EQ(ToVector(db.motion(id).features), ToVector(db_->motion(2).features));
+  EXPECT_FALSE(db.has_index());
+  EXPECT_TRUE(db.BuildIndex().ok());
 }
 
 TEST_F(IndexFileTest, LoadedIndexSearchesExactlyLikeTheBuiltOne) {
@@ -290,6 +376,14 @@ TEST_F(IndexFileTest, MissingFileIsNotFound) {
   EXPECT_CONTAINS(db.status().message(), path);
 }
 
+TEST_F(IndexFileTest, AFolderIsNotAnIndex) {
+  const std::string dir = TempDir() + "/a-folder.kmi";
+  std::filesystem::create_directories(dir);
+  StatusOr<std::unique_ptr<Database>> db = LoadIndex(dir);
+  ASSERT_FALSE(db.ok());
+  EXPECT_CONTAINS(db.status().message(), dir);
+}
+
 TEST_F(IndexFileTest, ForeignFileHasWrongMagic) {
   const std::string bvh = DataPath(kFiles[4]);
   StatusOr<std::unique_ptr<Database>> db = LoadIndex(bvh);
@@ -300,31 +394,31 @@ TEST_F(IndexFileTest, ForeignFileHasWrongMagic) {
 }
 
 TEST_F(IndexFileTest, OtherFormatVersionIsNotSupported) {
-  std::string bytes = bytes_;
-  Put<uint32_t>(&bytes, 8, kIndexFormatVersion + 1);
-  StatusOr<std::unique_ptr<Database>> db = ParseIndex(bytes, "v2.kmi");
-  ASSERT_FALSE(db.ok());
-  EXPECT_EQ(db.status().code(), Status::Code::kNotSupported);
-  EXPECT_CONTAINS(db.status().message(), "v2.kmi");
-  EXPECT_CONTAINS(db.status().message(), "version " + std::to_string(kIndexFormatVersion + 1));
+  for (uint32_t v : {kIndexFormatVersion - 1, kIndexFormatVersion + 1}) {
+    std::string bytes = bytes_;
+    Put<uint32_t>(&bytes, 8, v);
+    StatusOr<std::unique_ptr<Database>> db = ParseIndex(bytes, "old.kmi");
+    ASSERT_FALSE(db.ok());
+    EXPECT_EQ(db.status().code(), Status::Code::kNotSupported);
+    EXPECT_CONTAINS(db.status().message(), "old.kmi");
+    EXPECT_CONTAINS(db.status().message(), "version " + std::to_string(v));
+    EXPECT_CONTAINS(db.status().message(), "rebuild");
+  }
 }
 
 TEST_F(IndexFileTest, HeaderCutShortSaysTruncated) {
   for (size_t n : {size_t{8}, size_t{12}, size_t{20}, kHeader - 1}) {
     SCOPED_TRACE(n);
-    const std::string msg = ExpectCorrupt(bytes_.substr(0, n));
-    EXPECT_CONTAINS(msg, "truncated");
+    EXPECT_CONTAINS(ExpectCorrupt(bytes_.substr(0, n)), "truncated");
   }
 }
 
-TEST_F(IndexFileTest, PayloadCutShortSaysTruncated) {
-  const size_t payload = bytes_.size() - kHeader;
-  for (size_t n : {kHeader, kHeader + 1, kHeader + payload / 2,
-                   bytes_.size() - 1}) {
+TEST_F(IndexFileTest, FileCutShortSaysTruncated) {
+  for (size_t n : {kHeader, kHeader + 1, bytes_.size() / 2, bytes_.size() - 1}) {
     SCOPED_TRACE(n);
     const std::string msg = ExpectCorrupt(bytes_.substr(0, n));
     EXPECT_CONTAINS(msg, "truncated");
-    EXPECT_CONTAINS(msg, std::to_string(payload));
+    EXPECT_CONTAINS(msg, std::to_string(bytes_.size()));
   }
 }
 
@@ -337,214 +431,244 @@ TEST_F(IndexFileTest, TruncatedFileOnDiskNamesTheFile) {
   EXPECT_CONTAINS(db.status().message(), path);
 }
 
-TEST_F(IndexFileTest, FlippedPayloadByteIsAChecksumMismatch) {
-  for (size_t at : {kHeader, kHeader + (bytes_.size() - kHeader) / 2,
-                    bytes_.size() - 1}) {
-    SCOPED_TRACE(at);
-    std::string bytes = bytes_;
-    bytes[at] ^= 0x10;
-    EXPECT_CONTAINS(ExpectCorrupt(bytes), "checksum mismatch");
+TEST_F(IndexFileTest, FlippedByteInAnySectionIsAChecksumMismatch) {
+  // The first, middle and last byte of every section.
+  for (uint32_t k = 0; k < SectionCount(bytes_); ++k) {
+    const uint64_t off = Get<uint64_t>(bytes_, EntryAt(k) + 8);
+    const uint64_t size = Get<uint64_t>(bytes_, EntryAt(k) + 16);
+    ASSERT_GT(size, 0u);
+    for (uint64_t at : {off, off + size / 2, off + size - 1}) {
+      SCOPED_TRACE(::testing::Message() << "section " << k + 1 << " byte " << at);
+      std::string bytes = bytes_;
+      bytes[at] ^= 0x10;
+      const std::string msg = ExpectCorrupt(bytes);
+      EXPECT_CONTAINS(msg, "checksum mismatch in section " + std::to_string(k + 1));
+    }
   }
 }
 
-TEST_F(IndexFileTest, ExtraBytesAfterThePayloadAreALengthMismatch) {
-  std::string bytes = bytes_ + std::string(5, '\0');
-  const std::string msg = ExpectCorrupt(bytes);
+TEST_F(IndexFileTest, FlippedHeaderOrTableByteIsAChecksumMismatch) {
+  for (size_t at : {size_t{13}, size_t{40}, size_t{59}}) {
+    std::string bytes = bytes_;
+    bytes[at] ^= 0x01;
+    EXPECT_CONTAINS(ExpectCorrupt(bytes), "header checksum mismatch");
+  }
+  for (size_t at : {EntryAt(0), EntryAt(6) + 24, EntryAt(12) + 31}) {
+    std::string bytes = bytes_;
+    bytes[at] ^= 0x01;
+    EXPECT_CONTAINS(ExpectCorrupt(bytes), "section table checksum mismatch");
+  }
+}
+
+TEST_F(IndexFileTest, ExtraBytesAfterTheFileAreALengthMismatch) {
+  const std::string msg = ExpectCorrupt(bytes_ + std::string(5, '\0'));
   EXPECT_CONTAINS(msg, "header says");
+  EXPECT_CONTAINS(msg, "trailing bytes");
 }
 
 TEST_F(IndexFileTest, HugeHeaderSizeFieldIsRejectedWithoutAllocating) {
-  for (uint64_t size : {uint64_t{1} << 63, ~uint64_t{0},
-                        uint64_t{bytes_.size()}}) {
+  for (uint64_t size : {uint64_t{1} << 63, ~uint64_t{0}, uint64_t{bytes_.size() + 64}}) {
     SCOPED_TRACE(size);
     std::string bytes = bytes_;
     Put<uint64_t>(&bytes, 16, size);
+    Put<uint32_t>(&bytes, 60, BitwiseCrc32c(bytes.data(), 60));
     EXPECT_CONTAINS(ExpectCorrupt(bytes), "header says");
   }
 }
 
 // ---------------------------------------------------------------------------
-// Damage behind a valid checksum: the payload's own bounds checks.
+// Damage behind valid checksums: the loader's own structure checks.
 
-TEST_F(IndexFileTest, ResealingAnUntouchedPayloadStillParses) {
+TEST_F(IndexFileTest, ResealingAnUntouchedFileStillParses) {
   std::string bytes = bytes_;
   Reseal(&bytes);
+  EXPECT_TRUE(bytes == bytes_);
   EXPECT_TRUE(ParseIndex(bytes, "same.kmi").ok());
 }
 
-TEST_F(IndexFileTest, HugeIntervalCountIsCorruptionNotAnAllocation) {
-  for (uint32_t n : {uint32_t{1} << 31, ~uint32_t{0}, uint32_t{100000}}) {
-    SCOPED_TRACE(n);
+TEST_F(IndexFileTest, SectionTableOutsideTheFileIsCorruption) {
+  for (uint32_t n : {~uint32_t{0}, uint32_t{1} << 28}) {
     std::string bytes = bytes_;
-    Put<uint32_t>(&bytes, FirstIntervalCount(), n);
-    Reseal(&bytes);
-    EXPECT_CONTAINS(ExpectCorrupt(bytes), "interval count");
+    Put<uint32_t>(&bytes, 24, n);
+    Put<uint32_t>(&bytes, 60, BitwiseCrc32c(bytes.data(), 60));
+    EXPECT_CONTAINS(ExpectCorrupt(bytes), "outside the file");
   }
 }
 
-TEST_F(IndexFileTest, HugeMotionCountIsCorruption) {
-  for (uint32_t n : {uint32_t{1} << 31, ~uint32_t{0}}) {
-    SCOPED_TRACE(n);
+TEST_F(IndexFileTest, SectionOutsideTheFileOrMisalignedIsCorruption) {
+  const size_t e = EntryAt(IndexOf(IndexSection::kFeatures));
+  struct Edit {
+    size_t at;  // 8 = offset, 16 = size
+    uint64_t value;
+  };
+  for (Edit edit : {Edit{8, bytes_.size() + 64}, Edit{8, ~uint64_t{0} & ~uint64_t{63}},
+                    Edit{8, Get<uint64_t>(bytes_, e + 8) + 4}, Edit{16, ~uint64_t{0}},
+                    Edit{16, bytes_.size()}, Edit{16, Get<uint64_t>(bytes_, e + 16) + 1},
+                    Edit{8, 0}}) {
+    SCOPED_TRACE(::testing::Message() << edit.at << " = " << edit.value);
     std::string bytes = bytes_;
-    Put<uint32_t>(&bytes, kHeader + kOptionsBytes, n);
-    Reseal(&bytes);
-    EXPECT_CONTAINS(ExpectCorrupt(bytes), "motion count");
+    Put<uint64_t>(&bytes, e + edit.at, edit.value);
+    EXPECT_CONTAINS(ExpectCorruptResealed(bytes), "section 4");
   }
 }
 
-TEST_F(IndexFileTest, OneMotionMoreThanStoredIsCorruption) {
+TEST_F(IndexFileTest, OverlappingSectionsAreCorruption) {
+  // Point the means at the features' bytes (same size or not, they overlap).
   std::string bytes = bytes_;
-  Put<uint32_t>(&bytes, kHeader + kOptionsBytes,
-                static_cast<uint32_t>(db_->num_motions() + 1));
-  Reseal(&bytes);
-  ExpectCorrupt(bytes);
+  Put<uint64_t>(&bytes, EntryAt(IndexOf(IndexSection::kIntervalMeans)) + 8,
+                SectionOffset(bytes_, IndexSection::kFeatures));
+  EXPECT_CONTAINS(ExpectCorruptResealed(bytes), "overlap");
 }
 
-TEST_F(IndexFileTest, OneMotionFewerLeavesTrailingBytes) {
-  std::string bytes = bytes_;
-  Put<uint32_t>(&bytes, kHeader + kOptionsBytes,
-                static_cast<uint32_t>(db_->num_motions() - 1));
-  Reseal(&bytes);
-  ExpectCorrupt(bytes);
+TEST_F(IndexFileTest, MissingDuplicateOrMistypedSectionsAreCorruption) {
+  const size_t e = EntryAt(IndexOf(IndexSection::kSegments));
+  std::string missing = bytes_;
+  Put<uint32_t>(&missing, e, 99);  // an unknown id instead: segments missing
+  EXPECT_CONTAINS(ExpectCorruptResealed(missing), "'segments' is missing");
+  std::string twice = bytes_;
+  Put<uint32_t>(&twice, e, static_cast<uint32_t>(IndexSection::kFeatures));
+  EXPECT_CONTAINS(ExpectCorruptResealed(twice), "appears twice");
+  std::string typed = bytes_;
+  Put<uint32_t>(&typed, e + 4, 4);
+  EXPECT_CONTAINS(ExpectCorruptResealed(typed), "4-byte elements, expected 8");
 }
 
-TEST_F(IndexFileTest, IntervalOutsideItsFramesIsCorruption) {
-  const int frames = db_->motion(0).seq.num_frames;
-  const size_t start = FirstIntervalCount() + 4, end = start + 4;
+TEST_F(IndexFileTest, MotionRowsThatDoNotFollowAreCorruption) {
+  for (int64_t v : {int64_t{-1}, int64_t{1}, int64_t{1} << 40}) {
+    std::string bytes = bytes_;
+    Put<int64_t>(&bytes, Record(1) + kRecFrameBegin, v);
+    EXPECT_CONTAINS(ExpectCorruptResealed(bytes), "do not follow");
+  }
+  std::string bytes = bytes_;
+  Put<int32_t>(&bytes, Record(1) + kRecIntervalBegin, 0);
+  EXPECT_CONTAINS(ExpectCorruptResealed(bytes), "do not follow");
+}
+
+TEST_F(IndexFileTest, HugeOrNegativeCountsAreCorruptionNotAnAllocation) {
+  for (size_t field : {kRecFrames, kRecIntervals, kRecSegments}) {
+    for (int32_t n : {-1, INT32_MAX, INT32_MIN, 100000}) {
+      SCOPED_TRACE(::testing::Message() << "field " << field << " = " << n);
+      std::string bytes = bytes_;
+      Put<int32_t>(&bytes, Record(0) + field, n);
+      const std::string msg = ExpectCorruptResealed(bytes);
+      EXPECT_CONTAINS(msg, db_->info(0).name);
+    }
+  }
+}
+
+TEST_F(IndexFileTest, OneMotionFewerOrMoreIsCorruption) {
+  // Drop the last record: the columns then hold rows no motion owns.
+  std::string fewer = bytes_;
+  const size_t e = EntryAt(IndexOf(IndexSection::kMotions));
+  Put<uint64_t>(&fewer, e + 16, Get<uint64_t>(bytes_, e + 16) - 64);
+  EXPECT_CONTAINS(ExpectCorruptResealed(fewer), "column holds");
+  // One frame more in the last motion: past the end of the features.
+  std::string more = bytes_;
+  const int last = db_->num_motions() - 1;
+  Put<int32_t>(&more, Record(last) + kRecFrames, db_->motion(last).num_frames + 1);
+  EXPECT_CONTAINS(ExpectCorruptResealed(more), "past the end");
+}
+
+TEST_F(IndexFileTest, IntervalOutsideItsFramesOrOutOfOrderIsCorruption) {
+  const int frames = db_->motion(0).num_frames;
+  const size_t iv = SectionOffset(bytes_, IndexSection::kIntervals);
   struct Edit {
     size_t at;
     int32_t value;
   };
-  for (Edit e : {Edit{end, frames + 1}, Edit{start, -1},
-                 Edit{end, db_->motion(0).intervals[0].start},
-                 Edit{end, INT32_MAX}}) {
-    SCOPED_TRACE(e.value);
+  // [0] = first start, [4] = first end, [8] = second start.
+  for (Edit e : {Edit{iv + 4, frames + 1}, Edit{iv, -1},
+                 Edit{iv + 4, db_->motion(0).intervals[0].start},
+                 Edit{iv + 4, INT32_MAX}, Edit{iv + 8, 0}}) {
+    SCOPED_TRACE(::testing::Message() << e.at - iv << " = " << e.value);
     std::string bytes = bytes_;
     Put<int32_t>(&bytes, e.at, e.value);
-    Reseal(&bytes);
-    EXPECT_CONTAINS(ExpectCorrupt(bytes), "outside its frames");
+    EXPECT_CONTAINS(ExpectCorruptResealed(bytes), "outside its frames or out of order");
   }
 }
 
-TEST_F(IndexFileTest, FeatureArrayOfTheWrongLengthIsCorruption) {
-  for (uint64_t n : {uint64_t{1} << 62, uint64_t{0},
-                     uint64_t{db_->motion(0).seq.features.size() + 1}}) {
-    SCOPED_TRACE(n);
+TEST_F(IndexFileTest, SegmentOutsideItsFramesIsCorruption) {
+  const size_t sg = SectionOffset(bytes_, IndexSection::kSegments);
+  for (int32_t v : {-1, db_->motion(0).num_frames + 1, INT32_MAX}) {
     std::string bytes = bytes_;
-    Put<uint64_t>(&bytes, FirstFeatureCount(), n);
-    Reseal(&bytes);
-    EXPECT_CONTAINS(ExpectCorrupt(bytes), "features");
+    Put<int32_t>(&bytes, sg + 4, v);
+    EXPECT_CONTAINS(ExpectCorruptResealed(bytes), "segment 0 is outside its frames");
   }
 }
 
-TEST_F(IndexFileTest, HugeFrameCountIsCorruption) {
-  // Frame count just before the body size and source fps.
-  const size_t frames_at = FirstFeatureCount() - 8 - 4 - 4;
-  ASSERT_EQ(Get<int32_t>(bytes_, frames_at), db_->motion(0).seq.num_frames);
-  for (int32_t n : {-1, INT32_MAX, INT32_MIN}) {
-    SCOPED_TRACE(n);
+TEST_F(IndexFileTest, NameOutsideTheStringsIsCorruption) {
+  for (uint64_t off : {~uint64_t{0}, uint64_t{1} << 40}) {
     std::string bytes = bytes_;
-    Put<int32_t>(&bytes, frames_at, n);
-    Reseal(&bytes);
-    ExpectCorrupt(bytes);
+    Put<uint64_t>(&bytes, Record(1) + kRecStrings, off);
+    EXPECT_CONTAINS(ExpectCorruptResealed(bytes), "outside the strings");
   }
-}
-
-TEST_F(IndexFileTest, HugeNameLengthIsCorruption) {
   std::string bytes = bytes_;
-  Put<uint32_t>(&bytes, FirstMotion(), ~uint32_t{0});
-  Reseal(&bytes);
-  EXPECT_CONTAINS(ExpectCorrupt(bytes), "motion name");
+  Put<uint32_t>(&bytes, Record(0) + kRecNameSize, ~uint32_t{0});
+  EXPECT_CONTAINS(ExpectCorruptResealed(bytes), "outside the strings");
+}
+
+TEST_F(IndexFileTest, BadSourceRateIsCorruption) {
+  for (double fps : {0.0, -120.0, std::numeric_limits<double>::quiet_NaN()}) {
+    std::string bytes = bytes_;
+    Put<double>(&bytes, Record(0) + kRecSourceFps, fps);
+    EXPECT_CONTAINS(ExpectCorruptResealed(bytes), "source frame count or rate");
+  }
 }
 
 TEST_F(IndexFileTest, UnknownFeatureSetIsCorruption) {
   std::string bytes = bytes_;
-  Put<int32_t>(&bytes, kHeader, 99);
-  Reseal(&bytes);
-  EXPECT_CONTAINS(ExpectCorrupt(bytes), "feature set");
+  Put<int32_t>(&bytes, SectionOffset(bytes_, IndexSection::kOptions), 99);
+  EXPECT_CONTAINS(ExpectCorruptResealed(bytes), "feature set");
 }
 
 TEST_F(IndexFileTest, InvalidOptionsAreCorruption) {
   std::string bytes = bytes_;
-  Put<double>(&bytes, kHeader + 4, -30.0);  // feature fps
-  Reseal(&bytes);
-  EXPECT_CONTAINS(ExpectCorrupt(bytes), "options");
-}
-
-// Payload offset of the tree's permutation count (the arrays close the file:
-// ..., u64 n + n ints of permutation, u64 n*dims + floats of points).
-size_t PermutationCount(const std::string& bytes, const Database& db) {
-  const size_t n = static_cast<size_t>(db.total_segments());
-  const size_t dims = static_cast<size_t>(db.options().normalize.dims());
-  return bytes.size() - (8 + n * dims * 4) - (8 + n * 4);
+  Put<double>(&bytes, SectionOffset(bytes_, IndexSection::kOptions) + 4, -30.0);  // fps
+  EXPECT_CONTAINS(ExpectCorruptResealed(bytes), "options");
 }
 
 TEST_F(IndexFileTest, TreeWhosePermutationIsNotOneIsCorruption) {
-  const size_t at = PermutationCount(bytes_, *db_);
-  ASSERT_EQ(Get<uint64_t>(bytes_, at),
-            static_cast<uint64_t>(db_->total_segments()));
+  const size_t at = SectionOffset(bytes_, IndexSection::kTreePermutation);
+  ASSERT_EQ(SectionSize(bytes_, IndexSection::kTreePermutation),
+            4u * db_->total_segments());
   for (int32_t id : {-1, db_->total_segments(), INT32_MAX}) {
     SCOPED_TRACE(id);
     std::string bytes = bytes_;
-    Put<int32_t>(&bytes, at + 8, id);
-    Reseal(&bytes);
-    EXPECT_CONTAINS(ExpectCorrupt(bytes), "permutation");
+    Put<int32_t>(&bytes, at, id);
+    EXPECT_CONTAINS(ExpectCorruptResealed(bytes), "permutation");
   }
-  // A repeated id.
-  std::string bytes = bytes_;
-  Put<int32_t>(&bytes, at + 8, Get<int32_t>(bytes_, at + 12));
-  Reseal(&bytes);
-  EXPECT_CONTAINS(ExpectCorrupt(bytes), "permutation");
+  std::string bytes = bytes_;  // a repeated id
+  Put<int32_t>(&bytes, at, Get<int32_t>(bytes_, at + 4));
+  EXPECT_CONTAINS(ExpectCorruptResealed(bytes), "permutation");
 }
 
 TEST_F(IndexFileTest, NonFiniteTreePointIsCorruption) {
   std::string bytes = bytes_;
-  Put<float>(&bytes, bytes.size() - 4, std::numeric_limits<float>::quiet_NaN());
-  Reseal(&bytes);
-  EXPECT_CONTAINS(ExpectCorrupt(bytes), "non-finite");
+  Put<float>(&bytes, SectionOffset(bytes_, IndexSection::kTreePoints),
+             std::numeric_limits<float>::quiet_NaN());
+  EXPECT_CONTAINS(ExpectCorruptResealed(bytes), "non-finite");
 }
 
-TEST_F(IndexFileTest, TreeDimensionOtherThanTheFeaturesIsCorruption) {
-  // The tree's i32 dims field sits just before the nodes array. Walk back
-  // from the permutation over centroids (u64 + nodes * dims floats) and nodes
-  // (u64 + 16-byte nodes), trying node counts until both counts agree.
-  const size_t dims = static_cast<size_t>(db_->options().normalize.dims());
-  const size_t perm = PermutationCount(bytes_, *db_);
-  size_t at = 0;
-  for (size_t nodes = 1; nodes < 100000; ++nodes) {
-    const size_t centroids_at = perm - (8 + nodes * dims * 4);
-    if (centroids_at < 8 + nodes * 16 + 4) break;
-    const size_t nodes_at = centroids_at - (8 + nodes * 16);
-    if (Get<uint64_t>(bytes_, centroids_at) == nodes * dims &&
-        Get<uint64_t>(bytes_, nodes_at) == nodes) {
-      at = nodes_at - 4;
-      break;
-    }
-  }
-  ASSERT_GT(at, 0u);
-  ASSERT_EQ(Get<int32_t>(bytes_, at), static_cast<int32_t>(dims));
+TEST_F(IndexFileTest, TreeOfOtherDimensionOrSizeIsCorruption) {
+  // One unit fewer in the tree than the motions have.
   std::string bytes = bytes_;
-  Put<int32_t>(&bytes, at, static_cast<int32_t>(dims) + 1);
-  Reseal(&bytes);
-  ExpectCorrupt(bytes);
+  const size_t pe = EntryAt(IndexOf(IndexSection::kTreePermutation));
+  Put<uint64_t>(&bytes, pe + 16, Get<uint64_t>(bytes_, pe + 16) - 4);
+  ExpectCorruptResealed(bytes);
+  // Centroids that are not nodes x dims.
+  std::string cent = bytes_;
+  const size_t ce = EntryAt(IndexOf(IndexSection::kTreeCentroids));
+  Put<uint64_t>(&cent, ce + 16, Get<uint64_t>(bytes_, ce + 16) - 4);
+  ExpectCorruptResealed(cent);
 }
 
-TEST_F(IndexFileTest, TrailingBytesBehindAValidChecksumAreCorruption) {
-  std::string bytes = bytes_ + std::string(3, '\x7f');
-  Reseal(&bytes);
-  EXPECT_CONTAINS(ExpectCorrupt(bytes), "trailing bytes");
-}
-
-TEST_F(IndexFileTest, EveryTruncatedResealedPayloadFailsCleanly) {
-  // Cut the payload at many points and re-seal it: each cut must fail in the
-  // payload reader (never crash, never succeed).
-  const size_t payload = bytes_.size() - kHeader;
-  for (int i = 0; i < 64; ++i) {
-    const size_t keep = payload * i / 64;
+TEST_F(IndexFileTest, EveryTruncatedResealedFileFailsCleanly) {
+  // Cut the file at many points and re-seal what is left: each cut must fail
+  // in the structure checks (never crash, never succeed).
+  for (int i = 1; i < 64; ++i) {
+    const size_t keep = kHeader + (bytes_.size() - kHeader) * i / 64;
     SCOPED_TRACE(keep);
-    std::string bytes = bytes_.substr(0, kHeader + keep);
-    Reseal(&bytes);
-    ExpectCorrupt(bytes);
+    ExpectCorruptResealed(bytes_.substr(0, keep));
   }
 }
 
@@ -596,18 +720,35 @@ TEST_F(IndexFileTest, SavingIntoAMissingFolderIsAnIoErrorAndWritesNothing) {
 }
 
 // ---------------------------------------------------------------------------
-// CRC-32.
+// CRC-32C.
 
-TEST(Crc32, MatchesTheStandardCheckValue) {
-  EXPECT_EQ(Crc32("123456789", 9), 0xCBF43926u);
+TEST(Crc32c, MatchesTheStandardCheckValues) {
+  // RFC 3720 B.4 and the usual check string.
+  EXPECT_EQ(Crc32c("123456789", 9), 0xE3069283u);
+  const std::string zeros(32, '\0'), ones(32, '\xff');
+  EXPECT_EQ(Crc32c(zeros.data(), 32), 0x8A9136AAu);
+  EXPECT_EQ(Crc32c(ones.data(), 32), 0x62A8AB43u);
+  EXPECT_EQ(Crc32c("", 0), 0u);
+  const char* fox = "The quick brown fox jumps over the lazy dog";
+  EXPECT_EQ(Crc32c(fox, std::strlen(fox)), 0x22620404u);
 }
 
-TEST(Crc32, EmptyInputIsZero) { EXPECT_EQ(Crc32("", 0), 0u); }
-
-TEST(Crc32, MatchesAKnownString) {
-  // zlib.crc32(b"The quick brown fox jumps over the lazy dog").
-  const char* s = "The quick brown fox jumps over the lazy dog";
-  EXPECT_EQ(Crc32(s, std::strlen(s)), 0x414FA339u);
+TEST(Crc32c, FastAndPortableEqualTheBitwiseOracle) {
+  // Every length 0..200 at every alignment 0..7, then some long buffers.
+  std::mt19937 rng(7);
+  std::string buf(1 << 16, '\0');
+  for (char& c : buf) c = static_cast<char>(rng());
+  for (size_t align = 0; align < 8; ++align) {
+    for (size_t n = 0; n <= 200; ++n) {
+      const char* p = buf.data() + align;
+      const uint32_t want = BitwiseCrc32c(p, n);
+      ASSERT_EQ(Crc32c(p, n), want) << "align " << align << " length " << n;
+      ASSERT_EQ(Crc32cPortable(p, n), want) << "align " << align << " length " << n;
+    }
+  }
+  for (size_t n : {size_t{4096}, size_t{65535}, buf.size() - 3}) {
+    EXPECT_EQ(Crc32c(buf.data() + 3, n), BitwiseCrc32c(buf.data() + 3, n)) << n;
+  }
 }
 
 }  // namespace

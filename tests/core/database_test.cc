@@ -86,9 +86,9 @@ TEST_F(DatabaseTest, ExhaustiveEqualsBruteForceSubsequenceDtw) {
   const SeqView q{query.seq.features.data(), query.seq.num_frames,
                   query.seq.dims};
   for (int id = 0; id < db_.num_motions(); ++id) {
-    const AnalyzedMotion& m = db_.motion(id);
+    const MotionView m = db_.motion(id);
     const SubsequenceMatch s = BestSubsequence(
-        q, SeqView{m.seq.features.data(), m.seq.num_frames, m.seq.dims}, dtw,
+        q, SeqView{m.features.data(), m.num_frames, m.dims}, dtw,
         &scratch, std::numeric_limits<float>::infinity(), nullptr);
     expect.emplace_back(s.distance / q.length, id);
   }
@@ -130,7 +130,7 @@ TEST_F(DatabaseTest, AStretchOfADatabaseMotionFindsItFirst) {
 }
 
 TEST_F(DatabaseTest, ExcludeNameSkipsThatMotion) {
-  const AnalyzedMotion query = db_.motion(2);
+  const MotionView query = db_.motion(2);
   for (SearchMethod method :
        {SearchMethod::kExhaustive, SearchMethod::kTwoLevel}) {
     SearchOptions so;
@@ -148,10 +148,10 @@ TEST_F(DatabaseTest, EverySegmentFindsItselfInItsLeaf) {
   std::vector<int> found;
   int global = 0;
   for (int id = 0; id < db_.num_motions(); ++id) {
-    const AnalyzedMotion& m = db_.motion(id);
+    const MotionView m = db_.motion(id);
     for (size_t s = 0; s < m.segments.size(); ++s, ++global) {
       found.clear();
-      db_.tree()->Search(m.segment_descriptors.data() + s * m.seq.dims, 1,
+      db_.tree()->Search(m.segment_descriptors.data() + s * m.dims, 1,
                          &found, nullptr);
       EXPECT_NE(std::find(found.begin(), found.end(), global), found.end())
           << "motion " << id << " segment " << s;

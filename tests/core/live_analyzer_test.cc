@@ -142,7 +142,7 @@ TEST(LiveAnalyzer, SlidingWindowHoldsWholeBatchIntervals) {
         ExpectSameInterval(iv, batch.intervals[k + i], w0);
       }
     }
-    for (const SegmentRange& r : window.segments) {
+    for (const FrameRange& r : window.segments) {
       EXPECT_GE(r.start, 0);
       EXPECT_LE(r.end, window.seq.num_frames);
       EXPECT_LT(r.start, r.end);

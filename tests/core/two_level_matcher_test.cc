@@ -21,11 +21,20 @@ struct Synthetic {
   std::vector<float> track;  // frames x 3
   std::vector<KineticInterval> intervals;
   std::vector<float> means;
+  // Finish(): the intervals' frame ranges and sampled arcs.
+  std::vector<FrameRange> ranges;
+  std::vector<float> samples;
 
+  void Finish() {
+    ranges.clear();
+    for (const KineticInterval& ki : intervals) ranges.push_back({ki.start, ki.end});
+    SampleArcs(intervals.data(), static_cast<int>(intervals.size()), &samples);
+  }
+  // REQUIRES: Finish() after the last change.
   IntervalView View() const {
-    return IntervalView{means.data(), intervals.data(),
-                        static_cast<int>(intervals.size()), dims,
-                        frames.data()};
+    return IntervalView{means.data(),  ranges.data(), static_cast<int>(ranges.size()),
+                        dims,          1,             frames.data(),
+                        samples.data()};
   }
 };
 
@@ -63,6 +72,7 @@ Synthetic MakeSynthetic(const std::vector<int>& lengths, int dims,
     s.intervals.push_back(ki);
     start += l;
   }
+  s.Finish();
   return s;
 }
 
@@ -154,6 +164,7 @@ TEST(TwoLevelMatcher, SubsequenceFindsAPlantedStretch) {
     q.means.insert(q.means.end(), c.means.begin() + i * 4,
                    c.means.begin() + (i + 1) * 4);
   }
+  q.Finish();
   TwoLevelOptions o;
   o.warp_penalty = 0.05f;
   TwoLevelScratch scratch;
@@ -235,26 +246,24 @@ TEST(ArcPairDistance, SameArcIsZeroAndGrowsWithSeparation) {
   EXPECT_EQ(ArcPairDistance(a, s.intervals[1], {0.0f}, 16, nullptr), 0.0f);
 }
 
-TEST(TwoLevelMatcher, PrecomputedArcSamplesEqualEvaluatingTheArcs) {
-  // Intervals of >= kArcSamples frames: ArcPairDistance with that grain
-  // samples the same instants as SampleArcs, so both paths must agree.
-  const Synthetic a = MakeSynthetic({9, 12, 10, 14}, 4, 8);
-  const Synthetic b = MakeSynthetic({11, 8, 13, 10, 9}, 4, 9);
-  TwoLevelOptions o;
-  o.max_samples = kArcSamples;
-  TwoLevelScratch scratch;
-  const TwoLevelResult plain = MatchTwoLevel(a.View(), b.View(), o, &scratch);
-  std::vector<float> sa, sb;
-  SampleArcs(a.intervals.data(), 4, &sa);
-  SampleArcs(b.intervals.data(), 5, &sb);
-  ASSERT_EQ(sa.size(), 4u * 1 * kArcSamples * 3);
-  IntervalView va = a.View(), vb = b.View();
-  va.samples = sa.data();
-  vb.samples = sb.data();
-  const TwoLevelResult fast = MatchTwoLevel(va, vb, o, &scratch);
-  EXPECT_EQ(fast.first, plain.first);
-  EXPECT_EQ(fast.last, plain.last);
-  EXPECT_NEAR(fast.level2, plain.level2, 1e-5 * (1 + plain.level2));
+TEST(TwoLevelMatcher, SampledLevelTwoEqualsEvaluatingTheArcs) {
+  // One interval on each side: the path is the single pair, so level 2 is
+  // its speed ratio times the arc distance. Intervals of >= kArcSamples
+  // frames: ArcPairDistance (the scalar reference, evaluating the fitted
+  // arcs) with that grain samples the instants SampleArcs stored.
+  for (const auto& [la, lb] : {std::pair{8, 8}, {9, 14}, {16, 10}, {23, 8}}) {
+    const Synthetic a = MakeSynthetic({la}, 3, 20 + la);
+    const Synthetic b = MakeSynthetic({lb}, 3, 40 + lb);
+    TwoLevelOptions o;
+    o.open_begin_end = false;
+    TwoLevelScratch scratch;
+    const TwoLevelResult r = MatchTwoLevel(a.View(), b.View(), o, &scratch);
+    const float ratio = static_cast<float>(std::max(la, lb)) / std::min(la, lb);
+    const float want =
+        ratio * ArcPairDistance(a.intervals[0], b.intervals[0], {}, kArcSamples, nullptr);
+    EXPECT_NEAR(r.level2, want, 1e-5 * (1 + want)) << la << "x" << lb;
+    EXPECT_GT(want, 0.0f);
+  }
 }
 
 TEST(TwoLevelOptions, RejectsNegativeWeights) {
