@@ -34,22 +34,82 @@ const Tables& SlicingTables() {
 }
 
 #ifdef KINEMATCH_HAVE_SSE42_CRC
-__attribute__((target("sse4.2"))) uint32_t Crc32cSse42(const unsigned char* p,
-                                                       size_t size) {
-  uint64_t crc = 0xFFFFFFFFu;
-  while (size > 0 && (reinterpret_cast<uintptr_t>(p) & 7) != 0) {
-    crc = _mm_crc32_u8(static_cast<uint32_t>(crc), *p++);
-    --size;
-  }
+// The crc32 instruction has a latency of 3 cycles and a throughput of one
+// per cycle, so one dependent chain runs at a third of the speed the unit
+// allows. Long inputs are done 3 x kBlock bytes at a time as three
+// independent chains, joined with the CRC's linearity:
+//   raw(r, X || Y) = Shift(raw(r, X)) ^ raw(0, Y)   for |Y| = kBlock,
+// where Shift multiplies by x^(8 kBlock) mod P (four 256-entry tables).
+constexpr size_t kBlock = 4096;
+
+__attribute__((target("sse4.2"))) uint32_t RawSse42(uint32_t crc, const unsigned char* p,
+                                                    size_t size) {
+  uint64_t c = crc;
   while (size >= 8) {
     uint64_t v;
     std::memcpy(&v, p, 8);
-    crc = _mm_crc32_u64(crc, v);
+    c = _mm_crc32_u64(c, v);
     p += 8;
     size -= 8;
   }
-  while (size-- > 0) crc = _mm_crc32_u8(static_cast<uint32_t>(crc), *p++);
-  return static_cast<uint32_t>(crc) ^ 0xFFFFFFFFu;
+  while (size-- > 0) c = _mm_crc32_u8(static_cast<uint32_t>(c), *p++);
+  return static_cast<uint32_t>(c);
+}
+
+struct ShiftTables {
+  uint32_t t[4][256];
+};
+
+__attribute__((target("sse4.2"))) ShiftTables MakeShiftTables() {
+  // Image of each register bit after kBlock zero bytes, then per-byte tables.
+  uint32_t image[32];
+  for (int i = 0; i < 32; ++i) {
+    uint64_t c = uint64_t{1} << i;
+    for (size_t k = 0; k < kBlock / 8; ++k) c = _mm_crc32_u64(c, 0);
+    image[i] = static_cast<uint32_t>(c);
+  }
+  ShiftTables s{};
+  for (int b = 0; b < 4; ++b) {
+    for (uint32_t v = 0; v < 256; ++v) {
+      uint32_t x = 0;
+      for (int bit = 0; bit < 8; ++bit) {
+        if (v & (1u << bit)) x ^= image[8 * b + bit];
+      }
+      s.t[b][v] = x;
+    }
+  }
+  return s;
+}
+
+uint32_t Shift(const ShiftTables& s, uint32_t r) {
+  return s.t[0][r & 0xFF] ^ s.t[1][(r >> 8) & 0xFF] ^ s.t[2][(r >> 16) & 0xFF] ^
+         s.t[3][r >> 24];
+}
+
+__attribute__((target("sse4.2"))) uint32_t Crc32cSse42(const unsigned char* p,
+                                                       size_t size) {
+  uint32_t crc = 0xFFFFFFFFu;
+  if (size >= 3 * kBlock) {
+    static const ShiftTables tables = MakeShiftTables();
+    while (size >= 3 * kBlock) {
+      uint64_t a = crc, b = 0, c = 0;
+      for (size_t i = 0; i < kBlock; i += 8) {
+        uint64_t x, y, z;
+        std::memcpy(&x, p + i, 8);
+        std::memcpy(&y, p + kBlock + i, 8);
+        std::memcpy(&z, p + 2 * kBlock + i, 8);
+        a = _mm_crc32_u64(a, x);
+        b = _mm_crc32_u64(b, y);
+        c = _mm_crc32_u64(c, z);
+      }
+      crc = Shift(tables, Shift(tables, static_cast<uint32_t>(a)) ^
+                              static_cast<uint32_t>(b)) ^
+            static_cast<uint32_t>(c);
+      p += 3 * kBlock;
+      size -= 3 * kBlock;
+    }
+  }
+  return RawSse42(crc, p, size) ^ 0xFFFFFFFFu;
 }
 
 bool CpuHasSse42() {

@@ -12,6 +12,9 @@
 //             KI+Gaussian, Gaussian-only and KI-only indexing.
 //   features  Table 3: build and query for F15, F30, F39, all.
 //   quality   P@1, P@5, mAP, recall@10 per feature set on the eval protocols.
+//   load      index load time in process, and whole `kinematch query`
+//             processes (loading included), optionally against a baseline
+//             binary and index measured in the same run.
 //
 // --json OUT.jsonl appends one flat JSON object per result row.
 #include <spdlog/spdlog.h>
@@ -22,7 +25,13 @@
 #include <cstdio>
 #include <sstream>
 #include <thread>
+#include <fcntl.h>
+#include <spawn.h>
+#include <sys/wait.h>
 #include <unistd.h>
+
+#include "adapters/crc32c.h"
+#include "adapters/mapped_file.h"
 
 #include "adapters/index_file.h"
 #include "adapters/wire/wire_codec.h"
@@ -222,6 +231,143 @@ int BenchStream(BenchContext* ctx) {
   return kExitOk;
 }
 
+// --- load -------------------------------------------------------------------
+
+// Wall milliseconds of one child process `argv`, output discarded; < 0 if it
+// could not run or failed.
+double SpawnMillis(const std::vector<std::string>& argv) {
+  std::vector<char*> cargv;
+  for (const std::string& a : argv) cargv.push_back(const_cast<char*>(a.c_str()));
+  cargv.push_back(nullptr);
+  posix_spawn_file_actions_t fa;
+  posix_spawn_file_actions_init(&fa);
+  posix_spawn_file_actions_addopen(&fa, 1, "/dev/null", O_WRONLY, 0);
+  posix_spawn_file_actions_addopen(&fa, 2, "/dev/null", O_WRONLY, 0);
+  const double t0 = NowSeconds();
+  pid_t pid;
+  const int rc = posix_spawn(&pid, cargv[0], &fa, nullptr, cargv.data(), environ);
+  posix_spawn_file_actions_destroy(&fa);
+  if (rc != 0) return -1;
+  int status = 0;
+  if (waitpid(pid, &status, 0) != pid) return -1;
+  const double ms = (NowSeconds() - t0) * 1e3;
+  return WIFEXITED(status) && WEXITSTATUS(status) == 0 ? ms : -1;
+}
+
+double MedianOf(std::vector<double> v) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
+std::string SelfExe() {
+  char buf[4096];
+  const ssize_t n = ::readlink("/proc/self/exe", buf, sizeof(buf) - 1);
+  return n > 0 ? std::string(buf, n) : std::string("kinematch");
+}
+
+int BenchLoad(BenchContext* ctx) {
+  Flags flags("kinematch bench load --index INDEX [options]",
+              "Index load time in process, and whole `kinematch query` processes.");
+  std::string query, baseline, baseline_index, root = DefaultDataRoot();
+  int repeat = 21;
+  flags.AddString("query", &query,
+                  "query file (default: the first HDM05 file of the dev split)");
+  flags.AddString("root", &root, "data root (for the default query)");
+  flags.AddInt("repeat", &repeat, "runs per measurement (median)");
+  flags.AddString("baseline", &baseline,
+                  "another kinematch binary to time the same way, interleaved");
+  flags.AddString("baseline-index", &baseline_index,
+                  "the index the baseline reads (default: --index)");
+  if (int rc = flags.Parse(ctx->args); rc >= 0) return rc;
+  if (ctx->index_path.empty()) return flags.UsageError("--index is required");
+  if (repeat < 1) return flags.UsageError("--repeat must be >= 1");
+  if (query.empty()) {
+    std::vector<InputFile> inputs;
+    if (Status st = CollectInputs({root + "/splits/dev.csv"}, root, &inputs); !st.ok()) {
+      std::fprintf(stderr, "error: %s\n", st.ToString().c_str());
+      return kExitBadInput;
+    }
+    for (const InputFile& f : inputs) {
+      if (f.path.find(".amc") != std::string::npos) {
+        query = f.path;
+        break;
+      }
+    }
+    if (query.empty()) return flags.UsageError("no HDM05 query in the dev split; give --query");
+  }
+  if (baseline_index.empty()) baseline_index = ctx->index_path;
+
+  // In process: map (with the page faults), one checksum pass over every
+  // byte, and the whole LoadIndex (map + checks + columns + tree).
+  std::vector<double> map_ms, crc_ms, load_ms;
+  size_t bytes = 0;
+  int64_t frames = 0;
+  for (int r = 0; r < repeat; ++r) {
+    double t0 = NowSeconds();
+    StatusOr<std::shared_ptr<MappedFile>> f = MappedFile::Open(ctx->index_path);
+    if (!f.ok()) {
+      std::fprintf(stderr, "error: %s\n", f.status().ToString().c_str());
+      return kExitBadInput;
+    }
+    map_ms.push_back((NowSeconds() - t0) * 1e3);
+    bytes = (*f)->size();
+    t0 = NowSeconds();
+    volatile uint32_t sink = Crc32c((*f)->data(), (*f)->size());
+    (void)sink;
+    crc_ms.push_back((NowSeconds() - t0) * 1e3);
+    f->reset();
+    t0 = NowSeconds();
+    StatusOr<std::unique_ptr<Database>> db = LoadIndex(ctx->index_path);
+    if (!db.ok()) {
+      std::fprintf(stderr, "error: %s\n", db.status().ToString().c_str());
+      return kExitBadInput;
+    }
+    load_ms.push_back((NowSeconds() - t0) * 1e3);
+    frames = (*db)->total_frames();
+  }
+  std::printf("load: %s (%.1f MB, %lld feature frames), CRC-32C %s, median of %d\n",
+              ctx->index_path.c_str(), bytes / 1e6, static_cast<long long>(frames),
+              Crc32cIsHardware() ? "SSE4.2" : "tables", repeat);
+  std::printf("  in process: map+populate %.2f ms, checksum pass %.2f ms, LoadIndex %.2f ms\n",
+              MedianOf(map_ms), MedianOf(crc_ms), MedianOf(load_ms));
+
+  // Whole processes, interleaved so that machine noise hits all alike.
+  const std::string self = SelfExe();
+  std::vector<double> help, q, base;
+  for (int r = 0; r < repeat; ++r) {
+    help.push_back(SpawnMillis({self, "--help"}));
+    q.push_back(SpawnMillis({self, "query", "--index", ctx->index_path, query}));
+    if (!baseline.empty()) {
+      base.push_back(SpawnMillis({baseline, "query", "--index", baseline_index, query}));
+    }
+  }
+  for (const auto* v : {&q, &base}) {
+    if (std::find_if(v->begin(), v->end(), [](double x) { return x < 0; }) != v->end()) {
+      std::fprintf(stderr, "error: a query process failed (%s)\n",
+                   v == &q ? self.c_str() : baseline.c_str());
+      return kExitBadInput;
+    }
+  }
+  std::printf("  processes:  `kinematch --help` %.1f ms, `kinematch query` %.1f ms (query %s)\n",
+              MedianOf(help), MedianOf(q), query.c_str());
+  if (!baseline.empty()) {
+    std::printf("  baseline:   `%s query --index %s` %.1f ms = %.1fx this build\n",
+                baseline.c_str(), baseline_index.c_str(), MedianOf(base),
+                MedianOf(base) / MedianOf(q));
+  }
+  if (ctx->json) {
+    std::fprintf(ctx->json,
+                 "{\"workload\":\"load\",\"index\":\"%s\",\"bytes\":%zu,\"map_ms\":%.3f,"
+                 "\"crc_ms\":%.3f,\"load_ms\":%.3f,\"help_process_ms\":%.3f,"
+                 "\"query_process_ms\":%.3f,\"baseline_process_ms\":%.3f}\n",
+                 ctx->index_path.c_str(), bytes, MedianOf(map_ms), MedianOf(crc_ms),
+                 MedianOf(load_ms), MedianOf(help), MedianOf(q),
+                 base.empty() ? 0.0 : MedianOf(base));
+  }
+  return kExitOk;
+}
+
 struct WorkloadRow {
   const char* name;
   const char* summary;
@@ -242,6 +388,8 @@ const WorkloadRow kWorkloads[] = {
      BenchFeatures, false},
     {"quality", "P@1, P@5, mAP, recall@10 per feature set (eval protocols)",
      BenchQuality, false},
+    {"load", "index load in process; whole `kinematch query` processes",
+     BenchLoad, false},
 };
 
 void PrintSetup(const BenchContext& ctx) {
@@ -265,7 +413,7 @@ int RunBench(const std::vector<std::string>& args) {
     std::FILE* out = args.empty() ? stderr : stdout;
     std::fprintf(out,
                  "usage: kinematch bench WORKLOAD[,WORKLOAD...] [--index INDEX] "
-                 "[--json OUT.jsonl] [workload options]\n(--index: stream only)\n\nworkloads:\n");
+                 "[--json OUT.jsonl] [workload options]\n(--index: stream and load)\n\nworkloads:\n");
     for (const WorkloadRow& w : kWorkloads) {
       std::fprintf(out, "  %-10s %s\n", w.name, w.summary);
     }
