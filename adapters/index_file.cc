@@ -236,22 +236,36 @@ constexpr SectionSpec kSections[] = {
 };
 constexpr size_t kNumSections = sizeof(kSections) / sizeof(kSections[0]);
 
+// The file as pieces: the header and table, and each section's bytes (small
+// ones owned here, the columns borrowed from the database), with offsets.
+struct FileLayout {
+  std::string head;      // header + section table + padding to the first section
+  std::string small[3];  // options, motion records, strings
+  struct Piece {
+    const char* data;
+    size_t size;
+    size_t offset;
+  };
+  std::vector<Piece> pieces;  // in file order
+  size_t file_size = 0;
+};
+
 template <typename T>
-std::string Bytes(Span<T> v) {
-  return std::string(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(T));
+FileLayout::Piece PieceOf(Span<T> v) {
+  return {reinterpret_cast<const char*>(v.data()), v.size() * sizeof(T), 0};
 }
 
-}  // namespace
+size_t AlignUp(size_t n) {
+  return (n + kIndexSectionAlignment - 1) / kIndexSectionAlignment * kIndexSectionAlignment;
+}
 
-Status SerializeIndex(const Database& db, std::string* out) {
-  if (!db.has_index()) return Status::InvalidArgument("database has no index");
-  std::vector<std::string> body(kNumSections);
+void LayOut(const Database& db, FileLayout* f) {
   {
-    Writer w(&body[0]);
+    Writer w(&f->small[0]);
     WriteOptions(&w, db.options());
   }
-  std::string& motions = body[1];
-  std::string& strings = body[2];
+  std::string& motions = f->small[1];
+  std::string& strings = f->small[2];
   for (int id = 0; id < db.num_motions(); ++id) {
     const MotionInfo& info = db.info(id);
     const MotionExtent& e = db.extent(id);
@@ -273,46 +287,72 @@ Status SerializeIndex(const Database& db, std::string* out) {
     motions.append(reinterpret_cast<const char*>(&r), sizeof(r));
   }
   const Database::Columns& c = db.columns();
-  body[3] = Bytes(c.features);
-  body[4] = Bytes(c.intervals);
-  body[5] = Bytes(c.interval_means);
-  body[6] = Bytes(c.interval_samples);
-  body[7] = Bytes(c.segments);
-  body[8] = Bytes(c.segment_descriptors);
   const KMeansTree& tree = *db.tree();
-  body[9] = Bytes(Span<KMeansTreeNode>(tree.nodes()));
-  body[10] = Bytes(Span<float>(tree.centroids()));
-  body[11] = Bytes(Span<int>(tree.permutation()));
-  body[12] = Bytes(Span<float>(tree.points()));
-
-  auto align = [](size_t n) {
-    return (n + kIndexSectionAlignment - 1) / kIndexSectionAlignment * kIndexSectionAlignment;
-  };
+  f->pieces = {PieceOf(Span<char>(f->small[0].data(), f->small[0].size())),
+               PieceOf(Span<char>(f->small[1].data(), f->small[1].size())),
+               PieceOf(Span<char>(f->small[2].data(), f->small[2].size())),
+               PieceOf(c.features),
+               PieceOf(c.intervals),
+               PieceOf(c.interval_means),
+               PieceOf(c.interval_samples),
+               PieceOf(c.segments),
+               PieceOf(c.segment_descriptors),
+               PieceOf(Span<KMeansTreeNode>(tree.nodes())),
+               PieceOf(Span<float>(tree.centroids())),
+               PieceOf(Span<int>(tree.permutation())),
+               PieceOf(Span<float>(tree.points()))};
   const size_t table = kIndexHeaderSize;
-  size_t at = align(table + kNumSections * kIndexSectionEntrySize);
-  std::vector<size_t> offsets(kNumSections);
-  for (size_t k = 0; k < kNumSections; ++k) {
-    offsets[k] = at;
-    at = align(at + body[k].size());
+  size_t at = AlignUp(table + kNumSections * kIndexSectionEntrySize);
+  for (FileLayout::Piece& p : f->pieces) {
+    p.offset = at;
+    at = AlignUp(at + p.size);
   }
-  out->assign(at, '\0');
-  std::memcpy(&(*out)[0], kMagic, sizeof(kMagic));
-  PutAt<uint32_t>(out, 8, kIndexFormatVersion);
-  PutAt<uint32_t>(out, 12, 0);
-  PutAt<uint64_t>(out, 16, out->size());
-  PutAt<uint32_t>(out, 24, static_cast<uint32_t>(kNumSections));
-  PutAt<uint64_t>(out, 32, table);
+  f->file_size = at;
+  std::string& h = f->head;
+  h.assign(f->pieces[0].offset, '\0');
+  std::memcpy(&h[0], kMagic, sizeof(kMagic));
+  PutAt<uint32_t>(&h, 8, kIndexFormatVersion);
+  PutAt<uint32_t>(&h, 12, 0);
+  PutAt<uint64_t>(&h, 16, f->file_size);
+  PutAt<uint32_t>(&h, 24, static_cast<uint32_t>(kNumSections));
+  PutAt<uint64_t>(&h, 32, table);
   for (size_t k = 0; k < kNumSections; ++k) {
     const size_t e = table + k * kIndexSectionEntrySize;
-    PutAt<uint32_t>(out, e, static_cast<uint32_t>(kSections[k].id));
-    PutAt<uint32_t>(out, e + 4, kSections[k].element_size);
-    PutAt<uint64_t>(out, e + 8, offsets[k]);
-    PutAt<uint64_t>(out, e + 16, body[k].size());
-    PutAt<uint32_t>(out, e + 24, Crc32c(body[k].data(), body[k].size()));
-    if (!body[k].empty()) std::memcpy(&(*out)[offsets[k]], body[k].data(), body[k].size());
+    const FileLayout::Piece& p = f->pieces[k];
+    PutAt<uint32_t>(&h, e, static_cast<uint32_t>(kSections[k].id));
+    PutAt<uint32_t>(&h, e + 4, kSections[k].element_size);
+    PutAt<uint64_t>(&h, e + 8, p.offset);
+    PutAt<uint64_t>(&h, e + 16, p.size);
+    PutAt<uint32_t>(&h, e + 24, Crc32c(p.data, p.size));
   }
-  PutAt<uint32_t>(out, 28, Crc32c(out->data() + table, kNumSections * kIndexSectionEntrySize));
-  PutAt<uint32_t>(out, 60, Crc32c(out->data(), 60));
+  PutAt<uint32_t>(&h, 28, Crc32c(h.data() + table, kNumSections * kIndexSectionEntrySize));
+  PutAt<uint32_t>(&h, 60, Crc32c(h.data(), 60));
+}
+
+// Writes the laid-out file through `write(data, size)`, zeros between
+// sections.
+template <typename Write>
+void Emit(const FileLayout& f, Write write) {
+  static const char kZeros[kIndexSectionAlignment] = {};
+  write(f.head.data(), f.head.size());
+  size_t at = f.head.size();
+  for (const FileLayout::Piece& p : f.pieces) {
+    if (p.offset > at) write(kZeros, p.offset - at);
+    write(p.data, p.size);
+    at = p.offset + p.size;
+  }
+  if (f.file_size > at) write(kZeros, f.file_size - at);
+}
+
+}  // namespace
+
+Status SerializeIndex(const Database& db, std::string* out) {
+  if (!db.has_index()) return Status::InvalidArgument("database has no index");
+  FileLayout f;
+  LayOut(db, &f);
+  out->clear();
+  out->reserve(f.file_size);
+  Emit(f, [out](const char* p, size_t n) { out->append(p, n); });
   return Status::Ok();
 }
 
@@ -496,14 +536,16 @@ StatusOr<std::unique_ptr<Database>> ParseIndex(const std::string& bytes,
 }
 
 Status SaveIndex(const Database& db, const std::string& path) {
-  std::string bytes;
-  Status s = SerializeIndex(db, &bytes);
-  if (!s.ok()) return s;
+  if (!db.has_index()) return Status::InvalidArgument("database has no index");
+  FileLayout layout;
+  LayOut(db, &layout);  // the columns are written from where they lie
   const std::string tmp = path + ".tmp." + std::to_string(::getpid());
   {
     std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
     if (!f) return Status::IoError(tmp + ": cannot open for writing");
-    f.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+    Emit(layout, [&f](const char* p, size_t n) {
+      f.write(p, static_cast<std::streamsize>(n));
+    });
     f.flush();
     if (!f) {
       std::remove(tmp.c_str());

@@ -269,10 +269,11 @@ std::string SelfExe() {
 int BenchLoad(BenchContext* ctx) {
   Flags flags("kinematch bench load --index INDEX [options]",
               "Index load time in process, and whole `kinematch query` processes.");
-  std::string query, baseline, baseline_index, root = DefaultDataRoot();
+  std::string query, range, baseline, baseline_index, root = DefaultDataRoot();
   int repeat = 21;
   flags.AddString("query", &query,
                   "query file (default: the first HDM05 file of the dev split)");
+  flags.AddString("range", &range, "query frames A:B, passed to `query --range`");
   flags.AddString("root", &root, "data root (for the default query)");
   flags.AddInt("repeat", &repeat, "runs per measurement (median)");
   flags.AddString("baseline", &baseline,
@@ -334,13 +335,16 @@ int BenchLoad(BenchContext* ctx) {
 
   // Whole processes, interleaved so that machine noise hits all alike.
   const std::string self = SelfExe();
+  auto query_argv = [&](const std::string& bin, const std::string& index) {
+    std::vector<std::string> a = {bin, "query", "--index", index, query};
+    if (!range.empty()) a.insert(a.end(), {"--range", range});
+    return a;
+  };
   std::vector<double> help, q, base;
   for (int r = 0; r < repeat; ++r) {
     help.push_back(SpawnMillis({self, "--help"}));
-    q.push_back(SpawnMillis({self, "query", "--index", ctx->index_path, query}));
-    if (!baseline.empty()) {
-      base.push_back(SpawnMillis({baseline, "query", "--index", baseline_index, query}));
-    }
+    q.push_back(SpawnMillis(query_argv(self, ctx->index_path)));
+    if (!baseline.empty()) base.push_back(SpawnMillis(query_argv(baseline, baseline_index)));
   }
   for (const auto* v : {&q, &base}) {
     if (std::find_if(v->begin(), v->end(), [](double x) { return x < 0; }) != v->end()) {
@@ -349,8 +353,9 @@ int BenchLoad(BenchContext* ctx) {
       return kExitBadInput;
     }
   }
-  std::printf("  processes:  `kinematch --help` %.1f ms, `kinematch query` %.1f ms (query %s)\n",
-              MedianOf(help), MedianOf(q), query.c_str());
+  std::printf("  processes:  `kinematch --help` %.1f ms, `kinematch query` %.1f ms (query %s%s%s)\n",
+              MedianOf(help), MedianOf(q), query.c_str(), range.empty() ? "" : " --range ",
+              range.c_str());
   if (!baseline.empty()) {
     std::printf("  baseline:   `%s query --index %s` %.1f ms = %.1fx this build\n",
                 baseline.c_str(), baseline_index.c_str(), MedianOf(base),
