@@ -425,8 +425,8 @@ bool AmcOptions::IsValid(std::string* error) const {
     *error = "AmcOptions::fps must be > 0";
     return false;
   }
-  if (max_bones < 1 || max_frames < 0) {
-    *error = "AmcOptions: max_bones must be >= 1 and max_frames >= 0";
+  if (max_bones < 1 || max_frames < 0 || read_frames < 0) {
+    *error = "AmcOptions: max_bones must be >= 1, max_frames and read_frames >= 0";
     return false;
   }
   return true;
@@ -536,6 +536,7 @@ StatusOr<Motion> ParseAsfAmc(std::string_view asf, std::string_view amc,
       }
       s = finish_frame();
       if (!s.ok()) return s;
+      if (options.read_frames > 0 && num_frames >= options.read_frames) break;
       if (num_frames > 0 && number != last_frame_number + 1) {
         return amc_scanner.Error("frame " + std::to_string(number) +
                                  " follows frame " +

@@ -44,6 +44,9 @@ struct AmcOptions {
   // Limits checked before allocating anything sized by the file.
   int max_bones = 1000;
   int64_t max_frames = int64_t{10} * 1000 * 1000;
+  // > 0: read only the first read_frames frames and stop reading there (see
+  // BvhOptions::read_frames). 0 = every frame.
+  int64_t read_frames = 0;
 
   bool IsValid(std::string* error) const;
 };

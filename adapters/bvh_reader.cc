@@ -242,9 +242,11 @@ Status ParseMotion(TextScanner& scanner, const BvhOptions& options,
                                    std::to_string(text_size_hint.size()) +
                                    " bytes (truncated file?)");
   }
+  const int64_t declared = frames;
+  if (options.read_frames > 0) frames = std::min(frames, options.read_frames);
   document->num_frames = static_cast<int>(frames);
   document->frame_time = frame_time;
-  document->values.resize(static_cast<size_t>(values));
+  document->values.resize(static_cast<size_t>(frames * document->num_channels));
 
   const int channels = document->num_channels;
   double* out = document->values.data();
@@ -303,6 +305,7 @@ Status ParseMotion(TextScanner& scanner, const BvhOptions& options,
     }
     out += channels;
   }
+  if (frames < declared) return Status::Ok();  // read_frames: stop here
   while (scanner.NextLine(&line)) {
     if (line.find_first_not_of(" \t\v\f") != std::string_view::npos) {
       return scanner.Error(
@@ -339,8 +342,8 @@ bool BvhOptions::IsValid(std::string* error) const {
     *error = "scale_to_metres must be >= 0 (0 = detect)";
     return false;
   }
-  if (max_joints < 1 || max_frames < 0) {
-    *error = "max_joints must be >= 1 and max_frames >= 0";
+  if (max_joints < 1 || max_frames < 0 || read_frames < 0) {
+    *error = "max_joints must be >= 1, max_frames and read_frames >= 0";
     return false;
   }
   return true;

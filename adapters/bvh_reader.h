@@ -51,6 +51,10 @@ struct BvhOptions {
   // Limits checked before allocating anything sized by the file.
   int max_joints = 10000;
   int64_t max_frames = int64_t{50} * 1000 * 1000;
+  // > 0: parse only the first read_frames frames and stop reading there
+  // (a query of the first B frames need not parse the rest; anything after
+  // them, damage included, is not looked at). 0 = every frame.
+  int64_t read_frames = 0;
 
   bool IsValid(std::string* error) const;
 };

@@ -69,10 +69,15 @@ Status CheckMotion(const Motion& motion) {
 StatusOr<Motion> LoadMotionFile(const std::string& path,
                                 const LoadOptions& options) {
   const std::string ext = LowerExtension(path);
-  if (ext == ".bvh") return ReadBvhFile(path, options.bvh);
+  if (ext == ".bvh") {
+    BvhOptions bvh = options.bvh;
+    if (options.read_frames > 0) bvh.read_frames = options.read_frames;
+    return ReadBvhFile(path, bvh);
+  }
   if (ext == ".amc") {
     AmcOptions amc;
     amc.fps = options.amc_fps;
+    amc.read_frames = options.read_frames;
     return ReadAmcFile(path, options.asf_path, amc);
   }
   return Status::NotSupported(path + ": unknown motion file type '" + ext +

@@ -40,6 +40,9 @@ struct LoadOptions {
   std::string asf_path;
   // Options for BVH files (units, limits).
   BvhOptions bvh;
+  // > 0: read only the first read_frames frames of a BVH or AMC file (the
+  // rest is not parsed). 0 = every frame.
+  int64_t read_frames = 0;
 };
 
 // Loads a .bvh or .amc file. Other extensions: Status::NotSupported.

@@ -172,7 +172,8 @@ int RunQuery(const std::vector<std::string>& args) {
         std::to_string((*db)->options().normalize.num_joints()) + " joints");
   }
   const std::string& qpath = flags.positional()[0];
-  StatusOr<LoadedBody> q = LoadBody(qpath, amc_fps);
+  // With --range A:B only the first B frames are parsed.
+  StatusOr<LoadedBody> q = LoadBody(qpath, amc_fps, range_a >= 0 ? range_b : 0);
   if (!q.ok()) {
     std::fprintf(stderr, "error: %s\n", q.status().ToString().c_str());
     return kExitBadInput;

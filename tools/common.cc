@@ -171,9 +171,11 @@ std::string GuessPerformer(const std::string& path) {
   return "";
 }
 
-StatusOr<LoadedBody> LoadBody(const std::string& path, double amc_fps) {
+StatusOr<LoadedBody> LoadBody(const std::string& path, double amc_fps,
+                              int64_t read_frames) {
   LoadOptions lo;
   lo.amc_fps = amc_fps;
+  lo.read_frames = read_frames;
   StatusOr<Motion> motion = LoadMotionFile(path, lo);
   if (!motion.ok()) return motion.status();
   if (motion->num_frames < 2) {

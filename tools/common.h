@@ -11,6 +11,7 @@
 #include <cmath>
 #include <functional>
 #include <memory>
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -53,7 +54,10 @@ struct LoadedBody {
 
 // Reads a BVH or AMC file and maps it onto the canonical body.
 // amc_fps: the frame rate of AMC files (they carry none).
-StatusOr<LoadedBody> LoadBody(const std::string& path, double amc_fps);
+// read_frames > 0: only the first read_frames frames are read (see
+// LoadOptions::read_frames).
+StatusOr<LoadedBody> LoadBody(const std::string& path, double amc_fps,
+                              int64_t read_frames = 0);
 
 // Keeps source frames [a, b) of a body motion. REQUIRES: 0 <= a < b <= n.
 BodyMotion CropBody(const BodyMotion& body, int a, int b);

@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -287,6 +288,46 @@ TEST(AsfAmcReaderMalformed, MissingAsfIsNotFound) {
   motion = ReadAmcFile(amc_path, dir + "/absent.asf");
   ASSERT_FALSE(motion.ok());
   EXPECT_NE(motion.status().message().find("absent.asf"), std::string::npos);
+}
+
+
+// ---- read_frames: the first frames only, the rest not parsed ----
+
+TEST(AsfAmcReader, ReadFramesKeepsTheFirstFramesAndIgnoresTheRest) {
+  AmcOptions all;
+  StatusOr<Motion> full = ParseAsfAmc(kAsf, kAmc, "a.asf", "a.amc", all);
+  ASSERT_TRUE(full.ok()) << full.status().ToString();
+  ASSERT_EQ(full->num_frames, 2);
+  AmcOptions first;
+  first.read_frames = 1;
+  // Frame 2 is damaged: only a full read sees it.
+  const std::string damaged = Replace(kAmc, "thigh 0\n", "femur 0\n");
+  EXPECT_FALSE(ParseAsfAmc(kAsf, damaged, "a.asf", "a.amc", all).ok());
+  StatusOr<Motion> one = ParseAsfAmc(kAsf, damaged, "a.asf", "a.amc", first);
+  ASSERT_TRUE(one.ok()) << one.status().ToString();
+  ASSERT_EQ(one->num_frames, 1);
+  const size_t stride = static_cast<size_t>(full->num_joints()) * 3;
+  EXPECT_EQ(std::vector<float>(one->positions.begin(), one->positions.end()),
+            std::vector<float>(full->positions.begin(), full->positions.begin() + stride));
+}
+
+TEST(AsfAmcReaderRealFiles, ReadFramesEqualsTheFirstFramesOfAFullRead) {
+  StatusOr<Motion> full = ReadAmcFile(DataPath(kHdmFiles[0]));
+  ASSERT_TRUE(full.ok()) << full.status().ToString();
+  for (int64_t k : {int64_t{1}, int64_t{100}, int64_t{full->num_frames},
+                    int64_t{full->num_frames} + 50}) {
+    SCOPED_TRACE(k);
+    AmcOptions o;
+    o.read_frames = k;
+    StatusOr<Motion> part = ReadAmcFile(DataPath(kHdmFiles[0]), "", o);
+    ASSERT_TRUE(part.ok()) << part.status().ToString();
+    const int want = static_cast<int>(std::min<int64_t>(k, full->num_frames));
+    ASSERT_EQ(part->num_frames, want);
+    const size_t n = static_cast<size_t>(want) * full->num_joints() * 3;
+    EXPECT_TRUE(std::equal(part->positions.begin(), part->positions.end(),
+                           full->positions.begin(), full->positions.begin() + n));
+    EXPECT_EQ(part->skeleton.names, full->skeleton.names);
+  }
 }
 
 }  // namespace

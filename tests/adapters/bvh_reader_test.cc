@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <string>
 
@@ -376,6 +377,51 @@ TEST(BvhReaderMalformed, BadFrameHeaderIsAnError) {
   // A huge frame count is refused before anything is allocated.
   ExpectError(Replace(kTwoBone, "Frames: 2", "Frames: 40000000"), "22",
               "cannot fit in a file of");
+}
+
+
+// ---- read_frames: the first frames only, the rest not parsed ----
+
+TEST(BvhReader, ReadFramesKeepsTheFirstFramesAndIgnoresTheRest) {
+  BvhOptions all;
+  all.scale_to_metres = 1;
+  StatusOr<Motion> full = ParseBvh(kTwoBone, "two_bone.bvh", all);
+  ASSERT_TRUE(full.ok()) << full.status().ToString();
+  ASSERT_EQ(full->num_frames, 2);
+  // The second frame line is damaged: only a full read sees it.
+  const std::string damaged =
+      Replace(kTwoBone, "0 0 0 0 0 0 0 0 0 0 0 0\n", "0 0 zero 0 0 0 0 0 0 0 0 0\n");
+  EXPECT_FALSE(ParseBvh(damaged, "d.bvh", all).ok());
+  BvhOptions first = all;
+  first.read_frames = 1;
+  StatusOr<Motion> one = ParseBvh(damaged, "d.bvh", first);
+  ASSERT_TRUE(one.ok()) << one.status().ToString();
+  ASSERT_EQ(one->num_frames, 1);
+  const size_t stride = static_cast<size_t>(full->num_joints()) * 3;
+  EXPECT_EQ(one->positions,
+            std::vector<float>(full->positions.begin(), full->positions.begin() + stride));
+  first.read_frames = -1;
+  EXPECT_FALSE(ParseBvh(kTwoBone, "two_bone.bvh", first).ok());
+}
+
+TEST(BvhReaderRealFiles, ReadFramesEqualsTheFirstFramesOfAFullRead) {
+  const std::string path = DataPath("cmu-iclone/All_BVH/subjects/002/002_01.bvh");
+  StatusOr<Motion> full = ReadBvhFile(path);
+  ASSERT_TRUE(full.ok()) << full.status().ToString();
+  for (int64_t k : {int64_t{1}, int64_t{300}, int64_t{full->num_frames},
+                    int64_t{full->num_frames} + 7}) {
+    SCOPED_TRACE(k);
+    BvhOptions o;
+    o.read_frames = k;
+    StatusOr<Motion> part = ReadBvhFile(path, o);
+    ASSERT_TRUE(part.ok()) << part.status().ToString();
+    const int want = static_cast<int>(std::min<int64_t>(k, full->num_frames));
+    ASSERT_EQ(part->num_frames, want);
+    const size_t n = static_cast<size_t>(want) * full->num_joints() * 3;
+    EXPECT_TRUE(std::equal(part->positions.begin(), part->positions.end(),
+                           full->positions.begin(), full->positions.begin() + n));
+    EXPECT_EQ(part->fps, full->fps);
+  }
 }
 
 }  // namespace
