@@ -416,40 +416,75 @@ std::vector<Hit> Database::SearchTwoLevel(const AnalyzedMotion& query,
                                     : Level2::kCorridor;
   tl.frame_warp_penalty = options.warp_penalty;
   TwoLevelScratch scratch;
+  std::vector<float> query_derivs;
+  DerivativeTransform(SeqView{query.interval_means.data(), query.num_intervals(), d},
+                      &query_derivs);
   const IntervalView q{query.interval_means.data(), query.intervals.data(),
                        query.num_intervals(), d, query.seq.features.data(),
                        query.interval_samples.empty()
                            ? nullptr
-                           : query.interval_samples.data()};
+                           : query.interval_samples.data(),
+                       query_derivs.data()};
   // Samples of intervals [a, ...) of a motion, or nullptr.
   auto samples_of = [](const AnalyzedMotion& m, int a) -> const float* {
     if (m.interval_samples.empty() || m.intervals.empty()) return nullptr;
     const size_t stride = m.interval_samples.size() / m.intervals.size();
     return m.interval_samples.data() + a * stride;
   };
-  std::vector<Hit> hits;
-  for (const auto& [id, region] : regions) {
+  // The candidate's intervals overlapping its region.
+  auto candidate_view = [&](int id, const Region& region, int* first) {
     const AnalyzedMotion& m = motions_[id];
-    // Intervals overlapping the region.
     int a = 0, b = m.num_intervals();
     while (a < b && m.intervals[a].end <= region.first_frame) ++a;
     while (b > a && m.intervals[b - 1].start >= region.last_frame) --b;
-    if (a >= b) continue;
-    const IntervalView c{m.interval_means.data() + static_cast<size_t>(a) * d,
-                         m.intervals.data() + a, b - a, d,
-                         m.seq.features.data(), samples_of(m, a)};
+    *first = a;
+    return IntervalView{m.interval_means.data() + static_cast<size_t>(a) * d,
+                        m.intervals.data() + a, b - a, d,
+                        m.seq.features.data(), samples_of(m, a)};
+  };
+  // Only the best `keep` distances matter below (the re-ranked head and the
+  // returned hits), so each match may abandon against the keep-th best so
+  // far: the kept hits are exactly those of matching every candidate to the
+  // end. Matching the best-voted first makes that bound tight early.
+  std::vector<std::pair<float, int>> order;
+  order.reserve(regions.size());
+  for (const auto& [id, region] : regions) order.emplace_back(-gain[id], id);
+  std::sort(order.begin(), order.end());
+  const int keep = std::max(options.top_k, options.refine_top);
+  std::vector<float> kept;  // max-heap of the best `keep` distances
+  std::vector<Hit> hits;
+  for (const auto& [negative_gain, id] : order) {
+    const Region& region = regions.at(id);
+    int a = 0;
+    const IntervalView c = candidate_view(id, region, &a);
+    if (c.count <= 0) continue;
+    tl.abandon_above = static_cast<int>(kept.size()) == keep
+                           ? kept.front()
+                           : std::numeric_limits<float>::infinity();
     const TwoLevelResult r = MatchTwoLevel(q, c, tl, &scratch);
     stats->cells += r.cells;
     stats->cell_dims += r.cell_dims;
+    if (!std::isfinite(r.distance)) continue;  // abandoned: not among the kept
+    if (static_cast<int>(kept.size()) < keep) {
+      kept.push_back(r.distance);
+      std::push_heap(kept.begin(), kept.end());
+    } else if (r.distance < kept.front()) {
+      std::pop_heap(kept.begin(), kept.end());
+      kept.back() = r.distance;
+      std::push_heap(kept.begin(), kept.end());
+    }
     Hit h;
     h.motion = id;
-    h.start_frame = m.intervals[a + r.first].start;  // feature frames until
-    h.end_frame = m.intervals[a + r.last - 1].end;   // the end
+    h.start_frame = motions_[id].intervals[a + r.first].start;  // feature frames
+    h.end_frame = motions_[id].intervals[a + r.last - 1].end;   // until the end
     h.distance = r.distance;
     hits.push_back(h);
   }
-  KeepTop(&hits, std::max(options.top_k, options.refine_top));
-  // Re-rank the head by the frame corridor of its level-1 path.
+  KeepTop(&hits, keep);
+  // Re-rank the head by the frame corridor of its level-1 path, in level-2
+  // order, each abandoning against the top_k-th best corridor distance so
+  // far: an abandoned hit is worse than top_k re-ranked ones, so it is never
+  // returned (it sorts last with distance +inf and is cut below).
   if (options.refine_top > 0 && tl.level2 != Level2::kCorridor) {
     TwoLevelOptions fine = tl;
     fine.level2 = Level2::kCorridor;
@@ -457,23 +492,28 @@ std::vector<Hit> Database::SearchTwoLevel(const AnalyzedMotion& query,
     fine.corridor_intervals = options.corridor_intervals;
     fine.w_d = options.refine_w_d;
     const int r = std::min<int>(options.refine_top, hits.size());
+    kept.clear();
     for (int k = 0; k < r; ++k) {
       Hit& h = hits[k];
-      const AnalyzedMotion& m = motions_[h.motion];
-      const Region& region = regions.at(h.motion);
-      int a = 0, b = m.num_intervals();
-      while (a < b && m.intervals[a].end <= region.first_frame) ++a;
-      while (b > a && m.intervals[b - 1].start >= region.last_frame) --b;
-      const IntervalView c{m.interval_means.data() + static_cast<size_t>(a) * d,
-                           m.intervals.data() + a, b - a, d,
-                           m.seq.features.data(), samples_of(m, a)};
+      int a = 0;
+      const IntervalView c = candidate_view(h.motion, regions.at(h.motion), &a);
+      fine.abandon_above = static_cast<int>(kept.size()) == options.top_k
+                               ? kept.front()
+                               : std::numeric_limits<float>::infinity();
       const TwoLevelResult rr = MatchTwoLevel(q, c, fine, &scratch);
       stats->cells += rr.cells;
       stats->cell_dims += rr.cell_dims;
       h.distance = rr.distance;
-      if (rr.first_frame >= 0) {  // the frame-precise window
-        h.start_frame = rr.first_frame;
-        h.end_frame = rr.last_frame;
+      if (!std::isfinite(rr.distance)) continue;
+      h.start_frame = rr.first_frame;  // the frame-precise window
+      h.end_frame = rr.last_frame;
+      if (static_cast<int>(kept.size()) < options.top_k) {
+        kept.push_back(rr.distance);
+        std::push_heap(kept.begin(), kept.end());
+      } else if (rr.distance < kept.front()) {
+        std::pop_heap(kept.begin(), kept.end());
+        kept.back() = rr.distance;
+        std::push_heap(kept.begin(), kept.end());
       }
     }
     std::sort(hits.begin(), hits.begin() + r, [](const Hit& x, const Hit& y) {

@@ -120,9 +120,10 @@ struct CorridorMatch {
   int first, last;  // candidate frames of the best path, last exclusive
 };
 
+// abandon_raw: the DP stops (distance +inf) once a row's minimum exceeds it.
 CorridorMatch CorridorDtw(const IntervalView& query,
                           const IntervalView& candidate,
-                          const TwoLevelOptions& options,
+                          const TwoLevelOptions& options, double abandon_raw,
                           TwoLevelScratch* scratch, int64_t* cells) {
   const int d = query.dims;
   const int q0 = query.intervals[0].start;
@@ -166,6 +167,7 @@ CorridorMatch CorridorDtw(const IntervalView& query,
         std::min(c1, candidate.intervals[jh].end + options.corridor_margin);
     const float* x = query.frames + static_cast<size_t>(r) * d;
     curr[lo - c0] = kInf;
+    float row_min = kInf;
     for (int c = lo; c < hi; ++c) {
       const float* y = candidate.frames + static_cast<size_t>(c) * d;
       const float cost = weights.empty()
@@ -199,8 +201,12 @@ CorridorMatch CorridorDtw(const IntervalView& query,
       }
       curr[s] = cost + best;
       curr_start[s] = start;
+      row_min = std::min(row_min, curr[s]);
     }
     *cells += hi - lo;
+    if (static_cast<double>(row_min) > abandon_raw) {
+      return CorridorMatch{kInf, -1, -1};
+    }
     std::swap(prev, curr);
     std::swap(prev_start, curr_start);
     prev_lo = lo;
@@ -269,11 +275,15 @@ TwoLevelResult MatchTwoLevel(const IntervalView& query,
   TwoLevelResult result;
 
   // Level 1: (D)DTW on the interval means.
-  DerivativeTransform(SeqView{query.means, m, d}, &scratch->dq);
+  const float* query_derivs = query.derivs;
+  if (query_derivs == nullptr) {
+    DerivativeTransform(SeqView{query.means, m, d}, &scratch->dq);
+    query_derivs = scratch->dq.data();
+  }
   DerivativeTransform(SeqView{candidate.means, n, d}, &scratch->dc);
   const float alpha = options.value_weight;
   auto cell = [&](int i, int j) {
-    const float* dq = scratch->dq.data() + static_cast<size_t>(i) * d;
+    const float* dq = query_derivs + static_cast<size_t>(i) * d;
     const float* dc = scratch->dc.data() + static_cast<size_t>(j) * d;
     const float* q = query.means + static_cast<size_t>(i) * d;
     const float* c = candidate.means + static_cast<size_t>(j) * d;
@@ -283,7 +293,17 @@ TwoLevelResult MatchTwoLevel(const IntervalView& query,
   float* D = scratch->cost.data();
   const float kInf = std::numeric_limits<float>::infinity();
   const float penalty = options.warp_penalty;
+  // distance = w_d * level1 / m + w_i * level2 / m with level2 >= 0, so a
+  // level-1 row minimum above this proves distance > abandon_above. The
+  // slack keeps float rounding of the quotients from abandoning a tie.
+  const double abandon_l1 =
+      options.w_d > 0 ? static_cast<double>(options.abandon_above) * m /
+                            options.w_d * (1.0 + 1e-6)
+                      : std::numeric_limits<double>::infinity();
+  TwoLevelResult abandoned;
+  abandoned.distance = abandoned.level1 = abandoned.level2 = kInf;
   for (int i = 0; i < m; ++i) {
+    float row_min = kInf;
     for (int j = 0; j < n; ++j) {
       const float c = cell(i, j);
       float best;
@@ -299,6 +319,12 @@ TwoLevelResult MatchTwoLevel(const IntervalView& query,
                          D[static_cast<size_t>(i - 1) * n + j - 1]});
       }
       D[static_cast<size_t>(i) * n + j] = c + best;
+      row_min = std::min(row_min, c + best);
+    }
+    if (static_cast<double>(row_min) > abandon_l1) {
+      abandoned.cells = static_cast<int64_t>(i + 1) * n;
+      abandoned.cell_dims = abandoned.cells * d * 2;
+      return abandoned;
     }
   }
   result.cells += static_cast<int64_t>(m) * n;
@@ -376,7 +402,22 @@ TwoLevelResult MatchTwoLevel(const IntervalView& query,
   result.last = end + 1;
   if (corridor) {
     int64_t cells = 0;
-    const CorridorMatch cm = CorridorDtw(query, candidate, options, scratch, &cells);
+    // distance = w_d * level1 + w_i * corridor distance (per query frame).
+    const double budget = static_cast<double>(options.abandon_above) -
+                          static_cast<double>(options.w_d) * (sim / m);
+    const double abandon_raw =
+        options.w_i > 0 ? budget / options.w_i *
+                              std::max(1, query.intervals[m - 1].end -
+                                              query.intervals[0].start) *
+                              (1.0 + 1e-6) + 1e-6
+                        : std::numeric_limits<double>::infinity();
+    const CorridorMatch cm =
+        CorridorDtw(query, candidate, options, abandon_raw, scratch, &cells);
+    if (!std::isfinite(cm.distance)) {
+      abandoned.cells = result.cells + samples + cells;
+      abandoned.cell_dims = abandoned.cells * d;
+      return abandoned;
+    }
     refine = static_cast<double>(cm.distance) * m;
     result.first_frame = cm.first;
     result.last_frame = cm.last;

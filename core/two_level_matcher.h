@@ -28,6 +28,7 @@
 #define KINEMATCH_CORE_TWO_LEVEL_MATCHER_H_
 
 #include <cstdint>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -54,6 +55,9 @@ struct IntervalView {
   // Optional SampleArcs() output for these intervals (count x tracks x
   // kArcSamples x 3); when both sides have it, kArcs uses it.
   const float* samples = nullptr;
+  // Optional DerivativeTransform of `means` (count x dims), so that a query
+  // matched against many candidates is transformed once; nullptr: computed.
+  const float* derivs = nullptr;
 };
 
 // Evaluates every arc of `count` intervals at the kArcSamples instants:
@@ -100,6 +104,12 @@ struct TwoLevelOptions {
   // the level-1 path matched (a coarse path may be off by one interval).
   int corridor_intervals = 1;
   float frame_warp_penalty = 0.2f;
+  // Early abandon: MatchTwoLevel returns distance = +inf (and first_frame
+  // -1) as soon as it proves that distance > abandon_above: a level-1 row
+  // minimum, or with kCorridor a corridor row minimum, already exceeds it
+  // (costs and step penalties are >= 0, so row minima never decrease). A
+  // distance <= abandon_above is never changed; +inf disables it.
+  float abandon_above = std::numeric_limits<float>::infinity();
 
   bool IsValid(std::string* error) const;
 };
