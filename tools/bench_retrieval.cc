@@ -575,9 +575,12 @@ struct ScaleFlags {
   int max_leaves = SearchOptions().max_leaves;
   int refine_top = SearchOptions().refine_top;
   int max_candidates = SearchOptions().max_candidates;
+  int corridor_intervals = SearchOptions().corridor_intervals;
+  int corridor_margin = SearchOptions().corridor_margin;
   int seed = 1;
   int repeat = 1;
   int exhaustive_threads = DefaultThreads();
+  bool diagnose = false;
   AnalysisFlags analysis;
 
   void Register(Flags* f) {
@@ -595,10 +598,17 @@ struct ScaleFlags {
               "candidates re-ranked by the frame corridor");
     f->AddInt("max-candidates", &max_candidates,
               "candidate motions matched (0 = all)");
+    f->AddInt("corridor-intervals", &corridor_intervals,
+              "re-rank corridor: neighbouring intervals added, each side");
+    f->AddInt("corridor-margin", &corridor_margin,
+              "re-rank corridor: frames added, each side");
     f->AddInt("seed", &seed, "file order shuffle seed");
     f->AddInt("repeat", &repeat, "timed searches per query (median of each)");
     f->AddInt("exhaustive-threads", &exhaustive_threads,
               "threads running the exhaustive ground truth (0 = skip recall)");
+    f->AddBool("diagnose", &diagnose,
+               "split the recall loss: exhaustive top hits never among the "
+               "candidates vs candidates ranked out (untimed extra searches)");
     analysis.Register(f);
   }
 };
@@ -731,6 +741,7 @@ int RunScale(BenchContext* ctx, const char* workload, const ScaleFlags& sf,
     double idx_seg = NAN, idx_ki = NAN;
     double rss_after = 0;
     std::vector<std::vector<int>> exh_top(queries.motions.size());
+    std::vector<std::vector<float>> exh_dist(queries.motions.size());
     std::vector<double> exh_ms(queries.motions.size(), 0);
     bool have_exh = false;
     for (int u = 0; u < 2; ++u) {
@@ -754,6 +765,8 @@ int RunScale(BenchContext* ctx, const char* workload, const ScaleFlags& sf,
       base.max_leaves = sf.max_leaves;
       base.refine_top = sf.refine_top;
       base.max_candidates = sf.max_candidates;
+      base.corridor_intervals = sf.corridor_intervals;
+      base.corridor_margin = sf.corridor_margin;
       if (!have_exh && sf.exhaustive_threads > 0) {
         have_exh = true;
         ParallelFor(static_cast<int>(queries.motions.size()), sf.exhaustive_threads,
@@ -765,6 +778,7 @@ int RunScale(BenchContext* ctx, const char* workload, const ScaleFlags& sf,
                       const double t1 = NowSeconds();
                       for (const Hit& h : db.Search(queries.motions[q], so, &st)) {
                         exh_top[q].push_back(h.motion);
+                        exh_dist[q].push_back(h.distance);
                       }
                       exh_ms[q] = (NowSeconds() - t1) * 1e3;
                     });
@@ -778,6 +792,7 @@ int RunScale(BenchContext* ctx, const char* workload, const ScaleFlags& sf,
         row.method = m.name;
         std::vector<double> ms, cells, cand;
         double recall = 0;
+        int64_t lost_candidates = 0, lost_ranking = 0, exh_hits = 0;
         for (size_t q = 0; q < queries.motions.size(); ++q) {
           SearchOptions so = base;
           so.match_intervals = m.match_intervals;
@@ -800,7 +815,56 @@ int RunScale(BenchContext* ctx, const char* workload, const ScaleFlags& sf,
               for (const Hit& h : hits) common += h.motion == id;
             }
             recall += static_cast<double>(common) / exh_top[q].size();
+            if (sf.diagnose) {
+              // Every candidate motion: the search keeps one hit per motion.
+              SearchOptions all = so;
+              all.top_k = 1 << 30;
+              all.refine_top = 0;
+              std::vector<char> is_cand(db.num_motions(), 0);
+              for (const Hit& h : db.Search(queries.motions[q], all, nullptr)) {
+                is_cand[h.motion] = 1;
+              }
+              std::printf("  q%zu %s: %d frames, %zu segments, %d intervals, %zu hits, "
+                          "exhaustive top:",
+                          q, queries.names[q].c_str(), queries.motions[q].seq.num_frames,
+                          queries.motions[q].segments.size(),
+                          queries.motions[q].num_intervals(), hits.size());
+              for (size_t k = 0; k < exh_top[q].size(); ++k) {
+                const int id = exh_top[q][k];
+                bool returned = false;
+                for (const Hit& h : hits) returned |= h.motion == id;
+                std::printf(" %.3f%s", exh_dist[q][k],
+                            returned ? "" : is_cand[id] ? "r" : "c");
+              }
+              std::printf("\n");
+              for (size_t k = 0; k < exh_top[q].size(); ++k) {
+                const int id = exh_top[q][k];
+                bool returned = false;
+                for (const Hit& h : hits) returned |= h.motion == id;
+                if (returned) continue;
+                std::printf("    %s %.3f %s: %d feature frames, %zu segments\n",
+                            is_cand[id] ? "ranked out" : "not found", exh_dist[q][k],
+                            db.info(id).name.c_str(), db.motion(id).seq.num_frames,
+                            db.motion(id).segments.size());
+              }
+              for (int id : exh_top[q]) {
+                bool returned = false;
+                for (const Hit& h : hits) returned |= h.motion == id;
+                ++exh_hits;
+                if (returned) continue;
+                ++(is_cand[id] ? lost_ranking : lost_candidates);
+              }
+            }
           }
+        }
+        if (sf.diagnose && exh_hits > 0) {
+          std::printf("diagnose %s %s: of %lld exhaustive top hits, %lld never "
+                      "candidates (%.3f), %lld candidates ranked out (%.3f)\n",
+                      label.c_str(), m.name.c_str(), static_cast<long long>(exh_hits),
+                      static_cast<long long>(lost_candidates),
+                      static_cast<double>(lost_candidates) / exh_hits,
+                      static_cast<long long>(lost_ranking),
+                      static_cast<double>(lost_ranking) / exh_hits);
         }
         row.median_ms = Median(ms);
         std::sort(ms.begin(), ms.end());
