@@ -281,13 +281,26 @@ TwoLevelResult MatchTwoLevel(const IntervalView& query,
     query_derivs = scratch->dq.data();
   }
   DerivativeTransform(SeqView{candidate.means, n, d}, &scratch->dc);
-  const float alpha = options.value_weight;
+  // The cell cost |dq - dc|^2 + alpha |q - c|^2 is one squared distance
+  // between rows [dq, sqrt(alpha) q] and [dc, sqrt(alpha) c] of 2d floats.
+  const float root_alpha = std::sqrt(options.value_weight);
+  auto level1_rows = [&](const float* derivs, const float* means, int count,
+                         std::vector<float>* out) {
+    out->resize(static_cast<size_t>(count) * 2 * d);
+    for (int i = 0; i < count; ++i) {
+      float* row = out->data() + static_cast<size_t>(i) * 2 * d;
+      for (int k = 0; k < d; ++k) {
+        row[k] = derivs[static_cast<size_t>(i) * d + k];
+        row[d + k] = root_alpha * means[static_cast<size_t>(i) * d + k];
+      }
+    }
+  };
+  level1_rows(query_derivs, query.means, m, &scratch->lq);
+  level1_rows(scratch->dc.data(), candidate.means, n, &scratch->lc);
   auto cell = [&](int i, int j) {
-    const float* dq = query_derivs + static_cast<size_t>(i) * d;
-    const float* dc = scratch->dc.data() + static_cast<size_t>(j) * d;
-    const float* q = query.means + static_cast<size_t>(i) * d;
-    const float* c = candidate.means + static_cast<size_t>(j) * d;
-    return SquaredDistance(dq, dc, d) + alpha * SquaredDistance(q, c, d);
+    return SquaredDistance(scratch->lq.data() + static_cast<size_t>(i) * 2 * d,
+                           scratch->lc.data() + static_cast<size_t>(j) * 2 * d,
+                           2 * d);
   };
   scratch->cost.assign(static_cast<size_t>(m) * n, 0.0f);
   float* D = scratch->cost.data();

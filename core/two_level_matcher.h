@@ -130,6 +130,7 @@ struct TwoLevelResult {
 
 struct TwoLevelScratch {
   std::vector<float> dq, dc;     // derivatives
+  std::vector<float> lq, lc;     // level-1 rows: [derivative, sqrt(alpha) x mean]
   std::vector<float> cost;       // m x n accumulated costs
   std::vector<int> start;        // m x n path starts (subsequence)
   std::vector<int> jlo, jhi;     // level-1 path: candidate range per row
