@@ -129,6 +129,40 @@ TEST_F(DatabaseTest, AStretchOfADatabaseMotionFindsItFirst) {
   }
 }
 
+TEST_F(DatabaseTest, AbandoningKeepsTheHitsOfMatchingEveryCandidate) {
+  // With top_k = 1000 nothing can abandon (fewer candidates than top_k), so
+  // its head is the reference; top_k = 3 abandons against the 3rd best (and
+  // the refine_top-th best at level 1) and must return that head's first 3.
+  for (int id : {0, 2, 5, 7}) {
+    SCOPED_TRACE(::testing::Message() << "motion " << id);
+    BodyMotion part;
+    part.fps = bodies_[id].fps;
+    part.num_frames = 80;
+    const size_t stride = kBodyJointCount * 3;
+    part.positions.assign(bodies_[id].positions.begin() + 20 * stride,
+                          bodies_[id].positions.begin() + 100 * stride);
+    const AnalyzedMotion query = AnalyzeMotion(part, options_);
+    for (int refine : {0, 3, 5, 8}) {
+      SearchOptions so;
+      so.refine_top = refine;
+      so.top_k = 1000;
+      SearchStats all_stats;
+      const std::vector<Hit> all = db_.Search(query, so, &all_stats);
+      so.top_k = 3;
+      SearchStats stats;
+      const std::vector<Hit> top = db_.Search(query, so, &stats);
+      ASSERT_EQ(top.size(), std::min<size_t>(3, all.size()));
+      for (size_t k = 0; k < top.size(); ++k) {
+        EXPECT_EQ(top[k].motion, all[k].motion);
+        EXPECT_EQ(top[k].distance, all[k].distance);
+        EXPECT_EQ(top[k].start_frame, all[k].start_frame);
+        EXPECT_EQ(top[k].end_frame, all[k].end_frame);
+      }
+      EXPECT_LE(stats.cells, all_stats.cells);
+    }
+  }
+}
+
 TEST_F(DatabaseTest, ExcludeNameSkipsThatMotion) {
   const AnalyzedMotion query = db_.motion(2);
   for (SearchMethod method :

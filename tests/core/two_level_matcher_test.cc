@@ -191,6 +191,72 @@ TEST(TwoLevelMatcher, CorridorOverEverythingEqualsFrameSubsequenceDtw) {
   EXPECT_EQ(r.last_frame, best.end);
 }
 
+TEST(TwoLevelMatcher, AbandoningNeverChangesAResultWithinTheBound) {
+  // Level 1 + arcs, and the corridor (with and without a level-1 share):
+  // against thresholds around the true distance, a match either equals the
+  // unabandoned one exactly or is +inf, and +inf only above the threshold.
+  const Synthetic q = MakeSynthetic({8, 12, 9, 11, 10}, 4, 11);
+  for (uint32_t seed = 20; seed < 26; ++seed) {
+    const Synthetic c = MakeSynthetic({9, 7, 12, 10, 8, 11, 9, 10}, 4, seed);
+    for (Level2 level2 : {Level2::kArcs, Level2::kCorridor}) {
+      for (float w_d : {1.0f, 0.0f}) {
+        TwoLevelOptions o;
+        o.level2 = level2;
+        o.w_d = w_d;
+        o.value_weight = 8.0f;
+        o.warp_penalty = 1.0f;
+        TwoLevelScratch scratch;
+        const TwoLevelResult full = MatchTwoLevel(q.View(), c.View(), o, &scratch);
+        ASSERT_TRUE(std::isfinite(full.distance));
+        for (float f : {0.0f, 0.3f, 0.9f, 0.999f, 1.0f, 1.001f, 2.0f}) {
+          SCOPED_TRACE(::testing::Message() << "seed " << seed << " level2 "
+                                            << static_cast<int>(level2) << " w_d "
+                                            << w_d << " factor " << f);
+          o.abandon_above = f * full.distance;
+          const TwoLevelResult r = MatchTwoLevel(q.View(), c.View(), o, &scratch);
+          if (full.distance <= o.abandon_above) {
+            EXPECT_EQ(r.distance, full.distance);
+            EXPECT_EQ(r.first, full.first);
+            EXPECT_EQ(r.last, full.last);
+            EXPECT_EQ(r.first_frame, full.first_frame);
+            EXPECT_EQ(r.last_frame, full.last_frame);
+          } else if (!std::isfinite(r.distance)) {
+            EXPECT_EQ(r.first_frame, -1);
+            EXPECT_LE(r.cells, full.cells);
+          } else {
+            EXPECT_EQ(r.distance, full.distance);  // not proven in time
+          }
+        }
+        // Far below the distance it stops where a row can prove it: the
+        // corridor rows, or level-1 rows that alone exceed the bound (the
+        // arcs of level 2 are not abandoned).
+        o.abandon_above = 0.01f * full.distance;
+        if (level2 == Level2::kCorridor || w_d * full.level1 > 0.02f * full.distance) {
+          EXPECT_FALSE(
+              std::isfinite(MatchTwoLevel(q.View(), c.View(), o, &scratch).distance));
+        }
+      }
+    }
+  }
+}
+
+TEST(TwoLevelMatcher, PrecomputedQueryDerivativeGivesTheSameResult) {
+  const Synthetic q = MakeSynthetic({8, 12, 9, 11}, 4, 3);
+  const Synthetic c = MakeSynthetic({9, 7, 12, 10, 8}, 4, 4);
+  TwoLevelOptions o;
+  o.value_weight = 8.0f;
+  TwoLevelScratch scratch;
+  const TwoLevelResult plain = MatchTwoLevel(q.View(), c.View(), o, &scratch);
+  std::vector<float> derivs;
+  DerivativeTransform(SeqView{q.means.data(), 4, 4}, &derivs);
+  IntervalView qv = q.View();
+  qv.derivs = derivs.data();
+  const TwoLevelResult fast = MatchTwoLevel(qv, c.View(), o, &scratch);
+  EXPECT_EQ(fast.distance, plain.distance);
+  EXPECT_EQ(fast.first, plain.first);
+  EXPECT_EQ(fast.last, plain.last);
+}
+
 TEST(TwoLevelMatcher, CorridorScalesWithTheJointWeight) {
   // With no step penalty the optimal path does not depend on a common scale
   // of the local cost: weight 2 on the only track doubles the corridor DTW
