@@ -622,28 +622,63 @@ std::vector<Hit> Database::SearchTwoLevel(const MotionView& query,
                                     : Level2::kCorridor;
   tl.frame_warp_penalty = options.warp_penalty;
   TwoLevelScratch scratch;
-  const IntervalView q = IntervalsOf(query, 0, query.num_intervals());
-  std::vector<Hit> hits;
-  for (const auto& [id, region] : regions) {
+  std::vector<float> query_derivs;
+  DerivativeTransform(SeqView{query.interval_means.data(), query.num_intervals(), d},
+                      &query_derivs);
+  IntervalView q = IntervalsOf(query, 0, query.num_intervals());
+  q.derivs = query_derivs.data();
+  // The candidate's intervals overlapping its region.
+  auto candidate_view = [&](int id, const Region& region, int* first) {
     const MotionView m = motion(id);
-    // Intervals overlapping the region.
     int a = 0, b = m.num_intervals();
     while (a < b && m.intervals[a].end <= region.first_frame) ++a;
     while (b > a && m.intervals[b - 1].start >= region.last_frame) --b;
-    if (a >= b) continue;
-    const IntervalView c = IntervalsOf(m, a, b);
+    *first = a;
+    return IntervalsOf(m, a, b);
+  };
+  // Only the best `keep` distances matter below (the re-ranked head and the
+  // returned hits), so each match may abandon against the keep-th best so
+  // far: the kept hits are exactly those of matching every candidate to the
+  // end. Matching the best-voted first makes that bound tight early.
+  std::vector<std::pair<float, int>> order;
+  order.reserve(regions.size());
+  for (const auto& [id, region] : regions) order.emplace_back(-gain[id], id);
+  std::sort(order.begin(), order.end());
+  const int keep = std::max(options.top_k, options.refine_top);
+  std::vector<float> kept;  // max-heap of the best `keep` distances
+  std::vector<Hit> hits;
+  for (const auto& [negative_gain, id] : order) {
+    const Region& region = regions.at(id);
+    int a = 0;
+    const IntervalView c = candidate_view(id, region, &a);
+    if (c.count <= 0) continue;
+    tl.abandon_above = static_cast<int>(kept.size()) == keep
+                           ? kept.front()
+                           : std::numeric_limits<float>::infinity();
     const TwoLevelResult r = MatchTwoLevel(q, c, tl, &scratch);
     stats->cells += r.cells;
     stats->cell_dims += r.cell_dims;
+    if (!std::isfinite(r.distance)) continue;  // abandoned: not among the kept
+    if (static_cast<int>(kept.size()) < keep) {
+      kept.push_back(r.distance);
+      std::push_heap(kept.begin(), kept.end());
+    } else if (r.distance < kept.front()) {
+      std::pop_heap(kept.begin(), kept.end());
+      kept.back() = r.distance;
+      std::push_heap(kept.begin(), kept.end());
+    }
     Hit h;
     h.motion = id;
-    h.start_frame = m.intervals[a + r.first].start;  // feature frames until
-    h.end_frame = m.intervals[a + r.last - 1].end;   // the end
+    h.start_frame = c.intervals[r.first].start;  // feature frames until
+    h.end_frame = c.intervals[r.last - 1].end;   // the end
     h.distance = r.distance;
     hits.push_back(h);
   }
-  KeepTop(&hits, std::max(options.top_k, options.refine_top));
-  // Re-rank the head by the frame corridor of its level-1 path.
+  KeepTop(&hits, keep);
+  // Re-rank the head by the frame corridor of its level-1 path, in level-2
+  // order, each abandoning against the top_k-th best corridor distance so
+  // far: an abandoned hit is worse than top_k re-ranked ones, so it is never
+  // returned (it sorts last with distance +inf and is cut below).
   if (options.refine_top > 0 && tl.level2 != Level2::kCorridor) {
     TwoLevelOptions fine = tl;
     fine.level2 = Level2::kCorridor;
@@ -651,21 +686,28 @@ std::vector<Hit> Database::SearchTwoLevel(const MotionView& query,
     fine.corridor_intervals = options.corridor_intervals;
     fine.w_d = options.refine_w_d;
     const int r = std::min<int>(options.refine_top, hits.size());
+    kept.clear();
     for (int k = 0; k < r; ++k) {
       Hit& h = hits[k];
-      const MotionView m = motion(h.motion);
-      const Region& region = regions.at(h.motion);
-      int a = 0, b = m.num_intervals();
-      while (a < b && m.intervals[a].end <= region.first_frame) ++a;
-      while (b > a && m.intervals[b - 1].start >= region.last_frame) --b;
-      const IntervalView c = IntervalsOf(m, a, b);
+      int a = 0;
+      const IntervalView c = candidate_view(h.motion, regions.at(h.motion), &a);
+      fine.abandon_above = static_cast<int>(kept.size()) == options.top_k
+                               ? kept.front()
+                               : std::numeric_limits<float>::infinity();
       const TwoLevelResult rr = MatchTwoLevel(q, c, fine, &scratch);
       stats->cells += rr.cells;
       stats->cell_dims += rr.cell_dims;
       h.distance = rr.distance;
-      if (rr.first_frame >= 0) {  // the frame-precise window
-        h.start_frame = rr.first_frame;
-        h.end_frame = rr.last_frame;
+      if (!std::isfinite(rr.distance)) continue;
+      h.start_frame = rr.first_frame;  // the frame-precise window
+      h.end_frame = rr.last_frame;
+      if (static_cast<int>(kept.size()) < options.top_k) {
+        kept.push_back(rr.distance);
+        std::push_heap(kept.begin(), kept.end());
+      } else if (rr.distance < kept.front()) {
+        std::pop_heap(kept.begin(), kept.end());
+        kept.back() = rr.distance;
+        std::push_heap(kept.begin(), kept.end());
       }
     }
     std::sort(hits.begin(), hits.begin() + r, [](const Hit& x, const Hit& y) {
