@@ -315,24 +315,27 @@ Status ParseMotion(TextScanner& scanner, const BvhOptions& options,
   return Status::Ok();
 }
 
-// Rotation about one axis, as a 3x3 matrix, angle in degrees.
-inline Eigen::Matrix3d AxisRotation(BvhChannel channel, double degrees) {
+// m = m * (rotation about one axis, angle in degrees): only the two columns
+// of the rotated plane change.
+inline void RotateColumns(Eigen::Matrix3d* m, BvhChannel channel, double degrees) {
   const double r = degrees * kDegToRad;
   const double c = std::cos(r);
   const double s = std::sin(r);
-  Eigen::Matrix3d m;
+  int a, b;  // (M R)[:, a] = c M[:, a] + s M[:, b]; (M R)[:, b] = c M[:, b] - s M[:, a]
   switch (channel) {
     case BvhChannel::kXrotation:
-      m << 1, 0, 0, 0, c, -s, 0, s, c;
+      a = 1, b = 2;
       break;
     case BvhChannel::kYrotation:
-      m << c, 0, s, 0, 1, 0, -s, 0, c;
+      a = 2, b = 0;
       break;
     default:  // kZrotation
-      m << c, -s, 0, s, c, 0, 0, 0, 1;
+      a = 0, b = 1;
       break;
   }
-  return m;
+  const Eigen::Vector3d ca = m->col(a), cb = m->col(b);
+  m->col(a) = c * ca + s * cb;
+  m->col(b) = c * cb - s * ca;
 }
 
 }  // namespace
@@ -503,18 +506,21 @@ Motion BvhToMotion(const BvhDocument& document, double scale_to_metres) {
         }
       }
       t *= scale;
-      Eigen::Matrix3d local = Eigen::Matrix3d::Identity();
-      for (int r = plan.rotation_begin; r < plan.rotation_end; ++r) {
-        local = local * AxisRotation(rotation_steps[r].axis,
-                                     values[rotation_steps[r].value]);
-      }
+      // global = parent global * R_1 * R_2 * R_3, each axis rotation applied
+      // in place (it changes two columns): a third of the multiplications of
+      // composing 3x3 matrices (perf: FK was the largest cost of reading a
+      // 100-joint CMU file).
+      Eigen::Matrix3d& g = rotation[j];
       if (joint.parent < 0) {
         position[j] = t;
-        rotation[j] = local;
+        g.setIdentity();
       } else {
         const int p = joint.parent;
         position[j] = position[p] + rotation[p] * t;
-        rotation[j] = rotation[p] * local;
+        g = rotation[p];
+      }
+      for (int r = plan.rotation_begin; r < plan.rotation_end; ++r) {
+        RotateColumns(&g, rotation_steps[r].axis, values[rotation_steps[r].value]);
       }
       out[3 * j + 0] = static_cast<float>(position[j].x());
       out[3 * j + 1] = static_cast<float>(position[j].y());

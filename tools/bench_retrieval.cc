@@ -693,6 +693,11 @@ int RunScale(BenchContext* ctx, const char* workload, const ScaleFlags& sf,
     std::string method;
     double median_ms = 0, p90_ms = 0, cells = 0, recall = 0, exh_ms = 0;
     double cand_motions = 0;
+    // Distance view of the same hits: the share of the method's top hits
+    // whose exhaustive distance is within 5 % of the exhaustive k-th best,
+    // and the median over queries of (k-th smallest exhaustive distance
+    // among the method's hits) / (exhaustive k-th best).
+    double recall_eps5 = 0, kth_ratio = 0;
   };
   std::vector<QueryRow> qrows;
   for (const auto& [label, count] : targets) {
@@ -789,7 +794,8 @@ int RunScale(BenchContext* ctx, const char* workload, const ScaleFlags& sf,
         row.feat = feat;
         row.method = m.name;
         std::vector<double> ms, cells, cand;
-        double recall = 0;
+        double recall = 0, eps5 = 0;
+        std::vector<double> ratios;
         int64_t lost_candidates = 0, lost_ranking = 0, exh_hits = 0;
         for (size_t q = 0; q < queries.motions.size(); ++q) {
           SearchOptions so = base;
@@ -813,6 +819,31 @@ int RunScale(BenchContext* ctx, const char* workload, const ScaleFlags& sf,
               for (const Hit& h : hits) common += h.motion == id;
             }
             recall += static_cast<double>(common) / exh_top[q].size();
+            // Exhaustive distance of each returned motion (one subsequence
+            // DTW over its frames, as SearchExhaustive scores it).
+            {
+              DtwOptions dtw;
+              dtw.warp_penalty = so.warp_penalty;
+              DtwScratch ds;
+              const AnalyzedMotion& qm = queries.motions[q];
+              const SeqView qv{qm.seq.features.data(), qm.seq.num_frames, qm.seq.dims};
+              std::vector<float> got;
+              for (const Hit& h : hits) {
+                const MotionView mv = db.motion(h.motion);
+                const SubsequenceMatch sm = BestSubsequence(
+                    qv, SeqView{mv.features.data(), mv.num_frames, mv.dims}, dtw, &ds,
+                    std::numeric_limits<float>::infinity(), nullptr);
+                got.push_back(sm.distance / qv.length);
+              }
+              std::sort(got.begin(), got.end());
+              const float kth = exh_dist[q].back();
+              int close = 0;
+              for (float g : got) close += g <= 1.05f * kth;
+              eps5 += static_cast<double>(close) / exh_top[q].size();
+              if (got.size() >= exh_dist[q].size()) {
+                ratios.push_back(got[exh_dist[q].size() - 1] / std::max(1e-12f, kth));
+              }
+            }
             if (sf.diagnose) {
               // Every candidate motion: the search keeps one hit per motion.
               SearchOptions all = so;
@@ -870,6 +901,8 @@ int RunScale(BenchContext* ctx, const char* workload, const ScaleFlags& sf,
         row.cells = Median(cells);
         row.cand_motions = Median(cand);
         row.recall = have_exh ? recall / std::max<size_t>(1, queries.motions.size()) : NAN;
+        row.recall_eps5 = have_exh ? eps5 / std::max<size_t>(1, queries.motions.size()) : NAN;
+        row.kth_ratio = have_exh && !ratios.empty() ? Median(ratios) : NAN;
         row.exh_ms = have_exh ? Median(exh_ms) : NAN;
         qrows.push_back(row);
         JsonLine()
@@ -885,6 +918,8 @@ int RunScale(BenchContext* ctx, const char* workload, const ScaleFlags& sf,
             .Num("cells_per_query", row.cells)
             .Num("candidate_motions", row.cand_motions)
             .Num("recall10", row.recall)
+            .Num("recall10_eps5", row.recall_eps5)
+            .Num("kth_distance_ratio", row.kth_ratio)
             .Num("exhaustive_median_ms", row.exh_ms)
             .Write(ctx);
       }
@@ -914,14 +949,14 @@ int RunScale(BenchContext* ctx, const char* workload, const ScaleFlags& sf,
         .Write(ctx);
   }
   if (run_queries) {
-    std::printf("%9s %9s %-7s %10s %9s %12s %8s %9s %11s\n", "src_frames",
+    std::printf("%9s %9s %-7s %10s %9s %12s %8s %9s %9s %9s %11s\n", "src_frames",
                 "feat_frm", "method", "median_ms", "p90_ms", "cells/query",
-                "cand_mot", "recall10", "exh_med_ms");
+                "cand_mot", "recall10", "rec10@5%", "d10_ratio", "exh_med_ms");
     for (const QueryRow& r : qrows) {
-      std::printf("%9lld %9lld %-7s %10.3f %9.3f %12.0f %8.0f %9.3f %11.1f\n",
+      std::printf("%9lld %9lld %-7s %10.3f %9.3f %12.0f %8.0f %9.3f %9.3f %9.4f %11.1f\n",
                   static_cast<long long>(r.src), static_cast<long long>(r.feat),
                   r.method.c_str(), r.median_ms, r.p90_ms, r.cells, r.cand_motions,
-                  r.recall, r.exh_ms);
+                  r.recall, r.recall_eps5, r.kth_ratio, r.exh_ms);
     }
   }
   std::fflush(stdout);
