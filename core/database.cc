@@ -183,6 +183,7 @@ MotionView ViewOf(const AnalyzedMotion& m) {
 }
 
 struct Database::OwnedColumns {
+  Columns View() const;
   std::vector<float> features;
   std::vector<FrameRange> intervals;
   std::vector<float> interval_means;
@@ -202,26 +203,32 @@ template <typename T>
 void Append(std::vector<T>* to, Span<T> from) {
   to->insert(to->end(), from.begin(), from.end());
 }
+Database::Columns ColumnsOf(const MotionView& v) {
+  return {v.features,         v.intervals, v.interval_means, v.interval_samples,
+          v.segments,         v.segment_descriptors};
+}
+// Appends every column of `from` to `to`.
+void AppendColumns(Database::OwnedColumns* to, const Database::Columns& from) {
+  Append(&to->features, from.features);
+  Append(&to->intervals, from.intervals);
+  Append(&to->interval_means, from.interval_means);
+  Append(&to->interval_samples, from.interval_samples);
+  Append(&to->segments, from.segments);
+  Append(&to->segment_descriptors, from.segment_descriptors);
+}
 }  // namespace
 
-void Database::BindOwnedColumns() {
-  columns_.features = owned_->features;
-  columns_.intervals = owned_->intervals;
-  columns_.interval_means = owned_->interval_means;
-  columns_.interval_samples = owned_->interval_samples;
-  columns_.segments = owned_->segments;
-  columns_.segment_descriptors = owned_->segment_descriptors;
+Database::Columns Database::OwnedColumns::View() const {
+  return {features, intervals, interval_means, interval_samples, segments,
+          segment_descriptors};
 }
+
+void Database::BindOwnedColumns() { columns_ = owned_->View(); }
 
 void Database::OwnColumns() {
   if (owned_ != nullptr) return;
   owned_ = std::make_unique<OwnedColumns>();
-  Append(&owned_->features, columns_.features);
-  Append(&owned_->intervals, columns_.intervals);
-  Append(&owned_->interval_means, columns_.interval_means);
-  Append(&owned_->interval_samples, columns_.interval_samples);
-  Append(&owned_->segments, columns_.segments);
-  Append(&owned_->segment_descriptors, columns_.segment_descriptors);
+  AppendColumns(owned_.get(), columns_);
   BindOwnedColumns();
   borrowed_owner_.reset();
 }
@@ -240,12 +247,7 @@ int Database::Add(MotionInfo info, const MotionView& view) {
   // are copied or grow, and keep borrowed storage alive until then.
   const std::shared_ptr<const void> keep = borrowed_owner_;
   OwnedColumns rows;
-  Append(&rows.features, view.features);
-  Append(&rows.intervals, view.intervals);
-  Append(&rows.interval_means, view.interval_means);
-  Append(&rows.interval_samples, view.interval_samples);
-  Append(&rows.segments, view.segments);
-  Append(&rows.segment_descriptors, view.segment_descriptors);
+  AppendColumns(&rows, ColumnsOf(view));
   OwnColumns();
   assert(view.dims == options_.normalize.dims() &&
          view.num_tracks == options_.normalize.num_joints());
@@ -257,13 +259,7 @@ int Database::Add(MotionInfo info, const MotionView& view) {
   e.segment_begin = static_cast<int32_t>(owned_->segments.size());
   e.num_segments = view.num_segments();
   e.body_size = view.body_size;
-  auto move_in = [](auto* to, auto& from) { to->insert(to->end(), from.begin(), from.end()); };
-  move_in(&owned_->features, rows.features);
-  move_in(&owned_->intervals, rows.intervals);
-  move_in(&owned_->interval_means, rows.interval_means);
-  move_in(&owned_->interval_samples, rows.interval_samples);
-  move_in(&owned_->segments, rows.segments);
-  move_in(&owned_->segment_descriptors, rows.segment_descriptors);
+  AppendColumns(owned_.get(), rows.View());
   BindOwnedColumns();
   infos_.push_back(std::move(info));
   extents_.push_back(e);

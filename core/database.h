@@ -230,6 +230,9 @@ class Database {
     Span<float> segment_descriptors;  // total segments x dims
   };
 
+  // Columns held in vectors (a database built in memory).
+  struct OwnedColumns;
+
   explicit Database(const DatabaseOptions& options);
   ~Database();
   Database(const Database&) = delete;
@@ -295,7 +298,6 @@ class Database {
   int ToSourceFrame(int motion, double feature_frame) const;
 
  private:
-  struct OwnedColumns;
 
   std::vector<Hit> SearchExhaustive(const MotionView& query,
                                     const SearchOptions& options,
