@@ -23,7 +23,10 @@
 // file gives a clear error (never a crash or a huge allocation). Files are
 // written to a temporary name beside the target and renamed into place, so
 // a reader never sees a half-written index; a mapped index stays valid
-// while it is replaced (rename keeps the old inode).
+// while it is replaced (rename keeps the old inode). As with any mapped
+// file, truncating or rewriting the index in place under a running reader
+// is not supported (the kernel raises SIGBUS on the lost pages): replace it
+// with `kinematch build --out`, which renames.
 //
 // Thread safety: the functions are reentrant; concurrent writers to the same
 // path race on the final rename (the last one wins, both files are whole).
