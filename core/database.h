@@ -15,6 +15,12 @@
 // A Hit names a database motion and the matched window in that motion's own
 // source frames (the frame numbers of the file as built).
 //
+// Storage: every motion's arrays live in columns (all feature frames of all
+// motions in one array, then interval ranges, means, sampled arcs, segments,
+// descriptors), owned when built in memory or borrowed from a mapped index
+// file (FromColumns); motion(id) is a MotionView into them, and search reads
+// only views (docs/design.md, "Storage and the index file").
+//
 // Thread safety: a built Database is immutable; Search() is const and may be
 // called from many threads at once. Add()/BuildIndex() need exclusive access.
 
@@ -298,7 +304,6 @@ class Database {
   int ToSourceFrame(int motion, double feature_frame) const;
 
  private:
-
   std::vector<Hit> SearchExhaustive(const MotionView& query,
                                     const SearchOptions& options,
                                     SearchStats* stats) const;
