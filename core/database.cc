@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cassert>
 #include <cmath>
+#include <functional>
 #include <limits>
 #include <unordered_map>
 #include <utility>
@@ -242,12 +243,18 @@ void Database::AddUnits(int id) {
 }
 
 int Database::Add(MotionInfo info, const MotionView& view) {
-  // The view may point into this database's own columns (re-adding one of
-  // its motions, borrowed or owned): copy its rows out before the columns
-  // are copied or grow, and keep borrowed storage alive until then.
+  // A view of one of this database's own motions (re-adding it) points into
+  // columns that are about to be copied or to grow (std::vector::insert from
+  // its own storage is undefined): copy its rows out first, keeping borrowed
+  // storage alive until then. Any other view is appended from where it lies.
   const std::shared_ptr<const void> keep = borrowed_owner_;
+  const std::less<const float*> before;
+  const float* f = view.features.data();
+  const bool own_rows = !view.features.empty() && !columns_.features.empty() &&
+                        !before(f, columns_.features.begin()) &&
+                        before(f, columns_.features.end());
   OwnedColumns rows;
-  AppendColumns(&rows, ColumnsOf(view));
+  if (own_rows) AppendColumns(&rows, ColumnsOf(view));
   OwnColumns();
   assert(view.dims == options_.normalize.dims() &&
          view.num_tracks == options_.normalize.num_joints());
@@ -259,7 +266,7 @@ int Database::Add(MotionInfo info, const MotionView& view) {
   e.segment_begin = static_cast<int32_t>(owned_->segments.size());
   e.num_segments = view.num_segments();
   e.body_size = view.body_size;
-  AppendColumns(owned_.get(), rows.View());
+  AppendColumns(owned_.get(), own_rows ? rows.View() : ColumnsOf(view));
   BindOwnedColumns();
   infos_.push_back(std::move(info));
   extents_.push_back(e);

@@ -194,6 +194,42 @@ TEST_F(DatabaseTest, EverySegmentFindsItselfInItsLeaf) {
   EXPECT_EQ(global, db_.total_segments());
 }
 
+TEST_F(DatabaseTest, MotionsAreViewsOfTheAnalysisAndCanBeAddedBack) {
+  // Each stored motion's arrays equal its analysis; adding a motion's own
+  // view back (its rows live in the columns that grow) copies it whole.
+  for (int id : {0, 3, 7}) {
+    const AnalyzedMotion a = AnalyzeMotion(bodies_[id], options_);
+    const MotionView v = db_.motion(id);
+    ASSERT_EQ(v.num_frames, a.seq.num_frames);
+    EXPECT_TRUE(std::equal(v.features.begin(), v.features.end(), a.seq.features.begin(),
+                           a.seq.features.end()));
+    ASSERT_EQ(v.num_intervals(), a.num_intervals());
+    for (int i = 0; i < v.num_intervals(); ++i) {
+      EXPECT_EQ(v.intervals[i].start, a.intervals[i].start);
+      EXPECT_EQ(v.intervals[i].end, a.intervals[i].end);
+    }
+    EXPECT_TRUE(std::equal(v.interval_samples.begin(), v.interval_samples.end(),
+                           a.interval_samples.begin(), a.interval_samples.end()));
+    EXPECT_TRUE(std::equal(v.segment_descriptors.begin(), v.segment_descriptors.end(),
+                           a.segment_descriptors.begin(), a.segment_descriptors.end()));
+  }
+  const int before = db_.num_motions();
+  const int64_t frames = db_.total_frames();
+  for (int k = 0; k < 20; ++k) {  // enough appends to reallocate the columns
+    const int id = db_.Add(db_.info(k % before), db_.motion(k % before));
+    const AnalyzedMotion a = AnalyzeMotion(bodies_[k % before], options_);
+    const MotionView v = db_.motion(id);
+    ASSERT_TRUE(std::equal(v.features.begin(), v.features.end(), a.seq.features.begin(),
+                           a.seq.features.end()))
+        << "copy " << k;
+    ASSERT_EQ(v.num_segments(), static_cast<int>(a.segments.size()));
+  }
+  EXPECT_EQ(db_.num_motions(), before + 20);
+  EXPECT_GT(db_.total_frames(), frames);
+  EXPECT_EQ(db_.total_units(), db_.total_segments());
+  EXPECT_TRUE(db_.BuildIndex().ok());
+}
+
 TEST(DatabaseOptions, RejectsBadValues) {
   DatabaseOptions o;
   std::string error;
