@@ -746,7 +746,7 @@ TEST(Crc32c, FastAndPortableEqualTheBitwiseOracle) {
       ASSERT_EQ(Crc32cPortable(p, n), want) << "align " << align << " length " << n;
     }
   }
-  for (size_t n : {size_t{4096}, size_t{65535}, buf.size() - 3}) {
+  for (size_t n : {size_t{4096}, size_t{12289}, size_t{65000}, buf.size() - 3}) {
     EXPECT_EQ(Crc32c(buf.data() + 3, n), BitwiseCrc32c(buf.data() + 3, n)) << n;
   }
 }
