@@ -135,7 +135,7 @@ IngestResult SessionManager::OnMessage(std::string_view topic, const void* data,
                 Status::InvalidArgument("session '" + key_ +
                                         "': frame before any skeleton"));
   }
-  const Skeleton* rig = &s->skeleton;
+  const Skeleton* rig = s != nullptr ? &s->skeleton : nullptr;  // set below when new
   if (new_rig) {
     st = SkeletonFromWire(*frame.skeleton, &skeleton_);
     if (!st.ok()) return Drop(DropReason::kBadSkeleton, st.WithPrefix(key_));

@@ -1,7 +1,10 @@
 // adapters/wire/wire_codec.cc
 #include "adapters/wire/wire_codec.h"
 
+#include <cstdint>
+#include <cstring>
 #include <string>
+#include <vector>
 
 namespace kinematch {
 
@@ -143,6 +146,16 @@ Status VerifyEnvelope(const void* data, size_t size,
                       const wire::Envelope** out) {
   *out = nullptr;
   if (data == nullptr || size < 8) return Bad(size, "too short");
+  // FlatBuffers reads scalars in place, and its verifier checks alignment
+  // relative to the buffer start only; ZeroMQ's zero-copy receive hands out
+  // message data at any address. A buffer off 8-byte alignment is verified
+  // and read from a per-thread aligned copy (UBSan flagged the reads).
+  if (reinterpret_cast<uintptr_t>(data) % 8 != 0) {
+    thread_local std::vector<uint64_t> aligned;
+    aligned.resize((size + 7) / 8);
+    std::memcpy(aligned.data(), data, size);
+    data = aligned.data();
+  }
   const auto* bytes = static_cast<const uint8_t*>(data);
   if (!wire::EnvelopeBufferHasIdentifier(bytes)) {
     return Bad(size, "file identifier is not KMW1");

@@ -117,7 +117,9 @@ class WireEncoder {
 };
 
 // Verifies the buffer and returns its Envelope (null plus Corruption when it
-// does not verify or lacks the "KMW1" identifier).
+// does not verify or lacks the "KMW1" identifier). *out, and the views of
+// DecodeFrame, point into `data`, or, when `data` is not 8-byte aligned,
+// into a per-thread aligned copy that the thread's next call replaces.
 Status VerifyEnvelope(const void* data, size_t size,
                       const wire::Envelope** out);
 // Verifies and decodes a Frame message. Also Corruption when the payload is

@@ -4,7 +4,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <string>
+#include <vector>
 
 namespace kinematch {
 namespace {
@@ -46,6 +49,33 @@ TEST(WireCodec, FrameRoundTripsWithSkeleton) {
   EXPECT_TRUE(SameSkeleton(*out.skeleton, skel));
   back.names[2] = "Neck";
   EXPECT_FALSE(SameSkeleton(*out.skeleton, back));
+}
+
+TEST(WireCodec, MisalignedBuffersDecodeTheSame) {
+  // ZeroMQ's zero-copy receive gives message data at any address: every
+  // offset 0-7 into a buffer must decode to the same values.
+  const float pos[6] = {0.5f, 1, -2, 3.25f, 4, 5};
+  FrameData in;
+  in.session = "misaligned";
+  in.seq = 7;
+  in.fps = 60;
+  in.positions = pos;
+  in.num_positions = 6;
+  WireEncoder enc;
+  const std::string bytes(enc.EncodeFrame(in));
+  std::vector<uint64_t> storage(bytes.size() / 8 + 2);
+  for (size_t offset = 0; offset < 8; ++offset) {
+    SCOPED_TRACE(offset);
+    char* at = reinterpret_cast<char*>(storage.data()) + offset;
+    std::memcpy(at, bytes.data(), bytes.size());
+    FrameView out;
+    ASSERT_TRUE(DecodeFrame(at, bytes.size(), &out).ok());
+    EXPECT_EQ(out.session, "misaligned");
+    EXPECT_EQ(out.seq, 7u);
+    ASSERT_EQ(out.num_positions, 6u);
+    for (int i = 0; i < 6; ++i) EXPECT_EQ(out.positions[i], pos[i]);
+    EXPECT_EQ(reinterpret_cast<uintptr_t>(out.positions) % alignof(float), 0u);
+  }
 }
 
 TEST(WireCodec, FrameWithoutSkeletonHasNone) {
