@@ -32,21 +32,6 @@ class Writer {
     static_assert(std::is_trivially_copyable_v<T>);
     out_->append(reinterpret_cast<const char*>(&v), sizeof(T));
   }
-  void String(const std::string& s) {
-    Pod<uint32_t>(static_cast<uint32_t>(s.size()));
-    out_->append(s);
-  }
-  template <typename T>
-  void Vector(const std::vector<T>& v) {
-    static_assert(std::is_trivially_copyable_v<T>);
-    Pod<uint64_t>(v.size());
-    out_->append(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(T));
-  }
-  void Vec3(const Eigen::Vector3f& v) {
-    Pod(v.x());
-    Pod(v.y());
-    Pod(v.z());
-  }
 
  private:
   std::string* out_;
@@ -54,8 +39,8 @@ class Writer {
 
 // --- reading ---------------------------------------------------------------
 
-// Bounds-checked reader over the payload. Every failure records the byte
-// offset and what was being read; later reads are no-ops.
+// Bounds-checked reader over the options section. Every failure records the
+// byte offset and what was being read; later reads are no-ops.
 class Reader {
  public:
   Reader(const char* data, size_t size, std::string name)
@@ -81,50 +66,6 @@ class Reader {
     std::memcpy(&v, data_ + pos_, sizeof(T));
     pos_ += sizeof(T);
     return v;
-  }
-  std::string String(const char* what) {
-    const uint32_t n = Pod<uint32_t>(what);
-    if (!ok()) return {};
-    if (size_ - pos_ < n) {
-      Fail(std::string("string length past the end reading ") + what);
-      return {};
-    }
-    std::string s(data_ + pos_, n);
-    pos_ += n;
-    return s;
-  }
-  template <typename T>
-  std::vector<T> Vector(const char* what, uint64_t expect = UINT64_MAX) {
-    const uint64_t n = Pod<uint64_t>(what);
-    if (!ok()) return {};
-    if (expect != UINT64_MAX && n != expect) {
-      std::ostringstream s;
-      s << what << " has " << n << " elements, expected " << expect;
-      Fail(s.str());
-      return {};
-    }
-    if (n > (size_ - pos_) / sizeof(T)) {
-      Fail(std::string("array length past the end reading ") + what);
-      return {};
-    }
-    std::vector<T> v(n);
-    std::memcpy(v.data(), data_ + pos_, n * sizeof(T));
-    pos_ += n * sizeof(T);
-    return v;
-  }
-  Eigen::Vector3f Vec3(const char* what) {
-    const float x = Pod<float>(what), y = Pod<float>(what), z = Pod<float>(what);
-    return Eigen::Vector3f(x, y, z);
-  }
-  // A count that must fit in the bytes left given a minimum element size.
-  uint32_t Count(const char* what, size_t min_element_bytes) {
-    const uint32_t n = Pod<uint32_t>(what);
-    if (ok() && min_element_bytes > 0 &&
-        n > (size_ - pos_) / min_element_bytes) {
-      Fail(std::string("count past the end reading ") + what);
-      return 0;
-    }
-    return n;
   }
   bool AtEnd() const { return pos_ == size_; }
 

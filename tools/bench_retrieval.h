@@ -27,6 +27,9 @@ struct BenchContext {
 // Host, CPU model, cores, memory, date.
 void PrintMachine();
 
+// Median of v (mean of the middle two for an even count); 0 if empty.
+double Median(std::vector<double> v);
+
 int BenchMatch(BenchContext* ctx);
 int BenchBuild(BenchContext* ctx);
 int BenchQuery(BenchContext* ctx);

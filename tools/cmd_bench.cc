@@ -254,12 +254,6 @@ double SpawnMillis(const std::vector<std::string>& argv) {
   return WIFEXITED(status) && WEXITSTATUS(status) == 0 ? ms : -1;
 }
 
-double MedianOf(std::vector<double> v) {
-  if (v.empty()) return 0;
-  std::sort(v.begin(), v.end());
-  return v[v.size() / 2];
-}
-
 std::string SelfExe() {
   char buf[4096];
   const ssize_t n = ::readlink("/proc/self/exe", buf, sizeof(buf) - 1);
@@ -331,7 +325,7 @@ int BenchLoad(BenchContext* ctx) {
               ctx->index_path.c_str(), bytes / 1e6, static_cast<long long>(frames),
               Crc32cIsHardware() ? "SSE4.2" : "tables", repeat);
   std::printf("  in process: map+populate %.2f ms, checksum pass %.2f ms, LoadIndex %.2f ms\n",
-              MedianOf(map_ms), MedianOf(crc_ms), MedianOf(load_ms));
+              Median(map_ms), Median(crc_ms), Median(load_ms));
 
   // Whole processes, interleaved so that machine noise hits all alike.
   const std::string self = SelfExe();
@@ -354,21 +348,21 @@ int BenchLoad(BenchContext* ctx) {
     }
   }
   std::printf("  processes:  `kinematch --help` %.1f ms, `kinematch query` %.1f ms (query %s%s%s)\n",
-              MedianOf(help), MedianOf(q), query.c_str(), range.empty() ? "" : " --range ",
+              Median(help), Median(q), query.c_str(), range.empty() ? "" : " --range ",
               range.c_str());
   if (!baseline.empty()) {
     std::printf("  baseline:   `%s query --index %s` %.1f ms = %.1fx this build\n",
-                baseline.c_str(), baseline_index.c_str(), MedianOf(base),
-                MedianOf(base) / MedianOf(q));
+                baseline.c_str(), baseline_index.c_str(), Median(base),
+                Median(base) / Median(q));
   }
   if (ctx->json) {
     std::fprintf(ctx->json,
                  "{\"workload\":\"load\",\"index\":\"%s\",\"bytes\":%zu,\"map_ms\":%.3f,"
                  "\"crc_ms\":%.3f,\"load_ms\":%.3f,\"help_process_ms\":%.3f,"
                  "\"query_process_ms\":%.3f,\"baseline_process_ms\":%.3f}\n",
-                 ctx->index_path.c_str(), bytes, MedianOf(map_ms), MedianOf(crc_ms),
-                 MedianOf(load_ms), MedianOf(help), MedianOf(q),
-                 base.empty() ? 0.0 : MedianOf(base));
+                 ctx->index_path.c_str(), bytes, Median(map_ms), Median(crc_ms),
+                 Median(load_ms), Median(help), Median(q),
+                 base.empty() ? 0.0 : Median(base));
   }
   return kExitOk;
 }

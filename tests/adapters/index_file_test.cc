@@ -27,12 +27,9 @@ namespace kinematch {
 namespace {
 
 using ::kinematch::testing::DataPath;
+using ::kinematch::testing::ReadAll;
 using ::kinematch::testing::TempDir;
-
-// EXPECT that `text` contains `part`, printing both when it does not.
-#define EXPECT_CONTAINS(text, part)                                   \
-  EXPECT_NE(std::string(text).find(part), std::string::npos)          \
-      << "\"" << (text) << "\" does not contain \"" << (part) << "\""
+using ::kinematch::testing::WriteAll;
 
 // Small dev files: four HDM05 AMC clips and two Bandai BVH takes.
 const char* const kFiles[] = {
@@ -81,17 +78,6 @@ std::unique_ptr<Database> BuildDatabase(int num_files) {
   Status s = db->BuildIndex();
   EXPECT_TRUE(s.ok()) << s.ToString();
   return db;
-}
-
-std::string ReadAll(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  return std::string((std::istreambuf_iterator<char>(f)),
-                     std::istreambuf_iterator<char>());
-}
-
-void WriteAll(const std::string& path, const std::string& bytes) {
-  std::ofstream f(path, std::ios::binary | std::ios::trunc);
-  f.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
 }
 
 template <typename T>
