@@ -426,7 +426,8 @@ bool AmcOptions::IsValid(std::string* error) const {
     return false;
   }
   if (max_bones < 1 || max_frames < 0 || read_frames < 0) {
-    *error = "AmcOptions: max_bones must be >= 1, max_frames and read_frames >= 0";
+    *error =
+        "AmcOptions: max_bones must be >= 1, max_frames and read_frames >= 0";
     return false;
   }
   return true;

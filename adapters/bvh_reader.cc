@@ -317,11 +317,13 @@ Status ParseMotion(TextScanner& scanner, const BvhOptions& options,
 
 // m = m * (rotation about one axis, angle in degrees): only the two columns
 // of the rotated plane change.
-inline void RotateColumns(Eigen::Matrix3d* m, BvhChannel channel, double degrees) {
+inline void RotateColumns(Eigen::Matrix3d* m, BvhChannel channel,
+                          double degrees) {
   const double r = degrees * kDegToRad;
   const double c = std::cos(r);
   const double s = std::sin(r);
-  int a, b;  // (M R)[:, a] = c M[:, a] + s M[:, b]; (M R)[:, b] = c M[:, b] - s M[:, a]
+  int a, b;  // (M R)[:, a] = c M[:, a] + s M[:, b]; (M R)[:, b] = c M[:, b] - s
+             // M[:, a]
   switch (channel) {
     case BvhChannel::kXrotation:
       a = 1, b = 2;
@@ -520,7 +522,8 @@ Motion BvhToMotion(const BvhDocument& document, double scale_to_metres) {
         g = rotation[p];
       }
       for (int r = plan.rotation_begin; r < plan.rotation_end; ++r) {
-        RotateColumns(&g, rotation_steps[r].axis, values[rotation_steps[r].value]);
+        RotateColumns(&g, rotation_steps[r].axis,
+                      values[rotation_steps[r].value]);
       }
       out[3 * j + 0] = static_cast<float>(position[j].x());
       out[3 * j + 1] = static_cast<float>(position[j].y());

@@ -26,7 +26,8 @@ const Tables& SlicingTables() {
       t[0][i] = c;
     }
     for (uint32_t i = 0; i < 256; ++i) {
-      for (int s = 1; s < 8; ++s) t[s][i] = (t[s - 1][i] >> 8) ^ t[0][t[s - 1][i] & 0xFF];
+      for (int s = 1; s < 8; ++s)
+        t[s][i] = (t[s - 1][i] >> 8) ^ t[0][t[s - 1][i] & 0xFF];
     }
     return t;
   }();
@@ -42,7 +43,8 @@ const Tables& SlicingTables() {
 // where Shift multiplies by x^(8 kBlock) mod P (four 256-entry tables).
 constexpr size_t kBlock = 4096;
 
-__attribute__((target("sse4.2"))) uint32_t RawSse42(uint32_t crc, const unsigned char* p,
+__attribute__((target("sse4.2"))) uint32_t RawSse42(uint32_t crc,
+                                                    const unsigned char* p,
                                                     size_t size) {
   uint64_t c = crc;
   while (size >= 8) {
@@ -150,7 +152,8 @@ bool Crc32cIsHardware() {
 
 uint32_t Crc32c(const void* data, size_t size) {
 #ifdef KINEMATCH_HAVE_SSE42_CRC
-  if (CpuHasSse42()) return Crc32cSse42(static_cast<const unsigned char*>(data), size);
+  if (CpuHasSse42())
+    return Crc32cSse42(static_cast<const unsigned char*>(data), size);
 #endif
   return Crc32cPortable(data, size);
 }

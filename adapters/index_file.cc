@@ -1,12 +1,13 @@
 #include "adapters/index_file.h"
 
+#include <unistd.h>
+
 #include <algorithm>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <sstream>
 #include <type_traits>
-#include <unistd.h>
 #include <vector>
 
 #include "adapters/crc32c.h"
@@ -123,7 +124,6 @@ DatabaseOptions ReadOptions(Reader* r) {
   return o;
 }
 
-
 // One motion in the kMotions section (64 bytes, naturally aligned).
 struct MotionRecord {
   uint64_t strings_offset;  // name then label in kStrings
@@ -142,7 +142,8 @@ struct MotionRecord {
 };
 static_assert(sizeof(MotionRecord) == 64, "MotionRecord is 64 bytes on disk");
 static_assert(sizeof(FrameRange) == 8, "FrameRange is two i32 on disk");
-static_assert(sizeof(KMeansTreeNode) == 16, "KMeansTreeNode is four i32 on disk");
+static_assert(sizeof(KMeansTreeNode) == 16,
+              "KMeansTreeNode is four i32 on disk");
 
 template <typename T>
 void PutAt(std::string* out, size_t at, T v) {
@@ -180,7 +181,7 @@ constexpr size_t kNumSections = sizeof(kSections) / sizeof(kSections[0]);
 // The file as pieces: the header and table, and each section's bytes (small
 // ones owned here, the columns borrowed from the database), with offsets.
 struct FileLayout {
-  std::string head;      // header + section table + padding to the first section
+  std::string head;  // header + section table + padding to the first section
   std::string small[3];  // options, motion records, strings
   struct Piece {
     const char* data;
@@ -197,7 +198,8 @@ FileLayout::Piece PieceOf(Span<T> v) {
 }
 
 size_t AlignUp(size_t n) {
-  return (n + kIndexSectionAlignment - 1) / kIndexSectionAlignment * kIndexSectionAlignment;
+  return (n + kIndexSectionAlignment - 1) / kIndexSectionAlignment *
+         kIndexSectionAlignment;
 }
 
 void LayOut(const Database& db, FileLayout* f) {
@@ -266,7 +268,8 @@ void LayOut(const Database& db, FileLayout* f) {
     PutAt<uint64_t>(&h, e + 16, p.size);
     PutAt<uint32_t>(&h, e + 24, Crc32c(p.data, p.size));
   }
-  PutAt<uint32_t>(&h, 28, Crc32c(h.data() + table, kNumSections * kIndexSectionEntrySize));
+  PutAt<uint32_t>(
+      &h, 28, Crc32c(h.data() + table, kNumSections * kIndexSectionEntrySize));
   PutAt<uint32_t>(&h, 60, Crc32c(h.data(), 60));
 }
 
@@ -297,47 +300,53 @@ Status SerializeIndex(const Database& db, std::string* out) {
   return Status::Ok();
 }
 
-StatusOr<std::vector<IndexSectionEntry>> ReadIndexSections(const char* data,
-                                                           size_t size,
-                                                           const std::string& name) {
+StatusOr<std::vector<IndexSectionEntry>> ReadIndexSections(
+    const char* data, size_t size, const std::string& name) {
   if (size < sizeof(kMagic) || std::memcmp(data, kMagic, sizeof(kMagic)) != 0) {
     return Status::Corruption(name + ": not a kinematch index (bad magic)");
   }
   if (size < 12) {
-    return Status::Corruption(name + ": index header truncated (" + std::to_string(size) +
-                              " of " + std::to_string(kIndexHeaderSize) + " bytes)");
+    return Status::Corruption(name + ": index header truncated (" +
+                              std::to_string(size) + " of " +
+                              std::to_string(kIndexHeaderSize) + " bytes)");
   }
   const uint32_t version = GetAt<uint32_t>(data, 8);
   if (version != kIndexFormatVersion) {
-    return Status::NotSupported(name + ": index format version " + std::to_string(version) +
-                                ", this build reads " + std::to_string(kIndexFormatVersion) +
-                                " (rebuild the index)");
+    return Status::NotSupported(
+        name + ": index format version " + std::to_string(version) +
+        ", this build reads " + std::to_string(kIndexFormatVersion) +
+        " (rebuild the index)");
   }
   if (size < kIndexHeaderSize) {
-    return Status::Corruption(name + ": index header truncated (" + std::to_string(size) +
-                              " of " + std::to_string(kIndexHeaderSize) + " bytes)");
+    return Status::Corruption(name + ": index header truncated (" +
+                              std::to_string(size) + " of " +
+                              std::to_string(kIndexHeaderSize) + " bytes)");
   }
   if (GetAt<uint32_t>(data, 60) != Crc32c(data, 60)) {
     return Status::Corruption(name + ": index header checksum mismatch");
   }
   const uint64_t file_size = GetAt<uint64_t>(data, 16);
   if (file_size != size) {
-    return Status::Corruption(name + ": index is " + std::to_string(size) +
-                              " bytes, header says " + std::to_string(file_size) +
-                              (size < file_size ? " (truncated)" : " (trailing bytes)"));
+    return Status::Corruption(
+        name + ": index is " + std::to_string(size) + " bytes, header says " +
+        std::to_string(file_size) +
+        (size < file_size ? " (truncated)" : " (trailing bytes)"));
   }
   const uint32_t count = GetAt<uint32_t>(data, 24);
   const uint64_t table = GetAt<uint64_t>(data, 32);
-  if (table != kIndexHeaderSize || count > (size - table) / kIndexSectionEntrySize) {
-    return Status::Corruption(name + ": section table (" + std::to_string(count) +
-                              " entries at byte " + std::to_string(table) +
-                              ") is outside the file");
+  if (table != kIndexHeaderSize ||
+      count > (size - table) / kIndexSectionEntrySize) {
+    return Status::Corruption(name + ": section table (" +
+                              std::to_string(count) + " entries at byte " +
+                              std::to_string(table) + ") is outside the file");
   }
-  if (GetAt<uint32_t>(data, 28) != Crc32c(data + table, count * kIndexSectionEntrySize)) {
+  if (GetAt<uint32_t>(data, 28) !=
+      Crc32c(data + table, count * kIndexSectionEntrySize)) {
     return Status::Corruption(name + ": index section table checksum mismatch");
   }
   std::vector<IndexSectionEntry> out(count);
-  const uint64_t data_begin = table + static_cast<uint64_t>(count) * kIndexSectionEntrySize;
+  const uint64_t data_begin =
+      table + static_cast<uint64_t>(count) * kIndexSectionEntrySize;
   for (uint32_t k = 0; k < count; ++k) {
     const char* e = data + table + k * kIndexSectionEntrySize;
     IndexSectionEntry& s = out[k];
@@ -349,20 +358,23 @@ StatusOr<std::vector<IndexSectionEntry>> ReadIndexSections(const char* data,
     if (s.offset % kIndexSectionAlignment != 0 || s.offset < data_begin ||
         s.offset > size || s.size > size - s.offset || s.element_size == 0 ||
         s.size % s.element_size != 0) {
-      return Status::Corruption(name + ": section " + std::to_string(s.id) + " (" +
-                                std::to_string(s.size) + " bytes at " +
-                                std::to_string(s.offset) +
-                                ") is misaligned, outside the file or not whole elements");
+      return Status::Corruption(
+          name + ": section " + std::to_string(s.id) + " (" +
+          std::to_string(s.size) + " bytes at " + std::to_string(s.offset) +
+          ") is misaligned, outside the file or not whole elements");
     }
   }
   // No two sections may share bytes.
   std::vector<IndexSectionEntry> sorted = out;
   std::sort(sorted.begin(), sorted.end(),
-            [](const IndexSectionEntry& a, const IndexSectionEntry& b) { return a.offset < b.offset; });
+            [](const IndexSectionEntry& a, const IndexSectionEntry& b) {
+              return a.offset < b.offset;
+            });
   for (size_t k = 1; k < sorted.size(); ++k) {
     if (sorted[k].offset < sorted[k - 1].offset + sorted[k - 1].size) {
-      return Status::Corruption(name + ": sections " + std::to_string(sorted[k - 1].id) +
-                                " and " + std::to_string(sorted[k].id) + " overlap");
+      return Status::Corruption(name + ": sections " +
+                                std::to_string(sorted[k - 1].id) + " and " +
+                                std::to_string(sorted[k].id) + " overlap");
     }
   }
   return out;
@@ -370,13 +382,15 @@ StatusOr<std::vector<IndexSectionEntry>> ReadIndexSections(const char* data,
 
 namespace {
 
-StatusOr<std::unique_ptr<Database>> ParseMapped(const char* data, size_t size,
-                                                std::shared_ptr<const void> owner,
-                                                const std::string& name) {
-  StatusOr<std::vector<IndexSectionEntry>> table = ReadIndexSections(data, size, name);
+StatusOr<std::unique_ptr<Database>> ParseMapped(
+    const char* data, size_t size, std::shared_ptr<const void> owner,
+    const std::string& name) {
+  StatusOr<std::vector<IndexSectionEntry>> table =
+      ReadIndexSections(data, size, name);
   if (!table.ok()) return table.status();
   if ((reinterpret_cast<uintptr_t>(data) & 7) != 0) {
-    return Status::InvalidArgument(name + ": index bytes are not 8-byte aligned in memory");
+    return Status::InvalidArgument(
+        name + ": index bytes are not 8-byte aligned in memory");
   }
   // Find each known section once, check its element size and checksum.
   std::vector<const IndexSectionEntry*> found(kNumSections, nullptr);
@@ -384,24 +398,28 @@ StatusOr<std::unique_ptr<Database>> ParseMapped(const char* data, size_t size,
     for (size_t k = 0; k < kNumSections; ++k) {
       if (e.id != static_cast<uint32_t>(kSections[k].id)) continue;
       if (found[k] != nullptr) {
-        return Status::Corruption(name + ": section '" + kSections[k].name + "' appears twice");
+        return Status::Corruption(name + ": section '" + kSections[k].name +
+                                  "' appears twice");
       }
       if (e.element_size != kSections[k].element_size) {
-        return Status::Corruption(name + ": section '" + kSections[k].name + "' has " +
-                                  std::to_string(e.element_size) + "-byte elements, expected " +
+        return Status::Corruption(name + ": section '" + kSections[k].name +
+                                  "' has " + std::to_string(e.element_size) +
+                                  "-byte elements, expected " +
                                   std::to_string(kSections[k].element_size));
       }
       found[k] = &e;
     }
     if (Crc32c(data + e.offset, e.size) != e.crc) {
-      return Status::Corruption(name + ": checksum mismatch in section " + std::to_string(e.id) +
-                                " (bytes " + std::to_string(e.offset) + "-" +
+      return Status::Corruption(name + ": checksum mismatch in section " +
+                                std::to_string(e.id) + " (bytes " +
+                                std::to_string(e.offset) + "-" +
                                 std::to_string(e.offset + e.size) + ")");
     }
   }
   for (size_t k = 0; k < kNumSections; ++k) {
     if (found[k] == nullptr) {
-      return Status::Corruption(name + ": section '" + kSections[k].name + "' is missing");
+      return Status::Corruption(name + ": section '" + kSections[k].name +
+                                "' is missing");
     }
   }
   auto span_of = [&](size_t k, auto tag) {
@@ -413,7 +431,8 @@ StatusOr<std::unique_ptr<Database>> ParseMapped(const char* data, size_t size,
   Reader r(data + found[0]->offset, found[0]->size, name);
   const DatabaseOptions options = ReadOptions(&r);
   if (!r.ok()) return Status::Corruption(r.error());
-  if (!r.AtEnd()) return Status::Corruption(name + ": trailing bytes in the options section");
+  if (!r.AtEnd())
+    return Status::Corruption(name + ": trailing bytes in the options section");
 
   const Span<MotionRecord> records = span_of(1, MotionRecord{});
   const Span<char> strings = span_of(2, char{});
@@ -422,12 +441,14 @@ StatusOr<std::unique_ptr<Database>> ParseMapped(const char* data, size_t size,
   for (size_t id = 0; id < records.size(); ++id) {
     const MotionRecord& m = records[id];
     if (m.strings_offset > strings.size() ||
-        static_cast<uint64_t>(m.name_size) + m.label_size > strings.size() - m.strings_offset) {
+        static_cast<uint64_t>(m.name_size) + m.label_size >
+            strings.size() - m.strings_offset) {
       return Status::Corruption(name + ": motion " + std::to_string(id) +
                                 " has a name outside the strings section");
     }
     infos[id].name.assign(strings.data() + m.strings_offset, m.name_size);
-    infos[id].label.assign(strings.data() + m.strings_offset + m.name_size, m.label_size);
+    infos[id].label.assign(strings.data() + m.strings_offset + m.name_size,
+                           m.label_size);
     infos[id].source_fps = m.source_fps;
     infos[id].source_frames = m.source_frames;
     MotionExtent& e = extents[id];
@@ -451,16 +472,19 @@ StatusOr<std::unique_ptr<Database>> ParseMapped(const char* data, size_t size,
   if (!db.ok()) return db.status().WithPrefix(name);
 
   auto copy = [](auto span) {
-    return std::vector<typename std::decay_t<decltype(*span.data())>>(span.begin(), span.end());
+    return std::vector<typename std::decay_t<decltype(*span.data())>>(
+        span.begin(), span.end());
   };
   auto tree = std::make_unique<KMeansTree>();
-  Status s = tree->FromArrays(options.normalize.dims(), copy(span_of(9, KMeansTreeNode{})),
-                              copy(span_of(10, float{})), copy(span_of(11, int{})),
-                              copy(span_of(12, float{})));
+  Status s = tree->FromArrays(
+      options.normalize.dims(), copy(span_of(9, KMeansTreeNode{})),
+      copy(span_of(10, float{})), copy(span_of(11, int{})),
+      copy(span_of(12, float{})));
   if (!s.ok()) return s.WithPrefix(name);
   if (tree->num_points() != (*db)->total_units()) {
-    return Status::Corruption(name + ": tree holds " + std::to_string(tree->num_points()) +
-                              " units, the motions " + std::to_string((*db)->total_units()));
+    return Status::Corruption(
+        name + ": tree holds " + std::to_string(tree->num_points()) +
+        " units, the motions " + std::to_string((*db)->total_units()));
   }
   (*db)->SetTree(std::move(tree));
   return db;

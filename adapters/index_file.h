@@ -51,19 +51,19 @@ constexpr size_t kIndexSectionAlignment = 64;
 
 // Section ids (the order they are written in).
 enum class IndexSection : uint32_t {
-  kOptions = 1,            // DatabaseOptions, packed fields (bytes)
-  kMotions = 2,            // one 64-byte record per motion
-  kStrings = 3,            // names and labels (bytes)
-  kFeatures = 4,           // f32, frames x dims
-  kIntervals = 5,          // i32 pairs (start, end), frames local to the motion
-  kIntervalMeans = 6,      // f32, intervals x dims
-  kIntervalSamples = 7,    // f32, intervals x tracks x kArcSamples x 3
-  kSegments = 8,           // i32 pairs
-  kSegmentDescriptors = 9, // f32, segments x dims
-  kTreeNodes = 10,         // i32 x 4 per node (KMeansTreeNode)
-  kTreeCentroids = 11,     // f32, nodes x dims
-  kTreePermutation = 12,   // i32, units
-  kTreePoints = 13,        // f32, units x dims
+  kOptions = 1,          // DatabaseOptions, packed fields (bytes)
+  kMotions = 2,          // one 64-byte record per motion
+  kStrings = 3,          // names and labels (bytes)
+  kFeatures = 4,         // f32, frames x dims
+  kIntervals = 5,        // i32 pairs (start, end), frames local to the motion
+  kIntervalMeans = 6,    // f32, intervals x dims
+  kIntervalSamples = 7,  // f32, intervals x tracks x kArcSamples x 3
+  kSegments = 8,         // i32 pairs
+  kSegmentDescriptors = 9,  // f32, segments x dims
+  kTreeNodes = 10,          // i32 x 4 per node (KMeansTreeNode)
+  kTreeCentroids = 11,      // f32, nodes x dims
+  kTreePermutation = 12,    // i32, units
+  kTreePoints = 13,         // f32, units x dims
 };
 
 struct IndexSectionEntry {
@@ -88,9 +88,8 @@ StatusOr<std::unique_ptr<Database>> ParseIndex(const std::string& bytes,
 
 // The section table of index bytes after checking the header and the
 // table's own CRC (not the sections'); for tests and `kinematch info`.
-StatusOr<std::vector<IndexSectionEntry>> ReadIndexSections(const char* data,
-                                                           size_t size,
-                                                           const std::string& name);
+StatusOr<std::vector<IndexSectionEntry>> ReadIndexSections(
+    const char* data, size_t size, const std::string& name);
 
 }  // namespace kinematch
 

@@ -10,17 +10,20 @@
 
 namespace kinematch {
 
-StatusOr<std::shared_ptr<MappedFile>> MappedFile::Open(const std::string& path) {
+StatusOr<std::shared_ptr<MappedFile>> MappedFile::Open(
+    const std::string& path) {
   const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
   if (fd < 0) {
-    return Status::NotFound(path + ": cannot open (" + std::strerror(errno) + ")");
+    return Status::NotFound(path + ": cannot open (" + std::strerror(errno) +
+                            ")");
   }
   struct stat st;
   if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
     const int err = errno;
     ::close(fd);
-    return Status::IoError(path + ": not a regular file" +
-                           (err != 0 ? std::string(" (") + std::strerror(err) + ")" : ""));
+    return Status::IoError(
+        path + ": not a regular file" +
+        (err != 0 ? std::string(" (") + std::strerror(err) + ")" : ""));
   }
   const size_t size = static_cast<size_t>(st.st_size);
   if (size == 0) {
@@ -37,7 +40,8 @@ StatusOr<std::shared_ptr<MappedFile>> MappedFile::Open(const std::string& path) 
   if (p == MAP_FAILED) {
     return Status::IoError(path + ": cannot map (" + std::strerror(err) + ")");
   }
-  return std::shared_ptr<MappedFile>(new MappedFile(static_cast<const char*>(p), size, true));
+  return std::shared_ptr<MappedFile>(
+      new MappedFile(static_cast<const char*>(p), size, true));
 }
 
 MappedFile::~MappedFile() {

@@ -68,7 +68,8 @@ bool SearchOptions::IsValid(std::string* error) const {
   }
   if (refine_top < 0 || max_candidates < 0 || corridor_margin < 0 ||
       corridor_intervals < 0 || level2 < 0 || level2 > 2) {
-    *error = "refine_top, max_candidates, corridor sizes must be >= 0, level2 0-2";
+    *error =
+        "refine_top, max_candidates, corridor sizes must be >= 0, level2 0-2";
     return false;
   }
   TwoLevelOptions t;
@@ -91,14 +92,14 @@ void MeanOfRange(const float* data, int dims, int start, int end, float* out) {
   for (int k = 0; k < dims; ++k) out[k] *= inv;
 }
 
-
 }  // namespace
 
 GaussianSegmenterOptions EffectiveSegmenterOptions(const DatabaseOptions& o) {
   GaussianSegmenterOptions g;
   g.range = o.segment_range;
   g.min_frames = std::max(
-      1, static_cast<int>(std::lround(o.segment_min_seconds * o.normalize.fps)));
+      1,
+      static_cast<int>(std::lround(o.segment_min_seconds * o.normalize.fps)));
   g.sigma_floor = o.segment_sigma_floor;
   return g;
 }
@@ -117,7 +118,8 @@ void ComputeSummaries(AnalyzedMotion* m) {
   const int d = m->seq.dims;
   m->interval_ranges.resize(m->intervals.size());
   for (size_t i = 0; i < m->intervals.size(); ++i) {
-    m->interval_ranges[i] = FrameRange{m->intervals[i].start, m->intervals[i].end};
+    m->interval_ranges[i] =
+        FrameRange{m->intervals[i].start, m->intervals[i].end};
   }
   m->interval_means.assign(m->intervals.size() * d, 0.0f);
   for (size_t i = 0; i < m->intervals.size(); ++i) {
@@ -135,9 +137,10 @@ void ComputeSummaries(AnalyzedMotion* m) {
 KineticIntervalOptions EffectiveKiOptions(const DatabaseOptions& options) {
   KineticIntervalOptions ki = options.ki;
   if (options.interval_max_seconds > 0) {
-    ki.max_frames = std::max(
-        ki.min_frames, static_cast<int>(std::lround(options.interval_max_seconds *
-                                                    options.normalize.fps)));
+    ki.max_frames =
+        std::max(ki.min_frames,
+                 static_cast<int>(std::lround(options.interval_max_seconds *
+                                              options.normalize.fps)));
   }
   return ki;
 }
@@ -148,17 +151,17 @@ AnalyzedMotion AnalyzeMotion(const BodyMotion& motion,
   out.seq = NormalizeMotion(motion, options.normalize);
   const int n = out.seq.num_frames;
   if (n == 0) return out;
-  out.intervals = SegmentKineticIntervals(out.seq.tracks.data(), n,
-                                          out.seq.num_tracks,
-                                          EffectiveKiOptions(options), nullptr);
+  out.intervals =
+      SegmentKineticIntervals(out.seq.tracks.data(), n, out.seq.num_tracks,
+                              EffectiveKiOptions(options), nullptr);
   // Gaussian segmentation of the normalised centroid of the feature joints.
   std::vector<float> centroid(static_cast<size_t>(n) * 3);
   for (int f = 0; f < n; ++f) {
     FeatureCentroid(out.seq.feature(f), out.seq.num_tracks, &centroid[3 * f]);
   }
   for (const GaussianSegment& g :
-       SegmentGaussian(centroid.data(), n, 3, EffectiveSegmenterOptions(options),
-                       nullptr)) {
+       SegmentGaussian(centroid.data(), n, 3,
+                       EffectiveSegmenterOptions(options), nullptr)) {
     out.segments.push_back(FrameRange{g.start, g.end});
   }
   ComputeSummaries(&out);
@@ -205,8 +208,8 @@ void Append(std::vector<T>* to, Span<T> from) {
   to->insert(to->end(), from.begin(), from.end());
 }
 Database::Columns ColumnsOf(const MotionView& v) {
-  return {v.features,         v.intervals, v.interval_means, v.interval_samples,
-          v.segments,         v.segment_descriptors};
+  return {v.features,         v.intervals, v.interval_means,
+          v.interval_samples, v.segments,  v.segment_descriptors};
 }
 // Appends every column of `from` to `to`.
 void AppendColumns(Database::OwnedColumns* to, const Database::Columns& from) {
@@ -220,8 +223,8 @@ void AppendColumns(Database::OwnedColumns* to, const Database::Columns& from) {
 }  // namespace
 
 Database::Columns Database::OwnedColumns::View() const {
-  return {features, intervals, interval_means, interval_samples, segments,
-          segment_descriptors};
+  return {features,         intervals, interval_means,
+          interval_samples, segments,  segment_descriptors};
 }
 
 void Database::BindOwnedColumns() { columns_ = owned_->View(); }
@@ -282,7 +285,8 @@ StatusOr<std::unique_ptr<Database>> Database::FromColumns(
   std::string error;
   if (!options.IsValid(&error)) return Status::Corruption("options: " + error);
   if (infos.size() != extents.size()) {
-    return Status::Corruption(std::to_string(infos.size()) + " motion names for " +
+    return Status::Corruption(std::to_string(infos.size()) +
+                              " motion names for " +
                               std::to_string(extents.size()) + " motions");
   }
   const size_t d = options.normalize.dims();
@@ -317,8 +321,8 @@ StatusOr<std::unique_ptr<Database>> Database::FromColumns(
     for (int i = 0; i < e.num_intervals; ++i) {
       const FrameRange& r = c.intervals[e.interval_begin + i];
       if (!(last_end <= r.start && r.start < r.end && r.end <= e.num_frames)) {
-        return bad("interval " + std::to_string(i) + " [" + std::to_string(r.start) +
-                   ", " + std::to_string(r.end) +
+        return bad("interval " + std::to_string(i) + " [" +
+                   std::to_string(r.start) + ", " + std::to_string(r.end) +
                    ") is outside its frames or out of order");
       }
       last_end = r.end;
@@ -332,13 +336,16 @@ StatusOr<std::unique_ptr<Database>> Database::FromColumns(
   }
   auto size_is = [](const char* what, size_t got, uint64_t want) -> Status {
     if (got == want) return Status::Ok();
-    return Status::Corruption(std::string(what) + " column holds " + std::to_string(got) +
-                              " values, the motions need " + std::to_string(want));
+    return Status::Corruption(
+        std::string(what) + " column holds " + std::to_string(got) +
+        " values, the motions need " + std::to_string(want));
   };
   for (const Status& s :
-       {size_is("feature", c.features.size(), static_cast<uint64_t>(frames) * d),
+       {size_is("feature", c.features.size(),
+                static_cast<uint64_t>(frames) * d),
         size_is("interval", c.intervals.size(), intervals),
-        size_is("interval mean", c.interval_means.size(), static_cast<uint64_t>(intervals) * d),
+        size_is("interval mean", c.interval_means.size(),
+                static_cast<uint64_t>(intervals) * d),
         size_is("interval sample", c.interval_samples.size(),
                 static_cast<uint64_t>(intervals) * sample_floats),
         size_is("segment", c.segments.size(), segments),
@@ -367,11 +374,11 @@ MotionView Database::motion(int id) const {
   v.body_size = e.body_size;
   v.features = columns_.features.subspan(e.frame_begin * d, e.num_frames * d);
   v.intervals = columns_.intervals.subspan(e.interval_begin, e.num_intervals);
-  v.interval_means =
-      columns_.interval_means.subspan(e.interval_begin * d, e.num_intervals * d);
+  v.interval_means = columns_.interval_means.subspan(e.interval_begin * d,
+                                                     e.num_intervals * d);
   const size_t sf = static_cast<size_t>(v.num_tracks) * kArcSamples * 3;
-  v.interval_samples =
-      columns_.interval_samples.subspan(e.interval_begin * sf, e.num_intervals * sf);
+  v.interval_samples = columns_.interval_samples.subspan(e.interval_begin * sf,
+                                                         e.num_intervals * sf);
   v.segments = columns_.segments.subspan(e.segment_begin, e.num_segments);
   v.segment_descriptors = columns_.segment_descriptors.subspan(
       e.segment_begin * d, e.num_segments * d);
@@ -403,8 +410,8 @@ Status Database::BuildIndex() {
   const int n = total_units();
   if (n == 0) return Status::InvalidArgument("nothing to index (no segments)");
   // Unit g is row g of the segment (or interval) columns.
-  const Span<float> points =
-      BySegments(options_) ? columns_.segment_descriptors : columns_.interval_means;
+  const Span<float> points = BySegments(options_) ? columns_.segment_descriptors
+                                                  : columns_.interval_means;
   assert(points.size() == static_cast<size_t>(n) * d);
   KMeansTreeOptions to;
   to.branching = options_.tree_branching;
@@ -474,13 +481,13 @@ std::vector<Hit> Database::SearchExhaustive(const MotionView& query,
   dtw.warp_penalty = options.warp_penalty;
   DtwScratch scratch;
   DtwStats dstats;
-  const SeqView q{query.features.data(), query.num_frames,
-                  query.dims};
+  const SeqView q{query.features.data(), query.num_frames, query.dims};
   std::vector<Hit> hits;
   float kth = std::numeric_limits<float>::infinity();
   std::vector<float> best;
   for (int id = 0; id < num_motions(); ++id) {
-    if (!options.exclude_name.empty() && infos_[id].name == options.exclude_name)
+    if (!options.exclude_name.empty() &&
+        infos_[id].name == options.exclude_name)
       continue;
     const MotionView m = motion(id);
     if (m.num_frames == 0) continue;
@@ -600,9 +607,9 @@ std::vector<Hit> Database::SearchTwoLevel(const MotionView& query,
       const int a = std::max(0, region.first_frame);
       const int b = std::min(m.num_frames, region.last_frame);
       if (a >= b) continue;
-      const SubsequenceMatch r = BestSubsequence(
-          qv, SeqView{m.feature(a), b - a, d}, dtw, &dscratch,
-          std::numeric_limits<float>::infinity(), &dstats);
+      const SubsequenceMatch r =
+          BestSubsequence(qv, SeqView{m.feature(a), b - a, d}, dtw, &dscratch,
+                          std::numeric_limits<float>::infinity(), &dstats);
       if (!std::isfinite(r.distance)) continue;
       hits.push_back(Hit{id, ToSourceFrame(id, a + r.start),
                          ToSourceFrame(id, a + r.end), r.distance / qlen});
@@ -626,8 +633,9 @@ std::vector<Hit> Database::SearchTwoLevel(const MotionView& query,
   tl.frame_warp_penalty = options.warp_penalty;
   TwoLevelScratch scratch;
   std::vector<float> query_derivs;
-  DerivativeTransform(SeqView{query.interval_means.data(), query.num_intervals(), d},
-                      &query_derivs);
+  DerivativeTransform(
+      SeqView{query.interval_means.data(), query.num_intervals(), d},
+      &query_derivs);
   IntervalView q = IntervalsOf(query, 0, query.num_intervals());
   q.derivs = query_derivs.data();
   // The candidate's intervals overlapping its region.

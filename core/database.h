@@ -76,9 +76,9 @@ struct DatabaseOptions {
 
 // Everything retrieval needs about one motion (a database entry or a query).
 struct AnalyzedMotion {
-  FeatureSequence seq;                      // normalised frames
-  std::vector<KineticInterval> intervals;   // over seq.tracks
-  std::vector<FrameRange> segments;         // Gaussian segments
+  FeatureSequence seq;                     // normalised frames
+  std::vector<KineticInterval> intervals;  // over seq.tracks
+  std::vector<FrameRange> segments;        // Gaussian segments
   // Summaries (ComputeSummaries): the intervals' frame ranges, contiguous
   // for views; their mean feature vectors (intervals x seq.dims); their arcs
   // sampled for level 2 (SampleArcs: intervals x tracks x kArcSamples x 3);
@@ -96,11 +96,11 @@ struct AnalyzedMotion {
 // may be an index file mapped into memory. Does NOT own its data.
 struct MotionView {
   int num_frames = 0;
-  int dims = 0;        // floats per feature frame
-  int num_tracks = 0;  // feature joints (3 pose floats each, then the root)
-  double fps = 0;      // feature frame rate
-  float body_size = 0;  // metres
-  Span<float> features;             // num_frames x dims
+  int dims = 0;          // floats per feature frame
+  int num_tracks = 0;    // feature joints (3 pose floats each, then the root)
+  double fps = 0;        // feature frame rate
+  float body_size = 0;   // metres
+  Span<float> features;  // num_frames x dims
   Span<FrameRange> intervals;       // kinetic intervals, in frame order
   Span<float> interval_means;       // intervals x dims
   Span<float> interval_samples;     // intervals x num_tracks x kArcSamples x 3
@@ -127,7 +127,8 @@ KineticIntervalOptions EffectiveKiOptions(const DatabaseOptions& options);
 
 // The Gaussian segmenter options in force (minimum length converted from
 // seconds at the feature rate).
-GaussianSegmenterOptions EffectiveSegmenterOptions(const DatabaseOptions& options);
+GaussianSegmenterOptions EffectiveSegmenterOptions(
+    const DatabaseOptions& options);
 
 // The segmented signal: the centroid of a feature frame's joints (the first
 // 3 * num_joints floats). AnalyzeMotion and the live analyser share it, so
@@ -179,7 +180,7 @@ struct SearchOptions {
   // The best refine_top candidates of level 2 are re-ranked by the frame
   // corridor (Level2::kCorridor) and stay ahead of the rest; 0 = none.
   int refine_top = 6;
-  int corridor_margin = 1;  // frames added around the matched intervals
+  int corridor_margin = 1;     // frames added around the matched intervals
   int corridor_intervals = 1;  // neighbouring intervals added, each side
   // Weight of the level-1 score in the re-ranked head's distance (w_d of the
   // head); 0 ranks the head by the corridor DTW alone, which then estimates
@@ -203,8 +204,8 @@ struct Hit {
 };
 
 struct SearchStats {
-  int64_t cells = 0;              // distance cells (one per pair compared)
-  int64_t cell_dims = 0;          // cells x floats compared in each
+  int64_t cells = 0;      // distance cells (one per pair compared)
+  int64_t cell_dims = 0;  // cells x floats compared in each
   int candidate_segments = 0;
   int candidate_motions = 0;
 };
@@ -228,11 +229,11 @@ class Database {
   // Every motion's arrays, concatenated in motion order (columnar storage).
   // Interval and segment frame numbers are local to their motion.
   struct Columns {
-    Span<float> features;             // total frames x dims
-    Span<FrameRange> intervals;       // total intervals
-    Span<float> interval_means;       // total intervals x dims
-    Span<float> interval_samples;     // total intervals x tracks x kArcSamples x 3
-    Span<FrameRange> segments;        // total segments
+    Span<float> features;          // total frames x dims
+    Span<FrameRange> intervals;    // total intervals
+    Span<float> interval_means;    // total intervals x dims
+    Span<float> interval_samples;  // total intervals x tracks x kArcSamples x 3
+    Span<FrameRange> segments;     // total segments
     Span<float> segment_descriptors;  // total segments x dims
   };
 
@@ -278,8 +279,12 @@ class Database {
   const MotionExtent& extent(int id) const { return extents_[id]; }
   const Columns& columns() const { return columns_; }
   int64_t total_frames() const;  // feature frames
-  int total_segments() const { return static_cast<int>(columns_.segments.size()); }
-  int total_intervals() const { return static_cast<int>(columns_.intervals.size()); }
+  int total_segments() const {
+    return static_cast<int>(columns_.segments.size());
+  }
+  int total_intervals() const {
+    return static_cast<int>(columns_.intervals.size());
+  }
   // Units the tree indexes (segments or intervals, see IndexUnit). Unit ids
   // are global segment (or interval) rows of the columns.
   int total_units() const { return static_cast<int>(unit_owner_.size()); }
@@ -320,7 +325,7 @@ class Database {
   std::vector<MotionInfo> infos_;
   std::vector<MotionExtent> extents_;
   Columns columns_;
-  std::unique_ptr<OwnedColumns> owned_;  // built in memory, or null
+  std::unique_ptr<OwnedColumns> owned_;         // built in memory, or null
   std::shared_ptr<const void> borrowed_owner_;  // mapped storage, or null
   // Global unit id (segment or interval row) -> motion.
   std::vector<int> unit_owner_;

@@ -62,9 +62,9 @@ void Grow(std::vector<int>* v, size_t n) {
 // (open begin/end along b, no band). Returns false when abandoned; otherwise
 // the last row is left in *last_cost (and *last_len, *last_start).
 template <bool kLen, bool kSub>
-bool RunDp(SeqView a, SeqView b, int w, double abandon_raw,
-           DtwScratch* scratch, DtwStats* stats, const float** last_cost,
-           const int** last_len, const int** last_start, float warp_penalty) {
+bool RunDp(SeqView a, SeqView b, int w, double abandon_raw, DtwScratch* scratch,
+           DtwStats* stats, const float** last_cost, const int** last_len,
+           const int** last_start, float warp_penalty) {
   const int m = a.length;
   const int n = b.length;
   const int dims = a.dims;
@@ -135,9 +135,9 @@ bool RunDp(SeqView a, SeqView b, int w, double abandon_raw,
       const float value = cost + best;
       curr[j + 1] = value;
       if (kLen) {
-        curr_len[j + 1] =
-            1 + (pick == 0 ? prev_len[j] : pick == 1 ? prev_len[j + 1]
-                                                     : curr_len[j]);
+        curr_len[j + 1] = 1 + (pick == 0   ? prev_len[j]
+                               : pick == 1 ? prev_len[j + 1]
+                                           : curr_len[j]);
       }
       if (kSub) {
         curr_start[j + 1] = pick == 0   ? prev_start[j]
@@ -166,8 +166,7 @@ bool RunDp(SeqView a, SeqView b, int w, double abandon_raw,
 // Runs the subsequence DP and leaves the normalised distance and the start of
 // every end column in scratch->end_cost / end_start. False when abandoned.
 bool RunSubsequence(SeqView query, SeqView series, const DtwOptions& options,
-                    DtwScratch* scratch, float abandon_above,
-                    DtwStats* stats) {
+                    DtwScratch* scratch, float abandon_above, DtwStats* stats) {
   assert(query.dims == series.dims);
   if (stats) ++stats->calls;
   const int m = query.length;
@@ -441,8 +440,8 @@ float LbKeogh(SeqView query, SeqView candidate, const DtwOptions& options,
   if (m <= 0 || n <= 0) return 0;
   const int w = DtwBandHalfWidth(m, n, options);
   ComputeEnvelope(candidate, m, w, &scratch->lower, &scratch->upper);
-  const float raw = LbKeoghFromEnvelope(query, scratch->lower.data(),
-                                        scratch->upper.data());
+  const float raw =
+      LbKeoghFromEnvelope(query, scratch->lower.data(), scratch->upper.data());
   return NormalizeLowerBound(raw, m, n, options.normalization);
 }
 

@@ -79,7 +79,7 @@ const std::vector<int>& FeatureJoints(FeatureSet set) {
                                        kHead,   kLElbow, kRElbow, kLKnee,
                                        kRKnee,  kChest};
   static const std::vector<int> f39 = {
-      kLWrist, kRWrist, kLAnkle, kRAnkle,    kHead,      kLElbow, kRElbow,
+      kLWrist, kRWrist, kLAnkle, kRAnkle,    kHead,      kLElbow,   kRElbow,
       kLKnee,  kRKnee,  kChest,  kLShoulder, kRShoulder, kLowerBack};
   static const std::vector<int> all = [] {
     std::vector<int> v;
@@ -112,10 +112,9 @@ bool NormalizeOptions::IsValid(std::string* error) const {
 }
 
 float BodySize(const float* body) {
-  const float leg = 0.5f * (Dist(body, kLHip, kLKnee) +
-                            Dist(body, kLKnee, kLAnkle) +
-                            Dist(body, kRHip, kRKnee) +
-                            Dist(body, kRKnee, kRAnkle));
+  const float leg =
+      0.5f * (Dist(body, kLHip, kLKnee) + Dist(body, kLKnee, kLAnkle) +
+              Dist(body, kRHip, kRKnee) + Dist(body, kRKnee, kRAnkle));
   const float spine = Dist(body, kPelvis, kLowerBack) +
                       Dist(body, kLowerBack, kChest) +
                       Dist(body, kChest, kNeck) + Dist(body, kNeck, kHead);
@@ -194,13 +193,12 @@ void FrameNormalizer::Emit(const float* body, std::vector<float>* features,
   }
   // Root channels.
   const float w = options_.root_weight;
-  const float floor_y =
-      std::min(body[3 * kLAnkle + 1], body[3 * kRAnkle + 1]);
+  const float floor_y = std::min(body[3 * kLAnkle + 1], body[3 * kRAnkle + 1]);
   float fwd = 0, lat = 0, yaw_rate = 0;
   if (frames_out_ > 0) {
     const float scale = static_cast<float>(options_.fps) * kRootSeconds * inv;
-    rotate(px - prev_body_[3 * kPelvis], pz - prev_body_[3 * kPelvis + 2],
-           &lat, &fwd);
+    rotate(px - prev_body_[3 * kPelvis], pz - prev_body_[3 * kPelvis + 2], &lat,
+           &fwd);
     fwd *= scale;
     lat *= scale;
     yaw_rate = WrapAngle(yaw - prev_yaw_) * static_cast<float>(options_.fps) *

@@ -73,9 +73,9 @@ struct FeatureSequence {
   int num_frames = 0;
   int dims = 0;
   int num_tracks = 0;
-  float body_size = 0;           // metres (leg + spine path)
-  std::vector<float> features;   // num_frames x dims
-  std::vector<float> tracks;     // num_frames x num_tracks x 3
+  float body_size = 0;          // metres (leg + spine path)
+  std::vector<float> features;  // num_frames x dims
+  std::vector<float> tracks;    // num_frames x num_tracks x 3
   // Source frame (fractional) of each feature frame: feature frame i is at
   // time i / fps, that is source frame i * source_fps / fps.
   double source_fps = 0;
@@ -117,9 +117,9 @@ class FrameNormalizer {
   int frames_in_ = 0;
   int frames_out_ = 0;
   float body_size_ = 0;
-  std::vector<float> prev_in_;     // last source frame
-  std::vector<float> interp_;      // scratch: interpolated body frame
-  std::vector<float> prev_body_;   // last emitted body frame (for velocity)
+  std::vector<float> prev_in_;    // last source frame
+  std::vector<float> interp_;     // scratch: interpolated body frame
+  std::vector<float> prev_body_;  // last emitted body frame (for velocity)
   float prev_yaw_ = 0;
 };
 

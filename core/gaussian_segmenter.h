@@ -57,8 +57,8 @@ struct GaussianSegmenterOptions {
 };
 
 struct GaussianSegment {
-  int start = 0;  // first frame
-  int end = 0;    // one past the last frame
+  int start = 0;              // first frame
+  int end = 0;                // one past the last frame
   std::vector<float> mean;    // per dimension, mu over the segment
   std::vector<float> stddev;  // per dimension, sigma (1/N) over the segment
   int length() const { return end - start; }

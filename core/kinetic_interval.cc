@@ -25,7 +25,8 @@ namespace kinematch {
 
 namespace {
 
-constexpr int kMomentStride = 10;  // n, sum d (3), sum d d^T (6: xx xy xz yy yz zz)
+constexpr int kMomentStride =
+    10;  // n, sum d (3), sum d d^T (6: xx xy xz yy yz zz)
 constexpr double kPi = 3.14159265358979323846;
 
 // Residual r_i = n . q_i - delta for centred points q_i (n x 3, row-major):
@@ -65,9 +66,10 @@ double PlaneRms(const std::vector<double>& centred, int n,
                 const Eigen::Vector3d& normal, double delta) {
   double sum = 0;
   for (int i = 0; i < n; ++i) {
-    const double r = normal.dot(Eigen::Vector3d(centred[3 * i], centred[3 * i + 1],
-                                                centred[3 * i + 2])) -
-                     delta;
+    const double r =
+        normal.dot(Eigen::Vector3d(centred[3 * i], centred[3 * i + 1],
+                                   centred[3 * i + 2])) -
+        delta;
     sum += r * r;
   }
   return n > 0 ? std::sqrt(sum / n) : 0.0;
@@ -116,13 +118,15 @@ bool KineticIntervalOptions::IsValid(std::string* error) const {
     if (error != nullptr) *error = msg;
     return false;
   };
-  if (!(tau > 0) || !std::isfinite(tau)) return fail("tau must be > 0 and finite");
+  if (!(tau > 0) || !std::isfinite(tau))
+    return fail("tau must be > 0 and finite");
   if (min_frames < 1) return fail("min_frames must be >= 1");
   if (max_frames < 0) return fail("max_frames must be >= 0");
   if (max_frames > 0 && max_frames < min_frames) {
     return fail("max_frames must be 0 or >= min_frames");
   }
-  if (!std::isfinite(knot_tolerance)) return fail("knot_tolerance must be finite");
+  if (!std::isfinite(knot_tolerance))
+    return fail("knot_tolerance must be finite");
   return true;
 }
 
@@ -146,8 +150,9 @@ Eigen::Vector3f ArcFeature::Evaluate(float s, int interval_length) const {
     f = std::clamp(f, static_cast<float>(knot_frames.front()),
                    static_cast<float>(knot_frames.back()));
     size_t k = static_cast<size_t>(
-        std::upper_bound(knot_frames.begin(), knot_frames.end(), f,
-                         [](float x, int kf) { return x < static_cast<float>(kf); }) -
+        std::upper_bound(
+            knot_frames.begin(), knot_frames.end(), f,
+            [](float x, int kf) { return x < static_cast<float>(kf); }) -
         knot_frames.begin());
     k = std::clamp<size_t>(k, 1, knot_frames.size() - 1);
     const float a = static_cast<float>(knot_frames[k - 1]);
@@ -159,7 +164,8 @@ Eigen::Vector3f ArcFeature::Evaluate(float s, int interval_length) const {
   } else {
     theta = theta_start + std::clamp(s, 0.0f, 1.0f) * (theta_end - theta_start);
   }
-  Eigen::Vector3f p = center + radius * (u * std::cos(theta) + v * std::sin(theta));
+  Eigen::Vector3f p =
+      center + radius * (u * std::cos(theta) + v * std::sin(theta));
   const float norm = p.norm();
   if (norm > 1e-12f && sphere_radius > 0) {
     p *= sphere_radius / norm;
@@ -205,7 +211,8 @@ ArcFeature FitArc(const float* points, int n, int stride_floats,
   // Closed-form seed: the eigenvector of the smallest eigenvalue.
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
   Eigen::Vector3d normal = eig.eigenvectors().col(0);
-  if (!normal.allFinite() || normal.norm() < 0.5) normal = Eigen::Vector3d::UnitY();
+  if (!normal.allFinite() || normal.norm() < 0.5)
+    normal = Eigen::Vector3d::UnitY();
   normal.normalize();
   double delta = 0;  // plane: normal . (p - mean) = delta
 
@@ -232,7 +239,8 @@ ArcFeature FitArc(const float* points, int n, int stride_floats,
     const bool converged = summary.termination_type == ceres::CONVERGENCE;
     if (lm_converged != nullptr) *lm_converged = converged;
     Eigen::Vector3d refined(params_n[0], params_n[1], params_n[2]);
-    if (refined.allFinite() && refined.norm() > 0.5 && std::isfinite(params_d[0])) {
+    if (refined.allFinite() && refined.norm() > 0.5 &&
+        std::isfinite(params_d[0])) {
       refined.normalize();
       if (PlaneRms(centred, n, refined, params_d[0]) <= seed_rms) {
         normal = refined;
@@ -272,7 +280,8 @@ ArcFeature FitArc(const float* points, int n, int stride_floats,
   }
   arc.sphere_radius = static_cast<float>(mean_norm);
   const double c2 = offset * offset;
-  arc.radius = static_cast<float>(std::sqrt(std::max(mean_norm * mean_norm - c2, 0.0)));
+  arc.radius =
+      static_cast<float>(std::sqrt(std::max(mean_norm * mean_norm - c2, 0.0)));
   arc.p_start = point(0).cast<float>();
   arc.p_end = point(n - 1).cast<float>();
   arc.theta_start = static_cast<float>(theta[0]);
@@ -291,8 +300,9 @@ ArcFeature FitArc(const float* points, int n, int stride_floats,
   if (knot_tolerance > 0) {
     // Tolerance in input units along the arc: R * dtheta. A tiny R makes any
     // angle error invisible, so two knots suffice.
-    const double eps = arc.radius > 1e-9f ? knot_tolerance / arc.radius
-                                          : std::numeric_limits<double>::infinity();
+    const double eps = arc.radius > 1e-9f
+                           ? knot_tolerance / arc.radius
+                           : std::numeric_limits<double>::infinity();
     DouglasPeucker(theta, n, eps, &arc.knot_frames);
     arc.knot_thetas.resize(arc.knot_frames.size());
     for (size_t k = 0; k < arc.knot_frames.size(); ++k) {
@@ -323,8 +333,10 @@ void KineticIntervalSegmenter::AddFrame(const float* points) {
     for (int t = 0; t < num_tracks_; ++t) {
       double* m = moments_.data() + static_cast<size_t>(t) * kMomentStride;
       const double dx = static_cast<double>(points[3 * t]) - first[3 * t];
-      const double dy = static_cast<double>(points[3 * t + 1]) - first[3 * t + 1];
-      const double dz = static_cast<double>(points[3 * t + 2]) - first[3 * t + 2];
+      const double dy =
+          static_cast<double>(points[3 * t + 1]) - first[3 * t + 1];
+      const double dz =
+          static_cast<double>(points[3 * t + 2]) - first[3 * t + 2];
       m[0] += 1;
       m[1] += dx;
       m[2] += dy;
@@ -341,7 +353,8 @@ void KineticIntervalSegmenter::AddFrame(const float* points) {
       const double cxx = m[4] * inv - mx * mx;
       const double cyy = m[7] * inv - my * my;
       const double czz = m[9] * inv - mz * mz;
-      if (std::min(cxx, std::min(cyy, czz)) < tau2) continue;  // lambda_min < tau^2
+      if (std::min(cxx, std::min(cyy, czz)) < tau2)
+        continue;  // lambda_min < tau^2
       Eigen::Matrix3d cov;
       cov(0, 0) = cxx;
       cov(1, 1) = cyy;
@@ -358,7 +371,8 @@ void KineticIntervalSegmenter::AddFrame(const float* points) {
   if (frames_seen_ == open_start_) {
     // The current frame starts the run: d = 0, count 1.
     std::fill(moments_.begin(), moments_.end(), 0.0);
-    for (int t = 0; t < num_tracks_; ++t) moments_[static_cast<size_t>(t) * kMomentStride] = 1;
+    for (int t = 0; t < num_tracks_; ++t)
+      moments_[static_cast<size_t>(t) * kMomentStride] = 1;
   }
   open_points_.insert(open_points_.end(), points, points + frame_floats);
   ++frames_seen_;
@@ -377,8 +391,9 @@ void KineticIntervalSegmenter::CloseInterval() {
     interval.arcs.resize(num_tracks_);
     for (int t = 0; t < num_tracks_; ++t) {
       bool converged = true;
-      interval.arcs[t] = FitArc(open_points_.data() + 3 * t, len, 3 * num_tracks_,
-                                options_.refine_with_lm, &converged, knot_tol);
+      interval.arcs[t] =
+          FitArc(open_points_.data() + 3 * t, len, 3 * num_tracks_,
+                 options_.refine_with_lm, &converged, knot_tol);
       if (options_.refine_with_lm && len >= 3) {
         ++stats_.lm_refinements;
         if (!converged) ++stats_.lm_not_converged;

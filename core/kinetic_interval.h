@@ -28,8 +28,8 @@
 #ifndef KINEMATCH_CORE_KINETIC_INTERVAL_H_
 #define KINEMATCH_CORE_KINETIC_INTERVAL_H_
 
-#include <cstdint>
 #include <Eigen/Core>
+#include <cstdint>
 #include <deque>
 #include <string>
 #include <vector>
@@ -67,7 +67,7 @@ struct ArcFeature {
   Eigen::Vector3f u = Eigen::Vector3f::UnitX();       // unit, in the plane
   Eigen::Vector3f v = Eigen::Vector3f::UnitZ();       // n x u
   Eigen::Vector3f center = Eigen::Vector3f::Zero();   // c, on the plane
-  float radius = 0;         // R, arc radius
+  float radius = 0;                                   // R, arc radius
   float sphere_radius = 0;  // r, mean |p| over the interval
   Eigen::Vector3f p_start = Eigen::Vector3f::Zero();
   Eigen::Vector3f p_end = Eigen::Vector3f::Zero();
@@ -93,8 +93,8 @@ struct FrameRange {
 };
 
 struct KineticInterval {
-  int start = 0;  // first frame
-  int end = 0;    // one past the last frame
+  int start = 0;                 // first frame
+  int end = 0;                   // one past the last frame
   std::vector<ArcFeature> arcs;  // one per track
   int length() const { return end - start; }
 };
@@ -110,7 +110,8 @@ struct KineticIntervalStats {
 // closed intervals with PopInterval(); Finish() closes the open run.
 class KineticIntervalSegmenter {
  public:
-  KineticIntervalSegmenter(int num_tracks, const KineticIntervalOptions& options);
+  KineticIntervalSegmenter(int num_tracks,
+                           const KineticIntervalOptions& options);
   KineticIntervalSegmenter(const KineticIntervalSegmenter&) = delete;
   KineticIntervalSegmenter& operator=(const KineticIntervalSegmenter&) = delete;
 

@@ -100,8 +100,8 @@ int KMeans(const float* points, int d, const int* ids, int n, int k,
     for (int c = 0; c < kk; ++c) {
       if (counts[c] == 0) continue;  // an empty cluster keeps its centre
       for (int t = 0; t < d; ++t) {
-        (*centres)[static_cast<size_t>(c) * d + t] =
-            static_cast<float>(sums[static_cast<size_t>(c) * d + t] / counts[c]);
+        (*centres)[static_cast<size_t>(c) * d + t] = static_cast<float>(
+            sums[static_cast<size_t>(c) * d + t] / counts[c]);
       }
     }
     bool changed = false;
@@ -176,10 +176,12 @@ Status KMeansTree::Build(const float* points, int num_points, int dim,
   {
     std::vector<double> sum(d, 0.0);
     for (int i = 0; i < num_points; ++i) {
-      for (int t = 0; t < d; ++t) sum[t] += points[static_cast<size_t>(i) * d + t];
+      for (int t = 0; t < d; ++t)
+        sum[t] += points[static_cast<size_t>(i) * d + t];
     }
     for (int t = 0; t < d; ++t) {
-      centroids[t] = num_points ? static_cast<float>(sum[t] / num_points) : 0.0f;
+      centroids[t] =
+          num_points ? static_cast<float>(sum[t] / num_points) : 0.0f;
     }
   }
   std::vector<int> depth(1, 0);
@@ -203,9 +205,8 @@ Status KMeansTree::Build(const float* points, int num_points, int dim,
     const int kk = static_cast<int>(centres.size()) / d;
     counts.assign(kk, 0);
     for (int c : assign) ++counts[c];
-    const int nonempty =
-        static_cast<int>(std::count_if(counts.begin(), counts.end(),
-                                       [](int c) { return c > 0; }));
+    const int nonempty = static_cast<int>(std::count_if(
+        counts.begin(), counts.end(), [](int c) { return c > 0; }));
     if (nonempty <= 1) {
       ++st.oversized_leaves;
       continue;
@@ -227,7 +228,8 @@ Status KMeansTree::Build(const float* points, int num_points, int dim,
       child.point_begin = begin + offset[c];
       child.point_end = begin + offset[c + 1];
       nodes.push_back(child);
-      centroids.insert(centroids.end(), centres.begin() + static_cast<size_t>(c) * d,
+      centroids.insert(centroids.end(),
+                       centres.begin() + static_cast<size_t>(c) * d,
                        centres.begin() + static_cast<size_t>(c + 1) * d);
       depth.push_back(depth[node] + 1);
       todo.push_back(static_cast<int>(nodes.size()) - 1);
@@ -349,8 +351,8 @@ void KMeansTree::CollectLeaves(const float* query, int max_leaves,
       const KMeansTreeNode& inner = nodes_[node];
       int best = -1;
       float best_d = 0;
-      for (int c = inner.first_child; c < inner.first_child + inner.num_children;
-           ++c) {
+      for (int c = inner.first_child;
+           c < inner.first_child + inner.num_children; ++c) {
         const float dist = SquaredL2(
             query, centroids_.data() + static_cast<size_t>(c) * dim_, dim_);
         ++distances;
@@ -412,7 +414,8 @@ void KMeansTree::SearchKnn(const float* query, int k, int max_leaves,
   auto closer = [](const TreeNeighbor& a, const TreeNeighbor& b) {
     return a.distance < b.distance || (a.distance == b.distance && a.id < b.id);
   };
-  const size_t keep = std::min(out->size(), static_cast<size_t>(std::max(0, k)));
+  const size_t keep =
+      std::min(out->size(), static_cast<size_t>(std::max(0, k)));
   std::partial_sort(out->begin(), out->begin() + keep, out->end(), closer);
   out->resize(keep);
 }

@@ -67,23 +67,23 @@ struct KMeansTreeNode {
 struct KMeansTreeBuildStats {
   int nodes = 0;
   int leaves = 0;
-  int depth = 0;               // root alone = 0
-  int splits = 0;              // k-means runs
+  int depth = 0;                 // root alone = 0
+  int splits = 0;                // k-means runs
   int64_t lloyd_iterations = 0;  // summed over all splits
-  int oversized_leaves = 0;    // leaves above leaf_size that could not split
+  int oversized_leaves = 0;      // leaves above leaf_size that could not split
 };
 
 struct TreeSearchStats {
-  int64_t nodes_visited = 0;          // nodes popped or descended through
-  int64_t centroid_distances = 0;     // centroid distance evaluations
+  int64_t nodes_visited = 0;       // nodes popped or descended through
+  int64_t centroid_distances = 0;  // centroid distance evaluations
   int64_t leaves_visited = 0;
   int64_t points_returned = 0;
-  int64_t point_distances = 0;        // exact distances (SearchKnn)
+  int64_t point_distances = 0;  // exact distances (SearchKnn)
 };
 
 struct TreeNeighbor {
-  int id = -1;          // original point id
-  float distance = 0;   // squared Euclidean
+  int id = -1;         // original point id
+  float distance = 0;  // squared Euclidean
 };
 
 class KMeansTree {

@@ -66,8 +66,8 @@ void LiveAnalyzer::Drain() {
   }
   while (gs_.PopSegment(&scratch_segment_)) {
     gs_open_start_ = scratch_segment_.end;
-    segments_.push_back(FrameRange{scratch_segment_.start,
-                                     scratch_segment_.end});
+    segments_.push_back(
+        FrameRange{scratch_segment_.start, scratch_segment_.end});
     ++segments_closed_;
   }
 }
@@ -136,7 +136,8 @@ bool LiveAnalyzer::BuildWindow(AnalyzedMotion* out, int min_frames) const {
 
   const int tail_start = std::max(ki_open_start_, w0);
   const int tail_len = now - tail_start;
-  const bool tail_interval = tail_len >= std::max(1, options_.analysis.ki.min_frames);
+  const bool tail_interval =
+      tail_len >= std::max(1, options_.analysis.ki.min_frames);
   const size_t closed = intervals_.size() - first_iv;
   if (closed == 0 && !tail_interval) return false;
 
@@ -167,9 +168,9 @@ bool LiveAnalyzer::BuildWindow(AnalyzedMotion* out, int min_frames) const {
     t.arcs.resize(num_tracks_);
     if (options_.analysis.ki.fit_arcs) {
       for (int j = 0; j < num_tracks_; ++j) {
-        t.arcs[j] = FitArc(track(tail_start) + 3 * j, tail_len,
-                           num_tracks_ * 3, /*refine_with_lm=*/false,
-                           nullptr, /*knot_tolerance=*/-1.0);
+        t.arcs[j] =
+            FitArc(track(tail_start) + 3 * j, tail_len, num_tracks_ * 3,
+                   /*refine_with_lm=*/false, nullptr, /*knot_tolerance=*/-1.0);
       }
     }
   }

@@ -123,7 +123,7 @@ class LiveAnalyzer {
   GaussianSegmenter gs_;
   int gs_min_frames_;
 
-  int base_ = 0;                // absolute index of features_[0]
+  int base_ = 0;                 // absolute index of features_[0]
   std::vector<float> features_;  // held frames x dims
   std::vector<float> tracks_;    // held frames x num_tracks x 3
   float centroid_[3] = {0, 0, 0};

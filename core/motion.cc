@@ -18,24 +18,12 @@ struct BodyInfo {
   int parent;
 };
 constexpr std::array<BodyInfo, kBodyJointCount> kBodyInfo = {{
-    {"pelvis", -1},
-    {"lower_back", kPelvis},
-    {"chest", kLowerBack},
-    {"neck", kChest},
-    {"head", kNeck},
-    {"l_shoulder", kChest},
-    {"l_elbow", kLShoulder},
-    {"l_wrist", kLElbow},
-    {"r_shoulder", kChest},
-    {"r_elbow", kRShoulder},
-    {"r_wrist", kRElbow},
-    {"l_hip", kPelvis},
-    {"l_knee", kLHip},
-    {"l_ankle", kLKnee},
-    {"l_toe", kLAnkle},
-    {"r_hip", kPelvis},
-    {"r_knee", kRHip},
-    {"r_ankle", kRKnee},
+    {"pelvis", -1},          {"lower_back", kPelvis}, {"chest", kLowerBack},
+    {"neck", kChest},        {"head", kNeck},         {"l_shoulder", kChest},
+    {"l_elbow", kLShoulder}, {"l_wrist", kLElbow},    {"r_shoulder", kChest},
+    {"r_elbow", kRShoulder}, {"r_wrist", kRElbow},    {"l_hip", kPelvis},
+    {"l_knee", kLHip},       {"l_ankle", kLKnee},     {"l_toe", kLAnkle},
+    {"r_hip", kPelvis},      {"r_knee", kRHip},       {"r_ankle", kRKnee},
     {"r_toe", kRAnkle},
 }};
 }  // namespace
@@ -59,7 +47,8 @@ BodyMotion ExtractBody(const Motion& motion, const std::vector<int>& mapping) {
                        kBodyJointCount * 3);
   for (int f = 0; f < motion.num_frames; ++f) {
     const float* src = motion.frame(f);
-    float* dst = out.positions.data() + static_cast<size_t>(f) * kBodyJointCount * 3;
+    float* dst =
+        out.positions.data() + static_cast<size_t>(f) * kBodyJointCount * 3;
     for (int b = 0; b < kBodyJointCount; ++b) {
       assert(mapping[b] >= 0 && mapping[b] < motion.num_joints());
       for (int k = 0; k < 3; ++k) dst[3 * b + k] = src[3 * mapping[b] + k];

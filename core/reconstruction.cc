@@ -70,7 +70,8 @@ void CanonicaliseArc(ArcFeature* arc) {
   const float offset = n0.dot(arc->center);
   const float azimuth = std::atan2(n0.z(), n0.x());
   const float elevation = std::asin(std::clamp(n0.y(), -1.0f, 1.0f));
-  const Eigen::Vector3f n(std::cos(elevation) * std::cos(azimuth), std::sin(elevation),
+  const Eigen::Vector3f n(std::cos(elevation) * std::cos(azimuth),
+                          std::sin(elevation),
                           std::cos(elevation) * std::sin(azimuth));
   Eigen::Vector3f u, v;
   ArcBasis(n, &u, &v);
@@ -79,9 +80,8 @@ void CanonicaliseArc(ArcFeature* arc) {
   arc->u = u;
   arc->v = v;
   arc->center = offset * n;
-  arc->radius = std::sqrt(std::max(arc->sphere_radius * arc->sphere_radius -
-                                       offset * offset,
-                                   0.0f));
+  arc->radius = std::sqrt(std::max(
+      arc->sphere_radius * arc->sphere_radius - offset * offset, 0.0f));
   arc->theta_start -= phi;
   arc->theta_end -= phi;
   for (float& t : arc->knot_thetas) t -= phi;
@@ -89,13 +89,15 @@ void CanonicaliseArc(ArcFeature* arc) {
 
 // Writes a free track's joint: linear interpolation between its knots, plus
 // the reconstructed parent (if any).
-void EvaluateFree(const FreeTrack& track, int parent, int num_joints, float* out) {
+void EvaluateFree(const FreeTrack& track, int parent, int num_joints,
+                  float* out) {
   const size_t k = track.frames.size();
   if (k == 0) return;
   auto write = [&](int f, const float* xa, const float* xb, float w) {
     float* p = out + (static_cast<size_t>(f) * num_joints + track.joint) * 3;
-    const float* pp = parent >= 0 ? out + (static_cast<size_t>(f) * num_joints + parent) * 3
-                                  : nullptr;
+    const float* pp =
+        parent >= 0 ? out + (static_cast<size_t>(f) * num_joints + parent) * 3
+                    : nullptr;
     for (int d = 0; d < 3; ++d) {
       p[d] = xa[d] + w * (xb[d] - xa[d]) + (pp != nullptr ? pp[d] : 0.0f);
     }
@@ -183,7 +185,8 @@ float ArcTheta(const ArcFeature& arc, int i, int len) {
 Eigen::Vector3f ArcPoint(const ArcFeature& arc, int i, int len) {
   if (arc.sphere_radius == 0) return Eigen::Vector3f::Zero();
   const float theta = ArcTheta(arc, i, len);
-  Eigen::Vector3f p = arc.center + arc.radius * (arc.u * std::cos(theta) + arc.v * std::sin(theta));
+  Eigen::Vector3f p = arc.center + arc.radius * (arc.u * std::cos(theta) +
+                                                 arc.v * std::sin(theta));
   const float norm = p.norm();
   return norm > 1e-12f ? Eigen::Vector3f(p * (arc.sphere_radius / norm))
                        : Eigen::Vector3f::Zero();
@@ -230,12 +233,14 @@ double FitUniformKnots(const std::vector<double>& theta, int K, double R,
 // Replaces an arc's knots by the fewest uniform knots (least squares) whose
 // RMS along-arc error on `points` (n x 3, the fit target) is within
 // tolerance; the arc must be canonical.
-void FitArcKnots(const float* points, int n, double tolerance, ArcFeature* arc) {
+void FitArcKnots(const float* points, int n, double tolerance,
+                 ArcFeature* arc) {
   if (arc->sphere_radius == 0 || n <= 0) return;
   std::vector<double> theta(n);
   const Eigen::Vector3d u = arc->u.cast<double>(), v = arc->v.cast<double>();
   for (int i = 0; i < n; ++i) {
-    const Eigen::Vector3d q(points[3 * i], points[3 * i + 1], points[3 * i + 2]);
+    const Eigen::Vector3d q(points[3 * i], points[3 * i + 1],
+                            points[3 * i + 2]);
     double t = std::atan2(q.dot(v), q.dot(u));
     if (i > 0) t += 2 * M_PI * std::round((theta[i - 1] - t) / (2 * M_PI));
     theta[i] = t;
@@ -264,8 +269,8 @@ void FitArcKnots(const float* points, int n, double tolerance, ArcFeature* arc) 
 
 // Writes joint `joint` over `interval` from its arc and the (already
 // reconstructed) parent.
-void EvaluateArc(const ArcFeature& arc, const KineticInterval& interval, int joint,
-                 int parent, int num_joints, float* out) {
+void EvaluateArc(const ArcFeature& arc, const KineticInterval& interval,
+                 int joint, int parent, int num_joints, float* out) {
   const int len = interval.length();
   for (int i = 0; i < len; ++i) {
     const size_t f = static_cast<size_t>(interval.start + i);
@@ -280,11 +285,13 @@ void EvaluateArc(const ArcFeature& arc, const KineticInterval& interval, int joi
 
 bool ReconstructionOptions::IsValid(std::string* error) const {
   if (!ki.IsValid(error)) return false;
-  if (!(knot_tolerance >= 0) || !(root_tolerance >= 0) || !std::isfinite(knot_tolerance) ||
-      !std::isfinite(root_tolerance) || !(rigid_tolerance >= 0) ||
-      !std::isfinite(rigid_tolerance)) {
+  if (!(knot_tolerance >= 0) || !(root_tolerance >= 0) ||
+      !std::isfinite(knot_tolerance) || !std::isfinite(root_tolerance) ||
+      !(rigid_tolerance >= 0) || !std::isfinite(rigid_tolerance)) {
     if (error != nullptr) {
-      *error = "knot_tolerance, root_tolerance and rigid_tolerance must be finite and >= 0";
+      *error =
+          "knot_tolerance, root_tolerance and rigid_tolerance must be finite "
+          "and >= 0";
     }
     return false;
   }
@@ -311,7 +318,8 @@ size_t CompressedMotion::StoredFloats() const {
     // Interval lengths: the last one is implied by num_frames.
     if ((!shared_boundaries || t == 0) && !ivs.empty()) total += ivs.size() - 1;
     for (const KineticInterval& iv : ivs) {
-      for (const ArcFeature& arc : iv.arcs) total += ArcStoredFloats(arc, radius_per_arc);
+      for (const ArcFeature& arc : iv.arcs)
+        total += ArcStoredFloats(arc, radius_per_arc);
     }
   }
   return total;
@@ -323,7 +331,8 @@ CompressedMotion CompressMotion(const Motion& motion,
   assert(options.IsValid(nullptr));
   const int num_joints = motion.num_joints();
   const int num_frames = motion.num_frames;
-  assert(motion.positions.size() == static_cast<size_t>(num_frames) * num_joints * 3);
+  assert(motion.positions.size() ==
+         static_cast<size_t>(num_frames) * num_joints * 3);
   CompressionStats local_stats;
   CompressedMotion out;
   out.skeleton = motion.skeleton;
@@ -331,8 +340,10 @@ CompressedMotion CompressMotion(const Motion& motion,
   out.num_frames = num_frames;
   out.shared_boundaries = !options.per_joint_intervals;
   out.radius_per_arc = options.radius_per_arc;
-  const double knot_tol = options.knot_tolerance > 0 ? options.knot_tolerance : options.ki.tau;
-  const double root_tol = options.root_tolerance > 0 ? options.root_tolerance : knot_tol;
+  const double knot_tol =
+      options.knot_tolerance > 0 ? options.knot_tolerance : options.ki.tau;
+  const double root_tol =
+      options.root_tolerance > 0 ? options.root_tolerance : knot_tol;
   const std::vector<int>& parents = motion.skeleton.parents;
 
   // Joints with a parent and a constant bone length are arc tracks; roots
@@ -345,7 +356,8 @@ CompressedMotion CompressMotion(const Motion& motion,
     float lo = std::numeric_limits<float>::infinity(), hi = 0;
     double sum = 0;
     for (int f = 0; f < num_frames; ++f) {
-      const float len = (motion.joint(f, j) - motion.joint(f, parents[j])).norm();
+      const float len =
+          (motion.joint(f, j) - motion.joint(f, parents[j])).norm();
       lo = std::min(lo, len);
       hi = std::max(hi, len);
       sum += len;
@@ -354,7 +366,8 @@ CompressedMotion CompressMotion(const Motion& motion,
     if (!is_free[j]) {
       track_of[j] = static_cast<int>(out.tracked_joints.size());
       out.tracked_joints.push_back(j);
-      const float r = num_frames > 0 ? static_cast<float>(sum / num_frames) : 0.0f;
+      const float r =
+          num_frames > 0 ? static_cast<float>(sum / num_frames) : 0.0f;
       out.bone_lengths.push_back(r >= kZeroBone ? r : 0.0f);
     }
   }
@@ -366,7 +379,8 @@ CompressedMotion CompressMotion(const Motion& motion,
     float* t = tracks.data() + static_cast<size_t>(f) * num_tracks * 3;
     for (int k = 0; k < num_tracks; ++k) {
       const int j = out.tracked_joints[k];
-      for (int d = 0; d < 3; ++d) t[3 * k + d] = x[3 * j + d] - x[3 * parents[j] + d];
+      for (int d = 0; d < 3; ++d)
+        t[3 * k + d] = x[3 * j + d] - x[3 * parents[j] + d];
     }
   }
   KineticIntervalOptions ki = options.ki;
@@ -388,11 +402,13 @@ CompressedMotion CompressMotion(const Motion& motion,
         continue;
       }
       for (int f = 0; f < num_frames; ++f) {
-        std::copy_n(tracks.data() + (static_cast<size_t>(f) * num_tracks + k) * 3, 3,
-                    one.data() + static_cast<size_t>(f) * 3);
+        std::copy_n(
+            tracks.data() + (static_cast<size_t>(f) * num_tracks + k) * 3, 3,
+            one.data() + static_cast<size_t>(f) * 3);
       }
       KineticIntervalStats s;
-      out.track_intervals[k] = strip(SegmentKineticIntervals(one.data(), num_frames, 1, ki, &s));
+      out.track_intervals[k] =
+          strip(SegmentKineticIntervals(one.data(), num_frames, 1, ki, &s));
       local_stats.segmentation.intervals += s.intervals;
       local_stats.segmentation.frames = s.frames;
     }
@@ -404,25 +420,30 @@ CompressedMotion CompressMotion(const Motion& motion,
 
   // Joint by joint, parents first (parents[j] < j), each against the
   // reconstructed (closed loop) or true (open loop) parent.
-  std::vector<float> rebuilt(static_cast<size_t>(num_frames) * num_joints * 3, 0.0f);
+  std::vector<float> rebuilt(static_cast<size_t>(num_frames) * num_joints * 3,
+                             0.0f);
   std::vector<float> q;
   for (int j = 0; j < num_joints; ++j) {
     const int parent = parents[j];
     auto target = [&](int f, float* dst) {
       const float* x = motion.frame(f);
-      const float* px = options.closed_loop
-                            ? rebuilt.data() + static_cast<size_t>(f) * num_joints * 3
-                            : x;
-      for (int d = 0; d < 3; ++d) dst[d] = x[3 * j + d] - (parent >= 0 ? px[3 * parent + d] : 0.0f);
+      const float* px =
+          options.closed_loop
+              ? rebuilt.data() + static_cast<size_t>(f) * num_joints * 3
+              : x;
+      for (int d = 0; d < 3; ++d)
+        dst[d] = x[3 * j + d] - (parent >= 0 ? px[3 * parent + d] : 0.0f);
     };
     if (is_free[j]) {
       FreeTrack free_track;
       free_track.joint = j;
       q.resize(static_cast<size_t>(num_frames) * 3);
-      for (int f = 0; f < num_frames; ++f) target(f, &q[3 * static_cast<size_t>(f)]);
+      for (int f = 0; f < num_frames; ++f)
+        target(f, &q[3 * static_cast<size_t>(f)]);
       TimeSeriesKnots(q.data(), num_frames, 3, 3, root_tol, &free_track.frames);
       for (int f : free_track.frames) {
-        free_track.xyz.insert(free_track.xyz.end(), &q[3 * static_cast<size_t>(f)],
+        free_track.xyz.insert(free_track.xyz.end(),
+                              &q[3 * static_cast<size_t>(f)],
                               &q[3 * static_cast<size_t>(f)] + 3);
       }
       EvaluateFree(free_track, parent, num_joints, rebuilt.data());
@@ -441,9 +462,11 @@ CompressedMotion CompressMotion(const Motion& motion,
         CanonicaliseArc(&arc);  // the zero-bone arc
       } else {
         q.resize(static_cast<size_t>(len) * 3);
-        for (int i = 0; i < len; ++i) target(interval.start + i, &q[3 * static_cast<size_t>(i)]);
+        for (int i = 0; i < len; ++i)
+          target(interval.start + i, &q[3 * static_cast<size_t>(i)]);
         bool converged = true;
-        arc = FitArc(q.data(), len, 3, options.ki.refine_with_lm, &converged, -1.0);
+        arc = FitArc(q.data(), len, 3, options.ki.refine_with_lm, &converged,
+                     -1.0);
         if (options.ki.refine_with_lm && len >= 3) {
           ++local_stats.lm_refinements;
           if (!converged) ++local_stats.lm_not_converged;
@@ -479,20 +502,25 @@ Motion ReconstructMotion(const CompressedMotion& compressed) {
   for (int j = 0; j < num_joints; ++j) {
     const int parent = m.skeleton.parents[j];
     if (free_of[j] >= 0) {
-      EvaluateFree(compressed.free_tracks[free_of[j]], parent, num_joints, m.positions.data());
+      EvaluateFree(compressed.free_tracks[free_of[j]], parent, num_joints,
+                   m.positions.data());
     } else if (track_of[j] >= 0) {
-      for (const KineticInterval& interval : compressed.track_intervals[track_of[j]]) {
-        EvaluateArc(interval.arcs[0], interval, j, parent, num_joints, m.positions.data());
+      for (const KineticInterval& interval :
+           compressed.track_intervals[track_of[j]]) {
+        EvaluateArc(interval.arcs[0], interval, j, parent, num_joints,
+                    m.positions.data());
       }
     }
   }
   return m;
 }
 
-ReconstructionError MeasureError(const Motion& original, const Motion& reconstructed,
+ReconstructionError MeasureError(const Motion& original,
+                                 const Motion& reconstructed,
                                  size_t stored_floats) {
   ReconstructionError e;
-  const size_t n = std::min(original.positions.size(), reconstructed.positions.size()) / 3;
+  const size_t n =
+      std::min(original.positions.size(), reconstructed.positions.size()) / 3;
   double sum = 0;
   for (size_t i = 0; i < n; ++i) {
     const float* a = &original.positions[3 * i];
@@ -511,7 +539,8 @@ ReconstructionError MeasureError(const Motion& original, const Motion& reconstru
 
 ReconstructionError EvaluateCompression(const Motion& motion,
                                         const ReconstructionOptions& options,
-                                        size_t* stored_floats, CompressionStats* stats) {
+                                        size_t* stored_floats,
+                                        CompressionStats* stats) {
   const CompressedMotion c = CompressMotion(motion, options, stats);
   const size_t stored = c.StoredFloats();
   if (stored_floats != nullptr) *stored_floats = stored;
@@ -528,14 +557,16 @@ KeyframeResult KeyframeBaseline(const Motion& motion, size_t float_budget) {
   r.motion.positions.assign(motion.positions.size(), 0.0f);
   if (num_frames <= 0 || num_joints <= 0) return r;
   const size_t per_key = static_cast<size_t>(num_joints) * 3;
-  int keys = static_cast<int>(std::min<size_t>(float_budget / per_key, num_frames));
+  int keys =
+      static_cast<int>(std::min<size_t>(float_budget / per_key, num_frames));
   keys = std::max(keys, std::min(2, num_frames));
   r.keyframes = keys;
   r.stored_floats = per_key * keys;
   auto key_frame = [&](int i) {
-    return keys > 1 ? static_cast<int>(std::lround(static_cast<double>(i) * (num_frames - 1) /
-                                                   (keys - 1)))
-                    : 0;
+    return keys > 1
+               ? static_cast<int>(std::lround(static_cast<double>(i) *
+                                              (num_frames - 1) / (keys - 1)))
+               : 0;
   };
   for (int i = 0; i + 1 < keys || (keys == 1 && i == 0); ++i) {
     const int a = key_frame(i);

@@ -84,8 +84,8 @@ struct ReconstructionOptions {
 // interpolation in time.
 struct FreeTrack {
   int joint = 0;
-  std::vector<int> frames;   // increasing, first 0, last num_frames - 1
-  std::vector<float> xyz;    // frames.size() x 3, metres
+  std::vector<int> frames;  // increasing, first 0, last num_frames - 1
+  std::vector<float> xyz;   // frames.size() x 3, metres
 };
 
 struct CompressedMotion {
@@ -149,7 +149,7 @@ Motion ReconstructMotion(const CompressedMotion& compressed);
 struct ReconstructionError {
   double mean_cm = 0;  // mean over frames and joints of |x - x'|, cm
   double max_cm = 0;
-  double ratio = 0;    // raw floats / stored floats
+  double ratio = 0;  // raw floats / stored floats
 };
 
 // Error of `reconstructed` against `original` (same shape), with ratio =

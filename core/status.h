@@ -2,9 +2,9 @@
 //
 // A Status is either OK or carries a code and a message that names the problem
 // (the file, the line or byte offset, what was expected), in the manner of
-// leveldb's Status. StatusOr<T> carries a value or a non-OK Status. No exception
-// crosses a module boundary: readers, the index loader and the wire decoder
-// return these.
+// leveldb's Status. StatusOr<T> carries a value or a non-OK Status. No
+// exception crosses a module boundary: readers, the index loader and the wire
+// decoder return these.
 //
 // Thread safety: values; distinct objects may be used from distinct threads.
 

@@ -53,9 +53,8 @@ float ArcPairDistance(const KineticInterval& a, const KineticInterval& b,
   for (int k = 0; k < m; ++k) {
     const float s = (k + 0.5f) / m;
     for (int t = 0; t < tracks; ++t) {
-      const float w = t < static_cast<int>(joint_weights.size())
-                          ? joint_weights[t]
-                          : 1.0f;
+      const float w =
+          t < static_cast<int>(joint_weights.size()) ? joint_weights[t] : 1.0f;
       if (w == 0) continue;
       const Eigen::Vector3f pa = a.arcs[t].Evaluate(s, a.length());
       const Eigen::Vector3f pb = b.arcs[t].Evaluate(s, b.length());
@@ -116,7 +115,7 @@ namespace {
 // [jlo[i], jhi[i]] (from the level-1 path) widened by the margin. Returns the
 // cost divided by the query's frame count.
 struct CorridorMatch {
-  float distance;  // cost / query frames
+  float distance;   // cost / query frames
   int first, last;  // candidate frames of the best path, last exclusive
 };
 
@@ -140,7 +139,9 @@ CorridorMatch CorridorDtw(const IntervalView& query,
   if (!options.joint_weights.empty()) {
     weights.assign(d, 1.0f);
     const int tracks = query.tracks;
-    for (int t = 0; t < tracks && t < static_cast<int>(options.joint_weights.size()); ++t) {
+    for (int t = 0;
+         t < tracks && t < static_cast<int>(options.joint_weights.size());
+         ++t) {
       for (int k = 0; k < 3 && 3 * t + k < d; ++k) {
         weights[3 * t + k] = options.joint_weights[t];
       }
@@ -152,9 +153,10 @@ CorridorMatch CorridorDtw(const IntervalView& query,
   scratch->start1.assign(width + 1, c0);
   float* prev = scratch->row0.data();  // index c - c0 + 1; 0 is a sentinel
   float* curr = scratch->row1.data();
-  int* prev_start = scratch->start0.data();  // first candidate frame of the path
+  int* prev_start =
+      scratch->start0.data();  // first candidate frame of the path
   int* curr_start = scratch->start1.data();
-  int prev_lo = 0, prev_hi = 0;        // allowed [lo, hi) of the last row
+  int prev_lo = 0, prev_hi = 0;  // allowed [lo, hi) of the last row
   int qi = 0;
   for (int r = q0; r < q1; ++r) {
     while (r >= query.intervals[qi].end) ++qi;
@@ -185,8 +187,10 @@ CorridorMatch CorridorDtw(const IntervalView& query,
           start = curr_start[s - 1];
         }
       } else {
-        const float diag = (c - 1 >= prev_lo && c - 1 < prev_hi) ? prev[s - 1] : kInf;
-        const float up = (c >= prev_lo && c < prev_hi) ? prev[s] + penalty : kInf;
+        const float diag =
+            (c - 1 >= prev_lo && c - 1 < prev_hi) ? prev[s - 1] : kInf;
+        const float up =
+            (c >= prev_lo && c < prev_hi) ? prev[s] + penalty : kInf;
         const float left = c > lo ? curr[s - 1] + penalty : kInf;
         best = diag;
         start = prev_start[s - 1];
@@ -309,10 +313,10 @@ TwoLevelResult MatchTwoLevel(const IntervalView& query,
   // distance = w_d * level1 / m + w_i * level2 / m with level2 >= 0, so a
   // level-1 row minimum above this proves distance > abandon_above. The
   // slack keeps float rounding of the quotients from abandoning a tie.
-  const double abandon_l1 =
-      options.w_d > 0 ? static_cast<double>(options.abandon_above) * m /
-                            options.w_d * (1.0 + 1e-6)
-                      : std::numeric_limits<double>::infinity();
+  const double abandon_l1 = options.w_d > 0
+                                ? static_cast<double>(options.abandon_above) *
+                                      m / options.w_d * (1.0 + 1e-6)
+                                : std::numeric_limits<double>::infinity();
   TwoLevelResult abandoned;
   abandoned.distance = abandoned.level1 = abandoned.level2 = kInf;
   for (int i = 0; i < m; ++i) {
@@ -418,9 +422,10 @@ TwoLevelResult MatchTwoLevel(const IntervalView& query,
                           static_cast<double>(options.w_d) * (sim / m);
     const double abandon_raw =
         options.w_i > 0 ? budget / options.w_i *
-                              std::max(1, query.intervals[m - 1].end -
-                                              query.intervals[0].start) *
-                              (1.0 + 1e-6) + 1e-6
+                                  std::max(1, query.intervals[m - 1].end -
+                                                  query.intervals[0].start) *
+                                  (1.0 + 1e-6) +
+                              1e-6
                         : std::numeric_limits<double>::infinity();
     const CorridorMatch cm =
         CorridorDtw(query, candidate, options, abandon_raw, scratch, &cells);

@@ -116,10 +116,10 @@ struct TwoLevelOptions {
 };
 
 struct TwoLevelResult {
-  float distance = 0;   // Sim', divided by the number of query intervals
-  float level1 = 0;     // Sim (same normalisation)
-  float level2 = 0;     // the interpolation sum (same normalisation)
-  int first = 0;        // candidate intervals matched: [first, last)
+  float distance = 0;  // Sim', divided by the number of query intervals
+  float level1 = 0;    // Sim (same normalisation)
+  float level2 = 0;    // the interpolation sum (same normalisation)
+  int first = 0;       // candidate intervals matched: [first, last)
   int last = 0;
   // kCorridor: the candidate frames of the best frame-level path, [first_frame,
   // last_frame), in the candidate's frame numbering; -1 otherwise.
@@ -130,14 +130,14 @@ struct TwoLevelResult {
 };
 
 struct TwoLevelScratch {
-  std::vector<float> dq, dc;     // derivatives
-  std::vector<float> lq, lc;     // level-1 rows: [derivative, sqrt(alpha) x mean]
-  std::vector<float> cost;       // m x n accumulated costs
-  std::vector<int> start;        // m x n path starts (subsequence)
-  std::vector<int> jlo, jhi;     // level-1 path: candidate range per row
-  std::vector<float> row0, row1; // corridor DP rows
+  std::vector<float> dq, dc;  // derivatives
+  std::vector<float> lq, lc;  // level-1 rows: [derivative, sqrt(alpha) x mean]
+  std::vector<float> cost;    // m x n accumulated costs
+  std::vector<int> start;     // m x n path starts (subsequence)
+  std::vector<int> jlo, jhi;  // level-1 path: candidate range per row
+  std::vector<float> row0, row1;    // corridor DP rows
   std::vector<int> start0, start1;  // corridor: first frame of each path
-  std::vector<float> dim_weights; // corridor: omega per feature dimension
+  std::vector<float> dim_weights;   // corridor: omega per feature dimension
 };
 
 // REQUIRES: query.count >= 1, candidate.count >= 1, equal dims and tracks;

@@ -28,9 +28,10 @@ BodyMotion MirrorLeftRight(const BodyMotion& motion) {
   out.num_frames = motion.num_frames;
   out.positions.resize(motion.positions.size());
   for (int f = 0; f < motion.num_frames; ++f) {
-    const float* in = motion.positions.data() +
-                      static_cast<size_t>(f) * kBodyJointCount * 3;
-    float* o = out.positions.data() + static_cast<size_t>(f) * kBodyJointCount * 3;
+    const float* in =
+        motion.positions.data() + static_cast<size_t>(f) * kBodyJointCount * 3;
+    float* o =
+        out.positions.data() + static_cast<size_t>(f) * kBodyJointCount * 3;
     for (int j = 0; j < kBodyJointCount; ++j) {
       const float* p = in + 3 * partner[j];
       o[3 * j + 0] = -p[0];

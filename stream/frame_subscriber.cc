@@ -1,9 +1,9 @@
 // stream/frame_subscriber.cc
 #include "stream/frame_subscriber.h"
 
-#include "stream/zmq_endpoint.h"
-
 #include <zmq.hpp>
+
+#include "stream/zmq_endpoint.h"
 
 namespace kinematch {
 

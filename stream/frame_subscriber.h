@@ -1,10 +1,10 @@
 // stream/frame_subscriber.h: the ZeroMQ SUB edge of the live service.
 //
 // Receives [topic][payload] multipart messages. By default it subscribes to
-// every topic (so unknown topics reach the session manager and are counted rather than
-// silently filtered) and hands out views of the last message, valid until
-// the next Receive(). zmq::error_t never leaves this class: Open() returns a
-// Status; Receive() reports a malformed multipart as kMalformed.
+// every topic (so unknown topics reach the session manager and are counted
+// rather than silently filtered) and hands out views of the last message, valid
+// until the next Receive(). zmq::error_t never leaves this class: Open()
+// returns a Status; Receive() reports a malformed multipart as kMalformed.
 //
 // Thread safety: not thread-safe; one thread owns a subscriber.
 

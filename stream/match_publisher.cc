@@ -1,11 +1,11 @@
 // stream/match_publisher.cc
 #include "stream/match_publisher.h"
 
-#include "stream/zmq_endpoint.h"
-
 #include <chrono>
 #include <thread>
 #include <zmq.hpp>
+
+#include "stream/zmq_endpoint.h"
 
 namespace kinematch {
 
@@ -43,9 +43,9 @@ bool MatchPublisher::Publish(std::string_view topic, std::string_view payload,
         return false;
       }
       try {
-        auto r = impl_->socket.send(zmq::const_buffer(topic.data(), topic.size()),
-                                    zmq::send_flags::sndmore |
-                                        zmq::send_flags::dontwait);
+        auto r = impl_->socket.send(
+            zmq::const_buffer(topic.data(), topic.size()),
+            zmq::send_flags::sndmore | zmq::send_flags::dontwait);
         if (r) {
           // The second part of a multipart message always goes once the
           // first did (ZeroMQ queues multipart messages atomically).

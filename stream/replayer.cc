@@ -21,8 +21,8 @@ FrameSource::FrameSource(const Motion* motion, std::string session,
       seq_(first_seq),
       skeleton_every_frames_(
           skeleton_every_seconds > 0
-              ? std::max(1, static_cast<int>(std::lround(skeleton_every_seconds *
-                                                         motion->fps)))
+              ? std::max(1, static_cast<int>(std::lround(
+                                skeleton_every_seconds * motion->fps)))
               : 0) {}
 
 bool FrameSource::Next(FrameData* out) {
@@ -59,14 +59,16 @@ Status Replay(const std::vector<Motion>& motions, const ReplayOptions& options,
   auto should_stop = [&] { return stop != nullptr && stop->load(); };
   do {
     for (const Motion& m : motions) {
-      FrameSource source(&m, options.session, seq, options.skeleton_every_seconds);
+      FrameSource source(&m, options.session, seq,
+                         options.skeleton_every_seconds);
       const auto t0 = std::chrono::steady_clock::now();
       while (!should_stop() && source.Next(&frame)) {
         if (options.rate > 0) {
           const double at = (source.frame_index() - 1) / (m.fps * options.rate);
           std::this_thread::sleep_until(
-              t0 + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-                       std::chrono::duration<double>(at)));
+              t0 +
+              std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                  std::chrono::duration<double>(at)));
         }
         frame.capture_time_us = WallMicros();
         const bool ok = publisher->Publish(topic, encoder.EncodeFrame(frame),

@@ -69,7 +69,8 @@ Service::Service(const Database* db, const ServiceOptions& options)
   options_.sessions.log = options_.log;
   sessions_ = std::make_unique<SessionManager>(options_.sessions);
   min_window_frames_ = std::max<int64_t>(
-      1, std::lround(options_.min_window_seconds * db->options().normalize.fps));
+      1,
+      std::lround(options_.min_window_seconds * db->options().normalize.fps));
   period_us_ = options_.match_rate_hz > 0
                    ? static_cast<int64_t>(1e6 / options_.match_rate_hz)
                    : 0;
@@ -144,8 +145,8 @@ void Service::MaybeRequest(const std::shared_ptr<Session>& s,
   job.seq = s->last_seq;
   job.capture_time_us = s->last_capture_time_us;
   job.window_first_seq = s->SeqOf(first_src);
-  job.window_frames =
-      static_cast<uint32_t>(std::max<int64_t>(0, a.source_frames() - first_src));
+  job.window_frames = static_cast<uint32_t>(
+      std::max<int64_t>(0, a.source_frames() - first_src));
   job.newest_recv_us = now_us;
   job.interval_closed = s->want_interval;
   s->want_interval = false;
@@ -181,7 +182,8 @@ void Service::IngestLoop() {
         // lookup by name on the common path.
         const auto& map = sessions_->sessions();
         auto it = map.find(res.session->name);
-        if (it != map.end()) MaybeRequest(it->second, res.intervals_closed > 0, now);
+        if (it != map.end())
+          MaybeRequest(it->second, res.intervals_closed > 0, now);
       }
     }
     if (now - last_idle_check >= 200000) {
@@ -222,7 +224,8 @@ void Service::WorkerLoop() {
     }
     MatchJob& job = s->job;
     const int64_t t0 = MonotonicMicros();
-    std::vector<Hit> hits = db_->Search(job.window, options_.search, &search_stats);
+    std::vector<Hit> hits =
+        db_->Search(job.window, options_.search, &search_stats);
     const int64_t t1 = MonotonicMicros();
     set.session = s->name;
     set.seq = job.seq;
@@ -235,8 +238,10 @@ void Service::WorkerLoop() {
     for (size_t i = 0; i < hits.size(); ++i) {
       const Hit& h = hits[i];
       set.matches[i].motion = db_->info(h.motion).name;
-      set.matches[i].start_frame = static_cast<uint32_t>(std::max(0, h.start_frame));
-      set.matches[i].end_frame = static_cast<uint32_t>(std::max(0, h.end_frame));
+      set.matches[i].start_frame =
+          static_cast<uint32_t>(std::max(0, h.start_frame));
+      set.matches[i].end_frame =
+          static_cast<uint32_t>(std::max(0, h.end_frame));
       set.matches[i].distance = h.distance;
     }
     const int64_t newest = job.newest_recv_us;

@@ -42,8 +42,8 @@ namespace kinematch {
 struct ServiceOptions {
   SubscriberOptions frames;
   PublisherOptions matches;
-  SessionManagerOptions sessions;  // analyzer.analysis is set from the index
-  SearchOptions search;            // top_k etc.
+  SessionManagerOptions sessions;   // analyzer.analysis is set from the index
+  SearchOptions search;             // top_k etc.
   double match_rate_hz = 4.0;       // periodic MatchSets per session; 0 = off
   double min_window_seconds = 0.5;  // no match on less
   int workers = 1;
@@ -73,11 +73,11 @@ struct ServiceStats {
   SessionCounters ingest;
   uint64_t sessions_active = 0;
   uint64_t match_requests = 0;
-  uint64_t match_coalesced = 0;   // requests folded into a later window
+  uint64_t match_coalesced = 0;  // requests folded into a later window
   uint64_t matches_published = 0;
-  uint64_t matches_dropped = 0;   // publisher refused (nodrop + HWM, errors)
-  LatencyHistogram latency;       // frame arrival -> MatchSet sent, us
-  LatencyHistogram search_time;   // Database::Search, us
+  uint64_t matches_dropped = 0;  // publisher refused (nodrop + HWM, errors)
+  LatencyHistogram latency;      // frame arrival -> MatchSet sent, us
+  LatencyHistogram search_time;  // Database::Search, us
 };
 
 class Service {

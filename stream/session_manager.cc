@@ -13,19 +13,32 @@ namespace kinematch {
 
 const char* DropReasonName(DropReason reason) {
   switch (reason) {
-    case DropReason::kUndecodable: return "undecodable";
-    case DropReason::kMalformedMessage: return "malformed_message";
-    case DropReason::kUnknownTopic: return "unknown_topic";
-    case DropReason::kSessionMismatch: return "session_mismatch";
-    case DropReason::kNoSkeleton: return "no_skeleton";
-    case DropReason::kBadSkeleton: return "bad_skeleton";
-    case DropReason::kUnmappableSkeleton: return "unmappable_skeleton";
-    case DropReason::kBadFps: return "bad_fps";
-    case DropReason::kWrongPositionCount: return "wrong_position_count";
-    case DropReason::kNonFinite: return "non_finite";
-    case DropReason::kSeqBackwards: return "seq_backwards";
-    case DropReason::kTooManySessions: return "too_many_sessions";
-    case DropReason::kCount: break;
+    case DropReason::kUndecodable:
+      return "undecodable";
+    case DropReason::kMalformedMessage:
+      return "malformed_message";
+    case DropReason::kUnknownTopic:
+      return "unknown_topic";
+    case DropReason::kSessionMismatch:
+      return "session_mismatch";
+    case DropReason::kNoSkeleton:
+      return "no_skeleton";
+    case DropReason::kBadSkeleton:
+      return "bad_skeleton";
+    case DropReason::kUnmappableSkeleton:
+      return "unmappable_skeleton";
+    case DropReason::kBadFps:
+      return "bad_fps";
+    case DropReason::kWrongPositionCount:
+      return "wrong_position_count";
+    case DropReason::kNonFinite:
+      return "non_finite";
+    case DropReason::kSeqBackwards:
+      return "seq_backwards";
+    case DropReason::kTooManySessions:
+      return "too_many_sessions";
+    case DropReason::kCount:
+      break;
   }
   return "?";
 }
@@ -59,11 +72,11 @@ IngestResult SessionManager::Drop(DropReason reason, const Status& why) {
   if (options_.log) {
     LogLimit& l = log_limits_[r];
     if (l.last_us < 0 || now_us_ - l.last_us >= 1000000) {
-      spdlog::warn("dropped frame ({}): {}{}", DropReasonName(reason),
-                   why.message(),
-                   l.suppressed ? fmt::format(" [+{} more since last report]",
-                                              l.suppressed)
-                                : std::string());
+      spdlog::warn(
+          "dropped frame ({}): {}{}", DropReasonName(reason), why.message(),
+          l.suppressed
+              ? fmt::format(" [+{} more since last report]", l.suppressed)
+              : std::string());
       l.last_us = now_us_;
       l.suppressed = 0;
     } else {
@@ -107,11 +120,12 @@ IngestResult SessionManager::OnMessage(std::string_view topic, const void* data,
   ++counters_.messages;
   std::string_view session_name;
   if (!ParseFrameTopic(topic, &session_name)) {
-    return Drop(DropReason::kUnknownTopic,
-                Status::InvalidArgument(
-                    "topic '" +
-                    std::string(topic.substr(0, std::min<size_t>(topic.size(), 64))) +
-                    "' is not frame.<session>"));
+    return Drop(
+        DropReason::kUnknownTopic,
+        Status::InvalidArgument(
+            "topic '" +
+            std::string(topic.substr(0, std::min<size_t>(topic.size(), 64))) +
+            "' is not frame.<session>"));
   }
   FrameView frame;
   Status st = DecodeFrame(data, size, &frame);
@@ -126,7 +140,8 @@ IngestResult SessionManager::OnMessage(std::string_view topic, const void* data,
   Session* s = it == sessions_.end() ? nullptr : it->second.get();
 
   // A skeleton (or rate) other than the session's starts the session afresh.
-  const bool fps_changed = s != nullptr && frame.fps != s->fps && frame.fps != 0;
+  const bool fps_changed =
+      s != nullptr && frame.fps != s->fps && frame.fps != 0;
   const bool new_rig =
       frame.skeleton != nullptr &&
       (s == nullptr || !SameSkeleton(*frame.skeleton, s->skeleton));
@@ -135,7 +150,8 @@ IngestResult SessionManager::OnMessage(std::string_view topic, const void* data,
                 Status::InvalidArgument("session '" + key_ +
                                         "': frame before any skeleton"));
   }
-  const Skeleton* rig = s != nullptr ? &s->skeleton : nullptr;  // set below when new
+  const Skeleton* rig =
+      s != nullptr ? &s->skeleton : nullptr;  // set below when new
   if (new_rig) {
     st = SkeletonFromWire(*frame.skeleton, &skeleton_);
     if (!st.ok()) return Drop(DropReason::kBadSkeleton, st.WithPrefix(key_));
@@ -150,11 +166,11 @@ IngestResult SessionManager::OnMessage(std::string_view topic, const void* data,
   }
   const size_t expected = static_cast<size_t>(rig->num_joints()) * 3;
   if (frame.num_positions != expected) {
-    return Drop(DropReason::kWrongPositionCount,
-                Status::InvalidArgument(
-                    "session '" + key_ + "': " +
-                    std::to_string(frame.num_positions) + " positions, expected " +
-                    std::to_string(expected)));
+    return Drop(
+        DropReason::kWrongPositionCount,
+        Status::InvalidArgument(
+            "session '" + key_ + "': " + std::to_string(frame.num_positions) +
+            " positions, expected " + std::to_string(expected)));
   }
   for (size_t i = 0; i < frame.num_positions; ++i) {
     if (!std::isfinite(frame.positions[i])) {
@@ -165,11 +181,12 @@ IngestResult SessionManager::OnMessage(std::string_view topic, const void* data,
     }
   }
   if (new_rig || fps_changed || s == nullptr) {
-    if (s == nullptr && sessions_.size() >=
-                            static_cast<size_t>(options_.max_sessions)) {
-      return Drop(DropReason::kTooManySessions,
-                  Status::InvalidArgument("session '" + key_ + "': limit of " +
-                                          std::to_string(options_.max_sessions)));
+    if (s == nullptr &&
+        sessions_.size() >= static_cast<size_t>(options_.max_sessions)) {
+      return Drop(
+          DropReason::kTooManySessions,
+          Status::InvalidArgument("session '" + key_ + "': limit of " +
+                                  std::to_string(options_.max_sessions)));
     }
     std::shared_ptr<Session> fresh;
     st = NewSession(key_, *rig, frame.fps, &fresh);
@@ -193,10 +210,11 @@ IngestResult SessionManager::OnMessage(std::string_view topic, const void* data,
     sessions_[key_] = std::move(fresh);
   } else {
     if (frame.seq <= s->last_seq) {
-      return Drop(DropReason::kSeqBackwards,
-                  Status::InvalidArgument(
-                      "session '" + key_ + "': seq " + std::to_string(frame.seq) +
-                      " after " + std::to_string(s->last_seq)));
+      return Drop(
+          DropReason::kSeqBackwards,
+          Status::InvalidArgument("session '" + key_ + "': seq " +
+                                  std::to_string(frame.seq) + " after " +
+                                  std::to_string(s->last_seq)));
     }
     counters_.seq_gap_frames += frame.seq - s->last_seq - 1;
   }
@@ -209,8 +227,8 @@ IngestResult SessionManager::OnMessage(std::string_view topic, const void* data,
     s->body[3 * b + 2] = p[2];
   }
   const int64_t index = s->analyzer->source_frames();
-  s->seq_ring[static_cast<size_t>(index % static_cast<int64_t>(s->seq_ring.size()))] =
-      frame.seq;
+  s->seq_ring[static_cast<size_t>(
+      index % static_cast<int64_t>(s->seq_ring.size()))] = frame.seq;
   IngestResult res;
   res.intervals_closed = s->analyzer->AddFrame(s->body.data());
   res.session = s;

@@ -63,11 +63,11 @@ struct SessionManagerOptions {
 // read by one worker while in_flight.
 struct MatchJob {
   AnalyzedMotion window;
-  uint64_t seq = 0;               // newest frame
-  uint64_t capture_time_us = 0;   // of the newest frame
+  uint64_t seq = 0;              // newest frame
+  uint64_t capture_time_us = 0;  // of the newest frame
   uint64_t window_first_seq = 0;
-  uint32_t window_frames = 0;     // source frames
-  int64_t newest_recv_us = 0;     // service clock when the newest arrived
+  uint32_t window_frames = 0;  // source frames
+  int64_t newest_recv_us = 0;  // service clock when the newest arrived
   bool interval_closed = false;
   std::atomic<bool> in_flight{false};
 };
@@ -141,8 +141,8 @@ class SessionManager {
   const SessionManagerOptions options_;
   std::unordered_map<std::string, std::shared_ptr<Session>> sessions_;
   SessionCounters counters_;
-  std::string key_;     // scratch: session name
-  Skeleton skeleton_;   // scratch: decoded skeleton
+  std::string key_;    // scratch: session name
+  Skeleton skeleton_;  // scratch: decoded skeleton
   struct LogLimit {
     int64_t last_us = -1;
     uint64_t suppressed = 0;

@@ -26,6 +26,8 @@
 //   features  Table 3: build + query (KI+GS) for F15, F30, F39, all.
 //   quality   `kinematch eval` per feature set and protocol (the same code),
 //             one table.
+#include "tools/bench_retrieval.h"
+
 #include <sys/resource.h>
 #include <unistd.h>
 
@@ -50,7 +52,6 @@
 #include "core/kinetic_interval.h"
 #include "core/two_level_matcher.h"
 #include "core/variants.h"
-#include "tools/bench_retrieval.h"
 #include "tools/commands.h"
 #include "tools/common.h"
 #include "tools/flags.h"
@@ -144,9 +145,9 @@ AnalyzedMotion TimedAnalyze(const BodyMotion& motion,
   t->normalize += c1 - c0;
   const int n = out.seq.num_frames;
   if (n == 0) return out;
-  out.intervals = SegmentKineticIntervals(out.seq.tracks.data(), n,
-                                          out.seq.num_tracks,
-                                          EffectiveKiOptions(options), nullptr);
+  out.intervals =
+      SegmentKineticIntervals(out.seq.tracks.data(), n, out.seq.num_tracks,
+                              EffectiveKiOptions(options), nullptr);
   c0 = ThreadSeconds();
   t->ki += c0 - c1;
   std::vector<float> centroid(static_cast<size_t>(n) * 3);
@@ -154,8 +155,8 @@ AnalyzedMotion TimedAnalyze(const BodyMotion& motion,
     FeatureCentroid(out.seq.feature(f), out.seq.num_tracks, &centroid[3 * f]);
   }
   for (const GaussianSegment& s :
-       SegmentGaussian(centroid.data(), n, 3, EffectiveSegmenterOptions(options),
-                       nullptr)) {
+       SegmentGaussian(centroid.data(), n, 3,
+                       EffectiveSegmenterOptions(options), nullptr)) {
     out.segments.push_back(FrameRange{s.start, s.end});
   }
   c1 = ThreadSeconds();
@@ -166,7 +167,8 @@ AnalyzedMotion TimedAnalyze(const BodyMotion& motion,
 }
 
 bool SameAnalysis(const AnalyzedMotion& a, const AnalyzedMotion& b) {
-  return a.seq.features == b.seq.features && a.segments.size() == b.segments.size() &&
+  return a.seq.features == b.seq.features &&
+         a.segments.size() == b.segments.size() &&
          a.intervals.size() == b.intervals.size() &&
          a.interval_means == b.interval_means &&
          a.segment_descriptors == b.segment_descriptors;
@@ -209,7 +211,8 @@ struct Corpus {
 Status LoadCorpus(const std::string& root, int threads, uint32_t seed,
                   Corpus* corpus) {
   std::vector<InputFile> inputs;
-  if (Status s = CollectInputs({root + "/splits/bench.csv"}, root, &inputs); !s.ok()) {
+  if (Status s = CollectInputs({root + "/splits/bench.csv"}, root, &inputs);
+      !s.ok()) {
     return s;
   }
   const double t0 = NowSeconds();
@@ -275,7 +278,8 @@ int EntryFrames(const Corpus& c, const Entry& e) {
 // real" on (excluded by name at search time) and are never varied.
 std::vector<int> QueryPool(const Corpus& c, int count, int frames) {
   std::vector<int> pool;
-  for (int i = static_cast<int>(c.files.size()) - 1; i >= 0 && (int)pool.size() < count; --i) {
+  for (int i = static_cast<int>(c.files.size()) - 1;
+       i >= 0 && (int)pool.size() < count; --i) {
     if (c.files[i].body.num_frames >= frames) pool.push_back(i);
   }
   return pool;
@@ -309,8 +313,8 @@ struct DdKiResult {
 // matrix, classic steps, path traced back); then every matched pair of
 // intervals on the path is compared by full DDTW of its frames. The sum of
 // level 1 and the pair distances, divided by the query's interval count.
-DdKiResult MatchDdtwOnIntervals(const AnalyzedMotion& a, const AnalyzedMotion& b,
-                                DtwScratch* scratch) {
+DdKiResult MatchDdtwOnIntervals(const AnalyzedMotion& a,
+                                const AnalyzedMotion& b, DtwScratch* scratch) {
   DdKiResult r;
   const int m = a.num_intervals(), n = b.num_intervals(), d = a.seq.dims;
   std::vector<float> da, db;
@@ -425,10 +429,11 @@ int BenchMatch(BenchContext* ctx) {
   Flags flags("kinematch bench match [options]",
               "Table 1: matching time of two-level, DD_msm+DD_msi and full "
               "DDTW on pairs of real recordings at their native rate.");
-  std::string root = DefaultDataRoot(), pairs_list = "500x500,500x1000,1000x1000,1000x2000,2000x2000";
+  std::string root = DefaultDataRoot(),
+              pairs_list = "500x500,500x1000,1000x1000,1000x2000,2000x2000";
   int repeat = 5;
   AnalysisFlags analysis;
-  analysis.fps = 0;             // native rate
+  analysis.fps = 0;  // native rate
   // As `kinematch match`: the paper's intervals, closed by tau only (the
   // retrieval cap is --interval-max-seconds 0.333).
   analysis.interval_max_seconds = 0;
@@ -441,13 +446,15 @@ int BenchMatch(BenchContext* ctx) {
   int longest = 0;
   for (const std::string& p : SplitList(pairs_list)) {
     const size_t x = p.find('x');
-    if (x == std::string::npos) return flags.UsageError("--pairs: AxB, got " + p);
+    if (x == std::string::npos)
+      return flags.UsageError("--pairs: AxB, got " + p);
     pairs.emplace_back(std::atoi(p.c_str()), std::atoi(p.c_str() + x + 1));
     longest = std::max({longest, pairs.back().first, pairs.back().second});
   }
   // Two recordings of at least `longest` frames: CMU iclone first.
   std::vector<InputFile> inputs;
-  if (Status s = CollectInputs({root + "/splits/bench.csv"}, root, &inputs); !s.ok()) {
+  if (Status s = CollectInputs({root + "/splits/bench.csv"}, root, &inputs);
+      !s.ok()) {
     std::fprintf(stderr, "error: %s\n", s.ToString().c_str());
     return kExitBadInput;
   }
@@ -481,27 +488,33 @@ int BenchMatch(BenchContext* ctx) {
       if (first.empty()) first = f->name;
       last = f->name.substr(f->name.rfind('/') + 1);
     }
-    if (cat.num_frames >= longest) recs.emplace_back(first + ".." + last, std::move(cat));
+    if (cat.num_frames >= longest)
+      recs.emplace_back(first + ".." + last, std::move(cat));
   }
   if (recs.size() < 2) {
-    std::fprintf(stderr, "error: need two recordings of >= %d frames\n", longest);
+    std::fprintf(stderr, "error: need two recordings of >= %d frames\n",
+                 longest);
     return kExitBadInput;
   }
   DatabaseOptions options;
   if (analysis.fps == 0) analysis.fps = recs[0].second.fps;
-  if (std::string e = analysis.ToOptions(&options); !e.empty()) return flags.UsageError(e);
+  if (std::string e = analysis.ToOptions(&options); !e.empty())
+    return flags.UsageError(e);
   const int cap_frames = EffectiveKiOptions(options).max_frames;
-  std::printf("match: A = %s, B = %s (%.0f Hz native, features at %.0f Hz, %s, "
-              "interval cap %d frames), median of %d\n",
-              recs[0].first.c_str(), recs[1].first.c_str(), recs[0].second.fps,
-              options.normalize.fps, FeatureSetName(options.normalize.feature_set),
-              cap_frames, repeat);
+  std::printf(
+      "match: A = %s, B = %s (%.0f Hz native, features at %.0f Hz, %s, "
+      "interval cap %d frames), median of %d\n",
+      recs[0].first.c_str(), recs[1].first.c_str(), recs[0].second.fps,
+      options.normalize.fps, FeatureSetName(options.normalize.feature_set),
+      cap_frames, repeat);
   std::printf("%-11s %5s %5s %12s %12s %12s %10s %10s %12s %12s %12s\n", "pair",
               "KI_a", "KI_b", "two-lvl_ms", "dd-ki_ms", "ddtw_ms", "ddtw/2lvl",
               "ddki/2lvl", "cells_2lvl", "cells_ddki", "cells_ddtw");
   for (const auto& [na, nb] : pairs) {
-    const AnalyzedMotion a = AnalyzeMotion(CropBody(recs[0].second, 0, na), options);
-    const AnalyzedMotion b = AnalyzeMotion(CropBody(recs[1].second, 0, nb), options);
+    const AnalyzedMotion a =
+        AnalyzeMotion(CropBody(recs[0].second, 0, na), options);
+    const AnalyzedMotion b =
+        AnalyzeMotion(CropBody(recs[1].second, 0, nb), options);
     TwoLevelOptions tl;
     tl.open_begin_end = false;
     TwoLevelScratch tls;
@@ -512,28 +525,35 @@ int BenchMatch(BenchContext* ctx) {
     TwoLevelResult two;
     // Two-level takes microseconds: time batches so the clock resolves it.
     const int batch = 50;
-    const double t_two = MedianSecondsOf(repeat, [&] {
-                           for (int k = 0; k < batch; ++k) two = MatchTwoLevel(va, vb, tl, &tls);
-                         }) / batch;
+    const double t_two =
+        MedianSecondsOf(repeat,
+                        [&] {
+                          for (int k = 0; k < batch; ++k)
+                            two = MatchTwoLevel(va, vb, tl, &tls);
+                        }) /
+        batch;
     DtwScratch ds;
     DdKiResult ddki;
-    const double t_ddki = MedianSecondsOf(repeat, [&] { ddki = MatchDdtwOnIntervals(a, b, &ds); });
+    const double t_ddki = MedianSecondsOf(
+        repeat, [&] { ddki = MatchDdtwOnIntervals(a, b, &ds); });
     DtwOptions dtw;
     dtw.normalization = DtwNormalization::kSumOfLengths;
     DtwStats st;
     const double t_ddtw = MedianSecondsOf(repeat, [&] {
       st = DtwStats();
       DdtwDistance(SeqView{a.seq.features.data(), a.seq.num_frames, a.seq.dims},
-                   SeqView{b.seq.features.data(), b.seq.num_frames, b.seq.dims}, dtw,
-                   &ds, std::numeric_limits<float>::infinity(), &st);
+                   SeqView{b.seq.features.data(), b.seq.num_frames, b.seq.dims},
+                   dtw, &ds, std::numeric_limits<float>::infinity(), &st);
     });
     char name[32];
     std::snprintf(name, sizeof(name), "(%d,%d)", na, nb);
-    std::printf("%-11s %5d %5d %12.4f %12.4f %12.3f %9.0fx %9.1fx %12lld %12lld %12lld\n",
-                name, a.num_intervals(), b.num_intervals(), t_two * 1e3,
-                t_ddki * 1e3, t_ddtw * 1e3, t_ddtw / t_two, t_ddki / t_two,
-                static_cast<long long>(two.cells), static_cast<long long>(ddki.cells),
-                static_cast<long long>(st.cells));
+    std::printf(
+        "%-11s %5d %5d %12.4f %12.4f %12.3f %9.0fx %9.1fx %12lld %12lld "
+        "%12lld\n",
+        name, a.num_intervals(), b.num_intervals(), t_two * 1e3, t_ddki * 1e3,
+        t_ddtw * 1e3, t_ddtw / t_two, t_ddki / t_two,
+        static_cast<long long>(two.cells), static_cast<long long>(ddki.cells),
+        static_cast<long long>(st.cells));
     std::fflush(stdout);
     const char* methods[] = {"two-level", "dd-ki", "ddtw"};
     const double times[] = {t_two, t_ddki, t_ddtw};
@@ -618,7 +638,7 @@ struct MethodSpec {
 };
 
 struct QuerySet {
-  std::vector<std::string> names;       // the file each query is cut from
+  std::vector<std::string> names;  // the file each query is cut from
   std::vector<AnalyzedMotion> motions;
   std::vector<double> analyze_ms;
 };
@@ -630,14 +650,17 @@ QuerySet MakeQueries(const Corpus& c, const std::vector<int>& pool, int count,
                      int frames, const DatabaseOptions& options) {
   QuerySet q;
   if (pool.empty()) return q;
-  const int per = (count + static_cast<int>(pool.size()) - 1) / static_cast<int>(pool.size());
+  const int per = (count + static_cast<int>(pool.size()) - 1) /
+                  static_cast<int>(pool.size());
   for (int cut = 0; cut < per; ++cut) {
     for (int i : pool) {
       if (static_cast<int>(q.motions.size()) >= count) break;
       const BodyMotion& b = c.files[i].body;
-      const int a = per == 1 ? (b.num_frames - frames) / 2
-                             : static_cast<int>(static_cast<int64_t>(b.num_frames - frames) *
-                                                cut / (per - 1));
+      const int a =
+          per == 1
+              ? (b.num_frames - frames) / 2
+              : static_cast<int>(static_cast<int64_t>(b.num_frames - frames) *
+                                 cut / (per - 1));
       const BodyMotion crop = CropBody(b, a, a + frames);
       const double t0 = NowSeconds();
       q.motions.push_back(AnalyzeMotion(crop, options));
@@ -650,9 +673,11 @@ QuerySet MakeQueries(const Corpus& c, const std::vector<int>& pool, int count,
 
 // Builds and (optionally) queries every size for one feature set.
 int RunScale(BenchContext* ctx, const char* workload, const ScaleFlags& sf,
-             const DatabaseOptions& options, const std::vector<MethodSpec>& methods,
-             const Corpus& corpus, bool run_queries, bool print_header) {
-  const std::vector<int> pool = QueryPool(corpus, sf.queries, sf.query_frames);  // <= queries files
+             const DatabaseOptions& options,
+             const std::vector<MethodSpec>& methods, const Corpus& corpus,
+             bool run_queries, bool print_header) {
+  const std::vector<int> pool =
+      QueryPool(corpus, sf.queries, sf.query_frames);  // <= queries files
   const std::vector<Entry> order = EntryOrder(corpus, pool);
   // Targets -> entry counts.
   std::vector<std::pair<std::string, int>> targets;  // label, entries
@@ -660,27 +685,31 @@ int RunScale(BenchContext* ctx, const char* workload, const ScaleFlags& sf,
     int64_t want = s == "all" ? corpus.source_frames : std::atoll(s.c_str());
     int64_t sum = 0;
     int k = 0;
-    while (k < static_cast<int>(order.size()) && sum < want) sum += EntryFrames(corpus, order[k++]);
+    while (k < static_cast<int>(order.size()) && sum < want)
+      sum += EntryFrames(corpus, order[k++]);
     if (s == "all") k = static_cast<int>(corpus.files.size());
     targets.emplace_back(s, k);
   }
   const char* fs = FeatureSetName(options.normalize.feature_set);
   QuerySet queries;
-  if (run_queries) queries = MakeQueries(corpus, pool, sf.queries, sf.query_frames, options);
+  if (run_queries)
+    queries = MakeQueries(corpus, pool, sf.queries, sf.query_frames, options);
   if (print_header) {
-    std::printf("%s: feature set %s at %.0f Hz, tau %.3g, %d pre-compute threads, "
-                "max_leaves %d, top %d\n",
-                workload, fs, options.normalize.fps, options.ki.tau, sf.threads,
-                sf.max_leaves, sf.top);
+    std::printf(
+        "%s: feature set %s at %.0f Hz, tau %.3g, %d pre-compute threads, "
+        "max_leaves %d, top %d\n",
+        workload, fs, options.normalize.fps, options.ki.tau, sf.threads,
+        sf.max_leaves, sf.top);
     if (run_queries) {
-      std::printf("queries: %zu x %d source frames cut from %zu real files of >= %d "
-                  "frames (own file excluded by name), analysis median %.2f ms\n",
-                  queries.motions.size(), sf.query_frames, pool.size(), sf.query_frames,
-                  Median(queries.analyze_ms));
+      std::printf(
+          "queries: %zu x %d source frames cut from %zu real files of >= %d "
+          "frames (own file excluded by name), analysis median %.2f ms\n",
+          queries.motions.size(), sf.query_frames, pool.size(), sf.query_frames,
+          Median(queries.analyze_ms));
     }
     std::printf("%9s %9s %8s %6s %9s %9s %8s %8s %8s %9s %9s\n", "src_frames",
-                "feat_frm", "motions", "varnts", "precmp_s", "normlz_ts", "ki_ts",
-                "gs_ts", "idx_gs_s", "idx_ki_s", "rss_MiB");
+                "feat_frm", "motions", "varnts", "precmp_s", "normlz_ts",
+                "ki_ts", "gs_ts", "idx_gs_s", "idx_ki_s", "rss_MiB");
   }
   std::vector<AnalyzedMotion> analysed;
   std::vector<MotionInfo> infos;
@@ -723,9 +752,11 @@ int RunScale(BenchContext* ctx, const char* workload, const ScaleFlags& sf,
     }
     if (!checked && count > 0) {
       checked = true;
-      const AnalyzedMotion ref = AnalyzeMotion(EntryBody(corpus, order[0]), options);
+      const AnalyzedMotion ref =
+          AnalyzeMotion(EntryBody(corpus, order[0]), options);
       if (!SameAnalysis(ref, analysed[0])) {
-        std::fprintf(stderr, "error: timed analysis differs from AnalyzeMotion\n");
+        std::fprintf(stderr,
+                     "error: timed analysis differs from AnalyzeMotion\n");
         return kExitBadInput;
       }
     }
@@ -739,7 +770,8 @@ int RunScale(BenchContext* ctx, const char* workload, const ScaleFlags& sf,
     // Indexes: segments (KI+GS, GS-only) and intervals (KI-only).
     bool want_seg = false, want_ki = false;
     for (const MethodSpec& m : methods) {
-      (m.unit == DatabaseOptions::IndexUnit::kSegments ? want_seg : want_ki) = true;
+      (m.unit == DatabaseOptions::IndexUnit::kSegments ? want_seg : want_ki) =
+          true;
     }
     double idx_seg = NAN, idx_ki = NAN;
     double rss_after = 0;
@@ -772,19 +804,20 @@ int RunScale(BenchContext* ctx, const char* workload, const ScaleFlags& sf,
       base.corridor_margin = sf.corridor_margin;
       if (!have_exh && sf.exhaustive_threads > 0) {
         have_exh = true;
-        ParallelFor(static_cast<int>(queries.motions.size()), sf.exhaustive_threads,
-                    [&](int q) {
-                      SearchOptions so = base;
-                      so.method = SearchMethod::kExhaustive;
-                      so.exclude_name = queries.names[q];
-                      SearchStats st;
-                      const double t1 = NowSeconds();
-                      for (const Hit& h : db.Search(queries.motions[q], so, &st)) {
-                        exh_top[q].push_back(h.motion);
-                        exh_dist[q].push_back(h.distance);
-                      }
-                      exh_ms[q] = (NowSeconds() - t1) * 1e3;
-                    });
+        ParallelFor(
+            static_cast<int>(queries.motions.size()), sf.exhaustive_threads,
+            [&](int q) {
+              SearchOptions so = base;
+              so.method = SearchMethod::kExhaustive;
+              so.exclude_name = queries.names[q];
+              SearchStats st;
+              const double t1 = NowSeconds();
+              for (const Hit& h : db.Search(queries.motions[q], so, &st)) {
+                exh_top[q].push_back(h.motion);
+                exh_dist[q].push_back(h.distance);
+              }
+              exh_ms[q] = (NowSeconds() - t1) * 1e3;
+            });
       }
       for (const MethodSpec& m : methods) {
         if (m.unit != unit) continue;
@@ -826,13 +859,14 @@ int RunScale(BenchContext* ctx, const char* workload, const ScaleFlags& sf,
               dtw.warp_penalty = so.warp_penalty;
               DtwScratch ds;
               const AnalyzedMotion& qm = queries.motions[q];
-              const SeqView qv{qm.seq.features.data(), qm.seq.num_frames, qm.seq.dims};
+              const SeqView qv{qm.seq.features.data(), qm.seq.num_frames,
+                               qm.seq.dims};
               std::vector<float> got;
               for (const Hit& h : hits) {
                 const MotionView mv = db.motion(h.motion);
                 const SubsequenceMatch sm = BestSubsequence(
-                    qv, SeqView{mv.features.data(), mv.num_frames, mv.dims}, dtw, &ds,
-                    std::numeric_limits<float>::infinity(), nullptr);
+                    qv, SeqView{mv.features.data(), mv.num_frames, mv.dims},
+                    dtw, &ds, std::numeric_limits<float>::infinity(), nullptr);
                 got.push_back(sm.distance / qv.length);
               }
               std::sort(got.begin(), got.end());
@@ -841,7 +875,8 @@ int RunScale(BenchContext* ctx, const char* workload, const ScaleFlags& sf,
               for (float g : got) close += g <= 1.05f * kth;
               eps5 += static_cast<double>(close) / exh_top[q].size();
               if (got.size() >= exh_dist[q].size()) {
-                ratios.push_back(got[exh_dist[q].size() - 1] / std::max(1e-12f, kth));
+                ratios.push_back(got[exh_dist[q].size() - 1] /
+                                 std::max(1e-12f, kth));
               }
             }
             if (sf.diagnose) {
@@ -853,17 +888,21 @@ int RunScale(BenchContext* ctx, const char* workload, const ScaleFlags& sf,
               for (const Hit& h : db.Search(queries.motions[q], all, nullptr)) {
                 is_cand[h.motion] = 1;
               }
-              std::printf("  q%zu %s: %d frames, %zu segments, %d intervals, %zu hits, "
-                          "exhaustive top:",
-                          q, queries.names[q].c_str(), queries.motions[q].seq.num_frames,
-                          queries.motions[q].segments.size(),
-                          queries.motions[q].num_intervals(), hits.size());
+              std::printf(
+                  "  q%zu %s: %d frames, %zu segments, %d intervals, %zu hits, "
+                  "exhaustive top:",
+                  q, queries.names[q].c_str(),
+                  queries.motions[q].seq.num_frames,
+                  queries.motions[q].segments.size(),
+                  queries.motions[q].num_intervals(), hits.size());
               for (size_t k = 0; k < exh_top[q].size(); ++k) {
                 const int id = exh_top[q][k];
                 bool returned = false;
                 for (const Hit& h : hits) returned |= h.motion == id;
                 std::printf(" %.3f%s", exh_dist[q][k],
-                            returned ? "" : is_cand[id] ? "r" : "c");
+                            returned      ? ""
+                            : is_cand[id] ? "r"
+                                          : "c");
               }
               std::printf("\n");
               for (size_t k = 0; k < exh_top[q].size(); ++k) {
@@ -872,8 +911,9 @@ int RunScale(BenchContext* ctx, const char* workload, const ScaleFlags& sf,
                 for (const Hit& h : hits) returned |= h.motion == id;
                 if (returned) continue;
                 std::printf("    %s %.3f %s: %d feature frames, %zu segments\n",
-                            is_cand[id] ? "ranked out" : "not found", exh_dist[q][k],
-                            db.info(id).name.c_str(), db.motion(id).num_frames,
+                            is_cand[id] ? "ranked out" : "not found",
+                            exh_dist[q][k], db.info(id).name.c_str(),
+                            db.motion(id).num_frames,
                             db.motion(id).segments.size());
               }
               for (int id : exh_top[q]) {
@@ -887,21 +927,26 @@ int RunScale(BenchContext* ctx, const char* workload, const ScaleFlags& sf,
           }
         }
         if (sf.diagnose && exh_hits > 0) {
-          std::printf("diagnose %s %s: of %lld exhaustive top hits, %lld never "
-                      "candidates (%.3f), %lld candidates ranked out (%.3f)\n",
-                      label.c_str(), m.name.c_str(), static_cast<long long>(exh_hits),
-                      static_cast<long long>(lost_candidates),
-                      static_cast<double>(lost_candidates) / exh_hits,
-                      static_cast<long long>(lost_ranking),
-                      static_cast<double>(lost_ranking) / exh_hits);
+          std::printf(
+              "diagnose %s %s: of %lld exhaustive top hits, %lld never "
+              "candidates (%.3f), %lld candidates ranked out (%.3f)\n",
+              label.c_str(), m.name.c_str(), static_cast<long long>(exh_hits),
+              static_cast<long long>(lost_candidates),
+              static_cast<double>(lost_candidates) / exh_hits,
+              static_cast<long long>(lost_ranking),
+              static_cast<double>(lost_ranking) / exh_hits);
         }
         row.median_ms = Median(ms);
         std::sort(ms.begin(), ms.end());
-        row.p90_ms = ms.empty() ? 0 : ms[std::min(ms.size() - 1, ms.size() * 9 / 10)];
+        row.p90_ms =
+            ms.empty() ? 0 : ms[std::min(ms.size() - 1, ms.size() * 9 / 10)];
         row.cells = Median(cells);
         row.cand_motions = Median(cand);
-        row.recall = have_exh ? recall / std::max<size_t>(1, queries.motions.size()) : NAN;
-        row.recall_eps5 = have_exh ? eps5 / std::max<size_t>(1, queries.motions.size()) : NAN;
+        row.recall = have_exh
+                         ? recall / std::max<size_t>(1, queries.motions.size())
+                         : NAN;
+        row.recall_eps5 =
+            have_exh ? eps5 / std::max<size_t>(1, queries.motions.size()) : NAN;
         row.kth_ratio = have_exh && !ratios.empty() ? Median(ratios) : NAN;
         row.exh_ms = have_exh ? Median(exh_ms) : NAN;
         qrows.push_back(row);
@@ -924,10 +969,11 @@ int RunScale(BenchContext* ctx, const char* workload, const ScaleFlags& sf,
             .Write(ctx);
       }
     }
-    std::printf("%9lld %9lld %8d %6d %9.2f %9.2f %8.2f %8.2f %8.3f %9.3f %9.0f\n",
-                static_cast<long long>(src), static_cast<long long>(feat), count,
-                variants, precompute_wall, times.normalize, times.ki, times.gaussian,
-                idx_seg, idx_ki, std::max(rss_after, PeakRssMiB()));
+    std::printf(
+        "%9lld %9lld %8d %6d %9.2f %9.2f %8.2f %8.2f %8.3f %9.3f %9.0f\n",
+        static_cast<long long>(src), static_cast<long long>(feat), count,
+        variants, precompute_wall, times.normalize, times.ki, times.gaussian,
+        idx_seg, idx_ki, std::max(rss_after, PeakRssMiB()));
     std::fflush(stdout);
     JsonLine()
         .Str("workload", workload)
@@ -949,14 +995,17 @@ int RunScale(BenchContext* ctx, const char* workload, const ScaleFlags& sf,
         .Write(ctx);
   }
   if (run_queries) {
-    std::printf("%9s %9s %-7s %10s %9s %12s %8s %9s %9s %9s %11s\n", "src_frames",
-                "feat_frm", "method", "median_ms", "p90_ms", "cells/query",
-                "cand_mot", "recall10", "rec10@5%", "d10_ratio", "exh_med_ms");
+    std::printf("%9s %9s %-7s %10s %9s %12s %8s %9s %9s %9s %11s\n",
+                "src_frames", "feat_frm", "method", "median_ms", "p90_ms",
+                "cells/query", "cand_mot", "recall10", "rec10@5%", "d10_ratio",
+                "exh_med_ms");
     for (const QueryRow& r : qrows) {
-      std::printf("%9lld %9lld %-7s %10.3f %9.3f %12.0f %8.0f %9.3f %9.3f %9.4f %11.1f\n",
-                  static_cast<long long>(r.src), static_cast<long long>(r.feat),
-                  r.method.c_str(), r.median_ms, r.p90_ms, r.cells, r.cand_motions,
-                  r.recall, r.recall_eps5, r.kth_ratio, r.exh_ms);
+      std::printf(
+          "%9lld %9lld %-7s %10.3f %9.3f %12.0f %8.0f %9.3f %9.3f %9.4f "
+          "%11.1f\n",
+          static_cast<long long>(r.src), static_cast<long long>(r.feat),
+          r.method.c_str(), r.median_ms, r.p90_ms, r.cells, r.cand_motions,
+          r.recall, r.recall_eps5, r.kth_ratio, r.exh_ms);
     }
   }
   std::fflush(stdout);
@@ -965,8 +1014,9 @@ int RunScale(BenchContext* ctx, const char* workload, const ScaleFlags& sf,
 
 int RunScaleWorkload(BenchContext* ctx, const char* workload, bool queries,
                      bool per_feature_set) {
-  Flags flags(std::string("kinematch bench ") + workload + " [options]",
-              "Tables 2/3 at several database sizes (see tools/bench_retrieval.cc).");
+  Flags flags(
+      std::string("kinematch bench ") + workload + " [options]",
+      "Tables 2/3 at several database sizes (see tools/bench_retrieval.cc).");
   ScaleFlags sf;
   if (per_feature_set) {
     sf.feature_sets = "F15,F30,F39,all";
@@ -991,18 +1041,22 @@ int RunScaleWorkload(BenchContext* ctx, const char* workload, bool queries,
   std::vector<std::string> sets = SplitList(sf.feature_sets);
   if (sets.empty()) sets.push_back(sf.analysis.feature_set);
   Corpus corpus;
-  if (Status s = LoadCorpus(sf.root, sf.threads, static_cast<uint32_t>(sf.seed), &corpus);
+  if (Status s = LoadCorpus(sf.root, sf.threads, static_cast<uint32_t>(sf.seed),
+                            &corpus);
       !s.ok()) {
     std::fprintf(stderr, "error: %s\n", s.ToString().c_str());
     return kExitBadInput;
   }
-  std::printf("corpus:    %s/splits/bench.csv: %zu files (%d unreadable), %lld "
-              "source frames, loaded in %.1f s on %d threads\n",
-              sf.root.c_str(), corpus.files.size(), corpus.bad,
-              static_cast<long long>(corpus.source_frames), corpus.load_seconds,
-              sf.threads);
-  std::printf("variants:  past the real data, every file mirrored (#mirror), then "
-              "speed 0.8 (#speed0.8), then 1.25 (#speed1.25); query files never varied\n");
+  std::printf(
+      "corpus:    %s/splits/bench.csv: %zu files (%d unreadable), %lld "
+      "source frames, loaded in %.1f s on %d threads\n",
+      sf.root.c_str(), corpus.files.size(), corpus.bad,
+      static_cast<long long>(corpus.source_frames), corpus.load_seconds,
+      sf.threads);
+  std::printf(
+      "variants:  past the real data, every file mirrored (#mirror), then "
+      "speed 0.8 (#speed0.8), then 1.25 (#speed1.25); query files never "
+      "varied\n");
   for (const std::string& set : sets) {
     ScaleFlags one = sf;
     one.analysis.feature_set = set;
@@ -1010,7 +1064,8 @@ int RunScaleWorkload(BenchContext* ctx, const char* workload, bool queries,
     if (std::string e = one.analysis.ToOptions(&options); !e.empty()) {
       return flags.UsageError(e);
     }
-    if (int rc = RunScale(ctx, workload, one, options, methods, corpus, queries, true);
+    if (int rc = RunScale(ctx, workload, one, options, methods, corpus, queries,
+                          true);
         rc != kExitOk) {
       return rc;
     }
@@ -1020,8 +1075,12 @@ int RunScaleWorkload(BenchContext* ctx, const char* workload, bool queries,
 
 }  // namespace
 
-int BenchBuild(BenchContext* ctx) { return RunScaleWorkload(ctx, "build", false, false); }
-int BenchQuery(BenchContext* ctx) { return RunScaleWorkload(ctx, "query", true, false); }
+int BenchBuild(BenchContext* ctx) {
+  return RunScaleWorkload(ctx, "build", false, false);
+}
+int BenchQuery(BenchContext* ctx) {
+  return RunScaleWorkload(ctx, "query", true, false);
+}
 int BenchFeatures(BenchContext* ctx) {
   return RunScaleWorkload(ctx, "features", true, true);
 }
@@ -1029,9 +1088,10 @@ int BenchFeatures(BenchContext* ctx) {
 // --- quality -----------------------------------------------------------------
 
 int BenchQuality(BenchContext* ctx) {
-  Flags flags("kinematch bench quality [options]",
-              "`kinematch eval --json` for every feature set x protocol, as one "
-              "table (same code and protocols as eval).");
+  Flags flags(
+      "kinematch bench quality [options]",
+      "`kinematch eval --json` for every feature set x protocol, as one "
+      "table (same code and protocols as eval).");
   std::string root = DefaultDataRoot(), sets = "F15,F30,F39,all",
               protocols = "hdm05-xsubject,bandai2-content";
   int limit = 20;
@@ -1040,19 +1100,22 @@ int BenchQuality(BenchContext* ctx) {
   flags.AddString("protocols", &protocols, "comma-separated eval protocols");
   flags.AddInt("limit", &limit, "queries per fold (0 = all)");
   if (int rc = flags.Parse(ctx->args); rc >= 0) return rc;
-  std::printf("quality: kinematch eval --root %s --limit %d --json, per protocol "
-              "x feature set\n", root.c_str(), limit);
-  std::printf("%-16s %-4s %-11s %7s %6s %6s %6s %9s %14s %10s\n", "protocol", "set",
-              "method", "queries", "P@1", "P@5", "mAP", "recall10", "cells/query",
-              "median_ms");
+  std::printf(
+      "quality: kinematch eval --root %s --limit %d --json, per protocol "
+      "x feature set\n",
+      root.c_str(), limit);
+  std::printf("%-16s %-4s %-11s %7s %6s %6s %6s %9s %14s %10s\n", "protocol",
+              "set", "method", "queries", "P@1", "P@5", "mAP", "recall10",
+              "cells/query", "median_ms");
   for (const std::string& protocol : SplitList(protocols)) {
     for (const std::string& set : SplitList(sets)) {
       std::fflush(stdout);
       std::FILE* tmp = std::tmpfile();
       const int saved = dup(1);
       dup2(fileno(tmp), 1);
-      const int rc = RunEval({"--protocol", protocol, "--root", root, "--feature-set",
-                              set, "--limit", std::to_string(limit), "--json"});
+      const int rc =
+          RunEval({"--protocol", protocol, "--root", root, "--feature-set", set,
+                   "--limit", std::to_string(limit), "--json"});
       std::fflush(stdout);
       dup2(saved, 1);
       close(saved);
@@ -1075,16 +1138,19 @@ int BenchQuality(BenchContext* ctx) {
           return v;
         };
         std::string recall = field("recall10");
-        std::printf("%-16s %-4s %-11s %7s %6.3f %6.3f %6.3f %9s %14s %10s\n",
-                    protocol.c_str(), set.c_str(), field("method").c_str(),
-                    field("queries").c_str(), std::atof(field("p1").c_str()),
-                    std::atof(field("p5").c_str()), std::atof(field("map").c_str()),
-                    recall == "null" ? "-" : recall.substr(0, 5).c_str(),
-                    field("cells_per_query").c_str(), field("median_ms").c_str());
+        std::printf(
+            "%-16s %-4s %-11s %7s %6.3f %6.3f %6.3f %9s %14s %10s\n",
+            protocol.c_str(), set.c_str(), field("method").c_str(),
+            field("queries").c_str(), std::atof(field("p1").c_str()),
+            std::atof(field("p5").c_str()), std::atof(field("map").c_str()),
+            recall == "null" ? "-" : recall.substr(0, 5).c_str(),
+            field("cells_per_query").c_str(), field("median_ms").c_str());
         if (ctx->json) {
           std::string l(line);
-          while (!l.empty() && (l.back() == '\n' || l.back() == '}')) l.pop_back();
-          std::fprintf(ctx->json, "{\"workload\":\"quality\",%s,\"limit\":%d}\n",
+          while (!l.empty() && (l.back() == '\n' || l.back() == '}'))
+            l.pop_back();
+          std::fprintf(ctx->json,
+                       "{\"workload\":\"quality\",%s,\"limit\":%d}\n",
                        l.c_str() + 1, limit);
           std::fflush(ctx->json);
         }

@@ -17,7 +17,11 @@
 //             binary and index measured in the same run.
 //
 // --json OUT.jsonl appends one flat JSON object per result row.
+#include <fcntl.h>
+#include <spawn.h>
 #include <spdlog/spdlog.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <atomic>
@@ -25,23 +29,18 @@
 #include <cstdio>
 #include <sstream>
 #include <thread>
-#include <fcntl.h>
-#include <spawn.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
 #include "adapters/crc32c.h"
-#include "adapters/mapped_file.h"
-
 #include "adapters/index_file.h"
+#include "adapters/mapped_file.h"
 #include "adapters/wire/wire_codec.h"
 #include "stream/frame_subscriber.h"
 #include "stream/match_publisher.h"
 #include "stream/service.h"
+#include "tools/bench_retrieval.h"
 #include "tools/commands.h"
 #include "tools/common.h"
 #include "tools/flags.h"
-#include "tools/bench_retrieval.h"
 
 namespace kinematch::tools {
 
@@ -66,7 +65,7 @@ struct StreamResult {
   uint64_t frames_accepted = 0;
   uint64_t frames_dropped = 0;  // sent but never analysed
   uint64_t matches = 0;
-  LatencyHistogram client;   // capture -> MatchSet received (client clock)
+  LatencyHistogram client;  // capture -> MatchSet received (client clock)
   ServiceStats service;
 };
 
@@ -131,7 +130,8 @@ StreamResult RunStreamOnce(const Database* db, const std::vector<Motion>& clips,
     for (int s = 0; s < sessions; ++s) {
       const int64_t at = t0 + k * period_us + (period_us * s) / sessions;
       int64_t now = MonotonicMicros();
-      if (at > now) std::this_thread::sleep_for(std::chrono::microseconds(at - now));
+      if (at > now)
+        std::this_thread::sleep_for(std::chrono::microseconds(at - now));
       const Motion& m = clips[s % clips.size()];
       FrameData d;
       d.session = names[s];
@@ -156,7 +156,8 @@ StreamResult RunStreamOnce(const Database* db, const std::vector<Motion>& clips,
   service.Stop();
   res.service = service.Snapshot();
   res.frames_accepted = res.service.ingest.frames_accepted;
-  res.frames_dropped = res.frames_sent - std::min(res.frames_sent, res.frames_accepted);
+  res.frames_dropped =
+      res.frames_sent - std::min(res.frames_sent, res.frames_accepted);
   pub.Close();
   sub.Close();
   return res;
@@ -168,7 +169,8 @@ int BenchStream(BenchContext* ctx) {
   std::string sessions_list = "1,8,32", root = DefaultDataRoot(), clips_csv;
   double hz = 120, seconds = 10, rate = 4, window = 4;
   int workers = 2, top = 5, max_leaves = 8, max_candidates = 16, refine_top = 3;
-  flags.AddString("sessions", &sessions_list, "session counts, comma-separated");
+  flags.AddString("sessions", &sessions_list,
+                  "session counts, comma-separated");
   flags.AddDouble("hz", &hz, "frames per second per session");
   flags.AddDouble("seconds", &seconds, "run length per session count");
   flags.AddDouble("rate", &rate, "periodic MatchSets per session per second");
@@ -209,23 +211,25 @@ int BenchStream(BenchContext* ctx) {
   o.search.max_candidates = max_candidates;
   o.search.refine_top = refine_top;
   o.sessions.analyzer.window_seconds = window;
-  std::printf("stream: %zu clips, %.0f Hz, %.0f s per run, window %.1f s, "
-              "rate %.1f Hz, %d workers, top %d, max_leaves %d, max_candidates %d\n",
-              clips.size(), hz, seconds, window, rate, workers, top, max_leaves,
-              max_candidates);
+  std::printf(
+      "stream: %zu clips, %.0f Hz, %.0f s per run, window %.1f s, "
+      "rate %.1f Hz, %d workers, top %d, max_leaves %d, max_candidates %d\n",
+      clips.size(), hz, seconds, window, rate, workers, top, max_leaves,
+      max_candidates);
   std::printf("%8s %10s %9s %9s %9s %9s %9s %9s %10s %10s\n", "sessions",
               "frames", "dropped", "matches", "p50_ms", "p99_ms", "max_ms",
               "srch_p99", "svc_p99_ms", "coalesced");
   for (int n : counts) {
     StreamResult r = RunStreamOnce(ctx->db.get(), clips, n, hz, seconds, o);
-    std::printf("%8d %10llu %9llu %9llu %9.3f %9.3f %9.3f %9.3f %10.3f %10llu\n",
-                n, static_cast<unsigned long long>(r.frames_sent),
-                static_cast<unsigned long long>(r.frames_dropped),
-                static_cast<unsigned long long>(r.matches),
-                r.client.Percentile(50) / 1e3, r.client.Percentile(99) / 1e3,
-                r.client.max() / 1e3, r.service.search_time.Percentile(99) / 1e3,
-                r.service.latency.Percentile(99) / 1e3,
-                static_cast<unsigned long long>(r.service.match_coalesced));
+    std::printf(
+        "%8d %10llu %9llu %9llu %9.3f %9.3f %9.3f %9.3f %10.3f %10llu\n", n,
+        static_cast<unsigned long long>(r.frames_sent),
+        static_cast<unsigned long long>(r.frames_dropped),
+        static_cast<unsigned long long>(r.matches),
+        r.client.Percentile(50) / 1e3, r.client.Percentile(99) / 1e3,
+        r.client.max() / 1e3, r.service.search_time.Percentile(99) / 1e3,
+        r.service.latency.Percentile(99) / 1e3,
+        static_cast<unsigned long long>(r.service.match_coalesced));
     std::fflush(stdout);
   }
   return kExitOk;
@@ -237,7 +241,8 @@ int BenchStream(BenchContext* ctx) {
 // could not run or failed.
 double SpawnMillis(const std::vector<std::string>& argv) {
   std::vector<char*> cargv;
-  for (const std::string& a : argv) cargv.push_back(const_cast<char*>(a.c_str()));
+  for (const std::string& a : argv)
+    cargv.push_back(const_cast<char*>(a.c_str()));
   cargv.push_back(nullptr);
   posix_spawn_file_actions_t fa;
   posix_spawn_file_actions_init(&fa);
@@ -245,7 +250,8 @@ double SpawnMillis(const std::vector<std::string>& argv) {
   posix_spawn_file_actions_addopen(&fa, 2, "/dev/null", O_WRONLY, 0);
   const double t0 = NowSeconds();
   pid_t pid;
-  const int rc = posix_spawn(&pid, cargv[0], &fa, nullptr, cargv.data(), environ);
+  const int rc =
+      posix_spawn(&pid, cargv[0], &fa, nullptr, cargv.data(), environ);
   posix_spawn_file_actions_destroy(&fa);
   if (rc != 0) return -1;
   int status = 0;
@@ -261,13 +267,16 @@ std::string SelfExe() {
 }
 
 int BenchLoad(BenchContext* ctx) {
-  Flags flags("kinematch bench load --index INDEX [options]",
-              "Index load time in process, and whole `kinematch query` processes.");
+  Flags flags(
+      "kinematch bench load --index INDEX [options]",
+      "Index load time in process, and whole `kinematch query` processes.");
   std::string query, range, baseline, baseline_index, root = DefaultDataRoot();
   int repeat = 21;
-  flags.AddString("query", &query,
-                  "query file (default: the first HDM05 file of the dev split)");
-  flags.AddString("range", &range, "query frames A:B, passed to `query --range`");
+  flags.AddString(
+      "query", &query,
+      "query file (default: the first HDM05 file of the dev split)");
+  flags.AddString("range", &range,
+                  "query frames A:B, passed to `query --range`");
   flags.AddString("root", &root, "data root (for the default query)");
   flags.AddInt("repeat", &repeat, "runs per measurement (median)");
   flags.AddString("baseline", &baseline,
@@ -279,7 +288,8 @@ int BenchLoad(BenchContext* ctx) {
   if (repeat < 1) return flags.UsageError("--repeat must be >= 1");
   if (query.empty()) {
     std::vector<InputFile> inputs;
-    if (Status st = CollectInputs({root + "/splits/dev.csv"}, root, &inputs); !st.ok()) {
+    if (Status st = CollectInputs({root + "/splits/dev.csv"}, root, &inputs);
+        !st.ok()) {
       std::fprintf(stderr, "error: %s\n", st.ToString().c_str());
       return kExitBadInput;
     }
@@ -289,7 +299,8 @@ int BenchLoad(BenchContext* ctx) {
         break;
       }
     }
-    if (query.empty()) return flags.UsageError("no HDM05 query in the dev split; give --query");
+    if (query.empty())
+      return flags.UsageError("no HDM05 query in the dev split; give --query");
   }
   if (baseline_index.empty()) baseline_index = ctx->index_path;
 
@@ -321,11 +332,14 @@ int BenchLoad(BenchContext* ctx) {
     load_ms.push_back((NowSeconds() - t0) * 1e3);
     frames = (*db)->total_frames();
   }
-  std::printf("load: %s (%.1f MB, %lld feature frames), CRC-32C %s, median of %d\n",
-              ctx->index_path.c_str(), bytes / 1e6, static_cast<long long>(frames),
-              Crc32cIsHardware() ? "SSE4.2" : "tables", repeat);
-  std::printf("  in process: map+populate %.2f ms, checksum pass %.2f ms, LoadIndex %.2f ms\n",
-              Median(map_ms), Median(crc_ms), Median(load_ms));
+  std::printf(
+      "load: %s (%.1f MB, %lld feature frames), CRC-32C %s, median of %d\n",
+      ctx->index_path.c_str(), bytes / 1e6, static_cast<long long>(frames),
+      Crc32cIsHardware() ? "SSE4.2" : "tables", repeat);
+  std::printf(
+      "  in process: map+populate %.2f ms, checksum pass %.2f ms, LoadIndex "
+      "%.2f ms\n",
+      Median(map_ms), Median(crc_ms), Median(load_ms));
 
   // Whole processes, interleaved so that machine noise hits all alike.
   const std::string self = SelfExe();
@@ -338,31 +352,37 @@ int BenchLoad(BenchContext* ctx) {
   for (int r = 0; r < repeat; ++r) {
     help.push_back(SpawnMillis({self, "--help"}));
     q.push_back(SpawnMillis(query_argv(self, ctx->index_path)));
-    if (!baseline.empty()) base.push_back(SpawnMillis(query_argv(baseline, baseline_index)));
+    if (!baseline.empty())
+      base.push_back(SpawnMillis(query_argv(baseline, baseline_index)));
   }
   for (const auto* v : {&q, &base}) {
-    if (std::find_if(v->begin(), v->end(), [](double x) { return x < 0; }) != v->end()) {
+    if (std::find_if(v->begin(), v->end(), [](double x) { return x < 0; }) !=
+        v->end()) {
       std::fprintf(stderr, "error: a query process failed (%s)\n",
                    v == &q ? self.c_str() : baseline.c_str());
       return kExitBadInput;
     }
   }
-  std::printf("  processes:  `kinematch --help` %.1f ms, `kinematch query` %.1f ms (query %s%s%s)\n",
-              Median(help), Median(q), query.c_str(), range.empty() ? "" : " --range ",
-              range.c_str());
+  std::printf(
+      "  processes:  `kinematch --help` %.1f ms, `kinematch query` %.1f ms "
+      "(query %s%s%s)\n",
+      Median(help), Median(q), query.c_str(), range.empty() ? "" : " --range ",
+      range.c_str());
   if (!baseline.empty()) {
-    std::printf("  baseline:   `%s query --index %s` %.1f ms = %.1fx this build\n",
-                baseline.c_str(), baseline_index.c_str(), Median(base),
-                Median(base) / Median(q));
+    std::printf(
+        "  baseline:   `%s query --index %s` %.1f ms = %.1fx this build\n",
+        baseline.c_str(), baseline_index.c_str(), Median(base),
+        Median(base) / Median(q));
   }
   if (ctx->json) {
-    std::fprintf(ctx->json,
-                 "{\"workload\":\"load\",\"index\":\"%s\",\"bytes\":%zu,\"map_ms\":%.3f,"
-                 "\"crc_ms\":%.3f,\"load_ms\":%.3f,\"help_process_ms\":%.3f,"
-                 "\"query_process_ms\":%.3f,\"baseline_process_ms\":%.3f}\n",
-                 ctx->index_path.c_str(), bytes, Median(map_ms), Median(crc_ms),
-                 Median(load_ms), Median(help), Median(q),
-                 base.empty() ? 0.0 : Median(base));
+    std::fprintf(
+        ctx->json,
+        "{\"workload\":\"load\",\"index\":\"%s\",\"bytes\":%zu,\"map_ms\":%.3f,"
+        "\"crc_ms\":%.3f,\"load_ms\":%.3f,\"help_process_ms\":%.3f,"
+        "\"query_process_ms\":%.3f,\"baseline_process_ms\":%.3f}\n",
+        ctx->index_path.c_str(), bytes, Median(map_ms), Median(crc_ms),
+        Median(load_ms), Median(help), Median(q),
+        base.empty() ? 0.0 : Median(base));
   }
   return kExitOk;
 }
@@ -410,13 +430,16 @@ void PrintSetup(const BenchContext& ctx) {
 int RunBench(const std::vector<std::string>& args) {
   if (args.empty() || args[0] == "--help" || args[0] == "-h") {
     std::FILE* out = args.empty() ? stderr : stdout;
-    std::fprintf(out,
-                 "usage: kinematch bench WORKLOAD[,WORKLOAD...] [--index INDEX] "
-                 "[--json OUT.jsonl] [workload options]\n(--index: stream and load)\n\nworkloads:\n");
+    std::fprintf(
+        out,
+        "usage: kinematch bench WORKLOAD[,WORKLOAD...] [--index INDEX] "
+        "[--json OUT.jsonl] [workload options]\n(--index: stream and "
+        "load)\n\nworkloads:\n");
     for (const WorkloadRow& w : kWorkloads) {
       std::fprintf(out, "  %-10s %s\n", w.name, w.summary);
     }
-    std::fprintf(out, "\n`kinematch bench WORKLOAD --help` lists its options.\n");
+    std::fprintf(out,
+                 "\n`kinematch bench WORKLOAD --help` lists its options.\n");
     return args.empty() ? kExitUsage : kExitOk;
   }
   BenchContext ctx;
@@ -457,8 +480,8 @@ int RunBench(const std::vector<std::string>& args) {
     runs.push_back(row->run);
     need_index = need_index || row->needs_index;
   }
-  const bool help = std::find(ctx.args.begin(), ctx.args.end(), "--help") !=
-                    ctx.args.end();
+  const bool help =
+      std::find(ctx.args.begin(), ctx.args.end(), "--help") != ctx.args.end();
   if (!help && !ctx.json_path.empty()) {
     ctx.json = std::fopen(ctx.json_path.c_str(), "a");
     if (ctx.json == nullptr) {

@@ -1,9 +1,10 @@
 // kinematch build / query.
+#include <unistd.h>
+
 #include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <thread>
-#include <unistd.h>
 
 #include "adapters/index_file.h"
 #include "core/features.h"
@@ -23,7 +24,8 @@ int RunBuild(const std::vector<std::string>& args) {
   std::string out, root = DefaultDataRoot();
   bool strict = false, quiet = false;
   double amc_fps = 120;
-  int threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  int threads =
+      static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   AnalysisFlags analysis;
   flags.AddString("out", &out, "index file to write");
   flags.AddString("root", &root, "folder CSV paths are relative to");
@@ -111,7 +113,8 @@ int RunQuery(const std::vector<std::string>& args) {
   flags.AddInt("top", &top, "number of matches");
   flags.AddBool("json", &json, "one JSON object per match");
   flags.AddString("method", &method, "two-level or exhaustive");
-  flags.AddString("range", &range, "query frames A:B (source frames, B exclusive)");
+  flags.AddString("range", &range,
+                  "query frames A:B (source frames, B exclusive)");
   flags.AddInt("max-leaves", &max_leaves, "tree leaves per query segment");
   flags.AddDouble("w-d", &w_d, "eq. 9 weight of the level-1 score");
   flags.AddDouble("w-i", &w_i, "eq. 9 weight of the level-2 score");
@@ -138,11 +141,13 @@ int RunQuery(const std::vector<std::string>& args) {
     while (start <= joint_weights.size()) {
       const size_t comma = joint_weights.find(',', start);
       const std::string item = joint_weights.substr(
-          start, comma == std::string::npos ? std::string::npos : comma - start);
+          start,
+          comma == std::string::npos ? std::string::npos : comma - start);
       char* end = nullptr;
       const float w = std::strtof(item.c_str(), &end);
       if (item.empty() || end != item.c_str() + item.size()) {
-        return flags.UsageError("--joint-weights: not a number: '" + item + "'");
+        return flags.UsageError("--joint-weights: not a number: '" + item +
+                                "'");
       }
       so.joint_weights.push_back(w);
       if (comma == std::string::npos) break;
@@ -193,17 +198,19 @@ int RunQuery(const std::vector<std::string>& args) {
   const std::vector<Hit> hits = (*db)->Search(query, so, &stats);
   const double seconds = NowSeconds() - t0;
   if (hits.empty()) {
-    std::fprintf(stderr, "no match (the query has %d intervals, %zu segments)\n",
+    std::fprintf(stderr,
+                 "no match (the query has %d intervals, %zu segments)\n",
                  query.num_intervals(), query.segments.size());
   }
   for (size_t r = 0; r < hits.size(); ++r) {
     const Hit& h = hits[r];
     const MotionInfo& info = (*db)->info(h.motion);
     if (json) {
-      std::printf("{\"rank\":%zu,\"motion\":%s,\"start\":%d,\"end\":%d,"
-                  "\"distance\":%.6g,\"label\":%s}\n",
-                  r + 1, JsonString(info.name).c_str(), h.start_frame,
-                  h.end_frame, h.distance, JsonString(info.label).c_str());
+      std::printf(
+          "{\"rank\":%zu,\"motion\":%s,\"start\":%d,\"end\":%d,"
+          "\"distance\":%.6g,\"label\":%s}\n",
+          r + 1, JsonString(info.name).c_str(), h.start_frame, h.end_frame,
+          h.distance, JsonString(info.label).c_str());
     } else {
       std::printf("%3zu  %10.5f  %-28s %6d-%-6d %s\n", r + 1, h.distance,
                   info.label.c_str(), h.start_frame, h.end_frame,

@@ -69,17 +69,19 @@ double AveragePrecision(const std::vector<bool>& relevant, int total_relevant,
 }  // namespace
 
 int RunEval(const std::vector<std::string>& args) {
-  Flags flags("kinematch eval --protocol hdm05-xsubject|bandai2-content [options]",
-              "Measures P@1, P@5, mAP, recall@10 and work (distance cells) of "
-              "two-level retrieval\nand of the exhaustive DTW baseline on real, "
-              "labelled data (see the source for the\nexact protocols). "
-              "bandai2-content needs the unpacked data "
-              "(../shared/data/unpack_all.sh).");
+  Flags flags(
+      "kinematch eval --protocol hdm05-xsubject|bandai2-content [options]",
+      "Measures P@1, P@5, mAP, recall@10 and work (distance cells) of "
+      "two-level retrieval\nand of the exhaustive DTW baseline on real, "
+      "labelled data (see the source for the\nexact protocols). "
+      "bandai2-content needs the unpacked data "
+      "(../shared/data/unpack_all.sh).");
   std::string protocol = "hdm05-xsubject", root = DefaultDataRoot();
   SearchOptions defaults;
   int top = 50, max_leaves = defaults.max_leaves, limit = 0,
       max_candidates = defaults.max_candidates;
-  int threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  int threads =
+      static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   bool exclude_style = false, json = false;
   double w_d = defaults.w_d, w_i = defaults.w_i, warp = defaults.warp_penalty,
          iwarp = defaults.interval_warp_penalty,
@@ -89,13 +91,20 @@ int RunEval(const std::vector<std::string>& args) {
       margin = defaults.corridor_margin,
       corridor_intervals = defaults.corridor_intervals;
   double refine_w_d = defaults.refine_w_d;
-  flags.AddDouble("refine-w-d", &refine_w_d, "level-1 weight in the re-ranked head");
-  flags.AddInt("corridor-intervals", &corridor_intervals, "neighbouring intervals in the corridor");
-  flags.AddInt("corridor-margin", &margin, "frames around the matched intervals");
-  flags.AddInt("refine-top", &refine_top, "re-rank this many by the frame corridor");
-  flags.AddInt("level2", &level2, "level 2: 0 arcs (paper), 1 resampled frames, 2 frame corridor for all");
+  flags.AddDouble("refine-w-d", &refine_w_d,
+                  "level-1 weight in the re-ranked head");
+  flags.AddInt("corridor-intervals", &corridor_intervals,
+               "neighbouring intervals in the corridor");
+  flags.AddInt("corridor-margin", &margin,
+               "frames around the matched intervals");
+  flags.AddInt("refine-top", &refine_top,
+               "re-rank this many by the frame corridor");
+  flags.AddInt(
+      "level2", &level2,
+      "level 2: 0 arcs (paper), 1 resampled frames, 2 frame corridor for all");
   flags.AddDouble("value-weight", &value_weight, "level-1 value term weight");
-  flags.AddDouble("warp-penalty", &warp, "exhaustive DTW non-diagonal step cost");
+  flags.AddDouble("warp-penalty", &warp,
+                  "exhaustive DTW non-diagonal step cost");
   flags.AddDouble("interval-warp-penalty", &iwarp,
                   "two-level level-1 non-diagonal step cost");
   flags.AddString("protocol", &protocol, "hdm05-xsubject or bandai2-content");
@@ -161,7 +170,8 @@ int RunEval(const std::vector<std::string>& args) {
   StatusOr<std::unique_ptr<Database>> whole = BuildDatabase(
       inputs, options, 120, threads,
       [](int d, int n) {
-        if (d == n || d % 100 == 0) std::fprintf(stderr, "\ranalysed %d/%d", d, n);
+        if (d == n || d % 100 == 0)
+          std::fprintf(stderr, "\ranalysed %d/%d", d, n);
         if (d == n) std::fprintf(stderr, "\n");
       },
       &report);
@@ -260,7 +270,8 @@ int RunEval(const std::vector<std::string>& args) {
       std::vector<int> exh_top10;
       for (int m = 0; m < 2; ++m) {
         SearchOptions so = base;
-        so.method = m == 0 ? SearchMethod::kExhaustive : SearchMethod::kTwoLevel;
+        so.method =
+            m == 0 ? SearchMethod::kExhaustive : SearchMethod::kTwoLevel;
         so.exclude_name = items[qi].input.name;
         SearchStats st;
         const double t0 = NowSeconds();
@@ -268,17 +279,20 @@ int RunEval(const std::vector<std::string>& args) {
         const double ms = (NowSeconds() - t0) * 1e3;
         MethodTotals& t = m == 0 ? exh : two;
         std::vector<bool> rel;
-        for (const Hit& h : hits) rel.push_back(db.info(h.motion).label == label);
+        for (const Hit& h : hits)
+          rel.push_back(db.info(h.motion).label == label);
         t.p1 += !rel.empty() && rel[0];
         int r5 = 0;
-        for (int k = 0; k < 5 && k < static_cast<int>(rel.size()); ++k) r5 += rel[k];
+        for (int k = 0; k < 5 && k < static_cast<int>(rel.size()); ++k)
+          r5 += rel[k];
         t.p5 += r5 / 5.0;
         t.ap += AveragePrecision(rel, relevant, top);
         t.cells += static_cast<double>(st.cells);
         t.ms.push_back(ms);
         ++t.queries;
         std::vector<int> top10;
-        for (size_t k = 0; k < hits.size() && k < 10; ++k) top10.push_back(hits[k].motion);
+        for (size_t k = 0; k < hits.size() && k < 10; ++k)
+          top10.push_back(hits[k].motion);
         if (m == 0) {
           exh_top10 = top10;
         } else if (!exh_top10.empty()) {
@@ -296,30 +310,33 @@ int RunEval(const std::vector<std::string>& args) {
     std::sort(t.ms.begin(), t.ms.end());
     const double med = t.ms.empty() ? 0 : t.ms[t.ms.size() / 2];
     if (json) {
-      std::printf("{\"protocol\":%s,\"method\":%s,\"feature_set\":%s,"
-                  "\"queries\":%d,\"p1\":%.4f,\"p5\":%.4f,\"map\":%.4f,"
-                  "\"recall10\":%s,\"cells_per_query\":%.0f,\"median_ms\":%.3f}\n",
-                  JsonString(protocol).c_str(), JsonString(name).c_str(),
-                  JsonString(FeatureSetName(options.normalize.feature_set)).c_str(),
-                  t.queries, t.p1 / n, t.p5 / n, t.ap / n,
-                  with_recall ? std::to_string(t.recall10 / n).c_str() : "null",
-                  t.cells / n, med);
+      std::printf(
+          "{\"protocol\":%s,\"method\":%s,\"feature_set\":%s,"
+          "\"queries\":%d,\"p1\":%.4f,\"p5\":%.4f,\"map\":%.4f,"
+          "\"recall10\":%s,\"cells_per_query\":%.0f,\"median_ms\":%.3f}\n",
+          JsonString(protocol).c_str(), JsonString(name).c_str(),
+          JsonString(FeatureSetName(options.normalize.feature_set)).c_str(),
+          t.queries, t.p1 / n, t.p5 / n, t.ap / n,
+          with_recall ? std::to_string(t.recall10 / n).c_str() : "null",
+          t.cells / n, med);
     } else {
-      std::printf("%-11s queries %4d  P@1 %.3f  P@5 %.3f  mAP %.3f  "
-                  "recall@10 %s  cells/query %12.0f  median %.2f ms\n",
-                  name, t.queries, t.p1 / n, t.p5 / n, t.ap / n,
-                  with_recall ? std::to_string(t.recall10 / n).substr(0, 5).c_str()
-                              : "  -  ",
-                  t.cells / n, med);
+      std::printf(
+          "%-11s queries %4d  P@1 %.3f  P@5 %.3f  mAP %.3f  "
+          "recall@10 %s  cells/query %12.0f  median %.2f ms\n",
+          name, t.queries, t.p1 / n, t.p5 / n, t.ap / n,
+          with_recall ? std::to_string(t.recall10 / n).substr(0, 5).c_str()
+                      : "  -  ",
+          t.cells / n, med);
     }
   };
   if (!json) {
-    std::printf("protocol %s%s, %zu files (%zu bad), feature set %s, tau %g, "
-                "%g Hz, max leaves %d\n",
-                protocol.c_str(), exclude_style ? " (same style excluded)" : "",
-                items.size(), report.bad.size(),
-                FeatureSetName(options.normalize.feature_set), options.ki.tau,
-                options.normalize.fps, max_leaves);
+    std::printf(
+        "protocol %s%s, %zu files (%zu bad), feature set %s, tau %g, "
+        "%g Hz, max leaves %d\n",
+        protocol.c_str(), exclude_style ? " (same style excluded)" : "",
+        items.size(), report.bad.size(),
+        FeatureSetName(options.normalize.feature_set), options.ki.tau,
+        options.normalize.fps, max_leaves);
   }
   print("exhaustive", exh, false);
   print("two-level", two, true);

@@ -28,13 +28,14 @@ double MedianSeconds(int repeat, Fn&& fn) {
 }  // namespace
 
 int RunMatch(const std::vector<std::string>& args) {
-  Flags flags("kinematch match A B [--method two-level|ddtw] [--json] [options]",
-              "Aligns two whole motions and prints their distance and the "
-              "seconds the matching\ntook (median of --repeat runs; feature "
-              "extraction is timed separately). Features\nrun at A's own frame "
-              "rate unless --fps is given, intervals are closed by tau only\n"
-              "unless --interval-max-seconds is given. With --json: "
-              "{\"distance\":D,\"seconds\":S,...}.");
+  Flags flags(
+      "kinematch match A B [--method two-level|ddtw] [--json] [options]",
+      "Aligns two whole motions and prints their distance and the "
+      "seconds the matching\ntook (median of --repeat runs; feature "
+      "extraction is timed separately). Features\nrun at A's own frame "
+      "rate unless --fps is given, intervals are closed by tau only\n"
+      "unless --interval-max-seconds is given. With --json: "
+      "{\"distance\":D,\"seconds\":S,...}.");
   std::string method = "two-level";
   bool json = false;
   int repeat = 5;
@@ -121,10 +122,11 @@ int RunMatch(const std::vector<std::string>& args) {
     std::printf("%s distance %.6g in %.6f s (median of %d; %lld cells)\n",
                 method.c_str(), distance, seconds, std::max(1, repeat),
                 static_cast<long long>(cells));
-    std::printf("A: %d frames, %d intervals; B: %d frames, %d intervals; "
-                "features at %g Hz took %.3f s\n",
-                ma.seq.num_frames, ma.num_intervals(), mb.seq.num_frames,
-                mb.num_intervals(), options.normalize.fps, analyze_seconds);
+    std::printf(
+        "A: %d frames, %d intervals; B: %d frames, %d intervals; "
+        "features at %g Hz took %.3f s\n",
+        ma.seq.num_frames, ma.num_intervals(), mb.seq.num_frames,
+        mb.num_intervals(), options.normalize.fps, analyze_seconds);
   }
   return kExitOk;
 }

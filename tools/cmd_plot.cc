@@ -16,13 +16,14 @@
 //                   (feature-set joints only) and says so.
 //   curves IN.jsonl scaling curves from bench JSON lines: one polyline per
 //                   series value, linear or log axes, ticks, legend.
+#include <Eigen/Core>
 #include <algorithm>
-#include <deque>
 #include <array>
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <deque>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -30,8 +31,6 @@
 #include <sstream>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "adapters/index_file.h"
 #include "core/database.h"
@@ -54,9 +53,11 @@ using svg::Num;
 const char kInk[] = "#222222";
 const char kMuted[] = "#666666";
 const char kGrid[] = "#e3e3e3";
-const char kTitleAttrs[] = " font-size=\"17\" font-weight=\"bold\" fill=\"#222222\"";
+const char kTitleAttrs[] =
+    " font-size=\"17\" font-weight=\"bold\" fill=\"#222222\"";
 const char kSubAttrs[] = " font-size=\"12\" fill=\"#555555\"";
-const char kPanelAttrs[] = " font-size=\"12\" font-weight=\"bold\" fill=\"#333333\"";
+const char kPanelAttrs[] =
+    " font-size=\"12\" font-weight=\"bold\" fill=\"#333333\"";
 
 bool WriteFile(const std::string& path, const std::string& text) {
   std::ofstream f(path, std::ios::binary | std::ios::trunc);
@@ -105,9 +106,9 @@ float GroundY(const BodyMotion& body) {
 Pose PoseFromBody(const BodyMotion& body, int frame, float ground_y) {
   frame = std::clamp(frame, 0, body.num_frames - 1);
   const Eigen::Vector3f pelvis = body.joint(frame, kPelvis);
-  Eigen::Vector3f left = (body.joint(frame, kLHip) - body.joint(frame, kRHip)) +
-                         (body.joint(frame, kLShoulder) -
-                          body.joint(frame, kRShoulder));
+  Eigen::Vector3f left =
+      (body.joint(frame, kLHip) - body.joint(frame, kRHip)) +
+      (body.joint(frame, kLShoulder) - body.joint(frame, kRShoulder));
   left.y() = 0;
   if (left.norm() < 1e-6f) left = Eigen::Vector3f::UnitX();
   left.normalize();
@@ -116,8 +117,8 @@ Pose PoseFromBody(const BodyMotion& body, int frame, float ground_y) {
   Pose pose;
   for (int b = 0; b < kBodyJointCount; ++b) {
     const Eigen::Vector3f d = body.joint(frame, b) - pelvis;
-    pose.p[b] = Eigen::Vector3f(d.dot(left), body.joint(frame, b).y() - ground_y,
-                                d.dot(forward));
+    pose.p[b] = Eigen::Vector3f(
+        d.dot(left), body.joint(frame, b).y() - ground_y, d.dot(forward));
     pose.valid[b] = true;
   }
   return pose;
@@ -130,16 +131,16 @@ Pose PoseFromFeatures(const FeatureSequence& seq, FeatureSet set,
                       float root_weight, int frame) {
   frame = std::clamp(frame, 0, seq.num_frames - 1);
   const float* f = seq.feature(frame);
-  const float height =
-      root_weight > 0 ? f[seq.dims - kRootChannels] / root_weight + 0.06f
-                      : 0.55f;
+  const float height = root_weight > 0
+                           ? f[seq.dims - kRootChannels] / root_weight + 0.06f
+                           : 0.55f;
   Pose pose;
   pose.p[kPelvis] = Eigen::Vector3f(0, height, 0);
   pose.valid[kPelvis] = true;
   const std::vector<int>& joints = FeatureJoints(set);
   for (size_t i = 0; i < joints.size(); ++i) {
-    pose.p[joints[i]] = Eigen::Vector3f(f[3 * i], f[3 * i + 1] + height,
-                                        f[3 * i + 2]);
+    pose.p[joints[i]] =
+        Eigen::Vector3f(f[3 * i], f[3 * i + 1] + height, f[3 * i + 2]);
     pose.valid[joints[i]] = true;
   }
   return pose;
@@ -171,7 +172,7 @@ const char* SideColor(int b) {
 // `size` is the body size in pose units (line widths and head).
 void DrawPose(Document* doc, const Pose& pose, double cx, double base_y,
               double scale, double size, View view) {
-  const double a = view == View::kSide ? 0.0
+  const double a = view == View::kSide    ? 0.0
                    : view == View::kFront ? M_PI / 2
                                           : 0.62;  // ~35 degrees
   const double sa = std::sin(a), ca = std::cos(a);
@@ -199,11 +200,12 @@ void DrawPose(Document* doc, const Pose& pose, double cx, double base_y,
             [](const Bone& x, const Bone& y) { return x.depth < y.depth; });
   const double width = std::max(1.2, 0.022 * size * scale);
   // Ground shadow.
-  doc->Raw("<ellipse cx=\"" + Num(cx + scale * (pose.p[kPelvis].x() * sa +
-                                                 pose.p[kPelvis].z() * ca)) +
-           "\" cy=\"" + Num(base_y) + "\" rx=\"" + Num(0.22 * size * scale) +
-           "\" ry=\"" + Num(0.035 * size * scale) +
-           "\" fill=\"#000000\" fill-opacity=\"0.08\"/>\n");
+  doc->Raw(
+      "<ellipse cx=\"" +
+      Num(cx + scale * (pose.p[kPelvis].x() * sa + pose.p[kPelvis].z() * ca)) +
+      "\" cy=\"" + Num(base_y) + "\" rx=\"" + Num(0.22 * size * scale) +
+      "\" ry=\"" + Num(0.035 * size * scale) +
+      "\" fill=\"#000000\" fill-opacity=\"0.08\"/>\n");
   for (const Bone& bone : bones) {
     const bool far = bone.depth < -0.02 * size;
     doc->Line(sx(pose.p[bone.a]), sy(pose.p[bone.a]), sx(pose.p[bone.b]),
@@ -230,8 +232,8 @@ std::vector<int> SpreadFrames(int n, int count) {
   if (count <= 0 || n <= 0) return out;
   if (count == 1) return {n / 2};
   for (int i = 0; i < count; ++i) {
-    out.push_back(static_cast<int>(std::lround(
-        static_cast<double>(i) * (n - 1) / (count - 1))));
+    out.push_back(static_cast<int>(
+        std::lround(static_cast<double>(i) * (n - 1) / (count - 1))));
   }
   return out;
 }
@@ -263,7 +265,8 @@ int RunPlotIntervals(const std::vector<std::string>& args) {
       "kinematch plot intervals FILE --out OUT.svg [--feature-set F] [--tau T] "
       "[--fps F] [options]",
       "Draws the paper's Fig. 3 for one motion (.bvh/.amc): key poses on top,\n"
-      "the feature matrix (each feature joint minus its parent, heading frame,\n"
+      "the feature matrix (each feature joint minus its parent, heading "
+      "frame,\n"
       "divided by the bone length: one grey row per axis), the arc plane\n"
       "normal of each joint per kinetic interval, the kinetic-interval\n"
       "segmentation (alternating green blocks) and the Gaussian segments,\n"
@@ -275,7 +278,8 @@ int RunPlotIntervals(const std::vector<std::string>& args) {
   AnalysisFlags analysis;
   flags.AddString("out", &out, "output SVG file (required)");
   flags.AddInt("poses", &poses, "stick figures drawn on top (0 = none)");
-  flags.AddString("view", &view_name, "stick-figure view: side, front, oblique");
+  flags.AddString("view", &view_name,
+                  "stick-figure view: side, front, oblique");
   flags.AddDouble("amc-fps", &amc_fps, "frame rate of AMC files");
   analysis.Register(&flags);
   if (int rc = flags.Parse(args); rc >= 0) return rc;
@@ -329,20 +333,21 @@ int RunPlotIntervals(const std::vector<std::string>& args) {
   auto X = [&](double frame) { return L + plot_w * frame / n; };
 
   const double seconds = n / seq.fps;
-  doc.Text(L, 28,
-           "Kinetic-interval decomposition of " + Basename(path), kTitleAttrs);
+  doc.Text(L, 28, "Kinetic-interval decomposition of " + Basename(path),
+           kTitleAttrs);
   char sub[512];
-  std::snprintf(sub, sizeof(sub),
-                "%d frames at %g Hz (%.2f s) · feature set %s · tau %g body "
-                "sizes · %s · %d kinetic intervals · %zu Gaussian segments",
-                n, seq.fps, seconds, FeatureSetName(options.normalize.feature_set),
-                options.ki.tau,
-                EffectiveKiOptions(options).max_frames > 0
-                    ? ("intervals capped at " +
-                       std::to_string(EffectiveKiOptions(options).max_frames) +
-                       " frames").c_str()
-                    : "no interval cap",
-                am.num_intervals(), am.segments.size());
+  std::snprintf(
+      sub, sizeof(sub),
+      "%d frames at %g Hz (%.2f s) · feature set %s · tau %g body "
+      "sizes · %s · %d kinetic intervals · %zu Gaussian segments",
+      n, seq.fps, seconds, FeatureSetName(options.normalize.feature_set),
+      options.ki.tau,
+      EffectiveKiOptions(options).max_frames > 0
+          ? ("intervals capped at " +
+             std::to_string(EffectiveKiOptions(options).max_frames) + " frames")
+                .c_str()
+          : "no interval cap",
+      am.num_intervals(), am.segments.size());
   doc.Text(L, 47, sub, kSubAttrs);
 
   // Poses (Fig. 3a), each at its own time.
@@ -353,9 +358,9 @@ int RunPlotIntervals(const std::vector<std::string>& args) {
     const double base = pose_top + pose_h;
     doc.Line(L, base, L + plot_w, base, Attr("stroke", "#cccccc"));
     for (int f : SpreadFrames(n, poses)) {
-      const int src = std::clamp(
-          static_cast<int>(std::lround(f * body.fps / seq.fps)), 0,
-          body.num_frames - 1);
+      const int src =
+          std::clamp(static_cast<int>(std::lround(f * body.fps / seq.fps)), 0,
+                     body.num_frames - 1);
       const double x = X(f + 0.5);
       const double cx = std::clamp(x, L + 30, L + plot_w - 30);
       doc.Open("g", " class=\"pose\"" + Attr("data-frame", f));
@@ -364,9 +369,11 @@ int RunPlotIntervals(const std::vector<std::string>& args) {
       doc.Close("g");
       char label[64];
       std::snprintf(label, sizeof(label), "frame %d · %.2f s", f, f / seq.fps);
-      doc.Text(cx, base + 15, label,
-               " text-anchor=\"middle\" font-size=\"11\"" + Attr("fill", kMuted));
-      doc.Line(x, base + 20, x, mat_top, " stroke=\"#999999\" stroke-dasharray=\"2,3\"");
+      doc.Text(
+          cx, base + 15, label,
+          " text-anchor=\"middle\" font-size=\"11\"" + Attr("fill", kMuted));
+      doc.Line(x, base + 20, x, mat_top,
+               " stroke=\"#999999\" stroke-dasharray=\"2,3\"");
     }
   }
 
@@ -384,12 +391,13 @@ int RunPlotIntervals(const std::vector<std::string>& args) {
   for (double& r : radius) r = std::max(r / n, 1e-6);
   // Columns: at most one per pixel and about 9000 cells in all (the file
   // stays small for long motions and the 'all' set).
-  const int bins = std::min({n, static_cast<int>(plot_w),
-                             std::max(120, 9000 / rows)});
+  const int bins =
+      std::min({n, static_cast<int>(plot_w), std::max(120, 9000 / rows)});
   const int levels = 16;
   auto gray = [&](double v) {  // v in [-1, 1]
-    const double q = std::round((std::clamp(v, -1.0, 1.0) + 1) / 2 * (levels - 1)) /
-                     (levels - 1);
+    const double q =
+        std::round((std::clamp(v, -1.0, 1.0) + 1) / 2 * (levels - 1)) /
+        (levels - 1);
     const double g = 0.10 + 0.85 * q;
     return svg::Rgb(g, g, g);
   };
@@ -427,8 +435,10 @@ int RunPlotIntervals(const std::vector<std::string>& args) {
   doc.Close("g");
   for (int t = 0; t < tracks; ++t) {
     const double ry = mat_top + 3 * t * rh;
-    if (t > 0) doc.Line(L, ry, L + plot_w, ry, " stroke=\"#ffffff\" stroke-width=\"1\"");
-    doc.Text(L - (rh >= 9 ? 22 : 8), ry + 1.5 * rh + 4, BodyJointName(joints[t]),
+    if (t > 0)
+      doc.Line(L, ry, L + plot_w, ry, " stroke=\"#ffffff\" stroke-width=\"1\"");
+    doc.Text(L - (rh >= 9 ? 22 : 8), ry + 1.5 * rh + 4,
+             BodyJointName(joints[t]),
              " text-anchor=\"end\" font-size=\"11\"" + Attr("fill", kInk));
     if (rh >= 9) {
       for (int k = 0; k < 3; ++k) {
@@ -441,16 +451,19 @@ int RunPlotIntervals(const std::vector<std::string>& args) {
   // Colour bar.
   {
     const double cx = L + plot_w + 26, ch = std::min(mat_h, 160.0);
-    doc.Raw("<defs><linearGradient id=\"graybar\" x1=\"0\" y1=\"1\" x2=\"0\" "
-            "y2=\"0\"><stop offset=\"0\" stop-color=\"" + gray(-1) +
-            "\"/><stop offset=\"1\" stop-color=\"" + gray(1) +
-            "\"/></linearGradient></defs>\n");
+    doc.Raw(
+        "<defs><linearGradient id=\"graybar\" x1=\"0\" y1=\"1\" x2=\"0\" "
+        "y2=\"0\"><stop offset=\"0\" stop-color=\"" +
+        gray(-1) + "\"/><stop offset=\"1\" stop-color=\"" + gray(1) +
+        "\"/></linearGradient></defs>\n");
     doc.Rect(cx, mat_top, 12, ch, " fill=\"url(#graybar)\" stroke=\"#444444\"");
     doc.Text(cx + 16, mat_top + 9, "+1", " font-size=\"10\"");
     doc.Text(cx + 16, mat_top + ch / 2 + 3, "0", " font-size=\"10\"");
     doc.Text(cx + 16, mat_top + ch, "−1", " font-size=\"10\"");
-    doc.Text(cx - 4, mat_top + ch + 14, "coordinate", " font-size=\"10\"" + Attr("fill", kMuted));
-    doc.Text(cx - 4, mat_top + ch + 26, "÷ bone", " font-size=\"10\"" + Attr("fill", kMuted));
+    doc.Text(cx - 4, mat_top + ch + 14, "coordinate",
+             " font-size=\"10\"" + Attr("fill", kMuted));
+    doc.Text(cx - 4, mat_top + ch + 26, "÷ bone",
+             " font-size=\"10\"" + Attr("fill", kMuted));
   }
 
   // Arc plane normals per interval.
@@ -470,12 +483,13 @@ int RunPlotIntervals(const std::vector<std::string>& args) {
       int run = 0;
       for (int i = 1; i <= am.num_intervals(); ++i) {
         const std::string c = color(am.intervals[run].arcs[t].normal);
-        if (i < am.num_intervals() && color(am.intervals[i].arcs[t].normal) == c) {
+        if (i < am.num_intervals() &&
+            color(am.intervals[i].arcs[t].normal) == c) {
           continue;
         }
         const double xa = X(am.intervals[run].start);
-        planes.Add(xa, plane_top + t * ph, X(am.intervals[i - 1].end) - xa + 0.25,
-                   ph, c);
+        planes.Add(xa, plane_top + t * ph,
+                   X(am.intervals[i - 1].end) - xa + 0.25, ph, c);
         run = i;
       }
     }
@@ -484,11 +498,13 @@ int RunPlotIntervals(const std::vector<std::string>& args) {
     doc.Close("g");
     for (int t = 0; t < tracks; ++t) {
       if (ph >= 8) {
-        doc.Text(L - 8, plane_top + (t + 0.5) * ph + 4, BodyJointName(joints[t]),
+        doc.Text(L - 8, plane_top + (t + 0.5) * ph + 4,
+                 BodyJointName(joints[t]),
                  " text-anchor=\"end\" font-size=\"10\"" + Attr("fill", kInk));
       }
     }
-    doc.Rect(L, plane_top, plot_w, plane_h, " fill=\"none\" stroke=\"#444444\"");
+    doc.Rect(L, plane_top, plot_w, plane_h,
+             " fill=\"none\" stroke=\"#444444\"");
   }
 
   // Interval boundaries across the matrix and the plane rows (when they
@@ -498,10 +514,13 @@ int RunPlotIntervals(const std::vector<std::string>& args) {
     for (size_t i = 1; i < am.intervals.size(); ++i) {
       const double x = X(am.intervals[i].start);
       d += "M" + Num(x) + " " + Num(mat_top) + "v" + Num(mat_h);
-      if (have_arcs) d += "M" + Num(x) + " " + Num(plane_top) + "v" + Num(plane_h);
+      if (have_arcs)
+        d += "M" + Num(x) + " " + Num(plane_top) + "v" + Num(plane_h);
     }
-    doc.Raw("<path class=\"boundaries\" stroke=\"#2ca02c\" stroke-opacity=\"0.55\" "
-            "stroke-width=\"0.8\" fill=\"none\" d=\"" + d + "\"/>\n");
+    doc.Raw(
+        "<path class=\"boundaries\" stroke=\"#2ca02c\" stroke-opacity=\"0.55\" "
+        "stroke-width=\"0.8\" fill=\"none\" d=\"" +
+        d + "\"/>\n");
   }
 
   // Kinetic intervals: alternating green blocks.
@@ -518,7 +537,8 @@ int RunPlotIntervals(const std::vector<std::string>& args) {
              std::string(" class=\"ki\" fill=\"") +
                  (i % 2 ? "#98df8a" : "#2ca02c") + "\"" +
                  (X(ki.end) - X(ki.start) >= 4
-                      ? " stroke=\"#ffffff\" stroke-width=\"0.6\"" : ""),
+                      ? " stroke=\"#ffffff\" stroke-width=\"0.6\""
+                      : ""),
              title);
   }
   doc.Text(L - 8, ki_top + 15, "intervals",
@@ -537,7 +557,8 @@ int RunPlotIntervals(const std::vector<std::string>& args) {
              std::string(" class=\"gs\" fill=\"") +
                  (i % 2 ? "#aec7e8" : "#4e79a7") + "\"" +
                  (X(s.end) - X(s.start) >= 4
-                      ? " stroke=\"#ffffff\" stroke-width=\"0.6\"" : ""),
+                      ? " stroke=\"#ffffff\" stroke-width=\"0.6\""
+                      : ""),
              title);
   }
   doc.Text(L - 8, gs_top + 15, "segments",
@@ -549,9 +570,10 @@ int RunPlotIntervals(const std::vector<std::string>& args) {
   TimeAxis(&doc, L, L + plot_w, axis_y, seconds, axis_label);
 
   if (int rc = WriteSvgOrFail(out, doc); rc != kExitOk) return rc;
-  std::fprintf(stderr, "wrote %s: %d frames, %d kinetic intervals, %zu Gaussian "
-               "segments\n", out.c_str(), n, am.num_intervals(),
-               am.segments.size());
+  std::fprintf(stderr,
+               "wrote %s: %d frames, %d kinetic intervals, %zu Gaussian "
+               "segments\n",
+               out.c_str(), n, am.num_intervals(), am.segments.size());
   return kExitOk;
 }
 
@@ -607,13 +629,15 @@ int RunPlotMatch(const std::vector<std::string>& args) {
   bool features_only = false;
   const SearchOptions defaults;
   int max_leaves = defaults.max_leaves;
-  flags.AddString("index", &index, "index file from `kinematch build` (required)");
+  flags.AddString("index", &index,
+                  "index file from `kinematch build` (required)");
   flags.AddString("out", &out, "output SVG file (required)");
   flags.AddInt("top", &top, "matches drawn (1..20)");
   flags.AddString("method", &method, "two-level or exhaustive");
   flags.AddInt("max-leaves", &max_leaves, "tree leaves per query segment");
   flags.AddInt("poses", &poses, "key poses per row (0 = none)");
-  flags.AddString("view", &view_name, "stick-figure view: side, front, oblique");
+  flags.AddString("view", &view_name,
+                  "stick-figure view: side, front, oblique");
   flags.AddString("root", &root, "folder the index's motion names are under");
   flags.AddBool("features-only", &features_only,
                 "draw database motions from the index features, never reload");
@@ -648,7 +672,8 @@ int RunPlotMatch(const std::vector<std::string>& args) {
   SearchStats stats;
   const std::vector<Hit> hits = (*db)->Search(query, so, &stats);
   if (hits.empty()) {
-    std::fprintf(stderr, "error: no match for %s (%d intervals, %zu segments)\n",
+    std::fprintf(stderr,
+                 "error: no match for %s (%d intervals, %zu segments)\n",
                  qpath.c_str(), query.num_intervals(), query.segments.size());
     return kExitBadInput;
   }
@@ -669,7 +694,8 @@ int RunPlotMatch(const std::vector<std::string>& args) {
     r.s1 = r.body.num_frames;
     char buf[128];
     std::snprintf(buf, sizeof(buf), "%d frames at %g Hz (%.2f s)",
-                  r.body.num_frames, r.body.fps, r.body.num_frames / r.body.fps);
+                  r.body.num_frames, r.body.fps,
+                  r.body.num_frames / r.body.fps);
     r.lines = {r.label, buf, Ellipsize(Basename(qpath), 44)};
     rows.push_back(std::move(r));
   }
@@ -728,12 +754,13 @@ int RunPlotMatch(const std::vector<std::string>& args) {
                          Curve{kRWrist, "r wrist", "#d62728"},
                          Curve{kLAnkle, "l ankle", "#17becf"},
                          Curve{kRAnkle, "r ankle", "#ff7f0e"}}) {
-    if (std::find(fj.begin(), fj.end(), c.joint) != fj.end()) curves.push_back(c);
+    if (std::find(fj.begin(), fj.end(), c.joint) != fj.end())
+      curves.push_back(c);
   }
   const float rw = dbo.normalize.root_weight;
   auto height = [&](const FeatureSequence& s, int f, int joint) {
-    const int i = static_cast<int>(
-        std::find(fj.begin(), fj.end(), joint) - fj.begin());
+    const int i =
+        static_cast<int>(std::find(fj.begin(), fj.end(), joint) - fj.begin());
     const float* v = s.feature(f);
     return v[3 * i + 1] + (rw > 0 ? v[s.dims - kRootChannels] / rw : 0.0f);
   };
@@ -761,8 +788,9 @@ int RunPlotMatch(const std::vector<std::string>& args) {
   const double row_h = 150, top_y = 92;
   const double H = top_y + row_h * rows.size() + 14;
   Document doc(W, H);
-  doc.Text(20, 28, "Query " + Basename(qpath) + " and its top " +
-                       std::to_string(hits.size()) + " matches",
+  doc.Text(20, 28,
+           "Query " + Basename(qpath) + " and its top " +
+               std::to_string(hits.size()) + " matches",
            kTitleAttrs);
   char sub[512];
   std::snprintf(sub, sizeof(sub),
@@ -777,14 +805,18 @@ int RunPlotMatch(const std::vector<std::string>& args) {
   // Legend of the trajectory panel.
   {
     double lx = traj_x0;
-    doc.Text(traj_x0, 66, "Height above the lower ankle (body sizes) over the window",
+    doc.Text(traj_x0, 66,
+             "Height above the lower ankle (body sizes) over the window",
              " font-size=\"11\" font-weight=\"bold\"" + Attr("fill", kInk));
     for (const Curve& c : curves) {
-      doc.Line(lx, 80, lx + 18, 80, Attr("stroke", c.color) + " stroke-width=\"2\"");
+      doc.Line(lx, 80, lx + 18, 80,
+               Attr("stroke", c.color) + " stroke-width=\"2\"");
       doc.Text(lx + 22, 84, c.name, " font-size=\"11\"");
       lx += 28 + 5.6 * std::strlen(c.name);
     }
-    doc.Line(lx, 80, lx + 18, 80, " stroke=\"#555555\" stroke-width=\"1.5\" stroke-dasharray=\"4,3\" stroke-opacity=\"0.6\"");
+    doc.Line(lx, 80, lx + 18, 80,
+             " stroke=\"#555555\" stroke-width=\"1.5\" "
+             "stroke-dasharray=\"4,3\" stroke-opacity=\"0.6\"");
     doc.Text(lx + 22, 84, "query", " font-size=\"11\"");
     (void)lx;
     doc.Text(pose_x0, 84, "Key poses (left side blue, right side red)",
@@ -794,7 +826,8 @@ int RunPlotMatch(const std::vector<std::string>& args) {
   const std::vector<double> fractions =
       poses == 1 ? std::vector<double>{0.5} : [&] {
         std::vector<double> v;
-        for (int i = 0; i < poses; ++i) v.push_back(static_cast<double>(i) / (poses - 1));
+        for (int i = 0; i < poses; ++i)
+          v.push_back(static_cast<double>(i) / (poses - 1));
         return v;
       }();
   const MatchRow& qrow = rows[0];
@@ -833,11 +866,13 @@ int RunPlotMatch(const std::vector<std::string>& args) {
         Pose pose;
         double size, scale;
         if (r.full_body) {
-          const int src = r.s0 + static_cast<int>(std::lround(u * (r.s1 - r.s0 - 1)));
+          const int src =
+              r.s0 + static_cast<int>(std::lround(u * (r.s1 - r.s0 - 1)));
           pose = PoseFromBody(r.body, src, r.ground);
           size = std::max(r.seq->body_size, 1e-3f);
         } else {
-          const int f = r.f0 + static_cast<int>(std::lround(u * (r.f1 - r.f0 - 1)));
+          const int f =
+              r.f0 + static_cast<int>(std::lround(u * (r.f1 - r.f0 - 1)));
           pose = PoseFromFeatures(*r.seq, dbo.normalize.feature_set, rw, f);
           size = 1.0;
         }
@@ -845,10 +880,12 @@ int RunPlotMatch(const std::vector<std::string>& args) {
         DrawPose(&doc, pose, cx, base, scale, size, view);
       }
       doc.Line(pose_x0, base, pose_x0 + pose_w, base, " stroke=\"#cccccc\"");
-      doc.Text(pose_x0 + cell * 0.5, base + 12, "start",
-               " text-anchor=\"middle\" font-size=\"9\"" + Attr("fill", kMuted));
-      doc.Text(pose_x0 + pose_w - cell * 0.5, base + 12, "end",
-               " text-anchor=\"middle\" font-size=\"9\"" + Attr("fill", kMuted));
+      doc.Text(
+          pose_x0 + cell * 0.5, base + 12, "start",
+          " text-anchor=\"middle\" font-size=\"9\"" + Attr("fill", kMuted));
+      doc.Text(
+          pose_x0 + pose_w - cell * 0.5, base + 12, "end",
+          " text-anchor=\"middle\" font-size=\"9\"" + Attr("fill", kMuted));
     }
     // Trajectories.
     const double py0 = ry + 14, ph = row_h - 40;
@@ -865,14 +902,19 @@ int RunPlotMatch(const std::vector<std::string>& args) {
                " stroke=\"#cccccc\" stroke-dasharray=\"2,3\"");
     }
     for (double u : {0.0, 0.5, 1.0}) {
-      doc.Text(PX(u), py0 + ph + 13, u == 0 ? "start" : u == 1 ? "end" : "50%",
-               " text-anchor=\"middle\" font-size=\"9\"" + Attr("fill", kMuted));
+      doc.Text(
+          PX(u), py0 + ph + 13,
+          u == 0   ? "start"
+          : u == 1 ? "end"
+                   : "50%",
+          " text-anchor=\"middle\" font-size=\"9\"" + Attr("fill", kMuted));
     }
     auto curve_points = [&](const MatchRow& m, int joint) {
       svg::Points pts;
       const int len = m.f1 - m.f0;
       for (int f = m.f0; f < m.f1; ++f) {
-        const double u = len > 1 ? static_cast<double>(f - m.f0) / (len - 1) : 0.5;
+        const double u =
+            len > 1 ? static_cast<double>(f - m.f0) / (len - 1) : 0.5;
         pts.emplace_back(PX(u), PY(height(*m.seq, f, joint)));
       }
       return pts;
@@ -892,8 +934,10 @@ int RunPlotMatch(const std::vector<std::string>& args) {
   }
 
   if (int rc = WriteSvgOrFail(out, doc); rc != kExitOk) return rc;
-  std::fprintf(stderr, "wrote %s: query and %zu matches (%d drawn as full "
-               "bodies)\n", out.c_str(), hits.size(), reloaded);
+  std::fprintf(stderr,
+               "wrote %s: query and %zu matches (%d drawn as full "
+               "bodies)\n",
+               out.c_str(), hits.size(), reloaded);
   return kExitOk;
 }
 
@@ -925,10 +969,12 @@ class JsonLineParser {
       Ws();
       if (i_ < s_.size() && s_[i_] == '"') {
         std::string v;
-        if (!String(&v)) return Fail("unterminated string for \"" + key + "\"", error);
+        if (!String(&v))
+          return Fail("unterminated string for \"" + key + "\"", error);
         rec->strings[key] = v;
       } else if (i_ < s_.size() && (s_[i_] == '{' || s_[i_] == '[')) {
-        if (!SkipNested()) return Fail("unbalanced value for \"" + key + "\"", error);
+        if (!SkipNested())
+          return Fail("unbalanced value for \"" + key + "\"", error);
       } else if (Word("true") || Word("false") || Word("null")) {
       } else {
         const char* begin = s_.c_str() + i_;
@@ -947,7 +993,8 @@ class JsonLineParser {
 
  private:
   void Ws() {
-    while (i_ < s_.size() && std::isspace(static_cast<unsigned char>(s_[i_]))) ++i_;
+    while (i_ < s_.size() && std::isspace(static_cast<unsigned char>(s_[i_])))
+      ++i_;
   }
   bool Eat(char c) {
     if (i_ < s_.size() && s_[i_] == c) {
@@ -973,14 +1020,25 @@ class JsonLineParser {
         if (i_ >= s_.size()) return false;
         const char e = s_[i_++];
         switch (e) {
-          case 'n': c = '\n'; break;
-          case 't': c = '\t'; break;
-          case 'r': c = '\r'; break;
-          case 'b': c = '\b'; break;
-          case 'f': c = '\f'; break;
+          case 'n':
+            c = '\n';
+            break;
+          case 't':
+            c = '\t';
+            break;
+          case 'r':
+            c = '\r';
+            break;
+          case 'b':
+            c = '\b';
+            break;
+          case 'f':
+            c = '\f';
+            break;
           case 'u': {
             if (i_ + 4 > s_.size()) return false;
-            const unsigned long cp = std::strtoul(s_.substr(i_, 4).c_str(), nullptr, 16);
+            const unsigned long cp =
+                std::strtoul(s_.substr(i_, 4).c_str(), nullptr, 16);
             i_ += 4;
             // UTF-8 for the basic plane (surrogates kept as '?').
             if (cp < 0x80) {
@@ -997,7 +1055,8 @@ class JsonLineParser {
             }
             break;
           }
-          default: c = e;
+          default:
+            c = e;
         }
       }
       out->push_back(c);
@@ -1085,7 +1144,8 @@ int RunPlotCurves(const std::vector<std::string>& args) {
       "{\"workload\":\"query\",\"method\":\"two-level\",\"db_frames\":100000,"
       "\"median_ms\":1.2}):\none polyline per distinct --series value (several "
       "fields joined by commas\nmake a combined series), points sorted by x. "
-      "Other keys, booleans, null and\nnested values are ignored; lines without "
+      "Other keys, booleans, null and\nnested values are ignored; lines "
+      "without "
       "numeric x and y are skipped. A\nmalformed line is an error naming it.");
   std::string out, xf = "db_frames", yf = "median_ms", sf = "method", title;
   std::string xlabel, ylabel;
@@ -1136,8 +1196,8 @@ int RunPlotCurves(const std::vector<std::string>& args) {
     rec.line = lineno;
     std::string error;
     if (!JsonLineParser(line).Parse(&rec, &error)) {
-      std::fprintf(stderr, "error: %s:%d: malformed JSON line: %s\n", in.c_str(),
-                   lineno, error.c_str());
+      std::fprintf(stderr, "error: %s:%d: malformed JSON line: %s\n",
+                   in.c_str(), lineno, error.c_str());
       return kExitBadInput;
     }
     ++records;
@@ -1165,7 +1225,8 @@ int RunPlotCurves(const std::vector<std::string>& args) {
       name += found ? v : "(no " + series_fields[i] + ")";
     }
     if (series_fields.empty()) name = yf;
-    auto [it, inserted] = series_index.emplace(name, static_cast<int>(series.size()));
+    auto [it, inserted] =
+        series_index.emplace(name, static_cast<int>(series.size()));
     if (inserted) series.push_back({name, {}});
     series[it->second].pts.emplace_back(xi->second, yi->second);
   }
@@ -1177,8 +1238,10 @@ int RunPlotCurves(const std::vector<std::string>& args) {
     return kExitBadInput;
   }
   if (skipped > 0) {
-    std::fprintf(stderr, "note: skipped %d line(s) without numeric \"%s\" and "
-                 "\"%s\"\n", skipped, xf.c_str(), yf.c_str());
+    std::fprintf(stderr,
+                 "note: skipped %d line(s) without numeric \"%s\" and "
+                 "\"%s\"\n",
+                 skipped, xf.c_str(), yf.c_str());
   }
   if (nonpositive > 0) {
     std::fprintf(stderr, "note: skipped %d point(s) <= 0 on a log axis\n",
@@ -1186,8 +1249,9 @@ int RunPlotCurves(const std::vector<std::string>& args) {
   }
   double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
   for (Series& s : series) {
-    std::stable_sort(s.pts.begin(), s.pts.end(),
-                     [](const auto& a, const auto& b) { return a.first < b.first; });
+    std::stable_sort(
+        s.pts.begin(), s.pts.end(),
+        [](const auto& a, const auto& b) { return a.first < b.first; });
     for (const auto& [x, y] : s.pts) {
       x0 = std::min(x0, x);
       x1 = std::max(x1, x);
@@ -1198,7 +1262,7 @@ int RunPlotCurves(const std::vector<std::string>& args) {
   // Axis ranges (in transformed units for log axes).
   struct Axis {
     bool log;
-    double lo, hi;  // transformed
+    double lo, hi;              // transformed
     std::vector<double> ticks;  // data units
     double T(double v) const { return log ? std::log10(v) : v; }
   };
@@ -1240,30 +1304,37 @@ int RunPlotCurves(const std::vector<std::string>& args) {
   for (const Series& s : series) longest = std::max(longest, s.name.size());
   const double legend_w = std::clamp(40.0 + 6.6 * (longest + 6), 150.0, 360.0);
   const double W = 760 + legend_w, H = 540;
-  const double L = 84, T = 64, plot_w = W - L - legend_w - 24, plot_h = H - T - 70;
-  auto PX = [&](double v) { return L + plot_w * (ax.T(v) - ax.lo) / (ax.hi - ax.lo); };
+  const double L = 84, T = 64, plot_w = W - L - legend_w - 24,
+               plot_h = H - T - 70;
+  auto PX = [&](double v) {
+    return L + plot_w * (ax.T(v) - ax.lo) / (ax.hi - ax.lo);
+  };
   auto PY = [&](double v) {
     return T + plot_h * (1 - (ay.T(v) - ay.lo) / (ay.hi - ay.lo));
   };
   Document doc(W, H);
   if (title.empty()) title = PrettyField(yf) + " vs " + PrettyField(xf);
   doc.Text(L, 30, title, kTitleAttrs);
-  std::string sub = Basename(in) + " · " + std::to_string(series.size()) +
-                    " series by " + sf;
+  std::string sub =
+      Basename(in) + " · " + std::to_string(series.size()) + " series by " + sf;
   for (const auto& [k, v] : filters) sub += " · " + k + " = " + v;
   if (logx || logy) {
-    sub += std::string(" · log ") + (logx && logy ? "x and y" : logx ? "x" : "y");
+    sub += std::string(" · log ") + (logx && logy ? "x and y"
+                                     : logx       ? "x"
+                                                  : "y");
   }
   doc.Text(L, 49, sub, kSubAttrs);
   doc.Rect(L, T, plot_w, plot_h, " fill=\"#fbfbfb\" stroke=\"none\"");
   // Grid and ticks (minor grid lines on log axes).
   if (ax.log) {
-    for (double t : svg::LogMinorTicks(std::pow(10, ax.lo), std::pow(10, ax.hi))) {
+    for (double t :
+         svg::LogMinorTicks(std::pow(10, ax.lo), std::pow(10, ax.hi))) {
       doc.Line(PX(t), T, PX(t), T + plot_h, " stroke=\"#f0f0f0\"");
     }
   }
   if (ay.log) {
-    for (double t : svg::LogMinorTicks(std::pow(10, ay.lo), std::pow(10, ay.hi))) {
+    for (double t :
+         svg::LogMinorTicks(std::pow(10, ay.lo), std::pow(10, ay.hi))) {
       doc.Line(L, PY(t), L + plot_w, PY(t), " stroke=\"#f0f0f0\"");
     }
   }
@@ -1303,10 +1374,11 @@ int RunPlotCurves(const std::vector<std::string>& args) {
                          " fill=\"none\"" + Attr("stroke", color) +
                          " stroke-width=\"2.2\" stroke-linejoin=\"round\"");
     for (size_t i = 0; i < px.size(); ++i) {
-      doc.Circle(px[i].first, px[i].second, 3.6,
-                 " fill=\"#ffffff\"" + Attr("stroke", color) + " stroke-width=\"2\"",
-                 s.name + ": " + xf + " = " + Num(s.pts[i].first, 6) + ", " + yf +
-                     " = " + Num(s.pts[i].second, 6));
+      doc.Circle(
+          px[i].first, px[i].second, 3.6,
+          " fill=\"#ffffff\"" + Attr("stroke", color) + " stroke-width=\"2\"",
+          s.name + ": " + xf + " = " + Num(s.pts[i].first, 6) + ", " + yf +
+              " = " + Num(s.pts[i].second, 6));
     }
     doc.Close("g");
   }
@@ -1317,12 +1389,15 @@ int RunPlotCurves(const std::vector<std::string>& args) {
   for (size_t si = 0; si < series.size(); ++si) {
     const double ly = T + 24 + 20 * si;
     const char* color = svg::Palette(static_cast<int>(si));
-    doc.Line(lx, ly, lx + 22, ly, Attr("stroke", color) + " stroke-width=\"2.2\"");
-    doc.Circle(lx + 11, ly, 3.6,
-               " fill=\"#ffffff\"" + Attr("stroke", color) + " stroke-width=\"2\"");
-    doc.Text(lx + 30, ly + 4,
-             series[si].name + "  (" + std::to_string(series[si].pts.size()) + ")",
-             " font-size=\"12\"" + Attr("fill", kInk));
+    doc.Line(lx, ly, lx + 22, ly,
+             Attr("stroke", color) + " stroke-width=\"2.2\"");
+    doc.Circle(
+        lx + 11, ly, 3.6,
+        " fill=\"#ffffff\"" + Attr("stroke", color) + " stroke-width=\"2\"");
+    doc.Text(
+        lx + 30, ly + 4,
+        series[si].name + "  (" + std::to_string(series[si].pts.size()) + ")",
+        " font-size=\"12\"" + Attr("fill", kInk));
   }
   if (int rc = WriteSvgOrFail(out, doc); rc != kExitOk) return rc;
   std::fprintf(stderr, "wrote %s: %zu series from %d lines\n", out.c_str(),

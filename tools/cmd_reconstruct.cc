@@ -18,11 +18,14 @@ namespace kinematch::tools {
 int RunReconstruct(const std::vector<std::string>& args) {
   Flags flags(
       "kinematch reconstruct IN --out OUT.bvh [--tau T] [--json] [options]",
-      "Compresses IN (.bvh or .amc) into kinetic-interval arcs (shared interval\n"
+      "Compresses IN (.bvh or .amc) into kinetic-interval arcs (shared "
+      "interval\n"
       "boundaries at RMS plane distance tau, angle knots), reconstructs it,\n"
       "writes OUT as a positions-only BVH and prints the mean and max joint\n"
-      "position error (cm), the compression ratio (raw floats / stored floats)\n"
-      "and keyframe interpolation with the same number of floats. With --json:\n"
+      "position error (cm), the compression ratio (raw floats / stored "
+      "floats)\n"
+      "and keyframe interpolation with the same number of floats. With "
+      "--json:\n"
       "{\"mean_cm\":M,\"max_cm\":X,\"ratio\":R,...}.");
   std::string out_path;
   double tau_cm = 1.0;
@@ -34,20 +37,25 @@ int RunReconstruct(const std::vector<std::string>& args) {
   bool per_joint = false;
   bool radius_per_bone = false;
   flags.AddString("out", &out_path, "output BVH (positions only); optional");
-  flags.AddDouble("tau", &tau_cm, "interval threshold, cm (RMS point-plane distance)");
-  flags.AddDouble("knot-tol", &knot_cm, "knot tolerance along the arc, cm (0 = tau)");
+  flags.AddDouble("tau", &tau_cm,
+                  "interval threshold, cm (RMS point-plane distance)");
+  flags.AddDouble("knot-tol", &knot_cm,
+                  "knot tolerance along the arc, cm (0 = tau)");
   flags.AddDouble("fps", &fps, "frame rate of AMC files");
   flags.AddBool("json", &json, "print one JSON object");
-  flags.AddBool("no-lm", &no_lm, "skip the Levenberg-Marquardt plane refinement");
+  flags.AddBool("no-lm", &no_lm,
+                "skip the Levenberg-Marquardt plane refinement");
   flags.AddBool("open-loop", &open_loop,
                 "fit arcs against the true parent (errors accumulate)");
   flags.AddBool("per-joint-boundaries", &per_joint,
                 "segment each joint on its own track (default: the paper's\n"
                 "shared boundaries)");
-  flags.AddBool("radius-per-bone", &radius_per_bone,
-                "store the sphere radius once per rigid bone (default: per arc)");
+  flags.AddBool(
+      "radius-per-bone", &radius_per_bone,
+      "store the sphere radius once per rigid bone (default: per arc)");
   if (int rc = flags.Parse(args); rc >= 0) return rc;
-  if (flags.positional().size() != 1) return flags.UsageError("expected one input file IN");
+  if (flags.positional().size() != 1)
+    return flags.UsageError("expected one input file IN");
   if (!(tau_cm > 0)) return flags.UsageError("--tau must be > 0");
   if (!(knot_cm >= 0)) return flags.UsageError("--knot-tol must be >= 0");
   if (!(fps > 0)) return flags.UsageError("--fps must be > 0");
@@ -60,7 +68,8 @@ int RunReconstruct(const std::vector<std::string>& args) {
     return kExitBadInput;
   }
   if (motion->num_frames <= 0 || motion->num_joints() <= 0) {
-    std::fprintf(stderr, "error: %s: no frames\n", flags.positional()[0].c_str());
+    std::fprintf(stderr, "error: %s: no frames\n",
+                 flags.positional()[0].c_str());
     return kExitBadInput;
   }
 
@@ -93,26 +102,31 @@ int RunReconstruct(const std::vector<std::string>& args) {
   const double us_per_frame = compress_seconds * 1e6 / motion->num_frames;
   if (json) {
     std::printf(
-        "{\"mean_cm\":%.6g,\"max_cm\":%.6g,\"ratio\":%.6g,\"stored_floats\":%zu,"
+        "{\"mean_cm\":%.6g,\"max_cm\":%.6g,\"ratio\":%.6g,\"stored_floats\":%"
+        "zu,"
         "\"raw_floats\":%zu,\"keyframe_mean_cm\":%.6g,\"keyframe_max_cm\":%.6g,"
         "\"keyframe_ratio\":%.6g,\"keyframes\":%d,\"intervals\":%d,\"arcs\":%d,"
         "\"knots\":%d,\"lm_refinements\":%d,\"lm_not_converged\":%d,"
-        "\"compress_us_per_frame\":%.6g,\"frames\":%d,\"joints\":%d,\"tau_cm\":%.6g}\n",
-        e.mean_cm, e.max_cm, e.ratio, stored, compressed.RawFloats(), keyframe.error.mean_cm,
-        keyframe.error.max_cm, keyframe.error.ratio, keyframe.keyframes,
-        stats.segmentation.intervals, stats.arcs, stats.knots, stats.lm_refinements,
-        stats.lm_not_converged, us_per_frame, motion->num_frames, motion->num_joints(), tau_cm);
+        "\"compress_us_per_frame\":%.6g,\"frames\":%d,\"joints\":%d,\"tau_cm\":"
+        "%.6g}\n",
+        e.mean_cm, e.max_cm, e.ratio, stored, compressed.RawFloats(),
+        keyframe.error.mean_cm, keyframe.error.max_cm, keyframe.error.ratio,
+        keyframe.keyframes, stats.segmentation.intervals, stats.arcs,
+        stats.knots, stats.lm_refinements, stats.lm_not_converged, us_per_frame,
+        motion->num_frames, motion->num_joints(), tau_cm);
   } else {
     std::printf("%s: %d frames, %d joints, %.0f Hz, tau %.3g cm\n",
-                flags.positional()[0].c_str(), motion->num_frames, motion->num_joints(),
-                motion->fps, tau_cm);
+                flags.positional()[0].c_str(), motion->num_frames,
+                motion->num_joints(), motion->fps, tau_cm);
     std::printf("kinetic intervals: %d intervals, %d arcs, %d knots\n",
                 stats.segmentation.intervals, stats.arcs, stats.knots);
-    std::printf("  mean %.3f cm, max %.3f cm, ratio %.2f (%zu of %zu floats)\n", e.mean_cm,
-                e.max_cm, e.ratio, stored, compressed.RawFloats());
-    std::printf("keyframes (same budget): %d keys, mean %.3f cm, max %.3f cm, ratio %.2f\n",
-                keyframe.keyframes, keyframe.error.mean_cm, keyframe.error.max_cm,
-                keyframe.error.ratio);
+    std::printf("  mean %.3f cm, max %.3f cm, ratio %.2f (%zu of %zu floats)\n",
+                e.mean_cm, e.max_cm, e.ratio, stored, compressed.RawFloats());
+    std::printf(
+        "keyframes (same budget): %d keys, mean %.3f cm, max %.3f cm, ratio "
+        "%.2f\n",
+        keyframe.keyframes, keyframe.error.mean_cm, keyframe.error.max_cm,
+        keyframe.error.ratio);
     std::printf("LM: %d refined, %d not converged; compression %.2f us/frame\n",
                 stats.lm_refinements, stats.lm_not_converged, us_per_frame);
     if (!out_path.empty()) std::printf("wrote %s\n", out_path.c_str());

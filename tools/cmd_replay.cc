@@ -73,7 +73,8 @@ int RunReplay(const std::vector<std::string>& args) {
   ReplayStats stats;
   Status st = Replay(motions, r, &pub, &g_stop, &stats);
   pub.Close();
-  std::fprintf(stderr, "replayed %llu frames (%llu dropped) of %zu file(s) as '%s'\n",
+  std::fprintf(stderr,
+               "replayed %llu frames (%llu dropped) of %zu file(s) as '%s'\n",
                static_cast<unsigned long long>(stats.frames_sent),
                static_cast<unsigned long long>(stats.frames_dropped),
                motions.size(), session.c_str());

@@ -41,7 +41,8 @@ int RunServe(const std::vector<std::string>& args) {
   int max_leaves = 8, max_candidates = 16, refine_top = 3;
   flags.AddString("index", &index, "index file from `kinematch build`");
   flags.AddString("frames", &frames, "endpoint for frames, e.g. tcp://*:5555");
-  flags.AddString("matches", &matches, "endpoint for matches, e.g. tcp://*:5556");
+  flags.AddString("matches", &matches,
+                  "endpoint for matches, e.g. tcp://*:5556");
   flags.AddBool("frames-connect", &frames_connect,
                 "connect the frame SUB instead of binding (XPUB proxy)");
   flags.AddBool("matches-connect", &matches_connect,

@@ -63,18 +63,20 @@ int RunWatch(const std::vector<std::string>& args) {
     }
     last = NowSeconds();
     if (json) {
-      std::printf("{\"session\":%s,\"seq\":%llu,\"capture_time_us\":%llu,"
-                  "\"window_first_seq\":%llu,\"reason\":\"%s\",\"matches\":[",
-                  JsonString(set.session).c_str(),
-                  static_cast<unsigned long long>(set.seq),
-                  static_cast<unsigned long long>(set.capture_time_us),
-                  static_cast<unsigned long long>(set.window_first_seq),
-                  wire::EnumNameMatchReason(set.reason));
+      std::printf(
+          "{\"session\":%s,\"seq\":%llu,\"capture_time_us\":%llu,"
+          "\"window_first_seq\":%llu,\"reason\":\"%s\",\"matches\":[",
+          JsonString(set.session).c_str(),
+          static_cast<unsigned long long>(set.seq),
+          static_cast<unsigned long long>(set.capture_time_us),
+          static_cast<unsigned long long>(set.window_first_seq),
+          wire::EnumNameMatchReason(set.reason));
       for (size_t i = 0; i < set.matches.size(); ++i) {
         const MatchData& m = set.matches[i];
-        std::printf("%s{\"motion\":%s,\"start\":%u,\"end\":%u,\"distance\":%.6g}",
-                    i ? "," : "", JsonString(m.motion).c_str(), m.start_frame,
-                    m.end_frame, m.distance);
+        std::printf(
+            "%s{\"motion\":%s,\"start\":%u,\"end\":%u,\"distance\":%.6g}",
+            i ? "," : "", JsonString(m.motion).c_str(), m.start_frame,
+            m.end_frame, m.distance);
       }
       std::printf("]}\n");
     } else {

@@ -153,7 +153,8 @@ bool IsHdm05(const std::vector<std::string>& f) {
   return f.size() >= 5 && f[0] == "HDM";  // HDM_<actor>_<class>_<take>_120
 }
 bool IsBandai(const std::vector<std::string>& f) {
-  return f.size() >= 4 && f[0].rfind("dataset-", 0) == 0;  // dataset-N_<content>_<style>_<id>
+  return f.size() >= 4 &&
+         f[0].rfind("dataset-", 0) == 0;  // dataset-N_<content>_<style>_<id>
 }
 }  // namespace
 

@@ -9,9 +9,9 @@
 #define KINEMATCH_TOOLS_COMMON_H_
 
 #include <cmath>
+#include <cstdint>
 #include <functional>
 #include <memory>
-#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -48,8 +48,8 @@ std::string GuessLabel(const std::string& path);
 std::string GuessPerformer(const std::string& path);
 
 struct LoadedBody {
-  Motion motion;     // as read
-  BodyMotion body;   // mapped onto the canonical body
+  Motion motion;    // as read
+  BodyMotion body;  // mapped onto the canonical body
 };
 
 // Reads a BVH or AMC file and maps it onto the canonical body.
@@ -73,8 +73,8 @@ struct BuildReport {
 // after each file with (done, total).
 StatusOr<std::unique_ptr<Database>> BuildDatabase(
     const std::vector<InputFile>& inputs, const DatabaseOptions& options,
-    double amc_fps, int threads,
-    const std::function<void(int, int)>& progress, BuildReport* report);
+    double amc_fps, int threads, const std::function<void(int, int)>& progress,
+    BuildReport* report);
 
 // Flags that shape the analysis, shared by build and match.
 // Flags that shape the analysis (build, match, eval). Defaults are those of
@@ -116,8 +116,8 @@ struct AnalysisFlags {
   std::string ToOptions(DatabaseOptions* o) const {
     *o = defaults;
     if (!ParseFeatureSet(feature_set, &o->normalize.feature_set)) {
-      return "--feature-set must be F15, F30, F39 or all, got '" +
-             feature_set + "'";
+      return "--feature-set must be F15, F30, F39 or all, got '" + feature_set +
+             "'";
     }
     o->normalize.fps = fps;
     o->ki.tau = tau;
@@ -133,7 +133,6 @@ struct AnalysisFlags {
     return "";
   }
 };
-
 
 // JSON string literal with escapes.
 std::string JsonString(const std::string& s);

@@ -32,7 +32,8 @@ const Command kCommands[] = {
     {"watch", "print the matches a service publishes",
      kinematch::tools::RunWatch},
     {"bench", "benchmark workloads (stream, ...)", kinematch::tools::RunBench},
-    {"plot", "SVG figures: intervals, match, curves", kinematch::tools::RunPlot},
+    {"plot", "SVG figures: intervals, match, curves",
+     kinematch::tools::RunPlot},
 };
 
 void PrintUsage(std::FILE* out) {

@@ -11,11 +11,21 @@ std::string Escape(const std::string& text) {
   out.reserve(text.size());
   for (char c : text) {
     switch (c) {
-      case '&': out += "&amp;"; break;
-      case '<': out += "&lt;"; break;
-      case '>': out += "&gt;"; break;
-      case '"': out += "&quot;"; break;
-      case '\'': out += "&apos;"; break;
+      case '&':
+        out += "&amp;";
+        break;
+      case '<':
+        out += "&lt;";
+        break;
+      case '>':
+        out += "&gt;";
+        break;
+      case '"':
+        out += "&quot;";
+        break;
+      case '\'':
+        out += "&apos;";
+        break;
       default:
         // Control characters are not allowed in XML 1.0.
         if (static_cast<unsigned char>(c) >= 0x20 || c == '\t' || c == '\n') {
@@ -122,11 +132,11 @@ std::string Document::Finish() const {
   const std::string w = Num(width_), h = Num(height_);
   std::string out =
       "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
-      "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" + w +
-      "\" height=\"" + h + "\" viewBox=\"0 0 " + w + " " + h +
+      "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" +
+      w + "\" height=\"" + h + "\" viewBox=\"0 0 " + w + " " + h +
       "\" font-family=\"Helvetica, Arial, sans-serif\" font-size=\"12\">\n"
-      "<rect x=\"0\" y=\"0\" width=\"" + w + "\" height=\"" + h +
-      "\" fill=\"#ffffff\"/>\n";
+      "<rect x=\"0\" y=\"0\" width=\"" +
+      w + "\" height=\"" + h + "\" fill=\"#ffffff\"/>\n";
   out += body_;
   out += "</svg>\n";
   return out;
@@ -136,8 +146,8 @@ void CellBatch::Add(double x, double y, double w, double h,
                     const std::string& fill) {
   if (w <= 0 || h <= 0) return;
   std::string& d = paths_[fill];
-  d += "M" + Num(x, 1) + " " + Num(y, 1) + "h" + Num(w, 1) + "v" + Num(h, 1) + "h-" +
-       Num(w, 1) + "z";
+  d += "M" + Num(x, 1) + " " + Num(y, 1) + "h" + Num(w, 1) + "v" + Num(h, 1) +
+       "h-" + Num(w, 1) + "z";
 }
 
 void CellBatch::Emit(Document* doc, const std::string& attrs) const {
@@ -173,8 +183,8 @@ std::vector<double> LogTicks(double lo, double hi) {
   const int d1 = static_cast<int>(std::ceil(std::log10(hi) - 1e-9));
   const bool fine = std::log10(hi) - std::log10(lo) <= 2.6;
   for (int d = d0; d <= d1; ++d) {
-    for (double m : fine ? std::vector<double>{1, 2, 5}
-                         : std::vector<double>{1}) {
+    for (double m :
+         fine ? std::vector<double>{1, 2, 5} : std::vector<double>{1}) {
       const double t = m * std::pow(10.0, d);
       if (t >= lo * (1 - 1e-9) && t <= hi * (1 + 1e-9)) ticks.push_back(t);
     }

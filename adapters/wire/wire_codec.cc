@@ -84,8 +84,8 @@ bool SameSkeleton(const wire::Skeleton& in, const Skeleton& known) {
 }
 
 std::string_view WireEncoder::Finished() {
-  return std::string_view(reinterpret_cast<const char*>(fbb_.GetBufferPointer()),
-                          fbb_.GetSize());
+  return std::string_view(
+      reinterpret_cast<const char*>(fbb_.GetBufferPointer()), fbb_.GetSize());
 }
 
 std::string_view WireEncoder::EncodeFrame(const FrameData& frame) {
@@ -123,8 +123,8 @@ std::string_view WireEncoder::EncodeMatchSet(const MatchSetData& set) {
   matches_.clear();
   for (const MatchData& m : set.matches) {
     auto name = fbb_.CreateString(m.motion);
-    matches_.push_back(wire::CreateMatch(fbb_, name, m.start_frame,
-                                         m.end_frame, m.distance));
+    matches_.push_back(
+        wire::CreateMatch(fbb_, name, m.start_frame, m.end_frame, m.distance));
   }
   auto matches = fbb_.CreateVector(matches_);
   auto session = fbb_.CreateString(set.session);
@@ -175,7 +175,8 @@ Status DecodeFrame(const void* data, size_t size, FrameView* out) {
   const wire::Frame* f = env->payload_as_Frame();
   if (f == nullptr) return Bad(size, "payload is not a Frame");
   if (f->positions() == nullptr) return Bad(size, "Frame has no positions");
-  out->session = f->session() ? f->session()->string_view() : std::string_view();
+  out->session =
+      f->session() ? f->session()->string_view() : std::string_view();
   out->seq = f->seq();
   out->capture_time_us = f->capture_time_us();
   out->fps = f->fps();

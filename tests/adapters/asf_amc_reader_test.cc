@@ -290,7 +290,6 @@ TEST(AsfAmcReaderMalformed, MissingAsfIsNotFound) {
   EXPECT_NE(motion.status().message().find("absent.asf"), std::string::npos);
 }
 
-
 // ---- read_frames: the first frames only, the rest not parsed ----
 
 TEST(AsfAmcReader, ReadFramesKeepsTheFirstFramesAndIgnoresTheRest) {
@@ -308,7 +307,8 @@ TEST(AsfAmcReader, ReadFramesKeepsTheFirstFramesAndIgnoresTheRest) {
   ASSERT_EQ(one->num_frames, 1);
   const size_t stride = static_cast<size_t>(full->num_joints()) * 3;
   EXPECT_EQ(std::vector<float>(one->positions.begin(), one->positions.end()),
-            std::vector<float>(full->positions.begin(), full->positions.begin() + stride));
+            std::vector<float>(full->positions.begin(),
+                               full->positions.begin() + stride));
 }
 
 TEST(AsfAmcReaderRealFiles, ReadFramesEqualsTheFirstFramesOfAFullRead) {
@@ -325,7 +325,8 @@ TEST(AsfAmcReaderRealFiles, ReadFramesEqualsTheFirstFramesOfAFullRead) {
     ASSERT_EQ(part->num_frames, want);
     const size_t n = static_cast<size_t>(want) * full->num_joints() * 3;
     EXPECT_TRUE(std::equal(part->positions.begin(), part->positions.end(),
-                           full->positions.begin(), full->positions.begin() + n));
+                           full->positions.begin(),
+                           full->positions.begin() + n));
     EXPECT_EQ(part->skeleton.names, full->skeleton.names);
   }
 }

@@ -379,7 +379,6 @@ TEST(BvhReaderMalformed, BadFrameHeaderIsAnError) {
               "cannot fit in a file of");
 }
 
-
 // ---- read_frames: the first frames only, the rest not parsed ----
 
 TEST(BvhReader, ReadFramesKeepsTheFirstFramesAndIgnoresTheRest) {
@@ -389,8 +388,8 @@ TEST(BvhReader, ReadFramesKeepsTheFirstFramesAndIgnoresTheRest) {
   ASSERT_TRUE(full.ok()) << full.status().ToString();
   ASSERT_EQ(full->num_frames, 2);
   // The second frame line is damaged: only a full read sees it.
-  const std::string damaged =
-      Replace(kTwoBone, "0 0 0 0 0 0 0 0 0 0 0 0\n", "0 0 zero 0 0 0 0 0 0 0 0 0\n");
+  const std::string damaged = Replace(kTwoBone, "0 0 0 0 0 0 0 0 0 0 0 0\n",
+                                      "0 0 zero 0 0 0 0 0 0 0 0 0\n");
   EXPECT_FALSE(ParseBvh(damaged, "d.bvh", all).ok());
   BvhOptions first = all;
   first.read_frames = 1;
@@ -399,13 +398,15 @@ TEST(BvhReader, ReadFramesKeepsTheFirstFramesAndIgnoresTheRest) {
   ASSERT_EQ(one->num_frames, 1);
   const size_t stride = static_cast<size_t>(full->num_joints()) * 3;
   EXPECT_EQ(one->positions,
-            std::vector<float>(full->positions.begin(), full->positions.begin() + stride));
+            std::vector<float>(full->positions.begin(),
+                               full->positions.begin() + stride));
   first.read_frames = -1;
   EXPECT_FALSE(ParseBvh(kTwoBone, "two_bone.bvh", first).ok());
 }
 
 TEST(BvhReaderRealFiles, ReadFramesEqualsTheFirstFramesOfAFullRead) {
-  const std::string path = DataPath("cmu-iclone/All_BVH/subjects/002/002_01.bvh");
+  const std::string path =
+      DataPath("cmu-iclone/All_BVH/subjects/002/002_01.bvh");
   StatusOr<Motion> full = ReadBvhFile(path);
   ASSERT_TRUE(full.ok()) << full.status().ToString();
   for (int64_t k : {int64_t{1}, int64_t{300}, int64_t{full->num_frames},
@@ -419,7 +420,8 @@ TEST(BvhReaderRealFiles, ReadFramesEqualsTheFirstFramesOfAFullRead) {
     ASSERT_EQ(part->num_frames, want);
     const size_t n = static_cast<size_t>(want) * full->num_joints() * 3;
     EXPECT_TRUE(std::equal(part->positions.begin(), part->positions.end(),
-                           full->positions.begin(), full->positions.begin() + n));
+                           full->positions.begin(),
+                           full->positions.begin() + n));
     EXPECT_EQ(part->fps, full->fps);
   }
 }

@@ -201,7 +201,8 @@ TEST_F(IndexFileTest, LayoutMatchesTheDocumentedFormat) {
   EXPECT_EQ(Get<uint32_t>(bytes_, 60), BitwiseCrc32c(bytes_.data(), 60));
   const uint32_t n = SectionCount(bytes_);
   ASSERT_EQ(n, 13u);
-  EXPECT_EQ(Get<uint32_t>(bytes_, 28), BitwiseCrc32c(bytes_.data() + kHeader, n * kEntry));
+  EXPECT_EQ(Get<uint32_t>(bytes_, 28),
+            BitwiseCrc32c(bytes_.data() + kHeader, n * kEntry));
   for (uint32_t k = 0; k < n; ++k) {
     SCOPED_TRACE(k);
     EXPECT_EQ(Get<uint32_t>(bytes_, EntryAt(k)), k + 1);  // ids in order
@@ -214,10 +215,14 @@ TEST_F(IndexFileTest, LayoutMatchesTheDocumentedFormat) {
   }
   const Database& db = *db_;
   const size_t d = db.options().normalize.dims();
-  EXPECT_EQ(SectionSize(bytes_, IndexSection::kMotions), 64u * db.num_motions());
-  EXPECT_EQ(SectionSize(bytes_, IndexSection::kFeatures), 4u * d * db.total_frames());
-  EXPECT_EQ(SectionSize(bytes_, IndexSection::kIntervals), 8u * db.total_intervals());
-  EXPECT_EQ(SectionSize(bytes_, IndexSection::kSegments), 8u * db.total_segments());
+  EXPECT_EQ(SectionSize(bytes_, IndexSection::kMotions),
+            64u * db.num_motions());
+  EXPECT_EQ(SectionSize(bytes_, IndexSection::kFeatures),
+            4u * d * db.total_frames());
+  EXPECT_EQ(SectionSize(bytes_, IndexSection::kIntervals),
+            8u * db.total_intervals());
+  EXPECT_EQ(SectionSize(bytes_, IndexSection::kSegments),
+            8u * db.total_segments());
   // The second motion's record, field by field.
   const size_t r = Record(1);
   EXPECT_EQ(Get<uint64_t>(bytes_, r + kRecStrings),
@@ -226,9 +231,12 @@ TEST_F(IndexFileTest, LayoutMatchesTheDocumentedFormat) {
   EXPECT_EQ(Get<int64_t>(bytes_, r + kRecFrameBegin), db.motion(0).num_frames);
   EXPECT_EQ(Get<uint32_t>(bytes_, r + kRecNameSize), db.info(1).name.size());
   EXPECT_EQ(Get<int32_t>(bytes_, r + kRecFrames), db.motion(1).num_frames);
-  EXPECT_EQ(Get<int32_t>(bytes_, r + kRecIntervalBegin), db.motion(0).num_intervals());
-  EXPECT_EQ(Get<int32_t>(bytes_, r + kRecIntervals), db.motion(1).num_intervals());
-  EXPECT_EQ(Get<int32_t>(bytes_, r + kRecSegments), db.motion(1).num_segments());
+  EXPECT_EQ(Get<int32_t>(bytes_, r + kRecIntervalBegin),
+            db.motion(0).num_intervals());
+  EXPECT_EQ(Get<int32_t>(bytes_, r + kRecIntervals),
+            db.motion(1).num_intervals());
+  EXPECT_EQ(Get<int32_t>(bytes_, r + kRecSegments),
+            db.motion(1).num_segments());
   // The first interval of the intervals column.
   const size_t iv = SectionOffset(bytes_, IndexSection::kIntervals);
   EXPECT_EQ(Get<int32_t>(bytes_, iv), db.motion(0).intervals[0].start);
@@ -282,16 +290,19 @@ TEST_F(IndexFileTest, LoadedDatabaseBorrowsTheMappedBytes) {
   const Database::Columns& c = (*loaded)->columns();
   const char* f = reinterpret_cast<const char*>(c.features.data());
   const char* iv = reinterpret_cast<const char*>(c.intervals.data());
-  EXPECT_EQ(iv - f, static_cast<ptrdiff_t>(SectionOffset(bytes_, IndexSection::kIntervals) -
-                                           SectionOffset(bytes_, IndexSection::kFeatures)));
+  EXPECT_EQ(iv - f, static_cast<ptrdiff_t>(
+                        SectionOffset(bytes_, IndexSection::kIntervals) -
+                        SectionOffset(bytes_, IndexSection::kFeatures)));
   // Adding a motion copies the columns into the database's own storage and
   // keeps every earlier motion.
   Database& db = **loaded;
-  const std::vector<float> first(db.motion(0).features.begin(), db.motion(0).features.end());
+  const std::vector<float> first(db.motion(0).features.begin(),
+                                 db.motion(0).features.end());
   const int id = db.Add(db.info(2), db.motion(2));
   EXPECT_EQ(id, db_->num_motions());
   EXPECT_EQ(ToVector(db.motion(0).features), first);
-  EXPECT_EQ(ToVector(db.motion(id).features), ToVector(db_->motion(2).features));
+  EXPECT_EQ(ToVector(db.motion(id).features),
+            ToVector(db_->motion(2).features));
   EXPECT_FALSE(db.has_index());
   EXPECT_TRUE(db.BuildIndex().ok());
 }
@@ -334,8 +345,7 @@ TEST_F(IndexFileTest, SerializingALoadedIndexGivesTheSameBytes) {
 TEST(IndexFile, DatabaseWithoutIndexIsNotSaved) {
   Database db{DatabaseOptions{}};
   std::string bytes;
-  EXPECT_EQ(SerializeIndex(db, &bytes).code(),
-            Status::Code::kInvalidArgument);
+  EXPECT_EQ(SerializeIndex(db, &bytes).code(), Status::Code::kInvalidArgument);
   const std::string path = TempDir() + "/noindex.kmi";
   EXPECT_FALSE(SaveIndex(db, path).ok());
   EXPECT_FALSE(std::filesystem::exists(path));
@@ -400,7 +410,8 @@ TEST_F(IndexFileTest, HeaderCutShortSaysTruncated) {
 }
 
 TEST_F(IndexFileTest, FileCutShortSaysTruncated) {
-  for (size_t n : {kHeader, kHeader + 1, bytes_.size() / 2, bytes_.size() - 1}) {
+  for (size_t n :
+       {kHeader, kHeader + 1, bytes_.size() / 2, bytes_.size() - 1}) {
     SCOPED_TRACE(n);
     const std::string msg = ExpectCorrupt(bytes_.substr(0, n));
     EXPECT_CONTAINS(msg, "truncated");
@@ -424,11 +435,13 @@ TEST_F(IndexFileTest, FlippedByteInAnySectionIsAChecksumMismatch) {
     const uint64_t size = Get<uint64_t>(bytes_, EntryAt(k) + 16);
     ASSERT_GT(size, 0u);
     for (uint64_t at : {off, off + size / 2, off + size - 1}) {
-      SCOPED_TRACE(::testing::Message() << "section " << k + 1 << " byte " << at);
+      SCOPED_TRACE(::testing::Message()
+                   << "section " << k + 1 << " byte " << at);
       std::string bytes = bytes_;
       bytes[at] ^= 0x10;
       const std::string msg = ExpectCorrupt(bytes);
-      EXPECT_CONTAINS(msg, "checksum mismatch in section " + std::to_string(k + 1));
+      EXPECT_CONTAINS(msg,
+                      "checksum mismatch in section " + std::to_string(k + 1));
     }
   }
 }
@@ -453,7 +466,8 @@ TEST_F(IndexFileTest, ExtraBytesAfterTheFileAreALengthMismatch) {
 }
 
 TEST_F(IndexFileTest, HugeHeaderSizeFieldIsRejectedWithoutAllocating) {
-  for (uint64_t size : {uint64_t{1} << 63, ~uint64_t{0}, uint64_t{bytes_.size() + 64}}) {
+  for (uint64_t size :
+       {uint64_t{1} << 63, ~uint64_t{0}, uint64_t{bytes_.size() + 64}}) {
     SCOPED_TRACE(size);
     std::string bytes = bytes_;
     Put<uint64_t>(&bytes, 16, size);
@@ -487,10 +501,11 @@ TEST_F(IndexFileTest, SectionOutsideTheFileOrMisalignedIsCorruption) {
     size_t at;  // 8 = offset, 16 = size
     uint64_t value;
   };
-  for (Edit edit : {Edit{8, bytes_.size() + 64}, Edit{8, ~uint64_t{0} & ~uint64_t{63}},
-                    Edit{8, Get<uint64_t>(bytes_, e + 8) + 4}, Edit{16, ~uint64_t{0}},
-                    Edit{16, bytes_.size()}, Edit{16, Get<uint64_t>(bytes_, e + 16) + 1},
-                    Edit{8, 0}}) {
+  for (Edit edit :
+       {Edit{8, bytes_.size() + 64}, Edit{8, ~uint64_t{0} & ~uint64_t{63}},
+        Edit{8, Get<uint64_t>(bytes_, e + 8) + 4}, Edit{16, ~uint64_t{0}},
+        Edit{16, bytes_.size()}, Edit{16, Get<uint64_t>(bytes_, e + 16) + 1},
+        Edit{8, 0}}) {
     SCOPED_TRACE(::testing::Message() << edit.at << " = " << edit.value);
     std::string bytes = bytes_;
     Put<uint64_t>(&bytes, e + edit.at, edit.value);
@@ -551,7 +566,8 @@ TEST_F(IndexFileTest, OneMotionFewerOrMoreIsCorruption) {
   // One frame more in the last motion: past the end of the features.
   std::string more = bytes_;
   const int last = db_->num_motions() - 1;
-  Put<int32_t>(&more, Record(last) + kRecFrames, db_->motion(last).num_frames + 1);
+  Put<int32_t>(&more, Record(last) + kRecFrames,
+               db_->motion(last).num_frames + 1);
   EXPECT_CONTAINS(ExpectCorruptResealed(more), "past the end");
 }
 
@@ -569,7 +585,8 @@ TEST_F(IndexFileTest, IntervalOutsideItsFramesOrOutOfOrderIsCorruption) {
     SCOPED_TRACE(::testing::Message() << e.at - iv << " = " << e.value);
     std::string bytes = bytes_;
     Put<int32_t>(&bytes, e.at, e.value);
-    EXPECT_CONTAINS(ExpectCorruptResealed(bytes), "outside its frames or out of order");
+    EXPECT_CONTAINS(ExpectCorruptResealed(bytes),
+                    "outside its frames or out of order");
   }
 }
 
@@ -578,7 +595,8 @@ TEST_F(IndexFileTest, SegmentOutsideItsFramesIsCorruption) {
   for (int32_t v : {-1, db_->motion(0).num_frames + 1, INT32_MAX}) {
     std::string bytes = bytes_;
     Put<int32_t>(&bytes, sg + 4, v);
-    EXPECT_CONTAINS(ExpectCorruptResealed(bytes), "segment 0 is outside its frames");
+    EXPECT_CONTAINS(ExpectCorruptResealed(bytes),
+                    "segment 0 is outside its frames");
   }
 }
 
@@ -609,7 +627,8 @@ TEST_F(IndexFileTest, UnknownFeatureSetIsCorruption) {
 
 TEST_F(IndexFileTest, InvalidOptionsAreCorruption) {
   std::string bytes = bytes_;
-  Put<double>(&bytes, SectionOffset(bytes_, IndexSection::kOptions) + 4, -30.0);  // fps
+  Put<double>(&bytes, SectionOffset(bytes_, IndexSection::kOptions) + 4,
+              -30.0);  // fps
   EXPECT_CONTAINS(ExpectCorruptResealed(bytes), "options");
 }
 
@@ -729,10 +748,12 @@ TEST(Crc32c, FastAndPortableEqualTheBitwiseOracle) {
       const char* p = buf.data() + align;
       const uint32_t want = BitwiseCrc32c(p, n);
       ASSERT_EQ(Crc32c(p, n), want) << "align " << align << " length " << n;
-      ASSERT_EQ(Crc32cPortable(p, n), want) << "align " << align << " length " << n;
+      ASSERT_EQ(Crc32cPortable(p, n), want)
+          << "align " << align << " length " << n;
     }
   }
-  for (size_t n : {size_t{4096}, size_t{12289}, size_t{65000}, buf.size() - 3}) {
+  for (size_t n :
+       {size_t{4096}, size_t{12289}, size_t{65000}, buf.size() - 3}) {
     EXPECT_EQ(Crc32c(buf.data() + 3, n), BitwiseCrc32c(buf.data() + 3, n)) << n;
   }
 }

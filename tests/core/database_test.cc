@@ -1,5 +1,4 @@
 #include "core/database.h"
-#include "tests/core/standing_body.h"
 
 #include <gtest/gtest.h>
 
@@ -9,6 +8,7 @@
 
 #include "core/ddtw.h"
 #include "core/kmeans_tree.h"
+#include "tests/core/standing_body.h"
 
 namespace kinematch {
 namespace {
@@ -51,9 +51,8 @@ class DatabaseTest : public ::testing::Test {
  protected:
   void SetUp() override {
     for (int i = 0; i < 8; ++i) {
-      const BodyMotion body =
-          SwingBody(150 + 20 * i, 30, 2.0f + 1.3f * i, 0.15f + 0.04f * i,
-                    0.5f * i);
+      const BodyMotion body = SwingBody(150 + 20 * i, 30, 2.0f + 1.3f * i,
+                                        0.15f + 0.04f * i, 0.5f * i);
       bodies_.push_back(body);
       MotionInfo info;
       info.name = "synthetic_" + std::to_string(i);
@@ -88,8 +87,8 @@ TEST_F(DatabaseTest, ExhaustiveEqualsBruteForceSubsequenceDtw) {
   for (int id = 0; id < db_.num_motions(); ++id) {
     const MotionView m = db_.motion(id);
     const SubsequenceMatch s = BestSubsequence(
-        q, SeqView{m.features.data(), m.num_frames, m.dims}, dtw,
-        &scratch, std::numeric_limits<float>::infinity(), nullptr);
+        q, SeqView{m.features.data(), m.num_frames, m.dims}, dtw, &scratch,
+        std::numeric_limits<float>::infinity(), nullptr);
     expect.emplace_back(s.distance / q.length, id);
   }
   std::sort(expect.begin(), expect.end());
@@ -105,7 +104,7 @@ TEST_F(DatabaseTest, AStretchOfADatabaseMotionFindsItFirst) {
        {SearchMethod::kExhaustive, SearchMethod::kTwoLevel}) {
     for (int id : {1, 5, 6}) {
       SCOPED_TRACE(::testing::Message() << "method " << static_cast<int>(method)
-                                      << " motion " << id);
+                                        << " motion " << id);
       BodyMotion part;
       part.fps = bodies_[id].fps;
       part.num_frames = 90;
@@ -185,8 +184,8 @@ TEST_F(DatabaseTest, EverySegmentFindsItselfInItsLeaf) {
     const MotionView m = db_.motion(id);
     for (size_t s = 0; s < m.segments.size(); ++s, ++global) {
       found.clear();
-      db_.tree()->Search(m.segment_descriptors.data() + s * m.dims, 1,
-                         &found, nullptr);
+      db_.tree()->Search(m.segment_descriptors.data() + s * m.dims, 1, &found,
+                         nullptr);
       EXPECT_NE(std::find(found.begin(), found.end(), global), found.end())
           << "motion " << id << " segment " << s;
     }
@@ -201,17 +200,19 @@ TEST_F(DatabaseTest, MotionsAreViewsOfTheAnalysisAndCanBeAddedBack) {
     const AnalyzedMotion a = AnalyzeMotion(bodies_[id], options_);
     const MotionView v = db_.motion(id);
     ASSERT_EQ(v.num_frames, a.seq.num_frames);
-    EXPECT_TRUE(std::equal(v.features.begin(), v.features.end(), a.seq.features.begin(),
-                           a.seq.features.end()));
+    EXPECT_TRUE(std::equal(v.features.begin(), v.features.end(),
+                           a.seq.features.begin(), a.seq.features.end()));
     ASSERT_EQ(v.num_intervals(), a.num_intervals());
     for (int i = 0; i < v.num_intervals(); ++i) {
       EXPECT_EQ(v.intervals[i].start, a.intervals[i].start);
       EXPECT_EQ(v.intervals[i].end, a.intervals[i].end);
     }
     EXPECT_TRUE(std::equal(v.interval_samples.begin(), v.interval_samples.end(),
-                           a.interval_samples.begin(), a.interval_samples.end()));
-    EXPECT_TRUE(std::equal(v.segment_descriptors.begin(), v.segment_descriptors.end(),
-                           a.segment_descriptors.begin(), a.segment_descriptors.end()));
+                           a.interval_samples.begin(),
+                           a.interval_samples.end()));
+    EXPECT_TRUE(
+        std::equal(v.segment_descriptors.begin(), v.segment_descriptors.end(),
+                   a.segment_descriptors.begin(), a.segment_descriptors.end()));
   }
   const int before = db_.num_motions();
   const int64_t frames = db_.total_frames();
@@ -219,8 +220,8 @@ TEST_F(DatabaseTest, MotionsAreViewsOfTheAnalysisAndCanBeAddedBack) {
     const int id = db_.Add(db_.info(k % before), db_.motion(k % before));
     const AnalyzedMotion a = AnalyzeMotion(bodies_[k % before], options_);
     const MotionView v = db_.motion(id);
-    ASSERT_TRUE(std::equal(v.features.begin(), v.features.end(), a.seq.features.begin(),
-                           a.seq.features.end()))
+    ASSERT_TRUE(std::equal(v.features.begin(), v.features.end(),
+                           a.seq.features.begin(), a.seq.features.end()))
         << "copy " << k;
     ASSERT_EQ(v.num_segments(), static_cast<int>(a.segments.size()));
   }

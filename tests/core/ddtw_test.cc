@@ -22,8 +22,8 @@ struct Seq {
   int dims = 0;
   SeqView view() const { return SeqView{data.data(), length, dims}; }
   SeqView window(int start, int end) const {
-    return SeqView{data.data() + static_cast<size_t>(start) * dims,
-                   end - start, dims};
+    return SeqView{data.data() + static_cast<size_t>(start) * dims, end - start,
+                   dims};
   }
 };
 
@@ -56,7 +56,8 @@ float NaiveDtw(SeqView a, SeqView b, int w, DtwNormalization norm) {
       if (w >= 0 && std::abs(i - j) > w) continue;
       float cost = 0;
       for (int k = 0; k < a.dims; ++k) {
-        const float d = a.data[(i - 1) * a.dims + k] - b.data[(j - 1) * b.dims + k];
+        const float d =
+            a.data[(i - 1) * a.dims + k] - b.data[(j - 1) * b.dims + k];
         cost += d * d;
       }
       float best = D[i - 1][j - 1];
@@ -118,8 +119,8 @@ DtwOptions Band(double fraction, int frames, DtwNormalization norm) {
 TEST(Dtw, MatchesFullMatrixReference) {
   std::mt19937 rng(7);
   DtwScratch scratch;
-  const int sizes[][2] = {{1, 1}, {1, 7}, {5, 5}, {13, 9}, {40, 40},
-                          {64, 50}, {17, 90}};
+  const int sizes[][2] = {{1, 1},   {1, 7},   {5, 5},  {13, 9},
+                          {40, 40}, {64, 50}, {17, 90}};
   const DtwNormalization norms[] = {DtwNormalization::kNone,
                                     DtwNormalization::kPathLength,
                                     DtwNormalization::kSumOfLengths};
@@ -149,9 +150,9 @@ TEST(Dtw, UnconstrainedEqualsReferenceWithoutBand) {
   DtwScratch scratch;
   const Seq a = RandomSeq(30, 3, &rng);
   const Seq b = RandomSeq(45, 3, &rng);
-  ExpectClose(NaiveDtw(a.view(), b.view(), -1, DtwNormalization::kNone),
-              DtwDistance(a.view(), b.view(), DtwOptions(), &scratch, kInf,
-                          nullptr));
+  ExpectClose(
+      NaiveDtw(a.view(), b.view(), -1, DtwNormalization::kNone),
+      DtwDistance(a.view(), b.view(), DtwOptions(), &scratch, kInf, nullptr));
 }
 
 TEST(Dtw, BandIsWidenedToLengthDifference) {
@@ -160,7 +161,7 @@ TEST(Dtw, BandIsWidenedToLengthDifference) {
   EXPECT_EQ(DtwBandHalfWidth(30, 30, o), 0);
   o = Band(0.2, -1, DtwNormalization::kNone);
   EXPECT_EQ(DtwBandHalfWidth(1000, 1000, o), 200);
-  EXPECT_EQ(DtwBandHalfWidth(9, 10, o), 2);  // ceil(0.2 * 10)
+  EXPECT_EQ(DtwBandHalfWidth(9, 10, o), 2);    // ceil(0.2 * 10)
   o = Band(0.2, 50, DtwNormalization::kNone);  // the narrower wins
   EXPECT_EQ(DtwBandHalfWidth(1000, 1000, o), 50);
   EXPECT_EQ(DtwBandHalfWidth(7, 5, DtwOptions()), 7);
@@ -169,8 +170,9 @@ TEST(Dtw, BandIsWidenedToLengthDifference) {
   DtwScratch scratch;
   const Seq a = RandomSeq(10, 2, &rng);
   const Seq b = RandomSeq(30, 2, &rng);
-  const float d = DtwDistance(a.view(), b.view(), Band(-1, 0, DtwNormalization::kNone),
-                              &scratch, kInf, nullptr);
+  const float d =
+      DtwDistance(a.view(), b.view(), Band(-1, 0, DtwNormalization::kNone),
+                  &scratch, kInf, nullptr);
   ASSERT_TRUE(std::isfinite(d));
   ExpectClose(NaiveDtw(a.view(), b.view(), 20, DtwNormalization::kNone), d);
 }
@@ -181,8 +183,10 @@ TEST(Dtw, IdenticalWindowsScoreZero) {
   const Seq a = RandomSeq(50, 3, &rng);
   for (double fraction : {-1.0, 0.0, 0.1}) {
     const DtwOptions o = Band(fraction, -1, DtwNormalization::kPathLength);
-    EXPECT_EQ(0.0f, DtwDistance(a.view(), a.view(), o, &scratch, kInf, nullptr));
-    EXPECT_EQ(0.0f, DdtwDistance(a.view(), a.view(), o, &scratch, kInf, nullptr));
+    EXPECT_EQ(0.0f,
+              DtwDistance(a.view(), a.view(), o, &scratch, kInf, nullptr));
+    EXPECT_EQ(0.0f,
+              DdtwDistance(a.view(), a.view(), o, &scratch, kInf, nullptr));
   }
 }
 
@@ -202,7 +206,8 @@ TEST(Dtw, CellsCountedAreBandCells) {
       }
       DtwStats stats;
       DtwDistance(a.view(), b.view(), o, &scratch, kInf, &stats);
-      EXPECT_EQ(expected, stats.cells) << size[0] << "x" << size[1] << " w=" << w;
+      EXPECT_EQ(expected, stats.cells)
+          << size[0] << "x" << size[1] << " w=" << w;
       EXPECT_EQ(1, stats.calls);
       EXPECT_EQ(0, stats.abandoned);
     }
@@ -218,7 +223,8 @@ TEST(Dtw, EarlyAbandonNeverChangesResultBelowThreshold) {
     const Seq b = RandomSeq(25 + trial % 7, 3, &rng);
     const DtwNormalization norm = static_cast<DtwNormalization>(trial % 3);
     const DtwOptions o = Band(trial % 2 ? 0.25 : -1.0, -1, norm);
-    const float exact = DtwDistance(a.view(), b.view(), o, &scratch, kInf, nullptr);
+    const float exact =
+        DtwDistance(a.view(), b.view(), o, &scratch, kInf, nullptr);
     for (float factor : {0.1f, 0.5f, 0.99f, 1.0f, 1.01f, 2.0f}) {
       const float threshold = exact * factor;
       DtwStats stats;
@@ -272,11 +278,14 @@ TEST(Ddtw, MatchesReferenceOnDerivatives) {
     std::vector<float> da;
     DerivativeTransform(a.view(), &da);
     const Seq na = NaiveDerivative(a);
-    for (size_t t = 0; t < da.size(); ++t) ASSERT_NEAR(na.data[t], da[t], 1e-5f);
-    const DtwOptions o = Band(trial % 2 ? 0.2 : -1.0, -1, DtwNormalization::kNone);
+    for (size_t t = 0; t < da.size(); ++t)
+      ASSERT_NEAR(na.data[t], da[t], 1e-5f);
+    const DtwOptions o =
+        Band(trial % 2 ? 0.2 : -1.0, -1, DtwNormalization::kNone);
     const int w = DtwBandHalfWidth(a.length, b.length, o);
-    ExpectClose(NaiveDtw(na.view(), NaiveDerivative(b).view(), w, o.normalization),
-                DdtwDistance(a.view(), b.view(), o, &scratch, kInf, nullptr));
+    ExpectClose(
+        NaiveDtw(na.view(), NaiveDerivative(b).view(), w, o.normalization),
+        DdtwDistance(a.view(), b.view(), o, &scratch, kInf, nullptr));
   }
 }
 
@@ -286,9 +295,13 @@ TEST(Ddtw, IgnoresConstantOffset) {
   const Seq a = RandomSeq(40, 3, &rng);
   Seq b = a;
   for (float& x : b.data) x += 5.0f;
-  EXPECT_GT(DtwDistance(a.view(), b.view(), DtwOptions(), &scratch, kInf, nullptr), 1.0f);
-  EXPECT_NEAR(0.0f, DdtwDistance(a.view(), b.view(), DtwOptions(), &scratch, kInf, nullptr),
-              1e-6f);
+  EXPECT_GT(
+      DtwDistance(a.view(), b.view(), DtwOptions(), &scratch, kInf, nullptr),
+      1.0f);
+  EXPECT_NEAR(
+      0.0f,
+      DdtwDistance(a.view(), b.view(), DtwOptions(), &scratch, kInf, nullptr),
+      1e-6f);
 }
 
 TEST(Subsequence, FindsPlantedCopyInNoise) {
@@ -320,7 +333,8 @@ TEST(Subsequence, FindsTimeWarpedNoisyCopy) {
   int f = at;
   for (int i = 0; i < 30; ++i) {
     for (int rep = 0; rep < (i % 2 && i != 29 ? 2 : 1); ++rep, ++f) {
-      for (int k = 0; k < 2; ++k) series.data[f * 2 + k] = query.data[i * 2 + k] + noise(rng);
+      for (int k = 0; k < 2; ++k)
+        series.data[f * 2 + k] = query.data[i * 2 + k] + noise(rng);
     }
   }
   const SubsequenceMatch match = BestSubsequence(
@@ -356,16 +370,17 @@ TEST(Subsequence, EqualsBruteForceOverAllWindows) {
     EXPECT_EQ(best_end, match.end);
     // The reported window really scores the reported distance.
     ExpectClose(match.distance,
-                NaiveDtw(query.view(), series.window(match.start, match.end), -1,
-                         DtwNormalization::kNone));
+                NaiveDtw(query.view(), series.window(match.start, match.end),
+                         -1, DtwNormalization::kNone));
     // Abandoning above the result changes nothing; below it gives nothing.
-    const SubsequenceMatch same = BestSubsequence(
-        query.view(), series.view(), DtwOptions(), &scratch, match.distance, nullptr);
+    const SubsequenceMatch same =
+        BestSubsequence(query.view(), series.view(), DtwOptions(), &scratch,
+                        match.distance, nullptr);
     EXPECT_EQ(match.distance, same.distance);
     EXPECT_EQ(match.start, same.start);
-    const SubsequenceMatch none = BestSubsequence(
-        query.view(), series.view(), DtwOptions(), &scratch,
-        match.distance * 0.5f, nullptr);
+    const SubsequenceMatch none =
+        BestSubsequence(query.view(), series.view(), DtwOptions(), &scratch,
+                        match.distance * 0.5f, nullptr);
     EXPECT_TRUE(std::isinf(none.distance));
   }
 }
@@ -377,7 +392,8 @@ TEST(Subsequence, BestKFindsNonOverlappingPlantedCopies) {
   Seq series = RandomSeq(300, 3, &rng);
   for (float& x : series.data) x += 30.0f;
   for (int at : {40, 200}) {
-    std::copy(query.data.begin(), query.data.end(), series.data.begin() + at * 3);
+    std::copy(query.data.begin(), query.data.end(),
+              series.data.begin() + at * 3);
   }
   std::vector<SubsequenceMatch> out;
   BestSubsequences(query.view(), series.view(), 3, DtwOptions(), &scratch, kInf,
@@ -401,7 +417,8 @@ TEST(Subsequence, DdtwFindsOffsetCopy) {
   const Seq query = RandomSeq(25, 3, &rng);
   Seq series = RandomSeq(120, 3, &rng);
   const int at = 50;
-  for (int t = 0; t < 25 * 3; ++t) series.data[at * 3 + t] = query.data[t] + 3.0f;
+  for (int t = 0; t < 25 * 3; ++t)
+    series.data[at * 3 + t] = query.data[t] + 3.0f;
   const SubsequenceMatch match = DdtwBestSubsequence(
       query.view(), series.view(), DtwOptions(), &scratch, kInf, nullptr);
   // Interior derivatives agree exactly; the window's first and last frames

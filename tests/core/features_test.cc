@@ -1,10 +1,11 @@
 #include "core/features.h"
-#include "tests/core/standing_body.h"
 
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <random>
+
+#include "tests/core/standing_body.h"
 
 namespace kinematch {
 namespace {

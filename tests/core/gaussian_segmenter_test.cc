@@ -14,9 +14,8 @@ namespace {
 
 // The reference: recomputes mu and sigma (1/N) of the open segment from its
 // frames at every frame. Returns the segment boundaries [start, end).
-std::vector<std::pair<int, int>> NaiveSegments(const std::vector<float>& x,
-                                               int dims,
-                                               const GaussianSegmenterOptions& o) {
+std::vector<std::pair<int, int>> NaiveSegments(
+    const std::vector<float>& x, int dims, const GaussianSegmenterOptions& o) {
   const int n = static_cast<int>(x.size()) / dims;
   std::vector<std::pair<int, int>> out;
   int start = 0;
@@ -83,9 +82,11 @@ std::vector<float> RandomWalk(int n, int dims, float step, uint32_t seed) {
 TEST(GaussianSegmenter, CutsNoisyStepsExactlyAtTheSteps) {
   const std::vector<int> lengths = {40, 25, 60, 12, 30};
   // Steps on one axis at a time, both upwards and downwards.
-  const std::vector<std::array<float, 3>> levels = {
-      {0.0f, 1.0f, 0.0f}, {0.3f, 1.0f, 0.0f}, {0.3f, 0.7f, 0.0f},
-      {0.3f, 0.7f, 0.5f}, {-0.2f, 0.7f, 0.5f}};
+  const std::vector<std::array<float, 3>> levels = {{0.0f, 1.0f, 0.0f},
+                                                    {0.3f, 1.0f, 0.0f},
+                                                    {0.3f, 0.7f, 0.0f},
+                                                    {0.3f, 0.7f, 0.5f},
+                                                    {-0.2f, 0.7f, 0.5f}};
   // Noise of +-1 cm under a 2 cm sigma floor: range * floor = 4 cm always
   // holds the noise, and every step (>= 30 cm) breaks it.
   const std::vector<float> x = Steps(lengths, levels, 0.01f, 1);
@@ -207,14 +208,17 @@ TEST(GaussianSegmenter, StatisticsArePopulationMeanAndStd) {
   const std::vector<float> x = {1, 3, 5, 7, 9, 11, 13, 15};
   GaussianSegmenterOptions o;
   o.min_frames = 8;
-  const std::vector<GaussianSegment> s = SegmentGaussian(x.data(), 8, 1, o, nullptr);
+  const std::vector<GaussianSegment> s =
+      SegmentGaussian(x.data(), 8, 1, o, nullptr);
   ASSERT_EQ(1u, s.size());
   EXPECT_FLOAT_EQ(8.0f, s[0].mean[0]);
   EXPECT_FLOAT_EQ(std::sqrt(21.0f), s[0].stddev[0]);  // 1/N, not 1/(N-1)
 }
 
 TEST(GaussianSegmenter, EmptyInputGivesNoSegments) {
-  EXPECT_TRUE(SegmentGaussian(nullptr, 0, 3, GaussianSegmenterOptions(), nullptr).empty());
+  EXPECT_TRUE(
+      SegmentGaussian(nullptr, 0, 3, GaussianSegmenterOptions(), nullptr)
+          .empty());
 }
 
 TEST(GaussianSegmenterOptions, Validation) {
@@ -236,8 +240,8 @@ TEST(GaussianSegmenterOptions, Validation) {
 }
 
 TEST(BodyCentroids, MeanJointPosition) {
-  const std::vector<float> p = {0, 0, 0, 2, 4, 6,    // frame 0
-                                1, 1, 1, 3, 3, 3};   // frame 1
+  const std::vector<float> p = {0, 0, 0, 2, 4, 6,   // frame 0
+                                1, 1, 1, 3, 3, 3};  // frame 1
   std::vector<float> c;
   BodyCentroids(p.data(), 2, 2, &c);
   const std::vector<float> expected = {1, 2, 3, 2, 2, 2};

@@ -25,7 +25,8 @@ std::vector<float> Walk(int n, int d, uint32_t seed) {
   std::vector<float> x(static_cast<size_t>(n) * d);
   for (int k = 0; k < d; ++k) {
     float v = 0;
-    for (int i = 0; i < n; ++i) x[static_cast<size_t>(i) * d + k] = v += step(rng);
+    for (int i = 0; i < n; ++i)
+      x[static_cast<size_t>(i) * d + k] = v += step(rng);
   }
   return x;
 }
@@ -44,9 +45,8 @@ void RunDtw(benchmark::State& state, bool derivative, double band) {
   for (auto _ : state) {
     const SeqView a{seqs[i % 8].data(), n, d};
     const SeqView b{seqs[(i + 1) % 8].data(), n, d};
-    const float r = derivative
-                        ? DdtwDistance(a, b, o, &scratch, 1e30f, &stats)
-                        : DtwDistance(a, b, o, &scratch, 1e30f, &stats);
+    const float r = derivative ? DdtwDistance(a, b, o, &scratch, 1e30f, &stats)
+                               : DtwDistance(a, b, o, &scratch, 1e30f, &stats);
     benchmark::DoNotOptimize(r);
     ++i;
   }
@@ -68,10 +68,9 @@ void BM_Subsequence(benchmark::State& state) {
   DtwScratch scratch;
   DtwStats stats;
   for (auto _ : state) {
-    const SubsequenceMatch m = BestSubsequence(SeqView{q.data(), 60, 3},
-                                               SeqView{s.data(), n, 3},
-                                               DtwOptions(), &scratch, 1e30f,
-                                               &stats);
+    const SubsequenceMatch m =
+        BestSubsequence(SeqView{q.data(), 60, 3}, SeqView{s.data(), n, 3},
+                        DtwOptions(), &scratch, 1e30f, &stats);
     benchmark::DoNotOptimize(m);
   }
   state.counters["cells/s"] = benchmark::Counter(
@@ -93,7 +92,8 @@ void BM_TreeSearch(benchmark::State& state) {
   TreeSearchStats stats;
   size_t i = 0;
   for (auto _ : state) {
-    tree->SearchKnn(queries.data() + (i % 256) * d, 10, max_leaves, &out, &stats);
+    tree->SearchKnn(queries.data() + (i % 256) * d, 10, max_leaves, &out,
+                    &stats);
     benchmark::DoNotOptimize(out.data());
     ++i;
   }

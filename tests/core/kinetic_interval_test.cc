@@ -36,11 +36,13 @@ std::vector<float> ToFloats(const std::vector<Vector3d>& pts) {
 
 // Oracle: RMS point-plane distance of the best plane through points [a, b),
 // from the SVD of the centred points (no moments, no covariance).
-double DirectBestPlaneRms(const std::vector<float>& pts, int stride, int a, int b) {
+double DirectBestPlaneRms(const std::vector<float>& pts, int stride, int a,
+                          int b) {
   const int n = b - a;
   Eigen::MatrixXd m(n, 3);
   for (int i = 0; i < n; ++i) {
-    for (int k = 0; k < 3; ++k) m(i, k) = pts[static_cast<size_t>(a + i) * stride + k];
+    for (int k = 0; k < 3; ++k)
+      m(i, k) = pts[static_cast<size_t>(a + i) * stride + k];
   }
   const Eigen::RowVector3d mean = m.colwise().mean();
   m.rowwise() -= mean;
@@ -97,7 +99,8 @@ TEST(KineticInterval, FitArcRecoversKnownArcWithNoise) {
 TEST(KineticInterval, FitArcUnwrapsThetaPastPi) {
   const Vector3d n0 = Vector3d::UnitZ();  // exercises the basis fallback
   std::vector<Vector3d> pts;
-  for (int i = 0; i < 100; ++i) pts.push_back(CirclePoint(n0, 0.05, 0.25, 0.1 * i));
+  for (int i = 0; i < 100; ++i)
+    pts.push_back(CirclePoint(n0, 0.05, 0.25, 0.1 * i));
   const std::vector<float> f = ToFloats(pts);
   const ArcFeature arc = FitArc(f.data(), 100, 3, true, nullptr, 1e-4);
   EXPECT_NEAR(arc.theta_end - arc.theta_start, 9.9, 1e-3);
@@ -112,7 +115,8 @@ TEST(KineticInterval, FitArcRmsEqualsDirectPointPlaneDistances) {
   std::mt19937 rng(3);
   std::uniform_real_distribution<double> u(-0.3, 0.3);
   std::vector<Vector3d> pts;
-  for (int i = 0; i < 40; ++i) pts.push_back(Vector3d(u(rng), u(rng), 0.2 * u(rng)));
+  for (int i = 0; i < 40; ++i)
+    pts.push_back(Vector3d(u(rng), u(rng), 0.2 * u(rng)));
   const std::vector<float> f = ToFloats(pts);
   const ArcFeature arc = FitArc(f.data(), 40, 3, false, nullptr);
   EXPECT_NEAR(arc.rms_error, DirectBestPlaneRms(f, 3, 0, 40), 1e-6);
@@ -125,7 +129,8 @@ std::vector<float> RandomMotion(int frames, int tracks, unsigned seed) {
   std::normal_distribution<double> g(0.0, 1.0);
   std::vector<float> out;
   std::vector<Vector3d> dir(tracks), vel(tracks, Vector3d::Zero());
-  for (int t = 0; t < tracks; ++t) dir[t] = Vector3d(g(rng), g(rng), g(rng)).normalized();
+  for (int t = 0; t < tracks; ++t)
+    dir[t] = Vector3d(g(rng), g(rng), g(rng)).normalized();
   for (int f = 0; f < frames; ++f) {
     for (int t = 0; t < tracks; ++t) {
       vel[t] = 0.9 * vel[t] + 0.01 * Vector3d(g(rng), g(rng), g(rng));
@@ -143,7 +148,8 @@ TEST(KineticInterval, BoundariesMatchDirectRmsOracle) {
   KineticIntervalOptions opt;
   opt.tau = 0.005;
   opt.fit_arcs = false;
-  const auto intervals = SegmentKineticIntervals(pts.data(), frames, tracks, opt, nullptr);
+  const auto intervals =
+      SegmentKineticIntervals(pts.data(), frames, tracks, opt, nullptr);
   // Oracle: grow each run until adding a frame makes some track's direct
   // best-plane RMS reach tau (once the run has min_frames frames).
   std::vector<std::pair<int, int>> oracle;
@@ -196,7 +202,8 @@ TEST(KineticInterval, BoundariesLandOnTrueChangeFrames) {
   }
   KineticIntervalOptions opt;
   opt.tau = 0.0005;
-  const auto intervals = SegmentKineticIntervals(pts.data(), 120, 2, opt, nullptr);
+  const auto intervals =
+      SegmentKineticIntervals(pts.data(), 120, 2, opt, nullptr);
   ASSERT_EQ(intervals.size(), 3u);
   EXPECT_EQ(intervals[0].start, 0);
   EXPECT_EQ(intervals[0].end, 40);
@@ -211,9 +218,11 @@ TEST(KineticInterval, BoundariesLandOnTrueChangeFrames) {
 }
 
 void ExpectSameArc(const ArcFeature& a, const ArcFeature& b) {
-  EXPECT_EQ(std::memcmp(a.normal.data(), b.normal.data(), sizeof(float) * 3), 0);
+  EXPECT_EQ(std::memcmp(a.normal.data(), b.normal.data(), sizeof(float) * 3),
+            0);
   EXPECT_EQ(std::memcmp(a.u.data(), b.u.data(), sizeof(float) * 3), 0);
-  EXPECT_EQ(std::memcmp(a.center.data(), b.center.data(), sizeof(float) * 3), 0);
+  EXPECT_EQ(std::memcmp(a.center.data(), b.center.data(), sizeof(float) * 3),
+            0);
   EXPECT_EQ(std::memcmp(&a.radius, &b.radius, sizeof(float)), 0);
   EXPECT_EQ(std::memcmp(&a.theta_end, &b.theta_end, sizeof(float)), 0);
   EXPECT_EQ(std::memcmp(&a.rms_error, &b.rms_error, sizeof(float)), 0);
@@ -229,7 +238,8 @@ TEST(KineticInterval, IncrementalEqualsBatchBitForBit) {
     opt.tau = 0.004;
     opt.max_frames = max_frames;
     KineticIntervalStats batch_stats;
-    const auto batch = SegmentKineticIntervals(pts.data(), frames, tracks, opt, &batch_stats);
+    const auto batch =
+        SegmentKineticIntervals(pts.data(), frames, tracks, opt, &batch_stats);
     // Frame by frame, popping only every 7th frame.
     KineticIntervalSegmenter seg(tracks, opt);
     std::vector<KineticInterval> inc;
@@ -256,11 +266,13 @@ TEST(KineticInterval, IncrementalEqualsBatchBitForBit) {
         EXPECT_GE(batch[i].length(), opt.min_frames);
       }
       ASSERT_EQ(inc[i].arcs.size(), static_cast<size_t>(tracks));
-      for (int t = 0; t < tracks; ++t) ExpectSameArc(inc[i].arcs[t], batch[i].arcs[t]);
+      for (int t = 0; t < tracks; ++t)
+        ExpectSameArc(inc[i].arcs[t], batch[i].arcs[t]);
     }
     EXPECT_EQ(batch.front().start, 0);
     EXPECT_EQ(batch.back().end, frames);
-    for (size_t i = 1; i < batch.size(); ++i) EXPECT_EQ(batch[i].start, batch[i - 1].end);
+    for (size_t i = 1; i < batch.size(); ++i)
+      EXPECT_EQ(batch[i].start, batch[i - 1].end);
   }
 }
 
@@ -290,8 +302,10 @@ TEST(KineticInterval, LmNeverIncreasesErrorAndMatchesBruteForce) {
     double best = 1e9;
     for (int i = 0; i < 60; ++i) {
       for (int j = 0; j < 120; ++j) {
-        const double el = -M_PI / 2 + M_PI * (i + 0.5) / 60, az = 2 * M_PI * j / 120;
-        const Vector3d n(std::cos(el) * std::cos(az), std::sin(el), std::cos(el) * std::sin(az));
+        const double el = -M_PI / 2 + M_PI * (i + 0.5) / 60,
+                     az = 2 * M_PI * j / 120;
+        const Vector3d n(std::cos(el) * std::cos(az), std::sin(el),
+                         std::cos(el) * std::sin(az));
         double s = 0;
         for (const auto& p : pts) s += std::pow(n.dot(p - mean), 2);
         best = std::min(best, std::sqrt(s / 30));
@@ -304,8 +318,9 @@ TEST(KineticInterval, LmNeverIncreasesErrorAndMatchesBruteForce) {
 
 TEST(KineticInterval, DegenerateInputsGiveFiniteOutputs) {
   std::vector<std::vector<Vector3d>> cases;
-  cases.push_back(std::vector<Vector3d>(20, Vector3d(0.1, 0.2, 0.3)));  // constant
-  cases.push_back(std::vector<Vector3d>(20, Vector3d::Zero()));         // zero bone
+  cases.push_back(
+      std::vector<Vector3d>(20, Vector3d(0.1, 0.2, 0.3)));       // constant
+  cases.push_back(std::vector<Vector3d>(20, Vector3d::Zero()));  // zero bone
   std::vector<Vector3d> line, line0;
   for (int i = 0; i < 20; ++i) {
     line.push_back(Vector3d(0.1, 0.2, 0.3) + 0.01 * i * Vector3d(1, -1, 0.5));
@@ -334,7 +349,8 @@ TEST(KineticInterval, DegenerateInputsGiveFiniteOutputs) {
     pts.insert(pts.end(), {float(p.x()), float(p.y()), float(p.z())});
   }
   KineticIntervalOptions opt;
-  const auto intervals = SegmentKineticIntervals(pts.data(), 50, 2, opt, nullptr);
+  const auto intervals =
+      SegmentKineticIntervals(pts.data(), 50, 2, opt, nullptr);
   ASSERT_FALSE(intervals.empty());
   for (const auto& ki : intervals) {
     for (const auto& arc : ki.arcs) EXPECT_TRUE(AllFinite(arc));

@@ -5,11 +5,11 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
-#include <string>
 #include <limits>
 #include <numeric>
 #include <random>
 #include <set>
+#include <string>
 #include <vector>
 
 namespace kinematch {
@@ -42,9 +42,11 @@ std::vector<TreeNeighbor> BruteForce(const std::vector<float>& x, int d,
   std::vector<TreeNeighbor> all;
   const int n = static_cast<int>(x.size()) / d;
   for (int i = 0; i < n; ++i) all.push_back({i, Dist(q, x.data() + i * d, d)});
-  std::sort(all.begin(), all.end(), [](const TreeNeighbor& a, const TreeNeighbor& b) {
-    return a.distance < b.distance || (a.distance == b.distance && a.id < b.id);
-  });
+  std::sort(all.begin(), all.end(),
+            [](const TreeNeighbor& a, const TreeNeighbor& b) {
+              return a.distance < b.distance ||
+                     (a.distance == b.distance && a.id < b.id);
+            });
   all.resize(std::min<size_t>(k, all.size()));
   return all;
 }
@@ -52,7 +54,8 @@ std::vector<TreeNeighbor> BruteForce(const std::vector<float>& x, int d,
 KMeansTree BuildTree(const std::vector<float>& x, int d,
                      const KMeansTreeOptions& o, KMeansTreeBuildStats* stats) {
   KMeansTree tree;
-  const Status s = tree.Build(x.data(), static_cast<int>(x.size()) / d, d, o, stats);
+  const Status s =
+      tree.Build(x.data(), static_cast<int>(x.size()) / d, d, o, stats);
   EXPECT_TRUE(s.ok()) << s.ToString();
   return tree;
 }
@@ -79,8 +82,9 @@ TEST(KMeansTree, BuildsAValidFlatTree) {
   }
   // The arrays pass the same validation as a file read back.
   KMeansTree copy;
-  EXPECT_TRUE(copy.FromArrays(d, tree.nodes(), tree.centroids(), tree.permutation(),
-                              tree.points()).ok());
+  EXPECT_TRUE(copy.FromArrays(d, tree.nodes(), tree.centroids(),
+                              tree.permutation(), tree.points())
+                  .ok());
 }
 
 TEST(KMeansTree, AllLeavesReturnEveryPointAndExactKnn) {
@@ -163,8 +167,9 @@ TEST(KMeansTree, RebuildFromArraysGivesIdenticalResults) {
   const std::vector<float> x = Clustered(1000, d, 10, 6);
   const KMeansTree tree = BuildTree(x, d, KMeansTreeOptions(), nullptr);
   KMeansTree copy;
-  ASSERT_TRUE(copy.FromArrays(d, tree.nodes(), tree.centroids(), tree.permutation(),
-                              tree.points()).ok());
+  ASSERT_TRUE(copy.FromArrays(d, tree.nodes(), tree.centroids(),
+                              tree.permutation(), tree.points())
+                  .ok());
   std::mt19937 rng(7);
   std::normal_distribution<float> normal(0.0f, 6.0f);
   for (int trial = 0; trial < 50; ++trial) {
@@ -209,8 +214,9 @@ TEST(KMeansTree, RejectsCorruptArrays) {
   }
   ASSERT_GE(inner, 0);
   auto expect_rejected = [&](std::vector<KMeansTreeNode> nodes,
-                             std::vector<float> centroids, std::vector<int> perm,
-                             std::vector<float> points, int dim, const char* what) {
+                             std::vector<float> centroids,
+                             std::vector<int> perm, std::vector<float> points,
+                             int dim, const char* what) {
     KMeansTree t;
     const Status s = t.FromArrays(dim, std::move(nodes), std::move(centroids),
                                   std::move(perm), std::move(points));

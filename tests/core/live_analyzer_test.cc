@@ -47,7 +47,8 @@ void ExpectSameInterval(const KineticInterval& a, const KineticInterval& b,
   ASSERT_EQ(a.start, b.start - shift_b);
   ASSERT_EQ(a.end, b.end - shift_b);
   ASSERT_EQ(a.arcs.size(), b.arcs.size());
-  for (size_t j = 0; j < a.arcs.size(); ++j) ExpectSameArc(a.arcs[j], b.arcs[j]);
+  for (size_t j = 0; j < a.arcs.size(); ++j)
+    ExpectSameArc(a.arcs[j], b.arcs[j]);
 }
 
 // Whole stream, window off, Finish(): everything equals AnalyzeMotion.

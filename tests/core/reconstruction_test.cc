@@ -33,24 +33,27 @@ Motion SyntheticArcMotion(int frames) {
   while (static_cast<int>(a_rel.size()) < frames) {
     const Vector3d b = normal.cross(axis_a);
     for (int i = 1; i <= 40 && static_cast<int>(a_rel.size()) < frames; ++i) {
-      a_rel.push_back(0.3 * (axis_a * std::cos(step * i) + b * std::sin(step * i)));
+      a_rel.push_back(0.3 *
+                      (axis_a * std::cos(step * i) + b * std::sin(step * i)));
     }
     axis_a = a_rel.back().normalized();
     normal = axis_a.cross(normal).normalized();
   }
   for (int f = 0; f < frames; ++f) {
-    const Vector3d root = f < frames / 2
-                              ? Vector3d(0.01 * f, 1.0, 0.0)
-                              : Vector3d(0.01 * (frames / 2), 1.0, 0.005 * (f - frames / 2));
+    const Vector3d root = f < frames / 2 ? Vector3d(0.01 * f, 1.0, 0.0)
+                                         : Vector3d(0.01 * (frames / 2), 1.0,
+                                                    0.005 * (f - frames / 2));
     const Vector3d pa = root + a_rel[f];
     const double t = 0.5 * std::sin(0.05 * f);
     const Vector3d nb = Vector3d(0, 1, 1).normalized();
     const Vector3d ub = nb.unitOrthogonal(), vb = nb.cross(ub);
     const double db = 0.1, rb = std::sqrt(0.25 * 0.25 - db * db);
-    const Vector3d pb = pa + db * nb + rb * (ub * std::cos(t) + vb * std::sin(t));
+    const Vector3d pb =
+        pa + db * nb + rb * (ub * std::cos(t) + vb * std::sin(t));
     const Vector3d pd = root + Vector3d(0, -0.2, 0);
     for (const Vector3d& p : {root, pa, pb, pb, pd}) {
-      for (int k = 0; k < 3; ++k) m.positions.push_back(static_cast<float>(p[k]));
+      for (int k = 0; k < 3; ++k)
+        m.positions.push_back(static_cast<float>(p[k]));
     }
   }
   return m;
@@ -127,11 +130,13 @@ TEST(Reconstruction, StoredFloatsCountsEverything) {
         ASSERT_FALSE(ivs.empty());
         EXPECT_EQ(ivs.front().start, 0);
         EXPECT_EQ(ivs.back().end, 120);
-        for (size_t i = 1; i < ivs.size(); ++i) EXPECT_EQ(ivs[i].start, ivs[i - 1].end);
+        for (size_t i = 1; i < ivs.size(); ++i)
+          EXPECT_EQ(ivs[i].start, ivs[i - 1].end);
       }
     }
   }
-  EXPECT_EQ(CompressMotion(m, ReconstructionOptions()).RawFloats(), 120u * 5 * 3);
+  EXPECT_EQ(CompressMotion(m, ReconstructionOptions()).RawFloats(),
+            120u * 5 * 3);
 }
 
 TEST(Reconstruction, ClosedLoopDoesNotAccumulateAlongTheChain) {
@@ -163,7 +168,8 @@ TEST(Reconstruction, KeyframeBaselineIsExactOnLinearMotion) {
   m.fps = 30;
   m.num_frames = 31;
   for (int f = 0; f < 31; ++f) {
-    m.positions.insert(m.positions.end(), {0.01f * f, 1.0f, 0.0f, 0.01f * f, 1.5f, 0.02f * f});
+    m.positions.insert(m.positions.end(),
+                       {0.01f * f, 1.0f, 0.0f, 0.01f * f, 1.5f, 0.02f * f});
   }
   const KeyframeResult k = KeyframeBaseline(m, 6 * 4);
   EXPECT_EQ(k.keyframes, 4);
@@ -186,15 +192,16 @@ TEST(Reconstruction, NonRigidJointBecomesAFreeTrack) {
   for (int f = 0; f < 60; ++f) {
     const float x = -1.0f + 0.04f * f;
     m.positions.insert(m.positions.end(),
-                       {0, 0, 0, x, 0.9f, 0, x + 0.2f * std::sin(0.05f * f), 0.9f,
-                        0.2f * std::cos(0.05f * f)});
+                       {0, 0, 0, x, 0.9f, 0, x + 0.2f * std::sin(0.05f * f),
+                        0.9f, 0.2f * std::cos(0.05f * f)});
   }
   ReconstructionOptions opt;
   opt.ki.tau = 0.002;
   const CompressedMotion c = CompressMotion(m, opt);
   EXPECT_EQ(c.free_tracks.size(), 2u);  // root and hips
   EXPECT_EQ(c.tracked_joints, (std::vector<int>{2}));
-  const ReconstructionError e = MeasureError(m, ReconstructMotion(c), c.StoredFloats());
+  const ReconstructionError e =
+      MeasureError(m, ReconstructMotion(c), c.StoredFloats());
   EXPECT_LT(e.max_cm, 0.3);
 }
 
@@ -225,15 +232,16 @@ TEST(Reconstruction, RealHdm05FileBeatsKeyframesAtEqualBudget) {
   if (!std::ifstream(amc).good() || !std::ifstream(bin).good()) {
     GTEST_SKIP() << "needs " << amc << " and " << bin;
   }
-  const std::string cmd = "'" + bin + "' reconstruct '" + amc +
-                          "' --tau 0.5 --json";
+  const std::string cmd =
+      "'" + bin + "' reconstruct '" + amc + "' --tau 0.5 --json";
   FILE* pipe = popen(cmd.c_str(), "r");
   ASSERT_NE(pipe, nullptr);
   std::string out;
   char buf[512];
   while (std::fgets(buf, sizeof(buf), pipe) != nullptr) out += buf;
   ASSERT_EQ(pclose(pipe), 0) << out;
-  const double mean = JsonNumber(out, "mean_cm"), max = JsonNumber(out, "max_cm");
+  const double mean = JsonNumber(out, "mean_cm"),
+               max = JsonNumber(out, "max_cm");
   const double ratio = JsonNumber(out, "ratio");
   const double keyframe = JsonNumber(out, "keyframe_mean_cm");
   EXPECT_LT(mean, 0.75) << out;
@@ -254,14 +262,16 @@ TEST(Reconstruction, RealBandaiFileBeatsKeyframesAtEqualBudget) {
   }
   // Measured (shared boundaries, r per arc): tau 2 cm -> 1.96 cm at 23.8x,
   // keyframes with the same floats 9.42 cm.
-  const std::string cmd = "'" + bin + "' reconstruct '" + bvh + "' --tau 2 --json";
+  const std::string cmd =
+      "'" + bin + "' reconstruct '" + bvh + "' --tau 2 --json";
   FILE* pipe = popen(cmd.c_str(), "r");
   ASSERT_NE(pipe, nullptr);
   std::string out;
   char buf[512];
   while (std::fgets(buf, sizeof(buf), pipe) != nullptr) out += buf;
   ASSERT_EQ(pclose(pipe), 0) << out;
-  const double mean = JsonNumber(out, "mean_cm"), ratio = JsonNumber(out, "ratio");
+  const double mean = JsonNumber(out, "mean_cm"),
+               ratio = JsonNumber(out, "ratio");
   EXPECT_LT(mean, 2.3) << out;
   EXPECT_GT(ratio, 20) << out;
   EXPECT_LT(mean, 0.5 * JsonNumber(out, "keyframe_mean_cm")) << out;

@@ -27,14 +27,15 @@ struct Synthetic {
 
   void Finish() {
     ranges.clear();
-    for (const KineticInterval& ki : intervals) ranges.push_back({ki.start, ki.end});
+    for (const KineticInterval& ki : intervals)
+      ranges.push_back({ki.start, ki.end});
     SampleArcs(intervals.data(), static_cast<int>(intervals.size()), &samples);
   }
   // REQUIRES: Finish() after the last change.
   IntervalView View() const {
-    return IntervalView{means.data(),  ranges.data(), static_cast<int>(ranges.size()),
-                        dims,          1,             frames.data(),
-                        samples.data()};
+    return IntervalView{
+        means.data(),  ranges.data(), static_cast<int>(ranges.size()), dims, 1,
+        frames.data(), samples.data()};
   }
 };
 
@@ -62,8 +63,7 @@ Synthetic MakeSynthetic(const std::vector<int>& lengths, int dims,
     KineticInterval ki;
     ki.start = start;
     ki.end = start + l;
-    ki.arcs.push_back(
-        FitArc(s.track.data() + 3 * start, l, 3, false, nullptr));
+    ki.arcs.push_back(FitArc(s.track.data() + 3 * start, l, 3, false, nullptr));
     std::vector<float> mean(dims, 0.0f);
     for (int f = start; f < start + l; ++f) {
       for (int k = 0; k < dims; ++k) mean[k] += s.frames[f * dims + k] / l;
@@ -191,10 +191,9 @@ TEST(TwoLevelMatcher, CorridorOverEverythingEqualsFrameSubsequenceDtw) {
   DtwOptions dtw;
   dtw.warp_penalty = 0.2f;
   DtwScratch ds;
-  const SubsequenceMatch best =
-      BestSubsequence(SeqView{q.frames.data(), 23, 3},
-                      SeqView{c.frames.data(), 61, 3}, dtw, &ds,
-                      std::numeric_limits<float>::infinity(), nullptr);
+  const SubsequenceMatch best = BestSubsequence(
+      SeqView{q.frames.data(), 23, 3}, SeqView{c.frames.data(), 61, 3}, dtw,
+      &ds, std::numeric_limits<float>::infinity(), nullptr);
   EXPECT_NEAR(r.level2, best.distance / 23, 1e-4 * (1 + best.distance));
   EXPECT_NEAR(r.distance, r.level2, 1e-6);
   // And the same window of candidate frames.
@@ -217,14 +216,17 @@ TEST(TwoLevelMatcher, AbandoningNeverChangesAResultWithinTheBound) {
         o.value_weight = 8.0f;
         o.warp_penalty = 1.0f;
         TwoLevelScratch scratch;
-        const TwoLevelResult full = MatchTwoLevel(q.View(), c.View(), o, &scratch);
+        const TwoLevelResult full =
+            MatchTwoLevel(q.View(), c.View(), o, &scratch);
         ASSERT_TRUE(std::isfinite(full.distance));
         for (float f : {0.0f, 0.3f, 0.9f, 0.999f, 1.0f, 1.001f, 2.0f}) {
-          SCOPED_TRACE(::testing::Message() << "seed " << seed << " level2 "
-                                            << static_cast<int>(level2) << " w_d "
-                                            << w_d << " factor " << f);
+          SCOPED_TRACE(::testing::Message()
+                       << "seed " << seed << " level2 "
+                       << static_cast<int>(level2) << " w_d " << w_d
+                       << " factor " << f);
           o.abandon_above = f * full.distance;
-          const TwoLevelResult r = MatchTwoLevel(q.View(), c.View(), o, &scratch);
+          const TwoLevelResult r =
+              MatchTwoLevel(q.View(), c.View(), o, &scratch);
           if (full.distance <= o.abandon_above) {
             EXPECT_EQ(r.distance, full.distance);
             EXPECT_EQ(r.first, full.first);
@@ -242,9 +244,10 @@ TEST(TwoLevelMatcher, AbandoningNeverChangesAResultWithinTheBound) {
         // corridor rows, or level-1 rows that alone exceed the bound (the
         // arcs of level 2 are not abandoned).
         o.abandon_above = 0.01f * full.distance;
-        if (level2 == Level2::kCorridor || w_d * full.level1 > 0.02f * full.distance) {
-          EXPECT_FALSE(
-              std::isfinite(MatchTwoLevel(q.View(), c.View(), o, &scratch).distance));
+        if (level2 == Level2::kCorridor ||
+            w_d * full.level1 > 0.02f * full.distance) {
+          EXPECT_FALSE(std::isfinite(
+              MatchTwoLevel(q.View(), c.View(), o, &scratch).distance));
         }
       }
     }
@@ -325,8 +328,8 @@ TEST(TwoLevelMatcher, SampledLevelTwoEqualsEvaluatingTheArcs) {
     TwoLevelScratch scratch;
     const TwoLevelResult r = MatchTwoLevel(a.View(), b.View(), o, &scratch);
     const float ratio = static_cast<float>(std::max(la, lb)) / std::min(la, lb);
-    const float want =
-        ratio * ArcPairDistance(a.intervals[0], b.intervals[0], {}, kArcSamples, nullptr);
+    const float want = ratio * ArcPairDistance(a.intervals[0], b.intervals[0],
+                                               {}, kArcSamples, nullptr);
     EXPECT_NEAR(r.level2, want, 1e-5 * (1 + want)) << la << "x" << lb;
     EXPECT_GT(want, 0.0f);
   }

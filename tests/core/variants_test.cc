@@ -21,7 +21,8 @@ BodyMotion StandingBody(int frames) {
       float x = 0.01f * j;
       if (name.rfind("l_", 0) == 0) x = 0.2f + 0.01f * j;
       if (name.rfind("r_", 0) == 0) x = -0.2f - 0.01f * j;
-      float* p = m.positions.data() + (static_cast<size_t>(f) * kBodyJointCount + j) * 3;
+      float* p = m.positions.data() +
+                 (static_cast<size_t>(f) * kBodyJointCount + j) * 3;
       p[0] = x + 0.001f * f;
       p[1] = 1.0f + 0.03f * j + 0.002f * f * f;
       p[2] = 0.5f * f + 0.01f * j;
@@ -31,7 +32,8 @@ BodyMotion StandingBody(int frames) {
 }
 
 void SetJoint(BodyMotion* m, int f, int j, float x, float y, float z) {
-  float* p = m->positions.data() + (static_cast<size_t>(f) * kBodyJointCount + j) * 3;
+  float* p =
+      m->positions.data() + (static_cast<size_t>(f) * kBodyJointCount + j) * 3;
   p[0] = x;
   p[1] = y;
   p[2] = z;
@@ -85,7 +87,8 @@ TEST(Variants, MirrorPreservesBoneLengths) {
       // parent's at MirrorBodyJoint(p) (the tree is symmetric).
       const int mj = MirrorBodyJoint(j), mp = MirrorBodyJoint(p);
       ASSERT_EQ(BodyJointParent(mj), mp);
-      const float after = (mirrored.joint(f, mj) - mirrored.joint(f, mp)).norm();
+      const float after =
+          (mirrored.joint(f, mj) - mirrored.joint(f, mp)).norm();
       EXPECT_NEAR(after, before, 1e-6f) << BodyJointName(j);
     }
   }
@@ -108,7 +111,8 @@ TEST(Variants, SpeedResamplingMatchesHandComputedFrames) {
   ASSERT_EQ(slow.num_frames, 6);
   EXPECT_NEAR(slow.joint(1, kPelvis).x(), 8.0f, 1e-5f);
   EXPECT_NEAR(slow.joint(1, kPelvis).y(), 0.8f, 1e-5f);  // 0 + 0.8 * (1 - 0)
-  EXPECT_NEAR(slow.joint(3, kPelvis).y(), 6.0f, 1e-5f);  // t 2.4: 4 + 0.4 * (9 - 4)
+  EXPECT_NEAR(slow.joint(3, kPelvis).y(), 6.0f,
+              1e-5f);  // t 2.4: 4 + 0.4 * (9 - 4)
   EXPECT_NEAR(slow.joint(5, kPelvis).x(), 40.0f, 1e-4f);
 }
 

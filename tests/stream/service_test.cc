@@ -59,12 +59,14 @@ std::unique_ptr<Database> BuildSmallDatabase() {
 template <typename OnSet>
 void WatchUntilReplayDone(MatchSubscriber* watcher, const ReplayStats& replay,
                           OnSet&& on_set) {
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  const auto deadline =
+      std::chrono::steady_clock::now() + std::chrono::seconds(30);
   auto done_at = deadline;
   bool replay_done = false;
   while (std::chrono::steady_clock::now() < deadline) {
     std::string_view topic, payload;
-    if (watcher->Receive(&topic, &payload) == MatchSubscriber::Result::kMessage) {
+    if (watcher->Receive(&topic, &payload) ==
+        MatchSubscriber::Result::kMessage) {
       MatchSetData set;
       ASSERT_TRUE(DecodeMatchSet(payload.data(), payload.size(), &set).ok());
       on_set(topic, set);
@@ -139,24 +141,27 @@ TEST(Service, ReplayServeWatchFindsTheReplayedMotion) {
   uint64_t last_seq = 0;
   WatchUntilReplayDone(&watcher, replay_stats,
                        [&](std::string_view topic, const MatchSetData& set) {
-    EXPECT_EQ(topic, "match.e2e");
-    EXPECT_EQ(set.session, "e2e");
-    EXPECT_LE(set.window_first_seq, set.seq);
-    EXPECT_GE(set.seq, last_seq);
-    last_seq = set.seq;
-    ++sets;
-    if (!set.matches.empty()) ++top1[set.matches[0].motion];
-    for (size_t i = 1; i < set.matches.size(); ++i) {
-      EXPECT_LE(set.matches[i - 1].distance, set.matches[i].distance);
-    }
-  });
+                         EXPECT_EQ(topic, "match.e2e");
+                         EXPECT_EQ(set.session, "e2e");
+                         EXPECT_LE(set.window_first_seq, set.seq);
+                         EXPECT_GE(set.seq, last_seq);
+                         last_seq = set.seq;
+                         ++sets;
+                         if (!set.matches.empty())
+                           ++top1[set.matches[0].motion];
+                         for (size_t i = 1; i < set.matches.size(); ++i) {
+                           EXPECT_LE(set.matches[i - 1].distance,
+                                     set.matches[i].distance);
+                         }
+                       });
   replay.join();
   ASSERT_TRUE(replay_status.ok()) << replay_status.ToString();
   EXPECT_EQ(replay_stats.frames_sent, static_cast<uint64_t>(kick.num_frames));
 
   // Ingest kept up with every frame despite the stuck client.
   for (int i = 0; i < 100; ++i) {
-    if (service.Snapshot().ingest.frames_accepted >= replay_stats.frames_sent) break;
+    if (service.Snapshot().ingest.frames_accepted >= replay_stats.frames_sent)
+      break;
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
   service.Stop();
@@ -299,9 +304,10 @@ TEST(Service, ConnectsThroughXsubXpubProxies) {
   std::map<std::string, int> top1;
   WatchUntilReplayDone(&watcher, replay_stats,
                        [&](std::string_view, const MatchSetData& set) {
-    EXPECT_EQ(set.session, "proxied");
-    if (!set.matches.empty()) ++top1[set.matches[0].motion];
-  });
+                         EXPECT_EQ(set.session, "proxied");
+                         if (!set.matches.empty())
+                           ++top1[set.matches[0].motion];
+                       });
   replay.join();
   service.Stop();
   ASSERT_TRUE(replay_status.ok()) << replay_status.ToString();

@@ -18,7 +18,8 @@ namespace {
 const char kBandai[] =
     "bandai-namco/dataset/Bandai-Namco-Research-Motiondataset-1/data/"
     "dataset-1_walk_normal_001.bvh";
-const char kHdm05[] = "hdm05/train/5/HDM_bd_jogLeftCircle4StepsRstart_001_120.amc";
+const char kHdm05[] =
+    "hdm05/train/5/HDM_bd_jogLeftCircle4StepsRstart_001_120.amc";
 
 Motion Load(const std::string& relative) {
   StatusOr<Motion> m = LoadMotionFile(testing::DataPath(relative));
@@ -177,7 +178,8 @@ TEST_F(SessionManagerTest, TwoSessionsWithDifferentRigsAtOnce) {
     ASSERT_NE(r.session, nullptr);
     closed_bvh += r.intervals_closed;
     for (int k = 0; k < 4; ++k) {
-      IngestResult q = Send(amc, "hdm05", 4 * f + k, 4 * f + k + 1, f == 0 && k == 0);
+      IngestResult q =
+          Send(amc, "hdm05", 4 * f + k, 4 * f + k + 1, f == 0 && k == 0);
       ASSERT_NE(q.session, nullptr);
       closed_amc += q.intervals_closed;
     }
@@ -213,7 +215,8 @@ TEST_F(SessionManagerTest, ChangedSkeletonResetsThatSessionOnly) {
   EXPECT_EQ(manager_.Find("a")->skeleton.num_joints(), amc.num_joints());
   EXPECT_EQ(manager_.Find("b")->analyzer->source_frames(), 20);
   // Old-rig frames on a are now the wrong size.
-  EXPECT_EQ(Send(bvh, "a", 21, 2, false).reason, DropReason::kWrongPositionCount);
+  EXPECT_EQ(Send(bvh, "a", 21, 2, false).reason,
+            DropReason::kWrongPositionCount);
   ASSERT_NE(Send(bvh, "b", 20, 21, false).session, nullptr);
 }
 

@@ -171,7 +171,8 @@ TEST(WireCodec, WrongIdentifierIsCorruption) {
 }
 
 // Every truncation (but of trailing padding) is reported; a single-byte flip
-// either decodes (a flip in a value) or is reported; none crashes or reads out of bounds.
+// either decodes (a flip in a value) or is reported; none crashes or reads out
+// of bounds.
 TEST(WireCodec, TruncatedAndFlippedBuffersNeverCrash) {
   const Skeleton skel = ThreeJoints();
   const float pos[9] = {0, 1, 0, 0, 1.2f, 0, 0, 1.6f, 0.1f};

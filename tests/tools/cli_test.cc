@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -18,8 +19,6 @@
 #include <utility>
 #include <vector>
 
-#include <Eigen/Geometry>
-
 #include "adapters/joint_map.h"
 #include "adapters/motion_io.h"
 #include "core/database.h"
@@ -30,12 +29,12 @@ namespace {
 
 using ::kinematch::testing::DataDir;
 using ::kinematch::testing::DataPath;
-using ::kinematch::testing::KinematchBinary;
-using ::kinematch::testing::TempDir;
 using ::kinematch::testing::Describe;
 using ::kinematch::testing::Kinematch;
+using ::kinematch::testing::KinematchBinary;
 using ::kinematch::testing::ReadAll;
 using ::kinematch::testing::RunResult;
+using ::kinematch::testing::TempDir;
 using ::kinematch::testing::WriteAll;
 
 // Held-out queries: HDM05 takes of actor dg, whom splits/dev.csv (actor bd
@@ -80,15 +79,22 @@ bool ParseJsonString(const std::string& s, size_t* i, std::string* out) {
       if (*i >= s.size()) return false;
       const char e = s[(*i)++];
       switch (e) {
-        case 'n': c = '\n'; break;
-        case 't': c = '\t'; break;
-        case 'r': c = '\r'; break;
+        case 'n':
+          c = '\n';
+          break;
+        case 't':
+          c = '\t';
+          break;
+        case 'r':
+          c = '\r';
+          break;
         case 'u':
           if (*i + 4 > s.size()) return false;
           c = static_cast<char>(std::stoi(s.substr(*i, 4), nullptr, 16));
           *i += 4;
           break;
-        default: c = e;
+        default:
+          c = e;
       }
     }
     out->push_back(c);
@@ -154,9 +160,9 @@ class CliTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     index_ = new std::string(TempDir() + "/dev.kmi");
-    build_ = new RunResult(Kinematch({"build", "--out", *index_, "--root", DataDir(),
-                                "--threads", "2",
-                                DataPath("splits/dev.csv")}));
+    build_ = new RunResult(
+        Kinematch({"build", "--out", *index_, "--root", DataDir(), "--threads",
+                   "2", DataPath("splits/dev.csv")}));
   }
   static void TearDownTestSuite() {
     delete index_;
@@ -166,9 +172,9 @@ class CliTest : public ::testing::Test {
   // Runs query --json and checks the shape of every line; returns the hits.
   static std::vector<JsonObject> Query(const std::string& query,
                                        const std::string& method, int top) {
-    const RunResult r = Kinematch({"query", "--index", *index_, "--json", "--top",
-                             std::to_string(top), "--method", method,
-                             DataPath(query)});
+    const RunResult r =
+        Kinematch({"query", "--index", *index_, "--json", "--top",
+                   std::to_string(top), "--method", method, DataPath(query)});
     EXPECT_EQ(r.code, 0) << Describe(r);
     std::vector<JsonObject> hits;
     for (const std::string& line : Lines(r.out)) {
@@ -243,7 +249,8 @@ TEST_F(CliTest, QueriesGiveWellFormedDistinctRankings) {
       ExpectWellFormedRanking(hits, 5);
       // The motions are distinct (one hit per database motion).
       std::vector<std::string> motions;
-      for (const JsonObject& h : hits) motions.push_back(h.strings.at("motion"));
+      for (const JsonObject& h : hits)
+        motions.push_back(h.strings.at("motion"));
       std::sort(motions.begin(), motions.end());
       EXPECT_EQ(std::unique(motions.begin(), motions.end()), motions.end());
     }
@@ -269,8 +276,8 @@ TEST(CliCrossSubject, ActorDgQueriesFindTheirClassInActorBdsIndex) {
     }
   }
   const std::string index = TempDir() + "/bd.kmi";
-  const RunResult b = Kinematch({"build", "--quiet", "--out", index, "--root",
-                                 DataDir(), csv});
+  const RunResult b =
+      Kinematch({"build", "--quiet", "--out", index, "--root", DataDir(), csv});
   ASSERT_EQ(b.code, 0) << Describe(b);
   for (const char* method : {"two-level", "exhaustive"}) {
     int right = 0, total = 0;
@@ -285,9 +292,9 @@ TEST(CliCrossSubject, ActorDgQueriesFindTheirClassInActorBdsIndex) {
       }
       ASSERT_FALSE(takes.empty()) << folder;
       std::sort(takes.begin(), takes.end());
-      const RunResult r = Kinematch({"query", "--index", index, "--json",
-                                     "--top", "1", "--method", method,
-                                     takes[0]});
+      const RunResult r =
+          Kinematch({"query", "--index", index, "--json", "--top", "1",
+                     "--method", method, takes[0]});
       ASSERT_EQ(r.code, 0) << Describe(r);
       JsonObject hit;
       ASSERT_TRUE(ParseJsonObject(Lines(r.out).at(0), &hit)) << r.out;
@@ -300,8 +307,9 @@ TEST(CliCrossSubject, ActorDgQueriesFindTheirClassInActorBdsIndex) {
 
 TEST_F(CliTest, QueryRangeCropsTheQuery) {
   ASSERT_EQ(build_->code, 0);
-  const RunResult r = Kinematch({"query", "--index", *index_, "--json", "--top", "3",
-                           "--range", "20:140", DataPath(kSquatQuery)});
+  const RunResult r =
+      Kinematch({"query", "--index", *index_, "--json", "--top", "3", "--range",
+                 "20:140", DataPath(kSquatQuery)});
   ASSERT_EQ(r.code, 0) << Describe(r);
   std::vector<JsonObject> hits;
   for (const std::string& line : Lines(r.out)) {
@@ -336,7 +344,8 @@ TEST_F(CliTest, QueryWithACorruptIndexNamesTheFile) {
   const std::string foreign = DataPath(kSmallBvh);
   for (const std::string& index : {cut, flipped, foreign}) {
     SCOPED_TRACE(index);
-    const RunResult r = Kinematch({"query", "--index", index, DataPath(kSquatQuery)});
+    const RunResult r =
+        Kinematch({"query", "--index", index, DataPath(kSquatQuery)});
     EXPECT_EQ(r.code, 1) << Describe(r);
     EXPECT_CONTAINS(r.err, index);
     EXPECT_TRUE(r.out.empty()) << r.out;
@@ -345,7 +354,8 @@ TEST_F(CliTest, QueryWithACorruptIndexNamesTheFile) {
 
 TEST_F(CliTest, QueryWithAMissingIndexIsExitOne) {
   const std::string missing = TempDir() + "/missing.kmi";
-  const RunResult r = Kinematch({"query", "--index", missing, DataPath(kSquatQuery)});
+  const RunResult r =
+      Kinematch({"query", "--index", missing, DataPath(kSquatQuery)});
   EXPECT_EQ(r.code, 1) << Describe(r);
   EXPECT_CONTAINS(r.err, missing);
 }
@@ -385,8 +395,8 @@ TEST_F(CliBadFilesTest, BadFilesAreListedAndSkipped) {
 }
 
 TEST_F(CliBadFilesTest, StrictBuildFailsOnAnyBadFile) {
-  const RunResult r = Kinematch({"build", "--strict", "--out",
-                           TempDir() + "/strict.kmi", dir_});
+  const RunResult r = Kinematch(
+      {"build", "--strict", "--out", TempDir() + "/strict.kmi", dir_});
   EXPECT_EQ(r.code, 1) << Describe(r);
   EXPECT_CONTAINS(r.err, "truncated.bvh");
   EXPECT_CONTAINS(r.err, "garbage.bvh");
@@ -403,7 +413,8 @@ TEST_F(CliBadFilesTest, BuildOfOnlyBadFilesFailsAndWritesNothing) {
 
 TEST(Cli, MissingInputPathIsExitOneNamingIt) {
   const std::string missing = TempDir() + "/no-such-file.bvh";
-  const RunResult r = Kinematch({"build", "--out", TempDir() + "/x.kmi", missing});
+  const RunResult r =
+      Kinematch({"build", "--out", TempDir() + "/x.kmi", missing});
   EXPECT_EQ(r.code, 1) << Describe(r);
   EXPECT_CONTAINS(r.err, missing);
 }
@@ -484,8 +495,9 @@ TEST(Cli, HelpIsExitZeroForEveryCommand) {
 TEST(Cli, MatchOfAMotionWithItselfIsZero) {
   for (const char* method : {"two-level", "ddtw"}) {
     SCOPED_TRACE(method);
-    const RunResult r = Kinematch({"match", DataPath(kSmallAmc), DataPath(kSmallAmc),
-                             "--json", "--repeat", "1", "--method", method});
+    const RunResult r =
+        Kinematch({"match", DataPath(kSmallAmc), DataPath(kSmallAmc), "--json",
+                   "--repeat", "1", "--method", method});
     ASSERT_EQ(r.code, 0) << Describe(r);
     const std::vector<std::string> lines = Lines(r.out);
     ASSERT_EQ(lines.size(), 1u) << r.out;
@@ -504,9 +516,9 @@ TEST(Cli, MatchOfDifferentMotionsIsPositiveAndSymmetricForDdtw) {
   const std::string a = DataPath(kSmallAmc), b = DataPath(kSquatQuery);
   double d[2] = {0, 0};
   for (int k = 0; k < 2; ++k) {
-    const RunResult r = Kinematch({"match", k == 0 ? a : b, k == 0 ? b : a, "--json",
-                             "--repeat", "1", "--method", "ddtw", "--fps",
-                             "30"});
+    const RunResult r =
+        Kinematch({"match", k == 0 ? a : b, k == 0 ? b : a, "--json",
+                   "--repeat", "1", "--method", "ddtw", "--fps", "30"});
     ASSERT_EQ(r.code, 0) << Describe(r);
     JsonObject obj;
     ASSERT_TRUE(ParseJsonObject(Lines(r.out).at(0), &obj)) << r.out;
@@ -538,9 +550,9 @@ double MeanErrorCm(const Motion& a, const Motion& b) {
 TEST(Cli, ReconstructReportsTheErrorOfTheFileItWrites) {
   for (const char* input : {kSmallAmc, kSmallBvh}) {
     SCOPED_TRACE(input);
-    const std::string out =
-        TempDir() + "/rebuilt_" +
-        std::filesystem::path(input).stem().string() + ".bvh";
+    const std::string out = TempDir() + "/rebuilt_" +
+                            std::filesystem::path(input).stem().string() +
+                            ".bvh";
     const RunResult r =
         Kinematch({"reconstruct", DataPath(input), "--out", out, "--json"});
     ASSERT_EQ(r.code, 0) << Describe(r);
@@ -630,10 +642,10 @@ TEST(Invariance, RankingIgnoresWhereFacingAndHowTallTheQueryIs) {
     const std::string moved_path =
         TempDir() + "/moved_" + std::filesystem::path(query).stem().string() +
         ".bvh";
-    ASSERT_TRUE(WriteBvhPositions(
-                    Transform(*original, 1.0f, 1.2f, {3.0f, 0.0f, -2.0f}),
-                    moved_path)
-                    .ok());
+    ASSERT_TRUE(
+        WriteBvhPositions(Transform(*original, 1.0f, 1.2f, {3.0f, 0.0f, -2.0f}),
+                          moved_path)
+            .ok());
     StatusOr<Motion> moved = LoadMotionFile(moved_path);
     ASSERT_TRUE(moved.ok()) << moved.status().ToString();
     ASSERT_EQ(moved->num_frames, original->num_frames);

@@ -4,12 +4,11 @@
 // one green block per kinetic interval AnalyzeMotion finds, one row per
 // match with the labels `kinematch query` ranks, one polyline per series.
 #include <gtest/gtest.h>
-
-#include <cmath>
 #include <sys/wait.h>
 
 #include <algorithm>
 #include <cctype>
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -28,12 +27,12 @@ namespace {
 
 using ::kinematch::testing::DataDir;
 using ::kinematch::testing::DataPath;
-using ::kinematch::testing::KinematchBinary;
-using ::kinematch::testing::TempDir;
 using ::kinematch::testing::Describe;
 using ::kinematch::testing::Kinematch;
+using ::kinematch::testing::KinematchBinary;
 using ::kinematch::testing::ReadAll;
 using ::kinematch::testing::RunResult;
+using ::kinematch::testing::TempDir;
 using ::kinematch::testing::WriteAll;
 
 const char kWalk[] =
@@ -77,7 +76,8 @@ bool CheckEntities(const std::string& text, std::string* error) {
       return false;
     }
     for (size_t k = i + 1; k < semi; ++k) {
-      if (!std::isalnum(static_cast<unsigned char>(text[k])) && text[k] != '#') {
+      if (!std::isalnum(static_cast<unsigned char>(text[k])) &&
+          text[k] != '#') {
         *error = "bad entity at " + std::to_string(i);
         return false;
       }
@@ -99,7 +99,8 @@ XmlDoc ParseXml(const std::string& s) {
     const size_t lt = s.find('<', i);
     const std::string text = s.substr(i, lt == std::string::npos ? lt : lt - i);
     if (!CheckEntities(text, &doc.error)) return doc;
-    if (stack.empty() && text.find_first_not_of(" \t\r\n") != std::string::npos) {
+    if (stack.empty() &&
+        text.find_first_not_of(" \t\r\n") != std::string::npos) {
       return fail("text outside the root");
     }
     if (lt == std::string::npos) break;
@@ -134,15 +135,18 @@ XmlDoc ParseXml(const std::string& s) {
     if (closed_root) return fail("second root element");
     Element e;
     size_t k = 0;
-    while (k < tag.size() && !std::isspace(static_cast<unsigned char>(tag[k]))) {
+    while (k < tag.size() &&
+           !std::isspace(static_cast<unsigned char>(tag[k]))) {
       e.name += tag[k++];
     }
     if (e.name.empty()) return fail("empty tag name");
     while (true) {
-      while (k < tag.size() && std::isspace(static_cast<unsigned char>(tag[k]))) ++k;
+      while (k < tag.size() && std::isspace(static_cast<unsigned char>(tag[k])))
+        ++k;
       if (k >= tag.size()) break;
       const size_t eq = tag.find('=', k);
-      if (eq == std::string::npos || eq + 1 >= tag.size() || tag[eq + 1] != '"') {
+      if (eq == std::string::npos || eq + 1 >= tag.size() ||
+          tag[eq + 1] != '"') {
         return fail("bad attribute in <" + e.name + ">");
       }
       const std::string key = tag.substr(k, eq - k);
@@ -159,10 +163,12 @@ XmlDoc ParseXml(const std::string& s) {
     }
     e.parent = stack.empty() ? -1 : stack.back();
     doc.elements.push_back(e);
-    if (!self_closing) stack.push_back(static_cast<int>(doc.elements.size()) - 1);
+    if (!self_closing)
+      stack.push_back(static_cast<int>(doc.elements.size()) - 1);
     if (self_closing && stack.empty()) closed_root = true;
   }
-  if (!stack.empty()) return fail("unclosed <" + doc.elements[stack.back()].name + ">");
+  if (!stack.empty())
+    return fail("unclosed <" + doc.elements[stack.back()].name + ">");
   if (doc.elements.empty()) return fail("no element");
   return doc;
 }
@@ -176,8 +182,13 @@ XmlDoc ReadSvg(const std::string& path) {
   const Element& root = doc.elements[0];
   EXPECT_EQ(root.name, "svg");
   EXPECT_EQ(root.attrs.count("xmlns"), 1u);
-  EXPECT_GT(std::atof(root.attrs.count("width") ? root.attrs.at("width").c_str() : "0"), 100);
-  EXPECT_GT(std::atof(root.attrs.count("height") ? root.attrs.at("height").c_str() : "0"), 100);
+  EXPECT_GT(std::atof(root.attrs.count("width") ? root.attrs.at("width").c_str()
+                                                : "0"),
+            100);
+  EXPECT_GT(
+      std::atof(root.attrs.count("height") ? root.attrs.at("height").c_str()
+                                           : "0"),
+      100);
   EXPECT_EQ(root.attrs.count("viewBox"), 1u);
   if (root.attrs.count("viewBox") == 0) return doc;
   EXPECT_EQ(root.attrs.at("viewBox"),
@@ -207,17 +218,23 @@ TEST(PlotIntervals, OneGreenBlockPerKineticIntervalAndOneBandPerSegment) {
     int max_frames;
   };
   const std::vector<Case> cases = {
-      {kWalk, {}, FeatureSet::kF15, DatabaseOptions().ki.tau,
+      {kWalk,
+       {},
+       FeatureSet::kF15,
+       DatabaseOptions().ki.tau,
        static_cast<int>(std::lround(DatabaseOptions().interval_max_seconds *
                                     DatabaseOptions().normalize.fps))},
       {kKickQuery,
        {"--feature-set", "F30", "--tau", "0.005", "--ki-max-frames", "0"},
-       FeatureSet::kF30, 0.005, 0},
+       FeatureSet::kF30,
+       0.005,
+       0},
   };
   int n = 0;
   for (const Case& c : cases) {
     SCOPED_TRACE(c.file);
-    const std::string out = TempDir() + "/intervals" + std::to_string(++n) + ".svg";
+    const std::string out =
+        TempDir() + "/intervals" + std::to_string(++n) + ".svg";
     std::vector<std::string> args = {"plot", "intervals", DataPath(c.file),
                                      "--out", out};
     args.insert(args.end(), c.flags.begin(), c.flags.end());
@@ -234,9 +251,11 @@ TEST(PlotIntervals, OneGreenBlockPerKineticIntervalAndOneBandPerSegment) {
     options.interval_max_seconds = c.max_frames / options.normalize.fps;
     const AnalyzedMotion am = AnalyzeMotion(*body, options);
     ASSERT_GT(am.num_intervals(), 3);
-    EXPECT_EQ(static_cast<int>(doc.Find("rect", "ki").size()), am.num_intervals());
+    EXPECT_EQ(static_cast<int>(doc.Find("rect", "ki").size()),
+              am.num_intervals());
     EXPECT_EQ(doc.Find("rect", "gs").size(), am.segments.size());
-    EXPECT_CONTAINS(r.err, std::to_string(am.num_intervals()) + " kinetic intervals");
+    EXPECT_CONTAINS(r.err,
+                    std::to_string(am.num_intervals()) + " kinetic intervals");
     // Six stick figures by default, a feature matrix, labels.
     EXPECT_EQ(doc.Find("g", "pose").size(), 6u);
     EXPECT_EQ(doc.Find("g", "feature-matrix").size(), 1u);
@@ -281,12 +300,13 @@ TEST(PlotMatch, RowsFollowTheQueryRanking) {
     std::getline(dev, line);
     out << "path\n";
     while (std::getline(dev, line)) {
-      if (line.rfind("hdm05/", 0) == 0) out << line.substr(0, line.find(',')) << "\n";
+      if (line.rfind("hdm05/", 0) == 0)
+        out << line.substr(0, line.find(',')) << "\n";
     }
   }
   const std::string index = TempDir() + "/small.kmi";
-  const RunResult b = Kinematch(
-      {"build", "--quiet", "--threads", "2", "--out", index, "--root", DataDir(), csv});
+  const RunResult b = Kinematch({"build", "--quiet", "--threads", "2", "--out",
+                                 index, "--root", DataDir(), csv});
   ASSERT_EQ(b.code, 0) << Describe(b);
 
   const RunResult q = Kinematch({"query", "--index", index, "--json", "--top",
@@ -312,10 +332,19 @@ TEST(PlotMatch, RowsFollowTheQueryRanking) {
 
   for (bool features_only : {false, true}) {
     SCOPED_TRACE(features_only ? "features only" : "full bodies");
-    const std::string out = TempDir() + "/match" + std::to_string(features_only) + ".svg";
-    std::vector<std::string> args = {"plot", "match", "--index", index, "--top", "3",
-                                     DataPath(kKickQuery), "--out", out,
-                                     "--root", DataDir()};
+    const std::string out =
+        TempDir() + "/match" + std::to_string(features_only) + ".svg";
+    std::vector<std::string> args = {"plot",
+                                     "match",
+                                     "--index",
+                                     index,
+                                     "--top",
+                                     "3",
+                                     DataPath(kKickQuery),
+                                     "--out",
+                                     out,
+                                     "--root",
+                                     DataDir()};
     if (features_only) args.push_back("--features-only");
     const RunResult r = Kinematch(args);
     ASSERT_EQ(r.code, 0) << Describe(r);
@@ -331,13 +360,14 @@ TEST(PlotMatch, RowsFollowTheQueryRanking) {
     }
     EXPECT_CONTAINS(r.err, features_only ? "0 drawn as full bodies"
                                          : "3 drawn as full bodies");
-    EXPECT_EQ(ReadAll(out).find("drawn from index features") != std::string::npos,
-              features_only);
+    EXPECT_EQ(
+        ReadAll(out).find("drawn from index features") != std::string::npos,
+        features_only);
   }
 
   // Bad inputs.
-  RunResult r = Kinematch({"plot", "match", DataPath(kKickQuery), "--out",
-                           TempDir() + "/x.svg"});
+  RunResult r = Kinematch(
+      {"plot", "match", DataPath(kKickQuery), "--out", TempDir() + "/x.svg"});
   EXPECT_EQ(r.code, 2) << Describe(r);
   EXPECT_CONTAINS(r.err, "--index");
   const std::string missing = TempDir() + "/missing.kmi";
@@ -364,17 +394,24 @@ std::vector<std::pair<std::string, int>> SeriesPoints(const XmlDoc& doc) {
 TEST(PlotCurves, OnePolylinePerSeriesWithItsPoints) {
   const std::string in = TempDir() + "/bench.jsonl";
   WriteAll(in,
-           "{\"workload\":\"query\",\"method\":\"two-level\",\"db_frames\":1000,\"median_ms\":0.5}\n"
-           "{\"workload\":\"query\",\"method\":\"exhaustive\",\"db_frames\":1000,\"median_ms\":2}\n"
+           "{\"workload\":\"query\",\"method\":\"two-level\",\"db_frames\":"
+           "1000,\"median_ms\":0.5}\n"
+           "{\"workload\":\"query\",\"method\":\"exhaustive\",\"db_frames\":"
+           "1000,\"median_ms\":2}\n"
            "\n"
-           "{\"workload\":\"query\",\"method\":\"two-level\",\"db_frames\":100000,\"median_ms\":1.5,"
+           "{\"workload\":\"query\",\"method\":\"two-level\",\"db_frames\":"
+           "100000,\"median_ms\":1.5,"
            " \"ok\":true, \"extra\":{\"a\":[1,2]}, \"note\":null}\n"
-           "{\"method\":\"exhaustive\",\"db_frames\":10000,\"median_ms\":20,\"workload\":\"query\"}\n"
-           "{\"workload\":\"query\",\"method\":\"two-level\",\"db_frames\":10000,\"median_ms\":0.9}\n"
-           "{\"workload\":\"build\",\"method\":\"two-level\",\"db_frames\":10000,\"seconds\":3}\n");
+           "{\"method\":\"exhaustive\",\"db_frames\":10000,\"median_ms\":20,"
+           "\"workload\":\"query\"}\n"
+           "{\"workload\":\"query\",\"method\":\"two-level\",\"db_frames\":"
+           "10000,\"median_ms\":0.9}\n"
+           "{\"workload\":\"build\",\"method\":\"two-level\",\"db_frames\":"
+           "10000,\"seconds\":3}\n");
   const std::string out = TempDir() + "/curves.svg";
-  RunResult r = Kinematch({"plot", "curves", in, "--out", out, "--logx", "--logy",
-                           "--title", "Query time <by> size & method"});
+  RunResult r =
+      Kinematch({"plot", "curves", in, "--out", out, "--logx", "--logy",
+                 "--title", "Query time <by> size & method"});
   ASSERT_EQ(r.code, 0) << Describe(r);
   XmlDoc doc = ReadSvg(out);
   ASSERT_EQ(doc.error, "");
@@ -401,7 +438,8 @@ TEST(PlotCurves, MalformedLineIsExitOneNamingTheLine) {
            "{\"method\":\"a\",\"db_frames\":1,\"median_ms\":1}\n"
            "{\"method\":\"a\",\"db_frames\":2,\"median_ms\":2}\n"
            "{\"method\":\"a\",\"db_frames\":3,\"median_ms\":}\n");
-  const RunResult r = Kinematch({"plot", "curves", in, "--out", TempDir() + "/bad.svg"});
+  const RunResult r =
+      Kinematch({"plot", "curves", in, "--out", TempDir() + "/bad.svg"});
   EXPECT_EQ(r.code, 1) << Describe(r);
   EXPECT_CONTAINS(r.err, in + ":3:");
   EXPECT_CONTAINS(r.err, "median_ms");
@@ -409,7 +447,8 @@ TEST(PlotCurves, MalformedLineIsExitOneNamingTheLine) {
 
   const std::string none = TempDir() + "/none.jsonl";
   WriteAll(none, "{\"method\":\"a\",\"x\":1}\n");
-  const RunResult r2 = Kinematch({"plot", "curves", none, "--out", TempDir() + "/none.svg"});
+  const RunResult r2 =
+      Kinematch({"plot", "curves", none, "--out", TempDir() + "/none.svg"});
   EXPECT_EQ(r2.code, 1) << Describe(r2);
   EXPECT_CONTAINS(r2.err, "median_ms");
 }
@@ -426,7 +465,10 @@ TEST(Plot, UsageAndHelp) {
     EXPECT_EQ(r.code, 0) << figure;
     EXPECT_CONTAINS(r.out, "--out");
   }
-  EXPECT_EQ(Kinematch({"plot", "curves", "a.jsonl", "--out", "x.svg", "--bogus"}).code, 2);
+  EXPECT_EQ(
+      Kinematch({"plot", "curves", "a.jsonl", "--out", "x.svg", "--bogus"})
+          .code,
+      2);
 }
 
 }  // namespace
