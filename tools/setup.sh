@@ -5,7 +5,7 @@ set -euo pipefail
 KINEMATCH_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 PACKAGES=(cmake g++ make libeigen3-dev libceres-dev libzmq3-dev cppzmq-dev
           libflatbuffers-dev flatbuffers-compiler libspdlog-dev libgtest-dev
-          libbenchmark-dev zstd)
+          libbenchmark-dev zstd clang-format ccache)
 missing=()
 for p in "${PACKAGES[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
@@ -18,5 +18,7 @@ if [ ${#missing[@]} -gt 0 ]; then
   DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${missing[@]}"
 fi
 JOBS="${KINEMATCH_JOBS:-$(nproc)}"
-cmake -S "$KINEMATCH_ROOT" -B "$KINEMATCH_ROOT/build" -DCMAKE_BUILD_TYPE=Release >/dev/null
+LAUNCHER=()
+command -v ccache >/dev/null && LAUNCHER=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
+cmake -S "$KINEMATCH_ROOT" -B "$KINEMATCH_ROOT/build" -DCMAKE_BUILD_TYPE=Release "${LAUNCHER[@]}" >/dev/null
 cmake --build "$KINEMATCH_ROOT/build" -j "$JOBS"
