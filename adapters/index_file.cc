@@ -481,12 +481,8 @@ StatusOr<std::unique_ptr<Database>> ParseMapped(
       copy(span_of(10, float{})), copy(span_of(11, int{})),
       copy(span_of(12, float{})));
   if (!s.ok()) return s.WithPrefix(name);
-  if (tree->num_points() != (*db)->total_units()) {
-    return Status::Corruption(
-        name + ": tree holds " + std::to_string(tree->num_points()) +
-        " units, the motions " + std::to_string((*db)->total_units()));
-  }
-  (*db)->SetTree(std::move(tree));
+  s = (*db)->SetTree(std::move(tree));
+  if (!s.ok()) return s.WithPrefix(name);
   return db;
 }
 

@@ -10,7 +10,9 @@ add_library(kinematch_core
   gaussian_segmenter.cc
   kmeans_tree.cc
   two_level_matcher.cc
+  analysis.cc
   database.cc
+  search.cc
   live_analyzer.cc
   variants.cc
 )

@@ -8,18 +8,15 @@
 #include <cstdlib>
 #include <utility>
 
+#include "core/distance.h"
+
 namespace kinematch {
 namespace {
 
 constexpr float kInf = std::numeric_limits<float>::infinity();
 
 inline float SquaredDistance(const float* x, const float* y, int dims) {
-  float sum = 0;
-  for (int k = 0; k < dims; ++k) {
-    const float d = x[k] - y[k];
-    sum += d * d;
-  }
-  return sum;
+  return SquaredL2(x, y, dims);
 }
 
 // The largest denominator a normalisation can divide a raw cost by for a

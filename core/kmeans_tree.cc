@@ -11,19 +11,14 @@
 #include <random>
 #include <utility>
 
+#include "core/distance.h"
+
 namespace kinematch {
 namespace {
 
-// One function for every distance, so that building and searching compare
-// bit-identical values (a point's descent must retrace its assignment).
-inline float SquaredL2(const float* x, const float* y, int d) {
-  float sum = 0;
-  for (int k = 0; k < d; ++k) {
-    const float e = x[k] - y[k];
-    sum += e * e;
-  }
-  return sum;
-}
+// SquaredL2 (core/distance.h) is the one function for every distance, so
+// that building and searching compare bit-identical values (a point's
+// descent must retrace its assignment).
 
 // Nearest of `k` centres (k x d), lowest index on ties.
 inline int Nearest(const float* x, const float* centres, int k, int d,

@@ -44,7 +44,7 @@
 #include <string>
 #include <vector>
 
-#include "core/database.h"
+#include "core/analysis.h"
 #include "core/features.h"
 #include "core/gaussian_segmenter.h"
 #include "core/kinetic_interval.h"
@@ -60,14 +60,6 @@ struct LiveAnalyzerOptions {
 
   bool IsValid(std::string* error) const;
 };
-
-// The Gaussian segmenter options AnalyzeMotion() derives from DatabaseOptions
-// (segment_min_seconds converted to feature frames).
-GaussianSegmenterOptions GaussianOptionsFor(const DatabaseOptions& options);
-
-// Centroid (3 floats) of the feature joints of one feature frame: the signal
-// AnalyzeMotion() segments. `x` is one feature frame of `num_joints` joints.
-void FeatureCentroid(const float* x, int num_joints, float* out);
 
 class LiveAnalyzer {
  public:

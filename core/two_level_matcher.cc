@@ -6,38 +6,58 @@
 #include <limits>
 
 #include "core/ddtw.h"
+#include "core/distance.h"
 
 namespace kinematch {
 
 namespace {
-// |x - y|^2 over n floats, vectorised by Eigen (its packet sums reorder the
-// additions: results match the plain loop to rounding, which the tests'
-// scalar references allow for).
 inline float SquaredDistance(const float* x, const float* y, int n) {
-  using V = Eigen::Map<const Eigen::VectorXf>;
-  return (V(x, n) - V(y, n)).squaredNorm();
+  return SquaredL2(x, y, n);
 }
 inline float WeightedSquaredDistance(const float* x, const float* y,
                                      const float* w, int n) {
-  using V = Eigen::Map<const Eigen::VectorXf>;
-  return (V(w, n).array() * (V(x, n) - V(y, n)).array().square()).sum();
+  return WeightedSquaredL2(x, y, w, n);
 }
 }  // namespace
 
+TwoLevelOptions TwoLevelOptions::Paper() {
+  TwoLevelOptions o;
+  o.value_weight = 0.0f;
+  o.warp_penalty = 0.0f;
+  o.open_begin_end = false;
+  o.level2 = Level2::kArcs;
+  return o;
+}
+
 bool TwoLevelOptions::IsValid(std::string* error) const {
-  if (!(w_d >= 0 && w_i >= 0 && value_weight >= 0) || !std::isfinite(w_d) ||
-      !std::isfinite(w_i) || !std::isfinite(value_weight)) {
+  auto finite_nonnegative = [](float x) { return std::isfinite(x) && x >= 0; };
+  if (!finite_nonnegative(w_d) || !finite_nonnegative(w_i) ||
+      !finite_nonnegative(value_weight)) {
     *error = "w_d, w_i and value_weight must be finite and >= 0";
     return false;
   }
+  if (!finite_nonnegative(warp_penalty) ||
+      !finite_nonnegative(frame_warp_penalty)) {
+    *error = "step penalties must be finite and >= 0";
+    return false;
+  }
   for (float w : joint_weights) {
-    if (!(w >= 0) || !std::isfinite(w)) {
+    if (!finite_nonnegative(w)) {
       *error = "joint weights must be finite and >= 0";
       return false;
     }
   }
-  if (max_samples < 0) {
-    *error = "max_samples must be >= 0";
+  if (max_samples < 0 || corridor_margin < 0 || corridor_intervals < 0) {
+    *error = "max_samples and corridor sizes must be >= 0";
+    return false;
+  }
+  if (level2 != Level2::kArcs && level2 != Level2::kFrames &&
+      level2 != Level2::kCorridor) {
+    *error = "level2 must be arcs, frames or corridor";
+    return false;
+  }
+  if (std::isnan(abandon_above)) {
+    *error = "abandon_above must not be NaN";
     return false;
   }
   return true;
@@ -97,12 +117,7 @@ float FramePairDistance(const float* a, int a0, int a1, const float* b, int b0,
     const float s = m == 1 ? 0.5f : static_cast<float>(k) / (m - 1);
     Sample(a, a0, a1, s * (la - 1), dims, pa);
     Sample(b, b0, b1, s * (lb - 1), dims, pb);
-    float d = 0;
-    for (int j = 0; j < dims; ++j) {
-      const float x = pa[j] - pb[j];
-      d += x * x;
-    }
-    sum += d;
+    sum += SquaredL2(pa, pb, dims);
   }
   if (samples != nullptr) *samples += m;
   return static_cast<float>(sum / m);
@@ -269,16 +284,15 @@ float SampledPairDistance(const float* a, const float* b, int tracks,
 }
 }  // namespace
 
-TwoLevelResult MatchTwoLevel(const IntervalView& query,
-                             const IntervalView& candidate,
-                             const TwoLevelOptions& options,
-                             TwoLevelScratch* scratch) {
-  assert(query.count >= 1 && candidate.count >= 1);
-  assert(query.dims == candidate.dims && query.tracks == candidate.tracks);
-  const int m = query.count, n = candidate.count, d = query.dims;
-  TwoLevelResult result;
+namespace {
 
-  // Level 1: (D)DTW on the interval means.
+// Level 1: (D)DTW on the interval means into scratch->cost (m x n
+// accumulated costs). Returns the number of rows filled: m, or fewer when a
+// row minimum exceeded abandon_l1 (the match is abandoned).
+int FillLevel1(const IntervalView& query, const IntervalView& candidate,
+               float value_weight, float penalty, bool open_begin,
+               double abandon_l1, TwoLevelScratch* scratch) {
+  const int m = query.count, n = candidate.count, d = query.dims;
   const float* query_derivs = query.derivs;
   if (query_derivs == nullptr) {
     DerivativeTransform(SeqView{query.means, m, d}, &scratch->dq);
@@ -287,7 +301,7 @@ TwoLevelResult MatchTwoLevel(const IntervalView& query,
   DerivativeTransform(SeqView{candidate.means, n, d}, &scratch->dc);
   // The cell cost |dq - dc|^2 + alpha |q - c|^2 is one squared distance
   // between rows [dq, sqrt(alpha) q] and [dc, sqrt(alpha) c] of 2d floats.
-  const float root_alpha = std::sqrt(options.value_weight);
+  const float root_alpha = std::sqrt(value_weight);
   auto level1_rows = [&](const float* derivs, const float* means, int count,
                          std::vector<float>* out) {
     out->resize(static_cast<size_t>(count) * 2 * d);
@@ -306,8 +320,71 @@ TwoLevelResult MatchTwoLevel(const IntervalView& query,
                            scratch->lc.data() + static_cast<size_t>(j) * 2 * d,
                            2 * d);
   };
-  scratch->cost.assign(static_cast<size_t>(m) * n, 0.0f);
+  scratch->cost.resize(static_cast<size_t>(m) * n);
   float* D = scratch->cost.data();
+  const float kInf = std::numeric_limits<float>::infinity();
+  for (int i = 0; i < m; ++i) {
+    float row_min = kInf;
+    for (int j = 0; j < n; ++j) {
+      const float c = cell(i, j);
+      float best;
+      if (i == 0 && j == 0) {
+        best = 0;
+      } else if (i == 0) {
+        best = open_begin ? 0 : D[j - 1] + penalty;
+      } else if (j == 0) {
+        best = D[static_cast<size_t>(i - 1) * n] + penalty;
+      } else {
+        best = std::min({D[static_cast<size_t>(i - 1) * n + j] + penalty,
+                         D[static_cast<size_t>(i) * n + j - 1] + penalty,
+                         D[static_cast<size_t>(i - 1) * n + j - 1]});
+      }
+      D[static_cast<size_t>(i) * n + j] = c + best;
+      row_min = std::min(row_min, c + best);
+    }
+    if (static_cast<double>(row_min) > abandon_l1) return i + 1;
+  }
+  return m;
+}
+
+// One step back along the level-1 path through the accumulated costs D
+// (rows of n): the predecessor FillLevel1 took (diagonal on ties, then up).
+// Returns false at the path's start: row 0 with a free beginning, else (0, 0).
+bool StepBack(const float* D, int n, float penalty, bool open_begin, int* i,
+              int* j) {
+  if (*i == 0 && (open_begin || *j == 0)) return false;
+  if (*i == 0) {
+    --*j;
+    return true;
+  }
+  if (*j == 0) {
+    --*i;
+    return true;
+  }
+  const float up = D[static_cast<size_t>(*i - 1) * n + *j] + penalty;
+  const float left = D[static_cast<size_t>(*i) * n + *j - 1] + penalty;
+  const float diag = D[static_cast<size_t>(*i - 1) * n + *j - 1];
+  if (diag <= up && diag <= left) {
+    --*i;
+    --*j;
+  } else if (up <= left) {
+    --*i;
+  } else {
+    --*j;
+  }
+  return true;
+}
+
+}  // namespace
+
+TwoLevelResult MatchTwoLevel(const IntervalView& query,
+                             const IntervalView& candidate,
+                             const TwoLevelOptions& options,
+                             TwoLevelScratch* scratch) {
+  assert(query.count >= 1 && candidate.count >= 1);
+  assert(query.dims == candidate.dims && query.tracks == candidate.tracks);
+  const int m = query.count, n = candidate.count, d = query.dims;
+  TwoLevelResult result;
   const float kInf = std::numeric_limits<float>::infinity();
   const float penalty = options.warp_penalty;
   // distance = w_d * level1 / m + w_i * level2 / m with level2 >= 0, so a
@@ -319,34 +396,16 @@ TwoLevelResult MatchTwoLevel(const IntervalView& query,
                                 : std::numeric_limits<double>::infinity();
   TwoLevelResult abandoned;
   abandoned.distance = abandoned.level1 = abandoned.level2 = kInf;
-  for (int i = 0; i < m; ++i) {
-    float row_min = kInf;
-    for (int j = 0; j < n; ++j) {
-      const float c = cell(i, j);
-      float best;
-      if (i == 0 && j == 0) {
-        best = 0;
-      } else if (i == 0) {
-        best = options.open_begin_end ? 0 : D[j - 1] + penalty;
-      } else if (j == 0) {
-        best = D[static_cast<size_t>(i - 1) * n] + penalty;
-      } else {
-        best = std::min({D[static_cast<size_t>(i - 1) * n + j] + penalty,
-                         D[static_cast<size_t>(i) * n + j - 1] + penalty,
-                         D[static_cast<size_t>(i - 1) * n + j - 1]});
-      }
-      D[static_cast<size_t>(i) * n + j] = c + best;
-      row_min = std::min(row_min, c + best);
-    }
-    if (static_cast<double>(row_min) > abandon_l1) {
-      abandoned.cells = static_cast<int64_t>(i + 1) * n;
-      abandoned.cell_dims = abandoned.cells * d * 2;
-      return abandoned;
-    }
+  const int rows = FillLevel1(query, candidate, options.value_weight, penalty,
+                              options.open_begin_end, abandon_l1, scratch);
+  if (rows < m) {
+    abandoned.cells = static_cast<int64_t>(rows) * n;
+    abandoned.cell_dims = abandoned.cells * d * 2;
+    return abandoned;
   }
+  const float* D = scratch->cost.data();
   result.cells += static_cast<int64_t>(m) * n;
   result.cell_dims += static_cast<int64_t>(m) * n * d * 2;
-
   int end = n - 1;
   if (options.open_begin_end) {
     float best = kInf;
@@ -392,26 +451,7 @@ TwoLevelResult MatchTwoLevel(const IntervalView& query,
                                             tracks, options.joint_weights);
       samples += kArcSamples;
     }
-    if (i == 0 && (options.open_begin_end || j == 0)) break;
-    if (i == 0) {
-      --j;
-      continue;
-    }
-    if (j == 0) {
-      --i;
-      continue;
-    }
-    const float up = D[static_cast<size_t>(i - 1) * n + j] + penalty;
-    const float left = D[static_cast<size_t>(i) * n + j - 1] + penalty;
-    const float diag = D[static_cast<size_t>(i - 1) * n + j - 1];
-    if (diag <= up && diag <= left) {
-      --i;
-      --j;
-    } else if (up <= left) {
-      --i;
-    } else {
-      --j;
-    }
+    if (!StepBack(D, n, penalty, options.open_begin_end, &i, &j)) break;
   }
   result.first = j;
   result.last = end + 1;
@@ -446,6 +486,37 @@ TwoLevelResult MatchTwoLevel(const IntervalView& query,
   result.level2 = static_cast<float>(refine) * inv_m;
   result.distance = options.w_d * result.level1 + options.w_i * result.level2;
   return result;
+}
+
+DdtwOnIntervalsResult MatchDdtwOnIntervals(const IntervalView& a,
+                                           const IntervalView& b,
+                                           TwoLevelScratch* scratch,
+                                           DtwScratch* dtw_scratch) {
+  assert(a.count >= 1 && b.count >= 1 && a.dims == b.dims);
+  assert(a.frames != nullptr && b.frames != nullptr);
+  const int m = a.count, n = b.count, d = a.dims;
+  const double never = std::numeric_limits<double>::infinity();
+  FillLevel1(a, b, /*value_weight=*/0.0f, /*penalty=*/0.0f,
+             /*open_begin=*/false, never, scratch);
+  const float* D = scratch->cost.data();
+  DdtwOnIntervalsResult r;
+  r.cells = static_cast<int64_t>(m) * n;
+  double total = D[static_cast<size_t>(m) * n - 1];
+  DtwOptions dtw;
+  dtw.normalization = DtwNormalization::kSumOfLengths;
+  DtwStats stats;
+  int i = m - 1, j = n - 1;
+  do {
+    const FrameRange& ka = a.intervals[i];
+    const FrameRange& kb = b.intervals[j];
+    total += DdtwDistance(
+        SeqView{a.frames + static_cast<size_t>(ka.start) * d, ka.length(), d},
+        SeqView{b.frames + static_cast<size_t>(kb.start) * d, kb.length(), d},
+        dtw, dtw_scratch, std::numeric_limits<float>::infinity(), &stats);
+  } while (StepBack(D, n, 0.0f, /*open_begin=*/false, &i, &j));
+  r.cells += stats.cells;
+  r.distance = static_cast<float>(total / m);
+  return r;
 }
 
 }  // namespace kinematch

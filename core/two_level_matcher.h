@@ -32,6 +32,7 @@
 #include <string>
 #include <vector>
 
+#include "core/ddtw.h"
 #include "core/kinetic_interval.h"
 
 namespace kinematch {
@@ -81,17 +82,21 @@ enum class Level2 {
   kCorridor,
 };
 
+// Defaults: the values measured best for retrieval (kinematch eval; see
+// docs/design.md), which SearchOptions::match inherits, so search and a
+// direct MatchTwoLevel call agree unless told otherwise.
 struct TwoLevelOptions {
   float w_d = 1.0f;  // weight of the level-1 (DDTW) score
   float w_i = 1.0f;  // weight of the level-2 (arc interpolation) score
-  // Weight of the plain value term added to level 1's derivative cost.
-  float value_weight = 1.0f;
+  // Weight of the plain value term added to level 1's derivative cost
+  // (DDTW alone is blind to a constant offset).
+  float value_weight = 8.0f;
   // Per-track weights omega (empty: 1 for every track); level 2 weighs each
   // track's arc distance, the corridor each track's three pose channels.
   std::vector<float> joint_weights;
   // Added to each non-diagonal level-1 step: keeps a query from folding
   // many of its intervals onto one candidate interval.
-  float warp_penalty = 0.0f;
+  float warp_penalty = 1.0f;
   // Subsequence alignment (free ends on the candidate side).
   bool open_begin_end = true;
   // Cap on the resampling grain (min(N, M) samples), bounding level-2 work
@@ -99,8 +104,9 @@ struct TwoLevelOptions {
   int max_samples = 16;
   Level2 level2 = Level2::kArcs;
   // kCorridor: frames added on each side of the matched intervals, and the
-  // cost of a non-diagonal frame step.
-  int corridor_margin = 2;
+  // cost of a non-diagonal frame step (also exhaustive search's, see
+  // SearchOptions).
+  int corridor_margin = 1;
   // kCorridor: neighbouring candidate intervals added on each side of those
   // the level-1 path matched (a coarse path may be off by one interval).
   int corridor_intervals = 1;
@@ -112,6 +118,13 @@ struct TwoLevelOptions {
   // distance <= abandon_above is never changed; +inf disables it.
   float abandon_above = std::numeric_limits<float>::infinity();
 
+  // The paper's two-level matching as Table 1 times it: level 1 pure DDTW on
+  // the interval means (no value term, no step penalty), level 2 on arcs,
+  // both motions aligned whole (`kinematch match`, `bench match`).
+  static TwoLevelOptions Paper();
+
+  // Every field: weights and penalties finite and >= 0, counts >= 0, level2
+  // a Level2, abandon_above not NaN.
   bool IsValid(std::string* error) const;
 };
 
@@ -146,6 +159,21 @@ TwoLevelResult MatchTwoLevel(const IntervalView& query,
                              const IntervalView& candidate,
                              const TwoLevelOptions& options,
                              TwoLevelScratch* scratch);
+
+// DD_msm + DD_msi (paper §7.1, the middle column of Table 1): level 1 is
+// DDTW on the interval means (classic steps, both motions whole, path traced
+// back as MatchTwoLevel traces it); then every matched pair of intervals on
+// the path is compared by full DDTW of its frames (sum-of-lengths
+// normalised). distance = (level 1 + the pair distances) / a.count.
+// REQUIRES: a.count, b.count >= 1, equal dims, frames on both sides.
+struct DdtwOnIntervalsResult {
+  float distance = 0;
+  int64_t cells = 0;  // level-1 cells + frame cells of the pairs
+};
+DdtwOnIntervalsResult MatchDdtwOnIntervals(const IntervalView& a,
+                                           const IntervalView& b,
+                                           TwoLevelScratch* scratch,
+                                           DtwScratch* dtw_scratch);
 
 // Level2::kFrames distance of frames [a0, a1) of `a` against [b0, b1) of
 // `b` (dims floats per frame): both linearly resampled to

@@ -1,6 +1,7 @@
 add_executable(kinematch
   kinematch_main.cc
   flags.cc
+  search_flags.cc
   common.cc
   cmd_build_query.cc
   cmd_match.cc

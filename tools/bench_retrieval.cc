@@ -55,6 +55,7 @@
 #include "tools/commands.h"
 #include "tools/common.h"
 #include "tools/flags.h"
+#include "tools/search_flags.h"
 
 namespace kinematch::tools {
 
@@ -108,12 +109,6 @@ double CurrentRssMiB() {
   return resident * static_cast<double>(sysconf(_SC_PAGESIZE)) / (1 << 20);
 }
 
-double ThreadSeconds() {
-  timespec ts{};
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return ts.tv_sec + ts.tv_nsec * 1e-9;
-}
-
 std::vector<std::string> SplitList(const std::string& s) {
   std::vector<std::string> out;
   std::stringstream in(s);
@@ -122,56 +117,6 @@ std::vector<std::string> SplitList(const std::string& s) {
     if (!item.empty()) out.push_back(item);
   }
   return out;
-}
-
-// The same steps as AnalyzeMotion (core/database.cc), each timed on the
-// calling thread's CPU clock. Checked against AnalyzeMotion once per run.
-struct AnalysisTimes {
-  double normalize = 0, ki = 0, gaussian = 0, summaries = 0;
-  void Add(const AnalysisTimes& o) {
-    normalize += o.normalize;
-    ki += o.ki;
-    gaussian += o.gaussian;
-    summaries += o.summaries;
-  }
-};
-
-AnalyzedMotion TimedAnalyze(const BodyMotion& motion,
-                            const DatabaseOptions& options, AnalysisTimes* t) {
-  AnalyzedMotion out;
-  double c0 = ThreadSeconds();
-  out.seq = NormalizeMotion(motion, options.normalize);
-  double c1 = ThreadSeconds();
-  t->normalize += c1 - c0;
-  const int n = out.seq.num_frames;
-  if (n == 0) return out;
-  out.intervals =
-      SegmentKineticIntervals(out.seq.tracks.data(), n, out.seq.num_tracks,
-                              EffectiveKiOptions(options), nullptr);
-  c0 = ThreadSeconds();
-  t->ki += c0 - c1;
-  std::vector<float> centroid(static_cast<size_t>(n) * 3);
-  for (int f = 0; f < n; ++f) {
-    FeatureCentroid(out.seq.feature(f), out.seq.num_tracks, &centroid[3 * f]);
-  }
-  for (const GaussianSegment& s :
-       SegmentGaussian(centroid.data(), n, 3,
-                       EffectiveSegmenterOptions(options), nullptr)) {
-    out.segments.push_back(FrameRange{s.start, s.end});
-  }
-  c1 = ThreadSeconds();
-  t->gaussian += c1 - c0;
-  ComputeSummaries(&out);
-  t->summaries += ThreadSeconds() - c1;
-  return out;
-}
-
-bool SameAnalysis(const AnalyzedMotion& a, const AnalyzedMotion& b) {
-  return a.seq.features == b.seq.features &&
-         a.segments.size() == b.segments.size() &&
-         a.intervals.size() == b.intervals.size() &&
-         a.interval_means == b.interval_means &&
-         a.segment_descriptors == b.segment_descriptors;
 }
 
 // Runs fn(i) for i in [0, n) on `threads` workers.
@@ -303,76 +248,6 @@ std::vector<Entry> EntryOrder(const Corpus& c, const std::vector<int>& pool) {
 }
 
 // --- match (Table 1) ---------------------------------------------------------
-
-struct DdKiResult {
-  float distance = 0;
-  int64_t cells = 0;
-};
-
-// DD_msm + DD_msi (paper §7.1): level 1 is DDTW on the interval means (full
-// matrix, classic steps, path traced back); then every matched pair of
-// intervals on the path is compared by full DDTW of its frames. The sum of
-// level 1 and the pair distances, divided by the query's interval count.
-DdKiResult MatchDdtwOnIntervals(const AnalyzedMotion& a,
-                                const AnalyzedMotion& b, DtwScratch* scratch) {
-  DdKiResult r;
-  const int m = a.num_intervals(), n = b.num_intervals(), d = a.seq.dims;
-  std::vector<float> da, db;
-  DerivativeTransform(SeqView{a.interval_means.data(), m, d}, &da);
-  DerivativeTransform(SeqView{b.interval_means.data(), n, d}, &db);
-  std::vector<float> cost(static_cast<size_t>(m) * n);
-  const float inf = std::numeric_limits<float>::infinity();
-  for (int i = 0; i < m; ++i) {
-    for (int j = 0; j < n; ++j) {
-      float c = 0;
-      const float* x = &da[static_cast<size_t>(i) * d];
-      const float* y = &db[static_cast<size_t>(j) * d];
-      for (int k = 0; k < d; ++k) c += (x[k] - y[k]) * (x[k] - y[k]);
-      float best = 0;
-      if (i > 0 || j > 0) {
-        best = inf;
-        if (i > 0) best = std::min(best, cost[(i - 1) * n + j]);
-        if (j > 0) best = std::min(best, cost[i * n + j - 1]);
-        if (i > 0 && j > 0) best = std::min(best, cost[(i - 1) * n + j - 1]);
-      }
-      cost[static_cast<size_t>(i) * n + j] = c + best;
-    }
-  }
-  r.cells = static_cast<int64_t>(m) * n;
-  float total = cost[static_cast<size_t>(m) * n - 1];
-  DtwOptions dtw;
-  dtw.normalization = DtwNormalization::kSumOfLengths;
-  DtwStats stats;
-  int i = m - 1, j = n - 1;
-  while (true) {
-    const KineticInterval& ka = a.intervals[i];
-    const KineticInterval& kb = b.intervals[j];
-    total += DdtwDistance(SeqView{a.seq.feature(ka.start), ka.length(), d},
-                          SeqView{b.seq.feature(kb.start), kb.length(), d}, dtw,
-                          scratch, inf, &stats);
-    if (i == 0 && j == 0) break;
-    if (i == 0) {
-      --j;
-    } else if (j == 0) {
-      --i;
-    } else {
-      const float diag = cost[(i - 1) * n + j - 1];
-      const float up = cost[(i - 1) * n + j];
-      const float left = cost[i * n + j - 1];
-      if (diag <= up && diag <= left) {
-        --i;
-        --j;
-      } else if (up <= left) {
-        --i;
-      } else {
-        --j;
-      }
-    }
-  }
-  r.cells += stats.cells;
-  r.distance = total / std::max(1, m);
-  return r;
-}
 
 template <typename Fn>
 double MedianSecondsOf(int repeat, Fn fn) {
@@ -515,8 +390,7 @@ int BenchMatch(BenchContext* ctx) {
         AnalyzeMotion(CropBody(recs[0].second, 0, na), options);
     const AnalyzedMotion b =
         AnalyzeMotion(CropBody(recs[1].second, 0, nb), options);
-    TwoLevelOptions tl;
-    tl.open_begin_end = false;
+    const TwoLevelOptions tl = TwoLevelOptions::Paper();
     TwoLevelScratch tls;
     const MotionView a_view = ViewOf(a);
     const IntervalView va = IntervalsOf(a_view, 0, a.num_intervals());
@@ -533,9 +407,9 @@ int BenchMatch(BenchContext* ctx) {
                         }) /
         batch;
     DtwScratch ds;
-    DdKiResult ddki;
+    DdtwOnIntervalsResult ddki;
     const double t_ddki = MedianSecondsOf(
-        repeat, [&] { ddki = MatchDdtwOnIntervals(a, b, &ds); });
+        repeat, [&] { ddki = MatchDdtwOnIntervals(va, vb, &tls, &ds); });
     DtwOptions dtw;
     dtw.normalization = DtwNormalization::kSumOfLengths;
     DtwStats st;
@@ -589,12 +463,8 @@ struct ScaleFlags {
   int threads = DefaultThreads();
   int queries = 20;
   int query_frames = 800;
-  int top = 10;
-  int max_leaves = SearchOptions().max_leaves;
-  int refine_top = SearchOptions().refine_top;
-  int max_candidates = SearchOptions().max_candidates;
-  int corridor_intervals = SearchOptions().corridor_intervals;
-  int corridor_margin = SearchOptions().corridor_margin;
+  SearchFlags search;     // --top: hits per query (recall@top vs exhaustive)
+  SearchOptions options;  // what `search` gives, set after parsing
   int seed = 1;
   int repeat = 1;
   int exhaustive_threads = DefaultThreads();
@@ -610,16 +480,7 @@ struct ScaleFlags {
     f->AddInt("threads", &threads, "pre-compute threads");
     f->AddInt("queries", &queries, "800-frame queries (query only)");
     f->AddInt("query-frames", &query_frames, "query length, source frames");
-    f->AddInt("top", &top, "hits per query (recall@top vs exhaustive)");
-    f->AddInt("max-leaves", &max_leaves, "tree leaves per query segment");
-    f->AddInt("refine-top", &refine_top,
-              "candidates re-ranked by the frame corridor");
-    f->AddInt("max-candidates", &max_candidates,
-              "candidate motions matched (0 = all)");
-    f->AddInt("corridor-intervals", &corridor_intervals,
-              "re-rank corridor: neighbouring intervals added, each side");
-    f->AddInt("corridor-margin", &corridor_margin,
-              "re-rank corridor: frames added, each side");
+    search.Register(f, /*tuning=*/true);
     f->AddInt("seed", &seed, "file order shuffle seed");
     f->AddInt("repeat", &repeat, "timed searches per query (median of each)");
     f->AddInt("exhaustive-threads", &exhaustive_threads,
@@ -699,7 +560,7 @@ int RunScale(BenchContext* ctx, const char* workload, const ScaleFlags& sf,
         "%s: feature set %s at %.0f Hz, tau %.3g, %d pre-compute threads, "
         "max_leaves %d, top %d\n",
         workload, fs, options.normalize.fps, options.ki.tau, sf.threads,
-        sf.max_leaves, sf.top);
+        sf.options.max_leaves, sf.options.top_k);
     if (run_queries) {
       std::printf(
           "queries: %zu x %d source frames cut from %zu real files of >= %d "
@@ -715,7 +576,6 @@ int RunScale(BenchContext* ctx, const char* workload, const ScaleFlags& sf,
   std::vector<MotionInfo> infos;
   AnalysisTimes times;
   double precompute_wall = 0;
-  bool checked = false;
   struct QueryRow {
     std::string size_label;
     int64_t src = 0, feat = 0;
@@ -740,7 +600,7 @@ int RunScale(BenchContext* ctx, const char* workload, const ScaleFlags& sf,
       ParallelFor(count - have, sf.threads, [&](int k) {
         const Entry& e = order[have + k];
         const BodyMotion body = EntryBody(corpus, e);
-        analysed[have + k] = TimedAnalyze(body, options, &per[k]);
+        analysed[have + k] = AnalyzeMotion(body, options, &per[k]);
         MotionInfo& info = infos[have + k];
         info.name = EntryName(corpus, e);
         info.label = corpus.files[e.file].input.label;
@@ -749,16 +609,6 @@ int RunScale(BenchContext* ctx, const char* workload, const ScaleFlags& sf,
       });
       precompute_wall += NowSeconds() - t0;
       for (const AnalysisTimes& t : per) times.Add(t);
-    }
-    if (!checked && count > 0) {
-      checked = true;
-      const AnalyzedMotion ref =
-          AnalyzeMotion(EntryBody(corpus, order[0]), options);
-      if (!SameAnalysis(ref, analysed[0])) {
-        std::fprintf(stderr,
-                     "error: timed analysis differs from AnalyzeMotion\n");
-        return kExitBadInput;
-      }
     }
     int64_t src = 0, feat = 0;
     int variants = 0;
@@ -795,13 +645,7 @@ int RunScale(BenchContext* ctx, const char* workload, const ScaleFlags& sf,
       (u == 0 ? idx_seg : idx_ki) = NowSeconds() - t0;
       rss_after = std::max(rss_after, CurrentRssMiB());
       if (!run_queries) continue;
-      SearchOptions base;
-      base.top_k = sf.top;
-      base.max_leaves = sf.max_leaves;
-      base.refine_top = sf.refine_top;
-      base.max_candidates = sf.max_candidates;
-      base.corridor_intervals = sf.corridor_intervals;
-      base.corridor_margin = sf.corridor_margin;
+      const SearchOptions& base = sf.options;
       if (!have_exh && sf.exhaustive_threads > 0) {
         have_exh = true;
         ParallelFor(
@@ -856,7 +700,7 @@ int RunScale(BenchContext* ctx, const char* workload, const ScaleFlags& sf,
             // DTW over its frames, as SearchExhaustive scores it).
             {
               DtwOptions dtw;
-              dtw.warp_penalty = so.warp_penalty;
+              dtw.warp_penalty = so.match.frame_warp_penalty;
               DtwScratch ds;
               const AnalyzedMotion& qm = queries.motions[q];
               const SeqView qv{qm.seq.features.data(), qm.seq.num_frames,
@@ -1026,6 +870,9 @@ int RunScaleWorkload(BenchContext* ctx, const char* workload, bool queries,
                   "features: F15,F30,F39,all (comma-separated)");
   sf.Register(&flags);
   if (int rc = flags.Parse(ctx->args); rc >= 0) return rc;
+  if (std::string e = sf.search.ToOptions(&sf.options); !e.empty()) {
+    return flags.UsageError(e);
+  }
   std::vector<MethodSpec> methods;
   for (const std::string& m : SplitList(sf.methods)) {
     if (m == "ki+gs") {

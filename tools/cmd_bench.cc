@@ -41,6 +41,7 @@
 #include "tools/commands.h"
 #include "tools/common.h"
 #include "tools/flags.h"
+#include "tools/search_flags.h"
 
 namespace kinematch::tools {
 
@@ -168,7 +169,8 @@ int BenchStream(BenchContext* ctx) {
               "Live-service latency at N sessions x HZ.");
   std::string sessions_list = "1,8,32", root = DefaultDataRoot(), clips_csv;
   double hz = 120, seconds = 10, rate = 4, window = 4;
-  int workers = 2, top = 5, max_leaves = 8, max_candidates = 16, refine_top = 3;
+  int workers = 2;
+  SearchFlags search(SearchOptions::Live());
   flags.AddString("sessions", &sessions_list,
                   "session counts, comma-separated");
   flags.AddDouble("hz", &hz, "frames per second per session");
@@ -176,11 +178,7 @@ int BenchStream(BenchContext* ctx) {
   flags.AddDouble("rate", &rate, "periodic MatchSets per session per second");
   flags.AddDouble("window", &window, "sliding window, seconds");
   flags.AddInt("workers", &workers, "match worker threads");
-  flags.AddInt("top", &top, "matches per MatchSet");
-  flags.AddInt("max-leaves", &max_leaves, "tree leaves per query segment");
-  flags.AddInt("max-candidates", &max_candidates,
-               "candidate motions matched (0 = all)");
-  flags.AddInt("refine-top", &refine_top, "candidates re-ranked by frame DTW");
+  search.Register(&flags);
   flags.AddString("root", &root, "data root (clips: HDM05 dev files, 120 Hz)");
   if (int rc = flags.Parse(ctx->args); rc >= 0) return rc;
   const std::vector<int> counts = ParseList(sessions_list);
@@ -206,16 +204,15 @@ int BenchStream(BenchContext* ctx) {
   ServiceOptions o;
   o.workers = workers;
   o.match_rate_hz = rate;
-  o.search.top_k = top;
-  o.search.max_leaves = max_leaves;
-  o.search.max_candidates = max_candidates;
-  o.search.refine_top = refine_top;
+  if (std::string e = search.ToOptions(&o.search); !e.empty()) {
+    return flags.UsageError(e);
+  }
   o.sessions.analyzer.window_seconds = window;
   std::printf(
       "stream: %zu clips, %.0f Hz, %.0f s per run, window %.1f s, "
       "rate %.1f Hz, %d workers, top %d, max_leaves %d, max_candidates %d\n",
-      clips.size(), hz, seconds, window, rate, workers, top, max_leaves,
-      max_candidates);
+      clips.size(), hz, seconds, window, rate, workers, o.search.top_k,
+      o.search.max_leaves, o.search.max_candidates);
   std::printf("%8s %10s %9s %9s %9s %9s %9s %9s %10s %10s\n", "sessions",
               "frames", "dropped", "matches", "p50_ms", "p99_ms", "max_ms",
               "srch_p99", "svc_p99_ms", "coalesced");

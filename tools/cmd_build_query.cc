@@ -11,6 +11,7 @@
 #include "tools/commands.h"
 #include "tools/common.h"
 #include "tools/flags.h"
+#include "tools/search_flags.h"
 
 namespace kinematch::tools {
 
@@ -104,24 +105,15 @@ int RunQuery(const std::vector<std::string>& args) {
       "Ranks the database motions most similar to QUERY (a .bvh/.amc file), "
       "best first.\nWith --json, one object per line: "
       "{\"rank\":1,\"motion\":\"...\",\"start\":S,\"end\":E,\"distance\":D}.");
-  std::string index, method = "two-level", range;
-  const SearchOptions defaults;
-  int top = defaults.top_k, max_leaves = defaults.max_leaves;
+  std::string index, range;
+  SearchFlags search;
   bool json = false;
-  double amc_fps = 120, w_d = defaults.w_d, w_i = defaults.w_i;
+  double amc_fps = 120;
   flags.AddString("index", &index, "index file from `kinematch build`");
-  flags.AddInt("top", &top, "number of matches");
   flags.AddBool("json", &json, "one JSON object per match");
-  flags.AddString("method", &method, "two-level or exhaustive");
   flags.AddString("range", &range,
                   "query frames A:B (source frames, B exclusive)");
-  flags.AddInt("max-leaves", &max_leaves, "tree leaves per query segment");
-  flags.AddDouble("w-d", &w_d, "eq. 9 weight of the level-1 score");
-  flags.AddDouble("w-i", &w_i, "eq. 9 weight of the level-2 score");
-  std::string joint_weights;
-  flags.AddString("joint-weights", &joint_weights,
-                  "eq. 9 per-joint weights omega, comma-separated, in the "
-                  "feature set's joint order (see `info INDEX`)");
+  search.Register(&flags);
   flags.AddDouble("amc-fps", &amc_fps, "frame rate of an AMC query");
   if (int rc = flags.Parse(args); rc >= 0) return rc;
   if (index.empty()) return flags.UsageError("--index is required");
@@ -129,32 +121,9 @@ int RunQuery(const std::vector<std::string>& args) {
     return flags.UsageError("exactly one QUERY file expected");
   }
   SearchOptions so;
-  if (!ParseSearchMethod(method, &so.method)) {
-    return flags.UsageError("--method must be two-level or exhaustive");
+  if (std::string e = search.ToOptions(&so); !e.empty()) {
+    return flags.UsageError(e);
   }
-  so.top_k = top;
-  so.max_leaves = max_leaves;
-  so.w_d = static_cast<float>(w_d);
-  so.w_i = static_cast<float>(w_i);
-  if (!joint_weights.empty()) {
-    size_t start = 0;
-    while (start <= joint_weights.size()) {
-      const size_t comma = joint_weights.find(',', start);
-      const std::string item = joint_weights.substr(
-          start,
-          comma == std::string::npos ? std::string::npos : comma - start);
-      char* end = nullptr;
-      const float w = std::strtof(item.c_str(), &end);
-      if (item.empty() || end != item.c_str() + item.size()) {
-        return flags.UsageError("--joint-weights: not a number: '" + item +
-                                "'");
-      }
-      so.joint_weights.push_back(w);
-      if (comma == std::string::npos) break;
-      start = comma + 1;
-    }
-  }
-  if (std::string e; !so.IsValid(&e)) return flags.UsageError(e);
   int range_a = -1, range_b = -1;
   if (!range.empty()) {
     if (std::sscanf(range.c_str(), "%d:%d", &range_a, &range_b) != 2 ||
@@ -167,11 +136,11 @@ int RunQuery(const std::vector<std::string>& args) {
     std::fprintf(stderr, "error: %s\n", db.status().ToString().c_str());
     return kExitBadInput;
   }
-  if (!so.joint_weights.empty() &&
-      static_cast<int>(so.joint_weights.size()) !=
+  if (!so.match.joint_weights.empty() &&
+      static_cast<int>(so.match.joint_weights.size()) !=
           (*db)->options().normalize.num_joints()) {
     return flags.UsageError(
-        "--joint-weights has " + std::to_string(so.joint_weights.size()) +
+        "--joint-weights has " + std::to_string(so.match.joint_weights.size()) +
         " values; the index's feature set " +
         FeatureSetName((*db)->options().normalize.feature_set) + " has " +
         std::to_string((*db)->options().normalize.num_joints()) + " joints");
@@ -220,7 +189,7 @@ int RunQuery(const std::vector<std::string>& args) {
   std::fprintf(stderr,
                "%s: %d candidate motions, %lld distance cells, %.2f ms "
                "(analysis + search)\n",
-               method.c_str(), stats.candidate_motions,
+               SearchMethodName(so.method), stats.candidate_motions,
                static_cast<long long>(stats.cells), seconds * 1e3);
   return kExitOk;
 }

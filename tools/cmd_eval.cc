@@ -27,6 +27,7 @@
 #include "tools/commands.h"
 #include "tools/common.h"
 #include "tools/flags.h"
+#include "tools/search_flags.h"
 
 namespace kinematch::tools {
 
@@ -78,48 +79,21 @@ int RunEval(const std::vector<std::string>& args) {
       "(../shared/data/unpack_all.sh).");
   std::string protocol = "hdm05-xsubject", root = DefaultDataRoot();
   SearchOptions defaults;
-  int top = 50, max_leaves = defaults.max_leaves, limit = 0,
-      max_candidates = defaults.max_candidates;
+  defaults.top_k = 50;  // the ranked list mAP reads
+  SearchFlags search(defaults);
+  int limit = 0;
   int threads =
       static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   bool exclude_style = false, json = false;
-  double w_d = defaults.w_d, w_i = defaults.w_i, warp = defaults.warp_penalty,
-         iwarp = defaults.interval_warp_penalty,
-         value_weight = defaults.value_weight;
   AnalysisFlags analysis;
-  int level2 = defaults.level2, refine_top = defaults.refine_top,
-      margin = defaults.corridor_margin,
-      corridor_intervals = defaults.corridor_intervals;
-  double refine_w_d = defaults.refine_w_d;
-  flags.AddDouble("refine-w-d", &refine_w_d,
-                  "level-1 weight in the re-ranked head");
-  flags.AddInt("corridor-intervals", &corridor_intervals,
-               "neighbouring intervals in the corridor");
-  flags.AddInt("corridor-margin", &margin,
-               "frames around the matched intervals");
-  flags.AddInt("refine-top", &refine_top,
-               "re-rank this many by the frame corridor");
-  flags.AddInt(
-      "level2", &level2,
-      "level 2: 0 arcs (paper), 1 resampled frames, 2 frame corridor for all");
-  flags.AddDouble("value-weight", &value_weight, "level-1 value term weight");
-  flags.AddDouble("warp-penalty", &warp,
-                  "exhaustive DTW non-diagonal step cost");
-  flags.AddDouble("interval-warp-penalty", &iwarp,
-                  "two-level level-1 non-diagonal step cost");
+  search.Register(&flags, /*tuning=*/true);
   flags.AddString("protocol", &protocol, "hdm05-xsubject or bandai2-content");
   flags.AddString("root", &root, "data folder");
-  flags.AddInt("top", &top, "ranked list length for mAP");
-  flags.AddInt("max-leaves", &max_leaves, "tree leaves per query segment");
-  flags.AddInt("max-candidates", &max_candidates,
-               "candidate motions matched, best by segment votes (0 = all)");
   flags.AddInt("limit", &limit, "at most this many queries per fold (0 = all)");
   flags.AddInt("threads", &threads, "analysis threads");
   flags.AddBool("exclude-same-style", &exclude_style,
                 "bandai2: drop the query's style from the database");
   flags.AddBool("json", &json, "one JSON object per method");
-  flags.AddDouble("w-d", &w_d, "eq. 9 weight of level 1");
-  flags.AddDouble("w-i", &w_i, "eq. 9 weight of level 2");
   analysis.Register(&flags);
   if (int rc = flags.Parse(args); rc >= 0) return rc;
   DatabaseOptions options;
@@ -223,19 +197,10 @@ int RunEval(const std::vector<std::string>& args) {
 
   MethodTotals two, exh;
   SearchOptions base;
-  base.top_k = top;
-  base.max_leaves = max_leaves;
-  base.max_candidates = max_candidates;
-  base.w_d = static_cast<float>(w_d);
-  base.w_i = static_cast<float>(w_i);
-  base.warp_penalty = static_cast<float>(warp);
-  base.interval_warp_penalty = static_cast<float>(iwarp);
-  base.value_weight = static_cast<float>(value_weight);
-  base.level2 = level2;
-  base.refine_top = refine_top;
-  base.corridor_margin = margin;
-  base.corridor_intervals = corridor_intervals;
-  base.refine_w_d = static_cast<float>(refine_w_d);
+  if (std::string e = search.ToOptions(&base); !e.empty()) {
+    return flags.UsageError(e);
+  }
+  const int top = base.top_k;
   int64_t db_frames_total = 0;
   for (const Fold& fold : folds) {
     // With --exclude-same-style the database differs per query style.
@@ -336,7 +301,7 @@ int RunEval(const std::vector<std::string>& args) {
         protocol.c_str(), exclude_style ? " (same style excluded)" : "",
         items.size(), report.bad.size(),
         FeatureSetName(options.normalize.feature_set), options.ki.tau,
-        options.normalize.fps, max_leaves);
+        options.normalize.fps, base.max_leaves);
   }
   print("exhaustive", exh, false);
   print("two-level", two, true);

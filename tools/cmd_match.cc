@@ -97,8 +97,8 @@ int RunMatch(const std::vector<std::string>& args) {
       std::fprintf(stderr, "error: a motion has no kinetic interval\n");
       return kExitBadInput;
     }
-    TwoLevelOptions tl;
-    tl.open_begin_end = false;
+    // The paper's matching (Table 1): pure DDTW at level 1, whole motions.
+    const TwoLevelOptions tl = TwoLevelOptions::Paper();
     TwoLevelScratch scratch;
     const MotionView ma_view = ViewOf(ma);
     const IntervalView va = IntervalsOf(ma_view, 0, ma.num_intervals());

@@ -39,6 +39,7 @@
 #include "tools/commands.h"
 #include "tools/common.h"
 #include "tools/flags.h"
+#include "tools/search_flags.h"
 #include "tools/svg.h"
 
 namespace kinematch::tools {
@@ -622,19 +623,18 @@ int RunPlotMatch(const std::vector<std::string>& args) {
       "from the files the index names (as stored, else under --root); a row\n"
       "whose file is missing draws the stored normalised features instead\n"
       "(feature-set joints only) and says so.");
-  std::string index, out, method = "two-level", view_name = "oblique";
+  std::string index, out, view_name = "oblique";
   std::string root = DefaultDataRoot();
-  int top = 3, poses = 6;
+  int poses = 6;
   double amc_fps = 120;
   bool features_only = false;
-  const SearchOptions defaults;
-  int max_leaves = defaults.max_leaves;
+  SearchOptions defaults;
+  defaults.top_k = 3;
+  SearchFlags search(defaults);
   flags.AddString("index", &index,
                   "index file from `kinematch build` (required)");
   flags.AddString("out", &out, "output SVG file (required)");
-  flags.AddInt("top", &top, "matches drawn (1..20)");
-  flags.AddString("method", &method, "two-level or exhaustive");
-  flags.AddInt("max-leaves", &max_leaves, "tree leaves per query segment");
+  search.Register(&flags);
   flags.AddInt("poses", &poses, "key poses per row (0 = none)");
   flags.AddString("view", &view_name,
                   "stick-figure view: side, front, oblique");
@@ -648,19 +648,17 @@ int RunPlotMatch(const std::vector<std::string>& args) {
   if (flags.positional().size() != 1) {
     return flags.UsageError("exactly one QUERY file expected");
   }
+  SearchOptions so;
+  if (std::string e = search.ToOptions(&so); !e.empty()) {
+    return flags.UsageError(e);
+  }
+  const int top = so.top_k;
   if (top < 1 || top > 20) return flags.UsageError("--top must be 1..20");
   if (poses < 0 || poses > 12) return flags.UsageError("--poses must be 0..12");
   View view;
   if (!ParseView(view_name, &view)) {
     return flags.UsageError("--view must be side, front or oblique");
   }
-  SearchOptions so;
-  if (!ParseSearchMethod(method, &so.method)) {
-    return flags.UsageError("--method must be two-level or exhaustive");
-  }
-  so.top_k = top;
-  so.max_leaves = max_leaves;
-  if (std::string e; !so.IsValid(&e)) return flags.UsageError(e);
 
   StatusOr<std::unique_ptr<Database>> db = LoadIndex(index);
   if (!db.ok()) return ReportLoadError(db.status());
@@ -796,7 +794,8 @@ int RunPlotMatch(const std::vector<std::string>& args) {
   std::snprintf(sub, sizeof(sub),
                 "index %s: %d motions · %s search · features %s at %g Hz · "
                 "poses at the same fractions of each window%s",
-                Basename(index).c_str(), (*db)->num_motions(), method.c_str(),
+                Basename(index).c_str(), (*db)->num_motions(),
+                SearchMethodName(so.method),
                 FeatureSetName(dbo.normalize.feature_set), dbo.normalize.fps,
                 reloaded == static_cast<int>(hits.size())
                     ? " · full bodies reloaded from the data files"

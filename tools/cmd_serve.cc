@@ -11,6 +11,7 @@
 #include "stream/service.h"
 #include "tools/commands.h"
 #include "tools/flags.h"
+#include "tools/search_flags.h"
 
 namespace kinematch::tools {
 
@@ -29,16 +30,12 @@ int RunServe(const std::vector<std::string>& args) {
       "window (topic match.<session>).\nBoth endpoints are bound unless "
       "--frames-connect / --matches-connect (for an\nXSUB/XPUB proxy). "
       "SIGINT/SIGTERM drain and exit 0. Protocol: docs/wire.md.");
-  std::string index, frames, matches, method = "two-level", level = "info";
+  std::string index, frames, matches, level = "info";
   bool frames_connect = false, matches_connect = false, nodrop = false;
   double window = 4.0, rate = 4.0, idle = 10.0, stats = 10.0, min_window = 0.5;
-  int top = 5, workers = 1, sndhwm = 1000, rcvhwm = 100000, max_sessions = 1024;
-  // Live defaults trade depth of ranking for latency: the first hits are
-  // what a live client shows. kinematch eval --max-leaves 8
-  // --max-candidates 16 --refine-top 3: P@1 1.000 / 0.957, P@5 0.967 / 0.949
-  // on hdm05-xsubject / bandai2-content (offline defaults: 1.000 / 0.957,
-  // 0.979 / 0.949); bench stream p99 at 8 sessions 2.5 -> ~1.7 ms.
-  int max_leaves = 8, max_candidates = 16, refine_top = 3;
+  int workers = 1, sndhwm = 1000, rcvhwm = 100000, max_sessions = 1024;
+  // Live defaults trade depth of ranking for latency (SearchOptions::Live()).
+  SearchFlags search(SearchOptions::Live());
   flags.AddString("index", &index, "index file from `kinematch build`");
   flags.AddString("frames", &frames, "endpoint for frames, e.g. tcp://*:5555");
   flags.AddString("matches", &matches,
@@ -48,7 +45,6 @@ int RunServe(const std::vector<std::string>& args) {
   flags.AddBool("matches-connect", &matches_connect,
                 "connect the match PUB instead of binding (XSUB proxy)");
   flags.AddDouble("window", &window, "sliding window, seconds");
-  flags.AddInt("top", &top, "matches per MatchSet");
   flags.AddDouble("rate", &rate,
                   "periodic MatchSets per session per second between "
                   "interval closes (0: only on closes)");
@@ -56,12 +52,7 @@ int RunServe(const std::vector<std::string>& args) {
   flags.AddDouble("idle-timeout", &idle, "drop sessions quiet this long, s");
   flags.AddInt("max-sessions", &max_sessions, "most sessions at once");
   flags.AddInt("workers", &workers, "match worker threads");
-  flags.AddString("method", &method, "two-level or exhaustive");
-  flags.AddInt("max-leaves", &max_leaves, "tree leaves per query segment");
-  flags.AddInt("max-candidates", &max_candidates,
-               "candidate motions matched, best by segment votes (0 = all)");
-  flags.AddInt("refine-top", &refine_top,
-               "best candidates re-ranked by frame-level DTW");
+  search.Register(&flags);
   flags.AddInt("sndhwm", &sndhwm, "match PUB high-water mark, messages");
   flags.AddInt("rcvhwm", &rcvhwm, "frame SUB high-water mark, messages");
   flags.AddBool("matches-nodrop", &nodrop,
@@ -73,7 +64,6 @@ int RunServe(const std::vector<std::string>& args) {
   if (index.empty()) return flags.UsageError("--index is required");
   if (frames.empty()) return flags.UsageError("--frames is required");
   if (matches.empty()) return flags.UsageError("--matches is required");
-  if (top < 1) return flags.UsageError("--top must be >= 1");
   if (!(window > 0)) return flags.UsageError("--window must be > 0");
   spdlog::set_level(spdlog::level::from_str(level));
 
@@ -88,13 +78,9 @@ int RunServe(const std::vector<std::string>& args) {
   o.sessions.analyzer.window_seconds = window;
   o.sessions.idle_timeout_seconds = idle;
   o.sessions.max_sessions = max_sessions;
-  if (!ParseSearchMethod(method, &o.search.method)) {
-    return flags.UsageError("--method must be two-level or exhaustive");
+  if (std::string e = search.ToOptions(&o.search); !e.empty()) {
+    return flags.UsageError(e);
   }
-  o.search.top_k = top;
-  o.search.max_leaves = max_leaves;
-  o.search.max_candidates = max_candidates;
-  o.search.refine_top = refine_top;
   o.match_rate_hz = rate;
   o.min_window_seconds = min_window;
   o.workers = workers;

@@ -5,6 +5,11 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <memory>
+#include <random>
+#include <string>
+#include <utility>
+#include <vector>
 
 #include "core/ddtw.h"
 #include "core/kmeans_tree.h"
@@ -79,7 +84,7 @@ TEST_F(DatabaseTest, ExhaustiveEqualsBruteForceSubsequenceDtw) {
 
   // Oracle: every motion scanned without early abandoning, then sorted.
   DtwOptions dtw;
-  dtw.warp_penalty = so.warp_penalty;
+  dtw.warp_penalty = so.match.frame_warp_penalty;
   DtwScratch scratch;
   std::vector<std::pair<float, int>> expect;
   const SeqView q{query.seq.features.data(), query.seq.num_frames,
@@ -242,11 +247,189 @@ TEST(DatabaseOptions, RejectsBadValues) {
   s.top_k = 0;
   EXPECT_FALSE(s.IsValid(&error));
   s.top_k = 10;
-  s.warp_penalty = -1;
+  s.match.frame_warp_penalty = -1;
   EXPECT_FALSE(s.IsValid(&error));
-  s.warp_penalty = 0.2f;
+  s.match.frame_warp_penalty = 0.2f;
   s.refine_top = -1;
   EXPECT_FALSE(s.IsValid(&error));
+}
+
+TEST_F(DatabaseTest, AReusedScratchGivesTheHitsOfAFreshSearch) {
+  // One scratch across queries, methods and option sets (and a second,
+  // smaller database) must return what a search with no scratch returns:
+  // nothing of one search may leak into the next.
+  SearchScratch scratch;
+  std::vector<Hit> reused;
+  Database small(options_);
+  for (int i = 0; i < 3; ++i) {
+    MotionInfo info;
+    info.name = "small_" + std::to_string(i);
+    info.source_fps = bodies_[i].fps;
+    info.source_frames = bodies_[i].num_frames;
+    small.Add(info, AnalyzeMotion(bodies_[i], options_));
+  }
+  ASSERT_TRUE(small.BuildIndex().ok());
+  int compared = 0;
+  for (int id : {0, 3, 6, 1}) {
+    BodyMotion part;
+    part.fps = bodies_[id].fps;
+    part.num_frames = 70;
+    const size_t stride = kBodyJointCount * 3;
+    part.positions.assign(bodies_[id].positions.begin() + 10 * stride,
+                          bodies_[id].positions.begin() + 80 * stride);
+    const AnalyzedMotion query = AnalyzeMotion(part, options_);
+    for (SearchMethod method :
+         {SearchMethod::kTwoLevel, SearchMethod::kExhaustive}) {
+      for (int variant = 0; variant < 4; ++variant) {
+        SearchOptions so;
+        so.method = method;
+        so.top_k = 1 + variant * 2;
+        so.max_candidates = variant == 1 ? 2 : 0;
+        so.refine_top = variant == 2 ? 0 : 6;
+        so.match_intervals = variant != 3;
+        if (variant == 2) so.exclude_name = "synthetic_" + std::to_string(id);
+        for (const Database* db : {&db_, &small}) {
+          SearchStats fresh_stats, reused_stats;
+          const std::vector<Hit> fresh =
+              db->Search(ViewOf(query), so, nullptr, &fresh_stats);
+          db->Search(ViewOf(query), so, &scratch, &reused_stats, &reused);
+          ASSERT_EQ(fresh.size(), reused.size());
+          for (size_t k = 0; k < fresh.size(); ++k) {
+            EXPECT_EQ(fresh[k].motion, reused[k].motion);
+            EXPECT_EQ(fresh[k].distance, reused[k].distance);
+            EXPECT_EQ(fresh[k].start_frame, reused[k].start_frame);
+            EXPECT_EQ(fresh[k].end_frame, reused[k].end_frame);
+          }
+          EXPECT_EQ(fresh_stats.cells, reused_stats.cells);
+          EXPECT_EQ(fresh_stats.candidate_motions,
+                    reused_stats.candidate_motions);
+          ++compared;
+        }
+      }
+    }
+  }
+  EXPECT_EQ(compared, 4 * 2 * 4 * 2);
+}
+
+TEST_F(DatabaseTest, SetTreeRefusesATreeThatDoesNotFitTheUnits) {
+  const int d = options_.normalize.dims();
+  const int units = db_.total_units();
+  std::vector<float> points(static_cast<size_t>(units + 1) * d, 0.5f);
+  for (size_t k = 0; k < points.size(); ++k) points[k] += 0.001f * (k % 97);
+  auto too_many = std::make_unique<KMeansTree>();
+  ASSERT_TRUE(
+      too_many->Build(points.data(), units + 1, d, KMeansTreeOptions(), nullptr)
+          .ok());
+  Status s = db_.SetTree(std::move(too_many));
+  EXPECT_FALSE(s.ok());
+  EXPECT_NE(s.ToString().find("tree holds " + std::to_string(units + 1)),
+            std::string::npos)
+      << s.ToString();
+  auto wrong_dims = std::make_unique<KMeansTree>();
+  ASSERT_TRUE(
+      wrong_dims
+          ->Build(points.data(), units, d - 1, KMeansTreeOptions(), nullptr)
+          .ok());
+  s = db_.SetTree(std::move(wrong_dims));
+  EXPECT_FALSE(s.ok());
+  EXPECT_NE(s.ToString().find("floats"), std::string::npos) << s.ToString();
+  EXPECT_FALSE(db_.SetTree(nullptr).ok());
+  // The database kept its own tree, and a fitting one is taken.
+  ASSERT_TRUE(db_.has_index());
+  EXPECT_EQ(db_.tree()->num_points(), units);
+  const float* desc = db_.columns().segment_descriptors.data();
+  auto fits = std::make_unique<KMeansTree>();
+  ASSERT_TRUE(fits->Build(desc, units, d, KMeansTreeOptions(), nullptr).ok());
+  EXPECT_TRUE(db_.SetTree(std::move(fits)).ok());
+}
+
+TEST_F(DatabaseTest, TimedAnalysisIsTheAnalysis) {
+  AnalysisTimes times;
+  const AnalyzedMotion timed = AnalyzeMotion(bodies_[4], options_, &times);
+  const AnalyzedMotion plain = AnalyzeMotion(bodies_[4], options_);
+  EXPECT_EQ(timed.seq.features, plain.seq.features);
+  EXPECT_EQ(timed.interval_means, plain.interval_means);
+  EXPECT_EQ(timed.interval_samples, plain.interval_samples);
+  EXPECT_EQ(timed.segment_descriptors, plain.segment_descriptors);
+  EXPECT_GE(times.normalize, 0);
+  EXPECT_GE(times.ki, 0);
+  EXPECT_GE(times.gaussian, 0);
+  EXPECT_GE(times.summaries, 0);
+  // Kinetic intervals (Ceres fits) cost something measurable on 230 frames.
+  EXPECT_GT(times.normalize + times.ki + times.gaussian + times.summaries, 0);
+  AnalysisTimes twice = times;
+  twice.Add(times);
+  EXPECT_DOUBLE_EQ(twice.ki, 2 * times.ki);
+}
+
+TEST(SearchOptions, IsValidChecksEveryField) {
+  std::string error;
+  ASSERT_TRUE(SearchOptions().IsValid(&error)) << error;
+  ASSERT_TRUE(SearchOptions::Live().IsValid(&error)) << error;
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  static constexpr float inf = std::numeric_limits<float>::infinity();
+  std::vector<std::pair<const char*, void (*)(SearchOptions*)>> bad = {
+      {"top_k 0", [](SearchOptions* o) { o->top_k = 0; }},
+      {"max_leaves 0", [](SearchOptions* o) { o->max_leaves = 0; }},
+      {"max_candidates -1", [](SearchOptions* o) { o->max_candidates = -1; }},
+      {"refine_top -1", [](SearchOptions* o) { o->refine_top = -1; }},
+      {"refine_w_d -1", [](SearchOptions* o) { o->refine_w_d = -1; }},
+      {"method 7",
+       [](SearchOptions* o) { o->method = static_cast<SearchMethod>(7); }},
+      {"value_weight -5", [](SearchOptions* o) { o->match.value_weight = -5; }},
+      {"w_d -1", [](SearchOptions* o) { o->match.w_d = -1; }},
+      {"w_i inf", [](SearchOptions* o) { o->match.w_i = inf; }},
+      {"warp_penalty -1", [](SearchOptions* o) { o->match.warp_penalty = -1; }},
+      {"frame_warp_penalty inf",
+       [](SearchOptions* o) { o->match.frame_warp_penalty = inf; }},
+      {"corridor_margin -1",
+       [](SearchOptions* o) { o->match.corridor_margin = -1; }},
+      {"corridor_intervals -1",
+       [](SearchOptions* o) { o->match.corridor_intervals = -1; }},
+      {"max_samples -1", [](SearchOptions* o) { o->match.max_samples = -1; }},
+      {"level2 9",
+       [](SearchOptions* o) { o->match.level2 = static_cast<Level2>(9); }},
+      {"joint weight -1",
+       [](SearchOptions* o) {
+         o->match.joint_weights = {1, -1};
+       }},
+  };
+  for (const auto& [what, spoil] : bad) {
+    SearchOptions o;
+    spoil(&o);
+    error.clear();
+    EXPECT_FALSE(o.IsValid(&error)) << what;
+    EXPECT_FALSE(error.empty()) << what;
+  }
+  SearchOptions o;
+  o.match.value_weight = nan;
+  EXPECT_FALSE(o.IsValid(&error));
+  o = SearchOptions();
+  o.match.abandon_above = nan;
+  EXPECT_FALSE(o.IsValid(&error));
+}
+
+TEST(BoundedTopK, KeepsTheKSmallestAndBoundsByTheKth) {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<float> u(0, 100);
+  BoundedTopK top;
+  for (int k : {1, 3, 10}) {
+    top.Reset(k);
+    std::vector<float> all;
+    for (int i = 0; i < 50; ++i) {
+      EXPECT_EQ(top.full(), i >= k);
+      if (i < k) {
+        EXPECT_EQ(top.Bound(), std::numeric_limits<float>::infinity());
+      } else {
+        std::vector<float> sorted = all;
+        std::sort(sorted.begin(), sorted.end());
+        EXPECT_EQ(top.Bound(), sorted[k - 1]) << "k " << k << " after " << i;
+      }
+      const float v = u(rng);
+      all.push_back(v);
+      top.Offer(v);
+    }
+  }
 }
 
 }  // namespace

@@ -114,7 +114,9 @@ TEST(KMeansTree, AllLeavesReturnEveryPointAndExactKnn) {
     ASSERT_EQ(brute.size(), knn.size());
     for (size_t i = 0; i < brute.size(); ++i) {
       EXPECT_EQ(brute[i].id, knn[i].id);
-      EXPECT_EQ(brute[i].distance, knn[i].distance);
+      // SquaredL2 sums in Eigen's packet order: equal to the plain loop to
+      // rounding.
+      EXPECT_FLOAT_EQ(brute[i].distance, knn[i].distance);
     }
   }
 }

@@ -335,6 +335,73 @@ TEST(TwoLevelMatcher, SampledLevelTwoEqualsEvaluatingTheArcs) {
   }
 }
 
+TEST(TwoLevelMatcher, DdtwOnIntervalsEqualsNaiveLevelOnePlusPairDdtw) {
+  // Oracle: the full level-1 DDTW matrix on the means written out plainly
+  // (classic steps, whole sequences), its path traced back from the corner
+  // (diagonal on ties, then up), and every matched pair's frames compared
+  // by DdtwDistance (tested against naive DTW in ddtw_test).
+  for (uint32_t seed : {4u, 5u, 6u}) {
+    const Synthetic a = MakeSynthetic({8, 12, 9, 15, 10, 7}, 4, seed);
+    const Synthetic b = MakeSynthetic({11, 6, 14, 9, 13}, 4, seed + 10);
+    const int m = 6, n = 5, d = 4;
+    const std::vector<float> da = NaiveDerivative(a.means, m, d);
+    const std::vector<float> db = NaiveDerivative(b.means, n, d);
+    std::vector<double> D(m * n);
+    const double inf = std::numeric_limits<double>::infinity();
+    for (int i = 0; i < m; ++i) {
+      for (int j = 0; j < n; ++j) {
+        double c = 0;
+        for (int k = 0; k < d; ++k)
+          c += std::pow(da[i * d + k] - db[j * d + k], 2);
+        double best = (i == 0 && j == 0) ? 0 : inf;
+        if (i > 0) best = std::min(best, D[(i - 1) * n + j]);
+        if (j > 0) best = std::min(best, D[i * n + j - 1]);
+        if (i > 0 && j > 0) best = std::min(best, D[(i - 1) * n + j - 1]);
+        D[i * n + j] = c + best;
+      }
+    }
+    DtwOptions dtw;
+    dtw.normalization = DtwNormalization::kSumOfLengths;
+    DtwScratch ds;
+    double total = D[m * n - 1];
+    int i = m - 1, j = n - 1, pairs = 0;
+    while (true) {
+      const KineticInterval& ka = a.intervals[i];
+      const KineticInterval& kb = b.intervals[j];
+      total += DdtwDistance(
+          SeqView{a.frames.data() + ka.start * d, ka.length(), d},
+          SeqView{b.frames.data() + kb.start * d, kb.length(), d}, dtw, &ds,
+          std::numeric_limits<float>::infinity(), nullptr);
+      ++pairs;
+      if (i == 0 && j == 0) break;
+      if (i == 0) {
+        --j;
+      } else if (j == 0) {
+        --i;
+      } else {
+        const double diag = D[(i - 1) * n + j - 1], up = D[(i - 1) * n + j],
+                     left = D[i * n + j - 1];
+        if (diag <= up && diag <= left) {
+          --i;
+          --j;
+        } else if (up <= left) {
+          --i;
+        } else {
+          --j;
+        }
+      }
+    }
+    TwoLevelScratch scratch;
+    DtwScratch ds2;
+    const DdtwOnIntervalsResult r =
+        MatchDdtwOnIntervals(a.View(), b.View(), &scratch, &ds2);
+    EXPECT_NEAR(r.distance, total / m, 1e-4 * (1 + total / m))
+        << "seed " << seed;
+    EXPECT_GE(pairs, std::max(m, n));
+    EXPECT_GT(r.cells, m * n);
+  }
+}
+
 TEST(TwoLevelOptions, RejectsNegativeWeights) {
   TwoLevelOptions o;
   std::string error;

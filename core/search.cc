@@ -1,0 +1,355 @@
+// core/search.cc: see search.h. Database::Search is defined here.
+
+#include "core/search.h"
+
+#include <algorithm>
+#include <climits>
+#include <cmath>
+#include <limits>
+#include <utility>
+
+#include "core/database.h"
+#include "core/distance.h"
+#include "core/kmeans_tree.h"
+
+namespace kinematch {
+
+bool ParseSearchMethod(const std::string& name, SearchMethod* out) {
+  if (name == "two-level") {
+    *out = SearchMethod::kTwoLevel;
+  } else if (name == "exhaustive") {
+    *out = SearchMethod::kExhaustive;
+  } else {
+    return false;
+  }
+  return true;
+}
+
+const char* SearchMethodName(SearchMethod method) {
+  return method == SearchMethod::kExhaustive ? "exhaustive" : "two-level";
+}
+
+SearchOptions SearchOptions::Live() {
+  SearchOptions o;
+  o.top_k = 5;
+  o.max_leaves = 8;
+  o.max_candidates = 16;
+  o.refine_top = 3;
+  return o;
+}
+
+bool SearchOptions::IsValid(std::string* error) const {
+  if (method != SearchMethod::kTwoLevel && method != SearchMethod::kExhaustive) {
+    *error = "method must be two-level or exhaustive";
+    return false;
+  }
+  if (top_k < 1) {
+    *error = "top must be >= 1";
+    return false;
+  }
+  if (max_leaves < 1) {
+    *error = "max leaves must be >= 1";
+    return false;
+  }
+  if (refine_top < 0 || max_candidates < 0) {
+    *error = "refine_top and max_candidates must be >= 0";
+    return false;
+  }
+  if (!std::isfinite(refine_w_d) || refine_w_d < 0) {
+    *error = "refine_w_d must be finite and >= 0";
+    return false;
+  }
+  return match.IsValid(error);
+}
+
+float BoundedTopK::Bound() const {
+  return full() && k_ > 0 ? heap_.front()
+                          : std::numeric_limits<float>::infinity();
+}
+
+namespace {
+
+constexpr float kInf = std::numeric_limits<float>::infinity();
+
+bool Excluded(const Database& db, const SearchOptions& o, int id) {
+  return !o.exclude_name.empty() && db.info(id).name == o.exclude_name;
+}
+
+bool BySegments(const Database& db) {
+  return db.options().index_unit == DatabaseOptions::IndexUnit::kSegments;
+}
+
+// Sorts by HitBefore and keeps the first k.
+void KeepTop(std::vector<Hit>* hits, int k) {
+  std::sort(hits->begin(), hits->end(), HitBefore);
+  if (static_cast<int>(hits->size()) > k) hits->resize(k);
+}
+
+// Sizes the per-motion arrays for this database (once per database size).
+void Prepare(const Database& db, SearchScratch* s) {
+  const size_t n = db.num_motions();
+  if (s->region_first.size() != n) {
+    s->region_first.assign(n, INT_MAX);
+    s->region_last.assign(n, INT_MIN);
+    s->gain.assign(n, 0.0f);
+    s->unit_best.assign(n, 0.0f);
+    s->unit_stamp.assign(n, 0);
+    s->touched.clear();
+    s->stamp = 0;
+  }
+}
+
+// Clears what the last search left in the per-motion arrays.
+void Release(SearchScratch* s) {
+  for (int id : s->touched) {
+    s->region_first[id] = INT_MAX;
+    s->region_last[id] = INT_MIN;
+    s->gain[id] = 0.0f;
+  }
+  s->touched.clear();
+}
+
+// Steps 5–6: every query unit descends the tree to max_leaves leaves; each
+// database unit found there widens its motion's candidate region (by the
+// query's length on both sides: the query unit sits somewhere in the query)
+// and votes. A motion gains (worst - its best) descriptor distance for every
+// query unit that found one of its units, so motions that resemble more of
+// the query, more closely, rank first. Leaves s->touched = the candidates.
+void CollectCandidates(const Database& db, const MotionView& query,
+                       const SearchOptions& o, SearchScratch* s,
+                       SearchStats* stats) {
+  const bool segments = BySegments(db);
+  const int d = query.dims;
+  const int qlen = query.num_frames;
+  const int qunits = segments ? query.num_segments() : query.num_intervals();
+  const Database::Columns& c = db.columns();
+  // Unit g is row g of these columns.
+  const float* unit_descriptors = segments ? c.segment_descriptors.data()
+                                           : c.interval_means.data();
+  const FrameRange* unit_ranges =
+      segments ? c.segments.data() : c.intervals.data();
+  for (int u = 0; u < qunits; ++u) {
+    s->found.clear();
+    const float* qd = segments ? query.segment_descriptors.data() + u * d
+                               : query.interval_means.data() + u * d;
+    const FrameRange qr = segments ? query.segments[u] : query.intervals[u];
+    db.tree()->Search(qd, o.max_leaves, &s->found, nullptr);
+    stats->candidate_segments += static_cast<int>(s->found.size());
+    if (++s->stamp == INT_MAX) {  // wrapped: no stale stamp may match
+      std::fill(s->unit_stamp.begin(), s->unit_stamp.end(), 0);
+      s->stamp = 1;
+    }
+    s->unit_touched.clear();
+    float worst = 0;
+    for (int g : s->found) {
+      const int id = db.unit_owner(g);
+      if (Excluded(db, o, id)) continue;
+      const float dist =
+          SquaredL2(qd, unit_descriptors + static_cast<size_t>(g) * d, d);
+      worst = std::max(worst, dist);
+      if (s->unit_stamp[id] != s->stamp) {
+        s->unit_stamp[id] = s->stamp;
+        s->unit_best[id] = dist;
+        s->unit_touched.push_back(id);
+      } else {
+        s->unit_best[id] = std::min(s->unit_best[id], dist);
+      }
+      const FrameRange r = unit_ranges[g];
+      if (s->region_first[id] == INT_MAX) s->touched.push_back(id);
+      s->region_first[id] = std::min(s->region_first[id], r.start - qr.end);
+      s->region_last[id] =
+          std::max(s->region_last[id], r.end + (qlen - qr.start));
+    }
+    for (int id : s->unit_touched) s->gain[id] += worst - s->unit_best[id];
+  }
+}
+
+// s->order = the candidates, best-voted first, at most max_candidates.
+void OrderByVotes(const SearchOptions& o, SearchScratch* s) {
+  s->order.clear();
+  for (int id : s->touched) s->order.emplace_back(-s->gain[id], id);
+  if (o.max_candidates > 0 &&
+      static_cast<int>(s->order.size()) > o.max_candidates) {
+    std::nth_element(s->order.begin(), s->order.begin() + o.max_candidates,
+                     s->order.end());
+    s->order.resize(o.max_candidates);
+  }
+  std::sort(s->order.begin(), s->order.end());
+}
+
+// M_GS: frame-level subsequence DTW over each candidate region.
+void RankRegionsByFrames(const Database& db, const MotionView& query,
+                         const SearchOptions& o, SearchScratch* s,
+                         SearchStats* stats) {
+  DtwOptions dtw;
+  dtw.warp_penalty = o.match.frame_warp_penalty;
+  DtwStats dstats;
+  const int d = query.dims, qlen = query.num_frames;
+  const SeqView qv{query.features.data(), qlen, d};
+  for (const auto& [negative_gain, id] : s->order) {
+    const MotionView m = db.motion(id);
+    const int a = std::max(0, s->region_first[id]);
+    const int b = std::min(m.num_frames, s->region_last[id]);
+    if (a >= b) continue;
+    const SubsequenceMatch r = BestSubsequence(
+        qv, SeqView{m.feature(a), b - a, d}, dtw, &s->dtw, kInf, &dstats);
+    if (!std::isfinite(r.distance)) continue;
+    s->hits.push_back(Hit{id, a + r.start, a + r.end, r.distance / qlen});
+  }
+  stats->cells += dstats.cells;
+  stats->cell_dims += dstats.cells * d;
+  KeepTop(&s->hits, o.top_k);
+}
+
+// The candidate's intervals overlapping its region.
+IntervalView CandidateIntervals(const Database& db, const SearchScratch& s,
+                                int id) {
+  const MotionView m = db.motion(id);
+  int a = 0, b = m.num_intervals();
+  while (a < b && m.intervals[a].end <= s.region_first[id]) ++a;
+  while (b > a && m.intervals[b - 1].start >= s.region_last[id]) --b;
+  return IntervalsOf(m, a, b);
+}
+
+// Step 7: two-level matching of each candidate region, best-voted first.
+// Only the best `keep` distances matter (the re-ranked head and the returned
+// hits), so each match may abandon against the keep-th best so far: the
+// kept hits are exactly those of matching every candidate to the end, and
+// matching the best-voted first makes that bound tight early. Leaves the
+// best `keep` hits in s->hits, in feature frames.
+void RankByTwoLevel(const Database& db, const IntervalView& q,
+                    const SearchOptions& o, int keep, SearchScratch* s,
+                    SearchStats* stats) {
+  s->kept.Reset(keep);
+  TwoLevelOptions& tl = s->fine;
+  tl = o.match;
+  for (const auto& [negative_gain, id] : s->order) {
+    const IntervalView c = CandidateIntervals(db, *s, id);
+    if (c.count <= 0) continue;
+    tl.abandon_above = s->kept.Bound();
+    const TwoLevelResult r = MatchTwoLevel(q, c, tl, &s->two_level);
+    stats->cells += r.cells;
+    stats->cell_dims += r.cell_dims;
+    if (!std::isfinite(r.distance)) continue;  // abandoned: not among the kept
+    s->kept.Offer(r.distance);
+    s->hits.push_back(Hit{id, c.intervals[r.first].start,
+                          c.intervals[r.last - 1].end, r.distance});
+  }
+  KeepTop(&s->hits, keep);
+}
+
+// Re-ranks the first refine_top hits by the frame corridor of their level-1
+// path, in level-2 order, each abandoning against the top_k-th best corridor
+// distance so far: an abandoned hit is worse than top_k re-ranked ones, so
+// it is never returned (it sorts last with distance +inf and is cut).
+void RerankHead(const Database& db, const IntervalView& q,
+                const SearchOptions& o, SearchScratch* s, SearchStats* stats) {
+  TwoLevelOptions& fine = s->fine;
+  fine = o.match;
+  fine.level2 = Level2::kCorridor;
+  fine.w_d = o.refine_w_d;
+  const int r = std::min<int>(o.refine_top, s->hits.size());
+  s->kept.Reset(o.top_k);
+  for (int k = 0; k < r; ++k) {
+    Hit& h = s->hits[k];
+    const IntervalView c = CandidateIntervals(db, *s, h.motion);
+    fine.abandon_above = s->kept.Bound();
+    const TwoLevelResult rr = MatchTwoLevel(q, c, fine, &s->two_level);
+    stats->cells += rr.cells;
+    stats->cell_dims += rr.cell_dims;
+    h.distance = rr.distance;
+    if (!std::isfinite(rr.distance)) continue;
+    h.start_frame = rr.first_frame;  // the frame-precise window
+    h.end_frame = rr.last_frame;
+    s->kept.Offer(rr.distance);
+  }
+  std::sort(s->hits.begin(), s->hits.begin() + r, HitBefore);
+}
+
+void SearchTwoLevel(const Database& db, const MotionView& query,
+                    const SearchOptions& o, SearchScratch* s,
+                    SearchStats* stats) {
+  if (db.tree() == nullptr || query.intervals.empty()) return;
+  Prepare(db, s);
+  CollectCandidates(db, query, o, s, stats);
+  OrderByVotes(o, s);
+  stats->candidate_motions = static_cast<int>(s->order.size());
+  if (!o.match_intervals) {
+    RankRegionsByFrames(db, query, o, s, stats);
+  } else {
+    DerivativeTransform(
+        SeqView{query.interval_means.data(), query.num_intervals(), query.dims},
+        &s->query_derivs);
+    IntervalView q = IntervalsOf(query, 0, query.num_intervals());
+    q.derivs = s->query_derivs.data();
+    RankByTwoLevel(db, q, o, std::max(o.top_k, o.refine_top), s, stats);
+    if (o.refine_top > 0 && o.match.level2 != Level2::kCorridor) {
+      RerankHead(db, q, o, s, stats);
+    }
+    if (static_cast<int>(s->hits.size()) > o.top_k) s->hits.resize(o.top_k);
+  }
+  Release(s);
+}
+
+// Subsequence DTW of the query's frames over every frame of every motion,
+// normalised by the query length. The best window of each motion ranks it;
+// each motion's DP abandons against the top_k-th best distance so far.
+void SearchExhaustive(const Database& db, const MotionView& query,
+                      const SearchOptions& o, SearchScratch* s,
+                      SearchStats* stats) {
+  DtwOptions dtw;
+  dtw.warp_penalty = o.match.frame_warp_penalty;
+  DtwStats dstats;
+  const SeqView q{query.features.data(), query.num_frames, query.dims};
+  s->kept.Reset(o.top_k);
+  for (int id = 0; id < db.num_motions(); ++id) {
+    if (Excluded(db, o, id)) continue;
+    const MotionView m = db.motion(id);
+    if (m.num_frames == 0) continue;
+    const SeqView c{m.features.data(), m.num_frames, m.dims};
+    const SubsequenceMatch match = BestSubsequence(
+        q, c, dtw, &s->dtw, s->kept.Bound() * q.length, &dstats);
+    if (!std::isfinite(match.distance)) continue;
+    const float distance = match.distance / q.length;
+    s->hits.push_back(Hit{id, match.start, match.end, distance});
+    ++stats->candidate_motions;
+    s->kept.Offer(distance);
+  }
+  stats->cells += dstats.cells;
+  stats->cell_dims += dstats.cells * q.dims;
+  KeepTop(&s->hits, o.top_k);
+}
+
+}  // namespace
+
+void Database::Search(const MotionView& query, const SearchOptions& options,
+                      SearchScratch* scratch, SearchStats* stats,
+                      std::vector<Hit>* hits) const {
+  hits->clear();
+  SearchScratch local_scratch;
+  if (scratch == nullptr) scratch = &local_scratch;
+  SearchStats local_stats;
+  if (stats == nullptr) stats = &local_stats;
+  if (query.num_frames == 0) return;
+  scratch->hits.clear();
+  if (options.method == SearchMethod::kExhaustive) {
+    SearchExhaustive(*this, query, options, scratch, stats);
+  } else {
+    SearchTwoLevel(*this, query, options, scratch, stats);
+  }
+  for (const Hit& h : scratch->hits) {
+    hits->push_back(Hit{h.motion, ToSourceFrame(h.motion, h.start_frame),
+                        ToSourceFrame(h.motion, h.end_frame), h.distance});
+  }
+}
+
+std::vector<Hit> Database::Search(const MotionView& query,
+                                  const SearchOptions& options,
+                                  SearchScratch* scratch,
+                                  SearchStats* stats) const {
+  std::vector<Hit> hits;
+  Search(query, options, scratch, stats, &hits);
+  return hits;
+}
+
+}  // namespace kinematch

@@ -1,0 +1,164 @@
+// core/search.h: retrieval over a Database (paper §5–6, steps 4–7).
+//
+// Two-level search (the default): each of the query's units (Gaussian
+// segments, or kinetic intervals) descends the index tree to its nearest
+// max_leaves leaves; the database units found there vote for their motions
+// and name a candidate region of each (widened by the query's length); the
+// best-voted max_candidates motions are ranked by two-level matching
+// (core/two_level_matcher.h) of the query's kinetic intervals against their
+// region's; the best refine_top are re-ranked by the frame corridor of their
+// level-1 path. The exhaustive baseline instead runs subsequence DTW over
+// every frame of every database motion.
+//
+// A Hit names a database motion and the matched window in that motion's own
+// source frames (the frame numbers of the file as built), end exclusive.
+//
+// Options: one set of defaults. SearchOptions holds the matcher's
+// TwoLevelOptions (`match`), whose defaults are the ones measured best for
+// retrieval (docs/design.md); SearchOptions::Live() is the cheaper preset the
+// live service uses. The entry point is Database::Search (core/database.h).
+//
+// Thread safety: SearchOptions and Hit are values; a SearchScratch belongs
+// to one thread at a time.
+
+#ifndef KINEMATCH_CORE_SEARCH_H_
+#define KINEMATCH_CORE_SEARCH_H_
+
+#include <algorithm>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "core/ddtw.h"
+#include "core/two_level_matcher.h"
+
+namespace kinematch {
+
+enum class SearchMethod { kTwoLevel, kExhaustive };
+bool ParseSearchMethod(const std::string& name, SearchMethod* out);
+const char* SearchMethodName(SearchMethod method);
+
+struct SearchOptions {
+  SearchMethod method = SearchMethod::kTwoLevel;
+  int top_k = 10;
+  // Tree leaves visited per query unit (two-level only).
+  int max_leaves = 16;
+  // Candidate motions matched (two-level only), the best by unit votes; 0 =
+  // all that the tree found.
+  int max_candidates = 0;
+  // How candidates are matched (two-level) and what a DTW step costs:
+  //   - eq. 9: Sim' = w_d * Sim + w_i * sum over matched intervals of
+  //     speed_ratio * weighted arc distance, per-track weights omega in
+  //     joint_weights (empty: all 1);
+  //   - warp_penalty: a non-diagonal level-1 step, in squared feature units;
+  //   - frame_warp_penalty: a non-diagonal frame step, both in the corridor
+  //     re-rank and in exhaustive search (subsequence search has no band:
+  //     the penalty keeps a query from folding onto a few frames);
+  //   - value_weight: the level-1 value term;
+  //   - level2: what level 2 refines with (the paper's arcs by default);
+  //   - corridor_margin / corridor_intervals: the re-rank's corridor.
+  // abandon_above is set per candidate by the search and ignored here.
+  TwoLevelOptions match;
+  // The best refine_top candidates of level 2 are re-ranked by the frame
+  // corridor (Level2::kCorridor) and stay ahead of the rest; 0 = none.
+  int refine_top = 6;
+  // Weight of the level-1 score in the re-ranked head's distance (w_d of the
+  // head); 0 ranks the head by the corridor DTW alone, which then estimates
+  // the exhaustive distance (for recall against exhaustive search).
+  float refine_w_d = 0.0f;
+  // false: rank candidates by frame-level subsequence DTW over their
+  // regions instead of two-level matching (the paper's M_GS, Gaussian
+  // segments only; for the Table 2 comparison).
+  bool match_intervals = true;
+  // Skip database motions whose name equals this (leave-one-out queries).
+  std::string exclude_name;
+
+  // The live service's preset (`kinematch serve`, `bench stream`): fewer
+  // leaves, the best 16 motions by votes, 3 re-ranked. Measured with
+  // `kinematch eval --max-leaves 8 --max-candidates 16 --refine-top 3`: P@1
+  // equal to the defaults on both protocols, P@5 0.967 vs 0.979 on
+  // hdm05-xsubject, at a fraction of the cells (docs/results.md).
+  static SearchOptions Live();
+
+  // Every field: counts >= their minimum, weights and penalties finite and
+  // >= 0, enums in range, and the matcher's own options.
+  bool IsValid(std::string* error) const;
+};
+
+struct Hit {
+  int motion = -1;
+  int start_frame = 0;  // source frames of the database motion
+  int end_frame = 0;    // exclusive
+  float distance = 0;
+};
+
+// Orders hits by distance, then motion id (so equal distances rank alike
+// everywhere).
+inline bool HitBefore(const Hit& a, const Hit& b) {
+  return a.distance != b.distance ? a.distance < b.distance
+                                  : a.motion < b.motion;
+}
+
+struct SearchStats {
+  int64_t cells = 0;      // distance cells (one per pair compared)
+  int64_t cell_dims = 0;  // cells x floats compared in each
+  int candidate_segments = 0;
+  int candidate_motions = 0;
+};
+
+// The k smallest values offered so far, and the k-th of them as the bound a
+// match may abandon against (+inf until k were offered). A max-heap of k
+// floats; Reset() keeps its storage.
+class BoundedTopK {
+ public:
+  void Reset(int k) {
+    k_ = k;
+    heap_.clear();
+    if (static_cast<int>(heap_.capacity()) < k) heap_.reserve(k);
+  }
+  // Keeps `value` if it is among the k smallest so far.
+  void Offer(float value) {
+    if (static_cast<int>(heap_.size()) < k_) {
+      heap_.push_back(value);
+      std::push_heap(heap_.begin(), heap_.end());
+    } else if (k_ > 0 && value < heap_.front()) {
+      std::pop_heap(heap_.begin(), heap_.end());
+      heap_.back() = value;
+      std::push_heap(heap_.begin(), heap_.end());
+    }
+  }
+  bool full() const { return static_cast<int>(heap_.size()) >= k_; }
+  // The k-th smallest offered value: nothing larger can enter.
+  float Bound() const;
+
+ private:
+  int k_ = 0;
+  std::vector<float> heap_;
+};
+
+// Everything a search allocates, kept between searches of one thread. The
+// per-motion arrays are indexed by motion id and reset through `touched`, so
+// a search costs the motions it reaches, not the database's size.
+struct SearchScratch {
+  // Two-level: per database motion, the candidate region (feature frames)
+  // and the vote; `unit_best` the best descriptor distance of the current
+  // query unit, with `unit_stamp` telling whether it is set for this unit.
+  std::vector<int> region_first, region_last;
+  std::vector<float> gain, unit_best;
+  std::vector<int> unit_stamp;
+  std::vector<int> touched;       // motions with a region, in first-found order
+  std::vector<int> unit_touched;  // motions found by the current query unit
+  std::vector<int> found;         // tree units of one query unit
+  std::vector<std::pair<float, int>> order;  // candidates by vote
+  std::vector<float> query_derivs;
+  std::vector<Hit> hits;
+  BoundedTopK kept;
+  TwoLevelScratch two_level;
+  TwoLevelOptions fine;  // the re-rank's options (copied, storage reused)
+  DtwScratch dtw;
+  int stamp = 0;
+};
+
+}  // namespace kinematch
+
+#endif  // KINEMATCH_CORE_SEARCH_H_

@@ -1,0 +1,132 @@
+// tools/search_flags.cc: see search_flags.h.
+
+#include "tools/search_flags.h"
+
+#include <cstdlib>
+
+namespace kinematch::tools {
+
+namespace {
+
+// "0"/"arcs", "1"/"frames", "2"/"corridor" (the numbers: the flag's old
+// spelling).
+bool ParseLevel2(const std::string& text, Level2* out) {
+  if (text == "0" || text == "arcs") {
+    *out = Level2::kArcs;
+  } else if (text == "1" || text == "frames") {
+    *out = Level2::kFrames;
+  } else if (text == "2" || text == "corridor") {
+    *out = Level2::kCorridor;
+  } else {
+    return false;
+  }
+  return true;
+}
+
+const char* Level2Name(Level2 level2) {
+  switch (level2) {
+    case Level2::kFrames:
+      return "frames";
+    case Level2::kCorridor:
+      return "corridor";
+    case Level2::kArcs:
+      break;
+  }
+  return "arcs";
+}
+
+}  // namespace
+
+SearchFlags::SearchFlags(const SearchOptions& d)
+    : defaults_(d),
+      method_(SearchMethodName(d.method)),
+      top_(d.top_k),
+      max_leaves_(d.max_leaves),
+      max_candidates_(d.max_candidates),
+      refine_top_(d.refine_top),
+      w_d_(d.match.w_d),
+      w_i_(d.match.w_i),
+      value_weight_(d.match.value_weight),
+      warp_(d.match.frame_warp_penalty),
+      interval_warp_(d.match.warp_penalty),
+      refine_w_d_(d.refine_w_d),
+      level2_(Level2Name(d.match.level2)),
+      corridor_margin_(d.match.corridor_margin),
+      corridor_intervals_(d.match.corridor_intervals) {}
+
+void SearchFlags::Register(Flags* flags, bool tuning) {
+  flags->AddString("method", &method_, "two-level or exhaustive");
+  flags->AddInt("top", &top_, "number of matches");
+  flags->AddInt("max-leaves", &max_leaves_, "tree leaves per query segment");
+  flags->AddInt("max-candidates", &max_candidates_,
+                "candidate motions matched, best by segment votes (0 = all)");
+  flags->AddInt("refine-top", &refine_top_,
+                "best candidates re-ranked by frame-level DTW");
+  flags->AddDouble("w-d", &w_d_, "eq. 9 weight of the level-1 score");
+  flags->AddDouble("w-i", &w_i_, "eq. 9 weight of the level-2 score");
+  flags->AddString("joint-weights", &joint_weights_,
+                   "eq. 9 per-joint weights omega, comma-separated, in the "
+                   "feature set's joint order (see `info INDEX`)");
+  if (!tuning) return;
+  flags->AddDouble("value-weight", &value_weight_,
+                   "level-1 value term weight");
+  flags->AddDouble("warp-penalty", &warp_,
+                   "non-diagonal frame step cost (exhaustive DTW, corridor)");
+  flags->AddDouble("interval-warp-penalty", &interval_warp_,
+                   "two-level level-1 non-diagonal step cost");
+  flags->AddString("level2", &level2_,
+                   "level 2: arcs (paper), frames (resampled) or corridor "
+                   "(frame corridor for all)");
+  flags->AddInt("corridor-margin", &corridor_margin_,
+                "frames around the matched intervals");
+  flags->AddInt("corridor-intervals", &corridor_intervals_,
+                "neighbouring intervals in the corridor");
+  flags->AddDouble("refine-w-d", &refine_w_d_,
+                   "level-1 weight in the re-ranked head");
+}
+
+std::string SearchFlags::ToOptions(SearchOptions* out) const {
+  SearchOptions o = defaults_;
+  if (!ParseSearchMethod(method_, &o.method)) {
+    return "--method must be two-level or exhaustive, got '" + method_ + "'";
+  }
+  if (!ParseLevel2(level2_, &o.match.level2)) {
+    return "--level2 must be arcs, frames or corridor, got '" + level2_ + "'";
+  }
+  o.top_k = top_;
+  o.max_leaves = max_leaves_;
+  o.max_candidates = max_candidates_;
+  o.refine_top = refine_top_;
+  o.match.w_d = static_cast<float>(w_d_);
+  o.match.w_i = static_cast<float>(w_i_);
+  o.match.value_weight = static_cast<float>(value_weight_);
+  o.match.frame_warp_penalty = static_cast<float>(warp_);
+  o.match.warp_penalty = static_cast<float>(interval_warp_);
+  o.match.corridor_margin = corridor_margin_;
+  o.match.corridor_intervals = corridor_intervals_;
+  o.refine_w_d = static_cast<float>(refine_w_d_);
+  o.match.joint_weights.clear();
+  if (!joint_weights_.empty()) {
+    size_t start = 0;
+    while (true) {
+      const size_t comma = joint_weights_.find(',', start);
+      const std::string item = joint_weights_.substr(
+          start,
+          comma == std::string::npos ? std::string::npos : comma - start);
+      char* end = nullptr;
+      const float w = std::strtof(item.c_str(), &end);
+      if (item.empty() || end != item.c_str() + item.size()) {
+        return "--joint-weights: not a number: '" + item + "'";
+      }
+      o.match.joint_weights.push_back(w);
+      if (comma == std::string::npos) break;
+      start = comma + 1;
+    }
+  }
+  std::string error;
+  if (!o.IsValid(&error)) return error;
+  *out = std::move(o);
+  return "";
+}
+
+}  // namespace kinematch::tools

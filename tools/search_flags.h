@@ -1,0 +1,48 @@
+// tools/search_flags.h: the search flags, declared once for every command
+// that searches (query, eval, plot match, bench query, serve, bench stream).
+//
+// A command makes SearchFlags from its defaults (SearchOptions() offline,
+// SearchOptions::Live() for the live service), registers them on its Flags
+// and, after parsing, turns them into SearchOptions with ToOptions(), which
+// also validates every field (SearchOptions::IsValid).
+//
+// Thread safety: none needed (used once per process).
+
+#ifndef KINEMATCH_TOOLS_SEARCH_FLAGS_H_
+#define KINEMATCH_TOOLS_SEARCH_FLAGS_H_
+
+#include <string>
+
+#include "core/search.h"
+#include "tools/flags.h"
+
+namespace kinematch::tools {
+
+class SearchFlags {
+ public:
+  explicit SearchFlags(const SearchOptions& defaults = SearchOptions());
+
+  // The flags every searching command has: --method, --top, --max-leaves,
+  // --max-candidates, --refine-top, --w-d, --w-i, --joint-weights; with
+  // `tuning`, also the matcher's knobs for experiments (--value-weight,
+  // --warp-penalty, --interval-warp-penalty, --level2, --corridor-margin,
+  // --corridor-intervals, --refine-w-d).
+  void Register(Flags* flags, bool tuning = false);
+
+  // The options the parsed flags give, validated. Returns an error message
+  // (for Flags::UsageError), or "" when fine.
+  std::string ToOptions(SearchOptions* out) const;
+
+ private:
+  SearchOptions defaults_;
+  std::string method_;
+  int top_, max_leaves_, max_candidates_, refine_top_;
+  double w_d_, w_i_, value_weight_, warp_, interval_warp_, refine_w_d_;
+  std::string level2_;
+  int corridor_margin_, corridor_intervals_;
+  std::string joint_weights_;
+};
+
+}  // namespace kinematch::tools
+
+#endif  // KINEMATCH_TOOLS_SEARCH_FLAGS_H_
