@@ -67,7 +67,19 @@ void GaussianSegmenter::Add(const float* x) {
 
 void GaussianSegmenter::Close() {
   if (count_ == 0) return;
-  GaussianSegment segment;
+  if (ready_count_ == 0) ready_head_ = 0;
+  if (ready_head_ + ready_count_ == ready_.size()) {
+    if (ready_head_ > 0) {
+      // Move the pending run to the front; the free slots (with storage)
+      // rotate to the back.
+      std::rotate(ready_.begin(), ready_.begin() + ready_head_, ready_.end());
+      ready_head_ = 0;
+    } else {
+      ready_.emplace_back();
+    }
+  }
+  GaussianSegment& segment = ready_[ready_head_ + ready_count_];
+  ++ready_count_;
   segment.start = open_start_;
   segment.end = open_start_ + count_;
   segment.mean.resize(dims_);
@@ -76,7 +88,6 @@ void GaussianSegmenter::Close() {
     segment.mean[k] = static_cast<float>(mean_[k]);
     segment.stddev[k] = static_cast<float>(std::sqrt(m2_[k] / count_));
   }
-  ready_.push_back(std::move(segment));
   ++stats_.segments;
   count_ = 0;
 }
@@ -102,9 +113,10 @@ void GaussianSegmenter::AddFrame(const float* x) {
 void GaussianSegmenter::Finish() { Close(); }
 
 bool GaussianSegmenter::PopSegment(GaussianSegment* out) {
-  if (ready_.empty()) return false;
-  *out = std::move(ready_.front());
-  ready_.pop_front();
+  if (ready_count_ == 0) return false;
+  std::swap(*out, ready_[ready_head_]);
+  ++ready_head_;
+  --ready_count_;
   return true;
 }
 

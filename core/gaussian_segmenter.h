@@ -85,7 +85,9 @@ class GaussianSegmenter {
   // Closes the open segment, if it has any frame. AddFrame may continue
   // afterwards (the next frame starts a new segment).
   void Finish();
-  // Moves the oldest closed segment into *out; false when none is ready.
+  // Moves the oldest closed segment into *out (swapping *out's storage into
+  // the queue for reuse, so a caller that pops into the same object does not
+  // allocate once warm); false when none is ready.
   bool PopSegment(GaussianSegment* out);
 
   int dims() const { return dims_; }
@@ -107,7 +109,12 @@ class GaussianSegmenter {
   int count_ = 0;
   std::vector<double> mean_;  // Welford running mean per dimension
   std::vector<double> m2_;    // Welford sum of squared deviations
-  std::deque<GaussianSegment> ready_;
+  // Closed segments not yet popped: ready_[ready_head_, + ready_count_).
+  // Slots outside that range keep their vectors' storage for the next
+  // Close(), so closing a segment allocates nothing once warm.
+  std::vector<GaussianSegment> ready_;
+  size_t ready_head_ = 0;
+  size_t ready_count_ = 0;
   GaussianSegmenterStats stats_;
 };
 

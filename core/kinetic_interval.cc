@@ -177,8 +177,9 @@ Eigen::Vector3f ArcFeature::Evaluate(float s, int interval_length) const {
 
 ArcFeature FitArc(const float* points, int n, int stride_floats,
                   bool refine_with_lm, bool* lm_converged,
-                  double knot_tolerance) {
+                  double knot_tolerance, bool* lm_ran) {
   if (lm_converged != nullptr) *lm_converged = true;
+  if (lm_ran != nullptr) *lm_ran = false;
   ArcFeature arc;
   if (n <= 0) return arc;
   auto point = [&](int i) {
@@ -211,12 +212,22 @@ ArcFeature FitArc(const float* points, int n, int stride_floats,
   // Closed-form seed: the eigenvector of the smallest eigenvalue.
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
   Eigen::Vector3d normal = eig.eigenvectors().col(0);
-  if (!normal.allFinite() || normal.norm() < 0.5)
-    normal = Eigen::Vector3d::UnitY();
+  bool seed_optimal = eig.info() == Eigen::Success && normal.allFinite() &&
+                      normal.norm() >= 0.5;
+  if (!seed_optimal) normal = Eigen::Vector3d::UnitY();
   normal.normalize();
   double delta = 0;  // plane: normal . (p - mean) = delta
+  if (seed_optimal) {
+    // The mean squared point-plane residual of a unit normal n through the
+    // mean is n'C n; on the sphere its gradient is C n - (n'C n) n, zero at
+    // an eigenvector. The smallest eigenvector is the global minimum, so a
+    // stationary seed leaves LM nothing to improve.
+    const Eigen::Vector3d g = cov * normal - normal.dot(cov * normal) * normal;
+    seed_optimal = g.norm() <= 1e-9 * (cov.trace() + 1e-300);
+  }
 
-  if (refine_with_lm && n >= 3) {
+  if (refine_with_lm && n >= 3 && !seed_optimal) {
+    if (lm_ran != nullptr) *lm_ran = true;
     const double seed_rms = PlaneRms(centred, n, normal, delta);
     double params_n[3] = {normal.x(), normal.y(), normal.z()};
     double params_d[1] = {delta};
@@ -303,7 +314,11 @@ ArcFeature FitArc(const float* points, int n, int stride_floats,
     const double eps = arc.radius > 1e-9f
                            ? knot_tolerance / arc.radius
                            : std::numeric_limits<double>::infinity();
-    DouglasPeucker(theta, n, eps, &arc.knot_frames);
+    // Into reused storage, then one exact-size copy: the live path closes
+    // an interval with one allocation per knot array, not a growth series.
+    thread_local std::vector<int> knots;
+    DouglasPeucker(theta, n, eps, &knots);
+    arc.knot_frames.assign(knots.begin(), knots.end());
     arc.knot_thetas.resize(arc.knot_frames.size());
     for (size_t k = 0; k < arc.knot_frames.size(); ++k) {
       arc.knot_thetas[k] = static_cast<float>(theta[arc.knot_frames[k]]);
@@ -390,13 +405,15 @@ void KineticIntervalSegmenter::CloseInterval() {
         options_.knot_tolerance == 0 ? options_.tau : options_.knot_tolerance;
     interval.arcs.resize(num_tracks_);
     for (int t = 0; t < num_tracks_; ++t) {
-      bool converged = true;
+      bool converged = true, ran = false;
       interval.arcs[t] =
           FitArc(open_points_.data() + 3 * t, len, 3 * num_tracks_,
-                 options_.refine_with_lm, &converged, knot_tol);
-      if (options_.refine_with_lm && len >= 3) {
+                 options_.refine_with_lm, &converged, knot_tol, &ran);
+      if (ran) {
         ++stats_.lm_refinements;
         if (!converged) ++stats_.lm_not_converged;
+      } else if (options_.refine_with_lm && len >= 3) {
+        ++stats_.lm_seed_optimal;
       }
     }
   }

@@ -102,8 +102,9 @@ struct KineticInterval {
 struct KineticIntervalStats {
   int intervals = 0;
   int frames = 0;
-  int lm_refinements = 0;
-  int lm_not_converged = 0;  // kept the closed-form plane
+  int lm_refinements = 0;    // arcs refined by LM (seed not provably optimal)
+  int lm_not_converged = 0;  // of those: kept the closed-form plane
+  int lm_seed_optimal = 0;   // arcs whose seed is the least-squares plane
 };
 
 // Incremental segmentation: AddFrame() one frame at a time, then drain the
@@ -147,18 +148,23 @@ std::vector<KineticInterval> SegmentKineticIntervals(
 
 // Fits an arc to `n` points, point i at points + i * stride_floats (3
 // floats). The plane seed is closed form (mean + smallest eigenvector of the
-// covariance: the least-squares plane). With refine_with_lm it is refined by
-// Ceres' Levenberg-Marquardt (point-plane residual per point, normal on
-// SphereManifold<3>, offset free); the refined plane is kept only if its RMS
-// is not above the seed's. *lm_converged (may be null) is true when LM was
-// not asked for or reported convergence. The normal is oriented so that the
+// covariance): for the point-plane residual that is the least-squares plane
+// itself, so with refine_with_lm Ceres' Levenberg-Marquardt (point-plane
+// residual per point, normal on SphereManifold<3>, offset free) runs only
+// when the seed cannot be shown optimal: the eigen solve failed (degenerate
+// or non-finite points) or the seed is not a stationary point of the
+// objective on the sphere (|C n - (n'C n) n| above a tolerance relative to
+// trace(C)). Measured in docs/design.md ("Plane fit"). A refined plane is
+// kept only if its RMS is not above the seed's. *lm_converged (may be null)
+// is true when LM was not run or reported convergence; *lm_ran (may be null)
+// says whether it ran. The normal is oriented so that the
 // angle sweep theta_end - theta_start is >= 0. knot_tolerance as in
 // KineticIntervalOptions (< 0: no knots; 0 here also means no knots).
 // n == 0 gives the default arc; degenerate runs (constant point, zero-length
 // bone, collinear points) give finite values.
 ArcFeature FitArc(const float* points, int n, int stride_floats,
                   bool refine_with_lm, bool* lm_converged,
-                  double knot_tolerance = -1.0);
+                  double knot_tolerance = -1.0, bool* lm_ran = nullptr);
 
 // Fills u, v from normal: u = normalize(n x z) (the paper's [B, -A, 0]),
 // falling back to n x x when n is within ~25 degrees of z; v = n x u.

@@ -330,17 +330,27 @@ Status KMeansTree::FromArrays(int dim, std::vector<KMeansTreeNode> nodes,
 }
 
 void KMeansTree::CollectLeaves(const float* query, int max_leaves,
-                               std::vector<int>* leaves,
+                               TreeSearchScratch* scratch,
                                TreeSearchStats* stats) const {
+  scratch->leaves.clear();
   if (nodes_.empty() || max_leaves < 1) return;
-  using Entry = std::pair<float, int>;  // (centroid distance, node)
-  std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> heap;
-  heap.push(Entry(0.0f, 0));
+  // A min-heap on (centroid distance, node), as std::priority_queue with
+  // std::greater keeps it, in storage that outlives the search.
+  using Entry = std::pair<float, int>;
+  std::vector<Entry>& heap = scratch->heap;
+  const std::greater<Entry> later;
+  auto push = [&](Entry e) {
+    heap.push_back(e);
+    std::push_heap(heap.begin(), heap.end(), later);
+  };
+  heap.clear();
+  push(Entry(0.0f, 0));
   int64_t visited = 0, distances = 0;
   int found = 0;
   while (!heap.empty() && found < max_leaves) {
-    int node = heap.top().second;
-    heap.pop();
+    std::pop_heap(heap.begin(), heap.end(), later);
+    int node = heap.back().second;
+    heap.pop_back();
     ++visited;
     while (!nodes_[node].is_leaf()) {
       const KMeansTreeNode& inner = nodes_[node];
@@ -352,17 +362,17 @@ void KMeansTree::CollectLeaves(const float* query, int max_leaves,
             query, centroids_.data() + static_cast<size_t>(c) * dim_, dim_);
         ++distances;
         if (best < 0 || dist < best_d) {
-          if (best >= 0) heap.push(Entry(best_d, best));
+          if (best >= 0) push(Entry(best_d, best));
           best = c;
           best_d = dist;
         } else {
-          heap.push(Entry(dist, c));
+          push(Entry(dist, c));
         }
       }
       node = best;
       ++visited;
     }
-    leaves->push_back(node);
+    scratch->leaves.push_back(node);
     ++found;
   }
   if (stats) {
@@ -375,10 +385,16 @@ void KMeansTree::CollectLeaves(const float* query, int max_leaves,
 void KMeansTree::Search(const float* query, int max_leaves,
                         std::vector<int>* point_ids,
                         TreeSearchStats* stats) const {
-  std::vector<int> leaves;
-  CollectLeaves(query, max_leaves, &leaves, stats);
+  TreeSearchScratch scratch;
+  Search(query, max_leaves, point_ids, stats, &scratch);
+}
+
+void KMeansTree::Search(const float* query, int max_leaves,
+                        std::vector<int>* point_ids, TreeSearchStats* stats,
+                        TreeSearchScratch* scratch) const {
+  CollectLeaves(query, max_leaves, scratch, stats);
   int64_t returned = 0;
-  for (int leaf : leaves) {
+  for (int leaf : scratch->leaves) {
     const KMeansTreeNode& node = nodes_[leaf];
     point_ids->insert(point_ids->end(), permutation_.begin() + node.point_begin,
                       permutation_.begin() + node.point_end);
@@ -391,9 +407,9 @@ void KMeansTree::SearchKnn(const float* query, int k, int max_leaves,
                            std::vector<TreeNeighbor>* out,
                            TreeSearchStats* stats) const {
   out->clear();
-  std::vector<int> leaves;
-  CollectLeaves(query, max_leaves, &leaves, stats);
-  for (int leaf : leaves) {
+  TreeSearchScratch scratch;
+  CollectLeaves(query, max_leaves, &scratch, stats);
+  for (int leaf : scratch.leaves) {
     const KMeansTreeNode& node = nodes_[leaf];
     for (int r = node.point_begin; r < node.point_end; ++r) {
       out->push_back(TreeNeighbor{

@@ -37,6 +37,7 @@
 
 #include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "core/status.h"
@@ -81,6 +82,13 @@ struct TreeSearchStats {
   int64_t point_distances = 0;  // exact distances (SearchKnn)
 };
 
+// What a search allocates, kept between searches of one thread (the
+// best-first frontier and the leaves reached).
+struct TreeSearchScratch {
+  std::vector<std::pair<float, int>> heap;  // (centroid distance, node)
+  std::vector<int> leaves;
+};
+
 struct TreeNeighbor {
   int id = -1;         // original point id
   float distance = 0;  // squared Euclidean
@@ -114,6 +122,10 @@ class KMeansTree {
   // REQUIRES: query has dim() floats; max_leaves >= 1.
   void Search(const float* query, int max_leaves, std::vector<int>* point_ids,
               TreeSearchStats* stats) const;
+  // The same with the frontier in *scratch: allocates nothing once scratch
+  // and *point_ids have grown to the search's size.
+  void Search(const float* query, int max_leaves, std::vector<int>* point_ids,
+              TreeSearchStats* stats, TreeSearchScratch* scratch) const;
 
   // The k nearest of those candidate points by exact squared distance,
   // ascending (ties by id), into *out.
@@ -135,7 +147,7 @@ class KMeansTree {
  private:
   // Appends the leaf node indices in best-first order.
   void CollectLeaves(const float* query, int max_leaves,
-                     std::vector<int>* leaves, TreeSearchStats* stats) const;
+                     TreeSearchScratch* scratch, TreeSearchStats* stats) const;
   void Clear();
 
   int dim_ = 0;

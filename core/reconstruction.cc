@@ -464,12 +464,14 @@ CompressedMotion CompressMotion(const Motion& motion,
         q.resize(static_cast<size_t>(len) * 3);
         for (int i = 0; i < len; ++i)
           target(interval.start + i, &q[3 * static_cast<size_t>(i)]);
-        bool converged = true;
+        bool converged = true, ran = false;
         arc = FitArc(q.data(), len, 3, options.ki.refine_with_lm, &converged,
-                     -1.0);
-        if (options.ki.refine_with_lm && len >= 3) {
+                     -1.0, &ran);
+        if (ran) {
           ++local_stats.lm_refinements;
           if (!converged) ++local_stats.lm_not_converged;
+        } else if (options.ki.refine_with_lm && len >= 3) {
+          ++local_stats.lm_seed_optimal;
         }
         if (!options.radius_per_arc) arc.sphere_radius = r;  // per bone
         CanonicaliseArc(&arc);

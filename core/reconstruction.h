@@ -134,8 +134,9 @@ struct CompressionStats {
   int arcs = 0;
   int knots = 0;           // arc knots, endpoints included
   int root_knots = 0;      // knots of free tracks
-  int lm_refinements = 0;  // arcs refined by LM
+  int lm_refinements = 0;  // arcs refined by LM (seed not provably optimal)
   int lm_not_converged = 0;
+  int lm_seed_optimal = 0;  // arcs whose closed-form seed is the LS plane
 };
 
 // REQUIRES: options.IsValid(), motion.positions.size() == frames*joints*3.

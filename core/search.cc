@@ -39,7 +39,8 @@ SearchOptions SearchOptions::Live() {
 }
 
 bool SearchOptions::IsValid(std::string* error) const {
-  if (method != SearchMethod::kTwoLevel && method != SearchMethod::kExhaustive) {
+  if (method != SearchMethod::kTwoLevel &&
+      method != SearchMethod::kExhaustive) {
     *error = "method must be two-level or exhaustive";
     return false;
   }
@@ -124,8 +125,8 @@ void CollectCandidates(const Database& db, const MotionView& query,
   const int qunits = segments ? query.num_segments() : query.num_intervals();
   const Database::Columns& c = db.columns();
   // Unit g is row g of these columns.
-  const float* unit_descriptors = segments ? c.segment_descriptors.data()
-                                           : c.interval_means.data();
+  const float* unit_descriptors =
+      segments ? c.segment_descriptors.data() : c.interval_means.data();
   const FrameRange* unit_ranges =
       segments ? c.segments.data() : c.intervals.data();
   for (int u = 0; u < qunits; ++u) {
@@ -133,7 +134,7 @@ void CollectCandidates(const Database& db, const MotionView& query,
     const float* qd = segments ? query.segment_descriptors.data() + u * d
                                : query.interval_means.data() + u * d;
     const FrameRange qr = segments ? query.segments[u] : query.intervals[u];
-    db.tree()->Search(qd, o.max_leaves, &s->found, nullptr);
+    db.tree()->Search(qd, o.max_leaves, &s->found, nullptr, &s->tree);
     stats->candidate_segments += static_cast<int>(s->found.size());
     if (++s->stamp == INT_MAX) {  // wrapped: no stale stamp may match
       std::fill(s->unit_stamp.begin(), s->unit_stamp.end(), 0);

@@ -30,6 +30,7 @@
 #include <vector>
 
 #include "core/ddtw.h"
+#include "core/kmeans_tree.h"
 #include "core/two_level_matcher.h"
 
 namespace kinematch {
@@ -149,6 +150,7 @@ struct SearchScratch {
   std::vector<int> touched;       // motions with a region, in first-found order
   std::vector<int> unit_touched;  // motions found by the current query unit
   std::vector<int> found;         // tree units of one query unit
+  TreeSearchScratch tree;
   std::vector<std::pair<float, int>> order;  // candidates by vote
   std::vector<float> query_derivs;
   std::vector<Hit> hits;

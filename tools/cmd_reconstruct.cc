@@ -107,13 +107,15 @@ int RunReconstruct(const std::vector<std::string>& args) {
         "\"raw_floats\":%zu,\"keyframe_mean_cm\":%.6g,\"keyframe_max_cm\":%.6g,"
         "\"keyframe_ratio\":%.6g,\"keyframes\":%d,\"intervals\":%d,\"arcs\":%d,"
         "\"knots\":%d,\"lm_refinements\":%d,\"lm_not_converged\":%d,"
+        "\"lm_seed_optimal\":%d,"
         "\"compress_us_per_frame\":%.6g,\"frames\":%d,\"joints\":%d,\"tau_cm\":"
         "%.6g}\n",
         e.mean_cm, e.max_cm, e.ratio, stored, compressed.RawFloats(),
         keyframe.error.mean_cm, keyframe.error.max_cm, keyframe.error.ratio,
         keyframe.keyframes, stats.segmentation.intervals, stats.arcs,
-        stats.knots, stats.lm_refinements, stats.lm_not_converged, us_per_frame,
-        motion->num_frames, motion->num_joints(), tau_cm);
+        stats.knots, stats.lm_refinements, stats.lm_not_converged,
+        stats.lm_seed_optimal, us_per_frame, motion->num_frames,
+        motion->num_joints(), tau_cm);
   } else {
     std::printf("%s: %d frames, %d joints, %.0f Hz, tau %.3g cm\n",
                 flags.positional()[0].c_str(), motion->num_frames,

@@ -68,8 +68,7 @@ void SearchFlags::Register(Flags* flags, bool tuning) {
                    "eq. 9 per-joint weights omega, comma-separated, in the "
                    "feature set's joint order (see `info INDEX`)");
   if (!tuning) return;
-  flags->AddDouble("value-weight", &value_weight_,
-                   "level-1 value term weight");
+  flags->AddDouble("value-weight", &value_weight_, "level-1 value term weight");
   flags->AddDouble("warp-penalty", &warp_,
                    "non-diagonal frame step cost (exhaustive DTW, corridor)");
   flags->AddDouble("interval-warp-penalty", &interval_warp_,

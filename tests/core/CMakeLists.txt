@@ -16,3 +16,25 @@ kinematch_test(core_test
 kinematch_test(core_live_test
   SOURCES live_analyzer_test.cc
   LIBS kinematch::core kinematch::adapters)
+
+# The live path's heap allocations, counted by a replaced global operator
+# new (its own binary: the replacement applies to the whole program).
+kinematch_test(core_alloc_test
+  SOURCES allocation_test.cc
+  LIBS kinematch::core kinematch::adapters)
+
+# Micro-benchmarks of the hot kernels (Google Benchmark; not run by ctest):
+# build/bin/kernels_benchmark [--benchmark_filter=...].
+if(KINEMATCH_BUILD_BENCHMARKS)
+  find_package(benchmark REQUIRED)
+  add_executable(kernels_benchmark kernels_benchmark.cc
+                 ${PROJECT_SOURCE_DIR}/tests/test_data.cc)
+  target_link_libraries(kernels_benchmark PRIVATE kinematch::core
+                        kinematch::adapters benchmark::benchmark
+                        kinematch_warnings)
+  target_include_directories(kernels_benchmark PRIVATE ${PROJECT_SOURCE_DIR})
+  target_compile_definitions(kernels_benchmark PRIVATE
+    KINEMATCH_DEFAULT_DATA="${KINEMATCH_DEFAULT_DATA}"
+    KINEMATCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    KINEMATCH_BINARY_DIR="${PROJECT_BINARY_DIR}")
+endif()

@@ -6,6 +6,10 @@
 // BM_Subsequence: a 60-frame query over the given series length.
 // BM_TreeSearch: best-first search of a 100k-point, 16-D tree, max_leaves as
 // the argument; counter: candidate points per query.
+// BM_LiveFrame: one 120 Hz frame of a real HDM05 clip (looped) through a
+// LiveAnalyzer with a 4 s window: normalisation, resampling to 30 Hz,
+// kinetic intervals (closed-form plane fits, LM only when the seed is not
+// provably optimal) and Gaussian segments; counter: frames/s.
 
 #include <benchmark/benchmark.h>
 
@@ -13,8 +17,12 @@
 #include <random>
 #include <vector>
 
+#include "adapters/joint_map.h"
+#include "adapters/motion_io.h"
 #include "core/ddtw.h"
 #include "core/kmeans_tree.h"
+#include "core/live_analyzer.h"
+#include "tests/test_data.h"
 
 namespace kinematch {
 namespace {
@@ -101,6 +109,34 @@ void BM_TreeSearch(benchmark::State& state) {
       static_cast<double>(stats.point_distances) / std::max<size_t>(1, i);
 }
 BENCHMARK(BM_TreeSearch)->Arg(1)->Arg(8)->Arg(32);
+
+void BM_LiveFrame(benchmark::State& state) {
+  const std::string path = testing::DataPath(
+      "hdm05/train/5/HDM_bd_jogLeftCircle4StepsRstart_001_120.amc");
+  StatusOr<Motion> m = LoadMotionFile(path);
+  if (!m.ok()) {
+    state.SkipWithError(m.status().ToString().c_str());
+    return;
+  }
+  StatusOr<std::vector<int>> map = MapToBody(m->skeleton);
+  if (!map.ok()) {
+    state.SkipWithError(map.status().ToString().c_str());
+    return;
+  }
+  const BodyMotion body = ExtractBody(*m, *map);
+  LiveAnalyzerOptions options;
+  options.window_seconds = 4.0;
+  LiveAnalyzer live(options, body.fps);
+  const size_t stride = kBodyJointCount * 3;
+  int f = 0;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(live.AddFrame(body.positions.data() + f * stride));
+    if (++f == body.num_frames) f = 0;
+  }
+  state.counters["frames/s"] = benchmark::Counter(
+      static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_LiveFrame);
 
 }  // namespace
 }  // namespace kinematch

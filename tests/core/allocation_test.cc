@@ -1,0 +1,228 @@
+// tests/core/allocation_test.cc: the live path's allocations, counted.
+//
+// This binary replaces the global operator new with one that counts, per
+// thread, while a test has counting switched on (the oracle: every heap
+// allocation of the C++ runtime goes through it; Eigen's fixed-size maths
+// and the code under test allocate nothing else). Real HDM05 clips drive it.
+//
+// Asserted (issue: an allocation-free live path):
+//   - LiveAnalyzer: 0 allocations on every frame that closes no kinetic
+//     interval once warm (Gaussian segment closes included), and a fixed
+//     bound on frames that close one;
+//   - Database::Search with a reused SearchScratch: 0 allocations after the
+//     first search, for both methods.
+
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <new>
+#include <string>
+#include <vector>
+
+#include "adapters/joint_map.h"
+#include "adapters/motion_io.h"
+#include "core/database.h"
+#include "core/live_analyzer.h"
+#include "tests/test_data.h"
+
+namespace {
+thread_local bool g_counting = false;
+thread_local long g_allocations = 0;
+
+void* CountedAlloc(std::size_t n) {
+  if (g_counting) ++g_allocations;
+  if (void* p = std::malloc(n == 0 ? 1 : n)) return p;
+  throw std::bad_alloc();
+}
+void* CountedAlignedAlloc(std::size_t n, std::align_val_t a) {
+  if (g_counting) ++g_allocations;
+  const std::size_t align = static_cast<std::size_t>(a);
+  const std::size_t size = (std::max<std::size_t>(n, 1) + align - 1) / align * align;
+  if (void* p = std::aligned_alloc(align, size)) return p;
+  throw std::bad_alloc();
+}
+}  // namespace
+
+void* operator new(std::size_t n) { return CountedAlloc(n); }
+void* operator new[](std::size_t n) { return CountedAlloc(n); }
+void* operator new(std::size_t n, const std::nothrow_t&) noexcept {
+  try {
+    return CountedAlloc(n);
+  } catch (...) {
+    return nullptr;
+  }
+}
+void* operator new[](std::size_t n, const std::nothrow_t&) noexcept {
+  try {
+    return CountedAlloc(n);
+  } catch (...) {
+    return nullptr;
+  }
+}
+void* operator new(std::size_t n, std::align_val_t a) {
+  return CountedAlignedAlloc(n, a);
+}
+void* operator new[](std::size_t n, std::align_val_t a) {
+  return CountedAlignedAlloc(n, a);
+}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+void operator delete(void* p, std::align_val_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::align_val_t) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t, std::align_val_t) noexcept {
+  std::free(p);
+}
+void operator delete[](void* p, std::size_t, std::align_val_t) noexcept {
+  std::free(p);
+}
+
+namespace kinematch {
+namespace {
+
+// Allocations made by fn() on this thread.
+template <typename Fn>
+long CountAllocations(Fn fn) {
+  g_allocations = 0;
+  g_counting = true;
+  fn();
+  g_counting = false;
+  return g_allocations;
+}
+
+TEST(AllocationCounter, SeesAnAllocation) {
+  // The oracle itself: a vector that must allocate is counted.
+  std::vector<int>* v = nullptr;
+  const long n = CountAllocations([&] { v = new std::vector<int>(100); });
+  delete v;
+  EXPECT_EQ(n, 2);
+}
+
+BodyMotion LoadBody(const std::string& relative) {
+  StatusOr<Motion> m = LoadMotionFile(testing::DataPath(relative));
+  EXPECT_TRUE(m.ok()) << m.status().ToString();
+  if (!m.ok()) return BodyMotion();
+  StatusOr<std::vector<int>> map = MapToBody(m->skeleton);
+  EXPECT_TRUE(map.ok()) << map.status().ToString();
+  if (!map.ok()) return BodyMotion();
+  return ExtractBody(*m, *map);
+}
+
+const char* const kClips[] = {
+    "hdm05/train/7/HDM_bd_lieDownFloor_001_120.amc",
+    "hdm05/train/10/HDM_bd_squat1Reps_001_120.amc",
+    "hdm05/train/5/HDM_bd_jogLeftCircle4StepsRstart_001_120.amc",
+};
+
+TEST(LiveAllocations, QuietFramesAllocateNothingAndClosesAreBounded) {
+  // Three real clips played back to back twice (a 120 Hz stream), through a
+  // 4 s window: after the first 8 s, frames that close no interval must not
+  // allocate, whatever else happens on them (Gaussian segment closes,
+  // window compaction).
+  std::vector<BodyMotion> clips;
+  for (const char* c : kClips) clips.push_back(LoadBody(c));
+  LiveAnalyzerOptions options;
+  options.window_seconds = 4.0;
+  LiveAnalyzer live(options, 120.0);
+  const int warm_frames = 8 * 120;
+  const int tracks = options.analysis.normalize.num_joints();
+  // Per closed interval: its arc vector and each arc's two knot vectors,
+  // plus queue blocks (deques of intervals in the segmenter and analyser).
+  const long close_bound = 2 * tracks + 8;
+  int frame = 0, quiet = 0, quiet_with_segment = 0, closes = 0;
+  long worst_close = 0;
+  for (int pass = 0; pass < 2; ++pass) {
+    for (const BodyMotion& body : clips) {
+      const size_t stride = kBodyJointCount * 3;
+      for (int f = 0; f < body.num_frames; ++f, ++frame) {
+        const float* x = body.positions.data() + f * stride;
+        const int segments_before = live.segments_closed();
+        int closed = 0;
+        const long n = CountAllocations([&] { closed = live.AddFrame(x); });
+        if (frame < warm_frames) continue;
+        if (closed == 0) {
+          ++quiet;
+          quiet_with_segment += live.segments_closed() > segments_before;
+          EXPECT_EQ(n, 0) << "frame " << frame << " (quiet)";
+        } else {
+          ++closes;
+          worst_close = std::max(worst_close, n);
+          EXPECT_LE(n, close_bound) << "frame " << frame << " closed " << closed;
+        }
+      }
+    }
+  }
+  // The stream exercised every case.
+  EXPECT_GT(quiet, 1000);
+  EXPECT_GT(quiet_with_segment, 3);
+  EXPECT_GT(closes, 20);
+  RecordProperty("worst_interval_close_allocations", std::to_string(worst_close));
+}
+
+TEST(SearchAllocations, AWarmedSearchAllocatesNothing) {
+  // A small real database (four HDM05 clips) and live
+  // windows of another clip as queries, both methods.
+  DatabaseOptions options;
+  Database db(options);
+  const char* const files[] = {
+      "hdm05/train/10/HDM_bd_squat1Reps_002_120.amc",
+      "hdm05/train/6/HDM_bd_kickLFront1Reps_002_120.amc",
+      "hdm05/train/7/HDM_bd_lieDownFloor_002_120.amc",
+      "hdm05/train/11/HDM_bd_throwBasketball_002_120.amc",
+  };
+  for (const char* f : files) {
+    const BodyMotion body = LoadBody(f);
+    MotionInfo info;
+    info.name = f;
+    info.source_fps = body.fps;
+    info.source_frames = body.num_frames;
+    db.Add(info, AnalyzeMotion(body, options));
+  }
+  ASSERT_TRUE(db.BuildIndex().ok());
+  LiveAnalyzerOptions lo;
+  lo.analysis = options;
+  lo.window_seconds = 2.0;
+  LiveAnalyzer live(lo, 120.0);
+  const BodyMotion query = LoadBody(kClips[0]);
+  AnalyzedMotion window;
+  SearchScratch scratch;
+  std::vector<Hit> hits;
+  int searched = 0;
+  for (SearchMethod method :
+       {SearchMethod::kTwoLevel, SearchMethod::kExhaustive}) {
+    SearchOptions so = method == SearchMethod::kTwoLevel ? SearchOptions::Live()
+                                                         : SearchOptions();
+    so.method = method;
+    hits.reserve(so.top_k);
+    // Pass 0 warms the scratch on the stream's windows; pass 1 plays the
+    // clip again (new windows: the analyser carries on) and must not
+    // allocate in any search.
+    for (int pass = 0; pass < 2; ++pass) {
+      for (int f = 0; f < query.num_frames; ++f) {
+        live.AddFrame(query.positions.data() + f * kBodyJointCount * 3);
+        if (f % 30 != 29 || !live.BuildWindow(&window, 15)) continue;
+        const MotionView view = ViewOf(window);
+        SearchStats stats;
+        const long n = CountAllocations(
+            [&] { db.Search(view, so, &scratch, &stats, &hits); });
+        ASSERT_FALSE(hits.empty());
+        if (pass == 0) continue;
+        EXPECT_EQ(n, 0) << "frame " << f << " method "
+                        << SearchMethodName(method);
+        // The same hits as a search with no scratch.
+        const std::vector<Hit> fresh = db.Search(view, so, nullptr, nullptr);
+        ASSERT_EQ(hits.size(), fresh.size());
+        for (size_t k = 0; k < hits.size(); ++k) {
+          EXPECT_EQ(hits[k].motion, fresh[k].motion);
+          EXPECT_EQ(hits[k].distance, fresh[k].distance);
+        }
+        ++searched;
+      }
+    }
+  }
+  EXPECT_GT(searched, 6);
+}
+
+}  // namespace
+}  // namespace kinematch
