@@ -167,6 +167,16 @@ void Service::IngestLoop() {
   int64_t last_stats = last_idle_check;
   const int64_t stats_us =
       static_cast<int64_t>(options_.stats_interval_seconds * 1e6);
+  // Session status events go out on "status.<session>" from this thread.
+  WireEncoder status_encoder;
+  std::vector<SessionStatusData> statuses;
+  auto publish_status = [&] {
+    sessions_->TakeStatus(&statuses);
+    for (const SessionStatusData& d : statuses) {
+      publisher_.Publish(StatusTopic(d.session),
+                         status_encoder.EncodeSessionStatus(d));
+    }
+  };
   while (!stop_ingest_.load()) {
     std::string_view topic, payload;
     FrameSubscriber::Result r = subscriber_.Receive(&topic, &payload);
@@ -196,6 +206,7 @@ void Service::IngestLoop() {
         }
       }
     }
+    publish_status();
     {
       std::lock_guard<std::mutex> lock(stats_mu_);
       stats_.ingest = sessions_->counters();

@@ -66,7 +66,8 @@ std::shared_ptr<Session> SessionManager::Find(const std::string& name) const {
   return it == sessions_.end() ? nullptr : it->second;
 }
 
-IngestResult SessionManager::Drop(DropReason reason, const Status& why) {
+IngestResult SessionManager::Drop(DropReason reason, const Status& why,
+                                  std::string_view session, uint64_t seq) {
   const int r = static_cast<int>(reason);
   ++counters_.drops[r];
   if (options_.log) {
@@ -83,9 +84,98 @@ IngestResult SessionManager::Drop(DropReason reason, const Status& why) {
       ++l.suppressed;
     }
   }
+  if (NameHistory* h = History(session); h != nullptr) {
+    ++h->dropped;
+    const bool first_of_reason = h->last_drop != reason;
+    h->last_drop = reason;
+    if (first_of_reason) h->last_detail = why.message();
+    const int64_t interval =
+        static_cast<int64_t>(options_.status_interval_seconds * 1e6);
+    if (h->last_status_us[r] < 0 ||
+        now_us_ - h->last_status_us[r] >= interval) {
+      if (!first_of_reason) h->last_detail = why.message();
+      const uint32_t suppressed = h->suppressed[r];
+      h->last_status_us[r] = now_us_;
+      h->suppressed[r] = 0;
+      QueueStatus(session, wire::SessionState::Dropped, DropReasonName(reason),
+                  h->last_detail, seq, suppressed);
+    } else {
+      ++h->suppressed[r];
+    }
+  }
   IngestResult res;
   res.reason = reason;
   return res;
+}
+
+SessionManager::NameHistory* SessionManager::History(std::string_view session) {
+  if (!options_.status || session.empty()) return nullptr;
+  history_key_.assign(session.data(), session.size());
+  auto it = history_.find(history_key_);
+  if (it == history_.end()) {
+    if (history_.size() >=
+        static_cast<size_t>(std::max(1, options_.max_tracked_names))) {
+      return nullptr;  // full: counted and logged, no status
+    }
+    it = history_.emplace(history_key_, NameHistory()).first;
+  }
+  it->second.last_us = now_us_;
+  return &it->second;
+}
+
+void SessionManager::QueueStatus(std::string_view session,
+                                 wire::SessionState state, std::string reason,
+                                 std::string detail, uint64_t seq,
+                                 uint32_t suppressed) {
+  if (!options_.status) return;
+  SessionStatusData& d = status_.emplace_back();
+  d.session.assign(session.data(), session.size());
+  d.state = state;
+  d.reason = std::move(reason);
+  d.detail = std::move(detail);
+  d.seq = seq;
+  d.suppressed = suppressed;
+  auto s = sessions_.find(d.session);
+  if (s != sessions_.end()) d.frames_accepted = s->second->frames_accepted;
+  auto h = history_.find(d.session);
+  if (h != history_.end()) d.frames_dropped = h->second.dropped;
+}
+
+void SessionManager::TakeStatus(std::vector<SessionStatusData>* out) {
+  out->clear();
+  out->swap(status_);
+}
+
+void SessionManager::ReplyToRequest(std::string_view session) {
+  ++counters_.status_requests;
+  const std::string name(session);
+  auto it = sessions_.find(name);
+  auto h = history_.find(name);
+  const NameHistory* hist = h == history_.end() ? nullptr : &h->second;
+  if (it != sessions_.end()) {
+    const Session& s = *it->second;
+    std::string detail =
+        fmt::format("live: {} joints at {} Hz, last seq {}",
+                    s.skeleton.num_joints(), s.fps, s.last_seq);
+    if (hist != nullptr && hist->last_drop != DropReason::kCount) {
+      detail += fmt::format("; last drop {}: {}",
+                            DropReasonName(hist->last_drop), hist->last_detail);
+    }
+    QueueStatus(session, wire::SessionState::Accepted, "requested",
+                std::move(detail), s.last_seq);
+  } else if (hist != nullptr && hist->expired) {
+    QueueStatus(session, wire::SessionState::Expired, "idle",
+                "the session expired (idle timeout); send a skeleton to start "
+                "again",
+                0);
+  } else if (hist != nullptr && hist->last_drop != DropReason::kCount) {
+    QueueStatus(session, wire::SessionState::Dropped,
+                DropReasonName(hist->last_drop), hist->last_detail, 0);
+  } else {
+    QueueStatus(session, wire::SessionState::Unknown, "unknown_session",
+                "no such session: send a frame with a skeleton to start one",
+                0);
+  }
 }
 
 void SessionManager::CountMalformed() {
@@ -129,11 +219,16 @@ IngestResult SessionManager::OnMessage(std::string_view topic, const void* data,
   }
   FrameView frame;
   Status st = DecodeFrame(data, size, &frame);
-  if (!st.ok()) return Drop(DropReason::kUndecodable, st);
+  if (!st.ok()) return Drop(DropReason::kUndecodable, st, session_name);
   if (!frame.session.empty() && frame.session != session_name) {
     return Drop(DropReason::kSessionMismatch,
                 Status::InvalidArgument("Frame.session differs from topic " +
-                                        std::string(topic)));
+                                        std::string(topic)),
+                session_name, frame.seq);
+  }
+  if (frame.num_positions == 0) {  // a status request
+    ReplyToRequest(session_name);
+    return IngestResult();
   }
   key_.assign(session_name.data(), session_name.size());
   auto it = sessions_.find(key_);
@@ -148,20 +243,24 @@ IngestResult SessionManager::OnMessage(std::string_view topic, const void* data,
   if (s == nullptr && frame.skeleton == nullptr) {
     return Drop(DropReason::kNoSkeleton,
                 Status::InvalidArgument("session '" + key_ +
-                                        "': frame before any skeleton"));
+                                        "': frame before any skeleton"),
+                session_name, frame.seq);
   }
   const Skeleton* rig =
       s != nullptr ? &s->skeleton : nullptr;  // set below when new
   if (new_rig) {
     st = SkeletonFromWire(*frame.skeleton, &skeleton_);
-    if (!st.ok()) return Drop(DropReason::kBadSkeleton, st.WithPrefix(key_));
+    if (!st.ok())
+      return Drop(DropReason::kBadSkeleton, st.WithPrefix(key_), session_name,
+                  frame.seq);
     rig = &skeleton_;
   }
   if (new_rig || fps_changed || s == nullptr) {
     if (!(std::isfinite(frame.fps) && frame.fps > 0 && frame.fps <= 10000)) {
       return Drop(DropReason::kBadFps,
                   Status::InvalidArgument("session '" + key_ + "': fps " +
-                                          std::to_string(frame.fps)));
+                                          std::to_string(frame.fps)),
+                  session_name, frame.seq);
     }
   }
   const size_t expected = static_cast<size_t>(rig->num_joints()) * 3;
@@ -170,14 +269,16 @@ IngestResult SessionManager::OnMessage(std::string_view topic, const void* data,
         DropReason::kWrongPositionCount,
         Status::InvalidArgument(
             "session '" + key_ + "': " + std::to_string(frame.num_positions) +
-            " positions, expected " + std::to_string(expected)));
+            " positions, expected " + std::to_string(expected)),
+        session_name, frame.seq);
   }
   for (size_t i = 0; i < frame.num_positions; ++i) {
     if (!std::isfinite(frame.positions[i])) {
       return Drop(DropReason::kNonFinite,
                   Status::InvalidArgument("session '" + key_ +
                                           "': non-finite position at float " +
-                                          std::to_string(i)));
+                                          std::to_string(i)),
+                  session_name, frame.seq);
     }
   }
   if (new_rig || fps_changed || s == nullptr) {
@@ -186,12 +287,24 @@ IngestResult SessionManager::OnMessage(std::string_view topic, const void* data,
       return Drop(
           DropReason::kTooManySessions,
           Status::InvalidArgument("session '" + key_ + "': limit of " +
-                                  std::to_string(options_.max_sessions)));
+                                  std::to_string(options_.max_sessions)),
+          session_name, frame.seq);
     }
     std::shared_ptr<Session> fresh;
     st = NewSession(key_, *rig, frame.fps, &fresh);
     if (!st.ok()) {
-      return Drop(DropReason::kUnmappableSkeleton, st.WithPrefix(key_));
+      return Drop(DropReason::kUnmappableSkeleton, st.WithPrefix(key_),
+                  session_name, frame.seq);
+    }
+    if (s != nullptr) fresh->frames_accepted = s->frames_accepted;
+    const std::string detail = fmt::format(
+        "{} joints at {} Hz", fresh->skeleton.num_joints(), fresh->fps);
+    if (s != nullptr) {
+      QueueStatus(key_, wire::SessionState::Reset,
+                  new_rig ? "skeleton_changed" : "fps_changed",
+                  "started afresh: " + detail, frame.seq);
+    } else {
+      if (NameHistory* h = History(key_); h != nullptr) h->expired = false;
     }
     if (s != nullptr) {
       ++counters_.sessions_reset;
@@ -207,14 +320,20 @@ IngestResult SessionManager::OnMessage(std::string_view topic, const void* data,
       }
     }
     s = fresh.get();
+    const bool started = sessions_.find(key_) == sessions_.end();
     sessions_[key_] = std::move(fresh);
+    if (started) {
+      QueueStatus(key_, wire::SessionState::Accepted, "started", detail,
+                  frame.seq);
+    }
   } else {
     if (frame.seq <= s->last_seq) {
       return Drop(
           DropReason::kSeqBackwards,
           Status::InvalidArgument("session '" + key_ + "': seq " +
                                   std::to_string(frame.seq) + " after " +
-                                  std::to_string(s->last_seq)));
+                                  std::to_string(s->last_seq)),
+          session_name, frame.seq);
     }
     counters_.seq_gap_frames += frame.seq - s->last_seq - 1;
   }
@@ -235,21 +354,31 @@ IngestResult SessionManager::OnMessage(std::string_view topic, const void* data,
   s->last_seq = frame.seq;
   s->last_capture_time_us = frame.capture_time_us;
   s->last_seen_us = now_us;
+  ++s->frames_accepted;
   ++counters_.frames_accepted;
   counters_.intervals_closed += res.intervals_closed;
   return res;
 }
 
 int SessionManager::DropIdle(int64_t now_us) {
+  now_us_ = now_us;
   const int64_t limit =
       static_cast<int64_t>(options_.idle_timeout_seconds * 1e6);
   int dropped = 0;
   for (auto it = sessions_.begin(); it != sessions_.end();) {
     if (now_us - it->second->last_seen_us > limit) {
+      const double idle_s = (now_us - it->second->last_seen_us) / 1e6;
       if (options_.log) {
         spdlog::info("session '{}' idle for {:.1f} s: dropped", it->first,
-                     (now_us - it->second->last_seen_us) / 1e6);
+                     idle_s);
       }
+      const std::string name = it->first;
+      const uint64_t last_seq = it->second->last_seq;
+      QueueStatus(name, wire::SessionState::Expired, "idle",
+                  fmt::format("no frame for {:.1f} s (idle timeout {} s)",
+                              idle_s, options_.idle_timeout_seconds),
+                  last_seq);
+      if (NameHistory* h = History(name); h != nullptr) h->expired = true;
       it = sessions_.erase(it);
       ++dropped;
     } else {
@@ -257,6 +386,16 @@ int SessionManager::DropIdle(int64_t now_us) {
     }
   }
   counters_.sessions_expired += dropped;
+  // Forget names not heard of for a while (bounded memory).
+  const int64_t forget_us = std::max<int64_t>(60000000, 6 * limit);
+  for (auto it = history_.begin(); it != history_.end();) {
+    if (now_us - it->second.last_us > forget_us &&
+        sessions_.find(it->first) == sessions_.end()) {
+      it = history_.erase(it);
+    } else {
+      ++it;
+    }
+  }
   return dropped;
 }
 

@@ -12,6 +12,18 @@
 // Bad input never stops the service: each class below is counted, logged at
 // most once per second per class (with the number suppressed), and dropped.
 //
+// Status events (wire table SessionStatus, published by the service on
+// "status.<session>"): the manager queues one when a session starts, resets
+// or expires, when a session name first drops a frame for a reason (then at
+// most once per reason per status_interval_seconds per session name, the
+// rest counted in `suppressed`), and in reply to a status request: a frame
+// whose positions vector is empty (nothing else in it is used; it is
+// neither accepted nor dropped). Drops are attributed to the topic's session
+// name, so a client whose rig never maps still hears why; the reply to a
+// request names the last drop when the session does not exist. What is
+// remembered per name is bounded (see max_tracked_names) and forgotten after
+// a while (max(60 s, 6 x idle_timeout)). TakeStatus() hands the queue over.
+//
 // Thread safety: not thread-safe; the ingest thread owns the manager. A
 // Session's `job` block is shared with match workers through `in_flight`
 // (see stream/service.h).
@@ -28,6 +40,7 @@
 #include <unordered_map>
 #include <vector>
 
+#include "adapters/wire/wire_codec.h"
 #include "core/database.h"
 #include "core/live_analyzer.h"
 #include "core/motion.h"
@@ -56,7 +69,10 @@ struct SessionManagerOptions {
   LiveAnalyzerOptions analyzer;
   double idle_timeout_seconds = 10.0;
   int max_sessions = 1024;
-  bool log = true;  // rate-limited spdlog warnings for drops
+  bool log = true;     // rate-limited spdlog warnings for drops
+  bool status = true;  // queue status events (TakeStatus)
+  double status_interval_seconds = 1.0;  // per name and drop reason
+  int max_tracked_names = 4096;  // names whose drops/expiry are remembered
 };
 
 // What a match worker needs; written by the ingest thread while !in_flight,
@@ -81,8 +97,9 @@ struct Session {
   uint64_t last_seq = 0;
   uint64_t last_capture_time_us = 0;
   int64_t last_seen_us = 0;
-  int64_t last_request_us = 0;  // last match request (service)
-  bool want_match = false;      // a request waits for the job to free up
+  int64_t last_request_us = 0;   // last match request (service)
+  uint64_t frames_accepted = 0;  // carried across resets
+  bool want_match = false;       // a request waits for the job to free up
   bool want_interval = false;
   std::vector<uint64_t> seq_ring;  // source frame index -> seq
   std::vector<float> body;         // scratch: kBodyJointCount x 3
@@ -101,6 +118,7 @@ struct SessionCounters {
   uint64_t sessions_reset = 0;  // skeleton or rate changed
   uint64_t sessions_expired = 0;
   uint64_t intervals_closed = 0;
+  uint64_t status_requests = 0;  // frames with empty positions
   uint64_t dropped_total() const;
 };
 
@@ -133,8 +151,30 @@ class SessionManager {
   }
   const SessionCounters& counters() const { return counters_; }
 
+  // Moves the queued status events into *out (cleared first), oldest first.
+  void TakeStatus(std::vector<SessionStatusData>* out);
+
  private:
-  IngestResult Drop(DropReason reason, const Status& why);
+  // session: the topic's session name ("" when unknown); seq: the frame's.
+  IngestResult Drop(DropReason reason, const Status& why,
+                    std::string_view session = {}, uint64_t seq = 0);
+  // What is remembered of a session name for status events.
+  struct NameHistory {
+    std::array<int64_t, static_cast<int>(DropReason::kCount)> last_status_us;
+    std::array<uint32_t, static_cast<int>(DropReason::kCount)> suppressed{};
+    uint64_t dropped = 0;
+    DropReason last_drop = DropReason::kCount;
+    std::string last_detail;
+    bool expired = false;
+    int64_t last_us = 0;
+    NameHistory() { last_status_us.fill(-1); }
+  };
+  // Null when the name is not tracked (the table is full).
+  NameHistory* History(std::string_view session);
+  void QueueStatus(std::string_view session, wire::SessionState state,
+                   std::string reason, std::string detail, uint64_t seq,
+                   uint32_t suppressed = 0);
+  void ReplyToRequest(std::string_view session);
   Status NewSession(const std::string& name, const Skeleton& skeleton,
                     float fps, std::shared_ptr<Session>* out);
 
@@ -149,6 +189,9 @@ class SessionManager {
   };
   std::array<LogLimit, static_cast<int>(DropReason::kCount)> log_limits_{};
   int64_t now_us_ = 0;
+  std::unordered_map<std::string, NameHistory> history_;
+  std::string history_key_;  // scratch
+  std::vector<SessionStatusData> status_;
 };
 
 }  // namespace kinematch

@@ -14,13 +14,36 @@ namespace kinematch::tools {
 namespace {
 std::atomic<bool> g_stop{false};
 void OnSignal(int) { g_stop.store(true); }
+
+void PrintStatus(const SessionStatusData& s, bool json) {
+  if (json) {
+    std::printf(
+        "{\"type\":\"status\",\"session\":%s,\"state\":\"%s\","
+        "\"reason\":%s,\"detail\":%s,\"seq\":%llu,\"frames_accepted\":%llu,"
+        "\"frames_dropped\":%llu,\"suppressed\":%u}\n",
+        JsonString(s.session).c_str(), SessionStateName(s.state),
+        JsonString(s.reason).c_str(), JsonString(s.detail).c_str(),
+        static_cast<unsigned long long>(s.seq),
+        static_cast<unsigned long long>(s.frames_accepted),
+        static_cast<unsigned long long>(s.frames_dropped), s.suppressed);
+  } else {
+    std::printf("%s status: %s (%s)%s%s", s.session.c_str(),
+                SessionStateName(s.state), s.reason.c_str(),
+                s.detail.empty() ? "" : ": ", s.detail.c_str());
+    if (s.suppressed > 0) std::printf(" [+%u more]", s.suppressed);
+    std::printf("\n");
+  }
+  std::fflush(stdout);
+}
 }  // namespace
 
 int RunWatch(const std::vector<std::string>& args) {
   Flags flags(
       "kinematch watch --from ENDPOINT [--session NAME] [--json]",
       "Prints MatchSets as they arrive (topic match.<session>; all sessions "
-      "by default).\nWith --json, one object per MatchSet.");
+      "by default)\nand SessionStatus messages (topic status.<session>: "
+      "started, reset, expired,\nframes dropped and why). With --json, one "
+      "object per line; a status line\nhas \"type\":\"status\".");
   std::string from, session;
   bool json = false, bind = false;
   int count = 0;
@@ -38,7 +61,8 @@ int RunWatch(const std::vector<std::string>& args) {
   SubscriberOptions o;
   o.endpoint = from;
   o.connect = !bind;
-  o.topics = {MatchTopic(session)};  // "match." alone: every session
+  // "match." / "status." alone: every session.
+  o.topics = {MatchTopic(session), StatusTopic(session)};
   o.poll_timeout_ms = 100;
   if (Status st = sub.Open(o); !st.ok()) {
     std::fprintf(stderr, "error: %s\n", st.ToString().c_str());
@@ -49,11 +73,22 @@ int RunWatch(const std::vector<std::string>& args) {
   int seen = 0;
   double last = NowSeconds();
   MatchSetData set;
+  SessionStatusData status;
   while (!g_stop.load()) {
     std::string_view topic, payload;
     const auto r = sub.Receive(&topic, &payload);
     if (r != MatchSubscriber::Result::kMessage) {
       if (timeout > 0 && NowSeconds() - last > timeout) break;
+      continue;
+    }
+    if (topic.substr(0, kStatusTopicPrefix.size()) == kStatusTopicPrefix) {
+      if (Status st =
+              DecodeSessionStatus(payload.data(), payload.size(), &status);
+          !st.ok()) {
+        std::fprintf(stderr, "skipped: %s\n", st.ToString().c_str());
+      } else {
+        PrintStatus(status, json);
+      }
       continue;
     }
     if (Status st = DecodeMatchSet(payload.data(), payload.size(), &set);

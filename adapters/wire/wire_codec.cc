@@ -29,6 +29,28 @@ std::string MatchTopic(std::string_view session) {
   return t;
 }
 
+std::string StatusTopic(std::string_view session) {
+  std::string t(kStatusTopicPrefix);
+  t.append(session.data(), session.size());
+  return t;
+}
+
+const char* SessionStateName(wire::SessionState state) {
+  switch (state) {
+    case wire::SessionState::Accepted:
+      return "accepted";
+    case wire::SessionState::Dropped:
+      return "dropped";
+    case wire::SessionState::Reset:
+      return "reset";
+    case wire::SessionState::Expired:
+      return "expired";
+    case wire::SessionState::Unknown:
+      return "unknown";
+  }
+  return "?";
+}
+
 bool ParseFrameTopic(std::string_view topic, std::string_view* session) {
   if (topic.size() <= kFrameTopicPrefix.size() ||
       topic.substr(0, kFrameTopicPrefix.size()) != kFrameTopicPrefix) {
@@ -142,6 +164,28 @@ std::string_view WireEncoder::EncodeMatchSet(const MatchSetData& set) {
   return Finished();
 }
 
+std::string_view WireEncoder::EncodeSessionStatus(
+    const SessionStatusData& status) {
+  fbb_.Clear();
+  auto session = fbb_.CreateString(status.session);
+  auto reason = fbb_.CreateString(status.reason);
+  auto detail = fbb_.CreateString(status.detail);
+  wire::SessionStatusBuilder b(fbb_);
+  b.add_session(session);
+  b.add_state(status.state);
+  b.add_reason(reason);
+  b.add_detail(detail);
+  b.add_seq(status.seq);
+  b.add_frames_accepted(status.frames_accepted);
+  b.add_frames_dropped(status.frames_dropped);
+  b.add_suppressed(status.suppressed);
+  auto st = b.Finish();
+  auto env =
+      wire::CreateEnvelope(fbb_, wire::Payload::SessionStatus, st.Union());
+  wire::FinishEnvelopeBuffer(fbb_, env);
+  return Finished();
+}
+
 Status VerifyEnvelope(const void* data, size_t size,
                       const wire::Envelope** out) {
   *out = nullptr;
@@ -210,6 +254,24 @@ Status DecodeMatchSet(const void* data, size_t size, MatchSetData* out) {
       out->matches.push_back(std::move(d));
     }
   }
+  return Status::Ok();
+}
+
+Status DecodeSessionStatus(const void* data, size_t size,
+                           SessionStatusData* out) {
+  const wire::Envelope* env = nullptr;
+  Status st = VerifyEnvelope(data, size, &env);
+  if (!st.ok()) return st;
+  const wire::SessionStatus* s = env->payload_as_SessionStatus();
+  if (s == nullptr) return Bad(size, "payload is not a SessionStatus");
+  out->session = s->session() ? s->session()->str() : std::string();
+  out->state = s->state();
+  out->reason = s->reason() ? s->reason()->str() : std::string();
+  out->detail = s->detail() ? s->detail()->str() : std::string();
+  out->seq = s->seq();
+  out->frames_accepted = s->frames_accepted();
+  out->frames_dropped = s->frames_dropped();
+  out->suppressed = s->suppressed();
   return Status::Ok();
 }
 

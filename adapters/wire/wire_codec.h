@@ -1,10 +1,11 @@
 // adapters/wire/wire_codec.h: encode and decode kinematch wire messages.
 //
 // The schema is adapters/wire/kinematch.fbs (namespace kinematch.wire, file
-// identifier "KMW1", root Envelope { payload: Payload { Frame, MatchSet } });
-// docs/wire.md is the prose spec. A ZeroMQ message is [topic][payload]:
-// "frame.<session>" carries an Envelope{Frame}, "match.<session>" an
-// Envelope{MatchSet}.
+// identifier "KMW1", root Envelope { payload: Payload { Frame, MatchSet,
+// SessionStatus } }); docs/wire.md is the prose spec. A ZeroMQ message is
+// [topic][payload]: "frame.<session>" carries an Envelope{Frame},
+// "match.<session>" an Envelope{MatchSet}, "status.<session>" an
+// Envelope{SessionStatus}.
 //
 // Encoding goes into a caller-owned WireEncoder whose FlatBufferBuilder is
 // reused (Clear()ed) between messages, so steady-state encoding does not
@@ -38,6 +39,7 @@ namespace kinematch {
 
 inline constexpr std::string_view kFrameTopicPrefix = "frame.";
 inline constexpr std::string_view kMatchTopicPrefix = "match.";
+inline constexpr std::string_view kStatusTopicPrefix = "status.";
 inline constexpr std::string_view kStatsTopic = "stats";
 // Sessions are at most this many bytes (topics stay short, names printable).
 inline constexpr size_t kMaxSessionName = 128;
@@ -45,6 +47,7 @@ inline constexpr size_t kMaxSessionName = 128;
 // "frame.<session>", "match.<session>".
 std::string FrameTopic(std::string_view session);
 std::string MatchTopic(std::string_view session);
+std::string StatusTopic(std::string_view session);
 // The session named by a "frame.<session>" topic; false (and *session
 // untouched) for any other topic or an empty/over-long session.
 bool ParseFrameTopic(std::string_view topic, std::string_view* session);
@@ -97,6 +100,20 @@ struct MatchSetData {
   uint32_t window_frames = 0;
 };
 
+// What happened to a session's stream (table SessionStatus).
+struct SessionStatusData {
+  std::string session;
+  wire::SessionState state = wire::SessionState::Accepted;
+  std::string reason;  // DropReasonName() or "started", "idle", ...
+  std::string detail;
+  uint64_t seq = 0;
+  uint64_t frames_accepted = 0;
+  uint64_t frames_dropped = 0;
+  uint32_t suppressed = 0;
+};
+// "accepted", "dropped", "reset", "expired", "unknown".
+const char* SessionStateName(wire::SessionState state);
+
 class WireEncoder {
  public:
   WireEncoder() : fbb_(1024) {}
@@ -107,6 +124,7 @@ class WireEncoder {
   // Encode call on this encoder.
   std::string_view EncodeFrame(const FrameData& frame);
   std::string_view EncodeMatchSet(const MatchSetData& set);
+  std::string_view EncodeSessionStatus(const SessionStatusData& status);
 
  private:
   std::string_view Finished();
@@ -123,10 +141,14 @@ class WireEncoder {
 Status VerifyEnvelope(const void* data, size_t size,
                       const wire::Envelope** out);
 // Verifies and decodes a Frame message. Also Corruption when the payload is
-// not a Frame or positions is absent.
+// not a Frame or positions is absent. An empty positions vector is valid: it
+// is a status request (num_positions == 0).
 Status DecodeFrame(const void* data, size_t size, FrameView* out);
 // Verifies and decodes a MatchSet message into owned values (clients).
 Status DecodeMatchSet(const void* data, size_t size, MatchSetData* out);
+// Verifies and decodes a SessionStatus message into owned values (clients).
+Status DecodeSessionStatus(const void* data, size_t size,
+                           SessionStatusData* out);
 
 }  // namespace kinematch
 

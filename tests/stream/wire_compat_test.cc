@@ -1,0 +1,102 @@
+// tests/stream/wire_compat_test.cc: SessionStatus was appended to union
+// Payload without breaking clients built from the v1.1 schema (its generated
+// code, tests/stream/wire_v1_1.fbs, namespace kinematch::wire_v1_1): they
+// still verify and decode MatchSets, they skip a SessionStatus (an unknown
+// union member verifies and reads as no MatchSet), and the service still
+// decodes their Frames.
+#include <flatbuffers/flatbuffers.h>
+#include <gtest/gtest.h>
+
+#include <string>
+#include <vector>
+
+#include "adapters/wire/wire_codec.h"
+#include "tests/stream/wire_v1_1_generated.h"
+
+namespace kinematch {
+namespace {
+
+bool OldVerifies(std::string_view bytes) {
+  flatbuffers::Verifier v(reinterpret_cast<const uint8_t*>(bytes.data()),
+                          bytes.size());
+  return wire_v1_1::VerifyEnvelopeBuffer(v);
+}
+
+TEST(WireCompatTest, OldClientDecodesNewMatchSets) {
+  MatchSetData set;
+  set.session = "take-7";
+  set.seq = 1234;
+  set.capture_time_us = 99;
+  set.window_first_seq = 1000;
+  set.window_frames = 235;
+  set.reason = wire::MatchReason::IntervalClosed;
+  set.matches = {{"walk_001.bvh", 10, 80, 0.25f}, {"run_002.bvh", 3, 40, 1.5f}};
+  WireEncoder enc;
+  const std::string bytes(enc.EncodeMatchSet(set));
+  ASSERT_TRUE(OldVerifies(bytes));
+  const auto* env = wire_v1_1::GetEnvelope(bytes.data());
+  ASSERT_EQ(env->payload_type(), wire_v1_1::Payload::MatchSet);
+  const wire_v1_1::MatchSet* m = env->payload_as_MatchSet();
+  ASSERT_NE(m, nullptr);
+  EXPECT_EQ(m->session()->str(), "take-7");
+  EXPECT_EQ(m->seq(), 1234u);
+  EXPECT_EQ(m->window_first_seq(), 1000u);
+  EXPECT_EQ(m->window_frames(), 235u);
+  EXPECT_EQ(m->reason(), wire_v1_1::MatchReason::IntervalClosed);
+  ASSERT_EQ(m->matches()->size(), 2u);
+  EXPECT_EQ(m->matches()->Get(1)->motion()->str(), "run_002.bvh");
+  EXPECT_EQ(m->matches()->Get(1)->end_frame(), 40u);
+  EXPECT_FLOAT_EQ(m->matches()->Get(0)->distance(), 0.25f);
+}
+
+TEST(WireCompatTest, OldClientSkipsASessionStatus) {
+  SessionStatusData st;
+  st.session = "take-7";
+  st.state = wire::SessionState::Dropped;
+  st.reason = "unmappable_skeleton";
+  st.detail = "no joint found for body joints l_wrist";
+  WireEncoder enc;
+  const std::string bytes(enc.EncodeSessionStatus(st));
+  // The old verifier accepts an unknown union member; the old accessors see
+  // neither a Frame nor a MatchSet, so an old client skips the message.
+  ASSERT_TRUE(OldVerifies(bytes));
+  const auto* env = wire_v1_1::GetEnvelope(bytes.data());
+  EXPECT_EQ(env->payload_as_MatchSet(), nullptr);
+  EXPECT_EQ(env->payload_as_Frame(), nullptr);
+  EXPECT_EQ(static_cast<int>(env->payload_type()), 3);
+  // The new decoder reads it back whole, and refuses it as a MatchSet.
+  SessionStatusData back;
+  ASSERT_TRUE(DecodeSessionStatus(bytes.data(), bytes.size(), &back).ok());
+  EXPECT_EQ(back.session, "take-7");
+  EXPECT_EQ(back.state, wire::SessionState::Dropped);
+  EXPECT_EQ(back.reason, "unmappable_skeleton");
+  EXPECT_EQ(back.detail, st.detail);
+  MatchSetData ms;
+  Status s = DecodeMatchSet(bytes.data(), bytes.size(), &ms);
+  EXPECT_FALSE(s.ok());
+  EXPECT_NE(s.ToString().find("not a MatchSet"), std::string::npos);
+}
+
+TEST(WireCompatTest, NewServiceDecodesOldClientsFrames) {
+  flatbuffers::FlatBufferBuilder fbb;
+  std::vector<flatbuffers::Offset<flatbuffers::String>> names = {
+      fbb.CreateString("Hips"), fbb.CreateString("Spine")};
+  std::vector<int16_t> parents = {-1, 0};
+  auto skel = wire_v1_1::CreateSkeleton(fbb, fbb.CreateVector(names),
+                                        fbb.CreateVector(parents));
+  const std::vector<float> pos = {0, 1, 0, 0, 1.2f, 0};
+  auto f = wire_v1_1::CreateFrame(fbb, fbb.CreateString("old"), 5, 6, 30.0f,
+                                  skel, fbb.CreateVector(pos));
+  wire_v1_1::FinishEnvelopeBuffer(
+      fbb, wire_v1_1::CreateEnvelope(fbb, wire_v1_1::Payload::Frame, f.Union()));
+  FrameView v;
+  ASSERT_TRUE(DecodeFrame(fbb.GetBufferPointer(), fbb.GetSize(), &v).ok());
+  EXPECT_EQ(v.session, "old");
+  EXPECT_EQ(v.seq, 5u);
+  EXPECT_EQ(v.num_positions, 6u);
+  ASSERT_NE(v.skeleton, nullptr);
+  EXPECT_EQ(v.skeleton->joint_names()->size(), 2u);
+}
+
+}  // namespace
+}  // namespace kinematch
