@@ -1,3 +1,19 @@
+# The viewer page and script, embedded as string literals (tools/viewer).
+set(KINEMATCH_VIEWER_HEADER ${CMAKE_CURRENT_BINARY_DIR}/gen/tools/viewer_assets.h)
+add_custom_command(
+  OUTPUT ${KINEMATCH_VIEWER_HEADER}
+  COMMAND ${CMAKE_COMMAND} -E make_directory ${CMAKE_CURRENT_BINARY_DIR}/gen/tools
+  COMMAND ${CMAKE_COMMAND}
+          -DHTML=${CMAKE_CURRENT_SOURCE_DIR}/viewer/viewer.html
+          -DJS=${CMAKE_CURRENT_SOURCE_DIR}/viewer/viewer.js
+          -DOUT=${KINEMATCH_VIEWER_HEADER}
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/viewer/embed.cmake
+  DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/viewer/viewer.html
+          ${CMAKE_CURRENT_SOURCE_DIR}/viewer/viewer.js
+          ${CMAKE_CURRENT_SOURCE_DIR}/viewer/embed.cmake
+  COMMENT "embedding the viewer page"
+  VERBATIM)
+
 add_executable(kinematch
   kinematch_main.cc
   flags.cc
@@ -12,8 +28,18 @@ add_executable(kinematch
   cmd_watch.cc
   cmd_bench.cc
   cmd_plot.cc
+  cmd_view.cc
+  live_view.cc
+  viewer_data.cc
+  ${KINEMATCH_VIEWER_HEADER}
   svg.cc
   bench_retrieval.cc
 )
-target_include_directories(kinematch PRIVATE ${PROJECT_SOURCE_DIR})
-target_link_libraries(kinematch PRIVATE kinematch::stream kinematch::adapters kinematch::core kinematch_warnings)
+target_include_directories(kinematch PRIVATE ${PROJECT_SOURCE_DIR}
+  ${CMAKE_CURRENT_BINARY_DIR}/gen)
+# cpp-httplib (Debian libcpp-httplib-dev: a shared library, found through
+# pkg-config) serves `watch --http`.
+find_package(Threads REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(KINEMATCH_HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+target_link_libraries(kinematch PRIVATE Threads::Threads PkgConfig::KINEMATCH_HTTPLIB kinematch::stream kinematch::adapters kinematch::core kinematch_warnings)

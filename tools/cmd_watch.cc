@@ -2,12 +2,15 @@
 #include <atomic>
 #include <csignal>
 #include <cstdio>
+#include <memory>
 
+#include "adapters/index_file.h"
 #include "adapters/wire/wire_codec.h"
 #include "stream/frame_subscriber.h"
 #include "tools/commands.h"
 #include "tools/common.h"
 #include "tools/flags.h"
+#include "tools/live_view.h"
 
 namespace kinematch::tools {
 
@@ -55,15 +58,51 @@ int RunWatch(const std::vector<std::string>& args) {
   flags.AddInt("count", &count, "exit after this many MatchSets (0: never)");
   flags.AddDouble("timeout", &timeout,
                   "exit after this many seconds without a MatchSet (0: never)");
+  std::string http, frames_from, index;
+  flags.AddString("http", &http,
+                  "serve a live page on 127.0.0.1:PORT (Server-Sent Events)");
+  flags.AddString("frames", &frames_from,
+                  "also subscribe to this frame endpoint (live skeletons)");
+  flags.AddString("index", &index,
+                  "index the service uses (live page: match poses, timelines)");
   if (int rc = flags.Parse(args); rc >= 0) return rc;
   if (from.empty()) return flags.UsageError("--from is required");
+  std::unique_ptr<Database> db;
+  LiveView live;
+  MatchSubscriber frames;
+  if (!http.empty()) {
+    if (!index.empty()) {
+      StatusOr<std::unique_ptr<Database>> loaded = LoadIndex(index);
+      if (!loaded.ok()) {
+        std::fprintf(stderr, "error: %s\n", loaded.status().ToString().c_str());
+        return kExitBadInput;
+      }
+      db = std::move(loaded.value());
+    }
+    if (Status st = live.Start(http, db.get(), DefaultDataRoot()); !st.ok()) {
+      std::fprintf(stderr, "error: %s\n", st.ToString().c_str());
+      return kExitBadInput;
+    }
+    std::fprintf(stderr, "live page on http://127.0.0.1:%d/\n", live.port());
+  }
+  if (!frames_from.empty()) {
+    SubscriberOptions fo;
+    fo.endpoint = frames_from;
+    fo.connect = true;
+    fo.topics = {FrameTopic(session)};
+    fo.poll_timeout_ms = 0;
+    if (Status st = frames.Open(fo); !st.ok()) {
+      std::fprintf(stderr, "error: %s\n", st.ToString().c_str());
+      return kExitBadInput;
+    }
+  }
   MatchSubscriber sub;
   SubscriberOptions o;
   o.endpoint = from;
   o.connect = !bind;
   // "match." / "status." alone: every session.
   o.topics = {MatchTopic(session), StatusTopic(session)};
-  o.poll_timeout_ms = 100;
+  o.poll_timeout_ms = frames_from.empty() ? 100 : 5;
   if (Status st = sub.Open(o); !st.ok()) {
     std::fprintf(stderr, "error: %s\n", st.ToString().c_str());
     return kExitBadInput;
@@ -76,6 +115,14 @@ int RunWatch(const std::vector<std::string>& args) {
   SessionStatusData status;
   while (!g_stop.load()) {
     std::string_view topic, payload;
+    for (int i = 0; !frames_from.empty() && i < 1000; ++i) {
+      if (frames.Receive(&topic, &payload) != MatchSubscriber::Result::kMessage)
+        break;
+      FrameView fv;
+      if (DecodeFrame(payload.data(), payload.size(), &fv).ok()) {
+        live.OnFrame(fv);
+      }
+    }
     const auto r = sub.Receive(&topic, &payload);
     if (r != MatchSubscriber::Result::kMessage) {
       if (timeout > 0 && NowSeconds() - last > timeout) break;
@@ -88,6 +135,7 @@ int RunWatch(const std::vector<std::string>& args) {
         std::fprintf(stderr, "skipped: %s\n", st.ToString().c_str());
       } else {
         PrintStatus(status, json);
+        live.OnStatus(status);
       }
       continue;
     }
@@ -97,6 +145,7 @@ int RunWatch(const std::vector<std::string>& args) {
       continue;
     }
     last = NowSeconds();
+    live.OnMatchSet(set);
     if (json) {
       std::printf(
           "{\"session\":%s,\"seq\":%llu,\"capture_time_us\":%llu,"
@@ -130,6 +179,7 @@ int RunWatch(const std::vector<std::string>& args) {
     std::fflush(stdout);
     if (count > 0 && ++seen >= count) break;
   }
+  live.Stop();
   return kExitOk;
 }
 

@@ -34,6 +34,8 @@ const Command kCommands[] = {
     {"bench", "benchmark workloads (stream, ...)", kinematch::tools::RunBench},
     {"plot", "SVG figures: intervals, match, curves",
      kinematch::tools::RunPlot},
+    {"view", "self-contained HTML viewer: 3D skeletons of a query and matches",
+     kinematch::tools::RunView},
 };
 
 void PrintUsage(std::FILE* out) {

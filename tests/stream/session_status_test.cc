@@ -112,10 +112,10 @@ TEST_F(SessionStatusTest, StartResetAndExpiry) {
       << s[0].detail;
   // Accepted frames, and the same skeleton again, say nothing.
   for (int f = 1; f < 30; ++f) {
-    ASSERT_NE(Send(bvh, "a", f, f + 1, f == 10 ? &bvh.skeleton : nullptr,
-                   f * 1000)
-                  .session,
-              nullptr);
+    ASSERT_NE(
+        Send(bvh, "a", f, f + 1, f == 10 ? &bvh.skeleton : nullptr, f * 1000)
+            .session,
+        nullptr);
   }
   EXPECT_TRUE(Take().empty());
   // A new rig resets the session.
@@ -229,10 +229,10 @@ TEST_F(SessionStatusTest, AnEmptyFrameAsksForTheStatus) {
   EXPECT_EQ(s[0].reason, "unknown_session");
   // A live session: accepted, with its last seq and frame count.
   for (int f = 0; f < 5; ++f) {
-    ASSERT_NE(Send(bvh, "live", f, 10 + f, f == 0 ? &bvh.skeleton : nullptr,
-                   f * 1000)
-                  .session,
-              nullptr);
+    ASSERT_NE(
+        Send(bvh, "live", f, 10 + f, f == 0 ? &bvh.skeleton : nullptr, f * 1000)
+            .session,
+        nullptr);
   }
   Take();
   Request("live", 6000);
@@ -274,9 +274,9 @@ TEST_F(SessionStatusTest, NamesRememberedAreBounded) {
     statuses += static_cast<int>(out.size());
   }
   EXPECT_EQ(statuses, 3);  // the first three names; the rest only counted
-  EXPECT_EQ(small.counters().drops[static_cast<int>(
-                DropReason::kUnmappableSkeleton)],
-            10u);
+  EXPECT_EQ(
+      small.counters().drops[static_cast<int>(DropReason::kUnmappableSkeleton)],
+      10u);
   // Forgotten after max(60 s, 6 x idle): room for new names again.
   small.DropIdle(61000000);
   FrameData d;
@@ -360,9 +360,9 @@ class Client {
         std::chrono::steady_clock::now() + std::chrono::seconds(30);
     while (std::chrono::steady_clock::now() < deadline) {
       RequestStatus();
-      if (Next(std::chrono::steady_clock::now() +
-                   std::chrono::milliseconds(200),
-               reply)) {
+      if (Next(
+              std::chrono::steady_clock::now() + std::chrono::milliseconds(200),
+              reply)) {
         return true;
       }
     }
@@ -418,9 +418,10 @@ TEST(SessionStatusService, UnmappableRigHearsTheMissingJointsOverTcp) {
   EXPECT_NE(st.detail.find(BodyJointName(kRAnkle)), std::string::npos)
       << st.detail;
   service.Stop();
-  EXPECT_EQ(service.Snapshot()
-                .ingest.drops[static_cast<int>(DropReason::kUnmappableSkeleton)],
-            1u);
+  EXPECT_EQ(
+      service.Snapshot()
+          .ingest.drops[static_cast<int>(DropReason::kUnmappableSkeleton)],
+      1u);
 }
 
 TEST(SessionStatusService, StartRequestAndExpiryOverTcp) {
@@ -447,8 +448,8 @@ TEST(SessionStatusService, StartRequestAndExpiryOverTcp) {
     client.Send(d);
   }
   client.RequestStatus();
-  const auto deadline = std::chrono::steady_clock::now() +
-                        std::chrono::seconds(30);
+  const auto deadline =
+      std::chrono::steady_clock::now() + std::chrono::seconds(30);
   // Started, then the reply (live, 5 frames), then expired after 0.3 s quiet.
   std::vector<SessionStatusData> got;
   while (got.size() < 3 && client.Next(deadline, &st)) got.push_back(st);

@@ -88,7 +88,8 @@ TEST(WireCompatTest, NewServiceDecodesOldClientsFrames) {
   auto f = wire_v1_1::CreateFrame(fbb, fbb.CreateString("old"), 5, 6, 30.0f,
                                   skel, fbb.CreateVector(pos));
   wire_v1_1::FinishEnvelopeBuffer(
-      fbb, wire_v1_1::CreateEnvelope(fbb, wire_v1_1::Payload::Frame, f.Union()));
+      fbb,
+      wire_v1_1::CreateEnvelope(fbb, wire_v1_1::Payload::Frame, f.Union()));
   FrameView v;
   ASSERT_TRUE(DecodeFrame(fbb.GetBufferPointer(), fbb.GetSize(), &v).ok());
   EXPECT_EQ(v.session, "old");

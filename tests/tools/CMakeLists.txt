@@ -4,3 +4,15 @@ kinematch_test(tools_test
     plot_test.cc
   LIBS kinematch::adapters kinematch::core)
 add_dependencies(tools_test kinematch)
+
+# The viewer pages in headless Chromium (DevTools protocol from Python's
+# standard library). Skipped (exit 77) only when no Chromium is installed;
+# tools/setup.sh installs Debian's.
+find_package(Python3 COMPONENTS Interpreter)
+if(Python3_Interpreter_FOUND)
+  add_test(NAME browser_test
+    COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/browser_test.py
+            --kinematch $<TARGET_FILE:kinematch>
+            --data ${KINEMATCH_DEFAULT_DATA})
+  set_tests_properties(browser_test PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
+endif()

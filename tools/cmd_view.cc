@@ -1,0 +1,265 @@
+// tools/cmd_view.cc: `kinematch view`, one self-contained HTML file (page,
+// script and data inline; nothing fetched) showing a motion, or a query and
+// its top K matches, as 3D stick skeletons playing in sync.
+//
+//   view FILE --out file.html
+//   view QUERY --index INDEX --out report.html [--top K]
+//
+// With an index, each match plays its matched window along the DTW path of
+// the query's features against the window's (computed here over the stored
+// features), so a pose of the query stands beside the pose it was aligned
+// with. Under each figure: its kinetic intervals and Gaussian segments with
+// the matched window marked. Database motions are drawn from their files
+// (as indexed, else under --root) when those are present, else from the
+// stored normalised features (feature-set joints only, and said so).
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "adapters/index_file.h"
+#include "core/database.h"
+#include "core/features.h"
+#include "core/motion.h"
+#include "tools/commands.h"
+#include "tools/common.h"
+#include "tools/flags.h"
+#include "tools/viewer_data.h"
+
+namespace kinematch::tools {
+
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string Basename(const std::string& path) {
+  return fs::path(path).filename().string();
+}
+
+// One figure's JSON. frames: poses of timeline frames [offset, offset + n).
+struct Figure {
+  std::string heading;
+  std::vector<std::string> lines;
+  std::string frames = "[]";
+  int offset = 0;
+  int total = 0;
+  std::string intervals = "[]", segments = "[]";
+  int w0 = -1, w1 = -1;
+  std::vector<int> path;  // timeline frame per step
+
+  std::string Json() const {
+    std::string j = "{\"heading\":" + JsonString(heading) + ",\"lines\":[";
+    for (size_t i = 0; i < lines.size(); ++i) {
+      j += (i ? "," : "") + JsonString(lines[i]);
+    }
+    j += "],\"frames\":" + frames + ",\"offset\":" + std::to_string(offset) +
+         ",\"total\":" + std::to_string(total) + ",\"intervals\":" + intervals +
+         ",\"segments\":" + segments;
+    if (w0 >= 0) {
+      j += ",\"window\":[" + std::to_string(w0) + "," + std::to_string(w1) +
+           "]";
+    }
+    j += ",\"path\":[";
+    for (size_t i = 0; i < path.size(); ++i) {
+      j += (i ? "," : "") + std::to_string(path[i]);
+    }
+    return j + "]}";
+  }
+};
+
+// Poses of body frames [f0, f1) at the feature rate (body resampled to fps).
+std::string BodyFrames(const BodyMotion& source, double fps, float body_size,
+                       int f0, int f1) {
+  const BodyMotion body =
+      source.fps > 0 && std::abs(source.fps - fps) > 1e-6 ? Resample(source, fps)
+                                                          : source;
+  const float ground = GroundOf(body);
+  std::string out = "[";
+  for (int f = f0; f < f1; ++f) {
+    if (f > f0) out += ",";
+    AppendBodyPose(body, f, ground, body_size, &out);
+  }
+  return out + "]";
+}
+
+std::string FeatureFrames(const MotionView& view, FeatureSet set,
+                          float root_weight, int f0, int f1) {
+  std::string out = "[";
+  for (int f = f0; f < f1; ++f) {
+    if (f > f0) out += ",";
+    AppendFeaturePose(view, set, root_weight, f, &out);
+  }
+  return out + "]";
+}
+
+int Fail(const Status& s) {
+  std::fprintf(stderr, "error: %s\n", s.ToString().c_str());
+  return kExitBadInput;
+}
+
+}  // namespace
+
+int RunView(const std::vector<std::string>& args) {
+  Flags flags(
+      "kinematch view FILE --out OUT.html\n"
+      "       kinematch view QUERY --index INDEX --out OUT.html [--top K]",
+      "Writes one self-contained HTML file (script and data inline, no\n"
+      "network) showing FILE, or QUERY beside its top K matches in INDEX,\n"
+      "as 3D skeletons playing in sync along the DTW path of each matched\n"
+      "window: drag to orbit, wheel to zoom, play/pause and a frame slider.\n"
+      "Under each figure: kinetic intervals, Gaussian segments and the\n"
+      "matched window. URL hash #frame=N opens at step N, paused.");
+  std::string index, out;
+  std::string root = DefaultDataRoot();
+  int top = 3;
+  double amc_fps = 120;
+  AnalysisFlags analysis;
+  flags.AddString("index", &index, "index from `kinematch build` (optional)");
+  flags.AddString("out", &out, "output HTML file (required)");
+  flags.AddInt("top", &top, "matches shown with --index (1..12)");
+  flags.AddString("root", &root, "folder the index's motion names are under");
+  flags.AddDouble("amc-fps", &amc_fps, "frame rate of AMC files");
+  analysis.Register(&flags);
+  if (int rc = flags.Parse(args); rc >= 0) return rc;
+  if (out.empty()) return flags.UsageError("--out is required");
+  if (flags.positional().size() != 1) {
+    return flags.UsageError("exactly one motion FILE expected");
+  }
+  if (top < 1 || top > 12) return flags.UsageError("--top must be 1..12");
+  const std::string& qpath = flags.positional()[0];
+
+  std::unique_ptr<Database> db;
+  DatabaseOptions dbo;
+  if (!index.empty()) {
+    StatusOr<std::unique_ptr<Database>> loaded = LoadIndex(index);
+    if (!loaded.ok()) return Fail(loaded.status());
+    db = std::move(loaded.value());
+    dbo = db->options();
+  } else if (std::string e = analysis.ToOptions(&dbo); !e.empty()) {
+    return flags.UsageError(e);
+  }
+  StatusOr<LoadedBody> q = LoadBody(qpath, amc_fps);
+  if (!q.ok()) return Fail(q.status());
+  const AnalyzedMotion query = AnalyzeMotion(q->body, dbo);
+  const MotionView qv = ViewOf(query);
+  const double fps = dbo.normalize.fps;
+  if (qv.num_frames < 1) {
+    return Fail(Status::InvalidArgument(qpath + ": no frames after analysis"));
+  }
+
+  std::vector<Figure> figures;
+  {
+    Figure f;
+    f.heading = db ? "Query: " + GuessLabel(qpath) : GuessLabel(qpath);
+    char buf[160];
+    std::snprintf(buf, sizeof(buf),
+                  "%d frames at %g Hz (%.2f s), %d kinetic intervals, %zu "
+                  "Gaussian segments",
+                  q->body.num_frames, q->body.fps,
+                  q->body.num_frames / std::max(1.0, q->body.fps),
+                  query.num_intervals(), query.segments.size());
+    f.lines = {buf, Basename(qpath)};
+    f.frames = BodyFrames(q->body, fps, qv.body_size, 0, qv.num_frames);
+    f.total = qv.num_frames;
+    f.intervals = RangesJson(query.interval_ranges.data(),
+                             query.interval_ranges.size());
+    f.segments = RangesJson(query.segments.data(), query.segments.size());
+    f.w0 = 0;
+    f.w1 = qv.num_frames;
+    for (int i = 0; i < qv.num_frames; ++i) f.path.push_back(i);
+    figures.push_back(std::move(f));
+  }
+  std::string subtitle;
+  int from_features = 0;
+  if (db) {
+    SearchOptions so;
+    so.top_k = top;
+    const std::vector<Hit> hits = db->Search(query, so, nullptr);
+    if (hits.empty()) {
+      std::fprintf(stderr,
+                   "error: no match for %s (%d intervals, %zu segments)\n",
+                   qpath.c_str(), query.num_intervals(),
+                   query.segments.size());
+      return kExitBadInput;
+    }
+    for (size_t i = 0; i < hits.size(); ++i) {
+      const Hit& h = hits[i];
+      const MotionInfo& info = db->info(h.motion);
+      const MotionView mv = db->motion(h.motion);
+      const double k = info.source_fps > 0 ? mv.fps / info.source_fps : 1.0;
+      const int f0 = std::clamp(static_cast<int>(std::floor(h.start_frame * k)),
+                                0, std::max(0, mv.num_frames - 1));
+      const int f1 = std::clamp(static_cast<int>(std::ceil(h.end_frame * k)),
+                                f0 + 1, mv.num_frames);
+      Figure f;
+      f.heading = "#" + std::to_string(i + 1) + " " +
+                  (info.label.empty() ? GuessLabel(info.name) : info.label);
+      char d[64], w[160];
+      std::snprintf(d, sizeof(d), "distance %.4g", h.distance);
+      const double sfps = info.source_fps > 0 ? info.source_fps : 1;
+      std::snprintf(w, sizeof(w), "frames %d-%d of %d (%.2f-%.2f s)",
+                    h.start_frame, h.end_frame, info.source_frames,
+                    h.start_frame / sfps, h.end_frame / sfps);
+      f.lines = {d, w, Basename(info.name)};
+      BodyMotion body;
+      if (ReloadIndexedBody(info, root, amc_fps, &body)) {
+        f.frames = BodyFrames(body, mv.fps, mv.body_size, f0, f1);
+      } else {
+        f.frames = FeatureFrames(mv, dbo.normalize.feature_set,
+                                 dbo.normalize.root_weight, f0, f1);
+        f.lines.push_back("(drawn from index features)");
+        ++from_features;
+      }
+      f.offset = f0;
+      f.total = mv.num_frames;
+      f.intervals = RangesJson(mv.intervals.data(), mv.intervals.size());
+      f.segments = RangesJson(mv.segments.data(), mv.segments.size());
+      f.w0 = f0;
+      f.w1 = f1;
+      const std::vector<int> map =
+          DtwPathMap(qv.features.data(), qv.num_frames, mv.feature(f0),
+                     f1 - f0, std::min(qv.dims, mv.dims));
+      for (int m : map) f.path.push_back(f0 + m);
+      figures.push_back(std::move(f));
+    }
+    subtitle = "index " + Basename(index) + ": " +
+               std::to_string(db->num_motions()) + " motions; top " +
+               std::to_string(hits.size()) +
+               " matches play along the DTW path of the query against each "
+               "matched window";
+  } else {
+    subtitle = "kinetic intervals and Gaussian segments of one motion";
+  }
+
+  std::string js = "window.KM_DATA = {\"title\":" +
+                   JsonString(db ? "Query " + Basename(qpath) + " and its matches"
+                                 : Basename(qpath)) +
+                   ",\"subtitle\":" + JsonString(subtitle) +
+                   ",\"fps\":" + std::to_string(static_cast<int>(fps)) +
+                   ",\"steps\":" + std::to_string(qv.num_frames) +
+                   ",\"bones\":" + BonesJson() + ",\"figures\":[";
+  for (size_t i = 0; i < figures.size(); ++i) {
+    js += (i ? "," : "") + figures[i].Json();
+  }
+  js += "]};";
+  const std::string page = ViewerPage(js);
+  std::ofstream f(out, std::ios::binary | std::ios::trunc);
+  f << page;
+  f.close();
+  if (!f) {
+    std::fprintf(stderr, "error: cannot write %s\n", out.c_str());
+    return kExitBadInput;
+  }
+  std::printf("wrote %s: %zu figure%s, %d steps at %g Hz%s (%zu bytes)\n",
+              out.c_str(), figures.size(), figures.size() == 1 ? "" : "s",
+              qv.num_frames, fps,
+              from_features ? ", some drawn from index features" : "",
+              page.size());
+  return kExitOk;
+}
+
+}  // namespace kinematch::tools

@@ -1,0 +1,296 @@
+// tools/live_view.cc
+#include "tools/live_view.h"
+
+#include <httplib.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+
+#include "adapters/joint_map.h"
+#include "core/features.h"
+#include "tools/common.h"
+#include "tools/viewer_data.h"
+
+namespace kinematch::tools {
+
+namespace {
+
+constexpr size_t kLogLines = 30;
+
+std::string Num(double v) {
+  char b[32];
+  std::snprintf(b, sizeof(b), "%.4g", v);
+  return b;
+}
+
+}  // namespace
+
+LiveView::LiveView() = default;
+LiveView::~LiveView() { Stop(); }
+
+Status LiveView::Start(const std::string& listen, const Database* db,
+                       const std::string& root, double amc_fps) {
+  root_ = root;
+  amc_fps_ = amc_fps;
+  const size_t colon = listen.rfind(':');
+  if (colon == std::string::npos) {
+    return Status::InvalidArgument("--http must be HOST:PORT, got '" + listen +
+                                   "'");
+  }
+  const std::string host = listen.substr(0, colon);
+  if (host != "127.0.0.1" && host != "localhost" && host != "::1") {
+    return Status::InvalidArgument(
+        "--http serves on a loopback address only (127.0.0.1:PORT), got '" +
+        listen + "'");
+  }
+  int port = 0;
+  try {
+    port = std::stoi(listen.substr(colon + 1));
+  } catch (...) {
+    port = -1;
+  }
+  if (port < 0 || port > 65535) {
+    return Status::InvalidArgument("--http port must be 0..65535, got '" +
+                                   listen + "'");
+  }
+  db_ = db;
+  if (db_ != nullptr) {
+    for (int i = 0; i < db_->num_motions(); ++i) {
+      motion_ids_[db_->info(i).name] = i;
+    }
+  }
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    state_ = StateJson();
+    state_version_ = version_;
+  }
+  server_ = std::make_unique<httplib::Server>();
+  server_->Get("/", [this](const httplib::Request&, httplib::Response& res) {
+    std::string state;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      if (state_version_ != version_) {
+        state_ = StateJson();
+        state_version_ = version_;
+      }
+      state = state_;
+    }
+    res.set_content(
+        ViewerPage("window.KM_LIVE = true;\nwindow.KM_DATA = " + state + ";"),
+        "text/html; charset=utf-8");
+  });
+  server_->Get("/state",
+               [this](const httplib::Request&, httplib::Response& res) {
+                 std::lock_guard<std::mutex> lock(mu_);
+                 if (state_version_ != version_) {
+                   state_ = StateJson();
+                   state_version_ = version_;
+                 }
+                 res.set_content(state_, "application/json");
+               });
+  server_->Get("/events", [this](const httplib::Request&,
+                                 httplib::Response& res) {
+    res.set_header("Cache-Control", "no-cache");
+    auto sent = std::make_shared<uint64_t>(~uint64_t{0});
+    res.set_chunked_content_provider(
+        "text/event-stream", [this, sent](size_t, httplib::DataSink& sink) {
+          std::string msg;
+          {
+            std::unique_lock<std::mutex> lock(mu_);
+            cv_.wait_for(lock, std::chrono::seconds(1),
+                         [&] { return stopping_ || version_ != *sent; });
+            if (stopping_) return false;
+            if (version_ != *sent) {
+              if (state_version_ != version_) {
+                state_ = StateJson();
+                state_version_ = version_;
+              }
+              *sent = version_;
+              msg = "event: state\ndata: " + state_ + "\n\n";
+            } else {
+              msg = ": keepalive\n\n";
+            }
+          }
+          if (!sink.write(msg.data(), msg.size())) return false;
+          // At most ten updates a second per page.
+          std::this_thread::sleep_for(std::chrono::milliseconds(100));
+          return true;
+        });
+  });
+  port_ = port == 0 ? server_->bind_to_any_port(host)
+                    : (server_->bind_to_port(host, port) ? port : -1);
+  if (port_ <= 0) {
+    server_.reset();
+    return Status::IoError("cannot listen on " + listen);
+  }
+  thread_ = std::thread([this] { server_->listen_after_bind(); });
+  return Status::Ok();
+}
+
+void LiveView::Stop() {
+  if (!server_) return;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    stopping_ = true;
+  }
+  cv_.notify_all();
+  server_->stop();
+  if (thread_.joinable()) thread_.join();
+  server_.reset();
+}
+
+void LiveView::Changed() {
+  ++version_;
+  cv_.notify_all();
+}
+
+void LiveView::OnMatchSet(const MatchSetData& set) {
+  if (!server_) return;  // no --http
+  std::lock_guard<std::mutex> lock(mu_);
+  SessionView& s = sessions_[set.session];
+  s.matches = set;
+  s.have_matches = true;
+  Changed();
+}
+
+void LiveView::OnStatus(const SessionStatusData& st) {
+  if (!server_) return;  // no --http
+  std::lock_guard<std::mutex> lock(mu_);
+  std::string line = st.session + ": " + SessionStateName(st.state) + " (" +
+                     st.reason + ")" + (st.detail.empty() ? "" : ": ") +
+                     st.detail;
+  sessions_[st.session].last_status = line;
+  log_.push_back(std::move(line));
+  while (log_.size() > kLogLines) log_.pop_front();
+  Changed();
+}
+
+void LiveView::OnFrame(const FrameView& f) {
+  if (!server_) return;  // no --http
+  std::lock_guard<std::mutex> lock(mu_);
+  SessionView& s = sessions_[std::string(f.session)];
+  if (f.skeleton != nullptr) {
+    Skeleton skel;
+    if (SkeletonFromWire(*f.skeleton, &skel).ok() &&
+        skel.names != s.names) {
+      s.names = skel.names;
+      StatusOr<std::vector<int>> map = MapToBody(skel);
+      s.mapping = map.ok() ? map.value() : std::vector<int>();
+    }
+  }
+  if (s.mapping.empty()) return;
+  for (int m : s.mapping) {
+    if (static_cast<size_t>(3 * m + 2) >= f.num_positions) return;
+  }
+  // Treadmill view in body sizes (estimated: head over the lowest joint).
+  auto P = [&](int b, int c) { return f.positions[3 * s.mapping[b] + c]; };
+  float ground = P(0, 1);
+  for (int b = 0; b < kBodyJointCount; ++b) ground = std::min(ground, P(b, 1));
+  const float size = std::max(0.2f, P(kHead, 1) - ground);
+  std::string pose = "[";
+  for (int b = 0; b < kBodyJointCount; ++b) {
+    const float v[3] = {(P(b, 0) - P(kPelvis, 0)) / size,
+                        (P(b, 1) - ground) / size,
+                        (P(b, 2) - P(kPelvis, 2)) / size};
+    for (int c = 0; c < 3; ++c) {
+      if (b || c) pose += ",";
+      pose += std::isfinite(v[c]) ? Num(v[c]) : "null";
+    }
+  }
+  s.pose = pose + "]";
+  s.seq = f.seq;
+  Changed();
+}
+
+std::string LiveView::MatchFigure(const MatchData& m, int rank) {
+  std::string label = GuessLabel(m.motion);
+  std::string lines = "[" + JsonString("distance " + Num(m.distance)) + "," +
+                      JsonString("frames " + std::to_string(m.start_frame) +
+                                 "-" + std::to_string(m.end_frame)) +
+                      "," + JsonString(m.motion) + "]";
+  std::string rest = ",\"frames\":[],\"path\":[0],\"total\":0";
+  auto it = motion_ids_.find(m.motion);
+  if (db_ != nullptr && it != motion_ids_.end()) {
+    const MotionInfo& info = db_->info(it->second);
+    if (!info.label.empty()) label = info.label;
+    const MotionView mv = db_->motion(it->second);
+    const double k = info.source_fps > 0 ? mv.fps / info.source_fps : 1.0;
+    const int n = std::max(1, mv.num_frames);
+    const int f0 =
+        std::clamp(static_cast<int>(std::floor(m.start_frame * k)), 0, n - 1);
+    const int f1 =
+        std::clamp(static_cast<int>(std::ceil(m.end_frame * k)), f0 + 1, n);
+    std::string pose;
+    auto b = bodies_.find(it->second);
+    if (b == bodies_.end()) {
+      if (bodies_.size() >= 64) bodies_.clear();
+      Reloaded r;
+      r.ok = ReloadIndexedBody(info, root_, amc_fps_, &r.body);
+      if (r.ok) r.ground = GroundOf(r.body);
+      b = bodies_.emplace(it->second, std::move(r)).first;
+    }
+    if (b->second.ok) {
+      AppendBodyPose(b->second.body,
+                     std::max<int>(0, static_cast<int>(m.end_frame) - 1),
+                     b->second.ground, mv.body_size, &pose);
+    } else {
+      const DatabaseOptions& o = db_->options();
+      AppendFeaturePose(mv, o.normalize.feature_set, o.normalize.root_weight,
+                        f1 - 1, &pose);
+      lines.insert(lines.size() - 1, "," + JsonString("(index features)"));
+    }
+    rest = ",\"frames\":[" + pose + "],\"offset\":" + std::to_string(f1 - 1) +
+           ",\"path\":[" + std::to_string(f1 - 1) +
+           "],\"total\":" + std::to_string(mv.num_frames) +
+           ",\"intervals\":" + RangesJson(mv.intervals.data(), mv.intervals.size()) +
+           ",\"segments\":" + RangesJson(mv.segments.data(), mv.segments.size()) +
+           ",\"window\":[" + std::to_string(f0) + "," + std::to_string(f1) + "]";
+  }
+  return "{\"heading\":" + JsonString("#" + std::to_string(rank) + " " + label) +
+         ",\"lines\":" + lines + rest + "}";
+}
+
+std::string LiveView::StateJson() {
+  std::string figs;
+  for (const auto& kv : sessions_) {
+    const SessionView& s = kv.second;
+    if (!figs.empty()) figs += ",";
+    std::string lines = "[" + JsonString("seq " + std::to_string(s.seq));
+    if (s.have_matches) {
+      lines += "," + JsonString("window " +
+                                std::to_string(s.matches.window_frames) +
+                                " frames, " +
+                                wire::EnumNameMatchReason(s.matches.reason));
+    }
+    if (!s.last_status.empty()) lines += "," + JsonString(s.last_status);
+    lines += "]";
+    figs += "{\"heading\":" + JsonString("session " + kv.first) +
+            ",\"lines\":" + lines + ",\"frames\":[" +
+            (s.pose == "null" ? std::string() : s.pose) +
+            "],\"path\":[0],\"total\":0}";
+    if (s.have_matches) {
+      for (size_t i = 0; i < s.matches.matches.size(); ++i) {
+        figs += "," + MatchFigure(s.matches.matches[i], static_cast<int>(i + 1));
+      }
+    }
+  }
+  std::string log = "[";
+  for (size_t i = 0; i < log_.size(); ++i) {
+    log += (i ? "," : "") + JsonString(log_[i]);
+  }
+  log += "]";
+  return "{\"title\":" +
+         JsonString("kinematch live: " + std::to_string(sessions_.size()) +
+                    " session" + (sessions_.size() == 1 ? "" : "s")) +
+         ",\"subtitle\":" +
+         JsonString(
+             "each session's current skeleton, then its current top matches "
+             "(pose at the end of the matched window" +
+             std::string(db_ ? "" : "; pass --index to draw them") + ")") +
+         ",\"steps\":1,\"fps\":30,\"bones\":" + BonesJson() +
+         ",\"figures\":[" + figs + "],\"log\":" + log + "}";
+}
+
+}  // namespace kinematch::tools
