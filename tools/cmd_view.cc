@@ -60,8 +60,8 @@ struct Figure {
          ",\"total\":" + std::to_string(total) + ",\"intervals\":" + intervals +
          ",\"segments\":" + segments;
     if (w0 >= 0) {
-      j += ",\"window\":[" + std::to_string(w0) + "," + std::to_string(w1) +
-           "]";
+      j +=
+          ",\"window\":[" + std::to_string(w0) + "," + std::to_string(w1) + "]";
     }
     j += ",\"path\":[";
     for (size_t i = 0; i < path.size(); ++i) {
@@ -74,9 +74,9 @@ struct Figure {
 // Poses of body frames [f0, f1) at the feature rate (body resampled to fps).
 std::string BodyFrames(const BodyMotion& source, double fps, float body_size,
                        int f0, int f1) {
-  const BodyMotion body =
-      source.fps > 0 && std::abs(source.fps - fps) > 1e-6 ? Resample(source, fps)
-                                                          : source;
+  const BodyMotion body = source.fps > 0 && std::abs(source.fps - fps) > 1e-6
+                              ? Resample(source, fps)
+                              : source;
   const float ground = GroundOf(body);
   std::string out = "[";
   for (int f = f0; f < f1; ++f) {
@@ -165,8 +165,8 @@ int RunView(const std::vector<std::string>& args) {
     f.lines = {buf, Basename(qpath)};
     f.frames = BodyFrames(q->body, fps, qv.body_size, 0, qv.num_frames);
     f.total = qv.num_frames;
-    f.intervals = RangesJson(query.interval_ranges.data(),
-                             query.interval_ranges.size());
+    f.intervals =
+        RangesJson(query.interval_ranges.data(), query.interval_ranges.size());
     f.segments = RangesJson(query.segments.data(), query.segments.size());
     f.w0 = 0;
     f.w1 = qv.num_frames;
@@ -182,8 +182,7 @@ int RunView(const std::vector<std::string>& args) {
     if (hits.empty()) {
       std::fprintf(stderr,
                    "error: no match for %s (%d intervals, %zu segments)\n",
-                   qpath.c_str(), query.num_intervals(),
-                   query.segments.size());
+                   qpath.c_str(), query.num_intervals(), query.segments.size());
       return kExitBadInput;
     }
     for (size_t i = 0; i < hits.size(); ++i) {
@@ -221,8 +220,8 @@ int RunView(const std::vector<std::string>& args) {
       f.w0 = f0;
       f.w1 = f1;
       const std::vector<int> map =
-          DtwPathMap(qv.features.data(), qv.num_frames, mv.feature(f0),
-                     f1 - f0, std::min(qv.dims, mv.dims));
+          DtwPathMap(qv.features.data(), qv.num_frames, mv.feature(f0), f1 - f0,
+                     std::min(qv.dims, mv.dims));
       for (int m : map) f.path.push_back(f0 + m);
       figures.push_back(std::move(f));
     }
@@ -235,13 +234,14 @@ int RunView(const std::vector<std::string>& args) {
     subtitle = "kinetic intervals and Gaussian segments of one motion";
   }
 
-  std::string js = "window.KM_DATA = {\"title\":" +
-                   JsonString(db ? "Query " + Basename(qpath) + " and its matches"
-                                 : Basename(qpath)) +
-                   ",\"subtitle\":" + JsonString(subtitle) +
-                   ",\"fps\":" + std::to_string(static_cast<int>(fps)) +
-                   ",\"steps\":" + std::to_string(qv.num_frames) +
-                   ",\"bones\":" + BonesJson() + ",\"figures\":[";
+  std::string js =
+      "window.KM_DATA = {\"title\":" +
+      JsonString(db ? "Query " + Basename(qpath) + " and its matches"
+                    : Basename(qpath)) +
+      ",\"subtitle\":" + JsonString(subtitle) +
+      ",\"fps\":" + std::to_string(static_cast<int>(fps)) +
+      ",\"steps\":" + std::to_string(qv.num_frames) +
+      ",\"bones\":" + BonesJson() + ",\"figures\":[";
   for (size_t i = 0; i < figures.size(); ++i) {
     js += (i ? "," : "") + figures[i].Json();
   }
@@ -254,11 +254,10 @@ int RunView(const std::vector<std::string>& args) {
     std::fprintf(stderr, "error: cannot write %s\n", out.c_str());
     return kExitBadInput;
   }
-  std::printf("wrote %s: %zu figure%s, %d steps at %g Hz%s (%zu bytes)\n",
-              out.c_str(), figures.size(), figures.size() == 1 ? "" : "s",
-              qv.num_frames, fps,
-              from_features ? ", some drawn from index features" : "",
-              page.size());
+  std::printf(
+      "wrote %s: %zu figure%s, %d steps at %g Hz%s (%zu bytes)\n", out.c_str(),
+      figures.size(), figures.size() == 1 ? "" : "s", qv.num_frames, fps,
+      from_features ? ", some drawn from index features" : "", page.size());
   return kExitOk;
 }
 

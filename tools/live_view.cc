@@ -90,35 +90,35 @@ Status LiveView::Start(const std::string& listen, const Database* db,
                  }
                  res.set_content(state_, "application/json");
                });
-  server_->Get("/events", [this](const httplib::Request&,
-                                 httplib::Response& res) {
-    res.set_header("Cache-Control", "no-cache");
-    auto sent = std::make_shared<uint64_t>(~uint64_t{0});
-    res.set_chunked_content_provider(
-        "text/event-stream", [this, sent](size_t, httplib::DataSink& sink) {
-          std::string msg;
-          {
-            std::unique_lock<std::mutex> lock(mu_);
-            cv_.wait_for(lock, std::chrono::seconds(1),
-                         [&] { return stopping_ || version_ != *sent; });
-            if (stopping_) return false;
-            if (version_ != *sent) {
-              if (state_version_ != version_) {
-                state_ = StateJson();
-                state_version_ = version_;
+  server_->Get(
+      "/events", [this](const httplib::Request&, httplib::Response& res) {
+        res.set_header("Cache-Control", "no-cache");
+        auto sent = std::make_shared<uint64_t>(~uint64_t{0});
+        res.set_chunked_content_provider(
+            "text/event-stream", [this, sent](size_t, httplib::DataSink& sink) {
+              std::string msg;
+              {
+                std::unique_lock<std::mutex> lock(mu_);
+                cv_.wait_for(lock, std::chrono::seconds(1),
+                             [&] { return stopping_ || version_ != *sent; });
+                if (stopping_) return false;
+                if (version_ != *sent) {
+                  if (state_version_ != version_) {
+                    state_ = StateJson();
+                    state_version_ = version_;
+                  }
+                  *sent = version_;
+                  msg = "event: state\ndata: " + state_ + "\n\n";
+                } else {
+                  msg = ": keepalive\n\n";
+                }
               }
-              *sent = version_;
-              msg = "event: state\ndata: " + state_ + "\n\n";
-            } else {
-              msg = ": keepalive\n\n";
-            }
-          }
-          if (!sink.write(msg.data(), msg.size())) return false;
-          // At most ten updates a second per page.
-          std::this_thread::sleep_for(std::chrono::milliseconds(100));
-          return true;
-        });
-  });
+              if (!sink.write(msg.data(), msg.size())) return false;
+              // At most ten updates a second per page.
+              std::this_thread::sleep_for(std::chrono::milliseconds(100));
+              return true;
+            });
+      });
   port_ = port == 0 ? server_->bind_to_any_port(host)
                     : (server_->bind_to_port(host, port) ? port : -1);
   if (port_ <= 0) {
@@ -173,8 +173,7 @@ void LiveView::OnFrame(const FrameView& f) {
   SessionView& s = sessions_[std::string(f.session)];
   if (f.skeleton != nullptr) {
     Skeleton skel;
-    if (SkeletonFromWire(*f.skeleton, &skel).ok() &&
-        skel.names != s.names) {
+    if (SkeletonFromWire(*f.skeleton, &skel).ok() && skel.names != s.names) {
       s.names = skel.names;
       StatusOr<std::vector<int>> map = MapToBody(skel);
       s.mapping = map.ok() ? map.value() : std::vector<int>();
@@ -241,14 +240,16 @@ std::string LiveView::MatchFigure(const MatchData& m, int rank) {
                         f1 - 1, &pose);
       lines.insert(lines.size() - 1, "," + JsonString("(index features)"));
     }
-    rest = ",\"frames\":[" + pose + "],\"offset\":" + std::to_string(f1 - 1) +
-           ",\"path\":[" + std::to_string(f1 - 1) +
-           "],\"total\":" + std::to_string(mv.num_frames) +
-           ",\"intervals\":" + RangesJson(mv.intervals.data(), mv.intervals.size()) +
-           ",\"segments\":" + RangesJson(mv.segments.data(), mv.segments.size()) +
-           ",\"window\":[" + std::to_string(f0) + "," + std::to_string(f1) + "]";
+    rest =
+        ",\"frames\":[" + pose + "],\"offset\":" + std::to_string(f1 - 1) +
+        ",\"path\":[" + std::to_string(f1 - 1) +
+        "],\"total\":" + std::to_string(mv.num_frames) + ",\"intervals\":" +
+        RangesJson(mv.intervals.data(), mv.intervals.size()) +
+        ",\"segments\":" + RangesJson(mv.segments.data(), mv.segments.size()) +
+        ",\"window\":[" + std::to_string(f0) + "," + std::to_string(f1) + "]";
   }
-  return "{\"heading\":" + JsonString("#" + std::to_string(rank) + " " + label) +
+  return "{\"heading\":" +
+         JsonString("#" + std::to_string(rank) + " " + label) +
          ",\"lines\":" + lines + rest + "}";
 }
 
@@ -259,10 +260,10 @@ std::string LiveView::StateJson() {
     if (!figs.empty()) figs += ",";
     std::string lines = "[" + JsonString("seq " + std::to_string(s.seq));
     if (s.have_matches) {
-      lines += "," + JsonString("window " +
-                                std::to_string(s.matches.window_frames) +
-                                " frames, " +
-                                wire::EnumNameMatchReason(s.matches.reason));
+      lines +=
+          "," +
+          JsonString("window " + std::to_string(s.matches.window_frames) +
+                     " frames, " + wire::EnumNameMatchReason(s.matches.reason));
     }
     if (!s.last_status.empty()) lines += "," + JsonString(s.last_status);
     lines += "]";
@@ -272,7 +273,8 @@ std::string LiveView::StateJson() {
             "],\"path\":[0],\"total\":0}";
     if (s.have_matches) {
       for (size_t i = 0; i < s.matches.matches.size(); ++i) {
-        figs += "," + MatchFigure(s.matches.matches[i], static_cast<int>(i + 1));
+        figs +=
+            "," + MatchFigure(s.matches.matches[i], static_cast<int>(i + 1));
       }
     }
   }
@@ -289,8 +291,8 @@ std::string LiveView::StateJson() {
              "each session's current skeleton, then its current top matches "
              "(pose at the end of the matched window" +
              std::string(db_ ? "" : "; pass --index to draw them") + ")") +
-         ",\"steps\":1,\"fps\":30,\"bones\":" + BonesJson() +
-         ",\"figures\":[" + figs + "],\"log\":" + log + "}";
+         ",\"steps\":1,\"fps\":30,\"bones\":" + BonesJson() + ",\"figures\":[" +
+         figs + "],\"log\":" + log + "}";
 }
 
 }  // namespace kinematch::tools

@@ -72,7 +72,7 @@ class LiveView {
     bool have_matches = false;
     std::string last_status;
   };
-  void Changed();  // REQUIRES: mu_ held
+  void Changed();           // REQUIRES: mu_ held
   std::string StateJson();  // REQUIRES: mu_ held
   std::string MatchFigure(const MatchData& m, int rank);
 

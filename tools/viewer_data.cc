@@ -100,9 +100,8 @@ std::vector<int> DtwPathMap(const float* a, int na, const float* b, int nb,
   if (na <= 0 || nb <= 0) return map;
   if (static_cast<int64_t>(na) * nb > max_cells) {
     for (int i = 0; i < na; ++i) {
-      map[i] = na > 1 ? static_cast<int>(
-                            std::lround(static_cast<double>(i) * (nb - 1) /
-                                        (na - 1)))
+      map[i] = na > 1 ? static_cast<int>(std::lround(static_cast<double>(i) *
+                                                     (nb - 1) / (na - 1)))
                       : 0;
     }
     return map;
@@ -151,8 +150,8 @@ std::vector<int> DtwPathMap(const float* a, int na, const float* b, int nb,
   return map;
 }
 
-bool ReloadIndexedBody(const MotionInfo& info, const std::string& root, double amc_fps,
-                BodyMotion* body) {
+bool ReloadIndexedBody(const MotionInfo& info, const std::string& root,
+                       double amc_fps, BodyMotion* body) {
   std::vector<std::string> candidates = {info.name};
   if (!root.empty() && !std::filesystem::path(info.name).is_absolute()) {
     candidates.push_back((std::filesystem::path(root) / info.name).string());
@@ -172,8 +171,8 @@ std::string RangesJson(const FrameRange* r, size_t n) {
   std::string out = "[";
   for (size_t i = 0; i < n; ++i) {
     if (i) out += ",";
-    out += "[" + std::to_string(r[i].start) + "," + std::to_string(r[i].end) +
-           "]";
+    out +=
+        "[" + std::to_string(r[i].start) + "," + std::to_string(r[i].end) + "]";
   }
   return out + "]";
 }

@@ -5,6 +5,14 @@ kinematch_test(tools_test
   LIBS kinematch::adapters kinematch::core)
 add_dependencies(tools_test kinematch)
 
+# view and watch through the binary; this test also plays a stream client.
+find_package(nlohmann_json REQUIRED)
+kinematch_test(view_watch_test
+  SOURCES view_watch_test.cc
+  LIBS kinematch::stream kinematch::wire kinematch::adapters kinematch::core
+       nlohmann_json::nlohmann_json)
+add_dependencies(view_watch_test kinematch)
+
 # The viewer pages in headless Chromium (DevTools protocol from Python's
 # standard library). Skipped (exit 77) only when no Chromium is installed;
 # tools/setup.sh installs Debian's.

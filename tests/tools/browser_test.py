@@ -169,6 +169,9 @@ class DevTools:
         self.call('Runtime.enable')
         self.call('Page.enable')
         self.call('Log.enable')
+        # The viewport exactly (a headless window's chrome varies by version).
+        self.call('Emulation.setDeviceMetricsOverride', width=width, height=height,
+                  deviceScaleFactor=1, mobile=False)
 
     def _recv_exact(self, n):
         while len(self.buf) < n:
@@ -335,7 +338,7 @@ def main():
     procs = []
     dt = None
     try:
-        dt = DevTools(chromium, 1100, 560, tmp + '/profile')
+        dt = DevTools(chromium, 1080, 500, tmp + '/profile')
         for name, page, figs in (('report', report, 4), ('file', single, 1)):
             html = open(page, encoding='utf-8').read()
             check(not re.search(r'https?:|\bsrc=|fetch\(|XMLHttpRequest|@import', html),
