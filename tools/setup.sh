@@ -6,7 +6,10 @@ KINEMATCH_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 PACKAGES=(cmake g++ make libeigen3-dev libceres-dev libzmq3-dev cppzmq-dev
           libflatbuffers-dev flatbuffers-compiler libspdlog-dev libgtest-dev
           libbenchmark-dev zstd clang-format ccache
-          libcpp-httplib-dev pkg-config chromium python3)
+          libcpp-httplib-dev pkg-config nlohmann-json3-dev python3)
+# Wanted but not required: the browser test (tests/tools/browser_test.py)
+# skips, saying so, when chromium cannot be installed.
+OPTIONAL_PACKAGES=(chromium)
 missing=()
 for p in "${PACKAGES[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
@@ -18,6 +21,14 @@ if [ ${#missing[@]} -gt 0 ]; then
   $SUDO apt-get update -qq
   DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${missing[@]}"
 fi
+for p in "${OPTIONAL_PACKAGES[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" && continue
+  echo "Installing optional package: $p" >&2
+  SUDO=""
+  [ "$(id -u)" -eq 0 ] || SUDO="sudo"
+  { $SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "$p"; } ||
+    echo "warning: could not install $p; the tests that need it will be skipped" >&2
+done
 JOBS="${KINEMATCH_JOBS:-$(nproc)}"
 LAUNCHER=()
 command -v ccache >/dev/null && LAUNCHER=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
