@@ -17,6 +17,7 @@ add_custom_command(
 add_executable(kinematch
   kinematch_main.cc
   flags.cc
+  search_flags.cc
   common.cc
   cmd_build_query.cc
   cmd_match.cc

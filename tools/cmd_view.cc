@@ -28,6 +28,7 @@
 #include "tools/commands.h"
 #include "tools/common.h"
 #include "tools/flags.h"
+#include "tools/search_flags.h"
 #include "tools/viewer_data.h"
 
 namespace kinematch::tools {
@@ -115,12 +116,14 @@ int RunView(const std::vector<std::string>& args) {
       "matched window. URL hash #frame=N opens at step N, paused.");
   std::string index, out;
   std::string root = DefaultDataRoot();
-  int top = 3;
   double amc_fps = 120;
   AnalysisFlags analysis;
+  SearchOptions search_defaults;
+  search_defaults.top_k = 3;
+  SearchFlags search(search_defaults);
   flags.AddString("index", &index, "index from `kinematch build` (optional)");
   flags.AddString("out", &out, "output HTML file (required)");
-  flags.AddInt("top", &top, "matches shown with --index (1..12)");
+  search.Register(&flags);
   flags.AddString("root", &root, "folder the index's motion names are under");
   flags.AddDouble("amc-fps", &amc_fps, "frame rate of AMC files");
   analysis.Register(&flags);
@@ -129,7 +132,13 @@ int RunView(const std::vector<std::string>& args) {
   if (flags.positional().size() != 1) {
     return flags.UsageError("exactly one motion FILE expected");
   }
-  if (top < 1 || top > 12) return flags.UsageError("--top must be 1..12");
+  SearchOptions so;
+  if (std::string e = search.ToOptions(&so); !e.empty()) {
+    return flags.UsageError(e);
+  }
+  if (so.top_k < 1 || so.top_k > 12) {
+    return flags.UsageError("--top must be 1..12 for view");
+  }
   const std::string& qpath = flags.positional()[0];
 
   std::unique_ptr<Database> db;
@@ -176,8 +185,6 @@ int RunView(const std::vector<std::string>& args) {
   std::string subtitle;
   int from_features = 0;
   if (db) {
-    SearchOptions so;
-    so.top_k = top;
     const std::vector<Hit> hits = db->Search(query, so, nullptr);
     if (hits.empty()) {
       std::fprintf(stderr,
