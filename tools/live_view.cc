@@ -161,7 +161,10 @@ void LiveView::OnStatus(const SessionStatusData& st) {
   std::string line = st.session + ": " + SessionStateName(st.state) + " (" +
                      st.reason + ")" + (st.detail.empty() ? "" : ": ") +
                      st.detail;
-  sessions_[st.session].last_status = line;
+  SessionView& s = sessions_[st.session];
+  s.last_status = line;
+  s.alert = st.state == wire::SessionState::Dropped ||
+            st.state == wire::SessionState::Expired;
   log_.push_back(std::move(line));
   while (log_.size() > kLogLines) log_.pop_front();
   Changed();
@@ -270,7 +273,8 @@ std::string LiveView::StateJson() {
     figs += "{\"heading\":" + JsonString("session " + kv.first) +
             ",\"lines\":" + lines + ",\"frames\":[" +
             (s.pose == "null" ? std::string() : s.pose) +
-            "],\"path\":[0],\"total\":0}";
+            "],\"path\":[0],\"total\":0" + (s.alert ? ",\"alert\":true" : "") +
+            "}";
     if (s.have_matches) {
       for (size_t i = 0; i < s.matches.matches.size(); ++i) {
         figs +=

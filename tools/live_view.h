@@ -71,6 +71,7 @@ class LiveView {
     MatchSetData matches;
     bool have_matches = false;
     std::string last_status;
+    bool alert = false;  // last status: dropped or expired
   };
   void Changed();           // REQUIRES: mu_ held
   std::string StateJson();  // REQUIRES: mu_ held

@@ -5,12 +5,15 @@ kinematch_test(tools_test
   LIBS kinematch::adapters kinematch::core)
 add_dependencies(tools_test kinematch)
 
-# view and watch through the binary; this test also plays a stream client.
+# view and watch through the binary; this test also plays a stream client
+# and reads watch --http's /state (cpp-httplib client).
 find_package(nlohmann_json REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(KINEMATCH_TEST_HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 kinematch_test(view_watch_test
   SOURCES view_watch_test.cc
   LIBS kinematch::stream kinematch::wire kinematch::adapters kinematch::core
-       nlohmann_json::nlohmann_json)
+       nlohmann_json::nlohmann_json PkgConfig::KINEMATCH_TEST_HTTPLIB)
 add_dependencies(view_watch_test kinematch)
 
 # The viewer pages in headless Chromium (DevTools protocol from Python's

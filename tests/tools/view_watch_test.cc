@@ -23,6 +23,10 @@
 #include "stream/match_publisher.h"
 #include "tests/test_data.h"
 
+// After the project's headers: httplib.h (with OpenSSL) breaks Eigen's
+// headers when it comes first.
+#include <httplib.h>  // NOLINT(build/include_order)
+
 namespace kinematch {
 namespace {
 
@@ -184,9 +188,9 @@ TEST(Watch, PrintsTheStatusOfAnUnmappableRig) {
   if (!frames_ep.empty()) {
     watch = fork();
     if (watch == 0) {
-      const std::string cmd = "exec '" + KinematchBinary() + "' watch --from " +
-                              matches_ep + " --json --timeout 60 >'" + wout +
-                              "' 2>&1";
+      const std::string cmd =
+          "exec '" + KinematchBinary() + "' watch --from " + matches_ep +
+          " --json --timeout 60 --http 127.0.0.1:0 >'" + wout + "' 2>&1";
       execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
       _exit(127);
     }
@@ -221,6 +225,25 @@ TEST(Watch, PrintsTheStatusOfAnUnmappableRig) {
       if (printed.find("unmappable_skeleton") != std::string::npos) break;
     }
   }
+  // The live page (watch --http) marks the session and says why.
+  nlohmann::json state;
+  std::smatch pm;
+  if (std::regex_search(
+          printed, pm,
+          std::regex("live page on http://127\\.0\\.0\\.1:([0-9]+)/"))) {
+    httplib::Client http("127.0.0.1", std::stoi(pm[1]));
+    http.set_read_timeout(30, 0);
+    for (int i = 0; i < 100; ++i) {
+      auto res = http.Get("/state");
+      if (res && res->status == 200) {
+        state = nlohmann::json::parse(res->body, nullptr, false);
+        if (state.is_object() && !state["figures"].empty() &&
+            state["figures"][0].value("alert", false))
+          break;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+  }
   if (watch > 0) kill(watch, SIGTERM);
   kill(serve, SIGTERM);
   int st = 0;
@@ -247,6 +270,14 @@ TEST(Watch, PrintsTheStatusOfAnUnmappableRig) {
     }
   }
   EXPECT_TRUE(found) << printed;
+  ASSERT_TRUE(state.is_object()) << printed;
+  ASSERT_FALSE(state["figures"].empty()) << state.dump();
+  const nlohmann::json& fig = state["figures"][0];
+  EXPECT_EQ(fig["heading"], "session ue-take");
+  EXPECT_EQ(fig.value("alert", false), true) << fig.dump();
+  EXPECT_NE(fig["lines"].dump().find("l_wrist"), std::string::npos)
+      << fig.dump();
+  EXPECT_TRUE(fig["frames"].empty());  // its rig maps to no skeleton
 }
 
 }  // namespace

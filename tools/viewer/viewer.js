@@ -147,7 +147,8 @@
     views = [];
     data.figures.forEach(function (fig, i) {
       var div = document.createElement('div');
-      div.className = 'figure' + (i === 0 && !window.KM_LIVE ? ' query' : '');
+      div.className = 'figure' + (i === 0 && !window.KM_LIVE ? ' query' : '') +
+        (fig.alert ? ' alert' : '');
       var h = document.createElement('h2');
       h.textContent = fig.heading;
       var meta = document.createElement('div');
