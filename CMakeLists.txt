@@ -15,6 +15,11 @@ option(KINEMATCH_BUILD_BENCHMARKS "Build Google Benchmark micro-benchmarks" ${KI
 option(KINEMATCH_NATIVE "Compile with -march=native" OFF)
 
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+include(GNUInstallDirs)
+# Installed headers live under include/kinematch and are included as
+# "core/database.h", "adapters/index_file.h", ... (as inside the tree).
+set(KINEMATCH_INSTALL_INCLUDEDIR ${CMAKE_INSTALL_INCLUDEDIR}/kinematch)
+set(KINEMATCH_INSTALL_CMAKEDIR ${CMAKE_INSTALL_LIBDIR}/cmake/kinematch)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(Ceres REQUIRED)
@@ -36,4 +41,56 @@ endif()
 if(KINEMATCH_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+
+# ---------------------------------------------------------------------------
+# Install: `cmake --install build --prefix P` gives P/bin/kinematch, the
+# headers under P/include/kinematch, the static libraries, the CMake package
+# (find_package(kinematch): kinematch::core, ::adapters, ::wire, ::stream),
+# kinematch.pc, the LICENSE, a bash completion and (with help2man) a man page.
+include(CMakePackageConfigHelpers)
+install(TARGETS kinematch_core kinematch_adapters kinematch_wire
+                kinematch_stream
+  EXPORT kinematchTargets
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  INCLUDES DESTINATION ${KINEMATCH_INSTALL_INCLUDEDIR})
+foreach(dir core adapters stream)
+  install(DIRECTORY ${dir}/ DESTINATION ${KINEMATCH_INSTALL_INCLUDEDIR}/${dir}
+    FILES_MATCHING PATTERN "*.h")
+endforeach()
+install(FILES ${KINEMATCH_WIRE_GEN_HEADER}
+  DESTINATION ${KINEMATCH_INSTALL_INCLUDEDIR}/adapters/wire)
+install(EXPORT kinematchTargets
+  NAMESPACE kinematch::
+  DESTINATION ${KINEMATCH_INSTALL_CMAKEDIR})
+configure_package_config_file(cmake/kinematchConfig.cmake.in
+  ${PROJECT_BINARY_DIR}/kinematchConfig.cmake
+  INSTALL_DESTINATION ${KINEMATCH_INSTALL_CMAKEDIR})
+# 0.x: a minor release may break the API, so only the same minor matches.
+write_basic_package_version_file(
+  ${PROJECT_BINARY_DIR}/kinematchConfigVersion.cmake
+  VERSION ${PROJECT_VERSION}
+  COMPATIBILITY SameMinorVersion)
+install(FILES ${PROJECT_BINARY_DIR}/kinematchConfig.cmake
+              ${PROJECT_BINARY_DIR}/kinematchConfigVersion.cmake
+  DESTINATION ${KINEMATCH_INSTALL_CMAKEDIR})
+file(RELATIVE_PATH KINEMATCH_PC_TO_PREFIX
+  /p/${CMAKE_INSTALL_LIBDIR}/pkgconfig /p)
+configure_file(cmake/kinematch.pc.in ${PROJECT_BINARY_DIR}/kinematch.pc @ONLY)
+install(FILES ${PROJECT_BINARY_DIR}/kinematch.pc
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
+install(FILES LICENSE NOTICE DESTINATION ${CMAKE_INSTALL_DATADIR}/doc/kinematch)
+
+if(KINEMATCH_BUILD_TESTS AND KINEMATCH_BUILD_TOOLS)
+  # Installs into build/install-test and builds examples/consumer against it.
+  add_test(NAME install_consumer
+    COMMAND ${CMAKE_COMMAND}
+      -DBUILD_DIR=${PROJECT_BINARY_DIR} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+      -DDATA_DIR=${PROJECT_SOURCE_DIR}/../shared/data
+      -DCXX=${CMAKE_CXX_COMPILER} -DLAUNCHER=${CMAKE_CXX_COMPILER_LAUNCHER}
+      -DVERSION=${PROJECT_VERSION} -DLIBDIR=${CMAKE_INSTALL_LIBDIR}
+      -P ${PROJECT_SOURCE_DIR}/cmake/InstallConsumerTest.cmake)
+  set_tests_properties(install_consumer PROPERTIES
+    TIMEOUT 900 SKIP_REGULAR_EXPRESSION "SKIPPED:")
 endif()

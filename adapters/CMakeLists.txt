@@ -1,5 +1,7 @@
 # kinematch::adapters: file formats (BVH, ASF/AMC), joint maps, the index
-# file and the FlatBuffers wire schema. Depends on core only.
+# file and the FlatBuffers wire schema. Depends on core only (and, inside
+# joint_map.cc, on the header-only nlohmann-json for JSON joint-map files).
+find_package(nlohmann_json REQUIRED)
 add_library(kinematch_adapters
   text_scanner.cc
   bvh_reader.cc
@@ -9,10 +11,20 @@ add_library(kinematch_adapters
   crc32c.cc
   mapped_file.cc
   index_file.cc
+  version.cc
 )
 add_library(kinematch::adapters ALIAS kinematch_adapters)
-target_include_directories(kinematch_adapters PUBLIC ${PROJECT_SOURCE_DIR})
+set_target_properties(kinematch_adapters PROPERTIES EXPORT_NAME adapters)
+target_include_directories(kinematch_adapters PUBLIC
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
+  $<INSTALL_INTERFACE:${KINEMATCH_INSTALL_INCLUDEDIR}>)
 target_link_libraries(kinematch_adapters
   PUBLIC kinematch::core
-  PRIVATE kinematch_warnings)
+  PRIVATE $<BUILD_INTERFACE:kinematch_warnings>
+          $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)
+# Only version.cc sees the version, so a version bump recompiles one file.
+set_source_files_properties(version.cc PROPERTIES
+  COMPILE_DEFINITIONS KINEMATCH_VERSION_STRING="${PROJECT_VERSION}")
 add_subdirectory(wire)
+# The generated wire header, for the install rule in the top-level file.
+set(KINEMATCH_WIRE_GEN_HEADER ${KINEMATCH_WIRE_GEN_HEADER} PARENT_SCOPE)

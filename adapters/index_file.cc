@@ -12,6 +12,7 @@
 
 #include "adapters/crc32c.h"
 #include "adapters/mapped_file.h"
+#include "adapters/version.h"
 #include "core/kmeans_tree.h"
 
 namespace kinematch {
@@ -160,6 +161,7 @@ struct SectionSpec {
   IndexSection id;
   uint32_t element_size;
   const char* name;
+  bool required = true;  // files written before it existed lack it
 };
 constexpr SectionSpec kSections[] = {
     {IndexSection::kOptions, 1, "options"},
@@ -175,6 +177,7 @@ constexpr SectionSpec kSections[] = {
     {IndexSection::kTreeCentroids, 4, "tree centroids"},
     {IndexSection::kTreePermutation, 4, "tree permutation"},
     {IndexSection::kTreePoints, 4, "tree points"},
+    {IndexSection::kWriter, 1, "writer", false},
 };
 constexpr size_t kNumSections = sizeof(kSections) / sizeof(kSections[0]);
 
@@ -182,7 +185,7 @@ constexpr size_t kNumSections = sizeof(kSections) / sizeof(kSections[0]);
 // ones owned here, the columns borrowed from the database), with offsets.
 struct FileLayout {
   std::string head;  // header + section table + padding to the first section
-  std::string small[3];  // options, motion records, strings
+  std::string small[4];  // options, motion records, strings, writer
   struct Piece {
     const char* data;
     size_t size;
@@ -229,6 +232,7 @@ void LayOut(const Database& db, FileLayout* f) {
     strings += info.label;
     motions.append(reinterpret_cast<const char*>(&r), sizeof(r));
   }
+  f->small[3] = std::string("kinematch ") + KinematchVersion();
   const Database::Columns& c = db.columns();
   const KMeansTree& tree = *db.tree();
   f->pieces = {PieceOf(Span<char>(f->small[0].data(), f->small[0].size())),
@@ -243,7 +247,8 @@ void LayOut(const Database& db, FileLayout* f) {
                PieceOf(Span<KMeansTreeNode>(tree.nodes())),
                PieceOf(Span<float>(tree.centroids())),
                PieceOf(Span<int>(tree.permutation())),
-               PieceOf(Span<float>(tree.points()))};
+               PieceOf(Span<float>(tree.points())),
+               PieceOf(Span<char>(f->small[3].data(), f->small[3].size()))};
   const size_t table = kIndexHeaderSize;
   size_t at = AlignUp(table + kNumSections * kIndexSectionEntrySize);
   for (FileLayout::Piece& p : f->pieces) {
@@ -417,7 +422,7 @@ StatusOr<std::unique_ptr<Database>> ParseMapped(
     }
   }
   for (size_t k = 0; k < kNumSections; ++k) {
-    if (found[k] == nullptr) {
+    if (found[k] == nullptr && kSections[k].required) {
       return Status::Corruption(name + ": section '" + kSections[k].name +
                                 "' is missing");
     }
@@ -522,6 +527,40 @@ Status SaveIndex(const Database& db, const std::string& path) {
     return Status::IoError(path + ": cannot rename the new index into place");
   }
   return Status::Ok();
+}
+
+StatusOr<std::string> ReadIndexWriter(const char* data, size_t size,
+                                      const std::string& name) {
+  StatusOr<std::vector<IndexSectionEntry>> table =
+      ReadIndexSections(data, size, name);
+  if (!table.ok()) return table.status();
+  for (const IndexSectionEntry& e : *table) {
+    if (e.id != static_cast<uint32_t>(IndexSection::kWriter)) continue;
+    if (Crc32c(data + e.offset, e.size) != e.crc) {
+      return Status::Corruption(name + ": checksum mismatch in section " +
+                                std::to_string(e.id) + " (writer)");
+    }
+    if (e.size > kMaxIndexWriterBytes) {
+      return Status::Corruption(name + ": writer section is " +
+                                std::to_string(e.size) + " bytes (at most " +
+                                std::to_string(kMaxIndexWriterBytes) + ")");
+    }
+    std::string writer(data + e.offset, e.size);
+    for (char c : writer) {
+      if (c < 0x20 || c > 0x7e) {
+        return Status::Corruption(name +
+                                  ": writer section is not printable ASCII");
+      }
+    }
+    return writer;
+  }
+  return std::string();
+}
+
+StatusOr<std::string> ReadIndexWriter(const std::string& path) {
+  StatusOr<std::shared_ptr<MappedFile>> file = MappedFile::Open(path);
+  if (!file.ok()) return file.status();
+  return ReadIndexWriter((*file)->data(), (*file)->size(), path);
 }
 
 StatusOr<std::unique_ptr<Database>> LoadIndex(const std::string& path) {

@@ -16,6 +16,8 @@
 //         64   section table: one 32-byte entry per section
 //              {u32 id, u32 element size, u64 offset, u64 bytes, u32 CRC-32C,
 //              u32 reserved}, then the sections, each at a multiple of 64.
+// Sections 1-13 are required; section 14 (the writing build's version) is
+// optional, so format-4 files written before it was added still load.
 // Load checks the header, the table, every section's CRC-32C (all bytes,
 // hardware CRC: ~10 ms for the 477 k-frame index), the sizes against the
 // options, and every frame range and tree link against what it indexes
@@ -64,7 +66,11 @@ enum class IndexSection : uint32_t {
   kTreeCentroids = 11,      // f32, nodes x dims
   kTreePermutation = 12,    // i32, units
   kTreePoints = 13,         // f32, units x dims
+  kWriter = 14,  // "kinematch <version>" of the writing build (optional)
 };
+
+// The writer section holds at most this many printable ASCII bytes.
+constexpr size_t kMaxIndexWriterBytes = 256;
 
 struct IndexSectionEntry {
   uint32_t id = 0;
@@ -90,6 +96,16 @@ StatusOr<std::unique_ptr<Database>> ParseIndex(const std::string& bytes,
 // table's own CRC (not the sections'); for tests and `kinematch info`.
 StatusOr<std::vector<IndexSectionEntry>> ReadIndexSections(
     const char* data, size_t size, const std::string& name);
+
+// The build that wrote an index: the writer section's text, e.g.
+// "kinematch 0.1.0", or "" for a format-4 file written before the section
+// existed (loaders ignore sections they do not know, so both kinds of file
+// load in both kinds of build). Checks the header, the table and the
+// section's CRC; a damaged, oversized or non-printable section is
+// Corruption.
+StatusOr<std::string> ReadIndexWriter(const char* data, size_t size,
+                                      const std::string& name);
+StatusOr<std::string> ReadIndexWriter(const std::string& path);
 
 }  // namespace kinematch
 

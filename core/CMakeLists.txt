@@ -15,8 +15,11 @@ add_library(kinematch_core
   variants.cc
 )
 add_library(kinematch::core ALIAS kinematch_core)
-target_include_directories(kinematch_core PUBLIC ${PROJECT_SOURCE_DIR})
+set_target_properties(kinematch_core PROPERTIES EXPORT_NAME core)
+target_include_directories(kinematch_core PUBLIC
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
+  $<INSTALL_INTERFACE:${KINEMATCH_INSTALL_INCLUDEDIR}>)
 target_compile_features(kinematch_core PUBLIC cxx_std_17)
 target_link_libraries(kinematch_core
   PUBLIC Eigen3::Eigen
-  PRIVATE Ceres::ceres kinematch_warnings)
+  PRIVATE Ceres::ceres $<BUILD_INTERFACE:kinematch_warnings>)

@@ -12,9 +12,12 @@ add_library(kinematch_stream
   replayer.cc
 )
 add_library(kinematch::stream ALIAS kinematch_stream)
-target_include_directories(kinematch_stream PUBLIC ${PROJECT_SOURCE_DIR})
+set_target_properties(kinematch_stream PROPERTIES EXPORT_NAME stream)
+target_include_directories(kinematch_stream PUBLIC
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
+  $<INSTALL_INTERFACE:${KINEMATCH_INSTALL_INCLUDEDIR}>)
 target_compile_features(kinematch_stream PUBLIC cxx_std_17)
 target_link_libraries(kinematch_stream
   PUBLIC kinematch::wire kinematch::adapters kinematch::core cppzmq
          spdlog::spdlog Threads::Threads
-  PRIVATE kinematch_warnings)
+  PRIVATE $<BUILD_INTERFACE:kinematch_warnings>)

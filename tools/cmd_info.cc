@@ -37,7 +37,12 @@ int DescribeIndex(const std::string& path) {
     source_frames += d.info(i).source_frames;
     seconds += d.info(i).source_frames / d.info(i).source_fps;
   }
+  StatusOr<std::string> writer = ReadIndexWriter(path);
   std::printf("index %s (format %u)\n", path.c_str(), kIndexFormatVersion);
+  std::printf("  written by     %s\n",
+              !writer.ok()      ? writer.status().ToString().c_str()
+              : writer->empty() ? "unknown (a build before kinematch 0.1.0)"
+                                : writer->c_str());
   std::printf("  motions        %d (%lld source frames, %.1f s of motion)\n",
               d.num_motions(), static_cast<long long>(source_frames), seconds);
   std::printf("  features       %s, %d dims at %g Hz (%lld frames)\n",

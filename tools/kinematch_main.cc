@@ -1,9 +1,12 @@
-// kinematch: the command-line front end. `kinematch COMMAND --help` for each.
+// kinematch: the command-line front end. `kinematch COMMAND --help` (or
+// `kinematch help COMMAND`) for each; `kinematch --version` (or `version`)
+// prints the build's version.
 #include <cstdio>
 #include <cstring>
 #include <string>
 #include <vector>
 
+#include "adapters/version.h"
 #include "tools/commands.h"
 #include "tools/flags.h"
 
@@ -44,7 +47,25 @@ void PrintUsage(std::FILE* out) {
   for (const Command& c : kCommands) {
     std::fprintf(out, "  %-12s %s\n", c.name, c.summary);
   }
-  std::fprintf(out, "\n`kinematch COMMAND --help` describes each.\n");
+  std::fprintf(out,
+               "  %-12s %s\n  %-12s %s\n\n"
+               "`kinematch COMMAND --help` or `kinematch help COMMAND` "
+               "describes each.\n",
+               "help", "help CMD: that command's options", "version",
+               "print the version (also --version)");
+}
+
+const Command* FindCommand(const std::string& name) {
+  for (const Command& c : kCommands) {
+    if (name == c.name) return &c;
+  }
+  return nullptr;
+}
+
+int UnknownCommand(const std::string& name) {
+  std::fprintf(stderr, "error: unknown command '%s'\n\n", name.c_str());
+  PrintUsage(stderr);
+  return kinematch::tools::kExitUsage;
 }
 
 }  // namespace
@@ -55,15 +76,24 @@ int main(int argc, char** argv) {
     return kinematch::tools::kExitUsage;
   }
   const std::string name = argv[1];
+  if (name == "--version" || name == "version") {
+    std::printf("kinematch %s\n", kinematch::KinematchVersion());
+    return kinematch::tools::kExitOk;
+  }
   if (name == "--help" || name == "-h" || name == "help") {
+    if (argc >= 3) {
+      // `help CMD [SUB]` is `CMD [SUB] --help` (plot and bench have
+      // subcommands).
+      const Command* c = FindCommand(argv[2]);
+      if (c == nullptr) return UnknownCommand(argv[2]);
+      std::vector<std::string> args(argv + 3, argv + argc);
+      args.push_back("--help");
+      return c->run(args);
+    }
     PrintUsage(stdout);
     return kinematch::tools::kExitOk;
   }
   std::vector<std::string> args(argv + 2, argv + argc);
-  for (const Command& c : kCommands) {
-    if (name == c.name) return c.run(args);
-  }
-  std::fprintf(stderr, "error: unknown command '%s'\n\n", name.c_str());
-  PrintUsage(stderr);
-  return kinematch::tools::kExitUsage;
+  if (const Command* c = FindCommand(name)) return c->run(args);
+  return UnknownCommand(name);
 }

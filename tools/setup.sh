@@ -6,6 +6,7 @@ KINEMATCH_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 PACKAGES=(cmake g++ make libeigen3-dev libceres-dev libzmq3-dev cppzmq-dev
           libflatbuffers-dev flatbuffers-compiler libspdlog-dev libgtest-dev
           libbenchmark-dev zstd clang-format ccache)
+PACKAGES+=(nlohmann-json3-dev help2man)  # joint-map JSON files; the man page
 missing=()
 for p in "${PACKAGES[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

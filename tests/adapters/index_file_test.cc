@@ -20,6 +20,7 @@
 #include "adapters/crc32c.h"
 #include "adapters/joint_map.h"
 #include "adapters/motion_io.h"
+#include "adapters/version.h"
 #include "core/database.h"
 #include "tests/test_data.h"
 
@@ -200,7 +201,7 @@ TEST_F(IndexFileTest, LayoutMatchesTheDocumentedFormat) {
   EXPECT_EQ(Get<uint64_t>(bytes_, 32), kHeader);
   EXPECT_EQ(Get<uint32_t>(bytes_, 60), BitwiseCrc32c(bytes_.data(), 60));
   const uint32_t n = SectionCount(bytes_);
-  ASSERT_EQ(n, 13u);
+  ASSERT_EQ(n, 14u);
   EXPECT_EQ(Get<uint32_t>(bytes_, 28),
             BitwiseCrc32c(bytes_.data() + kHeader, n * kEntry));
   for (uint32_t k = 0; k < n; ++k) {
@@ -532,6 +533,50 @@ TEST_F(IndexFileTest, MissingDuplicateOrMistypedSectionsAreCorruption) {
   std::string typed = bytes_;
   Put<uint32_t>(&typed, e + 4, 4);
   EXPECT_CONTAINS(ExpectCorruptResealed(typed), "4-byte elements, expected 8");
+}
+
+// Section 14 holds the writing build's version; files written before it
+// existed (13 sections) load, and say "" for the writer.
+TEST_F(IndexFileTest, WriterSectionNamesTheBuildThatWroteTheFile) {
+  const std::string expected = std::string("kinematch ") + KinematchVersion();
+  const uint64_t off = SectionOffset(bytes_, IndexSection::kWriter);
+  const uint64_t size = SectionSize(bytes_, IndexSection::kWriter);
+  EXPECT_EQ(bytes_.substr(off, size), expected);  // read directly
+  StatusOr<std::string> w = ReadIndexWriter(bytes_.data(), bytes_.size(), "i");
+  ASSERT_TRUE(w.ok()) << w.status().ToString();
+  EXPECT_EQ(*w, expected);
+  EXPECT_EQ(std::string(KinematchVersion()).find_first_not_of("0123456789."),
+            std::string::npos)
+      << KinematchVersion();
+}
+
+TEST_F(IndexFileTest, FileWithoutTheWriterSectionStillLoads) {
+  std::string old = bytes_;
+  ASSERT_EQ(IndexOf(IndexSection::kWriter), SectionCount(old) - 1);
+  Put<uint32_t>(&old, 24, SectionCount(old) - 1);  // as format 4 was written
+  Reseal(&old);
+  StatusOr<std::unique_ptr<Database>> db = ParseIndex(old, "old.kmi");
+  ASSERT_TRUE(db.ok()) << db.status().ToString();
+  EXPECT_EQ((*db)->num_motions(), db_->num_motions());
+  StatusOr<std::string> w = ReadIndexWriter(old.data(), old.size(), "old.kmi");
+  ASSERT_TRUE(w.ok()) << w.status().ToString();
+  EXPECT_EQ(*w, "");
+}
+
+TEST_F(IndexFileTest, DamagedWriterSectionIsCorruption) {
+  const uint64_t off = SectionOffset(bytes_, IndexSection::kWriter);
+  std::string flipped = bytes_;
+  flipped[off] ^= 0x10;
+  StatusOr<std::string> w =
+      ReadIndexWriter(flipped.data(), flipped.size(), "dmg.kmi");
+  ASSERT_FALSE(w.ok());
+  EXPECT_CONTAINS(w.status().message(), "checksum mismatch in section 14");
+  std::string control = bytes_;
+  control[off] = '\n';
+  Reseal(&control);
+  w = ReadIndexWriter(control.data(), control.size(), "dmg.kmi");
+  ASSERT_FALSE(w.ok());
+  EXPECT_CONTAINS(w.status().message(), "not printable");
 }
 
 TEST_F(IndexFileTest, MotionRowsThatDoNotFollowAreCorruption) {

@@ -1,0 +1,97 @@
+// kinematch_consumer: the smallest program built against an installed
+// kinematch (find_package(kinematch), target kinematch::adapters).
+//
+//   kinematch_consumer build OUT.kmi FILE...  analyse motion files, write an
+//                                             index (like `kinematch build`)
+//   kinematch_consumer query INDEX QUERY      load an index, rank its motions
+//                                             against QUERY, one JSON object
+//                                             per hit (the fields of
+//                                             `kinematch query --json`)
+#include <cstdio>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "adapters/index_file.h"
+#include "adapters/joint_map.h"
+#include "adapters/motion_io.h"
+#include "adapters/version.h"
+#include "core/database.h"
+
+namespace km = kinematch;
+
+namespace {
+
+// A motion file on the canonical body, or an error message.
+bool LoadBody(const std::string& path, km::BodyMotion* body) {
+  km::StatusOr<km::Motion> motion = km::LoadMotionFile(path);
+  if (!motion.ok()) {
+    std::fprintf(stderr, "error: %s\n", motion.status().ToString().c_str());
+    return false;
+  }
+  km::StatusOr<std::vector<int>> map = km::MapToBody(motion->skeleton);
+  if (!map.ok()) {
+    std::fprintf(stderr, "error: %s: %s\n", path.c_str(),
+                 map.status().ToString().c_str());
+    return false;
+  }
+  *body = km::ExtractBody(*motion, *map);
+  return true;
+}
+
+int Build(const std::string& out, const std::vector<std::string>& files) {
+  km::Database db{km::DatabaseOptions{}};
+  for (const std::string& path : files) {
+    km::BodyMotion body;
+    if (!LoadBody(path, &body)) return 1;
+    km::MotionInfo info;
+    info.name = path;
+    info.source_fps = body.fps;
+    info.source_frames = body.num_frames;
+    db.Add(info, km::AnalyzeMotion(body, db.options()));
+  }
+  km::Status s = db.BuildIndex();
+  if (s.ok()) s = km::SaveIndex(db, out);
+  if (!s.ok()) {
+    std::fprintf(stderr, "error: %s\n", s.ToString().c_str());
+    return 1;
+  }
+  std::fprintf(stderr, "kinematch %s: indexed %d motions -> %s\n",
+               km::KinematchVersion(), db.num_motions(), out.c_str());
+  return 0;
+}
+
+int Query(const std::string& index, const std::string& query) {
+  km::StatusOr<std::unique_ptr<km::Database>> db = km::LoadIndex(index);
+  if (!db.ok()) {
+    std::fprintf(stderr, "error: %s\n", db.status().ToString().c_str());
+    return 1;
+  }
+  km::BodyMotion body;
+  if (!LoadBody(query, &body)) return 1;
+  const km::AnalyzedMotion q = km::AnalyzeMotion(body, (*db)->options());
+  const std::vector<km::Hit> hits = (*db)->Search(q, km::SearchOptions{}, nullptr);
+  for (size_t r = 0; r < hits.size(); ++r) {
+    const km::Hit& h = hits[r];
+    std::printf(
+        "{\"rank\":%zu,\"motion\":\"%s\",\"start\":%d,\"end\":%d,"
+        "\"distance\":%.6g}\n",
+        r + 1, (*db)->info(h.motion).name.c_str(), h.start_frame, h.end_frame,
+        h.distance);
+  }
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const std::string cmd = argc > 1 ? argv[1] : "";
+  if (cmd == "build" && argc >= 4) {
+    return Build(argv[2], std::vector<std::string>(argv + 3, argv + argc));
+  }
+  if (cmd == "query" && argc == 4) return Query(argv[2], argv[3]);
+  std::fprintf(stderr,
+               "usage: kinematch_consumer build OUT.kmi FILE...\n"
+               "       kinematch_consumer query INDEX QUERY\n");
+  return 2;
+}
