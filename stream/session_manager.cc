@@ -97,7 +97,8 @@ void SessionManager::CountMalformed() {
 Status SessionManager::NewSession(const std::string& name,
                                   const Skeleton& skeleton, float fps,
                                   std::shared_ptr<Session>* out) {
-  StatusOr<std::vector<int>> mapping = MapToBody(skeleton);
+  StatusOr<std::vector<int>> mapping =
+      MapToBody(skeleton, options_.joint_map.get());
   if (!mapping.ok()) return mapping.status();
   auto s = std::make_shared<Session>();
   s->name = name;

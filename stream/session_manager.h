@@ -28,6 +28,7 @@
 #include <unordered_map>
 #include <vector>
 
+#include "adapters/joint_map.h"
 #include "core/database.h"
 #include "core/live_analyzer.h"
 #include "core/motion.h"
@@ -57,6 +58,9 @@ struct SessionManagerOptions {
   double idle_timeout_seconds = 10.0;
   int max_sessions = 1024;
   bool log = true;  // rate-limited spdlog warnings for drops
+  // A user's joint map (`serve --joint-map`), tried before the built-in
+  // rigs for every session's skeleton; null = built-in rigs only.
+  std::shared_ptr<const JointMap> joint_map;
 };
 
 // What a match worker needs; written by the ingest thread while !in_flight,

@@ -16,7 +16,9 @@ add_executable(kinematch
   bench_retrieval.cc
 )
 target_include_directories(kinematch PRIVATE ${PROJECT_SOURCE_DIR})
-target_link_libraries(kinematch PRIVATE kinematch::stream kinematch::adapters kinematch::core kinematch_warnings)
+find_package(nlohmann_json REQUIRED)
+target_link_libraries(kinematch PRIVATE kinematch::stream kinematch::adapters kinematch::core kinematch_warnings
+  nlohmann_json::nlohmann_json)
 
 install(TARGETS kinematch RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(FILES kinematch.bash-completion

@@ -27,6 +27,7 @@ int RunBuild(const std::vector<std::string>& args) {
   int threads =
       static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   AnalysisFlags analysis;
+  JointMapFlag joint_map;
   flags.AddString("out", &out, "index file to write");
   flags.AddString("root", &root, "folder CSV paths are relative to");
   flags.AddBool("strict", &strict, "exit 1 if any file is bad");
@@ -34,6 +35,7 @@ int RunBuild(const std::vector<std::string>& args) {
   flags.AddDouble("amc-fps", &amc_fps, "frame rate of AMC files");
   flags.AddInt("threads", &threads, "worker threads");
   analysis.Register(&flags);
+  joint_map.Register(&flags);
   if (int rc = flags.Parse(args); rc >= 0) return rc;
   if (out.empty()) return flags.UsageError("--out is required");
   if (flags.positional().empty()) return flags.UsageError("no input PATH");
@@ -42,6 +44,7 @@ int RunBuild(const std::vector<std::string>& args) {
   if (std::string e = analysis.ToOptions(&options); !e.empty()) {
     return flags.UsageError(e);
   }
+  if (int rc = joint_map.Load(); rc >= 0) return rc;
   std::vector<InputFile> inputs;
   if (Status s = CollectInputs(flags.positional(), root, &inputs); !s.ok()) {
     std::fprintf(stderr, "error: %s\n", s.ToString().c_str());
@@ -65,8 +68,8 @@ int RunBuild(const std::vector<std::string>& args) {
       std::fprintf(stderr, "analysed %d/%d files\n", done, total);
     }
   };
-  StatusOr<std::unique_ptr<Database>> db =
-      BuildDatabase(inputs, options, amc_fps, threads, progress, &report);
+  StatusOr<std::unique_ptr<Database>> db = BuildDatabase(
+      inputs, options, amc_fps, threads, progress, &report, joint_map.get());
   if (!db.ok()) {
     std::fprintf(stderr, "error: %s\n", db.status().ToString().c_str());
     return kExitBadInput;
@@ -123,7 +126,10 @@ int RunQuery(const std::vector<std::string>& args) {
                   "eq. 9 per-joint weights omega, comma-separated, in the "
                   "feature set's joint order (see `info INDEX`)");
   flags.AddDouble("amc-fps", &amc_fps, "frame rate of an AMC query");
+  JointMapFlag joint_map;
+  joint_map.Register(&flags);
   if (int rc = flags.Parse(args); rc >= 0) return rc;
+  if (int rc = joint_map.Load(); rc >= 0) return rc;
   if (index.empty()) return flags.UsageError("--index is required");
   if (flags.positional().size() != 1) {
     return flags.UsageError("exactly one QUERY file expected");
@@ -178,7 +184,8 @@ int RunQuery(const std::vector<std::string>& args) {
   }
   const std::string& qpath = flags.positional()[0];
   // With --range A:B only the first B frames are parsed.
-  StatusOr<LoadedBody> q = LoadBody(qpath, amc_fps, range_a >= 0 ? range_b : 0);
+  StatusOr<LoadedBody> q =
+      LoadBody(qpath, amc_fps, range_a >= 0 ? range_b : 0, joint_map.get());
   if (!q.ok()) {
     std::fprintf(stderr, "error: %s\n", q.status().ToString().c_str());
     return kExitBadInput;

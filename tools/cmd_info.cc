@@ -2,6 +2,7 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <nlohmann/json.hpp>
 
 #include "adapters/index_file.h"
 #include "adapters/joint_map.h"
@@ -22,7 +23,7 @@ bool LooksLikeIndex(const std::string& path) {
   return f.gcount() == 8 && std::memcmp(magic, "KMINDEX", 7) == 0;
 }
 
-int DescribeIndex(const std::string& path) {
+int DescribeIndex(const std::string& path, bool json) {
   StatusOr<std::unique_ptr<Database>> db = LoadIndex(path);
   if (!db.ok()) {
     std::fprintf(stderr, "error: %s\n", db.status().ToString().c_str());
@@ -38,19 +39,48 @@ int DescribeIndex(const std::string& path) {
     seconds += d.info(i).source_frames / d.info(i).source_fps;
   }
   StatusOr<std::string> writer = ReadIndexWriter(path);
+  const std::string written_by =
+      !writer.ok()      ? writer.status().ToString()
+      : writer->empty() ? "unknown (a build before kinematch 0.1.0)"
+                        : *writer;
+  std::vector<std::string> joint_names;
+  for (int b : FeatureJoints(o.normalize.feature_set)) {
+    joint_names.push_back(BodyJointName(b));
+  }
+  if (json) {
+    nlohmann::ordered_json j;
+    j["kind"] = "index";
+    j["path"] = path;
+    j["format"] = kIndexFormatVersion;
+    j["written_by"] = writer.ok() ? *writer : written_by;
+    j["motions"] = d.num_motions();
+    j["source_frames"] = source_frames;
+    j["seconds"] = seconds;
+    j["feature_set"] = FeatureSetName(o.normalize.feature_set);
+    j["dims"] = o.normalize.dims();
+    j["feature_fps"] = o.normalize.fps;
+    j["feature_frames"] = d.total_frames();
+    j["joints"] = joint_names;
+    j["intervals"] = intervals;
+    j["tau"] = o.ki.tau;
+    j["segments"] = d.total_segments();
+    j["segment_range"] = o.segment_range;
+    j["segment_min_seconds"] = o.segment_min_seconds;
+    j["tree_branching"] = o.tree_branching;
+    j["tree_leaf_size"] = o.tree_leaf_size;
+    std::printf("%s\n", j.dump().c_str());
+    return kExitOk;
+  }
   std::printf("index %s (format %u)\n", path.c_str(), kIndexFormatVersion);
-  std::printf("  written by     %s\n",
-              !writer.ok()      ? writer.status().ToString().c_str()
-              : writer->empty() ? "unknown (a build before kinematch 0.1.0)"
-                                : writer->c_str());
+  std::printf("  written by     %s\n", written_by.c_str());
   std::printf("  motions        %d (%lld source frames, %.1f s of motion)\n",
               d.num_motions(), static_cast<long long>(source_frames), seconds);
   std::printf("  features       %s, %d dims at %g Hz (%lld frames)\n",
               FeatureSetName(o.normalize.feature_set), o.normalize.dims(),
               o.normalize.fps, static_cast<long long>(d.total_frames()));
   std::string joints;
-  for (int b : FeatureJoints(o.normalize.feature_set)) {
-    joints += std::string(joints.empty() ? "" : ",") + BodyJointName(b);
+  for (const std::string& n : joint_names) {
+    joints += std::string(joints.empty() ? "" : ",") + n;
   }
   std::printf("  joints         %s\n", joints.c_str());
   std::printf("  intervals      %lld (tau %g body sizes, %.2f per second)\n",
@@ -63,7 +93,8 @@ int DescribeIndex(const std::string& path) {
   return kExitOk;
 }
 
-int DescribeFile(const std::string& path, double amc_fps) {
+int DescribeFile(const std::string& path, double amc_fps, bool json,
+                 const JointMap* joint_map) {
   LoadOptions lo;
   lo.amc_fps = amc_fps;
   StatusOr<Motion> m = LoadMotionFile(path, lo);
@@ -71,22 +102,71 @@ int DescribeFile(const std::string& path, double amc_fps) {
     std::fprintf(stderr, "error: %s\n", m.status().ToString().c_str());
     return kExitBadInput;
   }
+  StatusOr<BodyMap> map = FindBodyMap(m->skeleton, joint_map);
+  float body_size = 0;
+  if (map.ok() && m->num_frames > 0) {
+    body_size = BodySize(ExtractBody(*m, map->joints).positions.data());
+  }
+  const std::vector<UnmappedJoint> missing =
+      map.ok() ? std::vector<UnmappedJoint>()
+               : ClosestJointNames(m->skeleton, joint_map);
+  if (json) {
+    nlohmann::ordered_json j;
+    j["kind"] = "motion";
+    j["path"] = path;
+    j["frames"] = m->num_frames;
+    j["fps"] = m->fps;
+    j["seconds"] = m->fps > 0 ? m->num_frames / m->fps : 0.0;
+    j["joints"] = m->num_joints();
+    if (map.ok()) {
+      j["rig"] = map->rig;
+      j["body_size_m"] = body_size;
+      nlohmann::ordered_json body;
+      for (int b = 0; b < kBodyJointCount; ++b) {
+        body[BodyJointName(b)] = m->skeleton.names[map->joints[b]];
+      }
+      j["body_map"] = body;
+    } else {
+      j["rig"] = nullptr;
+      j["error"] = map.status().message();
+      nlohmann::ordered_json miss = nlohmann::ordered_json::array();
+      for (const UnmappedJoint& u : missing) {
+        miss.push_back(
+            {{"body", BodyJointName(u.body)}, {"closest", u.closest}});
+      }
+      j["missing"] = miss;
+    }
+    std::printf("%s\n", j.dump().c_str());
+    return kExitOk;
+  }
   std::printf("motion %s\n", path.c_str());
   std::printf("  frames   %d at %g Hz (%.2f s)\n", m->num_frames, m->fps,
               m->fps > 0 ? m->num_frames / m->fps : 0.0);
   std::printf("  joints   %d\n", m->num_joints());
-  StatusOr<std::vector<int>> map = MapToBody(m->skeleton);
   if (!map.ok()) {
-    std::printf("  body map FAILED: %s\n", map.status().message().c_str());
+    std::printf(
+        "  body map FAILED: unknown rig; body joints not found, with "
+        "the rig's closest names:\n");
+    for (const UnmappedJoint& u : missing) {
+      std::string closest;
+      for (const std::string& c : u.closest) {
+        closest += (closest.empty() ? "" : ", ") + c;
+      }
+      std::printf("    %-11s ?  closest: %s\n", BodyJointName(u.body),
+                  closest.c_str());
+    }
+    std::printf(
+        "  (give --joint-map FILE with lines `rig_joint,body_joint`; "
+        "docs/rigs.md)\n");
     return kExitOk;
   }
-  const BodyMotion body = ExtractBody(*m, *map);
-  std::printf("  body size %.3f m (leg + spine path)\n",
-              body.num_frames > 0 ? BodySize(body.positions.data()) : 0.0f);
+  std::printf("  rig      %s%s\n", map->rig.c_str(),
+              map->toes_from_ankles ? " (no toes: the ankles stand in)" : "");
+  std::printf("  body size %.3f m (leg + spine path)\n", body_size);
   std::printf("  body map:\n");
   for (int b = 0; b < kBodyJointCount; ++b) {
     std::printf("    %-11s <- %s\n", BodyJointName(b),
-                m->skeleton.names[(*map)[b]].c_str());
+                m->skeleton.names[map->joints[b]].c_str());
   }
   return kExitOk;
 }
@@ -94,19 +174,24 @@ int DescribeFile(const std::string& path, double amc_fps) {
 }  // namespace
 
 int RunInfo(const std::vector<std::string>& args) {
-  Flags flags("kinematch info FILE|INDEX",
+  Flags flags("kinematch info FILE|INDEX [--json] [--joint-map FILE]",
               "Describes a motion file (frames, rate, joints, the canonical "
               "body map) or an index\n(motions, features, intervals, "
               "segments, tree).");
   double amc_fps = 120;
+  bool json = false;
+  JointMapFlag joint_map;
   flags.AddDouble("amc-fps", &amc_fps, "frame rate of AMC files");
+  flags.AddBool("json", &json, "print one JSON object");
+  joint_map.Register(&flags);
   if (int rc = flags.Parse(args); rc >= 0) return rc;
+  if (int rc = joint_map.Load(); rc >= 0) return rc;
   if (flags.positional().size() != 1) {
     return flags.UsageError("expected one FILE or INDEX");
   }
   const std::string& path = flags.positional()[0];
-  if (LooksLikeIndex(path)) return DescribeIndex(path);
-  return DescribeFile(path, amc_fps);
+  if (LooksLikeIndex(path)) return DescribeIndex(path, json);
+  return DescribeFile(path, amc_fps, json, joint_map.get());
 }
 
 }  // namespace kinematch::tools

@@ -50,19 +50,24 @@ int RunMatch(const std::vector<std::string>& args) {
   flags.AddInt("repeat", &repeat, "timed runs (the median is reported)");
   flags.AddDouble("amc-fps", &amc_fps, "frame rate of AMC files");
   analysis.Register(&flags);
+  JointMapFlag joint_map;
+  joint_map.Register(&flags);
   if (int rc = flags.Parse(args); rc >= 0) return rc;
+  if (int rc = joint_map.Load(); rc >= 0) return rc;
   if (flags.positional().size() != 2) {
     return flags.UsageError("expected two motion files A B");
   }
   if (method != "two-level" && method != "ddtw") {
     return flags.UsageError("--method must be two-level or ddtw");
   }
-  StatusOr<LoadedBody> a = LoadBody(flags.positional()[0], amc_fps);
+  StatusOr<LoadedBody> a =
+      LoadBody(flags.positional()[0], amc_fps, 0, joint_map.get());
   if (!a.ok()) {
     std::fprintf(stderr, "error: %s\n", a.status().ToString().c_str());
     return kExitBadInput;
   }
-  StatusOr<LoadedBody> b = LoadBody(flags.positional()[1], amc_fps);
+  StatusOr<LoadedBody> b =
+      LoadBody(flags.positional()[1], amc_fps, 0, joint_map.get());
   if (!b.ok()) {
     std::fprintf(stderr, "error: %s\n", b.status().ToString().c_str());
     return kExitBadInput;

@@ -282,10 +282,13 @@ int RunPlotIntervals(const std::vector<std::string>& args) {
                   "stick-figure view: side, front, oblique");
   flags.AddDouble("amc-fps", &amc_fps, "frame rate of AMC files");
   analysis.Register(&flags);
+  JointMapFlag joint_map;
+  joint_map.Register(&flags);
   if (int rc = flags.Parse(args); rc >= 0) return rc;
   if (flags.positional().size() != 1) {
     return flags.UsageError("expected one motion FILE");
   }
+  if (int rc = joint_map.Load(); rc >= 0) return rc;
   if (out.empty()) return flags.UsageError("--out is required");
   if (poses < 0 || poses > 24) return flags.UsageError("--poses must be 0..24");
   View view;
@@ -297,7 +300,7 @@ int RunPlotIntervals(const std::vector<std::string>& args) {
     return flags.UsageError(e);
   }
   const std::string& path = flags.positional()[0];
-  StatusOr<LoadedBody> loaded = LoadBody(path, amc_fps);
+  StatusOr<LoadedBody> loaded = LoadBody(path, amc_fps, 0, joint_map.get());
   if (!loaded.ok()) return ReportLoadError(loaded.status());
   const BodyMotion& body = loaded->body;
   const AnalyzedMotion am = AnalyzeMotion(body, options);
@@ -595,7 +598,7 @@ struct MatchRow {
 
 // Opens a database motion's file, as named or under root.
 bool ReloadBody(const MotionInfo& info, const std::string& root, double amc_fps,
-                BodyMotion* body) {
+                const JointMap* joint_map, BodyMotion* body) {
   std::vector<std::string> candidates = {info.name};
   if (!root.empty() && !fs::path(info.name).is_absolute()) {
     candidates.push_back((fs::path(root) / info.name).string());
@@ -603,7 +606,7 @@ bool ReloadBody(const MotionInfo& info, const std::string& root, double amc_fps,
   for (const std::string& c : candidates) {
     std::error_code ec;
     if (!fs::is_regular_file(c, ec)) continue;
-    StatusOr<LoadedBody> b = LoadBody(c, amc_fps);
+    StatusOr<LoadedBody> b = LoadBody(c, amc_fps, 0, joint_map);
     if (!b.ok() || b->body.num_frames != info.source_frames) continue;
     *body = std::move(b->body);
     return true;
@@ -642,9 +645,12 @@ int RunPlotMatch(const std::vector<std::string>& args) {
   flags.AddBool("features-only", &features_only,
                 "draw database motions from the index features, never reload");
   flags.AddDouble("amc-fps", &amc_fps, "frame rate of AMC files");
+  JointMapFlag joint_map;
+  joint_map.Register(&flags);
   if (int rc = flags.Parse(args); rc >= 0) return rc;
   if (index.empty()) return flags.UsageError("--index is required");
   if (out.empty()) return flags.UsageError("--out is required");
+  if (int rc = joint_map.Load(); rc >= 0) return rc;
   if (flags.positional().size() != 1) {
     return flags.UsageError("exactly one QUERY file expected");
   }
@@ -665,7 +671,7 @@ int RunPlotMatch(const std::vector<std::string>& args) {
   StatusOr<std::unique_ptr<Database>> db = LoadIndex(index);
   if (!db.ok()) return ReportLoadError(db.status());
   const std::string& qpath = flags.positional()[0];
-  StatusOr<LoadedBody> q = LoadBody(qpath, amc_fps);
+  StatusOr<LoadedBody> q = LoadBody(qpath, amc_fps, 0, joint_map.get());
   if (!q.ok()) return ReportLoadError(q.status());
   const DatabaseOptions& dbo = (*db)->options();
   const AnalyzedMotion query = AnalyzeMotion(q->body, dbo);
@@ -724,7 +730,8 @@ int RunPlotMatch(const std::vector<std::string>& args) {
                       std::max(0, seq.num_frames - 1));
     r.f1 = std::clamp(static_cast<int>(std::ceil(h.end_frame * k)), r.f0 + 1,
                       seq.num_frames);
-    if (!features_only && ReloadBody(info, root, amc_fps, &r.body)) {
+    if (!features_only &&
+        ReloadBody(info, root, amc_fps, joint_map.get(), &r.body)) {
       r.full_body = true;
       r.ground = GroundY(r.body);
       r.s0 = std::clamp(h.start_frame, 0, r.body.num_frames - 1);

@@ -3,11 +3,14 @@
 // rebuilt motion as a positions-only BVH and reports the joint position
 // error, the compression ratio and plain keyframe interpolation at the same
 // float budget.
+#include <algorithm>
 #include <cstdio>
 #include <string>
 #include <vector>
 
+#include "adapters/joint_map.h"
 #include "adapters/motion_io.h"
+#include "core/features.h"
 #include "core/reconstruction.h"
 #include "tools/commands.h"
 #include "tools/common.h"
@@ -26,10 +29,13 @@ int RunReconstruct(const std::vector<std::string>& args) {
       "floats)\n"
       "and keyframe interpolation with the same number of floats. With "
       "--json:\n"
-      "{\"mean_cm\":M,\"max_cm\":X,\"ratio\":R,...}.");
+      "{\"mean_cm\":M,\"max_cm\":X,\"ratio\":R,...}.\n"
+      "As everywhere in kinematch, tau is in body sizes (the file's leg + "
+      "spine\npath in its first frame, found through the body map; 0.01 is "
+      "1.5 cm on a\n1.5 m body); the equivalent in cm is printed.");
   std::string out_path;
-  double tau_cm = 1.0;
-  double knot_cm = 0;
+  double tau = 0.0065;  // ~1 cm on HDM05's and Bandai's bodies
+  double knot = 0;
   double fps = 120;
   bool json = false;
   bool no_lm = false;
@@ -37,11 +43,14 @@ int RunReconstruct(const std::vector<std::string>& args) {
   bool per_joint = false;
   bool radius_per_bone = false;
   flags.AddString("out", &out_path, "output BVH (positions only); optional");
-  flags.AddDouble("tau", &tau_cm,
-                  "interval threshold, cm (RMS point-plane distance)");
-  flags.AddDouble("knot-tol", &knot_cm,
-                  "knot tolerance along the arc, cm (0 = tau)");
-  flags.AddDouble("fps", &fps, "frame rate of AMC files");
+  flags.AddDouble("tau", &tau,
+                  "interval threshold, body sizes (RMS point-plane distance)");
+  flags.AddDouble("knot-tol", &knot,
+                  "knot tolerance along the arc, body sizes (0 = tau)");
+  flags.AddDouble("amc-fps", &fps, "frame rate of AMC files");
+  flags.AddAlias("fps", "amc-fps");
+  JointMapFlag joint_map;
+  joint_map.Register(&flags);
   flags.AddBool("json", &json, "print one JSON object");
   flags.AddBool("no-lm", &no_lm,
                 "skip the Levenberg-Marquardt plane refinement");
@@ -56,9 +65,10 @@ int RunReconstruct(const std::vector<std::string>& args) {
   if (int rc = flags.Parse(args); rc >= 0) return rc;
   if (flags.positional().size() != 1)
     return flags.UsageError("expected one input file IN");
-  if (!(tau_cm > 0)) return flags.UsageError("--tau must be > 0");
-  if (!(knot_cm >= 0)) return flags.UsageError("--knot-tol must be >= 0");
-  if (!(fps > 0)) return flags.UsageError("--fps must be > 0");
+  if (!(tau > 0)) return flags.UsageError("--tau must be > 0");
+  if (!(knot >= 0)) return flags.UsageError("--knot-tol must be >= 0");
+  if (!(fps > 0)) return flags.UsageError("--amc-fps must be > 0");
+  if (int rc = joint_map.Load(); rc >= 0) return rc;
 
   LoadOptions load;
   load.amc_fps = fps;
@@ -73,10 +83,27 @@ int RunReconstruct(const std::vector<std::string>& args) {
     return kExitBadInput;
   }
 
+  // Body sizes -> metres with this file's body size.
+  StatusOr<std::vector<int>> map = MapToBody(motion->skeleton, joint_map.get());
+  if (!map.ok()) {
+    std::fprintf(stderr,
+                 "error: %s: %s\n(--tau is in body sizes, so reconstruct "
+                 "needs the body map)\n",
+                 flags.positional()[0].c_str(),
+                 map.status().ToString().c_str());
+    return kExitBadInput;
+  }
+  Motion first = *motion;
+  first.num_frames = 1;
+  first.positions.resize(static_cast<size_t>(motion->num_joints()) * 3);
+  const BodyMotion first_body = ExtractBody(first, *map);
+  const double body_size =
+      std::max(1e-3f, BodySize(first_body.positions.data()));
+  const double tau_cm = tau * body_size * 100;
   ReconstructionOptions options;
-  options.ki.tau = tau_cm / 100;
+  options.ki.tau = tau * body_size;
   options.ki.refine_with_lm = !no_lm;
-  options.knot_tolerance = knot_cm / 100;
+  options.knot_tolerance = knot * body_size;
   options.closed_loop = !open_loop;
   options.per_joint_intervals = per_joint;
   options.radius_per_arc = !radius_per_bone;
@@ -107,17 +134,19 @@ int RunReconstruct(const std::vector<std::string>& args) {
         "\"raw_floats\":%zu,\"keyframe_mean_cm\":%.6g,\"keyframe_max_cm\":%.6g,"
         "\"keyframe_ratio\":%.6g,\"keyframes\":%d,\"intervals\":%d,\"arcs\":%d,"
         "\"knots\":%d,\"lm_refinements\":%d,\"lm_not_converged\":%d,"
-        "\"compress_us_per_frame\":%.6g,\"frames\":%d,\"joints\":%d,\"tau_cm\":"
-        "%.6g}\n",
+        "\"compress_us_per_frame\":%.6g,\"frames\":%d,\"joints\":%d,\"tau\":%."
+        "6g,\"body_size_m\":%.6g,\"tau_cm\":%.6g}\n",
         e.mean_cm, e.max_cm, e.ratio, stored, compressed.RawFloats(),
         keyframe.error.mean_cm, keyframe.error.max_cm, keyframe.error.ratio,
         keyframe.keyframes, stats.segmentation.intervals, stats.arcs,
         stats.knots, stats.lm_refinements, stats.lm_not_converged, us_per_frame,
-        motion->num_frames, motion->num_joints(), tau_cm);
+        motion->num_frames, motion->num_joints(), tau, body_size, tau_cm);
   } else {
-    std::printf("%s: %d frames, %d joints, %.0f Hz, tau %.3g cm\n",
-                flags.positional()[0].c_str(), motion->num_frames,
-                motion->num_joints(), motion->fps, tau_cm);
+    std::printf(
+        "%s: %d frames, %d joints, %.0f Hz, tau %.3g body sizes (%.3g cm of "
+        "a %.3f m body)\n",
+        flags.positional()[0].c_str(), motion->num_frames, motion->num_joints(),
+        motion->fps, tau, tau_cm, body_size);
     std::printf("kinetic intervals: %d intervals, %d arcs, %d knots\n",
                 stats.segmentation.intervals, stats.arcs, stats.knots);
     std::printf("  mean %.3f cm, max %.3f cm, ratio %.2f (%zu of %zu floats)\n",

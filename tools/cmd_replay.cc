@@ -35,7 +35,10 @@ int RunReplay(const std::vector<std::string>& args) {
   flags.AddDouble("delay", &delay, "seconds to wait before the first frame");
   flags.AddInt("max-frames", &max_frames, "stop after this many (0: no limit)");
   flags.AddDouble("amc-fps", &amc_fps, "frame rate of AMC files");
+  JointMapFlag joint_map;
+  joint_map.Register(&flags);
   if (int rc = flags.Parse(args); rc >= 0) return rc;
+  if (int rc = joint_map.Load(); rc >= 0) return rc;
   if (to.empty()) return flags.UsageError("--to is required");
   if (flags.positional().empty()) return flags.UsageError("no FILE given");
   if (!(rate >= 0)) return flags.UsageError("--rate must be >= 0");
@@ -44,7 +47,7 @@ int RunReplay(const std::vector<std::string>& args) {
   }
   std::vector<Motion> motions;
   for (const std::string& path : flags.positional()) {
-    StatusOr<LoadedBody> b = LoadBody(path, amc_fps);
+    StatusOr<LoadedBody> b = LoadBody(path, amc_fps, 0, joint_map.get());
     if (!b.ok()) {
       std::fprintf(stderr, "error: %s\n", b.status().ToString().c_str());
       return kExitBadInput;

@@ -5,11 +5,13 @@
 #include <chrono>
 #include <csignal>
 #include <cstdio>
+#include <memory>
 #include <thread>
 
 #include "adapters/index_file.h"
 #include "stream/service.h"
 #include "tools/commands.h"
+#include "tools/common.h"
 #include "tools/flags.h"
 
 namespace kinematch::tools {
@@ -69,7 +71,10 @@ int RunServe(const std::vector<std::string>& args) {
                 "(ZMQ_XPUB_NODROP) instead of ZeroMQ dropping them silently");
   flags.AddDouble("stats-every", &stats, "stats log period, s (0: off)");
   flags.AddString("log-level", &level, "trace, debug, info, warn, error");
+  JointMapFlag joint_map;
+  joint_map.Register(&flags);
   if (int rc = flags.Parse(args); rc >= 0) return rc;
+  if (int rc = joint_map.Load(); rc >= 0) return rc;
   if (index.empty()) return flags.UsageError("--index is required");
   if (frames.empty()) return flags.UsageError("--frames is required");
   if (matches.empty()) return flags.UsageError("--matches is required");
@@ -88,6 +93,9 @@ int RunServe(const std::vector<std::string>& args) {
   o.sessions.analyzer.window_seconds = window;
   o.sessions.idle_timeout_seconds = idle;
   o.sessions.max_sessions = max_sessions;
+  if (joint_map.get() != nullptr) {
+    o.sessions.joint_map = std::make_shared<const JointMap>(*joint_map.get());
+  }
   if (!ParseSearchMethod(method, &o.search.method)) {
     return flags.UsageError("--method must be two-level or exhaustive");
   }

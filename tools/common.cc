@@ -173,7 +173,7 @@ std::string GuessPerformer(const std::string& path) {
 }
 
 StatusOr<LoadedBody> LoadBody(const std::string& path, double amc_fps,
-                              int64_t read_frames) {
+                              int64_t read_frames, const JointMap* joint_map) {
   LoadOptions lo;
   lo.amc_fps = amc_fps;
   lo.read_frames = read_frames;
@@ -184,7 +184,7 @@ StatusOr<LoadedBody> LoadBody(const std::string& path, double amc_fps,
                               std::to_string(motion->num_frames) +
                               " frame(s); need at least 2");
   }
-  StatusOr<std::vector<int>> mapping = MapToBody(motion->skeleton);
+  StatusOr<std::vector<int>> mapping = MapToBody(motion->skeleton, joint_map);
   if (!mapping.ok()) return mapping.status().WithPrefix(path);
   LoadedBody out;
   out.body = ExtractBody(*motion, *mapping);
@@ -205,7 +205,7 @@ BodyMotion CropBody(const BodyMotion& body, int a, int b) {
 StatusOr<std::unique_ptr<Database>> BuildDatabase(
     const std::vector<InputFile>& inputs, const DatabaseOptions& options,
     double amc_fps, int threads, const std::function<void(int, int)>& progress,
-    BuildReport* report) {
+    BuildReport* report, const JointMap* joint_map) {
   const double t0 = NowSeconds();
   const int n = static_cast<int>(inputs.size());
   struct Result {
@@ -220,7 +220,8 @@ StatusOr<std::unique_ptr<Database>> BuildDatabase(
     while (true) {
       const int i = next.fetch_add(1);
       if (i >= n) break;
-      StatusOr<LoadedBody> body = LoadBody(inputs[i].path, amc_fps);
+      StatusOr<LoadedBody> body =
+          LoadBody(inputs[i].path, amc_fps, 0, joint_map);
       if (!body.ok()) {
         results[i].error = body.status().ToString();
       } else {

@@ -10,11 +10,14 @@
 
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
+#include "adapters/joint_map.h"
 #include "core/database.h"
 #include "core/features.h"
 #include "core/motion.h"
@@ -56,8 +59,36 @@ struct LoadedBody {
 // amc_fps: the frame rate of AMC files (they carry none).
 // read_frames > 0: only the first read_frames frames are read (see
 // LoadOptions::read_frames).
+// joint_map: a user's joint map (--joint-map), or null (adapters/joint_map.h).
 StatusOr<LoadedBody> LoadBody(const std::string& path, double amc_fps,
-                              int64_t read_frames = 0);
+                              int64_t read_frames = 0,
+                              const JointMap* joint_map = nullptr);
+
+// --joint-map FILE, shared by every command that reads motion.
+struct JointMapFlag {
+  std::string path;
+  std::optional<JointMap> map;
+
+  void Register(Flags* flags) {
+    flags->AddString("joint-map", &path,
+                     "rig joint -> body joint map for other rigs: CSV lines "
+                     "`rig_joint,body_joint` or a JSON object "
+                     "(docs/rigs.md)");
+  }
+  // Reads the file named by --joint-map, if any. Returns -1 to go on, or
+  // the exit code after printing the error (kExitBadInput).
+  int Load() {
+    if (path.empty()) return -1;
+    StatusOr<JointMap> m = ReadJointMapFile(path);
+    if (!m.ok()) {
+      std::fprintf(stderr, "error: %s\n", m.status().ToString().c_str());
+      return kExitBadInput;
+    }
+    map = std::move(m).value();
+    return -1;
+  }
+  const JointMap* get() const { return map ? &*map : nullptr; }
+};
 
 // Keeps source frames [a, b) of a body motion. REQUIRES: 0 <= a < b <= n.
 BodyMotion CropBody(const BodyMotion& body, int a, int b);
@@ -74,7 +105,7 @@ struct BuildReport {
 StatusOr<std::unique_ptr<Database>> BuildDatabase(
     const std::vector<InputFile>& inputs, const DatabaseOptions& options,
     double amc_fps, int threads, const std::function<void(int, int)>& progress,
-    BuildReport* report);
+    BuildReport* report, const JointMap* joint_map = nullptr);
 
 // Flags that shape the analysis, shared by build and match.
 // Flags that shape the analysis (build, match, eval). Defaults are those of

@@ -58,6 +58,9 @@ int Flags::Parse(const std::vector<std::string>& args) {
       name = name.substr(0, eq);
       has_value = true;
     }
+    for (const auto& [alias, real] : aliases_) {
+      if (name == alias) name = real;
+    }
     const Spec* spec = nullptr;
     for (const Spec& s : specs_) {
       if (s.name == name) spec = &s;
@@ -140,8 +143,12 @@ void Flags::PrintHelp(std::FILE* out) const {
     std::string left = "  --" + s.name;
     if (s.kind != Kind::kBool) left += " V";
     if (left.size() < 24) left.resize(24, ' ');
-    std::fprintf(out, "%s %s%s\n", left.c_str(), s.help.c_str(),
-                 DefaultText(s).c_str());
+    std::string also;
+    for (const auto& [alias, real] : aliases_) {
+      if (real == s.name) also += " (also --" + alias + ")";
+    }
+    std::fprintf(out, "%s %s%s%s\n", left.c_str(), s.help.c_str(),
+                 DefaultText(s).c_str(), also.c_str());
   }
   std::fprintf(out, "  --help                 this text\n");
 }

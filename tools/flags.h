@@ -13,6 +13,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace kinematch::tools {
@@ -48,6 +49,12 @@ class Flags {
     specs_.push_back({name, Kind::kList, value, help});
   }
 
+  // --alias is accepted as another spelling of --name (an old spelling
+  // kept for scripts; not listed by --help except as "(also --alias)").
+  void AddAlias(const std::string& alias, const std::string& name) {
+    aliases_.emplace_back(alias, name);
+  }
+
   // Parses args (without the program and command names). Returns -1 when the
   // command should go on, or the exit code to return now (0 after --help,
   // kExitUsage after a usage error, which is printed to stderr).
@@ -72,6 +79,7 @@ class Flags {
   std::string usage_;
   std::string description_;
   std::vector<Spec> specs_;
+  std::vector<std::pair<std::string, std::string>> aliases_;
   std::vector<std::string> positional_;
 };
 
