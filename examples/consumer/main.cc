@@ -70,7 +70,8 @@ int Query(const std::string& index, const std::string& query) {
   km::BodyMotion body;
   if (!LoadBody(query, &body)) return 1;
   const km::AnalyzedMotion q = km::AnalyzeMotion(body, (*db)->options());
-  const std::vector<km::Hit> hits = (*db)->Search(q, km::SearchOptions{}, nullptr);
+  const std::vector<km::Hit> hits =
+      (*db)->Search(q, km::SearchOptions{}, nullptr);
   for (size_t r = 0; r < hits.size(); ++r) {
     const km::Hit& h = hits[r];
     std::printf(

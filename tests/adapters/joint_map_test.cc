@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <map>
 #include <set>
 #include <string>
 
@@ -107,6 +108,156 @@ TEST(JointMap, UnknownRigFailsListingTheMissingBodyJoints) {
   EXPECT_NE(message.find("l_shoulder"), std::string::npos) << message;
   EXPECT_NE(message.find("r_toe"), std::string::npos) << message;
   EXPECT_EQ(message.find("pelvis"), std::string::npos) << message;
+}
+
+// A chain skeleton with these names (the hierarchy does not matter to the
+// map, which goes by names).
+Skeleton Named(const std::vector<std::string>& names) {
+  Skeleton s;
+  for (const std::string& n : names) {
+    s.names.push_back(n);
+    s.parents.push_back(static_cast<int>(s.parents.size()) - 1);
+    s.offsets.push_back(Eigen::Vector3f::Zero());
+  }
+  return s;
+}
+
+// Body joint -> the name the map chose.
+std::map<std::string, std::string> Chosen(const Skeleton& s,
+                                          const BodyMap& map) {
+  std::map<std::string, std::string> out;
+  for (int b = 0; b < kBodyJointCount; ++b) {
+    out[BodyJointName(b)] = s.names[map.joints[b]];
+  }
+  return out;
+}
+
+// Full rigs as their tools export them (twist bones, clavicles, fingers, the
+// intermediate spine joints), against the joints chosen by hand.
+TEST(JointMap, FullUnrealMannequinUe5PicksTheDocumentedJoints) {
+  std::vector<std::string> names = {
+      "root",     "pelvis",   "spine_01", "spine_02", "spine_03",
+      "spine_04", "spine_05", "neck_01",  "neck_02",  "head"};
+  for (const char* side : {"_l", "_r"}) {
+    for (const char* b :
+         {"clavicle", "upperarm", "upperarm_twist_01", "lowerarm",
+          "lowerarm_twist_01", "hand", "index_01", "thigh", "thigh_twist_01",
+          "calf", "calf_twist_01", "foot", "ball", "ik_foot"}) {
+      names.push_back(std::string(b) + side);
+    }
+  }
+  const Skeleton s = Named(names);
+  StatusOr<BodyMap> map = FindBodyMap(s);
+  ASSERT_TRUE(map.ok()) << map.status().ToString();
+  EXPECT_EQ(map->rig, "Unreal Mannequin (UE5)");
+  const auto c = Chosen(s, *map);
+  EXPECT_EQ(c.at("pelvis"), "pelvis");
+  EXPECT_EQ(c.at("lower_back"), "spine_01");
+  EXPECT_EQ(c.at("chest"), "spine_05");
+  EXPECT_EQ(c.at("neck"), "neck_01");
+  EXPECT_EQ(c.at("l_shoulder"), "upperarm_l");
+  EXPECT_EQ(c.at("r_elbow"), "lowerarm_r");
+  EXPECT_EQ(c.at("l_wrist"), "hand_l");
+  EXPECT_EQ(c.at("r_hip"), "thigh_r");
+  EXPECT_EQ(c.at("l_knee"), "calf_l");
+  EXPECT_EQ(c.at("r_ankle"), "foot_r");
+  EXPECT_EQ(c.at("l_toe"), "ball_l");
+}
+
+TEST(JointMap, FullXsensAndPrefixedMotiveRigs) {
+  std::vector<std::string> xsens = {"Pelvis", "L5",   "L3",  "T12",
+                                    "T8",     "Neck", "Head"};
+  for (const char* side : {"Right", "Left"}) {
+    for (const char* b : {"Shoulder", "UpperArm", "ForeArm", "Hand", "UpperLeg",
+                          "LowerLeg", "Foot", "Toe"}) {
+      xsens.push_back(std::string(side) + b);
+    }
+  }
+  const Skeleton x = Named(xsens);
+  StatusOr<BodyMap> xm = FindBodyMap(x);
+  ASSERT_TRUE(xm.ok()) << xm.status().ToString();
+  EXPECT_EQ(xm->rig, "Xsens MVN");
+  EXPECT_EQ(Chosen(x, *xm).at("lower_back"), "L5");
+  EXPECT_EQ(Chosen(x, *xm).at("chest"), "T8");
+  EXPECT_EQ(Chosen(x, *xm).at("l_shoulder"), "LeftUpperArm");
+  EXPECT_EQ(Chosen(x, *xm).at("r_toe"), "RightToe");
+
+  std::vector<std::string> motive = {"Actor_Hip", "Actor_Ab", "Actor_Chest",
+                                     "Actor_Neck", "Actor_Head"};
+  for (const char* side : {"L", "R"}) {
+    for (const char* b :
+         {"Shoulder", "UArm", "FArm", "Hand", "Thigh", "Shin", "Foot", "Toe"}) {
+      motive.push_back(std::string("Actor_") + side + b);
+    }
+  }
+  const Skeleton m = Named(motive);
+  StatusOr<BodyMap> mm = FindBodyMap(m);
+  ASSERT_TRUE(mm.ok()) << mm.status().ToString();
+  EXPECT_EQ(mm->rig, "OptiTrack Motive");
+  EXPECT_EQ(Chosen(m, *mm).at("pelvis"), "Actor_Hip");
+  EXPECT_EQ(Chosen(m, *mm).at("lower_back"), "Actor_Ab");
+  EXPECT_EQ(Chosen(m, *mm).at("l_shoulder"), "Actor_LUArm");
+  EXPECT_EQ(Chosen(m, *mm).at("r_knee"), "Actor_RShin");
+}
+
+TEST(JointMap, HumanIkTakesTheHighestSpineAsTheChest) {
+  std::vector<std::string> names = {"Reference", "Hips",   "Spine",
+                                    "Spine1",    "Spine2", "Spine3",
+                                    "Neck",      "Neck1",  "Head"};
+  for (const char* side : {"Left", "Right"}) {
+    for (const char* b : {"Shoulder", "Arm", "ForeArm", "Hand", "UpLeg", "Leg",
+                          "Foot", "ToeBase"}) {
+      names.push_back(std::string(side) + b);
+    }
+  }
+  const Skeleton s = Named(names);
+  StatusOr<BodyMap> map = FindBodyMap(s);
+  ASSERT_TRUE(map.ok()) << map.status().ToString();
+  EXPECT_EQ(map->rig, "Mixamo / HumanIK / Vicon");
+  EXPECT_EQ(Chosen(s, *map).at("lower_back"), "Spine");
+  EXPECT_EQ(Chosen(s, *map).at("chest"), "Spine3");
+  EXPECT_EQ(Chosen(s, *map).at("neck"), "Neck");
+}
+
+TEST(JointMap, UserMapEntriesWinAndTheTablesFillTheRest) {
+  // Mixamo names with the knees called something else.
+  std::vector<std::string> names = {"Hips",   "Spine", "Spine1",
+                                    "Spine2", "Neck",  "Head"};
+  for (const char* side : {"Left", "Right"}) {
+    for (const char* b :
+         {"Arm", "ForeArm", "Hand", "UpLeg", "Kn33", "Foot", "ToeBase"}) {
+      names.push_back(std::string(side) + b);
+    }
+  }
+  const Skeleton s = Named(names);
+  ASSERT_FALSE(FindBodyMap(s).ok());
+  StatusOr<JointMap> user = ParseJointMap(
+      "rig_joint,body_joint\nLeftKn33,l_knee\nRightKn33,R_KNEE\n"
+      "NotInThisRig,neck\n",
+      "knees.csv");
+  ASSERT_TRUE(user.ok()) << user.status().ToString();
+  EXPECT_EQ(user->entries.size(), 3u);
+  StatusOr<BodyMap> map = FindBodyMap(s, &*user);
+  ASSERT_TRUE(map.ok()) << map.status().ToString();
+  EXPECT_EQ(map->rig, "joint map knees.csv + Mixamo / HumanIK / Vicon");
+  EXPECT_EQ(Chosen(s, *map).at("l_knee"), "LeftKn33");
+  EXPECT_EQ(Chosen(s, *map).at("r_knee"), "RightKn33");
+  EXPECT_EQ(Chosen(s, *map).at("neck"), "Neck");
+}
+
+TEST(JointMap, ClosestNamesRankByEditDistance) {
+  const Skeleton s = Named({"Hips", "Spine", "Chest", "Nek", "Head", "Tail"});
+  const std::vector<UnmappedJoint> u = ClosestJointNames(s, nullptr, 2);
+  ASSERT_FALSE(u.empty());
+  bool saw_neck = false;
+  for (const UnmappedJoint& j : u) {
+    if (j.body != kNeck) continue;
+    saw_neck = true;
+    ASSERT_EQ(j.closest.size(), 2u);
+    EXPECT_EQ(j.closest[0], "Nek");  // one deletion from "neck"
+  }
+  EXPECT_TRUE(saw_neck);
+  EXPECT_TRUE(ClosestJointNames(Named({"Hips"}), nullptr).size() == 18u);
 }
 
 }  // namespace
