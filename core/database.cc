@@ -429,6 +429,10 @@ void Database::SetTree(std::unique_ptr<KMeansTree> tree) {
 
 int Database::ToSourceFrame(int motion, double feature_frame) const {
   const MotionInfo& info = infos_[motion];
+  // An exclusive end at the motion's last feature frame is the file's end:
+  // when the rates do not divide (30.0003 Hz into 30 Hz, 455 frames into
+  // 454 feature frames) the source frames after the last sample belong to it.
+  if (feature_frame >= extents_[motion].num_frames) return info.source_frames;
   const double src = feature_frame * info.source_fps / options_.normalize.fps;
   int f = static_cast<int>(std::lround(src));
   return std::clamp(f, 0, std::max(0, info.source_frames));

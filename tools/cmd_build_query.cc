@@ -20,7 +20,8 @@ int RunBuild(const std::vector<std::string>& args) {
               "folder (searched\nrecursively) or a CSV with a `path` column "
               "(resolved against --root; a `label`\ncolumn is kept). Bad files "
               "are listed and skipped; the exit code is 0 when some\nfile was "
-              "indexed (1 with --strict, or when none was).");
+              "indexed (with --strict: 1, and no index is written, when any "
+              "file is bad).");
   std::string out, root = DefaultDataRoot();
   bool strict = false, quiet = false;
   double amc_fps = 120;
@@ -30,7 +31,8 @@ int RunBuild(const std::vector<std::string>& args) {
   JointMapFlag joint_map;
   flags.AddString("out", &out, "index file to write");
   flags.AddString("root", &root, "folder CSV paths are relative to");
-  flags.AddBool("strict", &strict, "exit 1 if any file is bad");
+  flags.AddBool("strict", &strict,
+                "exit 1 without writing the index if any file is bad");
   flags.AddBool("quiet", &quiet, "no progress on stderr");
   flags.AddDouble("amc-fps", &amc_fps, "frame rate of AMC files");
   flags.AddInt("threads", &threads, "worker threads");
@@ -77,6 +79,11 @@ int RunBuild(const std::vector<std::string>& args) {
   for (const auto& [name, error] : report.bad) {
     std::fprintf(stderr, "bad file: %s\n", error.c_str());
   }
+  if (strict && !report.bad.empty()) {
+    std::fprintf(stderr, "error: --strict: %zu bad file(s); %s not written\n",
+                 report.bad.size(), out.c_str());
+    return kExitBadInput;
+  }
   if (report.indexed == 0) {
     std::fprintf(stderr, "error: no file could be indexed (%zu bad)\n",
                  report.bad.size());
@@ -97,7 +104,6 @@ int RunBuild(const std::vector<std::string>& args) {
                options.normalize.fps, static_cast<long long>(intervals),
                (*db)->total_segments(), report.bad.size(), report.seconds,
                out.c_str());
-  if (strict && !report.bad.empty()) return kExitBadInput;
   return kExitOk;
 }
 
@@ -110,11 +116,13 @@ int RunQuery(const std::vector<std::string>& args) {
   std::string index, method = "two-level", range;
   const SearchOptions defaults;
   int top = defaults.top_k, max_leaves = defaults.max_leaves;
-  bool json = false;
+  bool json = false, quiet = false;
   double amc_fps = 120, w_d = defaults.w_d, w_i = defaults.w_i;
   flags.AddString("index", &index, "index file from `kinematch build`");
   flags.AddInt("top", &top, "number of matches");
   flags.AddBool("json", &json, "one JSON object per match");
+  flags.AddBool("quiet", &quiet,
+                "no summary on stderr (errors are still printed)");
   flags.AddString("method", &method, "two-level or exhaustive");
   flags.AddString("range", &range,
                   "query frames A:B (source frames, B exclusive)");
@@ -204,7 +212,7 @@ int RunQuery(const std::vector<std::string>& args) {
   SearchStats stats;
   const std::vector<Hit> hits = (*db)->Search(query, so, &stats);
   const double seconds = NowSeconds() - t0;
-  if (hits.empty()) {
+  if (hits.empty() && !quiet) {
     std::fprintf(stderr,
                  "no match (the query has %d intervals, %zu segments)\n",
                  query.num_intervals(), query.segments.size());
@@ -224,6 +232,7 @@ int RunQuery(const std::vector<std::string>& args) {
                   info.name.c_str());
     }
   }
+  if (quiet) return kExitOk;
   std::fprintf(stderr,
                "%s: %d candidate motions, %lld distance cells, %.2f ms "
                "(analysis + search)\n",

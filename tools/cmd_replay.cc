@@ -40,6 +40,9 @@ int RunReplay(const std::vector<std::string>& args) {
   if (int rc = flags.Parse(args); rc >= 0) return rc;
   if (int rc = joint_map.Load(); rc >= 0) return rc;
   if (to.empty()) return flags.UsageError("--to is required");
+  if (std::string e = EndpointError("to", to); !e.empty()) {
+    return flags.UsageError(e);
+  }
   if (flags.positional().empty()) return flags.UsageError("no FILE given");
   if (!(rate >= 0)) return flags.UsageError("--rate must be >= 0");
   if (session.empty() || session.size() > kMaxSessionName) {

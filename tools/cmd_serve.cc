@@ -78,6 +78,13 @@ int RunServe(const std::vector<std::string>& args) {
   if (index.empty()) return flags.UsageError("--index is required");
   if (frames.empty()) return flags.UsageError("--frames is required");
   if (matches.empty()) return flags.UsageError("--matches is required");
+  for (const auto& [flag, ep] :
+       {std::pair<const char*, const std::string&>{"frames", frames},
+        {"matches", matches}}) {
+    if (std::string e = EndpointError(flag, ep); !e.empty()) {
+      return flags.UsageError(e);
+    }
+  }
   if (top < 1) return flags.UsageError("--top must be >= 1");
   if (!(window > 0)) return flags.UsageError("--window must be > 0");
   spdlog::set_level(spdlog::level::from_str(level));

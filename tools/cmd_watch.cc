@@ -34,6 +34,9 @@ int RunWatch(const std::vector<std::string>& args) {
                   "exit after this many seconds without a MatchSet (0: never)");
   if (int rc = flags.Parse(args); rc >= 0) return rc;
   if (from.empty()) return flags.UsageError("--from is required");
+  if (std::string e = EndpointError("from", from); !e.empty()) {
+    return flags.UsageError(e);
+  }
   MatchSubscriber sub;
   SubscriberOptions o;
   o.endpoint = from;
@@ -65,12 +68,13 @@ int RunWatch(const std::vector<std::string>& args) {
     if (json) {
       std::printf(
           "{\"session\":%s,\"seq\":%llu,\"capture_time_us\":%llu,"
-          "\"window_first_seq\":%llu,\"reason\":\"%s\",\"matches\":[",
+          "\"window_first_seq\":%llu,\"window_frames\":%u,\"reason\":\"%s\","
+          "\"matches\":[",
           JsonString(set.session).c_str(),
           static_cast<unsigned long long>(set.seq),
           static_cast<unsigned long long>(set.capture_time_us),
           static_cast<unsigned long long>(set.window_first_seq),
-          wire::EnumNameMatchReason(set.reason));
+          set.window_frames, wire::EnumNameMatchReason(set.reason));
       for (size_t i = 0; i < set.matches.size(); ++i) {
         const MatchData& m = set.matches[i];
         std::printf(

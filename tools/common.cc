@@ -4,6 +4,7 @@
 #include <atomic>
 #include <chrono>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <mutex>
@@ -258,6 +259,23 @@ StatusOr<std::unique_ptr<Database>> BuildDatabase(
   }
   report->seconds = NowSeconds() - t0;
   return db;
+}
+
+std::string EndpointError(const std::string& flag,
+                          const std::string& endpoint) {
+  for (const char* t : {"tcp://", "ipc://", "inproc://"}) {
+    if (endpoint.rfind(t, 0) == 0 && endpoint.size() > std::strlen(t)) {
+      return "";
+    }
+  }
+  std::string e = "--" + flag + " " + endpoint +
+                  " is not a ZeroMQ endpoint: it needs a transport, tcp://, "
+                  "ipc:// or inproc://";
+  if (endpoint.find("://") == std::string::npos &&
+      endpoint.find(':') != std::string::npos) {
+    e += " (did you mean tcp://" + endpoint + "?)";
+  }
+  return e;
 }
 
 std::string JsonString(const std::string& s) {

@@ -165,6 +165,12 @@ struct AnalysisFlags {
   }
 };
 
+// "" when `endpoint` names a ZeroMQ transport (tcp://, ipc://, inproc://);
+// otherwise a usage message for --`flag` naming what is missing, e.g. for
+// "127.0.0.1:5855": "... has no transport: did you mean
+// tcp://127.0.0.1:5855?".
+std::string EndpointError(const std::string& flag, const std::string& endpoint);
+
 // JSON string literal with escapes.
 std::string JsonString(const std::string& s);
 

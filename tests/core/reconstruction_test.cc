@@ -233,7 +233,7 @@ TEST(Reconstruction, RealHdm05FileBeatsKeyframesAtEqualBudget) {
     GTEST_SKIP() << "needs " << amc << " and " << bin;
   }
   const std::string cmd =
-      "'" + bin + "' reconstruct '" + amc + "' --tau 0.5 --json";
+      "'" + bin + "' reconstruct '" + amc + "' --tau 0.003608 --json";
   FILE* pipe = popen(cmd.c_str(), "r");
   ASSERT_NE(pipe, nullptr);
   std::string out;
@@ -249,6 +249,8 @@ TEST(Reconstruction, RealHdm05FileBeatsKeyframesAtEqualBudget) {
   EXPECT_GT(ratio, 22.0) << out;
   EXPECT_LT(mean, 0.8 * keyframe) << out;
   EXPECT_EQ(JsonNumber(out, "lm_not_converged"), 0) << out;
+  // --tau is in body sizes: 0.003608 of this 1.386 m body is 0.5 cm.
+  EXPECT_NEAR(JsonNumber(out, "tau_cm"), 0.5, 0.001) << out;
 }
 
 // Bandai (30 Hz BVH, 22 joints), default options.
@@ -263,7 +265,7 @@ TEST(Reconstruction, RealBandaiFileBeatsKeyframesAtEqualBudget) {
   // Measured (shared boundaries, r per arc): tau 2 cm -> 1.96 cm at 23.8x,
   // keyframes with the same floats 9.42 cm.
   const std::string cmd =
-      "'" + bin + "' reconstruct '" + bvh + "' --tau 2 --json";
+      "'" + bin + "' reconstruct '" + bvh + "' --tau 0.01567 --json";
   FILE* pipe = popen(cmd.c_str(), "r");
   ASSERT_NE(pipe, nullptr);
   std::string out;
@@ -275,6 +277,7 @@ TEST(Reconstruction, RealBandaiFileBeatsKeyframesAtEqualBudget) {
   EXPECT_LT(mean, 2.3) << out;
   EXPECT_GT(ratio, 20) << out;
   EXPECT_LT(mean, 0.5 * JsonNumber(out, "keyframe_mean_cm")) << out;
+  EXPECT_NEAR(JsonNumber(out, "tau_cm"), 2.0, 0.001) << out;  // 1.276 m body
 }
 
 }  // namespace

@@ -3,5 +3,6 @@ kinematch_test(tools_test
   SOURCES cli_test.cc
     plot_test.cc
     rig_test.cc
+    vocabulary_test.cc
   LIBS kinematch::adapters kinematch::core)
 add_dependencies(tools_test kinematch)

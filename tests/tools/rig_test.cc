@@ -38,14 +38,14 @@ const std::vector<std::string> kIndexed = {
 
 // Bandai's 22 joint names, in file order.
 const std::vector<std::string> kBandai = {
-    "joint_Root", "Hips",        "Spine",       "Chest",       "Neck",
-    "Head",       "Shoulder_L",  "UpperArm_L",  "LowerArm_L",  "Hand_L",
-    "Shoulder_R", "UpperArm_R",  "LowerArm_R",  "Hand_R",      "UpperLeg_L",
-    "LowerLeg_L", "Foot_L",      "Toes_L",      "UpperLeg_R",  "LowerLeg_R",
+    "joint_Root", "Hips",       "Spine",      "Chest",      "Neck",
+    "Head",       "Shoulder_L", "UpperArm_L", "LowerArm_L", "Hand_L",
+    "Shoulder_R", "UpperArm_R", "LowerArm_R", "Hand_R",     "UpperLeg_L",
+    "LowerLeg_L", "Foot_L",     "Toes_L",     "UpperLeg_R", "LowerLeg_R",
     "Foot_R",     "Toes_R"};
 
 struct RigCase {
-  std::string rig;  // the rig `info` must report
+  std::string rig;                 // the rig `info` must report
   std::vector<std::string> names;  // replacing kBandai, same order
 };
 
@@ -79,32 +79,27 @@ std::vector<RigCase> Cases() {
   const std::vector<std::string> ue = {"clavicle", "upperarm", "lowerarm",
                                        "hand",     "thigh",    "calf",
                                        "foot",     "ball"};
-  const std::vector<std::string> motive = {"Shoulder", "UArm", "FArm",
-                                           "Hand",     "Thigh", "Shin",
-                                           "Foot",     "Toe"};
-  const std::vector<std::string> xsens = {"Shoulder",  "UpperArm",
-                                          "ForeArm",   "Hand",
-                                          "UpperLeg",  "LowerLeg",
-                                          "Foot",      "Toe"};
-  const std::vector<std::string> rokoko = {"Shoulder", "Arm",  "ForeArm",
-                                           "Hand",     "Thigh", "Shin",
-                                           "Foot",     "Toe"};
-  const std::vector<std::string> hik = {"Shoulder", "Arm", "ForeArm",
-                                        "Hand",     "UpLeg", "Leg",
-                                        "Foot",     "ToeBase"};
-  const std::vector<std::string> unity = {"Shoulder",  "UpperArm",
-                                          "LowerArm",  "Hand",
-                                          "UpperLeg",  "LowerLeg",
-                                          "Foot",      "Toes"};
+  const std::vector<std::string> motive = {"Shoulder", "UArm", "FArm", "Hand",
+                                           "Thigh",    "Shin", "Foot", "Toe"};
+  const std::vector<std::string> xsens = {"Shoulder", "UpperArm", "ForeArm",
+                                          "Hand",     "UpperLeg", "LowerLeg",
+                                          "Foot",     "Toe"};
+  const std::vector<std::string> rokoko = {
+      "Shoulder", "Arm", "ForeArm", "Hand", "Thigh", "Shin", "Foot", "Toe"};
+  const std::vector<std::string> hik = {
+      "Shoulder", "Arm", "ForeArm", "Hand", "UpLeg", "Leg", "Foot", "ToeBase"};
+  const std::vector<std::string> unity = {"Shoulder", "UpperArm", "LowerArm",
+                                          "Hand",     "UpperLeg", "LowerLeg",
+                                          "Foot",     "Toes"};
   std::vector<RigCase> c;
-  c.push_back({"Unreal Mannequin (UE5)",
-               Sided({"root", "pelvis", "spine_01", "spine_05", "neck_01",
-                      "head"},
-                     limbs(ue, "", "_l"), limbs(ue, "", "_r"))});
-  c.push_back({"Unreal Mannequin (UE4)",
-               Sided({"root", "pelvis", "spine_01", "spine_03", "neck_01",
-                      "head"},
-                     limbs(ue, "", "_l"), limbs(ue, "", "_r"))});
+  c.push_back(
+      {"Unreal Mannequin (UE5)",
+       Sided({"root", "pelvis", "spine_01", "spine_05", "neck_01", "head"},
+             limbs(ue, "", "_l"), limbs(ue, "", "_r"))});
+  c.push_back(
+      {"Unreal Mannequin (UE4)",
+       Sided({"root", "pelvis", "spine_01", "spine_03", "neck_01", "head"},
+             limbs(ue, "", "_l"), limbs(ue, "", "_r"))});
   const std::vector<std::string> motive_names =
       Sided({"Root", "Hip", "Ab", "Chest", "Neck", "Head"},
             limbs(motive, "L", ""), limbs(motive, "R", ""));
@@ -113,18 +108,17 @@ std::vector<RigCase> Cases() {
   c.push_back({"Xsens MVN",
                Sided({"Root", "Pelvis", "L5", "T8", "Neck", "Head"},
                      limbs(xsens, "Left", ""), limbs(xsens, "Right", ""))});
-  c.push_back({"Rokoko",
-               Sided({"Root", "Hips", "Spine1", "Spine4", "Neck", "Head"},
-                     limbs(rokoko, "Left", ""), limbs(rokoko, "Right", ""))});
+  c.push_back(
+      {"Rokoko", Sided({"Root", "Hips", "Spine1", "Spine4", "Neck", "Head"},
+                       limbs(rokoko, "Left", ""), limbs(rokoko, "Right", ""))});
   c.push_back({"Mixamo / HumanIK / Vicon",
                Sided({"Reference", "Hips", "Spine", "Spine3", "Neck", "Head"},
                      limbs(hik, "Left", ""), limbs(hik, "Right", ""))});
-  c.push_back({"Mixamo / HumanIK / Vicon",
-               Prefixed("mixamorig:",
-                        Sided({"Root", "Hips", "Spine", "Spine2", "Neck",
-                               "Head"},
-                              limbs(hik, "Left", ""),
-                              limbs(hik, "Right", "")))});
+  c.push_back(
+      {"Mixamo / HumanIK / Vicon",
+       Prefixed("mixamorig:",
+                Sided({"Root", "Hips", "Spine", "Spine2", "Neck", "Head"},
+                      limbs(hik, "Left", ""), limbs(hik, "Right", "")))});
   c.push_back({"Unity Humanoid",
                Sided({"Root", "Hips", "Spine", "UpperChest", "Neck", "Head"},
                      limbs(unity, "Left", ""), limbs(unity, "Right", ""))});
@@ -181,16 +175,20 @@ class RigTest : public ::testing::Test {
     std::filesystem::create_directories(*dir_);
     std::vector<std::string> args = {"build", "--quiet", "--out",
                                      *dir_ + "/index.kmi"};
-    for (const std::string& f : kIndexed) args.push_back(DataPath(kBandaiDir + f));
-    args.push_back(DataPath("hdm05/train/4/HDM_bd_hopBothLegs1hops_001_120.amc"));
+    for (const std::string& f : kIndexed)
+      args.push_back(DataPath(kBandaiDir + f));
+    args.push_back(
+        DataPath("hdm05/train/4/HDM_bd_hopBothLegs1hops_001_120.amc"));
     const RunResult r = Kinematch(args);
     ASSERT_EQ(r.code, 0) << Describe(r);
-    original_ = new std::string(ReadAll(DataPath(std::string(kBandaiDir) + kQuery)));
+    original_ =
+        new std::string(ReadAll(DataPath(std::string(kBandaiDir) + kQuery)));
     ASSERT_FALSE(original_->empty());
     const RunResult q = Query(DataPath(std::string(kBandaiDir) + kQuery), {});
     ASSERT_EQ(q.code, 0) << Describe(q);
     expected_ = new std::string(q.out);
-    const RunResult i = Kinematch({"info", DataPath(std::string(kBandaiDir) + kQuery)});
+    const RunResult i =
+        Kinematch({"info", DataPath(std::string(kBandaiDir) + kQuery)});
     ASSERT_EQ(i.code, 0) << Describe(i);
     expected_map_ = new std::map<std::string, size_t>(BodyMap(i.out, kBandai));
     ASSERT_EQ(expected_map_->size(), 19u) << i.out;
@@ -203,8 +201,8 @@ class RigTest : public ::testing::Test {
   }
   static RunResult Query(const std::string& file,
                          const std::vector<std::string>& extra) {
-    std::vector<std::string> args = {"query", "--json", "--top", "5",
-                                     "--index", *dir_ + "/index.kmi"};
+    std::vector<std::string> args = {"query", "--json",  "--top",
+                                     "5",     "--index", *dir_ + "/index.kmi"};
     args.insert(args.end(), extra.begin(), extra.end());
     args.push_back(file);
     return Kinematch(args);
@@ -278,7 +276,8 @@ TEST_F(RigTest, NonsenseNamesRetrieveLikeTheOriginalThroughAJointMap) {
     const RunResult q = Query(path, {"--joint-map", *dir_ + map});
     ASSERT_EQ(q.code, 0) << Describe(q);
     EXPECT_EQ(q.out, *expected_);
-    const RunResult info = Kinematch({"info", "--joint-map", *dir_ + map, path});
+    const RunResult info =
+        Kinematch({"info", "--joint-map", *dir_ + map, path});
     ASSERT_EQ(info.code, 0) << Describe(info);
     EXPECT_NE(info.out.find("rig      joint map " + *dir_ + map),
               std::string::npos)
@@ -293,11 +292,12 @@ TEST_F(RigTest, BuildWithAJointMapIndexesRenamedFilesLikeTheOriginals) {
   std::vector<std::string> names;
   for (size_t k = 0; k < kBandai.size(); ++k) names.push_back("x" + kBandai[k]);
   std::string csv;
-  for (const auto& [body, k] : *expected_map_) csv += names[k] + "," + body + "\n";
+  for (const auto& [body, k] : *expected_map_)
+    csv += names[k] + "," + body + "\n";
   WriteAll(*dir_ + "/xmap.csv", csv);
-  std::vector<std::string> args = {"build", "--quiet", "--joint-map",
-                                   *dir_ + "/xmap.csv", "--out",
-                                   *dir_ + "/renamed.kmi"};
+  std::vector<std::string> args = {"build",       "--quiet",
+                                   "--joint-map", *dir_ + "/xmap.csv",
+                                   "--out",       *dir_ + "/renamed.kmi"};
   std::map<std::string, std::string> renamed_of;
   std::filesystem::create_directories(*dir_ + "/renamed");
   for (const std::string& f : kIndexed) {
@@ -315,7 +315,8 @@ TEST_F(RigTest, BuildWithAJointMapIndexesRenamedFilesLikeTheOriginals) {
   ASSERT_EQ(q.code, 0) << Describe(q);
   std::string expected = *expected_;
   for (const auto& [from, to] : renamed_of) {
-    for (size_t at; (at = expected.find("\"" + from + "\"")) != std::string::npos;) {
+    for (size_t at;
+         (at = expected.find("\"" + from + "\"")) != std::string::npos;) {
       expected.replace(at + 1, from.size(), to);
     }
   }
@@ -331,14 +332,14 @@ TEST_F(RigTest, BuildWithAJointMapIndexesRenamedFilesLikeTheOriginals) {
 
 TEST_F(RigTest, UnknownRigInfoNamesMissingJointsAndClosestNames) {
   std::vector<std::string> names = kBandai;
-  names[4] = "Necc";        // Neck
-  names[15] = "LowLeg_L";   // LowerLeg_L
+  names[4] = "Necc";       // Neck
+  names[15] = "LowLeg_L";  // LowerLeg_L
   const std::string path = Write("typos", names);
   const RunResult info = Kinematch({"info", path});
   ASSERT_EQ(info.code, 0) << Describe(info);
   EXPECT_NE(info.out.find("body map FAILED"), std::string::npos) << info.out;
-  EXPECT_TRUE(std::regex_search(info.out,
-                                std::regex(R"(\n +neck +\?  closest: Necc)")))
+  EXPECT_TRUE(
+      std::regex_search(info.out, std::regex(R"(\n +neck +\?  closest: Necc)")))
       << info.out;
   EXPECT_TRUE(std::regex_search(
       info.out, std::regex(R"(\n +l_knee +\?  closest: LowLeg_L)")))
@@ -369,15 +370,14 @@ TEST_F(RigTest, BadJointMapFilesAreExitOneNamingTheProblem) {
     SCOPED_TRACE(text);
     const std::string map = *dir_ + "/bad" + std::to_string(n++) + ".map";
     WriteAll(map, text);
-    const RunResult r = Query(DataPath(std::string(kBandaiDir) + kQuery),
-                              {"--joint-map", map});
+    const RunResult r =
+        Query(DataPath(std::string(kBandaiDir) + kQuery), {"--joint-map", map});
     EXPECT_EQ(r.code, 1) << Describe(r);
     EXPECT_NE(r.err.find(map), std::string::npos) << r.err;
     EXPECT_NE(r.err.find(message), std::string::npos) << r.err;
   }
-  const RunResult missing =
-      Query(DataPath(std::string(kBandaiDir) + kQuery),
-            {"--joint-map", *dir_ + "/no-such.csv"});
+  const RunResult missing = Query(DataPath(std::string(kBandaiDir) + kQuery),
+                                  {"--joint-map", *dir_ + "/no-such.csv"});
   EXPECT_EQ(missing.code, 1) << Describe(missing);
   EXPECT_NE(missing.err.find("cannot open the joint map"), std::string::npos)
       << missing.err;
