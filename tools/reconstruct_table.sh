@@ -3,6 +3,8 @@
 # runs `kinematch reconstruct --json` on every HDM05 and Bandai file of
 # splits/dev.csv and prints frame-weighted means (max over files).
 # Usage: tools/reconstruct_table.sh [TAU_CM...]   (default 0.5 1 2 4)
+# `reconstruct --tau` is in body sizes; this table holds tau fixed in cm, so
+# each file's tau is TAU_CM / 100 / its body size (`info --json`).
 # Env: KM = kinematch binary (default build/bin/kinematch), RECON_ARGS =
 # extra reconstruct flags (e.g. "--shared-boundaries"), SOURCES = sources.
 set -euo pipefail
@@ -17,7 +19,9 @@ for src in ${SOURCES:-hdm05 bandai-namco-1}; do
     tail -n +2 "$DATA/splits/dev.csv" | awk -F, -v s="$src" '$2==s {print $1}' |
     while read -r f; do
       frames=$(awk -F, -v p="$f" '$1==p {print $10}' "$DATA/splits/dev.csv")
-      echo "$frames $("$KM" reconstruct "$DATA/$f" --tau "$tau" --json ${EXTRA[@]+"${EXTRA[@]}"})"
+      body=$("$KM" info --json "$DATA/$f" | python3 -c 'import json,sys; print(json.load(sys.stdin)["body_size_m"])')
+      tau_bs=$(python3 -c "print($tau / 100 / $body)")
+      echo "$frames $("$KM" reconstruct "$DATA/$f" --tau "$tau_bs" --json ${EXTRA[@]+"${EXTRA[@]}"})"
     done | python3 -c '
 import json, sys
 rows = [(int(l.split(" ", 1)[0]), json.loads(l.split(" ", 1)[1])) for l in sys.stdin if l.strip()]
