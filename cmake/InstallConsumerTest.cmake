@@ -73,6 +73,24 @@ if(NOT out STREQUAL "kinematch ${VERSION}\n")
   message(FATAL_ERROR "kinematch --version printed '${out}'")
 endif()
 
+find_program(HELP2MAN help2man)
+if(HELP2MAN AND NOT EXISTS "${prefix}/share/man/man1/kinematch.1")
+  message(FATAL_ERROR "help2man is installed but the man page is not")
+endif()
+# The bash completion completes commands and a command's flags.
+find_program(BASH bash)
+if(BASH)
+  set(complete "source '${prefix}/share/bash-completion/completions/kinematch'; \
+COMP_WORDS=(kinematch qu); COMP_CWORD=1; _kinematch; echo \"\${COMPREPLY[*]}\"; \
+COMP_WORDS=(kinematch query --qu); COMP_CWORD=2; _kinematch; echo \"\${COMPREPLY[*]}\"")
+  execute_process(COMMAND ${CMAKE_COMMAND} -E env "PATH=${prefix}/bin:$ENV{PATH}"
+                  "${BASH}" -c "${complete}"
+                  RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+  if(NOT rc EQUAL 0 OR NOT out STREQUAL "query\n--quiet\n")
+    message(FATAL_ERROR "bash completion gave '${out}' (${rc}): ${err}")
+  endif()
+endif()
+
 # 2. Configure and build the consumer against the prefix.
 set(launcher)
 if(LAUNCHER)
