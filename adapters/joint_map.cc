@@ -357,6 +357,13 @@ std::string JoinNames(const std::vector<std::string>& v) {
   return out;
 }
 
+// The second field of a CSV header line ("rig_joint,body_joint").
+bool IsHeaderWord(const std::string& field) {
+  const std::string f = Lower(field);
+  return f == "body_joint" || f == "body" || f == "canonical" ||
+         f == "canonical_joint" || f == "joint";
+}
+
 }  // namespace
 
 std::string NormaliseJointName(const std::string& name) {
@@ -458,7 +465,7 @@ StatusOr<JointMap> ParseJointMap(const std::string& text,
       }
       const bool first_line = !seen_line;
       seen_line = true;
-      if (first_line && BodyJointByName(fields[1]) < 0) continue;  // header
+      if (first_line && IsHeaderWord(fields[1])) continue;  // a header
       Status s = add(fields[0], fields[1], where);
       if (!s.ok()) return s;
     }

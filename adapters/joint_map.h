@@ -98,12 +98,12 @@ struct JointMap {
 // Parses a joint map. JSON when the first non-blank character is '{': an
 // object {"RigJoint": "l_knee", ...}. Otherwise CSV, one `rig_joint,
 // body_joint` pair a line; blank lines and lines starting with '#' are
-// skipped, and a first line whose second field is not a body joint name is
-// a header. Body joint names are those of BodyJointName ("l_knee"),
-// case-insensitive. Errors (Corruption, naming `name` and the line or key):
-// an unknown body joint (the message lists the valid ones), a rig joint or a
-// body joint given twice, an empty map, malformed JSON or a line without
-// exactly two fields.
+// skipped, and a first line whose second field is "body_joint" (or "body",
+// "joint", "canonical", "canonical_joint") is a header. Body joint names are
+// those of BodyJointName ("l_knee"), case-insensitive. Errors (Corruption,
+// naming `name` and the line or key): an unknown body joint (the message lists
+// the valid ones), a rig joint or a body joint given twice, an empty map,
+// malformed JSON or a line without exactly two fields.
 StatusOr<JointMap> ParseJointMap(const std::string& text,
                                  const std::string& name);
 // Reads and parses a joint-map file (NotFound when it cannot be opened).

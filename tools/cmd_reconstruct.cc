@@ -93,9 +93,12 @@ int RunReconstruct(const std::vector<std::string>& args) {
                  map.status().ToString().c_str());
     return kExitBadInput;
   }
-  Motion first = *motion;
+  Motion first;  // frame 0 only
+  first.skeleton = motion->skeleton;
+  first.fps = motion->fps;
   first.num_frames = 1;
-  first.positions.resize(static_cast<size_t>(motion->num_joints()) * 3);
+  first.positions.assign(motion->frame(0),
+                         motion->frame(0) + motion->num_joints() * 3);
   const BodyMotion first_body = ExtractBody(first, *map);
   const double body_size =
       std::max(1e-3f, BodySize(first_body.positions.data()));

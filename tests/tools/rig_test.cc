@@ -364,6 +364,7 @@ TEST_F(RigTest, BadJointMapFilesAreExitOneNamingTheProblem) {
       {"{\"Hips\": 3}", "must be a body joint name"},
       {"{\"Hips\": \"pelvis\"", "not a JSON object"},
       {"# nothing\n", "no entries"},
+      {"Hips,pelvs\nSpine,lower_back\n", ":1: 'pelvs' is not a body joint"},
   };
   int n = 0;
   for (const auto& [text, message] : cases) {

@@ -31,7 +31,7 @@ using Json = nlohmann::json;
 
 const char kBandai[] =
     "bandai-namco/dataset/Bandai-Namco-Research-Motiondataset-1/data/"
-    "dataset-1_bow_normal_001.bvh";                                    // 30 Hz
+    "dataset-1_bow_normal_001.bvh";  // 30 Hz
 const char kAmc[] = "hdm05/train/4/HDM_bd_hopBothLegs1hops_001_120.amc";  // 120
 const char kMocapbank[] = "peer/test_mocapbank.bvh";  // 30.0003 Hz, 455 frames
 const char kMixamo[] = "peer/test_freebvh.bvh";       // 30.00003 Hz
@@ -59,9 +59,9 @@ class VocabularyTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     index_ = new std::string(TempDir() + "/vocab.kmi");
-    const RunResult r = Kinematch(
-        {"build", "--quiet", "--out", *index_, DataPath(kBandai),
-         DataPath(kAmc), DataPath(kMocapbank), DataPath(kMixamo)});
+    const RunResult r =
+        Kinematch({"build", "--quiet", "--out", *index_, DataPath(kBandai),
+                   DataPath(kAmc), DataPath(kMocapbank), DataPath(kMixamo)});
     ASSERT_EQ(r.code, 0) << Describe(r);
   }
   static void TearDownTestSuite() { delete index_; }
@@ -70,8 +70,10 @@ class VocabularyTest : public ::testing::Test {
 std::string* VocabularyTest::index_ = nullptr;
 
 TEST(Vocabulary, HelpCmdPrintsThatCommandsHelp) {
-  for (const std::vector<std::string>& cmd :
-       {std::vector<std::string>{"query"}, {"build"}, {"info"}, {"plot", "match"}}) {
+  for (const std::vector<std::string>& cmd : {std::vector<std::string>{"query"},
+                                              {"build"},
+                                              {"info"},
+                                              {"plot", "match"}}) {
     std::vector<std::string> help = {"help"}, direct = cmd;
     help.insert(help.end(), cmd.begin(), cmd.end());
     direct.push_back("--help");
@@ -92,7 +94,8 @@ TEST(Vocabulary, VersionIsPrintedBothWays) {
   const RunResult a = Kinematch({"--version"}), b = Kinematch({"version"});
   EXPECT_EQ(a.code, 0);
   EXPECT_EQ(a.out, b.out);
-  EXPECT_TRUE(std::regex_match(a.out, std::regex("kinematch [0-9]+\\.[0-9]+\\.[0-9]+\n")))
+  EXPECT_TRUE(std::regex_match(
+      a.out, std::regex("kinematch [0-9]+\\.[0-9]+\\.[0-9]+\n")))
       << a.out;
 }
 
@@ -129,8 +132,7 @@ TEST(Vocabulary, EndpointsWithoutATransportNameTcp) {
   const RunResult r =
       Kinematch({"replay", "--to", "127.0.0.1:5855", DataPath(kBandai)});
   EXPECT_EQ(r.code, 2) << Describe(r);
-  EXPECT_NE(r.err.find("did you mean tcp://127.0.0.1:5855?"),
-            std::string::npos)
+  EXPECT_NE(r.err.find("did you mean tcp://127.0.0.1:5855?"), std::string::npos)
       << r.err;
   const RunResult w = Kinematch({"watch", "--from", "localhost:5856"});
   EXPECT_EQ(w.code, 2) << Describe(w);
@@ -169,7 +171,8 @@ TEST_F(VocabularyTest, InfoJsonAgreesWithTheTextForm) {
   EXPECT_EQ(j[0].at("kind"), "index");
   EXPECT_EQ(j[0].at("motions"), 4);
   EXPECT_NE(text.out.find("motions        4 ("), std::string::npos);
-  EXPECT_NE(text.out.find("written by     " + j[0].at("written_by").get<std::string>()),
+  EXPECT_NE(text.out.find("written by     " +
+                          j[0].at("written_by").get<std::string>()),
             std::string::npos)
       << text.out;
   const RunResult file = Kinematch({"info", "--json", DataPath(kBandai)});
@@ -186,8 +189,8 @@ TEST(Vocabulary, ReconstructTauIsInBodySizesAndTheAmcRateIsAmcFps) {
   const double body = JsonLines(info.out).at(0).at("body_size_m").get<double>();
   ASSERT_GT(body, 1.0);
   auto run = [&](const std::vector<std::string>& extra) {
-    std::vector<std::string> args = {"reconstruct", amc, "--json",
-                                     "--tau", "0.01"};
+    std::vector<std::string> args = {"reconstruct", amc, "--json", "--tau",
+                                     "0.01"};
     args.insert(args.end(), extra.begin(), extra.end());
     const RunResult r = Kinematch(args);
     EXPECT_EQ(r.code, 0) << Describe(r);
@@ -251,10 +254,10 @@ TEST_F(VocabularyTest, CropsAreFoundAsTheirExactWindow) {
       SCOPED_TRACE(std::string(rel) + " " + std::to_string(a) + ":" +
                    std::to_string(b));
       ASSERT_LE(b, frames);
-      const RunResult r = Kinematch(
-          {"query", "--json", "--quiet", "--method", "exhaustive", "--range",
-           std::to_string(a) + ":" + std::to_string(b), "--index", *index_,
-           path});
+      const RunResult r =
+          Kinematch({"query", "--json", "--quiet", "--method", "exhaustive",
+                     "--range", std::to_string(a) + ":" + std::to_string(b),
+                     "--index", *index_, path});
       ASSERT_EQ(r.code, 0) << Describe(r);
       const Json top = JsonLines(r.out).at(0);
       EXPECT_EQ(top.at("motion"), path);
@@ -277,18 +280,19 @@ TEST_F(VocabularyTest, WatchJsonCarriesWindowFrames) {
   const std::string script =
       km + " serve --index '" + *index_ + "' --frames '" + frames +
       "' --matches '" + matches + "' --stats-every 0 >'" + dir +
-      "/serve.log' 2>&1 & spid=$!\n" + km + " watch --json --from '" +
-      matches + "' --count 3 --timeout 30 >'" + dir + "/watch.out' 2>'" +
-      dir + "/watch.err' & wpid=$!\n" + km + " replay --to '" + frames +
+      "/serve.log' 2>&1 & spid=$!\n" + km + " watch --json --from '" + matches +
+      "' --count 3 --timeout 30 >'" + dir + "/watch.out' 2>'" + dir +
+      "/watch.err' & wpid=$!\n" + km + " replay --to '" + frames +
       "' --rate 4 --delay 1 --loop --max-frames 2000 '" + DataPath(kBandai) +
       "' >'" + dir + "/replay.log' 2>&1 & rpid=$!\n" +
       "wait $wpid; wrc=$?\nkill $rpid $spid 2>/dev/null\nwait $rpid $spid\n"
       "exit $wrc\n";
   WriteAll(dir + "/run.sh", script);
-  const int status = std::system(("timeout 120 bash '" + dir + "/run.sh'").c_str());
+  const int status =
+      std::system(("timeout 120 bash '" + dir + "/run.sh'").c_str());
   ASSERT_TRUE(WIFEXITED(status));
-  ASSERT_EQ(WEXITSTATUS(status), 0) << ReadAll(dir + "/watch.err")
-                                    << ReadAll(dir + "/serve.log");
+  ASSERT_EQ(WEXITSTATUS(status), 0)
+      << ReadAll(dir + "/watch.err") << ReadAll(dir + "/serve.log");
   const std::vector<Json> sets = JsonLines(ReadAll(dir + "/watch.out"));
   ASSERT_EQ(sets.size(), 3u) << ReadAll(dir + "/serve.log");
   for (const Json& s : sets) {
