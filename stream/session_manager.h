@@ -40,6 +40,7 @@
 #include <unordered_map>
 #include <vector>
 
+#include "adapters/joint_map.h"
 #include "adapters/wire/wire_codec.h"
 #include "core/database.h"
 #include "core/live_analyzer.h"
@@ -73,6 +74,9 @@ struct SessionManagerOptions {
   bool status = true;  // queue status events (TakeStatus)
   double status_interval_seconds = 1.0;  // per name and drop reason
   int max_tracked_names = 4096;  // names whose drops/expiry are remembered
+  // A user's joint map (`serve --joint-map`), tried before the built-in
+  // rigs for every session's skeleton; null = built-in rigs only.
+  std::shared_ptr<const JointMap> joint_map;
 };
 
 // What a match worker needs; written by the ingest thread while !in_flight,

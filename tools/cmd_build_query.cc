@@ -21,20 +21,24 @@ int RunBuild(const std::vector<std::string>& args) {
               "folder (searched\nrecursively) or a CSV with a `path` column "
               "(resolved against --root; a `label`\ncolumn is kept). Bad files "
               "are listed and skipped; the exit code is 0 when some\nfile was "
-              "indexed (1 with --strict, or when none was).");
+              "indexed (with --strict: 1, and no index is written, when any "
+              "file is bad).");
   std::string out, root = DefaultDataRoot();
   bool strict = false, quiet = false;
   double amc_fps = 120;
   int threads =
       static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   AnalysisFlags analysis;
+  JointMapFlag joint_map;
   flags.AddString("out", &out, "index file to write");
   flags.AddString("root", &root, "folder CSV paths are relative to");
-  flags.AddBool("strict", &strict, "exit 1 if any file is bad");
+  flags.AddBool("strict", &strict,
+                "exit 1 without writing the index if any file is bad");
   flags.AddBool("quiet", &quiet, "no progress on stderr");
   flags.AddDouble("amc-fps", &amc_fps, "frame rate of AMC files");
   flags.AddInt("threads", &threads, "worker threads");
   analysis.Register(&flags);
+  joint_map.Register(&flags);
   if (int rc = flags.Parse(args); rc >= 0) return rc;
   if (out.empty()) return flags.UsageError("--out is required");
   if (flags.positional().empty()) return flags.UsageError("no input PATH");
@@ -43,6 +47,7 @@ int RunBuild(const std::vector<std::string>& args) {
   if (std::string e = analysis.ToOptions(&options); !e.empty()) {
     return flags.UsageError(e);
   }
+  if (int rc = joint_map.Load(); rc >= 0) return rc;
   std::vector<InputFile> inputs;
   if (Status s = CollectInputs(flags.positional(), root, &inputs); !s.ok()) {
     std::fprintf(stderr, "error: %s\n", s.ToString().c_str());
@@ -66,14 +71,19 @@ int RunBuild(const std::vector<std::string>& args) {
       std::fprintf(stderr, "analysed %d/%d files\n", done, total);
     }
   };
-  StatusOr<std::unique_ptr<Database>> db =
-      BuildDatabase(inputs, options, amc_fps, threads, progress, &report);
+  StatusOr<std::unique_ptr<Database>> db = BuildDatabase(
+      inputs, options, amc_fps, threads, progress, &report, joint_map.get());
   if (!db.ok()) {
     std::fprintf(stderr, "error: %s\n", db.status().ToString().c_str());
     return kExitBadInput;
   }
   for (const auto& [name, error] : report.bad) {
     std::fprintf(stderr, "bad file: %s\n", error.c_str());
+  }
+  if (strict && !report.bad.empty()) {
+    std::fprintf(stderr, "error: --strict: %zu bad file(s); %s not written\n",
+                 report.bad.size(), out.c_str());
+    return kExitBadInput;
   }
   if (report.indexed == 0) {
     std::fprintf(stderr, "error: no file could be indexed (%zu bad)\n",
@@ -95,7 +105,6 @@ int RunBuild(const std::vector<std::string>& args) {
                options.normalize.fps, static_cast<long long>(intervals),
                (*db)->total_segments(), report.bad.size(), report.seconds,
                out.c_str());
-  if (strict && !report.bad.empty()) return kExitBadInput;
   return kExitOk;
 }
 
@@ -107,15 +116,20 @@ int RunQuery(const std::vector<std::string>& args) {
       "{\"rank\":1,\"motion\":\"...\",\"start\":S,\"end\":E,\"distance\":D}.");
   std::string index, range;
   SearchFlags search;
-  bool json = false;
+  bool json = false, quiet = false;
   double amc_fps = 120;
   flags.AddString("index", &index, "index file from `kinematch build`");
   flags.AddBool("json", &json, "one JSON object per match");
+  flags.AddBool("quiet", &quiet,
+                "no summary on stderr (errors are still printed)");
   flags.AddString("range", &range,
                   "query frames A:B (source frames, B exclusive)");
   search.Register(&flags);
   flags.AddDouble("amc-fps", &amc_fps, "frame rate of an AMC query");
+  JointMapFlag joint_map;
+  joint_map.Register(&flags);
   if (int rc = flags.Parse(args); rc >= 0) return rc;
+  if (int rc = joint_map.Load(); rc >= 0) return rc;
   if (index.empty()) return flags.UsageError("--index is required");
   if (flags.positional().size() != 1) {
     return flags.UsageError("exactly one QUERY file expected");
@@ -147,7 +161,8 @@ int RunQuery(const std::vector<std::string>& args) {
   }
   const std::string& qpath = flags.positional()[0];
   // With --range A:B only the first B frames are parsed.
-  StatusOr<LoadedBody> q = LoadBody(qpath, amc_fps, range_a >= 0 ? range_b : 0);
+  StatusOr<LoadedBody> q =
+      LoadBody(qpath, amc_fps, range_a >= 0 ? range_b : 0, joint_map.get());
   if (!q.ok()) {
     std::fprintf(stderr, "error: %s\n", q.status().ToString().c_str());
     return kExitBadInput;
@@ -166,7 +181,7 @@ int RunQuery(const std::vector<std::string>& args) {
   SearchStats stats;
   const std::vector<Hit> hits = (*db)->Search(query, so, &stats);
   const double seconds = NowSeconds() - t0;
-  if (hits.empty()) {
+  if (hits.empty() && !quiet) {
     std::fprintf(stderr,
                  "no match (the query has %d intervals, %zu segments)\n",
                  query.num_intervals(), query.segments.size());
@@ -186,6 +201,7 @@ int RunQuery(const std::vector<std::string>& args) {
                   info.name.c_str());
     }
   }
+  if (quiet) return kExitOk;
   std::fprintf(stderr,
                "%s: %d candidate motions, %lld distance cells, %.2f ms "
                "(analysis + search)\n",

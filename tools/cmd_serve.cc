@@ -5,11 +5,13 @@
 #include <chrono>
 #include <csignal>
 #include <cstdio>
+#include <memory>
 #include <thread>
 
 #include "adapters/index_file.h"
 #include "stream/service.h"
 #include "tools/commands.h"
+#include "tools/common.h"
 #include "tools/flags.h"
 #include "tools/search_flags.h"
 
@@ -60,10 +62,20 @@ int RunServe(const std::vector<std::string>& args) {
                 "(ZMQ_XPUB_NODROP) instead of ZeroMQ dropping them silently");
   flags.AddDouble("stats-every", &stats, "stats log period, s (0: off)");
   flags.AddString("log-level", &level, "trace, debug, info, warn, error");
+  JointMapFlag joint_map;
+  joint_map.Register(&flags);
   if (int rc = flags.Parse(args); rc >= 0) return rc;
+  if (int rc = joint_map.Load(); rc >= 0) return rc;
   if (index.empty()) return flags.UsageError("--index is required");
   if (frames.empty()) return flags.UsageError("--frames is required");
   if (matches.empty()) return flags.UsageError("--matches is required");
+  for (const auto& [flag, ep] :
+       {std::pair<const char*, const std::string&>{"frames", frames},
+        {"matches", matches}}) {
+    if (std::string e = EndpointError(flag, ep); !e.empty()) {
+      return flags.UsageError(e);
+    }
+  }
   if (!(window > 0)) return flags.UsageError("--window must be > 0");
   spdlog::set_level(spdlog::level::from_str(level));
 
@@ -78,6 +90,9 @@ int RunServe(const std::vector<std::string>& args) {
   o.sessions.analyzer.window_seconds = window;
   o.sessions.idle_timeout_seconds = idle;
   o.sessions.max_sessions = max_sessions;
+  if (joint_map.get() != nullptr) {
+    o.sessions.joint_map = std::make_shared<const JointMap>(*joint_map.get());
+  }
   if (std::string e = search.ToOptions(&o.search); !e.empty()) {
     return flags.UsageError(e);
   }

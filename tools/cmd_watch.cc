@@ -67,6 +67,14 @@ int RunWatch(const std::vector<std::string>& args) {
                   "index the service uses (live page: match poses, timelines)");
   if (int rc = flags.Parse(args); rc >= 0) return rc;
   if (from.empty()) return flags.UsageError("--from is required");
+  if (std::string e = EndpointError("from", from); !e.empty()) {
+    return flags.UsageError(e);
+  }
+  if (!frames_from.empty()) {
+    if (std::string e = EndpointError("frames", frames_from); !e.empty()) {
+      return flags.UsageError(e);
+    }
+  }
   std::unique_ptr<Database> db;
   LiveView live;
   MatchSubscriber frames;
@@ -149,12 +157,13 @@ int RunWatch(const std::vector<std::string>& args) {
     if (json) {
       std::printf(
           "{\"session\":%s,\"seq\":%llu,\"capture_time_us\":%llu,"
-          "\"window_first_seq\":%llu,\"reason\":\"%s\",\"matches\":[",
+          "\"window_first_seq\":%llu,\"window_frames\":%u,\"reason\":\"%s\","
+          "\"matches\":[",
           JsonString(set.session).c_str(),
           static_cast<unsigned long long>(set.seq),
           static_cast<unsigned long long>(set.capture_time_us),
           static_cast<unsigned long long>(set.window_first_seq),
-          wire::EnumNameMatchReason(set.reason));
+          set.window_frames, wire::EnumNameMatchReason(set.reason));
       for (size_t i = 0; i < set.matches.size(); ++i) {
         const MatchData& m = set.matches[i];
         std::printf(

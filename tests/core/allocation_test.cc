@@ -37,7 +37,8 @@ void* CountedAlloc(std::size_t n) {
 void* CountedAlignedAlloc(std::size_t n, std::align_val_t a) {
   if (g_counting) ++g_allocations;
   const std::size_t align = static_cast<std::size_t>(a);
-  const std::size_t size = (std::max<std::size_t>(n, 1) + align - 1) / align * align;
+  const std::size_t size =
+      (std::max<std::size_t>(n, 1) + align - 1) / align * align;
   if (void* p = std::aligned_alloc(align, size)) return p;
   throw std::bad_alloc();
 }
@@ -148,7 +149,8 @@ TEST(LiveAllocations, QuietFramesAllocateNothingAndClosesAreBounded) {
         } else {
           ++closes;
           worst_close = std::max(worst_close, n);
-          EXPECT_LE(n, close_bound) << "frame " << frame << " closed " << closed;
+          EXPECT_LE(n, close_bound)
+              << "frame " << frame << " closed " << closed;
         }
       }
     }
@@ -157,7 +159,8 @@ TEST(LiveAllocations, QuietFramesAllocateNothingAndClosesAreBounded) {
   EXPECT_GT(quiet, 1000);
   EXPECT_GT(quiet_with_segment, 3);
   EXPECT_GT(closes, 20);
-  RecordProperty("worst_interval_close_allocations", std::to_string(worst_close));
+  RecordProperty("worst_interval_close_allocations",
+                 std::to_string(worst_close));
 }
 
 TEST(SearchAllocations, AWarmedSearchAllocatesNothing) {
