@@ -1,8 +1,11 @@
 #include "adapters/index_file.h"
 
+#include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
@@ -535,6 +538,34 @@ StatusOr<std::unique_ptr<Database>> LoadIndex(const std::string& path) {
   const char* data = (*file)->data();
   const size_t size = (*file)->size();
   return ParseMapped(data, size, std::move(*file), path);
+}
+
+StatusOr<std::unique_ptr<Database>> LoadIndexCopy(const std::string& path) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return Status::NotFound(path + ": cannot open index");
+  struct stat st;
+  if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
+    ::close(fd);
+    return Status::IoError(path + ": not a regular file");
+  }
+  auto bytes = std::make_shared<std::string>();
+  bytes->resize(static_cast<size_t>(st.st_size));
+  size_t got = 0;
+  while (got < bytes->size()) {
+    const ssize_t n = ::read(fd, &(*bytes)[got], bytes->size() - got);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) break;  // error, or the file shrank while being read
+    got += static_cast<size_t>(n);
+  }
+  ::close(fd);
+  if (got != bytes->size()) {
+    return Status::IoError(path + ": read " + std::to_string(got) + " of " +
+                           std::to_string(bytes->size()) +
+                           " bytes (changed while reading?)");
+  }
+  const char* data = bytes->data();
+  const size_t size = bytes->size();
+  return ParseMapped(data, size, std::move(bytes), path);
 }
 
 }  // namespace kinematch

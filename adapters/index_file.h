@@ -80,6 +80,12 @@ Status SaveIndex(const Database& db, const std::string& path);
 // Maps and loads an index written by SaveIndex.
 StatusOr<std::unique_ptr<Database>> LoadIndex(const std::string& path);
 
+// Reads the whole file into private memory (no mapping) and loads it, so
+// that a later in-place change of the file (truncation, overwrite) cannot
+// reach the database; costs one copy of the file (docs/design.md). For
+// long-running readers (`serve`).
+StatusOr<std::unique_ptr<Database>> LoadIndexCopy(const std::string& path);
+
 // In-memory forms (tests feed damaged bytes through these; ParseIndex keeps
 // its own copy of the bytes for the database's columns).
 Status SerializeIndex(const Database& db, std::string* out);

@@ -3,12 +3,21 @@
 # plain objects around core::LiveAnalyzer. spdlog is used here and in tools/.
 find_package(cppzmq REQUIRED)
 find_package(spdlog REQUIRED)
+find_package(nlohmann_json REQUIRED)
+find_package(PkgConfig REQUIRED)
+# cpp-httplib (Debian libcpp-httplib-dev) is a compiled library: its
+# pkg-config flags (SSL/zlib/brotli support) must match how it was built.
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 
 add_library(kinematch_stream
   frame_subscriber.cc
   match_publisher.cc
   session_manager.cc
   service.cc
+  shard.cc
+  proxy.cc
+  index_watcher.cc
+  metrics.cc
   replayer.cc
 )
 add_library(kinematch::stream ALIAS kinematch_stream)
@@ -17,4 +26,4 @@ target_compile_features(kinematch_stream PUBLIC cxx_std_17)
 target_link_libraries(kinematch_stream
   PUBLIC kinematch::wire kinematch::adapters kinematch::core cppzmq
          spdlog::spdlog Threads::Threads
-  PRIVATE kinematch_warnings)
+  PRIVATE kinematch_warnings nlohmann_json::nlohmann_json PkgConfig::HTTPLIB)

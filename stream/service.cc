@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <thread>
 
 #include "adapters/wire/wire_codec.h"
 
@@ -32,6 +33,12 @@ bool ServiceOptions::IsValid(std::string* error) const {
   if (!(sessions.idle_timeout_seconds > 0)) {
     return fail("idle timeout must be > 0");
   }
+  if (!(drain_seconds >= 0) || drain_seconds > 60) {
+    return fail("drain must be in [0, 60] s");
+  }
+  if (shard.count < 1 || shard.index < 0 || shard.index >= shard.count) {
+    return fail("shard must be I/N with 0 <= I < N");
+  }
   if (!search.IsValid(error)) return false;
   return true;
 }
@@ -42,6 +49,15 @@ void LatencyHistogram::Add(int64_t us) {
   ++buckets_[static_cast<size_t>(b)];
   ++count_;
   max_ = std::max(max_, us);
+  sum_us_ += static_cast<uint64_t>(us);
+}
+
+uint64_t LatencyHistogram::CountAtMost(int64_t upper_us) const {
+  if (upper_us < 10) return 0;
+  const int64_t last = std::min<int64_t>(upper_us / 10 - 1, kBuckets - 2);
+  uint64_t n = 0;
+  for (int64_t b = 0; b <= last; ++b) n += buckets_[static_cast<size_t>(b)];
+  return n;
 }
 
 int64_t LatencyHistogram::Percentile(double p) const {
@@ -61,19 +77,91 @@ void LatencyHistogram::Merge(const LatencyHistogram& o) {
   for (int b = 0; b < kBuckets; ++b) buckets_[b] += o.buckets_[b];
   count_ += o.count_;
   max_ = std::max(max_, o.max_);
+  sum_us_ += o.sum_us_;
 }
 
+namespace {
+
+// Whether a live session analysed with `a` can be searched in an index
+// built with `b` (everything but the tree's shape must agree).
+bool SameAnalysis(const DatabaseOptions& a, const DatabaseOptions& b,
+                  std::string* why) {
+  auto differ = [&](const char* what) {
+    *why = std::string(what) + " differs";
+    return false;
+  };
+  if (a.normalize.feature_set != b.normalize.feature_set)
+    return differ("feature set");
+  if (a.normalize.fps != b.normalize.fps) return differ("feature rate");
+  if (a.normalize.root_weight != b.normalize.root_weight)
+    return differ("root weight");
+  if (a.ki.tau != b.ki.tau || a.ki.min_frames != b.ki.min_frames ||
+      a.ki.max_frames != b.ki.max_frames ||
+      a.ki.refine_with_lm != b.ki.refine_with_lm ||
+      a.ki.fit_arcs != b.ki.fit_arcs ||
+      a.ki.knot_tolerance != b.ki.knot_tolerance ||
+      a.interval_max_seconds != b.interval_max_seconds) {
+    return differ("kinetic interval setting");
+  }
+  if (a.segment_range != b.segment_range ||
+      a.segment_min_seconds != b.segment_min_seconds ||
+      a.segment_sigma_floor != b.segment_sigma_floor) {
+    return differ("segmentation setting");
+  }
+  if (a.index_unit != b.index_unit) return differ("index unit");
+  return true;
+}
+
+}  // namespace
+
 Service::Service(const Database* db, const ServiceOptions& options)
-    : db_(db), options_(options) {
-  options_.sessions.analyzer.analysis = db->options();
+    : Service(std::shared_ptr<const Database>(db, [](const Database*) {}),
+              options) {}
+
+Service::Service(std::shared_ptr<const Database> db,
+                 const ServiceOptions& options)
+    : db_(std::move(db)), options_(options) {
+  options_.sessions.analyzer.analysis = db_->options();
   options_.sessions.log = options_.log;
   sessions_ = std::make_unique<SessionManager>(options_.sessions);
   min_window_frames_ = std::max<int64_t>(
       1,
-      std::lround(options_.min_window_seconds * db->options().normalize.fps));
+      std::lround(options_.min_window_seconds * db_->options().normalize.fps));
   period_us_ = options_.match_rate_hz > 0
                    ? static_cast<int64_t>(1e6 / options_.match_rate_hz)
                    : 0;
+  stats_.index_motions = static_cast<uint64_t>(db_->num_motions());
+  stats_.index_frames = static_cast<uint64_t>(db_->total_frames());
+}
+
+std::shared_ptr<const Database> Service::index() const {
+  std::lock_guard<std::mutex> lock(db_mu_);
+  return db_;
+}
+
+Status Service::SwapIndex(std::shared_ptr<const Database> db) {
+  if (db == nullptr) return Status::InvalidArgument("no index");
+  if (!db->has_index() && options_.search.method == SearchMethod::kTwoLevel) {
+    return Status::InvalidArgument("the new database has no index");
+  }
+  std::string why;
+  if (!SameAnalysis(index()->options(), db->options(), &why)) {
+    return Status::InvalidArgument(
+        "the new index's " + why +
+        " from the running index's (live sessions were analysed with it); "
+        "restart serve to change it");
+  }
+  const uint64_t motions = static_cast<uint64_t>(db->num_motions());
+  const uint64_t frames = static_cast<uint64_t>(db->total_frames());
+  {
+    std::lock_guard<std::mutex> lock(db_mu_);
+    db_ = std::move(db);  // the old one lives on in searches holding it
+  }
+  std::lock_guard<std::mutex> lock(stats_mu_);
+  ++stats_.index_swaps;
+  stats_.index_motions = motions;
+  stats_.index_frames = frames;
+  return Status::Ok();
 }
 
 Service::~Service() { Stop(); }
@@ -81,7 +169,8 @@ Service::~Service() { Stop(); }
 Status Service::Start() {
   std::string error;
   if (!options_.IsValid(&error)) return Status::InvalidArgument(error);
-  if (!db_->has_index() && options_.search.method == SearchMethod::kTwoLevel) {
+  const std::shared_ptr<const Database> db = index();
+  if (!db->has_index() && options_.search.method == SearchMethod::kTwoLevel) {
     return Status::InvalidArgument("the database has no index");
   }
   Status st = subscriber_.Open(options_.frames);
@@ -93,10 +182,13 @@ Status Service::Start() {
     workers_.emplace_back([this] { WorkerLoop(); });
   }
   ingest_ = std::thread([this] { IngestLoop(); });
+  ready_.store(true);
   if (options_.log) {
-    spdlog::info("serving: frames on {}, matches on {}, {} motions, {} workers",
-                 subscriber_.endpoint(), publisher_.endpoint(),
-                 db_->num_motions(), options_.workers);
+    spdlog::info(
+        "serving: frames on {}, matches on {}, {} motions, {} workers{}",
+        subscriber_.endpoint(), publisher_.endpoint(), db->num_motions(),
+        options_.workers,
+        options_.shard.sharded() ? ", shard " + options_.shard.ToString() : "");
   }
   return Status::Ok();
 }
@@ -104,7 +196,8 @@ Status Service::Start() {
 void Service::Stop() {
   if (!started_) return;
   started_ = false;
-  stop_ingest_.store(true);
+  ready_.store(false);
+  stop_ingest_.store(true);  // the ingest thread drains, then exits
   if (ingest_.joinable()) ingest_.join();
   {
     std::lock_guard<std::mutex> lock(queue_mu_);
@@ -121,24 +214,26 @@ void Service::Stop() {
   }
 }
 
-void Service::MaybeRequest(const std::shared_ptr<Session>& s,
-                           bool interval_closed, int64_t now_us) {
+Service::Request Service::MaybeRequest(const std::shared_ptr<Session>& s,
+                                       bool interval_closed, int64_t now_us) {
   if (interval_closed) s->want_interval = true;
   const bool periodic_due =
       period_us_ > 0 && now_us - s->last_request_us >= period_us_;
-  if (!s->want_interval && !s->want_match && !periodic_due) return;
+  if (!s->want_interval && !s->want_match && !periodic_due) {
+    return Request::kNone;
+  }
   if (s->job.in_flight.load(std::memory_order_acquire)) {
     if (!s->want_match) {
       std::lock_guard<std::mutex> lock(stats_mu_);
       ++stats_.match_coalesced;
     }
     s->want_match = true;
-    return;
+    return Request::kCoalesced;
   }
   MatchJob& job = s->job;
   if (!s->analyzer->BuildWindow(&job.window,
                                 static_cast<int>(min_window_frames_))) {
-    return;  // too little yet; the next frame tries again
+    return Request::kTooShort;  // too little yet; the next frame tries again
   }
   const LiveAnalyzer& a = *s->analyzer;
   const int64_t first_src = a.SourceFrame(a.window_start());
@@ -160,6 +255,51 @@ void Service::MaybeRequest(const std::shared_ptr<Session>& s,
   queue_cv_.notify_one();
   std::lock_guard<std::mutex> lock(stats_mu_);
   ++stats_.match_requests;
+  return Request::kQueued;
+}
+
+void Service::HandleMessage(std::string_view topic, std::string_view payload,
+                            int64_t now) {
+  if (options_.shard.sharded()) {
+    // Another shard's session: dropped before decoding.
+    std::string_view name;
+    if (ParseFrameTopic(topic, &name) && !options_.shard.Owns(name)) {
+      ++other_shard_;
+      return;
+    }
+  }
+  IngestResult res =
+      sessions_->OnMessage(topic, payload.data(), payload.size(), now);
+  if (res.session != nullptr) {
+    // The manager's map holds the shared owner; find it without a
+    // lookup by name on the common path.
+    const auto& map = sessions_->sessions();
+    auto it = map.find(res.session->name);
+    if (it != map.end())
+      MaybeRequest(it->second, res.intervals_closed > 0, now);
+  }
+}
+
+void Service::RefreshSnapshot(int64_t now) {
+  std::vector<SessionInfo> infos;
+  infos.reserve(sessions_->num_sessions());
+  for (const auto& kv : sessions_->sessions()) {
+    const Session& s = *kv.second;
+    SessionInfo i;
+    i.name = s.name;
+    i.fps = s.fps;
+    i.joints = s.skeleton.num_joints();
+    i.last_seq = s.last_seq;
+    i.source_frames = s.analyzer != nullptr ? s.analyzer->source_frames() : 0;
+    i.idle_seconds = static_cast<double>(now - s.last_seen_us) / 1e6;
+    infos.push_back(std::move(i));
+  }
+  std::sort(infos.begin(), infos.end(),
+            [](const SessionInfo& a, const SessionInfo& b) {
+              return a.name < b.name;
+            });
+  std::lock_guard<std::mutex> lock(stats_mu_);
+  session_infos_ = std::move(infos);
 }
 
 void Service::IngestLoop() {
@@ -175,16 +315,7 @@ void Service::IngestLoop() {
     if (r == FrameSubscriber::Result::kMalformed) {
       sessions_->CountMalformed();
     } else if (r == FrameSubscriber::Result::kMessage) {
-      IngestResult res =
-          sessions_->OnMessage(topic, payload.data(), payload.size(), now);
-      if (res.session != nullptr) {
-        // The manager's map holds the shared owner; find it without a
-        // lookup by name on the common path.
-        const auto& map = sessions_->sessions();
-        auto it = map.find(res.session->name);
-        if (it != map.end())
-          MaybeRequest(it->second, res.intervals_closed > 0, now);
-      }
+      HandleMessage(topic, payload, now);
     }
     if (now - last_idle_check >= 200000) {
       last_idle_check = now;
@@ -195,17 +326,73 @@ void Service::IngestLoop() {
           MaybeRequest(kv.second, false, now);
         }
       }
+      RefreshSnapshot(now);
     }
     {
       std::lock_guard<std::mutex> lock(stats_mu_);
       stats_.ingest = sessions_->counters();
       stats_.sessions_active = sessions_->num_sessions();
+      stats_.frames_other_shard = other_shard_;
     }
     if (stats_us > 0 && now - last_stats >= stats_us && options_.log) {
       last_stats = now;
       LogStats();
     }
   }
+  Drain();
+}
+
+void Service::Drain() {
+  if (!(options_.drain_seconds > 0)) return;
+  const int64_t deadline =
+      MonotonicMicros() + static_cast<int64_t>(options_.drain_seconds * 1e6);
+  // 1. What the frame socket already holds: receive until it stays empty
+  // for three poll periods (or the deadline).
+  uint64_t drained = 0;
+  int quiet = 0;
+  while (quiet < 3 && MonotonicMicros() < deadline) {
+    std::string_view topic, payload;
+    FrameSubscriber::Result r = subscriber_.Receive(&topic, &payload);
+    const int64_t now = MonotonicMicros();
+    if (r == FrameSubscriber::Result::kClosed) break;
+    if (r == FrameSubscriber::Result::kTimeout) {
+      ++quiet;
+      continue;
+    }
+    quiet = 0;
+    ++drained;
+    if (r == FrameSubscriber::Result::kMalformed) {
+      sessions_->CountMalformed();
+    } else {
+      HandleMessage(topic, payload, now);
+    }
+  }
+  // 2. A final MatchSet for every session whose newest frame has not been
+  // requested yet (waiting for its job in flight, up to the deadline).
+  for (const auto& kv : sessions_->sessions()) {
+    Session& s = *kv.second;
+    if (s.last_seq != s.job.seq) s.want_match = true;
+  }
+  for (;;) {
+    bool pending = false;
+    const int64_t now = MonotonicMicros();
+    for (const auto& kv : sessions_->sessions()) {
+      Session& s = *kv.second;
+      if (!s.want_match && !s.want_interval) continue;
+      if (MaybeRequest(kv.second, false, now) == Request::kTooShort) {
+        s.want_match = s.want_interval = false;  // nothing to match on
+      } else if (s.want_match || s.want_interval) {
+        pending = true;  // its job is still in flight
+      }
+    }
+    if (!pending || now >= deadline) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  std::lock_guard<std::mutex> lock(stats_mu_);
+  stats_.ingest = sessions_->counters();
+  stats_.sessions_active = sessions_->num_sessions();
+  stats_.frames_other_shard = other_shard_;
+  stats_.drained_messages = drained;
 }
 
 void Service::WorkerLoop() {
@@ -223,9 +410,11 @@ void Service::WorkerLoop() {
       queue_.pop_front();
     }
     MatchJob& job = s->job;
+    // The index current now; a swap meanwhile leaves this search on the old.
+    const std::shared_ptr<const Database> db = index();
     const int64_t t0 = MonotonicMicros();
     std::vector<Hit> hits =
-        db_->Search(job.window, options_.search, &search_stats);
+        db->Search(job.window, options_.search, &search_stats);
     const int64_t t1 = MonotonicMicros();
     set.session = s->name;
     set.seq = job.seq;
@@ -237,7 +426,7 @@ void Service::WorkerLoop() {
     set.matches.resize(hits.size());
     for (size_t i = 0; i < hits.size(); ++i) {
       const Hit& h = hits[i];
-      set.matches[i].motion = db_->info(h.motion).name;
+      set.matches[i].motion = db->info(h.motion).name;
       set.matches[i].start_frame =
           static_cast<uint32_t>(std::max(0, h.start_frame));
       set.matches[i].end_frame =
@@ -267,6 +456,11 @@ ServiceStats Service::Snapshot() const {
   return stats_;
 }
 
+std::vector<SessionInfo> Service::Sessions() const {
+  std::lock_guard<std::mutex> lock(stats_mu_);
+  return session_infos_;
+}
+
 void Service::LogStats() const {
   ServiceStats s = Snapshot();
   std::string drops;
@@ -279,13 +473,15 @@ void Service::LogStats() const {
       "stats: messages={} accepted={} dropped={}{}{} seq_gap_frames={} "
       "sessions={} (created={} reset={} expired={}) intervals={} "
       "match_requests={} coalesced={} published={} publish_drops={} "
+      "other_shard={} drained={} index_swaps={} "
       "latency_us p50={} p99={} max={} search_us p50={} p99={}",
       s.ingest.messages, s.ingest.frames_accepted, s.ingest.dropped_total(),
       drops.empty() ? "" : " [", drops.empty() ? "" : drops + " ]",
       s.ingest.seq_gap_frames, s.sessions_active, s.ingest.sessions_created,
       s.ingest.sessions_reset, s.ingest.sessions_expired,
       s.ingest.intervals_closed, s.match_requests, s.match_coalesced,
-      s.matches_published, s.matches_dropped, s.latency.Percentile(50),
+      s.matches_published, s.matches_dropped, s.frames_other_shard,
+      s.drained_messages, s.index_swaps, s.latency.Percentile(50),
       s.latency.Percentile(99), s.latency.max(), s.search_time.Percentile(50),
       s.search_time.Percentile(99));
 }

@@ -16,7 +16,24 @@
 // Latency (frame -> match) is measured on the service clock from the
 // arrival of the window's newest frame to the MatchSet's send.
 //
-// Thread safety: Start/Stop from one thread; Snapshot() from any.
+// Sharding (options.shard, stream/shard.h): frames whose topic names a
+// session of another shard are dropped before decoding and counted as
+// frames_other_shard (not an error, not in ingest.messages).
+//
+// Index swap: SwapIndex() replaces the shared index; each match job takes
+// the index current when it starts (a shared_ptr, so a search in flight
+// keeps the old one alive), sessions keep their live state. A new index
+// must have the same analysis options (features, rates, interval and
+// segment settings) as the running one, since live sessions' windows were
+// analysed with them.
+//
+// Stop() drains: frames already received (queued in the frame socket) are
+// still ingested, every session whose newest frame has not been matched
+// gets a final MatchSet, and queued jobs are published, all within
+// options.drain_seconds; then the sockets close.
+//
+// Thread safety: Start/Stop from one thread; Snapshot(), Sessions(),
+// SwapIndex(), index() and ready() from any.
 
 #ifndef KINEMATCH_STREAM_SERVICE_H_
 #define KINEMATCH_STREAM_SERVICE_H_
@@ -36,6 +53,7 @@
 #include "stream/frame_subscriber.h"
 #include "stream/match_publisher.h"
 #include "stream/session_manager.h"
+#include "stream/shard.h"
 
 namespace kinematch {
 
@@ -48,6 +66,8 @@ struct ServiceOptions {
   double min_window_seconds = 0.5;  // no match on less
   int workers = 1;
   double stats_interval_seconds = 10.0;  // 0 = no periodic stats log
+  ShardSpec shard;                       // sessions this service serves
+  double drain_seconds = 1.0;  // Stop(): bound on the drain (0 = none)
   bool log = true;
 
   bool IsValid(std::string* error) const;
@@ -61,12 +81,16 @@ class LatencyHistogram {
   int64_t max() const { return max_; }
   uint64_t count() const { return count_; }
   void Merge(const LatencyHistogram& other);
+  static constexpr int kBuckets = 10001;
+  // Count of samples <= upper_us (a bucket edge: a multiple of 10 us).
+  uint64_t CountAtMost(int64_t upper_us) const;
+  uint64_t sum_us() const { return sum_us_; }
 
  private:
-  static constexpr int kBuckets = 10001;
   std::vector<uint64_t> buckets_ = std::vector<uint64_t>(kBuckets, 0);
   uint64_t count_ = 0;
   int64_t max_ = 0;
+  uint64_t sum_us_ = 0;
 };
 
 struct ServiceStats {
@@ -75,14 +99,32 @@ struct ServiceStats {
   uint64_t match_requests = 0;
   uint64_t match_coalesced = 0;  // requests folded into a later window
   uint64_t matches_published = 0;
-  uint64_t matches_dropped = 0;  // publisher refused (nodrop + HWM, errors)
-  LatencyHistogram latency;      // frame arrival -> MatchSet sent, us
-  LatencyHistogram search_time;  // Database::Search, us
+  uint64_t matches_dropped = 0;     // publisher refused (nodrop + HWM, errors)
+  LatencyHistogram latency;         // frame arrival -> MatchSet sent, us
+  LatencyHistogram search_time;     // Database::Search, us
+  uint64_t frames_other_shard = 0;  // dropped before decoding (sharding)
+  uint64_t drained_messages = 0;    // ingested during Stop()'s drain
+  uint64_t index_swaps = 0;         // SwapIndex() calls that took effect
+  uint64_t index_motions = 0;       // the current index
+  uint64_t index_frames = 0;        // feature frames of the current index
+};
+
+// One live session, as /sessions lists it (a copy made by the ingest
+// thread at most 200 ms ago).
+struct SessionInfo {
+  std::string name;
+  float fps = 0;
+  int joints = 0;
+  uint64_t last_seq = 0;
+  int64_t source_frames = 0;  // frames fed to the analyser
+  double idle_seconds = 0;    // since its newest frame
 };
 
 class Service {
  public:
-  // db must outlive the service; it is not copied and must have an index.
+  // The service shares ownership of the index (SwapIndex replaces it).
+  Service(std::shared_ptr<const Database> db, const ServiceOptions& options);
+  // db must outlive the service (not owned; SwapIndex may still replace it).
   Service(const Database* db, const ServiceOptions& options);
   ~Service();
   Service(const Service&) = delete;
@@ -98,15 +140,31 @@ class Service {
   std::string matches_endpoint() const { return publisher_.endpoint(); }
 
   ServiceStats Snapshot() const;
+  std::vector<SessionInfo> Sessions() const;
   void LogStats() const;
 
+  // Replaces the index for every search that starts from now on. Fails
+  // (keeping the current one) when `db` has no index or different analysis
+  // options.
+  Status SwapIndex(std::shared_ptr<const Database> db);
+  std::shared_ptr<const Database> index() const;
+  // True between a successful Start() (index loaded, sockets attached) and
+  // Stop().
+  bool ready() const { return ready_.load(); }
+
  private:
+  enum class Request { kNone, kQueued, kCoalesced, kTooShort };
   void IngestLoop();
   void WorkerLoop();
-  void MaybeRequest(const std::shared_ptr<Session>& s, bool interval_closed,
-                    int64_t now_us);
+  void HandleMessage(std::string_view topic, std::string_view payload,
+                     int64_t now_us);
+  void Drain();
+  void RefreshSnapshot(int64_t now_us);
+  Request MaybeRequest(const std::shared_ptr<Session>& s, bool interval_closed,
+                       int64_t now_us);
 
-  const Database* db_;
+  mutable std::mutex db_mu_;
+  std::shared_ptr<const Database> db_;  // GUARDED_BY(db_mu_)
   ServiceOptions options_;
   FrameSubscriber subscriber_;
   MatchPublisher publisher_;
@@ -122,7 +180,10 @@ class Service {
   bool stop_workers_ = false;                   // GUARDED_BY(queue_mu_)
 
   mutable std::mutex stats_mu_;
-  ServiceStats stats_;  // GUARDED_BY(stats_mu_)
+  ServiceStats stats_;                      // GUARDED_BY(stats_mu_)
+  std::vector<SessionInfo> session_infos_;  // GUARDED_BY(stats_mu_)
+  uint64_t other_shard_ = 0;                // ingest thread
+  std::atomic<bool> ready_{false};
   int64_t min_window_frames_ = 1;
   int64_t period_us_ = 0;
   bool started_ = false;

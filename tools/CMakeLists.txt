@@ -8,6 +8,7 @@ add_executable(kinematch
   cmd_info.cc
   cmd_eval.cc
   cmd_serve.cc
+  cmd_proxy.cc
   cmd_replay.cc
   cmd_watch.cc
   cmd_bench.cc

@@ -7,8 +7,10 @@
 #include <cstdio>
 #include <thread>
 
-#include "adapters/index_file.h"
+#include "stream/index_watcher.h"
+#include "stream/metrics.h"
 #include "stream/service.h"
+#include "stream/shard.h"
 #include "tools/commands.h"
 #include "tools/flags.h"
 
@@ -16,7 +18,9 @@ namespace kinematch::tools {
 
 namespace {
 std::atomic<bool> g_stop{false};
+std::atomic<bool> g_reload{false};
 void OnSignal(int) { g_stop.store(true); }
+void OnHangup(int) { g_reload.store(true); }
 }  // namespace
 
 int RunServe(const std::vector<std::string>& args) {
@@ -27,10 +31,17 @@ int RunServe(const std::vector<std::string>& args) {
       "intervals\nand Gaussian segments per session as frames arrive, and "
       "publishes the closest\ndatabase motions of each session's sliding "
       "window (topic match.<session>).\nBoth endpoints are bound unless "
-      "--frames-connect / --matches-connect (for an\nXSUB/XPUB proxy). "
-      "SIGINT/SIGTERM drain and exit 0. Protocol: docs/wire.md.");
+      "--frames-connect / --matches-connect (for an\nXSUB/XPUB proxy, "
+      "kinematch proxy). --shard I/N serves only the "
+      "sessions\nwhose name hashes to I (FNV-1a 64 mod N). SIGHUP re-opens "
+      "the index path\n(sessions keep their state). SIGINT/SIGTERM drain what "
+      "was received and exit 0.\nProtocol: docs/wire.md; operations: "
+      "docs/operations.md.");
   std::string index, frames, matches, method = "two-level", level = "info";
+  std::string shard_text = "0/1", http;
   bool frames_connect = false, matches_connect = false, nodrop = false;
+  bool watch_index = false;
+  double watch_every = 1.0, drain = 1.0;
   double window = 4.0, rate = 4.0, idle = 10.0, stats = 10.0, min_window = 0.5;
   int top = 5, workers = 1, sndhwm = 1000, rcvhwm = 100000, max_sessions = 1024;
   // Live defaults trade depth of ranking for latency: the first hits are
@@ -68,6 +79,16 @@ int RunServe(const std::vector<std::string>& args) {
                 "count MatchSets a full subscriber queue refuses "
                 "(ZMQ_XPUB_NODROP) instead of ZeroMQ dropping them silently");
   flags.AddDouble("stats-every", &stats, "stats log period, s (0: off)");
+  flags.AddString("shard", &shard_text,
+                  "I/N: serve only sessions with FNV-1a64(name) mod N == I");
+  flags.AddString("http", &http,
+                  "HOST:PORT for /metrics, /healthz, /sessions "
+                  "(e.g. 127.0.0.1:9100; off when empty)");
+  flags.AddBool("watch-index", &watch_index,
+                "reload the index when its file changes (inode, size, mtime)");
+  flags.AddDouble("watch-every", &watch_every, "index file poll period, s");
+  flags.AddDouble("drain", &drain,
+                  "on SIGINT/SIGTERM, seconds to finish received frames");
   flags.AddString("log-level", &level, "trace, debug, info, warn, error");
   if (int rc = flags.Parse(args); rc >= 0) return rc;
   if (index.empty()) return flags.UsageError("--index is required");
@@ -75,6 +96,13 @@ int RunServe(const std::vector<std::string>& args) {
   if (matches.empty()) return flags.UsageError("--matches is required");
   if (top < 1) return flags.UsageError("--top must be >= 1");
   if (!(window > 0)) return flags.UsageError("--window must be > 0");
+  ShardSpec shard;
+  if (std::string e; !ShardSpec::Parse(shard_text, &shard, &e)) {
+    return flags.UsageError("--shard: " + e);
+  }
+  if (!(watch_every > 0) || watch_every > 3600) {
+    return flags.UsageError("--watch-every must be in (0, 3600] s");
+  }
   spdlog::set_level(spdlog::level::from_str(level));
 
   ServiceOptions o;
@@ -99,27 +127,56 @@ int RunServe(const std::vector<std::string>& args) {
   o.min_window_seconds = min_window;
   o.workers = workers;
   o.stats_interval_seconds = stats;
+  o.shard = shard;
+  o.drain_seconds = drain;
   if (std::string e; !o.IsValid(&e)) return flags.UsageError(e);
 
-  StatusOr<std::unique_ptr<Database>> db = LoadIndex(index);
+  std::signal(SIGINT, OnSignal);
+  std::signal(SIGTERM, OnSignal);
+  std::signal(SIGHUP, OnHangup);
+  // /healthz answers 503 from here until the service is ready.
+  HttpServer http_server;
+  if (!http.empty()) {
+    if (Status st = http_server.Start(http, shard.ToString()); !st.ok()) {
+      spdlog::error("{}", st.ToString());
+      return kExitBadInput;
+    }
+    spdlog::info("http: /metrics /healthz /sessions on port {}",
+                 http_server.port());
+  }
+  // serve searches a private copy of the file (stream/index_watcher.h).
+  IndexWatcher watcher(index, true);
+  StatusOr<std::shared_ptr<const Database>> db = watcher.LoadInitial();
   if (!db.ok()) {
     spdlog::error("{}", db.status().ToString());
     return kExitBadInput;
   }
   spdlog::info("index {}: {} motions, {} segments", index, (*db)->num_motions(),
                (*db)->total_segments());
-  Service service(db->get(), o);
-  std::signal(SIGINT, OnSignal);
-  std::signal(SIGTERM, OnSignal);
+  Service service(std::move(*db), o);  // the service holds the only reference
   if (Status st = service.Start(); !st.ok()) {
     spdlog::error("{}", st.ToString());
     return kExitBadInput;
   }
+  watcher.set_service(&service);
+  http_server.set_service(&service);
+  const auto watch_period =
+      std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+          std::chrono::duration<double>(watch_every));
+  auto next_poll = std::chrono::steady_clock::now() + watch_period;
   while (!g_stop.load()) {
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    if (g_reload.exchange(false)) {
+      (void)watcher.Reload("SIGHUP");
+    } else if (std::chrono::steady_clock::now() >= next_poll) {
+      watcher.Poll(watch_index);  // without --watch-index: logged only
+      next_poll = std::chrono::steady_clock::now() + watch_period;
+    }
   }
-  spdlog::info("signal received: draining");
+  spdlog::info("signal received: draining (at most {} s)", drain);
   service.Stop();
+  http_server.set_service(nullptr);
+  http_server.Stop();
   return kExitOk;
 }
 

@@ -16,6 +16,7 @@ int RunReconstruct(const std::vector<std::string>& args);
 int RunInfo(const std::vector<std::string>& args);
 int RunEval(const std::vector<std::string>& args);
 int RunServe(const std::vector<std::string>& args);
+int RunProxy(const std::vector<std::string>& args);
 int RunReplay(const std::vector<std::string>& args);
 int RunWatch(const std::vector<std::string>& args);
 int RunBench(const std::vector<std::string>& args);

@@ -27,6 +27,8 @@ const Command kCommands[] = {
      kinematch::tools::RunEval},
     {"serve", "live service: frames in over ZeroMQ, matches out",
      kinematch::tools::RunServe},
+    {"proxy", "XSUB/XPUB forwarder in front of sharded services",
+     kinematch::tools::RunProxy},
     {"replay", "publish BVH/AMC files as a live frame stream",
      kinematch::tools::RunReplay},
     {"watch", "print the matches a service publishes",

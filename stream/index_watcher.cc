@@ -1,0 +1,117 @@
+// stream/index_watcher.cc
+#include "stream/index_watcher.h"
+
+#include <spdlog/spdlog.h>
+#include <sys/stat.h>
+
+#include <chrono>
+
+#include "adapters/index_file.h"
+#include "stream/service.h"
+
+namespace kinematch {
+
+FileIdentity StatFile(const std::string& path) {
+  FileIdentity id;
+  struct stat st;
+  if (::stat(path.c_str(), &st) != 0) return id;
+  id.exists = true;
+  id.device = static_cast<uint64_t>(st.st_dev);
+  id.inode = static_cast<uint64_t>(st.st_ino);
+  id.size = static_cast<uint64_t>(st.st_size);
+  id.mtime_ns = static_cast<int64_t>(st.st_mtim.tv_sec) * 1000000000 +
+                st.st_mtim.tv_nsec;
+  return id;
+}
+
+IndexWatcher::IndexWatcher(std::string path, bool log)
+    : path_(std::move(path)), log_(log) {}
+
+StatusOr<std::shared_ptr<const Database>> IndexWatcher::LoadStable(
+    FileIdentity* id) {
+  const FileIdentity before = StatFile(path_);
+  StatusOr<std::unique_ptr<Database>> db = LoadIndexCopy(path_);
+  const FileIdentity after = StatFile(path_);
+  *id = after;
+  if (before != after) {
+    // Written while being read: whatever was read is suspect. The identity
+    // stays unknown so that the next poll tries again.
+    *id = FileIdentity();
+    id->size = ~uint64_t{0};
+    return Status::IoError(path_ + ": changed while being loaded");
+  }
+  if (!db.ok()) return db.status();
+  return std::shared_ptr<const Database>(std::move(*db));
+}
+
+StatusOr<std::shared_ptr<const Database>> IndexWatcher::LoadInitial() {
+  FileIdentity id;
+  StatusOr<std::shared_ptr<const Database>> db = LoadStable(&id);
+  attempted_ = id;
+  if (db.ok()) loaded_ = id;
+  return db;
+}
+
+Status IndexWatcher::Reload(const std::string& why) {
+  FileIdentity id;
+  const auto t0 = std::chrono::steady_clock::now();
+  StatusOr<std::shared_ptr<const Database>> db = LoadStable(&id);
+  attempted_ = id;
+  Status st = db.ok() ? Status::Ok() : db.status();
+  if (st.ok() && service_ != nullptr) st = service_->SwapIndex(*db);
+  const double ms = std::chrono::duration<double, std::milli>(
+                        std::chrono::steady_clock::now() - t0)
+                        .count();
+  if (!st.ok()) {
+    ++failures_;
+    if (log_) {
+      const std::shared_ptr<const Database> cur =
+          service_ != nullptr ? service_->index() : nullptr;
+      spdlog::error(
+          "index reload ({}) failed: {}; still serving the previous index "
+          "({} motions)",
+          why, st.ToString(), cur != nullptr ? cur->num_motions() : 0);
+    }
+    return st;
+  }
+  loaded_ = id;
+  ++reloads_;
+  if (log_) {
+    spdlog::info(
+        "index reloaded ({}): {} ({} motions, {} frames) in {:.1f} ms; live "
+        "sessions kept",
+        why, path_, (*db)->num_motions(), (*db)->total_frames(), ms);
+  }
+  return Status::Ok();
+}
+
+bool IndexWatcher::Poll(bool auto_reload) {
+  const FileIdentity now = StatFile(path_);
+  if (now == attempted_) return false;
+  if (log_) {
+    if (!now.exists) {
+      spdlog::warn("index file {} is gone; still serving the loaded copy",
+                   path_);
+    } else if (now.SameInode(loaded_)) {
+      spdlog::warn(
+          "index file {} was changed in place (same inode, {} -> {} bytes): "
+          "serve holds a private copy and is unaffected; replace an index by "
+          "rename (kinematch build --out does){}",
+          path_, loaded_.size, now.size,
+          auto_reload ? "; reloading" : "; SIGHUP reloads it");
+    } else if (!auto_reload) {
+      spdlog::info("index file {} was replaced; SIGHUP reloads it", path_);
+    }
+  }
+  if (!auto_reload) {
+    attempted_ = now;  // log each change once
+    return false;
+  }
+  if (!now.exists) {
+    attempted_ = now;
+    return false;
+  }
+  return Reload("file changed").ok();
+}
+
+}  // namespace kinematch

@@ -1,0 +1,221 @@
+// stream/metrics.cc
+#include "stream/metrics.h"
+
+#include <httplib.h>
+
+#include <charconv>
+#include <nlohmann/json.hpp>
+
+#include "stream/session_manager.h"
+
+namespace kinematch {
+
+namespace {
+
+void Metric(std::string* out, const char* name, const char* type,
+            const char* help) {
+  *out += "# HELP ";
+  *out += name;
+  *out += ' ';
+  *out += help;
+  *out += "\n# TYPE ";
+  *out += name;
+  *out += ' ';
+  *out += type;
+  *out += '\n';
+}
+
+void Value(std::string* out, const std::string& series, double v) {
+  char buf[64];
+  auto r = std::to_chars(buf, buf + sizeof(buf), v);
+  *out += series;
+  *out += ' ';
+  out->append(buf, r.ptr);
+  *out += '\n';
+}
+
+void Counter(std::string* out, const char* name, const char* help,
+             uint64_t v) {
+  Metric(out, name, "counter", help);
+  Value(out, name, static_cast<double>(v));
+}
+
+void Gauge(std::string* out, const char* name, const char* help, double v) {
+  Metric(out, name, "gauge", help);
+  Value(out, name, v);
+}
+
+// Seconds buckets over a microsecond histogram (bucket edges are
+// multiples of 10 us, so each `le` counts samples below it).
+void Histogram(std::string* out, const char* name, const char* help,
+               const LatencyHistogram& h) {
+  static const double kEdges[] = {0.0002, 0.0005, 0.001, 0.002, 0.005,
+                                  0.01,   0.02,   0.05,  0.1};
+  Metric(out, name, "histogram", help);
+  const std::string base = name;
+  for (double e : kEdges) {
+    char le[32];
+    auto r = std::to_chars(le, le + sizeof(le), e);
+    Value(out, base + "_bucket{le=\"" + std::string(le, r.ptr) + "\"}",
+          static_cast<double>(
+              h.CountAtMost(static_cast<int64_t>(e * 1e6 + 0.5))));
+  }
+  Value(out, base + "_bucket{le=\"+Inf\"}", static_cast<double>(h.count()));
+  Value(out, base + "_sum", static_cast<double>(h.sum_us()) / 1e6);
+  Value(out, base + "_count", static_cast<double>(h.count()));
+}
+
+}  // namespace
+
+std::string FormatPrometheus(const ServiceStats& s, bool ready,
+                             const std::string& shard) {
+  std::string out;
+  out.reserve(8192);
+  Metric(&out, "kinematch_info", "gauge", "constant 1, labelled by shard");
+  Value(&out, "kinematch_info{shard=\"" + shard + "\"}", 1);
+  Gauge(&out, "kinematch_ready",
+        "1 once the index is loaded and the sockets are attached",
+        ready ? 1 : 0);
+  Counter(&out, "kinematch_frames_received_total",
+          "messages received on the frame socket, every topic and shard",
+          s.ingest.messages + s.frames_other_shard);
+  Counter(&out, "kinematch_frames_other_shard_total",
+          "frames of sessions another shard serves, dropped before decoding "
+          "(not an error)",
+          s.frames_other_shard);
+  Counter(&out, "kinematch_frames_accepted_total",
+          "frames fed to a session's analyser", s.ingest.frames_accepted);
+  Metric(&out, "kinematch_frames_dropped_total", "counter",
+         "frames of this shard's sessions dropped, by reason");
+  for (int r = 0; r < static_cast<int>(DropReason::kCount); ++r) {
+    Value(&out,
+          std::string("kinematch_frames_dropped_total{reason=\"") +
+              DropReasonName(static_cast<DropReason>(r)) + "\"}",
+          static_cast<double>(s.ingest.drops[static_cast<size_t>(r)]));
+  }
+  Counter(&out, "kinematch_seq_gap_frames_total",
+          "frames missing between accepted seqs (lost before serve)",
+          s.ingest.seq_gap_frames);
+  Gauge(&out, "kinematch_sessions", "live sessions",
+        static_cast<double>(s.sessions_active));
+  Counter(&out, "kinematch_sessions_created_total", "sessions started",
+          s.ingest.sessions_created);
+  Counter(&out, "kinematch_sessions_reset_total",
+          "sessions restarted by a new skeleton or rate",
+          s.ingest.sessions_reset);
+  Counter(&out, "kinematch_sessions_expired_total",
+          "sessions dropped after the idle timeout", s.ingest.sessions_expired);
+  Counter(&out, "kinematch_intervals_closed_total", "kinetic intervals closed",
+          s.ingest.intervals_closed);
+  Counter(&out, "kinematch_match_requests_total", "searches scheduled",
+          s.match_requests);
+  Counter(&out, "kinematch_match_coalesced_total",
+          "requests folded into a session's next window", s.match_coalesced);
+  Counter(&out, "kinematch_matchsets_published_total", "MatchSets sent",
+          s.matches_published);
+  Counter(&out, "kinematch_matchsets_dropped_total",
+          "MatchSets the publisher refused (--matches-nodrop and a full "
+          "queue, or a socket error)",
+          s.matches_dropped);
+  Counter(&out, "kinematch_drained_messages_total",
+          "messages ingested while draining on stop", s.drained_messages);
+  Histogram(&out, "kinematch_latency_seconds",
+            "frame arrival to MatchSet sent, service clock", s.latency);
+  Histogram(&out, "kinematch_search_seconds", "Database::Search time",
+            s.search_time);
+  Gauge(&out, "kinematch_index_motions", "motions in the index served",
+        static_cast<double>(s.index_motions));
+  Gauge(&out, "kinematch_index_frames", "feature frames in the index served",
+        static_cast<double>(s.index_frames));
+  Counter(&out, "kinematch_index_swaps_total",
+          "index reloads that took effect", s.index_swaps);
+  return out;
+}
+
+std::string FormatSessionsJson(const std::vector<SessionInfo>& sessions,
+                               const std::string& shard) {
+  nlohmann::json list = nlohmann::json::array();
+  for (const SessionInfo& i : sessions) {
+    // Session names are client bytes: dump() escapes them (invalid UTF-8
+    // is replaced, never echoed raw).
+    list.push_back({{"name", i.name},
+                    {"fps", i.fps},
+                    {"joints", i.joints},
+                    {"last_seq", i.last_seq},
+                    {"source_frames", i.source_frames},
+                    {"idle_seconds", i.idle_seconds}});
+  }
+  nlohmann::json doc = {{"shard", shard}, {"sessions", std::move(list)}};
+  return doc.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) +
+         "\n";
+}
+
+struct HttpServer::Impl {
+  httplib::Server server;
+};
+
+HttpServer::HttpServer() = default;
+HttpServer::~HttpServer() { Stop(); }
+
+Status HttpServer::Start(const std::string& address, const std::string& shard) {
+  const size_t colon = address.rfind(':');
+  int port = -1;
+  if (colon != std::string::npos && colon > 0) {
+    const char* b = address.data() + colon + 1;
+    const char* e = address.data() + address.size();
+    auto r = std::from_chars(b, e, port);
+    if (r.ec != std::errc() || r.ptr != e) port = -1;
+  }
+  if (port < 0 || port > 65535) {
+    return Status::InvalidArgument("http address must be HOST:PORT, e.g. "
+                                   "127.0.0.1:9100 (got '" +
+                                   address.substr(0, 64) + "')");
+  }
+  const std::string host = address.substr(0, colon);
+  shard_ = shard;
+  impl_ = std::make_unique<Impl>();
+  httplib::Server& svr = impl_->server;
+  svr.Get("/metrics", [this](const httplib::Request&, httplib::Response& res) {
+    const Service* s = service_.load();
+    const ServiceStats stats = s != nullptr ? s->Snapshot() : ServiceStats();
+    res.set_content(FormatPrometheus(stats, s != nullptr && s->ready(), shard_),
+                    "text/plain; version=0.0.4; charset=utf-8");
+  });
+  svr.Get("/healthz", [this](const httplib::Request&, httplib::Response& res) {
+    const Service* s = service_.load();
+    const bool ok = s != nullptr && s->ready();
+    res.status = ok ? 200 : 503;
+    res.set_content(ok ? "ok\n" : "not ready\n", "text/plain");
+  });
+  svr.Get("/sessions", [this](const httplib::Request&, httplib::Response& res) {
+    const Service* s = service_.load();
+    res.set_content(FormatSessionsJson(s != nullptr ? s->Sessions()
+                                                    : std::vector<SessionInfo>(),
+                                       shard_),
+                    "application/json");
+  });
+  if (port == 0) {
+    port_ = svr.bind_to_any_port(host.c_str());
+    if (port_ <= 0) {
+      impl_.reset();
+      return Status::IoError("http: cannot bind " + host);
+    }
+  } else {
+    if (!svr.bind_to_port(host.c_str(), port)) {
+      impl_.reset();
+      return Status::IoError("http: cannot bind " + address);
+    }
+    port_ = port;
+  }
+  thread_ = std::thread([this] { impl_->server.listen_after_bind(); });
+  return Status::Ok();
+}
+
+void HttpServer::Stop() {
+  if (!impl_) return;
+  impl_->server.stop();
+  if (thread_.joinable()) thread_.join();
+  impl_.reset();
+}
+
+}  // namespace kinematch

@@ -1,0 +1,61 @@
+// stream/metrics.h: `serve --http`: /metrics, /healthz and /sessions.
+//
+// /metrics is the Prometheus text format (version 0.0.4) of a
+// ServiceStats snapshot (FormatPrometheus, a pure function the tests check
+// against the counters); /healthz answers 200 "ok" once the service is
+// ready (index loaded, sockets attached) and 503 before and while stopping;
+// /sessions is JSON of the live sessions (FormatSessionsJson). The server
+// (cpp-httplib, Debian libcpp-httplib-dev) runs its own threads and reads
+// the service only through Snapshot(), Sessions() and ready(), so a scrape
+// never blocks ingest for longer than a snapshot copy.
+//
+// Thread safety: Start/Stop/set_service from one thread.
+
+#ifndef KINEMATCH_STREAM_METRICS_H_
+#define KINEMATCH_STREAM_METRICS_H_
+
+#include <atomic>
+#include <memory>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "core/status.h"
+#include "stream/service.h"
+
+namespace kinematch {
+
+// The Prometheus exposition of `stats` (shard: "I/N", "0/1" unsharded).
+std::string FormatPrometheus(const ServiceStats& stats, bool ready,
+                             const std::string& shard);
+// {"shard": "I/N", "sessions": [{"name", "fps", "joints", "last_seq",
+// "source_frames", "idle_seconds"}, ...]}.
+std::string FormatSessionsJson(const std::vector<SessionInfo>& sessions,
+                               const std::string& shard);
+
+class HttpServer {
+ public:
+  HttpServer();
+  ~HttpServer();
+  HttpServer(const HttpServer&) = delete;
+  HttpServer& operator=(const HttpServer&) = delete;
+
+  // address: "HOST:PORT" (PORT 0 picks a free one). Serves 503 until
+  // set_service() names a ready service.
+  Status Start(const std::string& address, const std::string& shard);
+  void set_service(const Service* service) { service_.store(service); }
+  void Stop();
+  int port() const { return port_; }
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  std::thread thread_;
+  std::atomic<const Service*> service_{nullptr};
+  std::string shard_;
+  int port_ = 0;
+};
+
+}  // namespace kinematch
+
+#endif  // KINEMATCH_STREAM_METRICS_H_

@@ -1,0 +1,78 @@
+// stream/proxy.h: the XSUB/XPUB forwarder behind `kinematch proxy`.
+//
+// A thin wrapper of zmq_proxy_steerable: publishers (replay, cameras, or the
+// match PUBs of N `serve --shard` processes) connect to the XSUB frontend,
+// subscribers (the shards' frame SUBs, or watch clients) connect to the XPUB
+// backend; subscriptions travel back upstream, so a publisher only sends
+// what some subscriber wants. The counters are libzmq's own (the STATISTICS
+// command of the steerable proxy's control socket): messages and bytes
+// received and sent on each side (a multipart [topic][payload] message
+// counts once, its bytes are both parts).
+// The backend's XPUB drops a subscriber's messages once its queue holds
+// `hwm` messages, as any PUB does; those are not counted here (compare
+// frontend.in with the subscribers' own counts).
+//
+// Thread safety: Start/Stop from one thread; Counters() from any.
+
+#ifndef KINEMATCH_STREAM_PROXY_H_
+#define KINEMATCH_STREAM_PROXY_H_
+
+#include <cstdint>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+
+#include "core/status.h"
+
+namespace kinematch {
+
+struct ProxyOptions {
+  std::string frontend;  // XSUB, e.g. tcp://127.0.0.1:5555 (publishers)
+  std::string backend;   // XPUB, e.g. tcp://127.0.0.1:5556 (subscribers)
+  bool frontend_connect = false;  // connect instead of bind (chained proxies)
+  bool backend_connect = false;
+  int hwm = 100000;  // messages queued per peer, both sides
+};
+
+struct ProxySideCounters {
+  uint64_t in_messages = 0, in_bytes = 0, out_messages = 0, out_bytes = 0;
+};
+
+struct ProxyCounters {
+  ProxySideCounters frontend;  // in: published parts; out: subscriptions
+  ProxySideCounters backend;   // in: subscriptions; out: forwarded parts
+};
+
+class Proxy {
+ public:
+  Proxy();
+  ~Proxy();
+  Proxy(const Proxy&) = delete;
+  Proxy& operator=(const Proxy&) = delete;
+
+  // Binds (or connects) both sides and starts forwarding in a thread.
+  Status Start(const ProxyOptions& options);
+  // Stops forwarding and closes the sockets; idempotent.
+  void Stop();
+  bool running() const { return thread_.joinable(); }
+
+  // Resolved endpoints (ephemeral ports filled in).
+  const std::string& frontend_endpoint() const { return frontend_endpoint_; }
+  const std::string& backend_endpoint() const { return backend_endpoint_; }
+
+  // Zero before Start and after Stop (the last figures are kept).
+  ProxyCounters Counters();
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  std::thread thread_;
+  std::mutex control_mu_;
+  std::string frontend_endpoint_, backend_endpoint_;
+  ProxyCounters last_;
+};
+
+}  // namespace kinematch
+
+#endif  // KINEMATCH_STREAM_PROXY_H_
