@@ -34,8 +34,7 @@ void Value(std::string* out, const std::string& series, double v) {
   *out += '\n';
 }
 
-void Counter(std::string* out, const char* name, const char* help,
-             uint64_t v) {
+void Counter(std::string* out, const char* name, const char* help, uint64_t v) {
   Metric(out, name, "counter", help);
   Value(out, name, static_cast<double>(v));
 }
@@ -127,8 +126,8 @@ std::string FormatPrometheus(const ServiceStats& s, bool ready,
         static_cast<double>(s.index_motions));
   Gauge(&out, "kinematch_index_frames", "feature frames in the index served",
         static_cast<double>(s.index_frames));
-  Counter(&out, "kinematch_index_swaps_total",
-          "index reloads that took effect", s.index_swaps);
+  Counter(&out, "kinematch_index_swaps_total", "index reloads that took effect",
+          s.index_swaps);
   return out;
 }
 
@@ -167,9 +166,10 @@ Status HttpServer::Start(const std::string& address, const std::string& shard) {
     if (r.ec != std::errc() || r.ptr != e) port = -1;
   }
   if (port < 0 || port > 65535) {
-    return Status::InvalidArgument("http address must be HOST:PORT, e.g. "
-                                   "127.0.0.1:9100 (got '" +
-                                   address.substr(0, 64) + "')");
+    return Status::InvalidArgument(
+        "http address must be HOST:PORT, e.g. "
+        "127.0.0.1:9100 (got '" +
+        address.substr(0, 64) + "')");
   }
   const std::string host = address.substr(0, colon);
   shard_ = shard;
@@ -189,10 +189,10 @@ Status HttpServer::Start(const std::string& address, const std::string& shard) {
   });
   svr.Get("/sessions", [this](const httplib::Request&, httplib::Response& res) {
     const Service* s = service_.load();
-    res.set_content(FormatSessionsJson(s != nullptr ? s->Sessions()
-                                                    : std::vector<SessionInfo>(),
-                                       shard_),
-                    "application/json");
+    res.set_content(
+        FormatSessionsJson(
+            s != nullptr ? s->Sessions() : std::vector<SessionInfo>(), shard_),
+        "application/json");
   });
   if (port == 0) {
     port_ = svr.bind_to_any_port(host.c_str());

@@ -43,8 +43,8 @@ Status Proxy::Start(const ProxyOptions& options) {
                            e.what());
   }
   try {
-    backend_endpoint_ = AttachSocket(impl_->backend, options.backend,
-                                     options.backend_connect);
+    backend_endpoint_ =
+        AttachSocket(impl_->backend, options.backend, options.backend_connect);
   } catch (const zmq::error_t& e) {
     impl_.reset();
     return Status::IoError("proxy backend " + options.backend + ": " +

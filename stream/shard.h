@@ -29,9 +29,8 @@ struct ShardSpec {
   static bool Parse(std::string_view text, ShardSpec* out, std::string* error);
   bool sharded() const { return count > 1; }
   bool Owns(std::string_view session) const {
-    return count <= 1 ||
-           Fnv1a64(session) % static_cast<uint64_t>(count) ==
-               static_cast<uint64_t>(index);
+    return count <= 1 || Fnv1a64(session) % static_cast<uint64_t>(count) ==
+                             static_cast<uint64_t>(index);
   }
   std::string ToString() const;
 };

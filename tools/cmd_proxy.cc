@@ -78,7 +78,8 @@ int RunProxy(const std::vector<std::string>& args) {
   while (!g_stop.load()) {
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
     const auto now = std::chrono::steady_clock::now();
-    if (stats > 0 && std::chrono::duration<double>(now - last).count() >= stats) {
+    if (stats > 0 &&
+        std::chrono::duration<double>(now - last).count() >= stats) {
       last = now;
       LogCounters("stats", proxy.Counters());
     }
