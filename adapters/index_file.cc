@@ -1,6 +1,7 @@
 #include "adapters/index_file.h"
 
 #include <fcntl.h>
+#include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -548,24 +549,46 @@ StatusOr<std::unique_ptr<Database>> LoadIndexCopy(const std::string& path) {
     ::close(fd);
     return Status::IoError(path + ": not a regular file");
   }
-  auto bytes = std::make_shared<std::string>();
-  bytes->resize(static_cast<size_t>(st.st_size));
+  // Anonymous memory, faulted in at once (MAP_POPULATE): a heap buffer
+  // takes one page fault per 4 KiB on first touch, several times the read.
+  struct Buffer {
+    char* data = nullptr;
+    size_t size = 0;
+    ~Buffer() {
+      if (data != nullptr) ::munmap(data, size);
+    }
+  };
+  auto buf = std::make_shared<Buffer>();
+  const size_t size = static_cast<size_t>(st.st_size);
+  if (size > 0) {
+    int flags = MAP_PRIVATE | MAP_ANONYMOUS;
+#ifdef MAP_POPULATE
+    flags |= MAP_POPULATE;
+#endif
+    void* p = ::mmap(nullptr, size, PROT_READ | PROT_WRITE, flags, -1, 0);
+    if (p == MAP_FAILED) {
+      ::close(fd);
+      return Status::IoError(path + ": cannot allocate " +
+                             std::to_string(size) + " bytes");
+    }
+    buf->data = static_cast<char*>(p);
+    buf->size = size;
+  }
   size_t got = 0;
-  while (got < bytes->size()) {
-    const ssize_t n = ::read(fd, &(*bytes)[got], bytes->size() - got);
+  while (got < size) {
+    const ssize_t n = ::read(fd, buf->data + got, size - got);
     if (n < 0 && errno == EINTR) continue;
     if (n <= 0) break;  // error, or the file shrank while being read
     got += static_cast<size_t>(n);
   }
   ::close(fd);
-  if (got != bytes->size()) {
+  if (got != size) {
     return Status::IoError(path + ": read " + std::to_string(got) + " of " +
-                           std::to_string(bytes->size()) +
+                           std::to_string(size) +
                            " bytes (changed while reading?)");
   }
-  const char* data = bytes->data();
-  const size_t size = bytes->size();
-  return ParseMapped(data, size, std::move(bytes), path);
+  const char* data = size > 0 ? buf->data : "";
+  return ParseMapped(data, size, std::move(buf), path);
 }
 
 }  // namespace kinematch

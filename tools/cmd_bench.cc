@@ -36,6 +36,7 @@
 #include "adapters/wire/wire_codec.h"
 #include "stream/frame_subscriber.h"
 #include "stream/match_publisher.h"
+#include "stream/proxy.h"
 #include "stream/service.h"
 #include "tools/bench_retrieval.h"
 #include "tools/commands.h"
@@ -69,33 +70,56 @@ struct StreamResult {
   ServiceStats service;
 };
 
+// shards > 1: that many services (--shard i/N) behind a frames proxy and a
+// matches proxy (stream/proxy.h), as `kinematch proxy` + `serve --shard`
+// run them, in this process.
 StreamResult RunStreamOnce(const Database* db, const std::vector<Motion>& clips,
                            int sessions, double hz, double seconds,
-                           const ServiceOptions& base) {
+                           const ServiceOptions& base, int shards = 1) {
   StreamResult res;
   ServiceOptions o = base;
   o.frames.endpoint = "tcp://127.0.0.1:*";
   o.matches.endpoint = "tcp://127.0.0.1:*";
   o.log = false;
-  Service service(db, o);
-  if (Status st = service.Start(); !st.ok()) {
-    std::fprintf(stderr, "error: %s\n", st.ToString().c_str());
-    return res;
+  Proxy frames_proxy, matches_proxy;
+  if (shards > 1) {
+    ProxyOptions po;
+    po.frontend = po.backend = "tcp://127.0.0.1:*";
+    if (Status st = frames_proxy.Start(po); !st.ok()) return res;
+    if (Status st = matches_proxy.Start(po); !st.ok()) return res;
+    o.frames.endpoint = frames_proxy.backend_endpoint();
+    o.frames.connect = true;
+    o.matches.endpoint = matches_proxy.frontend_endpoint();
+    o.matches.connect = true;
   }
+  std::vector<std::unique_ptr<Service>> services;
+  for (int i = 0; i < shards; ++i) {
+    o.shard = {i, shards};
+    services.push_back(std::make_unique<Service>(db, o));
+    if (Status st = services.back()->Start(); !st.ok()) {
+      std::fprintf(stderr, "error: %s\n", st.ToString().c_str());
+      return res;
+    }
+  }
+  Service& service = *services[0];
   MatchSubscriber sub;
   SubscriberOptions so;
-  so.endpoint = service.matches_endpoint();
+  so.endpoint = shards > 1 ? matches_proxy.backend_endpoint()
+                           : service.matches_endpoint();
   so.connect = true;
   so.topics = {"match."};
   so.poll_timeout_ms = 20;
   (void)sub.Open(so);
   FramePublisher pub;
   PublisherOptions po;
-  po.endpoint = service.frames_endpoint();
+  po.endpoint =
+      shards > 1 ? frames_proxy.frontend_endpoint() : service.frames_endpoint();
   po.connect = true;
   po.sndhwm = 100000;
   (void)pub.Open(po);
-  std::this_thread::sleep_for(std::chrono::milliseconds(500));  // slow joiner
+  // Slow joiner (subscriptions travel two hops through the proxies).
+  std::this_thread::sleep_for(
+      std::chrono::milliseconds(shards > 1 ? 1500 : 500));
 
   std::atomic<bool> sending{true};
   std::thread receiver([&] {
@@ -146,16 +170,28 @@ StreamResult RunStreamOnce(const Database* db, const std::vector<Motion>& clips,
     }
   }
   // Let the last frames and matches through, then stop.
+  auto received = [](const Service& s) {
+    const ServiceStats st = s.Snapshot();
+    return st.ingest.messages + st.frames_other_shard;
+  };
   for (int i = 0; i < 100; ++i) {
-    if (service.Snapshot().ingest.messages >= res.frames_sent) break;
+    if (received(*services.back()) >= res.frames_sent) break;
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   sending.store(false);
   receiver.join();
-  service.Stop();
-  res.service = service.Snapshot();
-  res.frames_accepted = res.service.ingest.frames_accepted;
+  for (auto& s : services) s->Stop();
+  // The shards' stats, summed (histograms merged).
+  for (auto& s : services) {
+    const ServiceStats st = s->Snapshot();
+    res.frames_accepted += st.ingest.frames_accepted;
+    res.service.match_coalesced += st.match_coalesced;
+    res.service.matches_published += st.matches_published;
+    res.service.frames_other_shard += st.frames_other_shard;
+    res.service.latency.Merge(st.latency);
+    res.service.search_time.Merge(st.search_time);
+  }
   res.frames_dropped =
       res.frames_sent - std::min(res.frames_sent, res.frames_accepted);
   pub.Close();
@@ -169,8 +205,13 @@ int BenchStream(BenchContext* ctx) {
   std::string sessions_list = "1,8,32", root = DefaultDataRoot(), clips_csv;
   double hz = 120, seconds = 10, rate = 4, window = 4;
   int workers = 2, top = 5, max_leaves = 8, max_candidates = 16, refine_top = 3;
+  std::string shards_list = "1";
   flags.AddString("sessions", &sessions_list,
                   "session counts, comma-separated");
+  flags.AddString("shards", &shards_list,
+                  "shard counts, comma-separated: N > 1 runs N services "
+                  "(--shard i/N) behind two XSUB/XPUB proxies; each session "
+                  "count runs with each shard count");
   flags.AddDouble("hz", &hz, "frames per second per session");
   flags.AddDouble("seconds", &seconds, "run length per session count");
   flags.AddDouble("rate", &rate, "periodic MatchSets per session per second");
@@ -185,6 +226,11 @@ int BenchStream(BenchContext* ctx) {
   if (int rc = flags.Parse(ctx->args); rc >= 0) return rc;
   const std::vector<int> counts = ParseList(sessions_list);
   if (counts.empty()) return flags.UsageError("--sessions is empty");
+  const std::vector<int> shard_counts = ParseList(shards_list);
+  for (int n : shard_counts) {
+    if (n < 1 || n > 64) return flags.UsageError("--shards must be in [1, 64]");
+  }
+  if (shard_counts.empty()) return flags.UsageError("--shards is empty");
 
   // Clips: the HDM05 files of the dev split (120 Hz, one rig per actor).
   std::vector<InputFile> inputs;
@@ -216,21 +262,24 @@ int BenchStream(BenchContext* ctx) {
       "rate %.1f Hz, %d workers, top %d, max_leaves %d, max_candidates %d\n",
       clips.size(), hz, seconds, window, rate, workers, top, max_leaves,
       max_candidates);
-  std::printf("%8s %10s %9s %9s %9s %9s %9s %9s %10s %10s\n", "sessions",
-              "frames", "dropped", "matches", "p50_ms", "p99_ms", "max_ms",
-              "srch_p99", "svc_p99_ms", "coalesced");
+  std::printf("%6s %8s %10s %9s %9s %9s %9s %9s %9s %10s %10s\n", "shards",
+              "sessions", "frames", "dropped", "matches", "p50_ms", "p99_ms",
+              "max_ms", "srch_p99", "svc_p99_ms", "coalesced");
   for (int n : counts) {
-    StreamResult r = RunStreamOnce(ctx->db.get(), clips, n, hz, seconds, o);
-    std::printf(
-        "%8d %10llu %9llu %9llu %9.3f %9.3f %9.3f %9.3f %10.3f %10llu\n", n,
-        static_cast<unsigned long long>(r.frames_sent),
-        static_cast<unsigned long long>(r.frames_dropped),
-        static_cast<unsigned long long>(r.matches),
-        r.client.Percentile(50) / 1e3, r.client.Percentile(99) / 1e3,
-        r.client.max() / 1e3, r.service.search_time.Percentile(99) / 1e3,
-        r.service.latency.Percentile(99) / 1e3,
-        static_cast<unsigned long long>(r.service.match_coalesced));
-    std::fflush(stdout);
+    for (int shards : shard_counts) {
+      StreamResult r =
+          RunStreamOnce(ctx->db.get(), clips, n, hz, seconds, o, shards);
+      std::printf(
+          "%6d %8d %10llu %9llu %9llu %9.3f %9.3f %9.3f %9.3f %10.3f %10llu\n",
+          shards, n, static_cast<unsigned long long>(r.frames_sent),
+          static_cast<unsigned long long>(r.frames_dropped),
+          static_cast<unsigned long long>(r.matches),
+          r.client.Percentile(50) / 1e3, r.client.Percentile(99) / 1e3,
+          r.client.max() / 1e3, r.service.search_time.Percentile(99) / 1e3,
+          r.service.latency.Percentile(99) / 1e3,
+          static_cast<unsigned long long>(r.service.match_coalesced));
+      std::fflush(stdout);
+    }
   }
   return kExitOk;
 }
@@ -306,7 +355,7 @@ int BenchLoad(BenchContext* ctx) {
 
   // In process: map (with the page faults), one checksum pass over every
   // byte, and the whole LoadIndex (map + checks + columns + tree).
-  std::vector<double> map_ms, crc_ms, load_ms;
+  std::vector<double> map_ms, crc_ms, load_ms, copy_ms;
   size_t bytes = 0;
   int64_t frames = 0;
   for (int r = 0; r < repeat; ++r) {
@@ -331,6 +380,16 @@ int BenchLoad(BenchContext* ctx) {
     }
     load_ms.push_back((NowSeconds() - t0) * 1e3);
     frames = (*db)->total_frames();
+    db->reset();
+    // serve's load: the same into private memory (immune to in-place
+    // changes of the file).
+    t0 = NowSeconds();
+    db = LoadIndexCopy(ctx->index_path);
+    if (!db.ok()) {
+      std::fprintf(stderr, "error: %s\n", db.status().ToString().c_str());
+      return kExitBadInput;
+    }
+    copy_ms.push_back((NowSeconds() - t0) * 1e3);
   }
   std::printf(
       "load: %s (%.1f MB, %lld feature frames), CRC-32C %s, median of %d\n",
@@ -338,8 +397,9 @@ int BenchLoad(BenchContext* ctx) {
       Crc32cIsHardware() ? "SSE4.2" : "tables", repeat);
   std::printf(
       "  in process: map+populate %.2f ms, checksum pass %.2f ms, LoadIndex "
-      "%.2f ms\n",
-      Median(map_ms), Median(crc_ms), Median(load_ms));
+      "%.2f ms, LoadIndexCopy (serve) %.2f ms = %.2fx (%.0f ms/GB)\n",
+      Median(map_ms), Median(crc_ms), Median(load_ms), Median(copy_ms),
+      Median(copy_ms) / Median(load_ms), Median(copy_ms) / (bytes / 1e9));
 
   // Whole processes, interleaved so that machine noise hits all alike.
   const std::string self = SelfExe();

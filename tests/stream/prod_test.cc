@@ -180,8 +180,8 @@ TEST(Shard, SpecParsesAndRejects) {
   EXPECT_EQ(s.index, 2);
   EXPECT_EQ(s.count, 3);
   EXPECT_EQ(s.ToString(), "2/3");
-  for (const char* bad : {"3/3", "-1/3", "1", "/3", "1/", "1/0", "a/b", "1/3x",
-                          "0/5000", ""}) {
+  for (const char* bad :
+       {"3/3", "-1/3", "1", "/3", "1/", "1/0", "a/b", "1/3x", "0/5000", ""}) {
     EXPECT_FALSE(ShardSpec::Parse(bad, &s, &e)) << bad;
     EXPECT_FALSE(e.empty());
   }
@@ -213,8 +213,9 @@ TEST(Proxy, ForwardsAndCountsMessages) {
   so.topics = {"frame.a"};
   so.poll_timeout_ms = 20;
   ASSERT_TRUE(sub.Open(so).ok());
-  ASSERT_TRUE(WaitFor([&] { return proxy.Counters().backend.in_messages >= 1; }))
-      << "the subscription never reached the proxy";
+  ASSERT_TRUE(WaitFor([&] {
+    return proxy.Counters().backend.in_messages >= 1;
+  })) << "the subscription never reached the proxy";
   FramePublisher pub;
   PublisherOptions po;
   po.endpoint = proxy.frontend_endpoint();
@@ -247,8 +248,7 @@ TEST(Proxy, ForwardsAndCountsMessages) {
   // frame.b is filtered at the publisher (subscriptions travel upstream).
   EXPECT_EQ(after.frontend.in_messages - before.frontend.in_messages, 50u);
   EXPECT_EQ(after.backend.out_messages - before.backend.out_messages, 50u);
-  EXPECT_EQ(after.backend.out_bytes - before.backend.out_bytes,
-            50u * (7 + 10));
+  EXPECT_EQ(after.backend.out_bytes - before.backend.out_bytes, 50u * (7 + 10));
   proxy.Stop();
   EXPECT_FALSE(proxy.running());
   EXPECT_EQ(proxy.Counters().backend.out_messages, after.backend.out_messages);
@@ -422,17 +422,17 @@ TEST(IndexSwap, UnderLoadKeepsSessionsAndFramesAndServesTheNewMotions) {
       std::this_thread::sleep_for(std::chrono::microseconds(16667));
     }
   });
-  ASSERT_TRUE(WaitFor([&] { return service.Snapshot().matches_published > 8; }));
+  ASSERT_TRUE(
+      WaitFor([&] { return service.Snapshot().matches_published > 8; }));
   ASSERT_TRUE(service.SwapIndex(b).ok());
   a.reset();  // searches in flight may still hold it; the service does not
   const int swap_frame = frame.load();
   // Run on with the new index for as long as the slash clip lasts.
-  WaitFor([&] { return frame.load() > swap_frame + clips[0].num_frames; },
-          60);
+  WaitFor([&] { return frame.load() > swap_frame + clips[0].num_frames; }, 60);
   stop.store(true);
   sender.join();
-  ASSERT_TRUE(WaitFor(
-      [&] { return service.Snapshot().ingest.messages >= sent; }));
+  ASSERT_TRUE(
+      WaitFor([&] { return service.Snapshot().ingest.messages >= sent; }));
   service.Stop();
   watch.StopWhenQuiet();
 
@@ -491,7 +491,8 @@ TEST(IndexWatcher, RenameReloadsAndInPlaceChangesNeverReachTheServedIndex) {
   const AnalyzedMotion query =
       AnalyzeMotion(ExtractBody(slash, *map), a->options());
   auto top1 = [&] {
-    std::vector<Hit> hits = service.index()->Search(query, SearchOptions(), nullptr);
+    std::vector<Hit> hits =
+        service.index()->Search(query, SearchOptions(), nullptr);
     return hits.empty() ? std::string()
                         : service.index()->info(hits[0].motion).name;
   };
@@ -620,10 +621,10 @@ TEST(Metrics, HttpEndpointsWhileFramesStream) {
   uint64_t sent = 0, junk = 0;
   std::string mid_scrape;
   for (int f = 0; f < 120; ++f) {
-    ASSERT_TRUE(pub.Publish("frame.m1", EncodeFrame(&enc, kick, "m1", f, f + 1),
-                            true));
-    ASSERT_TRUE(pub.Publish("frame.m2", EncodeFrame(&enc, walk, "m2", f, f + 1),
-                            true));
+    ASSERT_TRUE(
+        pub.Publish("frame.m1", EncodeFrame(&enc, kick, "m1", f, f + 1), true));
+    ASSERT_TRUE(
+        pub.Publish("frame.m2", EncodeFrame(&enc, walk, "m2", f, f + 1), true));
     sent += 2;
     if (f % 10 == 0) {
       ASSERT_TRUE(pub.Publish("frame.m1", "not a frame", true));
@@ -636,9 +637,8 @@ TEST(Metrics, HttpEndpointsWhileFramesStream) {
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
-  ASSERT_TRUE(WaitFor([&] {
-    return service.Snapshot().ingest.messages >= sent + junk;
-  }));
+  ASSERT_TRUE(WaitFor(
+      [&] { return service.Snapshot().ingest.messages >= sent + junk; }));
   std::this_thread::sleep_for(std::chrono::milliseconds(300));  // snapshot
   auto r = client.Get("/metrics");
   ASSERT_TRUE(r);
@@ -714,8 +714,7 @@ TEST(Drain, StopIngestsWhatWasReceivedAndPublishesTheLastWindow) {
   }
   // The last message has reached the service's socket once the service
   // has seen at least one; stop at once, with frames still queued.
-  ASSERT_TRUE(
-      WaitFor([&] { return service.Snapshot().ingest.messages > 0; }));
+  ASSERT_TRUE(WaitFor([&] { return service.Snapshot().ingest.messages > 0; }));
   std::this_thread::sleep_for(std::chrono::milliseconds(100));  // in transit
   const uint64_t before_stop = service.Snapshot().ingest.frames_accepted;
   service.Stop();
