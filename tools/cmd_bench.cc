@@ -20,6 +20,7 @@
 #include <fcntl.h>
 #include <spawn.h>
 #include <spdlog/spdlog.h>
+#include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -66,6 +67,10 @@ struct StreamResult {
   uint64_t frames_accepted = 0;
   uint64_t frames_dropped = 0;  // sent but never analysed
   uint64_t matches = 0;
+  uint64_t wire_bytes = 0;  // topic + payload of every frame sent
+  double cpu_seconds = 0;   // this process (services, proxies, the bench
+                            // client itself) while frames were sent
+  double send_seconds = 0;
   LatencyHistogram client;  // capture -> MatchSet received (client clock)
   ServiceStats service;
 };
@@ -73,6 +78,13 @@ struct StreamResult {
 // shards > 1: that many services (--shard i/N) behind a frames proxy and a
 // matches proxy (stream/proxy.h), as `kinematch proxy` + `serve --shard`
 // run them, in this process.
+double ProcessCpuSeconds() {
+  struct rusage u;
+  ::getrusage(RUSAGE_SELF, &u);
+  return u.ru_utime.tv_sec + u.ru_stime.tv_sec +
+         (u.ru_utime.tv_usec + u.ru_stime.tv_usec) / 1e6;
+}
+
 StreamResult RunStreamOnce(const Database* db, const std::vector<Motion>& clips,
                            int sessions, double hz, double seconds,
                            const ServiceOptions& base, int shards = 1) {
@@ -150,6 +162,7 @@ StreamResult RunStreamOnce(const Database* db, const std::vector<Motion>& clips,
   const int64_t period_us = static_cast<int64_t>(1e6 / hz);
   const int64_t t0 = MonotonicMicros();
   const int64_t ticks = static_cast<int64_t>(seconds * hz);
+  const double cpu0 = ProcessCpuSeconds();
   for (int64_t k = 0; k < ticks; ++k) {
     for (int s = 0; s < sessions; ++s) {
       const int64_t at = t0 + k * period_us + (period_us * s) / sessions;
@@ -166,9 +179,15 @@ StreamResult RunStreamOnce(const Database* db, const std::vector<Motion>& clips,
       d.num_positions = static_cast<size_t>(m.num_joints()) * 3;
       cursor[s] = (cursor[s] + 1) % m.num_frames;
       d.capture_time_us = static_cast<uint64_t>(MonotonicMicros());
-      if (pub.Publish(topics[s], enc.EncodeFrame(d))) ++res.frames_sent;
+      const std::string_view bytes = enc.EncodeFrame(d);
+      if (pub.Publish(topics[s], bytes)) {
+        ++res.frames_sent;
+        res.wire_bytes += topics[s].size() + bytes.size();
+      }
     }
   }
+  res.cpu_seconds = ProcessCpuSeconds() - cpu0;
+  res.send_seconds = (MonotonicMicros() - t0) / 1e6;
   // Let the last frames and matches through, then stop.
   auto received = [](const Service& s) {
     const ServiceStats st = s.Snapshot();
@@ -262,22 +281,27 @@ int BenchStream(BenchContext* ctx) {
       "rate %.1f Hz, %d workers, top %d, max_leaves %d, max_candidates %d\n",
       clips.size(), hz, seconds, window, rate, workers, top, max_leaves,
       max_candidates);
-  std::printf("%6s %8s %10s %9s %9s %9s %9s %9s %9s %10s %10s\n", "shards",
-              "sessions", "frames", "dropped", "matches", "p50_ms", "p99_ms",
-              "max_ms", "srch_p99", "svc_p99_ms", "coalesced");
+  std::printf("%6s %8s %10s %9s %9s %9s %9s %9s %9s %10s %10s %8s %13s\n",
+              "shards", "sessions", "frames", "dropped", "matches", "p50_ms",
+              "p99_ms", "max_ms", "srch_p99", "svc_p99_ms", "coalesced",
+              "B/frame", "cpu_ms/s/sess");
   for (int n : counts) {
     for (int shards : shard_counts) {
       StreamResult r =
           RunStreamOnce(ctx->db.get(), clips, n, hz, seconds, o, shards);
       std::printf(
-          "%6d %8d %10llu %9llu %9llu %9.3f %9.3f %9.3f %9.3f %10.3f %10llu\n",
+          "%6d %8d %10llu %9llu %9llu %9.3f %9.3f %9.3f %9.3f %10.3f %10llu "
+          "%8.0f %13.1f\n",
           shards, n, static_cast<unsigned long long>(r.frames_sent),
           static_cast<unsigned long long>(r.frames_dropped),
           static_cast<unsigned long long>(r.matches),
           r.client.Percentile(50) / 1e3, r.client.Percentile(99) / 1e3,
           r.client.max() / 1e3, r.service.search_time.Percentile(99) / 1e3,
           r.service.latency.Percentile(99) / 1e3,
-          static_cast<unsigned long long>(r.service.match_coalesced));
+          static_cast<unsigned long long>(r.service.match_coalesced),
+          r.frames_sent > 0 ? static_cast<double>(r.wire_bytes) / r.frames_sent
+                            : 0.0,
+          r.send_seconds > 0 ? 1e3 * r.cpu_seconds / r.send_seconds / n : 0.0);
       std::fflush(stdout);
     }
   }

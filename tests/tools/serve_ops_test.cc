@@ -1,0 +1,354 @@
+// tests/tools/serve_ops_test.cc: `kinematch serve` and `kinematch proxy` as
+// processes: serve survives its index file being truncated and overwritten
+// in place and reloads a renamed one; two proxies and three `serve --shard`
+// processes serve each replayed session on exactly the shard its hash
+// names, checked through each shard's /metrics and /sessions.
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <regex>
+#include <set>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "tests/test_data.h"
+
+// Last: <httplib.h> pulls in <resolv.h>, whose _res macro breaks Eigen.
+#include <httplib.h>
+
+extern char** environ;
+
+namespace kinematch {
+namespace {
+
+using ::kinematch::testing::DataPath;
+using ::kinematch::testing::Describe;
+using ::kinematch::testing::Kinematch;
+using ::kinematch::testing::KinematchBinary;
+using ::kinematch::testing::ReadAll;
+using ::kinematch::testing::RunResult;
+using ::kinematch::testing::TempDir;
+
+const char kDir[] =
+    "bandai-namco/dataset/Bandai-Namco-Research-Motiondataset-1/data/";
+
+std::string Bvh(const char* name) {
+  return DataPath(std::string(kDir) + "dataset-1_" + name + "_normal_001.bvh");
+}
+
+// A kinematch process in the background, stdout and stderr to `log`.
+class Process {
+ public:
+  Process(const std::vector<std::string>& args, const std::string& log)
+      : log_(log) {
+    std::vector<std::string> argv = {KinematchBinary()};
+    argv.insert(argv.end(), args.begin(), args.end());
+    std::vector<char*> c;
+    for (std::string& a : argv) c.push_back(a.data());
+    c.push_back(nullptr);
+    posix_spawn_file_actions_t fa;
+    posix_spawn_file_actions_init(&fa);
+    posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", O_RDONLY, 0);
+    posix_spawn_file_actions_addopen(&fa, 1, log.c_str(),
+                                     O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    posix_spawn_file_actions_adddup2(&fa, 1, 2);
+    if (posix_spawn(&pid_, c[0], &fa, nullptr, c.data(), environ) != 0) {
+      pid_ = -1;
+    }
+    posix_spawn_file_actions_destroy(&fa);
+  }
+  ~Process() {
+    if (pid_ > 0 && !exited_) {
+      ::kill(pid_, SIGKILL);
+      Wait(10);
+    }
+  }
+  bool alive() {
+    if (pid_ <= 0 || exited_) return false;
+    int status = 0;
+    if (::waitpid(pid_, &status, WNOHANG) == pid_) {
+      exited_ = true;
+      code_ = WIFEXITED(status) ? WEXITSTATUS(status)
+                                : 128 + WTERMSIG(status);
+      return false;
+    }
+    return true;
+  }
+  // Exit code (128 + signal), or -1 if still running after `seconds`.
+  int Wait(double seconds) {
+    const auto deadline = std::chrono::steady_clock::now() +
+                          std::chrono::duration<double>(seconds);
+    while (alive() && std::chrono::steady_clock::now() < deadline) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    return exited_ ? code_ : -1;
+  }
+  void Signal(int sig) {
+    if (alive()) ::kill(pid_, sig);
+  }
+  std::string log() const { return ReadAll(log_); }
+  // Waits until the log matches `re`; returns the first group ("" if none).
+  std::string WaitForLog(const std::string& re, double seconds = 60) {
+    const std::regex r(re);
+    const auto deadline = std::chrono::steady_clock::now() +
+                          std::chrono::duration<double>(seconds);
+    while (std::chrono::steady_clock::now() < deadline) {
+      std::smatch m;
+      const std::string text = log();
+      if (std::regex_search(text, m, r)) return m.size() > 1 ? m[1].str() : "!";
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    return "";
+  }
+
+ private:
+  std::string log_;
+  pid_t pid_ = -1;
+  bool exited_ = false;
+  int code_ = -1;
+};
+
+std::string Series(const std::string& metrics, const std::string& series) {
+  const std::string text = "\n" + metrics;
+  const std::string key = "\n" + series + " ";
+  const size_t at = text.find(key);
+  if (at == std::string::npos) return "";
+  const size_t b = at + key.size();
+  return text.substr(b, text.find('\n', b) - b);
+}
+
+// FNV-1a 64 of the session name mod n: the documented shard hash,
+// recomputed here from its definition (docs/operations.md).
+int ShardOfName(const std::string& name, int n) {
+  uint64_t h = 0xcbf29ce484222325ULL;
+  for (unsigned char c : name) {
+    h ^= c;
+    h *= 0x100000001b3ULL;
+  }
+  return static_cast<int>(h % static_cast<uint64_t>(n));
+}
+
+TEST(ServeOps, SurvivesInPlaceChangesOfItsIndexAndReloadsARename) {
+  const std::string dir = TempDir() + "/ops_watch";
+  std::filesystem::create_directories(dir);
+  const std::string index = dir + "/live.kmi";
+  RunResult b = Kinematch({"build", "--quiet", "--out", index, Bvh("kick"),
+                           Bvh("walk"), Bvh("punch")});
+  ASSERT_EQ(b.code, 0) << Describe(b);
+  b = Kinematch({"build", "--quiet", "--out", dir + "/next.kmi", Bvh("kick"),
+                 Bvh("walk"), Bvh("punch"), Bvh("slash"), Bvh("byebye")});
+  ASSERT_EQ(b.code, 0) << Describe(b);
+
+  Process serve({"serve", "--index", index, "--frames", "tcp://127.0.0.1:*",
+                 "--matches", "tcp://127.0.0.1:*", "--http", "127.0.0.1:0",
+                 "--watch-index", "--watch-every", "0.1", "--stats-every",
+                 "0"},
+                dir + "/serve.log");
+  const std::string port = serve.WaitForLog("on port ([0-9]+)");
+  const std::string frames =
+      serve.WaitForLog("serving: frames on (tcp://127\\.0\\.0\\.1:[0-9]+)");
+  ASSERT_FALSE(frames.empty()) << serve.log();
+  httplib::Client http("127.0.0.1", std::stoi(port));
+  http.set_read_timeout(10, 0);
+  Process replay({"replay", Bvh("walk"), "--to", frames, "--session", "w",
+                  "--loop", "--rate", "1"},
+                 dir + "/replay.log");
+  auto accepted = [&] {
+    auto r = http.Get("/metrics");
+    const std::string v =
+        r ? Series(r->body, "kinematch_frames_accepted_total") : "";
+    return v.empty() ? 0ull : std::stoull(v);
+  };
+  auto wait_more = [&](uint64_t than) {
+    for (int i = 0; i < 600 && accepted() <= than; ++i) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    return accepted();
+  };
+  uint64_t n = wait_more(0);
+  ASSERT_GT(n, 0u) << serve.log();
+
+  // Truncated in place: a mapped index would SIGBUS on the next search.
+  ASSERT_EQ(::truncate(index.c_str(), 0), 0);
+  ASSERT_FALSE(serve.WaitForLog("not a kinematch index").empty())
+      << serve.log();
+  n = wait_more(n + 30);  // a second of frames: still matching them
+  EXPECT_TRUE(serve.alive());
+  // Another index copied over it in place (same inode, new size), then the
+  // same size overwritten with garbage in the middle.
+  const std::string next = ReadAll(dir + "/next.kmi");
+  {
+    std::ofstream f(index, std::ios::binary | std::ios::trunc);
+    f << next;
+  }
+  ASSERT_FALSE(serve.WaitForLog("reloaded \\(file changed\\).*5 motions")
+                   .empty())
+      << serve.log();
+  {
+    std::fstream f(index, std::ios::in | std::ios::out | std::ios::binary);
+    f.seekp(static_cast<std::streamoff>(next.size() / 2));
+    f.write("overwritten in place", 20);
+  }
+  ASSERT_FALSE(serve.WaitForLog("checksum mismatch").empty()) << serve.log();
+  n = wait_more(n + 30);
+  EXPECT_TRUE(serve.alive());
+  {
+    auto r = http.Get("/metrics");
+    ASSERT_TRUE(r);
+    EXPECT_EQ(Series(r->body, "kinematch_index_motions"), "5");
+    EXPECT_EQ(Series(r->body, "kinematch_sessions_reset_total"), "0");
+    auto h = http.Get("/healthz");
+    ASSERT_TRUE(h);
+    EXPECT_EQ(h->status, 200);
+  }
+  // The documented way: build --out renames over the path; SIGHUP too.
+  b = Kinematch({"build", "--quiet", "--out", index, Bvh("kick"), Bvh("bow")});
+  ASSERT_EQ(b.code, 0) << Describe(b);
+  ASSERT_FALSE(serve.WaitForLog("reloaded \\(file changed\\).*2 motions")
+                   .empty())
+      << serve.log();
+  serve.Signal(SIGHUP);
+  ASSERT_FALSE(serve.WaitForLog("reloaded \\(SIGHUP\\)").empty()) << serve.log();
+  replay.Signal(SIGINT);
+  EXPECT_EQ(replay.Wait(30), 0) << replay.log();
+  serve.Signal(SIGINT);
+  EXPECT_EQ(serve.Wait(30), 0) << serve.log();
+  const std::string log = serve.log();
+  EXPECT_NE(log.find("changed in place"), std::string::npos) << log;
+  EXPECT_NE(log.find("still serving the previous index"), std::string::npos);
+  EXPECT_NE(log.find("sessions=1 (created=1 reset=0"), std::string::npos)
+      << log;
+}
+
+TEST(ServeOps, TwoProxiesAndThreeShardProcessesSplitTheSessionsByHash) {
+  const std::string dir = TempDir() + "/ops_shards";
+  std::filesystem::create_directories(dir);
+  const std::string index = dir + "/s.kmi";
+  const RunResult b = Kinematch({"build", "--quiet", "--out", index,
+                                 Bvh("kick"), Bvh("walk"), Bvh("punch")});
+  ASSERT_EQ(b.code, 0) << Describe(b);
+  Process fp({"proxy", "--frontend", "tcp://127.0.0.1:*", "--backend",
+              "tcp://127.0.0.1:*", "--stats-every", "0"},
+             dir + "/frames_proxy.log");
+  Process mp({"proxy", "--frontend", "tcp://127.0.0.1:*", "--backend",
+              "tcp://127.0.0.1:*", "--stats-every", "0"},
+             dir + "/matches_proxy.log");
+  const std::string ep = "(tcp://127\\.0\\.0\\.1:[0-9]+)";
+  const std::string f_in = fp.WaitForLog("frontend \\(XSUB\\) " + ep);
+  const std::string f_out = fp.WaitForLog("backend \\(XPUB\\) " + ep);
+  const std::string m_in = mp.WaitForLog("frontend \\(XSUB\\) " + ep);
+  const std::string m_out = mp.WaitForLog("backend \\(XPUB\\) " + ep);
+  ASSERT_FALSE(f_in.empty() || f_out.empty() || m_in.empty() || m_out.empty())
+      << fp.log() << mp.log();
+  constexpr int kShards = 3;
+  std::vector<std::unique_ptr<Process>> shards;
+  std::vector<int> ports;
+  for (int i = 0; i < kShards; ++i) {
+    shards.push_back(std::make_unique<Process>(
+        std::vector<std::string>{
+            "serve", "--index", index, "--frames", f_out, "--frames-connect",
+            "--matches", m_in, "--matches-connect", "--shard",
+            std::to_string(i) + "/" + std::to_string(kShards), "--http",
+            "127.0.0.1:0", "--stats-every", "0"},
+        dir + "/shard" + std::to_string(i) + ".log"));
+    const std::string port = shards.back()->WaitForLog("on port ([0-9]+)");
+    ASSERT_FALSE(port.empty()) << shards.back()->log();
+    ports.push_back(std::stoi(port));
+  }
+  for (auto& s : shards) {
+    ASSERT_FALSE(s->WaitForLog("serving: frames").empty()) << s->log();
+  }
+  Process watch({"watch", "--from", m_out, "--json"}, dir + "/watch.log");
+  std::this_thread::sleep_for(std::chrono::seconds(1));  // subscriptions
+
+  // Six sessions, each a whole file replayed as fast as the path takes it.
+  const char* files[] = {"kick", "walk", "punch", "kick", "walk", "punch"};
+  std::map<std::string, int> frames_of;  // from replay's own report
+  std::vector<std::string> names;
+  for (int s = 0; s < 6; ++s) {
+    const std::string name = "stage" + std::to_string(s);
+    names.push_back(name);
+    Process replay({"replay", Bvh(files[s]), "--to", f_in, "--session", name,
+                    "--rate", "0", "--delay", "1"},
+                   dir + "/replay_" + name + ".log");
+    ASSERT_EQ(replay.Wait(60), 0) << replay.log();
+    const std::string sent = replay.WaitForLog("replayed ([0-9]+) frames");
+    ASSERT_FALSE(sent.empty()) << replay.log();
+    frames_of[name] = std::stoi(sent);
+  }
+  std::map<int, uint64_t> want_accepted;
+  std::map<int, std::set<std::string>> want_sessions;
+  uint64_t total = 0;
+  for (const auto& kv : frames_of) {
+    want_accepted[ShardOfName(kv.first, kShards)] += kv.second;
+    want_sessions[ShardOfName(kv.first, kShards)].insert(kv.first);
+    total += kv.second;
+  }
+  for (int i = 0; i < kShards; ++i) {
+    SCOPED_TRACE("shard " + std::to_string(i));
+    httplib::Client http("127.0.0.1", ports[i]);
+    http.set_read_timeout(10, 0);
+    std::string metrics;
+    for (int k = 0; k < 600; ++k) {
+      auto r = http.Get("/metrics");
+      if (r && Series(r->body, "kinematch_frames_received_total") ==
+                   std::to_string(total)) {
+        metrics = r->body;
+        break;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    ASSERT_FALSE(metrics.empty()) << shards[i]->log();
+    EXPECT_EQ(Series(metrics, "kinematch_frames_accepted_total"),
+              std::to_string(want_accepted[i]));
+    EXPECT_EQ(Series(metrics, "kinematch_frames_other_shard_total"),
+              std::to_string(total - want_accepted[i]));
+    EXPECT_EQ(Series(metrics, "kinematch_sessions_created_total"),
+              std::to_string(want_sessions[i].size()));
+    EXPECT_EQ(Series(metrics, "kinematch_info{shard=\"" + std::to_string(i) +
+                                  "/3\"}"),
+              "1");
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));  // snapshot
+    auto s = http.Get("/sessions");
+    ASSERT_TRUE(s);
+    std::set<std::string> listed;
+    const nlohmann::json doc = nlohmann::json::parse(s->body);
+    for (const auto& e : doc["sessions"]) {
+      listed.insert(e["name"].get<std::string>());
+    }
+    EXPECT_EQ(listed, want_sessions[i]) << s->body;
+  }
+  for (auto& s : shards) s->Signal(SIGTERM);
+  for (auto& s : shards) EXPECT_EQ(s->Wait(30), 0) << s->log();
+  watch.Signal(SIGINT);
+  watch.Wait(10);
+  fp.Signal(SIGTERM);
+  mp.Signal(SIGINT);
+  EXPECT_EQ(fp.Wait(30), 0) << fp.log();
+  EXPECT_EQ(mp.Wait(30), 0) << mp.log();
+  // Every session's MatchSets came through the matches proxy.
+  std::set<std::string> matched;
+  const std::string w = watch.log();
+  for (const std::string& name : names) {
+    if (w.find("\"session\":\"" + name + "\"") != std::string::npos)
+      matched.insert(name);
+  }
+  EXPECT_EQ(matched.size(), names.size()) << w.substr(0, 2000);
+  // The frames proxy forwarded every frame once to each of three shards.
+  EXPECT_NE(fp.log().find("proxy stopped: published in=" +
+                          std::to_string(total)),
+            std::string::npos)
+      << fp.log();
+}
+
+}  // namespace
+}  // namespace kinematch
