@@ -77,8 +77,7 @@ class Process {
     int status = 0;
     if (::waitpid(pid_, &status, WNOHANG) == pid_) {
       exited_ = true;
-      code_ = WIFEXITED(status) ? WEXITSTATUS(status)
-                                : 128 + WTERMSIG(status);
+      code_ = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
       return false;
     }
     return true;
@@ -150,8 +149,7 @@ TEST(ServeOps, SurvivesInPlaceChangesOfItsIndexAndReloadsARename) {
 
   Process serve({"serve", "--index", index, "--frames", "tcp://127.0.0.1:*",
                  "--matches", "tcp://127.0.0.1:*", "--http", "127.0.0.1:0",
-                 "--watch-index", "--watch-every", "0.1", "--stats-every",
-                 "0"},
+                 "--watch-index", "--watch-every", "0.1", "--stats-every", "0"},
                 dir + "/serve.log");
   const std::string port = serve.WaitForLog("on port ([0-9]+)");
   const std::string frames =
@@ -190,8 +188,8 @@ TEST(ServeOps, SurvivesInPlaceChangesOfItsIndexAndReloadsARename) {
     std::ofstream f(index, std::ios::binary | std::ios::trunc);
     f << next;
   }
-  ASSERT_FALSE(serve.WaitForLog("reloaded \\(file changed\\).*5 motions")
-                   .empty())
+  ASSERT_FALSE(
+      serve.WaitForLog("reloaded \\(file changed\\).*5 motions").empty())
       << serve.log();
   {
     std::fstream f(index, std::ios::in | std::ios::out | std::ios::binary);
@@ -213,11 +211,12 @@ TEST(ServeOps, SurvivesInPlaceChangesOfItsIndexAndReloadsARename) {
   // The documented way: build --out renames over the path; SIGHUP too.
   b = Kinematch({"build", "--quiet", "--out", index, Bvh("kick"), Bvh("bow")});
   ASSERT_EQ(b.code, 0) << Describe(b);
-  ASSERT_FALSE(serve.WaitForLog("reloaded \\(file changed\\).*2 motions")
-                   .empty())
+  ASSERT_FALSE(
+      serve.WaitForLog("reloaded \\(file changed\\).*2 motions").empty())
       << serve.log();
   serve.Signal(SIGHUP);
-  ASSERT_FALSE(serve.WaitForLog("reloaded \\(SIGHUP\\)").empty()) << serve.log();
+  ASSERT_FALSE(serve.WaitForLog("reloaded \\(SIGHUP\\)").empty())
+      << serve.log();
   replay.Signal(SIGINT);
   EXPECT_EQ(replay.Wait(30), 0) << replay.log();
   serve.Signal(SIGINT);
@@ -314,8 +313,8 @@ TEST(ServeOps, TwoProxiesAndThreeShardProcessesSplitTheSessionsByHash) {
               std::to_string(total - want_accepted[i]));
     EXPECT_EQ(Series(metrics, "kinematch_sessions_created_total"),
               std::to_string(want_sessions[i].size()));
-    EXPECT_EQ(Series(metrics, "kinematch_info{shard=\"" + std::to_string(i) +
-                                  "/3\"}"),
+    EXPECT_EQ(Series(metrics,
+                     "kinematch_info{shard=\"" + std::to_string(i) + "/3\"}"),
               "1");
     std::this_thread::sleep_for(std::chrono::milliseconds(300));  // snapshot
     auto s = http.Get("/sessions");
@@ -344,9 +343,9 @@ TEST(ServeOps, TwoProxiesAndThreeShardProcessesSplitTheSessionsByHash) {
   }
   EXPECT_EQ(matched.size(), names.size()) << w.substr(0, 2000);
   // The frames proxy forwarded every frame once to each of three shards.
-  EXPECT_NE(fp.log().find("proxy stopped: published in=" +
-                          std::to_string(total)),
-            std::string::npos)
+  EXPECT_NE(
+      fp.log().find("proxy stopped: published in=" + std::to_string(total)),
+      std::string::npos)
       << fp.log();
 }
 
