@@ -1,6 +1,7 @@
-# kinematch::stream: the live service. Only frame_subscriber and
-# match_publisher see ZeroMQ; the session manager and the service loop are
-# plain objects around core::LiveAnalyzer. spdlog is used here and in tools/.
+# kinematch::stream: the live service. Only frame_subscriber,
+# match_publisher and proxy see ZeroMQ, only metrics sees cpp-httplib; the
+# session manager and the service loop are plain objects around
+# core::LiveAnalyzer. spdlog is used here and in tools/.
 find_package(cppzmq REQUIRED)
 find_package(spdlog REQUIRED)
 find_package(nlohmann_json REQUIRED)
