@@ -90,8 +90,14 @@ double ProcessCpuSeconds() {
 
 StreamResult RunStreamOnce(const Database* db, const std::vector<Motion>& clips,
                            int sessions, double hz, double seconds,
-                           const ServiceOptions& base, int shards = 1) {
+                           const ServiceOptions& base, int shards = 1,
+                           const std::string& frames_to = "",
+                           const std::string& matches_from = "") {
   StreamResult res;
+  // External: services run elsewhere (tools/bench_shards.sh); this process
+  // only sends frames and times MatchSets.
+  const bool external = !frames_to.empty();
+  if (external) shards = 0;
   ServiceOptions o = base;
   o.frames.endpoint = "tcp://127.0.0.1:*";
   o.matches.endpoint = "tcp://127.0.0.1:*";
@@ -116,25 +122,26 @@ StreamResult RunStreamOnce(const Database* db, const std::vector<Motion>& clips,
       return res;
     }
   }
-  Service& service = *services[0];
   MatchSubscriber sub;
   SubscriberOptions so;
-  so.endpoint = shards > 1 ? matches_proxy.backend_endpoint()
-                           : service.matches_endpoint();
+  so.endpoint = external     ? matches_from
+                : shards > 1 ? matches_proxy.backend_endpoint()
+                             : services[0]->matches_endpoint();
   so.connect = true;
   so.topics = {"match."};
   so.poll_timeout_ms = 20;
   (void)sub.Open(so);
   FramePublisher pub;
   PublisherOptions po;
-  po.endpoint =
-      shards > 1 ? frames_proxy.frontend_endpoint() : service.frames_endpoint();
+  po.endpoint = external     ? frames_to
+                : shards > 1 ? frames_proxy.frontend_endpoint()
+                             : services[0]->frames_endpoint();
   po.connect = true;
   po.sndhwm = 100000;
   (void)pub.Open(po);
   // Slow joiner (subscriptions travel two hops through the proxies).
   std::this_thread::sleep_for(
-      std::chrono::milliseconds(shards > 1 ? 1500 : 500));
+      std::chrono::milliseconds(shards != 1 ? 1500 : 500));
 
   std::atomic<bool> sending{true};
   std::thread receiver([&] {
@@ -189,14 +196,15 @@ StreamResult RunStreamOnce(const Database* db, const std::vector<Motion>& clips,
       }
     }
   }
-  res.cpu_seconds = ProcessCpuSeconds() - cpu0;
+  // External services: their CPU is not this process's; leave it 0.
+  res.cpu_seconds = external ? 0 : ProcessCpuSeconds() - cpu0;
   res.send_seconds = (MonotonicMicros() - t0) / 1e6;
   // Let the last frames and matches through, then stop.
   auto received = [](const Service& s) {
     const ServiceStats st = s.Snapshot();
     return st.ingest.messages + st.frames_other_shard;
   };
-  for (int i = 0; i < 100; ++i) {
+  for (int i = 0; i < 100 && !services.empty(); ++i) {
     if (received(*services.back()) >= res.frames_sent) break;
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
@@ -215,7 +223,9 @@ StreamResult RunStreamOnce(const Database* db, const std::vector<Motion>& clips,
     res.service.search_time.Merge(st.search_time);
   }
   res.frames_dropped =
-      res.frames_sent - std::min(res.frames_sent, res.frames_accepted);
+      external
+          ? 0
+          : res.frames_sent - std::min(res.frames_sent, res.frames_accepted);
   pub.Close();
   sub.Close();
   return res;
@@ -227,7 +237,12 @@ int BenchStream(BenchContext* ctx) {
   std::string sessions_list = "1,8,32", root = DefaultDataRoot(), clips_csv;
   double hz = 120, seconds = 10, rate = 4, window = 4;
   int workers = 2, top = 5, max_leaves = 8, max_candidates = 16, refine_top = 3;
-  std::string shards_list = "1";
+  std::string shards_list = "1", frames_to, matches_from;
+  flags.AddString("frames-to", &frames_to,
+                  "send frames to this endpoint (services run elsewhere, e.g. "
+                  "tools/bench_shards.sh; the service columns are then 0)");
+  flags.AddString("matches-from", &matches_from,
+                  "with --frames-to: receive MatchSets from this endpoint");
   flags.AddString("sessions", &sessions_list,
                   "session counts, comma-separated");
   flags.AddString("shards", &shards_list,
@@ -253,6 +268,9 @@ int BenchStream(BenchContext* ctx) {
     if (n < 1 || n > 64) return flags.UsageError("--shards must be in [1, 64]");
   }
   if (shard_counts.empty()) return flags.UsageError("--shards is empty");
+  if (frames_to.empty() != matches_from.empty()) {
+    return flags.UsageError("--frames-to and --matches-from go together");
+  }
 
   // Clips: the HDM05 files of the dev split (120 Hz, one rig per actor).
   std::vector<InputFile> inputs;
@@ -290,8 +308,8 @@ int BenchStream(BenchContext* ctx) {
               "B/frame", "cpu_ms/s/sess");
   for (int n : counts) {
     for (int shards : shard_counts) {
-      StreamResult r =
-          RunStreamOnce(ctx->db.get(), clips, n, hz, seconds, o, shards);
+      StreamResult r = RunStreamOnce(ctx->db.get(), clips, n, hz, seconds, o,
+                                     shards, frames_to, matches_from);
       std::printf(
           "%6d %8d %10llu %9llu %9llu %9.3f %9.3f %9.3f %9.3f %10.3f %10llu "
           "%8.0f %13.1f\n",
