@@ -136,6 +136,31 @@ int ShardOfName(const std::string& name, int n) {
   return static_cast<int>(h % static_cast<uint64_t>(n));
 }
 
+TEST(ServeOps, UsageAndBadFlagsOfProxyAndServe) {
+  RunResult r = Kinematch({"proxy", "--help"});
+  EXPECT_EQ(r.code, 0) << Describe(r);
+  EXPECT_NE((r.out + r.err).find("kinematch proxy"), std::string::npos);
+  r = Kinematch({"proxy", "--frontend", "tcp://127.0.0.1:*"});
+  EXPECT_EQ(r.code, 2) << Describe(r);
+  EXPECT_NE(r.err.find("--backend is required"), std::string::npos);
+  r = Kinematch({"proxy", "--frontend", "nonsense://x", "--backend",
+                 "tcp://127.0.0.1:*"});
+  EXPECT_EQ(r.code, 1) << Describe(r);
+  EXPECT_NE((r.out + r.err).find("proxy frontend nonsense://x"),
+            std::string::npos);
+  for (const char* bad : {"3/3", "1", "x/2"}) {
+    r = Kinematch({"serve", "--index", "i.kmi", "--frames", "tcp://127.0.0.1:*",
+                   "--matches", "tcp://127.0.0.1:*", "--shard", bad});
+    EXPECT_EQ(r.code, 2) << bad << Describe(r);
+    EXPECT_NE(r.err.find("--shard: shard must be I/N"), std::string::npos);
+  }
+  r = Kinematch({"serve", "--index", "i.kmi", "--frames", "tcp://127.0.0.1:*",
+                 "--matches", "tcp://127.0.0.1:*", "--http", "no-port"});
+  EXPECT_EQ(r.code, 1) << Describe(r);
+  EXPECT_NE((r.out + r.err).find("http address must be HOST:PORT"),
+            std::string::npos);
+}
+
 TEST(ServeOps, SurvivesInPlaceChangesOfItsIndexAndReloadsARename) {
   const std::string dir = TempDir() + "/ops_watch";
   std::filesystem::create_directories(dir);
