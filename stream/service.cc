@@ -33,6 +33,9 @@ bool ServiceOptions::IsValid(std::string* error) const {
   if (!(sessions.idle_timeout_seconds > 0)) {
     return fail("idle timeout must be > 0");
   }
+  if (drain_quiet_ms < 0 || drain_quiet_ms > 60000) {
+    return fail("drain quiet time must be in [0, 60000] ms");
+  }
   if (!(drain_seconds >= 0) || drain_seconds > 60) {
     return fail("drain must be in [0, 60] s");
   }
@@ -347,19 +350,20 @@ void Service::Drain() {
   const int64_t deadline =
       MonotonicMicros() + static_cast<int64_t>(options_.drain_seconds * 1e6);
   // 1. What the frame socket already holds: receive until it stays empty
-  // for three poll periods (or the deadline).
+  // for drain_quiet_ms (or the deadline).
   uint64_t drained = 0;
-  int quiet = 0;
-  while (quiet < 3 && MonotonicMicros() < deadline) {
+  int64_t last_message = MonotonicMicros();
+  const int64_t quiet_us = int64_t{options_.drain_quiet_ms} * 1000;
+  while (MonotonicMicros() < deadline) {
     std::string_view topic, payload;
     FrameSubscriber::Result r = subscriber_.Receive(&topic, &payload);
     const int64_t now = MonotonicMicros();
     if (r == FrameSubscriber::Result::kClosed) break;
     if (r == FrameSubscriber::Result::kTimeout) {
-      ++quiet;
+      if (now - last_message >= quiet_us) break;
       continue;
     }
-    quiet = 0;
+    last_message = now;
     ++drained;
     if (r == FrameSubscriber::Result::kMalformed) {
       sessions_->CountMalformed();

@@ -68,6 +68,8 @@ struct ServiceOptions {
   double stats_interval_seconds = 10.0;  // 0 = no periodic stats log
   ShardSpec shard;                       // sessions this service serves
   double drain_seconds = 1.0;  // Stop(): bound on the drain (0 = none)
+  // The drain stops reading once the frame socket stayed empty this long.
+  int drain_quiet_ms = 60;
   bool log = true;
 
   bool IsValid(std::string* error) const;

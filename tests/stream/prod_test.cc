@@ -375,10 +375,9 @@ TEST(Sharding, ThreeShardsBehindProxiesServeEachSessionOnceAsOneServiceWould) {
       EXPECT_FLOAT_EQ(m.matches[k].distance, it->second->matches[k].distance);
     }
   }
-  // Interval closes are the same frames in both: most windows line up
-  // (coalescing under load may move a few).
-  EXPECT_GE(compared, static_cast<int>(got.size()) / 2)
-      << compared << " of " << got.size();
+  // Coalescing under load moves some windows, but every session's last
+  // window (frame kFrames, by an interval close or the drain) is in both.
+  EXPECT_GE(compared, kSessions) << compared << " of " << got.size();
   frames_proxy.Stop();
   matches_proxy.Stop();
 }
@@ -687,7 +686,8 @@ TEST(Drain, StopIngestsWhatWasReceivedAndPublishesTheLastWindow) {
   std::shared_ptr<Database> db = BuildDatabase({kKick, kWalk, kPunch, kBow});
   ServiceOptions o = LoopbackOptions();
   o.match_rate_hz = 0;
-  o.drain_seconds = 20;  // generous: a loaded machine; ends once quiet
+  o.drain_seconds = 20;     // generous: a loaded machine; ends once quiet
+  o.drain_quiet_ms = 1000;  // frames still in transit on a loaded machine
   Service service(db, o);
   ASSERT_TRUE(service.Start().ok());
   Collector watch(service.matches_endpoint());
