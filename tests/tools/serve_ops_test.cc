@@ -1,8 +1,9 @@
 // tests/tools/serve_ops_test.cc: `kinematch serve` and `kinematch proxy` as
 // processes: serve survives its index file being truncated and overwritten
 // in place and reloads a renamed one; two proxies and three `serve --shard`
-// processes serve each replayed session on exactly the shard its hash
-// names, checked through each shard's /metrics and /sessions.
+// processes serve each of 24 replayed sessions on exactly the shard its hash
+// names (each shard's /metrics and /sessions), with the rankings of one
+// unsharded `serve` on the same frames.
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <spawn.h>
@@ -16,6 +17,7 @@
 #include <nlohmann/json.hpp>
 #include <regex>
 #include <set>
+#include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
@@ -253,6 +255,22 @@ TEST(ServeOps, SurvivesInPlaceChangesOfItsIndexAndReloadsARename) {
       << log;
 }
 
+// (session, seq) -> the motions ranked, from `watch --json` output.
+std::map<std::pair<std::string, uint64_t>, std::vector<std::string>> Ranked(
+    const std::string& jsonl) {
+  std::map<std::pair<std::string, uint64_t>, std::vector<std::string>> out;
+  std::istringstream in(jsonl);
+  for (std::string line; std::getline(in, line);) {
+    if (line.empty() || line[0] != '{') continue;
+    const nlohmann::json j = nlohmann::json::parse(line, nullptr, false);
+    if (j.is_discarded()) continue;
+    std::vector<std::string> motions;
+    for (const auto& m : j["matches"]) motions.push_back(m["motion"]);
+    out[{j["session"].get<std::string>(), j["seq"].get<uint64_t>()}] = motions;
+  }
+  return out;
+}
+
 TEST(ServeOps, TwoProxiesAndThreeShardProcessesSplitTheSessionsByHash) {
   const std::string dir = TempDir() + "/ops_shards";
   std::filesystem::create_directories(dir);
@@ -291,23 +309,39 @@ TEST(ServeOps, TwoProxiesAndThreeShardProcessesSplitTheSessionsByHash) {
   for (auto& s : shards) {
     ASSERT_FALSE(s->WaitForLog("serving: frames").empty()) << s->log();
   }
+  // One unsharded serve on the same frames, for reference.
+  Process single({"serve", "--index", index, "--frames", f_out,
+                  "--frames-connect", "--matches", "tcp://127.0.0.1:*",
+                  "--idle-timeout", "120", "--stats-every", "0"},
+                 dir + "/single.log");
+  const std::string single_out =
+      single.WaitForLog("matches on (tcp://127\\.0\\.0\\.1:[0-9]+)");
+  ASSERT_FALSE(single_out.empty()) << single.log();
   Process watch({"watch", "--from", m_out, "--json"}, dir + "/watch.log");
-  std::this_thread::sleep_for(std::chrono::seconds(1));  // subscriptions
+  Process watch_single({"watch", "--from", single_out, "--json"},
+                       dir + "/watch_single.log");
+  std::this_thread::sleep_for(std::chrono::seconds(2));  // subscriptions
 
-  // Six sessions, each a whole file replayed as fast as the path takes it.
-  const char* files[] = {"kick", "walk", "punch", "kick", "walk", "punch"};
+  // 24 sessions, each a whole file replayed at 4x real time.
+  const char* files[] = {"kick", "walk", "punch"};
+  constexpr int kSessions = 24;
   std::map<std::string, int> frames_of;  // from replay's own report
   std::vector<std::string> names;
-  for (int s = 0; s < 6; ++s) {
+  std::vector<std::unique_ptr<Process>> replays;
+  for (int s = 0; s < kSessions; ++s) {
     const std::string name = "stage" + std::to_string(s);
     names.push_back(name);
-    Process replay({"replay", Bvh(files[s]), "--to", f_in, "--session", name,
-                    "--rate", "0", "--delay", "1"},
-                   dir + "/replay_" + name + ".log");
-    ASSERT_EQ(replay.Wait(60), 0) << replay.log();
-    const std::string sent = replay.WaitForLog("replayed ([0-9]+) frames");
-    ASSERT_FALSE(sent.empty()) << replay.log();
-    frames_of[name] = std::stoi(sent);
+    replays.push_back(std::make_unique<Process>(
+        std::vector<std::string>{"replay", Bvh(files[s % 3]), "--to", f_in,
+                                 "--session", name, "--rate", "4", "--delay",
+                                 "1"},
+        dir + "/replay_" + name + ".log"));
+  }
+  for (int s = 0; s < kSessions; ++s) {
+    ASSERT_EQ(replays[s]->Wait(120), 0) << replays[s]->log();
+    const std::string sent = replays[s]->WaitForLog("replayed ([0-9]+) frames");
+    ASSERT_FALSE(sent.empty()) << replays[s]->log();
+    frames_of[names[s]] = std::stoi(sent);
   }
   std::map<int, uint64_t> want_accepted;
   std::map<int, std::set<std::string>> want_sessions;
@@ -352,9 +386,14 @@ TEST(ServeOps, TwoProxiesAndThreeShardProcessesSplitTheSessionsByHash) {
     EXPECT_EQ(listed, want_sessions[i]) << s->body;
   }
   for (auto& s : shards) s->Signal(SIGTERM);
+  single.Signal(SIGTERM);
   for (auto& s : shards) EXPECT_EQ(s->Wait(30), 0) << s->log();
+  EXPECT_EQ(single.Wait(30), 0) << single.log();
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));  // last sets
   watch.Signal(SIGINT);
+  watch_single.Signal(SIGINT);
   watch.Wait(10);
+  watch_single.Wait(10);
   fp.Signal(SIGTERM);
   mp.Signal(SIGINT);
   EXPECT_EQ(fp.Wait(30), 0) << fp.log();
@@ -367,7 +406,21 @@ TEST(ServeOps, TwoProxiesAndThreeShardProcessesSplitTheSessionsByHash) {
       matched.insert(name);
   }
   EXPECT_EQ(matched.size(), names.size()) << w.substr(0, 2000);
-  // The frames proxy forwarded every frame once to each of three shards.
+  // Same (session, newest frame) -> the same ranking as the single serve;
+  // at least every session's last window (the drain matches it) lines up.
+  const auto sharded = Ranked(w);
+  const auto reference = Ranked(watch_single.log());
+  int compared = 0;
+  for (const auto& kv : sharded) {
+    auto it = reference.find(kv.first);
+    if (it == reference.end()) continue;
+    ++compared;
+    EXPECT_EQ(kv.second, it->second)
+        << kv.first.first << " " << kv.first.second;
+  }
+  EXPECT_GE(compared, kSessions)
+      << sharded.size() << " sharded, " << reference.size() << " single";
+  // The frames proxy took in every frame once.
   EXPECT_NE(
       fp.log().find("proxy stopped: published in=" + std::to_string(total)),
       std::string::npos)
