@@ -20,13 +20,17 @@
 #include <fcntl.h>
 #include <spawn.h>
 #include <spdlog/spdlog.h>
+#include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <condition_variable>
 #include <cstdio>
+#include <mutex>
+#include <set>
 #include <sstream>
 #include <thread>
 
@@ -36,6 +40,7 @@
 #include "adapters/wire/wire_codec.h"
 #include "stream/frame_subscriber.h"
 #include "stream/match_publisher.h"
+#include "stream/proxy.h"
 #include "stream/service.h"
 #include "tools/bench_retrieval.h"
 #include "tools/commands.h"
@@ -66,37 +71,78 @@ struct StreamResult {
   uint64_t frames_accepted = 0;
   uint64_t frames_dropped = 0;  // sent but never analysed
   uint64_t matches = 0;
+  uint64_t wire_bytes = 0;  // topic + payload of every frame sent
+  double cpu_seconds = 0;   // this process (services, proxies, the bench
+                            // client itself) while frames were sent
+  double send_seconds = 0;
   LatencyHistogram client;  // capture -> MatchSet received (client clock)
   ServiceStats service;
 };
 
+// shards > 1: that many services (--shard i/N) behind a frames proxy and a
+// matches proxy (stream/proxy.h), as `kinematch proxy` + `serve --shard`
+// run them, in this process.
+double ProcessCpuSeconds() {
+  struct rusage u;
+  ::getrusage(RUSAGE_SELF, &u);
+  return u.ru_utime.tv_sec + u.ru_stime.tv_sec +
+         (u.ru_utime.tv_usec + u.ru_stime.tv_usec) / 1e6;
+}
+
 StreamResult RunStreamOnce(const Database* db, const std::vector<Motion>& clips,
                            int sessions, double hz, double seconds,
-                           const ServiceOptions& base) {
+                           const ServiceOptions& base, int shards = 1,
+                           const std::string& frames_to = "",
+                           const std::string& matches_from = "") {
   StreamResult res;
+  // External: services run elsewhere (tools/bench_shards.sh); this process
+  // only sends frames and times MatchSets.
+  const bool external = !frames_to.empty();
+  if (external) shards = 0;
   ServiceOptions o = base;
   o.frames.endpoint = "tcp://127.0.0.1:*";
   o.matches.endpoint = "tcp://127.0.0.1:*";
   o.log = false;
-  Service service(db, o);
-  if (Status st = service.Start(); !st.ok()) {
-    std::fprintf(stderr, "error: %s\n", st.ToString().c_str());
-    return res;
+  Proxy frames_proxy, matches_proxy;
+  if (shards > 1) {
+    ProxyOptions po;
+    po.frontend = po.backend = "tcp://127.0.0.1:*";
+    if (Status st = frames_proxy.Start(po); !st.ok()) return res;
+    if (Status st = matches_proxy.Start(po); !st.ok()) return res;
+    o.frames.endpoint = frames_proxy.backend_endpoint();
+    o.frames.connect = true;
+    o.matches.endpoint = matches_proxy.frontend_endpoint();
+    o.matches.connect = true;
+  }
+  std::vector<std::unique_ptr<Service>> services;
+  for (int i = 0; i < shards; ++i) {
+    o.shard = {i, shards};
+    services.push_back(std::make_unique<Service>(db, o));
+    if (Status st = services.back()->Start(); !st.ok()) {
+      std::fprintf(stderr, "error: %s\n", st.ToString().c_str());
+      return res;
+    }
   }
   MatchSubscriber sub;
   SubscriberOptions so;
-  so.endpoint = service.matches_endpoint();
+  so.endpoint = external     ? matches_from
+                : shards > 1 ? matches_proxy.backend_endpoint()
+                             : services[0]->matches_endpoint();
   so.connect = true;
   so.topics = {"match."};
   so.poll_timeout_ms = 20;
   (void)sub.Open(so);
   FramePublisher pub;
   PublisherOptions po;
-  po.endpoint = service.frames_endpoint();
+  po.endpoint = external     ? frames_to
+                : shards > 1 ? frames_proxy.frontend_endpoint()
+                             : services[0]->frames_endpoint();
   po.connect = true;
   po.sndhwm = 100000;
   (void)pub.Open(po);
-  std::this_thread::sleep_for(std::chrono::milliseconds(500));  // slow joiner
+  // Slow joiner (subscriptions travel two hops through the proxies).
+  std::this_thread::sleep_for(
+      std::chrono::milliseconds(shards != 1 ? 1500 : 500));
 
   std::atomic<bool> sending{true};
   std::thread receiver([&] {
@@ -127,6 +173,7 @@ StreamResult RunStreamOnce(const Database* db, const std::vector<Motion>& clips,
   const int64_t period_us = static_cast<int64_t>(1e6 / hz);
   const int64_t t0 = MonotonicMicros();
   const int64_t ticks = static_cast<int64_t>(seconds * hz);
+  const double cpu0 = ProcessCpuSeconds();
   for (int64_t k = 0; k < ticks; ++k) {
     for (int s = 0; s < sessions; ++s) {
       const int64_t at = t0 + k * period_us + (period_us * s) / sessions;
@@ -143,22 +190,43 @@ StreamResult RunStreamOnce(const Database* db, const std::vector<Motion>& clips,
       d.num_positions = static_cast<size_t>(m.num_joints()) * 3;
       cursor[s] = (cursor[s] + 1) % m.num_frames;
       d.capture_time_us = static_cast<uint64_t>(MonotonicMicros());
-      if (pub.Publish(topics[s], enc.EncodeFrame(d))) ++res.frames_sent;
+      const std::string_view bytes = enc.EncodeFrame(d);
+      if (pub.Publish(topics[s], bytes)) {
+        ++res.frames_sent;
+        res.wire_bytes += topics[s].size() + bytes.size();
+      }
     }
   }
+  // External services: their CPU is not this process's; leave it 0.
+  res.cpu_seconds = external ? 0 : ProcessCpuSeconds() - cpu0;
+  res.send_seconds = (MonotonicMicros() - t0) / 1e6;
   // Let the last frames and matches through, then stop.
-  for (int i = 0; i < 100; ++i) {
-    if (service.Snapshot().ingest.messages >= res.frames_sent) break;
+  auto received = [](const Service& s) {
+    const ServiceStats st = s.Snapshot();
+    return st.ingest.messages + st.frames_other_shard;
+  };
+  for (int i = 0; i < 100 && !services.empty(); ++i) {
+    if (received(*services.back()) >= res.frames_sent) break;
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   sending.store(false);
   receiver.join();
-  service.Stop();
-  res.service = service.Snapshot();
-  res.frames_accepted = res.service.ingest.frames_accepted;
+  for (auto& s : services) s->Stop();
+  // The shards' stats, summed (histograms merged).
+  for (auto& s : services) {
+    const ServiceStats st = s->Snapshot();
+    res.frames_accepted += st.ingest.frames_accepted;
+    res.service.match_coalesced += st.match_coalesced;
+    res.service.matches_published += st.matches_published;
+    res.service.frames_other_shard += st.frames_other_shard;
+    res.service.latency.Merge(st.latency);
+    res.service.search_time.Merge(st.search_time);
+  }
   res.frames_dropped =
-      res.frames_sent - std::min(res.frames_sent, res.frames_accepted);
+      external
+          ? 0
+          : res.frames_sent - std::min(res.frames_sent, res.frames_accepted);
   pub.Close();
   sub.Close();
   return res;
@@ -171,8 +239,18 @@ int BenchStream(BenchContext* ctx) {
   double hz = 120, seconds = 10, rate = 4, window = 4;
   int workers = 2;
   SearchFlags search(SearchOptions::Live());
+  std::string shards_list = "1", frames_to, matches_from;
+  flags.AddString("frames-to", &frames_to,
+                  "send frames to this endpoint (services run elsewhere, e.g. "
+                  "tools/bench_shards.sh; the service columns are then 0)");
+  flags.AddString("matches-from", &matches_from,
+                  "with --frames-to: receive MatchSets from this endpoint");
   flags.AddString("sessions", &sessions_list,
                   "session counts, comma-separated");
+  flags.AddString("shards", &shards_list,
+                  "shard counts, comma-separated: N > 1 runs N services "
+                  "(--shard i/N) behind two XSUB/XPUB proxies; each session "
+                  "count runs with each shard count");
   flags.AddDouble("hz", &hz, "frames per second per session");
   flags.AddDouble("seconds", &seconds, "run length per session count");
   flags.AddDouble("rate", &rate, "periodic MatchSets per session per second");
@@ -183,6 +261,14 @@ int BenchStream(BenchContext* ctx) {
   if (int rc = flags.Parse(ctx->args); rc >= 0) return rc;
   const std::vector<int> counts = ParseList(sessions_list);
   if (counts.empty()) return flags.UsageError("--sessions is empty");
+  const std::vector<int> shard_counts = ParseList(shards_list);
+  for (int n : shard_counts) {
+    if (n < 1 || n > 64) return flags.UsageError("--shards must be in [1, 64]");
+  }
+  if (shard_counts.empty()) return flags.UsageError("--shards is empty");
+  if (frames_to.empty() != matches_from.empty()) {
+    return flags.UsageError("--frames-to and --matches-from go together");
+  }
 
   // Clips: the HDM05 files of the dev split (120 Hz, one rig per actor).
   std::vector<InputFile> inputs;
@@ -213,21 +299,29 @@ int BenchStream(BenchContext* ctx) {
       "rate %.1f Hz, %d workers, top %d, max_leaves %d, max_candidates %d\n",
       clips.size(), hz, seconds, window, rate, workers, o.search.top_k,
       o.search.max_leaves, o.search.max_candidates);
-  std::printf("%8s %10s %9s %9s %9s %9s %9s %9s %10s %10s\n", "sessions",
-              "frames", "dropped", "matches", "p50_ms", "p99_ms", "max_ms",
-              "srch_p99", "svc_p99_ms", "coalesced");
+  std::printf("%6s %8s %10s %9s %9s %9s %9s %9s %9s %10s %10s %8s %13s\n",
+              "shards", "sessions", "frames", "dropped", "matches", "p50_ms",
+              "p99_ms", "max_ms", "srch_p99", "svc_p99_ms", "coalesced",
+              "B/frame", "cpu_ms/s/sess");
   for (int n : counts) {
-    StreamResult r = RunStreamOnce(ctx->db.get(), clips, n, hz, seconds, o);
-    std::printf(
-        "%8d %10llu %9llu %9llu %9.3f %9.3f %9.3f %9.3f %10.3f %10llu\n", n,
-        static_cast<unsigned long long>(r.frames_sent),
-        static_cast<unsigned long long>(r.frames_dropped),
-        static_cast<unsigned long long>(r.matches),
-        r.client.Percentile(50) / 1e3, r.client.Percentile(99) / 1e3,
-        r.client.max() / 1e3, r.service.search_time.Percentile(99) / 1e3,
-        r.service.latency.Percentile(99) / 1e3,
-        static_cast<unsigned long long>(r.service.match_coalesced));
-    std::fflush(stdout);
+    for (int shards : shard_counts) {
+      StreamResult r = RunStreamOnce(ctx->db.get(), clips, n, hz, seconds, o,
+                                     shards, frames_to, matches_from);
+      std::printf(
+          "%6d %8d %10llu %9llu %9llu %9.3f %9.3f %9.3f %9.3f %10.3f %10llu "
+          "%8.0f %13.1f\n",
+          shards, n, static_cast<unsigned long long>(r.frames_sent),
+          static_cast<unsigned long long>(r.frames_dropped),
+          static_cast<unsigned long long>(r.matches),
+          r.client.Percentile(50) / 1e3, r.client.Percentile(99) / 1e3,
+          r.client.max() / 1e3, r.service.search_time.Percentile(99) / 1e3,
+          r.service.latency.Percentile(99) / 1e3,
+          static_cast<unsigned long long>(r.service.match_coalesced),
+          r.frames_sent > 0 ? static_cast<double>(r.wire_bytes) / r.frames_sent
+                            : 0.0,
+          r.send_seconds > 0 ? 1e3 * r.cpu_seconds / r.send_seconds / n : 0.0);
+      std::fflush(stdout);
+    }
   }
   return kExitOk;
 }
@@ -303,7 +397,7 @@ int BenchLoad(BenchContext* ctx) {
 
   // In process: map (with the page faults), one checksum pass over every
   // byte, and the whole LoadIndex (map + checks + columns + tree).
-  std::vector<double> map_ms, crc_ms, load_ms;
+  std::vector<double> map_ms, crc_ms, load_ms, copy_ms;
   size_t bytes = 0;
   int64_t frames = 0;
   for (int r = 0; r < repeat; ++r) {
@@ -328,6 +422,16 @@ int BenchLoad(BenchContext* ctx) {
     }
     load_ms.push_back((NowSeconds() - t0) * 1e3);
     frames = (*db)->total_frames();
+    db->reset();
+    // serve's load: the same into private memory (immune to in-place
+    // changes of the file).
+    t0 = NowSeconds();
+    db = LoadIndexCopy(ctx->index_path);
+    if (!db.ok()) {
+      std::fprintf(stderr, "error: %s\n", db.status().ToString().c_str());
+      return kExitBadInput;
+    }
+    copy_ms.push_back((NowSeconds() - t0) * 1e3);
   }
   std::printf(
       "load: %s (%.1f MB, %lld feature frames), CRC-32C %s, median of %d\n",
@@ -335,8 +439,9 @@ int BenchLoad(BenchContext* ctx) {
       Crc32cIsHardware() ? "SSE4.2" : "tables", repeat);
   std::printf(
       "  in process: map+populate %.2f ms, checksum pass %.2f ms, LoadIndex "
-      "%.2f ms\n",
-      Median(map_ms), Median(crc_ms), Median(load_ms));
+      "%.2f ms, LoadIndexCopy (serve) %.2f ms = %.2fx (%.0f ms/GB)\n",
+      Median(map_ms), Median(crc_ms), Median(load_ms), Median(copy_ms),
+      Median(copy_ms) / Median(load_ms), Median(copy_ms) / (bytes / 1e9));
 
   // Whole processes, interleaved so that machine noise hits all alike.
   const std::string self = SelfExe();
@@ -384,6 +489,220 @@ int BenchLoad(BenchContext* ctx) {
   return kExitOk;
 }
 
+// --- split ------------------------------------------------------------------
+
+// A library split into K index shards (motions dealt round-robin, each part
+// its own tree), every query searched on all K in parallel and the K top-k
+// lists merged by distance, against the whole index; plus the round trip of
+// one window over loopback TCP (the PUB/SUB edges), the hop a remote index
+// shard would add.
+int BenchSplit(BenchContext* ctx) {
+  Flags flags("kinematch bench split --index INDEX [options]",
+              "Index shards queried in parallel and merged top-k, vs one "
+              "index.");
+  std::string root = DefaultDataRoot();
+  int parts = 2, queries = 60;
+  SearchFlags search(SearchOptions::Live());  // max-candidates: per index
+  double window = 4;
+  flags.AddInt("parts", &parts, "index shards");
+  flags.AddInt("queries", &queries, "query windows (HDM05 dev clips)");
+  flags.AddDouble("window", &window, "query window, seconds");
+  search.Register(&flags);
+  flags.AddString("root", &root, "data root");
+  if (int rc = flags.Parse(ctx->args); rc >= 0) return rc;
+  SearchOptions so;
+  if (std::string e = search.ToOptions(&so); !e.empty()) {
+    return flags.UsageError(e);
+  }
+  const int top = so.top_k;
+  if (parts < 2 || parts > 16) return flags.UsageError("--parts in [2, 16]");
+  if (queries < 1) return flags.UsageError("--queries must be >= 1");
+  const Database& whole = *ctx->db;
+  std::vector<std::unique_ptr<Database>> part(parts);
+  const double t0 = NowSeconds();
+  for (int p = 0; p < parts; ++p)
+    part[p] = std::make_unique<Database>(whole.options());
+  for (int m = 0; m < whole.num_motions(); ++m)
+    part[m % parts]->Add(whole.info(m), whole.motion(m));
+  for (auto& d : part) {
+    if (Status st = d->BuildIndex(); !st.ok()) {
+      std::fprintf(stderr, "error: %s\n", st.ToString().c_str());
+      return kExitBadInput;
+    }
+  }
+  const double build_s = NowSeconds() - t0;
+
+  // Query windows cut from the HDM05 dev clips (120 Hz).
+  std::vector<InputFile> inputs;
+  if (Status st = CollectInputs({root + "/splits/dev.csv"}, root, &inputs);
+      !st.ok()) {
+    std::fprintf(stderr, "error: %s\n", st.ToString().c_str());
+    return kExitBadInput;
+  }
+  std::vector<AnalyzedMotion> qs;
+  const int wf = static_cast<int>(window * 120);
+  for (const InputFile& f : inputs) {
+    if (static_cast<int>(qs.size()) >= queries) break;
+    if (f.path.find(".amc") == std::string::npos) continue;
+    StatusOr<LoadedBody> b = LoadBody(f.path, 120);
+    if (!b.ok()) continue;
+    // Windows every half window; a clip shorter than one (>= 1 s) whole.
+    const int n = b->body.num_frames;
+    if (n < wf && n >= 120) {
+      qs.push_back(AnalyzeMotion(b->body, whole.options()));
+      continue;
+    }
+    for (int a = 0; a + wf <= n && static_cast<int>(qs.size()) < queries;
+         a += std::max(1, wf / 2)) {
+      qs.push_back(
+          AnalyzeMotion(CropBody(b->body, a, a + wf), whole.options()));
+    }
+  }
+  if (qs.empty()) return flags.UsageError("no query windows under --root");
+
+  // A persistent pool: part 0 on the calling thread, the others on theirs.
+  std::mutex mu;
+  std::condition_variable cv;
+  int generation = 0, done = 0;
+  bool quit = false;
+  const AnalyzedMotion* current = nullptr;
+  std::vector<std::vector<Hit>> got(parts);
+  std::vector<std::thread> pool;
+  for (int p = 1; p < parts; ++p) {
+    pool.emplace_back([&, p] {
+      int seen = 0;
+      for (;;) {
+        std::unique_lock<std::mutex> lock(mu);
+        cv.wait(lock, [&] { return quit || generation != seen; });
+        if (quit) return;
+        seen = generation;
+        const AnalyzedMotion* q = current;
+        lock.unlock();
+        std::vector<Hit> h = part[p]->Search(*q, so, nullptr);
+        lock.lock();
+        got[p] = std::move(h);
+        ++done;
+        cv.notify_all();
+      }
+    });
+  }
+  auto split_search = [&](const AnalyzedMotion& q) {
+    {
+      std::lock_guard<std::mutex> lock(mu);
+      current = &q;
+      done = 0;
+      ++generation;
+    }
+    cv.notify_all();
+    got[0] = part[0]->Search(q, so, nullptr);
+    std::unique_lock<std::mutex> lock(mu);
+    cv.wait(lock, [&] { return done == parts - 1; });
+    std::vector<Hit> merged;
+    for (int p = 0; p < parts; ++p) {
+      for (Hit h : got[p]) {
+        h.motion = h.motion * parts + p;  // the part's id -> the whole's
+        merged.push_back(h);
+      }
+    }
+    std::sort(merged.begin(), merged.end(), [](const Hit& a, const Hit& b) {
+      return a.distance < b.distance;
+    });
+    if (static_cast<int>(merged.size()) > top) merged.resize(top);
+    return merged;
+  };
+
+  // Loopback hop: a window's features out, a MatchSet-sized reply back,
+  // over the service's own PUB/SUB edges (an echo thread in between).
+  FramePublisher out, back;
+  MatchSubscriber echo_in, in;
+  PublisherOptions po;
+  po.endpoint = "tcp://127.0.0.1:*";
+  SubscriberOptions si;
+  si.poll_timeout_ms = 1000;
+  if (!out.Open(po).ok() || !back.Open(po).ok()) return kExitBadInput;
+  si.endpoint = out.endpoint();
+  si.connect = true;
+  if (!echo_in.Open(si).ok()) return kExitBadInput;
+  si.endpoint = back.endpoint();
+  if (!in.Open(si).ok()) return kExitBadInput;
+  std::atomic<bool> echo_stop{false};
+  std::thread echo([&] {
+    const std::string reply(400, 'r');
+    while (!echo_stop.load()) {
+      std::string_view t, p;
+      if (echo_in.Receive(&t, &p) == MatchSubscriber::Result::kMessage)
+        back.Publish("r", reply);
+    }
+  });
+  auto hop = [&](const std::string& payload) {
+    std::string_view t, p;
+    out.Publish("q", payload);
+    return in.Receive(&t, &p) == MatchSubscriber::Result::kMessage;
+  };
+  for (int i = 0; i < 100 && !hop("probe"); ++i) {
+  }  // slow joiner: until a probe comes back
+  std::vector<double> whole_ms, split_ms, hop_ms;
+  int top1_same = 0;
+  double overlap = 0;
+  for (int r = 0; r < 3; ++r) {  // three passes, interleaved
+    for (const AnalyzedMotion& q : qs) {
+      double a = NowSeconds();
+      std::vector<Hit> w = whole.Search(q, so, nullptr);
+      whole_ms.push_back((NowSeconds() - a) * 1e3);
+      a = NowSeconds();
+      std::vector<Hit> sp = split_search(q);
+      split_ms.push_back((NowSeconds() - a) * 1e3);
+      const size_t bytes =
+          (q.seq.features.size() + q.interval_samples.size()) * sizeof(float);
+      const std::string payload(std::max<size_t>(bytes, 1), 'q');
+      a = NowSeconds();
+      if (hop(payload)) hop_ms.push_back((NowSeconds() - a) * 1e3);
+      if (r == 0) {
+        if (!w.empty() && !sp.empty() && w[0].motion == sp[0].motion)
+          ++top1_same;
+        std::set<int> ws;
+        for (const Hit& h : w) ws.insert(h.motion);
+        int common = 0;
+        for (const Hit& h : sp) common += ws.count(h.motion);
+        overlap += w.empty() ? 1.0 : static_cast<double>(common) / w.size();
+      }
+    }
+  }
+  echo_stop.store(true);
+  echo.join();
+  {
+    std::lock_guard<std::mutex> lock(mu);
+    quit = true;
+  }
+  cv.notify_all();
+  for (std::thread& t : pool) t.join();
+  auto pct = [](std::vector<double> v, double p) {
+    std::sort(v.begin(), v.end());
+    return v[std::min(v.size() - 1, static_cast<size_t>(p / 100 * v.size()))];
+  };
+  std::printf(
+      "split: %d motions into %d index shards (round-robin, trees built in "
+      "%.1f s), %zu query windows of %.1f s x 3 passes, top %d, "
+      "max_candidates %d per index\n",
+      whole.num_motions(), parts, build_s, qs.size(), window, top,
+      so.max_candidates);
+  std::printf("  one index:       p50 %.3f ms  p99 %.3f ms\n",
+              pct(whole_ms, 50), pct(whole_ms, 99));
+  std::printf(
+      "  %d shards, merged: p50 %.3f ms  p99 %.3f ms  (%.2fx / %.2fx), "
+      "top-1 same %d/%zu, top-%d overlap %.2f\n",
+      parts, pct(split_ms, 50), pct(split_ms, 99),
+      pct(split_ms, 50) / pct(whole_ms, 50),
+      pct(split_ms, 99) / pct(whole_ms, 99), top1_same, qs.size(), top,
+      overlap / qs.size());
+  std::printf(
+      "  loopback hop (PUB/SUB there and back, window out, 400 B back): p50 "
+      "%.3f ms  "
+      "p99 %.3f ms\n",
+      pct(hop_ms, 50), pct(hop_ms, 99));
+  return kExitOk;
+}
+
 struct WorkloadRow {
   const char* name;
   const char* summary;
@@ -404,6 +723,8 @@ const WorkloadRow kWorkloads[] = {
      BenchFeatures, false},
     {"quality", "P@1, P@5, mAP, recall@10 per feature set (eval protocols)",
      BenchQuality, false},
+    {"split", "index shards queried in parallel, merged top-k, vs one index",
+     BenchSplit, true},
     {"load", "index load in process; whole `kinematch query` processes",
      BenchLoad, false},
 };

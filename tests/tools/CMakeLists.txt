@@ -29,3 +29,10 @@ if(Python3_Interpreter_FOUND)
             --data ${KINEMATCH_DEFAULT_DATA})
   set_tests_properties(browser_test PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
 endif()
+
+# serve and proxy as processes: index changes on disk, shards behind proxies.
+pkg_check_modules(HTTPLIB_TOOLS_TEST REQUIRED IMPORTED_TARGET cpp-httplib)
+kinematch_test(serve_ops_test
+  SOURCES serve_ops_test.cc
+  LIBS PkgConfig::HTTPLIB_TOOLS_TEST nlohmann_json::nlohmann_json)
+add_dependencies(serve_ops_test kinematch)
