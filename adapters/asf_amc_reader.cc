@@ -4,10 +4,12 @@
 #include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <vector>
 
 #include "adapters/text_scanner.h"
+#include "core/escape.h"
 
 namespace kinematch {
 namespace {
@@ -155,8 +157,8 @@ class AsfParser {
       } else if (section == ":hierarchy") {
         s = ParseHierarchyLine(tokens, count, &in_hierarchy_block);
       } else if (section.empty()) {
-        return Error("expected a ':keyword' section, found '" +
-                     std::string(tokens[0]) + "' (not an ASF file?)");
+        return Error("expected a ':keyword' section, found " +
+                     QuoteToken(tokens[0]) + " (not an ASF file?)");
       }
       // Other sections (:version, :name, :documentation, :skin) are skipped.
       if (!s.ok()) return s;
@@ -337,11 +339,11 @@ class AsfParser {
           b.dofs.push_back(axis);
         } else if (d == "tx" || d == "ty" || d == "tz" || d == "l") {
           return Status::NotSupported(
-              std::string(scanner_.source_name()) + ":" +
-              std::to_string(scanner_.line()) + ": bone " + b.name +
+              EscapeText(scanner_.source_name(), kMaxErrorBytes / 4) + ":" +
+              std::to_string(scanner_.line()) + ": bone " + EscapeText(b.name) +
               ": translation/length dof '" + d + "' is not supported");
         } else {
-          return Error("unknown dof '" + std::string(t[i]) + "' in bone " +
+          return Error("unknown dof " + QuoteToken(t[i]) + " in bone " +
                        b.name);
         }
       }
@@ -421,8 +423,12 @@ Status OrderBones(const AsfSkeleton& sk, const std::string& asf_name,
 }  // namespace
 
 bool AmcOptions::IsValid(std::string* error) const {
-  if (!(fps > 0) || !std::isfinite(fps)) {
-    *error = "AmcOptions::fps must be > 0";
+  if (!SourceFpsInRange(fps)) {
+    char buffer[128];
+    std::snprintf(buffer, sizeof(buffer),
+                  "AMC frame rate %g Hz is outside [%g, %g] Hz", fps,
+                  kMinSourceFps, kMaxSourceFps);
+    *error = buffer;
     return false;
   }
   if (max_bones < 1 || max_frames < 0 || read_frames < 0) {
@@ -439,6 +445,8 @@ StatusOr<Motion> ParseAsfAmc(std::string_view asf, std::string_view amc,
                              const AmcOptions& options) {
   std::string error;
   if (!options.IsValid(&error)) return Status::InvalidArgument(error);
+  if (Status s = CheckNotUtf16(asf, asf_name); !s.ok()) return s;
+  if (Status s = CheckNotUtf16(amc, amc_name); !s.ok()) return s;
   AsfSkeleton sk;
   {
     AsfParser parser(asf, asf_name, options);
@@ -469,10 +477,9 @@ StatusOr<Motion> ParseAsfAmc(std::string_view asf, std::string_view amc,
   out_sk.names.push_back("root");
   out_sk.parents.push_back(-1);
   out_sk.offsets.push_back(
-      (Eigen::Vector3d(sk.root_position[0], sk.root_position[1],
-                       sk.root_position[2]) *
-       scale)
-          .cast<float>());
+      ClampToFloat(Eigen::Vector3d(sk.root_position[0], sk.root_position[1],
+                                   sk.root_position[2]) *
+                   scale));
   for (size_t i = 0; i < order.size(); ++i) {
     output_index[order[i]] = static_cast<int>(i) + 1;
   }
@@ -481,7 +488,7 @@ StatusOr<Motion> ParseAsfAmc(std::string_view asf, std::string_view amc,
     out_sk.names.push_back(bone.name);
     out_sk.parents.push_back(bone.parent < 0 ? 0 : output_index[bone.parent]);
     out_sk.offsets.push_back(
-        (bone.direction * bone.length * scale).cast<float>());
+        ClampToFloat(Eigen::Vector3d(bone.direction * bone.length * scale)));
   }
 
   // ---- AMC ----
@@ -521,8 +528,8 @@ StatusOr<Motion> ParseAsfAmc(std::string_view asf, std::string_view amc,
     if (n == 0 || tokens[0][0] == '#') continue;
     if (tokens[0][0] == ':') {
       if (num_frames > 0) {
-        return amc_scanner.Error("keyword '" + std::string(tokens[0]) +
-                                 "' after the first frame");
+        return amc_scanner.Error("keyword " + QuoteToken(tokens[0]) +
+                                 " after the first frame");
       }
       const std::string key = Lower(tokens[0]);
       if (key == ":radians") amc_angle = 1.0;
@@ -556,8 +563,8 @@ StatusOr<Motion> ParseAsfAmc(std::string_view asf, std::string_view amc,
       continue;
     }
     if (num_frames == 0) {
-      return amc_scanner.Error("expected a frame number, found '" +
-                               std::string(tokens[0]) + "' (not an AMC file?)");
+      return amc_scanner.Error("expected a frame number, found " +
+                               QuoteToken(tokens[0]) + " (not an AMC file?)");
     }
     // A bone line.
     int bone = -1;  // num_bones = root
@@ -572,8 +579,8 @@ StatusOr<Motion> ParseAsfAmc(std::string_view asf, std::string_view amc,
         bone = sk.FindBone(tokens[0]);
       }
       if (bone < 0) {
-        return amc_scanner.Error("unknown bone '" + std::string(tokens[0]) +
-                                 "' (not in " + asf_name + ")");
+        return amc_scanner.Error("unknown bone " + QuoteToken(tokens[0]) +
+                                 " (not in " + asf_name + ")");
       }
       predicted = bone + 1;
       count = static_cast<int>(sk.bones[bone].dofs.size());
@@ -581,21 +588,21 @@ StatusOr<Motion> ParseAsfAmc(std::string_view asf, std::string_view amc,
     }
     const std::string_view bone_name = tokens[0];
     if (seen[bone]) {
-      return amc_scanner.Error("bone " + std::string(bone_name) +
+      return amc_scanner.Error("bone " + EscapeText(bone_name) +
                                " appears twice in frame " +
                                std::to_string(last_frame_number));
     }
     seen[bone] = 1;
     if (n - 1 != count) {
       return amc_scanner.Error("expected " + std::to_string(count) +
-                               " values for bone " + std::string(bone_name) +
+                               " values for bone " + EscapeText(bone_name) +
                                ", got " + std::to_string(n - 1));
     }
     double* out = values.data() +
                   static_cast<size_t>(num_frames - 1) * num_values + first_slot;
     for (int i = 0; i < count; ++i) {
       if (!ParseStrictDouble(tokens[i + 1], &out[i], &problem)) {
-        return amc_scanner.Error("bone " + std::string(bone_name) + ", value " +
+        return amc_scanner.Error("bone " + EscapeText(bone_name) + ", value " +
                                  std::to_string(i + 1) + ": " + problem);
       }
     }
@@ -658,9 +665,9 @@ StatusOr<Motion> ParseAsfAmc(std::string_view asf, std::string_view amc,
     const Eigen::Vector3d root_position = translation * scale;
     float* out =
         motion.positions.data() + static_cast<size_t>(f) * num_joints * 3;
-    out[0] = static_cast<float>(root_position.x());
-    out[1] = static_cast<float>(root_position.y());
-    out[2] = static_cast<float>(root_position.z());
+    out[0] = ClampToFloat(root_position.x());
+    out[1] = ClampToFloat(root_position.y());
+    out[2] = ClampToFloat(root_position.z());
     for (int b : order) {
       const AsfBone& bone = sk.bones[b];
       Eigen::Matrix3d m = Eigen::Matrix3d::Identity();
@@ -675,10 +682,13 @@ StatusOr<Motion> ParseAsfAmc(std::string_view asf, std::string_view amc,
       global[b] = parent_global * fk[b].c * m * fk[b].c_inv;
       end[b] = start + global[b] * fk[b].offset;
       float* p = out + 3 * output_index[b];
-      p[0] = static_cast<float>(end[b].x());
-      p[1] = static_cast<float>(end[b].y());
-      p[2] = static_cast<float>(end[b].z());
+      p[0] = ClampToFloat(end[b].x());
+      p[1] = ClampToFloat(end[b].y());
+      p[2] = ClampToFloat(end[b].z());
     }
+  }
+  if (Status s = CheckMotionPositions(motion); !s.ok()) {
+    return s.WithPrefix(EscapeText(amc_name, kMaxErrorBytes / 4));
   }
   return motion;
 }

@@ -24,6 +24,10 @@
 // which an AMC ":RADIANS" or ":DEGREES" line overrides for the AMC values.
 // AMC files carry no frame rate: AmcOptions::fps (HDM05 is 120 Hz).
 //
+// Bounds (core/motion.h): the frame rate must lie in [1, 1000] Hz, at most
+// max_bones bones, every position within 1e4 m; text from the files is
+// echoed escaped and cut, a UTF-16 file is named as such.
+//
 // Thread safety: pure functions of their arguments.
 
 #ifndef KINEMATCH_ADAPTERS_ASF_AMC_READER_H_
@@ -39,7 +43,8 @@
 namespace kinematch {
 
 struct AmcOptions {
-  // Frames per second of the AMC (the files do not say). Must be > 0.
+  // Frames per second of the AMC (the files do not say). Must lie in
+  // [kMinSourceFps, kMaxSourceFps] (core/motion.h).
   double fps = 120;
   // Limits checked before allocating anything sized by the file.
   int max_bones = 1000;

@@ -4,13 +4,21 @@
 #include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <cstdio>
 
 #include "adapters/text_scanner.h"
+#include "core/escape.h"
 
 namespace kinematch {
 namespace {
 
 constexpr int kMaxChannelsPerJoint = 6;
+// Largest magnitude of an OFFSET or channel value (file units or degrees):
+// far beyond any rig, and small enough that forward kinematics over
+// kMaxSkeletonJoints joints stays a finite float.
+constexpr double kMaxBvhValue = 1e9;
+// Longest joint name (real rigs: under 40 bytes).
+constexpr size_t kMaxJointNameBytes = 256;
 constexpr double kDegToRad = 3.14159265358979323846 / 180.0;
 
 bool ChannelFromName(std::string_view name, BvhChannel* channel) {
@@ -46,8 +54,8 @@ class HierarchyParser {
   Status ParseRoot() {
     std::string_view keyword = scanner_.Next();
     if (keyword != "ROOT") {
-      return scanner_.Error("expected 'ROOT' after HIERARCHY, found '" +
-                            std::string(keyword) + "'");
+      return scanner_.Error("expected 'ROOT' after HIERARCHY, found " +
+                            QuoteToken(keyword));
     }
     return ParseJoint(/*parent=*/-1, /*depth=*/0);
   }
@@ -58,13 +66,19 @@ class HierarchyParser {
   Status ParseOffset(const std::string& owner, Eigen::Vector3d* offset) {
     std::string_view token = scanner_.Next();
     if (token != "OFFSET") {
-      return scanner_.Error("expected 'OFFSET' for " + owner + ", found '" +
-                            std::string(token) + "'");
+      return scanner_.Error("expected 'OFFSET' for " + owner + ", found " +
+                            QuoteToken(token));
     }
     Status s;
     for (int k = 0; k < 3; ++k) {
       s = scanner_.NextDouble("OFFSET of " + owner, &(*offset)[k]);
       if (!s.ok()) return s;
+      if (!(std::abs((*offset)[k]) <= kMaxBvhValue)) {
+        char buffer[64];
+        std::snprintf(buffer, sizeof(buffer), "%g is beyond +-%g", (*offset)[k],
+                      kMaxBvhValue);
+        return scanner_.Error("OFFSET of " + owner + ": " + buffer);
+      }
     }
     return Status::Ok();
   }
@@ -77,10 +91,16 @@ class HierarchyParser {
     }
     std::string_view name = scanner_.RestOfLine();
     if (!name.empty() && name.back() == '{') {
-      return scanner_.Error("put '{' on its own line after joint '" +
-                            std::string(name) + "'");
+      return scanner_.Error("put '{' on its own line after joint " +
+                            QuoteToken(name));
     }
     if (name.empty()) return scanner_.Error("joint without a name");
+    if (name.size() > kMaxJointNameBytes) {
+      return scanner_.Error("joint name " + QuoteToken(name) + " is " +
+                            std::to_string(name.size()) +
+                            " bytes, over the limit of " +
+                            std::to_string(kMaxJointNameBytes));
+    }
     if (static_cast<int>(document_.joints.size()) >= options_.max_joints) {
       return scanner_.Error("more than " + std::to_string(options_.max_joints) +
                             " joints");
@@ -92,7 +112,7 @@ class HierarchyParser {
       joint.name = std::string(name);
       joint.parent = parent;
     }
-    const std::string owner = "joint " + std::string(name);
+    const std::string owner = "joint " + EscapeText(name);
     Status s = scanner_.Expect("{");
     if (!s.ok()) return s;
     Eigen::Vector3d offset;
@@ -121,8 +141,8 @@ class HierarchyParser {
                   " channels but lists " + std::to_string(c) +
                   (channel_name.empty()
                        ? std::string(" before the end of file")
-                       : " and then '" + std::string(channel_name) +
-                             "', which is not a channel name"));
+                       : " and then " + QuoteToken(channel_name) +
+                             ", which is not a channel name"));
         }
         if (std::find(channels.begin(), channels.end(), channel) !=
             channels.end()) {
@@ -160,7 +180,7 @@ class HierarchyParser {
       } else if (token.empty()) {
         return scanner_.Error("file ends inside " + owner + " (truncated?)");
       } else {
-        return scanner_.Error("unexpected '" + std::string(token) + "' in " +
+        return scanner_.Error("unexpected " + QuoteToken(token) + " in " +
                               owner + " (expected JOINT, End Site or '}')");
       }
     }
@@ -194,8 +214,8 @@ Status ParseMotion(TextScanner& scanner, const BvhOptions& options,
   } else if (token.substr(0, 7) == "Frames:") {
     count_token = token.substr(7);
   } else {
-    return scanner.Error("expected 'Frames:' after MOTION, found '" +
-                         std::string(token) + "'");
+    return scanner.Error("expected 'Frames:' after MOTION, found " +
+                         QuoteToken(token));
   }
   const int frames_line = scanner.line();
   int64_t frames = 0;
@@ -212,8 +232,8 @@ Status ParseMotion(TextScanner& scanner, const BvhOptions& options,
   } else if (token.substr(0, 5) == "Time:") {
     time_token = token.substr(5);
   } else {
-    return scanner.Error("expected 'Time:' after 'Frame', found '" +
-                         std::string(token) + "'");
+    return scanner.Error("expected 'Time:' after 'Frame', found " +
+                         QuoteToken(token));
   }
   double frame_time = 0;
   if (!ParseStrictDouble(time_token, &frame_time, &problem)) {
@@ -221,7 +241,18 @@ Status ParseMotion(TextScanner& scanner, const BvhOptions& options,
   }
   if (!(frame_time > 0)) {
     return scanner.Error("Frame Time must be positive, got " +
-                         std::string(time_token));
+                         QuoteToken(time_token));
+  }
+  // The rate sizes the resampled features (a rate of 1e-6 Hz would ask for
+  // billions of feature frames per source frame): bounded, see core/motion.h.
+  if (!SourceFpsInRange(1.0 / frame_time)) {
+    char buffer[160];
+    std::snprintf(buffer, sizeof(buffer),
+                  "Frame Time %g s is a frame rate of %g Hz, outside [%g, %g] "
+                  "Hz (Frame Time %g to %g s)",
+                  frame_time, 1.0 / frame_time, kMinSourceFps, kMaxSourceFps,
+                  1.0 / kMaxSourceFps, 1.0 / kMinSourceFps);
+    return scanner.Error(buffer);
   }
   if (!scanner.RestOfLine().empty()) {
     return scanner.Error("unexpected text after the Frame Time");
@@ -290,6 +321,14 @@ Status ParseMotion(TextScanner& scanner, const BvhOptions& options,
                                std::to_string(n + 1) + " (joint " +
                                JointOfValue(*document, n) + "): " + problem);
         }
+      }
+      if (!(std::abs(v) <= kMaxBvhValue)) {
+        char buffer[64];
+        std::snprintf(buffer, sizeof(buffer), "%g is beyond +-%g", v,
+                      kMaxBvhValue);
+        return scanner.Error("frame " + std::to_string(f + 1) + ", value " +
+                             std::to_string(n + 1) + " (joint " +
+                             JointOfValue(*document, n) + "): " + buffer);
       }
       out[n] = v;
       ++n;
@@ -384,6 +423,7 @@ StatusOr<BvhDocument> ParseBvhDocument(std::string_view text,
                                        const BvhOptions& options) {
   std::string error;
   if (!options.IsValid(&error)) return Status::InvalidArgument(error);
+  if (Status s = CheckNotUtf16(text, source_name); !s.ok()) return s;
   TextScanner scanner(text, source_name);
   BvhDocument document;
   if (scanner.AtEnd()) {
@@ -393,8 +433,8 @@ StatusOr<BvhDocument> ParseBvhDocument(std::string_view text,
   // A UTF-8 byte order mark is allowed in front of HIERARCHY.
   if (first.substr(0, 3) == "\xEF\xBB\xBF") first.remove_prefix(3);
   if (first != "HIERARCHY") {
-    return scanner.Error("not a BVH file: expected HIERARCHY, found '" +
-                         std::string(first.substr(0, 40)) + "'");
+    return scanner.Error("not a BVH file: expected HIERARCHY, found " +
+                         QuoteToken(first));
   }
   HierarchyParser hierarchy(&scanner, options, &document);
   Status s = hierarchy.ParseRoot();
@@ -454,7 +494,9 @@ Motion BvhToMotion(const BvhDocument& document, double scale_to_metres) {
   for (const BvhJoint& joint : document.joints) {
     motion.skeleton.names.push_back(joint.name);
     motion.skeleton.parents.push_back(joint.parent);
-    motion.skeleton.offsets.push_back((joint.offset * scale).cast<float>());
+    const Eigen::Vector3d o = joint.offset * scale;
+    motion.skeleton.offsets.emplace_back(
+        ClampToFloat(o.x()), ClampToFloat(o.y()), ClampToFloat(o.z()));
   }
 
   // Per joint, decided once: which values feed its translation and rotation.
@@ -525,9 +567,9 @@ Motion BvhToMotion(const BvhDocument& document, double scale_to_metres) {
         RotateColumns(&g, rotation_steps[r].axis,
                       values[rotation_steps[r].value]);
       }
-      out[3 * j + 0] = static_cast<float>(position[j].x());
-      out[3 * j + 1] = static_cast<float>(position[j].y());
-      out[3 * j + 2] = static_cast<float>(position[j].z());
+      out[3 * j + 0] = ClampToFloat(position[j].x());
+      out[3 * j + 1] = ClampToFloat(position[j].y());
+      out[3 * j + 2] = ClampToFloat(position[j].z());
     }
   }
   return motion;
@@ -537,7 +579,11 @@ StatusOr<Motion> ParseBvh(std::string_view text, const std::string& source_name,
                           const BvhOptions& options) {
   StatusOr<BvhDocument> document = ParseBvhDocument(text, source_name, options);
   if (!document.ok()) return document.status();
-  return BvhToMotion(*document, options.scale_to_metres);
+  Motion motion = BvhToMotion(*document, options.scale_to_metres);
+  if (Status s = CheckMotionPositions(motion); !s.ok()) {
+    return s.WithPrefix(EscapeText(source_name, kMaxErrorBytes / 4));
+  }
+  return motion;
 }
 
 StatusOr<Motion> ReadBvhFile(const std::string& path,

@@ -28,6 +28,13 @@
 // 100 or more, so: D < 10 is metres (0.01 .. 10 m rigs), 40 <= D < 90 is
 // inches (an adult of 1.0 .. 2.3 m), anything else centimetres.
 //
+// Bounds (core/motion.h): the frame rate 1 / Frame Time must lie in [1, 1000]
+// Hz, at most 1000 joints, every OFFSET and channel value within 1e9 (file
+// units or degrees), and every resulting position within 1e4 m; anything
+// else is refused with a message naming the value and the bound. Text from
+// the file is echoed escaped and cut (adapters/text_scanner.h); a UTF-16
+// file is named as such.
+//
 // Thread safety: pure functions of their arguments.
 
 #ifndef KINEMATCH_ADAPTERS_BVH_READER_H_
@@ -49,7 +56,7 @@ struct BvhOptions {
   // >= 0.
   double scale_to_metres = 0;
   // Limits checked before allocating anything sized by the file.
-  int max_joints = 10000;
+  int max_joints = kMaxSkeletonJoints;
   int64_t max_frames = int64_t{50} * 1000 * 1000;
   // > 0: parse only the first read_frames frames and stop reading there
   // (a query of the first B frames need not parse the rest; anything after

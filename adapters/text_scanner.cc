@@ -1,5 +1,7 @@
 #include "adapters/text_scanner.h"
 
+#include <sys/stat.h>
+
 #include <cctype>
 #include <cerrno>
 #include <charconv>
@@ -7,20 +9,15 @@
 #include <cstdio>
 #include <system_error>
 
+#include "core/escape.h"
+
 namespace kinematch {
 namespace {
 
 bool IsBlank(char c) { return c == ' ' || c == '\t' || c == '\v' || c == '\f'; }
 bool IsBreak(char c) { return c == '\n' || c == '\r'; }
 
-std::string Quote(std::string_view token) {
-  constexpr size_t kMaxShown = 40;
-  std::string out = "'";
-  out.append(token.substr(0, kMaxShown));
-  if (token.size() > kMaxShown) out += "...";
-  out += "'";
-  return out;
-}
+std::string Quote(std::string_view token) { return QuoteText(token); }
 
 // True when `token` spells NaN or an infinity in a way strtod would accept.
 bool LooksNonFinite(std::string_view token) {
@@ -37,6 +34,38 @@ bool LooksNonFinite(std::string_view token) {
 }
 
 }  // namespace
+
+const char* FileTypeName(unsigned mode) {
+  if (S_ISDIR(mode)) return "a directory";
+  if (S_ISFIFO(mode)) return "a FIFO";
+  if (S_ISCHR(mode)) return "a character device";
+  if (S_ISBLK(mode)) return "a block device";
+  if (S_ISSOCK(mode)) return "a socket";
+  if (S_ISREG(mode)) return "a regular file";
+  return "not a regular file";
+}
+
+std::string QuoteToken(std::string_view token) { return Quote(token); }
+
+Status CheckNotUtf16(std::string_view text, std::string_view source_name) {
+  const auto at = [&text](size_t i) { return static_cast<uint8_t>(text[i]); };
+  const char* what = nullptr;
+  if (text.size() >= 2 && at(0) == 0xFF && at(1) == 0xFE) {
+    what = "UTF-16 text (byte order mark FF FE, little-endian)";
+  } else if (text.size() >= 2 && at(0) == 0xFE && at(1) == 0xFF) {
+    what = "UTF-16 text (byte order mark FE FF, big-endian)";
+  } else if (text.size() >= 8 && at(0) != 0 && at(1) == 0 && at(2) != 0 &&
+             at(3) == 0 && at(4) != 0 && at(5) == 0) {
+    what = "UTF-16 text without a byte order mark (little-endian)";
+  } else if (text.size() >= 8 && at(0) == 0 && at(1) != 0 && at(2) == 0 &&
+             at(3) != 0 && at(4) == 0 && at(5) != 0) {
+    what = "UTF-16 text without a byte order mark (big-endian)";
+  }
+  if (what == nullptr) return Status::Ok();
+  return Status::Corruption(EscapeText(source_name, kMaxErrorBytes) +
+                            ": the file is " + what +
+                            "; save it as UTF-8 or ASCII");
+}
 
 bool ParseStrictDouble(std::string_view token, double* value,
                        std::string* problem) {
@@ -230,12 +259,22 @@ Status TextScanner::Error(std::string_view message) const {
 }
 
 Status TextScanner::ErrorAtLine(int line, std::string_view message) const {
-  return Status::Corruption(std::string(source_name_) + ":" +
-                            std::to_string(line) + ": " + std::string(message));
+  // Escaped and capped as a whole: the pieces are capped where they are
+  // quoted, this catches anything a caller passed raw (joint names).
+  return Status::Corruption(EscapeText(source_name_, kMaxErrorBytes / 4) + ":" +
+                            std::to_string(line) + ": " +
+                            EscapeText(message, kMaxErrorBytes));
 }
 
 Status ReadTextFile(const std::string& path, std::string* contents,
                     int64_t max_bytes) {
+  // A FIFO or a device would block or never end: only regular files (stat
+  // does not open, so it cannot block).
+  struct stat st;
+  if (::stat(path.c_str(), &st) == 0 && !S_ISREG(st.st_mode)) {
+    return Status::NotSupported(path + ": not a regular file (" +
+                                FileTypeName(st.st_mode) + ")");
+  }
   std::FILE* file = std::fopen(path.c_str(), "rb");
   if (file == nullptr) {
     return Status::NotFound(

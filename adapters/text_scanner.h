@@ -9,6 +9,12 @@
 // infinities are rejected with a message that says so. Errors are
 // Status::Corruption with the message "<source>:<line>: <problem>".
 //
+// Text from the file is never echoed raw: a token in a message is cut to
+// kMaxEchoedBytes (64) bytes with "...", and control, non-printable and
+// non-UTF-8 bytes are written as \xNN (core/escape.h), so a garbage or
+// hostile file cannot flood stderr, forge lines or drive the terminal; the
+// whole message is capped at kMaxErrorBytes.
+//
 // Thread safety: a TextScanner is a cursor; use one per thread. The free
 // functions are pure.
 
@@ -22,6 +28,18 @@
 #include "core/status.h"
 
 namespace kinematch {
+
+// Longest error message a scanner builds (escaped, then cut with "...").
+inline constexpr size_t kMaxErrorBytes = 1024;
+
+// "'token'", escaped and cut to kMaxEchoedBytes (see above).
+std::string QuoteToken(std::string_view token);
+
+// Corruption naming the encoding when `text` is UTF-16 (a byte order mark
+// FF FE or FE FF, or NUL in every other byte of its first characters):
+// "<source>: the file is UTF-16 text (byte order mark FF FE); save it as
+// UTF-8 or ASCII". OK otherwise.
+Status CheckNotUtf16(std::string_view text, std::string_view source_name);
 
 // Parses all of `token` as a finite decimal number. On failure returns false
 // and sets *problem to e.g. "'1.5x' is not a number" or "'nan' is not a
@@ -87,8 +105,12 @@ class TextScanner {
   int token_line_;  // line of the last token returned
 };
 
-// Reads a whole file into *contents. Files over `max_bytes` are refused
-// (Status::NotSupported) before anything is allocated.
+// "a FIFO", "a directory", ... for a stat() st_mode.
+const char* FileTypeName(unsigned mode);
+
+// Reads a whole file into *contents. Files over `max_bytes`, and anything
+// that is not a regular file (a FIFO would block, a device never end), are
+// refused (Status::NotSupported) before anything is opened or allocated.
 Status ReadTextFile(const std::string& path, std::string* contents,
                     int64_t max_bytes = int64_t{4} << 30);
 

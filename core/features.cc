@@ -143,7 +143,12 @@ int FrameNormalizer::Push(const float* body, std::vector<float>* features,
     // Output frame i sits at source frame t_i = i * source_fps / fps. Emit
     // every output whose time lies in (k-1, k], interpolating linearly.
     const double step = source_fps_ / options_.fps;
-    while (true) {
+    // Bounded work per source frame whatever the rates (callers keep
+    // source_fps in [kMinSourceFps, kMaxSourceFps], so this never binds
+    // for them): a backlog is emitted by the following pushes.
+    const int max_out =
+        static_cast<int>(std::ceil(options_.fps / kMinSourceFps) + 2);
+    while (frames_out_ - before < max_out) {
       const double t = frames_out_ * step;
       if (t > k + 1e-9) break;
       if (k == 0 || t <= k - 1) {
@@ -222,10 +227,12 @@ FeatureSequence NormalizeMotion(const BodyMotion& motion,
   out.source_fps = motion.fps;
   if (motion.num_frames == 0 || motion.fps <= 0) return out;
   FrameNormalizer normalizer(options, motion.fps);
-  const size_t expect =
-      static_cast<size_t>(motion.num_frames * options.fps / motion.fps + 2);
-  out.features.reserve(expect * out.dims);
-  out.tracks.reserve(expect * out.num_tracks * 3);
+  // A reservation, not a limit: capped so that a wild rate cannot ask for
+  // terabytes up front (readers bound the rate; see core/motion.h).
+  const double expect = std::min(
+      motion.num_frames * options.fps / motion.fps + 2, double{1 << 22});
+  out.features.reserve(static_cast<size_t>(expect) * out.dims);
+  out.tracks.reserve(static_cast<size_t>(expect) * out.num_tracks * 3);
   for (int f = 0; f < motion.num_frames; ++f) {
     normalizer.Push(
         motion.positions.data() + static_cast<size_t>(f) * kBodyJointCount * 3,

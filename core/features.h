@@ -90,7 +90,11 @@ struct FeatureSequence {
 
 // Incremental normaliser: Push() one body frame (kBodyJointCount x 3 floats,
 // global metres, Y up) at source_fps; the resampled frames it completes are
-// appended to the output vectors.
+// appended to the output vectors. One Push() appends at most
+// ceil(fps / kMinSourceFps) + 2 frames (1002 at the 1000 Hz maximum): with
+// source_fps in [kMinSourceFps, kMaxSourceFps] (core/motion.h), which every
+// reader and the session manager enforce, that is every frame due; below it
+// the rest follows on later pushes, so a hostile rate costs bounded work.
 class FrameNormalizer {
  public:
   FrameNormalizer(const NormalizeOptions& options, double source_fps);

@@ -15,11 +15,13 @@
 #include "core/kinetic_interval.h"
 
 #include <ceres/ceres.h>
+#include <glog/logging.h>
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <mutex>
 
 namespace kinematch {
 
@@ -31,6 +33,18 @@ constexpr double kPi = 3.14159265358979323846;
 
 // Residual r_i = n . q_i - delta for centred points q_i (n x 3, row-major):
 // one point-plane residual per point, analytic Jacobian.
+// Ceres reports through glog; a failed residual evaluation is a WARNING
+// with a ~1.7 KB table, once per fit, unthrottled. Only errors get through:
+// the fit's outcome is read from its Summary, never from the log.
+void QuietCeresLogging() {
+  static std::once_flag once;
+  std::call_once(once, [] {
+    if (FLAGS_minloglevel < google::GLOG_ERROR) {
+      FLAGS_minloglevel = google::GLOG_ERROR;
+    }
+  });
+}
+
 class PlaneResiduals final : public ceres::CostFunction {
  public:
   PlaneResiduals(const double* centred, int n) : q_(centred), n_(n) {
@@ -216,8 +230,12 @@ ArcFeature FitArc(const float* points, int n, int stride_floats,
   normal.normalize();
   double delta = 0;  // plane: normal . (p - mean) = delta
 
-  if (refine_with_lm && n >= 3) {
-    const double seed_rms = PlaneRms(centred, n, normal, delta);
+  const double seed_rms =
+      refine_with_lm && n >= 3 ? PlaneRms(centred, n, normal, delta) : 0;
+  // Non-finite input makes Ceres fail (and, through glog, print a residual
+  // table per fit): keep the closed-form seed instead.
+  if (refine_with_lm && n >= 3 && std::isfinite(seed_rms)) {
+    QuietCeresLogging();
     double params_n[3] = {normal.x(), normal.y(), normal.z()};
     double params_d[1] = {delta};
     PlaneResiduals cost(centred.data(), n);

@@ -1,9 +1,44 @@
 #include "core/motion.h"
 
+#include <algorithm>
 #include <cassert>
 #include <cmath>
+#include <cstdio>
+
+#include "core/escape.h"
 
 namespace kinematch {
+
+int64_t FindBadPosition(const float* p, size_t n) {
+  for (size_t i = 0; i < n; ++i) {
+    // Written so that NaN fails too.
+    if (!(std::abs(p[i]) <= kMaxPositionMetres)) return static_cast<int64_t>(i);
+  }
+  return -1;
+}
+
+Status CheckMotionPositions(const Motion& motion) {
+  const int64_t bad =
+      FindBadPosition(motion.positions.data(), motion.positions.size());
+  if (bad < 0) return Status::Ok();
+  const int joints = std::max(1, motion.num_joints());
+  const int64_t frame = bad / (3 * joints);
+  const int joint = static_cast<int>(bad / 3 % joints);
+  char buffer[160];
+  std::snprintf(
+      buffer, sizeof(buffer),
+      "frame %lld, joint %d: coordinate %g m is %s (positions must "
+      "lie within +-%g m)",
+      static_cast<long long>(frame + 1), joint,
+      static_cast<double>(motion.positions[bad]),
+      std::isfinite(motion.positions[bad]) ? "too far out" : "not finite",
+      static_cast<double>(kMaxPositionMetres));
+  std::string message = buffer;
+  if (joint < static_cast<int>(motion.skeleton.names.size())) {
+    message += " [joint " + EscapeText(motion.skeleton.names[joint]) + "]";
+  }
+  return Status::InvalidArgument(message);
+}
 
 int Skeleton::Find(const std::string& name) const {
   for (int j = 0; j < num_joints(); ++j) {

@@ -18,10 +18,59 @@
 
 #include <Eigen/Core>
 #include <array>
+#include <cstddef>
+#include <cstdint>
+#include <limits>
 #include <string>
 #include <vector>
 
+#include "core/status.h"
+
 namespace kinematch {
+
+// Limits on what outside input (files, the wire) may ask of memory and time.
+// Every reader and the live session manager checks them and names the value
+// and the bound when it refuses.
+//   - Frame rates: [kMinSourceFps, kMaxSourceFps] Hz. The features are
+//     resampled to at most 1000 Hz (NormalizeOptions::IsValid), so one source
+//     frame yields at most 1000 feature frames; a rate of 1e-6 Hz would ask for
+//     billions.
+//   - Joints per skeleton: at most kMaxSkeletonJoints (a rig with fingers and
+//     face has a few hundred).
+//   - Positions: |coordinate| <= kMaxPositionMetres (a 10 km room): beyond it
+//     squares and sums overflow float and results are meaningless.
+inline constexpr double kMinSourceFps = 1.0;
+inline constexpr double kMaxSourceFps = 1000.0;
+inline constexpr int kMaxSkeletonJoints = 1000;
+inline constexpr float kMaxPositionMetres = 1e4f;
+
+// True when fps lies in [kMinSourceFps, kMaxSourceFps] (false for NaN).
+inline bool SourceFpsInRange(double fps) {
+  return fps >= kMinSourceFps && fps <= kMaxSourceFps;
+}
+// Index of the first of n floats that is not finite or beyond
+// kMaxPositionMetres, or -1 when all are fine.
+int64_t FindBadPosition(const float* p, size_t n);
+
+// A double as a float, +-infinity beyond float range (a plain cast of an
+// out-of-range double is undefined behaviour). Readers convert with it, then
+// CheckMotionPositions() refuses what is out of bounds.
+inline float ClampToFloat(double v) {
+  constexpr double kMax = std::numeric_limits<float>::max();
+  if (v > kMax) return std::numeric_limits<float>::infinity();
+  if (v < -kMax) return -std::numeric_limits<float>::infinity();
+  return static_cast<float>(v);
+}
+
+inline Eigen::Vector3f ClampToFloat(const Eigen::Vector3d& v) {
+  return Eigen::Vector3f(ClampToFloat(v.x()), ClampToFloat(v.y()),
+                         ClampToFloat(v.z()));
+}
+
+struct Motion;
+// OK, or InvalidArgument naming the first frame, joint and value beyond
+// kMaxPositionMetres (or not finite).
+Status CheckMotionPositions(const Motion& motion);
 
 // The rig as a tree of named points. parents[j] < j for every non-root joint
 // (file order is a topological order), parents[root] == -1.

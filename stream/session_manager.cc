@@ -5,9 +5,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 
 #include "adapters/joint_map.h"
 #include "adapters/wire/wire_codec.h"
+#include "core/escape.h"
 
 namespace kinematch {
 
@@ -37,6 +39,12 @@ const char* DropReasonName(DropReason reason) {
       return "seq_backwards";
     case DropReason::kTooManySessions:
       return "too_many_sessions";
+    case DropReason::kTooManyJoints:
+      return "too_many_joints";
+    case DropReason::kSessionTooLarge:
+      return "session_too_large";
+    case DropReason::kPositionOutOfRange:
+      return "position_out_of_range";
     case DropReason::kCount:
       break;
   }
@@ -58,6 +66,37 @@ uint64_t Session::SeqOf(int64_t index) const {
   return seq_ring[static_cast<size_t>(index % cap)];
 }
 
+namespace {
+
+// Window length the seq ring and the analyser are sized for, seconds.
+double WindowSeconds(const LiveAnalyzerOptions& analyzer) {
+  return analyzer.window_seconds > 0 ? analyzer.window_seconds : 60.0;
+}
+
+size_t SeqRingSize(const LiveAnalyzerOptions& analyzer, double fps) {
+  return static_cast<size_t>(std::ceil(WindowSeconds(analyzer) * fps * 2.5)) +
+         64;
+}
+
+}  // namespace
+
+int64_t EstimateSessionBytes(const Skeleton& skeleton, double fps,
+                             const LiveAnalyzerOptions& analyzer) {
+  int64_t bytes = sizeof(Session) + sizeof(LiveAnalyzer);
+  for (const std::string& name : skeleton.names) {
+    bytes += static_cast<int64_t>(sizeof(std::string) + name.capacity() + 1);
+  }
+  bytes += static_cast<int64_t>(skeleton.parents.size() * sizeof(int) +
+                                skeleton.offsets.size() * sizeof(float) * 3);
+  bytes += static_cast<int64_t>(SeqRingSize(analyzer, fps) * sizeof(uint64_t));
+  // The analyser keeps about two windows of feature and track frames.
+  const NormalizeOptions& n = analyzer.analysis.normalize;
+  const double frames = 2 * WindowSeconds(analyzer) * n.fps + 64;
+  bytes += static_cast<int64_t>(frames * (n.dims() + 3 * n.num_joints()) *
+                                sizeof(float));
+  return bytes;
+}
+
 SessionManager::SessionManager(const SessionManagerOptions& options)
     : options_(options) {}
 
@@ -72,11 +111,12 @@ IngestResult SessionManager::Drop(DropReason reason, const Status& why) {
   if (options_.log) {
     LogLimit& l = log_limits_[r];
     if (l.last_us < 0 || now_us_ - l.last_us >= 1000000) {
-      spdlog::warn(
-          "dropped frame ({}): {}{}", DropReasonName(reason), why.message(),
-          l.suppressed
-              ? fmt::format(" [+{} more since last report]", l.suppressed)
-              : std::string());
+      // Escaped as a whole: the message may quote client text.
+      spdlog::warn("dropped frame ({}): {}{}", DropReasonName(reason),
+                   EscapeText(why.message(), 1024),
+                   l.suppressed ? fmt::format(" [+{} more since last report]",
+                                              l.suppressed)
+                                : std::string());
       l.last_us = now_us_;
       l.suppressed = 0;
     } else {
@@ -105,10 +145,7 @@ Status SessionManager::NewSession(const std::string& name,
   s->mapping = std::move(mapping.value());
   s->fps = fps;
   s->analyzer = std::make_unique<LiveAnalyzer>(options_.analyzer, fps);
-  const double w = options_.analyzer.window_seconds > 0
-                       ? options_.analyzer.window_seconds
-                       : 60.0;
-  s->seq_ring.assign(static_cast<size_t>(std::ceil(w * fps * 2.5)) + 64, 0);
+  s->seq_ring.assign(SeqRingSize(options_.analyzer, fps), 0);
   s->body.assign(kBodyJointCount * 3, 0.0f);
   *out = std::move(s);
   return Status::Ok();
@@ -120,22 +157,23 @@ IngestResult SessionManager::OnMessage(std::string_view topic, const void* data,
   ++counters_.messages;
   std::string_view session_name;
   if (!ParseFrameTopic(topic, &session_name)) {
-    return Drop(
-        DropReason::kUnknownTopic,
-        Status::InvalidArgument(
-            "topic '" +
-            std::string(topic.substr(0, std::min<size_t>(topic.size(), 64))) +
-            "' is not frame.<session>"));
+    return Drop(DropReason::kUnknownTopic,
+                Status::InvalidArgument("topic " + QuoteText(topic) +
+                                        " is not frame.<session>"));
   }
   FrameView frame;
   Status st = DecodeFrame(data, size, &frame);
   if (!st.ok()) return Drop(DropReason::kUndecodable, st);
-  if (!frame.session.empty() && frame.session != session_name) {
-    return Drop(DropReason::kSessionMismatch,
-                Status::InvalidArgument("Frame.session differs from topic " +
-                                        std::string(topic)));
-  }
   key_.assign(session_name.data(), session_name.size());
+  // The session as logs and errors show it (escaped, cut); built only when
+  // needed, not on the accepted path.
+  const auto shown = [this] { return QuoteText(key_); };
+  if (!frame.session.empty() && frame.session != session_name) {
+    return Drop(
+        DropReason::kSessionMismatch,
+        Status::InvalidArgument("Frame.session " + QuoteText(frame.session) +
+                                " differs from topic " + QuoteText(topic)));
+  }
   auto it = sessions_.find(key_);
   Session* s = it == sessions_.end() ? nullptr : it->second.get();
 
@@ -147,62 +185,110 @@ IngestResult SessionManager::OnMessage(std::string_view topic, const void* data,
       (s == nullptr || !SameSkeleton(*frame.skeleton, s->skeleton));
   if (s == nullptr && frame.skeleton == nullptr) {
     return Drop(DropReason::kNoSkeleton,
-                Status::InvalidArgument("session '" + key_ +
-                                        "': frame before any skeleton"));
+                Status::InvalidArgument("session " + shown() +
+                                        ": frame before any skeleton"));
   }
   const Skeleton* rig =
       s != nullptr ? &s->skeleton : nullptr;  // set below when new
   if (new_rig) {
+    const auto* names = frame.skeleton->joint_names();
+    const size_t joints = names != nullptr ? names->size() : 0;
+    if (joints > static_cast<size_t>(kMaxSkeletonJoints)) {
+      return Drop(DropReason::kTooManyJoints,
+                  Status::InvalidArgument(
+                      "session " + shown() + ": skeleton of " +
+                      std::to_string(joints) + " joints is over the limit of " +
+                      std::to_string(kMaxSkeletonJoints)));
+    }
     st = SkeletonFromWire(*frame.skeleton, &skeleton_);
-    if (!st.ok()) return Drop(DropReason::kBadSkeleton, st.WithPrefix(key_));
+    if (!st.ok()) return Drop(DropReason::kBadSkeleton, st.WithPrefix(shown()));
     rig = &skeleton_;
   }
+  const float fps = (new_rig || fps_changed || s == nullptr) ? frame.fps : 0;
   if (new_rig || fps_changed || s == nullptr) {
-    if (!(std::isfinite(frame.fps) && frame.fps > 0 && frame.fps <= 10000)) {
-      return Drop(DropReason::kBadFps,
-                  Status::InvalidArgument("session '" + key_ + "': fps " +
-                                          std::to_string(frame.fps)));
+    if (!SourceFpsInRange(frame.fps)) {
+      char buffer[96];
+      std::snprintf(buffer, sizeof(buffer), "fps %g is outside [%g, %g] Hz",
+                    static_cast<double>(frame.fps), kMinSourceFps,
+                    kMaxSourceFps);
+      return Drop(
+          DropReason::kBadFps,
+          Status::InvalidArgument("session " + shown() + ": " + buffer));
     }
   }
   const size_t expected = static_cast<size_t>(rig->num_joints()) * 3;
   if (frame.num_positions != expected) {
-    return Drop(
-        DropReason::kWrongPositionCount,
-        Status::InvalidArgument(
-            "session '" + key_ + "': " + std::to_string(frame.num_positions) +
-            " positions, expected " + std::to_string(expected)));
+    return Drop(DropReason::kWrongPositionCount,
+                Status::InvalidArgument("session " + shown() + ": " +
+                                        std::to_string(frame.num_positions) +
+                                        " positions, expected " +
+                                        std::to_string(expected)));
   }
-  for (size_t i = 0; i < frame.num_positions; ++i) {
-    if (!std::isfinite(frame.positions[i])) {
+  const int64_t bad = FindBadPosition(frame.positions, frame.num_positions);
+  if (bad >= 0) {
+    const float v = frame.positions[bad];
+    if (!std::isfinite(v)) {
       return Drop(DropReason::kNonFinite,
-                  Status::InvalidArgument("session '" + key_ +
-                                          "': non-finite position at float " +
-                                          std::to_string(i)));
+                  Status::InvalidArgument("session " + shown() +
+                                          ": non-finite position at float " +
+                                          std::to_string(bad)));
     }
+    char buffer[128];
+    std::snprintf(buffer, sizeof(buffer),
+                  ": position %g m at float %lld is beyond +-%g m",
+                  static_cast<double>(v), static_cast<long long>(bad),
+                  static_cast<double>(kMaxPositionMetres));
+    return Drop(DropReason::kPositionOutOfRange,
+                Status::InvalidArgument("session " + shown() + buffer));
   }
-  if (new_rig || fps_changed || s == nullptr) {
-    if (s == nullptr &&
-        sessions_.size() >= static_cast<size_t>(options_.max_sessions)) {
-      return Drop(
-          DropReason::kTooManySessions,
-          Status::InvalidArgument("session '" + key_ + "': limit of " +
-                                  std::to_string(options_.max_sessions)));
+  // A seq far ahead of the last is a restarted stream: start afresh rather
+  // than count a gap of 2^63 frames (or splice the window across it).
+  const bool seq_jump = s != nullptr && !new_rig && !fps_changed &&
+                        frame.seq > s->last_seq &&
+                        frame.seq - s->last_seq > kMaxSeqJump;
+  if (new_rig || fps_changed || s == nullptr || seq_jump) {
+    const float session_fps = seq_jump ? s->fps : fps;
+    const int64_t bytes =
+        EstimateSessionBytes(*rig, session_fps, options_.analyzer);
+    if (bytes > options_.max_session_bytes) {
+      return Drop(DropReason::kSessionTooLarge,
+                  Status::InvalidArgument(
+                      "session " + shown() + ": would hold " +
+                      std::to_string(bytes) + " bytes, over the limit of " +
+                      std::to_string(options_.max_session_bytes)));
+    }
+    if (s == nullptr && sessions_.size() >= static_cast<size_t>(std::max(
+                                                0, options_.max_sessions))) {
+      // Full: the least recently active session makes room (so that
+      // sessions kept alive by a trickle cannot lock new ones out).
+      if (options_.max_sessions <= 0 || !EvictLeastRecent()) {
+        return Drop(
+            DropReason::kTooManySessions,
+            Status::InvalidArgument("session " + shown() + ": limit of " +
+                                    std::to_string(options_.max_sessions)));
+      }
     }
     std::shared_ptr<Session> fresh;
-    st = NewSession(key_, *rig, frame.fps, &fresh);
+    st = NewSession(key_, *rig, session_fps, &fresh);
     if (!st.ok()) {
-      return Drop(DropReason::kUnmappableSkeleton, st.WithPrefix(key_));
+      return Drop(DropReason::kUnmappableSkeleton, st.WithPrefix(shown()));
     }
     if (s != nullptr) {
       ++counters_.sessions_reset;
+      if (seq_jump) ++counters_.seq_jumps;
       if (options_.log) {
-        spdlog::info("session '{}' reset ({} changed)", key_,
-                     new_rig ? "skeleton" : "fps");
+        if (seq_jump) {
+          spdlog::info("session {} reset (seq jumped from {} to {})", shown(),
+                       s->last_seq, frame.seq);
+        } else {
+          spdlog::info("session {} reset ({} changed)", shown(),
+                       new_rig ? "skeleton" : "fps");
+        }
       }
     } else {
       ++counters_.sessions_created;
       if (options_.log) {
-        spdlog::info("session '{}' started: {} joints at {} Hz", key_,
+        spdlog::info("session {} started: {} joints at {} Hz", shown(),
                      fresh->skeleton.num_joints(), fresh->fps);
       }
     }
@@ -212,7 +298,7 @@ IngestResult SessionManager::OnMessage(std::string_view topic, const void* data,
     if (frame.seq <= s->last_seq) {
       return Drop(
           DropReason::kSeqBackwards,
-          Status::InvalidArgument("session '" + key_ + "': seq " +
+          Status::InvalidArgument("session " + shown() + ": seq " +
                                   std::to_string(frame.seq) + " after " +
                                   std::to_string(s->last_seq)));
     }
@@ -240,6 +326,27 @@ IngestResult SessionManager::OnMessage(std::string_view topic, const void* data,
   return res;
 }
 
+bool SessionManager::EvictLeastRecent() {
+  auto oldest = sessions_.end();
+  for (auto it = sessions_.begin(); it != sessions_.end(); ++it) {
+    if (oldest == sessions_.end() ||
+        it->second->last_seen_us < oldest->second->last_seen_us) {
+      oldest = it;
+    }
+  }
+  if (oldest == sessions_.end()) return false;
+  if (options_.log) {
+    spdlog::info(
+        "session {} evicted (idle {:.1f} s, least recently active of "
+        "{}; the table is full)",
+        QuoteText(oldest->first),
+        (now_us_ - oldest->second->last_seen_us) / 1e6, sessions_.size());
+  }
+  sessions_.erase(oldest);
+  ++counters_.sessions_evicted;
+  return true;
+}
+
 int SessionManager::DropIdle(int64_t now_us) {
   const int64_t limit =
       static_cast<int64_t>(options_.idle_timeout_seconds * 1e6);
@@ -247,7 +354,8 @@ int SessionManager::DropIdle(int64_t now_us) {
   for (auto it = sessions_.begin(); it != sessions_.end();) {
     if (now_us - it->second->last_seen_us > limit) {
       if (options_.log) {
-        spdlog::info("session '{}' idle for {:.1f} s: dropped", it->first,
+        spdlog::info("session {} idle for {:.1f} s: dropped",
+                     QuoteText(it->first),
                      (now_us - it->second->last_seen_us) / 1e6);
       }
       it = sessions_.erase(it);

@@ -11,6 +11,24 @@
 //
 // Bad input never stops the service: each class below is counted, logged at
 // most once per second per class (with the number suppressed), and dropped.
+// Client-supplied text (topics, session and joint names) is logged escaped
+// and cut (core/escape.h), so it cannot forge log lines or drive a terminal.
+//
+// Bounds, so that one session never costs the others more than its share
+// (docs/wire.md "Limits"):
+//   - fps in [kMinSourceFps, kMaxSourceFps] = [1, 1000] Hz (else bad_fps): the
+//     resampler's work per frame is at most 1000 feature frames;
+//   - at most kMaxSkeletonJoints = 1000 joints (else too_many_joints);
+//   - the bytes a session holds (skeleton, seq ring, analysis window) at most
+//     max_session_bytes (else session_too_large);
+//   - every coordinate within +-kMaxPositionMetres = 1e4 m (else
+//     position_out_of_range; NaN/inf stay non_finite);
+//   - a seq jump of more than kMaxSeqJump frames is a restart of the stream:
+//     the session starts afresh (counted in sessions_reset and seq_jumps, not
+//     in seq_gap_frames);
+//   - when max_sessions are live, a new session evicts the least recently
+//     active one (counted in sessions_evicted), so sessions kept alive by a
+//     trickle of frames cannot lock legitimate new ones out.
 //
 // Thread safety: not thread-safe; the ingest thread owns the manager. A
 // Session's `job` block is shared with match workers through `in_flight`
@@ -47,7 +65,10 @@ enum class DropReason : int {
   kWrongPositionCount,  // positions != 3 x joints
   kNonFinite,           // NaN or infinity in positions
   kSeqBackwards,        // seq <= the session's last seq
-  kTooManySessions,     // max_sessions reached
+  kTooManySessions,     // max_sessions reached (max_sessions <= 0 only)
+  kTooManyJoints,       // skeleton over kMaxSkeletonJoints
+  kSessionTooLarge,     // session would hold over max_session_bytes
+  kPositionOutOfRange,  // a finite coordinate beyond kMaxPositionMetres
   kCount
 };
 const char* DropReasonName(DropReason reason);
@@ -56,6 +77,8 @@ struct SessionManagerOptions {
   LiveAnalyzerOptions analyzer;
   double idle_timeout_seconds = 10.0;
   int max_sessions = 1024;
+  // Bytes one session may hold (its skeleton, seq ring and analysis window).
+  int64_t max_session_bytes = int64_t{1} << 20;
   bool log = true;  // rate-limited spdlog warnings for drops
 };
 
@@ -100,6 +123,8 @@ struct SessionCounters {
   uint64_t sessions_created = 0;
   uint64_t sessions_reset = 0;  // skeleton or rate changed
   uint64_t sessions_expired = 0;
+  uint64_t sessions_evicted = 0;  // least recently active, table full
+  uint64_t seq_jumps = 0;         // seq jumps > kMaxSeqJump (also a reset)
   uint64_t intervals_closed = 0;
   uint64_t dropped_total() const;
 };
@@ -109,6 +134,14 @@ struct IngestResult {
   int intervals_closed = 0;
   DropReason reason = DropReason::kCount;
 };
+
+// A seq advancing by more than this is a restarted stream, not a gap.
+inline constexpr uint64_t kMaxSeqJump = uint64_t{1} << 20;
+
+// Bytes a session with this skeleton and rate holds (estimate used for
+// max_session_bytes; the analysis window is sized by the options).
+int64_t EstimateSessionBytes(const Skeleton& skeleton, double fps,
+                             const LiveAnalyzerOptions& analyzer);
 
 class SessionManager {
  public:
@@ -135,6 +168,8 @@ class SessionManager {
 
  private:
   IngestResult Drop(DropReason reason, const Status& why);
+  // Evicts the least recently active session; false when there is none.
+  bool EvictLeastRecent();
   Status NewSession(const std::string& name, const Skeleton& skeleton,
                     float fps, std::shared_ptr<Session>* out);
 

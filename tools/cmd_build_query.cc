@@ -2,8 +2,12 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <csignal>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <thread>
 
 #include "adapters/index_file.h"
@@ -13,6 +17,81 @@
 #include "tools/flags.h"
 
 namespace kinematch::tools {
+
+namespace {
+
+// The temporaries `build` may leave while it writes: OUT.tmp.PID (the staged
+// index, checked before it is renamed over OUT) and OUT.tmp.PID.tmp.PID
+// (SaveIndex's own temporary). Plain char arrays, so that the signal handler
+// can unlink them (async-signal-safe) before the signal ends the process.
+char g_staged[4096];
+char g_staged_tmp[4096];
+
+extern "C" void RemoveTemporariesAndDie(int sig) {
+  if (g_staged[0] != '\0') ::unlink(g_staged);
+  if (g_staged_tmp[0] != '\0') ::unlink(g_staged_tmp);
+  std::signal(sig, SIG_DFL);
+  std::raise(sig);
+}
+
+// Why a write failed, when the OS says something more useful than "failed".
+std::string WriteFailureHint(int err) {
+  if (err == ENOSPC) return " (no space left on the device)";
+  if (err == EDQUOT) return " (disk quota exceeded)";
+  if (err == EFBIG) return " (file size limit exceeded)";
+  if (err == EROFS) return " (read-only file system)";
+  if (err == EACCES) return " (permission denied)";
+  return "";
+}
+
+// Writes `db` to `out` so that `out` is never a file that cannot be loaded:
+// the index goes to OUT.tmp.PID, is loaded back (every check LoadIndex
+// makes: CRCs, sizes, finite centroids), and only then renamed over `out`.
+// On any failure the temporaries are removed and `out` is left as it was.
+Status WriteCheckedIndex(const Database& db, const std::string& out) {
+  const std::string staged = out + ".tmp." + std::to_string(::getpid());
+  const std::string staged_tmp = staged + ".tmp." + std::to_string(::getpid());
+  if (staged_tmp.size() >= sizeof(g_staged_tmp)) {
+    return Status::InvalidArgument(out + ": path too long");
+  }
+  std::memcpy(g_staged_tmp, staged_tmp.c_str(), staged_tmp.size() + 1);
+  std::memcpy(g_staged, staged.c_str(), staged.size() + 1);
+  auto clear = [] {
+    g_staged[0] = '\0';
+    g_staged_tmp[0] = '\0';
+  };
+  errno = 0;
+  Status s = SaveIndex(db, staged);
+  if (!s.ok()) {
+    const int err = errno;
+    ::unlink(staged_tmp.c_str());
+    ::unlink(staged.c_str());
+    clear();
+    return Status::IoError("cannot write the index" + WriteFailureHint(err) +
+                           "; " + out + " was not changed: " + s.ToString());
+  }
+  {
+    StatusOr<std::unique_ptr<Database>> check = LoadIndex(staged);
+    if (!check.ok()) {
+      ::unlink(staged.c_str());
+      clear();
+      return Status::Corruption(
+          "the index built does not load back, so it was not written (" + out +
+          " was not changed): " + check.status().ToString());
+    }
+  }
+  if (std::rename(staged.c_str(), out.c_str()) != 0) {
+    const int err = errno;
+    ::unlink(staged.c_str());
+    clear();
+    return Status::IoError(out + ": cannot rename the new index into place: " +
+                           std::strerror(err));
+  }
+  clear();
+  return Status::Ok();
+}
+
+}  // namespace
 
 int RunBuild(const std::vector<std::string>& args) {
   Flags flags("kinematch build --out INDEX [options] PATH...",
@@ -37,7 +116,18 @@ int RunBuild(const std::vector<std::string>& args) {
   if (int rc = flags.Parse(args); rc >= 0) return rc;
   if (out.empty()) return flags.UsageError("--out is required");
   if (flags.positional().empty()) return flags.UsageError("no input PATH");
-  if (!(amc_fps > 0)) return flags.UsageError("--amc-fps must be > 0");
+  if (!SourceFpsInRange(amc_fps)) {
+    char buffer[128];
+    std::snprintf(buffer, sizeof(buffer), "--amc-fps %g is outside [%g, %g] Hz",
+                  amc_fps, kMinSourceFps, kMaxSourceFps);
+    return flags.UsageError(buffer);
+  }
+  // An interrupted build removes what it was writing; a file size limit
+  // (ulimit -f) is an error to report, not a signal that kills.
+  std::signal(SIGINT, RemoveTemporariesAndDie);
+  std::signal(SIGTERM, RemoveTemporariesAndDie);
+  std::signal(SIGHUP, RemoveTemporariesAndDie);
+  std::signal(SIGXFSZ, SIG_IGN);
   DatabaseOptions options;
   if (std::string e = analysis.ToOptions(&options); !e.empty()) {
     return flags.UsageError(e);
@@ -79,7 +169,7 @@ int RunBuild(const std::vector<std::string>& args) {
                  report.bad.size());
     return kExitBadInput;
   }
-  if (Status s = SaveIndex(**db, out); !s.ok()) {
+  if (Status s = WriteCheckedIndex(**db, out); !s.ok()) {
     std::fprintf(stderr, "error: %s\n", s.ToString().c_str());
     return kExitBadInput;
   }
@@ -125,6 +215,12 @@ int RunQuery(const std::vector<std::string>& args) {
   flags.AddDouble("amc-fps", &amc_fps, "frame rate of an AMC query");
   if (int rc = flags.Parse(args); rc >= 0) return rc;
   if (index.empty()) return flags.UsageError("--index is required");
+  if (!SourceFpsInRange(amc_fps)) {
+    char buffer[128];
+    std::snprintf(buffer, sizeof(buffer), "--amc-fps %g is outside [%g, %g] Hz",
+                  amc_fps, kMinSourceFps, kMaxSourceFps);
+    return flags.UsageError(buffer);
+  }
   if (flags.positional().size() != 1) {
     return flags.UsageError("exactly one QUERY file expected");
   }
@@ -202,20 +298,35 @@ int RunQuery(const std::vector<std::string>& args) {
                  "no match (the query has %d intervals, %zu segments)\n",
                  query.num_intervals(), query.segments.size());
   }
+  int non_finite = 0;
   for (size_t r = 0; r < hits.size(); ++r) {
     const Hit& h = hits[r];
     const MotionInfo& info = (*db)->info(h.motion);
     if (json) {
+      // JSON has no NaN or infinity: such a distance (damaged features that
+      // still pass the CRC) is written as null, with a warning.
+      char distance[32] = "null";
+      if (std::isfinite(h.distance)) {
+        std::snprintf(distance, sizeof(distance), "%.6g", h.distance);
+      } else {
+        ++non_finite;
+      }
       std::printf(
           "{\"rank\":%zu,\"motion\":%s,\"start\":%d,\"end\":%d,"
-          "\"distance\":%.6g,\"label\":%s}\n",
+          "\"distance\":%s,\"label\":%s}\n",
           r + 1, JsonString(info.name).c_str(), h.start_frame, h.end_frame,
-          h.distance, JsonString(info.label).c_str());
+          distance, JsonString(info.label).c_str());
     } else {
       std::printf("%3zu  %10.5f  %-28s %6d-%-6d %s\n", r + 1, h.distance,
                   info.label.c_str(), h.start_frame, h.end_frame,
                   info.name.c_str());
     }
+  }
+  if (non_finite > 0) {
+    std::fprintf(stderr,
+                 "warning: %d match(es) have a distance that is not a finite "
+                 "number (damaged index features?); written as null\n",
+                 non_finite);
   }
   std::fprintf(stderr,
                "%s: %d candidate motions, %lld distance cells, %.2f ms "

@@ -1,4 +1,7 @@
 // kinematch info FILE|INDEX: describes a motion file or an index.
+#include <sys/stat.h>
+
+#include <cerrno>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
@@ -6,6 +9,7 @@
 #include "adapters/index_file.h"
 #include "adapters/joint_map.h"
 #include "adapters/motion_io.h"
+#include "adapters/text_scanner.h"
 #include "core/features.h"
 #include "tools/commands.h"
 #include "tools/common.h"
@@ -100,6 +104,19 @@ int RunInfo(const std::vector<std::string>& args) {
     return flags.UsageError("expected one FILE or INDEX");
   }
   const std::string& path = flags.positional()[0];
+  // Opening a FIFO would block until a writer comes, a device may never
+  // end: refuse what is not a regular file before opening it.
+  struct stat st;
+  if (::stat(path.c_str(), &st) != 0) {
+    std::fprintf(stderr, "error: %s: cannot stat: %s\n", path.c_str(),
+                 std::strerror(errno));
+    return kExitBadInput;
+  }
+  if (!S_ISREG(st.st_mode)) {
+    std::fprintf(stderr, "error: %s: not a regular file (%s)\n", path.c_str(),
+                 FileTypeName(st.st_mode));
+    return kExitBadInput;
+  }
   if (LooksLikeIndex(path)) return DescribeIndex(path);
   return DescribeFile(path, amc_fps);
 }
