@@ -10,6 +10,7 @@
 
 #include "adapters/motion_io.h"
 #include "adapters/wire/wire_codec.h"
+#include "core/escape.h"
 #include "tests/test_data.h"
 
 namespace kinematch {
@@ -231,6 +232,204 @@ TEST_F(SessionManagerTest, QuietSessionsAreDroppedAfterTheTimeout) {
   // Coming back needs a skeleton again.
   EXPECT_EQ(Send(m, "old", 1, 2, false, 1600000).reason,
             DropReason::kNoSkeleton);
+}
+
+// Defect 1 of issue 9: two frames at 1e-5 Hz stalled ingest for 13.6 s and
+// 709 MB (the resampler emitted 30 / fps feature frames per source frame).
+// Rates outside [1, 1000] Hz are dropped as bad_fps, naming the value; the
+// bounds themselves are accepted; and a healthy session beside them is
+// untouched (its frame count is the oracle).
+TEST_F(SessionManagerTest, RatesOutsideOneToAThousandHertzAreDropped) {
+  const Motion m = Load(kBandai);
+  ASSERT_NE(Send(m, "good", 0, 1, true).session, nullptr);
+  for (float fps : {1e-6f, 1e-5f, 0.5f, 0.999f, 1000.5f, 1e4f, 3e38f}) {
+    SCOPED_TRACE(fps);
+    FrameData d;
+    d.session = "tiny";
+    d.seq = 1;
+    d.fps = fps;
+    d.skeleton = &m.skeleton;
+    d.positions = m.frame(0);
+    d.num_positions = static_cast<size_t>(m.num_joints()) * 3;
+    EXPECT_EQ(SendRaw("frame.tiny", d).reason, DropReason::kBadFps);
+    EXPECT_EQ(manager_.Find("tiny"), nullptr);
+  }
+  EXPECT_EQ(Drops(DropReason::kBadFps), 7u);
+  for (float fps : {1.0f, 1000.0f}) {
+    FrameData d;
+    const std::string name = "edge" + std::to_string(static_cast<int>(fps));
+    d.session = name;
+    d.seq = 1;
+    d.fps = fps;
+    d.skeleton = &m.skeleton;
+    d.positions = m.frame(0);
+    d.num_positions = static_cast<size_t>(m.num_joints()) * 3;
+    EXPECT_NE(SendRaw(FrameTopic(name), d).session, nullptr) << fps;
+  }
+  // At 1 Hz into 30 Hz features a source frame yields exactly 30 frames.
+  FrameData d;
+  d.session = "edge1";
+  d.seq = 2;
+  d.fps = 1;
+  d.positions = m.frame(1);
+  d.num_positions = static_cast<size_t>(m.num_joints()) * 3;
+  ASSERT_NE(SendRaw("frame.edge1", d).session, nullptr);
+  EXPECT_EQ(manager_.Find("edge1")->analyzer->feature_frames(), 31);
+  ASSERT_NE(Send(m, "good", 1, 2, false).session, nullptr);
+  EXPECT_EQ(manager_.Find("good")->analyzer->source_frames(), 2);
+}
+
+// Defect 4: joints per skeleton and bytes per session are bounded.
+TEST_F(SessionManagerTest, HugeSkeletonsAndSessionsAreDropped) {
+  const Motion m = Load(kBandai);
+  Skeleton big = m.skeleton;
+  std::vector<float> positions(m.frame(0), m.frame(0) + m.num_joints() * 3);
+  while (big.num_joints() <= kMaxSkeletonJoints) {
+    big.names.push_back("extra" + std::to_string(big.num_joints()));
+    big.parents.push_back(0);
+    for (int k = 0; k < 3; ++k) positions.push_back(0.f);
+  }
+  FrameData d;
+  d.session = "big";
+  d.seq = 1;
+  d.fps = 30;
+  d.skeleton = &big;
+  d.positions = positions.data();
+  d.num_positions = positions.size();
+  EXPECT_EQ(SendRaw("frame.big", d).reason, DropReason::kTooManyJoints);
+  // One joint fewer is within the joint bound.
+  big.names.pop_back();
+  big.parents.pop_back();
+  positions.resize(positions.size() - 3);
+  d.num_positions = positions.size();
+  EXPECT_NE(SendRaw("frame.big", d).session, nullptr);
+  // Long joint names push a session over max_session_bytes (1 MiB).
+  Skeleton wordy = m.skeleton;
+  for (std::string& name : wordy.names) name += std::string(60000, 'x');
+  d.session = "wordy";
+  d.skeleton = &wordy;
+  d.positions = m.frame(0);
+  d.num_positions = static_cast<size_t>(m.num_joints()) * 3;
+  EXPECT_EQ(SendRaw("frame.wordy", d).reason, DropReason::kSessionTooLarge);
+  EXPECT_GT(EstimateSessionBytes(wordy, 30, Options().analyzer),
+            Options().max_session_bytes);
+  EXPECT_LT(EstimateSessionBytes(m.skeleton, 1000, Options().analyzer),
+            Options().max_session_bytes);
+}
+
+// Defect 6: huge finite coordinates are dropped with their own reason.
+TEST_F(SessionManagerTest, CoordinatesBeyondTenKilometresAreDropped) {
+  const Motion m = Load(kBandai);
+  ASSERT_NE(Send(m, "a", 0, 1, true).session, nullptr);
+  std::vector<float> p(m.frame(1), m.frame(1) + m.num_joints() * 3);
+  FrameData d;
+  d.session = "a";
+  d.seq = 2;
+  d.fps = static_cast<float>(m.fps);
+  d.positions = p.data();
+  d.num_positions = p.size();
+  for (float v : {3e38f, -3e38f, 1.0001e4f}) {
+    p[4] = v;
+    EXPECT_EQ(SendRaw("frame.a", d).reason, DropReason::kPositionOutOfRange)
+        << v;
+  }
+  p[4] = 1e4f;  // the bound itself is fine
+  EXPECT_NE(SendRaw("frame.a", d).session, nullptr);
+  EXPECT_EQ(Drops(DropReason::kPositionOutOfRange), 3u);
+}
+
+// Defect 3: 1,024 sessions kept alive by a trickle held every slot. A new
+// session now evicts the one idle longest (the oracle: the smallest
+// last-seen time, computed here), never a busier one.
+TEST_F(SessionManagerTest, AFullTableEvictsTheLeastRecentlyActiveSession) {
+  const Motion m = Load(kBandai);
+  const int n = Options().max_sessions;
+  for (int i = 0; i < n; ++i) {
+    // Session i last seen at time (i * 7919) mod n seconds: a shuffled order.
+    const int64_t t = static_cast<int64_t>((i * 7919) % n) * 1000;
+    ASSERT_NE(Send(m, "s" + std::to_string(i), 0, 1, true, t).session, nullptr);
+  }
+  ASSERT_EQ(manager_.num_sessions(), static_cast<size_t>(n));
+  for (int round = 0; round < 3; ++round) {
+    std::string oldest;
+    int64_t oldest_t = 0;
+    for (const auto& [name, s] : manager_.sessions()) {
+      if (oldest.empty() || s->last_seen_us < oldest_t) {
+        oldest = name;
+        oldest_t = s->last_seen_us;
+      }
+    }
+    const std::string fresh = "legit" + std::to_string(round);
+    ASSERT_NE(Send(m, fresh, 0, 1, true, 2000000 + round).session, nullptr);
+    EXPECT_EQ(manager_.Find(oldest), nullptr) << oldest;
+    EXPECT_NE(manager_.Find(fresh), nullptr);
+    EXPECT_EQ(manager_.num_sessions(), static_cast<size_t>(n));
+  }
+  EXPECT_EQ(manager_.counters().sessions_evicted, 3u);
+  EXPECT_EQ(Drops(DropReason::kTooManySessions), 0u);
+  // The legitimate sessions, the most recent, survive further newcomers.
+  for (int i = 0; i < 10; ++i) {
+    ASSERT_NE(
+        Send(m, "more" + std::to_string(i), 0, 1, true, 3000000 + i).session,
+        nullptr);
+  }
+  EXPECT_NE(manager_.Find("legit0"), nullptr);
+}
+
+// Defect 9: a seq jump to 2^63 is a restart, not a 2^63-frame gap.
+TEST_F(SessionManagerTest, AHugeSeqJumpIsAResetNotAGap) {
+  const Motion m = Load(kBandai);
+  for (int f = 0; f < 5; ++f) {
+    ASSERT_NE(Send(m, "a", f, f + 1, f == 0).session, nullptr);
+  }
+  ASSERT_NE(Send(m, "a", 5, 8, false).session, nullptr);  // a gap of 2
+  EXPECT_EQ(manager_.counters().seq_gap_frames, 2u);
+  ASSERT_NE(Send(m, "a", 6, uint64_t{1} << 63, false).session, nullptr);
+  EXPECT_EQ(manager_.counters().seq_gap_frames, 2u);
+  EXPECT_EQ(manager_.counters().sessions_reset, 1u);
+  EXPECT_EQ(manager_.counters().seq_jumps, 1u);
+  EXPECT_EQ(manager_.Find("a")->analyzer->source_frames(), 1);
+  // The stream goes on from there; a jump of kMaxSeqJump is still a gap.
+  ASSERT_NE(Send(m, "a", 7, (uint64_t{1} << 63) + 1, false).session, nullptr);
+  ASSERT_NE(
+      Send(m, "a", 8, (uint64_t{1} << 63) + 1 + kMaxSeqJump, false).session,
+      nullptr);
+  EXPECT_EQ(manager_.counters().seq_gap_frames, 2u + kMaxSeqJump - 1);
+  EXPECT_EQ(manager_.counters().sessions_reset, 1u);
+}
+
+// Defect 7: session names and topics reach the log escaped: no newline to
+// forge a line, no ESC for the terminal, and cut.
+TEST(SessionManagerLog, ClientTextIsEscapedInLogsAndErrors) {
+  const Motion m = Load(kBandai);
+  SessionManagerOptions o;
+  o.log = true;
+  SessionManager manager(o);
+  WireEncoder encoder;
+  const std::string evil =
+      "x\n[1999-01-01 00:00:00.000] [info] forged\x1b[31m" +
+      std::string(200, 'y');
+  ::testing::internal::CaptureStderr();
+  ::testing::internal::CaptureStdout();
+  FrameData d;
+  d.session = evil.substr(0, 100);
+  d.seq = 1;
+  d.fps = 1e-5f;  // dropped: bad_fps, whose message names the session
+  d.skeleton = &m.skeleton;
+  d.positions = m.frame(0);
+  d.num_positions = static_cast<size_t>(m.num_joints()) * 3;
+  std::string_view b = encoder.EncodeFrame(d);
+  manager.OnMessage(FrameTopic(d.session), b.data(), b.size(), 0);
+  manager.OnMessage("telemetry\n" + evil, b.data(), b.size(), 2000000);
+  const std::string log = ::testing::internal::GetCapturedStdout() +
+                          ::testing::internal::GetCapturedStderr();
+  EXPECT_EQ(log.find('\x1b'), std::string::npos) << log;
+  EXPECT_EQ(log.find("\n[1999"), std::string::npos) << log;
+  EXPECT_NE(log.find("x\\x0a[1999"), std::string::npos) << log;
+  EXPECT_NE(log.find("\\x1b[31m"), std::string::npos) << log;
+  EXPECT_EQ(log.find(std::string(100, 'y')), std::string::npos) << log;
+  // Two warnings, two lines.
+  EXPECT_EQ(std::count(log.begin(), log.end(), '\n'), 2) << log;
 }
 
 }  // namespace
