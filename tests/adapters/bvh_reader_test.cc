@@ -7,6 +7,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <string>
 
 #include "adapters/text_scanner.h"
@@ -424,6 +426,99 @@ TEST(BvhReaderRealFiles, ReadFramesEqualsTheFirstFramesOfAFullRead) {
                            full->positions.begin() + n));
     EXPECT_EQ(part->fps, full->fps);
   }
+}
+
+// ---- Issue 9: bounds on what a file may ask for, and safe echoes.
+
+// Defect 2: "Frame Time: 1e6" aborted build with bad_alloc (a ~315 GB
+// reserve), 1e300 grew past 3.7 GB, 1000 took 23.6 s and 1.7 GB. Every rate
+// outside [1, 1000] Hz is an error naming the value and the bound; the
+// bounds themselves parse.
+TEST(BvhReaderBounds, FrameRatesOutsideOneToAThousandHertzAreErrors) {
+  for (const char* t : {"1e6", "1e300", "1000", "1.0001", "0.0009", "1e-300"}) {
+    SCOPED_TRACE(t);
+    const std::string text =
+        Replace(kTwoBone, "Frame Time: 0.04", std::string("Frame Time: ") + t);
+    Status s = ParseError(text);
+    EXPECT_NE(s.message().find("bad.bvh:23:"), std::string::npos)
+        << s.ToString();
+    EXPECT_NE(s.message().find("outside [1, 1000] Hz"), std::string::npos)
+        << s.ToString();
+    char value[32];
+    std::snprintf(value, sizeof(value), "Frame Time %g s", std::atof(t));
+    EXPECT_NE(s.message().find(value), std::string::npos) << s.ToString();
+  }
+  for (const char* t : {"1", "0.001"}) {
+    StatusOr<Motion> m = ParseBvh(
+        Replace(kTwoBone, "Frame Time: 0.04", std::string("Frame Time: ") + t),
+        "edge.bvh");
+    ASSERT_TRUE(m.ok()) << m.status().ToString();
+    EXPECT_NEAR(m->fps, 1.0 / std::atof(t), 1e-9);
+  }
+}
+
+// Defect 6: values of 1e300 gave an index no reader would load. Values
+// beyond 1e9 are refused where they are read; positions beyond 1e4 m after
+// forward kinematics (here 1e8 cm = 1e6 m) are refused with the frame and
+// the joint.
+TEST(BvhReaderBounds, HugeValuesAndPositionsAreErrors) {
+  ExpectError(Replace(kTwoBone, "10 20 30 90", "1e300 20 30 90"), "24",
+              "1e+300 is beyond +-1e+09");
+  ExpectError(Replace(kTwoBone, "OFFSET 8 0 0", "OFFSET 8 0 1e300"), "12",
+              "OFFSET of joint Ankle: 1e+300 is beyond");
+  Status s = ParseError(Replace(kTwoBone, "10 20 30 90", "1e8 20 30 90"));
+  EXPECT_EQ(s.code(), Status::Code::kInvalidArgument) << s.ToString();
+  EXPECT_NE(s.message().find("bad.bvh: frame 1, joint 0: coordinate"),
+            std::string::npos)
+      << s.ToString();
+  EXPECT_NE(s.message().find("within +-10000 m"), std::string::npos)
+      << s.ToString();
+}
+
+// Defect 8: a 100 MB token is not echoed in full; control, NUL and
+// non-UTF-8 bytes are escaped; UTF-16 is named.
+TEST(BvhReaderBounds, EchoedTextIsCappedAndEscaped) {
+  const std::string huge(100 * 1000 * 1000, 'A');
+  Status s = ParseError("HIERARCHY\nROOT Hips\n{\n  " + huge + " 1 2 3\n");
+  EXPECT_LT(s.message().size(), 300u) << s.message().size();
+  EXPECT_NE(s.message().find("found '" + std::string(64, 'A') + "...'"),
+            std::string::npos)
+      << s.message();
+  s = ParseError(std::string("\x1b[31mHIER\0ARCHY\xff\xfe", 17) + "\n");
+  EXPECT_NE(s.message().find("found '\\x1b[31mHIER\\x00ARCHY\\xff\\xfe'"),
+            std::string::npos)
+      << s.message();
+  for (unsigned char c : s.message()) {
+    EXPECT_TRUE(c >= 0x20 && c < 0x7f) << static_cast<int>(c);
+  }
+  // A joint name carrying a newline cannot forge a second line.
+  s = ParseError(Replace(kTwoBone, "JOINT Knee",
+                         "JOINT Kn\x1b"
+                         "ee\r") +
+                 "garbage");
+  EXPECT_EQ(s.message().find('\x1b'), std::string::npos) << s.message();
+  // UTF-16, with either byte order mark, and without one.
+  std::string le = "\xff\xfe", be = "\xfe\xff", bare;
+  for (char c : std::string(kTwoBone)) {
+    le += c, le += '\0';
+    be += '\0', be += c;
+    bare += c, bare += '\0';
+  }
+  s = ParseError(le);
+  EXPECT_NE(s.message().find("bad.bvh: the file is UTF-16 text (byte order "
+                             "mark FF FE"),
+            std::string::npos)
+      << s.message();
+  EXPECT_NE(ParseError(be).message().find("byte order mark FE FF"),
+            std::string::npos);
+  EXPECT_NE(ParseError(bare).message().find("UTF-16 text without a byte"),
+            std::string::npos);
+}
+
+TEST(BvhReaderBounds, JointsAndJointNamesAreBounded) {
+  EXPECT_EQ(BvhOptions().max_joints, kMaxSkeletonJoints);
+  ExpectError(Replace(kTwoBone, "JOINT Knee", "JOINT " + std::string(300, 'k')),
+              "6", "is 300 bytes, over the limit of 256");
 }
 
 }  // namespace
