@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -329,6 +330,70 @@ TEST(AsfAmcReaderRealFiles, ReadFramesEqualsTheFirstFramesOfAFullRead) {
                            full->positions.begin() + n));
     EXPECT_EQ(part->skeleton.names, full->skeleton.names);
   }
+}
+
+// ---- Issue 9: bounds and safe echoes.
+
+// Defect 2: --amc-fps 1e-6 aborted build with bad_alloc. The AMC rate must
+// lie in [1, 1000] Hz; the message names the value and the bound.
+TEST(AsfAmcReaderBounds, FrameRatesOutsideOneToAThousandHertzAreRefused) {
+  for (double fps : {1e-6, 0.5, 1000.5, 1e300}) {
+    SCOPED_TRACE(fps);
+    AmcOptions o;
+    o.fps = fps;
+    StatusOr<Motion> m = ParseAsfAmc(kAsf, kAmc, "a.asf", "a.amc", o);
+    ASSERT_FALSE(m.ok());
+    EXPECT_EQ(m.status().code(), Status::Code::kInvalidArgument);
+    char want[64];
+    std::snprintf(want, sizeof(want), "AMC frame rate %g Hz is outside", fps);
+    EXPECT_NE(m.status().message().find(want), std::string::npos)
+        << m.status().message();
+    EXPECT_NE(m.status().message().find("[1, 1000] Hz"), std::string::npos);
+  }
+  for (double fps : {1.0, 1000.0}) {
+    AmcOptions o;
+    o.fps = fps;
+    StatusOr<Motion> m = ParseAsfAmc(kAsf, kAmc, "a.asf", "a.amc", o);
+    ASSERT_TRUE(m.ok()) << m.status().ToString();
+    EXPECT_EQ(m->fps, fps);
+  }
+}
+
+// Defect 6: a root translation of 1e300 (or a length unit that scales
+// inches to 1e300 m) is refused after forward kinematics, naming the frame.
+TEST(AsfAmcReaderBounds, PositionsBeyondTenKilometresAreErrors) {
+  StatusOr<Motion> m =
+      ParseAsfAmc(kAsf, Replace(kAmc, "root 1 2 3", "root 1e300 2 3"), "a.asf",
+                  "a.amc", {});
+  ASSERT_FALSE(m.ok());
+  EXPECT_NE(m.status().message().find("a.amc: frame 1, joint 0: coordinate"),
+            std::string::npos)
+      << m.status().message();
+  EXPECT_NE(m.status().message().find("within +-10000 m"), std::string::npos);
+}
+
+// Defect 8: echoed text is escaped and cut; UTF-16 is named.
+TEST(AsfAmcReaderBounds, EchoedTextIsCappedAndEscaped) {
+  const std::string evil =
+      std::string("\x1b[2J\0", 5) + std::string(5000, 'z') + "\n";
+  StatusOr<Motion> m = ParseAsfAmc(evil, kAmc, "a.asf", "a.amc", {});
+  ASSERT_FALSE(m.ok());
+  const std::string& msg = m.status().message();
+  EXPECT_NE(msg.find("found '\\x1b[2J\\x00zzz"), std::string::npos) << msg;
+  EXPECT_LT(msg.size(), 200u) << msg;
+  m = ParseAsfAmc(kAsf, Replace(kAmc, "thigh 0\n", "th\x07igh 0\n"), "a.asf",
+                  "a.amc", {});
+  ASSERT_FALSE(m.ok());
+  EXPECT_NE(m.status().message().find("unknown bone 'th\\x07igh'"),
+            std::string::npos)
+      << m.status().message();
+  std::string utf16 = "\xff\xfe";
+  for (char c : std::string(kAsf)) utf16 += c, utf16 += '\0';
+  m = ParseAsfAmc(utf16, kAmc, "a.asf", "a.amc", {});
+  ASSERT_FALSE(m.ok());
+  EXPECT_NE(m.status().message().find("a.asf: the file is UTF-16 text"),
+            std::string::npos)
+      << m.status().message();
 }
 
 }  // namespace

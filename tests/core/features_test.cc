@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -126,6 +127,32 @@ TEST(FrameNormalizer, IncrementalEqualsBatchBitForBit) {
   }
   EXPECT_EQ(feats, batch.features);
   EXPECT_EQ(tracks, batch.tracks);
+}
+
+// Issue 9, defect 1: a resampler that emits fps / source_fps frames per
+// source frame is unbounded at tiny rates; one Push() now emits at most
+// ceil(fps / kMinSourceFps) + 2 frames, and at the bound itself (1 Hz into
+// 30 Hz) exactly the 30 frames due.
+TEST(FrameNormalizer, WorkPerSourceFrameIsBounded) {
+  NormalizeOptions o;
+  const BodyMotion m = MakeBody(3, 30);
+  std::vector<float> features, tracks;
+  FrameNormalizer tiny(o, 1e-5);
+  int most = 0;
+  for (int f = 0; f < 3; ++f) {
+    most =
+        std::max(most, tiny.Push(m.positions.data() + f * kBodyJointCount * 3,
+                                 &features, &tracks));
+  }
+  EXPECT_LE(most, static_cast<int>(std::ceil(o.fps / kMinSourceFps)) + 2);
+  EXPECT_EQ(features.size(), static_cast<size_t>(tiny.frames_out()) * o.dims());
+  FrameNormalizer edge(o, kMinSourceFps);
+  features.clear();
+  tracks.clear();
+  EXPECT_EQ(edge.Push(m.positions.data(), &features, &tracks), 1);
+  EXPECT_EQ(
+      edge.Push(m.positions.data() + kBodyJointCount * 3, &features, &tracks),
+      30);
 }
 
 }  // namespace

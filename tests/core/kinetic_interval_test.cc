@@ -6,6 +6,7 @@
 #include <Eigen/Geometry>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <random>
 #include <vector>
 
@@ -372,6 +373,29 @@ TEST(KineticInterval, OptionsValidation) {
   opt.max_frames = 0;
   opt.min_frames = 0;
   EXPECT_FALSE(opt.IsValid(&err));
+}
+
+// Issue 9, defect 6: +-3e38 coordinates made Ceres print ~1.7 KB per failed fit
+// through glog. The fit stays silent (and finite) whatever the input.
+TEST(KineticInterval, FitArcOnHugeValuesPrintsNothing) {
+  // What +-3e38 coordinates become after normalisation: infinities and NaN
+  // among finite points.
+  std::vector<float> points;
+  for (int i = 0; i < 40; ++i) {
+    const float s = (i % 2 ? 3e38f : -3e38f);
+    points.insert(points.end(), {s, -s, s * 0.5f});
+  }
+  points[7] = std::numeric_limits<float>::infinity();
+  points[20] = std::numeric_limits<float>::quiet_NaN();
+  ::testing::internal::CaptureStderr();
+  ::testing::internal::CaptureStdout();
+  bool converged = true;
+  for (int k = 0; k < 20; ++k) {
+    FitArc(points.data(), 40, 3, /*refine_with_lm=*/true, &converged);
+  }
+  const std::string out = ::testing::internal::GetCapturedStdout() +
+                          ::testing::internal::GetCapturedStderr();
+  EXPECT_EQ(out, "");
 }
 
 }  // namespace
