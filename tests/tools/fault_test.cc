@@ -34,10 +34,13 @@
 #include <cstring>
 #include <filesystem>
 #include <functional>
+#include <limits>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <thread>
 #include <vector>
 
+#include "adapters/crc32c.h"
 #include "adapters/index_file.h"
 #include "tests/test_data.h"
 
@@ -448,6 +451,139 @@ TEST(Fault, InfoRefusesAFifoInsteadOfBlocking) {
             std::string::npos)
       << ReadAll(TempDir() + "/query_fifo.log");
   ::unlink(fifo.c_str());
+}
+
+// ---------------------------------------------------------------------------
+// Bad files in a build (issue 9, defects 2 and 6) and --json on damaged
+// features (defect 9).
+
+// A copy of `bvh` with its Frame Time line replaced, or every frame value
+// replaced by `value` (when value is not empty).
+std::string MutatedBvh(const std::string& name, const std::string& frame_time,
+                       const std::string& value) {
+  std::string text = ReadAll(DataPath(kSmallBvh));
+  const size_t motion = text.find("MOTION");
+  const size_t ft = text.find("Frame Time:", motion);
+  const size_t ft_end = text.find('\n', ft);
+  std::string out = text.substr(0, ft) + "Frame Time: " + frame_time + "\n";
+  std::string rest = text.substr(ft_end + 1);
+  if (!value.empty()) {
+    std::string replaced;
+    bool in_token = false;
+    for (char c : rest) {
+      const bool blank = c == ' ' || c == '\t' || c == '\n' || c == '\r';
+      if (blank) {
+        replaced += c;
+        in_token = false;
+      } else if (!in_token) {
+        replaced += value;
+        in_token = true;
+      }
+    }
+    rest = replaced;
+  }
+  const std::string path = TempDir() + "/" + name;
+  WriteAll(path, out + rest);
+  return path;
+}
+
+TEST(Fault, OneBadFileInABuildIsListedAndSkipped) {
+  const std::string ft_huge = MutatedBvh("ft_1e6.bvh", "1e6", "");
+  const std::string ft_1000 = MutatedBvh("ft_1000.bvh", "1000", "");
+  const std::string values = MutatedBvh("v_1e300.bvh", "0.0333333", "1e300");
+  const std::string far = MutatedBvh("v_1e8.bvh", "0.0333333", "1e8");
+  const std::string out = TempDir() + "/mixed.kmi";
+  const RunResult r =
+      Kinematch({"build", "--quiet", "--out", out, ft_huge, DataPath(kSmallBvh),
+                 ft_1000, values, far, DataPath(kSmallAmc)});
+  ASSERT_EQ(r.code, 0) << Describe(r);
+  EXPECT_NE(r.err.find("ft_1e6.bvh:134: Frame Time 1e+06 s is a frame rate "
+                       "of 1e-06 Hz, outside [1, 1000] Hz"),
+            std::string::npos)
+      << r.err;
+  EXPECT_NE(r.err.find("ft_1000.bvh:134: Frame Time 1000 s"), std::string::npos)
+      << r.err;
+  EXPECT_NE(r.err.find("v_1e300.bvh:135: frame 1, value 1"), std::string::npos)
+      << r.err;
+  EXPECT_NE(r.err.find("v_1e8.bvh: frame 1, joint 0: coordinate 1e+06 m"),
+            std::string::npos)
+      << r.err;
+  EXPECT_NE(r.err.find("4 bad"), std::string::npos) << r.err;
+  // The index holds the two good files and loads.
+  StatusOr<std::unique_ptr<Database>> db = LoadIndex(out);
+  ASSERT_TRUE(db.ok()) << db.status().ToString();
+  EXPECT_EQ((*db)->num_motions(), 2);
+  // An out-of-range --amc-fps is a usage error naming the value and bound.
+  const RunResult amc = Kinematch({"build", "--quiet", "--amc-fps", "1e-6",
+                                   "--out", out, DataPath(kSmallAmc)});
+  EXPECT_EQ(amc.code, 2) << Describe(amc);
+  EXPECT_NE(amc.err.find("--amc-fps 1e-06 is outside [1, 1000] Hz"),
+            std::string::npos)
+      << amc.err;
+  const RunResult q = Kinematch(
+      {"query", "--index", out, "--amc-fps", "1e-6", DataPath(kSmallAmc)});
+  EXPECT_EQ(q.code, 2) << Describe(q);
+}
+
+// Sets every feature float of an index to NaN and recomputes the CRCs, so
+// the file passes every check LoadIndex makes on bytes.
+void PoisonFeatures(const std::string& path) {
+  std::string b = ReadAll(path);
+  auto u32 = [&b](size_t at) {
+    uint32_t v;
+    std::memcpy(&v, b.data() + at, 4);
+    return v;
+  };
+  auto u64 = [&b](size_t at) {
+    uint64_t v;
+    std::memcpy(&v, b.data() + at, 8);
+    return v;
+  };
+  auto put32 = [&b](size_t at, uint32_t v) { std::memcpy(&b[at], &v, 4); };
+  const uint32_t sections = u32(24);
+  const uint64_t table = u64(32);
+  for (uint32_t k = 0; k < sections; ++k) {
+    const size_t e = table + 32 * k;
+    if (u32(e) != static_cast<uint32_t>(IndexSection::kFeatures)) continue;
+    const uint64_t offset = u64(e + 8), size = u64(e + 16);
+    const float nan = std::numeric_limits<float>::quiet_NaN();
+    for (uint64_t i = 0; i + 4 <= size; i += 4) {
+      std::memcpy(&b[offset + i], &nan, 4);
+    }
+    put32(e + 24, Crc32c(b.data() + offset, size));
+  }
+  put32(28, Crc32c(b.data() + table, 32 * sections));
+  put32(60, Crc32c(b.data(), 60));
+  WriteAll(path, b);
+}
+
+TEST(Fault, QueryJsonStaysValidJsonOnNonFiniteDistances) {
+  const std::string index = TempDir() + "/poison.kmi";
+  const RunResult b = Kinematch({"build", "--quiet", "--out", index,
+                                 DataPath(kSmallBvh), DataPath(kSmallAmc)});
+  ASSERT_EQ(b.code, 0) << Describe(b);
+  PoisonFeatures(index);
+  ASSERT_TRUE(LoadIndex(index).ok()) << "the CRCs must still pass";
+  const RunResult q =
+      Kinematch({"query", "--index", index, "--json", DataPath(kSmallBvh)});
+  ASSERT_EQ(q.code, 0) << Describe(q);
+  int lines = 0, nulls = 0;
+  size_t start = 0;
+  while (start < q.out.size()) {
+    const size_t end = q.out.find('\n', start);
+    const std::string line = q.out.substr(start, end - start);
+    start = end == std::string::npos ? q.out.size() : end + 1;
+    if (line.empty()) continue;
+    ++lines;
+    const nlohmann::json j = nlohmann::json::parse(line, nullptr, false);
+    ASSERT_FALSE(j.is_discarded()) << "not JSON: " << line;
+    ASSERT_TRUE(j.contains("distance")) << line;
+    EXPECT_TRUE(j["distance"].is_null() || j["distance"].is_number()) << line;
+    if (j["distance"].is_null()) ++nulls;
+  }
+  EXPECT_GT(lines, 0) << Describe(q);
+  EXPECT_EQ(nulls, lines) << "every feature is NaN: " << q.out;
+  EXPECT_NE(q.err.find("not a finite number"), std::string::npos) << q.err;
 }
 
 }  // namespace
