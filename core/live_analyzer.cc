@@ -9,8 +9,8 @@ namespace kinematch {
 
 bool LiveAnalyzerOptions::IsValid(std::string* error) const {
   if (!analysis.IsValid(error)) return false;
-  if (!std::isfinite(window_seconds)) {
-    if (error) *error = "window_seconds must be finite";
+  if (!std::isfinite(window_seconds) || window_seconds > kMaxWindowSeconds) {
+    if (error) *error = "window_seconds must be finite and at most 3600";
     return false;
   }
   return true;

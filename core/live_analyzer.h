@@ -51,6 +51,9 @@
 
 namespace kinematch {
 
+// Longest sliding window, seconds (it sizes the frames an analyser holds).
+inline constexpr double kMaxWindowSeconds = 3600;
+
 struct LiveAnalyzerOptions {
   // Must be the options the index was built with (Database::options()), so
   // live queries are analysed exactly as the database motions were.
@@ -71,7 +74,10 @@ void FeatureCentroid(const float* x, int num_joints, float* out);
 
 class LiveAnalyzer {
  public:
-  // REQUIRES: options.IsValid(), source_fps > 0.
+  // REQUIRES: options.IsValid(), source_fps in [kMinSourceFps,
+  // kMaxSourceFps] (core/motion.h; the session manager drops other rates).
+  // Within those bounds one AddFrame() normalises at most 1000 feature
+  // frames, and memory is about two windows (see above).
   LiveAnalyzer(const LiveAnalyzerOptions& options, double source_fps);
   LiveAnalyzer(const LiveAnalyzer&) = delete;
   LiveAnalyzer& operator=(const LiveAnalyzer&) = delete;

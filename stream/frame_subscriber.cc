@@ -24,6 +24,9 @@ Status FrameSubscriber::Open(const SubscriberOptions& options) {
     impl_->socket.set(zmq::sockopt::rcvhwm, options.rcvhwm);
     impl_->socket.set(zmq::sockopt::rcvtimeo, options.poll_timeout_ms);
     impl_->socket.set(zmq::sockopt::linger, 0);
+    if (options.max_message_bytes > 0) {
+      impl_->socket.set(zmq::sockopt::maxmsgsize, options.max_message_bytes);
+    }
     if (options.topics.empty()) {
       impl_->socket.set(zmq::sockopt::subscribe, "");
     }

@@ -11,6 +11,7 @@
 #ifndef KINEMATCH_STREAM_FRAME_SUBSCRIBER_H_
 #define KINEMATCH_STREAM_FRAME_SUBSCRIBER_H_
 
+#include <cstdint>
 #include <memory>
 #include <string>
 #include <string_view>
@@ -27,6 +28,11 @@ struct SubscriberOptions {
   // ZeroMQ; the session manager sees them as seq gaps.
   int rcvhwm = 100000;
   int poll_timeout_ms = 20;  // Receive() waits at most this long
+  // Largest message accepted (ZMQ_MAXMSGSIZE), bytes; <= 0: no limit. A
+  // frame of a 1000-joint rig with 256-byte names is about 270 KB; ZeroMQ
+  // drops the connection of a peer that sends more (it reconnects), so one
+  // client cannot make the service buffer gigabytes for a single message.
+  int64_t max_message_bytes = int64_t{4} << 20;
   // Topic prefixes to subscribe to; empty = every topic (the service).
   std::vector<std::string> topics;
 };

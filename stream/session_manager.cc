@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 
 #include "adapters/joint_map.h"
 #include "adapters/wire/wire_codec.h"
@@ -82,19 +83,22 @@ size_t SeqRingSize(const LiveAnalyzerOptions& analyzer, double fps) {
 
 int64_t EstimateSessionBytes(const Skeleton& skeleton, double fps,
                              const LiveAnalyzerOptions& analyzer) {
-  int64_t bytes = sizeof(Session) + sizeof(LiveAnalyzer);
+  // In double: a wild window length must not overflow an integer.
+  double bytes = sizeof(Session) + sizeof(LiveAnalyzer);
   for (const std::string& name : skeleton.names) {
-    bytes += static_cast<int64_t>(sizeof(std::string) + name.capacity() + 1);
+    bytes += static_cast<double>(sizeof(std::string) + name.capacity() + 1);
   }
-  bytes += static_cast<int64_t>(skeleton.parents.size() * sizeof(int) +
-                                skeleton.offsets.size() * sizeof(float) * 3);
-  bytes += static_cast<int64_t>(SeqRingSize(analyzer, fps) * sizeof(uint64_t));
-  // The analyser keeps about two windows of feature and track frames.
+  bytes += static_cast<double>(skeleton.parents.size() * sizeof(int) +
+                               skeleton.offsets.size() * sizeof(float) * 3);
+  // The seq ring (SeqRingSize) and about two windows of feature and track
+  // frames in the analyser.
+  const double window = WindowSeconds(analyzer);
+  bytes += (std::ceil(window * fps * 2.5) + 64) * sizeof(uint64_t);
   const NormalizeOptions& n = analyzer.analysis.normalize;
-  const double frames = 2 * WindowSeconds(analyzer) * n.fps + 64;
-  bytes += static_cast<int64_t>(frames * (n.dims() + 3 * n.num_joints()) *
-                                sizeof(float));
-  return bytes;
+  const double frames = 2 * window * n.fps + 64;
+  bytes += frames * (n.dims() + 3 * n.num_joints()) * sizeof(float);
+  if (!(bytes < 4e18)) return std::numeric_limits<int64_t>::max();
+  return static_cast<int64_t>(bytes);
 }
 
 SessionManager::SessionManager(const SessionManagerOptions& options)

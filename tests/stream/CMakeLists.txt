@@ -3,5 +3,6 @@ kinematch_test(stream_test
   SOURCES
     wire_codec_test.cc
     session_manager_test.cc
+    frame_subscriber_test.cc
     service_test.cc
   LIBS kinematch::stream kinematch::wire kinematch::adapters kinematch::core)
