@@ -291,9 +291,10 @@ IngestResult SessionManager::OnMessage(std::string_view topic, const void* data,
       }
     } else {
       ++counters_.sessions_created;
-      if (options_.log) {
-        spdlog::info("session {} started: {} joints at {} Hz", shown(),
-                     fresh->skeleton.num_joints(), fresh->fps);
+      std::string suppressed;
+      if (options_.log && LifecycleLogAllowed(&suppressed)) {
+        spdlog::info("session {} started: {} joints at {} Hz{}", shown(),
+                     fresh->skeleton.num_joints(), fresh->fps, suppressed);
       }
     }
     s = fresh.get();
@@ -330,6 +331,21 @@ IngestResult SessionManager::OnMessage(std::string_view topic, const void* data,
   return res;
 }
 
+bool SessionManager::LifecycleLogAllowed(std::string* suppressed) {
+  LogLimit& l = lifecycle_log_;
+  if (l.last_us >= 0 && now_us_ - l.last_us < 1000000) {
+    ++l.suppressed;
+    return false;
+  }
+  if (l.suppressed > 0) {
+    *suppressed = fmt::format(
+        " [+{} session starts/evictions since last report]", l.suppressed);
+  }
+  l.last_us = now_us_;
+  l.suppressed = 0;
+  return true;
+}
+
 bool SessionManager::EvictLeastRecent() {
   auto oldest = sessions_.end();
   for (auto it = sessions_.begin(); it != sessions_.end(); ++it) {
@@ -339,12 +355,14 @@ bool SessionManager::EvictLeastRecent() {
     }
   }
   if (oldest == sessions_.end()) return false;
-  if (options_.log) {
+  std::string suppressed;
+  if (options_.log && LifecycleLogAllowed(&suppressed)) {
     spdlog::info(
-        "session {} evicted (idle {:.1f} s, least recently active of "
-        "{}; the table is full)",
+        "session {} evicted (idle {:.1f} s, least recently active of {}; the "
+        "table is full){}",
         QuoteText(oldest->first),
-        (now_us_ - oldest->second->last_seen_us) / 1e6, sessions_.size());
+        (now_us_ - oldest->second->last_seen_us) / 1e6, sessions_.size(),
+        suppressed);
   }
   sessions_.erase(oldest);
   ++counters_.sessions_evicted;

@@ -183,6 +183,12 @@ class SessionManager {
     uint64_t suppressed = 0;
   };
   std::array<LogLimit, static_cast<int>(DropReason::kCount)> log_limits_{};
+  // Session starts and evictions: a flood of new sessions evicts one per
+  // frame, so these lines are rate-limited too (once per second).
+  LogLimit lifecycle_log_;
+  // True (and the suppressed count reported) when a lifecycle line may be
+  // logged now.
+  bool LifecycleLogAllowed(std::string* suppressed);
   int64_t now_us_ = 0;
 };
 

@@ -432,5 +432,42 @@ TEST(SessionManagerLog, ClientTextIsEscapedInLogsAndErrors) {
   EXPECT_EQ(std::count(log.begin(), log.end(), '\n'), 2) << log;
 }
 
+// A flood of new sessions into a full table evicts one per frame; the
+// start/evict lines are rate-limited (once per second, with a count).
+TEST(SessionManagerLog, SessionChurnIsLoggedAtMostOncePerSecond) {
+  const Motion m = Load(kBandai);
+  SessionManagerOptions o;
+  o.max_sessions = 8;
+  o.log = true;
+  SessionManager manager(o);
+  WireEncoder encoder;
+  ::testing::internal::CaptureStdout();
+  ::testing::internal::CaptureStderr();
+  for (int i = 0; i < 2000; ++i) {
+    const std::string name = "flood" + std::to_string(i);
+    FrameData d;
+    d.session = name;
+    d.seq = 1;
+    d.fps = 30;
+    d.skeleton = &m.skeleton;
+    d.positions = m.frame(0);
+    d.num_positions = static_cast<size_t>(m.num_joints()) * 3;
+    std::string_view b = encoder.EncodeFrame(d);
+    // 2000 sessions over 2.5 s of service clock.
+    ASSERT_NE(manager
+                  .OnMessage(FrameTopic(name), b.data(), b.size(),
+                             static_cast<int64_t>(i) * 1250)
+                  .session,
+              nullptr);
+  }
+  const std::string log = ::testing::internal::GetCapturedStdout() +
+                          ::testing::internal::GetCapturedStderr();
+  EXPECT_EQ(manager.counters().sessions_evicted, 2000u - 8u);
+  EXPECT_EQ(manager.num_sessions(), 8u);
+  // t = 0, 1 s, 2 s: three lines; the later ones carry the count.
+  EXPECT_EQ(std::count(log.begin(), log.end(), '\n'), 3) << log;
+  EXPECT_NE(log.find("since last report]"), std::string::npos) << log;
+}
+
 }  // namespace
 }  // namespace kinematch
