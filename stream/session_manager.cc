@@ -5,9 +5,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <limits>
 
 #include "adapters/joint_map.h"
 #include "adapters/wire/wire_codec.h"
+#include "core/escape.h"
 
 namespace kinematch {
 
@@ -37,6 +40,12 @@ const char* DropReasonName(DropReason reason) {
       return "seq_backwards";
     case DropReason::kTooManySessions:
       return "too_many_sessions";
+    case DropReason::kTooManyJoints:
+      return "too_many_joints";
+    case DropReason::kSessionTooLarge:
+      return "session_too_large";
+    case DropReason::kPositionOutOfRange:
+      return "position_out_of_range";
     case DropReason::kCount:
       break;
   }
@@ -58,6 +67,40 @@ uint64_t Session::SeqOf(int64_t index) const {
   return seq_ring[static_cast<size_t>(index % cap)];
 }
 
+namespace {
+
+// Window length the seq ring and the analyser are sized for, seconds.
+double WindowSeconds(const LiveAnalyzerOptions& analyzer) {
+  return analyzer.window_seconds > 0 ? analyzer.window_seconds : 60.0;
+}
+
+size_t SeqRingSize(const LiveAnalyzerOptions& analyzer, double fps) {
+  return static_cast<size_t>(std::ceil(WindowSeconds(analyzer) * fps * 2.5)) +
+         64;
+}
+
+}  // namespace
+
+int64_t EstimateSessionBytes(const Skeleton& skeleton, double fps,
+                             const LiveAnalyzerOptions& analyzer) {
+  // In double: a wild window length must not overflow an integer.
+  double bytes = sizeof(Session) + sizeof(LiveAnalyzer);
+  for (const std::string& name : skeleton.names) {
+    bytes += static_cast<double>(sizeof(std::string) + name.capacity() + 1);
+  }
+  bytes += static_cast<double>(skeleton.parents.size() * sizeof(int) +
+                               skeleton.offsets.size() * sizeof(float) * 3);
+  // The seq ring (SeqRingSize) and about two windows of feature and track
+  // frames in the analyser.
+  const double window = WindowSeconds(analyzer);
+  bytes += (std::ceil(window * fps * 2.5) + 64) * sizeof(uint64_t);
+  const NormalizeOptions& n = analyzer.analysis.normalize;
+  const double frames = 2 * window * n.fps + 64;
+  bytes += frames * (n.dims() + 3 * n.num_joints()) * sizeof(float);
+  if (!(bytes < 4e18)) return std::numeric_limits<int64_t>::max();
+  return static_cast<int64_t>(bytes);
+}
+
 SessionManager::SessionManager(const SessionManagerOptions& options)
     : options_(options) {}
 
@@ -73,11 +116,12 @@ IngestResult SessionManager::Drop(DropReason reason, const Status& why,
   if (options_.log) {
     LogLimit& l = log_limits_[r];
     if (l.last_us < 0 || now_us_ - l.last_us >= 1000000) {
-      spdlog::warn(
-          "dropped frame ({}): {}{}", DropReasonName(reason), why.message(),
-          l.suppressed
-              ? fmt::format(" [+{} more since last report]", l.suppressed)
-              : std::string());
+      // Escaped as a whole: the message may quote client text.
+      spdlog::warn("dropped frame ({}): {}{}", DropReasonName(reason),
+                   EscapeText(why.message(), 1024),
+                   l.suppressed ? fmt::format(" [+{} more since last report]",
+                                              l.suppressed)
+                                : std::string());
       l.last_us = now_us_;
       l.suppressed = 0;
     } else {
@@ -196,10 +240,7 @@ Status SessionManager::NewSession(const std::string& name,
   s->mapping = std::move(mapping.value());
   s->fps = fps;
   s->analyzer = std::make_unique<LiveAnalyzer>(options_.analyzer, fps);
-  const double w = options_.analyzer.window_seconds > 0
-                       ? options_.analyzer.window_seconds
-                       : 60.0;
-  s->seq_ring.assign(static_cast<size_t>(std::ceil(w * fps * 2.5)) + 64, 0);
+  s->seq_ring.assign(SeqRingSize(options_.analyzer, fps), 0);
   s->body.assign(kBodyJointCount * 3, 0.0f);
   *out = std::move(s);
   return Status::Ok();
@@ -211,27 +252,28 @@ IngestResult SessionManager::OnMessage(std::string_view topic, const void* data,
   ++counters_.messages;
   std::string_view session_name;
   if (!ParseFrameTopic(topic, &session_name)) {
-    return Drop(
-        DropReason::kUnknownTopic,
-        Status::InvalidArgument(
-            "topic '" +
-            std::string(topic.substr(0, std::min<size_t>(topic.size(), 64))) +
-            "' is not frame.<session>"));
+    return Drop(DropReason::kUnknownTopic,
+                Status::InvalidArgument("topic " + QuoteText(topic) +
+                                        " is not frame.<session>"));
   }
   FrameView frame;
   Status st = DecodeFrame(data, size, &frame);
   if (!st.ok()) return Drop(DropReason::kUndecodable, st, session_name);
-  if (!frame.session.empty() && frame.session != session_name) {
-    return Drop(DropReason::kSessionMismatch,
-                Status::InvalidArgument("Frame.session differs from topic " +
-                                        std::string(topic)),
-                session_name, frame.seq);
-  }
   if (frame.num_positions == 0) {  // a status request
     ReplyToRequest(session_name);
     return IngestResult();
   }
   key_.assign(session_name.data(), session_name.size());
+  // The session as logs and errors show it (escaped, cut); built only when
+  // needed, not on the accepted path.
+  const auto shown = [this] { return QuoteText(key_); };
+  if (!frame.session.empty() && frame.session != session_name) {
+    return Drop(
+        DropReason::kSessionMismatch,
+        Status::InvalidArgument("Frame.session " + QuoteText(frame.session) +
+                                " differs from topic " + QuoteText(topic)),
+        session_name, frame.seq);
+  }
   auto it = sessions_.find(key_);
   Session* s = it == sessions_.end() ? nullptr : it->second.get();
 
@@ -243,58 +285,101 @@ IngestResult SessionManager::OnMessage(std::string_view topic, const void* data,
       (s == nullptr || !SameSkeleton(*frame.skeleton, s->skeleton));
   if (s == nullptr && frame.skeleton == nullptr) {
     return Drop(DropReason::kNoSkeleton,
-                Status::InvalidArgument("session '" + key_ +
-                                        "': frame before any skeleton"),
+                Status::InvalidArgument("session " + shown() +
+                                        ": frame before any skeleton"),
                 session_name, frame.seq);
   }
   const Skeleton* rig =
       s != nullptr ? &s->skeleton : nullptr;  // set below when new
   if (new_rig) {
+    const auto* names = frame.skeleton->joint_names();
+    const size_t joints = names != nullptr ? names->size() : 0;
+    if (joints > static_cast<size_t>(kMaxSkeletonJoints)) {
+      return Drop(DropReason::kTooManyJoints,
+                  Status::InvalidArgument(
+                      "session " + shown() + ": skeleton of " +
+                      std::to_string(joints) + " joints is over the limit of " +
+                      std::to_string(kMaxSkeletonJoints)));
+    }
     st = SkeletonFromWire(*frame.skeleton, &skeleton_);
-    if (!st.ok())
-      return Drop(DropReason::kBadSkeleton, st.WithPrefix(key_), session_name,
-                  frame.seq);
+    if (!st.ok()) {
+      return Drop(DropReason::kBadSkeleton, st.WithPrefix(shown()),
+                  session_name, frame.seq);
+    }
     rig = &skeleton_;
   }
+  const float fps = (new_rig || fps_changed || s == nullptr) ? frame.fps : 0;
   if (new_rig || fps_changed || s == nullptr) {
-    if (!(std::isfinite(frame.fps) && frame.fps > 0 && frame.fps <= 10000)) {
+    if (!SourceFpsInRange(frame.fps)) {
+      char buffer[96];
+      std::snprintf(buffer, sizeof(buffer), "fps %g is outside [%g, %g] Hz",
+                    static_cast<double>(frame.fps), kMinSourceFps,
+                    kMaxSourceFps);
       return Drop(DropReason::kBadFps,
-                  Status::InvalidArgument("session '" + key_ + "': fps " +
-                                          std::to_string(frame.fps)),
+                  Status::InvalidArgument("session " + shown() + ": " + buffer),
                   session_name, frame.seq);
     }
   }
   const size_t expected = static_cast<size_t>(rig->num_joints()) * 3;
   if (frame.num_positions != expected) {
-    return Drop(
-        DropReason::kWrongPositionCount,
-        Status::InvalidArgument(
-            "session '" + key_ + "': " + std::to_string(frame.num_positions) +
-            " positions, expected " + std::to_string(expected)),
-        session_name, frame.seq);
+    return Drop(DropReason::kWrongPositionCount,
+                Status::InvalidArgument("session " + shown() + ": " +
+                                        std::to_string(frame.num_positions) +
+                                        " positions, expected " +
+                                        std::to_string(expected)),
+                session_name, frame.seq);
   }
-  for (size_t i = 0; i < frame.num_positions; ++i) {
-    if (!std::isfinite(frame.positions[i])) {
+  const int64_t bad = FindBadPosition(frame.positions, frame.num_positions);
+  if (bad >= 0) {
+    const float v = frame.positions[bad];
+    if (!std::isfinite(v)) {
       return Drop(DropReason::kNonFinite,
-                  Status::InvalidArgument("session '" + key_ +
-                                          "': non-finite position at float " +
-                                          std::to_string(i)),
+                  Status::InvalidArgument("session " + shown() +
+                                          ": non-finite position at float " +
+                                          std::to_string(bad)),
                   session_name, frame.seq);
     }
+    char buffer[128];
+    std::snprintf(buffer, sizeof(buffer),
+                  ": position %g m at float %lld is beyond +-%g m",
+                  static_cast<double>(v), static_cast<long long>(bad),
+                  static_cast<double>(kMaxPositionMetres));
+    return Drop(DropReason::kPositionOutOfRange,
+                Status::InvalidArgument("session " + shown() + buffer));
   }
-  if (new_rig || fps_changed || s == nullptr) {
-    if (s == nullptr &&
-        sessions_.size() >= static_cast<size_t>(options_.max_sessions)) {
-      return Drop(
-          DropReason::kTooManySessions,
-          Status::InvalidArgument("session '" + key_ + "': limit of " +
-                                  std::to_string(options_.max_sessions)),
-          session_name, frame.seq);
+  // A seq far ahead of the last is a restarted stream: start afresh rather
+  // than count a gap of 2^63 frames (or splice the window across it).
+  const bool seq_jump = s != nullptr && !new_rig && !fps_changed &&
+                        frame.seq > s->last_seq &&
+                        frame.seq - s->last_seq > kMaxSeqJump;
+  if (new_rig || fps_changed || s == nullptr || seq_jump) {
+    const float session_fps = seq_jump ? s->fps : fps;
+    const int64_t bytes =
+        EstimateSessionBytes(*rig, session_fps, options_.analyzer);
+    if (bytes > options_.max_session_bytes) {
+      return Drop(DropReason::kSessionTooLarge,
+                  Status::InvalidArgument(
+                      "session " + shown() + ": would hold " +
+                      std::to_string(bytes) + " bytes, over the limit of " +
+                      std::to_string(options_.max_session_bytes)),
+                  session_name, frame.seq);
+    }
+    if (s == nullptr && sessions_.size() >= static_cast<size_t>(std::max(
+                                                0, options_.max_sessions))) {
+      // Full: the least recently active session makes room (so that
+      // sessions kept alive by a trickle cannot lock new ones out).
+      if (options_.max_sessions <= 0 || !EvictLeastRecent()) {
+        return Drop(
+            DropReason::kTooManySessions,
+            Status::InvalidArgument("session " + shown() + ": limit of " +
+                                    std::to_string(options_.max_sessions)),
+            session_name, frame.seq);
+      }
     }
     std::shared_ptr<Session> fresh;
-    st = NewSession(key_, *rig, frame.fps, &fresh);
+    st = NewSession(key_, *rig, session_fps, &fresh);
     if (!st.ok()) {
-      return Drop(DropReason::kUnmappableSkeleton, st.WithPrefix(key_),
+      return Drop(DropReason::kUnmappableSkeleton, st.WithPrefix(shown()),
                   session_name, frame.seq);
     }
     if (s != nullptr) fresh->frames_accepted = s->frames_accepted;
@@ -302,22 +387,31 @@ IngestResult SessionManager::OnMessage(std::string_view topic, const void* data,
         "{} joints at {} Hz", fresh->skeleton.num_joints(), fresh->fps);
     if (s != nullptr) {
       QueueStatus(key_, wire::SessionState::Reset,
-                  new_rig ? "skeleton_changed" : "fps_changed",
+                  new_rig       ? "skeleton_changed"
+                  : fps_changed ? "fps_changed"
+                                : "seq_jump",
                   "started afresh: " + detail, frame.seq);
     } else {
       if (NameHistory* h = History(key_); h != nullptr) h->expired = false;
     }
     if (s != nullptr) {
       ++counters_.sessions_reset;
+      if (seq_jump) ++counters_.seq_jumps;
       if (options_.log) {
-        spdlog::info("session '{}' reset ({} changed)", key_,
-                     new_rig ? "skeleton" : "fps");
+        if (seq_jump) {
+          spdlog::info("session {} reset (seq jumped from {} to {})", shown(),
+                       s->last_seq, frame.seq);
+        } else {
+          spdlog::info("session {} reset ({} changed)", shown(),
+                       new_rig ? "skeleton" : "fps");
+        }
       }
     } else {
       ++counters_.sessions_created;
-      if (options_.log) {
-        spdlog::info("session '{}' started: {} joints at {} Hz", key_,
-                     fresh->skeleton.num_joints(), fresh->fps);
+      std::string suppressed;
+      if (options_.log && LifecycleLogAllowed(&suppressed)) {
+        spdlog::info("session {} started: {} joints at {} Hz{}", shown(),
+                     fresh->skeleton.num_joints(), fresh->fps, suppressed);
       }
     }
     s = fresh.get();
@@ -331,7 +425,7 @@ IngestResult SessionManager::OnMessage(std::string_view topic, const void* data,
     if (frame.seq <= s->last_seq) {
       return Drop(
           DropReason::kSeqBackwards,
-          Status::InvalidArgument("session '" + key_ + "': seq " +
+          Status::InvalidArgument("session " + shown() + ": seq " +
                                   std::to_string(frame.seq) + " after " +
                                   std::to_string(s->last_seq)),
           session_name, frame.seq);
@@ -361,6 +455,53 @@ IngestResult SessionManager::OnMessage(std::string_view topic, const void* data,
   return res;
 }
 
+bool SessionManager::LifecycleLogAllowed(std::string* suppressed) {
+  LogLimit& l = lifecycle_log_;
+  if (l.last_us >= 0 && now_us_ - l.last_us < 1000000) {
+    ++l.suppressed;
+    return false;
+  }
+  if (l.suppressed > 0) {
+    *suppressed = fmt::format(
+        " [+{} session starts/evictions since last report]", l.suppressed);
+  }
+  l.last_us = now_us_;
+  l.suppressed = 0;
+  return true;
+}
+
+bool SessionManager::EvictLeastRecent() {
+  auto oldest = sessions_.end();
+  for (auto it = sessions_.begin(); it != sessions_.end(); ++it) {
+    if (oldest == sessions_.end() ||
+        it->second->last_seen_us < oldest->second->last_seen_us) {
+      oldest = it;
+    }
+  }
+  if (oldest == sessions_.end()) return false;
+  std::string suppressed;
+  if (options_.log && LifecycleLogAllowed(&suppressed)) {
+    spdlog::info(
+        "session {} evicted (idle {:.1f} s, least recently active of {}; the "
+        "table is full){}",
+        QuoteText(oldest->first),
+        (now_us_ - oldest->second->last_seen_us) / 1e6, sessions_.size(),
+        suppressed);
+  }
+  const std::string name = oldest->first;
+  const uint64_t last_seq = oldest->second->last_seq;
+  const double idle_s = (now_us_ - oldest->second->last_seen_us) / 1e6;
+  sessions_.erase(oldest);
+  ++counters_.sessions_evicted;
+  // Its client hears why (it comes back with its next skeleton).
+  QueueStatus(name, wire::SessionState::Expired, "evicted",
+              fmt::format("least recently active ({:.1f} s idle) of a full "
+                          "session table",
+                          idle_s),
+              last_seq);
+  return true;
+}
+
 int SessionManager::DropIdle(int64_t now_us) {
   now_us_ = now_us;
   const int64_t limit =
@@ -370,8 +511,8 @@ int SessionManager::DropIdle(int64_t now_us) {
     if (now_us - it->second->last_seen_us > limit) {
       const double idle_s = (now_us - it->second->last_seen_us) / 1e6;
       if (options_.log) {
-        spdlog::info("session '{}' idle for {:.1f} s: dropped", it->first,
-                     idle_s);
+        spdlog::info("session {} idle for {:.1f} s: dropped",
+                     QuoteText(it->first), idle_s);
       }
       const std::string name = it->first;
       const uint64_t last_seq = it->second->last_seq;

@@ -25,6 +25,7 @@ kinematch_test(stream_test
     ${KINEMATCH_OLD_WIRE_HEADER}
     session_manager_test.cc
     session_status_test.cc
+    frame_subscriber_test.cc
     service_test.cc
   LIBS kinematch::stream kinematch::wire kinematch::adapters kinematch::core)
 target_include_directories(stream_test PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/gen)
