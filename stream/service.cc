@@ -414,6 +414,10 @@ void Service::WorkerLoop() {
   WireEncoder encoder;
   MatchSetData set;
   SearchStats search_stats;
+  // One scratch per worker: once warm, a search allocates nothing
+  // (tests/core/allocation_test.cc); it resizes itself after an index swap.
+  SearchScratch scratch;
+  std::vector<Hit> hits;
   std::string topic;
   for (;;) {
     std::shared_ptr<Session> s;
@@ -428,8 +432,8 @@ void Service::WorkerLoop() {
     // The index current now; a swap meanwhile leaves this search on the old.
     const std::shared_ptr<const Database> db = index();
     const int64_t t0 = MonotonicMicros();
-    std::vector<Hit> hits =
-        db->Search(job.window, options_.search, &search_stats);
+    db->Search(ViewOf(job.window), options_.search, &scratch, &search_stats,
+               &hits);
     const int64_t t1 = MonotonicMicros();
     set.session = s->name;
     set.seq = job.seq;
