@@ -10,6 +10,7 @@ add_library(kinematch_stream
   session_manager.cc
   service.cc
   replayer.cc
+  curve.cc
 )
 add_library(kinematch::stream ALIAS kinematch_stream)
 target_include_directories(kinematch_stream PUBLIC ${PROJECT_SOURCE_DIR})

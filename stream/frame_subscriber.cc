@@ -9,6 +9,7 @@ namespace kinematch {
 
 struct FrameSubscriber::Impl {
   zmq::context_t context{1};
+  ZapHandler zap;  // CURVE server only; before the socket, after the context
   zmq::socket_t socket{context, zmq::socket_type::sub};
   zmq::message_t topic;
   zmq::message_t payload;
@@ -20,7 +21,16 @@ FrameSubscriber::FrameSubscriber() : impl_(std::make_unique<Impl>()) {}
 FrameSubscriber::~FrameSubscriber() { Close(); }
 
 Status FrameSubscriber::Open(const SubscriberOptions& options) {
+  if (std::string e; !options.curve.IsValid(&e)) {
+    return Status::InvalidArgument("frames endpoint " + options.endpoint +
+                                   ": " + e);
+  }
+  if (options.curve.is_server()) {
+    Status st = impl_->zap.Start(&impl_->context, options.curve.authorized);
+    if (!st.ok()) return st;
+  }
   try {
+    ApplyCurve(options.curve, &impl_->socket);
     impl_->socket.set(zmq::sockopt::rcvhwm, options.rcvhwm);
     impl_->socket.set(zmq::sockopt::rcvtimeo, options.poll_timeout_ms);
     impl_->socket.set(zmq::sockopt::linger, 0);
@@ -73,6 +83,7 @@ void FrameSubscriber::Close() {
     impl_->socket.close();
     impl_->open = false;
   }
+  if (impl_) impl_->zap.Stop();
 }
 
 }  // namespace kinematch

@@ -6,6 +6,9 @@
 // until the next Receive(). zmq::error_t never leaves this class: Open()
 // returns a Status; Receive() reports a malformed multipart as kMalformed.
 //
+// With options.curve set the socket is a CURVE server (the service: only
+// authorised publishers get frames in) or client (watch); stream/curve.h.
+//
 // Thread safety: not thread-safe; one thread owns a subscriber.
 
 #ifndef KINEMATCH_STREAM_FRAME_SUBSCRIBER_H_
@@ -17,6 +20,7 @@
 #include <vector>
 
 #include "core/status.h"
+#include "stream/curve.h"
 
 namespace kinematch {
 
@@ -29,6 +33,7 @@ struct SubscriberOptions {
   int poll_timeout_ms = 20;  // Receive() waits at most this long
   // Topic prefixes to subscribe to; empty = every topic (the service).
   std::vector<std::string> topics;
+  CurveOptions curve;  // none by default (plain TCP)
 };
 
 class FrameSubscriber {

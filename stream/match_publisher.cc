@@ -11,6 +11,7 @@ namespace kinematch {
 
 struct MatchPublisher::Impl {
   zmq::context_t context{1};
+  ZapHandler zap;  // CURVE server only; before the socket, after the context
   zmq::socket_t socket{context, zmq::socket_type::pub};
   bool open = false;
 };
@@ -20,7 +21,16 @@ MatchPublisher::~MatchPublisher() { Close(); }
 
 Status MatchPublisher::Open(const PublisherOptions& options) {
   std::lock_guard<std::mutex> lock(mu_);
+  if (std::string e; !options.curve.IsValid(&e)) {
+    return Status::InvalidArgument("publish endpoint " + options.endpoint +
+                                   ": " + e);
+  }
+  if (options.curve.is_server()) {
+    Status st = impl_->zap.Start(&impl_->context, options.curve.authorized);
+    if (!st.ok()) return st;
+  }
   try {
+    ApplyCurve(options.curve, &impl_->socket);
     impl_->socket.set(zmq::sockopt::sndhwm, options.sndhwm);
     impl_->socket.set(zmq::sockopt::linger, options.linger_ms);
     if (options.nodrop) impl_->socket.set(zmq::sockopt::xpub_nodrop, 1);
@@ -74,6 +84,7 @@ void MatchPublisher::Close() {
     impl_->socket.close();
     impl_->open = false;
   }
+  if (impl_) impl_->zap.Stop();
 }
 
 }  // namespace kinematch

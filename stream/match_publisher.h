@@ -9,6 +9,9 @@
 // fail instead, and Publish() counts the drop (or, with block = true, waits:
 // the replayer's backpressure).
 //
+// With options.curve set the socket is a CURVE server (the service: only
+// authorised subscribers get matches) or client (replay); stream/curve.h.
+//
 // Thread safety: Publish() may be called from several threads (a mutex
 // serialises the socket); Open/Close from one.
 
@@ -23,6 +26,7 @@
 #include <string_view>
 
 #include "core/status.h"
+#include "stream/curve.h"
 
 namespace kinematch {
 
@@ -32,6 +36,7 @@ struct PublisherOptions {
   int sndhwm = 1000;     // per-subscriber queue, messages
   bool nodrop = false;   // ZMQ_XPUB_NODROP: count drops instead of silent
   int linger_ms = 500;   // time Close() gives queued messages to leave
+  CurveOptions curve;    // none by default (plain TCP)
 };
 
 class MatchPublisher {

@@ -12,6 +12,7 @@ add_executable(kinematch
   cmd_watch.cc
   cmd_bench.cc
   cmd_plot.cc
+  cmd_keygen.cc
   svg.cc
   bench_retrieval.cc
 )

@@ -34,6 +34,7 @@
 #include "adapters/index_file.h"
 #include "adapters/mapped_file.h"
 #include "adapters/wire/wire_codec.h"
+#include "stream/curve.h"
 #include "stream/frame_subscriber.h"
 #include "stream/match_publisher.h"
 #include "stream/service.h"
@@ -69,14 +70,31 @@ struct StreamResult {
   ServiceStats service;
 };
 
+// curve: both service endpoints are CURVE servers admitting one client key,
+// which the bench's publisher and subscriber use (fresh keys per run).
 StreamResult RunStreamOnce(const Database* db, const std::vector<Motion>& clips,
                            int sessions, double hz, double seconds,
-                           const ServiceOptions& base) {
+                           const ServiceOptions& base, bool curve) {
   StreamResult res;
   ServiceOptions o = base;
   o.frames.endpoint = "tcp://127.0.0.1:*";
   o.matches.endpoint = "tcp://127.0.0.1:*";
   o.log = false;
+  CurveOptions client;
+  if (curve) {
+    std::string server_pub, server_sec, client_pub, client_sec;
+    if (Status st = GenerateCurveKeyPair(&server_pub, &server_sec);
+        st.ok() && (st = GenerateCurveKeyPair(&client_pub, &client_sec)).ok()) {
+      o.frames.curve.server_secret = server_sec;
+      o.frames.curve.authorized = {client_pub};
+      o.matches.curve = o.frames.curve;
+      client.server_public = server_pub;
+      client.client_secret = client_sec;
+    } else {
+      std::fprintf(stderr, "error: %s\n", st.ToString().c_str());
+      return res;
+    }
+  }
   Service service(db, o);
   if (Status st = service.Start(); !st.ok()) {
     std::fprintf(stderr, "error: %s\n", st.ToString().c_str());
@@ -88,12 +106,14 @@ StreamResult RunStreamOnce(const Database* db, const std::vector<Motion>& clips,
   so.connect = true;
   so.topics = {"match."};
   so.poll_timeout_ms = 20;
+  so.curve = client;
   (void)sub.Open(so);
   FramePublisher pub;
   PublisherOptions po;
   po.endpoint = service.frames_endpoint();
   po.connect = true;
   po.sndhwm = 100000;
+  po.curve = client;
   (void)pub.Open(po);
   std::this_thread::sleep_for(std::chrono::milliseconds(500));  // slow joiner
 
@@ -182,9 +202,19 @@ int BenchStream(BenchContext* ctx) {
                "candidate motions matched (0 = all)");
   flags.AddInt("refine-top", &refine_top, "candidates re-ranked by frame DTW");
   flags.AddString("root", &root, "data root (clips: HDM05 dev files, 120 Hz)");
+  std::string curve = "off";
+  flags.AddString("curve", &curve,
+                  "CURVE on both endpoints: off, on, or both (each session "
+                  "count without, then with CURVE, in one run)");
   if (int rc = flags.Parse(ctx->args); rc >= 0) return rc;
   const std::vector<int> counts = ParseList(sessions_list);
   if (counts.empty()) return flags.UsageError("--sessions is empty");
+  std::vector<bool> curve_modes;
+  if (curve == "off" || curve == "both") curve_modes.push_back(false);
+  if (curve == "on" || curve == "both") curve_modes.push_back(true);
+  if (curve_modes.empty()) {
+    return flags.UsageError("--curve must be off, on or both");
+  }
 
   // Clips: the HDM05 files of the dev split (120 Hz, one rig per actor).
   std::vector<InputFile> inputs;
@@ -216,21 +246,24 @@ int BenchStream(BenchContext* ctx) {
       "rate %.1f Hz, %d workers, top %d, max_leaves %d, max_candidates %d\n",
       clips.size(), hz, seconds, window, rate, workers, top, max_leaves,
       max_candidates);
-  std::printf("%8s %10s %9s %9s %9s %9s %9s %9s %10s %10s\n", "sessions",
-              "frames", "dropped", "matches", "p50_ms", "p99_ms", "max_ms",
-              "srch_p99", "svc_p99_ms", "coalesced");
+  std::printf("%8s %5s %10s %9s %9s %9s %9s %9s %9s %10s %10s\n", "sessions",
+              "curve", "frames", "dropped", "matches", "p50_ms", "p99_ms",
+              "max_ms", "srch_p99", "svc_p99_ms", "coalesced");
   for (int n : counts) {
-    StreamResult r = RunStreamOnce(ctx->db.get(), clips, n, hz, seconds, o);
-    std::printf(
-        "%8d %10llu %9llu %9llu %9.3f %9.3f %9.3f %9.3f %10.3f %10llu\n", n,
-        static_cast<unsigned long long>(r.frames_sent),
-        static_cast<unsigned long long>(r.frames_dropped),
-        static_cast<unsigned long long>(r.matches),
-        r.client.Percentile(50) / 1e3, r.client.Percentile(99) / 1e3,
-        r.client.max() / 1e3, r.service.search_time.Percentile(99) / 1e3,
-        r.service.latency.Percentile(99) / 1e3,
-        static_cast<unsigned long long>(r.service.match_coalesced));
-    std::fflush(stdout);
+    for (bool c : curve_modes) {
+      StreamResult r =
+          RunStreamOnce(ctx->db.get(), clips, n, hz, seconds, o, c);
+      std::printf(
+          "%8d %5s %10llu %9llu %9llu %9.3f %9.3f %9.3f %9.3f %10.3f %10llu\n",
+          n, c ? "on" : "off", static_cast<unsigned long long>(r.frames_sent),
+          static_cast<unsigned long long>(r.frames_dropped),
+          static_cast<unsigned long long>(r.matches),
+          r.client.Percentile(50) / 1e3, r.client.Percentile(99) / 1e3,
+          r.client.max() / 1e3, r.service.search_time.Percentile(99) / 1e3,
+          r.service.latency.Percentile(99) / 1e3,
+          static_cast<unsigned long long>(r.service.match_coalesced));
+      std::fflush(stdout);
+    }
   }
   return kExitOk;
 }

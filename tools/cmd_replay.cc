@@ -3,6 +3,7 @@
 #include <csignal>
 #include <cstdio>
 
+#include "stream/curve.h"
 #include "stream/replayer.h"
 #include "tools/commands.h"
 #include "tools/common.h"
@@ -35,12 +36,29 @@ int RunReplay(const std::vector<std::string>& args) {
   flags.AddDouble("delay", &delay, "seconds to wait before the first frame");
   flags.AddInt("max-frames", &max_frames, "stop after this many (0: no limit)");
   flags.AddDouble("amc-fps", &amc_fps, "frame rate of AMC files");
+  std::string curve_server, curve_secret;
+  flags.AddString("curve-server", &curve_server,
+                  "CURVE: the server's public key file; with --curve-secret");
+  flags.AddString("curve-secret", &curve_secret,
+                  "CURVE: this client's secret key file");
   if (int rc = flags.Parse(args); rc >= 0) return rc;
   if (to.empty()) return flags.UsageError("--to is required");
   if (flags.positional().empty()) return flags.UsageError("no FILE given");
   if (!(rate >= 0)) return flags.UsageError("--rate must be >= 0");
   if (session.empty() || session.size() > kMaxSessionName) {
     return flags.UsageError("--session must be 1-128 characters");
+  }
+  if (curve_server.empty() != curve_secret.empty()) {
+    return flags.UsageError("--curve-server and --curve-secret go together");
+  }
+  CurveOptions curve;
+  if (!curve_server.empty()) {
+    StatusOr<CurveOptions> c = CurveClientFromFiles(curve_server, curve_secret);
+    if (!c.ok()) {
+      std::fprintf(stderr, "error: %s\n", c.status().ToString().c_str());
+      return kExitBadInput;
+    }
+    curve = std::move(*c);
   }
   std::vector<Motion> motions;
   for (const std::string& path : flags.positional()) {
@@ -58,6 +76,7 @@ int RunReplay(const std::vector<std::string>& args) {
   p.nodrop = true;  // --rate 0 waits for the service instead of dropping
   p.sndhwm = 10000;
   p.linger_ms = 2000;
+  p.curve = curve;
   if (Status st = pub.Open(p); !st.ok()) {
     std::fprintf(stderr, "error: %s\n", st.ToString().c_str());
     return kExitBadInput;

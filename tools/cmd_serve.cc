@@ -8,6 +8,7 @@
 #include <thread>
 
 #include "adapters/index_file.h"
+#include "stream/curve.h"
 #include "stream/service.h"
 #include "tools/commands.h"
 #include "tools/flags.h"
@@ -69,6 +70,13 @@ int RunServe(const std::vector<std::string>& args) {
                 "(ZMQ_XPUB_NODROP) instead of ZeroMQ dropping them silently");
   flags.AddDouble("stats-every", &stats, "stats log period, s (0: off)");
   flags.AddString("log-level", &level, "trace, debug, info, warn, error");
+  std::string curve_secret, curve_authorized;
+  flags.AddString("curve-secret", &curve_secret,
+                  "CURVE: this server's secret key file (kinematch keygen); "
+                  "with --curve-authorized");
+  flags.AddString("curve-authorized", &curve_authorized,
+                  "CURVE: folder of the *.public keys of the clients "
+                  "admitted, on both endpoints");
   if (int rc = flags.Parse(args); rc >= 0) return rc;
   if (index.empty()) return flags.UsageError("--index is required");
   if (frames.empty()) return flags.UsageError("--frames is required");
@@ -99,6 +107,22 @@ int RunServe(const std::vector<std::string>& args) {
   o.min_window_seconds = min_window;
   o.workers = workers;
   o.stats_interval_seconds = stats;
+  if (curve_secret.empty() != curve_authorized.empty()) {
+    return flags.UsageError(
+        "--curve-secret and --curve-authorized go together");
+  }
+  if (!curve_secret.empty()) {
+    StatusOr<CurveOptions> c =
+        CurveServerFromFiles(curve_secret, curve_authorized);
+    if (!c.ok()) {
+      spdlog::error("{}", c.status().ToString());
+      return kExitBadInput;
+    }
+    o.frames.curve = o.matches.curve = std::move(*c);
+    StatusOr<std::string> pub = CurvePublicKey(o.frames.curve.server_secret);
+    spdlog::info("CURVE on: server key {}, {} authorised client key(s)",
+                 pub.ok() ? *pub : "?", o.frames.curve.authorized.size());
+  }
   if (std::string e; !o.IsValid(&e)) return flags.UsageError(e);
 
   StatusOr<std::unique_ptr<Database>> db = LoadIndex(index);

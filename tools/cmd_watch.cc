@@ -32,14 +32,30 @@ int RunWatch(const std::vector<std::string>& args) {
   flags.AddInt("count", &count, "exit after this many MatchSets (0: never)");
   flags.AddDouble("timeout", &timeout,
                   "exit after this many seconds without a MatchSet (0: never)");
+  std::string curve_server, curve_secret;
+  flags.AddString("curve-server", &curve_server,
+                  "CURVE: the server's public key file; with --curve-secret");
+  flags.AddString("curve-secret", &curve_secret,
+                  "CURVE: this client's secret key file");
   if (int rc = flags.Parse(args); rc >= 0) return rc;
   if (from.empty()) return flags.UsageError("--from is required");
+  if (curve_server.empty() != curve_secret.empty()) {
+    return flags.UsageError("--curve-server and --curve-secret go together");
+  }
   MatchSubscriber sub;
   SubscriberOptions o;
   o.endpoint = from;
   o.connect = !bind;
   o.topics = {MatchTopic(session)};  // "match." alone: every session
   o.poll_timeout_ms = 100;
+  if (!curve_server.empty()) {
+    StatusOr<CurveOptions> c = CurveClientFromFiles(curve_server, curve_secret);
+    if (!c.ok()) {
+      std::fprintf(stderr, "error: %s\n", c.status().ToString().c_str());
+      return kExitBadInput;
+    }
+    o.curve = std::move(*c);
+  }
   if (Status st = sub.Open(o); !st.ok()) {
     std::fprintf(stderr, "error: %s\n", st.ToString().c_str());
     return kExitBadInput;

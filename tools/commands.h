@@ -20,6 +20,7 @@ int RunReplay(const std::vector<std::string>& args);
 int RunWatch(const std::vector<std::string>& args);
 int RunBench(const std::vector<std::string>& args);
 int RunPlot(const std::vector<std::string>& args);
+int RunKeygen(const std::vector<std::string>& args);
 
 }  // namespace kinematch::tools
 

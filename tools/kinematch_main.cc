@@ -34,6 +34,8 @@ const Command kCommands[] = {
     {"bench", "benchmark workloads (stream, ...)", kinematch::tools::RunBench},
     {"plot", "SVG figures: intervals, match, curves",
      kinematch::tools::RunPlot},
+    {"keygen", "write a CURVE key pair (NAME.public, NAME.secret)",
+     kinematch::tools::RunKeygen},
 };
 
 void PrintUsage(std::FILE* out) {

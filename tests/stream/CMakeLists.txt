@@ -4,4 +4,5 @@ kinematch_test(stream_test
     wire_codec_test.cc
     session_manager_test.cc
     service_test.cc
+    curve_test.cc
   LIBS kinematch::stream kinematch::wire kinematch::adapters kinematch::core)

@@ -2,5 +2,6 @@
 kinematch_test(tools_test
   SOURCES cli_test.cc
     plot_test.cc
+    curve_cli_test.cc
   LIBS kinematch::adapters kinematch::core)
 add_dependencies(tools_test kinematch)

@@ -1,0 +1,126 @@
+// stream/curve.h: ZeroMQ CURVE keys and the ZAP handler that admits only
+// authorised clients (docs/wire.md, "Security: CURVE").
+//
+// Keys are Z85 text of 40 characters (32 bytes), as zmq_curve_keypair makes
+// them. A key file holds one key on one line (a trailing newline, or CRLF,
+// is allowed): `kinematch keygen NAME` writes NAME.public and NAME.secret,
+// the secret with mode 0600.
+//
+// Server side (`serve`): a socket whose CurveOptions has server_secret is a
+// CURVE server with that secret key (its public key, zmq_curve_public of the
+// secret, is what clients name as the server's). Before it binds, a
+// ZapHandler is started in the socket's ZeroMQ context: a thread answering
+// RFC 27 ZAP requests on inproc://zeromq.zap.01 with 200 for a client whose
+// CURVE public key is in `authorized` and 400 for any other. A client
+// without CURVE (the NULL mechanism) fails the handshake before ZAP is
+// asked. ZeroMQ hands the socket no message of a peer it refused.
+// Client side (`replay`, `watch`): server_public plus client_secret make a
+// socket a CURVE client (its own public key derived from the secret).
+//
+// Thread safety: the key functions are reentrant. A ZapHandler is started
+// and stopped from one thread; its counters may be read from any.
+
+#ifndef KINEMATCH_STREAM_CURVE_H_
+#define KINEMATCH_STREAM_CURVE_H_
+
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <string_view>
+#include <thread>
+#include <vector>
+
+#include "core/status.h"
+
+namespace zmq {
+class context_t;
+class socket_t;
+}  // namespace zmq
+
+namespace kinematch {
+
+inline constexpr size_t kCurveKeyChars = 40;  // Z85 of 32 bytes
+// The ZAP domain the server sockets announce (logged by ZAP, not a secret).
+inline constexpr const char* kZapDomain = "kinematch";
+
+struct CurveOptions {
+  // Server role: this socket's Z85 secret key ("" = no CURVE server) and
+  // the Z85 public keys of the clients it admits.
+  std::string server_secret;
+  std::vector<std::string> authorized;
+  // Client role: the server's Z85 public key and this client's Z85 secret
+  // key ("" = no CURVE client).
+  std::string server_public;
+  std::string client_secret;
+
+  bool is_server() const { return !server_secret.empty(); }
+  bool is_client() const { return !server_public.empty(); }
+  // Every key set is valid Z85; not both roles; a client has both keys; a
+  // server admits at least one key.
+  bool IsValid(std::string* error) const;
+};
+
+// True when `key` is 40 characters of Z85 that decode.
+bool IsCurveKey(std::string_view key);
+// A fresh key pair (zmq_curve_keypair). IoError when ZeroMQ was built
+// without CURVE.
+Status GenerateCurveKeyPair(std::string* public_key, std::string* secret_key);
+// The public key of a Z85 secret key (zmq_curve_public).
+StatusOr<std::string> CurvePublicKey(const std::string& secret_key);
+
+// Reads a key file (one line of 40 Z85 characters); errors name the path
+// and what is wrong (never echo the file's bytes: it may be a secret).
+StatusOr<std::string> ReadCurveKeyFile(const std::string& path);
+// Writes NAME.public (0644) and NAME.secret (0600) of a fresh key pair,
+// each the key and a newline. Refuses (InvalidArgument) to replace an
+// existing file; *public_key gets the public key when not null.
+Status WriteCurveKeyPair(const std::string& name, std::string* public_key);
+// Every "*.public" file in `dir` (not recursive), each a key file. An
+// unreadable directory, a bad key file, or none at all is an error.
+StatusOr<std::vector<std::string>> ReadAuthorizedKeys(const std::string& dir);
+
+// The server role from files (`serve --curve-secret FILE --curve-authorized
+// DIR`): the secret key file and every *.public key file in DIR.
+StatusOr<CurveOptions> CurveServerFromFiles(const std::string& secret_path,
+                                            const std::string& authorized_dir);
+// The client role from files (`--curve-server FILE --curve-secret FILE`).
+StatusOr<CurveOptions> CurveClientFromFiles(const std::string& server_public,
+                                            const std::string& client_secret);
+
+// The ZAP handler of one ZeroMQ context (see the file comment).
+class ZapHandler {
+ public:
+  ZapHandler();
+  ~ZapHandler();  // Stop()
+  ZapHandler(const ZapHandler&) = delete;
+  ZapHandler& operator=(const ZapHandler&) = delete;
+
+  // Binds inproc://zeromq.zap.01 in *context (which must outlive Stop())
+  // and starts answering. `authorized`: Z85 public keys.
+  Status Start(zmq::context_t* context,
+               const std::vector<std::string>& authorized);
+  void Stop();
+
+  uint64_t accepted() const { return accepted_.load(); }
+  uint64_t refused() const { return refused_.load(); }
+
+ private:
+  struct Impl;
+  void Loop();
+  std::unique_ptr<Impl> impl_;
+  std::thread thread_;
+  std::atomic<bool> stop_{false};
+  std::atomic<uint64_t> accepted_{0};
+  std::atomic<uint64_t> refused_{0};
+};
+
+// Sets the CURVE socket options of `options` on `socket` (nothing when it
+// has neither role). Call before bind/connect, after the context's
+// ZapHandler started (server role). Throws zmq::error_t as socket calls do.
+// REQUIRES: options.IsValid().
+void ApplyCurve(const CurveOptions& options, zmq::socket_t* socket);
+
+}  // namespace kinematch
+
+#endif  // KINEMATCH_STREAM_CURVE_H_
