@@ -158,10 +158,12 @@ IngestResult SessionManager::OnMessage(std::string_view topic, const void* data,
     rig = &skeleton_;
   }
   if (new_rig || fps_changed || s == nullptr) {
-    if (!(std::isfinite(frame.fps) && frame.fps > 0 && frame.fps <= 10000)) {
+    // >= 1 Hz: the resampler emits up to 30/fps feature frames per frame.
+    if (!(std::isfinite(frame.fps) && frame.fps >= 1 && frame.fps <= 10000)) {
       return Drop(DropReason::kBadFps,
                   Status::InvalidArgument("session '" + key_ + "': fps " +
-                                          std::to_string(frame.fps)));
+                                          std::to_string(frame.fps) +
+                                          " (must be 1-10000)"));
     }
   }
   const size_t expected = static_cast<size_t>(rig->num_joints()) * 3;

@@ -5,4 +5,5 @@ kinematch_test(stream_test
     session_manager_test.cc
     service_test.cc
     curve_test.cc
+    fuzz_regression_test.cc
   LIBS kinematch::stream kinematch::wire kinematch::adapters kinematch::core)
