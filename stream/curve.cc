@@ -131,8 +131,8 @@ StatusOr<std::string> CurvePublicKey(const std::string& secret_key) {
 StatusOr<std::string> ReadCurveKeyFile(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) {
-    return Status::IoError(path + ": cannot read key file: " +
-                           std::strerror(errno));
+    return Status::IoError(path +
+                           ": cannot read key file: " + std::strerror(errno));
   }
   // A key file is tiny; read a little more than a key to see excess.
   std::string text(kCurveKeyChars + 8, '\0');
@@ -324,10 +324,9 @@ void ZapHandler::Loop() {
                         })
                 ? address
                 : std::string("?"),
-            impl_->log_suppressed
-                ? fmt::format(" [+{} more since last report]",
-                              impl_->log_suppressed)
-                : std::string());
+            impl_->log_suppressed ? fmt::format(" [+{} more since last report]",
+                                                impl_->log_suppressed)
+                                  : std::string());
         impl_->last_log_us = now_us;
         impl_->log_suppressed = 0;
       } else {
@@ -336,9 +335,9 @@ void ZapHandler::Loop() {
     }
     try {
       s.send(zmq::buffer(std::string_view("1.0")), zmq::send_flags::sndmore);
-      s.send(request.size() > 1 ? zmq::buffer(request[1].data(),
-                                              request[1].size())
-                                : zmq::buffer(std::string_view()),
+      s.send(request.size() > 1
+                 ? zmq::buffer(request[1].data(), request[1].size())
+                 : zmq::buffer(std::string_view()),
              zmq::send_flags::sndmore);
       s.send(zmq::buffer(std::string_view(ok ? "200" : "400")),
              zmq::send_flags::sndmore);

@@ -256,8 +256,7 @@ TEST_F(CurveServiceTest, OnlyTheAuthorisedKeyPublishesFramesAndGetsMatches) {
   std::unique_ptr<FramePublisher> plain = Publisher(CurveOptions());
   std::unique_ptr<FramePublisher> unknown = Publisher(ClientOf(stranger_));
   std::unique_ptr<MatchSubscriber> plain_watch = Watcher(CurveOptions());
-  std::unique_ptr<MatchSubscriber> unknown_watch =
-      Watcher(ClientOf(stranger_));
+  std::unique_ptr<MatchSubscriber> unknown_watch = Watcher(ClientOf(stranger_));
   std::unique_ptr<MatchSubscriber> watch = Watcher(ClientOf(client_));
 
   // The refused publishers send for two seconds (ZeroMQ retries their

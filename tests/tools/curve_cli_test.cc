@@ -38,7 +38,7 @@ TEST(CurveCli, KeygenWritesAOneLinePairAndNeverReplacesIt) {
   ASSERT_EQ(sec.size(), 41u);
   EXPECT_EQ(pub.back(), '\n');
   EXPECT_NE(pub, sec);
-  EXPECT_CONTAINS(r.out, pub.substr(0, 40));      // the public key is shown
+  EXPECT_CONTAINS(r.out, pub.substr(0, 40));  // the public key is shown
   EXPECT_EQ(r.out.find(sec.substr(0, 40)), std::string::npos);  // never this
   struct stat s;
   ASSERT_EQ(stat((name + ".secret").c_str(), &s), 0);
@@ -73,11 +73,10 @@ TEST(CurveCli, CurveFlagsAreCheckedBeforeAnythingRuns) {
     EXPECT_CONTAINS(r.err, "go together");
   }
   // A folder without keys and a file that is not a key are bad input.
-  RunResult r = Kinematch({"serve", "--index", index, "--frames",
-                           "tcp://127.0.0.1:*", "--matches",
-                           "tcp://127.0.0.1:*", "--curve-secret",
-                           dir + "/s.secret", "--curve-authorized",
-                           dir + "/empty"});
+  RunResult r =
+      Kinematch({"serve", "--index", index, "--frames", "tcp://127.0.0.1:*",
+                 "--matches", "tcp://127.0.0.1:*", "--curve-secret",
+                 dir + "/s.secret", "--curve-authorized", dir + "/empty"});
   EXPECT_EQ(r.code, 1) << Describe(r);
   EXPECT_CONTAINS(r.out + r.err, "no *.public key files");
   WriteAll(dir + "/bad.public", "not a key\n");
@@ -97,14 +96,14 @@ TEST(CurveCli, ServeServesTheAuthorisedKeyOnly) {
   const RunResult b = Kinematch(
       {"build", "--quiet", "--out", index, DataPath(kWalk), DataPath(kKick)});
   ASSERT_EQ(b.code, 0) << Describe(b);
-  for (const std::string& k : {d + "/server", d + "/authorized/client",
-                               d + "/stranger"}) {
+  for (const std::string& k :
+       {d + "/server", d + "/authorized/client", d + "/stranger"}) {
     ASSERT_EQ(Kinematch({"keygen", k}).code, 0);
   }
   const std::string k = "'" + KinematchBinary() + "'";
-  const std::string good =
-      " --curve-server '" + d + "/server.public' --curve-secret '" + d +
-      "/authorized/client.secret'";
+  const std::string good = " --curve-server '" + d +
+                           "/server.public' --curve-secret '" + d +
+                           "/authorized/client.secret'";
   const std::string bad = " --curve-server '" + d +
                           "/server.public' --curve-secret '" + d +
                           "/stranger.secret'";
@@ -125,8 +124,8 @@ TEST(CurveCli, ServeServesTheAuthorisedKeyOnly) {
       " replay " + walk + " --to \"$F\" --session stranger --rate 2" + bad +
       " >/dev/null 2>&1 & r2=$!\n" + k + " replay " + walk +
       " --to \"$F\" --session plain --rate 2 >/dev/null 2>&1 & r3=$!\n" + k +
-      " replay " + walk + " --to \"$F\" --session good --rate 2 --loop" +
-      good + " >replay.out 2>&1 & r1=$!\n" +
+      " replay " + walk + " --to \"$F\" --session good --rate 2 --loop" + good +
+      " >replay.out 2>&1 & r1=$!\n" +
       "wait $w1; echo \"good watch $?\" >status\n"
       "wait $w2 $w3 $r2 $r3\n"
       "kill -TERM $r1 $serve; wait $r1; wait $serve; "
