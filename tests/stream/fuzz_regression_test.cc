@@ -38,8 +38,8 @@ TEST(FuzzRegression, AVanishingFrameRateIsRefusedNotResampled) {
       d.positions = m->frame(f);
       d.num_positions = static_cast<size_t>(m->num_joints()) * 3;
       const std::string_view b = encoder.EncodeFrame(d);
-      IngestResult r = manager.OnMessage("frame.a", b.data(), b.size(),
-                                         now_us += 8333);
+      IngestResult r =
+          manager.OnMessage("frame.a", b.data(), b.size(), now_us += 8333);
       EXPECT_EQ(r.session, nullptr);
       EXPECT_EQ(r.reason, DropReason::kBadFps);
     }
