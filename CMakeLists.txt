@@ -13,8 +13,28 @@ option(KINEMATCH_BUILD_TESTS "Build the GoogleTest suites" ${KINEMATCH_TOP_LEVEL
 option(KINEMATCH_BUILD_TOOLS "Build the kinematch CLI" ${KINEMATCH_TOP_LEVEL})
 option(KINEMATCH_BUILD_BENCHMARKS "Build Google Benchmark micro-benchmarks" ${KINEMATCH_TOP_LEVEL})
 option(KINEMATCH_NATIVE "Compile with -march=native" OFF)
+option(KINEMATCH_SANITIZE
+  "Build every target with ASan + UBSan (tools/sanitize.sh: build-asan/)" OFF)
+option(KINEMATCH_FUZZ
+  "Build the libFuzzer harnesses of tests/fuzz (clang only; implies KINEMATCH_SANITIZE)" OFF)
 
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+
+# Sanitizers and fuzzing apply to every target below (libraries included, so
+# that the fuzzers see coverage and ASan sees every access).
+if(KINEMATCH_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "KINEMATCH_FUZZ needs clang (libFuzzer): "
+                        "-DCMAKE_CXX_COMPILER=clang++")
+  endif()
+  set(KINEMATCH_SANITIZE ON)
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
+if(KINEMATCH_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined
+                      -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(Ceres REQUIRED)

@@ -5,7 +5,7 @@ set -euo pipefail
 KINEMATCH_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 PACKAGES=(cmake g++ make libeigen3-dev libceres-dev libzmq3-dev cppzmq-dev
           libflatbuffers-dev flatbuffers-compiler libspdlog-dev libgtest-dev
-          libbenchmark-dev zstd clang-format ccache)
+          libbenchmark-dev zstd clang-format ccache clang libclang-rt-14-dev)
 missing=()
 for p in "${PACKAGES[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
