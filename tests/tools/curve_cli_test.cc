@@ -48,6 +48,9 @@ TEST(CurveCli, KeygenWritesAOneLinePairAndNeverReplacesIt) {
   EXPECT_EQ(again.code, 1) << Describe(again);
   EXPECT_CONTAINS(again.err, "exists");
   EXPECT_EQ(ReadAll(name + ".secret"), sec);
+  const RunResult help = Kinematch({"keygen", "--help"});
+  EXPECT_EQ(help.code, 0) << Describe(help);
+  EXPECT_CONTAINS(help.out + help.err, "kinematch keygen NAME");
   EXPECT_EQ(Kinematch({"keygen"}).code, 2);
   EXPECT_EQ(Kinematch({"keygen", "a", "b"}).code, 2);
 }
