@@ -20,6 +20,7 @@ add_library(kinematch_stream
   index_watcher.cc
   metrics.cc
   replayer.cc
+  curve.cc
 )
 add_library(kinematch::stream ALIAS kinematch_stream)
 set_target_properties(kinematch_stream PROPERTIES EXPORT_NAME stream)

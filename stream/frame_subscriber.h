@@ -6,6 +6,9 @@
 // until the next Receive(). zmq::error_t never leaves this class: Open()
 // returns a Status; Receive() reports a malformed multipart as kMalformed.
 //
+// With options.curve set the socket is a CURVE server (the service: only
+// authorised publishers get frames in) or client (watch); stream/curve.h.
+//
 // Thread safety: not thread-safe; one thread owns a subscriber.
 
 #ifndef KINEMATCH_STREAM_FRAME_SUBSCRIBER_H_
@@ -18,6 +21,7 @@
 #include <vector>
 
 #include "core/status.h"
+#include "stream/curve.h"
 
 namespace kinematch {
 
@@ -35,6 +39,7 @@ struct SubscriberOptions {
   int64_t max_message_bytes = int64_t{4} << 20;
   // Topic prefixes to subscribe to; empty = every topic (the service).
   std::vector<std::string> topics;
+  CurveOptions curve;  // none by default (plain TCP)
 };
 
 class FrameSubscriber {

@@ -34,6 +34,7 @@ add_executable(kinematch
   live_view.cc
   viewer_data.cc
   ${KINEMATCH_VIEWER_HEADER}
+  cmd_keygen.cc
   svg.cc
   bench_retrieval.cc
 )

@@ -38,6 +38,7 @@
 #include "adapters/index_file.h"
 #include "adapters/mapped_file.h"
 #include "adapters/wire/wire_codec.h"
+#include "stream/curve.h"
 #include "stream/frame_subscriber.h"
 #include "stream/match_publisher.h"
 #include "stream/proxy.h"
@@ -82,6 +83,9 @@ struct StreamResult {
 // shards > 1: that many services (--shard i/N) behind a frames proxy and a
 // matches proxy (stream/proxy.h), as `kinematch proxy` + `serve --shard`
 // run them, in this process.
+// curve (one shard only): both service endpoints are CURVE servers admitting
+// one client key, which the bench's publisher and subscriber use (fresh keys
+// per run).
 double ProcessCpuSeconds() {
   struct rusage u;
   ::getrusage(RUSAGE_SELF, &u);
@@ -93,7 +97,8 @@ StreamResult RunStreamOnce(const Database* db, const std::vector<Motion>& clips,
                            int sessions, double hz, double seconds,
                            const ServiceOptions& base, int shards = 1,
                            const std::string& frames_to = "",
-                           const std::string& matches_from = "") {
+                           const std::string& matches_from = "",
+                           bool curve = false) {
   StreamResult res;
   // External: services run elsewhere (tools/bench_shards.sh); this process
   // only sends frames and times MatchSets.
@@ -103,6 +108,21 @@ StreamResult RunStreamOnce(const Database* db, const std::vector<Motion>& clips,
   o.frames.endpoint = "tcp://127.0.0.1:*";
   o.matches.endpoint = "tcp://127.0.0.1:*";
   o.log = false;
+  CurveOptions client;
+  if (curve) {
+    std::string server_pub, server_sec, client_pub, client_sec;
+    if (Status st = GenerateCurveKeyPair(&server_pub, &server_sec);
+        st.ok() && (st = GenerateCurveKeyPair(&client_pub, &client_sec)).ok()) {
+      o.frames.curve.server_secret = server_sec;
+      o.frames.curve.authorized = {client_pub};
+      o.matches.curve = o.frames.curve;
+      client.server_public = server_pub;
+      client.client_secret = client_sec;
+    } else {
+      std::fprintf(stderr, "error: %s\n", st.ToString().c_str());
+      return res;
+    }
+  }
   Proxy frames_proxy, matches_proxy;
   if (shards > 1) {
     ProxyOptions po;
@@ -131,6 +151,7 @@ StreamResult RunStreamOnce(const Database* db, const std::vector<Motion>& clips,
   so.connect = true;
   so.topics = {"match."};
   so.poll_timeout_ms = 20;
+  so.curve = client;
   (void)sub.Open(so);
   FramePublisher pub;
   PublisherOptions po;
@@ -139,6 +160,7 @@ StreamResult RunStreamOnce(const Database* db, const std::vector<Motion>& clips,
                              : services[0]->frames_endpoint();
   po.connect = true;
   po.sndhwm = 100000;
+  po.curve = client;
   (void)pub.Open(po);
   // Slow joiner (subscriptions travel two hops through the proxies).
   std::this_thread::sleep_for(
@@ -258,6 +280,10 @@ int BenchStream(BenchContext* ctx) {
   flags.AddInt("workers", &workers, "match worker threads");
   search.Register(&flags);
   flags.AddString("root", &root, "data root (clips: HDM05 dev files, 120 Hz)");
+  std::string curve = "off";
+  flags.AddString("curve", &curve,
+                  "CURVE on both endpoints: off, on, or both (each session "
+                  "count without, then with CURVE, in one run)");
   if (int rc = flags.Parse(ctx->args); rc >= 0) return rc;
   const std::vector<int> counts = ParseList(sessions_list);
   if (counts.empty()) return flags.UsageError("--sessions is empty");
@@ -268,6 +294,16 @@ int BenchStream(BenchContext* ctx) {
   if (shard_counts.empty()) return flags.UsageError("--shards is empty");
   if (frames_to.empty() != matches_from.empty()) {
     return flags.UsageError("--frames-to and --matches-from go together");
+  }
+  std::vector<bool> curve_modes;
+  if (curve == "off" || curve == "both") curve_modes.push_back(false);
+  if (curve == "on" || curve == "both") curve_modes.push_back(true);
+  if (curve_modes.empty()) {
+    return flags.UsageError("--curve must be off, on or both");
+  }
+  if (curve != "off" &&
+      (shard_counts != std::vector<int>{1} || !frames_to.empty())) {
+    return flags.UsageError("--curve on/both runs one in-process shard");
   }
 
   // Clips: the HDM05 files of the dev split (120 Hz, one rig per actor).
@@ -299,28 +335,33 @@ int BenchStream(BenchContext* ctx) {
       "rate %.1f Hz, %d workers, top %d, max_leaves %d, max_candidates %d\n",
       clips.size(), hz, seconds, window, rate, workers, o.search.top_k,
       o.search.max_leaves, o.search.max_candidates);
-  std::printf("%6s %8s %10s %9s %9s %9s %9s %9s %9s %10s %10s %8s %13s\n",
-              "shards", "sessions", "frames", "dropped", "matches", "p50_ms",
-              "p99_ms", "max_ms", "srch_p99", "svc_p99_ms", "coalesced",
-              "B/frame", "cpu_ms/s/sess");
+  std::printf("%6s %8s %5s %10s %9s %9s %9s %9s %9s %9s %10s %10s %8s %13s\n",
+              "shards", "sessions", "curve", "frames", "dropped", "matches",
+              "p50_ms", "p99_ms", "max_ms", "srch_p99", "svc_p99_ms",
+              "coalesced", "B/frame", "cpu_ms/s/sess");
   for (int n : counts) {
     for (int shards : shard_counts) {
-      StreamResult r = RunStreamOnce(ctx->db.get(), clips, n, hz, seconds, o,
-                                     shards, frames_to, matches_from);
-      std::printf(
-          "%6d %8d %10llu %9llu %9llu %9.3f %9.3f %9.3f %9.3f %10.3f %10llu "
-          "%8.0f %13.1f\n",
-          shards, n, static_cast<unsigned long long>(r.frames_sent),
-          static_cast<unsigned long long>(r.frames_dropped),
-          static_cast<unsigned long long>(r.matches),
-          r.client.Percentile(50) / 1e3, r.client.Percentile(99) / 1e3,
-          r.client.max() / 1e3, r.service.search_time.Percentile(99) / 1e3,
-          r.service.latency.Percentile(99) / 1e3,
-          static_cast<unsigned long long>(r.service.match_coalesced),
-          r.frames_sent > 0 ? static_cast<double>(r.wire_bytes) / r.frames_sent
-                            : 0.0,
-          r.send_seconds > 0 ? 1e3 * r.cpu_seconds / r.send_seconds / n : 0.0);
-      std::fflush(stdout);
+      for (bool c : curve_modes) {
+        StreamResult r = RunStreamOnce(ctx->db.get(), clips, n, hz, seconds, o,
+                                       shards, frames_to, matches_from, c);
+        std::printf(
+            "%6d %8d %5s %10llu %9llu %9llu %9.3f %9.3f %9.3f %9.3f %10.3f "
+            "%10llu %8.0f %13.1f\n",
+            shards, n, c ? "on" : "off",
+            static_cast<unsigned long long>(r.frames_sent),
+            static_cast<unsigned long long>(r.frames_dropped),
+            static_cast<unsigned long long>(r.matches),
+            r.client.Percentile(50) / 1e3, r.client.Percentile(99) / 1e3,
+            r.client.max() / 1e3, r.service.search_time.Percentile(99) / 1e3,
+            r.service.latency.Percentile(99) / 1e3,
+            static_cast<unsigned long long>(r.service.match_coalesced),
+            r.frames_sent > 0
+                ? static_cast<double>(r.wire_bytes) / r.frames_sent
+                : 0.0,
+            r.send_seconds > 0 ? 1e3 * r.cpu_seconds / r.send_seconds / n
+                               : 0.0);
+        std::fflush(stdout);
+      }
     }
   }
   return kExitOk;

@@ -8,6 +8,8 @@
 #include <memory>
 #include <thread>
 
+#include "adapters/index_file.h"
+#include "stream/curve.h"
 #include "stream/index_watcher.h"
 #include "stream/metrics.h"
 #include "stream/service.h"
@@ -85,6 +87,13 @@ int RunServe(const std::vector<std::string>& args) {
   flags.AddString("log-level", &level, "trace, debug, info, warn, error");
   JointMapFlag joint_map;
   joint_map.Register(&flags);
+  std::string curve_secret, curve_authorized;
+  flags.AddString("curve-secret", &curve_secret,
+                  "CURVE: this server's secret key file (kinematch keygen); "
+                  "with --curve-authorized");
+  flags.AddString("curve-authorized", &curve_authorized,
+                  "CURVE: folder of the *.public keys of the clients "
+                  "admitted, on both endpoints");
   if (int rc = flags.Parse(args); rc >= 0) return rc;
   if (int rc = joint_map.Load(); rc >= 0) return rc;
   if (index.empty()) return flags.UsageError("--index is required");
@@ -130,6 +139,22 @@ int RunServe(const std::vector<std::string>& args) {
   o.stats_interval_seconds = stats;
   o.shard = shard;
   o.drain_seconds = drain;
+  if (curve_secret.empty() != curve_authorized.empty()) {
+    return flags.UsageError(
+        "--curve-secret and --curve-authorized go together");
+  }
+  if (!curve_secret.empty()) {
+    StatusOr<CurveOptions> c =
+        CurveServerFromFiles(curve_secret, curve_authorized);
+    if (!c.ok()) {
+      spdlog::error("{}", c.status().ToString());
+      return kExitBadInput;
+    }
+    o.frames.curve = o.matches.curve = std::move(*c);
+    StatusOr<std::string> pub = CurvePublicKey(o.frames.curve.server_secret);
+    spdlog::info("CURVE on: server key {}, {} authorised client key(s)",
+                 pub.ok() ? *pub : "?", o.frames.curve.authorized.size());
+  }
   if (std::string e; !o.IsValid(&e)) return flags.UsageError(e);
 
   std::signal(SIGINT, OnSignal);

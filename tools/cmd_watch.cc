@@ -65,8 +65,16 @@ int RunWatch(const std::vector<std::string>& args) {
                   "also subscribe to this frame endpoint (live skeletons)");
   flags.AddString("index", &index,
                   "index the service uses (live page: match poses, timelines)");
+  std::string curve_server, curve_secret;
+  flags.AddString("curve-server", &curve_server,
+                  "CURVE: the server's public key file; with --curve-secret");
+  flags.AddString("curve-secret", &curve_secret,
+                  "CURVE: this client's secret key file");
   if (int rc = flags.Parse(args); rc >= 0) return rc;
   if (from.empty()) return flags.UsageError("--from is required");
+  if (curve_server.empty() != curve_secret.empty()) {
+    return flags.UsageError("--curve-server and --curve-secret go together");
+  }
   if (std::string e = EndpointError("from", from); !e.empty()) {
     return flags.UsageError(e);
   }
@@ -111,6 +119,14 @@ int RunWatch(const std::vector<std::string>& args) {
   // "match." / "status." alone: every session.
   o.topics = {MatchTopic(session), StatusTopic(session)};
   o.poll_timeout_ms = frames_from.empty() ? 100 : 5;
+  if (!curve_server.empty()) {
+    StatusOr<CurveOptions> c = CurveClientFromFiles(curve_server, curve_secret);
+    if (!c.ok()) {
+      std::fprintf(stderr, "error: %s\n", c.status().ToString().c_str());
+      return kExitBadInput;
+    }
+    o.curve = std::move(*c);
+  }
   if (Status st = sub.Open(o); !st.ok()) {
     std::fprintf(stderr, "error: %s\n", st.ToString().c_str());
     return kExitBadInput;

@@ -22,6 +22,7 @@ int RunWatch(const std::vector<std::string>& args);
 int RunBench(const std::vector<std::string>& args);
 int RunPlot(const std::vector<std::string>& args);
 int RunView(const std::vector<std::string>& args);
+int RunKeygen(const std::vector<std::string>& args);
 
 }  // namespace kinematch::tools
 

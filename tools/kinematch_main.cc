@@ -41,6 +41,8 @@ const Command kCommands[] = {
      kinematch::tools::RunPlot},
     {"view", "self-contained HTML viewer: 3D skeletons of a query and matches",
      kinematch::tools::RunView},
+    {"keygen", "write a CURVE key pair (NAME.public, NAME.secret)",
+     kinematch::tools::RunKeygen},
 };
 
 void PrintUsage(std::FILE* out) {

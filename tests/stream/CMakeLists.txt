@@ -27,6 +27,8 @@ kinematch_test(stream_test
     session_status_test.cc
     frame_subscriber_test.cc
     service_test.cc
+    curve_test.cc
+    fuzz_regression_test.cc
   LIBS kinematch::stream kinematch::wire kinematch::adapters kinematch::core)
 target_include_directories(stream_test PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/gen)
 # Production operation: shards, proxy, index swap, metrics, drain.

@@ -5,6 +5,7 @@ kinematch_test(tools_test
     plot_test.cc
     rig_test.cc
     vocabulary_test.cc
+    curve_cli_test.cc
   LIBS kinematch::adapters kinematch::core)
 add_dependencies(tools_test kinematch)
 
