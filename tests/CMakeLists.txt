@@ -10,6 +10,8 @@ function(kinematch_test name)
   add_executable(${name} ${KT_SOURCES} ${PROJECT_SOURCE_DIR}/tests/test_data.cc)
   target_link_libraries(${name} PRIVATE ${KT_LIBS} GTest::gtest GTest::gtest_main kinematch_warnings)
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})
+  # C++17 even when no kinematch library brings it (clang 14 defaults to 14).
+  target_compile_features(${name} PRIVATE cxx_std_17)
   target_compile_definitions(${name} PRIVATE
     KINEMATCH_DEFAULT_DATA="${KINEMATCH_DEFAULT_DATA}"
     KINEMATCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
