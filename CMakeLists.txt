@@ -102,7 +102,10 @@ install(FILES ${PROJECT_BINARY_DIR}/kinematch.pc
   DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
 install(FILES LICENSE NOTICE DESTINATION ${CMAKE_INSTALL_DATADIR}/doc/kinematch)
 
-if(KINEMATCH_BUILD_TESTS AND KINEMATCH_BUILD_TOOLS)
+# The sanitizer build (tools/sanitize.sh) leaves it out: its static libraries
+# need the sanitizer runtimes, which a plain consumer does not link; the
+# Release suite runs it.
+if(KINEMATCH_BUILD_TESTS AND KINEMATCH_BUILD_TOOLS AND NOT KINEMATCH_SANITIZE)
   # Installs into build/install-test and builds examples/consumer against it.
   add_test(NAME install_consumer
     COMMAND ${CMAKE_COMMAND}

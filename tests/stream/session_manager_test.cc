@@ -411,8 +411,9 @@ TEST(SessionManagerLog, ClientTextIsEscapedInLogsAndErrors) {
       std::string(200, 'y');
   ::testing::internal::CaptureStderr();
   ::testing::internal::CaptureStdout();
+  const std::string session = evil.substr(0, 100);  // d.session views it
   FrameData d;
-  d.session = evil.substr(0, 100);
+  d.session = session;
   d.seq = 1;
   d.fps = 1e-5f;  // dropped: bad_fps, whose message names the session
   d.skeleton = &m.skeleton;
