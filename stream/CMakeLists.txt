@@ -4,6 +4,8 @@
 # core::LiveAnalyzer. spdlog is used here and in tools/.
 find_package(cppzmq REQUIRED)
 find_package(spdlog REQUIRED)
+# glog: what Ceres logs through (stream/glog_to_spdlog.h routes it).
+find_package(glog REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(PkgConfig REQUIRED)
 # cpp-httplib (Debian libcpp-httplib-dev) is a compiled library: its
@@ -21,6 +23,7 @@ add_library(kinematch_stream
   metrics.cc
   replayer.cc
   curve.cc
+  glog_to_spdlog.cc
 )
 add_library(kinematch::stream ALIAS kinematch_stream)
 set_target_properties(kinematch_stream PROPERTIES EXPORT_NAME stream)
@@ -30,6 +33,6 @@ target_include_directories(kinematch_stream PUBLIC
 target_compile_features(kinematch_stream PUBLIC cxx_std_17)
 target_link_libraries(kinematch_stream
   PUBLIC kinematch::wire kinematch::adapters kinematch::core cppzmq
-         spdlog::spdlog Threads::Threads
+         spdlog::spdlog Threads::Threads glog::glog
   PRIVATE $<BUILD_INTERFACE:kinematch_warnings> nlohmann_json::nlohmann_json
           PkgConfig::HTTPLIB)

@@ -10,6 +10,7 @@
 
 #include "adapters/index_file.h"
 #include "stream/curve.h"
+#include "stream/glog_to_spdlog.h"
 #include "stream/index_watcher.h"
 #include "stream/metrics.h"
 #include "stream/service.h"
@@ -115,6 +116,8 @@ int RunServe(const std::vector<std::string>& args) {
     return flags.UsageError("--watch-every must be in (0, 3600] s");
   }
   spdlog::set_level(spdlog::level::from_str(level));
+  // Ceres' own logging (glog) joins the service log, escaped and limited.
+  RouteGlogToSpdlog();
 
   ServiceOptions o;
   o.frames.endpoint = frames;

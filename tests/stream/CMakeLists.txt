@@ -28,6 +28,7 @@ kinematch_test(stream_test
     frame_subscriber_test.cc
     service_test.cc
     curve_test.cc
+    glog_to_spdlog_test.cc
     fuzz_regression_test.cc
   LIBS kinematch::stream kinematch::wire kinematch::adapters kinematch::core)
 target_include_directories(stream_test PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/gen)
