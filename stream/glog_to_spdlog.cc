@@ -39,9 +39,9 @@ class SpdlogSink final : public google::LogSink {
     }
     const std::string text =
         EscapeText(std::string_view(message, message_len), 256);
-    const spdlog::level::level_enum level =
-        s == 0 ? spdlog::level::info
-               : s == 1 ? spdlog::level::warn : spdlog::level::err;
+    const spdlog::level::level_enum level = s == 0   ? spdlog::level::info
+                                            : s == 1 ? spdlog::level::warn
+                                                     : spdlog::level::err;
     if (suppressed > 0) {
       spdlog::log(level, "ceres ({}:{}): {} [+{} more since last report]",
                   base_filename, line, text, suppressed);
