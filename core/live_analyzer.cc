@@ -111,9 +111,11 @@ void LiveAnalyzer::Compact() {
   while (!intervals_.empty() && intervals_.front().start < base_) {
     intervals_.pop_front();
   }
-  while (!segments_.empty() && segments_.front().end <= base_) {
-    segments_.pop_front();
-  }
+  // A vector, not a deque: erasing from the front keeps its capacity, so a
+  // segment close never allocates a new block once warm.
+  size_t gone = 0;
+  while (gone < segments_.size() && segments_[gone].end <= base_) ++gone;
+  segments_.erase(segments_.begin(), segments_.begin() + gone);
 }
 
 bool LiveAnalyzer::BuildWindow(AnalyzedMotion* out, int min_frames) const {

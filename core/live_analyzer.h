@@ -101,7 +101,7 @@ class LiveAnalyzer {
   // Every closed interval / segment still held (absolute frame numbers);
   // with window_seconds <= 0, all of them (used by the batch checks).
   const std::deque<KineticInterval>& intervals() const { return intervals_; }
-  const std::deque<FrameRange>& segments() const { return segments_; }
+  const std::vector<FrameRange>& segments() const { return segments_; }
   // Feature frames held: [held_start(), feature_frames()).
   int held_start() const { return base_; }
   const float* feature(int abs_frame) const;
@@ -126,7 +126,7 @@ class LiveAnalyzer {
   std::vector<float> tracks_;    // held frames x num_tracks x 3
   float centroid_[3] = {0, 0, 0};
   std::deque<KineticInterval> intervals_;
-  std::deque<FrameRange> segments_;
+  std::vector<FrameRange> segments_;
   int ki_open_start_ = 0;  // end of the last closed interval
   int gs_open_start_ = 0;  // end of the last closed segment
   int intervals_closed_ = 0;

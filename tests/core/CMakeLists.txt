@@ -21,7 +21,7 @@ kinematch_test(core_live_test
 # new (its own binary: the replacement applies to the whole program).
 kinematch_test(core_alloc_test
   SOURCES allocation_test.cc
-  LIBS kinematch::core kinematch::adapters)
+  LIBS kinematch::stream kinematch::wire kinematch::adapters kinematch::core)
 
 # Micro-benchmarks of the hot kernels (Google Benchmark; not run by ctest):
 # build/bin/kernels_benchmark [--benchmark_filter=...].

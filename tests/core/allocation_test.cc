@@ -10,7 +10,10 @@
 //     interval once warm (Gaussian segment closes included), and a fixed
 //     bound on frames that close one;
 //   - Database::Search with a reused SearchScratch: 0 allocations after the
-//     first search, for both methods.
+//     first search, for both methods;
+//   - SessionManager::OnMessage: 0 allocations for a quiet frame of a live
+//     session (decode, validation, seq bookkeeping, body extraction and the
+//     analyser).
 
 #include <gtest/gtest.h>
 
@@ -21,8 +24,10 @@
 
 #include "adapters/joint_map.h"
 #include "adapters/motion_io.h"
+#include "adapters/wire/wire_codec.h"
 #include "core/database.h"
 #include "core/live_analyzer.h"
+#include "stream/session_manager.h"
 #include "tests/test_data.h"
 
 namespace {
@@ -225,6 +230,50 @@ TEST(SearchAllocations, AWarmedSearchAllocatesNothing) {
     }
   }
   EXPECT_GT(searched, 6);
+}
+
+TEST(SessionAllocations, QuietFramesThroughTheSessionManagerAllocateNothing) {
+  // A real HDM05 clip as one session's wire frames (the skeleton on the
+  // first frame only), encoded beforehand; after 8 s of warm-up, a frame
+  // whose analysis closes no interval must not allocate.
+  StatusOr<Motion> m = LoadMotionFile(testing::DataPath(kClips[2]));
+  ASSERT_TRUE(m.ok()) << m.status().ToString();
+  SessionManagerOptions options;
+  options.log = false;
+  options.analyzer.window_seconds = 4.0;
+  SessionManager manager(options);
+  WireEncoder encoder;
+  const std::string topic = FrameTopic("actor1");
+  std::vector<std::string> frames;
+  const int n = std::min(m->num_frames, 2000);
+  // Enough passes of the clip for 8 s of warm-up and 20 s measured.
+  const int passes = std::max(2, (28 * 120 + n - 1) / n);
+  for (int pass = 0; pass < passes; ++pass) {
+    for (int f = 0; f < n; ++f) {
+      FrameData d;
+      d.session = "actor1";
+      d.seq = static_cast<uint64_t>(pass * n + f + 1);
+      d.capture_time_us = d.seq * 8333;
+      d.fps = 120;
+      d.skeleton = pass == 0 && f == 0 ? &m->skeleton : nullptr;
+      d.positions = m->frame(f);
+      d.num_positions = static_cast<size_t>(m->num_joints()) * 3;
+      frames.emplace_back(encoder.EncodeFrame(d));
+    }
+  }
+  int quiet = 0;
+  for (size_t k = 0; k < frames.size(); ++k) {
+    IngestResult r;
+    const long allocations = CountAllocations([&] {
+      r = manager.OnMessage(topic, frames[k].data(), frames[k].size(),
+                            static_cast<int64_t>(k) * 8333);
+    });
+    ASSERT_NE(r.session, nullptr) << "frame " << k << " dropped";
+    if (k < 8 * 120 || r.intervals_closed > 0) continue;
+    EXPECT_EQ(allocations, 0) << "frame " << k;
+    ++quiet;
+  }
+  EXPECT_GT(quiet, 1000);
 }
 
 }  // namespace
