@@ -52,4 +52,4 @@ if [ "$(wc -l < "$WORK/watch.txt")" -le 16 ]; then
 else
   head -n 10 "$WORK/watch.txt"; echo "   ..."; tail -n 5 "$WORK/watch.txt"
 fi
-echo "($(wc -l < "$WORK/watch.txt") MatchSets in $WORK/watch.txt)"
+echo "($(grep -vc " status: " "$WORK/watch.txt") MatchSets and $(grep -c " status: " "$WORK/watch.txt") SessionStatus in $WORK/watch.txt)"
