@@ -25,6 +25,7 @@
 #include "stream/proxy.h"
 #include "stream/service.h"
 #include "stream/shard.h"
+#include "tests/stream/stream_test_util.h"
 #include "tests/test_data.h"
 
 // Last: <httplib.h> pulls in <resolv.h>, whose _res macro breaks Eigen.
@@ -46,31 +47,14 @@ const char kSlash[] = "dataset-1_slash_normal_001.bvh";
 const char kBye[] = "dataset-1_byebye_normal_001.bvh";
 
 Motion Load(const std::string& file) {
-  StatusOr<Motion> m =
-      LoadMotionFile(testing::DataPath(std::string(kDir) + file));
-  EXPECT_TRUE(m.ok()) << m.status().ToString();
-  return m.ok() ? std::move(m.value()) : Motion();
+  return testing::LoadDataMotion(std::string(kDir) + file);
 }
 
 std::shared_ptr<Database> BuildDatabase(const std::vector<const char*>& files,
                                         double fps = 30) {
   DatabaseOptions o;
   o.normalize.fps = fps;
-  auto db = std::make_shared<Database>(o);
-  for (const char* f : files) {
-    Motion m = Load(f);
-    StatusOr<std::vector<int>> map = MapToBody(m.skeleton);
-    EXPECT_TRUE(map.ok());
-    if (!map.ok()) continue;
-    MotionInfo info;
-    info.name = f;
-    info.source_fps = m.fps;
-    info.source_frames = m.num_frames;
-    db->Add(info, AnalyzeMotion(ExtractBody(m, *map), db->options()));
-  }
-  Status st = db->BuildIndex();
-  EXPECT_TRUE(st.ok()) << st.ToString();
-  return db;
+  return testing::IndexOfFiles(kDir, {files.begin(), files.end()}, o);
 }
 
 template <typename Pred>

@@ -15,6 +15,7 @@
 #include "stream/frame_subscriber.h"
 #include "stream/match_publisher.h"
 #include "stream/replayer.h"
+#include "tests/stream/stream_test_util.h"
 #include "tests/test_data.h"
 
 namespace kinematch {
@@ -30,28 +31,11 @@ const char* const kFiles[] = {
 };
 
 Motion Load(const std::string& relative) {
-  StatusOr<Motion> m = LoadMotionFile(testing::DataPath(relative));
-  EXPECT_TRUE(m.ok()) << m.status().ToString();
-  return m.ok() ? std::move(m.value()) : Motion();
+  return testing::LoadDataMotion(relative);
 }
 
 std::unique_ptr<Database> BuildSmallDatabase() {
-  auto db = std::make_unique<Database>(DatabaseOptions());
-  for (const char* f : kFiles) {
-    const std::string rel = std::string(kDir) + f;
-    Motion m = Load(rel);
-    StatusOr<std::vector<int>> map = MapToBody(m.skeleton);
-    EXPECT_TRUE(map.ok());
-    if (!map.ok()) continue;
-    MotionInfo info;
-    info.name = f;
-    info.source_fps = m.fps;
-    info.source_frames = m.num_frames;
-    db->Add(info, AnalyzeMotion(ExtractBody(m, *map), db->options()));
-  }
-  Status st = db->BuildIndex();
-  EXPECT_TRUE(st.ok()) << st.ToString();
-  return db;
+  return testing::IndexOfFiles(kDir, {std::begin(kFiles), std::end(kFiles)});
 }
 
 // Receives MatchSets until one second after the replay finished (or 30 s),

@@ -11,6 +11,7 @@
 #include "adapters/motion_io.h"
 #include "adapters/wire/wire_codec.h"
 #include "core/escape.h"
+#include "tests/stream/stream_test_util.h"
 #include "tests/test_data.h"
 
 namespace kinematch {
@@ -23,9 +24,7 @@ const char kHdm05[] =
     "hdm05/train/5/HDM_bd_jogLeftCircle4StepsRstart_001_120.amc";
 
 Motion Load(const std::string& relative) {
-  StatusOr<Motion> m = LoadMotionFile(testing::DataPath(relative));
-  EXPECT_TRUE(m.ok()) << m.status().ToString();
-  return m.ok() ? std::move(m.value()) : Motion();
+  return testing::LoadDataMotion(relative);
 }
 
 class SessionManagerTest : public ::testing::Test {

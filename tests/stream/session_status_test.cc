@@ -21,6 +21,7 @@
 #include "stream/match_publisher.h"
 #include "stream/service.h"
 #include "stream/session_manager.h"
+#include "tests/stream/stream_test_util.h"
 #include "tests/test_data.h"
 
 namespace kinematch {
@@ -36,9 +37,7 @@ const char kHdm05[] =
     "hdm05/train/5/HDM_bd_jogLeftCircle4StepsRstart_001_120.amc";
 
 Motion Load(const std::string& relative) {
-  StatusOr<Motion> m = LoadMotionFile(testing::DataPath(relative));
-  EXPECT_TRUE(m.ok()) << m.status().ToString();
-  return m.ok() ? std::move(m.value()) : Motion();
+  return testing::LoadDataMotion(relative);
 }
 
 // The Bandai rig with its left hand and right foot renamed to names no map
@@ -297,21 +296,7 @@ TEST_F(SessionStatusTest, NamesRememberedAreBounded) {
 // --- over loopback TCP, through the service --------------------------------
 
 std::unique_ptr<Database> TwoMotionDatabase() {
-  auto db = std::make_unique<Database>(DatabaseOptions());
-  for (const char* f : {kWalk, kKick}) {
-    Motion m = Load(f);
-    StatusOr<std::vector<int>> map = MapToBody(m.skeleton);
-    EXPECT_TRUE(map.ok());
-    if (!map.ok()) continue;
-    MotionInfo info;
-    info.name = f;
-    info.source_fps = m.fps;
-    info.source_frames = m.num_frames;
-    db->Add(info, AnalyzeMotion(ExtractBody(m, *map), db->options()));
-  }
-  Status st = db->BuildIndex();
-  EXPECT_TRUE(st.ok()) << st.ToString();
-  return db;
+  return testing::IndexOfFiles("", {kWalk, kKick});
 }
 
 // A client: a PUB connected to the service's frames, a SUB on its statuses.
