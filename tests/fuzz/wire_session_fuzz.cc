@@ -80,7 +80,10 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     KINEMATCH_FUZZ_CHECK(manager.num_sessions() <= 2);
     const SessionCounters& c = manager.counters();
     KINEMATCH_FUZZ_CHECK(c.messages == messages);
-    KINEMATCH_FUZZ_CHECK(c.frames_accepted + c.dropped_total() == messages);
+    // Every message is accepted, dropped, or (a Frame with no positions) a
+    // status request: exactly one of them.
+    KINEMATCH_FUZZ_CHECK(
+        c.frames_accepted + c.dropped_total() + c.status_requests == messages);
     manager.DropIdle(now_us);
   }
   return 0;
