@@ -24,6 +24,7 @@ add_executable(kinematch
   cmd_reconstruct.cc
   cmd_info.cc
   cmd_eval.cc
+  eval.cc
   cmd_serve.cc
   cmd_proxy.cc
   cmd_replay.cc

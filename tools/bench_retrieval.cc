@@ -54,6 +54,7 @@
 #include "core/variants.h"
 #include "tools/commands.h"
 #include "tools/common.h"
+#include "tools/eval.h"
 #include "tools/flags.h"
 #include "tools/search_flags.h"
 
@@ -935,10 +936,9 @@ int BenchFeatures(BenchContext* ctx) {
 // --- quality -----------------------------------------------------------------
 
 int BenchQuality(BenchContext* ctx) {
-  Flags flags(
-      "kinematch bench quality [options]",
-      "`kinematch eval --json` for every feature set x protocol, as one "
-      "table (same code and protocols as eval).");
+  Flags flags("kinematch bench quality [options]",
+              "`kinematch eval` for every feature set x protocol, as one "
+              "table (same code and protocols as eval: tools/eval.h).");
   std::string root = DefaultDataRoot(), sets = "F15,F30,F39,all",
               protocols = "hdm05-xsubject,bandai2-content";
   int limit = 20;
@@ -948,61 +948,54 @@ int BenchQuality(BenchContext* ctx) {
   flags.AddInt("limit", &limit, "queries per fold (0 = all)");
   if (int rc = flags.Parse(ctx->args); rc >= 0) return rc;
   std::printf(
-      "quality: kinematch eval --root %s --limit %d --json, per protocol "
+      "quality: kinematch eval --root %s --limit %d, per protocol "
       "x feature set\n",
       root.c_str(), limit);
   std::printf("%-16s %-4s %-11s %7s %6s %6s %6s %9s %14s %10s\n", "protocol",
               "set", "method", "queries", "P@1", "P@5", "mAP", "recall10",
               "cells/query", "median_ms");
   for (const std::string& protocol : SplitList(protocols)) {
+    if (!IsEvalProtocol(protocol)) {
+      return flags.UsageError("unknown protocol " + protocol);
+    }
     for (const std::string& set : SplitList(sets)) {
-      std::fflush(stdout);
-      std::FILE* tmp = std::tmpfile();
-      const int saved = dup(1);
-      dup2(fileno(tmp), 1);
-      const int rc =
-          RunEval({"--protocol", protocol, "--root", root, "--feature-set", set,
-                   "--limit", std::to_string(limit), "--json"});
-      std::fflush(stdout);
-      dup2(saved, 1);
-      close(saved);
-      if (rc != kExitOk) {
-        std::fclose(tmp);
-        return rc;
+      EvalConfig config;
+      config.protocol = protocol;
+      config.root = root;
+      config.limit = limit;
+      config.threads = DefaultThreads();
+      config.search = EvalSearchDefaults();
+      config.progress = PrintAnalysisProgress;
+      AnalysisFlags analysis;
+      analysis.feature_set = set;
+      if (std::string e = analysis.ToOptions(&config.options); !e.empty()) {
+        return flags.UsageError(e);
       }
-      std::rewind(tmp);
-      char line[4096];
-      while (std::fgets(line, sizeof(line), tmp)) {
-        auto field = [&](const char* key) -> std::string {
-          const std::string k = std::string("\"") + key + "\":";
-          const char* p = std::strstr(line, k.c_str());
-          if (!p) return "";
-          p += k.size();
-          const char* e = p;
-          while (*e && *e != ',' && *e != '}') ++e;
-          std::string v(p, e);
-          if (!v.empty() && v.front() == '"') v = v.substr(1, v.size() - 2);
-          return v;
-        };
-        std::string recall = field("recall10");
+      EvalResult result;
+      if (Status s = Evaluate(config, &result); !s.ok()) {
+        std::fprintf(stderr, "error: %s\n", s.message().c_str());
+        return kExitBadInput;
+      }
+      for (const EvalMethod& m : result.methods) {
+        const EvalMetrics& t = m.overall;
         std::printf(
-            "%-16s %-4s %-11s %7s %6.3f %6.3f %6.3f %9s %14s %10s\n",
-            protocol.c_str(), set.c_str(), field("method").c_str(),
-            field("queries").c_str(), std::atof(field("p1").c_str()),
-            std::atof(field("p5").c_str()), std::atof(field("map").c_str()),
-            recall == "null" ? "-" : recall.substr(0, 5).c_str(),
-            field("cells_per_query").c_str(), field("median_ms").c_str());
+            "%-16s %-4s %-11s %7d %6.3f %6.3f %6.3f %9s %14.0f %10.3f\n",
+            protocol.c_str(), set.c_str(), m.name.c_str(), t.queries, t.p1,
+            t.p5, t.map,
+            std::isnan(t.recall10)
+                ? "-"
+                : std::to_string(t.recall10).substr(0, 5).c_str(),
+            t.cells_per_query, t.median_ms);
         if (ctx->json) {
-          std::string l(line);
-          while (!l.empty() && (l.back() == '\n' || l.back() == '}'))
-            l.pop_back();
-          std::fprintf(ctx->json,
-                       "{\"workload\":\"quality\",%s,\"limit\":%d}\n",
-                       l.c_str() + 1, limit);
+          nlohmann::ordered_json j;
+          j["workload"] = "quality";
+          j.update(
+              EvalMethodJson(result, m, config.options.normalize.feature_set));
+          j["limit"] = limit;
+          std::fprintf(ctx->json, "%s\n", j.dump().c_str());
           std::fflush(ctx->json);
         }
       }
-      std::fclose(tmp);
       std::fflush(stdout);
     }
   }

@@ -1,0 +1,107 @@
+// tools/eval.h: retrieval quality on a labelled protocol of the real data,
+// as a function: a protocol configuration in, metric structs out. Both
+// `kinematch eval` (tools/cmd_eval.cc) and `kinematch bench quality`
+// (tools/bench_retrieval.cc) call Evaluate.
+//
+// Protocols:
+//   hdm05-xsubject   HDM05 train (actors bd, bk, dg): for each actor, the
+//                    database is the other two actors' clips and the queries
+//                    are that actor's clips (3 folds, every clip a query once).
+//   bandai2-content  Bandai-Namco dataset 2, labelled by content: one query
+//                    per content x style (the lowest take id), the database
+//                    every other dataset-2 file; exclude_same_style also
+//                    drops the query's style (= performer) from the database.
+//
+// Metrics over the ranked list of database motions (one hit per motion):
+// P@1, P@5 (share of the first 5 with the query's label), mAP (average
+// precision over the first top_k hits, divided by min(relevant, top_k)),
+// recall@10 of two-level against exhaustive (share of the exhaustive top 10
+// that two-level also returns in its top 10), distance cells per query and the
+// median milliseconds per query (analysis excluded; it is the same for both).
+//
+// Thread safety: Evaluate runs its own analysis threads; the metric
+// functions are pure.
+
+#ifndef KINEMATCH_TOOLS_EVAL_H_
+#define KINEMATCH_TOOLS_EVAL_H_
+
+#include <cmath>
+#include <functional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "core/database.h"
+#include "core/status.h"
+
+namespace kinematch::tools {
+
+// The protocol names Evaluate accepts.
+const std::vector<std::string>& EvalProtocols();
+bool IsEvalProtocol(const std::string& name);
+
+struct EvalConfig {
+  std::string protocol = "hdm05-xsubject";
+  std::string root;  // data folder holding labels.csv
+  int limit = 0;     // at most this many queries per fold (0 = all)
+  int threads = 1;   // analysis threads
+  bool exclude_same_style = false;  // bandai2: drop the query's style
+  DatabaseOptions options;
+  SearchOptions search;  // top_k is the ranked list mAP reads
+  // Called as analysis progresses (done, total); may be empty.
+  std::function<void(int, int)> progress;
+};
+
+// One method's figures over a set of queries.
+struct EvalMetrics {
+  int queries = 0;
+  double p1 = 0, p5 = 0, map = 0;
+  double recall10 = NAN;  // against exhaustive; NaN where not measured
+  double cells_per_query = 0;
+  double median_ms = 0;
+};
+
+struct EvalMethod {
+  std::string name;  // "exhaustive", "two-level"
+  EvalMetrics overall;
+};
+
+struct EvalResult {
+  std::string protocol;
+  int files = 0;  // files of the protocol (good and bad)
+  std::vector<std::pair<std::string, std::string>> bad;  // name, error
+  std::vector<EvalMethod> methods;                       // exhaustive first
+};
+
+// The search options eval uses unless told otherwise: the defaults with a
+// ranked list of 50 (the list mAP reads).
+SearchOptions EvalSearchDefaults();
+
+// Writes "\ranalysed D/N" to stderr every 100 files and at the end.
+void PrintAnalysisProgress(int done, int total);
+
+// Runs the protocol. InvalidArgument for an unknown protocol, NotFound when
+// the protocol's files are absent under config.root; a file that fails to
+// load is listed in result->bad and left out.
+Status Evaluate(const EvalConfig& config, EvalResult* result);
+
+// One method's figures as a JSON object (eval --json, bench quality --json):
+// protocol, method, feature_set, queries, p1, p5, map, recall10 (null where
+// not measured), cells_per_query, median_ms.
+nlohmann::ordered_json EvalMethodJson(const EvalResult& result,
+                                      const EvalMethod& method,
+                                      FeatureSet feature_set);
+
+// Average precision of a ranked relevance list over its first `top` entries,
+// divided by min(total_relevant, top); 0 when nothing is relevant.
+double AveragePrecision(const std::vector<bool>& relevant, int total_relevant,
+                        int top);
+// Share of the first k entries that are relevant (missing entries count as
+// not relevant).
+double PrecisionAt(const std::vector<bool>& relevant, int k);
+
+}  // namespace kinematch::tools
+
+#endif  // KINEMATCH_TOOLS_EVAL_H_
