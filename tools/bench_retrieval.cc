@@ -951,9 +951,9 @@ int BenchQuality(BenchContext* ctx) {
       "quality: kinematch eval --root %s --limit %d, per protocol "
       "x feature set\n",
       root.c_str(), limit);
-  std::printf("%-16s %-4s %-11s %7s %6s %6s %6s %9s %14s %10s\n", "protocol",
-              "set", "method", "queries", "P@1", "P@5", "mAP", "recall10",
-              "cells/query", "median_ms");
+  std::printf("%-16s %-4s %-14s %7s %6s %6s %6s %6s %9s %14s %10s\n",
+              "protocol", "set", "method", "queries", "P@1", "P@5", "mAP",
+              "AP@10", "recall10", "cells/query", "median_ms");
   for (const std::string& protocol : SplitList(protocols)) {
     if (!IsEvalProtocol(protocol)) {
       return flags.UsageError("unknown protocol " + protocol);
@@ -979,22 +979,24 @@ int BenchQuality(BenchContext* ctx) {
       for (const EvalMethod& m : result.methods) {
         const EvalMetrics& t = m.overall;
         std::printf(
-            "%-16s %-4s %-11s %7d %6.3f %6.3f %6.3f %9s %14.0f %10.3f\n",
+            "%-16s %-4s %-14s %7d %6.3f %6.3f %6.3f %6.3f %9s %14.0f %10.3f\n",
             protocol.c_str(), set.c_str(), m.name.c_str(), t.queries, t.p1,
-            t.p5, t.map,
+            t.p5, t.map, t.ap10,
             std::isnan(t.recall10)
                 ? "-"
                 : std::to_string(t.recall10).substr(0, 5).c_str(),
             t.cells_per_query, t.median_ms);
-        if (ctx->json) {
+      }
+      if (ctx->json) {
+        for (nlohmann::ordered_json row :
+             EvalJsonRows(result, config.options.normalize.feature_set)) {
           nlohmann::ordered_json j;
           j["workload"] = "quality";
-          j.update(
-              EvalMethodJson(result, m, config.options.normalize.feature_set));
+          j.update(row);
           j["limit"] = limit;
           std::fprintf(ctx->json, "%s\n", j.dump().c_str());
-          std::fflush(ctx->json);
         }
+        std::fflush(ctx->json);
       }
       std::fflush(stdout);
     }

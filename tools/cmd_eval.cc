@@ -33,16 +33,29 @@ void PrintTable(const EvalResult& r, const EvalConfig& config) {
       config.exclude_same_style ? " (same style excluded)" : "", r.files,
       r.bad.size(), FeatureSetName(options.normalize.feature_set),
       options.ki.tau, options.normalize.fps, config.search.max_leaves);
+  // Rows: each method over all queries, then per source as "method:source".
+  std::vector<std::pair<std::string, const EvalMetrics*>> rows;
+  for (const EvalMethod& m : r.methods) {
+    rows.emplace_back(m.name, &m.overall);
+    for (const auto& [source, t] : m.per_source) {
+      rows.emplace_back(m.name + ":" + source, &t);
+    }
+  }
+  int width = 11;
+  for (const auto& row : rows) {
+    width = std::max(width, static_cast<int>(row.first.size()));
+  }
+  for (const auto& [name, t] : rows) {
+    std::printf(
+        "%-*s queries %4d  P@1 %.3f  P@5 %.3f  mAP %.3f  AP@10 %.3f  "
+        "recall@10 %s  cells/query %12.0f  median %.2f ms\n",
+        width, name.c_str(), t->queries, t->p1, t->p5, t->map, t->ap10,
+        RecallCell(t->recall10).c_str(), t->cells_per_query, t->median_ms);
+  }
   double exh_cells = 0, two_cells = 0;
   for (const EvalMethod& m : r.methods) {
-    const EvalMetrics& t = m.overall;
-    std::printf(
-        "%-11s queries %4d  P@1 %.3f  P@5 %.3f  mAP %.3f  "
-        "recall@10 %s  cells/query %12.0f  median %.2f ms\n",
-        m.name.c_str(), t.queries, t.p1, t.p5, t.map,
-        RecallCell(t.recall10).c_str(), t.cells_per_query, t.median_ms);
-    if (m.name == "exhaustive") exh_cells = t.cells_per_query;
-    if (m.name == "two-level") two_cells = t.cells_per_query;
+    if (m.name == "exhaustive") exh_cells = m.overall.cells_per_query;
+    if (m.name == "two-level") two_cells = m.overall.cells_per_query;
   }
   if (two_cells > 0) {
     std::printf("exhaustive / two-level cells: %.1fx\n", exh_cells / two_cells);
@@ -53,8 +66,9 @@ void PrintTable(const EvalResult& r, const EvalConfig& config) {
 
 int RunEval(const std::vector<std::string>& args) {
   Flags flags(
-      "kinematch eval --protocol hdm05-xsubject|bandai2-content [options]",
-      "Measures P@1, P@5, mAP, recall@10 and work (distance cells) of "
+      "kinematch eval --protocol hdm05-xsubject|bandai2-content|mixed "
+      "[options]",
+      "Measures P@1, P@5, mAP, AP@10, recall@10 and work (distance cells) of "
       "two-level retrieval\nand of the exhaustive DTW baseline on real, "
       "labelled data (tools/eval.h says the\nexact protocols). "
       "bandai2-content needs the unpacked data "
@@ -68,14 +82,14 @@ int RunEval(const std::vector<std::string>& args) {
   AnalysisFlags analysis;
   search.Register(&flags, /*tuning=*/true);
   flags.AddString("protocol", &config.protocol,
-                  "hdm05-xsubject or bandai2-content");
+                  "hdm05-xsubject, bandai2-content or mixed");
   flags.AddString("root", &config.root, "data folder");
   flags.AddInt("limit", &config.limit,
                "at most this many queries per fold (0 = all)");
   flags.AddInt("threads", &config.threads, "analysis threads");
   flags.AddBool("exclude-same-style", &config.exclude_same_style,
                 "bandai2: drop the query's style from the database");
-  flags.AddBool("json", &json, "one JSON object per method");
+  flags.AddBool("json", &json, "one JSON object per method (and source)");
   analysis.Register(&flags);
   if (int rc = flags.Parse(args); rc >= 0) return rc;
   if (std::string e = analysis.ToOptions(&config.options); !e.empty()) {
@@ -97,11 +111,9 @@ int RunEval(const std::vector<std::string>& args) {
     std::fprintf(stderr, "bad file: %s\n", error.c_str());
   }
   if (json) {
-    for (const EvalMethod& m : result.methods) {
-      std::printf("%s\n", EvalMethodJson(result, m,
-                                         config.options.normalize.feature_set)
-                              .dump()
-                              .c_str());
+    for (const nlohmann::ordered_json& row :
+         EvalJsonRows(result, config.options.normalize.feature_set)) {
+      std::printf("%s\n", row.dump().c_str());
     }
   } else {
     PrintTable(result, config);

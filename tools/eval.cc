@@ -20,16 +20,27 @@ namespace {
 
 struct Item {
   InputFile input;
+  std::string source;  // "hdm05" or "bandai2": a hit of another is irrelevant
   std::string performer;
 };
+
+constexpr char kHdm05[] = "hdm05";
+constexpr char kBandai2[] = "bandai2";
 
 struct Fold {
   std::vector<int> db;       // item indices
   std::vector<int> queries;  // item indices
 };
 
+bool WantsSource(const std::string& protocol, const std::string& source) {
+  if (protocol == "mixed") return true;
+  return (protocol == "hdm05-xsubject" && source == kHdm05) ||
+         (protocol == "bandai2-content" && source == kBandai2);
+}
+
 // What one method returned for one query.
 struct Ranked {
+  std::string source;          // the query's
   std::vector<bool> relevant;  // per hit, best first
   int total_relevant = 0;      // relevant motions in the query's database
   int64_t cells = 0;
@@ -45,17 +56,20 @@ struct Outcomes {
 // The protocol's files, from root/labels.csv, labelled by their name.
 Status CollectItems(const EvalConfig& config, std::vector<Item>* items) {
   std::vector<InputFile> all;
-  if (Status s = CollectInputs({config.root + "/labels.csv"}, config.root, &all);
+  if (Status s =
+          CollectInputs({config.root + "/labels.csv"}, config.root, &all);
       !s.ok()) {
     return s;
   }
   for (const InputFile& in : all) {
     const bool hdm = in.name.rfind("hdm05/train/", 0) == 0;
     const bool b2 = in.name.find("/dataset-2_") != std::string::npos;
-    if ((config.protocol == "hdm05-xsubject" && hdm) ||
-        (config.protocol == "bandai2-content" && b2)) {
+    if (!hdm && !b2) continue;
+    const std::string source = hdm ? kHdm05 : kBandai2;
+    if (WantsSource(config.protocol, source)) {
       Item it;
       it.input = in;
+      it.source = source;
       it.input.label = GuessLabel(in.name);
       it.performer = GuessPerformer(in.name);
       items->push_back(std::move(it));
@@ -66,10 +80,9 @@ Status CollectItems(const EvalConfig& config, std::vector<Item>* items) {
                             config.root);
   }
   if (!std::filesystem::exists((*items)[0].input.path)) {
-    return Status::NotFound((*items)[0].input.path +
-                            " is missing: unpack the archives first (" +
-                            config.root +
-                            "/unpack_all.sh TARGET, then --root TARGET)");
+    return Status::NotFound(
+        (*items)[0].input.path + " is missing: unpack the archives first (" +
+        config.root + "/unpack_all.sh TARGET, then --root TARGET)");
   }
   return Status::Ok();
 }
@@ -82,10 +95,9 @@ Status AnalyseItems(const EvalConfig& config, const std::vector<Item>& items,
   std::vector<InputFile> inputs;
   for (const Item& it : items) inputs.push_back(it.input);
   BuildReport report;
-  StatusOr<std::unique_ptr<Database>> db =
-      BuildDatabase(inputs, config.options, 120, config.threads,
-                    config.progress ? config.progress : [](int, int) {},
-                    &report);
+  StatusOr<std::unique_ptr<Database>> db = BuildDatabase(
+      inputs, config.options, 120, config.threads,
+      config.progress ? config.progress : [](int, int) {}, &report);
   if (!db.ok()) return db.status();
   *whole = std::move(*db);
   result->bad = report.bad;
@@ -101,38 +113,48 @@ Status AnalyseItems(const EvalConfig& config, const std::vector<Item>& items,
   return Status::Ok();
 }
 
-std::vector<Fold> MakeFolds(const std::string& protocol,
-                            const std::vector<Item>& items,
+// hdm05-xsubject: one fold per actor, the other actors' clips the database.
+// bandai2-content: one fold, the queries one per content x style (the first
+// take in name order), every file the database. mixed: both, every fold's
+// database holding the other source's database files too.
+std::vector<Fold> MakeFolds(const std::vector<Item>& items,
                             const std::vector<int>& item_motion) {
-  std::vector<Fold> folds;
-  if (protocol == "hdm05-xsubject") {
-    std::set<std::string> actors;
-    for (const Item& it : items) actors.insert(it.performer);
-    for (const std::string& actor : actors) {
-      Fold f;
-      for (size_t i = 0; i < items.size(); ++i) {
-        if (item_motion[i] < 0) continue;
-        (items[i].performer == actor ? f.queries : f.db).push_back(i);
-      }
-      folds.push_back(std::move(f));
-    }
-    return folds;
-  }
-  // One query per content x style: the first take in name order.
-  std::map<std::pair<std::string, std::string>, int> first;
+  std::vector<int> hdm, b2;  // analysed items of each source
   for (size_t i = 0; i < items.size(); ++i) {
     if (item_motion[i] < 0) continue;
-    auto key = std::make_pair(items[i].input.label, items[i].performer);
-    if (!first.count(key)) first[key] = static_cast<int>(i);
+    (items[i].source == kHdm05 ? hdm : b2).push_back(static_cast<int>(i));
   }
-  Fold f;
-  for (size_t i = 0; i < items.size(); ++i) {
-    if (item_motion[i] >= 0) f.db.push_back(i);
+  std::vector<Fold> folds;
+  std::set<std::string> actors;
+  for (int i : hdm) actors.insert(items[i].performer);
+  for (const std::string& actor : actors) {
+    Fold f;
+    for (int i : hdm)
+      (items[i].performer == actor ? f.queries : f.db).push_back(i);
+    f.db.insert(f.db.end(), b2.begin(), b2.end());
+    folds.push_back(std::move(f));
   }
-  for (const auto& kv : first) f.queries.push_back(kv.second);
-  folds.push_back(std::move(f));
+  if (!b2.empty()) {
+    std::map<std::pair<std::string, std::string>, int> first;
+    for (int i : b2) {
+      auto key = std::make_pair(items[i].input.label, items[i].performer);
+      if (!first.count(key)) first[key] = i;
+    }
+    Fold f;
+    f.db = hdm;
+    f.db.insert(f.db.end(), b2.begin(), b2.end());
+    std::sort(f.db.begin(), f.db.end());
+    for (const auto& kv : first) f.queries.push_back(kv.second);
+    folds.push_back(std::move(f));
+  }
   return folds;
 }
+
+// A fold's database and the item each of its motions is.
+struct FoldDb {
+  std::unique_ptr<Database> db;
+  std::vector<int> item;  // per motion id
+};
 
 // The searches of one protocol: per fold, its databases (one per query style
 // with exclude_same_style), every query by every method.
@@ -151,36 +173,53 @@ class Searcher {
     for (int qi : fold.queries) {
       if (config_.limit > 0 && done >= config_.limit) break;
       ++done;
-      const Database& db = DatabaseFor(fold, items_[qi].performer);
-      out->exhaustive.push_back(
-          RunQuery(db, qi, SearchMethod::kExhaustive));
+      const FoldDb& db = DatabaseFor(fold, qi);
+      out->exhaustive.push_back(RunQuery(db, qi, SearchMethod::kExhaustive));
       out->two_level.push_back(RunQuery(db, qi, SearchMethod::kTwoLevel));
     }
   }
 
  private:
-  const Database& DatabaseFor(const Fold& fold, const std::string& style) {
-    const std::string key = config_.exclude_same_style ? style : "";
+  // The fold's database for query qi: every database item of the fold, less
+  // the query's style (of its own source) with exclude_same_style.
+  const FoldDb& DatabaseFor(const Fold& fold, int qi) {
+    const Item& q = items_[qi];
+    const std::string key =
+        config_.exclude_same_style ? q.source + "/" + q.performer : "";
     auto it = dbs_.find(key);
-    if (it != dbs_.end()) return *it->second;
-    auto db = std::make_unique<Database>(config_.options);
+    if (it != dbs_.end()) return it->second;
+    FoldDb fdb;
+    fdb.db = std::make_unique<Database>(config_.options);
     for (int i : fold.db) {
-      if (config_.exclude_same_style && items_[i].performer == style) continue;
+      if (config_.exclude_same_style && items_[i].source == q.source &&
+          items_[i].performer == q.performer) {
+        continue;
+      }
       const int id = item_motion_[i];
-      db->Add(whole_.info(id), whole_.motion(id));
+      fdb.db->Add(whole_.info(id), whole_.motion(id));
+      fdb.item.push_back(i);
     }
-    Status s = db->BuildIndex();
+    Status s = fdb.db->BuildIndex();
     if (!s.ok()) std::fprintf(stderr, "error: %s\n", s.ToString().c_str());
-    return *dbs_.emplace(key, std::move(db)).first->second;
+    return dbs_.emplace(key, std::move(fdb)).first->second;
   }
 
-  Ranked RunQuery(const Database& db, int qi, SearchMethod method) const {
+  // Whether database motion id of fdb is relevant to query qi: same label,
+  // same source.
+  bool Relevant(const FoldDb& fdb, int id, int qi) const {
+    const Item& d = items_[fdb.item[id]];
+    return d.source == items_[qi].source &&
+           d.input.label == items_[qi].input.label;
+  }
+
+  Ranked RunQuery(const FoldDb& fdb, int qi, SearchMethod method) const {
+    const Database& db = *fdb.db;
     const std::string& name = items_[qi].input.name;
-    const std::string& label = items_[qi].input.label;
     Ranked r;
+    r.source = items_[qi].source;
     for (int id = 0; id < db.num_motions(); ++id) {
       if (db.info(id).name == name) continue;
-      if (db.info(id).label == label) ++r.total_relevant;
+      if (Relevant(fdb, id, qi)) ++r.total_relevant;
     }
     SearchOptions so = config_.search;
     so.method = method;
@@ -192,7 +231,7 @@ class Searcher {
     r.ms = (NowSeconds() - t0) * 1e3;
     r.cells = st.cells;
     for (const Hit& h : hits) {
-      r.relevant.push_back(db.info(h.motion).label == label);
+      r.relevant.push_back(Relevant(fdb, h.motion, qi));
       if (r.top10.size() < 10) r.top10.push_back(h.motion);
     }
     return r;
@@ -202,7 +241,7 @@ class Searcher {
   const std::vector<Item>& items_;
   const Database& whole_;
   const std::vector<int>& item_motion_;
-  std::map<std::string, std::unique_ptr<Database>> dbs_;
+  std::map<std::string, FoldDb> dbs_;
 };
 
 // Share of `reference`'s ids that `got` holds too.
@@ -215,19 +254,23 @@ double Recall(const std::vector<int>& reference, const std::vector<int>& got) {
   return static_cast<double>(common) / reference.size();
 }
 
-// The metrics of one method's outcomes; with `against`, recall@10 of its
-// top 10 against theirs (query by query).
+// The metrics of one method's outcomes over the queries of `source` (every
+// query when empty); with `against`, recall@10 of its top 10 against theirs
+// (query by query).
 EvalMetrics Summarise(const std::vector<Ranked>& ranked, int top,
-                      const std::vector<Ranked>* against) {
+                      const std::vector<Ranked>* against,
+                      const std::string& source) {
   EvalMetrics m;
-  m.queries = static_cast<int>(ranked.size());
   double cells = 0, recall = 0;
   std::vector<double> ms;
   for (size_t q = 0; q < ranked.size(); ++q) {
     const Ranked& r = ranked[q];
+    if (!source.empty() && r.source != source) continue;
+    ++m.queries;
     m.p1 += PrecisionAt(r.relevant, 1);
     m.p5 += PrecisionAt(r.relevant, 5);
     m.map += AveragePrecision(r.relevant, r.total_relevant, top);
+    m.ap10 += AveragePrecision(r.relevant, r.total_relevant, 10);
     cells += static_cast<double>(r.cells);
     ms.push_back(r.ms);
     if (against) recall += Recall((*against)[q].top10, r.top10);
@@ -236,6 +279,7 @@ EvalMetrics Summarise(const std::vector<Ranked>& ranked, int top,
   m.p1 /= n;
   m.p5 /= n;
   m.map /= n;
+  m.ap10 /= n;
   m.cells_per_query = cells / n;
   if (against) m.recall10 = recall / n;
   std::sort(ms.begin(), ms.end());
@@ -258,35 +302,46 @@ void PrintAnalysisProgress(int done, int total) {
   if (done == total) std::fprintf(stderr, "\n");
 }
 
-nlohmann::ordered_json EvalMethodJson(const EvalResult& result,
-                                      const EvalMethod& method,
-                                      FeatureSet feature_set) {
+std::vector<nlohmann::ordered_json> EvalJsonRows(const EvalResult& result,
+                                                 FeatureSet feature_set) {
   // Rounded as the table prints them (4 decimals; recall 6, ms 3).
   auto round = [](double v, double scale) {
     return std::round(v * scale) / scale;
   };
-  const EvalMetrics& t = method.overall;
-  nlohmann::ordered_json j;
-  j["protocol"] = result.protocol;
-  j["method"] = method.name;
-  j["feature_set"] = FeatureSetName(feature_set);
-  j["queries"] = t.queries;
-  j["p1"] = round(t.p1, 1e4);
-  j["p5"] = round(t.p5, 1e4);
-  j["map"] = round(t.map, 1e4);
-  if (std::isnan(t.recall10)) {
-    j["recall10"] = nullptr;
-  } else {
-    j["recall10"] = round(t.recall10, 1e6);
+  auto row = [&](const std::string& method, const std::string& source,
+                 const EvalMetrics& t) {
+    nlohmann::ordered_json j;
+    j["protocol"] = result.protocol;
+    j["method"] = method;
+    j["source"] = source;
+    j["feature_set"] = FeatureSetName(feature_set);
+    j["queries"] = t.queries;
+    j["p1"] = round(t.p1, 1e4);
+    j["p5"] = round(t.p5, 1e4);
+    j["map"] = round(t.map, 1e4);
+    j["ap10"] = round(t.ap10, 1e4);
+    if (std::isnan(t.recall10)) {
+      j["recall10"] = nullptr;
+    } else {
+      j["recall10"] = round(t.recall10, 1e6);
+    }
+    j["cells_per_query"] = std::llround(t.cells_per_query);
+    j["median_ms"] = round(t.median_ms, 1e3);
+    return j;
+  };
+  std::vector<nlohmann::ordered_json> rows;
+  for (const EvalMethod& m : result.methods) {
+    rows.push_back(row(m.name, "all", m.overall));
+    for (const auto& [source, t] : m.per_source) {
+      rows.push_back(row(m.name, source, t));
+    }
   }
-  j["cells_per_query"] = std::llround(t.cells_per_query);
-  j["median_ms"] = round(t.median_ms, 1e3);
-  return j;
+  return rows;
 }
 
 const std::vector<std::string>& EvalProtocols() {
-  static const std::vector<std::string> kProtocols = {"hdm05-xsubject",
-                                                      "bandai2-content"};
+  static const std::vector<std::string> kProtocols = {
+      "hdm05-xsubject", "bandai2-content", "mixed"};
   return kProtocols;
 }
 
@@ -336,14 +391,26 @@ Status Evaluate(const EvalConfig& config, EvalResult* result) {
   }
   Outcomes out;
   Searcher searcher(config, items, *whole, item_motion);
-  for (const Fold& fold : MakeFolds(config.protocol, items, item_motion)) {
+  for (const Fold& fold : MakeFolds(items, item_motion)) {
     searcher.RunFold(fold, &out);
   }
-  const int top = config.search.top_k;
-  result->methods.push_back(
-      {"exhaustive", Summarise(out.exhaustive, top, nullptr)});
-  result->methods.push_back(
-      {"two-level", Summarise(out.two_level, top, &out.exhaustive)});
+  std::set<std::string> sources;
+  for (const Item& it : items) sources.insert(it.source);
+  auto add = [&](const char* name, const std::vector<Ranked>& ranked,
+                 const std::vector<Ranked>* against) {
+    EvalMethod m;
+    m.name = name;
+    m.overall = Summarise(ranked, config.search.top_k, against, "");
+    if (sources.size() > 1) {
+      for (const std::string& source : sources) {
+        m.per_source.emplace_back(
+            source, Summarise(ranked, config.search.top_k, against, source));
+      }
+    }
+    result->methods.push_back(std::move(m));
+  };
+  add("exhaustive", out.exhaustive, nullptr);
+  add("two-level", out.two_level, &out.exhaustive);
   return Status::Ok();
 }
 

@@ -11,10 +11,17 @@
 //                    per content x style (the lowest take id), the database
 //                    every other dataset-2 file; exclude_same_style also
 //                    drops the query's style (= performer) from the database.
+//   mixed            both of the above in one library: the hdm05-xsubject
+//                    folds and the bandai2-content queries, each fold's
+//                    database holding the other source's database files too
+//                    (the HDM05 folds every Bandai-2 file, the Bandai-2 fold
+//                    every HDM05 clip). A hit of the other source is never
+//                    relevant. Figures per source and over all queries.
 //
 // Metrics over the ranked list of database motions (one hit per motion):
 // P@1, P@5 (share of the first 5 with the query's label), mAP (average
 // precision over the first top_k hits, divided by min(relevant, top_k)),
+// AP@10 (the same over the first 10, divided by min(relevant, 10)),
 // recall@10 of two-level against exhaustive (share of the exhaustive top 10
 // that two-level also returns in its top 10), distance cells per query and the
 // median milliseconds per query (analysis excluded; it is the same for both).
@@ -27,11 +34,10 @@
 
 #include <cmath>
 #include <functional>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <utility>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "core/database.h"
 #include "core/status.h"
@@ -57,7 +63,7 @@ struct EvalConfig {
 // One method's figures over a set of queries.
 struct EvalMetrics {
   int queries = 0;
-  double p1 = 0, p5 = 0, map = 0;
+  double p1 = 0, p5 = 0, map = 0, ap10 = 0;
   double recall10 = NAN;  // against exhaustive; NaN where not measured
   double cells_per_query = 0;
   double median_ms = 0;
@@ -66,6 +72,9 @@ struct EvalMetrics {
 struct EvalMethod {
   std::string name;  // "exhaustive", "two-level"
   EvalMetrics overall;
+  // Per query source, in name order; only where the protocol has several
+  // (mixed).
+  std::vector<std::pair<std::string, EvalMetrics>> per_source;
 };
 
 struct EvalResult {
@@ -87,12 +96,12 @@ void PrintAnalysisProgress(int done, int total);
 // load is listed in result->bad and left out.
 Status Evaluate(const EvalConfig& config, EvalResult* result);
 
-// One method's figures as a JSON object (eval --json, bench quality --json):
-// protocol, method, feature_set, queries, p1, p5, map, recall10 (null where
-// not measured), cells_per_query, median_ms.
-nlohmann::ordered_json EvalMethodJson(const EvalResult& result,
-                                      const EvalMethod& method,
-                                      FeatureSet feature_set);
+// The figures as JSON objects (eval --json, bench quality --json), per
+// method its overall row (source "all") and then one per source: protocol,
+// method, source, feature_set, queries, p1, p5, map, ap10, recall10 (null
+// where not measured), cells_per_query, median_ms.
+std::vector<nlohmann::ordered_json> EvalJsonRows(const EvalResult& result,
+                                                 FeatureSet feature_set);
 
 // Average precision of a ranked relevance list over its first `top` entries,
 // divided by min(total_relevant, top); 0 when nothing is relevant.

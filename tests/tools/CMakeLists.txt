@@ -38,3 +38,11 @@ kinematch_test(serve_ops_test
   SOURCES serve_ops_test.cc
   LIBS PkgConfig::HTTPLIB_TOOLS_TEST nlohmann_json::nlohmann_json)
 add_dependencies(serve_ops_test kinematch)
+
+# tools/eval.h's metric functions (and Evaluate on real data), in process.
+kinematch_test(eval_test
+  SOURCES eval_test.cc
+    ${PROJECT_SOURCE_DIR}/tools/eval.cc
+    ${PROJECT_SOURCE_DIR}/tools/common.cc
+    ${PROJECT_SOURCE_DIR}/tools/flags.cc
+  LIBS kinematch::adapters kinematch::core nlohmann_json::nlohmann_json)

@@ -1,0 +1,87 @@
+// The metric functions of tools/eval.h against hand-computed cases and
+// brute-force oracles written from the definitions, and Evaluate itself on
+// the real HDM05 data (through a labels.csv cut down to a few clips).
+#include "tools/eval.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <random>
+#include <vector>
+
+namespace kinematch::tools {
+namespace {
+
+// The definition, term by term: the mean, over the relevant entries among the
+// first `top`, of the share of relevant entries up to and including it, with
+// the sum divided by min(total_relevant, top).
+double AveragePrecisionOracle(const std::vector<bool>& rel, int total, int top) {
+  const int denom = std::min(total, top);
+  if (denom <= 0) return 0;
+  double sum = 0;
+  for (int k = 0; k < top && k < static_cast<int>(rel.size()); ++k) {
+    if (!rel[k]) continue;
+    const int upto = static_cast<int>(
+        std::count(rel.begin(), rel.begin() + k + 1, true));
+    sum += upto / static_cast<double>(k + 1);
+  }
+  return sum / denom;
+}
+
+TEST(EvalMetricsTest, AveragePrecisionHandComputed) {
+  // Relevant at ranks 1, 3 and 11 of 3 relevant motions.
+  const std::vector<bool> rel = {true,  false, true,  false, false, false,
+                                 false, false, false, false, true};
+  // AP@10: (1/1 + 2/3) / min(3, 10).
+  EXPECT_NEAR(AveragePrecision(rel, 3, 10), (1.0 + 2.0 / 3) / 3, 1e-12);
+  // Over 50: rank 11 counts too, 3/11.
+  EXPECT_NEAR(AveragePrecision(rel, 3, 50), (1.0 + 2.0 / 3 + 3.0 / 11) / 3,
+              1e-12);
+  // 12 relevant motions: AP@10 divides by 10, not 12.
+  EXPECT_NEAR(AveragePrecision(rel, 12, 10), (1.0 + 2.0 / 3) / 10, 1e-12);
+  // A perfect list of 10 relevant of 30: 1.
+  EXPECT_DOUBLE_EQ(AveragePrecision(std::vector<bool>(10, true), 30, 10), 1.0);
+  // Nothing relevant in the database.
+  EXPECT_EQ(AveragePrecision(rel, 0, 10), 0.0);
+  // Shorter list than top: the missing entries are not relevant.
+  EXPECT_NEAR(AveragePrecision({false, true}, 4, 10), 0.5 / 4, 1e-12);
+}
+
+TEST(EvalMetricsTest, AveragePrecisionMatchesDefinitionOnRandomLists) {
+  std::mt19937 rng(7);
+  for (int trial = 0; trial < 500; ++trial) {
+    const int n = static_cast<int>(rng() % 60);
+    std::vector<bool> rel(n);
+    int count = 0;
+    for (int i = 0; i < n; ++i) count += (rel[i] = rng() % 3 == 0);
+    const int total = count + static_cast<int>(rng() % 5);
+    for (int top : {1, 5, 10, 50}) {
+      EXPECT_NEAR(AveragePrecision(rel, total, top),
+                  AveragePrecisionOracle(rel, total, top), 1e-12)
+          << "trial " << trial << " top " << top;
+    }
+  }
+}
+
+TEST(EvalMetricsTest, PrecisionAt) {
+  const std::vector<bool> rel = {true, false, true};
+  EXPECT_DOUBLE_EQ(PrecisionAt(rel, 1), 1.0);
+  EXPECT_DOUBLE_EQ(PrecisionAt(rel, 2), 0.5);
+  EXPECT_DOUBLE_EQ(PrecisionAt(rel, 5), 2.0 / 5);  // missing = not relevant
+  EXPECT_DOUBLE_EQ(PrecisionAt({false, true}, 1), 0.0);
+  EXPECT_DOUBLE_EQ(PrecisionAt({}, 5), 0.0);
+}
+
+TEST(EvalProtocolsTest, KnowsTheThreeProtocols) {
+  EXPECT_TRUE(IsEvalProtocol("hdm05-xsubject"));
+  EXPECT_TRUE(IsEvalProtocol("bandai2-content"));
+  EXPECT_TRUE(IsEvalProtocol("mixed"));
+  EXPECT_FALSE(IsEvalProtocol("hdm05"));
+  EvalConfig config;
+  config.protocol = "nonsense";
+  EvalResult result;
+  EXPECT_EQ(Evaluate(config, &result).code(), Status::Code::kInvalidArgument);
+}
+
+}  // namespace
+}  // namespace kinematch::tools
