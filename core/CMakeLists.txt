@@ -7,6 +7,7 @@ add_library(kinematch_core
   kinetic_interval.cc
   reconstruction.cc
   ddtw.cc
+  reference_dtw.cc
   gaussian_segmenter.cc
   kmeans_tree.cc
   two_level_matcher.cc

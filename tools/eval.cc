@@ -12,6 +12,7 @@
 #include <optional>
 #include <set>
 
+#include "core/reference_dtw.h"
 #include "tools/common.h"
 
 namespace kinematch::tools {
@@ -26,6 +27,7 @@ struct Item {
 
 constexpr char kHdm05[] = "hdm05";
 constexpr char kBandai2[] = "bandai2";
+constexpr char kWholeClipName[] = "whole-clip DTW";
 
 struct Fold {
   std::vector<int> db;       // item indices
@@ -50,7 +52,7 @@ struct Ranked {
 
 // Per method, every query's outcome, in query order.
 struct Outcomes {
-  std::vector<Ranked> exhaustive, two_level;
+  std::vector<Ranked> whole_clip, exhaustive, two_level;
 };
 
 // The protocol's files, from root/labels.csv, labelled by their name.
@@ -167,6 +169,35 @@ class Searcher {
         whole_(whole),
         item_motion_(item_motion) {}
 
+  // The reference's features of every analysed item: the leading 15 floats
+  // of the analysed frames where those are ReferencePose's (F15, F30 and F39
+  // start with the F15 joints; 30 Hz), else computed from the file again.
+  Status PrepareReference() {
+    const NormalizeOptions& n = config_.options.normalize;
+    const bool shared =
+        n.fps == kReferenceFps && (n.feature_set == FeatureSet::kF15 ||
+                                   n.feature_set == FeatureSet::kF30 ||
+                                   n.feature_set == FeatureSet::kF39);
+    reference_.assign(items_.size(), SeqView{});
+    if (!shared) reference_storage_.resize(items_.size());
+    for (size_t i = 0; i < items_.size(); ++i) {
+      if (item_motion_[i] < 0) continue;
+      if (shared) {
+        const MotionView m = whole_.motion(item_motion_[i]);
+        reference_[i] = SeqView{m.features.data(), m.num_frames, m.dims};
+        continue;
+      }
+      StatusOr<LoadedBody> b = LoadBody(items_[i].input.path, 120);
+      if (!b.ok()) return b.status();
+      reference_storage_[i] = ReferencePose(b->body);
+      reference_[i] = SeqView{
+          reference_storage_[i].data(),
+          static_cast<int>(reference_storage_[i].size()) / kReferenceDims,
+          kReferenceDims};
+    }
+    return Status::Ok();
+  }
+
   void RunFold(const Fold& fold, Outcomes* out) {
     dbs_.clear();
     int done = 0;
@@ -174,6 +205,7 @@ class Searcher {
       if (config_.limit > 0 && done >= config_.limit) break;
       ++done;
       const FoldDb& db = DatabaseFor(fold, qi);
+      out->whole_clip.push_back(RunWholeClip(db, qi));
       out->exhaustive.push_back(RunQuery(db, qi, SearchMethod::kExhaustive));
       out->two_level.push_back(RunQuery(db, qi, SearchMethod::kTwoLevel));
     }
@@ -237,11 +269,44 @@ class Searcher {
     return r;
   }
 
+  // The whole-clip DTW reference (core/reference_dtw.h): every database
+  // motion but the query's own file, ranked by WholeClipDtw of their
+  // ReferencePose features, the first top_k kept.
+  Ranked RunWholeClip(const FoldDb& fdb, int qi) {
+    const Database& db = *fdb.db;
+    const std::string& name = items_[qi].input.name;
+    Ranked r;
+    r.source = items_[qi].source;
+    const double t0 = NowSeconds();
+    const SeqView q = reference_[qi];
+    std::vector<std::pair<float, int>> scored;
+    for (int id = 0; id < db.num_motions(); ++id) {
+      if (db.info(id).name == name) continue;
+      if (Relevant(fdb, id, qi)) ++r.total_relevant;
+      scored.emplace_back(
+          WholeClipDtw(q, reference_[fdb.item[id]], kReferenceDims,
+                       WholeClipDtwOptions(), &dtw_rows_, &r.cells),
+          id);
+    }
+    const size_t keep =
+        std::min(scored.size(), static_cast<size_t>(config_.search.top_k));
+    std::partial_sort(scored.begin(), scored.begin() + keep, scored.end());
+    r.ms = (NowSeconds() - t0) * 1e3;
+    for (size_t k = 0; k < keep; ++k) {
+      r.relevant.push_back(Relevant(fdb, scored[k].second, qi));
+      if (r.top10.size() < 10) r.top10.push_back(scored[k].second);
+    }
+    return r;
+  }
+
   const EvalConfig& config_;
   const std::vector<Item>& items_;
   const Database& whole_;
   const std::vector<int>& item_motion_;
   std::map<std::string, FoldDb> dbs_;
+  std::vector<SeqView> reference_;  // per item: its ReferencePose frames
+  std::vector<std::vector<float>> reference_storage_;  // where not in whole_
+  std::vector<float> dtw_rows_;
 };
 
 // Share of `reference`'s ids that `got` holds too.
@@ -391,6 +456,7 @@ Status Evaluate(const EvalConfig& config, EvalResult* result) {
   }
   Outcomes out;
   Searcher searcher(config, items, *whole, item_motion);
+  if (Status s = searcher.PrepareReference(); !s.ok()) return s;
   for (const Fold& fold : MakeFolds(items, item_motion)) {
     searcher.RunFold(fold, &out);
   }
@@ -409,6 +475,7 @@ Status Evaluate(const EvalConfig& config, EvalResult* result) {
     }
     result->methods.push_back(std::move(m));
   };
+  add(kWholeClipName, out.whole_clip, nullptr);
   add("exhaustive", out.exhaustive, nullptr);
   add("two-level", out.two_level, &out.exhaustive);
   return Status::Ok();

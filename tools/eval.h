@@ -18,6 +18,13 @@
 //                    every HDM05 clip). A hit of the other source is never
 //                    relevant. Figures per source and over all queries.
 //
+// Methods, each ranking the same database for the same queries:
+//   whole-clip DTW  the exhaustive reference of core/reference_dtw.h (F15
+//                   pose at 30 Hz, whole clips, 20 % band, symmetric2 / (n+m))
+//   exhaustive      subsequence DTW over every frame (SearchMethod::
+//                   kExhaustive, the query's features)
+//   two-level       the default search (SearchMethod::kTwoLevel)
+//
 // Metrics over the ranked list of database motions (one hit per motion):
 // P@1, P@5 (share of the first 5 with the query's label), mAP (average
 // precision over the first top_k hits, divided by min(relevant, top_k)),
@@ -70,7 +77,7 @@ struct EvalMetrics {
 };
 
 struct EvalMethod {
-  std::string name;  // "exhaustive", "two-level"
+  std::string name;  // "whole-clip DTW", "exhaustive", "two-level"
   EvalMetrics overall;
   // Per query source, in name order; only where the protocol has several
   // (mixed).
@@ -81,7 +88,7 @@ struct EvalResult {
   std::string protocol;
   int files = 0;  // files of the protocol (good and bad)
   std::vector<std::pair<std::string, std::string>> bad;  // name, error
-  std::vector<EvalMethod> methods;                       // exhaustive first
+  std::vector<EvalMethod> methods;                       // in the order above
 };
 
 // The search options eval uses unless told otherwise: the defaults with a

@@ -5,6 +5,7 @@ kinematch_test(core_test
     kinetic_interval_test.cc
     reconstruction_test.cc
     ddtw_test.cc
+    reference_dtw_test.cc
     gaussian_segmenter_test.cc
     kmeans_tree_test.cc
     two_level_matcher_test.cc

@@ -15,14 +15,15 @@ namespace {
 // The definition, term by term: the mean, over the relevant entries among the
 // first `top`, of the share of relevant entries up to and including it, with
 // the sum divided by min(total_relevant, top).
-double AveragePrecisionOracle(const std::vector<bool>& rel, int total, int top) {
+double AveragePrecisionOracle(const std::vector<bool>& rel, int total,
+                              int top) {
   const int denom = std::min(total, top);
   if (denom <= 0) return 0;
   double sum = 0;
   for (int k = 0; k < top && k < static_cast<int>(rel.size()); ++k) {
     if (!rel[k]) continue;
-    const int upto = static_cast<int>(
-        std::count(rel.begin(), rel.begin() + k + 1, true));
+    const int upto =
+        static_cast<int>(std::count(rel.begin(), rel.begin() + k + 1, true));
     sum += upto / static_cast<double>(k + 1);
   }
   return sum / denom;
