@@ -987,6 +987,9 @@ int BenchQuality(BenchContext* ctx) {
                 : std::to_string(t.recall10).substr(0, 5).c_str(),
             t.cells_per_query, t.median_ms);
       }
+      const EvalNullRejection& null = result.null_rejection.overall;
+      std::printf("%-16s %-4s null rejection (two-level): AUC %.3f\n",
+                  protocol.c_str(), set.c_str(), null.auc);
       if (ctx->json) {
         for (nlohmann::ordered_json row :
              EvalJsonRows(result, config.options.normalize.feature_set)) {

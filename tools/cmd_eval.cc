@@ -60,6 +60,23 @@ void PrintTable(const EvalResult& r, const EvalConfig& config) {
   if (two_cells > 0) {
     std::printf("exhaustive / two-level cells: %.1fx\n", exh_cells / two_cells);
   }
+  // Null rejection.
+  auto null_line = [](const std::string& what, const EvalNullRejection& n) {
+    char auc[16] = "n/a", rejected[16] = "n/a";
+    if (!std::isnan(n.auc)) std::snprintf(auc, sizeof(auc), "%.3f", n.auc);
+    if (!std::isnan(n.rejected_present)) {
+      std::snprintf(rejected, sizeof(rejected), "%.3f", n.rejected_present);
+    }
+    std::printf(
+        "null rejection%s: %d present-class / %d absent-class queries, ROC "
+        "AUC %s, present-class rejected at the default threshold %s\n",
+        what.c_str(), n.present, n.absent, auc, rejected);
+  };
+  null_line(" (two-level, top hit's -distance, leave one class out)",
+            r.null_rejection.overall);
+  for (const auto& [source, n] : r.null_rejection.per_source) {
+    null_line(" " + source, n);
+  }
 }
 
 }  // namespace

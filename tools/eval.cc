@@ -47,12 +47,20 @@ struct Ranked {
   int total_relevant = 0;      // relevant motions in the query's database
   int64_t cells = 0;
   double ms = 0;
-  std::vector<int> top10;  // motion ids of the first 10 hits
+  std::vector<int> top10;        // motion ids of the first 10 hits
+  double top_score = -HUGE_VAL;  // HitScore of the first hit (-inf: none)
 };
+
+// How sure a hit is, higher = closer: -distance until Hit carries a
+// confidence (the AUC is the same for any increasing map of the distance).
+double HitScore(const Hit& hit) { return -hit.distance; }
 
 // Per method, every query's outcome, in query order.
 struct Outcomes {
   std::vector<Ranked> whole_clip, exhaustive, two_level;
+  // Two-level again, each query against its database without its class
+  // (null rejection).
+  std::vector<Ranked> absent;
 };
 
 // The protocol's files, from root/labels.csv, labelled by their name.
@@ -200,6 +208,8 @@ class Searcher {
 
   void RunFold(const Fold& fold, Outcomes* out) {
     dbs_.clear();
+    absent_ = FoldDb();
+    absent_key_.clear();
     int done = 0;
     for (int qi : fold.queries) {
       if (config_.limit > 0 && done >= config_.limit) break;
@@ -208,6 +218,8 @@ class Searcher {
       out->whole_clip.push_back(RunWholeClip(db, qi));
       out->exhaustive.push_back(RunQuery(db, qi, SearchMethod::kExhaustive));
       out->two_level.push_back(RunQuery(db, qi, SearchMethod::kTwoLevel));
+      out->absent.push_back(RunQuery(DatabaseWithoutClass(fold, qi), qi,
+                                     SearchMethod::kTwoLevel));
     }
   }
 
@@ -236,6 +248,29 @@ class Searcher {
     return dbs_.emplace(key, std::move(fdb)).first->second;
   }
 
+  // DatabaseFor(fold, qi) less every motion of the query's class (of its
+  // source): the query's class is absent. Reuses the analysed motions; one
+  // such database is kept at a time (the folds' queries come class by class).
+  const FoldDb& DatabaseWithoutClass(const Fold& fold, int qi) {
+    const Item& q = items_[qi];
+    const std::string key = (config_.exclude_same_style ? q.performer : "") +
+                            "|" + q.source + "/" + q.input.label;
+    if (absent_key_ == key && absent_.db) return absent_;
+    absent_ = FoldDb();
+    absent_key_ = key;
+    const FoldDb& full = DatabaseFor(fold, qi);
+    absent_.db = std::make_unique<Database>(config_.options);
+    for (int id = 0; id < full.db->num_motions(); ++id) {
+      const Item& d = items_[full.item[id]];
+      if (d.source == q.source && d.input.label == q.input.label) continue;
+      absent_.db->Add(full.db->info(id), full.db->motion(id));
+      absent_.item.push_back(full.item[id]);
+    }
+    Status s = absent_.db->BuildIndex();
+    if (!s.ok()) std::fprintf(stderr, "error: %s\n", s.ToString().c_str());
+    return absent_;
+  }
+
   // Whether database motion id of fdb is relevant to query qi: same label,
   // same source.
   bool Relevant(const FoldDb& fdb, int id, int qi) const {
@@ -262,6 +297,7 @@ class Searcher {
         db.Search(whole_.motion(item_motion_[qi]), so, &st);
     r.ms = (NowSeconds() - t0) * 1e3;
     r.cells = st.cells;
+    if (!hits.empty()) r.top_score = HitScore(hits[0]);
     for (const Hit& h : hits) {
       r.relevant.push_back(Relevant(fdb, h.motion, qi));
       if (r.top10.size() < 10) r.top10.push_back(h.motion);
@@ -304,6 +340,8 @@ class Searcher {
   const Database& whole_;
   const std::vector<int>& item_motion_;
   std::map<std::string, FoldDb> dbs_;
+  std::string absent_key_;
+  FoldDb absent_;
   std::vector<SeqView> reference_;  // per item: its ReferencePose frames
   std::vector<std::vector<float>> reference_storage_;  // where not in whole_
   std::vector<float> dtw_rows_;
@@ -352,6 +390,25 @@ EvalMetrics Summarise(const std::vector<Ranked>& ranked, int top,
   return m;
 }
 
+// Null rejection over the queries of `source` (every query when empty): the
+// top hit's score with the class present (the ordinary search) against
+// absent (the database without it).
+EvalNullRejection SummariseNull(const std::vector<Ranked>& present,
+                                const std::vector<Ranked>& absent,
+                                const std::string& source) {
+  EvalNullRejection n;
+  std::vector<double> pos, neg;
+  for (size_t q = 0; q < present.size(); ++q) {
+    if (!source.empty() && present[q].source != source) continue;
+    pos.push_back(present[q].top_score);
+    neg.push_back(absent[q].top_score);
+  }
+  n.present = static_cast<int>(pos.size());
+  n.absent = static_cast<int>(neg.size());
+  n.auc = RocAuc(pos, neg);
+  return n;
+}
+
 }  // namespace
 
 SearchOptions EvalSearchDefaults() {
@@ -394,12 +451,33 @@ std::vector<nlohmann::ordered_json> EvalJsonRows(const EvalResult& result,
     j["median_ms"] = round(t.median_ms, 1e3);
     return j;
   };
+  auto null_row = [&](const std::string& source, const EvalNullRejection& n) {
+    nlohmann::ordered_json j;
+    j["protocol"] = result.protocol;
+    j["method"] = "two-level";
+    j["source"] = source;
+    j["feature_set"] = FeatureSetName(feature_set);
+    j["table"] = "null_rejection";
+    j["present"] = n.present;
+    j["absent"] = n.absent;
+    auto number = [&](double v) {
+      return std::isnan(v) ? nlohmann::ordered_json(nullptr)
+                           : nlohmann::ordered_json(round(v, 1e4));
+    };
+    j["auc"] = number(n.auc);
+    j["rejected_present"] = number(n.rejected_present);
+    return j;
+  };
   std::vector<nlohmann::ordered_json> rows;
   for (const EvalMethod& m : result.methods) {
     rows.push_back(row(m.name, "all", m.overall));
     for (const auto& [source, t] : m.per_source) {
       rows.push_back(row(m.name, source, t));
     }
+  }
+  rows.push_back(null_row("all", result.null_rejection.overall));
+  for (const auto& [source, n] : result.null_rejection.per_source) {
+    rows.push_back(null_row(source, n));
   }
   return rows;
 }
@@ -428,6 +506,31 @@ double AveragePrecision(const std::vector<bool>& relevant, int total_relevant,
     }
   }
   return sum / denom;
+}
+
+double RocAuc(const std::vector<double>& positive,
+              const std::vector<double>& negative) {
+  if (positive.empty() || negative.empty()) return NAN;
+  // Mann-Whitney: the positives' rank sum among all scores (ties get their
+  // mean rank), less its minimum, over the number of pairs.
+  std::vector<std::pair<double, bool>> all;
+  for (double v : positive) all.emplace_back(v, true);
+  for (double v : negative) all.emplace_back(v, false);
+  std::sort(all.begin(), all.end(),
+            [](const auto& a, const auto& b) { return a.first < b.first; });
+  double rank_sum = 0;
+  for (size_t i = 0; i < all.size();) {
+    size_t j = i;
+    while (j < all.size() && all[j].first == all[i].first) ++j;
+    const double mean_rank = 0.5 * (i + 1 + j);  // ranks i+1 .. j
+    for (size_t k = i; k < j; ++k) {
+      if (all[k].second) rank_sum += mean_rank;
+    }
+    i = j;
+  }
+  const double p = static_cast<double>(positive.size());
+  const double n = static_cast<double>(negative.size());
+  return (rank_sum - p * (p + 1) / 2) / (p * n);
 }
 
 double PrecisionAt(const std::vector<bool>& relevant, int k) {
@@ -475,6 +578,13 @@ Status Evaluate(const EvalConfig& config, EvalResult* result) {
     }
     result->methods.push_back(std::move(m));
   };
+  result->null_rejection.overall = SummariseNull(out.two_level, out.absent, "");
+  if (sources.size() > 1) {
+    for (const std::string& source : sources) {
+      result->null_rejection.per_source.emplace_back(
+          source, SummariseNull(out.two_level, out.absent, source));
+    }
+  }
   add(kWholeClipName, out.whole_clip, nullptr);
   add("exhaustive", out.exhaustive, nullptr);
   add("two-level", out.two_level, &out.exhaustive);

@@ -84,11 +84,34 @@ struct EvalMethod {
   std::vector<std::pair<std::string, EvalMetrics>> per_source;
 };
 
+// Null rejection of two-level search: every query once with its class in the
+// database (the ordinary search, "present") and once against the same
+// database without every motion of its class (leave one class out,
+// "absent"). A client that thresholds the top hit's score should keep the
+// first and reject the second.
+struct EvalNullRejection {
+  int present = 0, absent = 0;  // queries of each kind
+  // ROC AUC of the top hit's score, present as positives: the chance that a
+  // present-class query's top hit scores above an absent-class one's (ties
+  // half). The score is -distance: any increasing map (a confidence) gives
+  // the same AUC.
+  double auc = NAN;
+  // Share of present-class queries whose top hit falls below the default
+  // rejection threshold; NaN while search has no confidence to threshold.
+  double rejected_present = NAN;
+};
+
+struct EvalNullSummary {
+  EvalNullRejection overall;
+  std::vector<std::pair<std::string, EvalNullRejection>> per_source;
+};
+
 struct EvalResult {
   std::string protocol;
   int files = 0;  // files of the protocol (good and bad)
   std::vector<std::pair<std::string, std::string>> bad;  // name, error
   std::vector<EvalMethod> methods;                       // in the order above
+  EvalNullSummary null_rejection;                        // two-level
 };
 
 // The search options eval uses unless told otherwise: the defaults with a
@@ -106,7 +129,10 @@ Status Evaluate(const EvalConfig& config, EvalResult* result);
 // The figures as JSON objects (eval --json, bench quality --json), per
 // method its overall row (source "all") and then one per source: protocol,
 // method, source, feature_set, queries, p1, p5, map, ap10, recall10 (null
-// where not measured), cells_per_query, median_ms.
+// where not measured), cells_per_query, median_ms; then the null rejection
+// rows (table "null_rejection"; overall, then per source): protocol, method,
+// source, feature_set, table, present, absent, auc, rejected_present (null
+// where not measured).
 std::vector<nlohmann::ordered_json> EvalJsonRows(const EvalResult& result,
                                                  FeatureSet feature_set);
 
@@ -114,6 +140,11 @@ std::vector<nlohmann::ordered_json> EvalJsonRows(const EvalResult& result,
 // divided by min(total_relevant, top); 0 when nothing is relevant.
 double AveragePrecision(const std::vector<bool>& relevant, int total_relevant,
                         int top);
+// ROC AUC of scores, `positive` the class that should score higher: the
+// share of (positive, negative) pairs ordered right, ties counting half. NaN
+// when either side is empty.
+double RocAuc(const std::vector<double>& positive,
+              const std::vector<double>& negative);
 // Share of the first k entries that are relevant (missing entries count as
 // not relevant).
 double PrecisionAt(const std::vector<bool>& relevant, int k);

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <random>
 #include <vector>
 
@@ -71,6 +72,42 @@ TEST(EvalMetricsTest, PrecisionAt) {
   EXPECT_DOUBLE_EQ(PrecisionAt(rel, 5), 2.0 / 5);  // missing = not relevant
   EXPECT_DOUBLE_EQ(PrecisionAt({false, true}, 1), 0.0);
   EXPECT_DOUBLE_EQ(PrecisionAt({}, 5), 0.0);
+}
+
+// Every (positive, negative) pair: 1 when ordered right, 1/2 when tied.
+double AucOracle(const std::vector<double>& pos,
+                 const std::vector<double>& neg) {
+  double right = 0;
+  for (double p : pos) {
+    for (double n : neg) right += p > n ? 1 : p == n ? 0.5 : 0;
+  }
+  return right / (pos.size() * neg.size());
+}
+
+TEST(EvalMetricsTest, RocAucHandComputed) {
+  // Perfectly separated, perfectly reversed, all tied.
+  EXPECT_DOUBLE_EQ(RocAuc({3, 4}, {1, 2}), 1.0);
+  EXPECT_DOUBLE_EQ(RocAuc({1, 2}, {3, 4}), 0.0);
+  EXPECT_DOUBLE_EQ(RocAuc({5, 5}, {5}), 0.5);
+  // pos {0.9, 0.4}, neg {0.5, 0.1}: pairs (0.9,0.5) (0.9,0.1) (0.4,0.1) right,
+  // (0.4,0.5) wrong: 3/4.
+  EXPECT_DOUBLE_EQ(RocAuc({0.9, 0.4}, {0.5, 0.1}), 0.75);
+  // A -inf score (no hit at all) ranks lowest.
+  EXPECT_DOUBLE_EQ(RocAuc({-1}, {-HUGE_VAL}), 1.0);
+  EXPECT_TRUE(std::isnan(RocAuc({}, {1})));
+  EXPECT_TRUE(std::isnan(RocAuc({1}, {})));
+}
+
+TEST(EvalMetricsTest, RocAucMatchesPairCountOnRandomScores) {
+  std::mt19937 rng(13);
+  for (int trial = 0; trial < 300; ++trial) {
+    std::vector<double> pos(1 + rng() % 40), neg(1 + rng() % 40);
+    // Few distinct values, so that ties are common.
+    for (double& v : pos) v = static_cast<double>(rng() % 12);
+    for (double& v : neg) v = static_cast<double>(rng() % 10);
+    EXPECT_NEAR(RocAuc(pos, neg), AucOracle(pos, neg), 1e-12)
+        << "trial " << trial;
+  }
 }
 
 TEST(EvalProtocolsTest, KnowsTheThreeProtocols) {
