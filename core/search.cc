@@ -73,7 +73,13 @@ namespace {
 constexpr float kInf = std::numeric_limits<float>::infinity();
 
 bool Excluded(const Database& db, const SearchOptions& o, int id) {
-  return !o.exclude_name.empty() && db.info(id).name == o.exclude_name;
+  if (o.exclude_name.empty()) return false;
+  const std::string& name = db.info(id).name;
+  if (name == o.exclude_name) return true;
+  // "<exclude_name>#...": a variant of it (core/variants.h).
+  const size_t n = o.exclude_name.size();
+  return o.exclude_variants && name.size() > n && name[n] == '#' &&
+         name.compare(0, n, o.exclude_name) == 0;
 }
 
 bool BySegments(const Database& db) {

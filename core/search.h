@@ -73,6 +73,9 @@ struct SearchOptions {
   bool match_intervals = true;
   // Skip database motions whose name equals this (leave-one-out queries).
   std::string exclude_name;
+  // Also skip the variants of exclude_name: motions named exclude_name + "#"
+  // + anything ("<name>#mirror", core/variants.h).
+  bool exclude_variants = false;
 
   // The live service's preset (`kinematch serve`, `bench stream`): fewer
   // leaves, the best 16 motions by votes, 3 re-ranked. Measured with

@@ -72,6 +72,7 @@ void PrintTable(const EvalResult& r, const EvalConfig& config) {
         "AUC %s, present-class rejected at the default threshold %s\n",
         what.c_str(), n.present, n.absent, auc, rejected);
   };
+  if (r.null_rejection.overall.present == 0) return;
   null_line(" (two-level, top hit's -distance, leave one class out)",
             r.null_rejection.overall);
   for (const auto& [source, n] : r.null_rejection.per_source) {
@@ -96,6 +97,7 @@ int RunEval(const std::vector<std::string>& args) {
   config.threads =
       static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   bool json = false;
+  int scale_frames = 0;
   AnalysisFlags analysis;
   search.Register(&flags, /*tuning=*/true);
   flags.AddString("protocol", &config.protocol,
@@ -106,6 +108,11 @@ int RunEval(const std::vector<std::string>& args) {
   flags.AddInt("threads", &config.threads, "analysis threads");
   flags.AddBool("exclude-same-style", &config.exclude_same_style,
                 "bandai2: drop the query's style from the database");
+  flags.AddInt("scale-frames", &scale_frames,
+               "run the protocol's queries against splits/bench.csv's real "
+               "files plus documented variants up to this many source "
+               "frames (two-level; e.g. 1273227), and against the real "
+               "files alone");
   flags.AddBool("json", &json, "one JSON object per method (and source)");
   analysis.Register(&flags);
   if (int rc = flags.Parse(args); rc >= 0) return rc;
@@ -120,7 +127,10 @@ int RunEval(const std::vector<std::string>& args) {
   }
   config.progress = PrintAnalysisProgress;
   EvalResult result;
-  if (Status s = Evaluate(config, &result); !s.ok()) {
+  if (Status s = scale_frames > 0
+                     ? EvaluateAtScale(config, scale_frames, &result)
+                     : Evaluate(config, &result);
+      !s.ok()) {
     std::fprintf(stderr, "error: %s\n", s.message().c_str());
     return kExitBadInput;
   }

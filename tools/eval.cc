@@ -4,15 +4,20 @@
 #include "tools/eval.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <map>
 #include <memory>
 #include <optional>
+#include <random>
 #include <set>
+#include <thread>
 
 #include "core/reference_dtw.h"
+#include "core/variants.h"
 #include "tools/common.h"
 
 namespace kinematch::tools {
@@ -390,6 +395,23 @@ EvalMetrics Summarise(const std::vector<Ranked>& ranked, int top,
   return m;
 }
 
+// One method's metrics, overall and (with several sources) per source.
+EvalMethod MakeMethod(const std::string& name,
+                      const std::vector<Ranked>& ranked,
+                      const std::vector<Ranked>* against, int top,
+                      const std::set<std::string>& sources) {
+  EvalMethod m;
+  m.name = name;
+  m.overall = Summarise(ranked, top, against, "");
+  if (sources.size() > 1) {
+    for (const std::string& source : sources) {
+      m.per_source.emplace_back(source,
+                                Summarise(ranked, top, against, source));
+    }
+  }
+  return m;
+}
+
 // Null rejection over the queries of `source` (every query when empty): the
 // top hit's score with the class present (the ordinary search) against
 // absent (the database without it).
@@ -407,6 +429,60 @@ EvalNullRejection SummariseNull(const std::vector<Ranked>& present,
   n.absent = static_cast<int>(neg.size());
   n.auc = RocAuc(pos, neg);
   return n;
+}
+
+// --- at scale ----------------------------------------------------------------
+
+// Runs fn(i) for i in [0, n) on `threads` workers.
+template <typename Fn>
+void ParallelFor(int n, int threads, Fn fn) {
+  std::atomic<int> next{0};
+  auto worker = [&] {
+    for (int i = next.fetch_add(1); i < n; i = next.fetch_add(1)) fn(i);
+  };
+  threads = std::max(1, std::min(threads, n));
+  std::vector<std::thread> pool;
+  for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
+  worker();
+  for (std::thread& t : pool) t.join();
+}
+
+// A database entry of the scale protocol: a real file or a variant of one.
+struct ScaleEntry {
+  int file = 0;
+  int variant = 0;  // 0 real, 1 mirror, 2 speed 0.8, 3 speed 1.25
+};
+constexpr double kVariantSpeeds[] = {0, 0, 0.8, 1.25};
+
+// The label a variant shows: a mirror swaps the side of a sided class
+// ("left" <-> "right" in Bandai's names); a sided HDM05 class, whose
+// opposite is not among the protocol's classes, gets a label of its own.
+std::string VariantLabel(const std::string& source, const std::string& label,
+                         int variant) {
+  if (variant != 1) return label;
+  if (source == kBandai2) {
+    for (const auto& [from, to] :
+         {std::make_pair("left", "right"), std::make_pair("right", "left")}) {
+      const size_t at = label.find(from);
+      if (at != std::string::npos) {
+        return label.substr(0, at) + to + label.substr(at + strlen(from));
+      }
+    }
+    return label;
+  }
+  static const std::set<std::string> kSided = {"grabHighR",
+                                               "depositFloorR",
+                                               "kickLFront1Reps",
+                                               "elbowToKnee1RepsLelbowStart",
+                                               "jogLeftCircle4StepsRstart",
+                                               "sneak2StepsLStart"};
+  return kSided.count(label) ? label + MirrorSuffix() : label;
+}
+
+std::string SourceOf(const std::string& name) {
+  if (name.rfind("hdm05/", 0) == 0) return kHdm05;
+  if (name.find("/dataset-2_") != std::string::npos) return kBandai2;
+  return name.substr(0, name.find('/'));
 }
 
 }  // namespace
@@ -565,19 +641,6 @@ Status Evaluate(const EvalConfig& config, EvalResult* result) {
   }
   std::set<std::string> sources;
   for (const Item& it : items) sources.insert(it.source);
-  auto add = [&](const char* name, const std::vector<Ranked>& ranked,
-                 const std::vector<Ranked>* against) {
-    EvalMethod m;
-    m.name = name;
-    m.overall = Summarise(ranked, config.search.top_k, against, "");
-    if (sources.size() > 1) {
-      for (const std::string& source : sources) {
-        m.per_source.emplace_back(
-            source, Summarise(ranked, config.search.top_k, against, source));
-      }
-    }
-    result->methods.push_back(std::move(m));
-  };
   result->null_rejection.overall = SummariseNull(out.two_level, out.absent, "");
   if (sources.size() > 1) {
     for (const std::string& source : sources) {
@@ -585,9 +648,166 @@ Status Evaluate(const EvalConfig& config, EvalResult* result) {
           source, SummariseNull(out.two_level, out.absent, source));
     }
   }
-  add(kWholeClipName, out.whole_clip, nullptr);
-  add("exhaustive", out.exhaustive, nullptr);
-  add("two-level", out.two_level, &out.exhaustive);
+  const int top = config.search.top_k;
+  result->methods.push_back(
+      MakeMethod(kWholeClipName, out.whole_clip, nullptr, top, sources));
+  result->methods.push_back(
+      MakeMethod("exhaustive", out.exhaustive, nullptr, top, sources));
+  result->methods.push_back(
+      MakeMethod("two-level", out.two_level, &out.exhaustive, top, sources));
+  return Status::Ok();
+}
+
+Status EvaluateAtScale(const EvalConfig& config, int64_t target_frames,
+                       EvalResult* result) {
+  *result = EvalResult();
+  result->protocol = config.protocol + " at scale";
+  // The protocol's queries.
+  std::vector<Item> items;
+  if (Status s = CollectItems(config, &items); !s.ok()) return s;
+  // Every real file of splits/bench.csv, in the bench's fixed shuffled order.
+  std::vector<InputFile> inputs;
+  if (Status s = CollectInputs({config.root + "/splits/bench.csv"}, config.root,
+                               &inputs);
+      !s.ok()) {
+    return s;
+  }
+  std::vector<std::optional<BodyMotion>> loaded(inputs.size());
+  ParallelFor(static_cast<int>(inputs.size()), config.threads, [&](int i) {
+    StatusOr<LoadedBody> b = LoadBody(inputs[i].path, 120);
+    if (b.ok()) loaded[i] = std::move(b->body);
+  });
+  std::vector<InputFile> files;
+  std::vector<BodyMotion> bodies;
+  for (size_t i = 0; i < inputs.size(); ++i) {
+    if (!loaded[i]) {
+      result->bad.emplace_back(inputs[i].name, inputs[i].name + ": unreadable");
+      continue;
+    }
+    files.push_back(inputs[i]);
+    bodies.push_back(std::move(*loaded[i]));
+  }
+  loaded.clear();
+  std::mt19937 rng(1);  // Fisher-Yates, as tools/bench_retrieval.cc
+  for (size_t i = files.size(); i > 1; --i) {
+    const size_t j = rng() % i;
+    std::swap(files[i - 1], files[j]);
+    std::swap(bodies[i - 1], bodies[j]);
+  }
+  // Real files, then every file mirrored, at 0.8, at 1.25, until the target.
+  std::vector<ScaleEntry> entries;
+  int64_t frames = 0;
+  for (int f = 0; f < static_cast<int>(files.size()); ++f) {
+    entries.push_back({f, 0});
+    frames += bodies[f].num_frames;
+  }
+  const size_t real = entries.size();
+  for (int v = 1; v <= 3 && frames < target_frames; ++v) {
+    for (int f = 0;
+         f < static_cast<int>(files.size()) && frames < target_frames; ++f) {
+      entries.push_back({f, v});
+      frames +=
+          v == 1 ? bodies[f].num_frames
+                 : static_cast<int64_t>(std::floor(
+                       (bodies[f].num_frames - 1) / kVariantSpeeds[v] + 1e-9)) +
+                       1;
+    }
+  }
+  // Analysis of every entry.
+  std::vector<AnalyzedMotion> analysed(entries.size());
+  std::vector<MotionInfo> infos(entries.size());
+  std::atomic<int> done{0};
+  ParallelFor(static_cast<int>(entries.size()), config.threads, [&](int k) {
+    const ScaleEntry& e = entries[k];
+    const BodyMotion& b = bodies[e.file];
+    const BodyMotion body = e.variant == 0 ? b
+                            : e.variant == 1
+                                ? MirrorLeftRight(b)
+                                : ResampleSpeed(b, kVariantSpeeds[e.variant]);
+    analysed[k] = AnalyzeMotion(body, config.options);
+    MotionInfo& info = infos[k];
+    const std::string& name = files[e.file].name;
+    info.name = e.variant == 0 ? name
+                : e.variant == 1
+                    ? name + MirrorSuffix()
+                    : name + SpeedSuffix(kVariantSpeeds[e.variant]);
+    info.label = VariantLabel(SourceOf(name), GuessLabel(name), e.variant);
+    info.source_fps = body.fps;
+    info.source_frames = body.num_frames;
+    const int d = ++done;
+    if (config.progress && d % 100 == 0)
+      config.progress(d, static_cast<int>(entries.size()));
+  });
+  if (config.progress)
+    config.progress(static_cast<int>(entries.size()),
+                    static_cast<int>(entries.size()));
+  bodies.clear();
+  // The queries: the protocol's, found among the real entries by name.
+  std::map<std::string, int> by_name;
+  for (size_t k = 0; k < real; ++k)
+    by_name[infos[k].name] = static_cast<int>(k);
+  std::vector<int> item_entry(items.size(), -1);
+  for (size_t i = 0; i < items.size(); ++i) {
+    auto f = by_name.find(items[i].input.name);
+    if (f != by_name.end()) item_entry[i] = f->second;
+  }
+  std::vector<int> queries;
+  for (const Fold& fold : MakeFolds(items, item_entry)) {
+    for (size_t q = 0; q < fold.queries.size(); ++q) {
+      if (config.limit > 0 && static_cast<int>(q) >= config.limit) break;
+      queries.push_back(fold.queries[q]);
+    }
+  }
+  result->files = static_cast<int>(entries.size());
+  std::set<std::string> sources;
+  for (int qi : queries) sources.insert(items[qi].source);
+  // Real only, then real + variants: two-level, own file and its variants
+  // excluded.
+  for (const size_t count : {real, entries.size()}) {
+    Database db(config.options);
+    int64_t src = 0;
+    for (size_t k = 0; k < count; ++k) {
+      db.Add(infos[k], analysed[k]);
+      src += infos[k].source_frames;
+    }
+    if (Status s = db.BuildIndex(); !s.ok()) return s;
+    std::vector<Ranked> ranked;
+    SearchScratch scratch;
+    for (int qi : queries) {
+      const std::string& label = items[qi].input.label;
+      const std::string& source = items[qi].source;
+      const std::string& name = items[qi].input.name;
+      auto relevant = [&](int id) {
+        const std::string& n = db.info(id).name;
+        return db.info(id).label == label &&
+               SourceOf(n.substr(0, n.find('#'))) == source;
+      };
+      Ranked r;
+      r.source = source;
+      for (int id = 0; id < db.num_motions(); ++id) {
+        const std::string& n = db.info(id).name;
+        if (n.substr(0, n.find('#')) == name) continue;
+        r.total_relevant += relevant(id);
+      }
+      SearchOptions so = config.search;
+      so.method = SearchMethod::kTwoLevel;
+      so.exclude_name = name;
+      so.exclude_variants = true;
+      SearchStats st;
+      const double t0 = NowSeconds();
+      const std::vector<Hit> hits =
+          db.Search(ViewOf(analysed[item_entry[qi]]), so, &scratch, &st);
+      r.ms = (NowSeconds() - t0) * 1e3;
+      r.cells = st.cells;
+      for (const Hit& h : hits) r.relevant.push_back(relevant(h.motion));
+      ranked.push_back(std::move(r));
+    }
+    char what[96];
+    std::snprintf(what, sizeof(what), "two-level %lld frames %d motions",
+                  static_cast<long long>(src), db.num_motions());
+    result->methods.push_back(
+        MakeMethod(what, ranked, nullptr, config.search.top_k, sources));
+  }
   return Status::Ok();
 }
 

@@ -40,6 +40,7 @@
 #define KINEMATCH_TOOLS_EVAL_H_
 
 #include <cmath>
+#include <cstdint>
 #include <functional>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -135,6 +136,19 @@ Status Evaluate(const EvalConfig& config, EvalResult* result);
 // where not measured).
 std::vector<nlohmann::ordered_json> EvalJsonRows(const EvalResult& result,
                                                  FeatureSet feature_set);
+
+// The protocol's queries (config.protocol, normally mixed) against the
+// bench's large database: every real file of root/splits/bench.csv, in the
+// bench's fixed shuffled order (mt19937 seed 1), then every file mirrored,
+// then at speed 0.8, then 1.25 (core/variants.h), until target_frames
+// source frames are passed; each query's own file and its variants excluded
+// (SearchOptions::exclude_variants). A mirrored variant of a sided class
+// shows the other side's label (left <-> right; a sided HDM05 class a label
+// of its own). Two methods, two-level search on the real files only and on
+// the whole database, each named with its frames and motions; no reference,
+// exhaustive or null rejection rows.
+Status EvaluateAtScale(const EvalConfig& config, int64_t target_frames,
+                       EvalResult* result);
 
 // Average precision of a ranked relevance list over its first `top` entries,
 // divided by min(total_relevant, top); 0 when nothing is relevant.

@@ -7,6 +7,7 @@
 #include <limits>
 #include <memory>
 #include <random>
+#include <set>
 #include <string>
 #include <utility>
 #include <vector>
@@ -176,6 +177,39 @@ TEST_F(DatabaseTest, ExcludeNameSkipsThatMotion) {
     so.exclude_name = "synthetic_2";
     for (const Hit& h : db_.Search(query, so, nullptr)) {
       EXPECT_NE(h.motion, 2);
+    }
+  }
+}
+
+TEST_F(DatabaseTest, ExcludeVariantsSkipsTheNameAndItsHashSuffixesOnly) {
+  // Copies of motion 2 under its name, two variant names and two names that
+  // only share a prefix; all would rank first against motion 2 itself.
+  Database db(options_);
+  const char* names[] = {"walk", "walk#mirror", "walk#speed0.8", "walkway",
+                         "wal"};
+  for (const char* name : names) {
+    MotionInfo info;
+    info.name = name;
+    db.Add(info, db_.motion(2));
+  }
+  db.Add(MotionInfo{"other", "", 30, 0}, db_.motion(5));
+  ASSERT_TRUE(db.BuildIndex().ok());
+  for (SearchMethod method :
+       {SearchMethod::kExhaustive, SearchMethod::kTwoLevel}) {
+    for (bool variants : {false, true}) {
+      SearchOptions so;
+      so.method = method;
+      so.exclude_name = "walk";
+      so.exclude_variants = variants;
+      std::set<std::string> got;
+      for (const Hit& h : db.Search(db_.motion(2), so, nullptr)) {
+        got.insert(db.info(h.motion).name);
+      }
+      EXPECT_FALSE(got.count("walk"));
+      EXPECT_EQ(got.count("walk#mirror") == 0, variants);
+      EXPECT_EQ(got.count("walk#speed0.8") == 0, variants);
+      EXPECT_TRUE(got.count("walkway")) << SearchMethodName(method);
+      EXPECT_TRUE(got.count("wal")) << SearchMethodName(method);
     }
   }
 }
