@@ -532,326 +532,489 @@ QuerySet MakeQueries(const Corpus& c, const std::vector<int>& pool, int count,
   return q;
 }
 
+// RunScale is three steps, for one feature set:
+//   build    PlanScale fixes the entry order, the sizes and the queries;
+//   measure  MeasureSize pre-computes, indexes and searches one size, giving
+//            a BuildRow and a QueryRow per method;
+//   report   ReportBuildRow, WriteQueryJson and PrintQueryTable turn the rows
+//            into the tables and the --json lines.
+// A new figure is a field of a row, set in the measure step and printed (and
+// written) in the report step.
+
+// What every step of one RunScale call reads.
+struct ScaleInputs {
+  const ScaleFlags& sf;
+  const DatabaseOptions& options;
+  const std::vector<MethodSpec>& methods;
+  const Corpus& corpus;
+};
+
+// One database size: the --sizes item and the entries it takes.
+struct ScaleTarget {
+  std::string label;
+  int entries = 0;
+};
+
+// The build step's result, shared by every size.
+struct ScalePlan {
+  bool run_queries = false;
+  std::vector<int> pool;     // the query files
+  std::vector<Entry> order;  // database entries, in the order they are taken
+  std::vector<ScaleTarget> targets;
+  QuerySet queries;  // empty without run_queries
+};
+
+ScalePlan PlanScale(const ScaleInputs& in, bool run_queries) {
+  const ScaleFlags& sf = in.sf;
+  ScalePlan plan;
+  plan.run_queries = run_queries;
+  plan.pool = QueryPool(in.corpus, sf.queries, sf.query_frames);
+  plan.order = EntryOrder(in.corpus, plan.pool);
+  for (const std::string& s : SplitList(sf.sizes)) {
+    const int64_t want =
+        s == "all" ? in.corpus.source_frames : std::atoll(s.c_str());
+    int64_t sum = 0;
+    int k = 0;
+    while (k < static_cast<int>(plan.order.size()) && sum < want)
+      sum += EntryFrames(in.corpus, plan.order[k++]);
+    if (s == "all") k = static_cast<int>(in.corpus.files.size());
+    plan.targets.push_back({s, k});
+  }
+  if (run_queries) {
+    plan.queries = MakeQueries(in.corpus, plan.pool, sf.queries,
+                               sf.query_frames, in.options);
+  }
+  return plan;
+}
+
+// The analysed entries, grown size by size: sizes are prefixes of the entry
+// order, so each size pre-computes only its new entries.
+struct Precomputed {
+  std::vector<AnalyzedMotion> analysed;
+  std::vector<MotionInfo> infos;
+  AnalysisTimes times;      // summed over entries (thread seconds)
+  double wall_seconds = 0;  // summed over sizes
+};
+
+void PrecomputeUpTo(const ScaleInputs& in, const std::vector<Entry>& order,
+                    int count, Precomputed* pre) {
+  const int have = static_cast<int>(pre->analysed.size());
+  if (count <= have) return;
+  pre->analysed.resize(count);
+  pre->infos.resize(count);
+  std::vector<AnalysisTimes> per(count - have);
+  const double t0 = NowSeconds();
+  ParallelFor(count - have, in.sf.threads, [&](int k) {
+    const Entry& e = order[have + k];
+    const BodyMotion body = EntryBody(in.corpus, e);
+    pre->analysed[have + k] = AnalyzeMotion(body, in.options, &per[k]);
+    MotionInfo& info = pre->infos[have + k];
+    info.name = EntryName(in.corpus, e);
+    info.label = in.corpus.files[e.file].input.label;
+    info.source_fps = body.fps;
+    info.source_frames = body.num_frames;
+  });
+  pre->wall_seconds += NowSeconds() - t0;
+  for (const AnalysisTimes& t : per) pre->times.Add(t);
+}
+
+// One row of the build table and its --json line: one database size.
+struct BuildRow {
+  int64_t src = 0, feat = 0;  // source and feature frames
+  int motions = 0, variants = 0;
+  double precompute_s = 0;  // wall, all sizes so far
+  AnalysisTimes times;      // thread seconds, all sizes so far
+  double index_segments_s = NAN, index_intervals_s = NAN;  // NaN: not built
+  double rss_mib = 0;  // largest current RSS right after an index build
+};
+
+// One row of the query table and its --json line: one method at one size,
+// medians over the queries. The figures against the exhaustive truth are NaN
+// without it (--exhaustive-threads 0).
+struct QueryRow {
+  std::string method;
+  int64_t src = 0, feat = 0;
+  int queries = 0;
+  double median_ms = 0, p90_ms = 0, cells = 0, cand_motions = 0;
+  double recall = NAN;  // recall@top: share of the exhaustive top hits found
+  // Distance view of the same hits: the share of the method's top hits
+  // whose exhaustive distance is within 5 % of the exhaustive k-th best,
+  // and the median over queries of (k-th smallest exhaustive distance
+  // among the method's hits) / (exhaustive k-th best).
+  double recall_eps5 = NAN, kth_ratio = NAN;
+  double exh_ms = NAN;  // median exhaustive search time
+};
+
+// The exhaustive top hits of every query: the ground truth of recall.
+struct ExhaustiveTruth {
+  bool have = false;
+  std::vector<std::vector<int>> top;     // per query: motion ids, best first
+  std::vector<std::vector<float>> dist;  // their distances
+  std::vector<double> ms;                // per query: search time
+};
+
+ExhaustiveTruth SearchExhaustiveTruth(const Database& db,
+                                      const QuerySet& queries,
+                                      const SearchOptions& base, int threads) {
+  const size_t n = queries.motions.size();
+  ExhaustiveTruth truth;
+  truth.have = true;
+  truth.top.resize(n);
+  truth.dist.resize(n);
+  truth.ms.assign(n, 0);
+  ParallelFor(static_cast<int>(n), threads, [&](int q) {
+    SearchOptions so = base;
+    so.method = SearchMethod::kExhaustive;
+    so.exclude_name = queries.names[q];
+    SearchStats st;
+    const double t0 = NowSeconds();
+    for (const Hit& h : db.Search(queries.motions[q], so, &st)) {
+      truth.top[q].push_back(h.motion);
+      truth.dist[q].push_back(h.distance);
+    }
+    truth.ms[q] = (NowSeconds() - t0) * 1e3;
+  });
+  return truth;
+}
+
+// One method's per-query figures, from which its QueryRow is made.
+struct MethodTally {
+  std::vector<double> ms, cells, cand, kth_ratios;
+  double recall = 0, eps5 = 0;  // sums over queries
+  // --diagnose: exhaustive top hits, those never candidates, those ranked out.
+  int64_t exh_hits = 0, lost_candidates = 0, lost_ranking = 0;
+};
+
+bool Returned(const std::vector<Hit>& hits, int motion) {
+  for (const Hit& h : hits) {
+    if (h.motion == motion) return true;
+  }
+  return false;
+}
+
+// Searches `repeat` times (at least once); the hits and stats of the last
+// search, and the median time in *ms.
+std::vector<Hit> TimedSearch(const Database& db, const AnalyzedMotion& query,
+                             const SearchOptions& so, int repeat,
+                             SearchStats* st, double* ms) {
+  std::vector<Hit> hits;
+  std::vector<double> reps;
+  for (int r = 0; r < std::max(1, repeat); ++r) {
+    *st = SearchStats();
+    const double t0 = NowSeconds();
+    hits = db.Search(query, so, st);
+    reps.push_back((NowSeconds() - t0) * 1e3);
+  }
+  *ms = Median(reps);
+  return hits;
+}
+
+// The exhaustive distance of each hit's motion, ascending: one subsequence
+// DTW over its frames, as SearchExhaustive scores it.
+std::vector<float> ExhaustiveDistances(const Database& db,
+                                       const AnalyzedMotion& query,
+                                       const std::vector<Hit>& hits,
+                                       const SearchOptions& so) {
+  DtwOptions dtw;
+  dtw.warp_penalty = so.match.frame_warp_penalty;
+  DtwScratch ds;
+  const SeqView qv{query.seq.features.data(), query.seq.num_frames,
+                   query.seq.dims};
+  std::vector<float> got;
+  for (const Hit& h : hits) {
+    const MotionView mv = db.motion(h.motion);
+    const SubsequenceMatch sm = BestSubsequence(
+        qv, SeqView{mv.features.data(), mv.num_frames, mv.dims}, dtw, &ds,
+        std::numeric_limits<float>::infinity(), nullptr);
+    got.push_back(sm.distance / qv.length);
+  }
+  std::sort(got.begin(), got.end());
+  return got;
+}
+
+// Adds one query's recall, 5 % recall and k-th distance ratio to *tally.
+// REQUIRES: `top` (the exhaustive top hits, distances `dist`) is not empty.
+void ScoreQuery(const Database& db, const AnalyzedMotion& query,
+                const std::vector<Hit>& hits, const SearchOptions& so,
+                const std::vector<int>& top, const std::vector<float>& dist,
+                MethodTally* tally) {
+  int common = 0;
+  for (int id : top) common += Returned(hits, id);
+  tally->recall += static_cast<double>(common) / top.size();
+  const std::vector<float> got = ExhaustiveDistances(db, query, hits, so);
+  const float kth = dist.back();
+  int close = 0;
+  for (float g : got) close += g <= 1.05f * kth;
+  tally->eps5 += static_cast<double>(close) / top.size();
+  if (got.size() >= dist.size()) {
+    tally->kth_ratios.push_back(got[dist.size() - 1] / std::max(1e-12f, kth));
+  }
+}
+
+// --diagnose: prints query q's exhaustive top hits, each marked returned
+// (""), candidate ranked out ("r") or never a candidate ("c"), then the
+// missed ones; counts them in *tally. Its searches are untimed.
+void DiagnoseQuery(const Database& db, const QuerySet& queries, size_t q,
+                   const std::vector<Hit>& hits, const SearchOptions& so,
+                   const ExhaustiveTruth& exh, MethodTally* tally) {
+  const std::vector<int>& top = exh.top[q];
+  const std::vector<float>& dist = exh.dist[q];
+  const AnalyzedMotion& query = queries.motions[q];
+  // Every candidate motion: the search keeps one hit per motion.
+  SearchOptions all = so;
+  all.top_k = 1 << 30;
+  all.refine_top = 0;
+  std::vector<char> is_cand(db.num_motions(), 0);
+  for (const Hit& h : db.Search(query, all, nullptr)) is_cand[h.motion] = 1;
+  std::printf(
+      "  q%zu %s: %d frames, %zu segments, %d intervals, %zu hits, "
+      "exhaustive top:",
+      q, queries.names[q].c_str(), query.seq.num_frames, query.segments.size(),
+      query.num_intervals(), hits.size());
+  for (size_t k = 0; k < top.size(); ++k) {
+    std::printf(" %.3f%s", dist[k],
+                Returned(hits, top[k]) ? ""
+                : is_cand[top[k]]      ? "r"
+                                       : "c");
+  }
+  std::printf("\n");
+  for (size_t k = 0; k < top.size(); ++k) {
+    const int id = top[k];
+    if (Returned(hits, id)) continue;
+    std::printf("    %s %.3f %s: %d feature frames, %zu segments\n",
+                is_cand[id] ? "ranked out" : "not found", dist[k],
+                db.info(id).name.c_str(), db.motion(id).num_frames,
+                db.motion(id).segments.size());
+  }
+  for (int id : top) {
+    ++tally->exh_hits;
+    if (Returned(hits, id)) continue;
+    ++(is_cand[id] ? tally->lost_ranking : tally->lost_candidates);
+  }
+}
+
+// Runs every query with method m on db (its index unit's database) and
+// returns its row (sizes left to the caller).
+QueryRow MeasureMethod(const Database& db, const MethodSpec& m,
+                       const QuerySet& queries, const ExhaustiveTruth& exh,
+                       const ScaleFlags& sf, const std::string& label) {
+  MethodTally tally;
+  for (size_t q = 0; q < queries.motions.size(); ++q) {
+    SearchOptions so = sf.options;
+    so.match_intervals = m.match_intervals;
+    so.exclude_name = queries.names[q];
+    SearchStats st;
+    double ms = 0;
+    const std::vector<Hit> hits =
+        TimedSearch(db, queries.motions[q], so, sf.repeat, &st, &ms);
+    tally.ms.push_back(ms);
+    tally.cells.push_back(static_cast<double>(st.cells));
+    tally.cand.push_back(st.candidate_motions);
+    if (!exh.have || exh.top[q].empty()) continue;
+    ScoreQuery(db, queries.motions[q], hits, so, exh.top[q], exh.dist[q],
+               &tally);
+    if (sf.diagnose) DiagnoseQuery(db, queries, q, hits, so, exh, &tally);
+  }
+  if (sf.diagnose && tally.exh_hits > 0) {
+    std::printf(
+        "diagnose %s %s: of %lld exhaustive top hits, %lld never "
+        "candidates (%.3f), %lld candidates ranked out (%.3f)\n",
+        label.c_str(), m.name.c_str(), static_cast<long long>(tally.exh_hits),
+        static_cast<long long>(tally.lost_candidates),
+        static_cast<double>(tally.lost_candidates) / tally.exh_hits,
+        static_cast<long long>(tally.lost_ranking),
+        static_cast<double>(tally.lost_ranking) / tally.exh_hits);
+  }
+  QueryRow row;
+  row.method = m.name;
+  row.queries = static_cast<int>(queries.motions.size());
+  row.median_ms = Median(tally.ms);
+  std::vector<double>& ms = tally.ms;
+  std::sort(ms.begin(), ms.end());
+  row.p90_ms = ms.empty() ? 0 : ms[std::min(ms.size() - 1, ms.size() * 9 / 10)];
+  row.cells = Median(tally.cells);
+  row.cand_motions = Median(tally.cand);
+  if (exh.have) {
+    const double n = std::max<size_t>(1, queries.motions.size());
+    row.recall = tally.recall / n;
+    row.recall_eps5 = tally.eps5 / n;
+    if (!tally.kth_ratios.empty()) row.kth_ratio = Median(tally.kth_ratios);
+    row.exh_ms = Median(exh.ms);
+  }
+  return row;
+}
+
+bool WantsUnit(const std::vector<MethodSpec>& methods,
+               DatabaseOptions::IndexUnit unit) {
+  for (const MethodSpec& m : methods) {
+    if (m.unit == unit) return true;
+  }
+  return false;
+}
+
+// The measure step for one size: pre-computes its new entries, builds the
+// indexes its methods need (segments: KI+GS and GS-only; intervals: KI-only)
+// and, with queries, measures every method. The exhaustive truth is searched
+// once, on the first database built. Returns kExitOk, or kExitBadInput after
+// printing why an index could not be built.
+int MeasureSize(const ScaleInputs& in, const ScalePlan& plan,
+                const ScaleTarget& target, Precomputed* pre, BuildRow* build,
+                std::vector<QueryRow>* rows) {
+  const int count = target.entries;
+  PrecomputeUpTo(in, plan.order, count, pre);
+  *build = BuildRow();
+  build->motions = count;
+  build->precompute_s = pre->wall_seconds;
+  build->times = pre->times;
+  for (int k = 0; k < count; ++k) {
+    build->src += pre->infos[k].source_frames;
+    build->feat += pre->analysed[k].seq.num_frames;
+    build->variants += plan.order[k].variant != 0;
+  }
+  ExhaustiveTruth exh;
+  for (const auto unit : {DatabaseOptions::IndexUnit::kSegments,
+                          DatabaseOptions::IndexUnit::kIntervals}) {
+    if (!WantsUnit(in.methods, unit)) continue;
+    DatabaseOptions o = in.options;
+    o.index_unit = unit;
+    Database db(o);
+    for (int k = 0; k < count; ++k) db.Add(pre->infos[k], pre->analysed[k]);
+    const double t0 = NowSeconds();
+    if (Status s = db.BuildIndex(); !s.ok()) {
+      std::fprintf(stderr, "error: %s\n", s.ToString().c_str());
+      return kExitBadInput;
+    }
+    (unit == DatabaseOptions::IndexUnit::kSegments ? build->index_segments_s
+                                                   : build->index_intervals_s) =
+        NowSeconds() - t0;
+    build->rss_mib = std::max(build->rss_mib, CurrentRssMiB());
+    if (!plan.run_queries) continue;
+    if (!exh.have && in.sf.exhaustive_threads > 0) {
+      exh = SearchExhaustiveTruth(db, plan.queries, in.sf.options,
+                                  in.sf.exhaustive_threads);
+    }
+    for (const MethodSpec& m : in.methods) {
+      if (m.unit != unit) continue;
+      QueryRow row =
+          MeasureMethod(db, m, plan.queries, exh, in.sf, target.label);
+      row.src = build->src;
+      row.feat = build->feat;
+      rows->push_back(std::move(row));
+    }
+  }
+  return kExitOk;
+}
+
+// --- report: the tables and the --json lines ---
+
+void PrintScaleHeader(const char* workload, const ScaleInputs& in,
+                      const ScalePlan& plan) {
+  const ScaleFlags& sf = in.sf;
+  std::printf(
+      "%s: feature set %s at %.0f Hz, tau %.3g, %d pre-compute threads, "
+      "max_leaves %d, top %d\n",
+      workload, FeatureSetName(in.options.normalize.feature_set),
+      in.options.normalize.fps, in.options.ki.tau, sf.threads,
+      sf.options.max_leaves, sf.options.top_k);
+  if (plan.run_queries) {
+    std::printf(
+        "queries: %zu x %d source frames cut from %zu real files of >= %d "
+        "frames (own file excluded by name), analysis median %.2f ms\n",
+        plan.queries.motions.size(), sf.query_frames, plan.pool.size(),
+        sf.query_frames, Median(plan.queries.analyze_ms));
+  }
+  std::printf("%9s %9s %8s %6s %9s %9s %8s %8s %8s %9s %9s\n", "src_frames",
+              "feat_frm", "motions", "varnts", "precmp_s", "normlz_ts", "ki_ts",
+              "gs_ts", "idx_gs_s", "idx_ki_s", "rss_MiB");
+}
+
+// Prints the build table's row and writes its --json line.
+void ReportBuildRow(BenchContext* ctx, const char* workload, const char* fs,
+                    int threads, const BuildRow& r) {
+  std::printf("%9lld %9lld %8d %6d %9.2f %9.2f %8.2f %8.2f %8.3f %9.3f %9.0f\n",
+              static_cast<long long>(r.src), static_cast<long long>(r.feat),
+              r.motions, r.variants, r.precompute_s, r.times.normalize,
+              r.times.ki, r.times.gaussian, r.index_segments_s,
+              r.index_intervals_s, std::max(r.rss_mib, PeakRssMiB()));
+  std::fflush(stdout);
+  JsonLine()
+      .Str("workload", workload)
+      .Str("table", "build")
+      .Str("feature_set", fs)
+      .Num("db_frames", static_cast<double>(r.src))
+      .Num("db_feature_frames", static_cast<double>(r.feat))
+      .Num("motions", r.motions)
+      .Num("variants", r.variants)
+      .Num("threads", threads)
+      .Num("precompute_s", r.precompute_s)
+      .Num("normalize_thread_s", r.times.normalize)
+      .Num("ki_thread_s", r.times.ki)
+      .Num("gaussian_thread_s", r.times.gaussian)
+      .Num("summaries_thread_s", r.times.summaries)
+      .Num("index_segments_s", r.index_segments_s)
+      .Num("index_intervals_s", r.index_intervals_s)
+      .Num("peak_rss_mib", PeakRssMiB())
+      .Write(ctx);
+}
+
+void WriteQueryJson(BenchContext* ctx, const char* workload, const char* fs,
+                    const QueryRow& r) {
+  JsonLine()
+      .Str("workload", workload)
+      .Str("table", "query")
+      .Str("method", r.method)
+      .Str("feature_set", fs)
+      .Num("db_frames", static_cast<double>(r.src))
+      .Num("db_feature_frames", static_cast<double>(r.feat))
+      .Num("queries", r.queries)
+      .Num("median_ms", r.median_ms)
+      .Num("p90_ms", r.p90_ms)
+      .Num("cells_per_query", r.cells)
+      .Num("candidate_motions", r.cand_motions)
+      .Num("recall10", r.recall)
+      .Num("recall10_eps5", r.recall_eps5)
+      .Num("kth_distance_ratio", r.kth_ratio)
+      .Num("exhaustive_median_ms", r.exh_ms)
+      .Write(ctx);
+}
+
+void PrintQueryTable(const std::vector<QueryRow>& rows) {
+  std::printf("%9s %9s %-7s %10s %9s %12s %8s %9s %9s %9s %11s\n", "src_frames",
+              "feat_frm", "method", "median_ms", "p90_ms", "cells/query",
+              "cand_mot", "recall10", "rec10@5%", "d10_ratio", "exh_med_ms");
+  for (const QueryRow& r : rows) {
+    std::printf(
+        "%9lld %9lld %-7s %10.3f %9.3f %12.0f %8.0f %9.3f %9.3f %9.4f "
+        "%11.1f\n",
+        static_cast<long long>(r.src), static_cast<long long>(r.feat),
+        r.method.c_str(), r.median_ms, r.p90_ms, r.cells, r.cand_motions,
+        r.recall, r.recall_eps5, r.kth_ratio, r.exh_ms);
+  }
+}
+
 // Builds and (optionally) queries every size for one feature set.
 int RunScale(BenchContext* ctx, const char* workload, const ScaleFlags& sf,
              const DatabaseOptions& options,
              const std::vector<MethodSpec>& methods, const Corpus& corpus,
              bool run_queries, bool print_header) {
-  const std::vector<int> pool =
-      QueryPool(corpus, sf.queries, sf.query_frames);  // <= queries files
-  const std::vector<Entry> order = EntryOrder(corpus, pool);
-  // Targets -> entry counts.
-  std::vector<std::pair<std::string, int>> targets;  // label, entries
-  for (const std::string& s : SplitList(sf.sizes)) {
-    int64_t want = s == "all" ? corpus.source_frames : std::atoll(s.c_str());
-    int64_t sum = 0;
-    int k = 0;
-    while (k < static_cast<int>(order.size()) && sum < want)
-      sum += EntryFrames(corpus, order[k++]);
-    if (s == "all") k = static_cast<int>(corpus.files.size());
-    targets.emplace_back(s, k);
-  }
+  const ScaleInputs in{sf, options, methods, corpus};
+  const ScalePlan plan = PlanScale(in, run_queries);
+  if (print_header) PrintScaleHeader(workload, in, plan);
   const char* fs = FeatureSetName(options.normalize.feature_set);
-  QuerySet queries;
-  if (run_queries)
-    queries = MakeQueries(corpus, pool, sf.queries, sf.query_frames, options);
-  if (print_header) {
-    std::printf(
-        "%s: feature set %s at %.0f Hz, tau %.3g, %d pre-compute threads, "
-        "max_leaves %d, top %d\n",
-        workload, fs, options.normalize.fps, options.ki.tau, sf.threads,
-        sf.options.max_leaves, sf.options.top_k);
-    if (run_queries) {
-      std::printf(
-          "queries: %zu x %d source frames cut from %zu real files of >= %d "
-          "frames (own file excluded by name), analysis median %.2f ms\n",
-          queries.motions.size(), sf.query_frames, pool.size(), sf.query_frames,
-          Median(queries.analyze_ms));
+  Precomputed pre;
+  std::vector<QueryRow> query_rows;
+  for (const ScaleTarget& target : plan.targets) {
+    BuildRow build;
+    std::vector<QueryRow> rows;
+    if (int rc = MeasureSize(in, plan, target, &pre, &build, &rows);
+        rc != kExitOk) {
+      return rc;
     }
-    std::printf("%9s %9s %8s %6s %9s %9s %8s %8s %8s %9s %9s\n", "src_frames",
-                "feat_frm", "motions", "varnts", "precmp_s", "normlz_ts",
-                "ki_ts", "gs_ts", "idx_gs_s", "idx_ki_s", "rss_MiB");
+    for (const QueryRow& r : rows) WriteQueryJson(ctx, workload, fs, r);
+    ReportBuildRow(ctx, workload, fs, sf.threads, build);
+    query_rows.insert(query_rows.end(), rows.begin(), rows.end());
   }
-  std::vector<AnalyzedMotion> analysed;
-  std::vector<MotionInfo> infos;
-  AnalysisTimes times;
-  double precompute_wall = 0;
-  struct QueryRow {
-    std::string size_label;
-    int64_t src = 0, feat = 0;
-    std::string method;
-    double median_ms = 0, p90_ms = 0, cells = 0, recall = 0, exh_ms = 0;
-    double cand_motions = 0;
-    // Distance view of the same hits: the share of the method's top hits
-    // whose exhaustive distance is within 5 % of the exhaustive k-th best,
-    // and the median over queries of (k-th smallest exhaustive distance
-    // among the method's hits) / (exhaustive k-th best).
-    double recall_eps5 = 0, kth_ratio = 0;
-  };
-  std::vector<QueryRow> qrows;
-  for (const auto& [label, count] : targets) {
-    // Pre-compute only the entries new at this size (sizes are prefixes).
-    const int have = static_cast<int>(analysed.size());
-    if (count > have) {
-      analysed.resize(count);
-      infos.resize(count);
-      std::vector<AnalysisTimes> per(count - have);
-      const double t0 = NowSeconds();
-      ParallelFor(count - have, sf.threads, [&](int k) {
-        const Entry& e = order[have + k];
-        const BodyMotion body = EntryBody(corpus, e);
-        analysed[have + k] = AnalyzeMotion(body, options, &per[k]);
-        MotionInfo& info = infos[have + k];
-        info.name = EntryName(corpus, e);
-        info.label = corpus.files[e.file].input.label;
-        info.source_fps = body.fps;
-        info.source_frames = body.num_frames;
-      });
-      precompute_wall += NowSeconds() - t0;
-      for (const AnalysisTimes& t : per) times.Add(t);
-    }
-    int64_t src = 0, feat = 0;
-    int variants = 0;
-    for (int k = 0; k < count; ++k) {
-      src += infos[k].source_frames;
-      feat += analysed[k].seq.num_frames;
-      variants += order[k].variant != 0;
-    }
-    // Indexes: segments (KI+GS, GS-only) and intervals (KI-only).
-    bool want_seg = false, want_ki = false;
-    for (const MethodSpec& m : methods) {
-      (m.unit == DatabaseOptions::IndexUnit::kSegments ? want_seg : want_ki) =
-          true;
-    }
-    double idx_seg = NAN, idx_ki = NAN;
-    double rss_after = 0;
-    std::vector<std::vector<int>> exh_top(queries.motions.size());
-    std::vector<std::vector<float>> exh_dist(queries.motions.size());
-    std::vector<double> exh_ms(queries.motions.size(), 0);
-    bool have_exh = false;
-    for (int u = 0; u < 2; ++u) {
-      const auto unit = u == 0 ? DatabaseOptions::IndexUnit::kSegments
-                               : DatabaseOptions::IndexUnit::kIntervals;
-      if ((u == 0 && !want_seg) || (u == 1 && !want_ki)) continue;
-      DatabaseOptions o = options;
-      o.index_unit = unit;
-      Database db(o);
-      for (int k = 0; k < count; ++k) db.Add(infos[k], analysed[k]);
-      const double t0 = NowSeconds();
-      if (Status s = db.BuildIndex(); !s.ok()) {
-        std::fprintf(stderr, "error: %s\n", s.ToString().c_str());
-        return kExitBadInput;
-      }
-      (u == 0 ? idx_seg : idx_ki) = NowSeconds() - t0;
-      rss_after = std::max(rss_after, CurrentRssMiB());
-      if (!run_queries) continue;
-      const SearchOptions& base = sf.options;
-      if (!have_exh && sf.exhaustive_threads > 0) {
-        have_exh = true;
-        ParallelFor(
-            static_cast<int>(queries.motions.size()), sf.exhaustive_threads,
-            [&](int q) {
-              SearchOptions so = base;
-              so.method = SearchMethod::kExhaustive;
-              so.exclude_name = queries.names[q];
-              SearchStats st;
-              const double t1 = NowSeconds();
-              for (const Hit& h : db.Search(queries.motions[q], so, &st)) {
-                exh_top[q].push_back(h.motion);
-                exh_dist[q].push_back(h.distance);
-              }
-              exh_ms[q] = (NowSeconds() - t1) * 1e3;
-            });
-      }
-      for (const MethodSpec& m : methods) {
-        if (m.unit != unit) continue;
-        QueryRow row;
-        row.size_label = label;
-        row.src = src;
-        row.feat = feat;
-        row.method = m.name;
-        std::vector<double> ms, cells, cand;
-        double recall = 0, eps5 = 0;
-        std::vector<double> ratios;
-        int64_t lost_candidates = 0, lost_ranking = 0, exh_hits = 0;
-        for (size_t q = 0; q < queries.motions.size(); ++q) {
-          SearchOptions so = base;
-          so.match_intervals = m.match_intervals;
-          so.exclude_name = queries.names[q];
-          std::vector<Hit> hits;
-          SearchStats st;
-          std::vector<double> reps;
-          for (int r = 0; r < std::max(1, sf.repeat); ++r) {
-            st = SearchStats();
-            const double t1 = NowSeconds();
-            hits = db.Search(queries.motions[q], so, &st);
-            reps.push_back((NowSeconds() - t1) * 1e3);
-          }
-          ms.push_back(Median(reps));
-          cells.push_back(static_cast<double>(st.cells));
-          cand.push_back(st.candidate_motions);
-          if (have_exh && !exh_top[q].empty()) {
-            int common = 0;
-            for (int id : exh_top[q]) {
-              for (const Hit& h : hits) common += h.motion == id;
-            }
-            recall += static_cast<double>(common) / exh_top[q].size();
-            // Exhaustive distance of each returned motion (one subsequence
-            // DTW over its frames, as SearchExhaustive scores it).
-            {
-              DtwOptions dtw;
-              dtw.warp_penalty = so.match.frame_warp_penalty;
-              DtwScratch ds;
-              const AnalyzedMotion& qm = queries.motions[q];
-              const SeqView qv{qm.seq.features.data(), qm.seq.num_frames,
-                               qm.seq.dims};
-              std::vector<float> got;
-              for (const Hit& h : hits) {
-                const MotionView mv = db.motion(h.motion);
-                const SubsequenceMatch sm = BestSubsequence(
-                    qv, SeqView{mv.features.data(), mv.num_frames, mv.dims},
-                    dtw, &ds, std::numeric_limits<float>::infinity(), nullptr);
-                got.push_back(sm.distance / qv.length);
-              }
-              std::sort(got.begin(), got.end());
-              const float kth = exh_dist[q].back();
-              int close = 0;
-              for (float g : got) close += g <= 1.05f * kth;
-              eps5 += static_cast<double>(close) / exh_top[q].size();
-              if (got.size() >= exh_dist[q].size()) {
-                ratios.push_back(got[exh_dist[q].size() - 1] /
-                                 std::max(1e-12f, kth));
-              }
-            }
-            if (sf.diagnose) {
-              // Every candidate motion: the search keeps one hit per motion.
-              SearchOptions all = so;
-              all.top_k = 1 << 30;
-              all.refine_top = 0;
-              std::vector<char> is_cand(db.num_motions(), 0);
-              for (const Hit& h : db.Search(queries.motions[q], all, nullptr)) {
-                is_cand[h.motion] = 1;
-              }
-              std::printf(
-                  "  q%zu %s: %d frames, %zu segments, %d intervals, %zu hits, "
-                  "exhaustive top:",
-                  q, queries.names[q].c_str(),
-                  queries.motions[q].seq.num_frames,
-                  queries.motions[q].segments.size(),
-                  queries.motions[q].num_intervals(), hits.size());
-              for (size_t k = 0; k < exh_top[q].size(); ++k) {
-                const int id = exh_top[q][k];
-                bool returned = false;
-                for (const Hit& h : hits) returned |= h.motion == id;
-                std::printf(" %.3f%s", exh_dist[q][k],
-                            returned      ? ""
-                            : is_cand[id] ? "r"
-                                          : "c");
-              }
-              std::printf("\n");
-              for (size_t k = 0; k < exh_top[q].size(); ++k) {
-                const int id = exh_top[q][k];
-                bool returned = false;
-                for (const Hit& h : hits) returned |= h.motion == id;
-                if (returned) continue;
-                std::printf("    %s %.3f %s: %d feature frames, %zu segments\n",
-                            is_cand[id] ? "ranked out" : "not found",
-                            exh_dist[q][k], db.info(id).name.c_str(),
-                            db.motion(id).num_frames,
-                            db.motion(id).segments.size());
-              }
-              for (int id : exh_top[q]) {
-                bool returned = false;
-                for (const Hit& h : hits) returned |= h.motion == id;
-                ++exh_hits;
-                if (returned) continue;
-                ++(is_cand[id] ? lost_ranking : lost_candidates);
-              }
-            }
-          }
-        }
-        if (sf.diagnose && exh_hits > 0) {
-          std::printf(
-              "diagnose %s %s: of %lld exhaustive top hits, %lld never "
-              "candidates (%.3f), %lld candidates ranked out (%.3f)\n",
-              label.c_str(), m.name.c_str(), static_cast<long long>(exh_hits),
-              static_cast<long long>(lost_candidates),
-              static_cast<double>(lost_candidates) / exh_hits,
-              static_cast<long long>(lost_ranking),
-              static_cast<double>(lost_ranking) / exh_hits);
-        }
-        row.median_ms = Median(ms);
-        std::sort(ms.begin(), ms.end());
-        row.p90_ms =
-            ms.empty() ? 0 : ms[std::min(ms.size() - 1, ms.size() * 9 / 10)];
-        row.cells = Median(cells);
-        row.cand_motions = Median(cand);
-        row.recall = have_exh
-                         ? recall / std::max<size_t>(1, queries.motions.size())
-                         : NAN;
-        row.recall_eps5 =
-            have_exh ? eps5 / std::max<size_t>(1, queries.motions.size()) : NAN;
-        row.kth_ratio = have_exh && !ratios.empty() ? Median(ratios) : NAN;
-        row.exh_ms = have_exh ? Median(exh_ms) : NAN;
-        qrows.push_back(row);
-        JsonLine()
-            .Str("workload", workload)
-            .Str("table", "query")
-            .Str("method", m.name)
-            .Str("feature_set", fs)
-            .Num("db_frames", static_cast<double>(src))
-            .Num("db_feature_frames", static_cast<double>(feat))
-            .Num("queries", static_cast<double>(queries.motions.size()))
-            .Num("median_ms", row.median_ms)
-            .Num("p90_ms", row.p90_ms)
-            .Num("cells_per_query", row.cells)
-            .Num("candidate_motions", row.cand_motions)
-            .Num("recall10", row.recall)
-            .Num("recall10_eps5", row.recall_eps5)
-            .Num("kth_distance_ratio", row.kth_ratio)
-            .Num("exhaustive_median_ms", row.exh_ms)
-            .Write(ctx);
-      }
-    }
-    std::printf(
-        "%9lld %9lld %8d %6d %9.2f %9.2f %8.2f %8.2f %8.3f %9.3f %9.0f\n",
-        static_cast<long long>(src), static_cast<long long>(feat), count,
-        variants, precompute_wall, times.normalize, times.ki, times.gaussian,
-        idx_seg, idx_ki, std::max(rss_after, PeakRssMiB()));
-    std::fflush(stdout);
-    JsonLine()
-        .Str("workload", workload)
-        .Str("table", "build")
-        .Str("feature_set", fs)
-        .Num("db_frames", static_cast<double>(src))
-        .Num("db_feature_frames", static_cast<double>(feat))
-        .Num("motions", count)
-        .Num("variants", variants)
-        .Num("threads", sf.threads)
-        .Num("precompute_s", precompute_wall)
-        .Num("normalize_thread_s", times.normalize)
-        .Num("ki_thread_s", times.ki)
-        .Num("gaussian_thread_s", times.gaussian)
-        .Num("summaries_thread_s", times.summaries)
-        .Num("index_segments_s", idx_seg)
-        .Num("index_intervals_s", idx_ki)
-        .Num("peak_rss_mib", PeakRssMiB())
-        .Write(ctx);
-  }
-  if (run_queries) {
-    std::printf("%9s %9s %-7s %10s %9s %12s %8s %9s %9s %9s %11s\n",
-                "src_frames", "feat_frm", "method", "median_ms", "p90_ms",
-                "cells/query", "cand_mot", "recall10", "rec10@5%", "d10_ratio",
-                "exh_med_ms");
-    for (const QueryRow& r : qrows) {
-      std::printf(
-          "%9lld %9lld %-7s %10.3f %9.3f %12.0f %8.0f %9.3f %9.3f %9.4f "
-          "%11.1f\n",
-          static_cast<long long>(r.src), static_cast<long long>(r.feat),
-          r.method.c_str(), r.median_ms, r.p90_ms, r.cells, r.cand_motions,
-          r.recall, r.recall_eps5, r.kth_ratio, r.exh_ms);
-    }
-  }
+  if (run_queries) PrintQueryTable(query_rows);
   std::fflush(stdout);
   return kExitOk;
 }
