@@ -19,6 +19,7 @@ add_executable(kinematch
   flags.cc
   search_flags.cc
   common.cc
+  json.cc
   cmd_build_query.cc
   cmd_match.cc
   cmd_reconstruct.cc

@@ -55,6 +55,7 @@
 #include "tools/commands.h"
 #include "tools/common.h"
 #include "tools/flags.h"
+#include "tools/json.h"
 #include "tools/search_flags.h"
 
 namespace kinematch::tools {
@@ -63,38 +64,12 @@ namespace {
 
 // --- shared helpers ----------------------------------------------------------
 
-// One flat JSON object, written as a line to --json.
-class JsonLine {
- public:
-  JsonLine& Str(const char* k, const std::string& v) {
-    Key(k);
-    out_ += JsonString(v);
-    return *this;
-  }
-  JsonLine& Num(const char* k, double v) {
-    Key(k);
-    char buf[64];
-    if (std::isfinite(v)) {
-      std::snprintf(buf, sizeof(buf), "%.6g", v);
-    } else {
-      std::snprintf(buf, sizeof(buf), "null");
-    }
-    out_ += buf;
-    return *this;
-  }
-  void Write(BenchContext* ctx) {
-    if (ctx->json == nullptr) return;
-    std::fprintf(ctx->json, "{%s}\n", out_.c_str());
-    std::fflush(ctx->json);
-  }
-
- private:
-  void Key(const char* k) {
-    if (!out_.empty()) out_ += ",";
-    out_ += JsonString(k) + ":";
-  }
-  std::string out_;
-};
+// Writes one object as a line to --json, if given.
+void WriteJsonLine(BenchContext* ctx, const Json& row) {
+  if (ctx->json == nullptr) return;
+  std::fprintf(ctx->json, "%s\n", JsonDump(row).c_str());
+  std::fflush(ctx->json);
+}
 
 double PeakRssMiB() {
   rusage u{};
@@ -431,21 +406,18 @@ int BenchMatch(BenchContext* ctx) {
     std::fflush(stdout);
     const char* methods[] = {"two-level", "dd-ki", "ddtw"};
     const double times[] = {t_two, t_ddki, t_ddtw};
-    const double cells[] = {static_cast<double>(two.cells),
-                            static_cast<double>(ddki.cells),
-                            static_cast<double>(st.cells)};
+    const int64_t cells[] = {two.cells, ddki.cells, st.cells};
     for (int k = 0; k < 3; ++k) {
-      JsonLine()
-          .Str("workload", "match")
-          .Str("method", methods[k])
-          .Num("frames_a", na)
-          .Num("frames_b", nb)
-          .Num("intervals_a", a.num_intervals())
-          .Num("intervals_b", b.num_intervals())
-          .Num("median_ms", times[k] * 1e3)
-          .Num("cells", cells[k])
-          .Num("ratio_vs_two_level", times[k] / t_two)
-          .Write(ctx);
+      WriteJsonLine(ctx,
+                    Json{{"workload", "match"},
+                         {"method", methods[k]},
+                         {"frames_a", na},
+                         {"frames_b", nb},
+                         {"intervals_a", a.num_intervals()},
+                         {"intervals_b", b.num_intervals()},
+                         {"median_ms", JsonNumber(times[k] * 1e3)},
+                         {"cells", cells[k]},
+                         {"ratio_vs_two_level", JsonNumber(times[k] / t_two)}});
     }
   }
   return kExitOk;
@@ -937,45 +909,42 @@ void ReportBuildRow(BenchContext* ctx, const char* workload, const char* fs,
               r.times.ki, r.times.gaussian, r.index_segments_s,
               r.index_intervals_s, std::max(r.rss_mib, PeakRssMiB()));
   std::fflush(stdout);
-  JsonLine()
-      .Str("workload", workload)
-      .Str("table", "build")
-      .Str("feature_set", fs)
-      .Num("db_frames", static_cast<double>(r.src))
-      .Num("db_feature_frames", static_cast<double>(r.feat))
-      .Num("motions", r.motions)
-      .Num("variants", r.variants)
-      .Num("threads", threads)
-      .Num("precompute_s", r.precompute_s)
-      .Num("normalize_thread_s", r.times.normalize)
-      .Num("ki_thread_s", r.times.ki)
-      .Num("gaussian_thread_s", r.times.gaussian)
-      .Num("summaries_thread_s", r.times.summaries)
-      .Num("index_segments_s", r.index_segments_s)
-      .Num("index_intervals_s", r.index_intervals_s)
-      .Num("peak_rss_mib", PeakRssMiB())
-      .Write(ctx);
+  WriteJsonLine(ctx,
+                Json{{"workload", workload},
+                     {"table", "build"},
+                     {"feature_set", fs},
+                     {"db_frames", r.src},
+                     {"db_feature_frames", r.feat},
+                     {"motions", r.motions},
+                     {"variants", r.variants},
+                     {"threads", threads},
+                     {"precompute_s", JsonNumber(r.precompute_s)},
+                     {"normalize_thread_s", JsonNumber(r.times.normalize)},
+                     {"ki_thread_s", JsonNumber(r.times.ki)},
+                     {"gaussian_thread_s", JsonNumber(r.times.gaussian)},
+                     {"summaries_thread_s", JsonNumber(r.times.summaries)},
+                     {"index_segments_s", JsonNumber(r.index_segments_s)},
+                     {"index_intervals_s", JsonNumber(r.index_intervals_s)},
+                     {"peak_rss_mib", JsonNumber(PeakRssMiB())}});
 }
 
 void WriteQueryJson(BenchContext* ctx, const char* workload, const char* fs,
                     const QueryRow& r) {
-  JsonLine()
-      .Str("workload", workload)
-      .Str("table", "query")
-      .Str("method", r.method)
-      .Str("feature_set", fs)
-      .Num("db_frames", static_cast<double>(r.src))
-      .Num("db_feature_frames", static_cast<double>(r.feat))
-      .Num("queries", r.queries)
-      .Num("median_ms", r.median_ms)
-      .Num("p90_ms", r.p90_ms)
-      .Num("cells_per_query", r.cells)
-      .Num("candidate_motions", r.cand_motions)
-      .Num("recall10", r.recall)
-      .Num("recall10_eps5", r.recall_eps5)
-      .Num("kth_distance_ratio", r.kth_ratio)
-      .Num("exhaustive_median_ms", r.exh_ms)
-      .Write(ctx);
+  WriteJsonLine(ctx, Json{{"workload", workload},
+                          {"table", "query"},
+                          {"method", r.method},
+                          {"feature_set", fs},
+                          {"db_frames", r.src},
+                          {"db_feature_frames", r.feat},
+                          {"queries", r.queries},
+                          {"median_ms", JsonNumber(r.median_ms)},
+                          {"p90_ms", JsonNumber(r.p90_ms)},
+                          {"cells_per_query", JsonNumber(r.cells)},
+                          {"candidate_motions", JsonNumber(r.cand_motions)},
+                          {"recall10", JsonNumber(r.recall)},
+                          {"recall10_eps5", JsonNumber(r.recall_eps5)},
+                          {"kth_distance_ratio", JsonNumber(r.kth_ratio)},
+                          {"exhaustive_median_ms", JsonNumber(r.exh_ms)}});
 }
 
 void PrintQueryTable(const std::vector<QueryRow>& rows) {

@@ -15,6 +15,7 @@
 #include "tools/commands.h"
 #include "tools/common.h"
 #include "tools/flags.h"
+#include "tools/json.h"
 #include "tools/search_flags.h"
 
 namespace kinematch::tools {
@@ -289,17 +290,14 @@ int RunQuery(const std::vector<std::string>& args) {
     if (json) {
       // JSON has no NaN or infinity: such a distance (damaged features that
       // still pass the CRC) is written as null, with a warning.
-      char distance[32] = "null";
-      if (std::isfinite(h.distance)) {
-        std::snprintf(distance, sizeof(distance), "%.6g", h.distance);
-      } else {
-        ++non_finite;
-      }
-      std::printf(
-          "{\"rank\":%zu,\"motion\":%s,\"start\":%d,\"end\":%d,"
-          "\"distance\":%s,\"label\":%s}\n",
-          r + 1, JsonString(info.name).c_str(), h.start_frame, h.end_frame,
-          distance, JsonString(info.label).c_str());
+      non_finite += !std::isfinite(h.distance);
+      const Json line = {{"rank", r + 1},
+                         {"motion", info.name},
+                         {"start", h.start_frame},
+                         {"end", h.end_frame},
+                         {"distance", JsonNumber(h.distance)},
+                         {"label", info.label}};
+      std::printf("%s\n", JsonDump(line).c_str());
     } else {
       std::printf("%3zu  %10.5f  %-28s %6d-%-6d %s\n", r + 1, h.distance,
                   info.label.c_str(), h.start_frame, h.end_frame,

@@ -9,6 +9,7 @@
 #include "tools/commands.h"
 #include "tools/common.h"
 #include "tools/flags.h"
+#include "tools/json.h"
 
 namespace kinematch::tools {
 
@@ -116,13 +117,16 @@ int RunMatch(const std::vector<std::string>& args) {
     });
   }
   if (json) {
-    std::printf(
-        "{\"distance\":%.6g,\"seconds\":%.9f,\"analyze_seconds\":%.6f,"
-        "\"cells\":%lld,\"frames_a\":%d,\"frames_b\":%d,\"intervals_a\":%d,"
-        "\"intervals_b\":%d,\"method\":%s}\n",
-        distance, seconds, analyze_seconds, static_cast<long long>(cells),
-        ma.seq.num_frames, mb.seq.num_frames, ma.num_intervals(),
-        mb.num_intervals(), JsonString(method).c_str());
+    const Json line = {{"distance", JsonNumber(distance)},
+                       {"seconds", JsonFixed(seconds, 9)},
+                       {"analyze_seconds", JsonFixed(analyze_seconds, 6)},
+                       {"cells", cells},
+                       {"frames_a", ma.seq.num_frames},
+                       {"frames_b", mb.seq.num_frames},
+                       {"intervals_a", ma.num_intervals()},
+                       {"intervals_b", mb.num_intervals()},
+                       {"method", method}};
+    std::printf("%s\n", JsonDump(line).c_str());
   } else {
     std::printf("%s distance %.6g in %.6f s (median of %d; %lld cells)\n",
                 method.c_str(), distance, seconds, std::max(1, repeat),

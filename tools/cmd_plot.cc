@@ -39,6 +39,7 @@
 #include "tools/commands.h"
 #include "tools/common.h"
 #include "tools/flags.h"
+#include "tools/json.h"
 #include "tools/search_flags.h"
 #include "tools/svg.h"
 
@@ -956,148 +957,73 @@ struct Record {
   std::map<std::string, double> numbers;
 };
 
-class JsonLineParser {
+// Reads one JSON line into a Record through nlohmann's SAX interface: the
+// top-level strings and numbers; booleans, null and nested values are
+// skipped. The line must be one object.
+class RecordReader : public nlohmann::json_sax<Json> {
  public:
-  explicit JsonLineParser(const std::string& s) : s_(s) {}
+  explicit RecordReader(Record* rec) : rec_(rec) {}
 
-  // Parses one flat object; nested values, booleans and null are skipped.
-  bool Parse(Record* rec, std::string* error) {
-    Ws();
-    if (!Eat('{')) return Fail("expected '{' at the start of the line", error);
-    Ws();
-    if (Eat('}')) return End(error);
-    while (true) {
-      Ws();
-      std::string key;
-      if (!String(&key)) return Fail("expected a \"key\"", error);
-      Ws();
-      if (!Eat(':')) return Fail("expected ':' after \"" + key + "\"", error);
-      Ws();
-      if (i_ < s_.size() && s_[i_] == '"') {
-        std::string v;
-        if (!String(&v))
-          return Fail("unterminated string for \"" + key + "\"", error);
-        rec->strings[key] = v;
-      } else if (i_ < s_.size() && (s_[i_] == '{' || s_[i_] == '[')) {
-        if (!SkipNested())
-          return Fail("unbalanced value for \"" + key + "\"", error);
-      } else if (Word("true") || Word("false") || Word("null")) {
-      } else {
-        const char* begin = s_.c_str() + i_;
-        char* end = nullptr;
-        const double v = std::strtod(begin, &end);
-        if (end == begin) return Fail("bad value for \"" + key + "\"", error);
-        i_ += static_cast<size_t>(end - begin);
-        rec->numbers[key] = v;
-      }
-      Ws();
-      if (Eat(',')) continue;
-      if (Eat('}')) return End(error);
-      return Fail("expected ',' or '}' after \"" + key + "\"", error);
-    }
+  // False with *error set when the line is not one JSON object.
+  static bool Read(const std::string& line, Record* rec, std::string* error) {
+    RecordReader reader(rec);
+    if (Json::sax_parse(line, &reader) && reader.error_.empty()) return true;
+    *error = reader.error_.empty() ? "not one JSON object" : reader.error_;
+    return false;
+  }
+
+  bool null() override { return Value(); }
+  bool boolean(bool) override { return Value(); }
+  bool number_integer(number_integer_t v) override { return Number(v); }
+  bool number_unsigned(number_unsigned_t v) override { return Number(v); }
+  bool number_float(number_float_t v, const string_t&) override {
+    return Number(v);
+  }
+  bool string(string_t& v) override {
+    if (depth_ == 1) rec_->strings[key_] = v;
+    return Value();
+  }
+  bool binary(binary_t&) override { return Value(); }
+  bool start_object(std::size_t) override { return Open(true); }
+  bool end_object() override { return --depth_, true; }
+  bool start_array(std::size_t) override { return Open(false); }
+  bool end_array() override { return --depth_, true; }
+  bool key(string_t& k) override {
+    if (depth_ == 1) key_ = k;
+    return true;
+  }
+  bool parse_error(std::size_t position, const std::string&,
+                   const nlohmann::detail::exception& e) override {
+    // "[json.exception.parse_error.101] parse error at line 1, column 9:
+    // syntax error ..." -> "syntax error ..." with the column and last key.
+    std::string what = e.what();
+    const size_t colon = what.find(": ", what.find("column"));
+    if (colon != std::string::npos) what = what.substr(colon + 2);
+    error_ = what + " (column " + std::to_string(position) +
+             (key_.empty() ? "" : ", after \"" + key_ + "\"") + ")";
+    return false;
   }
 
  private:
-  void Ws() {
-    while (i_ < s_.size() && std::isspace(static_cast<unsigned char>(s_[i_])))
-      ++i_;
-  }
-  bool Eat(char c) {
-    if (i_ < s_.size() && s_[i_] == c) {
-      ++i_;
-      return true;
-    }
-    return false;
-  }
-  bool Word(const char* w) {
-    const size_t n = std::strlen(w);
-    if (s_.compare(i_, n, w) == 0) {
-      i_ += n;
-      return true;
-    }
-    return false;
-  }
-  bool String(std::string* out) {
-    if (!Eat('"')) return false;
-    out->clear();
-    while (i_ < s_.size() && s_[i_] != '"') {
-      char c = s_[i_++];
-      if (c == '\\') {
-        if (i_ >= s_.size()) return false;
-        const char e = s_[i_++];
-        switch (e) {
-          case 'n':
-            c = '\n';
-            break;
-          case 't':
-            c = '\t';
-            break;
-          case 'r':
-            c = '\r';
-            break;
-          case 'b':
-            c = '\b';
-            break;
-          case 'f':
-            c = '\f';
-            break;
-          case 'u': {
-            if (i_ + 4 > s_.size()) return false;
-            const unsigned long cp =
-                std::strtoul(s_.substr(i_, 4).c_str(), nullptr, 16);
-            i_ += 4;
-            // UTF-8 for the basic plane (surrogates kept as '?').
-            if (cp < 0x80) {
-              c = static_cast<char>(cp);
-            } else if (cp < 0x800) {
-              out->push_back(static_cast<char>(0xC0 | (cp >> 6)));
-              c = static_cast<char>(0x80 | (cp & 0x3F));
-            } else if (cp >= 0xD800 && cp < 0xE000) {
-              c = '?';
-            } else {
-              out->push_back(static_cast<char>(0xE0 | (cp >> 12)));
-              out->push_back(static_cast<char>(0x80 | ((cp >> 6) & 0x3F)));
-              c = static_cast<char>(0x80 | (cp & 0x3F));
-            }
-            break;
-          }
-          default:
-            c = e;
-        }
-      }
-      out->push_back(c);
-    }
-    return Eat('"');
-  }
-  bool SkipNested() {
-    int depth = 0;
-    while (i_ < s_.size()) {
-      const char c = s_[i_];
-      if (c == '"') {
-        std::string ignored;
-        if (!String(&ignored)) return false;
-        continue;
-      }
-      ++i_;
-      if (c == '{' || c == '[') ++depth;
-      if (c == '}' || c == ']') {
-        if (--depth == 0) return true;
-      }
-    }
-    return false;
-  }
-  bool End(std::string* error) {
-    Ws();
-    if (i_ != s_.size()) return Fail("unexpected text after '}'", error);
+  bool Open(bool object) {
+    if (depth_ == 0 && !object) return Fail();
+    ++depth_;
     return true;
   }
-  bool Fail(const std::string& what, std::string* error) {
-    *error = what + " (column " + std::to_string(i_ + 1) + ")";
+  // A value at depth 0 is a line that is not an object.
+  bool Value() { return depth_ > 0 || Fail(); }
+  bool Number(double v) {
+    if (depth_ == 1) rec_->numbers[key_] = v;
+    return Value();
+  }
+  bool Fail() {
+    error_ = "expected '{' at the start of the line";
     return false;
   }
 
-  const std::string& s_;
-  size_t i_ = 0;
+  Record* rec_;
+  int depth_ = 0;
+  std::string key_, error_;
 };
 
 // "median_ms" -> "median (ms)", "db_frames" -> "db frames".
@@ -1201,7 +1127,7 @@ int RunPlotCurves(const std::vector<std::string>& args) {
     Record rec;
     rec.line = lineno;
     std::string error;
-    if (!JsonLineParser(line).Parse(&rec, &error)) {
+    if (!RecordReader::Read(line, &rec, &error)) {
       std::fprintf(stderr, "error: %s:%d: malformed JSON line: %s\n",
                    in.c_str(), lineno, error.c_str());
       return kExitBadInput;

@@ -15,6 +15,7 @@
 #include "tools/commands.h"
 #include "tools/common.h"
 #include "tools/flags.h"
+#include "tools/json.h"
 
 namespace kinematch::tools {
 
@@ -131,21 +132,28 @@ int RunReconstruct(const std::vector<std::string>& args) {
   }
   const double us_per_frame = compress_seconds * 1e6 / motion->num_frames;
   if (json) {
-    std::printf(
-        "{\"mean_cm\":%.6g,\"max_cm\":%.6g,\"ratio\":%.6g,\"stored_floats\":%"
-        "zu,"
-        "\"raw_floats\":%zu,\"keyframe_mean_cm\":%.6g,\"keyframe_max_cm\":%.6g,"
-        "\"keyframe_ratio\":%.6g,\"keyframes\":%d,\"intervals\":%d,\"arcs\":%d,"
-        "\"knots\":%d,\"lm_refinements\":%d,\"lm_not_converged\":%d,"
-        "\"lm_seed_optimal\":%d,"
-        "\"compress_us_per_frame\":%.6g,\"frames\":%d,\"joints\":%d,\"tau\":%."
-        "6g,\"body_size_m\":%.6g,\"tau_cm\":%.6g}\n",
-        e.mean_cm, e.max_cm, e.ratio, stored, compressed.RawFloats(),
-        keyframe.error.mean_cm, keyframe.error.max_cm, keyframe.error.ratio,
-        keyframe.keyframes, stats.segmentation.intervals, stats.arcs,
-        stats.knots, stats.lm_refinements, stats.lm_not_converged,
-        stats.lm_seed_optimal, us_per_frame, motion->num_frames,
-        motion->num_joints(), tau, body_size, tau_cm);
+    const Json line = {{"mean_cm", JsonNumber(e.mean_cm)},
+                       {"max_cm", JsonNumber(e.max_cm)},
+                       {"ratio", JsonNumber(e.ratio)},
+                       {"stored_floats", stored},
+                       {"raw_floats", compressed.RawFloats()},
+                       {"keyframe_mean_cm", JsonNumber(keyframe.error.mean_cm)},
+                       {"keyframe_max_cm", JsonNumber(keyframe.error.max_cm)},
+                       {"keyframe_ratio", JsonNumber(keyframe.error.ratio)},
+                       {"keyframes", keyframe.keyframes},
+                       {"intervals", stats.segmentation.intervals},
+                       {"arcs", stats.arcs},
+                       {"knots", stats.knots},
+                       {"lm_refinements", stats.lm_refinements},
+                       {"lm_not_converged", stats.lm_not_converged},
+                       {"lm_seed_optimal", stats.lm_seed_optimal},
+                       {"compress_us_per_frame", JsonNumber(us_per_frame)},
+                       {"frames", motion->num_frames},
+                       {"joints", motion->num_joints()},
+                       {"tau", JsonNumber(tau)},
+                       {"body_size_m", JsonNumber(body_size)},
+                       {"tau_cm", JsonNumber(tau_cm)}};
+    std::printf("%s\n", JsonDump(line).c_str());
   } else {
     std::printf(
         "%s: %d frames, %d joints, %.0f Hz, tau %.3g body sizes (%.3g cm of "

@@ -28,6 +28,7 @@
 #include "tools/commands.h"
 #include "tools/common.h"
 #include "tools/flags.h"
+#include "tools/json.h"
 #include "tools/search_flags.h"
 #include "tools/viewer_data.h"
 
@@ -41,60 +42,48 @@ std::string Basename(const std::string& path) {
   return fs::path(path).filename().string();
 }
 
-// One figure's JSON. frames: poses of timeline frames [offset, offset + n).
+// One figure. frames: poses of timeline frames [offset, offset + n).
 struct Figure {
   std::string heading;
   std::vector<std::string> lines;
-  std::string frames = "[]";
+  Json frames = Json::array();
   int offset = 0;
   int total = 0;
-  std::string intervals = "[]", segments = "[]";
+  Json intervals = Json::array(), segments = Json::array();
   int w0 = -1, w1 = -1;
   std::vector<int> path;  // timeline frame per step
 
-  std::string Json() const {
-    std::string j = "{\"heading\":" + JsonString(heading) + ",\"lines\":[";
-    for (size_t i = 0; i < lines.size(); ++i) {
-      j += (i ? "," : "") + JsonString(lines[i]);
-    }
-    j += "],\"frames\":" + frames + ",\"offset\":" + std::to_string(offset) +
-         ",\"total\":" + std::to_string(total) + ",\"intervals\":" + intervals +
-         ",\"segments\":" + segments;
-    if (w0 >= 0) {
-      j +=
-          ",\"window\":[" + std::to_string(w0) + "," + std::to_string(w1) + "]";
-    }
-    j += ",\"path\":[";
-    for (size_t i = 0; i < path.size(); ++i) {
-      j += (i ? "," : "") + std::to_string(path[i]);
-    }
-    return j + "]}";
+  Json ToJson() const {
+    Json j = {{"heading", heading},  {"lines", lines}, {"frames", frames},
+              {"offset", offset},    {"total", total}, {"intervals", intervals},
+              {"segments", segments}};
+    if (w0 >= 0) j["window"] = Json::array({w0, w1});
+    j["path"] = path;
+    return j;
   }
 };
 
 // Poses of body frames [f0, f1) at the feature rate (body resampled to fps).
-std::string BodyFrames(const BodyMotion& source, double fps, float body_size,
-                       int f0, int f1) {
+Json BodyFrames(const BodyMotion& source, double fps, float body_size, int f0,
+                int f1) {
   const BodyMotion body = source.fps > 0 && std::abs(source.fps - fps) > 1e-6
                               ? Resample(source, fps)
                               : source;
   const float ground = GroundOf(body);
-  std::string out = "[";
+  Json out = Json::array();
   for (int f = f0; f < f1; ++f) {
-    if (f > f0) out += ",";
-    AppendBodyPose(body, f, ground, body_size, &out);
+    out.push_back(BodyPoseJson(body, f, ground, body_size));
   }
-  return out + "]";
+  return out;
 }
 
-std::string FeatureFrames(const MotionView& view, FeatureSet set,
-                          float root_weight, int f0, int f1) {
-  std::string out = "[";
+Json FeatureFrames(const MotionView& view, FeatureSet set, float root_weight,
+                   int f0, int f1) {
+  Json out = Json::array();
   for (int f = f0; f < f1; ++f) {
-    if (f > f0) out += ",";
-    AppendFeaturePose(view, set, root_weight, f, &out);
+    out.push_back(FeaturePoseJson(view, set, root_weight, f));
   }
-  return out + "]";
+  return out;
 }
 
 int Fail(const Status& s) {
@@ -241,18 +230,15 @@ int RunView(const std::vector<std::string>& args) {
     subtitle = "kinetic intervals and Gaussian segments of one motion";
   }
 
-  std::string js =
-      "window.KM_DATA = {\"title\":" +
-      JsonString(db ? "Query " + Basename(qpath) + " and its matches"
-                    : Basename(qpath)) +
-      ",\"subtitle\":" + JsonString(subtitle) +
-      ",\"fps\":" + std::to_string(static_cast<int>(fps)) +
-      ",\"steps\":" + std::to_string(qv.num_frames) +
-      ",\"bones\":" + BonesJson() + ",\"figures\":[";
-  for (size_t i = 0; i < figures.size(); ++i) {
-    js += (i ? "," : "") + figures[i].Json();
-  }
-  js += "]};";
+  Json data = {{"title", db ? "Query " + Basename(qpath) + " and its matches"
+                            : Basename(qpath)},
+               {"subtitle", subtitle},
+               {"fps", static_cast<int>(fps)},
+               {"steps", qv.num_frames},
+               {"bones", BonesJson()},
+               {"figures", Json::array()}};
+  for (const Figure& fig : figures) data["figures"].push_back(fig.ToJson());
+  const std::string js = "window.KM_DATA = " + JsonDump(data) + ";";
   const std::string page = ViewerPage(js);
   std::ofstream f(out, std::ios::binary | std::ios::trunc);
   f << page;

@@ -10,6 +10,7 @@
 #include "tools/commands.h"
 #include "tools/common.h"
 #include "tools/flags.h"
+#include "tools/json.h"
 #include "tools/live_view.h"
 
 namespace kinematch::tools {
@@ -20,15 +21,16 @@ void OnSignal(int) { g_stop.store(true); }
 
 void PrintStatus(const SessionStatusData& s, bool json) {
   if (json) {
-    std::printf(
-        "{\"type\":\"status\",\"session\":%s,\"state\":\"%s\","
-        "\"reason\":%s,\"detail\":%s,\"seq\":%llu,\"frames_accepted\":%llu,"
-        "\"frames_dropped\":%llu,\"suppressed\":%u}\n",
-        JsonString(s.session).c_str(), SessionStateName(s.state),
-        JsonString(s.reason).c_str(), JsonString(s.detail).c_str(),
-        static_cast<unsigned long long>(s.seq),
-        static_cast<unsigned long long>(s.frames_accepted),
-        static_cast<unsigned long long>(s.frames_dropped), s.suppressed);
+    const Json line = {{"type", "status"},
+                       {"session", s.session},
+                       {"state", SessionStateName(s.state)},
+                       {"reason", s.reason},
+                       {"detail", s.detail},
+                       {"seq", s.seq},
+                       {"frames_accepted", s.frames_accepted},
+                       {"frames_dropped", s.frames_dropped},
+                       {"suppressed", s.suppressed}};
+    std::printf("%s\n", JsonDump(line).c_str());
   } else {
     std::printf("%s status: %s (%s)%s%s", s.session.c_str(),
                 SessionStateName(s.state), s.reason.c_str(),
@@ -38,6 +40,24 @@ void PrintStatus(const SessionStatusData& s, bool json) {
   }
   std::fflush(stdout);
 }
+// One MatchSet as a --json line's object.
+Json MatchSetJson(const MatchSetData& set) {
+  Json matches = Json::array();
+  for (const MatchData& m : set.matches) {
+    matches.push_back({{"motion", m.motion},
+                       {"start", m.start_frame},
+                       {"end", m.end_frame},
+                       {"distance", JsonNumber(m.distance)}});
+  }
+  return {{"session", set.session},
+          {"seq", set.seq},
+          {"capture_time_us", set.capture_time_us},
+          {"window_first_seq", set.window_first_seq},
+          {"window_frames", set.window_frames},
+          {"reason", wire::EnumNameMatchReason(set.reason)},
+          {"matches", std::move(matches)}};
+}
+
 }  // namespace
 
 int RunWatch(const std::vector<std::string>& args) {
@@ -171,23 +191,7 @@ int RunWatch(const std::vector<std::string>& args) {
     last = NowSeconds();
     live.OnMatchSet(set);
     if (json) {
-      std::printf(
-          "{\"session\":%s,\"seq\":%llu,\"capture_time_us\":%llu,"
-          "\"window_first_seq\":%llu,\"window_frames\":%u,\"reason\":\"%s\","
-          "\"matches\":[",
-          JsonString(set.session).c_str(),
-          static_cast<unsigned long long>(set.seq),
-          static_cast<unsigned long long>(set.capture_time_us),
-          static_cast<unsigned long long>(set.window_first_seq),
-          set.window_frames, wire::EnumNameMatchReason(set.reason));
-      for (size_t i = 0; i < set.matches.size(); ++i) {
-        const MatchData& m = set.matches[i];
-        std::printf(
-            "%s{\"motion\":%s,\"start\":%u,\"end\":%u,\"distance\":%.6g}",
-            i ? "," : "", JsonString(m.motion).c_str(), m.start_frame,
-            m.end_frame, m.distance);
-      }
-      std::printf("]}\n");
+      std::printf("%s\n", JsonDump(MatchSetJson(set)).c_str());
     } else {
       std::printf("%s seq %llu (frames %llu-%llu, %s):", set.session.c_str(),
                   static_cast<unsigned long long>(set.seq),

@@ -13,6 +13,7 @@
 
 #include "adapters/joint_map.h"
 #include "adapters/motion_io.h"
+#include "tools/json.h"
 
 namespace kinematch::tools {
 
@@ -278,34 +279,7 @@ std::string EndpointError(const std::string& flag,
   return e;
 }
 
-std::string JsonString(const std::string& s) {
-  std::string out = "\"";
-  for (char c : s) {
-    switch (c) {
-      case '"':
-        out += "\\\"";
-        break;
-      case '\\':
-        out += "\\\\";
-        break;
-      case '\n':
-        out += "\\n";
-        break;
-      case '\t':
-        out += "\\t";
-        break;
-      default:
-        if (static_cast<unsigned char>(c) < 0x20) {
-          char buf[8];
-          std::snprintf(buf, sizeof(buf), "\\u%04x", c);
-          out += buf;
-        } else {
-          out += c;
-        }
-    }
-  }
-  return out + "\"";
-}
+std::string JsonString(const std::string& s) { return JsonDump(Json(s)); }
 
 double NowSeconds() {
   return std::chrono::duration<double>(

@@ -171,7 +171,8 @@ struct AnalysisFlags {
 // tcp://127.0.0.1:5855?".
 std::string EndpointError(const std::string& flag, const std::string& endpoint);
 
-// JSON string literal with escapes.
+// JSON string literal with escapes (tools/json.h; bytes that are not UTF-8
+// become U+FFFD).
 std::string JsonString(const std::string& s);
 
 // Seconds on a monotonic clock.

@@ -191,30 +191,29 @@ void LiveView::OnFrame(const FrameView& f) {
   float ground = P(0, 1);
   for (int b = 0; b < kBodyJointCount; ++b) ground = std::min(ground, P(b, 1));
   const float size = std::max(0.2f, P(kHead, 1) - ground);
-  std::string pose = "[";
+  s.pose.resize(3 * kBodyJointCount);
   for (int b = 0; b < kBodyJointCount; ++b) {
-    const float v[3] = {(P(b, 0) - P(kPelvis, 0)) / size,
-                        (P(b, 1) - ground) / size,
-                        (P(b, 2) - P(kPelvis, 2)) / size};
-    for (int c = 0; c < 3; ++c) {
-      if (b || c) pose += ",";
-      pose += std::isfinite(v[c]) ? Num(v[c]) : "null";
-    }
+    s.pose[3 * b] = (P(b, 0) - P(kPelvis, 0)) / size;
+    s.pose[3 * b + 1] = (P(b, 1) - ground) / size;
+    s.pose[3 * b + 2] = (P(b, 2) - P(kPelvis, 2)) / size;
   }
-  s.pose = pose + "]";
   s.seq = f.seq;
   Changed();
 }
 
-std::string LiveView::MatchFigure(const MatchData& m, int rank) {
+Json LiveView::MatchFigure(const MatchData& m, int rank) {
   std::string label = GuessLabel(m.motion);
-  std::string lines = "[" + JsonString("distance " + Num(m.distance)) + "," +
-                      JsonString("frames " + std::to_string(m.start_frame) +
-                                 "-" + std::to_string(m.end_frame)) +
-                      "," + JsonString(m.motion) + "]";
-  std::string rest = ",\"frames\":[],\"path\":[0],\"total\":0";
+  Json lines = Json::array({"distance " + Num(m.distance),
+                            "frames " + std::to_string(m.start_frame) + "-" +
+                                std::to_string(m.end_frame),
+                            m.motion});
+  Json fig = {{"heading", ""}, {"lines", nullptr}};
   auto it = motion_ids_.find(m.motion);
-  if (db_ != nullptr && it != motion_ids_.end()) {
+  if (db_ == nullptr || it == motion_ids_.end()) {
+    fig["frames"] = Json::array();
+    fig["path"] = Json::array({0});
+    fig["total"] = 0;
+  } else {
     const MotionInfo& info = db_->info(it->second);
     if (!info.label.empty()) label = info.label;
     const MotionView mv = db_->motion(it->second);
@@ -224,7 +223,6 @@ std::string LiveView::MatchFigure(const MatchData& m, int rank) {
         std::clamp(static_cast<int>(std::floor(m.start_frame * k)), 0, n - 1);
     const int f1 =
         std::clamp(static_cast<int>(std::ceil(m.end_frame * k)), f0 + 1, n);
-    std::string pose;
     auto b = bodies_.find(it->second);
     if (b == bodies_.end()) {
       if (bodies_.size() >= 64) bodies_.clear();
@@ -233,70 +231,70 @@ std::string LiveView::MatchFigure(const MatchData& m, int rank) {
       if (r.ok) r.ground = GroundOf(r.body);
       b = bodies_.emplace(it->second, std::move(r)).first;
     }
+    Json pose;
     if (b->second.ok) {
-      AppendBodyPose(b->second.body,
-                     std::max<int>(0, static_cast<int>(m.end_frame) - 1),
-                     b->second.ground, mv.body_size, &pose);
+      pose = BodyPoseJson(b->second.body,
+                          std::max<int>(0, static_cast<int>(m.end_frame) - 1),
+                          b->second.ground, mv.body_size);
     } else {
       const DatabaseOptions& o = db_->options();
-      AppendFeaturePose(mv, o.normalize.feature_set, o.normalize.root_weight,
-                        f1 - 1, &pose);
-      lines.insert(lines.size() - 1, "," + JsonString("(index features)"));
+      pose = FeaturePoseJson(mv, o.normalize.feature_set,
+                             o.normalize.root_weight, f1 - 1);
+      lines.push_back("(index features)");
     }
-    rest =
-        ",\"frames\":[" + pose + "],\"offset\":" + std::to_string(f1 - 1) +
-        ",\"path\":[" + std::to_string(f1 - 1) +
-        "],\"total\":" + std::to_string(mv.num_frames) + ",\"intervals\":" +
-        RangesJson(mv.intervals.data(), mv.intervals.size()) +
-        ",\"segments\":" + RangesJson(mv.segments.data(), mv.segments.size()) +
-        ",\"window\":[" + std::to_string(f0) + "," + std::to_string(f1) + "]";
+    fig["frames"] = Json::array({std::move(pose)});
+    fig["offset"] = f1 - 1;
+    fig["path"] = Json::array({f1 - 1});
+    fig["total"] = mv.num_frames;
+    fig["intervals"] = RangesJson(mv.intervals.data(), mv.intervals.size());
+    fig["segments"] = RangesJson(mv.segments.data(), mv.segments.size());
+    fig["window"] = Json::array({f0, f1});
   }
-  return "{\"heading\":" +
-         JsonString("#" + std::to_string(rank) + " " + label) +
-         ",\"lines\":" + lines + rest + "}";
+  fig["heading"] = "#" + std::to_string(rank) + " " + label;
+  fig["lines"] = std::move(lines);
+  return fig;
 }
 
 std::string LiveView::StateJson() {
-  std::string figs;
-  for (const auto& kv : sessions_) {
-    const SessionView& s = kv.second;
-    if (!figs.empty()) figs += ",";
-    std::string lines = "[" + JsonString("seq " + std::to_string(s.seq));
+  Json figures = Json::array();
+  for (const auto& [name, s] : sessions_) {
+    Json lines = Json::array({"seq " + std::to_string(s.seq)});
     if (s.have_matches) {
-      lines +=
-          "," +
-          JsonString("window " + std::to_string(s.matches.window_frames) +
-                     " frames, " + wire::EnumNameMatchReason(s.matches.reason));
+      lines.push_back("window " + std::to_string(s.matches.window_frames) +
+                      " frames, " +
+                      wire::EnumNameMatchReason(s.matches.reason));
     }
-    if (!s.last_status.empty()) lines += "," + JsonString(s.last_status);
-    lines += "]";
-    figs += "{\"heading\":" + JsonString("session " + kv.first) +
-            ",\"lines\":" + lines + ",\"frames\":[" +
-            (s.pose == "null" ? std::string() : s.pose) +
-            "],\"path\":[0],\"total\":0" + (s.alert ? ",\"alert\":true" : "") +
-            "}";
+    if (!s.last_status.empty()) lines.push_back(s.last_status);
+    Json pose = Json::array();
+    for (float v : s.pose) pose.push_back(JsonNumber(v, 4));
+    Json fig = {{"heading", "session " + name},
+                {"lines", std::move(lines)},
+                {"frames", s.pose.empty() ? Json::array()
+                                          : Json::array({std::move(pose)})},
+                {"path", Json::array({0})},
+                {"total", 0}};
+    if (s.alert) fig["alert"] = true;
+    figures.push_back(std::move(fig));
     if (s.have_matches) {
       for (size_t i = 0; i < s.matches.matches.size(); ++i) {
-        figs +=
-            "," + MatchFigure(s.matches.matches[i], static_cast<int>(i + 1));
+        figures.push_back(
+            MatchFigure(s.matches.matches[i], static_cast<int>(i + 1)));
       }
     }
   }
-  std::string log = "[";
-  for (size_t i = 0; i < log_.size(); ++i) {
-    log += (i ? "," : "") + JsonString(log_[i]);
-  }
-  log += "]";
-  return "{\"title\":" +
-         JsonString("kinematch live: " + std::to_string(sessions_.size()) +
-                    " session" + (sessions_.size() == 1 ? "" : "s")) +
-         ",\"subtitle\":" +
-         JsonString(
-             "each session's current skeleton, then its current top matches "
-             "(pose at the end of the matched window" +
-             std::string(db_ ? "" : "; pass --index to draw them") + ")") +
-         ",\"steps\":1,\"fps\":30,\"bones\":" + BonesJson() + ",\"figures\":[" +
-         figs + "],\"log\":" + log + "}";
+  const Json state = {
+      {"title", "kinematch live: " + std::to_string(sessions_.size()) +
+                    " session" + (sessions_.size() == 1 ? "" : "s")},
+      {"subtitle",
+       "each session's current skeleton, then its current top matches "
+       "(pose at the end of the matched window" +
+           std::string(db_ ? "" : "; pass --index to draw them") + ")"},
+      {"steps", 1},
+      {"fps", 30},
+      {"bones", BonesJson()},
+      {"figures", std::move(figures)},
+      {"log", Json(std::vector<std::string>(log_.begin(), log_.end()))}};
+  return JsonDump(state);
 }
 
 }  // namespace kinematch::tools

@@ -34,6 +34,7 @@
 #include "adapters/wire/wire_codec.h"
 #include "core/database.h"
 #include "core/status.h"
+#include "tools/json.h"
 
 namespace httplib {
 class Server;
@@ -66,7 +67,9 @@ class LiveView {
   struct SessionView {
     std::vector<int> mapping;  // body joint -> rig joint; empty: unmapped
     std::vector<std::string> names;
-    std::string pose = "null";  // JSON pose, body sizes
+    // The current pose: kBodyJointCount x 3, body sizes (NaN: unknown);
+    // empty: none yet.
+    std::vector<float> pose;
     uint64_t seq = 0;
     MatchSetData matches;
     bool have_matches = false;
@@ -75,7 +78,7 @@ class LiveView {
   };
   void Changed();           // REQUIRES: mu_ held
   std::string StateJson();  // REQUIRES: mu_ held
-  std::string MatchFigure(const MatchData& m, int rank);
+  Json MatchFigure(const MatchData& m, int rank);
 
   const Database* db_ = nullptr;
   std::unique_ptr<httplib::Server> server_;

@@ -13,33 +13,12 @@
 
 namespace kinematch::tools {
 
-namespace {
-
-void AppendNumber(float v, std::string* json) {
-  if (!std::isfinite(v)) {
-    *json += "null";
-    return;
-  }
-  char buf[32];
-  std::snprintf(buf, sizeof(buf), "%.3f", v);
-  // Trim "-0.000" and trailing zeros to keep reports small.
-  std::string s(buf);
-  while (s.size() > 1 && s.back() == '0') s.pop_back();
-  if (!s.empty() && s.back() == '.') s.pop_back();
-  if (s == "-0") s = "0";
-  *json += s;
-}
-
-}  // namespace
-
-std::string BonesJson() {
-  std::string out = "[";
+Json BonesJson() {
+  Json out = Json::array();
   for (int b = 1; b < kBodyJointCount; ++b) {
-    if (out.size() > 1) out += ",";
-    out += "[" + std::to_string(b) + "," + std::to_string(BodyJointParent(b)) +
-           "]";
+    out.push_back(Json::array({b, BodyJointParent(b)}));
   }
-  return out + "]";
+  return out;
 }
 
 float GroundOf(const BodyMotion& body) {
@@ -50,26 +29,23 @@ float GroundOf(const BodyMotion& body) {
   return std::isfinite(g) ? g : 0.0f;
 }
 
-void AppendBodyPose(const BodyMotion& body, int frame, float ground_y,
-                    float body_size, std::string* json) {
+Json BodyPoseJson(const BodyMotion& body, int frame, float ground_y,
+                  float body_size) {
   frame = std::clamp(frame, 0, std::max(0, body.num_frames - 1));
   const float k = body_size > 0 ? 1.0f / body_size : 1.0f;
   const Eigen::Vector3f pelvis = body.joint(frame, kPelvis);
-  *json += "[";
+  Json out = Json::array();
   for (int b = 0; b < kBodyJointCount; ++b) {
     const Eigen::Vector3f p = body.joint(frame, b);
-    if (b) *json += ",";
-    AppendNumber((p.x() - pelvis.x()) * k, json);
-    *json += ",";
-    AppendNumber((p.y() - ground_y) * k, json);
-    *json += ",";
-    AppendNumber((p.z() - pelvis.z()) * k, json);
+    out.push_back(JsonFixed((p.x() - pelvis.x()) * k, 3));
+    out.push_back(JsonFixed((p.y() - ground_y) * k, 3));
+    out.push_back(JsonFixed((p.z() - pelvis.z()) * k, 3));
   }
-  *json += "]";
+  return out;
 }
 
-void AppendFeaturePose(const MotionView& view, FeatureSet set,
-                       float root_weight, int frame, std::string* json) {
+Json FeaturePoseJson(const MotionView& view, FeatureSet set, float root_weight,
+                     int frame) {
   frame = std::clamp(frame, 0, std::max(0, view.num_frames - 1));
   const float* f = view.feature(frame);
   const float height = root_weight > 0
@@ -86,12 +62,9 @@ void AppendFeaturePose(const MotionView& view, FeatureSet set,
     p[3 * joints[i] + 1] = f[3 * i + 1] + height;
     p[3 * joints[i] + 2] = f[3 * i + 2];
   }
-  *json += "[";
-  for (size_t i = 0; i < p.size(); ++i) {
-    if (i) *json += ",";
-    AppendNumber(p[i], json);
-  }
-  *json += "]";
+  Json out = Json::array();
+  for (float v : p) out.push_back(JsonFixed(v, 3));
+  return out;
 }
 
 std::vector<int> DtwPathMap(const float* a, int na, const float* b, int nb,
@@ -167,14 +140,11 @@ bool ReloadIndexedBody(const MotionInfo& info, const std::string& root,
   return false;
 }
 
-std::string RangesJson(const FrameRange* r, size_t n) {
-  std::string out = "[";
-  for (size_t i = 0; i < n; ++i) {
-    if (i) out += ",";
-    out +=
-        "[" + std::to_string(r[i].start) + "," + std::to_string(r[i].end) + "]";
-  }
-  return out + "]";
+Json RangesJson(const FrameRange* r, size_t n) {
+  Json out = Json::array();
+  for (size_t i = 0; i < n; ++i)
+    out.push_back(Json::array({r[i].start, r[i].end}));
+  return out;
 }
 
 std::string ViewerPage(const std::string& data_js) {

@@ -16,21 +16,22 @@
 
 #include "core/database.h"
 #include "core/motion.h"
+#include "tools/json.h"
 
 namespace kinematch::tools {
 
-// "[[1,0],[2,1],...]": every canonical body joint with its parent.
-std::string BonesJson();
+// [[1,0],[2,1],...]: every canonical body joint with its parent.
+Json BonesJson();
 
-// Appends pose `frame` of `body` as a JSON array of kBodyJointCount x 3
-// numbers: pelvis x/z subtracted, y above `ground_y`, divided by body_size.
-void AppendBodyPose(const BodyMotion& body, int frame, float ground_y,
-                    float body_size, std::string* json);
+// Pose `frame` of `body` as an array of kBodyJointCount x 3 numbers (3
+// decimals): pelvis x/z subtracted, y above `ground_y`, divided by body_size.
+Json BodyPoseJson(const BodyMotion& body, int frame, float ground_y,
+                  float body_size);
 // The same from the stored normalised features (feature-set joints only;
 // the others are null): heading frame, body sizes, the pelvis at the stored
 // root height.
-void AppendFeaturePose(const MotionView& view, FeatureSet set,
-                       float root_weight, int frame, std::string* json);
+Json FeaturePoseJson(const MotionView& view, FeatureSet set, float root_weight,
+                     int frame);
 // Lowest y over the motion (the ground).
 float GroundOf(const BodyMotion& body);
 
@@ -46,11 +47,13 @@ std::vector<int> DtwPathMap(const float* a, int na, const float* b, int nb,
 bool ReloadIndexedBody(const MotionInfo& info, const std::string& root,
                        double amc_fps, BodyMotion* body);
 
-// "[[s,e],...]".
-std::string RangesJson(const FrameRange* r, size_t n);
+// [[s,e],...].
+Json RangesJson(const FrameRange* r, size_t n);
 
 // The viewer page with `data_js` (a script setting window.KM_DATA, or
 // window.KM_LIVE for the live page) and the viewer script inlined.
+// "</" in data_js is written "<\/" (a JSON string escape), so no string in
+// the data can end the script element.
 std::string ViewerPage(const std::string& data_js);
 
 }  // namespace kinematch::tools

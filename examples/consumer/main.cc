@@ -7,8 +7,12 @@
 //                                             against QUERY, one JSON object
 //                                             per hit (the fields of
 //                                             `kinematch query --json`)
+#include <cmath>
+#include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
@@ -61,6 +65,19 @@ int Build(const std::string& out, const std::vector<std::string>& files) {
   return 0;
 }
 
+// A distance as `kinematch query --json` writes it (tools/json.h): rounded
+// to 6 significant digits, an integer when whole, null when not finite.
+nlohmann::ordered_json Distance(double v) {
+  if (!std::isfinite(v)) return nullptr;
+  char buf[64];
+  std::snprintf(buf, sizeof(buf), "%.6g", v);
+  const double r = std::strtod(buf, nullptr);
+  if (r == std::floor(r) && std::fabs(r) < 9007199254740992.0) {
+    return static_cast<int64_t>(r);
+  }
+  return r;
+}
+
 int Query(const std::string& index, const std::string& query) {
   km::StatusOr<std::unique_ptr<km::Database>> db = km::LoadIndex(index);
   if (!db.ok()) {
@@ -74,11 +91,15 @@ int Query(const std::string& index, const std::string& query) {
       (*db)->Search(q, km::SearchOptions{}, nullptr);
   for (size_t r = 0; r < hits.size(); ++r) {
     const km::Hit& h = hits[r];
-    std::printf(
-        "{\"rank\":%zu,\"motion\":\"%s\",\"start\":%d,\"end\":%d,"
-        "\"distance\":%.6g}\n",
-        r + 1, (*db)->info(h.motion).name.c_str(), h.start_frame, h.end_frame,
-        h.distance);
+    const nlohmann::ordered_json line = {{"rank", r + 1},
+                                         {"motion", (*db)->info(h.motion).name},
+                                         {"start", h.start_frame},
+                                         {"end", h.end_frame},
+                                         {"distance", Distance(h.distance)}};
+    std::printf("%s\n",
+                line.dump(-1, ' ', false,
+                          nlohmann::ordered_json::error_handler_t::replace)
+                    .c_str());
   }
   return 0;
 }
