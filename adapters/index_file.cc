@@ -17,6 +17,7 @@
 #include "adapters/crc32c.h"
 #include "adapters/mapped_file.h"
 #include "adapters/version.h"
+#include "core/confidence.h"
 #include "core/kmeans_tree.h"
 
 namespace kinematch {
@@ -182,14 +183,19 @@ constexpr SectionSpec kSections[] = {
     {IndexSection::kTreePermutation, 4, "tree permutation"},
     {IndexSection::kTreePoints, 4, "tree points"},
     {IndexSection::kWriter, 1, "writer", false},
+    {IndexSection::kCalibration, 1, "confidence calibration", false},
 };
 constexpr size_t kNumSections = sizeof(kSections) / sizeof(kSections[0]);
+// The calibration's slot in kSections, written last (only when present).
+constexpr size_t kCalibrationSlot = kNumSections - 1;
+static_assert(kSections[kCalibrationSlot].id == IndexSection::kCalibration);
 
 // The file as pieces: the header and table, and each section's bytes (small
 // ones owned here, the columns borrowed from the database), with offsets.
 struct FileLayout {
   std::string head;  // header + section table + padding to the first section
-  std::string small[4];  // options, motion records, strings, writer
+  // options, motion records, strings, writer, calibration
+  std::string small[5];
   struct Piece {
     const char* data;
     size_t size;
@@ -253,8 +259,21 @@ void LayOut(const Database& db, FileLayout* f) {
                PieceOf(Span<int>(tree.permutation())),
                PieceOf(Span<float>(tree.points())),
                PieceOf(Span<char>(f->small[3].data(), f->small[3].size()))};
+  // The calibration (last in kSections) only when the database has one.
+  if (const ConfidenceCalibration* cal = db.calibration(); cal != nullptr) {
+    Writer w(&f->small[4]);
+    w.Pod<uint32_t>(kCalibrationSectionVersion);
+    w.Pod<uint32_t>(cal->samples());
+    w.Pod<uint64_t>(cal->seed());
+    w.Pod<uint32_t>(static_cast<uint32_t>(cal->quantiles().size()));
+    w.Pod<uint32_t>(0);
+    for (float q : cal->quantiles()) w.Pod(q);
+    f->pieces.push_back(
+        PieceOf(Span<char>(f->small[4].data(), f->small[4].size())));
+  }
+  const size_t sections = f->pieces.size();
   const size_t table = kIndexHeaderSize;
-  size_t at = AlignUp(table + kNumSections * kIndexSectionEntrySize);
+  size_t at = AlignUp(table + sections * kIndexSectionEntrySize);
   for (FileLayout::Piece& p : f->pieces) {
     p.offset = at;
     at = AlignUp(at + p.size);
@@ -266,9 +285,9 @@ void LayOut(const Database& db, FileLayout* f) {
   PutAt<uint32_t>(&h, 8, kIndexFormatVersion);
   PutAt<uint32_t>(&h, 12, 0);
   PutAt<uint64_t>(&h, 16, f->file_size);
-  PutAt<uint32_t>(&h, 24, static_cast<uint32_t>(kNumSections));
+  PutAt<uint32_t>(&h, 24, static_cast<uint32_t>(sections));
   PutAt<uint64_t>(&h, 32, table);
-  for (size_t k = 0; k < kNumSections; ++k) {
+  for (size_t k = 0; k < sections; ++k) {
     const size_t e = table + k * kIndexSectionEntrySize;
     const FileLayout::Piece& p = f->pieces[k];
     PutAt<uint32_t>(&h, e, static_cast<uint32_t>(kSections[k].id));
@@ -277,8 +296,8 @@ void LayOut(const Database& db, FileLayout* f) {
     PutAt<uint64_t>(&h, e + 16, p.size);
     PutAt<uint32_t>(&h, e + 24, Crc32c(p.data, p.size));
   }
-  PutAt<uint32_t>(
-      &h, 28, Crc32c(h.data() + table, kNumSections * kIndexSectionEntrySize));
+  PutAt<uint32_t>(&h, 28,
+                  Crc32c(h.data() + table, sections * kIndexSectionEntrySize));
   PutAt<uint32_t>(&h, 60, Crc32c(h.data(), 60));
 }
 
@@ -391,6 +410,33 @@ StatusOr<std::vector<IndexSectionEntry>> ReadIndexSections(
 
 namespace {
 
+// The calibration section (index_file.h gives its layout).
+StatusOr<ConfidenceCalibration> ReadCalibration(const char* data, size_t size,
+                                                const std::string& name) {
+  constexpr size_t kHead = 24;
+  auto bad = [&](const std::string& what) {
+    return Status::Corruption(name +
+                              ": confidence calibration section: " + what);
+  };
+  if (size < kHead)
+    return bad("truncated (" + std::to_string(size) + " bytes)");
+  const uint32_t version = GetAt<uint32_t>(data, 0);
+  if (version != kCalibrationSectionVersion) {
+    return bad("unknown layout version " + std::to_string(version));
+  }
+  const uint32_t count = GetAt<uint32_t>(data, 16);
+  if ((size - kHead) % 4 != 0 || (size - kHead) / 4 != count) {
+    return bad(std::to_string(count) + " quantiles do not fill its " +
+               std::to_string(size) + " bytes");
+  }
+  std::vector<float> q(count);
+  if (count > 0) std::memcpy(q.data(), data + kHead, 4 * size_t{count});
+  StatusOr<ConfidenceCalibration> c = ConfidenceCalibration::FromQuantiles(
+      std::move(q), GetAt<uint32_t>(data, 4), GetAt<uint64_t>(data, 8));
+  if (!c.ok()) return bad(c.status().message());
+  return c;
+}
+
 StatusOr<std::unique_ptr<Database>> ParseMapped(
     const char* data, size_t size, std::shared_ptr<const void> owner,
     const std::string& name) {
@@ -492,6 +538,14 @@ StatusOr<std::unique_ptr<Database>> ParseMapped(
   if (!s.ok()) return s.WithPrefix(name);
   s = (*db)->SetTree(std::move(tree));
   if (!s.ok()) return s.WithPrefix(name);
+  if (found[kCalibrationSlot] != nullptr) {
+    StatusOr<ConfidenceCalibration> cal =
+        ReadCalibration(data + found[kCalibrationSlot]->offset,
+                        found[kCalibrationSlot]->size, name);
+    if (!cal.ok()) return cal.status();
+    (*db)->SetCalibration(
+        std::make_shared<const ConfidenceCalibration>(std::move(*cal)));
+  }
   return db;
 }
 

@@ -16,8 +16,11 @@
 //         64   section table: one 32-byte entry per section
 //              {u32 id, u32 element size, u64 offset, u64 bytes, u32 CRC-32C,
 //              u32 reserved}, then the sections, each at a multiple of 64.
-// Sections 1-13 are required; section 14 (the writing build's version) is
-// optional, so format-4 files written before it was added still load.
+// Sections 1-13 are required; section 14 (the writing build's version) and
+// section 15 (the confidence calibration, core/confidence.h: u32 version 1,
+// u32 null samples, u64 seed, u32 quantile count K, u32 reserved, K f32
+// quantiles) are optional, so format-4 files written before them still
+// load; an index without section 15 scores every hit kConfidenceUnknown.
 // Load checks the header, the table, every section's CRC-32C (all bytes,
 // hardware CRC: ~10 ms for the 477 k-frame index), the sizes against the
 // options, and every frame range and tree link against what it indexes
@@ -66,8 +69,12 @@ enum class IndexSection : uint32_t {
   kTreeCentroids = 11,      // f32, nodes x dims
   kTreePermutation = 12,    // i32, units
   kTreePoints = 13,         // f32, units x dims
-  kWriter = 14,  // "kinematch <version>" of the writing build (optional)
+  kWriter = 14,       // "kinematch <version>" of the writing build (optional)
+  kCalibration = 15,  // confidence calibration (optional; bytes)
 };
+
+// The calibration section's layout version (its first u32).
+constexpr uint32_t kCalibrationSectionVersion = 1;
 
 // The writer section holds at most this many printable ASCII bytes.
 constexpr size_t kMaxIndexWriterBytes = 256;

@@ -13,6 +13,7 @@ add_library(kinematch_core
   analysis.cc
   database.cc
   search.cc
+  confidence.cc
   live_analyzer.cc
   variants.cc
 )

@@ -100,6 +100,7 @@ int Database::Add(MotionInfo info, const MotionView& view) {
   infos_.push_back(std::move(info));
   extents_.push_back(e);
   tree_.reset();
+  calibration_.reset();
   AddUnits(num_motions() - 1);
   return num_motions() - 1;
 }

@@ -33,6 +33,7 @@
 
 namespace kinematch {
 
+class ConfidenceCalibration;
 class KMeansTree;
 
 struct MotionInfo {
@@ -152,6 +153,16 @@ class Database {
   // Unit g (a row of the segment or interval columns) -> its motion.
   int unit_owner(int g) const { return unit_owner_[g]; }
 
+  // The confidence calibration hits are scored with (core/confidence.h), or
+  // null: then every hit's confidence is kConfidenceUnknown. Add() drops it
+  // (the null distribution changed); build it with CalibrateConfidence().
+  const ConfidenceCalibration* calibration() const {
+    return calibration_.get();
+  }
+  void SetCalibration(std::shared_ptr<const ConfidenceCalibration> c) {
+    calibration_ = std::move(c);
+  }
+
   // Feature frame of a motion -> source frame of its file.
   int ToSourceFrame(int motion, double feature_frame) const;
 
@@ -171,6 +182,7 @@ class Database {
   // Global unit id (segment or interval row) -> motion.
   std::vector<int> unit_owner_;
   std::unique_ptr<KMeansTree> tree_;
+  std::shared_ptr<const ConfidenceCalibration> calibration_;
 };
 
 }  // namespace kinematch

@@ -8,6 +8,7 @@
 #include <limits>
 #include <utility>
 
+#include "core/confidence.h"
 #include "core/database.h"
 #include "core/distance.h"
 #include "core/kmeans_tree.h"
@@ -60,6 +61,10 @@ bool SearchOptions::IsValid(std::string* error) const {
     *error = "refine_w_d must be finite and >= 0";
     return false;
   }
+  if (!(min_confidence >= 0 && min_confidence <= 1)) {
+    *error = "min confidence must be in [0, 1]";
+    return false;
+  }
   return match.IsValid(error);
 }
 
@@ -73,7 +78,8 @@ namespace {
 constexpr float kInf = std::numeric_limits<float>::infinity();
 
 bool Excluded(const Database& db, const SearchOptions& o, int id) {
-  return !o.exclude_name.empty() && db.info(id).name == o.exclude_name;
+  return (!o.exclude_name.empty() && db.info(id).name == o.exclude_name) ||
+         (!o.exclude_label.empty() && db.info(id).label == o.exclude_label);
 }
 
 bool BySegments(const Database& db) {
@@ -338,9 +344,18 @@ void Database::Search(const MotionView& query, const SearchOptions& options,
   } else {
     SearchTwoLevel(*this, query, options, scratch, stats);
   }
+  // Hits are final here: source frames, a confidence, the threshold.
   for (const Hit& h : scratch->hits) {
-    hits->push_back(Hit{h.motion, ToSourceFrame(h.motion, h.start_frame),
-                        ToSourceFrame(h.motion, h.end_frame), h.distance});
+    Hit out{h.motion, ToSourceFrame(h.motion, h.start_frame),
+            ToSourceFrame(h.motion, h.end_frame), h.distance};
+    out.confidence = calibration_ != nullptr
+                         ? calibration_->Confidence(h.distance)
+                         : kConfidenceUnknown;
+    if (options.min_confidence > 0 &&
+        !(out.confidence >= options.min_confidence)) {
+      continue;
+    }
+    hits->push_back(out);
   }
 }
 

@@ -13,6 +13,9 @@
 // A Hit names a database motion and the matched window in that motion's own
 // source frames (the frame numbers of the file as built), end exclusive.
 //
+// Every hit carries a confidence in [0, 1] from the database's calibration
+// (core/confidence.h); SearchOptions::min_confidence drops those below it.
+//
 // Options: one set of defaults. SearchOptions holds the matcher's
 // TwoLevelOptions (`match`), whose defaults are the ones measured best for
 // retrieval (docs/design.md); SearchOptions::Live() is the cheaper preset the
@@ -73,6 +76,14 @@ struct SearchOptions {
   bool match_intervals = true;
   // Skip database motions whose name equals this (leave-one-out queries).
   std::string exclude_name;
+  // Skip database motions whose label equals this, when not empty (the
+  // confidence calibration's unrelated motions; leave-one-class-out).
+  std::string exclude_label;
+  // Hits whose confidence (Hit::confidence) is below this are dropped, so
+  // fewer than top_k, or none, may come back; 0 keeps every hit (also those
+  // of an uncalibrated index). In [0, 1]; kDefaultMinConfidence
+  // (core/confidence.h) is the "nothing close" threshold.
+  float min_confidence = 0;
 
   // The live service's preset (`kinematch serve`, `bench stream`): fewer
   // leaves, the best 16 motions by votes, 3 re-ranked. Measured with
@@ -86,11 +97,18 @@ struct SearchOptions {
   bool IsValid(std::string* error) const;
 };
 
+// Hit::confidence of an index without a confidence calibration.
+constexpr float kConfidenceUnknown = -1.0f;
+
 struct Hit {
   int motion = -1;
   int start_frame = 0;  // source frames of the database motion
   int end_frame = 0;    // exclusive
   float distance = 0;
+  // In [0, 1], higher = closer: the share of the index's null distribution
+  // (top-hit distances of unrelated motions) lying above `distance`
+  // (core/confidence.h); kConfidenceUnknown when the index has none.
+  float confidence = kConfidenceUnknown;
 };
 
 // Orders hits by distance, then motion id (so equal distances rank alike

@@ -11,6 +11,7 @@
 #include <thread>
 
 #include "adapters/index_file.h"
+#include "core/confidence.h"
 #include "core/features.h"
 #include "tools/commands.h"
 #include "tools/common.h"
@@ -180,6 +181,24 @@ int RunBuild(const std::vector<std::string>& args) {
                  report.bad.size());
     return kExitBadInput;
   }
+  // The confidence calibration (core/confidence.h), from a fixed seed.
+  double calibration_seconds = 0;
+  {
+    const double tc = NowSeconds();
+    CalibrationOptions co;
+    co.threads = std::max(1, threads);
+    StatusOr<ConfidenceCalibration> cal = CalibrateConfidence(**db, co);
+    if (cal.ok()) {
+      (*db)->SetCalibration(
+          std::make_shared<const ConfidenceCalibration>(std::move(*cal)));
+    } else if (!quiet) {
+      std::fprintf(stderr,
+                   "warning: no confidence calibration (hits carry "
+                   "confidence unknown): %s\n",
+                   cal.status().ToString().c_str());
+    }
+    calibration_seconds = NowSeconds() - tc;
+  }
   if (Status s = WriteCheckedIndex(**db, out); !s.ok()) {
     std::fprintf(stderr, "error: %s\n", s.ToString().c_str());
     return kExitBadInput;
@@ -195,6 +214,14 @@ int RunBuild(const std::vector<std::string>& args) {
                options.normalize.fps, static_cast<long long>(intervals),
                (*db)->total_segments(), report.bad.size(), report.seconds,
                out.c_str());
+  if (const ConfidenceCalibration* cal = (*db)->calibration();
+      cal != nullptr && !quiet) {
+    std::fprintf(stderr,
+                 "confidence calibrated on %u unrelated windows in %.2f s "
+                 "(median null distance %.4g)\n",
+                 cal->samples(), calibration_seconds,
+                 cal->quantiles()[cal->quantiles().size() / 2]);
+  }
   return kExitOk;
 }
 
@@ -203,7 +230,9 @@ int RunQuery(const std::vector<std::string>& args) {
       "kinematch query --index INDEX [options] QUERY [--range A:B]",
       "Ranks the database motions most similar to QUERY (a .bvh/.amc file), "
       "best first.\nWith --json, one object per line: "
-      "{\"rank\":1,\"motion\":\"...\",\"start\":S,\"end\":E,\"distance\":D}.");
+      "{\"rank\":1,\"motion\":\"...\",\"start\":S,\"end\":E,\"distance\":D,"
+      "\n\"label\":\"...\",\"confidence\":C} (C in [0, 1], higher = closer; "
+      "null for an index built\nwithout a calibration).");
   std::string index, range;
   SearchFlags search;
   bool json = false, quiet = false;
@@ -246,6 +275,12 @@ int RunQuery(const std::vector<std::string>& args) {
     std::fprintf(stderr, "error: %s\n", db.status().ToString().c_str());
     return kExitBadInput;
   }
+  if (so.min_confidence > 0 && (*db)->calibration() == nullptr) {
+    return flags.UsageError(
+        "--min-confidence: " + index +
+        " has no confidence calibration (built before kinematch had one); "
+        "rebuild it with `kinematch build`");
+  }
   if (!so.match.joint_weights.empty() &&
       static_cast<int>(so.match.joint_weights.size()) !=
           (*db)->options().normalize.num_joints()) {
@@ -278,9 +313,20 @@ int RunQuery(const std::vector<std::string>& args) {
   const std::vector<Hit> hits = (*db)->Search(query, so, &stats);
   const double seconds = NowSeconds() - t0;
   if (hits.empty() && !quiet) {
+    if (so.min_confidence > 0) {
+      std::fprintf(stderr, "nothing close: no match with confidence >= %g\n",
+                   so.min_confidence);
+    } else {
+      std::fprintf(stderr,
+                   "no match (the query has %d intervals, %zu segments)\n",
+                   query.num_intervals(), query.segments.size());
+    }
+  } else if (!quiet && hits[0].confidence >= 0 &&
+             hits[0].confidence < kDefaultMinConfidence) {
     std::fprintf(stderr,
-                 "no match (the query has %d intervals, %zu segments)\n",
-                 query.num_intervals(), query.segments.size());
+                 "nothing close: the best match's confidence %.3f is below "
+                 "%g\n",
+                 hits[0].confidence, kDefaultMinConfidence);
   }
   int non_finite = 0;
   for (size_t r = 0; r < hits.size(); ++r) {
@@ -295,14 +341,23 @@ int RunQuery(const std::vector<std::string>& args) {
       } else {
         ++non_finite;
       }
+      // confidence: null for an index without a calibration.
+      char confidence[32] = "null";
+      if (h.confidence >= 0) {
+        std::snprintf(confidence, sizeof(confidence), "%.4f", h.confidence);
+      }
       std::printf(
           "{\"rank\":%zu,\"motion\":%s,\"start\":%d,\"end\":%d,"
-          "\"distance\":%s,\"label\":%s}\n",
+          "\"distance\":%s,\"label\":%s,\"confidence\":%s}\n",
           r + 1, JsonString(info.name).c_str(), h.start_frame, h.end_frame,
-          distance, JsonString(info.label).c_str());
+          distance, JsonString(info.label).c_str(), confidence);
     } else {
-      std::printf("%3zu  %10.5f  %-28s %6d-%-6d %s\n", r + 1, h.distance,
-                  info.label.c_str(), h.start_frame, h.end_frame,
+      char confidence[16] = "    -";  // no calibration
+      if (h.confidence >= 0) {
+        std::snprintf(confidence, sizeof(confidence), "%5.3f", h.confidence);
+      }
+      std::printf("%3zu  %10.5f  %s  %-28s %6d-%-6d %s\n", r + 1, h.distance,
+                  confidence, info.label.c_str(), h.start_frame, h.end_frame,
                   info.name.c_str());
     }
   }

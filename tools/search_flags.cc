@@ -2,7 +2,10 @@
 
 #include "tools/search_flags.h"
 
+#include <cstdio>
 #include <cstdlib>
+
+#include "core/confidence.h"
 
 namespace kinematch::tools {
 
@@ -50,6 +53,7 @@ SearchFlags::SearchFlags(const SearchOptions& d)
       warp_(d.match.frame_warp_penalty),
       interval_warp_(d.match.warp_penalty),
       refine_w_d_(d.refine_w_d),
+      min_confidence_(d.min_confidence),
       level2_(Level2Name(d.match.level2)),
       corridor_margin_(d.match.corridor_margin),
       corridor_intervals_(d.match.corridor_intervals) {}
@@ -67,6 +71,12 @@ void SearchFlags::Register(Flags* flags, bool tuning) {
   flags->AddString("joint-weights", &joint_weights_,
                    "eq. 9 per-joint weights omega, comma-separated, in the "
                    "feature set's joint order (see `info INDEX`)");
+  char threshold[128];
+  std::snprintf(threshold, sizeof(threshold),
+                "drop matches whose confidence (0-1) is below this (%g: "
+                "nothing close)",
+                kDefaultMinConfidence);
+  flags->AddDouble("min-confidence", &min_confidence_, threshold);
   if (!tuning) return;
   flags->AddDouble("value-weight", &value_weight_, "level-1 value term weight");
   flags->AddDouble("warp-penalty", &warp_,
@@ -104,6 +114,10 @@ std::string SearchFlags::ToOptions(SearchOptions* out) const {
   o.match.corridor_margin = corridor_margin_;
   o.match.corridor_intervals = corridor_intervals_;
   o.refine_w_d = static_cast<float>(refine_w_d_);
+  if (!(min_confidence_ >= 0 && min_confidence_ <= 1)) {
+    return "--min-confidence must be in [0, 1]";
+  }
+  o.min_confidence = static_cast<float>(min_confidence_);
   o.match.joint_weights.clear();
   if (!joint_weights_.empty()) {
     size_t start = 0;

@@ -23,7 +23,8 @@ class SearchFlags {
   explicit SearchFlags(const SearchOptions& defaults = SearchOptions());
 
   // The flags every searching command has: --method, --top, --max-leaves,
-  // --max-candidates, --refine-top, --w-d, --w-i, --joint-weights; with
+  // --max-candidates, --refine-top, --w-d, --w-i, --joint-weights,
+  // --min-confidence; with
   // `tuning`, also the matcher's knobs for experiments (--value-weight,
   // --warp-penalty, --interval-warp-penalty, --level2, --corridor-margin,
   // --corridor-intervals, --refine-w-d).
@@ -38,6 +39,7 @@ class SearchFlags {
   std::string method_;
   int top_, max_leaves_, max_candidates_, refine_top_;
   double w_d_, w_i_, value_weight_, warp_, interval_warp_, refine_w_d_;
+  double min_confidence_;
   std::string level2_;
   int corridor_margin_, corridor_intervals_;
   std::string joint_weights_;

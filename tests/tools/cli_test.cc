@@ -216,7 +216,7 @@ void ExpectWellFormedRanking(const std::vector<JsonObject>& hits, int top) {
   ASSERT_EQ(static_cast<int>(hits.size()), top);
   const std::vector<std::string> keys = {"rank", "motion", "start", "end",
                                          "distance"};
-  double previous = -1;
+  double previous = -1, previous_confidence = 2;
   for (int r = 0; r < top; ++r) {
     const JsonObject& h = hits[r];
     SCOPED_TRACE("rank " + std::to_string(r + 1));
@@ -224,8 +224,15 @@ void ExpectWellFormedRanking(const std::vector<JsonObject>& hits, int top) {
     EXPECT_EQ(std::vector<std::string>(h.keys.begin(), h.keys.begin() + 5),
               keys);
     if (h.keys.size() > keys.size()) {
-      EXPECT_EQ(h.keys.size(), keys.size() + 1);
-      EXPECT_EQ(h.keys.back(), "label");
+      // Then "label" and "confidence" (in [0, 1], not rising with rank).
+      ASSERT_EQ(h.keys.size(), keys.size() + 2);
+      EXPECT_EQ(h.keys[5], "label");
+      EXPECT_EQ(h.keys[6], "confidence");
+      const double c = h.numbers.at("confidence");
+      EXPECT_GE(c, 0);
+      EXPECT_LE(c, 1);
+      EXPECT_LE(c, previous_confidence);
+      previous_confidence = c;
     }
     EXPECT_EQ(h.numbers.at("rank"), r + 1);
     EXPECT_TRUE(h.strings.count("motion"));
