@@ -5,11 +5,13 @@ kinematch_test(core_test
     kinetic_interval_test.cc
     reconstruction_test.cc
     ddtw_test.cc
+    reference_dtw_test.cc
     gaussian_segmenter_test.cc
     kmeans_tree_test.cc
     two_level_matcher_test.cc
     database_test.cc
     variants_test.cc
+    confidence_test.cc
   LIBS kinematch::core)
 
 # The live analyser against the batch one on real files (needs the readers).
