@@ -44,5 +44,6 @@ kinematch_test(eval_test
   SOURCES eval_test.cc
     ${PROJECT_SOURCE_DIR}/tools/eval.cc
     ${PROJECT_SOURCE_DIR}/tools/common.cc
+    ${PROJECT_SOURCE_DIR}/tools/json.cc
     ${PROJECT_SOURCE_DIR}/tools/flags.cc
   LIBS kinematch::adapters kinematch::core nlohmann_json::nlohmann_json)
