@@ -44,7 +44,6 @@
 #include <mutex>
 #include <optional>
 #include <random>
-#include <sstream>
 #include <thread>
 
 #include "core/ddtw.h"
@@ -82,16 +81,6 @@ double CurrentRssMiB() {
   long pages = 0, resident = 0;
   in >> pages >> resident;
   return resident * static_cast<double>(sysconf(_SC_PAGESIZE)) / (1 << 20);
-}
-
-std::vector<std::string> SplitList(const std::string& s) {
-  std::vector<std::string> out;
-  std::stringstream in(s);
-  std::string item;
-  while (std::getline(in, item, ',')) {
-    if (!item.empty()) out.push_back(item);
-  }
-  return out;
 }
 
 // Runs fn(i) for i in [0, n) on `threads` workers.
@@ -294,7 +283,7 @@ int BenchMatch(BenchContext* ctx) {
   if (int rc = flags.Parse(ctx->args); rc >= 0) return rc;
   std::vector<std::pair<int, int>> pairs;
   int longest = 0;
-  for (const std::string& p : SplitList(pairs_list)) {
+  for (const std::string& p : SplitComma(pairs_list)) {
     const size_t x = p.find('x');
     if (x == std::string::npos)
       return flags.UsageError("--pairs: AxB, got " + p);
@@ -542,7 +531,7 @@ ScalePlan PlanScale(const ScaleInputs& in, bool run_queries) {
   plan.run_queries = run_queries;
   plan.pool = QueryPool(in.corpus, sf.queries, sf.query_frames);
   plan.order = EntryOrder(in.corpus, plan.pool);
-  for (const std::string& s : SplitList(sf.sizes)) {
+  for (const std::string& s : SplitComma(sf.sizes)) {
     const int64_t want =
         s == "all" ? in.corpus.source_frames : std::atoll(s.c_str());
     int64_t sum = 0;
@@ -1006,7 +995,7 @@ int RunScaleWorkload(BenchContext* ctx, const char* workload, bool queries,
     return flags.UsageError(e);
   }
   std::vector<MethodSpec> methods;
-  for (const std::string& m : SplitList(sf.methods)) {
+  for (const std::string& m : SplitComma(sf.methods)) {
     if (m == "ki+gs") {
       methods.push_back({m, DatabaseOptions::IndexUnit::kSegments, true});
     } else if (m == "gs") {
@@ -1017,7 +1006,7 @@ int RunScaleWorkload(BenchContext* ctx, const char* workload, bool queries,
       return flags.UsageError("--methods: ki+gs, gs or ki, got " + m);
     }
   }
-  std::vector<std::string> sets = SplitList(sf.feature_sets);
+  std::vector<std::string> sets = SplitComma(sf.feature_sets);
   if (sets.empty()) sets.push_back(sf.analysis.feature_set);
   Corpus corpus;
   if (Status s = LoadCorpus(sf.root, sf.threads, static_cast<uint32_t>(sf.seed),
@@ -1086,8 +1075,8 @@ int BenchQuality(BenchContext* ctx) {
   std::printf("%-16s %-4s %-11s %7s %6s %6s %6s %9s %14s %10s\n", "protocol",
               "set", "method", "queries", "P@1", "P@5", "mAP", "recall10",
               "cells/query", "median_ms");
-  for (const std::string& protocol : SplitList(protocols)) {
-    for (const std::string& set : SplitList(sets)) {
+  for (const std::string& protocol : SplitComma(protocols)) {
+    for (const std::string& set : SplitComma(sets)) {
       std::fflush(stdout);
       std::FILE* tmp = std::tmpfile();
       const int saved = dup(1);

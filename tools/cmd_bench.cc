@@ -57,10 +57,8 @@ using Workload = int (*)(BenchContext* ctx);
 
 std::vector<int> ParseList(const std::string& s) {
   std::vector<int> out;
-  std::stringstream in(s);
-  std::string item;
-  while (std::getline(in, item, ',')) {
-    if (!item.empty()) out.push_back(std::atoi(item.c_str()));
+  for (const std::string& item : SplitComma(s)) {
+    out.push_back(std::atoi(item.c_str()));
   }
   return out;
 }
@@ -802,12 +800,7 @@ int RunBench(const std::vector<std::string>& args) {
     return args.empty() ? kExitUsage : kExitOk;
   }
   BenchContext ctx;
-  std::vector<std::string> names;
-  {
-    std::stringstream in(args[0]);
-    std::string item;
-    while (std::getline(in, item, ',')) names.push_back(item);
-  }
+  const std::vector<std::string> names = SplitComma(args[0]);
   for (size_t i = 1; i < args.size(); ++i) {
     if (args[i] == "--index" && i + 1 < args.size()) {
       ctx.index_path = args[++i];

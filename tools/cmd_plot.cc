@@ -1045,15 +1045,6 @@ std::string PrettyField(const std::string& field) {
   return unit.empty() ? base : base + " (" + unit + ")";
 }
 
-std::vector<std::string> SplitComma(const std::string& s) {
-  std::vector<std::string> out;
-  std::stringstream in(s);
-  for (std::string part; std::getline(in, part, ',');) {
-    if (!part.empty()) out.push_back(part);
-  }
-  return out;
-}
-
 // A field's value as text (string as is, number compactly), or "".
 std::string FieldText(const Record& r, const std::string& key, bool* found) {
   if (auto it = r.strings.find(key); it != r.strings.end()) {

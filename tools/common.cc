@@ -279,6 +279,19 @@ std::string EndpointError(const std::string& flag,
   return e;
 }
 
+std::vector<std::string> SplitComma(const std::string& s, bool keep_empty) {
+  std::vector<std::string> out;
+  if (s.empty()) return out;
+  for (size_t start = 0;;) {
+    const size_t comma = s.find(',', start);
+    std::string item = s.substr(
+        start, comma == std::string::npos ? std::string::npos : comma - start);
+    if (keep_empty || !item.empty()) out.push_back(std::move(item));
+    if (comma == std::string::npos) return out;
+    start = comma + 1;
+  }
+}
+
 std::string JsonString(const std::string& s) { return JsonDump(Json(s)); }
 
 double NowSeconds() {

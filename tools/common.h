@@ -171,6 +171,12 @@ struct AnalysisFlags {
 // tcp://127.0.0.1:5855?".
 std::string EndpointError(const std::string& flag, const std::string& endpoint);
 
+// The items of a comma-separated list, in order: "a,b" -> {"a", "b"}.
+// Empty items ("a,,b", "a,") are dropped, unless keep_empty ("a," -> {"a",
+// ""}); "" gives none either way.
+std::vector<std::string> SplitComma(const std::string& s,
+                                    bool keep_empty = false);
+
 // JSON string literal with escapes (tools/json.h; bytes that are not UTF-8
 // become U+FFFD).
 std::string JsonString(const std::string& s);

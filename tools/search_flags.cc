@@ -4,6 +4,8 @@
 
 #include <cstdlib>
 
+#include "tools/common.h"
+
 namespace kinematch::tools {
 
 namespace {
@@ -105,22 +107,13 @@ std::string SearchFlags::ToOptions(SearchOptions* out) const {
   o.match.corridor_intervals = corridor_intervals_;
   o.refine_w_d = static_cast<float>(refine_w_d_);
   o.match.joint_weights.clear();
-  if (!joint_weights_.empty()) {
-    size_t start = 0;
-    while (true) {
-      const size_t comma = joint_weights_.find(',', start);
-      const std::string item = joint_weights_.substr(
-          start,
-          comma == std::string::npos ? std::string::npos : comma - start);
-      char* end = nullptr;
-      const float w = std::strtof(item.c_str(), &end);
-      if (item.empty() || end != item.c_str() + item.size()) {
-        return "--joint-weights: not a number: '" + item + "'";
-      }
-      o.match.joint_weights.push_back(w);
-      if (comma == std::string::npos) break;
-      start = comma + 1;
+  for (const std::string& item : SplitComma(joint_weights_, true)) {
+    char* end = nullptr;
+    const float w = std::strtof(item.c_str(), &end);
+    if (item.empty() || end != item.c_str() + item.size()) {
+      return "--joint-weights: not a number: '" + item + "'";
     }
+    o.match.joint_weights.push_back(w);
   }
   std::string error;
   if (!o.IsValid(&error)) return error;
