@@ -31,6 +31,10 @@ add_executable(kinematch
   cmd_watch.cc
   cmd_bench.cc
   cmd_plot.cc
+  plot.cc
+  plot_intervals.cc
+  plot_match.cc
+  plot_curves.cc
   cmd_view.cc
   live_view.cc
   viewer_data.cc
