@@ -264,6 +264,132 @@ void PrintMachine() {
               std::thread::hardware_concurrency(), model.c_str(), mem_gib);
 }
 
+namespace {
+
+// Two recordings of at least `longest` frames, CMU iclone first. No single
+// take is that long in the data (CMU iclone takes are <= 1376 frames), so a
+// recording is one CMU subject's takes concatenated in file order (same rig,
+// same 60 Hz): the seams are pose jumps, which matters for timing no more
+// than any other frame. Fewer than two when the data has none.
+Status LoadRecordings(const std::string& root, int longest,
+                      std::vector<std::pair<std::string, BodyMotion>>* recs) {
+  std::vector<InputFile> inputs;
+  if (Status s = CollectInputs({root + "/splits/bench.csv"}, root, &inputs);
+      !s.ok()) {
+    return s;
+  }
+  std::stable_partition(inputs.begin(), inputs.end(), [](const InputFile& f) {
+    return f.name.find("cmu-iclone") != std::string::npos;
+  });
+  std::map<std::string, std::vector<const InputFile*>> by_dir;
+  std::vector<std::string> dirs;
+  for (const InputFile& f : inputs) {
+    const std::string dir = f.name.substr(0, f.name.rfind('/'));
+    if (!by_dir.count(dir)) dirs.push_back(dir);
+    by_dir[dir].push_back(&f);
+  }
+  for (const std::string& dir : dirs) {
+    if (recs->size() == 2) break;
+    BodyMotion cat;
+    std::string first, last;
+    for (const InputFile* f : by_dir[dir]) {
+      if (cat.num_frames >= longest) break;
+      StatusOr<LoadedBody> b = LoadBody(f->path, 120);
+      if (!b.ok() || (cat.num_frames > 0 && b->body.fps != cat.fps)) continue;
+      cat.fps = b->body.fps;
+      cat.num_frames += b->body.num_frames;
+      cat.positions.insert(cat.positions.end(), b->body.positions.begin(),
+                           b->body.positions.end());
+      if (first.empty()) first = f->name;
+      last = f->name.substr(f->name.rfind('/') + 1);
+    }
+    if (cat.num_frames >= longest)
+      recs->emplace_back(first + ".." + last, std::move(cat));
+  }
+  return Status::Ok();
+}
+
+// One row of the match table: one pair, the three methods.
+struct MatchPairRow {
+  int frames_a = 0, frames_b = 0;
+  int intervals_a = 0, intervals_b = 0;
+  double seconds[3] = {0, 0, 0};  // two-level, dd-ki, ddtw (median)
+  int64_t cells[3] = {0, 0, 0};
+};
+constexpr const char* kMatchMethods[] = {"two-level", "dd-ki", "ddtw"};
+
+// Times the three methods on the first na and nb frames of a and b.
+MatchPairRow MeasurePair(const BodyMotion& a_body, const BodyMotion& b_body,
+                         int na, int nb, const DatabaseOptions& options,
+                         int repeat) {
+  const AnalyzedMotion a = AnalyzeMotion(CropBody(a_body, 0, na), options);
+  const AnalyzedMotion b = AnalyzeMotion(CropBody(b_body, 0, nb), options);
+  MatchPairRow row;
+  row.frames_a = na;
+  row.frames_b = nb;
+  row.intervals_a = a.num_intervals();
+  row.intervals_b = b.num_intervals();
+  const TwoLevelOptions tl = TwoLevelOptions::Paper();
+  TwoLevelScratch tls;
+  const MotionView a_view = ViewOf(a);
+  const IntervalView va = IntervalsOf(a_view, 0, a.num_intervals());
+  const MotionView b_view = ViewOf(b);
+  const IntervalView vb = IntervalsOf(b_view, 0, b.num_intervals());
+  TwoLevelResult two;
+  // Two-level takes microseconds: time batches so the clock resolves it.
+  const int batch = 50;
+  row.seconds[0] = MedianSecondsOf(repeat,
+                                   [&] {
+                                     for (int k = 0; k < batch; ++k)
+                                       two = MatchTwoLevel(va, vb, tl, &tls);
+                                   }) /
+                   batch;
+  DtwScratch ds;
+  DdtwOnIntervalsResult ddki;
+  row.seconds[1] = MedianSecondsOf(
+      repeat, [&] { ddki = MatchDdtwOnIntervals(va, vb, &tls, &ds); });
+  DtwOptions dtw;
+  dtw.normalization = DtwNormalization::kSumOfLengths;
+  DtwStats st;
+  row.seconds[2] = MedianSecondsOf(repeat, [&] {
+    st = DtwStats();
+    DdtwDistance(SeqView{a.seq.features.data(), a.seq.num_frames, a.seq.dims},
+                 SeqView{b.seq.features.data(), b.seq.num_frames, b.seq.dims},
+                 dtw, &ds, std::numeric_limits<float>::infinity(), &st);
+  });
+  row.cells[0] = two.cells;
+  row.cells[1] = ddki.cells;
+  row.cells[2] = st.cells;
+  return row;
+}
+
+// Prints the row and writes one --json line per method.
+void ReportMatchRow(BenchContext* ctx, const MatchPairRow& r) {
+  const double* t = r.seconds;
+  char name[32];
+  std::snprintf(name, sizeof(name), "(%d,%d)", r.frames_a, r.frames_b);
+  std::printf(
+      "%-11s %5d %5d %12.4f %12.4f %12.3f %9.0fx %9.1fx %12lld %12lld "
+      "%12lld\n",
+      name, r.intervals_a, r.intervals_b, t[0] * 1e3, t[1] * 1e3, t[2] * 1e3,
+      t[2] / t[0], t[1] / t[0], static_cast<long long>(r.cells[0]),
+      static_cast<long long>(r.cells[1]), static_cast<long long>(r.cells[2]));
+  std::fflush(stdout);
+  for (int k = 0; k < 3; ++k) {
+    WriteJsonLine(ctx, Json{{"workload", "match"},
+                            {"method", kMatchMethods[k]},
+                            {"frames_a", r.frames_a},
+                            {"frames_b", r.frames_b},
+                            {"intervals_a", r.intervals_a},
+                            {"intervals_b", r.intervals_b},
+                            {"median_ms", JsonNumber(t[k] * 1e3)},
+                            {"cells", r.cells[k]},
+                            {"ratio_vs_two_level", JsonNumber(t[k] / t[0])}});
+  }
+}
+
+}  // namespace
+
 int BenchMatch(BenchContext* ctx) {
   Flags flags("kinematch bench match [options]",
               "Table 1: matching time of two-level, DD_msm+DD_msi and full "
@@ -290,45 +416,10 @@ int BenchMatch(BenchContext* ctx) {
     pairs.emplace_back(std::atoi(p.c_str()), std::atoi(p.c_str() + x + 1));
     longest = std::max({longest, pairs.back().first, pairs.back().second});
   }
-  // Two recordings of at least `longest` frames: CMU iclone first.
-  std::vector<InputFile> inputs;
-  if (Status s = CollectInputs({root + "/splits/bench.csv"}, root, &inputs);
-      !s.ok()) {
+  std::vector<std::pair<std::string, BodyMotion>> recs;
+  if (Status s = LoadRecordings(root, longest, &recs); !s.ok()) {
     std::fprintf(stderr, "error: %s\n", s.ToString().c_str());
     return kExitBadInput;
-  }
-  std::stable_partition(inputs.begin(), inputs.end(), [](const InputFile& f) {
-    return f.name.find("cmu-iclone") != std::string::npos;
-  });
-  // No single take is that long in the data (CMU iclone takes are <= 1376
-  // frames), so a recording is one CMU subject's takes concatenated in file
-  // order (same rig, same 60 Hz): the seams are pose jumps, which matters
-  // for timing no more than any other frame.
-  std::vector<std::pair<std::string, BodyMotion>> recs;
-  std::map<std::string, std::vector<const InputFile*>> by_dir;
-  std::vector<std::string> dirs;
-  for (const InputFile& f : inputs) {
-    const std::string dir = f.name.substr(0, f.name.rfind('/'));
-    if (!by_dir.count(dir)) dirs.push_back(dir);
-    by_dir[dir].push_back(&f);
-  }
-  for (const std::string& dir : dirs) {
-    if (recs.size() == 2) break;
-    BodyMotion cat;
-    std::string first, last;
-    for (const InputFile* f : by_dir[dir]) {
-      if (cat.num_frames >= longest) break;
-      StatusOr<LoadedBody> b = LoadBody(f->path, 120);
-      if (!b.ok() || (cat.num_frames > 0 && b->body.fps != cat.fps)) continue;
-      cat.fps = b->body.fps;
-      cat.num_frames += b->body.num_frames;
-      cat.positions.insert(cat.positions.end(), b->body.positions.begin(),
-                           b->body.positions.end());
-      if (first.empty()) first = f->name;
-      last = f->name.substr(f->name.rfind('/') + 1);
-    }
-    if (cat.num_frames >= longest)
-      recs.emplace_back(first + ".." + last, std::move(cat));
   }
   if (recs.size() < 2) {
     std::fprintf(stderr, "error: need two recordings of >= %d frames\n",
@@ -350,64 +441,8 @@ int BenchMatch(BenchContext* ctx) {
               "KI_a", "KI_b", "two-lvl_ms", "dd-ki_ms", "ddtw_ms", "ddtw/2lvl",
               "ddki/2lvl", "cells_2lvl", "cells_ddki", "cells_ddtw");
   for (const auto& [na, nb] : pairs) {
-    const AnalyzedMotion a =
-        AnalyzeMotion(CropBody(recs[0].second, 0, na), options);
-    const AnalyzedMotion b =
-        AnalyzeMotion(CropBody(recs[1].second, 0, nb), options);
-    const TwoLevelOptions tl = TwoLevelOptions::Paper();
-    TwoLevelScratch tls;
-    const MotionView a_view = ViewOf(a);
-    const IntervalView va = IntervalsOf(a_view, 0, a.num_intervals());
-    const MotionView b_view = ViewOf(b);
-    const IntervalView vb = IntervalsOf(b_view, 0, b.num_intervals());
-    TwoLevelResult two;
-    // Two-level takes microseconds: time batches so the clock resolves it.
-    const int batch = 50;
-    const double t_two =
-        MedianSecondsOf(repeat,
-                        [&] {
-                          for (int k = 0; k < batch; ++k)
-                            two = MatchTwoLevel(va, vb, tl, &tls);
-                        }) /
-        batch;
-    DtwScratch ds;
-    DdtwOnIntervalsResult ddki;
-    const double t_ddki = MedianSecondsOf(
-        repeat, [&] { ddki = MatchDdtwOnIntervals(va, vb, &tls, &ds); });
-    DtwOptions dtw;
-    dtw.normalization = DtwNormalization::kSumOfLengths;
-    DtwStats st;
-    const double t_ddtw = MedianSecondsOf(repeat, [&] {
-      st = DtwStats();
-      DdtwDistance(SeqView{a.seq.features.data(), a.seq.num_frames, a.seq.dims},
-                   SeqView{b.seq.features.data(), b.seq.num_frames, b.seq.dims},
-                   dtw, &ds, std::numeric_limits<float>::infinity(), &st);
-    });
-    char name[32];
-    std::snprintf(name, sizeof(name), "(%d,%d)", na, nb);
-    std::printf(
-        "%-11s %5d %5d %12.4f %12.4f %12.3f %9.0fx %9.1fx %12lld %12lld "
-        "%12lld\n",
-        name, a.num_intervals(), b.num_intervals(), t_two * 1e3, t_ddki * 1e3,
-        t_ddtw * 1e3, t_ddtw / t_two, t_ddki / t_two,
-        static_cast<long long>(two.cells), static_cast<long long>(ddki.cells),
-        static_cast<long long>(st.cells));
-    std::fflush(stdout);
-    const char* methods[] = {"two-level", "dd-ki", "ddtw"};
-    const double times[] = {t_two, t_ddki, t_ddtw};
-    const int64_t cells[] = {two.cells, ddki.cells, st.cells};
-    for (int k = 0; k < 3; ++k) {
-      WriteJsonLine(ctx,
-                    Json{{"workload", "match"},
-                         {"method", methods[k]},
-                         {"frames_a", na},
-                         {"frames_b", nb},
-                         {"intervals_a", a.num_intervals()},
-                         {"intervals_b", b.num_intervals()},
-                         {"median_ms", JsonNumber(times[k] * 1e3)},
-                         {"cells", cells[k]},
-                         {"ratio_vs_two_level", JsonNumber(times[k] / t_two)}});
-    }
+    ReportMatchRow(ctx, MeasurePair(recs[0].second, recs[1].second, na, nb,
+                                    options, repeat));
   }
   return kExitOk;
 }
