@@ -6,6 +6,7 @@
 #include <cstdlib>
 
 #include "core/confidence.h"
+#include "tools/common.h"
 
 namespace kinematch::tools {
 
@@ -119,22 +120,13 @@ std::string SearchFlags::ToOptions(SearchOptions* out) const {
   }
   o.min_confidence = static_cast<float>(min_confidence_);
   o.match.joint_weights.clear();
-  if (!joint_weights_.empty()) {
-    size_t start = 0;
-    while (true) {
-      const size_t comma = joint_weights_.find(',', start);
-      const std::string item = joint_weights_.substr(
-          start,
-          comma == std::string::npos ? std::string::npos : comma - start);
-      char* end = nullptr;
-      const float w = std::strtof(item.c_str(), &end);
-      if (item.empty() || end != item.c_str() + item.size()) {
-        return "--joint-weights: not a number: '" + item + "'";
-      }
-      o.match.joint_weights.push_back(w);
-      if (comma == std::string::npos) break;
-      start = comma + 1;
+  for (const std::string& item : SplitComma(joint_weights_, true)) {
+    char* end = nullptr;
+    const float w = std::strtof(item.c_str(), &end);
+    if (item.empty() || end != item.c_str() + item.size()) {
+      return "--joint-weights: not a number: '" + item + "'";
     }
+    o.match.joint_weights.push_back(w);
   }
   std::string error;
   if (!o.IsValid(&error)) return error;
