@@ -139,8 +139,7 @@ void CutWindow(const MotionView& m, int i0, int i1, Window* w) {
     if (r.end <= a || r.start >= b) continue;
     w->segments.push_back({std::max(r.start, a) - a, std::min(r.end, b) - a});
     const float* desc = m.segment_descriptors.data() + s * d;
-    w->segment_descriptors.insert(w->segment_descriptors.end(), desc,
-                                  desc + d);
+    w->segment_descriptors.insert(w->segment_descriptors.end(), desc, desc + d);
   }
   MotionView& v = w->view;
   v = m;
@@ -150,8 +149,8 @@ void CutWindow(const MotionView& m, int i0, int i1, Window* w) {
   v.interval_means = m.interval_means.subspan(i0 * d, (i1 - i0) * d);
   v.interval_samples = m.interval_samples.subspan(i0 * sf, (i1 - i0) * sf);
   v.segments = Span<FrameRange>(w->segments.data(), w->segments.size());
-  v.segment_descriptors = Span<float>(w->segment_descriptors.data(),
-                                      w->segment_descriptors.size());
+  v.segment_descriptors =
+      Span<float>(w->segment_descriptors.data(), w->segment_descriptors.size());
 }
 
 }  // namespace

@@ -451,6 +451,9 @@ void Service::WorkerLoop() {
       set.matches[i].end_frame =
           static_cast<uint32_t>(std::max(0, h.end_frame));
       set.matches[i].distance = h.distance;
+      set.matches[i].confidence = h.confidence;
+      set.matches[i].label = db->info(h.motion).label;
+      set.matches[i].fps = static_cast<float>(db->info(h.motion).source_fps);
     }
     const int64_t newest = job.newest_recv_us;
     job.in_flight.store(false, std::memory_order_release);

@@ -182,6 +182,15 @@ int RunServe(const std::vector<std::string>& args) {
   }
   spdlog::info("index {}: {} motions, {} segments", index, (*db)->num_motions(),
                (*db)->total_segments());
+  // --min-confidence drops every hit of an uncalibrated index (confidence
+  // unknown): refuse such an index at start (docs/wire.md).
+  if (o.search.min_confidence > 0 && (*db)->calibration() == nullptr) {
+    spdlog::error(
+        "--min-confidence: {} has no confidence calibration (built before "
+        "kinematch had one); rebuild it with `kinematch build`",
+        index);
+    return kExitBadInput;
+  }
   Service service(std::move(*db), o);  // the service holds the only reference
   if (Status st = service.Start(); !st.ok()) {
     spdlog::error("{}", st.ToString());

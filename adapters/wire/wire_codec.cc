@@ -145,8 +145,10 @@ std::string_view WireEncoder::EncodeMatchSet(const MatchSetData& set) {
   matches_.clear();
   for (const MatchData& m : set.matches) {
     auto name = fbb_.CreateString(m.motion);
-    matches_.push_back(
-        wire::CreateMatch(fbb_, name, m.start_frame, m.end_frame, m.distance));
+    auto label = fbb_.CreateString(m.label);
+    matches_.push_back(wire::CreateMatch(fbb_, name, m.start_frame, m.end_frame,
+                                         m.distance, m.confidence, label,
+                                         m.fps));
   }
   auto matches = fbb_.CreateVector(matches_);
   auto session = fbb_.CreateString(set.session);
@@ -251,6 +253,9 @@ Status DecodeMatchSet(const void* data, size_t size, MatchSetData* out) {
       d.start_frame = x->start_frame();
       d.end_frame = x->end_frame();
       d.distance = x->distance();
+      d.confidence = x->confidence();
+      d.label = x->label() ? x->label()->str() : std::string();
+      d.fps = x->fps();
       out->matches.push_back(std::move(d));
     }
   }

@@ -88,6 +88,10 @@ struct MatchData {
   uint32_t start_frame = 0;
   uint32_t end_frame = 0;
   float distance = 0;
+  // v1.3: -1 = unknown (what a pre-v1.3 service's MatchSet decodes to).
+  float confidence = -1;
+  std::string label{};
+  float fps = 0;  // source rate of the matched motion; 0 = not sent
 };
 
 struct MatchSetData {

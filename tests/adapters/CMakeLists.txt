@@ -5,4 +5,5 @@ kinematch_test(adapters_test
     joint_map_test.cc
     motion_io_test.cc
     index_file_test.cc
+    index_calibration_test.cc
   LIBS kinematch::adapters kinematch::core)

@@ -66,8 +66,11 @@ TEST(ConfidenceCalibration, NonFiniteSamplesAreDroppedAndTooFewRefused) {
 TEST(ConfidenceCalibration, StoredQuantilesAreChecked) {
   EXPECT_TRUE(ConfidenceCalibration::FromQuantiles({0, 1, 1, 2}, 4, 0).ok());
   for (const std::vector<float>& bad :
-       {std::vector<float>{1}, std::vector<float>{}, {2, 1},
-        std::vector<float>{-1, 1}, {0, std::nanf("")},
+       {std::vector<float>{1},
+        std::vector<float>{},
+        {2, 1},
+        std::vector<float>{-1, 1},
+        {0, std::nanf("")},
         std::vector<float>{0, std::numeric_limits<float>::infinity()}}) {
     StatusOr<ConfidenceCalibration> c =
         ConfidenceCalibration::FromQuantiles(bad, 1, 0);
@@ -277,8 +280,7 @@ TEST_F(CalibratedDatabaseTest, ExcludeLabelSkipsEveryMotionOfThatLabel) {
   so.method = SearchMethod::kExhaustive;
   so.top_k = 10;
   so.exclude_label = db_.info(0).label;
-  const std::vector<Hit> hits =
-      db_.Search(db_.motion(0), so, nullptr, nullptr);
+  const std::vector<Hit> hits = db_.Search(db_.motion(0), so, nullptr, nullptr);
   int others = 0;
   for (int id = 0; id < db_.num_motions(); ++id) {
     others += db_.info(id).label != so.exclude_label;

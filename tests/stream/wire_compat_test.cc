@@ -1,9 +1,10 @@
 // tests/stream/wire_compat_test.cc: SessionStatus was appended to union
-// Payload without breaking clients built from the v1.1 schema (its generated
-// code, tests/stream/wire_v1_1.fbs, namespace kinematch::wire_v1_1): they
-// still verify and decode MatchSets, they skip a SessionStatus (an unknown
-// union member verifies and reads as no MatchSet), and the service still
-// decodes their Frames.
+// Payload, and confidence, label and fps to Match (v1.3), without breaking
+// clients built from the v1.1 schema (its generated code,
+// tests/stream/wire_v1_1.fbs, namespace kinematch::wire_v1_1): they still
+// verify and decode MatchSets (and a new client decodes an old service's),
+// they skip a SessionStatus (an unknown union member verifies and reads as
+// no MatchSet), and the service still decodes their Frames.
 #include <flatbuffers/flatbuffers.h>
 #include <gtest/gtest.h>
 
@@ -30,7 +31,8 @@ TEST(WireCompatTest, OldClientDecodesNewMatchSets) {
   set.window_first_seq = 1000;
   set.window_frames = 235;
   set.reason = wire::MatchReason::IntervalClosed;
-  set.matches = {{"walk_001.bvh", 10, 80, 0.25f}, {"run_002.bvh", 3, 40, 1.5f}};
+  set.matches = {{"walk_001.bvh", 10, 80, 0.25f, 0.875f, "walk", 120.0f},
+                 {"run_002.bvh", 3, 40, 1.5f, 0.0625f, "run", 30.0f}};
   WireEncoder enc;
   const std::string bytes(enc.EncodeMatchSet(set));
   ASSERT_TRUE(OldVerifies(bytes));
@@ -47,6 +49,41 @@ TEST(WireCompatTest, OldClientDecodesNewMatchSets) {
   EXPECT_EQ(m->matches()->Get(1)->motion()->str(), "run_002.bvh");
   EXPECT_EQ(m->matches()->Get(1)->end_frame(), 40u);
   EXPECT_FLOAT_EQ(m->matches()->Get(0)->distance(), 0.25f);
+  // The v1.3 fields appended to Match are there for new clients.
+  MatchSetData back;
+  ASSERT_TRUE(DecodeMatchSet(bytes.data(), bytes.size(), &back).ok());
+  ASSERT_EQ(back.matches.size(), 2u);
+  EXPECT_EQ(back.matches[0].confidence, 0.875f);
+  EXPECT_EQ(back.matches[0].label, "walk");
+  EXPECT_EQ(back.matches[0].fps, 120.0f);
+  EXPECT_EQ(back.matches[1].confidence, 0.0625f);
+  EXPECT_EQ(back.matches[1].label, "run");
+  EXPECT_EQ(back.matches[1].fps, 30.0f);
+  EXPECT_EQ(back.matches[1].motion, "run_002.bvh");
+  EXPECT_EQ(back.matches[1].distance, 1.5f);
+}
+
+// A MatchSet from a service built before v1.3 (the old schema's builder):
+// the new decoder reads its matches with confidence unknown (-1), no label
+// and no rate.
+TEST(WireCompatTest, NewClientDecodesAnOldServicesMatchSet) {
+  flatbuffers::FlatBufferBuilder fbb;
+  std::vector<flatbuffers::Offset<wire_v1_1::Match>> matches = {
+      wire_v1_1::CreateMatch(fbb, fbb.CreateString("kick.bvh"), 5, 50, 0.5f)};
+  auto ms = wire_v1_1::CreateMatchSet(fbb, fbb.CreateString("old"), 9, 8, 1,
+                                      fbb.CreateVector(matches));
+  wire_v1_1::FinishEnvelopeBuffer(
+      fbb,
+      wire_v1_1::CreateEnvelope(fbb, wire_v1_1::Payload::MatchSet, ms.Union()));
+  MatchSetData back;
+  ASSERT_TRUE(
+      DecodeMatchSet(fbb.GetBufferPointer(), fbb.GetSize(), &back).ok());
+  ASSERT_EQ(back.matches.size(), 1u);
+  EXPECT_EQ(back.matches[0].motion, "kick.bvh");
+  EXPECT_EQ(back.matches[0].end_frame, 50u);
+  EXPECT_EQ(back.matches[0].confidence, -1.0f);
+  EXPECT_EQ(back.matches[0].label, "");
+  EXPECT_EQ(back.matches[0].fps, 0.0f);
 }
 
 TEST(WireCompatTest, OldClientSkipsASessionStatus) {
