@@ -19,11 +19,13 @@ add_executable(kinematch
   flags.cc
   search_flags.cc
   common.cc
+  json.cc
   cmd_build_query.cc
   cmd_match.cc
   cmd_reconstruct.cc
   cmd_info.cc
   cmd_eval.cc
+  eval.cc
   cmd_serve.cc
   cmd_proxy.cc
   cmd_replay.cc

@@ -16,6 +16,7 @@
 #include "tools/commands.h"
 #include "tools/common.h"
 #include "tools/flags.h"
+#include "tools/json.h"
 #include "tools/search_flags.h"
 
 namespace kinematch::tools {
@@ -335,22 +336,18 @@ int RunQuery(const std::vector<std::string>& args) {
     if (json) {
       // JSON has no NaN or infinity: such a distance (damaged features that
       // still pass the CRC) is written as null, with a warning.
-      char distance[32] = "null";
-      if (std::isfinite(h.distance)) {
-        std::snprintf(distance, sizeof(distance), "%.6g", h.distance);
-      } else {
-        ++non_finite;
-      }
-      // confidence: null for an index without a calibration.
-      char confidence[32] = "null";
-      if (h.confidence >= 0) {
-        std::snprintf(confidence, sizeof(confidence), "%.4f", h.confidence);
-      }
-      std::printf(
-          "{\"rank\":%zu,\"motion\":%s,\"start\":%d,\"end\":%d,"
-          "\"distance\":%s,\"label\":%s,\"confidence\":%s}\n",
-          r + 1, JsonString(info.name).c_str(), h.start_frame, h.end_frame,
-          distance, JsonString(info.label).c_str(), confidence);
+      non_finite += !std::isfinite(h.distance);
+      const Json line = {{"rank", r + 1},
+                         {"motion", info.name},
+                         {"start", h.start_frame},
+                         {"end", h.end_frame},
+                         {"distance", JsonNumber(h.distance)},
+                         {"label", info.label},
+                         // null for an index without a calibration
+                         {"confidence", h.confidence >= 0
+                                            ? JsonFixed(h.confidence, 4)
+                                            : Json(nullptr)}};
+      std::printf("%s\n", JsonDump(line).c_str());
     } else {
       char confidence[16] = "    -";  // no calibration
       if (h.confidence >= 0) {

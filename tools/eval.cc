@@ -1,0 +1,484 @@
+// tools/eval.cc: Evaluate in steps: the protocol's items, one analysis of
+// every file, the folds, the search of every query by every method, and the
+// metrics over the ranked lists.
+#include "tools/eval.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <optional>
+#include <set>
+
+#include "core/reference_dtw.h"
+#include "tools/common.h"
+
+namespace kinematch::tools {
+
+namespace {
+
+struct Item {
+  InputFile input;
+  std::string source;  // "hdm05" or "bandai2": a hit of another is irrelevant
+  std::string performer;
+};
+
+constexpr char kHdm05[] = "hdm05";
+constexpr char kBandai2[] = "bandai2";
+constexpr char kWholeClipName[] = "whole-clip DTW";
+
+struct Fold {
+  std::vector<int> db;       // item indices
+  std::vector<int> queries;  // item indices
+};
+
+bool WantsSource(const std::string& protocol, const std::string& source) {
+  if (protocol == "mixed") return true;
+  return (protocol == "hdm05-xsubject" && source == kHdm05) ||
+         (protocol == "bandai2-content" && source == kBandai2);
+}
+
+// What one method returned for one query.
+struct Ranked {
+  std::string source;          // the query's
+  std::vector<bool> relevant;  // per hit, best first
+  int total_relevant = 0;      // relevant motions in the query's database
+  int64_t cells = 0;
+  double ms = 0;
+  std::vector<int> top10;  // motion ids of the first 10 hits
+};
+
+// Per method, every query's outcome, in query order.
+struct Outcomes {
+  std::vector<Ranked> whole_clip, exhaustive, two_level;
+};
+
+// The protocol's files, from root/labels.csv, labelled by their name.
+Status CollectItems(const EvalConfig& config, std::vector<Item>* items) {
+  std::vector<InputFile> all;
+  if (Status s =
+          CollectInputs({config.root + "/labels.csv"}, config.root, &all);
+      !s.ok()) {
+    return s;
+  }
+  for (const InputFile& in : all) {
+    const bool hdm = in.name.rfind("hdm05/train/", 0) == 0;
+    const bool b2 = in.name.find("/dataset-2_") != std::string::npos;
+    if (!hdm && !b2) continue;
+    const std::string source = hdm ? kHdm05 : kBandai2;
+    if (WantsSource(config.protocol, source)) {
+      Item it;
+      it.input = in;
+      it.source = source;
+      it.input.label = GuessLabel(in.name);
+      it.performer = GuessPerformer(in.name);
+      items->push_back(std::move(it));
+    }
+  }
+  if (items->empty()) {
+    return Status::NotFound("no files of " + config.protocol + " under " +
+                            config.root);
+  }
+  if (!std::filesystem::exists((*items)[0].input.path)) {
+    return Status::NotFound(
+        (*items)[0].input.path + " is missing: unpack the archives first (" +
+        config.root + "/unpack_all.sh TARGET, then --root TARGET)");
+  }
+  return Status::Ok();
+}
+
+// Analyses every item once (analysis does not depend on the database);
+// (*item_motion)[i] is item i's id in *whole, or -1 when it failed.
+Status AnalyseItems(const EvalConfig& config, const std::vector<Item>& items,
+                    std::unique_ptr<Database>* whole,
+                    std::vector<int>* item_motion, EvalResult* result) {
+  std::vector<InputFile> inputs;
+  for (const Item& it : items) inputs.push_back(it.input);
+  BuildReport report;
+  StatusOr<std::unique_ptr<Database>> db = BuildDatabase(
+      inputs, config.options, 120, config.threads,
+      config.progress ? config.progress : [](int, int) {}, &report);
+  if (!db.ok()) return db.status();
+  *whole = std::move(*db);
+  result->bad = report.bad;
+  std::map<std::string, int> by_name;
+  for (int id = 0; id < (*whole)->num_motions(); ++id) {
+    by_name[(*whole)->info(id).name] = id;
+  }
+  item_motion->assign(items.size(), -1);
+  for (size_t i = 0; i < items.size(); ++i) {
+    auto f = by_name.find(items[i].input.name);
+    if (f != by_name.end()) (*item_motion)[i] = f->second;
+  }
+  return Status::Ok();
+}
+
+// hdm05-xsubject: one fold per actor, the other actors' clips the database.
+// bandai2-content: one fold, the queries one per content x style (the first
+// take in name order), every file the database. mixed: both, every fold's
+// database holding the other source's database files too.
+std::vector<Fold> MakeFolds(const std::vector<Item>& items,
+                            const std::vector<int>& item_motion) {
+  std::vector<int> hdm, b2;  // analysed items of each source
+  for (size_t i = 0; i < items.size(); ++i) {
+    if (item_motion[i] < 0) continue;
+    (items[i].source == kHdm05 ? hdm : b2).push_back(static_cast<int>(i));
+  }
+  std::vector<Fold> folds;
+  std::set<std::string> actors;
+  for (int i : hdm) actors.insert(items[i].performer);
+  for (const std::string& actor : actors) {
+    Fold f;
+    for (int i : hdm)
+      (items[i].performer == actor ? f.queries : f.db).push_back(i);
+    f.db.insert(f.db.end(), b2.begin(), b2.end());
+    folds.push_back(std::move(f));
+  }
+  if (!b2.empty()) {
+    std::map<std::pair<std::string, std::string>, int> first;
+    for (int i : b2) {
+      auto key = std::make_pair(items[i].input.label, items[i].performer);
+      if (!first.count(key)) first[key] = i;
+    }
+    Fold f;
+    f.db = hdm;
+    f.db.insert(f.db.end(), b2.begin(), b2.end());
+    std::sort(f.db.begin(), f.db.end());
+    for (const auto& kv : first) f.queries.push_back(kv.second);
+    folds.push_back(std::move(f));
+  }
+  return folds;
+}
+
+// A fold's database and the item each of its motions is.
+struct FoldDb {
+  std::unique_ptr<Database> db;
+  std::vector<int> item;  // per motion id
+};
+
+// The searches of one protocol: per fold, its databases (one per query style
+// with exclude_same_style), every query by every method.
+class Searcher {
+ public:
+  Searcher(const EvalConfig& config, const std::vector<Item>& items,
+           const Database& whole, const std::vector<int>& item_motion)
+      : config_(config),
+        items_(items),
+        whole_(whole),
+        item_motion_(item_motion) {}
+
+  // The reference's features of every analysed item: the leading 15 floats
+  // of the analysed frames where those are ReferencePose's (F15, F30 and F39
+  // start with the F15 joints; 30 Hz), else computed from the file again.
+  Status PrepareReference() {
+    const NormalizeOptions& n = config_.options.normalize;
+    const bool shared =
+        n.fps == kReferenceFps && (n.feature_set == FeatureSet::kF15 ||
+                                   n.feature_set == FeatureSet::kF30 ||
+                                   n.feature_set == FeatureSet::kF39);
+    reference_.assign(items_.size(), SeqView{});
+    if (!shared) reference_storage_.resize(items_.size());
+    for (size_t i = 0; i < items_.size(); ++i) {
+      if (item_motion_[i] < 0) continue;
+      if (shared) {
+        const MotionView m = whole_.motion(item_motion_[i]);
+        reference_[i] = SeqView{m.features.data(), m.num_frames, m.dims};
+        continue;
+      }
+      StatusOr<LoadedBody> b = LoadBody(items_[i].input.path, 120);
+      if (!b.ok()) return b.status();
+      reference_storage_[i] = ReferencePose(b->body);
+      reference_[i] = SeqView{
+          reference_storage_[i].data(),
+          static_cast<int>(reference_storage_[i].size()) / kReferenceDims,
+          kReferenceDims};
+    }
+    return Status::Ok();
+  }
+
+  void RunFold(const Fold& fold, Outcomes* out) {
+    dbs_.clear();
+    int done = 0;
+    for (int qi : fold.queries) {
+      if (config_.limit > 0 && done >= config_.limit) break;
+      ++done;
+      const FoldDb& db = DatabaseFor(fold, qi);
+      out->whole_clip.push_back(RunWholeClip(db, qi));
+      out->exhaustive.push_back(RunQuery(db, qi, SearchMethod::kExhaustive));
+      out->two_level.push_back(RunQuery(db, qi, SearchMethod::kTwoLevel));
+    }
+  }
+
+ private:
+  // The fold's database for query qi: every database item of the fold, less
+  // the query's style (of its own source) with exclude_same_style.
+  const FoldDb& DatabaseFor(const Fold& fold, int qi) {
+    const Item& q = items_[qi];
+    const std::string key =
+        config_.exclude_same_style ? q.source + "/" + q.performer : "";
+    auto it = dbs_.find(key);
+    if (it != dbs_.end()) return it->second;
+    FoldDb fdb;
+    fdb.db = std::make_unique<Database>(config_.options);
+    for (int i : fold.db) {
+      if (config_.exclude_same_style && items_[i].source == q.source &&
+          items_[i].performer == q.performer) {
+        continue;
+      }
+      const int id = item_motion_[i];
+      fdb.db->Add(whole_.info(id), whole_.motion(id));
+      fdb.item.push_back(i);
+    }
+    Status s = fdb.db->BuildIndex();
+    if (!s.ok()) std::fprintf(stderr, "error: %s\n", s.ToString().c_str());
+    return dbs_.emplace(key, std::move(fdb)).first->second;
+  }
+
+  // Whether database motion id of fdb is relevant to query qi: same label,
+  // same source.
+  bool Relevant(const FoldDb& fdb, int id, int qi) const {
+    const Item& d = items_[fdb.item[id]];
+    return d.source == items_[qi].source &&
+           d.input.label == items_[qi].input.label;
+  }
+
+  Ranked RunQuery(const FoldDb& fdb, int qi, SearchMethod method) const {
+    const Database& db = *fdb.db;
+    const std::string& name = items_[qi].input.name;
+    Ranked r;
+    r.source = items_[qi].source;
+    for (int id = 0; id < db.num_motions(); ++id) {
+      if (db.info(id).name == name) continue;
+      if (Relevant(fdb, id, qi)) ++r.total_relevant;
+    }
+    SearchOptions so = config_.search;
+    so.method = method;
+    so.exclude_name = name;
+    SearchStats st;
+    const double t0 = NowSeconds();
+    const std::vector<Hit> hits =
+        db.Search(whole_.motion(item_motion_[qi]), so, &st);
+    r.ms = (NowSeconds() - t0) * 1e3;
+    r.cells = st.cells;
+    for (const Hit& h : hits) {
+      r.relevant.push_back(Relevant(fdb, h.motion, qi));
+      if (r.top10.size() < 10) r.top10.push_back(h.motion);
+    }
+    return r;
+  }
+
+  // The whole-clip DTW reference (core/reference_dtw.h): every database
+  // motion but the query's own file, ranked by WholeClipDtw of their
+  // ReferencePose features, the first top_k kept.
+  Ranked RunWholeClip(const FoldDb& fdb, int qi) {
+    const Database& db = *fdb.db;
+    const std::string& name = items_[qi].input.name;
+    Ranked r;
+    r.source = items_[qi].source;
+    const double t0 = NowSeconds();
+    const SeqView q = reference_[qi];
+    std::vector<std::pair<float, int>> scored;
+    for (int id = 0; id < db.num_motions(); ++id) {
+      if (db.info(id).name == name) continue;
+      if (Relevant(fdb, id, qi)) ++r.total_relevant;
+      scored.emplace_back(
+          WholeClipDtw(q, reference_[fdb.item[id]], kReferenceDims,
+                       WholeClipDtwOptions(), &dtw_rows_, &r.cells),
+          id);
+    }
+    const size_t keep =
+        std::min(scored.size(), static_cast<size_t>(config_.search.top_k));
+    std::partial_sort(scored.begin(), scored.begin() + keep, scored.end());
+    r.ms = (NowSeconds() - t0) * 1e3;
+    for (size_t k = 0; k < keep; ++k) {
+      r.relevant.push_back(Relevant(fdb, scored[k].second, qi));
+      if (r.top10.size() < 10) r.top10.push_back(scored[k].second);
+    }
+    return r;
+  }
+
+  const EvalConfig& config_;
+  const std::vector<Item>& items_;
+  const Database& whole_;
+  const std::vector<int>& item_motion_;
+  std::map<std::string, FoldDb> dbs_;
+  std::vector<SeqView> reference_;  // per item: its ReferencePose frames
+  std::vector<std::vector<float>> reference_storage_;  // where not in whole_
+  std::vector<float> dtw_rows_;
+};
+
+// Share of `reference`'s ids that `got` holds too.
+double Recall(const std::vector<int>& reference, const std::vector<int>& got) {
+  if (reference.empty()) return 0;
+  int common = 0;
+  for (int id : reference) {
+    common += std::count(got.begin(), got.end(), id) > 0;
+  }
+  return static_cast<double>(common) / reference.size();
+}
+
+// The metrics of one method's outcomes over the queries of `source` (every
+// query when empty); with `against`, recall@10 of its top 10 against theirs
+// (query by query).
+EvalMetrics Summarise(const std::vector<Ranked>& ranked, int top,
+                      const std::vector<Ranked>* against,
+                      const std::string& source) {
+  EvalMetrics m;
+  double cells = 0, recall = 0;
+  std::vector<double> ms;
+  for (size_t q = 0; q < ranked.size(); ++q) {
+    const Ranked& r = ranked[q];
+    if (!source.empty() && r.source != source) continue;
+    ++m.queries;
+    m.p1 += PrecisionAt(r.relevant, 1);
+    m.p5 += PrecisionAt(r.relevant, 5);
+    m.map += AveragePrecision(r.relevant, r.total_relevant, top);
+    m.ap10 += AveragePrecision(r.relevant, r.total_relevant, 10);
+    cells += static_cast<double>(r.cells);
+    ms.push_back(r.ms);
+    if (against) recall += Recall((*against)[q].top10, r.top10);
+  }
+  const int n = std::max(1, m.queries);
+  m.p1 /= n;
+  m.p5 /= n;
+  m.map /= n;
+  m.ap10 /= n;
+  m.cells_per_query = cells / n;
+  if (against) m.recall10 = recall / n;
+  std::sort(ms.begin(), ms.end());
+  m.median_ms = ms.empty() ? 0 : ms[ms.size() / 2];
+  return m;
+}
+
+}  // namespace
+
+SearchOptions EvalSearchDefaults() {
+  SearchOptions o;
+  o.top_k = 50;
+  return o;
+}
+
+void PrintAnalysisProgress(int done, int total) {
+  if (done == total || done % 100 == 0) {
+    std::fprintf(stderr, "\ranalysed %d/%d", done, total);
+  }
+  if (done == total) std::fprintf(stderr, "\n");
+}
+
+std::vector<nlohmann::ordered_json> EvalJsonRows(const EvalResult& result,
+                                                 FeatureSet feature_set) {
+  // Rounded as the table prints them (4 decimals; recall 6, ms 3).
+  auto round = [](double v, double scale) {
+    return std::round(v * scale) / scale;
+  };
+  auto row = [&](const std::string& method, const std::string& source,
+                 const EvalMetrics& t) {
+    nlohmann::ordered_json j;
+    j["protocol"] = result.protocol;
+    j["method"] = method;
+    j["source"] = source;
+    j["feature_set"] = FeatureSetName(feature_set);
+    j["queries"] = t.queries;
+    j["p1"] = round(t.p1, 1e4);
+    j["p5"] = round(t.p5, 1e4);
+    j["map"] = round(t.map, 1e4);
+    j["ap10"] = round(t.ap10, 1e4);
+    if (std::isnan(t.recall10)) {
+      j["recall10"] = nullptr;
+    } else {
+      j["recall10"] = round(t.recall10, 1e6);
+    }
+    j["cells_per_query"] = std::llround(t.cells_per_query);
+    j["median_ms"] = round(t.median_ms, 1e3);
+    return j;
+  };
+  std::vector<nlohmann::ordered_json> rows;
+  for (const EvalMethod& m : result.methods) {
+    rows.push_back(row(m.name, "all", m.overall));
+    for (const auto& [source, t] : m.per_source) {
+      rows.push_back(row(m.name, source, t));
+    }
+  }
+  return rows;
+}
+
+const std::vector<std::string>& EvalProtocols() {
+  static const std::vector<std::string> kProtocols = {
+      "hdm05-xsubject", "bandai2-content", "mixed"};
+  return kProtocols;
+}
+
+bool IsEvalProtocol(const std::string& name) {
+  const std::vector<std::string>& p = EvalProtocols();
+  return std::find(p.begin(), p.end(), name) != p.end();
+}
+
+double AveragePrecision(const std::vector<bool>& relevant, int total_relevant,
+                        int top) {
+  const int denom = std::min(total_relevant, top);
+  if (denom <= 0) return 0;
+  double sum = 0;
+  int hits = 0;
+  for (int k = 0; k < static_cast<int>(relevant.size()) && k < top; ++k) {
+    if (relevant[k]) {
+      ++hits;
+      sum += static_cast<double>(hits) / (k + 1);
+    }
+  }
+  return sum / denom;
+}
+
+double PrecisionAt(const std::vector<bool>& relevant, int k) {
+  if (k <= 0) return 0;
+  int r = 0;
+  for (int i = 0; i < k && i < static_cast<int>(relevant.size()); ++i) {
+    r += relevant[i];
+  }
+  return static_cast<double>(r) / k;
+}
+
+Status Evaluate(const EvalConfig& config, EvalResult* result) {
+  if (!IsEvalProtocol(config.protocol)) {
+    return Status::InvalidArgument("unknown protocol " + config.protocol);
+  }
+  *result = EvalResult();
+  result->protocol = config.protocol;
+  std::vector<Item> items;
+  if (Status s = CollectItems(config, &items); !s.ok()) return s;
+  result->files = static_cast<int>(items.size());
+  std::unique_ptr<Database> whole;
+  std::vector<int> item_motion;
+  if (Status s = AnalyseItems(config, items, &whole, &item_motion, result);
+      !s.ok()) {
+    return s;
+  }
+  Outcomes out;
+  Searcher searcher(config, items, *whole, item_motion);
+  if (Status s = searcher.PrepareReference(); !s.ok()) return s;
+  for (const Fold& fold : MakeFolds(items, item_motion)) {
+    searcher.RunFold(fold, &out);
+  }
+  std::set<std::string> sources;
+  for (const Item& it : items) sources.insert(it.source);
+  auto add = [&](const char* name, const std::vector<Ranked>& ranked,
+                 const std::vector<Ranked>* against) {
+    EvalMethod m;
+    m.name = name;
+    m.overall = Summarise(ranked, config.search.top_k, against, "");
+    if (sources.size() > 1) {
+      for (const std::string& source : sources) {
+        m.per_source.emplace_back(
+            source, Summarise(ranked, config.search.top_k, against, source));
+      }
+    }
+    result->methods.push_back(std::move(m));
+  };
+  add(kWholeClipName, out.whole_clip, nullptr);
+  add("exhaustive", out.exhaustive, nullptr);
+  add("two-level", out.two_level, &out.exhaustive);
+  return Status::Ok();
+}
+
+}  // namespace kinematch::tools
