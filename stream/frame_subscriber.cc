@@ -53,10 +53,12 @@ Status FrameSubscriber::Open(const SubscriberOptions& options) {
 }
 
 FrameSubscriber::Result FrameSubscriber::Receive(std::string_view* topic,
-                                                 std::string_view* payload) {
+                                                 std::string_view* payload,
+                                                 bool wait) {
   if (!impl_->open) return Result::kClosed;
   try {
-    if (!impl_->socket.recv(impl_->topic, zmq::recv_flags::none)) {
+    if (!impl_->socket.recv(impl_->topic, wait ? zmq::recv_flags::none
+                                               : zmq::recv_flags::dontwait)) {
       return Result::kTimeout;  // EAGAIN: nothing within the timeout
     }
     if (!impl_->topic.more()) return Result::kMalformed;

@@ -55,10 +55,12 @@ class FrameSubscriber {
   // The endpoint actually bound (resolves tcp://host:* to the port chosen).
   const std::string& endpoint() const { return endpoint_; }
 
-  // Waits up to poll_timeout_ms. kMessage: *topic, *payload view the message
-  // until the next call. kMalformed: a message that is not exactly two parts
+  // Waits up to poll_timeout_ms (wait = false: not at all, kTimeout when
+  // nothing is queued). kMessage: *topic, *payload view the message until
+  // the next call. kMalformed: a message that is not exactly two parts
   // (drained and discarded).
-  Result Receive(std::string_view* topic, std::string_view* payload);
+  Result Receive(std::string_view* topic, std::string_view* payload,
+                 bool wait = true);
   void Close();
 
  private:

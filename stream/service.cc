@@ -12,6 +12,11 @@
 
 namespace kinematch {
 
+int DefaultWorkers() {
+  const unsigned cores = std::thread::hardware_concurrency();
+  return static_cast<int>(std::clamp<unsigned>(cores, 1, 64));
+}
+
 int64_t MonotonicMicros() {
   return std::chrono::duration_cast<std::chrono::microseconds>(
              std::chrono::steady_clock::now().time_since_epoch())
@@ -25,7 +30,9 @@ bool ServiceOptions::IsValid(std::string* error) const {
   };
   if (frames.endpoint.empty()) return fail("frames endpoint is empty");
   if (matches.endpoint.empty()) return fail("matches endpoint is empty");
-  if (workers < 1 || workers > 64) return fail("workers must be in [1, 64]");
+  if (workers < 0 || workers > 64) {
+    return fail("workers must be in [0, 64] (0: one per core)");
+  }
   if (!(match_rate_hz >= 0) || !std::isfinite(match_rate_hz)) {
     return fail("match rate must be >= 0");
   }
@@ -126,6 +133,7 @@ Service::Service(std::shared_ptr<const Database> db,
     : db_(std::move(db)), options_(options) {
   options_.sessions.analyzer.analysis = db_->options();
   options_.sessions.log = options_.log;
+  if (options_.workers == 0) options_.workers = DefaultWorkers();
   sessions_ = std::make_unique<SessionManager>(options_.sessions);
   min_window_frames_ = std::max<int64_t>(
       1,
@@ -217,70 +225,51 @@ void Service::Stop() {
   }
 }
 
-Service::Request Service::MaybeRequest(const std::shared_ptr<Session>& s,
-                                       bool interval_closed, int64_t now_us) {
-  if (interval_closed) s->want_interval = true;
-  const bool periodic_due =
-      period_us_ > 0 && now_us - s->last_request_us >= period_us_;
-  if (!s->want_interval && !s->want_match && !periodic_due) {
-    return Request::kNone;
-  }
-  if (s->job.in_flight.load(std::memory_order_acquire)) {
-    if (!s->want_match) {
-      std::lock_guard<std::mutex> lock(stats_mu_);
-      ++stats_.match_coalesced;
-    }
-    s->want_match = true;
-    return Request::kCoalesced;
-  }
-  MatchJob& job = s->job;
-  if (!s->analyzer->BuildWindow(&job.window,
-                                static_cast<int>(min_window_frames_))) {
-    return Request::kTooShort;  // too little yet; the next frame tries again
-  }
-  const LiveAnalyzer& a = *s->analyzer;
-  const int64_t first_src = a.SourceFrame(a.window_start());
-  job.seq = s->last_seq;
-  job.capture_time_us = s->last_capture_time_us;
-  job.window_first_seq = s->SeqOf(first_src);
-  job.window_frames = static_cast<uint32_t>(
-      std::max<int64_t>(0, a.source_frames() - first_src));
-  job.newest_recv_us = now_us;
-  job.interval_closed = s->want_interval;
-  s->want_interval = false;
-  s->want_match = false;
-  s->last_request_us = now_us;
-  job.in_flight.store(true, std::memory_order_release);
+bool Service::Enqueue(const std::shared_ptr<Session>& s, int64_t now) {
+  std::lock_guard<std::mutex> lock(queue_mu_);
   {
-    std::lock_guard<std::mutex> lock(queue_mu_);
-    queue_.push_back(s);
+    PendingFrame& f = s->inbox.emplace_back();
+    f.seq = s->last_seq;
+    f.capture_time_us = s->last_capture_time_us;
+    f.recv_us = now;
+    std::copy(s->body.begin(), s->body.end(), f.body.begin());
+    if (!s->scheduled) {
+      s->scheduled = true;
+      queue_.push_back(s);
+      return true;
+    }
   }
-  queue_cv_.notify_one();
-  std::lock_guard<std::mutex> lock(stats_mu_);
-  ++stats_.match_requests;
-  return Request::kQueued;
+  return false;
 }
 
-void Service::HandleMessage(std::string_view topic, std::string_view payload,
+void Service::Wake(int n) {
+  if (n <= 0) return;
+  if (n >= options_.workers) {
+    queue_cv_.notify_all();
+  } else {
+    for (int i = 0; i < n; ++i) queue_cv_.notify_one();
+  }
+}
+
+bool Service::HandleMessage(std::string_view topic, std::string_view payload,
                             int64_t now) {
   if (options_.shard.sharded()) {
     // Another shard's session: dropped before decoding.
     std::string_view name;
     if (ParseFrameTopic(topic, &name) && !options_.shard.Owns(name)) {
       ++other_shard_;
-      return;
+      return false;
     }
   }
   IngestResult res =
-      sessions_->OnMessage(topic, payload.data(), payload.size(), now);
+      sessions_->Accept(topic, payload.data(), payload.size(), now);
   if (res.session != nullptr) {
-    // The manager's map holds the shared owner; find it without a
-    // lookup by name on the common path.
+    // The manager's map holds the shared owner (the queue shares it).
     const auto& map = sessions_->sessions();
     auto it = map.find(res.session->name);
-    if (it != map.end())
-      MaybeRequest(it->second, res.intervals_closed > 0, now);
+    if (it != map.end()) return Enqueue(it->second, now);
   }
+  return false;
 }
 
 void Service::RefreshSnapshot(int64_t now) {
@@ -293,7 +282,7 @@ void Service::RefreshSnapshot(int64_t now) {
     i.fps = s.fps;
     i.joints = s.skeleton.num_joints();
     i.last_seq = s.last_seq;
-    i.source_frames = s.analyzer != nullptr ? s.analyzer->source_frames() : 0;
+    i.source_frames = s.frames_admitted;  // the analyser may lag a little
     i.idle_seconds = static_cast<double>(now - s.last_seen_us) / 1e6;
     infos.push_back(std::move(i));
   }
@@ -320,39 +309,44 @@ void Service::IngestLoop() {
                          status_encoder.EncodeSessionStatus(d));
     }
   };
+  // A burst (frames of one instant arrive back to back): received without
+  // waiting, the workers woken once per burst (or as soon as all of them
+  // are needed) rather than once per frame; the housekeeping runs between
+  // bursts (at least every kBurst messages).
+  constexpr int kBurst = 64;
+  int burst = 0, to_wake = 0;
   while (!stop_ingest_.load()) {
     std::string_view topic, payload;
-    FrameSubscriber::Result r = subscriber_.Receive(&topic, &payload);
+    FrameSubscriber::Result r =
+        subscriber_.Receive(&topic, &payload, /*wait=*/burst == 0);
     const int64_t now = MonotonicMicros();
     if (r == FrameSubscriber::Result::kClosed) break;
+    const bool quiet = r == FrameSubscriber::Result::kTimeout;
     if (r == FrameSubscriber::Result::kMalformed) {
       sessions_->CountMalformed();
     } else if (r == FrameSubscriber::Result::kMessage) {
-      HandleMessage(topic, payload, now);
+      to_wake += HandleMessage(topic, payload, now) ? 1 : 0;
     }
+    if (!quiet) ++burst;
+    if (quiet || burst >= kBurst || to_wake >= options_.workers) {
+      Wake(to_wake);
+      to_wake = 0;
+    }
+    if (!quiet && burst < kBurst) continue;
+    burst = 0;
     if (now - last_idle_check >= 200000) {
       last_idle_check = now;
       sessions_->DropIdle(now);
-      // Serve coalesced requests of sessions that went quiet.
-      for (const auto& kv : sessions_->sessions()) {
-        if (kv.second->want_match || kv.second->want_interval) {
-          MaybeRequest(kv.second, false, now);
-        }
-      }
       RefreshSnapshot(now);
     }
     publish_status();
-    {
-      std::lock_guard<std::mutex> lock(stats_mu_);
-      stats_.ingest = sessions_->counters();
-      stats_.sessions_active = sessions_->num_sessions();
-      stats_.frames_other_shard = other_shard_;
-    }
+    CopyIngestStats();
     if (stats_us > 0 && now - last_stats >= stats_us && options_.log) {
       last_stats = now;
       LogStats();
     }
   }
+  Wake(to_wake);
   Drain();
 }
 
@@ -378,96 +372,207 @@ void Service::Drain() {
     ++drained;
     if (r == FrameSubscriber::Result::kMalformed) {
       sessions_->CountMalformed();
-    } else {
-      HandleMessage(topic, payload, now);
+    } else if (HandleMessage(topic, payload, now)) {
+      Wake(1);
     }
   }
   // 2. A final MatchSet for every session whose newest frame has not been
-  // requested yet (waiting for its job in flight, up to the deadline).
-  for (const auto& kv : sessions_->sessions()) {
-    Session& s = *kv.second;
-    if (s.last_seq != s.job.seq) s.want_match = true;
-  }
-  for (;;) {
-    bool pending = false;
-    const int64_t now = MonotonicMicros();
+  // matched yet: each gets one more task (after its pending frames), and
+  // the drain waits for every task to finish, up to the deadline.
+  {
+    std::lock_guard<std::mutex> lock(queue_mu_);
     for (const auto& kv : sessions_->sessions()) {
-      Session& s = *kv.second;
-      if (!s.want_match && !s.want_interval) continue;
-      if (MaybeRequest(kv.second, false, now) == Request::kTooShort) {
-        s.want_match = s.want_interval = false;  // nothing to match on
-      } else if (s.want_match || s.want_interval) {
-        pending = true;  // its job is still in flight
+      Session* s = kv.second.get();
+      s->final_request = true;
+      if (!s->scheduled) {
+        s->scheduled = true;
+        queue_.push_back(kv.second);
       }
     }
-    if (!pending || now >= deadline) break;
+  }
+  queue_cv_.notify_all();
+  for (;;) {
+    bool pending = false;
+    {
+      std::lock_guard<std::mutex> lock(queue_mu_);
+      for (const auto& kv : sessions_->sessions()) {
+        pending = pending || kv.second->scheduled;
+      }
+    }
+    if (!pending || MonotonicMicros() >= deadline) break;
     std::this_thread::sleep_for(std::chrono::milliseconds(1));
   }
+  CopyIngestStats();
   std::lock_guard<std::mutex> lock(stats_mu_);
-  stats_.ingest = sessions_->counters();
-  stats_.sessions_active = sessions_->num_sessions();
-  stats_.frames_other_shard = other_shard_;
   stats_.drained_messages = drained;
 }
 
-void Service::WorkerLoop() {
+void Service::CopyIngestStats() {
+  std::lock_guard<std::mutex> lock(stats_mu_);
+  stats_.ingest = sessions_->counters();
+  // Intervals close where frames are analysed: on the workers.
+  stats_.ingest.intervals_closed = intervals_closed_;
+  stats_.sessions_active = sessions_->num_sessions();
+  stats_.frames_other_shard = other_shard_;
+}
+
+// A worker's buffers, reused task after task: once warm, a task allocates
+// nothing but what the analyser and the search allocate themselves.
+struct Service::Worker {
   WireEncoder encoder;
   MatchSetData set;
   SearchStats search_stats;
-  // One scratch per worker: once warm, a search allocates nothing
-  // (tests/core/allocation_test.cc); it resizes itself after an index swap.
+  // Once warm, a search allocates nothing (tests/core/allocation_test.cc);
+  // it resizes itself after an index swap.
   SearchScratch scratch;
   std::vector<Hit> hits;
   std::string topic;
+  std::vector<PendingFrame> batch;  // swapped with a session's inbox
+};
+
+void Service::WorkerLoop() {
+  Worker w;
   for (;;) {
     std::shared_ptr<Session> s;
+    bool final_request = false;
     {
       std::unique_lock<std::mutex> lock(queue_mu_);
       queue_cv_.wait(lock, [&] { return stop_workers_ || !queue_.empty(); });
       if (queue_.empty()) return;  // stop_workers_ and drained
       s = std::move(queue_.front());
       queue_.pop_front();
+      w.batch.clear();
+      w.batch.swap(s->inbox);  // both keep their capacity
+      final_request = s->final_request;
+      s->final_request = false;
     }
-    MatchJob& job = s->job;
-    // The index current now; a swap meanwhile leaves this search on the old.
-    const std::shared_ptr<const Database> db = index();
-    const int64_t t0 = MonotonicMicros();
-    db->Search(ViewOf(job.window), options_.search, &scratch, &search_stats,
-               &hits);
-    const int64_t t1 = MonotonicMicros();
-    set.session = s->name;
-    set.seq = job.seq;
-    set.capture_time_us = job.capture_time_us;
-    set.window_first_seq = job.window_first_seq;
-    set.window_frames = job.window_frames;
-    set.reason = job.interval_closed ? wire::MatchReason::IntervalClosed
-                                     : wire::MatchReason::Periodic;
-    set.matches.resize(hits.size());
-    for (size_t i = 0; i < hits.size(); ++i) {
-      const Hit& h = hits[i];
-      set.matches[i].motion = db->info(h.motion).name;
-      set.matches[i].start_frame =
-          static_cast<uint32_t>(std::max(0, h.start_frame));
-      set.matches[i].end_frame =
-          static_cast<uint32_t>(std::max(0, h.end_frame));
-      set.matches[i].distance = h.distance;
+    RunSession(s.get(), final_request, &w);
+    bool again = false;
+    {
+      std::lock_guard<std::mutex> lock(queue_mu_);
+      if (s->inbox.empty() && !s->final_request) {
+        s->scheduled = false;
+      } else {
+        queue_.push_back(std::move(s));  // behind the sessions waiting
+        again = true;
+      }
     }
-    const int64_t newest = job.newest_recv_us;
-    job.in_flight.store(false, std::memory_order_release);
-    std::string_view bytes = encoder.EncodeMatchSet(set);
-    topic.assign(kMatchTopicPrefix.data(), kMatchTopicPrefix.size());
-    topic += set.session;
-    const bool ok = publisher_.Publish(topic, bytes);
-    const int64_t t2 = MonotonicMicros();
-    std::lock_guard<std::mutex> lock(stats_mu_);
-    if (ok) {
-      ++stats_.matches_published;
-      stats_.latency.Add(t2 - newest);
-    } else {
-      ++stats_.matches_dropped;
-    }
-    stats_.search_time.Add(t1 - t0);
+    if (again) queue_cv_.notify_one();
   }
+}
+
+void Service::RunSession(Session* s, bool final_request, Worker* w) {
+  int closed = 0;
+  for (const PendingFrame& f : w->batch) {
+    closed += s->Analyze(f.body.data(), f.seq);
+  }
+  if (!w->batch.empty()) {
+    const PendingFrame& newest = w->batch.back();
+    s->analyzed_seq = newest.seq;
+    s->analyzed_capture_time_us = newest.capture_time_us;
+    s->analyzed_recv_us = newest.recv_us;
+  }
+  if (closed > 0) {
+    std::lock_guard<std::mutex> lock(stats_mu_);
+    intervals_closed_ += static_cast<uint64_t>(closed);
+  }
+  if (PrepareMatch(s, closed, final_request, s->analyzed_recv_us)) {
+    MatchAndPublish(s, w);
+  }
+}
+
+bool Service::PrepareMatch(Session* s, int closed, bool final_request,
+                           int64_t now) {
+  if (closed > 0) s->want_interval = true;
+  if (period_us_ > 0 && s->next_periodic_us < 0) {
+    // This session's phase: golden-ratio offsets spread any number of
+    // sessions evenly over the period.
+    const uint64_t k = sessions_phased_.fetch_add(1);
+    const double frac = std::fmod(static_cast<double>(k) * 0.6180339887, 1.0);
+    s->next_periodic_us = now + static_cast<int64_t>(frac * period_us_);
+  }
+  const bool periodic_due = period_us_ > 0 && now >= s->next_periodic_us;
+  const bool final_due = final_request && s->analyzed_seq != s->matched_seq;
+  if (periodic_due) {
+    // The next slot of this session's grid after now.
+    s->next_periodic_us +=
+        ((now - s->next_periodic_us) / period_us_ + 1) * period_us_;
+  }
+  if (!s->want_interval && !periodic_due && !final_due) return false;
+  MatchJob& job = s->job;
+  if (!s->analyzer->BuildWindow(&job.window,
+                                static_cast<int>(min_window_frames_))) {
+    // Too little yet: an interval close tries again on the next frame.
+    if (final_request) s->want_interval = false;  // nothing to match on
+    return false;
+  }
+  if (closed > 1) {
+    std::lock_guard<std::mutex> lock(stats_mu_);
+    stats_.match_coalesced += static_cast<uint64_t>(closed - 1);
+  }
+  const LiveAnalyzer& a = *s->analyzer;
+  const int64_t first_src = a.SourceFrame(a.window_start());
+  job.seq = s->analyzed_seq;
+  job.capture_time_us = s->analyzed_capture_time_us;
+  job.window_first_seq = s->SeqOf(first_src);
+  job.window_frames = static_cast<uint32_t>(
+      std::max<int64_t>(0, a.source_frames() - first_src));
+  // A live MatchSet's latency runs from its newest frame's arrival; the
+  // drain's final one (no new frame) from the request.
+  job.newest_recv_us =
+      final_due && !periodic_due && !s->want_interval && closed == 0
+          ? MonotonicMicros()
+          : now;
+  job.interval_closed = s->want_interval;
+  s->want_interval = false;
+  s->last_request_us = now;
+  s->matched_seq = s->analyzed_seq;
+  // The next periodic slot at least half a period after this MatchSet.
+  if (period_us_ > 0 && s->next_periodic_us < now + period_us_ / 2) {
+    s->next_periodic_us += period_us_;
+  }
+  return true;
+}
+
+void Service::MatchAndPublish(Session* s, Worker* w) {
+  const MatchJob& job = s->job;
+  // The index current now; a swap meanwhile leaves this search on the old.
+  const std::shared_ptr<const Database> db = index();
+  const int64_t t0 = MonotonicMicros();
+  db->Search(ViewOf(job.window), options_.search, &w->scratch, &w->search_stats,
+             &w->hits);
+  const int64_t t1 = MonotonicMicros();
+  MatchSetData& set = w->set;
+  set.session = s->name;
+  set.seq = job.seq;
+  set.capture_time_us = job.capture_time_us;
+  set.window_first_seq = job.window_first_seq;
+  set.window_frames = job.window_frames;
+  set.reason = job.interval_closed ? wire::MatchReason::IntervalClosed
+                                   : wire::MatchReason::Periodic;
+  set.matches.resize(w->hits.size());
+  for (size_t i = 0; i < w->hits.size(); ++i) {
+    const Hit& h = w->hits[i];
+    set.matches[i].motion = db->info(h.motion).name;
+    set.matches[i].start_frame =
+        static_cast<uint32_t>(std::max(0, h.start_frame));
+    set.matches[i].end_frame = static_cast<uint32_t>(std::max(0, h.end_frame));
+    set.matches[i].distance = h.distance;
+  }
+  std::string_view bytes = w->encoder.EncodeMatchSet(set);
+  w->topic.assign(kMatchTopicPrefix.data(), kMatchTopicPrefix.size());
+  w->topic += set.session;
+  const bool ok = publisher_.Publish(w->topic, bytes);
+  const int64_t t2 = MonotonicMicros();
+  std::lock_guard<std::mutex> lock(stats_mu_);
+  ++stats_.match_requests;
+  if (ok) {
+    ++stats_.matches_published;
+    stats_.latency.Add(t2 - job.newest_recv_us);
+  } else {
+    ++stats_.matches_dropped;
+  }
+  stats_.search_time.Add(t1 - t0);
 }
 
 ServiceStats Service::Snapshot() const {

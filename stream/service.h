@@ -1,18 +1,32 @@
 // stream/service.h: the live matching service behind `kinematch serve`.
 //
 // Threads:
-//   - ingest (one): FrameSubscriber -> SessionManager -> LiveAnalyzer, one
-//     frame at a time; schedules match jobs; drops idle sessions; logs stats.
-//     It never waits on matching or publishing.
-//   - match workers (options.workers): take a session's prepared window, run
-//     Database::Search (const, shared index), encode a MatchSet and publish.
-// A session has at most one job in flight: a request that arrives while its
-// job runs waits (coalesced) and is served on the session's next frame with
-// the newer window, so matching work is bounded by the number of sessions
-// and a slow search delays only that session's matches, never ingest.
+//   - ingest (one): FrameSubscriber -> SessionManager::Accept (decode,
+//     validate, session table), then the accepted frame goes to its
+//     session's inbox and the session onto the run queue; drops idle
+//     sessions; logs stats. It never analyses, matches or publishes, so a
+//     slow interval fit or search never delays another session's frames.
+//   - workers (options.workers; 0 = one per core,
+//     std::thread::hardware_concurrency): take a session from the run
+//     queue and run its task: feed its pending frames to its LiveAnalyzer
+//     (interval closes fit their planes here), then, when a MatchSet is
+//     due, build the window, run Database::Search (const, shared index),
+//     encode and publish.
+// A session is in at most one worker at a time (its frames are analysed
+// in order); the frames of one instant for different sessions (a capture
+// system sends every actor's frame at once) are separate tasks spread over
+// all workers. Frames that arrive while a session's task runs wait in its
+// inbox and are analysed together by its next task, with one MatchSet on
+// the newer window (coalesced), so matching work is bounded by the number
+// of sessions and a slow search delays only that session.
 //
 // A MatchSet is requested when a kinetic interval closes (reason
 // IntervalClosed) and otherwise at match_rate_hz per session (Periodic).
+// Periodic requests fall on a per-session grid of slots whose phase is
+// spread over the period by the order sessions start (golden-ratio
+// offsets), so sessions started in the same instant do not all search in
+// the same instant every period; a slot closer than half a period after
+// the session's previous MatchSet is skipped.
 // Latency (frame -> match) is measured on the service clock from the
 // arrival of the window's newest frame to the MatchSet's send.
 //
@@ -64,7 +78,7 @@ struct ServiceOptions {
   SearchOptions search;             // top_k etc.
   double match_rate_hz = 4.0;       // periodic MatchSets per session; 0 = off
   double min_window_seconds = 0.5;  // no match on less
-  int workers = 1;
+  int workers = 0;  // match/analysis threads; 0 = DefaultWorkers()
   double stats_interval_seconds = 10.0;  // 0 = no periodic stats log
   ShardSpec shard;                       // sessions this service serves
   double drain_seconds = 1.0;  // Stop(): bound on the drain (0 = none)
@@ -99,7 +113,8 @@ struct ServiceStats {
   SessionCounters ingest;
   uint64_t sessions_active = 0;
   uint64_t match_requests = 0;
-  uint64_t match_coalesced = 0;  // requests folded into a later window
+  uint64_t match_coalesced = 0;  // frames' requests folded into a later
+                                 // window (one MatchSet for several)
   uint64_t matches_published = 0;
   uint64_t matches_dropped = 0;     // publisher refused (nodrop + HWM, errors)
   LatencyHistogram latency;         // frame arrival -> MatchSet sent, us
@@ -153,17 +168,30 @@ class Service {
   // True between a successful Start() (index loaded, sockets attached) and
   // Stop().
   bool ready() const { return ready_.load(); }
+  // Worker threads (options.workers, or DefaultWorkers() for 0).
+  int workers() const { return options_.workers; }
 
  private:
-  enum class Request { kNone, kQueued, kCoalesced, kTooShort };
+  struct Worker;  // a worker thread's reusable buffers
   void IngestLoop();
-  void WorkerLoop();
-  void HandleMessage(std::string_view topic, std::string_view payload,
+  // Returns true when it scheduled a session that was idle.
+  bool HandleMessage(std::string_view topic, std::string_view payload,
                      int64_t now_us);
+  // Appends the session's accepted frame to its inbox and schedules it;
+  // true when it was newly scheduled (a worker may need waking).
+  bool Enqueue(const std::shared_ptr<Session>& s, int64_t now_us);
+  // Wakes up to `n` workers for newly scheduled sessions.
+  void Wake(int n);
   void Drain();
   void RefreshSnapshot(int64_t now_us);
-  Request MaybeRequest(const std::shared_ptr<Session>& s, bool interval_closed,
-                       int64_t now_us);
+  void CopyIngestStats();
+  void WorkerLoop();
+  // One task of session `s`: analyse `batch`, then match when due.
+  void RunSession(Session* s, bool final_request, Worker* w);
+  // Whether a MatchSet is due after the batch; fills s->job when it is.
+  bool PrepareMatch(Session* s, int intervals_closed, bool final_request,
+                    int64_t recv_us);
+  void MatchAndPublish(Session* s, Worker* w);
 
   mutable std::mutex db_mu_;
   std::shared_ptr<const Database> db_;  // GUARDED_BY(db_mu_)
@@ -176,20 +204,28 @@ class Service {
   std::thread ingest_;
   std::vector<std::thread> workers_;
 
+  // The run queue; also guards every Session's inbox, scheduled flag and
+  // final_request.
   std::mutex queue_mu_;
   std::condition_variable queue_cv_;
   std::deque<std::shared_ptr<Session>> queue_;  // GUARDED_BY(queue_mu_)
   bool stop_workers_ = false;                   // GUARDED_BY(queue_mu_)
 
   mutable std::mutex stats_mu_;
-  ServiceStats stats_;                      // GUARDED_BY(stats_mu_)
-  std::vector<SessionInfo> session_infos_;  // GUARDED_BY(stats_mu_)
-  uint64_t other_shard_ = 0;                // ingest thread
+  ServiceStats stats_;                        // GUARDED_BY(stats_mu_)
+  std::vector<SessionInfo> session_infos_;    // GUARDED_BY(stats_mu_)
+  uint64_t intervals_closed_ = 0;             // GUARDED_BY(stats_mu_)
+  uint64_t other_shard_ = 0;                  // ingest thread
+  std::atomic<uint64_t> sessions_phased_{0};  // periodic phases handed out
   std::atomic<bool> ready_{false};
   int64_t min_window_frames_ = 1;
   int64_t period_us_ = 0;
   bool started_ = false;
 };
+
+// Worker threads when ServiceOptions::workers is 0: one per core
+// (std::thread::hardware_concurrency(), 1 when unknown, at most 64).
+int DefaultWorkers();
 
 // Microseconds on a monotonic clock (steady_clock).
 int64_t MonotonicMicros();

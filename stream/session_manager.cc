@@ -246,213 +246,289 @@ Status SessionManager::NewSession(const std::string& name,
   return Status::Ok();
 }
 
+// A frame on its way through Accept()'s checks.
+struct SessionManager::Incoming {
+  std::string_view topic;
+  std::string_view name;  // the topic's session
+  FrameView frame;
+  Session* s = nullptr;           // the live session of that name, if any
+  const Skeleton* rig = nullptr;  // the session's, or the frame's new one
+  bool new_rig = false;           // a skeleton other than the session's
+  bool fps_changed = false;       // a rate other than the session's
+  bool seq_jump = false;          // a restarted stream (kMaxSeqJump)
+  // Whether the session starts (afresh) on this frame.
+  bool starts() const { return new_rig || fps_changed || s == nullptr; }
+};
+
+std::string SessionManager::Shown() const { return QuoteText(key_); }
+
 IngestResult SessionManager::OnMessage(std::string_view topic, const void* data,
                                        size_t size, int64_t now_us) {
+  IngestResult res = Accept(topic, data, size, now_us);
+  if (res.session != nullptr) {
+    res.intervals_closed =
+        res.session->Analyze(res.session->body.data(), res.session->last_seq);
+    counters_.intervals_closed += res.intervals_closed;
+  }
+  return res;
+}
+
+IngestResult SessionManager::Accept(std::string_view topic, const void* data,
+                                    size_t size, int64_t now_us) {
   now_us_ = now_us;
   ++counters_.messages;
-  std::string_view session_name;
-  if (!ParseFrameTopic(topic, &session_name)) {
-    return Drop(DropReason::kUnknownTopic,
-                Status::InvalidArgument("topic " + QuoteText(topic) +
-                                        " is not frame.<session>"));
-  }
-  FrameView frame;
-  Status st = DecodeFrame(data, size, &frame);
-  if (!st.ok()) return Drop(DropReason::kUndecodable, st, session_name);
-  if (frame.num_positions == 0) {  // a status request
-    ReplyToRequest(session_name);
+  Incoming in;
+  in.topic = topic;
+  IngestResult dropped;
+  if (!Decode(data, size, &in, &dropped)) return dropped;
+  if (in.frame.num_positions == 0) {  // a status request
+    ReplyToRequest(in.name);
     return IngestResult();
   }
-  key_.assign(session_name.data(), session_name.size());
-  // The session as logs and errors show it (escaped, cut); built only when
-  // needed, not on the accepted path.
-  const auto shown = [this] { return QuoteText(key_); };
-  if (!frame.session.empty() && frame.session != session_name) {
-    return Drop(
+  if (!CheckRig(&in, &dropped) || !CheckPositions(in, &dropped)) {
+    return dropped;
+  }
+  if (!StartOrContinue(&in, &dropped)) return dropped;
+  return Admit(in, now_us);
+}
+
+bool SessionManager::Decode(const void* data, size_t size, Incoming* in,
+                            IngestResult* dropped) {
+  if (!ParseFrameTopic(in->topic, &in->name)) {
+    *dropped = Drop(DropReason::kUnknownTopic,
+                    Status::InvalidArgument("topic " + QuoteText(in->topic) +
+                                            " is not frame.<session>"));
+    return false;
+  }
+  Status st = DecodeFrame(data, size, &in->frame);
+  if (!st.ok()) {
+    *dropped = Drop(DropReason::kUndecodable, st, in->name);
+    return false;
+  }
+  if (in->frame.num_positions == 0) return true;  // a status request
+  key_.assign(in->name.data(), in->name.size());
+  const FrameView& frame = in->frame;
+  if (!frame.session.empty() && frame.session != in->name) {
+    *dropped = Drop(
         DropReason::kSessionMismatch,
         Status::InvalidArgument("Frame.session " + QuoteText(frame.session) +
-                                " differs from topic " + QuoteText(topic)),
-        session_name, frame.seq);
+                                " differs from topic " + QuoteText(in->topic)),
+        in->name, frame.seq);
+    return false;
   }
   auto it = sessions_.find(key_);
-  Session* s = it == sessions_.end() ? nullptr : it->second.get();
+  in->s = it == sessions_.end() ? nullptr : it->second.get();
+  return true;
+}
 
+bool SessionManager::CheckRig(Incoming* in, IngestResult* dropped) {
+  const FrameView& frame = in->frame;
+  Session* s = in->s;
   // A skeleton (or rate) other than the session's starts the session afresh.
-  const bool fps_changed =
-      s != nullptr && frame.fps != s->fps && frame.fps != 0;
-  const bool new_rig =
-      frame.skeleton != nullptr &&
-      (s == nullptr || !SameSkeleton(*frame.skeleton, s->skeleton));
+  in->fps_changed = s != nullptr && frame.fps != s->fps && frame.fps != 0;
+  in->new_rig = frame.skeleton != nullptr &&
+                (s == nullptr || !SameSkeleton(*frame.skeleton, s->skeleton));
   if (s == nullptr && frame.skeleton == nullptr) {
-    return Drop(DropReason::kNoSkeleton,
-                Status::InvalidArgument("session " + shown() +
-                                        ": frame before any skeleton"),
-                session_name, frame.seq);
+    *dropped = Drop(DropReason::kNoSkeleton,
+                    Status::InvalidArgument("session " + Shown() +
+                                            ": frame before any skeleton"),
+                    in->name, frame.seq);
+    return false;
   }
-  const Skeleton* rig =
-      s != nullptr ? &s->skeleton : nullptr;  // set below when new
-  if (new_rig) {
+  in->rig = s != nullptr ? &s->skeleton : nullptr;  // set below when new
+  if (in->new_rig) {
     const auto* names = frame.skeleton->joint_names();
     const size_t joints = names != nullptr ? names->size() : 0;
     if (joints > static_cast<size_t>(kMaxSkeletonJoints)) {
-      return Drop(DropReason::kTooManyJoints,
-                  Status::InvalidArgument(
-                      "session " + shown() + ": skeleton of " +
-                      std::to_string(joints) + " joints is over the limit of " +
-                      std::to_string(kMaxSkeletonJoints)));
+      *dropped =
+          Drop(DropReason::kTooManyJoints,
+               Status::InvalidArgument("session " + Shown() + ": skeleton of " +
+                                       std::to_string(joints) +
+                                       " joints is over the limit of " +
+                                       std::to_string(kMaxSkeletonJoints)));
+      return false;
     }
-    st = SkeletonFromWire(*frame.skeleton, &skeleton_);
+    Status st = SkeletonFromWire(*frame.skeleton, &skeleton_);
     if (!st.ok()) {
-      return Drop(DropReason::kBadSkeleton, st.WithPrefix(shown()),
-                  session_name, frame.seq);
+      *dropped = Drop(DropReason::kBadSkeleton, st.WithPrefix(Shown()),
+                      in->name, frame.seq);
+      return false;
     }
-    rig = &skeleton_;
+    in->rig = &skeleton_;
   }
-  const float fps = (new_rig || fps_changed || s == nullptr) ? frame.fps : 0;
-  if (new_rig || fps_changed || s == nullptr) {
-    if (!SourceFpsInRange(frame.fps)) {
-      char buffer[96];
-      std::snprintf(buffer, sizeof(buffer), "fps %g is outside [%g, %g] Hz",
-                    static_cast<double>(frame.fps), kMinSourceFps,
-                    kMaxSourceFps);
-      return Drop(DropReason::kBadFps,
-                  Status::InvalidArgument("session " + shown() + ": " + buffer),
-                  session_name, frame.seq);
-    }
+  if (in->starts() && !SourceFpsInRange(frame.fps)) {
+    char buffer[96];
+    std::snprintf(buffer, sizeof(buffer), "fps %g is outside [%g, %g] Hz",
+                  static_cast<double>(frame.fps), kMinSourceFps, kMaxSourceFps);
+    *dropped =
+        Drop(DropReason::kBadFps,
+             Status::InvalidArgument("session " + Shown() + ": " + buffer),
+             in->name, frame.seq);
+    return false;
   }
-  const size_t expected = static_cast<size_t>(rig->num_joints()) * 3;
+  return true;
+}
+
+bool SessionManager::CheckPositions(const Incoming& in, IngestResult* dropped) {
+  const FrameView& frame = in.frame;
+  const size_t expected = static_cast<size_t>(in.rig->num_joints()) * 3;
   if (frame.num_positions != expected) {
-    return Drop(DropReason::kWrongPositionCount,
-                Status::InvalidArgument("session " + shown() + ": " +
-                                        std::to_string(frame.num_positions) +
-                                        " positions, expected " +
-                                        std::to_string(expected)),
-                session_name, frame.seq);
+    *dropped = Drop(
+        DropReason::kWrongPositionCount,
+        Status::InvalidArgument(
+            "session " + Shown() + ": " + std::to_string(frame.num_positions) +
+            " positions, expected " + std::to_string(expected)),
+        in.name, frame.seq);
+    return false;
   }
   const int64_t bad = FindBadPosition(frame.positions, frame.num_positions);
-  if (bad >= 0) {
-    const float v = frame.positions[bad];
-    if (!std::isfinite(v)) {
-      return Drop(DropReason::kNonFinite,
-                  Status::InvalidArgument("session " + shown() +
-                                          ": non-finite position at float " +
-                                          std::to_string(bad)),
-                  session_name, frame.seq);
-    }
-    char buffer[128];
-    std::snprintf(buffer, sizeof(buffer),
-                  ": position %g m at float %lld is beyond +-%g m",
-                  static_cast<double>(v), static_cast<long long>(bad),
-                  static_cast<double>(kMaxPositionMetres));
-    return Drop(DropReason::kPositionOutOfRange,
-                Status::InvalidArgument("session " + shown() + buffer));
+  if (bad < 0) return true;
+  const float v = frame.positions[bad];
+  if (!std::isfinite(v)) {
+    *dropped = Drop(DropReason::kNonFinite,
+                    Status::InvalidArgument("session " + Shown() +
+                                            ": non-finite position at float " +
+                                            std::to_string(bad)),
+                    in.name, frame.seq);
+    return false;
   }
+  char buffer[128];
+  std::snprintf(buffer, sizeof(buffer),
+                ": position %g m at float %lld is beyond +-%g m",
+                static_cast<double>(v), static_cast<long long>(bad),
+                static_cast<double>(kMaxPositionMetres));
+  *dropped = Drop(DropReason::kPositionOutOfRange,
+                  Status::InvalidArgument("session " + Shown() + buffer));
+  return false;
+}
+
+bool SessionManager::StartOrContinue(Incoming* in, IngestResult* dropped) {
+  const FrameView& frame = in->frame;
+  Session* s = in->s;
   // A seq far ahead of the last is a restarted stream: start afresh rather
   // than count a gap of 2^63 frames (or splice the window across it).
-  const bool seq_jump = s != nullptr && !new_rig && !fps_changed &&
-                        frame.seq > s->last_seq &&
-                        frame.seq - s->last_seq > kMaxSeqJump;
-  if (new_rig || fps_changed || s == nullptr || seq_jump) {
-    const float session_fps = seq_jump ? s->fps : fps;
-    const int64_t bytes =
-        EstimateSessionBytes(*rig, session_fps, options_.analyzer);
-    if (bytes > options_.max_session_bytes) {
-      return Drop(DropReason::kSessionTooLarge,
-                  Status::InvalidArgument(
-                      "session " + shown() + ": would hold " +
-                      std::to_string(bytes) + " bytes, over the limit of " +
-                      std::to_string(options_.max_session_bytes)),
-                  session_name, frame.seq);
-    }
-    if (s == nullptr && sessions_.size() >= static_cast<size_t>(std::max(
-                                                0, options_.max_sessions))) {
-      // Full: the least recently active session makes room (so that
-      // sessions kept alive by a trickle cannot lock new ones out).
-      if (options_.max_sessions <= 0 || !EvictLeastRecent()) {
-        return Drop(
-            DropReason::kTooManySessions,
-            Status::InvalidArgument("session " + shown() + ": limit of " +
-                                    std::to_string(options_.max_sessions)),
-            session_name, frame.seq);
-      }
-    }
-    std::shared_ptr<Session> fresh;
-    st = NewSession(key_, *rig, session_fps, &fresh);
-    if (!st.ok()) {
-      return Drop(DropReason::kUnmappableSkeleton, st.WithPrefix(shown()),
-                  session_name, frame.seq);
-    }
-    if (s != nullptr) fresh->frames_accepted = s->frames_accepted;
-    const std::string detail = fmt::format(
-        "{} joints at {} Hz", fresh->skeleton.num_joints(), fresh->fps);
-    if (s != nullptr) {
-      QueueStatus(key_, wire::SessionState::Reset,
-                  new_rig       ? "skeleton_changed"
-                  : fps_changed ? "fps_changed"
-                                : "seq_jump",
-                  "started afresh: " + detail, frame.seq);
-    } else {
-      if (NameHistory* h = History(key_); h != nullptr) h->expired = false;
-    }
-    if (s != nullptr) {
-      ++counters_.sessions_reset;
-      if (seq_jump) ++counters_.seq_jumps;
-      if (options_.log) {
-        if (seq_jump) {
-          spdlog::info("session {} reset (seq jumped from {} to {})", shown(),
-                       s->last_seq, frame.seq);
-        } else {
-          spdlog::info("session {} reset ({} changed)", shown(),
-                       new_rig ? "skeleton" : "fps");
-        }
-      }
-    } else {
-      ++counters_.sessions_created;
-      std::string suppressed;
-      if (options_.log && LifecycleLogAllowed(&suppressed)) {
-        spdlog::info("session {} started: {} joints at {} Hz{}", shown(),
-                     fresh->skeleton.num_joints(), fresh->fps, suppressed);
-      }
-    }
-    s = fresh.get();
-    const bool started = sessions_.find(key_) == sessions_.end();
-    sessions_[key_] = std::move(fresh);
-    if (started) {
-      QueueStatus(key_, wire::SessionState::Accepted, "started", detail,
-                  frame.seq);
-    }
-  } else {
-    if (frame.seq <= s->last_seq) {
-      return Drop(
-          DropReason::kSeqBackwards,
-          Status::InvalidArgument("session " + shown() + ": seq " +
-                                  std::to_string(frame.seq) + " after " +
-                                  std::to_string(s->last_seq)),
-          session_name, frame.seq);
-    }
-    counters_.seq_gap_frames += frame.seq - s->last_seq - 1;
+  in->seq_jump = s != nullptr && !in->new_rig && !in->fps_changed &&
+                 frame.seq > s->last_seq &&
+                 frame.seq - s->last_seq > kMaxSeqJump;
+  if (in->starts() || in->seq_jump) return StartSession(in, dropped);
+  if (frame.seq <= s->last_seq) {
+    *dropped =
+        Drop(DropReason::kSeqBackwards,
+             Status::InvalidArgument("session " + Shown() + ": seq " +
+                                     std::to_string(frame.seq) + " after " +
+                                     std::to_string(s->last_seq)),
+             in->name, frame.seq);
+    return false;
   }
+  counters_.seq_gap_frames += frame.seq - s->last_seq - 1;
+  return true;
+}
 
-  // Accepted: map onto the canonical body and feed the analyser.
+bool SessionManager::StartSession(Incoming* in, IngestResult* dropped) {
+  const FrameView& frame = in->frame;
+  Session* s = in->s;
+  const float session_fps = in->seq_jump ? s->fps : frame.fps;
+  const int64_t bytes =
+      EstimateSessionBytes(*in->rig, session_fps, options_.analyzer);
+  if (bytes > options_.max_session_bytes) {
+    *dropped = Drop(DropReason::kSessionTooLarge,
+                    Status::InvalidArgument(
+                        "session " + Shown() + ": would hold " +
+                        std::to_string(bytes) + " bytes, over the limit of " +
+                        std::to_string(options_.max_session_bytes)),
+                    in->name, frame.seq);
+    return false;
+  }
+  if (s == nullptr && sessions_.size() >= static_cast<size_t>(std::max(
+                                              0, options_.max_sessions))) {
+    // Full: the least recently active session makes room (so that
+    // sessions kept alive by a trickle cannot lock new ones out).
+    if (options_.max_sessions <= 0 || !EvictLeastRecent()) {
+      *dropped =
+          Drop(DropReason::kTooManySessions,
+               Status::InvalidArgument("session " + Shown() + ": limit of " +
+                                       std::to_string(options_.max_sessions)),
+               in->name, frame.seq);
+      return false;
+    }
+  }
+  std::shared_ptr<Session> fresh;
+  Status st = NewSession(key_, *in->rig, session_fps, &fresh);
+  if (!st.ok()) {
+    *dropped = Drop(DropReason::kUnmappableSkeleton, st.WithPrefix(Shown()),
+                    in->name, frame.seq);
+    return false;
+  }
+  if (s != nullptr) fresh->frames_accepted = s->frames_accepted;
+  const std::string detail = fmt::format(
+      "{} joints at {} Hz", fresh->skeleton.num_joints(), fresh->fps);
+  if (s != nullptr) {
+    LogReset(*in);
+  } else {
+    if (NameHistory* h = History(key_); h != nullptr) h->expired = false;
+    ++counters_.sessions_created;
+    std::string suppressed;
+    if (options_.log && LifecycleLogAllowed(&suppressed)) {
+      spdlog::info("session {} started: {} joints at {} Hz{}", Shown(),
+                   fresh->skeleton.num_joints(), fresh->fps, suppressed);
+    }
+  }
+  if (s != nullptr) {
+    QueueStatus(key_, wire::SessionState::Reset,
+                in->new_rig       ? "skeleton_changed"
+                : in->fps_changed ? "fps_changed"
+                                  : "seq_jump",
+                "started afresh: " + detail, frame.seq);
+  }
+  in->s = fresh.get();
+  const bool started = sessions_.find(key_) == sessions_.end();
+  sessions_[key_] = std::move(fresh);
+  if (started) {
+    QueueStatus(key_, wire::SessionState::Accepted, "started", detail,
+                frame.seq);
+  }
+  return true;
+}
+
+void SessionManager::LogReset(const Incoming& in) {
+  ++counters_.sessions_reset;
+  if (in.seq_jump) ++counters_.seq_jumps;
+  if (!options_.log) return;
+  if (in.seq_jump) {
+    spdlog::info("session {} reset (seq jumped from {} to {})", Shown(),
+                 in.s->last_seq, in.frame.seq);
+  } else {
+    spdlog::info("session {} reset ({} changed)", Shown(),
+                 in.new_rig ? "skeleton" : "fps");
+  }
+}
+
+IngestResult SessionManager::Admit(const Incoming& in, int64_t now_us) {
+  // Accepted: map onto the canonical body (analysed by the caller).
+  Session* s = in.s;
+  const FrameView& frame = in.frame;
   for (int b = 0; b < kBodyJointCount; ++b) {
     const float* p = frame.positions + 3 * s->mapping[b];
     s->body[3 * b] = p[0];
     s->body[3 * b + 1] = p[1];
     s->body[3 * b + 2] = p[2];
   }
-  const int64_t index = s->analyzer->source_frames();
-  s->seq_ring[static_cast<size_t>(
-      index % static_cast<int64_t>(s->seq_ring.size()))] = frame.seq;
   IngestResult res;
-  res.intervals_closed = s->analyzer->AddFrame(s->body.data());
   res.session = s;
   s->last_seq = frame.seq;
   s->last_capture_time_us = frame.capture_time_us;
   s->last_seen_us = now_us;
+  ++s->frames_admitted;
   ++s->frames_accepted;
   ++counters_.frames_accepted;
-  counters_.intervals_closed += res.intervals_closed;
   return res;
+}
+
+int Session::Analyze(const float* body_frame, uint64_t seq) {
+  const int64_t index = analyzer->source_frames();
+  seq_ring[static_cast<size_t>(index % static_cast<int64_t>(seq_ring.size()))] =
+      seq;
+  return analyzer->AddFrame(body_frame);
 }
 
 bool SessionManager::LifecycleLogAllowed(std::string* suppressed) {

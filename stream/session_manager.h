@@ -43,8 +43,8 @@
 // a while (max(60 s, 6 x idle_timeout)). TakeStatus() hands the queue over.
 //
 // Thread safety: not thread-safe; the ingest thread owns the manager. A
-// Session's `job` block is shared with match workers through `in_flight`
-// (see stream/service.h).
+// Session's analysis fields may be used by one other thread at a time (see
+// Session and stream/service.h).
 
 #ifndef KINEMATCH_STREAM_SESSION_MANAGER_H_
 #define KINEMATCH_STREAM_SESSION_MANAGER_H_
@@ -102,8 +102,9 @@ struct SessionManagerOptions {
   std::shared_ptr<const JointMap> joint_map;
 };
 
-// What a match worker needs; written by the ingest thread while !in_flight,
-// read by one worker while in_flight.
+// A match request's window and what its MatchSet echoes; written and read
+// by whoever analyses the session (stream/service.h: the worker running
+// the session's task).
 struct MatchJob {
   AnalyzedMotion window;
   uint64_t seq = 0;              // newest frame
@@ -112,26 +113,56 @@ struct MatchJob {
   uint32_t window_frames = 0;  // source frames
   int64_t newest_recv_us = 0;  // service clock when the newest arrived
   bool interval_closed = false;
-  std::atomic<bool> in_flight{false};
 };
 
+// One accepted frame waiting to be analysed (the service's per-session
+// inbox): the canonical body frame and what its MatchSet would echo.
+struct PendingFrame {
+  uint64_t seq = 0;
+  uint64_t capture_time_us = 0;
+  int64_t recv_us = 0;  // service clock at arrival
+  std::array<float, kBodyJointCount * 3> body{};
+};
+
+// A live session. Two owners, so that its analysis can run off the thread
+// that validates frames:
+//   - admission (SessionManager, the ingest thread): name, rig, fps, seq
+//     bookkeeping, counters, `body` (the last accepted frame);
+//   - analysis (whoever calls Analyze(): OnMessage's caller, or the service
+//     worker running the session's task): the analyser, the seq ring and
+//     the match fields below.
+// The service's `inbox` and `scheduled` are guarded by its queue mutex.
 struct Session {
+  // --- admission ---
   std::string name;
   Skeleton skeleton;
   std::vector<int> mapping;  // body joint -> skeleton joint
   float fps = 0;
-  std::unique_ptr<LiveAnalyzer> analyzer;
   uint64_t last_seq = 0;
   uint64_t last_capture_time_us = 0;
   int64_t last_seen_us = 0;
-  int64_t last_request_us = 0;   // last match request (service)
   uint64_t frames_accepted = 0;  // carried across resets
-  bool want_match = false;       // a request waits for the job to free up
-  bool want_interval = false;
+  int64_t frames_admitted = 0;   // accepted into this Session object
+  std::vector<float> body;       // the last accepted frame, kBodyJointCount x 3
+  // --- analysis ---
+  std::unique_ptr<LiveAnalyzer> analyzer;
   std::vector<uint64_t> seq_ring;  // source frame index -> seq
-  std::vector<float> body;         // scratch: kBodyJointCount x 3
+  uint64_t analyzed_seq = 0;       // newest frame fed to the analyser
+  uint64_t analyzed_capture_time_us = 0;
+  int64_t analyzed_recv_us = 0;
+  int64_t last_request_us = 0;    // last match request (service)
+  int64_t next_periodic_us = -1;  // next periodic slot (service; -1: unset)
+  bool want_interval = false;     // an interval closed, not yet matched
+  uint64_t matched_seq = 0;       // newest frame a MatchSet was built on
   MatchJob job;
+  // --- the service's queue (guarded by its mutex) ---
+  std::vector<PendingFrame> inbox;
+  bool scheduled = false;      // in the run queue or being run by a worker
+  bool final_request = false;  // Stop(): match the newest frame once
 
+  // Feeds one canonical body frame with its seq to the analyser (the seq
+  // ring follows); returns the intervals that closed on it.
+  int Analyze(const float* body_frame, uint64_t seq);
   // Seq of source frame `index` (clamped to what the ring still holds).
   uint64_t SeqOf(int64_t index) const;
 };
@@ -171,9 +202,18 @@ class SessionManager {
   SessionManager(const SessionManager&) = delete;
   SessionManager& operator=(const SessionManager&) = delete;
 
-  // One received message. now_us: the service's clock.
+  // One received message, validated and analysed: Accept() then, when
+  // accepted, Session::Analyze() (intervals counted). now_us: the service's
+  // clock.
   IngestResult OnMessage(std::string_view topic, const void* data, size_t size,
                          int64_t now_us);
+  // Validation and the session table only: on acceptance the session's
+  // `body` holds the canonical frame and its seq fields are updated; the
+  // frame is not analysed (the caller runs Session::Analyze, possibly on
+  // another thread, and counts the intervals with CountIntervals).
+  IngestResult Accept(std::string_view topic, const void* data, size_t size,
+                      int64_t now_us);
+  void CountIntervals(int n) { counters_.intervals_closed += n; }
   // Counts (and logs) a message the subscriber could not split.
   void CountMalformed();
   // Drops sessions not seen for idle_timeout; returns how many.
@@ -216,6 +256,21 @@ class SessionManager {
   bool EvictLeastRecent();
   Status NewSession(const std::string& name, const Skeleton& skeleton,
                     float fps, std::shared_ptr<Session>* out);
+  // Accept()'s steps, in order; each returns false with *dropped set when
+  // the frame is dropped.
+  struct Incoming;
+  bool Decode(const void* data, size_t size, Incoming* in,
+              IngestResult* dropped);
+  bool CheckRig(Incoming* in, IngestResult* dropped);
+  bool CheckPositions(const Incoming& in, IngestResult* dropped);
+  // A new session, a reset (rig, rate, seq jump) or the next seq.
+  bool StartOrContinue(Incoming* in, IngestResult* dropped);
+  bool StartSession(Incoming* in, IngestResult* dropped);
+  void LogReset(const Incoming& in);
+  IngestResult Admit(const Incoming& in, int64_t now_us);
+  // The session being accepted, as logs and errors show it (escaped, cut);
+  // built only when needed, not on the accepted path.
+  std::string Shown() const;
 
   const SessionManagerOptions options_;
   std::unordered_map<std::string, std::shared_ptr<Session>> sessions_;

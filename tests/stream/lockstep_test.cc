@@ -1,0 +1,224 @@
+// tests/stream/lockstep_test.cc: frames of several sessions published in
+// the same instant, as one capture system sends every actor's frame (the
+// service analyses and matches them on several workers at once): none is
+// dropped, every session gets its MatchSets, and each session's last
+// MatchSet equals an independent oracle, the same frames analysed and
+// searched sequentially on one thread. No timing is asserted.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <chrono>
+#include <map>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "adapters/joint_map.h"
+#include "adapters/wire/wire_codec.h"
+#include "core/live_analyzer.h"
+#include "stream/frame_subscriber.h"
+#include "stream/match_publisher.h"
+#include "stream/service.h"
+#include "tests/stream/stream_test_util.h"
+
+namespace kinematch {
+namespace {
+
+const char kDir[] =
+    "bandai-namco/dataset/Bandai-Namco-Research-Motiondataset-1/data/";
+const std::vector<std::string> kFiles = {
+    "dataset-1_kick_normal_001.bvh",  "dataset-1_punch_normal_001.bvh",
+    "dataset-1_walk_normal_001.bvh",  "dataset-1_run_normal_001.bvh",
+    "dataset-1_bow_normal_001.bvh",   "dataset-1_dash_normal_001.bvh",
+    "dataset-1_slash_normal_001.bvh", "dataset-1_byebye_normal_001.bvh",
+};
+
+// Frames per session: a few seconds, so intervals close and windows fill
+// (short clips loop).
+constexpr int kFrames = 150;
+constexpr double kWindowSeconds = 4.0;
+
+// The capture time session s stamps on frame seq (any distinct value
+// works: the MatchSet must echo the one of its newest frame).
+uint64_t CaptureTime(int s, uint64_t seq) {
+  return 1000000 + seq * 1000 + static_cast<uint64_t>(s);
+}
+
+struct Received {
+  std::vector<MatchSetData> sets;  // in arrival order
+};
+
+// Hits of the window after the first `frames` frames of `body`, analysed
+// one frame at a time on this thread: what the service must publish last.
+std::vector<Hit> Oracle(const Database& db, const ServiceOptions& options,
+                        const BodyMotion& body, double fps, int frames) {
+  LiveAnalyzerOptions lo;
+  lo.analysis = db.options();
+  lo.window_seconds = kWindowSeconds;
+  LiveAnalyzer analyzer(lo, fps);
+  for (int f = 0; f < frames; ++f) {
+    const int looped = f % body.num_frames;
+    analyzer.AddFrame(body.positions.data() +
+                      static_cast<size_t>(looped) * kBodyJointCount * 3);
+  }
+  AnalyzedMotion window;
+  const int min_frames = std::max<int>(
+      1, static_cast<int>(std::lround(options.min_window_seconds *
+                                      db.options().normalize.fps)));
+  EXPECT_TRUE(analyzer.BuildWindow(&window, min_frames));
+  return db.Search(ViewOf(window), options.search, nullptr, nullptr);
+}
+
+TEST(LockStep, FramesOfOneInstantAllGetTheirMatchSets) {
+  std::unique_ptr<Database> db = testing::IndexOfFiles(kDir, kFiles);
+  ASSERT_TRUE(db->has_index());
+  const int sessions = 6;
+  std::vector<Motion> motions;
+  std::vector<BodyMotion> bodies;
+  for (int s = 0; s < sessions; ++s) {
+    motions.push_back(testing::LoadDataMotion(std::string(kDir) + kFiles[s]));
+    ASSERT_GT(motions.back().num_frames, 0) << kFiles[s];
+    StatusOr<std::vector<int>> map = MapToBody(motions.back().skeleton);
+    ASSERT_TRUE(map.ok());
+    bodies.push_back(ExtractBody(motions.back(), *map));
+  }
+
+  ServiceOptions options;
+  options.frames.endpoint = "tcp://127.0.0.1:*";
+  options.matches.endpoint = "tcp://127.0.0.1:*";
+  options.matches.nodrop = true;
+  options.matches.sndhwm = 100000;
+  options.sessions.analyzer.window_seconds = kWindowSeconds;
+  options.search.top_k = 3;
+  options.match_rate_hz = 4;
+  options.workers = 3;         // more than one task of an instant runs at once
+  options.drain_seconds = 30;  // generous: a loaded machine
+  options.log = false;
+  Service service(db.get(), options);
+  ASSERT_TRUE(service.Start().ok());
+  EXPECT_EQ(service.workers(), 3);
+
+  MatchSubscriber sub;
+  SubscriberOptions so;
+  so.endpoint = service.matches_endpoint();
+  so.connect = true;
+  so.topics = {"match.", "status.probe"};
+  so.poll_timeout_ms = 20;
+  ASSERT_TRUE(sub.Open(so).ok());
+  FramePublisher pub;
+  PublisherOptions po;
+  po.endpoint = service.frames_endpoint();
+  po.connect = true;
+  po.nodrop = true;
+  po.sndhwm = 100000;
+  ASSERT_TRUE(pub.Open(po).ok());
+
+  // Both directions connected: a status request (a frame without
+  // positions) is answered on status.probe.
+  WireEncoder enc;
+  bool answered = false;
+  const auto connect_deadline =
+      std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  while (!answered && std::chrono::steady_clock::now() < connect_deadline) {
+    FrameData probe;
+    probe.session = "probe";
+    pub.Publish(FrameTopic("probe"), enc.EncodeFrame(probe));
+    for (int i = 0; i < 10 && !answered; ++i) {
+      std::string_view topic, payload;
+      answered =
+          sub.Receive(&topic, &payload) == MatchSubscriber::Result::kMessage &&
+          topic == "status.probe";
+    }
+  }
+  ASSERT_TRUE(answered) << "no reply to a status request";
+
+  std::map<std::string, Received> received;
+  std::atomic<bool> stop{false};
+  std::thread receiver([&] {
+    for (;;) {
+      std::string_view topic, payload;
+      if (sub.Receive(&topic, &payload) == MatchSubscriber::Result::kMessage) {
+        if (topic.rfind("match.", 0) != 0) continue;
+        MatchSetData set;
+        ASSERT_TRUE(DecodeMatchSet(payload.data(), payload.size(), &set).ok());
+        received[set.session].sets.push_back(std::move(set));
+      } else if (stop.load()) {
+        return;
+      }
+    }
+  });
+
+  // Lock step: frame k of every session back to back, then the next
+  // instant (a short pause, so periodic MatchSets fall due meanwhile).
+  std::vector<std::string> names;
+  for (int s = 0; s < sessions; ++s)
+    names.push_back("actor" + std::to_string(s));
+  uint64_t sent = 0;
+  for (int k = 0; k < kFrames; ++k) {
+    for (int s = 0; s < sessions; ++s) {
+      FrameData d;
+      d.session = names[s];
+      d.seq = static_cast<uint64_t>(k + 1);
+      d.capture_time_us = CaptureTime(s, d.seq);
+      d.fps = motions[s].fps;
+      d.skeleton = k == 0 ? &motions[s].skeleton : nullptr;
+      // Short clips loop (the oracle plays the same frames).
+      d.positions = motions[s].frame(k % motions[s].num_frames);
+      d.num_positions = static_cast<size_t>(motions[s].num_joints()) * 3;
+      ASSERT_TRUE(pub.Publish(FrameTopic(names[s]), enc.EncodeFrame(d)));
+      ++sent;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  // Every frame in (bounded wait), then Stop(): the drain publishes each
+  // session's MatchSet on its newest frame.
+  for (int i = 0; i < 1500; ++i) {
+    if (service.Snapshot().ingest.frames_accepted >= sent) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  service.Stop();
+  // What the publisher sent has arrived once the socket stays quiet.
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  stop.store(true);
+  receiver.join();
+
+  const ServiceStats stats = service.Snapshot();
+  EXPECT_EQ(stats.ingest.frames_accepted, sent);
+  EXPECT_EQ(stats.ingest.dropped_total(), 0u);
+  EXPECT_EQ(stats.matches_dropped, 0u);
+  EXPECT_GT(stats.ingest.intervals_closed, 0u);
+  uint64_t sets = 0;
+  for (int s = 0; s < sessions; ++s) {
+    SCOPED_TRACE(names[s]);
+    const std::vector<MatchSetData>& got = received[names[s]].sets;
+    ASSERT_FALSE(got.empty());
+    sets += got.size();
+    for (size_t i = 0; i < got.size(); ++i) {
+      EXPECT_EQ(got[i].capture_time_us, CaptureTime(s, got[i].seq));
+      EXPECT_LE(got[i].window_first_seq, got[i].seq);
+      if (i > 0) {
+        EXPECT_GT(got[i].seq, got[i - 1].seq);  // one at a time
+      }
+    }
+    // The last one is on the newest frame, and is what one thread
+    // analysing the same frames in order finds.
+    const MatchSetData& last = got.back();
+    EXPECT_EQ(last.seq, static_cast<uint64_t>(kFrames));
+    const std::vector<Hit> want =
+        Oracle(*db, options, bodies[s], motions[s].fps, kFrames);
+    ASSERT_EQ(last.matches.size(), want.size());
+    for (size_t i = 0; i < want.size(); ++i) {
+      EXPECT_EQ(last.matches[i].motion, db->info(want[i].motion).name);
+      EXPECT_EQ(last.matches[i].start_frame,
+                static_cast<uint32_t>(std::max(0, want[i].start_frame)));
+      // Equal up to float rounding (the service's reused window and search
+      // scratch may sum in another order).
+      EXPECT_NEAR(last.matches[i].distance, want[i].distance,
+                  1e-4 * std::max(1.0f, want[i].distance));
+    }
+  }
+  EXPECT_EQ(stats.matches_published, sets);
+}
+
+}  // namespace
+}  // namespace kinematch
