@@ -635,150 +635,166 @@ void PrintStreamMedians(
   }
 }
 
-int BenchStream(BenchContext* ctx) {
-  Flags flags("kinematch bench stream --index INDEX [options]",
-              "Live-service latency at N sessions x HZ.");
+// `bench stream`'s flags.
+struct StreamFlags {
   std::string sessions_list = "1,8,32", root = DefaultDataRoot();
   double hz = 120, seconds = 10, rate = 4, window = 4;
   int workers = 0, repeat = 1;
   bool lockstep = false, stagger = false, client_process = false;
   std::string serve_exe, serve_args, baseline_exe, baseline_args;
-  SearchFlags search(SearchOptions::Live());
-  std::string shards_list = "1", frames_to, matches_from;
-  flags.AddBool("lockstep", &lockstep,
-                "every session's frame i is sent at tick i, back to back, "
-                "stamped with one capture time (one capture system for all "
-                "actors)");
-  flags.AddBool("stagger", &stagger,
-                "sessions spread over each period, each frame stamped as "
-                "sent (the default)");
-  flags.AddBool("client-process", &client_process,
-                "the service is a `kinematch serve` child process (this "
-                "binary, or --serve-exe); this process is only the client");
-  flags.AddString("serve-exe", &serve_exe,
-                  "with --client-process: the kinematch binary to serve with "
-                  "(default: this one)");
-  flags.AddString("serve-args", &serve_args,
-                  "with --client-process: extra serve flags, space-separated "
-                  "(e.g. search flags)");
-  flags.AddString("baseline-exe", &baseline_exe,
-                  "with --client-process: also run each configuration "
-                  "against serve from this binary, interleaved (rows "
-                  "'base'), and print medians and the ratio");
-  flags.AddString("baseline-args", &baseline_args,
-                  "extra serve flags for the baseline, space-separated");
-  flags.AddInt("repeat", &repeat, "runs of each configuration (medians)");
-  flags.AddString("frames-to", &frames_to,
-                  "send frames to this endpoint (services run elsewhere, e.g. "
-                  "tools/bench_shards.sh; the service columns are then 0)");
-  flags.AddString("matches-from", &matches_from,
-                  "with --frames-to: receive MatchSets from this endpoint");
-  flags.AddString("sessions", &sessions_list,
-                  "session counts, comma-separated");
-  flags.AddString("shards", &shards_list,
-                  "shard counts, comma-separated: N > 1 runs N services "
-                  "(--shard i/N) behind two XSUB/XPUB proxies; each session "
-                  "count runs with each shard count");
-  flags.AddDouble("hz", &hz, "frames per second per session");
-  flags.AddDouble("seconds", &seconds, "run length per session count");
-  flags.AddDouble("rate", &rate, "periodic MatchSets per session per second");
-  flags.AddDouble("window", &window, "sliding window, seconds");
-  flags.AddInt("workers", &workers,
-               "worker threads (0: the service's default, one per core)");
-  search.Register(&flags);
-  flags.AddString("root", &root, "data root (clips: HDM05 dev files, 120 Hz)");
-  std::string curve = "off";
-  flags.AddString("curve", &curve,
-                  "CURVE on both endpoints: off, on, or both (each session "
-                  "count without, then with CURVE, in one run)");
-  if (int rc = flags.Parse(ctx->args); rc >= 0) return rc;
-  const std::vector<int> counts = ParseList(sessions_list);
-  if (counts.empty()) return flags.UsageError("--sessions is empty");
-  const std::vector<int> shard_counts = ParseList(shards_list);
+  SearchFlags search{SearchOptions::Live()};
+  std::string shards_list = "1", frames_to, matches_from, curve = "off";
+  // Parsed by Check().
+  std::vector<int> counts, shard_counts;
+  std::vector<bool> curve_modes;
+
+  void Register(Flags* flags);
+  // "" when the flags make sense together, else the usage error.
+  std::string Check();
+};
+
+void StreamFlags::Register(Flags* flags) {
+  flags->AddBool("lockstep", &lockstep,
+                 "every session's frame i is sent at tick i, back to back, "
+                 "stamped with one capture time (one capture system for all "
+                 "actors)");
+  flags->AddBool("stagger", &stagger,
+                 "sessions spread over each period, each frame stamped as "
+                 "sent (the default)");
+  flags->AddBool("client-process", &client_process,
+                 "the service is a `kinematch serve` child process (this "
+                 "binary, or --serve-exe); this process is only the client");
+  flags->AddString("serve-exe", &serve_exe,
+                   "with --client-process: the kinematch binary to serve "
+                   "with (default: this one)");
+  flags->AddString("serve-args", &serve_args,
+                   "with --client-process: extra serve flags, "
+                   "space-separated (e.g. search flags)");
+  flags->AddString("baseline-exe", &baseline_exe,
+                   "with --client-process: also run each configuration "
+                   "against serve from this binary, interleaved (rows "
+                   "'base'), and print medians and the ratio");
+  flags->AddString("baseline-args", &baseline_args,
+                   "extra serve flags for the baseline, space-separated");
+  flags->AddInt("repeat", &repeat, "runs of each configuration (medians)");
+  flags->AddString("frames-to", &frames_to,
+                   "send frames to this endpoint (services run elsewhere, "
+                   "e.g. tools/bench_shards.sh; the service columns are then "
+                   "0)");
+  flags->AddString("matches-from", &matches_from,
+                   "with --frames-to: receive MatchSets from this endpoint");
+  flags->AddString("sessions", &sessions_list,
+                   "session counts, comma-separated");
+  flags->AddString("shards", &shards_list,
+                   "shard counts, comma-separated: N > 1 runs N services "
+                   "(--shard i/N) behind two XSUB/XPUB proxies; each session "
+                   "count runs with each shard count");
+  flags->AddDouble("hz", &hz, "frames per second per session");
+  flags->AddDouble("seconds", &seconds, "run length per session count");
+  flags->AddDouble("rate", &rate, "periodic MatchSets per session per second");
+  flags->AddDouble("window", &window, "sliding window, seconds");
+  flags->AddInt("workers", &workers,
+                "worker threads (0: the service's default, one per core)");
+  search.Register(flags);
+  flags->AddString("root", &root, "data root (clips: HDM05 dev files, 120 Hz)");
+  flags->AddString("curve", &curve,
+                   "CURVE on both endpoints: off, on, or both (each session "
+                   "count without, then with CURVE, in one run)");
+}
+
+std::string StreamFlags::Check() {
+  counts = ParseList(sessions_list);
+  if (counts.empty()) return "--sessions is empty";
+  shard_counts = ParseList(shards_list);
   for (int n : shard_counts) {
-    if (n < 1 || n > 64) return flags.UsageError("--shards must be in [1, 64]");
+    if (n < 1 || n > 64) return "--shards must be in [1, 64]";
   }
-  if (shard_counts.empty()) return flags.UsageError("--shards is empty");
+  if (shard_counts.empty()) return "--shards is empty";
+  const bool one_shard = shard_counts == std::vector<int>{1};
   if (frames_to.empty() != matches_from.empty()) {
-    return flags.UsageError("--frames-to and --matches-from go together");
+    return "--frames-to and --matches-from go together";
   }
-  if (lockstep && stagger) {
-    return flags.UsageError("--lockstep and --stagger exclude each other");
-  }
-  if (repeat < 1 || repeat > 100) {
-    return flags.UsageError("--repeat must be in [1, 100]");
-  }
+  if (lockstep && stagger) return "--lockstep and --stagger exclude each other";
+  if (repeat < 1 || repeat > 100) return "--repeat must be in [1, 100]";
   if (!client_process && (!serve_exe.empty() || !baseline_exe.empty() ||
                           !serve_args.empty() || !baseline_args.empty())) {
-    return flags.UsageError(
-        "--serve-exe, --serve-args, --baseline-exe and --baseline-args need "
-        "--client-process");
+    return "--serve-exe, --serve-args, --baseline-exe and --baseline-args "
+           "need --client-process";
   }
-  if (client_process &&
-      (shard_counts != std::vector<int>{1} || !frames_to.empty())) {
-    return flags.UsageError("--client-process runs one serve, no --frames-to");
+  if (client_process && (!one_shard || !frames_to.empty())) {
+    return "--client-process runs one serve, no --frames-to";
   }
-  std::vector<bool> curve_modes;
   if (curve == "off" || curve == "both") curve_modes.push_back(false);
   if (curve == "on" || curve == "both") curve_modes.push_back(true);
-  if (curve_modes.empty()) {
-    return flags.UsageError("--curve must be off, on or both");
+  if (curve_modes.empty()) return "--curve must be off, on or both";
+  if (curve != "off" && (!one_shard || !frames_to.empty() || client_process)) {
+    return "--curve on/both runs one in-process shard";
   }
-  if (curve != "off" && (shard_counts != std::vector<int>{1} ||
-                         !frames_to.empty() || client_process)) {
-    return flags.UsageError("--curve on/both runs one in-process shard");
+  return "";
+}
+
+// The servers each configuration runs against: in process, or serve
+// processes (the baseline's first, so each pair runs back to back).
+std::vector<StreamServer> StreamServers(const StreamFlags& f) {
+  std::vector<StreamServer> servers;
+  if (!f.client_process) return {{"in-proc", "", {}}};
+  if (!f.baseline_exe.empty()) {
+    servers.push_back({"base", f.baseline_exe, SplitArgs(f.baseline_args)});
   }
+  servers.push_back({"self", f.serve_exe.empty() ? SelfExe() : f.serve_exe,
+                     SplitArgs(f.serve_args)});
+  return servers;
+}
+
+int BenchStream(BenchContext* ctx) {
+  Flags flags("kinematch bench stream --index INDEX [options]",
+              "Live-service latency at N sessions x HZ.");
+  StreamFlags f;
+  f.Register(&flags);
+  if (int rc = flags.Parse(ctx->args); rc >= 0) return rc;
+  if (std::string e = f.Check(); !e.empty()) return flags.UsageError(e);
   std::vector<Motion> clips;
-  if (!LoadStreamClips(root, &clips)) return kExitBadInput;
+  if (!LoadStreamClips(f.root, &clips)) return kExitBadInput;
   ServiceOptions o;
-  o.workers = workers;
-  o.match_rate_hz = rate;
-  if (std::string e = search.ToOptions(&o.search); !e.empty()) {
+  o.workers = f.workers;
+  o.match_rate_hz = f.rate;
+  if (std::string e = f.search.ToOptions(&o.search); !e.empty()) {
     return flags.UsageError(e);
   }
-  o.sessions.analyzer.window_seconds = window;
-  std::vector<StreamServer> servers;
-  if (client_process) {
-    if (!baseline_exe.empty()) {
-      servers.push_back({"base", baseline_exe, SplitArgs(baseline_args)});
-    }
-    servers.push_back({"self", serve_exe.empty() ? SelfExe() : serve_exe,
-                       SplitArgs(serve_args)});
-  } else {
-    servers.push_back({"in-proc", "", {}});
-  }
+  o.sessions.analyzer.window_seconds = f.window;
+  const std::vector<StreamServer> servers = StreamServers(f);
   std::printf(
       "stream: %zu clips, %.0f Hz, %.0f s per run, window %.1f s, rate %.1f "
       "Hz, %s workers, top %d, max_leaves %d, max_candidates %d, %s, %s\n",
-      clips.size(), hz, seconds, window, rate,
-      workers > 0 ? std::to_string(workers).c_str() : "default", o.search.top_k,
-      o.search.max_leaves, o.search.max_candidates,
-      lockstep ? "lock step" : "staggered",
-      client_process ? "client process -> serve process (latency: client's "
-                       "CLOCK_MONOTONIC, arrival - capture_time_us)"
-                     : "in process");
+      clips.size(), f.hz, f.seconds, f.window, f.rate,
+      f.workers > 0 ? std::to_string(f.workers).c_str() : "default",
+      o.search.top_k, o.search.max_leaves, o.search.max_candidates,
+      f.lockstep ? "lock step" : "staggered",
+      f.client_process ? "client process -> serve process (latency: client's "
+                         "CLOCK_MONOTONIC, arrival - capture_time_us)"
+                       : "in process");
   PrintStreamHeader();
-  // runs[count][server][repeat] (session counts x servers, shards/curve 1).
+  // runs[count][server][repeat], one shard without CURVE (the medians).
   std::vector<std::vector<std::vector<StreamResult>>> runs(
-      counts.size(), std::vector<std::vector<StreamResult>>(servers.size()));
-  for (size_t c = 0; c < counts.size(); ++c) {
-    for (int shards : shard_counts) {
-      for (bool cv : curve_modes) {
-        for (int rep = 0; rep < repeat; ++rep) {
+      f.counts.size(), std::vector<std::vector<StreamResult>>(servers.size()));
+  StreamSetup s;
+  s.hz = f.hz;
+  s.seconds = f.seconds;
+  s.lockstep = f.lockstep;
+  s.frames_to = f.frames_to;
+  s.matches_from = f.matches_from;
+  s.client_process = f.client_process;
+  s.index_path = ctx->index_path;
+  for (size_t c = 0; c < f.counts.size(); ++c) {
+    s.sessions = f.counts[c];
+    for (int shards : f.shard_counts) {
+      s.shards = shards;
+      for (bool cv : f.curve_modes) {
+        s.curve = cv;
+        for (int rep = 0; rep < f.repeat; ++rep) {
           for (size_t v = 0; v < servers.size(); ++v) {
-            StreamSetup s;
-            s.sessions = counts[c];
-            s.hz = hz;
-            s.seconds = seconds;
-            s.lockstep = lockstep;
-            s.shards = shards;
-            s.frames_to = frames_to;
-            s.matches_from = matches_from;
-            s.curve = cv;
-            s.client_process = client_process;
             s.serve_exe = servers[v].exe;
             s.serve_args = servers[v].args;
-            s.index_path = ctx->index_path;
             StreamResult r = RunStreamOnce(ctx->db.get(), clips, s, o);
             PrintStreamRow(servers[v], s, r, ctx);
             if (shards == 1 && !cv) runs[c][v].push_back(std::move(r));
@@ -787,8 +803,8 @@ int BenchStream(BenchContext* ctx) {
       }
     }
   }
-  if ((repeat > 1 || servers.size() > 1) && !runs[0][0].empty()) {
-    PrintStreamMedians(servers, counts, runs);
+  if ((f.repeat > 1 || servers.size() > 1) && !runs[0][0].empty()) {
+    PrintStreamMedians(servers, f.counts, runs);
   }
   return kExitOk;
 }
