@@ -185,6 +185,15 @@ constexpr SectionSpec kSections[] = {
 };
 constexpr size_t kNumSections = sizeof(kSections) / sizeof(kSections[0]);
 
+// The bulk value columns, whose CRC-32C only IndexLoadOptions::
+// verify_checksums checks: nothing in them is a size, an offset, a link or
+// a value that orders candidates (a damaged float there gives a wrong or
+// non-finite distance, which the search skips).
+bool IsBulkSection(uint32_t id) {
+  return id == static_cast<uint32_t>(IndexSection::kFeatures) ||
+         id == static_cast<uint32_t>(IndexSection::kIntervalSamples);
+}
+
 // The file as pieces: the header and table, and each section's bytes (small
 // ones owned here, the columns borrowed from the database), with offsets.
 struct FileLayout {
@@ -393,7 +402,7 @@ namespace {
 
 StatusOr<std::unique_ptr<Database>> ParseMapped(
     const char* data, size_t size, std::shared_ptr<const void> owner,
-    const std::string& name) {
+    const std::string& name, const IndexLoadOptions& load) {
   StatusOr<std::vector<IndexSectionEntry>> table =
       ReadIndexSections(data, size, name);
   if (!table.ok()) return table.status();
@@ -418,7 +427,8 @@ StatusOr<std::unique_ptr<Database>> ParseMapped(
       }
       found[k] = &e;
     }
-    if (Crc32c(data + e.offset, e.size) != e.crc) {
+    if ((load.verify_checksums || !IsBulkSection(e.id)) &&
+        Crc32c(data + e.offset, e.size) != e.crc) {
       return Status::Corruption(name + ": checksum mismatch in section " +
                                 std::to_string(e.id) + " (bytes " +
                                 std::to_string(e.offset) + "-" +
@@ -477,18 +487,15 @@ StatusOr<std::unique_ptr<Database>> ParseMapped(
   c.segments = span_of(7, FrameRange{});
   c.segment_descriptors = span_of(8, float{});
   StatusOr<std::unique_ptr<Database>> db = Database::FromColumns(
-      options, std::move(infos), std::move(extents), c, std::move(owner));
+      options, std::move(infos), std::move(extents), c, owner);
   if (!db.ok()) return db.status().WithPrefix(name);
 
-  auto copy = [](auto span) {
-    return std::vector<typename std::decay_t<decltype(*span.data())>>(
-        span.begin(), span.end());
-  };
+  // The tree borrows its arrays from the file too.
   auto tree = std::make_unique<KMeansTree>();
-  Status s = tree->FromArrays(
-      options.normalize.dims(), copy(span_of(9, KMeansTreeNode{})),
-      copy(span_of(10, float{})), copy(span_of(11, int{})),
-      copy(span_of(12, float{})));
+  Status s =
+      tree->FromArrays(options.normalize.dims(), span_of(9, KMeansTreeNode{}),
+                       span_of(10, float{}), span_of(11, int{}),
+                       span_of(12, float{}), std::move(owner));
   if (!s.ok()) return s.WithPrefix(name);
   s = (*db)->SetTree(std::move(tree));
   if (!s.ok()) return s.WithPrefix(name);
@@ -497,12 +504,13 @@ StatusOr<std::unique_ptr<Database>> ParseMapped(
 
 }  // namespace
 
-StatusOr<std::unique_ptr<Database>> ParseIndex(const std::string& bytes,
-                                               const std::string& name) {
+StatusOr<std::unique_ptr<Database>> ParseIndex(
+    const std::string& bytes, const std::string& name,
+    const IndexLoadOptions& options) {
   auto copy = std::make_shared<const std::string>(bytes);
   const char* data = copy->data();
   const size_t size = copy->size();
-  return ParseMapped(data, size, std::move(copy), name);
+  return ParseMapped(data, size, std::move(copy), name, options);
 }
 
 Status SaveIndex(const Database& db, const std::string& path) {
@@ -563,8 +571,12 @@ StatusOr<std::string> ReadIndexWriter(const std::string& path) {
   return ReadIndexWriter((*file)->data(), (*file)->size(), path);
 }
 
-StatusOr<std::unique_ptr<Database>> LoadIndex(const std::string& path) {
-  StatusOr<std::shared_ptr<MappedFile>> file = MappedFile::Open(path);
+StatusOr<std::unique_ptr<Database>> LoadIndex(const std::string& path,
+                                              const IndexLoadOptions& options) {
+  // Faulting every page in at once pays only when every byte is read.
+  StatusOr<std::shared_ptr<MappedFile>> file = MappedFile::Open(
+      path, options.verify_checksums ? MappedFile::Populate::kAll
+                                     : MappedFile::Populate::kOnTouch);
   if (!file.ok()) {
     if (file.status().code() == Status::Code::kNotFound) {
       return Status::NotFound(path + ": cannot open index");
@@ -573,7 +585,7 @@ StatusOr<std::unique_ptr<Database>> LoadIndex(const std::string& path) {
   }
   const char* data = (*file)->data();
   const size_t size = (*file)->size();
-  return ParseMapped(data, size, std::move(*file), path);
+  return ParseMapped(data, size, std::move(*file), path, options);
 }
 
 StatusOr<std::unique_ptr<Database>> LoadIndexCopy(const std::string& path) {
@@ -623,7 +635,8 @@ StatusOr<std::unique_ptr<Database>> LoadIndexCopy(const std::string& path) {
                            " bytes (changed while reading?)");
   }
   const char* data = size > 0 ? buf->data : "";
-  return ParseMapped(data, size, std::move(buf), path);
+  return ParseMapped(data, size, std::move(buf), path,
+                     IndexLoadOptions::Verified());
 }
 
 }  // namespace kinematch

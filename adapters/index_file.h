@@ -18,11 +18,14 @@
 //              u32 reserved}, then the sections, each at a multiple of 64.
 // Sections 1-13 are required; section 14 (the writing build's version) is
 // optional, so format-4 files written before it was added still load.
-// Load checks the header, the table, every section's CRC-32C (all bytes,
-// hardware CRC: ~10 ms for the 477 k-frame index), the sizes against the
-// options, and every frame range and tree link against what it indexes
+// Load checks the header, the table, the sizes against the options, and
+// every frame range and tree link against what it indexes
 // (Database::FromColumns, KMeansTree::FromArrays), so a damaged or foreign
-// file gives a clear error (never a crash or a huge allocation). Files are
+// file gives a clear error (never a crash or a huge allocation). The CRC-32C
+// of every section is checked except, by default, the two bulk value columns
+// (features and interval arc samples, 83 % of the file), as leveldb checks
+// block checksums only with ReadOptions::verify_checksums: see
+// IndexLoadOptions. Files are
 // written to a temporary name beside the target and renamed into place, so
 // a reader never sees a half-written index; a mapped index stays valid
 // while it is replaced (rename keeps the old inode). As with any mapped
@@ -83,20 +86,45 @@ struct IndexSectionEntry {
 // REQUIRES: db.has_index().
 Status SaveIndex(const Database& db, const std::string& path);
 
-// Maps and loads an index written by SaveIndex.
-StatusOr<std::unique_ptr<Database>> LoadIndex(const std::string& path);
+// How much of the file a load reads (docs/design.md, "Start fast").
+struct IndexLoadOptions {
+  // Always checked: the header, the section table, the CRC-32C of every
+  // section that holds structure or orders candidates (options, motion
+  // records, names, interval and segment ranges, both descriptor columns,
+  // the tree), and every range and link. With verify_checksums, also the
+  // CRC-32C of the bulk value columns (features, interval arc samples):
+  // every byte of the file. Without it those pages are not even read until
+  // a search touches them; a damaged value there gives wrong or non-finite
+  // distances (which the search skips), never a crash or an out-of-range
+  // read. `query` and `info` check them with --verify; `build` (its own
+  // output) and `serve` (LoadIndexCopy, long-running) always do.
+  bool verify_checksums = false;
 
-// Reads the whole file into private memory (no mapping) and loads it, so
-// that a later in-place change of the file (truncation, overwrite) cannot
-// reach the database; costs one copy of the file (docs/design.md). For
-// long-running readers (`serve`).
+  static IndexLoadOptions Verified() {
+    IndexLoadOptions o;
+    o.verify_checksums = true;
+    return o;
+  }
+};
+
+// Maps and loads an index written by SaveIndex. Only with verify_checksums
+// are the pages faulted in at once (MAP_POPULATE); otherwise a query maps
+// only the pages it reads.
+StatusOr<std::unique_ptr<Database>> LoadIndex(
+    const std::string& path, const IndexLoadOptions& options = {});
+
+// Reads the whole file into private memory (no mapping) and loads it with
+// every checksum verified, so that a later in-place change of the file
+// (truncation, overwrite) cannot reach the database; costs one copy of the
+// file (docs/design.md). For long-running readers (`serve`).
 StatusOr<std::unique_ptr<Database>> LoadIndexCopy(const std::string& path);
 
 // In-memory forms (tests feed damaged bytes through these; ParseIndex keeps
 // its own copy of the bytes for the database's columns).
 Status SerializeIndex(const Database& db, std::string* out);
-StatusOr<std::unique_ptr<Database>> ParseIndex(const std::string& bytes,
-                                               const std::string& name);
+StatusOr<std::unique_ptr<Database>> ParseIndex(
+    const std::string& bytes, const std::string& name,
+    const IndexLoadOptions& options = {});
 
 // The section table of index bytes after checking the header and the
 // table's own CRC (not the sections'); for tests and `kinematch info`.

@@ -10,8 +10,8 @@
 
 namespace kinematch {
 
-StatusOr<std::shared_ptr<MappedFile>> MappedFile::Open(
-    const std::string& path) {
+StatusOr<std::shared_ptr<MappedFile>> MappedFile::Open(const std::string& path,
+                                                       Populate populate) {
   const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
   if (fd < 0) {
     return Status::NotFound(path + ": cannot open (" + std::strerror(errno) +
@@ -32,7 +32,9 @@ StatusOr<std::shared_ptr<MappedFile>> MappedFile::Open(
   }
   int flags = MAP_PRIVATE;
 #ifdef MAP_POPULATE
-  flags |= MAP_POPULATE;
+  if (populate == Populate::kAll) flags |= MAP_POPULATE;
+#else
+  (void)populate;
 #endif
   void* p = ::mmap(nullptr, size, PROT_READ, flags, fd, 0);
   const int err = errno;

@@ -3,9 +3,12 @@
 // The index loader maps its file instead of reading it: the Database's
 // columns point straight into the mapping (no parse, no copy), and the
 // pages are shared with the page cache, so a restart of `serve` or a
-// one-shot `query` costs a map and a checksum pass. MAP_POPULATE (Linux)
-// faults the pages in at once, which is faster than faulting them one by
-// one during the checksum.
+// one-shot `query` costs a map and the checks. Populate::kAll
+// (MAP_POPULATE, Linux) faults every page in at once, which is faster than
+// faulting them one by one when every byte is read (a checksum pass);
+// kOnTouch maps only the pages a reader touches (the kernel's fault-around
+// maps up to 16 cached pages a fault), which is faster when most are never
+// read (a one-shot query).
 //
 // Thread safety: immutable after Open; read from any thread.
 
@@ -22,9 +25,11 @@ namespace kinematch {
 
 class MappedFile {
  public:
+  enum class Populate { kAll, kOnTouch };
   // NotFound if the file cannot be opened, IoError if it cannot be mapped.
   // An empty file maps to size() == 0 (data() is then a valid empty string).
-  static StatusOr<std::shared_ptr<MappedFile>> Open(const std::string& path);
+  static StatusOr<std::shared_ptr<MappedFile>> Open(
+      const std::string& path, Populate populate = Populate::kAll);
   ~MappedFile();
   MappedFile(const MappedFile&) = delete;
   MappedFile& operator=(const MappedFile&) = delete;

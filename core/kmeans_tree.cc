@@ -115,7 +115,7 @@ int KMeans(const float* points, int d, const int* ids, int n, int k,
   return run;
 }
 
-bool AllFinite(const std::vector<float>& v) {
+bool AllFinite(Span<float> v) {
   for (float x : v) {
     if (!std::isfinite(x)) return false;
   }
@@ -137,10 +137,19 @@ bool KMeansTreeOptions::IsValid(std::string* error) const {
 
 void KMeansTree::Clear() {
   dim_ = 0;
-  nodes_.clear();
-  centroids_.clear();
-  permutation_.clear();
-  points_.clear();
+  owned_nodes_.clear();
+  owned_centroids_.clear();
+  owned_permutation_.clear();
+  owned_points_.clear();
+  borrowed_owner_.reset();
+  BindOwned();
+}
+
+void KMeansTree::BindOwned() {
+  nodes_ = owned_nodes_;
+  centroids_ = owned_centroids_;
+  permutation_ = owned_permutation_;
+  points_ = owned_points_;
 }
 
 int KMeansTree::num_leaves() const {
@@ -232,25 +241,27 @@ Status KMeansTree::Build(const float* points, int num_points, int dim,
   }
 
   dim_ = d;
-  nodes_ = std::move(nodes);
-  centroids_ = std::move(centroids);
-  points_.resize(static_cast<size_t>(num_points) * d);
+  owned_nodes_ = std::move(nodes);
+  owned_centroids_ = std::move(centroids);
+  owned_points_.resize(static_cast<size_t>(num_points) * d);
   for (int r = 0; r < num_points; ++r) {
     std::copy_n(points + static_cast<size_t>(perm[r]) * d, d,
-                points_.data() + static_cast<size_t>(r) * d);
+                owned_points_.data() + static_cast<size_t>(r) * d);
   }
-  permutation_ = std::move(perm);
+  owned_permutation_ = std::move(perm);
+  BindOwned();
   st.nodes = num_nodes();
   st.leaves = num_leaves();
   if (stats) *stats = st;
   return Status::Ok();
 }
 
-Status KMeansTree::FromArrays(int dim, std::vector<KMeansTreeNode> nodes,
-                              std::vector<float> centroids,
-                              std::vector<int> permutation,
-                              std::vector<float> points) {
-  Clear();
+namespace {
+
+// The checks FromArrays documents.
+Status CheckTreeArrays(int dim, Span<KMeansTreeNode> nodes,
+                       Span<float> centroids, Span<int> permutation,
+                       Span<float> points) {
   auto bad = [](const std::string& what) {
     return Status::Corruption("k-means tree: " + what);
   };
@@ -320,12 +331,44 @@ Status KMeansTree::FromArrays(int dim, std::vector<KMeansTreeNode> nodes,
     }
   }
   if (parents[0] != 0) return bad("root has a parent");
+  return Status::Ok();
+}
 
+}  // namespace
+
+Status KMeansTree::FromArrays(int dim, std::vector<KMeansTreeNode> nodes,
+                              std::vector<float> centroids,
+                              std::vector<int> permutation,
+                              std::vector<float> points) {
+  Clear();
+  if (Status s = CheckTreeArrays(dim, nodes, centroids, permutation, points);
+      !s.ok()) {
+    return s;
+  }
   dim_ = dim;
-  nodes_ = std::move(nodes);
-  centroids_ = std::move(centroids);
-  permutation_ = std::move(permutation);
-  points_ = std::move(points);
+  owned_nodes_ = std::move(nodes);
+  owned_centroids_ = std::move(centroids);
+  owned_permutation_ = std::move(permutation);
+  owned_points_ = std::move(points);
+  BindOwned();
+  return Status::Ok();
+}
+
+Status KMeansTree::FromArrays(int dim, Span<KMeansTreeNode> nodes,
+                              Span<float> centroids, Span<int> permutation,
+                              Span<float> points,
+                              std::shared_ptr<const void> owner) {
+  Clear();
+  if (Status s = CheckTreeArrays(dim, nodes, centroids, permutation, points);
+      !s.ok()) {
+    return s;
+  }
+  dim_ = dim;
+  nodes_ = nodes;
+  centroids_ = centroids;
+  permutation_ = permutation;
+  points_ = points;
+  borrowed_owner_ = std::move(owner);
   return Status::Ok();
 }
 

@@ -36,10 +36,12 @@
 #define KINEMATCH_CORE_KMEANS_TREE_H_
 
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <utility>
 #include <vector>
 
+#include "core/span.h"
 #include "core/status.h"
 
 namespace kinematch {
@@ -116,6 +118,11 @@ class KMeansTree {
   Status FromArrays(int dim, std::vector<KMeansTreeNode> nodes,
                     std::vector<float> centroids, std::vector<int> permutation,
                     std::vector<float> points);
+  // The same checks, but the tree borrows the arrays (a mapped index file's
+  // bytes: no copy), which `owner` keeps alive for the tree's lifetime.
+  Status FromArrays(int dim, Span<KMeansTreeNode> nodes, Span<float> centroids,
+                    Span<int> permutation, Span<float> points,
+                    std::shared_ptr<const void> owner);
 
   // Appends to *point_ids (original ids) the points of the max_leaves leaves
   // reached first by best-first search. stats (accumulated, may be nullptr).
@@ -139,22 +146,32 @@ class KMeansTree {
   int num_leaves() const;
 
   // The flat arrays, read-only (for serialisation).
-  const std::vector<KMeansTreeNode>& nodes() const { return nodes_; }
-  const std::vector<float>& centroids() const { return centroids_; }
-  const std::vector<int>& permutation() const { return permutation_; }
-  const std::vector<float>& points() const { return points_; }
+  Span<KMeansTreeNode> nodes() const { return nodes_; }
+  Span<float> centroids() const { return centroids_; }
+  Span<int> permutation() const { return permutation_; }
+  Span<float> points() const { return points_; }
 
  private:
   // Appends the leaf node indices in best-first order.
   void CollectLeaves(const float* query, int max_leaves,
                      TreeSearchScratch* scratch, TreeSearchStats* stats) const;
   void Clear();
+  // Points the spans at the owned vectors.
+  void BindOwned();
 
   int dim_ = 0;
-  std::vector<KMeansTreeNode> nodes_;
-  std::vector<float> centroids_;
-  std::vector<int> permutation_;
-  std::vector<float> points_;
+  // The arrays: the owned vectors (Build, FromArrays of vectors) or memory
+  // that borrowed_owner_ keeps alive. A move keeps the vectors' buffers, so
+  // the spans stay valid.
+  Span<KMeansTreeNode> nodes_;
+  Span<float> centroids_;
+  Span<int> permutation_;
+  Span<float> points_;
+  std::vector<KMeansTreeNode> owned_nodes_;
+  std::vector<float> owned_centroids_;
+  std::vector<int> owned_permutation_;
+  std::vector<float> owned_points_;
+  std::shared_ptr<const void> borrowed_owner_;
 };
 
 }  // namespace kinematch

@@ -72,7 +72,8 @@ Status WriteCheckedIndex(const Database& db, const std::string& out) {
                            "; " + out + " was not changed: " + s.ToString());
   }
   {
-    StatusOr<std::unique_ptr<Database>> check = LoadIndex(staged);
+    StatusOr<std::unique_ptr<Database>> check =
+        LoadIndex(staged, IndexLoadOptions::Verified());
     if (!check.ok()) {
       ::unlink(staged.c_str());
       clear();
@@ -206,9 +207,12 @@ int RunQuery(const std::vector<std::string>& args) {
       "{\"rank\":1,\"motion\":\"...\",\"start\":S,\"end\":E,\"distance\":D}.");
   std::string index, range;
   SearchFlags search;
-  bool json = false, quiet = false;
+  bool json = false, quiet = false, verify = false;
   double amc_fps = 120;
   flags.AddString("index", &index, "index file from `kinematch build`");
+  flags.AddBool("verify", &verify,
+                "check the CRC-32C of every byte of the index, the bulk "
+                "feature and arc columns too");
   flags.AddBool("json", &json, "one JSON object per match");
   flags.AddBool("quiet", &quiet,
                 "no summary on stderr (errors are still printed)");
@@ -241,7 +245,9 @@ int RunQuery(const std::vector<std::string>& args) {
       return flags.UsageError("--range must be A:B with 0 <= A < B");
     }
   }
-  StatusOr<std::unique_ptr<Database>> db = LoadIndex(index);
+  IndexLoadOptions load;
+  load.verify_checksums = verify;
+  StatusOr<std::unique_ptr<Database>> db = LoadIndex(index, load);
   if (!db.ok()) {
     std::fprintf(stderr, "error: %s\n", db.status().ToString().c_str());
     return kExitBadInput;

@@ -27,8 +27,10 @@ bool LooksLikeIndex(const std::string& path) {
   return f.gcount() == 8 && std::memcmp(magic, "KMINDEX", 7) == 0;
 }
 
-int DescribeIndex(const std::string& path, bool json) {
-  StatusOr<std::unique_ptr<Database>> db = LoadIndex(path);
+int DescribeIndex(const std::string& path, bool json, bool verify) {
+  IndexLoadOptions load;
+  load.verify_checksums = verify;
+  StatusOr<std::unique_ptr<Database>> db = LoadIndex(path, load);
   if (!db.ok()) {
     std::fprintf(stderr, "error: %s\n", db.status().ToString().c_str());
     return kExitBadInput;
@@ -178,15 +180,19 @@ int DescribeFile(const std::string& path, double amc_fps, bool json,
 }  // namespace
 
 int RunInfo(const std::vector<std::string>& args) {
-  Flags flags("kinematch info FILE|INDEX [--json] [--joint-map FILE]",
-              "Describes a motion file (frames, rate, joints, the canonical "
-              "body map) or an index\n(motions, features, intervals, "
-              "segments, tree).");
+  Flags flags(
+      "kinematch info FILE|INDEX [--json] [--verify] [--joint-map FILE]",
+      "Describes a motion file (frames, rate, joints, the canonical "
+      "body map) or an index\n(motions, features, intervals, "
+      "segments, tree).");
   double amc_fps = 120;
-  bool json = false;
+  bool json = false, verify = false;
   JointMapFlag joint_map;
   flags.AddDouble("amc-fps", &amc_fps, "frame rate of AMC files");
   flags.AddBool("json", &json, "print one JSON object");
+  flags.AddBool("verify", &verify,
+                "index: check the CRC-32C of every byte (by default the bulk "
+                "feature and arc columns are not read)");
   joint_map.Register(&flags);
   if (int rc = flags.Parse(args); rc >= 0) return rc;
   if (int rc = joint_map.Load(); rc >= 0) return rc;
@@ -207,7 +213,7 @@ int RunInfo(const std::vector<std::string>& args) {
                  FileTypeName(st.st_mode));
     return kExitBadInput;
   }
-  if (LooksLikeIndex(path)) return DescribeIndex(path, json);
+  if (LooksLikeIndex(path)) return DescribeIndex(path, json, verify);
   return DescribeFile(path, amc_fps, json, joint_map.get());
 }
 

@@ -429,22 +429,126 @@ TEST_F(IndexFileTest, TruncatedFileOnDiskNamesTheFile) {
   EXPECT_CONTAINS(db.status().message(), path);
 }
 
+// The two bulk value columns, whose checksums only verify_checksums checks
+// (index_file.h).
+bool IsBulk(uint32_t id) {
+  return id == static_cast<uint32_t>(IndexSection::kFeatures) ||
+         id == static_cast<uint32_t>(IndexSection::kIntervalSamples);
+}
+
 TEST_F(IndexFileTest, FlippedByteInAnySectionIsAChecksumMismatch) {
-  // The first, middle and last byte of every section.
+  // The first, middle and last byte of every section: with verify_checksums
+  // every one is caught; by default every one outside the bulk columns is.
+  int verified_by_default = 0;
   for (uint32_t k = 0; k < SectionCount(bytes_); ++k) {
+    const uint32_t id = Get<uint32_t>(bytes_, EntryAt(k));
     const uint64_t off = Get<uint64_t>(bytes_, EntryAt(k) + 8);
     const uint64_t size = Get<uint64_t>(bytes_, EntryAt(k) + 16);
     ASSERT_GT(size, 0u);
     for (uint64_t at : {off, off + size / 2, off + size - 1}) {
-      SCOPED_TRACE(::testing::Message()
-                   << "section " << k + 1 << " byte " << at);
+      SCOPED_TRACE(::testing::Message() << "section " << id << " byte " << at);
       std::string bytes = bytes_;
       bytes[at] ^= 0x10;
-      const std::string msg = ExpectCorrupt(bytes);
-      EXPECT_CONTAINS(msg,
-                      "checksum mismatch in section " + std::to_string(k + 1));
+      StatusOr<std::unique_ptr<Database>> db =
+          ParseIndex(bytes, "dmg.kmi", IndexLoadOptions::Verified());
+      ASSERT_FALSE(db.ok());
+      EXPECT_EQ(db.status().code(), Status::Code::kCorruption);
+      EXPECT_CONTAINS(
+          db.status().message(),
+          "dmg.kmi: checksum mismatch in section " + std::to_string(id));
+      if (IsBulk(id)) {
+        db = ParseIndex(bytes, "dmg.kmi");
+        EXPECT_TRUE(db.ok()) << db.status().ToString();
+      } else {
+        ++verified_by_default;
+        EXPECT_CONTAINS(ExpectCorrupt(bytes),
+                        "checksum mismatch in section " + std::to_string(id));
+      }
     }
   }
+  EXPECT_EQ(verified_by_default,
+            3 * (static_cast<int>(SectionCount(bytes_)) - 2));
+}
+
+// Without verify_checksums a damaged bulk column loads, and searching it
+// never crashes or reads out of range: garbage, NaN and infinities in every
+// feature and arc sample give wrong or no hits. (fault_test's
+// QueryJsonStaysValidJsonOnNonFiniteDistances runs the same through the
+// CLI; the sanitizer build runs this under ASan and UBSan.)
+TEST_F(IndexFileTest, DamagedBulkColumnsLoadUnverifiedAndSearchWithoutCrash) {
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  const float inf = std::numeric_limits<float>::infinity();
+  std::mt19937 rng(7);
+  for (int pattern = 0; pattern < 4; ++pattern) {
+    SCOPED_TRACE(::testing::Message() << "pattern " << pattern);
+    std::string bytes = bytes_;
+    for (IndexSection id :
+         {IndexSection::kFeatures, IndexSection::kIntervalSamples}) {
+      const uint64_t off = SectionOffset(bytes, id);
+      const uint64_t size = SectionSize(bytes, id);
+      for (uint64_t at = off; at + 4 <= off + size; at += 4) {
+        float v = 0;
+        switch (pattern) {
+          case 0:
+            v = nan;
+            break;
+          case 1:
+            v = (at / 4) % 2 ? inf : -inf;
+            break;
+          case 2:
+            v = (at / 4) % 3 ? 1e30f : nan;
+            break;
+          default: {
+            const uint32_t r = static_cast<uint32_t>(rng());
+            std::memcpy(&v, &r, 4);  // any bit pattern
+          }
+        }
+        Put<float>(&bytes, at, v);
+      }
+    }
+    StatusOr<std::unique_ptr<Database>> verified =
+        ParseIndex(bytes, "dmg.kmi", IndexLoadOptions::Verified());
+    ASSERT_FALSE(verified.ok());
+    EXPECT_CONTAINS(verified.status().message(),
+                    "checksum mismatch in section 4");
+    StatusOr<std::unique_ptr<Database>> db = ParseIndex(bytes, "dmg.kmi");
+    ASSERT_TRUE(db.ok()) << db.status().ToString();
+    for (const char* q : kQueries) {
+      const AnalyzedMotion query = Analyze(q, db_->options());
+      for (SearchMethod method :
+           {SearchMethod::kTwoLevel, SearchMethod::kExhaustive}) {
+        SearchOptions so;
+        so.method = method;
+        so.top_k = 6;
+        for (const Hit& h : (*db)->Search(query, so, nullptr)) {
+          ASSERT_GE(h.motion, 0);
+          ASSERT_LT(h.motion, (*db)->num_motions());
+          const int frames = (*db)->motion(h.motion).num_frames;
+          EXPECT_TRUE(0 <= h.start_frame && h.start_frame <= h.end_frame &&
+                      h.end_frame <= frames)
+              << h.start_frame << " " << h.end_frame << " of " << frames;
+        }
+      }
+    }
+  }
+}
+
+TEST_F(IndexFileTest, LoadIndexVerifiesTheBulkColumnsOnlyWhenAsked) {
+  std::string bytes = bytes_;
+  bytes[SectionOffset(bytes, IndexSection::kIntervalSamples) + 5] ^= 0x40;
+  const std::string path = TempDir() + "/bulk_flip.kmi";
+  WriteAll(path, bytes);
+  StatusOr<std::unique_ptr<Database>> db = LoadIndex(path);
+  EXPECT_TRUE(db.ok()) << db.status().ToString();
+  db = LoadIndex(path, IndexLoadOptions::Verified());
+  ASSERT_FALSE(db.ok());
+  EXPECT_CONTAINS(db.status().message(),
+                  path + ": checksum mismatch in section 7");
+  // serve's load (private copy) always verifies.
+  db = LoadIndexCopy(path);
+  ASSERT_FALSE(db.ok());
+  EXPECT_CONTAINS(db.status().message(), "checksum mismatch in section 7");
+  std::remove(path.c_str());
 }
 
 TEST_F(IndexFileTest, FlippedHeaderOrTableByteIsAChecksumMismatch) {

@@ -60,6 +60,11 @@ KMeansTree BuildTree(const std::vector<float>& x, int d,
   return tree;
 }
 
+template <typename T>
+std::vector<T> Vec(Span<T> s) {
+  return std::vector<T>(s.begin(), s.end());
+}
+
 TEST(KMeansTree, BuildsAValidFlatTree) {
   const int d = 4;
   const std::vector<float> x = Clustered(2000, d, 20, 1);
@@ -82,8 +87,8 @@ TEST(KMeansTree, BuildsAValidFlatTree) {
   }
   // The arrays pass the same validation as a file read back.
   KMeansTree copy;
-  EXPECT_TRUE(copy.FromArrays(d, tree.nodes(), tree.centroids(),
-                              tree.permutation(), tree.points())
+  EXPECT_TRUE(copy.FromArrays(d, Vec(tree.nodes()), Vec(tree.centroids()),
+                              Vec(tree.permutation()), Vec(tree.points()))
                   .ok());
 }
 
@@ -168,27 +173,41 @@ TEST(KMeansTree, RebuildFromArraysGivesIdenticalResults) {
   const int d = 6;
   const std::vector<float> x = Clustered(1000, d, 10, 6);
   const KMeansTree tree = BuildTree(x, d, KMeansTreeOptions(), nullptr);
-  KMeansTree copy;
-  ASSERT_TRUE(copy.FromArrays(d, tree.nodes(), tree.centroids(),
-                              tree.permutation(), tree.points())
+  KMeansTree owned;
+  ASSERT_TRUE(owned
+                  .FromArrays(d, Vec(tree.nodes()), Vec(tree.centroids()),
+                              Vec(tree.permutation()), Vec(tree.points()))
                   .ok());
-  std::mt19937 rng(7);
-  std::normal_distribution<float> normal(0.0f, 6.0f);
-  for (int trial = 0; trial < 50; ++trial) {
-    std::vector<float> q(d);
-    for (float& v : q) v = normal(rng);
-    for (int leaves : {1, 3, 10}) {
-      std::vector<int> a, b;
-      tree.Search(q.data(), leaves, &a, nullptr);
-      copy.Search(q.data(), leaves, &b, nullptr);
-      EXPECT_EQ(a, b);
-      std::vector<TreeNeighbor> ka, kb;
-      tree.SearchKnn(q.data(), 5, leaves, &ka, nullptr);
-      copy.SearchKnn(q.data(), 5, leaves, &kb, nullptr);
-      ASSERT_EQ(ka.size(), kb.size());
-      for (size_t i = 0; i < ka.size(); ++i) {
-        EXPECT_EQ(ka[i].id, kb[i].id);
-        EXPECT_EQ(ka[i].distance, kb[i].distance);
+  // Borrowing (an index file's mapping), then moved: the arrays are still
+  // the borrowed ones, not a copy.
+  KMeansTree borrowed;
+  ASSERT_TRUE(borrowed
+                  .FromArrays(d, tree.nodes(), tree.centroids(),
+                              tree.permutation(), tree.points(), nullptr)
+                  .ok());
+  const KMeansTree moved_owned = std::move(owned);
+  const KMeansTree moved_borrowed = std::move(borrowed);
+  EXPECT_EQ(moved_borrowed.points().data(), tree.points().data());
+  EXPECT_NE(moved_owned.points().data(), tree.points().data());
+  for (const KMeansTree* copy : {&moved_owned, &moved_borrowed}) {
+    std::mt19937 rng(7);
+    std::normal_distribution<float> normal(0.0f, 6.0f);
+    for (int trial = 0; trial < 50; ++trial) {
+      std::vector<float> q(d);
+      for (float& v : q) v = normal(rng);
+      for (int leaves : {1, 3, 10}) {
+        std::vector<int> a, b;
+        tree.Search(q.data(), leaves, &a, nullptr);
+        copy->Search(q.data(), leaves, &b, nullptr);
+        EXPECT_EQ(a, b);
+        std::vector<TreeNeighbor> ka, kb;
+        tree.SearchKnn(q.data(), 5, leaves, &ka, nullptr);
+        copy->SearchKnn(q.data(), 5, leaves, &kb, nullptr);
+        ASSERT_EQ(ka.size(), kb.size());
+        for (size_t i = 0; i < ka.size(); ++i) {
+          EXPECT_EQ(ka[i].id, kb[i].id);
+          EXPECT_EQ(ka[i].distance, kb[i].distance);
+        }
       }
     }
   }
@@ -199,8 +218,8 @@ TEST(KMeansTree, SameSeedSameTree) {
   const std::vector<float> x = Clustered(800, d, 8, 8);
   const KMeansTree a = BuildTree(x, d, KMeansTreeOptions(), nullptr);
   const KMeansTree b = BuildTree(x, d, KMeansTreeOptions(), nullptr);
-  EXPECT_EQ(a.permutation(), b.permutation());
-  EXPECT_EQ(a.centroids(), b.centroids());
+  EXPECT_EQ(Vec(a.permutation()), Vec(b.permutation()));
+  EXPECT_EQ(Vec(a.centroids()), Vec(b.centroids()));
 }
 
 TEST(KMeansTree, RejectsCorruptArrays) {
@@ -219,17 +238,24 @@ TEST(KMeansTree, RejectsCorruptArrays) {
                              std::vector<float> centroids,
                              std::vector<int> perm, std::vector<float> points,
                              int dim, const char* what) {
+    // Borrowed arrays get the same checks.
+    KMeansTree b;
+    const Status sb =
+        b.FromArrays(dim, nodes, centroids, perm, points, nullptr);
+    EXPECT_EQ(Status::Code::kCorruption, sb.code()) << what;
+    EXPECT_TRUE(b.empty()) << what;
     KMeansTree t;
     const Status s = t.FromArrays(dim, std::move(nodes), std::move(centroids),
                                   std::move(perm), std::move(points));
     EXPECT_FALSE(s.ok()) << what;
     EXPECT_EQ(Status::Code::kCorruption, s.code()) << what;
     EXPECT_TRUE(t.empty()) << what;
+    EXPECT_EQ(s.message(), sb.message()) << what;
   };
-  const auto& N = tree.nodes();
-  const auto& C = tree.centroids();
-  const auto& P = tree.permutation();
-  const auto& X = tree.points();
+  const std::vector<KMeansTreeNode> N = Vec(tree.nodes());
+  const std::vector<float> C = Vec(tree.centroids());
+  const std::vector<int> P = Vec(tree.permutation());
+  const std::vector<float> X = Vec(tree.points());
 
   expect_rejected(N, C, P, X, 0, "dim 0");
   expect_rejected({}, {}, P, X, d, "no nodes");

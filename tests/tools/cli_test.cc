@@ -338,18 +338,36 @@ TEST_F(CliTest, QueryWithACorruptIndexNamesTheFile) {
   const std::string cut = TempDir() + "/cut.kmi";
   WriteAll(cut, bytes.substr(0, bytes.size() / 2));
   std::string flipped_bytes = bytes;
-  flipped_bytes[bytes.size() / 2] ^= 0x01;
+  flipped_bytes[40] ^= 0x01;  // in the header's checksummed bytes
   const std::string flipped = TempDir() + "/flipped.kmi";
   WriteAll(flipped, flipped_bytes);
+  // The middle of the file is in the bulk feature column: only --verify
+  // reads its checksum (index_file.h), a plain query searches it as it is.
+  std::string bulk_bytes = bytes;
+  bulk_bytes[bytes.size() / 2] ^= 0x01;
+  const std::string bulk = TempDir() + "/flipped_bulk.kmi";
+  WriteAll(bulk, bulk_bytes);
   const std::string foreign = DataPath(kSmallBvh);
-  for (const std::string& index : {cut, flipped, foreign}) {
+  for (const std::string& index : {cut, flipped, foreign, bulk}) {
     SCOPED_TRACE(index);
-    const RunResult r =
-        Kinematch({"query", "--index", index, DataPath(kSquatQuery)});
+    std::vector<std::string> args = {"query", "--index", index,
+                                     DataPath(kSquatQuery)};
+    if (index == bulk) args.push_back("--verify");
+    const RunResult r = Kinematch(args);
     EXPECT_EQ(r.code, 1) << Describe(r);
     EXPECT_CONTAINS(r.err, index);
+    if (index == bulk) {
+      EXPECT_CONTAINS(r.err, "checksum mismatch in section");
+    }
     EXPECT_TRUE(r.out.empty()) << r.out;
   }
+  const RunResult plain =
+      Kinematch({"query", "--index", bulk, DataPath(kSquatQuery)});
+  EXPECT_EQ(plain.code, 0) << Describe(plain);
+  const RunResult info = Kinematch({"info", "--verify", bulk});
+  EXPECT_EQ(info.code, 1) << Describe(info);
+  EXPECT_CONTAINS(info.err, "checksum mismatch in section");
+  EXPECT_EQ(Kinematch({"info", "--verify", *index_}).code, 0);
 }
 
 TEST_F(CliTest, QueryWithAMissingIndexIsExitOne) {
