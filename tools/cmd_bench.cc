@@ -371,7 +371,10 @@ int BenchStream(BenchContext* ctx) {
 
 // Wall milliseconds of one child process `argv`, output discarded; < 0 if it
 // could not run or failed.
-double SpawnMillis(const std::vector<std::string>& argv) {
+// Wall time of one whole process (-1 if it failed); *minor_faults (if not
+// null) gets its page faults (wait4's rusage).
+double SpawnMillis(const std::vector<std::string>& argv,
+                   long* minor_faults = nullptr) {
   std::vector<char*> cargv;
   for (const std::string& a : argv)
     cargv.push_back(const_cast<char*>(a.c_str()));
@@ -387,8 +390,10 @@ double SpawnMillis(const std::vector<std::string>& argv) {
   posix_spawn_file_actions_destroy(&fa);
   if (rc != 0) return -1;
   int status = 0;
-  if (waitpid(pid, &status, 0) != pid) return -1;
+  struct rusage usage = {};
+  if (wait4(pid, &status, 0, &usage) != pid) return -1;
   const double ms = (NowSeconds() - t0) * 1e3;
+  if (minor_faults != nullptr) *minor_faults = usage.ru_minflt;
   return WIFEXITED(status) && WEXITSTATUS(status) == 0 ? ms : -1;
 }
 
@@ -437,10 +442,22 @@ int BenchLoad(BenchContext* ctx) {
   if (baseline_index.empty()) baseline_index = ctx->index_path;
 
   // In process: map (with the page faults), one checksum pass over every
-  // byte, and the whole LoadIndex (map + checks + columns + tree).
-  std::vector<double> map_ms, crc_ms, load_ms, copy_ms;
+  // byte, LoadIndex as `query` runs it (the bulk columns not read) and with
+  // every checksum (`query --verify`), and serve's private copy.
+  std::vector<double> map_ms, crc_ms, load_ms, verify_ms, copy_ms;
   size_t bytes = 0;
   int64_t frames = 0;
+  auto timed_load = [&](auto load, std::vector<double>* ms) {
+    const double t0 = NowSeconds();
+    StatusOr<std::unique_ptr<Database>> db = load();
+    if (!db.ok()) {
+      std::fprintf(stderr, "error: %s\n", db.status().ToString().c_str());
+      return false;
+    }
+    ms->push_back((NowSeconds() - t0) * 1e3);
+    frames = (*db)->total_frames();
+    return true;
+  };
   for (int r = 0; r < repeat; ++r) {
     double t0 = NowSeconds();
     StatusOr<std::shared_ptr<MappedFile>> f = MappedFile::Open(ctx->index_path);
@@ -455,24 +472,14 @@ int BenchLoad(BenchContext* ctx) {
     (void)sink;
     crc_ms.push_back((NowSeconds() - t0) * 1e3);
     f->reset();
-    t0 = NowSeconds();
-    StatusOr<std::unique_ptr<Database>> db = LoadIndex(ctx->index_path);
-    if (!db.ok()) {
-      std::fprintf(stderr, "error: %s\n", db.status().ToString().c_str());
+    const std::string& path = ctx->index_path;
+    if (!timed_load([&] { return LoadIndex(path); }, &load_ms) ||
+        !timed_load(
+            [&] { return LoadIndex(path, IndexLoadOptions::Verified()); },
+            &verify_ms) ||
+        !timed_load([&] { return LoadIndexCopy(path); }, &copy_ms)) {
       return kExitBadInput;
     }
-    load_ms.push_back((NowSeconds() - t0) * 1e3);
-    frames = (*db)->total_frames();
-    db->reset();
-    // serve's load: the same into private memory (immune to in-place
-    // changes of the file).
-    t0 = NowSeconds();
-    db = LoadIndexCopy(ctx->index_path);
-    if (!db.ok()) {
-      std::fprintf(stderr, "error: %s\n", db.status().ToString().c_str());
-      return kExitBadInput;
-    }
-    copy_ms.push_back((NowSeconds() - t0) * 1e3);
   }
   std::printf(
       "load: %s (%.1f MB, %lld feature frames), CRC-32C %s, median of %d\n",
@@ -480,52 +487,72 @@ int BenchLoad(BenchContext* ctx) {
       Crc32cIsHardware() ? "SSE4.2" : "tables", repeat);
   std::printf(
       "  in process: map+populate %.2f ms, checksum pass %.2f ms, LoadIndex "
-      "%.2f ms, LoadIndexCopy (serve) %.2f ms = %.2fx (%.0f ms/GB)\n",
-      Median(map_ms), Median(crc_ms), Median(load_ms), Median(copy_ms),
-      Median(copy_ms) / Median(load_ms), Median(copy_ms) / (bytes / 1e9));
+      "%.2f ms, --verify %.2f ms, LoadIndexCopy (serve) %.2f ms = %.2fx "
+      "(%.0f ms/GB)\n",
+      Median(map_ms), Median(crc_ms), Median(load_ms), Median(verify_ms),
+      Median(copy_ms), Median(copy_ms) / Median(load_ms),
+      Median(copy_ms) / (bytes / 1e9));
 
-  // Whole processes, interleaved so that machine noise hits all alike.
+  // Whole processes, interleaved so that machine noise hits all alike:
+  // `kinematch --help` is the floor (exec, dynamic linking, static
+  // initialisers, exit) every command pays.
   const std::string self = SelfExe();
-  auto query_argv = [&](const std::string& bin, const std::string& index) {
+  auto query_argv = [&](const std::string& bin, const std::string& index,
+                        bool verify) {
     std::vector<std::string> a = {bin, "query", "--index", index, query};
     if (!range.empty()) a.insert(a.end(), {"--range", range});
+    if (verify) a.push_back("--verify");
     return a;
   };
-  std::vector<double> help, q, base;
+  struct Row {
+    std::vector<std::string> argv;
+    std::vector<double> ms;
+    std::vector<double> faults;
+  };
+  std::vector<Row> rows = {{{self, "--help"}, {}, {}},
+                           {query_argv(self, ctx->index_path, false), {}, {}},
+                           {query_argv(self, ctx->index_path, true), {}, {}}};
+  if (!baseline.empty())
+    rows.push_back({query_argv(baseline, baseline_index, false), {}, {}});
   for (int r = 0; r < repeat; ++r) {
-    help.push_back(SpawnMillis({self, "--help"}));
-    q.push_back(SpawnMillis(query_argv(self, ctx->index_path)));
-    if (!baseline.empty())
-      base.push_back(SpawnMillis(query_argv(baseline, baseline_index)));
-  }
-  for (const auto* v : {&q, &base}) {
-    if (std::find_if(v->begin(), v->end(), [](double x) { return x < 0; }) !=
-        v->end()) {
-      std::fprintf(stderr, "error: a query process failed (%s)\n",
-                   v == &q ? self.c_str() : baseline.c_str());
-      return kExitBadInput;
+    for (Row& row : rows) {
+      long faults = 0;
+      const double ms = SpawnMillis(row.argv, &faults);
+      if (ms < 0) {
+        std::fprintf(stderr, "error: a process failed (%s %s)\n",
+                     row.argv[0].c_str(), row.argv[1].c_str());
+        return kExitBadInput;
+      }
+      row.ms.push_back(ms);
+      row.faults.push_back(static_cast<double>(faults));
     }
   }
+  const double help = Median(rows[0].ms);
   std::printf(
-      "  processes:  `kinematch --help` %.1f ms, `kinematch query` %.1f ms "
-      "(query %s%s%s)\n",
-      Median(help), Median(q), query.c_str(), range.empty() ? "" : " --range ",
-      range.c_str());
-  if (!baseline.empty()) {
-    std::printf(
-        "  baseline:   `%s query --index %s` %.1f ms = %.1fx this build\n",
-        baseline.c_str(), baseline_index.c_str(), Median(base),
-        Median(base) / Median(q));
+      "  processes (query %s%s%s), median wall time, page faults, "
+      "ratio to --help:\n",
+      query.c_str(), range.empty() ? "" : " --range ", range.c_str());
+  const char* names[] = {"kinematch --help", "kinematch query",
+                         "kinematch query --verify", "baseline query"};
+  for (size_t k = 0; k < rows.size(); ++k) {
+    std::printf("    %-26s %7.1f ms %7.0f faults %5.2fx%s\n", names[k],
+                Median(rows[k].ms), Median(rows[k].faults),
+                Median(rows[k].ms) / help,
+                k == 3 ? (" (" + baseline + ")").c_str() : "");
   }
   if (ctx->json) {
     std::fprintf(
         ctx->json,
         "{\"workload\":\"load\",\"index\":\"%s\",\"bytes\":%zu,\"map_ms\":%.3f,"
-        "\"crc_ms\":%.3f,\"load_ms\":%.3f,\"help_process_ms\":%.3f,"
-        "\"query_process_ms\":%.3f,\"baseline_process_ms\":%.3f}\n",
+        "\"crc_ms\":%.3f,\"load_ms\":%.3f,\"verify_load_ms\":%.3f,"
+        "\"help_process_ms\":%.3f,\"query_process_ms\":%.3f,"
+        "\"verify_query_process_ms\":%.3f,\"query_to_help\":%.3f,"
+        "\"help_faults\":%.0f,\"query_faults\":%.0f,"
+        "\"baseline_process_ms\":%.3f}\n",
         ctx->index_path.c_str(), bytes, Median(map_ms), Median(crc_ms),
-        Median(load_ms), Median(help), Median(q),
-        base.empty() ? 0.0 : Median(base));
+        Median(load_ms), Median(verify_ms), help, Median(rows[1].ms),
+        Median(rows[2].ms), Median(rows[1].ms) / help, Median(rows[0].faults),
+        Median(rows[1].faults), rows.size() > 3 ? Median(rows[3].ms) : 0.0);
   }
   return kExitOk;
 }

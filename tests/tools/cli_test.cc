@@ -14,6 +14,7 @@
 #include <fstream>
 #include <map>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
 #include <utility>
@@ -368,6 +369,39 @@ TEST_F(CliTest, QueryWithACorruptIndexNamesTheFile) {
   EXPECT_EQ(info.code, 1) << Describe(info);
   EXPECT_CONTAINS(info.err, "checksum mismatch in section");
   EXPECT_EQ(Kinematch({"info", "--verify", *index_}).code, 0);
+}
+
+// bench load times --help, query, query --verify (and a baseline binary)
+// as whole processes, each against --help in the same run. Timings are
+// printed, never asserted; what is checked is the rows, the JSON record's
+// consistency and that a failing baseline is an error.
+TEST_F(CliTest, BenchLoadTimesEachProcessAgainstHelp) {
+  ASSERT_EQ(build_->code, 0);
+  const std::string json = TempDir() + "/bench_load.json";
+  std::remove(json.c_str());
+  const RunResult r = Kinematch(
+      {"bench", "load", "--json", json, "--index", *index_, "--repeat", "2",
+       "--query", DataPath(kSquatQuery), "--baseline", KinematchBinary()});
+  ASSERT_EQ(r.code, 0) << Describe(r);
+  for (const char* row :
+       {"kinematch --help", "kinematch query ", "kinematch query --verify",
+        "baseline query", "ratio to --help", "1.00x"}) {
+    EXPECT_CONTAINS(r.out, row);
+  }
+  const nlohmann::json j = nlohmann::json::parse(ReadAll(json), nullptr, false);
+  ASSERT_FALSE(j.is_discarded()) << ReadAll(json);
+  EXPECT_EQ(j["workload"], "load");
+  EXPECT_GT(j["help_process_ms"].get<double>(), 0);
+  EXPECT_GT(j["query_faults"].get<double>(), 0);
+  EXPECT_NEAR(
+      j["query_to_help"].get<double>(),
+      j["query_process_ms"].get<double>() / j["help_process_ms"].get<double>(),
+      1e-3 * j["query_to_help"].get<double>() + 1e-3);
+  const RunResult bad =
+      Kinematch({"bench", "load", "--index", *index_, "--repeat", "1",
+                 "--query", DataPath(kSquatQuery), "--baseline", "/bin/false"});
+  EXPECT_EQ(bad.code, 1) << Describe(bad);
+  EXPECT_CONTAINS(bad.err, "a process failed (/bin/false query)");
 }
 
 TEST_F(CliTest, QueryWithAMissingIndexIsExitOne) {
