@@ -420,6 +420,317 @@ Status OrderBones(const AsfSkeleton& sk, const std::string& asf_name,
   return Status::Ok();
 }
 
+// Where a parsed skeleton's data go: the output joints (root, then the
+// bones in `order`) and the value slots of an AMC frame (the root's 6, then
+// each bone's dofs).
+struct AmcLayout {
+  std::vector<int> order;         // bones, depth first (OrderBones)
+  std::vector<int> output_index;  // bone -> output joint
+  std::vector<int> slot;          // bone -> its first value in a frame
+  int num_values = 6;             // values per frame
+  double scale = 1;               // metres per ASF length unit
+  double asf_angle = 1;           // radians per ASF angle unit
+};
+
+AmcLayout LayOutBones(const AsfSkeleton& sk, std::vector<int> order) {
+  const int num_bones = static_cast<int>(sk.bones.size());
+  AmcLayout l;
+  l.order = std::move(order);
+  l.scale = kMetresPerInch / sk.length_unit;
+  l.asf_angle = sk.radians ? 1.0 : kPi / 180.0;
+  l.output_index.resize(num_bones);
+  l.slot.resize(num_bones);
+  for (int b = 0; b < num_bones; ++b) {
+    l.slot[b] = l.num_values;
+    l.num_values += static_cast<int>(sk.bones[b].dofs.size());
+  }
+  for (size_t i = 0; i < l.order.size(); ++i) {
+    l.output_index[l.order[i]] = static_cast<int>(i) + 1;
+  }
+  return l;
+}
+
+// The output skeleton: the root at its ASF position, each bone offset by
+// its direction times its length.
+void BuildSkeleton(const AsfSkeleton& sk, const AmcLayout& l, Skeleton* out) {
+  out->names.push_back("root");
+  out->parents.push_back(-1);
+  out->offsets.push_back(
+      ClampToFloat(Eigen::Vector3d(sk.root_position[0], sk.root_position[1],
+                                   sk.root_position[2]) *
+                   l.scale));
+  for (int b : l.order) {
+    const AsfBone& bone = sk.bones[b];
+    out->names.push_back(bone.name);
+    out->parents.push_back(bone.parent < 0 ? 0 : l.output_index[bone.parent]);
+    out->offsets.push_back(
+        ClampToFloat(Eigen::Vector3d(bone.direction * bone.length * l.scale)));
+  }
+}
+
+// Reads the AMC frames into values() (frames x num_values, in the layout's
+// slots): keywords before the first frame, then a frame number line
+// followed by one line per bone with dofs, in any order, each exactly once.
+class AmcFrameReader {
+ public:
+  AmcFrameReader(std::string_view amc, const std::string& amc_name,
+                 const std::string& asf_name, const AsfSkeleton& sk,
+                 const AmcLayout& layout, const AmcOptions& options)
+      : scanner_(amc, amc_name),
+        asf_name_(asf_name),
+        sk_(sk),
+        layout_(layout),
+        options_(options),
+        num_bones_(static_cast<int>(sk.bones.size())),
+        angle_(layout.asf_angle),
+        seen_(num_bones_ + 1) {}
+
+  Status Read() {
+    std::string_view line;
+    while (scanner_.NextLine(&line)) {
+      constexpr int kMaxTokens = 8;
+      std::string_view tokens[kMaxTokens];
+      const int n = Tokenize(line, tokens, kMaxTokens);
+      if (n == 0 || tokens[0][0] == '#') continue;
+      if (tokens[0][0] == ':') {
+        if (Status s = Keyword(tokens[0]); !s.ok()) return s;
+        continue;
+      }
+      const char first = tokens[0][0];
+      if (n == 1 && first >= '0' && first <= '9') {
+        bool stop = false;
+        if (Status s = FrameNumber(tokens[0], &stop); !s.ok()) return s;
+        if (stop) break;
+        continue;
+      }
+      if (num_frames_ == 0) {
+        return scanner_.Error("expected a frame number, found " +
+                              QuoteToken(tokens[0]) + " (not an AMC file?)");
+      }
+      if (Status s = BoneLine(tokens, n); !s.ok()) return s;
+    }
+    if (Status s = FinishFrame(); !s.ok()) return s;
+    if (num_frames_ == 0) {
+      return scanner_.Error("no frames (empty or truncated AMC)");
+    }
+    return Status::Ok();
+  }
+
+  const std::vector<double>& values() const { return values_; }
+  int num_frames() const { return num_frames_; }
+  double angle() const { return angle_; }  // radians per AMC angle unit
+
+ private:
+  Status Keyword(std::string_view token) {
+    if (num_frames_ > 0) {
+      return scanner_.Error("keyword " + QuoteToken(token) +
+                            " after the first frame");
+    }
+    const std::string key = Lower(token);
+    if (key == ":radians") angle_ = 1.0;
+    if (key == ":degrees") angle_ = kPi / 180.0;
+    return Status::Ok();
+  }
+
+  // Closes the previous frame and opens the next; *stop once read_frames
+  // frames are read.
+  Status FrameNumber(std::string_view token, bool* stop) {
+    int64_t number = 0;
+    if (!ParseStrictInt(token, 0, int64_t{1} << 40, &number, &problem_)) {
+      return scanner_.Error("frame number: " + problem_);
+    }
+    if (Status s = FinishFrame(); !s.ok()) return s;
+    if (options_.read_frames > 0 && num_frames_ >= options_.read_frames) {
+      *stop = true;
+      return Status::Ok();
+    }
+    if (num_frames_ > 0 && number != last_frame_number_ + 1) {
+      return scanner_.Error("frame " + std::to_string(number) +
+                            " follows frame " +
+                            std::to_string(last_frame_number_));
+    }
+    if (num_frames_ >= options_.max_frames) {
+      return scanner_.Error("more than " + std::to_string(options_.max_frames) +
+                            " frames");
+    }
+    last_frame_number_ = number;
+    frame_line_ = scanner_.line();
+    ++num_frames_;
+    values_.resize(values_.size() + layout_.num_values, 0.0);
+    std::fill(seen_.begin(), seen_.end(), 0);
+    predicted_ = 0;
+    return Status::Ok();
+  }
+
+  // One bone's values into the current frame.
+  Status BoneLine(const std::string_view* tokens, int n) {
+    int bone = -1;  // num_bones_ = root
+    int count = 6;
+    int first_slot = 0;
+    if (tokens[0] == "root") {
+      bone = num_bones_;
+    } else {
+      // Bones usually come in the same order every frame.
+      if (predicted_ < num_bones_ && sk_.bones[predicted_].name == tokens[0]) {
+        bone = predicted_;
+      } else {
+        bone = sk_.FindBone(tokens[0]);
+      }
+      if (bone < 0) {
+        return scanner_.Error("unknown bone " + QuoteToken(tokens[0]) +
+                              " (not in " + asf_name_ + ")");
+      }
+      predicted_ = bone + 1;
+      count = static_cast<int>(sk_.bones[bone].dofs.size());
+      first_slot = layout_.slot[bone];
+    }
+    const std::string_view bone_name = tokens[0];
+    if (seen_[bone]) {
+      return scanner_.Error("bone " + EscapeText(bone_name) +
+                            " appears twice in frame " +
+                            std::to_string(last_frame_number_));
+    }
+    seen_[bone] = 1;
+    if (n - 1 != count) {
+      return scanner_.Error("expected " + std::to_string(count) +
+                            " values for bone " + EscapeText(bone_name) +
+                            ", got " + std::to_string(n - 1));
+    }
+    double* out = values_.data() +
+                  static_cast<size_t>(num_frames_ - 1) * layout_.num_values +
+                  first_slot;
+    for (int i = 0; i < count; ++i) {
+      if (!ParseStrictDouble(tokens[i + 1], &out[i], &problem_)) {
+        return scanner_.Error("bone " + EscapeText(bone_name) + ", value " +
+                              std::to_string(i + 1) + ": " + problem_);
+      }
+    }
+    return Status::Ok();
+  }
+
+  // The current frame has its root and every bone with dofs.
+  Status FinishFrame() const {
+    if (num_frames_ == 0) return Status::Ok();
+    if (!seen_[num_bones_]) {
+      return scanner_.ErrorAtLine(
+          frame_line_,
+          "frame " + std::to_string(last_frame_number_) + " has no root line");
+    }
+    for (int b = 0; b < num_bones_; ++b) {
+      if (!seen_[b] && !sk_.bones[b].dofs.empty()) {
+        return scanner_.ErrorAtLine(
+            frame_line_, "frame " + std::to_string(last_frame_number_) +
+                             " is missing bone " + sk_.bones[b].name);
+      }
+    }
+    return Status::Ok();
+  }
+
+  TextScanner scanner_;
+  const std::string& asf_name_;
+  const AsfSkeleton& sk_;
+  const AmcLayout& layout_;
+  const AmcOptions& options_;
+  const int num_bones_;
+  double angle_;
+  std::vector<double> values_;
+  std::vector<char> seen_;
+  int num_frames_ = 0;
+  int64_t last_frame_number_ = 0;
+  int frame_line_ = 0;
+  int predicted_ = 0;
+  std::string problem_;
+};
+
+// A bone's rest frame: C (its ASF axis), C^-1 and its offset in metres.
+struct BoneRest {
+  Eigen::Matrix3d c;
+  Eigen::Matrix3d c_inv;
+  Eigen::Vector3d offset;
+};
+
+std::vector<BoneRest> RestFrames(const AsfSkeleton& sk, const AmcLayout& l) {
+  std::vector<BoneRest> rest(sk.bones.size());
+  for (size_t b = 0; b < sk.bones.size(); ++b) {
+    const AsfBone& bone = sk.bones[b];
+    double radians[3];
+    for (int k = 0; k < 3; ++k) radians[k] = bone.axis_angles[k] * l.asf_angle;
+    rest[b].c = ComposeApplied(bone.axis_order, radians);
+    rest[b].c_inv = rest[b].c.transpose();
+    rest[b].offset = bone.direction * bone.length * l.scale;
+  }
+  return rest;
+}
+
+// Forward kinematics of every frame's values into motion->positions (joint
+// order of BuildSkeleton): L = C M C^-1 per bone, M the product of its dof
+// rotations in file order.
+void AmcForwardKinematics(const AsfSkeleton& sk, const AmcLayout& l,
+                          const std::vector<double>& values, int num_frames,
+                          double amc_angle, Motion* motion) {
+  const int num_bones = static_cast<int>(sk.bones.size());
+  const std::vector<BoneRest> fk = RestFrames(sk, l);
+  Eigen::Matrix3d root_c;
+  {
+    double radians[3];
+    for (int k = 0; k < 3; ++k) {
+      radians[k] = sk.root_orientation[k] * l.asf_angle;
+    }
+    root_c = ComposeApplied(sk.root_axis, radians);
+  }
+  const Eigen::Matrix3d root_c_inv = root_c.transpose();
+  const Eigen::Vector3d root_rest(sk.root_position[0], sk.root_position[1],
+                                  sk.root_position[2]);
+
+  const int num_joints = num_bones + 1;
+  motion->num_frames = num_frames;
+  motion->positions.resize(static_cast<size_t>(num_frames) * num_joints * 3);
+  std::vector<Eigen::Matrix3d> global(num_bones);
+  std::vector<Eigen::Vector3d> end(num_bones);
+  for (int f = 0; f < num_frames; ++f) {
+    const double* v = values.data() + static_cast<size_t>(f) * l.num_values;
+    Eigen::Vector3d translation = root_rest;
+    double root_radians[3] = {0, 0, 0};
+    int rotation_order[3];
+    int r = 0;
+    for (int i = 0; i < 6; ++i) {
+      const int code = sk.root_order[i];
+      if (code < 3) {
+        translation[code] += v[i];
+      } else {
+        root_radians[code - 3] = v[i] * amc_angle;
+        rotation_order[r++] = code - 3;
+      }
+    }
+    const Eigen::Matrix3d root_global =
+        root_c * ComposeApplied(rotation_order, root_radians) * root_c_inv;
+    const Eigen::Vector3d root_position = translation * l.scale;
+    float* out =
+        motion->positions.data() + static_cast<size_t>(f) * num_joints * 3;
+    out[0] = ClampToFloat(root_position.x());
+    out[1] = ClampToFloat(root_position.y());
+    out[2] = ClampToFloat(root_position.z());
+    for (int b : l.order) {
+      const AsfBone& bone = sk.bones[b];
+      Eigen::Matrix3d m = Eigen::Matrix3d::Identity();
+      const double* dof_values = v + l.slot[b];
+      for (size_t d = 0; d < bone.dofs.size(); ++d) {
+        m = AxisRotation(bone.dofs[d], dof_values[d] * amc_angle) * m;
+      }
+      const Eigen::Matrix3d& parent_global =
+          bone.parent < 0 ? root_global : global[bone.parent];
+      const Eigen::Vector3d& start =
+          bone.parent < 0 ? root_position : end[bone.parent];
+      global[b] = parent_global * fk[b].c * m * fk[b].c_inv;
+      end[b] = start + global[b] * fk[b].offset;
+      float* p = out + 3 * l.output_index[b];
+      p[0] = ClampToFloat(end[b].x());
+      p[1] = ClampToFloat(end[b].y());
+      p[2] = ClampToFloat(end[b].z());
+    }
+  }
+}
+
 }  // namespace
 
 bool AmcOptions::IsValid(std::string* error) const {
@@ -455,238 +766,16 @@ StatusOr<Motion> ParseAsfAmc(std::string_view asf, std::string_view amc,
   }
   if (sk.children.empty()) sk.children.resize(sk.bones.size() + 1);
   std::vector<int> order;
-  Status s = OrderBones(sk, asf_name, &order);
-  if (!s.ok()) return s;
+  if (Status s = OrderBones(sk, asf_name, &order); !s.ok()) return s;
+  const AmcLayout layout = LayOutBones(sk, std::move(order));
 
-  const int num_bones = static_cast<int>(sk.bones.size());
-  const double scale = kMetresPerInch / sk.length_unit;
-  const double asf_angle = sk.radians ? 1.0 : kPi / 180.0;
-
-  // Output joints: root, then bones in `order`. Value slots per frame: the
-  // root's 6, then each bone's dofs.
-  std::vector<int> output_index(num_bones);
-  std::vector<int> slot(num_bones);
-  int num_values = 6;
-  for (int b = 0; b < num_bones; ++b) {
-    slot[b] = num_values;
-    num_values += static_cast<int>(sk.bones[b].dofs.size());
-  }
   Motion motion;
   motion.fps = options.fps;
-  Skeleton& out_sk = motion.skeleton;
-  out_sk.names.push_back("root");
-  out_sk.parents.push_back(-1);
-  out_sk.offsets.push_back(
-      ClampToFloat(Eigen::Vector3d(sk.root_position[0], sk.root_position[1],
-                                   sk.root_position[2]) *
-                   scale));
-  for (size_t i = 0; i < order.size(); ++i) {
-    output_index[order[i]] = static_cast<int>(i) + 1;
-  }
-  for (int b : order) {
-    const AsfBone& bone = sk.bones[b];
-    out_sk.names.push_back(bone.name);
-    out_sk.parents.push_back(bone.parent < 0 ? 0 : output_index[bone.parent]);
-    out_sk.offsets.push_back(
-        ClampToFloat(Eigen::Vector3d(bone.direction * bone.length * scale)));
-  }
-
-  // ---- AMC ----
-  TextScanner amc_scanner(amc, amc_name);
-  double amc_angle = asf_angle;
-  std::vector<double> values;  // frames x num_values
-  std::vector<char> seen(num_bones + 1);
-  std::vector<int> frame_lines;
-  int num_frames = 0;
-  int64_t last_frame_number = 0;
-  int frame_line = 0;
-  int predicted = 0;  // bones usually come in the same order every frame
-  std::string problem;
-
-  auto finish_frame = [&]() -> Status {
-    if (num_frames == 0) return Status::Ok();
-    if (!seen[num_bones]) {
-      return amc_scanner.ErrorAtLine(
-          frame_line,
-          "frame " + std::to_string(last_frame_number) + " has no root line");
-    }
-    for (int b = 0; b < num_bones; ++b) {
-      if (!seen[b] && !sk.bones[b].dofs.empty()) {
-        return amc_scanner.ErrorAtLine(
-            frame_line, "frame " + std::to_string(last_frame_number) +
-                            " is missing bone " + sk.bones[b].name);
-      }
-    }
-    return Status::Ok();
-  };
-
-  std::string_view line;
-  while (amc_scanner.NextLine(&line)) {
-    constexpr int kMaxTokens = 8;
-    std::string_view tokens[kMaxTokens];
-    const int n = Tokenize(line, tokens, kMaxTokens);
-    if (n == 0 || tokens[0][0] == '#') continue;
-    if (tokens[0][0] == ':') {
-      if (num_frames > 0) {
-        return amc_scanner.Error("keyword " + QuoteToken(tokens[0]) +
-                                 " after the first frame");
-      }
-      const std::string key = Lower(tokens[0]);
-      if (key == ":radians") amc_angle = 1.0;
-      if (key == ":degrees") amc_angle = kPi / 180.0;
-      continue;
-    }
-    const char first = tokens[0][0];
-    if (n == 1 && first >= '0' && first <= '9') {
-      int64_t number = 0;
-      if (!ParseStrictInt(tokens[0], 0, int64_t{1} << 40, &number, &problem)) {
-        return amc_scanner.Error("frame number: " + problem);
-      }
-      s = finish_frame();
-      if (!s.ok()) return s;
-      if (options.read_frames > 0 && num_frames >= options.read_frames) break;
-      if (num_frames > 0 && number != last_frame_number + 1) {
-        return amc_scanner.Error("frame " + std::to_string(number) +
-                                 " follows frame " +
-                                 std::to_string(last_frame_number));
-      }
-      if (num_frames >= options.max_frames) {
-        return amc_scanner.Error(
-            "more than " + std::to_string(options.max_frames) + " frames");
-      }
-      last_frame_number = number;
-      frame_line = amc_scanner.line();
-      ++num_frames;
-      values.resize(values.size() + num_values, 0.0);
-      std::fill(seen.begin(), seen.end(), 0);
-      predicted = 0;
-      continue;
-    }
-    if (num_frames == 0) {
-      return amc_scanner.Error("expected a frame number, found " +
-                               QuoteToken(tokens[0]) + " (not an AMC file?)");
-    }
-    // A bone line.
-    int bone = -1;  // num_bones = root
-    int count = 6;
-    int first_slot = 0;
-    if (tokens[0] == "root") {
-      bone = num_bones;
-    } else {
-      if (predicted < num_bones && sk.bones[predicted].name == tokens[0]) {
-        bone = predicted;
-      } else {
-        bone = sk.FindBone(tokens[0]);
-      }
-      if (bone < 0) {
-        return amc_scanner.Error("unknown bone " + QuoteToken(tokens[0]) +
-                                 " (not in " + asf_name + ")");
-      }
-      predicted = bone + 1;
-      count = static_cast<int>(sk.bones[bone].dofs.size());
-      first_slot = slot[bone];
-    }
-    const std::string_view bone_name = tokens[0];
-    if (seen[bone]) {
-      return amc_scanner.Error("bone " + EscapeText(bone_name) +
-                               " appears twice in frame " +
-                               std::to_string(last_frame_number));
-    }
-    seen[bone] = 1;
-    if (n - 1 != count) {
-      return amc_scanner.Error("expected " + std::to_string(count) +
-                               " values for bone " + EscapeText(bone_name) +
-                               ", got " + std::to_string(n - 1));
-    }
-    double* out = values.data() +
-                  static_cast<size_t>(num_frames - 1) * num_values + first_slot;
-    for (int i = 0; i < count; ++i) {
-      if (!ParseStrictDouble(tokens[i + 1], &out[i], &problem)) {
-        return amc_scanner.Error("bone " + EscapeText(bone_name) + ", value " +
-                                 std::to_string(i + 1) + ": " + problem);
-      }
-    }
-  }
-  s = finish_frame();
-  if (!s.ok()) return s;
-  if (num_frames == 0) {
-    return amc_scanner.Error("no frames (empty or truncated AMC)");
-  }
-
-  // ---- Forward kinematics ----
-  struct BoneFk {
-    Eigen::Matrix3d c;
-    Eigen::Matrix3d c_inv;
-    Eigen::Vector3d offset;  // metres, rest frame
-  };
-  std::vector<BoneFk> fk(num_bones);
-  for (int b = 0; b < num_bones; ++b) {
-    const AsfBone& bone = sk.bones[b];
-    double radians[3];
-    for (int k = 0; k < 3; ++k) radians[k] = bone.axis_angles[k] * asf_angle;
-    fk[b].c = ComposeApplied(bone.axis_order, radians);
-    fk[b].c_inv = fk[b].c.transpose();
-    fk[b].offset = bone.direction * bone.length * scale;
-  }
-  Eigen::Matrix3d root_c;
-  {
-    double radians[3];
-    for (int k = 0; k < 3; ++k) {
-      radians[k] = sk.root_orientation[k] * asf_angle;
-    }
-    root_c = ComposeApplied(sk.root_axis, radians);
-  }
-  const Eigen::Matrix3d root_c_inv = root_c.transpose();
-  const Eigen::Vector3d root_rest(sk.root_position[0], sk.root_position[1],
-                                  sk.root_position[2]);
-
-  const int num_joints = num_bones + 1;
-  motion.num_frames = num_frames;
-  motion.positions.resize(static_cast<size_t>(num_frames) * num_joints * 3);
-  std::vector<Eigen::Matrix3d> global(num_bones);
-  std::vector<Eigen::Vector3d> end(num_bones);
-  for (int f = 0; f < num_frames; ++f) {
-    const double* v = values.data() + static_cast<size_t>(f) * num_values;
-    Eigen::Vector3d translation = root_rest;
-    double root_radians[3] = {0, 0, 0};
-    int rotation_order[3];
-    int r = 0;
-    for (int i = 0; i < 6; ++i) {
-      const int code = sk.root_order[i];
-      if (code < 3) {
-        translation[code] += v[i];
-      } else {
-        root_radians[code - 3] = v[i] * amc_angle;
-        rotation_order[r++] = code - 3;
-      }
-    }
-    const Eigen::Matrix3d root_global =
-        root_c * ComposeApplied(rotation_order, root_radians) * root_c_inv;
-    const Eigen::Vector3d root_position = translation * scale;
-    float* out =
-        motion.positions.data() + static_cast<size_t>(f) * num_joints * 3;
-    out[0] = ClampToFloat(root_position.x());
-    out[1] = ClampToFloat(root_position.y());
-    out[2] = ClampToFloat(root_position.z());
-    for (int b : order) {
-      const AsfBone& bone = sk.bones[b];
-      Eigen::Matrix3d m = Eigen::Matrix3d::Identity();
-      const double* dof_values = v + slot[b];
-      for (size_t d = 0; d < bone.dofs.size(); ++d) {
-        m = AxisRotation(bone.dofs[d], dof_values[d] * amc_angle) * m;
-      }
-      const Eigen::Matrix3d& parent_global =
-          bone.parent < 0 ? root_global : global[bone.parent];
-      const Eigen::Vector3d& start =
-          bone.parent < 0 ? root_position : end[bone.parent];
-      global[b] = parent_global * fk[b].c * m * fk[b].c_inv;
-      end[b] = start + global[b] * fk[b].offset;
-      float* p = out + 3 * output_index[b];
-      p[0] = ClampToFloat(end[b].x());
-      p[1] = ClampToFloat(end[b].y());
-      p[2] = ClampToFloat(end[b].z());
-    }
-  }
+  BuildSkeleton(sk, layout, &motion.skeleton);
+  AmcFrameReader frames(amc, amc_name, asf_name, sk, layout, options);
+  if (Status s = frames.Read(); !s.ok()) return s;
+  AmcForwardKinematics(sk, layout, frames.values(), frames.num_frames(),
+                       frames.angle(), &motion);
   if (Status s = CheckMotionPositions(motion); !s.ok()) {
     return s.WithPrefix(EscapeText(amc_name, kMaxErrorBytes / 4));
   }
