@@ -202,11 +202,13 @@ std::string JointOfValue(const BvhDocument& document, int index) {
   return "?";
 }
 
-Status ParseMotion(TextScanner& scanner, const BvhOptions& options,
-                   std::string_view text_size_hint, BvhDocument* document) {
+// "MOTION", "Frames: N" and "Frame Time: T" (some writers glue the label
+// and the value: "Frames:12"), with the rate in range and nothing after it.
+Status ParseMotionHeader(TextScanner& scanner, const BvhOptions& options,
+                         int64_t* frames, int* frames_line,
+                         double* frame_time) {
   Status s = scanner.Expect("MOTION");
   if (!s.ok()) return s;
-  // "Frames:" then the count; some writers glue them ("Frames:12").
   std::string_view token = scanner.Next();
   std::string_view count_token;
   if (token == "Frames:") {
@@ -217,10 +219,9 @@ Status ParseMotion(TextScanner& scanner, const BvhOptions& options,
     return scanner.Error("expected 'Frames:' after MOTION, found " +
                          QuoteToken(token));
   }
-  const int frames_line = scanner.line();
-  int64_t frames = 0;
+  *frames_line = scanner.line();
   std::string problem;
-  if (!ParseStrictInt(count_token, 0, options.max_frames, &frames, &problem)) {
+  if (!ParseStrictInt(count_token, 0, options.max_frames, frames, &problem)) {
     return scanner.Error("Frames: " + problem);
   }
   s = scanner.Expect("Frame");
@@ -235,27 +236,97 @@ Status ParseMotion(TextScanner& scanner, const BvhOptions& options,
     return scanner.Error("expected 'Time:' after 'Frame', found " +
                          QuoteToken(token));
   }
-  double frame_time = 0;
-  if (!ParseStrictDouble(time_token, &frame_time, &problem)) {
+  if (!ParseStrictDouble(time_token, frame_time, &problem)) {
     return scanner.Error("Frame Time: " + problem);
   }
-  if (!(frame_time > 0)) {
+  if (!(*frame_time > 0)) {
     return scanner.Error("Frame Time must be positive, got " +
                          QuoteToken(time_token));
   }
   // The rate sizes the resampled features (a rate of 1e-6 Hz would ask for
   // billions of feature frames per source frame): bounded, see core/motion.h.
-  if (!SourceFpsInRange(1.0 / frame_time)) {
+  if (!SourceFpsInRange(1.0 / *frame_time)) {
     char buffer[160];
     std::snprintf(buffer, sizeof(buffer),
                   "Frame Time %g s is a frame rate of %g Hz, outside [%g, %g] "
                   "Hz (Frame Time %g to %g s)",
-                  frame_time, 1.0 / frame_time, kMinSourceFps, kMaxSourceFps,
+                  *frame_time, 1.0 / *frame_time, kMinSourceFps, kMaxSourceFps,
                   1.0 / kMaxSourceFps, 1.0 / kMinSourceFps);
     return scanner.Error(buffer);
   }
   if (!scanner.RestOfLine().empty()) {
     return scanner.Error("unexpected text after the Frame Time");
+  }
+  return Status::Ok();
+}
+
+bool IsBlank(char c) { return c == ' ' || c == '\t' || c == '\v' || c == '\f'; }
+
+// Frame f's line (0-based): exactly document.num_channels finite values
+// within +-kMaxBvhValue, into out.
+Status ParseFrameLine(const TextScanner& scanner, std::string_view line, int f,
+                      const BvhDocument& document, double* out) {
+  const int channels = document.num_channels;
+  std::string problem;
+  const char* p = line.data();
+  const char* end = p + line.size();
+  int n = 0;
+  while (true) {
+    while (p < end && IsBlank(*p)) ++p;
+    if (p >= end) break;
+    const char* start = p;
+    while (p < end && !IsBlank(*p)) ++p;
+    if (n >= channels) {
+      ++n;
+      continue;  // counting the surplus for the message
+    }
+    double v = 0;
+    std::string_view token_view(start, static_cast<size_t>(p - start));
+    // Fast path: from_chars on a plain token; the strict parser explains.
+    auto [ptr, ec] = std::from_chars(start, p, v);
+    if (ec != std::errc() || ptr != p || !std::isfinite(v)) {
+      if (!ParseStrictDouble(token_view, &v, &problem)) {
+        return scanner.Error("frame " + std::to_string(f + 1) + ", value " +
+                             std::to_string(n + 1) + " (joint " +
+                             JointOfValue(document, n) + "): " + problem);
+      }
+    }
+    if (!(std::abs(v) <= kMaxBvhValue)) {
+      char buffer[64];
+      std::snprintf(buffer, sizeof(buffer), "%g is beyond +-%g", v,
+                    kMaxBvhValue);
+      return scanner.Error("frame " + std::to_string(f + 1) + ", value " +
+                           std::to_string(n + 1) + " (joint " +
+                           JointOfValue(document, n) + "): " + buffer);
+    }
+    out[n] = v;
+    ++n;
+  }
+  if (n != channels) {
+    std::string message = "frame " + std::to_string(f + 1) + ": expected " +
+                          std::to_string(channels) + " channel values, got " +
+                          std::to_string(n);
+    if (n < channels) {
+      message += " (ran out in joint " + JointOfValue(document, n) + ")";
+    }
+    return scanner.Error(message);
+  }
+  return Status::Ok();
+}
+
+bool IsBlankLine(std::string_view line) {
+  return line.find_first_not_of(" \t\v\f") == std::string_view::npos;
+}
+
+Status ParseMotion(TextScanner& scanner, const BvhOptions& options,
+                   std::string_view text_size_hint, BvhDocument* document) {
+  int64_t frames = 0;
+  int frames_line = 0;
+  double frame_time = 0;
+  if (Status s = ParseMotionHeader(scanner, options, &frames, &frames_line,
+                                   &frame_time);
+      !s.ok()) {
+    return s;
   }
   if (document->num_channels == 0 && frames > 0) {
     return Status::NotSupported(std::string(scanner.source_name()) +
@@ -279,14 +350,13 @@ Status ParseMotion(TextScanner& scanner, const BvhOptions& options,
   document->frame_time = frame_time;
   document->values.resize(static_cast<size_t>(frames * document->num_channels));
 
-  const int channels = document->num_channels;
   double* out = document->values.data();
   std::string_view line;
   for (int f = 0; f < frames; ++f) {
     // Skip blank lines between frames.
     bool got = false;
     while (scanner.NextLine(&line)) {
-      if (line.find_first_not_of(" \t\v\f") != std::string_view::npos) {
+      if (!IsBlankLine(line)) {
         got = true;
         break;
       }
@@ -295,58 +365,14 @@ Status ParseMotion(TextScanner& scanner, const BvhOptions& options,
       return scanner.Error("file ends after " + std::to_string(f) + " of " +
                            std::to_string(frames) + " frames (truncated?)");
     }
-    const char* p = line.data();
-    const char* end = p + line.size();
-    int n = 0;
-    while (true) {
-      while (p < end && (*p == ' ' || *p == '\t' || *p == '\v' || *p == '\f')) {
-        ++p;
-      }
-      if (p >= end) break;
-      const char* start = p;
-      while (p < end && *p != ' ' && *p != '\t' && *p != '\v' && *p != '\f') {
-        ++p;
-      }
-      if (n >= channels) {
-        ++n;
-        continue;  // counting the surplus for the message
-      }
-      double v = 0;
-      std::string_view token_view(start, static_cast<size_t>(p - start));
-      // Fast path: from_chars on a plain token; the strict parser explains.
-      auto [ptr, ec] = std::from_chars(start, p, v);
-      if (ec != std::errc() || ptr != p || !std::isfinite(v)) {
-        if (!ParseStrictDouble(token_view, &v, &problem)) {
-          return scanner.Error("frame " + std::to_string(f + 1) + ", value " +
-                               std::to_string(n + 1) + " (joint " +
-                               JointOfValue(*document, n) + "): " + problem);
-        }
-      }
-      if (!(std::abs(v) <= kMaxBvhValue)) {
-        char buffer[64];
-        std::snprintf(buffer, sizeof(buffer), "%g is beyond +-%g", v,
-                      kMaxBvhValue);
-        return scanner.Error("frame " + std::to_string(f + 1) + ", value " +
-                             std::to_string(n + 1) + " (joint " +
-                             JointOfValue(*document, n) + "): " + buffer);
-      }
-      out[n] = v;
-      ++n;
+    if (Status s = ParseFrameLine(scanner, line, f, *document, out); !s.ok()) {
+      return s;
     }
-    if (n != channels) {
-      std::string message = "frame " + std::to_string(f + 1) + ": expected " +
-                            std::to_string(channels) + " channel values, got " +
-                            std::to_string(n);
-      if (n < channels) {
-        message += " (ran out in joint " + JointOfValue(*document, n) + ")";
-      }
-      return scanner.Error(message);
-    }
-    out += channels;
+    out += document->num_channels;
   }
   if (frames < declared) return Status::Ok();  // read_frames: stop here
   while (scanner.NextLine(&line)) {
-    if (line.find_first_not_of(" \t\v\f") != std::string_view::npos) {
+    if (!IsBlankLine(line)) {
       return scanner.Error(
           "more frame lines than 'Frames: " + std::to_string(frames) + "'");
     }
