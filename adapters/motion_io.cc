@@ -64,6 +64,143 @@ Status CheckMotion(const Motion& motion) {
   return Status::Ok();
 }
 
+constexpr double kCmPerMetre = 100.0;
+
+// Rest offsets in metres: the skeleton's, else the first frame's.
+std::vector<Eigen::Vector3d> RestOffsets(const Motion& motion) {
+  const Skeleton& sk = motion.skeleton;
+  const int n = sk.num_joints();
+  std::vector<Eigen::Vector3d> offsets(n, Eigen::Vector3d::Zero());
+  const bool have_offsets = static_cast<int>(sk.offsets.size()) == n;
+  for (int j = 0; j < n; ++j) {
+    if (have_offsets) {
+      offsets[j] = sk.offsets[j].cast<double>();
+    } else if (motion.num_frames > 0) {
+      offsets[j] = motion.joint(0, j).cast<double>();
+      if (j > 0) offsets[j] -= motion.joint(0, sk.parents[j]).cast<double>();
+    }
+  }
+  return offsets;
+}
+
+// Appends the HIERARCHY of a position-only BVH (3 position channels a
+// joint, an End Site under each leaf) to *out; returns the joints in the
+// order they are written, which is the order of each frame's values.
+// Depth-first writing: file order must nest children inside parents, and
+// parents[j] < j does not make the index order a depth-first order.
+std::vector<int> AppendHierarchy(const Skeleton& sk,
+                                 const std::vector<Eigen::Vector3d>& offsets,
+                                 std::string* out) {
+  const int n = sk.num_joints();
+  std::vector<std::vector<int>> children(n);
+  for (int j = 1; j < n; ++j) children[sk.parents[j]].push_back(j);
+  std::vector<int> file_order;  // joint written k-th
+  file_order.reserve(n);
+  auto indent = [&](size_t depth) { out->append(depth * 2, ' '); };
+  // Opening of joint `j` at `depth`.
+  auto open = [&](int j, size_t depth) {
+    indent(depth);
+    *out += depth == 0 ? "ROOT " : "JOINT ";
+    *out += sk.names[j];
+    *out += '\n';
+    indent(depth);
+    *out += "{\n";
+    indent(depth + 1);
+    *out += "OFFSET";
+    for (int k = 0; k < 3; ++k) {
+      *out += ' ';
+      AppendNumber(offsets[j][k] * kCmPerMetre, out);
+    }
+    *out += '\n';
+    indent(depth + 1);
+    *out += "CHANNELS 3 Xposition Yposition Zposition\n";
+    if (children[j].empty()) {
+      indent(depth + 1);
+      *out += "End Site\n";
+      indent(depth + 1);
+      *out += "{\n";
+      indent(depth + 2);
+      *out += "OFFSET 0 0 0\n";
+      indent(depth + 1);
+      *out += "}\n";
+    }
+    file_order.push_back(j);
+  };
+  struct Item {
+    int joint;
+    size_t next_child;
+  };
+  std::vector<Item> stack;
+  stack.push_back({0, 0});
+  *out += "HIERARCHY\n";
+  open(0, 0);
+  while (!stack.empty()) {
+    Item& top = stack.back();
+    if (top.next_child < children[top.joint].size()) {
+      const int child = children[top.joint][top.next_child++];
+      open(child, stack.size());
+      stack.push_back({child, 0});
+    } else {
+      stack.pop_back();
+      indent(stack.size());
+      *out += "}\n";
+    }
+  }
+  return file_order;
+}
+
+// Appends the MOTION section: each joint's position relative to its parent
+// (the root's relative to its rest offset), in centimetres.
+void AppendFrames(const Motion& motion,
+                  const std::vector<Eigen::Vector3d>& offsets,
+                  const std::vector<int>& file_order, std::string* out) {
+  const Skeleton& sk = motion.skeleton;
+  *out += "MOTION\nFrames: ";
+  *out += std::to_string(motion.num_frames);
+  *out += "\nFrame Time: ";
+  AppendNumber(1.0 / motion.fps, out);
+  *out += '\n';
+  for (int f = 0; f < motion.num_frames; ++f) {
+    const float* p = motion.frame(f);
+    for (size_t k = 0; k < file_order.size(); ++k) {
+      const int j = file_order[k];
+      const int parent = sk.parents[j];
+      for (int c = 0; c < 3; ++c) {
+        const double base =
+            parent < 0 ? offsets[j][c] : static_cast<double>(p[3 * parent + c]);
+        if (k > 0 || c > 0) *out += ' ';
+        AppendNumber((static_cast<double>(p[3 * j + c]) - base) * kCmPerMetre,
+                     out);
+      }
+    }
+    *out += '\n';
+  }
+}
+
+// Atomic replace: writes a temporary beside the target, then renames it.
+Status WriteFileAtomically(const std::string& path, const std::string& bytes) {
+  const std::string temp = path + ".tmp." + std::to_string(::getpid());
+  std::FILE* file = std::fopen(temp.c_str(), "wb");
+  if (file == nullptr) {
+    return Status::IoError(
+        temp + ": cannot create: " + std::generic_category().message(errno));
+  }
+  const size_t written = std::fwrite(bytes.data(), 1, bytes.size(), file);
+  const bool flushed = std::fflush(file) == 0;
+  const bool closed = std::fclose(file) == 0;
+  if (written != bytes.size() || !flushed || !closed) {
+    std::remove(temp.c_str());
+    return Status::IoError(temp + ": write failed");
+  }
+  if (std::rename(temp.c_str(), path.c_str()) != 0) {
+    const int err = errno;
+    std::remove(temp.c_str());
+    return Status::IoError(path + ": cannot rename the temporary file: " +
+                           std::generic_category().message(err));
+  }
+  return Status::Ok();
+}
+
 }  // namespace
 
 StatusOr<Motion> LoadMotionFile(const std::string& path,
@@ -87,126 +224,14 @@ StatusOr<Motion> LoadMotionFile(const std::string& path,
 Status WriteBvhPositions(const Motion& motion, const std::string& path) {
   Status s = CheckMotion(motion);
   if (!s.ok()) return s.WithPrefix(path);
-  const Skeleton& sk = motion.skeleton;
-  const int n = sk.num_joints();
-  constexpr double kCm = 100.0;
-
-  // Rest offsets in metres: the skeleton's, else the first frame's.
-  std::vector<Eigen::Vector3d> offsets(n, Eigen::Vector3d::Zero());
-  const bool have_offsets = static_cast<int>(sk.offsets.size()) == n;
-  for (int j = 0; j < n; ++j) {
-    if (have_offsets) {
-      offsets[j] = sk.offsets[j].cast<double>();
-    } else if (motion.num_frames > 0) {
-      offsets[j] = motion.joint(0, j).cast<double>();
-      if (j > 0) offsets[j] -= motion.joint(0, sk.parents[j]).cast<double>();
-    }
-  }
-  std::vector<int> num_children(n, 0);
-  for (int j = 1; j < n; ++j) ++num_children[sk.parents[j]];
-
+  const int n = motion.skeleton.num_joints();
+  const std::vector<Eigen::Vector3d> offsets = RestOffsets(motion);
   std::string out;
   out.reserve(static_cast<size_t>(motion.num_frames) * n * 3 * 12 + n * 128);
-  out += "HIERARCHY\n";
-  // Depth-first writing: file order must nest children inside parents, and
-  // parents[j] < j does not make the index order a depth-first order.
-  std::vector<std::vector<int>> children(n);
-  for (int j = 1; j < n; ++j) children[sk.parents[j]].push_back(j);
-  std::vector<int> file_order;  // joint written k-th
-  file_order.reserve(n);
-  struct Item {
-    int joint;
-    size_t next_child;
-  };
-  std::vector<Item> stack;
-  stack.push_back({0, 0});
-  auto indent = [&](size_t depth) { out.append(depth * 2, ' '); };
-  auto write_vec = [&](const Eigen::Vector3d& v) {
-    for (int k = 0; k < 3; ++k) {
-      out += ' ';
-      AppendNumber(v[k] * kCm, &out);
-    }
-    out += '\n';
-  };
-  // Opening of joint `j` at `depth`.
-  auto open = [&](int j, size_t depth) {
-    indent(depth);
-    out += depth == 0 ? "ROOT " : "JOINT ";
-    out += sk.names[j];
-    out += '\n';
-    indent(depth);
-    out += "{\n";
-    indent(depth + 1);
-    out += "OFFSET";
-    write_vec(offsets[j]);
-    indent(depth + 1);
-    out += "CHANNELS 3 Xposition Yposition Zposition\n";
-    if (num_children[j] == 0) {
-      indent(depth + 1);
-      out += "End Site\n";
-      indent(depth + 1);
-      out += "{\n";
-      indent(depth + 2);
-      out += "OFFSET 0 0 0\n";
-      indent(depth + 1);
-      out += "}\n";
-    }
-    file_order.push_back(j);
-  };
-  open(0, 0);
-  while (!stack.empty()) {
-    Item& top = stack.back();
-    if (top.next_child < children[top.joint].size()) {
-      const int child = children[top.joint][top.next_child++];
-      open(child, stack.size());
-      stack.push_back({child, 0});
-    } else {
-      stack.pop_back();
-      indent(stack.size());
-      out += "}\n";
-    }
-  }
-  out += "MOTION\nFrames: ";
-  out += std::to_string(motion.num_frames);
-  out += "\nFrame Time: ";
-  AppendNumber(1.0 / motion.fps, &out);
-  out += '\n';
-  for (int f = 0; f < motion.num_frames; ++f) {
-    const float* p = motion.frame(f);
-    for (size_t k = 0; k < file_order.size(); ++k) {
-      const int j = file_order[k];
-      const int parent = sk.parents[j];
-      for (int c = 0; c < 3; ++c) {
-        const double base =
-            parent < 0 ? offsets[j][c] : static_cast<double>(p[3 * parent + c]);
-        if (k > 0 || c > 0) out += ' ';
-        AppendNumber((static_cast<double>(p[3 * j + c]) - base) * kCm, &out);
-      }
-    }
-    out += '\n';
-  }
-
-  // Atomic replace: write a temporary beside the target, then rename.
-  const std::string temp = path + ".tmp." + std::to_string(::getpid());
-  std::FILE* file = std::fopen(temp.c_str(), "wb");
-  if (file == nullptr) {
-    return Status::IoError(
-        temp + ": cannot create: " + std::generic_category().message(errno));
-  }
-  const size_t written = std::fwrite(out.data(), 1, out.size(), file);
-  const bool flushed = std::fflush(file) == 0;
-  const bool closed = std::fclose(file) == 0;
-  if (written != out.size() || !flushed || !closed) {
-    std::remove(temp.c_str());
-    return Status::IoError(temp + ": write failed");
-  }
-  if (std::rename(temp.c_str(), path.c_str()) != 0) {
-    const int err = errno;
-    std::remove(temp.c_str());
-    return Status::IoError(path + ": cannot rename the temporary file: " +
-                           std::generic_category().message(err));
-  }
-  return Status::Ok();
+  const std::vector<int> file_order =
+      AppendHierarchy(motion.skeleton, offsets, &out);
+  AppendFrames(motion, offsets, file_order, &out);
+  return WriteFileAtomically(path, out);
 }
 
 }  // namespace kinematch
