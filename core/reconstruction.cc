@@ -325,6 +325,175 @@ size_t CompressedMotion::StoredFloats() const {
   return total;
 }
 
+namespace {
+
+// Joints with a parent and a constant bone length are arc tracks (into
+// out->tracked_joints and out->bone_lengths; track_of[j] is j's track);
+// roots and joints whose distance to the parent varies (e.g. a BVH Hips
+// under a static root) are free tracks (is_free[j]).
+void ClassifyJoints(const Motion& motion, const ReconstructionOptions& options,
+                    CompressedMotion* out, std::vector<char>* is_free,
+                    std::vector<int>* track_of) {
+  const int num_joints = motion.num_joints();
+  const int num_frames = motion.num_frames;
+  const std::vector<int>& parents = motion.skeleton.parents;
+  is_free->assign(num_joints, 1);
+  track_of->assign(num_joints, -1);
+  for (int j = 0; j < num_joints; ++j) {
+    if (parents[j] < 0) continue;
+    float lo = std::numeric_limits<float>::infinity(), hi = 0;
+    double sum = 0;
+    for (int f = 0; f < num_frames; ++f) {
+      const float len =
+          (motion.joint(f, j) - motion.joint(f, parents[j])).norm();
+      lo = std::min(lo, len);
+      hi = std::max(hi, len);
+      sum += len;
+    }
+    (*is_free)[j] = num_frames > 0 && hi - lo > options.rigid_tolerance;
+    if (!(*is_free)[j]) {
+      (*track_of)[j] = static_cast<int>(out->tracked_joints.size());
+      out->tracked_joints.push_back(j);
+      const float r =
+          num_frames > 0 ? static_cast<float>(sum / num_frames) : 0.0f;
+      out->bone_lengths.push_back(r >= kZeroBone ? r : 0.0f);
+    }
+  }
+}
+
+// Interval boundaries of every arc track (out->track_intervals, each
+// interval with one empty arc), from the open-loop tracks (joint minus true
+// parent): shared by all tracks, or per track with per_joint_intervals.
+void SegmentTracks(const Motion& motion, const ReconstructionOptions& options,
+                   CompressedMotion* out, CompressionStats* stats) {
+  const int num_frames = motion.num_frames;
+  const std::vector<int>& parents = motion.skeleton.parents;
+  const int num_tracks = static_cast<int>(out->tracked_joints.size());
+  std::vector<float> tracks(static_cast<size_t>(num_frames) * num_tracks * 3);
+  for (int f = 0; f < num_frames; ++f) {
+    const float* x = motion.frame(f);
+    float* t = tracks.data() + static_cast<size_t>(f) * num_tracks * 3;
+    for (int k = 0; k < num_tracks; ++k) {
+      const int j = out->tracked_joints[k];
+      for (int d = 0; d < 3; ++d)
+        t[3 * k + d] = x[3 * j + d] - x[3 * parents[j] + d];
+    }
+  }
+  KineticIntervalOptions ki = options.ki;
+  ki.fit_arcs = false;
+  out->track_intervals.resize(num_tracks);
+  auto strip = [](std::vector<KineticInterval> ivs) {
+    for (KineticInterval& iv : ivs) iv.arcs.assign(1, ArcFeature());
+    return ivs;
+  };
+  if (!options.per_joint_intervals) {
+    const std::vector<KineticInterval> shared = strip(SegmentKineticIntervals(
+        tracks.data(), num_frames, num_tracks, ki, &stats->segmentation));
+    for (int k = 0; k < num_tracks; ++k) out->track_intervals[k] = shared;
+    return;
+  }
+  std::vector<float> one(static_cast<size_t>(num_frames) * 3);
+  for (int k = 0; k < num_tracks; ++k) {
+    if (out->bone_lengths[k] == 0) {
+      // Zero-length bone: one interval, nothing stored.
+      KineticInterval iv;
+      iv.start = 0;
+      iv.end = num_frames;
+      out->track_intervals[k] = strip({iv});
+      continue;
+    }
+    for (int f = 0; f < num_frames; ++f) {
+      std::copy_n(tracks.data() + (static_cast<size_t>(f) * num_tracks + k) * 3,
+                  3, one.data() + static_cast<size_t>(f) * 3);
+    }
+    KineticIntervalStats s;
+    out->track_intervals[k] =
+        strip(SegmentKineticIntervals(one.data(), num_frames, 1, ki, &s));
+    stats->segmentation.intervals += s.intervals;
+    stats->segmentation.frames = s.frames;
+  }
+}
+
+// What joint j's track is fitted to: its position minus its parent's, the
+// parent as reconstructed so far (closed loop) or as given (open loop).
+struct JointTarget {
+  const Motion& motion;
+  const std::vector<float>& rebuilt;
+  bool closed_loop;
+  int joint;
+  int parent;
+
+  void At(int f, float* dst) const {
+    const int num_joints = motion.num_joints();
+    const float* x = motion.frame(f);
+    const float* px =
+        closed_loop ? rebuilt.data() + static_cast<size_t>(f) * num_joints * 3
+                    : x;
+    for (int d = 0; d < 3; ++d)
+      dst[d] = x[3 * joint + d] - (parent >= 0 ? px[3 * parent + d] : 0.0f);
+  }
+};
+
+// A free joint: knots of its target through time (root_tol), reconstructed
+// into *rebuilt.
+FreeTrack CompressFreeJoint(const JointTarget& target, int num_frames,
+                            double root_tol, std::vector<float>* q,
+                            std::vector<float>* rebuilt) {
+  FreeTrack free_track;
+  free_track.joint = target.joint;
+  q->resize(static_cast<size_t>(num_frames) * 3);
+  for (int f = 0; f < num_frames; ++f)
+    target.At(f, &(*q)[3 * static_cast<size_t>(f)]);
+  TimeSeriesKnots(q->data(), num_frames, 3, 3, root_tol, &free_track.frames);
+  for (int f : free_track.frames) {
+    free_track.xyz.insert(free_track.xyz.end(),
+                          &(*q)[3 * static_cast<size_t>(f)],
+                          &(*q)[3 * static_cast<size_t>(f)] + 3);
+  }
+  EvaluateFree(free_track, target.parent, target.motion.num_joints(),
+               rebuilt->data());
+  return free_track;
+}
+
+// An arc joint: one arc per interval of its track (bone length r, knots to
+// knot_tol), each reconstructed into *rebuilt.
+void FitJointArcs(const JointTarget& target, float r,
+                  const ReconstructionOptions& options, double knot_tol,
+                  std::vector<KineticInterval>* intervals,
+                  std::vector<float>* q, std::vector<float>* rebuilt,
+                  CompressionStats* stats) {
+  for (KineticInterval& interval : *intervals) {
+    ArcFeature& arc = interval.arcs[0];
+    const int len = interval.length();
+    if (r == 0) {
+      arc = ArcFeature();
+      CanonicaliseArc(&arc);  // the zero-bone arc
+    } else {
+      q->resize(static_cast<size_t>(len) * 3);
+      for (int i = 0; i < len; ++i)
+        target.At(interval.start + i, &(*q)[3 * static_cast<size_t>(i)]);
+      bool converged = true, ran = false;
+      arc = FitArc(q->data(), len, 3, options.ki.refine_with_lm, &converged,
+                   -1.0, &ran);
+      if (ran) {
+        ++stats->lm_refinements;
+        if (!converged) ++stats->lm_not_converged;
+      } else if (options.ki.refine_with_lm && len >= 3) {
+        ++stats->lm_seed_optimal;
+      }
+      if (!options.radius_per_arc) arc.sphere_radius = r;  // per bone
+      CanonicaliseArc(&arc);
+      if (options.store_knots) FitArcKnots(q->data(), len, knot_tol, &arc);
+      ++stats->arcs;
+      stats->knots += static_cast<int>(arc.knot_thetas.size());
+    }
+    EvaluateArc(arc, interval, target.joint, target.parent,
+                target.motion.num_joints(), rebuilt->data());
+  }
+}
+
+}  // namespace
+
 CompressedMotion CompressMotion(const Motion& motion,
                                 const ReconstructionOptions& options,
                                 CompressionStats* stats) {
@@ -346,77 +515,10 @@ CompressedMotion CompressMotion(const Motion& motion,
       options.root_tolerance > 0 ? options.root_tolerance : knot_tol;
   const std::vector<int>& parents = motion.skeleton.parents;
 
-  // Joints with a parent and a constant bone length are arc tracks; roots
-  // and joints whose distance to the parent varies (e.g. a BVH Hips under a
-  // static root) are free tracks.
-  std::vector<char> is_free(num_joints, 1);
-  std::vector<int> track_of(num_joints, -1);
-  for (int j = 0; j < num_joints; ++j) {
-    if (parents[j] < 0) continue;
-    float lo = std::numeric_limits<float>::infinity(), hi = 0;
-    double sum = 0;
-    for (int f = 0; f < num_frames; ++f) {
-      const float len =
-          (motion.joint(f, j) - motion.joint(f, parents[j])).norm();
-      lo = std::min(lo, len);
-      hi = std::max(hi, len);
-      sum += len;
-    }
-    is_free[j] = num_frames > 0 && hi - lo > options.rigid_tolerance;
-    if (!is_free[j]) {
-      track_of[j] = static_cast<int>(out.tracked_joints.size());
-      out.tracked_joints.push_back(j);
-      const float r =
-          num_frames > 0 ? static_cast<float>(sum / num_frames) : 0.0f;
-      out.bone_lengths.push_back(r >= kZeroBone ? r : 0.0f);
-    }
-  }
-  // Boundaries from the open-loop tracks (joint minus true parent).
-  const int num_tracks = static_cast<int>(out.tracked_joints.size());
-  std::vector<float> tracks(static_cast<size_t>(num_frames) * num_tracks * 3);
-  for (int f = 0; f < num_frames; ++f) {
-    const float* x = motion.frame(f);
-    float* t = tracks.data() + static_cast<size_t>(f) * num_tracks * 3;
-    for (int k = 0; k < num_tracks; ++k) {
-      const int j = out.tracked_joints[k];
-      for (int d = 0; d < 3; ++d)
-        t[3 * k + d] = x[3 * j + d] - x[3 * parents[j] + d];
-    }
-  }
-  KineticIntervalOptions ki = options.ki;
-  ki.fit_arcs = false;
-  out.track_intervals.resize(num_tracks);
-  auto strip = [](std::vector<KineticInterval> ivs) {
-    for (KineticInterval& iv : ivs) iv.arcs.assign(1, ArcFeature());
-    return ivs;
-  };
-  if (options.per_joint_intervals) {
-    std::vector<float> one(static_cast<size_t>(num_frames) * 3);
-    for (int k = 0; k < num_tracks; ++k) {
-      if (out.bone_lengths[k] == 0) {
-        // Zero-length bone: one interval, nothing stored.
-        KineticInterval iv;
-        iv.start = 0;
-        iv.end = num_frames;
-        out.track_intervals[k] = strip({iv});
-        continue;
-      }
-      for (int f = 0; f < num_frames; ++f) {
-        std::copy_n(
-            tracks.data() + (static_cast<size_t>(f) * num_tracks + k) * 3, 3,
-            one.data() + static_cast<size_t>(f) * 3);
-      }
-      KineticIntervalStats s;
-      out.track_intervals[k] =
-          strip(SegmentKineticIntervals(one.data(), num_frames, 1, ki, &s));
-      local_stats.segmentation.intervals += s.intervals;
-      local_stats.segmentation.frames = s.frames;
-    }
-  } else {
-    const std::vector<KineticInterval> shared = strip(SegmentKineticIntervals(
-        tracks.data(), num_frames, num_tracks, ki, &local_stats.segmentation));
-    for (int k = 0; k < num_tracks; ++k) out.track_intervals[k] = shared;
-  }
+  std::vector<char> is_free;
+  std::vector<int> track_of;
+  ClassifyJoints(motion, options, &out, &is_free, &track_of);
+  SegmentTracks(motion, options, &out, &local_stats);
 
   // Joint by joint, parents first (parents[j] < j), each against the
   // reconstructed (closed loop) or true (open loop) parent.
@@ -424,63 +526,19 @@ CompressedMotion CompressMotion(const Motion& motion,
                              0.0f);
   std::vector<float> q;
   for (int j = 0; j < num_joints; ++j) {
-    const int parent = parents[j];
-    auto target = [&](int f, float* dst) {
-      const float* x = motion.frame(f);
-      const float* px =
-          options.closed_loop
-              ? rebuilt.data() + static_cast<size_t>(f) * num_joints * 3
-              : x;
-      for (int d = 0; d < 3; ++d)
-        dst[d] = x[3 * j + d] - (parent >= 0 ? px[3 * parent + d] : 0.0f);
-    };
+    const JointTarget target{motion, rebuilt, options.closed_loop, j,
+                             parents[j]};
     if (is_free[j]) {
-      FreeTrack free_track;
-      free_track.joint = j;
-      q.resize(static_cast<size_t>(num_frames) * 3);
-      for (int f = 0; f < num_frames; ++f)
-        target(f, &q[3 * static_cast<size_t>(f)]);
-      TimeSeriesKnots(q.data(), num_frames, 3, 3, root_tol, &free_track.frames);
-      for (int f : free_track.frames) {
-        free_track.xyz.insert(free_track.xyz.end(),
-                              &q[3 * static_cast<size_t>(f)],
-                              &q[3 * static_cast<size_t>(f)] + 3);
-      }
-      EvaluateFree(free_track, parent, num_joints, rebuilt.data());
-      local_stats.root_knots += static_cast<int>(free_track.frames.size());
-      out.free_tracks.push_back(std::move(free_track));
+      out.free_tracks.push_back(
+          CompressFreeJoint(target, num_frames, root_tol, &q, &rebuilt));
+      local_stats.root_knots +=
+          static_cast<int>(out.free_tracks.back().frames.size());
       continue;
     }
     if (track_of[j] < 0) continue;
     const int track = track_of[j];
-    const float r = out.bone_lengths[track];
-    for (KineticInterval& interval : out.track_intervals[track]) {
-      ArcFeature& arc = interval.arcs[0];
-      const int len = interval.length();
-      if (r == 0) {
-        arc = ArcFeature();
-        CanonicaliseArc(&arc);  // the zero-bone arc
-      } else {
-        q.resize(static_cast<size_t>(len) * 3);
-        for (int i = 0; i < len; ++i)
-          target(interval.start + i, &q[3 * static_cast<size_t>(i)]);
-        bool converged = true, ran = false;
-        arc = FitArc(q.data(), len, 3, options.ki.refine_with_lm, &converged,
-                     -1.0, &ran);
-        if (ran) {
-          ++local_stats.lm_refinements;
-          if (!converged) ++local_stats.lm_not_converged;
-        } else if (options.ki.refine_with_lm && len >= 3) {
-          ++local_stats.lm_seed_optimal;
-        }
-        if (!options.radius_per_arc) arc.sphere_radius = r;  // per bone
-        CanonicaliseArc(&arc);
-        if (options.store_knots) FitArcKnots(q.data(), len, knot_tol, &arc);
-        ++local_stats.arcs;
-        local_stats.knots += static_cast<int>(arc.knot_thetas.size());
-      }
-      EvaluateArc(arc, interval, j, parent, num_joints, rebuilt.data());
-    }
+    FitJointArcs(target, out.bone_lengths[track], options, knot_tol,
+                 &out.track_intervals[track], &q, &rebuilt, &local_stats);
   }
   if (stats != nullptr) *stats = local_stats;
   return out;
