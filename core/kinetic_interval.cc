@@ -189,6 +189,179 @@ Eigen::Vector3f ArcFeature::Evaluate(float s, int interval_length) const {
   return p;
 }
 
+namespace {
+
+// The fit's input as doubles: point i, and the moments of all n.
+struct ArcPoints {
+  const float* points;
+  int n;
+  int stride_floats;
+
+  Eigen::Vector3d operator()(int i) const {
+    const float* p = points + static_cast<size_t>(i) * stride_floats;
+    return Eigen::Vector3d(p[0], p[1], p[2]);
+  }
+};
+
+struct PointMoments {
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  double mean_norm = 0;                           // mean |p|
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();  // of the centred points
+};
+
+// Mean, mean |p| and covariance; *centred gets the centred points (x, y, z
+// per point). REQUIRES: pts.n > 0.
+PointMoments Moments(const ArcPoints& pts, std::vector<double>* centred) {
+  const int n = pts.n;
+  PointMoments m;
+  for (int i = 0; i < n; ++i) {
+    const Eigen::Vector3d p = pts(i);
+    m.mean += p;
+    m.mean_norm += p.norm();
+  }
+  m.mean /= n;
+  m.mean_norm /= n;
+  centred->resize(3 * static_cast<size_t>(n));
+  for (int i = 0; i < n; ++i) {
+    const Eigen::Vector3d q = pts(i) - m.mean;
+    (*centred)[3 * i] = q.x();
+    (*centred)[3 * i + 1] = q.y();
+    (*centred)[3 * i + 2] = q.z();
+    m.cov.noalias() += q * q.transpose();
+  }
+  m.cov /= n;
+  return m;
+}
+
+// Closed-form seed: the unit eigenvector of the covariance's smallest
+// eigenvalue into *normal (+y if the solver fails). Returns whether it is
+// provably the least-squares plane, leaving LM nothing to improve.
+bool SeedPlane(const Eigen::Matrix3d& cov, Eigen::Vector3d* normal) {
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
+  *normal = eig.eigenvectors().col(0);
+  bool seed_optimal = eig.info() == Eigen::Success && normal->allFinite() &&
+                      normal->norm() >= 0.5;
+  if (!seed_optimal) *normal = Eigen::Vector3d::UnitY();
+  normal->normalize();
+  if (seed_optimal) {
+    // The mean squared point-plane residual of a unit normal n through the
+    // mean is n'C n; on the sphere its gradient is C n - (n'C n) n, zero at
+    // an eigenvector. The smallest eigenvector is the global minimum, so a
+    // stationary seed leaves LM nothing to improve.
+    const Eigen::Vector3d& n = *normal;
+    const Eigen::Vector3d g = cov * n - n.dot(cov * n) * n;
+    seed_optimal = g.norm() <= 1e-9 * (cov.trace() + 1e-300);
+  }
+  return seed_optimal;
+}
+
+// Levenberg-Marquardt on (normal on the sphere, delta) from the seed; keeps
+// the result only if it is finite and no worse than seed_rms.
+void RefinePlaneWithLm(const std::vector<double>& centred, int n,
+                       double seed_rms, Eigen::Vector3d* normal, double* delta,
+                       bool* lm_converged) {
+  QuietCeresLogging();
+  double params_n[3] = {normal->x(), normal->y(), normal->z()};
+  double params_d[1] = {*delta};
+  PlaneResiduals cost(centred.data(), n);
+  ceres::SphereManifold<3> sphere;
+  ceres::Problem::Options popts;
+  popts.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  popts.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  ceres::Problem problem(popts);
+  problem.AddResidualBlock(&cost, nullptr, params_n, params_d);
+  problem.SetManifold(params_n, &sphere);
+  ceres::Solver::Options sopts;
+  sopts.linear_solver_type = ceres::DENSE_QR;
+  sopts.max_num_iterations = 5;
+  sopts.logging_type = ceres::SILENT;
+  sopts.minimizer_progress_to_stdout = false;
+  sopts.num_threads = 1;
+  ceres::Solver::Summary summary;
+  ceres::Solve(sopts, &problem, &summary);
+  const bool converged = summary.termination_type == ceres::CONVERGENCE;
+  if (lm_converged != nullptr) *lm_converged = converged;
+  Eigen::Vector3d refined(params_n[0], params_n[1], params_n[2]);
+  if (refined.allFinite() && refined.norm() > 0.5 &&
+      std::isfinite(params_d[0])) {
+    refined.normalize();
+    if (PlaneRms(centred, n, refined, params_d[0]) <= seed_rms) {
+      *normal = refined;
+      *delta = params_d[0];
+    }
+  }
+}
+
+// Orientation, basis and angles into *arc and *theta (unwrapped, one per
+// point); flipping n maps theta to pi - theta, so the sweep changes sign
+// and is made non-negative. Everything derived from the float fields so
+// that Evaluate() agrees with the stored angles. Returns the plane's offset
+// (n . p = offset).
+double OrientArc(const ArcPoints& pts, const Eigen::Vector3d& mean,
+                 Eigen::Vector3d normal, double delta, ArcFeature* arc,
+                 std::vector<double>* theta) {
+  const int n = pts.n;
+  theta->resize(n);
+  double offset = 0;
+  for (int pass = 0; pass < 2; ++pass) {
+    offset = normal.dot(mean) + delta;
+    arc->normal = normal.cast<float>();
+    ArcBasis(arc->normal, &arc->u, &arc->v);
+    arc->center = (offset * normal).cast<float>();
+    const Eigen::Vector3d c = arc->center.cast<double>();
+    const Eigen::Vector3d u = arc->u.cast<double>();
+    const Eigen::Vector3d v = arc->v.cast<double>();
+    double prev = 0;
+    for (int i = 0; i < n; ++i) {
+      const Eigen::Vector3d q = pts(i) - c;
+      double t = std::atan2(q.dot(v), q.dot(u));
+      if (i > 0) {
+        // Unwrap: keep each step within (-pi, pi].
+        t += 2 * kPi * std::round((prev - t) / (2 * kPi));
+      }
+      (*theta)[i] = t;
+      prev = t;
+    }
+    if ((*theta)[n - 1] - (*theta)[0] >= 0 || pass == 1) break;
+    normal = -normal;
+    delta = -delta;
+  }
+  return offset;
+}
+
+// RMS distance of the points to the arc's (float) plane.
+float ArcPlaneRms(const ArcPoints& pts, const ArcFeature& arc) {
+  const Eigen::Vector3d nf = arc.normal.cast<double>();
+  const double of = nf.dot(arc.center.cast<double>());
+  double sum = 0;
+  for (int i = 0; i < pts.n; ++i) {
+    const double r = nf.dot(pts(i)) - of;
+    sum += r * r;
+  }
+  return static_cast<float>(std::sqrt(sum / pts.n));
+}
+
+// Angle knots: Douglas-Peucker on theta with tolerance knot_tolerance in
+// input units along the arc (R * dtheta).
+void FitThetaKnots(const std::vector<double>& theta, int n,
+                   double knot_tolerance, ArcFeature* arc) {
+  // A tiny R makes any angle error invisible, so two knots suffice.
+  const double eps = arc->radius > 1e-9f
+                         ? knot_tolerance / arc->radius
+                         : std::numeric_limits<double>::infinity();
+  // Into reused storage, then one exact-size copy: the live path closes
+  // an interval with one allocation per knot array, not a growth series.
+  thread_local std::vector<int> knots;
+  DouglasPeucker(theta, n, eps, &knots);
+  arc->knot_frames.assign(knots.begin(), knots.end());
+  arc->knot_thetas.resize(arc->knot_frames.size());
+  for (size_t k = 0; k < arc->knot_frames.size(); ++k) {
+    arc->knot_thetas[k] = static_cast<float>(theta[arc->knot_frames[k]]);
+  }
+}
+
+}  // namespace
+
 ArcFeature FitArc(const float* points, int n, int stride_floats,
                   bool refine_with_lm, bool* lm_converged,
                   double knot_tolerance, bool* lm_ran) {
@@ -196,50 +369,13 @@ ArcFeature FitArc(const float* points, int n, int stride_floats,
   if (lm_ran != nullptr) *lm_ran = false;
   ArcFeature arc;
   if (n <= 0) return arc;
-  auto point = [&](int i) {
-    const float* p = points + static_cast<size_t>(i) * stride_floats;
-    return Eigen::Vector3d(p[0], p[1], p[2]);
-  };
-
-  // Mean and centred points (double), mean |p|.
-  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-  double mean_norm = 0;
-  for (int i = 0; i < n; ++i) {
-    const Eigen::Vector3d p = point(i);
-    mean += p;
-    mean_norm += p.norm();
-  }
-  mean /= n;
-  mean_norm /= n;
+  const ArcPoints pts{points, n, stride_floats};
   thread_local std::vector<double> centred;
-  centred.resize(3 * static_cast<size_t>(n));
-  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-  for (int i = 0; i < n; ++i) {
-    const Eigen::Vector3d q = point(i) - mean;
-    centred[3 * i] = q.x();
-    centred[3 * i + 1] = q.y();
-    centred[3 * i + 2] = q.z();
-    cov.noalias() += q * q.transpose();
-  }
-  cov /= n;
+  const PointMoments m = Moments(pts, &centred);
 
-  // Closed-form seed: the eigenvector of the smallest eigenvalue.
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
-  Eigen::Vector3d normal = eig.eigenvectors().col(0);
-  bool seed_optimal = eig.info() == Eigen::Success && normal.allFinite() &&
-                      normal.norm() >= 0.5;
-  if (!seed_optimal) normal = Eigen::Vector3d::UnitY();
-  normal.normalize();
+  Eigen::Vector3d normal;
+  const bool seed_optimal = SeedPlane(m.cov, &normal);
   double delta = 0;  // plane: normal . (p - mean) = delta
-  if (seed_optimal) {
-    // The mean squared point-plane residual of a unit normal n through the
-    // mean is n'C n; on the sphere its gradient is C n - (n'C n) n, zero at
-    // an eigenvector. The smallest eigenvector is the global minimum, so a
-    // stationary seed leaves LM nothing to improve.
-    const Eigen::Vector3d g = cov * normal - normal.dot(cov * normal) * normal;
-    seed_optimal = g.norm() <= 1e-9 * (cov.trace() + 1e-300);
-  }
-
   // Non-finite input makes Ceres fail (and, through glog, print a residual
   // table per fit): keep the closed-form seed instead.
   const double seed_rms = refine_with_lm && n >= 3 && !seed_optimal
@@ -247,102 +383,21 @@ ArcFeature FitArc(const float* points, int n, int stride_floats,
                               : 0;
   if (refine_with_lm && n >= 3 && !seed_optimal && std::isfinite(seed_rms)) {
     if (lm_ran != nullptr) *lm_ran = true;
-    QuietCeresLogging();
-    double params_n[3] = {normal.x(), normal.y(), normal.z()};
-    double params_d[1] = {delta};
-    PlaneResiduals cost(centred.data(), n);
-    ceres::SphereManifold<3> sphere;
-    ceres::Problem::Options popts;
-    popts.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
-    popts.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
-    ceres::Problem problem(popts);
-    problem.AddResidualBlock(&cost, nullptr, params_n, params_d);
-    problem.SetManifold(params_n, &sphere);
-    ceres::Solver::Options sopts;
-    sopts.linear_solver_type = ceres::DENSE_QR;
-    sopts.max_num_iterations = 5;
-    sopts.logging_type = ceres::SILENT;
-    sopts.minimizer_progress_to_stdout = false;
-    sopts.num_threads = 1;
-    ceres::Solver::Summary summary;
-    ceres::Solve(sopts, &problem, &summary);
-    const bool converged = summary.termination_type == ceres::CONVERGENCE;
-    if (lm_converged != nullptr) *lm_converged = converged;
-    Eigen::Vector3d refined(params_n[0], params_n[1], params_n[2]);
-    if (refined.allFinite() && refined.norm() > 0.5 &&
-        std::isfinite(params_d[0])) {
-      refined.normalize();
-      if (PlaneRms(centred, n, refined, params_d[0]) <= seed_rms) {
-        normal = refined;
-        delta = params_d[0];
-      }
-    }
+    RefinePlaneWithLm(centred, n, seed_rms, &normal, &delta, lm_converged);
   }
 
-  // Orientation, basis and angles; flipping n maps theta to pi - theta, so
-  // the sweep changes sign. Everything derived from the float fields so that
-  // Evaluate() agrees with the stored angles.
   thread_local std::vector<double> theta;
-  theta.resize(n);
-  double offset = 0;  // plane: n . p = offset
-  for (int pass = 0; pass < 2; ++pass) {
-    offset = normal.dot(mean) + delta;
-    arc.normal = normal.cast<float>();
-    ArcBasis(arc.normal, &arc.u, &arc.v);
-    arc.center = (offset * normal).cast<float>();
-    const Eigen::Vector3d c = arc.center.cast<double>();
-    const Eigen::Vector3d u = arc.u.cast<double>();
-    const Eigen::Vector3d v = arc.v.cast<double>();
-    double prev = 0;
-    for (int i = 0; i < n; ++i) {
-      const Eigen::Vector3d q = point(i) - c;
-      double t = std::atan2(q.dot(v), q.dot(u));
-      if (i > 0) {
-        // Unwrap: keep each step within (-pi, pi].
-        t += 2 * kPi * std::round((prev - t) / (2 * kPi));
-      }
-      theta[i] = t;
-      prev = t;
-    }
-    if (theta[n - 1] - theta[0] >= 0 || pass == 1) break;
-    normal = -normal;
-    delta = -delta;
-  }
-  arc.sphere_radius = static_cast<float>(mean_norm);
+  const double offset = OrientArc(pts, m.mean, normal, delta, &arc, &theta);
+  arc.sphere_radius = static_cast<float>(m.mean_norm);
   const double c2 = offset * offset;
-  arc.radius =
-      static_cast<float>(std::sqrt(std::max(mean_norm * mean_norm - c2, 0.0)));
-  arc.p_start = point(0).cast<float>();
-  arc.p_end = point(n - 1).cast<float>();
+  arc.radius = static_cast<float>(
+      std::sqrt(std::max(m.mean_norm * m.mean_norm - c2, 0.0)));
+  arc.p_start = pts(0).cast<float>();
+  arc.p_end = pts(n - 1).cast<float>();
   arc.theta_start = static_cast<float>(theta[0]);
   arc.theta_end = static_cast<float>(theta[n - 1]);
-  {
-    const Eigen::Vector3d nf = arc.normal.cast<double>();
-    const double of = nf.dot(arc.center.cast<double>());
-    double sum = 0;
-    for (int i = 0; i < n; ++i) {
-      const double r = nf.dot(point(i)) - of;
-      sum += r * r;
-    }
-    arc.rms_error = static_cast<float>(std::sqrt(sum / n));
-  }
-
-  if (knot_tolerance > 0) {
-    // Tolerance in input units along the arc: R * dtheta. A tiny R makes any
-    // angle error invisible, so two knots suffice.
-    const double eps = arc.radius > 1e-9f
-                           ? knot_tolerance / arc.radius
-                           : std::numeric_limits<double>::infinity();
-    // Into reused storage, then one exact-size copy: the live path closes
-    // an interval with one allocation per knot array, not a growth series.
-    thread_local std::vector<int> knots;
-    DouglasPeucker(theta, n, eps, &knots);
-    arc.knot_frames.assign(knots.begin(), knots.end());
-    arc.knot_thetas.resize(arc.knot_frames.size());
-    for (size_t k = 0; k < arc.knot_frames.size(); ++k) {
-      arc.knot_thetas[k] = static_cast<float>(theta[arc.knot_frames[k]]);
-    }
-  }
+  arc.rms_error = ArcPlaneRms(pts, arc);
+  if (knot_tolerance > 0) FitThetaKnots(theta, n, knot_tolerance, &arc);
   return arc;
 }
 
