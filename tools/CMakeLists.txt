@@ -19,6 +19,7 @@ add_executable(kinematch
   flags.cc
   search_flags.cc
   common.cc
+  json.cc
   cmd_build_query.cc
   cmd_match.cc
   cmd_reconstruct.cc
@@ -31,6 +32,10 @@ add_executable(kinematch
   cmd_watch.cc
   cmd_bench.cc
   cmd_plot.cc
+  plot.cc
+  plot_intervals.cc
+  plot_match.cc
+  plot_curves.cc
   cmd_view.cc
   live_view.cc
   viewer_data.cc

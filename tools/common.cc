@@ -13,6 +13,7 @@
 
 #include "adapters/joint_map.h"
 #include "adapters/motion_io.h"
+#include "tools/json.h"
 
 namespace kinematch::tools {
 
@@ -278,34 +279,20 @@ std::string EndpointError(const std::string& flag,
   return e;
 }
 
-std::string JsonString(const std::string& s) {
-  std::string out = "\"";
-  for (char c : s) {
-    switch (c) {
-      case '"':
-        out += "\\\"";
-        break;
-      case '\\':
-        out += "\\\\";
-        break;
-      case '\n':
-        out += "\\n";
-        break;
-      case '\t':
-        out += "\\t";
-        break;
-      default:
-        if (static_cast<unsigned char>(c) < 0x20) {
-          char buf[8];
-          std::snprintf(buf, sizeof(buf), "\\u%04x", c);
-          out += buf;
-        } else {
-          out += c;
-        }
-    }
+std::vector<std::string> SplitComma(const std::string& s, bool keep_empty) {
+  std::vector<std::string> out;
+  if (s.empty()) return out;
+  for (size_t start = 0;;) {
+    const size_t comma = s.find(',', start);
+    std::string item = s.substr(
+        start, comma == std::string::npos ? std::string::npos : comma - start);
+    if (keep_empty || !item.empty()) out.push_back(std::move(item));
+    if (comma == std::string::npos) return out;
+    start = comma + 1;
   }
-  return out + "\"";
 }
+
+std::string JsonString(const std::string& s) { return JsonDump(Json(s)); }
 
 double NowSeconds() {
   return std::chrono::duration<double>(

@@ -2,7 +2,11 @@
 
 #include "tools/search_flags.h"
 
+#include <cstdio>
 #include <cstdlib>
+
+#include "core/confidence.h"
+#include "tools/common.h"
 
 namespace kinematch::tools {
 
@@ -50,6 +54,7 @@ SearchFlags::SearchFlags(const SearchOptions& d)
       warp_(d.match.frame_warp_penalty),
       interval_warp_(d.match.warp_penalty),
       refine_w_d_(d.refine_w_d),
+      min_confidence_(d.min_confidence),
       level2_(Level2Name(d.match.level2)),
       corridor_margin_(d.match.corridor_margin),
       corridor_intervals_(d.match.corridor_intervals) {}
@@ -67,6 +72,12 @@ void SearchFlags::Register(Flags* flags, bool tuning) {
   flags->AddString("joint-weights", &joint_weights_,
                    "eq. 9 per-joint weights omega, comma-separated, in the "
                    "feature set's joint order (see `info INDEX`)");
+  char threshold[128];
+  std::snprintf(threshold, sizeof(threshold),
+                "drop matches whose confidence (0-1) is below this (%g: "
+                "nothing close)",
+                kDefaultMinConfidence);
+  flags->AddDouble("min-confidence", &min_confidence_, threshold);
   if (!tuning) return;
   flags->AddDouble("value-weight", &value_weight_, "level-1 value term weight");
   flags->AddDouble("warp-penalty", &warp_,
@@ -104,23 +115,18 @@ std::string SearchFlags::ToOptions(SearchOptions* out) const {
   o.match.corridor_margin = corridor_margin_;
   o.match.corridor_intervals = corridor_intervals_;
   o.refine_w_d = static_cast<float>(refine_w_d_);
+  if (!(min_confidence_ >= 0 && min_confidence_ <= 1)) {
+    return "--min-confidence must be in [0, 1]";
+  }
+  o.min_confidence = static_cast<float>(min_confidence_);
   o.match.joint_weights.clear();
-  if (!joint_weights_.empty()) {
-    size_t start = 0;
-    while (true) {
-      const size_t comma = joint_weights_.find(',', start);
-      const std::string item = joint_weights_.substr(
-          start,
-          comma == std::string::npos ? std::string::npos : comma - start);
-      char* end = nullptr;
-      const float w = std::strtof(item.c_str(), &end);
-      if (item.empty() || end != item.c_str() + item.size()) {
-        return "--joint-weights: not a number: '" + item + "'";
-      }
-      o.match.joint_weights.push_back(w);
-      if (comma == std::string::npos) break;
-      start = comma + 1;
+  for (const std::string& item : SplitComma(joint_weights_, true)) {
+    char* end = nullptr;
+    const float w = std::strtof(item.c_str(), &end);
+    if (item.empty() || end != item.c_str() + item.size()) {
+      return "--joint-weights: not a number: '" + item + "'";
     }
+    o.match.joint_weights.push_back(w);
   }
   std::string error;
   if (!o.IsValid(&error)) return error;
