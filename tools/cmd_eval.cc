@@ -73,7 +73,7 @@ void PrintTable(const EvalResult& r, const EvalConfig& config) {
         what.c_str(), n.present, n.absent, auc, rejected);
   };
   if (r.null_rejection.overall.present == 0) return;
-  null_line(" (two-level, top hit's -distance, leave one class out)",
+  null_line(" (two-level, top hit's confidence, leave one class out)",
             r.null_rejection.overall);
   for (const auto& [source, n] : r.null_rejection.per_source) {
     null_line(" " + source, n);

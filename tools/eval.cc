@@ -16,6 +16,7 @@
 #include <set>
 #include <thread>
 
+#include "core/confidence.h"
 #include "core/reference_dtw.h"
 #include "core/variants.h"
 #include "tools/common.h"
@@ -56,9 +57,10 @@ struct Ranked {
   double top_score = -HUGE_VAL;  // HitScore of the first hit (-inf: none)
 };
 
-// How sure a hit is, higher = closer: -distance until Hit carries a
-// confidence (the AUC is the same for any increasing map of the distance).
-double HitScore(const Hit& hit) { return -hit.distance; }
+// How sure a hit is, higher = closer: its calibrated confidence
+// (core/confidence.h; every database eval builds is calibrated as `kinematch
+// build` calibrates an index).
+double HitScore(const Hit& hit) { return hit.confidence; }
 
 // Per method, every query's outcome, in query order.
 struct Outcomes {
@@ -248,9 +250,29 @@ class Searcher {
       fdb.db->Add(whole_.info(id), whole_.motion(id));
       fdb.item.push_back(i);
     }
-    Status s = fdb.db->BuildIndex();
-    if (!s.ok()) std::fprintf(stderr, "error: %s\n", s.ToString().c_str());
+    BuildAndCalibrate(fdb.db.get());
     return dbs_.emplace(key, std::move(fdb)).first->second;
+  }
+
+  // The index tree and the confidence calibration, from the fixed seed of
+  // `kinematch build`, searched with eval's options.
+  void BuildAndCalibrate(Database* db) const {
+    if (Status s = db->BuildIndex(); !s.ok()) {
+      std::fprintf(stderr, "error: %s\n", s.ToString().c_str());
+      return;
+    }
+    CalibrationOptions co;
+    co.threads = config_.threads;
+    co.search = config_.search;
+    co.search.top_k = 1;
+    StatusOr<ConfidenceCalibration> cal = CalibrateConfidence(*db, co);
+    if (!cal.ok()) {
+      std::fprintf(stderr, "warning: no confidence calibration: %s\n",
+                   cal.status().ToString().c_str());
+      return;
+    }
+    db->SetCalibration(
+        std::make_shared<const ConfidenceCalibration>(std::move(*cal)));
   }
 
   // DatabaseFor(fold, qi) less every motion of the query's class (of its
@@ -271,8 +293,7 @@ class Searcher {
       absent_.db->Add(full.db->info(id), full.db->motion(id));
       absent_.item.push_back(full.item[id]);
     }
-    Status s = absent_.db->BuildIndex();
-    if (!s.ok()) std::fprintf(stderr, "error: %s\n", s.ToString().c_str());
+    BuildAndCalibrate(absent_.db.get());
     return absent_;
   }
 
@@ -420,14 +441,18 @@ EvalNullRejection SummariseNull(const std::vector<Ranked>& present,
                                 const std::string& source) {
   EvalNullRejection n;
   std::vector<double> pos, neg;
+  int rejected = 0;
   for (size_t q = 0; q < present.size(); ++q) {
     if (!source.empty() && present[q].source != source) continue;
     pos.push_back(present[q].top_score);
     neg.push_back(absent[q].top_score);
+    rejected += !(present[q].top_score >= kDefaultMinConfidence);
   }
   n.present = static_cast<int>(pos.size());
   n.absent = static_cast<int>(neg.size());
   n.auc = RocAuc(pos, neg);
+  if (n.present > 0)
+    n.rejected_present = static_cast<double>(rejected) / n.present;
   return n;
 }
 

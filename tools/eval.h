@@ -92,13 +92,13 @@ struct EvalMethod {
 // first and reject the second.
 struct EvalNullRejection {
   int present = 0, absent = 0;  // queries of each kind
-  // ROC AUC of the top hit's score, present as positives: the chance that a
-  // present-class query's top hit scores above an absent-class one's (ties
-  // half). The score is -distance: any increasing map (a confidence) gives
-  // the same AUC.
+  // ROC AUC of the top hit's confidence (Hit::confidence; each database is
+  // calibrated as `kinematch build` calibrates an index), present as
+  // positives: the chance that a present-class query's top hit is more
+  // confident than an absent-class one's (ties half).
   double auc = NAN;
-  // Share of present-class queries whose top hit falls below the default
-  // rejection threshold; NaN while search has no confidence to threshold.
+  // Share of present-class queries whose top hit's confidence is below
+  // kDefaultMinConfidence (core/confidence.h), or that found no hit.
   double rejected_present = NAN;
 };
 
