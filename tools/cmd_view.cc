@@ -86,6 +86,96 @@ Json FeatureFrames(const MotionView& view, FeatureSet set, float root_weight,
   return out;
 }
 
+// The query's figure: its whole motion, the path the identity.
+Figure QueryFigure(const std::string& qpath, const BodyMotion& body,
+                   const AnalyzedMotion& query, double fps, bool with_index) {
+  const MotionView qv = ViewOf(query);
+  Figure f;
+  f.heading = with_index ? "Query: " + GuessLabel(qpath) : GuessLabel(qpath);
+  char buf[160];
+  std::snprintf(buf, sizeof(buf),
+                "%d frames at %g Hz (%.2f s), %d kinetic intervals, %zu "
+                "Gaussian segments",
+                body.num_frames, body.fps,
+                body.num_frames / std::max(1.0, body.fps),
+                query.num_intervals(), query.segments.size());
+  f.lines = {buf, Basename(qpath)};
+  f.frames = BodyFrames(body, fps, qv.body_size, 0, qv.num_frames);
+  f.total = qv.num_frames;
+  f.intervals =
+      RangesJson(query.interval_ranges.data(), query.interval_ranges.size());
+  f.segments = RangesJson(query.segments.data(), query.segments.size());
+  f.w0 = 0;
+  f.w1 = qv.num_frames;
+  for (int i = 0; i < qv.num_frames; ++i) f.path.push_back(i);
+  return f;
+}
+
+// Hit h's figure (rank from 1): its matched window along the DTW path of
+// the query's features qv against the window's. Drawn from the motion's
+// file when found (as indexed, else under root), else from the stored
+// features (*from_features set).
+Figure HitFigure(const Database& db, const Hit& h, int rank,
+                 const MotionView& qv, const std::string& root, double amc_fps,
+                 bool* from_features) {
+  const DatabaseOptions& dbo = db.options();
+  const MotionInfo& info = db.info(h.motion);
+  const MotionView mv = db.motion(h.motion);
+  const double k = info.source_fps > 0 ? mv.fps / info.source_fps : 1.0;
+  const int f0 = std::clamp(static_cast<int>(std::floor(h.start_frame * k)), 0,
+                            std::max(0, mv.num_frames - 1));
+  const int f1 = std::clamp(static_cast<int>(std::ceil(h.end_frame * k)),
+                            f0 + 1, mv.num_frames);
+  Figure f;
+  f.heading = "#" + std::to_string(rank) + " " +
+              (info.label.empty() ? GuessLabel(info.name) : info.label);
+  char d[64], w[160];
+  std::snprintf(d, sizeof(d), "distance %.4g", h.distance);
+  const double sfps = info.source_fps > 0 ? info.source_fps : 1;
+  std::snprintf(w, sizeof(w), "frames %d-%d of %d (%.2f-%.2f s)", h.start_frame,
+                h.end_frame, info.source_frames, h.start_frame / sfps,
+                h.end_frame / sfps);
+  f.lines = {d, w, Basename(info.name)};
+  BodyMotion body;
+  *from_features = !ReloadIndexedBody(info, root, amc_fps, &body);
+  if (!*from_features) {
+    f.frames = BodyFrames(body, mv.fps, mv.body_size, f0, f1);
+  } else {
+    f.frames = FeatureFrames(mv, dbo.normalize.feature_set,
+                             dbo.normalize.root_weight, f0, f1);
+    f.lines.push_back("(drawn from index features)");
+  }
+  f.offset = f0;
+  f.total = mv.num_frames;
+  f.intervals = RangesJson(mv.intervals.data(), mv.intervals.size());
+  f.segments = RangesJson(mv.segments.data(), mv.segments.size());
+  f.w0 = f0;
+  f.w1 = f1;
+  const std::vector<int> map =
+      DtwPathMap(qv.features.data(), qv.num_frames, mv.feature(f0), f1 - f0,
+                 std::min(qv.dims, mv.dims));
+  for (int m : map) f.path.push_back(f0 + m);
+  return f;
+}
+
+// Writes the viewer page showing `figures` (playing `steps` steps at fps) to
+// `out`; false when it cannot. *bytes: the page's size.
+bool WriteViewerPage(const std::string& out, const std::string& title,
+                     const std::string& subtitle, double fps, int steps,
+                     const std::vector<Figure>& figures, size_t* bytes) {
+  Json data = {
+      {"title", title}, {"subtitle", subtitle}, {"fps", static_cast<int>(fps)},
+      {"steps", steps}, {"bones", BonesJson()}, {"figures", Json::array()}};
+  for (const Figure& fig : figures) data["figures"].push_back(fig.ToJson());
+  const std::string page =
+      ViewerPage("window.KM_DATA = " + JsonDump(data) + ";");
+  *bytes = page.size();
+  std::ofstream f(out, std::ios::binary | std::ios::trunc);
+  f << page;
+  f.close();
+  return static_cast<bool>(f);
+}
+
 int Fail(const Status& s) {
   std::fprintf(stderr, "error: %s\n", s.ToString().c_str());
   return kExitBadInput;
@@ -149,28 +239,8 @@ int RunView(const std::vector<std::string>& args) {
     return Fail(Status::InvalidArgument(qpath + ": no frames after analysis"));
   }
 
-  std::vector<Figure> figures;
-  {
-    Figure f;
-    f.heading = db ? "Query: " + GuessLabel(qpath) : GuessLabel(qpath);
-    char buf[160];
-    std::snprintf(buf, sizeof(buf),
-                  "%d frames at %g Hz (%.2f s), %d kinetic intervals, %zu "
-                  "Gaussian segments",
-                  q->body.num_frames, q->body.fps,
-                  q->body.num_frames / std::max(1.0, q->body.fps),
-                  query.num_intervals(), query.segments.size());
-    f.lines = {buf, Basename(qpath)};
-    f.frames = BodyFrames(q->body, fps, qv.body_size, 0, qv.num_frames);
-    f.total = qv.num_frames;
-    f.intervals =
-        RangesJson(query.interval_ranges.data(), query.interval_ranges.size());
-    f.segments = RangesJson(query.segments.data(), query.segments.size());
-    f.w0 = 0;
-    f.w1 = qv.num_frames;
-    for (int i = 0; i < qv.num_frames; ++i) f.path.push_back(i);
-    figures.push_back(std::move(f));
-  }
+  std::vector<Figure> figures = {
+      QueryFigure(qpath, q->body, query, fps, db != nullptr)};
   std::string subtitle;
   int from_features = 0;
   if (db) {
@@ -182,44 +252,10 @@ int RunView(const std::vector<std::string>& args) {
       return kExitBadInput;
     }
     for (size_t i = 0; i < hits.size(); ++i) {
-      const Hit& h = hits[i];
-      const MotionInfo& info = db->info(h.motion);
-      const MotionView mv = db->motion(h.motion);
-      const double k = info.source_fps > 0 ? mv.fps / info.source_fps : 1.0;
-      const int f0 = std::clamp(static_cast<int>(std::floor(h.start_frame * k)),
-                                0, std::max(0, mv.num_frames - 1));
-      const int f1 = std::clamp(static_cast<int>(std::ceil(h.end_frame * k)),
-                                f0 + 1, mv.num_frames);
-      Figure f;
-      f.heading = "#" + std::to_string(i + 1) + " " +
-                  (info.label.empty() ? GuessLabel(info.name) : info.label);
-      char d[64], w[160];
-      std::snprintf(d, sizeof(d), "distance %.4g", h.distance);
-      const double sfps = info.source_fps > 0 ? info.source_fps : 1;
-      std::snprintf(w, sizeof(w), "frames %d-%d of %d (%.2f-%.2f s)",
-                    h.start_frame, h.end_frame, info.source_frames,
-                    h.start_frame / sfps, h.end_frame / sfps);
-      f.lines = {d, w, Basename(info.name)};
-      BodyMotion body;
-      if (ReloadIndexedBody(info, root, amc_fps, &body)) {
-        f.frames = BodyFrames(body, mv.fps, mv.body_size, f0, f1);
-      } else {
-        f.frames = FeatureFrames(mv, dbo.normalize.feature_set,
-                                 dbo.normalize.root_weight, f0, f1);
-        f.lines.push_back("(drawn from index features)");
-        ++from_features;
-      }
-      f.offset = f0;
-      f.total = mv.num_frames;
-      f.intervals = RangesJson(mv.intervals.data(), mv.intervals.size());
-      f.segments = RangesJson(mv.segments.data(), mv.segments.size());
-      f.w0 = f0;
-      f.w1 = f1;
-      const std::vector<int> map =
-          DtwPathMap(qv.features.data(), qv.num_frames, mv.feature(f0), f1 - f0,
-                     std::min(qv.dims, mv.dims));
-      for (int m : map) f.path.push_back(f0 + m);
-      figures.push_back(std::move(f));
+      bool drawn_from_features = false;
+      figures.push_back(HitFigure(*db, hits[i], static_cast<int>(i + 1), qv,
+                                  root, amc_fps, &drawn_from_features));
+      from_features += drawn_from_features;
     }
     subtitle = "index " + Basename(index) + ": " +
                std::to_string(db->num_motions()) + " motions; top " +
@@ -230,27 +266,18 @@ int RunView(const std::vector<std::string>& args) {
     subtitle = "kinetic intervals and Gaussian segments of one motion";
   }
 
-  Json data = {{"title", db ? "Query " + Basename(qpath) + " and its matches"
-                            : Basename(qpath)},
-               {"subtitle", subtitle},
-               {"fps", static_cast<int>(fps)},
-               {"steps", qv.num_frames},
-               {"bones", BonesJson()},
-               {"figures", Json::array()}};
-  for (const Figure& fig : figures) data["figures"].push_back(fig.ToJson());
-  const std::string js = "window.KM_DATA = " + JsonDump(data) + ";";
-  const std::string page = ViewerPage(js);
-  std::ofstream f(out, std::ios::binary | std::ios::trunc);
-  f << page;
-  f.close();
-  if (!f) {
+  size_t bytes = 0;
+  if (!WriteViewerPage(out,
+                       db ? "Query " + Basename(qpath) + " and its matches"
+                          : Basename(qpath),
+                       subtitle, fps, qv.num_frames, figures, &bytes)) {
     std::fprintf(stderr, "error: cannot write %s\n", out.c_str());
     return kExitBadInput;
   }
-  std::printf(
-      "wrote %s: %zu figure%s, %d steps at %g Hz%s (%zu bytes)\n", out.c_str(),
-      figures.size(), figures.size() == 1 ? "" : "s", qv.num_frames, fps,
-      from_features ? ", some drawn from index features" : "", page.size());
+  std::printf("wrote %s: %zu figure%s, %d steps at %g Hz%s (%zu bytes)\n",
+              out.c_str(), figures.size(), figures.size() == 1 ? "" : "s",
+              qv.num_frames, fps,
+              from_features ? ", some drawn from index features" : "", bytes);
   return kExitOk;
 }
 
