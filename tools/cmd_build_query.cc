@@ -199,6 +199,41 @@ int RunBuild(const std::vector<std::string>& args) {
   return kExitOk;
 }
 
+namespace {
+
+// The hits, best first: one JSON object per line (--json) or a table row.
+// JSON has no NaN or infinity: such a distance (damaged features that still
+// pass the CRC) is written as null, with a warning.
+void PrintHits(const Database& db, const std::vector<Hit>& hits, bool json) {
+  int non_finite = 0;
+  for (size_t r = 0; r < hits.size(); ++r) {
+    const Hit& h = hits[r];
+    const MotionInfo& info = db.info(h.motion);
+    if (json) {
+      non_finite += !std::isfinite(h.distance);
+      const Json line = {{"rank", r + 1},
+                         {"motion", info.name},
+                         {"start", h.start_frame},
+                         {"end", h.end_frame},
+                         {"distance", JsonNumber(h.distance)},
+                         {"label", info.label}};
+      std::printf("%s\n", JsonDump(line).c_str());
+    } else {
+      std::printf("%3zu  %10.5f  %-28s %6d-%-6d %s\n", r + 1, h.distance,
+                  info.label.c_str(), h.start_frame, h.end_frame,
+                  info.name.c_str());
+    }
+  }
+  if (non_finite > 0) {
+    std::fprintf(stderr,
+                 "warning: %d match(es) have a distance that is not a finite "
+                 "number (damaged index features?); written as null\n",
+                 non_finite);
+  }
+}
+
+}  // namespace
+
 int RunQuery(const std::vector<std::string>& args) {
   Flags flags(
       "kinematch query --index INDEX [options] QUERY [--range A:B]",
@@ -283,33 +318,7 @@ int RunQuery(const std::vector<std::string>& args) {
                  "no match (the query has %d intervals, %zu segments)\n",
                  query.num_intervals(), query.segments.size());
   }
-  int non_finite = 0;
-  for (size_t r = 0; r < hits.size(); ++r) {
-    const Hit& h = hits[r];
-    const MotionInfo& info = (*db)->info(h.motion);
-    if (json) {
-      // JSON has no NaN or infinity: such a distance (damaged features that
-      // still pass the CRC) is written as null, with a warning.
-      non_finite += !std::isfinite(h.distance);
-      const Json line = {{"rank", r + 1},
-                         {"motion", info.name},
-                         {"start", h.start_frame},
-                         {"end", h.end_frame},
-                         {"distance", JsonNumber(h.distance)},
-                         {"label", info.label}};
-      std::printf("%s\n", JsonDump(line).c_str());
-    } else {
-      std::printf("%3zu  %10.5f  %-28s %6d-%-6d %s\n", r + 1, h.distance,
-                  info.label.c_str(), h.start_frame, h.end_frame,
-                  info.name.c_str());
-    }
-  }
-  if (non_finite > 0) {
-    std::fprintf(stderr,
-                 "warning: %d match(es) have a distance that is not a finite "
-                 "number (damaged index features?); written as null\n",
-                 non_finite);
-  }
+  PrintHits(**db, hits, json);
   if (quiet) return kExitOk;
   std::fprintf(stderr,
                "%s: %d candidate motions, %lld distance cells, %.2f ms "
