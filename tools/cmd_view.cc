@@ -121,21 +121,15 @@ Figure HitFigure(const Database& db, const Hit& h, int rank,
   const DatabaseOptions& dbo = db.options();
   const MotionInfo& info = db.info(h.motion);
   const MotionView mv = db.motion(h.motion);
-  const double k = info.source_fps > 0 ? mv.fps / info.source_fps : 1.0;
-  const int f0 = std::clamp(static_cast<int>(std::floor(h.start_frame * k)), 0,
-                            std::max(0, mv.num_frames - 1));
-  const int f1 = std::clamp(static_cast<int>(std::ceil(h.end_frame * k)),
-                            f0 + 1, mv.num_frames);
+  int f0 = 0, f1 = 0;
+  FeatureWindow(h.start_frame, h.end_frame, info.source_fps, mv.fps,
+                mv.num_frames, &f0, &f1);
   Figure f;
   f.heading = "#" + std::to_string(rank) + " " +
               (info.label.empty() ? GuessLabel(info.name) : info.label);
-  char d[64], w[160];
+  char d[64];
   std::snprintf(d, sizeof(d), "distance %.4g", h.distance);
-  const double sfps = info.source_fps > 0 ? info.source_fps : 1;
-  std::snprintf(w, sizeof(w), "frames %d-%d of %d (%.2f-%.2f s)", h.start_frame,
-                h.end_frame, info.source_frames, h.start_frame / sfps,
-                h.end_frame / sfps);
-  f.lines = {d, w, Basename(info.name)};
+  f.lines = {d, HitWindowText(h, info, "-"), Basename(info.name)};
   BodyMotion body;
   *from_features = !ReloadIndexedBody(info, root, amc_fps, &body);
   if (!*from_features) {

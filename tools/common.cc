@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
@@ -277,6 +278,24 @@ std::string EndpointError(const std::string& flag,
     e += " (did you mean tcp://" + endpoint + "?)";
   }
   return e;
+}
+
+void FeatureWindow(int start, int end, double source_fps, double fps,
+                   int num_frames, int* f0, int* f1) {
+  const double k = source_fps > 0 ? fps / source_fps : 1.0;
+  const int n = std::max(1, num_frames);
+  *f0 = std::clamp(static_cast<int>(std::floor(start * k)), 0, n - 1);
+  *f1 = std::clamp(static_cast<int>(std::ceil(end * k)), *f0 + 1, n);
+}
+
+std::string HitWindowText(const Hit& h, const MotionInfo& info,
+                          const char* dash) {
+  const double sfps = info.source_fps > 0 ? info.source_fps : 1;
+  char w[192];
+  std::snprintf(w, sizeof(w), "frames %d%s%d of %d (%.2f%s%.2f s)",
+                h.start_frame, dash, h.end_frame, info.source_frames,
+                h.start_frame / sfps, dash, h.end_frame / sfps);
+  return w;
 }
 
 std::vector<std::string> SplitComma(const std::string& s, bool keep_empty) {

@@ -171,6 +171,17 @@ struct AnalysisFlags {
 // tcp://127.0.0.1:5855?".
 std::string EndpointError(const std::string& flag, const std::string& endpoint);
 
+// The feature frames [*f0, *f1) covering source frames [start, end) of a
+// motion stored as `num_frames` feature frames at `fps` (source rate
+// source_fps; <= 0: the same as fps). At least one frame, within the motion.
+void FeatureWindow(int start, int end, double source_fps, double fps,
+                   int num_frames, int* f0, int* f1);
+
+// "frames S-E of N (a-b s)": a hit's window in its motion's source frames
+// and seconds, `dash` ("-" or an en dash) between the ends.
+std::string HitWindowText(const Hit& h, const MotionInfo& info,
+                          const char* dash);
+
 // The items of a comma-separated list, in order: "a,b" -> {"a", "b"}.
 // Empty items ("a,,b", "a,") are dropped, unless keep_empty ("a," -> {"a",
 // ""}); "" gives none either way.

@@ -217,12 +217,10 @@ Json LiveView::MatchFigure(const MatchData& m, int rank) {
     const MotionInfo& info = db_->info(it->second);
     if (!info.label.empty()) label = info.label;
     const MotionView mv = db_->motion(it->second);
-    const double k = info.source_fps > 0 ? mv.fps / info.source_fps : 1.0;
-    const int n = std::max(1, mv.num_frames);
-    const int f0 =
-        std::clamp(static_cast<int>(std::floor(m.start_frame * k)), 0, n - 1);
-    const int f1 =
-        std::clamp(static_cast<int>(std::ceil(m.end_frame * k)), f0 + 1, n);
+    int f0 = 0, f1 = 0;
+    FeatureWindow(static_cast<int>(m.start_frame),
+                  static_cast<int>(m.end_frame), info.source_fps, mv.fps,
+                  mv.num_frames, &f0, &f1);
     auto b = bodies_.find(it->second);
     if (b == bodies_.end()) {
       if (bodies_.size() >= 64) bodies_.clear();

@@ -117,11 +117,8 @@ MatchRow HitRow(const Database& db, const Hit& h, int rank,
   r.motion = info.name;
   r.heading = "#" + std::to_string(r.rank) + "  " + r.label;
   r.seq = seq;
-  const double k = seq->source_fps > 0 ? seq->fps / seq->source_fps : 1.0;
-  r.f0 = std::clamp(static_cast<int>(std::floor(h.start_frame * k)), 0,
-                    std::max(0, seq->num_frames - 1));
-  r.f1 = std::clamp(static_cast<int>(std::ceil(h.end_frame * k)), r.f0 + 1,
-                    seq->num_frames);
+  FeatureWindow(h.start_frame, h.end_frame, seq->source_fps, seq->fps,
+                seq->num_frames, &r.f0, &r.f1);
   if (!reload.features_only && ReloadBody(info, reload.root, reload.amc_fps,
                                           reload.joint_map, &r.body)) {
     r.full_body = true;
@@ -129,13 +126,10 @@ MatchRow HitRow(const Database& db, const Hit& h, int rank,
     r.s0 = std::clamp(h.start_frame, 0, r.body.num_frames - 1);
     r.s1 = std::clamp(h.end_frame, r.s0 + 1, r.body.num_frames);
   }
-  char d[64], w[160];
+  char d[64];
   std::snprintf(d, sizeof(d), "distance %.4g", h.distance);
-  const double sfps = info.source_fps > 0 ? info.source_fps : 1;
-  std::snprintf(w, sizeof(w), "frames %d–%d of %d (%.2f–%.2f s)", h.start_frame,
-                h.end_frame, info.source_frames, h.start_frame / sfps,
-                h.end_frame / sfps);
-  r.lines = {d, w, Ellipsize(Basename(info.name), 44)};
+  r.lines = {d, HitWindowText(h, info, "–"),
+             Ellipsize(Basename(info.name), 44)};
   if (!r.full_body) r.lines.push_back("(drawn from index features)");
   return r;
 }
