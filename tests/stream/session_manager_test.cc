@@ -78,6 +78,56 @@ TEST_F(SessionManagerTest, AcceptsAStreamAndClosesIntervals) {
   EXPECT_EQ(manager_.num_sessions(), 1u);
 }
 
+// Accept() validates without analysing; Session::Analyze on the frames it
+// accepted, later and in a batch (as a service worker does), gives what
+// OnMessage gives frame by frame on another manager.
+TEST_F(SessionManagerTest, AcceptThenAnalyzeLaterEqualsOnMessage) {
+  const Motion m = Load(kBandai);
+  ASSERT_GT(m.num_frames, 60);
+  SessionManager split(Options());
+  std::vector<float> bodies;  // the accepted frames, as the inbox holds them
+  std::vector<uint64_t> seqs;
+  int closed_inline = 0;
+  for (int f = 0; f < m.num_frames; ++f) {
+    closed_inline += Send(m, "a", f, f + 1, f == 0).intervals_closed;
+    FrameData d;
+    d.session = "a";
+    d.seq = f + 1;
+    d.fps = static_cast<float>(m.fps);
+    d.skeleton = f == 0 ? &m.skeleton : nullptr;
+    d.positions = m.frame(f);
+    d.num_positions = static_cast<size_t>(m.num_joints()) * 3;
+    std::string_view b = encoder_.EncodeFrame(d);
+    IngestResult r = split.Accept(FrameTopic("a"), b.data(), b.size(), 0);
+    ASSERT_NE(r.session, nullptr) << "frame " << f;
+    EXPECT_EQ(r.intervals_closed, 0);
+    EXPECT_EQ(r.session->analyzer->source_frames(), 0);  // not analysed
+    EXPECT_EQ(r.session->last_seq, d.seq);
+    bodies.insert(bodies.end(), r.session->body.begin(), r.session->body.end());
+    seqs.push_back(r.session->last_seq);
+  }
+  EXPECT_EQ(split.counters().frames_accepted,
+            manager_.counters().frames_accepted);
+  std::shared_ptr<Session> later = split.Find("a");
+  std::shared_ptr<Session> inline_session = manager_.Find("a");
+  ASSERT_NE(later, nullptr);
+  ASSERT_NE(inline_session, nullptr);
+  int closed_later = 0;
+  for (size_t i = 0; i < seqs.size(); ++i) {
+    closed_later +=
+        later->Analyze(bodies.data() + i * kBodyJointCount * 3, seqs[i]);
+  }
+  EXPECT_GT(closed_inline, 2);
+  EXPECT_EQ(closed_later, closed_inline);
+  EXPECT_EQ(later->analyzer->source_frames(),
+            inline_session->analyzer->source_frames());
+  EXPECT_EQ(later->analyzer->intervals().size(),
+            inline_session->analyzer->intervals().size());
+  for (int64_t i = 0; i < later->analyzer->source_frames(); i += 7) {
+    EXPECT_EQ(later->SeqOf(i), inline_session->SeqOf(i)) << i;
+  }
+}
+
 TEST_F(SessionManagerTest, EveryBadInputClassIsCountedAndDropped) {
   const Motion m = Load(kBandai);
   ASSERT_GT(m.num_frames, 10);
