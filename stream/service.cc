@@ -226,20 +226,23 @@ void Service::Stop() {
 }
 
 bool Service::Enqueue(const std::shared_ptr<Session>& s, int64_t now) {
-  std::lock_guard<std::mutex> lock(queue_mu_);
-  {
-    PendingFrame& f = s->inbox.emplace_back();
-    f.seq = s->last_seq;
-    f.capture_time_us = s->last_capture_time_us;
-    f.recv_us = now;
-    std::copy(s->body.begin(), s->body.end(), f.body.begin());
-    if (!s->scheduled) {
-      s->scheduled = true;
-      queue_.push_back(s);
-      return true;
-    }
+  std::unique_lock<std::mutex> lock(queue_mu_);
+  // Bounded: a session whose worker lags holds at most kMaxPendingFrames;
+  // beyond, ingest waits (the frame socket's queue takes the excess, then
+  // its high-water mark, as when ingest itself was the bottleneck).
+  while (s->inbox.size() >= kMaxPendingFrames && !stop_workers_) {
+    queue_cv_.notify_all();  // the session is queued; make sure it runs
+    space_cv_.wait_for(lock, std::chrono::milliseconds(10));
   }
-  return false;
+  PendingFrame& f = s->inbox.emplace_back();
+  f.seq = s->last_seq;
+  f.capture_time_us = s->last_capture_time_us;
+  f.recv_us = now;
+  std::copy(s->body.begin(), s->body.end(), f.body.begin());
+  if (s->scheduled) return false;
+  s->scheduled = true;
+  queue_.push_back(s);
+  return true;
 }
 
 void Service::Wake(int n) {
@@ -443,6 +446,7 @@ void Service::WorkerLoop() {
       queue_.pop_front();
       w.batch.clear();
       w.batch.swap(s->inbox);  // both keep their capacity
+      if (w.batch.size() >= kMaxPendingFrames) space_cv_.notify_all();
       final_request = s->final_request;
       s->final_request = false;
     }

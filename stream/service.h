@@ -13,12 +13,14 @@
 //     due, build the window, run Database::Search (const, shared index),
 //     encode and publish.
 // A session is in at most one worker at a time (its frames are analysed
-// in order); the frames of one instant for different sessions (a capture
-// system sends every actor's frame at once) are separate tasks spread over
-// all workers. Frames that arrive while a session's task runs wait in its
-// inbox and are analysed together by its next task, with one MatchSet on
-// the newer window (coalesced), so matching work is bounded by the number
-// of sessions and a slow search delays only that session.
+// in order); at most kMaxPendingFrames of its frames wait (beyond, ingest
+// waits for the workers, and the frame socket's queue takes the excess); the
+// frames of one instant for different sessions (a capture system sends every
+// actor's frame at once) are separate tasks spread over all workers. Frames
+// that arrive while a session's task runs wait in its inbox and are analysed
+// together by its next task, with one MatchSet on the newer window (coalesced),
+// so matching work is bounded by the number of sessions and a slow search
+// delays only that session.
 //
 // A MatchSet is requested when a kinetic interval closes (reason
 // IntervalClosed) and otherwise at match_rate_hz per session (Periodic).
@@ -70,6 +72,9 @@
 #include "stream/shard.h"
 
 namespace kinematch {
+
+// Accepted frames one session may have waiting for analysis.
+inline constexpr size_t kMaxPendingFrames = 1024;
 
 struct ServiceOptions {
   SubscriberOptions frames;
@@ -208,6 +213,7 @@ class Service {
   // final_request.
   std::mutex queue_mu_;
   std::condition_variable queue_cv_;
+  std::condition_variable space_cv_;            // an inbox fell below the bound
   std::deque<std::shared_ptr<Session>> queue_;  // GUARDED_BY(queue_mu_)
   bool stop_workers_ = false;                   // GUARDED_BY(queue_mu_)
 
