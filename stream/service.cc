@@ -13,8 +13,8 @@
 namespace kinematch {
 
 int DefaultWorkers() {
-  const unsigned cores = std::thread::hardware_concurrency();
-  return static_cast<int>(std::clamp<unsigned>(cores, 1, 64));
+  const int cores = static_cast<int>(std::thread::hardware_concurrency());
+  return std::clamp(cores - 1, 1, 64);  // one core for the ingest thread
 }
 
 int64_t MonotonicMicros() {
@@ -31,7 +31,7 @@ bool ServiceOptions::IsValid(std::string* error) const {
   if (frames.endpoint.empty()) return fail("frames endpoint is empty");
   if (matches.endpoint.empty()) return fail("matches endpoint is empty");
   if (workers < 0 || workers > 64) {
-    return fail("workers must be in [0, 64] (0: one per core)");
+    return fail("workers must be in [0, 64] (0: one per core, less ingest's)");
   }
   if (!(match_rate_hz >= 0) || !std::isfinite(match_rate_hz)) {
     return fail("match rate must be >= 0");

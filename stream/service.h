@@ -6,8 +6,8 @@
 //     session's inbox and the session onto the run queue; drops idle
 //     sessions; logs stats. It never analyses, matches or publishes, so a
 //     slow interval fit or search never delays another session's frames.
-//   - workers (options.workers; 0 = one per core,
-//     std::thread::hardware_concurrency): take a session from the run
+//   - workers (options.workers; 0 = DefaultWorkers(): one per core less
+//     the ingest thread's): take a session from the run
 //     queue and run its task: feed its pending frames to its LiveAnalyzer
 //     (interval closes fit their planes here), then, when a MatchSet is
 //     due, build the window, run Database::Search (const, shared index),
@@ -229,8 +229,10 @@ class Service {
   bool started_ = false;
 };
 
-// Worker threads when ServiceOptions::workers is 0: one per core
-// (std::thread::hardware_concurrency(), 1 when unknown, at most 64).
+// Worker threads when ServiceOptions::workers is 0: one per core, less one
+// for the ingest thread (std::thread::hardware_concurrency() - 1, at least
+// 1, at most 64). On the 2-core VM one worker beside ingest gave lower
+// lock-step latency than two (docs/results.md "Lock step, client process").
 int DefaultWorkers();
 
 // Microseconds on a monotonic clock (steady_clock).

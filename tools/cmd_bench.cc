@@ -694,7 +694,8 @@ void StreamFlags::Register(Flags* flags) {
   flags->AddDouble("rate", &rate, "periodic MatchSets per session per second");
   flags->AddDouble("window", &window, "sliding window, seconds");
   flags->AddInt("workers", &workers,
-                "worker threads (0: the service's default, one per core)");
+                "worker threads (0: the service's default, one per core less "
+                "one for ingest)");
   search.Register(flags);
   flags->AddString("root", &root, "data root (clips: HDM05 dev files, 120 Hz)");
   flags->AddString("curve", &curve,

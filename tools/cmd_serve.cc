@@ -65,8 +65,9 @@ void RegisterServeFlags(Flags* flags_ptr, ServeFlags* f) {
   flags.AddDouble("idle-timeout", &f->idle, "drop sessions quiet this long, s");
   flags.AddInt("max-sessions", &f->max_sessions, "most sessions at once");
   flags.AddInt("workers", &f->workers,
-               "analysis and match worker threads (0: one per core, "
-               "std::thread::hardware_concurrency)");
+               "analysis and match worker threads (0: one per core less "
+               "one for ingest, std::thread::hardware_concurrency - 1, at "
+               "least 1)");
   f->search.Register(&flags);
   flags.AddInt("sndhwm", &f->sndhwm, "match PUB high-water mark, messages");
   flags.AddInt("rcvhwm", &f->rcvhwm, "frame SUB high-water mark, messages");
