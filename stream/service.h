@@ -6,19 +6,21 @@
 //     session's inbox and the session onto the run queue; drops idle
 //     sessions; logs stats. It never analyses, matches or publishes, so a
 //     slow interval fit or search never delays another session's frames.
-//   - workers (options.workers; 0 = one per core,
-//     std::thread::hardware_concurrency): take a session from the run
+//   - workers (options.workers; 0 = DefaultWorkers(): one per core less
+//     the ingest thread's): take a session from the run
 //     queue and run its task: feed its pending frames to its LiveAnalyzer
 //     (interval closes fit their planes here), then, when a MatchSet is
 //     due, build the window, run Database::Search (const, shared index),
 //     encode and publish.
 // A session is in at most one worker at a time (its frames are analysed
-// in order); the frames of one instant for different sessions (a capture
-// system sends every actor's frame at once) are separate tasks spread over
-// all workers. Frames that arrive while a session's task runs wait in its
-// inbox and are analysed together by its next task, with one MatchSet on
-// the newer window (coalesced), so matching work is bounded by the number
-// of sessions and a slow search delays only that session.
+// in order); at most kMaxPendingFrames of its frames wait (beyond, ingest
+// waits for the workers, and the frame socket's queue takes the excess); the
+// frames of one instant for different sessions (a capture system sends every
+// actor's frame at once) are separate tasks spread over all workers. Frames
+// that arrive while a session's task runs wait in its inbox and are analysed
+// together by its next task, with one MatchSet on the newer window (coalesced),
+// so matching work is bounded by the number of sessions and a slow search
+// delays only that session.
 //
 // A MatchSet is requested when a kinetic interval closes (reason
 // IntervalClosed) and otherwise at match_rate_hz per session (Periodic).
@@ -70,6 +72,9 @@
 #include "stream/shard.h"
 
 namespace kinematch {
+
+// Accepted frames one session may have waiting for analysis.
+inline constexpr size_t kMaxPendingFrames = 1024;
 
 struct ServiceOptions {
   SubscriberOptions frames;
@@ -208,6 +213,7 @@ class Service {
   // final_request.
   std::mutex queue_mu_;
   std::condition_variable queue_cv_;
+  std::condition_variable space_cv_;            // an inbox fell below the bound
   std::deque<std::shared_ptr<Session>> queue_;  // GUARDED_BY(queue_mu_)
   bool stop_workers_ = false;                   // GUARDED_BY(queue_mu_)
 
@@ -223,8 +229,10 @@ class Service {
   bool started_ = false;
 };
 
-// Worker threads when ServiceOptions::workers is 0: one per core
-// (std::thread::hardware_concurrency(), 1 when unknown, at most 64).
+// Worker threads when ServiceOptions::workers is 0: one per core, less one
+// for the ingest thread (std::thread::hardware_concurrency() - 1, at least
+// 1, at most 64). On the 2-core VM one worker beside ingest gave lower
+// lock-step latency than two (docs/results.md "Lock step, client process").
 int DefaultWorkers();
 
 // Microseconds on a monotonic clock (steady_clock).
