@@ -6,6 +6,7 @@
 #include <atomic>
 #include <cmath>
 #include <limits>
+#include <map>
 #include <thread>
 #include <utility>
 
@@ -160,13 +161,21 @@ StatusOr<ConfidenceCalibration> CalibrateConfidence(
   std::string error;
   if (!o.IsValid(&error)) return Status::InvalidArgument(error);
   // Motions a window can come from: two or more kinetic intervals (level 1
-  // needs several) and a segment (the tree's unit).
-  std::vector<int> eligible;
-  for (int id = 0; id < db.num_motions(); ++id) {
-    const MotionView m = db.motion(id);
-    if (m.num_intervals() >= 2 && m.num_segments() >= 1) eligible.push_back(id);
+  // needs several) and a segment (the tree's unit), grouped by label (in
+  // first-seen order); a window draws a label, then a motion of it, so that
+  // a library's large classes or sources do not make up the whole null.
+  std::vector<std::vector<int>> groups;
+  {
+    std::map<std::string, size_t> group_of;
+    for (int id = 0; id < db.num_motions(); ++id) {
+      const MotionView m = db.motion(id);
+      if (m.num_intervals() < 2 || m.num_segments() < 1) continue;
+      auto [it, added] = group_of.emplace(db.info(id).label, groups.size());
+      if (added) groups.emplace_back();
+      groups[it->second].push_back(id);
+    }
   }
-  if (eligible.empty()) {
+  if (groups.empty()) {
     return Status::InvalidArgument(
         "no motion with two kinetic intervals to calibrate confidence on");
   }
@@ -183,7 +192,8 @@ StatusOr<ConfidenceCalibration> CalibrateConfidence(
       // Sample i draws from its own stream: the same windows whatever the
       // number of threads.
       uint64_t state = o.seed ^ (0xd1b54a32d192ed03ull * (i + 1));
-      const int id = eligible[UniformInt(&state, eligible.size())];
+      const std::vector<int>& group = groups[UniformInt(&state, groups.size())];
+      const int id = group[UniformInt(&state, group.size())];
       const MotionView m = db.motion(id);
       const double seconds =
           o.min_seconds + (o.max_seconds - o.min_seconds) * Uniform01(&state);

@@ -41,7 +41,7 @@ class Database;
 // nothing close to the query. Chosen on the real protocols (docs/design.md,
 // "Confidence"): at most 5 % of queries whose class is in the index fall
 // below it.
-constexpr float kDefaultMinConfidence = 0.25f;
+constexpr float kDefaultMinConfidence = 0.2f;
 
 // The seed `kinematch build` calibrates with.
 constexpr uint64_t kDefaultCalibrationSeed = 20261215;

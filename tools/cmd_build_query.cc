@@ -337,16 +337,16 @@ int RunQuery(const std::vector<std::string>& args) {
       // JSON has no NaN or infinity: such a distance (damaged features that
       // still pass the CRC) is written as null, with a warning.
       non_finite += !std::isfinite(h.distance);
-      const Json line = {{"rank", r + 1},
-                         {"motion", info.name},
-                         {"start", h.start_frame},
-                         {"end", h.end_frame},
-                         {"distance", JsonNumber(h.distance)},
-                         {"label", info.label},
-                         // null for an index without a calibration
-                         {"confidence", h.confidence >= 0
-                                            ? JsonFixed(h.confidence, 4)
-                                            : Json(nullptr)}};
+      const Json line = {
+          {"rank", r + 1},
+          {"motion", info.name},
+          {"start", h.start_frame},
+          {"end", h.end_frame},
+          {"distance", JsonNumber(h.distance)},
+          {"label", info.label},
+          // null for an index without a calibration
+          {"confidence",
+           h.confidence >= 0 ? JsonFixed(h.confidence, 4) : Json(nullptr)}};
       std::printf("%s\n", JsonDump(line).c_str());
     } else {
       char confidence[16] = "    -";  // no calibration

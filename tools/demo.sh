@@ -23,7 +23,7 @@ QUERY="$DATA/hdm05/train/10/HDM_dg_squat1Reps_025_120.amc"
 echo
 echo "== 2. query: $(basename "$QUERY") (true label: squat1Reps; actor dg is not in the index) =="
 for method in two-level exhaustive; do
-  echo "-- $method: rank, distance, label of the match, matched frames, file"
+  echo "-- $method: rank, distance, confidence, label of the match, matched frames, file"
   "$KM" query --index "$WORK/dev.kmi" --top 5 --method "$method" "$QUERY"
 done
 

@@ -15,9 +15,8 @@
 #ifndef KINEMATCH_TOOLS_JSON_H_
 #define KINEMATCH_TOOLS_JSON_H_
 
-#include <string>
-
 #include <nlohmann/json.hpp>
+#include <string>
 
 namespace kinematch::tools {
 

@@ -35,8 +35,8 @@ const char* const kFiles[] = {
     "bandai-namco/dataset/Bandai-Namco-Research-Motiondataset-1/data/"
     "dataset-1_bow_normal_001.bvh",
 };
-const char* const kLabels[] = {"hop", "rotate", "elbow", "squat", "squat",
-                               "bow"};
+const char* const kLabels[] = {"hop",   "rotate", "elbow",
+                               "squat", "squat",  "bow"};
 
 // One build: analyse, index, calibrate (32 windows, fixed seed).
 std::unique_ptr<Database> Build(bool calibrate) {
@@ -85,13 +85,12 @@ void Put(std::string* b, size_t at, T v) {
 // header's after an edit of that section's bytes.
 void Reseal(std::string* b, uint32_t k) {
   const size_t e = kIndexHeaderSize + k * kIndexSectionEntrySize;
-  Put<uint32_t>(b, e + 24,
-                Crc32c(b->data() + Get<uint64_t>(*b, e + 8),
-                       Get<uint64_t>(*b, e + 16)));
+  Put<uint32_t>(
+      b, e + 24,
+      Crc32c(b->data() + Get<uint64_t>(*b, e + 8), Get<uint64_t>(*b, e + 16)));
   const uint32_t n = Get<uint32_t>(*b, 24);
-  Put<uint32_t>(b, 28,
-                Crc32c(b->data() + kIndexHeaderSize,
-                       n * kIndexSectionEntrySize));
+  Put<uint32_t>(
+      b, 28, Crc32c(b->data() + kIndexHeaderSize, n * kIndexSectionEntrySize));
   Put<uint32_t>(b, 60, Crc32c(b->data(), 60));
 }
 
@@ -110,8 +109,8 @@ class IndexCalibrationTest : public ::testing::Test {
   // The calibration section's table slot and offset.
   static uint32_t Slot() { return Get<uint32_t>(bytes_, 24) - 1; }
   static uint64_t Offset() {
-    return Get<uint64_t>(bytes_,
-                         kIndexHeaderSize + Slot() * kIndexSectionEntrySize + 8);
+    return Get<uint64_t>(
+        bytes_, kIndexHeaderSize + Slot() * kIndexSectionEntrySize + 8);
   }
   static Database* db_;
   static std::string bytes_;
@@ -173,7 +172,8 @@ TEST_F(IndexCalibrationTest, LoadedIndexScoresTheSameConfidences) {
   }
 }
 
-TEST_F(IndexCalibrationTest, AnIndexWithoutTheSectionLoadsWithConfidenceUnknown) {
+TEST_F(IndexCalibrationTest,
+       AnIndexWithoutTheSectionLoadsWithConfidenceUnknown) {
   std::unique_ptr<Database> plain = Build(false);
   ASSERT_NE(plain, nullptr);
   std::string bytes;
@@ -202,16 +202,15 @@ TEST_F(IndexCalibrationTest, DamagedSectionIsCorruptionNamingIt) {
     uint32_t value;
     const char* says;
   };
-  const uint32_t k = static_cast<uint32_t>(
-      db_->calibration()->quantiles().size());
+  const uint32_t k =
+      static_cast<uint32_t>(db_->calibration()->quantiles().size());
   float negative = -1.0f, nan = std::nanf("");
   uint32_t neg_bits, nan_bits;
   std::memcpy(&neg_bits, &negative, 4);
   std::memcpy(&nan_bits, &nan, 4);
   for (const Case& c :
        {Case{0, 2, "layout version 2"}, Case{16, k + 1, "do not fill"},
-        Case{16, 0xffffffffu, "do not fill"},
-        Case{24, neg_bits, "quantile 0"},
+        Case{16, 0xffffffffu, "do not fill"}, Case{24, neg_bits, "quantile 0"},
         Case{24 + 4 * (k - 1), nan_bits, "quantile"},
         Case{24 + 4 * (k / 2), 0, "below the previous"}}) {
     SCOPED_TRACE(c.says);

@@ -70,15 +70,15 @@ double NaiveWholeClipDtw(const std::vector<float>& a,
 
 // Minimum over every monotone path from (0, 0) to (n-1, m-1), by depth-first
 // enumeration (tiny sizes only).
-void Enumerate(const std::vector<float>& a, const std::vector<float>& b,
-               int n, int m, int i, int j, double sum, double* best) {
+void Enumerate(const std::vector<float>& a, const std::vector<float>& b, int n,
+               int m, int i, int j, double sum, double* best) {
   if (i == n - 1 && j == m - 1) {
     *best = std::min(*best, sum);
     return;
   }
   if (i + 1 < n && j + 1 < m) {
-    Enumerate(a, b, n, m, i + 1, j + 1, sum + 2 * Cost(a, b, i + 1, j + 1, 1, 1),
-              best);
+    Enumerate(a, b, n, m, i + 1, j + 1,
+              sum + 2 * Cost(a, b, i + 1, j + 1, 1, 1), best);
   }
   if (i + 1 < n) {
     Enumerate(a, b, n, m, i + 1, j, sum + Cost(a, b, i + 1, j, 1, 1), best);
@@ -128,9 +128,8 @@ TEST(ReferenceDtwTest, ItselfIsZeroAndEmptyIsInfinite) {
   const std::vector<float> a = Random(&rng, 40, 15);
   WholeClipDtwOptions o;
   EXPECT_EQ(WholeClipDtw(View(a, 15), View(a, 15), 15, o, nullptr, nullptr), 0);
-  EXPECT_TRUE(std::isinf(
-      WholeClipDtw(View(a, 15), SeqView{a.data(), 0, 15}, 15, o, nullptr,
-                   nullptr)));
+  EXPECT_TRUE(std::isinf(WholeClipDtw(View(a, 15), SeqView{a.data(), 0, 15}, 15,
+                                      o, nullptr, nullptr)));
 }
 
 TEST(ReferenceDtwTest, BandMatchesItsDefinition) {
@@ -140,8 +139,7 @@ TEST(ReferenceDtwTest, BandMatchesItsDefinition) {
       const int w = WholeClipBandHalfWidth(n, m, o);
       for (int i = 0; i < n; ++i) {
         for (int j = 0; j < m; ++j) {
-          ASSERT_EQ(InWholeClipBand(i, j, n, m, w),
-                    OracleInBand(i, j, n, m, w))
+          ASSERT_EQ(InWholeClipBand(i, j, n, m, w), OracleInBand(i, j, n, m, w))
               << n << "x" << m << " w " << w << " cell " << i << "," << j;
         }
       }
@@ -166,8 +164,8 @@ TEST(ReferenceDtwTest, MatchesNaiveFullMatrixDp) {
     const double want = NaiveWholeClipDtw(a, b, stride, dims, w);
     ASSERT_TRUE(std::isfinite(want)) << n << "x" << m;  // a path always exists
     int64_t cells = 0;
-    const float got =
-        WholeClipDtw(View(a, stride), View(b, stride), dims, o, &scratch, &cells);
+    const float got = WholeClipDtw(View(a, stride), View(b, stride), dims, o,
+                                   &scratch, &cells);
     EXPECT_NEAR(got, want, 1e-4 * std::max(1.0, want))
         << "trial " << trial << ": " << n << "x" << m;
     int64_t band = 0;
