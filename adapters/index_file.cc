@@ -185,13 +185,32 @@ constexpr SectionSpec kSections[] = {
 };
 constexpr size_t kNumSections = sizeof(kSections) / sizeof(kSections[0]);
 
-// The bulk value columns, whose CRC-32C only IndexLoadOptions::
-// verify_checksums checks: nothing in them is a size, an offset, a link or
-// a value that orders candidates (a damaged float there gives a wrong or
-// non-finite distance, which the search skips).
+// The value columns whose CRC-32C only IndexLoadOptions::verify_checksums
+// checks: nothing in them is a size, an offset or a link, and a damaged
+// float there gives a wrong or non-finite distance, which the search skips
+// (the tree's points must also be finite, KMeansTree::FromArrays). Of the
+// two descriptor columns, the one the tree indexes orders the candidates by
+// votes: ParseMapped checks it on every load (CheckUnitDescriptors).
 bool IsBulkSection(uint32_t id) {
-  return id == static_cast<uint32_t>(IndexSection::kFeatures) ||
-         id == static_cast<uint32_t>(IndexSection::kIntervalSamples);
+  switch (static_cast<IndexSection>(id)) {
+    case IndexSection::kFeatures:
+    case IndexSection::kIntervalMeans:
+    case IndexSection::kIntervalSamples:
+    case IndexSection::kSegmentDescriptors:
+    case IndexSection::kTreePoints:
+      return true;
+    default:
+      return false;
+  }
+}
+
+Status CheckSectionCrc(const char* data, const IndexSectionEntry& e,
+                       const std::string& name) {
+  if (Crc32c(data + e.offset, e.size) == e.crc) return Status::Ok();
+  return Status::Corruption(name + ": checksum mismatch in section " +
+                            std::to_string(e.id) + " (bytes " +
+                            std::to_string(e.offset) + "-" +
+                            std::to_string(e.offset + e.size) + ")");
 }
 
 // The file as pieces: the header and table, and each section's bytes (small
@@ -427,12 +446,8 @@ StatusOr<std::unique_ptr<Database>> ParseMapped(
       }
       found[k] = &e;
     }
-    if ((load.verify_checksums || !IsBulkSection(e.id)) &&
-        Crc32c(data + e.offset, e.size) != e.crc) {
-      return Status::Corruption(name + ": checksum mismatch in section " +
-                                std::to_string(e.id) + " (bytes " +
-                                std::to_string(e.offset) + "-" +
-                                std::to_string(e.offset + e.size) + ")");
+    if (load.verify_checksums || !IsBulkSection(e.id)) {
+      if (Status s = CheckSectionCrc(data, e, name); !s.ok()) return s;
     }
   }
   for (size_t k = 0; k < kNumSections; ++k) {
@@ -452,6 +467,14 @@ StatusOr<std::unique_ptr<Database>> ParseMapped(
   if (!r.ok()) return Status::Corruption(r.error());
   if (!r.AtEnd())
     return Status::Corruption(name + ": trailing bytes in the options section");
+  // The descriptors of the tree's units: their distances order candidates
+  // (a NaN there would be a sort key), so they are checked on every load.
+  if (!load.verify_checksums) {
+    const bool by_segments =
+        options.index_unit == DatabaseOptions::IndexUnit::kSegments;
+    const IndexSectionEntry& units = *found[by_segments ? 8 : 5];
+    if (Status s = CheckSectionCrc(data, units, name); !s.ok()) return s;
+  }
 
   const Span<MotionRecord> records = span_of(1, MotionRecord{});
   const Span<char> strings = span_of(2, char{});

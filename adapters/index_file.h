@@ -22,10 +22,9 @@
 // every frame range and tree link against what it indexes
 // (Database::FromColumns, KMeansTree::FromArrays), so a damaged or foreign
 // file gives a clear error (never a crash or a huge allocation). The CRC-32C
-// of every section is checked except, by default, the two bulk value columns
-// (features and interval arc samples, 83 % of the file), as leveldb checks
-// block checksums only with ReadOptions::verify_checksums: see
-// IndexLoadOptions. Files are
+// of every section is checked except, by default, the bulk value columns
+// (92 % of the 477 k-frame index), as leveldb checks block checksums only
+// with ReadOptions::verify_checksums: see IndexLoadOptions. Files are
 // written to a temporary name beside the target and renamed into place, so
 // a reader never sees a half-written index; a mapped index stays valid
 // while it is replaced (rename keeps the old inode). As with any mapped
@@ -90,11 +89,13 @@ Status SaveIndex(const Database& db, const std::string& path);
 struct IndexLoadOptions {
   // Always checked: the header, the section table, the CRC-32C of every
   // section that holds structure or orders candidates (options, motion
-  // records, names, interval and segment ranges, both descriptor columns,
-  // the tree), and every range and link. With verify_checksums, also the
-  // CRC-32C of the bulk value columns (features, interval arc samples):
-  // every byte of the file. Without it those pages are not even read until
-  // a search touches them; a damaged value there gives wrong or non-finite
+  // records, names, interval and segment ranges, the descriptors of the
+  // tree's units, the tree's nodes, centroids and permutation, the writer),
+  // and every range and link. With verify_checksums, also the CRC-32C of
+  // the bulk value columns (features, interval arc samples, the other
+  // descriptor column, the tree's copy of the unit descriptors): every byte
+  // of the file. Without it most of those pages are not even read until a
+  // search touches them; a damaged value there gives wrong or non-finite
   // distances (which the search skips), never a crash or an out-of-range
   // read. `query` and `info` check them with --verify; `build` (its own
   // output) and `serve` (LoadIndexCopy, long-running) always do.

@@ -212,7 +212,7 @@ int RunQuery(const std::vector<std::string>& args) {
   flags.AddString("index", &index, "index file from `kinematch build`");
   flags.AddBool("verify", &verify,
                 "check the CRC-32C of every byte of the index, the bulk "
-                "feature and arc columns too");
+                "value columns too (docs/design.md, Start fast)");
   flags.AddBool("json", &json, "one JSON object per match");
   flags.AddBool("quiet", &quiet,
                 "no summary on stderr (errors are still printed)");

@@ -192,7 +192,7 @@ int RunInfo(const std::vector<std::string>& args) {
   flags.AddBool("json", &json, "print one JSON object");
   flags.AddBool("verify", &verify,
                 "index: check the CRC-32C of every byte (by default the bulk "
-                "feature and arc columns are not read)");
+                "value columns are not checked)");
   joint_map.Register(&flags);
   if (int rc = flags.Parse(args); rc >= 0) return rc;
   if (int rc = joint_map.Load(); rc >= 0) return rc;

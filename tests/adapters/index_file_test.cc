@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <filesystem>
@@ -62,8 +63,8 @@ AnalyzedMotion Analyze(const std::string& relative,
   return AnalyzeMotion(ExtractBody(*motion, *map), options);
 }
 
-std::unique_ptr<Database> BuildDatabase(int num_files) {
-  DatabaseOptions options;
+std::unique_ptr<Database> BuildDatabase(int num_files,
+                                        DatabaseOptions options = {}) {
   auto db = std::make_unique<Database>(options);
   for (int i = 0; i < num_files; ++i) {
     MotionInfo info;
@@ -429,25 +430,37 @@ TEST_F(IndexFileTest, TruncatedFileOnDiskNamesTheFile) {
   EXPECT_CONTAINS(db.status().message(), path);
 }
 
-// The two bulk value columns, whose checksums only verify_checksums checks
-// (index_file.h).
-bool IsBulk(uint32_t id) {
-  return id == static_cast<uint32_t>(IndexSection::kFeatures) ||
-         id == static_cast<uint32_t>(IndexSection::kIntervalSamples);
+// The bulk value columns, whose checksums only verify_checksums checks
+// (index_file.h): every descriptor column but the tree's units'.
+bool IsBulk(uint32_t id, DatabaseOptions::IndexUnit unit) {
+  const bool by_segments = unit == DatabaseOptions::IndexUnit::kSegments;
+  switch (static_cast<IndexSection>(id)) {
+    case IndexSection::kFeatures:
+    case IndexSection::kIntervalSamples:
+    case IndexSection::kTreePoints:
+      return true;
+    case IndexSection::kIntervalMeans:
+      return by_segments;
+    case IndexSection::kSegmentDescriptors:
+      return !by_segments;
+    default:
+      return false;
+  }
 }
 
-TEST_F(IndexFileTest, FlippedByteInAnySectionIsAChecksumMismatch) {
-  // The first, middle and last byte of every section: with verify_checksums
-  // every one is caught; by default every one outside the bulk columns is.
+// The first, middle and last byte of every section: with verify_checksums
+// every one is caught; by default every one outside the bulk columns is.
+void ExpectFlipsCaught(const std::string& index,
+                       DatabaseOptions::IndexUnit unit) {
   int verified_by_default = 0;
-  for (uint32_t k = 0; k < SectionCount(bytes_); ++k) {
-    const uint32_t id = Get<uint32_t>(bytes_, EntryAt(k));
-    const uint64_t off = Get<uint64_t>(bytes_, EntryAt(k) + 8);
-    const uint64_t size = Get<uint64_t>(bytes_, EntryAt(k) + 16);
+  for (uint32_t k = 0; k < SectionCount(index); ++k) {
+    const uint32_t id = Get<uint32_t>(index, EntryAt(k));
+    const uint64_t off = Get<uint64_t>(index, EntryAt(k) + 8);
+    const uint64_t size = Get<uint64_t>(index, EntryAt(k) + 16);
     ASSERT_GT(size, 0u);
     for (uint64_t at : {off, off + size / 2, off + size - 1}) {
       SCOPED_TRACE(::testing::Message() << "section " << id << " byte " << at);
-      std::string bytes = bytes_;
+      std::string bytes = index;
       bytes[at] ^= 0x10;
       StatusOr<std::unique_ptr<Database>> db =
           ParseIndex(bytes, "dmg.kmi", IndexLoadOptions::Verified());
@@ -456,23 +469,41 @@ TEST_F(IndexFileTest, FlippedByteInAnySectionIsAChecksumMismatch) {
       EXPECT_CONTAINS(
           db.status().message(),
           "dmg.kmi: checksum mismatch in section " + std::to_string(id));
-      if (IsBulk(id)) {
-        db = ParseIndex(bytes, "dmg.kmi");
+      db = ParseIndex(bytes, "dmg.kmi");
+      if (IsBulk(id, unit)) {
         EXPECT_TRUE(db.ok()) << db.status().ToString();
       } else {
         ++verified_by_default;
-        EXPECT_CONTAINS(ExpectCorrupt(bytes),
-                        "checksum mismatch in section " + std::to_string(id));
+        ASSERT_FALSE(db.ok());
+        EXPECT_EQ(db.status().code(), Status::Code::kCorruption);
+        EXPECT_CONTAINS(
+            db.status().message(),
+            "dmg.kmi: checksum mismatch in section " + std::to_string(id));
       }
     }
   }
   EXPECT_EQ(verified_by_default,
-            3 * (static_cast<int>(SectionCount(bytes_)) - 2));
+            3 * (static_cast<int>(SectionCount(index)) - 4));
+}
+
+TEST_F(IndexFileTest, FlippedByteInAnySectionIsAChecksumMismatch) {
+  ASSERT_EQ(db_->options().index_unit, DatabaseOptions::IndexUnit::kSegments);
+  ExpectFlipsCaught(bytes_, DatabaseOptions::IndexUnit::kSegments);
+  // With intervals as the tree's units, their means are checked by default
+  // and the segment descriptors are bulk.
+  DatabaseOptions by_intervals;
+  by_intervals.index_unit = DatabaseOptions::IndexUnit::kIntervals;
+  std::unique_ptr<Database> db = BuildDatabase(3, by_intervals);
+  ASSERT_NE(db, nullptr);
+  std::string bytes;
+  ASSERT_TRUE(SerializeIndex(*db, &bytes).ok());
+  ExpectFlipsCaught(bytes, DatabaseOptions::IndexUnit::kIntervals);
 }
 
 // Without verify_checksums a damaged bulk column loads, and searching it
 // never crashes or reads out of range: garbage, NaN and infinities in every
-// feature and arc sample give wrong or no hits. (fault_test's
+// feature, arc sample and (non-unit) interval mean, and finite garbage in
+// the tree's points, give wrong or no hits. (fault_test's
 // QueryJsonStaysValidJsonOnNonFiniteDistances runs the same through the
 // CLI; the sanitizer build runs this under ASan and UBSan.)
 TEST_F(IndexFileTest, DamagedBulkColumnsLoadUnverifiedAndSearchWithoutCrash) {
@@ -483,12 +514,16 @@ TEST_F(IndexFileTest, DamagedBulkColumnsLoadUnverifiedAndSearchWithoutCrash) {
     SCOPED_TRACE(::testing::Message() << "pattern " << pattern);
     std::string bytes = bytes_;
     for (IndexSection id :
-         {IndexSection::kFeatures, IndexSection::kIntervalSamples}) {
+         {IndexSection::kFeatures, IndexSection::kIntervalSamples,
+          IndexSection::kIntervalMeans, IndexSection::kTreePoints}) {
       const uint64_t off = SectionOffset(bytes, id);
       const uint64_t size = SectionSize(bytes, id);
       for (uint64_t at = off; at + 4 <= off + size; at += 4) {
         float v = 0;
-        switch (pattern) {
+        // The tree's points must be finite (KMeansTree::FromArrays): any
+        // finite value there.
+        const int p = id == IndexSection::kTreePoints ? 4 : pattern;
+        switch (p) {
           case 0:
             v = nan;
             break;
@@ -498,10 +533,14 @@ TEST_F(IndexFileTest, DamagedBulkColumnsLoadUnverifiedAndSearchWithoutCrash) {
           case 2:
             v = (at / 4) % 3 ? 1e30f : nan;
             break;
-          default: {
+          case 3: {
             const uint32_t r = static_cast<uint32_t>(rng());
             std::memcpy(&v, &r, 4);  // any bit pattern
+            break;
           }
+          default:
+            v = std::ldexp(static_cast<float>(rng() % 2001) - 1000.0f,
+                           static_cast<int>(rng() % 200) - 100);
         }
         Put<float>(&bytes, at, v);
       }
