@@ -190,7 +190,7 @@ constexpr size_t kNumSections = sizeof(kSections) / sizeof(kSections[0]);
 // float there gives a wrong or non-finite distance, which the search skips
 // (the tree's points must also be finite, KMeansTree::FromArrays). Of the
 // two descriptor columns, the one the tree indexes orders the candidates by
-// votes: ParseMapped checks it on every load (CheckUnitDescriptors).
+// votes: ParseMapped checks it on every load, once the options say which.
 bool IsBulkSection(uint32_t id) {
   switch (static_cast<IndexSection>(id)) {
     case IndexSection::kFeatures:
