@@ -22,7 +22,9 @@
 //             the shuffled order, never varied; each query excludes its own
 //             file by name). Median search time (analysis excluded, stated
 //             apart), cells, and recall@10 against exhaustive search on the
-//             same database, per method.
+//             same database, per method: exact (recall10) and epsilon-recall
+//             at 1 % and 5 % (recall10_eps1, recall10_eps5; core/recall.h),
+//             with the exhaustive median (exh_med_ms) and the speed-up.
 //   features  Table 3: build + query (KI+GS) for F15, F30, F39, all.
 //   quality   `kinematch eval` per feature set and protocol (the same code),
 //             one table.
@@ -50,6 +52,7 @@
 #include "core/ddtw.h"
 #include "core/gaussian_segmenter.h"
 #include "core/kinetic_interval.h"
+#include "core/recall.h"
 #include "core/two_level_matcher.h"
 #include "core/variants.h"
 #include "tools/commands.h"
@@ -582,11 +585,12 @@ int RunScale(BenchContext* ctx, const char* workload, const ScaleFlags& sf,
     std::string method;
     double median_ms = 0, p90_ms = 0, cells = 0, recall = 0, exh_ms = 0;
     double cand_motions = 0;
-    // Distance view of the same hits: the share of the method's top hits
-    // whose exhaustive distance is within 5 % of the exhaustive k-th best,
-    // and the median over queries of (k-th smallest exhaustive distance
-    // among the method's hits) / (exhaustive k-th best).
-    double recall_eps5 = 0, kth_ratio = 0;
+    // Distance view of the same hits (core/recall.h): epsilon-recall, the
+    // share of the method's top hits whose exhaustive distance is within
+    // 1 % / 5 % of the exhaustive k-th best, and the median over queries of
+    // (k-th smallest exhaustive distance among the method's hits) /
+    // (exhaustive k-th best).
+    double recall_eps1 = 0, recall_eps5 = 0, kth_ratio = 0;
   };
   std::vector<QueryRow> qrows;
   for (const auto& [label, count] : targets) {
@@ -671,7 +675,7 @@ int RunScale(BenchContext* ctx, const char* workload, const ScaleFlags& sf,
         row.feat = feat;
         row.method = m.name;
         std::vector<double> ms, cells, cand;
-        double recall = 0, eps5 = 0;
+        double recall = 0, eps1 = 0, eps5 = 0;
         std::vector<double> ratios;
         int64_t lost_candidates = 0, lost_ranking = 0, exh_hits = 0;
         for (size_t q = 0; q < queries.motions.size(); ++q) {
@@ -715,9 +719,9 @@ int RunScale(BenchContext* ctx, const char* workload, const ScaleFlags& sf,
               }
               std::sort(got.begin(), got.end());
               const float kth = exh_dist[q].back();
-              int close = 0;
-              for (float g : got) close += g <= 1.05f * kth;
-              eps5 += static_cast<double>(close) / exh_top[q].size();
+              const int k = static_cast<int>(exh_top[q].size());
+              eps1 += EpsilonRecall(got, kth, k, 0.01);
+              eps5 += EpsilonRecall(got, kth, k, 0.05);
               if (got.size() >= exh_dist[q].size()) {
                 ratios.push_back(got[exh_dist[q].size() - 1] /
                                  std::max(1e-12f, kth));
@@ -789,6 +793,8 @@ int RunScale(BenchContext* ctx, const char* workload, const ScaleFlags& sf,
         row.recall = have_exh
                          ? recall / std::max<size_t>(1, queries.motions.size())
                          : NAN;
+        row.recall_eps1 =
+            have_exh ? eps1 / std::max<size_t>(1, queries.motions.size()) : NAN;
         row.recall_eps5 =
             have_exh ? eps5 / std::max<size_t>(1, queries.motions.size()) : NAN;
         row.kth_ratio = have_exh && !ratios.empty() ? Median(ratios) : NAN;
@@ -807,9 +813,12 @@ int RunScale(BenchContext* ctx, const char* workload, const ScaleFlags& sf,
             .Num("cells_per_query", row.cells)
             .Num("candidate_motions", row.cand_motions)
             .Num("recall10", row.recall)
+            .Num("recall10_eps1", row.recall_eps1)
             .Num("recall10_eps5", row.recall_eps5)
             .Num("kth_distance_ratio", row.kth_ratio)
             .Num("exhaustive_median_ms", row.exh_ms)
+            .Num("exh_med_ms", row.exh_ms)
+            .Num("speedup_vs_exhaustive", row.exh_ms / row.median_ms)
             .Write(ctx);
       }
     }
@@ -839,17 +848,17 @@ int RunScale(BenchContext* ctx, const char* workload, const ScaleFlags& sf,
         .Write(ctx);
   }
   if (run_queries) {
-    std::printf("%9s %9s %-7s %10s %9s %12s %8s %9s %9s %9s %11s\n",
+    std::printf("%9s %9s %-7s %10s %9s %12s %8s %9s %9s %9s %9s %11s\n",
                 "src_frames", "feat_frm", "method", "median_ms", "p90_ms",
-                "cells/query", "cand_mot", "recall10", "rec10@5%", "d10_ratio",
-                "exh_med_ms");
+                "cells/query", "cand_mot", "recall10", "rec10@1%", "rec10@5%",
+                "d10_ratio", "exh_med_ms");
     for (const QueryRow& r : qrows) {
       std::printf(
-          "%9lld %9lld %-7s %10.3f %9.3f %12.0f %8.0f %9.3f %9.3f %9.4f "
-          "%11.1f\n",
+          "%9lld %9lld %-7s %10.3f %9.3f %12.0f %8.0f %9.3f %9.3f %9.3f "
+          "%9.4f %11.1f\n",
           static_cast<long long>(r.src), static_cast<long long>(r.feat),
           r.method.c_str(), r.median_ms, r.p90_ms, r.cells, r.cand_motions,
-          r.recall, r.recall_eps5, r.kth_ratio, r.exh_ms);
+          r.recall, r.recall_eps1, r.recall_eps5, r.kth_ratio, r.exh_ms);
     }
   }
   std::fflush(stdout);

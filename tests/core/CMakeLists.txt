@@ -10,6 +10,7 @@ kinematch_test(core_test
     two_level_matcher_test.cc
     database_test.cc
     variants_test.cc
+    recall_test.cc
   LIBS kinematch::core)
 
 # The live analyser against the batch one on real files (needs the readers).
