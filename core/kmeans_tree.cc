@@ -329,11 +329,16 @@ Status KMeansTree::FromArrays(int dim, std::vector<KMeansTreeNode> nodes,
   return Status::Ok();
 }
 
-void KMeansTree::CollectLeaves(const float* query, int max_leaves,
+void KMeansTree::CollectLeaves(const float* query, const LeafBudget& budget,
                                TreeSearchScratch* scratch,
                                TreeSearchStats* stats) const {
   scratch->leaves.clear();
+  const int max_leaves = budget.max_leaves;
   if (nodes_.empty() || max_leaves < 1) return;
+  // Squared distances throughout: the plain-distance ratio squared.
+  const bool adaptive = budget.ratio > 0;
+  const float ratio2 = budget.ratio * budget.ratio;
+  float first_leaf = 0;
   // A min-heap on (centroid distance, node), as std::priority_queue with
   // std::greater keeps it, in storage that outlives the search.
   using Entry = std::pair<float, int>;
@@ -348,10 +353,15 @@ void KMeansTree::CollectLeaves(const float* query, int max_leaves,
   int64_t visited = 0, distances = 0;
   int found = 0;
   while (!heap.empty() && found < max_leaves) {
+    if (adaptive && found >= budget.min_leaves &&
+        heap.front().first > ratio2 * first_leaf) {
+      break;  // the nearest unexplored branch is too far: unambiguous
+    }
     std::pop_heap(heap.begin(), heap.end(), later);
     int node = heap.back().second;
     heap.pop_back();
     ++visited;
+    float node_d = heap.back().first;
     while (!nodes_[node].is_leaf()) {
       const KMeansTreeNode& inner = nodes_[node];
       int best = -1;
@@ -370,8 +380,10 @@ void KMeansTree::CollectLeaves(const float* query, int max_leaves,
         }
       }
       node = best;
+      node_d = best_d;
       ++visited;
     }
+    if (found == 0) first_leaf = node_d;
     scratch->leaves.push_back(node);
     ++found;
   }
@@ -392,7 +404,15 @@ void KMeansTree::Search(const float* query, int max_leaves,
 void KMeansTree::Search(const float* query, int max_leaves,
                         std::vector<int>* point_ids, TreeSearchStats* stats,
                         TreeSearchScratch* scratch) const {
-  CollectLeaves(query, max_leaves, scratch, stats);
+  LeafBudget budget;
+  budget.min_leaves = budget.max_leaves = max_leaves;
+  Search(query, budget, point_ids, stats, scratch);
+}
+
+void KMeansTree::Search(const float* query, const LeafBudget& budget,
+                        std::vector<int>* point_ids, TreeSearchStats* stats,
+                        TreeSearchScratch* scratch) const {
+  CollectLeaves(query, budget, scratch, stats);
   int64_t returned = 0;
   for (int leaf : scratch->leaves) {
     const KMeansTreeNode& node = nodes_[leaf];
@@ -408,7 +428,9 @@ void KMeansTree::SearchKnn(const float* query, int k, int max_leaves,
                            TreeSearchStats* stats) const {
   out->clear();
   TreeSearchScratch scratch;
-  CollectLeaves(query, max_leaves, &scratch, stats);
+  LeafBudget budget;
+  budget.min_leaves = budget.max_leaves = max_leaves;
+  CollectLeaves(query, budget, &scratch, stats);
   for (int leaf : scratch.leaves) {
     const KMeansTreeNode& node = nodes_[leaf];
     for (int r = node.point_begin; r < node.point_end; ++r) {

@@ -27,7 +27,12 @@
 // Search is best-first over squared Euclidean centroid distances (as in
 // FLANN's k-means tree): descend to the nearest child down to a leaf, keeping
 // the other children in a priority queue, then restart from the closest
-// unexplored node, until max_leaves leaves are collected.
+// unexplored node, until max_leaves leaves are collected. The adaptive form
+// (LeafBudget) stops earlier where the query is unambiguous: past
+// min_leaves it takes a further branch only while that branch's centroid
+// distance is within `ratio` times the first leaf's, so a query unit near
+// one tight cluster visits few leaves and one between many visits up to
+// max_leaves.
 //
 // Thread safety: const methods may be called from many threads at once;
 // Build and FromArrays need exclusive access.
@@ -89,6 +94,17 @@ struct TreeSearchScratch {
   std::vector<int> leaves;
 };
 
+// How many leaves a search visits: at least min_leaves (best-first), then
+// further ones while the next branch's centroid distance (plain, not
+// squared) is <= ratio x the first leaf's, up to max_leaves. ratio <= 0
+// means no adaptive stop (exactly max_leaves leaves, as Search(query,
+// max_leaves, ...)).
+struct LeafBudget {
+  int min_leaves = 1;
+  int max_leaves = 16;
+  float ratio = 0;
+};
+
 struct TreeNeighbor {
   int id = -1;         // original point id
   float distance = 0;  // squared Euclidean
@@ -126,6 +142,12 @@ class KMeansTree {
   // and *point_ids have grown to the search's size.
   void Search(const float* query, int max_leaves, std::vector<int>* point_ids,
               TreeSearchStats* stats, TreeSearchScratch* scratch) const;
+  // The same with an adaptive budget; scratch->leaves holds the leaves
+  // visited, in best-first order (a prefix of the fixed search's).
+  // REQUIRES: 1 <= budget.min_leaves <= budget.max_leaves.
+  void Search(const float* query, const LeafBudget& budget,
+              std::vector<int>* point_ids, TreeSearchStats* stats,
+              TreeSearchScratch* scratch) const;
 
   // The k nearest of those candidate points by exact squared distance,
   // ascending (ties by id), into *out.
@@ -146,7 +168,7 @@ class KMeansTree {
 
  private:
   // Appends the leaf node indices in best-first order.
-  void CollectLeaves(const float* query, int max_leaves,
+  void CollectLeaves(const float* query, const LeafBudget& budget,
                      TreeSearchScratch* scratch, TreeSearchStats* stats) const;
   void Clear();
 

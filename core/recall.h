@@ -47,8 +47,9 @@ inline double ExactRecall(const std::vector<int>& exhaustive_ids,
 // found_exhaustive_distances: the exhaustive distance of each approximate
 // hit's motion (any order); kth_distance: the exhaustive k-th distance;
 // k: the number of exhaustive hits (the denominator). 0 when k <= 0.
-inline double EpsilonRecall(const std::vector<float>& found_exhaustive_distances,
-                            float kth_distance, int k, double eps) {
+inline double EpsilonRecall(
+    const std::vector<float>& found_exhaustive_distances, float kth_distance,
+    int k, double eps) {
   if (k <= 0) return 0;
   const double bound = (1.0 + eps) * static_cast<double>(kth_distance);
   int close = 0;

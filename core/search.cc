@@ -52,6 +52,14 @@ bool SearchOptions::IsValid(std::string* error) const {
     *error = "max leaves must be >= 1";
     return false;
   }
+  if (!std::isfinite(leaf_ratio) || leaf_ratio < 0) {
+    *error = "leaf ratio must be finite and >= 0";
+    return false;
+  }
+  if (leaf_ratio > 0 && (min_leaves < 1 || min_leaves > max_leaves)) {
+    *error = "min leaves must be in [1, max leaves]";
+    return false;
+  }
   if (refine_top < 0 || max_candidates < 0) {
     *error = "refine_top and max_candidates must be >= 0";
     return false;
@@ -123,18 +131,29 @@ void CollectCandidates(const Database& db, const MotionView& query,
   const int d = query.dims;
   const int qlen = query.num_frames;
   const int qunits = segments ? query.num_segments() : query.num_intervals();
+  // Probes: the query's own units, then (probe_intervals, segment index)
+  // its kinetic intervals' means in the same descriptor space.
+  const int probes =
+      qunits + (segments && o.probe_intervals ? query.num_intervals() : 0);
   const Database::Columns& c = db.columns();
   // Unit g is row g of these columns.
   const float* unit_descriptors =
       segments ? c.segment_descriptors.data() : c.interval_means.data();
   const FrameRange* unit_ranges =
       segments ? c.segments.data() : c.intervals.data();
-  for (int u = 0; u < qunits; ++u) {
+  LeafBudget budget;
+  budget.max_leaves = o.max_leaves;
+  budget.min_leaves = o.leaf_ratio > 0 ? o.min_leaves : o.max_leaves;
+  budget.ratio = o.leaf_ratio;
+  for (int p = 0; p < probes; ++p) {
     s->found.clear();
-    const float* qd = segments ? query.segment_descriptors.data() + u * d
-                               : query.interval_means.data() + u * d;
-    const FrameRange qr = segments ? query.segments[u] : query.intervals[u];
-    db.tree()->Search(qd, o.max_leaves, &s->found, nullptr, &s->tree);
+    const bool own = p < qunits;
+    const int u = own ? p : p - qunits;
+    const float* qd = segments && own ? query.segment_descriptors.data() + u * d
+                                      : query.interval_means.data() + u * d;
+    const FrameRange qr =
+        segments && own ? query.segments[u] : query.intervals[u];
+    db.tree()->Search(qd, budget, &s->found, nullptr, &s->tree);
     stats->candidate_segments += static_cast<int>(s->found.size());
     if (++s->stamp == INT_MAX) {  // wrapped: no stale stamp may match
       std::fill(s->unit_stamp.begin(), s->unit_stamp.end(), 0);

@@ -42,8 +42,18 @@ const char* SearchMethodName(SearchMethod method);
 struct SearchOptions {
   SearchMethod method = SearchMethod::kTwoLevel;
   int top_k = 10;
-  // Tree leaves visited per query unit (two-level only).
+  // Tree leaves visited per query unit (two-level only). With leaf_ratio >
+  // 0 the count adapts: at least min_leaves, then further leaves while the
+  // next branch's centroid is within leaf_ratio x the first leaf's distance
+  // (LeafBudget, core/kmeans_tree.h), up to max_leaves: more probes where a
+  // query unit lies between many clusters, fewer where it is unambiguous.
   int max_leaves = 16;
+  int min_leaves = 4;
+  float leaf_ratio = 0;
+  // Also probe the segment tree with each query kinetic interval's mean
+  // (segment index only): a second, finer averaging of the same query
+  // reaches database segments whose boundaries fall elsewhere.
+  bool probe_intervals = false;
   // Candidate motions matched (two-level only), the best by unit votes; 0 =
   // all that the tree found.
   int max_candidates = 0;

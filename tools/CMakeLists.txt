@@ -30,6 +30,7 @@ add_executable(kinematch
   cmd_watch.cc
   cmd_bench.cc
   cmd_plot.cc
+  plot_pareto.cc
   cmd_view.cc
   live_view.cc
   viewer_data.cc

@@ -39,6 +39,7 @@
 #include "tools/commands.h"
 #include "tools/common.h"
 #include "tools/flags.h"
+#include "tools/plot_pareto.h"
 #include "tools/search_flags.h"
 #include "tools/svg.h"
 
@@ -1423,7 +1424,9 @@ void PrintPlotUsage(std::FILE* out) {
                "                                   a query beside its top K "
                "matches\n"
                "  curves IN.jsonl --out OUT.svg    scaling curves from bench "
-               "JSON lines\n\n"
+               "JSON lines\n"
+               "  pareto IN.jsonl --out OUT.svg    time-recall Pareto frontier "
+               "(bench query)\n\n"
                "`kinematch plot FIGURE --help` lists its options.\n");
 }
 
@@ -1443,6 +1446,7 @@ int RunPlot(const std::vector<std::string>& args) {
   if (figure == "intervals") return RunPlotIntervals(rest);
   if (figure == "match") return RunPlotMatch(rest);
   if (figure == "curves") return RunPlotCurves(rest);
+  if (figure == "pareto") return RunPlotPareto(rest);
   std::fprintf(stderr, "error: unknown figure '%s'\n\n", figure.c_str());
   PrintPlotUsage(stderr);
   return kExitUsage;

@@ -52,7 +52,10 @@ SearchFlags::SearchFlags(const SearchOptions& d)
       refine_w_d_(d.refine_w_d),
       level2_(Level2Name(d.match.level2)),
       corridor_margin_(d.match.corridor_margin),
-      corridor_intervals_(d.match.corridor_intervals) {}
+      corridor_intervals_(d.match.corridor_intervals),
+      min_leaves_(d.min_leaves),
+      leaf_ratio_(d.leaf_ratio),
+      probe_intervals_(d.probe_intervals) {}
 
 void SearchFlags::Register(Flags* flags, bool tuning) {
   flags->AddString("method", &method_, "two-level or exhaustive");
@@ -82,6 +85,13 @@ void SearchFlags::Register(Flags* flags, bool tuning) {
                 "neighbouring intervals in the corridor");
   flags->AddDouble("refine-w-d", &refine_w_d_,
                    "level-1 weight in the re-ranked head");
+  flags->AddInt("min-leaves", &min_leaves_,
+                "with --leaf-ratio: leaves always visited per query unit");
+  flags->AddDouble("leaf-ratio", &leaf_ratio_,
+                   "adaptive leaves: past --min-leaves, visit branches within "
+                   "this ratio of the first leaf's distance (0 = off)");
+  flags->AddBool("probe-intervals", &probe_intervals_,
+                 "also probe the segment tree with the query's interval means");
 }
 
 std::string SearchFlags::ToOptions(SearchOptions* out) const {
@@ -104,6 +114,9 @@ std::string SearchFlags::ToOptions(SearchOptions* out) const {
   o.match.corridor_margin = corridor_margin_;
   o.match.corridor_intervals = corridor_intervals_;
   o.refine_w_d = static_cast<float>(refine_w_d_);
+  o.min_leaves = min_leaves_;
+  o.leaf_ratio = static_cast<float>(leaf_ratio_);
+  o.probe_intervals = probe_intervals_;
   o.match.joint_weights.clear();
   if (!joint_weights_.empty()) {
     size_t start = 0;

@@ -26,7 +26,8 @@ class SearchFlags {
   // --max-candidates, --refine-top, --w-d, --w-i, --joint-weights; with
   // `tuning`, also the matcher's knobs for experiments (--value-weight,
   // --warp-penalty, --interval-warp-penalty, --level2, --corridor-margin,
-  // --corridor-intervals, --refine-w-d).
+  // --corridor-intervals, --refine-w-d, and the candidate stage's
+  // --min-leaves, --leaf-ratio, --probe-intervals).
   void Register(Flags* flags, bool tuning = false);
 
   // The options the parsed flags give, validated. Returns an error message
@@ -40,6 +41,9 @@ class SearchFlags {
   double w_d_, w_i_, value_weight_, warp_, interval_warp_, refine_w_d_;
   std::string level2_;
   int corridor_margin_, corridor_intervals_;
+  int min_leaves_;
+  double leaf_ratio_;
+  bool probe_intervals_;
   std::string joint_weights_;
 };
 

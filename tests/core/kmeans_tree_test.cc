@@ -138,6 +138,74 @@ TEST(KMeansTree, EveryPointFindsItsOwnLeafWithOneLeaf) {
   }
 }
 
+// A root with three leaves on a line, at 1, 2 and 10, queried at 0: the
+// first leaf is at distance 1; ratio 2.5 admits the one at 2 (2 <= 2.5) and
+// not the one at 10.
+TEST(KMeansTree, AdaptiveLeavesHandBuiltTree) {
+  std::vector<KMeansTreeNode> nodes(4);
+  nodes[0] = {1, 3, 0, 3};
+  nodes[1] = {0, 0, 0, 1};
+  nodes[2] = {0, 0, 1, 2};
+  nodes[3] = {0, 0, 2, 3};
+  KMeansTree tree;
+  ASSERT_TRUE(tree.FromArrays(1, nodes, {0.0f, 1.0f, 2.0f, 10.0f}, {0, 1, 2},
+                              {1.0f, 2.0f, 10.0f})
+                  .ok());
+  const float q = 0.0f;
+  TreeSearchScratch scratch;
+  std::vector<int> ids;
+  auto visit = [&](int min_leaves, int max_leaves, float ratio) {
+    ids.clear();
+    tree.Search(&q, LeafBudget{min_leaves, max_leaves, ratio}, &ids, nullptr,
+                &scratch);
+    std::sort(ids.begin(), ids.end());
+    return ids;
+  };
+  EXPECT_EQ(visit(1, 3, 2.5f), (std::vector<int>{0, 1}));
+  EXPECT_EQ(visit(1, 3, 1.5f), (std::vector<int>{0}));
+  EXPECT_EQ(visit(1, 3, 10.5f), (std::vector<int>{0, 1, 2}));
+  // min_leaves is always visited; max_leaves caps.
+  EXPECT_EQ(visit(3, 3, 1.5f), (std::vector<int>{0, 1, 2}));
+  EXPECT_EQ(visit(1, 1, 10.5f), (std::vector<int>{0}));
+  // ratio 0: no adaptive stop, exactly max_leaves.
+  EXPECT_EQ(visit(1, 2, 0.0f), (std::vector<int>{0, 1}));
+}
+
+// On clustered data the adaptive leaves are a prefix of the fixed search's
+// best-first order, at least min and at most max long, and grow with ratio.
+TEST(KMeansTree, AdaptiveLeavesArePrefixesOfTheFixedOrder) {
+  const int d = 4;
+  const std::vector<float> x = Clustered(3000, d, 20, 9);
+  KMeansTreeOptions o;
+  o.branching = 4;
+  o.leaf_size = 16;
+  const KMeansTree tree = BuildTree(x, d, o, nullptr);
+  TreeSearchScratch fixed, adaptive;
+  std::vector<int> ids;
+  int fewer = 0;
+  for (int i = 0; i < 3000; i += 37) {
+    const float* q = x.data() + i * d;
+    ids.clear();
+    tree.Search(q, 24, &ids, nullptr, &fixed);
+    ASSERT_EQ(fixed.leaves.size(), 24u);
+    size_t last = 0;
+    for (float ratio : {1.0f, 1.2f, 1.5f, 2.0f, 4.0f, 1000.0f}) {
+      ids.clear();
+      tree.Search(q, LeafBudget{3, 24, ratio}, &ids, nullptr, &adaptive);
+      const std::vector<int>& got = adaptive.leaves;
+      ASSERT_GE(got.size(), 3u);
+      ASSERT_LE(got.size(), 24u);
+      EXPECT_TRUE(std::equal(got.begin(), got.end(), fixed.leaves.begin()))
+          << "point " << i << " ratio " << ratio;
+      EXPECT_GE(got.size(), last) << "point " << i << " ratio " << ratio;
+      last = got.size();
+      if (ratio == 1.5f && got.size() < 24u) ++fewer;
+    }
+    EXPECT_EQ(last, 24u);  // ratio 1000 admits everything up to the cap
+  }
+  EXPECT_GT(fewer, 0);  // the rule does stop early on clustered data
+}
+
 TEST(KMeansTree, RecallAt10OnClusteredData) {
   const int d = 8;
   const std::vector<float> x = Clustered(4000, d, 40, 5);

@@ -6,6 +6,7 @@ kinematch_test(tools_test
     rig_test.cc
     vocabulary_test.cc
     curve_cli_test.cc
+    plot_pareto_test.cc
   LIBS kinematch::adapters kinematch::core)
 add_dependencies(tools_test kinematch)
 
