@@ -155,7 +155,8 @@ int RunPlotPareto(const std::vector<std::string>& args) {
       }
       p.label = FieldText(row, label_field);
       const std::string name = FieldText(row, series_field);
-      auto [it, inserted] = index.emplace(name, static_cast<int>(series.size()));
+      auto [it, inserted] =
+          index.emplace(name, static_cast<int>(series.size()));
       if (inserted) series.push_back({name, {}});
       series[it->second].points.push_back(p);
     }
@@ -215,15 +216,15 @@ int RunPlotPareto(const std::vector<std::string>& args) {
   const std::string ylabel =
       ms_axis ? "milliseconds per query (log)" : "queries per second (log)";
   if (title.empty()) title = "Time-recall trade-off (Pareto frontier)";
-  doc.Text(L, 30, title, " font-size=\"17\" font-weight=\"bold\"" +
-                             std::string(" fill=\"#222222\""));
-  std::string sub = "x = " + recall_field + ", y = " +
-                    (ms_axis ? time_field : "1000 / " + time_field);
+  doc.Text(L, 30, title,
+           " font-size=\"17\" font-weight=\"bold\"" +
+               std::string(" fill=\"#222222\""));
+  std::string sub = "x = " + recall_field +
+                    ", y = " + (ms_axis ? time_field : "1000 / " + time_field);
   for (const auto& [k, v] : filters) sub += " · " + k + " = " + v;
   doc.Text(L, 49, sub, " font-size=\"12\" fill=\"#555555\"");
   doc.Rect(L, T, plot_w, plot_h, " fill=\"#fbfbfb\" stroke=\"none\"");
-  for (double t :
-       svg::LogMinorTicks(std::pow(10, ylo), std::pow(10, yhi))) {
+  for (double t : svg::LogMinorTicks(std::pow(10, ylo), std::pow(10, yhi))) {
     doc.Line(L, PY(t), L + plot_w, PY(t), " stroke=\"#f0f0f0\"");
   }
   for (double t : svg::LogTicks(std::pow(10, ylo), std::pow(10, yhi))) {
@@ -280,11 +281,12 @@ int RunPlotPareto(const std::vector<std::string>& args) {
       const std::string tip = s.name + " " + p.label + ": " + recall_field +
                               " = " + Num(p.recall, 4) + ", " + Num(p.ms, 3) +
                               " ms";
-      doc.Circle(PX(p.recall), PY(Y(p.ms)), on[i] ? 4.0 : 3.0,
-                 (on[i] ? " class=\"point frontier\" fill=\"#ffffff\""
-                        : " class=\"point\" fill=\"#ffffff\" opacity=\"0.45\"") +
-                     Attr("stroke", color) + " stroke-width=\"2\"",
-                 tip);
+      doc.Circle(
+          PX(p.recall), PY(Y(p.ms)), on[i] ? 4.0 : 3.0,
+          (on[i] ? " class=\"point frontier\" fill=\"#ffffff\""
+                 : " class=\"point\" fill=\"#ffffff\" opacity=\"0.45\"") +
+              Attr("stroke", color) + " stroke-width=\"2\"",
+          tip);
     }
     doc.Close("g");
     // The table: by recall, then time.

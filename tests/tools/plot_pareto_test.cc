@@ -62,7 +62,8 @@ TEST(PlotPareto, MarksTheHandComputedFrontier) {
   ASSERT_EQ(r.code, 0) << Describe(r);
   for (const char* s : {"a", "b", "e"}) {
     EXPECT_NE(Row(r.out, "ki+gs", s).find("| yes |"), std::string::npos)
-        << s << "\n" << r.out;
+        << s << "\n"
+        << r.out;
   }
   for (const char* s : {"c", "d"}) {
     const std::string row = Row(r.out, "ki+gs", s);
@@ -90,7 +91,8 @@ TEST(PlotPareto, MarksTheHandComputedFrontier) {
 TEST(PlotPareto, BadInputNamesTheProblem) {
   const std::string dir = TempDir();
   const std::string in = dir + "/bad.jsonl", out = dir + "/bad.svg";
-  WriteAll(in, "{\"method\":\"x\",\"recall10_eps1\":0.9,\"median_ms\":1}\n{oops\n");
+  WriteAll(in,
+           "{\"method\":\"x\",\"recall10_eps1\":0.9,\"median_ms\":1}\n{oops\n");
   RunResult r = Kinematch({"plot", "pareto", in, "--out", out});
   EXPECT_EQ(r.code, 1) << Describe(r);
   EXPECT_NE(r.err.find("bad.jsonl:2: malformed JSON line"), std::string::npos)
