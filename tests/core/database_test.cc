@@ -167,6 +167,60 @@ TEST_F(DatabaseTest, AbandoningKeepsTheHitsOfMatchingEveryCandidate) {
   }
 }
 
+// The candidate stage's options: an adaptive budget whose ratio admits
+// every branch equals the fixed max_leaves search; one that admits none is
+// the min_leaves search; probing with the query's interval means as well
+// finds a superset of the candidates (the same probes and more).
+TEST_F(DatabaseTest, CandidateStageOptionsAgainstTheFixedSearch) {
+  for (int id : {1, 4, 6}) {
+    SCOPED_TRACE(::testing::Message() << "motion " << id);
+    BodyMotion part;
+    part.fps = bodies_[id].fps;
+    part.num_frames = 90;
+    const size_t stride = kBodyJointCount * 3;
+    part.positions.assign(bodies_[id].positions.begin() + 30 * stride,
+                          bodies_[id].positions.begin() + 120 * stride);
+    const AnalyzedMotion query = AnalyzeMotion(part, options_);
+    auto run = [&](const SearchOptions& so, SearchStats* st) {
+      return db_.Search(query, so, st);
+    };
+    auto same = [](const std::vector<Hit>& a, const std::vector<Hit>& b) {
+      if (a.size() != b.size()) return false;
+      for (size_t k = 0; k < a.size(); ++k) {
+        if (a[k].motion != b[k].motion || a[k].distance != b[k].distance) {
+          return false;
+        }
+      }
+      return true;
+    };
+    for (int leaves : {1, 2, 4}) {
+      SearchOptions fixed;
+      fixed.max_leaves = leaves;
+      SearchStats fixed_stats;
+      const std::vector<Hit> want = run(fixed, &fixed_stats);
+      SearchOptions wide = fixed;
+      wide.min_leaves = 1;
+      wide.leaf_ratio = 1e6f;  // every branch is within the ratio
+      SearchStats wide_stats;
+      EXPECT_TRUE(same(run(wide, &wide_stats), want)) << leaves;
+      EXPECT_EQ(wide_stats.candidate_segments, fixed_stats.candidate_segments);
+      SearchOptions at_min;
+      at_min.max_leaves = 4;
+      at_min.min_leaves = leaves;
+      at_min.leaf_ratio = 1e-6f;  // none is: min_leaves exactly
+      SearchStats min_stats;
+      EXPECT_TRUE(same(run(at_min, &min_stats), want)) << leaves;
+      EXPECT_EQ(min_stats.candidate_segments, fixed_stats.candidate_segments);
+      SearchOptions probes = fixed;
+      probes.probe_intervals = true;
+      SearchStats probe_stats;
+      run(probes, &probe_stats);
+      EXPECT_GE(probe_stats.candidate_motions, fixed_stats.candidate_motions);
+      EXPECT_GT(probe_stats.candidate_segments, fixed_stats.candidate_segments);
+    }
+  }
+}
+
 TEST_F(DatabaseTest, ExcludeNameSkipsThatMotion) {
   const MotionView query = db_.motion(2);
   for (SearchMethod method :
@@ -374,6 +428,16 @@ TEST(SearchOptions, IsValidChecksEveryField) {
       {"max_candidates -1", [](SearchOptions* o) { o->max_candidates = -1; }},
       {"refine_top -1", [](SearchOptions* o) { o->refine_top = -1; }},
       {"refine_w_d -1", [](SearchOptions* o) { o->refine_w_d = -1; }},
+      {"leaf_ratio -1", [](SearchOptions* o) { o->leaf_ratio = -1; }},
+      {"leaf_ratio nan",
+       [](SearchOptions* o) {
+         o->leaf_ratio = std::numeric_limits<float>::quiet_NaN();
+       }},
+      {"min_leaves > max_leaves",
+       [](SearchOptions* o) {
+         o->leaf_ratio = 1.5f;
+         o->min_leaves = o->max_leaves + 1;
+       }},
       {"method 7",
        [](SearchOptions* o) { o->method = static_cast<SearchMethod>(7); }},
       {"value_weight -5", [](SearchOptions* o) { o->match.value_weight = -5; }},
