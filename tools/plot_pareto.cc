@@ -94,7 +94,9 @@ int RunPlotPareto(const std::vector<std::string>& args) {
   flags.AddString("out", &out, "output SVG file (required)");
   flags.AddString("recall", &recall_field, "recall field (x axis), in [0, 1]");
   flags.AddString("time", &time_field, "milliseconds-per-query field");
-  flags.AddBool("ms", &ms_axis, "y = ms per query instead of queries/s");
+  flags.AddBool("ms", &ms_axis,
+                "y = the --time field itself (ms, or e.g. cells_per_query) "
+                "instead of queries/s");
   flags.AddString("series", &series_field, "field naming the series");
   flags.AddString("label", &label_field, "field labelling each point");
   flags.AddList("where", &where, "keep rows whose FIELD=VALUE (repeatable)");
@@ -213,8 +215,9 @@ int RunPlotPareto(const std::vector<std::string>& args) {
     return T + plot_h * (1 - (std::log10(y) - ylo) / (yhi - ylo));
   };
   svg::Document doc(W, H);
+  // --ms plots the field itself (ms, or a cost such as cells_per_query).
   const std::string ylabel =
-      ms_axis ? "milliseconds per query (log)" : "queries per second (log)";
+      ms_axis ? time_field + " per query (log)" : "queries per second (log)";
   if (title.empty()) title = "Time-recall trade-off (Pareto frontier)";
   doc.Text(L, 30, title,
            " font-size=\"17\" font-weight=\"bold\"" +
