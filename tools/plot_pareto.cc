@@ -156,6 +156,7 @@ int RunPlotPareto(const std::vector<std::string>& args) {
         continue;
       }
       p.label = FieldText(row, label_field);
+      if (p.label.empty()) p.label = "(base flags)";
       const std::string name = FieldText(row, series_field);
       auto [it, inserted] =
           index.emplace(name, static_cast<int>(series.size()));
