@@ -12,6 +12,7 @@ kinematch_test(core_test
     database_test.cc
     variants_test.cc
     confidence_test.cc
+    recall_test.cc
   LIBS kinematch::core)
 
 # The live analyser against the batch one on real files (needs the readers).

@@ -7,6 +7,7 @@ kinematch_test(tools_test
     vocabulary_test.cc
     curve_cli_test.cc
     confidence_cli_test.cc
+    plot_pareto_test.cc
   LIBS kinematch::adapters kinematch::core)
 add_dependencies(tools_test kinematch)
 
