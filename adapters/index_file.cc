@@ -98,6 +98,8 @@ void WriteOptions(Writer* w, const DatabaseOptions& o) {
   w->Pod<int32_t>(o.tree_leaf_size);
   w->Pod<int32_t>(static_cast<int32_t>(o.index_unit));
   w->Pod(o.interval_max_seconds);
+  w->Pod(o.normalize.turn_seconds);  // appended; see ReadOptions
+  w->Pod(o.normalize.turn_weight);
 }
 
 DatabaseOptions ReadOptions(Reader* r) {
@@ -124,6 +126,15 @@ DatabaseOptions ReadOptions(Reader* r) {
   }
   o.index_unit = static_cast<DatabaseOptions::IndexUnit>(unit);
   o.interval_max_seconds = r->Pod<double>("interval max seconds");
+  // Appended fields: an index written before them has the per-frame yaw
+  // rate at weight 1 (turn_seconds 0, turn_weight 1), which is what its
+  // queries must be analysed with.
+  o.normalize.turn_seconds = 0;
+  o.normalize.turn_weight = 1.0f;
+  if (r->ok() && !r->AtEnd()) {
+    o.normalize.turn_seconds = r->Pod<double>("turn seconds");
+    o.normalize.turn_weight = r->Pod<float>("turn weight");
+  }
   std::string error;
   if (r->ok() && !o.IsValid(&error)) r->Fail("options: " + error);
   return o;

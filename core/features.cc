@@ -13,6 +13,10 @@ namespace {
 // 0.3 body sizes in that time, comparable with the pose coordinates.
 constexpr float kRootSeconds = 0.25f;
 constexpr float kPi = 3.14159265358979f;
+// Pelvis speed over the turn window (body sizes per second) from which a
+// heading change counts fully as a turn (a walk is 0.5-0.9; measured, see
+// docs/design.md "Turns").
+constexpr float kTurnFullSpeed = 0.5f;
 
 float Dist(const float* body, int a, int b) {
   const float dx = body[3 * a] - body[3 * b];
@@ -36,6 +40,15 @@ float Heading(const float* body) {
                    (body[3 * kLShoulder + 2] - body[3 * kRShoulder + 2]);
   // In a Y-up right-handed frame a body facing +Z has its left side on +X.
   // Rotating (x, z) by the returned yaw (see Emit) maps `left` onto +X.
+  return std::atan2(-lz, lx);
+}
+
+// Heading of the pelvis alone (the hip line), for the turn channel: the
+// shoulders twist against the hips in many actions (elbow to knee, throws),
+// which is not a turn of the body.
+float PelvisHeading(const float* body) {
+  const float lx = body[3 * kLHip] - body[3 * kRHip];
+  const float lz = body[3 * kLHip + 2] - body[3 * kRHip + 2];
   return std::atan2(-lz, lx);
 }
 
@@ -108,6 +121,14 @@ bool NormalizeOptions::IsValid(std::string* error) const {
     *error = "root_weight must be finite and >= 0";
     return false;
   }
+  if (!(turn_weight >= 0 && std::isfinite(turn_weight))) {
+    *error = "turn_weight must be finite and >= 0";
+    return false;
+  }
+  if (!(turn_seconds >= 0 && turn_seconds <= 10)) {
+    *error = "turn_seconds must be in [0, 10]";
+    return false;
+  }
   return true;
 }
 
@@ -128,6 +149,10 @@ FrameNormalizer::FrameNormalizer(const NormalizeOptions& options,
   prev_in_.resize(kBodyJointCount * 3);
   interp_.resize(kBodyJointCount * 3);
   prev_body_.resize(kBodyJointCount * 3);
+  turn_frames_ = std::max(
+      1, static_cast<int>(std::lround(options.turn_seconds * options.fps)));
+  yaw_ring_.assign(turn_frames_ + 1, 0.0);
+  pelvis_ring_.assign(2 * (turn_frames_ + 1), 0.0f);
 }
 
 int FrameNormalizer::Push(const float* body, std::vector<float>* features,
@@ -172,6 +197,7 @@ void FrameNormalizer::Emit(const float* body, std::vector<float>* features,
   const std::vector<int>& joints = FeatureJoints(options_.feature_set);
   const float inv = 1.0f / body_size_;
   const float yaw = Heading(body);
+  const float pelvis_yaw = PelvisHeading(body);
   const float c = std::cos(yaw), s = std::sin(yaw);
   // Rotation by -yaw about +Y applied to (x, z).
   auto rotate = [c, s](float x, float z, float* ox, float* oz) {
@@ -206,15 +232,39 @@ void FrameNormalizer::Emit(const float* body, std::vector<float>* features,
            &fwd);
     fwd *= scale;
     lat *= scale;
-    yaw_rate = WrapAngle(yaw - prev_yaw_) * static_cast<float>(options_.fps) *
-               kRootSeconds;
+    if (turn_frames_ == 1) {
+      yaw_rate = WrapAngle(yaw - prev_yaw_) * static_cast<float>(options_.fps) *
+                 kRootSeconds;
+    } else {
+      // Mean rate over the last min(frames_out_, turn_frames_) frames.
+      unwrapped_yaw_ += WrapAngle(pelvis_yaw - prev_pelvis_yaw_);
+      const int k = std::min(frames_out_, turn_frames_);
+      const int ring = turn_frames_ + 1;
+      const int back = (frames_out_ - k) % ring;
+      const double before = yaw_ring_[back];
+      yaw_rate = static_cast<float>((unwrapped_yaw_ - before) / k *
+                                    options_.fps * kRootSeconds);
+      // A turn is a change of the direction of travel: turning on the spot
+      // (a throw, a twist) counts in proportion to the pelvis' speed over
+      // the window, in full from kTurnFullSpeed on.
+      const float dx = px - pelvis_ring_[2 * back];
+      const float dz = pz - pelvis_ring_[2 * back + 1];
+      const float speed = std::sqrt(dx * dx + dz * dz) * inv *
+                          static_cast<float>(options_.fps) / k;
+      yaw_rate *= std::min(1.0f, speed / kTurnFullSpeed);
+    }
+    yaw_rate *= options_.turn_weight;
   }
+  yaw_ring_[frames_out_ % (turn_frames_ + 1)] = unwrapped_yaw_;
+  pelvis_ring_[2 * (frames_out_ % (turn_frames_ + 1))] = px;
+  pelvis_ring_[2 * (frames_out_ % (turn_frames_ + 1)) + 1] = pz;
   features->push_back(w * (py - floor_y) * inv);
   features->push_back(w * fwd);
   features->push_back(w * lat);
   features->push_back(w * yaw_rate);
   std::copy(body, body + kBodyJointCount * 3, prev_body_.begin());
   prev_yaw_ = yaw;
+  prev_pelvis_yaw_ = pelvis_yaw;
   ++frames_out_;
 }
 

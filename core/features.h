@@ -10,7 +10,13 @@
 //     speed in the heading frame, and the yaw rate, each scaled to a quarter
 //     second so their magnitudes are comparable with the pose's. The yaw rate
 //     is what tells walk-turn-left from walk-turn-right once the heading is
-//     normalised away.
+//     normalised away: it is the heading change of the pelvis (hip line)
+//     over the last turn_seconds per quarter second (the gait's own sway
+//     averages out; a causal window, so live and batch agree), signed (left
+//     positive, so a mirror flips it), times turn_weight, and scaled down
+//     when the pelvis travels slower than half a body size per second over
+//     that window (turning on the spot in a throw or a twist is not a turn
+//     of the path).
 //   - tracks: each feature-set joint minus its canonical parent, in the same
 //     heading-aligned, size-normalised frame: the points that kinetic
 //     intervals fit (they lie on a sphere of radius bone length / body size).
@@ -59,6 +65,15 @@ struct NormalizeOptions {
   double fps = 30;
   // Weight of the four root channels relative to the pose channels.
   float root_weight = 1.0f;
+  // The yaw-rate channel: the pelvis heading change over the last
+  // turn_seconds (fewer at a motion's start) per quarter second, times
+  // turn_weight (on top of root_weight), gated by travel speed (see above).
+  // turn_seconds = 0 (under one feature frame) is the old channel: the
+  // per-frame rate of the hip + shoulder heading, ungated, which index
+  // files written before these fields had (index_file.cc reads 0 and 1 for
+  // them).
+  double turn_seconds = 1.0;
+  float turn_weight = 2.0f;
 
   bool IsValid(std::string* error) const;
   int num_joints() const {
@@ -125,6 +140,13 @@ class FrameNormalizer {
   std::vector<float> interp_;     // scratch: interpolated body frame
   std::vector<float> prev_body_;  // last emitted body frame (for velocity)
   float prev_yaw_ = 0;
+  // Unwrapped heading of the last turn_frames_ + 1 emitted frames (a ring
+  // indexed by frames_out_), for the windowed yaw rate.
+  int turn_frames_ = 1;
+  float prev_pelvis_yaw_ = 0;
+  double unwrapped_yaw_ = 0;
+  std::vector<double> yaw_ring_;
+  std::vector<float> pelvis_ring_;  // pelvis x, z of the same frames
 };
 
 // The whole motion through a FrameNormalizer.

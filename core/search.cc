@@ -29,8 +29,34 @@ const char* SearchMethodName(SearchMethod method) {
   return method == SearchMethod::kExhaustive ? "exhaustive" : "two-level";
 }
 
+bool ParseMatchMode(const std::string& name, MatchMode* out) {
+  if (name == "window") {
+    *out = MatchMode::kWindow;
+  } else if (name == "clip") {
+    *out = MatchMode::kClip;
+  } else if (name == "auto") {
+    *out = MatchMode::kAuto;
+  } else {
+    return false;
+  }
+  return true;
+}
+
+const char* MatchModeName(MatchMode mode) {
+  switch (mode) {
+    case MatchMode::kWindow:
+      return "window";
+    case MatchMode::kClip:
+      return "clip";
+    case MatchMode::kAuto:
+      break;
+  }
+  return "auto";
+}
+
 SearchOptions SearchOptions::Live() {
   SearchOptions o;
+  o.match_mode = MatchMode::kWindow;
   o.top_k = 5;
   o.max_leaves = 8;
   o.max_candidates = 16;
@@ -58,6 +84,15 @@ bool SearchOptions::IsValid(std::string* error) const {
   }
   if (!std::isfinite(refine_w_d) || refine_w_d < 0) {
     *error = "refine_w_d must be finite and >= 0";
+    return false;
+  }
+  if (match_mode != MatchMode::kWindow && match_mode != MatchMode::kClip &&
+      match_mode != MatchMode::kAuto) {
+    *error = "match mode must be window, clip or auto";
+    return false;
+  }
+  if (!std::isfinite(clip_max_ratio) || clip_max_ratio < 0) {
+    *error = "clip_max_ratio must be finite and >= 0";
     return false;
   }
   return match.IsValid(error);
@@ -202,13 +237,27 @@ void RankRegionsByFrames(const Database& db, const MotionView& query,
   KeepTop(&s->hits, o.top_k);
 }
 
-// The candidate's intervals overlapping its region.
+// What a window match of a recording adds under MatchMode::kAuto, so that
+// its distance compares with clip matches: the least a clip of
+// clip_max_ratio x the query pays for the part the query does not cover,
+// (ratio - 1) step penalties per query frame (or interval). 0 otherwise.
+float WindowCharge(const SearchOptions& o, bool clip, float step_penalty) {
+  if (clip || o.match_mode != MatchMode::kAuto) return 0.0f;
+  return std::max(0.0f, o.clip_max_ratio - 1.0f) * step_penalty;
+}
+
+// The candidate's intervals a match reads: all of them for a clip match,
+// else those overlapping its region. *clip: whether it is matched as a clip.
 IntervalView CandidateIntervals(const Database& db, const SearchScratch& s,
-                                int id) {
+                                const SearchOptions& o, int query_frames,
+                                int id, bool* clip) {
   const MotionView m = db.motion(id);
   int a = 0, b = m.num_intervals();
-  while (a < b && m.intervals[a].end <= s.region_first[id]) ++a;
-  while (b > a && m.intervals[b - 1].start >= s.region_last[id]) --b;
+  *clip = o.MatchesAsClip(query_frames, m.num_frames);
+  if (!*clip) {
+    while (a < b && m.intervals[a].end <= s.region_first[id]) ++a;
+    while (b > a && m.intervals[b - 1].start >= s.region_last[id]) --b;
+  }
   return IntervalsOf(m, a, b);
 }
 
@@ -224,17 +273,21 @@ void RankByTwoLevel(const Database& db, const IntervalView& q,
   s->kept.Reset(keep);
   TwoLevelOptions& tl = s->fine;
   tl = o.match;
+  const int qframes = q.intervals[q.count - 1].end - q.intervals[0].start;
   for (const auto& [negative_gain, id] : s->order) {
-    const IntervalView c = CandidateIntervals(db, *s, id);
+    bool clip;
+    const IntervalView c = CandidateIntervals(db, *s, o, qframes, id, &clip);
     if (c.count <= 0) continue;
-    tl.abandon_above = s->kept.Bound();
+    tl.open_begin_end = o.match.open_begin_end && !clip;
+    const float charge = WindowCharge(o, clip, o.match.warp_penalty);
+    tl.abandon_above = s->kept.Bound() - charge;
     const TwoLevelResult r = MatchTwoLevel(q, c, tl, &s->two_level);
     stats->cells += r.cells;
     stats->cell_dims += r.cell_dims;
     if (!std::isfinite(r.distance)) continue;  // abandoned: not among the kept
-    s->kept.Offer(r.distance);
+    s->kept.Offer(r.distance + charge);
     s->hits.push_back(Hit{id, c.intervals[r.first].start,
-                          c.intervals[r.last - 1].end, r.distance});
+                          c.intervals[r.last - 1].end, r.distance + charge});
   }
   KeepTop(&s->hits, keep);
 }
@@ -251,18 +304,23 @@ void RerankHead(const Database& db, const IntervalView& q,
   fine.w_d = o.refine_w_d;
   const int r = std::min<int>(o.refine_top, s->hits.size());
   s->kept.Reset(o.top_k);
+  const int qframes = q.intervals[q.count - 1].end - q.intervals[0].start;
   for (int k = 0; k < r; ++k) {
     Hit& h = s->hits[k];
-    const IntervalView c = CandidateIntervals(db, *s, h.motion);
-    fine.abandon_above = s->kept.Bound();
+    bool clip;
+    const IntervalView c =
+        CandidateIntervals(db, *s, o, qframes, h.motion, &clip);
+    fine.open_begin_end = o.match.open_begin_end && !clip;
+    const float charge = WindowCharge(o, clip, o.match.frame_warp_penalty);
+    fine.abandon_above = s->kept.Bound() - charge;
     const TwoLevelResult rr = MatchTwoLevel(q, c, fine, &s->two_level);
     stats->cells += rr.cells;
     stats->cell_dims += rr.cell_dims;
-    h.distance = rr.distance;
+    h.distance = rr.distance + charge;
     if (!std::isfinite(rr.distance)) continue;
     h.start_frame = rr.first_frame;  // the frame-precise window
     h.end_frame = rr.last_frame;
-    s->kept.Offer(rr.distance);
+    s->kept.Offer(h.distance);
   }
   std::sort(s->hits.begin(), s->hits.begin() + r, HitBefore);
 }
@@ -292,7 +350,8 @@ void SearchTwoLevel(const Database& db, const MotionView& query,
   Release(s);
 }
 
-// Subsequence DTW of the query's frames over every frame of every motion,
+// Subsequence DTW of the query's frames over every frame of every motion
+// (or whole-motion DTW, both ends aligned, for those matched as clips),
 // normalised by the query length. The best window of each motion ranks it;
 // each motion's DP abandons against the top_k-th best distance so far.
 void SearchExhaustive(const Database& db, const MotionView& query,
@@ -308,10 +367,19 @@ void SearchExhaustive(const Database& db, const MotionView& query,
     const MotionView m = db.motion(id);
     if (m.num_frames == 0) continue;
     const SeqView c{m.features.data(), m.num_frames, m.dims};
-    const SubsequenceMatch match = BestSubsequence(
-        q, c, dtw, &s->dtw, s->kept.Bound() * q.length, &dstats);
+    SubsequenceMatch match;
+    const bool clip = o.MatchesAsClip(q.length, m.num_frames);
+    const float charge = WindowCharge(o, clip, dtw.warp_penalty);
+    const float bound = (s->kept.Bound() - charge) * q.length;
+    if (clip) {
+      match.distance = DtwDistance(q, c, dtw, &s->dtw, bound, &dstats);
+      match.start = 0;
+      match.end = m.num_frames;
+    } else {
+      match = BestSubsequence(q, c, dtw, &s->dtw, bound, &dstats);
+    }
     if (!std::isfinite(match.distance)) continue;
-    const float distance = match.distance / q.length;
+    const float distance = match.distance / q.length + charge;
     s->hits.push_back(Hit{id, match.start, match.end, distance});
     ++stats->candidate_motions;
     s->kept.Offer(distance);

@@ -39,6 +39,20 @@ enum class SearchMethod { kTwoLevel, kExhaustive };
 bool ParseSearchMethod(const std::string& name, SearchMethod* out);
 const char* SearchMethodName(SearchMethod method);
 
+// How a query is laid against a database motion (docs/design.md, "Clips and
+// recordings"):
+//   - kWindow: subsequence matching, the query against the best window of
+//     the motion (a long recording, or the live stream's window);
+//   - kClip: the query against the whole motion, both ends aligned, so a
+//     part of a clip that the query does not cover costs its frames (held
+//     or skipped steps pay the step penalty and their cells);
+//   - kAuto: kClip for a database motion no longer than clip_max_ratio x
+//     the query, kWindow for longer ones; decided per motion.
+enum class MatchMode { kWindow, kClip, kAuto };
+// "window", "clip", "auto". False on anything else.
+bool ParseMatchMode(const std::string& name, MatchMode* out);
+const char* MatchModeName(MatchMode mode);
+
 struct SearchOptions {
   SearchMethod method = SearchMethod::kTwoLevel;
   int top_k = 10;
@@ -73,9 +87,21 @@ struct SearchOptions {
   bool match_intervals = true;
   // Skip database motions whose name equals this (leave-one-out queries).
   std::string exclude_name;
+  // Clip or window matching (both methods), and auto's length threshold.
+  MatchMode match_mode = MatchMode::kAuto;
+  float clip_max_ratio = 3.0f;
+
+  // True when a database motion of motion_frames is matched as a whole
+  // clip against a query of query_frames (feature frames).
+  bool MatchesAsClip(int query_frames, int motion_frames) const {
+    return match_mode == MatchMode::kClip ||
+           (match_mode == MatchMode::kAuto &&
+            motion_frames <= clip_max_ratio * query_frames);
+  }
 
   // The live service's preset (`kinematch serve`, `bench stream`): fewer
-  // leaves, the best 16 motions by votes, 3 re-ranked. Measured with
+  // leaves, the best 16 motions by votes, 3 re-ranked, window matching (a
+  // live window is cut anywhere in the performance). Measured with
   // `kinematch eval --max-leaves 8 --max-candidates 16 --refine-top 3`: P@1
   // equal to the defaults on both protocols, P@5 0.967 vs 0.979 on
   // hdm05-xsubject, at a fraction of the cells (docs/results.md).

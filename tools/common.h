@@ -122,6 +122,8 @@ struct AnalysisFlags {
   double interval_max_seconds = defaults.interval_max_seconds;
   int ki_max_frames = -1;  // >= 0 overrides interval_max_seconds
   bool no_lm = !defaults.ki.refine_with_lm;
+  double turn_seconds = defaults.normalize.turn_seconds;
+  double turn_weight = defaults.normalize.turn_weight;
 
   void Register(Flags* flags) {
     flags->AddString("feature-set", &feature_set, "F15, F30, F39 or all");
@@ -142,6 +144,9 @@ struct AnalysisFlags {
                   "tau; overrides --interval-max-seconds)");
     flags->AddBool("no-lm", &no_lm,
                    "skip the Levenberg-Marquardt plane refinement");
+    flags->AddDouble("turn-seconds", &turn_seconds,
+                     "yaw-rate channel: heading change over this long");
+    flags->AddDouble("turn-weight", &turn_weight, "yaw-rate channel weight");
   }
   // Returns an error message, or "" when fine.
   std::string ToOptions(DatabaseOptions* o) const {
@@ -151,6 +156,8 @@ struct AnalysisFlags {
              "'";
     }
     o->normalize.fps = fps;
+    o->normalize.turn_seconds = turn_seconds;
+    o->normalize.turn_weight = static_cast<float>(turn_weight);
     o->ki.tau = tau;
     o->ki.refine_with_lm = !no_lm;
     o->interval_max_seconds =

@@ -52,7 +52,9 @@ SearchFlags::SearchFlags(const SearchOptions& d)
       refine_w_d_(d.refine_w_d),
       level2_(Level2Name(d.match.level2)),
       corridor_margin_(d.match.corridor_margin),
-      corridor_intervals_(d.match.corridor_intervals) {}
+      corridor_intervals_(d.match.corridor_intervals),
+      match_mode_(MatchModeName(d.match_mode)),
+      clip_max_ratio_(d.clip_max_ratio) {}
 
 void SearchFlags::Register(Flags* flags, bool tuning) {
   flags->AddString("method", &method_, "two-level or exhaustive");
@@ -67,7 +69,14 @@ void SearchFlags::Register(Flags* flags, bool tuning) {
   flags->AddString("joint-weights", &joint_weights_,
                    "eq. 9 per-joint weights omega, comma-separated, in the "
                    "feature set's joint order (see `info INDEX`)");
+  flags->AddString("match", &match_mode_,
+                   "clip (whole database motions, both ends aligned), window "
+                   "(best window of each) or auto (clip when a motion is no "
+                   "longer than --clip-ratio x the query)");
   if (!tuning) return;
+  flags->AddDouble("clip-ratio", &clip_max_ratio_,
+                   "--match auto: longest motion matched as a clip, in query "
+                   "lengths");
   flags->AddDouble("value-weight", &value_weight_, "level-1 value term weight");
   flags->AddDouble("warp-penalty", &warp_,
                    "non-diagonal frame step cost (exhaustive DTW, corridor)");
@@ -92,6 +101,10 @@ std::string SearchFlags::ToOptions(SearchOptions* out) const {
   if (!ParseLevel2(level2_, &o.match.level2)) {
     return "--level2 must be arcs, frames or corridor, got '" + level2_ + "'";
   }
+  if (!ParseMatchMode(match_mode_, &o.match_mode)) {
+    return "--match must be clip, window or auto, got '" + match_mode_ + "'";
+  }
+  o.clip_max_ratio = static_cast<float>(clip_max_ratio_);
   o.top_k = top_;
   o.max_leaves = max_leaves_;
   o.max_candidates = max_candidates_;

@@ -23,10 +23,11 @@ class SearchFlags {
   explicit SearchFlags(const SearchOptions& defaults = SearchOptions());
 
   // The flags every searching command has: --method, --top, --max-leaves,
-  // --max-candidates, --refine-top, --w-d, --w-i, --joint-weights; with
+  // --max-candidates, --refine-top, --w-d, --w-i, --joint-weights, --match;
+  // with
   // `tuning`, also the matcher's knobs for experiments (--value-weight,
   // --warp-penalty, --interval-warp-penalty, --level2, --corridor-margin,
-  // --corridor-intervals, --refine-w-d).
+  // --corridor-intervals, --refine-w-d, --clip-ratio).
   void Register(Flags* flags, bool tuning = false);
 
   // The options the parsed flags give, validated. Returns an error message
@@ -40,6 +41,8 @@ class SearchFlags {
   double w_d_, w_i_, value_weight_, warp_, interval_warp_, refine_w_d_;
   std::string level2_;
   int corridor_margin_, corridor_intervals_;
+  std::string match_mode_;
+  double clip_max_ratio_;
   std::string joint_weights_;
 };
 

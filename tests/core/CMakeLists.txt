@@ -17,6 +17,11 @@ kinematch_test(core_live_test
   SOURCES live_analyzer_test.cc
   LIBS kinematch::core kinematch::adapters)
 
+# Clip and window matching and the turn channel on real clips.
+kinematch_test(core_match_test
+  SOURCES match_mode_test.cc
+  LIBS kinematch::core kinematch::adapters)
+
 # The live path's heap allocations, counted by a replaced global operator
 # new (its own binary: the replacement applies to the whole program).
 kinematch_test(core_alloc_test
