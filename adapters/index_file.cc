@@ -17,6 +17,7 @@
 #include "adapters/crc32c.h"
 #include "adapters/mapped_file.h"
 #include "adapters/version.h"
+#include "core/confidence.h"
 #include "core/kmeans_tree.h"
 
 namespace kinematch {
@@ -193,14 +194,28 @@ constexpr SectionSpec kSections[] = {
     {IndexSection::kTreePermutation, 4, "tree permutation"},
     {IndexSection::kTreePoints, 4, "tree points"},
     {IndexSection::kWriter, 1, "writer", false},
+    {IndexSection::kCalibration, 1, "confidence calibration", false},
 };
 constexpr size_t kNumSections = sizeof(kSections) / sizeof(kSections[0]);
+// The calibration's slot in kSections, written last (only when present).
+constexpr size_t kCalibrationSlot = kNumSections - 1;
+static_assert(kSections[kCalibrationSlot].id == IndexSection::kCalibration);
+
+// The bulk value columns, whose CRC-32C only IndexLoadOptions::
+// verify_checksums checks: nothing in them is a size, an offset, a link or
+// a value that orders candidates (a damaged float there gives a wrong or
+// non-finite distance, which the search skips).
+bool IsBulkSection(uint32_t id) {
+  return id == static_cast<uint32_t>(IndexSection::kFeatures) ||
+         id == static_cast<uint32_t>(IndexSection::kIntervalSamples);
+}
 
 // The file as pieces: the header and table, and each section's bytes (small
 // ones owned here, the columns borrowed from the database), with offsets.
 struct FileLayout {
   std::string head;  // header + section table + padding to the first section
-  std::string small[4];  // options, motion records, strings, writer
+  // options, motion records, strings, writer, calibration
+  std::string small[5];
   struct Piece {
     const char* data;
     size_t size;
@@ -264,8 +279,21 @@ void LayOut(const Database& db, FileLayout* f) {
                PieceOf(Span<int>(tree.permutation())),
                PieceOf(Span<float>(tree.points())),
                PieceOf(Span<char>(f->small[3].data(), f->small[3].size()))};
+  // The calibration (last in kSections) only when the database has one.
+  if (const ConfidenceCalibration* cal = db.calibration(); cal != nullptr) {
+    Writer w(&f->small[4]);
+    w.Pod<uint32_t>(kCalibrationSectionVersion);
+    w.Pod<uint32_t>(cal->samples());
+    w.Pod<uint64_t>(cal->seed());
+    w.Pod<uint32_t>(static_cast<uint32_t>(cal->quantiles().size()));
+    w.Pod<uint32_t>(0);
+    for (float q : cal->quantiles()) w.Pod(q);
+    f->pieces.push_back(
+        PieceOf(Span<char>(f->small[4].data(), f->small[4].size())));
+  }
+  const size_t sections = f->pieces.size();
   const size_t table = kIndexHeaderSize;
-  size_t at = AlignUp(table + kNumSections * kIndexSectionEntrySize);
+  size_t at = AlignUp(table + sections * kIndexSectionEntrySize);
   for (FileLayout::Piece& p : f->pieces) {
     p.offset = at;
     at = AlignUp(at + p.size);
@@ -277,9 +305,9 @@ void LayOut(const Database& db, FileLayout* f) {
   PutAt<uint32_t>(&h, 8, kIndexFormatVersion);
   PutAt<uint32_t>(&h, 12, 0);
   PutAt<uint64_t>(&h, 16, f->file_size);
-  PutAt<uint32_t>(&h, 24, static_cast<uint32_t>(kNumSections));
+  PutAt<uint32_t>(&h, 24, static_cast<uint32_t>(sections));
   PutAt<uint64_t>(&h, 32, table);
-  for (size_t k = 0; k < kNumSections; ++k) {
+  for (size_t k = 0; k < sections; ++k) {
     const size_t e = table + k * kIndexSectionEntrySize;
     const FileLayout::Piece& p = f->pieces[k];
     PutAt<uint32_t>(&h, e, static_cast<uint32_t>(kSections[k].id));
@@ -288,8 +316,8 @@ void LayOut(const Database& db, FileLayout* f) {
     PutAt<uint64_t>(&h, e + 16, p.size);
     PutAt<uint32_t>(&h, e + 24, Crc32c(p.data, p.size));
   }
-  PutAt<uint32_t>(
-      &h, 28, Crc32c(h.data() + table, kNumSections * kIndexSectionEntrySize));
+  PutAt<uint32_t>(&h, 28,
+                  Crc32c(h.data() + table, sections * kIndexSectionEntrySize));
   PutAt<uint32_t>(&h, 60, Crc32c(h.data(), 60));
 }
 
@@ -402,9 +430,36 @@ StatusOr<std::vector<IndexSectionEntry>> ReadIndexSections(
 
 namespace {
 
+// The calibration section (index_file.h gives its layout).
+StatusOr<ConfidenceCalibration> ReadCalibration(const char* data, size_t size,
+                                                const std::string& name) {
+  constexpr size_t kHead = 24;
+  auto bad = [&](const std::string& what) {
+    return Status::Corruption(name +
+                              ": confidence calibration section: " + what);
+  };
+  if (size < kHead)
+    return bad("truncated (" + std::to_string(size) + " bytes)");
+  const uint32_t version = GetAt<uint32_t>(data, 0);
+  if (version != kCalibrationSectionVersion) {
+    return bad("unknown layout version " + std::to_string(version));
+  }
+  const uint32_t count = GetAt<uint32_t>(data, 16);
+  if ((size - kHead) % 4 != 0 || (size - kHead) / 4 != count) {
+    return bad(std::to_string(count) + " quantiles do not fill its " +
+               std::to_string(size) + " bytes");
+  }
+  std::vector<float> q(count);
+  if (count > 0) std::memcpy(q.data(), data + kHead, 4 * size_t{count});
+  StatusOr<ConfidenceCalibration> c = ConfidenceCalibration::FromQuantiles(
+      std::move(q), GetAt<uint32_t>(data, 4), GetAt<uint64_t>(data, 8));
+  if (!c.ok()) return bad(c.status().message());
+  return c;
+}
+
 StatusOr<std::unique_ptr<Database>> ParseMapped(
     const char* data, size_t size, std::shared_ptr<const void> owner,
-    const std::string& name) {
+    const std::string& name, const IndexLoadOptions& load) {
   StatusOr<std::vector<IndexSectionEntry>> table =
       ReadIndexSections(data, size, name);
   if (!table.ok()) return table.status();
@@ -429,7 +484,8 @@ StatusOr<std::unique_ptr<Database>> ParseMapped(
       }
       found[k] = &e;
     }
-    if (Crc32c(data + e.offset, e.size) != e.crc) {
+    if ((load.verify_checksums || !IsBulkSection(e.id)) &&
+        Crc32c(data + e.offset, e.size) != e.crc) {
       return Status::Corruption(name + ": checksum mismatch in section " +
                                 std::to_string(e.id) + " (bytes " +
                                 std::to_string(e.offset) + "-" +
@@ -488,32 +544,38 @@ StatusOr<std::unique_ptr<Database>> ParseMapped(
   c.segments = span_of(7, FrameRange{});
   c.segment_descriptors = span_of(8, float{});
   StatusOr<std::unique_ptr<Database>> db = Database::FromColumns(
-      options, std::move(infos), std::move(extents), c, std::move(owner));
+      options, std::move(infos), std::move(extents), c, owner);
   if (!db.ok()) return db.status().WithPrefix(name);
 
-  auto copy = [](auto span) {
-    return std::vector<typename std::decay_t<decltype(*span.data())>>(
-        span.begin(), span.end());
-  };
+  // The tree borrows its arrays from the file too.
   auto tree = std::make_unique<KMeansTree>();
-  Status s = tree->FromArrays(
-      options.normalize.dims(), copy(span_of(9, KMeansTreeNode{})),
-      copy(span_of(10, float{})), copy(span_of(11, int{})),
-      copy(span_of(12, float{})));
+  Status s =
+      tree->FromArrays(options.normalize.dims(), span_of(9, KMeansTreeNode{}),
+                       span_of(10, float{}), span_of(11, int{}),
+                       span_of(12, float{}), std::move(owner));
   if (!s.ok()) return s.WithPrefix(name);
   s = (*db)->SetTree(std::move(tree));
   if (!s.ok()) return s.WithPrefix(name);
+  if (found[kCalibrationSlot] != nullptr) {
+    StatusOr<ConfidenceCalibration> cal =
+        ReadCalibration(data + found[kCalibrationSlot]->offset,
+                        found[kCalibrationSlot]->size, name);
+    if (!cal.ok()) return cal.status();
+    (*db)->SetCalibration(
+        std::make_shared<const ConfidenceCalibration>(std::move(*cal)));
+  }
   return db;
 }
 
 }  // namespace
 
-StatusOr<std::unique_ptr<Database>> ParseIndex(const std::string& bytes,
-                                               const std::string& name) {
+StatusOr<std::unique_ptr<Database>> ParseIndex(
+    const std::string& bytes, const std::string& name,
+    const IndexLoadOptions& options) {
   auto copy = std::make_shared<const std::string>(bytes);
   const char* data = copy->data();
   const size_t size = copy->size();
-  return ParseMapped(data, size, std::move(copy), name);
+  return ParseMapped(data, size, std::move(copy), name, options);
 }
 
 Status SaveIndex(const Database& db, const std::string& path) {
@@ -574,8 +636,12 @@ StatusOr<std::string> ReadIndexWriter(const std::string& path) {
   return ReadIndexWriter((*file)->data(), (*file)->size(), path);
 }
 
-StatusOr<std::unique_ptr<Database>> LoadIndex(const std::string& path) {
-  StatusOr<std::shared_ptr<MappedFile>> file = MappedFile::Open(path);
+StatusOr<std::unique_ptr<Database>> LoadIndex(const std::string& path,
+                                              const IndexLoadOptions& options) {
+  // Faulting every page in at once pays only when every byte is read.
+  StatusOr<std::shared_ptr<MappedFile>> file = MappedFile::Open(
+      path, options.verify_checksums ? MappedFile::Populate::kAll
+                                     : MappedFile::Populate::kOnTouch);
   if (!file.ok()) {
     if (file.status().code() == Status::Code::kNotFound) {
       return Status::NotFound(path + ": cannot open index");
@@ -584,7 +650,7 @@ StatusOr<std::unique_ptr<Database>> LoadIndex(const std::string& path) {
   }
   const char* data = (*file)->data();
   const size_t size = (*file)->size();
-  return ParseMapped(data, size, std::move(*file), path);
+  return ParseMapped(data, size, std::move(*file), path, options);
 }
 
 StatusOr<std::unique_ptr<Database>> LoadIndexCopy(const std::string& path) {
@@ -634,7 +700,8 @@ StatusOr<std::unique_ptr<Database>> LoadIndexCopy(const std::string& path) {
                            " bytes (changed while reading?)");
   }
   const char* data = size > 0 ? buf->data : "";
-  return ParseMapped(data, size, std::move(buf), path);
+  return ParseMapped(data, size, std::move(buf), path,
+                     IndexLoadOptions::Verified());
 }
 
 }  // namespace kinematch

@@ -14,6 +14,7 @@
 #include <fstream>
 #include <map>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
 #include <utility>
@@ -216,7 +217,7 @@ void ExpectWellFormedRanking(const std::vector<JsonObject>& hits, int top) {
   ASSERT_EQ(static_cast<int>(hits.size()), top);
   const std::vector<std::string> keys = {"rank", "motion", "start", "end",
                                          "distance"};
-  double previous = -1;
+  double previous = -1, previous_confidence = 2;
   for (int r = 0; r < top; ++r) {
     const JsonObject& h = hits[r];
     SCOPED_TRACE("rank " + std::to_string(r + 1));
@@ -224,8 +225,15 @@ void ExpectWellFormedRanking(const std::vector<JsonObject>& hits, int top) {
     EXPECT_EQ(std::vector<std::string>(h.keys.begin(), h.keys.begin() + 5),
               keys);
     if (h.keys.size() > keys.size()) {
-      EXPECT_EQ(h.keys.size(), keys.size() + 1);
-      EXPECT_EQ(h.keys.back(), "label");
+      // Then "label" and "confidence" (in [0, 1], not rising with rank).
+      ASSERT_EQ(h.keys.size(), keys.size() + 2);
+      EXPECT_EQ(h.keys[5], "label");
+      EXPECT_EQ(h.keys[6], "confidence");
+      const double c = h.numbers.at("confidence");
+      EXPECT_GE(c, 0);
+      EXPECT_LE(c, 1);
+      EXPECT_LE(c, previous_confidence);
+      previous_confidence = c;
     }
     EXPECT_EQ(h.numbers.at("rank"), r + 1);
     EXPECT_TRUE(h.strings.count("motion"));
@@ -338,18 +346,69 @@ TEST_F(CliTest, QueryWithACorruptIndexNamesTheFile) {
   const std::string cut = TempDir() + "/cut.kmi";
   WriteAll(cut, bytes.substr(0, bytes.size() / 2));
   std::string flipped_bytes = bytes;
-  flipped_bytes[bytes.size() / 2] ^= 0x01;
+  flipped_bytes[40] ^= 0x01;  // in the header's checksummed bytes
   const std::string flipped = TempDir() + "/flipped.kmi";
   WriteAll(flipped, flipped_bytes);
+  // The middle of the file is in the bulk feature column: only --verify
+  // reads its checksum (index_file.h), a plain query searches it as it is.
+  std::string bulk_bytes = bytes;
+  bulk_bytes[bytes.size() / 2] ^= 0x01;
+  const std::string bulk = TempDir() + "/flipped_bulk.kmi";
+  WriteAll(bulk, bulk_bytes);
   const std::string foreign = DataPath(kSmallBvh);
-  for (const std::string& index : {cut, flipped, foreign}) {
+  for (const std::string& index : {cut, flipped, foreign, bulk}) {
     SCOPED_TRACE(index);
-    const RunResult r =
-        Kinematch({"query", "--index", index, DataPath(kSquatQuery)});
+    std::vector<std::string> args = {"query", "--index", index,
+                                     DataPath(kSquatQuery)};
+    if (index == bulk) args.push_back("--verify");
+    const RunResult r = Kinematch(args);
     EXPECT_EQ(r.code, 1) << Describe(r);
     EXPECT_CONTAINS(r.err, index);
+    if (index == bulk) {
+      EXPECT_CONTAINS(r.err, "checksum mismatch in section");
+    }
     EXPECT_TRUE(r.out.empty()) << r.out;
   }
+  const RunResult plain =
+      Kinematch({"query", "--index", bulk, DataPath(kSquatQuery)});
+  EXPECT_EQ(plain.code, 0) << Describe(plain);
+  const RunResult info = Kinematch({"info", "--verify", bulk});
+  EXPECT_EQ(info.code, 1) << Describe(info);
+  EXPECT_CONTAINS(info.err, "checksum mismatch in section");
+  EXPECT_EQ(Kinematch({"info", "--verify", *index_}).code, 0);
+}
+
+// bench load times --help, query, query --verify (and a baseline binary)
+// as whole processes, each against --help in the same run. Timings are
+// printed, never asserted; what is checked is the rows, the JSON record's
+// consistency and that a failing baseline is an error.
+TEST_F(CliTest, BenchLoadTimesEachProcessAgainstHelp) {
+  ASSERT_EQ(build_->code, 0);
+  const std::string json = TempDir() + "/bench_load.json";
+  std::remove(json.c_str());
+  const RunResult r = Kinematch(
+      {"bench", "load", "--json", json, "--index", *index_, "--repeat", "2",
+       "--query", DataPath(kSquatQuery), "--baseline", KinematchBinary()});
+  ASSERT_EQ(r.code, 0) << Describe(r);
+  for (const char* row :
+       {"kinematch --help", "kinematch query ", "kinematch query --verify",
+        "baseline query", "ratio to --help", "1.00x"}) {
+    EXPECT_CONTAINS(r.out, row);
+  }
+  const nlohmann::json j = nlohmann::json::parse(ReadAll(json), nullptr, false);
+  ASSERT_FALSE(j.is_discarded()) << ReadAll(json);
+  EXPECT_EQ(j["workload"], "load");
+  EXPECT_GT(j["help_process_ms"].get<double>(), 0);
+  EXPECT_GT(j["query_faults"].get<double>(), 0);
+  EXPECT_NEAR(
+      j["query_to_help"].get<double>(),
+      j["query_process_ms"].get<double>() / j["help_process_ms"].get<double>(),
+      1e-3 * j["query_to_help"].get<double>() + 1e-3);
+  const RunResult bad =
+      Kinematch({"bench", "load", "--index", *index_, "--repeat", "1",
+                 "--query", DataPath(kSquatQuery), "--baseline", "/bin/false"});
+  EXPECT_EQ(bad.code, 1) << Describe(bad);
+  EXPECT_CONTAINS(bad.err, "a process failed (/bin/false query)");
 }
 
 TEST_F(CliTest, QueryWithAMissingIndexIsExitOne) {
