@@ -24,11 +24,11 @@ class SearchFlags {
 
   // The flags every searching command has: --method, --top, --max-leaves,
   // --max-candidates, --refine-top, --w-d, --w-i, --joint-weights,
-  // --min-confidence; with
+  // --min-confidence, --match; with
   // `tuning`, also the matcher's knobs for experiments (--value-weight,
   // --warp-penalty, --interval-warp-penalty, --level2, --corridor-margin,
   // --corridor-intervals, --refine-w-d, and the candidate stage's
-  // --min-leaves, --leaf-ratio, --probe-intervals).
+  // --min-leaves, --leaf-ratio, --probe-intervals, and --clip-ratio).
   void Register(Flags* flags, bool tuning = false);
 
   // The options the parsed flags give, validated. Returns an error message
@@ -46,6 +46,8 @@ class SearchFlags {
   int min_leaves_;
   double leaf_ratio_;
   bool probe_intervals_;
+  std::string match_mode_;
+  double clip_max_ratio_;
   std::string joint_weights_;
 };
 
