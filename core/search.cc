@@ -30,8 +30,34 @@ const char* SearchMethodName(SearchMethod method) {
   return method == SearchMethod::kExhaustive ? "exhaustive" : "two-level";
 }
 
+bool ParseMatchMode(const std::string& name, MatchMode* out) {
+  if (name == "window") {
+    *out = MatchMode::kWindow;
+  } else if (name == "clip") {
+    *out = MatchMode::kClip;
+  } else if (name == "auto") {
+    *out = MatchMode::kAuto;
+  } else {
+    return false;
+  }
+  return true;
+}
+
+const char* MatchModeName(MatchMode mode) {
+  switch (mode) {
+    case MatchMode::kWindow:
+      return "window";
+    case MatchMode::kClip:
+      return "clip";
+    case MatchMode::kAuto:
+      break;
+  }
+  return "auto";
+}
+
 SearchOptions SearchOptions::Live() {
   SearchOptions o;
+  o.match_mode = MatchMode::kWindow;
   o.top_k = 5;
   o.max_leaves = 8;
   o.max_candidates = 16;
@@ -53,12 +79,29 @@ bool SearchOptions::IsValid(std::string* error) const {
     *error = "max leaves must be >= 1";
     return false;
   }
+  if (!std::isfinite(leaf_ratio) || leaf_ratio < 0) {
+    *error = "leaf ratio must be finite and >= 0";
+    return false;
+  }
+  if (leaf_ratio > 0 && (min_leaves < 1 || min_leaves > max_leaves)) {
+    *error = "min leaves must be in [1, max leaves]";
+    return false;
+  }
   if (refine_top < 0 || max_candidates < 0) {
     *error = "refine_top and max_candidates must be >= 0";
     return false;
   }
   if (!std::isfinite(refine_w_d) || refine_w_d < 0) {
     *error = "refine_w_d must be finite and >= 0";
+    return false;
+  }
+  if (match_mode != MatchMode::kWindow && match_mode != MatchMode::kClip &&
+      match_mode != MatchMode::kAuto) {
+    *error = "match mode must be window, clip or auto";
+    return false;
+  }
+  if (!std::isfinite(clip_max_ratio) || clip_max_ratio < 0) {
+    *error = "clip_max_ratio must be finite and >= 0";
     return false;
   }
   if (!(min_confidence >= 0 && min_confidence <= 1)) {
@@ -137,18 +180,29 @@ void CollectCandidates(const Database& db, const MotionView& query,
   const int d = query.dims;
   const int qlen = query.num_frames;
   const int qunits = segments ? query.num_segments() : query.num_intervals();
+  // Probes: the query's own units, then (probe_intervals, segment index)
+  // its kinetic intervals' means in the same descriptor space.
+  const int probes =
+      qunits + (segments && o.probe_intervals ? query.num_intervals() : 0);
   const Database::Columns& c = db.columns();
   // Unit g is row g of these columns.
   const float* unit_descriptors =
       segments ? c.segment_descriptors.data() : c.interval_means.data();
   const FrameRange* unit_ranges =
       segments ? c.segments.data() : c.intervals.data();
-  for (int u = 0; u < qunits; ++u) {
+  LeafBudget budget;
+  budget.max_leaves = o.max_leaves;
+  budget.min_leaves = o.leaf_ratio > 0 ? o.min_leaves : o.max_leaves;
+  budget.ratio = o.leaf_ratio;
+  for (int p = 0; p < probes; ++p) {
     s->found.clear();
-    const float* qd = segments ? query.segment_descriptors.data() + u * d
-                               : query.interval_means.data() + u * d;
-    const FrameRange qr = segments ? query.segments[u] : query.intervals[u];
-    db.tree()->Search(qd, o.max_leaves, &s->found, nullptr, &s->tree);
+    const bool own = p < qunits;
+    const int u = own ? p : p - qunits;
+    const float* qd = segments && own ? query.segment_descriptors.data() + u * d
+                                      : query.interval_means.data() + u * d;
+    const FrameRange qr =
+        segments && own ? query.segments[u] : query.intervals[u];
+    db.tree()->Search(qd, budget, &s->found, nullptr, &s->tree);
     stats->candidate_segments += static_cast<int>(s->found.size());
     if (++s->stamp == INT_MAX) {  // wrapped: no stale stamp may match
       std::fill(s->unit_stamp.begin(), s->unit_stamp.end(), 0);
@@ -216,13 +270,27 @@ void RankRegionsByFrames(const Database& db, const MotionView& query,
   KeepTop(&s->hits, o.top_k);
 }
 
-// The candidate's intervals overlapping its region.
+// What a window match of a recording adds under MatchMode::kAuto, so that
+// its distance compares with clip matches: the least a clip of
+// clip_max_ratio x the query pays for the part the query does not cover,
+// (ratio - 1) step penalties per query frame (or interval). 0 otherwise.
+float WindowCharge(const SearchOptions& o, bool clip, float step_penalty) {
+  if (clip || o.match_mode != MatchMode::kAuto) return 0.0f;
+  return std::max(0.0f, o.clip_max_ratio - 1.0f) * step_penalty;
+}
+
+// The candidate's intervals a match reads: all of them for a clip match,
+// else those overlapping its region. *clip: whether it is matched as a clip.
 IntervalView CandidateIntervals(const Database& db, const SearchScratch& s,
-                                int id) {
+                                const SearchOptions& o, int query_frames,
+                                int id, bool* clip) {
   const MotionView m = db.motion(id);
   int a = 0, b = m.num_intervals();
-  while (a < b && m.intervals[a].end <= s.region_first[id]) ++a;
-  while (b > a && m.intervals[b - 1].start >= s.region_last[id]) --b;
+  *clip = o.MatchesAsClip(query_frames, m.num_frames);
+  if (!*clip) {
+    while (a < b && m.intervals[a].end <= s.region_first[id]) ++a;
+    while (b > a && m.intervals[b - 1].start >= s.region_last[id]) --b;
+  }
   return IntervalsOf(m, a, b);
 }
 
@@ -238,17 +306,21 @@ void RankByTwoLevel(const Database& db, const IntervalView& q,
   s->kept.Reset(keep);
   TwoLevelOptions& tl = s->fine;
   tl = o.match;
+  const int qframes = q.intervals[q.count - 1].end - q.intervals[0].start;
   for (const auto& [negative_gain, id] : s->order) {
-    const IntervalView c = CandidateIntervals(db, *s, id);
+    bool clip;
+    const IntervalView c = CandidateIntervals(db, *s, o, qframes, id, &clip);
     if (c.count <= 0) continue;
-    tl.abandon_above = s->kept.Bound();
+    tl.open_begin_end = o.match.open_begin_end && !clip;
+    const float charge = WindowCharge(o, clip, o.match.warp_penalty);
+    tl.abandon_above = s->kept.Bound() - charge;
     const TwoLevelResult r = MatchTwoLevel(q, c, tl, &s->two_level);
     stats->cells += r.cells;
     stats->cell_dims += r.cell_dims;
     if (!std::isfinite(r.distance)) continue;  // abandoned: not among the kept
-    s->kept.Offer(r.distance);
+    s->kept.Offer(r.distance + charge);
     s->hits.push_back(Hit{id, c.intervals[r.first].start,
-                          c.intervals[r.last - 1].end, r.distance});
+                          c.intervals[r.last - 1].end, r.distance + charge});
   }
   KeepTop(&s->hits, keep);
 }
@@ -265,18 +337,23 @@ void RerankHead(const Database& db, const IntervalView& q,
   fine.w_d = o.refine_w_d;
   const int r = std::min<int>(o.refine_top, s->hits.size());
   s->kept.Reset(o.top_k);
+  const int qframes = q.intervals[q.count - 1].end - q.intervals[0].start;
   for (int k = 0; k < r; ++k) {
     Hit& h = s->hits[k];
-    const IntervalView c = CandidateIntervals(db, *s, h.motion);
-    fine.abandon_above = s->kept.Bound();
+    bool clip;
+    const IntervalView c =
+        CandidateIntervals(db, *s, o, qframes, h.motion, &clip);
+    fine.open_begin_end = o.match.open_begin_end && !clip;
+    const float charge = WindowCharge(o, clip, o.match.frame_warp_penalty);
+    fine.abandon_above = s->kept.Bound() - charge;
     const TwoLevelResult rr = MatchTwoLevel(q, c, fine, &s->two_level);
     stats->cells += rr.cells;
     stats->cell_dims += rr.cell_dims;
-    h.distance = rr.distance;
+    h.distance = rr.distance + charge;
     if (!std::isfinite(rr.distance)) continue;
     h.start_frame = rr.first_frame;  // the frame-precise window
     h.end_frame = rr.last_frame;
-    s->kept.Offer(rr.distance);
+    s->kept.Offer(h.distance);
   }
   std::sort(s->hits.begin(), s->hits.begin() + r, HitBefore);
 }
@@ -306,7 +383,8 @@ void SearchTwoLevel(const Database& db, const MotionView& query,
   Release(s);
 }
 
-// Subsequence DTW of the query's frames over every frame of every motion,
+// Subsequence DTW of the query's frames over every frame of every motion
+// (or whole-motion DTW, both ends aligned, for those matched as clips),
 // normalised by the query length. The best window of each motion ranks it;
 // each motion's DP abandons against the top_k-th best distance so far.
 void SearchExhaustive(const Database& db, const MotionView& query,
@@ -322,10 +400,19 @@ void SearchExhaustive(const Database& db, const MotionView& query,
     const MotionView m = db.motion(id);
     if (m.num_frames == 0) continue;
     const SeqView c{m.features.data(), m.num_frames, m.dims};
-    const SubsequenceMatch match = BestSubsequence(
-        q, c, dtw, &s->dtw, s->kept.Bound() * q.length, &dstats);
+    SubsequenceMatch match;
+    const bool clip = o.MatchesAsClip(q.length, m.num_frames);
+    const float charge = WindowCharge(o, clip, dtw.warp_penalty);
+    const float bound = (s->kept.Bound() - charge) * q.length;
+    if (clip) {
+      match.distance = DtwDistance(q, c, dtw, &s->dtw, bound, &dstats);
+      match.start = 0;
+      match.end = m.num_frames;
+    } else {
+      match = BestSubsequence(q, c, dtw, &s->dtw, bound, &dstats);
+    }
     if (!std::isfinite(match.distance)) continue;
-    const float distance = match.distance / q.length;
+    const float distance = match.distance / q.length + charge;
     s->hits.push_back(Hit{id, match.start, match.end, distance});
     ++stats->candidate_motions;
     s->kept.Offer(distance);

@@ -13,8 +13,8 @@
 namespace kinematch {
 
 int DefaultWorkers() {
-  const unsigned cores = std::thread::hardware_concurrency();
-  return static_cast<int>(std::clamp<unsigned>(cores, 1, 64));
+  const int cores = static_cast<int>(std::thread::hardware_concurrency());
+  return std::clamp(cores - 1, 1, 64);  // one core for the ingest thread
 }
 
 int64_t MonotonicMicros() {
@@ -31,7 +31,7 @@ bool ServiceOptions::IsValid(std::string* error) const {
   if (frames.endpoint.empty()) return fail("frames endpoint is empty");
   if (matches.endpoint.empty()) return fail("matches endpoint is empty");
   if (workers < 0 || workers > 64) {
-    return fail("workers must be in [0, 64] (0: one per core)");
+    return fail("workers must be in [0, 64] (0: one per core, less ingest's)");
   }
   if (!(match_rate_hz >= 0) || !std::isfinite(match_rate_hz)) {
     return fail("match rate must be >= 0");
@@ -226,20 +226,23 @@ void Service::Stop() {
 }
 
 bool Service::Enqueue(const std::shared_ptr<Session>& s, int64_t now) {
-  std::lock_guard<std::mutex> lock(queue_mu_);
-  {
-    PendingFrame& f = s->inbox.emplace_back();
-    f.seq = s->last_seq;
-    f.capture_time_us = s->last_capture_time_us;
-    f.recv_us = now;
-    std::copy(s->body.begin(), s->body.end(), f.body.begin());
-    if (!s->scheduled) {
-      s->scheduled = true;
-      queue_.push_back(s);
-      return true;
-    }
+  std::unique_lock<std::mutex> lock(queue_mu_);
+  // Bounded: a session whose worker lags holds at most kMaxPendingFrames;
+  // beyond, ingest waits (the frame socket's queue takes the excess, then
+  // its high-water mark, as when ingest itself was the bottleneck).
+  while (s->inbox.size() >= kMaxPendingFrames && !stop_workers_) {
+    queue_cv_.notify_all();  // the session is queued; make sure it runs
+    space_cv_.wait_for(lock, std::chrono::milliseconds(10));
   }
-  return false;
+  PendingFrame& f = s->inbox.emplace_back();
+  f.seq = s->last_seq;
+  f.capture_time_us = s->last_capture_time_us;
+  f.recv_us = now;
+  std::copy(s->body.begin(), s->body.end(), f.body.begin());
+  if (s->scheduled) return false;
+  s->scheduled = true;
+  queue_.push_back(s);
+  return true;
 }
 
 void Service::Wake(int n) {
@@ -443,6 +446,7 @@ void Service::WorkerLoop() {
       queue_.pop_front();
       w.batch.clear();
       w.batch.swap(s->inbox);  // both keep their capacity
+      if (w.batch.size() >= kMaxPendingFrames) space_cv_.notify_all();
       final_request = s->final_request;
       s->final_request = false;
     }

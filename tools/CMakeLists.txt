@@ -36,6 +36,7 @@ add_executable(kinematch
   plot_intervals.cc
   plot_match.cc
   plot_curves.cc
+  plot_pareto.cc
   cmd_view.cc
   live_view.cc
   viewer_data.cc

@@ -22,7 +22,12 @@
 //             the shuffled order, never varied; each query excludes its own
 //             file by name). Median search time (analysis excluded, stated
 //             apart), cells, and recall@10 against exhaustive search on the
-//             same database, per method.
+//             same database, per method: exact (recall10) and epsilon-recall
+//             at 1 % and 5 % (recall10_eps1, recall10_eps5; core/recall.h),
+//             with the exhaustive median (exh_med_ms) and the speed-up.
+//             --sweep 'FLAGS;FLAGS;...' measures several search settings on
+//             the same databases and exhaustive truth (one row each, for
+//             `kinematch plot pareto`).
 //   features  Table 3: build + query (KI+GS) for F15, F30, F39, all.
 //   quality   `kinematch eval` per feature set and protocol (the same code),
 //             one table.
@@ -49,6 +54,7 @@
 #include "core/ddtw.h"
 #include "core/gaussian_segmenter.h"
 #include "core/kinetic_interval.h"
+#include "core/recall.h"
 #include "core/two_level_matcher.h"
 #include "core/variants.h"
 #include "tools/commands.h"
@@ -466,6 +472,11 @@ struct ScaleFlags {
   int repeat = 1;
   int exhaustive_threads = DefaultThreads();
   bool diagnose = false;
+  // --sweep: search settings measured in turn, each the search flags above
+  // plus its own; empty: the search flags alone. Labels are the flags as
+  // given ("" for the base).
+  std::string sweep;
+  std::vector<std::pair<std::string, SearchOptions>> settings;
   AnalysisFlags analysis;
 
   void Register(Flags* f) {
@@ -485,6 +496,10 @@ struct ScaleFlags {
     f->AddBool("diagnose", &diagnose,
                "split the recall loss: exhaustive top hits never among the "
                "candidates vs candidates ranked out (untimed extra searches)");
+    f->AddString("sweep", &sweep,
+                 "search settings measured in turn on the same databases and "
+                 "exhaustive truth: search flags per setting, settings "
+                 "separated by ';' (e.g. '--refine-top 6;--refine-top 20')");
     analysis.Register(f);
   }
 };
@@ -630,15 +645,18 @@ struct BuildRow {
 // without it (--exhaustive-threads 0).
 struct QueryRow {
   std::string method;
+  std::string setting;    // the --sweep flags of this row ("" = the base)
+  SearchOptions options;  // the search options measured
   int64_t src = 0, feat = 0;
   int queries = 0;
   double median_ms = 0, p90_ms = 0, cells = 0, cand_motions = 0;
   double recall = NAN;  // recall@top: share of the exhaustive top hits found
-  // Distance view of the same hits: the share of the method's top hits
-  // whose exhaustive distance is within 5 % of the exhaustive k-th best,
-  // and the median over queries of (k-th smallest exhaustive distance
-  // among the method's hits) / (exhaustive k-th best).
-  double recall_eps5 = NAN, kth_ratio = NAN;
+  // Distance view of the same hits (core/recall.h): epsilon-recall, the
+  // share of the method's top hits whose exhaustive distance is within 1 %
+  // / 5 % of the exhaustive k-th best, and the median over queries of (k-th
+  // smallest exhaustive distance among the method's hits) / (exhaustive
+  // k-th best).
+  double recall_eps1 = NAN, recall_eps5 = NAN, kth_ratio = NAN;
   double exh_ms = NAN;  // median exhaustive search time
 };
 
@@ -677,7 +695,7 @@ ExhaustiveTruth SearchExhaustiveTruth(const Database& db,
 // One method's per-query figures, from which its QueryRow is made.
 struct MethodTally {
   std::vector<double> ms, cells, cand, kth_ratios;
-  double recall = 0, eps5 = 0;  // sums over queries
+  double recall = 0, eps1 = 0, eps5 = 0;  // sums over queries
   // --diagnose: exhaustive top hits, those never candidates, those ranked out.
   int64_t exh_hits = 0, lost_candidates = 0, lost_ranking = 0;
 };
@@ -729,7 +747,8 @@ std::vector<float> ExhaustiveDistances(const Database& db,
   return got;
 }
 
-// Adds one query's recall, 5 % recall and k-th distance ratio to *tally.
+// Adds one query's recall, 1 % and 5 % epsilon-recall and k-th distance
+// ratio to *tally.
 // REQUIRES: `top` (the exhaustive top hits, distances `dist`) is not empty.
 void ScoreQuery(const Database& db, const AnalyzedMotion& query,
                 const std::vector<Hit>& hits, const SearchOptions& so,
@@ -740,9 +759,9 @@ void ScoreQuery(const Database& db, const AnalyzedMotion& query,
   tally->recall += static_cast<double>(common) / top.size();
   const std::vector<float> got = ExhaustiveDistances(db, query, hits, so);
   const float kth = dist.back();
-  int close = 0;
-  for (float g : got) close += g <= 1.05f * kth;
-  tally->eps5 += static_cast<double>(close) / top.size();
+  const int k = static_cast<int>(top.size());
+  tally->eps1 += EpsilonRecall(got, kth, k, 0.01);
+  tally->eps5 += EpsilonRecall(got, kth, k, 0.05);
   if (got.size() >= dist.size()) {
     tally->kth_ratios.push_back(got[dist.size() - 1] / std::max(1e-12f, kth));
   }
@@ -790,14 +809,15 @@ void DiagnoseQuery(const Database& db, const QuerySet& queries, size_t q,
   }
 }
 
-// Runs every query with method m on db (its index unit's database) and
-// returns its row (sizes left to the caller).
+// Runs every query with method m and search options `base` on db (its index
+// unit's database) and returns its row (sizes left to the caller).
 QueryRow MeasureMethod(const Database& db, const MethodSpec& m,
-                       const QuerySet& queries, const ExhaustiveTruth& exh,
-                       const ScaleFlags& sf, const std::string& label) {
+                       const SearchOptions& base, const QuerySet& queries,
+                       const ExhaustiveTruth& exh, const ScaleFlags& sf,
+                       const std::string& label) {
   MethodTally tally;
   for (size_t q = 0; q < queries.motions.size(); ++q) {
-    SearchOptions so = sf.options;
+    SearchOptions so = base;
     so.match_intervals = m.match_intervals;
     so.exclude_name = queries.names[q];
     SearchStats st;
@@ -824,6 +844,7 @@ QueryRow MeasureMethod(const Database& db, const MethodSpec& m,
   }
   QueryRow row;
   row.method = m.name;
+  row.options = base;
   row.queries = static_cast<int>(queries.motions.size());
   row.median_ms = Median(tally.ms);
   std::vector<double>& ms = tally.ms;
@@ -834,6 +855,7 @@ QueryRow MeasureMethod(const Database& db, const MethodSpec& m,
   if (exh.have) {
     const double n = std::max<size_t>(1, queries.motions.size());
     row.recall = tally.recall / n;
+    row.recall_eps1 = tally.eps1 / n;
     row.recall_eps5 = tally.eps5 / n;
     if (!tally.kth_ratios.empty()) row.kth_ratio = Median(tally.kth_ratios);
     row.exh_ms = Median(exh.ms);
@@ -892,11 +914,14 @@ int MeasureSize(const ScaleInputs& in, const ScalePlan& plan,
     }
     for (const MethodSpec& m : in.methods) {
       if (m.unit != unit) continue;
-      QueryRow row =
-          MeasureMethod(db, m, plan.queries, exh, in.sf, target.label);
-      row.src = build->src;
-      row.feat = build->feat;
-      rows->push_back(std::move(row));
+      for (const auto& [setting, options] : in.sf.settings) {
+        QueryRow row = MeasureMethod(db, m, options, plan.queries, exh, in.sf,
+                                     target.label);
+        row.setting = setting;
+        row.src = build->src;
+        row.feat = build->feat;
+        rows->push_back(std::move(row));
+      }
     }
   }
   return kExitOk;
@@ -955,34 +980,48 @@ void ReportBuildRow(BenchContext* ctx, const char* workload, const char* fs,
 
 void WriteQueryJson(BenchContext* ctx, const char* workload, const char* fs,
                     const QueryRow& r) {
-  WriteJsonLine(ctx, Json{{"workload", workload},
-                          {"table", "query"},
-                          {"method", r.method},
-                          {"feature_set", fs},
-                          {"db_frames", r.src},
-                          {"db_feature_frames", r.feat},
-                          {"queries", r.queries},
-                          {"median_ms", JsonNumber(r.median_ms)},
-                          {"p90_ms", JsonNumber(r.p90_ms)},
-                          {"cells_per_query", JsonNumber(r.cells)},
-                          {"candidate_motions", JsonNumber(r.cand_motions)},
-                          {"recall10", JsonNumber(r.recall)},
-                          {"recall10_eps5", JsonNumber(r.recall_eps5)},
-                          {"kth_distance_ratio", JsonNumber(r.kth_ratio)},
-                          {"exhaustive_median_ms", JsonNumber(r.exh_ms)}});
+  WriteJsonLine(
+      ctx, Json{{"workload", workload},
+                {"table", "query"},
+                {"method", r.method},
+                {"feature_set", fs},
+                {"db_frames", r.src},
+                {"db_feature_frames", r.feat},
+                {"queries", r.queries},
+                {"median_ms", JsonNumber(r.median_ms)},
+                {"p90_ms", JsonNumber(r.p90_ms)},
+                {"cells_per_query", JsonNumber(r.cells)},
+                {"candidate_motions", JsonNumber(r.cand_motions)},
+                {"recall10", JsonNumber(r.recall)},
+                {"recall10_eps1", JsonNumber(r.recall_eps1)},
+                {"recall10_eps5", JsonNumber(r.recall_eps5)},
+                {"kth_distance_ratio", JsonNumber(r.kth_ratio)},
+                {"exhaustive_median_ms", JsonNumber(r.exh_ms)},
+                {"exh_med_ms", JsonNumber(r.exh_ms)},
+                {"speedup_vs_exhaustive", JsonNumber(r.exh_ms / r.median_ms)},
+                {"setting", r.setting},
+                {"max_leaves", r.options.max_leaves},
+                {"min_leaves", r.options.min_leaves},
+                {"leaf_ratio", JsonNumber(r.options.leaf_ratio)},
+                {"probe_intervals", r.options.probe_intervals},
+                {"max_candidates", r.options.max_candidates},
+                {"refine_top", r.options.refine_top},
+                {"corridor_intervals", r.options.match.corridor_intervals}});
 }
 
 void PrintQueryTable(const std::vector<QueryRow>& rows) {
-  std::printf("%9s %9s %-7s %10s %9s %12s %8s %9s %9s %9s %11s\n", "src_frames",
-              "feat_frm", "method", "median_ms", "p90_ms", "cells/query",
-              "cand_mot", "recall10", "rec10@5%", "d10_ratio", "exh_med_ms");
+  std::printf("%9s %9s %-7s %10s %9s %12s %8s %9s %9s %9s %9s %11s %8s  %s\n",
+              "src_frames", "feat_frm", "method", "median_ms", "p90_ms",
+              "cells/query", "cand_mot", "recall10", "rec10@1%", "rec10@5%",
+              "d10_ratio", "exh_med_ms", "speedup", "setting");
   for (const QueryRow& r : rows) {
     std::printf(
-        "%9lld %9lld %-7s %10.3f %9.3f %12.0f %8.0f %9.3f %9.3f %9.4f "
-        "%11.1f\n",
+        "%9lld %9lld %-7s %10.3f %9.3f %12.0f %8.0f %9.3f %9.3f %9.3f %9.4f "
+        "%11.1f %8.0f  %s\n",
         static_cast<long long>(r.src), static_cast<long long>(r.feat),
         r.method.c_str(), r.median_ms, r.p90_ms, r.cells, r.cand_motions,
-        r.recall, r.recall_eps5, r.kth_ratio, r.exh_ms);
+        r.recall, r.recall_eps1, r.recall_eps5, r.kth_ratio, r.exh_ms,
+        r.exh_ms / r.median_ms, r.setting.c_str());
   }
 }
 
@@ -1013,6 +1052,45 @@ int RunScale(BenchContext* ctx, const char* workload, const ScaleFlags& sf,
   return kExitOk;
 }
 
+// --sweep: each ';'-separated setting is search flags on top of `base`
+// (the command line's). An empty sweep is the base alone. Returns an error
+// message, or "".
+std::string ParseSweep(
+    const std::string& sweep, const SearchOptions& base,
+    std::vector<std::pair<std::string, SearchOptions>>* settings) {
+  settings->clear();
+  std::stringstream in(sweep);
+  for (std::string setting; std::getline(in, setting, ';');) {
+    std::vector<std::string> args;
+    std::stringstream words(setting);
+    for (std::string w; words >> w;) args.push_back(w);
+    std::string label;
+    for (const std::string& w : args) label += (label.empty() ? "" : " ") + w;
+    SearchFlags search(base);
+    Flags flags("--sweep setting", "search flags of one setting");
+    search.Register(&flags, /*tuning=*/true);
+    if (flags.Parse(args) >= 0) {
+      return "--sweep: bad setting '" + setting + "'";
+    }
+    if (!flags.positional().empty()) {
+      return "--sweep: unexpected '" + flags.positional()[0] + "' in '" +
+             setting + "'";
+    }
+    SearchOptions o;
+    if (std::string e = search.ToOptions(&o); !e.empty()) {
+      return "--sweep '" + setting + "': " + e;
+    }
+    if (o.top_k != base.top_k ||
+        o.match.frame_warp_penalty != base.match.frame_warp_penalty) {
+      return "--sweep: --top and --warp-penalty are the exhaustive truth's; "
+             "set them outside the sweep";
+    }
+    settings->emplace_back(label, o);
+  }
+  if (settings->empty()) settings->emplace_back("", base);
+  return "";
+}
+
 int RunScaleWorkload(BenchContext* ctx, const char* workload, bool queries,
                      bool per_feature_set) {
   Flags flags(
@@ -1028,6 +1106,10 @@ int RunScaleWorkload(BenchContext* ctx, const char* workload, bool queries,
   sf.Register(&flags);
   if (int rc = flags.Parse(ctx->args); rc >= 0) return rc;
   if (std::string e = sf.search.ToOptions(&sf.options); !e.empty()) {
+    return flags.UsageError(e);
+  }
+  if (std::string e = ParseSweep(sf.sweep, sf.options, &sf.settings);
+      !e.empty()) {
     return flags.UsageError(e);
   }
   std::vector<MethodSpec> methods;

@@ -122,6 +122,8 @@ struct AnalysisFlags {
   double interval_max_seconds = defaults.interval_max_seconds;
   int ki_max_frames = -1;  // >= 0 overrides interval_max_seconds
   bool no_lm = !defaults.ki.refine_with_lm;
+  double turn_seconds = defaults.normalize.turn_seconds;
+  double turn_weight = defaults.normalize.turn_weight;
 
   void Register(Flags* flags) {
     flags->AddString("feature-set", &feature_set, "F15, F30, F39 or all");
@@ -142,6 +144,9 @@ struct AnalysisFlags {
                   "tau; overrides --interval-max-seconds)");
     flags->AddBool("no-lm", &no_lm,
                    "skip the Levenberg-Marquardt plane refinement");
+    flags->AddDouble("turn-seconds", &turn_seconds,
+                     "yaw-rate channel: heading change over this long");
+    flags->AddDouble("turn-weight", &turn_weight, "yaw-rate channel weight");
   }
   // Returns an error message, or "" when fine.
   std::string ToOptions(DatabaseOptions* o) const {
@@ -151,6 +156,8 @@ struct AnalysisFlags {
              "'";
     }
     o->normalize.fps = fps;
+    o->normalize.turn_seconds = turn_seconds;
+    o->normalize.turn_weight = static_cast<float>(turn_weight);
     o->ki.tau = tau;
     o->ki.refine_with_lm = !no_lm;
     o->interval_max_seconds =
@@ -170,6 +177,17 @@ struct AnalysisFlags {
 // "127.0.0.1:5855": "... has no transport: did you mean
 // tcp://127.0.0.1:5855?".
 std::string EndpointError(const std::string& flag, const std::string& endpoint);
+
+// The feature frames [*f0, *f1) covering source frames [start, end) of a
+// motion stored as `num_frames` feature frames at `fps` (source rate
+// source_fps; <= 0: the same as fps). At least one frame, within the motion.
+void FeatureWindow(int start, int end, double source_fps, double fps,
+                   int num_frames, int* f0, int* f1);
+
+// "frames S-E of N (a-b s)": a hit's window in its motion's source frames
+// and seconds, `dash` ("-" or an en dash) between the ends.
+std::string HitWindowText(const Hit& h, const MotionInfo& info,
+                          const char* dash);
 
 // The items of a comma-separated list, in order: "a,b" -> {"a", "b"}.
 // Empty items ("a,,b", "a,") are dropped, unless keep_empty ("a," -> {"a",

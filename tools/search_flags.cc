@@ -57,7 +57,12 @@ SearchFlags::SearchFlags(const SearchOptions& d)
       min_confidence_(d.min_confidence),
       level2_(Level2Name(d.match.level2)),
       corridor_margin_(d.match.corridor_margin),
-      corridor_intervals_(d.match.corridor_intervals) {}
+      corridor_intervals_(d.match.corridor_intervals),
+      min_leaves_(d.min_leaves),
+      leaf_ratio_(d.leaf_ratio),
+      probe_intervals_(d.probe_intervals),
+      match_mode_(MatchModeName(d.match_mode)),
+      clip_max_ratio_(d.clip_max_ratio) {}
 
 void SearchFlags::Register(Flags* flags, bool tuning) {
   flags->AddString("method", &method_, "two-level or exhaustive");
@@ -72,6 +77,10 @@ void SearchFlags::Register(Flags* flags, bool tuning) {
   flags->AddString("joint-weights", &joint_weights_,
                    "eq. 9 per-joint weights omega, comma-separated, in the "
                    "feature set's joint order (see `info INDEX`)");
+  flags->AddString("match", &match_mode_,
+                   "clip (whole database motions, both ends aligned), window "
+                   "(best window of each) or auto (clip when a motion is no "
+                   "longer than --clip-ratio x the query)");
   char threshold[128];
   std::snprintf(threshold, sizeof(threshold),
                 "drop matches whose confidence (0-1) is below this (%g: "
@@ -79,6 +88,9 @@ void SearchFlags::Register(Flags* flags, bool tuning) {
                 kDefaultMinConfidence);
   flags->AddDouble("min-confidence", &min_confidence_, threshold);
   if (!tuning) return;
+  flags->AddDouble("clip-ratio", &clip_max_ratio_,
+                   "--match auto: longest motion matched as a clip, in query "
+                   "lengths");
   flags->AddDouble("value-weight", &value_weight_, "level-1 value term weight");
   flags->AddDouble("warp-penalty", &warp_,
                    "non-diagonal frame step cost (exhaustive DTW, corridor)");
@@ -93,6 +105,13 @@ void SearchFlags::Register(Flags* flags, bool tuning) {
                 "neighbouring intervals in the corridor");
   flags->AddDouble("refine-w-d", &refine_w_d_,
                    "level-1 weight in the re-ranked head");
+  flags->AddInt("min-leaves", &min_leaves_,
+                "with --leaf-ratio: leaves always visited per query unit");
+  flags->AddDouble("leaf-ratio", &leaf_ratio_,
+                   "adaptive leaves: past --min-leaves, visit branches within "
+                   "this ratio of the first leaf's distance (0 = off)");
+  flags->AddBool("probe-intervals", &probe_intervals_,
+                 "also probe the segment tree with the query's interval means");
 }
 
 std::string SearchFlags::ToOptions(SearchOptions* out) const {
@@ -103,6 +122,10 @@ std::string SearchFlags::ToOptions(SearchOptions* out) const {
   if (!ParseLevel2(level2_, &o.match.level2)) {
     return "--level2 must be arcs, frames or corridor, got '" + level2_ + "'";
   }
+  if (!ParseMatchMode(match_mode_, &o.match_mode)) {
+    return "--match must be clip, window or auto, got '" + match_mode_ + "'";
+  }
+  o.clip_max_ratio = static_cast<float>(clip_max_ratio_);
   o.top_k = top_;
   o.max_leaves = max_leaves_;
   o.max_candidates = max_candidates_;
@@ -115,6 +138,9 @@ std::string SearchFlags::ToOptions(SearchOptions* out) const {
   o.match.corridor_margin = corridor_margin_;
   o.match.corridor_intervals = corridor_intervals_;
   o.refine_w_d = static_cast<float>(refine_w_d_);
+  o.min_leaves = min_leaves_;
+  o.leaf_ratio = static_cast<float>(leaf_ratio_);
+  o.probe_intervals = probe_intervals_;
   if (!(min_confidence_ >= 0 && min_confidence_ <= 1)) {
     return "--min-confidence must be in [0, 1]";
   }

@@ -24,10 +24,11 @@ class SearchFlags {
 
   // The flags every searching command has: --method, --top, --max-leaves,
   // --max-candidates, --refine-top, --w-d, --w-i, --joint-weights,
-  // --min-confidence; with
+  // --min-confidence, --match; with
   // `tuning`, also the matcher's knobs for experiments (--value-weight,
   // --warp-penalty, --interval-warp-penalty, --level2, --corridor-margin,
-  // --corridor-intervals, --refine-w-d).
+  // --corridor-intervals, --refine-w-d, and the candidate stage's
+  // --min-leaves, --leaf-ratio, --probe-intervals, and --clip-ratio).
   void Register(Flags* flags, bool tuning = false);
 
   // The options the parsed flags give, validated. Returns an error message
@@ -42,6 +43,11 @@ class SearchFlags {
   double min_confidence_;
   std::string level2_;
   int corridor_margin_, corridor_intervals_;
+  int min_leaves_;
+  double leaf_ratio_;
+  bool probe_intervals_;
+  std::string match_mode_;
+  double clip_max_ratio_;
   std::string joint_weights_;
 };
 

@@ -12,11 +12,17 @@ kinematch_test(core_test
     database_test.cc
     variants_test.cc
     confidence_test.cc
+    recall_test.cc
   LIBS kinematch::core)
 
 # The live analyser against the batch one on real files (needs the readers).
 kinematch_test(core_live_test
   SOURCES live_analyzer_test.cc
+  LIBS kinematch::core kinematch::adapters)
+
+# Clip and window matching and the turn channel on real clips.
+kinematch_test(core_match_test
+  SOURCES match_mode_test.cc
   LIBS kinematch::core kinematch::adapters)
 
 # The live path's heap allocations, counted by a replaced global operator
