@@ -79,6 +79,7 @@ TEST_F(DatabaseTest, ExhaustiveEqualsBruteForceSubsequenceDtw) {
       AnalyzeMotion(SwingBody(60, 30, 4.6f, 0.23f, 0.1f), options_);
   SearchOptions so;
   so.method = SearchMethod::kExhaustive;
+  so.match_mode = MatchMode::kWindow;  // subsequence matching everywhere
   so.top_k = 8;
   const std::vector<Hit> hits = db_.Search(query, so, nullptr);
 
@@ -118,6 +119,7 @@ TEST_F(DatabaseTest, AStretchOfADatabaseMotionFindsItFirst) {
                             bodies_[id].positions.begin() + 120 * stride);
       SearchOptions so;
       so.method = method;
+      so.match_mode = MatchMode::kWindow;  // a window, not the whole clip
       so.top_k = 3;
       SearchStats stats;
       const std::vector<Hit> hits =

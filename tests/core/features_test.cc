@@ -155,5 +155,65 @@ TEST(FrameNormalizer, WorkPerSourceFrameIsBounded) {
       30);
 }
 
+// The standing body, its pelvis carried along +Z at `speed` m/s while the
+// whole body turns about the pelvis' vertical axis at `omega` rad/s (left
+// positive): the heading changes at exactly omega, the path stays straight.
+BodyMotion TurningBody(int frames, double fps, float speed, float omega) {
+  const auto& kRest = testing::kStandingBody;
+  BodyMotion m;
+  m.fps = fps;
+  m.num_frames = frames;
+  for (int f = 0; f < frames; ++f) {
+    const float t = static_cast<float>(f / fps);
+    // A body facing +Z with its left on +X turns left (counter-clockwise
+    // seen from above, +Y up) when its facing rotates from +Z towards +X.
+    const float a = omega * t, c = std::cos(a), s = std::sin(a);
+    for (int b = 0; b < kBodyJointCount; ++b) {
+      const float x = kRest[b][0] - kRest[kPelvis][0];
+      const float z = kRest[b][2] - kRest[kPelvis][2];
+      m.positions.push_back(kRest[kPelvis][0] + c * x + s * z);
+      m.positions.push_back(kRest[b][1]);
+      m.positions.push_back(kRest[kPelvis][2] - s * x + c * z + speed * t);
+    }
+  }
+  return m;
+}
+
+// Hand-computed: the yaw channel is turn_weight x omega x 0.25 s once the
+// pelvis travels at >= 0.5 body sizes per second (the standing body is
+// 1.47 m, so 0.8 m/s), proportionally less below, 0 on the spot; a mirror
+// (X negated, so the heading turns the other way) flips its sign.
+TEST(FrameNormalizer, YawChannelIsTheTurnRateOfTheTravellingPelvis) {
+  NormalizeOptions o;
+  const float omega = 0.6f;
+  const int yaw = o.dims() - 1;
+  auto channel = [&](const BodyMotion& body, int f) {
+    return NormalizeMotion(body, o).feature(f)[yaw];
+  };
+  const BodyMotion walking = TurningBody(240, 120, 0.8f, omega);
+  const FeatureSequence seq = NormalizeMotion(walking, o);
+  ASSERT_GE(seq.num_frames, 50);
+  EXPECT_EQ(seq.feature(0)[yaw], 0.0f);
+  for (int f = 1; f < seq.num_frames; ++f) {
+    EXPECT_NEAR(seq.feature(f)[yaw], o.turn_weight * omega * 0.25f, 1e-4)
+        << "frame " << f;
+  }
+  BodyMotion mirror = walking;
+  for (size_t i = 0; i < mirror.positions.size(); i += 3) {
+    mirror.positions[i] = -mirror.positions[i];
+  }
+  EXPECT_NEAR(channel(mirror, 40), -o.turn_weight * omega * 0.25f, 1e-4);
+  // Half the full speed: half the channel; on the spot: nothing.
+  const float body_size = seq.body_size;
+  const BodyMotion slow = TurningBody(240, 120, 0.25f * body_size, omega);
+  EXPECT_NEAR(channel(slow, 40), 0.5f * o.turn_weight * omega * 0.25f, 1e-4);
+  EXPECT_EQ(channel(TurningBody(240, 120, 0.0f, omega), 40), 0.0f);
+  // turn_seconds 0: the old channel, the per-frame rate whatever the speed.
+  o.turn_seconds = 0;
+  o.turn_weight = 1;
+  EXPECT_NEAR(channel(TurningBody(240, 120, 0.0f, omega), 40), omega * 0.25f,
+              1e-4);
+}
+
 }  // namespace
 }  // namespace kinematch

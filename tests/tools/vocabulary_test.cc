@@ -254,10 +254,10 @@ TEST_F(VocabularyTest, CropsAreFoundAsTheirExactWindow) {
       SCOPED_TRACE(std::string(rel) + " " + std::to_string(a) + ":" +
                    std::to_string(b));
       ASSERT_LE(b, frames);
-      const RunResult r =
-          Kinematch({"query", "--json", "--quiet", "--method", "exhaustive",
-                     "--range", std::to_string(a) + ":" + std::to_string(b),
-                     "--index", *index_, path});
+      const RunResult r = Kinematch(
+          {"query", "--json", "--quiet", "--method", "exhaustive", "--match",
+           "window", "--range", std::to_string(a) + ":" + std::to_string(b),
+           "--index", *index_, path});
       ASSERT_EQ(r.code, 0) << Describe(r);
       const Json top = JsonLines(r.out).at(0);
       EXPECT_EQ(top.at("motion"), path);
