@@ -47,7 +47,14 @@ Json MatchSetJson(const MatchSetData& set) {
     matches.push_back({{"motion", m.motion},
                        {"start", m.start_frame},
                        {"end", m.end_frame},
-                       {"distance", JsonNumber(m.distance)}});
+                       {"distance", JsonNumber(m.distance)},
+                       // v1.3 fields: unknown confidence (-1) as null, an
+                       // unsent rate (0) as null
+                       {"confidence", m.confidence >= 0
+                                          ? JsonFixed(m.confidence, 4)
+                                          : Json(nullptr)},
+                       {"label", m.label},
+                       {"fps", m.fps > 0 ? JsonNumber(m.fps) : Json(nullptr)}});
   }
   return {{"session", set.session},
           {"seq", set.seq},
@@ -72,6 +79,7 @@ void PrintMatchSet(const MatchSetData& set, bool json) {
       const MatchData& m = set.matches[i];
       std::printf("%s %s [%u,%u) %.4g", i ? "," : "", m.motion.c_str(),
                   m.start_frame, m.end_frame, m.distance);
+      if (m.confidence >= 0) std::printf(" conf %.2f", m.confidence);
     }
     std::printf("\n");
   }
