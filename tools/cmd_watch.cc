@@ -44,17 +44,17 @@ void PrintStatus(const SessionStatusData& s, bool json) {
 Json MatchSetJson(const MatchSetData& set) {
   Json matches = Json::array();
   for (const MatchData& m : set.matches) {
-    matches.push_back({{"motion", m.motion},
-                       {"start", m.start_frame},
-                       {"end", m.end_frame},
-                       {"distance", JsonNumber(m.distance)},
-                       // v1.3 fields: unknown confidence (-1) as null, an
-                       // unsent rate (0) as null
-                       {"confidence", m.confidence >= 0
-                                          ? JsonFixed(m.confidence, 4)
-                                          : Json(nullptr)},
-                       {"label", m.label},
-                       {"fps", m.fps > 0 ? JsonNumber(m.fps) : Json(nullptr)}});
+    matches.push_back(
+        {{"motion", m.motion},
+         {"start", m.start_frame},
+         {"end", m.end_frame},
+         {"distance", JsonNumber(m.distance)},
+         // v1.3 fields: unknown confidence (-1) as null, an
+         // unsent rate (0) as null
+         {"confidence",
+          m.confidence >= 0 ? JsonFixed(m.confidence, 4) : Json(nullptr)},
+         {"label", m.label},
+         {"fps", m.fps > 0 ? JsonNumber(m.fps) : Json(nullptr)}});
   }
   return {{"session", set.session},
           {"seq", set.seq},
