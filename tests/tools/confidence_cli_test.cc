@@ -41,10 +41,11 @@ std::vector<double> Confidences(const std::string& out) {
 }
 
 TEST(ConfidenceCli, BuildCalibratesAndQueryReportsAndThresholds) {
-  const std::string a = TempDir() + "/conf_a.kmi", b = TempDir() + "/conf_b.kmi";
+  const std::string a = TempDir() + "/conf_a.kmi",
+                    b = TempDir() + "/conf_b.kmi";
   for (const std::string& out : {a, b}) {
-    std::vector<std::string> args = {"build", "--quiet", "--threads", "2",
-                                     "--out", out};
+    std::vector<std::string> args = {"build", "--quiet", "--threads",
+                                     "2",     "--out",   out};
     for (const char* f : kFiles) args.push_back(DataPath(f));
     const RunResult r = Kinematch(args);
     ASSERT_EQ(r.code, 0) << Describe(r);
@@ -75,8 +76,8 @@ TEST(ConfidenceCli, BuildCalibratesAndQueryReportsAndThresholds) {
                  "--min-confidence", std::to_string(cut), DataPath(kFiles[2])});
   ASSERT_EQ(some.code, 0) << Describe(some);
   EXPECT_EQ(Confidences(some.out), kept);
-  const RunResult bad = Kinematch({"query", "--index", a, "--min-confidence",
-                                   "1.5", DataPath(kFiles[2])});
+  const RunResult bad = Kinematch(
+      {"query", "--index", a, "--min-confidence", "1.5", DataPath(kFiles[2])});
   EXPECT_EQ(bad.code, 2) << Describe(bad);
   EXPECT_CONTAINS(bad.err, "--min-confidence must be in [0, 1]");
 }
@@ -84,7 +85,8 @@ TEST(ConfidenceCli, BuildCalibratesAndQueryReportsAndThresholds) {
 TEST(ConfidenceCli, AnUncalibratedIndexSaysNullAndRefusesAThreshold) {
   // One motion: nothing unrelated to calibrate on, so no section is written.
   const std::string one = TempDir() + "/conf_one.kmi";
-  const RunResult build = Kinematch({"build", "--out", one, DataPath(kFiles[0])});
+  const RunResult build =
+      Kinematch({"build", "--out", one, DataPath(kFiles[0])});
   ASSERT_EQ(build.code, 0) << Describe(build);
   EXPECT_CONTAINS(build.err, "no confidence calibration");
   const RunResult q = Kinematch(
