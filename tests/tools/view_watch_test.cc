@@ -244,6 +244,38 @@ TEST(Watch, PrintsTheStatusOfAnUnmappableRig) {
       std::this_thread::sleep_for(std::chrono::milliseconds(100));
     }
   }
+  // A rig that maps: its MatchSets carry the v1.3 Match fields.
+  double bow_fps = 0;
+  if (watch > 0) {
+    StatusOr<Motion> m = LoadMotionFile(DataPath(kBow));
+    if (m.ok()) {
+      bow_fps = m->fps;
+      FramePublisher pub;
+      PublisherOptions p;
+      p.endpoint = frames_ep;
+      p.connect = true;
+      WireEncoder enc;
+      FrameData d;
+      d.session = "bow-take";
+      d.fps = static_cast<float>(m->fps);
+      d.skeleton = &m->skeleton;
+      d.num_positions = static_cast<size_t>(m->num_joints()) * 3;
+      const bool open = pub.Open(p).ok();
+      for (int i = 0; open && i < 900; ++i) {
+        d.seq = i + 1;
+        d.positions = m->frame(i % m->num_frames);
+        pub.Publish(FrameTopic("bow-take"), enc.EncodeFrame(d));
+        std::this_thread::sleep_for(std::chrono::milliseconds(33));
+        if (i % 15 == 0) {
+          printed = ReadAll(wout);
+          if (printed.find("\"session\":\"bow-take\",\"seq\"") !=
+              std::string::npos) {
+            break;
+          }
+        }
+      }
+    }
+  }
   if (watch > 0) kill(watch, SIGTERM);
   kill(serve, SIGTERM);
   int st = 0;
@@ -260,7 +292,7 @@ TEST(Watch, PrintsTheStatusOfAnUnmappableRig) {
         nlohmann::json::parse(printed.substr(a, e - a), nullptr, false);
     a = e + 1;
     if (!j.is_object() || j.value("type", "") != "status") continue;
-    EXPECT_EQ(j["session"], "ue-take");
+    if (j["session"] != "ue-take") continue;  // bow-take's: accepted
     if (j["reason"] == "unmappable_skeleton") {
       found = true;
       EXPECT_EQ(j["state"], "dropped");
@@ -270,6 +302,35 @@ TEST(Watch, PrintsTheStatusOfAnUnmappableRig) {
     }
   }
   EXPECT_TRUE(found) << printed;
+  // watch --json prints each match's confidence (null when the index has no
+  // calibration, else in [0, 1]), label and the source rate of the motion.
+  int with_matches = 0;
+  for (size_t a = 0; a < printed.size();) {
+    size_t e = printed.find('\n', a);
+    if (e == std::string::npos) e = printed.size();
+    const nlohmann::json j =
+        nlohmann::json::parse(printed.substr(a, e - a), nullptr, false);
+    a = e + 1;
+    if (!j.is_object() || !j.contains("matches") || j["matches"].empty()) {
+      continue;
+    }
+    ++with_matches;
+    EXPECT_EQ(j["session"], "bow-take");
+    for (const nlohmann::json& match : j["matches"]) {
+      ASSERT_TRUE(match.contains("confidence")) << match.dump();
+      if (!match["confidence"].is_null()) {
+        EXPECT_GE(match["confidence"].get<double>(), 0.0) << match.dump();
+        EXPECT_LE(match["confidence"].get<double>(), 1.0) << match.dump();
+      }
+      EXPECT_TRUE(match["label"].is_string()) << match.dump();
+      // The two indexed files: Bandai at its rate, HDM05 at 120 Hz.
+      const double fps = match["fps"].get<double>();
+      const bool bow =
+          match["motion"].get<std::string>().find("bow") != std::string::npos;
+      EXPECT_NEAR(fps, bow ? bow_fps : 120.0, 1e-3) << match.dump();
+    }
+  }
+  EXPECT_GT(with_matches, 0) << printed;
   ASSERT_TRUE(state.is_object()) << printed;
   ASSERT_FALSE(state["figures"].empty()) << state.dump();
   const nlohmann::json& fig = state["figures"][0];
