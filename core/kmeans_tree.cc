@@ -401,10 +401,11 @@ void KMeansTree::CollectLeaves(const float* query, const LeafBudget& budget,
       break;  // the nearest unexplored branch is too far: unambiguous
     }
     std::pop_heap(heap.begin(), heap.end(), later);
-    int node = heap.back().second;
+    const Entry top = heap.back();  // read before pop_back invalidates it
     heap.pop_back();
+    int node = top.second;
+    float node_d = top.first;
     ++visited;
-    float node_d = heap.back().first;
     while (!nodes_[node].is_leaf()) {
       const KMeansTreeNode& inner = nodes_[node];
       int best = -1;
