@@ -123,33 +123,10 @@ TEST(ConfidenceCalibration, MonotoneAndTheShareOfTheNullAbove) {
 
 // --- calibrating a database --------------------------------------------------
 
-// A synthetic walker whose arms and legs swing at a per-motion rate: distinct
-// motions with known structure (mechanics only; quality is measured on real
-// data by `kinematch eval`).
+// Distinct synthetic motions (mechanics only; quality is measured on real
+// data by `kinematch eval`), at 30 Hz with a still head.
 BodyMotion Swing(int frames, float freq, float amp, float phase) {
-  const auto& rest = testing::kStandingBody;
-  BodyMotion m;
-  m.fps = 30;
-  m.num_frames = frames;
-  for (int f = 0; f < frames; ++f) {
-    const float t = f / 30.0f;
-    const float w = amp * std::sin(freq * t * (1 + 0.25f * t) + phase);
-    const float wx = 0.5f * amp * std::sin(0.37f * freq * t * t + phase);
-    const float wy = 0.5f * amp * std::cos(1.9f * freq * t);
-    for (int b = 0; b < kBodyJointCount; ++b) {
-      float x = rest[b][0], y = rest[b][1], z = rest[b][2];
-      if (b == kLWrist || b == kLElbow) z += w * (b == kLWrist ? 1.0f : 0.5f);
-      if (b == kRWrist || b == kRElbow) z -= w * (b == kRWrist ? 1.0f : 0.5f);
-      if (b == kLWrist || b == kRWrist) {
-        x += wx;
-        y += wy;
-      }
-      if (b == kLAnkle || b == kLToe) z -= 0.6f * w;
-      if (b == kRAnkle || b == kRToe) z += 0.6f * w;
-      m.positions.insert(m.positions.end(), {x, y, z + 0.5f * t});
-    }
-  }
-  return m;
+  return testing::SwingBody(frames, 30, freq, amp, phase, /*head_bob=*/0);
 }
 
 class CalibratedDatabaseTest : public ::testing::Test {

@@ -19,39 +19,7 @@
 namespace kinematch {
 namespace {
 
-// A synthetic body (metres, Y up) whose arms and legs swing at a per-motion
-// frequency and amplitude, walking forward: distinct motions with known
-// structure. Synthetic data tests the mechanics only; retrieval quality is
-// measured on real data (kinematch eval).
-BodyMotion SwingBody(int frames, double fps, float freq, float amp,
-                     float phase) {
-  const auto& kRest = testing::kStandingBody;
-  BodyMotion m;
-  m.fps = fps;
-  m.num_frames = frames;
-  for (int f = 0; f < frames; ++f) {
-    const float t = static_cast<float>(f / fps);
-    // A chirp, so that no stretch repeats, and out-of-plane components at
-    // other rates, so that kinetic intervals close now and then.
-    const float w = amp * std::sin(freq * t * (1 + 0.25f * t) + phase);
-    const float wx = 0.5f * amp * std::sin(0.37f * freq * t * t + phase);
-    const float wy = 0.5f * amp * std::cos(1.9f * freq * t);
-    for (int b = 0; b < kBodyJointCount; ++b) {
-      float x = kRest[b][0], y = kRest[b][1], z = kRest[b][2];
-      if (b == kLWrist || b == kLElbow) z += w * (b == kLWrist ? 1.0f : 0.5f);
-      if (b == kRWrist || b == kRElbow) z -= w * (b == kRWrist ? 1.0f : 0.5f);
-      if (b == kLWrist || b == kRWrist) {
-        x += wx;
-        y += wy;
-      }
-      if (b == kLAnkle || b == kLToe) z -= 0.6f * w;
-      if (b == kRAnkle || b == kRToe) z += 0.6f * w;
-      if (b == kHead) y += 0.05f * w;
-      m.positions.insert(m.positions.end(), {x, y, z + 0.5f * t});
-    }
-  }
-  return m;
-}
+using ::kinematch::testing::SwingBody;
 
 class DatabaseTest : public ::testing::Test {
  protected:
