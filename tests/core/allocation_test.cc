@@ -28,6 +28,7 @@
 #include "core/database.h"
 #include "core/live_analyzer.h"
 #include "stream/session_manager.h"
+#include "tests/core/real_body.h"
 #include "tests/test_data.h"
 
 namespace {
@@ -105,15 +106,7 @@ TEST(AllocationCounter, SeesAnAllocation) {
   EXPECT_EQ(n, 2);
 }
 
-BodyMotion LoadBody(const std::string& relative) {
-  StatusOr<Motion> m = LoadMotionFile(testing::DataPath(relative));
-  EXPECT_TRUE(m.ok()) << m.status().ToString();
-  if (!m.ok()) return BodyMotion();
-  StatusOr<std::vector<int>> map = MapToBody(m->skeleton);
-  EXPECT_TRUE(map.ok()) << map.status().ToString();
-  if (!map.ok()) return BodyMotion();
-  return ExtractBody(*m, *map);
-}
+using ::kinematch::testing::LoadBody;
 
 const char* const kClips[] = {
     "hdm05/train/7/HDM_bd_lieDownFloor_001_120.amc",

@@ -9,20 +9,13 @@
 #include "adapters/joint_map.h"
 #include "adapters/motion_io.h"
 #include "core/database.h"
+#include "tests/core/real_body.h"
 #include "tests/test_data.h"
 
 namespace kinematch {
 namespace {
 
-BodyMotion LoadBody(const std::string& relative) {
-  StatusOr<Motion> m = LoadMotionFile(testing::DataPath(relative));
-  EXPECT_TRUE(m.ok()) << m.status().ToString();
-  if (!m.ok()) return BodyMotion();
-  StatusOr<std::vector<int>> map = MapToBody(m->skeleton);
-  EXPECT_TRUE(map.ok()) << map.status().ToString();
-  if (!map.ok()) return BodyMotion();
-  return ExtractBody(*m, *map);
-}
+using ::kinematch::testing::LoadBody;
 
 bool SameFloats(const float* a, const float* b, size_t n) {
   return std::memcmp(a, b, n * sizeof(float)) == 0;

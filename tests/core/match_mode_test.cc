@@ -20,20 +20,13 @@
 #include "core/database.h"
 #include "core/search.h"
 #include "core/variants.h"
+#include "tests/core/real_body.h"
 #include "tests/test_data.h"
 
 namespace kinematch {
 namespace {
 
-BodyMotion LoadBody(const std::string& relative) {
-  StatusOr<Motion> m = LoadMotionFile(testing::DataPath(relative));
-  EXPECT_TRUE(m.ok()) << m.status().ToString();
-  if (!m.ok()) return BodyMotion();
-  StatusOr<std::vector<int>> map = MapToBody(m->skeleton);
-  EXPECT_TRUE(map.ok()) << map.status().ToString();
-  if (!map.ok()) return BodyMotion();
-  return ExtractBody(*m, *map);
-}
+using ::kinematch::testing::LoadBody;
 
 BodyMotion Crop(const BodyMotion& body, int a, int b) {
   BodyMotion out;
