@@ -12,6 +12,7 @@
 #include "tools/common.h"
 #include "tools/eval.h"
 #include "tools/flags.h"
+#include "tools/json.h"
 #include "tools/search_flags.h"
 
 namespace kinematch::tools {
@@ -80,6 +81,36 @@ void PrintTable(const EvalResult& r, const EvalConfig& config) {
   }
 }
 
+// One JSON line per method and query: the query, its label and source, and
+// its first hits (name, label, distance, confidence or null, relevant).
+bool WritePerQuery(const EvalResult& r, const std::string& path) {
+  std::FILE* f = std::fopen(path.c_str(), "w");
+  if (!f) return false;
+  for (const EvalMethod& m : r.methods) {
+    for (const EvalQuery& q : m.queries) {
+      Json row;
+      row["method"] = m.name;
+      row["query"] = q.query;
+      row["label"] = q.label;
+      row["source"] = q.source;
+      Json hits = Json::array();
+      for (const EvalQueryHit& h : q.hits) {
+        Json hit;
+        hit["name"] = h.name;
+        hit["label"] = h.label;
+        hit["distance"] = JsonNumber(h.distance);
+        hit["confidence"] =
+            h.confidence < 0 ? Json() : JsonNumber(h.confidence, 4);
+        hit["relevant"] = h.relevant;
+        hits.push_back(std::move(hit));
+      }
+      row["hits"] = std::move(hits);
+      std::fprintf(f, "%s\n", JsonDump(row).c_str());
+    }
+  }
+  return std::fclose(f) == 0;
+}
+
 }  // namespace
 
 int RunEval(const std::vector<std::string>& args) {
@@ -98,6 +129,7 @@ int RunEval(const std::vector<std::string>& args) {
       static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   bool json = false;
   int scale_frames = 0;
+  std::string per_query;
   AnalysisFlags analysis;
   search.Register(&flags, /*tuning=*/true);
   flags.AddString("protocol", &config.protocol,
@@ -114,6 +146,9 @@ int RunEval(const std::vector<std::string>& args) {
                "frames (two-level; e.g. 1273227), and against the real "
                "files alone");
   flags.AddBool("json", &json, "one JSON object per method (and source)");
+  flags.AddString("per-query", &per_query,
+                  "also write each method's first hits of every query to "
+                  "this file, one JSON line per method and query");
   analysis.Register(&flags);
   if (int rc = flags.Parse(args); rc >= 0) return rc;
   if (std::string e = analysis.ToOptions(&config.options); !e.empty()) {
@@ -136,6 +171,10 @@ int RunEval(const std::vector<std::string>& args) {
   }
   for (const auto& [name, error] : result.bad) {
     std::fprintf(stderr, "bad file: %s\n", error.c_str());
+  }
+  if (!per_query.empty() && !WritePerQuery(result, per_query)) {
+    std::fprintf(stderr, "error: cannot write %s\n", per_query.c_str());
+    return kExitBadInput;
   }
   if (json) {
     for (const nlohmann::ordered_json& row :

@@ -124,6 +124,7 @@ struct AnalysisFlags {
   bool no_lm = !defaults.ki.refine_with_lm;
   double turn_seconds = defaults.normalize.turn_seconds;
   double turn_weight = defaults.normalize.turn_weight;
+  double root_weight = defaults.normalize.root_weight;
 
   void Register(Flags* flags) {
     flags->AddString("feature-set", &feature_set, "F15, F30, F39 or all");
@@ -147,6 +148,9 @@ struct AnalysisFlags {
     flags->AddDouble("turn-seconds", &turn_seconds,
                      "yaw-rate channel: heading change over this long");
     flags->AddDouble("turn-weight", &turn_weight, "yaw-rate channel weight");
+    flags->AddDouble("root-weight", &root_weight,
+                     "weight of the four root channels (height, speeds, yaw "
+                     "rate) against the pose");
   }
   // Returns an error message, or "" when fine.
   std::string ToOptions(DatabaseOptions* o) const {
@@ -158,6 +162,7 @@ struct AnalysisFlags {
     o->normalize.fps = fps;
     o->normalize.turn_seconds = turn_seconds;
     o->normalize.turn_weight = static_cast<float>(turn_weight);
+    o->normalize.root_weight = static_cast<float>(root_weight);
     o->ki.tau = tau;
     o->ki.refine_with_lm = !no_lm;
     o->interval_max_seconds =

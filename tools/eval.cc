@@ -55,6 +55,7 @@ struct Ranked {
   double ms = 0;
   std::vector<int> top10;        // motion ids of the first 10 hits
   double top_score = -HUGE_VAL;  // HitScore of the first hit (-inf: none)
+  EvalQuery record;              // the query and its first hits
 };
 
 // How sure a hit is, higher = closer: its calibrated confidence
@@ -324,11 +325,28 @@ class Searcher {
     r.ms = (NowSeconds() - t0) * 1e3;
     r.cells = st.cells;
     if (!hits.empty()) r.top_score = HitScore(hits[0]);
+    StartRecord(qi, &r);
     for (const Hit& h : hits) {
       r.relevant.push_back(Relevant(fdb, h.motion, qi));
       if (r.top10.size() < 10) r.top10.push_back(h.motion);
+      Record(fdb, h.motion, h.distance, h.confidence, r.relevant.back(), &r);
     }
     return r;
+  }
+
+  // The query's name, label and source in r->record.
+  void StartRecord(int qi, Ranked* r) const {
+    r->record.query = items_[qi].input.name;
+    r->record.label = items_[qi].input.label;
+    r->record.source = items_[qi].source;
+  }
+  // Adds a hit to r->record while it holds fewer than kEvalQueryHits.
+  void Record(const FoldDb& fdb, int id, float distance, float confidence,
+              bool relevant, Ranked* r) const {
+    if (r->record.hits.size() >= kEvalQueryHits) return;
+    const Item& d = items_[fdb.item[id]];
+    r->record.hits.push_back(
+        {d.input.name, d.input.label, distance, confidence, relevant});
   }
 
   // The whole-clip DTW reference (core/reference_dtw.h): every database
@@ -354,9 +372,12 @@ class Searcher {
         std::min(scored.size(), static_cast<size_t>(config_.search.top_k));
     std::partial_sort(scored.begin(), scored.begin() + keep, scored.end());
     r.ms = (NowSeconds() - t0) * 1e3;
+    StartRecord(qi, &r);
     for (size_t k = 0; k < keep; ++k) {
       r.relevant.push_back(Relevant(fdb, scored[k].second, qi));
       if (r.top10.size() < 10) r.top10.push_back(scored[k].second);
+      Record(fdb, scored[k].second, scored[k].first, kConfidenceUnknown,
+             r.relevant.back(), &r);
     }
     return r;
   }
@@ -424,6 +445,9 @@ EvalMethod MakeMethod(const std::string& name,
   EvalMethod m;
   m.name = name;
   m.overall = Summarise(ranked, top, against, "");
+  for (const Ranked& r : ranked) {
+    if (!r.record.query.empty()) m.queries.push_back(r.record);
+  }
   if (sources.size() > 1) {
     for (const std::string& source : sources) {
       m.per_source.emplace_back(source,

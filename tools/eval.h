@@ -77,9 +77,23 @@ struct EvalMetrics {
   double median_ms = 0;
 };
 
+// One query's first hits under one method (eval --per-query).
+constexpr size_t kEvalQueryHits = 5;
+struct EvalQueryHit {
+  std::string name, label;
+  float distance = 0;
+  float confidence = -1;  // kConfidenceUnknown for the whole-clip reference
+  bool relevant = false;
+};
+struct EvalQuery {
+  std::string query, label, source;
+  std::vector<EvalQueryHit> hits;  // at most kEvalQueryHits, best first
+};
+
 struct EvalMethod {
   std::string name;  // "whole-clip DTW", "exhaustive", "two-level"
   EvalMetrics overall;
+  std::vector<EvalQuery> queries;  // in query order
   // Per query source, in name order; only where the protocol has several
   // (mixed).
   std::vector<std::pair<std::string, EvalMetrics>> per_source;

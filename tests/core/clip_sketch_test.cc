@@ -1,0 +1,173 @@
+// tests/core/clip_sketch_test.cc: clip sketches (core/clip_sketch.h) and the
+// sketch route of the candidate stage (SearchOptions::sketch_candidates).
+//
+// Oracles: hand-computed bucket means and distances; a search whose tree
+// visits one leaf but whose sketch route takes every clip ranks exactly as a
+// search whose tree visits every leaf (both then match every motion); the
+// route's cost is one cell per sketch frame of every motion matched as a
+// clip, counted by hand.
+#include "core/clip_sketch.h"
+
+#include <gtest/gtest.h>
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "adapters/joint_map.h"
+#include "core/database.h"
+#include "core/search.h"
+#include "tests/core/real_body.h"
+
+namespace kinematch {
+namespace {
+
+using ::kinematch::testing::LoadBody;
+
+TEST(ClipSketch, RowsAreTheMeansOfEqualSpans) {
+  // 16 frames of (f, 2f): row k averages frames 2k and 2k + 1.
+  std::vector<float> frames;
+  for (int f = 0; f < 16; ++f) {
+    frames.push_back(static_cast<float>(f));
+    frames.push_back(2.0f * f);
+  }
+  std::vector<float> out(kSketchFrames * 2);
+  ClipSketch(SeqView{frames.data(), 16, 2}, out.data());
+  for (int k = 0; k < kSketchFrames; ++k) {
+    EXPECT_FLOAT_EQ(out[2 * k], 2 * k + 0.5f) << k;
+    EXPECT_FLOAT_EQ(out[2 * k + 1], 4 * k + 1.0f) << k;
+  }
+  // 3 frames, fewer than the rows: every row is one of them, in order.
+  const float three[] = {1.0f, 5.0f, 9.0f};
+  std::vector<float> short_out(kSketchFrames);
+  ClipSketch(SeqView{three, 3, 1}, short_out.data());
+  EXPECT_EQ(short_out.front(), 1.0f);
+  EXPECT_EQ(short_out.back(), 9.0f);
+  for (int k = 1; k < kSketchFrames; ++k) {
+    EXPECT_GE(short_out[k], short_out[k - 1]);
+    EXPECT_TRUE(short_out[k] == 1.0f || short_out[k] == 5.0f ||
+                short_out[k] == 9.0f);
+  }
+}
+
+TEST(ClipSketch, DistanceIsTheMeanSquaredRowDistance) {
+  const int d = 3;
+  std::vector<float> a(kSketchFrames * d, 0.0f), b(kSketchFrames * d, 0.0f);
+  EXPECT_EQ(SketchDistance(a.data(), b.data(), d), 0.0f);
+  b[0] = 2.0f;                  // row 0: 4
+  b[d * (kSketchFrames - 1)] = 1.0f;  // last row: 1
+  EXPECT_FLOAT_EQ(SketchDistance(a.data(), b.data(), d),
+                  5.0f / kSketchFrames);
+}
+
+// Real HDM05 clips of several classes (one file each).
+const char* const kClips[] = {
+    "hdm05/train/1/HDM_bd_depositFloorR_001_120.amc",
+    "hdm05/train/10/HDM_bd_squat1Reps_001_120.amc",
+    "hdm05/train/11/HDM_bd_throwBasketball_001_120.amc",
+    "hdm05/train/3/HDM_bd_grabHighR_002_120.amc",
+    "hdm05/train/4/HDM_bd_hopBothLegs1hops_002_120.amc",
+    "hdm05/train/5/HDM_bd_jogLeftCircle4StepsRstart_001_120.amc",
+    "hdm05/train/6/HDM_bk_kickLFront1Reps_012_120.amc",
+    "hdm05/train/8/HDM_bk_rotateArmsBothBackward1Reps_007_120.amc",
+    "hdm05/train/3/HDM_bk_grabHighR_008_120.amc",
+    "hdm05/train/4/HDM_bk_hopBothLegs1hops_013_120.amc",
+};
+
+class SketchRoute : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    DatabaseOptions options;
+    options.tree_leaf_size = 4;  // several leaves over ten clips
+    db_ = new Database(options);
+    for (const char* path : kClips) {
+      const BodyMotion body = LoadBody(path);
+      ASSERT_GT(body.num_frames, 0) << path;
+      MotionInfo info;
+      info.name = path;
+      info.source_fps = body.fps;
+      info.source_frames = body.num_frames;
+      db_->Add(info, AnalyzeMotion(body, options));
+    }
+    ASSERT_TRUE(db_->BuildIndex().ok());
+  }
+  static void TearDownTestSuite() {
+    delete db_;
+    db_ = nullptr;
+  }
+  static Database* db_;
+};
+Database* SketchRoute::db_ = nullptr;
+
+TEST_F(SketchRoute, BuildIndexSketchesEveryMotion) {
+  ASSERT_EQ(db_->sketches().size(),
+            static_cast<size_t>(db_->num_motions()) * db_->sketch_floats());
+  std::vector<float> expected(db_->sketch_floats());
+  for (int id = 0; id < db_->num_motions(); ++id) {
+    const MotionView m = db_->motion(id);
+    ClipSketch(SeqView{m.features.data(), m.num_frames, m.dims},
+               expected.data());
+    for (int j = 0; j < db_->sketch_floats(); ++j) {
+      ASSERT_EQ(db_->sketch(id)[j], expected[j]) << id << " " << j;
+    }
+  }
+}
+
+TEST_F(SketchRoute, EveryClipByItsSketchRanksAsEveryLeafOfTheTree) {
+  for (int qid = 0; qid < db_->num_motions(); ++qid) {
+    SCOPED_TRACE(kClips[qid]);
+    SearchOptions every_leaf;
+    every_leaf.match_mode = MatchMode::kClip;
+    every_leaf.exclude_name = kClips[qid];
+    every_leaf.max_leaves = 1 << 20;
+    every_leaf.sketch_candidates = 0;
+    SearchOptions one_leaf = every_leaf;
+    one_leaf.max_leaves = 1;
+    one_leaf.sketch_candidates = db_->num_motions();
+    SearchStats all_stats, one_stats;
+    const std::vector<Hit> a =
+        db_->Search(db_->motion(qid), every_leaf, &all_stats);
+    const std::vector<Hit> b = db_->Search(db_->motion(qid), one_leaf, &one_stats);
+    EXPECT_EQ(all_stats.candidate_motions, db_->num_motions() - 1);
+    EXPECT_EQ(one_stats.candidate_motions, db_->num_motions() - 1);
+    ASSERT_EQ(a.size(), b.size());
+    for (size_t k = 0; k < a.size(); ++k) {
+      EXPECT_EQ(a[k].motion, b[k].motion) << k;
+      EXPECT_EQ(a[k].distance, b[k].distance) << k;
+    }
+  }
+}
+
+TEST_F(SketchRoute, CostsOneCellPerSketchFrameOfEachClip) {
+  const MotionView q = db_->motion(1);
+  SearchOptions o;  // auto: clips up to the query's length
+  o.clip_max_ratio = 1.0f;
+  o.exclude_name = kClips[1];
+  o.max_leaves = 1 << 20;  // every motion voted: the route adds none
+  int clips = 0;
+  for (int id = 0; id < db_->num_motions(); ++id) {
+    clips +=
+        id != 1 && o.MatchesAsClip(q.num_frames, db_->motion(id).num_frames);
+  }
+  ASSERT_GT(clips, 0);
+  ASSERT_LT(clips, db_->num_motions() - 1);  // some matched as windows
+  SearchOptions off = o;
+  off.sketch_candidates = 0;
+  SearchStats with, without;
+  const std::vector<Hit> a = db_->Search(q, o, &with);
+  const std::vector<Hit> b = db_->Search(q, off, &without);
+  EXPECT_EQ(with.cells - without.cells,
+            static_cast<int64_t>(clips) * kSketchFrames);
+  EXPECT_EQ(with.candidate_motions, without.candidate_motions);
+  ASSERT_EQ(a.size(), b.size());
+  for (size_t k = 0; k < a.size(); ++k) EXPECT_EQ(a[k].motion, b[k].motion);
+  // Window matching has no clips: no sketch cells.
+  o.match_mode = off.match_mode = MatchMode::kWindow;
+  SearchStats window_with, window_without;  // stats accumulate: fresh ones
+  db_->Search(q, o, &window_with);
+  db_->Search(q, off, &window_without);
+  EXPECT_EQ(window_with.cells, window_without.cells);
+}
+
+}  // namespace
+}  // namespace kinematch
