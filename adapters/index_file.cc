@@ -195,11 +195,16 @@ constexpr SectionSpec kSections[] = {
     {IndexSection::kTreePoints, 4, "tree points"},
     {IndexSection::kWriter, 1, "writer", false},
     {IndexSection::kCalibration, 1, "confidence calibration", false},
+    {IndexSection::kClipSketches, 4, "clip sketches", false},
 };
 constexpr size_t kNumSections = sizeof(kSections) / sizeof(kSections[0]);
-// The calibration's slot in kSections, written last (only when present).
-constexpr size_t kCalibrationSlot = kNumSections - 1;
+// The optional sections' slots in kSections, written last (each only when
+// the database has it).
+constexpr size_t kCalibrationSlot = 14;
+constexpr size_t kSketchSlot = 15;
 static_assert(kSections[kCalibrationSlot].id == IndexSection::kCalibration);
+static_assert(kSections[kSketchSlot].id == IndexSection::kClipSketches);
+static_assert(kNumSections == kSketchSlot + 1);
 
 // The value columns whose CRC-32C only IndexLoadOptions::verify_checksums
 // checks: nothing in them is a size, an offset or a link, and a damaged
@@ -239,6 +244,7 @@ struct FileLayout {
     const char* data;
     size_t size;
     size_t offset;
+    size_t slot;  // in kSections
   };
   std::vector<Piece> pieces;  // in file order
   size_t file_size = 0;
@@ -246,7 +252,7 @@ struct FileLayout {
 
 template <typename T>
 FileLayout::Piece PieceOf(Span<T> v) {
-  return {reinterpret_cast<const char*>(v.data()), v.size() * sizeof(T), 0};
+  return {reinterpret_cast<const char*>(v.data()), v.size() * sizeof(T), 0, 0};
 }
 
 size_t AlignUp(size_t n) {
@@ -298,6 +304,7 @@ void LayOut(const Database& db, FileLayout* f) {
                PieceOf(Span<int>(tree.permutation())),
                PieceOf(Span<float>(tree.points())),
                PieceOf(Span<char>(f->small[3].data(), f->small[3].size()))};
+  for (size_t k = 0; k < f->pieces.size(); ++k) f->pieces[k].slot = k;
   // The calibration (last in kSections) only when the database has one.
   if (const ConfidenceCalibration* cal = db.calibration(); cal != nullptr) {
     Writer w(&f->small[4]);
@@ -309,6 +316,11 @@ void LayOut(const Database& db, FileLayout* f) {
     for (float q : cal->quantiles()) w.Pod(q);
     f->pieces.push_back(
         PieceOf(Span<char>(f->small[4].data(), f->small[4].size())));
+    f->pieces.back().slot = kCalibrationSlot;
+  }
+  if (!db.sketches().empty()) {
+    f->pieces.push_back(PieceOf(db.sketches()));
+    f->pieces.back().slot = kSketchSlot;
   }
   const size_t sections = f->pieces.size();
   const size_t table = kIndexHeaderSize;
@@ -329,8 +341,8 @@ void LayOut(const Database& db, FileLayout* f) {
   for (size_t k = 0; k < sections; ++k) {
     const size_t e = table + k * kIndexSectionEntrySize;
     const FileLayout::Piece& p = f->pieces[k];
-    PutAt<uint32_t>(&h, e, static_cast<uint32_t>(kSections[k].id));
-    PutAt<uint32_t>(&h, e + 4, kSections[k].element_size);
+    PutAt<uint32_t>(&h, e, static_cast<uint32_t>(kSections[p.slot].id));
+    PutAt<uint32_t>(&h, e + 4, kSections[p.slot].element_size);
     PutAt<uint64_t>(&h, e + 8, p.offset);
     PutAt<uint64_t>(&h, e + 16, p.size);
     PutAt<uint32_t>(&h, e + 24, Crc32c(p.data, p.size));
@@ -570,7 +582,8 @@ StatusOr<std::unique_ptr<Database>> ParseMapped(
       options, std::move(infos), std::move(extents), c, owner);
   if (!db.ok()) return db.status().WithPrefix(name);
 
-  // The tree borrows its arrays from the file too.
+  // The tree and the sketches borrow their arrays from the file too.
+  std::shared_ptr<const void> owner_copy = owner;
   auto tree = std::make_unique<KMeansTree>();
   Status s =
       tree->FromArrays(options.normalize.dims(), span_of(9, KMeansTreeNode{}),
@@ -586,6 +599,10 @@ StatusOr<std::unique_ptr<Database>> ParseMapped(
     if (!cal.ok()) return cal.status();
     (*db)->SetCalibration(
         std::make_shared<const ConfidenceCalibration>(std::move(*cal)));
+  }
+  if (found[kSketchSlot] != nullptr) {
+    s = (*db)->SetSketches(span_of(kSketchSlot, float{}), owner_copy);
+    if (!s.ok()) return s.WithPrefix(name);
   }
   return db;
 }

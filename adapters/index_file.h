@@ -71,8 +71,9 @@ enum class IndexSection : uint32_t {
   kTreeCentroids = 11,      // f32, nodes x dims
   kTreePermutation = 12,    // i32, units
   kTreePoints = 13,         // f32, units x dims
-  kWriter = 14,       // "kinematch <version>" of the writing build (optional)
-  kCalibration = 15,  // confidence calibration (optional; bytes)
+  kWriter = 14,        // "kinematch <version>" of the writing build (optional)
+  kCalibration = 15,   // confidence calibration (optional; bytes)
+  kClipSketches = 16,  // f32, motions x kSketchFrames x dims (optional)
 };
 
 // The calibration section's layout version (its first u32).

@@ -14,6 +14,7 @@ add_library(kinematch_core
   analysis.cc
   database.cc
   search.cc
+  clip_sketch.cc
   confidence.cc
   live_analyzer.cc
   variants.cc

@@ -9,10 +9,10 @@ namespace kinematch {
 void ClipSketch(SeqView seq, float* out) {
   const int n = seq.length, d = seq.dims;
   for (int k = 0; k < kSketchFrames; ++k) {
-    const int a = std::min(n - 1, static_cast<int>(
-                                      static_cast<int64_t>(k) * n / kSketchFrames));
-    const int b = std::max(
-        a + 1, static_cast<int>(static_cast<int64_t>(k + 1) * n / kSketchFrames));
+    const int a = std::min(
+        n - 1, static_cast<int>(static_cast<int64_t>(k) * n / kSketchFrames));
+    const int b = std::max(a + 1, static_cast<int>(static_cast<int64_t>(k + 1) *
+                                                   n / kSketchFrames));
     float* row = out + static_cast<size_t>(k) * d;
     std::fill(row, row + d, 0.0f);
     for (int f = a; f < b; ++f) {

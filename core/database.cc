@@ -8,6 +8,7 @@
 #include <string>
 #include <utility>
 
+#include "core/clip_sketch.h"
 #include "core/kmeans_tree.h"
 
 namespace kinematch {
@@ -101,6 +102,9 @@ int Database::Add(MotionInfo info, const MotionView& view) {
   extents_.push_back(e);
   tree_.reset();
   calibration_.reset();
+  sketches_ = Span<float>();
+  owned_sketches_.clear();
+  sketch_owner_.reset();
   AddUnits(num_motions() - 1);
   return num_motions() - 1;
 }
@@ -238,6 +242,40 @@ Status Database::BuildIndex() {
   Status s = tree->Build(points.data(), n, d, to, nullptr);
   if (!s.ok()) return s;
   tree_ = std::move(tree);
+  ComputeSketches();
+  return Status::Ok();
+}
+
+int Database::sketch_floats() const {
+  return kSketchFrames * options_.normalize.dims();
+}
+
+void Database::ComputeSketches() {
+  const int d = options_.normalize.dims();
+  owned_sketches_.assign(static_cast<size_t>(num_motions()) * sketch_floats(),
+                         0.0f);
+  for (int id = 0; id < num_motions(); ++id) {
+    const MotionView m = motion(id);
+    if (m.num_frames == 0) continue;
+    ClipSketch(
+        SeqView{m.features.data(), m.num_frames, d},
+        owned_sketches_.data() + static_cast<size_t>(id) * sketch_floats());
+  }
+  sketches_ = Span<float>(owned_sketches_.data(), owned_sketches_.size());
+  sketch_owner_.reset();
+}
+
+Status Database::SetSketches(Span<float> sketches,
+                             std::shared_ptr<const void> owner) {
+  const size_t want = static_cast<size_t>(num_motions()) * sketch_floats();
+  if (sketches.size() != want) {
+    return Status::Corruption(
+        "clip sketches hold " + std::to_string(sketches.size()) +
+        " floats, the motions need " + std::to_string(want));
+  }
+  owned_sketches_.clear();
+  sketches_ = sketches;
+  sketch_owner_ = std::move(owner);
   return Status::Ok();
 }
 

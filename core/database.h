@@ -166,6 +166,24 @@ class Database {
   // Feature frame of a motion -> source frame of its file.
   int ToSourceFrame(int motion, double feature_frame) const;
 
+  // Motion id's clip sketch (core/clip_sketch.h: kSketchFrames x dims
+  // floats), or null when the database has none (an index written before
+  // sketches). BuildIndex() computes them; an index file stores them.
+  const float* sketch(int id) const {
+    return sketches_.empty()
+               ? nullptr
+               : sketches_.data() + static_cast<size_t>(id) * sketch_floats();
+  }
+  int sketch_floats() const;  // per motion
+  // Every motion's sketch, in motion order (empty: none).
+  Span<float> sketches() const { return sketches_; }
+  // Every motion's sketch from its features (BuildIndex calls it).
+  void ComputeSketches();
+  // Installs sketches that live elsewhere (an index file mapped into
+  // memory; `owner` keeps them alive): num_motions() x sketch_floats()
+  // floats, else Corruption and the database keeps none.
+  Status SetSketches(Span<float> sketches, std::shared_ptr<const void> owner);
+
  private:
   // Copies borrowed columns into owned_ (before the first Add on them).
   void OwnColumns();
@@ -183,6 +201,10 @@ class Database {
   std::vector<int> unit_owner_;
   std::unique_ptr<KMeansTree> tree_;
   std::shared_ptr<const ConfidenceCalibration> calibration_;
+  // num_motions x sketch_floats(), or empty: owned_sketches_ or borrowed.
+  Span<float> sketches_;
+  std::vector<float> owned_sketches_;
+  std::shared_ptr<const void> sketch_owner_;
 };
 
 }  // namespace kinematch

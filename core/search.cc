@@ -8,6 +8,7 @@
 #include <limits>
 #include <utility>
 
+#include "core/clip_sketch.h"
 #include "core/confidence.h"
 #include "core/database.h"
 #include "core/distance.h"
@@ -87,8 +88,8 @@ bool SearchOptions::IsValid(std::string* error) const {
     *error = "min leaves must be in [1, max leaves]";
     return false;
   }
-  if (refine_top < 0 || max_candidates < 0) {
-    *error = "refine_top and max_candidates must be >= 0";
+  if (refine_top < 0 || max_candidates < 0 || sketch_candidates < 0) {
+    *error = "refine_top, max_candidates and sketch_candidates must be >= 0";
     return false;
   }
   if (!std::isfinite(refine_w_d) || refine_w_d < 0) {
@@ -246,6 +247,51 @@ void OrderByVotes(const SearchOptions& o, SearchScratch* s) {
   std::sort(s->order.begin(), s->order.end());
 }
 
+// The sketch_candidates clips whose sketch is closest to the query's join
+// s->order (after the voted ones, those not already there): a clip of the
+// query's kind that the votes missed is still matched. One cell per sketch
+// frame of every motion matched as a clip.
+void AddSketchCandidates(const Database& db, const MotionView& query,
+                         const SearchOptions& o, SearchScratch* s,
+                         SearchStats* stats) {
+  if (o.sketch_candidates <= 0 || db.sketches().empty()) return;
+  if (o.match_mode == MatchMode::kWindow) return;
+  const int d = query.dims;
+  s->query_sketch.resize(static_cast<size_t>(kSketchFrames) * d);
+  ClipSketch(SeqView{query.features.data(), query.num_frames, d},
+             s->query_sketch.data());
+  s->sketched.clear();
+  for (int id = 0; id < db.num_motions(); ++id) {
+    const int frames = db.extent(id).num_frames;
+    if (frames == 0 || !o.MatchesAsClip(query.num_frames, frames)) continue;
+    if (Excluded(db, o, id)) continue;
+    const float dist = SketchDistance(s->query_sketch.data(), db.sketch(id), d);
+    if (!(dist >= 0)) continue;  // a non-finite feature: never a candidate
+    s->sketched.emplace_back(dist, id);
+  }
+  stats->cells += static_cast<int64_t>(s->sketched.size()) * kSketchFrames;
+  stats->cell_dims +=
+      static_cast<int64_t>(s->sketched.size()) * kSketchFrames * d;
+  const size_t keep =
+      std::min(s->sketched.size(), static_cast<size_t>(o.sketch_candidates));
+  std::partial_sort(s->sketched.begin(), s->sketched.begin() + keep,
+                    s->sketched.end());
+  // Motions already in order carry this stamp.
+  if (++s->stamp == INT_MAX) {
+    std::fill(s->unit_stamp.begin(), s->unit_stamp.end(), 0);
+    s->stamp = 1;
+  }
+  for (const auto& [negative_gain, id] : s->order) s->unit_stamp[id] = s->stamp;
+  for (size_t k = 0; k < keep; ++k) {
+    const int id = s->sketched[k].second;
+    if (s->unit_stamp[id] == s->stamp) continue;
+    if (s->region_first[id] == INT_MAX) s->touched.push_back(id);
+    s->region_first[id] = 0;  // matched as a clip: the whole motion
+    s->region_last[id] = db.extent(id).num_frames;
+    s->order.emplace_back(0.0f, id);
+  }
+}
+
 // M_GS: frame-level subsequence DTW over each candidate region.
 void RankRegionsByFrames(const Database& db, const MotionView& query,
                          const SearchOptions& o, SearchScratch* s,
@@ -365,6 +411,7 @@ void SearchTwoLevel(const Database& db, const MotionView& query,
   Prepare(db, s);
   CollectCandidates(db, query, o, s, stats);
   OrderByVotes(o, s);
+  AddSketchCandidates(db, query, o, s, stats);
   stats->candidate_motions = static_cast<int>(s->order.size());
   if (!o.match_intervals) {
     RankRegionsByFrames(db, query, o, s, stats);

@@ -74,6 +74,11 @@ struct SearchOptions {
   // Candidate motions matched (two-level only), the best by unit votes; 0 =
   // all that the tree found.
   int max_candidates = 0;
+  // Also match the sketch_candidates motions matched as clips (MatchesAsClip)
+  // whose clip sketch (core/clip_sketch.h) is closest to the query's, found
+  // by the tree or not; 0 = none (and none where the database has no
+  // sketches, or every motion is matched as a window).
+  int sketch_candidates = 64;
   // How candidates are matched (two-level) and what a DTW step costs:
   //   - eq. 9: Sim' = w_d * Sim + w_i * sum over matched intervals of
   //     speed_ratio * weighted arc distance, per-track weights omega in
@@ -210,6 +215,8 @@ struct SearchScratch {
   TreeSearchScratch tree;
   std::vector<std::pair<float, int>> order;  // candidates by vote
   std::vector<float> query_derivs;
+  std::vector<float> query_sketch;
+  std::vector<std::pair<float, int>> sketched;  // (sketch distance, motion)
   std::vector<Hit> hits;
   BoundedTopK kept;
   TwoLevelScratch two_level;

@@ -74,6 +74,8 @@ int DescribeIndex(const std::string& path, bool json, bool verify) {
     j["segment_min_seconds"] = o.segment_min_seconds;
     j["tree_branching"] = o.tree_branching;
     j["tree_leaf_size"] = o.tree_leaf_size;
+    j["calibrated"] = d.calibration() != nullptr;
+    j["clip_sketches"] = !d.sketches().empty();
     std::printf("%s\n", j.dump().c_str());
     return kExitOk;
   }
@@ -96,6 +98,15 @@ int DescribeIndex(const std::string& path, bool json, bool verify) {
               o.segment_range, o.segment_min_seconds);
   std::printf("  tree           branching %d, leaf size %d\n", o.tree_branching,
               o.tree_leaf_size);
+  std::printf("  confidence     %s\n",
+              d.calibration() != nullptr
+                  ? "calibrated"
+                  : "none (rebuild the index to calibrate it)");
+  std::printf("  clip sketches  %s\n",
+              !d.sketches().empty()
+                  ? "yes"
+                  : "none (rebuild the index: clip search then relies on "
+                    "the tree alone)");
   return kExitOk;
 }
 

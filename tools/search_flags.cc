@@ -47,6 +47,7 @@ SearchFlags::SearchFlags(const SearchOptions& d)
       top_(d.top_k),
       max_leaves_(d.max_leaves),
       max_candidates_(d.max_candidates),
+      sketch_candidates_(d.sketch_candidates),
       refine_top_(d.refine_top),
       w_d_(d.match.w_d),
       w_i_(d.match.w_i),
@@ -70,6 +71,9 @@ void SearchFlags::Register(Flags* flags, bool tuning) {
   flags->AddInt("max-leaves", &max_leaves_, "tree leaves per query segment");
   flags->AddInt("max-candidates", &max_candidates_,
                 "candidate motions matched, best by segment votes (0 = all)");
+  flags->AddInt("sketch-candidates", &sketch_candidates_,
+                "also match the clips whose whole-clip sketch is closest to "
+                "the query's, this many (0 = none)");
   flags->AddInt("refine-top", &refine_top_,
                 "best candidates re-ranked by frame-level DTW");
   flags->AddDouble("w-d", &w_d_, "eq. 9 weight of the level-1 score");
@@ -129,6 +133,7 @@ std::string SearchFlags::ToOptions(SearchOptions* out) const {
   o.top_k = top_;
   o.max_leaves = max_leaves_;
   o.max_candidates = max_candidates_;
+  o.sketch_candidates = sketch_candidates_;
   o.refine_top = refine_top_;
   o.match.w_d = static_cast<float>(w_d_);
   o.match.w_i = static_cast<float>(w_i_);

@@ -38,7 +38,7 @@ class SearchFlags {
  private:
   SearchOptions defaults_;
   std::string method_;
-  int top_, max_leaves_, max_candidates_, refine_top_;
+  int top_, max_leaves_, max_candidates_, sketch_candidates_, refine_top_;
   double w_d_, w_i_, value_weight_, warp_, interval_warp_, refine_w_d_;
   double min_confidence_;
   std::string level2_;

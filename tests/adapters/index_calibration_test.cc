@@ -106,8 +106,19 @@ class IndexCalibrationTest : public ::testing::Test {
     delete db_;
     db_ = nullptr;
   }
-  // The calibration section's table slot and offset.
-  static uint32_t Slot() { return Get<uint32_t>(bytes_, 24) - 1; }
+  // The calibration section's table slot (after the writer, before the
+  // clip sketches) and offset.
+  static uint32_t Slot() {
+    const uint32_t n = Get<uint32_t>(bytes_, 24);
+    for (uint32_t k = 0; k < n; ++k) {
+      if (Get<uint32_t>(bytes_,
+                        kIndexHeaderSize + k * kIndexSectionEntrySize) ==
+          static_cast<uint32_t>(IndexSection::kCalibration)) {
+        return k;
+      }
+    }
+    return n;
+  }
   static uint64_t Offset() {
     return Get<uint64_t>(
         bytes_, kIndexHeaderSize + Slot() * kIndexSectionEntrySize + 8);
@@ -178,7 +189,11 @@ TEST_F(IndexCalibrationTest,
   ASSERT_NE(plain, nullptr);
   std::string bytes;
   ASSERT_TRUE(SerializeIndex(*plain, &bytes).ok());
-  EXPECT_EQ(Get<uint32_t>(bytes, 24), 14u);  // as written before section 15
+  // Sections 1-14 and the clip sketches (16): none for the calibration.
+  ASSERT_EQ(Get<uint32_t>(bytes, 24), 15u);
+  EXPECT_EQ(
+      Get<uint32_t>(bytes, kIndexHeaderSize + 14 * kIndexSectionEntrySize),
+      static_cast<uint32_t>(IndexSection::kClipSketches));
   StatusOr<std::unique_ptr<Database>> loaded = ParseIndex(bytes, "old.kmi");
   ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
   EXPECT_EQ((*loaded)->calibration(), nullptr);
@@ -186,9 +201,16 @@ TEST_F(IndexCalibrationTest,
       (*loaded)->motion(3), SearchOptions(), nullptr, nullptr);
   ASSERT_FALSE(hits.empty());
   for (const Hit& h : hits) EXPECT_EQ(h.confidence, kConfidenceUnknown);
-  // Dropping the table entry of a calibrated file does the same.
+  // Dropping the table entry of a calibrated file (the last entry, the
+  // sketches', moves into its slot) does the same.
   std::string cut = bytes_;
-  Put<uint32_t>(&cut, 24, Get<uint32_t>(cut, 24) - 1);
+  const uint32_t n = Get<uint32_t>(cut, 24);
+  ASSERT_EQ(Slot(), n - 2);
+  cut.replace(kIndexHeaderSize + Slot() * kIndexSectionEntrySize,
+              kIndexSectionEntrySize,
+              bytes_.substr(kIndexHeaderSize + (n - 1) * kIndexSectionEntrySize,
+                            kIndexSectionEntrySize));
+  Put<uint32_t>(&cut, 24, n - 1);
   Reseal(&cut, 0);
   loaded = ParseIndex(cut, "cut.kmi");
   ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();

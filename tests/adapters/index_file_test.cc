@@ -202,12 +202,14 @@ TEST_F(IndexFileTest, LayoutMatchesTheDocumentedFormat) {
   EXPECT_EQ(Get<uint64_t>(bytes_, 32), kHeader);
   EXPECT_EQ(Get<uint32_t>(bytes_, 60), BitwiseCrc32c(bytes_.data(), 60));
   const uint32_t n = SectionCount(bytes_);
-  ASSERT_EQ(n, 14u);
+  ASSERT_EQ(n, 15u);  // 1-14, then the clip sketches (16): no calibration
   EXPECT_EQ(Get<uint32_t>(bytes_, 28),
             BitwiseCrc32c(bytes_.data() + kHeader, n * kEntry));
   for (uint32_t k = 0; k < n; ++k) {
     SCOPED_TRACE(k);
-    EXPECT_EQ(Get<uint32_t>(bytes_, EntryAt(k)), k + 1);  // ids in order
+    EXPECT_EQ(
+        Get<uint32_t>(bytes_, EntryAt(k)),
+        k < 14 ? k + 1 : static_cast<uint32_t>(IndexSection::kClipSketches));
     const uint64_t off = Get<uint64_t>(bytes_, EntryAt(k) + 8);
     const uint64_t size = Get<uint64_t>(bytes_, EntryAt(k) + 16);
     EXPECT_EQ(off % 64, 0u);
@@ -695,8 +697,9 @@ TEST_F(IndexFileTest, WriterSectionNamesTheBuildThatWroteTheFile) {
 
 TEST_F(IndexFileTest, FileWithoutTheWriterSectionStillLoads) {
   std::string old = bytes_;
-  ASSERT_EQ(IndexOf(IndexSection::kWriter), SectionCount(old) - 1);
-  Put<uint32_t>(&old, 24, SectionCount(old) - 1);  // as format 4 was written
+  // Sections 1-13 only, as format 4 was written (the optional ones after
+  // the writer are dropped with it).
+  Put<uint32_t>(&old, 24, IndexOf(IndexSection::kWriter));
   Reseal(&old);
   StatusOr<std::unique_ptr<Database>> db = ParseIndex(old, "old.kmi");
   ASSERT_TRUE(db.ok()) << db.status().ToString();
@@ -704,6 +707,55 @@ TEST_F(IndexFileTest, FileWithoutTheWriterSectionStillLoads) {
   StatusOr<std::string> w = ReadIndexWriter(old.data(), old.size(), "old.kmi");
   ASSERT_TRUE(w.ok()) << w.status().ToString();
   EXPECT_EQ(*w, "");
+}
+
+// Section 16 holds every motion's clip sketch (core/clip_sketch.h), read
+// back as the built database computed them; a file without it loads with
+// none, and searches without the sketch route.
+TEST_F(IndexFileTest, ClipSketchesRoundTripAndAreOptional) {
+  const uint32_t n = SectionCount(bytes_);
+  const size_t e = EntryAt(n - 1);
+  ASSERT_EQ(Get<uint32_t>(bytes_, e),
+            static_cast<uint32_t>(IndexSection::kClipSketches));
+  EXPECT_EQ(Get<uint32_t>(bytes_, e + 4), 4u);
+  ASSERT_EQ(Get<uint64_t>(bytes_, e + 16), 4 * db_->sketches().size());
+  const uint64_t off = Get<uint64_t>(bytes_, e + 8);
+  for (size_t k = 0; k < db_->sketches().size(); ++k) {
+    ASSERT_EQ(Get<float>(bytes_, off + 4 * k), db_->sketches()[k]) << k;
+  }
+  StatusOr<std::unique_ptr<Database>> loaded = ParseIndex(bytes_, "s.kmi");
+  ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
+  ASSERT_EQ((*loaded)->sketches().size(), db_->sketches().size());
+  EXPECT_TRUE(std::equal(db_->sketches().begin(), db_->sketches().end(),
+                         (*loaded)->sketches().begin()));
+  // Without the section (as written before it): no sketches, same search
+  // as the built database's without the route.
+  std::string old = bytes_;
+  Put<uint32_t>(&old, 24, n - 1);
+  Reseal(&old);
+  loaded = ParseIndex(old, "old.kmi");
+  ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
+  EXPECT_TRUE((*loaded)->sketches().empty());
+  SearchOptions no_route;
+  no_route.sketch_candidates = 0;
+  const std::vector<Hit> a =
+      (*loaded)->Search((*loaded)->motion(2), SearchOptions(), nullptr);
+  const std::vector<Hit> b = db_->Search(db_->motion(2), no_route, nullptr);
+  ASSERT_EQ(a.size(), b.size());
+  for (size_t k = 0; k < a.size(); ++k) EXPECT_EQ(a[k].motion, b[k].motion);
+}
+
+TEST_F(IndexFileTest, DamagedClipSketchesAreCorruption) {
+  const uint32_t n = SectionCount(bytes_);
+  const uint64_t off = Get<uint64_t>(bytes_, EntryAt(n - 1) + 8);
+  std::string flipped = bytes_;
+  flipped[off + 5] ^= 0x20;
+  EXPECT_CONTAINS(ExpectCorrupt(flipped), "checksum mismatch in section 16");
+  // A section of the wrong size, resealed: named.
+  std::string cut = bytes_;
+  Put<uint64_t>(&cut, EntryAt(n - 1) + 16,
+                Get<uint64_t>(cut, EntryAt(n - 1) + 16) - 4);
+  EXPECT_CONTAINS(ExpectCorruptResealed(cut), "clip sketches hold");
 }
 
 TEST_F(IndexFileTest, DamagedWriterSectionIsCorruption) {

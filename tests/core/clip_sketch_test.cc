@@ -54,10 +54,9 @@ TEST(ClipSketch, DistanceIsTheMeanSquaredRowDistance) {
   const int d = 3;
   std::vector<float> a(kSketchFrames * d, 0.0f), b(kSketchFrames * d, 0.0f);
   EXPECT_EQ(SketchDistance(a.data(), b.data(), d), 0.0f);
-  b[0] = 2.0f;                  // row 0: 4
+  b[0] = 2.0f;                        // row 0: 4
   b[d * (kSketchFrames - 1)] = 1.0f;  // last row: 1
-  EXPECT_FLOAT_EQ(SketchDistance(a.data(), b.data(), d),
-                  5.0f / kSketchFrames);
+  EXPECT_FLOAT_EQ(SketchDistance(a.data(), b.data(), d), 5.0f / kSketchFrames);
 }
 
 // Real HDM05 clips of several classes (one file each).
@@ -127,7 +126,8 @@ TEST_F(SketchRoute, EveryClipByItsSketchRanksAsEveryLeafOfTheTree) {
     SearchStats all_stats, one_stats;
     const std::vector<Hit> a =
         db_->Search(db_->motion(qid), every_leaf, &all_stats);
-    const std::vector<Hit> b = db_->Search(db_->motion(qid), one_leaf, &one_stats);
+    const std::vector<Hit> b =
+        db_->Search(db_->motion(qid), one_leaf, &one_stats);
     EXPECT_EQ(all_stats.candidate_motions, db_->num_motions() - 1);
     EXPECT_EQ(one_stats.candidate_motions, db_->num_motions() - 1);
     ASSERT_EQ(a.size(), b.size());
