@@ -110,7 +110,12 @@ struct TwoLevelOptions {
   // kCorridor: neighbouring candidate intervals added on each side of those
   // the level-1 path matched (a coarse path may be off by one interval).
   int corridor_intervals = 1;
-  float frame_warp_penalty = 0.2f;
+  // 0.1 (was 0.2): measured with `kinematch eval --warp-penalty` on the
+  // three protocols (docs/design.md, "Clip sketches"): 0.2 kept tempo
+  // changes too dear (an exhausted walk-turn-right matched straight walks,
+  // a grabHighR by another actor lost to raise-up-right-hand takes); 0.05
+  // and below let the query fold and lose mAP.
+  float frame_warp_penalty = 0.1f;
   // Early abandon: MatchTwoLevel returns distance = +inf (and first_frame
   // -1) as soon as it proves that distance > abandon_above: a level-1 row
   // minimum, or with kCorridor a corridor row minimum, already exceeds it

@@ -143,7 +143,8 @@ TEST_F(MatchModeOnRealClips, ClipModeChargesTheHalfTheQueryDoesNotCover) {
     EXPECT_EQ(hits[0].motion, 0);
     // Half of the clip unmatched: at least the step penalty for each of its
     // feature frames, spread over the query's.
-    EXPECT_GT(whole->distance, self->distance + 0.5f * 0.2f);
+    EXPECT_GT(whole->distance,
+              self->distance + 0.5f * SearchOptions().match.frame_warp_penalty);
     // A clip match spans the whole motion.
     EXPECT_EQ(whole->start_frame, 0);
     EXPECT_EQ(whole->end_frame, whole_.num_frames);
