@@ -86,10 +86,14 @@ void PrintTable(const EvalResult& r, const EvalConfig& config) {
 bool WritePerQuery(const EvalResult& r, const std::string& path) {
   std::FILE* f = std::fopen(path.c_str(), "w");
   if (!f) return false;
-  for (const EvalMethod& m : r.methods) {
-    for (const EvalQuery& q : m.queries) {
+  std::vector<std::pair<std::string, const std::vector<EvalQuery>*>> sets;
+  for (const EvalMethod& m : r.methods) sets.emplace_back(m.name, &m.queries);
+  sets.emplace_back("two-level, class absent",
+                    &r.null_rejection.absent_queries);
+  for (const auto& [method, queries] : sets) {
+    for (const EvalQuery& q : *queries) {
       Json row;
-      row["method"] = m.name;
+      row["method"] = method;
       row["query"] = q.query;
       row["label"] = q.label;
       row["source"] = q.source;

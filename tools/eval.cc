@@ -691,6 +691,9 @@ Status Evaluate(const EvalConfig& config, EvalResult* result) {
   std::set<std::string> sources;
   for (const Item& it : items) sources.insert(it.source);
   result->null_rejection.overall = SummariseNull(out.two_level, out.absent, "");
+  for (const Ranked& r : out.absent) {
+    result->null_rejection.absent_queries.push_back(r.record);
+  }
   if (sources.size() > 1) {
     for (const std::string& source : sources) {
       result->null_rejection.per_source.emplace_back(

@@ -78,7 +78,7 @@ struct EvalMetrics {
 };
 
 // One query's first hits under one method (eval --per-query).
-constexpr size_t kEvalQueryHits = 5;
+constexpr size_t kEvalQueryHits = 10;
 struct EvalQueryHit {
   std::string name, label;
   float distance = 0;
@@ -119,6 +119,8 @@ struct EvalNullRejection {
 struct EvalNullSummary {
   EvalNullRejection overall;
   std::vector<std::pair<std::string, EvalNullRejection>> per_source;
+  // Every query's first hits with its class absent, in query order.
+  std::vector<EvalQuery> absent_queries;
 };
 
 struct EvalResult {
