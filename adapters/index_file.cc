@@ -312,7 +312,7 @@ void LayOut(const Database& db, FileLayout* f) {
     w.Pod<uint32_t>(cal->samples());
     w.Pod<uint64_t>(cal->seed());
     w.Pod<uint32_t>(static_cast<uint32_t>(cal->quantiles().size()));
-    w.Pod<uint32_t>(0);
+    w.Pod<float>(cal->spread_floor());
     for (float q : cal->quantiles()) w.Pod(q);
     f->pieces.push_back(
         PieceOf(Span<char>(f->small[4].data(), f->small[4].size())));
@@ -472,9 +472,11 @@ StatusOr<ConfidenceCalibration> ReadCalibration(const char* data, size_t size,
   if (size < kHead)
     return bad("truncated (" + std::to_string(size) + " bytes)");
   const uint32_t version = GetAt<uint32_t>(data, 0);
-  if (version != kCalibrationSectionVersion) {
+  if (version != 1 && version != kCalibrationSectionVersion) {
     return bad("unknown layout version " + std::to_string(version));
   }
+  // Version 1 scored raw distances (floor 0; its u32 there is reserved).
+  const float floor = version == 1 ? 0.0f : GetAt<float>(data, 20);
   const uint32_t count = GetAt<uint32_t>(data, 16);
   if ((size - kHead) % 4 != 0 || (size - kHead) / 4 != count) {
     return bad(std::to_string(count) + " quantiles do not fill its " +
@@ -483,7 +485,7 @@ StatusOr<ConfidenceCalibration> ReadCalibration(const char* data, size_t size,
   std::vector<float> q(count);
   if (count > 0) std::memcpy(q.data(), data + kHead, 4 * size_t{count});
   StatusOr<ConfidenceCalibration> c = ConfidenceCalibration::FromQuantiles(
-      std::move(q), GetAt<uint32_t>(data, 4), GetAt<uint64_t>(data, 8));
+      std::move(q), GetAt<uint32_t>(data, 4), GetAt<uint64_t>(data, 8), floor);
   if (!c.ok()) return bad(c.status().message());
   return c;
 }

@@ -76,8 +76,10 @@ enum class IndexSection : uint32_t {
   kClipSketches = 16,  // f32, motions x kSketchFrames x dims (optional)
 };
 
-// The calibration section's layout version (its first u32).
-constexpr uint32_t kCalibrationSectionVersion = 1;
+// The calibration section's layout version (its first u32): 2 stores the
+// spread floor in the f32 after the quantile count (1 had a zero u32 there
+// and scores raw distances; both load).
+constexpr uint32_t kCalibrationSectionVersion = 2;
 
 // The writer section holds at most this many printable ASCII bytes.
 constexpr size_t kMaxIndexWriterBytes = 256;

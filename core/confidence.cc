@@ -28,11 +28,20 @@ bool CalibrationOptions::IsValid(std::string* error) const {
     *error = "calibration threads must be >= 1";
     return false;
   }
+  if (!(spread_floor > 0) || !std::isfinite(spread_floor)) {
+    *error = "calibration spread floor must be finite and > 0";
+    return false;
+  }
   return search.IsValid(error);
 }
 
 StatusOr<ConfidenceCalibration> ConfidenceCalibration::FromSample(
-    std::vector<float> distances, int quantiles, uint64_t seed) {
+    std::vector<float> distances, int quantiles, uint64_t seed,
+    float spread_floor) {
+  if (!(spread_floor >= 0) || !std::isfinite(spread_floor)) {
+    return Status::InvalidArgument(
+        "a confidence calibration's spread floor must be finite and >= 0");
+  }
   distances.erase(std::remove_if(distances.begin(), distances.end(),
                                  [](float d) { return !std::isfinite(d); }),
                   distances.end());
@@ -59,11 +68,17 @@ StatusOr<ConfidenceCalibration> ConfidenceCalibration::FromSample(
   for (int k = 1; k < quantiles; ++k) q[k] = std::max(q[k], q[k - 1]);
   q[0] = std::max(q[0], 0.0f);
   for (int k = 1; k < quantiles; ++k) q[k] = std::max(q[k], q[k - 1]);
-  return FromQuantiles(std::move(q), static_cast<uint32_t>(n), seed);
+  return FromQuantiles(std::move(q), static_cast<uint32_t>(n), seed,
+                       spread_floor);
 }
 
 StatusOr<ConfidenceCalibration> ConfidenceCalibration::FromQuantiles(
-    std::vector<float> quantiles, uint32_t samples, uint64_t seed) {
+    std::vector<float> quantiles, uint32_t samples, uint64_t seed,
+    float spread_floor) {
+  if (!(spread_floor >= 0) || !std::isfinite(spread_floor)) {
+    return Status::Corruption(
+        "confidence calibration spread floor is negative or not finite");
+  }
   if (quantiles.size() < 2) {
     return Status::Corruption("confidence calibration has " +
                               std::to_string(quantiles.size()) +
@@ -81,7 +96,26 @@ StatusOr<ConfidenceCalibration> ConfidenceCalibration::FromQuantiles(
   c.quantiles_ = std::move(quantiles);
   c.samples_ = samples;
   c.seed_ = seed;
+  c.spread_floor_ = spread_floor;
   return c;
+}
+
+float QuerySpread(SeqView frames, std::vector<double>* sums) {
+  if (frames.length <= 0 || frames.dims <= 0) return 0.0f;
+  sums->assign(frames.dims, 0.0);
+  double squares = 0;
+  for (int f = 0; f < frames.length; ++f) {
+    const float* x = frames.frame(f);
+    for (int j = 0; j < frames.dims; ++j) {
+      (*sums)[j] += x[j];
+      squares += static_cast<double>(x[j]) * x[j];
+    }
+  }
+  // mean |x|^2 - |mean x|^2, in double: the mean squared distance to the
+  // mean frame.
+  double mean_norm = 0;
+  for (double v : *sums) mean_norm += (v / frames.length) * (v / frames.length);
+  return static_cast<float>(std::max(0.0, squares / frames.length - mean_norm));
 }
 
 float ConfidenceCalibration::Confidence(float distance) const {
@@ -185,6 +219,7 @@ StatusOr<ConfidenceCalibration> CalibrateConfidence(
   auto worker = [&] {
     SearchScratch scratch;
     std::vector<Hit> hits;
+    std::vector<double> sums;
     Window w;
     SearchOptions so = o.search;
     so.min_confidence = 0;
@@ -215,7 +250,12 @@ StatusOr<ConfidenceCalibration> CalibrateConfidence(
       so.exclude_name = db.info(id).name;
       so.exclude_label = db.info(id).label;
       db.Search(w.view, so, &scratch, nullptr, &hits);
-      if (!hits.empty()) top[i] = hits[0].distance;
+      if (hits.empty()) continue;
+      // The score a query of this window would be given (see Score()).
+      const float spread = QuerySpread(
+          SeqView{w.view.features.data(), w.view.num_frames, w.view.dims},
+          &sums);
+      top[i] = hits[0].distance / (spread + o.spread_floor);
     }
   };
   const int threads = std::min(o.threads, o.samples);
@@ -223,8 +263,8 @@ StatusOr<ConfidenceCalibration> CalibrateConfidence(
   for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
   worker();
   for (std::thread& t : pool) t.join();
-  StatusOr<ConfidenceCalibration> c =
-      ConfidenceCalibration::FromSample(std::move(top), o.quantiles, o.seed);
+  StatusOr<ConfidenceCalibration> c = ConfidenceCalibration::FromSample(
+      std::move(top), o.quantiles, o.seed, o.spread_floor);
   if (!c.ok()) {
     return Status::InvalidArgument(
         "cannot calibrate confidence: too few windows found an unrelated "

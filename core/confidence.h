@@ -16,6 +16,20 @@
 // top hit with probability about 1 - C. docs/design.md says why this
 // calibration and what it costs.
 //
+// What is calibrated is a score, not the raw distance: the hit's distance
+// relative to how much the query moves, score = distance / (spread + floor),
+// spread = QuerySpread of the query's feature frames (their mean squared
+// distance to the query's mean frame) and floor = spread_floor (0.03). A
+// DTW distance grows with the motion compared: in a library of HDM05 and
+// Bandai takes, cross-actor HDM05 matches of the right class lie at ~5x
+// the distance of Bandai same-actor matches of the wrong one, so no
+// threshold on the raw distance serves both; relative to the query's own
+// spread they do (mixed protocol: ROC AUC 0.872 -> 0.92, docs/design.md,
+// "Confidence"). The floor keeps a query that hardly moves (a frozen pose)
+// from scoring any distance as close. A calibration read from an index
+// written before scores (layout version 1) has spread_floor 0: its score is
+// the distance, as it was calibrated.
+//
 // An index without a calibration (built before it existed) gives every hit
 // kConfidenceUnknown (-1); rebuild the index to get confidences.
 //
@@ -30,6 +44,7 @@
 #include <string>
 #include <vector>
 
+#include "core/ddtw.h"
 #include "core/search.h"
 #include "core/status.h"
 
@@ -45,6 +60,14 @@ constexpr float kDefaultMinConfidence = 0.2f;
 
 // The seed `kinematch build` calibrates with.
 constexpr uint64_t kDefaultCalibrationSeed = 20261215;
+// The spread floor `kinematch build` calibrates with (squared feature units,
+// per frame; a query's spread is ~0.1 for most HDM05 and Bandai clips).
+constexpr float kDefaultSpreadFloor = 0.03f;
+
+// Mean over the frames of the squared L2 distance of each frame to the
+// frames' mean: 0 for a frozen pose. `sums` is scratch (resized to dims).
+// 0 for no frames.
+float QuerySpread(SeqView frames, std::vector<double>* sums);
 
 struct CalibrationOptions {
   uint64_t seed = kDefaultCalibrationSeed;
@@ -53,6 +76,8 @@ struct CalibrationOptions {
   double min_seconds = 1;  // window lengths, uniform in [min, max] seconds;
   double max_seconds = 8;  // a shorter motion is taken whole
   int threads = 1;         // searches in parallel (the result is the same)
+  // The score's floor (see the file comment; > 0).
+  float spread_floor = kDefaultSpreadFloor;
   // How the windows are searched: the offline defaults, top hit only.
   SearchOptions search;
 
@@ -62,29 +87,44 @@ struct CalibrationOptions {
 
 class ConfidenceCalibration {
  public:
-  // Summarises a null sample of top-hit distances (any order; non-finite
+  // Summarises a null sample of top-hit scores (any order; non-finite
   // values are dropped) into `quantiles` quantiles (linear interpolation
   // between order statistics). InvalidArgument when fewer than 2 finite
-  // distances or quantiles < 2.
-  static StatusOr<ConfidenceCalibration> FromSample(
-      std::vector<float> distances, int quantiles, uint64_t seed);
+  // scores, quantiles < 2 or a spread_floor that is negative or not finite.
+  static StatusOr<ConfidenceCalibration> FromSample(std::vector<float> scores,
+                                                    int quantiles,
+                                                    uint64_t seed,
+                                                    float spread_floor);
   // From stored quantiles (the index file): Corruption unless there are >= 2,
-  // all finite, >= 0 and non-decreasing.
+  // all finite, >= 0 and non-decreasing, and the floor finite and >= 0.
   static StatusOr<ConfidenceCalibration> FromQuantiles(
-      std::vector<float> quantiles, uint32_t samples, uint64_t seed);
+      std::vector<float> quantiles, uint32_t samples, uint64_t seed,
+      float spread_floor);
 
-  // In [0, 1]; non-increasing in distance; 1 for distance <= 0 and for
-  // distance <= q_0 < q_{K-1}, 0 for distance >= q_{K-1} and for NaN.
-  float Confidence(float distance) const;
+  // The score of a hit at `distance` for a query of QuerySpread `spread`:
+  // distance / (spread + spread_floor), or the distance itself when
+  // spread_floor is 0 (a version-1 calibration).
+  float Score(float distance, float spread) const {
+    return spread_floor_ > 0 ? distance / (spread + spread_floor_) : distance;
+  }
+  // Confidence(Score(distance, spread)).
+  float Confidence(float distance, float spread) const {
+    return Confidence(Score(distance, spread));
+  }
+  // Of a score: in [0, 1]; non-increasing in the score; 1 for score <= 0
+  // and for score <= q_0 < q_{K-1}, 0 for score >= q_{K-1} and for NaN.
+  float Confidence(float score) const;
 
   const std::vector<float>& quantiles() const { return quantiles_; }
-  uint32_t samples() const { return samples_; }  // null distances summarised
+  uint32_t samples() const { return samples_; }  // null scores summarised
   uint64_t seed() const { return seed_; }
+  float spread_floor() const { return spread_floor_; }
 
  private:
   std::vector<float> quantiles_;
   uint32_t samples_ = 0;
   uint64_t seed_ = 0;
+  float spread_floor_ = 0;
 };
 
 // Draws the windows and searches them (see the file comment). REQUIRES:

@@ -487,11 +487,17 @@ void Database::Search(const MotionView& query, const SearchOptions& options,
     SearchTwoLevel(*this, query, options, scratch, stats);
   }
   // Hits are final here: source frames, a confidence, the threshold.
+  const float spread =
+      calibration_ != nullptr && calibration_->spread_floor() > 0
+          ? QuerySpread(
+                SeqView{query.features.data(), query.num_frames, query.dims},
+                &scratch->spread_sums)
+          : 0.0f;
   for (const Hit& h : scratch->hits) {
     Hit out{h.motion, ToSourceFrame(h.motion, h.start_frame),
             ToSourceFrame(h.motion, h.end_frame), h.distance};
     out.confidence = calibration_ != nullptr
-                         ? calibration_->Confidence(h.distance)
+                         ? calibration_->Confidence(h.distance, spread)
                          : kConfidenceUnknown;
     if (options.min_confidence > 0 &&
         !(out.confidence >= options.min_confidence)) {

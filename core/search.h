@@ -216,6 +216,7 @@ struct SearchScratch {
   std::vector<std::pair<float, int>> order;  // candidates by vote
   std::vector<float> query_derivs;
   std::vector<float> query_sketch;
+  std::vector<double> spread_sums;  // QuerySpread's (core/confidence.h)
   std::vector<std::pair<float, int>> sketched;  // (sketch distance, motion)
   std::vector<Hit> hits;
   BoundedTopK kept;

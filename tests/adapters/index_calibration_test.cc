@@ -152,6 +152,9 @@ TEST_F(IndexCalibrationTest, TheSectionIsTheDocumentedLayout) {
   EXPECT_EQ(Get<uint32_t>(bytes_, at + 4), c.samples());
   EXPECT_EQ(Get<uint64_t>(bytes_, at + 8), kDefaultCalibrationSeed);
   EXPECT_EQ(Get<uint32_t>(bytes_, at + 16), c.quantiles().size());
+  EXPECT_EQ(kCalibrationSectionVersion, 2u);
+  EXPECT_EQ(Get<float>(bytes_, at + 20), kDefaultSpreadFloor);
+  EXPECT_EQ(c.spread_floor(), kDefaultSpreadFloor);
   for (size_t k = 0; k < c.quantiles().size(); ++k) {
     EXPECT_EQ(Get<float>(bytes_, at + 24 + 4 * k), c.quantiles()[k]) << k;
   }
@@ -217,6 +220,25 @@ TEST_F(IndexCalibrationTest,
   EXPECT_EQ((*loaded)->calibration(), nullptr);
 }
 
+// A version-1 section (written before scores: a reserved zero where the
+// floor is) loads with floor 0 and scores raw distances, as calibrated.
+TEST_F(IndexCalibrationTest, AVersionOneSectionScoresRawDistances) {
+  std::string old = bytes_;
+  Put<uint32_t>(&old, Offset(), 1);
+  Put<uint32_t>(&old, Offset() + 20, 0);
+  Reseal(&old, Slot());
+  StatusOr<std::unique_ptr<Database>> loaded = ParseIndex(old, "v1.kmi");
+  ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
+  const ConfidenceCalibration* c = (*loaded)->calibration();
+  ASSERT_NE(c, nullptr);
+  EXPECT_EQ(c->spread_floor(), 0.0f);
+  EXPECT_EQ(c->quantiles(), db_->calibration()->quantiles());
+  const std::vector<Hit> hits = (*loaded)->Search(
+      (*loaded)->motion(2), SearchOptions(), nullptr, nullptr);
+  ASSERT_FALSE(hits.empty());
+  for (const Hit& h : hits) EXPECT_EQ(h.confidence, c->Confidence(h.distance));
+}
+
 TEST_F(IndexCalibrationTest, DamagedSectionIsCorruptionNamingIt) {
   const uint64_t at = Offset();
   struct Case {
@@ -231,7 +253,8 @@ TEST_F(IndexCalibrationTest, DamagedSectionIsCorruptionNamingIt) {
   std::memcpy(&neg_bits, &negative, 4);
   std::memcpy(&nan_bits, &nan, 4);
   for (const Case& c :
-       {Case{0, 2, "layout version 2"}, Case{16, k + 1, "do not fill"},
+       {Case{0, 3, "layout version 3"}, Case{20, nan_bits, "spread floor"},
+        Case{20, neg_bits, "spread floor"}, Case{16, k + 1, "do not fill"},
         Case{16, 0xffffffffu, "do not fill"}, Case{24, neg_bits, "quantile 0"},
         Case{24 + 4 * (k - 1), nan_bits, "quantile"},
         Case{24 + 4 * (k / 2), 0, "below the previous"}}) {

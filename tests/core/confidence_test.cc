@@ -25,7 +25,7 @@ namespace {
 TEST(ConfidenceCalibration, QuantilesAndInterpolationByHand) {
   // 5 samples, 5 quantiles: the order statistics themselves.
   StatusOr<ConfidenceCalibration> c =
-      ConfidenceCalibration::FromSample({5, 1, 4, 2, 3}, 5, 7);
+      ConfidenceCalibration::FromSample({5, 1, 4, 2, 3}, 5, 7, 0);
   ASSERT_TRUE(c.ok()) << c.status().ToString();
   EXPECT_EQ(c->quantiles(), (std::vector<float>{1, 2, 3, 4, 5}));
   EXPECT_EQ(c->samples(), 5u);
@@ -41,10 +41,10 @@ TEST(ConfidenceCalibration, QuantilesAndInterpolationByHand) {
   EXPECT_FLOAT_EQ(c->Confidence(std::nanf("")), 0.0f);
   // 3 quantiles of 1..5: min, median, max; type-7 interpolation for 4
   // quantiles of {0, 10}: 0, 10/3, 20/3, 10.
-  c = ConfidenceCalibration::FromSample({5, 1, 4, 2, 3}, 3, 0);
+  c = ConfidenceCalibration::FromSample({5, 1, 4, 2, 3}, 3, 0, 0);
   ASSERT_TRUE(c.ok());
   EXPECT_EQ(c->quantiles(), (std::vector<float>{1, 3, 5}));
-  c = ConfidenceCalibration::FromSample({10, 0}, 4, 0);
+  c = ConfidenceCalibration::FromSample({10, 0}, 4, 0, 0);
   ASSERT_TRUE(c.ok());
   ASSERT_EQ(c->quantiles().size(), 4u);
   EXPECT_FLOAT_EQ(c->quantiles()[1], 10.0f / 3);
@@ -55,16 +55,16 @@ TEST(ConfidenceCalibration, QuantilesAndInterpolationByHand) {
 TEST(ConfidenceCalibration, NonFiniteSamplesAreDroppedAndTooFewRefused) {
   const float inf = std::numeric_limits<float>::infinity();
   StatusOr<ConfidenceCalibration> c =
-      ConfidenceCalibration::FromSample({2, inf, std::nanf(""), 4}, 3, 0);
+      ConfidenceCalibration::FromSample({2, inf, std::nanf(""), 4}, 3, 0, 0);
   ASSERT_TRUE(c.ok());
   EXPECT_EQ(c->samples(), 2u);
   EXPECT_EQ(c->quantiles(), (std::vector<float>{2, 3, 4}));
-  EXPECT_FALSE(ConfidenceCalibration::FromSample({2, inf}, 3, 0).ok());
-  EXPECT_FALSE(ConfidenceCalibration::FromSample({2, 3}, 1, 0).ok());
+  EXPECT_FALSE(ConfidenceCalibration::FromSample({2, inf}, 3, 0, 0).ok());
+  EXPECT_FALSE(ConfidenceCalibration::FromSample({2, 3}, 1, 0, 0).ok());
 }
 
 TEST(ConfidenceCalibration, StoredQuantilesAreChecked) {
-  EXPECT_TRUE(ConfidenceCalibration::FromQuantiles({0, 1, 1, 2}, 4, 0).ok());
+  EXPECT_TRUE(ConfidenceCalibration::FromQuantiles({0, 1, 1, 2}, 4, 0, 0).ok());
   for (const std::vector<float>& bad :
        {std::vector<float>{1},
         std::vector<float>{},
@@ -73,7 +73,7 @@ TEST(ConfidenceCalibration, StoredQuantilesAreChecked) {
         {0, std::nanf("")},
         std::vector<float>{0, std::numeric_limits<float>::infinity()}}) {
     StatusOr<ConfidenceCalibration> c =
-        ConfidenceCalibration::FromQuantiles(bad, 1, 0);
+        ConfidenceCalibration::FromQuantiles(bad, 1, 0, 0);
     ASSERT_FALSE(c.ok());
     EXPECT_EQ(c.status().code(), Status::Code::kCorruption);
   }
@@ -92,8 +92,8 @@ TEST(ConfidenceCalibration, MonotoneAndTheShareOfTheNullAbove) {
     std::lognormal_distribution<float> spread(-2.5f, 0.8f);
     for (float& v : sample) v = spread(rng);
     if (trial % 3 == 0) sample[n / 2] = sample[0];  // a tie
-    StatusOr<ConfidenceCalibration> c =
-        ConfidenceCalibration::FromSample(sample, trial % 2 ? n : 101, trial);
+    StatusOr<ConfidenceCalibration> c = ConfidenceCalibration::FromSample(
+        sample, trial % 2 ? n : 101, trial, 0);
     ASSERT_TRUE(c.ok());
     const float top = *std::max_element(sample.begin(), sample.end());
     float last = 1.0f;
@@ -208,8 +208,16 @@ TEST_F(CalibratedDatabaseTest, AClipAgainstItselfScoresZeroAndConfidenceOne) {
     EXPECT_EQ(hits[0].motion, id);
     EXPECT_NEAR(hits[0].distance, 0.0f, 1e-6f);
     EXPECT_NEAR(hits[0].confidence, 1.0f, 1e-6f);
-    for (const Hit& h : hits) {  // every hit: its calibration's value
-      EXPECT_EQ(h.confidence, db_.calibration()->Confidence(h.distance));
+    // Every hit: its calibration's value of the distance relative to the
+    // query's spread.
+    std::vector<double> sums;
+    const MotionView q = db_.motion(id);
+    const float spread =
+        QuerySpread(SeqView{q.features.data(), q.num_frames, q.dims}, &sums);
+    EXPECT_GT(spread, 0.0f);
+    for (const Hit& h : hits) {
+      EXPECT_EQ(h.confidence, db_.calibration()->Confidence(
+                                  h.distance / (spread + kDefaultSpreadFloor)));
     }
   }
 }
@@ -268,6 +276,60 @@ TEST_F(CalibratedDatabaseTest, ExcludeLabelSkipsEveryMotionOfThatLabel) {
   }
 }
 
+TEST(QuerySpread, IsTheMeanSquaredDistanceToTheMeanFrame) {
+  // Four corners of a square of side 2: mean (1, 1), each corner at squared
+  // distance 2 from it.
+  const float square[] = {0, 0, 2, 0, 0, 2, 2, 2};
+  std::vector<double> sums;
+  EXPECT_FLOAT_EQ(QuerySpread(SeqView{square, 4, 2}, &sums), 2.0f);
+  const float frozen[] = {3, -1, 3, -1, 3, -1};
+  EXPECT_EQ(QuerySpread(SeqView{frozen, 3, 2}, &sums), 0.0f);
+  EXPECT_EQ(QuerySpread(SeqView{square, 0, 2}, &sums), 0.0f);
+  // Offsetting every frame changes nothing.
+  const float moved[] = {10, 5, 12, 5, 10, 7, 12, 7};
+  EXPECT_FLOAT_EQ(QuerySpread(SeqView{moved, 4, 2}, &sums), 2.0f);
+}
+
+TEST(ConfidenceScore, IsTheDistanceOverSpreadPlusFloor) {
+  StatusOr<ConfidenceCalibration> c =
+      ConfidenceCalibration::FromQuantiles({0, 1, 2, 3, 4}, 5, 0, 0.5f);
+  ASSERT_TRUE(c.ok()) << c.status().ToString();
+  EXPECT_FLOAT_EQ(c->Score(3.0f, 1.0f), 2.0f);  // 3 / (1 + 0.5)
+  EXPECT_FLOAT_EQ(c->Confidence(3.0f, 1.0f), c->Confidence(2.0f));
+  EXPECT_FLOAT_EQ(c->Confidence(3.0f, 1.0f), 0.5f);
+  // A frozen query: the floor alone, so the same distance is less close.
+  EXPECT_LT(c->Confidence(3.0f, 0.0f), c->Confidence(3.0f, 1.0f));
+  // Floor 0 (a calibration stored before scores): the distance itself.
+  c = ConfidenceCalibration::FromQuantiles({0, 1, 2, 3, 4}, 5, 0, 0.0f);
+  ASSERT_TRUE(c.ok());
+  EXPECT_EQ(c->Score(3.0f, 1.0f), 3.0f);
+  EXPECT_FALSE(ConfidenceCalibration::FromQuantiles({0, 1}, 2, 0, -1.0f).ok());
+  EXPECT_FALSE(
+      ConfidenceCalibration::FromQuantiles({0, 1}, 2, 0, std::nanf("")).ok());
+}
+
+// With a floor far above every window's spread, score x floor is the raw
+// distance (to spread / floor): two such floors store the same null.
+TEST_F(CalibratedDatabaseTest, TheNullIsOfDistancesOverSpreadPlusFloor) {
+  co_.spread_floor = 1e4f;
+  StatusOr<ConfidenceCalibration> a = CalibrateConfidence(db_, co_);
+  co_.spread_floor = 1e5f;
+  StatusOr<ConfidenceCalibration> b = CalibrateConfidence(db_, co_);
+  ASSERT_TRUE(a.ok() && b.ok());
+  EXPECT_EQ(a->spread_floor(), 1e4f);
+  for (size_t k = 0; k < a->quantiles().size(); ++k) {
+    const double raw_a = a->quantiles()[k] * 1e4,
+                 raw_b = b->quantiles()[k] * 1e5;
+    EXPECT_NEAR(raw_a, raw_b, 1e-3 * raw_b + 1e-7) << k;
+  }
+  // The default floor is comparable with spreads: the scores are larger
+  // than the raw distances / 1e4 by far.
+  co_.spread_floor = kDefaultSpreadFloor;
+  StatusOr<ConfidenceCalibration> d = CalibrateConfidence(db_, co_);
+  ASSERT_TRUE(d.ok());
+  EXPECT_GT(d->quantiles().back(), 100 * a->quantiles().back());
+}
+
 TEST(CalibrationOptions, IsValidChecksEveryField) {
   std::string e;
   EXPECT_TRUE(CalibrationOptions().IsValid(&e)) << e;
@@ -285,6 +347,9 @@ TEST(CalibrationOptions, IsValidChecksEveryField) {
   EXPECT_FALSE(o.IsValid(&e));
   o = CalibrationOptions();
   o.threads = 0;
+  EXPECT_FALSE(o.IsValid(&e));
+  o = CalibrationOptions();
+  o.spread_floor = 0;
   EXPECT_FALSE(o.IsValid(&e));
   SearchOptions so;
   so.min_confidence = 1.5f;
