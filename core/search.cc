@@ -63,6 +63,9 @@ SearchOptions SearchOptions::Live() {
   o.max_leaves = 8;
   o.max_candidates = 16;
   o.refine_top = 3;
+  // The live corridor keeps the step cost it was tuned and timed with (the
+  // offline 0.1 is for clips performed at other tempi, docs/design.md).
+  o.match.frame_warp_penalty = 0.2f;
   return o;
 }
 
