@@ -54,9 +54,11 @@ class Database;
 
 // The "nothing close" threshold: a top hit below it means the index holds
 // nothing close to the query. Chosen on the real protocols (docs/design.md,
-// "Confidence"): at most 5 % of queries whose class is in the index fall
-// below it.
-constexpr float kDefaultMinConfidence = 0.2f;
+// "Confidence"): no query whose class is in the index falls below it there
+// (its 5th percentile is 0.67 in the mixed library, 0.97 in the others),
+// and it rejects 48-51 % of those whose class is absent from HDM05 and mixed
+// libraries (0.2 rejected 27 %); 0.6 started to reject present ones.
+constexpr float kDefaultMinConfidence = 0.4f;
 
 // The seed `kinematch build` calibrates with.
 constexpr uint64_t kDefaultCalibrationSeed = 20261215;
