@@ -7,11 +7,20 @@
 
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
+#include <fstream>
 #include <random>
+#include <set>
+#include <string>
 #include <vector>
+
+#include "tests/test_data.h"
 
 namespace kinematch::tools {
 namespace {
+
+using ::kinematch::testing::DataPath;
+using ::kinematch::testing::TempDir;
 
 // The definition, term by term: the mean, over the relevant entries among the
 // first `top`, of the share of relevant entries up to and including it, with
@@ -119,6 +128,71 @@ TEST(EvalProtocolsTest, KnowsTheThreeProtocols) {
   config.protocol = "nonsense";
   EvalResult result;
   EXPECT_EQ(Evaluate(config, &result).code(), Status::Code::kInvalidArgument);
+}
+
+// Evaluate on 12 real HDM05 clips (two classes, two clips of each actor),
+// through a labels.csv of its own: the per-query records (eval --per-query)
+// against the protocol's definition.
+TEST(EvalPerQueryTest, RecordsEveryQueryWithItsHitsAndTheClassLeftOut) {
+  namespace fs = std::filesystem;
+  const std::string root = TempDir() + "/eval_per_query";
+  fs::remove_all(root);
+  fs::create_directories(root);
+  fs::create_directory_symlink(DataPath("hdm05"), root + "/hdm05");
+  const char* const clips[] = {
+      "3/HDM_bd_grabHighR_001_120.amc",   "3/HDM_bd_grabHighR_002_120.amc",
+      "10/HDM_bd_squat1Reps_001_120.amc", "10/HDM_bd_squat1Reps_002_120.amc",
+      "3/HDM_bk_grabHighR_005_120.amc",   "3/HDM_bk_grabHighR_006_120.amc",
+      "10/HDM_bk_squat1Reps_013_120.amc", "10/HDM_bk_squat1Reps_014_120.amc",
+      "3/HDM_dg_grabHighR_011_120.amc",   "3/HDM_dg_grabHighR_012_120.amc",
+      "10/HDM_dg_squat1Reps_025_120.amc", "10/HDM_dg_squat1Reps_026_120.amc"};
+  {
+    std::ofstream csv(root + "/labels.csv");
+    csv << "path,label\n";
+    for (const char* c : clips) csv << "hdm05/train/" << c << ",x\n";
+  }
+  EvalConfig config;
+  config.root = root;
+  config.protocol = "hdm05-xsubject";
+  config.search = EvalSearchDefaults();
+  EvalResult result;
+  const Status s = Evaluate(config, &result);
+  ASSERT_TRUE(s.ok()) << s.ToString();
+  ASSERT_EQ(result.methods.size(), 3u);
+  for (const EvalMethod& m : result.methods) {
+    SCOPED_TRACE(m.name);
+    ASSERT_EQ(m.queries.size(), 12u);  // every clip a query once
+    int first_right = 0;
+    std::set<std::string> queries;
+    for (const EvalQuery& q : m.queries) {
+      queries.insert(q.query);
+      EXPECT_EQ(q.source, "hdm05");
+      ASSERT_FALSE(q.hits.empty());
+      EXPECT_LE(q.hits.size(), kEvalQueryHits);
+      // The fold's database: the other two actors' 8 clips.
+      EXPECT_LE(q.hits.size(), 8u);
+      const std::string actor = q.query.substr(q.query.find("HDM_") + 4, 2);
+      for (const EvalQueryHit& h : q.hits) {
+        EXPECT_EQ(h.name.find("HDM_" + actor + "_"), std::string::npos)
+            << h.name << " shares the query's actor";
+        EXPECT_EQ(h.relevant, h.label == q.label) << h.name;
+      }
+      first_right += q.hits[0].relevant;
+    }
+    EXPECT_EQ(queries.size(), 12u);
+    // P@1 is the share of first hits that are relevant.
+    EXPECT_NEAR(m.overall.p1, first_right / 12.0, 1e-9);
+  }
+  // With its class left out, no hit shares the query's label.
+  const std::vector<EvalQuery>& absent = result.null_rejection.absent_queries;
+  ASSERT_EQ(absent.size(), 12u);
+  for (const EvalQuery& q : absent) {
+    for (const EvalQueryHit& h : q.hits) {
+      EXPECT_NE(h.label, q.label) << q.query << " -> " << h.name;
+      EXPECT_FALSE(h.relevant);
+    }
+  }
+  fs::remove_all(root);
 }
 
 }  // namespace
