@@ -217,34 +217,25 @@ StatusOr<std::unique_ptr<Database>> BuildDatabase(
     std::string error;
   };
   std::vector<Result> results(n);
-  std::atomic<int> next{0}, done{0};
+  std::atomic<int> done{0};
   std::mutex progress_mu;
-  auto worker = [&] {
-    while (true) {
-      const int i = next.fetch_add(1);
-      if (i >= n) break;
-      StatusOr<LoadedBody> body =
-          LoadBody(inputs[i].path, amc_fps, 0, joint_map);
-      if (!body.ok()) {
-        results[i].error = body.status().ToString();
-      } else {
-        results[i].info.name = inputs[i].name;
-        results[i].info.label = inputs[i].label;
-        results[i].info.source_fps = body->body.fps;
-        results[i].info.source_frames = body->body.num_frames;
-        results[i].motion = AnalyzeMotion(body->body, options);
-      }
-      const int d = done.fetch_add(1) + 1;
-      if (progress) {
-        std::lock_guard<std::mutex> lock(progress_mu);
-        progress(d, n);
-      }
+  ParallelFor(n, threads, [&](int i) {
+    StatusOr<LoadedBody> body = LoadBody(inputs[i].path, amc_fps, 0, joint_map);
+    if (!body.ok()) {
+      results[i].error = body.status().ToString();
+    } else {
+      results[i].info.name = inputs[i].name;
+      results[i].info.label = inputs[i].label;
+      results[i].info.source_fps = body->body.fps;
+      results[i].info.source_frames = body->body.num_frames;
+      results[i].motion = AnalyzeMotion(body->body, options);
     }
-  };
-  threads = std::max(1, std::min(threads, n));
-  std::vector<std::thread> pool;
-  for (int t = 0; t < threads; ++t) pool.emplace_back(worker);
-  for (std::thread& t : pool) t.join();
+    const int d = done.fetch_add(1) + 1;
+    if (progress) {
+      std::lock_guard<std::mutex> lock(progress_mu);
+      progress(d, n);
+    }
+  });
 
   auto db = std::make_unique<Database>(options);
   for (int i = 0; i < n; ++i) {

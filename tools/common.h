@@ -8,6 +8,8 @@
 #ifndef KINEMATCH_TOOLS_COMMON_H_
 #define KINEMATCH_TOOLS_COMMON_H_
 
+#include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -15,6 +17,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "adapters/joint_map.h"
@@ -89,6 +92,21 @@ struct JointMapFlag {
   }
   const JointMap* get() const { return map ? &*map : nullptr; }
 };
+
+// Runs fn(i) for i in [0, n) on `threads` workers (at least one, at most
+// n), each taking the next i; returns when every fn(i) has.
+template <typename Fn>
+void ParallelFor(int n, int threads, Fn fn) {
+  std::atomic<int> next{0};
+  auto worker = [&] {
+    for (int i = next.fetch_add(1); i < n; i = next.fetch_add(1)) fn(i);
+  };
+  threads = std::max(1, std::min(threads, n));
+  std::vector<std::thread> pool;
+  for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
+  worker();
+  for (std::thread& t : pool) t.join();
+}
 
 // Keeps source frames [a, b) of a body motion. REQUIRES: 0 <= a < b <= n.
 BodyMotion CropBody(const BodyMotion& body, int a, int b);

@@ -482,20 +482,6 @@ EvalNullRejection SummariseNull(const std::vector<Ranked>& present,
 
 // --- at scale ----------------------------------------------------------------
 
-// Runs fn(i) for i in [0, n) on `threads` workers.
-template <typename Fn>
-void ParallelFor(int n, int threads, Fn fn) {
-  std::atomic<int> next{0};
-  auto worker = [&] {
-    for (int i = next.fetch_add(1); i < n; i = next.fetch_add(1)) fn(i);
-  };
-  threads = std::max(1, std::min(threads, n));
-  std::vector<std::thread> pool;
-  for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
-  worker();
-  for (std::thread& t : pool) t.join();
-}
-
 // A database entry of the scale protocol: a real file or a variant of one.
 struct ScaleEntry {
   int file = 0;
