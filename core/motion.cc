@@ -92,6 +92,16 @@ BodyMotion ExtractBody(const Motion& motion, const std::vector<int>& mapping) {
   return out;
 }
 
+BodyMotion CropBody(const BodyMotion& body, int a, int b) {
+  BodyMotion out;
+  out.fps = body.fps;
+  out.num_frames = b - a;
+  const size_t stride = kBodyJointCount * 3;
+  out.positions.assign(body.positions.begin() + a * stride,
+                       body.positions.begin() + b * stride);
+  return out;
+}
+
 BodyMotion Resample(const BodyMotion& motion, double fps) {
   assert(fps > 0);
   BodyMotion out;

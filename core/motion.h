@@ -155,6 +155,10 @@ BodyMotion ExtractBody(const Motion& motion, const std::vector<int>& mapping);
 // output frame is the last one that does not extrapolate). REQUIRES: fps > 0.
 BodyMotion Resample(const BodyMotion& motion, double fps);
 
+// Frames [a, b) of a body motion, at its rate. REQUIRES: 0 <= a < b <=
+// body.num_frames.
+BodyMotion CropBody(const BodyMotion& body, int a, int b);
+
 }  // namespace kinematch
 
 #endif  // KINEMATCH_CORE_MOTION_H_

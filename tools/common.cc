@@ -195,16 +195,6 @@ StatusOr<LoadedBody> LoadBody(const std::string& path, double amc_fps,
   return out;
 }
 
-BodyMotion CropBody(const BodyMotion& body, int a, int b) {
-  BodyMotion out;
-  out.fps = body.fps;
-  out.num_frames = b - a;
-  const size_t stride = kBodyJointCount * 3;
-  out.positions.assign(body.positions.begin() + a * stride,
-                       body.positions.begin() + b * stride);
-  return out;
-}
-
 StatusOr<std::unique_ptr<Database>> BuildDatabase(
     const std::vector<InputFile>& inputs, const DatabaseOptions& options,
     double amc_fps, int threads, const std::function<void(int, int)>& progress,

@@ -108,9 +108,6 @@ void ParallelFor(int n, int threads, Fn fn) {
   for (std::thread& t : pool) t.join();
 }
 
-// Keeps source frames [a, b) of a body motion. REQUIRES: 0 <= a < b <= n.
-BodyMotion CropBody(const BodyMotion& body, int a, int b);
-
 struct BuildReport {
   int indexed = 0;
   std::vector<std::pair<std::string, std::string>> bad;  // name, error

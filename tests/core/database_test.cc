@@ -80,12 +80,7 @@ TEST_F(DatabaseTest, AStretchOfADatabaseMotionFindsItFirst) {
     for (int id : {1, 5, 6}) {
       SCOPED_TRACE(::testing::Message() << "method " << static_cast<int>(method)
                                         << " motion " << id);
-      BodyMotion part;
-      part.fps = bodies_[id].fps;
-      part.num_frames = 90;
-      const size_t stride = kBodyJointCount * 3;
-      part.positions.assign(bodies_[id].positions.begin() + 30 * stride,
-                            bodies_[id].positions.begin() + 120 * stride);
+      const BodyMotion part = CropBody(bodies_[id], 30, 120);
       SearchOptions so;
       so.method = method;
       so.match_mode = MatchMode::kWindow;  // a window, not the whole clip
@@ -110,12 +105,7 @@ TEST_F(DatabaseTest, AbandoningKeepsTheHitsOfMatchingEveryCandidate) {
   // the refine_top-th best at level 1) and must return that head's first 3.
   for (int id : {0, 2, 5, 7}) {
     SCOPED_TRACE(::testing::Message() << "motion " << id);
-    BodyMotion part;
-    part.fps = bodies_[id].fps;
-    part.num_frames = 80;
-    const size_t stride = kBodyJointCount * 3;
-    part.positions.assign(bodies_[id].positions.begin() + 20 * stride,
-                          bodies_[id].positions.begin() + 100 * stride);
+    const BodyMotion part = CropBody(bodies_[id], 20, 100);
     const AnalyzedMotion query = AnalyzeMotion(part, options_);
     for (int refine : {0, 3, 5, 8}) {
       SearchOptions so;
@@ -145,12 +135,7 @@ TEST_F(DatabaseTest, AbandoningKeepsTheHitsOfMatchingEveryCandidate) {
 TEST_F(DatabaseTest, CandidateStageOptionsAgainstTheFixedSearch) {
   for (int id : {1, 4, 6}) {
     SCOPED_TRACE(::testing::Message() << "motion " << id);
-    BodyMotion part;
-    part.fps = bodies_[id].fps;
-    part.num_frames = 90;
-    const size_t stride = kBodyJointCount * 3;
-    part.positions.assign(bodies_[id].positions.begin() + 30 * stride,
-                          bodies_[id].positions.begin() + 120 * stride);
+    const BodyMotion part = CropBody(bodies_[id], 30, 120);
     const AnalyzedMotion query = AnalyzeMotion(part, options_);
     auto run = [&](const SearchOptions& so, SearchStats* st) {
       return db_.Search(query, so, st);
@@ -329,12 +314,7 @@ TEST_F(DatabaseTest, AReusedScratchGivesTheHitsOfAFreshSearch) {
   ASSERT_TRUE(small.BuildIndex().ok());
   int compared = 0;
   for (int id : {0, 3, 6, 1}) {
-    BodyMotion part;
-    part.fps = bodies_[id].fps;
-    part.num_frames = 70;
-    const size_t stride = kBodyJointCount * 3;
-    part.positions.assign(bodies_[id].positions.begin() + 10 * stride,
-                          bodies_[id].positions.begin() + 80 * stride);
+    const BodyMotion part = CropBody(bodies_[id], 10, 80);
     const AnalyzedMotion query = AnalyzeMotion(part, options_);
     for (SearchMethod method :
          {SearchMethod::kTwoLevel, SearchMethod::kExhaustive}) {

@@ -28,16 +28,6 @@ namespace {
 
 using ::kinematch::testing::LoadBody;
 
-BodyMotion Crop(const BodyMotion& body, int a, int b) {
-  BodyMotion out;
-  out.fps = body.fps;
-  out.num_frames = b - a;
-  const size_t stride = kBodyJointCount * 3;
-  out.positions.assign(body.positions.begin() + a * stride,
-                       body.positions.begin() + b * stride);
-  return out;
-}
-
 MotionInfo Info(const std::string& name, const BodyMotion& body) {
   MotionInfo info;
   info.name = name;
@@ -90,7 +80,7 @@ class MatchModeOnRealClips : public ::testing::Test {
   void SetUp() override {
     whole_ = LoadBody(kSquat);
     ASSERT_GT(whole_.num_frames, 40);
-    half_ = Crop(whole_, 0, whole_.num_frames / 2);
+    half_ = CropBody(whole_, 0, whole_.num_frames / 2);
     const DatabaseOptions options;
     query_ = AnalyzeMotion(half_, options);
     db_ = std::make_unique<Database>(options);
