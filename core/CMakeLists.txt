@@ -3,6 +3,7 @@
 # files, sockets or log sinks.
 add_library(kinematch_core
   motion.cc
+  distance.cc
   features.cc
   kinetic_interval.cc
   reconstruction.cc

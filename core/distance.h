@@ -4,6 +4,11 @@
 // additions, so results equal a plain left-to-right loop only to rounding
 // (the tests' scalar references allow for that).
 //
+// SquaredL2Block is the dense form for a DTW cost matrix: a few query rows
+// against every candidate row at once, vectorised across candidates, with
+// an AVX2 + FMA build chosen at run time on x86-64 CPUs that have them (the
+// default build targets baseline x86-64, whose SSE2 is 4 floats wide).
+//
 // Thread safety: pure functions.
 
 #ifndef KINEMATCH_CORE_DISTANCE_H_
@@ -25,6 +30,28 @@ inline float WeightedSquaredL2(const float* x, const float* y, const float* w,
   using V = Eigen::Map<const Eigen::VectorXf>;
   return (V(w, n).array() * (V(x, n) - V(y, n)).array().square()).sum();
 }
+
+// The most query rows SquaredL2Block takes per call, and the multiple of
+// columns it takes (pad the candidate side with columns of zeros).
+constexpr int kL2BlockRows = 4;
+constexpr int kL2BlockColumns = 8;
+
+// out[r * n + j] = |x_r - y_j|^2 for r < rows, j < n, where x_r is row r of
+// x (rows x w, row-major) and y_j column j of yt (w x n: the candidate rows
+// transposed). Each sum runs over k in order, so it equals the scalar loop
+// to the rounding of one fused multiply-add per term.
+// REQUIRES: 1 <= rows <= kL2BlockRows; n a multiple of kL2BlockColumns; out
+// holds rows x n floats and does not overlap x or yt.
+void SquaredL2Block(const float* x, int rows, const float* yt, int n, int w,
+                    float* out);
+
+namespace internal {
+// SquaredL2Block's baseline build, whatever the CPU (for tests).
+void SquaredL2BlockBaseline(const float* x, int rows, const float* yt, int n,
+                            int w, float* out);
+// Whether SquaredL2Block takes its AVX2 + FMA build on this CPU.
+bool SquaredL2BlockUsesAvx2();
+}  // namespace internal
 
 }  // namespace kinematch
 

@@ -300,47 +300,70 @@ int FillLevel1(const IntervalView& query, const IntervalView& candidate,
   }
   DerivativeTransform(SeqView{candidate.means, n, d}, &scratch->dc);
   // The cell cost |dq - dc|^2 + alpha |q - c|^2 is one squared distance
-  // between rows [dq, sqrt(alpha) q] and [dc, sqrt(alpha) c] of 2d floats.
+  // between rows [dq, sqrt(alpha) q] and [dc, sqrt(alpha) c] of w = 2d
+  // floats: the query's as rows (lq, m x w), the candidate's transposed (lc,
+  // w x np, padded), so SquaredL2Block fills kL2BlockRows cost rows a call,
+  // just before the DP reaches them (an abandoned match costs its rows).
+  const int w = 2 * d;
   const float root_alpha = std::sqrt(value_weight);
-  auto level1_rows = [&](const float* derivs, const float* means, int count,
-                         std::vector<float>* out) {
-    out->resize(static_cast<size_t>(count) * 2 * d);
-    for (int i = 0; i < count; ++i) {
-      float* row = out->data() + static_cast<size_t>(i) * 2 * d;
-      for (int k = 0; k < d; ++k) {
-        row[k] = derivs[static_cast<size_t>(i) * d + k];
-        row[d + k] = root_alpha * means[static_cast<size_t>(i) * d + k];
-      }
+  scratch->lq.resize(static_cast<size_t>(m) * w);
+  for (int i = 0; i < m; ++i) {
+    float* row = scratch->lq.data() + static_cast<size_t>(i) * w;
+    for (int k = 0; k < d; ++k) {
+      row[k] = query_derivs[static_cast<size_t>(i) * d + k];
+      row[d + k] = root_alpha * query.means[static_cast<size_t>(i) * d + k];
     }
-  };
-  level1_rows(query_derivs, query.means, m, &scratch->lq);
-  level1_rows(scratch->dc.data(), candidate.means, n, &scratch->lc);
-  auto cell = [&](int i, int j) {
-    return SquaredDistance(scratch->lq.data() + static_cast<size_t>(i) * 2 * d,
-                           scratch->lc.data() + static_cast<size_t>(j) * 2 * d,
-                           2 * d);
-  };
+  }
+  // Columns past n (up to a multiple of kL2BlockColumns) are zeros whose
+  // costs are never read.
+  const int np = (n + kL2BlockColumns - 1) / kL2BlockColumns * kL2BlockColumns;
+  scratch->lc.assign(static_cast<size_t>(w) * np, 0.0f);
+  float* lc = scratch->lc.data();
+  for (int j = 0; j < n; ++j) {
+    const float* dc = scratch->dc.data() + static_cast<size_t>(j) * d;
+    const float* mean = candidate.means + static_cast<size_t>(j) * d;
+    for (int k = 0; k < d; ++k) {
+      lc[static_cast<size_t>(k) * np + j] = dc[k];
+      lc[static_cast<size_t>(d + k) * np + j] = root_alpha * mean[k];
+    }
+  }
+  scratch->cells.resize(static_cast<size_t>(kL2BlockRows) * np);
   scratch->cost.resize(static_cast<size_t>(m) * n);
   float* D = scratch->cost.data();
-  const float kInf = std::numeric_limits<float>::infinity();
   for (int i = 0; i < m; ++i) {
-    float row_min = kInf;
-    for (int j = 0; j < n; ++j) {
-      const float c = cell(i, j);
-      float best;
-      if (i == 0 && j == 0) {
-        best = 0;
-      } else if (i == 0) {
-        best = open_begin ? 0 : D[j - 1] + penalty;
-      } else if (j == 0) {
-        best = D[static_cast<size_t>(i - 1) * n] + penalty;
-      } else {
-        best = std::min({D[static_cast<size_t>(i - 1) * n + j] + penalty,
-                         D[static_cast<size_t>(i) * n + j - 1] + penalty,
-                         D[static_cast<size_t>(i - 1) * n + j - 1]});
+    if (i % kL2BlockRows == 0) {
+      SquaredL2Block(scratch->lq.data() + static_cast<size_t>(i) * w,
+                     std::min(kL2BlockRows, m - i), lc, np, w,
+                     scratch->cells.data());
+    }
+    const float* cell =
+        scratch->cells.data() + static_cast<size_t>(i % kL2BlockRows) * np;
+    float* row = D + static_cast<size_t>(i) * n;
+    float row_min;
+    if (i == 0) {
+      row[0] = cell[0];
+      for (int j = 1; j < n; ++j) {
+        row[j] = cell[j] + (open_begin ? 0.0f : row[j - 1] + penalty);
       }
-      D[static_cast<size_t>(i) * n + j] = c + best;
-      row_min = std::min(row_min, c + best);
+      row_min = *std::min_element(row, row + n);
+    } else {
+      // D[i][j] = c + min(up + penalty, diagonal, left + penalty), in two
+      // passes: the up and diagonal terms first (no dependence along the
+      // row), then the left term, whose sum is associated as left + (c +
+      // penalty) so the row's serial chain is one add and one min a cell
+      // (equal to c + (left + penalty) to rounding).
+      const float* up = row - n;
+      row[0] = cell[0] + (up[0] + penalty);
+      for (int j = 1; j < n; ++j) {
+        row[j] = cell[j] + std::min(up[j] + penalty, up[j - 1]);
+      }
+      float left = row[0];
+      row_min = left;
+      for (int j = 1; j < n; ++j) {
+        left = std::min(row[j], left + (cell[j] + penalty));
+        row[j] = left;
+        row_min = std::min(row_min, left);
+      }
     }
     if (static_cast<double>(row_min) > abandon_l1) return i + 1;
   }

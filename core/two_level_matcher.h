@@ -149,10 +149,12 @@ struct TwoLevelResult {
 
 struct TwoLevelScratch {
   std::vector<float> dq, dc;  // derivatives
-  std::vector<float> lq, lc;  // level-1 rows: [derivative, sqrt(alpha) x mean]
-  std::vector<float> cost;    // m x n accumulated costs
-  std::vector<int> start;     // m x n path starts (subsequence)
-  std::vector<int> jlo, jhi;  // level-1 path: candidate range per row
+  // Level-1 rows [derivative, sqrt(alpha) x mean]: the query's (m x 2d) and
+  // the candidate's transposed (2d x n); `cells` the cost rows being filled.
+  std::vector<float> lq, lc, cells;
+  std::vector<float> cost;          // m x n accumulated costs
+  std::vector<int> start;           // m x n path starts (subsequence)
+  std::vector<int> jlo, jhi;        // level-1 path: candidate range per row
   std::vector<float> row0, row1;    // corridor DP rows
   std::vector<int> start0, start1;  // corridor: first frame of each path
   std::vector<float> dim_weights;   // corridor: omega per feature dimension

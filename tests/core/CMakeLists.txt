@@ -1,6 +1,7 @@
 kinematch_test(core_test
   SOURCES
     motion_test.cc
+    distance_test.cc
     features_test.cc
     kinetic_interval_test.cc
     reconstruction_test.cc

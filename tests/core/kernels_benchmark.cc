@@ -4,6 +4,10 @@
 // given length (F15-like 45 channels would be heavier; 3 channels shows the
 // recurrence itself). Counters: cells/s ("distance cells computed").
 // BM_Subsequence: a 60-frame query over the given series length.
+// BM_Level1Cells / BM_Level1Block: the level-1 cell costs of a 48-interval
+// query against a candidate of the given intervals, 98 floats a row (F15's
+// [derivative, mean] width), one SquaredL2 per cell against
+// SquaredL2Block's rows (the build this CPU takes); counter: cells/s.
 // BM_TreeSearch: best-first search of a 100k-point, 16-D tree, max_leaves as
 // the argument; counter: candidate points per query.
 // BM_LiveFrame: one 120 Hz frame of a real HDM05 clip (looped) through a
@@ -20,6 +24,7 @@
 #include "adapters/joint_map.h"
 #include "adapters/motion_io.h"
 #include "core/ddtw.h"
+#include "core/distance.h"
 #include "core/kmeans_tree.h"
 #include "core/live_analyzer.h"
 #include "tests/test_data.h"
@@ -85,6 +90,45 @@ void BM_Subsequence(benchmark::State& state) {
       static_cast<double>(stats.cells), benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_Subsequence)->Arg(2000)->Arg(10000);
+
+void RunLevel1(benchmark::State& state, bool block) {
+  const int m = 48, n = static_cast<int>(state.range(0)), w = 98;
+  const int np = (n + kL2BlockColumns - 1) / kL2BlockColumns * kL2BlockColumns;
+  const std::vector<float> x = Walk(m, w, 1), y = Walk(n, w, 2);
+  std::vector<float> yt(static_cast<size_t>(w) * np, 0.0f);
+  for (int j = 0; j < n; ++j) {
+    for (int k = 0; k < w; ++k) {
+      yt[static_cast<size_t>(k) * np + j] = y[static_cast<size_t>(j) * w + k];
+    }
+  }
+  std::vector<float> out(static_cast<size_t>(m) * np);
+  for (auto _ : state) {
+    if (block) {
+      for (int i = 0; i < m; i += kL2BlockRows) {
+        SquaredL2Block(x.data() + static_cast<size_t>(i) * w,
+                       std::min(kL2BlockRows, m - i), yt.data(), np, w,
+                       out.data() + static_cast<size_t>(i) * np);
+      }
+    } else {
+      for (int i = 0; i < m; ++i) {
+        for (int j = 0; j < n; ++j) {
+          out[static_cast<size_t>(i) * np + j] =
+              SquaredL2(x.data() + static_cast<size_t>(i) * w,
+                        y.data() + static_cast<size_t>(j) * w, w);
+        }
+      }
+    }
+    benchmark::DoNotOptimize(out.data());
+    benchmark::ClobberMemory();
+  }
+  state.counters["cells/s"] =
+      benchmark::Counter(static_cast<double>(state.iterations()) * m * n,
+                         benchmark::Counter::kIsRate);
+}
+void BM_Level1Cells(benchmark::State& state) { RunLevel1(state, false); }
+void BM_Level1Block(benchmark::State& state) { RunLevel1(state, true); }
+BENCHMARK(BM_Level1Cells)->Arg(8)->Arg(40)->Arg(200);
+BENCHMARK(BM_Level1Block)->Arg(8)->Arg(40)->Arg(200);
 
 void BM_TreeSearch(benchmark::State& state) {
   const int n = 100000, d = 16;

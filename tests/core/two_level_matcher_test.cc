@@ -147,6 +147,53 @@ TEST(TwoLevelMatcher, LevelOneEqualsNaiveDtwOnDerivativeAndValue) {
   EXPECT_FLOAT_EQ(r.distance, r.level1);
 }
 
+// Level 1 against a double-precision DP written out plainly, both ends
+// aligned and free, at sizes that cross FillLevel1's row blocks
+// (kL2BlockRows) and column padding (kL2BlockColumns) unevenly.
+TEST(TwoLevelMatcher, LevelOneEqualsNaiveDtwAtUnevenSizes) {
+  std::vector<int> la, lb;
+  for (int i = 0; i < 11; ++i) la.push_back(6 + (i * 5) % 7);
+  for (int j = 0; j < 19; ++j) lb.push_back(5 + (j * 3) % 8);
+  const Synthetic a = MakeSynthetic(la, 7, 4);
+  const Synthetic b = MakeSynthetic(lb, 7, 5);
+  const int m = 11, n = 19, d = 7;
+  const std::vector<float> da = NaiveDerivative(a.means, m, d);
+  const std::vector<float> db = NaiveDerivative(b.means, n, d);
+  const double alpha = 3, p = 0.2;
+  auto cost = [&](int i, int j) {
+    double c = 0;
+    for (int k = 0; k < d; ++k) {
+      c += std::pow(da[i * d + k] - db[j * d + k], 2) +
+           alpha * std::pow(a.means[i * d + k] - b.means[j * d + k], 2);
+    }
+    return c;
+  };
+  for (bool open : {false, true}) {
+    TwoLevelOptions o;
+    o.open_begin_end = open;
+    o.w_i = 0;
+    o.value_weight = static_cast<float>(alpha);
+    o.warp_penalty = static_cast<float>(p);
+    TwoLevelScratch scratch;
+    const TwoLevelResult r = MatchTwoLevel(a.View(), b.View(), o, &scratch);
+    const double inf = std::numeric_limits<double>::infinity();
+    std::vector<std::vector<double>> D(m, std::vector<double>(n, inf));
+    for (int i = 0; i < m; ++i) {
+      for (int j = 0; j < n; ++j) {
+        double best = (i == 0 && (j == 0 || open)) ? 0 : inf;
+        if (i > 0 && j > 0) best = std::min(best, D[i - 1][j - 1]);
+        if (i > 0) best = std::min(best, D[i - 1][j] + p);
+        if (j > 0) best = std::min(best, D[i][j - 1] + p);
+        D[i][j] = cost(i, j) + best;
+      }
+    }
+    const double want =
+        open ? *std::min_element(D[m - 1].begin(), D[m - 1].end())
+             : D[m - 1][n - 1];
+    EXPECT_NEAR(r.level1, want / m, 1e-4 * (1 + want)) << "open " << open;
+  }
+}
+
 TEST(TwoLevelMatcher, SubsequenceFindsAPlantedStretch) {
   const Synthetic c = MakeSynthetic({9, 10, 12, 8, 11, 10, 9, 13, 10}, 4, 4);
   // The query is intervals 3..6 of the candidate, re-based to frame 0.

@@ -1,0 +1,67 @@
+#include "core/distance.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+#include <tuple>
+#include <vector>
+
+namespace kinematch {
+namespace {
+
+// SquaredL2Block (whichever build this CPU takes) and its baseline build
+// against a double-precision sum over the untransposed rows.
+class SquaredL2BlockTest
+    : public ::testing::TestWithParam<std::tuple<int, int, int>> {};
+
+TEST_P(SquaredL2BlockTest, EqualsThePlainSumForEveryRowAndColumn) {
+  const auto [rows, n, w] = GetParam();
+  std::mt19937 rng(static_cast<uint32_t>(rows * 1000 + n * 10 + w));
+  std::normal_distribution<float> g(0.0f, 1.0f);
+  std::vector<float> x(static_cast<size_t>(rows) * w), y(static_cast<size_t>(n) * w);
+  for (float& v : x) v = g(rng);
+  for (float& v : y) v = g(rng) + 0.5f;
+  std::vector<float> yt(static_cast<size_t>(w) * n);
+  for (int j = 0; j < n; ++j) {
+    for (int k = 0; k < w; ++k) yt[static_cast<size_t>(k) * n + j] = y[j * w + k];
+  }
+  std::vector<float> fast(static_cast<size_t>(rows) * n, -1.0f);
+  std::vector<float> base(fast);
+  SquaredL2Block(x.data(), rows, yt.data(), n, w, fast.data());
+  internal::SquaredL2BlockBaseline(x.data(), rows, yt.data(), n, w,
+                                   base.data());
+  for (int r = 0; r < rows; ++r) {
+    for (int j = 0; j < n; ++j) {
+      double want = 0;
+      for (int k = 0; k < w; ++k) {
+        want += std::pow(static_cast<double>(x[r * w + k]) - y[j * w + k], 2);
+      }
+      const double tol = 1e-5 * (1 + want);
+      EXPECT_NEAR(fast[r * n + j], want, tol) << "row " << r << " col " << j;
+      EXPECT_NEAR(base[r * n + j], want, tol) << "row " << r << " col " << j;
+      // The same as SquaredL2 on the rows, to rounding.
+      EXPECT_NEAR(fast[r * n + j], SquaredL2(&x[r * w], &y[j * w], w), tol);
+    }
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    RowsColumnsWidths, SquaredL2BlockTest,
+    ::testing::Combine(::testing::Values(1, 2, 3, 4),
+                       ::testing::Values(kL2BlockColumns, 2 * kL2BlockColumns,
+                                         5 * kL2BlockColumns),
+                       ::testing::Values(1, 7, 98)));
+
+TEST(SquaredL2Block, ZeroColumnsCostTheRowsSquaredNorm) {
+  // The padding FillLevel1 adds: a column of zeros scores |x|^2.
+  const int w = 5, n = kL2BlockColumns;
+  const std::vector<float> x = {1, -2, 0.5f, 3, 0};
+  std::vector<float> yt(static_cast<size_t>(w) * n, 0.0f);
+  std::vector<float> out(n);
+  SquaredL2Block(x.data(), 1, yt.data(), n, w, out.data());
+  for (float v : out) EXPECT_FLOAT_EQ(v, 1 + 4 + 0.25f + 9);
+}
+
+}  // namespace
+}  // namespace kinematch
