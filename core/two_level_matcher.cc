@@ -288,10 +288,12 @@ namespace {
 
 // Level 1: (D)DTW on the interval means into scratch->cost (m x n
 // accumulated costs). Returns the number of rows filled: m, or fewer when a
-// row minimum exceeded abandon_l1 (the match is abandoned).
+// row minimum exceeded abandon_l1 (the match is abandoned). *cost_rows: the
+// rows whose cell costs were computed (the filled ones rounded up to a
+// whole block of kL2BlockRows, at most m), for the cell count.
 int FillLevel1(const IntervalView& query, const IntervalView& candidate,
                float value_weight, float penalty, bool open_begin,
-               double abandon_l1, TwoLevelScratch* scratch) {
+               double abandon_l1, TwoLevelScratch* scratch, int* cost_rows) {
   const int m = query.count, n = candidate.count, d = query.dims;
   const float* query_derivs = query.derivs;
   if (query_derivs == nullptr) {
@@ -332,6 +334,7 @@ int FillLevel1(const IntervalView& query, const IntervalView& candidate,
   float* D = scratch->cost.data();
   for (int i = 0; i < m; ++i) {
     if (i % kL2BlockRows == 0) {
+      *cost_rows = std::min(m, i + kL2BlockRows);
       SquaredL2Block(scratch->lq.data() + static_cast<size_t>(i) * w,
                      std::min(kL2BlockRows, m - i), lc, np, w,
                      scratch->cells.data());
@@ -419,10 +422,12 @@ TwoLevelResult MatchTwoLevel(const IntervalView& query,
                                 : std::numeric_limits<double>::infinity();
   TwoLevelResult abandoned;
   abandoned.distance = abandoned.level1 = abandoned.level2 = kInf;
-  const int rows = FillLevel1(query, candidate, options.value_weight, penalty,
-                              options.open_begin_end, abandon_l1, scratch);
+  int cost_rows = 0;
+  const int rows =
+      FillLevel1(query, candidate, options.value_weight, penalty,
+                 options.open_begin_end, abandon_l1, scratch, &cost_rows);
   if (rows < m) {
-    abandoned.cells = static_cast<int64_t>(rows) * n;
+    abandoned.cells = static_cast<int64_t>(cost_rows) * n;
     abandoned.cell_dims = abandoned.cells * d * 2;
     return abandoned;
   }
@@ -519,8 +524,9 @@ DdtwOnIntervalsResult MatchDdtwOnIntervals(const IntervalView& a,
   assert(a.frames != nullptr && b.frames != nullptr);
   const int m = a.count, n = b.count, d = a.dims;
   const double never = std::numeric_limits<double>::infinity();
+  int cost_rows = 0;
   FillLevel1(a, b, /*value_weight=*/0.0f, /*penalty=*/0.0f,
-             /*open_begin=*/false, never, scratch);
+             /*open_begin=*/false, never, scratch, &cost_rows);
   const float* D = scratch->cost.data();
   DdtwOnIntervalsResult r;
   r.cells = static_cast<int64_t>(m) * n;

@@ -19,12 +19,14 @@ TEST_P(SquaredL2BlockTest, EqualsThePlainSumForEveryRowAndColumn) {
   const auto [rows, n, w] = GetParam();
   std::mt19937 rng(static_cast<uint32_t>(rows * 1000 + n * 10 + w));
   std::normal_distribution<float> g(0.0f, 1.0f);
-  std::vector<float> x(static_cast<size_t>(rows) * w), y(static_cast<size_t>(n) * w);
+  std::vector<float> x(static_cast<size_t>(rows) * w),
+      y(static_cast<size_t>(n) * w);
   for (float& v : x) v = g(rng);
   for (float& v : y) v = g(rng) + 0.5f;
   std::vector<float> yt(static_cast<size_t>(w) * n);
   for (int j = 0; j < n; ++j) {
-    for (int k = 0; k < w; ++k) yt[static_cast<size_t>(k) * n + j] = y[j * w + k];
+    for (int k = 0; k < w; ++k)
+      yt[static_cast<size_t>(k) * n + j] = y[j * w + k];
   }
   std::vector<float> fast(static_cast<size_t>(rows) * n, -1.0f);
   std::vector<float> base(fast);
