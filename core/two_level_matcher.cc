@@ -329,44 +329,79 @@ int FillLevel1(const IntervalView& query, const IntervalView& candidate,
       lc[static_cast<size_t>(d + k) * np + j] = root_alpha * mean[k];
     }
   }
-  scratch->cells.resize(static_cast<size_t>(kL2BlockRows) * np);
+  // Cost rows live in a ring of two blocks: a pair of DP rows may straddle
+  // blocks, and a block is computed when the DP first needs one of its rows.
+  constexpr int kRing = 2 * kL2BlockRows;
+  scratch->cells.resize(static_cast<size_t>(kRing) * np);
+  *cost_rows = 0;
+  auto cost_row = [&](int i) {
+    if (i >= *cost_rows) {
+      const int rows = std::min(kL2BlockRows, m - i);
+      SquaredL2Block(
+          scratch->lq.data() + static_cast<size_t>(i) * w, rows, lc, np, w,
+          scratch->cells.data() + static_cast<size_t>(i % kRing) * np);
+      *cost_rows = i + rows;
+    }
+    return static_cast<const float*>(scratch->cells.data() +
+                                     static_cast<size_t>(i % kRing) * np);
+  };
   scratch->cost.resize(static_cast<size_t>(m) * n);
   float* D = scratch->cost.data();
-  for (int i = 0; i < m; ++i) {
-    if (i % kL2BlockRows == 0) {
-      *cost_rows = std::min(m, i + kL2BlockRows);
-      SquaredL2Block(scratch->lq.data() + static_cast<size_t>(i) * w,
-                     std::min(kL2BlockRows, m - i), lc, np, w,
-                     scratch->cells.data());
+  // Row 0: free or paid beginning.
+  {
+    const float* cell = cost_row(0);
+    D[0] = cell[0];
+    for (int j = 1; j < n; ++j) {
+      D[j] = cell[j] + (open_begin ? 0.0f : D[j - 1] + penalty);
     }
-    const float* cell =
-        scratch->cells.data() + static_cast<size_t>(i % kL2BlockRows) * np;
+    if (static_cast<double>(*std::min_element(D, D + n)) > abandon_l1) {
+      return 1;
+    }
+  }
+  // D[i][j] = c + min(up + penalty, diagonal, left + penalty), computed as
+  // min(c + min(up + penalty, diagonal), left + (c + penalty)): equal to
+  // rounding, and the left term, the only one carried along the row, costs
+  // one add and one min a cell. Rows go in pairs, the second one column
+  // behind the first in effect, so the two rows' chains overlap (the second
+  // reads the first's cell j as soon as it is final).
+  int i = 1;
+  for (; i + 1 < m; i += 2) {
+    const float* ca = cost_row(i);
+    const float* cb = cost_row(i + 1);
+    const float* up = D + static_cast<size_t>(i - 1) * n;
+    float* ra = D + static_cast<size_t>(i) * n;
+    float* rb = ra + n;
+    float la = ca[0] + (up[0] + penalty);
+    float lb = cb[0] + (la + penalty);
+    ra[0] = la;
+    rb[0] = lb;
+    float min_a = la, min_b = lb;
+    for (int j = 1; j < n; ++j) {
+      const float diag_b = la;  // ra[j - 1]
+      la = std::min(ca[j] + std::min(up[j] + penalty, up[j - 1]),
+                    la + (ca[j] + penalty));
+      ra[j] = la;
+      lb = std::min(cb[j] + std::min(la + penalty, diag_b),
+                    lb + (cb[j] + penalty));
+      rb[j] = lb;
+      min_a = std::min(min_a, la);
+      min_b = std::min(min_b, lb);
+    }
+    if (static_cast<double>(min_a) > abandon_l1) return i + 1;
+    if (static_cast<double>(min_b) > abandon_l1) return i + 2;
+  }
+  if (i < m) {  // the last row, alone
+    const float* cell = cost_row(i);
+    const float* up = D + static_cast<size_t>(i - 1) * n;
     float* row = D + static_cast<size_t>(i) * n;
-    float row_min;
-    if (i == 0) {
-      row[0] = cell[0];
-      for (int j = 1; j < n; ++j) {
-        row[j] = cell[j] + (open_begin ? 0.0f : row[j - 1] + penalty);
-      }
-      row_min = *std::min_element(row, row + n);
-    } else {
-      // D[i][j] = c + min(up + penalty, diagonal, left + penalty), in two
-      // passes: the up and diagonal terms first (no dependence along the
-      // row), then the left term, whose sum is associated as left + (c +
-      // penalty) so the row's serial chain is one add and one min a cell
-      // (equal to c + (left + penalty) to rounding).
-      const float* up = row - n;
-      row[0] = cell[0] + (up[0] + penalty);
-      for (int j = 1; j < n; ++j) {
-        row[j] = cell[j] + std::min(up[j] + penalty, up[j - 1]);
-      }
-      float left = row[0];
-      row_min = left;
-      for (int j = 1; j < n; ++j) {
-        left = std::min(row[j], left + (cell[j] + penalty));
-        row[j] = left;
-        row_min = std::min(row_min, left);
-      }
+    float left = cell[0] + (up[0] + penalty);
+    row[0] = left;
+    float row_min = left;
+    for (int j = 1; j < n; ++j) {
+      left = std::min(cell[j] + std::min(up[j] + penalty, up[j - 1]),
+                      left + (cell[j] + penalty));
+      row[j] = left;
+      row_min = std::min(row_min, left);
     }
     if (static_cast<double>(row_min) > abandon_l1) return i + 1;
   }
