@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <climits>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <utility>
 
@@ -156,6 +157,7 @@ void Prepare(const Database& db, SearchScratch* s) {
     s->gain.assign(n, 0.0f);
     s->unit_best.assign(n, 0.0f);
     s->unit_stamp.assign(n, 0);
+    s->path_of.assign(n, -1);
     s->touched.clear();
     s->stamp = 0;
   }
@@ -167,8 +169,37 @@ void Release(SearchScratch* s) {
     s->region_first[id] = INT_MAX;
     s->region_last[id] = INT_MIN;
     s->gain[id] = 0.0f;
+    s->path_of[id] = -1;
   }
   s->touched.clear();
+  s->path_pool.clear();
+}
+
+// Keeps s->path as motion id's level-1 path (RankByTwoLevel).
+void StorePath(int id, SearchScratch* s) {
+  const Level1Path& p = s->path;
+  s->path_of[id] = static_cast<int>(s->path_pool.size());
+  int sim;
+  static_assert(sizeof sim == sizeof p.sim, "float bits in an int");
+  std::memcpy(&sim, &p.sim, sizeof sim);
+  s->path_pool.insert(s->path_pool.end(), {sim, p.first, p.last});
+  s->path_pool.insert(s->path_pool.end(), p.jlo.begin(), p.jlo.end());
+  s->path_pool.insert(s->path_pool.end(), p.jhi.begin(), p.jhi.end());
+}
+
+// s->path = the stored path of motion id over a query of m intervals; false
+// when none was stored.
+bool LoadPath(int id, int m, SearchScratch* s) {
+  const int at = s->path_of[id];
+  if (at < 0) return false;
+  const int* q = s->path_pool.data() + at;
+  Level1Path& p = s->path;
+  std::memcpy(&p.sim, &q[0], sizeof p.sim);
+  p.first = q[1];
+  p.last = q[2];
+  p.jlo.assign(q + 3, q + 3 + m);
+  p.jhi.assign(q + 3 + m, q + 3 + 2 * m);
+  return true;
 }
 
 // Steps 5–6: every query unit descends the tree to max_leaves leaves; each
@@ -363,10 +394,11 @@ void RankByTwoLevel(const Database& db, const IntervalView& q,
     tl.open_begin_end = o.match.open_begin_end && !clip;
     const float charge = WindowCharge(o, clip, o.match.warp_penalty);
     tl.abandon_above = s->kept.Bound() - charge;
-    const TwoLevelResult r = MatchTwoLevel(q, c, tl, &s->two_level);
+    const TwoLevelResult r = MatchTwoLevel(q, c, tl, &s->two_level, &s->path);
     stats->cells += r.cells;
     stats->cell_dims += r.cell_dims;
     if (!std::isfinite(r.distance)) continue;  // abandoned: not among the kept
+    StorePath(id, s);                          // for RerankHead
     s->kept.Offer(r.distance + charge);
     s->hits.push_back(Hit{id, c.intervals[r.first].start,
                           c.intervals[r.last - 1].end, r.distance + charge});
@@ -395,7 +427,12 @@ void RerankHead(const Database& db, const IntervalView& q,
     fine.open_begin_end = o.match.open_begin_end && !clip;
     const float charge = WindowCharge(o, clip, o.match.frame_warp_penalty);
     fine.abandon_above = s->kept.Bound() - charge;
-    const TwoLevelResult rr = MatchTwoLevel(q, c, fine, &s->two_level);
+    // The level-1 path RankByTwoLevel found (same level-1 options), so only
+    // the corridor is computed (and counted) here.
+    const TwoLevelResult rr =
+        LoadPath(h.motion, q.count, s)
+            ? MatchCorridorOnPath(q, c, fine, s->path, &s->two_level)
+            : MatchTwoLevel(q, c, fine, &s->two_level);
     stats->cells += rr.cells;
     stats->cell_dims += rr.cell_dims;
     h.distance = rr.distance + charge;

@@ -219,6 +219,13 @@ struct SearchScratch {
   std::vector<double> spread_sums;  // QuerySpread's (core/confidence.h)
   std::vector<std::pair<float, int>> sketched;  // (sketch distance, motion)
   std::vector<Hit> hits;
+  // Level-1 paths of the finished two-level matches, for the re-ranked
+  // head: path_of[motion] = the offset in path_pool of its [sim, first,
+  // last, jlo..., jhi...] (sim's bits as an int), or -1. `path` is the one
+  // being written or read.
+  std::vector<int> path_pool;
+  std::vector<int> path_of;
+  Level1Path path;
   BoundedTopK kept;
   TwoLevelScratch two_level;
   TwoLevelOptions fine;  // the re-rank's options (copied, storage reused)

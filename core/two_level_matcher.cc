@@ -438,10 +438,49 @@ bool StepBack(const float* D, int n, float penalty, bool open_begin, int* i,
 
 }  // namespace
 
+namespace {
+
+// Level 2 by the frame corridor along the level-1 path in scratch->jlo /
+// jhi, whose level-1 cost is sim: fills result's distance, level1, level2
+// and frames, and adds the corridor's cells. False when the corridor is
+// abandoned against options.abandon_above (result.cells still counts it).
+bool ScoreCorridor(const IntervalView& query, const IntervalView& candidate,
+                   const TwoLevelOptions& options, float sim,
+                   TwoLevelScratch* scratch, TwoLevelResult* result) {
+  const int m = query.count;
+  int64_t cells = 0;
+  // distance = w_d * level1 + w_i * corridor distance (per query frame).
+  const double budget = static_cast<double>(options.abandon_above) -
+                        static_cast<double>(options.w_d) * (sim / m);
+  const double abandon_raw =
+      options.w_i > 0 ? budget / options.w_i *
+                                std::max(1, query.intervals[m - 1].end -
+                                                query.intervals[0].start) *
+                                (1.0 + 1e-6) +
+                            1e-6
+                      : std::numeric_limits<double>::infinity();
+  const CorridorMatch cm =
+      CorridorDtw(query, candidate, options, abandon_raw, scratch, &cells);
+  result->cells += cells;
+  result->cell_dims += cells * query.dims;
+  if (!std::isfinite(cm.distance)) return false;
+  const float inv_m = 1.0f / m;
+  result->first_frame = cm.first;
+  result->last_frame = cm.last;
+  result->level1 = sim * inv_m;
+  result->level2 =
+      static_cast<float>(static_cast<double>(cm.distance) * m) * inv_m;
+  result->distance =
+      options.w_d * result->level1 + options.w_i * result->level2;
+  return true;
+}
+
+}  // namespace
+
 TwoLevelResult MatchTwoLevel(const IntervalView& query,
                              const IntervalView& candidate,
                              const TwoLevelOptions& options,
-                             TwoLevelScratch* scratch) {
+                             TwoLevelScratch* scratch, Level1Path* path) {
   assert(query.count >= 1 && candidate.count >= 1);
   assert(query.dims == candidate.dims && query.tracks == candidate.tracks);
   const int m = query.count, n = candidate.count, d = query.dims;
@@ -518,29 +557,20 @@ TwoLevelResult MatchTwoLevel(const IntervalView& query,
   }
   result.first = j;
   result.last = end + 1;
+  if (path != nullptr) {
+    path->sim = sim;
+    path->first = result.first;
+    path->last = result.last;
+    path->jlo = scratch->jlo;
+    path->jhi = scratch->jhi;
+  }
   if (corridor) {
-    int64_t cells = 0;
-    // distance = w_d * level1 + w_i * corridor distance (per query frame).
-    const double budget = static_cast<double>(options.abandon_above) -
-                          static_cast<double>(options.w_d) * (sim / m);
-    const double abandon_raw =
-        options.w_i > 0 ? budget / options.w_i *
-                                  std::max(1, query.intervals[m - 1].end -
-                                                  query.intervals[0].start) *
-                                  (1.0 + 1e-6) +
-                              1e-6
-                        : std::numeric_limits<double>::infinity();
-    const CorridorMatch cm =
-        CorridorDtw(query, candidate, options, abandon_raw, scratch, &cells);
-    if (!std::isfinite(cm.distance)) {
-      abandoned.cells = result.cells + samples + cells;
+    if (!ScoreCorridor(query, candidate, options, sim, scratch, &result)) {
+      abandoned.cells = result.cells + samples;
       abandoned.cell_dims = abandoned.cells * d;
       return abandoned;
     }
-    refine = static_cast<double>(cm.distance) * m;
-    result.first_frame = cm.first;
-    result.last_frame = cm.last;
-    samples += cells;
+    return result;
   }
   result.cells += samples;
   result.cell_dims += samples * (options.level2 == Level2::kFrames ? d : 3);
@@ -548,6 +578,26 @@ TwoLevelResult MatchTwoLevel(const IntervalView& query,
   result.level1 = sim * inv_m;
   result.level2 = static_cast<float>(refine) * inv_m;
   result.distance = options.w_d * result.level1 + options.w_i * result.level2;
+  return result;
+}
+
+TwoLevelResult MatchCorridorOnPath(const IntervalView& query,
+                                   const IntervalView& candidate,
+                                   const TwoLevelOptions& options,
+                                   const Level1Path& path,
+                                   TwoLevelScratch* scratch) {
+  assert(query.frames != nullptr && candidate.frames != nullptr);
+  assert(static_cast<int>(path.jlo.size()) == query.count);
+  TwoLevelResult result;
+  scratch->jlo = path.jlo;
+  scratch->jhi = path.jhi;
+  result.first = path.first;
+  result.last = path.last;
+  if (!ScoreCorridor(query, candidate, options, path.sim, scratch, &result)) {
+    result.distance = result.level1 = result.level2 =
+        std::numeric_limits<float>::infinity();
+    result.first_frame = result.last_frame = -1;
+  }
   return result;
 }
 

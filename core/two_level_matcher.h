@@ -160,12 +160,35 @@ struct TwoLevelScratch {
   std::vector<float> dim_weights;   // corridor: omega per feature dimension
 };
 
+// The level-1 alignment a finished match took: enough to score the same
+// pair again with the frame corridor without refilling level 1 (the
+// search's re-ranked head, core/search.cc).
+struct Level1Path {
+  float sim = 0;              // level-1 cost along it (not normalised)
+  int first = 0, last = 0;    // candidate intervals matched: [first, last)
+  std::vector<int> jlo, jhi;  // per query interval: its candidate intervals
+};
+
 // REQUIRES: query.count >= 1, candidate.count >= 1, equal dims and tracks;
 // samples on both sides for Level2::kArcs, frames for kFrames / kCorridor.
+// path, when not null, receives the level-1 path of a match that was not
+// abandoned (and is left as it was otherwise).
 TwoLevelResult MatchTwoLevel(const IntervalView& query,
                              const IntervalView& candidate,
                              const TwoLevelOptions& options,
-                             TwoLevelScratch* scratch);
+                             TwoLevelScratch* scratch,
+                             Level1Path* path = nullptr);
+
+// What MatchTwoLevel returns with options.level2 = Level2::kCorridor for
+// this pair, given the Level1Path an earlier MatchTwoLevel of the same pair
+// found with the same level-1 options (value_weight, warp_penalty,
+// open_begin_end): the same distance and frames, with only the corridor's
+// cells counted. REQUIRES: frames on both sides; path from that match.
+TwoLevelResult MatchCorridorOnPath(const IntervalView& query,
+                                   const IntervalView& candidate,
+                                   const TwoLevelOptions& options,
+                                   const Level1Path& path,
+                                   TwoLevelScratch* scratch);
 
 // DD_msm + DD_msi (paper §7.1, the middle column of Table 1): level 1 is
 // DDTW on the interval means (classic steps, both motions whole, path traced

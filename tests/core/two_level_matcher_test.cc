@@ -248,6 +248,46 @@ TEST(TwoLevelMatcher, CorridorOverEverythingEqualsFrameSubsequenceDtw) {
   EXPECT_EQ(r.last_frame, best.end);
 }
 
+// The search's re-rank: the corridor scored on the path an arcs match found
+// equals the corridor match computed from scratch (distance, both levels,
+// frames), both ends free and aligned, with and without a level-1 share;
+// only the corridor's cells are counted; abandoning gives +inf.
+TEST(TwoLevelMatcher, CorridorOnAStoredPathEqualsTheFullCorridorMatch) {
+  const Synthetic q = MakeSynthetic({8, 12, 9, 15, 10, 7}, 5, 8);
+  const Synthetic c = MakeSynthetic({11, 6, 14, 9, 13, 8, 12, 10}, 5, 9);
+  for (bool open : {false, true}) {
+    for (float w_d : {0.0f, 0.5f}) {
+      TwoLevelOptions arcs;
+      arcs.open_begin_end = open;
+      TwoLevelScratch scratch;
+      Level1Path path;
+      const TwoLevelResult first =
+          MatchTwoLevel(q.View(), c.View(), arcs, &scratch, &path);
+      ASSERT_TRUE(std::isfinite(first.distance));
+      EXPECT_EQ(path.first, first.first);
+      EXPECT_EQ(path.last, first.last);
+      EXPECT_EQ(path.jlo.size(), 6u);
+      TwoLevelOptions corridor = arcs;
+      corridor.level2 = Level2::kCorridor;
+      corridor.w_d = w_d;
+      const TwoLevelResult full =
+          MatchTwoLevel(q.View(), c.View(), corridor, &scratch);
+      const TwoLevelResult reused =
+          MatchCorridorOnPath(q.View(), c.View(), corridor, path, &scratch);
+      EXPECT_FLOAT_EQ(reused.distance, full.distance);
+      EXPECT_FLOAT_EQ(reused.level1, full.level1);
+      EXPECT_FLOAT_EQ(reused.level2, full.level2);
+      EXPECT_EQ(reused.first_frame, full.first_frame);
+      EXPECT_EQ(reused.last_frame, full.last_frame);
+      EXPECT_EQ(reused.cells, full.cells - 6 * 8);  // no level-1 cells
+      corridor.abandon_above = full.distance * 0.5f;
+      EXPECT_TRUE(std::isinf(
+          MatchCorridorOnPath(q.View(), c.View(), corridor, path, &scratch)
+              .distance));
+    }
+  }
+}
+
 TEST(TwoLevelMatcher, AbandoningNeverChangesAResultWithinTheBound) {
   // Level 1 + arcs, and the corridor (with and without a level-1 share):
   // against thresholds around the true distance, a match either equals the
