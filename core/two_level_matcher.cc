@@ -528,6 +528,10 @@ TwoLevelResult MatchTwoLevel(const IntervalView& query,
                         query.frames != nullptr && candidate.frames != nullptr;
   scratch->jlo.assign(m, n);
   scratch->jhi.assign(m, -1);
+  // w_d * sim + w_i * refine (both unnormalised) above this proves distance
+  // > abandon_above.
+  const double abandon_total =
+      static_cast<double>(options.abandon_above) * m * (1.0 + 1e-6) + 1e-9;
   int i = m - 1, j = end;
   while (true) {
     scratch->jlo[i] = std::min(scratch->jlo[i], j);
@@ -552,6 +556,17 @@ TwoLevelResult MatchTwoLevel(const IntervalView& query,
                                             candidate.samples + j * stride,
                                             tracks, options.joint_weights);
       samples += kArcSamples;
+    }
+    // Every pair adds >= 0, so a partial sum past the bound proves distance
+    // > abandon_above (the slack as for level 1).
+    if (!corridor && options.w_i > 0 &&
+        (options.w_d * static_cast<double>(sim) + options.w_i * refine) >
+            abandon_total) {
+      abandoned.cells = result.cells + samples;
+      abandoned.cell_dims =
+          result.cell_dims +
+          samples * (options.level2 == Level2::kFrames ? d : 3);
+      return abandoned;
     }
     if (!StepBack(D, n, penalty, options.open_begin_end, &i, &j)) break;
   }
