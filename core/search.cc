@@ -387,6 +387,9 @@ void RankByTwoLevel(const Database& db, const IntervalView& q,
   TwoLevelOptions& tl = s->fine;
   tl = o.match;
   const int qframes = q.intervals[q.count - 1].end - q.intervals[0].start;
+  // Each finished match's level-1 path, for RerankHead to reuse.
+  const bool keep_paths =
+      o.refine_top > 0 && o.match.level2 != Level2::kCorridor;
   for (const auto& [negative_gain, id] : s->order) {
     bool clip;
     const IntervalView c = CandidateIntervals(db, *s, o, qframes, id, &clip);
@@ -394,11 +397,12 @@ void RankByTwoLevel(const Database& db, const IntervalView& q,
     tl.open_begin_end = o.match.open_begin_end && !clip;
     const float charge = WindowCharge(o, clip, o.match.warp_penalty);
     tl.abandon_above = s->kept.Bound() - charge;
-    const TwoLevelResult r = MatchTwoLevel(q, c, tl, &s->two_level, &s->path);
+    const TwoLevelResult r =
+        MatchTwoLevel(q, c, tl, &s->two_level, keep_paths ? &s->path : nullptr);
     stats->cells += r.cells;
     stats->cell_dims += r.cell_dims;
     if (!std::isfinite(r.distance)) continue;  // abandoned: not among the kept
-    StorePath(id, s);                          // for RerankHead
+    if (keep_paths) StorePath(id, s);
     s->kept.Offer(r.distance + charge);
     s->hits.push_back(Hit{id, c.intervals[r.first].start,
                           c.intervals[r.last - 1].end, r.distance + charge});
