@@ -5,7 +5,6 @@
 #include <algorithm>
 #include <climits>
 #include <cmath>
-#include <cstring>
 #include <limits>
 #include <utility>
 
@@ -172,34 +171,7 @@ void Release(SearchScratch* s) {
     s->path_of[id] = -1;
   }
   s->touched.clear();
-  s->path_pool.clear();
-}
-
-// Keeps s->path as motion id's level-1 path (RankByTwoLevel).
-void StorePath(int id, SearchScratch* s) {
-  const Level1Path& p = s->path;
-  s->path_of[id] = static_cast<int>(s->path_pool.size());
-  int sim;
-  static_assert(sizeof sim == sizeof p.sim, "float bits in an int");
-  std::memcpy(&sim, &p.sim, sizeof sim);
-  s->path_pool.insert(s->path_pool.end(), {sim, p.first, p.last});
-  s->path_pool.insert(s->path_pool.end(), p.jlo.begin(), p.jlo.end());
-  s->path_pool.insert(s->path_pool.end(), p.jhi.begin(), p.jhi.end());
-}
-
-// s->path = the stored path of motion id over a query of m intervals; false
-// when none was stored.
-bool LoadPath(int id, int m, SearchScratch* s) {
-  const int at = s->path_of[id];
-  if (at < 0) return false;
-  const int* q = s->path_pool.data() + at;
-  Level1Path& p = s->path;
-  std::memcpy(&p.sim, &q[0], sizeof p.sim);
-  p.first = q[1];
-  p.last = q[2];
-  p.jlo.assign(q + 3, q + 3 + m);
-  p.jhi.assign(q + 3 + m, q + 3 + 2 * m);
-  return true;
+  s->num_paths = 0;
 }
 
 // Steps 5–6: every query unit descends the tree to max_leaves leaves; each
@@ -397,12 +369,16 @@ void RankByTwoLevel(const Database& db, const IntervalView& q,
     tl.open_begin_end = o.match.open_begin_end && !clip;
     const float charge = WindowCharge(o, clip, o.match.warp_penalty);
     tl.abandon_above = s->kept.Bound() - charge;
+    if (keep_paths && s->num_paths == static_cast<int>(s->paths.size())) {
+      s->paths.emplace_back();
+    }
     const TwoLevelResult r =
-        MatchTwoLevel(q, c, tl, &s->two_level, keep_paths ? &s->path : nullptr);
+        MatchTwoLevel(q, c, tl, &s->two_level,
+                      keep_paths ? &s->paths[s->num_paths] : nullptr);
     stats->cells += r.cells;
     stats->cell_dims += r.cell_dims;
     if (!std::isfinite(r.distance)) continue;  // abandoned: not among the kept
-    if (keep_paths) StorePath(id, s);
+    if (keep_paths) s->path_of[id] = s->num_paths++;
     s->kept.Offer(r.distance + charge);
     s->hits.push_back(Hit{id, c.intervals[r.first].start,
                           c.intervals[r.last - 1].end, r.distance + charge});
@@ -433,10 +409,10 @@ void RerankHead(const Database& db, const IntervalView& q,
     fine.abandon_above = s->kept.Bound() - charge;
     // The level-1 path RankByTwoLevel found (same level-1 options), so only
     // the corridor is computed (and counted) here.
+    const int p = s->path_of[h.motion];
     const TwoLevelResult rr =
-        LoadPath(h.motion, q.count, s)
-            ? MatchCorridorOnPath(q, c, fine, s->path, &s->two_level)
-            : MatchTwoLevel(q, c, fine, &s->two_level);
+        p >= 0 ? MatchCorridorOnPath(q, c, fine, s->paths[p], &s->two_level)
+               : MatchTwoLevel(q, c, fine, &s->two_level);
     stats->cells += rr.cells;
     stats->cell_dims += rr.cell_dims;
     h.distance = rr.distance + charge;

@@ -220,12 +220,11 @@ struct SearchScratch {
   std::vector<std::pair<float, int>> sketched;  // (sketch distance, motion)
   std::vector<Hit> hits;
   // Level-1 paths of the finished two-level matches, for the re-ranked
-  // head: path_of[motion] = the offset in path_pool of its [sim, first,
-  // last, jlo..., jhi...] (sim's bits as an int), or -1. `path` is the one
-  // being written or read.
-  std::vector<int> path_pool;
+  // head: paths[0, num_paths) (slots reused between searches), path_of[motion]
+  // its slot or -1.
+  std::vector<Level1Path> paths;
   std::vector<int> path_of;
-  Level1Path path;
+  int num_paths = 0;
   BoundedTopK kept;
   TwoLevelScratch two_level;
   TwoLevelOptions fine;  // the re-rank's options (copied, storage reused)

@@ -134,10 +134,13 @@ struct CorridorMatch {
   int first, last;  // candidate frames of the best path, last exclusive
 };
 
-// abandon_raw: the DP stops (distance +inf) once a row's minimum exceeds it.
+// jlo / jhi: per query interval, its candidate intervals on the level-1
+// path. abandon_raw: the DP stops (distance +inf) once a row's minimum
+// exceeds it.
 CorridorMatch CorridorDtw(const IntervalView& query,
                           const IntervalView& candidate,
-                          const TwoLevelOptions& options, double abandon_raw,
+                          const TwoLevelOptions& options, const int* jlo,
+                          const int* jhi, double abandon_raw,
                           TwoLevelScratch* scratch, int64_t* cells) {
   const int d = query.dims;
   const int q0 = query.intervals[0].start;
@@ -175,9 +178,9 @@ CorridorMatch CorridorDtw(const IntervalView& query,
   int qi = 0;
   for (int r = q0; r < q1; ++r) {
     while (r >= query.intervals[qi].end) ++qi;
-    const int jl = std::max(0, scratch->jlo[qi] - options.corridor_intervals);
-    const int jh = std::min(candidate.count - 1,
-                            scratch->jhi[qi] + options.corridor_intervals);
+    const int jl = std::max(0, jlo[qi] - options.corridor_intervals);
+    const int jh =
+        std::min(candidate.count - 1, jhi[qi] + options.corridor_intervals);
     const int lo =
         std::max(c0, candidate.intervals[jl].start - options.corridor_margin);
     const int hi =
@@ -436,17 +439,14 @@ bool StepBack(const float* D, int n, float penalty, bool open_begin, int* i,
   return true;
 }
 
-}  // namespace
-
-namespace {
-
-// Level 2 by the frame corridor along the level-1 path in scratch->jlo /
-// jhi, whose level-1 cost is sim: fills result's distance, level1, level2
-// and frames, and adds the corridor's cells. False when the corridor is
-// abandoned against options.abandon_above (result.cells still counts it).
+// Level 2 by the frame corridor along the level-1 path (jlo / jhi, as
+// CorridorDtw), whose level-1 cost is sim: fills result's distance, level1,
+// level2 and frames, and adds the corridor's cells. False when the corridor
+// is abandoned against options.abandon_above (result.cells still counts it).
 bool ScoreCorridor(const IntervalView& query, const IntervalView& candidate,
-                   const TwoLevelOptions& options, float sim,
-                   TwoLevelScratch* scratch, TwoLevelResult* result) {
+                   const TwoLevelOptions& options, const int* jlo,
+                   const int* jhi, float sim, TwoLevelScratch* scratch,
+                   TwoLevelResult* result) {
   const int m = query.count;
   int64_t cells = 0;
   // distance = w_d * level1 + w_i * corridor distance (per query frame).
@@ -459,8 +459,8 @@ bool ScoreCorridor(const IntervalView& query, const IntervalView& candidate,
                                 (1.0 + 1e-6) +
                             1e-6
                       : std::numeric_limits<double>::infinity();
-  const CorridorMatch cm =
-      CorridorDtw(query, candidate, options, abandon_raw, scratch, &cells);
+  const CorridorMatch cm = CorridorDtw(query, candidate, options, jlo, jhi,
+                                       abandon_raw, scratch, &cells);
   result->cells += cells;
   result->cell_dims += cells * query.dims;
   if (!std::isfinite(cm.distance)) return false;
@@ -580,7 +580,8 @@ TwoLevelResult MatchTwoLevel(const IntervalView& query,
     path->jhi = scratch->jhi;
   }
   if (corridor) {
-    if (!ScoreCorridor(query, candidate, options, sim, scratch, &result)) {
+    if (!ScoreCorridor(query, candidate, options, scratch->jlo.data(),
+                       scratch->jhi.data(), sim, scratch, &result)) {
       abandoned.cells = result.cells + samples;
       abandoned.cell_dims = abandoned.cells * d;
       return abandoned;
@@ -604,11 +605,10 @@ TwoLevelResult MatchCorridorOnPath(const IntervalView& query,
   assert(query.frames != nullptr && candidate.frames != nullptr);
   assert(static_cast<int>(path.jlo.size()) == query.count);
   TwoLevelResult result;
-  scratch->jlo = path.jlo;
-  scratch->jhi = path.jhi;
   result.first = path.first;
   result.last = path.last;
-  if (!ScoreCorridor(query, candidate, options, path.sim, scratch, &result)) {
+  if (!ScoreCorridor(query, candidate, options, path.jlo.data(),
+                     path.jhi.data(), path.sim, scratch, &result)) {
     result.distance = result.level1 = result.level2 =
         std::numeric_limits<float>::infinity();
     result.first_frame = result.last_frame = -1;
