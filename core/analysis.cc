@@ -173,6 +173,9 @@ IntervalView IntervalsOf(const MotionView& m, int a, int b) {
   v.samples = m.interval_samples.empty()
                   ? nullptr
                   : m.interval_samples.data() + static_cast<size_t>(a) * stride;
+  v.derivs = m.interval_derivs.empty()
+                 ? nullptr
+                 : m.interval_derivs.data() + static_cast<size_t>(a) * m.dims;
   return v;
 }
 

@@ -87,8 +87,11 @@ struct MotionView {
   double fps = 0;        // feature frame rate
   float body_size = 0;   // metres
   Span<float> features;  // num_frames x dims
-  Span<FrameRange> intervals;       // kinetic intervals, in frame order
-  Span<float> interval_means;       // intervals x dims
+  Span<FrameRange> intervals;  // kinetic intervals, in frame order
+  Span<float> interval_means;  // intervals x dims
+  // Optional (empty: computed where needed): DerivativeTransform of
+  // interval_means (core/ddtw.h), as a database keeps it.
+  Span<float> interval_derivs;
   Span<float> interval_samples;     // intervals x num_tracks x kArcSamples x 3
   Span<FrameRange> segments;        // Gaussian segments
   Span<float> segment_descriptors;  // segments x dims

@@ -9,6 +9,7 @@
 #include <utility>
 
 #include "core/clip_sketch.h"
+#include "core/ddtw.h"
 #include "core/kmeans_tree.h"
 
 namespace kinematch {
@@ -72,6 +73,18 @@ void Database::AddUnits(int id) {
   unit_owner_.insert(unit_owner_.end(), units, id);
 }
 
+void Database::AddDerivs(int id) {
+  const MotionExtent& e = extents_[id];
+  const int d = options_.normalize.dims();
+  assert(interval_derivs_.size() == static_cast<size_t>(e.interval_begin) * d);
+  std::vector<float> rows;
+  DerivativeTransform(SeqView{columns_.interval_means.data() +
+                                  static_cast<size_t>(e.interval_begin) * d,
+                              e.num_intervals, d},
+                      &rows);
+  interval_derivs_.insert(interval_derivs_.end(), rows.begin(), rows.end());
+}
+
 int Database::Add(MotionInfo info, const MotionView& view) {
   // A view of one of this database's own motions (re-adding it) points into
   // columns that are about to be copied or to grow (std::vector::insert from
@@ -106,6 +119,7 @@ int Database::Add(MotionInfo info, const MotionView& view) {
   owned_sketches_.clear();
   sketch_owner_.reset();
   AddUnits(num_motions() - 1);
+  AddDerivs(num_motions() - 1);
   return num_motions() - 1;
 }
 
@@ -190,7 +204,11 @@ StatusOr<std::unique_ptr<Database>> Database::FromColumns(
   db->columns_ = c;
   db->infos_ = std::move(infos);
   db->extents_ = std::move(extents);
-  for (int id = 0; id < db->num_motions(); ++id) db->AddUnits(id);
+  db->interval_derivs_.reserve(c.interval_means.size());
+  for (int id = 0; id < db->num_motions(); ++id) {
+    db->AddUnits(id);
+    db->AddDerivs(id);
+  }
   return db;
 }
 
@@ -207,6 +225,9 @@ MotionView Database::motion(int id) const {
   v.intervals = columns_.intervals.subspan(e.interval_begin, e.num_intervals);
   v.interval_means = columns_.interval_means.subspan(e.interval_begin * d,
                                                      e.num_intervals * d);
+  v.interval_derivs =
+      Span<float>(interval_derivs_.data(), interval_derivs_.size())
+          .subspan(e.interval_begin * d, e.num_intervals * d);
   const size_t sf = static_cast<size_t>(v.num_tracks) * kArcSamples * 3;
   v.interval_samples = columns_.interval_samples.subspan(e.interval_begin * sf,
                                                          e.num_intervals * sf);

@@ -190,6 +190,9 @@ class Database {
   // Points columns_ at owned_.
   void BindOwnedColumns();
   void AddUnits(int id);
+  // Appends motion id's interval_derivs_ rows (DerivativeTransform of its
+  // interval means).
+  void AddDerivs(int id);
 
   DatabaseOptions options_;
   std::vector<MotionInfo> infos_;
@@ -205,6 +208,10 @@ class Database {
   Span<float> sketches_;
   std::vector<float> owned_sketches_;
   std::shared_ptr<const void> sketch_owner_;
+  // Total intervals x dims: each motion's DerivativeTransform of its
+  // interval means, computed on Add and on FromColumns (not stored in index
+  // files), so that level 1 does not transform a candidate per match.
+  std::vector<float> interval_derivs_;
 };
 
 }  // namespace kinematch

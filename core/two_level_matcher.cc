@@ -289,6 +289,15 @@ float SampledPairDistance(const float* a, const float* b, int tracks,
 
 namespace {
 
+// The DerivativeTransform rows MatchTwoLevel reads for `v`: v.derivs for
+// runs of 3 or more intervals (whose end rows are read from their
+// neighbours, IntervalView::derivs), else the run's own transform in *own.
+const float* DerivativeRows(const IntervalView& v, std::vector<float>* own) {
+  if (v.derivs != nullptr && v.count >= 3) return v.derivs;
+  DerivativeTransform(SeqView{v.means, v.count, v.dims}, own);
+  return own->data();
+}
+
 // Level 1: (D)DTW on the interval means into scratch->cost (m x n
 // accumulated costs). Returns the number of rows filled: m, or fewer when a
 // row minimum exceeded abandon_l1 (the match is abandoned). *cost_rows: the
@@ -298,12 +307,13 @@ int FillLevel1(const IntervalView& query, const IntervalView& candidate,
                float value_weight, float penalty, bool open_begin,
                double abandon_l1, TwoLevelScratch* scratch, int* cost_rows) {
   const int m = query.count, n = candidate.count, d = query.dims;
-  const float* query_derivs = query.derivs;
-  if (query_derivs == nullptr) {
-    DerivativeTransform(SeqView{query.means, m, d}, &scratch->dq);
-    query_derivs = scratch->dq.data();
-  }
-  DerivativeTransform(SeqView{candidate.means, n, d}, &scratch->dc);
+  // Row i of each side's DerivativeTransform (IntervalView::derivs).
+  const float* query_derivs = DerivativeRows(query, &scratch->dq);
+  const float* candidate_derivs = DerivativeRows(candidate, &scratch->dc);
+  auto deriv_row = [d](const float* rows, int count, int i) {
+    if (count >= 3) i = std::clamp(i, 1, count - 2);
+    return rows + static_cast<size_t>(i) * d;
+  };
   // The cell cost |dq - dc|^2 + alpha |q - c|^2 is one squared distance
   // between rows [dq, sqrt(alpha) q] and [dc, sqrt(alpha) c] of w = 2d
   // floats: the query's as rows (lq, m x w), the candidate's transposed (lc,
@@ -314,23 +324,28 @@ int FillLevel1(const IntervalView& query, const IntervalView& candidate,
   scratch->lq.resize(static_cast<size_t>(m) * w);
   for (int i = 0; i < m; ++i) {
     float* row = scratch->lq.data() + static_cast<size_t>(i) * w;
+    const float* dq = deriv_row(query_derivs, m, i);
     for (int k = 0; k < d; ++k) {
-      row[k] = query_derivs[static_cast<size_t>(i) * d + k];
+      row[k] = dq[k];
       row[d + k] = root_alpha * query.means[static_cast<size_t>(i) * d + k];
     }
   }
   // Columns past n (up to a multiple of kL2BlockColumns) are zeros whose
   // costs are never read.
   const int np = (n + kL2BlockColumns - 1) / kL2BlockColumns * kL2BlockColumns;
-  scratch->lc.assign(static_cast<size_t>(w) * np, 0.0f);
+  scratch->lc.resize(static_cast<size_t>(w) * np);
   float* lc = scratch->lc.data();
   for (int j = 0; j < n; ++j) {
-    const float* dc = scratch->dc.data() + static_cast<size_t>(j) * d;
+    const float* dc = deriv_row(candidate_derivs, n, j);
     const float* mean = candidate.means + static_cast<size_t>(j) * d;
     for (int k = 0; k < d; ++k) {
       lc[static_cast<size_t>(k) * np + j] = dc[k];
       lc[static_cast<size_t>(d + k) * np + j] = root_alpha * mean[k];
     }
+  }
+  for (int k = 0; k < w; ++k) {
+    std::fill(lc + static_cast<size_t>(k) * np + n,
+              lc + static_cast<size_t>(k + 1) * np, 0.0f);
   }
   // Cost rows live in a ring of two blocks: a pair of DP rows may straddle
   // blocks, and a block is computed when the DP first needs one of its rows.

@@ -57,8 +57,14 @@ struct IntervalView {
   // SampleArcs() output for these intervals (count x tracks x kArcSamples
   // x 3); needed by Level2::kArcs.
   const float* samples = nullptr;
-  // Optional DerivativeTransform of `means` (count x dims), so that a query
-  // matched against many candidates is transformed once; nullptr: computed.
+  // Optional (nullptr: computed per match), count x dims: the rows, at this
+  // run's first interval, of DerivativeTransform of a run of intervals that
+  // contains this one (the whole motion's, as a database keeps it; or this
+  // run's own). Rows 1 .. count - 2 are then this run's own transform, and
+  // its end rows copy their neighbours, as the run's own transform does;
+  // a run of 1 or 2 intervals is transformed per match. So a query matched
+  // against many candidates, and each candidate region, is not transformed
+  // per match.
   const float* derivs = nullptr;
 };
 

@@ -358,6 +358,55 @@ TEST(TwoLevelMatcher, PrecomputedQueryDerivativeGivesTheSameResult) {
   EXPECT_EQ(fast.last, plain.last);
 }
 
+TEST(TwoLevelMatcher, WholeMotionDerivativesGiveEveryRegionItsOwnResult) {
+  // A database keeps each motion's DerivativeTransform and hands a region
+  // [a, b) of it rows a.. of that; the match must equal the region
+  // transformed on its own (derivs = nullptr), bitwise, for regions at
+  // either end, inside, the whole motion, and of 1 and 2 intervals (which
+  // are transformed per match), on both sides.
+  const Synthetic q = MakeSynthetic({8, 12, 9, 11, 10, 9}, 4, 31);
+  const Synthetic c = MakeSynthetic({9, 7, 12, 10, 8, 11, 9, 10, 12, 8}, 4, 32);
+  std::vector<float> qd, cd;
+  DerivativeTransform(SeqView{q.means.data(), 6, 4}, &qd);
+  DerivativeTransform(SeqView{c.means.data(), 10, 4}, &cd);
+  auto region = [](const Synthetic& s, const std::vector<float>* derivs, int a,
+                   int b) {
+    IntervalView v = s.View();
+    v.means += a * s.dims;
+    v.intervals += a;
+    v.samples += static_cast<size_t>(a) * kArcSamples * 3;
+    v.count = b - a;
+    v.derivs = derivs ? derivs->data() + a * s.dims : nullptr;
+    return v;
+  };
+  TwoLevelScratch scratch;
+  int compared = 0;
+  for (bool open : {false, true}) {
+    TwoLevelOptions o;
+    o.open_begin_end = open;
+    for (const auto& [qa, qb] : {std::pair{0, 6}, {1, 5}, {2, 4}, {3, 4}}) {
+      for (const auto& [ca, cb] :
+           {std::pair{0, 10}, {0, 4}, {3, 10}, {2, 7}, {4, 6}, {5, 6}}) {
+        const TwoLevelResult own =
+            MatchTwoLevel(region(q, nullptr, qa, qb),
+                          region(c, nullptr, ca, cb), o, &scratch);
+        const TwoLevelResult kept = MatchTwoLevel(
+            region(q, &qd, qa, qb), region(c, &cd, ca, cb), o, &scratch);
+        EXPECT_EQ(kept.distance, own.distance)
+            << qa << "-" << qb << " vs " << ca << "-" << cb;
+        EXPECT_EQ(kept.level1, own.level1);
+        EXPECT_EQ(kept.first, own.first);
+        EXPECT_EQ(kept.last, own.last);
+        compared += std::isfinite(own.distance);
+      }
+    }
+  }
+  EXPECT_EQ(compared, 2 * 4 * 6);
+  // And the whole-motion rows really differ from a region's own at its
+  // ends (so the test above can fail): row 2 of c is not row 3's.
+  EXPECT_NE(cd[2 * 4], cd[3 * 4]);
+}
+
 TEST(TwoLevelMatcher, CorridorScalesWithTheJointWeight) {
   // With no step penalty the optimal path does not depend on a common scale
   // of the local cost: weight 2 on the only track doubles the corridor DTW
