@@ -441,6 +441,9 @@ void SearchTwoLevel(const Database& db, const MotionView& query,
         &s->query_derivs);
     IntervalView q = IntervalsOf(query, 0, query.num_intervals());
     q.derivs = s->query_derivs.data();
+    Level1Rows(q, o.match.value_weight, &s->query_level1, &s->two_level.dq);
+    q.level1_rows = s->query_level1.data();
+    q.level1_value_weight = o.match.value_weight;
     RankByTwoLevel(db, q, o, std::max(o.top_k, o.refine_top), s, stats);
     if (o.refine_top > 0 && o.match.level2 != Level2::kCorridor) {
       RerankHead(db, q, o, s, stats);

@@ -298,6 +298,32 @@ const float* DerivativeRows(const IntervalView& v, std::vector<float>* own) {
   return own->data();
 }
 
+// Row i of a run of `count` intervals in DerivativeRows' output.
+const float* DerivativeRow(const float* rows, int count, int d, int i) {
+  if (count >= 3) i = std::clamp(i, 1, count - 2);
+  return rows + static_cast<size_t>(i) * d;
+}
+
+}  // namespace
+
+void Level1Rows(const IntervalView& v, float value_weight,
+                std::vector<float>* out, std::vector<float>* derivs) {
+  const int d = v.dims, w = 2 * d;
+  const float* rows = DerivativeRows(v, derivs);
+  const float root_alpha = std::sqrt(value_weight);
+  out->resize(static_cast<size_t>(v.count) * w);
+  for (int i = 0; i < v.count; ++i) {
+    float* row = out->data() + static_cast<size_t>(i) * w;
+    const float* dq = DerivativeRow(rows, v.count, d, i);
+    for (int k = 0; k < d; ++k) {
+      row[k] = dq[k];
+      row[d + k] = root_alpha * v.means[static_cast<size_t>(i) * d + k];
+    }
+  }
+}
+
+namespace {
+
 // Level 1: (D)DTW on the interval means into scratch->cost (m x n
 // accumulated costs). Returns the number of rows filled: m, or fewer when a
 // row minimum exceeded abandon_l1 (the match is abandoned). *cost_rows: the
@@ -307,36 +333,27 @@ int FillLevel1(const IntervalView& query, const IntervalView& candidate,
                float value_weight, float penalty, bool open_begin,
                double abandon_l1, TwoLevelScratch* scratch, int* cost_rows) {
   const int m = query.count, n = candidate.count, d = query.dims;
-  // Row i of each side's DerivativeTransform (IntervalView::derivs).
-  const float* query_derivs = DerivativeRows(query, &scratch->dq);
-  const float* candidate_derivs = DerivativeRows(candidate, &scratch->dc);
-  auto deriv_row = [d](const float* rows, int count, int i) {
-    if (count >= 3) i = std::clamp(i, 1, count - 2);
-    return rows + static_cast<size_t>(i) * d;
-  };
   // The cell cost |dq - dc|^2 + alpha |q - c|^2 is one squared distance
   // between rows [dq, sqrt(alpha) q] and [dc, sqrt(alpha) c] of w = 2d
-  // floats: the query's as rows (lq, m x w), the candidate's transposed (lc,
-  // w x np, padded), so SquaredL2Block fills kL2BlockRows cost rows a call,
-  // just before the DP reaches them (an abandoned match costs its rows).
+  // floats: the query's as rows (Level1Rows, m x w; built once per search by
+  // the caller, or here), the candidate's transposed (lc, w x np, padded),
+  // so SquaredL2Block fills kL2BlockRows cost rows a call, just before the
+  // DP reaches them (an abandoned match costs its rows).
   const int w = 2 * d;
   const float root_alpha = std::sqrt(value_weight);
-  scratch->lq.resize(static_cast<size_t>(m) * w);
-  for (int i = 0; i < m; ++i) {
-    float* row = scratch->lq.data() + static_cast<size_t>(i) * w;
-    const float* dq = deriv_row(query_derivs, m, i);
-    for (int k = 0; k < d; ++k) {
-      row[k] = dq[k];
-      row[d + k] = root_alpha * query.means[static_cast<size_t>(i) * d + k];
-    }
+  const float* lq = query.level1_rows;
+  if (lq == nullptr || query.level1_value_weight != value_weight) {
+    Level1Rows(query, value_weight, &scratch->lq, &scratch->dq);
+    lq = scratch->lq.data();
   }
+  const float* candidate_derivs = DerivativeRows(candidate, &scratch->dc);
   // Columns past n (up to a multiple of kL2BlockColumns) are zeros whose
   // costs are never read.
   const int np = (n + kL2BlockColumns - 1) / kL2BlockColumns * kL2BlockColumns;
   scratch->lc.resize(static_cast<size_t>(w) * np);
   float* lc = scratch->lc.data();
   for (int j = 0; j < n; ++j) {
-    const float* dc = deriv_row(candidate_derivs, n, j);
+    const float* dc = DerivativeRow(candidate_derivs, n, d, j);
     const float* mean = candidate.means + static_cast<size_t>(j) * d;
     for (int k = 0; k < d; ++k) {
       lc[static_cast<size_t>(k) * np + j] = dc[k];
@@ -356,7 +373,7 @@ int FillLevel1(const IntervalView& query, const IntervalView& candidate,
     if (i >= *cost_rows) {
       const int rows = std::min(kL2BlockRows, m - i);
       SquaredL2Block(
-          scratch->lq.data() + static_cast<size_t>(i) * w, rows, lc, np, w,
+          lq + static_cast<size_t>(i) * w, rows, lc, np, w,
           scratch->cells.data() + static_cast<size_t>(i % kRing) * np);
       *cost_rows = i + rows;
     }

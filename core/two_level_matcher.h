@@ -66,7 +66,19 @@ struct IntervalView {
   // against many candidates, and each candidate region, is not transformed
   // per match.
   const float* derivs = nullptr;
+  // Optional (nullptr: built per match), count x 2 dims: Level1Rows() of
+  // this run for level1_value_weight, read only by a match whose
+  // value_weight equals it (a query matched against many candidates).
+  const float* level1_rows = nullptr;
+  float level1_value_weight = 0;
 };
+
+// Level 1's rows of `v`: row i = [derivative_i, sqrt(value_weight) x
+// mean_i], 2 x dims floats (the cell cost of level 1 is the squared
+// distance between a query row and a candidate row). *derivs: scratch for
+// a run transformed here (IntervalView::derivs).
+void Level1Rows(const IntervalView& v, float value_weight,
+                std::vector<float>* out, std::vector<float>* derivs);
 
 // Evaluates every arc of `count` intervals at the kArcSamples instants:
 // out = count x tracks x kArcSamples x 3 floats.

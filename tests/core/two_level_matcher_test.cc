@@ -358,6 +358,43 @@ TEST(TwoLevelMatcher, PrecomputedQueryDerivativeGivesTheSameResult) {
   EXPECT_EQ(fast.last, plain.last);
 }
 
+TEST(TwoLevelMatcher, PrebuiltLevelOneRowsGiveTheSameResult) {
+  // The search builds the query's Level1Rows once; a match reading them
+  // equals one building its own, bitwise, and rows built for another value
+  // weight are not read (the match equals the plain one at its own weight,
+  // which differs from the match at the rows' weight).
+  const Synthetic q = MakeSynthetic({8, 12, 9, 11, 10}, 4, 13);
+  const Synthetic c = MakeSynthetic({9, 7, 12, 10, 8, 11}, 4, 14);
+  TwoLevelOptions o;
+  o.value_weight = 8.0f;
+  TwoLevelScratch scratch;
+  const TwoLevelResult plain = MatchTwoLevel(q.View(), c.View(), o, &scratch);
+  std::vector<float> rows, derivs;
+  Level1Rows(q.View(), 8.0f, &rows, &derivs);
+  ASSERT_EQ(rows.size(), 5u * 8);
+  // Row 1 by hand: [DerivativeTransform row 1, sqrt(8) x mean 1].
+  DerivativeTransform(SeqView{q.means.data(), 5, 4}, &derivs);
+  for (int k = 0; k < 4; ++k) {
+    EXPECT_EQ(rows[8 + k], derivs[4 + k]);
+    EXPECT_FLOAT_EQ(rows[8 + 4 + k], std::sqrt(8.0f) * q.means[4 + k]);
+  }
+  IntervalView qv = q.View();
+  qv.level1_rows = rows.data();
+  qv.level1_value_weight = 8.0f;
+  const TwoLevelResult fast = MatchTwoLevel(qv, c.View(), o, &scratch);
+  EXPECT_EQ(fast.distance, plain.distance);
+  EXPECT_EQ(fast.level1, plain.level1);
+  EXPECT_EQ(fast.first, plain.first);
+  EXPECT_EQ(fast.last, plain.last);
+  TwoLevelOptions other = o;
+  other.value_weight = 2.0f;
+  const TwoLevelResult own = MatchTwoLevel(q.View(), c.View(), other, &scratch);
+  const TwoLevelResult mismatched =
+      MatchTwoLevel(qv, c.View(), other, &scratch);
+  EXPECT_EQ(mismatched.distance, own.distance);
+  EXPECT_NE(own.distance, plain.distance);
+}
+
 TEST(TwoLevelMatcher, WholeMotionDerivativesGiveEveryRegionItsOwnResult) {
   // A database keeps each motion's DerivativeTransform and hands a region
   // [a, b) of it rows a.. of that; the match must equal the region
