@@ -182,6 +182,9 @@ void CutWindow(const MotionView& m, int i0, int i1, Window* w) {
   v.features = m.features.subspan(a * d, (b - a) * d);
   v.intervals = Span<FrameRange>(w->intervals.data(), w->intervals.size());
   v.interval_means = m.interval_means.subspan(i0 * d, (i1 - i0) * d);
+  v.interval_derivs = m.interval_derivs.empty()
+                          ? Span<float>()
+                          : m.interval_derivs.subspan(i0 * d, (i1 - i0) * d);
   v.interval_samples = m.interval_samples.subspan(i0 * sf, (i1 - i0) * sf);
   v.segments = Span<FrameRange>(w->segments.data(), w->segments.size());
   v.segment_descriptors =
