@@ -742,8 +742,11 @@ StatusOr<std::unique_ptr<Database>> LoadIndexCopy(const std::string& path) {
                            " bytes (changed while reading?)");
   }
   const char* data = size > 0 ? buf->data : "";
-  return ParseMapped(data, size, std::move(buf), path,
-                     IndexLoadOptions::Verified());
+  StatusOr<std::unique_ptr<Database>> db = ParseMapped(
+      data, size, std::move(buf), path, IndexLoadOptions::Verified());
+  // A copy is for a process that serves many queries.
+  if (db.ok()) (*db)->ComputeIntervalDerivatives();
+  return db;
 }
 
 }  // namespace kinematch

@@ -127,7 +127,9 @@ StatusOr<std::unique_ptr<Database>> LoadIndex(
 // Reads the whole file into private memory (no mapping) and loads it with
 // every checksum verified, so that a later in-place change of the file
 // (truncation, overwrite) cannot reach the database; costs one copy of the
-// file (docs/design.md). For long-running readers (`serve`).
+// file (docs/design.md), and keeps the interval derivatives level 1 reads
+// (Database::ComputeIntervalDerivatives). For long-running readers
+// (`serve`).
 StatusOr<std::unique_ptr<Database>> LoadIndexCopy(const std::string& path);
 
 // In-memory forms (tests feed damaged bytes through these; ParseIndex keeps

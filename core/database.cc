@@ -76,7 +76,9 @@ void Database::AddUnits(int id) {
 void Database::AddDerivs(int id) {
   const MotionExtent& e = extents_[id];
   const int d = options_.normalize.dims();
-  assert(interval_derivs_.size() == static_cast<size_t>(e.interval_begin) * d);
+  if (interval_derivs_.size() != static_cast<size_t>(e.interval_begin) * d) {
+    return;  // not kept for the motions before (ComputeIntervalDerivatives)
+  }
   std::vector<float> rows;
   DerivativeTransform(SeqView{columns_.interval_means.data() +
                                   static_cast<size_t>(e.interval_begin) * d,
@@ -204,12 +206,19 @@ StatusOr<std::unique_ptr<Database>> Database::FromColumns(
   db->columns_ = c;
   db->infos_ = std::move(infos);
   db->extents_ = std::move(extents);
-  db->interval_derivs_.reserve(c.interval_means.size());
-  for (int id = 0; id < db->num_motions(); ++id) {
-    db->AddUnits(id);
-    db->AddDerivs(id);
-  }
+  for (int id = 0; id < db->num_motions(); ++id) db->AddUnits(id);
   return db;
+}
+
+void Database::ComputeIntervalDerivatives() {
+  if (has_interval_derivs()) return;
+  interval_derivs_.clear();
+  interval_derivs_.reserve(columns_.interval_means.size());
+  for (int id = 0; id < num_motions(); ++id) AddDerivs(id);
+}
+
+bool Database::has_interval_derivs() const {
+  return interval_derivs_.size() == columns_.interval_means.size();
 }
 
 MotionView Database::motion(int id) const {
@@ -225,9 +234,11 @@ MotionView Database::motion(int id) const {
   v.intervals = columns_.intervals.subspan(e.interval_begin, e.num_intervals);
   v.interval_means = columns_.interval_means.subspan(e.interval_begin * d,
                                                      e.num_intervals * d);
-  v.interval_derivs =
-      Span<float>(interval_derivs_.data(), interval_derivs_.size())
-          .subspan(e.interval_begin * d, e.num_intervals * d);
+  if (has_interval_derivs()) {
+    v.interval_derivs =
+        Span<float>(interval_derivs_.data(), interval_derivs_.size())
+            .subspan(e.interval_begin * d, e.num_intervals * d);
+  }
   const size_t sf = static_cast<size_t>(v.num_tracks) * kArcSamples * 3;
   v.interval_samples = columns_.interval_samples.subspan(e.interval_begin * sf,
                                                          e.num_intervals * sf);

@@ -94,6 +94,18 @@ class Database {
 
   const DatabaseOptions& options() const { return options_; }
 
+  // Level 1 reads each candidate region's interval derivatives from the
+  // database when it keeps them (MotionView::interval_derivs), instead of
+  // transforming the region per match. A database built by Add keeps them
+  // from the start; one over borrowed columns (an index file) computes them
+  // here, once, for every motion (4 bytes x dims per interval, not stored in
+  // the file), and Add then keeps them up. Worth it for a database that
+  // answers many queries (a server); a one-shot query transforms fewer
+  // intervals in its matches than an index holds. Not thread-safe: call
+  // before searching from several threads.
+  void ComputeIntervalDerivatives();
+  bool has_interval_derivs() const;
+
   // Copies an analysed motion into the database; returns its id.
   // Invalidates the index. A database over borrowed columns first copies
   // them into storage of its own.
@@ -191,7 +203,7 @@ class Database {
   void BindOwnedColumns();
   void AddUnits(int id);
   // Appends motion id's interval_derivs_ rows (DerivativeTransform of its
-  // interval means).
+  // interval means) when they are kept for every motion before it.
   void AddDerivs(int id);
 
   DatabaseOptions options_;
@@ -208,9 +220,8 @@ class Database {
   Span<float> sketches_;
   std::vector<float> owned_sketches_;
   std::shared_ptr<const void> sketch_owner_;
-  // Total intervals x dims: each motion's DerivativeTransform of its
-  // interval means, computed on Add and on FromColumns (not stored in index
-  // files), so that level 1 does not transform a candidate per match.
+  // Total intervals x dims when kept (has_interval_derivs()): each motion's
+  // DerivativeTransform of its interval means.
   std::vector<float> interval_derivs_;
 };
 

@@ -592,6 +592,21 @@ TEST_F(IndexFileTest, LoadIndexVerifiesTheBulkColumnsOnlyWhenAsked) {
   std::remove(path.c_str());
 }
 
+TEST_F(IndexFileTest, OnlyServesCopyKeepsTheIntervalDerivatives) {
+  // A mapped one-shot load transforms candidates per match; serve's copy
+  // computes every motion's derivatives once at load.
+  const std::string path = TempDir() + "/derivs.kmi";
+  WriteAll(path, bytes_);
+  StatusOr<std::unique_ptr<Database>> mapped = LoadIndex(path);
+  ASSERT_TRUE(mapped.ok()) << mapped.status().ToString();
+  EXPECT_FALSE((*mapped)->has_interval_derivs());
+  StatusOr<std::unique_ptr<Database>> copy = LoadIndexCopy(path);
+  ASSERT_TRUE(copy.ok()) << copy.status().ToString();
+  EXPECT_TRUE((*copy)->has_interval_derivs());
+  EXPECT_FALSE((*copy)->motion(0).interval_derivs.empty());
+  std::remove(path.c_str());
+}
+
 TEST_F(IndexFileTest, FlippedHeaderOrTableByteIsAChecksumMismatch) {
   for (size_t at : {size_t{13}, size_t{40}, size_t{59}}) {
     std::string bytes = bytes_;

@@ -279,6 +279,63 @@ TEST_F(DatabaseTest, MotionsAreViewsOfTheAnalysisAndCanBeAddedBack) {
   EXPECT_TRUE(db_.BuildIndex().ok());
 }
 
+TEST_F(DatabaseTest, IntervalDerivativesAreKeptByAddAndComputedOnRequest) {
+  // Built by Add: every motion's derivatives, equal to DerivativeTransform
+  // of its interval means.
+  ASSERT_TRUE(db_.has_interval_derivs());
+  for (int id = 0; id < db_.num_motions(); ++id) {
+    const MotionView v = db_.motion(id);
+    std::vector<float> want;
+    DerivativeTransform(
+        SeqView{v.interval_means.data(), v.num_intervals(), v.dims}, &want);
+    ASSERT_EQ(v.interval_derivs.size(), want.size()) << id;
+    EXPECT_TRUE(std::equal(want.begin(), want.end(), v.interval_derivs.begin()))
+        << id;
+  }
+  // Over borrowed columns (as an index file loads): none until asked for,
+  // then the same rows; searches give the same hits either way.
+  std::vector<MotionInfo> infos;
+  std::vector<MotionExtent> extents;
+  for (int id = 0; id < db_.num_motions(); ++id) {
+    infos.push_back(db_.info(id));
+    extents.push_back(db_.extent(id));
+  }
+  StatusOr<std::unique_ptr<Database>> borrowed =
+      Database::FromColumns(options_, infos, extents, db_.columns(), nullptr);
+  ASSERT_TRUE(borrowed.ok()) << borrowed.status().ToString();
+  Database& b = **borrowed;
+  ASSERT_TRUE(b.BuildIndex().ok());
+  EXPECT_FALSE(b.has_interval_derivs());
+  EXPECT_TRUE(b.motion(2).interval_derivs.empty());
+  SearchOptions o;
+  const AnalyzedMotion analysed = AnalyzeMotion(bodies_[5], options_);
+  const MotionView query = ViewOf(analysed);
+  auto same_hits = [&](const std::vector<Hit>& x, const std::vector<Hit>& y) {
+    ASSERT_EQ(x.size(), y.size());
+    for (size_t k = 0; k < x.size(); ++k) {
+      EXPECT_EQ(x[k].motion, y[k].motion);
+      EXPECT_EQ(x[k].distance, y[k].distance);
+      EXPECT_EQ(x[k].start_frame, y[k].start_frame);
+    }
+  };
+  const std::vector<Hit> kept = db_.Search(query, o, nullptr, nullptr);
+  ASSERT_FALSE(kept.empty());
+  same_hits(b.Search(query, o, nullptr, nullptr), kept);
+  b.ComputeIntervalDerivatives();
+  ASSERT_TRUE(b.has_interval_derivs());
+  const MotionView bv = b.motion(6), dv = db_.motion(6);
+  EXPECT_TRUE(std::equal(bv.interval_derivs.begin(), bv.interval_derivs.end(),
+                         dv.interval_derivs.begin(), dv.interval_derivs.end()));
+  same_hits(b.Search(query, o, nullptr, nullptr), kept);
+  // Add keeps them up from there.
+  const int id = b.Add(db_.info(1), db_.motion(1));
+  EXPECT_TRUE(b.has_interval_derivs());
+  const MotionView added = b.motion(id), one = db_.motion(1);
+  EXPECT_TRUE(
+      std::equal(added.interval_derivs.begin(), added.interval_derivs.end(),
+                 one.interval_derivs.begin(), one.interval_derivs.end()));
+}
+
 TEST(DatabaseOptions, RejectsBadValues) {
   DatabaseOptions o;
   std::string error;
