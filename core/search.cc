@@ -436,12 +436,10 @@ void SearchTwoLevel(const Database& db, const MotionView& query,
   if (!o.match_intervals) {
     RankRegionsByFrames(db, query, o, s, stats);
   } else {
-    DerivativeTransform(
-        SeqView{query.interval_means.data(), query.num_intervals(), query.dims},
-        &s->query_derivs);
+    // The query's level-1 rows (its interval derivatives among them), once
+    // for every candidate.
     IntervalView q = IntervalsOf(query, 0, query.num_intervals());
-    q.derivs = s->query_derivs.data();
-    Level1Rows(q, o.match.value_weight, &s->query_level1, &s->two_level.dq);
+    Level1Rows(q, o.match.value_weight, &s->query_level1, &s->query_derivs);
     q.level1_rows = s->query_level1.data();
     q.level1_value_weight = o.match.value_weight;
     RankByTwoLevel(db, q, o, std::max(o.top_k, o.refine_top), s, stats);

@@ -214,8 +214,8 @@ struct SearchScratch {
   std::vector<int> found;         // tree units of one query unit
   TreeSearchScratch tree;
   std::vector<std::pair<float, int>> order;  // candidates by vote
-  std::vector<float> query_derivs;
-  std::vector<float> query_level1;  // Level1Rows of the query
+  std::vector<float> query_derivs;           // Level1Rows' scratch
+  std::vector<float> query_level1;           // Level1Rows of the query
   std::vector<float> query_sketch;
   std::vector<double> spread_sums;  // QuerySpread's (core/confidence.h)
   std::vector<std::pair<float, int>> sketched;  // (sketch distance, motion)
