@@ -196,15 +196,18 @@ constexpr SectionSpec kSections[] = {
     {IndexSection::kWriter, 1, "writer", false},
     {IndexSection::kCalibration, 1, "confidence calibration", false},
     {IndexSection::kClipSketches, 4, "clip sketches", false},
+    {IndexSection::kNeighbourRadii, 4, "neighbour radii", false},
 };
 constexpr size_t kNumSections = sizeof(kSections) / sizeof(kSections[0]);
 // The optional sections' slots in kSections, written last (each only when
 // the database has it).
 constexpr size_t kCalibrationSlot = 14;
 constexpr size_t kSketchSlot = 15;
+constexpr size_t kRadiiSlot = 16;
 static_assert(kSections[kCalibrationSlot].id == IndexSection::kCalibration);
 static_assert(kSections[kSketchSlot].id == IndexSection::kClipSketches);
-static_assert(kNumSections == kSketchSlot + 1);
+static_assert(kSections[kRadiiSlot].id == IndexSection::kNeighbourRadii);
+static_assert(kNumSections == kRadiiSlot + 1);
 
 // The value columns whose CRC-32C only IndexLoadOptions::verify_checksums
 // checks: nothing in them is a size, an offset or a link, and a damaged
@@ -321,6 +324,10 @@ void LayOut(const Database& db, FileLayout* f) {
   if (!db.sketches().empty()) {
     f->pieces.push_back(PieceOf(db.sketches()));
     f->pieces.back().slot = kSketchSlot;
+  }
+  if (db.has_neighbour_radii()) {
+    f->pieces.push_back(PieceOf(Span<float>(db.neighbour_radii())));
+    f->pieces.back().slot = kRadiiSlot;
   }
   const size_t sections = f->pieces.size();
   const size_t table = kIndexHeaderSize;
@@ -605,6 +612,16 @@ StatusOr<std::unique_ptr<Database>> ParseMapped(
   if (found[kSketchSlot] != nullptr) {
     s = (*db)->SetSketches(span_of(kSketchSlot, float{}), owner_copy);
     if (!s.ok()) return s.WithPrefix(name);
+  }
+  if (found[kRadiiSlot] != nullptr) {
+    // Copied (8 bytes a motion): the database owns its radii.
+    const Span<float> radii = span_of(kRadiiSlot, float{});
+    s = (*db)->SetNeighbourRadii(
+        std::vector<float>(radii.begin(), radii.end()));
+    if (!s.ok()) {
+      return Status::Corruption(name +
+                                ": section 'neighbour radii': " + s.message());
+    }
   }
   return db;
 }

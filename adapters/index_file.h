@@ -74,6 +74,7 @@ enum class IndexSection : uint32_t {
   kWriter = 14,        // "kinematch <version>" of the writing build (optional)
   kCalibration = 15,   // confidence calibration (optional; bytes)
   kClipSketches = 16,  // f32, motions x kSketchFrames x dims (optional)
+  kNeighbourRadii = 17,  // f32, motions x 2 (core/hubness.h; optional)
 };
 
 // The calibration section's layout version (its first u32): 2 stores the

@@ -17,6 +17,7 @@ add_library(kinematch_core
   search.cc
   clip_sketch.cc
   confidence.cc
+  hubness.cc
   live_analyzer.cc
   variants.cc
 )

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cassert>
+#include <cmath>
 #include <functional>
 #include <string>
 #include <utility>
@@ -117,6 +118,7 @@ int Database::Add(MotionInfo info, const MotionView& view) {
   extents_.push_back(e);
   tree_.reset();
   calibration_.reset();
+  neighbour_radii_.clear();
   sketches_ = Span<float>();
   owned_sketches_.clear();
   sketch_owner_.reset();
@@ -308,6 +310,28 @@ Status Database::SetSketches(Span<float> sketches,
   owned_sketches_.clear();
   sketches_ = sketches;
   sketch_owner_ = std::move(owner);
+  return Status::Ok();
+}
+
+Status Database::SetNeighbourRadii(std::vector<float> radii) {
+  if (radii.empty()) {
+    neighbour_radii_.clear();
+    return Status::Ok();
+  }
+  const size_t want = static_cast<size_t>(num_motions()) * 2;
+  if (radii.size() != want) {
+    return Status::InvalidArgument(
+        "neighbour radii hold " + std::to_string(radii.size()) +
+        " floats, the motions need " + std::to_string(want));
+  }
+  for (size_t i = 0; i < radii.size(); ++i) {
+    if (!std::isfinite(radii[i]) || radii[i] < 0) {
+      return Status::InvalidArgument("neighbour radius of motion " +
+                                     std::to_string(i / 2) +
+                                     " is not a finite value >= 0");
+    }
+  }
+  neighbour_radii_ = std::move(radii);
   return Status::Ok();
 }
 

@@ -156,6 +156,15 @@ class Database {
     return Search(ViewOf(query), options, nullptr, stats);
   }
 
+  // The hit exhaustive search (SearchMethod::kExhaustive) gives motion
+  // `motion` for `query` under `options` (its distance, score and window;
+  // no confidence), whether or not it would be among the top_k: the ground
+  // truth against which an approximate hit's score is judged (epsilon-
+  // recall, core/recall.h). REQUIRES: options.IsValid(), a motion of at
+  // least one frame.
+  Hit ExhaustiveHit(const MotionView& query, int motion,
+                    const SearchOptions& options) const;
+
   // The tree, for the index file. nullptr before BuildIndex().
   const KMeansTree* tree() const { return tree_.get(); }
   // Installs a tree read back from an index file. Corruption (and the
@@ -174,6 +183,24 @@ class Database {
   void SetCalibration(std::shared_ptr<const ConfidenceCalibration> c) {
     calibration_ = std::move(c);
   }
+
+  // Hub correction (core/hubness.h): per motion, how far its own nearest
+  // database neighbours lie, in the two units a search ranks by. A search
+  // with SearchOptions::hub_weight > 0 ranks a hit by its distance minus
+  // hub_weight x the motion's radius (Hit::score). Empty (no correction)
+  // until set; Add() drops them (the neighbourhoods changed).
+  bool has_neighbour_radii() const { return !neighbour_radii_.empty(); }
+  // Motion id's radius in frame-DTW units (exhaustive search, the re-ranked
+  // head) and in level-2 units (two-level matching). REQUIRES:
+  // has_neighbour_radii().
+  float frame_radius(int id) const { return neighbour_radii_[2 * id]; }
+  float level2_radius(int id) const { return neighbour_radii_[2 * id + 1]; }
+  // Both, motion by motion: num_motions() x 2 floats (frame, level 2).
+  const std::vector<float>& neighbour_radii() const { return neighbour_radii_; }
+  // Installs radii (ComputeNeighbourRadii, an index file): num_motions() x 2
+  // finite floats >= 0, or an empty vector (no correction); else
+  // InvalidArgument and the database keeps what it had.
+  Status SetNeighbourRadii(std::vector<float> radii);
 
   // Feature frame of a motion -> source frame of its file.
   int ToSourceFrame(int motion, double feature_frame) const;
@@ -216,6 +243,8 @@ class Database {
   std::vector<int> unit_owner_;
   std::unique_ptr<KMeansTree> tree_;
   std::shared_ptr<const ConfidenceCalibration> calibration_;
+  // num_motions x 2 (frame, level-2 radius), or empty.
+  std::vector<float> neighbour_radii_;
   // num_motions x sketch_floats(), or empty: owned_sketches_ or borrowed.
   Span<float> sketches_;
   std::vector<float> owned_sketches_;

@@ -11,11 +11,13 @@
 //                    near-ties (many motions within a per cent of each
 //                    other) do not count as misses.
 //
-// The exhaustive distance of a returned motion is the one exhaustive search
-// gives it: subsequence DTW of the query's frames over all of the motion's
-// frames, divided by the query length (core/search.h), not the approximate
-// search's own distance. Both are divided by k (the number of exhaustive
-// hits), so returning fewer than k hits loses recall.
+// The exhaustive distance of a returned motion is the score exhaustive
+// search gives it (Database::ExhaustiveHit): DTW of the query's frames over
+// the whole motion (clip) or its best window, as the match mode says,
+// divided by the query length, with the window charge and the hub
+// correction (core/search.h, Hit::score); not the approximate search's own
+// score. Both are divided by k (the number of exhaustive hits), so
+// returning fewer than k hits loses recall.
 //
 // Thread safety: pure functions.
 

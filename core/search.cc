@@ -12,6 +12,7 @@
 #include "core/confidence.h"
 #include "core/database.h"
 #include "core/distance.h"
+#include "core/hubness.h"
 #include "core/kmeans_tree.h"
 
 namespace kinematch {
@@ -66,6 +67,10 @@ SearchOptions SearchOptions::Live() {
   // The live corridor keeps the step cost it was tuned and timed with (the
   // offline 0.1 is for clips performed at other tempi, docs/design.md).
   o.match.frame_warp_penalty = 0.2f;
+  // A live window is cut anywhere, not like the whole motions the radii
+  // were measured with, and the live path was tuned and timed without the
+  // correction: off.
+  o.hub_weight = 0.0f;
   return o;
 }
 
@@ -108,6 +113,10 @@ bool SearchOptions::IsValid(std::string* error) const {
     *error = "clip_max_ratio must be finite and >= 0";
     return false;
   }
+  if (!std::isfinite(hub_weight) || hub_weight < 0) {
+    *error = "hub weight must be finite and >= 0";
+    return false;
+  }
   if (!(min_confidence >= 0 && min_confidence <= 1)) {
     *error = "min confidence must be in [0, 1]";
     return false;
@@ -139,6 +148,26 @@ bool Excluded(const Database& db, const SearchOptions& o, int id) {
 
 bool BySegments(const Database& db) {
   return db.options().index_unit == DatabaseOptions::IndexUnit::kSegments;
+}
+
+// A hit and its score (core/hubness.h).
+Hit Scored(int id, int start, int end, float distance, float hub) {
+  Hit h{id, start, end, distance};
+  h.score = HubScore(distance, hub);
+  return h;
+}
+
+// hub_weight x motion id's radius in frame-DTW units (or level-2 units), 0
+// without the correction.
+float FrameHub(const Database& db, const SearchOptions& o, int id) {
+  return o.hub_weight > 0 && db.has_neighbour_radii()
+             ? o.hub_weight * db.frame_radius(id)
+             : 0.0f;
+}
+float Level2Hub(const Database& db, const SearchOptions& o, int id) {
+  return o.hub_weight > 0 && db.has_neighbour_radii()
+             ? o.hub_weight * db.level2_radius(id)
+             : 0.0f;
 }
 
 // Sorts by HitBefore and keeps the first k.
@@ -315,7 +344,8 @@ void RankRegionsByFrames(const Database& db, const MotionView& query,
     const SubsequenceMatch r = BestSubsequence(
         qv, SeqView{m.feature(a), b - a, d}, dtw, &s->dtw, kInf, &dstats);
     if (!std::isfinite(r.distance)) continue;
-    s->hits.push_back(Hit{id, a + r.start, a + r.end, r.distance / qlen});
+    s->hits.push_back(Scored(id, a + r.start, a + r.end, r.distance / qlen,
+                             FrameHub(db, o, id)));
   }
   stats->cells += dstats.cells;
   stats->cell_dims += dstats.cells * d;
@@ -368,7 +398,10 @@ void RankByTwoLevel(const Database& db, const IntervalView& q,
     if (c.count <= 0) continue;
     tl.open_begin_end = o.match.open_begin_end && !clip;
     const float charge = WindowCharge(o, clip, o.match.warp_penalty);
-    tl.abandon_above = s->kept.Bound() - charge;
+    const float hub = Level2Hub(db, o, id);
+    // Ranked by HubScore(r.distance + charge, hub): past the bound, it is
+    // not kept.
+    tl.abandon_above = HubDistanceBound(s->kept.Bound(), hub) - charge;
     if (keep_paths && s->num_paths == static_cast<int>(s->paths.size())) {
       s->paths.emplace_back();
     }
@@ -379,9 +412,10 @@ void RankByTwoLevel(const Database& db, const IntervalView& q,
     stats->cell_dims += r.cell_dims;
     if (!std::isfinite(r.distance)) continue;  // abandoned: not among the kept
     if (keep_paths) s->path_of[id] = s->num_paths++;
-    s->kept.Offer(r.distance + charge);
-    s->hits.push_back(Hit{id, c.intervals[r.first].start,
-                          c.intervals[r.last - 1].end, r.distance + charge});
+    const Hit h = Scored(id, c.intervals[r.first].start,
+                         c.intervals[r.last - 1].end, r.distance + charge, hub);
+    s->kept.Offer(h.score);
+    s->hits.push_back(h);
   }
   KeepTop(&s->hits, keep);
 }
@@ -406,7 +440,8 @@ void RerankHead(const Database& db, const IntervalView& q,
         CandidateIntervals(db, *s, o, qframes, h.motion, &clip);
     fine.open_begin_end = o.match.open_begin_end && !clip;
     const float charge = WindowCharge(o, clip, o.match.frame_warp_penalty);
-    fine.abandon_above = s->kept.Bound() - charge;
+    const float hub = FrameHub(db, o, h.motion);
+    fine.abandon_above = HubDistanceBound(s->kept.Bound(), hub) - charge;
     // The level-1 path RankByTwoLevel found (same level-1 options), so only
     // the corridor is computed (and counted) here.
     const int p = s->path_of[h.motion];
@@ -416,10 +451,11 @@ void RerankHead(const Database& db, const IntervalView& q,
     stats->cells += rr.cells;
     stats->cell_dims += rr.cell_dims;
     h.distance = rr.distance + charge;
+    h.score = HubScore(h.distance, hub);
     if (!std::isfinite(rr.distance)) continue;
     h.start_frame = rr.first_frame;  // the frame-precise window
     h.end_frame = rr.last_frame;
-    s->kept.Offer(h.distance);
+    s->kept.Offer(h.score);
   }
   std::sort(s->hits.begin(), s->hits.begin() + r, HitBefore);
 }
@@ -451,39 +487,51 @@ void SearchTwoLevel(const Database& db, const MotionView& query,
   Release(s);
 }
 
-// Subsequence DTW of the query's frames over every frame of every motion
-// (or whole-motion DTW, both ends aligned, for those matched as clips),
-// normalised by the query length. The best window of each motion ranks it;
-// each motion's DP abandons against the top_k-th best distance so far.
+// Exhaustive search's hit on motion id (in feature frames): subsequence DTW
+// of the query over every frame of the motion, or whole-motion DTW (both
+// ends aligned) when it is matched as a clip, normalised by the query
+// length; distance +inf when the DP abandons, that is when the hit's score
+// would exceed `bound`.
+Hit ExhaustiveMotionHit(const Database& db, SeqView q, const SearchOptions& o,
+                        int id, float bound, DtwScratch* scratch,
+                        DtwStats* dstats) {
+  DtwOptions dtw;
+  dtw.warp_penalty = o.match.frame_warp_penalty;
+  const MotionView m = db.motion(id);
+  const SeqView c{m.features.data(), m.num_frames, m.dims};
+  SubsequenceMatch match;
+  const bool clip = o.MatchesAsClip(q.length, m.num_frames);
+  const float charge = WindowCharge(o, clip, dtw.warp_penalty);
+  const float hub = FrameHub(db, o, id);
+  const float raw_bound = (HubDistanceBound(bound, hub) - charge) * q.length;
+  if (clip) {
+    match.distance = DtwDistance(q, c, dtw, scratch, raw_bound, dstats);
+    match.start = 0;
+    match.end = m.num_frames;
+  } else {
+    match = BestSubsequence(q, c, dtw, scratch, raw_bound, dstats);
+  }
+  return Scored(id, match.start, match.end, match.distance / q.length + charge,
+                hub);
+}
+
+// Every motion's ExhaustiveMotionHit; the best window of each motion ranks
+// it; each motion's DP abandons against the top_k-th best score so far.
 void SearchExhaustive(const Database& db, const MotionView& query,
                       const SearchOptions& o, SearchScratch* s,
                       SearchStats* stats) {
-  DtwOptions dtw;
-  dtw.warp_penalty = o.match.frame_warp_penalty;
   DtwStats dstats;
   const SeqView q{query.features.data(), query.num_frames, query.dims};
   s->kept.Reset(o.top_k);
   for (int id = 0; id < db.num_motions(); ++id) {
     if (Excluded(db, o, id)) continue;
-    const MotionView m = db.motion(id);
-    if (m.num_frames == 0) continue;
-    const SeqView c{m.features.data(), m.num_frames, m.dims};
-    SubsequenceMatch match;
-    const bool clip = o.MatchesAsClip(q.length, m.num_frames);
-    const float charge = WindowCharge(o, clip, dtw.warp_penalty);
-    const float bound = (s->kept.Bound() - charge) * q.length;
-    if (clip) {
-      match.distance = DtwDistance(q, c, dtw, &s->dtw, bound, &dstats);
-      match.start = 0;
-      match.end = m.num_frames;
-    } else {
-      match = BestSubsequence(q, c, dtw, &s->dtw, bound, &dstats);
-    }
-    if (!std::isfinite(match.distance)) continue;
-    const float distance = match.distance / q.length + charge;
-    s->hits.push_back(Hit{id, match.start, match.end, distance});
+    if (db.motion(id).num_frames == 0) continue;
+    const Hit h =
+        ExhaustiveMotionHit(db, q, o, id, s->kept.Bound(), &s->dtw, &dstats);
+    if (!std::isfinite(h.distance)) continue;
+    s->hits.push_back(h);
     ++stats->candidate_motions;
-    s->kept.Offer(distance);
+    s->kept.Offer(h.score);
   }
   stats->cells += dstats.cells;
   stats->cell_dims += dstats.cells * q.dims;
@@ -517,8 +565,9 @@ void Database::Search(const MotionView& query, const SearchOptions& options,
   for (const Hit& h : scratch->hits) {
     Hit out{h.motion, ToSourceFrame(h.motion, h.start_frame),
             ToSourceFrame(h.motion, h.end_frame), h.distance};
+    out.score = h.score;
     out.confidence = calibration_ != nullptr
-                         ? calibration_->Confidence(h.distance, spread)
+                         ? calibration_->Confidence(h.score, spread)
                          : kConfidenceUnknown;
     if (options.min_confidence > 0 &&
         !(out.confidence >= options.min_confidence)) {
@@ -526,6 +575,18 @@ void Database::Search(const MotionView& query, const SearchOptions& options,
     }
     hits->push_back(out);
   }
+}
+
+Hit Database::ExhaustiveHit(const MotionView& query, int motion,
+                            const SearchOptions& options) const {
+  DtwScratch scratch;
+  const Hit h = ExhaustiveMotionHit(
+      *this, SeqView{query.features.data(), query.num_frames, query.dims},
+      options, motion, kInf, &scratch, nullptr);
+  Hit out{h.motion, ToSourceFrame(motion, h.start_frame),
+          ToSourceFrame(motion, h.end_frame), h.distance};
+  out.score = h.score;
+  return out;
 }
 
 std::vector<Hit> Database::Search(const MotionView& query,

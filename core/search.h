@@ -119,6 +119,15 @@ struct SearchOptions {
   // Clip or window matching (both methods), and auto's length threshold.
   MatchMode match_mode = MatchMode::kAuto;
   float clip_max_ratio = 3.0f;
+  // Hub correction (core/hubness.h, docs/design.md "Hubs"): a hit ranks by
+  // Hit::score = HubScore(distance, hub_weight x the database motion's
+  // neighbourhood radius) (Database::frame_radius for frame-level
+  // distances, level2_radius for level-2 ones): its distance less the
+  // radius, at most half of it, so a motion that lies close to many others
+  // (a dense class of near-identical takes, a hub) must come closer to win.
+  // Both methods; 0, or a database without radii (an index written before
+  // them), ranks by the distance.
+  float hub_weight = 1.0f;
 
   // True when a database motion of motion_frames is matched as a whole
   // clip against a query of query_frames (feature frames).
@@ -148,18 +157,24 @@ struct Hit {
   int motion = -1;
   int start_frame = 0;  // source frames of the database motion
   int end_frame = 0;    // exclusive
+  // The match's cost per query frame: 0 for a motion against itself, never
+  // < 0 (under MatchMode::kAuto a window of a long recording includes the
+  // charge for its uncovered part).
   float distance = 0;
   // In [0, 1], higher = closer: the share of the index's null distribution
-  // (top-hit distances of unrelated motions) lying above `distance`
+  // (top-hit scores of unrelated motions) lying above `score`
   // (core/confidence.h); kConfidenceUnknown when the index has none.
   float confidence = kConfidenceUnknown;
+  // What hits rank by: the distance less the hub correction
+  // (SearchOptions::hub_weight, HubScore in core/hubness.h), in [distance /
+  // 2, distance]; equal to distance without the correction.
+  float score = 0;
 };
 
-// Orders hits by distance, then motion id (so equal distances rank alike
+// Orders hits by score, then motion id (so equal scores rank alike
 // everywhere).
 inline bool HitBefore(const Hit& a, const Hit& b) {
-  return a.distance != b.distance ? a.distance < b.distance
-                                  : a.motion < b.motion;
+  return a.score != b.score ? a.score < b.score : a.motion < b.motion;
 }
 
 struct SearchStats {

@@ -773,6 +773,59 @@ TEST_F(IndexFileTest, DamagedClipSketchesAreCorruption) {
   EXPECT_CONTAINS(ExpectCorruptResealed(cut), "clip sketches hold");
 }
 
+// Section 17 holds the hub correction's radii (core/hubness.h), read back
+// as written; a file without it loads with none (hits rank by distance); a
+// damaged one is Corruption naming it.
+TEST_F(IndexFileTest, NeighbourRadiiRoundTripAndAreOptional) {
+  StatusOr<std::unique_ptr<Database>> db = ParseIndex(bytes_, "r.kmi");
+  ASSERT_TRUE(db.ok()) << db.status().ToString();
+  EXPECT_FALSE((*db)->has_neighbour_radii());  // the fixture has none
+  std::vector<float> radii(2 * (*db)->num_motions());
+  for (size_t k = 0; k < radii.size(); ++k) radii[k] = 0.01f * (k + 1);
+  ASSERT_TRUE((*db)->SetNeighbourRadii(radii).ok());
+  std::string with;
+  ASSERT_TRUE(SerializeIndex(**db, &with).ok());
+  const uint32_t n = SectionCount(with);
+  ASSERT_EQ(n, SectionCount(bytes_) + 1);
+  const size_t e = EntryAt(n - 1);
+  ASSERT_EQ(Get<uint32_t>(with, e),
+            static_cast<uint32_t>(IndexSection::kNeighbourRadii));
+  EXPECT_EQ(Get<uint32_t>(with, e + 4), 4u);
+  ASSERT_EQ(Get<uint64_t>(with, e + 16), 4 * radii.size());
+  const uint64_t off = Get<uint64_t>(with, e + 8);
+  for (size_t k = 0; k < radii.size(); ++k) {
+    ASSERT_EQ(Get<float>(with, off + 4 * k), radii[k]) << k;
+  }
+  StatusOr<std::unique_ptr<Database>> loaded = ParseIndex(with, "r.kmi");
+  ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
+  EXPECT_EQ((*loaded)->neighbour_radii(), radii);
+  // Searches score with them: the same hits and scores as the database
+  // they were set on.
+  const std::vector<Hit> a =
+      (*loaded)->Search((*loaded)->motion(1), SearchOptions(), nullptr);
+  const std::vector<Hit> b =
+      (*db)->Search((*db)->motion(1), SearchOptions(), nullptr);
+  ASSERT_EQ(a.size(), b.size());
+  for (size_t k = 0; k < a.size(); ++k) {
+    EXPECT_EQ(a[k].motion, b[k].motion);
+    EXPECT_EQ(a[k].score, b[k].score);
+    // The correction is applied (the first hit is the query itself, at 0).
+    if (a[k].distance > 0) {
+      EXPECT_LT(a[k].score, a[k].distance);
+    }
+  }
+  // Damaged: a flipped byte, a negative radius, one motion's radii short.
+  std::string flipped = with;
+  flipped[off + 2] ^= 0x08;
+  EXPECT_CONTAINS(ExpectCorrupt(flipped), "checksum mismatch in section 17");
+  std::string negative = with;
+  Put<float>(&negative, off + 4 * 3, -1.0f);
+  EXPECT_CONTAINS(ExpectCorruptResealed(negative), "section 'neighbour radii'");
+  std::string cut = with;
+  Put<uint64_t>(&cut, e + 16, Get<uint64_t>(cut, e + 16) - 8);
+  EXPECT_CONTAINS(ExpectCorruptResealed(cut), "neighbour radii hold");
+}
+
 TEST_F(IndexFileTest, DamagedWriterSectionIsCorruption) {
   const uint64_t off = SectionOffset(bytes_, IndexSection::kWriter);
   std::string flipped = bytes_;

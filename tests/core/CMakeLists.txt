@@ -13,6 +13,7 @@ kinematch_test(core_test
     database_test.cc
     variants_test.cc
     confidence_test.cc
+    hubness_test.cc
     recall_test.cc
   LIBS kinematch::core)
 
