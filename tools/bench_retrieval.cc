@@ -671,7 +671,7 @@ ExhaustiveTruth SearchExhaustiveTruth(const Database& db,
     const double t0 = NowSeconds();
     for (const Hit& h : db.Search(queries.motions[q], so, &st)) {
       truth.top[q].push_back(h.motion);
-      truth.dist[q].push_back(h.distance);
+      truth.dist[q].push_back(h.score);  // what recall compares
     }
     truth.ms[q] = (NowSeconds() - t0) * 1e3;
   });
@@ -710,24 +710,18 @@ std::vector<Hit> TimedSearch(const Database& db, const AnalyzedMotion& query,
   return hits;
 }
 
-// The exhaustive distance of each hit's motion, ascending: one subsequence
-// DTW over its frames, as SearchExhaustive scores it.
-std::vector<float> ExhaustiveDistances(const Database& db,
-                                       const AnalyzedMotion& query,
-                                       const std::vector<Hit>& hits,
-                                       const SearchOptions& so) {
-  DtwOptions dtw;
-  dtw.warp_penalty = so.match.frame_warp_penalty;
-  DtwScratch ds;
-  const SeqView qv{query.seq.features.data(), query.seq.num_frames,
-                   query.seq.dims};
+// The exhaustive score of each hit's motion, ascending: what exhaustive
+// search gives that motion (Database::ExhaustiveHit: clip or window DTW as
+// the match mode says, the window charge and the hub correction included).
+std::vector<float> ExhaustiveScores(const Database& db,
+                                    const AnalyzedMotion& query,
+                                    const std::vector<Hit>& hits,
+                                    const SearchOptions& so) {
+  SearchOptions exhaustive = so;
+  exhaustive.method = SearchMethod::kExhaustive;
   std::vector<float> got;
   for (const Hit& h : hits) {
-    const MotionView mv = db.motion(h.motion);
-    const SubsequenceMatch sm = BestSubsequence(
-        qv, SeqView{mv.features.data(), mv.num_frames, mv.dims}, dtw, &ds,
-        std::numeric_limits<float>::infinity(), nullptr);
-    got.push_back(sm.distance / qv.length);
+    got.push_back(db.ExhaustiveHit(ViewOf(query), h.motion, exhaustive).score);
   }
   std::sort(got.begin(), got.end());
   return got;
@@ -743,7 +737,7 @@ void ScoreQuery(const Database& db, const AnalyzedMotion& query,
   int common = 0;
   for (int id : top) common += Returned(hits, id);
   tally->recall += static_cast<double>(common) / top.size();
-  const std::vector<float> got = ExhaustiveDistances(db, query, hits, so);
+  const std::vector<float> got = ExhaustiveScores(db, query, hits, so);
   const float kth = dist.back();
   const int k = static_cast<int>(top.size());
   tally->eps1 += EpsilonRecall(got, kth, k, 0.01);
@@ -892,6 +886,19 @@ int MeasureSize(const ScaleInputs& in, const ScalePlan& plan,
     (unit == DatabaseOptions::IndexUnit::kSegments ? build->index_segments_s
                                                    : build->index_intervals_s) =
         NowSeconds() - t0;
+    // The hub correction's radii, as `kinematch build` measures them (with
+    // the base search options; untimed: not part of the index build).
+    if (plan.run_queries && in.sf.options.hub_weight > 0) {
+      const double tr = NowSeconds();
+      if (Status s = AddNeighbourRadii(&db, in.sf.options, in.sf.threads);
+          !s.ok()) {
+        std::fprintf(stderr, "warning: no hub correction: %s\n",
+                     s.ToString().c_str());
+      } else {
+        std::fprintf(stderr, "neighbour radii of %d motions in %.1f s\n",
+                     db.num_motions(), NowSeconds() - tr);
+      }
+    }
     build->rss_mib = std::max(build->rss_mib, CurrentRssMiB());
     if (!plan.run_queries) continue;
     if (!exh.have && in.sf.exhaustive_threads > 0) {

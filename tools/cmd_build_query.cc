@@ -183,6 +183,20 @@ int RunBuild(const std::vector<std::string>& args) {
                  report.bad.size());
     return kExitBadInput;
   }
+  // The hub correction's radii (core/hubness.h), measured with the offline
+  // defaults; before the calibration, whose null scores are hub-corrected.
+  double radii_seconds = 0;
+  {
+    const double tr = NowSeconds();
+    if (Status s = AddNeighbourRadii(db->get(), SearchOptions(), threads);
+        !s.ok() && !quiet) {
+      std::fprintf(stderr,
+                   "warning: no neighbour radii (hits rank by distance): "
+                   "%s\n",
+                   s.ToString().c_str());
+    }
+    radii_seconds = NowSeconds() - tr;
+  }
   // The confidence calibration (core/confidence.h), from a fixed seed.
   double calibration_seconds = 0;
   {
@@ -216,6 +230,10 @@ int RunBuild(const std::vector<std::string>& args) {
                options.normalize.fps, static_cast<long long>(intervals),
                (*db)->total_segments(), report.bad.size(), report.seconds,
                out.c_str());
+  if ((*db)->has_neighbour_radii() && !quiet) {
+    std::fprintf(stderr, "neighbour radii (hub correction) in %.2f s\n",
+                 radii_seconds);
+  }
   if (const ConfidenceCalibration* cal = (*db)->calibration();
       cal != nullptr && !quiet) {
     std::fprintf(stderr,
@@ -238,7 +256,7 @@ void PrintHits(const Database& db, const std::vector<Hit>& hits, bool json) {
     const Hit& h = hits[r];
     const MotionInfo& info = db.info(h.motion);
     if (json) {
-      non_finite += !std::isfinite(h.distance);
+      non_finite += !std::isfinite(h.distance) + !std::isfinite(h.score);
       const Json line = {
           {"rank", r + 1},
           {"motion", info.name},
@@ -248,7 +266,10 @@ void PrintHits(const Database& db, const std::vector<Hit>& hits, bool json) {
           {"label", info.label},
           // null for an index without a calibration
           {"confidence",
-           h.confidence >= 0 ? JsonFixed(h.confidence, 4) : Json(nullptr)}};
+           h.confidence >= 0 ? JsonFixed(h.confidence, 4) : Json(nullptr)},
+          // what the hits are ranked by (the distance less the hub
+          // correction, core/hubness.h)
+          {"score", JsonNumber(h.score)}};
       std::printf("%s\n", JsonDump(line).c_str());
     } else {
       char confidence[16] = "    -";  // no calibration
@@ -276,8 +297,10 @@ int RunQuery(const std::vector<std::string>& args) {
       "Ranks the database motions most similar to QUERY (a .bvh/.amc file), "
       "best first.\nWith --json, one object per line: "
       "{\"rank\":1,\"motion\":\"...\",\"start\":S,\"end\":E,\"distance\":D,"
-      "\n\"label\":\"...\",\"confidence\":C} (C in [0, 1], higher = closer; "
-      "null for an index built\nwithout a calibration).");
+      "\n\"label\":\"...\",\"confidence\":C,\"score\":R} (C in [0, 1], higher "
+      "= "
+      "closer; null for an index built\nwithout a calibration; hits rank by R, "
+      "the distance less the hub correction).");
   std::string index, range;
   SearchFlags search;
   bool json = false, quiet = false, verify = false;

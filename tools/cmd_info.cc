@@ -76,6 +76,7 @@ int DescribeIndex(const std::string& path, bool json, bool verify) {
     j["tree_leaf_size"] = o.tree_leaf_size;
     j["calibrated"] = d.calibration() != nullptr;
     j["clip_sketches"] = !d.sketches().empty();
+    j["neighbour_radii"] = d.has_neighbour_radii();
     std::printf("%s\n", j.dump().c_str());
     return kExitOk;
   }
@@ -107,6 +108,10 @@ int DescribeIndex(const std::string& path, bool json, bool verify) {
                   ? "yes"
                   : "none (rebuild the index: clip search then relies on "
                     "the tree alone)");
+  std::printf("  hub radii      %s\n",
+              d.has_neighbour_radii()
+                  ? "yes"
+                  : "none (rebuild the index: hits then rank by distance)");
   return kExitOk;
 }
 

@@ -14,6 +14,7 @@
 
 #include "adapters/joint_map.h"
 #include "adapters/motion_io.h"
+#include "core/hubness.h"
 #include "tools/json.h"
 
 namespace kinematch::tools {
@@ -193,6 +194,16 @@ StatusOr<LoadedBody> LoadBody(const std::string& path, double amc_fps,
   out.body = ExtractBody(*motion, *mapping);
   out.motion = std::move(motion).value();
   return out;
+}
+
+Status AddNeighbourRadii(Database* db, const SearchOptions& search,
+                         int threads) {
+  NeighbourRadiusOptions o;
+  o.search = search;
+  o.threads = std::max(1, threads);
+  StatusOr<std::vector<float>> radii = ComputeNeighbourRadii(*db, o);
+  if (!radii.ok()) return radii.status();
+  return db->SetNeighbourRadii(std::move(*radii));
 }
 
 StatusOr<std::unique_ptr<Database>> BuildDatabase(

@@ -114,6 +114,13 @@ struct BuildReport {
   double seconds = 0;
 };
 
+// The hub correction's neighbourhood radii (core/hubness.h) of a built
+// database, measured with `search` (the options its queries will use) on
+// `threads` workers, installed in *db. On an error the database keeps none
+// (its searches rank by distance).
+Status AddNeighbourRadii(Database* db, const SearchOptions& search,
+                         int threads);
+
 // Loads and analyses every input on `threads` workers, adds the good ones in
 // input order, then builds the index. `progress` (may be empty) is called
 // after each file with (done, total).

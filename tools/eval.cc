@@ -262,6 +262,14 @@ class Searcher {
       std::fprintf(stderr, "error: %s\n", s.ToString().c_str());
       return;
     }
+    // The radii first: the calibration's null scores are hub-corrected.
+    if (config_.search.hub_weight > 0) {
+      Status s = AddNeighbourRadii(db, config_.search, config_.threads);
+      if (!s.ok()) {
+        std::fprintf(stderr, "warning: no hub correction: %s\n",
+                     s.ToString().c_str());
+      }
+    }
     CalibrationOptions co;
     co.threads = config_.threads;
     co.search = config_.search;
@@ -809,6 +817,12 @@ Status EvaluateAtScale(const EvalConfig& config, int64_t target_frames,
       src += infos[k].source_frames;
     }
     if (Status s = db.BuildIndex(); !s.ok()) return s;
+    if (config.search.hub_weight > 0) {
+      if (Status s = AddNeighbourRadii(&db, config.search, config.threads);
+          !s.ok()) {
+        return s;
+      }
+    }
     std::vector<Ranked> ranked;
     SearchScratch scratch;
     for (int qi : queries) {

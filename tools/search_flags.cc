@@ -63,7 +63,8 @@ SearchFlags::SearchFlags(const SearchOptions& d)
       leaf_ratio_(d.leaf_ratio),
       probe_intervals_(d.probe_intervals),
       match_mode_(MatchModeName(d.match_mode)),
-      clip_max_ratio_(d.clip_max_ratio) {}
+      clip_max_ratio_(d.clip_max_ratio),
+      hub_weight_(d.hub_weight) {}
 
 void SearchFlags::Register(Flags* flags, bool tuning) {
   flags->AddString("method", &method_, "two-level or exhaustive");
@@ -91,6 +92,10 @@ void SearchFlags::Register(Flags* flags, bool tuning) {
                 "nothing close)",
                 kDefaultMinConfidence);
   flags->AddDouble("min-confidence", &min_confidence_, threshold);
+  flags->AddDouble("hub-weight", &hub_weight_,
+                   "rank by distance - this x the matched motion's "
+                   "neighbourhood radius (0 = by distance; an index without "
+                   "radii ranks by distance)");
   if (!tuning) return;
   flags->AddDouble("clip-ratio", &clip_max_ratio_,
                    "--match auto: longest motion matched as a clip, in query "
@@ -146,6 +151,7 @@ std::string SearchFlags::ToOptions(SearchOptions* out) const {
   o.min_leaves = min_leaves_;
   o.leaf_ratio = static_cast<float>(leaf_ratio_);
   o.probe_intervals = probe_intervals_;
+  o.hub_weight = static_cast<float>(hub_weight_);
   if (!(min_confidence_ >= 0 && min_confidence_ <= 1)) {
     return "--min-confidence must be in [0, 1]";
   }

@@ -24,7 +24,7 @@ class SearchFlags {
 
   // The flags every searching command has: --method, --top, --max-leaves,
   // --max-candidates, --refine-top, --w-d, --w-i, --joint-weights,
-  // --min-confidence, --match; with
+  // --min-confidence, --match, --hub-weight; with
   // `tuning`, also the matcher's knobs for experiments (--value-weight,
   // --warp-penalty, --interval-warp-penalty, --level2, --corridor-margin,
   // --corridor-intervals, --refine-w-d, and the candidate stage's
@@ -48,6 +48,7 @@ class SearchFlags {
   bool probe_intervals_;
   std::string match_mode_;
   double clip_max_ratio_;
+  double hub_weight_;
   std::string joint_weights_;
 };
 

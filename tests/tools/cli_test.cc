@@ -218,17 +218,20 @@ void ExpectWellFormedRanking(const std::vector<JsonObject>& hits, int top) {
   const std::vector<std::string> keys = {"rank", "motion", "start", "end",
                                          "distance"};
   double previous = -1, previous_confidence = 2;
+  int corrected = 0;  // hits the hub correction moved
   for (int r = 0; r < top; ++r) {
     const JsonObject& h = hits[r];
     SCOPED_TRACE("rank " + std::to_string(r + 1));
     ASSERT_GE(h.keys.size(), keys.size());
     EXPECT_EQ(std::vector<std::string>(h.keys.begin(), h.keys.begin() + 5),
               keys);
-    if (h.keys.size() > keys.size()) {
-      // Then "label" and "confidence" (in [0, 1], not rising with rank).
-      ASSERT_EQ(h.keys.size(), keys.size() + 2);
-      EXPECT_EQ(h.keys[5], "label");
-      EXPECT_EQ(h.keys[6], "confidence");
+    // Then "label", "confidence" (in [0, 1], not rising with rank) and
+    // "score", what the hits rank by.
+    ASSERT_EQ(h.keys.size(), keys.size() + 3);
+    EXPECT_EQ(h.keys[5], "label");
+    EXPECT_EQ(h.keys[6], "confidence");
+    EXPECT_EQ(h.keys[7], "score");
+    if (h.numbers.count("confidence")) {  // null without a calibration
       const double c = h.numbers.at("confidence");
       EXPECT_GE(c, 0);
       EXPECT_LE(c, 1);
@@ -241,9 +244,18 @@ void ExpectWellFormedRanking(const std::vector<JsonObject>& hits, int top) {
     EXPECT_GT(h.numbers.at("end"), h.numbers.at("start"));
     const double d = h.numbers.at("distance");
     EXPECT_TRUE(std::isfinite(d));
-    EXPECT_GE(d, previous);
-    previous = d;
+    EXPECT_GE(d, 0);
+    // The hub correction takes off at most half the distance
+    // (core/hubness.h); hits come in score order.
+    const double score = h.numbers.at("score");
+    EXPECT_LE(score, d * (1 + 1e-5) + 1e-7);
+    EXPECT_GE(score, d / 2 * (1 - 1e-5) - 1e-7);
+    EXPECT_GE(score, previous);
+    previous = score;
+    corrected += score < d * (1 - 1e-6);
   }
+  // `build` measured the radii: the correction is on.
+  EXPECT_GT(corrected, 0);
 }
 
 TEST_F(CliTest, QueriesGiveWellFormedDistinctRankings) {
