@@ -34,6 +34,7 @@ struct Item {
 constexpr char kHdm05[] = "hdm05";
 constexpr char kBandai2[] = "bandai2";
 constexpr char kWholeClipName[] = "whole-clip DTW";
+constexpr char kExhaustivePlainName[] = "exhaustive, no hub";
 
 struct Fold {
   std::vector<int> db;       // item indices
@@ -66,6 +67,9 @@ double HitScore(const Hit& hit) { return hit.confidence; }
 // Per method, every query's outcome, in query order.
 struct Outcomes {
   std::vector<Ranked> whole_clip, exhaustive, two_level;
+  // Exhaustive search without the hub correction (core/hubness.h), when it
+  // is on: plain DTW, the number to beat.
+  std::vector<Ranked> exhaustive_plain;
   // Two-level again, each query against its database without its class
   // (null rejection).
   std::vector<Ranked> absent;
@@ -225,6 +229,10 @@ class Searcher {
       const FoldDb& db = DatabaseFor(fold, qi);
       out->whole_clip.push_back(RunWholeClip(db, qi));
       out->exhaustive.push_back(RunQuery(db, qi, SearchMethod::kExhaustive));
+      if (config_.search.hub_weight > 0) {
+        out->exhaustive_plain.push_back(
+            RunQuery(db, qi, SearchMethod::kExhaustive, /*hub_weight=*/0));
+      }
       out->two_level.push_back(RunQuery(db, qi, SearchMethod::kTwoLevel));
       out->absent.push_back(RunQuery(DatabaseWithoutClass(fold, qi), qi,
                                      SearchMethod::kTwoLevel));
@@ -314,7 +322,9 @@ class Searcher {
            d.input.label == items_[qi].input.label;
   }
 
-  Ranked RunQuery(const FoldDb& fdb, int qi, SearchMethod method) const {
+  // hub_weight < 0: the configured one.
+  Ranked RunQuery(const FoldDb& fdb, int qi, SearchMethod method,
+                  float hub_weight = -1) const {
     const Database& db = *fdb.db;
     const std::string& name = items_[qi].input.name;
     Ranked r;
@@ -326,6 +336,7 @@ class Searcher {
     SearchOptions so = config_.search;
     so.method = method;
     so.exclude_name = name;
+    if (hub_weight >= 0) so.hub_weight = hub_weight;
     SearchStats st;
     const double t0 = NowSeconds();
     const std::vector<Hit> hits =
@@ -699,6 +710,11 @@ Status Evaluate(const EvalConfig& config, EvalResult* result) {
       MakeMethod(kWholeClipName, out.whole_clip, nullptr, top, sources));
   result->methods.push_back(
       MakeMethod("exhaustive", out.exhaustive, nullptr, top, sources));
+  if (!out.exhaustive_plain.empty()) {
+    result->methods.push_back(MakeMethod(kExhaustivePlainName,
+                                         out.exhaustive_plain, nullptr, top,
+                                         sources));
+  }
   result->methods.push_back(
       MakeMethod("two-level", out.two_level, &out.exhaustive, top, sources));
   return Status::Ok();

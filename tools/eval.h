@@ -21,8 +21,13 @@
 // Methods, each ranking the same database for the same queries:
 //   whole-clip DTW  the exhaustive reference of core/reference_dtw.h (F15
 //                   pose at 30 Hz, whole clips, 20 % band, symmetric2 / (n+m))
-//   exhaustive      subsequence DTW over every frame (SearchMethod::
-//                   kExhaustive, the query's features)
+//   exhaustive      subsequence DTW over every frame, or whole-clip DTW
+//                   where the motion is matched as a clip (SearchMethod::
+//                   kExhaustive, the query's features), with the same
+//                   options as two-level (the hub correction included)
+//   exhaustive, no hub
+//                   the same without the hub correction (core/hubness.h):
+//                   plain DTW; only when the correction is on
 //   two-level       the default search (SearchMethod::kTwoLevel)
 //
 // Metrics over the ranked list of database motions (one hit per motion):

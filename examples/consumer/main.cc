@@ -14,6 +14,7 @@
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "adapters/index_file.h"
@@ -21,6 +22,7 @@
 #include "adapters/motion_io.h"
 #include "adapters/version.h"
 #include "core/database.h"
+#include "core/hubness.h"
 
 namespace km = kinematch;
 
@@ -55,6 +57,11 @@ int Build(const std::string& out, const std::vector<std::string>& files) {
     db.Add(info, km::AnalyzeMotion(body, db.options()));
   }
   km::Status s = db.BuildIndex();
+  if (s.ok()) {  // the hub correction's radii, as `kinematch build` has them
+    km::StatusOr<std::vector<float>> radii =
+        km::ComputeNeighbourRadii(db, km::NeighbourRadiusOptions{});
+    s = radii.ok() ? db.SetNeighbourRadii(std::move(*radii)) : radii.status();
+  }
   if (s.ok()) s = km::SaveIndex(db, out);
   if (!s.ok()) {
     std::fprintf(stderr, "error: %s\n", s.ToString().c_str());

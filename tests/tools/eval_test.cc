@@ -158,7 +158,10 @@ TEST(EvalPerQueryTest, RecordsEveryQueryWithItsHitsAndTheClassLeftOut) {
   EvalResult result;
   const Status s = Evaluate(config, &result);
   ASSERT_TRUE(s.ok()) << s.ToString();
-  ASSERT_EQ(result.methods.size(), 3u);
+  // whole-clip DTW, exhaustive, exhaustive without the hub correction,
+  // two-level.
+  ASSERT_EQ(result.methods.size(), 4u);
+  EXPECT_EQ(result.methods[2].name, "exhaustive, no hub");
   for (const EvalMethod& m : result.methods) {
     SCOPED_TRACE(m.name);
     ASSERT_EQ(m.queries.size(), 12u);  // every clip a query once
