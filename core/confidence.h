@@ -5,7 +5,10 @@
 // from database motions (motion, length and position drawn from a fixed
 // seed), each is searched against the database with its own motion and
 // every motion of its own label excluded (only its own motion when it has
-// no label), and the top hit's distance is kept. The sorted distances are
+// no label), and the top hit's distance is kept (its Hit::score: the
+// distance less the hub correction, core/hubness.h, when the database has
+// radii; so a database's radii are set before it is calibrated, and a hit's
+// confidence is read from its score). The sorted distances are
 // summarised as `quantiles` evenly spaced quantiles q_0 (the smallest) ..
 // q_{K-1} (the largest). A hit at distance d then has
 //   confidence(d) = share of that null distribution lying above d,
