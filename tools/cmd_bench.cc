@@ -1002,7 +1002,7 @@ int BenchLoad(BenchContext* ctx) {
 
 // A library split into K index shards (motions dealt round-robin, each part
 // its own tree), every query searched on all K in parallel and the K top-k
-// lists merged by distance, against the whole index; plus the round trip of
+// lists merged by score, against the whole index; plus the round trip of
 // one window over loopback TCP (the PUB/SUB edges), the hop a remote index
 // shard would add.
 int BenchSplit(BenchContext* ctx) {
@@ -1113,9 +1113,11 @@ int BenchSplit(BenchContext* ctx) {
         merged.push_back(h);
       }
     }
-    std::sort(merged.begin(), merged.end(), [](const Hit& a, const Hit& b) {
-      return a.distance < b.distance;
-    });
+    // By score, as each part ranked them (equal to the distance without
+    // the hub correction).
+    std::stable_sort(
+        merged.begin(), merged.end(),
+        [](const Hit& a, const Hit& b) { return a.score < b.score; });
     if (static_cast<int>(merged.size()) > top) merged.resize(top);
     return merged;
   };

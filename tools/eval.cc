@@ -711,9 +711,8 @@ Status Evaluate(const EvalConfig& config, EvalResult* result) {
   result->methods.push_back(
       MakeMethod("exhaustive", out.exhaustive, nullptr, top, sources));
   if (!out.exhaustive_plain.empty()) {
-    result->methods.push_back(MakeMethod(kExhaustivePlainName,
-                                         out.exhaustive_plain, nullptr, top,
-                                         sources));
+    result->methods.push_back(MakeMethod(
+        kExhaustivePlainName, out.exhaustive_plain, nullptr, top, sources));
   }
   result->methods.push_back(
       MakeMethod("two-level", out.two_level, &out.exhaustive, top, sources));
