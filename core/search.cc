@@ -284,8 +284,9 @@ void OrderByVotes(const SearchOptions& o, SearchScratch* s) {
 
 // The sketch_candidates clips whose sketch is closest to the query's join
 // s->order (after the voted ones, those not already there): a clip of the
-// query's kind that the votes missed is still matched. One cell per sketch
-// frame of every motion matched as a clip.
+// query's kind that the votes missed is still matched. "Closest" by the
+// hub-corrected sketch distance, as hits are ranked (core/hubness.h). One
+// cell per sketch frame of every motion matched as a clip.
 void AddSketchCandidates(const Database& db, const MotionView& query,
                          const SearchOptions& o, SearchScratch* s,
                          SearchStats* stats) {
@@ -300,7 +301,11 @@ void AddSketchCandidates(const Database& db, const MotionView& query,
     const int frames = db.extent(id).num_frames;
     if (frames == 0 || !o.MatchesAsClip(query.num_frames, frames)) continue;
     if (Excluded(db, o, id)) continue;
-    const float dist = SketchDistance(s->query_sketch.data(), db.sketch(id), d);
+    // Ranked as the search ranks hits: by the score (the hub correction of
+    // the motion's frame radius on the sketch's per-frame distance).
+    const float dist =
+        HubScore(SketchDistance(s->query_sketch.data(), db.sketch(id), d),
+                 FrameHub(db, o, id));
     if (!(dist >= 0)) continue;  // a non-finite feature: never a candidate
     s->sketched.emplace_back(dist, id);
   }

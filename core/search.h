@@ -75,7 +75,8 @@ struct SearchOptions {
   // all that the tree found.
   int max_candidates = 0;
   // Also match the sketch_candidates motions matched as clips (MatchesAsClip)
-  // whose clip sketch (core/clip_sketch.h) is closest to the query's, found
+  // whose clip sketch (core/clip_sketch.h) is closest to the query's (by
+  // HubScore with the motion's frame radius when hub_weight > 0), found
   // by the tree or not; 0 = none (and none where the database has no
   // sketches, or every motion is matched as a window).
   int sketch_candidates = 64;

@@ -11,6 +11,7 @@
 #include <gtest/gtest.h>
 
 #include <memory>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -167,6 +168,59 @@ TEST_F(SketchRoute, CostsOneCellPerSketchFrameOfEachClip) {
   db_->Search(q, o, &window_with);
   db_->Search(q, off, &window_without);
   EXPECT_EQ(window_with.cells, window_without.cells);
+}
+
+// With radii, the route picks the clips of smallest hub-corrected sketch
+// distance (HubScore with the frame radius), as hits are ranked; without
+// them (or at hub weight 0) the plainly closest. Seen through the candidate
+// set: one leaf, one sketch candidate, every candidate returned.
+TEST_F(SketchRoute, WithRadiiTheRoutePicksByTheCorrectedSketchDistance) {
+  const int qid = 0;
+  const MotionView q = db_->motion(qid);
+  SearchOptions o;
+  o.match_mode = MatchMode::kClip;
+  o.exclude_name = kClips[qid];
+  o.max_leaves = 1;
+  o.top_k = db_->num_motions();
+  o.refine_top = 0;
+  auto candidates = [&](const SearchOptions& so) {
+    std::set<int> ids;
+    for (const Hit& h : db_->Search(q, so, nullptr)) ids.insert(h.motion);
+    return ids;
+  };
+  SearchOptions tree_only = o;
+  tree_only.sketch_candidates = 0;
+  const std::set<int> voted = candidates(tree_only);
+  // The other clips by plain sketch distance, those the tree missed.
+  std::vector<std::pair<float, int>> by_sketch;
+  for (int id = 0; id < db_->num_motions(); ++id) {
+    if (id == qid || voted.count(id)) continue;
+    by_sketch.emplace_back(
+        SketchDistance(db_->sketch(qid), db_->sketch(id), q.dims), id);
+  }
+  std::sort(by_sketch.begin(), by_sketch.end());
+  ASSERT_GE(by_sketch.size(), 2u) << "the tree found nearly every clip";
+  const int nearest = by_sketch[0].second, last = by_sketch.back().second;
+  // Radii that make the farthest the closest once corrected: its distance
+  // halved below the nearest's.
+  ASSERT_LT(by_sketch.back().first / 2, by_sketch[0].first)
+      << "no radius can reorder these";
+  std::vector<float> radii(2 * db_->num_motions(), 0.0f);
+  radii[2 * last] = by_sketch.back().first;  // takes off the most: half
+  o.sketch_candidates = 1;
+  std::set<int> want = voted;
+  want.insert(nearest);
+  EXPECT_EQ(candidates(o), want);  // no radii: the plainly nearest
+  ASSERT_TRUE(db_->SetNeighbourRadii(radii).ok());
+  want = voted;
+  want.insert(last);
+  EXPECT_EQ(candidates(o), want);
+  SearchOptions plain = o;
+  plain.hub_weight = 0;
+  want = voted;
+  want.insert(nearest);
+  EXPECT_EQ(candidates(plain), want);
+  ASSERT_TRUE(db_->SetNeighbourRadii({}).ok());
 }
 
 }  // namespace
