@@ -27,8 +27,10 @@
 // style) scores below 0 against queries it is not close to, and takes their
 // first hits (bandai2-content: one wave-left-hand take was the first hit of
 // all seven raise-up-left-hand queries). The bound also keeps scores >= 0
-// and a motion against itself at 0. docs/design.md ("Hubs") says why and
-// what it measured.
+// and a motion against itself at 0. The clip sketch route of the candidate
+// stage ranks clips by HubScore of their sketch distance too, so that
+// candidates are chosen by what they will be ranked by. docs/design.md
+// ("Hubs") says why and what it measured.
 //
 // The radii describe the database they were computed in: a shard's radii
 // are those within the shard, and adding motions invalidates them
