@@ -258,9 +258,9 @@ StatusOr<ConfidenceCalibration> CalibrateConfidence(
       const float spread = QuerySpread(
           SeqView{w.view.features.data(), w.view.num_frames, w.view.dims},
           &sums);
-      // Hits rank by score (hub-corrected, SearchOptions::hub_weight); one
-      // below 0 gives confidence 1 as 0 does, and stored quantiles are >= 0.
-      top[i] = std::max(0.0f, hits[0].score) / (spread + o.spread_floor);
+      // Hits rank by score (hub-corrected, SearchOptions::hub_weight; never
+      // below half the distance, so >= 0 as stored quantiles must be).
+      top[i] = hits[0].score / (spread + o.spread_floor);
     }
   };
   const int threads = std::min(o.threads, o.samples);

@@ -8,6 +8,7 @@
 #include <thread>
 
 #include "core/database.h"
+#include "core/variants.h"
 
 namespace kinematch {
 
@@ -21,10 +22,6 @@ bool NeighbourRadiusOptions::IsValid(std::string* error) const {
     return false;
   }
   return search.IsValid(error);
-}
-
-std::string VariantBase(const std::string& name) {
-  return name.substr(0, name.find('#'));
 }
 
 StatusOr<std::vector<float>> ComputeNeighbourRadii(

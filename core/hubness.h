@@ -86,10 +86,6 @@ struct NeighbourRadiusOptions {
 StatusOr<std::vector<float>> ComputeNeighbourRadii(
     const Database& db, const NeighbourRadiusOptions& o);
 
-// The file a motion name belongs to: the name up to its first '#' (a
-// variant "<name>#mirror", core/variants.h, belongs to <name>).
-std::string VariantBase(const std::string& name);
-
 }  // namespace kinematch
 
 #endif  // KINEMATCH_CORE_HUBNESS_H_

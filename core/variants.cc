@@ -67,6 +67,10 @@ BodyMotion ResampleSpeed(const BodyMotion& motion, double factor) {
 
 std::string MirrorSuffix() { return "#mirror"; }
 
+std::string VariantBase(const std::string& name) {
+  return name.substr(0, name.find('#'));
+}
+
 std::string SpeedSuffix(double factor) {
   char buf[32];
   std::snprintf(buf, sizeof(buf), "#speed%g", factor);

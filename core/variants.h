@@ -37,6 +37,10 @@ BodyMotion ResampleSpeed(const BodyMotion& motion, double factor);
 std::string MirrorSuffix();
 std::string SpeedSuffix(double factor);
 
+// The file a motion name belongs to: the name up to its first '#' (a
+// variant "<name>#mirror" belongs to <name>; a plain name to itself).
+std::string VariantBase(const std::string& name);
+
 }  // namespace kinematch
 
 #endif  // KINEMATCH_CORE_VARIANTS_H_

@@ -846,14 +846,13 @@ Status EvaluateAtScale(const EvalConfig& config, int64_t target_frames,
       const std::string& name = items[qi].input.name;
       auto relevant = [&](int id) {
         const std::string& n = db.info(id).name;
-        return db.info(id).label == label &&
-               SourceOf(n.substr(0, n.find('#'))) == source;
+        return db.info(id).label == label && SourceOf(VariantBase(n)) == source;
       };
       Ranked r;
       r.source = source;
       for (int id = 0; id < db.num_motions(); ++id) {
         const std::string& n = db.info(id).name;
-        if (n.substr(0, n.find('#')) == name) continue;
+        if (VariantBase(n) == name) continue;
         r.total_relevant += relevant(id);
       }
       SearchOptions so = config.search;

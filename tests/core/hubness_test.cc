@@ -19,6 +19,7 @@
 
 #include "core/database.h"
 #include "core/ddtw.h"
+#include "core/variants.h"
 #include "tests/core/standing_body.h"
 
 namespace kinematch {
@@ -45,12 +46,6 @@ TEST(HubScore, TakesOffTheRadiusButAtMostHalfAndIsBoundedExactly) {
     ASSERT_GE(HubScore(d, hub), 0.5f * d);
     ASSERT_LE(HubScore(d, hub), d);
   }
-}
-
-TEST(VariantBase, IsTheNameUpToTheFirstHash) {
-  EXPECT_EQ(VariantBase("a/b.bvh"), "a/b.bvh");
-  EXPECT_EQ(VariantBase("a/b.bvh#mirror"), "a/b.bvh");
-  EXPECT_EQ(VariantBase("a/b.bvh#speed1.25#mirror"), "a/b.bvh");
 }
 
 class HubDatabaseTest : public ::testing::Test {

@@ -131,5 +131,12 @@ TEST(Variants, SuffixesNameTheVariant) {
   EXPECT_EQ(SpeedSuffix(1.25), "#speed1.25");
 }
 
+TEST(Variants, VariantBaseIsTheNameUpToTheFirstHash) {
+  EXPECT_EQ(VariantBase("a/b.bvh"), "a/b.bvh");
+  EXPECT_EQ(VariantBase("a/b.bvh#mirror"), "a/b.bvh");
+  EXPECT_EQ(VariantBase("a/b.bvh#speed1.25#mirror"), "a/b.bvh");
+  EXPECT_EQ(VariantBase("a/b.bvh" + MirrorSuffix()), "a/b.bvh");
+}
+
 }  // namespace
 }  // namespace kinematch
