@@ -51,8 +51,10 @@
 #include <random>
 #include <thread>
 
+#include "core/clip_sketch.h"
 #include "core/ddtw.h"
 #include "core/gaussian_segmenter.h"
+#include "core/hubness.h"
 #include "core/kinetic_interval.h"
 #include "core/recall.h"
 #include "core/two_level_matcher.h"
@@ -747,6 +749,44 @@ void ScoreQuery(const Database& db, const AnalyzedMotion& query,
   }
 }
 
+// Each motion's rank (1 = closest) in the order the sketch route of
+// Database::Search takes clips (core/search.cc, AddSketchCandidates): by the
+// hub-corrected sketch distance; 0 for a motion not matched as a clip or
+// excluded.
+std::vector<int> SketchRanks(const Database& db, const AnalyzedMotion& query,
+                             const SearchOptions& so) {
+  std::vector<int> rank(db.num_motions(), 0);
+  if (db.sketches().empty() || so.match_mode == MatchMode::kWindow) {
+    return rank;
+  }
+  const MotionView q = ViewOf(query);
+  const int d = q.dims;
+  std::vector<float> qs(static_cast<size_t>(kSketchFrames) * d);
+  ClipSketch(SeqView{q.features.data(), q.num_frames, d}, qs.data());
+  std::vector<std::pair<float, int>> order;
+  for (int id = 0; id < db.num_motions(); ++id) {
+    const int frames = db.motion(id).num_frames;
+    if (frames == 0 || !so.MatchesAsClip(q.num_frames, frames)) {
+      continue;
+    }
+    const std::string& name = db.info(id).name;
+    if (name == so.exclude_name ||
+        (so.exclude_variants && VariantBase(name) == so.exclude_name)) {
+      continue;
+    }
+    const float hub = so.hub_weight > 0 && db.has_neighbour_radii()
+                          ? so.hub_weight * db.frame_radius(id)
+                          : 0.0f;
+    order.emplace_back(
+        HubScore(SketchDistance(qs.data(), db.sketch(id), d), hub), id);
+  }
+  std::sort(order.begin(), order.end());
+  for (size_t k = 0; k < order.size(); ++k) {
+    rank[order[k].second] = static_cast<int>(k) + 1;
+  }
+  return rank;
+}
+
 // --diagnose: prints query q's exhaustive top hits, each marked returned
 // (""), candidate ranked out ("r") or never a candidate ("c"), then the
 // missed ones; counts them in *tally. Its searches are untimed.
@@ -760,8 +800,12 @@ void DiagnoseQuery(const Database& db, const QuerySet& queries, size_t q,
   SearchOptions all = so;
   all.top_k = 1 << 30;
   all.refine_top = 0;
-  std::vector<char> is_cand(db.num_motions(), 0);
-  for (const Hit& h : db.Search(query, all, nullptr)) is_cand[h.motion] = 1;
+  // Each candidate's rank by the level-2 score (1 = best), 0 for none.
+  std::vector<int> is_cand(db.num_motions(), 0);
+  int level2_rank = 0;
+  for (const Hit& h : db.Search(query, all, nullptr)) {
+    is_cand[h.motion] = ++level2_rank;
+  }
   std::printf(
       "  q%zu %s: %d frames, %zu segments, %d intervals, %zu hits, "
       "exhaustive top:",
@@ -774,13 +818,21 @@ void DiagnoseQuery(const Database& db, const QuerySet& queries, size_t q,
                                        : "c");
   }
   std::printf("\n");
+  // Where each clip stands in the sketch route's order (1 = closest).
+  const std::vector<int> sketch_rank = SketchRanks(db, query, so);
   for (size_t k = 0; k < top.size(); ++k) {
     const int id = top[k];
     if (Returned(hits, id)) continue;
-    std::printf("    %s %.3f %s: %d feature frames, %zu segments\n",
+    std::printf("    %s %.3f %s: %d feature frames, %zu segments, ",
                 is_cand[id] ? "ranked out" : "not found", dist[k],
                 db.info(id).name.c_str(), db.motion(id).num_frames,
                 db.motion(id).segments.size());
+    if (is_cand[id] > 0) std::printf("level-2 rank %d, ", is_cand[id]);
+    if (sketch_rank[id] > 0) {
+      std::printf("clip, sketch rank %d\n", sketch_rank[id]);
+    } else {
+      std::printf("window\n");
+    }
   }
   for (int id : top) {
     ++tally->exh_hits;
