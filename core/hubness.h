@@ -6,10 +6,10 @@
 // motions, found by searching the database with the whole motion as the
 // query (its own file and that file's variants excluded, no hub correction).
 // It is measured twice, in the two units a two-level search ranks by:
-//   - frame radius: the search as configured, whose first refine_top hits
-//     are re-ranked by the frame corridor (refine_top is raised to k when
-//     lower), so the k distances are frame-level ones, the unit of
-//     exhaustive search and of the re-ranked head;
+//   - frame radius: the search as configured, whose head (at least
+//     refine_top hits, SearchOptions::HeadSize) is re-ranked by the frame
+//     corridor (refine_top is raised to k when lower), so the k distances
+//     are frame-level ones, the unit of exhaustive search and of the head;
 //   - level-2 radius: the same search without the re-ranked head
 //     (refine_top 0), whose distances are two-level (eq. 9) ones, the unit
 //     in which candidates compete for the head.

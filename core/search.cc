@@ -64,6 +64,9 @@ SearchOptions SearchOptions::Live() {
   o.max_leaves = 8;
   o.max_candidates = 16;
   o.refine_top = 3;
+  // A fixed head: each live search costs what it was timed at, whatever the
+  // library's size.
+  o.refine_share = 0.0f;
   // The live corridor keeps the step cost it was tuned and timed with (the
   // offline 0.1 is for clips performed at other tempi, docs/design.md).
   o.match.frame_warp_penalty = 0.2f;
@@ -96,8 +99,15 @@ bool SearchOptions::IsValid(std::string* error) const {
     *error = "min leaves must be in [1, max leaves]";
     return false;
   }
-  if (refine_top < 0 || max_candidates < 0 || sketch_candidates < 0) {
-    *error = "refine_top, max_candidates and sketch_candidates must be >= 0";
+  if (refine_top < 0 || refine_max < 0 || max_candidates < 0 ||
+      sketch_candidates < 0) {
+    *error =
+        "refine_top, refine_max, max_candidates and sketch_candidates must be "
+        ">= 0";
+    return false;
+  }
+  if (!std::isfinite(refine_share) || refine_share < 0) {
+    *error = "refine_share must be finite and >= 0";
     return false;
   }
   if (!std::isfinite(refine_w_d) || refine_w_d < 0) {
@@ -388,15 +398,14 @@ IntervalView CandidateIntervals(const Database& db, const SearchScratch& s,
 // matching the best-voted first makes that bound tight early. Leaves the
 // best `keep` hits in s->hits, in feature frames.
 void RankByTwoLevel(const Database& db, const IntervalView& q,
-                    const SearchOptions& o, int keep, SearchScratch* s,
-                    SearchStats* stats) {
+                    const SearchOptions& o, int keep, int head,
+                    SearchScratch* s, SearchStats* stats) {
   s->kept.Reset(keep);
   TwoLevelOptions& tl = s->fine;
   tl = o.match;
   const int qframes = q.intervals[q.count - 1].end - q.intervals[0].start;
   // Each finished match's level-1 path, for RerankHead to reuse.
-  const bool keep_paths =
-      o.refine_top > 0 && o.match.level2 != Level2::kCorridor;
+  const bool keep_paths = head > 0 && o.match.level2 != Level2::kCorridor;
   for (const auto& [negative_gain, id] : s->order) {
     bool clip;
     const IntervalView c = CandidateIntervals(db, *s, o, qframes, id, &clip);
@@ -425,17 +434,19 @@ void RankByTwoLevel(const Database& db, const IntervalView& q,
   KeepTop(&s->hits, keep);
 }
 
-// Re-ranks the first refine_top hits by the frame corridor of their level-1
-// path, in level-2 order, each abandoning against the top_k-th best corridor
-// distance so far: an abandoned hit is worse than top_k re-ranked ones, so
-// it is never returned (it sorts last with distance +inf and is cut).
+// Re-ranks the first `head` hits (SearchOptions::HeadSize) by the frame
+// corridor of their level-1 path, in level-2 order, each abandoning against
+// the top_k-th best corridor distance so far: an abandoned hit is worse than
+// top_k re-ranked ones, so it is never returned (it sorts last with
+// distance +inf and is cut).
 void RerankHead(const Database& db, const IntervalView& q,
-                const SearchOptions& o, SearchScratch* s, SearchStats* stats) {
+                const SearchOptions& o, int head, SearchScratch* s,
+                SearchStats* stats) {
   TwoLevelOptions& fine = s->fine;
   fine = o.match;
   fine.level2 = Level2::kCorridor;
   fine.w_d = o.refine_w_d;
-  const int r = std::min<int>(o.refine_top, s->hits.size());
+  const int r = std::min<int>(head, s->hits.size());
   s->kept.Reset(o.top_k);
   const int qframes = q.intervals[q.count - 1].end - q.intervals[0].start;
   for (int k = 0; k < r; ++k) {
@@ -462,6 +473,7 @@ void RerankHead(const Database& db, const IntervalView& q,
     h.end_frame = rr.last_frame;
     s->kept.Offer(h.score);
   }
+  stats->refined = r;
   std::sort(s->hits.begin(), s->hits.begin() + r, HitBefore);
 }
 
@@ -483,9 +495,12 @@ void SearchTwoLevel(const Database& db, const MotionView& query,
     Level1Rows(q, o.match.value_weight, &s->query_level1, &s->query_derivs);
     q.level1_rows = s->query_level1.data();
     q.level1_value_weight = o.match.value_weight;
-    RankByTwoLevel(db, q, o, std::max(o.top_k, o.refine_top), s, stats);
-    if (o.refine_top > 0 && o.match.level2 != Level2::kCorridor) {
-      RerankHead(db, q, o, s, stats);
+    const int head = o.match.level2 != Level2::kCorridor
+                         ? o.HeadSize(static_cast<int>(s->order.size()))
+                         : 0;
+    RankByTwoLevel(db, q, o, std::max(o.top_k, head), head, s, stats);
+    if (head > 0) {
+      RerankHead(db, q, o, head, s, stats);
     }
     if (static_cast<int>(s->hits.size()) > o.top_k) s->hits.resize(o.top_k);
   }

@@ -28,6 +28,7 @@
 #define KINEMATCH_CORE_SEARCH_H_
 
 #include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -96,6 +97,16 @@ struct SearchOptions {
   // The best refine_top candidates of level 2 are re-ranked by the frame
   // corridor (Level2::kCorridor) and stay ahead of the rest; 0 = none.
   int refine_top = 6;
+  // The head grows past refine_top with the candidate pool: it re-ranks
+  // ceil(refine_share x the candidate motions) hits, at least refine_top
+  // and at most refine_max (HeadSize). A large library brings many
+  // candidates and, among level 2's best, more near-ties that level 2 ranks
+  // wrongly; a small one keeps refine_top (docs/design.md, "The head").
+  // The size depends on the candidates alone, not on top_k, so the first
+  // hits of a deep search equal those of a shallow one. refine_share 0 (or
+  // refine_top 0) fixes the head at refine_top.
+  int refine_max = 25;
+  float refine_share = 0.05f;
   // Weight of the level-1 score in the re-ranked head's distance (w_d of the
   // head); 0 ranks the head by the corridor DTW alone, which then estimates
   // the exhaustive distance (for recall against exhaustive search).
@@ -129,6 +140,16 @@ struct SearchOptions {
   // Both methods; 0, or a database without radii (an index written before
   // them), ranks by the distance.
   float hub_weight = 1.0f;
+
+  // How many of level 2's best hits the head re-ranks among `candidates`
+  // candidate motions (see refine_share).
+  int HeadSize(int candidates) const {
+    if (refine_top <= 0 || !(refine_share > 0)) return refine_top;
+    const double grown =
+        std::ceil(static_cast<double>(refine_share) * std::max(0, candidates));
+    return static_cast<int>(std::min<double>(
+        std::max(refine_top, refine_max), std::max<double>(refine_top, grown)));
+  }
 
   // True when a database motion of motion_frames is matched as a whole
   // clip against a query of query_frames (feature frames).
@@ -183,6 +204,7 @@ struct SearchStats {
   int64_t cell_dims = 0;  // cells x floats compared in each
   int candidate_segments = 0;
   int candidate_motions = 0;
+  int refined = 0;  // hits the head re-ranked by the frame corridor
 };
 
 // The k smallest values offered so far, and the k-th of them as the bound a

@@ -1051,6 +1051,8 @@ void WriteQueryJson(BenchContext* ctx, const char* workload, const char* fs,
                 {"probe_intervals", r.options.probe_intervals},
                 {"max_candidates", r.options.max_candidates},
                 {"refine_top", r.options.refine_top},
+                {"refine_max", r.options.refine_max},
+                {"refine_share", JsonNumber(r.options.refine_share)},
                 {"corridor_intervals", r.options.match.corridor_intervals}});
 }
 

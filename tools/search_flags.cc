@@ -49,6 +49,8 @@ SearchFlags::SearchFlags(const SearchOptions& d)
       max_candidates_(d.max_candidates),
       sketch_candidates_(d.sketch_candidates),
       refine_top_(d.refine_top),
+      refine_max_(d.refine_max),
+      refine_share_(d.refine_share),
       w_d_(d.match.w_d),
       w_i_(d.match.w_i),
       value_weight_(d.match.value_weight),
@@ -76,7 +78,12 @@ void SearchFlags::Register(Flags* flags, bool tuning) {
                 "also match the clips whose whole-clip sketch is closest to "
                 "the query's, this many (0 = none)");
   flags->AddInt("refine-top", &refine_top_,
-                "best candidates re-ranked by frame-level DTW");
+                "best candidates re-ranked by frame-level DTW (at least)");
+  flags->AddInt("refine-max", &refine_max_,
+                "the re-ranked head may grow to this many candidates");
+  flags->AddDouble("refine-share", &refine_share_,
+                   "re-rank this share of the candidate motions, from "
+                   "--refine-top up to --refine-max (0 = --refine-top)");
   flags->AddDouble("w-d", &w_d_, "eq. 9 weight of the level-1 score");
   flags->AddDouble("w-i", &w_i_, "eq. 9 weight of the level-2 score");
   flags->AddString("joint-weights", &joint_weights_,
@@ -140,6 +147,8 @@ std::string SearchFlags::ToOptions(SearchOptions* out) const {
   o.max_candidates = max_candidates_;
   o.sketch_candidates = sketch_candidates_;
   o.refine_top = refine_top_;
+  o.refine_max = refine_max_;
+  o.refine_share = static_cast<float>(refine_share_);
   o.match.w_d = static_cast<float>(w_d_);
   o.match.w_i = static_cast<float>(w_i_);
   o.match.value_weight = static_cast<float>(value_weight_);

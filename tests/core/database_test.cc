@@ -107,9 +107,19 @@ TEST_F(DatabaseTest, AbandoningKeepsTheHitsOfMatchingEveryCandidate) {
     SCOPED_TRACE(::testing::Message() << "motion " << id);
     const BodyMotion part = CropBody(bodies_[id], 20, 100);
     const AnalyzedMotion query = AnalyzeMotion(part, options_);
-    for (int refine : {0, 3, 5, 8}) {
+    // share 1: a head of every candidate (up to refine_max), not refine_top.
+    for (const auto& [refine, share] :
+         std::vector<std::pair<int, float>>{{0, 0.0f},
+                                            {3, 0.0f},
+                                            {5, 0.0f},
+                                            {8, 0.0f},
+                                            {1, 1.0f},
+                                            {3, 1.0f}}) {
+      SCOPED_TRACE(::testing::Message()
+                   << "refine_top " << refine << " share " << share);
       SearchOptions so;
       so.refine_top = refine;
+      so.refine_share = share;
       so.top_k = 1000;
       SearchStats all_stats;
       const std::vector<Hit> all = db_.Search(query, so, &all_stats);
@@ -126,6 +136,71 @@ TEST_F(DatabaseTest, AbandoningKeepsTheHitsOfMatchingEveryCandidate) {
       EXPECT_LE(stats.cells, all_stats.cells);
     }
   }
+}
+
+// The head's size: refine_top, grown to ceil(refine_share x candidates),
+// at most refine_max (hand-computed cases).
+TEST(SearchOptions, HeadSizeGrowsWithTheCandidatesBetweenTopAndMax) {
+  SearchOptions o;
+  o.refine_top = 6;
+  o.refine_max = 25;
+  o.refine_share = 0.05f;
+  EXPECT_EQ(o.HeadSize(0), 6);
+  EXPECT_EQ(o.HeadSize(88), 6);    // ceil(4.4) = 5 < 6
+  EXPECT_EQ(o.HeadSize(121), 7);   // ceil(6.05)
+  EXPECT_EQ(o.HeadSize(228), 12);  // ceil(11.4)
+  EXPECT_EQ(o.HeadSize(543), 25);  // ceil(27.15), capped
+  o.refine_share = 0;
+  EXPECT_EQ(o.HeadSize(543), 6);
+  o.refine_share = 0.05f;
+  o.refine_top = 0;  // no head at all
+  EXPECT_EQ(o.HeadSize(543), 0);
+  o.refine_top = 30;  // refine_max below refine_top: refine_top
+  EXPECT_EQ(o.HeadSize(543), 30);
+  EXPECT_EQ(SearchOptions::Live().HeadSize(10000),
+            SearchOptions::Live().refine_top);
+}
+
+// A grown head re-ranks a prefix of level 2's order, so it ranks exactly as
+// the fixed head of the same size (refine_share 0, refine_top = that size),
+// and its size is HeadSize of the candidates found (computed here by hand).
+TEST_F(DatabaseTest, AGrownHeadRanksAsTheFixedHeadOfItsSize) {
+  bool grew = false;
+  for (int id : {0, 3, 6}) {
+    const AnalyzedMotion query =
+        AnalyzeMotion(CropBody(bodies_[id], 10, 110), options_);
+    for (float share : {0.3f, 0.6f, 1.0f}) {
+      SCOPED_TRACE(::testing::Message()
+                   << "motion " << id << " share " << share);
+      SearchOptions grown;
+      grown.top_k = 4;
+      grown.refine_top = 1;
+      grown.refine_max = 6;
+      grown.refine_share = share;
+      SearchStats gs;
+      const std::vector<Hit> got = db_.Search(query, grown, &gs);
+      const int want_head = std::min(
+          6, std::max(
+                 1, static_cast<int>(std::ceil(share * gs.candidate_motions))));
+      EXPECT_EQ(gs.refined, std::min(want_head, gs.candidate_motions));
+      grew = grew || gs.refined > 1;
+      SearchOptions fixed = grown;
+      fixed.refine_share = 0;
+      fixed.refine_top = gs.refined;
+      SearchStats fs;
+      const std::vector<Hit> want = db_.Search(query, fixed, &fs);
+      EXPECT_EQ(fs.refined, gs.refined);
+      ASSERT_EQ(got.size(), want.size());
+      for (size_t k = 0; k < got.size(); ++k) {
+        EXPECT_EQ(got[k].motion, want[k].motion) << "rank " << k;
+        EXPECT_EQ(got[k].distance, want[k].distance) << "rank " << k;
+        EXPECT_EQ(got[k].start_frame, want[k].start_frame) << "rank " << k;
+        EXPECT_EQ(got[k].end_frame, want[k].end_frame) << "rank " << k;
+      }
+      EXPECT_EQ(gs.cells, fs.cells);
+    }
+  }
+  EXPECT_TRUE(grew) << "no query's head grew past refine_top";
 }
 
 // The candidate stage's options: an adaptive budget whose ratio admits
@@ -468,6 +543,12 @@ TEST(SearchOptions, IsValidChecksEveryField) {
       {"max_leaves 0", [](SearchOptions* o) { o->max_leaves = 0; }},
       {"max_candidates -1", [](SearchOptions* o) { o->max_candidates = -1; }},
       {"refine_top -1", [](SearchOptions* o) { o->refine_top = -1; }},
+      {"refine_max -1", [](SearchOptions* o) { o->refine_max = -1; }},
+      {"refine_share -1", [](SearchOptions* o) { o->refine_share = -1; }},
+      {"refine_share nan",
+       [](SearchOptions* o) {
+         o->refine_share = std::numeric_limits<float>::quiet_NaN();
+       }},
       {"refine_w_d -1", [](SearchOptions* o) { o->refine_w_d = -1; }},
       {"leaf_ratio -1", [](SearchOptions* o) { o->leaf_ratio = -1; }},
       {"leaf_ratio nan",
