@@ -110,6 +110,10 @@ bool SearchOptions::IsValid(std::string* error) const {
     *error = "refine_share must be finite and >= 0";
     return false;
   }
+  if (!std::isfinite(sketch_share) || sketch_share < 0) {
+    *error = "sketch_share must be finite and >= 0";
+    return false;
+  }
   if (!std::isfinite(refine_w_d) || refine_w_d < 0) {
     *error = "refine_w_d must be finite and >= 0";
     return false;
@@ -322,8 +326,11 @@ void AddSketchCandidates(const Database& db, const MotionView& query,
   stats->cells += static_cast<int64_t>(s->sketched.size()) * kSketchFrames;
   stats->cell_dims +=
       static_cast<int64_t>(s->sketched.size()) * kSketchFrames * d;
+  const size_t share = static_cast<size_t>(
+      std::ceil(static_cast<double>(o.sketch_share) * s->sketched.size()));
   const size_t keep =
-      std::min(s->sketched.size(), static_cast<size_t>(o.sketch_candidates));
+      std::min(s->sketched.size(),
+               std::max(static_cast<size_t>(o.sketch_candidates), share));
   std::partial_sort(s->sketched.begin(), s->sketched.begin() + keep,
                     s->sketched.end());
   // Motions already in order carry this stamp.

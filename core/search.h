@@ -81,6 +81,11 @@ struct SearchOptions {
   // by the tree or not; 0 = none (and none where the database has no
   // sketches, or every motion is matched as a window).
   int sketch_candidates = 64;
+  // ... or, where more, ceil(sketch_share x the clips sketched): a larger
+  // library of clips sends proportionally more of its closest by sketch
+  // (docs/design.md, "Clip sketches"). 0 = exactly sketch_candidates;
+  // sketch_candidates 0 turns the route off whatever the share.
+  float sketch_share = 0.05f;
   // How candidates are matched (two-level) and what a DTW step costs:
   //   - eq. 9: Sim' = w_d * Sim + w_i * sum over matched intervals of
   //     speed_ratio * weighted arc distance, per-track weights omega in

@@ -51,6 +51,7 @@ SearchFlags::SearchFlags(const SearchOptions& d)
       refine_top_(d.refine_top),
       refine_max_(d.refine_max),
       refine_share_(d.refine_share),
+      sketch_share_(d.sketch_share),
       w_d_(d.match.w_d),
       w_i_(d.match.w_i),
       value_weight_(d.match.value_weight),
@@ -77,6 +78,9 @@ void SearchFlags::Register(Flags* flags, bool tuning) {
   flags->AddInt("sketch-candidates", &sketch_candidates_,
                 "also match the clips whose whole-clip sketch is closest to "
                 "the query's, this many (0 = none)");
+  flags->AddDouble("sketch-share", &sketch_share_,
+                   "... or this share of the clips, where more (0 = exactly "
+                   "--sketch-candidates)");
   flags->AddInt("refine-top", &refine_top_,
                 "best candidates re-ranked by frame-level DTW (at least)");
   flags->AddInt("refine-max", &refine_max_,
@@ -146,6 +150,7 @@ std::string SearchFlags::ToOptions(SearchOptions* out) const {
   o.max_leaves = max_leaves_;
   o.max_candidates = max_candidates_;
   o.sketch_candidates = sketch_candidates_;
+  o.sketch_share = static_cast<float>(sketch_share_);
   o.refine_top = refine_top_;
   o.refine_max = refine_max_;
   o.refine_share = static_cast<float>(refine_share_);

@@ -41,6 +41,7 @@ class SearchFlags {
   int top_, max_leaves_, max_candidates_, sketch_candidates_, refine_top_;
   int refine_max_;
   double refine_share_;
+  double sketch_share_;
   double w_d_, w_i_, value_weight_, warp_, interval_warp_, refine_w_d_;
   double min_confidence_;
   std::string level2_;

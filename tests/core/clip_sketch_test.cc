@@ -223,5 +223,52 @@ TEST_F(SketchRoute, WithRadiiTheRoutePicksByTheCorrectedSketchDistance) {
   ASSERT_TRUE(db_->SetNeighbourRadii({}).ok());
 }
 
+// With a share, the route takes ceil(sketch_share x the clips sketched)
+// of the closest by sketch where that is more than sketch_candidates (the
+// order computed here by hand, no radii). Seen through the candidate set.
+TEST_F(SketchRoute, TheRouteTakesAShareOfTheClipsWhereThatIsMore) {
+  const int qid = 3;
+  const MotionView q = db_->motion(qid);
+  SearchOptions o;
+  o.match_mode = MatchMode::kClip;  // every other motion is a clip
+  o.exclude_name = kClips[qid];
+  o.max_leaves = 1;
+  o.top_k = db_->num_motions();
+  o.refine_top = 0;
+  auto candidates = [&](const SearchOptions& so) {
+    std::set<int> ids;
+    for (const Hit& h : db_->Search(q, so, nullptr)) ids.insert(h.motion);
+    return ids;
+  };
+  SearchOptions tree_only = o;
+  tree_only.sketch_candidates = 0;
+  const std::set<int> voted = candidates(tree_only);
+  std::vector<std::pair<float, int>> by_sketch;  // every clip but the query
+  for (int id = 0; id < db_->num_motions(); ++id) {
+    if (id == qid) continue;
+    by_sketch.emplace_back(
+        SketchDistance(db_->sketch(qid), db_->sketch(id), q.dims), id);
+  }
+  std::sort(by_sketch.begin(), by_sketch.end());
+  auto voted_and_closest = [&](size_t n) {
+    std::set<int> want = voted;
+    for (size_t k = 0; k < n && k < by_sketch.size(); ++k) {
+      want.insert(by_sketch[k].second);
+    }
+    return want;
+  };
+  o.sketch_candidates = 1;
+  o.sketch_share = 0;
+  EXPECT_EQ(candidates(o), voted_and_closest(1));
+  o.sketch_share = 0.5f;  // ceil(0.5 x 9) = 5 > 1
+  const std::set<int> want = voted_and_closest(5);
+  ASSERT_NE(want, voted_and_closest(1)) << "the share would add nothing";
+  EXPECT_EQ(candidates(o), want);
+  o.sketch_candidates = 7;  // more than the share: the count
+  EXPECT_EQ(candidates(o), voted_and_closest(7));
+  o.sketch_candidates = 0;  // the route is off whatever the share
+  EXPECT_EQ(candidates(o), voted);
+}
+
 }  // namespace
 }  // namespace kinematch

@@ -545,6 +545,7 @@ TEST(SearchOptions, IsValidChecksEveryField) {
       {"refine_top -1", [](SearchOptions* o) { o->refine_top = -1; }},
       {"refine_max -1", [](SearchOptions* o) { o->refine_max = -1; }},
       {"refine_share -1", [](SearchOptions* o) { o->refine_share = -1; }},
+      {"sketch_share -1", [](SearchOptions* o) { o->sketch_share = -1; }},
       {"refine_share nan",
        [](SearchOptions* o) {
          o->refine_share = std::numeric_limits<float>::quiet_NaN();
