@@ -95,6 +95,45 @@ class SketchRoute : public ::testing::Test {
     delete db_;
     db_ = nullptr;
   }
+  // Options that show the route through the candidate set: clip matching,
+  // query qid's own file excluded, one leaf, every candidate returned,
+  // ranked by level 2 alone.
+  static SearchOptions CandidateSetOptions(int qid) {
+    SearchOptions o;
+    o.match_mode = MatchMode::kClip;  // every other motion is a clip
+    o.exclude_name = kClips[qid];
+    o.max_leaves = 1;
+    o.top_k = db_->num_motions();
+    o.refine_top = 0;
+    return o;
+  }
+  // The motions a search with `so` for motion qid returns.
+  static std::set<int> Candidates(int qid, const SearchOptions& so) {
+    std::set<int> ids;
+    for (const Hit& h : db_->Search(db_->motion(qid), so, nullptr)) {
+      ids.insert(h.motion);
+    }
+    return ids;
+  }
+  // What the tree alone finds for motion qid (the route off).
+  static std::set<int> Voted(int qid) {
+    SearchOptions o = CandidateSetOptions(qid);
+    o.sketch_candidates = 0;
+    return Candidates(qid, o);
+  }
+  // Every other motion by plain sketch distance to motion qid, closest
+  // first.
+  static std::vector<std::pair<float, int>> BySketch(int qid) {
+    std::vector<std::pair<float, int>> order;
+    for (int id = 0; id < db_->num_motions(); ++id) {
+      if (id == qid) continue;
+      order.emplace_back(SketchDistance(db_->sketch(qid), db_->sketch(id),
+                                        db_->motion(qid).dims),
+                         id);
+    }
+    std::sort(order.begin(), order.end());
+    return order;
+  }
   static Database* db_;
 };
 Database* SketchRoute::db_ = nullptr;
@@ -176,29 +215,16 @@ TEST_F(SketchRoute, CostsOneCellPerSketchFrameOfEachClip) {
 // set: one leaf, one sketch candidate, every candidate returned.
 TEST_F(SketchRoute, WithRadiiTheRoutePicksByTheCorrectedSketchDistance) {
   const int qid = 0;
-  const MotionView q = db_->motion(qid);
-  SearchOptions o;
-  o.match_mode = MatchMode::kClip;
-  o.exclude_name = kClips[qid];
-  o.max_leaves = 1;
-  o.top_k = db_->num_motions();
-  o.refine_top = 0;
-  auto candidates = [&](const SearchOptions& so) {
-    std::set<int> ids;
-    for (const Hit& h : db_->Search(q, so, nullptr)) ids.insert(h.motion);
-    return ids;
+  SearchOptions o = CandidateSetOptions(qid);
+  auto candidates = [qid](const SearchOptions& so) {
+    return Candidates(qid, so);
   };
-  SearchOptions tree_only = o;
-  tree_only.sketch_candidates = 0;
-  const std::set<int> voted = candidates(tree_only);
+  const std::set<int> voted = Voted(qid);
   // The other clips by plain sketch distance, those the tree missed.
   std::vector<std::pair<float, int>> by_sketch;
-  for (int id = 0; id < db_->num_motions(); ++id) {
-    if (id == qid || voted.count(id)) continue;
-    by_sketch.emplace_back(
-        SketchDistance(db_->sketch(qid), db_->sketch(id), q.dims), id);
+  for (const auto& entry : BySketch(qid)) {
+    if (!voted.count(entry.second)) by_sketch.push_back(entry);
   }
-  std::sort(by_sketch.begin(), by_sketch.end());
   ASSERT_GE(by_sketch.size(), 2u) << "the tree found nearly every clip";
   const int nearest = by_sketch[0].second, last = by_sketch.back().second;
   // Radii that make the farthest the closest once corrected: its distance
@@ -228,28 +254,9 @@ TEST_F(SketchRoute, WithRadiiTheRoutePicksByTheCorrectedSketchDistance) {
 // order computed here by hand, no radii). Seen through the candidate set.
 TEST_F(SketchRoute, TheRouteTakesAShareOfTheClipsWhereThatIsMore) {
   const int qid = 3;
-  const MotionView q = db_->motion(qid);
-  SearchOptions o;
-  o.match_mode = MatchMode::kClip;  // every other motion is a clip
-  o.exclude_name = kClips[qid];
-  o.max_leaves = 1;
-  o.top_k = db_->num_motions();
-  o.refine_top = 0;
-  auto candidates = [&](const SearchOptions& so) {
-    std::set<int> ids;
-    for (const Hit& h : db_->Search(q, so, nullptr)) ids.insert(h.motion);
-    return ids;
-  };
-  SearchOptions tree_only = o;
-  tree_only.sketch_candidates = 0;
-  const std::set<int> voted = candidates(tree_only);
-  std::vector<std::pair<float, int>> by_sketch;  // every clip but the query
-  for (int id = 0; id < db_->num_motions(); ++id) {
-    if (id == qid) continue;
-    by_sketch.emplace_back(
-        SketchDistance(db_->sketch(qid), db_->sketch(id), q.dims), id);
-  }
-  std::sort(by_sketch.begin(), by_sketch.end());
+  SearchOptions o = CandidateSetOptions(qid);
+  const std::set<int> voted = Voted(qid);
+  const std::vector<std::pair<float, int>> by_sketch = BySketch(qid);
   auto voted_and_closest = [&](size_t n) {
     std::set<int> want = voted;
     for (size_t k = 0; k < n && k < by_sketch.size(); ++k) {
@@ -259,15 +266,15 @@ TEST_F(SketchRoute, TheRouteTakesAShareOfTheClipsWhereThatIsMore) {
   };
   o.sketch_candidates = 1;
   o.sketch_share = 0;
-  EXPECT_EQ(candidates(o), voted_and_closest(1));
+  EXPECT_EQ(Candidates(qid, o), voted_and_closest(1));
   o.sketch_share = 0.5f;  // ceil(0.5 x 9) = 5 > 1
   const std::set<int> want = voted_and_closest(5);
   ASSERT_NE(want, voted_and_closest(1)) << "the share would add nothing";
-  EXPECT_EQ(candidates(o), want);
+  EXPECT_EQ(Candidates(qid, o), want);
   o.sketch_candidates = 7;  // more than the share: the count
-  EXPECT_EQ(candidates(o), voted_and_closest(7));
+  EXPECT_EQ(Candidates(qid, o), voted_and_closest(7));
   o.sketch_candidates = 0;  // the route is off whatever the share
-  EXPECT_EQ(candidates(o), voted);
+  EXPECT_EQ(Candidates(qid, o), voted);
 }
 
 }  // namespace
