@@ -106,7 +106,8 @@ struct SearchOptions {
   // ceil(refine_share x the candidate motions) hits, at least refine_top
   // and at most refine_max (HeadSize). A large library brings many
   // candidates and, among level 2's best, more near-ties that level 2 ranks
-  // wrongly; a small one keeps refine_top (docs/design.md, "The head").
+  // wrongly; a small one keeps refine_top (docs/design.md, "The head grows
+  // with the candidate pool").
   // The size depends on the candidates alone, not on top_k, so the first
   // hits of a deep search equal those of a shallow one. refine_share 0 (or
   // refine_top 0) fixes the head at refine_top.
