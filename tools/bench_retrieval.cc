@@ -828,10 +828,12 @@ void DiagnoseQuery(const Database& db, const QuerySet& queries, size_t q,
                 db.info(id).name.c_str(), db.motion(id).num_frames,
                 db.motion(id).segments.size());
     if (is_cand[id] > 0) std::printf("level-2 rank %d, ", is_cand[id]);
-    if (sketch_rank[id] > 0) {
+    if (!so.MatchesAsClip(query.seq.num_frames, db.motion(id).num_frames)) {
+      std::printf("window\n");
+    } else if (sketch_rank[id] > 0) {
       std::printf("clip, sketch rank %d\n", sketch_rank[id]);
     } else {
-      std::printf("window\n");
+      std::printf("clip, not sketched\n");
     }
   }
   for (int id : top) {
@@ -1053,6 +1055,8 @@ void WriteQueryJson(BenchContext* ctx, const char* workload, const char* fs,
                 {"refine_top", r.options.refine_top},
                 {"refine_max", r.options.refine_max},
                 {"refine_share", JsonNumber(r.options.refine_share)},
+                {"sketch_candidates", r.options.sketch_candidates},
+                {"sketch_share", JsonNumber(r.options.sketch_share)},
                 {"corridor_intervals", r.options.match.corridor_intervals}});
 }
 
