@@ -165,6 +165,17 @@ class Database {
   Hit ExhaustiveHit(const MotionView& query, int motion,
                     const SearchOptions& options) const;
 
+  // What the clip sketch route of Search ranks for `query` under `options`
+  // (SearchOptions::sketch_candidates, core/clip_sketch.h): every motion
+  // matched as a clip and not excluded, with its sketch distance
+  // hub-corrected as hits are (HubScore with the frame radius), in motion
+  // order; *query_sketch holds the query's sketch. Empty where the route
+  // never runs (no sketches, window matching). Skips motions whose distance
+  // is not finite.
+  void SketchScores(const MotionView& query, const SearchOptions& options,
+                    std::vector<float>* query_sketch,
+                    std::vector<std::pair<float, int>>* out) const;
+
   // The tree, for the index file. nullptr before BuildIndex().
   const KMeansTree* tree() const { return tree_.get(); }
   // Installs a tree read back from an index file. Corruption (and the

@@ -304,25 +304,10 @@ void OrderByVotes(const SearchOptions& o, SearchScratch* s) {
 void AddSketchCandidates(const Database& db, const MotionView& query,
                          const SearchOptions& o, SearchScratch* s,
                          SearchStats* stats) {
-  if (o.sketch_candidates <= 0 || db.sketches().empty()) return;
-  if (o.match_mode == MatchMode::kWindow) return;
+  if (o.sketch_candidates <= 0) return;
+  db.SketchScores(query, o, &s->query_sketch, &s->sketched);
+  if (s->sketched.empty()) return;
   const int d = query.dims;
-  s->query_sketch.resize(static_cast<size_t>(kSketchFrames) * d);
-  ClipSketch(SeqView{query.features.data(), query.num_frames, d},
-             s->query_sketch.data());
-  s->sketched.clear();
-  for (int id = 0; id < db.num_motions(); ++id) {
-    const int frames = db.extent(id).num_frames;
-    if (frames == 0 || !o.MatchesAsClip(query.num_frames, frames)) continue;
-    if (Excluded(db, o, id)) continue;
-    // Ranked as the search ranks hits: by the score (the hub correction of
-    // the motion's frame radius on the sketch's per-frame distance).
-    const float dist =
-        HubScore(SketchDistance(s->query_sketch.data(), db.sketch(id), d),
-                 FrameHub(db, o, id));
-    if (!(dist >= 0)) continue;  // a non-finite feature: never a candidate
-    s->sketched.emplace_back(dist, id);
-  }
   stats->cells += static_cast<int64_t>(s->sketched.size()) * kSketchFrames;
   stats->cell_dims +=
       static_cast<int64_t>(s->sketched.size()) * kSketchFrames * d;
@@ -411,8 +396,9 @@ void RankByTwoLevel(const Database& db, const IntervalView& q,
   TwoLevelOptions& tl = s->fine;
   tl = o.match;
   const int qframes = q.intervals[q.count - 1].end - q.intervals[0].start;
-  // Each finished match's level-1 path, for RerankHead to reuse.
-  const bool keep_paths = head > 0 && o.match.level2 != Level2::kCorridor;
+  // Each finished match's level-1 path, for RerankHead to reuse (head is 0
+  // where level 2 is the corridor already).
+  const bool keep_paths = head > 0;
   for (const auto& [negative_gain, id] : s->order) {
     bool clip;
     const IntervalView c = CandidateIntervals(db, *s, o, qframes, id, &clip);
@@ -601,6 +587,32 @@ void Database::Search(const MotionView& query, const SearchOptions& options,
       continue;
     }
     hits->push_back(out);
+  }
+}
+
+void Database::SketchScores(const MotionView& query,
+                            const SearchOptions& options,
+                            std::vector<float>* query_sketch,
+                            std::vector<std::pair<float, int>>* out) const {
+  out->clear();
+  if (sketches().empty() || options.match_mode == MatchMode::kWindow) return;
+  const int d = query.dims;
+  query_sketch->resize(static_cast<size_t>(kSketchFrames) * d);
+  ClipSketch(SeqView{query.features.data(), query.num_frames, d},
+             query_sketch->data());
+  for (int id = 0; id < num_motions(); ++id) {
+    const int frames = extent(id).num_frames;
+    if (frames == 0 || !options.MatchesAsClip(query.num_frames, frames)) {
+      continue;
+    }
+    if (Excluded(*this, options, id)) continue;
+    // Ranked as the search ranks hits: by the score (the hub correction of
+    // the motion's frame radius on the sketch's per-frame distance).
+    const float dist =
+        HubScore(SketchDistance(query_sketch->data(), sketch(id), d),
+                 FrameHub(*this, options, id));
+    if (!(dist >= 0)) continue;  // a non-finite feature: never a candidate
+    out->emplace_back(dist, id);
   }
 }
 

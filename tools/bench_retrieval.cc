@@ -51,10 +51,8 @@
 #include <random>
 #include <thread>
 
-#include "core/clip_sketch.h"
 #include "core/ddtw.h"
 #include "core/gaussian_segmenter.h"
-#include "core/hubness.h"
 #include "core/kinetic_interval.h"
 #include "core/recall.h"
 #include "core/two_level_matcher.h"
@@ -750,37 +748,15 @@ void ScoreQuery(const Database& db, const AnalyzedMotion& query,
 }
 
 // Each motion's rank (1 = closest) in the order the sketch route of
-// Database::Search takes clips (core/search.cc, AddSketchCandidates): by the
-// hub-corrected sketch distance; 0 for a motion not matched as a clip or
-// excluded.
+// Database::Search takes clips (Database::SketchScores); 0 for a motion the
+// route does not consider.
 std::vector<int> SketchRanks(const Database& db, const AnalyzedMotion& query,
                              const SearchOptions& so) {
-  std::vector<int> rank(db.num_motions(), 0);
-  if (db.sketches().empty() || so.match_mode == MatchMode::kWindow) {
-    return rank;
-  }
-  const MotionView q = ViewOf(query);
-  const int d = q.dims;
-  std::vector<float> qs(static_cast<size_t>(kSketchFrames) * d);
-  ClipSketch(SeqView{q.features.data(), q.num_frames, d}, qs.data());
+  std::vector<float> query_sketch;
   std::vector<std::pair<float, int>> order;
-  for (int id = 0; id < db.num_motions(); ++id) {
-    const int frames = db.motion(id).num_frames;
-    if (frames == 0 || !so.MatchesAsClip(q.num_frames, frames)) {
-      continue;
-    }
-    const std::string& name = db.info(id).name;
-    if (name == so.exclude_name ||
-        (so.exclude_variants && VariantBase(name) == so.exclude_name)) {
-      continue;
-    }
-    const float hub = so.hub_weight > 0 && db.has_neighbour_radii()
-                          ? so.hub_weight * db.frame_radius(id)
-                          : 0.0f;
-    order.emplace_back(
-        HubScore(SketchDistance(qs.data(), db.sketch(id), d), hub), id);
-  }
+  db.SketchScores(ViewOf(query), so, &query_sketch, &order);
   std::sort(order.begin(), order.end());
+  std::vector<int> rank(db.num_motions(), 0);
   for (size_t k = 0; k < order.size(); ++k) {
     rank[order[k].second] = static_cast<int>(k) + 1;
   }
