@@ -14,7 +14,7 @@ option(KINEMATCH_BUILD_TOOLS "Build the kinematch CLI" ${KINEMATCH_TOP_LEVEL})
 option(KINEMATCH_BUILD_BENCHMARKS "Build Google Benchmark micro-benchmarks" ${KINEMATCH_TOP_LEVEL})
 option(KINEMATCH_NATIVE "Compile with -march=native" OFF)
 option(KINEMATCH_SANITIZE
-  "Build every target with ASan + UBSan (tools/sanitize.sh: build-asan/)" OFF)
+  "Build every target with ASan + UBSan (tools/scripts/sanitize.sh: build-asan/)" OFF)
 option(KINEMATCH_FUZZ
   "Build the libFuzzer harnesses of tests/fuzz (clang only; implies KINEMATCH_SANITIZE)" OFF)
 
@@ -102,7 +102,7 @@ install(FILES ${PROJECT_BINARY_DIR}/kinematch.pc
   DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
 install(FILES LICENSE NOTICE DESTINATION ${CMAKE_INSTALL_DATADIR}/doc/kinematch)
 
-# The sanitizer build (tools/sanitize.sh) leaves it out: its static libraries
+# The sanitizer build (tools/scripts/sanitize.sh) leaves it out: its static libraries
 # need the sanitizer runtimes, which a plain consumer does not link; the
 # Release suite runs it.
 if(KINEMATCH_BUILD_TESTS AND KINEMATCH_BUILD_TOOLS AND NOT KINEMATCH_SANITIZE)

@@ -68,7 +68,7 @@ struct ReconstructionOptions {
   // track alone, at the same tau), so a joint that moves on one plane for a
   // long time is one arc however busy the rest of the body is. false: the
   // shared boundaries of the paper (what retrieval needs; stored once).
-  // tools/reconstruct_table.sh over the dev split, equal ratio: shared
+  // tools/scripts/reconstruct_table.sh over the dev split, equal ratio: shared
   // boundaries with r per arc were as good or better on HDM05 and Bandai.
   bool per_joint_intervals = false;
   // Store r per arc (mean |target| over the interval, absorbs the rebuilt

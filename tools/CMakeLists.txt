@@ -14,53 +14,74 @@ add_custom_command(
   COMMENT "embedding the viewer page"
   VERBATIM)
 
-add_executable(kinematch
-  kinematch_main.cc
-  flags.cc
-  search_flags.cc
-  common.cc
-  json.cc
-  cmd_build_query.cc
-  cmd_match.cc
-  cmd_reconstruct.cc
-  cmd_info.cc
-  cmd_eval.cc
-  eval.cc
-  cmd_serve.cc
-  cmd_proxy.cc
-  cmd_replay.cc
-  cmd_watch.cc
-  cmd_bench.cc
-  cmd_plot.cc
-  plot.cc
-  plot_intervals.cc
-  plot_match.cc
-  plot_curves.cc
-  plot_pareto.cc
-  cmd_view.cc
-  live_view.cc
-  viewer_data.cc
+# Everything but main() is one library, kinematch_tools, that the kinematch
+# binary and the tests (tests/tools) link: each source is compiled once.
+#   cli/       flags, search flags, JSON, inputs and the build helper
+#   commands/  one file per command (commands.h lists them)
+#   bench/     `kinematch bench` workloads
+#   eval/      `kinematch eval`: protocols and metrics
+#   plot/      `kinematch plot` SVG figures
+#   viewer/    `kinematch view` / `watch --http` pages and their data
+#   scripts/   shell scripts (setup, sanitize, fuzz, format, benchmarks)
+add_library(kinematch_tools STATIC
+  cli/flags.cc
+  cli/search_flags.cc
+  cli/common.cc
+  cli/json.cc
+  commands/build.cc
+  commands/query.cc
+  commands/match.cc
+  commands/reconstruct.cc
+  commands/info.cc
+  commands/eval.cc
+  commands/serve.cc
+  commands/proxy.cc
+  commands/replay.cc
+  commands/watch.cc
+  commands/bench.cc
+  commands/plot.cc
+  commands/view.cc
+  commands/keygen.cc
+  bench/bench.cc
+  bench/stream.cc
+  bench/load.cc
+  bench/split.cc
+  bench/match.cc
+  bench/scale.cc
+  bench/quality.cc
+  eval/eval.cc
+  plot/plot.cc
+  plot/intervals.cc
+  plot/match.cc
+  plot/curves.cc
+  plot/pareto.cc
+  plot/svg.cc
+  viewer/live_view.cc
+  viewer/viewer_data.cc
   ${KINEMATCH_VIEWER_HEADER}
-  cmd_keygen.cc
-  svg.cc
-  bench_retrieval.cc
 )
+add_library(kinematch::tools ALIAS kinematch_tools)
 find_package(nlohmann_json REQUIRED)
-target_include_directories(kinematch PRIVATE ${PROJECT_SOURCE_DIR}
+target_include_directories(kinematch_tools PUBLIC ${PROJECT_SOURCE_DIR}
   ${CMAKE_CURRENT_BINARY_DIR}/gen)
 # cpp-httplib (Debian libcpp-httplib-dev: a shared library, found through
 # pkg-config) serves `watch --http`.
 find_package(Threads REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(KINEMATCH_HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
-target_link_libraries(kinematch PRIVATE Threads::Threads PkgConfig::KINEMATCH_HTTPLIB kinematch::stream kinematch::adapters kinematch::core kinematch_warnings
-  nlohmann_json::nlohmann_json)
+target_link_libraries(kinematch_tools
+  PUBLIC Threads::Threads PkgConfig::KINEMATCH_HTTPLIB kinematch::stream
+         kinematch::adapters kinematch::core nlohmann_json::nlohmann_json
+  PRIVATE kinematch_warnings)
+
+add_executable(kinematch kinematch_main.cc)
+target_link_libraries(kinematch PRIVATE kinematch_tools kinematch_warnings)
 install(TARGETS kinematch RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
-install(FILES kinematch.bash-completion
+install(FILES scripts/kinematch.bash-completion
   DESTINATION ${CMAKE_INSTALL_DATADIR}/bash-completion/completions
   RENAME kinematch)
 # The man page is made from `kinematch --help` and `--version` by Debian's
-# help2man, when it is installed (tools/setup.sh installs it).
+# help2man, when it is installed (tools/scripts/setup.sh installs it).
 find_program(KINEMATCH_HELP2MAN help2man)
 if(KINEMATCH_HELP2MAN)
   set(KINEMATCH_MAN ${PROJECT_BINARY_DIR}/kinematch.1)

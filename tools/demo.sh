@@ -7,7 +7,7 @@
 #      `replay` of a held-out clip as a live 120 Hz stream; prints matches.
 # Usage: tools/demo.sh            (data from $KINEMATCH_DATA or ../shared/data)
 set -euo pipefail
-source "$(dirname "${BASH_SOURCE[0]}")/setup.sh"
+source "$(dirname "${BASH_SOURCE[0]}")/scripts/setup.sh"
 cd "$KINEMATCH_ROOT"
 KM="$KINEMATCH_ROOT/build/bin/kinematch"
 DATA="${KINEMATCH_DATA:-$(cd "$KINEMATCH_ROOT/../shared/data" && pwd)}"

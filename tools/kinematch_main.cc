@@ -7,8 +7,8 @@
 #include <vector>
 
 #include "adapters/version.h"
-#include "tools/commands.h"
-#include "tools/flags.h"
+#include "tools/cli/flags.h"
+#include "tools/commands/commands.h"
 
 namespace {
 

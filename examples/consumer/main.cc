@@ -72,7 +72,7 @@ int Build(const std::string& out, const std::vector<std::string>& files) {
   return 0;
 }
 
-// A distance as `kinematch query --json` writes it (tools/json.h): rounded
+// A distance as `kinematch query --json` writes it (tools/cli/json.h): rounded
 // to 6 significant digits, an integer when whole, null when not finite.
 nlohmann::ordered_json Distance(double v) {
   if (!std::isfinite(v)) return nullptr;

@@ -4,7 +4,7 @@
 #
 # ctest runs each harness for a bounded number of executions over a seed
 # corpus cut from the real data at test time (fuzz_seeds, make_seeds.cc);
-# tools/fuzz.sh SECONDS runs them longer.
+# tools/scripts/fuzz.sh SECONDS runs them longer.
 
 add_executable(fuzz_make_seeds make_seeds.cc)
 target_link_libraries(fuzz_make_seeds PRIVATE kinematch::wire
@@ -20,7 +20,7 @@ set_tests_properties(fuzz_seeds PROPERTIES FIXTURES_SETUP fuzz_seeds)
 
 # kinematch_fuzzer(NAME SOURCE MAX_LEN RUNS LIBS...): harness fuzz_NAME,
 # seeds in corpus/NAME, smoke test fuzz_NAME running RUNS executions of
-# inputs up to MAX_LEN bytes (tools/fuzz.sh uses the same MAX_LEN). RUNS
+# inputs up to MAX_LEN bytes (tools/scripts/fuzz.sh uses the same MAX_LEN). RUNS
 # are sized to ~10-20 s each under ASan on the 2-core machine, at
 # KINEMATCH_FUZZ_RUNS_SCALE 1.
 set(KINEMATCH_FUZZ_RUNS_SCALE 1 CACHE STRING

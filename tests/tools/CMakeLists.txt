@@ -24,7 +24,7 @@ add_dependencies(view_watch_test kinematch)
 
 # The viewer pages in headless Chromium (DevTools protocol from Python's
 # standard library). Skipped (exit 77) only when no Chromium is installed;
-# tools/setup.sh installs Debian's.
+# tools/scripts/setup.sh installs Debian's.
 find_package(Python3 COMPONENTS Interpreter)
 if(Python3_Interpreter_FOUND)
   add_test(NAME browser_test
@@ -41,11 +41,7 @@ kinematch_test(serve_ops_test
   LIBS PkgConfig::HTTPLIB_TOOLS_TEST nlohmann_json::nlohmann_json)
 add_dependencies(serve_ops_test kinematch)
 
-# tools/eval.h's metric functions (and Evaluate on real data), in process.
+# tools/eval/eval.h's metric functions (and Evaluate on real data), in process.
 kinematch_test(eval_test
   SOURCES eval_test.cc
-    ${PROJECT_SOURCE_DIR}/tools/eval.cc
-    ${PROJECT_SOURCE_DIR}/tools/common.cc
-    ${PROJECT_SOURCE_DIR}/tools/json.cc
-    ${PROJECT_SOURCE_DIR}/tools/flags.cc
-  LIBS kinematch::adapters kinematch::core nlohmann_json::nlohmann_json)
+  LIBS kinematch::tools)

@@ -317,7 +317,7 @@ def main():
     chromium = next((shutil.which(c) for c in ('chromium', 'chromium-browser',
                                                'google-chrome') if shutil.which(c)), None)
     if chromium is None:
-        print('SKIP: no chromium found (tools/setup.sh installs Debian\'s '
+        print('SKIP: no chromium found (tools/scripts/setup.sh installs Debian\'s '
               '`chromium`; run it, or apt-get install chromium)')
         return 77
     tmp = tempfile.mkdtemp(prefix='kinematch_browser_')

@@ -1,7 +1,7 @@
-// The metric functions of tools/eval.h against hand-computed cases and
+// The metric functions of tools/eval/eval.h against hand-computed cases and
 // brute-force oracles written from the definitions, and Evaluate itself on
 // the real HDM05 data (through a labels.csv cut down to a few clips).
-#include "tools/eval.h"
+#include "tools/eval/eval.h"
 
 #include <gtest/gtest.h>
 

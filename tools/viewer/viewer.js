@@ -10,7 +10,7 @@
 // frames[i] are joint positions (body sizes, y up) of timeline frame
 // offset + i; path[t] is the timeline frame shown at step t.
 // Live mode (window.KM_LIVE): figures come from Server-Sent Events on
-// /events (see tools/live_view.cc).
+// /events (see tools/viewer/live_view.cc).
 // URL hash: #frame=N shows step N, paused; &yaw=D&pitch=D&zoom=Z.
 (function () {
   'use strict';

@@ -1,0 +1,228 @@
+// tools/bench/load.cc: `kinematch bench load`, index load in process and whole
+// `kinematch query` processes.
+// --json OUT.jsonl appends one flat JSON object per result row.
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
+#include <spdlog/spdlog.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <mutex>
+#include <set>
+#include <sstream>
+#include <thread>
+
+#include "adapters/crc32c.h"
+#include "adapters/index_file.h"
+#include "adapters/mapped_file.h"
+#include "adapters/wire/wire_codec.h"
+#include "stream/curve.h"
+#include "stream/frame_subscriber.h"
+#include "stream/match_publisher.h"
+#include "stream/proxy.h"
+#include "stream/service.h"
+#include "tools/bench/bench.h"
+#include "tools/cli/common.h"
+#include "tools/cli/flags.h"
+#include "tools/cli/search_flags.h"
+
+namespace kinematch::tools {
+
+namespace {
+
+// Wall milliseconds of one child process `argv`, output discarded; < 0 if it
+// could not run or failed.
+// Wall time of one whole process (-1 if it failed); *minor_faults (if not
+// null) gets its page faults (wait4's rusage).
+double SpawnMillis(const std::vector<std::string>& argv,
+                   long* minor_faults = nullptr) {
+  std::vector<char*> cargv;
+  for (const std::string& a : argv)
+    cargv.push_back(const_cast<char*>(a.c_str()));
+  cargv.push_back(nullptr);
+  posix_spawn_file_actions_t fa;
+  posix_spawn_file_actions_init(&fa);
+  posix_spawn_file_actions_addopen(&fa, 1, "/dev/null", O_WRONLY, 0);
+  posix_spawn_file_actions_addopen(&fa, 2, "/dev/null", O_WRONLY, 0);
+  const double t0 = NowSeconds();
+  pid_t pid;
+  const int rc =
+      posix_spawn(&pid, cargv[0], &fa, nullptr, cargv.data(), environ);
+  posix_spawn_file_actions_destroy(&fa);
+  if (rc != 0) return -1;
+  int status = 0;
+  struct rusage usage = {};
+  if (wait4(pid, &status, 0, &usage) != pid) return -1;
+  const double ms = (NowSeconds() - t0) * 1e3;
+  if (minor_faults != nullptr) *minor_faults = usage.ru_minflt;
+  return WIFEXITED(status) && WEXITSTATUS(status) == 0 ? ms : -1;
+}
+
+}  // namespace
+
+int BenchLoad(BenchContext* ctx) {
+  Flags flags(
+      "kinematch bench load --index INDEX [options]",
+      "Index load time in process, and whole `kinematch query` processes.");
+  std::string query, range, baseline, baseline_index, root = DefaultDataRoot();
+  int repeat = 21;
+  flags.AddString(
+      "query", &query,
+      "query file (default: the first HDM05 file of the dev split)");
+  flags.AddString("range", &range,
+                  "query frames A:B, passed to `query --range`");
+  flags.AddString("root", &root, "data root (for the default query)");
+  flags.AddInt("repeat", &repeat, "runs per measurement (median)");
+  flags.AddString("baseline", &baseline,
+                  "another kinematch binary to time the same way, interleaved");
+  flags.AddString("baseline-index", &baseline_index,
+                  "the index the baseline reads (default: --index)");
+  if (int rc = flags.Parse(ctx->args); rc >= 0) return rc;
+  if (ctx->index_path.empty()) return flags.UsageError("--index is required");
+  if (repeat < 1) return flags.UsageError("--repeat must be >= 1");
+  if (query.empty()) {
+    std::vector<InputFile> inputs;
+    if (Status st = CollectInputs({root + "/splits/dev.csv"}, root, &inputs);
+        !st.ok()) {
+      std::fprintf(stderr, "error: %s\n", st.ToString().c_str());
+      return kExitBadInput;
+    }
+    for (const InputFile& f : inputs) {
+      if (f.path.find(".amc") != std::string::npos) {
+        query = f.path;
+        break;
+      }
+    }
+    if (query.empty())
+      return flags.UsageError("no HDM05 query in the dev split; give --query");
+  }
+  if (baseline_index.empty()) baseline_index = ctx->index_path;
+
+  // In process: map (with the page faults), one checksum pass over every
+  // byte, LoadIndex as `query` runs it (the bulk columns not read) and with
+  // every checksum (`query --verify`), and serve's private copy.
+  std::vector<double> map_ms, crc_ms, load_ms, verify_ms, copy_ms;
+  size_t bytes = 0;
+  int64_t frames = 0;
+  auto timed_load = [&](auto load, std::vector<double>* ms) {
+    const double t0 = NowSeconds();
+    StatusOr<std::unique_ptr<Database>> db = load();
+    if (!db.ok()) {
+      std::fprintf(stderr, "error: %s\n", db.status().ToString().c_str());
+      return false;
+    }
+    ms->push_back((NowSeconds() - t0) * 1e3);
+    frames = (*db)->total_frames();
+    return true;
+  };
+  for (int r = 0; r < repeat; ++r) {
+    double t0 = NowSeconds();
+    StatusOr<std::shared_ptr<MappedFile>> f = MappedFile::Open(ctx->index_path);
+    if (!f.ok()) {
+      std::fprintf(stderr, "error: %s\n", f.status().ToString().c_str());
+      return kExitBadInput;
+    }
+    map_ms.push_back((NowSeconds() - t0) * 1e3);
+    bytes = (*f)->size();
+    t0 = NowSeconds();
+    volatile uint32_t sink = Crc32c((*f)->data(), (*f)->size());
+    (void)sink;
+    crc_ms.push_back((NowSeconds() - t0) * 1e3);
+    f->reset();
+    const std::string& path = ctx->index_path;
+    if (!timed_load([&] { return LoadIndex(path); }, &load_ms) ||
+        !timed_load(
+            [&] { return LoadIndex(path, IndexLoadOptions::Verified()); },
+            &verify_ms) ||
+        !timed_load([&] { return LoadIndexCopy(path); }, &copy_ms)) {
+      return kExitBadInput;
+    }
+  }
+  std::printf(
+      "load: %s (%.1f MB, %lld feature frames), CRC-32C %s, median of %d\n",
+      ctx->index_path.c_str(), bytes / 1e6, static_cast<long long>(frames),
+      Crc32cIsHardware() ? "SSE4.2" : "tables", repeat);
+  std::printf(
+      "  in process: map+populate %.2f ms, checksum pass %.2f ms, LoadIndex "
+      "%.2f ms, --verify %.2f ms, LoadIndexCopy (serve) %.2f ms = %.2fx "
+      "(%.0f ms/GB)\n",
+      Median(map_ms), Median(crc_ms), Median(load_ms), Median(verify_ms),
+      Median(copy_ms), Median(copy_ms) / Median(load_ms),
+      Median(copy_ms) / (bytes / 1e9));
+
+  // Whole processes, interleaved so that machine noise hits all alike:
+  // `kinematch --help` is the floor (exec, dynamic linking, static
+  // initialisers, exit) every command pays.
+  const std::string self = SelfExe();
+  auto query_argv = [&](const std::string& bin, const std::string& index,
+                        bool verify) {
+    std::vector<std::string> a = {bin, "query", "--index", index, query};
+    if (!range.empty()) a.insert(a.end(), {"--range", range});
+    if (verify) a.push_back("--verify");
+    return a;
+  };
+  struct Row {
+    std::vector<std::string> argv;
+    std::vector<double> ms;
+    std::vector<double> faults;
+  };
+  std::vector<Row> rows = {{{self, "--help"}, {}, {}},
+                           {query_argv(self, ctx->index_path, false), {}, {}},
+                           {query_argv(self, ctx->index_path, true), {}, {}}};
+  if (!baseline.empty())
+    rows.push_back({query_argv(baseline, baseline_index, false), {}, {}});
+  for (int r = 0; r < repeat; ++r) {
+    for (Row& row : rows) {
+      long faults = 0;
+      const double ms = SpawnMillis(row.argv, &faults);
+      if (ms < 0) {
+        std::fprintf(stderr, "error: a process failed (%s %s)\n",
+                     row.argv[0].c_str(), row.argv[1].c_str());
+        return kExitBadInput;
+      }
+      row.ms.push_back(ms);
+      row.faults.push_back(static_cast<double>(faults));
+    }
+  }
+  const double help = Median(rows[0].ms);
+  std::printf(
+      "  processes (query %s%s%s), median wall time, page faults, "
+      "ratio to --help:\n",
+      query.c_str(), range.empty() ? "" : " --range ", range.c_str());
+  const char* names[] = {"kinematch --help", "kinematch query",
+                         "kinematch query --verify", "baseline query"};
+  for (size_t k = 0; k < rows.size(); ++k) {
+    std::printf("    %-26s %7.1f ms %7.0f faults %5.2fx%s\n", names[k],
+                Median(rows[k].ms), Median(rows[k].faults),
+                Median(rows[k].ms) / help,
+                k == 3 ? (" (" + baseline + ")").c_str() : "");
+  }
+  if (ctx->json) {
+    std::fprintf(
+        ctx->json,
+        "{\"workload\":\"load\",\"index\":\"%s\",\"bytes\":%zu,\"map_ms\":%.3f,"
+        "\"crc_ms\":%.3f,\"load_ms\":%.3f,\"verify_load_ms\":%.3f,"
+        "\"help_process_ms\":%.3f,\"query_process_ms\":%.3f,"
+        "\"verify_query_process_ms\":%.3f,\"query_to_help\":%.3f,"
+        "\"help_faults\":%.0f,\"query_faults\":%.0f,"
+        "\"baseline_process_ms\":%.3f}\n",
+        ctx->index_path.c_str(), bytes, Median(map_ms), Median(crc_ms),
+        Median(load_ms), Median(verify_ms), help, Median(rows[1].ms),
+        Median(rows[2].ms), Median(rows[1].ms) / help, Median(rows[0].faults),
+        Median(rows[1].faults), rows.size() > 3 ? Median(rows[3].ms) : 0.0);
+  }
+  return kExitOk;
+}
+
+// --- split ------------------------------------------------------------------
+
+}  // namespace kinematch::tools

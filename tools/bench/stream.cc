@@ -1,0 +1,769 @@
+// tools/bench/stream.cc: `kinematch bench stream`, frame -> match latency and
+// drops of the live service over loopback.
+// --json OUT.jsonl appends one flat JSON object per result row.
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
+#include <spdlog/spdlog.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <mutex>
+#include <set>
+#include <sstream>
+#include <thread>
+
+#include "adapters/crc32c.h"
+#include "adapters/index_file.h"
+#include "adapters/mapped_file.h"
+#include "adapters/wire/wire_codec.h"
+#include "stream/curve.h"
+#include "stream/frame_subscriber.h"
+#include "stream/match_publisher.h"
+#include "stream/proxy.h"
+#include "stream/service.h"
+#include "tools/bench/bench.h"
+#include "tools/cli/common.h"
+#include "tools/cli/flags.h"
+#include "tools/cli/search_flags.h"
+
+namespace kinematch::tools {
+
+namespace {
+
+// --- stream -----------------------------------------------------------------
+
+// One `bench stream` run.
+struct StreamSetup {
+  int sessions = 1;
+  double hz = 120;
+  double seconds = 10;
+  // Lock step: every session's frame i leaves at tick i, back to back, all
+  // stamped with the tick's capture time (one capture system sending every
+  // actor). Otherwise staggered: session s's frames leave s/N of a period
+  // after the tick, each stamped as it is sent.
+  bool lockstep = false;
+  int shards = 1;  // in process: > 1 runs services behind two proxies
+  // External: services run elsewhere (tools/scripts/bench_shards.sh); this
+  // process only sends frames and times MatchSets.
+  std::string frames_to, matches_from;
+  bool curve = false;  // one in-process shard, CURVE on both endpoints
+  // Client process: the service is a `kinematch serve` child process run
+  // from serve_exe (this binary, or a baseline's) with serve_args; this
+  // process is only the client.
+  bool client_process = false;
+  std::string serve_exe, index_path;
+  std::vector<std::string> serve_args;
+};
+
+struct StreamResult {
+  bool ok = false;
+  uint64_t frames_sent = 0;
+  uint64_t frames_accepted = 0;
+  uint64_t frames_dropped = 0;  // sent but never analysed
+  uint64_t matches = 0;
+  uint64_t wire_bytes = 0;  // topic + payload of every frame sent
+  double cpu_seconds = 0;   // this process and a serve child while frames
+                            // were sent (0 for external services)
+  double send_seconds = 0;
+  LatencyHistogram client;  // capture -> MatchSet received (client clock)
+  ServiceStats service;     // from a serve child: its final stats log line
+};
+
+double ProcessCpuSeconds() {
+  struct rusage u;
+  ::getrusage(RUSAGE_SELF, &u);
+  return u.ru_utime.tv_sec + u.ru_stime.tv_sec +
+         (u.ru_utime.tv_usec + u.ru_stime.tv_usec) / 1e6;
+}
+
+// CPU seconds of another process (utime + stime in /proc/PID/stat); 0 when
+// unreadable.
+double ChildCpuSeconds(pid_t pid) {
+  std::FILE* f =
+      std::fopen(("/proc/" + std::to_string(pid) + "/stat").c_str(), "r");
+  if (f == nullptr) return 0;
+  char buf[1024];
+  const size_t n = std::fread(buf, 1, sizeof(buf) - 1, f);
+  std::fclose(f);
+  buf[n] = '\0';
+  const char* p = std::strrchr(buf, ')');  // after "pid (comm)"
+  if (p == nullptr) return 0;
+  unsigned long long utime = 0, stime = 0;
+  // Fields 3..15: state ppid pgrp session tty tpgid flags minflt cminflt
+  // majflt cmajflt utime stime.
+  if (std::sscanf(p + 2,
+                  "%*c %*d %*d %*d %*d %*d %*u %*u %*u %*u %*u %llu %llu",
+                  &utime, &stime) != 2) {
+    return 0;
+  }
+  return static_cast<double>(utime + stime) / ::sysconf(_SC_CLK_TCK);
+}
+
+// The services of a run inside this process: one, or `shards` behind a
+// frames proxy and a matches proxy (stream/proxy.h), as `kinematch proxy`
+// + `serve --shard` run them. With curve (one shard only) both service
+// endpoints are CURVE servers admitting one client key (fresh keys per run),
+// which *client gets.
+class InProcessServices {
+ public:
+  bool Start(const Database* db, const ServiceOptions& base, int shards,
+             bool curve, CurveOptions* client) {
+    ServiceOptions o = base;
+    o.frames.endpoint = "tcp://127.0.0.1:*";
+    o.matches.endpoint = "tcp://127.0.0.1:*";
+    o.log = false;
+    if (curve) {
+      std::string server_pub, server_sec, client_pub, client_sec;
+      Status st = GenerateCurveKeyPair(&server_pub, &server_sec);
+      if (st.ok()) st = GenerateCurveKeyPair(&client_pub, &client_sec);
+      if (!st.ok()) return Fail(st);
+      o.frames.curve.server_secret = server_sec;
+      o.frames.curve.authorized = {client_pub};
+      o.matches.curve = o.frames.curve;
+      client->server_public = server_pub;
+      client->client_secret = client_sec;
+    }
+    if (shards > 1) {
+      ProxyOptions po;
+      po.frontend = po.backend = "tcp://127.0.0.1:*";
+      if (Status st = frames_proxy_.Start(po); !st.ok()) return Fail(st);
+      if (Status st = matches_proxy_.Start(po); !st.ok()) return Fail(st);
+      o.frames.endpoint = frames_proxy_.backend_endpoint();
+      o.frames.connect = true;
+      o.matches.endpoint = matches_proxy_.frontend_endpoint();
+      o.matches.connect = true;
+    }
+    for (int i = 0; i < shards; ++i) {
+      o.shard = {i, shards};
+      services_.push_back(std::make_unique<Service>(db, o));
+      if (Status st = services_.back()->Start(); !st.ok()) return Fail(st);
+    }
+    frames_ = shards > 1 ? frames_proxy_.frontend_endpoint()
+                         : services_[0]->frames_endpoint();
+    matches_ = shards > 1 ? matches_proxy_.backend_endpoint()
+                          : services_[0]->matches_endpoint();
+    return true;
+  }
+  const std::string& frames_endpoint() const { return frames_; }
+  const std::string& matches_endpoint() const { return matches_; }
+
+  // Waits (up to 2 s) until the last service has seen `sent` messages.
+  void WaitReceived(uint64_t sent) const {
+    for (int i = 0; i < 100 && !services_.empty(); ++i) {
+      const ServiceStats st = services_.back()->Snapshot();
+      if (st.ingest.messages + st.frames_other_shard >= sent) break;
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+  }
+
+  // Stops every service and sums their stats into *r (histograms merged).
+  void StopInto(StreamResult* r) {
+    for (auto& s : services_) s->Stop();
+    for (auto& s : services_) {
+      const ServiceStats st = s->Snapshot();
+      r->frames_accepted += st.ingest.frames_accepted;
+      r->service.match_coalesced += st.match_coalesced;
+      r->service.matches_published += st.matches_published;
+      r->service.frames_other_shard += st.frames_other_shard;
+      r->service.latency.Merge(st.latency);
+      r->service.search_time.Merge(st.search_time);
+    }
+  }
+
+ private:
+  bool Fail(const Status& st) {
+    std::fprintf(stderr, "error: %s\n", st.ToString().c_str());
+    return false;
+  }
+  Proxy frames_proxy_, matches_proxy_;
+  std::vector<std::unique_ptr<Service>> services_;
+  std::string frames_, matches_;
+};
+
+// The number after `key` in `line` (0 when absent).
+uint64_t LogValue(const std::string& line, const std::string& key,
+                  size_t from = 0) {
+  const size_t at = line.find(key, from);
+  if (at == std::string::npos) return 0;
+  return std::strtoull(line.c_str() + at + key.size(), nullptr, 10);
+}
+
+// A `kinematch serve` child process on ephemeral loopback ports, its log in
+// a temporary file. Start() waits for its "serving:" line (the endpoints
+// it bound); Stop() sends SIGTERM (serve drains and logs its final stats)
+// and reads that stats line.
+class ServeProcess {
+ public:
+  ~ServeProcess() {
+    if (pid_ > 0) {
+      ::kill(pid_, SIGKILL);
+      ::waitpid(pid_, nullptr, 0);
+    }
+    if (!log_path_.empty()) ::unlink(log_path_.c_str());
+  }
+
+  bool Start(const StreamSetup& setup, double window, double rate,
+             int workers) {
+    char path[] = "/tmp/kinematch-bench-serve-XXXXXX";
+    const int fd = ::mkstemp(path);
+    if (fd < 0) return false;
+    ::close(fd);
+    log_path_ = path;
+    std::vector<std::string> argv = {setup.serve_exe, "serve",
+                                     "--index",       setup.index_path,
+                                     "--frames",      "tcp://127.0.0.1:*",
+                                     "--matches",     "tcp://127.0.0.1:*",
+                                     "--window",      std::to_string(window),
+                                     "--rate",        std::to_string(rate),
+                                     "--stats-every", "0"};
+    if (workers > 0) {
+      argv.push_back("--workers");
+      argv.push_back(std::to_string(workers));
+    }
+    argv.insert(argv.end(), setup.serve_args.begin(), setup.serve_args.end());
+    std::vector<char*> cargv;
+    for (const std::string& a : argv) {
+      cargv.push_back(const_cast<char*>(a.c_str()));
+    }
+    cargv.push_back(nullptr);
+    posix_spawn_file_actions_t fa;
+    posix_spawn_file_actions_init(&fa);
+    posix_spawn_file_actions_addopen(&fa, 1, path, O_WRONLY | O_TRUNC, 0);
+    posix_spawn_file_actions_adddup2(&fa, 1, 2);
+    const int rc =
+        posix_spawn(&pid_, cargv[0], &fa, nullptr, cargv.data(), environ);
+    posix_spawn_file_actions_destroy(&fa);
+    if (rc != 0) {
+      pid_ = -1;
+      std::fprintf(stderr, "error: cannot run %s\n", cargv[0]);
+      return false;
+    }
+    // Index load and its private copy take a while on a loaded machine.
+    for (int i = 0; i < 1200; ++i) {
+      const std::string log = ReadLog();
+      const size_t at = log.find("serving: frames on ");
+      const size_t mid = log.find(", matches on ", at);
+      const size_t end = log.find(", ", mid + 13);
+      if (at != std::string::npos && mid != std::string::npos &&
+          end != std::string::npos) {
+        frames_ = log.substr(at + 19, mid - at - 19);
+        matches_ = log.substr(mid + 13, end - mid - 13);
+        return true;
+      }
+      if (::waitpid(pid_, nullptr, WNOHANG) == pid_) {
+        pid_ = -1;
+        break;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    std::fprintf(stderr, "error: %s serve did not start; its log:\n%s\n",
+                 setup.serve_exe.c_str(), ReadLog().c_str());
+    return false;
+  }
+  const std::string& frames_endpoint() const { return frames_; }
+  const std::string& matches_endpoint() const { return matches_; }
+  pid_t pid() const { return pid_; }
+
+  // SIGTERM, wait (up to 20 s), then its final stats line into *r.
+  bool StopInto(StreamResult* r) {
+    if (pid_ <= 0) return false;
+    ::kill(pid_, SIGTERM);
+    bool exited = false;
+    for (int i = 0; i < 400 && !exited; ++i) {
+      exited = ::waitpid(pid_, nullptr, WNOHANG) == pid_;
+      if (!exited) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    if (!exited) {
+      ::kill(pid_, SIGKILL);
+      ::waitpid(pid_, nullptr, 0);
+    }
+    pid_ = -1;
+    const std::string log = ReadLog();
+    const size_t at = log.rfind("stats: messages=");
+    if (!exited || at == std::string::npos) {
+      std::fprintf(stderr, "error: serve did not log its stats; its log:\n%s\n",
+                   log.c_str());
+      return false;
+    }
+    const std::string line = log.substr(at, log.find('\n', at) - at);
+    r->frames_accepted = LogValue(line, " accepted=");
+    r->service.match_coalesced = LogValue(line, " coalesced=");
+    r->service.matches_published = LogValue(line, " published=");
+    // Only the percentiles are logged: kept as one sample each.
+    const size_t lat = line.find("latency_us");
+    const size_t srch = line.find("search_us");
+    r->service.latency.Add(static_cast<int64_t>(LogValue(line, " p99=", lat)));
+    r->service.search_time.Add(
+        static_cast<int64_t>(LogValue(line, " p99=", srch)));
+    return true;
+  }
+
+ private:
+  std::string ReadLog() const {
+    std::string out;
+    std::FILE* f = std::fopen(log_path_.c_str(), "r");
+    if (f == nullptr) return out;
+    char buf[4096];
+    size_t n;
+    while ((n = std::fread(buf, 1, sizeof(buf), f)) > 0) out.append(buf, n);
+    std::fclose(f);
+    return out;
+  }
+  pid_t pid_ = -1;
+  std::string log_path_, frames_, matches_;
+};
+
+// Receives MatchSets until stopped; latency = arrival - the echoed
+// capture_time_us, both MonotonicMicros() (steady_clock: CLOCK_MONOTONIC,
+// one clock for every process on this host).
+class MatchReceiver {
+ public:
+  explicit MatchReceiver(MatchSubscriber* sub) : sub_(sub) {
+    thread_ = std::thread([this] { Run(); });
+  }
+  // Stops once the socket stays quiet for a poll (20 ms).
+  void Finish(StreamResult* r) {
+    done_.store(true);
+    thread_.join();
+    r->client = std::move(latency_);
+    r->matches = matches_;
+  }
+
+ private:
+  void Run() {
+    MatchSetData set;
+    for (;;) {
+      std::string_view topic, payload;
+      if (sub_->Receive(&topic, &payload) ==
+          MatchSubscriber::Result::kMessage) {
+        const int64_t now = MonotonicMicros();
+        if (DecodeMatchSet(payload.data(), payload.size(), &set).ok()) {
+          latency_.Add(now - static_cast<int64_t>(set.capture_time_us));
+          ++matches_;
+        }
+      } else if (done_.load()) {
+        return;
+      }
+    }
+  }
+  MatchSubscriber* sub_;
+  std::atomic<bool> done_{false};
+  LatencyHistogram latency_;
+  uint64_t matches_ = 0;
+  std::thread thread_;
+};
+
+// One sender thread paces every session at setup.hz (lock step or
+// staggered, see StreamSetup). Session s plays clip s mod N, sessions on the
+// same clip starting 997 frames apart; the skeleton rides along once a
+// second.
+void SendFrames(const StreamSetup& setup, const std::vector<Motion>& clips,
+                FramePublisher* pub, StreamResult* res) {
+  WireEncoder enc;
+  const int n = setup.sessions;
+  std::vector<std::string> names, topics;
+  std::vector<int> cursor(n, 0);
+  for (int s = 0; s < n; ++s) {
+    names.push_back("bench" + std::to_string(s));
+    topics.push_back(FrameTopic(names.back()));
+    const Motion& m = clips[s % clips.size()];
+    cursor[s] = static_cast<int>((s / clips.size()) * 997 % m.num_frames);
+  }
+  const int64_t period_us = static_cast<int64_t>(1e6 / setup.hz);
+  const int64_t t0 = MonotonicMicros();
+  const int64_t ticks = static_cast<int64_t>(setup.seconds * setup.hz);
+  auto wait_until = [](int64_t at) {
+    const int64_t now = MonotonicMicros();
+    if (at > now)
+      std::this_thread::sleep_for(std::chrono::microseconds(at - now));
+  };
+  for (int64_t k = 0; k < ticks; ++k) {
+    const int64_t tick = t0 + k * period_us;
+    if (setup.lockstep) wait_until(tick);
+    const uint64_t capture = static_cast<uint64_t>(MonotonicMicros());
+    for (int s = 0; s < n; ++s) {
+      if (!setup.lockstep) wait_until(tick + (period_us * s) / n);
+      const Motion& m = clips[s % clips.size()];
+      FrameData d;
+      d.session = names[s];
+      d.seq = static_cast<uint64_t>(k + 1);
+      d.fps = static_cast<float>(setup.hz);
+      d.skeleton =
+          k % static_cast<int64_t>(setup.hz) == 0 ? &m.skeleton : nullptr;
+      d.positions = m.frame(cursor[s]);
+      d.num_positions = static_cast<size_t>(m.num_joints()) * 3;
+      cursor[s] = (cursor[s] + 1) % m.num_frames;
+      d.capture_time_us =
+          setup.lockstep ? capture : static_cast<uint64_t>(MonotonicMicros());
+      const std::string_view bytes = enc.EncodeFrame(d);
+      if (pub->Publish(topics[s], bytes)) {
+        ++res->frames_sent;
+        res->wire_bytes += topics[s].size() + bytes.size();
+      }
+    }
+  }
+  res->send_seconds = (MonotonicMicros() - t0) / 1e6;
+}
+
+StreamResult RunStreamOnce(const Database* db, const std::vector<Motion>& clips,
+                           const StreamSetup& setup,
+                           const ServiceOptions& base) {
+  StreamResult res;
+  const bool external = !setup.frames_to.empty();
+  InProcessServices in_process;
+  ServeProcess child;
+  CurveOptions client;
+  std::string frames_ep = setup.frames_to, matches_ep = setup.matches_from;
+  if (setup.client_process) {
+    if (!child.Start(setup, base.sessions.analyzer.window_seconds,
+                     base.match_rate_hz, base.workers)) {
+      return res;
+    }
+    frames_ep = child.frames_endpoint();
+    matches_ep = child.matches_endpoint();
+  } else if (!external) {
+    if (!in_process.Start(db, base, setup.shards, setup.curve, &client)) {
+      return res;
+    }
+    frames_ep = in_process.frames_endpoint();
+    matches_ep = in_process.matches_endpoint();
+  }
+  MatchSubscriber sub;
+  SubscriberOptions so;
+  so.endpoint = matches_ep;
+  so.connect = true;
+  so.topics = {"match."};
+  so.poll_timeout_ms = 20;
+  so.curve = client;
+  FramePublisher pub;
+  PublisherOptions po;
+  po.endpoint = frames_ep;
+  po.connect = true;
+  po.sndhwm = 100000;
+  po.curve = client;
+  if (!sub.Open(so).ok() || !pub.Open(po).ok()) return res;
+  // Slow joiner (subscriptions travel two hops through the proxies).
+  const bool proxied = setup.shards != 1 || external;
+  std::this_thread::sleep_for(std::chrono::milliseconds(proxied ? 1500 : 500));
+
+  MatchReceiver receiver(&sub);
+  const double cpu0 = ProcessCpuSeconds() +
+                      (setup.client_process ? ChildCpuSeconds(child.pid()) : 0);
+  SendFrames(setup, clips, &pub, &res);
+  // External services: their CPU is not measured here; leave it 0.
+  res.cpu_seconds =
+      external ? 0
+               : ProcessCpuSeconds() +
+                     (setup.client_process ? ChildCpuSeconds(child.pid()) : 0) -
+                     cpu0;
+  // Let the last frames and matches through, then stop.
+  in_process.WaitReceived(res.frames_sent);
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  receiver.Finish(&res);
+  res.ok = true;
+  if (setup.client_process) {
+    res.ok = child.StopInto(&res);
+  } else {
+    in_process.StopInto(&res);
+  }
+  res.frames_dropped =
+      external
+          ? 0
+          : res.frames_sent - std::min(res.frames_sent, res.frames_accepted);
+  pub.Close();
+  sub.Close();
+  return res;
+}
+
+// Clips: the HDM05 files of the dev split (120 Hz, one rig per actor).
+bool LoadStreamClips(const std::string& root, std::vector<Motion>* clips) {
+  std::vector<InputFile> inputs;
+  if (Status st = CollectInputs({root + "/splits/dev.csv"}, root, &inputs);
+      !st.ok()) {
+    std::fprintf(stderr, "error: %s\n", st.ToString().c_str());
+    return false;
+  }
+  for (const InputFile& f : inputs) {
+    if (f.path.find(".amc") == std::string::npos) continue;
+    StatusOr<LoadedBody> b = LoadBody(f.path, 120);
+    if (b.ok()) clips->push_back(std::move(b->motion));
+  }
+  if (clips->empty()) {
+    std::fprintf(stderr, "error: no HDM05 clips under %s\n", root.c_str());
+    return false;
+  }
+  return true;
+}
+
+// One server a `bench stream` row runs against.
+struct StreamServer {
+  std::string label;  // "self", "base", "in-proc"
+  std::string exe;    // client-process only
+  std::vector<std::string> args;
+};
+
+void PrintStreamHeader() {
+  std::printf(
+      "%-7s %-8s %6s %8s %5s %9s %8s %8s %8s %8s %8s %8s %9s %9s %7s %13s\n",
+      "server", "mode", "shards", "sessions", "curve", "frames", "dropped",
+      "matches", "p50_ms", "p99_ms", "max_ms", "srch_p99", "svc_p99_ms",
+      "coalesced", "B/frame", "cpu_ms/s/sess");
+}
+
+void PrintStreamRow(const StreamServer& server, const StreamSetup& s,
+                    const StreamResult& r, BenchContext* ctx) {
+  const double cpu = r.send_seconds > 0
+                         ? 1e3 * r.cpu_seconds / r.send_seconds / s.sessions
+                         : 0.0;
+  const double bytes = r.frames_sent > 0
+                           ? static_cast<double>(r.wire_bytes) / r.frames_sent
+                           : 0.0;
+  const char* mode = s.lockstep ? "lockstep" : "stagger";
+  std::printf(
+      "%-7s %-8s %6d %8d %5s %9llu %8llu %8llu %8.3f %8.3f %8.3f %8.3f %9.3f "
+      "%9llu %7.0f %13.1f%s\n",
+      server.label.c_str(), mode, s.shards, s.sessions, s.curve ? "on" : "off",
+      static_cast<unsigned long long>(r.frames_sent),
+      static_cast<unsigned long long>(r.frames_dropped),
+      static_cast<unsigned long long>(r.matches), r.client.Percentile(50) / 1e3,
+      r.client.Percentile(99) / 1e3, r.client.max() / 1e3,
+      r.service.search_time.Percentile(99) / 1e3,
+      r.service.latency.Percentile(99) / 1e3,
+      static_cast<unsigned long long>(r.service.match_coalesced), bytes, cpu,
+      r.ok ? "" : "  (failed)");
+  std::fflush(stdout);
+  if (ctx->json == nullptr) return;
+  std::fprintf(ctx->json,
+               "{\"workload\":\"stream\",\"server\":\"%s\",\"mode\":\"%s\","
+               "\"client_process\":%s,\"shards\":%d,\"sessions\":%d,"
+               "\"hz\":%.0f,\"frames\":%llu,\"dropped\":%llu,\"matches\":%llu,"
+               "\"p50_ms\":%.3f,\"p99_ms\":%.3f,\"max_ms\":%.3f,\"ok\":%s}\n",
+               server.label.c_str(), mode, s.client_process ? "true" : "false",
+               s.shards, s.sessions, s.hz,
+               static_cast<unsigned long long>(r.frames_sent),
+               static_cast<unsigned long long>(r.frames_dropped),
+               static_cast<unsigned long long>(r.matches),
+               r.client.Percentile(50) / 1e3, r.client.Percentile(99) / 1e3,
+               r.client.max() / 1e3, r.ok ? "true" : "false");
+}
+
+// With --repeat or --baseline-exe: the median of each server's runs per
+// session count, and self's over base's.
+void PrintStreamMedians(
+    const std::vector<StreamServer>& servers, const std::vector<int>& counts,
+    const std::vector<std::vector<std::vector<StreamResult>>>& runs) {
+  std::printf("medians of %zu runs:\n", runs[0][0].size());
+  std::printf("%-7s %8s %8s %8s %8s %8s %10s\n", "server", "sessions", "p50_ms",
+              "p99_ms", "max_ms", "dropped", "p99/base");
+  for (size_t c = 0; c < counts.size(); ++c) {
+    double base_p99 = 0;
+    for (size_t v = 0; v < servers.size(); ++v) {
+      std::vector<double> p50, p99, mx, dropped;
+      for (const StreamResult& r : runs[c][v]) {
+        p50.push_back(r.client.Percentile(50) / 1e3);
+        p99.push_back(r.client.Percentile(99) / 1e3);
+        mx.push_back(r.client.max() / 1e3);
+        dropped.push_back(static_cast<double>(r.frames_dropped));
+      }
+      const double m99 = Median(p99);
+      if (servers[v].label == "base") base_p99 = m99;
+      std::printf("%-7s %8d %8.3f %8.3f %8.3f %8.0f", servers[v].label.c_str(),
+                  counts[c], Median(p50), m99, Median(mx), Median(dropped));
+      if (servers[v].label != "base" && base_p99 > 0) {
+        std::printf(" %10.2f", m99 / base_p99);
+      }
+      std::printf("\n");
+    }
+  }
+}
+
+// `bench stream`'s flags.
+struct StreamFlags {
+  std::string sessions_list = "1,8,32", root = DefaultDataRoot();
+  double hz = 120, seconds = 10, rate = 4, window = 4;
+  int workers = 0, repeat = 1;
+  bool lockstep = false, stagger = false, client_process = false;
+  std::string serve_exe, serve_args, baseline_exe, baseline_args;
+  SearchFlags search{SearchOptions::Live()};
+  std::string shards_list = "1", frames_to, matches_from, curve = "off";
+  // Parsed by Check().
+  std::vector<int> counts, shard_counts;
+  std::vector<bool> curve_modes;
+
+  void Register(Flags* flags);
+  // "" when the flags make sense together, else the usage error.
+  std::string Check();
+};
+
+void StreamFlags::Register(Flags* flags) {
+  flags->AddBool("lockstep", &lockstep,
+                 "every session's frame i is sent at tick i, back to back, "
+                 "stamped with one capture time (one capture system for all "
+                 "actors)");
+  flags->AddBool("stagger", &stagger,
+                 "sessions spread over each period, each frame stamped as "
+                 "sent (the default)");
+  flags->AddBool("client-process", &client_process,
+                 "the service is a `kinematch serve` child process (this "
+                 "binary, or --serve-exe); this process is only the client");
+  flags->AddString("serve-exe", &serve_exe,
+                   "with --client-process: the kinematch binary to serve "
+                   "with (default: this one)");
+  flags->AddString("serve-args", &serve_args,
+                   "with --client-process: extra serve flags, "
+                   "space-separated (e.g. search flags)");
+  flags->AddString("baseline-exe", &baseline_exe,
+                   "with --client-process: also run each configuration "
+                   "against serve from this binary, interleaved (rows "
+                   "'base'), and print medians and the ratio");
+  flags->AddString("baseline-args", &baseline_args,
+                   "extra serve flags for the baseline, space-separated");
+  flags->AddInt("repeat", &repeat, "runs of each configuration (medians)");
+  flags->AddString(
+      "frames-to", &frames_to,
+      "send frames to this endpoint (services run elsewhere, "
+      "e.g. tools/scripts/bench_shards.sh; the service columns are then "
+      "0)");
+  flags->AddString("matches-from", &matches_from,
+                   "with --frames-to: receive MatchSets from this endpoint");
+  flags->AddString("sessions", &sessions_list,
+                   "session counts, comma-separated");
+  flags->AddString("shards", &shards_list,
+                   "shard counts, comma-separated: N > 1 runs N services "
+                   "(--shard i/N) behind two XSUB/XPUB proxies; each session "
+                   "count runs with each shard count");
+  flags->AddDouble("hz", &hz, "frames per second per session");
+  flags->AddDouble("seconds", &seconds, "run length per session count");
+  flags->AddDouble("rate", &rate, "periodic MatchSets per session per second");
+  flags->AddDouble("window", &window, "sliding window, seconds");
+  flags->AddInt("workers", &workers,
+                "worker threads (0: the service's default, one per core less "
+                "one for ingest)");
+  search.Register(flags);
+  flags->AddString("root", &root, "data root (clips: HDM05 dev files, 120 Hz)");
+  flags->AddString("curve", &curve,
+                   "CURVE on both endpoints: off, on, or both (each session "
+                   "count without, then with CURVE, in one run)");
+}
+
+std::string StreamFlags::Check() {
+  counts = ParseList(sessions_list);
+  if (counts.empty()) return "--sessions is empty";
+  shard_counts = ParseList(shards_list);
+  for (int n : shard_counts) {
+    if (n < 1 || n > 64) return "--shards must be in [1, 64]";
+  }
+  if (shard_counts.empty()) return "--shards is empty";
+  const bool one_shard = shard_counts == std::vector<int>{1};
+  if (frames_to.empty() != matches_from.empty()) {
+    return "--frames-to and --matches-from go together";
+  }
+  if (lockstep && stagger) return "--lockstep and --stagger exclude each other";
+  if (repeat < 1 || repeat > 100) return "--repeat must be in [1, 100]";
+  if (!client_process && (!serve_exe.empty() || !baseline_exe.empty() ||
+                          !serve_args.empty() || !baseline_args.empty())) {
+    return "--serve-exe, --serve-args, --baseline-exe and --baseline-args "
+           "need --client-process";
+  }
+  if (client_process && (!one_shard || !frames_to.empty())) {
+    return "--client-process runs one serve, no --frames-to";
+  }
+  if (curve == "off" || curve == "both") curve_modes.push_back(false);
+  if (curve == "on" || curve == "both") curve_modes.push_back(true);
+  if (curve_modes.empty()) return "--curve must be off, on or both";
+  if (curve != "off" && (!one_shard || !frames_to.empty() || client_process)) {
+    return "--curve on/both runs one in-process shard";
+  }
+  return "";
+}
+
+// The servers each configuration runs against: in process, or serve
+// processes (the baseline's first, so each pair runs back to back).
+std::vector<StreamServer> StreamServers(const StreamFlags& f) {
+  std::vector<StreamServer> servers;
+  if (!f.client_process) return {{"in-proc", "", {}}};
+  if (!f.baseline_exe.empty()) {
+    servers.push_back({"base", f.baseline_exe, SplitArgs(f.baseline_args)});
+  }
+  servers.push_back({"self", f.serve_exe.empty() ? SelfExe() : f.serve_exe,
+                     SplitArgs(f.serve_args)});
+  return servers;
+}
+
+}  // namespace
+
+int BenchStream(BenchContext* ctx) {
+  Flags flags("kinematch bench stream --index INDEX [options]",
+              "Live-service latency at N sessions x HZ.");
+  StreamFlags f;
+  f.Register(&flags);
+  if (int rc = flags.Parse(ctx->args); rc >= 0) return rc;
+  if (std::string e = f.Check(); !e.empty()) return flags.UsageError(e);
+  std::vector<Motion> clips;
+  if (!LoadStreamClips(f.root, &clips)) return kExitBadInput;
+  ServiceOptions o;
+  o.workers = f.workers;
+  o.match_rate_hz = f.rate;
+  if (std::string e = f.search.ToOptions(&o.search); !e.empty()) {
+    return flags.UsageError(e);
+  }
+  o.sessions.analyzer.window_seconds = f.window;
+  const std::vector<StreamServer> servers = StreamServers(f);
+  std::printf(
+      "stream: %zu clips, %.0f Hz, %.0f s per run, window %.1f s, rate %.1f "
+      "Hz, %s workers, top %d, max_leaves %d, max_candidates %d, %s, %s\n",
+      clips.size(), f.hz, f.seconds, f.window, f.rate,
+      f.workers > 0 ? std::to_string(f.workers).c_str() : "default",
+      o.search.top_k, o.search.max_leaves, o.search.max_candidates,
+      f.lockstep ? "lock step" : "staggered",
+      f.client_process ? "client process -> serve process (latency: client's "
+                         "CLOCK_MONOTONIC, arrival - capture_time_us)"
+                       : "in process");
+  PrintStreamHeader();
+  // runs[count][server][repeat], one shard without CURVE (the medians).
+  std::vector<std::vector<std::vector<StreamResult>>> runs(
+      f.counts.size(), std::vector<std::vector<StreamResult>>(servers.size()));
+  StreamSetup s;
+  s.hz = f.hz;
+  s.seconds = f.seconds;
+  s.lockstep = f.lockstep;
+  s.frames_to = f.frames_to;
+  s.matches_from = f.matches_from;
+  s.client_process = f.client_process;
+  s.index_path = ctx->index_path;
+  for (size_t c = 0; c < f.counts.size(); ++c) {
+    s.sessions = f.counts[c];
+    for (int shards : f.shard_counts) {
+      s.shards = shards;
+      for (bool cv : f.curve_modes) {
+        s.curve = cv;
+        for (int rep = 0; rep < f.repeat; ++rep) {
+          for (size_t v = 0; v < servers.size(); ++v) {
+            s.serve_exe = servers[v].exe;
+            s.serve_args = servers[v].args;
+            StreamResult r = RunStreamOnce(ctx->db.get(), clips, s, o);
+            PrintStreamRow(servers[v], s, r, ctx);
+            if (shards == 1 && !cv) runs[c][v].push_back(std::move(r));
+          }
+        }
+      }
+    }
+  }
+  if ((f.repeat > 1 || servers.size() > 1) && !runs[0][0].empty()) {
+    PrintStreamMedians(servers, f.counts, runs);
+  }
+  return kExitOk;
+}
+
+// --- load -------------------------------------------------------------------
+
+}  // namespace kinematch::tools

@@ -1,0 +1,248 @@
+// kinematch build: index motion files into one checked index file.
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <csignal>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <thread>
+
+#include "adapters/index_file.h"
+#include "core/confidence.h"
+#include "core/features.h"
+#include "tools/cli/common.h"
+#include "tools/cli/flags.h"
+#include "tools/cli/json.h"
+#include "tools/cli/search_flags.h"
+#include "tools/commands/commands.h"
+
+namespace kinematch::tools {
+
+namespace {
+
+// The temporaries `build` may leave while it writes: OUT.tmp.PID (the staged
+// index, checked before it is renamed over OUT) and OUT.tmp.PID.tmp.PID
+// (SaveIndex's own temporary). Plain char arrays, so that the signal handler
+// can unlink them (async-signal-safe) before the signal ends the process.
+char g_staged[4096];
+char g_staged_tmp[4096];
+
+extern "C" void RemoveTemporariesAndDie(int sig) {
+  if (g_staged[0] != '\0') ::unlink(g_staged);
+  if (g_staged_tmp[0] != '\0') ::unlink(g_staged_tmp);
+  std::signal(sig, SIG_DFL);
+  std::raise(sig);
+}
+
+// Why a write failed, when the OS says something more useful than "failed".
+std::string WriteFailureHint(int err) {
+  if (err == ENOSPC) return " (no space left on the device)";
+  if (err == EDQUOT) return " (disk quota exceeded)";
+  if (err == EFBIG) return " (file size limit exceeded)";
+  if (err == EROFS) return " (read-only file system)";
+  if (err == EACCES) return " (permission denied)";
+  return "";
+}
+
+// Writes `db` to `out` so that `out` is never a file that cannot be loaded:
+// the index goes to OUT.tmp.PID, is loaded back (every check LoadIndex
+// makes: CRCs, sizes, finite centroids), and only then renamed over `out`.
+// On any failure the temporaries are removed and `out` is left as it was.
+Status WriteCheckedIndex(const Database& db, const std::string& out) {
+  const std::string staged = out + ".tmp." + std::to_string(::getpid());
+  const std::string staged_tmp = staged + ".tmp." + std::to_string(::getpid());
+  if (staged_tmp.size() >= sizeof(g_staged_tmp)) {
+    return Status::InvalidArgument(out + ": path too long");
+  }
+  std::memcpy(g_staged_tmp, staged_tmp.c_str(), staged_tmp.size() + 1);
+  std::memcpy(g_staged, staged.c_str(), staged.size() + 1);
+  auto clear = [] {
+    g_staged[0] = '\0';
+    g_staged_tmp[0] = '\0';
+  };
+  errno = 0;
+  Status s = SaveIndex(db, staged);
+  if (!s.ok()) {
+    const int err = errno;
+    ::unlink(staged_tmp.c_str());
+    ::unlink(staged.c_str());
+    clear();
+    return Status::IoError("cannot write the index" + WriteFailureHint(err) +
+                           "; " + out + " was not changed: " + s.ToString());
+  }
+  {
+    StatusOr<std::unique_ptr<Database>> check =
+        LoadIndex(staged, IndexLoadOptions::Verified());
+    if (!check.ok()) {
+      ::unlink(staged.c_str());
+      clear();
+      return Status::Corruption(
+          "the index built does not load back, so it was not written (" + out +
+          " was not changed): " + check.status().ToString());
+    }
+  }
+  if (std::rename(staged.c_str(), out.c_str()) != 0) {
+    const int err = errno;
+    ::unlink(staged.c_str());
+    clear();
+    return Status::IoError(out + ": cannot rename the new index into place: " +
+                           std::strerror(err));
+  }
+  clear();
+  return Status::Ok();
+}
+
+}  // namespace
+
+int RunBuild(const std::vector<std::string>& args) {
+  Flags flags("kinematch build --out INDEX [options] PATH...",
+              "Builds an index over motion files. PATH is a .bvh/.amc file, a "
+              "folder (searched\nrecursively) or a CSV with a `path` column "
+              "(resolved against --root; a `label`\ncolumn is kept). Bad files "
+              "are listed and skipped; the exit code is 0 when some\nfile was "
+              "indexed (with --strict: 1, and no index is written, when any "
+              "file is bad).");
+  std::string out, root = DefaultDataRoot();
+  bool strict = false, quiet = false;
+  double amc_fps = 120;
+  int threads =
+      static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  AnalysisFlags analysis;
+  JointMapFlag joint_map;
+  flags.AddString("out", &out, "index file to write");
+  flags.AddString("root", &root, "folder CSV paths are relative to");
+  flags.AddBool("strict", &strict,
+                "exit 1 without writing the index if any file is bad");
+  flags.AddBool("quiet", &quiet, "no progress on stderr");
+  flags.AddDouble("amc-fps", &amc_fps, "frame rate of AMC files");
+  flags.AddInt("threads", &threads, "worker threads");
+  analysis.Register(&flags);
+  joint_map.Register(&flags);
+  if (int rc = flags.Parse(args); rc >= 0) return rc;
+  if (out.empty()) return flags.UsageError("--out is required");
+  if (flags.positional().empty()) return flags.UsageError("no input PATH");
+  if (!SourceFpsInRange(amc_fps)) {
+    char buffer[128];
+    std::snprintf(buffer, sizeof(buffer), "--amc-fps %g is outside [%g, %g] Hz",
+                  amc_fps, kMinSourceFps, kMaxSourceFps);
+    return flags.UsageError(buffer);
+  }
+  // An interrupted build removes what it was writing; a file size limit
+  // (ulimit -f) is an error to report, not a signal that kills.
+  std::signal(SIGINT, RemoveTemporariesAndDie);
+  std::signal(SIGTERM, RemoveTemporariesAndDie);
+  std::signal(SIGHUP, RemoveTemporariesAndDie);
+  std::signal(SIGXFSZ, SIG_IGN);
+  DatabaseOptions options;
+  if (std::string e = analysis.ToOptions(&options); !e.empty()) {
+    return flags.UsageError(e);
+  }
+  if (int rc = joint_map.Load(); rc >= 0) return rc;
+  std::vector<InputFile> inputs;
+  if (Status s = CollectInputs(flags.positional(), root, &inputs); !s.ok()) {
+    std::fprintf(stderr, "error: %s\n", s.ToString().c_str());
+    return kExitBadInput;
+  }
+  if (inputs.empty()) {
+    std::fprintf(stderr, "error: no .bvh or .amc files in the given paths\n");
+    return kExitBadInput;
+  }
+  BuildReport report;
+  // A terminal gets one updating line; a log or pipe a line per tenth.
+  const bool tty = ::isatty(2) != 0;
+  auto progress = [&](int done, int total) {
+    if (quiet) return;
+    if (tty) {
+      if (done == total || done % 25 == 0) {
+        std::fprintf(stderr, "\ranalysed %d/%d files", done, total);
+        if (done == total) std::fprintf(stderr, "\n");
+      }
+    } else if (done == total || done % std::max(1, total / 10) == 0) {
+      std::fprintf(stderr, "analysed %d/%d files\n", done, total);
+    }
+  };
+  StatusOr<std::unique_ptr<Database>> db = BuildDatabase(
+      inputs, options, amc_fps, threads, progress, &report, joint_map.get());
+  if (!db.ok()) {
+    std::fprintf(stderr, "error: %s\n", db.status().ToString().c_str());
+    return kExitBadInput;
+  }
+  for (const auto& [name, error] : report.bad) {
+    std::fprintf(stderr, "bad file: %s\n", error.c_str());
+  }
+  if (strict && !report.bad.empty()) {
+    std::fprintf(stderr, "error: --strict: %zu bad file(s); %s not written\n",
+                 report.bad.size(), out.c_str());
+    return kExitBadInput;
+  }
+  if (report.indexed == 0) {
+    std::fprintf(stderr, "error: no file could be indexed (%zu bad)\n",
+                 report.bad.size());
+    return kExitBadInput;
+  }
+  // The hub correction's radii (core/hubness.h), measured with the offline
+  // defaults; before the calibration, whose null scores are hub-corrected.
+  double radii_seconds = 0;
+  {
+    const double tr = NowSeconds();
+    if (Status s = AddNeighbourRadii(db->get(), SearchOptions(), threads);
+        !s.ok() && !quiet) {
+      std::fprintf(stderr,
+                   "warning: no neighbour radii (hits rank by distance): "
+                   "%s\n",
+                   s.ToString().c_str());
+    }
+    radii_seconds = NowSeconds() - tr;
+  }
+  // The confidence calibration (core/confidence.h), from a fixed seed.
+  double calibration_seconds = 0;
+  {
+    const double tc = NowSeconds();
+    CalibrationOptions co;
+    co.threads = std::max(1, threads);
+    StatusOr<ConfidenceCalibration> cal = CalibrateConfidence(**db, co);
+    if (cal.ok()) {
+      (*db)->SetCalibration(
+          std::make_shared<const ConfidenceCalibration>(std::move(*cal)));
+    } else if (!quiet) {
+      std::fprintf(stderr,
+                   "warning: no confidence calibration (hits carry "
+                   "confidence unknown): %s\n",
+                   cal.status().ToString().c_str());
+    }
+    calibration_seconds = NowSeconds() - tc;
+  }
+  if (Status s = WriteCheckedIndex(**db, out); !s.ok()) {
+    std::fprintf(stderr, "error: %s\n", s.ToString().c_str());
+    return kExitBadInput;
+  }
+  int64_t intervals = 0;
+  for (int i = 0; i < (*db)->num_motions(); ++i) {
+    intervals += (*db)->motion(i).num_intervals();
+  }
+  std::fprintf(stderr,
+               "indexed %d motions (%lld feature frames at %g Hz, %lld "
+               "kinetic intervals, %d segments), %zu bad, in %.2f s -> %s\n",
+               report.indexed, static_cast<long long>((*db)->total_frames()),
+               options.normalize.fps, static_cast<long long>(intervals),
+               (*db)->total_segments(), report.bad.size(), report.seconds,
+               out.c_str());
+  if ((*db)->has_neighbour_radii() && !quiet) {
+    std::fprintf(stderr, "neighbour radii (hub correction) in %.2f s\n",
+                 radii_seconds);
+  }
+  if (const ConfidenceCalibration* cal = (*db)->calibration();
+      cal != nullptr && !quiet) {
+    std::fprintf(stderr,
+                 "confidence calibrated on %u unrelated windows in %.2f s "
+                 "(median null distance %.4g)\n",
+                 cal->samples(), calibration_seconds,
+                 cal->quantiles()[cal->quantiles().size() / 2]);
+  }
+  return kExitOk;
+}
+
+}  // namespace kinematch::tools

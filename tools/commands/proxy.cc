@@ -1,0 +1,93 @@
+// tools/commands/proxy.cc: `kinematch proxy`, an XSUB/XPUB forwarder between
+// publishers and subscribers (stream/proxy.h): one for frames in front of N
+// `serve --shard` processes, one for their matches in front of the clients.
+#include "stream/proxy.h"
+
+#include <spdlog/spdlog.h>
+
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <thread>
+
+#include "tools/cli/flags.h"
+#include "tools/commands/commands.h"
+
+namespace kinematch::tools {
+
+namespace {
+std::atomic<bool> g_stop{false};
+void OnSignal(int) { g_stop.store(true); }
+
+void LogCounters(const char* what, const ProxyCounters& c) {
+  // Messages (multipart counts once); subscriptions are messages upstream.
+  spdlog::info(
+      "proxy {}: published in={} ({} bytes), forwarded out={} "
+      "({} bytes), subscriptions in={} forwarded up={}",
+      what, c.frontend.in_messages, c.frontend.in_bytes, c.backend.out_messages,
+      c.backend.out_bytes, c.backend.in_messages, c.frontend.out_messages);
+}
+}  // namespace
+
+int RunProxy(const std::vector<std::string>& args) {
+  Flags flags(
+      "kinematch proxy --frontend ENDPOINT --backend ENDPOINT [options]",
+      "Forwards every message published to the XSUB frontend (replay, "
+      "cameras, or the\nmatch PUBs of serve --matches-connect) to the "
+      "subscribers of the XPUB backend\n(serve --frames-connect, watch), and "
+      "their subscriptions back upstream\n(zmq_proxy). Logs its counters "
+      "periodically and on exit; SIGINT/SIGTERM exit 0.\nTopology: "
+      "docs/operations.md.");
+  std::string frontend, backend, level = "info";
+  bool frontend_connect = false, backend_connect = false;
+  int hwm = 100000;
+  double stats = 10.0;
+  flags.AddString("frontend", &frontend,
+                  "XSUB endpoint publishers connect to, e.g. tcp://*:5555");
+  flags.AddString("backend", &backend,
+                  "XPUB endpoint subscribers connect to, e.g. tcp://*:5556");
+  flags.AddBool("frontend-connect", &frontend_connect,
+                "connect the frontend instead of binding (chained proxies)");
+  flags.AddBool("backend-connect", &backend_connect,
+                "connect the backend instead of binding");
+  flags.AddInt("hwm", &hwm, "messages queued per peer, both sides");
+  flags.AddDouble("stats-every", &stats, "counter log period, s (0: off)");
+  flags.AddString("log-level", &level, "trace, debug, info, warn, error");
+  if (int rc = flags.Parse(args); rc >= 0) return rc;
+  if (frontend.empty()) return flags.UsageError("--frontend is required");
+  if (backend.empty()) return flags.UsageError("--backend is required");
+  if (hwm < 1) return flags.UsageError("--hwm must be >= 1");
+  if (!(stats >= 0)) return flags.UsageError("--stats-every must be >= 0");
+  spdlog::set_level(spdlog::level::from_str(level));
+
+  ProxyOptions o;
+  o.frontend = frontend;
+  o.backend = backend;
+  o.frontend_connect = frontend_connect;
+  o.backend_connect = backend_connect;
+  o.hwm = hwm;
+  std::signal(SIGINT, OnSignal);
+  std::signal(SIGTERM, OnSignal);
+  Proxy proxy;
+  if (Status st = proxy.Start(o); !st.ok()) {
+    spdlog::error("{}", st.ToString());
+    return kExitBadInput;
+  }
+  spdlog::info("proxy: frontend (XSUB) {}, backend (XPUB) {}",
+               proxy.frontend_endpoint(), proxy.backend_endpoint());
+  auto last = std::chrono::steady_clock::now();
+  while (!g_stop.load()) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    const auto now = std::chrono::steady_clock::now();
+    if (stats > 0 &&
+        std::chrono::duration<double>(now - last).count() >= stats) {
+      last = now;
+      LogCounters("stats", proxy.Counters());
+    }
+  }
+  proxy.Stop();
+  LogCounters("stopped", proxy.Counters());
+  return kExitOk;
+}
+
+}  // namespace kinematch::tools

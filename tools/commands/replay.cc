@@ -1,0 +1,114 @@
+// tools/commands/replay.cc: `kinematch replay`, recorded files as a live
+// stream.
+#include <atomic>
+#include <csignal>
+#include <cstdio>
+
+#include "stream/curve.h"
+#include "stream/replayer.h"
+#include "tools/cli/common.h"
+#include "tools/cli/flags.h"
+#include "tools/commands/commands.h"
+
+namespace kinematch::tools {
+
+namespace {
+std::atomic<bool> g_stop{false};
+void OnSignal(int) { g_stop.store(true); }
+}  // namespace
+
+int RunReplay(const std::vector<std::string>& args) {
+  Flags flags(
+      "kinematch replay FILE... --to ENDPOINT [--session NAME] [--rate 1.0] "
+      "[--loop]",
+      "Publishes the frames of BVH/AMC files as session NAME (topic "
+      "frame.<NAME>),\npaced in real time (--rate 0: as fast as possible), "
+      "connecting its PUB to the\nservice's frame endpoint (--bind to bind "
+      "instead).");
+  std::string to, session = "replay";
+  double rate = 1.0, amc_fps = 120, delay = 0.5;
+  bool loop = false, bind = false;
+  int max_frames = 0;
+  flags.AddString("to", &to, "frame endpoint, e.g. tcp://127.0.0.1:5555");
+  flags.AddString("session", &session, "session name");
+  flags.AddDouble("rate", &rate, "playback speed (0: as fast as possible)");
+  flags.AddBool("loop", &loop, "start over at the end");
+  flags.AddBool("bind", &bind, "bind instead of connect");
+  flags.AddDouble("delay", &delay, "seconds to wait before the first frame");
+  flags.AddInt("max-frames", &max_frames, "stop after this many (0: no limit)");
+  flags.AddDouble("amc-fps", &amc_fps, "frame rate of AMC files");
+  JointMapFlag joint_map;
+  joint_map.Register(&flags);
+  std::string curve_server, curve_secret;
+  flags.AddString("curve-server", &curve_server,
+                  "CURVE: the server's public key file; with --curve-secret");
+  flags.AddString("curve-secret", &curve_secret,
+                  "CURVE: this client's secret key file");
+  if (int rc = flags.Parse(args); rc >= 0) return rc;
+  if (int rc = joint_map.Load(); rc >= 0) return rc;
+  if (to.empty()) return flags.UsageError("--to is required");
+  if (std::string e = EndpointError("to", to); !e.empty()) {
+    return flags.UsageError(e);
+  }
+  if (flags.positional().empty()) return flags.UsageError("no FILE given");
+  if (!(rate >= 0)) return flags.UsageError("--rate must be >= 0");
+  if (session.empty() || session.size() > kMaxSessionName) {
+    return flags.UsageError("--session must be 1-128 characters");
+  }
+  if (curve_server.empty() != curve_secret.empty()) {
+    return flags.UsageError("--curve-server and --curve-secret go together");
+  }
+  CurveOptions curve;
+  if (!curve_server.empty()) {
+    StatusOr<CurveOptions> c = CurveClientFromFiles(curve_server, curve_secret);
+    if (!c.ok()) {
+      std::fprintf(stderr, "error: %s\n", c.status().ToString().c_str());
+      return kExitBadInput;
+    }
+    curve = std::move(*c);
+  }
+  std::vector<Motion> motions;
+  for (const std::string& path : flags.positional()) {
+    StatusOr<LoadedBody> b = LoadBody(path, amc_fps, 0, joint_map.get());
+    if (!b.ok()) {
+      std::fprintf(stderr, "error: %s\n", b.status().ToString().c_str());
+      return kExitBadInput;
+    }
+    motions.push_back(std::move(b->motion));
+  }
+  FramePublisher pub;
+  PublisherOptions p;
+  p.endpoint = to;
+  p.connect = !bind;
+  p.nodrop = true;  // --rate 0 waits for the service instead of dropping
+  p.sndhwm = 10000;
+  p.linger_ms = 2000;
+  p.curve = curve;
+  if (Status st = pub.Open(p); !st.ok()) {
+    std::fprintf(stderr, "error: %s\n", st.ToString().c_str());
+    return kExitBadInput;
+  }
+  std::signal(SIGINT, OnSignal);
+  std::signal(SIGTERM, OnSignal);
+  ReplayOptions r;
+  r.session = session;
+  r.rate = rate;
+  r.loop = loop;
+  r.start_delay_seconds = delay;
+  r.max_frames = max_frames;
+  ReplayStats stats;
+  Status st = Replay(motions, r, &pub, &g_stop, &stats);
+  pub.Close();
+  std::fprintf(stderr,
+               "replayed %llu frames (%llu dropped) of %zu file(s) as '%s'\n",
+               static_cast<unsigned long long>(stats.frames_sent),
+               static_cast<unsigned long long>(stats.frames_dropped),
+               motions.size(), session.c_str());
+  if (!st.ok()) {
+    std::fprintf(stderr, "error: %s\n", st.ToString().c_str());
+    return kExitBadInput;
+  }
+  return kExitOk;
+}
+
+}  // namespace kinematch::tools

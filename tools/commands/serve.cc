@@ -1,0 +1,263 @@
+// tools/commands/serve.cc: `kinematch serve`, the live matching service.
+#include <spdlog/spdlog.h>
+
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <memory>
+#include <thread>
+
+#include "adapters/index_file.h"
+#include "stream/curve.h"
+#include "stream/glog_to_spdlog.h"
+#include "stream/index_watcher.h"
+#include "stream/metrics.h"
+#include "stream/service.h"
+#include "stream/shard.h"
+#include "tools/cli/common.h"
+#include "tools/cli/flags.h"
+#include "tools/cli/search_flags.h"
+#include "tools/commands/commands.h"
+
+namespace kinematch::tools {
+
+namespace {
+std::atomic<bool> g_stop{false};
+std::atomic<bool> g_reload{false};
+void OnSignal(int) { g_stop.store(true); }
+void OnHangup(int) { g_reload.store(true); }
+}  // namespace
+
+namespace {
+
+// Every `serve` flag's value.
+struct ServeFlags {
+  std::string index, frames, matches, level = "info";
+  std::string shard_text = "0/1", http;
+  bool frames_connect = false, matches_connect = false, nodrop = false;
+  bool watch_index = false;
+  double watch_every = 1.0, drain = 1.0;
+  double window = 4.0, rate = 4.0, idle = 10.0, stats = 10.0, min_window = 0.5;
+  int workers = 0, sndhwm = 1000, rcvhwm = 100000, max_sessions = 1024;
+  // Live defaults trade depth of ranking for latency (SearchOptions::Live()).
+  SearchFlags search{SearchOptions::Live()};
+  JointMapFlag joint_map;
+  std::string curve_secret, curve_authorized;
+};
+
+void RegisterServeFlags(Flags* flags_ptr, ServeFlags* f) {
+  Flags& flags = *flags_ptr;
+  flags.AddString("index", &f->index, "index file from `kinematch build`");
+  flags.AddString("frames", &f->frames,
+                  "endpoint for frames, e.g. tcp://*:5555");
+  flags.AddString("matches", &f->matches,
+                  "endpoint for matches, e.g. tcp://*:5556");
+  flags.AddBool("frames-connect", &f->frames_connect,
+                "connect the frame SUB instead of binding (XPUB proxy)");
+  flags.AddBool("matches-connect", &f->matches_connect,
+                "connect the match PUB instead of binding (XSUB proxy)");
+  flags.AddDouble("window", &f->window, "sliding window, seconds");
+  flags.AddDouble("rate", &f->rate,
+                  "periodic MatchSets per session per second between "
+                  "interval closes (0: only on closes)");
+  flags.AddDouble("min-window", &f->min_window, "no match on less, seconds");
+  flags.AddDouble("idle-timeout", &f->idle, "drop sessions quiet this long, s");
+  flags.AddInt("max-sessions", &f->max_sessions, "most sessions at once");
+  flags.AddInt("workers", &f->workers,
+               "analysis and match worker threads (0: one per core less "
+               "one for ingest, std::thread::hardware_concurrency - 1, at "
+               "least 1)");
+  f->search.Register(&flags);
+  flags.AddInt("sndhwm", &f->sndhwm, "match PUB high-water mark, messages");
+  flags.AddInt("rcvhwm", &f->rcvhwm, "frame SUB high-water mark, messages");
+  flags.AddBool("matches-nodrop", &f->nodrop,
+                "count MatchSets a full subscriber queue refuses "
+                "(ZMQ_XPUB_NODROP) instead of ZeroMQ dropping them silently");
+  flags.AddDouble("stats-every", &f->stats, "stats log period, s (0: off)");
+  flags.AddString("shard", &f->shard_text,
+                  "I/N: serve only sessions with FNV-1a64(name) mod N == I");
+  flags.AddString("http", &f->http,
+                  "HOST:PORT for /metrics, /healthz, /sessions "
+                  "(e.g. 127.0.0.1:9100; off when empty)");
+  flags.AddBool("watch-index", &f->watch_index,
+                "reload the index when its file changes (inode, size, mtime)");
+  flags.AddDouble("watch-every", &f->watch_every, "index file poll period, s");
+  flags.AddDouble("drain", &f->drain,
+                  "on SIGINT/SIGTERM, seconds to finish received frames");
+  flags.AddString("log-level", &f->level, "trace, debug, info, warn, error");
+  f->joint_map.Register(&flags);
+  flags.AddString("curve-secret", &f->curve_secret,
+                  "CURVE: this server's secret key file (kinematch keygen); "
+                  "with --curve-authorized");
+  flags.AddString("curve-authorized", &f->curve_authorized,
+                  "CURVE: folder of the *.public keys of the clients "
+                  "admitted, on both endpoints");
+}
+
+// The flags' own checks; an exit code, or -1 when they are fine.
+int CheckServeFlags(const ServeFlags& f, Flags* flags, ShardSpec* shard) {
+  if (f.index.empty()) return flags->UsageError("--index is required");
+  if (f.frames.empty()) return flags->UsageError("--frames is required");
+  if (f.matches.empty()) return flags->UsageError("--matches is required");
+  for (const auto& [flag, ep] :
+       {std::pair<const char*, const std::string&>{"frames", f.frames},
+        {"matches", f.matches}}) {
+    if (std::string e = EndpointError(flag, ep); !e.empty()) {
+      return flags->UsageError(e);
+    }
+  }
+  if (!(f.window > 0)) return flags->UsageError("--window must be > 0");
+  if (std::string e; !ShardSpec::Parse(f.shard_text, shard, &e)) {
+    return flags->UsageError("--shard: " + e);
+  }
+  if (!(f.watch_every > 0) || f.watch_every > 3600) {
+    return flags->UsageError("--watch-every must be in (0, 3600] s");
+  }
+  if (f.curve_secret.empty() != f.curve_authorized.empty()) {
+    return flags->UsageError(
+        "--curve-secret and --curve-authorized go together");
+  }
+  return -1;
+}
+
+// The service's options from the flags; an exit code, or -1.
+int ServiceOptionsFrom(const ServeFlags& f, const ShardSpec& shard,
+                       Flags* flags, ServiceOptions* out) {
+  ServiceOptions& o = *out;
+  o.frames.endpoint = f.frames;
+  o.frames.connect = f.frames_connect;
+  o.frames.rcvhwm = f.rcvhwm;
+  o.matches.endpoint = f.matches;
+  o.matches.connect = f.matches_connect;
+  o.matches.sndhwm = f.sndhwm;
+  o.matches.nodrop = f.nodrop;
+  o.sessions.analyzer.window_seconds = f.window;
+  o.sessions.idle_timeout_seconds = f.idle;
+  o.sessions.max_sessions = f.max_sessions;
+  if (f.joint_map.get() != nullptr) {
+    o.sessions.joint_map = std::make_shared<const JointMap>(*f.joint_map.get());
+  }
+  if (std::string e = f.search.ToOptions(&o.search); !e.empty()) {
+    return flags->UsageError(e);
+  }
+  o.match_rate_hz = f.rate;
+  o.min_window_seconds = f.min_window;
+  o.workers = f.workers;
+  o.stats_interval_seconds = f.stats;
+  o.shard = shard;
+  o.drain_seconds = f.drain;
+  if (!f.curve_secret.empty()) {
+    StatusOr<CurveOptions> c =
+        CurveServerFromFiles(f.curve_secret, f.curve_authorized);
+    if (!c.ok()) {
+      spdlog::error("{}", c.status().ToString());
+      return kExitBadInput;
+    }
+    o.frames.curve = o.matches.curve = std::move(*c);
+    StatusOr<std::string> pub = CurvePublicKey(o.frames.curve.server_secret);
+    spdlog::info("CURVE on: server key {}, {} authorised client key(s)",
+                 pub.ok() ? *pub : "?", o.frames.curve.authorized.size());
+  }
+  if (std::string e; !o.IsValid(&e)) return flags->UsageError(e);
+  return -1;
+}
+
+// Until SIGINT/SIGTERM: SIGHUP reloads the index, and the file is polled
+// every watch_every seconds (reloaded on a change with --watch-index).
+void WaitForSignal(const ServeFlags& f, IndexWatcher* watcher) {
+  const auto watch_period =
+      std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+          std::chrono::duration<double>(f.watch_every));
+  auto next_poll = std::chrono::steady_clock::now() + watch_period;
+  while (!g_stop.load()) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    if (g_reload.exchange(false)) {
+      (void)watcher->Reload("SIGHUP");
+    } else if (std::chrono::steady_clock::now() >= next_poll) {
+      watcher->Poll(f.watch_index);  // without --watch-index: logged only
+      next_poll = std::chrono::steady_clock::now() + watch_period;
+    }
+  }
+}
+
+// Loads the index, runs the service until a signal, drains.
+int Serve(const ServeFlags& f, const ShardSpec& shard,
+          const ServiceOptions& o) {
+  std::signal(SIGINT, OnSignal);
+  std::signal(SIGTERM, OnSignal);
+  std::signal(SIGHUP, OnHangup);
+  // /healthz answers 503 from here until the service is ready.
+  HttpServer http_server;
+  if (!f.http.empty()) {
+    if (Status st = http_server.Start(f.http, shard.ToString()); !st.ok()) {
+      spdlog::error("{}", st.ToString());
+      return kExitBadInput;
+    }
+    spdlog::info("http: /metrics /healthz /sessions on port {}",
+                 http_server.port());
+  }
+  // serve searches a private copy of the file (stream/index_watcher.h).
+  IndexWatcher watcher(f.index, true);
+  StatusOr<std::shared_ptr<const Database>> db = watcher.LoadInitial();
+  if (!db.ok()) {
+    spdlog::error("{}", db.status().ToString());
+    return kExitBadInput;
+  }
+  spdlog::info("index {}: {} motions, {} segments", f.index,
+               (*db)->num_motions(), (*db)->total_segments());
+  // --min-confidence drops every hit of an uncalibrated index (confidence
+  // unknown): refuse such an index at start (docs/wire.md).
+  if (o.search.min_confidence > 0 && (*db)->calibration() == nullptr) {
+    spdlog::error(
+        "--min-confidence: {} has no confidence calibration (built before "
+        "kinematch had one); rebuild it with `kinematch build`",
+        f.index);
+    return kExitBadInput;
+  }
+  Service service(std::move(*db), o);  // the service holds the only reference
+  if (Status st = service.Start(); !st.ok()) {
+    spdlog::error("{}", st.ToString());
+    return kExitBadInput;
+  }
+  watcher.set_service(&service);
+  http_server.set_service(&service);
+  WaitForSignal(f, &watcher);
+  spdlog::info("signal received: draining (at most {} s)", f.drain);
+  service.Stop();
+  http_server.set_service(nullptr);
+  http_server.Stop();
+  return kExitOk;
+}
+
+}  // namespace
+
+int RunServe(const std::vector<std::string>& args) {
+  Flags flags(
+      "kinematch serve --index INDEX --frames ENDPOINT --matches ENDPOINT "
+      "[options]",
+      "Subscribes to skeleton frames (topic frame.<session>), grows kinetic "
+      "intervals\nand Gaussian segments per session as frames arrive, and "
+      "publishes the closest\ndatabase motions of each session's sliding "
+      "window (topic match.<session>).\nBoth endpoints are bound unless "
+      "--frames-connect / --matches-connect (for an\nXSUB/XPUB proxy, "
+      "kinematch proxy). --shard I/N serves only the "
+      "sessions\nwhose name hashes to I (FNV-1a 64 mod N). SIGHUP re-opens "
+      "the index path\n(sessions keep their state). SIGINT/SIGTERM drain what "
+      "was received and exit 0.\nProtocol: docs/wire.md; operations: "
+      "docs/operations.md.");
+  ServeFlags f;
+  RegisterServeFlags(&flags, &f);
+  if (int rc = flags.Parse(args); rc >= 0) return rc;
+  if (int rc = f.joint_map.Load(); rc >= 0) return rc;
+  ShardSpec shard;
+  if (int rc = CheckServeFlags(f, &flags, &shard); rc >= 0) return rc;
+  spdlog::set_level(spdlog::level::from_str(f.level));
+  // Ceres' own logging (glog) joins the service log, escaped and limited.
+  RouteGlogToSpdlog();
+  ServiceOptions o;
+  if (int rc = ServiceOptionsFrom(f, shard, &flags, &o); rc >= 0) return rc;
+  return Serve(f, shard, o);
+}
+
+}  // namespace kinematch::tools

@@ -1,0 +1,85 @@
+// tools/plot/plot.h: what the `kinematch plot` figures share
+// (tools/commands/plot.cc dispatches to plot_intervals.cc, plot_match.cc and
+// plot_curves.cc): the house colours, stick figures, a time axis, writing the
+// SVG file.
+//
+// Each figure is three steps: build (parse the flags, load and analyse),
+// lay out (sizes and positions from the data), draw (one function per
+// panel, appending to an svg::Document in a fixed order).
+//
+// Thread safety: plain functions.
+
+#ifndef KINEMATCH_TOOLS_PLOT_PLOT_H_
+#define KINEMATCH_TOOLS_PLOT_PLOT_H_
+
+#include <Eigen/Core>
+#include <array>
+#include <string>
+#include <vector>
+
+#include "core/features.h"
+#include "core/motion.h"
+#include "core/status.h"
+#include "tools/plot/svg.h"
+
+namespace kinematch::tools::plot {
+
+inline constexpr char kInk[] = "#222222";
+inline constexpr char kMuted[] = "#666666";
+inline constexpr char kGrid[] = "#e3e3e3";
+inline constexpr char kTitleAttrs[] =
+    " font-size=\"17\" font-weight=\"bold\" fill=\"#222222\"";
+inline constexpr char kSubAttrs[] = " font-size=\"12\" fill=\"#555555\"";
+inline constexpr char kPanelAttrs[] =
+    " font-size=\"12\" font-weight=\"bold\" fill=\"#333333\"";
+
+// The figures (`kinematch plot FIGURE ARGS`).
+int RunPlotIntervals(const std::vector<std::string>& args);
+int RunPlotMatch(const std::vector<std::string>& args);
+int RunPlotCurves(const std::vector<std::string>& args);
+
+// Writes the document to `path`; kExitOk, or kExitBadInput after printing
+// why it could not.
+int WriteSvgOrFail(const std::string& path, const svg::Document& doc);
+// Prints the error; kExitBadInput.
+int ReportLoadError(const Status& s);
+
+std::string Basename(const std::string& path);
+// The end of s in at most max_chars characters ("..." + tail).
+std::string Ellipsize(const std::string& s, size_t max_chars);
+
+// A pose in the body's heading frame: x to the body's left, y up (above the
+// ground), z forward. Units are the caller's (metres or body sizes).
+struct Pose {
+  std::array<Eigen::Vector3f, kBodyJointCount> p;
+  std::array<bool, kBodyJointCount> valid{};
+};
+
+// Lowest y over the motion (the ground).
+float GroundY(const BodyMotion& body);
+Pose PoseFromBody(const BodyMotion& body, int frame, float ground_y);
+// The normalised features of a frame (feature-set joints relative to the
+// pelvis, heading frame, body sizes); the pelvis stands at the stored root
+// height.
+Pose PoseFromFeatures(const FeatureSequence& seq, FeatureSet set,
+                      float root_weight, int frame);
+
+enum class View { kSide, kFront, kOblique };
+// "side", "front" or "oblique"; false otherwise.
+bool ParseView(const std::string& s, View* v);
+
+// Draws `pose` with its ground point at (cx, base_y); `scale` px per unit;
+// `size` is the body size in pose units (line widths and head).
+void DrawPose(svg::Document* doc, const Pose& pose, double cx, double base_y,
+              double scale, double size, View view);
+
+// `count` frames spread evenly over [0, n).
+std::vector<int> SpreadFrames(int n, int count);
+
+// Bottom time axis from 0 to t1 seconds over [x0, x1] at y.
+void TimeAxis(svg::Document* doc, double x0, double x1, double y, double t1,
+              const std::string& label);
+
+}  // namespace kinematch::tools::plot
+
+#endif  // KINEMATCH_TOOLS_PLOT_PLOT_H_

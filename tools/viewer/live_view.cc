@@ -1,0 +1,298 @@
+// tools/viewer/live_view.cc
+#include "tools/viewer/live_view.h"
+
+#include <httplib.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+
+#include "adapters/joint_map.h"
+#include "core/features.h"
+#include "tools/cli/common.h"
+#include "tools/viewer/viewer_data.h"
+
+namespace kinematch::tools {
+
+namespace {
+
+constexpr size_t kLogLines = 30;
+
+std::string Num(double v) {
+  char b[32];
+  std::snprintf(b, sizeof(b), "%.4g", v);
+  return b;
+}
+
+}  // namespace
+
+LiveView::LiveView() = default;
+LiveView::~LiveView() { Stop(); }
+
+Status LiveView::Start(const std::string& listen, const Database* db,
+                       const std::string& root, double amc_fps) {
+  root_ = root;
+  amc_fps_ = amc_fps;
+  const size_t colon = listen.rfind(':');
+  if (colon == std::string::npos) {
+    return Status::InvalidArgument("--http must be HOST:PORT, got '" + listen +
+                                   "'");
+  }
+  const std::string host = listen.substr(0, colon);
+  if (host != "127.0.0.1" && host != "localhost" && host != "::1") {
+    return Status::InvalidArgument(
+        "--http serves on a loopback address only (127.0.0.1:PORT), got '" +
+        listen + "'");
+  }
+  int port = 0;
+  try {
+    port = std::stoi(listen.substr(colon + 1));
+  } catch (...) {
+    port = -1;
+  }
+  if (port < 0 || port > 65535) {
+    return Status::InvalidArgument("--http port must be 0..65535, got '" +
+                                   listen + "'");
+  }
+  db_ = db;
+  if (db_ != nullptr) {
+    for (int i = 0; i < db_->num_motions(); ++i) {
+      motion_ids_[db_->info(i).name] = i;
+    }
+  }
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    state_ = StateJson();
+    state_version_ = version_;
+  }
+  server_ = std::make_unique<httplib::Server>();
+  server_->Get("/", [this](const httplib::Request&, httplib::Response& res) {
+    std::string state;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      if (state_version_ != version_) {
+        state_ = StateJson();
+        state_version_ = version_;
+      }
+      state = state_;
+    }
+    res.set_content(
+        ViewerPage("window.KM_LIVE = true;\nwindow.KM_DATA = " + state + ";"),
+        "text/html; charset=utf-8");
+  });
+  server_->Get("/state",
+               [this](const httplib::Request&, httplib::Response& res) {
+                 std::lock_guard<std::mutex> lock(mu_);
+                 if (state_version_ != version_) {
+                   state_ = StateJson();
+                   state_version_ = version_;
+                 }
+                 res.set_content(state_, "application/json");
+               });
+  server_->Get(
+      "/events", [this](const httplib::Request&, httplib::Response& res) {
+        res.set_header("Cache-Control", "no-cache");
+        auto sent = std::make_shared<uint64_t>(~uint64_t{0});
+        res.set_chunked_content_provider(
+            "text/event-stream", [this, sent](size_t, httplib::DataSink& sink) {
+              std::string msg;
+              {
+                std::unique_lock<std::mutex> lock(mu_);
+                cv_.wait_for(lock, std::chrono::seconds(1),
+                             [&] { return stopping_ || version_ != *sent; });
+                if (stopping_) return false;
+                if (version_ != *sent) {
+                  if (state_version_ != version_) {
+                    state_ = StateJson();
+                    state_version_ = version_;
+                  }
+                  *sent = version_;
+                  msg = "event: state\ndata: " + state_ + "\n\n";
+                } else {
+                  msg = ": keepalive\n\n";
+                }
+              }
+              if (!sink.write(msg.data(), msg.size())) return false;
+              // At most ten updates a second per page.
+              std::this_thread::sleep_for(std::chrono::milliseconds(100));
+              return true;
+            });
+      });
+  port_ = port == 0 ? server_->bind_to_any_port(host)
+                    : (server_->bind_to_port(host, port) ? port : -1);
+  if (port_ <= 0) {
+    server_.reset();
+    return Status::IoError("cannot listen on " + listen);
+  }
+  thread_ = std::thread([this] { server_->listen_after_bind(); });
+  return Status::Ok();
+}
+
+void LiveView::Stop() {
+  if (!server_) return;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    stopping_ = true;
+  }
+  cv_.notify_all();
+  server_->stop();
+  if (thread_.joinable()) thread_.join();
+  server_.reset();
+}
+
+void LiveView::Changed() {
+  ++version_;
+  cv_.notify_all();
+}
+
+void LiveView::OnMatchSet(const MatchSetData& set) {
+  if (!server_) return;  // no --http
+  std::lock_guard<std::mutex> lock(mu_);
+  SessionView& s = sessions_[set.session];
+  s.matches = set;
+  s.have_matches = true;
+  Changed();
+}
+
+void LiveView::OnStatus(const SessionStatusData& st) {
+  if (!server_) return;  // no --http
+  std::lock_guard<std::mutex> lock(mu_);
+  std::string line = st.session + ": " + SessionStateName(st.state) + " (" +
+                     st.reason + ")" + (st.detail.empty() ? "" : ": ") +
+                     st.detail;
+  SessionView& s = sessions_[st.session];
+  s.last_status = line;
+  s.alert = st.state == wire::SessionState::Dropped ||
+            st.state == wire::SessionState::Expired;
+  log_.push_back(std::move(line));
+  while (log_.size() > kLogLines) log_.pop_front();
+  Changed();
+}
+
+void LiveView::OnFrame(const FrameView& f) {
+  if (!server_) return;  // no --http
+  std::lock_guard<std::mutex> lock(mu_);
+  SessionView& s = sessions_[std::string(f.session)];
+  if (f.skeleton != nullptr) {
+    Skeleton skel;
+    if (SkeletonFromWire(*f.skeleton, &skel).ok() && skel.names != s.names) {
+      s.names = skel.names;
+      StatusOr<std::vector<int>> map = MapToBody(skel);
+      s.mapping = map.ok() ? map.value() : std::vector<int>();
+    }
+  }
+  if (s.mapping.empty()) return;
+  for (int m : s.mapping) {
+    if (static_cast<size_t>(3 * m + 2) >= f.num_positions) return;
+  }
+  // Treadmill view in body sizes (estimated: head over the lowest joint).
+  auto P = [&](int b, int c) { return f.positions[3 * s.mapping[b] + c]; };
+  float ground = P(0, 1);
+  for (int b = 0; b < kBodyJointCount; ++b) ground = std::min(ground, P(b, 1));
+  const float size = std::max(0.2f, P(kHead, 1) - ground);
+  s.pose.resize(3 * kBodyJointCount);
+  for (int b = 0; b < kBodyJointCount; ++b) {
+    s.pose[3 * b] = (P(b, 0) - P(kPelvis, 0)) / size;
+    s.pose[3 * b + 1] = (P(b, 1) - ground) / size;
+    s.pose[3 * b + 2] = (P(b, 2) - P(kPelvis, 2)) / size;
+  }
+  s.seq = f.seq;
+  Changed();
+}
+
+Json LiveView::MatchFigure(const MatchData& m, int rank) {
+  std::string label = GuessLabel(m.motion);
+  Json lines = Json::array({"distance " + Num(m.distance),
+                            "frames " + std::to_string(m.start_frame) + "-" +
+                                std::to_string(m.end_frame),
+                            m.motion});
+  Json fig = {{"heading", ""}, {"lines", nullptr}};
+  auto it = motion_ids_.find(m.motion);
+  if (db_ == nullptr || it == motion_ids_.end()) {
+    fig["frames"] = Json::array();
+    fig["path"] = Json::array({0});
+    fig["total"] = 0;
+  } else {
+    const MotionInfo& info = db_->info(it->second);
+    if (!info.label.empty()) label = info.label;
+    const MotionView mv = db_->motion(it->second);
+    int f0 = 0, f1 = 0;
+    FeatureWindow(static_cast<int>(m.start_frame),
+                  static_cast<int>(m.end_frame), info.source_fps, mv.fps,
+                  mv.num_frames, &f0, &f1);
+    auto b = bodies_.find(it->second);
+    if (b == bodies_.end()) {
+      if (bodies_.size() >= 64) bodies_.clear();
+      Reloaded r;
+      r.ok = ReloadIndexedBody(info, root_, amc_fps_, &r.body);
+      if (r.ok) r.ground = GroundOf(r.body);
+      b = bodies_.emplace(it->second, std::move(r)).first;
+    }
+    Json pose;
+    if (b->second.ok) {
+      pose = BodyPoseJson(b->second.body,
+                          std::max<int>(0, static_cast<int>(m.end_frame) - 1),
+                          b->second.ground, mv.body_size);
+    } else {
+      const DatabaseOptions& o = db_->options();
+      pose = FeaturePoseJson(mv, o.normalize.feature_set,
+                             o.normalize.root_weight, f1 - 1);
+      lines.push_back("(index features)");
+    }
+    fig["frames"] = Json::array({std::move(pose)});
+    fig["offset"] = f1 - 1;
+    fig["path"] = Json::array({f1 - 1});
+    fig["total"] = mv.num_frames;
+    fig["intervals"] = RangesJson(mv.intervals.data(), mv.intervals.size());
+    fig["segments"] = RangesJson(mv.segments.data(), mv.segments.size());
+    fig["window"] = Json::array({f0, f1});
+  }
+  fig["heading"] = "#" + std::to_string(rank) + " " + label;
+  fig["lines"] = std::move(lines);
+  return fig;
+}
+
+std::string LiveView::StateJson() {
+  Json figures = Json::array();
+  for (const auto& [name, s] : sessions_) {
+    Json lines = Json::array({"seq " + std::to_string(s.seq)});
+    if (s.have_matches) {
+      lines.push_back("window " + std::to_string(s.matches.window_frames) +
+                      " frames, " +
+                      wire::EnumNameMatchReason(s.matches.reason));
+    }
+    if (!s.last_status.empty()) lines.push_back(s.last_status);
+    Json pose = Json::array();
+    for (float v : s.pose) pose.push_back(JsonNumber(v, 4));
+    Json fig = {{"heading", "session " + name},
+                {"lines", std::move(lines)},
+                {"frames", s.pose.empty() ? Json::array()
+                                          : Json::array({std::move(pose)})},
+                {"path", Json::array({0})},
+                {"total", 0}};
+    if (s.alert) fig["alert"] = true;
+    figures.push_back(std::move(fig));
+    if (s.have_matches) {
+      for (size_t i = 0; i < s.matches.matches.size(); ++i) {
+        figures.push_back(
+            MatchFigure(s.matches.matches[i], static_cast<int>(i + 1)));
+      }
+    }
+  }
+  const Json state = {
+      {"title", "kinematch live: " + std::to_string(sessions_.size()) +
+                    " session" + (sessions_.size() == 1 ? "" : "s")},
+      {"subtitle",
+       "each session's current skeleton, then its current top matches "
+       "(pose at the end of the matched window" +
+           std::string(db_ ? "" : "; pass --index to draw them") + ")"},
+      {"steps", 1},
+      {"fps", 30},
+      {"bones", BonesJson()},
+      {"figures", std::move(figures)},
+      {"log", Json(std::vector<std::string>(log_.begin(), log_.end()))}};
+  return JsonDump(state);
+}
+
+}  // namespace kinematch::tools

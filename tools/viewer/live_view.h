@@ -1,0 +1,109 @@
+// tools/viewer/live_view.h: the live page behind `kinematch watch --http`.
+//
+// An HTTP server on a loopback address (cpp-httplib) serving
+//   /        the viewer page (tools/viewer) in live mode, with the current
+//            state inline;
+//   /events  Server-Sent Events: an "event: state" with the whole page state
+//            (JSON) whenever it changed (at most 10 per second), and a
+//            comment line every second to keep the connection open;
+//   /state   the current state as JSON.
+// The state, per session, is what a mocap technician checks during a take:
+// the actor's current skeleton (when the watch also subscribes to the frame
+// stream), beside the current top matches (label, distance, matched window
+// on the motion's timeline of kinetic intervals and Gaussian segments, and,
+// given the index, the match's pose at the end of its matched window: the
+// pose the service thinks corresponds to now), plus the last status
+// messages (started, dropped and why, expired).
+//
+// Thread safety: the On* methods may be called from one thread while the
+// server threads read; a mutex guards the state.
+
+#ifndef KINEMATCH_TOOLS_VIEWER_LIVE_VIEW_H_
+#define KINEMATCH_TOOLS_VIEWER_LIVE_VIEW_H_
+
+#include <condition_variable>
+#include <cstdint>
+#include <deque>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "adapters/wire/wire_codec.h"
+#include "core/database.h"
+#include "core/status.h"
+#include "tools/cli/json.h"
+
+namespace httplib {
+class Server;
+}
+
+namespace kinematch::tools {
+
+class LiveView {
+ public:
+  LiveView();
+  ~LiveView();
+  LiveView(const LiveView&) = delete;
+  LiveView& operator=(const LiveView&) = delete;
+
+  // listen: "127.0.0.1:PORT" (PORT 0: any free port). db: optional index
+  // (match poses and timelines); must outlive the view.
+  // root: where the index's motion files are (full-body match poses; the
+  // stored features otherwise).
+  Status Start(const std::string& listen, const Database* db,
+               const std::string& root = "", double amc_fps = 120);
+  int port() const { return port_; }
+  void Stop();
+
+  void OnMatchSet(const MatchSetData& set);
+  void OnStatus(const SessionStatusData& status);
+  // A frame of the frame stream (skeleton mapped as the service does).
+  void OnFrame(const FrameView& frame);
+
+ private:
+  struct SessionView {
+    std::vector<int> mapping;  // body joint -> rig joint; empty: unmapped
+    std::vector<std::string> names;
+    // The current pose: kBodyJointCount x 3, body sizes (NaN: unknown);
+    // empty: none yet.
+    std::vector<float> pose;
+    uint64_t seq = 0;
+    MatchSetData matches;
+    bool have_matches = false;
+    std::string last_status;
+    bool alert = false;  // last status: dropped or expired
+  };
+  void Changed();           // REQUIRES: mu_ held
+  std::string StateJson();  // REQUIRES: mu_ held
+  Json MatchFigure(const MatchData& m, int rank);
+
+  const Database* db_ = nullptr;
+  std::unique_ptr<httplib::Server> server_;
+  std::thread thread_;
+  int port_ = 0;
+
+  std::mutex mu_;
+  std::condition_variable cv_;
+  std::map<std::string, SessionView> sessions_;  // GUARDED_BY(mu_)
+  std::deque<std::string> log_;                  // GUARDED_BY(mu_)
+  uint64_t version_ = 0;                         // GUARDED_BY(mu_)
+  std::string state_ = "{}";                     // GUARDED_BY(mu_)
+  uint64_t state_version_ = 0;                   // GUARDED_BY(mu_)
+  bool stopping_ = false;                        // GUARDED_BY(mu_)
+  std::map<std::string, int> motion_ids_;        // name -> db id
+  std::string root_;
+  double amc_fps_ = 120;
+  struct Reloaded {
+    bool ok = false;
+    BodyMotion body;
+    float ground = 0;
+  };
+  std::map<int, Reloaded> bodies_;  // GUARDED_BY(mu_), at most 64
+};
+
+}  // namespace kinematch::tools
+
+#endif  // KINEMATCH_TOOLS_VIEWER_LIVE_VIEW_H_
