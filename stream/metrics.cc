@@ -45,11 +45,15 @@ void Gauge(std::string* out, const char* name, const char* help, double v) {
 }
 
 // Seconds buckets over a microsecond histogram (bucket edges are
-// multiples of 10 us, so each `le` counts samples below it).
+// multiples of 10 us, so each `le` counts samples below it). Fine below
+// 10 ms, where the live path's latencies lie, so that a quantile read from
+// the buckets (PromQL's histogram_quantile; `bench stream --client-process`)
+// is within about a third of a bucket of the exact one.
 void Histogram(std::string* out, const char* name, const char* help,
                const LatencyHistogram& h) {
-  static const double kEdges[] = {0.0002, 0.0005, 0.001, 0.002, 0.005,
-                                  0.01,   0.02,   0.05,  0.1};
+  static const double kEdges[] = {0.0001, 0.0002, 0.0003, 0.0005, 0.00075,
+                                  0.001,  0.0015, 0.002,  0.003,  0.005,
+                                  0.0075, 0.01,   0.02,   0.05,   0.1};
   Metric(out, name, "histogram", help);
   const std::string base = name;
   for (double e : kEdges) {

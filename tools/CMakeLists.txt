@@ -44,6 +44,7 @@ add_library(kinematch_tools STATIC
   commands/keygen.cc
   bench/bench.cc
   bench/stream.cc
+  bench/prometheus.cc
   bench/load.cc
   bench/split.cc
   bench/match.cc

@@ -45,3 +45,10 @@ add_dependencies(serve_ops_test kinematch)
 kinematch_test(eval_test
   SOURCES eval_test.cc
   LIBS kinematch::tools)
+
+# bench stream: its /metrics reader, and the floor row through real
+# processes (serve and proxy children of the binary).
+kinematch_test(bench_stream_test
+  SOURCES bench_stream_test.cc
+  LIBS kinematch::tools)
+add_dependencies(bench_stream_test kinematch)

@@ -1,11 +1,14 @@
 // tools/bench/stream.cc: `kinematch bench stream`, frame -> match latency and
 // drops of the live service over loopback.
 // --json OUT.jsonl appends one flat JSON object per result row.
+#include <arpa/inet.h>
 #include <fcntl.h>
+#include <netinet/in.h>
 #include <signal.h>
 #include <spawn.h>
 #include <spdlog/spdlog.h>
 #include <sys/resource.h>
+#include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -16,6 +19,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <map>
 #include <mutex>
 #include <set>
 #include <sstream>
@@ -31,15 +35,25 @@
 #include "stream/proxy.h"
 #include "stream/service.h"
 #include "tools/bench/bench.h"
+#include "tools/bench/prometheus.h"
 #include "tools/cli/common.h"
 #include "tools/cli/flags.h"
 #include "tools/cli/search_flags.h"
+
+// Last: <resolv.h>, which httplib.h includes, defines the macro _res, a
+// parameter name in Eigen's headers.
+// clang-format off
+#include <httplib.h>
+// clang-format on
 
 namespace kinematch::tools {
 
 namespace {
 
 // --- stream -----------------------------------------------------------------
+
+// The session name of the floor's probe frames (not measured).
+constexpr std::string_view kFloorProbe = "bench-floor-probe";
 
 // One `bench stream` run.
 struct StreamSetup {
@@ -60,6 +74,10 @@ struct StreamSetup {
   // from serve_exe (this binary, or a baseline's) with serve_args; this
   // process is only the client.
   bool client_process = false;
+  // The floor (client process only): a `kinematch proxy` child from
+  // serve_exe hands every frame straight back; latency is capture -> the
+  // frame received back.
+  bool floor = false;
   std::string serve_exe, index_path;
   std::vector<std::string> serve_args;
 };
@@ -75,7 +93,11 @@ struct StreamResult {
                             // were sent (0 for external services)
   double send_seconds = 0;
   LatencyHistogram client;  // capture -> MatchSet received (client clock)
-  ServiceStats service;     // from a serve child: its final stats log line
+  // The service's own figures (0 for the floor and external services):
+  // in process from its stats, from a serve child through /metrics.
+  uint64_t coalesced = 0;
+  double service_p99_ms = 0;  // frame arrival -> MatchSet sent
+  double search_p99_ms = 0;   // Database::Search
 };
 
 double ProcessCpuSeconds() {
@@ -168,15 +190,16 @@ class InProcessServices {
   // Stops every service and sums their stats into *r (histograms merged).
   void StopInto(StreamResult* r) {
     for (auto& s : services_) s->Stop();
+    LatencyHistogram latency, search;
     for (auto& s : services_) {
       const ServiceStats st = s->Snapshot();
       r->frames_accepted += st.ingest.frames_accepted;
-      r->service.match_coalesced += st.match_coalesced;
-      r->service.matches_published += st.matches_published;
-      r->service.frames_other_shard += st.frames_other_shard;
-      r->service.latency.Merge(st.latency);
-      r->service.search_time.Merge(st.search_time);
+      r->coalesced += st.match_coalesced;
+      latency.Merge(st.latency);
+      search.Merge(st.search_time);
     }
+    r->service_p99_ms = latency.Percentile(99) / 1e3;
+    r->search_p99_ms = search.Percentile(99) / 1e3;
   }
 
  private:
@@ -189,21 +212,37 @@ class InProcessServices {
   std::string frames_, matches_;
 };
 
-// The number after `key` in `line` (0 when absent).
-uint64_t LogValue(const std::string& line, const std::string& key,
-                  size_t from = 0) {
-  const size_t at = line.find(key, from);
-  if (at == std::string::npos) return 0;
-  return std::strtoull(line.c_str() + at + key.size(), nullptr, 10);
+// A free TCP port on 127.0.0.1 (bound to port 0, read back, closed); 0 on
+// failure. Another process may take it before a child binds it: the child
+// then fails to start and its log says so.
+int FreeLoopbackPort() {
+  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  if (fd < 0) return 0;
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  socklen_t len = sizeof(a);
+  int port = 0;
+  if (::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof(a)) == 0 &&
+      ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len) == 0) {
+    port = ntohs(a.sin_port);
+  }
+  ::close(fd);
+  return port;
 }
 
-// A `kinematch serve` child process on ephemeral loopback ports, its log in
-// a temporary file. Start() waits for its "serving:" line (the endpoints
-// it bound); Stop() sends SIGTERM (serve drains and logs its final stats)
-// and reads that stats line.
-class ServeProcess {
+std::string LoopbackEndpoint(int port) {
+  return "tcp://127.0.0.1:" + std::to_string(port);
+}
+
+// A child process, its stdout and stderr in a temporary file that is shown
+// when it fails. Killed (SIGKILL) if still running when destroyed.
+class ChildProcess {
  public:
-  ~ServeProcess() {
+  ChildProcess() = default;
+  ChildProcess(const ChildProcess&) = delete;
+  ChildProcess& operator=(const ChildProcess&) = delete;
+  ~ChildProcess() {
     if (pid_ > 0) {
       ::kill(pid_, SIGKILL);
       ::waitpid(pid_, nullptr, 0);
@@ -211,25 +250,12 @@ class ServeProcess {
     if (!log_path_.empty()) ::unlink(log_path_.c_str());
   }
 
-  bool Start(const StreamSetup& setup, double window, double rate,
-             int workers) {
-    char path[] = "/tmp/kinematch-bench-serve-XXXXXX";
+  bool Spawn(const std::vector<std::string>& argv) {
+    char path[] = "/tmp/kinematch-bench-child-XXXXXX";
     const int fd = ::mkstemp(path);
     if (fd < 0) return false;
     ::close(fd);
     log_path_ = path;
-    std::vector<std::string> argv = {setup.serve_exe, "serve",
-                                     "--index",       setup.index_path,
-                                     "--frames",      "tcp://127.0.0.1:*",
-                                     "--matches",     "tcp://127.0.0.1:*",
-                                     "--window",      std::to_string(window),
-                                     "--rate",        std::to_string(rate),
-                                     "--stats-every", "0"};
-    if (workers > 0) {
-      argv.push_back("--workers");
-      argv.push_back(std::to_string(workers));
-    }
-    argv.insert(argv.end(), setup.serve_args.begin(), setup.serve_args.end());
     std::vector<char*> cargv;
     for (const std::string& a : argv) {
       cargv.push_back(const_cast<char*>(a.c_str()));
@@ -247,68 +273,33 @@ class ServeProcess {
       std::fprintf(stderr, "error: cannot run %s\n", cargv[0]);
       return false;
     }
-    // Index load and its private copy take a while on a loaded machine.
-    for (int i = 0; i < 1200; ++i) {
-      const std::string log = ReadLog();
-      const size_t at = log.find("serving: frames on ");
-      const size_t mid = log.find(", matches on ", at);
-      const size_t end = log.find(", ", mid + 13);
-      if (at != std::string::npos && mid != std::string::npos &&
-          end != std::string::npos) {
-        frames_ = log.substr(at + 19, mid - at - 19);
-        matches_ = log.substr(mid + 13, end - mid - 13);
-        return true;
-      }
-      if (::waitpid(pid_, nullptr, WNOHANG) == pid_) {
-        pid_ = -1;
-        break;
-      }
-      std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    }
-    std::fprintf(stderr, "error: %s serve did not start; its log:\n%s\n",
-                 setup.serve_exe.c_str(), ReadLog().c_str());
-    return false;
-  }
-  const std::string& frames_endpoint() const { return frames_; }
-  const std::string& matches_endpoint() const { return matches_; }
-  pid_t pid() const { return pid_; }
-
-  // SIGTERM, wait (up to 20 s), then its final stats line into *r.
-  bool StopInto(StreamResult* r) {
-    if (pid_ <= 0) return false;
-    ::kill(pid_, SIGTERM);
-    bool exited = false;
-    for (int i = 0; i < 400 && !exited; ++i) {
-      exited = ::waitpid(pid_, nullptr, WNOHANG) == pid_;
-      if (!exited) std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    }
-    if (!exited) {
-      ::kill(pid_, SIGKILL);
-      ::waitpid(pid_, nullptr, 0);
-    }
-    pid_ = -1;
-    const std::string log = ReadLog();
-    const size_t at = log.rfind("stats: messages=");
-    if (!exited || at == std::string::npos) {
-      std::fprintf(stderr, "error: serve did not log its stats; its log:\n%s\n",
-                   log.c_str());
-      return false;
-    }
-    const std::string line = log.substr(at, log.find('\n', at) - at);
-    r->frames_accepted = LogValue(line, " accepted=");
-    r->service.match_coalesced = LogValue(line, " coalesced=");
-    r->service.matches_published = LogValue(line, " published=");
-    // Only the percentiles are logged: kept as one sample each.
-    const size_t lat = line.find("latency_us");
-    const size_t srch = line.find("search_us");
-    r->service.latency.Add(static_cast<int64_t>(LogValue(line, " p99=", lat)));
-    r->service.search_time.Add(
-        static_cast<int64_t>(LogValue(line, " p99=", srch)));
     return true;
   }
 
- private:
-  std::string ReadLog() const {
+  // True once the child has exited (reaped).
+  bool Exited() {
+    if (pid_ > 0 && ::waitpid(pid_, nullptr, WNOHANG) == pid_) pid_ = -1;
+    return pid_ <= 0;
+  }
+
+  // SIGTERM, then up to 20 s for it to exit (else SIGKILL). True when it
+  // exited by itself.
+  bool Terminate() {
+    if (pid_ <= 0) return false;
+    ::kill(pid_, SIGTERM);
+    for (int i = 0; i < 400; ++i) {
+      if (Exited()) return true;
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    ::kill(pid_, SIGKILL);
+    ::waitpid(pid_, nullptr, 0);
+    pid_ = -1;
+    return false;
+  }
+
+  pid_t pid() const { return pid_; }
+
+  std::string Log() const {
     std::string out;
     std::FILE* f = std::fopen(log_path_.c_str(), "r");
     if (f == nullptr) return out;
@@ -318,16 +309,136 @@ class ServeProcess {
     std::fclose(f);
     return out;
   }
+
+ private:
   pid_t pid_ = -1;
-  std::string log_path_, frames_, matches_;
+  std::string log_path_;
 };
 
-// Receives MatchSets until stopped; latency = arrival - the echoed
-// capture_time_us, both MonotonicMicros() (steady_clock: CLOCK_MONOTONIC,
-// one clock for every process on this host).
+// A `kinematch serve` child process on free loopback ports, read as any
+// operator reads it: ready when /healthz answers 200, its counters from
+// /metrics (serve --http), never from its log.
+class ServeProcess {
+ public:
+  bool Start(const StreamSetup& setup, double window, double rate,
+             int workers) {
+    const int http_port = FreeLoopbackPort();
+    frames_ = LoopbackEndpoint(FreeLoopbackPort());
+    matches_ = LoopbackEndpoint(FreeLoopbackPort());
+    std::vector<std::string> argv = {
+        setup.serve_exe, "serve",
+        "--index",       setup.index_path,
+        "--frames",      frames_,
+        "--matches",     matches_,
+        "--http",        "127.0.0.1:" + std::to_string(http_port),
+        "--window",      std::to_string(window),
+        "--rate",        std::to_string(rate),
+        "--stats-every", "0"};
+    if (workers > 0) {
+      argv.push_back("--workers");
+      argv.push_back(std::to_string(workers));
+    }
+    argv.insert(argv.end(), setup.serve_args.begin(), setup.serve_args.end());
+    if (!child_.Spawn(argv)) return false;
+    http_ = std::make_unique<httplib::Client>("127.0.0.1", http_port);
+    http_->set_connection_timeout(1, 0);
+    http_->set_read_timeout(5, 0);
+    // Index load and its private copy take a while on a loaded machine.
+    for (int i = 0; i < 1200 && !child_.Exited(); ++i) {
+      if (auto res = http_->Get("/healthz"); res && res->status == 200) {
+        return true;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    std::fprintf(stderr, "error: %s serve did not become ready; its log:\n%s\n",
+                 setup.serve_exe.c_str(), child_.Log().c_str());
+    return false;
+  }
+  const std::string& frames_endpoint() const { return frames_; }
+  const std::string& matches_endpoint() const { return matches_; }
+  pid_t pid() const { return child_.pid(); }
+
+  // Waits (up to 2 s) until serve has received `sent` frames, then reads
+  // its counters and histograms from /metrics into *r.
+  bool ReadMetricsInto(uint64_t sent, StreamResult* r) {
+    std::map<std::string, double> m;
+    for (int i = 0; i < 100; ++i) {
+      auto res = http_->Get("/metrics");
+      if (!res || res->status != 200) break;
+      m = ParsePrometheus(res->body);
+      if (m["kinematch_frames_received_total"] >= static_cast<double>(sent)) {
+        break;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    if (m.empty()) {
+      std::fprintf(stderr, "error: serve's /metrics did not answer; log:\n%s\n",
+                   child_.Log().c_str());
+      return false;
+    }
+    r->frames_accepted =
+        static_cast<uint64_t>(m["kinematch_frames_accepted_total"]);
+    r->coalesced = static_cast<uint64_t>(m["kinematch_match_coalesced_total"]);
+    r->service_p99_ms =
+        1e3 * HistogramQuantile(m, "kinematch_latency_seconds", 0.99);
+    r->search_p99_ms =
+        1e3 * HistogramQuantile(m, "kinematch_search_seconds", 0.99);
+    return true;
+  }
+
+  // SIGTERM (serve drains and exits 0); true when it exited by itself.
+  bool Stop() {
+    if (child_.Terminate()) return true;
+    std::fprintf(stderr, "error: serve did not exit on SIGTERM; its log:\n%s\n",
+                 child_.Log().c_str());
+    return false;
+  }
+
+ private:
+  ChildProcess child_;
+  std::unique_ptr<httplib::Client> http_;
+  std::string frames_, matches_;
+};
+
+// The floor: a `kinematch proxy` child process that hands every frame the
+// client publishes (to its XSUB frontend) straight back to the client (from
+// its XPUB backend): the same client, sockets and hops as against serve,
+// with no analysis and no search.
+class ProxyProcess {
+ public:
+  bool Start(const std::string& exe) {
+    frames_ = LoopbackEndpoint(FreeLoopbackPort());
+    back_ = LoopbackEndpoint(FreeLoopbackPort());
+    if (!child_.Spawn({exe, "proxy", "--frontend", frames_, "--backend", back_,
+                       "--stats-every", "0", "--log-level", "warn"})) {
+      return false;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    if (child_.Exited()) {
+      std::fprintf(stderr, "error: %s proxy did not start; its log:\n%s\n",
+                   exe.c_str(), child_.Log().c_str());
+      return false;
+    }
+    return true;
+  }
+  const std::string& frames_endpoint() const { return frames_; }
+  const std::string& back_endpoint() const { return back_; }
+  pid_t pid() const { return child_.pid(); }
+  bool Stop() { return child_.Terminate(); }
+
+ private:
+  ChildProcess child_;
+  std::string frames_, back_;
+};
+
+// Receives MatchSets (or, for the floor, the frames themselves) until
+// stopped; latency = arrival - the echoed capture_time_us, both
+// MonotonicMicros() (steady_clock: CLOCK_MONOTONIC, one clock for every
+// process on this host).
 class MatchReceiver {
  public:
-  explicit MatchReceiver(MatchSubscriber* sub) : sub_(sub) {
+  MatchReceiver(MatchSubscriber* sub, bool frames)
+      : sub_(sub), frames_(frames) {
     thread_ = std::thread([this] { Run(); });
   }
   // Stops once the socket stays quiet for a poll (20 ms).
@@ -341,26 +452,58 @@ class MatchReceiver {
  private:
   void Run() {
     MatchSetData set;
+    FrameView frame;
     for (;;) {
       std::string_view topic, payload;
       if (sub_->Receive(&topic, &payload) ==
           MatchSubscriber::Result::kMessage) {
         const int64_t now = MonotonicMicros();
-        if (DecodeMatchSet(payload.data(), payload.size(), &set).ok()) {
-          latency_.Add(now - static_cast<int64_t>(set.capture_time_us));
-          ++matches_;
+        uint64_t capture = 0;
+        if (frames_) {
+          if (!DecodeFrame(payload.data(), payload.size(), &frame).ok() ||
+              frame.session == kFloorProbe) {
+            continue;
+          }
+          capture = frame.capture_time_us;
+        } else if (DecodeMatchSet(payload.data(), payload.size(), &set).ok()) {
+          capture = set.capture_time_us;
+        } else {
+          continue;
         }
+        latency_.Add(now - static_cast<int64_t>(capture));
+        ++matches_;
       } else if (done_.load()) {
         return;
       }
     }
   }
   MatchSubscriber* sub_;
+  const bool frames_;
   std::atomic<bool> done_{false};
   LatencyHistogram latency_;
   uint64_t matches_ = 0;
   std::thread thread_;
 };
+
+// Sends probe frames through the floor's proxy until one comes back (the
+// subscription has reached the publisher), up to 10 s.
+bool WaitForFloorPath(FramePublisher* pub, MatchSubscriber* sub) {
+  WireEncoder enc;
+  const std::string topic = FrameTopic(kFloorProbe);
+  FrameData d;
+  d.session = kFloorProbe;
+  d.fps = 120;
+  for (int i = 0; i < 500; ++i) {
+    d.seq = static_cast<uint64_t>(i + 1);
+    pub->Publish(topic, enc.EncodeFrame(d));
+    std::string_view t, payload;
+    if (sub->Receive(&t, &payload) == MatchSubscriber::Result::kMessage) {
+      return true;
+    }
+  }
+  std::fprintf(stderr, "error: no frame came back through the floor proxy\n");
+  return false;
+}
 
 // One sender thread paces every session at setup.hz (lock step or
 // staggered, see StreamSetup). Session s plays clip s mod N, sessions on the
@@ -414,67 +557,102 @@ void SendFrames(const StreamSetup& setup, const std::vector<Motion>& clips,
   res->send_seconds = (MonotonicMicros() - t0) / 1e6;
 }
 
+// The endpoints a run's client talks to, and the services behind them.
+struct StreamEnds {
+  InProcessServices in_process;
+  ServeProcess serve;
+  ProxyProcess floor;
+  CurveOptions client;
+  std::string frames, matches;
+};
+
+bool StartServices(const Database* db, const StreamSetup& setup,
+                   const ServiceOptions& base, StreamEnds* e) {
+  e->frames = setup.frames_to;
+  e->matches = setup.matches_from;
+  if (setup.floor) {
+    if (!e->floor.Start(setup.serve_exe)) return false;
+    e->frames = e->floor.frames_endpoint();
+    e->matches = e->floor.back_endpoint();
+  } else if (setup.client_process) {
+    if (!e->serve.Start(setup, base.sessions.analyzer.window_seconds,
+                        base.match_rate_hz, base.workers)) {
+      return false;
+    }
+    e->frames = e->serve.frames_endpoint();
+    e->matches = e->serve.matches_endpoint();
+  } else if (setup.frames_to.empty()) {
+    if (!e->in_process.Start(db, base, setup.shards, setup.curve, &e->client)) {
+      return false;
+    }
+    e->frames = e->in_process.frames_endpoint();
+    e->matches = e->in_process.matches_endpoint();
+  }
+  return true;
+}
+
+// CPU seconds of this process and of the run's child, if any.
+double RunCpuSeconds(const StreamSetup& setup, const StreamEnds& e) {
+  const pid_t child = setup.floor            ? e.floor.pid()
+                      : setup.client_process ? e.serve.pid()
+                                             : -1;
+  return ProcessCpuSeconds() + (child > 0 ? ChildCpuSeconds(child) : 0);
+}
+
+// After the frames: the services' figures into *res, then stop them.
+bool StopServices(const StreamSetup& setup, StreamEnds* e, StreamResult* res) {
+  if (setup.floor) {
+    res->frames_accepted = res->frames_sent;
+    return e->floor.Stop();
+  }
+  if (setup.client_process) {
+    const bool read = e->serve.ReadMetricsInto(res->frames_sent, res);
+    return e->serve.Stop() && read;
+  }
+  if (setup.frames_to.empty()) e->in_process.StopInto(res);
+  return true;
+}
+
 StreamResult RunStreamOnce(const Database* db, const std::vector<Motion>& clips,
                            const StreamSetup& setup,
                            const ServiceOptions& base) {
   StreamResult res;
   const bool external = !setup.frames_to.empty();
-  InProcessServices in_process;
-  ServeProcess child;
-  CurveOptions client;
-  std::string frames_ep = setup.frames_to, matches_ep = setup.matches_from;
-  if (setup.client_process) {
-    if (!child.Start(setup, base.sessions.analyzer.window_seconds,
-                     base.match_rate_hz, base.workers)) {
-      return res;
-    }
-    frames_ep = child.frames_endpoint();
-    matches_ep = child.matches_endpoint();
-  } else if (!external) {
-    if (!in_process.Start(db, base, setup.shards, setup.curve, &client)) {
-      return res;
-    }
-    frames_ep = in_process.frames_endpoint();
-    matches_ep = in_process.matches_endpoint();
-  }
+  StreamEnds e;
+  if (!StartServices(db, setup, base, &e)) return res;
   MatchSubscriber sub;
   SubscriberOptions so;
-  so.endpoint = matches_ep;
+  so.endpoint = e.matches;
   so.connect = true;
-  so.topics = {"match."};
+  so.topics = {setup.floor ? std::string(kFrameTopicPrefix) : "match."};
   so.poll_timeout_ms = 20;
-  so.curve = client;
+  so.curve = e.client;
   FramePublisher pub;
   PublisherOptions po;
-  po.endpoint = frames_ep;
+  po.endpoint = e.frames;
   po.connect = true;
   po.sndhwm = 100000;
-  po.curve = client;
+  po.curve = e.client;
   if (!sub.Open(so).ok() || !pub.Open(po).ok()) return res;
-  // Slow joiner (subscriptions travel two hops through the proxies).
-  const bool proxied = setup.shards != 1 || external;
-  std::this_thread::sleep_for(std::chrono::milliseconds(proxied ? 1500 : 500));
+  if (setup.floor) {
+    if (!WaitForFloorPath(&pub, &sub)) return res;
+  } else {
+    // Slow joiner (subscriptions travel two hops through the proxies).
+    const bool proxied = setup.shards != 1 || external;
+    std::this_thread::sleep_for(
+        std::chrono::milliseconds(proxied ? 1500 : 500));
+  }
 
-  MatchReceiver receiver(&sub);
-  const double cpu0 = ProcessCpuSeconds() +
-                      (setup.client_process ? ChildCpuSeconds(child.pid()) : 0);
+  MatchReceiver receiver(&sub, setup.floor);
+  const double cpu0 = RunCpuSeconds(setup, e);
   SendFrames(setup, clips, &pub, &res);
   // External services: their CPU is not measured here; leave it 0.
-  res.cpu_seconds =
-      external ? 0
-               : ProcessCpuSeconds() +
-                     (setup.client_process ? ChildCpuSeconds(child.pid()) : 0) -
-                     cpu0;
+  res.cpu_seconds = external ? 0 : RunCpuSeconds(setup, e) - cpu0;
   // Let the last frames and matches through, then stop.
-  in_process.WaitReceived(res.frames_sent);
+  if (!setup.client_process) e.in_process.WaitReceived(res.frames_sent);
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   receiver.Finish(&res);
-  res.ok = true;
-  if (setup.client_process) {
-    res.ok = child.StopInto(&res);
-  } else {
-    in_process.StopInto(&res);
-  }
+  res.ok = StopServices(setup, &e, &res);
   res.frames_dropped =
       external
           ? 0
@@ -528,44 +706,50 @@ void PrintStreamRow(const StreamServer& server, const StreamSetup& s,
                            ? static_cast<double>(r.wire_bytes) / r.frames_sent
                            : 0.0;
   const char* mode = s.lockstep ? "lockstep" : "stagger";
+  const double p50 = r.client.Percentile(50) / 1e3;
+  const double p99 = r.client.Percentile(99) / 1e3;
+  const double max = r.client.max() / 1e3;
   std::printf(
       "%-7s %-8s %6d %8d %5s %9llu %8llu %8llu %8.3f %8.3f %8.3f %8.3f %9.3f "
       "%9llu %7.0f %13.1f%s\n",
       server.label.c_str(), mode, s.shards, s.sessions, s.curve ? "on" : "off",
       static_cast<unsigned long long>(r.frames_sent),
       static_cast<unsigned long long>(r.frames_dropped),
-      static_cast<unsigned long long>(r.matches), r.client.Percentile(50) / 1e3,
-      r.client.Percentile(99) / 1e3, r.client.max() / 1e3,
-      r.service.search_time.Percentile(99) / 1e3,
-      r.service.latency.Percentile(99) / 1e3,
-      static_cast<unsigned long long>(r.service.match_coalesced), bytes, cpu,
+      static_cast<unsigned long long>(r.matches), p50, p99, max,
+      r.search_p99_ms, r.service_p99_ms,
+      static_cast<unsigned long long>(r.coalesced), bytes, cpu,
       r.ok ? "" : "  (failed)");
   std::fflush(stdout);
-  if (ctx->json == nullptr) return;
-  std::fprintf(ctx->json,
-               "{\"workload\":\"stream\",\"server\":\"%s\",\"mode\":\"%s\","
-               "\"client_process\":%s,\"shards\":%d,\"sessions\":%d,"
-               "\"hz\":%.0f,\"frames\":%llu,\"dropped\":%llu,\"matches\":%llu,"
-               "\"p50_ms\":%.3f,\"p99_ms\":%.3f,\"max_ms\":%.3f,\"ok\":%s}\n",
-               server.label.c_str(), mode, s.client_process ? "true" : "false",
-               s.shards, s.sessions, s.hz,
-               static_cast<unsigned long long>(r.frames_sent),
-               static_cast<unsigned long long>(r.frames_dropped),
-               static_cast<unsigned long long>(r.matches),
-               r.client.Percentile(50) / 1e3, r.client.Percentile(99) / 1e3,
-               r.client.max() / 1e3, r.ok ? "true" : "false");
+  Json row;
+  row["workload"] = "stream";
+  row["server"] = server.label;
+  row["mode"] = mode;
+  row["client_process"] = s.client_process;
+  row["shards"] = s.shards;
+  row["sessions"] = s.sessions;
+  row["hz"] = JsonFixed(s.hz, 0);
+  row["frames"] = r.frames_sent;
+  row["dropped"] = r.frames_dropped;
+  row["matches"] = r.matches;
+  row["p50_ms"] = JsonFixed(p50, 3);
+  row["p99_ms"] = JsonFixed(p99, 3);
+  row["max_ms"] = JsonFixed(max, 3);
+  row["ok"] = r.ok;
+  WriteJsonLine(ctx, row);
 }
 
-// With --repeat or --baseline-exe: the median of each server's runs per
-// session count, and self's over base's.
+// With --repeat, --baseline-exe or the floor: the median of each server's
+// runs per session count, self's p99 over base's, and each server's p99
+// less the floor's (the latency the service adds to the same client's
+// sockets and hops).
 void PrintStreamMedians(
     const std::vector<StreamServer>& servers, const std::vector<int>& counts,
     const std::vector<std::vector<std::vector<StreamResult>>>& runs) {
   std::printf("medians of %zu runs:\n", runs[0][0].size());
-  std::printf("%-7s %8s %8s %8s %8s %8s %10s\n", "server", "sessions", "p50_ms",
-              "p99_ms", "max_ms", "dropped", "p99/base");
+  std::printf("%-7s %8s %8s %8s %8s %8s %10s %10s\n", "server", "sessions",
+              "p50_ms", "p99_ms", "max_ms", "dropped", "p99/base", "added_p99");
   for (size_t c = 0; c < counts.size(); ++c) {
-    double base_p99 = 0;
+    double base_p99 = 0, floor_p99 = -1;
     for (size_t v = 0; v < servers.size(); ++v) {
       std::vector<double> p50, p99, mx, dropped;
       for (const StreamResult& r : runs[c][v]) {
@@ -575,12 +759,18 @@ void PrintStreamMedians(
         dropped.push_back(static_cast<double>(r.frames_dropped));
       }
       const double m99 = Median(p99);
-      if (servers[v].label == "base") base_p99 = m99;
-      std::printf("%-7s %8d %8.3f %8.3f %8.3f %8.0f", servers[v].label.c_str(),
-                  counts[c], Median(p50), m99, Median(mx), Median(dropped));
-      if (servers[v].label != "base" && base_p99 > 0) {
+      const std::string& label = servers[v].label;
+      if (label == "base") base_p99 = m99;
+      if (label == "floor") floor_p99 = m99;
+      std::printf("%-7s %8d %8.3f %8.3f %8.3f %8.0f", label.c_str(), counts[c],
+                  Median(p50), m99, Median(mx), Median(dropped));
+      const bool service = label != "floor";
+      if (service && label != "base" && base_p99 > 0) {
         std::printf(" %10.2f", m99 / base_p99);
+      } else {
+        std::printf(" %10s", "");
       }
+      if (service && floor_p99 >= 0) std::printf(" %+10.3f", m99 - floor_p99);
       std::printf("\n");
     }
   }
@@ -592,6 +782,7 @@ struct StreamFlags {
   double hz = 120, seconds = 10, rate = 4, window = 4;
   int workers = 0, repeat = 1;
   bool lockstep = false, stagger = false, client_process = false;
+  bool floor = true;
   std::string serve_exe, serve_args, baseline_exe, baseline_args;
   SearchFlags search{SearchOptions::Live()};
   std::string shards_list = "1", frames_to, matches_from, curve = "off";
@@ -615,6 +806,12 @@ void StreamFlags::Register(Flags* flags) {
   flags->AddBool("client-process", &client_process,
                  "the service is a `kinematch serve` child process (this "
                  "binary, or --serve-exe); this process is only the client");
+  flags->AddBool("floor", &floor,
+                 "with --client-process: first a floor row, `kinematch proxy` "
+                 "handing each frame straight back to this client (the same "
+                 "sockets and hops, no analysis, no search); the medians "
+                 "give each service's p99 less the floor's (--floor=false: "
+                 "none)");
   flags->AddString("serve-exe", &serve_exe,
                    "with --client-process: the kinematch binary to serve "
                    "with (default: this one)");
@@ -691,6 +888,8 @@ std::string StreamFlags::Check() {
 std::vector<StreamServer> StreamServers(const StreamFlags& f) {
   std::vector<StreamServer> servers;
   if (!f.client_process) return {{"in-proc", "", {}}};
+  // The floor first: each session count's service rows read against it.
+  if (f.floor) servers.push_back({"floor", SelfExe(), {}});
   if (!f.baseline_exe.empty()) {
     servers.push_back({"base", f.baseline_exe, SplitArgs(f.baseline_args)});
   }
@@ -750,6 +949,7 @@ int BenchStream(BenchContext* ctx) {
           for (size_t v = 0; v < servers.size(); ++v) {
             s.serve_exe = servers[v].exe;
             s.serve_args = servers[v].args;
+            s.floor = servers[v].label == "floor";
             StreamResult r = RunStreamOnce(ctx->db.get(), clips, s, o);
             PrintStreamRow(servers[v], s, r, ctx);
             if (shards == 1 && !cv) runs[c][v].push_back(std::move(r));
