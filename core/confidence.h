@@ -56,12 +56,16 @@ namespace kinematch {
 class Database;
 
 // The "nothing close" threshold: a top hit below it means the index holds
-// nothing close to the query. Chosen on the real protocols (docs/design.md,
-// "Confidence"): no query whose class is in the index falls below it there
-// (its 5th percentile is 0.67 in the mixed library, 0.97 in the others),
-// and it rejects 48-51 % of those whose class is absent from HDM05 and mixed
-// libraries (0.2 rejected 27 %); 0.6 started to reject present ones.
-constexpr float kDefaultMinConfidence = 0.4f;
+// nothing close to the query. Chosen on the three real protocols with each
+// query's class left in and left out of the library (`kinematch eval`,
+// docs/design.md "Nothing close"): the highest threshold that rejects at
+// most 5 % of present-class queries on every protocol. At 0.75 the present /
+// absent shares rejected are 0.000 / 0.846 (hdm05-xsubject), 0.000 / 0.500
+// (bandai2-content) and 0.035 / 0.775 (mixed); 0.8 rejects 7.4 % of mixed's
+// present-class queries, and the old 0.4 rejected only 16-59 % of the
+// absent ones. Bandai-2's classes lie close to one another (walk, walk-left,
+// walk-right...), so its absent-class queries are the hardest to reject.
+constexpr float kDefaultMinConfidence = 0.75f;
 
 // The seed `kinematch build` calibrates with.
 constexpr uint64_t kDefaultCalibrationSeed = 20261215;

@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "core/confidence.h"
 #include "tests/test_data.h"
 
 namespace kinematch::tools {
@@ -195,6 +196,20 @@ TEST(EvalPerQueryTest, RecordsEveryQueryWithItsHitsAndTheClassLeftOut) {
       EXPECT_FALSE(h.relevant);
     }
   }
+  // The rejected shares, recounted from the recorded top hits: a query is
+  // rejected when its top hit's confidence is below the default threshold
+  // (or it has no hit).
+  auto rejected = [](const std::vector<EvalQuery>& qs) {
+    int n = 0;
+    for (const EvalQuery& q : qs) {
+      n += q.hits.empty() || !(q.hits[0].confidence >= kDefaultMinConfidence);
+    }
+    return static_cast<double>(n) / qs.size();
+  };
+  const EvalNullRejection& null = result.null_rejection.overall;
+  EXPECT_EQ(null.absent, 12);
+  EXPECT_DOUBLE_EQ(null.rejected_absent, rejected(absent));
+  EXPECT_DOUBLE_EQ(null.rejected_present, rejected(result.methods[3].queries));
   fs::remove_all(root);
 }
 

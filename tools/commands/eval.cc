@@ -10,6 +10,7 @@
 #include <string>
 #include <thread>
 
+#include "core/confidence.h"
 #include "tools/cli/common.h"
 #include "tools/cli/flags.h"
 #include "tools/cli/json.h"
@@ -64,15 +65,21 @@ void PrintTable(const EvalResult& r, const EvalConfig& config) {
   }
   // Null rejection.
   auto null_line = [](const std::string& what, const EvalNullRejection& n) {
-    char auc[16] = "n/a", rejected[16] = "n/a";
+    char auc[16] = "n/a", rejected[16] = "n/a", rejected_absent[16] = "n/a";
     if (!std::isnan(n.auc)) std::snprintf(auc, sizeof(auc), "%.3f", n.auc);
     if (!std::isnan(n.rejected_present)) {
       std::snprintf(rejected, sizeof(rejected), "%.3f", n.rejected_present);
     }
+    if (!std::isnan(n.rejected_absent)) {
+      std::snprintf(rejected_absent, sizeof(rejected_absent), "%.3f",
+                    n.rejected_absent);
+    }
     std::printf(
         "null rejection%s: %d present-class / %d absent-class queries, ROC "
-        "AUC %s, present-class rejected at the default threshold %s\n",
-        what.c_str(), n.present, n.absent, auc, rejected);
+        "AUC %s, rejected at the default threshold %g: present-class %s, "
+        "absent-class %s\n",
+        what.c_str(), n.present, n.absent, auc, kDefaultMinConfidence, rejected,
+        rejected_absent);
   };
   if (r.null_rejection.overall.present == 0) return;
   null_line(" (two-level, top hit's confidence, leave one class out)",

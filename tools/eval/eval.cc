@@ -484,18 +484,23 @@ EvalNullRejection SummariseNull(const std::vector<Ranked>& present,
                                 const std::string& source) {
   EvalNullRejection n;
   std::vector<double> pos, neg;
-  int rejected = 0;
+  int rejected = 0, rejected_absent = 0;
   for (size_t q = 0; q < present.size(); ++q) {
     if (!source.empty() && present[q].source != source) continue;
     pos.push_back(present[q].top_score);
     neg.push_back(absent[q].top_score);
     rejected += !(present[q].top_score >= kDefaultMinConfidence);
+    rejected_absent += !(absent[q].top_score >= kDefaultMinConfidence);
   }
   n.present = static_cast<int>(pos.size());
   n.absent = static_cast<int>(neg.size());
   n.auc = RocAuc(pos, neg);
-  if (n.present > 0)
+  if (n.present > 0) {
     n.rejected_present = static_cast<double>(rejected) / n.present;
+  }
+  if (n.absent > 0) {
+    n.rejected_absent = static_cast<double>(rejected_absent) / n.absent;
+  }
   return n;
 }
 
@@ -596,6 +601,7 @@ std::vector<nlohmann::ordered_json> EvalJsonRows(const EvalResult& result,
     };
     j["auc"] = number(n.auc);
     j["rejected_present"] = number(n.rejected_present);
+    j["rejected_absent"] = number(n.rejected_absent);
     return j;
   };
   std::vector<nlohmann::ordered_json> rows;

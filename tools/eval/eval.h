@@ -119,6 +119,9 @@ struct EvalNullRejection {
   // Share of present-class queries whose top hit's confidence is below
   // kDefaultMinConfidence (core/confidence.h), or that found no hit.
   double rejected_present = NAN;
+  // Share of absent-class queries rejected at that threshold (what it is
+  // for: the higher, the more "nothing close" is said when it is true).
+  double rejected_absent = NAN;
 };
 
 struct EvalNullSummary {
@@ -153,8 +156,8 @@ Status Evaluate(const EvalConfig& config, EvalResult* result);
 // method, source, feature_set, queries, p1, p5, map, ap10, recall10 (null
 // where not measured), cells_per_query, median_ms; then the null rejection
 // rows (table "null_rejection"; overall, then per source): protocol, method,
-// source, feature_set, table, present, absent, auc, rejected_present (null
-// where not measured).
+// source, feature_set, table, present, absent, auc, rejected_present,
+// rejected_absent (null where not measured).
 std::vector<nlohmann::ordered_json> EvalJsonRows(const EvalResult& result,
                                                  FeatureSet feature_set);
 
