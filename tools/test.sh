@@ -5,7 +5,12 @@
 # KINEMATCH_SKIP_SANITIZE=1 skips the second part (a quick local run; CI
 # always runs it).
 set -euo pipefail
+# The docs name only files and sections that exist: checked before the build
+# (no build needed), or after setup.sh where it had to install python3.
+CHECK_DOCS="$(dirname "${BASH_SOURCE[0]}")/scripts/check_docs.py"
+if command -v python3 >/dev/null; then python3 "$CHECK_DOCS"; CHECK_DOCS=; fi
 source "$(dirname "${BASH_SOURCE[0]}")/scripts/setup.sh"
+[ -z "$CHECK_DOCS" ] || python3 "$CHECK_DOCS"
 bash "$KINEMATCH_ROOT/tools/scripts/check_format.sh"
 cd "$KINEMATCH_ROOT/build"
 ctest --output-on-failure -j "$JOBS" --timeout 600

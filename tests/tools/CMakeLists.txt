@@ -45,3 +45,10 @@ add_dependencies(serve_ops_test kinematch)
 kinematch_test(eval_test
   SOURCES eval_test.cc
   LIBS kinematch::tools)
+
+# tools/scripts/check_docs.py (run by tools/test.sh before the build) on tiny
+# temporary docs trees: a clean one passes, each kind of break is reported.
+if(Python3_Interpreter_FOUND)
+  add_test(NAME check_docs_test
+    COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/check_docs_test.py)
+endif()
