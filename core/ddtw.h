@@ -59,7 +59,7 @@ enum class DtwNormalization {
 
 struct DtwOptions {
   // Sakoe-Chiba half-width as a fraction of max(m, n), rounded up; < 0 = not
-  // used. E.g. 0.2 for the 20% band of PAPER-NOTES.
+  // used. E.g. 0.2 for a 20% band.
   double band_fraction = -1;
   // Sakoe-Chiba half-width in frames; < 0 = not used. With neither set the
   // alignment is unconstrained.

@@ -20,8 +20,8 @@
 //   - tracks: each feature-set joint minus its canonical parent, in the same
 //     heading-aligned, size-normalised frame: the points that kinetic
 //     intervals fit (they lie on a sphere of radius bone length / body size).
-// Frames are resampled to a common rate first (PAPER-NOTES: lengths in
-// frames mean different things at 30 and 120 Hz).
+// Frames are resampled to a common rate first (lengths in frames mean
+// different things at 30 and 120 Hz; docs/design.md, "Motion model").
 //
 // Data layout: features are frames x dims, row-major; dims = 3 * joints + 4
 // (the four root channels last); tracks are frames x joints x 3.

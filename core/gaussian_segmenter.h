@@ -1,5 +1,5 @@
 // core/gaussian_segmenter.h: Gaussian segmentation of the body centroid
-// (paper section 5), with the corrections of PAPER-NOTES.
+// (paper section 5), corrected as docs/design.md "Gaussian segmentation" says.
 //
 // Each frame gives a small vector C (normally the 3-D body centroid; eq. 10's
 // scalar sum of x + y + z is not used). The open segment keeps, per
@@ -21,8 +21,8 @@
 // last one (closed by Finish()) may be shorter.
 //
 // Input layout, stated once: a frame is `dims` contiguous floats. Lengths are
-// in frames: callers convert seconds (PAPER-NOTES: 30 frames is 0.25 s at
-// 120 Hz but 1 s at 30 Hz).
+// in frames: callers convert seconds (the paper's 30 frames is 0.25 s at
+// 120 Hz but 1 s at 30 Hz; docs/design.md, "Motion model").
 //
 // The segmenter grows one frame at a time; SegmentGaussian is the same code
 // fed in a loop, so the two agree bit for bit.

@@ -1,5 +1,5 @@
 // core/kinetic_interval.cc: incremental kinetic-interval segmentation and arc
-// fitting (paper section 3, with the changes listed in PAPER-NOTES).
+// fitting (paper section 3, as changed in docs/design.md "Kinetic intervals").
 //
 // Segmentation: per track, running moments of the open run (count, sum d,
 // sum d d^T with d = p - first point of the run, shifted for numerical

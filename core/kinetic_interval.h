@@ -14,7 +14,7 @@
 // Interval end: with running moments (sum p, sum p p^T) per joint the RMS
 // point-plane distance of the best plane through the open run is the square
 // root of the smallest eigenvalue of the run's covariance, O(1) per frame and
-// joint (PAPER-NOTES: eq. 5's mean |distance| costs O(run) per frame). When
+// joint (eq. 5's mean costs O(run); docs/design.md "Kinetic intervals"). When
 // any joint's RMS reaches tau, the open interval closes before the current
 // frame, and the current frame starts the next interval.
 //
