@@ -5,9 +5,10 @@ Each case writes a small repository (README.md, docs/*.md, a few code
 files) into a temporary folder, runs the checker on it with --root and
 compares its exit status and the FILE:LINE lines it printed with the ones
 written here by hand: a clean tree passes; a link to a missing file, a link
-to a missing section, a code path that does not exist and a bare file name
-that no file has are each reported at their line; the archive's code paths
-are not checked, its links are. Exit 0 on success, 1 on failure.
+to a missing section, a code path that does not exist, a bare file name
+that no file has and a docs file the README's index leaves out are each
+reported at their line; the archive's code paths are not checked, its links
+are. Exit 0 on success, 1 on failure.
 """
 import os
 import subprocess
@@ -37,6 +38,10 @@ tools/cli/flags.cc and `flags.cc`; tests in `tests/core/`, e.g.
 `../shared/data`.
 
 ## The map
+
+## Docs
+
+[design](docs/design.md)
 
 ```sh
 tools/cli/flags.cc --help   # a code block's paths are checked too
@@ -69,6 +74,12 @@ def write_tree(root, files):
 
 
 def run_checker(files):
+    """Runs the checker on CODE + files; without a README.md in files, a
+    README whose docs index links every docs/*.md of files."""
+    if "README.md" not in files:
+        docs = sorted(f for f in files if f.startswith("docs/"))
+        index = "".join("[%s](%s)\n" % (d, d) for d in docs)
+        files = dict(files, **{"README.md": "# Project\n\n## Docs\n\n" + index})
     with tempfile.TemporaryDirectory() as root:
         write_tree(root, dict(CODE, **files))
         proc = subprocess.run([sys.executable, CHECKER, "--root", root],
@@ -90,8 +101,7 @@ class CheckDocsTest(unittest.TestCase):
         # The last heading: emphasis and backticks dropped, punctuation (the
         # colon, the dash, the times sign) dropped, letters like ε kept.
         design = CLEAN_DESIGN + "\n[c](#clips-and-recordings-ε-recall--2)\n"
-        status, lines, err = run_checker({"README.md": "# Project\n",
-                                          "docs/design.md": design})
+        status, lines, err = run_checker({"docs/design.md": design})
         self.assertEqual((status, lines), (0, []), err)
 
     def test_each_problem_is_reported_at_its_line(self):
@@ -123,13 +133,21 @@ class CheckDocsTest(unittest.TestCase):
         ])
         self.assertIn("8 problems", err)
 
+    def test_docs_index_lists_every_docs_file(self):
+        readme = "# Project\n\n## Docs\n\n[design](docs/design.md)\n"
+        status, lines, err = run_checker({"README.md": readme,
+                                          "docs/design.md": CLEAN_DESIGN,
+                                          "docs/wire.md": "# Wire\n"})
+        self.assertEqual(status, 1, err)
+        self.assertEqual(lines, [
+            "README.md:3: the docs index does not link docs/wire.md"])
+
     def test_links_resolve_from_the_linking_file(self):
         # docs/a.md links design.md (docs/design.md) and ../core/search.h;
         # "docs/design.md" from inside docs/ would be docs/docs/design.md.
         docs_a = ("# A\n[d](design.md#start) [s](../core/search.h) "
                   "[bad](docs/design.md)\n")
-        status, lines, err = run_checker({"README.md": "# Project\n",
-                                          "docs/design.md": CLEAN_DESIGN,
+        status, lines, err = run_checker({"docs/design.md": CLEAN_DESIGN,
                                           "docs/a.md": docs_a})
         self.assertEqual(status, 1, err)
         self.assertEqual(lines, [
@@ -139,8 +157,7 @@ class CheckDocsTest(unittest.TestCase):
     def test_archive_paths_are_history_but_links_are_checked(self):
         archive = ("# Archive\nRun with `tools/cmd_bench.cc` (as it was).\n"
                    "See [the design](design.md#gone).\n")
-        status, lines, err = run_checker({"README.md": "# Project\n",
-                                          "docs/design.md": CLEAN_DESIGN,
+        status, lines, err = run_checker({"docs/design.md": CLEAN_DESIGN,
                                           "docs/results-archive.md": archive})
         self.assertEqual(status, 1, err)
         self.assertEqual(lines, [

@@ -12,6 +12,8 @@ checkout this script is in) and reports, as FILE:LINE: problem,
     that does not exist. A code path is a word that starts with one of
     CODE_ROOTS and a slash; a trailing :LINE is dropped, a * is a glob, and a
     word with "..." or "<...>" in it is a placeholder, not a path;
+  - a docs/*.md file that README.md does not link (its docs index is
+    complete), reported at README's "Docs" heading;
   - a bare source file name (`cmd_bench.cc`, search_flags.h: a word ending
     in .cc, .h, .py, .sh, .fbs or .cmake, no slash) that no file in the
     repository has.
@@ -200,6 +202,26 @@ def check_bare_name(rel, number, word, names, problems):
                         "is called" % (rel, number, word))
 
 
+def check_docs_index(root, docs, problems):
+    """Every docs/*.md is linked from README.md: the README's docs index."""
+    with open(os.path.join(root, "README.md"), encoding="utf-8") as f:
+        text = f.read()
+    linked, index_line = set(), 1
+    for number, line, in_fence in split_lines(text):
+        if in_fence:
+            continue
+        heading = HEADING_RE.match(line)
+        if heading and heading.group(2).strip().lower() == "docs":
+            index_line = number
+        for match in LINK_RE.finditer(strip_code_spans(line)):
+            target = match.group(3).partition("#")[0]
+            linked.add(os.path.normpath(target))
+    for rel in docs:
+        if os.path.normpath(rel) not in linked:
+            problems.append("%s:%d: the docs index does not link %s" %
+                            ("README.md", index_line, rel))
+
+
 def check_file(root, rel, cache, names, problems):
     with open(os.path.join(root, rel), encoding="utf-8") as f:
         text = f.read()
@@ -249,6 +271,9 @@ def main(argv):
         n_links, n_paths = check_file(root, rel, cache, names, problems)
         links += n_links
         paths += n_paths
+    if files[0] == "README.md":
+        check_docs_index(root, [f for f in files if f.startswith("docs/")],
+                         problems)
     for problem in problems:
         print(problem)
     status = "%d problem%s" % (len(problems), "" if len(problems) == 1 else "s")
