@@ -47,7 +47,11 @@ tools/cli/flags.cc and `flags.cc`; tests in `tests/core/`, e.g.
 tools/cli/flags.cc --help   # a code block's paths are checked too
 ```
 
-In code a link is not a link: `[x](nowhere.md)`.
+In code a link is not a link: `[x](nowhere.md)`. A [reference][r] and
+<img src="docs/design.md"> resolve too, and so does [an escaped
+name](docs/design%2Emd).
+
+[r]: docs/design.md#start
 """
 
 CLEAN_DESIGN = """\
@@ -113,6 +117,10 @@ class CheckDocsTest(unittest.TestCase):
             "Prose names core/also_gone.cc too.",              # line 5
             "A bare `bench_retrieval.cc`.",                    # line 6
             "An [image](docs/figures/none.svg) and [here](#nope).",  # line 7
+            '<img src="docs/none.png"> and',                  # line 8
+            "[ref]: docs/design.md#gone",                      # line 9
+            "A [link whose text runs",                         # line 10
+            "over two lines](docs/design.md#also-gone).",      # line 11
             "",
         ])
         status, lines, err = run_checker({"README.md": readme,
@@ -130,8 +138,14 @@ class CheckDocsTest(unittest.TestCase):
             "README.md:7: link to docs/figures/none.svg: no such file "
             "(docs/figures/none.svg)",
             "README.md:7: link to #nope: README.md has no section #nope",
+            "README.md:8: link to docs/none.png: no such file "
+            "(docs/none.png)",
+            "README.md:9: link to docs/design.md#gone: docs/design.md has no "
+            "section #gone",
+            "README.md:11: link to docs/design.md#also-gone: docs/design.md "
+            "has no section #also-gone",
         ])
-        self.assertIn("8 problems", err)
+        self.assertIn("11 problems", err)
 
     def test_docs_index_lists_every_docs_file(self):
         readme = "# Project\n\n## Docs\n\n[design](docs/design.md)\n"

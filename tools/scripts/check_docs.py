@@ -3,7 +3,8 @@
 
 Reads README.md and docs/*.md under the repository root (--root, default the
 checkout this script is in) and reports, as FILE:LINE: problem,
-  - a Markdown link [text](target) or image ![alt](target) whose file does
+  - a Markdown link [text](target), image ![alt](target), reference
+    definition [name]: target or HTML src="..."/href="..." whose file does
     not exist (relative to the file that links it), and a link whose
     #anchor names no heading of its target (GitHub's slugs: lower case,
     punctuation dropped, spaces to hyphens, "-1", "-2" for repeats);
@@ -30,6 +31,7 @@ import os
 import re
 import sys
 import unicodedata
+import urllib.parse
 
 # Folders of the repository whose paths the docs name.
 CODE_ROOTS = ("core", "adapters", "stream", "tools", "tests", "docs", "cmake",
@@ -62,6 +64,8 @@ LINK_RE = re.compile(r"(!?)\[((?:[^\[\]]|\[[^\]]*\])*)\]\(\s*<?([^)\s>]*)>?"
                      r"(?:\s+\"[^\"]*\")?\s*\)")
 BARE_RE = re.compile(r"(?:^|(?<=[\s(\[`'\"=,]))([A-Za-z0-9_*-]+"
                      r"\.(?:cc|h|py|sh|fbs|cmake))(?=$|[\s)\]`'\",;:.])")
+REF_DEF_RE = re.compile(r"(?m)^ {0,3}\[[^\]]+\]:\s*<?([^\s>]+)>?")
+HTML_LINK_RE = re.compile(r"\b(?:src|href)=\"([^\"]+)\"")
 HEADING_RE = re.compile(r"^ {0,3}(#{1,6})\s+(.*?)\s*#*\s*$")
 FENCE_RE = re.compile(r"^ {0,3}(```|~~~)")
 HTML_ID_RE = re.compile(r"<a\s+(?:name|id)=\"([^\"]+)\"")
@@ -137,6 +141,7 @@ def check_link(root, rel, number, target, cache, problems):
     if re.match(r"^[a-zA-Z][a-zA-Z0-9+.-]*:", target):  # http:, mailto:, ...
         return
     file_part, _, anchor = target.partition("#")
+    file_part = urllib.parse.unquote(file_part)
     here = os.path.join(root, rel)
     if file_part:
         resolved = os.path.normpath(
@@ -222,21 +227,33 @@ def check_docs_index(root, docs, problems):
                             ("README.md", index_line, rel))
 
 
+def link_targets(text):
+    """(start, end) of every link target in text: Markdown links and images
+    (their text may run over several lines), reference definitions and HTML
+    src/href, outside code blocks and code spans."""
+    masked = []
+    for _, line, in_fence in split_lines(text):
+        masked.append(" " * len(line) if in_fence else strip_code_spans(line))
+    masked = "\n".join(masked)
+    spans = [m.span(3) for m in LINK_RE.finditer(masked)]
+    spans += [m.span(1) for m in HTML_LINK_RE.finditer(masked)]
+    spans += [m.span(1) for m in REF_DEF_RE.finditer(masked)]
+    return sorted(spans)
+
+
 def check_file(root, rel, cache, names, problems):
     with open(os.path.join(root, rel), encoding="utf-8") as f:
         text = f.read()
-    history = rel in HISTORY_FILES
     counts = [0, 0]
-    for number, line, in_fence in split_lines(text):
-        if not in_fence:
-            for match in LINK_RE.finditer(strip_code_spans(line)):
-                counts[0] += 1
-                check_link(root, rel, number, match.group(3), cache, problems)
-                # The target is checked as a link, not again as a path.
-                start, end = match.span(3)
-                line = line[:start] + " " * (end - start) + line[end:]
-        if history:
-            continue
+    for start, end in link_targets(text):
+        counts[0] += 1
+        number = text.count("\n", 0, start) + 1
+        check_link(root, rel, number, text[start:end], cache, problems)
+        # The target is checked as a link, not again as a path.
+        text = text[:start] + " " * (end - start) + text[end:]
+    if rel in HISTORY_FILES:
+        return counts
+    for number, line, _ in split_lines(text):
         for match in PATH_RE.finditer(line):
             counts[1] += 1
             check_path(root, rel, number, match.group(1), problems)
@@ -274,6 +291,8 @@ def main(argv):
     if files[0] == "README.md":
         check_docs_index(root, [f for f in files if f.startswith("docs/")],
                          problems)
+    # In file and line order (stable: a line's links before its paths).
+    problems.sort(key=lambda p: (p.split(":")[0], int(p.split(":")[1])))
     for problem in problems:
         print(problem)
     status = "%d problem%s" % (len(problems), "" if len(problems) == 1 else "s")
