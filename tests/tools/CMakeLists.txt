@@ -52,3 +52,9 @@ kinematch_test(bench_stream_test
   SOURCES bench_stream_test.cc
   LIBS kinematch::tools)
 add_dependencies(bench_stream_test kinematch)
+# tools/scripts/check_docs.py (run by tools/test.sh before the build) on tiny
+# temporary docs trees: a clean one passes, each kind of break is reported.
+if(Python3_Interpreter_FOUND)
+  add_test(NAME check_docs_test
+    COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/check_docs_test.py)
+endif()
