@@ -1,5 +1,5 @@
 # kinematch::stream: the live service. Only frame_subscriber,
-# match_publisher and proxy see ZeroMQ, only metrics sees cpp-httplib; the
+# match_publisher and proxy see ZeroMQ, only metrics sees cpp-httplib, only osc_out sees liblo; the
 # session manager and the service loop are plain objects around
 # core::LiveAnalyzer. spdlog is used here and in tools/.
 find_package(cppzmq REQUIRED)
@@ -11,6 +11,8 @@ find_package(PkgConfig REQUIRED)
 # cpp-httplib (Debian libcpp-httplib-dev) is a compiled library: its
 # pkg-config flags (SSL/zlib/brotli support) must match how it was built.
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+# liblo (Debian liblo-dev) writes and sends OSC for --osc-out (osc_out.cc).
+pkg_check_modules(LIBLO REQUIRED IMPORTED_TARGET liblo)
 
 add_library(kinematch_stream
   frame_subscriber.cc
@@ -24,6 +26,7 @@ add_library(kinematch_stream
   replayer.cc
   curve.cc
   glog_to_spdlog.cc
+  osc_out.cc
 )
 add_library(kinematch::stream ALIAS kinematch_stream)
 set_target_properties(kinematch_stream PROPERTIES EXPORT_NAME stream)
@@ -35,4 +38,4 @@ target_link_libraries(kinematch_stream
   PUBLIC kinematch::wire kinematch::adapters kinematch::core cppzmq
          spdlog::spdlog Threads::Threads glog::glog
   PRIVATE $<BUILD_INTERFACE:kinematch_warnings> nlohmann_json::nlohmann_json
-          PkgConfig::HTTPLIB)
+          PkgConfig::HTTPLIB PkgConfig::LIBLO)

@@ -13,6 +13,7 @@
 #include "stream/glog_to_spdlog.h"
 #include "stream/index_watcher.h"
 #include "stream/metrics.h"
+#include "stream/osc_out.h"
 #include "stream/service.h"
 #include "stream/shard.h"
 #include "tools/cli/common.h"
@@ -44,6 +45,7 @@ struct ServeFlags {
   SearchFlags search{SearchOptions::Live()};
   JointMapFlag joint_map;
   std::string curve_secret, curve_authorized;
+  std::vector<std::string> osc_out;  // udp://HOST:PORT, repeatable
 };
 
 void RegisterServeFlags(Flags* flags_ptr, ServeFlags* f) {
@@ -93,6 +95,10 @@ void RegisterServeFlags(Flags* flags_ptr, ServeFlags* f) {
   flags.AddString("curve-authorized", &f->curve_authorized,
                   "CURVE: folder of the *.public keys of the clients "
                   "admitted, on both endpoints");
+  flags.AddList("osc-out", &f->osc_out,
+                "udp://HOST:PORT: also send the MatchSets, status and events "
+                "as OSC (repeatable or comma-separated; docs/wire.md "
+                "\"OSC out\")");
 }
 
 // The flags' own checks; an exit code, or -1 when they are fine.
@@ -117,6 +123,10 @@ int CheckServeFlags(const ServeFlags& f, Flags* flags, ShardSpec* shard) {
   if (f.curve_secret.empty() != f.curve_authorized.empty()) {
     return flags->UsageError(
         "--curve-secret and --curve-authorized go together");
+  }
+  if (std::string e = OscOutFlagError(f.osc_out, f.matches_connect);
+      !e.empty()) {
+    return flags->UsageError(e);
   }
   return -1;
 }
@@ -182,8 +192,7 @@ void WaitForSignal(const ServeFlags& f, IndexWatcher* watcher) {
 }
 
 // Loads the index, runs the service until a signal, drains.
-int Serve(const ServeFlags& f, const ShardSpec& shard,
-          const ServiceOptions& o) {
+int Serve(const ServeFlags& f, const ShardSpec& shard, ServiceOptions o) {
   std::signal(SIGINT, OnSignal);
   std::signal(SIGTERM, OnSignal);
   std::signal(SIGHUP, OnHangup);
@@ -215,16 +224,32 @@ int Serve(const ServeFlags& f, const ShardSpec& shard,
         f.index);
     return kExitBadInput;
   }
+  // --osc-out: a relay from the service's own match PUB (stream/osc_out.h).
+  OscRelay osc;
+  if (!f.osc_out.empty()) {
+    if (Status st = osc.Prepare(f.osc_out, &o.matches); !st.ok()) {
+      spdlog::error("{}", st.ToString());
+      return kExitBadInput;
+    }
+  }
   Service service(std::move(*db), o);  // the service holds the only reference
   if (Status st = service.Start(); !st.ok()) {
     spdlog::error("{}", st.ToString());
     return kExitBadInput;
+  }
+  if (!f.osc_out.empty()) {
+    if (Status st = osc.Start(service.matches_endpoint()); !st.ok()) {
+      spdlog::error("{}", st.ToString());
+      service.Stop();
+      return kExitBadInput;
+    }
   }
   watcher.set_service(&service);
   http_server.set_service(&service);
   WaitForSignal(f, &watcher);
   spdlog::info("signal received: draining (at most {} s)", f.drain);
   service.Stop();
+  osc.Stop(f.drain);  // after the service: its last MatchSets go out too
   http_server.set_service(nullptr);
   http_server.Stop();
   return kExitOk;
