@@ -49,8 +49,7 @@ struct IsDefined<T, std::void_t<decltype(sizeof(T))>> : std::true_type {};
 
 // An OSC string argument: NUL bytes as '?', at most `max` bytes, cut at a
 // UTF-8 boundary; keep_tail keeps the end behind "..." (motion paths).
-std::string Cut(std::string_view s, size_t max, bool keep_tail,
-                uint64_t* cut) {
+std::string Cut(std::string_view s, size_t max, bool keep_tail, uint64_t* cut) {
   std::string out;
   if (s.size() <= max) {
     out.assign(s);
@@ -58,7 +57,8 @@ std::string Cut(std::string_view s, size_t max, bool keep_tail,
     ++*cut;
     if (keep_tail) {
       size_t b = s.size() - (max - 3);
-      while (b < s.size() && (static_cast<unsigned char>(s[b]) & 0xC0) == 0x80) {
+      while (b < s.size() &&
+             (static_cast<unsigned char>(s[b]) & 0xC0) == 0x80) {
         ++b;
       }
       out = "...";
@@ -158,11 +158,11 @@ bool ParseOscUrl(std::string_view url, OscTarget* out, std::string* error) {
   if (url.rfind(kScheme, 0) != 0) {
     const size_t s = url.find("://");
     if (s == std::string_view::npos) {
-      return fail("not an OSC URL: it needs udp://HOST:PORT" +
-                  std::string(url.find(':') != std::string_view::npos
-                                  ? " (did you mean udp://" +
-                                        std::string(url) + "?)"
-                                  : ""));
+      return fail(
+          "not an OSC URL: it needs udp://HOST:PORT" +
+          std::string(url.find(':') != std::string_view::npos
+                          ? " (did you mean udp://" + std::string(url) + "?)"
+                          : ""));
     }
     return fail("OSC goes over udp:// only, not " +
                 std::string(url.substr(0, s)) + ":// (udp://HOST:PORT)");
@@ -197,8 +197,9 @@ bool ParseOscUrl(std::string_view url, OscTarget* out, std::string* error) {
   }
   if (port.empty()) return fail("no port (udp://HOST:PORT)");
   if (port.find('/') != std::string_view::npos) {
-    return fail("nothing may follow the port (the OSC addresses are fixed: "
-                "/kinematch/...)");
+    return fail(
+        "nothing may follow the port (the OSC addresses are fixed: "
+        "/kinematch/...)");
   }
   int value = 0;
   for (char c : port) {
@@ -298,11 +299,12 @@ void OscSender::Impl::Count(int rc, size_t target, OscSender* s) {
   if (last_failure_log_us == 0 ||
       now - last_failure_log_us >= kFailureLogPeriodUs) {
     const char* why = lo_address_errstr(addresses[target]);
-    spdlog::warn("osc out: cannot send to {}: {} (errno {}; {} failed send(s) "
-                 "since the last report, {} in all)",
-                 s->targets_[target].url, why ? why : "unknown error",
-                 lo_address_errno(addresses[target]), failures_unlogged,
-                 s->stats_.send_failures);
+    spdlog::warn(
+        "osc out: cannot send to {}: {} (errno {}; {} failed send(s) "
+        "since the last report, {} in all)",
+        s->targets_[target].url, why ? why : "unknown error",
+        lo_address_errno(addresses[target]), failures_unlogged,
+        s->stats_.send_failures);
     failures_unlogged = 0;
     last_failure_log_us = now;
   }
@@ -367,8 +369,8 @@ void OscSender::Impl::SendMatchSet(const wire::MatchSet& set, OscSender* s) {
       MatchSetMessage(session, set, static_cast<int32_t>(carried.size()));
   if (!bundle || !header) return;
   // The bundle frees what it holds (lo_bundle_free_recursive).
-  if (lo_bundle_add_message(bundle.get(), kOscMatchSetAddress,
-                            header.get()) != 0) {
+  if (lo_bundle_add_message(bundle.get(), kOscMatchSetAddress, header.get()) !=
+      0) {
     return;
   }
   header.release();
@@ -408,9 +410,9 @@ Status OscSender::Open(const std::vector<std::string>& urls,
                        size_t max_packet_bytes) {
   if (urls.empty()) return Status::InvalidArgument("--osc-out: no target");
   if (urls.size() > kOscMaxTargets) {
-    return Status::InvalidArgument(
-        "--osc-out: " + std::to_string(urls.size()) + " targets, at most " +
-        std::to_string(kOscMaxTargets));
+    return Status::InvalidArgument("--osc-out: " + std::to_string(urls.size()) +
+                                   " targets, at most " +
+                                   std::to_string(kOscMaxTargets));
   }
   if (max_packet_bytes < kMinPacketBytes) {
     return Status::InvalidArgument("OSC packets must be allowed at least " +
@@ -422,8 +424,15 @@ Status OscSender::Open(const std::vector<std::string>& urls,
     if (std::string e; !ParseOscUrl(url, &t, &e)) {
       return Status::InvalidArgument("--osc-out " + e);
     }
+    // Debian's liblo resolves and sends over IPv4 only (an IPv6 address
+    // fails every send with "Address family for hostname not supported").
+    if (t.host.find(':') != std::string::npos) {
+      return Status::InvalidArgument(
+          "--osc-out " + url +
+          ": IPv6 targets are not supported (liblo sends over IPv4 here)");
+    }
     addrinfo hints{};
-    hints.ai_family = AF_UNSPEC;
+    hints.ai_family = AF_INET;
     hints.ai_socktype = SOCK_DGRAM;
     hints.ai_flags = AI_NUMERICSERV;
     addrinfo* found = nullptr;
@@ -431,8 +440,8 @@ Status OscSender::Open(const std::vector<std::string>& urls,
     if (int rc = getaddrinfo(t.host.c_str(), port.c_str(), &hints, &found);
         rc != 0) {
       return Status::InvalidArgument("--osc-out " + url +
-                                     ": cannot resolve host " + t.host + ": " +
-                                     gai_strerror(rc));
+                                     ": cannot resolve host " + t.host +
+                                     " (IPv4): " + gai_strerror(rc));
     }
     freeaddrinfo(found);
     targets.push_back(std::move(t));
@@ -554,8 +563,8 @@ void OscRelay::Loop() {
 
 void OscRelay::Stop(double drain_seconds) {
   if (!running()) return;
-  drain_until_us_.store(NowUs() +
-                        static_cast<int64_t>(std::max(0.0, drain_seconds) * 1e6));
+  drain_until_us_.store(
+      NowUs() + static_cast<int64_t>(std::max(0.0, drain_seconds) * 1e6));
   stop_.store(true);
   thread_.join();
   subscriber_.Close();

@@ -78,7 +78,7 @@ inline constexpr const char* kOscStatusAddress = "/kinematch/status";
 inline constexpr const char* kOscEventAddress = "/kinematch/event";
 
 // One OSC destination, from "udp://HOST:PORT" (HOST a name, an IPv4
-// address or a bracketed IPv6 one).
+// address or a bracketed IPv6 one, which parses but OscSender refuses).
 struct OscTarget {
   std::string url;  // as given
   std::string host;
@@ -109,8 +109,10 @@ class OscSender {
   OscSender& operator=(const OscSender&) = delete;
 
   // Parses and resolves every target (InvalidArgument naming the URL when
-  // one does not parse or its host does not resolve), at most
-  // kOscMaxTargets; max_packet_bytes at least 512.
+  // one does not parse, its host does not resolve to IPv4 or is an IPv6
+  // address: liblo as built by Debian sends over IPv4 only), at most
+  // kOscMaxTargets. max_packet_bytes: at least 1024; past what liblo sends
+  // over UDP (about 64 KiB) a large MatchSet's sends fail, and are counted.
   Status Open(const std::vector<std::string>& urls,
               size_t max_packet_bytes = kOscMaxPacketBytes);
   // Relays one wire message: `payload` is a KMW1 Envelope (the topic is
