@@ -58,3 +58,10 @@ if(Python3_Interpreter_FOUND)
   add_test(NAME check_docs_test
     COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/check_docs_test.py)
 endif()
+
+# serve --osc-out as processes: the OSC packets, read raw and decoded from
+# the OSC 1.0 spec (tests/osc_spec_decoder.h), against watch --json.
+kinematch_test(osc_cli_test
+  SOURCES osc_cli_test.cc
+  LIBS nlohmann_json::nlohmann_json)
+add_dependencies(osc_cli_test kinematch)
