@@ -46,8 +46,8 @@ struct OscMessage {
 
 struct OscPacket {
   bool bundle = false;
-  uint64_t timetag = 0;               // bundles only
-  std::vector<OscMessage> messages;   // in order, nested bundles flattened
+  uint64_t timetag = 0;              // bundles only
+  std::vector<OscMessage> messages;  // in order, nested bundles flattened
 };
 
 class OscReader {
@@ -59,7 +59,8 @@ class OscReader {
 
   uint32_t U32() {
     if (!Need(4)) return 0;
-    const uint32_t v = (uint32_t{p_[at_]} << 24) | (uint32_t{p_[at_ + 1]} << 16) |
+    const uint32_t v = (uint32_t{p_[at_]} << 24) |
+                       (uint32_t{p_[at_ + 1]} << 16) |
                        (uint32_t{p_[at_ + 2]} << 8) | uint32_t{p_[at_ + 3]};
     at_ += 4;
     return v;
@@ -172,10 +173,18 @@ inline bool DecodeOscElement(OscReader* r, OscPacket* out, int depth,
     OscArg a;
     a.tag = t;
     switch (t) {
-      case 'i': a.i = r->I32(); break;
-      case 'f': a.f = r->F32(); break;
-      case 's': a.s = r->String(); break;
-      case 'b': a.s = r->Blob(); break;
+      case 'i':
+        a.i = r->I32();
+        break;
+      case 'f':
+        a.f = r->F32();
+        break;
+      case 's':
+        a.s = r->String();
+        break;
+      case 'b':
+        a.s = r->Blob();
+        break;
       default:
         *error = std::string("type tag '") + t + "' is not read here";
         return false;

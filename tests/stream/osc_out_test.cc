@@ -85,8 +85,8 @@ TEST(OscOut, AMatchSetIsOneBundleCarryingEveryArgument) {
   set.window_frames = 235;
   set.reason = wire::MatchReason::IntervalClosed;
   set.matches = {
-      {"hdm05/train/7/HDM_bd_lieDownFloor_001_120.amc", 236, 676, 0.184f,
-       0.52f, "lieDownFloor", 120},
+      {"hdm05/train/7/HDM_bd_lieDownFloor_001_120.amc", 236, 676, 0.184f, 0.52f,
+       "lieDownFloor", 120},
       {"bandai/dataset-1_walk_normal_001.bvh", 3, 90, 0.25f, -1.0f, "", 30},
       {"c.bvh", 0, 4000000000u, 1.5e-7f, 0.0f, "zero", 0}};
   WireEncoder enc;
@@ -175,9 +175,11 @@ TEST(OscOut, ASessionStatusIsOneMessage) {
 bool ValidUtf8(const std::string& s) {
   for (size_t i = 0; i < s.size();) {
     const unsigned char c = s[i];
-    const size_t n = c < 0x80 ? 1 : (c >> 5) == 6 ? 2 : (c >> 4) == 14 ? 3
-                                : (c >> 3) == 30  ? 4
-                                                  : 0;
+    const size_t n = c < 0x80         ? 1
+                     : (c >> 5) == 6  ? 2
+                     : (c >> 4) == 14 ? 3
+                     : (c >> 3) == 30 ? 4
+                                      : 0;
     if (n == 0 || i + n > s.size()) return false;
     for (size_t k = 1; k < n; ++k) {
       if ((static_cast<unsigned char>(s[i + k]) & 0xC0) != 0x80) return false;
@@ -353,8 +355,7 @@ TEST(OscOut, FlagValuesSplitAndCheck) {
   EXPECT_NE(OscOutFlagError({"udp://a:1"}, true).find("--matches-connect"),
             std::string::npos);
   std::vector<std::string> many(17, "udp://a:1");
-  EXPECT_NE(OscOutFlagError(many, false).find("at most 16"),
-            std::string::npos);
+  EXPECT_NE(OscOutFlagError(many, false).find("at most 16"), std::string::npos);
   OscSender sender;
   Status st = sender.Open({"udp://[::1]:9000"});
   EXPECT_NE(st.message().find("IPv6 targets are not supported"),
@@ -384,7 +385,8 @@ template <typename R>
 std::string RecognitionEnvelope(flatbuffers::FlatBufferBuilder* fbb) {
   auto session = fbb->CreateString("dancer");
   auto label = fbb->CreateString("cartwheel");
-  auto motion = fbb->CreateString("hdm05/train/2/HDM_bd_cartwheelLHandStart1Reps_001_120.amc");
+  auto motion = fbb->CreateString(
+      "hdm05/train/2/HDM_bd_cartwheelLHandStart1Reps_001_120.amc");
   typename R::Builder b(*fbb);
   b.add_session(session);
   b.add_label(label);
