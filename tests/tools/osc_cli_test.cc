@@ -87,8 +87,8 @@ class Process {
       int status = 0;
       if (::waitpid(pid_, &status, WNOHANG) == pid_) {
         exited_ = true;
-        code_ = WIFEXITED(status) ? WEXITSTATUS(status)
-                                  : 128 + WTERMSIG(status);
+        code_ =
+            WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
         break;
       }
       if (std::chrono::steady_clock::now() >= deadline) break;
@@ -122,9 +122,14 @@ class Process {
 };
 
 TEST(OscCli, BadOscUrlsAreUsageErrorsNamingTheProblem) {
-  const std::vector<std::string> base = {
-      "serve", "--index", "i.kmi", "--frames", "tcp://127.0.0.1:*",
-      "--matches", "tcp://127.0.0.1:*", "--osc-out"};
+  const std::vector<std::string> base = {"serve",
+                                         "--index",
+                                         "i.kmi",
+                                         "--frames",
+                                         "tcp://127.0.0.1:*",
+                                         "--matches",
+                                         "tcp://127.0.0.1:*",
+                                         "--osc-out"};
   const std::pair<const char*, const char*> bad[] = {
       {"tcp://127.0.0.1:9000",
        "--osc-out tcp://127.0.0.1:9000: OSC goes over udp:// only"},
@@ -152,8 +157,9 @@ TEST(OscCli, BadOscUrlsAreUsageErrorsNamingTheProblem) {
   const std::string dir = TempDir() + "/osc_bad";
   std::filesystem::create_directories(dir);
   const std::string index = dir + "/one.kmi";
-  r = Kinematch({"build", "--quiet", "--out", index,
-                 DataPath("hdm05/train/4/HDM_bd_hopBothLegs1hops_001_120.amc")});
+  r = Kinematch(
+      {"build", "--quiet", "--out", index,
+       DataPath("hdm05/train/4/HDM_bd_hopBothLegs1hops_001_120.amc")});
   ASSERT_EQ(r.code, 0) << Describe(r);
   r = Kinematch({"serve", "--index", index, "--frames", "tcp://127.0.0.1:*",
                  "--matches", "tcp://127.0.0.1:*", "--osc-out",
@@ -190,10 +196,10 @@ TEST(OscCli, OscOutCarriesTheSameTopMatchesAsWatch) {
   UdpReceiver rx;
   ASSERT_GT(rx.port(), 0);
   const std::string osc = "udp://127.0.0.1:" + std::to_string(rx.port());
-  Process serve({"serve", "--index", index, "--frames", "tcp://127.0.0.1:*",
-                 "--matches", "tcp://127.0.0.1:*", "--osc-out", osc,
-                 "--stats-every", "0"},
-                dir + "/serve.log");
+  Process serve(
+      {"serve", "--index", index, "--frames", "tcp://127.0.0.1:*", "--matches",
+       "tcp://127.0.0.1:*", "--osc-out", osc, "--stats-every", "0"},
+      dir + "/serve.log");
   const std::string ep = "(tcp://127\\.0\\.0\\.1:[0-9]+)";
   const std::string frames = serve.WaitForLog("serving: frames on " + ep);
   const std::string matches = serve.WaitForLog("matches on " + ep);
@@ -247,7 +253,8 @@ TEST(OscCli, OscOutCarriesTheSameTopMatchesAsWatch) {
         h.start = m["start"];
         h.end = m["end"];
         h.distance = m["distance"];
-        h.confidence = m["confidence"].is_null() ? -1.0 : m["confidence"].get<double>();
+        h.confidence =
+            m["confidence"].is_null() ? -1.0 : m["confidence"].get<double>();
         s.hits.push_back(h);
       }
       want[{j["session"], j["seq"].get<int64_t>()}] = s;
@@ -268,9 +275,8 @@ TEST(OscCli, OscOutCarriesTheSameTopMatchesAsWatch) {
     if (first.address == "/kinematch/status") {
       ASSERT_FALSE(p.bundle);
       ASSERT_EQ(first.tags, "ssssiiii");
-      got_status.emplace_back(first.args[0].s, first.args[1].s,
-                              first.args[2].s, first.args[3].s,
-                              first.args[4].i);
+      got_status.emplace_back(first.args[0].s, first.args[1].s, first.args[2].s,
+                              first.args[3].s, first.args[4].i);
       continue;
     }
     ASSERT_TRUE(p.bundle);
@@ -333,6 +339,56 @@ TEST(OscCli, OscOutCarriesTheSameTopMatchesAsWatch) {
   EXPECT_GE(got_status.size(), 2u);  // each session's "started"
   EXPECT_NE(serve.log().find("0 send failure(s)"), std::string::npos)
       << serve.log();
+}
+
+// With CURVE on, the match PUB admits only known keys: serve admits a key
+// of the relay's own, so OSC still gets the MatchSets.
+TEST(OscCli, TheRelayIsAdmittedWhenCurveIsOn) {
+  const std::string dir = TempDir() + "/osc_curve";
+  std::filesystem::create_directories(dir + "/authorized");
+  for (const std::string& name : {dir + "/server", dir + "/authorized/a"}) {
+    const RunResult k = Kinematch({"keygen", name});
+    ASSERT_EQ(k.code, 0) << Describe(k);
+  }
+  const std::string index = dir + "/two.kmi";
+  const RunResult b =
+      Kinematch({"build", "--quiet", "--out", index,
+                 DataPath("hdm05/train/7/HDM_bd_lieDownFloor_001_120.amc"),
+                 DataPath("hdm05/train/10/HDM_bd_squat1Reps_001_120.amc")});
+  ASSERT_EQ(b.code, 0) << Describe(b);
+  UdpReceiver rx;
+  Process serve({"serve", "--index", index, "--frames", "tcp://127.0.0.1:*",
+                 "--matches", "tcp://127.0.0.1:*", "--osc-out",
+                 "udp://127.0.0.1:" + std::to_string(rx.port()),
+                 "--curve-secret", dir + "/server.secret", "--curve-authorized",
+                 dir + "/authorized", "--stats-every", "0"},
+                dir + "/serve.log");
+  const std::string frames =
+      serve.WaitForLog("serving: frames on (tcp://127\\.0\\.0\\.1:[0-9]+)");
+  ASSERT_FALSE(frames.empty()) << serve.log();
+  ASSERT_FALSE(serve.WaitForLog("osc out: udp://").empty()) << serve.log();
+  Process replay(
+      {"replay", DataPath("hdm05/train/10/HDM_dg_squat1Reps_025_120.amc"),
+       "--to", frames, "--session", "sealed", "--rate", "4", "--curve-server",
+       dir + "/server.public", "--curve-secret", dir + "/authorized/a.secret"},
+      dir + "/replay.log");
+  ASSERT_EQ(replay.Wait(120), 0) << replay.log();
+  serve.Signal(SIGINT);
+  ASSERT_EQ(serve.Wait(30), 0) << serve.log();
+  int sets = 0, statuses = 0;
+  std::string datagram;
+  while (rx.Receive(&datagram, 1000)) {
+    OscPacket p;
+    std::string error;
+    ASSERT_TRUE(DecodeOscPacket(datagram, &p, &error)) << error;
+    ASSERT_FALSE(p.messages.empty());
+    EXPECT_EQ(p.messages[0].args.at(0).s, "sealed");
+    if (p.messages[0].address == "/kinematch/matchset") ++sets;
+    if (p.messages[0].address == "/kinematch/status") ++statuses;
+  }
+  EXPECT_GE(sets, 3) << serve.log();
+  EXPECT_EQ(statuses, 1) << serve.log();  // accepted (started)
+  EXPECT_EQ(serve.log().find("refused"), std::string::npos) << serve.log();
 }
 
 }  // namespace
