@@ -115,9 +115,11 @@ class OscSender {
   // over UDP (about 64 KiB) a large MatchSet's sends fail, and are counted.
   Status Open(const std::vector<std::string>& urls,
               size_t max_packet_bytes = kOscMaxPacketBytes);
-  // Relays one wire message: `payload` is a KMW1 Envelope (the topic is
-  // only logged). Unknown payload types and undecodable buffers are
-  // counted and skipped; send failures counted. Never throws.
+  // Relays one wire message: `payload` is a KMW1 Envelope, verified here;
+  // its payload type decides (the topic is not read). Unknown payload types
+  // and undecodable buffers are counted and skipped; send failures counted.
+  // Never throws. Allocates (liblo builds each message on the heap): it
+  // runs on the relay's thread, off the service's path.
   void Send(std::string_view topic, std::string_view payload);
 
   const OscSenderStats& stats() const { return stats_; }
