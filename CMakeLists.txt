@@ -13,6 +13,8 @@ option(KINEMATCH_BUILD_TESTS "Build the GoogleTest suites" ${KINEMATCH_TOP_LEVEL
 option(KINEMATCH_BUILD_TOOLS "Build the kinematch CLI" ${KINEMATCH_TOP_LEVEL})
 option(KINEMATCH_BUILD_BENCHMARKS "Build Google Benchmark micro-benchmarks" ${KINEMATCH_TOP_LEVEL})
 option(KINEMATCH_NATIVE "Compile with -march=native" OFF)
+option(KINEMATCH_THREAD_SAFETY_ERRORS
+  "Make clang's -Wthread-safety warnings errors (tools/scripts/sanitize.sh)" OFF)
 option(KINEMATCH_SANITIZE
   "Build every target with ASan + UBSan (tools/scripts/sanitize.sh: build-asan/)" OFF)
 option(KINEMATCH_FUZZ
@@ -50,6 +52,14 @@ add_library(kinematch_warnings INTERFACE)
 target_compile_options(kinematch_warnings INTERFACE -Wall -Wextra)
 if(KINEMATCH_NATIVE)
   target_compile_options(kinematch_warnings INTERFACE -march=native)
+endif()
+# Clang checks the locks of core/thread_annotations.h (GUARDED_BY, REQUIRES)
+# at compile time; gcc has no such analysis.
+if(CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+  target_compile_options(kinematch_warnings INTERFACE -Wthread-safety)
+  if(KINEMATCH_THREAD_SAFETY_ERRORS)
+    target_compile_options(kinematch_warnings INTERFACE -Werror=thread-safety)
+  endif()
 endif()
 
 add_subdirectory(core)

@@ -7,11 +7,11 @@
 
 #include <array>
 #include <chrono>
-#include <mutex>
 #include <string>
 #include <string_view>
 
 #include "core/escape.h"
+#include "core/thread_annotations.h"
 
 namespace kinematch {
 namespace {
@@ -26,7 +26,7 @@ class SpdlogSink final : public google::LogSink {
     const auto now = std::chrono::steady_clock::now();
     uint64_t suppressed = 0;
     {
-      std::lock_guard<std::mutex> lock(mu_);
+      MutexLock lock(&mu_);
       Limit& l = limits_[s];
       if (l.logged && now - l.last < std::chrono::seconds(1)) {
         ++l.suppressed;
@@ -56,8 +56,8 @@ class SpdlogSink final : public google::LogSink {
     uint64_t suppressed = 0;
     bool logged = false;
   };
-  std::mutex mu_;
-  std::array<Limit, 4> limits_;
+  Mutex mu_;
+  std::array<Limit, 4> limits_ GUARDED_BY(mu_);
 };
 
 }  // namespace

@@ -20,7 +20,7 @@ MatchPublisher::MatchPublisher() : impl_(std::make_unique<Impl>()) {}
 MatchPublisher::~MatchPublisher() { Close(); }
 
 Status MatchPublisher::Open(const PublisherOptions& options) {
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   if (std::string e; !options.curve.IsValid(&e)) {
     return Status::InvalidArgument("publish endpoint " + options.endpoint +
                                    ": " + e);
@@ -47,7 +47,7 @@ bool MatchPublisher::Publish(std::string_view topic, std::string_view payload,
                              bool block) {
   for (;;) {
     {
-      std::lock_guard<std::mutex> lock(mu_);
+      MutexLock lock(&mu_);
       if (!impl_->open) {
         dropped_.fetch_add(1);
         return false;
@@ -79,7 +79,7 @@ bool MatchPublisher::Publish(std::string_view topic, std::string_view payload,
 
 void MatchPublisher::Close() {
   closing_.store(true);
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   if (impl_ && impl_->open) {
     impl_->socket.close();
     impl_->open = false;

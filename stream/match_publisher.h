@@ -21,11 +21,11 @@
 #include <atomic>
 #include <cstdint>
 #include <memory>
-#include <mutex>
 #include <string>
 #include <string_view>
 
 #include "core/status.h"
+#include "core/thread_annotations.h"
 #include "stream/curve.h"
 
 namespace kinematch {
@@ -60,8 +60,8 @@ class MatchPublisher {
 
  private:
   struct Impl;
-  std::unique_ptr<Impl> impl_;
-  std::mutex mu_;
+  std::unique_ptr<Impl> impl_ PT_GUARDED_BY(mu_);
+  Mutex mu_;  // serialises the socket
   std::string endpoint_;
   std::atomic<uint64_t> sent_{0};
   std::atomic<uint64_t> dropped_{0};

@@ -63,7 +63,7 @@ Status Proxy::Start(const ProxyOptions& options) {
 }
 
 ProxyCounters Proxy::Counters() {
-  std::lock_guard<std::mutex> lock(control_mu_);
+  MutexLock lock(&control_mu_);
   if (!running()) return last_;
   try {
     impl_->steer.send(zmq::str_buffer("STATISTICS"), zmq::send_flags::none);
@@ -87,7 +87,7 @@ void Proxy::Stop() {
   if (!running()) return;
   Counters();  // keep the final figures
   {
-    std::lock_guard<std::mutex> lock(control_mu_);
+    MutexLock lock(&control_mu_);
     try {
       impl_->steer.send(zmq::str_buffer("TERMINATE"), zmq::send_flags::none);
     } catch (const zmq::error_t&) {

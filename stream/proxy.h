@@ -19,11 +19,11 @@
 
 #include <cstdint>
 #include <memory>
-#include <mutex>
 #include <string>
 #include <thread>
 
 #include "core/status.h"
+#include "core/thread_annotations.h"
 
 namespace kinematch {
 
@@ -68,9 +68,9 @@ class Proxy {
   struct Impl;
   std::unique_ptr<Impl> impl_;
   std::thread thread_;
-  std::mutex control_mu_;
+  Mutex control_mu_;  // serialises the steering socket (impl_->steer)
   std::string frontend_endpoint_, backend_endpoint_;
-  ProxyCounters last_;
+  ProxyCounters last_ GUARDED_BY(control_mu_);
 };
 
 }  // namespace kinematch

@@ -146,7 +146,7 @@ Service::Service(std::shared_ptr<const Database> db,
 }
 
 std::shared_ptr<const Database> Service::index() const {
-  std::lock_guard<std::mutex> lock(db_mu_);
+  MutexLock lock(&db_mu_);
   return db_;
 }
 
@@ -165,10 +165,10 @@ Status Service::SwapIndex(std::shared_ptr<const Database> db) {
   const uint64_t motions = static_cast<uint64_t>(db->num_motions());
   const uint64_t frames = static_cast<uint64_t>(db->total_frames());
   {
-    std::lock_guard<std::mutex> lock(db_mu_);
+    MutexLock lock(&db_mu_);
     db_ = std::move(db);  // the old one lives on in searches holding it
   }
-  std::lock_guard<std::mutex> lock(stats_mu_);
+  MutexLock lock(&stats_mu_);
   ++stats_.index_swaps;
   stats_.index_motions = motions;
   stats_.index_frames = frames;
@@ -211,7 +211,7 @@ void Service::Stop() {
   stop_ingest_.store(true);  // the ingest thread drains, then exits
   if (ingest_.joinable()) ingest_.join();
   {
-    std::lock_guard<std::mutex> lock(queue_mu_);
+    MutexLock lock(&queue_mu_);
     stop_workers_ = true;  // workers finish what is queued, then exit
   }
   queue_cv_.notify_all();
@@ -226,13 +226,13 @@ void Service::Stop() {
 }
 
 bool Service::Enqueue(const std::shared_ptr<Session>& s, int64_t now) {
-  std::unique_lock<std::mutex> lock(queue_mu_);
+  MutexLock lock(&queue_mu_);
   // Bounded: a session whose worker lags holds at most kMaxPendingFrames;
   // beyond, ingest waits (the frame socket's queue takes the excess, then
   // its high-water mark, as when ingest itself was the bottleneck).
   while (s->inbox.size() >= kMaxPendingFrames && !stop_workers_) {
     queue_cv_.notify_all();  // the session is queued; make sure it runs
-    space_cv_.wait_for(lock, std::chrono::milliseconds(10));
+    lock.WaitFor(&space_cv_, std::chrono::milliseconds(10));
   }
   PendingFrame& f = s->inbox.emplace_back();
   f.seq = s->last_seq;
@@ -293,7 +293,7 @@ void Service::RefreshSnapshot(int64_t now) {
             [](const SessionInfo& a, const SessionInfo& b) {
               return a.name < b.name;
             });
-  std::lock_guard<std::mutex> lock(stats_mu_);
+  MutexLock lock(&stats_mu_);
   session_infos_ = std::move(infos);
 }
 
@@ -383,7 +383,7 @@ void Service::Drain() {
   // matched yet: each gets one more task (after its pending frames), and
   // the drain waits for every task to finish, up to the deadline.
   {
-    std::lock_guard<std::mutex> lock(queue_mu_);
+    MutexLock lock(&queue_mu_);
     for (const auto& kv : sessions_->sessions()) {
       Session* s = kv.second.get();
       s->final_request = true;
@@ -397,7 +397,7 @@ void Service::Drain() {
   for (;;) {
     bool pending = false;
     {
-      std::lock_guard<std::mutex> lock(queue_mu_);
+      MutexLock lock(&queue_mu_);
       for (const auto& kv : sessions_->sessions()) {
         pending = pending || kv.second->scheduled;
       }
@@ -406,12 +406,12 @@ void Service::Drain() {
     std::this_thread::sleep_for(std::chrono::milliseconds(1));
   }
   CopyIngestStats();
-  std::lock_guard<std::mutex> lock(stats_mu_);
+  MutexLock lock(&stats_mu_);
   stats_.drained_messages = drained;
 }
 
 void Service::CopyIngestStats() {
-  std::lock_guard<std::mutex> lock(stats_mu_);
+  MutexLock lock(&stats_mu_);
   stats_.ingest = sessions_->counters();
   // Intervals close where frames are analysed: on the workers.
   stats_.ingest.intervals_closed = intervals_closed_;
@@ -439,8 +439,8 @@ void Service::WorkerLoop() {
     std::shared_ptr<Session> s;
     bool final_request = false;
     {
-      std::unique_lock<std::mutex> lock(queue_mu_);
-      queue_cv_.wait(lock, [&] { return stop_workers_ || !queue_.empty(); });
+      MutexLock lock(&queue_mu_);
+      while (!stop_workers_ && queue_.empty()) lock.Wait(&queue_cv_);
       if (queue_.empty()) return;  // stop_workers_ and drained
       s = std::move(queue_.front());
       queue_.pop_front();
@@ -453,7 +453,7 @@ void Service::WorkerLoop() {
     RunSession(s.get(), final_request, &w);
     bool again = false;
     {
-      std::lock_guard<std::mutex> lock(queue_mu_);
+      MutexLock lock(&queue_mu_);
       if (s->inbox.empty() && !s->final_request) {
         s->scheduled = false;
       } else {
@@ -477,7 +477,7 @@ void Service::RunSession(Session* s, bool final_request, Worker* w) {
     s->analyzed_recv_us = newest.recv_us;
   }
   if (closed > 0) {
-    std::lock_guard<std::mutex> lock(stats_mu_);
+    MutexLock lock(&stats_mu_);
     intervals_closed_ += static_cast<uint64_t>(closed);
   }
   if (PrepareMatch(s, closed, final_request, s->analyzed_recv_us)) {
@@ -511,7 +511,7 @@ bool Service::PrepareMatch(Session* s, int closed, bool final_request,
     return false;
   }
   if (closed > 1) {
-    std::lock_guard<std::mutex> lock(stats_mu_);
+    MutexLock lock(&stats_mu_);
     stats_.match_coalesced += static_cast<uint64_t>(closed - 1);
   }
   const LiveAnalyzer& a = *s->analyzer;
@@ -571,7 +571,7 @@ void Service::MatchAndPublish(Session* s, Worker* w) {
   w->topic += set.session;
   const bool ok = publisher_.Publish(w->topic, bytes);
   const int64_t t2 = MonotonicMicros();
-  std::lock_guard<std::mutex> lock(stats_mu_);
+  MutexLock lock(&stats_mu_);
   ++stats_.match_requests;
   if (ok) {
     ++stats_.matches_published;
@@ -583,12 +583,12 @@ void Service::MatchAndPublish(Session* s, Worker* w) {
 }
 
 ServiceStats Service::Snapshot() const {
-  std::lock_guard<std::mutex> lock(stats_mu_);
+  MutexLock lock(&stats_mu_);
   return stats_;
 }
 
 std::vector<SessionInfo> Service::Sessions() const {
-  std::lock_guard<std::mutex> lock(stats_mu_);
+  MutexLock lock(&stats_mu_);
   return session_infos_;
 }
 

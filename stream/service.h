@@ -66,6 +66,7 @@
 
 #include "core/database.h"
 #include "core/status.h"
+#include "core/thread_annotations.h"
 #include "stream/frame_subscriber.h"
 #include "stream/match_publisher.h"
 #include "stream/session_manager.h"
@@ -198,8 +199,8 @@ class Service {
                     int64_t recv_us);
   void MatchAndPublish(Session* s, Worker* w);
 
-  mutable std::mutex db_mu_;
-  std::shared_ptr<const Database> db_;  // GUARDED_BY(db_mu_)
+  mutable Mutex db_mu_;
+  std::shared_ptr<const Database> db_ GUARDED_BY(db_mu_);
   ServiceOptions options_;
   FrameSubscriber subscriber_;
   MatchPublisher publisher_;
@@ -211,16 +212,16 @@ class Service {
 
   // The run queue; also guards every Session's inbox, scheduled flag and
   // final_request.
-  std::mutex queue_mu_;
+  Mutex queue_mu_;
   std::condition_variable queue_cv_;
-  std::condition_variable space_cv_;            // an inbox fell below the bound
-  std::deque<std::shared_ptr<Session>> queue_;  // GUARDED_BY(queue_mu_)
-  bool stop_workers_ = false;                   // GUARDED_BY(queue_mu_)
+  std::condition_variable space_cv_;  // an inbox fell below the bound
+  std::deque<std::shared_ptr<Session>> queue_ GUARDED_BY(queue_mu_);
+  bool stop_workers_ GUARDED_BY(queue_mu_) = false;
 
-  mutable std::mutex stats_mu_;
-  ServiceStats stats_;                        // GUARDED_BY(stats_mu_)
-  std::vector<SessionInfo> session_infos_;    // GUARDED_BY(stats_mu_)
-  uint64_t intervals_closed_ = 0;             // GUARDED_BY(stats_mu_)
+  mutable Mutex stats_mu_;
+  ServiceStats stats_ GUARDED_BY(stats_mu_);
+  std::vector<SessionInfo> session_infos_ GUARDED_BY(stats_mu_);
+  uint64_t intervals_closed_ GUARDED_BY(stats_mu_) = 0;
   uint64_t other_shard_ = 0;                  // ingest thread
   std::atomic<uint64_t> sessions_phased_{0};  // periodic phases handed out
   std::atomic<bool> ready_{false};

@@ -7,6 +7,9 @@
 # bounded run of each fuzz harness (tests/fuzz, the runs set in tests/fuzz/CMakeLists.txt).
 # Called by tools/test.sh (so by .ci/run); needs the packages of setup.sh.
 #
+# Clang's lock analysis (-Wthread-safety, core/thread_annotations.h) is an
+# error here, so CI fails on a guarded member touched without its lock.
+#
 # Any sanitizer report fails its test: UBSan does not recover
 # (-fno-sanitize-recover=undefined, and halt_on_error below), ASan halts on
 # the first error and LeakSanitizer runs at exit. No suppressions.
@@ -22,6 +25,7 @@ cmake -S "$ROOT" -B "$BUILD" -DCMAKE_CXX_COMPILER=clang++ \
   -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -gline-tables-only -DNDEBUG" \
   -DKINEMATCH_FUZZ=ON -DKINEMATCH_BUILD_BENCHMARKS=OFF \
+  -DKINEMATCH_THREAD_SAFETY_ERRORS=ON \
   "${LAUNCHER[@]}" >/dev/null
 cmake --build "$BUILD" -j "$JOBS"
 [ "${1:-}" = "--build-only" ] && exit 0
