@@ -352,6 +352,15 @@ void ZapHandler::Loop() {
   }
 }
 
+Status StartCurve(const CurveOptions& options, const std::string& what,
+                  zmq::context_t* context, ZapHandler* zap) {
+  if (std::string e; !options.IsValid(&e)) {
+    return Status::InvalidArgument(what + ": " + e);
+  }
+  if (options.is_server()) return zap->Start(context, options.authorized);
+  return Status::Ok();
+}
+
 void ApplyCurve(const CurveOptions& options, zmq::socket_t* socket) {
   if (options.is_server()) {
     socket->set(zmq::sockopt::zap_domain, kZapDomain);

@@ -115,6 +115,13 @@ class ZapHandler {
   std::atomic<uint64_t> refused_{0};
 };
 
+// What a socket's Open() does before its socket options: checks `options`
+// (an error names the socket as `what`, e.g. "frames endpoint tcp://...")
+// and, for the server role, starts *zap in *context (which must outlive
+// zap->Stop()).
+Status StartCurve(const CurveOptions& options, const std::string& what,
+                  zmq::context_t* context, ZapHandler* zap);
+
 // Sets the CURVE socket options of `options` on `socket` (nothing when it
 // has neither role). Call before bind/connect, after the context's
 // ZapHandler started (server role). Throws zmq::error_t as socket calls do.

@@ -21,13 +21,11 @@ FrameSubscriber::FrameSubscriber() : impl_(std::make_unique<Impl>()) {}
 FrameSubscriber::~FrameSubscriber() { Close(); }
 
 Status FrameSubscriber::Open(const SubscriberOptions& options) {
-  if (std::string e; !options.curve.IsValid(&e)) {
-    return Status::InvalidArgument("frames endpoint " + options.endpoint +
-                                   ": " + e);
-  }
-  if (options.curve.is_server()) {
-    Status st = impl_->zap.Start(&impl_->context, options.curve.authorized);
-    if (!st.ok()) return st;
+  if (Status st =
+          StartCurve(options.curve, "frames endpoint " + options.endpoint,
+                     &impl_->context, &impl_->zap);
+      !st.ok()) {
+    return st;
   }
   try {
     ApplyCurve(options.curve, &impl_->socket);

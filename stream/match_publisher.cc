@@ -21,13 +21,11 @@ MatchPublisher::~MatchPublisher() { Close(); }
 
 Status MatchPublisher::Open(const PublisherOptions& options) {
   MutexLock lock(&mu_);
-  if (std::string e; !options.curve.IsValid(&e)) {
-    return Status::InvalidArgument("publish endpoint " + options.endpoint +
-                                   ": " + e);
-  }
-  if (options.curve.is_server()) {
-    Status st = impl_->zap.Start(&impl_->context, options.curve.authorized);
-    if (!st.ok()) return st;
+  if (Status st =
+          StartCurve(options.curve, "publish endpoint " + options.endpoint,
+                     &impl_->context, &impl_->zap);
+      !st.ok()) {
+    return st;
   }
   try {
     ApplyCurve(options.curve, &impl_->socket);
