@@ -92,8 +92,6 @@ class GaussianSegmenter {
 
   int dims() const { return dims_; }
   int frames_seen() const { return frames_seen_; }
-  // Frames in the open segment.
-  int open_length() const { return count_; }
   const GaussianSegmenterStats& stats() const { return stats_; }
 
  private:

@@ -52,12 +52,8 @@ class FrameSource {
   // Fills *out with frame `frame_index()` and advances; false at the end.
   // capture_time_us is left to the caller.
   bool Next(FrameData* out);
-  void Rewind() { index_ = 0; }
   int frame_index() const { return index_; }
   uint64_t next_seq() const { return seq_; }
-  void set_next_seq(uint64_t seq) { seq_ = seq; }
-  // Forces the skeleton onto the next frame.
-  void SendSkeletonNext() { frames_since_skeleton_ = -1; }
 
  private:
   const Motion* motion_;
