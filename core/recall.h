@@ -1,3 +1,5 @@
+// Evaluation only: `kinematch bench` and `kinematch eval` measure with it;
+// build, query and serve never call it.
 // core/recall.h: recall of an approximate top k against exhaustive search,
 // the two conventions `kinematch bench query` and `kinematch eval` report.
 //

@@ -1,3 +1,5 @@
+// Evaluation only: the baseline `kinematch eval` measures against; build,
+// query and serve never call it.
 // core/reference_dtw.h: the whole-clip DTW reference that retrieval quality
 // is measured against (`kinematch eval`'s "whole-clip DTW" row): the number
 // to beat, as an exhaustive DTW written from its recipe.

@@ -1,3 +1,5 @@
+// Evaluation only: `kinematch eval` and `kinematch bench` grow benchmark
+// databases with it; build, query and serve never call it.
 // core/variants.h: documented synthetic variants of real motions, used to
 // grow a benchmark database past the real data (the paper's "variants" of
 // CMU, §7.2). Each variant is a plain BodyMotion; its name is the source
