@@ -83,6 +83,40 @@ class HierarchyParser {
     return Status::Ok();
   }
 
+  // After "CHANNELS": the count, then that many distinct channel names.
+  Status ParseChannels(const std::string& owner,
+                       std::vector<BvhChannel>* channels) {
+    const int channels_line = scanner_.line();
+    int64_t count = 0;
+    std::string_view token = scanner_.Next();
+    std::string problem;
+    if (!ParseStrictInt(token, 0, kMaxChannelsPerJoint, &count, &problem)) {
+      return scanner_.Error("CHANNELS of " + owner + ": " + problem +
+                            " (a joint has 0 to 6 channels)");
+    }
+    for (int64_t c = 0; c < count; ++c) {
+      std::string_view channel_name = scanner_.Next();
+      BvhChannel channel;
+      if (!ChannelFromName(channel_name, &channel)) {
+        return scanner_.ErrorAtLine(
+            channels_line, "CHANNELS of " + owner + " says " +
+                               std::to_string(count) + " channels but lists " +
+                               std::to_string(c) +
+                               (channel_name.empty()
+                                    ? std::string(" before the end of file")
+                                    : " and then " + QuoteToken(channel_name) +
+                                          ", which is not a channel name"));
+      }
+      if (std::find(channels->begin(), channels->end(), channel) !=
+          channels->end()) {
+        return scanner_.Error("CHANNELS of " + owner + " lists " +
+                              std::string(channel_name) + " twice");
+      }
+      channels->push_back(channel);
+    }
+    return Status::Ok();
+  }
+
   // After "ROOT" or "JOINT": name, '{', OFFSET, CHANNELS, children, '}'.
   Status ParseJoint(int parent, int depth) {
     if (depth > kMaxDepth) {
@@ -122,39 +156,13 @@ class HierarchyParser {
 
     if (scanner_.Peek() == "CHANNELS") {
       scanner_.Next();
-      const int channels_line = scanner_.line();
-      int64_t count = 0;
-      std::string_view token = scanner_.Next();
-      std::string problem;
-      if (!ParseStrictInt(token, 0, kMaxChannelsPerJoint, &count, &problem)) {
-        return scanner_.Error("CHANNELS of " + owner + ": " + problem +
-                              " (a joint has 0 to 6 channels)");
-      }
       std::vector<BvhChannel> channels;
-      for (int64_t c = 0; c < count; ++c) {
-        std::string_view channel_name = scanner_.Next();
-        BvhChannel channel;
-        if (!ChannelFromName(channel_name, &channel)) {
-          return scanner_.ErrorAtLine(
-              channels_line,
-              "CHANNELS of " + owner + " says " + std::to_string(count) +
-                  " channels but lists " + std::to_string(c) +
-                  (channel_name.empty()
-                       ? std::string(" before the end of file")
-                       : " and then " + QuoteToken(channel_name) +
-                             ", which is not a channel name"));
-        }
-        if (std::find(channels.begin(), channels.end(), channel) !=
-            channels.end()) {
-          return scanner_.Error("CHANNELS of " + owner + " lists " +
-                                std::string(channel_name) + " twice");
-        }
-        channels.push_back(channel);
-      }
+      s = ParseChannels(owner, &channels);
+      if (!s.ok()) return s;
       BvhJoint& joint = document_.joints[index];
       joint.channels = std::move(channels);
       joint.first_value = document_.num_channels;
-      document_.num_channels += static_cast<int>(count);
+      document_.num_channels += static_cast<int>(joint.channels.size());
     } else {
       document_.joints[index].first_value = document_.num_channels;
     }

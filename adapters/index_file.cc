@@ -162,6 +162,19 @@ static_assert(sizeof(FrameRange) == 8, "FrameRange is two i32 on disk");
 static_assert(sizeof(KMeansTreeNode) == 16,
               "KMeansTreeNode is four i32 on disk");
 
+// A motion's extent between its MotionRecord (on disk) and its
+// MotionExtent (in the database): the fields both have, by name.
+template <typename From, typename To>
+void CopyExtent(const From& from, To* to) {
+  to->frame_begin = from.frame_begin;
+  to->num_frames = from.num_frames;
+  to->interval_begin = from.interval_begin;
+  to->num_intervals = from.num_intervals;
+  to->segment_begin = from.segment_begin;
+  to->num_segments = from.num_segments;
+  to->body_size = from.body_size;
+}
+
 template <typename T>
 void PutAt(std::string* out, size_t at, T v) {
   std::memcpy(&(*out)[at], &v, sizeof(T));
@@ -276,16 +289,10 @@ void LayOut(const Database& db, FileLayout* f) {
     MotionRecord r{};
     r.strings_offset = strings.size();
     r.source_fps = info.source_fps;
-    r.frame_begin = e.frame_begin;
     r.name_size = static_cast<uint32_t>(info.name.size());
     r.label_size = static_cast<uint32_t>(info.label.size());
     r.source_frames = info.source_frames;
-    r.num_frames = e.num_frames;
-    r.interval_begin = e.interval_begin;
-    r.num_intervals = e.num_intervals;
-    r.segment_begin = e.segment_begin;
-    r.num_segments = e.num_segments;
-    r.body_size = e.body_size;
+    CopyExtent(e, &r);
     strings += info.name;
     strings += info.label;
     motions.append(reinterpret_cast<const char*>(&r), sizeof(r));
@@ -497,19 +504,14 @@ StatusOr<ConfidenceCalibration> ReadCalibration(const char* data, size_t size,
   return c;
 }
 
-StatusOr<std::unique_ptr<Database>> ParseMapped(
-    const char* data, size_t size, std::shared_ptr<const void> owner,
+// The known sections of `table` by slot (kSections order; nullptr where
+// absent), each checked for its element size and (as `load` asks) its
+// checksum; a repeated, malformed or missing required section is an error.
+StatusOr<std::vector<const IndexSectionEntry*>> FindSections(
+    const char* data, const std::vector<IndexSectionEntry>& table,
     const std::string& name, const IndexLoadOptions& load) {
-  StatusOr<std::vector<IndexSectionEntry>> table =
-      ReadIndexSections(data, size, name);
-  if (!table.ok()) return table.status();
-  if ((reinterpret_cast<uintptr_t>(data) & 7) != 0) {
-    return Status::InvalidArgument(
-        name + ": index bytes are not 8-byte aligned in memory");
-  }
-  // Find each known section once, check its element size and checksum.
   std::vector<const IndexSectionEntry*> found(kNumSections, nullptr);
-  for (const IndexSectionEntry& e : *table) {
+  for (const IndexSectionEntry& e : table) {
     for (size_t k = 0; k < kNumSections; ++k) {
       if (e.id != static_cast<uint32_t>(kSections[k].id)) continue;
       if (found[k] != nullptr) {
@@ -534,10 +536,100 @@ StatusOr<std::unique_ptr<Database>> ParseMapped(
                                 "' is missing");
     }
   }
+  return found;
+}
+
+// The section's bytes as an array of T (in place: the file's bytes).
+template <typename T>
+Span<T> SectionSpan(const char* data, const IndexSectionEntry& e) {
+  return Span<T>(reinterpret_cast<const T*>(data + e.offset),
+                 e.size / sizeof(T));
+}
+
+// Each motion's name, label and extents from the records and strings
+// sections.
+Status ReadMotions(Span<MotionRecord> records, Span<char> strings,
+                   const std::string& name, std::vector<MotionInfo>* infos,
+                   std::vector<MotionExtent>* extents) {
+  infos->resize(records.size());
+  extents->resize(records.size());
+  for (size_t id = 0; id < records.size(); ++id) {
+    const MotionRecord& m = records[id];
+    if (m.strings_offset > strings.size() ||
+        static_cast<uint64_t>(m.name_size) + m.label_size >
+            strings.size() - m.strings_offset) {
+      return Status::Corruption(name + ": motion " + std::to_string(id) +
+                                " has a name outside the strings section");
+    }
+    MotionInfo& info = (*infos)[id];
+    info.name.assign(strings.data() + m.strings_offset, m.name_size);
+    info.label.assign(strings.data() + m.strings_offset + m.name_size,
+                      m.label_size);
+    info.source_fps = m.source_fps;
+    info.source_frames = m.source_frames;
+    CopyExtent(m, &(*extents)[id]);
+  }
+  return Status::Ok();
+}
+
+// Gives *db the tree, and the calibration, sketches and radii where the
+// file has them; the tree and the sketches borrow their arrays from `owner`.
+Status AttachIndex(const char* data,
+                   const std::vector<const IndexSectionEntry*>& found,
+                   const std::string& name, const DatabaseOptions& options,
+                   std::shared_ptr<const void> owner, Database* db) {
   auto span_of = [&](size_t k, auto tag) {
-    using T = decltype(tag);
-    return Span<T>(reinterpret_cast<const T*>(data + found[k]->offset),
-                   found[k]->size / sizeof(T));
+    return SectionSpan<decltype(tag)>(data, *found[k]);
+  };
+  std::shared_ptr<const void> owner_copy = owner;
+  auto tree = std::make_unique<KMeansTree>();
+  Status s =
+      tree->FromArrays(options.normalize.dims(), span_of(9, KMeansTreeNode{}),
+                       span_of(10, float{}), span_of(11, int{}),
+                       span_of(12, float{}), std::move(owner));
+  if (!s.ok()) return s.WithPrefix(name);
+  s = db->SetTree(std::move(tree));
+  if (!s.ok()) return s.WithPrefix(name);
+  if (found[kCalibrationSlot] != nullptr) {
+    StatusOr<ConfidenceCalibration> cal =
+        ReadCalibration(data + found[kCalibrationSlot]->offset,
+                        found[kCalibrationSlot]->size, name);
+    if (!cal.ok()) return cal.status();
+    db->SetCalibration(
+        std::make_shared<const ConfidenceCalibration>(std::move(*cal)));
+  }
+  if (found[kSketchSlot] != nullptr) {
+    s = db->SetSketches(span_of(kSketchSlot, float{}), owner_copy);
+    if (!s.ok()) return s.WithPrefix(name);
+  }
+  if (found[kRadiiSlot] != nullptr) {
+    // Copied (8 bytes a motion): the database owns its radii.
+    const Span<float> radii = span_of(kRadiiSlot, float{});
+    s = db->SetNeighbourRadii(std::vector<float>(radii.begin(), radii.end()));
+    if (!s.ok()) {
+      return Status::Corruption(name +
+                                ": section 'neighbour radii': " + s.message());
+    }
+  }
+  return Status::Ok();
+}
+
+StatusOr<std::unique_ptr<Database>> ParseMapped(
+    const char* data, size_t size, std::shared_ptr<const void> owner,
+    const std::string& name, const IndexLoadOptions& load) {
+  StatusOr<std::vector<IndexSectionEntry>> table =
+      ReadIndexSections(data, size, name);
+  if (!table.ok()) return table.status();
+  if ((reinterpret_cast<uintptr_t>(data) & 7) != 0) {
+    return Status::InvalidArgument(
+        name + ": index bytes are not 8-byte aligned in memory");
+  }
+  StatusOr<std::vector<const IndexSectionEntry*>> sections =
+      FindSections(data, *table, name, load);
+  if (!sections.ok()) return sections.status();
+  const std::vector<const IndexSectionEntry*>& found = *sections;
+  auto span_of = [&](size_t k, auto tag) {
+    return SectionSpan<decltype(tag)>(data, *found[k]);
   };
 
   Reader r(data + found[0]->offset, found[0]->size, name);
@@ -554,31 +646,12 @@ StatusOr<std::unique_ptr<Database>> ParseMapped(
     if (Status s = CheckSectionCrc(data, units, name); !s.ok()) return s;
   }
 
-  const Span<MotionRecord> records = span_of(1, MotionRecord{});
-  const Span<char> strings = span_of(2, char{});
-  std::vector<MotionInfo> infos(records.size());
-  std::vector<MotionExtent> extents(records.size());
-  for (size_t id = 0; id < records.size(); ++id) {
-    const MotionRecord& m = records[id];
-    if (m.strings_offset > strings.size() ||
-        static_cast<uint64_t>(m.name_size) + m.label_size >
-            strings.size() - m.strings_offset) {
-      return Status::Corruption(name + ": motion " + std::to_string(id) +
-                                " has a name outside the strings section");
-    }
-    infos[id].name.assign(strings.data() + m.strings_offset, m.name_size);
-    infos[id].label.assign(strings.data() + m.strings_offset + m.name_size,
-                           m.label_size);
-    infos[id].source_fps = m.source_fps;
-    infos[id].source_frames = m.source_frames;
-    MotionExtent& e = extents[id];
-    e.frame_begin = m.frame_begin;
-    e.num_frames = m.num_frames;
-    e.interval_begin = m.interval_begin;
-    e.num_intervals = m.num_intervals;
-    e.segment_begin = m.segment_begin;
-    e.num_segments = m.num_segments;
-    e.body_size = m.body_size;
+  std::vector<MotionInfo> infos;
+  std::vector<MotionExtent> extents;
+  if (Status s = ReadMotions(span_of(1, MotionRecord{}), span_of(2, char{}),
+                             name, &infos, &extents);
+      !s.ok()) {
+    return s;
   }
   Database::Columns c;
   c.features = span_of(3, float{});
@@ -590,38 +663,10 @@ StatusOr<std::unique_ptr<Database>> ParseMapped(
   StatusOr<std::unique_ptr<Database>> db = Database::FromColumns(
       options, std::move(infos), std::move(extents), c, owner);
   if (!db.ok()) return db.status().WithPrefix(name);
-
-  // The tree and the sketches borrow their arrays from the file too.
-  std::shared_ptr<const void> owner_copy = owner;
-  auto tree = std::make_unique<KMeansTree>();
-  Status s =
-      tree->FromArrays(options.normalize.dims(), span_of(9, KMeansTreeNode{}),
-                       span_of(10, float{}), span_of(11, int{}),
-                       span_of(12, float{}), std::move(owner));
-  if (!s.ok()) return s.WithPrefix(name);
-  s = (*db)->SetTree(std::move(tree));
-  if (!s.ok()) return s.WithPrefix(name);
-  if (found[kCalibrationSlot] != nullptr) {
-    StatusOr<ConfidenceCalibration> cal =
-        ReadCalibration(data + found[kCalibrationSlot]->offset,
-                        found[kCalibrationSlot]->size, name);
-    if (!cal.ok()) return cal.status();
-    (*db)->SetCalibration(
-        std::make_shared<const ConfidenceCalibration>(std::move(*cal)));
-  }
-  if (found[kSketchSlot] != nullptr) {
-    s = (*db)->SetSketches(span_of(kSketchSlot, float{}), owner_copy);
-    if (!s.ok()) return s.WithPrefix(name);
-  }
-  if (found[kRadiiSlot] != nullptr) {
-    // Copied (8 bytes a motion): the database owns its radii.
-    const Span<float> radii = span_of(kRadiiSlot, float{});
-    s = (*db)->SetNeighbourRadii(
-        std::vector<float>(radii.begin(), radii.end()));
-    if (!s.ok()) {
-      return Status::Corruption(name +
-                                ": section 'neighbour radii': " + s.message());
-    }
+  if (Status s =
+          AttachIndex(data, found, name, options, std::move(owner), db->get());
+      !s.ok()) {
+    return s;
   }
   return db;
 }

@@ -59,6 +59,8 @@ std::vector<Rule> RigRules(std::vector<std::string> pelvis,
   };
 }
 
+// The known rigs, in the order they are tried.
+// A data table (long_functions.py).
 const std::vector<Rig>& Rigs() {
   static const std::vector<Rig> rigs = [] {
     std::vector<Rig> r;

@@ -53,6 +53,22 @@ void Grow(std::vector<int>* v, size_t n) {
   if (v->size() < n) v->resize(n);
 }
 
+// Room for two DP rows of `width` in *scratch: costs, and path lengths
+// (kLen) and starts (kSub) when RunDp tracks them.
+template <bool kLen, bool kSub>
+void GrowDpRows(DtwScratch* scratch, size_t width) {
+  Grow(&scratch->row0, width);
+  Grow(&scratch->row1, width);
+  if (kLen) {
+    Grow(&scratch->len0, width);
+    Grow(&scratch->len1, width);
+  }
+  if (kSub) {
+    Grow(&scratch->start0, width);
+    Grow(&scratch->start1, width);
+  }
+}
+
 // The DTW recurrence over rows of `a` (i) and columns of `b` (j), two rows of
 // storage. Storage index j + 1 holds column j; index 0 is column -1 (a
 // sentinel). kLen tracks the path length, kSub runs the subsequence variant
@@ -65,17 +81,7 @@ bool RunDp(SeqView a, SeqView b, int w, double abandon_raw, DtwScratch* scratch,
   const int m = a.length;
   const int n = b.length;
   const int dims = a.dims;
-  const size_t width = static_cast<size_t>(n) + 2;
-  Grow(&scratch->row0, width);
-  Grow(&scratch->row1, width);
-  if (kLen) {
-    Grow(&scratch->len0, width);
-    Grow(&scratch->len1, width);
-  }
-  if (kSub) {
-    Grow(&scratch->start0, width);
-    Grow(&scratch->start1, width);
-  }
+  GrowDpRows<kLen, kSub>(scratch, static_cast<size_t>(n) + 2);
   float* prev = scratch->row0.data();
   float* curr = scratch->row1.data();
   int* prev_len = kLen ? scratch->len0.data() : nullptr;
@@ -160,6 +166,22 @@ bool RunDp(SeqView a, SeqView b, int w, double abandon_raw, DtwScratch* scratch,
   return true;
 }
 
+// RunDp with the path length tracked when `options` normalises by it;
+// counts an abandoned run in *stats.
+template <bool kSub>
+bool RunDpFor(const DtwOptions& options, SeqView a, SeqView b, int w,
+              double abandon_raw, DtwScratch* scratch, DtwStats* stats,
+              const float** cost, const int** len, const int** start) {
+  const bool done =
+      options.normalization == DtwNormalization::kPathLength
+          ? RunDp<true, kSub>(a, b, w, abandon_raw, scratch, stats, cost, len,
+                              start, options.warp_penalty)
+          : RunDp<false, kSub>(a, b, w, abandon_raw, scratch, stats, cost, len,
+                               start, options.warp_penalty);
+  if (!done && stats) ++stats->abandoned;
+  return done;
+}
+
 // Runs the subsequence DP and leaves the normalised distance and the start of
 // every end column in scratch->end_cost / end_start. False when abandoned.
 bool RunSubsequence(SeqView query, SeqView series, const DtwOptions& options,
@@ -174,14 +196,8 @@ bool RunSubsequence(SeqView query, SeqView series, const DtwOptions& options,
   const float* cost = nullptr;
   const int* len = nullptr;
   const int* start = nullptr;
-  const bool path = options.normalization == DtwNormalization::kPathLength;
-  const bool done =
-      path ? RunDp<true, true>(query, series, n, abandon_raw, scratch, stats,
-                               &cost, &len, &start, options.warp_penalty)
-           : RunDp<false, true>(query, series, n, abandon_raw, scratch, stats,
-                                &cost, &len, &start, options.warp_penalty);
-  if (!done) {
-    if (stats) ++stats->abandoned;
+  if (!RunDpFor<true>(options, query, series, n, abandon_raw, scratch, stats,
+                      &cost, &len, &start)) {
     return false;
   }
   scratch->end_cost.resize(n);
@@ -277,14 +293,8 @@ float DtwDistance(SeqView a, SeqView b, const DtwOptions& options,
   const float* cost = nullptr;
   const int* len = nullptr;
   const int* start = nullptr;
-  const bool path = options.normalization == DtwNormalization::kPathLength;
-  const bool done =
-      path ? RunDp<true, false>(a, b, w, abandon_raw, scratch, stats, &cost,
-                                &len, &start, options.warp_penalty)
-           : RunDp<false, false>(a, b, w, abandon_raw, scratch, stats, &cost,
-                                 &len, &start, options.warp_penalty);
-  if (!done) {
-    if (stats) ++stats->abandoned;
+  if (!RunDpFor<false>(options, a, b, w, abandon_raw, scratch, stats, &cost,
+                       &len, &start)) {
     return kInf;
   }
   const float raw = cost[n - 1];

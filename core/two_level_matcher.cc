@@ -134,6 +134,45 @@ struct CorridorMatch {
   int first, last;  // candidate frames of the best path, last exclusive
 };
 
+// Per-dimension weights from omega into *weights: 3 pose dims per track
+// (the frame layout of core/features.h), 1 for the root channels; empty
+// when every joint weighs 1 (no joint_weights).
+void CorridorWeights(const IntervalView& query, const TwoLevelOptions& options,
+                     std::vector<float>* weights) {
+  weights->clear();
+  if (options.joint_weights.empty()) return;
+  const int d = query.dims;
+  weights->assign(d, 1.0f);
+  const int tracks = query.tracks;
+  for (int t = 0;
+       t < tracks && t < static_cast<int>(options.joint_weights.size()); ++t) {
+    for (int k = 0; k < 3 && 3 * t + k < d; ++k) {
+      (*weights)[3 * t + k] = options.joint_weights[t];
+    }
+  }
+}
+
+// The best path of the last DP row (costs `row`, path starts `start`, both
+// indexed c - c0 + 1, allowed over [lo, hi)): the cheapest cell with an open
+// end, else the last frame c1 if the corridor reaches it (+inf otherwise).
+CorridorMatch CorridorEnd(const float* row, const int* start, int lo, int hi,
+                          int c0, int c1, bool open_end) {
+  CorridorMatch m{std::numeric_limits<float>::infinity(), c0, c1};
+  if (open_end) {
+    for (int c = lo; c < hi; ++c) {
+      if (row[c - c0 + 1] < m.distance) {
+        m.distance = row[c - c0 + 1];
+        m.first = start[c - c0 + 1];
+        m.last = c + 1;
+      }
+    }
+  } else if (hi == c1) {
+    m.distance = row[c1 - c0];
+    m.first = start[c1 - c0];
+  }
+  return m;
+}
+
 // jlo / jhi: per query interval, its candidate intervals on the level-1
 // path. abandon_raw: the DP stops (distance +inf) once a row's minimum
 // exceeds it.
@@ -150,21 +189,8 @@ CorridorMatch CorridorDtw(const IntervalView& query,
   const int width = c1 - c0;
   const float kInf = std::numeric_limits<float>::infinity();
   const float penalty = options.frame_warp_penalty;
-  // Per-dimension weights from omega: 3 pose dims per track (the frame
-  // layout of core/features.h), 1 for the root channels.
   std::vector<float>& weights = scratch->dim_weights;
-  weights.clear();
-  if (!options.joint_weights.empty()) {
-    weights.assign(d, 1.0f);
-    const int tracks = query.tracks;
-    for (int t = 0;
-         t < tracks && t < static_cast<int>(options.joint_weights.size());
-         ++t) {
-      for (int k = 0; k < 3 && 3 * t + k < d; ++k) {
-        weights[3 * t + k] = options.joint_weights[t];
-      }
-    }
-  }
+  CorridorWeights(query, options, &weights);
   scratch->row0.assign(width + 1, kInf);
   scratch->row1.assign(width + 1, kInf);
   scratch->start0.assign(width + 1, c0);
@@ -234,19 +260,8 @@ CorridorMatch CorridorDtw(const IntervalView& query,
     prev_lo = lo;
     prev_hi = hi;
   }
-  CorridorMatch m{kInf, c0, c1};
-  if (options.open_begin_end) {
-    for (int c = prev_lo; c < prev_hi; ++c) {
-      if (prev[c - c0 + 1] < m.distance) {
-        m.distance = prev[c - c0 + 1];
-        m.first = prev_start[c - c0 + 1];
-        m.last = c + 1;
-      }
-    }
-  } else if (prev_hi == c1) {
-    m.distance = prev[c1 - c0];
-    m.first = prev_start[c1 - c0];
-  }
+  CorridorMatch m = CorridorEnd(prev, prev_start, prev_lo, prev_hi, c0, c1,
+                                options.open_begin_end);
   m.distance /= std::max(1, q1 - q0);
   return m;
 }
@@ -324,6 +339,29 @@ void Level1Rows(const IntervalView& v, float value_weight,
 
 namespace {
 
+// The candidate's level-1 rows [dc, sqrt(alpha) c] transposed into lc
+// (w = 2d rows of np floats; columns past n are zeros whose costs are never
+// read).
+void TransposedLevel1Rows(const IntervalView& candidate, float root_alpha,
+                          int np, TwoLevelScratch* scratch) {
+  const int n = candidate.count, d = candidate.dims, w = 2 * d;
+  const float* candidate_derivs = DerivativeRows(candidate, &scratch->dc);
+  scratch->lc.resize(static_cast<size_t>(w) * np);
+  float* lc = scratch->lc.data();
+  for (int j = 0; j < n; ++j) {
+    const float* dc = DerivativeRow(candidate_derivs, n, d, j);
+    const float* mean = candidate.means + static_cast<size_t>(j) * d;
+    for (int k = 0; k < d; ++k) {
+      lc[static_cast<size_t>(k) * np + j] = dc[k];
+      lc[static_cast<size_t>(d + k) * np + j] = root_alpha * mean[k];
+    }
+  }
+  for (int k = 0; k < w; ++k) {
+    std::fill(lc + static_cast<size_t>(k) * np + n,
+              lc + static_cast<size_t>(k + 1) * np, 0.0f);
+  }
+}
+
 // Level 1: (D)DTW on the interval means into scratch->cost (m x n
 // accumulated costs). Returns the number of rows filled: m, or fewer when a
 // row minimum exceeded abandon_l1 (the match is abandoned). *cost_rows: the
@@ -346,24 +384,10 @@ int FillLevel1(const IntervalView& query, const IntervalView& candidate,
     Level1Rows(query, value_weight, &scratch->lq, &scratch->dq);
     lq = scratch->lq.data();
   }
-  const float* candidate_derivs = DerivativeRows(candidate, &scratch->dc);
-  // Columns past n (up to a multiple of kL2BlockColumns) are zeros whose
-  // costs are never read.
+  // Columns up to a multiple of kL2BlockColumns.
   const int np = (n + kL2BlockColumns - 1) / kL2BlockColumns * kL2BlockColumns;
-  scratch->lc.resize(static_cast<size_t>(w) * np);
-  float* lc = scratch->lc.data();
-  for (int j = 0; j < n; ++j) {
-    const float* dc = DerivativeRow(candidate_derivs, n, d, j);
-    const float* mean = candidate.means + static_cast<size_t>(j) * d;
-    for (int k = 0; k < d; ++k) {
-      lc[static_cast<size_t>(k) * np + j] = dc[k];
-      lc[static_cast<size_t>(d + k) * np + j] = root_alpha * mean[k];
-    }
-  }
-  for (int k = 0; k < w; ++k) {
-    std::fill(lc + static_cast<size_t>(k) * np + n,
-              lc + static_cast<size_t>(k + 1) * np, 0.0f);
-  }
+  TransposedLevel1Rows(candidate, root_alpha, np, scratch);
+  const float* lc = scratch->lc.data();
   // Cost rows live in a ring of two blocks: a pair of DP rows may straddle
   // blocks, and a block is computed when the DP first needs one of its rows.
   constexpr int kRing = 2 * kL2BlockRows;
@@ -507,6 +531,49 @@ bool ScoreCorridor(const IntervalView& query, const IntervalView& candidate,
   return true;
 }
 
+// Level 2 of one pair on the level-1 path, query interval i against
+// candidate interval j (by frames or by arcs, as options.level2 says; not
+// the corridor), times their length ratio; adds the samples it compared.
+float Level2Pair(const IntervalView& query, const IntervalView& candidate,
+                 const TwoLevelOptions& options, int i, int j,
+                 int64_t* samples) {
+  const FrameRange& a = query.intervals[i];
+  const FrameRange& b = candidate.intervals[j];
+  const int la = std::max(1, a.length()), lb = std::max(1, b.length());
+  const float ratio = static_cast<float>(std::max(la, lb)) /
+                      static_cast<float>(std::min(la, lb));
+  if (options.level2 == Level2::kFrames && query.frames != nullptr &&
+      candidate.frames != nullptr) {
+    return ratio * FramePairDistance(query.frames, a.start, a.end,
+                                     candidate.frames, b.start, b.end,
+                                     query.dims, options.max_samples, samples);
+  }
+  assert(query.samples != nullptr && candidate.samples != nullptr);
+  const int tracks = query.tracks;
+  const size_t stride = static_cast<size_t>(tracks) * kArcSamples * 3;
+  *samples += kArcSamples;
+  return ratio * SampledPairDistance(query.samples + i * stride,
+                                     candidate.samples + j * stride, tracks,
+                                     options.joint_weights);
+}
+
+// The column of the level-1 path's end in the last row of D (m x n): the
+// cheapest with an open end, else the last.
+int Level1End(const float* D, int m, int n, bool open_end) {
+  int end = n - 1;
+  if (open_end) {
+    float best = std::numeric_limits<float>::infinity();
+    for (int j = 0; j < n; ++j) {
+      const float v = D[static_cast<size_t>(m - 1) * n + j];
+      if (v < best) {
+        best = v;
+        end = j;
+      }
+    }
+  }
+  return end;
+}
+
 }  // namespace
 
 TwoLevelResult MatchTwoLevel(const IntervalView& query,
@@ -540,17 +607,7 @@ TwoLevelResult MatchTwoLevel(const IntervalView& query,
   const float* D = scratch->cost.data();
   result.cells += static_cast<int64_t>(m) * n;
   result.cell_dims += static_cast<int64_t>(m) * n * d * 2;
-  int end = n - 1;
-  if (options.open_begin_end) {
-    float best = kInf;
-    for (int j = 0; j < n; ++j) {
-      const float v = D[static_cast<size_t>(m - 1) * n + j];
-      if (v < best) {
-        best = v;
-        end = j;
-      }
-    }
-  }
+  const int end = Level1End(D, m, n, options.open_begin_end);
   const float sim = D[static_cast<size_t>(m - 1) * n + end];
 
   // Level 2 along the path, walked back from (m-1, end).
@@ -568,26 +625,9 @@ TwoLevelResult MatchTwoLevel(const IntervalView& query,
   while (true) {
     scratch->jlo[i] = std::min(scratch->jlo[i], j);
     scratch->jhi[i] = std::max(scratch->jhi[i], j);
-    const FrameRange& a = query.intervals[i];
-    const FrameRange& b = candidate.intervals[j];
-    const int la = std::max(1, a.length()), lb = std::max(1, b.length());
-    const float ratio = static_cast<float>(std::max(la, lb)) /
-                        static_cast<float>(std::min(la, lb));
-    if (corridor) {
-      // Scored below on the whole corridor.
-    } else if (options.level2 == Level2::kFrames && query.frames != nullptr &&
-               candidate.frames != nullptr) {
-      refine += ratio * FramePairDistance(query.frames, a.start, a.end,
-                                          candidate.frames, b.start, b.end, d,
-                                          options.max_samples, &samples);
-    } else {
-      assert(query.samples != nullptr && candidate.samples != nullptr);
-      const int tracks = query.tracks;
-      const size_t stride = static_cast<size_t>(tracks) * kArcSamples * 3;
-      refine += ratio * SampledPairDistance(query.samples + i * stride,
-                                            candidate.samples + j * stride,
-                                            tracks, options.joint_weights);
-      samples += kArcSamples;
+    // The corridor is scored below, as a whole.
+    if (!corridor) {
+      refine += Level2Pair(query, candidate, options, i, j, &samples);
     }
     // Every pair adds >= 0, so a partial sum past the bound proves distance
     // > abandon_above (the slack as for level 1).
