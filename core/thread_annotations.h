@@ -54,8 +54,7 @@
 #define RELEASE(...) \
   KINEMATCH_THREAD_ANNOTATION(release_capability(__VA_ARGS__))
 // The function checks (at run time, or by construction) that the lock is held.
-#define ASSERT_CAPABILITY(x) \
-  KINEMATCH_THREAD_ANNOTATION(assert_capability(x))
+#define ASSERT_CAPABILITY(x) KINEMATCH_THREAD_ANNOTATION(assert_capability(x))
 // Turns the analysis off for one function; say why beside it.
 #define NO_THREAD_SAFETY_ANALYSIS \
   KINEMATCH_THREAD_ANNOTATION(no_thread_safety_analysis)
