@@ -67,6 +67,93 @@ double SpawnMillis(const std::vector<std::string>& argv,
   return WIFEXITED(status) && WEXITSTATUS(status) == 0 ? ms : -1;
 }
 
+// The first HDM05 (.amc) file of the dev split under root; "" if none.
+StatusOr<std::string> DefaultLoadQuery(const std::string& root) {
+  std::vector<InputFile> inputs;
+  if (Status st = CollectInputs({root + "/splits/dev.csv"}, root, &inputs);
+      !st.ok()) {
+    return st;
+  }
+  for (const InputFile& f : inputs) {
+    if (f.path.find(".amc") != std::string::npos) return f.path;
+  }
+  return std::string();
+}
+
+// In-process load times of one index file, ms per run.
+struct LoadTimes {
+  std::vector<double> map_ms, crc_ms, load_ms, verify_ms, copy_ms;
+  size_t bytes = 0;
+  int64_t frames = 0;
+};
+
+// In process, `repeat` times: map (with the page faults), one checksum pass
+// over every byte, LoadIndex as `query` runs it (the bulk columns not read)
+// and with every checksum (`query --verify`), and serve's private copy.
+// False (after an error line) when the index does not load.
+bool TimeLoads(const std::string& path, int repeat, LoadTimes* t) {
+  auto timed_load = [&](auto load, std::vector<double>* ms) {
+    const double t0 = NowSeconds();
+    StatusOr<std::unique_ptr<Database>> db = load();
+    if (!db.ok()) {
+      std::fprintf(stderr, "error: %s\n", db.status().ToString().c_str());
+      return false;
+    }
+    ms->push_back((NowSeconds() - t0) * 1e3);
+    t->frames = (*db)->total_frames();
+    return true;
+  };
+  for (int r = 0; r < repeat; ++r) {
+    double t0 = NowSeconds();
+    StatusOr<std::shared_ptr<MappedFile>> f = MappedFile::Open(path);
+    if (!f.ok()) {
+      std::fprintf(stderr, "error: %s\n", f.status().ToString().c_str());
+      return false;
+    }
+    t->map_ms.push_back((NowSeconds() - t0) * 1e3);
+    t->bytes = (*f)->size();
+    t0 = NowSeconds();
+    volatile uint32_t sink = Crc32c((*f)->data(), (*f)->size());
+    (void)sink;
+    t->crc_ms.push_back((NowSeconds() - t0) * 1e3);
+    f->reset();
+    if (!timed_load([&] { return LoadIndex(path); }, &t->load_ms) ||
+        !timed_load(
+            [&] { return LoadIndex(path, IndexLoadOptions::Verified()); },
+            &t->verify_ms) ||
+        !timed_load([&] { return LoadIndexCopy(path); }, &t->copy_ms)) {
+      return false;
+    }
+  }
+  return true;
+}
+
+// One whole process and its measurements.
+struct ProcessRow {
+  std::vector<std::string> argv;
+  std::vector<double> ms;
+  std::vector<double> faults;
+};
+
+// Runs every row once per round, `repeat` rounds (interleaved, so that
+// machine noise hits all alike). False (after an error line) when one fails.
+bool TimeProcesses(int repeat, std::vector<ProcessRow>* rows) {
+  for (int r = 0; r < repeat; ++r) {
+    for (ProcessRow& row : *rows) {
+      long faults = 0;
+      const double ms = SpawnMillis(row.argv, &faults);
+      if (ms < 0) {
+        std::fprintf(stderr, "error: a process failed (%s %s)\n",
+                     row.argv[0].c_str(), row.argv[1].c_str());
+        return false;
+      }
+      row.ms.push_back(ms);
+      row.faults.push_back(static_cast<double>(faults));
+    }
+  }
+  return true;
+}
+
 }  // namespace
 
 int BenchLoad(BenchContext* ctx) {
@@ -90,78 +177,34 @@ int BenchLoad(BenchContext* ctx) {
   if (ctx->index_path.empty()) return flags.UsageError("--index is required");
   if (repeat < 1) return flags.UsageError("--repeat must be >= 1");
   if (query.empty()) {
-    std::vector<InputFile> inputs;
-    if (Status st = CollectInputs({root + "/splits/dev.csv"}, root, &inputs);
-        !st.ok()) {
-      std::fprintf(stderr, "error: %s\n", st.ToString().c_str());
+    StatusOr<std::string> q = DefaultLoadQuery(root);
+    if (!q.ok()) {
+      std::fprintf(stderr, "error: %s\n", q.status().ToString().c_str());
       return kExitBadInput;
     }
-    for (const InputFile& f : inputs) {
-      if (f.path.find(".amc") != std::string::npos) {
-        query = f.path;
-        break;
-      }
-    }
+    query = *q;
     if (query.empty())
       return flags.UsageError("no HDM05 query in the dev split; give --query");
   }
   if (baseline_index.empty()) baseline_index = ctx->index_path;
 
-  // In process: map (with the page faults), one checksum pass over every
-  // byte, LoadIndex as `query` runs it (the bulk columns not read) and with
-  // every checksum (`query --verify`), and serve's private copy.
-  std::vector<double> map_ms, crc_ms, load_ms, verify_ms, copy_ms;
-  size_t bytes = 0;
-  int64_t frames = 0;
-  auto timed_load = [&](auto load, std::vector<double>* ms) {
-    const double t0 = NowSeconds();
-    StatusOr<std::unique_ptr<Database>> db = load();
-    if (!db.ok()) {
-      std::fprintf(stderr, "error: %s\n", db.status().ToString().c_str());
-      return false;
-    }
-    ms->push_back((NowSeconds() - t0) * 1e3);
-    frames = (*db)->total_frames();
-    return true;
-  };
-  for (int r = 0; r < repeat; ++r) {
-    double t0 = NowSeconds();
-    StatusOr<std::shared_ptr<MappedFile>> f = MappedFile::Open(ctx->index_path);
-    if (!f.ok()) {
-      std::fprintf(stderr, "error: %s\n", f.status().ToString().c_str());
-      return kExitBadInput;
-    }
-    map_ms.push_back((NowSeconds() - t0) * 1e3);
-    bytes = (*f)->size();
-    t0 = NowSeconds();
-    volatile uint32_t sink = Crc32c((*f)->data(), (*f)->size());
-    (void)sink;
-    crc_ms.push_back((NowSeconds() - t0) * 1e3);
-    f->reset();
-    const std::string& path = ctx->index_path;
-    if (!timed_load([&] { return LoadIndex(path); }, &load_ms) ||
-        !timed_load(
-            [&] { return LoadIndex(path, IndexLoadOptions::Verified()); },
-            &verify_ms) ||
-        !timed_load([&] { return LoadIndexCopy(path); }, &copy_ms)) {
-      return kExitBadInput;
-    }
-  }
+  LoadTimes t;
+  if (!TimeLoads(ctx->index_path, repeat, &t)) return kExitBadInput;
   std::printf(
       "load: %s (%.1f MB, %lld feature frames), CRC-32C %s, median of %d\n",
-      ctx->index_path.c_str(), bytes / 1e6, static_cast<long long>(frames),
+      ctx->index_path.c_str(), t.bytes / 1e6, static_cast<long long>(t.frames),
       Crc32cIsHardware() ? "SSE4.2" : "tables", repeat);
   std::printf(
       "  in process: map+populate %.2f ms, checksum pass %.2f ms, LoadIndex "
       "%.2f ms, --verify %.2f ms, LoadIndexCopy (serve) %.2f ms = %.2fx "
       "(%.0f ms/GB)\n",
-      Median(map_ms), Median(crc_ms), Median(load_ms), Median(verify_ms),
-      Median(copy_ms), Median(copy_ms) / Median(load_ms),
-      Median(copy_ms) / (bytes / 1e9));
+      Median(t.map_ms), Median(t.crc_ms), Median(t.load_ms),
+      Median(t.verify_ms), Median(t.copy_ms),
+      Median(t.copy_ms) / Median(t.load_ms),
+      Median(t.copy_ms) / (t.bytes / 1e9));
 
-  // Whole processes, interleaved so that machine noise hits all alike:
-  // `kinematch --help` is the floor (exec, dynamic linking, static
-  // initialisers, exit) every command pays.
+  // Whole processes: `kinematch --help` is the floor (exec, dynamic
+  // linking, static initialisers, exit) every command pays.
   const std::string self = SelfExe();
   auto query_argv = [&](const std::string& bin, const std::string& index,
                         bool verify) {
@@ -170,29 +213,13 @@ int BenchLoad(BenchContext* ctx) {
     if (verify) a.push_back("--verify");
     return a;
   };
-  struct Row {
-    std::vector<std::string> argv;
-    std::vector<double> ms;
-    std::vector<double> faults;
-  };
-  std::vector<Row> rows = {{{self, "--help"}, {}, {}},
-                           {query_argv(self, ctx->index_path, false), {}, {}},
-                           {query_argv(self, ctx->index_path, true), {}, {}}};
+  std::vector<ProcessRow> rows = {
+      {{self, "--help"}, {}, {}},
+      {query_argv(self, ctx->index_path, false), {}, {}},
+      {query_argv(self, ctx->index_path, true), {}, {}}};
   if (!baseline.empty())
     rows.push_back({query_argv(baseline, baseline_index, false), {}, {}});
-  for (int r = 0; r < repeat; ++r) {
-    for (Row& row : rows) {
-      long faults = 0;
-      const double ms = SpawnMillis(row.argv, &faults);
-      if (ms < 0) {
-        std::fprintf(stderr, "error: a process failed (%s %s)\n",
-                     row.argv[0].c_str(), row.argv[1].c_str());
-        return kExitBadInput;
-      }
-      row.ms.push_back(ms);
-      row.faults.push_back(static_cast<double>(faults));
-    }
-  }
+  if (!TimeProcesses(repeat, &rows)) return kExitBadInput;
   const double help = Median(rows[0].ms);
   std::printf(
       "  processes (query %s%s%s), median wall time, page faults, "
@@ -206,20 +233,23 @@ int BenchLoad(BenchContext* ctx) {
                 Median(rows[k].ms) / help,
                 k == 3 ? (" (" + baseline + ")").c_str() : "");
   }
-  if (ctx->json) {
-    std::fprintf(
-        ctx->json,
-        "{\"workload\":\"load\",\"index\":\"%s\",\"bytes\":%zu,\"map_ms\":%.3f,"
-        "\"crc_ms\":%.3f,\"load_ms\":%.3f,\"verify_load_ms\":%.3f,"
-        "\"help_process_ms\":%.3f,\"query_process_ms\":%.3f,"
-        "\"verify_query_process_ms\":%.3f,\"query_to_help\":%.3f,"
-        "\"help_faults\":%.0f,\"query_faults\":%.0f,"
-        "\"baseline_process_ms\":%.3f}\n",
-        ctx->index_path.c_str(), bytes, Median(map_ms), Median(crc_ms),
-        Median(load_ms), Median(verify_ms), help, Median(rows[1].ms),
-        Median(rows[2].ms), Median(rows[1].ms) / help, Median(rows[0].faults),
-        Median(rows[1].faults), rows.size() > 3 ? Median(rows[3].ms) : 0.0);
-  }
+  Json row;
+  row["workload"] = "load";
+  row["index"] = ctx->index_path;
+  row["bytes"] = t.bytes;
+  row["map_ms"] = JsonFixed(Median(t.map_ms), 3);
+  row["crc_ms"] = JsonFixed(Median(t.crc_ms), 3);
+  row["load_ms"] = JsonFixed(Median(t.load_ms), 3);
+  row["verify_load_ms"] = JsonFixed(Median(t.verify_ms), 3);
+  row["help_process_ms"] = JsonFixed(help, 3);
+  row["query_process_ms"] = JsonFixed(Median(rows[1].ms), 3);
+  row["verify_query_process_ms"] = JsonFixed(Median(rows[2].ms), 3);
+  row["query_to_help"] = JsonFixed(Median(rows[1].ms) / help, 3);
+  row["help_faults"] = JsonFixed(Median(rows[0].faults), 0);
+  row["query_faults"] = JsonFixed(Median(rows[1].faults), 0);
+  row["baseline_process_ms"] =
+      JsonFixed(rows.size() > 3 ? Median(rows[3].ms) : 0.0, 3);
+  WriteJsonLine(ctx, row);
   return kExitOk;
 }
 

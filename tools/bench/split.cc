@@ -37,7 +37,181 @@
 
 namespace kinematch::tools {
 
-namespace {}  // namespace
+namespace {
+
+// The motions of `whole` dealt round-robin into `parts` databases, each
+// with its own tree.
+Status BuildShards(const Database& whole, int parts,
+                   std::vector<std::unique_ptr<Database>>* part) {
+  part->resize(parts);
+  for (int p = 0; p < parts; ++p)
+    (*part)[p] = std::make_unique<Database>(whole.options());
+  for (int m = 0; m < whole.num_motions(); ++m)
+    (*part)[m % parts]->Add(whole.info(m), whole.motion(m));
+  for (auto& d : *part) {
+    if (Status st = d->BuildIndex(); !st.ok()) return st;
+  }
+  return Status::Ok();
+}
+
+// Up to `queries` query windows of `window` seconds cut from the HDM05 dev
+// clips (120 Hz) under root: windows every half window; a clip shorter than
+// one (>= 1 s) whole.
+Status QueryWindows(const std::string& root, const DatabaseOptions& options,
+                    double window, int queries,
+                    std::vector<AnalyzedMotion>* qs) {
+  std::vector<InputFile> inputs;
+  if (Status st = CollectInputs({root + "/splits/dev.csv"}, root, &inputs);
+      !st.ok()) {
+    return st;
+  }
+  const int wf = static_cast<int>(window * 120);
+  for (const InputFile& f : inputs) {
+    if (static_cast<int>(qs->size()) >= queries) break;
+    if (f.path.find(".amc") == std::string::npos) continue;
+    StatusOr<LoadedBody> b = LoadBody(f.path, 120);
+    if (!b.ok()) continue;
+    const int n = b->body.num_frames;
+    if (n < wf && n >= 120) {
+      qs->push_back(AnalyzeMotion(b->body, options));
+      continue;
+    }
+    for (int a = 0; a + wf <= n && static_cast<int>(qs->size()) < queries;
+         a += std::max(1, wf / 2)) {
+      qs->push_back(AnalyzeMotion(CropBody(b->body, a, a + wf), options));
+    }
+  }
+  return Status::Ok();
+}
+
+// Searches every shard in parallel and merges their top k: a persistent
+// pool, part 0 on the calling thread, the others on theirs. The parts must
+// outlive the pool. Search() from one thread at a time.
+class ShardPool {
+ public:
+  ShardPool(const std::vector<std::unique_ptr<Database>>* part,
+            const SearchOptions& so)
+      : part_(*part),
+        so_(so),
+        parts_(static_cast<int>(part->size())),
+        got_(parts_) {
+    for (int p = 1; p < parts_; ++p) {
+      pool_.emplace_back([this, p] { Serve(p); });
+    }
+  }
+  ~ShardPool() {
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      quit_ = true;
+    }
+    cv_.notify_all();
+    for (std::thread& t : pool_) t.join();
+  }
+
+  // The merged top k of q (ids of the whole: id * parts + part).
+  std::vector<Hit> Search(const AnalyzedMotion& q) {
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      current_ = &q;
+      done_ = 0;
+      ++generation_;
+    }
+    cv_.notify_all();
+    got_[0] = part_[0]->Search(q, so_, nullptr);
+    std::unique_lock<std::mutex> lock(mu_);
+    cv_.wait(lock, [&] { return done_ == parts_ - 1; });
+    std::vector<Hit> merged;
+    for (int p = 0; p < parts_; ++p) {
+      for (Hit h : got_[p]) {
+        h.motion = h.motion * parts_ + p;  // the part's id -> the whole's
+        merged.push_back(h);
+      }
+    }
+    // By score, as each part ranked them (equal to the distance without
+    // the hub correction).
+    std::stable_sort(
+        merged.begin(), merged.end(),
+        [](const Hit& a, const Hit& b) { return a.score < b.score; });
+    if (static_cast<int>(merged.size()) > so_.top_k) merged.resize(so_.top_k);
+    return merged;
+  }
+
+ private:
+  void Serve(int p) {
+    int seen = 0;
+    for (;;) {
+      std::unique_lock<std::mutex> lock(mu_);
+      cv_.wait(lock, [&] { return quit_ || generation_ != seen; });
+      if (quit_) return;
+      seen = generation_;
+      const AnalyzedMotion* q = current_;
+      lock.unlock();
+      std::vector<Hit> h = part_[p]->Search(*q, so_, nullptr);
+      lock.lock();
+      got_[p] = std::move(h);
+      ++done_;
+      cv_.notify_all();
+    }
+  }
+
+  const std::vector<std::unique_ptr<Database>>& part_;
+  const SearchOptions so_;
+  const int parts_;
+  std::mutex mu_;
+  std::condition_variable cv_;
+  int generation_ = 0, done_ = 0;            // guarded by mu_
+  bool quit_ = false;                        // guarded by mu_
+  const AnalyzedMotion* current_ = nullptr;  // guarded by mu_
+  std::vector<std::vector<Hit>> got_;        // got_[p]: part p's, until done_
+  std::vector<std::thread> pool_;
+};
+
+// The loopback hop: a window's features out, a MatchSet-sized reply back,
+// over the service's own PUB/SUB edges (an echo thread in between).
+class LoopbackHop {
+ public:
+  ~LoopbackHop() {
+    echo_stop_.store(true);
+    if (echo_.joinable()) echo_.join();
+  }
+  bool Open() {
+    PublisherOptions po;
+    po.endpoint = "tcp://127.0.0.1:*";
+    SubscriberOptions si;
+    si.poll_timeout_ms = 1000;
+    if (!out_.Open(po).ok() || !back_.Open(po).ok()) return false;
+    si.endpoint = out_.endpoint();
+    si.connect = true;
+    if (!echo_in_.Open(si).ok()) return false;
+    si.endpoint = back_.endpoint();
+    if (!in_.Open(si).ok()) return false;
+    echo_ = std::thread([this] {
+      const std::string reply(400, 'r');
+      while (!echo_stop_.load()) {
+        std::string_view t, p;
+        if (echo_in_.Receive(&t, &p) == MatchSubscriber::Result::kMessage)
+          back_.Publish("r", reply);
+      }
+    });
+    for (int i = 0; i < 100 && !Hop("probe"); ++i) {
+    }  // slow joiner: until a probe comes back
+    return true;
+  }
+  // Sends payload and waits for the reply; false when none came.
+  bool Hop(const std::string& payload) {
+    std::string_view t, p;
+    out_.Publish("q", payload);
+    return in_.Receive(&t, &p) == MatchSubscriber::Result::kMessage;
+  }
+
+ private:
+  FramePublisher out_, back_;
+  MatchSubscriber echo_in_, in_;
+  std::atomic<bool> echo_stop_{false};
+  std::thread echo_;
+};
+
+}  // namespace
 
 // A library split into K index shards (motions dealt round-robin, each part
 // its own tree), every query searched on all K in parallel and the K top-k
@@ -66,131 +240,21 @@ int BenchSplit(BenchContext* ctx) {
   if (parts < 2 || parts > 16) return flags.UsageError("--parts in [2, 16]");
   if (queries < 1) return flags.UsageError("--queries must be >= 1");
   const Database& whole = *ctx->db;
-  std::vector<std::unique_ptr<Database>> part(parts);
+  std::vector<std::unique_ptr<Database>> part;
   const double t0 = NowSeconds();
-  for (int p = 0; p < parts; ++p)
-    part[p] = std::make_unique<Database>(whole.options());
-  for (int m = 0; m < whole.num_motions(); ++m)
-    part[m % parts]->Add(whole.info(m), whole.motion(m));
-  for (auto& d : part) {
-    if (Status st = d->BuildIndex(); !st.ok()) {
-      std::fprintf(stderr, "error: %s\n", st.ToString().c_str());
-      return kExitBadInput;
-    }
-  }
+  std::vector<AnalyzedMotion> qs;
+  Status st = BuildShards(whole, parts, &part);
   const double build_s = NowSeconds() - t0;
-
-  // Query windows cut from the HDM05 dev clips (120 Hz).
-  std::vector<InputFile> inputs;
-  if (Status st = CollectInputs({root + "/splits/dev.csv"}, root, &inputs);
-      !st.ok()) {
+  if (st.ok()) st = QueryWindows(root, whole.options(), window, queries, &qs);
+  if (!st.ok()) {
     std::fprintf(stderr, "error: %s\n", st.ToString().c_str());
     return kExitBadInput;
   }
-  std::vector<AnalyzedMotion> qs;
-  const int wf = static_cast<int>(window * 120);
-  for (const InputFile& f : inputs) {
-    if (static_cast<int>(qs.size()) >= queries) break;
-    if (f.path.find(".amc") == std::string::npos) continue;
-    StatusOr<LoadedBody> b = LoadBody(f.path, 120);
-    if (!b.ok()) continue;
-    // Windows every half window; a clip shorter than one (>= 1 s) whole.
-    const int n = b->body.num_frames;
-    if (n < wf && n >= 120) {
-      qs.push_back(AnalyzeMotion(b->body, whole.options()));
-      continue;
-    }
-    for (int a = 0; a + wf <= n && static_cast<int>(qs.size()) < queries;
-         a += std::max(1, wf / 2)) {
-      qs.push_back(
-          AnalyzeMotion(CropBody(b->body, a, a + wf), whole.options()));
-    }
-  }
   if (qs.empty()) return flags.UsageError("no query windows under --root");
 
-  // A persistent pool: part 0 on the calling thread, the others on theirs.
-  std::mutex mu;
-  std::condition_variable cv;
-  int generation = 0, done = 0;
-  bool quit = false;
-  const AnalyzedMotion* current = nullptr;
-  std::vector<std::vector<Hit>> got(parts);
-  std::vector<std::thread> pool;
-  for (int p = 1; p < parts; ++p) {
-    pool.emplace_back([&, p] {
-      int seen = 0;
-      for (;;) {
-        std::unique_lock<std::mutex> lock(mu);
-        cv.wait(lock, [&] { return quit || generation != seen; });
-        if (quit) return;
-        seen = generation;
-        const AnalyzedMotion* q = current;
-        lock.unlock();
-        std::vector<Hit> h = part[p]->Search(*q, so, nullptr);
-        lock.lock();
-        got[p] = std::move(h);
-        ++done;
-        cv.notify_all();
-      }
-    });
-  }
-  auto split_search = [&](const AnalyzedMotion& q) {
-    {
-      std::lock_guard<std::mutex> lock(mu);
-      current = &q;
-      done = 0;
-      ++generation;
-    }
-    cv.notify_all();
-    got[0] = part[0]->Search(q, so, nullptr);
-    std::unique_lock<std::mutex> lock(mu);
-    cv.wait(lock, [&] { return done == parts - 1; });
-    std::vector<Hit> merged;
-    for (int p = 0; p < parts; ++p) {
-      for (Hit h : got[p]) {
-        h.motion = h.motion * parts + p;  // the part's id -> the whole's
-        merged.push_back(h);
-      }
-    }
-    // By score, as each part ranked them (equal to the distance without
-    // the hub correction).
-    std::stable_sort(
-        merged.begin(), merged.end(),
-        [](const Hit& a, const Hit& b) { return a.score < b.score; });
-    if (static_cast<int>(merged.size()) > top) merged.resize(top);
-    return merged;
-  };
-
-  // Loopback hop: a window's features out, a MatchSet-sized reply back,
-  // over the service's own PUB/SUB edges (an echo thread in between).
-  FramePublisher out, back;
-  MatchSubscriber echo_in, in;
-  PublisherOptions po;
-  po.endpoint = "tcp://127.0.0.1:*";
-  SubscriberOptions si;
-  si.poll_timeout_ms = 1000;
-  if (!out.Open(po).ok() || !back.Open(po).ok()) return kExitBadInput;
-  si.endpoint = out.endpoint();
-  si.connect = true;
-  if (!echo_in.Open(si).ok()) return kExitBadInput;
-  si.endpoint = back.endpoint();
-  if (!in.Open(si).ok()) return kExitBadInput;
-  std::atomic<bool> echo_stop{false};
-  std::thread echo([&] {
-    const std::string reply(400, 'r');
-    while (!echo_stop.load()) {
-      std::string_view t, p;
-      if (echo_in.Receive(&t, &p) == MatchSubscriber::Result::kMessage)
-        back.Publish("r", reply);
-    }
-  });
-  auto hop = [&](const std::string& payload) {
-    std::string_view t, p;
-    out.Publish("q", payload);
-    return in.Receive(&t, &p) == MatchSubscriber::Result::kMessage;
-  };
-  for (int i = 0; i < 100 && !hop("probe"); ++i) {
-  }  // slow joiner: until a probe comes back
+  ShardPool pool(&part, so);
+  LoopbackHop hop;
+  if (!hop.Open()) return kExitBadInput;
   std::vector<double> whole_ms, split_ms, hop_ms;
   int top1_same = 0;
   double overlap = 0;
@@ -200,13 +264,13 @@ int BenchSplit(BenchContext* ctx) {
       std::vector<Hit> w = whole.Search(q, so, nullptr);
       whole_ms.push_back((NowSeconds() - a) * 1e3);
       a = NowSeconds();
-      std::vector<Hit> sp = split_search(q);
+      std::vector<Hit> sp = pool.Search(q);
       split_ms.push_back((NowSeconds() - a) * 1e3);
       const size_t bytes =
           (q.seq.features.size() + q.interval_samples.size()) * sizeof(float);
       const std::string payload(std::max<size_t>(bytes, 1), 'q');
       a = NowSeconds();
-      if (hop(payload)) hop_ms.push_back((NowSeconds() - a) * 1e3);
+      if (hop.Hop(payload)) hop_ms.push_back((NowSeconds() - a) * 1e3);
       if (r == 0) {
         if (!w.empty() && !sp.empty() && w[0].motion == sp[0].motion)
           ++top1_same;
@@ -218,14 +282,6 @@ int BenchSplit(BenchContext* ctx) {
       }
     }
   }
-  echo_stop.store(true);
-  echo.join();
-  {
-    std::lock_guard<std::mutex> lock(mu);
-    quit = true;
-  }
-  cv.notify_all();
-  for (std::thread& t : pool) t.join();
   std::printf(
       "split: %d motions into %d index shards (round-robin, trees built in "
       "%.1f s), %zu query windows of %.1f s x 3 passes, top %d, "

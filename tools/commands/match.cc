@@ -26,6 +26,45 @@ double MedianSeconds(int repeat, Fn&& fn) {
   std::sort(t.begin(), t.end());
   return t[t.size() / 2];
 }
+
+// Matches ma against mb `repeat` times with `method` (ddtw: full-frame
+// DDTW; else the paper's two-level matching) and gives the distance, the
+// cells and the median seconds; false when a motion has no kinetic interval
+// (two-level).
+bool TimeMatch(const std::string& method, const AnalyzedMotion& ma,
+               const AnalyzedMotion& mb, int repeat, float* distance,
+               int64_t* cells, double* seconds) {
+  if (method == "ddtw") {
+    DtwOptions dtw;
+    dtw.normalization = DtwNormalization::kSumOfLengths;
+    DtwScratch scratch;
+    const SeqView sa{ma.seq.features.data(), ma.seq.num_frames, ma.seq.dims};
+    const SeqView sb{mb.seq.features.data(), mb.seq.num_frames, mb.seq.dims};
+    *seconds = MedianSeconds(repeat, [&] {
+      DtwStats st;
+      *distance = DdtwDistance(sa, sb, dtw, &scratch,
+                               std::numeric_limits<float>::infinity(), &st);
+      *cells = st.cells;
+    });
+  } else {
+    if (ma.intervals.empty() || mb.intervals.empty()) {
+      return false;
+    }
+    // The paper's matching (Table 1): pure DDTW at level 1, whole motions.
+    const TwoLevelOptions tl = TwoLevelOptions::Paper();
+    TwoLevelScratch scratch;
+    // The views point into ma's and mb's arrays, not into the MotionViews.
+    const IntervalView va = IntervalsOf(ViewOf(ma), 0, ma.num_intervals());
+    const IntervalView vb = IntervalsOf(ViewOf(mb), 0, mb.num_intervals());
+    *seconds = MedianSeconds(repeat, [&] {
+      const TwoLevelResult r = MatchTwoLevel(va, vb, tl, &scratch);
+      *distance = r.distance;
+      *cells = r.cells;
+    });
+  }
+  return true;
+}
+
 }  // namespace
 
 int RunMatch(const std::vector<std::string>& args) {
@@ -86,35 +125,9 @@ int RunMatch(const std::vector<std::string>& args) {
   float distance = 0;
   int64_t cells = 0;
   double seconds = 0;
-  if (method == "ddtw") {
-    DtwOptions dtw;
-    dtw.normalization = DtwNormalization::kSumOfLengths;
-    DtwScratch scratch;
-    const SeqView sa{ma.seq.features.data(), ma.seq.num_frames, ma.seq.dims};
-    const SeqView sb{mb.seq.features.data(), mb.seq.num_frames, mb.seq.dims};
-    seconds = MedianSeconds(repeat, [&] {
-      DtwStats st;
-      distance = DdtwDistance(sa, sb, dtw, &scratch,
-                              std::numeric_limits<float>::infinity(), &st);
-      cells = st.cells;
-    });
-  } else {
-    if (ma.intervals.empty() || mb.intervals.empty()) {
-      std::fprintf(stderr, "error: a motion has no kinetic interval\n");
-      return kExitBadInput;
-    }
-    // The paper's matching (Table 1): pure DDTW at level 1, whole motions.
-    const TwoLevelOptions tl = TwoLevelOptions::Paper();
-    TwoLevelScratch scratch;
-    const MotionView ma_view = ViewOf(ma);
-    const IntervalView va = IntervalsOf(ma_view, 0, ma.num_intervals());
-    const MotionView mb_view = ViewOf(mb);
-    const IntervalView vb = IntervalsOf(mb_view, 0, mb.num_intervals());
-    seconds = MedianSeconds(repeat, [&] {
-      const TwoLevelResult r = MatchTwoLevel(va, vb, tl, &scratch);
-      distance = r.distance;
-      cells = r.cells;
-    });
+  if (!TimeMatch(method, ma, mb, repeat, &distance, &cells, &seconds)) {
+    std::fprintf(stderr, "error: a motion has no kinetic interval\n");
+    return kExitBadInput;
   }
   if (json) {
     const Json line = {{"distance", JsonNumber(distance)},

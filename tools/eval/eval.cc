@@ -719,14 +719,13 @@ Status Evaluate(const EvalConfig& config, EvalResult* result) {
   return Status::Ok();
 }
 
-Status EvaluateAtScale(const EvalConfig& config, int64_t target_frames,
-                       EvalResult* result) {
-  *result = EvalResult();
-  result->protocol = config.protocol + " at scale";
-  // The protocol's queries.
-  std::vector<Item> items;
-  if (Status s = CollectItems(config, &items); !s.ok()) return s;
-  // Every real file of splits/bench.csv, in the bench's fixed shuffled order.
+namespace {
+
+// Every real file of splits/bench.csv that loads, in the bench's fixed
+// shuffled order (an unreadable one goes to result->bad).
+Status LoadScaleFiles(const EvalConfig& config, EvalResult* result,
+                      std::vector<InputFile>* files,
+                      std::vector<BodyMotion>* bodies) {
   std::vector<InputFile> inputs;
   if (Status s = CollectInputs({config.root + "/splits/bench.csv"}, config.root,
                                &inputs);
@@ -738,34 +737,35 @@ Status EvaluateAtScale(const EvalConfig& config, int64_t target_frames,
     StatusOr<LoadedBody> b = LoadBody(inputs[i].path, 120);
     if (b.ok()) loaded[i] = std::move(b->body);
   });
-  std::vector<InputFile> files;
-  std::vector<BodyMotion> bodies;
   for (size_t i = 0; i < inputs.size(); ++i) {
     if (!loaded[i]) {
       result->bad.emplace_back(inputs[i].name, inputs[i].name + ": unreadable");
       continue;
     }
-    files.push_back(inputs[i]);
-    bodies.push_back(std::move(*loaded[i]));
+    files->push_back(inputs[i]);
+    bodies->push_back(std::move(*loaded[i]));
   }
-  loaded.clear();
   std::mt19937 rng(1);  // Fisher-Yates, as tools/bench/scale.cc
-  for (size_t i = files.size(); i > 1; --i) {
+  for (size_t i = files->size(); i > 1; --i) {
     const size_t j = rng() % i;
-    std::swap(files[i - 1], files[j]);
-    std::swap(bodies[i - 1], bodies[j]);
+    std::swap((*files)[i - 1], (*files)[j]);
+    std::swap((*bodies)[i - 1], (*bodies)[j]);
   }
-  // Real files, then every file mirrored, at 0.8, at 1.25, until the target.
+  return Status::Ok();
+}
+
+// Real files, then every file mirrored, at 0.8, at 1.25, until the target.
+std::vector<ScaleEntry> PlanScaleEntries(const std::vector<BodyMotion>& bodies,
+                                         int64_t target_frames) {
   std::vector<ScaleEntry> entries;
   int64_t frames = 0;
-  for (int f = 0; f < static_cast<int>(files.size()); ++f) {
+  for (int f = 0; f < static_cast<int>(bodies.size()); ++f) {
     entries.push_back({f, 0});
     frames += bodies[f].num_frames;
   }
-  const size_t real = entries.size();
   for (int v = 1; v <= 3 && frames < target_frames; ++v) {
     for (int f = 0;
-         f < static_cast<int>(files.size()) && frames < target_frames; ++f) {
+         f < static_cast<int>(bodies.size()) && frames < target_frames; ++f) {
       entries.push_back({f, v});
       frames +=
           v == 1 ? bodies[f].num_frames
@@ -774,9 +774,18 @@ Status EvaluateAtScale(const EvalConfig& config, int64_t target_frames,
                        1;
     }
   }
-  // Analysis of every entry.
-  std::vector<AnalyzedMotion> analysed(entries.size());
-  std::vector<MotionInfo> infos(entries.size());
+  return entries;
+}
+
+// The analysis and the database entry of every planned entry.
+void AnalyseScaleEntries(const EvalConfig& config,
+                         const std::vector<ScaleEntry>& entries,
+                         const std::vector<InputFile>& files,
+                         const std::vector<BodyMotion>& bodies,
+                         std::vector<AnalyzedMotion>* analysed,
+                         std::vector<MotionInfo>* infos) {
+  analysed->assign(entries.size(), AnalyzedMotion());
+  infos->assign(entries.size(), MotionInfo());
   std::atomic<int> done{0};
   ParallelFor(static_cast<int>(entries.size()), config.threads, [&](int k) {
     const ScaleEntry& e = entries[k];
@@ -785,8 +794,8 @@ Status EvaluateAtScale(const EvalConfig& config, int64_t target_frames,
                             : e.variant == 1
                                 ? MirrorLeftRight(b)
                                 : ResampleSpeed(b, kVariantSpeeds[e.variant]);
-    analysed[k] = AnalyzeMotion(body, config.options);
-    MotionInfo& info = infos[k];
+    (*analysed)[k] = AnalyzeMotion(body, config.options);
+    MotionInfo& info = (*infos)[k];
     const std::string& name = files[e.file].name;
     info.name = e.variant == 0 ? name
                 : e.variant == 1
@@ -802,6 +811,68 @@ Status EvaluateAtScale(const EvalConfig& config, int64_t target_frames,
   if (config.progress)
     config.progress(static_cast<int>(entries.size()),
                     static_cast<int>(entries.size()));
+}
+
+// The two-level ranking of each query (an item, at entry item_entry[qi]) in
+// db, its own file and that file's variants excluded.
+std::vector<Ranked> RankAtScale(const EvalConfig& config, const Database& db,
+                                const std::vector<Item>& items,
+                                const std::vector<int>& queries,
+                                const std::vector<int>& item_entry,
+                                const std::vector<AnalyzedMotion>& analysed) {
+  std::vector<Ranked> ranked;
+  SearchScratch scratch;
+  for (int qi : queries) {
+    const std::string& label = items[qi].input.label;
+    const std::string& source = items[qi].source;
+    const std::string& name = items[qi].input.name;
+    auto relevant = [&](int id) {
+      const std::string& n = db.info(id).name;
+      return db.info(id).label == label && SourceOf(VariantBase(n)) == source;
+    };
+    Ranked r;
+    r.source = source;
+    for (int id = 0; id < db.num_motions(); ++id) {
+      const std::string& n = db.info(id).name;
+      if (VariantBase(n) == name) continue;
+      r.total_relevant += relevant(id);
+    }
+    SearchOptions so = config.search;
+    so.method = SearchMethod::kTwoLevel;
+    so.exclude_name = name;
+    so.exclude_variants = true;
+    SearchStats st;
+    const double t0 = NowSeconds();
+    const std::vector<Hit> hits =
+        db.Search(ViewOf(analysed[item_entry[qi]]), so, &scratch, &st);
+    r.ms = (NowSeconds() - t0) * 1e3;
+    r.cells = st.cells;
+    for (const Hit& h : hits) r.relevant.push_back(relevant(h.motion));
+    ranked.push_back(std::move(r));
+  }
+  return ranked;
+}
+
+}  // namespace
+
+Status EvaluateAtScale(const EvalConfig& config, int64_t target_frames,
+                       EvalResult* result) {
+  *result = EvalResult();
+  result->protocol = config.protocol + " at scale";
+  // The protocol's queries.
+  std::vector<Item> items;
+  if (Status s = CollectItems(config, &items); !s.ok()) return s;
+  std::vector<InputFile> files;
+  std::vector<BodyMotion> bodies;
+  if (Status s = LoadScaleFiles(config, result, &files, &bodies); !s.ok()) {
+    return s;
+  }
+  const std::vector<ScaleEntry> entries =
+      PlanScaleEntries(bodies, target_frames);
+  const size_t real = files.size();
+  std::vector<AnalyzedMotion> analysed;
+  std::vector<MotionInfo> infos;
+  AnalyseScaleEntries(config, entries, files, bodies, &analysed, &infos);
   bodies.clear();
   // The queries: the protocol's, found among the real entries by name.
   std::map<std::string, int> by_name;
@@ -838,36 +909,8 @@ Status EvaluateAtScale(const EvalConfig& config, int64_t target_frames,
         return s;
       }
     }
-    std::vector<Ranked> ranked;
-    SearchScratch scratch;
-    for (int qi : queries) {
-      const std::string& label = items[qi].input.label;
-      const std::string& source = items[qi].source;
-      const std::string& name = items[qi].input.name;
-      auto relevant = [&](int id) {
-        const std::string& n = db.info(id).name;
-        return db.info(id).label == label && SourceOf(VariantBase(n)) == source;
-      };
-      Ranked r;
-      r.source = source;
-      for (int id = 0; id < db.num_motions(); ++id) {
-        const std::string& n = db.info(id).name;
-        if (VariantBase(n) == name) continue;
-        r.total_relevant += relevant(id);
-      }
-      SearchOptions so = config.search;
-      so.method = SearchMethod::kTwoLevel;
-      so.exclude_name = name;
-      so.exclude_variants = true;
-      SearchStats st;
-      const double t0 = NowSeconds();
-      const std::vector<Hit> hits =
-          db.Search(ViewOf(analysed[item_entry[qi]]), so, &scratch, &st);
-      r.ms = (NowSeconds() - t0) * 1e3;
-      r.cells = st.cells;
-      for (const Hit& h : hits) r.relevant.push_back(relevant(h.motion));
-      ranked.push_back(std::move(r));
-    }
+    const std::vector<Ranked> ranked =
+        RankAtScale(config, db, items, queries, item_entry, analysed);
     char what[96];
     std::snprintf(what, sizeof(what), "two-level %lld frames %d motions",
                   static_cast<long long>(src), db.num_motions());

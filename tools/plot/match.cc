@@ -358,6 +358,39 @@ void DrawMatchRow(Document* doc, const MatchLayout& lay, const Trajectories& tr,
   doc->Close("g");
 }
 
+// Draws the query's row and its matches' (rows[0] the query, then one a
+// hit) into the SVG file `out`; kExitOk, or the exit code after an error.
+int WriteMatchPage(const Database& db, const std::string& index,
+                   const std::string& qpath, const SearchOptions& so,
+                   const std::vector<MatchRow>& rows, int poses, View view,
+                   const std::string& out) {
+  const DatabaseOptions& dbo = db.options();
+  const size_t hits = rows.size() - 1;
+  int reloaded = 0;
+  for (size_t i = 1; i < rows.size(); ++i) reloaded += rows[i].full_body;
+  const Trajectories tr = MeasureTrajectories(rows, dbo);
+  const MatchLayout lay = LayOutMatch(rows.size(), poses, view, dbo);
+  Document doc(lay.W, lay.H);
+  char sub[512];
+  std::snprintf(sub, sizeof(sub),
+                "index %s: %d motions · %s search · features %s at %g Hz · "
+                "poses at the same fractions of each window%s",
+                Basename(index).c_str(), db.num_motions(),
+                SearchMethodName(so.method),
+                FeatureSetName(dbo.normalize.feature_set), dbo.normalize.fps,
+                reloaded == static_cast<int>(hits)
+                    ? " · full bodies reloaded from the data files"
+                    : " · rows marked so drawn from index features");
+  DrawMatchHeader(&doc, lay, tr,
+                  "Query " + Basename(qpath) + " and its top " +
+                      std::to_string(hits) + " matches",
+                  sub);
+  for (size_t ri = 0; ri < rows.size(); ++ri) {
+    DrawMatchRow(&doc, lay, tr, rows, ri);
+  }
+  return WriteSvgOrFail(out, doc);
+}
+
 }  // namespace
 
 int RunPlotMatch(const std::vector<std::string>& args) {
@@ -437,28 +470,10 @@ int RunPlotMatch(const std::vector<std::string>& args) {
     reloaded += rows.back().full_body;
   }
 
-  const Trajectories tr = MeasureTrajectories(rows, dbo);
-  const MatchLayout lay = LayOutMatch(rows.size(), poses, view, dbo);
-  Document doc(lay.W, lay.H);
-  char sub[512];
-  std::snprintf(sub, sizeof(sub),
-                "index %s: %d motions · %s search · features %s at %g Hz · "
-                "poses at the same fractions of each window%s",
-                Basename(index).c_str(), (*db)->num_motions(),
-                SearchMethodName(so.method),
-                FeatureSetName(dbo.normalize.feature_set), dbo.normalize.fps,
-                reloaded == static_cast<int>(hits.size())
-                    ? " · full bodies reloaded from the data files"
-                    : " · rows marked so drawn from index features");
-  DrawMatchHeader(&doc, lay, tr,
-                  "Query " + Basename(qpath) + " and its top " +
-                      std::to_string(hits.size()) + " matches",
-                  sub);
-  for (size_t ri = 0; ri < rows.size(); ++ri) {
-    DrawMatchRow(&doc, lay, tr, rows, ri);
+  if (int rc = WriteMatchPage(**db, index, qpath, so, rows, poses, view, out);
+      rc != kExitOk) {
+    return rc;
   }
-
-  if (int rc = WriteSvgOrFail(out, doc); rc != kExitOk) return rc;
   std::fprintf(stderr,
                "wrote %s: query and %zu matches (%d drawn as full "
                "bodies)\n",
