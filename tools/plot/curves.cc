@@ -323,24 +323,10 @@ void DrawCurvesFrame(Document* doc, const CurvesSpec& spec,
       doc->Line(L, lay.PY(t), L + plot_w, lay.PY(t), " stroke=\"#f0f0f0\"");
     }
   }
-  for (double t : ax.ticks) {
-    const double x = lay.PX(t);
-    if (x < L - 0.5 || x > L + plot_w + 0.5) continue;
-    doc->Line(x, T, x, T + plot_h, Attr("stroke", kGrid));
-    doc->Line(x, T + plot_h, x, T + plot_h + 5, Attr("stroke", kInk));
-    doc->Text(x, T + plot_h + 19, svg::TickLabel(t),
-              " text-anchor=\"middle\" font-size=\"11\"" + Attr("fill", kInk));
-  }
-  for (double t : ay.ticks) {
-    const double yy = lay.PY(t);
-    if (yy < T - 0.5 || yy > T + plot_h + 0.5) continue;
-    doc->Line(L, yy, L + plot_w, yy, Attr("stroke", kGrid));
-    doc->Line(L - 5, yy, L, yy, Attr("stroke", kInk));
-    doc->Text(L - 8, yy + 4, svg::TickLabel(t),
-              " text-anchor=\"end\" font-size=\"11\"" + Attr("fill", kInk));
-  }
-  doc->Line(L, T + plot_h, L + plot_w, T + plot_h, Attr("stroke", kInk));
-  doc->Line(L, T, L, T + plot_h, Attr("stroke", kInk));
+  const PlotArea area{L, T, plot_w, plot_h};
+  DrawXTicks(doc, area, ax.ticks, [&](double t) { return lay.PX(t); });
+  DrawYTicks(doc, area, ay.ticks, [&](double t) { return lay.PY(t); });
+  DrawAxisLines(doc, area);
   doc->Text(L + plot_w / 2, lay.H - 22,
             spec.xlabel.empty() ? PrettyField(spec.xf) : spec.xlabel,
             " text-anchor=\"middle\" font-size=\"13\"" + Attr("fill", kInk));

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "tools/cli/flags.h"
+#include "tools/plot/plot.h"
 #include "tools/plot/svg.h"
 
 namespace kinematch::tools {
@@ -47,8 +48,12 @@ namespace {
 using svg::Attr;
 using svg::Num;
 
-const char kInk[] = "#222222";
-const char kGrid[] = "#e3e3e3";
+using plot::DrawAxisLines;
+using plot::DrawXTicks;
+using plot::DrawYTicks;
+using plot::kGrid;
+using plot::kInk;
+using plot::PlotArea;
 
 // A field as text: strings as they are, numbers compactly; "" if absent.
 std::string FieldText(const nlohmann::json& row, const std::string& key) {
@@ -255,24 +260,12 @@ void DrawParetoFrame(const ParetoFlags& f, const ParetoLayout& a,
        svg::LogMinorTicks(std::pow(10, a.ylo), std::pow(10, a.yhi))) {
     doc->Line(L, a.PY(t), L + plot_w, a.PY(t), " stroke=\"#f0f0f0\"");
   }
-  for (double t : svg::LogTicks(std::pow(10, a.ylo), std::pow(10, a.yhi))) {
-    const double yy = a.PY(t);
-    if (yy < T - 0.5 || yy > T + plot_h + 0.5) continue;
-    doc->Line(L, yy, L + plot_w, yy, Attr("stroke", kGrid));
-    doc->Line(L - 5, yy, L, yy, Attr("stroke", kInk));
-    doc->Text(L - 8, yy + 4, svg::TickLabel(t),
-              " text-anchor=\"end\" font-size=\"11\"" + Attr("fill", kInk));
-  }
-  for (double t : svg::NiceTicks(a.xlo, a.xhi, 6)) {
-    const double x = a.PX(t);
-    if (x < L - 0.5 || x > L + plot_w + 0.5) continue;
-    doc->Line(x, T, x, T + plot_h, Attr("stroke", kGrid));
-    doc->Line(x, T + plot_h, x, T + plot_h + 5, Attr("stroke", kInk));
-    doc->Text(x, T + plot_h + 19, svg::TickLabel(t),
-              " text-anchor=\"middle\" font-size=\"11\"" + Attr("fill", kInk));
-  }
-  doc->Line(L, T + plot_h, L + plot_w, T + plot_h, Attr("stroke", kInk));
-  doc->Line(L, T, L, T + plot_h, Attr("stroke", kInk));
+  const PlotArea area{L, T, plot_w, plot_h};
+  DrawYTicks(doc, area, svg::LogTicks(std::pow(10, a.ylo), std::pow(10, a.yhi)),
+             [&](double t) { return a.PY(t); });
+  DrawXTicks(doc, area, svg::NiceTicks(a.xlo, a.xhi, 6),
+             [&](double t) { return a.PX(t); });
+  DrawAxisLines(doc, area);
   doc->Text(L + plot_w / 2, a.H - 22, f.recall_field + " (recall)",
             " text-anchor=\"middle\" font-size=\"13\"" + Attr("fill", kInk));
   doc->Text(0, 0, ylabel,

@@ -80,6 +80,51 @@ std::vector<int> SpreadFrames(int n, int count);
 void TimeAxis(svg::Document* doc, double x0, double x1, double y, double t1,
               const std::string& label);
 
+// The plot area's left edge L, top T and size: what the tick helpers draw
+// around.
+struct PlotArea {
+  double L, T, w, h;
+};
+
+// A vertical grid line over the area and a labelled tick under it at x =
+// px(t), for each t of ticks whose x is inside the area (half a pixel of
+// slack).
+template <typename Px>
+void DrawXTicks(svg::Document* doc, const PlotArea& a,
+                const std::vector<double>& ticks, Px px) {
+  for (double t : ticks) {
+    const double x = px(t);
+    if (x < a.L - 0.5 || x > a.L + a.w + 0.5) continue;
+    doc->Line(x, a.T, x, a.T + a.h, svg::Attr("stroke", kGrid));
+    doc->Line(x, a.T + a.h, x, a.T + a.h + 5, svg::Attr("stroke", kInk));
+    doc->Text(
+        x, a.T + a.h + 19, svg::TickLabel(t),
+        " text-anchor=\"middle\" font-size=\"11\"" + svg::Attr("fill", kInk));
+  }
+}
+
+// As DrawXTicks for the y axis: horizontal grid lines, ticks left of the
+// area at y = py(t).
+template <typename Py>
+void DrawYTicks(svg::Document* doc, const PlotArea& a,
+                const std::vector<double>& ticks, Py py) {
+  for (double t : ticks) {
+    const double yy = py(t);
+    if (yy < a.T - 0.5 || yy > a.T + a.h + 0.5) continue;
+    doc->Line(a.L, yy, a.L + a.w, yy, svg::Attr("stroke", kGrid));
+    doc->Line(a.L - 5, yy, a.L, yy, svg::Attr("stroke", kInk));
+    doc->Text(
+        a.L - 8, yy + 4, svg::TickLabel(t),
+        " text-anchor=\"end\" font-size=\"11\"" + svg::Attr("fill", kInk));
+  }
+}
+
+// The x axis (bottom) and y axis (left) lines of the area.
+inline void DrawAxisLines(svg::Document* doc, const PlotArea& a) {
+  doc->Line(a.L, a.T + a.h, a.L + a.w, a.T + a.h, svg::Attr("stroke", kInk));
+  doc->Line(a.L, a.T, a.L, a.T + a.h, svg::Attr("stroke", kInk));
+}
+
 }  // namespace kinematch::tools::plot
 
 #endif  // KINEMATCH_TOOLS_PLOT_PLOT_H_
