@@ -7,3 +7,5 @@ kinematch_test(adapters_test
     index_file_test.cc
     index_calibration_test.cc
   LIBS kinematch::adapters kinematch::core)
+
+add_subdirectory(wire)

@@ -1,10 +1,10 @@
-// tests/stream/wire_compat_test.cc: SessionStatus was appended to union
+// tests/adapters/wire/wire_compat_test.cc: SessionStatus was appended to union
 // Payload, and confidence, label and fps to Match (v1.3), without breaking
 // clients built from the v1.1 schema (its generated code,
-// tests/stream/wire_v1_1.fbs, namespace kinematch::wire_v1_1): they still
-// verify and decode MatchSets (and a new client decodes an old service's),
-// they skip a SessionStatus (an unknown union member verifies and reads as
-// no MatchSet), and the service still decodes their Frames.
+// tests/adapters/wire/wire_v1_1.fbs, namespace kinematch::wire_v1_1): they
+// still verify and decode MatchSets (and a new client decodes an old
+// service's), they skip a SessionStatus (an unknown union member verifies and
+// reads as no MatchSet), and the service still decodes their Frames.
 #include <flatbuffers/flatbuffers.h>
 #include <gtest/gtest.h>
 
@@ -12,7 +12,7 @@
 #include <vector>
 
 #include "adapters/wire/wire_codec.h"
-#include "tests/stream/wire_v1_1_generated.h"
+#include "tests/adapters/wire/wire_v1_1_generated.h"
 
 namespace kinematch {
 namespace {

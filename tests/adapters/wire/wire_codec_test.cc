@@ -1,4 +1,4 @@
-// tests/stream/wire_codec_test.cc: round trips and damaged buffers.
+// tests/adapters/wire/wire_codec_test.cc: round trips and damaged buffers.
 #include "adapters/wire/wire_codec.h"
 
 #include <gtest/gtest.h>
