@@ -4,12 +4,8 @@
 
 #include <Eigen/Geometry>
 #include <cmath>
-#include <cstdio>
-#include <fstream>
 #include <string>
 #include <vector>
-
-#include "tests/test_data.h"
 
 namespace kinematch {
 namespace {
@@ -211,73 +207,6 @@ TEST(Reconstruction, OptionsValidation) {
   opt.knot_tolerance = -1;
   std::string err;
   EXPECT_FALSE(opt.IsValid(&err));
-}
-
-// Value of "key": in a one-line JSON object, or NaN.
-double JsonNumber(const std::string& json, const std::string& key) {
-  const size_t at = json.find("\"" + key + "\":");
-  if (at == std::string::npos) return std::nan("");
-  return std::strtod(json.c_str() + at + key.size() + 3, nullptr);
-}
-
-// Real data, through the CLI (core_test links kinematch::core only, so the
-// AMC reader is reached through the built `kinematch` binary; skipped when
-// that binary or the data is absent). Shared boundaries, r per arc, tau 0.5
-// cm. Measured: mean 0.634 cm, max 4.20 cm, ratio 25.5; keyframes at the
-// same budget 1.21 cm.
-TEST(Reconstruction, RealHdm05FileBeatsKeyframesAtEqualBudget) {
-  const std::string amc =
-      testing::DataPath("hdm05/train/1/HDM_bd_depositFloorR_001_120.amc");
-  const std::string bin = testing::KinematchBinary();
-  if (!std::ifstream(amc).good() || !std::ifstream(bin).good()) {
-    GTEST_SKIP() << "needs " << amc << " and " << bin;
-  }
-  const std::string cmd =
-      "'" + bin + "' reconstruct '" + amc + "' --tau 0.003608 --json";
-  FILE* pipe = popen(cmd.c_str(), "r");
-  ASSERT_NE(pipe, nullptr);
-  std::string out;
-  char buf[512];
-  while (std::fgets(buf, sizeof(buf), pipe) != nullptr) out += buf;
-  ASSERT_EQ(pclose(pipe), 0) << out;
-  const double mean = JsonNumber(out, "mean_cm"),
-               max = JsonNumber(out, "max_cm");
-  const double ratio = JsonNumber(out, "ratio");
-  const double keyframe = JsonNumber(out, "keyframe_mean_cm");
-  EXPECT_LT(mean, 0.75) << out;
-  EXPECT_LT(max, 6.0) << out;
-  EXPECT_GT(ratio, 22.0) << out;
-  EXPECT_LT(mean, 0.8 * keyframe) << out;
-  EXPECT_EQ(JsonNumber(out, "lm_not_converged"), 0) << out;
-  // --tau is in body sizes: 0.003608 of this 1.386 m body is 0.5 cm.
-  EXPECT_NEAR(JsonNumber(out, "tau_cm"), 0.5, 0.001) << out;
-}
-
-// Bandai (30 Hz BVH, 22 joints), default options.
-TEST(Reconstruction, RealBandaiFileBeatsKeyframesAtEqualBudget) {
-  const std::string bvh = testing::DataPath(
-      "bandai-namco/dataset/Bandai-Namco-Research-Motiondataset-1/data/"
-      "dataset-1_walk_normal_001.bvh");
-  const std::string bin = testing::KinematchBinary();
-  if (!std::ifstream(bvh).good() || !std::ifstream(bin).good()) {
-    GTEST_SKIP() << "needs " << bvh << " and " << bin;
-  }
-  // Measured (shared boundaries, r per arc): tau 2 cm -> 1.96 cm at 23.8x,
-  // keyframes with the same floats 9.42 cm.
-  const std::string cmd =
-      "'" + bin + "' reconstruct '" + bvh + "' --tau 0.01567 --json";
-  FILE* pipe = popen(cmd.c_str(), "r");
-  ASSERT_NE(pipe, nullptr);
-  std::string out;
-  char buf[512];
-  while (std::fgets(buf, sizeof(buf), pipe) != nullptr) out += buf;
-  ASSERT_EQ(pclose(pipe), 0) << out;
-  const double mean = JsonNumber(out, "mean_cm"),
-               ratio = JsonNumber(out, "ratio");
-  EXPECT_LT(mean, 2.3) << out;
-  EXPECT_GT(ratio, 20) << out;
-  EXPECT_LT(mean, 0.5 * JsonNumber(out, "keyframe_mean_cm")) << out;
-  EXPECT_NEAR(JsonNumber(out, "tau_cm"), 2.0, 0.001) << out;  // 1.276 m body
 }
 
 }  // namespace

@@ -1,6 +1,9 @@
+find_package(nlohmann_json REQUIRED)
+
 # End-to-end tests of the kinematch CLI on real data.
 kinematch_test(tools_test
   SOURCES cli_test.cc
+    reconstruct_test.cc
     fault_test.cc
     plot_test.cc
     rig_test.cc
@@ -8,12 +11,11 @@ kinematch_test(tools_test
     curve_cli_test.cc
     confidence_cli_test.cc
     plot_pareto_test.cc
-  LIBS kinematch::adapters kinematch::core)
+  LIBS kinematch::adapters kinematch::core nlohmann_json::nlohmann_json)
 add_dependencies(tools_test kinematch)
 
 # view and watch through the binary; this test also plays a stream client
 # and reads watch --http's /state (cpp-httplib client).
-find_package(nlohmann_json REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(KINEMATCH_TEST_HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 kinematch_test(view_watch_test
