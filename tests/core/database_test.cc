@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <ctime>
 #include <limits>
 #include <memory>
 #include <random>
@@ -513,23 +514,102 @@ TEST_F(DatabaseTest, SetTreeRefusesATreeThatDoesNotFitTheUnits) {
   EXPECT_TRUE(db_.SetTree(std::move(fits)).ok());
 }
 
+// This thread's CPU time, seconds: the clock AnalysisTimes reads.
+double ThreadCpuSeconds() {
+  timespec ts;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}
+
+// Every field of two fitted arcs, bit for bit.
+void ExpectSameArc(const ArcFeature& a, const ArcFeature& b) {
+  EXPECT_TRUE(a.normal == b.normal);
+  EXPECT_TRUE(a.u == b.u);
+  EXPECT_TRUE(a.v == b.v);
+  EXPECT_TRUE(a.center == b.center);
+  EXPECT_EQ(a.radius, b.radius);
+  EXPECT_EQ(a.sphere_radius, b.sphere_radius);
+  EXPECT_TRUE(a.p_start == b.p_start);
+  EXPECT_TRUE(a.p_end == b.p_end);
+  EXPECT_EQ(a.theta_start, b.theta_start);
+  EXPECT_EQ(a.theta_end, b.theta_end);
+  EXPECT_EQ(a.rms_error, b.rms_error);
+  EXPECT_EQ(a.knot_frames, b.knot_frames);
+  EXPECT_EQ(a.knot_thetas, b.knot_thetas);
+}
+
+void ExpectSameRanges(const std::vector<FrameRange>& a,
+                      const std::vector<FrameRange>& b) {
+  ASSERT_EQ(a.size(), b.size());
+  for (size_t i = 0; i < a.size(); ++i) {
+    EXPECT_EQ(a[i].start, b[i].start) << i;
+    EXPECT_EQ(a[i].end, b[i].end) << i;
+  }
+}
+
 TEST_F(DatabaseTest, TimedAnalysisIsTheAnalysis) {
-  AnalysisTimes times;
-  const AnalyzedMotion timed = AnalyzeMotion(bodies_[4], options_, &times);
   const AnalyzedMotion plain = AnalyzeMotion(bodies_[4], options_);
+  AnalysisTimes times;
+  const double before = ThreadCpuSeconds();
+  const AnalyzedMotion timed = AnalyzeMotion(bodies_[4], options_, &times);
+  const double spent = ThreadCpuSeconds() - before;
+  // Timing changes nothing: every field of the analysis is the same.
+  EXPECT_EQ(timed.seq.fps, plain.seq.fps);
+  EXPECT_EQ(timed.seq.num_frames, plain.seq.num_frames);
+  EXPECT_EQ(timed.seq.dims, plain.seq.dims);
+  EXPECT_EQ(timed.seq.num_tracks, plain.seq.num_tracks);
+  EXPECT_EQ(timed.seq.body_size, plain.seq.body_size);
   EXPECT_EQ(timed.seq.features, plain.seq.features);
+  EXPECT_EQ(timed.seq.tracks, plain.seq.tracks);
+  EXPECT_EQ(timed.seq.source_fps, plain.seq.source_fps);
+  ASSERT_EQ(timed.intervals.size(), plain.intervals.size());
+  ASSERT_FALSE(plain.intervals.empty());
+  for (size_t i = 0; i < plain.intervals.size(); ++i) {
+    SCOPED_TRACE("interval " + std::to_string(i));
+    EXPECT_EQ(timed.intervals[i].start, plain.intervals[i].start);
+    EXPECT_EQ(timed.intervals[i].end, plain.intervals[i].end);
+    ASSERT_EQ(timed.intervals[i].arcs.size(), plain.intervals[i].arcs.size());
+    for (size_t t = 0; t < plain.intervals[i].arcs.size(); ++t) {
+      ExpectSameArc(timed.intervals[i].arcs[t], plain.intervals[i].arcs[t]);
+    }
+  }
+  ExpectSameRanges(timed.segments, plain.segments);
+  ExpectSameRanges(timed.interval_ranges, plain.interval_ranges);
   EXPECT_EQ(timed.interval_means, plain.interval_means);
   EXPECT_EQ(timed.interval_samples, plain.interval_samples);
   EXPECT_EQ(timed.segment_descriptors, plain.segment_descriptors);
+
+  // The steps split this thread's CPU time in the call: each is a part of
+  // it (>= 0), and together they are at most what the whole call took (the
+  // clock read around it; 1e-9 s allows for the rounding of the sums).
+  auto sum = [](const AnalysisTimes& t) {
+    return t.normalize + t.ki + t.gaussian + t.summaries;
+  };
   EXPECT_GE(times.normalize, 0);
   EXPECT_GE(times.ki, 0);
   EXPECT_GE(times.gaussian, 0);
   EXPECT_GE(times.summaries, 0);
+  EXPECT_LE(sum(times), spent + 1e-9);
   // Kinetic intervals (Ceres fits) cost something measurable on 230 frames.
-  EXPECT_GT(times.normalize + times.ki + times.gaussian + times.summaries, 0);
+  EXPECT_GT(sum(times), 0);
+  // A second call adds to the same struct: every step grows, and by no more
+  // than that call took.
+  AnalysisTimes total = times;
+  const double again_start = ThreadCpuSeconds();
+  AnalyzeMotion(bodies_[4], options_, &total);
+  const double again = ThreadCpuSeconds() - again_start;
+  EXPECT_GE(total.normalize, times.normalize);
+  EXPECT_GE(total.ki, times.ki);
+  EXPECT_GE(total.gaussian, times.gaussian);
+  EXPECT_GE(total.summaries, times.summaries);
+  EXPECT_LE(sum(total) - sum(times), again + 1e-9);
+  // Add sums field by field.
   AnalysisTimes twice = times;
   twice.Add(times);
+  EXPECT_DOUBLE_EQ(twice.normalize, 2 * times.normalize);
   EXPECT_DOUBLE_EQ(twice.ki, 2 * times.ki);
+  EXPECT_DOUBLE_EQ(twice.gaussian, 2 * times.gaussian);
+  EXPECT_DOUBLE_EQ(twice.summaries, 2 * times.summaries);
 }
 
 TEST(SearchOptions, IsValidChecksEveryField) {

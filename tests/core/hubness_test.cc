@@ -19,6 +19,7 @@
 
 #include "core/database.h"
 #include "core/ddtw.h"
+#include "core/two_level_matcher.h"
 #include "core/variants.h"
 #include "tests/core/standing_body.h"
 
@@ -120,26 +121,64 @@ TEST_F(HubDatabaseTest, ExhaustiveRadiiAreTheMeanDtwToTheNearestOthers) {
   EXPECT_EQ(*again, *radii);
 }
 
+// Brute force of the two-level radii from core/two_level_matcher.h, without
+// the search: every motion but a's own file and its variants is a candidate
+// (nine short clips: the tree and the sketches reach them all), matched as a
+// clip (their lengths are within clip_max_ratio of each other), with no
+// abandoning (the options' default). The level-2 radius is the mean of the k
+// best two-level distances; the frame radius re-ranks the head (HeadSize of the
+// candidates, the best by level 2) by the frame corridor along each level-1
+// path, and is the mean of the k best of those.
 TEST_F(HubDatabaseTest, TwoLevelRadiiAreTheHeadsAndLevelTwosDistances) {
   NeighbourRadiusOptions o;
   o.k = 2;
   StatusOr<std::vector<float>> radii = ComputeNeighbourRadii(db_, o);
   ASSERT_TRUE(radii.ok()) << radii.status().ToString();
+  const SearchOptions& so = o.search;
+  auto view_of = [&](int id) {
+    const MotionView m = db_.motion(id);
+    return IntervalsOf(m, 0, m.num_intervals());
+  };
+  auto mean_of_best = [](std::vector<float> d, int k) {
+    std::sort(d.begin(), d.end());
+    double sum = 0;
+    for (int i = 0; i < k; ++i) sum += d[i];
+    return static_cast<float>(sum / k);
+  };
   for (int a = 0; a < db_.num_motions(); ++a) {
-    SCOPED_TRACE(a);
-    SearchOptions s;
-    s.top_k = 2;
-    s.hub_weight = 0;
-    s.exclude_name = VariantBase(db_.info(a).name);
-    s.exclude_variants = true;
-    std::vector<Hit> hits = db_.Search(db_.motion(a), s, nullptr);
-    ASSERT_EQ(hits.size(), 2u);
-    EXPECT_FLOAT_EQ((*radii)[2 * a], (hits[0].distance + hits[1].distance) / 2);
-    s.refine_top = 0;  // level 2 alone
-    hits = db_.Search(db_.motion(a), s, nullptr);
-    ASSERT_EQ(hits.size(), 2u);
-    EXPECT_FLOAT_EQ((*radii)[2 * a + 1],
-                    (hits[0].distance + hits[1].distance) / 2);
+    SCOPED_TRACE(db_.info(a).name);
+    const IntervalView q = view_of(a);
+    TwoLevelScratch scratch;
+    TwoLevelOptions level2 = so.match;
+    level2.open_begin_end = false;  // clips
+    TwoLevelOptions corridor = level2;
+    corridor.level2 = Level2::kCorridor;
+    corridor.w_d = so.refine_w_d;
+    std::vector<std::pair<float, int>> by_level2;  // (distance, motion)
+    for (int b = 0; b < db_.num_motions(); ++b) {
+      if (VariantBase(db_.info(b).name) == VariantBase(db_.info(a).name)) {
+        continue;
+      }
+      ASSERT_TRUE(
+          so.MatchesAsClip(db_.motion(a).num_frames, db_.motion(b).num_frames));
+      by_level2.emplace_back(
+          MatchTwoLevel(q, view_of(b), level2, &scratch).distance, b);
+    }
+    std::sort(by_level2.begin(), by_level2.end());
+    std::vector<float> level2_best, head;
+    for (const auto& [d, b] : by_level2) level2_best.push_back(d);
+    const int head_size = std::min<int>(
+        std::max(so.HeadSize(static_cast<int>(by_level2.size())), o.k),
+        static_cast<int>(by_level2.size()));
+    for (int h = 0; h < head_size; ++h) {
+      head.push_back(
+          MatchTwoLevel(q, view_of(by_level2[h].second), corridor, &scratch)
+              .distance);
+    }
+    EXPECT_FLOAT_EQ((*radii)[2 * a], mean_of_best(head, o.k));
+    EXPECT_FLOAT_EQ((*radii)[2 * a + 1], mean_of_best(level2_best, o.k));
+    // The two measure different things here.
+    EXPECT_NE((*radii)[2 * a], (*radii)[2 * a + 1]);
   }
 }
 

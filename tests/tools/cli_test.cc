@@ -61,75 +61,42 @@ std::vector<std::string> Lines(const std::string& text) {
 }
 
 // ---------------------------------------------------------------------------
-// A strict parser for the flat JSON objects the CLI prints: string and number
-// values only. Keys in order; false on anything else.
+// The JSON lines the CLI prints, read with nlohmann (keys kept in order).
 
-struct JsonObject {
-  std::vector<std::string> keys;
-  std::map<std::string, std::string> strings;
-  std::map<std::string, double> numbers;
-};
+using Json = nlohmann::ordered_json;
 
-bool ParseJsonString(const std::string& s, size_t* i, std::string* out) {
-  if (*i >= s.size() || s[*i] != '"') return false;
-  ++*i;
-  out->clear();
-  while (*i < s.size() && s[*i] != '"') {
-    char c = s[(*i)++];
-    if (c == '\\') {
-      if (*i >= s.size()) return false;
-      const char e = s[(*i)++];
-      switch (e) {
-        case 'n':
-          c = '\n';
-          break;
-        case 't':
-          c = '\t';
-          break;
-        case 'r':
-          c = '\r';
-          break;
-        case 'u':
-          if (*i + 4 > s.size()) return false;
-          c = static_cast<char>(std::stoi(s.substr(*i, 4), nullptr, 16));
-          *i += 4;
-          break;
-        default:
-          c = e;
-      }
-    }
-    out->push_back(c);
-  }
-  if (*i >= s.size()) return false;
-  ++*i;
-  return true;
+// One output line as JSON; a discarded value (not an object) when it does
+// not parse.
+Json ParseLine(const std::string& line) {
+  return Json::parse(line, nullptr, /*allow_exceptions=*/false);
 }
 
-bool ParseJsonObject(const std::string& s, JsonObject* obj) {
-  size_t i = 0;
-  if (s.empty() || s[i++] != '{') return false;
-  while (i < s.size()) {
-    std::string key;
-    if (!ParseJsonString(s, &i, &key)) return false;
-    if (i >= s.size() || s[i++] != ':') return false;
-    obj->keys.push_back(key);
-    if (i < s.size() && s[i] == '"') {
-      std::string v;
-      if (!ParseJsonString(s, &i, &v)) return false;
-      obj->strings[key] = v;
-    } else {
-      const char* begin = s.c_str() + i;
-      char* end = nullptr;
-      const double v = std::strtod(begin, &end);
-      if (end == begin) return false;
-      obj->numbers[key] = v;
-      i += static_cast<size_t>(end - begin);
-    }
-    if (i >= s.size()) return false;
-    if (s[i] == '}') return i + 1 == s.size();
-    if (s[i++] != ',') return false;
+// An object's keys, in order.
+std::vector<std::string> Keys(const Json& j) {
+  std::vector<std::string> keys;
+  if (!j.is_object()) return keys;
+  for (const auto& item : j.items()) keys.push_back(item.key());
+  return keys;
+}
+
+// The number at key; a test failure (and NaN) when it is missing or not a
+// number.
+double Number(const Json& j, const std::string& key) {
+  if (!j.is_object() || !j.contains(key) || !j.at(key).is_number()) {
+    ADD_FAILURE() << "no number \"" << key << "\" in " << j.dump();
+    return std::nan("");
   }
-  return false;
+  return j.at(key).get<double>();
+}
+
+// The string at key; a test failure (and "") when it is missing or not a
+// string.
+std::string String(const Json& j, const std::string& key) {
+  if (!j.is_object() || !j.contains(key) || !j.at(key).is_string()) {
+    ADD_FAILURE() << "no string \"" << key << "\" in " << j.dump();
+    return "";
+  }
+  return j.at(key).get<std::string>();
 }
 
 // Class of an HDM05 file name HDM_<actor>_<class>_<take>_120.amc, or "".
@@ -171,17 +138,16 @@ class CliTest : public ::testing::Test {
   }
 
   // Runs query --json and checks the shape of every line; returns the hits.
-  static std::vector<JsonObject> Query(const std::string& query,
-                                       const std::string& method, int top) {
+  static std::vector<Json> Query(const std::string& query,
+                                 const std::string& method, int top) {
     const RunResult r =
         Kinematch({"query", "--index", *index_, "--json", "--top",
                    std::to_string(top), "--method", method, DataPath(query)});
     EXPECT_EQ(r.code, 0) << Describe(r);
-    std::vector<JsonObject> hits;
+    std::vector<Json> hits;
     for (const std::string& line : Lines(r.out)) {
-      JsonObject obj;
-      EXPECT_TRUE(ParseJsonObject(line, &obj)) << line;
-      hits.push_back(obj);
+      hits.push_back(ParseLine(line));
+      EXPECT_TRUE(hits.back().is_object()) << line;
     }
     return hits;
   }
@@ -213,41 +179,35 @@ TEST_F(CliTest, InfoDescribesAMotionFile) {
   EXPECT_CONTAINS(r.out, "body map:");
 }
 
-void ExpectWellFormedRanking(const std::vector<JsonObject>& hits, int top) {
+void ExpectWellFormedRanking(const std::vector<Json>& hits, int top) {
   ASSERT_EQ(static_cast<int>(hits.size()), top);
-  const std::vector<std::string> keys = {"rank", "motion", "start", "end",
-                                         "distance"};
+  // Then "label", "confidence" (in [0, 1], not rising with rank: the index
+  // is calibrated, so a missing or null confidence fails) and "score", what
+  // the hits rank by.
+  const std::vector<std::string> keys = {"rank",       "motion",   "start",
+                                         "end",        "distance", "label",
+                                         "confidence", "score"};
   double previous = -1, previous_confidence = 2;
   int corrected = 0;  // hits the hub correction moved
   for (int r = 0; r < top; ++r) {
-    const JsonObject& h = hits[r];
+    const Json& h = hits[r];
     SCOPED_TRACE("rank " + std::to_string(r + 1));
-    ASSERT_GE(h.keys.size(), keys.size());
-    EXPECT_EQ(std::vector<std::string>(h.keys.begin(), h.keys.begin() + 5),
-              keys);
-    // Then "label", "confidence" (in [0, 1], not rising with rank) and
-    // "score", what the hits rank by.
-    ASSERT_EQ(h.keys.size(), keys.size() + 3);
-    EXPECT_EQ(h.keys[5], "label");
-    EXPECT_EQ(h.keys[6], "confidence");
-    EXPECT_EQ(h.keys[7], "score");
-    if (h.numbers.count("confidence")) {  // null without a calibration
-      const double c = h.numbers.at("confidence");
-      EXPECT_GE(c, 0);
-      EXPECT_LE(c, 1);
-      EXPECT_LE(c, previous_confidence);
-      previous_confidence = c;
-    }
-    EXPECT_EQ(h.numbers.at("rank"), r + 1);
-    EXPECT_TRUE(h.strings.count("motion"));
-    EXPECT_GE(h.numbers.at("start"), 0);
-    EXPECT_GT(h.numbers.at("end"), h.numbers.at("start"));
-    const double d = h.numbers.at("distance");
+    ASSERT_EQ(Keys(h), keys) << h.dump();
+    const double c = Number(h, "confidence");
+    EXPECT_GE(c, 0);
+    EXPECT_LE(c, 1);
+    EXPECT_LE(c, previous_confidence);
+    previous_confidence = c;
+    EXPECT_EQ(Number(h, "rank"), r + 1);
+    EXPECT_FALSE(String(h, "motion").empty());
+    EXPECT_GE(Number(h, "start"), 0);
+    EXPECT_GT(Number(h, "end"), Number(h, "start"));
+    const double d = Number(h, "distance");
     EXPECT_TRUE(std::isfinite(d));
     EXPECT_GE(d, 0);
     // The hub correction takes off at most half the distance
     // (core/hubness.h); hits come in score order.
-    const double score = h.numbers.at("score");
+    const double score = Number(h, "score");
     EXPECT_LE(score, d * (1 + 1e-5) + 1e-7);
     EXPECT_GE(score, d / 2 * (1 - 1e-5) - 1e-7);
     EXPECT_GE(score, previous);
@@ -265,12 +225,11 @@ TEST_F(CliTest, QueriesGiveWellFormedDistinctRankings) {
     ASSERT_EQ(std::count(dev.begin(), dev.end(), query), 0) << query;
     for (const char* method : {"two-level", "exhaustive"}) {
       SCOPED_TRACE(std::string(query) + " " + method);
-      const std::vector<JsonObject> hits = Query(query, method, 5);
+      const std::vector<Json> hits = Query(query, method, 5);
       ExpectWellFormedRanking(hits, 5);
       // The motions are distinct (one hit per database motion).
       std::vector<std::string> motions;
-      for (const JsonObject& h : hits)
-        motions.push_back(h.strings.at("motion"));
+      for (const Json& h : hits) motions.push_back(String(h, "motion"));
       std::sort(motions.begin(), motions.end());
       EXPECT_EQ(std::unique(motions.begin(), motions.end()), motions.end());
     }
@@ -316,10 +275,10 @@ TEST(CliCrossSubject, ActorDgQueriesFindTheirClassInActorBdsIndex) {
           Kinematch({"query", "--index", index, "--json", "--top", "1",
                      "--method", method, takes[0]});
       ASSERT_EQ(r.code, 0) << Describe(r);
-      JsonObject hit;
-      ASSERT_TRUE(ParseJsonObject(Lines(r.out).at(0), &hit)) << r.out;
+      const Json hit = ParseLine(Lines(r.out).at(0));
+      ASSERT_TRUE(hit.is_object()) << r.out;
       ++total;
-      right += HdmClass(hit.strings.at("motion")) == HdmClass(takes[0]);
+      right += HdmClass(String(hit, "motion")) == HdmClass(takes[0]);
     }
     EXPECT_GE(right, total - 1) << method;
   }
@@ -331,11 +290,10 @@ TEST_F(CliTest, QueryRangeCropsTheQuery) {
       Kinematch({"query", "--index", *index_, "--json", "--top", "3", "--range",
                  "20:140", DataPath(kSquatQuery)});
   ASSERT_EQ(r.code, 0) << Describe(r);
-  std::vector<JsonObject> hits;
+  std::vector<Json> hits;
   for (const std::string& line : Lines(r.out)) {
-    JsonObject obj;
-    ASSERT_TRUE(ParseJsonObject(line, &obj)) << line;
-    hits.push_back(obj);
+    hits.push_back(ParseLine(line));
+    ASSERT_TRUE(hits.back().is_object()) << line;
   }
   ExpectWellFormedRanking(hits, 3);
 }
@@ -572,14 +530,15 @@ TEST(Cli, MatchOfAMotionWithItselfIsZero) {
     ASSERT_EQ(r.code, 0) << Describe(r);
     const std::vector<std::string> lines = Lines(r.out);
     ASSERT_EQ(lines.size(), 1u) << r.out;
-    JsonObject obj;
-    ASSERT_TRUE(ParseJsonObject(lines[0], &obj)) << lines[0];
-    ASSERT_GE(obj.keys.size(), 2u);
-    EXPECT_EQ(obj.keys[0], "distance");
-    EXPECT_EQ(obj.keys[1], "seconds");
-    EXPECT_LE(std::abs(obj.numbers.at("distance")), 1e-6);
-    EXPECT_GE(obj.numbers.at("seconds"), 0);
-    EXPECT_EQ(obj.strings.at("method"), method);
+    const Json obj = ParseLine(lines[0]);
+    ASSERT_TRUE(obj.is_object()) << lines[0];
+    const std::vector<std::string> keys = Keys(obj);
+    ASSERT_GE(keys.size(), 2u);
+    EXPECT_EQ(keys[0], "distance");
+    EXPECT_EQ(keys[1], "seconds");
+    EXPECT_LE(std::abs(Number(obj, "distance")), 1e-6);
+    EXPECT_GE(Number(obj, "seconds"), 0);
+    EXPECT_EQ(String(obj, "method"), method);
   }
 }
 
@@ -591,9 +550,9 @@ TEST(Cli, MatchOfDifferentMotionsIsPositiveAndSymmetricForDdtw) {
         Kinematch({"match", k == 0 ? a : b, k == 0 ? b : a, "--json",
                    "--repeat", "1", "--method", "ddtw", "--fps", "30"});
     ASSERT_EQ(r.code, 0) << Describe(r);
-    JsonObject obj;
-    ASSERT_TRUE(ParseJsonObject(Lines(r.out).at(0), &obj)) << r.out;
-    d[k] = obj.numbers.at("distance");
+    const Json obj = ParseLine(Lines(r.out).at(0));
+    ASSERT_TRUE(obj.is_object()) << r.out;
+    d[k] = Number(obj, "distance");
   }
   EXPECT_GT(d[0], 0);
   EXPECT_NEAR(d[0], d[1], 1e-4 * d[0]);
@@ -629,15 +588,12 @@ TEST(Cli, ReconstructReportsTheErrorOfTheFileItWrites) {
     ASSERT_EQ(r.code, 0) << Describe(r);
     const std::vector<std::string> lines = Lines(r.out);
     ASSERT_EQ(lines.size(), 1u) << r.out;
-    JsonObject obj;
-    ASSERT_TRUE(ParseJsonObject(lines[0], &obj)) << lines[0];
-    ASSERT_TRUE(obj.numbers.count("mean_cm"));
-    ASSERT_TRUE(obj.numbers.count("max_cm"));
-    ASSERT_TRUE(obj.numbers.count("ratio"));
-    const double mean_cm = obj.numbers.at("mean_cm");
+    const Json obj = ParseLine(lines[0]);
+    ASSERT_TRUE(obj.is_object()) << lines[0];
+    const double mean_cm = Number(obj, "mean_cm");
     EXPECT_GT(mean_cm, 0);
-    EXPECT_GE(obj.numbers.at("max_cm"), mean_cm);
-    EXPECT_GT(obj.numbers.at("ratio"), 1);
+    EXPECT_GE(Number(obj, "max_cm"), mean_cm);
+    EXPECT_GT(Number(obj, "ratio"), 1);
 
     StatusOr<Motion> original = LoadMotionFile(DataPath(input));
     ASSERT_TRUE(original.ok()) << original.status().ToString();
