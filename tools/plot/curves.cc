@@ -324,8 +324,10 @@ void DrawCurvesFrame(Document* doc, const CurvesSpec& spec,
     }
   }
   const PlotArea area{L, T, plot_w, plot_h};
-  DrawXTicks(doc, area, ax.ticks, [&](double t) { return lay.PX(t); });
-  DrawYTicks(doc, area, ay.ticks, [&](double t) { return lay.PY(t); });
+  DrawTicks(doc, area, TickAxis::kX, ax.ticks,
+            [&](double t) { return lay.PX(t); });
+  DrawTicks(doc, area, TickAxis::kY, ay.ticks,
+            [&](double t) { return lay.PY(t); });
   DrawAxisLines(doc, area);
   doc->Text(L + plot_w / 2, lay.H - 22,
             spec.xlabel.empty() ? PrettyField(spec.xf) : spec.xlabel,

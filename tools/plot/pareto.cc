@@ -49,11 +49,11 @@ using svg::Attr;
 using svg::Num;
 
 using plot::DrawAxisLines;
-using plot::DrawXTicks;
-using plot::DrawYTicks;
+using plot::DrawTicks;
 using plot::kGrid;
 using plot::kInk;
 using plot::PlotArea;
+using plot::TickAxis;
 
 // A field as text: strings as they are, numbers compactly; "" if absent.
 std::string FieldText(const nlohmann::json& row, const std::string& key) {
@@ -261,10 +261,11 @@ void DrawParetoFrame(const ParetoFlags& f, const ParetoLayout& a,
     doc->Line(L, a.PY(t), L + plot_w, a.PY(t), " stroke=\"#f0f0f0\"");
   }
   const PlotArea area{L, T, plot_w, plot_h};
-  DrawYTicks(doc, area, svg::LogTicks(std::pow(10, a.ylo), std::pow(10, a.yhi)),
-             [&](double t) { return a.PY(t); });
-  DrawXTicks(doc, area, svg::NiceTicks(a.xlo, a.xhi, 6),
-             [&](double t) { return a.PX(t); });
+  DrawTicks(doc, area, TickAxis::kY,
+            svg::LogTicks(std::pow(10, a.ylo), std::pow(10, a.yhi)),
+            [&](double t) { return a.PY(t); });
+  DrawTicks(doc, area, TickAxis::kX, svg::NiceTicks(a.xlo, a.xhi, 6),
+            [&](double t) { return a.PX(t); });
   DrawAxisLines(doc, area);
   doc->Text(L + plot_w / 2, a.H - 22, f.recall_field + " (recall)",
             " text-anchor=\"middle\" font-size=\"13\"" + Attr("fill", kInk));

@@ -86,36 +86,36 @@ struct PlotArea {
   double L, T, w, h;
 };
 
-// A vertical grid line over the area and a labelled tick under it at x =
-// px(t), for each t of ticks whose x is inside the area (half a pixel of
-// slack).
-template <typename Px>
-void DrawXTicks(svg::Document* doc, const PlotArea& a,
-                const std::vector<double>& ticks, Px px) {
-  for (double t : ticks) {
-    const double x = px(t);
-    if (x < a.L - 0.5 || x > a.L + a.w + 0.5) continue;
-    doc->Line(x, a.T, x, a.T + a.h, svg::Attr("stroke", kGrid));
-    doc->Line(x, a.T + a.h, x, a.T + a.h + 5, svg::Attr("stroke", kInk));
-    doc->Text(
-        x, a.T + a.h + 19, svg::TickLabel(t),
-        " text-anchor=\"middle\" font-size=\"11\"" + svg::Attr("fill", kInk));
-  }
-}
+enum class TickAxis { kX, kY };
 
-// As DrawXTicks for the y axis: horizontal grid lines, ticks left of the
-// area at y = py(t).
-template <typename Py>
-void DrawYTicks(svg::Document* doc, const PlotArea& a,
-                const std::vector<double>& ticks, Py py) {
+// The grid and labelled ticks of one axis, for each t of ticks whose
+// position pos(t) is inside the area (half a pixel of slack): on the x axis
+// a vertical grid line over the area and a tick under it at x = pos(t); on
+// the y axis a horizontal grid line and a tick left of the area at y =
+// pos(t).
+template <typename Pos>
+void DrawTicks(svg::Document* doc, const PlotArea& a, TickAxis axis,
+               const std::vector<double>& ticks, Pos pos) {
+  const bool x = axis == TickAxis::kX;
+  const double lo = x ? a.L : a.T, len = x ? a.w : a.h;
+  const std::string grid = svg::Attr("stroke", kGrid);
+  const std::string ink = svg::Attr("stroke", kInk);
+  const std::string label_ink = svg::Attr("fill", kInk);
   for (double t : ticks) {
-    const double yy = py(t);
-    if (yy < a.T - 0.5 || yy > a.T + a.h + 0.5) continue;
-    doc->Line(a.L, yy, a.L + a.w, yy, svg::Attr("stroke", kGrid));
-    doc->Line(a.L - 5, yy, a.L, yy, svg::Attr("stroke", kInk));
-    doc->Text(
-        a.L - 8, yy + 4, svg::TickLabel(t),
-        " text-anchor=\"end\" font-size=\"11\"" + svg::Attr("fill", kInk));
+    const double p = pos(t);
+    if (p < lo - 0.5 || p > lo + len + 0.5) continue;
+    const std::string label = svg::TickLabel(t);
+    if (x) {
+      doc->Line(p, a.T, p, a.T + a.h, grid);
+      doc->Line(p, a.T + a.h, p, a.T + a.h + 5, ink);
+      doc->Text(p, a.T + a.h + 19, label,
+                " text-anchor=\"middle\" font-size=\"11\"" + label_ink);
+    } else {
+      doc->Line(a.L, p, a.L + a.w, p, grid);
+      doc->Line(a.L - 5, p, a.L, p, ink);
+      doc->Text(a.L - 8, p + 4, label,
+                " text-anchor=\"end\" font-size=\"11\"" + label_ink);
+    }
   }
 }
 
