@@ -7,12 +7,14 @@
 #ifndef KINEMATCH_TOOLS_BENCH_BENCH_H_
 #define KINEMATCH_TOOLS_BENCH_BENCH_H_
 
+#include <algorithm>
 #include <cstdio>
 #include <memory>
 #include <string>
 #include <vector>
 
 #include "core/database.h"
+#include "tools/cli/common.h"
 #include "tools/cli/json.h"
 
 namespace kinematch::tools {
@@ -35,6 +37,19 @@ double Median(std::vector<double> v);
 // The nearest-rank p-th percentile (0 <= p <= 100) of v: the element at
 // index floor(p / 100 * n), clamped to the last; 0 if empty.
 double Percentile(std::vector<double> v, double p);
+
+// The median (Median) of `repeat` timed runs of fn, at least one, in
+// seconds.
+template <typename Fn>
+double MedianSecondsOf(int repeat, Fn&& fn) {
+  std::vector<double> t;
+  for (int r = 0; r < std::max(1, repeat); ++r) {
+    const double t0 = NowSeconds();
+    fn();
+    t.push_back(NowSeconds() - t0);
+  }
+  return Median(t);
+}
 
 // Writes one object as a line to --json, if given.
 void WriteJsonLine(BenchContext* ctx, const Json& row);

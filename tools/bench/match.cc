@@ -44,21 +44,6 @@ namespace kinematch::tools {
 
 namespace {
 
-template <typename Fn>
-double MedianSecondsOf(int repeat, Fn fn) {
-  std::vector<double> t;
-  for (int r = 0; r < std::max(1, repeat); ++r) {
-    const double t0 = NowSeconds();
-    fn();
-    t.push_back(NowSeconds() - t0);
-  }
-  return Median(t);
-}
-
-}  // namespace
-
-namespace {
-
 // Two recordings of at least `longest` frames, CMU iclone first. No single
 // take is that long in the data (CMU iclone takes are <= 1376 frames), so a
 // recording is one CMU subject's takes concatenated in file order (same rig,

@@ -95,9 +95,8 @@ int BenchQuality(BenchContext* ctx) {
           j["workload"] = "quality";
           j.update(row);
           j["limit"] = limit;
-          std::fprintf(ctx->json, "%s\n", j.dump().c_str());
+          WriteJsonLine(ctx, j);
         }
-        std::fflush(ctx->json);
       }
       std::fflush(stdout);
     }

@@ -184,7 +184,7 @@ int RunEval(const std::vector<std::string>& args) {
   if (json) {
     for (const nlohmann::ordered_json& row :
          EvalJsonRows(result, config.options.normalize.feature_set)) {
-      std::printf("%s\n", row.dump().c_str());
+      std::printf("%s\n", JsonDump(row).c_str());
     }
   } else {
     PrintTable(result, config);

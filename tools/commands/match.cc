@@ -6,6 +6,7 @@
 
 #include "core/ddtw.h"
 #include "core/two_level_matcher.h"
+#include "tools/bench/bench.h"
 #include "tools/cli/common.h"
 #include "tools/cli/flags.h"
 #include "tools/cli/json.h"
@@ -14,19 +15,6 @@
 namespace kinematch::tools {
 
 namespace {
-// Median of `repeat` timed runs of fn (at least one).
-template <typename Fn>
-double MedianSeconds(int repeat, Fn&& fn) {
-  std::vector<double> t;
-  for (int r = 0; r < std::max(1, repeat); ++r) {
-    const double t0 = NowSeconds();
-    fn();
-    t.push_back(NowSeconds() - t0);
-  }
-  std::sort(t.begin(), t.end());
-  return t[t.size() / 2];
-}
-
 // Matches ma against mb `repeat` times with `method` (ddtw: full-frame
 // DDTW; else the paper's two-level matching) and gives the distance, the
 // cells and the median seconds; false when a motion has no kinetic interval
@@ -40,7 +28,7 @@ bool TimeMatch(const std::string& method, const AnalyzedMotion& ma,
     DtwScratch scratch;
     const SeqView sa{ma.seq.features.data(), ma.seq.num_frames, ma.seq.dims};
     const SeqView sb{mb.seq.features.data(), mb.seq.num_frames, mb.seq.dims};
-    *seconds = MedianSeconds(repeat, [&] {
+    *seconds = MedianSecondsOf(repeat, [&] {
       DtwStats st;
       *distance = DdtwDistance(sa, sb, dtw, &scratch,
                                std::numeric_limits<float>::infinity(), &st);
@@ -56,7 +44,7 @@ bool TimeMatch(const std::string& method, const AnalyzedMotion& ma,
     // The views point into ma's and mb's arrays, not into the MotionViews.
     const IntervalView va = IntervalsOf(ViewOf(ma), 0, ma.num_intervals());
     const IntervalView vb = IntervalsOf(ViewOf(mb), 0, mb.num_intervals());
-    *seconds = MedianSeconds(repeat, [&] {
+    *seconds = MedianSecondsOf(repeat, [&] {
       const TwoLevelResult r = MatchTwoLevel(va, vb, tl, &scratch);
       *distance = r.distance;
       *cells = r.cells;
