@@ -1,6 +1,8 @@
 // tests/stream/index_watcher_test.cc: index swap under load
 // (Service::SwapIndex) and from files changed on disk
 // (stream/index_watcher.h).
+#include "stream/index_watcher.h"
+
 #include <gtest/gtest.h>
 
 #include <cstdio>
@@ -9,26 +11,25 @@
 #include <string>
 
 #include "adapters/index_file.h"
-#include "stream/index_watcher.h"
 #include "stream/match_publisher.h"
 #include "tests/stream/loopback_test_util.h"
 
 namespace kinematch {
 namespace {
 
-using ::kinematch::testing::kKick;
-using ::kinematch::testing::kWalk;
-using ::kinematch::testing::kPunch;
+using ::kinematch::testing::BuildDatabase;
+using ::kinematch::testing::Collector;
+using ::kinematch::testing::EncodeFrame;
 using ::kinematch::testing::kBow;
+using ::kinematch::testing::kBye;
+using ::kinematch::testing::kKick;
+using ::kinematch::testing::kPunch;
 using ::kinematch::testing::kRun;
 using ::kinematch::testing::kSlash;
-using ::kinematch::testing::kBye;
+using ::kinematch::testing::kWalk;
 using ::kinematch::testing::Load;
-using ::kinematch::testing::BuildDatabase;
-using ::kinematch::testing::WaitFor;
-using ::kinematch::testing::EncodeFrame;
-using ::kinematch::testing::Collector;
 using ::kinematch::testing::LoopbackOptions;
+using ::kinematch::testing::WaitFor;
 
 // ---------------------------------------------------------------------------
 // Index swap.

@@ -40,8 +40,8 @@ inline Motion Load(const std::string& file) {
   return LoadDataMotion(std::string(kDir) + file);
 }
 
-inline std::shared_ptr<Database> BuildDatabase(const std::vector<const char*>& files,
-                                        double fps = 30) {
+inline std::shared_ptr<Database> BuildDatabase(
+    const std::vector<const char*>& files, double fps = 30) {
   DatabaseOptions o;
   o.normalize.fps = fps;
   return IndexOfFiles(kDir, {files.begin(), files.end()}, o);
@@ -59,7 +59,8 @@ bool WaitFor(Pred&& pred, double seconds = 30) {
 
 // Encodes frame `f` (1-based seq f + 1) of `m` as session `name`.
 inline std::string_view EncodeFrame(WireEncoder* enc, const Motion& m,
-                             const std::string& name, int f, uint64_t seq) {
+                                    const std::string& name, int f,
+                                    uint64_t seq) {
   FrameData d;
   d.session = name;
   d.seq = seq;

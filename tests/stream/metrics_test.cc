@@ -1,12 +1,13 @@
 // tests/stream/metrics_test.cc: the Prometheus text of the service's stats
 // (stream/metrics.h) and its HTTP endpoints while frames stream.
+#include "stream/metrics.h"
+
 #include <gtest/gtest.h>
 
 #include <nlohmann/json.hpp>
 #include <string>
 
 #include "stream/match_publisher.h"
-#include "stream/metrics.h"
 #include "tests/stream/loopback_test_util.h"
 
 // Last: <httplib.h> pulls in <resolv.h>, whose _res macro breaks Eigen.
@@ -15,15 +16,15 @@
 namespace kinematch {
 namespace {
 
-using ::kinematch::testing::kKick;
-using ::kinematch::testing::kWalk;
-using ::kinematch::testing::kPunch;
-using ::kinematch::testing::kBow;
-using ::kinematch::testing::Load;
 using ::kinematch::testing::BuildDatabase;
-using ::kinematch::testing::WaitFor;
 using ::kinematch::testing::EncodeFrame;
+using ::kinematch::testing::kBow;
+using ::kinematch::testing::kKick;
+using ::kinematch::testing::kPunch;
+using ::kinematch::testing::kWalk;
+using ::kinematch::testing::Load;
 using ::kinematch::testing::LoopbackOptions;
+using ::kinematch::testing::WaitFor;
 
 // ---------------------------------------------------------------------------
 // Metrics.

@@ -1,11 +1,12 @@
 // tests/stream/proxy_test.cc: the XSUB/XPUB proxy (stream/proxy.h)
 // forwards frames and counts them.
+#include "stream/proxy.h"
+
 #include <gtest/gtest.h>
 
 #include <string>
 
 #include "stream/match_publisher.h"
-#include "stream/proxy.h"
 #include "tests/stream/loopback_test_util.h"
 
 namespace kinematch {

@@ -11,16 +11,16 @@
 namespace kinematch {
 namespace {
 
-using ::kinematch::testing::kKick;
-using ::kinematch::testing::kWalk;
-using ::kinematch::testing::kPunch;
-using ::kinematch::testing::kBow;
-using ::kinematch::testing::Load;
 using ::kinematch::testing::BuildDatabase;
-using ::kinematch::testing::WaitFor;
-using ::kinematch::testing::EncodeFrame;
 using ::kinematch::testing::Collector;
+using ::kinematch::testing::EncodeFrame;
+using ::kinematch::testing::kBow;
+using ::kinematch::testing::kKick;
+using ::kinematch::testing::kPunch;
+using ::kinematch::testing::kWalk;
+using ::kinematch::testing::Load;
 using ::kinematch::testing::LoopbackOptions;
+using ::kinematch::testing::WaitFor;
 
 // ---------------------------------------------------------------------------
 // Drain on stop.

@@ -1,6 +1,8 @@
 // tests/stream/shard_test.cc: stream/shard.h's session hashing and shard
 // specs, and three shards behind two proxies (stream/proxy.h) against one
 // unsharded service on the same frames.
+#include "stream/shard.h"
+
 #include <gtest/gtest.h>
 
 #include <map>
@@ -10,22 +12,21 @@
 
 #include "stream/match_publisher.h"
 #include "stream/proxy.h"
-#include "stream/shard.h"
 #include "tests/stream/loopback_test_util.h"
 
 namespace kinematch {
 namespace {
 
-using ::kinematch::testing::kKick;
-using ::kinematch::testing::kWalk;
-using ::kinematch::testing::kPunch;
-using ::kinematch::testing::kBow;
-using ::kinematch::testing::Load;
 using ::kinematch::testing::BuildDatabase;
-using ::kinematch::testing::WaitFor;
-using ::kinematch::testing::EncodeFrame;
 using ::kinematch::testing::Collector;
+using ::kinematch::testing::EncodeFrame;
+using ::kinematch::testing::kBow;
+using ::kinematch::testing::kKick;
+using ::kinematch::testing::kPunch;
+using ::kinematch::testing::kWalk;
+using ::kinematch::testing::Load;
 using ::kinematch::testing::LoopbackOptions;
+using ::kinematch::testing::WaitFor;
 
 // ---------------------------------------------------------------------------
 // Shards.
