@@ -96,6 +96,13 @@ class SCOPED_CAPABILITY MutexLock {
                std::chrono::duration<Rep, Period> timeout) {
     cv->wait_for(lock_, timeout);
   }
+  // As Wait, until `deadline`; std::cv_status::timeout once it passed.
+  template <class Clock, class Duration>
+  std::cv_status WaitUntil(
+      std::condition_variable* cv,
+      const std::chrono::time_point<Clock, Duration>& deadline) {
+    return cv->wait_until(lock_, deadline);
+  }
 
  private:
   std::unique_lock<std::mutex> lock_;

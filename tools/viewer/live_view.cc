@@ -62,7 +62,7 @@ Status LiveView::Start(const std::string& listen, const Database* db,
     }
   }
   {
-    std::lock_guard<std::mutex> lock(mu_);
+    MutexLock lock(&mu_);
     state_ = StateJson();
     state_version_ = version_;
   }
@@ -70,7 +70,7 @@ Status LiveView::Start(const std::string& listen, const Database* db,
   server_->Get("/", [this](const httplib::Request&, httplib::Response& res) {
     std::string state;
     {
-      std::lock_guard<std::mutex> lock(mu_);
+      MutexLock lock(&mu_);
       if (state_version_ != version_) {
         state_ = StateJson();
         state_version_ = version_;
@@ -83,42 +83,45 @@ Status LiveView::Start(const std::string& listen, const Database* db,
   });
   server_->Get("/state",
                [this](const httplib::Request&, httplib::Response& res) {
-                 std::lock_guard<std::mutex> lock(mu_);
+                 MutexLock lock(&mu_);
                  if (state_version_ != version_) {
                    state_ = StateJson();
                    state_version_ = version_;
                  }
                  res.set_content(state_, "application/json");
                });
-  server_->Get(
-      "/events", [this](const httplib::Request&, httplib::Response& res) {
-        res.set_header("Cache-Control", "no-cache");
-        auto sent = std::make_shared<uint64_t>(~uint64_t{0});
-        res.set_chunked_content_provider(
-            "text/event-stream", [this, sent](size_t, httplib::DataSink& sink) {
-              std::string msg;
-              {
-                std::unique_lock<std::mutex> lock(mu_);
-                cv_.wait_for(lock, std::chrono::seconds(1),
-                             [&] { return stopping_ || version_ != *sent; });
-                if (stopping_) return false;
-                if (version_ != *sent) {
-                  if (state_version_ != version_) {
-                    state_ = StateJson();
-                    state_version_ = version_;
-                  }
-                  *sent = version_;
-                  msg = "event: state\ndata: " + state_ + "\n\n";
-                } else {
-                  msg = ": keepalive\n\n";
-                }
+  server_->Get("/events", [this](const httplib::Request&,
+                                 httplib::Response& res) {
+    res.set_header("Cache-Control", "no-cache");
+    auto sent = std::make_shared<uint64_t>(~uint64_t{0});
+    res.set_chunked_content_provider(
+        "text/event-stream", [this, sent](size_t, httplib::DataSink& sink) {
+          std::string msg;
+          {
+            MutexLock lock(&mu_);
+            const auto deadline =
+                std::chrono::steady_clock::now() + std::chrono::seconds(1);
+            while (!stopping_ && version_ == *sent &&
+                   lock.WaitUntil(&cv_, deadline) != std::cv_status::timeout) {
+            }
+            if (stopping_) return false;
+            if (version_ != *sent) {
+              if (state_version_ != version_) {
+                state_ = StateJson();
+                state_version_ = version_;
               }
-              if (!sink.write(msg.data(), msg.size())) return false;
-              // At most ten updates a second per page.
-              std::this_thread::sleep_for(std::chrono::milliseconds(100));
-              return true;
-            });
-      });
+              *sent = version_;
+              msg = "event: state\ndata: " + state_ + "\n\n";
+            } else {
+              msg = ": keepalive\n\n";
+            }
+          }
+          if (!sink.write(msg.data(), msg.size())) return false;
+          // At most ten updates a second per page.
+          std::this_thread::sleep_for(std::chrono::milliseconds(100));
+          return true;
+        });
+  });
   port_ = port == 0 ? server_->bind_to_any_port(host)
                     : (server_->bind_to_port(host, port) ? port : -1);
   if (port_ <= 0) {
@@ -132,7 +135,7 @@ Status LiveView::Start(const std::string& listen, const Database* db,
 void LiveView::Stop() {
   if (!server_) return;
   {
-    std::lock_guard<std::mutex> lock(mu_);
+    MutexLock lock(&mu_);
     stopping_ = true;
   }
   cv_.notify_all();
@@ -148,7 +151,7 @@ void LiveView::Changed() {
 
 void LiveView::OnMatchSet(const MatchSetData& set) {
   if (!server_) return;  // no --http
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   SessionView& s = sessions_[set.session];
   s.matches = set;
   s.have_matches = true;
@@ -157,7 +160,7 @@ void LiveView::OnMatchSet(const MatchSetData& set) {
 
 void LiveView::OnStatus(const SessionStatusData& st) {
   if (!server_) return;  // no --http
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   std::string line = st.session + ": " + SessionStateName(st.state) + " (" +
                      st.reason + ")" + (st.detail.empty() ? "" : ": ") +
                      st.detail;
@@ -172,7 +175,7 @@ void LiveView::OnStatus(const SessionStatusData& st) {
 
 void LiveView::OnFrame(const FrameView& f) {
   if (!server_) return;  // no --http
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   SessionView& s = sessions_[std::string(f.session)];
   if (f.skeleton != nullptr) {
     Skeleton skel;

@@ -26,7 +26,6 @@
 #include <deque>
 #include <map>
 #include <memory>
-#include <mutex>
 #include <string>
 #include <thread>
 #include <vector>
@@ -34,6 +33,7 @@
 #include "adapters/wire/wire_codec.h"
 #include "core/database.h"
 #include "core/status.h"
+#include "core/thread_annotations.h"
 #include "tools/cli/json.h"
 
 namespace httplib {
@@ -76,24 +76,24 @@ class LiveView {
     std::string last_status;
     bool alert = false;  // last status: dropped or expired
   };
-  void Changed();           // REQUIRES: mu_ held
-  std::string StateJson();  // REQUIRES: mu_ held
-  Json MatchFigure(const MatchData& m, int rank);
+  void Changed() REQUIRES(mu_);
+  std::string StateJson() REQUIRES(mu_);
+  Json MatchFigure(const MatchData& m, int rank) REQUIRES(mu_);
 
   const Database* db_ = nullptr;
   std::unique_ptr<httplib::Server> server_;
   std::thread thread_;
   int port_ = 0;
 
-  std::mutex mu_;
+  Mutex mu_;
   std::condition_variable cv_;
-  std::map<std::string, SessionView> sessions_;  // GUARDED_BY(mu_)
-  std::deque<std::string> log_;                  // GUARDED_BY(mu_)
-  uint64_t version_ = 0;                         // GUARDED_BY(mu_)
-  std::string state_ = "{}";                     // GUARDED_BY(mu_)
-  uint64_t state_version_ = 0;                   // GUARDED_BY(mu_)
-  bool stopping_ = false;                        // GUARDED_BY(mu_)
-  std::map<std::string, int> motion_ids_;        // name -> db id
+  std::map<std::string, SessionView> sessions_ GUARDED_BY(mu_);
+  std::deque<std::string> log_ GUARDED_BY(mu_);
+  uint64_t version_ GUARDED_BY(mu_) = 0;
+  std::string state_ GUARDED_BY(mu_) = "{}";
+  uint64_t state_version_ GUARDED_BY(mu_) = 0;
+  bool stopping_ GUARDED_BY(mu_) = false;
+  std::map<std::string, int> motion_ids_;  // name -> db id
   std::string root_;
   double amc_fps_ = 120;
   struct Reloaded {
@@ -101,7 +101,7 @@ class LiveView {
     BodyMotion body;
     float ground = 0;
   };
-  std::map<int, Reloaded> bodies_;  // GUARDED_BY(mu_), at most 64
+  std::map<int, Reloaded> bodies_ GUARDED_BY(mu_);  // at most 64
 };
 
 }  // namespace kinematch::tools
