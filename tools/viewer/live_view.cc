@@ -71,10 +71,7 @@ Status LiveView::Start(const std::string& listen, const Database* db,
     std::string state;
     {
       MutexLock lock(&mu_);
-      if (state_version_ != version_) {
-        state_ = StateJson();
-        state_version_ = version_;
-      }
+      RefreshState();
       state = state_;
     }
     res.set_content(
@@ -84,10 +81,7 @@ Status LiveView::Start(const std::string& listen, const Database* db,
   server_->Get("/state",
                [this](const httplib::Request&, httplib::Response& res) {
                  MutexLock lock(&mu_);
-                 if (state_version_ != version_) {
-                   state_ = StateJson();
-                   state_version_ = version_;
-                 }
+                 RefreshState();
                  res.set_content(state_, "application/json");
                });
   server_->Get("/events", [this](const httplib::Request&,
@@ -106,10 +100,7 @@ Status LiveView::Start(const std::string& listen, const Database* db,
             }
             if (stopping_) return false;
             if (version_ != *sent) {
-              if (state_version_ != version_) {
-                state_ = StateJson();
-                state_version_ = version_;
-              }
+              RefreshState();
               *sent = version_;
               msg = "event: state\ndata: " + state_ + "\n\n";
             } else {
@@ -142,6 +133,12 @@ void LiveView::Stop() {
   server_->stop();
   if (thread_.joinable()) thread_.join();
   server_.reset();
+}
+
+void LiveView::RefreshState() {
+  if (state_version_ == version_) return;
+  state_ = StateJson();
+  state_version_ = version_;
 }
 
 void LiveView::Changed() {

@@ -77,6 +77,8 @@ class LiveView {
     bool alert = false;  // last status: dropped or expired
   };
   void Changed() REQUIRES(mu_);
+  // state_ as of version_ (rebuilt only when something changed).
+  void RefreshState() REQUIRES(mu_);
   std::string StateJson() REQUIRES(mu_);
   Json MatchFigure(const MatchData& m, int rank) REQUIRES(mu_);
 
