@@ -20,14 +20,12 @@ MatchPublisher::MatchPublisher() : impl_(std::make_unique<Impl>()) {}
 MatchPublisher::~MatchPublisher() { Close(); }
 
 Status MatchPublisher::Open(const PublisherOptions& options) {
-  std::lock_guard<std::mutex> lock(mu_);
-  if (std::string e; !options.curve.IsValid(&e)) {
-    return Status::InvalidArgument("publish endpoint " + options.endpoint +
-                                   ": " + e);
-  }
-  if (options.curve.is_server()) {
-    Status st = impl_->zap.Start(&impl_->context, options.curve.authorized);
-    if (!st.ok()) return st;
+  MutexLock lock(&mu_);
+  if (Status st =
+          StartCurve(options.curve, "publish endpoint " + options.endpoint,
+                     &impl_->context, &impl_->zap);
+      !st.ok()) {
+    return st;
   }
   try {
     ApplyCurve(options.curve, &impl_->socket);
@@ -47,7 +45,7 @@ bool MatchPublisher::Publish(std::string_view topic, std::string_view payload,
                              bool block) {
   for (;;) {
     {
-      std::lock_guard<std::mutex> lock(mu_);
+      MutexLock lock(&mu_);
       if (!impl_->open) {
         dropped_.fetch_add(1);
         return false;
@@ -79,7 +77,7 @@ bool MatchPublisher::Publish(std::string_view topic, std::string_view payload,
 
 void MatchPublisher::Close() {
   closing_.store(true);
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   if (impl_ && impl_->open) {
     impl_->socket.close();
     impl_->open = false;

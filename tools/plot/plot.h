@@ -80,6 +80,51 @@ std::vector<int> SpreadFrames(int n, int count);
 void TimeAxis(svg::Document* doc, double x0, double x1, double y, double t1,
               const std::string& label);
 
+// The plot area's left edge L, top T and size: what the tick helpers draw
+// around.
+struct PlotArea {
+  double L, T, w, h;
+};
+
+enum class TickAxis { kX, kY };
+
+// The grid and labelled ticks of one axis, for each t of ticks whose
+// position pos(t) is inside the area (half a pixel of slack): on the x axis
+// a vertical grid line over the area and a tick under it at x = pos(t); on
+// the y axis a horizontal grid line and a tick left of the area at y =
+// pos(t).
+template <typename Pos>
+void DrawTicks(svg::Document* doc, const PlotArea& a, TickAxis axis,
+               const std::vector<double>& ticks, Pos pos) {
+  const bool x = axis == TickAxis::kX;
+  const double lo = x ? a.L : a.T, len = x ? a.w : a.h;
+  const std::string grid = svg::Attr("stroke", kGrid);
+  const std::string ink = svg::Attr("stroke", kInk);
+  const std::string label_ink = svg::Attr("fill", kInk);
+  for (double t : ticks) {
+    const double p = pos(t);
+    if (p < lo - 0.5 || p > lo + len + 0.5) continue;
+    const std::string label = svg::TickLabel(t);
+    if (x) {
+      doc->Line(p, a.T, p, a.T + a.h, grid);
+      doc->Line(p, a.T + a.h, p, a.T + a.h + 5, ink);
+      doc->Text(p, a.T + a.h + 19, label,
+                " text-anchor=\"middle\" font-size=\"11\"" + label_ink);
+    } else {
+      doc->Line(a.L, p, a.L + a.w, p, grid);
+      doc->Line(a.L - 5, p, a.L, p, ink);
+      doc->Text(a.L - 8, p + 4, label,
+                " text-anchor=\"end\" font-size=\"11\"" + label_ink);
+    }
+  }
+}
+
+// The x axis (bottom) and y axis (left) lines of the area.
+inline void DrawAxisLines(svg::Document* doc, const PlotArea& a) {
+  doc->Line(a.L, a.T + a.h, a.L + a.w, a.T + a.h, svg::Attr("stroke", kInk));
+  doc->Line(a.L, a.T, a.L, a.T + a.h, svg::Attr("stroke", kInk));
+}
+
 }  // namespace kinematch::tools::plot
 
 #endif  // KINEMATCH_TOOLS_PLOT_PLOT_H_
