@@ -92,11 +92,11 @@ void WriteOptions(Writer* w, const DatabaseOptions& o) {
   w->Pod<int32_t>(o.ki.min_frames);
   w->Pod<int32_t>(o.ki.max_frames);
   w->Pod<uint8_t>(o.ki.refine_with_lm ? 1 : 0);
-  w->Pod(o.segment_range);
+  w->Pod(o.segmenter.range);
   w->Pod(o.segment_min_seconds);
-  w->Pod(o.segment_sigma_floor);
-  w->Pod<int32_t>(o.tree_branching);
-  w->Pod<int32_t>(o.tree_leaf_size);
+  w->Pod(o.segmenter.sigma_floor);
+  w->Pod<int32_t>(o.tree.branching);
+  w->Pod<int32_t>(o.tree.leaf_size);
   w->Pod<int32_t>(static_cast<int32_t>(o.index_unit));
   w->Pod(o.interval_max_seconds);
   w->Pod(o.normalize.turn_seconds);  // appended; see ReadOptions
@@ -116,11 +116,11 @@ DatabaseOptions ReadOptions(Reader* r) {
   o.ki.min_frames = r->Pod<int32_t>("KI min frames");
   o.ki.max_frames = r->Pod<int32_t>("KI max frames");
   o.ki.refine_with_lm = r->Pod<uint8_t>("KI refine flag") != 0;
-  o.segment_range = r->Pod<double>("segment range");
+  o.segmenter.range = r->Pod<double>("segment range");
   o.segment_min_seconds = r->Pod<double>("segment min seconds");
-  o.segment_sigma_floor = r->Pod<double>("segment sigma floor");
-  o.tree_branching = r->Pod<int32_t>("tree branching");
-  o.tree_leaf_size = r->Pod<int32_t>("tree leaf size");
+  o.segmenter.sigma_floor = r->Pod<double>("segment sigma floor");
+  o.tree.branching = r->Pod<int32_t>("tree branching");
+  o.tree.leaf_size = r->Pod<int32_t>("tree leaf size");
   const int32_t unit = r->Pod<int32_t>("index unit");
   if (r->ok() && unit != 0 && unit != 1) {
     r->Fail("unknown index unit " + std::to_string(unit));

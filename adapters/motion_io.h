@@ -32,9 +32,13 @@
 
 namespace kinematch {
 
+// Frames per second of AMC files, which do not say: HDM05's 120 Hz (the
+// default of every command's --amc-fps).
+constexpr double kDefaultAmcFps = 120;
+
 struct LoadOptions {
-  // Frames per second of AMC files, which do not say (HDM05: 120).
-  double amc_fps = 120;
+  // Frames per second of AMC files (> 0).
+  double amc_fps = kDefaultAmcFps;
   // ASF skeleton for AMC files; "" = find it beside the AMC
   // (see FindAsfForAmc).
   std::string asf_path;

@@ -13,10 +13,6 @@ namespace kinematch {
 bool DatabaseOptions::IsValid(std::string* error) const {
   if (!normalize.IsValid(error)) return false;
   if (!ki.IsValid(error)) return false;
-  if (!(segment_range > 0) || !std::isfinite(segment_range)) {
-    *error = "segment range must be > 0";
-    return false;
-  }
   if (!(interval_max_seconds >= 0) || !std::isfinite(interval_max_seconds)) {
     *error = "interval maximum length must be >= 0 seconds";
     return false;
@@ -25,12 +21,12 @@ bool DatabaseOptions::IsValid(std::string* error) const {
     *error = "segment minimum length must be >= 0 seconds";
     return false;
   }
-  if (!(segment_sigma_floor > 0)) {
-    *error = "segment sigma floor must be > 0";
+  if (!EffectiveSegmenterOptions(*this).IsValid(error)) {
+    *error = "segmenter: " + *error;
     return false;
   }
-  if (tree_branching < 2 || tree_leaf_size < 1) {
-    *error = "tree branching must be >= 2 and leaf size >= 1";
+  if (!tree.IsValid(error)) {
+    *error = "tree: " + *error;
     return false;
   }
   return true;
@@ -59,12 +55,10 @@ double ThreadSeconds() {
 }  // namespace
 
 GaussianSegmenterOptions EffectiveSegmenterOptions(const DatabaseOptions& o) {
-  GaussianSegmenterOptions g;
-  g.range = o.segment_range;
+  GaussianSegmenterOptions g = o.segmenter;
   g.min_frames = std::max(
       1,
       static_cast<int>(std::lround(o.segment_min_seconds * o.normalize.fps)));
-  g.sigma_floor = o.segment_sigma_floor;
   return g;
 }
 

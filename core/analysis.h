@@ -25,6 +25,7 @@
 #include "core/features.h"
 #include "core/gaussian_segmenter.h"
 #include "core/kinetic_interval.h"
+#include "core/kmeans_tree.h"
 #include "core/motion.h"
 #include "core/span.h"
 #include "core/two_level_matcher.h"
@@ -44,18 +45,21 @@ struct DatabaseOptions {
   // 0.957 -> 0.969 with 1/3 s). In seconds so that `match` at 120 Hz cuts
   // like retrieval at 30 Hz.
   double interval_max_seconds = 1.0 / 3.0;
-  // Gaussian segmentation of the normalised body centroid.
-  double segment_range = 2.0;
+  // Gaussian segmentation of the normalised body centroid: range 2 sigmas,
+  // sigma floor 0.005 body sizes. segmenter.min_frames is derived from
+  // segment_min_seconds (see EffectiveSegmenterOptions), so leave it as is.
+  GaussianSegmenterOptions segmenter = {/*range=*/2.0, /*min_frames=*/8,
+                                        /*sigma_floor=*/0.005};
   double segment_min_seconds = 0.25;
-  double segment_sigma_floor = 0.005;  // body sizes
   // What the k-means tree indexes: Gaussian segments (the paper's M_KI +
   // M_GS, default) or kinetic intervals (M_KI alone: many more, shorter
   // units; for the Table 2 comparison).
   enum class IndexUnit { kSegments = 0, kIntervals = 1 };
   IndexUnit index_unit = IndexUnit::kSegments;
-  // Multilayer k-means tree over the units' descriptors (mean features).
-  int tree_branching = 8;
-  int tree_leaf_size = 16;
+  // Multilayer k-means tree over the units' descriptors (mean features):
+  // branching 8, leaves of at most 16 units (iterations and seed are the
+  // tree's defaults; an index file does not store them).
+  KMeansTreeOptions tree = {/*branching=*/8, /*leaf_size=*/16};
 
   bool IsValid(std::string* error) const;
 };
@@ -114,8 +118,8 @@ MotionView ViewOf(const AnalyzedMotion& m);
 // interval_max_seconds at the feature rate.
 KineticIntervalOptions EffectiveKiOptions(const DatabaseOptions& options);
 
-// The Gaussian segmenter options in force (minimum length converted from
-// seconds at the feature rate).
+// The Gaussian segmenter options in force: segmenter with min_frames set
+// from segment_min_seconds at the feature rate.
 GaussianSegmenterOptions EffectiveSegmenterOptions(
     const DatabaseOptions& options);
 

@@ -216,6 +216,13 @@ StatusOr<ConfidenceCalibration> CalibrateConfidence(
     return Status::InvalidArgument(
         "no motion with two kinetic intervals to calibrate confidence on");
   }
+  // A window's search skips its own motion and any motion of the same name
+  // (none for an empty name), and its label.
+  std::map<std::string, std::vector<int>> ids_named;
+  for (int id = 0; id < db.num_motions(); ++id) {
+    if (!db.info(id).name.empty()) ids_named[db.info(id).name].push_back(id);
+  }
+  const std::vector<int> no_ids;
   const double fps = db.options().normalize.fps;
   std::vector<float> top(o.samples, std::numeric_limits<float>::quiet_NaN());
   std::atomic<int> next{0};
@@ -250,7 +257,8 @@ StatusOr<ConfidenceCalibration> CalibrateConfidence(
         }
       }
       CutWindow(m, i0, i1, &w);
-      so.exclude_name = db.info(id).name;
+      const auto named = ids_named.find(db.info(id).name);
+      so.exclude_motions = named != ids_named.end() ? named->second : no_ids;
       so.exclude_label = db.info(id).label;
       db.Search(w.view, so, &scratch, nullptr, &hits);
       if (hits.empty()) continue;

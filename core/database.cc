@@ -269,11 +269,8 @@ Status Database::BuildIndex() {
   const Span<float> points = BySegments(options_) ? columns_.segment_descriptors
                                                   : columns_.interval_means;
   assert(points.size() == static_cast<size_t>(n) * d);
-  KMeansTreeOptions to;
-  to.branching = options_.tree_branching;
-  to.leaf_size = options_.tree_leaf_size;
   auto tree = std::make_unique<KMeansTree>();
-  Status s = tree->Build(points.data(), n, d, to, nullptr);
+  Status s = tree->Build(points.data(), n, d, options_.tree, nullptr);
   if (!s.ok()) return s;
   tree_ = std::move(tree);
   ComputeSketches();

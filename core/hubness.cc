@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <map>
+#include <string>
 #include <thread>
 
 #include "core/database.h"
@@ -36,11 +38,18 @@ StatusOr<std::vector<float>> ComputeNeighbourRadii(
   frames.hub_weight = 0;  // the radii measure the plain distances
   frames.min_confidence = 0;
   frames.exclude_label.clear();
-  frames.exclude_variants = true;
   frames.refine_top = std::max(frames.refine_top, o.k);
   // Level-2 radius: the same candidates ranked by two-level matching alone.
   SearchOptions level2 = frames;
   level2.refine_top = 0;
+  // A motion's neighbours are those of other files: its own file and that
+  // file's variants (core/variants.h) are skipped, by id.
+  std::map<std::string, std::vector<int>> ids_of_file;
+  for (int id = 0; id < n; ++id) {
+    std::string file = VariantBase(db.info(id).name);
+    if (!file.empty()) ids_of_file[std::move(file)].push_back(id);
+  }
+  const std::vector<int> no_ids;
   std::atomic<int> next{0};
   auto worker = [&] {
     SearchScratch scratch;
@@ -59,7 +68,9 @@ StatusOr<std::vector<float>> ComputeNeighbourRadii(
     for (int id = next.fetch_add(1); id < n; id = next.fetch_add(1)) {
       const MotionView m = db.motion(id);
       if (m.num_frames == 0) continue;
-      f.exclude_name = l2.exclude_name = VariantBase(db.info(id).name);
+      const auto own = ids_of_file.find(VariantBase(db.info(id).name));
+      f.exclude_motions = l2.exclude_motions =
+          own != ids_of_file.end() ? own->second : no_ids;
       db.Search(m, f, &scratch, nullptr, &hits);
       radii[2 * static_cast<size_t>(id)] = mean();
       // Exhaustive search has one unit: its radius serves both.

@@ -135,6 +135,13 @@ bool SearchOptions::IsValid(std::string* error) const {
     *error = "min confidence must be in [0, 1]";
     return false;
   }
+  for (size_t i = 0; i < exclude_motions.size(); ++i) {
+    if (exclude_motions[i] < 0 ||
+        (i > 0 && exclude_motions[i] <= exclude_motions[i - 1])) {
+      *error = "excluded motion ids must be >= 0 and ascending";
+      return false;
+    }
+  }
   return match.IsValid(error);
 }
 
@@ -151,13 +158,9 @@ bool Excluded(const Database& db, const SearchOptions& o, int id) {
   if (!o.exclude_label.empty() && db.info(id).label == o.exclude_label) {
     return true;
   }
-  if (o.exclude_name.empty()) return false;
-  const std::string& name = db.info(id).name;
-  if (name == o.exclude_name) return true;
-  // "<exclude_name>#...": a variant of it (core/variants.h).
-  const size_t n = o.exclude_name.size();
-  return o.exclude_variants && name.size() > n && name[n] == '#' &&
-         name.compare(0, n, o.exclude_name) == 0;
+  return !o.exclude_motions.empty() &&
+         std::binary_search(o.exclude_motions.begin(), o.exclude_motions.end(),
+                            id);
 }
 
 bool BySegments(const Database& db) {
@@ -393,7 +396,7 @@ void RankByTwoLevel(const Database& db, const IntervalView& q,
                     const SearchOptions& o, int keep, int head,
                     SearchScratch* s, SearchStats* stats) {
   s->kept.Reset(keep);
-  TwoLevelOptions& tl = s->fine;
+  TwoLevelOptions& tl = s->match_options;
   tl = o.match;
   const int qframes = q.intervals[q.count - 1].end - q.intervals[0].start;
   // Each finished match's level-1 path, for RerankHead to reuse (head is 0
@@ -404,16 +407,16 @@ void RankByTwoLevel(const Database& db, const IntervalView& q,
     const IntervalView c = CandidateIntervals(db, *s, o, qframes, id, &clip);
     if (c.count <= 0) continue;
     tl.open_begin_end = o.match.open_begin_end && !clip;
-    const float charge = WindowCharge(o, clip, o.match.warp_penalty);
+    const float charge = WindowCharge(o, clip, o.match.interval_warp_penalty);
     const float hub = Level2Hub(db, o, id);
     // Ranked by HubScore(r.distance + charge, hub): past the bound, it is
     // not kept.
-    tl.abandon_above = HubDistanceBound(s->kept.Bound(), hub) - charge;
+    const float abandon_above = HubDistanceBound(s->kept.Bound(), hub) - charge;
     if (keep_paths && s->num_paths == static_cast<int>(s->paths.size())) {
       s->paths.emplace_back();
     }
     const TwoLevelResult r =
-        MatchTwoLevel(q, c, tl, &s->two_level,
+        MatchTwoLevel(q, c, tl, abandon_above, &s->two_level,
                       keep_paths ? &s->paths[s->num_paths] : nullptr);
     stats->cells += r.cells;
     stats->cell_dims += r.cell_dims;
@@ -435,7 +438,7 @@ void RankByTwoLevel(const Database& db, const IntervalView& q,
 void RerankHead(const Database& db, const IntervalView& q,
                 const SearchOptions& o, int head, SearchScratch* s,
                 SearchStats* stats) {
-  TwoLevelOptions& fine = s->fine;
+  TwoLevelOptions& fine = s->match_options;
   fine = o.match;
   fine.level2 = Level2::kCorridor;
   fine.w_d = o.refine_w_d;
@@ -450,13 +453,14 @@ void RerankHead(const Database& db, const IntervalView& q,
     fine.open_begin_end = o.match.open_begin_end && !clip;
     const float charge = WindowCharge(o, clip, o.match.frame_warp_penalty);
     const float hub = FrameHub(db, o, h.motion);
-    fine.abandon_above = HubDistanceBound(s->kept.Bound(), hub) - charge;
+    const float abandon_above = HubDistanceBound(s->kept.Bound(), hub) - charge;
     // The level-1 path RankByTwoLevel found (same level-1 options), so only
     // the corridor is computed (and counted) here.
     const int p = s->path_of[h.motion];
     const TwoLevelResult rr =
-        p >= 0 ? MatchCorridorOnPath(q, c, fine, s->paths[p], &s->two_level)
-               : MatchTwoLevel(q, c, fine, &s->two_level);
+        p >= 0 ? MatchCorridorOnPath(q, c, fine, s->paths[p], abandon_above,
+                                     &s->two_level)
+               : MatchTwoLevel(q, c, fine, abandon_above, &s->two_level);
     stats->cells += rr.cells;
     stats->cell_dims += rr.cell_dims;
     h.distance = rr.distance + charge;

@@ -90,14 +90,14 @@ struct SearchOptions {
   //   - eq. 9: Sim' = w_d * Sim + w_i * sum over matched intervals of
   //     speed_ratio * weighted arc distance, per-track weights omega in
   //     joint_weights (empty: all 1);
-  //   - warp_penalty: a non-diagonal level-1 step, in squared feature units;
+  //   - interval_warp_penalty: a non-diagonal level-1 step, in squared
+  //     feature units;
   //   - frame_warp_penalty: a non-diagonal frame step, both in the corridor
   //     re-rank and in exhaustive search (subsequence search has no band:
   //     the penalty keeps a query from folding onto a few frames);
   //   - value_weight: the level-1 value term;
   //   - level2: what level 2 refines with (the paper's arcs by default);
   //   - corridor_margin / corridor_intervals: the re-rank's corridor.
-  // abandon_above is set per candidate by the search and ignored here.
   TwoLevelOptions match;
   // The best refine_top candidates of level 2 are re-ranked by the frame
   // corridor (Level2::kCorridor) and stay ahead of the rest; 0 = none.
@@ -121,11 +121,10 @@ struct SearchOptions {
   // regions instead of two-level matching (the paper's M_GS, Gaussian
   // segments only; for the Table 2 comparison).
   bool match_intervals = true;
-  // Skip database motions whose name equals this (leave-one-out queries).
-  std::string exclude_name;
-  // Also skip the variants of exclude_name: motions named exclude_name + "#"
-  // + anything ("<name>#mirror", core/variants.h).
-  bool exclude_variants = false;
+  // Database motion ids to skip, ascending, no repeats (leave-one-out
+  // queries: the query's own file and its variants, which the caller names;
+  // MotionsOfFile in core/variants.h finds them by name).
+  std::vector<int> exclude_motions;
   // Skip database motions whose label equals this, when not empty (the
   // confidence calibration's unrelated motions; leave-one-class-out).
   std::string exclude_label;
@@ -174,7 +173,8 @@ struct SearchOptions {
   static SearchOptions Live();
 
   // Every field: counts >= their minimum, weights and penalties finite and
-  // >= 0, enums in range, and the matcher's own options.
+  // >= 0, enums in range, exclude_motions ascending ids >= 0, and the
+  // matcher's own options.
   bool IsValid(std::string* error) const;
 };
 
@@ -272,7 +272,9 @@ struct SearchScratch {
   int num_paths = 0;
   BoundedTopK kept;
   TwoLevelScratch two_level;
-  TwoLevelOptions fine;  // the re-rank's options (copied, storage reused)
+  // The options of the match in progress: `match` with the candidate's
+  // open ends, or the re-ranked head's corridor (copied, storage reused).
+  TwoLevelOptions match_options;
   DtwScratch dtw;
   int stamp = 0;
 };

@@ -23,7 +23,7 @@ inline float WeightedSquaredDistance(const float* x, const float* y,
 TwoLevelOptions TwoLevelOptions::Paper() {
   TwoLevelOptions o;
   o.value_weight = 0.0f;
-  o.warp_penalty = 0.0f;
+  o.interval_warp_penalty = 0.0f;
   o.open_begin_end = false;
   o.level2 = Level2::kArcs;
   return o;
@@ -36,7 +36,7 @@ bool TwoLevelOptions::IsValid(std::string* error) const {
     *error = "w_d, w_i and value_weight must be finite and >= 0";
     return false;
   }
-  if (!finite_nonnegative(warp_penalty) ||
+  if (!finite_nonnegative(interval_warp_penalty) ||
       !finite_nonnegative(frame_warp_penalty)) {
     *error = "step penalties must be finite and >= 0";
     return false;
@@ -54,10 +54,6 @@ bool TwoLevelOptions::IsValid(std::string* error) const {
   if (level2 != Level2::kArcs && level2 != Level2::kFrames &&
       level2 != Level2::kCorridor) {
     *error = "level2 must be arcs, frames or corridor";
-    return false;
-  }
-  if (std::isnan(abandon_above)) {
-    *error = "abandon_above must not be NaN";
     return false;
   }
   return true;
@@ -474,15 +470,15 @@ bool StepBack(const float* D, int n, float penalty, bool open_begin, int* i,
 // Level 2 by the frame corridor along the level-1 path (jlo / jhi, as
 // CorridorDtw), whose level-1 cost is sim: fills result's distance, level1,
 // level2 and frames, and adds the corridor's cells. False when the corridor
-// is abandoned against options.abandon_above (result.cells still counts it).
+// is abandoned against abandon_above (result.cells still counts it).
 bool ScoreCorridor(const IntervalView& query, const IntervalView& candidate,
-                   const TwoLevelOptions& options, const int* jlo,
-                   const int* jhi, float sim, TwoLevelScratch* scratch,
-                   TwoLevelResult* result) {
+                   const TwoLevelOptions& options, float abandon_above,
+                   const int* jlo, const int* jhi, float sim,
+                   TwoLevelScratch* scratch, TwoLevelResult* result) {
   const int m = query.count;
   int64_t cells = 0;
   // distance = w_d * level1 + w_i * corridor distance (per query frame).
-  const double budget = static_cast<double>(options.abandon_above) -
+  const double budget = static_cast<double>(abandon_above) -
                         static_cast<double>(options.w_d) * (sim / m);
   const double abandon_raw =
       options.w_i > 0 ? budget / options.w_i *
@@ -512,20 +508,21 @@ bool ScoreCorridor(const IntervalView& query, const IntervalView& candidate,
 TwoLevelResult MatchTwoLevel(const IntervalView& query,
                              const IntervalView& candidate,
                              const TwoLevelOptions& options,
-                             TwoLevelScratch* scratch, Level1Path* path) {
+                             float abandon_above, TwoLevelScratch* scratch,
+                             Level1Path* path) {
   assert(query.count >= 1 && candidate.count >= 1);
   assert(query.dims == candidate.dims && query.tracks == candidate.tracks);
   const int m = query.count, n = candidate.count, d = query.dims;
   TwoLevelResult result;
   const float kInf = std::numeric_limits<float>::infinity();
-  const float penalty = options.warp_penalty;
+  const float penalty = options.interval_warp_penalty;
   // distance = w_d * level1 / m + w_i * level2 / m with level2 >= 0, so a
   // level-1 row minimum above this proves distance > abandon_above. The
   // slack keeps float rounding of the quotients from abandoning a tie.
-  const double abandon_l1 = options.w_d > 0
-                                ? static_cast<double>(options.abandon_above) *
-                                      m / options.w_d * (1.0 + 1e-6)
-                                : std::numeric_limits<double>::infinity();
+  const double abandon_l1 =
+      options.w_d > 0
+          ? static_cast<double>(abandon_above) * m / options.w_d * (1.0 + 1e-6)
+          : std::numeric_limits<double>::infinity();
   TwoLevelResult abandoned;
   abandoned.distance = abandoned.level1 = abandoned.level2 = kInf;
   int cost_rows = 0;
@@ -563,7 +560,7 @@ TwoLevelResult MatchTwoLevel(const IntervalView& query,
   // w_d * sim + w_i * refine (both unnormalised) above this proves distance
   // > abandon_above.
   const double abandon_total =
-      static_cast<double>(options.abandon_above) * m * (1.0 + 1e-6) + 1e-9;
+      static_cast<double>(abandon_above) * m * (1.0 + 1e-6) + 1e-9;
   int i = m - 1, j = end;
   while (true) {
     scratch->jlo[i] = std::min(scratch->jlo[i], j);
@@ -612,8 +609,9 @@ TwoLevelResult MatchTwoLevel(const IntervalView& query,
     path->jhi = scratch->jhi;
   }
   if (corridor) {
-    if (!ScoreCorridor(query, candidate, options, scratch->jlo.data(),
-                       scratch->jhi.data(), sim, scratch, &result)) {
+    if (!ScoreCorridor(query, candidate, options, abandon_above,
+                       scratch->jlo.data(), scratch->jhi.data(), sim, scratch,
+                       &result)) {
       abandoned.cells = result.cells + samples;
       abandoned.cell_dims = abandoned.cells * d;
       return abandoned;
@@ -632,14 +630,14 @@ TwoLevelResult MatchTwoLevel(const IntervalView& query,
 TwoLevelResult MatchCorridorOnPath(const IntervalView& query,
                                    const IntervalView& candidate,
                                    const TwoLevelOptions& options,
-                                   const Level1Path& path,
+                                   const Level1Path& path, float abandon_above,
                                    TwoLevelScratch* scratch) {
   assert(query.frames != nullptr && candidate.frames != nullptr);
   assert(static_cast<int>(path.jlo.size()) == query.count);
   TwoLevelResult result;
   result.first = path.first;
   result.last = path.last;
-  if (!ScoreCorridor(query, candidate, options, path.jlo.data(),
+  if (!ScoreCorridor(query, candidate, options, abandon_above, path.jlo.data(),
                      path.jhi.data(), path.sim, scratch, &result)) {
     result.distance = result.level1 = result.level2 =
         std::numeric_limits<float>::infinity();

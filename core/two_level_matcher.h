@@ -112,9 +112,9 @@ struct TwoLevelOptions {
   // Per-track weights omega (empty: 1 for every track); level 2 weighs each
   // track's arc distance, the corridor each track's three pose channels.
   std::vector<float> joint_weights;
-  // Added to each non-diagonal level-1 step: keeps a query from folding
-  // many of its intervals onto one candidate interval.
-  float warp_penalty = 1.0f;
+  // Added to each non-diagonal level-1 (interval) step: keeps a query from
+  // folding many of its intervals onto one candidate interval.
+  float interval_warp_penalty = 1.0f;
   // Subsequence alignment (free ends on the candidate side).
   bool open_begin_end = true;
   // Cap on the resampling grain (min(N, M) samples), bounding level-2 work
@@ -128,26 +128,19 @@ struct TwoLevelOptions {
   // kCorridor: neighbouring candidate intervals added on each side of those
   // the level-1 path matched (a coarse path may be off by one interval).
   int corridor_intervals = 1;
-  // 0.1 (was 0.2): measured with `kinematch eval --warp-penalty` on the
+  // 0.1 (was 0.2): measured with `kinematch eval --frame-warp-penalty` on the
   // three protocols (docs/design.md, "Clip sketches"): 0.2 kept tempo
   // changes too dear (an exhausted walk-turn-right matched straight walks,
   // a grabHighR by another actor lost to raise-up-right-hand takes); 0.05
   // and below let the query fold and lose mAP.
   float frame_warp_penalty = 0.1f;
-  // Early abandon: MatchTwoLevel returns distance = +inf (and first_frame
-  // -1) as soon as it proves that distance > abandon_above: a level-1 row
-  // minimum, or with kCorridor a corridor row minimum, already exceeds it
-  // (costs and step penalties are >= 0, so row minima never decrease). A
-  // distance <= abandon_above is never changed; +inf disables it.
-  float abandon_above = std::numeric_limits<float>::infinity();
-
   // The paper's two-level matching as Table 1 times it: level 1 pure DDTW on
   // the interval means (no value term, no step penalty), level 2 on arcs,
   // both motions aligned whole (`kinematch match`, `bench match`).
   static TwoLevelOptions Paper();
 
   // Every field: weights and penalties finite and >= 0, counts >= 0, level2
-  // a Level2, abandon_above not NaN.
+  // a Level2.
   bool IsValid(std::string* error) const;
 };
 
@@ -188,25 +181,50 @@ struct Level1Path {
 };
 
 // REQUIRES: query.count >= 1, candidate.count >= 1, equal dims and tracks;
-// samples on both sides for Level2::kArcs, frames for kFrames / kCorridor.
+// samples on both sides for Level2::kArcs, frames for kFrames / kCorridor;
+// abandon_above not NaN.
 // path, when not null, receives the level-1 path of a match that was not
 // abandoned (and is left as it was otherwise).
+//
+// Early abandon: returns distance = +inf (and first_frame -1) as soon as it
+// proves that distance > abandon_above: a level-1 row minimum, or with
+// kCorridor a corridor row minimum, already exceeds it (costs and step
+// penalties are >= 0, so row minima never decrease). A distance <=
+// abandon_above is never changed; +inf disables it (the overload without
+// it). A search passes the bound of the hits it keeps, per candidate.
 TwoLevelResult MatchTwoLevel(const IntervalView& query,
                              const IntervalView& candidate,
                              const TwoLevelOptions& options,
-                             TwoLevelScratch* scratch,
+                             float abandon_above, TwoLevelScratch* scratch,
                              Level1Path* path = nullptr);
+inline TwoLevelResult MatchTwoLevel(const IntervalView& query,
+                                    const IntervalView& candidate,
+                                    const TwoLevelOptions& options,
+                                    TwoLevelScratch* scratch,
+                                    Level1Path* path = nullptr) {
+  return MatchTwoLevel(query, candidate, options,
+                       std::numeric_limits<float>::infinity(), scratch, path);
+}
 
 // What MatchTwoLevel returns with options.level2 = Level2::kCorridor for
 // this pair, given the Level1Path an earlier MatchTwoLevel of the same pair
-// found with the same level-1 options (value_weight, warp_penalty,
+// found with the same level-1 options (value_weight, interval_warp_penalty,
 // open_begin_end): the same distance and frames, with only the corridor's
-// cells counted. REQUIRES: frames on both sides; path from that match.
+// cells counted, abandoned against abandon_above as MatchTwoLevel is.
+// REQUIRES: frames on both sides; path from that match.
 TwoLevelResult MatchCorridorOnPath(const IntervalView& query,
                                    const IntervalView& candidate,
                                    const TwoLevelOptions& options,
-                                   const Level1Path& path,
+                                   const Level1Path& path, float abandon_above,
                                    TwoLevelScratch* scratch);
+inline TwoLevelResult MatchCorridorOnPath(const IntervalView& query,
+                                          const IntervalView& candidate,
+                                          const TwoLevelOptions& options,
+                                          const Level1Path& path,
+                                          TwoLevelScratch* scratch) {
+  return MatchCorridorOnPath(query, candidate, options, path,
+                             std::numeric_limits<float>::infinity(), scratch);
+}
 
 // DD_msm + DD_msi (paper §7.1, the middle column of Table 1): level 1 is
 // DDTW on the interval means (classic steps, both motions whole, path traced

@@ -5,6 +5,8 @@
 #include <cstdio>
 #include <cstring>
 
+#include "core/database.h"
+
 namespace kinematch {
 
 int MirrorBodyJoint(int j) {
@@ -69,6 +71,23 @@ std::string MirrorSuffix() { return "#mirror"; }
 
 std::string VariantBase(const std::string& name) {
   return name.substr(0, name.find('#'));
+}
+
+bool IsNameOfFile(const std::string& name, const std::string& file,
+                  bool variants) {
+  if (name == file) return true;
+  const size_t n = file.size();
+  return variants && name.size() > n && name[n] == '#' &&
+         name.compare(0, n, file) == 0;
+}
+
+std::vector<int> MotionsOfFile(const Database& db, const std::string& file,
+                               bool variants) {
+  std::vector<int> ids;
+  for (int id = 0; id < db.num_motions(); ++id) {
+    if (IsNameOfFile(db.info(id).name, file, variants)) ids.push_back(id);
+  }
+  return ids;
 }
 
 std::string SpeedSuffix(double factor) {

@@ -13,16 +13,22 @@
 //     floor((n - 1) / factor) + 1 frames, so the last sample never
 //     extrapolates. factor 0.8 = slower (more frames), 1.25 = faster.
 //
-// Thread safety: pure functions.
+// The names are how a benchmark database tells a file's variants apart;
+// search itself excludes motions by id (SearchOptions::exclude_motions).
+//
+// Thread safety: pure functions (MotionsOfFile reads a built database).
 
 #ifndef KINEMATCH_CORE_VARIANTS_H_
 #define KINEMATCH_CORE_VARIANTS_H_
 
 #include <string>
+#include <vector>
 
 #include "core/motion.h"
 
 namespace kinematch {
+
+class Database;
 
 // The body joint whose left/right counterpart `j` is (itself for the
 // pelvis, spine, neck and head).
@@ -40,6 +46,17 @@ std::string SpeedSuffix(double factor);
 // The file a motion name belongs to: the name up to its first '#' (a
 // variant "<name>#mirror" belongs to <name>; a plain name to itself).
 std::string VariantBase(const std::string& name);
+
+// True when `name` is `file` itself or, with `variants`, one of its
+// variants: "<file>#..." (any suffix after a '#' right behind file).
+bool IsNameOfFile(const std::string& name, const std::string& file,
+                  bool variants);
+
+// The ids of db's motions named by IsNameOfFile(name, file, variants),
+// ascending: what a leave-one-out query of `file` excludes
+// (SearchOptions::exclude_motions). Scans every motion's name.
+std::vector<int> MotionsOfFile(const Database& db, const std::string& file,
+                               bool variants);
 
 }  // namespace kinematch
 

@@ -113,9 +113,9 @@ bool SameAnalysis(const DatabaseOptions& a, const DatabaseOptions& b,
       a.interval_max_seconds != b.interval_max_seconds) {
     return differ("kinetic interval setting");
   }
-  if (a.segment_range != b.segment_range ||
+  if (a.segmenter.range != b.segmenter.range ||
       a.segment_min_seconds != b.segment_min_seconds ||
-      a.segment_sigma_floor != b.segment_sigma_floor) {
+      a.segmenter.sigma_floor != b.segmenter.sigma_floor) {
     return differ("segmentation setting");
   }
   if (a.index_unit != b.index_unit) return differ("index unit");

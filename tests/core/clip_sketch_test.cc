@@ -18,6 +18,7 @@
 #include "adapters/joint_map.h"
 #include "core/database.h"
 #include "core/search.h"
+#include "core/variants.h"
 #include "tests/core/real_body.h"
 
 namespace kinematch {
@@ -78,7 +79,7 @@ class SketchRoute : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     DatabaseOptions options;
-    options.tree_leaf_size = 4;  // several leaves over ten clips
+    options.tree.leaf_size = 4;  // several leaves over ten clips
     db_ = new Database(options);
     for (const char* path : kClips) {
       const BodyMotion body = LoadBody(path);
@@ -101,7 +102,7 @@ class SketchRoute : public ::testing::Test {
   static SearchOptions CandidateSetOptions(int qid) {
     SearchOptions o;
     o.match_mode = MatchMode::kClip;  // every other motion is a clip
-    o.exclude_name = kClips[qid];
+    o.exclude_motions = MotionsOfFile(*db_, kClips[qid], false);
     o.max_leaves = 1;
     o.top_k = db_->num_motions();
     o.refine_top = 0;
@@ -157,7 +158,7 @@ TEST_F(SketchRoute, EveryClipByItsSketchRanksAsEveryLeafOfTheTree) {
     SCOPED_TRACE(kClips[qid]);
     SearchOptions every_leaf;
     every_leaf.match_mode = MatchMode::kClip;
-    every_leaf.exclude_name = kClips[qid];
+    every_leaf.exclude_motions = MotionsOfFile(*db_, kClips[qid], false);
     every_leaf.max_leaves = 1 << 20;
     every_leaf.sketch_candidates = 0;
     SearchOptions one_leaf = every_leaf;
@@ -182,7 +183,7 @@ TEST_F(SketchRoute, CostsOneCellPerSketchFrameOfEachClip) {
   const MotionView q = db_->motion(1);
   SearchOptions o;  // auto: clips up to the query's length
   o.clip_max_ratio = 1.0f;
-  o.exclude_name = kClips[1];
+  o.exclude_motions = MotionsOfFile(*db_, kClips[1], false);
   o.max_leaves = 1 << 20;  // every motion voted: the route adds none
   int clips = 0;
   for (int id = 0; id < db_->num_motions(); ++id) {

@@ -14,6 +14,7 @@
 
 #include "core/ddtw.h"
 #include "core/kmeans_tree.h"
+#include "core/variants.h"
 #include "tests/core/standing_body.h"
 
 namespace kinematch {
@@ -258,16 +259,17 @@ TEST_F(DatabaseTest, ExcludeNameSkipsThatMotion) {
        {SearchMethod::kExhaustive, SearchMethod::kTwoLevel}) {
     SearchOptions so;
     so.method = method;
-    so.exclude_name = "synthetic_2";
+    so.exclude_motions = {2};
     for (const Hit& h : db_.Search(query, so, nullptr)) {
       EXPECT_NE(h.motion, 2);
     }
   }
 }
 
-TEST_F(DatabaseTest, ExcludeVariantsSkipsTheNameAndItsHashSuffixesOnly) {
+TEST_F(DatabaseTest, MotionsOfFileAreTheNameAndItsHashSuffixesOnly) {
   // Copies of motion 2 under its name, two variant names and two names that
-  // only share a prefix; all would rank first against motion 2 itself.
+  // only share a prefix; all would rank first against motion 2 itself, so
+  // only the excluded ids are missing from the hits.
   Database db(options_);
   const char* names[] = {"walk", "walk#mirror", "walk#speed0.8", "walkway",
                          "wal"};
@@ -283,8 +285,10 @@ TEST_F(DatabaseTest, ExcludeVariantsSkipsTheNameAndItsHashSuffixesOnly) {
     for (bool variants : {false, true}) {
       SearchOptions so;
       so.method = method;
-      so.exclude_name = "walk";
-      so.exclude_variants = variants;
+      so.exclude_motions = MotionsOfFile(db, "walk", variants);
+      const std::vector<int> want =
+          variants ? std::vector<int>{0, 1, 2} : std::vector<int>{0};
+      EXPECT_EQ(so.exclude_motions, want);
       std::set<std::string> got;
       for (const Hit& h : db.Search(db_.motion(2), so, nullptr)) {
         got.insert(db.info(h.motion).name);
@@ -415,7 +419,7 @@ TEST(DatabaseOptions, RejectsBadValues) {
   DatabaseOptions o;
   std::string error;
   EXPECT_TRUE(o.IsValid(&error));
-  o.segment_range = 0;
+  o.segmenter.range = 0;
   EXPECT_FALSE(o.IsValid(&error));
   SearchOptions s;
   EXPECT_TRUE(s.IsValid(&error));
@@ -457,7 +461,7 @@ TEST_F(DatabaseTest, AReusedScratchGivesTheHitsOfAFreshSearch) {
         so.max_candidates = variant == 1 ? 2 : 0;
         so.refine_top = variant == 2 ? 0 : 6;
         so.match_intervals = variant != 3;
-        if (variant == 2) so.exclude_name = "synthetic_" + std::to_string(id);
+        if (variant == 2) so.exclude_motions = {id};
         for (const Database* db : {&db_, &small}) {
           SearchStats fresh_stats, reused_stats;
           const std::vector<Hit> fresh =
@@ -566,7 +570,8 @@ TEST(SearchOptions, IsValidChecksEveryField) {
       {"value_weight -5", [](SearchOptions* o) { o->match.value_weight = -5; }},
       {"w_d -1", [](SearchOptions* o) { o->match.w_d = -1; }},
       {"w_i inf", [](SearchOptions* o) { o->match.w_i = inf; }},
-      {"warp_penalty -1", [](SearchOptions* o) { o->match.warp_penalty = -1; }},
+      {"interval_warp_penalty -1",
+       [](SearchOptions* o) { o->match.interval_warp_penalty = -1; }},
       {"frame_warp_penalty inf",
        [](SearchOptions* o) { o->match.frame_warp_penalty = inf; }},
       {"corridor_margin -1",
@@ -580,6 +585,16 @@ TEST(SearchOptions, IsValidChecksEveryField) {
        [](SearchOptions* o) {
          o->match.joint_weights = {1, -1};
        }},
+      {"exclude_motions out of order",
+       [](SearchOptions* o) {
+         o->exclude_motions = {3, 1};
+       }},
+      {"exclude_motions repeated",
+       [](SearchOptions* o) {
+         o->exclude_motions = {2, 2};
+       }},
+      {"exclude_motions -1",
+       [](SearchOptions* o) { o->exclude_motions = {-1}; }},
   };
   for (const auto& [what, spoil] : bad) {
     SearchOptions o;
@@ -590,9 +605,6 @@ TEST(SearchOptions, IsValidChecksEveryField) {
   }
   SearchOptions o;
   o.match.value_weight = nan;
-  EXPECT_FALSE(o.IsValid(&error));
-  o = SearchOptions();
-  o.match.abandon_above = nan;
   EXPECT_FALSE(o.IsValid(&error));
 }
 

@@ -130,8 +130,7 @@ TEST_F(HubDatabaseTest, TwoLevelRadiiAreTheHeadsAndLevelTwosDistances) {
     SearchOptions s;
     s.top_k = 2;
     s.hub_weight = 0;
-    s.exclude_name = VariantBase(db_.info(a).name);
-    s.exclude_variants = true;
+    s.exclude_motions = MotionsOfFile(db_, VariantBase(db_.info(a).name), true);
     std::vector<Hit> hits = db_.Search(db_.motion(a), s, nullptr);
     ASSERT_EQ(hits.size(), 2u);
     EXPECT_FLOAT_EQ((*radii)[2 * a], (hits[0].distance + hits[1].distance) / 2);
@@ -211,7 +210,7 @@ TEST_F(HubSearchTest, ExhaustiveRanksByTheCorrectedScore) {
       plain.method = SearchMethod::kExhaustive;
       plain.top_k = n;
       plain.hub_weight = 0;
-      plain.exclude_name = db_.info(q).name;
+      plain.exclude_motions = {q};
       ASSERT_TRUE(db_.SetNeighbourRadii({}).ok());
       const std::vector<Hit> all = db_.Search(db_.motion(q), plain, nullptr);
       ASSERT_EQ(static_cast<int>(all.size()), n - 1);
@@ -239,7 +238,7 @@ TEST_F(HubSearchTest, TwoLevelRanksByTheCorrectedScoreInBothUnits) {
       plain.top_k = n;
       plain.refine_top = refine;
       plain.hub_weight = 0;
-      plain.exclude_name = db_.info(q).name;
+      plain.exclude_motions = {q};
       ASSERT_TRUE(db_.SetNeighbourRadii({}).ok());
       const std::vector<Hit> all = db_.Search(db_.motion(q), plain, nullptr);
       ASSERT_FALSE(all.empty());

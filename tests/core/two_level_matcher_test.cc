@@ -117,7 +117,7 @@ TEST(TwoLevelMatcher, LevelOneEqualsNaiveDtwOnDerivativeAndValue) {
   o.open_begin_end = false;
   o.w_i = 0;
   o.value_weight = 2.5f;
-  o.warp_penalty = 0.3f;
+  o.interval_warp_penalty = 0.3f;
   TwoLevelScratch scratch;
   const TwoLevelResult r = MatchTwoLevel(a.View(), b.View(), o, &scratch);
 
@@ -173,7 +173,7 @@ TEST(TwoLevelMatcher, LevelOneEqualsNaiveDtwAtUnevenSizes) {
     o.open_begin_end = open;
     o.w_i = 0;
     o.value_weight = static_cast<float>(alpha);
-    o.warp_penalty = static_cast<float>(p);
+    o.interval_warp_penalty = static_cast<float>(p);
     TwoLevelScratch scratch;
     const TwoLevelResult r = MatchTwoLevel(a.View(), b.View(), o, &scratch);
     const double inf = std::numeric_limits<double>::infinity();
@@ -213,7 +213,7 @@ TEST(TwoLevelMatcher, SubsequenceFindsAPlantedStretch) {
   }
   q.Finish();
   TwoLevelOptions o;
-  o.warp_penalty = 0.05f;
+  o.interval_warp_penalty = 0.05f;
   TwoLevelScratch scratch;
   const TwoLevelResult r = MatchTwoLevel(q.View(), c.View(), o, &scratch);
   EXPECT_EQ(r.first, first);
@@ -280,10 +280,10 @@ TEST(TwoLevelMatcher, CorridorOnAStoredPathEqualsTheFullCorridorMatch) {
       EXPECT_EQ(reused.first_frame, full.first_frame);
       EXPECT_EQ(reused.last_frame, full.last_frame);
       EXPECT_EQ(reused.cells, full.cells - 6 * 8);  // no level-1 cells
-      corridor.abandon_above = full.distance * 0.5f;
-      EXPECT_TRUE(std::isinf(
-          MatchCorridorOnPath(q.View(), c.View(), corridor, path, &scratch)
-              .distance));
+      EXPECT_TRUE(
+          std::isinf(MatchCorridorOnPath(q.View(), c.View(), corridor, path,
+                                         full.distance * 0.5f, &scratch)
+                         .distance));
     }
   }
 }
@@ -301,7 +301,7 @@ TEST(TwoLevelMatcher, AbandoningNeverChangesAResultWithinTheBound) {
         o.level2 = level2;
         o.w_d = w_d;
         o.value_weight = 8.0f;
-        o.warp_penalty = 1.0f;
+        o.interval_warp_penalty = 1.0f;
         TwoLevelScratch scratch;
         const TwoLevelResult full =
             MatchTwoLevel(q.View(), c.View(), o, &scratch);
@@ -311,10 +311,10 @@ TEST(TwoLevelMatcher, AbandoningNeverChangesAResultWithinTheBound) {
                        << "seed " << seed << " level2 "
                        << static_cast<int>(level2) << " w_d " << w_d
                        << " factor " << f);
-          o.abandon_above = f * full.distance;
+          const float abandon_above = f * full.distance;
           const TwoLevelResult r =
-              MatchTwoLevel(q.View(), c.View(), o, &scratch);
-          if (full.distance <= o.abandon_above) {
+              MatchTwoLevel(q.View(), c.View(), o, abandon_above, &scratch);
+          if (full.distance <= abandon_above) {
             EXPECT_EQ(r.distance, full.distance);
             EXPECT_EQ(r.first, full.first);
             EXPECT_EQ(r.last, full.last);
@@ -330,11 +330,12 @@ TEST(TwoLevelMatcher, AbandoningNeverChangesAResultWithinTheBound) {
         // Far below the distance it stops where a row can prove it: the
         // corridor rows, or level-1 rows that alone exceed the bound (the
         // arcs of level 2 are not abandoned).
-        o.abandon_above = 0.01f * full.distance;
         if (level2 == Level2::kCorridor ||
             w_d * full.level1 > 0.02f * full.distance) {
-          EXPECT_FALSE(std::isfinite(
-              MatchTwoLevel(q.View(), c.View(), o, &scratch).distance));
+          EXPECT_FALSE(
+              std::isfinite(MatchTwoLevel(q.View(), c.View(), o,
+                                          0.01f * full.distance, &scratch)
+                                .distance));
         }
       }
     }

@@ -87,7 +87,7 @@ Status LoadRecordings(const std::string& root, int longest,
     std::string first, last;
     for (const InputFile* f : by_dir[dir]) {
       if (cat.num_frames >= longest) break;
-      StatusOr<LoadedBody> b = LoadBody(f->path, 120);
+      StatusOr<LoadedBody> b = LoadBody(f->path, kDefaultAmcFps);
       if (!b.ok() || (cat.num_frames > 0 && b->body.fps != cat.fps)) continue;
       cat.fps = b->body.fps;
       cat.num_frames += b->body.num_frames;
@@ -191,10 +191,10 @@ int BenchMatch(BenchContext* ctx) {
               pairs_list = "500x500,500x1000,1000x1000,1000x2000,2000x2000";
   int repeat = 5;
   AnalysisFlags analysis;
-  analysis.fps = 0;  // native rate
+  analysis.options.normalize.fps = 0;  // native rate
   // As `kinematch match`: the paper's intervals, closed by tau only (the
   // retrieval cap is --interval-max-seconds 0.333).
-  analysis.interval_max_seconds = 0;
+  analysis.options.interval_max_seconds = 0;
   flags.AddString("root", &root, "data root (unpacked)");
   flags.AddString("pairs", &pairs_list, "AxB frame counts, comma-separated");
   flags.AddInt("repeat", &repeat, "timed runs per method (median)");
@@ -220,7 +220,8 @@ int BenchMatch(BenchContext* ctx) {
     return kExitBadInput;
   }
   DatabaseOptions options;
-  if (analysis.fps == 0) analysis.fps = recs[0].second.fps;
+  if (analysis.options.normalize.fps == 0)
+    analysis.options.normalize.fps = recs[0].second.fps;
   if (std::string e = analysis.ToOptions(&options); !e.empty())
     return flags.UsageError(e);
   const int cap_frames = EffectiveKiOptions(options).max_frames;

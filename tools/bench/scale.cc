@@ -82,7 +82,7 @@ Status LoadCorpus(const std::string& root, int threads, uint32_t seed,
   const double t0 = NowSeconds();
   std::vector<std::optional<BodyMotion>> bodies(inputs.size());
   ParallelFor(static_cast<int>(inputs.size()), threads, [&](int i) {
-    StatusOr<LoadedBody> b = LoadBody(inputs[i].path, 120);
+    StatusOr<LoadedBody> b = LoadBody(inputs[i].path, kDefaultAmcFps);
     if (b.ok()) bodies[i] = std::move(b->body);
   });
   for (size_t i = 0; i < inputs.size(); ++i) {
@@ -203,6 +203,7 @@ struct ScaleFlags {
     f->AddInt("queries", &queries, "800-frame queries (query only)");
     f->AddInt("query-frames", &query_frames, "query length, source frames");
     search.Register(f, /*tuning=*/true);
+    search.RegisterExperiments(f);
     f->AddInt("seed", &seed, "file order shuffle seed");
     f->AddInt("repeat", &repeat, "timed searches per query (median of each)");
     f->AddInt("exhaustive-threads", &exhaustive_threads,
@@ -394,7 +395,7 @@ ExhaustiveTruth SearchExhaustiveTruth(const Database& db,
   ParallelFor(static_cast<int>(n), threads, [&](int q) {
     SearchOptions so = base;
     so.method = SearchMethod::kExhaustive;
-    so.exclude_name = queries.names[q];
+    so.exclude_motions = MotionsOfFile(db, queries.names[q], false);
     SearchStats st;
     const double t0 = NowSeconds();
     for (const Hit& h : db.Search(queries.motions[q], so, &st)) {
@@ -557,7 +558,7 @@ QueryRow MeasureMethod(const Database& db, const MethodSpec& m,
   for (size_t q = 0; q < queries.motions.size(); ++q) {
     SearchOptions so = base;
     so.match_intervals = m.match_intervals;
-    so.exclude_name = queries.names[q];
+    so.exclude_motions = MotionsOfFile(db, queries.names[q], false);
     SearchStats st;
     double ms = 0;
     const std::vector<Hit> hits =
@@ -824,6 +825,7 @@ std::string ParseSweep(
     SearchFlags search(base);
     Flags flags("--sweep setting", "search flags of one setting");
     search.Register(&flags, /*tuning=*/true);
+    search.RegisterExperiments(&flags);
     if (flags.Parse(args) >= 0) {
       return "--sweep: bad setting '" + setting + "'";
     }
@@ -837,7 +839,8 @@ std::string ParseSweep(
     }
     if (o.top_k != base.top_k ||
         o.match.frame_warp_penalty != base.match.frame_warp_penalty) {
-      return "--sweep: --top and --warp-penalty are the exhaustive truth's; "
+      return "--sweep: --top and --frame-warp-penalty are the exhaustive "
+             "truth's; "
              "set them outside the sweep";
     }
     settings->emplace_back(label, o);

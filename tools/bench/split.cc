@@ -92,7 +92,7 @@ int BenchSplit(BenchContext* ctx) {
   for (const InputFile& f : inputs) {
     if (static_cast<int>(qs.size()) >= queries) break;
     if (f.path.find(".amc") == std::string::npos) continue;
-    StatusOr<LoadedBody> b = LoadBody(f.path, 120);
+    StatusOr<LoadedBody> b = LoadBody(f.path, kDefaultAmcFps);
     if (!b.ok()) continue;
     // Windows every half window; a clip shorter than one (>= 1 s) whole.
     const int n = b->body.num_frames;

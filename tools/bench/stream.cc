@@ -589,8 +589,11 @@ void PrintStreamMedians(
 // `bench stream`'s flags.
 struct StreamFlags {
   std::string sessions_list = "1,8,32", root = DefaultDataRoot();
-  double hz = 120, seconds = 10, rate = 4, window = 4;
-  int workers = 0, repeat = 1;
+  double hz = 120, seconds = 10;
+  // The service's own defaults (stream/service.h).
+  double rate = ServiceOptions().match_rate_hz;
+  double window = ServiceOptions().sessions.analyzer.window_seconds;
+  int workers = ServiceOptions().workers, repeat = 1;
   bool lockstep = false, stagger = false, client_process = false;
   std::string serve_exe, serve_args, baseline_exe, baseline_args;
   SearchFlags search{SearchOptions::Live()};

@@ -21,6 +21,7 @@
 #include <vector>
 
 #include "adapters/joint_map.h"
+#include "adapters/motion_io.h"
 #include "core/database.h"
 #include "core/features.h"
 #include "core/motion.h"
@@ -129,37 +130,29 @@ StatusOr<std::unique_ptr<Database>> BuildDatabase(
     double amc_fps, int threads, const std::function<void(int, int)>& progress,
     BuildReport* report, const JointMap* joint_map = nullptr);
 
-// Flags that shape the analysis, shared by build and match.
-// Flags that shape the analysis (build, match, eval). Defaults are those of
-// DatabaseOptions, so they live in one place.
+// Flags that shape the analysis (build, match, eval, view, plot, bench):
+// bound to the fields of `options`, so the defaults are DatabaseOptions'.
+// A command may change `options` before Register (a different default).
 struct AnalysisFlags {
-  DatabaseOptions defaults;
-  std::string feature_set = FeatureSetName(defaults.normalize.feature_set);
-  double tau = defaults.ki.tau;
-  double fps = defaults.normalize.fps;
-  double segment_range = defaults.segment_range;
-  double segment_min_seconds = defaults.segment_min_seconds;
-  int branching = defaults.tree_branching;
-  int leaf_size = defaults.tree_leaf_size;
-  double interval_max_seconds = defaults.interval_max_seconds;
+  DatabaseOptions options;
+  std::string feature_set = FeatureSetName(options.normalize.feature_set);
   int ki_max_frames = -1;  // >= 0 overrides interval_max_seconds
-  bool no_lm = !defaults.ki.refine_with_lm;
-  double turn_seconds = defaults.normalize.turn_seconds;
-  double turn_weight = defaults.normalize.turn_weight;
-  double root_weight = defaults.normalize.root_weight;
+  bool no_lm = !options.ki.refine_with_lm;
 
   void Register(Flags* flags) {
     flags->AddString("feature-set", &feature_set, "F15, F30, F39 or all");
-    flags->AddDouble("tau", &tau,
+    flags->AddDouble("tau", &options.ki.tau,
                      "kinetic-interval threshold, body sizes (0.01 ~ 1.5 cm)");
-    flags->AddDouble("fps", &fps, "feature frame rate, Hz");
-    flags->AddDouble("segment-range", &segment_range,
+    flags->AddDouble("fps", &options.normalize.fps, "feature frame rate, Hz");
+    flags->AddDouble("segment-range", &options.segmenter.range,
                      "Gaussian segmentation range (sigmas)");
-    flags->AddDouble("segment-min-seconds", &segment_min_seconds,
+    flags->AddDouble("segment-min-seconds", &options.segment_min_seconds,
                      "minimum Gaussian segment length (epsilon), seconds");
-    flags->AddInt("branching", &branching, "k-means tree branching factor");
-    flags->AddInt("leaf-size", &leaf_size, "k-means tree leaf size");
-    flags->AddDouble("interval-max-seconds", &interval_max_seconds,
+    flags->AddInt("branching", &options.tree.branching,
+                  "k-means tree branching factor");
+    flags->AddInt("leaf-size", &options.tree.leaf_size,
+                  "k-means tree leaf size");
+    flags->AddDouble("interval-max-seconds", &options.interval_max_seconds,
                      "close a kinetic interval after this long (0 = only by "
                      "tau)");
     flags->AddInt("ki-max-frames", &ki_max_frames,
@@ -167,32 +160,25 @@ struct AnalysisFlags {
                   "tau; overrides --interval-max-seconds)");
     flags->AddBool("no-lm", &no_lm,
                    "skip the Levenberg-Marquardt plane refinement");
-    flags->AddDouble("turn-seconds", &turn_seconds,
+    flags->AddDouble("turn-seconds", &options.normalize.turn_seconds,
                      "yaw-rate channel: heading change over this long");
-    flags->AddDouble("turn-weight", &turn_weight, "yaw-rate channel weight");
-    flags->AddDouble("root-weight", &root_weight,
-                     "weight of the four root channels (height, speeds, yaw "
-                     "rate) against the pose");
+    flags->AddFloat("turn-weight", &options.normalize.turn_weight,
+                    "yaw-rate channel weight");
+    flags->AddFloat("root-weight", &options.normalize.root_weight,
+                    "weight of the four root channels (height, speeds, yaw "
+                    "rate) against the pose");
   }
   // Returns an error message, or "" when fine.
   std::string ToOptions(DatabaseOptions* o) const {
-    *o = defaults;
+    *o = options;
     if (!ParseFeatureSet(feature_set, &o->normalize.feature_set)) {
       return "--feature-set must be F15, F30, F39 or all, got '" + feature_set +
              "'";
     }
-    o->normalize.fps = fps;
-    o->normalize.turn_seconds = turn_seconds;
-    o->normalize.turn_weight = static_cast<float>(turn_weight);
-    o->normalize.root_weight = static_cast<float>(root_weight);
-    o->ki.tau = tau;
     o->ki.refine_with_lm = !no_lm;
-    o->interval_max_seconds =
-        ki_max_frames >= 0 ? ki_max_frames / fps : interval_max_seconds;
-    o->segment_range = segment_range;
-    o->segment_min_seconds = segment_min_seconds;
-    o->tree_branching = branching;
-    o->tree_leaf_size = leaf_size;
+    if (ki_max_frames >= 0) {
+      o->interval_max_seconds = ki_max_frames / o->normalize.fps;
+    }
     std::string error;
     if (!o->IsValid(&error)) return error;
     return "";

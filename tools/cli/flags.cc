@@ -100,6 +100,15 @@ int Flags::Parse(const std::vector<std::string>& args) {
                             "'");
         }
         break;
+      case Kind::kFloat: {
+        double v = 0;
+        if (!ParseDoubleStrict(value, &v)) {
+          return UsageError("--" + name + " needs a number, got '" + value +
+                            "'");
+        }
+        *static_cast<float*>(spec->target) = static_cast<float>(v);
+        break;
+      }
       case Kind::kInt:
         if (!ParseIntStrict(value, static_cast<int*>(spec->target))) {
           return UsageError("--" + name + " needs an integer, got '" + value +
@@ -123,6 +132,12 @@ std::string Flags::DefaultText(const Spec& spec) const {
       char buf[64];
       std::snprintf(buf, sizeof(buf), " (default %g)",
                     *static_cast<const double*>(spec.target));
+      return buf;
+    }
+    case Kind::kFloat: {
+      char buf[64];
+      std::snprintf(buf, sizeof(buf), " (default %g)",
+                    *static_cast<const float*>(spec.target));
       return buf;
     }
     case Kind::kInt:

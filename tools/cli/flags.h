@@ -38,6 +38,12 @@ class Flags {
                  const std::string& help) {
     specs_.push_back({name, Kind::kDouble, value, help});
   }
+  // A float option: the value is read as a double, then rounded to float
+  // (as assigning a double flag to a float field would).
+  void AddFloat(const std::string& name, float* value,
+                const std::string& help) {
+    specs_.push_back({name, Kind::kFloat, value, help});
+  }
   void AddInt(const std::string& name, int* value, const std::string& help) {
     specs_.push_back({name, Kind::kInt, value, help});
   }
@@ -68,7 +74,7 @@ class Flags {
   int UsageError(const std::string& message) const;
 
  private:
-  enum class Kind { kString, kDouble, kInt, kBool, kList };
+  enum class Kind { kString, kDouble, kFloat, kInt, kBool, kList };
   struct Spec {
     std::string name;
     Kind kind;

@@ -42,54 +42,33 @@ const char* Level2Name(Level2 level2) {
 }  // namespace
 
 SearchFlags::SearchFlags(const SearchOptions& d)
-    : defaults_(d),
+    : options_(d),
       method_(SearchMethodName(d.method)),
-      top_(d.top_k),
-      max_leaves_(d.max_leaves),
-      max_candidates_(d.max_candidates),
-      sketch_candidates_(d.sketch_candidates),
-      refine_top_(d.refine_top),
-      refine_max_(d.refine_max),
-      refine_share_(d.refine_share),
-      sketch_share_(d.sketch_share),
-      w_d_(d.match.w_d),
-      w_i_(d.match.w_i),
-      value_weight_(d.match.value_weight),
-      warp_(d.match.frame_warp_penalty),
-      interval_warp_(d.match.warp_penalty),
-      refine_w_d_(d.refine_w_d),
-      min_confidence_(d.min_confidence),
       level2_(Level2Name(d.match.level2)),
-      corridor_margin_(d.match.corridor_margin),
-      corridor_intervals_(d.match.corridor_intervals),
-      min_leaves_(d.min_leaves),
-      leaf_ratio_(d.leaf_ratio),
-      probe_intervals_(d.probe_intervals),
-      match_mode_(MatchModeName(d.match_mode)),
-      clip_max_ratio_(d.clip_max_ratio),
-      hub_weight_(d.hub_weight) {}
+      match_mode_(MatchModeName(d.match_mode)) {}
 
 void SearchFlags::Register(Flags* flags, bool tuning) {
+  SearchOptions& o = options_;
   flags->AddString("method", &method_, "two-level or exhaustive");
-  flags->AddInt("top", &top_, "number of matches");
-  flags->AddInt("max-leaves", &max_leaves_, "tree leaves per query segment");
-  flags->AddInt("max-candidates", &max_candidates_,
+  flags->AddInt("top", &o.top_k, "number of matches");
+  flags->AddInt("max-leaves", &o.max_leaves, "tree leaves per query segment");
+  flags->AddInt("max-candidates", &o.max_candidates,
                 "candidate motions matched, best by segment votes (0 = all)");
-  flags->AddInt("sketch-candidates", &sketch_candidates_,
+  flags->AddInt("sketch-candidates", &o.sketch_candidates,
                 "also match the clips whose whole-clip sketch is closest to "
                 "the query's, this many (0 = none)");
-  flags->AddDouble("sketch-share", &sketch_share_,
-                   "... or this share of the clips, where more (0 = exactly "
-                   "--sketch-candidates)");
-  flags->AddInt("refine-top", &refine_top_,
+  flags->AddFloat("sketch-share", &o.sketch_share,
+                  "... or this share of the clips, where more (0 = exactly "
+                  "--sketch-candidates)");
+  flags->AddInt("refine-top", &o.refine_top,
                 "best candidates re-ranked by frame-level DTW (at least)");
-  flags->AddInt("refine-max", &refine_max_,
+  flags->AddInt("refine-max", &o.refine_max,
                 "the re-ranked head may grow to this many candidates");
-  flags->AddDouble("refine-share", &refine_share_,
-                   "re-rank this share of the candidate motions, from "
-                   "--refine-top up to --refine-max (0 = --refine-top)");
-  flags->AddDouble("w-d", &w_d_, "eq. 9 weight of the level-1 score");
-  flags->AddDouble("w-i", &w_i_, "eq. 9 weight of the level-2 score");
+  flags->AddFloat("refine-share", &o.refine_share,
+                  "re-rank this share of the candidate motions, from "
+                  "--refine-top up to --refine-max (0 = --refine-top)");
+  flags->AddFloat("w-d", &o.match.w_d, "eq. 9 weight of the level-1 score");
+  flags->AddFloat("w-i", &o.match.w_i, "eq. 9 weight of the level-2 score");
   flags->AddString("joint-weights", &joint_weights_,
                    "eq. 9 per-joint weights omega, comma-separated, in the "
                    "feature set's joint order (see `info INDEX`)");
@@ -102,40 +81,50 @@ void SearchFlags::Register(Flags* flags, bool tuning) {
                 "drop matches whose confidence (0-1) is below this (%g: "
                 "nothing close)",
                 kDefaultMinConfidence);
-  flags->AddDouble("min-confidence", &min_confidence_, threshold);
-  flags->AddDouble("hub-weight", &hub_weight_,
-                   "rank by distance - this x the matched motion's "
-                   "neighbourhood radius (0 = by distance; an index without "
-                   "radii ranks by distance)");
+  flags->AddFloat("min-confidence", &o.min_confidence, threshold);
+  flags->AddFloat("hub-weight", &o.hub_weight,
+                  "rank by distance - this x the matched motion's "
+                  "neighbourhood radius (0 = by distance; an index without "
+                  "radii ranks by distance)");
   if (!tuning) return;
-  flags->AddDouble("clip-ratio", &clip_max_ratio_,
-                   "--match auto: longest motion matched as a clip, in query "
-                   "lengths");
-  flags->AddDouble("value-weight", &value_weight_, "level-1 value term weight");
-  flags->AddDouble("warp-penalty", &warp_,
-                   "non-diagonal frame step cost (exhaustive DTW, corridor)");
-  flags->AddDouble("interval-warp-penalty", &interval_warp_,
-                   "two-level level-1 non-diagonal step cost");
+  flags->AddFloat("clip-ratio", &o.clip_max_ratio,
+                  "--match auto: longest motion matched as a clip, in query "
+                  "lengths");
+  flags->AddFloat("value-weight", &o.match.value_weight,
+                  "level-1 value term weight");
+  flags->AddFloat("frame-warp-penalty", &o.match.frame_warp_penalty,
+                  "non-diagonal frame step cost (exhaustive DTW, corridor); "
+                  "--warp-penalty is its old spelling");
+  flags->AddAlias("warp-penalty", "frame-warp-penalty");
+  flags->AddFloat("interval-warp-penalty", &o.match.interval_warp_penalty,
+                  "two-level level-1 non-diagonal (interval) step cost");
   flags->AddString("level2", &level2_,
                    "level 2: arcs (paper), frames (resampled) or corridor "
                    "(frame corridor for all)");
-  flags->AddInt("corridor-margin", &corridor_margin_,
+  flags->AddInt("corridor-margin", &o.match.corridor_margin,
                 "frames around the matched intervals");
-  flags->AddInt("corridor-intervals", &corridor_intervals_,
+  flags->AddInt("corridor-intervals", &o.match.corridor_intervals,
                 "neighbouring intervals in the corridor");
-  flags->AddDouble("refine-w-d", &refine_w_d_,
-                   "level-1 weight in the re-ranked head");
-  flags->AddInt("min-leaves", &min_leaves_,
-                "with --leaf-ratio: leaves always visited per query unit");
-  flags->AddDouble("leaf-ratio", &leaf_ratio_,
-                   "adaptive leaves: past --min-leaves, visit branches within "
-                   "this ratio of the first leaf's distance (0 = off)");
-  flags->AddBool("probe-intervals", &probe_intervals_,
-                 "also probe the segment tree with the query's interval means");
+}
+
+void SearchFlags::RegisterExperiments(Flags* flags) {
+  SearchOptions& o = options_;
+  flags->AddFloat("refine-w-d", &o.refine_w_d,
+                  "experiment: level-1 weight in the re-ranked head");
+  flags->AddInt("min-leaves", &o.min_leaves,
+                "experiment: with --leaf-ratio, leaves always visited per "
+                "query unit");
+  flags->AddFloat("leaf-ratio", &o.leaf_ratio,
+                  "experiment (lost recall, docs/design.md): adaptive leaves, "
+                  "past --min-leaves visit branches within this ratio of the "
+                  "first leaf's distance (0 = off)");
+  flags->AddBool("probe-intervals", &o.probe_intervals,
+                 "experiment: also probe the segment tree with the query's "
+                 "interval means");
 }
 
 std::string SearchFlags::ToOptions(SearchOptions* out) const {
-  SearchOptions o = defaults_;
+  SearchOptions o = options_;
   if (!ParseSearchMethod(method_, &o.method)) {
     return "--method must be two-level or exhaustive, got '" + method_ + "'";
   }
@@ -145,31 +134,9 @@ std::string SearchFlags::ToOptions(SearchOptions* out) const {
   if (!ParseMatchMode(match_mode_, &o.match_mode)) {
     return "--match must be clip, window or auto, got '" + match_mode_ + "'";
   }
-  o.clip_max_ratio = static_cast<float>(clip_max_ratio_);
-  o.top_k = top_;
-  o.max_leaves = max_leaves_;
-  o.max_candidates = max_candidates_;
-  o.sketch_candidates = sketch_candidates_;
-  o.sketch_share = static_cast<float>(sketch_share_);
-  o.refine_top = refine_top_;
-  o.refine_max = refine_max_;
-  o.refine_share = static_cast<float>(refine_share_);
-  o.match.w_d = static_cast<float>(w_d_);
-  o.match.w_i = static_cast<float>(w_i_);
-  o.match.value_weight = static_cast<float>(value_weight_);
-  o.match.frame_warp_penalty = static_cast<float>(warp_);
-  o.match.warp_penalty = static_cast<float>(interval_warp_);
-  o.match.corridor_margin = corridor_margin_;
-  o.match.corridor_intervals = corridor_intervals_;
-  o.refine_w_d = static_cast<float>(refine_w_d_);
-  o.min_leaves = min_leaves_;
-  o.leaf_ratio = static_cast<float>(leaf_ratio_);
-  o.probe_intervals = probe_intervals_;
-  o.hub_weight = static_cast<float>(hub_weight_);
-  if (!(min_confidence_ >= 0 && min_confidence_ <= 1)) {
+  if (!(o.min_confidence >= 0 && o.min_confidence <= 1)) {
     return "--min-confidence must be in [0, 1]";
   }
-  o.min_confidence = static_cast<float>(min_confidence_);
   o.match.joint_weights.clear();
   for (const std::string& item : SplitComma(joint_weights_, true)) {
     char* end = nullptr;

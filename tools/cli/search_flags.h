@@ -23,35 +23,35 @@ class SearchFlags {
   explicit SearchFlags(const SearchOptions& defaults = SearchOptions());
 
   // The flags every searching command has: --method, --top, --max-leaves,
-  // --max-candidates, --refine-top, --w-d, --w-i, --joint-weights,
-  // --min-confidence, --match, --hub-weight; with
-  // `tuning`, also the matcher's knobs for experiments (--value-weight,
-  // --warp-penalty, --interval-warp-penalty, --level2, --corridor-margin,
-  // --corridor-intervals, --refine-w-d, and the candidate stage's
-  // --min-leaves, --leaf-ratio, --probe-intervals, and --clip-ratio).
+  // --max-candidates, --sketch-candidates, --sketch-share, --refine-top,
+  // --refine-max, --refine-share, --w-d, --w-i, --joint-weights, --match,
+  // --min-confidence, --hub-weight; with `tuning`, also the matcher's knobs
+  // (--clip-ratio, --value-weight, --frame-warp-penalty,
+  // --interval-warp-penalty, --level2, --corridor-margin,
+  // --corridor-intervals). Each flag is bound to the SearchOptions field it
+  // sets, so its default is the field's.
+  //
+  // --warp-penalty is the old spelling of --frame-warp-penalty (it set the
+  // frame step's cost, not TwoLevelOptions' level-1 step), kept as an alias.
   void Register(Flags* flags, bool tuning = false);
+
+  // The candidate stage's experiments that lost (docs/design.md, "Index"):
+  // --min-leaves, --leaf-ratio, --probe-intervals, and the head's
+  // --refine-w-d. Only `bench query|build|features` registers them, to
+  // reproduce the measurements that rejected them.
+  void RegisterExperiments(Flags* flags);
 
   // The options the parsed flags give, validated. Returns an error message
   // (for Flags::UsageError), or "" when fine.
   std::string ToOptions(SearchOptions* out) const;
 
  private:
-  SearchOptions defaults_;
+  // The numeric and boolean fields, bound to their flags directly.
+  SearchOptions options_;
+  // The fields that a flag spells as text, parsed by ToOptions.
   std::string method_;
-  int top_, max_leaves_, max_candidates_, sketch_candidates_, refine_top_;
-  int refine_max_;
-  double refine_share_;
-  double sketch_share_;
-  double w_d_, w_i_, value_weight_, warp_, interval_warp_, refine_w_d_;
-  double min_confidence_;
   std::string level2_;
-  int corridor_margin_, corridor_intervals_;
-  int min_leaves_;
-  double leaf_ratio_;
-  bool probe_intervals_;
   std::string match_mode_;
-  double clip_max_ratio_;
-  double hub_weight_;
   std::string joint_weights_;
 };
 

@@ -107,7 +107,7 @@ int RunBuild(const std::vector<std::string>& args) {
               "file is bad).");
   std::string out, root = DefaultDataRoot();
   bool strict = false, quiet = false;
-  double amc_fps = 120;
+  double amc_fps = kDefaultAmcFps;
   int threads =
       static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   AnalysisFlags analysis;

@@ -70,10 +70,10 @@ int DescribeIndex(const std::string& path, bool json, bool verify) {
     j["intervals"] = intervals;
     j["tau"] = o.ki.tau;
     j["segments"] = d.total_segments();
-    j["segment_range"] = o.segment_range;
+    j["segment_range"] = o.segmenter.range;
     j["segment_min_seconds"] = o.segment_min_seconds;
-    j["tree_branching"] = o.tree_branching;
-    j["tree_leaf_size"] = o.tree_leaf_size;
+    j["tree_branching"] = o.tree.branching;
+    j["tree_leaf_size"] = o.tree.leaf_size;
     j["calibrated"] = d.calibration() != nullptr;
     j["clip_sketches"] = !d.sketches().empty();
     j["neighbour_radii"] = d.has_neighbour_radii();
@@ -96,9 +96,9 @@ int DescribeIndex(const std::string& path, bool json, bool verify) {
               static_cast<long long>(intervals), o.ki.tau,
               seconds > 0 ? intervals / seconds : 0.0);
   std::printf("  segments       %d (range %g, min %g s)\n", d.total_segments(),
-              o.segment_range, o.segment_min_seconds);
-  std::printf("  tree           branching %d, leaf size %d\n", o.tree_branching,
-              o.tree_leaf_size);
+              o.segmenter.range, o.segment_min_seconds);
+  std::printf("  tree           branching %d, leaf size %d\n", o.tree.branching,
+              o.tree.leaf_size);
   std::printf("  confidence     %s\n",
               d.calibration() != nullptr
                   ? "calibrated"
@@ -201,7 +201,7 @@ int RunInfo(const std::vector<std::string>& args) {
       "Describes a motion file (frames, rate, joints, the canonical "
       "body map) or an index\n(motions, features, intervals, "
       "segments, tree).");
-  double amc_fps = 120;
+  double amc_fps = kDefaultAmcFps;
   bool json = false, verify = false;
   JointMapFlag joint_map;
   flags.AddDouble("amc-fps", &amc_fps, "frame rate of AMC files");

@@ -40,12 +40,12 @@ int RunMatch(const std::vector<std::string>& args) {
   std::string method = "two-level";
   bool json = false;
   int repeat = 5;
-  double amc_fps = 120;
+  double amc_fps = kDefaultAmcFps;
   AnalysisFlags analysis;
-  analysis.fps = 0;
+  analysis.options.normalize.fps = 0;
   // Whole-file matching uses the paper's intervals, closed by tau only; the
   // 1/3 s cap is a retrieval choice for short queries (docs/design.md).
-  analysis.interval_max_seconds = 0;
+  analysis.options.interval_max_seconds = 0;
   flags.AddString("method", &method, "two-level or ddtw (full frame DDTW)");
   flags.AddBool("json", &json, "print one JSON object");
   flags.AddInt("repeat", &repeat, "timed runs (the median is reported)");
@@ -73,7 +73,8 @@ int RunMatch(const std::vector<std::string>& args) {
     std::fprintf(stderr, "error: %s\n", b.status().ToString().c_str());
     return kExitBadInput;
   }
-  if (analysis.fps == 0) analysis.fps = a->body.fps;
+  if (analysis.options.normalize.fps == 0)
+    analysis.options.normalize.fps = a->body.fps;
   DatabaseOptions options;
   if (std::string e = analysis.ToOptions(&options); !e.empty()) {
     return flags.UsageError(e);

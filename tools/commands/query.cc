@@ -80,7 +80,7 @@ int RunQuery(const std::vector<std::string>& args) {
   std::string index, range;
   SearchFlags search;
   bool json = false, quiet = false, verify = false;
-  double amc_fps = 120;
+  double amc_fps = kDefaultAmcFps;
   flags.AddString("index", &index, "index file from `kinematch build`");
   flags.AddBool("verify", &verify,
                 "check the CRC-32C of every byte of the index, the bulk "

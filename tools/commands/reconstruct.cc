@@ -25,7 +25,7 @@ struct ReconstructFlags {
   std::string out_path;
   double tau = 0.0065;  // ~1 cm on HDM05's and Bandai's bodies
   double knot = 0;
-  double fps = 120;
+  double fps = kDefaultAmcFps;
   bool json = false;
   bool no_lm = false;
   bool open_loop = false;

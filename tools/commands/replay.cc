@@ -26,7 +26,7 @@ int RunReplay(const std::vector<std::string>& args) {
       "connecting its PUB to the\nservice's frame endpoint (--bind to bind "
       "instead).");
   std::string to, session = "replay";
-  double rate = 1.0, amc_fps = 120, delay = 0.5;
+  double rate = 1.0, amc_fps = kDefaultAmcFps, delay = 0.5;
   bool loop = false, bind = false;
   int max_frames = 0;
   flags.AddString("to", &to, "frame endpoint, e.g. tcp://127.0.0.1:5555");

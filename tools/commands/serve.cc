@@ -31,15 +31,14 @@ void OnHangup(int) { g_reload.store(true); }
 
 namespace {
 
-// Every `serve` flag's value.
+// Every `serve` flag's value. The service's flags are bound to the fields
+// of `service`, so their defaults are ServiceOptions'.
 struct ServeFlags {
-  std::string index, frames, matches, level = "info";
+  ServiceOptions service;
+  std::string index, level = "info";
   std::string shard_text = "0/1", http;
-  bool frames_connect = false, matches_connect = false, nodrop = false;
   bool watch_index = false;
-  double watch_every = 1.0, drain = 1.0;
-  double window = 4.0, rate = 4.0, idle = 10.0, stats = 10.0, min_window = 0.5;
-  int workers = 0, sndhwm = 1000, rcvhwm = 100000, max_sessions = 1024;
+  double watch_every = 1.0;
   // Live defaults trade depth of ranking for latency (SearchOptions::Live()).
   SearchFlags search{SearchOptions::Live()};
   JointMapFlag joint_map;
@@ -48,33 +47,41 @@ struct ServeFlags {
 
 void RegisterServeFlags(Flags* flags_ptr, ServeFlags* f) {
   Flags& flags = *flags_ptr;
+  ServiceOptions& o = f->service;
   flags.AddString("index", &f->index, "index file from `kinematch build`");
-  flags.AddString("frames", &f->frames,
+  flags.AddString("frames", &o.frames.endpoint,
                   "endpoint for frames, e.g. tcp://*:5555");
-  flags.AddString("matches", &f->matches,
+  flags.AddString("matches", &o.matches.endpoint,
                   "endpoint for matches, e.g. tcp://*:5556");
-  flags.AddBool("frames-connect", &f->frames_connect,
+  flags.AddBool("frames-connect", &o.frames.connect,
                 "connect the frame SUB instead of binding (XPUB proxy)");
-  flags.AddBool("matches-connect", &f->matches_connect,
+  flags.AddBool("matches-connect", &o.matches.connect,
                 "connect the match PUB instead of binding (XSUB proxy)");
-  flags.AddDouble("window", &f->window, "sliding window, seconds");
-  flags.AddDouble("rate", &f->rate,
+  flags.AddDouble("window", &o.sessions.analyzer.window_seconds,
+                  "sliding window, seconds");
+  flags.AddDouble("rate", &o.match_rate_hz,
                   "periodic MatchSets per session per second between "
                   "interval closes (0: only on closes)");
-  flags.AddDouble("min-window", &f->min_window, "no match on less, seconds");
-  flags.AddDouble("idle-timeout", &f->idle, "drop sessions quiet this long, s");
-  flags.AddInt("max-sessions", &f->max_sessions, "most sessions at once");
-  flags.AddInt("workers", &f->workers,
+  flags.AddDouble("min-window", &o.min_window_seconds,
+                  "no match on less, seconds");
+  flags.AddDouble("idle-timeout", &o.sessions.idle_timeout_seconds,
+                  "drop sessions quiet this long, s");
+  flags.AddInt("max-sessions", &o.sessions.max_sessions,
+               "most sessions at once");
+  flags.AddInt("workers", &o.workers,
                "analysis and match worker threads (0: one per core less "
                "one for ingest, std::thread::hardware_concurrency - 1, at "
                "least 1)");
   f->search.Register(&flags);
-  flags.AddInt("sndhwm", &f->sndhwm, "match PUB high-water mark, messages");
-  flags.AddInt("rcvhwm", &f->rcvhwm, "frame SUB high-water mark, messages");
-  flags.AddBool("matches-nodrop", &f->nodrop,
+  flags.AddInt("sndhwm", &o.matches.sndhwm,
+               "match PUB high-water mark, messages");
+  flags.AddInt("rcvhwm", &o.frames.rcvhwm,
+               "frame SUB high-water mark, messages");
+  flags.AddBool("matches-nodrop", &o.matches.nodrop,
                 "count MatchSets a full subscriber queue refuses "
                 "(ZMQ_XPUB_NODROP) instead of ZeroMQ dropping them silently");
-  flags.AddDouble("stats-every", &f->stats, "stats log period, s (0: off)");
+  flags.AddDouble("stats-every", &o.stats_interval_seconds,
+                  "stats log period, s (0: off)");
   flags.AddString("shard", &f->shard_text,
                   "I/N: serve only sessions with FNV-1a64(name) mod N == I");
   flags.AddString("http", &f->http,
@@ -83,7 +90,7 @@ void RegisterServeFlags(Flags* flags_ptr, ServeFlags* f) {
   flags.AddBool("watch-index", &f->watch_index,
                 "reload the index when its file changes (inode, size, mtime)");
   flags.AddDouble("watch-every", &f->watch_every, "index file poll period, s");
-  flags.AddDouble("drain", &f->drain,
+  flags.AddDouble("drain", &o.drain_seconds,
                   "on SIGINT/SIGTERM, seconds to finish received frames");
   flags.AddString("log-level", &f->level, "trace, debug, info, warn, error");
   f->joint_map.Register(&flags);
@@ -98,16 +105,20 @@ void RegisterServeFlags(Flags* flags_ptr, ServeFlags* f) {
 // The flags' own checks; an exit code, or -1 when they are fine.
 int CheckServeFlags(const ServeFlags& f, Flags* flags, ShardSpec* shard) {
   if (f.index.empty()) return flags->UsageError("--index is required");
-  if (f.frames.empty()) return flags->UsageError("--frames is required");
-  if (f.matches.empty()) return flags->UsageError("--matches is required");
+  const std::string& frames = f.service.frames.endpoint;
+  const std::string& matches = f.service.matches.endpoint;
+  if (frames.empty()) return flags->UsageError("--frames is required");
+  if (matches.empty()) return flags->UsageError("--matches is required");
   for (const auto& [flag, ep] :
-       {std::pair<const char*, const std::string&>{"frames", f.frames},
-        {"matches", f.matches}}) {
+       {std::pair<const char*, const std::string&>{"frames", frames},
+        {"matches", matches}}) {
     if (std::string e = EndpointError(flag, ep); !e.empty()) {
       return flags->UsageError(e);
     }
   }
-  if (!(f.window > 0)) return flags->UsageError("--window must be > 0");
+  if (!(f.service.sessions.analyzer.window_seconds > 0)) {
+    return flags->UsageError("--window must be > 0");
+  }
   if (std::string e; !ShardSpec::Parse(f.shard_text, shard, &e)) {
     return flags->UsageError("--shard: " + e);
   }
@@ -125,28 +136,14 @@ int CheckServeFlags(const ServeFlags& f, Flags* flags, ShardSpec* shard) {
 int ServiceOptionsFrom(const ServeFlags& f, const ShardSpec& shard,
                        Flags* flags, ServiceOptions* out) {
   ServiceOptions& o = *out;
-  o.frames.endpoint = f.frames;
-  o.frames.connect = f.frames_connect;
-  o.frames.rcvhwm = f.rcvhwm;
-  o.matches.endpoint = f.matches;
-  o.matches.connect = f.matches_connect;
-  o.matches.sndhwm = f.sndhwm;
-  o.matches.nodrop = f.nodrop;
-  o.sessions.analyzer.window_seconds = f.window;
-  o.sessions.idle_timeout_seconds = f.idle;
-  o.sessions.max_sessions = f.max_sessions;
+  o = f.service;
   if (f.joint_map.get() != nullptr) {
     o.sessions.joint_map = std::make_shared<const JointMap>(*f.joint_map.get());
   }
   if (std::string e = f.search.ToOptions(&o.search); !e.empty()) {
     return flags->UsageError(e);
   }
-  o.match_rate_hz = f.rate;
-  o.min_window_seconds = f.min_window;
-  o.workers = f.workers;
-  o.stats_interval_seconds = f.stats;
   o.shard = shard;
-  o.drain_seconds = f.drain;
   if (!f.curve_secret.empty()) {
     StatusOr<CurveOptions> c =
         CurveServerFromFiles(f.curve_secret, f.curve_authorized);
@@ -223,7 +220,7 @@ int Serve(const ServeFlags& f, const ShardSpec& shard,
   watcher.set_service(&service);
   http_server.set_service(&service);
   WaitForSignal(f, &watcher);
-  spdlog::info("signal received: draining (at most {} s)", f.drain);
+  spdlog::info("signal received: draining (at most {} s)", o.drain_seconds);
   service.Stop();
   http_server.set_service(nullptr);
   http_server.Stop();

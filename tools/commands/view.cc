@@ -189,7 +189,7 @@ int RunView(const std::vector<std::string>& args) {
       "matched window. URL hash #frame=N opens at step N, paused.");
   std::string index, out;
   std::string root = DefaultDataRoot();
-  double amc_fps = 120;
+  double amc_fps = kDefaultAmcFps;
   AnalysisFlags analysis;
   SearchOptions search_defaults;
   search_defaults.top_k = 3;

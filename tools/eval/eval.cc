@@ -118,7 +118,7 @@ Status AnalyseItems(const EvalConfig& config, const std::vector<Item>& items,
   for (const Item& it : items) inputs.push_back(it.input);
   BuildReport report;
   StatusOr<std::unique_ptr<Database>> db = BuildDatabase(
-      inputs, config.options, 120, config.threads,
+      inputs, config.options, kDefaultAmcFps, config.threads,
       config.progress ? config.progress : [](int, int) {}, &report);
   if (!db.ok()) return db.status();
   *whole = std::move(*db);
@@ -207,7 +207,7 @@ class Searcher {
         reference_[i] = SeqView{m.features.data(), m.num_frames, m.dims};
         continue;
       }
-      StatusOr<LoadedBody> b = LoadBody(items_[i].input.path, 120);
+      StatusOr<LoadedBody> b = LoadBody(items_[i].input.path, kDefaultAmcFps);
       if (!b.ok()) return b.status();
       reference_storage_[i] = ReferencePose(b->body);
       reference_[i] = SeqView{
@@ -335,7 +335,7 @@ class Searcher {
     }
     SearchOptions so = config_.search;
     so.method = method;
-    so.exclude_name = name;
+    so.exclude_motions = MotionsOfFile(db, name, /*variants=*/false);
     if (hub_weight >= 0) so.hub_weight = hub_weight;
     SearchStats st;
     const double t0 = NowSeconds();
@@ -735,7 +735,7 @@ Status EvaluateAtScale(const EvalConfig& config, int64_t target_frames,
   }
   std::vector<std::optional<BodyMotion>> loaded(inputs.size());
   ParallelFor(static_cast<int>(inputs.size()), config.threads, [&](int i) {
-    StatusOr<LoadedBody> b = LoadBody(inputs[i].path, 120);
+    StatusOr<LoadedBody> b = LoadBody(inputs[i].path, kDefaultAmcFps);
     if (b.ok()) loaded[i] = std::move(b->body);
   });
   std::vector<InputFile> files;
@@ -857,8 +857,7 @@ Status EvaluateAtScale(const EvalConfig& config, int64_t target_frames,
       }
       SearchOptions so = config.search;
       so.method = SearchMethod::kTwoLevel;
-      so.exclude_name = name;
-      so.exclude_variants = true;
+      so.exclude_motions = MotionsOfFile(db, name, /*variants=*/true);
       SearchStats st;
       const double t0 = NowSeconds();
       const std::vector<Hit> hits =

@@ -163,7 +163,7 @@ std::vector<nlohmann::ordered_json> EvalJsonRows(const EvalResult& result,
 // bench's fixed shuffled order (mt19937 seed 1), then every file mirrored,
 // then at speed 0.8, then 1.25 (core/variants.h), until target_frames
 // source frames are passed; each query's own file and its variants excluded
-// (SearchOptions::exclude_variants). A mirrored variant of a sided class
+// (MotionsOfFile, core/variants.h). A mirrored variant of a sided class
 // shows the other side's label (left <-> right; a sided HDM05 class a label
 // of its own). Two methods, two-level search on the real files only and on
 // the whole database, each named with its frames and motions; no reference,

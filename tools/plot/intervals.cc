@@ -394,7 +394,7 @@ int RunPlotIntervals(const std::vector<std::string>& args) {
   IntervalsFigure fig;
   std::string out;
   std::string view_name = "side";
-  double amc_fps = 120;
+  double amc_fps = kDefaultAmcFps;
   AnalysisFlags analysis;
   flags.AddString("out", &out, "output SVG file (required)");
   flags.AddInt("poses", &fig.poses, "stick figures drawn on top (0 = none)");

@@ -93,7 +93,7 @@ MatchRow QueryRow(const std::string& qpath, const BodyMotion& body,
 // How hit rows find their full bodies.
 struct ReloadOptions {
   std::string root;
-  double amc_fps = 120;
+  double amc_fps = kDefaultAmcFps;
   bool features_only = false;
   const JointMap* joint_map = nullptr;
 };

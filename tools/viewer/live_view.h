@@ -31,6 +31,7 @@
 #include <thread>
 #include <vector>
 
+#include "adapters/motion_io.h"
 #include "adapters/wire/wire_codec.h"
 #include "core/database.h"
 #include "core/status.h"
@@ -54,7 +55,7 @@ class LiveView {
   // root: where the index's motion files are (full-body match poses; the
   // stored features otherwise).
   Status Start(const std::string& listen, const Database* db,
-               const std::string& root = "", double amc_fps = 120);
+               const std::string& root = "", double amc_fps = kDefaultAmcFps);
   int port() const { return port_; }
   void Stop();
 
@@ -95,7 +96,7 @@ class LiveView {
   bool stopping_ = false;                        // GUARDED_BY(mu_)
   std::map<std::string, int> motion_ids_;        // name -> db id
   std::string root_;
-  double amc_fps_ = 120;
+  double amc_fps_ = kDefaultAmcFps;
   struct Reloaded {
     bool ok = false;
     BodyMotion body;
