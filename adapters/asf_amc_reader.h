@@ -42,10 +42,14 @@
 
 namespace kinematch {
 
+// Frames per second of AMC files, which do not say: HDM05's 120 Hz (the
+// default of LoadOptions and of every command's --amc-fps).
+constexpr double kDefaultAmcFps = 120;
+
 struct AmcOptions {
   // Frames per second of the AMC (the files do not say). Must lie in
   // [kMinSourceFps, kMaxSourceFps] (core/motion.h).
-  double fps = 120;
+  double fps = kDefaultAmcFps;
   // Limits checked before allocating anything sized by the file.
   int max_bones = 1000;
   int64_t max_frames = int64_t{10} * 1000 * 1000;

@@ -628,6 +628,8 @@ StatusOr<std::unique_ptr<Database>> ParseMapped(
 
 }  // namespace
 
+bool IndexLoadOptions::IsValid(std::string* /*error*/) const { return true; }
+
 StatusOr<std::unique_ptr<Database>> ParseIndex(
     const std::string& bytes, const std::string& name,
     const IndexLoadOptions& options) {

@@ -112,6 +112,10 @@ struct IndexLoadOptions {
   // output) and `serve` (LoadIndexCopy, long-running) always do.
   bool verify_checksums = false;
 
+  // Every combination is valid (one flag); here so that every options
+  // struct can be checked alike.
+  bool IsValid(std::string* error) const;
+
   static IndexLoadOptions Verified() {
     IndexLoadOptions o;
     o.verify_checksums = true;

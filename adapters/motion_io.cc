@@ -203,8 +203,22 @@ Status WriteFileAtomically(const std::string& path, const std::string& bytes) {
 
 }  // namespace
 
+bool LoadOptions::IsValid(std::string* error) const {
+  if (read_frames < 0) {
+    *error = "read_frames must be >= 0 (0: every frame)";
+    return false;
+  }
+  AmcOptions amc;
+  amc.fps = amc_fps;
+  if (!amc.IsValid(error)) return false;
+  return bvh.IsValid(error);
+}
+
 StatusOr<Motion> LoadMotionFile(const std::string& path,
                                 const LoadOptions& options) {
+  if (std::string e; !options.IsValid(&e)) {
+    return Status::InvalidArgument(path + ": " + e);
+  }
   const std::string ext = LowerExtension(path);
   if (ext == ".bvh") {
     BvhOptions bvh = options.bvh;

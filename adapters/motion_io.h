@@ -32,12 +32,9 @@
 
 namespace kinematch {
 
-// Frames per second of AMC files, which do not say: HDM05's 120 Hz (the
-// default of every command's --amc-fps).
-constexpr double kDefaultAmcFps = 120;
-
 struct LoadOptions {
-  // Frames per second of AMC files (> 0).
+  // Frames per second of AMC files, which do not say (kDefaultAmcFps,
+  // adapters/asf_amc_reader.h: HDM05's 120 Hz).
   double amc_fps = kDefaultAmcFps;
   // ASF skeleton for AMC files; "" = find it beside the AMC
   // (see FindAsfForAmc).
@@ -47,9 +44,13 @@ struct LoadOptions {
   // > 0: read only the first read_frames frames of a BVH or AMC file (the
   // rest is not parsed). 0 = every frame.
   int64_t read_frames = 0;
+
+  // amc_fps as AmcOptions::IsValid wants it, bvh valid, read_frames >= 0.
+  bool IsValid(std::string* error) const;
 };
 
-// Loads a .bvh or .amc file. Other extensions: Status::NotSupported.
+// Loads a .bvh or .amc file. Other extensions: Status::NotSupported;
+// invalid options: Status::InvalidArgument.
 StatusOr<Motion> LoadMotionFile(const std::string& path,
                                 const LoadOptions& options = {});
 

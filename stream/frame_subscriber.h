@@ -40,6 +40,10 @@ struct SubscriberOptions {
   // Topic prefixes to subscribe to; empty = every topic (the service).
   std::vector<std::string> topics;
   CurveOptions curve;  // none by default (plain TCP)
+
+  // An endpoint, rcvhwm >= 0, poll_timeout_ms >= -1 (-1: wait forever),
+  // and valid CURVE options.
+  bool IsValid(std::string* error) const;
 };
 
 class FrameSubscriber {

@@ -19,9 +19,25 @@ struct MatchPublisher::Impl {
 MatchPublisher::MatchPublisher() : impl_(std::make_unique<Impl>()) {}
 MatchPublisher::~MatchPublisher() { Close(); }
 
+bool PublisherOptions::IsValid(std::string* error) const {
+  auto fail = [error](const char* message) {
+    if (error) *error = message;
+    return false;
+  };
+  if (endpoint.empty()) return fail("publish endpoint is empty");
+  if (sndhwm < 0) return fail("sndhwm must be >= 0 (0: no limit)");
+  if (linger_ms < -1) return fail("linger must be >= -1 ms (-1: forever)");
+  std::string curve_error;
+  if (!curve.IsValid(&curve_error)) {
+    if (error) *error = curve_error;
+    return false;
+  }
+  return true;
+}
+
 Status MatchPublisher::Open(const PublisherOptions& options) {
   std::lock_guard<std::mutex> lock(mu_);
-  if (std::string e; !options.curve.IsValid(&e)) {
+  if (std::string e; !options.IsValid(&e)) {
     return Status::InvalidArgument("publish endpoint " + options.endpoint +
                                    ": " + e);
   }

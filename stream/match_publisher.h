@@ -37,6 +37,10 @@ struct PublisherOptions {
   bool nodrop = false;   // ZMQ_XPUB_NODROP: count drops instead of silent
   int linger_ms = 500;   // time Close() gives queued messages to leave
   CurveOptions curve;    // none by default (plain TCP)
+
+  // An endpoint, sndhwm >= 0, linger_ms >= -1 (-1: wait forever), and valid
+  // CURVE options.
+  bool IsValid(std::string* error) const;
 };
 
 class MatchPublisher {

@@ -19,8 +19,20 @@ struct Proxy::Impl {
 Proxy::Proxy() = default;
 Proxy::~Proxy() { Stop(); }
 
+bool ProxyOptions::IsValid(std::string* error) const {
+  auto fail = [error](const char* message) {
+    if (error) *error = message;
+    return false;
+  };
+  if (frontend.empty()) return fail("proxy frontend endpoint is empty");
+  if (backend.empty()) return fail("proxy backend endpoint is empty");
+  if (hwm < 0) return fail("proxy hwm must be >= 0 (0: no limit)");
+  return true;
+}
+
 Status Proxy::Start(const ProxyOptions& options) {
   if (running()) return Status::InvalidArgument("proxy already running");
+  if (std::string e; !options.IsValid(&e)) return Status::InvalidArgument(e);
   impl_ = std::make_unique<Impl>();
   try {
     for (zmq::socket_t* s : {&impl_->frontend, &impl_->backend}) {

@@ -33,6 +33,9 @@ struct ProxyOptions {
   bool frontend_connect = false;  // connect instead of bind (chained proxies)
   bool backend_connect = false;
   int hwm = 100000;  // messages queued per peer, both sides
+
+  // Both endpoints set, hwm >= 0 (0: no limit).
+  bool IsValid(std::string* error) const;
 };
 
 struct ProxySideCounters {

@@ -41,9 +41,30 @@ bool FrameSource::Next(FrameData* out) {
   return true;
 }
 
+bool ReplayOptions::IsValid(std::string* error) const {
+  auto fail = [error](const char* message) {
+    if (error) *error = message;
+    return false;
+  };
+  auto finite_nonnegative = [](double x) { return std::isfinite(x) && x >= 0; };
+  if (session.empty()) return fail("replay session name is empty");
+  if (!finite_nonnegative(rate)) {
+    return fail("replay rate must be finite and >= 0 (0: as fast as possible)");
+  }
+  if (!finite_nonnegative(skeleton_every_seconds)) {
+    return fail("skeleton period must be finite and >= 0 s");
+  }
+  if (!finite_nonnegative(start_delay_seconds)) {
+    return fail("start delay must be finite and >= 0 s");
+  }
+  if (max_frames < 0) return fail("max_frames must be >= 0 (0: no limit)");
+  return true;
+}
+
 Status Replay(const std::vector<Motion>& motions, const ReplayOptions& options,
               FramePublisher* publisher, const std::atomic<bool>* stop,
               ReplayStats* stats) {
+  if (std::string e; !options.IsValid(&e)) return Status::InvalidArgument(e);
   if (motions.empty()) return Status::InvalidArgument("nothing to replay");
   for (const Motion& m : motions) {
     if (m.fps <= 0 || m.num_frames <= 0) {

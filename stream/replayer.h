@@ -35,6 +35,10 @@ struct ReplayOptions {
   double start_delay_seconds = 0.5;
   uint64_t first_seq = 1;
   int max_frames = 0;  // 0 = no limit (tests)
+
+  // A session name, and rate, skeleton period and start delay finite and
+  // >= 0, max_frames >= 0.
+  bool IsValid(std::string* error) const;
 };
 
 struct ReplayStats {

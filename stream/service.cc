@@ -49,6 +49,7 @@ bool ServiceOptions::IsValid(std::string* error) const {
   if (shard.count < 1 || shard.index < 0 || shard.index >= shard.count) {
     return fail("shard must be I/N with 0 <= I < N");
   }
+  if (!sessions.IsValid(error)) return false;
   if (!search.IsValid(error)) return false;
   return true;
 }

@@ -4,6 +4,7 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <cassert>
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -101,8 +102,38 @@ int64_t EstimateSessionBytes(const Skeleton& skeleton, double fps,
   return static_cast<int64_t>(bytes);
 }
 
+bool SessionManagerOptions::IsValid(std::string* error) const {
+  std::string message;
+  if (!analyzer.IsValid(&message)) {
+    if (error) *error = "analyzer: " + message;
+    return false;
+  }
+  auto fail = [error](const char* m) {
+    if (error) *error = m;
+    return false;
+  };
+  if (!(idle_timeout_seconds > 0) || !std::isfinite(idle_timeout_seconds)) {
+    return fail("idle timeout must be finite and > 0");
+  }
+  if (max_sessions < 1) return fail("max sessions must be >= 1");
+  if (max_session_bytes <= 0) return fail("max session bytes must be > 0");
+  if (!(status_interval_seconds >= 0) ||
+      !std::isfinite(status_interval_seconds)) {
+    return fail("status interval must be finite and >= 0");
+  }
+  if (max_tracked_names < 0) return fail("max tracked names must be >= 0");
+  return true;
+}
+
 SessionManager::SessionManager(const SessionManagerOptions& options)
-    : options_(options) {}
+    : options_(options) {
+  // A bad option (a zero idle timeout, no session allowed) would make every
+  // later decision meaningless; ServiceOptions::IsValid checks them first.
+  assert([&] {
+    std::string error;
+    return options.IsValid(&error);
+  }());
+}
 
 std::shared_ptr<Session> SessionManager::Find(const std::string& name) const {
   auto it = sessions_.find(name);

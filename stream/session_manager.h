@@ -100,6 +100,11 @@ struct SessionManagerOptions {
   // A user's joint map (`serve --joint-map`), tried before the built-in
   // rigs for every session's skeleton; null = built-in rigs only.
   std::shared_ptr<const JointMap> joint_map;
+
+  // The analyzer's options, idle timeout finite and > 0, max_sessions >= 1,
+  // max_session_bytes > 0, status interval finite and >= 0,
+  // max_tracked_names >= 0.
+  bool IsValid(std::string* error) const;
 };
 
 // A match request's window and what its MatchSet echoes; written and read

@@ -287,6 +287,29 @@ TEST_F(IndexFileTest, SaveThenLoadKeepsEveryMotion) {
   }
 }
 
+TEST_F(IndexFileTest, TheTreeAndSegmenterOptionsRoundTrip) {
+  // DatabaseOptions holds the tree's and the segmenter's options; the file
+  // keeps the fields it always kept, at the values in effect before they
+  // were nested (leaf size 16, not the tree's own 32; sigma floor 0.005,
+  // not the segmenter's 0.01).
+  StatusOr<std::unique_ptr<Database>> loaded = ParseIndex(bytes_, "mem");
+  ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
+  const DatabaseOptions& o = (*loaded)->options();
+  EXPECT_EQ(o.tree.branching, 8);
+  EXPECT_EQ(o.tree.leaf_size, 16);
+  EXPECT_EQ(o.segmenter.range, 2.0);
+  EXPECT_EQ(o.segmenter.sigma_floor, 0.005);
+  EXPECT_EQ(o.segment_min_seconds, 0.25);
+  EXPECT_EQ(o.tree.leaf_size, db_->options().tree.leaf_size);
+  EXPECT_EQ(o.segmenter.sigma_floor, db_->options().segmenter.sigma_floor);
+}
+
+TEST(IndexFile, LoadOptionsAreAlwaysValid) {
+  std::string error;
+  EXPECT_TRUE(IndexLoadOptions().IsValid(&error));
+  EXPECT_TRUE(IndexLoadOptions::Verified().IsValid(&error));
+}
+
 TEST_F(IndexFileTest, LoadedDatabaseBorrowsTheMappedBytes) {
   // The loaded columns are the file's bytes, not a parsed copy.
   StatusOr<std::unique_ptr<Database>> loaded = ParseIndex(bytes_, "mem");

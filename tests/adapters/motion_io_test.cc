@@ -89,5 +89,29 @@ TEST(MotionIo, MissingFileIsNotFound) {
   EXPECT_EQ(motion.status().code(), Status::Code::kNotFound);
 }
 
+TEST(LoadOptions, DefaultIsValidAndEachBadFieldIsRejected) {
+  std::string error;
+  EXPECT_TRUE(LoadOptions().IsValid(&error)) << error;
+  EXPECT_EQ(LoadOptions().amc_fps, 120.0);  // HDM05's rate
+  LoadOptions o;
+  o.amc_fps = 0;
+  EXPECT_FALSE(o.IsValid(&error));
+  o.amc_fps = std::nan("");
+  EXPECT_FALSE(o.IsValid(&error));
+  o = LoadOptions();
+  o.read_frames = -1;
+  EXPECT_FALSE(o.IsValid(&error));
+  o = LoadOptions();
+  o.bvh.scale_to_metres = -1;
+  EXPECT_FALSE(o.IsValid(&error));
+  // LoadMotionFile refuses them, naming the file, before opening it.
+  o = LoadOptions();
+  o.amc_fps = -5;
+  StatusOr<Motion> m = LoadMotionFile("/nonexistent/x.amc", o);
+  ASSERT_FALSE(m.ok());
+  EXPECT_EQ(m.status().code(), Status::Code::kInvalidArgument);
+  EXPECT_NE(m.status().message().find("x.amc"), std::string::npos);
+}
+
 }  // namespace
 }  // namespace kinematch

@@ -421,6 +421,17 @@ TEST(DatabaseOptions, RejectsBadValues) {
   EXPECT_TRUE(o.IsValid(&error));
   o.segmenter.range = 0;
   EXPECT_FALSE(o.IsValid(&error));
+  EXPECT_EQ(error.rfind("segmenter: ", 0), 0u) << error;
+  o = DatabaseOptions();
+  o.segmenter.sigma_floor = 0;
+  EXPECT_FALSE(o.IsValid(&error));
+  o = DatabaseOptions();
+  o.tree.leaf_size = 0;
+  EXPECT_FALSE(o.IsValid(&error));
+  EXPECT_EQ(error.rfind("tree: ", 0), 0u) << error;
+  o = DatabaseOptions();
+  o.tree.branching = 1;
+  EXPECT_FALSE(o.IsValid(&error));
   SearchOptions s;
   EXPECT_TRUE(s.IsValid(&error));
   s.top_k = 0;
