@@ -80,8 +80,7 @@ TEST(StreamOptions, ProxyOptions) {
              });
   // Start refuses them before opening a socket.
   Proxy proxy;
-  EXPECT_EQ(proxy.Start(ProxyOptions()).code(),
-            Status::Code::kInvalidArgument);
+  EXPECT_EQ(proxy.Start(ProxyOptions()).code(), Status::Code::kInvalidArgument);
   EXPECT_FALSE(proxy.running());
 }
 

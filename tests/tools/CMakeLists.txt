@@ -45,3 +45,8 @@ add_dependencies(serve_ops_test kinematch)
 kinematch_test(eval_test
   SOURCES eval_test.cc
   LIBS kinematch::tools)
+
+# The CLI's shared flags (tools/cli): defaults from the options structs.
+kinematch_test(cli_flags_test
+  SOURCES search_flags_test.cc
+  LIBS kinematch::tools)

@@ -594,7 +594,7 @@ struct StreamFlags {
   double rate = ServiceOptions().match_rate_hz;
   double window = ServiceOptions().sessions.analyzer.window_seconds;
   int workers = ServiceOptions().workers, repeat = 1;
-  bool lockstep = false, stagger = false, client_process = false;
+  bool lockstep = false, client_process = false;
   std::string serve_exe, serve_args, baseline_exe, baseline_args;
   SearchFlags search{SearchOptions::Live()};
   std::string shards_list = "1", frames_to, matches_from, curve = "off";
@@ -611,10 +611,8 @@ void StreamFlags::Register(Flags* flags) {
   flags->AddBool("lockstep", &lockstep,
                  "every session's frame i is sent at tick i, back to back, "
                  "stamped with one capture time (one capture system for all "
-                 "actors)");
-  flags->AddBool("stagger", &stagger,
-                 "sessions spread over each period, each frame stamped as "
-                 "sent (the default)");
+                 "actors); without it sessions are staggered over each "
+                 "period, each frame stamped as sent");
   flags->AddBool("client-process", &client_process,
                  "the service is a `kinematch serve` child process (this "
                  "binary, or --serve-exe); this process is only the client");
@@ -670,7 +668,6 @@ std::string StreamFlags::Check() {
   if (frames_to.empty() != matches_from.empty()) {
     return "--frames-to and --matches-from go together";
   }
-  if (lockstep && stagger) return "--lockstep and --stagger exclude each other";
   if (repeat < 1 || repeat > 100) return "--repeat must be in [1, 100]";
   if (!client_process && (!serve_exe.empty() || !baseline_exe.empty() ||
                           !serve_args.empty() || !baseline_args.empty())) {

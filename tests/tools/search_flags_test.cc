@@ -1,0 +1,163 @@
+// tests/tools/search_flags_test.cc: the CLI's flags read their defaults from
+// the options structs they set (tools/cli/search_flags.h, AnalysisFlags in
+// tools/cli/common.h), each flag sets the field it names, and the old
+// spelling --warp-penalty keeps its old meaning.
+
+#include <gtest/gtest.h>
+
+#include <string>
+#include <vector>
+
+#include "core/search.h"
+#include "tools/cli/common.h"
+#include "tools/cli/flags.h"
+#include "tools/cli/search_flags.h"
+
+namespace kinematch::tools {
+namespace {
+
+// The options `args` give on top of `defaults`, with the tuning flags and,
+// when asked, the experiments; false on a usage error.
+bool Parse(const std::vector<std::string>& args, SearchOptions* out,
+           const SearchOptions& defaults = SearchOptions(),
+           bool experiments = false) {
+  SearchFlags search(defaults);
+  Flags flags("test", "test");
+  search.Register(&flags, /*tuning=*/true);
+  if (experiments) search.RegisterExperiments(&flags);
+  if (flags.Parse(args) >= 0) return false;
+  return search.ToOptions(out).empty();
+}
+
+// The fields the flags set, compared one by one.
+void ExpectSameFlagFields(const SearchOptions& a, const SearchOptions& b) {
+  EXPECT_EQ(a.method, b.method);
+  EXPECT_EQ(a.top_k, b.top_k);
+  EXPECT_EQ(a.max_leaves, b.max_leaves);
+  EXPECT_EQ(a.max_candidates, b.max_candidates);
+  EXPECT_EQ(a.sketch_candidates, b.sketch_candidates);
+  EXPECT_EQ(a.sketch_share, b.sketch_share);
+  EXPECT_EQ(a.refine_top, b.refine_top);
+  EXPECT_EQ(a.refine_max, b.refine_max);
+  EXPECT_EQ(a.refine_share, b.refine_share);
+  EXPECT_EQ(a.refine_w_d, b.refine_w_d);
+  EXPECT_EQ(a.min_leaves, b.min_leaves);
+  EXPECT_EQ(a.leaf_ratio, b.leaf_ratio);
+  EXPECT_EQ(a.probe_intervals, b.probe_intervals);
+  EXPECT_EQ(a.min_confidence, b.min_confidence);
+  EXPECT_EQ(a.match_mode, b.match_mode);
+  EXPECT_EQ(a.clip_max_ratio, b.clip_max_ratio);
+  EXPECT_EQ(a.hub_weight, b.hub_weight);
+  EXPECT_EQ(a.match.w_d, b.match.w_d);
+  EXPECT_EQ(a.match.w_i, b.match.w_i);
+  EXPECT_EQ(a.match.value_weight, b.match.value_weight);
+  EXPECT_EQ(a.match.interval_warp_penalty, b.match.interval_warp_penalty);
+  EXPECT_EQ(a.match.frame_warp_penalty, b.match.frame_warp_penalty);
+  EXPECT_EQ(a.match.level2, b.match.level2);
+  EXPECT_EQ(a.match.corridor_margin, b.match.corridor_margin);
+  EXPECT_EQ(a.match.corridor_intervals, b.match.corridor_intervals);
+}
+
+TEST(SearchFlags, NoFlagsGiveTheDefaultsTheyWereMadeFrom) {
+  for (const SearchOptions& defaults :
+       {SearchOptions(), SearchOptions::Live()}) {
+    SearchOptions o;
+    o.top_k = 99;  // overwritten
+    ASSERT_TRUE(Parse({}, &o, defaults, /*experiments=*/true));
+    ExpectSameFlagFields(o, defaults);
+  }
+}
+
+TEST(SearchFlags, EachWarpPenaltyFlagSetsTheFieldItNames) {
+  const SearchOptions d;
+  ASSERT_NE(d.match.frame_warp_penalty, 0.3f);
+  ASSERT_NE(d.match.interval_warp_penalty, 0.7f);
+  SearchOptions o;
+  ASSERT_TRUE(Parse({"--frame-warp-penalty", "0.3"}, &o));
+  EXPECT_EQ(o.match.frame_warp_penalty, 0.3f);
+  EXPECT_EQ(o.match.interval_warp_penalty, d.match.interval_warp_penalty);
+  // The old spelling keeps its old meaning: the frame step.
+  o = SearchOptions();
+  ASSERT_TRUE(Parse({"--warp-penalty=0.3"}, &o));
+  EXPECT_EQ(o.match.frame_warp_penalty, 0.3f);
+  EXPECT_EQ(o.match.interval_warp_penalty, d.match.interval_warp_penalty);
+  o = SearchOptions();
+  ASSERT_TRUE(Parse({"--interval-warp-penalty", "0.7"}, &o));
+  EXPECT_EQ(o.match.interval_warp_penalty, 0.7f);
+  EXPECT_EQ(o.match.frame_warp_penalty, d.match.frame_warp_penalty);
+}
+
+TEST(SearchFlags, FloatFlagsRoundLikeTheDoubleTheyWere) {
+  SearchOptions o;
+  ASSERT_TRUE(Parse({"--w-d", "0.1", "--hub-weight", "0.35"}, &o));
+  EXPECT_EQ(o.match.w_d, static_cast<float>(0.1));
+  EXPECT_EQ(o.hub_weight, static_cast<float>(0.35));
+  EXPECT_FALSE(Parse({"--w-d", "x"}, &o));
+  EXPECT_FALSE(Parse({"--w-d", "inf"}, &o));
+}
+
+TEST(SearchFlags, TheLostExperimentsAreOnlyOnTheBenchFlags) {
+  SearchOptions o;
+  for (const char* flag : {"--leaf-ratio", "--min-leaves", "--refine-w-d"}) {
+    EXPECT_FALSE(Parse({flag, "2"}, &o)) << flag;
+  }
+  EXPECT_FALSE(Parse({"--probe-intervals"}, &o));
+  ASSERT_TRUE(Parse({"--leaf-ratio", "1.5", "--min-leaves", "2",
+                     "--probe-intervals", "--refine-w-d", "0.5"},
+                    &o, SearchOptions(), /*experiments=*/true));
+  EXPECT_EQ(o.leaf_ratio, 1.5f);
+  EXPECT_EQ(o.min_leaves, 2);
+  EXPECT_TRUE(o.probe_intervals);
+  EXPECT_EQ(o.refine_w_d, 0.5f);
+}
+
+TEST(SearchFlags, OutOfRangeValuesAreUsageErrors) {
+  SearchOptions o;
+  EXPECT_FALSE(Parse({"--min-confidence", "1.5"}, &o));
+  EXPECT_FALSE(Parse({"--top", "0"}, &o));
+  EXPECT_FALSE(Parse({"--interval-warp-penalty", "-1"}, &o));
+}
+
+TEST(AnalysisFlags, DefaultsAreDatabaseOptionsAndFlagsSetTheNestedFields) {
+  const DatabaseOptions d;
+  {
+    AnalysisFlags a;
+    Flags flags("test", "test");
+    a.Register(&flags);
+    ASSERT_LT(flags.Parse({}), 0);
+    DatabaseOptions o;
+    ASSERT_EQ(a.ToOptions(&o), "");
+    EXPECT_EQ(o.tree.branching, d.tree.branching);
+    EXPECT_EQ(o.tree.leaf_size, 16);  // the index's, not KMeansTreeOptions'
+    EXPECT_EQ(o.segmenter.range, d.segmenter.range);
+    EXPECT_EQ(o.segmenter.sigma_floor, 0.005);
+    EXPECT_EQ(o.segment_min_seconds, d.segment_min_seconds);
+    EXPECT_EQ(o.interval_max_seconds, d.interval_max_seconds);
+    EXPECT_EQ(o.normalize.turn_weight, d.normalize.turn_weight);
+    EXPECT_EQ(o.normalize.root_weight, d.normalize.root_weight);
+    EXPECT_EQ(o.ki.tau, d.ki.tau);
+    EXPECT_EQ(o.ki.refine_with_lm, d.ki.refine_with_lm);
+  }
+  AnalysisFlags a;
+  Flags flags("test", "test");
+  a.Register(&flags);
+  ASSERT_LT(flags.Parse({"--leaf-size", "4", "--branching", "3",
+                         "--segment-range", "1.5", "--ki-max-frames", "15",
+                         "--fps", "30", "--no-lm"}),
+            0);
+  DatabaseOptions o;
+  ASSERT_EQ(a.ToOptions(&o), "");
+  EXPECT_EQ(o.tree.leaf_size, 4);
+  EXPECT_EQ(o.tree.branching, 3);
+  EXPECT_EQ(o.segmenter.range, 1.5);
+  EXPECT_EQ(o.interval_max_seconds, 0.5);  // 15 frames at 30 Hz
+  EXPECT_FALSE(o.ki.refine_with_lm);
+  AnalysisFlags bad;
+  Flags bad_flags("test", "test");
+  bad.Register(&bad_flags);
+  ASSERT_LT(bad_flags.Parse({"--leaf-size", "0"}), 0);
+  EXPECT_NE(bad.ToOptions(&o), "");
+}
+
+}  // namespace
+}  // namespace kinematch::tools
