@@ -3,6 +3,8 @@
 // tools/cli/common.h), each flag sets the field it names, and the old
 // spelling --warp-penalty keeps its old meaning.
 
+#include "tools/cli/search_flags.h"
+
 #include <gtest/gtest.h>
 
 #include <string>
@@ -11,7 +13,6 @@
 #include "core/search.h"
 #include "tools/cli/common.h"
 #include "tools/cli/flags.h"
-#include "tools/cli/search_flags.h"
 
 namespace kinematch::tools {
 namespace {
@@ -141,10 +142,10 @@ TEST(AnalysisFlags, DefaultsAreDatabaseOptionsAndFlagsSetTheNestedFields) {
   AnalysisFlags a;
   Flags flags("test", "test");
   a.Register(&flags);
-  ASSERT_LT(flags.Parse({"--leaf-size", "4", "--branching", "3",
-                         "--segment-range", "1.5", "--ki-max-frames", "15",
-                         "--fps", "30", "--no-lm"}),
-            0);
+  ASSERT_LT(
+      flags.Parse({"--leaf-size", "4", "--branching", "3", "--segment-range",
+                   "1.5", "--ki-max-frames", "15", "--fps", "30", "--no-lm"}),
+      0);
   DatabaseOptions o;
   ASSERT_EQ(a.ToOptions(&o), "");
   EXPECT_EQ(o.tree.leaf_size, 4);

@@ -93,8 +93,9 @@ void SearchFlags::Register(Flags* flags, bool tuning) {
   flags->AddFloat("value-weight", &o.match.value_weight,
                   "level-1 value term weight");
   flags->AddFloat("frame-warp-penalty", &o.match.frame_warp_penalty,
-                  "non-diagonal frame step cost (exhaustive DTW, corridor); "
-                  "--warp-penalty is its old spelling");
+                  "non-diagonal frame step cost (exhaustive DTW, corridor; "
+                  "the old spelling --warp-penalty sets this one too, not "
+                  "--interval-warp-penalty)");
   flags->AddAlias("warp-penalty", "frame-warp-penalty");
   flags->AddFloat("interval-warp-penalty", &o.match.interval_warp_penalty,
                   "two-level level-1 non-diagonal (interval) step cost");

@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <functional>
 #include <thread>
 
 #include "adapters/index_file.h"
@@ -95,16 +96,8 @@ Status WriteCheckedIndex(const Database& db, const std::string& out) {
   return Status::Ok();
 }
 
-}  // namespace
-
-int RunBuild(const std::vector<std::string>& args) {
-  Flags flags("kinematch build --out INDEX [options] PATH...",
-              "Builds an index over motion files. PATH is a .bvh/.amc file, a "
-              "folder (searched\nrecursively) or a CSV with a `path` column "
-              "(resolved against --root; a `label`\ncolumn is kept). Bad files "
-              "are listed and skipped; the exit code is 0 when some\nfile was "
-              "indexed (with --strict: 1, and no index is written, when any "
-              "file is bad).");
+// Every `build` flag's value.
+struct BuildFlags {
   std::string out, root = DefaultDataRoot();
   bool strict = false, quiet = false;
   double amc_fps = kDefaultAmcFps;
@@ -112,48 +105,38 @@ int RunBuild(const std::vector<std::string>& args) {
       static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   AnalysisFlags analysis;
   JointMapFlag joint_map;
-  flags.AddString("out", &out, "index file to write");
-  flags.AddString("root", &root, "folder CSV paths are relative to");
-  flags.AddBool("strict", &strict,
-                "exit 1 without writing the index if any file is bad");
-  flags.AddBool("quiet", &quiet, "no progress on stderr");
-  flags.AddDouble("amc-fps", &amc_fps, "frame rate of AMC files");
-  flags.AddInt("threads", &threads, "worker threads");
-  analysis.Register(&flags);
-  joint_map.Register(&flags);
-  if (int rc = flags.Parse(args); rc >= 0) return rc;
-  if (out.empty()) return flags.UsageError("--out is required");
-  if (flags.positional().empty()) return flags.UsageError("no input PATH");
-  if (!SourceFpsInRange(amc_fps)) {
-    char buffer[128];
-    std::snprintf(buffer, sizeof(buffer), "--amc-fps %g is outside [%g, %g] Hz",
-                  amc_fps, kMinSourceFps, kMaxSourceFps);
-    return flags.UsageError(buffer);
+
+  void Register(Flags* flags) {
+    flags->AddString("out", &out, "index file to write");
+    flags->AddString("root", &root, "folder CSV paths are relative to");
+    flags->AddBool("strict", &strict,
+                   "exit 1 without writing the index if any file is bad");
+    flags->AddBool("quiet", &quiet, "no progress on stderr");
+    flags->AddDouble("amc-fps", &amc_fps, "frame rate of AMC files");
+    flags->AddInt("threads", &threads, "worker threads");
+    analysis.Register(flags);
+    joint_map.Register(flags);
   }
-  // An interrupted build removes what it was writing; a file size limit
-  // (ulimit -f) is an error to report, not a signal that kills.
-  std::signal(SIGINT, RemoveTemporariesAndDie);
-  std::signal(SIGTERM, RemoveTemporariesAndDie);
-  std::signal(SIGHUP, RemoveTemporariesAndDie);
-  std::signal(SIGXFSZ, SIG_IGN);
-  DatabaseOptions options;
-  if (std::string e = analysis.ToOptions(&options); !e.empty()) {
-    return flags.UsageError(e);
+  // The flags' own checks: a usage error's exit code, or -1 when fine.
+  int Check(const Flags& flags) const {
+    if (out.empty()) return flags.UsageError("--out is required");
+    if (flags.positional().empty()) return flags.UsageError("no input PATH");
+    if (!SourceFpsInRange(amc_fps)) {
+      char buffer[128];
+      std::snprintf(buffer, sizeof(buffer),
+                    "--amc-fps %g is outside [%g, %g] Hz", amc_fps,
+                    kMinSourceFps, kMaxSourceFps);
+      return flags.UsageError(buffer);
+    }
+    return -1;
   }
-  if (int rc = joint_map.Load(); rc >= 0) return rc;
-  std::vector<InputFile> inputs;
-  if (Status s = CollectInputs(flags.positional(), root, &inputs); !s.ok()) {
-    std::fprintf(stderr, "error: %s\n", s.ToString().c_str());
-    return kExitBadInput;
-  }
-  if (inputs.empty()) {
-    std::fprintf(stderr, "error: no .bvh or .amc files in the given paths\n");
-    return kExitBadInput;
-  }
-  BuildReport report;
-  // A terminal gets one updating line; a log or pipe a line per tenth.
+};
+
+// Progress on stderr (none when quiet): a terminal gets one updating line;
+// a log or pipe a line per tenth.
+std::function<void(int, int)> ProgressPrinter(bool quiet) {
   const bool tty = ::isatty(2) != 0;
-  auto progress = [&](int done, int total) {
+  return [quiet, tty](int done, int total) {
     if (quiet) return;
     if (tty) {
       if (done == total || done % 25 == 0) {
@@ -164,18 +147,17 @@ int RunBuild(const std::vector<std::string>& args) {
       std::fprintf(stderr, "analysed %d/%d files\n", done, total);
     }
   };
-  StatusOr<std::unique_ptr<Database>> db = BuildDatabase(
-      inputs, options, amc_fps, threads, progress, &report, joint_map.get());
-  if (!db.ok()) {
-    std::fprintf(stderr, "error: %s\n", db.status().ToString().c_str());
-    return kExitBadInput;
-  }
+}
+
+// Lists the bad files; kExitBadInput when the index must not be written
+// (--strict and a bad file, or nothing indexed), else -1.
+int CheckReport(const BuildReport& report, const BuildFlags& f) {
   for (const auto& [name, error] : report.bad) {
     std::fprintf(stderr, "bad file: %s\n", error.c_str());
   }
-  if (strict && !report.bad.empty()) {
+  if (f.strict && !report.bad.empty()) {
     std::fprintf(stderr, "error: --strict: %zu bad file(s); %s not written\n",
-                 report.bad.size(), out.c_str());
+                 report.bad.size(), f.out.c_str());
     return kExitBadInput;
   }
   if (report.indexed == 0) {
@@ -183,65 +165,122 @@ int RunBuild(const std::vector<std::string>& args) {
                  report.bad.size());
     return kExitBadInput;
   }
-  // The hub correction's radii (core/hubness.h), measured with the offline
-  // defaults; before the calibration, whose null scores are hub-corrected.
-  double radii_seconds = 0;
-  {
-    const double tr = NowSeconds();
-    if (Status s = AddNeighbourRadii(db->get(), SearchOptions(), threads);
-        !s.ok() && !quiet) {
-      std::fprintf(stderr,
-                   "warning: no neighbour radii (hits rank by distance): "
-                   "%s\n",
-                   s.ToString().c_str());
-    }
-    radii_seconds = NowSeconds() - tr;
+  return -1;
+}
+
+// The hub correction's radii (core/hubness.h), measured with the offline
+// defaults; before the calibration, whose null scores are hub-corrected.
+// Returns the seconds it took; on failure the index keeps none (warned).
+double AddRadii(Database* db, const BuildFlags& f) {
+  const double t0 = NowSeconds();
+  if (Status s = AddNeighbourRadii(db, SearchOptions(), f.threads);
+      !s.ok() && !f.quiet) {
+    std::fprintf(stderr,
+                 "warning: no neighbour radii (hits rank by distance): "
+                 "%s\n",
+                 s.ToString().c_str());
   }
-  // The confidence calibration (core/confidence.h), from a fixed seed.
-  double calibration_seconds = 0;
-  {
-    const double tc = NowSeconds();
-    CalibrationOptions co;
-    co.threads = std::max(1, threads);
-    StatusOr<ConfidenceCalibration> cal = CalibrateConfidence(**db, co);
-    if (cal.ok()) {
-      (*db)->SetCalibration(
-          std::make_shared<const ConfidenceCalibration>(std::move(*cal)));
-    } else if (!quiet) {
-      std::fprintf(stderr,
-                   "warning: no confidence calibration (hits carry "
-                   "confidence unknown): %s\n",
-                   cal.status().ToString().c_str());
-    }
-    calibration_seconds = NowSeconds() - tc;
+  return NowSeconds() - t0;
+}
+
+// The confidence calibration (core/confidence.h), from a fixed seed.
+// Returns the seconds it took; on failure the index has none (warned).
+double AddCalibration(Database* db, const BuildFlags& f) {
+  const double t0 = NowSeconds();
+  CalibrationOptions co;
+  co.threads = std::max(1, f.threads);
+  StatusOr<ConfidenceCalibration> cal = CalibrateConfidence(*db, co);
+  if (cal.ok()) {
+    db->SetCalibration(
+        std::make_shared<const ConfidenceCalibration>(std::move(*cal)));
+  } else if (!f.quiet) {
+    std::fprintf(stderr,
+                 "warning: no confidence calibration (hits carry "
+                 "confidence unknown): %s\n",
+                 cal.status().ToString().c_str());
   }
-  if (Status s = WriteCheckedIndex(**db, out); !s.ok()) {
-    std::fprintf(stderr, "error: %s\n", s.ToString().c_str());
-    return kExitBadInput;
-  }
+  return NowSeconds() - t0;
+}
+
+// What was indexed, and how long the radii and the calibration took.
+void PrintBuildSummary(const Database& db, const BuildReport& report,
+                       const BuildFlags& f, double radii_seconds,
+                       double calibration_seconds) {
   int64_t intervals = 0;
-  for (int i = 0; i < (*db)->num_motions(); ++i) {
-    intervals += (*db)->motion(i).num_intervals();
+  for (int i = 0; i < db.num_motions(); ++i) {
+    intervals += db.motion(i).num_intervals();
   }
   std::fprintf(stderr,
                "indexed %d motions (%lld feature frames at %g Hz, %lld "
                "kinetic intervals, %d segments), %zu bad, in %.2f s -> %s\n",
-               report.indexed, static_cast<long long>((*db)->total_frames()),
-               options.normalize.fps, static_cast<long long>(intervals),
-               (*db)->total_segments(), report.bad.size(), report.seconds,
-               out.c_str());
-  if ((*db)->has_neighbour_radii() && !quiet) {
+               report.indexed, static_cast<long long>(db.total_frames()),
+               db.options().normalize.fps, static_cast<long long>(intervals),
+               db.total_segments(), report.bad.size(), report.seconds,
+               f.out.c_str());
+  if (db.has_neighbour_radii() && !f.quiet) {
     std::fprintf(stderr, "neighbour radii (hub correction) in %.2f s\n",
                  radii_seconds);
   }
-  if (const ConfidenceCalibration* cal = (*db)->calibration();
-      cal != nullptr && !quiet) {
+  if (const ConfidenceCalibration* cal = db.calibration();
+      cal != nullptr && !f.quiet) {
     std::fprintf(stderr,
                  "confidence calibrated on %u unrelated windows in %.2f s "
                  "(median null distance %.4g)\n",
                  cal->samples(), calibration_seconds,
                  cal->quantiles()[cal->quantiles().size() / 2]);
   }
+}
+
+}  // namespace
+
+int RunBuild(const std::vector<std::string>& args) {
+  Flags flags("kinematch build --out INDEX [options] PATH...",
+              "Builds an index over motion files. PATH is a .bvh/.amc file, a "
+              "folder (searched\nrecursively) or a CSV with a `path` column "
+              "(resolved against --root; a `label`\ncolumn is kept). Bad files "
+              "are listed and skipped; the exit code is 0 when some\nfile was "
+              "indexed (with --strict: 1, and no index is written, when any "
+              "file is bad).");
+  BuildFlags f;
+  f.Register(&flags);
+  if (int rc = flags.Parse(args); rc >= 0) return rc;
+  if (int rc = f.Check(flags); rc >= 0) return rc;
+  // An interrupted build removes what it was writing; a file size limit
+  // (ulimit -f) is an error to report, not a signal that kills.
+  std::signal(SIGINT, RemoveTemporariesAndDie);
+  std::signal(SIGTERM, RemoveTemporariesAndDie);
+  std::signal(SIGHUP, RemoveTemporariesAndDie);
+  std::signal(SIGXFSZ, SIG_IGN);
+  DatabaseOptions options;
+  if (std::string e = f.analysis.ToOptions(&options); !e.empty()) {
+    return flags.UsageError(e);
+  }
+  if (int rc = f.joint_map.Load(); rc >= 0) return rc;
+  std::vector<InputFile> inputs;
+  if (Status s = CollectInputs(flags.positional(), f.root, &inputs); !s.ok()) {
+    std::fprintf(stderr, "error: %s\n", s.ToString().c_str());
+    return kExitBadInput;
+  }
+  if (inputs.empty()) {
+    std::fprintf(stderr, "error: no .bvh or .amc files in the given paths\n");
+    return kExitBadInput;
+  }
+  BuildReport report;
+  StatusOr<std::unique_ptr<Database>> db =
+      BuildDatabase(inputs, options, f.amc_fps, f.threads,
+                    ProgressPrinter(f.quiet), &report, f.joint_map.get());
+  if (!db.ok()) {
+    std::fprintf(stderr, "error: %s\n", db.status().ToString().c_str());
+    return kExitBadInput;
+  }
+  if (int rc = CheckReport(report, f); rc >= 0) return rc;
+  const double radii_seconds = AddRadii(db->get(), f);
+  const double calibration_seconds = AddCalibration(db->get(), f);
+  if (Status s = WriteCheckedIndex(**db, f.out); !s.ok()) {
+    std::fprintf(stderr, "error: %s\n", s.ToString().c_str());
+    return kExitBadInput;
+  }
+  PrintBuildSummary(**db, report, f, radii_seconds, calibration_seconds);
   return kExitOk;
 }
 

@@ -26,6 +26,77 @@ double MedianSeconds(int repeat, Fn&& fn) {
   std::sort(t.begin(), t.end());
   return t[t.size() / 2];
 }
+
+// One timed matching: its distance, cells and median seconds.
+struct TimedMatch {
+  float distance = 0;
+  int64_t cells = 0;
+  double seconds = 0;
+};
+
+// Full frame DDTW of the two motions (sum-of-lengths normalised).
+TimedMatch TimeDdtw(const AnalyzedMotion& ma, const AnalyzedMotion& mb,
+                    int repeat) {
+  TimedMatch t;
+  DtwOptions dtw;
+  dtw.normalization = DtwNormalization::kSumOfLengths;
+  DtwScratch scratch;
+  const SeqView sa{ma.seq.features.data(), ma.seq.num_frames, ma.seq.dims};
+  const SeqView sb{mb.seq.features.data(), mb.seq.num_frames, mb.seq.dims};
+  t.seconds = MedianSeconds(repeat, [&] {
+    DtwStats st;
+    t.distance = DdtwDistance(sa, sb, dtw, &scratch,
+                              std::numeric_limits<float>::infinity(), &st);
+    t.cells = st.cells;
+  });
+  return t;
+}
+
+// The paper's matching (Table 1): pure DDTW at level 1, whole motions.
+// REQUIRES: both motions have a kinetic interval.
+TimedMatch TimeTwoLevel(const AnalyzedMotion& ma, const AnalyzedMotion& mb,
+                        int repeat) {
+  TimedMatch t;
+  const TwoLevelOptions tl = TwoLevelOptions::Paper();
+  TwoLevelScratch scratch;
+  const MotionView ma_view = ViewOf(ma);
+  const IntervalView va = IntervalsOf(ma_view, 0, ma.num_intervals());
+  const MotionView mb_view = ViewOf(mb);
+  const IntervalView vb = IntervalsOf(mb_view, 0, mb.num_intervals());
+  t.seconds = MedianSeconds(repeat, [&] {
+    const TwoLevelResult r = MatchTwoLevel(va, vb, tl, &scratch);
+    t.distance = r.distance;
+    t.cells = r.cells;
+  });
+  return t;
+}
+
+void PrintMatch(const TimedMatch& t, const std::string& method, bool json,
+                int repeat, const AnalyzedMotion& ma, const AnalyzedMotion& mb,
+                double fps, double analyze_seconds) {
+  if (json) {
+    const Json line = {{"distance", JsonNumber(t.distance)},
+                       {"seconds", JsonFixed(t.seconds, 9)},
+                       {"analyze_seconds", JsonFixed(analyze_seconds, 6)},
+                       {"cells", t.cells},
+                       {"frames_a", ma.seq.num_frames},
+                       {"frames_b", mb.seq.num_frames},
+                       {"intervals_a", ma.num_intervals()},
+                       {"intervals_b", mb.num_intervals()},
+                       {"method", method}};
+    std::printf("%s\n", JsonDump(line).c_str());
+    return;
+  }
+  std::printf("%s distance %.6g in %.6f s (median of %d; %lld cells)\n",
+              method.c_str(), t.distance, t.seconds, std::max(1, repeat),
+              static_cast<long long>(t.cells));
+  std::printf(
+      "A: %d frames, %d intervals; B: %d frames, %d intervals; "
+      "features at %g Hz took %.3f s\n",
+      ma.seq.num_frames, ma.num_intervals(), mb.seq.num_frames,
+      mb.num_intervals(), fps, analyze_seconds);
+}
+
 }  // namespace
 
 int RunMatch(const std::vector<std::string>& args) {
@@ -84,60 +155,14 @@ int RunMatch(const std::vector<std::string>& args) {
   const AnalyzedMotion mb = AnalyzeMotion(b->body, options);
   const double analyze_seconds = NowSeconds() - t0;
 
-  float distance = 0;
-  int64_t cells = 0;
-  double seconds = 0;
-  if (method == "ddtw") {
-    DtwOptions dtw;
-    dtw.normalization = DtwNormalization::kSumOfLengths;
-    DtwScratch scratch;
-    const SeqView sa{ma.seq.features.data(), ma.seq.num_frames, ma.seq.dims};
-    const SeqView sb{mb.seq.features.data(), mb.seq.num_frames, mb.seq.dims};
-    seconds = MedianSeconds(repeat, [&] {
-      DtwStats st;
-      distance = DdtwDistance(sa, sb, dtw, &scratch,
-                              std::numeric_limits<float>::infinity(), &st);
-      cells = st.cells;
-    });
-  } else {
-    if (ma.intervals.empty() || mb.intervals.empty()) {
-      std::fprintf(stderr, "error: a motion has no kinetic interval\n");
-      return kExitBadInput;
-    }
-    // The paper's matching (Table 1): pure DDTW at level 1, whole motions.
-    const TwoLevelOptions tl = TwoLevelOptions::Paper();
-    TwoLevelScratch scratch;
-    const MotionView ma_view = ViewOf(ma);
-    const IntervalView va = IntervalsOf(ma_view, 0, ma.num_intervals());
-    const MotionView mb_view = ViewOf(mb);
-    const IntervalView vb = IntervalsOf(mb_view, 0, mb.num_intervals());
-    seconds = MedianSeconds(repeat, [&] {
-      const TwoLevelResult r = MatchTwoLevel(va, vb, tl, &scratch);
-      distance = r.distance;
-      cells = r.cells;
-    });
+  if (method != "ddtw" && (ma.intervals.empty() || mb.intervals.empty())) {
+    std::fprintf(stderr, "error: a motion has no kinetic interval\n");
+    return kExitBadInput;
   }
-  if (json) {
-    const Json line = {{"distance", JsonNumber(distance)},
-                       {"seconds", JsonFixed(seconds, 9)},
-                       {"analyze_seconds", JsonFixed(analyze_seconds, 6)},
-                       {"cells", cells},
-                       {"frames_a", ma.seq.num_frames},
-                       {"frames_b", mb.seq.num_frames},
-                       {"intervals_a", ma.num_intervals()},
-                       {"intervals_b", mb.num_intervals()},
-                       {"method", method}};
-    std::printf("%s\n", JsonDump(line).c_str());
-  } else {
-    std::printf("%s distance %.6g in %.6f s (median of %d; %lld cells)\n",
-                method.c_str(), distance, seconds, std::max(1, repeat),
-                static_cast<long long>(cells));
-    std::printf(
-        "A: %d frames, %d intervals; B: %d frames, %d intervals; "
-        "features at %g Hz took %.3f s\n",
-        ma.seq.num_frames, ma.num_intervals(), mb.seq.num_frames,
-        mb.num_intervals(), options.normalize.fps, analyze_seconds);
-  }
+  const TimedMatch t = method == "ddtw" ? TimeDdtw(ma, mb, repeat)
+                                        : TimeTwoLevel(ma, mb, repeat);
+  PrintMatch(t, method, json, repeat, ma, mb, options.normalize.fps,
+             analyze_seconds);
   return kExitOk;
 }
 

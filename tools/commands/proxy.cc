@@ -38,34 +38,28 @@ int RunProxy(const std::vector<std::string>& args) {
       "their subscriptions back upstream\n(zmq_proxy). Logs its counters "
       "periodically and on exit; SIGINT/SIGTERM exit 0.\nTopology: "
       "docs/operations.md.");
-  std::string frontend, backend, level = "info";
-  bool frontend_connect = false, backend_connect = false;
-  int hwm = 100000;
+  // The proxy's flags are bound to ProxyOptions' fields (its defaults).
+  ProxyOptions o;
+  std::string level = "info";
   double stats = 10.0;
-  flags.AddString("frontend", &frontend,
+  flags.AddString("frontend", &o.frontend,
                   "XSUB endpoint publishers connect to, e.g. tcp://*:5555");
-  flags.AddString("backend", &backend,
+  flags.AddString("backend", &o.backend,
                   "XPUB endpoint subscribers connect to, e.g. tcp://*:5556");
-  flags.AddBool("frontend-connect", &frontend_connect,
+  flags.AddBool("frontend-connect", &o.frontend_connect,
                 "connect the frontend instead of binding (chained proxies)");
-  flags.AddBool("backend-connect", &backend_connect,
+  flags.AddBool("backend-connect", &o.backend_connect,
                 "connect the backend instead of binding");
-  flags.AddInt("hwm", &hwm, "messages queued per peer, both sides");
+  flags.AddInt("hwm", &o.hwm, "messages queued per peer, both sides");
   flags.AddDouble("stats-every", &stats, "counter log period, s (0: off)");
   flags.AddString("log-level", &level, "trace, debug, info, warn, error");
   if (int rc = flags.Parse(args); rc >= 0) return rc;
-  if (frontend.empty()) return flags.UsageError("--frontend is required");
-  if (backend.empty()) return flags.UsageError("--backend is required");
-  if (hwm < 1) return flags.UsageError("--hwm must be >= 1");
+  if (o.frontend.empty()) return flags.UsageError("--frontend is required");
+  if (o.backend.empty()) return flags.UsageError("--backend is required");
+  if (o.hwm < 1) return flags.UsageError("--hwm must be >= 1");
   if (!(stats >= 0)) return flags.UsageError("--stats-every must be >= 0");
   spdlog::set_level(spdlog::level::from_str(level));
 
-  ProxyOptions o;
-  o.frontend = frontend;
-  o.backend = backend;
-  o.frontend_connect = frontend_connect;
-  o.backend_connect = backend_connect;
-  o.hwm = hwm;
   std::signal(SIGINT, OnSignal);
   std::signal(SIGTERM, OnSignal);
   Proxy proxy;

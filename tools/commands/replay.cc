@@ -25,17 +25,20 @@ int RunReplay(const std::vector<std::string>& args) {
       "frame.<NAME>),\npaced in real time (--rate 0: as fast as possible), "
       "connecting its PUB to the\nservice's frame endpoint (--bind to bind "
       "instead).");
-  std::string to, session = "replay";
-  double rate = 1.0, amc_fps = kDefaultAmcFps, delay = 0.5;
-  bool loop = false, bind = false;
-  int max_frames = 0;
+  // The replay's flags are bound to ReplayOptions' fields (its defaults).
+  ReplayOptions r;
+  std::string to;
+  double amc_fps = kDefaultAmcFps;
+  bool bind = false;
   flags.AddString("to", &to, "frame endpoint, e.g. tcp://127.0.0.1:5555");
-  flags.AddString("session", &session, "session name");
-  flags.AddDouble("rate", &rate, "playback speed (0: as fast as possible)");
-  flags.AddBool("loop", &loop, "start over at the end");
+  flags.AddString("session", &r.session, "session name");
+  flags.AddDouble("rate", &r.rate, "playback speed (0: as fast as possible)");
+  flags.AddBool("loop", &r.loop, "start over at the end");
   flags.AddBool("bind", &bind, "bind instead of connect");
-  flags.AddDouble("delay", &delay, "seconds to wait before the first frame");
-  flags.AddInt("max-frames", &max_frames, "stop after this many (0: no limit)");
+  flags.AddDouble("delay", &r.start_delay_seconds,
+                  "seconds to wait before the first frame");
+  flags.AddInt("max-frames", &r.max_frames,
+               "stop after this many (0: no limit)");
   flags.AddDouble("amc-fps", &amc_fps, "frame rate of AMC files");
   JointMapFlag joint_map;
   joint_map.Register(&flags);
@@ -51,8 +54,8 @@ int RunReplay(const std::vector<std::string>& args) {
     return flags.UsageError(e);
   }
   if (flags.positional().empty()) return flags.UsageError("no FILE given");
-  if (!(rate >= 0)) return flags.UsageError("--rate must be >= 0");
-  if (session.empty() || session.size() > kMaxSessionName) {
+  if (!(r.rate >= 0)) return flags.UsageError("--rate must be >= 0");
+  if (r.session.empty() || r.session.size() > kMaxSessionName) {
     return flags.UsageError("--session must be 1-128 characters");
   }
   if (curve_server.empty() != curve_secret.empty()) {
@@ -90,12 +93,6 @@ int RunReplay(const std::vector<std::string>& args) {
   }
   std::signal(SIGINT, OnSignal);
   std::signal(SIGTERM, OnSignal);
-  ReplayOptions r;
-  r.session = session;
-  r.rate = rate;
-  r.loop = loop;
-  r.start_delay_seconds = delay;
-  r.max_frames = max_frames;
   ReplayStats stats;
   Status st = Replay(motions, r, &pub, &g_stop, &stats);
   pub.Close();
@@ -103,7 +100,7 @@ int RunReplay(const std::vector<std::string>& args) {
                "replayed %llu frames (%llu dropped) of %zu file(s) as '%s'\n",
                static_cast<unsigned long long>(stats.frames_sent),
                static_cast<unsigned long long>(stats.frames_dropped),
-               motions.size(), session.c_str());
+               motions.size(), r.session.c_str());
   if (!st.ok()) {
     std::fprintf(stderr, "error: %s\n", st.ToString().c_str());
     return kExitBadInput;
