@@ -60,17 +60,19 @@ const char* MatchModeName(MatchMode mode);
 struct SearchOptions {
   SearchMethod method = SearchMethod::kTwoLevel;
   int top_k = 10;
-  // Tree leaves visited per query unit (two-level only). With leaf_ratio >
-  // 0 the count adapts: at least min_leaves, then further leaves while the
-  // next branch's centroid is within leaf_ratio x the first leaf's distance
-  // (LeafBudget, core/kmeans_tree.h), up to max_leaves: more probes where a
-  // query unit lies between many clusters, fewer where it is unambiguous.
+  // Tree leaves visited per query unit (two-level only).
   int max_leaves = 16;
+  // Experiments that lost (docs/design.md, "Index"; only `bench
+  // build|query|features` has their flags, SearchFlags::
+  // RegisterExperiments):
+  //   - adaptive leaves: with leaf_ratio > 0, at least min_leaves, then
+  //     further leaves while the next branch's centroid is within
+  //     leaf_ratio x the first leaf's distance (LeafBudget,
+  //     core/kmeans_tree.h), up to max_leaves;
+  //   - probe_intervals: also probe the segment tree with each query
+  //     kinetic interval's mean (segment index only).
   int min_leaves = 4;
   float leaf_ratio = 0;
-  // Also probe the segment tree with each query kinetic interval's mean
-  // (segment index only): a second, finer averaging of the same query
-  // reaches database segments whose boundaries fall elsewhere.
   bool probe_intervals = false;
   // Candidate motions matched (two-level only), the best by unit votes; 0 =
   // all that the tree found.
@@ -115,7 +117,8 @@ struct SearchOptions {
   float refine_share = 0.05f;
   // Weight of the level-1 score in the re-ranked head's distance (w_d of the
   // head); 0 ranks the head by the corridor DTW alone, which then estimates
-  // the exhaustive distance (for recall against exhaustive search).
+  // the exhaustive distance (for recall against exhaustive search). An
+  // experiment's knob too (bench only, see above).
   float refine_w_d = 0.0f;
   // false: rank candidates by frame-level subsequence DTW over their
   // regions instead of two-level matching (the paper's M_GS, Gaussian
