@@ -60,17 +60,19 @@ const char* MatchModeName(MatchMode mode);
 struct SearchOptions {
   SearchMethod method = SearchMethod::kTwoLevel;
   int top_k = 10;
-  // Tree leaves visited per query unit (two-level only). With leaf_ratio >
-  // 0 the count adapts: at least min_leaves, then further leaves while the
-  // next branch's centroid is within leaf_ratio x the first leaf's distance
-  // (LeafBudget, core/kmeans_tree.h), up to max_leaves: more probes where a
-  // query unit lies between many clusters, fewer where it is unambiguous.
+  // Tree leaves visited per query unit (two-level only).
   int max_leaves = 16;
+  // Experiments that lost (docs/design.md, "Index"; only `bench
+  // build|query|features` has their flags, SearchFlags::
+  // RegisterExperiments):
+  //   - adaptive leaves: with leaf_ratio > 0, at least min_leaves, then
+  //     further leaves while the next branch's centroid is within
+  //     leaf_ratio x the first leaf's distance (LeafBudget,
+  //     core/kmeans_tree.h), up to max_leaves;
+  //   - probe_intervals: also probe the segment tree with each query
+  //     kinetic interval's mean (segment index only).
   int min_leaves = 4;
   float leaf_ratio = 0;
-  // Also probe the segment tree with each query kinetic interval's mean
-  // (segment index only): a second, finer averaging of the same query
-  // reaches database segments whose boundaries fall elsewhere.
   bool probe_intervals = false;
   // Candidate motions matched (two-level only), the best by unit votes; 0 =
   // all that the tree found.
@@ -90,14 +92,14 @@ struct SearchOptions {
   //   - eq. 9: Sim' = w_d * Sim + w_i * sum over matched intervals of
   //     speed_ratio * weighted arc distance, per-track weights omega in
   //     joint_weights (empty: all 1);
-  //   - warp_penalty: a non-diagonal level-1 step, in squared feature units;
+  //   - interval_warp_penalty: a non-diagonal level-1 step, in squared
+  //     feature units;
   //   - frame_warp_penalty: a non-diagonal frame step, both in the corridor
   //     re-rank and in exhaustive search (subsequence search has no band:
   //     the penalty keeps a query from folding onto a few frames);
   //   - value_weight: the level-1 value term;
   //   - level2: what level 2 refines with (the paper's arcs by default);
   //   - corridor_margin / corridor_intervals: the re-rank's corridor.
-  // abandon_above is set per candidate by the search and ignored here.
   TwoLevelOptions match;
   // The best refine_top candidates of level 2 are re-ranked by the frame
   // corridor (Level2::kCorridor) and stay ahead of the rest; 0 = none.
@@ -115,17 +117,17 @@ struct SearchOptions {
   float refine_share = 0.05f;
   // Weight of the level-1 score in the re-ranked head's distance (w_d of the
   // head); 0 ranks the head by the corridor DTW alone, which then estimates
-  // the exhaustive distance (for recall against exhaustive search).
+  // the exhaustive distance (for recall against exhaustive search). An
+  // experiment's knob too (bench only, see above).
   float refine_w_d = 0.0f;
   // false: rank candidates by frame-level subsequence DTW over their
   // regions instead of two-level matching (the paper's M_GS, Gaussian
   // segments only; for the Table 2 comparison).
   bool match_intervals = true;
-  // Skip database motions whose name equals this (leave-one-out queries).
-  std::string exclude_name;
-  // Also skip the variants of exclude_name: motions named exclude_name + "#"
-  // + anything ("<name>#mirror", core/variants.h).
-  bool exclude_variants = false;
+  // Database motion ids to skip, ascending, no repeats (leave-one-out
+  // queries: the query's own file and its variants, which the caller names;
+  // MotionsOfFile in core/variants.h finds them by name).
+  std::vector<int> exclude_motions;
   // Skip database motions whose label equals this, when not empty (the
   // confidence calibration's unrelated motions; leave-one-class-out).
   std::string exclude_label;
@@ -174,7 +176,8 @@ struct SearchOptions {
   static SearchOptions Live();
 
   // Every field: counts >= their minimum, weights and penalties finite and
-  // >= 0, enums in range, and the matcher's own options.
+  // >= 0, enums in range, exclude_motions ascending ids >= 0, and the
+  // matcher's own options.
   bool IsValid(std::string* error) const;
 };
 
@@ -272,7 +275,9 @@ struct SearchScratch {
   int num_paths = 0;
   BoundedTopK kept;
   TwoLevelScratch two_level;
-  TwoLevelOptions fine;  // the re-rank's options (copied, storage reused)
+  // The options of the match in progress: `match` with the candidate's
+  // open ends, or the re-ranked head's corridor (copied, storage reused).
+  TwoLevelOptions match_options;
   DtwScratch dtw;
   int stamp = 0;
 };

@@ -49,6 +49,7 @@ bool ServiceOptions::IsValid(std::string* error) const {
   if (shard.count < 1 || shard.index < 0 || shard.index >= shard.count) {
     return fail("shard must be I/N with 0 <= I < N");
   }
+  if (!sessions.IsValid(error)) return false;
   if (!search.IsValid(error)) return false;
   return true;
 }
@@ -113,9 +114,9 @@ bool SameAnalysis(const DatabaseOptions& a, const DatabaseOptions& b,
       a.interval_max_seconds != b.interval_max_seconds) {
     return differ("kinetic interval setting");
   }
-  if (a.segment_range != b.segment_range ||
+  if (a.segmenter.range != b.segmenter.range ||
       a.segment_min_seconds != b.segment_min_seconds ||
-      a.segment_sigma_floor != b.segment_sigma_floor) {
+      a.segmenter.sigma_floor != b.segmenter.sigma_floor) {
     return differ("segmentation setting");
   }
   if (a.index_unit != b.index_unit) return differ("index unit");

@@ -250,7 +250,7 @@ TEST_F(HubSearchTest, ExhaustiveRanksByTheCorrectedScore) {
       plain.method = SearchMethod::kExhaustive;
       plain.top_k = n;
       plain.hub_weight = 0;
-      plain.exclude_name = db_.info(q).name;
+      plain.exclude_motions = {q};
       ASSERT_TRUE(db_.SetNeighbourRadii({}).ok());
       const std::vector<Hit> all = db_.Search(db_.motion(q), plain, nullptr);
       ASSERT_EQ(static_cast<int>(all.size()), n - 1);
@@ -278,7 +278,7 @@ TEST_F(HubSearchTest, TwoLevelRanksByTheCorrectedScoreInBothUnits) {
       plain.top_k = n;
       plain.refine_top = refine;
       plain.hub_weight = 0;
-      plain.exclude_name = db_.info(q).name;
+      plain.exclude_motions = {q};
       ASSERT_TRUE(db_.SetNeighbourRadii({}).ok());
       const std::vector<Hit> all = db_.Search(db_.motion(q), plain, nullptr);
       ASSERT_FALSE(all.empty());

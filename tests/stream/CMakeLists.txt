@@ -12,6 +12,7 @@ kinematch_test(stream_test
     fuzz_regression_test.cc
     lockstep_test.cc
     osc_out_test.cc
+    options_test.cc
   LIBS kinematch::stream kinematch::wire kinematch::adapters kinematch::core)
 # Production operation: shards, proxy, index swap, metrics, drain.
 find_package(PkgConfig REQUIRED)

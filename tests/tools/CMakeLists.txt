@@ -67,3 +67,8 @@ kinematch_test(osc_cli_test
   SOURCES osc_cli_test.cc
   LIBS nlohmann_json::nlohmann_json)
 add_dependencies(osc_cli_test kinematch)
+
+# The CLI's shared flags (tools/cli): defaults from the options structs.
+kinematch_test(cli_flags_test
+  SOURCES search_flags_test.cc
+  LIBS kinematch::tools)

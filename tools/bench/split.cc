@@ -69,7 +69,7 @@ Status QueryWindows(const std::string& root, const DatabaseOptions& options,
   for (const InputFile& f : inputs) {
     if (static_cast<int>(qs->size()) >= queries) break;
     if (f.path.find(".amc") == std::string::npos) continue;
-    StatusOr<LoadedBody> b = LoadBody(f.path, 120);
+    StatusOr<LoadedBody> b = LoadBody(f.path, kDefaultAmcFps);
     if (!b.ok()) continue;
     const int n = b->body.num_frames;
     if (n < wf && n >= 120) {

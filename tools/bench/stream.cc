@@ -672,7 +672,7 @@ bool LoadStreamClips(const std::string& root, std::vector<Motion>* clips) {
   }
   for (const InputFile& f : inputs) {
     if (f.path.find(".amc") == std::string::npos) continue;
-    StatusOr<LoadedBody> b = LoadBody(f.path, 120);
+    StatusOr<LoadedBody> b = LoadBody(f.path, kDefaultAmcFps);
     if (b.ok()) clips->push_back(std::move(b->motion));
   }
   if (clips->empty()) {
@@ -779,9 +779,12 @@ void PrintStreamMedians(
 // `bench stream`'s flags.
 struct StreamFlags {
   std::string sessions_list = "1,8,32", root = DefaultDataRoot();
-  double hz = 120, seconds = 10, rate = 4, window = 4;
-  int workers = 0, repeat = 1;
-  bool lockstep = false, stagger = false, client_process = false;
+  double hz = 120, seconds = 10;
+  // The service's own defaults (stream/service.h).
+  double rate = ServiceOptions().match_rate_hz;
+  double window = ServiceOptions().sessions.analyzer.window_seconds;
+  int workers = ServiceOptions().workers, repeat = 1;
+  bool lockstep = false, client_process = false;
   bool floor = true;
   std::string serve_exe, serve_args, baseline_exe, baseline_args;
   SearchFlags search{SearchOptions::Live()};
@@ -799,10 +802,8 @@ void StreamFlags::Register(Flags* flags) {
   flags->AddBool("lockstep", &lockstep,
                  "every session's frame i is sent at tick i, back to back, "
                  "stamped with one capture time (one capture system for all "
-                 "actors)");
-  flags->AddBool("stagger", &stagger,
-                 "sessions spread over each period, each frame stamped as "
-                 "sent (the default)");
+                 "actors); without it sessions are staggered over each "
+                 "period, each frame stamped as sent");
   flags->AddBool("client-process", &client_process,
                  "the service is a `kinematch serve` child process (this "
                  "binary, or --serve-exe); this process is only the client");
@@ -864,7 +865,6 @@ std::string StreamFlags::Check() {
   if (frames_to.empty() != matches_from.empty()) {
     return "--frames-to and --matches-from go together";
   }
-  if (lockstep && stagger) return "--lockstep and --stagger exclude each other";
   if (repeat < 1 || repeat > 100) return "--repeat must be in [1, 100]";
   if (!client_process && (!serve_exe.empty() || !baseline_exe.empty() ||
                           !serve_args.empty() || !baseline_args.empty())) {

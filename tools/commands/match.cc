@@ -15,42 +15,75 @@
 namespace kinematch::tools {
 
 namespace {
-// Matches ma against mb `repeat` times with `method` (ddtw: full-frame
-// DDTW; else the paper's two-level matching) and gives the distance, the
-// cells and the median seconds; false when a motion has no kinetic interval
-// (two-level).
-bool TimeMatch(const std::string& method, const AnalyzedMotion& ma,
-               const AnalyzedMotion& mb, int repeat, float* distance,
-               int64_t* cells, double* seconds) {
-  if (method == "ddtw") {
-    DtwOptions dtw;
-    dtw.normalization = DtwNormalization::kSumOfLengths;
-    DtwScratch scratch;
-    const SeqView sa{ma.seq.features.data(), ma.seq.num_frames, ma.seq.dims};
-    const SeqView sb{mb.seq.features.data(), mb.seq.num_frames, mb.seq.dims};
-    *seconds = MedianSecondsOf(repeat, [&] {
-      DtwStats st;
-      *distance = DdtwDistance(sa, sb, dtw, &scratch,
-                               std::numeric_limits<float>::infinity(), &st);
-      *cells = st.cells;
-    });
-  } else {
-    if (ma.intervals.empty() || mb.intervals.empty()) {
-      return false;
-    }
-    // The paper's matching (Table 1): pure DDTW at level 1, whole motions.
-    const TwoLevelOptions tl = TwoLevelOptions::Paper();
-    TwoLevelScratch scratch;
-    // The views point into ma's and mb's arrays, not into the MotionViews.
-    const IntervalView va = IntervalsOf(ViewOf(ma), 0, ma.num_intervals());
-    const IntervalView vb = IntervalsOf(ViewOf(mb), 0, mb.num_intervals());
-    *seconds = MedianSecondsOf(repeat, [&] {
-      const TwoLevelResult r = MatchTwoLevel(va, vb, tl, &scratch);
-      *distance = r.distance;
-      *cells = r.cells;
-    });
+
+// One timed matching: its distance, cells and median seconds.
+struct TimedMatch {
+  float distance = 0;
+  int64_t cells = 0;
+  double seconds = 0;
+};
+
+// Full frame DDTW of the two motions (sum-of-lengths normalised).
+TimedMatch TimeDdtw(const AnalyzedMotion& ma, const AnalyzedMotion& mb,
+                    int repeat) {
+  TimedMatch t;
+  DtwOptions dtw;
+  dtw.normalization = DtwNormalization::kSumOfLengths;
+  DtwScratch scratch;
+  const SeqView sa{ma.seq.features.data(), ma.seq.num_frames, ma.seq.dims};
+  const SeqView sb{mb.seq.features.data(), mb.seq.num_frames, mb.seq.dims};
+  t.seconds = MedianSecondsOf(repeat, [&] {
+    DtwStats st;
+    t.distance = DdtwDistance(sa, sb, dtw, &scratch,
+                              std::numeric_limits<float>::infinity(), &st);
+    t.cells = st.cells;
+  });
+  return t;
+}
+
+// The paper's matching (Table 1): pure DDTW at level 1, whole motions.
+// REQUIRES: both motions have a kinetic interval.
+TimedMatch TimeTwoLevel(const AnalyzedMotion& ma, const AnalyzedMotion& mb,
+                        int repeat) {
+  TimedMatch t;
+  const TwoLevelOptions tl = TwoLevelOptions::Paper();
+  TwoLevelScratch scratch;
+  const MotionView ma_view = ViewOf(ma);
+  const IntervalView va = IntervalsOf(ma_view, 0, ma.num_intervals());
+  const MotionView mb_view = ViewOf(mb);
+  const IntervalView vb = IntervalsOf(mb_view, 0, mb.num_intervals());
+  t.seconds = MedianSecondsOf(repeat, [&] {
+    const TwoLevelResult r = MatchTwoLevel(va, vb, tl, &scratch);
+    t.distance = r.distance;
+    t.cells = r.cells;
+  });
+  return t;
+}
+
+void PrintMatch(const TimedMatch& t, const std::string& method, bool json,
+                int repeat, const AnalyzedMotion& ma, const AnalyzedMotion& mb,
+                double fps, double analyze_seconds) {
+  if (json) {
+    const Json line = {{"distance", JsonNumber(t.distance)},
+                       {"seconds", JsonFixed(t.seconds, 9)},
+                       {"analyze_seconds", JsonFixed(analyze_seconds, 6)},
+                       {"cells", t.cells},
+                       {"frames_a", ma.seq.num_frames},
+                       {"frames_b", mb.seq.num_frames},
+                       {"intervals_a", ma.num_intervals()},
+                       {"intervals_b", mb.num_intervals()},
+                       {"method", method}};
+    std::printf("%s\n", JsonDump(line).c_str());
+    return;
   }
-  return true;
+  std::printf("%s distance %.6g in %.6f s (median of %d; %lld cells)\n",
+              method.c_str(), t.distance, t.seconds, std::max(1, repeat),
+              static_cast<long long>(t.cells));
+  std::printf(
+      "A: %d frames, %d intervals; B: %d frames, %d intervals; "
+      "features at %g Hz took %.3f s\n",
+      ma.seq.num_frames, ma.num_intervals(), mb.seq.num_frames,
+      mb.num_intervals(), fps, analyze_seconds);
 }
 
 }  // namespace
@@ -67,12 +100,12 @@ int RunMatch(const std::vector<std::string>& args) {
   std::string method = "two-level";
   bool json = false;
   int repeat = 5;
-  double amc_fps = 120;
+  double amc_fps = kDefaultAmcFps;
   AnalysisFlags analysis;
-  analysis.fps = 0;
+  analysis.options.normalize.fps = 0;
   // Whole-file matching uses the paper's intervals, closed by tau only; the
   // 1/3 s cap is a retrieval choice for short queries (docs/design.md).
-  analysis.interval_max_seconds = 0;
+  analysis.options.interval_max_seconds = 0;
   flags.AddString("method", &method, "two-level or ddtw (full frame DDTW)");
   flags.AddBool("json", &json, "print one JSON object");
   flags.AddInt("repeat", &repeat, "timed runs (the median is reported)");
@@ -100,7 +133,8 @@ int RunMatch(const std::vector<std::string>& args) {
     std::fprintf(stderr, "error: %s\n", b.status().ToString().c_str());
     return kExitBadInput;
   }
-  if (analysis.fps == 0) analysis.fps = a->body.fps;
+  if (analysis.options.normalize.fps == 0)
+    analysis.options.normalize.fps = a->body.fps;
   DatabaseOptions options;
   if (std::string e = analysis.ToOptions(&options); !e.empty()) {
     return flags.UsageError(e);
@@ -110,34 +144,14 @@ int RunMatch(const std::vector<std::string>& args) {
   const AnalyzedMotion mb = AnalyzeMotion(b->body, options);
   const double analyze_seconds = NowSeconds() - t0;
 
-  float distance = 0;
-  int64_t cells = 0;
-  double seconds = 0;
-  if (!TimeMatch(method, ma, mb, repeat, &distance, &cells, &seconds)) {
+  if (method != "ddtw" && (ma.intervals.empty() || mb.intervals.empty())) {
     std::fprintf(stderr, "error: a motion has no kinetic interval\n");
     return kExitBadInput;
   }
-  if (json) {
-    const Json line = {{"distance", JsonNumber(distance)},
-                       {"seconds", JsonFixed(seconds, 9)},
-                       {"analyze_seconds", JsonFixed(analyze_seconds, 6)},
-                       {"cells", cells},
-                       {"frames_a", ma.seq.num_frames},
-                       {"frames_b", mb.seq.num_frames},
-                       {"intervals_a", ma.num_intervals()},
-                       {"intervals_b", mb.num_intervals()},
-                       {"method", method}};
-    std::printf("%s\n", JsonDump(line).c_str());
-  } else {
-    std::printf("%s distance %.6g in %.6f s (median of %d; %lld cells)\n",
-                method.c_str(), distance, seconds, std::max(1, repeat),
-                static_cast<long long>(cells));
-    std::printf(
-        "A: %d frames, %d intervals; B: %d frames, %d intervals; "
-        "features at %g Hz took %.3f s\n",
-        ma.seq.num_frames, ma.num_intervals(), mb.seq.num_frames,
-        mb.num_intervals(), options.normalize.fps, analyze_seconds);
-  }
+  const TimedMatch t = method == "ddtw" ? TimeDdtw(ma, mb, repeat)
+                                        : TimeTwoLevel(ma, mb, repeat);
+  PrintMatch(t, method, json, repeat, ma, mb, options.normalize.fps,
+             analyze_seconds);
   return kExitOk;
 }
 
