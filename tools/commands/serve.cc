@@ -246,7 +246,8 @@ int Serve(const ServeFlags& f, const ShardSpec& shard, ServiceOptions o) {
   WaitForSignal(f, &watcher);
   spdlog::info("signal received: draining (at most {} s)", o.drain_seconds);
   service.Stop();
-  osc.Stop(o.drain_seconds);  // after the service: its last MatchSets go out too
+  osc.Stop(
+      o.drain_seconds);  // after the service: its last MatchSets go out too
   http_server.set_service(nullptr);
   http_server.Stop();
   return kExitOk;
