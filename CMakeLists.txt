@@ -58,6 +58,26 @@ add_subdirectory(stream)
 if(KINEMATCH_BUILD_TOOLS)
   add_subdirectory(tools)
 endif()
+# The Python module (python/, `import kinematch`): on by default when
+# pybind11 and an interpreter with its headers are found (setup.sh installs
+# pybind11-dev, python3-dev); /usr/bin/python3 is preferred (Debian's numpy
+# and pytest are its). Not in the sanitizer build.
+set(KINEMATCH_PYTHON_DEFAULT OFF)
+if(KINEMATCH_BUILD_TOOLS AND NOT KINEMATCH_SANITIZE)
+  if(NOT Python_EXECUTABLE AND EXISTS /usr/bin/python3)
+    set(Python_EXECUTABLE /usr/bin/python3)
+  endif()
+  find_package(Python 3 QUIET COMPONENTS Interpreter Development.Module)
+  if(Python_FOUND)
+    find_package(pybind11 CONFIG QUIET)
+    set(KINEMATCH_PYTHON_DEFAULT ${pybind11_FOUND})
+  endif()
+endif()
+option(KINEMATCH_BUILD_PYTHON "Build the kinematch Python module"
+  ${KINEMATCH_PYTHON_DEFAULT})
+if(KINEMATCH_BUILD_PYTHON)
+  add_subdirectory(python)
+endif()
 if(KINEMATCH_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
