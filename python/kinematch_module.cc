@@ -537,13 +537,10 @@ class PyIndex {
     return std::make_unique<PyIndex>(std::move(db).value(), path);
   }
 
-  static std::unique_ptr<PyIndex> Build(const py::object& paths_obj,
-                                        const py::object& out_obj,
-                                        const py::object& root_obj,
-                                        double amc_fps, int threads,
-                                        bool strict,
-                                        const py::object& joint_map_obj,
-                                        const py::kwargs& kwargs) {
+  static std::unique_ptr<PyIndex> Build(
+      const py::object& paths_obj, const py::object& out_obj,
+      const py::object& root_obj, double amc_fps, int threads, bool strict,
+      const py::object& joint_map_obj, const py::kwargs& kwargs) {
     std::vector<std::string> paths;
     if (IsPath(paths_obj)) {
       paths.push_back(PathOf(paths_obj));
@@ -573,8 +570,7 @@ class PyIndex {
       py::gil_scoped_release release;
       db = tools::BuildDatabase(inputs, options, amc_fps, threads, {}, &report,
                                 joint_map ? &*joint_map : nullptr);
-      if (db.ok() && report.indexed > 0 &&
-          !(strict && !report.bad.empty())) {
+      if (db.ok() && report.indexed > 0 && !(strict && !report.bad.empty())) {
         // As `kinematch build`: the radii with the offline defaults, then
         // the calibration (its null scores are hub-corrected), then write.
         radii_status =
@@ -656,9 +652,9 @@ class PyIndex {
       }
     }
     const std::optional<JointMap> joint_map = JointMapOf(joint_map_obj);
-    BodyMotion body =
-        QueryBody(q, fps, joints, parents, amc_fps,
-                  joint_map ? &*joint_map : nullptr, range_a >= 0 ? range_b : 0);
+    BodyMotion body = QueryBody(q, fps, joints, parents, amc_fps,
+                                joint_map ? &*joint_map : nullptr,
+                                range_a >= 0 ? range_b : 0);
     if (range_a >= 0) {
       if (range_b > body.num_frames) {
         ValueError("range (" + std::to_string(range_a) + ", " +
@@ -675,9 +671,9 @@ class PyIndex {
       const auto t0 = std::chrono::steady_clock::now();
       const AnalyzedMotion query = AnalyzeMotion(body, db_->options());
       hits = db_->Search(query, so, &stats);
-      seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() -
-                                              t0)
-                    .count();
+      seconds =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - t0)
+              .count();
     }
     py::list out;
     for (size_t r = 0; r < hits.size(); ++r) {
@@ -775,12 +771,13 @@ py::dict DecodeEnvelope(const py::bytes& data) {
                     f.num_positions * sizeof(float));
       }
       if (f.num_positions % 3 == 0) {
-        pos = pos.reshape({static_cast<py::ssize_t>(f.num_positions / 3),
-                           py::ssize_t{3}});
+        pos = pos.reshape(
+            {static_cast<py::ssize_t>(f.num_positions / 3), py::ssize_t{3}});
       }
       d["positions"] = pos;
-      d["skeleton"] = f.skeleton != nullptr ? py::object(SkeletonDict(f.skeleton))
-                                            : py::object(py::none());
+      d["skeleton"] = f.skeleton != nullptr
+                          ? py::object(SkeletonDict(f.skeleton))
+                          : py::object(py::none());
       return d;
     }
     case wire::Payload::MatchSet: {
@@ -803,8 +800,9 @@ py::dict DecodeEnvelope(const py::bytes& data) {
         md["start"] = x.start_frame;
         md["end"] = x.end_frame;
         md["distance"] = x.distance;
-        md["confidence"] = x.confidence >= 0 ? py::object(py::float_(x.confidence))
-                                             : py::object(py::none());
+        md["confidence"] = x.confidence >= 0
+                               ? py::object(py::float_(x.confidence))
+                               : py::object(py::none());
         md["fps"] = x.fps;
         matches.append(md);
       }
@@ -851,18 +849,18 @@ py::bytes EncodeFrame(const std::string& session, uint64_t seq, double fps,
                   kMinSourceFps, kMaxSourceFps);
     ValueError(buffer);
   }
-  auto a = py::array_t<float, py::array::c_style | py::array::forcecast>::ensure(
-      positions);
+  auto a =
+      py::array_t<float, py::array::c_style | py::array::forcecast>::ensure(
+          positions);
   if (!a) {
     PyErr_Clear();
     ValueError("positions must be a numeric array of shape (joints, 3)");
   }
   if (!((a.ndim() == 2 && a.shape(1) == 3) ||
         (a.ndim() == 1 && a.shape(0) % 3 == 0))) {
-    ValueError(
-        "positions must have shape (joints, 3) or (3 * joints,), got " +
-        std::to_string(a.ndim()) + " dimension(s) of " + std::to_string(a.size()) +
-        " values");
+    ValueError("positions must have shape (joints, 3) or (3 * joints,), got " +
+               std::to_string(a.ndim()) + " dimension(s) of " +
+               std::to_string(a.size()) + " values");
   }
   const size_t n = static_cast<size_t>(a.size());
   if (n / 3 > static_cast<size_t>(kMaxSkeletonJoints)) {
@@ -871,8 +869,8 @@ py::bytes EncodeFrame(const std::string& session, uint64_t seq, double fps,
   }
   if (int64_t bad = FindBadPosition(a.data(), n); bad >= 0) {
     ValueError("positions[" + std::to_string(bad / 3) + "][" +
-               std::to_string(bad % 3) + "] = " +
-               std::to_string(a.data()[bad]) +
+               std::to_string(bad % 3) +
+               "] = " + std::to_string(a.data()[bad]) +
                " is not finite or beyond 1e4 m");
   }
   Skeleton sk;
@@ -890,8 +888,9 @@ py::bytes EncodeFrame(const std::string& session, uint64_t seq, double fps,
       sk.names = d["joints"].cast<std::vector<std::string>>();
       sk.parents = d["parents"].cast<std::vector<int>>();
     } else {
-      auto t = skeleton.cast<std::pair<std::vector<std::string>,
-                                       std::vector<int>>>();
+      auto t =
+          skeleton
+              .cast<std::pair<std::vector<std::string>, std::vector<int>>>();
       sk.names = std::move(t.first);
       sk.parents = std::move(t.second);
     }
@@ -906,8 +905,8 @@ py::bytes EncodeFrame(const std::string& session, uint64_t seq, double fps,
     }
     for (size_t j = 0; j < sk.parents.size(); ++j) {
       if (sk.parents[j] < -1 || sk.parents[j] >= static_cast<int>(j)) {
-        ValueError("skeleton parents[" + std::to_string(j) + "] = " +
-                   std::to_string(sk.parents[j]) +
+        ValueError("skeleton parents[" + std::to_string(j) +
+                   "] = " + std::to_string(sk.parents[j]) +
                    ": a parent must come before its child (-1 for a root)");
       }
     }
@@ -956,7 +955,8 @@ PYBIND11_MODULE(kinematch, m) {
     for (int b = 0; b < kBodyJointCount; ++b) names.append(BodyJointName(b));
     m.attr("BODY_JOINTS") = names;
     py::list parents;
-    for (int b = 0; b < kBodyJointCount; ++b) parents.append(BodyJointParent(b));
+    for (int b = 0; b < kBodyJointCount; ++b)
+      parents.append(BodyJointParent(b));
     m.attr("BODY_PARENTS") = parents;
   }
   m.attr("DEFAULT_MIN_CONFIDENCE") = kDefaultMinConfidence;
@@ -998,7 +998,8 @@ PYBIND11_MODULE(kinematch, m) {
           "joints", [](const PyMotion& p) { return p.motion.skeleton.names; },
           "joint names, in the file's order")
       .def_property_readonly(
-          "parents", [](const PyMotion& p) { return p.motion.skeleton.parents; },
+          "parents",
+          [](const PyMotion& p) { return p.motion.skeleton.parents; },
           "parent index of each joint (-1 for the root)")
       .def_property_readonly(
           "name", [](const PyMotion& p) { return p.name; },
@@ -1098,14 +1099,13 @@ PYBIND11_MODULE(kinematch, m) {
           "The keys of `kinematch query --json` (full precision).")
       .def("__repr__", [](const PyHit& h) {
         char buffer[512];
-        std::snprintf(buffer, sizeof(buffer),
-                      "<kinematch.Hit %d: %s [%d, %d) distance %.5f score "
-                      "%.5f confidence %s label %s>",
-                      h.rank, h.motion.c_str(), h.start, h.end, h.distance,
-                      h.score,
-                      h.confidence ? std::to_string(*h.confidence).c_str()
-                                   : "None",
-                      h.label.c_str());
+        std::snprintf(
+            buffer, sizeof(buffer),
+            "<kinematch.Hit %d: %s [%d, %d) distance %.5f score "
+            "%.5f confidence %s label %s>",
+            h.rank, h.motion.c_str(), h.start, h.end, h.distance, h.score,
+            h.confidence ? std::to_string(*h.confidence).c_str() : "None",
+            h.label.c_str());
         return std::string(buffer);
       });
 
@@ -1159,29 +1159,28 @@ PYBIND11_MODULE(kinematch, m) {
           "interval_max_seconds, ki_max_frames, no_lm, turn_seconds, "
           "turn_weight, root_weight; defaults as the CLI's. The GIL is "
           "released while it runs.")
-      .def(
-          "query", &PyIndex::Query, py::arg("q"), py::kw_only(),
-          py::arg("fps") = 0.0, py::arg("joints") = py::none(),
-          py::arg("parents") = py::none(), py::arg("amc_fps") = 120.0,
-          py::arg("range") = py::none(), py::arg("joint_map") = py::none(),
-          py::arg("return_stats") = false,
-          "query(q, *, top=10, method='two-level', match='auto', "
-          "min_confidence=0, fps=0, joints=None, parents=None, amc_fps=120, "
-          "range=None, joint_map=None, return_stats=False, **search) -> "
-          "list[Hit]\n\n"
-          "Ranks the index's motions against q, best first: the hits of "
-          "`kinematch query --json` with the same options. q: a path "
-          "(.bvh/.amc, read as the CLI reads it), a Motion, or a (frames, "
-          "joints, 3) array with fps= (and joints=/parents= unless it holds "
-          "the 19 BODY_JOINTS). range=(A, B): source frames A to B "
-          "(exclusive). method: 'two-level' or 'exhaustive'; match: 'auto', "
-          "'clip' or 'window'; min_confidence drops hits below it "
-          "(DEFAULT_MIN_CONFIDENCE is the 'nothing close' threshold). "
-          "**search: the CLI's other search flags with '_' for '-' "
-          "(max_leaves, max_candidates, refine_top, w_d, w_i, "
-          "joint_weights=[...], hub_weight, clip_ratio, ...). With "
-          "return_stats, returns (hits, QueryStats). The GIL is released "
-          "during analysis and search.")
+      .def("query", &PyIndex::Query, py::arg("q"), py::kw_only(),
+           py::arg("fps") = 0.0, py::arg("joints") = py::none(),
+           py::arg("parents") = py::none(), py::arg("amc_fps") = 120.0,
+           py::arg("range") = py::none(), py::arg("joint_map") = py::none(),
+           py::arg("return_stats") = false,
+           "query(q, *, top=10, method='two-level', match='auto', "
+           "min_confidence=0, fps=0, joints=None, parents=None, amc_fps=120, "
+           "range=None, joint_map=None, return_stats=False, **search) -> "
+           "list[Hit]\n\n"
+           "Ranks the index's motions against q, best first: the hits of "
+           "`kinematch query --json` with the same options. q: a path "
+           "(.bvh/.amc, read as the CLI reads it), a Motion, or a (frames, "
+           "joints, 3) array with fps= (and joints=/parents= unless it holds "
+           "the 19 BODY_JOINTS). range=(A, B): source frames A to B "
+           "(exclusive). method: 'two-level' or 'exhaustive'; match: 'auto', "
+           "'clip' or 'window'; min_confidence drops hits below it "
+           "(DEFAULT_MIN_CONFIDENCE is the 'nothing close' threshold). "
+           "**search: the CLI's other search flags with '_' for '-' "
+           "(max_leaves, max_candidates, refine_top, w_d, w_i, "
+           "joint_weights=[...], hub_weight, clip_ratio, ...). With "
+           "return_stats, returns (hits, QueryStats). The GIL is released "
+           "during analysis and search.")
       .def_property_readonly("path", &PyIndex::path)
       .def_property_readonly(
           "num_motions", [](const PyIndex& i) { return i.db().num_motions(); })
@@ -1206,18 +1205,19 @@ PYBIND11_MODULE(kinematch, m) {
           },
           "the motions' labels, by motion id")
       .def_property_readonly(
-          "total_frames", [](const PyIndex& i) { return i.db().total_frames(); },
+          "total_frames",
+          [](const PyIndex& i) { return i.db().total_frames(); },
           "feature frames over every motion")
       .def_property_readonly(
           "has_calibration",
           [](const PyIndex& i) { return i.db().calibration() != nullptr; },
           "whether hits carry a confidence")
       .def_property_readonly(
-          "options", [](const PyIndex& i) { return OptionsDict(i.db().options()); },
+          "options",
+          [](const PyIndex& i) { return OptionsDict(i.db().options()); },
           "the analysis options the index was built with")
       .def_property_readonly(
-          "bad",
-          [](const PyIndex& i) { return i.bad(); },
+          "bad", [](const PyIndex& i) { return i.bad(); },
           "after build: (name, error) of each file skipped")
       .def("__len__", [](const PyIndex& i) { return i.db().num_motions(); })
       .def("__repr__", [](const PyIndex& i) {
@@ -1248,8 +1248,8 @@ PYBIND11_MODULE(kinematch, m) {
          const py::object& joint_map_obj, const py::kwargs& kwargs) {
         const DatabaseOptions options = AnalysisOptionsOf(kwargs);
         const std::optional<JointMap> jm = JointMapOf(joint_map_obj);
-        BodyMotion body = QueryBody(q, fps, joints, parents, amc_fps,
-                                    jm ? &*jm : nullptr, 0);
+        BodyMotion body =
+            QueryBody(q, fps, joints, parents, amc_fps, jm ? &*jm : nullptr, 0);
         AnalyzedMotion a;
         {
           py::gil_scoped_release release;
@@ -1269,8 +1269,8 @@ PYBIND11_MODULE(kinematch, m) {
         d["intervals"] = intervals;
         d["segments"] = segments;
         const py::ssize_t dims = a.seq.dims;
-        py::array_t<float> features({static_cast<py::ssize_t>(a.seq.num_frames),
-                                     dims});
+        py::array_t<float> features(
+            {static_cast<py::ssize_t>(a.seq.num_frames), dims});
         std::memcpy(features.mutable_data(), a.seq.features.data(),
                     a.seq.features.size() * sizeof(float));
         d["features"] = features;
@@ -1304,22 +1304,24 @@ PYBIND11_MODULE(kinematch, m) {
         "changes): a Motion, {'joints': [...], 'parents': [...]} or "
         "(joints, parents). ValueError for NaN or out-of-range positions, "
         "a bad shape, a skeleton that does not fit.");
+  w.def("decode", &DecodeEnvelope, py::arg("data"),
+        "decode(bytes) -> dict\n\n"
+        "Verifies and decodes one Envelope. 'type' is 'frame' (session, seq, "
+        "capture_time_us, fps, positions (joints, 3), skeleton or None), "
+        "'match_set' (session, seq, capture_time_us, window_first_seq, "
+        "window_frames, reason 'periodic'|'interval_closed', matches: "
+        "[{motion, label, start, end, distance, confidence (None: unknown), "
+        "fps}]), 'session_status' (session, state, reason, detail, seq, "
+        "frames_accepted, frames_dropped, suppressed), or 'unknown' "
+        "(payload_type, payload_name) for a payload this build does not "
+        "read. ValueError for bytes that do not verify.");
   w.def(
-      "decode", &DecodeEnvelope, py::arg("data"),
-      "decode(bytes) -> dict\n\n"
-      "Verifies and decodes one Envelope. 'type' is 'frame' (session, seq, "
-      "capture_time_us, fps, positions (joints, 3), skeleton or None), "
-      "'match_set' (session, seq, capture_time_us, window_first_seq, "
-      "window_frames, reason 'periodic'|'interval_closed', matches: "
-      "[{motion, label, start, end, distance, confidence (None: unknown), "
-      "fps}]), 'session_status' (session, state, reason, detail, seq, "
-      "frames_accepted, frames_dropped, suppressed), or 'unknown' "
-      "(payload_type, payload_name) for a payload this build does not "
-      "read. ValueError for bytes that do not verify.");
-  w.def("frame_topic", [](const std::string& s) { return FrameTopic(s); },
-        py::arg("session"), "'frame.' + session");
-  w.def("match_topic", [](const std::string& s) { return MatchTopic(s); },
-        py::arg("session"), "'match.' + session");
-  w.def("status_topic", [](const std::string& s) { return StatusTopic(s); },
-        py::arg("session"), "'status.' + session");
+      "frame_topic", [](const std::string& s) { return FrameTopic(s); },
+      py::arg("session"), "'frame.' + session");
+  w.def(
+      "match_topic", [](const std::string& s) { return MatchTopic(s); },
+      py::arg("session"), "'match.' + session");
+  w.def(
+      "status_topic", [](const std::string& s) { return StatusTopic(s); },
+      py::arg("session"), "'status.' + session");
 }

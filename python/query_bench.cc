@@ -65,9 +65,9 @@ int main(int argc, char** argv) {
       const auto t0 = std::chrono::steady_clock::now();
       const AnalyzedMotion query = AnalyzeMotion(q->body, (*db)->options());
       const std::vector<Hit> h = (*db)->Search(query, so);
-      seconds.push_back(std::chrono::duration<double>(
-                            std::chrono::steady_clock::now() - t0)
-                            .count());
+      seconds.push_back(
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - t0)
+              .count());
       hits = h.size();
     }
     std::sort(seconds.begin(), seconds.end());

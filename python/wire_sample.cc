@@ -79,32 +79,31 @@ int Encode(const std::string& dir) {
                        {"confidence", m.confidence},
                        {"fps", m.fps}});
   }
-  const Json out = {
-      {"match_set",
-       {{"session", set.session},
-        {"seq", set.seq},
-        {"capture_time_us", set.capture_time_us},
-        {"window_first_seq", set.window_first_seq},
-        {"window_frames", set.window_frames},
-        {"reason", "interval_closed"},
-        {"matches", matches}}},
-      {"session_status",
-       {{"session", status.session},
-        {"state", SessionStateName(status.state)},
-        {"reason", status.reason},
-        {"detail", status.detail},
-        {"seq", status.seq},
-        {"frames_accepted", status.frames_accepted},
-        {"frames_dropped", status.frames_dropped},
-        {"suppressed", status.suppressed}}},
-      {"frame",
-       {{"session", std::string(frame.session)},
-        {"seq", frame.seq},
-        {"capture_time_us", frame.capture_time_us},
-        {"fps", frame.fps},
-        {"positions", positions},
-        {"joints", skeleton.names},
-        {"parents", skeleton.parents}}}};
+  const Json out = {{"match_set",
+                     {{"session", set.session},
+                      {"seq", set.seq},
+                      {"capture_time_us", set.capture_time_us},
+                      {"window_first_seq", set.window_first_seq},
+                      {"window_frames", set.window_frames},
+                      {"reason", "interval_closed"},
+                      {"matches", matches}}},
+                    {"session_status",
+                     {{"session", status.session},
+                      {"state", SessionStateName(status.state)},
+                      {"reason", status.reason},
+                      {"detail", status.detail},
+                      {"seq", status.seq},
+                      {"frames_accepted", status.frames_accepted},
+                      {"frames_dropped", status.frames_dropped},
+                      {"suppressed", status.suppressed}}},
+                    {"frame",
+                     {{"session", std::string(frame.session)},
+                      {"seq", frame.seq},
+                      {"capture_time_us", frame.capture_time_us},
+                      {"fps", frame.fps},
+                      {"positions", positions},
+                      {"joints", skeleton.names},
+                      {"parents", skeleton.parents}}}};
   std::printf("%s\n", out.dump().c_str());
   return 0;
 }
@@ -151,6 +150,7 @@ int main(int argc, char** argv) {
   const std::string mode = argc == 3 ? argv[1] : "";
   if (mode == "encode") return kinematch::Encode(argv[2]);
   if (mode == "decode") return kinematch::Decode(argv[2]);
-  std::fprintf(stderr, "usage: kinematch_wire_sample encode DIR | decode FILE\n");
+  std::fprintf(stderr,
+               "usage: kinematch_wire_sample encode DIR | decode FILE\n");
   return 2;
 }
