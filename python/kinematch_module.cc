@@ -16,9 +16,10 @@
 //                             (adapters/wire/wire_codec.h).
 //
 // Errors: every Status that is not OK becomes a Python exception naming the
-// problem (FileNotFoundError for a missing file, ValueError for malformed
-// input or bad options, OSError for what the OS refused); nothing aborts
-// the interpreter.
+// problem: FileNotFoundError for a path that does not exist (checked before
+// the library opens it), ValueError for malformed input, bad options or a
+// rig that does not map (Status::NotFound included: a joint, an ASF), OSError
+// for what the OS refused (Status::IoError); nothing aborts the interpreter.
 //
 // Threads: build, query and analyze release the GIL while they run (numpy
 // input is copied first); an Index may be queried from many Python threads
@@ -68,9 +69,6 @@ namespace {
 [[noreturn]] void Raise(const Status& s) {
   const std::string text = s.ToString();
   switch (s.code()) {
-    case Status::Code::kNotFound:
-      PyErr_SetString(PyExc_FileNotFoundError, text.c_str());
-      break;
     case Status::Code::kIoError:
       PyErr_SetString(PyExc_OSError, text.c_str());
       break;

@@ -64,7 +64,8 @@ int main(int argc, char** argv) {
     for (int r = 0; r < repeat; ++r) {
       const auto t0 = std::chrono::steady_clock::now();
       const AnalyzedMotion query = AnalyzeMotion(q->body, (*db)->options());
-      const std::vector<Hit> h = (*db)->Search(query, so);
+      SearchStats stats;  // as `kinematch query` calls it
+      const std::vector<Hit> h = (*db)->Search(query, so, &stats);
       seconds.push_back(
           std::chrono::duration<double>(std::chrono::steady_clock::now() - t0)
               .count());
