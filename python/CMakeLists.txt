@@ -18,6 +18,9 @@ set_target_properties(kinematch_python PROPERTIES
 target_link_libraries(kinematch_python PRIVATE
   kinematch_tools kinematch::wire kinematch_warnings)
 
+# The interpreter the module is for: tools/test.sh runs pytest with it.
+file(WRITE ${CMAKE_BINARY_DIR}/python/interpreter "${Python_EXECUTABLE}")
+
 add_executable(kinematch_wire_sample wire_sample.cc)
 target_link_libraries(kinematch_wire_sample PRIVATE
   kinematch_tools kinematch::wire kinematch_warnings)

@@ -14,6 +14,16 @@ source "$(dirname "${BASH_SOURCE[0]}")/scripts/setup.sh"
 bash "$KINEMATCH_ROOT/tools/scripts/check_format.sh"
 cd "$KINEMATCH_ROOT/build"
 ctest --output-on-failure -j "$JOBS" --timeout 600
+# The Python module's tests (tests/python), with the interpreter the module
+# was built for. A module that is missing or does not import fails them, as
+# does pytest finding no tests (its exit code 5).
+PYTHON="$(cat "$KINEMATCH_ROOT/build/python/interpreter" 2>/dev/null || echo /usr/bin/python3)"
+PYTHONDONTWRITEBYTECODE=1 PYTHONPATH="$KINEMATCH_ROOT/build/python" \
+  "$PYTHON" -m pytest -q -p no:cacheprovider "$KINEMATCH_ROOT/tests/python" || {
+  rc=$?
+  [ "$rc" -ne 5 ] || echo "error: pytest found no tests in tests/python" >&2
+  exit "$rc"
+}
 if [ "${KINEMATCH_SKIP_SANITIZE:-0}" != 1 ]; then
   bash "$KINEMATCH_ROOT/tools/scripts/sanitize.sh"
 fi
