@@ -128,6 +128,11 @@ void CheckAmcFps(double amc_fps) {
 struct PyMotion {
   Motion motion;
   std::string name;  // the path it was read from, or ""
+  // The motion on the canonical body without a user's joint map, made on
+  // first use (queries of one Motion map its rig once). A Motion never
+  // changes (its frames are a read-only view), so the cache cannot go
+  // stale; set with the GIL held.
+  mutable std::shared_ptr<const BodyMotion> body;
 };
 
 // Checks and copies a frames x joints x 3 array into a Motion.
@@ -241,11 +246,11 @@ std::optional<JointMap> JointMapOf(const py::object& obj) {
 
 // The body motion of a query: a path (read as `kinematch query` reads it:
 // LoadBody), a Motion, or a numpy array of frames.
-BodyMotion QueryBody(const py::object& q, double fps,
-                     const std::optional<std::vector<std::string>>& joints,
-                     const std::optional<std::vector<int>>& parents,
-                     double amc_fps, const JointMap* joint_map,
-                     int64_t read_frames) {
+std::shared_ptr<const BodyMotion> QueryBody(
+    const py::object& q, double fps,
+    const std::optional<std::vector<std::string>>& joints,
+    const std::optional<std::vector<int>>& parents, double amc_fps,
+    const JointMap* joint_map, int64_t read_frames) {
   if (IsPath(q)) {
     const std::string path = PathOf(q);
     RequireFile(path);
@@ -256,12 +261,15 @@ BodyMotion QueryBody(const py::object& q, double fps,
       body = tools::LoadBody(path, amc_fps, read_frames, joint_map);
     }
     Check(body.status());
-    return std::move(body->body);
+    return std::make_shared<const BodyMotion>(std::move(body->body));
   }
   const Motion* motion = nullptr;
+  const PyMotion* cached = nullptr;
   Motion from_array;
   if (py::isinstance<PyMotion>(q)) {
-    motion = &q.cast<const PyMotion&>().motion;
+    cached = &q.cast<const PyMotion&>();
+    if (joint_map == nullptr && cached->body != nullptr) return cached->body;
+    motion = &cached->motion;
   } else {
     if (!(fps > 0)) {
       ValueError("a query given as an array needs fps= (its frame rate, Hz)");
@@ -275,7 +283,10 @@ BodyMotion QueryBody(const py::object& q, double fps,
   }
   StatusOr<std::vector<int>> mapping = MapToBody(motion->skeleton, joint_map);
   Check(mapping.status());
-  return ExtractBody(*motion, *mapping);
+  auto body =
+      std::make_shared<const BodyMotion>(ExtractBody(*motion, *mapping));
+  if (cached != nullptr && joint_map == nullptr) cached->body = body;
+  return body;
 }
 
 // ---------------------------------------------------------------------------
@@ -650,16 +661,17 @@ class PyIndex {
       }
     }
     const std::optional<JointMap> joint_map = JointMapOf(joint_map_obj);
-    BodyMotion body = QueryBody(q, fps, joints, parents, amc_fps,
-                                joint_map ? &*joint_map : nullptr,
-                                range_a >= 0 ? range_b : 0);
+    std::shared_ptr<const BodyMotion> body = QueryBody(
+        q, fps, joints, parents, amc_fps, joint_map ? &*joint_map : nullptr,
+        range_a >= 0 ? range_b : 0);
     if (range_a >= 0) {
-      if (range_b > body.num_frames) {
+      if (range_b > body->num_frames) {
         ValueError("range (" + std::to_string(range_a) + ", " +
                    std::to_string(range_b) + ") is past the query's " +
-                   std::to_string(body.num_frames) + " frames");
+                   std::to_string(body->num_frames) + " frames");
       }
-      body = CropBody(body, range_a, range_b);
+      body =
+          std::make_shared<const BodyMotion>(CropBody(*body, range_a, range_b));
     }
     std::vector<Hit> hits;
     SearchStats stats;
@@ -667,7 +679,7 @@ class PyIndex {
     {
       py::gil_scoped_release release;
       const auto t0 = std::chrono::steady_clock::now();
-      const AnalyzedMotion query = AnalyzeMotion(body, db_->options());
+      const AnalyzedMotion query = AnalyzeMotion(*body, db_->options());
       hits = db_->Search(query, so, &stats);
       seconds =
           std::chrono::duration<double>(std::chrono::steady_clock::now() - t0)
@@ -1246,16 +1258,16 @@ PYBIND11_MODULE(kinematch, m) {
          const py::object& joint_map_obj, const py::kwargs& kwargs) {
         const DatabaseOptions options = AnalysisOptionsOf(kwargs);
         const std::optional<JointMap> jm = JointMapOf(joint_map_obj);
-        BodyMotion body =
+        std::shared_ptr<const BodyMotion> body =
             QueryBody(q, fps, joints, parents, amc_fps, jm ? &*jm : nullptr, 0);
         AnalyzedMotion a;
         {
           py::gil_scoped_release release;
-          a = AnalyzeMotion(body, options);
+          a = AnalyzeMotion(*body, options);
         }
         py::dict d;
         d["fps"] = a.seq.fps;
-        d["source_fps"] = body.fps;
+        d["source_fps"] = body->fps;
         d["num_frames"] = a.seq.num_frames;
         std::vector<std::pair<int, int>> intervals, segments;
         for (const KineticInterval& k : a.intervals) {
