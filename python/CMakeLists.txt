@@ -6,10 +6,19 @@
 # tools/scripts/bench_python.py compares Index.query with).
 #
 # The module links the static libraries into a shared object, so they are
-# compiled as position-independent code while the module is built.
-set_target_properties(kinematch_core kinematch_adapters kinematch_wire
-                      kinematch_stream kinematch_tools
+# compiled as position-independent code while the module is built; with
+# -fno-semantic-interposition, so that GCC still inlines and optimises calls
+# between their own functions as it does for the executables (-fPIE): PIC
+# costs the CLI nothing measurable then.
+set(KINEMATCH_PIC_TARGETS kinematch_core kinematch_adapters kinematch_wire
+                          kinematch_stream kinematch_tools)
+set_target_properties(${KINEMATCH_PIC_TARGETS}
   PROPERTIES POSITION_INDEPENDENT_CODE ON)
+if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+  foreach(t ${KINEMATCH_PIC_TARGETS})
+    target_compile_options(${t} PRIVATE -fno-semantic-interposition)
+  endforeach()
+endif()
 
 pybind11_add_module(kinematch_python MODULE kinematch_module.cc)
 set_target_properties(kinematch_python PROPERTIES

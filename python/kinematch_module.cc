@@ -289,6 +289,18 @@ std::shared_ptr<const BodyMotion> QueryBody(
   return body;
 }
 
+// obj as T, or TypeError naming `what` and the type expected (pybind11's
+// own cast_error would surface as RuntimeError).
+template <typename T>
+T CastOr(const py::handle& obj, const char* what, const char* expected) {
+  try {
+    return obj.cast<T>();
+  } catch (const py::cast_error&) {
+    throw py::type_error(std::string(what) + " must be " + expected + ", got " +
+                         py::str(py::type::of(obj)).cast<std::string>());
+  }
+}
+
 // ---------------------------------------------------------------------------
 // Options from keyword arguments.
 
@@ -653,7 +665,8 @@ class PyIndex {
     }
     int range_a = -1, range_b = -1;
     if (!range_obj.is_none()) {
-      auto r = range_obj.cast<std::pair<int, int>>();
+      auto r = CastOr<std::pair<int, int>>(range_obj, "range",
+                                           "a pair of ints (A, B)");
       range_a = r.first;
       range_b = r.second;
       if (range_a < 0 || range_b <= range_a) {
@@ -895,12 +908,15 @@ py::bytes EncodeFrame(const std::string& session, uint64_t seq, double fps,
       if (!d.contains("joints") || !d.contains("parents")) {
         ValueError("skeleton must have 'joints' and 'parents'");
       }
-      sk.names = d["joints"].cast<std::vector<std::string>>();
-      sk.parents = d["parents"].cast<std::vector<int>>();
+      sk.names = CastOr<std::vector<std::string>>(
+          d["joints"], "skeleton['joints']", "a list of str");
+      sk.parents = CastOr<std::vector<int>>(d["parents"], "skeleton['parents']",
+                                            "a list of int");
     } else {
-      auto t =
-          skeleton
-              .cast<std::pair<std::vector<std::string>, std::vector<int>>>();
+      auto t = CastOr<std::pair<std::vector<std::string>, std::vector<int>>>(
+          skeleton, "skeleton",
+          "a Motion, {'joints': [...], 'parents': [...]} or (joints, "
+          "parents)");
       sk.names = std::move(t.first);
       sk.parents = std::move(t.second);
     }

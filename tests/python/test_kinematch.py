@@ -358,6 +358,8 @@ def test_bad_wire_input_raises():
         kinematch.wire.encode_frame("", 1, 30, np.zeros((2, 3), np.float32))
     with pytest.raises(ValueError, match="fps"):
         kinematch.wire.encode_frame("s", 1, 0, np.zeros((2, 3), np.float32))
+    with pytest.raises(TypeError, match="skeleton"):
+        kinematch.wire.encode_frame("s", 1, 30, np.zeros((2, 3), np.float32), skeleton=42)
     with pytest.raises(ValueError, match="skeleton has 1 joints"):
         kinematch.wire.encode_frame("s", 1, 30, np.zeros((2, 3), np.float32), skeleton=(["a"], [-1]))
 
@@ -403,6 +405,8 @@ def test_bad_queries_raise(indexes):
         index.query(q, joint_weights=[1.0, 2.0])
     with pytest.raises(ValueError, match="range"):
         index.query(q, range=(5, 2))
+    with pytest.raises(TypeError, match="range"):
+        index.query(q, range="10:90")
     with pytest.raises(ValueError, match="past the query"):
         index.query(q, range=(0, 10**6))
     frames = np.zeros((50, 19, 3), np.float32)
