@@ -15,6 +15,7 @@ import math
 import os
 import struct
 import subprocess
+import sys
 import threading
 
 import numpy as np
@@ -429,3 +430,24 @@ def test_bad_queries_raise(indexes):
         kinematch.analyze(q, tau=-1)
     with pytest.raises(ValueError, match="feature"):
         kinematch.analyze(q, feature_set="F99")
+
+
+# ---------------------------------------------------------------------------
+# cmake --install puts the module in the interpreter's site directory
+
+
+def test_install_puts_the_module_in_site_packages(tmp_path):
+    cache = open(os.path.join(BUILD, "CMakeCache.txt")).read()
+    rel = [l.split("=", 1)[1] for l in cache.splitlines() if l.startswith("KINEMATCH_PYTHON_INSTALL_DIR:")][0]
+    prefix = tmp_path / "prefix"
+    r = subprocess.run(["cmake", "--install", BUILD, "--prefix", str(prefix)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+    site = prefix / rel
+    assert glob.glob(str(site / "kinematch*.so"))
+    env = dict(os.environ, PYTHONPATH=str(site))
+    r = subprocess.run(
+        [sys.executable, "-c", "import kinematch; print(kinematch.__file__, kinematch.wire.frame_topic('a'))"],
+        capture_output=True, text=True, cwd=str(tmp_path), env=env)
+    assert r.returncode == 0, r.stderr
+    where, topic = r.stdout.split()
+    assert where.startswith(str(site)) and topic == "frame.a"
