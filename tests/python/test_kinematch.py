@@ -17,6 +17,7 @@ import struct
 import subprocess
 import sys
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -451,3 +452,74 @@ def test_install_puts_the_module_in_site_packages(tmp_path):
     assert r.returncode == 0, r.stderr
     where, topic = r.stdout.split()
     assert where.startswith(str(site)) and topic == "frame.a"
+
+
+# ---------------------------------------------------------------------------
+# the live wire end to end: `kinematch serve` answers frames that
+# wire.encode_frame made with messages that wire.decode reads
+
+
+def free_port():
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_live_round_trip_through_serve(indexes, tmp_path):
+    zmq = pytest.importorskip("zmq", reason="pyzmq (python3-zmq) is not installed")
+    cli_path, _, index = indexes
+    frames_ep = "tcp://127.0.0.1:%d" % free_port()
+    matches_ep = "tcp://127.0.0.1:%d" % free_port()
+    log = tmp_path / "serve.log"
+    with open(log, "w") as out:
+        serve = subprocess.Popen([CLI, "serve", "--index", cli_path, "--frames", frames_ep, "--matches", matches_ep],
+                                 stdout=out, stderr=subprocess.STDOUT)
+    ctx = zmq.Context()
+    try:
+        for _ in range(100):
+            if "serving" in log.read_text():
+                break
+            time.sleep(0.05)
+        pub = ctx.socket(zmq.PUB)
+        pub.connect(frames_ep)
+        sub = ctx.socket(zmq.SUB)
+        sub.connect(matches_ep)
+        sub.setsockopt(zmq.SUBSCRIBE, b"match.py-live")
+        sub.setsockopt(zmq.SUBSCRIBE, b"status.py-live")
+        time.sleep(0.5)  # PUB/SUB: let the subscriptions arrive
+        # A file the index holds: the live window must find it, at distance ~0.
+        # The skeleton rides on the first 10 frames, so that a first frame
+        # lost to a late subscription does not leave the session unstarted.
+        name = "hdm05/train/7/HDM_bd_lieDownFloor_001_120.amc"
+        m = kinematch.load_motion(os.path.join(DATA, name))
+        topic = kinematch.wire.frame_topic("py-live").encode()
+        got = []
+        for seq, frame in enumerate(m.frames):
+            pub.send_multipart([topic, kinematch.wire.encode_frame("py-live", seq, m.fps, frame,
+                                                                   skeleton=m if seq < 10 else None)])
+            if seq % 10 == 9:
+                time.sleep(0.01)
+            while sub.poll(0):
+                got.append(sub.recv_multipart())
+        deadline = time.time() + 5
+        while time.time() < deadline and not any(b"match." in t for t, _ in got):
+            if sub.poll(100):
+                got.append(sub.recv_multipart())
+    finally:
+        serve.terminate()
+        serve.wait(timeout=10)
+        ctx.destroy(linger=0)
+    decoded = [(t.decode(), kinematch.wire.decode(p)) for t, p in got]
+    status = [d for t, d in decoded if t == "status.py-live"]
+    sets = [d for t, d in decoded if t == "match.py-live"]
+    assert status and status[0]["type"] == "session_status" and status[0]["state"] == "accepted"
+    assert status[0]["reason"] == "started" and status[0]["session"] == "py-live"
+    assert sets, log.read_text()
+    for s in sets:
+        assert s["type"] == "match_set" and s["session"] == "py-live"
+        assert 0 <= s["window_first_seq"] <= s["seq"] < m.num_frames
+        assert s["matches"] and all(x["motion"] in index.motions for x in s["matches"])
+    best = sets[-1]["matches"][0]
+    assert best["motion"] == name and best["label"] == "lieDownFloor" and best["distance"] < 1e-3

@@ -8,7 +8,7 @@ PACKAGES=(cmake g++ make libeigen3-dev libceres-dev libzmq3-dev cppzmq-dev
           libbenchmark-dev zstd clang-format ccache
           libcpp-httplib-dev pkg-config nlohmann-json3-dev python3
           help2man clang libclang-rt-14-dev libgoogle-glog-dev
-          pybind11-dev python3-dev python3-numpy python3-pytest)
+          pybind11-dev python3-dev python3-numpy python3-pytest python3-zmq)
 # Wanted but not required: the browser test (tests/tools/browser_test.py)
 # skips, saying so, when chromium cannot be installed.
 OPTIONAL_PACKAGES=(chromium)
