@@ -2,7 +2,8 @@
 
 The expected answers come from elsewhere than the module: hits and index
 bytes from the CLI (`kinematch build`, `kinematch query --json`), wire
-messages from the library's C++ codec (kinematch_wire_sample), positions from
+messages from the library's C++ codec (kinematch_wire_sample) and from
+`kinematch serve` (over pyzmq, skipped without it), positions from
 the files as the numbers they hold. Run by tools/test.sh as
 `python3 -m pytest -q tests/python` with PYTHONPATH=build/python;
 KINEMATCH_BUILD names another build folder, KINEMATCH_DATA the data.
