@@ -7,11 +7,13 @@ PACKAGES=(cmake g++ make libeigen3-dev libceres-dev libzmq3-dev cppzmq-dev
           libflatbuffers-dev flatbuffers-compiler libspdlog-dev libgtest-dev
           libbenchmark-dev zstd clang-format ccache
           libcpp-httplib-dev pkg-config nlohmann-json3-dev python3
-          help2man clang libclang-rt-14-dev libgoogle-glog-dev
-          pybind11-dev python3-dev python3-numpy python3-pytest python3-zmq)
+          help2man clang libclang-rt-14-dev libgoogle-glog-dev)
 # Wanted but not required: the browser test (tests/tools/browser_test.py)
 # skips, saying so, when chromium cannot be installed.
 OPTIONAL_PACKAGES=(chromium)
+# The Python module (python/) and its tests (tests/python; pyzmq for the
+# live round trip).
+PACKAGES+=(pybind11-dev python3-dev python3-numpy python3-pytest python3-zmq)
 missing=()
 for p in "${PACKAGES[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
