@@ -55,6 +55,7 @@
 #include "core/features.h"
 #include "core/motion.h"
 #include "core/search.h"
+#include "core/variants.h"
 #include "tools/cli/common.h"
 
 namespace py = pybind11;
@@ -402,7 +403,7 @@ void SetSearchOption(SearchOptions* o, const std::string& key,
   } else if (key == "warp_penalty") {
     o->match.frame_warp_penalty = static_cast<float>(AsDouble(v, k));
   } else if (key == "interval_warp_penalty") {
-    o->match.warp_penalty = static_cast<float>(AsDouble(v, k));
+    o->match.interval_warp_penalty = static_cast<float>(AsDouble(v, k));
   } else if (key == "level2") {
     const std::string s = AsString(v, k);
     if (s == "arcs") {
@@ -418,10 +419,6 @@ void SetSearchOption(SearchOptions* o, const std::string& key,
     o->match.corridor_margin = AsInt(v, k);
   } else if (key == "corridor_intervals") {
     o->match.corridor_intervals = AsInt(v, k);
-  } else if (key == "exclude_name") {
-    o->exclude_name = AsString(v, k);
-  } else if (key == "exclude_variants") {
-    o->exclude_variants = AsBool(v, k);
   } else if (key == "exclude_label") {
     o->exclude_label = AsString(v, k);
   } else {
@@ -438,29 +435,29 @@ void SetAnalysisOption(tools::AnalysisFlags* a, const std::string& key,
   if (key == "feature_set") {
     a->feature_set = AsString(v, k);
   } else if (key == "tau") {
-    a->tau = AsDouble(v, k);
+    a->options.ki.tau = AsDouble(v, k);
   } else if (key == "fps") {
-    a->fps = AsDouble(v, k);
+    a->options.normalize.fps = AsDouble(v, k);
   } else if (key == "segment_range") {
-    a->segment_range = AsDouble(v, k);
+    a->options.segmenter.range = AsDouble(v, k);
   } else if (key == "segment_min_seconds") {
-    a->segment_min_seconds = AsDouble(v, k);
+    a->options.segment_min_seconds = AsDouble(v, k);
   } else if (key == "branching") {
-    a->branching = AsInt(v, k);
+    a->options.tree.branching = AsInt(v, k);
   } else if (key == "leaf_size") {
-    a->leaf_size = AsInt(v, k);
+    a->options.tree.leaf_size = AsInt(v, k);
   } else if (key == "interval_max_seconds") {
-    a->interval_max_seconds = AsDouble(v, k);
+    a->options.interval_max_seconds = AsDouble(v, k);
   } else if (key == "ki_max_frames") {
     a->ki_max_frames = AsInt(v, k);
   } else if (key == "no_lm") {
     a->no_lm = AsBool(v, k);
   } else if (key == "turn_seconds") {
-    a->turn_seconds = AsDouble(v, k);
+    a->options.normalize.turn_seconds = AsDouble(v, k);
   } else if (key == "turn_weight") {
-    a->turn_weight = AsDouble(v, k);
+    a->options.normalize.turn_weight = static_cast<float>(AsDouble(v, k));
   } else if (key == "root_weight") {
-    a->root_weight = AsDouble(v, k);
+    a->options.normalize.root_weight = static_cast<float>(AsDouble(v, k));
   } else {
     throw py::type_error(
         "unexpected keyword argument '" + key +
@@ -645,8 +642,22 @@ class PyIndex {
                    const py::object& joint_map_obj, bool return_stats,
                    const py::kwargs& kwargs) const {
     SearchOptions so;
+    // exclude_name (a file, and with exclude_variants its scale variants)
+    // becomes the excluded motion ids, as eval computes them.
+    std::string exclude_name;
+    bool exclude_variants = false;
     for (auto item : kwargs) {
-      SetSearchOption(&so, item.first.cast<std::string>(), item.second);
+      const std::string key = item.first.cast<std::string>();
+      if (key == "exclude_name") {
+        exclude_name = AsString(item.second, "exclude_name");
+      } else if (key == "exclude_variants") {
+        exclude_variants = AsBool(item.second, "exclude_variants");
+      } else {
+        SetSearchOption(&so, key, item.second);
+      }
+    }
+    if (!exclude_name.empty()) {
+      so.exclude_motions = MotionsOfFile(*db_, exclude_name, exclude_variants);
     }
     std::string error;
     if (!so.IsValid(&error)) ValueError(error);
@@ -743,11 +754,11 @@ py::dict OptionsDict(const DatabaseOptions& o) {
   d["feature_set"] = FeatureSetName(o.normalize.feature_set);
   d["fps"] = o.normalize.fps;
   d["tau"] = o.ki.tau;
-  d["segment_range"] = o.segment_range;
+  d["segment_range"] = o.segmenter.range;
   d["segment_min_seconds"] = o.segment_min_seconds;
   d["interval_max_seconds"] = o.interval_max_seconds;
-  d["branching"] = o.tree_branching;
-  d["leaf_size"] = o.tree_leaf_size;
+  d["branching"] = o.tree.branching;
+  d["leaf_size"] = o.tree.leaf_size;
   d["no_lm"] = !o.ki.refine_with_lm;
   d["turn_seconds"] = o.normalize.turn_seconds;
   d["turn_weight"] = o.normalize.turn_weight;
