@@ -19,6 +19,7 @@ add_library(kinematch_core
   confidence.cc
   hubness.cc
   live_analyzer.cc
+  recognizer.cc
   variants.cc
 )
 add_library(kinematch::core ALIAS kinematch_core)

@@ -118,10 +118,13 @@ void LiveAnalyzer::Compact() {
   segments_.erase(segments_.begin(), segments_.begin() + gone);
 }
 
-bool LiveAnalyzer::BuildWindow(AnalyzedMotion* out, int min_frames) const {
+int LiveAnalyzer::FixedWindowTarget() const {
   const int now = normalizer_.frames_out();
-  const int target =
-      window_frames_ > 0 ? std::max(base_, now - window_frames_) : base_;
+  return window_frames_ > 0 ? std::max(base_, now - window_frames_) : base_;
+}
+
+bool LiveAnalyzer::BuildWindow(AnalyzedMotion* out, int min_frames) const {
+  const int target = FixedWindowTarget();
   // Window start: the first closed interval beginning inside the window.
   size_t first_iv = intervals_.size();
   for (size_t i = 0; i < intervals_.size(); ++i) {
@@ -133,6 +136,68 @@ bool LiveAnalyzer::BuildWindow(AnalyzedMotion* out, int min_frames) const {
   int w0 = first_iv < intervals_.size() ? intervals_[first_iv].start
                                         : std::max(target, ki_open_start_);
   w0 = std::max(w0, base_);
+  return BuildWindowAt(w0, first_iv, /*head_end=*/w0, out, min_frames);
+}
+
+int LiveAnalyzer::FixedWindowStart() const {
+  const int target = FixedWindowTarget();
+  for (const KineticInterval& iv : intervals_) {
+    if (iv.start >= target) return std::max(iv.start, base_);
+  }
+  return std::max(std::max(target, ki_open_start_), base_);
+}
+
+void LiveAnalyzer::Boundaries(int lo, int hi, bool kinetic, bool gaussian,
+                              std::vector<int>* out) const {
+  out->clear();
+  lo = std::max(lo, base_);
+  auto add = [&](int f) {
+    if (f >= lo && f <= hi) out->push_back(f);
+  };
+  if (kinetic) {
+    for (const KineticInterval& iv : intervals_) add(iv.start);
+    add(ki_open_start_);
+  }
+  if (gaussian) {
+    for (const FrameRange& r : segments_) add(r.start);
+    add(gs_open_start_);
+  }
+  std::sort(out->begin(), out->end());
+  out->erase(std::unique(out->begin(), out->end()), out->end());
+}
+
+int LiveAnalyzer::SnapStart(int start) const {
+  const int now = normalizer_.frames_out();
+  int w0 = std::min(std::max(start, FixedWindowTarget()), now);
+  const int min_iv = std::max(1, options_.analysis.ki.min_frames);
+  for (const KineticInterval& iv : intervals_) {
+    if (iv.end <= w0 || iv.start >= w0) continue;
+    // w0 cuts this closed interval: keep its part as a head interval when it
+    // is long enough to fit, else start at the interval's end.
+    if (iv.end - w0 < min_iv) w0 = iv.end;
+    break;
+  }
+  return w0;
+}
+
+bool LiveAnalyzer::BuildWindowFrom(int start, AnalyzedMotion* out,
+                                   int min_frames) const {
+  const int w0 = SnapStart(start);
+  size_t first_iv = intervals_.size();
+  int head_end = w0;
+  for (size_t i = 0; i < intervals_.size(); ++i) {
+    if (intervals_[i].start >= w0) {
+      first_iv = i;
+      break;
+    }
+    if (intervals_[i].end > w0) head_end = intervals_[i].end;
+  }
+  return BuildWindowAt(w0, first_iv, head_end, out, min_frames);
+}
+
+bool LiveAnalyzer::BuildWindowAt(int w0, size_t first_iv, int head_end,
+                                 AnalyzedMotion* out, int min_frames) const {
+  const int now = normalizer_.frames_out();
   const int n = now - w0;
   if (n < std::max(1, min_frames)) return false;
 
@@ -140,8 +205,9 @@ bool LiveAnalyzer::BuildWindow(AnalyzedMotion* out, int min_frames) const {
   const int tail_len = now - tail_start;
   const bool tail_interval =
       tail_len >= std::max(1, options_.analysis.ki.min_frames);
+  const bool head_interval = head_end > w0;
   const size_t closed = intervals_.size() - first_iv;
-  if (closed == 0 && !tail_interval) return false;
+  if (closed == 0 && !tail_interval && !head_interval) return false;
 
   // Features and tracks.
   FeatureSequence& s = out->seq;
@@ -155,10 +221,18 @@ bool LiveAnalyzer::BuildWindow(AnalyzedMotion* out, int min_frames) const {
   s.tracks.assign(track(w0),
                   track(w0) + static_cast<size_t>(n) * num_tracks_ * 3);
 
-  // Intervals: the whole closed ones, then the provisional tail.
-  out->intervals.resize(closed + (tail_interval ? 1 : 0));
+  // Intervals: the head (the part of a closed interval the window cuts,
+  // BuildWindowFrom only), the whole closed ones, then the provisional tail.
+  const size_t h = head_interval ? 1 : 0;
+  out->intervals.resize(h + closed + (tail_interval ? 1 : 0));
+  if (head_interval) {
+    KineticInterval& t = out->intervals.front();
+    t.start = 0;
+    t.end = head_end - w0;
+    FitOpenArcs(w0, head_end - w0, &t);
+  }
   for (size_t i = 0; i < closed; ++i) {
-    KineticInterval& dst = out->intervals[i];
+    KineticInterval& dst = out->intervals[h + i];
     dst = intervals_[first_iv + i];
     dst.start -= w0;
     dst.end -= w0;
@@ -167,14 +241,7 @@ bool LiveAnalyzer::BuildWindow(AnalyzedMotion* out, int min_frames) const {
     KineticInterval& t = out->intervals.back();
     t.start = tail_start - w0;
     t.end = now - w0;
-    t.arcs.resize(num_tracks_);
-    if (options_.analysis.ki.fit_arcs) {
-      for (int j = 0; j < num_tracks_; ++j) {
-        t.arcs[j] =
-            FitArc(track(tail_start) + 3 * j, tail_len, num_tracks_ * 3,
-                   /*refine_with_lm=*/false, nullptr, /*knot_tolerance=*/-1.0);
-      }
-    }
+    FitOpenArcs(tail_start, tail_len, &t);
   }
 
   // Segments overlapping the window, clipped to its start, plus the open one.
@@ -192,6 +259,16 @@ bool LiveAnalyzer::BuildWindow(AnalyzedMotion* out, int min_frames) const {
   last_window_start_ = w0;
   last_window_end_ = now;
   return true;
+}
+
+void LiveAnalyzer::FitOpenArcs(int from, int len, KineticInterval* t) const {
+  t->arcs.resize(num_tracks_);
+  if (!options_.analysis.ki.fit_arcs) return;
+  for (int j = 0; j < num_tracks_; ++j) {
+    t->arcs[j] = FitArc(track(from) + 3 * j, len, num_tracks_ * 3,
+                        /*refine_with_lm=*/false, nullptr,
+                        /*knot_tolerance=*/-1.0);
+  }
 }
 
 }  // namespace kinematch

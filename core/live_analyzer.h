@@ -28,6 +28,15 @@
 // feature frame of that 0, and SourceFrame() maps to the session's source
 // frames.
 //
+// Shorter windows (docs/design.md "Live windows that start where the motion
+// starts"): BuildWindowFrom(start) builds the window [start, now) instead,
+// start clamped into the sliding window. Where start cuts a closed interval,
+// the cut part is a head interval fitted in closed form like the tail (or,
+// when shorter than ki.min_frames, the window starts at that interval's
+// end instead; SnapStart() says where). Boundaries() lists the candidate
+// starts: where the held kinetic intervals and Gaussian segments begin,
+// closed and open ones.
+//
 // Memory: with window_seconds > 0 the analyser keeps about two windows of
 // feature frames and compacts in place, so a long session runs in bounded
 // memory and, once warm, a frame allocates nothing (interval closes allocate
@@ -85,6 +94,21 @@ class LiveAnalyzer {
   // interval at all. *out's storage is reused between calls.
   bool BuildWindow(AnalyzedMotion* out, int min_frames = 1) const;
 
+  // The window [SnapStart(start), now) as a query (see above); false, *out
+  // alone, as BuildWindow. window_start() then gives SnapStart(start).
+  bool BuildWindowFrom(int start, AnalyzedMotion* out,
+                       int min_frames = 1) const;
+  // Where BuildWindowFrom(start) starts: start clamped to the sliding window
+  // and to now, moved to the end of a closed interval it would cut too short.
+  int SnapStart(int start) const;
+  // Where BuildWindow() starts now (absolute feature frame).
+  int FixedWindowStart() const;
+  // Starts of kinetic intervals (kinetic) and Gaussian segments (gaussian),
+  // closed and open, within [lo, hi] and the held frames: absolute feature
+  // frames, ascending, distinct. *out is cleared first.
+  void Boundaries(int lo, int hi, bool kinetic, bool gaussian,
+                  std::vector<int>* out) const;
+
   // Absolute feature frame of the last BuildWindow()'s frame 0, and its end.
   int window_start() const { return last_window_start_; }
   int window_end() const { return last_window_end_; }
@@ -110,6 +134,15 @@ class LiveAnalyzer {
  private:
   void Drain();
   void Compact();
+  // now - window (at least the first held frame): the sliding window's start
+  // before it is moved to an interval boundary.
+  int FixedWindowTarget() const;
+  // The window [w0, now): closed intervals from first_iv on, a head interval
+  // [w0, head_end) when head_end > w0, the provisional tail.
+  bool BuildWindowAt(int w0, size_t first_iv, int head_end, AnalyzedMotion* out,
+                     int min_frames) const;
+  // Closed-form arcs (no LM, no knots) of frames [from, from + len).
+  void FitOpenArcs(int from, int len, KineticInterval* t) const;
 
   const LiveAnalyzerOptions options_;
   const double source_fps_;

@@ -65,6 +65,7 @@
 #include <vector>
 
 #include "core/database.h"
+#include "core/recognizer.h"
 #include "core/status.h"
 #include "stream/frame_subscriber.h"
 #include "stream/match_publisher.h"
@@ -76,6 +77,30 @@ namespace kinematch {
 // Accepted frames one session may have waiting for analysis.
 inline constexpr size_t kMaxPendingFrames = 1024;
 
+// How a MatchSet's window is chosen (docs/design.md "Live windows that
+// start where the motion starts").
+enum class WindowMode : int {
+  // The last `window` seconds from the first kinetic interval starting in
+  // them (LiveAnalyzer::BuildWindow): the only mode up to wire v1.3.
+  kFixed = 0,
+  // Up to max_suffixes windows ending now: the fixed one and suffixes that
+  // start at motion boundaries (LiveAnalyzer::Boundaries), at least
+  // min_window_seconds long, spread over the lengths in between; each is
+  // searched and the one whose top hit has the lowest relative score (the
+  // score the confidence is read from, core/confidence.h) is published.
+  kSuffixes = 1,
+};
+// "fixed" / "suffixes"; false for another name.
+bool ParseWindowMode(const std::string& name, WindowMode* out);
+const char* WindowModeName(WindowMode mode);
+
+struct LiveWindowOptions {
+  WindowMode mode = WindowMode::kSuffixes;
+  int max_suffixes = 4;  // windows searched per MatchSet (kSuffixes), >= 1
+  bool kinetic = true;   // candidate starts: kinetic-interval starts
+  bool gaussian = true;  // and Gaussian-segment starts
+};
+
 struct ServiceOptions {
   SubscriberOptions frames;
   PublisherOptions matches;
@@ -83,6 +108,11 @@ struct ServiceOptions {
   SearchOptions search;             // top_k etc.
   double match_rate_hz = 4.0;       // periodic MatchSets per session; 0 = off
   double min_window_seconds = 0.5;  // no match on less
+  LiveWindowOptions window;         // which suffix a MatchSet describes
+  // Recognition events on "event.<session>" from each session's MatchSets
+  // (core/recognizer.h); events = false publishes none.
+  bool events = true;
+  RecognizerOptions recognition;
   int workers = 0;  // match/analysis threads; 0 = DefaultWorkers()
   double stats_interval_seconds = 10.0;  // 0 = no periodic stats log
   ShardSpec shard;                       // sessions this service serves
@@ -123,7 +153,9 @@ struct ServiceStats {
   uint64_t matches_published = 0;
   uint64_t matches_dropped = 0;     // publisher refused (nodrop + HWM, errors)
   LatencyHistogram latency;         // frame arrival -> MatchSet sent, us
-  LatencyHistogram search_time;     // Database::Search, us
+  LatencyHistogram search_time;     // Database::Search, us (all suffixes)
+  uint64_t suffix_searches = 0;     // searches run (kSuffixes: several per set)
+  uint64_t events_published = 0;    // Recognition messages sent
   uint64_t frames_other_shard = 0;  // dropped before decoding (sharding)
   uint64_t drained_messages = 0;    // ingested during Stop()'s drain
   uint64_t index_swaps = 0;         // SwapIndex() calls that took effect
@@ -197,6 +229,14 @@ class Service {
   bool PrepareMatch(Session* s, int intervals_closed, bool final_request,
                     int64_t recv_us);
   void MatchAndPublish(Session* s, Worker* w);
+  // kSuffixes: w->starts = the fixed window's start, then up to
+  // max_suffixes - 1 boundaries (see WindowMode); returns the fixed start.
+  int ChooseSuffixStarts(const LiveAnalyzer& a, Worker* w) const;
+  // Feeds the MatchSet to the session's Recognizer and publishes the events
+  // it causes on "event.<session>"; returns how many were sent.
+  uint64_t PublishEvents(Session* s, const MatchSetData& set, Worker* w);
+  double RelativeScore(const Database& db, const AnalyzedMotion& window,
+                       const std::vector<Hit>& hits, Worker* w) const;
 
   mutable std::mutex db_mu_;
   std::shared_ptr<const Database> db_;  // GUARDED_BY(db_mu_)

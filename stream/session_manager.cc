@@ -240,6 +240,7 @@ Status SessionManager::NewSession(const std::string& name,
   s->mapping = std::move(mapping.value());
   s->fps = fps;
   s->analyzer = std::make_unique<LiveAnalyzer>(options_.analyzer, fps);
+  s->recognizer = Recognizer(options_.recognition);
   s->seq_ring.assign(SeqRingSize(options_.analyzer, fps), 0);
   s->body.assign(kBodyJointCount * 3, 0.0f);
   *out = std::move(s);

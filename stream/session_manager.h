@@ -63,6 +63,7 @@
 #include "core/database.h"
 #include "core/live_analyzer.h"
 #include "core/motion.h"
+#include "core/recognizer.h"
 #include "core/status.h"
 
 namespace kinematch {
@@ -100,6 +101,8 @@ struct SessionManagerOptions {
   // A user's joint map (`serve --joint-map`), tried before the built-in
   // rigs for every session's skeleton; null = built-in rigs only.
   std::shared_ptr<const JointMap> joint_map;
+  // Each new session's Recognizer (the service sets it from its options).
+  RecognizerOptions recognition;
 };
 
 // A match request's window and what its MatchSet echoes; written and read
@@ -155,6 +158,7 @@ struct Session {
   bool want_interval = false;     // an interval closed, not yet matched
   uint64_t matched_seq = 0;       // newest frame a MatchSet was built on
   MatchJob job;
+  Recognizer recognizer;  // its MatchSets' top hits -> recognition events
   // --- the service's queue (guarded by its mutex) ---
   std::vector<PendingFrame> inbox;
   bool scheduled = false;      // in the run queue or being run by a worker

@@ -50,6 +50,7 @@ add_library(kinematch_tools STATIC
   bench/scale.cc
   bench/quality.cc
   eval/eval.cc
+  eval/performance.cc
   plot/plot.cc
   plot/intervals.cc
   plot/match.cc

@@ -35,6 +35,12 @@ std::string StatusTopic(std::string_view session) {
   return t;
 }
 
+std::string EventTopic(std::string_view session) {
+  std::string t(kEventTopicPrefix);
+  t.append(session.data(), session.size());
+  return t;
+}
+
 const char* SessionStateName(wire::SessionState state) {
   switch (state) {
     case wire::SessionState::Accepted:
@@ -188,6 +194,29 @@ std::string_view WireEncoder::EncodeSessionStatus(
   return Finished();
 }
 
+std::string_view WireEncoder::EncodeRecognition(const RecognitionData& event) {
+  fbb_.Clear();
+  auto session = fbb_.CreateString(event.session);
+  auto label = fbb_.CreateString(event.label);
+  auto motion = fbb_.CreateString(event.motion);
+  wire::RecognitionBuilder b(fbb_);
+  b.add_session(session);
+  b.add_label(label);
+  b.add_motion(motion);
+  b.add_confidence(event.confidence);
+  b.add_first_seq(event.first_seq);
+  b.add_last_seq(event.last_seq);
+  b.add_state(event.state);
+  auto r = b.Finish();
+  auto env = wire::CreateEnvelope(fbb_, wire::Payload::Recognition, r.Union());
+  wire::FinishEnvelopeBuffer(fbb_, env);
+  return Finished();
+}
+
+const char* RecognitionStateName(wire::RecognitionState state) {
+  return state == wire::RecognitionState::Ended ? "ended" : "started";
+}
+
 Status VerifyEnvelope(const void* data, size_t size,
                       const wire::Envelope** out) {
   *out = nullptr;
@@ -277,6 +306,22 @@ Status DecodeSessionStatus(const void* data, size_t size,
   out->frames_accepted = s->frames_accepted();
   out->frames_dropped = s->frames_dropped();
   out->suppressed = s->suppressed();
+  return Status::Ok();
+}
+
+Status DecodeRecognition(const void* data, size_t size, RecognitionData* out) {
+  const wire::Envelope* env = nullptr;
+  Status st = VerifyEnvelope(data, size, &env);
+  if (!st.ok()) return st;
+  const wire::Recognition* r = env->payload_as_Recognition();
+  if (r == nullptr) return Bad(size, "payload is not a Recognition");
+  out->session = r->session() ? r->session()->str() : std::string();
+  out->label = r->label() ? r->label()->str() : std::string();
+  out->motion = r->motion() ? r->motion()->str() : std::string();
+  out->confidence = r->confidence();
+  out->first_seq = r->first_seq();
+  out->last_seq = r->last_seq();
+  out->state = r->state();
   return Status::Ok();
 }
 

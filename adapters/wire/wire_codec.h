@@ -2,10 +2,10 @@
 //
 // The schema is adapters/wire/kinematch.fbs (namespace kinematch.wire, file
 // identifier "KMW1", root Envelope { payload: Payload { Frame, MatchSet,
-// SessionStatus } }); docs/wire.md is the prose spec. A ZeroMQ message is
-// [topic][payload]: "frame.<session>" carries an Envelope{Frame},
+// SessionStatus, Recognition } }); docs/wire.md is the prose spec. A ZeroMQ
+// message is [topic][payload]: "frame.<session>" carries an Envelope{Frame},
 // "match.<session>" an Envelope{MatchSet}, "status.<session>" an
-// Envelope{SessionStatus}.
+// Envelope{SessionStatus}, "event.<session>" an Envelope{Recognition}.
 //
 // Encoding goes into a caller-owned WireEncoder whose FlatBufferBuilder is
 // reused (Clear()ed) between messages, so steady-state encoding does not
@@ -40,6 +40,7 @@ namespace kinematch {
 inline constexpr std::string_view kFrameTopicPrefix = "frame.";
 inline constexpr std::string_view kMatchTopicPrefix = "match.";
 inline constexpr std::string_view kStatusTopicPrefix = "status.";
+inline constexpr std::string_view kEventTopicPrefix = "event.";
 inline constexpr std::string_view kStatsTopic = "stats";
 // Sessions are at most this many bytes (topics stay short, names printable).
 inline constexpr size_t kMaxSessionName = 128;
@@ -48,6 +49,7 @@ inline constexpr size_t kMaxSessionName = 128;
 std::string FrameTopic(std::string_view session);
 std::string MatchTopic(std::string_view session);
 std::string StatusTopic(std::string_view session);
+std::string EventTopic(std::string_view session);
 // The session named by a "frame.<session>" topic; false (and *session
 // untouched) for any other topic or an empty/over-long session.
 bool ParseFrameTopic(std::string_view topic, std::string_view* session);
@@ -118,6 +120,19 @@ struct SessionStatusData {
 // "accepted", "dropped", "reset", "expired", "unknown".
 const char* SessionStateName(wire::SessionState state);
 
+// A motion recognised in a session's MatchSets (table Recognition, v1.4).
+struct RecognitionData {
+  std::string session;
+  std::string label;
+  std::string motion;
+  float confidence = -1;
+  uint64_t first_seq = 0;
+  uint64_t last_seq = 0;
+  wire::RecognitionState state = wire::RecognitionState::Started;
+};
+// "started", "ended".
+const char* RecognitionStateName(wire::RecognitionState state);
+
 class WireEncoder {
  public:
   WireEncoder() : fbb_(1024) {}
@@ -129,6 +144,7 @@ class WireEncoder {
   std::string_view EncodeFrame(const FrameData& frame);
   std::string_view EncodeMatchSet(const MatchSetData& set);
   std::string_view EncodeSessionStatus(const SessionStatusData& status);
+  std::string_view EncodeRecognition(const RecognitionData& event);
 
  private:
   std::string_view Finished();
@@ -153,6 +169,8 @@ Status DecodeMatchSet(const void* data, size_t size, MatchSetData* out);
 // Verifies and decodes a SessionStatus message into owned values (clients).
 Status DecodeSessionStatus(const void* data, size_t size,
                            SessionStatusData* out);
+// Verifies and decodes a Recognition message into owned values (clients).
+Status DecodeRecognition(const void* data, size_t size, RecognitionData* out);
 
 }  // namespace kinematch
 

@@ -15,6 +15,7 @@
 #include "tools/cli/json.h"
 #include "tools/cli/search_flags.h"
 #include "tools/commands/commands.h"
+#include "tools/eval/performance.h"
 
 namespace kinematch::tools {
 
@@ -120,7 +121,8 @@ bool WritePerQuery(const EvalResult& r, const std::string& path) {
 
 int RunEval(const std::vector<std::string>& args) {
   Flags flags(
-      "kinematch eval --protocol hdm05-xsubject|bandai2-content|mixed "
+      "kinematch eval --protocol hdm05-xsubject|bandai2-content|mixed|"
+      "performance "
       "[options]",
       "Measures P@1, P@5, mAP, AP@10, recall@10 and work (distance cells) of "
       "two-level retrieval\nand of the exhaustive DTW baseline on real, "
@@ -155,9 +157,26 @@ int RunEval(const std::vector<std::string>& args) {
                   "also write each method's first hits of every query to "
                   "this file, one JSON line per method and query");
   analysis.Register(&flags);
+  PerformanceFlags
+      perform;  // --protocol performance (tools/eval/performance.h)
+  perform.Register(&flags);
   if (int rc = flags.Parse(args); rc >= 0) return rc;
   if (std::string e = analysis.ToOptions(&config.options); !e.empty()) {
     return flags.UsageError(e);
+  }
+  if (config.protocol == "performance") {
+    PerformanceConfig pc;
+    if (std::string e = perform.ToConfig(&pc); !e.empty()) {
+      return flags.UsageError(e);
+    }
+    pc.root = config.root;
+    pc.threads = config.threads;
+    pc.options = config.options;
+    if (Status s = RunPerformance(pc); !s.ok()) {
+      std::fprintf(stderr, "error: %s\n", s.ToString().c_str());
+      return kExitBadInput;
+    }
+    return kExitOk;
   }
   if (!IsEvalProtocol(config.protocol)) {
     return flags.UsageError("unknown --protocol " + config.protocol);

@@ -39,6 +39,11 @@ struct ServeFlags {
   bool watch_index = false;
   double watch_every = 1.0, drain = 1.0;
   double window = 4.0, rate = 4.0, idle = 10.0, stats = 10.0, min_window = 0.5;
+  std::string window_mode = WindowModeName(LiveWindowOptions().mode);
+  int max_suffixes = LiveWindowOptions().max_suffixes;
+  double event_confidence = RecognizerOptions().min_confidence;
+  int event_confirm = RecognizerOptions().confirm;
+  int event_release = RecognizerOptions().release;
   int workers = 0, sndhwm = 1000, rcvhwm = 100000, max_sessions = 1024;
   // Live defaults trade depth of ranking for latency (SearchOptions::Live()).
   SearchFlags search{SearchOptions::Live()};
@@ -62,6 +67,17 @@ void RegisterServeFlags(Flags* flags_ptr, ServeFlags* f) {
                   "periodic MatchSets per session per second between "
                   "interval closes (0: only on closes)");
   flags.AddDouble("min-window", &f->min_window, "no match on less, seconds");
+  flags.AddString("window-mode", &f->window_mode,
+                  "fixed (the last --window s) or suffixes (also windows "
+                  "from recent motion boundaries; the best is published)");
+  flags.AddInt("max-suffixes", &f->max_suffixes,
+               "windows searched per MatchSet with --window-mode suffixes");
+  flags.AddDouble("event-confidence", &f->event_confidence,
+                  "recognition events: top-hit confidence a vote needs");
+  flags.AddInt("event-confirm", &f->event_confirm,
+               "recognition events: consecutive votes that start a label");
+  flags.AddInt("event-release", &f->event_release,
+               "recognition events: answers without its vote that end it");
   flags.AddDouble("idle-timeout", &f->idle, "drop sessions quiet this long, s");
   flags.AddInt("max-sessions", &f->max_sessions, "most sessions at once");
   flags.AddInt("workers", &f->workers,
@@ -143,6 +159,13 @@ int ServiceOptionsFrom(const ServeFlags& f, const ShardSpec& shard,
   }
   o.match_rate_hz = f.rate;
   o.min_window_seconds = f.min_window;
+  if (!ParseWindowMode(f.window_mode, &o.window.mode)) {
+    return flags->UsageError("--window-mode must be fixed or suffixes");
+  }
+  o.window.max_suffixes = f.max_suffixes;
+  o.recognition.min_confidence = static_cast<float>(f.event_confidence);
+  o.recognition.confirm = f.event_confirm;
+  o.recognition.release = f.event_release;
   o.workers = f.workers;
   o.stats_interval_seconds = f.stats;
   o.shard = shard;

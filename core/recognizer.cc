@@ -1,0 +1,76 @@
+// core/recognizer.cc
+#include "core/recognizer.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace kinematch {
+
+bool RecognizerOptions::IsValid(std::string* error) const {
+  if (!(min_confidence >= 0 && min_confidence <= 1)) {
+    if (error) *error = "recognition confidence must be in [0, 1]";
+    return false;
+  }
+  if (confirm < 1 || confirm > 1000 || release < 1 || release > 1000) {
+    if (error) *error = "recognition confirm and release must be in [1, 1000]";
+    return false;
+  }
+  return true;
+}
+
+Recognizer::Recognizer(const RecognizerOptions& options) : options_(options) {}
+
+void Recognizer::End(std::vector<Recognition>* out) {
+  if (current_.label.empty()) return;
+  current_.started = false;
+  out->push_back(current_);
+  current_.label.clear();
+  misses_ = 0;
+}
+
+void Recognizer::Observe(std::string_view label, std::string_view motion,
+                         float confidence, uint64_t seq,
+                         uint64_t window_first_seq,
+                         std::vector<Recognition>* out) {
+  const bool votes = !label.empty() && confidence >= options_.min_confidence;
+  if (!current_.label.empty()) {
+    if (votes && label == current_.label) {
+      misses_ = 0;
+      current_.last_seq = seq;
+      current_.motion.assign(motion.data(), motion.size());
+      current_.confidence = std::max(current_.confidence, confidence);
+      votes_ = 0;  // no other candidate survives a vote for the current
+      candidate_.label.clear();
+      return;
+    }
+    if (++misses_ >= options_.release) End(out);
+  }
+  if (!votes) {
+    votes_ = 0;
+    candidate_.label.clear();
+    return;
+  }
+  if (label != candidate_.label) {
+    candidate_.label.assign(label.data(), label.size());
+    candidate_.first_seq = window_first_seq;
+    candidate_.confidence = confidence;
+    votes_ = 0;
+  }
+  ++votes_;
+  candidate_.motion.assign(motion.data(), motion.size());
+  candidate_.confidence = std::max(candidate_.confidence, confidence);
+  candidate_.last_seq = seq;
+  if (votes_ >= options_.confirm) {
+    End(out);  // a different label was current: it ends first
+    current_ = candidate_;
+    current_.started = true;
+    out->push_back(current_);
+    misses_ = 0;
+    votes_ = 0;
+    candidate_.label.clear();
+  }
+}
+
+void Recognizer::Finish(std::vector<Recognition>* out) { End(out); }
+
+}  // namespace kinematch

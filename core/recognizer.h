@@ -1,0 +1,80 @@
+// core/recognizer.h: recognition events from a session's stream of answers.
+//
+// A live session publishes a ranking several times a second; a client that
+// wants "what is the performer doing" needs a stable answer instead. The
+// Recognizer turns each MatchSet's top hit into events:
+//   - a vote is the top hit's label when its confidence is at least
+//     min_confidence (else no vote: "nothing close" names nothing);
+//   - a label STARTS when it has been the vote of `confirm` consecutive
+//     answers; the event's first_seq is the window start of the first of
+//     them (where the recognised motion began), last_seq the seq of the
+//     answer that confirmed it. If another label was current it ENDS first;
+//   - the current label ENDS after `release` consecutive answers that do not
+//     vote for it (a different label, or no vote), with last_seq the seq of
+//     the last answer that named it; Finish() ends it at the end of the
+//     stream.
+// So a label needs `confirm` answers to start and `release` answers to end:
+// the hysteresis. Defaults and their measurement: docs/design.md
+// "Recognition events".
+//
+// Thread safety: not thread-safe; one Recognizer per session.
+
+#ifndef KINEMATCH_CORE_RECOGNIZER_H_
+#define KINEMATCH_CORE_RECOGNIZER_H_
+
+#include <cstdint>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace kinematch {
+
+struct RecognizerOptions {
+  // Top-hit confidence a vote needs, in [0, 1] (hits of an index without a
+  // calibration have confidence -1 and never vote unless this is 0).
+  float min_confidence = 0.5f;
+  int confirm = 2;  // consecutive votes that start a label, >= 1
+  int release = 2;  // consecutive answers without its vote that end it, >= 1
+
+  bool IsValid(std::string* error) const;
+};
+
+struct Recognition {
+  bool started = true;  // false: ended
+  std::string label;
+  std::string motion;  // the database motion of its latest answer
+  float confidence = -1;  // the highest top-hit confidence of its run
+  uint64_t first_seq = 0;
+  uint64_t last_seq = 0;
+};
+
+class Recognizer {
+ public:
+  // REQUIRES: options.IsValid().
+  explicit Recognizer(const RecognizerOptions& options = RecognizerOptions());
+
+  // One answer: its top hit's label, motion and confidence (label empty
+  // when the answer has no hit), the answer's newest seq and its window's
+  // first seq. Appends the events it causes to *out (not cleared).
+  void Observe(std::string_view label, std::string_view motion,
+               float confidence, uint64_t seq, uint64_t window_first_seq,
+               std::vector<Recognition>* out);
+  // End of the stream: ends the current label, if any.
+  void Finish(std::vector<Recognition>* out);
+
+  // The current label ("" when none).
+  const std::string& current() const { return current_.label; }
+
+ private:
+  void End(std::vector<Recognition>* out);
+
+  RecognizerOptions options_;
+  Recognition current_;  // label "" when none
+  int misses_ = 0;       // consecutive answers without the current's vote
+  Recognition candidate_;
+  int votes_ = 0;  // consecutive votes for candidate_.label
+};
+
+}  // namespace kinematch
+
+#endif  // KINEMATCH_CORE_RECOGNIZER_H_

@@ -1,0 +1,794 @@
+// tools/eval/performance.cc
+#include "tools/eval/performance.h"
+
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <mutex>
+#include <random>
+#include <set>
+#include <sstream>
+#include <thread>
+#include <zmq.hpp>
+
+#include "adapters/index_file.h"
+#include "adapters/wire/wire_codec.h"
+#include "core/confidence.h"
+#include "stream/service.h"
+#include "tools/cli/common.h"
+#include "tools/eval/eval.h"
+
+extern char** environ;
+
+namespace kinematch::tools {
+
+namespace {
+
+constexpr char kHdm05[] = "hdm05";
+constexpr char kBandai2[] = "bandai2";
+
+// Frames of `m` resampled to hz (linear in time; the first frame kept).
+Motion ResampleMotion(const Motion& m, double hz) {
+  if (std::abs(m.fps - hz) < 1e-9 || m.num_frames < 2) {
+    Motion out = m;
+    out.fps = hz;
+    return out;
+  }
+  Motion out;
+  out.skeleton = m.skeleton;
+  out.fps = hz;
+  const int nj = m.num_joints();
+  const double last = (m.num_frames - 1) / m.fps;
+  out.num_frames = static_cast<int>(std::floor(last * hz + 1e-9)) + 1;
+  out.positions.resize(static_cast<size_t>(out.num_frames) * nj * 3);
+  for (int f = 0; f < out.num_frames; ++f) {
+    const double t = f / hz * m.fps;
+    const int a = std::min(static_cast<int>(std::floor(t)), m.num_frames - 1);
+    const int b = std::min(a + 1, m.num_frames - 1);
+    const float w = static_cast<float>(t - a);
+    const float* pa = m.frame(a);
+    const float* pb = m.frame(b);
+    float* o = out.positions.data() + static_cast<size_t>(f) * nj * 3;
+    for (int i = 0; i < nj * 3; ++i) o[i] = pa[i] + w * (pb[i] - pa[i]);
+  }
+  return out;
+}
+
+struct Item {
+  InputFile input;
+  std::string source, performer;
+};
+
+// One performer's performance: its clips (items), its index and streams.
+struct Fold {
+  std::string source, performer;
+  std::vector<int> queries;  // item indices, in performance order
+  std::vector<int> library;  // item indices
+  std::string index_path;
+  PerformanceStream performance;
+  std::vector<Motion> singles;  // each clip alone, at hz
+  std::vector<std::string> single_labels;
+};
+
+uint64_t Fnv1a(const std::string& s) {
+  uint64_t h = 1469598103934665603ull;
+  for (unsigned char c : s) h = (h ^ c) * 1099511628211ull;
+  return h;
+}
+
+Status CollectItems(const PerformanceConfig& config, std::vector<Item>* items) {
+  std::vector<InputFile> all;
+  if (Status s =
+          CollectInputs({config.root + "/labels.csv"}, config.root, &all);
+      !s.ok()) {
+    return s;
+  }
+  const bool want_hdm = config.sources.find(kHdm05) != std::string::npos;
+  const bool want_b2 = config.sources.find(kBandai2) != std::string::npos;
+  for (const InputFile& in : all) {
+    const bool hdm = in.name.rfind("hdm05/train/", 0) == 0;
+    const bool b2 = in.name.find("/dataset-2_") != std::string::npos;
+    if (!(hdm && want_hdm) && !(b2 && want_b2)) continue;
+    Item it;
+    it.input = in;
+    it.input.label = GuessLabel(in.name);
+    it.source = hdm ? kHdm05 : kBandai2;
+    it.performer = GuessPerformer(in.name);
+    items->push_back(std::move(it));
+  }
+  if (items->empty()) {
+    return Status::NotFound("no performance files under " + config.root);
+  }
+  if (!std::filesystem::exists((*items)[0].input.path)) {
+    return Status::NotFound((*items)[0].input.path +
+                            " is missing: unpack the archives first");
+  }
+  return Status::Ok();
+}
+
+std::vector<Fold> MakeFolds(const PerformanceConfig& config,
+                            const std::vector<Item>& items) {
+  std::vector<Fold> folds;
+  for (const std::string source : {kHdm05, kBandai2}) {
+    std::set<std::string> performers;
+    for (const Item& it : items) {
+      if (it.source == source) performers.insert(it.performer);
+    }
+    int taken = 0;
+    for (const std::string& p : performers) {
+      if (config.performers > 0 && taken >= config.performers) break;
+      ++taken;
+      Fold f;
+      f.source = source;
+      f.performer = p;
+      std::set<std::string> contents;  // bandai2: first take per content
+      for (size_t i = 0; i < items.size(); ++i) {
+        const Item& it = items[i];
+        if (it.source != source) continue;
+        if (it.performer != p) {
+          f.library.push_back(static_cast<int>(i));
+        } else if (source == kHdm05 || contents.insert(it.input.label).second) {
+          f.queries.push_back(static_cast<int>(i));
+        }
+      }
+      std::mt19937 rng(static_cast<uint32_t>(config.seed ^ Fnv1a(p)));
+      std::shuffle(f.queries.begin(), f.queries.end(), rng);
+      if (config.clips > 0 && static_cast<int>(f.queries.size()) > config.clips) {
+        f.queries.resize(config.clips);
+      }
+      f.index_path = config.index_dir + "/" + source + "-" + p + ".kmi";
+      folds.push_back(std::move(f));
+    }
+  }
+  return folds;
+}
+
+// Builds, calibrates and saves every fold index not yet in index_dir, from
+// one analysis of the items they need (as `kinematch build` does: radii with
+// the offline defaults, then the confidence calibration).
+Status BuildIndexes(const PerformanceConfig& config,
+                    const std::vector<Item>& items,
+                    const std::vector<Fold>& folds) {
+  std::vector<const Fold*> missing;
+  for (const Fold& f : folds) {
+    if (!std::filesystem::exists(f.index_path)) missing.push_back(&f);
+  }
+  if (missing.empty()) return Status::Ok();
+  std::filesystem::create_directories(config.index_dir);
+  std::set<int> needed;
+  for (const Fold* f : missing) needed.insert(f->library.begin(), f->library.end());
+  std::vector<InputFile> inputs;
+  std::vector<int> order(needed.begin(), needed.end());
+  for (int i : order) inputs.push_back(items[i].input);
+  BuildReport report;
+  std::fprintf(stderr, "analysing %zu library files\n", inputs.size());
+  StatusOr<std::unique_ptr<Database>> whole =
+      BuildDatabase(inputs, config.options, 120, config.threads,
+                    PrintAnalysisProgress, &report);
+  if (!whole.ok()) return whole.status();
+  std::map<std::string, int> by_name;
+  for (int id = 0; id < (*whole)->num_motions(); ++id) {
+    by_name[(*whole)->info(id).name] = id;
+  }
+  for (const Fold* f : missing) {
+    Database db(config.options);
+    for (int i : f->library) {
+      auto it = by_name.find(items[i].input.name);
+      if (it == by_name.end()) continue;
+      db.Add((*whole)->info(it->second), (*whole)->motion(it->second));
+    }
+    if (Status s = db.BuildIndex(); !s.ok()) return s;
+    if (Status s = AddNeighbourRadii(&db, SearchOptions(), config.threads);
+        !s.ok()) {
+      std::fprintf(stderr, "warning: no neighbour radii: %s\n",
+                   s.ToString().c_str());
+    }
+    CalibrationOptions co;
+    co.threads = std::max(1, config.threads);
+    StatusOr<ConfidenceCalibration> cal = CalibrateConfidence(db, co);
+    if (!cal.ok()) return cal.status();
+    db.SetCalibration(
+        std::make_shared<const ConfidenceCalibration>(std::move(*cal)));
+    const std::string tmp = f->index_path + ".tmp";
+    if (Status s = SaveIndex(db, tmp); !s.ok()) return s;
+    std::filesystem::rename(tmp, f->index_path);
+    std::fprintf(stderr, "index %s: %d motions\n", f->index_path.c_str(),
+                 db.num_motions());
+  }
+  return Status::Ok();
+}
+
+// A `kinematch serve` child on ephemeral loopback ports.
+class ServeChild {
+ public:
+  ~ServeChild() {
+    if (pid_ > 0) {
+      ::kill(pid_, SIGKILL);
+      ::waitpid(pid_, nullptr, 0);
+    }
+    if (!log_.empty()) ::unlink(log_.c_str());
+  }
+  Status Start(const std::string& exe, const std::string& index,
+               const std::vector<std::string>& extra) {
+    char path[] = "/tmp/kinematch-perform-serve-XXXXXX";
+    const int fd = ::mkstemp(path);
+    if (fd < 0) return Status::IoError("cannot create a log file");
+    ::close(fd);
+    log_ = path;
+    std::vector<std::string> argv = {exe,         "serve",
+                                     "--index",   index,
+                                     "--frames",  "tcp://127.0.0.1:*",
+                                     "--matches", "tcp://127.0.0.1:*",
+                                     "--stats-every", "0",
+                                     "--idle-timeout", "600"};
+    argv.insert(argv.end(), extra.begin(), extra.end());
+    std::vector<char*> cargv;
+    for (const std::string& a : argv) cargv.push_back(const_cast<char*>(a.c_str()));
+    cargv.push_back(nullptr);
+    posix_spawn_file_actions_t fa;
+    posix_spawn_file_actions_init(&fa);
+    posix_spawn_file_actions_addopen(&fa, 1, path, O_WRONLY | O_TRUNC, 0);
+    posix_spawn_file_actions_adddup2(&fa, 1, 2);
+    const int rc = posix_spawn(&pid_, cargv[0], &fa, nullptr, cargv.data(), environ);
+    posix_spawn_file_actions_destroy(&fa);
+    if (rc != 0) {
+      pid_ = -1;
+      return Status::IoError("cannot run " + exe);
+    }
+    for (int i = 0; i < 2400; ++i) {
+      const std::string log = ReadLog();
+      const size_t at = log.find("serving: frames on ");
+      const size_t mid = log.find(", matches on ", at);
+      const size_t end = log.find(", ", mid + 13);
+      if (at != std::string::npos && mid != std::string::npos &&
+          end != std::string::npos) {
+        frames_ = log.substr(at + 19, mid - at - 19);
+        matches_ = log.substr(mid + 13, end - mid - 13);
+        return Status::Ok();
+      }
+      if (::waitpid(pid_, nullptr, WNOHANG) == pid_) {
+        pid_ = -1;
+        break;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    return Status::IoError("serve did not start; its log:\n" + ReadLog());
+  }
+  // SIGTERM, wait, and the final stats line ("" when none).
+  std::string Stop() {
+    if (pid_ <= 0) return "";
+    ::kill(pid_, SIGTERM);
+    bool exited = false;
+    for (int i = 0; i < 400 && !exited; ++i) {
+      exited = ::waitpid(pid_, nullptr, WNOHANG) == pid_;
+      if (!exited) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    if (!exited) {
+      ::kill(pid_, SIGKILL);
+      ::waitpid(pid_, nullptr, 0);
+    }
+    pid_ = -1;
+    const std::string log = ReadLog();
+    const size_t at = log.rfind("stats: messages=");
+    if (at == std::string::npos) return "";
+    return log.substr(at, log.find('\n', at) - at);
+  }
+  const std::string& frames() const { return frames_; }
+  const std::string& matches() const { return matches_; }
+
+ private:
+  std::string ReadLog() const {
+    std::ifstream in(log_);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    return ss.str();
+  }
+  pid_t pid_ = -1;
+  std::string log_, frames_, matches_;
+};
+
+uint64_t LogValue(const std::string& line, const std::string& key) {
+  const size_t at = line.find(key);
+  if (at == std::string::npos) return 0;
+  return std::strtoull(line.c_str() + at + key.size(), nullptr, 10);
+}
+
+// One session's frames: which motion and frame it sends at each tick.
+struct Lane {
+  int fold = 0;
+  bool single = false;
+  // Per tick: (session index into names, frame); session -1 = nothing.
+  std::vector<std::pair<int, int>> ticks;
+};
+
+struct Session {
+  std::string name;
+  int fold = 0;
+  bool single = false;
+  const Motion* motion = nullptr;
+  std::vector<ClipSpan> spans;
+  std::string source;
+};
+
+struct RunFigures {
+  std::map<std::string, PerformanceScore> perf, single;  // by source
+  uint64_t match_requests = 0, searches = 0, events = 0;
+  std::vector<double> search_p50, search_p99, latency_p99;
+};
+
+RunFigures RunOnce(const PerformanceConfig& config, std::vector<Fold>* folds,
+                   const std::vector<std::string>& extra, Status* status) {
+  RunFigures fig;
+  std::vector<std::unique_ptr<ServeChild>> serves;
+  for (const Fold& f : *folds) {
+    serves.push_back(std::make_unique<ServeChild>());
+    if (Status s = serves.back()->Start(config.serve_exe, f.index_path, extra);
+        !s.ok()) {
+      *status = s;
+      return fig;
+    }
+  }
+  // Sessions and lanes.
+  std::vector<Session> sessions;
+  std::vector<Lane> lanes;
+  for (size_t fi = 0; fi < folds->size(); ++fi) {
+    Fold& f = (*folds)[fi];
+    Session s;
+    s.name = f.source + "-" + f.performer;
+    s.fold = static_cast<int>(fi);
+    s.motion = &f.performance.motion;
+    s.spans = f.performance.spans;
+    s.source = f.source;
+    Lane lane;
+    lane.fold = s.fold;
+    const int id = static_cast<int>(sessions.size());
+    for (int k = 0; k < s.motion->num_frames; ++k) lane.ticks.push_back({id, k});
+    sessions.push_back(s);
+    lanes.push_back(std::move(lane));
+    if (!config.single) continue;
+    Lane solo;
+    solo.fold = s.fold;
+    solo.single = true;
+    for (size_t c = 0; c < f.singles.size(); ++c) {
+      Session one;
+      one.name = s.name + "-single-" + std::to_string(c);
+      one.fold = s.fold;
+      one.single = true;
+      one.motion = &f.singles[c];
+      one.spans = {ClipSpan{f.performance.spans[c].name, f.single_labels[c], 0,
+                            one.motion->num_frames}};
+      one.source = f.source;
+      const int oid = static_cast<int>(sessions.size());
+      for (int k = 0; k < one.motion->num_frames; ++k) solo.ticks.push_back({oid, k});
+      // A quarter second of nothing between plays.
+      for (int k = 0; k < config.hz / 4; ++k) solo.ticks.push_back({-1, 0});
+      sessions.push_back(std::move(one));
+    }
+    lanes.push_back(std::move(solo));
+  }
+  std::map<std::string, int> by_name;
+  for (size_t i = 0; i < sessions.size(); ++i) by_name[sessions[i].name] = static_cast<int>(i);
+
+  zmq::context_t ctx(2);
+  std::vector<zmq::socket_t> pubs;
+  zmq::socket_t sub(ctx, zmq::socket_type::sub);
+  sub.set(zmq::sockopt::rcvhwm, 0);
+  sub.set(zmq::sockopt::subscribe, std::string(kMatchTopicPrefix));
+  sub.set(zmq::sockopt::subscribe, std::string(kEventTopicPrefix));
+  sub.set(zmq::sockopt::rcvtimeo, 100);
+  for (auto& s : serves) {
+    pubs.emplace_back(ctx, zmq::socket_type::pub);
+    pubs.back().set(zmq::sockopt::sndhwm, 0);
+    pubs.back().connect(s->frames());
+    sub.connect(s->matches());
+  }
+  std::vector<std::vector<ReceivedMatch>> got(sessions.size());
+  std::vector<std::vector<ReceivedEvent>> got_events(sessions.size());
+  std::atomic<bool> stop{false};
+  std::thread receiver([&] {
+    MatchSetData set;
+    RecognitionData ev;
+    while (!stop.load()) {
+      zmq::message_t topic, payload;
+      if (!sub.recv(topic, zmq::recv_flags::none)) continue;
+      if (!topic.more() || !sub.recv(payload, zmq::recv_flags::none)) continue;
+      const std::string t = topic.to_string();
+      if (t.rfind(kMatchTopicPrefix, 0) == 0) {
+        if (!DecodeMatchSet(payload.data(), payload.size(), &set).ok()) continue;
+        auto it = by_name.find(set.session);
+        if (it == by_name.end()) continue;
+        ReceivedMatch r;
+        r.seq = set.seq;
+        r.window_first_seq = set.window_first_seq;
+        r.window_frames = set.window_frames;
+        if (!set.matches.empty()) {
+          r.label = set.matches[0].label;
+          r.confidence = set.matches[0].confidence;
+        }
+        got[it->second].push_back(r);
+      } else if (t.rfind(kEventTopicPrefix, 0) == 0) {
+        if (!DecodeRecognition(payload.data(), payload.size(), &ev).ok()) continue;
+        auto it = by_name.find(ev.session);
+        if (it == by_name.end()) continue;
+        got_events[it->second].push_back(ReceivedEvent{
+            ev.state == wire::RecognitionState::Started, ev.label,
+            ev.first_seq, ev.last_seq});
+      }
+    }
+  });
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));  // joiners
+
+  size_t ticks = 0;
+  for (const Lane& l : lanes) ticks = std::max(ticks, l.ticks.size());
+  WireEncoder enc;
+  std::vector<std::string> topics;
+  for (const Session& s : sessions) topics.push_back(FrameTopic(s.name));
+  const int64_t period_us = static_cast<int64_t>(1e6 / config.hz);
+  const int64_t t0 = MonotonicMicros();
+  const int skeleton_every = static_cast<int>(config.hz);
+  for (size_t k = 0; k < ticks; ++k) {
+    const int64_t at = t0 + static_cast<int64_t>(k) * period_us;
+    const int64_t now = MonotonicMicros();
+    if (at > now) std::this_thread::sleep_for(std::chrono::microseconds(at - now));
+    const uint64_t capture = static_cast<uint64_t>(MonotonicMicros());
+    for (const Lane& l : lanes) {
+      if (k >= l.ticks.size() || l.ticks[k].first < 0) continue;
+      const Session& s = sessions[l.ticks[k].first];
+      const int f = l.ticks[k].second;
+      FrameData d;
+      d.session = s.name;
+      d.seq = static_cast<uint64_t>(f + 1);
+      d.capture_time_us = capture;
+      d.fps = static_cast<float>(config.hz);
+      d.skeleton = f % skeleton_every == 0 ? &s.motion->skeleton : nullptr;
+      d.positions = s.motion->frame(f);
+      d.num_positions = static_cast<size_t>(s.motion->num_joints()) * 3;
+      const std::string_view bytes = enc.EncodeFrame(d);
+      zmq::socket_t& pub = pubs[s.fold];
+      pub.send(zmq::buffer(topics[l.ticks[k].first]), zmq::send_flags::sndmore);
+      pub.send(zmq::buffer(bytes.data(), bytes.size()), zmq::send_flags::none);
+    }
+  }
+  const double late_s = (MonotonicMicros() - t0) / 1e6 - ticks / config.hz;
+  if (late_s > 1) {
+    std::fprintf(stderr, "warning: sending ran %.1f s late\n", late_s);
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  stop = true;
+  receiver.join();
+  for (auto& s : serves) {
+    const std::string line = s->Stop();
+    fig.match_requests += LogValue(line, " match_requests=");
+    fig.searches += LogValue(line, " searches=");
+    const size_t at = line.find("search_us p50=");
+    if (at != std::string::npos) {
+      fig.search_p50.push_back(LogValue(line.substr(at), "p50="));
+      fig.search_p99.push_back(LogValue(line.substr(at), "p99="));
+    }
+    const size_t lat = line.find("latency_us p50=");
+    if (lat != std::string::npos) {
+      fig.latency_p99.push_back(LogValue(line.substr(lat), "p99="));
+    }
+  }
+  for (size_t i = 0; i < sessions.size(); ++i) {
+    const Session& s = sessions[i];
+    PerformanceScore sc =
+        ScorePerformance(s.spans, got[i], got_events[i], config.hz, !s.single);
+    fig.events += got_events[i].size();
+    auto& table = s.single ? fig.single : fig.perf;
+    table[s.source].Merge(sc);
+    table["all"].Merge(sc);
+  }
+  return fig;
+}
+
+std::string Seconds(double s) {
+  if (!std::isfinite(s)) return "never";
+  char b[32];
+  std::snprintf(b, sizeof b, "%.2f s", s);
+  return b;
+}
+
+void PrintRows(const std::string& run, const std::string& play,
+               const std::map<std::string, PerformanceScore>& table,
+               bool events) {
+  for (const std::string source : {kHdm05, kBandai2, "all"}) {
+    auto it = table.find(source);
+    if (it == table.end()) continue;
+    const PerformanceScore& s = it->second;
+    std::printf("| %s | %s | %s | %d | %.3f | %.3f (%d) | %s | %s | %.2f s |",
+                run.c_str(), play.c_str(), source.c_str(), s.clips,
+                s.end_of_clip(), s.second_half_accuracy(), s.second_half,
+                Seconds(s.onset_percentile(50)).c_str(),
+                Seconds(s.onset_percentile(90)).c_str(),
+                s.matchsets ? s.window_seconds_sum / s.matchsets : 0.0);
+    if (events) {
+      std::printf(" %.3f (%d) | %.3f |", s.precision(), s.events, s.recall());
+    } else {
+      std::printf(" - | - |");
+    }
+    std::printf("\n");
+  }
+}
+
+}  // namespace
+
+void PerformanceScore::Merge(const PerformanceScore& o) {
+  clips += o.clips;
+  end_right += o.end_right;
+  second_half += o.second_half;
+  second_half_right += o.second_half_right;
+  onsets.insert(onsets.end(), o.onsets.begin(), o.onsets.end());
+  events += o.events;
+  events_right += o.events_right;
+  clips_found += o.clips_found;
+  matchsets += o.matchsets;
+  window_seconds_sum += o.window_seconds_sum;
+}
+
+double PerformanceScore::end_of_clip() const {
+  return clips ? static_cast<double>(end_right) / clips : NAN;
+}
+double PerformanceScore::second_half_accuracy() const {
+  return second_half ? static_cast<double>(second_half_right) / second_half
+                     : NAN;
+}
+double PerformanceScore::onset_percentile(double p) const {
+  if (onsets.empty()) return NAN;
+  std::vector<double> v = onsets;
+  std::sort(v.begin(), v.end());
+  const size_t i = std::min(v.size() - 1,
+                            static_cast<size_t>(std::floor(p / 100 * v.size())));
+  return v[i];
+}
+double PerformanceScore::precision() const {
+  return events ? static_cast<double>(events_right) / events : NAN;
+}
+double PerformanceScore::recall() const {
+  return clips ? static_cast<double>(clips_found) / clips : NAN;
+}
+
+Status BuildPerformance(const std::vector<Motion>& clips,
+                        const std::vector<std::string>& names,
+                        const std::vector<std::string>& labels, double hz,
+                        double blend_seconds, PerformanceStream* out) {
+  *out = PerformanceStream();
+  if (clips.empty()) return Status::InvalidArgument("no clips");
+  const int blend = std::max(0, static_cast<int>(std::lround(blend_seconds * hz)));
+  Motion& m = out->motion;
+  for (size_t c = 0; c < clips.size(); ++c) {
+    Motion clip = ResampleMotion(clips[c], hz);
+    if (clip.num_frames < 2 * blend + 2) {
+      return Status::InvalidArgument(names[c] + " is shorter than two blends");
+    }
+    if (c == 0) {
+      m = std::move(clip);
+      out->spans.push_back(ClipSpan{names[c], labels[c], 0, m.num_frames});
+      continue;
+    }
+    if (clip.skeleton.names != m.skeleton.names ||
+        clip.skeleton.parents != m.skeleton.parents) {
+      return Status::InvalidArgument(names[c] + " has another rig than " +
+                                     names[0]);
+    }
+    const int nj = m.num_joints();
+    const int join = m.num_frames - blend;  // first frame of the overlap
+    // Move the clip on the floor (x, z; Y up) so its root starts where the
+    // performance's root is at the join.
+    const float* at = m.frame(join);
+    const float dx = at[0] - clip.positions[0];
+    const float dz = at[2] - clip.positions[2];
+    for (int f = 0; f < clip.num_frames; ++f) {
+      float* p = clip.positions.data() + static_cast<size_t>(f) * nj * 3;
+      for (int j = 0; j < nj; ++j) {
+        p[3 * j] += dx;
+        p[3 * j + 2] += dz;
+      }
+    }
+    for (int k = 0; k < blend; ++k) {
+      const float w = static_cast<float>(k + 1) / (blend + 1);
+      float* p = m.positions.data() + static_cast<size_t>(join + k) * nj * 3;
+      const float* q = clip.frame(k);
+      for (int i = 0; i < nj * 3; ++i) p[i] += w * (q[i] - p[i]);
+    }
+    const size_t from = static_cast<size_t>(blend) * nj * 3;
+    m.positions.insert(m.positions.end(), clip.positions.begin() + from,
+                       clip.positions.end());
+    const int boundary = join + blend / 2;
+    out->spans.back().end = boundary;
+    m.num_frames += clip.num_frames - blend;
+    out->spans.push_back(ClipSpan{names[c], labels[c], boundary, m.num_frames});
+  }
+  return Status::Ok();
+}
+
+PerformanceScore ScorePerformance(const std::vector<ClipSpan>& spans,
+                                  const std::vector<ReceivedMatch>& matches,
+                                  const std::vector<ReceivedEvent>& events,
+                                  double hz, bool score_events) {
+  PerformanceScore s;
+  s.clips = static_cast<int>(spans.size());
+  auto clip_at = [&](int64_t frame) -> int {
+    for (size_t c = 0; c < spans.size(); ++c) {
+      if (frame >= spans[c].begin && frame < spans[c].end) return static_cast<int>(c);
+    }
+    return frame < 0 ? 0 : static_cast<int>(spans.size()) - 1;
+  };
+  const int half_min = static_cast<int>(std::lround(0.5 * hz));
+  std::vector<int> last(spans.size(), -1);  // index into matches
+  std::vector<double> onset(spans.size(), HUGE_VAL);
+  for (size_t i = 0; i < matches.size(); ++i) {
+    const ReceivedMatch& r = matches[i];
+    const int64_t f = static_cast<int64_t>(r.seq) - 1;
+    if (f < 0 || spans.empty() || f >= spans.back().end) continue;
+    const int c = clip_at(f);
+    const ClipSpan& sp = spans[c];
+    const bool right = !r.label.empty() && r.label == sp.label;
+    ++s.matchsets;
+    s.window_seconds_sum += r.window_frames / hz;
+    if (last[c] < 0 || matches[last[c]].seq <= r.seq) last[c] = static_cast<int>(i);
+    if (right) onset[c] = std::min(onset[c], (f - sp.begin) / hz);
+    const int half = std::max((sp.end - sp.begin) / 2, half_min);
+    if (f >= sp.begin + half) {
+      ++s.second_half;
+      if (right) ++s.second_half_right;
+    }
+  }
+  for (size_t c = 0; c < spans.size(); ++c) {
+    if (last[c] >= 0 && matches[last[c]].label == spans[c].label) ++s.end_right;
+    s.onsets.push_back(onset[c]);
+  }
+  if (!score_events) return s;
+  const int lead = static_cast<int>(std::lround(0.5 * hz));
+  std::vector<bool> found(spans.size(), false);
+  for (const ReceivedEvent& e : events) {
+    if (!e.started) continue;
+    ++s.events;
+    const int64_t f = static_cast<int64_t>(e.first_seq) - 1;
+    if (spans[clip_at(f + lead)].label == e.label) ++s.events_right;
+    for (size_t c = 0; c < spans.size(); ++c) {
+      if (f >= spans[c].begin - lead && f < spans[c].end &&
+          e.label == spans[c].label) {
+        found[c] = true;
+      }
+    }
+  }
+  for (bool b : found) s.clips_found += b ? 1 : 0;
+  return s;
+}
+
+Status RunPerformance(const PerformanceConfig& config) {
+  std::vector<Item> items;
+  if (Status s = CollectItems(config, &items); !s.ok()) return s;
+  std::vector<Fold> folds = MakeFolds(config, items);
+  if (Status s = BuildIndexes(config, items, folds); !s.ok()) return s;
+  for (Fold& f : folds) {
+    std::vector<Motion> clips;
+    std::vector<std::string> names, labels;
+    for (int i : f.queries) {
+      StatusOr<LoadedBody> b = LoadBody(items[i].input.path, 120);
+      if (!b.ok()) return b.status();
+      clips.push_back(std::move(b->motion));
+      names.push_back(items[i].input.name);
+      labels.push_back(items[i].input.label);
+    }
+    if (Status s = BuildPerformance(clips, names, labels, config.hz,
+                                    config.blend_seconds, &f.performance);
+        !s.ok()) {
+      return s;
+    }
+    for (const Motion& c : clips) f.singles.push_back(ResampleMotion(c, config.hz));
+    f.single_labels = labels;
+  }
+  int total_clips = 0;
+  double seconds = 0;
+  for (const Fold& f : folds) {
+    total_clips += static_cast<int>(f.queries.size());
+    seconds = std::max(seconds, f.performance.motion.num_frames / config.hz);
+  }
+  std::printf(
+      "performance protocol: %zu performances (%s), %d clips, seed %llu, "
+      "%.2f s blends, %.0f Hz lock step, longest %.1f s\n",
+      folds.size(), config.sources.c_str(), total_clips,
+      static_cast<unsigned long long>(config.seed), config.blend_seconds,
+      config.hz, seconds);
+  std::vector<std::pair<std::string, RunFigures>> results;
+  for (size_t r = 0; r < config.runs.size(); ++r) {
+    Status st;
+    std::fprintf(stderr, "run %s ...\n", config.run_names[r].c_str());
+    RunFigures fig = RunOnce(config, &folds, config.runs[r], &st);
+    if (!st.ok()) return st;
+    results.emplace_back(config.run_names[r], std::move(fig));
+  }
+  std::printf(
+      "\n| serve | play | source | clips | end-of-clip | second-half (sets) | "
+      "onset median | onset p90 | mean window | event precision (events) | "
+      "event recall |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
+  for (const auto& [name, fig] : results) {
+    PrintRows(name, "performance", fig.perf, true);
+    if (config.single) PrintRows(name, "single clips", fig.single, false);
+  }
+  std::printf("\n| serve | MatchSets | searches per MatchSet | search us per "
+              "MatchSet p50 / p99 (median over serves) | latency p99 us (max) |\n"
+              "|---|---|---|---|---|\n");
+  for (const auto& [name, fig] : results) {
+    auto median = [](std::vector<double> v) {
+      if (v.empty()) return 0.0;
+      std::sort(v.begin(), v.end());
+      return v[v.size() / 2];
+    };
+    double lat = 0;
+    for (double v : fig.latency_p99) lat = std::max(lat, v);
+    std::printf("| %s | %llu | %.2f | %.0f / %.0f | %.0f |\n", name.c_str(),
+                static_cast<unsigned long long>(fig.match_requests),
+                fig.match_requests
+                    ? static_cast<double>(fig.searches) / fig.match_requests
+                    : 0.0,
+                median(fig.search_p50), median(fig.search_p99), lat);
+  }
+  return Status::Ok();
+}
+
+void PerformanceFlags::Register(Flags* flags) {
+  flags->AddInt("perform-seed", &seed_, "performance: shuffle seed");
+  flags->AddInt("perform-clips", &clips_,
+                "performance: clips per performance (0 = all)");
+  flags->AddInt("perform-performers", &performers_,
+                "performance: performers per source (0 = all)");
+  flags->AddString("perform-sources", &sources_,
+                   "performance: hdm05, bandai2 or both (comma-separated)");
+  flags->AddDouble("perform-blend", &blend_, "performance: blend, seconds");
+  flags->AddDouble("perform-hz", &hz_, "performance: stream rate, Hz");
+  flags->AddBool("perform-no-single", &no_single_,
+                 "performance: skip the single-clip plays");
+  flags->AddString("perform-runs", &runs_,
+                   "performance: NAME=SERVE FLAGS;... one run each");
+  flags->AddString("perform-index-dir", &index_dir_,
+                   "performance: fold indexes are kept (and reused) here");
+}
+
+std::string PerformanceFlags::ToConfig(PerformanceConfig* c) const {
+  if (clips_ < 0 || performers_ < 0) return "--perform-clips/-performers >= 0";
+  if (!(hz_ >= 10 && hz_ <= 1000)) return "--perform-hz must be in [10, 1000]";
+  if (!(blend_ >= 0 && blend_ <= 2)) return "--perform-blend must be in [0, 2]";
+  c->seed = static_cast<uint64_t>(seed_);
+  c->clips = clips_;
+  c->performers = performers_;
+  c->sources = sources_;
+  c->blend_seconds = blend_;
+  c->hz = hz_;
+  c->single = !no_single_;
+  c->index_dir = index_dir_;
+  c->runs.clear();
+  c->run_names.clear();
+  std::stringstream all(runs_);
+  std::string run;
+  while (std::getline(all, run, ';')) {
+    const size_t eq = run.find('=');
+    if (eq == std::string::npos || eq == 0) {
+      return "--perform-runs: each run is NAME=FLAGS";
+    }
+    c->run_names.push_back(run.substr(0, eq));
+    std::vector<std::string> args;
+    std::stringstream words(run.substr(eq + 1));
+    for (std::string w; words >> w;) args.push_back(w);
+    c->runs.push_back(std::move(args));
+  }
+  if (c->runs.empty()) return "--perform-runs names no run";
+  c->serve_exe = "/proc/self/exe";
+  return "";
+}
+
+}  // namespace kinematch::tools
