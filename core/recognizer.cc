@@ -11,6 +11,10 @@ bool RecognizerOptions::IsValid(std::string* error) const {
     if (error) *error = "recognition confidence must be in [0, 1]";
     return false;
   }
+  if (!(min_spread >= 0)) {
+    if (error) *error = "recognition spread must be >= 0";
+    return false;
+  }
   if (confirm < 1 || confirm > 1000 || release < 1 || release > 1000) {
     if (error) *error = "recognition confirm and release must be in [1, 1000]";
     return false;
@@ -29,10 +33,11 @@ void Recognizer::End(std::vector<Recognition>* out) {
 }
 
 void Recognizer::Observe(std::string_view label, std::string_view motion,
-                         float confidence, uint64_t seq,
+                         float confidence, float spread, uint64_t seq,
                          uint64_t window_first_seq,
                          std::vector<Recognition>* out) {
-  const bool votes = !label.empty() && confidence >= options_.min_confidence;
+  const bool votes = !label.empty() && confidence >= options_.min_confidence &&
+                     spread >= options_.min_spread;
   if (!current_.label.empty()) {
     if (votes && label == current_.label) {
       misses_ = 0;

@@ -4,7 +4,10 @@
 // wants "what is the performer doing" needs a stable answer instead. The
 // Recognizer turns each MatchSet's top hit into events:
 //   - a vote is the top hit's label when its confidence is at least
-//     min_confidence (else no vote: "nothing close" names nothing);
+//     min_confidence and the window moves (its QuerySpread, core/confidence.h,
+//     at least min_spread); else no vote: "nothing close" names nothing, and
+//     a performer standing still (whose frozen pose lies at distance ~0 from
+//     the still start of many clips) is not performing any of them;
 //   - a label STARTS when it has been the vote of `confirm` consecutive
 //     answers; the event's first_seq is the window start of the first of
 //     them (where the recognised motion began), last_seq the seq of the
@@ -33,6 +36,10 @@ struct RecognizerOptions {
   // Top-hit confidence a vote needs, in [0, 1] (hits of an index without a
   // calibration have confidence -1 and never vote unless this is 0).
   float min_confidence = 0.5f;
+  // The window's spread a vote needs (squared feature units per frame; 0
+  // for a frozen pose, >= 0.0136 for the 0.5 s windows of the real clips
+  // in tests/stream/live_matcher_test.cc, ~0.1 for whole clips).
+  float min_spread = 0.002f;
   int confirm = 2;  // consecutive votes that start a label, >= 1
   int release = 2;  // consecutive answers without its vote that end it, >= 1
 
@@ -42,7 +49,7 @@ struct RecognizerOptions {
 struct Recognition {
   bool started = true;  // false: ended
   std::string label;
-  std::string motion;  // the database motion of its latest answer
+  std::string motion;     // the database motion of its latest answer
   float confidence = -1;  // the highest top-hit confidence of its run
   uint64_t first_seq = 0;
   uint64_t last_seq = 0;
@@ -54,11 +61,12 @@ class Recognizer {
   explicit Recognizer(const RecognizerOptions& options = RecognizerOptions());
 
   // One answer: its top hit's label, motion and confidence (label empty
-  // when the answer has no hit), the answer's newest seq and its window's
-  // first seq. Appends the events it causes to *out (not cleared).
+  // when the answer has no hit), its window's spread, the answer's newest
+  // seq and its window's first seq. Appends the events it causes to *out
+  // (not cleared).
   void Observe(std::string_view label, std::string_view motion,
-               float confidence, uint64_t seq, uint64_t window_first_seq,
-               std::vector<Recognition>* out);
+               float confidence, float spread, uint64_t seq,
+               uint64_t window_first_seq, std::vector<Recognition>* out);
   // End of the stream: ends the current label, if any.
   void Finish(std::vector<Recognition>* out);
 

@@ -17,6 +17,7 @@ add_library(kinematch_stream
   match_publisher.cc
   session_manager.cc
   service.cc
+  live_matcher.cc
   shard.cc
   proxy.cc
   index_watcher.cc

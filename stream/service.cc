@@ -9,7 +9,6 @@
 #include <thread>
 
 #include "adapters/wire/wire_codec.h"
-#include "core/confidence.h"
 
 namespace kinematch {
 
@@ -50,27 +49,10 @@ bool ServiceOptions::IsValid(std::string* error) const {
   if (shard.count < 1 || shard.index < 0 || shard.index >= shard.count) {
     return fail("shard must be I/N with 0 <= I < N");
   }
-  if (window.max_suffixes < 1 || window.max_suffixes > 16) {
-    return fail("max suffixes must be in [1, 16]");
-  }
+  if (!window.IsValid(error)) return false;
   if (!recognition.IsValid(error)) return false;
   if (!search.IsValid(error)) return false;
   return true;
-}
-
-bool ParseWindowMode(const std::string& name, WindowMode* out) {
-  if (name == "fixed") {
-    *out = WindowMode::kFixed;
-  } else if (name == "suffixes") {
-    *out = WindowMode::kSuffixes;
-  } else {
-    return false;
-  }
-  return true;
-}
-
-const char* WindowModeName(WindowMode mode) {
-  return mode == WindowMode::kFixed ? "fixed" : "suffixes";
 }
 
 void LatencyHistogram::Add(int64_t us) {
@@ -443,14 +425,12 @@ void Service::CopyIngestStats() {
 // A worker's buffers, reused task after task: once warm, a task allocates
 // nothing but what the analyser and the search allocate themselves.
 struct Service::Worker {
+  Worker(const LiveWindowOptions& window, int min_window_frames)
+      : matcher(window, min_window_frames) {}
   WireEncoder encoder;
   MatchSetData set;
   SearchStats search_stats;
-  // kSuffixes: the candidate starts, the suffix being tried and its hits.
-  std::vector<int> boundaries, starts;
-  AnalyzedMotion suffix;
-  std::vector<Hit> suffix_hits;
-  std::vector<double> spread_sums;
+  LiveMatcher matcher;              // the window choice and its searches
   std::vector<Recognition> events;  // the recogniser's, per MatchSet
   RecognitionData event;
   // Once warm, a search allocates nothing (tests/core/allocation_test.cc);
@@ -462,7 +442,7 @@ struct Service::Worker {
 };
 
 void Service::WorkerLoop() {
-  Worker w;
+  Worker w(options_.window, static_cast<int>(min_window_frames_));
   for (;;) {
     std::shared_ptr<Session> s;
     bool final_request = false;
@@ -566,101 +546,23 @@ bool Service::PrepareMatch(Session* s, int closed, bool final_request,
   return true;
 }
 
-// The top hit's relative score (the score its confidence is read from,
-// core/confidence.h); +inf without a hit.
-double Service::RelativeScore(const Database& db, const AnalyzedMotion& window,
-                              const std::vector<Hit>& hits, Worker* w) const {
-  if (hits.empty()) return HUGE_VAL;
-  const ConfidenceCalibration* cal = db.calibration();
-  const float floor =
-      cal != nullptr ? cal->spread_floor() : kDefaultSpreadFloor;
-  const float spread =
-      QuerySpread(SeqView{window.seq.features.data(), window.seq.num_frames,
-                          window.seq.dims},
-                  &w->spread_sums);
-  return hits[0].score / (static_cast<double>(spread) + floor);
-}
-
-int Service::ChooseSuffixStarts(const LiveAnalyzer& a, Worker* w) const {
-  w->starts.clear();
-  const int fixed = a.FixedWindowStart();
-  const int now = a.feature_frames();
-  w->starts.push_back(fixed);
-  const int k = options_.window.max_suffixes;
-  const int lo_len = static_cast<int>(min_window_frames_);
-  if (k <= 1 || now - fixed <= lo_len) return fixed;
-  a.Boundaries(fixed + 1, now - lo_len, options_.window.kinetic,
-               options_.window.gaussian, &w->boundaries);
-  // Targets spread geometrically from the whole window down to the
-  // shortest: the boundary nearest each (in log length), each used once.
-  const double longest = now - fixed;
-  const double ratio = std::pow(lo_len / longest, 1.0 / (k - 1));
-  for (int t = 1; t < k && !w->boundaries.empty(); ++t) {
-    const double target = std::log(longest * std::pow(ratio, t));
-    size_t best = 0;
-    double best_d = HUGE_VAL;
-    for (size_t i = 0; i < w->boundaries.size(); ++i) {
-      const double d = std::abs(std::log(now - w->boundaries[i]) - target);
-      if (d < best_d) {
-        best_d = d;
-        best = i;
-      }
-    }
-    w->starts.push_back(w->boundaries[best]);
-    w->boundaries.erase(w->boundaries.begin() + static_cast<long>(best));
-  }
-  return fixed;
+void Service::SetJobWindow(Session* s, int start) {
+  const LiveAnalyzer& a = *s->analyzer;
+  const int64_t first_src = a.SourceFrame(start);
+  s->job.window_first_seq = s->SeqOf(first_src);
+  s->job.window_frames = static_cast<uint32_t>(
+      std::max<int64_t>(0, a.source_frames() - first_src));
 }
 
 void Service::MatchAndPublish(Session* s, Worker* w) {
   MatchJob& job = s->job;
   // The index current now; a swap meanwhile leaves this search on the old.
   const std::shared_ptr<const Database> db = index();
-  // Every hit comes back; the threshold applies to the chosen window only.
-  SearchOptions search = options_.search;
-  search.min_confidence = 0;
   const int64_t t0 = MonotonicMicros();
-  db->Search(ViewOf(job.window), search, &w->scratch, &w->search_stats,
-             &w->hits);
-  uint64_t searches = 1;
-  if (options_.window.mode == WindowMode::kSuffixes) {
-    const LiveAnalyzer& a = *s->analyzer;
-    ChooseSuffixStarts(a, w);
-    double best = RelativeScore(*db, job.window, w->hits, w);
-    int best_start = -1;  // -1: the fixed window (job.window)
-    for (size_t i = 1; i < w->starts.size(); ++i) {
-      if (!a.BuildWindowFrom(w->starts[i], &w->suffix,
-                             static_cast<int>(min_window_frames_))) {
-        continue;
-      }
-      const int start = a.window_start();
-      db->Search(ViewOf(w->suffix), search, &w->scratch, &w->search_stats,
-                 &w->suffix_hits);
-      ++searches;
-      const double score = RelativeScore(*db, w->suffix, w->suffix_hits, w);
-      if (score < best) {
-        best = score;
-        best_start = start;
-        std::swap(job.window, w->suffix);
-        w->hits.swap(w->suffix_hits);
-      }
-    }
-    if (best_start >= 0) {
-      const int64_t first_src = a.SourceFrame(best_start);
-      job.window_first_seq = s->SeqOf(first_src);
-      job.window_frames = static_cast<uint32_t>(
-          std::max<int64_t>(0, a.source_frames() - first_src));
-    }
-  }
-  if (options_.search.min_confidence > 0) {
-    // "Nothing close": the chosen window's hits below the threshold go, so
-    // its MatchSet may carry none (docs/wire.md).
-    size_t kept = 0;
-    for (const Hit& h : w->hits) {
-      if (h.confidence >= options_.search.min_confidence) w->hits[kept++] = h;
-    }
-    w->hits.resize(kept);
-  }
+  const LiveMatcher::Matched m =
+      w->matcher.Match(*s->analyzer, *db, options_.search, &s->window_state,
+                       &job.window, &w->hits);
+  SetJobWindow(s, m.start);
   const int64_t t1 = MonotonicMicros();
   MatchSetData& set = w->set;
   set.session = s->name;
@@ -687,7 +589,8 @@ void Service::MatchAndPublish(Session* s, Worker* w) {
   w->topic += set.session;
   const bool ok = publisher_.Publish(w->topic, bytes);
   const int64_t t2 = MonotonicMicros();
-  const uint64_t events = options_.events ? PublishEvents(s, set, w) : 0;
+  const uint64_t events =
+      options_.events ? PublishEvents(s, set, m.spread, w) : 0;
   std::lock_guard<std::mutex> lock(stats_mu_);
   stats_.events_published += events;
   ++stats_.match_requests;
@@ -698,19 +601,19 @@ void Service::MatchAndPublish(Session* s, Worker* w) {
     ++stats_.matches_dropped;
   }
   stats_.search_time.Add(t1 - t0);
-  stats_.suffix_searches += searches;
+  stats_.suffix_searches += m.searches;
 }
 
 uint64_t Service::PublishEvents(Session* s, const MatchSetData& set,
-                                Worker* w) {
+                                float spread, Worker* w) {
   w->events.clear();
   if (set.matches.empty()) {
-    s->recognizer.Observe({}, {}, kConfidenceUnknown, set.seq,
+    s->recognizer.Observe({}, {}, kConfidenceUnknown, spread, set.seq,
                           set.window_first_seq, &w->events);
   } else {
     const MatchData& top = set.matches[0];
-    s->recognizer.Observe(top.label, top.motion, top.confidence, set.seq,
-                          set.window_first_seq, &w->events);
+    s->recognizer.Observe(top.label, top.motion, top.confidence, spread,
+                          set.seq, set.window_first_seq, &w->events);
   }
   uint64_t sent = 0;
   for (const Recognition& e : w->events) {

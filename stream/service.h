@@ -68,6 +68,7 @@
 #include "core/recognizer.h"
 #include "core/status.h"
 #include "stream/frame_subscriber.h"
+#include "stream/live_matcher.h"
 #include "stream/match_publisher.h"
 #include "stream/session_manager.h"
 #include "stream/shard.h"
@@ -77,30 +78,6 @@ namespace kinematch {
 // Accepted frames one session may have waiting for analysis.
 inline constexpr size_t kMaxPendingFrames = 1024;
 
-// How a MatchSet's window is chosen (docs/design.md "Live windows that
-// start where the motion starts").
-enum class WindowMode : int {
-  // The last `window` seconds from the first kinetic interval starting in
-  // them (LiveAnalyzer::BuildWindow): the only mode up to wire v1.3.
-  kFixed = 0,
-  // Up to max_suffixes windows ending now: the fixed one and suffixes that
-  // start at motion boundaries (LiveAnalyzer::Boundaries), at least
-  // min_window_seconds long, spread over the lengths in between; each is
-  // searched and the one whose top hit has the lowest relative score (the
-  // score the confidence is read from, core/confidence.h) is published.
-  kSuffixes = 1,
-};
-// "fixed" / "suffixes"; false for another name.
-bool ParseWindowMode(const std::string& name, WindowMode* out);
-const char* WindowModeName(WindowMode mode);
-
-struct LiveWindowOptions {
-  WindowMode mode = WindowMode::kSuffixes;
-  int max_suffixes = 4;  // windows searched per MatchSet (kSuffixes), >= 1
-  bool kinetic = true;   // candidate starts: kinetic-interval starts
-  bool gaussian = true;  // and Gaussian-segment starts
-};
-
 struct ServiceOptions {
   SubscriberOptions frames;
   PublisherOptions matches;
@@ -108,7 +85,8 @@ struct ServiceOptions {
   SearchOptions search;             // top_k etc.
   double match_rate_hz = 4.0;       // periodic MatchSets per session; 0 = off
   double min_window_seconds = 0.5;  // no match on less
-  LiveWindowOptions window;         // which suffix a MatchSet describes
+  LiveWindowOptions
+      window;  // which window a MatchSet describes (live_matcher.h)
   // Recognition events on "event.<session>" from each session's MatchSets
   // (core/recognizer.h); events = false publishes none.
   bool events = true;
@@ -229,14 +207,12 @@ class Service {
   bool PrepareMatch(Session* s, int intervals_closed, bool final_request,
                     int64_t recv_us);
   void MatchAndPublish(Session* s, Worker* w);
-  // kSuffixes: w->starts = the fixed window's start, then up to
-  // max_suffixes - 1 boundaries (see WindowMode); returns the fixed start.
-  int ChooseSuffixStarts(const LiveAnalyzer& a, Worker* w) const;
+  // s->job's window_first_seq / window_frames for a window from `start`.
+  void SetJobWindow(Session* s, int start);
   // Feeds the MatchSet to the session's Recognizer and publishes the events
   // it causes on "event.<session>"; returns how many were sent.
-  uint64_t PublishEvents(Session* s, const MatchSetData& set, Worker* w);
-  double RelativeScore(const Database& db, const AnalyzedMotion& window,
-                       const std::vector<Hit>& hits, Worker* w) const;
+  uint64_t PublishEvents(Session* s, const MatchSetData& set, float spread,
+                         Worker* w);
 
   mutable std::mutex db_mu_;
   std::shared_ptr<const Database> db_;  // GUARDED_BY(db_mu_)

@@ -65,6 +65,7 @@
 #include "core/motion.h"
 #include "core/recognizer.h"
 #include "core/status.h"
+#include "stream/live_matcher.h"
 
 namespace kinematch {
 
@@ -158,7 +159,8 @@ struct Session {
   bool want_interval = false;     // an interval closed, not yet matched
   uint64_t matched_seq = 0;       // newest frame a MatchSet was built on
   MatchJob job;
-  Recognizer recognizer;  // its MatchSets' top hits -> recognition events
+  Recognizer recognizer;        // its MatchSets' top hits -> recognition events
+  LiveMatchState window_state;  // where its current motion began
   // --- the service's queue (guarded by its mutex) ---
   std::vector<PendingFrame> inbox;
   bool scheduled = false;      // in the run queue or being run by a worker

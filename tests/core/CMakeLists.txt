@@ -15,6 +15,7 @@ kinematch_test(core_test
     confidence_test.cc
     hubness_test.cc
     recall_test.cc
+    recognizer_test.cc
   LIBS kinematch::core)
 
 # The live analyser against the batch one on real files (needs the readers).

@@ -4,7 +4,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstring>
+#include <vector>
 
 #include "adapters/joint_map.h"
 #include "adapters/motion_io.h"
@@ -148,6 +150,97 @@ TEST(LiveAnalyzer, SlidingWindowHoldsWholeBatchIntervals) {
   // Bounded memory: only about two windows of frames are held.
   EXPECT_LE(live.feature_frames() - live.held_start(),
             2 * static_cast<int>(options.window_seconds * 30) + 64);
+}
+
+bool SameWindow(const AnalyzedMotion& a, const AnalyzedMotion& b) {
+  if (a.seq.features != b.seq.features || a.seq.tracks != b.seq.tracks ||
+      a.intervals.size() != b.intervals.size() ||
+      a.segments.size() != b.segments.size() ||
+      a.interval_means != b.interval_means) {
+    return false;
+  }
+  for (size_t i = 0; i < a.intervals.size(); ++i) {
+    if (a.intervals[i].start != b.intervals[i].start ||
+        a.intervals[i].end != b.intervals[i].end) {
+      return false;
+    }
+  }
+  for (size_t i = 0; i < a.segments.size(); ++i) {
+    if (a.segments[i].start != b.segments[i].start ||
+        a.segments[i].end != b.segments[i].end) {
+      return false;
+    }
+  }
+  return true;
+}
+
+// Suffix windows (BuildWindowFrom): from the fixed window's own start it is
+// BuildWindow's window exactly; from every boundary Boundaries() lists, its
+// features are the batch frames from SnapStart(), its intervals tile the
+// window from frame 0 to its end (less a tail too short to be an interval),
+// and those wholly closed before the tail
+// are the batch intervals (a head cut from a closed interval is refitted).
+TEST(LiveAnalyzer, SuffixWindowsStartAtBoundariesAndTile) {
+  const BodyMotion body = LoadBody(
+      "bandai-namco/dataset/Bandai-Namco-Research-Motiondataset-1/data/"
+      "dataset-1_dance-short_normal_001.bvh");
+  ASSERT_GT(body.num_frames, 0);
+  LiveAnalyzerOptions options;
+  options.window_seconds = 3.0;
+  const AnalyzedMotion batch = AnalyzeMotion(body, options.analysis);
+  LiveAnalyzer live(options, body.fps);
+  AnalyzedMotion fixed, suffix;
+  std::vector<int> starts;
+  int suffixes = 0;
+  for (int f = 0; f < body.num_frames; ++f) {
+    live.AddFrame(body.positions.data() +
+                  static_cast<size_t>(f) * kBodyJointCount * 3);
+    if (f % 5 != 0 || !live.BuildWindow(&fixed)) continue;
+    const int w_fixed = live.window_start();
+    EXPECT_EQ(live.FixedWindowStart(), w_fixed);
+    ASSERT_TRUE(live.BuildWindowFrom(w_fixed, &suffix));
+    EXPECT_EQ(live.window_start(), w_fixed);
+    EXPECT_TRUE(SameWindow(fixed, suffix)) << "frame " << f;
+    const int now = live.feature_frames();
+    live.Boundaries(w_fixed, now, true, true, &starts);
+    EXPECT_TRUE(std::is_sorted(starts.begin(), starts.end()));
+    for (int b : starts) {
+      EXPECT_GE(b, w_fixed);
+      EXPECT_LE(b, now);
+      if (!live.BuildWindowFrom(b, &suffix)) continue;
+      ++suffixes;
+      const int w0 = live.window_start();
+      EXPECT_EQ(w0, live.SnapStart(b));
+      EXPECT_GE(w0, b);
+      EXPECT_EQ(suffix.seq.num_frames, now - w0);
+      EXPECT_TRUE(SameFloats(suffix.seq.features.data(), batch.seq.feature(w0),
+                             suffix.seq.features.size()));
+      ASSERT_FALSE(suffix.intervals.empty());
+      EXPECT_EQ(suffix.intervals.front().start, 0);
+      // An open tail shorter than an interval's minimum is no interval yet
+      // (as in BuildWindow).
+      EXPECT_LE(suffix.intervals.back().end, suffix.seq.num_frames);
+      EXPECT_GT(suffix.intervals.back().end + options.analysis.ki.min_frames,
+                suffix.seq.num_frames);
+      for (size_t i = 1; i < suffix.intervals.size(); ++i) {
+        EXPECT_EQ(suffix.intervals[i].start, suffix.intervals[i - 1].end);
+      }
+      for (const KineticInterval& iv : suffix.intervals) {
+        EXPECT_EQ(iv.arcs.size(), static_cast<size_t>(suffix.seq.num_tracks));
+        // A window interval that starts on a batch boundary and ends before
+        // the open tail is that batch interval.
+        for (const KineticInterval& bi : batch.intervals) {
+          if (bi.start == iv.start + w0 && bi.end == iv.end + w0 &&
+              &iv != &suffix.intervals.back()) {
+            ExpectSameInterval(iv, bi, w0);
+          }
+        }
+      }
+      EXPECT_EQ(suffix.interval_means.size(),
+                suffix.intervals.size() * suffix.seq.dims);
+    }
+  }
+  EXPECT_GT(suffixes, 50);
 }
 
 }  // namespace

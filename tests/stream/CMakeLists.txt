@@ -31,6 +31,7 @@ kinematch_test(stream_test
     glog_to_spdlog_test.cc
     fuzz_regression_test.cc
     lockstep_test.cc
+    live_matcher_test.cc
   LIBS kinematch::stream kinematch::wire kinematch::adapters kinematch::core)
 target_include_directories(stream_test PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/gen)
 # Production operation: shards, proxy, index swap, metrics, drain.

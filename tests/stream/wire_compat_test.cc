@@ -3,8 +3,9 @@
 // clients built from the v1.1 schema (its generated code,
 // tests/stream/wire_v1_1.fbs, namespace kinematch::wire_v1_1): they still
 // verify and decode MatchSets (and a new client decodes an old service's),
-// they skip a SessionStatus (an unknown union member verifies and reads as
-// no MatchSet), and the service still decodes their Frames.
+// they skip a SessionStatus and a Recognition (v1.4; an unknown union member
+// verifies and reads as no MatchSet), also in a stream that mixes them with
+// MatchSets, and the service still decodes their Frames.
 #include <flatbuffers/flatbuffers.h>
 #include <gtest/gtest.h>
 
@@ -112,6 +113,81 @@ TEST(WireCompatTest, OldClientSkipsASessionStatus) {
   Status s = DecodeMatchSet(bytes.data(), bytes.size(), &ms);
   EXPECT_FALSE(s.ok());
   EXPECT_NE(s.ToString().find("not a MatchSet"), std::string::npos);
+}
+
+// What a service publishes in a row: MatchSets with status and recognition
+// events between them. The old client verifies every message, reads each
+// MatchSet whole and sees no MatchSet (nor Frame) in the others; the new
+// decoders read every one back.
+TEST(WireCompatTest, OldClientDecodesAStreamWithRecognitions) {
+  WireEncoder enc;
+  std::vector<std::string> stream;
+  MatchSetData set;
+  set.session = "s";
+  set.window_first_seq = 100;
+  set.window_frames = 60;
+  set.matches = {{"squat_1.amc", 0, 90, 0.5f, 0.9f, "squat", 120.0f}};
+  SessionStatusData st;
+  st.session = "s";
+  RecognitionData started;
+  started.session = "s";
+  started.label = "squat";
+  started.motion = "squat_1.amc";
+  started.confidence = 0.9f;
+  started.first_seq = 100;
+  started.last_seq = 160;
+  RecognitionData ended = started;
+  ended.state = wire::RecognitionState::Ended;
+  ended.last_seq = 400;
+  set.seq = 130;
+  stream.emplace_back(enc.EncodeMatchSet(set));
+  stream.emplace_back(enc.EncodeSessionStatus(st));
+  set.seq = 160;
+  stream.emplace_back(enc.EncodeMatchSet(set));
+  stream.emplace_back(enc.EncodeRecognition(started));
+  set.seq = 430;
+  set.matches.clear();  // "nothing close"
+  stream.emplace_back(enc.EncodeMatchSet(set));
+  stream.emplace_back(enc.EncodeRecognition(ended));
+  const std::vector<int> kind = {1, 2, 1, 3, 1, 3};  // MatchSet, status, event
+  std::vector<uint64_t> old_seqs;
+  for (size_t i = 0; i < stream.size(); ++i) {
+    const std::string& bytes = stream[i];
+    ASSERT_TRUE(OldVerifies(bytes)) << i;
+    const auto* env = wire_v1_1::GetEnvelope(bytes.data());
+    EXPECT_EQ(env->payload_as_Frame(), nullptr) << i;
+    const wire_v1_1::MatchSet* m = env->payload_as_MatchSet();
+    EXPECT_EQ(m != nullptr, kind[i] == 1) << i;
+    if (m != nullptr) {
+      old_seqs.push_back(m->seq());
+      EXPECT_EQ(m->window_first_seq(), 100u);
+      EXPECT_EQ(m->window_frames(), 60u);
+    } else {
+      // SessionStatus is member 3, Recognition member 4 of the new union.
+      EXPECT_EQ(static_cast<int>(env->payload_type()), kind[i] == 2 ? 3 : 4);
+    }
+  }
+  EXPECT_EQ(old_seqs, (std::vector<uint64_t>{130, 160, 430}));
+  RecognitionData back;
+  ASSERT_TRUE(
+      DecodeRecognition(stream[3].data(), stream[3].size(), &back).ok());
+  EXPECT_EQ(back.session, "s");
+  EXPECT_EQ(back.label, "squat");
+  EXPECT_EQ(back.motion, "squat_1.amc");
+  EXPECT_EQ(back.confidence, 0.9f);
+  EXPECT_EQ(back.first_seq, 100u);
+  EXPECT_EQ(back.last_seq, 160u);
+  EXPECT_EQ(back.state, wire::RecognitionState::Started);
+  ASSERT_TRUE(
+      DecodeRecognition(stream[5].data(), stream[5].size(), &back).ok());
+  EXPECT_EQ(back.state, wire::RecognitionState::Ended);
+  EXPECT_EQ(back.last_seq, 400u);
+  MatchSetData ms;
+  EXPECT_FALSE(DecodeMatchSet(stream[3].data(), stream[3].size(), &ms).ok());
+  EXPECT_FALSE(
+      DecodeRecognition(stream[0].data(), stream[0].size(), &back).ok());
+  ASSERT_TRUE(DecodeMatchSet(stream[4].data(), stream[4].size(), &ms).ok());
+  EXPECT_TRUE(ms.matches.empty());
 }
 
 TEST(WireCompatTest, NewServiceDecodesOldClientsFrames) {

@@ -41,6 +41,9 @@ struct ServeFlags {
   double window = 4.0, rate = 4.0, idle = 10.0, stats = 10.0, min_window = 0.5;
   std::string window_mode = WindowModeName(LiveWindowOptions().mode);
   int max_suffixes = LiveWindowOptions().max_suffixes;
+  double switch_margin = LiveWindowOptions().switch_margin;
+  double switch_rise = LiveWindowOptions().switch_rise;
+  int switch_confirm = LiveWindowOptions().switch_confirm;
   double event_confidence = RecognizerOptions().min_confidence;
   int event_confirm = RecognizerOptions().confirm;
   int event_release = RecognizerOptions().release;
@@ -68,10 +71,20 @@ void RegisterServeFlags(Flags* flags_ptr, ServeFlags* f) {
                   "interval closes (0: only on closes)");
   flags.AddDouble("min-window", &f->min_window, "no match on less, seconds");
   flags.AddString("window-mode", &f->window_mode,
-                  "fixed (the last --window s) or suffixes (also windows "
-                  "from recent motion boundaries; the best is published)");
+                  "fixed (the last --window s), suffixes (also windows from "
+                  "recent motion boundaries; the best is published) or "
+                  "anchored (from where the current motion began)");
   flags.AddInt("max-suffixes", &f->max_suffixes,
-               "windows searched per MatchSet with --window-mode suffixes");
+               "windows searched per MatchSet (suffixes, anchored)");
+  flags.AddDouble("switch-rise", &f->switch_rise,
+                  "anchored: the anchored window's score must have risen "
+                  "this share over its best before the anchor moves");
+  flags.AddInt("switch-confirm", &f->switch_confirm,
+               "anchored: MatchSets in a row whose suffix proposes the same "
+               "new label before the anchor moves");
+  flags.AddDouble("switch-margin", &f->switch_margin,
+                  "anchored: a suffix naming another label must score this "
+                  "share better to move the anchor");
   flags.AddDouble("event-confidence", &f->event_confidence,
                   "recognition events: top-hit confidence a vote needs");
   flags.AddInt("event-confirm", &f->event_confirm,
@@ -160,9 +173,13 @@ int ServiceOptionsFrom(const ServeFlags& f, const ShardSpec& shard,
   o.match_rate_hz = f.rate;
   o.min_window_seconds = f.min_window;
   if (!ParseWindowMode(f.window_mode, &o.window.mode)) {
-    return flags->UsageError("--window-mode must be fixed or suffixes");
+    return flags->UsageError(
+        "--window-mode must be fixed, suffixes or anchored");
   }
   o.window.max_suffixes = f.max_suffixes;
+  o.window.switch_margin = static_cast<float>(f.switch_margin);
+  o.window.switch_rise = static_cast<float>(f.switch_rise);
+  o.window.switch_confirm = f.switch_confirm;
   o.recognition.min_confidence = static_cast<float>(f.event_confidence);
   o.recognition.confirm = f.event_confirm;
   o.recognition.release = f.event_release;

@@ -40,6 +40,31 @@ void PrintStatus(const SessionStatusData& s, bool json) {
   }
   std::fflush(stdout);
 }
+// A Recognition (v1.4, topic event.<session>): a motion started or ended.
+void PrintEvent(const RecognitionData& e, bool json) {
+  if (json) {
+    const Json line = {
+        {"type", "event"},
+        {"session", e.session},
+        {"state", RecognitionStateName(e.state)},
+        {"label", e.label},
+        {"motion", e.motion},
+        {"confidence",
+         e.confidence >= 0 ? JsonFixed(e.confidence, 4) : Json(nullptr)},
+        {"first_seq", e.first_seq},
+        {"last_seq", e.last_seq}};
+    std::printf("%s\n", JsonDump(line).c_str());
+  } else {
+    std::printf("%s event: %s %s (frames %llu-%llu", e.session.c_str(),
+                e.label.c_str(), RecognitionStateName(e.state),
+                static_cast<unsigned long long>(e.first_seq),
+                static_cast<unsigned long long>(e.last_seq));
+    if (e.confidence >= 0) std::printf(", conf %.2f", e.confidence);
+    std::printf(", %s)\n", e.motion.c_str());
+  }
+  std::fflush(stdout);
+}
+
 // One MatchSet as a --json line's object.
 Json MatchSetJson(const MatchSetData& set) {
   Json matches = Json::array();
@@ -81,6 +106,8 @@ void PrintMatchSet(const MatchSetData& set, bool json) {
                   m.start_frame, m.end_frame, m.distance);
       if (m.confidence >= 0) std::printf(" conf %.2f", m.confidence);
     }
+    // No match at all, or none at --min-confidence (docs/wire.md).
+    if (set.matches.empty()) std::printf(" nothing close");
     std::printf("\n");
   }
   std::fflush(stdout);
@@ -161,8 +188,9 @@ Status OpenSubscribers(const WatchFlags& wf, MatchSubscriber* sub,
   SubscriberOptions o;
   o.endpoint = wf.from;
   o.connect = !wf.bind;
-  // "match." / "status." alone: every session.
-  o.topics = {MatchTopic(wf.session), StatusTopic(wf.session)};
+  // "match." / "status." / "event." alone: every session.
+  o.topics = {MatchTopic(wf.session), StatusTopic(wf.session),
+              EventTopic(wf.session)};
   o.poll_timeout_ms = wf.frames_from.empty() ? 100 : 5;
   if (!wf.curve_server.empty()) {
     StatusOr<CurveOptions> c =
@@ -180,6 +208,7 @@ void Watch(const WatchFlags& wf, MatchSubscriber* sub, MatchSubscriber* frames,
   double last = NowSeconds();
   MatchSetData set;
   SessionStatusData status;
+  RecognitionData event;
   while (!g_stop.load()) {
     std::string_view topic, payload;
     for (int i = 0; !wf.frames_from.empty() && i < 1000; ++i) {
@@ -207,6 +236,15 @@ void Watch(const WatchFlags& wf, MatchSubscriber* sub, MatchSubscriber* frames,
       }
       continue;
     }
+    if (topic.substr(0, kEventTopicPrefix.size()) == kEventTopicPrefix) {
+      if (Status st = DecodeRecognition(payload.data(), payload.size(), &event);
+          !st.ok()) {
+        std::fprintf(stderr, "skipped: %s\n", st.ToString().c_str());
+      } else {
+        PrintEvent(event, wf.json);
+      }
+      continue;
+    }
     if (Status st = DecodeMatchSet(payload.data(), payload.size(), &set);
         !st.ok()) {
       std::fprintf(stderr, "skipped: %s\n", st.ToString().c_str());
@@ -226,8 +264,10 @@ int RunWatch(const std::vector<std::string>& args) {
       "kinematch watch --from ENDPOINT [--session NAME] [--json]",
       "Prints MatchSets as they arrive (topic match.<session>; all sessions "
       "by default)\nand SessionStatus messages (topic status.<session>: "
-      "started, reset, expired,\nframes dropped and why). With --json, one "
-      "object per line; a status line\nhas \"type\":\"status\".");
+      "started, reset, expired,\nframes dropped and why) and recognition "
+      "events (topic event.<session>: a\nmotion started or ended). With "
+      "--json, one object per line; a status line\nhas \"type\":\"status\", "
+      "an event line \"type\":\"event\".");
   WatchFlags wf;
   wf.Register(&flags);
   if (int rc = flags.Parse(args); rc >= 0) return rc;

@@ -145,7 +145,8 @@ std::vector<Fold> MakeFolds(const PerformanceConfig& config,
       }
       std::mt19937 rng(static_cast<uint32_t>(config.seed ^ Fnv1a(p)));
       std::shuffle(f.queries.begin(), f.queries.end(), rng);
-      if (config.clips > 0 && static_cast<int>(f.queries.size()) > config.clips) {
+      if (config.clips > 0 &&
+          static_cast<int>(f.queries.size()) > config.clips) {
         f.queries.resize(config.clips);
       }
       f.index_path = config.index_dir + "/" + source + "-" + p + ".kmi";
@@ -168,7 +169,8 @@ Status BuildIndexes(const PerformanceConfig& config,
   if (missing.empty()) return Status::Ok();
   std::filesystem::create_directories(config.index_dir);
   std::set<int> needed;
-  for (const Fold* f : missing) needed.insert(f->library.begin(), f->library.end());
+  for (const Fold* f : missing)
+    needed.insert(f->library.begin(), f->library.end());
   std::vector<InputFile> inputs;
   std::vector<int> order(needed.begin(), needed.end());
   for (int i : order) inputs.push_back(items[i].input);
@@ -227,21 +229,29 @@ class ServeChild {
     if (fd < 0) return Status::IoError("cannot create a log file");
     ::close(fd);
     log_ = path;
-    std::vector<std::string> argv = {exe,         "serve",
-                                     "--index",   index,
-                                     "--frames",  "tcp://127.0.0.1:*",
-                                     "--matches", "tcp://127.0.0.1:*",
-                                     "--stats-every", "0",
-                                     "--idle-timeout", "600"};
+    std::vector<std::string> argv = {exe,
+                                     "serve",
+                                     "--index",
+                                     index,
+                                     "--frames",
+                                     "tcp://127.0.0.1:*",
+                                     "--matches",
+                                     "tcp://127.0.0.1:*",
+                                     "--stats-every",
+                                     "0",
+                                     "--idle-timeout",
+                                     "600"};
     argv.insert(argv.end(), extra.begin(), extra.end());
     std::vector<char*> cargv;
-    for (const std::string& a : argv) cargv.push_back(const_cast<char*>(a.c_str()));
+    for (const std::string& a : argv)
+      cargv.push_back(const_cast<char*>(a.c_str()));
     cargv.push_back(nullptr);
     posix_spawn_file_actions_t fa;
     posix_spawn_file_actions_init(&fa);
     posix_spawn_file_actions_addopen(&fa, 1, path, O_WRONLY | O_TRUNC, 0);
     posix_spawn_file_actions_adddup2(&fa, 1, 2);
-    const int rc = posix_spawn(&pid_, cargv[0], &fa, nullptr, cargv.data(), environ);
+    const int rc =
+        posix_spawn(&pid_, cargv[0], &fa, nullptr, cargv.data(), environ);
     posix_spawn_file_actions_destroy(&fa);
     if (rc != 0) {
       pid_ = -1;
@@ -354,7 +364,8 @@ RunFigures RunOnce(const PerformanceConfig& config, std::vector<Fold>* folds,
     Lane lane;
     lane.fold = s.fold;
     const int id = static_cast<int>(sessions.size());
-    for (int k = 0; k < s.motion->num_frames; ++k) lane.ticks.push_back({id, k});
+    for (int k = 0; k < s.motion->num_frames; ++k)
+      lane.ticks.push_back({id, k});
     sessions.push_back(s);
     lanes.push_back(std::move(lane));
     if (!config.single) continue;
@@ -371,7 +382,8 @@ RunFigures RunOnce(const PerformanceConfig& config, std::vector<Fold>* folds,
                             one.motion->num_frames}};
       one.source = f.source;
       const int oid = static_cast<int>(sessions.size());
-      for (int k = 0; k < one.motion->num_frames; ++k) solo.ticks.push_back({oid, k});
+      for (int k = 0; k < one.motion->num_frames; ++k)
+        solo.ticks.push_back({oid, k});
       // A quarter second of nothing between plays.
       for (int k = 0; k < config.hz / 4; ++k) solo.ticks.push_back({-1, 0});
       sessions.push_back(std::move(one));
@@ -379,7 +391,8 @@ RunFigures RunOnce(const PerformanceConfig& config, std::vector<Fold>* folds,
     lanes.push_back(std::move(solo));
   }
   std::map<std::string, int> by_name;
-  for (size_t i = 0; i < sessions.size(); ++i) by_name[sessions[i].name] = static_cast<int>(i);
+  for (size_t i = 0; i < sessions.size(); ++i)
+    by_name[sessions[i].name] = static_cast<int>(i);
 
   zmq::context_t ctx(2);
   std::vector<zmq::socket_t> pubs;
@@ -406,7 +419,8 @@ RunFigures RunOnce(const PerformanceConfig& config, std::vector<Fold>* folds,
       if (!topic.more() || !sub.recv(payload, zmq::recv_flags::none)) continue;
       const std::string t = topic.to_string();
       if (t.rfind(kMatchTopicPrefix, 0) == 0) {
-        if (!DecodeMatchSet(payload.data(), payload.size(), &set).ok()) continue;
+        if (!DecodeMatchSet(payload.data(), payload.size(), &set).ok())
+          continue;
         auto it = by_name.find(set.session);
         if (it == by_name.end()) continue;
         ReceivedMatch r;
@@ -419,12 +433,13 @@ RunFigures RunOnce(const PerformanceConfig& config, std::vector<Fold>* folds,
         }
         got[it->second].push_back(r);
       } else if (t.rfind(kEventTopicPrefix, 0) == 0) {
-        if (!DecodeRecognition(payload.data(), payload.size(), &ev).ok()) continue;
+        if (!DecodeRecognition(payload.data(), payload.size(), &ev).ok())
+          continue;
         auto it = by_name.find(ev.session);
         if (it == by_name.end()) continue;
-        got_events[it->second].push_back(ReceivedEvent{
-            ev.state == wire::RecognitionState::Started, ev.label,
-            ev.first_seq, ev.last_seq});
+        got_events[it->second].push_back(
+            ReceivedEvent{ev.state == wire::RecognitionState::Started, ev.label,
+                          ev.first_seq, ev.last_seq});
       }
     }
   });
@@ -441,7 +456,8 @@ RunFigures RunOnce(const PerformanceConfig& config, std::vector<Fold>* folds,
   for (size_t k = 0; k < ticks; ++k) {
     const int64_t at = t0 + static_cast<int64_t>(k) * period_us;
     const int64_t now = MonotonicMicros();
-    if (at > now) std::this_thread::sleep_for(std::chrono::microseconds(at - now));
+    if (at > now)
+      std::this_thread::sleep_for(std::chrono::microseconds(at - now));
     const uint64_t capture = static_cast<uint64_t>(MonotonicMicros());
     for (const Lane& l : lanes) {
       if (k >= l.ticks.size() || l.ticks[k].first < 0) continue;
@@ -549,8 +565,8 @@ double PerformanceScore::onset_percentile(double p) const {
   if (onsets.empty()) return NAN;
   std::vector<double> v = onsets;
   std::sort(v.begin(), v.end());
-  const size_t i = std::min(v.size() - 1,
-                            static_cast<size_t>(std::floor(p / 100 * v.size())));
+  const size_t i = std::min(
+      v.size() - 1, static_cast<size_t>(std::floor(p / 100 * v.size())));
   return v[i];
 }
 double PerformanceScore::precision() const {
@@ -566,7 +582,8 @@ Status BuildPerformance(const std::vector<Motion>& clips,
                         double blend_seconds, PerformanceStream* out) {
   *out = PerformanceStream();
   if (clips.empty()) return Status::InvalidArgument("no clips");
-  const int blend = std::max(0, static_cast<int>(std::lround(blend_seconds * hz)));
+  const int blend =
+      std::max(0, static_cast<int>(std::lround(blend_seconds * hz)));
   Motion& m = out->motion;
   for (size_t c = 0; c < clips.size(); ++c) {
     Motion clip = ResampleMotion(clips[c], hz);
@@ -622,7 +639,8 @@ PerformanceScore ScorePerformance(const std::vector<ClipSpan>& spans,
   s.clips = static_cast<int>(spans.size());
   auto clip_at = [&](int64_t frame) -> int {
     for (size_t c = 0; c < spans.size(); ++c) {
-      if (frame >= spans[c].begin && frame < spans[c].end) return static_cast<int>(c);
+      if (frame >= spans[c].begin && frame < spans[c].end)
+        return static_cast<int>(c);
     }
     return frame < 0 ? 0 : static_cast<int>(spans.size()) - 1;
   };
@@ -638,7 +656,8 @@ PerformanceScore ScorePerformance(const std::vector<ClipSpan>& spans,
     const bool right = !r.label.empty() && r.label == sp.label;
     ++s.matchsets;
     s.window_seconds_sum += r.window_frames / hz;
-    if (last[c] < 0 || matches[last[c]].seq <= r.seq) last[c] = static_cast<int>(i);
+    if (last[c] < 0 || matches[last[c]].seq <= r.seq)
+      last[c] = static_cast<int>(i);
     if (right) onset[c] = std::min(onset[c], (f - sp.begin) / hz);
     const int half = std::max((sp.end - sp.begin) / 2, half_min);
     if (f >= sp.begin + half) {
@@ -689,7 +708,8 @@ Status RunPerformance(const PerformanceConfig& config) {
         !s.ok()) {
       return s;
     }
-    for (const Motion& c : clips) f.singles.push_back(ResampleMotion(c, config.hz));
+    for (const Motion& c : clips)
+      f.singles.push_back(ResampleMotion(c, config.hz));
     f.single_labels = labels;
   }
   int total_clips = 0;
@@ -720,9 +740,10 @@ Status RunPerformance(const PerformanceConfig& config) {
     PrintRows(name, "performance", fig.perf, true);
     if (config.single) PrintRows(name, "single clips", fig.single, false);
   }
-  std::printf("\n| serve | MatchSets | searches per MatchSet | search us per "
-              "MatchSet p50 / p99 (median over serves) | latency p99 us (max) |\n"
-              "|---|---|---|---|---|\n");
+  std::printf(
+      "\n| serve | MatchSets | searches per MatchSet | search us per "
+      "MatchSet p50 / p99 (median over serves) | latency p99 us (max) |\n"
+      "|---|---|---|---|---|\n");
   for (const auto& [name, fig] : results) {
     auto median = [](std::vector<double> v) {
       if (v.empty()) return 0.0;

@@ -115,8 +115,8 @@ struct PerformanceScore {
   int clips = 0;
   int end_right = 0;
   int second_half = 0, second_half_right = 0;  // MatchSets
-  std::vector<double> onsets;  // seconds; +inf for never
-  int events = 0, events_right = 0;  // Started events
+  std::vector<double> onsets;                  // seconds; +inf for never
+  int events = 0, events_right = 0;            // Started events
   int clips_found = 0;
   int matchsets = 0;
   double window_seconds_sum = 0;  // of the MatchSets (mean window length)

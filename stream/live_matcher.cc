@@ -1,0 +1,217 @@
+// stream/live_matcher.cc
+#include "stream/live_matcher.h"
+
+#include <algorithm>
+#include <cmath>
+#include <utility>
+
+#include "core/confidence.h"
+
+namespace kinematch {
+
+bool ParseWindowMode(const std::string& name, WindowMode* out) {
+  if (name == "fixed") {
+    *out = WindowMode::kFixed;
+  } else if (name == "suffixes") {
+    *out = WindowMode::kSuffixes;
+  } else if (name == "anchored") {
+    *out = WindowMode::kAnchored;
+  } else {
+    return false;
+  }
+  return true;
+}
+
+const char* WindowModeName(WindowMode mode) {
+  return mode == WindowMode::kFixed      ? "fixed"
+         : mode == WindowMode::kSuffixes ? "suffixes"
+                                         : "anchored";
+}
+
+bool LiveWindowOptions::IsValid(std::string* error) const {
+  if (max_suffixes < 1 || max_suffixes > 16) {
+    if (error) *error = "max suffixes must be in [1, 16]";
+    return false;
+  }
+  if (switch_confirm < 1 || switch_confirm > 100) {
+    if (error) *error = "switch confirm must be in [1, 100]";
+    return false;
+  }
+  if (!(switch_rise >= 0)) {
+    if (error) *error = "switch rise must be >= 0";
+    return false;
+  }
+  if (!(switch_margin >= 0 && switch_margin < 1)) {
+    if (error) *error = "switch margin must be in [0, 1)";
+    return false;
+  }
+  return true;
+}
+
+LiveMatcher::LiveMatcher(const LiveWindowOptions& options,
+                         int min_window_frames)
+    : options_(options), min_window_frames_(std::max(1, min_window_frames)) {}
+
+double LiveMatcher::RelativeScore(const Database& db,
+                                  const AnalyzedMotion& window,
+                                  const std::vector<Hit>& hits) {
+  if (hits.empty()) return HUGE_VAL;
+  const ConfidenceCalibration* cal = db.calibration();
+  const float floor =
+      cal != nullptr ? cal->spread_floor() : kDefaultSpreadFloor;
+  const float spread = QuerySpread(
+      SeqView{window.seq.features.data(), window.seq.num_frames,
+              window.seq.dims},
+      &spread_sums_);
+  return hits[0].score / (static_cast<double>(spread) + floor);
+}
+
+void LiveMatcher::ChooseStarts(const LiveAnalyzer& a, int longest) {
+  starts_.clear();
+  starts_.push_back(longest);
+  const int now = a.feature_frames();
+  const int k = options_.max_suffixes;
+  const int lo_len = min_window_frames_;
+  if (k <= 1 || now - longest <= lo_len) return;
+  a.Boundaries(longest + 1, now - lo_len, options_.kinetic, options_.gaussian,
+               &boundaries_);
+  // Targets spread geometrically from the longest window down to the
+  // shortest: the boundary nearest each (in log length), each used once.
+  const double top = now - longest;
+  const double ratio = std::pow(lo_len / top, 1.0 / (k - 1));
+  for (int t = 1; t < k && !boundaries_.empty(); ++t) {
+    const double target = std::log(top * std::pow(ratio, t));
+    size_t best = 0;
+    double best_d = HUGE_VAL;
+    for (size_t i = 0; i < boundaries_.size(); ++i) {
+      const double d = std::abs(std::log(now - boundaries_[i]) - target);
+      if (d < best_d) {
+        best_d = d;
+        best = i;
+      }
+    }
+    starts_.push_back(boundaries_[best]);
+    boundaries_.erase(boundaries_.begin() + static_cast<long>(best));
+  }
+}
+
+void LiveMatcher::Search(const Database& db, const AnalyzedMotion& w,
+                         std::vector<Hit>* hits, Matched* m) {
+  db.Search(ViewOf(w), search_, &scratch_, &stats_, hits);
+  ++m->searches;
+}
+
+LiveMatcher::Matched LiveMatcher::Match(const LiveAnalyzer& a,
+                                        const Database& db,
+                                        const SearchOptions& search,
+                                        LiveMatchState* state,
+                                        AnalyzedMotion* window,
+                                        std::vector<Hit>* hits) {
+  search_ = search;
+  search_.min_confidence = 0;  // every hit; the threshold applies below
+  Matched m;
+  const int fixed = a.window_start();  // BuildWindow's, on this frame
+  m.start = fixed;
+  if (options_.mode == WindowMode::kAnchored) {
+    int from = std::max(state->anchor, fixed);
+    if (from > fixed) {
+      // The anchored window replaces the fixed one.
+      if (a.BuildWindowFrom(from, &suffix_, min_window_frames_)) {
+        from = a.window_start();
+        std::swap(*window, suffix_);
+      } else {
+        from = fixed;  // too short yet: the fixed window
+      }
+    }
+    m.start = from;
+    Search(db, *window, hits, &m);
+    const double anchored = RelativeScore(db, *window, *hits);
+    const bool risen =
+        !(anchored <= (1.0 + options_.switch_rise) * state->anchor_best);
+    if (risen) ChooseStarts(a, from);
+    else starts_.assign(1, from);
+    double best = HUGE_VAL;
+    int best_start = -1;
+    for (size_t i = 1; i < starts_.size(); ++i) {
+      if (!a.BuildWindowFrom(starts_[i], &suffix_, min_window_frames_)) {
+        continue;
+      }
+      const int start = a.window_start();
+      if (start <= from) continue;
+      Search(db, suffix_, &suffix_hits_, &m);
+      const double score = RelativeScore(db, suffix_, suffix_hits_);
+      const bool other_label =
+          !suffix_hits_.empty() &&
+          (hits->empty() || db.info(suffix_hits_[0].motion).label !=
+                                db.info((*hits)[0].motion).label);
+      if (other_label && score < best &&
+          score < (1.0 - options_.switch_margin) * anchored) {
+        best = score;
+        best_start = start;
+        std::swap(best_window_, suffix_);
+        best_hits_.swap(suffix_hits_);
+      }
+    }
+    bool moved = false;
+    if (best_start >= 0) {
+      const std::string& label = db.info(best_hits_[0].motion).label;
+      if (state->proposals > 0 && label == state->proposed) {
+        ++state->proposals;
+      } else {
+        state->proposed = label;
+        state->proposed_start = best_start;
+        state->proposals = 1;
+      }
+      moved = state->proposals >= options_.switch_confirm;
+    } else {
+      state->proposals = 0;
+    }
+    if (moved) {  // a new motion began at the first proposal's start
+      std::swap(*window, best_window_);
+      hits->swap(best_hits_);
+      state->anchor_best = best;
+      state->anchor = std::min(state->proposed_start, best_start);
+      state->proposals = 0;
+      m.start = best_start;
+    } else {
+      state->anchor_best = std::min(state->anchor_best, anchored);
+      state->anchor = from;
+      m.start = from;
+    }
+  } else {
+    Search(db, *window, hits, &m);
+    if (options_.mode == WindowMode::kSuffixes) {
+      ChooseStarts(a, fixed);
+      double best = RelativeScore(db, *window, *hits);
+      for (size_t i = 1; i < starts_.size(); ++i) {
+        if (!a.BuildWindowFrom(starts_[i], &suffix_, min_window_frames_)) {
+          continue;
+        }
+        const int start = a.window_start();
+        Search(db, suffix_, &suffix_hits_, &m);
+        const double score = RelativeScore(db, suffix_, suffix_hits_);
+        if (score < best) {
+          best = score;
+          m.start = start;
+          std::swap(*window, suffix_);
+          hits->swap(suffix_hits_);
+        }
+      }
+    }
+  }
+  m.spread = QuerySpread(SeqView{window->seq.features.data(),
+                                 window->seq.num_frames, window->seq.dims},
+                         &spread_sums_);
+  if (search.min_confidence > 0) {
+    // "Nothing close": the published window's hits below the threshold go,
+    // so its MatchSet may carry none (docs/wire.md).
+    size_t kept = 0;
+    for (const Hit& h : *hits) {
+      if (h.confidence >= search.min_confidence) (*hits)[kept++] = h;
+    }
+    hits->resize(kept);
+  }
+  return m;
+}
+
+}  // namespace kinematch

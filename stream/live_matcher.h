@@ -1,0 +1,130 @@
+// stream/live_matcher.h: which window of a live session a MatchSet
+// describes, and its search (docs/design.md "Live windows that start where
+// the motion starts").
+//
+// A performer goes from one motion to the next without a pause; a window
+// of the last `--window` seconds keeps naming the previous motion until it
+// has left the window. The modes:
+//   kFixed     the last window seconds from the first kinetic interval
+//              starting in them (LiveAnalyzer::BuildWindow): the only mode
+//              up to wire v1.3;
+//   kSuffixes  that window and up to max_suffixes - 1 suffixes starting at
+//              motion boundaries (LiveAnalyzer::Boundaries: kinetic-interval
+//              and Gaussian-segment starts), at least min_window long, at
+//              lengths spread geometrically between the two; the one whose
+//              top hit has the lowest relative score (the score the
+//              confidence is read from, core/confidence.h) is published;
+//   kAnchored  the window starts at the session's anchor, where its current
+//              motion began (the session's start at first; clamped to the
+//              fixed window), and grows with the motion; up to
+//              max_suffixes - 1 shorter suffixes from boundaries after the
+//              anchor are searched beside it, and when the best of them
+//              names another label and scores below (1 - switch_margin) x
+//              the anchored window's relative score, while the anchored
+//              window scores above (1 + switch_rise) x its lowest since the
+//              anchor was set, in switch_confirm consecutive MatchSets, a
+//              new motion began: the anchor moves to the first proposal's
+//              start and the suffix is published.
+// The published window is the one searched: its start is what the MatchSet's
+// window_first_seq says.
+//
+// Cost: one search per window tried (Matched::searches), so kSuffixes and
+// kAnchored cost up to max_suffixes searches per MatchSet; no allocation
+// once the scratch has grown.
+//
+// Thread safety: a LiveMatcher is one thread's scratch (a service worker
+// keeps one); Match() reads the analyser and the database only.
+
+#ifndef KINEMATCH_STREAM_LIVE_MATCHER_H_
+#define KINEMATCH_STREAM_LIVE_MATCHER_H_
+
+#include <cmath>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "core/analysis.h"
+#include "core/database.h"
+#include "core/live_analyzer.h"
+#include "core/search.h"
+
+namespace kinematch {
+
+enum class WindowMode : int { kFixed = 0, kSuffixes = 1, kAnchored = 2 };
+// "fixed" / "suffixes" / "anchored"; false for another name.
+bool ParseWindowMode(const std::string& name, WindowMode* out);
+const char* WindowModeName(WindowMode mode);
+
+struct LiveWindowOptions {
+  WindowMode mode = WindowMode::kAnchored;
+  int max_suffixes = 4;        // windows searched per MatchSet, [1, 16]
+  bool kinetic = true;         // candidate starts: kinetic-interval starts
+  bool gaussian = true;        // and Gaussian-segment starts
+  float switch_margin = 0.1f;  // kAnchored, in [0, 1)
+  // kAnchored: the anchored window's relative score must also have risen
+  // past (1 + switch_rise) x its lowest since the anchor was set (the
+  // current motion stopped explaining the window); >= 0, inf = never.
+  float switch_rise = 0.25f;
+  // kAnchored: consecutive MatchSets whose best suffix names the same other
+  // label before the anchor moves (to the first one's start), >= 1.
+  int switch_confirm = 1;
+
+  bool IsValid(std::string* error) const;
+};
+
+// What a session's MatchSets remember (kAnchored); a new session starts
+// with the default.
+struct LiveMatchState {
+  int anchor = 0;               // feature frame where its motion began
+  double anchor_best = HUGE_VAL;  // lowest relative score since then
+  std::string proposed;  // the label a suffix proposed (switch_confirm)
+  int proposed_start = 0;  // where it started the first time
+  int proposals = 0;       // consecutive MatchSets that proposed it
+};
+
+class LiveMatcher {
+ public:
+  // min_window_frames: the shortest window, feature frames (>= 1).
+  LiveMatcher(const LiveWindowOptions& options, int min_window_frames);
+  LiveMatcher(const LiveMatcher&) = delete;
+  LiveMatcher& operator=(const LiveMatcher&) = delete;
+
+  struct Matched {
+    int start = 0;         // absolute feature frame of the window published
+    uint64_t searches = 0;  // windows searched
+    float spread = 0;  // QuerySpread of the window published (0: frozen)
+  };
+  // REQUIRES: *window is a.BuildWindow()'s window (built on this frame).
+  // Searches with `search` (its min_confidence applies to the published
+  // window's hits only, after the choice); leaves the published window in
+  // *window and its hits, best first, in *hits. *state is the session's
+  // (kAnchored; read and updated).
+  Matched Match(const LiveAnalyzer& a, const Database& db,
+                const SearchOptions& search, LiveMatchState* state,
+                AnalyzedMotion* window, std::vector<Hit>* hits);
+
+  // The top hit's relative score: its Hit::score / (QuerySpread of the
+  // window + the calibration's spread floor); +inf without a hit.
+  double RelativeScore(const Database& db, const AnalyzedMotion& window,
+                       const std::vector<Hit>& hits);
+
+ private:
+  // starts_ = `longest`, then up to max_suffixes - 1 later boundaries.
+  void ChooseStarts(const LiveAnalyzer& a, int longest);
+  void Search(const Database& db, const AnalyzedMotion& w,
+              std::vector<Hit>* hits, Matched* m);
+
+  const LiveWindowOptions options_;
+  const int min_window_frames_;
+  SearchOptions search_;  // the caller's, less min_confidence
+  SearchScratch scratch_;
+  SearchStats stats_;
+  std::vector<int> boundaries_, starts_;
+  AnalyzedMotion suffix_, best_window_;
+  std::vector<Hit> suffix_hits_, best_hits_;
+  std::vector<double> spread_sums_;
+};
+
+}  // namespace kinematch
+
+#endif  // KINEMATCH_STREAM_LIVE_MATCHER_H_

@@ -1,0 +1,124 @@
+// tests/core/recognizer_test.cc: recognition events from a hand-written
+// sequence of answers, each checked against the rule of core/recognizer.h
+// worked out by hand.
+#include "core/recognizer.h"
+
+#include <gtest/gtest.h>
+
+#include <string>
+#include <vector>
+
+namespace kinematch {
+namespace {
+
+struct Answer {
+  const char* label;  // "" = no hit
+  float confidence;
+  float spread = 0.1f;  // a moving window
+};
+
+// Answers at seq 10, 20, 30, ... with window starts seq - 5.
+std::vector<Recognition> Play(const RecognizerOptions& o,
+                              const std::vector<Answer>& answers,
+                             bool finish = true) {
+  Recognizer r(o);
+  std::vector<Recognition> out;
+  uint64_t seq = 0;
+  for (const Answer& a : answers) {
+    seq += 10;
+    r.Observe(a.label, std::string(a.label) + ".bvh", a.confidence,
+              a.spread, seq, seq - 5, &out);
+  }
+  if (finish) r.Finish(&out);
+  return out;
+}
+
+TEST(Recognizer, StartsAfterConfirmAndEndsAfterRelease) {
+  RecognizerOptions o;  // floor 0.5, confirm 2, release 2
+  const std::vector<Recognition> ev =
+      Play(o, {{"kick", 0.9f},    // 10: a vote
+              {"kick", 0.8f},    // 20: second vote: kick starts
+              {"kick", 0.95f},   // 30
+              {"squat", 0.9f},   // 40: miss 1
+              {"squat", 0.9f}}); // 50: squat confirmed: kick ends, squat starts
+  ASSERT_EQ(ev.size(), 4u);
+  EXPECT_TRUE(ev[0].started);
+  EXPECT_EQ(ev[0].label, "kick");
+  EXPECT_EQ(ev[0].first_seq, 5u);   // the first vote's window start
+  EXPECT_EQ(ev[0].last_seq, 20u);   // the confirming answer
+  EXPECT_FLOAT_EQ(ev[0].confidence, 0.9f);
+  EXPECT_FALSE(ev[1].started);
+  EXPECT_EQ(ev[1].label, "kick");
+  EXPECT_EQ(ev[1].last_seq, 30u);   // the last answer naming kick
+  EXPECT_FLOAT_EQ(ev[1].confidence, 0.95f);
+  EXPECT_TRUE(ev[2].started);
+  EXPECT_EQ(ev[2].label, "squat");
+  EXPECT_EQ(ev[2].first_seq, 35u);
+  EXPECT_EQ(ev[2].last_seq, 50u);
+  EXPECT_FALSE(ev[3].started);  // Finish()
+  EXPECT_EQ(ev[3].label, "squat");
+  EXPECT_EQ(ev[3].last_seq, 50u);
+}
+
+TEST(Recognizer, OneOffAnswersLowConfidenceAndStillnessStartNothing) {
+  RecognizerOptions o;
+  EXPECT_TRUE(Play(o, {{"kick", 0.9f},
+                      {"squat", 0.9f},
+                      {"kick", 0.9f},
+                      {"kick", 0.3f},  // below the floor: no vote
+                      {"kick", 0.9f},
+                      {"", -1.0f},     // nothing close
+                      {"kick", 0.9f},
+                      {"kick", 0.9f, 0.0f},  // standing still: no vote
+                      {"kick", 0.9f}})
+                  .empty());
+}
+
+TEST(Recognizer, AShortDropoutDoesNotEndTheCurrentLabel) {
+  RecognizerOptions o;
+  o.release = 3;
+  const std::vector<Recognition> ev = Play(o, {{"walk", 0.9f},
+                                              {"walk", 0.9f},   // starts, 20
+                                              {"", -1.0f},      // miss 1
+                                              {"run", 0.7f},    // miss 2
+                                              {"walk", 0.9f},   // back: 50
+                                              {"", -1.0f},
+                                              {"", -1.0f},
+                                              {"", -1.0f}},     // miss 3: ends
+                                          /*finish=*/false);
+  ASSERT_EQ(ev.size(), 2u);
+  EXPECT_TRUE(ev[0].started);
+  EXPECT_FALSE(ev[1].started);
+  EXPECT_EQ(ev[1].label, "walk");
+  EXPECT_EQ(ev[1].last_seq, 50u);
+}
+
+TEST(Recognizer, ConfirmOneStartsOnTheFirstVote) {
+  RecognizerOptions o;
+  o.confirm = 1;
+  o.release = 1;
+  const std::vector<Recognition> ev =
+      Play(o, {{"a", 0.6f}, {"b", 0.6f}}, /*finish=*/false);
+  ASSERT_EQ(ev.size(), 3u);  // a started, a ended, b started
+  EXPECT_EQ(ev[0].label, "a");
+  EXPECT_TRUE(ev[0].started);
+  EXPECT_EQ(ev[1].label, "a");
+  EXPECT_FALSE(ev[1].started);
+  EXPECT_EQ(ev[2].label, "b");
+  EXPECT_TRUE(ev[2].started);
+}
+
+TEST(Recognizer, OptionsAreChecked) {
+  RecognizerOptions o;
+  std::string e;
+  EXPECT_TRUE(o.IsValid(&e));
+  o.confirm = 0;
+  EXPECT_FALSE(o.IsValid(&e));
+  o = RecognizerOptions();
+  o.min_confidence = 1.5f;
+  EXPECT_FALSE(o.IsValid(&e));
+  EXPECT_NE(e.find("confidence"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace kinematch

@@ -1,0 +1,265 @@
+// tests/stream/live_matcher_test.cc: live windows that start where the
+// motion starts (stream/live_matcher.h) and the recognition events built on
+// them, on real HDM05 clips of actor bd against an index of actors bk and dg
+// (the hdm05-xsubject hold-out). The performance is built here, independently
+// of tools/eval/performance.cc: the second clip moved on the floor to start
+// where the first is at the join, a 0.25 s linear blend, the true boundary
+// the blend's middle. Frames are fed one by one and a MatchSet is made every
+// 30 frames (4 Hz at 120 Hz), so every run sees the same windows.
+#include "stream/live_matcher.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "adapters/joint_map.h"
+#include "core/confidence.h"
+#include "core/live_analyzer.h"
+#include "core/recognizer.h"
+#include "tests/stream/stream_test_util.h"
+
+namespace kinematch {
+namespace {
+
+constexpr char kDir[] = "hdm05/train/";
+constexpr int kHz = 120;
+constexpr int kBlend = 30;    // 0.25 s
+constexpr int kEvery = 30;    // a MatchSet every 30 frames
+constexpr int kMinWindow = 15;  // 0.5 s of 30 Hz feature frames
+
+// "6/HDM_bk_kickLFront1Reps_013_120.amc" -> "kickLFront1Reps".
+std::string ClassOf(const std::string& name) {
+  const size_t a = name.find("HDM_") + 7;
+  return name.substr(a, name.find('_', a) - a);
+}
+
+const std::vector<std::string>& LibraryFiles() {
+  static const std::vector<std::string> files = {
+      "6/HDM_bk_kickLFront1Reps_007_120.amc",
+      "6/HDM_bk_kickLFront1Reps_008_120.amc",
+      "6/HDM_dg_kickLFront1Reps_013_120.amc",
+      "6/HDM_dg_kickLFront1Reps_014_120.amc",
+      "10/HDM_bk_squat1Reps_013_120.amc",
+      "10/HDM_bk_squat1Reps_014_120.amc",
+      "10/HDM_dg_squat1Reps_025_120.amc",
+      "10/HDM_dg_squat1Reps_026_120.amc",
+      "3/HDM_bk_grabHighR_005_120.amc",
+      "3/HDM_dg_grabHighR_011_120.amc",
+      "4/HDM_bk_hopBothLegs1hops_013_120.amc",
+      "4/HDM_dg_hopBothLegs1hops_022_120.amc",
+      "11/HDM_bk_throwBasketball_004_120.amc",
+      "11/HDM_dg_throwBasketball_007_120.amc",
+      "2/HDM_bk_elbowToKnee1RepsLelbowStart_007_120.amc",
+      "2/HDM_dg_elbowToKnee1RepsLelbowStart_013_120.amc",
+      "1/HDM_bk_depositFloorR_007_120.amc",
+      "1/HDM_bk_depositFloorR_008_120.amc",
+      "1/HDM_dg_depositFloorR_013_120.amc",
+      "1/HDM_dg_depositFloorR_014_120.amc",
+  };
+  return files;
+}
+
+// The library, labelled by class, indexed and calibrated as `build` does.
+const Database& Library() {
+  static const Database* db = [] {
+    auto* d = new Database(DatabaseOptions());
+    for (const std::string& name : LibraryFiles()) {
+      const Motion m = testing::LoadDataMotion(kDir + name);
+      StatusOr<std::vector<int>> map = MapToBody(m.skeleton);
+      EXPECT_TRUE(map.ok()) << name;
+      if (!map.ok()) continue;
+      MotionInfo info;
+      info.name = name;
+      info.label = ClassOf(name);
+      info.source_fps = m.fps;
+      info.source_frames = m.num_frames;
+      d->Add(info, AnalyzeMotion(ExtractBody(m, *map), d->options()));
+    }
+    EXPECT_TRUE(d->BuildIndex().ok());
+    StatusOr<ConfidenceCalibration> cal =
+        CalibrateConfidence(*d, CalibrationOptions());
+    EXPECT_TRUE(cal.ok()) << cal.status().ToString();
+    if (cal.ok()) {
+      d->SetCalibration(
+          std::make_shared<const ConfidenceCalibration>(std::move(*cal)));
+    }
+    return d;
+  }();
+  return *db;
+}
+
+BodyMotion Body(const std::string& name) {
+  const Motion m = testing::LoadDataMotion(kDir + name);
+  StatusOr<std::vector<int>> map = MapToBody(m.skeleton);
+  EXPECT_TRUE(map.ok()) << name;
+  return map.ok() ? ExtractBody(m, *map) : BodyMotion();
+}
+
+// a then b: b moved on the floor (x, z) so its pelvis starts where a's is at
+// the join, a kBlend-frame linear fade. *boundary = the blend's middle.
+BodyMotion Join(const BodyMotion& a, const BodyMotion& b, int* boundary) {
+  BodyMotion out = a;
+  const int n = kBodyJointCount * 3;
+  const int join = a.num_frames - kBlend;
+  const float dx = a.positions[static_cast<size_t>(join) * n] - b.positions[0];
+  const float dz =
+      a.positions[static_cast<size_t>(join) * n + 2] - b.positions[2];
+  std::vector<float> moved = b.positions;
+  for (size_t i = 0; i < moved.size(); i += 3) {
+    moved[i] += dx;
+    moved[i + 2] += dz;
+  }
+  for (int k = 0; k < kBlend; ++k) {
+    const float w = static_cast<float>(k + 1) / (kBlend + 1);
+    for (int i = 0; i < n; ++i) {
+      float& p = out.positions[static_cast<size_t>(join + k) * n + i];
+      p += w * (moved[static_cast<size_t>(k) * n + i] - p);
+    }
+  }
+  out.positions.insert(out.positions.end(),
+                       moved.begin() + static_cast<long>(kBlend) * n,
+                       moved.end());
+  out.num_frames = a.num_frames + b.num_frames - kBlend;
+  *boundary = join + kBlend / 2;
+  return out;
+}
+
+struct Answer {
+  int frame = 0;        // newest source frame
+  int first_frame = 0;  // the window's first source frame
+  std::string label;    // top hit's ("" for none)
+  float confidence = -1;
+};
+
+// Plays `body` frame by frame; a MatchSet every kEvery frames; recognition
+// events (seq = source frame + 1) into *events when not null.
+std::vector<Answer> Play(const BodyMotion& body, const LiveWindowOptions& wo,
+                         std::vector<Recognition>* events = nullptr) {
+  const Database& db = Library();
+  LiveAnalyzerOptions ao;
+  ao.analysis = db.options();
+  LiveAnalyzer live(ao, body.fps);
+  LiveMatcher matcher(wo, kMinWindow);
+  Recognizer recognizer;
+  AnalyzedMotion window;
+  std::vector<Hit> hits;
+  std::vector<Answer> answers;
+  LiveMatchState state;
+  const SearchOptions search = SearchOptions::Live();
+  for (int f = 0; f < body.num_frames; ++f) {
+    live.AddFrame(body.positions.data() +
+                  static_cast<size_t>(f) * kBodyJointCount * 3);
+    if ((f + 1) % kEvery != 0 || !live.BuildWindow(&window, kMinWindow)) {
+      continue;
+    }
+    const LiveMatcher::Matched m =
+        matcher.Match(live, db, search, &state, &window, &hits);
+    Answer a;
+    a.frame = f;
+    a.first_frame = static_cast<int>(live.SourceFrame(m.start));
+    if (!hits.empty()) {
+      a.label = db.info(hits[0].motion).label;
+      a.confidence = hits[0].confidence;
+    }
+    // The window published is the one searched: it starts at m.start.
+    EXPECT_EQ(window.seq.num_frames, live.feature_frames() - m.start);
+    if (events != nullptr) {
+      recognizer.Observe(a.label, "", a.confidence, m.spread, f + 1,
+                         a.first_frame + 1, events);
+    }
+    answers.push_back(a);
+  }
+  if (events != nullptr) recognizer.Finish(events);
+  return answers;
+}
+
+const char kKick[] = "6/HDM_bd_kickLFront1Reps_001_120.amc";
+const char kSquat[] = "10/HDM_bd_squat1Reps_001_120.amc";
+const char kDeposit[] = "1/HDM_bd_depositFloorR_001_120.amc";  // 2.5 s
+
+TEST(LiveMatcher, WindowStartsAtTheSecondClipOnceItIsOneSecondIn) {
+  int boundary = 0;
+  const BodyMotion joined = Join(Body(kKick), Body(kDeposit), &boundary);
+  ASSERT_GT(joined.num_frames, boundary + 2 * kHz);
+  int checked = 0;
+  for (const Answer& a : Play(joined, LiveWindowOptions())) {
+    if (a.frame < boundary + kHz) continue;
+    ++checked;
+    EXPECT_NEAR(a.first_frame, boundary, kHz / 4) << "frame " << a.frame;
+    EXPECT_EQ(a.label, "depositFloorR") << "frame " << a.frame;
+  }
+  EXPECT_GE(checked, 3);
+  // The fixed window (the baseline) still starts in the kick there.
+  LiveWindowOptions fixed;
+  fixed.mode = WindowMode::kFixed;
+  bool before = false;
+  for (const Answer& a : Play(joined, fixed)) {
+    if (a.frame >= boundary + kHz && a.first_frame < boundary - kHz / 4) {
+      before = true;
+    }
+  }
+  EXPECT_TRUE(before);
+}
+
+TEST(LiveMatcher, SingleClipEndsOnTheTopHitOfAWindowCoveringIt) {
+  for (const char* name : {kKick, kSquat, kDeposit}) {
+    const BodyMotion body = Body(name);
+    // The oracle: the whole clip analysed as one motion and searched.
+    const AnalyzedMotion whole = AnalyzeMotion(body, Library().options());
+    std::vector<Hit> exact;
+    SearchScratch scratch;
+    SearchStats stats;
+    Library().Search(ViewOf(whole), SearchOptions::Live(), &scratch, &stats,
+                     &exact);
+    ASSERT_FALSE(exact.empty());
+    const std::vector<Answer> answers = Play(body, LiveWindowOptions());
+    ASSERT_FALSE(answers.empty());
+    EXPECT_EQ(answers.back().first_frame, 0) << name;
+    EXPECT_EQ(answers.back().label, Library().info(exact[0].motion).label)
+        << name;
+  }
+}
+
+TEST(LiveMatcher, EventsBracketEachClip) {
+  int boundary = 0;
+  const BodyMotion joined = Join(Body(kKick), Body(kDeposit), &boundary);
+  std::vector<Recognition> events;
+  Play(joined, LiveWindowOptions(), &events);
+  // Documented tolerance (docs/wire.md "Recognition"): a Started event's
+  // first_seq within 0.5 s of its clip's start, an Ended event's last_seq
+  // within 1 s after its clip's end (the release answers).
+  const int end = joined.num_frames;
+  ASSERT_EQ(events.size(), 4u);
+  EXPECT_TRUE(events[0].started);
+  EXPECT_EQ(events[0].label, "kickLFront1Reps");
+  EXPECT_LE(events[0].first_seq, static_cast<uint64_t>(kHz / 2 + 1));
+  EXPECT_FALSE(events[1].started);
+  EXPECT_EQ(events[1].label, "kickLFront1Reps");
+  EXPECT_NEAR(static_cast<double>(events[1].last_seq), boundary, kHz);
+  EXPECT_TRUE(events[2].started);
+  EXPECT_EQ(events[2].label, "depositFloorR");
+  EXPECT_NEAR(static_cast<double>(events[2].first_seq), boundary, kHz / 2);
+  EXPECT_FALSE(events[3].started);
+  EXPECT_EQ(events[3].label, "depositFloorR");
+  EXPECT_LE(events[3].last_seq, static_cast<uint64_t>(end));
+  EXPECT_GE(events[3].last_seq, static_cast<uint64_t>(end - kHz));
+}
+
+TEST(LiveMatcher, StandingStillStartsNoEvent) {
+  const BodyMotion kick = Body(kKick);
+  BodyMotion still;
+  still.fps = kick.fps;
+  still.num_frames = 5 * kHz;
+  for (int f = 0; f < still.num_frames; ++f) {
+    still.positions.insert(still.positions.end(), kick.positions.begin(),
+                           kick.positions.begin() + kBodyJointCount * 3);
+  }
+  std::vector<Recognition> events;
+  Play(still, LiveWindowOptions(), &events);
+  EXPECT_TRUE(events.empty());
+}
+
+}  // namespace
+}  // namespace kinematch
