@@ -33,6 +33,10 @@ bool LiveWindowOptions::IsValid(std::string* error) const {
     if (error) *error = "max suffixes must be in [1, 16]";
     return false;
   }
+  if (switch_exclusive < 1 || switch_exclusive > 100) {
+    if (error) *error = "switch exclusive must be in [1, 100]";
+    return false;
+  }
   if (switch_confirm < 1 || switch_confirm > 100) {
     if (error) *error = "switch confirm must be in [1, 100]";
     return false;
@@ -59,10 +63,10 @@ double LiveMatcher::RelativeScore(const Database& db,
   const ConfidenceCalibration* cal = db.calibration();
   const float floor =
       cal != nullptr ? cal->spread_floor() : kDefaultSpreadFloor;
-  const float spread = QuerySpread(
-      SeqView{window.seq.features.data(), window.seq.num_frames,
-              window.seq.dims},
-      &spread_sums_);
+  const float spread =
+      QuerySpread(SeqView{window.seq.features.data(), window.seq.num_frames,
+                          window.seq.dims},
+                  &spread_sums_);
   return hits[0].score / (static_cast<double>(spread) + floor);
 }
 
@@ -101,12 +105,9 @@ void LiveMatcher::Search(const Database& db, const AnalyzedMotion& w,
   ++m->searches;
 }
 
-LiveMatcher::Matched LiveMatcher::Match(const LiveAnalyzer& a,
-                                        const Database& db,
-                                        const SearchOptions& search,
-                                        LiveMatchState* state,
-                                        AnalyzedMotion* window,
-                                        std::vector<Hit>* hits) {
+LiveMatcher::Matched LiveMatcher::Match(
+    const LiveAnalyzer& a, const Database& db, const SearchOptions& search,
+    LiveMatchState* state, AnalyzedMotion* window, std::vector<Hit>* hits) {
   search_ = search;
   search_.min_confidence = 0;  // every hit; the threshold applies below
   Matched m;
@@ -128,8 +129,10 @@ LiveMatcher::Matched LiveMatcher::Match(const LiveAnalyzer& a,
     const double anchored = RelativeScore(db, *window, *hits);
     const bool risen =
         !(anchored <= (1.0 + options_.switch_rise) * state->anchor_best);
-    if (risen) ChooseStarts(a, from);
-    else starts_.assign(1, from);
+    if (risen)
+      ChooseStarts(a, from);
+    else
+      starts_.assign(1, from);
     double best = HUGE_VAL;
     int best_start = -1;
     for (size_t i = 1; i < starts_.size(); ++i) {
@@ -140,10 +143,15 @@ LiveMatcher::Matched LiveMatcher::Match(const LiveAnalyzer& a,
       if (start <= from) continue;
       Search(db, suffix_, &suffix_hits_, &m);
       const double score = RelativeScore(db, suffix_, suffix_hits_);
-      const bool other_label =
-          !suffix_hits_.empty() &&
-          (hits->empty() || db.info(suffix_hits_[0].motion).label !=
-                                db.info((*hits)[0].motion).label);
+      bool other_label = !suffix_hits_.empty();
+      if (other_label && !hits->empty()) {
+        const std::string& current = db.info((*hits)[0].motion).label;
+        const size_t top = std::min<size_t>(
+            suffix_hits_.size(), std::max(1, options_.switch_exclusive));
+        for (size_t h = 0; h < top && other_label; ++h) {
+          other_label = db.info(suffix_hits_[h].motion).label != current;
+        }
+      }
       if (other_label && score < best &&
           score < (1.0 - options_.switch_margin) * anchored) {
         best = score;

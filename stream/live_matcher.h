@@ -68,6 +68,9 @@ struct LiveWindowOptions {
   // kAnchored: consecutive MatchSets whose best suffix names the same other
   // label before the anchor moves (to the first one's start), >= 1.
   int switch_confirm = 1;
+  // kAnchored: the anchored window's label must be absent from the first
+  // switch_exclusive hits of the suffix (1: only its top hit differs).
+  int switch_exclusive = 3;
 
   bool IsValid(std::string* error) const;
 };
@@ -75,9 +78,9 @@ struct LiveWindowOptions {
 // What a session's MatchSets remember (kAnchored); a new session starts
 // with the default.
 struct LiveMatchState {
-  int anchor = 0;               // feature frame where its motion began
+  int anchor = 0;                 // feature frame where its motion began
   double anchor_best = HUGE_VAL;  // lowest relative score since then
-  std::string proposed;  // the label a suffix proposed (switch_confirm)
+  std::string proposed;    // the label a suffix proposed (switch_confirm)
   int proposed_start = 0;  // where it started the first time
   int proposals = 0;       // consecutive MatchSets that proposed it
 };
@@ -90,9 +93,9 @@ class LiveMatcher {
   LiveMatcher& operator=(const LiveMatcher&) = delete;
 
   struct Matched {
-    int start = 0;         // absolute feature frame of the window published
+    int start = 0;          // absolute feature frame of the window published
     uint64_t searches = 0;  // windows searched
-    float spread = 0;  // QuerySpread of the window published (0: frozen)
+    float spread = 0;       // QuerySpread of the window published (0: frozen)
   };
   // REQUIRES: *window is a.BuildWindow()'s window (built on this frame).
   // Searches with `search` (its min_confidence applies to the published

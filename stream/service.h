@@ -29,6 +29,13 @@
 // offsets), so sessions started in the same instant do not all search in
 // the same instant every period; a slot closer than half a period after
 // the session's previous MatchSet is skipped.
+// Which window a MatchSet describes is the LiveMatcher's choice
+// (stream/live_matcher.h, options.window: by default anchored where the
+// session's current motion began); its window_first_seq / window_frames
+// are that window's, and --min-confidence applies to its hits after the
+// choice (an empty MatchSet: nothing close). After each MatchSet the
+// session's Recognizer (core/recognizer.h, options.recognition) may publish
+// Recognition events on "event.<session>" (options.events).
 // Latency (frame -> match) is measured on the service clock from the
 // arrival of the window's newest frame to the MatchSet's send.
 //

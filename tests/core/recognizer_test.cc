@@ -20,14 +20,14 @@ struct Answer {
 // Answers at seq 10, 20, 30, ... with window starts seq - 5.
 std::vector<Recognition> Play(const RecognizerOptions& o,
                               const std::vector<Answer>& answers,
-                             bool finish = true) {
+                              bool finish = true) {
   Recognizer r(o);
   std::vector<Recognition> out;
   uint64_t seq = 0;
   for (const Answer& a : answers) {
     seq += 10;
-    r.Observe(a.label, std::string(a.label) + ".bvh", a.confidence,
-              a.spread, seq, seq - 5, &out);
+    r.Observe(a.label, std::string(a.label) + ".bvh", a.confidence, a.spread,
+              seq, seq - 5, &out);
   }
   if (finish) r.Finish(&out);
   return out;
@@ -35,21 +35,21 @@ std::vector<Recognition> Play(const RecognizerOptions& o,
 
 TEST(Recognizer, StartsAfterConfirmAndEndsAfterRelease) {
   RecognizerOptions o;  // floor 0.5, confirm 2, release 2
-  const std::vector<Recognition> ev =
-      Play(o, {{"kick", 0.9f},    // 10: a vote
-              {"kick", 0.8f},    // 20: second vote: kick starts
-              {"kick", 0.95f},   // 30
-              {"squat", 0.9f},   // 40: miss 1
-              {"squat", 0.9f}}); // 50: squat confirmed: kick ends, squat starts
+  const std::vector<Recognition> ev = Play(
+      o, {{"kick", 0.9f},     // 10: a vote
+          {"kick", 0.8f},     // 20: second vote: kick starts
+          {"kick", 0.95f},    // 30
+          {"squat", 0.9f},    // 40: miss 1
+          {"squat", 0.9f}});  // 50: squat confirmed: kick ends, squat starts
   ASSERT_EQ(ev.size(), 4u);
   EXPECT_TRUE(ev[0].started);
   EXPECT_EQ(ev[0].label, "kick");
-  EXPECT_EQ(ev[0].first_seq, 5u);   // the first vote's window start
-  EXPECT_EQ(ev[0].last_seq, 20u);   // the confirming answer
+  EXPECT_EQ(ev[0].first_seq, 5u);  // the first vote's window start
+  EXPECT_EQ(ev[0].last_seq, 20u);  // the confirming answer
   EXPECT_FLOAT_EQ(ev[0].confidence, 0.9f);
   EXPECT_FALSE(ev[1].started);
   EXPECT_EQ(ev[1].label, "kick");
-  EXPECT_EQ(ev[1].last_seq, 30u);   // the last answer naming kick
+  EXPECT_EQ(ev[1].last_seq, 30u);  // the last answer naming kick
   EXPECT_FLOAT_EQ(ev[1].confidence, 0.95f);
   EXPECT_TRUE(ev[2].started);
   EXPECT_EQ(ev[2].label, "squat");
@@ -63,29 +63,30 @@ TEST(Recognizer, StartsAfterConfirmAndEndsAfterRelease) {
 TEST(Recognizer, OneOffAnswersLowConfidenceAndStillnessStartNothing) {
   RecognizerOptions o;
   EXPECT_TRUE(Play(o, {{"kick", 0.9f},
-                      {"squat", 0.9f},
-                      {"kick", 0.9f},
-                      {"kick", 0.3f},  // below the floor: no vote
-                      {"kick", 0.9f},
-                      {"", -1.0f},     // nothing close
-                      {"kick", 0.9f},
-                      {"kick", 0.9f, 0.0f},  // standing still: no vote
-                      {"kick", 0.9f}})
+                       {"squat", 0.9f},
+                       {"kick", 0.9f},
+                       {"kick", 0.3f},  // below the floor: no vote
+                       {"kick", 0.9f},
+                       {"", -1.0f},  // nothing close
+                       {"kick", 0.9f},
+                       {"kick", 0.9f, 0.0f},  // standing still: no vote
+                       {"kick", 0.9f}})
                   .empty());
 }
 
 TEST(Recognizer, AShortDropoutDoesNotEndTheCurrentLabel) {
   RecognizerOptions o;
   o.release = 3;
-  const std::vector<Recognition> ev = Play(o, {{"walk", 0.9f},
-                                              {"walk", 0.9f},   // starts, 20
-                                              {"", -1.0f},      // miss 1
-                                              {"run", 0.7f},    // miss 2
-                                              {"walk", 0.9f},   // back: 50
-                                              {"", -1.0f},
-                                              {"", -1.0f},
-                                              {"", -1.0f}},     // miss 3: ends
-                                          /*finish=*/false);
+  const std::vector<Recognition> ev = Play(o,
+                                           {{"walk", 0.9f},
+                                            {"walk", 0.9f},  // starts, 20
+                                            {"", -1.0f},     // miss 1
+                                            {"run", 0.7f},   // miss 2
+                                            {"walk", 0.9f},  // back: 50
+                                            {"", -1.0f},
+                                            {"", -1.0f},
+                                            {"", -1.0f}},  // miss 3: ends
+                                           /*finish=*/false);
   ASSERT_EQ(ev.size(), 2u);
   EXPECT_TRUE(ev[0].started);
   EXPECT_FALSE(ev[1].started);

@@ -25,8 +25,8 @@ namespace {
 
 constexpr char kDir[] = "hdm05/train/";
 constexpr int kHz = 120;
-constexpr int kBlend = 30;    // 0.25 s
-constexpr int kEvery = 30;    // a MatchSet every 30 frames
+constexpr int kBlend = 30;      // 0.25 s
+constexpr int kEvery = 30;      // a MatchSet every 30 frames
 constexpr int kMinWindow = 15;  // 0.5 s of 30 Hz feature frames
 
 // "6/HDM_bk_kickLFront1Reps_013_120.amc" -> "kickLFront1Reps".

@@ -263,8 +263,9 @@ std::map<std::pair<std::string, uint64_t>, std::vector<std::string>> Ranked(
   for (std::string line; std::getline(in, line);) {
     if (line.empty() || line[0] != '{') continue;
     const nlohmann::json j = nlohmann::json::parse(line, nullptr, false);
-    // watch also prints SessionStatus lines ("type":"status").
-    if (j.is_discarded() || j.value("type", "") == "status") continue;
+    // watch also prints SessionStatus and recognition event lines
+    // ("type":"status", "type":"event").
+    if (j.is_discarded() || j.contains("type")) continue;
     std::vector<std::string> motions;
     for (const auto& m : j["matches"]) motions.push_back(m["motion"]);
     out[{j["session"].get<std::string>(), j["seq"].get<uint64_t>()}] = motions;

@@ -293,11 +293,12 @@ TEST_F(VocabularyTest, WatchJsonCarriesWindowFrames) {
   ASSERT_TRUE(WIFEXITED(status));
   ASSERT_EQ(WEXITSTATUS(status), 0)
       << ReadAll(dir + "/watch.err") << ReadAll(dir + "/serve.log");
-  // watch also prints SessionStatus lines ("type":"status"); --count
+  // watch also prints SessionStatus and event lines ("type":"status",
+  // "type":"event"); --count
   // counts MatchSets.
   std::vector<Json> sets;
   for (const Json& line : JsonLines(ReadAll(dir + "/watch.out"))) {
-    if (line.value("type", "") != "status") sets.push_back(line);
+    if (!line.contains("type")) sets.push_back(line);
   }
   ASSERT_EQ(sets.size(), 3u) << ReadAll(dir + "/serve.log");
   for (const Json& s : sets) {

@@ -44,6 +44,7 @@ struct ServeFlags {
   double switch_margin = LiveWindowOptions().switch_margin;
   double switch_rise = LiveWindowOptions().switch_rise;
   int switch_confirm = LiveWindowOptions().switch_confirm;
+  int switch_exclusive = LiveWindowOptions().switch_exclusive;
   double event_confidence = RecognizerOptions().min_confidence;
   int event_confirm = RecognizerOptions().confirm;
   int event_release = RecognizerOptions().release;
@@ -79,6 +80,9 @@ void RegisterServeFlags(Flags* flags_ptr, ServeFlags* f) {
   flags.AddDouble("switch-rise", &f->switch_rise,
                   "anchored: the anchored window's score must have risen "
                   "this share over its best before the anchor moves");
+  flags.AddInt("switch-exclusive", &f->switch_exclusive,
+               "anchored: the current label must be absent from this many "
+               "first hits of a suffix that moves the anchor");
   flags.AddInt("switch-confirm", &f->switch_confirm,
                "anchored: MatchSets in a row whose suffix proposes the same "
                "new label before the anchor moves");
@@ -180,6 +184,7 @@ int ServiceOptionsFrom(const ServeFlags& f, const ShardSpec& shard,
   o.window.switch_margin = static_cast<float>(f.switch_margin);
   o.window.switch_rise = static_cast<float>(f.switch_rise);
   o.window.switch_confirm = f.switch_confirm;
+  o.window.switch_exclusive = f.switch_exclusive;
   o.recognition.min_confidence = static_cast<float>(f.event_confidence);
   o.recognition.confirm = f.event_confirm;
   o.recognition.release = f.event_release;
