@@ -44,4 +44,5 @@ add_dependencies(serve_ops_test kinematch)
 # tools/eval/eval.h's metric functions (and Evaluate on real data), in process.
 kinematch_test(eval_test
   SOURCES eval_test.cc
+    performance_test.cc
   LIBS kinematch::tools)
