@@ -38,6 +38,21 @@ void Recognizer::Observe(std::string_view label, std::string_view motion,
                          std::vector<Recognition>* out) {
   const bool votes = !label.empty() && confidence >= options_.min_confidence &&
                      spread >= options_.min_spread;
+  // After this answer, the latest vote is its own.
+  struct RecordVote {
+    Recognizer* r;
+    bool votes;
+    std::string_view label;
+    uint64_t seq, window_first_seq;
+    ~RecordVote() {
+      if (!votes) return;
+      if (label != r->last_vote_label_) {
+        r->last_run_first_ = r->RunStart(label, window_first_seq);
+        r->last_vote_label_.assign(label.data(), label.size());
+      }
+      r->last_vote_seq_ = seq;
+    }
+  } record{this, votes, label, seq, window_first_seq};
   if (!current_.label.empty()) {
     if (votes && label == current_.label) {
       misses_ = 0;
@@ -57,7 +72,9 @@ void Recognizer::Observe(std::string_view label, std::string_view motion,
   }
   if (label != candidate_.label) {
     candidate_.label.assign(label.data(), label.size());
-    candidate_.first_seq = window_first_seq;
+    // The motion began in this window, but not before another label was
+    // last named.
+    candidate_.first_seq = RunStart(label, window_first_seq);
     candidate_.confidence = confidence;
     votes_ = 0;
   }
@@ -74,6 +91,17 @@ void Recognizer::Observe(std::string_view label, std::string_view motion,
     votes_ = 0;
     candidate_.label.clear();
   }
+}
+
+uint64_t Recognizer::RunStart(std::string_view label,
+                              uint64_t window_first_seq) const {
+  if (last_vote_label_.empty() || label == last_vote_label_ ||
+      window_first_seq > last_run_first_) {
+    return window_first_seq;
+  }
+  // The window reaches back over the whole previous run: the new motion
+  // began after that label was last named.
+  return std::max(window_first_seq, last_vote_seq_);
 }
 
 void Recognizer::Finish(std::vector<Recognition>* out) { End(out); }

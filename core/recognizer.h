@@ -9,9 +9,12 @@
 //     a performer standing still (whose frozen pose lies at distance ~0 from
 //     the still start of many clips) is not performing any of them;
 //   - a label STARTS when it has been the vote of `confirm` consecutive
-//     answers; the event's first_seq is the window start of the first of
-//     them (where the recognised motion began), last_seq the seq of the
-//     answer that confirmed it. If another label was current it ENDS first;
+//     answers; the event's first_seq is where the recognised motion began:
+//     the window start of the first of them, unless that window reaches
+//     back over the whole run of the previously voted label (a long window
+//     whose answer flipped): then where that label was last named;
+//     last_seq is the seq of the answer that confirmed it. If
+//     another label was current it ENDS first;
 //   - the current label ENDS after `release` consecutive answers that do not
 //     vote for it (a different label, or no vote), with last_seq the seq of
 //     the last answer that named it; Finish() ends it at the end of the
@@ -81,6 +84,12 @@ class Recognizer {
   int misses_ = 0;       // consecutive answers without the current's vote
   Recognition candidate_;
   int votes_ = 0;  // consecutive votes for candidate_.label
+  // Where a run of votes for `label` whose first window starts at
+  // window_first_seq began (see the file comment).
+  uint64_t RunStart(std::string_view label, uint64_t window_first_seq) const;
+  std::string last_vote_label_;  // the latest answer that voted, its seq
+  uint64_t last_vote_seq_ = 0;
+  uint64_t last_run_first_ = 0;  // and where its run of votes began
 };
 
 }  // namespace kinematch

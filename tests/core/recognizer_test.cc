@@ -60,6 +60,28 @@ TEST(Recognizer, StartsAfterConfirmAndEndsAfterRelease) {
   EXPECT_EQ(ev[3].last_seq, 50u);
 }
 
+// A window that reaches back over the previous label's whole run (its
+// answer flipped): the new label's first_seq is where the previous one was
+// last named. A window starting after that run began keeps its own start.
+TEST(Recognizer, FirstSeqOfAFlippedLongWindowIsAfterTheLastOtherVote) {
+  RecognizerOptions o;
+  Recognizer r(o);
+  std::vector<Recognition> out;
+  r.Observe("kick", "", 0.9f, 0.1f, 100, 1, &out);
+  r.Observe("squat", "", 0.9f, 0.1f, 130, 1, &out);  // window from seq 1
+  r.Observe("squat", "", 0.9f, 0.1f, 160, 1, &out);
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_EQ(out[0].label, "squat");
+  EXPECT_EQ(out[0].first_seq, 100u);
+  Recognizer r2(o);
+  out.clear();
+  r2.Observe("kick", "", 0.9f, 0.1f, 100, 1, &out);
+  r2.Observe("squat", "", 0.9f, 0.1f, 130, 95, &out);  // a suffix from 95
+  r2.Observe("squat", "", 0.9f, 0.1f, 160, 95, &out);
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_EQ(out[0].first_seq, 95u);
+}
+
 TEST(Recognizer, OneOffAnswersLowConfidenceAndStillnessStartNothing) {
   RecognizerOptions o;
   EXPECT_TRUE(Play(o, {{"kick", 0.9f},

@@ -10,14 +10,21 @@
 
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <cmath>
+#include <map>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "adapters/joint_map.h"
+#include "adapters/wire/wire_codec.h"
 #include "core/confidence.h"
 #include "core/live_analyzer.h"
 #include "core/recognizer.h"
+#include "stream/frame_subscriber.h"
+#include "stream/match_publisher.h"
+#include "stream/service.h"
 #include "tests/stream/stream_test_util.h"
 
 namespace kinematch {
@@ -259,6 +266,117 @@ TEST(LiveMatcher, StandingStillStartsNoEvent) {
   std::vector<Recognition> events;
   Play(still, LiveWindowOptions(), &events);
   EXPECT_TRUE(events.empty());
+}
+
+// The same through the service over loopback: its MatchSets describe the
+// window searched (window_frames = seq - window_first_seq + 1 at one frame
+// per seq), the performance's events arrive on event.<session> (a Started
+// event for the second clip, starting inside it), and a session standing
+// still publishes
+// MatchSets but no event. Frames are sent at 120 Hz; what is asserted does
+// not depend on which MatchSets the timing gives.
+TEST(LiveMatcher, ServicePublishesEventsOfAPerformanceAndNoneStandingStill) {
+  const Motion kick = testing::LoadDataMotion(std::string(kDir) + kKick);
+  const Motion deposit = testing::LoadDataMotion(std::string(kDir) + kDeposit);
+  ASSERT_EQ(kick.skeleton.names, deposit.skeleton.names);
+  // The join of Join() above, on the full rig (root = joint 0).
+  const int nj = kick.num_joints();
+  Motion joined = kick;
+  const int join = kick.num_frames - kBlend;
+  const int boundary = join + kBlend / 2;
+  std::vector<float> moved = deposit.positions;
+  const float dx = kick.frame(join)[0] - deposit.positions[0];
+  const float dz = kick.frame(join)[2] - deposit.positions[2];
+  for (size_t i = 0; i < moved.size(); i += 3) {
+    moved[i] += dx;
+    moved[i + 2] += dz;
+  }
+  for (int k = 0; k < kBlend; ++k) {
+    const float w = static_cast<float>(k + 1) / (kBlend + 1);
+    for (int i = 0; i < nj * 3; ++i) {
+      float& p = joined.positions[static_cast<size_t>(join + k) * nj * 3 + i];
+      p += w * (moved[static_cast<size_t>(k) * nj * 3 + i] - p);
+    }
+  }
+  joined.positions.insert(joined.positions.end(),
+                          moved.begin() + static_cast<long>(kBlend) * nj * 3,
+                          moved.end());
+  joined.num_frames = kick.num_frames + deposit.num_frames - kBlend;
+
+  ServiceOptions options;
+  options.frames.endpoint = "tcp://127.0.0.1:*";
+  options.matches.endpoint = "tcp://127.0.0.1:*";
+  options.log = false;
+  Service service(&Library(), options);
+  ASSERT_TRUE(service.Start().ok());
+  MatchSubscriber sub;
+  SubscriberOptions so;
+  so.endpoint = service.matches_endpoint();
+  so.connect = true;
+  so.topics = {"match.", "event."};
+  so.poll_timeout_ms = 10;
+  ASSERT_TRUE(sub.Open(so).ok());
+  FramePublisher pub;
+  PublisherOptions po;
+  po.endpoint = service.frames_endpoint();
+  po.connect = true;
+  po.nodrop = true;
+  ASSERT_TRUE(pub.Open(po).ok());
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));  // joiners
+
+  std::vector<RecognitionData> events;
+  std::map<std::string, int> sets;
+  auto drain = [&] {
+    std::string_view topic, payload;
+    while (sub.Receive(&topic, &payload) == MatchSubscriber::Result::kMessage) {
+      RecognitionData e;
+      MatchSetData m;
+      if (DecodeRecognition(payload.data(), payload.size(), &e).ok()) {
+        events.push_back(e);
+      } else if (DecodeMatchSet(payload.data(), payload.size(), &m).ok()) {
+        ++sets[m.session];
+        EXPECT_EQ(m.window_frames, m.seq - m.window_first_seq + 1);
+      }
+    }
+  };
+  WireEncoder enc;
+  const int frames = std::max(joined.num_frames, 4 * kHz);
+  for (int f = 0; f < frames; ++f) {
+    for (const char* session : {"perform", "still"}) {
+      const bool still = session[0] == 's';
+      if (!still && f >= joined.num_frames) continue;
+      FrameData d;
+      d.session = session;
+      d.seq = static_cast<uint64_t>(f + 1);
+      d.fps = kHz;
+      d.skeleton = f == 0 ? &joined.skeleton : nullptr;
+      d.positions = joined.frame(still ? 0 : f);
+      d.num_positions = static_cast<size_t>(nj) * 3;
+      ASSERT_TRUE(pub.Publish(FrameTopic(session), enc.EncodeFrame(d)));
+    }
+    std::this_thread::sleep_for(std::chrono::microseconds(1000000 / kHz));
+    drain();
+  }
+  for (int i = 0; i < 50; ++i) drain();  // 0.5 s for the last sets
+  service.Stop();
+  drain();
+  EXPECT_GT(sets["perform"], 5);
+  EXPECT_GT(sets["still"], 5);
+  bool second = false;
+  for (const RecognitionData& e : events) {
+    EXPECT_EQ(e.session, "perform") << e.label;
+    if (e.state == wire::RecognitionState::Started &&
+        e.label == "depositFloorR") {
+      // Found, as the performance protocol scores recall: first_seq from
+      // 0.5 s before the clip's start to its end. (Where in the clip
+      // depends on which MatchSets the timing gives; the deterministic
+      // bound is EventsBracketEachClip's.)
+      second = true;
+      EXPECT_GE(static_cast<double>(e.first_seq), boundary - kHz / 2);
+      EXPECT_LE(e.first_seq, static_cast<uint64_t>(joined.num_frames));
+    }
+  }
+  EXPECT_TRUE(second);
 }
 
 }  // namespace
