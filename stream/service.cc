@@ -429,13 +429,12 @@ struct Service::Worker {
       : matcher(window, min_window_frames) {}
   WireEncoder encoder;
   MatchSetData set;
-  SearchStats search_stats;
-  LiveMatcher matcher;              // the window choice and its searches
+  // The window choice and its searches, with their scratch: once warm, a
+  // search allocates nothing (tests/core/allocation_test.cc); it resizes
+  // itself after an index swap.
+  LiveMatcher matcher;
   std::vector<Recognition> events;  // the recogniser's, per MatchSet
   RecognitionData event;
-  // Once warm, a search allocates nothing (tests/core/allocation_test.cc);
-  // it resizes itself after an index swap.
-  SearchScratch scratch;
   std::vector<Hit> hits;
   std::string topic;
   std::vector<PendingFrame> batch;  // swapped with a session's inbox
