@@ -50,6 +50,8 @@ bool ServiceOptions::IsValid(std::string* error) const {
     return fail("shard must be I/N with 0 <= I < N");
   }
   if (!sessions.IsValid(error)) return false;
+  if (!window.IsValid(error)) return false;
+  if (!recognition.IsValid(error)) return false;
   if (!search.IsValid(error)) return false;
   return true;
 }
@@ -134,6 +136,7 @@ Service::Service(std::shared_ptr<const Database> db,
     : db_(std::move(db)), options_(options) {
   options_.sessions.analyzer.analysis = db_->options();
   options_.sessions.log = options_.log;
+  options_.sessions.recognition = options_.recognition;
   if (options_.workers == 0) options_.workers = DefaultWorkers();
   sessions_ = std::make_unique<SessionManager>(options_.sessions);
   min_window_frames_ = std::max<int64_t>(
@@ -423,19 +426,23 @@ void Service::CopyIngestStats() {
 // A worker's buffers, reused task after task: once warm, a task allocates
 // nothing but what the analyser and the search allocate themselves.
 struct Service::Worker {
+  Worker(const LiveWindowOptions& window, int min_window_frames)
+      : matcher(window, min_window_frames) {}
   WireEncoder encoder;
   MatchSetData set;
-  SearchStats search_stats;
-  // Once warm, a search allocates nothing (tests/core/allocation_test.cc);
-  // it resizes itself after an index swap.
-  SearchScratch scratch;
+  // The window choice and its searches, with their scratch: once warm, a
+  // search allocates nothing (tests/core/allocation_test.cc); it resizes
+  // itself after an index swap.
+  LiveMatcher matcher;
+  std::vector<Recognition> events;  // the recogniser's, per MatchSet
+  RecognitionData event;
   std::vector<Hit> hits;
   std::string topic;
   std::vector<PendingFrame> batch;  // swapped with a session's inbox
 };
 
 void Service::WorkerLoop() {
-  Worker w;
+  Worker w(options_.window, static_cast<int>(min_window_frames_));
   for (;;) {
     std::shared_ptr<Session> s;
     bool final_request = false;
@@ -539,13 +546,23 @@ bool Service::PrepareMatch(Session* s, int closed, bool final_request,
   return true;
 }
 
+void Service::SetJobWindow(Session* s, int start) {
+  const LiveAnalyzer& a = *s->analyzer;
+  const int64_t first_src = a.SourceFrame(start);
+  s->job.window_first_seq = s->SeqOf(first_src);
+  s->job.window_frames = static_cast<uint32_t>(
+      std::max<int64_t>(0, a.source_frames() - first_src));
+}
+
 void Service::MatchAndPublish(Session* s, Worker* w) {
-  const MatchJob& job = s->job;
+  MatchJob& job = s->job;
   // The index current now; a swap meanwhile leaves this search on the old.
   const std::shared_ptr<const Database> db = index();
   const int64_t t0 = MonotonicMicros();
-  db->Search(ViewOf(job.window), options_.search, &w->scratch, &w->search_stats,
-             &w->hits);
+  const LiveMatcher::Matched m =
+      w->matcher.Match(*s->analyzer, *db, options_.search, &s->window_state,
+                       &job.window, &w->hits);
+  SetJobWindow(s, m.start);
   const int64_t t1 = MonotonicMicros();
   MatchSetData& set = w->set;
   set.session = s->name;
@@ -572,7 +589,10 @@ void Service::MatchAndPublish(Session* s, Worker* w) {
   w->topic += set.session;
   const bool ok = publisher_.Publish(w->topic, bytes);
   const int64_t t2 = MonotonicMicros();
+  const uint64_t events =
+      options_.events ? PublishEvents(s, set, m.spread, w) : 0;
   MutexLock lock(&stats_mu_);
+  stats_.events_published += events;
   ++stats_.match_requests;
   if (ok) {
     ++stats_.matches_published;
@@ -581,6 +601,36 @@ void Service::MatchAndPublish(Session* s, Worker* w) {
     ++stats_.matches_dropped;
   }
   stats_.search_time.Add(t1 - t0);
+  stats_.suffix_searches += m.searches;
+}
+
+uint64_t Service::PublishEvents(Session* s, const MatchSetData& set,
+                                float spread, Worker* w) {
+  w->events.clear();
+  if (set.matches.empty()) {
+    s->recognizer.Observe({}, {}, kConfidenceUnknown, spread, set.seq,
+                          set.window_first_seq, &w->events);
+  } else {
+    const MatchData& top = set.matches[0];
+    s->recognizer.Observe(top.label, top.motion, top.confidence, spread,
+                          set.seq, set.window_first_seq, &w->events);
+  }
+  uint64_t sent = 0;
+  for (const Recognition& e : w->events) {
+    RecognitionData& d = w->event;
+    d.session = s->name;
+    d.label = e.label;
+    d.motion = e.motion;
+    d.confidence = e.confidence;
+    d.first_seq = e.first_seq;
+    d.last_seq = e.last_seq;
+    d.state = e.started ? wire::RecognitionState::Started
+                        : wire::RecognitionState::Ended;
+    w->topic.assign(kEventTopicPrefix.data(), kEventTopicPrefix.size());
+    w->topic += s->name;
+    if (publisher_.Publish(w->topic, w->encoder.EncodeRecognition(d))) ++sent;
+  }
+  return sent;
 }
 
 ServiceStats Service::Snapshot() const {
@@ -604,18 +654,19 @@ void Service::LogStats() const {
   spdlog::info(
       "stats: messages={} accepted={} dropped={}{}{} seq_gap_frames={} "
       "sessions={} (created={} reset={} expired={}) intervals={} "
-      "match_requests={} coalesced={} published={} publish_drops={} "
+      "match_requests={} searches={} coalesced={} published={} "
+      "publish_drops={} "
       "other_shard={} drained={} index_swaps={} "
       "latency_us p50={} p99={} max={} search_us p50={} p99={}",
       s.ingest.messages, s.ingest.frames_accepted, s.ingest.dropped_total(),
       drops.empty() ? "" : " [", drops.empty() ? "" : drops + " ]",
       s.ingest.seq_gap_frames, s.sessions_active, s.ingest.sessions_created,
       s.ingest.sessions_reset, s.ingest.sessions_expired,
-      s.ingest.intervals_closed, s.match_requests, s.match_coalesced,
-      s.matches_published, s.matches_dropped, s.frames_other_shard,
-      s.drained_messages, s.index_swaps, s.latency.Percentile(50),
-      s.latency.Percentile(99), s.latency.max(), s.search_time.Percentile(50),
-      s.search_time.Percentile(99));
+      s.ingest.intervals_closed, s.match_requests, s.suffix_searches,
+      s.match_coalesced, s.matches_published, s.matches_dropped,
+      s.frames_other_shard, s.drained_messages, s.index_swaps,
+      s.latency.Percentile(50), s.latency.Percentile(99), s.latency.max(),
+      s.search_time.Percentile(50), s.search_time.Percentile(99));
 }
 
 }  // namespace kinematch

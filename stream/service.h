@@ -29,6 +29,13 @@
 // offsets), so sessions started in the same instant do not all search in
 // the same instant every period; a slot closer than half a period after
 // the session's previous MatchSet is skipped.
+// Which window a MatchSet describes is the LiveMatcher's choice
+// (stream/live_matcher.h, options.window: by default anchored where the
+// session's current motion began); its window_first_seq / window_frames
+// are that window's, and --min-confidence applies to its hits after the
+// choice (an empty MatchSet: nothing close). After each MatchSet the
+// session's Recognizer (core/recognizer.h, options.recognition) may publish
+// Recognition events on "event.<session>" (options.events).
 // Latency (frame -> match) is measured on the service clock from the
 // arrival of the window's newest frame to the MatchSet's send.
 //
@@ -65,9 +72,11 @@
 #include <vector>
 
 #include "core/database.h"
+#include "core/recognizer.h"
 #include "core/status.h"
 #include "core/thread_annotations.h"
 #include "stream/frame_subscriber.h"
+#include "stream/live_matcher.h"
 #include "stream/match_publisher.h"
 #include "stream/session_manager.h"
 #include "stream/shard.h"
@@ -84,6 +93,12 @@ struct ServiceOptions {
   SearchOptions search;             // top_k etc.
   double match_rate_hz = 4.0;       // periodic MatchSets per session; 0 = off
   double min_window_seconds = 0.5;  // no match on less
+  LiveWindowOptions
+      window;  // which window a MatchSet describes (live_matcher.h)
+  // Recognition events on "event.<session>" from each session's MatchSets
+  // (core/recognizer.h); events = false publishes none.
+  bool events = true;
+  RecognizerOptions recognition;
   int workers = 0;  // match/analysis threads; 0 = DefaultWorkers()
   double stats_interval_seconds = 10.0;  // 0 = no periodic stats log
   ShardSpec shard;                       // sessions this service serves
@@ -124,7 +139,9 @@ struct ServiceStats {
   uint64_t matches_published = 0;
   uint64_t matches_dropped = 0;     // publisher refused (nodrop + HWM, errors)
   LatencyHistogram latency;         // frame arrival -> MatchSet sent, us
-  LatencyHistogram search_time;     // Database::Search, us
+  LatencyHistogram search_time;     // Database::Search, us (all suffixes)
+  uint64_t suffix_searches = 0;     // searches run (kSuffixes: several per set)
+  uint64_t events_published = 0;    // Recognition messages sent
   uint64_t frames_other_shard = 0;  // dropped before decoding (sharding)
   uint64_t drained_messages = 0;    // ingested during Stop()'s drain
   uint64_t index_swaps = 0;         // SwapIndex() calls that took effect
@@ -198,6 +215,12 @@ class Service {
   bool PrepareMatch(Session* s, int intervals_closed, bool final_request,
                     int64_t recv_us);
   void MatchAndPublish(Session* s, Worker* w);
+  // s->job's window_first_seq / window_frames for a window from `start`.
+  void SetJobWindow(Session* s, int start);
+  // Feeds the MatchSet to the session's Recognizer and publishes the events
+  // it causes on "event.<session>"; returns how many were sent.
+  uint64_t PublishEvents(Session* s, const MatchSetData& set, float spread,
+                         Worker* w);
 
   mutable Mutex db_mu_;
   std::shared_ptr<const Database> db_ GUARDED_BY(db_mu_);

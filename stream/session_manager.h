@@ -63,7 +63,9 @@
 #include "core/database.h"
 #include "core/live_analyzer.h"
 #include "core/motion.h"
+#include "core/recognizer.h"
 #include "core/status.h"
+#include "stream/live_matcher.h"
 
 namespace kinematch {
 
@@ -105,6 +107,8 @@ struct SessionManagerOptions {
   // max_session_bytes > 0, status interval finite and >= 0,
   // max_tracked_names >= 0.
   bool IsValid(std::string* error) const;
+  // Each new session's Recognizer (the service sets it from its options).
+  RecognizerOptions recognition;
 };
 
 // A match request's window and what its MatchSet echoes; written and read
@@ -160,6 +164,8 @@ struct Session {
   bool want_interval = false;     // an interval closed, not yet matched
   uint64_t matched_seq = 0;       // newest frame a MatchSet was built on
   MatchJob job;
+  Recognizer recognizer;        // its MatchSets' top hits -> recognition events
+  LiveMatchState window_state;  // where its current motion began
   // --- the service's queue (guarded by its mutex) ---
   std::vector<PendingFrame> inbox;
   bool scheduled = false;      // in the run queue or being run by a worker

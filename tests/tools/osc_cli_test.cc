@@ -237,6 +237,8 @@ TEST(OscCli, OscOutCarriesTheSameTopMatchesAsWatch) {
     for (std::string line; std::getline(in, line);) {
       const nlohmann::json j = nlohmann::json::parse(line, nullptr, false);
       ASSERT_FALSE(j.is_discarded()) << line;
+      // Recognition events (v1.4) are checked by the relay's unit test.
+      if (j.value("type", "") == "event") continue;
       if (j.value("type", "") == "status") {
         want_status.emplace_back(j["session"], j["state"], j["reason"],
                                  j["detail"], j["seq"].get<int64_t>());
@@ -264,7 +266,7 @@ TEST(OscCli, OscOutCarriesTheSameTopMatchesAsWatch) {
   std::map<Key, Set> got;
   std::vector<StatusLine> got_status;
   std::string datagram;
-  int packets = 0;
+  int packets = 0, events = 0;
   while (rx.Receive(&datagram, 1000)) {
     ++packets;
     OscPacket p;
@@ -277,6 +279,10 @@ TEST(OscCli, OscOutCarriesTheSameTopMatchesAsWatch) {
       ASSERT_EQ(first.tags, "ssssiiii");
       got_status.emplace_back(first.args[0].s, first.args[1].s, first.args[2].s,
                               first.args[3].s, first.args[4].i);
+      continue;
+    }
+    if (first.address == "/kinematch/event") {  // the relay's unit test
+      ++events;
       continue;
     }
     ASSERT_TRUE(p.bundle);
@@ -308,7 +314,7 @@ TEST(OscCli, OscOutCarriesTheSameTopMatchesAsWatch) {
   }
   // Both sessions: 22 MatchSets in the run this test was written with.
   EXPECT_GE(want.size(), 10u) << ReadAll(dir + "/watch.jsonl");
-  EXPECT_EQ(packets, static_cast<int>(got.size() + got_status.size()));
+  EXPECT_EQ(packets, static_cast<int>(got.size() + got_status.size()) + events);
   ASSERT_EQ(got.size(), want.size()) << serve.log();
   size_t hits = 0, with_confidence = 0;
   for (const auto& [key, w] : want) {

@@ -40,6 +40,7 @@ struct ServeFlags {
   std::string shard_text = "0/1", http;
   bool watch_index = false;
   double watch_every = 1.0;
+  std::string window_mode = WindowModeName(LiveWindowOptions().mode);
   // Live defaults trade depth of ranking for latency (SearchOptions::Live()).
   SearchFlags search{SearchOptions::Live()};
   JointMapFlag joint_map;
@@ -66,6 +67,30 @@ void RegisterServeFlags(Flags* flags_ptr, ServeFlags* f) {
                   "interval closes (0: only on closes)");
   flags.AddDouble("min-window", &o.min_window_seconds,
                   "no match on less, seconds");
+  flags.AddString("window-mode", &f->window_mode,
+                  "fixed (the last --window s), suffixes (also windows from "
+                  "recent motion boundaries; the best is published) or "
+                  "anchored (from where the current motion began)");
+  flags.AddInt("max-suffixes", &o.window.max_suffixes,
+               "windows searched per MatchSet (suffixes, anchored)");
+  flags.AddFloat("switch-rise", &o.window.switch_rise,
+                 "anchored: the anchored window's score must have risen "
+                 "this share over its best before the anchor moves");
+  flags.AddInt("switch-exclusive", &o.window.switch_exclusive,
+               "anchored: the current label must be absent from this many "
+               "first hits of a suffix that moves the anchor");
+  flags.AddInt("switch-confirm", &o.window.switch_confirm,
+               "anchored: MatchSets in a row whose suffix proposes the same "
+               "new label before the anchor moves");
+  flags.AddFloat("switch-margin", &o.window.switch_margin,
+                 "anchored: a suffix naming another label must score this "
+                 "share better to move the anchor");
+  flags.AddFloat("event-confidence", &o.recognition.min_confidence,
+                 "recognition events: top-hit confidence a vote needs");
+  flags.AddInt("event-confirm", &o.recognition.confirm,
+               "recognition events: consecutive votes that start a label");
+  flags.AddInt("event-release", &o.recognition.release,
+               "recognition events: answers without its vote that end it");
   flags.AddDouble("idle-timeout", &o.sessions.idle_timeout_seconds,
                   "drop sessions quiet this long, s");
   flags.AddInt("max-sessions", &o.sessions.max_sessions,
@@ -152,6 +177,10 @@ int ServiceOptionsFrom(const ServeFlags& f, const ShardSpec& shard,
   }
   if (std::string e = f.search.ToOptions(&o.search); !e.empty()) {
     return flags->UsageError(e);
+  }
+  if (!ParseWindowMode(f.window_mode, &o.window.mode)) {
+    return flags->UsageError(
+        "--window-mode must be fixed, suffixes or anchored");
   }
   o.shard = shard;
   if (!f.curve_secret.empty()) {

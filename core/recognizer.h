@@ -1,0 +1,97 @@
+// core/recognizer.h: recognition events from a session's stream of answers.
+//
+// A live session publishes a ranking several times a second; a client that
+// wants "what is the performer doing" needs a stable answer instead. The
+// Recognizer turns each MatchSet's top hit into events:
+//   - a vote is the top hit's label when its confidence is at least
+//     min_confidence and the window moves (its QuerySpread, core/confidence.h,
+//     at least min_spread); else no vote: "nothing close" names nothing, and
+//     a performer standing still (whose frozen pose lies at distance ~0 from
+//     the still start of many clips) is not performing any of them;
+//   - a label STARTS when it has been the vote of `confirm` consecutive
+//     answers; the event's first_seq is where the recognised motion began:
+//     the window start of the first of them, unless that window reaches
+//     back over the whole run of the previously voted label (a long window
+//     whose answer flipped): then where that label was last named;
+//     last_seq is the seq of the answer that confirmed it. If
+//     another label was current it ENDS first;
+//   - the current label ENDS after `release` consecutive answers that do not
+//     vote for it (a different label, or no vote), with last_seq the seq of
+//     the last answer that named it; Finish() ends it at the end of the
+//     stream.
+// So a label needs `confirm` answers to start and `release` answers to end:
+// the hysteresis. Defaults and their measurement: docs/design.md
+// "Recognition events".
+//
+// Thread safety: not thread-safe; one Recognizer per session.
+
+#ifndef KINEMATCH_CORE_RECOGNIZER_H_
+#define KINEMATCH_CORE_RECOGNIZER_H_
+
+#include <cstdint>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace kinematch {
+
+struct RecognizerOptions {
+  // Top-hit confidence a vote needs, in [0, 1] (hits of an index without a
+  // calibration have confidence -1 and never vote unless this is 0).
+  float min_confidence = 0.5f;
+  // The window's spread a vote needs (squared feature units per frame; 0
+  // for a frozen pose, >= 0.0136 for the 0.5 s windows of the real clips
+  // in tests/stream/live_matcher_test.cc, ~0.1 for whole clips).
+  float min_spread = 0.002f;
+  int confirm = 2;  // consecutive votes that start a label, >= 1
+  int release = 2;  // consecutive answers without its vote that end it, >= 1
+
+  bool IsValid(std::string* error) const;
+};
+
+struct Recognition {
+  bool started = true;  // false: ended
+  std::string label;
+  std::string motion;     // the database motion of its latest answer
+  float confidence = -1;  // the highest top-hit confidence of its run
+  uint64_t first_seq = 0;
+  uint64_t last_seq = 0;
+};
+
+class Recognizer {
+ public:
+  // REQUIRES: options.IsValid().
+  explicit Recognizer(const RecognizerOptions& options = RecognizerOptions());
+
+  // One answer: its top hit's label, motion and confidence (label empty
+  // when the answer has no hit), its window's spread, the answer's newest
+  // seq and its window's first seq. Appends the events it causes to *out
+  // (not cleared).
+  void Observe(std::string_view label, std::string_view motion,
+               float confidence, float spread, uint64_t seq,
+               uint64_t window_first_seq, std::vector<Recognition>* out);
+  // End of the stream: ends the current label, if any.
+  void Finish(std::vector<Recognition>* out);
+
+  // The current label ("" when none).
+  const std::string& current() const { return current_.label; }
+
+ private:
+  void End(std::vector<Recognition>* out);
+
+  RecognizerOptions options_;
+  Recognition current_;  // label "" when none
+  int misses_ = 0;       // consecutive answers without the current's vote
+  Recognition candidate_;
+  int votes_ = 0;  // consecutive votes for candidate_.label
+  // Where a run of votes for `label` whose first window starts at
+  // window_first_seq began (see the file comment).
+  uint64_t RunStart(std::string_view label, uint64_t window_first_seq) const;
+  std::string last_vote_label_;  // the latest answer that voted, its seq
+  uint64_t last_vote_seq_ = 0;
+  uint64_t last_run_first_ = 0;  // and where its run of votes began
+};
+
+}  // namespace kinematch
+
+#endif  // KINEMATCH_CORE_RECOGNIZER_H_
