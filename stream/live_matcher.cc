@@ -105,6 +105,116 @@ void LiveMatcher::Search(const Database& db, const AnalyzedMotion& w,
   ++m->searches;
 }
 
+// Anchored mode: the window from the anchor (where the current motion
+// began), and the anchor moved to a suffix's start when a suffix names
+// another motion clearly better, confirmed (see LiveWindowOptions).
+void LiveMatcher::MatchAnchored(const LiveAnalyzer& a, const Database& db,
+                                LiveMatchState* state, AnalyzedMotion* window,
+                                std::vector<Hit>* hits, Matched* out) {
+  Matched& m = *out;
+  const int fixed = a.window_start();
+  int from = std::max(state->anchor, fixed);
+  if (from > fixed) {
+    // The anchored window replaces the fixed one.
+    if (a.BuildWindowFrom(from, &suffix_, min_window_frames_)) {
+      from = a.window_start();
+      std::swap(*window, suffix_);
+    } else {
+      from = fixed;  // too short yet: the fixed window
+    }
+  }
+  m.start = from;
+  Search(db, *window, hits, &m);
+  const double anchored = RelativeScore(db, *window, *hits);
+  const bool risen =
+      !(anchored <= (1.0 + options_.switch_rise) * state->anchor_best);
+  if (risen)
+    ChooseStarts(a, from);
+  else
+    starts_.assign(1, from);
+  double best = HUGE_VAL;
+  int best_start = -1;
+  for (size_t i = 1; i < starts_.size(); ++i) {
+    if (!a.BuildWindowFrom(starts_[i], &suffix_, min_window_frames_)) {
+      continue;
+    }
+    const int start = a.window_start();
+    if (start <= from) continue;
+    Search(db, suffix_, &suffix_hits_, &m);
+    const double score = RelativeScore(db, suffix_, suffix_hits_);
+    bool other_label = !suffix_hits_.empty();
+    if (other_label && !hits->empty()) {
+      const std::string& current = db.info((*hits)[0].motion).label;
+      const size_t top = std::min<size_t>(
+          suffix_hits_.size(), std::max(1, options_.switch_exclusive));
+      for (size_t h = 0; h < top && other_label; ++h) {
+        other_label = db.info(suffix_hits_[h].motion).label != current;
+      }
+    }
+    if (other_label && score < best &&
+        score < (1.0 - options_.switch_margin) * anchored) {
+      best = score;
+      best_start = start;
+      std::swap(best_window_, suffix_);
+      best_hits_.swap(suffix_hits_);
+    }
+  }
+  bool moved = false;
+  if (best_start >= 0) {
+    const std::string& label = db.info(best_hits_[0].motion).label;
+    if (state->proposals > 0 && label == state->proposed) {
+      ++state->proposals;
+    } else {
+      state->proposed = label;
+      state->proposed_start = best_start;
+      state->proposals = 1;
+    }
+    moved = state->proposals >= options_.switch_confirm;
+  } else {
+    state->proposals = 0;
+  }
+  if (moved) {  // a new motion began at the first proposal's start
+    std::swap(*window, best_window_);
+    hits->swap(best_hits_);
+    state->anchor_best = best;
+    state->anchor = std::min(state->proposed_start, best_start);
+    state->proposals = 0;
+    m.start = best_start;
+  } else {
+    state->anchor_best = std::min(state->anchor_best, anchored);
+    state->anchor = from;
+    m.start = from;
+  }
+}
+
+// Fixed and suffixes modes: the fixed window, and in suffixes mode the
+// best-scoring of the suffixes from recent boundaries.
+void LiveMatcher::MatchSuffixes(const LiveAnalyzer& a, const Database& db,
+                                AnalyzedMotion* window, std::vector<Hit>* hits,
+                                Matched* out) {
+  Matched& m = *out;
+  const int fixed = a.window_start();
+  Search(db, *window, hits, &m);
+  if (options_.mode == WindowMode::kSuffixes) {
+    ChooseStarts(a, fixed);
+    double best = RelativeScore(db, *window, *hits);
+    for (size_t i = 1; i < starts_.size(); ++i) {
+      if (!a.BuildWindowFrom(starts_[i], &suffix_, min_window_frames_)) {
+        continue;
+      }
+      const int start = a.window_start();
+      Search(db, suffix_, &suffix_hits_, &m);
+      const double score = RelativeScore(db, suffix_, suffix_hits_);
+      if (score < best) {
+        best = score;
+        m.start = start;
+        std::swap(*window, suffix_);
+        hits->swap(suffix_hits_);
+      }
+    }
+  }
+}
+
 LiveMatcher::Matched LiveMatcher::Match(
     const LiveAnalyzer& a, const Database& db, const SearchOptions& search,
     LiveMatchState* state, AnalyzedMotion* window, std::vector<Hit>* hits) {
@@ -114,98 +224,9 @@ LiveMatcher::Matched LiveMatcher::Match(
   const int fixed = a.window_start();  // BuildWindow's, on this frame
   m.start = fixed;
   if (options_.mode == WindowMode::kAnchored) {
-    int from = std::max(state->anchor, fixed);
-    if (from > fixed) {
-      // The anchored window replaces the fixed one.
-      if (a.BuildWindowFrom(from, &suffix_, min_window_frames_)) {
-        from = a.window_start();
-        std::swap(*window, suffix_);
-      } else {
-        from = fixed;  // too short yet: the fixed window
-      }
-    }
-    m.start = from;
-    Search(db, *window, hits, &m);
-    const double anchored = RelativeScore(db, *window, *hits);
-    const bool risen =
-        !(anchored <= (1.0 + options_.switch_rise) * state->anchor_best);
-    if (risen)
-      ChooseStarts(a, from);
-    else
-      starts_.assign(1, from);
-    double best = HUGE_VAL;
-    int best_start = -1;
-    for (size_t i = 1; i < starts_.size(); ++i) {
-      if (!a.BuildWindowFrom(starts_[i], &suffix_, min_window_frames_)) {
-        continue;
-      }
-      const int start = a.window_start();
-      if (start <= from) continue;
-      Search(db, suffix_, &suffix_hits_, &m);
-      const double score = RelativeScore(db, suffix_, suffix_hits_);
-      bool other_label = !suffix_hits_.empty();
-      if (other_label && !hits->empty()) {
-        const std::string& current = db.info((*hits)[0].motion).label;
-        const size_t top = std::min<size_t>(
-            suffix_hits_.size(), std::max(1, options_.switch_exclusive));
-        for (size_t h = 0; h < top && other_label; ++h) {
-          other_label = db.info(suffix_hits_[h].motion).label != current;
-        }
-      }
-      if (other_label && score < best &&
-          score < (1.0 - options_.switch_margin) * anchored) {
-        best = score;
-        best_start = start;
-        std::swap(best_window_, suffix_);
-        best_hits_.swap(suffix_hits_);
-      }
-    }
-    bool moved = false;
-    if (best_start >= 0) {
-      const std::string& label = db.info(best_hits_[0].motion).label;
-      if (state->proposals > 0 && label == state->proposed) {
-        ++state->proposals;
-      } else {
-        state->proposed = label;
-        state->proposed_start = best_start;
-        state->proposals = 1;
-      }
-      moved = state->proposals >= options_.switch_confirm;
-    } else {
-      state->proposals = 0;
-    }
-    if (moved) {  // a new motion began at the first proposal's start
-      std::swap(*window, best_window_);
-      hits->swap(best_hits_);
-      state->anchor_best = best;
-      state->anchor = std::min(state->proposed_start, best_start);
-      state->proposals = 0;
-      m.start = best_start;
-    } else {
-      state->anchor_best = std::min(state->anchor_best, anchored);
-      state->anchor = from;
-      m.start = from;
-    }
+    MatchAnchored(a, db, state, window, hits, &m);
   } else {
-    Search(db, *window, hits, &m);
-    if (options_.mode == WindowMode::kSuffixes) {
-      ChooseStarts(a, fixed);
-      double best = RelativeScore(db, *window, *hits);
-      for (size_t i = 1; i < starts_.size(); ++i) {
-        if (!a.BuildWindowFrom(starts_[i], &suffix_, min_window_frames_)) {
-          continue;
-        }
-        const int start = a.window_start();
-        Search(db, suffix_, &suffix_hits_, &m);
-        const double score = RelativeScore(db, suffix_, suffix_hits_);
-        if (score < best) {
-          best = score;
-          m.start = start;
-          std::swap(*window, suffix_);
-          hits->swap(suffix_hits_);
-        }
-      }
-    }
+    MatchSuffixes(a, db, window, hits, &m);
   }
   m.spread = QuerySpread(SeqView{window->seq.features.data(),
                                  window->seq.num_frames, window->seq.dims},

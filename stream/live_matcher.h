@@ -112,6 +112,12 @@ class LiveMatcher {
                        const std::vector<Hit>& hits);
 
  private:
+  void MatchAnchored(const LiveAnalyzer& a, const Database& db,
+                     LiveMatchState* state, AnalyzedMotion* window,
+                     std::vector<Hit>* hits, Matched* m);
+  void MatchSuffixes(const LiveAnalyzer& a, const Database& db,
+                     AnalyzedMotion* window, std::vector<Hit>* hits,
+                     Matched* m);
   // starts_ = `longest`, then up to max_suffixes - 1 later boundaries.
   void ChooseStarts(const LiveAnalyzer& a, int longest);
   void Search(const Database& db, const AnalyzedMotion& w,

@@ -338,21 +338,13 @@ struct RunFigures {
   std::vector<double> search_p50, search_p99, latency_p99;
 };
 
-RunFigures RunOnce(const PerformanceConfig& config, std::vector<Fold>* folds,
-                   const std::vector<std::string>& extra, Status* status) {
-  RunFigures fig;
-  std::vector<std::unique_ptr<ServeChild>> serves;
-  for (const Fold& f : *folds) {
-    serves.push_back(std::make_unique<ServeChild>());
-    if (Status s = serves.back()->Start(config.serve_exe, f.index_path, extra);
-        !s.ok()) {
-      *status = s;
-      return fig;
-    }
-  }
-  // Sessions and lanes.
-  std::vector<Session> sessions;
-  std::vector<Lane> lanes;
+// The sessions of a run, one lane per performer (and, with config.single,
+// one lane playing that performer's clips one by one as fresh sessions).
+void BuildSessions(const PerformanceConfig& config, std::vector<Fold>* folds,
+                   std::vector<Session>* sessions_out,
+                   std::vector<Lane>* lanes_out) {
+  std::vector<Session>& sessions = *sessions_out;
+  std::vector<Lane>& lanes = *lanes_out;
   for (size_t fi = 0; fi < folds->size(); ++fi) {
     Fold& f = (*folds)[fi];
     Session s;
@@ -390,6 +382,89 @@ RunFigures RunOnce(const PerformanceConfig& config, std::vector<Fold>* folds,
     }
     lanes.push_back(std::move(solo));
   }
+}
+
+// Sends every lane's frames in lock step at config.hz: frame k of every
+// lane leaves at tick k, stamped with the tick's capture time.
+void SendLanes(const PerformanceConfig& config,
+               const std::vector<Session>& sessions,
+               const std::vector<Lane>& lanes,
+               std::vector<zmq::socket_t>* pubs_out) {
+  std::vector<zmq::socket_t>& pubs = *pubs_out;
+  size_t ticks = 0;
+  for (const Lane& l : lanes) ticks = std::max(ticks, l.ticks.size());
+  WireEncoder enc;
+  std::vector<std::string> topics;
+  for (const Session& s : sessions) topics.push_back(FrameTopic(s.name));
+  const int64_t period_us = static_cast<int64_t>(1e6 / config.hz);
+  const int64_t t0 = MonotonicMicros();
+  const int skeleton_every = static_cast<int>(config.hz);
+  for (size_t k = 0; k < ticks; ++k) {
+    const int64_t at = t0 + static_cast<int64_t>(k) * period_us;
+    const int64_t now = MonotonicMicros();
+    if (at > now)
+      std::this_thread::sleep_for(std::chrono::microseconds(at - now));
+    const uint64_t capture = static_cast<uint64_t>(MonotonicMicros());
+    for (const Lane& l : lanes) {
+      if (k >= l.ticks.size() || l.ticks[k].first < 0) continue;
+      const Session& s = sessions[l.ticks[k].first];
+      const int f = l.ticks[k].second;
+      FrameData d;
+      d.session = s.name;
+      d.seq = static_cast<uint64_t>(f + 1);
+      d.capture_time_us = capture;
+      d.fps = static_cast<float>(config.hz);
+      d.skeleton = f % skeleton_every == 0 ? &s.motion->skeleton : nullptr;
+      d.positions = s.motion->frame(f);
+      d.num_positions = static_cast<size_t>(s.motion->num_joints()) * 3;
+      const std::string_view bytes = enc.EncodeFrame(d);
+      zmq::socket_t& pub = pubs[s.fold];
+      pub.send(zmq::buffer(topics[l.ticks[k].first]), zmq::send_flags::sndmore);
+      pub.send(zmq::buffer(bytes.data(), bytes.size()), zmq::send_flags::none);
+    }
+  }
+  const double late_s = (MonotonicMicros() - t0) / 1e6 - ticks / config.hz;
+  if (late_s > 1) {
+    std::fprintf(stderr, "warning: sending ran %.1f s late\n", late_s);
+  }
+}
+
+// Stops each serve and adds its final stats line's counters to *fig.
+void ReadServeStats(std::vector<std::unique_ptr<ServeChild>>* serves_in,
+                    RunFigures* fig_out) {
+  RunFigures& fig = *fig_out;
+  std::vector<std::unique_ptr<ServeChild>>& serves = *serves_in;
+  for (auto& s : serves) {
+    const std::string line = s->Stop();
+    fig.match_requests += LogValue(line, " match_requests=");
+    fig.searches += LogValue(line, " searches=");
+    const size_t at = line.find("search_us p50=");
+    if (at != std::string::npos) {
+      fig.search_p50.push_back(LogValue(line.substr(at), "p50="));
+      fig.search_p99.push_back(LogValue(line.substr(at), "p99="));
+    }
+    const size_t lat = line.find("latency_us p50=");
+    if (lat != std::string::npos) {
+      fig.latency_p99.push_back(LogValue(line.substr(lat), "p99="));
+    }
+  }
+}
+
+RunFigures RunOnce(const PerformanceConfig& config, std::vector<Fold>* folds,
+                   const std::vector<std::string>& extra, Status* status) {
+  RunFigures fig;
+  std::vector<std::unique_ptr<ServeChild>> serves;
+  for (const Fold& f : *folds) {
+    serves.push_back(std::make_unique<ServeChild>());
+    if (Status s = serves.back()->Start(config.serve_exe, f.index_path, extra);
+        !s.ok()) {
+      *status = s;
+      return fig;
+    }
+  }
+  std::vector<Session> sessions;
+  std::vector<Lane> lanes;
+  BuildSessions(config, folds, &sessions, &lanes);
   std::map<std::string, int> by_name;
   for (size_t i = 0; i < sessions.size(); ++i)
     by_name[sessions[i].name] = static_cast<int>(i);
@@ -445,59 +520,11 @@ RunFigures RunOnce(const PerformanceConfig& config, std::vector<Fold>* folds,
   });
   std::this_thread::sleep_for(std::chrono::milliseconds(1500));  // joiners
 
-  size_t ticks = 0;
-  for (const Lane& l : lanes) ticks = std::max(ticks, l.ticks.size());
-  WireEncoder enc;
-  std::vector<std::string> topics;
-  for (const Session& s : sessions) topics.push_back(FrameTopic(s.name));
-  const int64_t period_us = static_cast<int64_t>(1e6 / config.hz);
-  const int64_t t0 = MonotonicMicros();
-  const int skeleton_every = static_cast<int>(config.hz);
-  for (size_t k = 0; k < ticks; ++k) {
-    const int64_t at = t0 + static_cast<int64_t>(k) * period_us;
-    const int64_t now = MonotonicMicros();
-    if (at > now)
-      std::this_thread::sleep_for(std::chrono::microseconds(at - now));
-    const uint64_t capture = static_cast<uint64_t>(MonotonicMicros());
-    for (const Lane& l : lanes) {
-      if (k >= l.ticks.size() || l.ticks[k].first < 0) continue;
-      const Session& s = sessions[l.ticks[k].first];
-      const int f = l.ticks[k].second;
-      FrameData d;
-      d.session = s.name;
-      d.seq = static_cast<uint64_t>(f + 1);
-      d.capture_time_us = capture;
-      d.fps = static_cast<float>(config.hz);
-      d.skeleton = f % skeleton_every == 0 ? &s.motion->skeleton : nullptr;
-      d.positions = s.motion->frame(f);
-      d.num_positions = static_cast<size_t>(s.motion->num_joints()) * 3;
-      const std::string_view bytes = enc.EncodeFrame(d);
-      zmq::socket_t& pub = pubs[s.fold];
-      pub.send(zmq::buffer(topics[l.ticks[k].first]), zmq::send_flags::sndmore);
-      pub.send(zmq::buffer(bytes.data(), bytes.size()), zmq::send_flags::none);
-    }
-  }
-  const double late_s = (MonotonicMicros() - t0) / 1e6 - ticks / config.hz;
-  if (late_s > 1) {
-    std::fprintf(stderr, "warning: sending ran %.1f s late\n", late_s);
-  }
+  SendLanes(config, sessions, lanes, &pubs);
   std::this_thread::sleep_for(std::chrono::milliseconds(1500));
   stop = true;
   receiver.join();
-  for (auto& s : serves) {
-    const std::string line = s->Stop();
-    fig.match_requests += LogValue(line, " match_requests=");
-    fig.searches += LogValue(line, " searches=");
-    const size_t at = line.find("search_us p50=");
-    if (at != std::string::npos) {
-      fig.search_p50.push_back(LogValue(line.substr(at), "p50="));
-      fig.search_p99.push_back(LogValue(line.substr(at), "p99="));
-    }
-    const size_t lat = line.find("latency_us p50=");
-    if (lat != std::string::npos) {
-      fig.latency_p99.push_back(LogValue(line.substr(lat), "p99="));
-    }
-  }
+  ReadServeStats(&serves, &fig);
   for (size_t i = 0; i < sessions.size(); ++i) {
     const Session& s = sessions[i];
     PerformanceScore sc =
