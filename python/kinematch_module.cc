@@ -56,6 +56,7 @@
 #include "core/motion.h"
 #include "core/search.h"
 #include "core/variants.h"
+#include "tools/cli/checked_write.h"
 #include "tools/cli/common.h"
 
 namespace py = pybind11;
@@ -501,36 +502,6 @@ struct QueryStats {
   double seconds = 0;  // analysis + search, as `kinematch query` reports
 };
 
-// The CLI's write path (tools/commands/build.cc, WriteCheckedIndex): the
-// index goes to OUT.tmp.PID, is loaded back with every checksum verified,
-// and only then renamed over OUT, so OUT is never a file that cannot load.
-Status WriteCheckedIndex(const Database& db, const std::string& out) {
-  const std::string staged = out + ".tmp." + std::to_string(::getpid());
-  Status s = SaveIndex(db, staged);
-  if (!s.ok()) {
-    ::unlink(staged.c_str());
-    return Status::IoError("cannot write the index; " + out +
-                           " was not changed: " + s.ToString());
-  }
-  {
-    StatusOr<std::unique_ptr<Database>> check =
-        LoadIndex(staged, IndexLoadOptions::Verified());
-    if (!check.ok()) {
-      ::unlink(staged.c_str());
-      return Status::Corruption(
-          "the index built does not load back, so it was not written (" + out +
-          " was not changed): " + check.status().ToString());
-    }
-  }
-  if (std::rename(staged.c_str(), out.c_str()) != 0) {
-    const int err = errno;
-    ::unlink(staged.c_str());
-    return Status::IoError(out + ": cannot rename the new index into place: " +
-                           std::strerror(err));
-  }
-  return Status::Ok();
-}
-
 class PyIndex {
  public:
   PyIndex(std::unique_ptr<Database> db, std::string path)
@@ -602,7 +573,7 @@ class PyIndex {
         } else {
           calibration_status = cal.status();
         }
-        write_status = WriteCheckedIndex(**db, out);
+        write_status = tools::WriteCheckedIndex(**db, out);
       }
     }
     Check(db.status());

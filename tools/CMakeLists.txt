@@ -44,7 +44,9 @@ add_library(kinematch_tools STATIC
   commands/keygen.cc
   bench/bench.cc
   bench/stream.cc
-  bench/prometheus.cc
+  cli/prometheus.cc
+  cli/processes.cc
+  cli/checked_write.cc
   bench/load.cc
   bench/split.cc
   bench/match.cc

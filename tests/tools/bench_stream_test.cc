@@ -1,4 +1,4 @@
-// `kinematch bench stream`: reading /metrics (tools/bench/prometheus.h)
+// `kinematch bench stream`: reading /metrics (tools/cli/prometheus.h)
 // against the service's own exposition of known samples, and the floor row
 // end to end (a serve child and a proxy child, real sockets).
 #include <gtest/gtest.h>
@@ -13,7 +13,7 @@
 
 #include "stream/metrics.h"
 #include "tests/test_data.h"
-#include "tools/bench/prometheus.h"
+#include "tools/cli/prometheus.h"
 
 namespace kinematch {
 namespace {

@@ -35,9 +35,10 @@
 #include "stream/proxy.h"
 #include "stream/service.h"
 #include "tools/bench/bench.h"
-#include "tools/bench/prometheus.h"
 #include "tools/cli/common.h"
 #include "tools/cli/flags.h"
+#include "tools/cli/processes.h"
+#include "tools/cli/prometheus.h"
 #include "tools/cli/search_flags.h"
 
 // Last: <resolv.h>, which httplib.h includes, defines the macro _res, a
@@ -212,193 +213,44 @@ class InProcessServices {
   std::string frames_, matches_;
 };
 
-// A free TCP port on 127.0.0.1 (bound to port 0, read back, closed); 0 on
-// failure. Another process may take it before a child binds it: the child
-// then fails to start and its log says so.
-int FreeLoopbackPort() {
-  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-  if (fd < 0) return 0;
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  socklen_t len = sizeof(a);
-  int port = 0;
-  if (::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof(a)) == 0 &&
-      ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len) == 0) {
-    port = ntohs(a.sin_port);
+// serve's counters and histograms from its /metrics into *r, once it has
+// received `sent` frames.
+bool ReadMetricsInto(ServeProcess* serve, uint64_t sent, StreamResult* r) {
+  std::map<std::string, double> m = serve->Metrics(sent);
+  if (m.empty()) {
+    std::fprintf(stderr, "error: serve's /metrics did not answer; log:\n%s\n",
+                 serve->Log().c_str());
+    return false;
   }
-  ::close(fd);
-  return port;
+  r->frames_accepted =
+      static_cast<uint64_t>(m["kinematch_frames_accepted_total"]);
+  r->coalesced = static_cast<uint64_t>(m["kinematch_match_coalesced_total"]);
+  r->service_p99_ms =
+      1e3 * HistogramQuantile(m, "kinematch_latency_seconds", 0.99);
+  r->search_p99_ms =
+      1e3 * HistogramQuantile(m, "kinematch_search_seconds", 0.99);
+  return true;
 }
 
-std::string LoopbackEndpoint(int port) {
-  return "tcp://127.0.0.1:" + std::to_string(port);
+// Starts the run's serve child: this binary's or a baseline's, with the
+// run's window, rate and workers, then its own extra flags.
+bool StartServe(const StreamSetup& setup, double window, double rate,
+                int workers, ServeProcess* serve) {
+  std::vector<std::string> extra = {"--window",      std::to_string(window),
+                                    "--rate",        std::to_string(rate),
+                                    "--stats-every", "0"};
+  if (workers > 0) {
+    extra.push_back("--workers");
+    extra.push_back(std::to_string(workers));
+  }
+  extra.insert(extra.end(), setup.serve_args.begin(), setup.serve_args.end());
+  if (Status st = serve->Start(setup.serve_exe, setup.index_path, extra);
+      !st.ok()) {
+    std::fprintf(stderr, "error: %s\n", st.ToString().c_str());
+    return false;
+  }
+  return true;
 }
-
-// A child process, its stdout and stderr in a temporary file that is shown
-// when it fails. Killed (SIGKILL) if still running when destroyed.
-class ChildProcess {
- public:
-  ChildProcess() = default;
-  ChildProcess(const ChildProcess&) = delete;
-  ChildProcess& operator=(const ChildProcess&) = delete;
-  ~ChildProcess() {
-    if (pid_ > 0) {
-      ::kill(pid_, SIGKILL);
-      ::waitpid(pid_, nullptr, 0);
-    }
-    if (!log_path_.empty()) ::unlink(log_path_.c_str());
-  }
-
-  bool Spawn(const std::vector<std::string>& argv) {
-    char path[] = "/tmp/kinematch-bench-child-XXXXXX";
-    const int fd = ::mkstemp(path);
-    if (fd < 0) return false;
-    ::close(fd);
-    log_path_ = path;
-    std::vector<char*> cargv;
-    for (const std::string& a : argv) {
-      cargv.push_back(const_cast<char*>(a.c_str()));
-    }
-    cargv.push_back(nullptr);
-    posix_spawn_file_actions_t fa;
-    posix_spawn_file_actions_init(&fa);
-    posix_spawn_file_actions_addopen(&fa, 1, path, O_WRONLY | O_TRUNC, 0);
-    posix_spawn_file_actions_adddup2(&fa, 1, 2);
-    const int rc =
-        posix_spawn(&pid_, cargv[0], &fa, nullptr, cargv.data(), environ);
-    posix_spawn_file_actions_destroy(&fa);
-    if (rc != 0) {
-      pid_ = -1;
-      std::fprintf(stderr, "error: cannot run %s\n", cargv[0]);
-      return false;
-    }
-    return true;
-  }
-
-  // True once the child has exited (reaped).
-  bool Exited() {
-    if (pid_ > 0 && ::waitpid(pid_, nullptr, WNOHANG) == pid_) pid_ = -1;
-    return pid_ <= 0;
-  }
-
-  // SIGTERM, then up to 20 s for it to exit (else SIGKILL). True when it
-  // exited by itself.
-  bool Terminate() {
-    if (pid_ <= 0) return false;
-    ::kill(pid_, SIGTERM);
-    for (int i = 0; i < 400; ++i) {
-      if (Exited()) return true;
-      std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    }
-    ::kill(pid_, SIGKILL);
-    ::waitpid(pid_, nullptr, 0);
-    pid_ = -1;
-    return false;
-  }
-
-  pid_t pid() const { return pid_; }
-
-  std::string Log() const {
-    std::string out;
-    std::FILE* f = std::fopen(log_path_.c_str(), "r");
-    if (f == nullptr) return out;
-    char buf[4096];
-    size_t n;
-    while ((n = std::fread(buf, 1, sizeof(buf), f)) > 0) out.append(buf, n);
-    std::fclose(f);
-    return out;
-  }
-
- private:
-  pid_t pid_ = -1;
-  std::string log_path_;
-};
-
-// A `kinematch serve` child process on free loopback ports, read as any
-// operator reads it: ready when /healthz answers 200, its counters from
-// /metrics (serve --http), never from its log.
-class ServeProcess {
- public:
-  bool Start(const StreamSetup& setup, double window, double rate,
-             int workers) {
-    const int http_port = FreeLoopbackPort();
-    frames_ = LoopbackEndpoint(FreeLoopbackPort());
-    matches_ = LoopbackEndpoint(FreeLoopbackPort());
-    std::vector<std::string> argv = {
-        setup.serve_exe, "serve",
-        "--index",       setup.index_path,
-        "--frames",      frames_,
-        "--matches",     matches_,
-        "--http",        "127.0.0.1:" + std::to_string(http_port),
-        "--window",      std::to_string(window),
-        "--rate",        std::to_string(rate),
-        "--stats-every", "0"};
-    if (workers > 0) {
-      argv.push_back("--workers");
-      argv.push_back(std::to_string(workers));
-    }
-    argv.insert(argv.end(), setup.serve_args.begin(), setup.serve_args.end());
-    if (!child_.Spawn(argv)) return false;
-    http_ = std::make_unique<httplib::Client>("127.0.0.1", http_port);
-    http_->set_connection_timeout(1, 0);
-    http_->set_read_timeout(5, 0);
-    // Index load and its private copy take a while on a loaded machine.
-    for (int i = 0; i < 1200 && !child_.Exited(); ++i) {
-      if (auto res = http_->Get("/healthz"); res && res->status == 200) {
-        return true;
-      }
-      std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    }
-    std::fprintf(stderr, "error: %s serve did not become ready; its log:\n%s\n",
-                 setup.serve_exe.c_str(), child_.Log().c_str());
-    return false;
-  }
-  const std::string& frames_endpoint() const { return frames_; }
-  const std::string& matches_endpoint() const { return matches_; }
-  pid_t pid() const { return child_.pid(); }
-
-  // Waits (up to 2 s) until serve has received `sent` frames, then reads
-  // its counters and histograms from /metrics into *r.
-  bool ReadMetricsInto(uint64_t sent, StreamResult* r) {
-    std::map<std::string, double> m;
-    for (int i = 0; i < 100; ++i) {
-      auto res = http_->Get("/metrics");
-      if (!res || res->status != 200) break;
-      m = ParsePrometheus(res->body);
-      if (m["kinematch_frames_received_total"] >= static_cast<double>(sent)) {
-        break;
-      }
-      std::this_thread::sleep_for(std::chrono::milliseconds(20));
-    }
-    if (m.empty()) {
-      std::fprintf(stderr, "error: serve's /metrics did not answer; log:\n%s\n",
-                   child_.Log().c_str());
-      return false;
-    }
-    r->frames_accepted =
-        static_cast<uint64_t>(m["kinematch_frames_accepted_total"]);
-    r->coalesced = static_cast<uint64_t>(m["kinematch_match_coalesced_total"]);
-    r->service_p99_ms =
-        1e3 * HistogramQuantile(m, "kinematch_latency_seconds", 0.99);
-    r->search_p99_ms =
-        1e3 * HistogramQuantile(m, "kinematch_search_seconds", 0.99);
-    return true;
-  }
-
-  // SIGTERM (serve drains and exits 0); true when it exited by itself.
-  bool Stop() {
-    if (child_.Terminate()) return true;
-    std::fprintf(stderr, "error: serve did not exit on SIGTERM; its log:\n%s\n",
-                 child_.Log().c_str());
-    return false;
-  }
-
- private:
-  ChildProcess child_;
-  std::unique_ptr<httplib::Client> http_;
-  std::string frames_, matches_;
-};
 
 // The floor: a `kinematch proxy` child process that hands every frame the
 // client publishes (to its XSUB frontend) straight back to the client (from
@@ -575,8 +427,8 @@ bool StartServices(const Database* db, const StreamSetup& setup,
     e->frames = e->floor.frames_endpoint();
     e->matches = e->floor.back_endpoint();
   } else if (setup.client_process) {
-    if (!e->serve.Start(setup, base.sessions.analyzer.window_seconds,
-                        base.match_rate_hz, base.workers)) {
+    if (!StartServe(setup, base.sessions.analyzer.window_seconds,
+                    base.match_rate_hz, base.workers, &e->serve)) {
       return false;
     }
     e->frames = e->serve.frames_endpoint();
@@ -606,8 +458,13 @@ bool StopServices(const StreamSetup& setup, StreamEnds* e, StreamResult* res) {
     return e->floor.Stop();
   }
   if (setup.client_process) {
-    const bool read = e->serve.ReadMetricsInto(res->frames_sent, res);
-    return e->serve.Stop() && read;
+    const bool read = ReadMetricsInto(&e->serve, res->frames_sent, res);
+    if (!e->serve.Stop()) {
+      std::fprintf(stderr, "error: serve did not exit on SIGTERM; log:\n%s\n",
+                   e->serve.Log().c_str());
+      return false;
+    }
+    return read;
   }
   if (setup.frames_to.empty()) e->in_process.StopInto(res);
   return true;

@@ -28,6 +28,8 @@
 #include "core/confidence.h"
 #include "stream/service.h"
 #include "tools/cli/common.h"
+#include "tools/cli/processes.h"
+#include "tools/cli/prometheus.h"
 #include "tools/eval/eval.h"
 
 extern char** environ;
@@ -212,109 +214,6 @@ Status BuildIndexes(const PerformanceConfig& config,
   return Status::Ok();
 }
 
-// A `kinematch serve` child on ephemeral loopback ports.
-class ServeChild {
- public:
-  ~ServeChild() {
-    if (pid_ > 0) {
-      ::kill(pid_, SIGKILL);
-      ::waitpid(pid_, nullptr, 0);
-    }
-    if (!log_.empty()) ::unlink(log_.c_str());
-  }
-  Status Start(const std::string& exe, const std::string& index,
-               const std::vector<std::string>& extra) {
-    char path[] = "/tmp/kinematch-perform-serve-XXXXXX";
-    const int fd = ::mkstemp(path);
-    if (fd < 0) return Status::IoError("cannot create a log file");
-    ::close(fd);
-    log_ = path;
-    std::vector<std::string> argv = {exe,
-                                     "serve",
-                                     "--index",
-                                     index,
-                                     "--frames",
-                                     "tcp://127.0.0.1:*",
-                                     "--matches",
-                                     "tcp://127.0.0.1:*",
-                                     "--stats-every",
-                                     "0",
-                                     "--idle-timeout",
-                                     "600"};
-    argv.insert(argv.end(), extra.begin(), extra.end());
-    std::vector<char*> cargv;
-    for (const std::string& a : argv)
-      cargv.push_back(const_cast<char*>(a.c_str()));
-    cargv.push_back(nullptr);
-    posix_spawn_file_actions_t fa;
-    posix_spawn_file_actions_init(&fa);
-    posix_spawn_file_actions_addopen(&fa, 1, path, O_WRONLY | O_TRUNC, 0);
-    posix_spawn_file_actions_adddup2(&fa, 1, 2);
-    const int rc =
-        posix_spawn(&pid_, cargv[0], &fa, nullptr, cargv.data(), environ);
-    posix_spawn_file_actions_destroy(&fa);
-    if (rc != 0) {
-      pid_ = -1;
-      return Status::IoError("cannot run " + exe);
-    }
-    for (int i = 0; i < 2400; ++i) {
-      const std::string log = ReadLog();
-      const size_t at = log.find("serving: frames on ");
-      const size_t mid = log.find(", matches on ", at);
-      const size_t end = log.find(", ", mid + 13);
-      if (at != std::string::npos && mid != std::string::npos &&
-          end != std::string::npos) {
-        frames_ = log.substr(at + 19, mid - at - 19);
-        matches_ = log.substr(mid + 13, end - mid - 13);
-        return Status::Ok();
-      }
-      if (::waitpid(pid_, nullptr, WNOHANG) == pid_) {
-        pid_ = -1;
-        break;
-      }
-      std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    }
-    return Status::IoError("serve did not start; its log:\n" + ReadLog());
-  }
-  // SIGTERM, wait, and the final stats line ("" when none).
-  std::string Stop() {
-    if (pid_ <= 0) return "";
-    ::kill(pid_, SIGTERM);
-    bool exited = false;
-    for (int i = 0; i < 400 && !exited; ++i) {
-      exited = ::waitpid(pid_, nullptr, WNOHANG) == pid_;
-      if (!exited) std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    }
-    if (!exited) {
-      ::kill(pid_, SIGKILL);
-      ::waitpid(pid_, nullptr, 0);
-    }
-    pid_ = -1;
-    const std::string log = ReadLog();
-    const size_t at = log.rfind("stats: messages=");
-    if (at == std::string::npos) return "";
-    return log.substr(at, log.find('\n', at) - at);
-  }
-  const std::string& frames() const { return frames_; }
-  const std::string& matches() const { return matches_; }
-
- private:
-  std::string ReadLog() const {
-    std::ifstream in(log_);
-    std::stringstream ss;
-    ss << in.rdbuf();
-    return ss.str();
-  }
-  pid_t pid_ = -1;
-  std::string log_, frames_, matches_;
-};
-
-uint64_t LogValue(const std::string& line, const std::string& key) {
-  const size_t at = line.find(key);
-  if (at == std::string::npos) return 0;
-  return std::strtoull(line.c_str() + at + key.size(), nullptr, 10);
-}
-
 // One session's frames: which motion and frame it sends at each tick.
 struct Lane {
   int fold = 0;
@@ -429,34 +328,46 @@ void SendLanes(const PerformanceConfig& config,
   }
 }
 
-// Stops each serve and adds its final stats line's counters to *fig.
-void ReadServeStats(std::vector<std::unique_ptr<ServeChild>>* serves_in,
-                    RunFigures* fig_out) {
-  RunFigures& fig = *fig_out;
-  std::vector<std::unique_ptr<ServeChild>>& serves = *serves_in;
-  for (auto& s : serves) {
-    const std::string line = s->Stop();
-    fig.match_requests += LogValue(line, " match_requests=");
-    fig.searches += LogValue(line, " searches=");
-    const size_t at = line.find("search_us p50=");
-    if (at != std::string::npos) {
-      fig.search_p50.push_back(LogValue(line.substr(at), "p50="));
-      fig.search_p99.push_back(LogValue(line.substr(at), "p99="));
+// The serve flags of a run: its own, then the run's extra ones.
+std::vector<std::string> ServeArgs(const std::vector<std::string>& extra) {
+  std::vector<std::string> args = {"--stats-every", "0", "--idle-timeout",
+                                   "600"};
+  args.insert(args.end(), extra.begin(), extra.end());
+  return args;
+}
+
+// Each serve's counters from its /metrics into *fig (searches: every
+// Database::Search the service ran, kinematch_search_seconds_count), then
+// stops it.
+void ReadServeStats(std::vector<std::unique_ptr<ServeProcess>>* serves,
+                    RunFigures* fig) {
+  for (auto& s : *serves) {
+    std::map<std::string, double> m = s->Metrics();
+    fig->match_requests +=
+        static_cast<uint64_t>(m["kinematch_match_requests_total"]);
+    fig->searches += static_cast<uint64_t>(m["kinematch_search_seconds_count"]);
+    if (m["kinematch_search_seconds_count"] > 0) {
+      fig->search_p50.push_back(
+          1e6 * HistogramQuantile(m, "kinematch_search_seconds", 0.5));
+      fig->search_p99.push_back(
+          1e6 * HistogramQuantile(m, "kinematch_search_seconds", 0.99));
     }
-    const size_t lat = line.find("latency_us p50=");
-    if (lat != std::string::npos) {
-      fig.latency_p99.push_back(LogValue(line.substr(lat), "p99="));
+    if (m["kinematch_latency_seconds_count"] > 0) {
+      fig->latency_p99.push_back(
+          1e6 * HistogramQuantile(m, "kinematch_latency_seconds", 0.99));
     }
+    s->Stop();
   }
 }
 
 RunFigures RunOnce(const PerformanceConfig& config, std::vector<Fold>* folds,
                    const std::vector<std::string>& extra, Status* status) {
   RunFigures fig;
-  std::vector<std::unique_ptr<ServeChild>> serves;
+  std::vector<std::unique_ptr<ServeProcess>> serves;
   for (const Fold& f : *folds) {
-    serves.push_back(std::make_unique<ServeChild>());
-    if (Status s = serves.back()->Start(config.serve_exe, f.index_path, extra);
+    serves.push_back(std::make_unique<ServeProcess>());
+    if (Status s = serves.back()->Start(config.serve_exe, f.index_path,
+                                        ServeArgs(extra));
         !s.ok()) {
       *status = s;
       return fig;
@@ -479,8 +390,8 @@ RunFigures RunOnce(const PerformanceConfig& config, std::vector<Fold>* folds,
   for (auto& s : serves) {
     pubs.emplace_back(ctx, zmq::socket_type::pub);
     pubs.back().set(zmq::sockopt::sndhwm, 0);
-    pubs.back().connect(s->frames());
-    sub.connect(s->matches());
+    pubs.back().connect(s->frames_endpoint());
+    sub.connect(s->matches_endpoint());
   }
   std::vector<std::vector<ReceivedMatch>> got(sessions.size());
   std::vector<std::vector<ReceivedEvent>> got_events(sessions.size());

@@ -1,11 +1,11 @@
-// tools/bench/prometheus.h: reading a service's /metrics (the Prometheus
+// tools/cli/prometheus.h: reading a service's /metrics (the Prometheus
 // text exposition of stream/metrics.h), as `bench stream --client-process`
 // and any scraper do.
 //
 // Thread safety: plain functions.
 
-#ifndef KINEMATCH_TOOLS_BENCH_PROMETHEUS_H_
-#define KINEMATCH_TOOLS_BENCH_PROMETHEUS_H_
+#ifndef KINEMATCH_TOOLS_CLI_PROMETHEUS_H_
+#define KINEMATCH_TOOLS_CLI_PROMETHEUS_H_
 
 #include <map>
 #include <string>
@@ -26,4 +26,4 @@ double HistogramQuantile(const std::map<std::string, double>& series,
 
 }  // namespace kinematch::tools
 
-#endif  // KINEMATCH_TOOLS_BENCH_PROMETHEUS_H_
+#endif  // KINEMATCH_TOOLS_CLI_PROMETHEUS_H_

@@ -1,5 +1,5 @@
-// tools/bench/prometheus.cc
-#include "tools/bench/prometheus.h"
+// tools/cli/prometheus.cc
+#include "tools/cli/prometheus.h"
 
 #include <algorithm>
 #include <cstdlib>
