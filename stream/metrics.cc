@@ -112,6 +112,12 @@ std::string FormatPrometheus(const ServiceStats& s, bool ready,
           s.ingest.intervals_closed);
   Counter(&out, "kinematch_match_requests_total", "searches scheduled",
           s.match_requests);
+  Counter(&out, "kinematch_searches_total",
+          "Database::Search calls (a MatchSet of --window-mode anchored or "
+          "suffixes may search several windows)",
+          s.suffix_searches);
+  Counter(&out, "kinematch_events_published_total",
+          "Recognition events sent (event.<session>)", s.events_published);
   Counter(&out, "kinematch_match_coalesced_total",
           "requests folded into a session's next window", s.match_coalesced);
   Counter(&out, "kinematch_matchsets_published_total", "MatchSets sent",

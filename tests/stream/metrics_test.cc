@@ -45,6 +45,8 @@ TEST(Metrics, PrometheusTextOfHandMadeStats) {
   s.ingest.drops[static_cast<int>(DropReason::kNonFinite)] = 3;
   s.frames_other_shard = 5;
   s.matches_published = 4;
+  s.suffix_searches = 9;
+  s.events_published = 2;
   for (int us : {100, 150, 700, 3000}) s.latency.Add(us);
   s.index_motions = 12;
   const std::string t = "\n" + FormatPrometheus(s, true, "1/3");
@@ -56,6 +58,8 @@ TEST(Metrics, PrometheusTextOfHandMadeStats) {
   EXPECT_EQ(Series(t, "kinematch_frames_dropped_total{reason=\"undecodable\"}"),
             "0");
   EXPECT_EQ(Series(t, "kinematch_matchsets_published_total"), "4");
+  EXPECT_EQ(Series(t, "kinematch_searches_total"), "9");
+  EXPECT_EQ(Series(t, "kinematch_events_published_total"), "2");
   EXPECT_EQ(Series(t, "kinematch_latency_seconds_bucket{le=\"2e-04\"}"), "2");
   EXPECT_EQ(Series(t, "kinematch_latency_seconds_bucket{le=\"0.001\"}"), "3");
   EXPECT_EQ(Series(t, "kinematch_latency_seconds_bucket{le=\"0.005\"}"), "4");

@@ -336,16 +336,15 @@ std::vector<std::string> ServeArgs(const std::vector<std::string>& extra) {
   return args;
 }
 
-// Each serve's counters from its /metrics into *fig (searches: every
-// Database::Search the service ran, kinematch_search_seconds_count), then
-// stops it.
+// Each serve's counters from its /metrics into *fig (the search quantiles
+// are per MatchSet: all the windows it searched), then stops it.
 void ReadServeStats(std::vector<std::unique_ptr<ServeProcess>>* serves,
                     RunFigures* fig) {
   for (auto& s : *serves) {
     std::map<std::string, double> m = s->Metrics();
     fig->match_requests +=
         static_cast<uint64_t>(m["kinematch_match_requests_total"]);
-    fig->searches += static_cast<uint64_t>(m["kinematch_search_seconds_count"]);
+    fig->searches += static_cast<uint64_t>(m["kinematch_searches_total"]);
     if (m["kinematch_search_seconds_count"] > 0) {
       fig->search_p50.push_back(
           1e6 * HistogramQuantile(m, "kinematch_search_seconds", 0.5));
