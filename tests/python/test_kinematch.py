@@ -471,8 +471,13 @@ def free_port():
 def test_live_round_trip_through_serve(indexes, tmp_path):
     zmq = pytest.importorskip("zmq", reason="pyzmq (python3-zmq) is not installed")
     cli_path, _, index = indexes
-    frames_ep = "tcp://127.0.0.1:%d" % free_port()
-    matches_ep = "tcp://127.0.0.1:%d" % free_port()
+    # Two ports free at once: a closed one may come back from the next call.
+    fport = free_port()
+    mport = free_port()
+    while mport == fport:
+        mport = free_port()
+    frames_ep = "tcp://127.0.0.1:%d" % fport
+    matches_ep = "tcp://127.0.0.1:%d" % mport
     log = tmp_path / "serve.log"
     with open(log, "w") as out:
         serve = subprocess.Popen([CLI, "serve", "--index", cli_path, "--frames", frames_ep, "--matches", matches_ep],

@@ -383,6 +383,8 @@ def main():
 
         # The live page: replay (binds) -> serve (connects) -> watch --http.
         pf, pm = free_port(), free_port()
+        while pm == pf:  # a closed port may come back from the next call
+            pm = free_port()
         fe, me = 'tcp://127.0.0.1:%d' % pf, 'tcp://127.0.0.1:%d' % pm
         log = open(tmp + '/serve.log', 'w')
         procs.append(subprocess.Popen([K, 'serve', '--index', index, '--frames', fe,

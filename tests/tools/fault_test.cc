@@ -202,7 +202,11 @@ std::vector<std::string> ServeArgs(const std::string& index, int frames,
 
 TEST(Fault, ServeKilledAndRestartedMatchesResume) {
   const std::string index = BuildSmallIndex("restart.kmi");
-  const int fport = FreePort(), mport = FreePort();
+  // Two ports free at once: a port closed by FreePort may come back from
+  // the next call.
+  const int fport = FreePort();
+  int mport = FreePort();
+  for (int i = 0; i < 20 && mport == fport; ++i) mport = FreePort();
   ASSERT_GT(fport, 0);
   ASSERT_GT(mport, 0);
   ASSERT_NE(fport, mport);
@@ -242,7 +246,11 @@ TEST(Fault, ServeKilledAndRestartedMatchesResume) {
 
 TEST(Fault, PublisherDyingMidStreamExpiresAndOthersContinue) {
   const std::string index = BuildSmallIndex("dying.kmi");
-  const int fport = FreePort(), mport = FreePort();
+  // Two ports free at once: a port closed by FreePort may come back from
+  // the next call.
+  const int fport = FreePort();
+  int mport = FreePort();
+  for (int i = 0; i < 20 && mport == fport; ++i) mport = FreePort();
   ASSERT_GT(fport, 0);
   ASSERT_GT(mport, 0);
   const std::string dir = TempDir();

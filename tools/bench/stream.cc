@@ -259,8 +259,9 @@ bool StartServe(const StreamSetup& setup, double window, double rate,
 class ProxyProcess {
  public:
   bool Start(const std::string& exe) {
-    frames_ = LoopbackEndpoint(FreeLoopbackPort());
-    back_ = LoopbackEndpoint(FreeLoopbackPort());
+    const std::vector<int> ports = FreeLoopbackPorts(2);
+    frames_ = LoopbackEndpoint(ports[0]);
+    back_ = LoopbackEndpoint(ports[1]);
     if (!child_.Spawn({exe, "proxy", "--frontend", frames_, "--backend", back_,
                        "--stats-every", "0", "--log-level", "warn"})) {
       return false;

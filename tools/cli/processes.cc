@@ -24,21 +24,26 @@
 
 namespace kinematch::tools {
 
-int FreeLoopbackPort() {
-  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-  if (fd < 0) return 0;
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  socklen_t len = sizeof(a);
-  int port = 0;
-  if (::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof(a)) == 0 &&
-      ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len) == 0) {
-    port = ntohs(a.sin_port);
+std::vector<int> FreeLoopbackPorts(int n) {
+  std::vector<int> fds, ports(n, 0);
+  for (int i = 0; i < n; ++i) {
+    const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+    if (fd < 0) break;
+    fds.push_back(fd);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    socklen_t len = sizeof(a);
+    if (::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof(a)) == 0 &&
+        ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len) == 0) {
+      ports[i] = ntohs(a.sin_port);
+    }
   }
-  ::close(fd);
-  return port;
+  for (int fd : fds) ::close(fd);
+  return ports;
 }
+
+int FreeLoopbackPort() { return FreeLoopbackPorts(1)[0]; }
 
 std::string LoopbackEndpoint(int port) {
   return "tcp://127.0.0.1:" + std::to_string(port);
@@ -112,9 +117,10 @@ ServeProcess::~ServeProcess() = default;
 
 Status ServeProcess::Start(const std::string& exe, const std::string& index,
                            const std::vector<std::string>& extra) {
-  const int http_port = FreeLoopbackPort();
-  frames_ = LoopbackEndpoint(FreeLoopbackPort());
-  matches_ = LoopbackEndpoint(FreeLoopbackPort());
+  const std::vector<int> ports = FreeLoopbackPorts(3);
+  const int http_port = ports[2];
+  frames_ = LoopbackEndpoint(ports[0]);
+  matches_ = LoopbackEndpoint(ports[1]);
   std::vector<std::string> argv = {
       exe,         "serve",
       "--index",   index,

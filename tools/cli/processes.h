@@ -29,6 +29,9 @@ namespace kinematch::tools {
 // failure. Another process may take it before a child binds it: the child
 // then fails to start and its log says so.
 int FreeLoopbackPort();
+// n distinct free ports: all bound at once, then closed (a port closed by
+// FreeLoopbackPort may come back from the next call). 0s on failure.
+std::vector<int> FreeLoopbackPorts(int n);
 // "tcp://127.0.0.1:PORT".
 std::string LoopbackEndpoint(int port);
 
