@@ -115,7 +115,7 @@ std::string FormatPrometheus(const ServiceStats& s, bool ready,
   Counter(&out, "kinematch_searches_total",
           "Database::Search calls (a MatchSet of --window-mode anchored or "
           "suffixes may search several windows)",
-          s.suffix_searches);
+          s.searches);
   Counter(&out, "kinematch_events_published_total",
           "Recognition events sent (event.<session>)", s.events_published);
   Counter(&out, "kinematch_match_coalesced_total",

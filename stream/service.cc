@@ -601,7 +601,7 @@ void Service::MatchAndPublish(Session* s, Worker* w) {
     ++stats_.matches_dropped;
   }
   stats_.search_time.Add(t1 - t0);
-  stats_.suffix_searches += m.searches;
+  stats_.searches += m.searches;
 }
 
 uint64_t Service::PublishEvents(Session* s, const MatchSetData& set,
@@ -662,7 +662,7 @@ void Service::LogStats() const {
       drops.empty() ? "" : " [", drops.empty() ? "" : drops + " ]",
       s.ingest.seq_gap_frames, s.sessions_active, s.ingest.sessions_created,
       s.ingest.sessions_reset, s.ingest.sessions_expired,
-      s.ingest.intervals_closed, s.match_requests, s.suffix_searches,
+      s.ingest.intervals_closed, s.match_requests, s.searches,
       s.match_coalesced, s.matches_published, s.matches_dropped,
       s.frames_other_shard, s.drained_messages, s.index_swaps,
       s.latency.Percentile(50), s.latency.Percentile(99), s.latency.max(),

@@ -137,10 +137,11 @@ struct ServiceStats {
   uint64_t match_coalesced = 0;  // frames' requests folded into a later
                                  // window (one MatchSet for several)
   uint64_t matches_published = 0;
-  uint64_t matches_dropped = 0;     // publisher refused (nodrop + HWM, errors)
-  LatencyHistogram latency;         // frame arrival -> MatchSet sent, us
-  LatencyHistogram search_time;     // Database::Search, us (all suffixes)
-  uint64_t suffix_searches = 0;     // searches run (kSuffixes: several per set)
+  uint64_t matches_dropped = 0;  // publisher refused (nodrop + HWM, errors)
+  LatencyHistogram latency;      // frame arrival -> MatchSet sent, us
+  LatencyHistogram search_time;  // Database::Search, us (all suffixes)
+  uint64_t searches =
+      0;  // Database::Search calls (anchored, suffixes: several per set)
   uint64_t events_published = 0;    // Recognition messages sent
   uint64_t frames_other_shard = 0;  // dropped before decoding (sharding)
   uint64_t drained_messages = 0;    // ingested during Stop()'s drain

@@ -47,6 +47,7 @@ add_library(kinematch_tools STATIC
   cli/prometheus.cc
   cli/processes.cc
   cli/checked_write.cc
+  cli/stats.cc
   bench/load.cc
   bench/split.cc
   bench/match.cc

@@ -45,7 +45,7 @@ TEST(Metrics, PrometheusTextOfHandMadeStats) {
   s.ingest.drops[static_cast<int>(DropReason::kNonFinite)] = 3;
   s.frames_other_shard = 5;
   s.matches_published = 4;
-  s.suffix_searches = 9;
+  s.searches = 9;
   s.events_published = 2;
   for (int us : {100, 150, 700, 3000}) s.latency.Add(us);
   s.index_motions = 12;

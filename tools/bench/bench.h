@@ -16,6 +16,7 @@
 #include "core/database.h"
 #include "tools/cli/common.h"
 #include "tools/cli/json.h"
+#include "tools/cli/stats.h"
 
 namespace kinematch::tools {
 
@@ -30,13 +31,6 @@ struct BenchContext {
 
 // Host, CPU model, cores, memory, date.
 void PrintMachine();
-
-// Median of v (mean of the middle two for an even count); 0 if empty.
-double Median(std::vector<double> v);
-
-// The nearest-rank p-th percentile (0 <= p <= 100) of v: the element at
-// index floor(p / 100 * n), clamped to the last; 0 if empty.
-double Percentile(std::vector<double> v, double p);
 
 // The median (Median) of `repeat` timed runs of fn, at least one, in
 // seconds.

@@ -27,9 +27,11 @@
 #include "adapters/wire/wire_codec.h"
 #include "core/confidence.h"
 #include "stream/service.h"
+#include "stream/shard.h"
 #include "tools/cli/common.h"
 #include "tools/cli/processes.h"
 #include "tools/cli/prometheus.h"
+#include "tools/cli/stats.h"
 #include "tools/eval/eval.h"
 
 extern char** environ;
@@ -83,12 +85,6 @@ struct Fold {
   std::vector<Motion> singles;  // each clip alone, at hz
   std::vector<std::string> single_labels;
 };
-
-uint64_t Fnv1a(const std::string& s) {
-  uint64_t h = 1469598103934665603ull;
-  for (unsigned char c : s) h = (h ^ c) * 1099511628211ull;
-  return h;
-}
 
 Status CollectItems(const PerformanceConfig& config, std::vector<Item>* items) {
   std::vector<InputFile> all;
@@ -145,7 +141,7 @@ std::vector<Fold> MakeFolds(const PerformanceConfig& config,
           f.queries.push_back(static_cast<int>(i));
         }
       }
-      std::mt19937 rng(static_cast<uint32_t>(config.seed ^ Fnv1a(p)));
+      std::mt19937 rng(static_cast<uint32_t>(config.seed ^ Fnv1a64(p)));
       std::shuffle(f.queries.begin(), f.queries.end(), rng);
       if (config.clips > 0 &&
           static_cast<int>(f.queries.size()) > config.clips) {
@@ -499,12 +495,7 @@ double PerformanceScore::second_half_accuracy() const {
                      : NAN;
 }
 double PerformanceScore::onset_percentile(double p) const {
-  if (onsets.empty()) return NAN;
-  std::vector<double> v = onsets;
-  std::sort(v.begin(), v.end());
-  const size_t i = std::min(
-      v.size() - 1, static_cast<size_t>(std::floor(p / 100 * v.size())));
-  return v[i];
+  return onsets.empty() ? NAN : Percentile(onsets, p);
 }
 double PerformanceScore::precision() const {
   return events ? static_cast<double>(events_right) / events : NAN;
@@ -682,11 +673,6 @@ Status RunPerformance(const PerformanceConfig& config) {
       "MatchSet p50 / p99 (median over serves) | latency p99 us (max) |\n"
       "|---|---|---|---|---|\n");
   for (const auto& [name, fig] : results) {
-    auto median = [](std::vector<double> v) {
-      if (v.empty()) return 0.0;
-      std::sort(v.begin(), v.end());
-      return v[v.size() / 2];
-    };
     double lat = 0;
     for (double v : fig.latency_p99) lat = std::max(lat, v);
     std::printf("| %s | %llu | %.2f | %.0f / %.0f | %.0f |\n", name.c_str(),
@@ -694,7 +680,7 @@ Status RunPerformance(const PerformanceConfig& config) {
                 fig.match_requests
                     ? static_cast<double>(fig.searches) / fig.match_requests
                     : 0.0,
-                median(fig.search_p50), median(fig.search_p99), lat);
+                Median(fig.search_p50), Median(fig.search_p99), lat);
   }
   return Status::Ok();
 }
