@@ -314,7 +314,8 @@ int Bridge::HandleFrame(VendorFrame* frame, uint64_t now_us) {
   s->last_seen_us = now_us;
   // Duplicates and reordering, by the vendor's frame number.
   bool backwards = false;
-  if (s->have_number && frame->frame_number <= s->last_number) {
+  if (s->have_number && !frame->ordered &&
+      frame->frame_number <= s->last_number) {
     const bool restart =
         s->backwards_run > 0 && frame->frame_number > s->backwards_last;
     s->backwards_run =

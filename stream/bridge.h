@@ -35,7 +35,11 @@
 //     last is counted and forwarded with the session's last seq again, which
 //     serve drops as seq_backwards and reports. kRebaseAfter such frames in a
 //     row that increase among themselves are a restarted sender: the
-//     subject's frame numbers start over from them;
+//     subject's frame numbers start over from them. Frames whose decoder
+//     already keeps the order (VendorFrame::ordered: NatNet, MVN, whose
+//     decoders drop those datagrams with a reason of their own) are taken
+//     as in order, so the decoder's rule for restarts and corrupted numbers
+//     is the only one;
 //   - a subject not heard of for subject_timeout_seconds is counted
 //     (subject_lost) and forgotten (serve expires its session after its own
 //     idle timeout and reports "expired"); if it comes back it starts afresh

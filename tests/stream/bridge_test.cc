@@ -2,19 +2,23 @@
 // handed to a Bridge come out of its FramePublisher as the Frames `replay`
 // would send (sessions per subject, seq, skeleton on the first frame, rate),
 // bad input is counted by reason and forwarded where serve reports it, and
-// 100 000 mutated datagrams per format leave a good stream's frames intact.
+// 100 000 mutated datagrams per format (VMC, Rokoko, NatNet, MVN) leave a
+// good stream's frames intact.
 #include "stream/bridge.h"
 
 #include <gtest/gtest.h>
 
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <random>
 #include <string>
 #include <thread>
 #include <zmq.hpp>
 
 #include "adapters/joint_map.h"
+#include "adapters/vendor/mvn.h"
+#include "adapters/vendor/natnet.h"
 #include "adapters/vendor/rokoko.h"
 #include "adapters/vendor/vendor.h"
 #include "adapters/vendor/vmc.h"
@@ -241,10 +245,78 @@ TEST(Bridge, BadDatagramsAndLostSubjectsAreCountedNeverFatal) {
   EXPECT_EQ(s.datagrams, 5u);
 }
 
-// Byte flips, cuts, splices and wrong types of real datagrams.
+// NatNet's decoder keeps the frame order (vendor::FrameOrder); the bridge
+// adds no rule of its own: a restarted Motive and a corrupted frame number
+// cost what the decoder's rule says, no more.
+TEST(Bridge, NatNetRestartsAndCorruptedNumbersCostWhatTheDecoderSays) {
+  const Motion file = testing::LoadDataMotion(
+      "hdm05/train/4/HDM_bd_hopBothLegs1hops_001_120.amc");
+  StatusOr<std::vector<int>> map = MapToBody(file.skeleton);
+  ASSERT_TRUE(map.ok());
+  NatNetOptions n;
+  n.skeleton_name = "good";
+  auto enc = std::move(MakeNatNetEncoderOr(file, *map, n).value());
+  std::vector<std::vector<uint8_t>> packets;  // the description, 40 frames
+  for (int f = 0; f < 40; ++f) ASSERT_TRUE(enc->Encode(f, &packets).ok());
+  ASSERT_EQ(packets.size(), 41u);
+  // NAT_FRAMEOFDATA: uint16 id, uint16 size, then int32 frame number.
+  auto numbered = [&](int f, uint32_t number) {
+    std::vector<uint8_t> p = packets[1 + f];
+    EXPECT_EQ(p[0], kNatFrameOfData);
+    std::memcpy(p.data() + 4, &number, 4);  // little-endian hosts
+    return p;
+  };
+  Rig rig("natnet", "", "frame.good");
+  uint64_t now = 1000000;
+  rig.Send(packets[0], now);
+  std::vector<int> expect;  // frames of the file, as Frames should carry
+  for (int f = 0; f < 20; ++f) {
+    rig.Send(numbered(f, 1000 + f), now += 8333);
+    expect.push_back(f);
+  }
+  // Motive restarts its count: 1, 2 are refused, 3 restarts.
+  for (int f = 20; f < 25; ++f) {
+    rig.Send(numbered(f, f - 19), now += 8333);
+    if (f >= 22) expect.push_back(f);
+  }
+  // A corrupted number 30 ahead (frame 25's datagram): decoded, so it
+  // costs one good frame (26), and 27 continues the count.
+  rig.Send(numbered(25, 30 + 5), now += 8333);
+  expect.push_back(25);
+  rig.Send(numbered(26, 7), now += 8333);
+  for (int f = 27; f < 32; ++f) {
+    rig.Send(numbered(f, f - 19), now += 8333);
+    expect.push_back(f);
+  }
+  // A wild number: dropped, and the next frame is not old.
+  rig.Send(numbered(32, 0x7ffffff0), now += 8333);
+  for (int f = 33; f < 40; ++f) {
+    rig.Send(numbered(f, f - 19), now += 8333);
+    expect.push_back(f);
+  }
+  const std::vector<Got> got = rig.Receive();
+  ASSERT_EQ(got.size(), expect.size()) << rig.bridge().StatsLine();
+  // The oracle: a clean run of the file's frames gives their positions.
+  Rig clean_rig("natnet", "", "frame.good");
+  for (const auto& p : packets) clean_rig.Send(p, now += 8333);
+  const std::vector<Got> clean = clean_rig.Receive();
+  ASSERT_EQ(clean.size(), 40u);
+  for (size_t i = 0; i < got.size(); ++i) {
+    EXPECT_EQ(got[i].seq, i + 1);  // each one new to serve
+    EXPECT_EQ(got[i].positions, clean[expect[i]].positions) << i;
+  }
+  BridgeStats s = rig.bridge().stats();
+  EXPECT_EQ(s.drops["reordered"], 3u) << rig.bridge().StatsLine();
+  EXPECT_EQ(s.drops["malformed"], 1u);  // the wild number
+  EXPECT_EQ(s.drops["duplicate"], 0u);
+  EXPECT_EQ(s.frames_sent, expect.size());
+}
+
+// Byte flips, cuts, wrong structure bytes, wrong message types and random
+// bytes instead of real datagrams.
 std::vector<uint8_t> Mutate(const std::vector<uint8_t>& in, std::mt19937* rng) {
   std::vector<uint8_t> b = in;
-  switch ((*rng)() % 4) {
+  switch ((*rng)() % 5) {
     case 0:  // flips
       for (int k = 0, n = 1 + (*rng)() % 8; k < n && !b.empty(); ++k) {
         b[(*rng)() % b.size()] ^= 1u << ((*rng)() % 8);
@@ -257,6 +329,14 @@ std::vector<uint8_t> Mutate(const std::vector<uint8_t>& in, std::mt19937* rng) {
       for (int k = 0; k < 4 && !b.empty(); ++k) {
         const char kinds[] = ",sfid{}[]\":0#";
         b[(*rng)() % b.size()] = kinds[(*rng)() % (sizeof(kinds) - 1)];
+      }
+      break;
+    case 3:  // a wrong message type: one of the first 6 bytes (NatNet's
+             // message id, MVN's "MXTP02" digits, OSC's address or "#bundle",
+             // Rokoko's '{') replaced by a digit or a small number
+      if (!b.empty()) {
+        const uint8_t v = (*rng)() % 2 ? '0' + (*rng)() % 10 : (*rng)() % 13;
+        b[(*rng)() % std::min<size_t>(6, b.size())] = v;
       }
       break;
     default:  // random bytes of random length
@@ -276,6 +356,20 @@ void ExpectGoodStreamSurvivesNoise(const std::string& scheme) {
   auto good = std::move(MakeVendorEncoder(scheme, &file, *map, vo).value());
   vo.subject = "noise";
   auto noisy = std::move(MakeVendorEncoder(scheme, &file, *map, vo).value());
+  // NatNet and MVN tell subjects apart by a number (skeleton id 1, MVN
+  // character 0): the noise gets one that no flip of a few bits, and no
+  // printable byte, turns into the good stream's.
+  if (scheme == "natnet") {
+    NatNetOptions n;
+    n.skeleton_name = "noise";
+    n.skeleton_id = 0x7ffe;
+    noisy = std::move(MakeNatNetEncoderOr(file, *map, n).value());
+  } else if (scheme == "mvn") {
+    MvnOptions m;
+    m.character_name = "noise";
+    m.character_id = 0xff;
+    noisy = std::move(MakeMvnEncoderOr(file, *map, m).value());
+  }
   std::vector<std::vector<uint8_t>> good_packets, noise_packets;
   for (int f = 0; f < file.num_frames; ++f) {
     ASSERT_TRUE(good->Encode(f, &good_packets).ok());
@@ -283,14 +377,18 @@ void ExpectGoodStreamSurvivesNoise(const std::string& scheme) {
   }
   // VMC has one unnamed performer, so its noise cannot be told from the
   // good stream: the noise comes first, then the performer is lost and the
-  // good stream follows. Rokoko's noise (another actor) is interleaved.
+  // good stream follows. Rokoko's, NatNet's and MVN's noise (another actor,
+  // skeleton or character) is interleaved. NatNet's and MVN's noise carries
+  // frame numbers of the whole take, ahead of and behind the good
+  // stream's, through the same decoder.
   const bool interleave = scheme != "vmc";
   const std::string topic = scheme == "vmc" ? "frame.vmc" : "frame.good";
   auto run = [&](int noise) {
     Rig rig(scheme, "", topic);
     std::mt19937 rng(1234);
     uint64_t now = 1000000;
-    const int per_frame = noise / static_cast<int>(good_packets.size());
+    const int per_frame = (noise + static_cast<int>(good_packets.size()) - 1) /
+                          static_cast<int>(good_packets.size());
     auto send_noise = [&](int n) {
       for (int i = 0; i < n; ++i) {
         rig.Send(Mutate(noise_packets[rng() % noise_packets.size()], &rng),
@@ -315,7 +413,7 @@ void ExpectGoodStreamSurvivesNoise(const std::string& scheme) {
   };
   const auto [clean, clean_stats] = run(0);
   const auto [noisy_run, noisy_stats] = run(100000);
-  EXPECT_GE(noisy_stats.datagrams, 100000u);
+  EXPECT_GE(noisy_stats.datagrams - clean_stats.datagrams, 100000u);
   ASSERT_EQ(clean.size(), static_cast<size_t>(file.num_frames));
   ASSERT_EQ(noisy_run.size(), clean.size());
   for (size_t i = 0; i < clean.size(); ++i) {
@@ -332,6 +430,14 @@ TEST(Bridge, GoodVmcStreamSurvivesOneHundredThousandMutatedDatagrams) {
 
 TEST(Bridge, GoodRokokoStreamSurvivesOneHundredThousandMutatedDatagrams) {
   ExpectGoodStreamSurvivesNoise("rokoko");
+}
+
+TEST(Bridge, GoodNatNetStreamSurvivesOneHundredThousandMutatedDatagrams) {
+  ExpectGoodStreamSurvivesNoise("natnet");
+}
+
+TEST(Bridge, GoodMvnStreamSurvivesOneHundredThousandMutatedDatagrams) {
+  ExpectGoodStreamSurvivesNoise("mvn");
 }
 
 TEST(BridgeUrl, ParsesSchemesHostsAndPorts) {
