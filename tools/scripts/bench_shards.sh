@@ -16,12 +16,27 @@
 #              chain, plain), then the N shards, in one run: prints each
 #              shard's CPU/s over the single service's.
 #   WORKERS=W  serve --workers W for every service (default 2).
+#   REPEAT=R   with COMPARE=1: R rounds of (one service, then the N shards),
+#              each round's ratios printed, then the median over the rounds
+#              of each shard's CPU, the single service's CPU and each shard's
+#              ratio (the two configurations alternate, so both see the same
+#              machine load; default 1).
+#
+# What a shard spends that does not shrink with its share (measured on the
+# shared 2-core VM, 23 Dec 2026): idle, a shard in this script's setup
+# spends 0.003 s/s (the ingest thread's 20 ms receive timeout and serve's
+# 50 ms main loop, some 80 wakeups a second); under load it is the cost of
+# a wakeup per frame. A service fed 2880 frames/s gets them from ZeroMQ in
+# batches (one wakeup of the I/O, ingest and worker threads serves several
+# frames); a shard fed a third as many frames wakes for nearly each one:
+# per frame, ingest 19 vs 6 us, workers 27 vs 14 us, ZeroMQ I/O 13 vs 6 us
+# (per-thread utime+stime over one bench, 10 800 vs 28 800 frames).
 #
 # e.g. tools/scripts/bench_shards.sh /work/all.kmi 1 8
 #      ROUTE=1 COMPARE=1 tools/scripts/bench_shards.sh /work/all.kmi 3 24 20
 set -euo pipefail
 INDEX="$1"; SHARDS="$2"; SESSIONS="$3"; SECONDS_RUN="${4:-8}"; BASE="${5:-27400}"
-ROUTE="${ROUTE:-0}"; COMPARE="${COMPARE:-0}"; WORKERS="${WORKERS:-2}"
+ROUTE="${ROUTE:-0}"; COMPARE="${COMPARE:-0}"; WORKERS="${WORKERS:-2}"; REPEAT="${REPEAT:-1}"
 K="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)/build/bin/kinematch"
 LOGS="$(mktemp -d)"
 TCK="$(getconf CLK_TCK)"
@@ -84,23 +99,51 @@ run_config() {
     printf 'shard %d/%d: received %s accepted %s other-shard %s, CPU %.3f s/s\n' \
       "$i" "$shards" "$r" "$a" "$o" "$cpu"
     accepted=$((accepted + a))
+    eval "ACC_$i=$a"
   done
   printf 'frames accepted over all shards: %d; frames proxy CPU %.3f s/s (over %.1f s)\n' \
     "$accepted" "$CPU_ROUTER" "$wall"
   cleanup
 }
 
-if [[ "$COMPARE" == 1 ]]; then
+# median of the arguments
+median() { printf '%s\n' "$@" | sort -g | awk '{v[NR]=$1} END {print (NR%2) ? v[(NR+1)/2] : (v[NR/2]+v[NR/2+1])/2}'; }
+
+if [[ "$COMPARE" != 1 ]]; then
+  run_config sharded "$SHARDS" "$ROUTE" $((BASE + 100))
+  exit 0
+fi
+singles=(); routers=(); plains=()
+declare -A shard_cpu ratio
+for ((round = 1; round <= REPEAT; round++)); do
+  [[ "$REPEAT" -gt 1 ]] && echo "#### round $round of $REPEAT"
   run_config single 1 0 "$BASE"
   SINGLE_CPU=$CPU_0; SINGLE_PROXY=$CPU_ROUTER
-fi
-run_config sharded "$SHARDS" "$ROUTE" $((BASE + 100))
-if [[ "$COMPARE" == 1 ]]; then
+  run_config sharded "$SHARDS" "$ROUTE" $((BASE + 100))
+  total=0
+  for ((i = 0; i < SHARDS; i++)); do eval "total=\$((total + ACC_$i))"; done
   for ((i = 0; i < SHARDS; i++)); do
-    eval "c=\$CPU_$i"
-    printf 'shard %d CPU / single service CPU: %.3f / %.3f = %.2fx\n' "$i" "$c" "$SINGLE_CPU" \
-      "$(echo "$c / $SINGLE_CPU" | bc -l)"
+    eval "c=\$CPU_$i; a=\$ACC_$i"
+    r=$(echo "$c / $SINGLE_CPU" | bc -l)
+    printf 'shard %d CPU / single service CPU: %.3f / %.3f = %.2fx (its share of the frames %.3f)\n' \
+      "$i" "$c" "$SINGLE_CPU" "$r" "$(echo "$a / $total" | bc -l)"
+    shard_cpu[$round,$i]=$c; ratio[$round,$i]=$r
   done
   printf 'frames proxy CPU: %s %.3f s/s vs plain %.3f s/s\n' \
     "$([[ $ROUTE == 1 ]] && echo routing || echo plain)" "$CPU_ROUTER" "$SINGLE_PROXY"
+  singles+=("$SINGLE_CPU"); routers+=("$CPU_ROUTER"); plains+=("$SINGLE_PROXY")
+done
+if [[ "$REPEAT" -gt 1 ]]; then
+  echo "#### medians over $REPEAT rounds"
+  printf 'single service CPU: median %.3f s/s (rounds: %s)\n' "$(median "${singles[@]}")" "${singles[*]}"
+  for ((i = 0; i < SHARDS; i++)); do
+    cs=(); rs=()
+    for ((round = 1; round <= REPEAT; round++)); do
+      cs+=("${shard_cpu[$round,$i]}"); rs+=("${ratio[$round,$i]}")
+    done
+    printf 'shard %d: CPU median %.3f s/s, ratio to the single service median %.2fx (rounds: %s)\n' \
+      "$i" "$(median "${cs[@]}")" "$(median "${rs[@]}")" "$(printf '%.2f ' "${rs[@]}")"
+  done
+  printf 'frames proxy CPU: %s median %.3f s/s vs plain %.3f s/s\n' \
+    "$([[ $ROUTE == 1 ]] && echo routing || echo plain)" "$(median "${routers[@]}")" "$(median "${plains[@]}")"
 fi
