@@ -201,6 +201,10 @@ Status Service::Start() {
     workers_.emplace_back([this] { WorkerLoop(); });
   }
   ingest_ = std::thread([this] { IngestLoop(); });
+  {
+    MutexLock lock(&ingest_mu_);
+    injecting_ = true;
+  }
   ready_.store(true);
   if (options_.log) {
     spdlog::info(
@@ -262,9 +266,26 @@ void Service::Wake(int n) {
   }
 }
 
+bool Service::Publish(std::string_view topic, std::string_view payload) {
+  const bool ok = publisher_.Publish(topic, payload);
+  if (options_.local_sink) options_.local_sink(topic, payload);
+  return ok;
+}
+
+bool Service::Inject(std::string_view topic, std::string_view payload) {
+  bool wake = false;
+  {
+    MutexLock lock(&ingest_mu_);
+    if (!injecting_) return false;
+    wake = HandleMessage(topic, payload, MonotonicMicros(), /*local=*/true);
+  }
+  if (wake) Wake(1);
+  return true;
+}
+
 bool Service::HandleMessage(std::string_view topic, std::string_view payload,
-                            int64_t now) {
-  if (options_.routed_frames) {
+                            int64_t now, bool local) {
+  if (options_.routed_frames && !local) {
     // "frame.<I>.<session>" -> "frame.<session>"; anything else (a
     // subscription of another prefix cannot bring it) is another shard's.
     if (!UnrouteFrameTopic(topic, options_.shard.index, &unrouted_topic_)) {
@@ -325,8 +346,7 @@ void Service::IngestLoop() {
   auto publish_status = [&] {
     sessions_->TakeStatus(&statuses);
     for (const SessionStatusData& d : statuses) {
-      publisher_.Publish(StatusTopic(d.session),
-                         status_encoder.EncodeSessionStatus(d));
+      Publish(StatusTopic(d.session), status_encoder.EncodeSessionStatus(d));
     }
   };
   // A burst (frames of one instant arrive back to back): received without
@@ -343,8 +363,10 @@ void Service::IngestLoop() {
     if (r == FrameSubscriber::Result::kClosed) break;
     const bool quiet = r == FrameSubscriber::Result::kTimeout;
     if (r == FrameSubscriber::Result::kMalformed) {
+      MutexLock lock(&ingest_mu_);
       sessions_->CountMalformed();
     } else if (r == FrameSubscriber::Result::kMessage) {
+      MutexLock lock(&ingest_mu_);
       to_wake += HandleMessage(topic, payload, now) ? 1 : 0;
     }
     if (!quiet) ++burst;
@@ -354,19 +376,26 @@ void Service::IngestLoop() {
     }
     if (!quiet && burst < kBurst) continue;
     burst = 0;
-    if (now - last_idle_check >= 200000) {
-      last_idle_check = now;
-      sessions_->DropIdle(now);
-      RefreshSnapshot(now);
+    {
+      MutexLock lock(&ingest_mu_);
+      if (now - last_idle_check >= 200000) {
+        last_idle_check = now;
+        sessions_->DropIdle(now);
+        RefreshSnapshot(now);
+      }
+      publish_status();
+      CopyIngestStats();
     }
-    publish_status();
-    CopyIngestStats();
     if (stats_us > 0 && now - last_stats >= stats_us && options_.log) {
       last_stats = now;
       LogStats();
     }
   }
   Wake(to_wake);
+  {
+    MutexLock lock(&ingest_mu_);
+    injecting_ = false;  // from here the ingest thread alone uses sessions_
+  }
   Drain();
 }
 
@@ -600,7 +629,7 @@ void Service::MatchAndPublish(Session* s, Worker* w) {
   std::string_view bytes = w->encoder.EncodeMatchSet(set);
   w->topic.assign(kMatchTopicPrefix.data(), kMatchTopicPrefix.size());
   w->topic += set.session;
-  const bool ok = publisher_.Publish(w->topic, bytes);
+  const bool ok = Publish(w->topic, bytes);
   const int64_t t2 = MonotonicMicros();
   const uint64_t events =
       options_.events ? PublishEvents(s, set, m.spread, w) : 0;
@@ -641,7 +670,7 @@ uint64_t Service::PublishEvents(Session* s, const MatchSetData& set,
                         : wire::RecognitionState::Ended;
     w->topic.assign(kEventTopicPrefix.data(), kEventTopicPrefix.size());
     w->topic += s->name;
-    if (publisher_.Publish(w->topic, w->encoder.EncodeRecognition(d))) ++sent;
+    if (Publish(w->topic, w->encoder.EncodeRecognition(d))) ++sent;
   }
   return sent;
 }

@@ -4,7 +4,9 @@
 //   - ingest (one): FrameSubscriber -> SessionManager::Accept (decode,
 //     validate, session table), then the accepted frame goes to its
 //     session's inbox and the session onto the run queue; drops idle
-//     sessions; logs stats. It never analyses, matches or publishes, so a
+//     sessions; logs stats. An in-process source's frames (Inject(), the
+//     WebSocket gateway) take the same steps on their caller's thread,
+//     serialised with this one. It never analyses, matches or publishes, so a
 //     slow interval fit or search never delays another session's frames.
 //   - workers (options.workers; 0 = DefaultWorkers(): one per core less
 //     the ingest thread's): take a session from the run
@@ -68,9 +70,11 @@
 #include <condition_variable>
 #include <cstdint>
 #include <deque>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <string>
+#include <string_view>
 #include <thread>
 #include <vector>
 
@@ -113,6 +117,14 @@ struct ServiceOptions {
   // The drain stops reading once the frame socket stayed empty this long.
   int drain_quiet_ms = 60;
   bool log = true;
+  // An in-process subscriber (the WebSocket gateway, tools/cli/ws_gateway.h):
+  // called with the topic and wire Envelope of every message the service
+  // publishes (MatchSet, SessionStatus, Recognition), right after it went to
+  // the match PUB (queued or not), on the thread that published it (a
+  // worker, or ingest for SessionStatus); both views are valid during the
+  // call only. It must be quick and thread-safe. Empty: none.
+  std::function<void(std::string_view topic, std::string_view payload)>
+      local_sink;
 
   bool IsValid(std::string* error) const;
 };
@@ -199,15 +211,26 @@ class Service {
   // True between a successful Start() (index loaded, sockets attached) and
   // Stop().
   bool ready() const { return ready_.load(); }
+  // A frame from an in-process source (the WebSocket gateway): topic
+  // "frame.<session>" and a wire Envelope, decoded, validated, counted and
+  // queued exactly as one from the frame socket (shard ownership included;
+  // never routed), on the caller's thread, serialised with the ingest
+  // thread, with no socket or thread between. Like ingest it waits while
+  // that session's inbox is full (kMaxPendingFrames). False when the
+  // service is not running (before Start, or once Stop began). Any thread.
+  bool Inject(std::string_view topic, std::string_view payload);
   // Worker threads (options.workers, or DefaultWorkers() for 0).
   int workers() const { return options_.workers; }
 
  private:
   struct Worker;  // a worker thread's reusable buffers
   void IngestLoop();
-  // Returns true when it scheduled a session that was idle.
+  // Returns true when it scheduled a session that was idle. local: from
+  // Inject() (topic never routed). Under ingest_mu_.
   bool HandleMessage(std::string_view topic, std::string_view payload,
-                     int64_t now_us);
+                     int64_t now_us, bool local = false);
+  // The match PUB, then options_.local_sink.
+  bool Publish(std::string_view topic, std::string_view payload);
   // Appends the session's accepted frame to its inbox and schedules it;
   // true when it was newly scheduled (a worker may need waking).
   bool Enqueue(const std::shared_ptr<Session>& s, int64_t now_us);
@@ -238,6 +261,10 @@ class Service {
   std::unique_ptr<SessionManager> sessions_;
 
   std::atomic<bool> stop_ingest_{false};
+  // Serialises the ingest thread's use of sessions_ (and its own members)
+  // with Inject()'s callers.
+  Mutex ingest_mu_;
+  bool injecting_ GUARDED_BY(ingest_mu_) = false;  // Inject() admitted
   std::thread ingest_;
   std::vector<std::thread> workers_;
 

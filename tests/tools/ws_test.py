@@ -16,8 +16,8 @@ the server's Boost.Beast.
     subscriptions (64 taken, the rest refused, then closed), a client that
     never reads (dropped as a slow consumer), a half-open connection
     (closed after the idle timeout).
-  - CURVE on: a loopback --http still takes WebSocket frames (through the
-    gateway's own admitted key pair) and relays MatchSets; a non-loopback
+  - CURVE on: a loopback --http still takes WebSocket frames (handed to
+    the service in process: no key) and relays MatchSets; a non-loopback
     one (--http-any 0.0.0.0) refuses /ws with 403.
 Positions come from kinematch.load_motion (the loader replay uses), so the
 two doors see the same floats. Exit 0 on success, 1 on failure.
@@ -353,9 +353,6 @@ async def curve_checks(args, tmp):
         ok = port is not None and wait_until(lambda: healthz_ms(port), 30) is not None
         check(ok, 'CURVE serve --http on loopback is up')
         got = []
-        # The relay's SUB needs its CURVE handshake with the match PUB before
-        # a status can reach it (ZeroMQ's slow joiner, as for any client).
-        time.sleep(1.0)
         if ok:
             async with websockets.connect('ws://127.0.0.1:%d/ws' % port) as ws:
                 await ws.send(json.dumps({'type': 'subscribe', 'session': 'c1'}))

@@ -4,46 +4,15 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
-#include <chrono>
-#include <cmath>
-#include <zmq.hpp>
 
 #include "adapters/wire/wire_codec.h"
-#include "stream/curve.h"
-#include "stream/frame_subscriber.h"
-#include "stream/osc_out.h"
 #include "tools/cli/json.h"
 #include "tools/cli/wire_json.h"
 #include "tools/cli/ws_request.h"
 
 namespace kinematch::tools {
 
-struct WsGateway::Zmq {
-  zmq::context_t context{1};
-  ZapHandler zap;  // unused (client role only); StartCurve wants one
-  zmq::socket_t frames{context, zmq::socket_type::xpub};
-  bool frames_open = false;
-  CurveOptions frames_curve;  // client role, set by Prepare
-  WireEncoder encoder;        // server thread only
-  WsRequest request;          // server thread only (scratch)
-  SubscriberOptions source;   // match SUB, client role set by Prepare
-  FrameSubscriber matches;
-};
-
 namespace {
-
-// A Z85 key pair of the gateway's, admitted by `server`'s CURVE server role;
-// *client gets the client role towards it.
-Status AdmitClient(CurveOptions* server, CurveOptions* client) {
-  std::string pub, secret;
-  if (Status st = GenerateCurveKeyPair(&pub, &secret); !st.ok()) return st;
-  StatusOr<std::string> server_public = CurvePublicKey(server->server_secret);
-  if (!server_public.ok()) return server_public.status();
-  server->authorized.push_back(pub);
-  client->server_public = *server_public;
-  client->client_secret = secret;
-  return Status::Ok();
-}
 
 std::string Cut(std::string_view s, size_t n) {
   return std::string(s.substr(0, n)) + (s.size() > n ? "..." : "");
@@ -53,34 +22,32 @@ bool StartsWith(std::string_view s, std::string_view prefix) {
   return s.substr(0, prefix.size()) == prefix;
 }
 
+// The session a published message's topic names ("match.S", "status.S",
+// "event.S"); false for another topic.
+bool TopicSession(std::string_view topic, std::string_view* session) {
+  for (std::string_view prefix :
+       {kMatchTopicPrefix, kStatusTopicPrefix, kEventTopicPrefix}) {
+    if (StartsWith(topic, prefix)) {
+      *session = topic.substr(prefix.size());
+      return true;
+    }
+  }
+  return false;
+}
+
 }  // namespace
 
-WsGateway::WsGateway(const WsGatewayOptions& options)
-    : options_(options), zmq_(std::make_unique<Zmq>()) {}
+WsGateway::WsGateway(const WsGatewayOptions& options) : options_(options) {}
 
 WsGateway::~WsGateway() { Stop(); }
 
-Status WsGateway::Prepare(ServiceOptions* service) {
+void WsGateway::Prepare(ServiceOptions* service) {
   curve_ =
       service->frames.curve.is_server() || service->matches.curve.is_server();
-  zmq_->source = SubscriberOptions();
-  zmq_->source.connect = true;
-  zmq_->source.topics = {std::string(kMatchTopicPrefix),
-                         std::string(kStatusTopicPrefix),
-                         std::string(kEventTopicPrefix)};
-  if (service->frames.curve.is_server()) {
-    if (Status st = AdmitClient(&service->frames.curve, &zmq_->frames_curve);
-        !st.ok()) {
-      return st.WithPrefix("/ws with CURVE");
-    }
-  }
-  if (service->matches.curve.is_server()) {
-    if (Status st = AdmitClient(&service->matches.curve, &zmq_->source.curve);
-        !st.ok()) {
-      return st.WithPrefix("/ws with CURVE");
-    }
-  }
-  return Status::Ok();
+  service->local_sink = [this](std::string_view topic,
+                               std::string_view payload) {
+    OnPublished(topic, payload);
+  };
 }
 
 void WsGateway::Register(http::Server* server) {
@@ -96,9 +63,7 @@ void WsGateway::Register(http::Server* server) {
     }
     if (!ready_.load()) {
       refusal->status = 503;
-      refusal->body =
-          "WebSocket not available: the service is not ready, or serve "
-          "connects its endpoints (--frames-connect/--matches-connect)\n";
+      refusal->body = "WebSocket not available: the service is not ready\n";
       return false;
     }
     return true;
@@ -119,61 +84,16 @@ void WsGateway::Register(http::Server* server) {
   server->WebSocket("/ws", std::move(h));
 }
 
-Status WsGateway::Start(const std::string& frames_endpoint,
-                        const std::string& matches_endpoint) {
-  StatusOr<std::string> frames = ConnectableEndpoint(frames_endpoint);
-  if (!frames.ok()) return frames.status().WithPrefix("/ws frames");
-  StatusOr<std::string> matches = ConnectableEndpoint(matches_endpoint);
-  if (!matches.ok()) return matches.status().WithPrefix("/ws matches");
-  if (Status st = StartCurve(zmq_->frames_curve, "/ws frames " + *frames,
-                             &zmq_->context, &zmq_->zap);
-      !st.ok()) {
-    return st;
-  }
-  try {
-    ApplyCurve(zmq_->frames_curve, &zmq_->frames);
-    zmq_->frames.set(zmq::sockopt::sndhwm, 100000);
-    zmq_->frames.set(zmq::sockopt::linger, 200);
-    zmq_->frames.set(zmq::sockopt::rcvtimeo, 2000);
-    zmq_->frames.connect(*frames);
-    // The service's SUB subscribes to every topic once connected: wait for
-    // it, so that a client's first frame (its skeleton) is not lost.
-    zmq::message_t sub;
-    if (!zmq_->frames.recv(sub)) {
-      return Status::IoError("/ws frames " + *frames +
-                             ": no subscription from the service within 2 s");
-    }
-    zmq_->frames_open = true;
-  } catch (const zmq::error_t& e) {
-    return Status::IoError("/ws frames " + *frames + ": " + e.what());
-  }
-  zmq_->source.endpoint = *matches;
-  if (Status st = zmq_->matches.Open(zmq_->source); !st.ok()) {
-    return st.WithPrefix("/ws matches");
-  }
-  stop_.store(false);
-  relay_ = std::thread([this] { RelayLoop(); });
-  // The SUB's subscription reaches the service's PUB after the connection
-  // (and CURVE handshake): give it that before the first client's frames.
-  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+void WsGateway::Start(Service* service) {
+  service_.store(service);
   ready_.store(true);
-  return Status::Ok();
 }
 
 void WsGateway::Stop() {
   ready_.store(false);
-  if (relay_.joinable()) {
-    stop_.store(true);
-    relay_.join();
-  }
-  zmq_->matches.Close();
-  {
-    MutexLock lock(&mu_);
-    for (auto& [id, c] : clients_) c.peer->Close("server stopping");
-    clients_.clear();
-  }
-  // The frame PUB belongs to the HTTP thread's handlers; it closes with
-  // the gateway (after the server stopped).
+  MutexLock lock(&mu_);
+  for (auto& [id, c] : clients_) c.peer->Close("server stopping");
+  clients_.clear();
 }
 
 WsGatewayStats WsGateway::stats() const {
@@ -187,17 +107,13 @@ WsGatewayStats WsGateway::stats() const {
   return s;
 }
 
-bool WsGateway::Publish(const std::string& topic, std::string_view payload) {
-  if (!zmq_->frames_open) return false;
-  try {
-    if (zmq_->frames.send(
-            zmq::const_buffer(topic.data(), topic.size()),
-            zmq::send_flags::sndmore | zmq::send_flags::dontwait)) {
-      zmq_->frames.send(zmq::const_buffer(payload.data(), payload.size()),
-                        zmq::send_flags::none);
-      return true;
-    }
-  } catch (const zmq::error_t&) {
+bool WsGateway::Forward(std::string_view session, std::string_view envelope) {
+  Service* service = service_.load();
+  topic_.assign(kFrameTopicPrefix.data(), kFrameTopicPrefix.size());
+  topic_ += session;
+  if (ready_.load() && service != nullptr &&
+      service->Inject(topic_, envelope)) {
+    return true;
   }
   send_failed_.fetch_add(1);
   return false;
@@ -229,16 +145,17 @@ void WsGateway::OnMessage(const std::shared_ptr<http::Peer>& peer,
     return Refuse(peer, "a binary message must be a KMW1 Frame Envelope: " +
                             Cut(st.message(), 200));
   }
-  if (Publish(FrameTopic(frame.session), data)) frames_binary_.fetch_add(1);
+  if (Forward(frame.session, data)) frames_binary_.fetch_add(1);
 }
 
 std::string WsGateway::OnJson(const std::shared_ptr<http::Peer>& peer,
                               std::string_view text) {
-  WsRequest& r = zmq_->request;  // server thread only: buffers reused
+  WsRequest& r = request_;  // server thread only: buffers reused
   if (std::string why = ParseWsRequest(text, &r); !why.empty()) return why;
   if (r.kind == WsRequest::Kind::kFrame) {
-    const std::string_view payload = zmq_->encoder.EncodeFrame(r.frame());
-    if (Publish(FrameTopic(r.session), payload)) frames_json_.fetch_add(1);
+    if (Forward(r.session, encoder_.EncodeFrame(r.frame()))) {
+      frames_json_.fetch_add(1);
+    }
     return "";
   }
   const bool subscribe = r.kind == WsRequest::Kind::kSubscribe;
@@ -263,25 +180,32 @@ std::string WsGateway::OnJson(const std::shared_ptr<http::Peer>& peer,
   return "";
 }
 
-void WsGateway::RelayLoop() {
-  std::string json, session;
-  while (!stop_.load()) {
-    std::string_view topic, payload;
-    const FrameSubscriber::Result r = zmq_->matches.Receive(&topic, &payload);
-    if (r == FrameSubscriber::Result::kClosed) break;
-    if (r != FrameSubscriber::Result::kMessage) continue;
-    if (!WireMessageJson(payload, &json, &session)) continue;
-    auto message = std::make_shared<const std::string>(json);
+void WsGateway::OnPublished(std::string_view topic, std::string_view payload) {
+  if (!ready_.load(std::memory_order_relaxed)) return;
+  std::string_view session;
+  if (!TopicSession(topic, &session)) return;
+  // Per publishing thread: who wants it, and its JSON (made only then).
+  thread_local std::vector<std::shared_ptr<http::Peer>> to;
+  thread_local std::string json, name;
+  {
     MutexLock lock(&mu_);
     for (auto& [id, c] : clients_) {
       for (const std::string& p : c.prefixes) {
         if (StartsWith(session, p)) {
-          if (c.peer->Send(message)) relayed_.fetch_add(1);
+          to.push_back(c.peer);
           break;
         }
       }
     }
   }
+  if (to.empty()) return;
+  if (WireMessageJson(payload, &json, &name)) {
+    auto message = std::make_shared<const std::string>(json);
+    for (const std::shared_ptr<http::Peer>& peer : to) {
+      if (peer->Send(message)) relayed_.fetch_add(1);
+    }
+  }
+  to.clear();  // holds no peer past the call
 }
 
 }  // namespace kinematch::tools

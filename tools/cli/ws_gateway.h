@@ -8,39 +8,37 @@
 //       (skeleton on a session's first frame and when the rig changes, as on
 //       the wire; capture_time_us optional), or a binary message holding a
 //       KMW1 Frame Envelope as ZeroMQ clients send it. Either becomes the
-//       wire Envelope on topic frame.<session> and goes to the service's
-//       frame SUB over a ZeroMQ PUB of the gateway's own (CURVE with a key
-//       pair of its own when the service's frames endpoint is a CURVE
-//       server), so the service's validation, limits, session table and drop
-//       reasons apply as to any ZeroMQ client, and its SessionStatus tells
-//       the subscribers why a frame was dropped;
+//       wire Envelope of topic frame.<session> and goes into the service
+//       with Service::Inject on the HTTP server's thread (no socket, no
+//       thread between), so the service's validation, limits, session
+//       table and drop reasons apply as to any ZeroMQ client, and its
+//       SessionStatus tells the subscribers why a frame was dropped;
 //   {"type":"subscribe","session":PREFIX}, {"type":"unsubscribe",...}:
 //       the sessions whose names start with PREFIX ("" = all), at most
 //       max_subscriptions per client.
 // Out (service -> client): the service's MatchSets, SessionStatus and
-//   Recognition events of the subscribed sessions, relayed from its match
-//   PUB (a SUB of the gateway's, as OSC out does), each one text message of
-//   exactly the JSON of `watch --json` (tools/cli/wire_json.h); and the
+//   Recognition events of the subscribed sessions, handed over by the
+//   service as it publishes them (ServiceOptions::local_sink, on the
+//   publishing worker's thread: converted to JSON there, only when a client
+//   wants it, and queued to the HTTP thread's writes), each one text message
+//   of exactly the JSON of `watch --json` (tools/cli/wire_json.h); and the
 //   gateway's own replies: {"type":"subscribed","session":P},
 //   {"type":"unsubscribed","session":P}, {"type":"error","error":WHY}.
+// So a frame takes the hops a ZeroMQ one does (network thread, then a
+// worker), and so does a MatchSet (worker, then network thread).
 // A message the gateway refuses (malformed JSON, a missing field, too many
 // subscriptions, a binary message that is not a Frame) gets an error
 // reply; after max_refusals of them the client is closed ("too many refused
 // messages"). Size, queue and idle bounds are the HTTP server's
-// (stream/http_server.h).
+// (stream/http_server.h): a client that does not read is dropped as a slow
+// consumer, never buffered without bound, and never slows the service.
 // With CURVE on (either service endpoint a CURVE server), /ws is refused
 // (403) unless the HTTP server is bound to a loopback address: CURVE
 // authenticates ZeroMQ clients, and the WebSocket has no keys, so only
-// local processes may use it.
-// The gateway needs the service's frames and matches endpoints bound (not
-// --frames-connect / --matches-connect); otherwise /ws answers 503. As for
-// any ZeroMQ subscriber (and OSC out), a message the service publishes
-// before the relay's subscription reached its PUB (a few ms after Start, a
-// CURVE handshake longer on a loaded machine) is not relayed; Start waits
-// 200 ms for it before /ws opens.
+// local processes may use it. /ws answers 503 until Start.
 //
-// Thread safety: Prepare, Register, Start, Stop from one thread; the rest
-// runs on the HTTP server's thread and the relay thread.
+// Thread safety: Prepare, Register, Start, Stop from one thread; the
+// handlers run on the HTTP server's thread, the sink on the service's.
 
 #ifndef KINEMATCH_TOOLS_CLI_WS_GATEWAY_H_
 #define KINEMATCH_TOOLS_CLI_WS_GATEWAY_H_
@@ -51,13 +49,14 @@
 #include <memory>
 #include <string>
 #include <string_view>
-#include <thread>
 #include <vector>
 
+#include "adapters/wire/wire_codec.h"
 #include "core/status.h"
 #include "core/thread_annotations.h"
 #include "stream/http_server.h"
 #include "stream/service.h"
+#include "tools/cli/ws_request.h"
 
 namespace kinematch::tools {
 
@@ -72,7 +71,7 @@ struct WsGatewayStats {
   uint64_t frames_binary = 0;  // binary Envelopes forwarded
   uint64_t refused = 0;        // messages answered with an error
   uint64_t relayed = 0;        // messages sent to clients (all clients)
-  uint64_t send_failed = 0;    // frames the PUB could not queue
+  uint64_t send_failed = 0;    // frames the service did not take (stopped)
 };
 
 class WsGateway {
@@ -82,19 +81,18 @@ class WsGateway {
   WsGateway(const WsGateway&) = delete;
   WsGateway& operator=(const WsGateway&) = delete;
 
-  // Before the service opens its sockets: where its endpoints are CURVE
-  // servers, admits a fresh key pair of the gateway's for each.
-  Status Prepare(ServiceOptions* service);
+  // Before the Service is made from *service: sets its local_sink to the
+  // gateway's relay and notes whether CURVE is on.
+  void Prepare(ServiceOptions* service);
   // GET /ws on `server` (before the server's Start; must outlive the
   // gateway's use, i.e. stop the server before the gateway).
   void Register(http::Server* server);
-  // After Service::Start, with its bound endpoints: connects the frame PUB
-  // (waiting up to 2 s for the service's subscription, so that no first
-  // frame is lost to ZeroMQ's slow joiner) and the match SUB.
-  Status Start(const std::string& frames_endpoint,
-               const std::string& matches_endpoint);
-  // Stops relaying (call after the HTTP server's Stop, or before the
-  // service's: either order is safe).
+  // After Service::Start: /ws opens, frames go to `service` (which must
+  // outlive the HTTP server's handlers: stop the server before destroying
+  // the service).
+  void Start(Service* service);
+  // Stops relaying and closes the clients (either order with the service's
+  // and the server's Stop is safe).
   void Stop();
   bool ready() const { return ready_.load(); }
   WsGatewayStats stats() const;
@@ -105,7 +103,6 @@ class WsGateway {
     std::vector<std::string> prefixes;
     int refusals = 0;
   };
-  struct Zmq;
   void OnMessage(const std::shared_ptr<http::Peer>& peer, std::string_view data,
                  bool binary);
   // An error reply; closes the client after max_refusals.
@@ -113,16 +110,20 @@ class WsGateway {
   // A JSON message; "" when done, else why it was refused.
   std::string OnJson(const std::shared_ptr<http::Peer>& peer,
                      std::string_view text);
-  bool Publish(const std::string& topic, std::string_view payload);
-  void RelayLoop();
+  // A frame Envelope into the service.
+  bool Forward(std::string_view session, std::string_view envelope);
+  // ServiceOptions::local_sink: one published message to its subscribers.
+  void OnPublished(std::string_view topic, std::string_view payload);
 
   WsGatewayOptions options_;
   http::Server* server_ = nullptr;
   bool curve_ = false;
-  std::unique_ptr<Zmq> zmq_;
+  std::atomic<Service*> service_{nullptr};
   std::atomic<bool> ready_{false};
-  std::atomic<bool> stop_{false};
-  std::thread relay_;
+  // Server thread only: reused for every JSON frame.
+  WireEncoder encoder_;
+  WsRequest request_;
+  std::string topic_;
 
   Mutex mu_;
   std::map<uint64_t, Client> clients_ GUARDED_BY(mu_);

@@ -299,12 +299,7 @@ int Serve(const ServeFlags& f, const ShardSpec& shard, ServiceOptions o) {
       return kExitBadInput;
     }
   }
-  if (!f.http.empty()) {
-    if (Status st = ws.Prepare(&o); !st.ok()) {
-      spdlog::error("{}", st.ToString());
-      return kExitBadInput;
-    }
-  }
+  if (!f.http.empty()) ws.Prepare(&o);
   Service service(std::move(*db), o);  // the service holds the only reference
   if (Status st = service.Start(); !st.ok()) {
     spdlog::error("{}", st.ToString());
@@ -317,13 +312,7 @@ int Serve(const ServeFlags& f, const ShardSpec& shard, ServiceOptions o) {
       return kExitBadInput;
     }
   }
-  if (!f.http.empty() && !o.frames.connect && !o.matches.connect) {
-    if (Status st =
-            ws.Start(service.frames_endpoint(), service.matches_endpoint());
-        !st.ok()) {
-      spdlog::warn("http: /ws off: {}", st.ToString());
-    }
-  }
+  if (!f.http.empty()) ws.Start(&service);
   watcher.set_service(&service);
   http_server.set_service(&service);
   // From here /healthz answers 200: READY=1 (Type=notify) only now.
