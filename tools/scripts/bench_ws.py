@@ -2,27 +2,51 @@
 """tools/scripts/bench_ws.py: the latency the WebSocket JSON door adds over
 the ZeroMQ binary path, measured in one run by one client.
 
-Starts `kinematch serve --http` on INDEX, then streams a real clip in lock
-step at its rate (120 Hz for HDM05) as N sessions over ZeroMQ (FlatBuffers
-Envelopes from kinematch.wire.encode_frame on a PUB; MatchSets back on a SUB:
-libzmq through ctypes, no binding needed) and, at the same ticks, N sessions
-over the WebSocket (JSON frames; MatchSets back as JSON). Latency of a
-MatchSet = when the client received it - when the client sent the frame it
-ends at (its seq), on the client's monotonic clock: both doors include
-encoding, the service and the way back. Prints p50/p99 per door and the
-added p99; --json appends the row as one JSON object.
+Each run starts `kinematch serve --http` on INDEX, then streams a real clip
+in lock step at its rate (120 Hz for HDM05) as N sessions over ZeroMQ
+(FlatBuffers Envelopes from kinematch.wire.encode_frame on a PUB; MatchSets
+back on a SUB: libzmq through ctypes) and, at the same ticks, N sessions over
+the WebSocket (JSON frames; MatchSets back as JSON). The doors are
+interleaved session by session (zmq0, ws0, zmq1, ws1, ..., the order
+flipped every tick), so neither door's frames always reach the service
+first. Latency of a MatchSet = when the client received it - when the client
+sent the frame it ends at (its seq), on the client's monotonic clock: both
+doors include encoding, the service and the way back.
 
-  /usr/bin/python3 tools/scripts/bench_ws.py --kinematch build/bin/kinematch \
-      --python build/python --index all.kmi --clip FILE.amc --sessions 8
+The client keeps its own cost per message small and alike on both doors, so
+that what is measured is the server's: the ZeroMQ sends and receives are
+single libzmq calls; the WebSocket is a minimal RFC 6455 client on a plain
+socket here (the frame text built from positions serialised once, a zero
+masking key, so a send is one sendall), and each door's receiver is a
+thread blocked in a call that releases the GIL (zmq_msg_recv,
+socket.recv), stamping the time before decoding. (The tests use Python's
+`websockets` as the independent client; this is a benchmark.)
+
+--runs R repeats the whole run (a fresh serve each time) and prints each
+run's ZeroMQ p50/p99, WebSocket p50/p99 and the added p50/p99, then the
+median of each over the runs. --hostile makes every other --hostile-period
+seconds of each run hostile: another thread sends the WebSocket the bad input
+of tests/tools/ws_test.py (malformed JSON, a 100 MB message, 10 000
+subscriptions, a client that never reads, half-open connections) while the
+sessions stream; the ZeroMQ latencies of frames sent in hostile periods and
+in quiet ones are reported apart (the goal: the ZeroMQ path keeps its
+latency meanwhile). --json appends each run's row as one JSON object.
+
+  /usr/bin/python3 tools/scripts/bench_ws.py --kinematch build/bin/kinematch \\
+      --python build/python --index all.kmi --clip FILE.amc --sessions 8 \\
+      --seconds 20 --runs 5 [--hostile]
 """
 import argparse
-import asyncio
+import base64
 import ctypes
 import json
+import multiprocessing
 import os
 import re
 import signal
 import socket
+import statistics
+import struct
 import subprocess
 import sys
 import tempfile
@@ -39,6 +63,7 @@ class Zmq:
         self.lib = ctypes.CDLL('libzmq.so.5')
         L = self.lib
         L.zmq_ctx_new.restype = ctypes.c_void_p
+        L.zmq_ctx_term.argtypes = [ctypes.c_void_p]
         L.zmq_socket.restype = ctypes.c_void_p
         L.zmq_socket.argtypes = [ctypes.c_void_p, ctypes.c_int]
         L.zmq_connect.argtypes = [ctypes.c_void_p, ctypes.c_char_p]
@@ -57,6 +82,8 @@ class Zmq:
 
     def socket(self, kind, endpoint, subscribe=None, rcvtimeo=None):
         s = self.lib.zmq_socket(self.ctx, kind)
+        linger = ctypes.c_int(0)
+        self.lib.zmq_setsockopt(s, 17, ctypes.byref(linger), 4)  # ZMQ_LINGER
         if subscribe is not None:
             b = subscribe.encode()
             self.lib.zmq_setsockopt(s, ZMQ_SUBSCRIBE, b, len(b))
@@ -71,19 +98,104 @@ class Zmq:
         self.lib.zmq_send(s, payload, len(payload), 0)
 
     def recv(self, s):
-        """[parts] of one message, or None on timeout."""
+        """(receive time, [parts]) of one message, or None on timeout."""
         parts = []
         msg = ctypes.create_string_buffer(64)  # zmq_msg_t
+        t = None
         while True:
             self.lib.zmq_msg_init(msg)
             if self.lib.zmq_msg_recv(msg, s, 0) < 0:
                 self.lib.zmq_msg_close(msg)
                 return None
+            if t is None:
+                t = time.monotonic()
             parts.append(ctypes.string_at(self.lib.zmq_msg_data(msg), self.lib.zmq_msg_size(msg)))
             more = self.lib.zmq_msg_more(msg)
             self.lib.zmq_msg_close(msg)
             if not more:
-                return parts
+                return t, parts
+
+    def close(self, *socks):
+        for s in socks:
+            self.lib.zmq_close(s)
+        self.lib.zmq_ctx_term(self.ctx)
+
+
+# --- a minimal WebSocket client (RFC 6455) on a plain socket ------------------
+class RawWs:
+    """Client side of one WebSocket: text sends with a zero masking key (a
+    valid key that leaves the payload as it is), blocking receives."""
+
+    def __init__(self, port, path='/ws', timeout=10):
+        self.sock = socket.create_connection(('127.0.0.1', port), timeout=timeout)
+        self.sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        key = base64.b64encode(os.urandom(16)).decode()
+        self.sock.sendall(('GET %s HTTP/1.1\r\nHost: 127.0.0.1:%d\r\nUpgrade: websocket\r\n'
+                           'Connection: Upgrade\r\nSec-WebSocket-Key: %s\r\n'
+                           'Sec-WebSocket-Version: 13\r\n\r\n' % (path, port, key)).encode())
+        head = b''
+        while b'\r\n\r\n' not in head:
+            chunk = self.sock.recv(4096)
+            if not chunk:
+                raise OSError('closed during the handshake')
+            head += chunk
+        status = head.split(b'\r\n', 1)[0]
+        if b' 101 ' not in status:
+            raise OSError('no upgrade: ' + status.decode(errors='replace'))
+        self.buf = head.split(b'\r\n\r\n', 1)[1]
+        self.send_lock = threading.Lock()
+        self.sock.settimeout(None)
+
+    @staticmethod
+    def header(opcode, n):
+        if n < 126:
+            return struct.pack('!BB', 0x80 | opcode, 0x80 | n) + b'\0\0\0\0'
+        if n < 65536:
+            return struct.pack('!BBH', 0x80 | opcode, 0x80 | 126, n) + b'\0\0\0\0'
+        return struct.pack('!BBQ', 0x80 | opcode, 0x80 | 127, n) + b'\0\0\0\0'
+
+    def send(self, data, opcode=1):
+        if isinstance(data, str):
+            data = data.encode()
+        with self.send_lock:
+            self.sock.sendall(self.header(opcode, len(data)) + data)
+
+    def _need(self, n):
+        while len(self.buf) < n:
+            chunk = self.sock.recv(1 << 16)
+            if not chunk:
+                raise OSError('closed')
+            self.buf += chunk
+
+    def recv(self):
+        """(receive time, opcode, payload) of the next data message; pings
+        are answered. Raises OSError when the connection closes."""
+        while True:
+            self._need(2)
+            b0, b1 = self.buf[0], self.buf[1]
+            n, at = b1 & 0x7f, 2
+            if n == 126:
+                self._need(4)
+                n, at = struct.unpack('!H', self.buf[2:4])[0], 4
+            elif n == 127:
+                self._need(10)
+                n, at = struct.unpack('!Q', self.buf[2:10])[0], 10
+            self._need(at + n)
+            t = time.monotonic()
+            payload, self.buf = self.buf[at:at + n], self.buf[at + n:]
+            opcode = b0 & 0x0f
+            if opcode == 9:
+                self.send(payload, opcode=10)  # pong
+            elif opcode == 8:
+                raise OSError('closed by the server')
+            elif opcode in (1, 2):
+                return t, opcode, payload
+
+    def close(self):
+        try:
+            self.sock.close()
+        except OSError:
+            pass
 
 
 def percentile(xs, p):
@@ -94,107 +206,78 @@ def percentile(xs, p):
     return xs[k]
 
 
-async def bench(args, port, frames_ep, matches_ep):
-    import websockets
-    sys.path.insert(0, args.python)
-    import kinematch
-    motion = kinematch.load_motion(args.clip)
-    n = args.sessions
-    zmq = Zmq()
-    pub = zmq.socket(ZMQ_PUB, frames_ep)
-    sub = zmq.socket(ZMQ_SUB, matches_ep, subscribe='match.zmq', rcvtimeo=200)
-    sent = {}  # (session, seq) -> client monotonic send time
-    lat = {'zmq': [], 'ws': []}
-    stop = threading.Event()
-    warm_seq = int(args.warmup * motion.fps)
-
-    def zmq_reader():
-        while not stop.is_set():
-            parts = zmq.recv(sub)
-            if parts is None or len(parts) != 2:
-                continue
-            t = time.monotonic()
-            m = kinematch.wire.decode(parts[1])
-            if m.get('type') == 'match_set' and m['seq'] > warm_seq:
-                t0 = sent.get((m['session'], m['seq']))
-                if t0 is not None:
-                    lat['zmq'].append(t - t0)
-    reader = threading.Thread(target=zmq_reader, daemon=True)
-    reader.start()
-    skeleton = {'joints': list(motion.joints), 'parents': [int(p) for p in motion.parents]}
-    frames = [motion.frames[i].reshape(-1).tolist() for i in range(motion.num_frames)]
-    url = 'ws://127.0.0.1:%d/ws' % port
-    ws_ready = threading.Event()
-
-    def ws_receiver():
-        # Its own connection and event loop on its own thread, as the ZeroMQ
-        # reader has: the sending loop never delays a receive timestamp.
-        async def receive():
-            async with websockets.connect(url, max_size=1 << 24) as rx:
-                await rx.send(json.dumps({'type': 'subscribe', 'session': 'ws'}))
-                await rx.recv()
-                ws_ready.set()
-                while not stop.is_set():
-                    try:
-                        raw = await asyncio.wait_for(rx.recv(), 0.2)
-                    except asyncio.TimeoutError:
-                        continue
-                    t = time.monotonic()
-                    m = json.loads(raw)
-                    if 'type' not in m and m['seq'] > warm_seq:
-                        t0 = sent.get((m['session'], m['seq']))
-                        if t0 is not None:
-                            lat['ws'].append(t - t0)
-        asyncio.run(receive())
-    wr = threading.Thread(target=ws_receiver, daemon=True)
-    wr.start()
-    ws_ready.wait(10)
-    async with websockets.connect(url, max_size=1 << 24) as ws:
-        await asyncio.sleep(1.0)  # subscriptions settle (ZeroMQ's slow joiner)
-        period = 1.0 / motion.fps
-        ticks = int(args.seconds * motion.fps)
-        t_start = time.monotonic()
-        for k in range(ticks):
-            seq = k + 1
-            i = k % motion.num_frames
-            # Alternate which door goes first, so neither always waits.
-            order = ('zmq', 'ws') if k % 2 == 0 else ('ws', 'zmq')
-            for door in order:
-                for s in range(n):
-                    name = '%s%d' % (door, s)
-                    if door == 'zmq':
-                        buf = kinematch.wire.encode_frame(name, seq, motion.fps, motion.frames[i],
-                                                          motion if k == 0 else None)
-                        sent[(name, seq)] = time.monotonic()
-                        zmq.send(pub, b'frame.' + name.encode(), buf)
-                    else:
-                        msg = {'type': 'frame', 'session': name, 'seq': seq, 'fps': motion.fps,
-                               'positions': frames[i]}
-                        if k == 0:
-                            msg['skeleton'] = skeleton
-                        text = json.dumps(msg)
-                        sent[(name, seq)] = time.monotonic()
-                        await ws.send(text)
-            delay = t_start + (k + 1) * period - time.monotonic()
-            await asyncio.sleep(max(0.0, delay))
-        await asyncio.sleep(1.5)
-    stop.set()
-    reader.join()
-    wr.join()
-    return lat
+# --- the hostile WebSocket clients (tests/tools/ws_test.py's cases) ----------
+def hostile_round(port, end, keep):
+    """One round of bad input, cut short at `end` (monotonic); `keep`
+    collects connections left open (the client that never reads, the
+    half-open ones) until the period ends."""
+    cases = 0
+    try:  # malformed JSON and wrong fields, 200 messages
+        ws = RawWs(port)
+        for i in range(200):
+            ws.send('{"type": "frame", "session": ' if i % 2 else '{"type": "frame", "seq": -1}')
+        ws.close()
+        cases += 1
+    except OSError:
+        pass
+    if time.monotonic() >= end:
+        return cases
+    try:  # a 100 MB message: the server closes at its 1 MB bound
+        ws = RawWs(port)
+        ws.sock.sendall(RawWs.header(1, 100 << 20))
+        chunk = b'x' * (1 << 20)
+        for _ in range(100):
+            ws.sock.sendall(chunk)
+        ws.close()
+    except OSError:
+        cases += 1  # refused: the connection closed before it all went
+    if time.monotonic() >= end:
+        return cases
+    try:  # 10 000 subscriptions (64 taken, then refusals, then closed)
+        ws = RawWs(port)
+        for i in range(10000):
+            if i % 500 == 0 and time.monotonic() >= end:
+                break
+            ws.send('{"type":"subscribe","session":"h%d"}' % i)
+        ws.close()
+        cases += 1
+    except OSError:
+        cases += 1
+    try:  # a client that never reads: subscribed to every session
+        ws = RawWs(port)
+        ws.send('{"type":"subscribe","session":""}')
+        keep.append(ws)
+        cases += 1
+    except OSError:
+        pass
+    try:  # half-open: upgraded, then silent; and a request never finished
+        keep.append(RawWs(port))
+        s = socket.create_connection(('127.0.0.1', port), timeout=5)
+        s.sendall(b'GET /ws HTTP/1.1\r\nHost: x\r\n')
+        keep.append(s)
+        cases += 1
+    except OSError:
+        pass
+    return cases
 
 
-def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument('--kinematch', required=True)
-    ap.add_argument('--python', required=True, help='folder of the kinematch module')
-    ap.add_argument('--index', required=True)
-    ap.add_argument('--clip', required=True, help='a real file streamed by every session')
-    ap.add_argument('--sessions', type=int, default=8, help='per door')
-    ap.add_argument('--seconds', type=float, default=20)
-    ap.add_argument('--warmup', type=float, default=2, help='seconds not measured')
-    ap.add_argument('--json', default='', help='append the row to this file')
-    args = ap.parse_args()
+def hostile(port, periods, cases):
+    """Runs hostile_round back to back inside each of `periods` ([start, end)
+    on the monotonic clock); between them closes what it kept open."""
+    keep = []
+    for start, end in periods:
+        while time.monotonic() < start:
+            time.sleep(0.01)
+        while time.monotonic() < end:
+            n = hostile_round(port, end, keep)
+            with cases.get_lock():
+                cases.value += n
+        for c in keep:
+            c.close()
+        keep.clear()
+
+
+def run_once(args, motion, kinematch, run_index):
     socks = [socket.socket() for _ in range(2)]
     for s in socks:
         s.bind(('127.0.0.1', 0))
@@ -209,7 +292,7 @@ def main():
                               '--stats-every', '0'], stdout=log, stderr=log)
     try:
         port = None
-        for _ in range(600):
+        for _ in range(1200):
             m = re.search(r'/ws on port (\d+)', open(tmp + '/serve.log').read())
             if m:
                 try:
@@ -219,33 +302,174 @@ def main():
                         break
                 except OSError:
                     pass
+            if serve.poll() is not None:
+                break
             time.sleep(0.1)
         if port is None:
-            print('serve did not start; log in ' + tmp)
-            return 1
-        time.sleep(1.0)
-        lat = asyncio.run(bench(args, port, frames_ep, matches_ep))
+            raise SystemExit('serve did not start; log in ' + tmp)
+        return stream(args, motion, kinematch, port, frames_ep, matches_ep)
     finally:
         serve.send_signal(signal.SIGTERM)
-        serve.wait(30)
-    row = {'bench': 'ws', 'sessions_per_door': args.sessions, 'hz': 'clip rate, lock step',
-           'seconds': args.seconds}
+        serve.wait(60)
+
+
+def stream(args, motion, kinematch, port, frames_ep, matches_ep):
+    n = args.sessions
+    zmq = Zmq()
+    pub = zmq.socket(ZMQ_PUB, frames_ep)
+    sub = zmq.socket(ZMQ_SUB, matches_ep, subscribe='match.zmq', rcvtimeo=200)
+    tx = RawWs(port)
+    rx = RawWs(port)
+    rx.send(json.dumps({'type': 'subscribe', 'session': 'ws'}))
+    assert json.loads(rx.recv()[2]).get('type') == 'subscribed'
+    sent = {}  # (session, seq) -> client monotonic send time
+    got = {'zmq': [], 'ws': []}  # (send time, latency)
+    stop = threading.Event()
+    warm_seq = int(args.warmup * motion.fps)
+
+    def zmq_reader():
+        while not stop.is_set():
+            r = zmq.recv(sub)
+            if r is None or len(r[1]) != 2:
+                continue
+            t, parts = r
+            m = kinematch.wire.decode(parts[1])
+            if m.get('type') == 'match_set' and m['seq'] > warm_seq:
+                t0 = sent.get((m['session'], m['seq']))
+                if t0 is not None:
+                    got['zmq'].append((t0, t - t0))
+
+    def ws_reader():
+        while not stop.is_set():
+            try:
+                t, _, raw = rx.recv()
+            except OSError:
+                return
+            m = json.loads(raw)
+            if 'type' not in m and m['seq'] > warm_seq:
+                t0 = sent.get((m['session'], m['seq']))
+                if t0 is not None:
+                    got['ws'].append((t0, t - t0))
+
+    readers = [threading.Thread(target=zmq_reader, daemon=True),
+               threading.Thread(target=ws_reader, daemon=True)]
+    for r in readers:
+        r.start()
+    skeleton = {'joints': list(motion.joints), 'parents': [int(p) for p in motion.parents]}
+    # The JSON of each frame's positions, once: a send formats only the head.
+    positions = [json.dumps(motion.frames[i].reshape(-1).tolist()) for i in range(motion.num_frames)]
+    fps_text = repr(float(motion.fps))
+    hostile_periods = []  # [start, end) client times
+    time.sleep(1.0)  # subscriptions settle (ZeroMQ's slow joiner)
+    period = 1.0 / motion.fps
+    ticks = int(args.seconds * motion.fps)
+    t_start = time.monotonic() + 0.05
+    hostile_cases = multiprocessing.Value('i', 0)
+    if args.hostile:
+        p, t = args.hostile_period, t_start + args.warmup + args.hostile_period
+        while t < t_start + args.seconds:
+            hostile_periods.append((t, t + p))
+            t += 2 * p
+        # Another process (its own GIL and core share), on the same
+        # monotonic clock: the measuring client's threads never wait for it.
+        hostile_proc = multiprocessing.get_context('spawn').Process(
+            target=hostile, args=(port, hostile_periods, hostile_cases), daemon=True)
+        hostile_proc.start()
+    zmq_names = [('zmq%d' % s, b'frame.zmq%d' % s) for s in range(n)]
+    ws_names = ['ws%d' % s for s in range(n)]
+    for k in range(ticks):
+        delay = t_start + k * period - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+        seq = k + 1
+        i = k % motion.num_frames
+        for s in range(n):
+            for door in (('zmq', 'ws') if (k + s) % 2 == 0 else ('ws', 'zmq')):
+                if door == 'zmq':
+                    name, topic = zmq_names[s]
+                    buf = kinematch.wire.encode_frame(name, seq, motion.fps, motion.frames[i],
+                                                      motion if k == 0 else None)
+                    sent[(name, seq)] = time.monotonic()
+                    zmq.send(pub, topic, buf)
+                else:
+                    name = ws_names[s]
+                    text = ('{"type":"frame","session":"%s","seq":%d,"fps":%s,"positions":%s'
+                            % (name, seq, fps_text, positions[i]))
+                    text += (',"skeleton":%s}' % json.dumps(skeleton)) if k == 0 else '}'
+                    sent[(name, seq)] = time.monotonic()
+                    tx.send(text)
+    time.sleep(1.5)
+    if args.hostile:
+        hostile_proc.join(30)
+    stop.set()
+    tx.close()
+    rx.close()
+    for r in readers:
+        r.join()
+    zmq.close(pub, sub)
+
+    def hostile_at(t0):
+        return any(a <= t0 < b for a, b in hostile_periods)
+    row = {'bench': 'ws', 'sessions_per_door': n, 'hz': motion.fps, 'seconds': args.seconds}
     for door in ('zmq', 'ws'):
-        xs = [1000 * x for x in lat[door]]
+        xs = [1000 * x for t0, x in got[door]]
         row[door + '_matchsets'] = len(xs)
         row[door + '_p50_ms'] = round(percentile(xs, 50), 3)
         row[door + '_p99_ms'] = round(percentile(xs, 99), 3)
     row['added_p50_ms'] = round(row['ws_p50_ms'] - row['zmq_p50_ms'], 3)
     row['added_p99_ms'] = round(row['ws_p99_ms'] - row['zmq_p99_ms'], 3)
-    print('door       MatchSets   p50 ms   p99 ms')
-    for door, name in (('zmq', 'ZeroMQ bin'), ('ws', 'WS JSON')):
-        print('%-10s %9d %8.3f %8.3f' % (name, row[door + '_matchsets'], row[door + '_p50_ms'],
-                                         row[door + '_p99_ms']))
-    print('added by the WebSocket JSON door: p50 %+.3f ms, p99 %+.3f ms' %
-          (row['added_p50_ms'], row['added_p99_ms']))
-    if args.json:
-        with open(args.json, 'a') as f:
-            f.write(json.dumps(row) + '\n')
+    if args.hostile:
+        quiet = [1000 * x for t0, x in got['zmq'] if not hostile_at(t0)]
+        bad = [1000 * x for t0, x in got['zmq'] if hostile_at(t0)]
+        row['hostile_cases'] = hostile_cases.value
+        row['zmq_quiet_matchsets'], row['zmq_hostile_matchsets'] = len(quiet), len(bad)
+        row['zmq_quiet_p50_ms'] = round(percentile(quiet, 50), 3)
+        row['zmq_quiet_p99_ms'] = round(percentile(quiet, 99), 3)
+        row['zmq_hostile_p50_ms'] = round(percentile(bad, 50), 3)
+        row['zmq_hostile_p99_ms'] = round(percentile(bad, 99), 3)
+    return row
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument('--kinematch', required=True)
+    ap.add_argument('--python', required=True, help='folder of the kinematch module')
+    ap.add_argument('--index', required=True)
+    ap.add_argument('--clip', required=True, help='a real file streamed by every session')
+    ap.add_argument('--sessions', type=int, default=8, help='per door')
+    ap.add_argument('--seconds', type=float, default=20)
+    ap.add_argument('--warmup', type=float, default=2, help='seconds not measured')
+    ap.add_argument('--runs', type=int, default=1)
+    ap.add_argument('--hostile', action='store_true',
+                    help='bad WebSocket input in every other period')
+    ap.add_argument('--hostile-period', type=float, default=3.0)
+    ap.add_argument('--json', default='', help='append each run\'s row to this file')
+    args = ap.parse_args()
+    sys.path.insert(0, args.python)
+    import kinematch
+    sys.setswitchinterval(0.0005)  # a receiver waits less for the GIL
+    motion = kinematch.load_motion(args.clip)
+    rows = []
+    cols = ['zmq_p50_ms', 'zmq_p99_ms', 'ws_p50_ms', 'ws_p99_ms', 'added_p50_ms', 'added_p99_ms']
+    if args.hostile:
+        cols += ['zmq_quiet_p50_ms', 'zmq_quiet_p99_ms', 'zmq_hostile_p50_ms', 'zmq_hostile_p99_ms']
+    for r in range(args.runs):
+        row = run_once(args, motion, kinematch, r)
+        row['run'] = r + 1
+        rows.append(row)
+        print('run %d: MatchSets zmq %d ws %d; ' % (r + 1, row['zmq_matchsets'], row['ws_matchsets'])
+              + ' '.join('%s %.3f' % (c[:-3], row[c]) for c in cols)
+              + ('; hostile cases %d (zmq %d quiet / %d hostile MatchSets)'
+                 % (row['hostile_cases'], row['zmq_quiet_matchsets'], row['zmq_hostile_matchsets'])
+                 if args.hostile else ''), flush=True)
+        if args.json:
+            with open(args.json, 'a') as f:
+                f.write(json.dumps(row) + '\n')
+    print()
+    print('%-6s' % 'run' + ''.join('%17s' % c[:-3] for c in cols))
+    for row in rows:
+        print('%-6d' % row['run'] + ''.join('%17.3f' % row[c] for c in cols))
+    print('%-6s' % 'median' + ''.join('%17.3f' % statistics.median(r[c] for r in rows) for c in cols))
     return 0
 
 
