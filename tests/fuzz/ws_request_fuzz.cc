@@ -2,7 +2,9 @@
 // messages (tools/cli/ws_request.h), as `serve --http`'s /ws reads them.
 //
 // Input: one text message. ParseWsRequest must accept it or say why (a
-// non-empty reason), never throw or crash. An accepted frame is encoded as
+// non-empty reason), never throw or crash, and give the answer of
+// ParseWsRequestReference (the same reason, or the same request). An
+// accepted frame is encoded as
 // the gateway does (WireEncoder) and must decode back (DecodeFrame) to the
 // same session, seq and number of positions, with a skeleton exactly when
 // the message had one.
@@ -19,7 +21,19 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   static kinematch::WireEncoder encoder;
   const std::string_view text(reinterpret_cast<const char*>(data), size);
   const std::string why = kinematch::tools::ParseWsRequest(text, &request);
+  // The fast path agrees with the document-based reference.
+  static kinematch::tools::WsRequest reference;
+  KINEMATCH_FUZZ_CHECK(
+      why == kinematch::tools::ParseWsRequestReference(text, &reference));
   if (!why.empty()) return 0;
+  KINEMATCH_FUZZ_CHECK(request.kind == reference.kind);
+  KINEMATCH_FUZZ_CHECK(request.session == reference.session);
+  if (request.kind == kinematch::tools::WsRequest::Kind::kFrame) {
+    KINEMATCH_FUZZ_CHECK(request.seq == reference.seq);
+    KINEMATCH_FUZZ_CHECK(request.positions.size() ==
+                         reference.positions.size());
+    KINEMATCH_FUZZ_CHECK(request.has_skeleton == reference.has_skeleton);
+  }
   if (request.kind != kinematch::tools::WsRequest::Kind::kFrame) {
     KINEMATCH_FUZZ_CHECK(request.session.size() <= kinematch::kMaxSessionName);
     return 0;

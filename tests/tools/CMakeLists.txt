@@ -121,3 +121,8 @@ kinematch_test(bridge_cli_test
   SOURCES bridge_cli_test.cc
   LIBS kinematch::adapters kinematch::core nlohmann_json::nlohmann_json)
 add_dependencies(bridge_cli_test kinematch)
+# The WebSocket's JSON fast paths against the document-based reference
+# (tools/cli/ws_request.h, tools/cli/wire_json.h).
+kinematch_test(ws_json_test
+  SOURCES ws_json_test.cc
+  LIBS kinematch::tools nlohmann_json::nlohmann_json)

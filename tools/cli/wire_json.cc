@@ -51,6 +51,78 @@ Json RecognitionJson(const RecognitionData& e) {
           {"last_seq", e.last_seq}};
 }
 
+namespace {
+
+// Appends what JsonDump writes for the scalar `v`, with one nlohmann
+// serializer per thread (JsonDump makes one per call, and with it a
+// 512-byte indentation buffer).
+void Put(const Json& v, std::string* out) {
+  struct Writer {
+    std::string text;
+    nlohmann::detail::serializer<Json> serializer{
+        nlohmann::detail::output_adapter<char, std::string>(text), ' ',
+        Json::error_handler_t::replace};
+  };
+  thread_local Writer w;
+  w.text.clear();
+  w.serializer.dump(v, /*pretty_print=*/false, /*ensure_ascii=*/false,
+                    /*indent_step=*/0);
+  *out += w.text;
+}
+
+// Appends ,"key": (no comma for the first of an object).
+void Key(std::string_view key, bool first, std::string* out) {
+  if (!first) out->push_back(',');
+  out->push_back('"');
+  out->append(key.data(), key.size());
+  out->append("\":", 2);
+}
+
+}  // namespace
+
+void AppendMatchSetJson(const MatchSetData& set, std::string* out) {
+  // The text of JsonDump(MatchSetJson(set)), written as it goes (no
+  // document: a MatchSet goes out to WebSocket clients on the service's
+  // worker thread, once per subscribed MatchSet).
+  out->push_back('{');
+  Key("session", true, out);
+  Put(set.session, out);
+  Key("seq", false, out);
+  Put(set.seq, out);
+  Key("capture_time_us", false, out);
+  Put(set.capture_time_us, out);
+  Key("window_first_seq", false, out);
+  Put(set.window_first_seq, out);
+  Key("window_frames", false, out);
+  Put(set.window_frames, out);
+  Key("reason", false, out);
+  Put(wire::EnumNameMatchReason(set.reason), out);
+  Key("matches", false, out);
+  out->push_back('[');
+  bool first = true;
+  for (const MatchData& m : set.matches) {
+    if (!first) out->push_back(',');
+    first = false;
+    out->push_back('{');
+    Key("motion", true, out);
+    Put(m.motion, out);
+    Key("start", false, out);
+    Put(m.start_frame, out);
+    Key("end", false, out);
+    Put(m.end_frame, out);
+    Key("distance", false, out);
+    Put(JsonNumber(m.distance), out);
+    Key("confidence", false, out);
+    Put(m.confidence >= 0 ? JsonFixed(m.confidence, 4) : Json(nullptr), out);
+    Key("label", false, out);
+    Put(m.label, out);
+    Key("fps", false, out);
+    Put(m.fps > 0 ? JsonNumber(m.fps) : Json(nullptr), out);
+    out->push_back('}');
+  }
+  out->append("]}", 2);
+}
+
 bool WireMessageJson(std::string_view payload, std::string* json,
                      std::string* session) {
   const wire::Envelope* env = nullptr;
@@ -59,7 +131,8 @@ bool WireMessageJson(std::string_view payload, std::string* json,
     case wire::Payload::MatchSet: {
       MatchSetData set;
       if (!DecodeMatchSet(payload.data(), payload.size(), &set).ok()) break;
-      *json = JsonDump(MatchSetJson(set));
+      json->clear();
+      AppendMatchSetJson(set, json);
       *session = set.session;
       return true;
     }

@@ -30,6 +30,10 @@ Json MatchSetJson(const MatchSetData& set);
 Json SessionStatusJson(const SessionStatusData& status);
 Json RecognitionJson(const RecognitionData& event);
 
+// Appends exactly JsonDump(MatchSetJson(set)), without building the
+// document (a few times faster; what WireMessageJson writes).
+void AppendMatchSetJson(const MatchSetData& set, std::string* out);
+
 // One wire message (a KMW1 Envelope: MatchSet, SessionStatus or
 // Recognition) as one line of JSON; false when it does not decode or is
 // another type (*session: its session, for routing).

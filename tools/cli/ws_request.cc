@@ -1,6 +1,7 @@
 // tools/cli/ws_request.cc
 #include "tools/cli/ws_request.h"
 
+#include <algorithm>
 #include <limits>
 
 #include "tools/cli/json.h"
@@ -51,6 +52,227 @@ float ToFloat(const Json& v) {
   return static_cast<float>(d);
 }
 
+// The fast path for the message a client sends 120 times a second: a frame
+// whose fields are all known, each once, of the expected types. Read in one
+// pass (nlohmann's SAX parser: no document is built), straight into the
+// request. Anything else (another type, an unknown or repeated field, a
+// value the checks below would refuse, JSON that does not parse) stops it,
+// and ParseWsRequest takes the general path, which gives the answer and the
+// reason; so on what it accepts it agrees with ParseWsRequestReference.
+class FastFrame {
+ public:
+  using string_t = Json::string_t;
+  using binary_t = Json::binary_t;
+  explicit FastFrame(WsRequest* out) : out_(out) {}
+
+  // Whether the whole message was a frame, now in *out.
+  bool Done() const {
+    return fields_ == (kType | kSession | kSeq | kFps | kPositions) ||
+           fields_ == (kType | kSession | kSeq | kFps | kPositions | kTime) ||
+           fields_ ==
+               (kType | kSession | kSeq | kFps | kPositions | kSkeleton) ||
+           fields_ == (kType | kSession | kSeq | kFps | kPositions | kTime |
+                       kSkeleton);
+  }
+
+  bool null() { return false; }
+  bool boolean(bool) { return false; }
+  bool number_integer(int64_t v) {  // negative (else number_unsigned)
+    if (where_ == kInPositions) {
+      out_->positions.push_back(ToFloat(static_cast<double>(v)));
+      return true;
+    }
+    if (where_ == kInParents) return Parent(v);
+    return false;  // a negative fps is the general path's to convert
+  }
+  bool number_unsigned(uint64_t v) {
+    switch (where_) {
+      case kAtSeq:
+        out_->seq = v;
+        return Value(kSeq);
+      case kAtTime:
+        out_->capture_time_us = v;
+        return Value(kTime);
+      case kAtFps:
+        out_->fps = ToFloat(static_cast<double>(v));
+        return Value(kFps);
+      case kInPositions:
+        out_->positions.push_back(ToFloat(static_cast<double>(v)));
+        return true;
+      case kInParents:
+        return Parent(static_cast<int64_t>(std::min<uint64_t>(v, 1 << 20)));
+      default:
+        return false;
+    }
+  }
+  bool number_float(double v, const string_t&) {
+    if (where_ == kInPositions) {
+      out_->positions.push_back(ToFloat(v));
+      return true;
+    }
+    if (where_ == kAtFps) {
+      out_->fps = ToFloat(v);
+      return Value(kFps);
+    }
+    return false;
+  }
+  bool string(string_t& v) {
+    if (where_ == kAtType) {
+      if (v != "frame") return false;
+      return Value(kType);
+    }
+    if (where_ == kAtSession) {
+      out_->session = std::move(v);
+      return Value(kSession);
+    }
+    if (where_ == kInJoints) {
+      out_->skeleton.names.push_back(std::move(v));
+      return true;
+    }
+    return false;
+  }
+  bool binary(binary_t&) { return false; }
+  bool start_object(size_t) {
+    if (where_ == kStart) {
+      where_ = kInFrame;
+      return true;
+    }
+    if (where_ == kAtSkeleton) {
+      where_ = kInSkeleton;
+      return true;
+    }
+    return false;
+  }
+  bool end_object() {
+    if (where_ == kInSkeleton) {
+      if (skeleton_fields_ != (kJoints | kParents)) return false;
+      out_->has_skeleton = true;
+      return Value(kSkeleton);
+    }
+    if (where_ == kInFrame) {
+      where_ = kEnd;
+      return true;
+    }
+    return false;
+  }
+  bool start_array(size_t) {
+    switch (where_) {
+      case kAtPositions:
+        where_ = kInPositions;
+        return true;
+      case kAtJoints:
+        where_ = kInJoints;
+        return true;
+      case kAtParents:
+        where_ = kInParents;
+        return true;
+      default:
+        return false;
+    }
+  }
+  bool end_array() {
+    switch (where_) {
+      case kInPositions:
+        return Value(kPositions);
+      case kInJoints:
+        return SkeletonValue(kJoints);
+      case kInParents:
+        return SkeletonValue(kParents);
+      default:
+        return false;
+    }
+  }
+  bool key(string_t& k) {
+    if (where_ == kInSkeleton) {
+      if (k == "joints" && !(skeleton_fields_ & kJoints)) {
+        where_ = kAtJoints;
+        return true;
+      }
+      if (k == "parents" && !(skeleton_fields_ & kParents)) {
+        where_ = kAtParents;
+        return true;
+      }
+      return false;
+    }
+    if (where_ != kInFrame) return false;
+    struct Known {
+      const char* name;
+      int field;
+      Where at;
+    };
+    static constexpr Known kKnown[] = {{"type", kType, kAtType},
+                                       {"session", kSession, kAtSession},
+                                       {"seq", kSeq, kAtSeq},
+                                       {"fps", kFps, kAtFps},
+                                       {"positions", kPositions, kAtPositions},
+                                       {"skeleton", kSkeleton, kAtSkeleton},
+                                       {"capture_time_us", kTime, kAtTime}};
+    for (const Known& f : kKnown) {
+      if (k == f.name) {
+        if (fields_ & f.field) return false;  // repeated: the general path
+        where_ = f.at;
+        return true;
+      }
+    }
+    return false;
+  }
+  bool parse_error(size_t, const std::string&, const std::exception&) {
+    return false;
+  }
+
+ private:
+  enum Field {
+    kType = 1,
+    kSession = 2,
+    kSeq = 4,
+    kFps = 8,
+    kPositions = 16,
+    kSkeleton = 32,
+    kTime = 64,
+    kJoints = 1,  // skeleton_fields_
+    kParents = 2,
+  };
+  enum Where {
+    kStart,
+    kInFrame,
+    kAtType,
+    kAtSession,
+    kAtSeq,
+    kAtFps,
+    kAtTime,
+    kAtPositions,
+    kInPositions,
+    kAtSkeleton,
+    kInSkeleton,
+    kAtJoints,
+    kInJoints,
+    kAtParents,
+    kInParents,
+    kEnd
+  };
+  // A top-level field's value ended.
+  bool Value(int field) {
+    fields_ |= field;
+    where_ = kInFrame;
+    return true;
+  }
+  bool SkeletonValue(int field) {
+    skeleton_fields_ |= field;
+    where_ = kInSkeleton;
+    return true;
+  }
+  bool Parent(int64_t v) {
+    if (v < -1 || v > 32767) return false;
+    out_->skeleton.parents.push_back(static_cast<int>(v));
+    return true;
+  }
+
+  WsRequest* out_;
+  Where where_ = kStart;
+  int fields_ = 0;
+  int skeleton_fields_ = 0;
+};
+
 }  // namespace
 
 FrameData WsRequest::frame() const {
@@ -66,6 +288,23 @@ FrameData WsRequest::frame() const {
 }
 
 std::string ParseWsRequest(std::string_view text, WsRequest* out) {
+  out->kind = WsRequest::Kind::kFrame;
+  out->has_skeleton = false;
+  out->positions.clear();
+  out->capture_time_us = 0;
+  out->skeleton.names.clear();
+  out->skeleton.parents.clear();
+  FastFrame fast(out);
+  if (Json::sax_parse(text.begin(), text.end(), &fast,
+                      nlohmann::detail::input_format_t::json,
+                      /*strict=*/true) &&
+      fast.Done()) {
+    return "";
+  }
+  return ParseWsRequestReference(text, out);
+}
+
+std::string ParseWsRequestReference(std::string_view text, WsRequest* out) {
   if (TooDeep(text)) {
     return "JSON nested deeper than " + std::to_string(kMaxWsJsonDepth);
   }

@@ -50,6 +50,11 @@ struct WsRequest {
 // integer"). Never throws.
 std::string ParseWsRequest(std::string_view text, WsRequest* out);
 
+// The same answer as ParseWsRequest, always through a parsed document
+// (nlohmann::ordered_json): the reference that its one-pass fast path for
+// plain frames (no document built) is tested against.
+std::string ParseWsRequestReference(std::string_view text, WsRequest* out);
+
 }  // namespace kinematch::tools
 
 #endif  // KINEMATCH_TOOLS_CLI_WS_REQUEST_H_
