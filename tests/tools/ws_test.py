@@ -19,6 +19,8 @@ the server's Boost.Beast.
   - CURVE on: a loopback --http still takes WebSocket frames (handed to
     the service in process: no key) and relays MatchSets; a non-loopback
     one (--http-any 0.0.0.0) refuses /ws with 403.
+  - Endpoints connected (serve behind a proxy): /ws still takes frames and
+    relays MatchSets (the gateway needs no ZeroMQ socket).
 Positions come from kinematch.load_motion (the loader replay uses), so the
 two doors see the same floats. Exit 0 on success, 1 on failure.
 """
@@ -383,6 +385,37 @@ async def curve_checks(args, tmp):
         stop(p)
 
 
+async def connect_checks(args, tmp):
+    """Behind a proxy (serve connects both endpoints, here to nothing): the
+    WebSocket is a door of its own, frames in and MatchSets out."""
+    import websockets
+    sys.path.insert(0, args.python)
+    import kinematch
+    motion = kinematch.load_motion(args.query)
+    p, port, _ = start_serve(args, tmp, 'connect', ['--frames-connect', '--matches-connect',
+                                                    '--http', '127.0.0.1:0'])
+    try:
+        ok = port is not None and wait_until(lambda: healthz_ms(port), 30) is not None
+        check(ok, 'serve --frames-connect --matches-connect --http is up')
+        got = []
+        if ok:
+            async with websockets.connect('ws://127.0.0.1:%d/ws' % port) as ws:
+                await ws.send(json.dumps({'type': 'subscribe', 'session': 'p1'}))
+                await ws.recv()
+                stop_ev = asyncio.Event()
+                reader = asyncio.ensure_future(collect(ws, got, stop_ev))
+                await stream_file(ws, 'p1', motion, False, None)
+                await asyncio.sleep(1.5)
+                stop_ev.set()
+                await reader
+        sets = [m for m in got if 'type' not in m]
+        check(len(sets) >= 3 and all(m['session'] == 'p1' for m in sets),
+              'endpoints connected (a proxy\'s): WebSocket frames go in and MatchSets '
+              'come back (%d)' % len(sets))
+    finally:
+        stop(p)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument('--kinematch', required=True)
@@ -427,6 +460,7 @@ def main():
         stop(serve)
     args.index = index
     asyncio.run(curve_checks(args, tmp))
+    asyncio.run(connect_checks(args, tmp))
     if FAILURES:
         print('%d check(s) failed; serve log in %s' % (len(FAILURES), tmp))
         return 1

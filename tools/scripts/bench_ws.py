@@ -261,17 +261,21 @@ def hostile_round(port, end, keep):
     return cases
 
 
-def hostile(port, periods, cases):
-    """Runs hostile_round back to back inside each of `periods` ([start, end)
-    on the monotonic clock); between them closes what it kept open."""
+def hostile(port, periods, rate, cases):
+    """Runs hostile_round `rate` times a second inside each of `periods`
+    ([start, end) on the monotonic clock); between them closes what it kept
+    open."""
     keep = []
     for start, end in periods:
         while time.monotonic() < start:
             time.sleep(0.01)
+        t = start
         while time.monotonic() < end:
             n = hostile_round(port, end, keep)
             with cases.get_lock():
                 cases.value += n
+            t += 1.0 / rate
+            time.sleep(max(0.0, min(t, end) - time.monotonic()))
         for c in keep:
             c.close()
         keep.clear()
@@ -307,13 +311,20 @@ def run_once(args, motion, kinematch, run_index):
             time.sleep(0.1)
         if port is None:
             raise SystemExit('serve did not start; log in ' + tmp)
-        return stream(args, motion, kinematch, port, frames_ep, matches_ep)
+        return stream(args, motion, kinematch, port, frames_ep, matches_ep, serve.pid)
     finally:
         serve.send_signal(signal.SIGTERM)
         serve.wait(60)
 
 
-def stream(args, motion, kinematch, port, frames_ep, matches_ep):
+def cpu_seconds(pid):
+    """utime + stime of a process, seconds."""
+    with open('/proc/%d/stat' % pid) as f:
+        fields = f.read().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def stream(args, motion, kinematch, port, frames_ep, matches_ep, serve_pid):
     n = args.sessions
     zmq = Zmq()
     pub = zmq.socket(ZMQ_PUB, frames_ep)
@@ -364,7 +375,8 @@ def stream(args, motion, kinematch, port, frames_ep, matches_ep):
     period = 1.0 / motion.fps
     ticks = int(args.seconds * motion.fps)
     t_start = time.monotonic() + 0.05
-    hostile_cases = multiprocessing.Value('i', 0)
+    spawn = multiprocessing.get_context('spawn')
+    hostile_cases = spawn.Value('i', 0)
     if args.hostile:
         p, t = args.hostile_period, t_start + args.warmup + args.hostile_period
         while t < t_start + args.seconds:
@@ -372,9 +384,22 @@ def stream(args, motion, kinematch, port, frames_ep, matches_ep):
             t += 2 * p
         # Another process (its own GIL and core share), on the same
         # monotonic clock: the measuring client's threads never wait for it.
-        hostile_proc = multiprocessing.get_context('spawn').Process(
-            target=hostile, args=(port, hostile_periods, hostile_cases), daemon=True)
+        hostile_proc = spawn.Process(
+            target=hostile, args=(port, hostile_periods, args.hostile_rate, hostile_cases),
+            daemon=True)
         hostile_proc.start()
+    cpu = []  # (time, serve's CPU seconds, the hostile process's), every 0.25 s
+
+    def cpu_sampler():
+        while not stop.is_set():
+            try:
+                other = cpu_seconds(hostile_proc.pid) if args.hostile else 0.0
+            except OSError:
+                other = cpu[-1][2] if cpu else 0.0
+            cpu.append((time.monotonic(), cpu_seconds(serve_pid), other))
+            time.sleep(0.25)
+    sampler = threading.Thread(target=cpu_sampler, daemon=True)
+    sampler.start()
     zmq_names = [('zmq%d' % s, b'frame.zmq%d' % s) for s in range(n)]
     ws_names = ['ws%d' % s for s in range(n)]
     for k in range(ticks):
@@ -406,6 +431,7 @@ def stream(args, motion, kinematch, port, frames_ep, matches_ep):
     rx.close()
     for r in readers:
         r.join()
+    sampler.join()
     zmq.close(pub, sub)
 
     def hostile_at(t0):
@@ -427,6 +453,20 @@ def stream(args, motion, kinematch, port, frames_ep, matches_ep):
         row['zmq_quiet_p99_ms'] = round(percentile(quiet, 99), 3)
         row['zmq_hostile_p50_ms'] = round(percentile(bad, 50), 3)
         row['zmq_hostile_p99_ms'] = round(percentile(bad, 99), 3)
+        # serve's CPU use (cores) over the sampling intervals of each kind.
+        # and the hostile client's (on the same 2 cores).
+        use = {True: [0.0, 0.0, 0.0], False: [0.0, 0.0, 0.0]}
+        t_end = t_start + args.seconds
+        for (ta, ca, ha), (tb, cb, hb) in zip(cpu, cpu[1:]):
+            if ta >= t_start + args.warmup and tb <= t_end:
+                kind = hostile_at(ta) and hostile_at(tb - 1e-6)
+                if kind or not (hostile_at(ta) or hostile_at(tb - 1e-6)):
+                    use[kind][0] += cb - ca
+                    use[kind][1] += hb - ha
+                    use[kind][2] += tb - ta
+        for kind, name in ((False, 'quiet'), (True, 'hostile')):
+            row['serve_cpu_' + name] = round(use[kind][0] / max(use[kind][2], 1e-9), 3)
+            row['attacker_cpu_' + name] = round(use[kind][1] / max(use[kind][2], 1e-9), 3)
     return row
 
 
@@ -443,6 +483,8 @@ def main():
     ap.add_argument('--hostile', action='store_true',
                     help='bad WebSocket input in every other period')
     ap.add_argument('--hostile-period', type=float, default=3.0)
+    ap.add_argument('--hostile-rate', type=float, default=2.0,
+                    help='rounds of bad input a second in a hostile period')
     ap.add_argument('--json', default='', help='append each run\'s row to this file')
     args = ap.parse_args()
     sys.path.insert(0, args.python)
@@ -452,13 +494,16 @@ def main():
     rows = []
     cols = ['zmq_p50_ms', 'zmq_p99_ms', 'ws_p50_ms', 'ws_p99_ms', 'added_p50_ms', 'added_p99_ms']
     if args.hostile:
-        cols += ['zmq_quiet_p50_ms', 'zmq_quiet_p99_ms', 'zmq_hostile_p50_ms', 'zmq_hostile_p99_ms']
+        cols += ['zmq_quiet_p50_ms', 'zmq_quiet_p99_ms', 'zmq_hostile_p50_ms', 'zmq_hostile_p99_ms',
+                 'serve_cpu_quiet', 'serve_cpu_hostile', 'attacker_cpu_hostile']
+    def label(c):
+        return c[:-3] if c.endswith('_ms') else c
     for r in range(args.runs):
         row = run_once(args, motion, kinematch, r)
         row['run'] = r + 1
         rows.append(row)
         print('run %d: MatchSets zmq %d ws %d; ' % (r + 1, row['zmq_matchsets'], row['ws_matchsets'])
-              + ' '.join('%s %.3f' % (c[:-3], row[c]) for c in cols)
+              + ' '.join('%s %.3f' % (label(c), row[c]) for c in cols)
               + ('; hostile cases %d (zmq %d quiet / %d hostile MatchSets)'
                  % (row['hostile_cases'], row['zmq_quiet_matchsets'], row['zmq_hostile_matchsets'])
                  if args.hostile else ''), flush=True)
@@ -466,10 +511,10 @@ def main():
             with open(args.json, 'a') as f:
                 f.write(json.dumps(row) + '\n')
     print()
-    print('%-6s' % 'run' + ''.join('%17s' % c[:-3] for c in cols))
+    print('%-6s' % 'run' + ''.join('%21s' % label(c) for c in cols))
     for row in rows:
-        print('%-6d' % row['run'] + ''.join('%17.3f' % row[c] for c in cols))
-    print('%-6s' % 'median' + ''.join('%17.3f' % statistics.median(r[c] for r in rows) for c in cols))
+        print('%-6d' % row['run'] + ''.join('%21.3f' % row[c] for c in cols))
+    print('%-6s' % 'median' + ''.join('%21.3f' % statistics.median(r[c] for r in rows) for c in cols))
     return 0
 
 
