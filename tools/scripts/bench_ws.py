@@ -24,13 +24,22 @@ socket.recv), stamping the time before decoding. (The tests use Python's
 
 --runs R repeats the whole run (a fresh serve each time) and prints each
 run's ZeroMQ p50/p99, WebSocket p50/p99 and the added p50/p99, then the
-median of each over the runs. --hostile makes every other --hostile-period
-seconds of each run hostile: another thread sends the WebSocket the bad input
-of tests/tools/ws_test.py (malformed JSON, a 100 MB message, 10 000
-subscriptions, a client that never reads, half-open connections) while the
+median of each over the runs and the percentiles of all runs' MatchSets
+pooled. --baseline OTHER runs another kinematch binary (an older build)
+alternately with --kinematch, R runs each, and reports both.
+
+--hostile makes every other --hostile-period seconds of each run hostile:
+another process sends the WebSocket the bad input of tests/tools/ws_test.py
+(malformed JSON, a 100 MB message, 10 000 subscriptions, a client that never
+reads, half-open connections), --hostile-rate rounds a second, while the
 sessions stream; the ZeroMQ latencies of frames sent in hostile periods and
 in quiet ones are reported apart (the goal: the ZeroMQ path keeps its
-latency meanwhile). --json appends each run's row as one JSON object.
+latency meanwhile), with serve's CPU and the attacker's in each.
+--hostile-control MS adds control periods in which the attacking process
+only spins (MS ms of CPU time per round): on a small shared machine an
+attacker's own CPU delays everyone, and the control tells that apart from
+what the bad input costs the server. --json appends each run's row as one
+JSON object.
 
   /usr/bin/python3 tools/scripts/bench_ws.py --kinematch build/bin/kinematch \\
       --python build/python --index all.kmi --clip FILE.amc --sessions 8 \\
@@ -261,19 +270,25 @@ def hostile_round(port, end, keep):
     return cases
 
 
-def hostile(port, periods, rate, cases):
-    """Runs hostile_round `rate` times a second inside each of `periods`
-    ([start, end) on the monotonic clock); between them closes what it kept
-    open."""
+def hostile(port, periods, rate, spin_ms, cases):
+    """Runs hostile_round `rate` times a second inside each 'hostile' period
+    of `periods` ([start, end, kind] on the monotonic clock), and in each
+    'control' one spins for spin_ms of CPU time as often, talking to no one;
+    between them closes what it kept open."""
     keep = []
-    for start, end in periods:
+    for start, end, kind in periods:
         while time.monotonic() < start:
             time.sleep(0.01)
         t = start
         while time.monotonic() < end:
-            n = hostile_round(port, end, keep)
-            with cases.get_lock():
-                cases.value += n
+            if kind == 'hostile':
+                n = hostile_round(port, end, keep)
+                with cases.get_lock():
+                    cases.value += n
+            else:
+                until = time.process_time() + spin_ms / 1000.0  # CPU time
+                while time.process_time() < until and time.monotonic() < end:
+                    pass
             t += 1.0 / rate
             time.sleep(max(0.0, min(t, end) - time.monotonic()))
         for c in keep:
@@ -281,7 +296,7 @@ def hostile(port, periods, rate, cases):
         keep.clear()
 
 
-def run_once(args, motion, kinematch, run_index):
+def run_once(args, binary, motion, kinematch):
     socks = [socket.socket() for _ in range(2)]
     for s in socks:
         s.bind(('127.0.0.1', 0))
@@ -291,7 +306,7 @@ def run_once(args, motion, kinematch, run_index):
     frames_ep, matches_ep = 'tcp://127.0.0.1:%d' % pf, 'tcp://127.0.0.1:%d' % pm
     tmp = tempfile.mkdtemp(prefix='kinematch_bench_ws_')
     log = open(tmp + '/serve.log', 'w')
-    serve = subprocess.Popen([args.kinematch, 'serve', '--index', args.index, '--frames', frames_ep,
+    serve = subprocess.Popen([binary, 'serve', '--index', args.index, '--frames', frames_ep,
                               '--matches', matches_ep, '--http', '127.0.0.1:0',
                               '--stats-every', '0'], stdout=log, stderr=log)
     try:
@@ -379,13 +394,15 @@ def stream(args, motion, kinematch, port, frames_ep, matches_ep, serve_pid):
     hostile_cases = spawn.Value('i', 0)
     if args.hostile:
         p, t = args.hostile_period, t_start + args.warmup + args.hostile_period
+        kinds = ['hostile', 'control'] if args.hostile_control > 0 else ['hostile']
         while t < t_start + args.seconds:
-            hostile_periods.append((t, t + p))
+            hostile_periods.append((t, t + p, kinds[len(hostile_periods) % len(kinds)]))
             t += 2 * p
         # Another process (its own GIL and core share), on the same
         # monotonic clock: the measuring client's threads never wait for it.
         hostile_proc = spawn.Process(
-            target=hostile, args=(port, hostile_periods, args.hostile_rate, hostile_cases),
+            target=hostile, args=(port, hostile_periods, args.hostile_rate, args.hostile_control,
+                                  hostile_cases),
             daemon=True)
         hostile_proc.start()
     cpu = []  # (time, serve's CPU seconds, the hostile process's), every 0.25 s
@@ -434,9 +451,13 @@ def stream(args, motion, kinematch, port, frames_ep, matches_ep, serve_pid):
     sampler.join()
     zmq.close(pub, sub)
 
-    def hostile_at(t0):
-        return any(a <= t0 < b for a, b in hostile_periods)
-    row = {'bench': 'ws', 'sessions_per_door': n, 'hz': motion.fps, 'seconds': args.seconds}
+    def period_at(t0):
+        for a, b, kind in hostile_periods:
+            if a <= t0 < b:
+                return kind
+        return 'quiet'
+    row = {'bench': 'ws', 'sessions_per_door': n, 'hz': motion.fps, 'seconds': args.seconds,
+           'samples_ms': {door: [1000 * x for t0, x in got[door]] for door in ('zmq', 'ws')}}
     for door in ('zmq', 'ws'):
         xs = [1000 * x for t0, x in got[door]]
         row[door + '_matchsets'] = len(xs)
@@ -445,28 +466,25 @@ def stream(args, motion, kinematch, port, frames_ep, matches_ep, serve_pid):
     row['added_p50_ms'] = round(row['ws_p50_ms'] - row['zmq_p50_ms'], 3)
     row['added_p99_ms'] = round(row['ws_p99_ms'] - row['zmq_p99_ms'], 3)
     if args.hostile:
-        quiet = [1000 * x for t0, x in got['zmq'] if not hostile_at(t0)]
-        bad = [1000 * x for t0, x in got['zmq'] if hostile_at(t0)]
         row['hostile_cases'] = hostile_cases.value
-        row['zmq_quiet_matchsets'], row['zmq_hostile_matchsets'] = len(quiet), len(bad)
-        row['zmq_quiet_p50_ms'] = round(percentile(quiet, 50), 3)
-        row['zmq_quiet_p99_ms'] = round(percentile(quiet, 99), 3)
-        row['zmq_hostile_p50_ms'] = round(percentile(bad, 50), 3)
-        row['zmq_hostile_p99_ms'] = round(percentile(bad, 99), 3)
-        # serve's CPU use (cores) over the sampling intervals of each kind.
-        # and the hostile client's (on the same 2 cores).
-        use = {True: [0.0, 0.0, 0.0], False: [0.0, 0.0, 0.0]}
+        kinds = ['quiet', 'hostile'] + (['control'] if args.hostile_control > 0 else [])
+        # serve's CPU use (cores) over the sampling intervals inside each kind
+        # of period, and the attacker's (on the same 2 cores).
+        use = {k: [0.0, 0.0, 0.0] for k in kinds}
         t_end = t_start + args.seconds
         for (ta, ca, ha), (tb, cb, hb) in zip(cpu, cpu[1:]):
-            if ta >= t_start + args.warmup and tb <= t_end:
-                kind = hostile_at(ta) and hostile_at(tb - 1e-6)
-                if kind or not (hostile_at(ta) or hostile_at(tb - 1e-6)):
-                    use[kind][0] += cb - ca
-                    use[kind][1] += hb - ha
-                    use[kind][2] += tb - ta
-        for kind, name in ((False, 'quiet'), (True, 'hostile')):
-            row['serve_cpu_' + name] = round(use[kind][0] / max(use[kind][2], 1e-9), 3)
-            row['attacker_cpu_' + name] = round(use[kind][1] / max(use[kind][2], 1e-9), 3)
+            kind = period_at(ta)
+            if ta >= t_start + args.warmup and tb <= t_end and period_at(tb - 1e-6) == kind:
+                use[kind][0] += cb - ca
+                use[kind][1] += hb - ha
+                use[kind][2] += tb - ta
+        for kind in kinds:
+            xs = [1000 * x for t0, x in got['zmq'] if period_at(t0) == kind]
+            row['zmq_%s_matchsets' % kind] = len(xs)
+            row['zmq_%s_p50_ms' % kind] = round(percentile(xs, 50), 3)
+            row['zmq_%s_p99_ms' % kind] = round(percentile(xs, 99), 3)
+            row['serve_cpu_' + kind] = round(use[kind][0] / max(use[kind][2], 1e-9), 3)
+            row['attacker_cpu_' + kind] = round(use[kind][1] / max(use[kind][2], 1e-9), 3)
     return row
 
 
@@ -485,6 +503,11 @@ def main():
     ap.add_argument('--hostile-period', type=float, default=3.0)
     ap.add_argument('--hostile-rate', type=float, default=2.0,
                     help='rounds of bad input a second in a hostile period')
+    ap.add_argument('--hostile-control', type=float, default=0, metavar='MS',
+                    help='also control periods (hostile, control, ... between quiet ones): '
+                    'the attacker spins the CPU MS ms per round instead, talking to no one')
+    ap.add_argument('--baseline', default='',
+                    help='another kinematch binary, run alternately with --kinematch')
     ap.add_argument('--json', default='', help='append each run\'s row to this file')
     args = ap.parse_args()
     sys.path.insert(0, args.python)
@@ -496,25 +519,47 @@ def main():
     if args.hostile:
         cols += ['zmq_quiet_p50_ms', 'zmq_quiet_p99_ms', 'zmq_hostile_p50_ms', 'zmq_hostile_p99_ms',
                  'serve_cpu_quiet', 'serve_cpu_hostile', 'attacker_cpu_hostile']
+        if args.hostile_control > 0:
+            cols += ['zmq_control_p50_ms', 'zmq_control_p99_ms', 'serve_cpu_control',
+                     'attacker_cpu_control']
     def label(c):
         return c[:-3] if c.endswith('_ms') else c
+    binaries = [('test', args.kinematch)]
+    if args.baseline:
+        binaries.append(('baseline', args.baseline))
     for r in range(args.runs):
-        row = run_once(args, motion, kinematch, r)
-        row['run'] = r + 1
-        rows.append(row)
-        print('run %d: MatchSets zmq %d ws %d; ' % (r + 1, row['zmq_matchsets'], row['ws_matchsets'])
-              + ' '.join('%s %.3f' % (label(c), row[c]) for c in cols)
-              + ('; hostile cases %d (zmq %d quiet / %d hostile MatchSets)'
-                 % (row['hostile_cases'], row['zmq_quiet_matchsets'], row['zmq_hostile_matchsets'])
-                 if args.hostile else ''), flush=True)
-        if args.json:
-            with open(args.json, 'a') as f:
-                f.write(json.dumps(row) + '\n')
-    print()
-    print('%-6s' % 'run' + ''.join('%21s' % label(c) for c in cols))
-    for row in rows:
-        print('%-6d' % row['run'] + ''.join('%21.3f' % row[c] for c in cols))
-    print('%-6s' % 'median' + ''.join('%21.3f' % statistics.median(r[c] for r in rows) for c in cols))
+        # With --baseline, the two binaries alternate, first one then the
+        # other, so that the machine's load drifts over both alike.
+        for name, path in (binaries if r % 2 == 0 else binaries[::-1]):
+            row = run_once(args, path, motion, kinematch)
+            row['run'], row['binary'] = r + 1, name
+            rows.append(row)
+            print('run %d%s: MatchSets zmq %d ws %d; '
+                  % (r + 1, ' ' + name if args.baseline else '', row['zmq_matchsets'],
+                     row['ws_matchsets'])
+                  + ' '.join('%s %.3f' % (label(c), row[c]) for c in cols)
+                  + ('; hostile cases %d (zmq %d quiet / %d hostile MatchSets)'
+                     % (row['hostile_cases'], row['zmq_quiet_matchsets'],
+                        row['zmq_hostile_matchsets']) if args.hostile else ''), flush=True)
+            if args.json:
+                with open(args.json, 'a') as f:
+                    f.write(json.dumps({k: v for k, v in row.items() if k != 'samples_ms'}) + '\n')
+    for name, path in binaries:
+        mine = [r for r in rows if r['binary'] == name]
+        print()
+        print('%s: %s' % (name, path))
+        print('%-6s' % 'run' + ''.join('%21s' % label(c) for c in cols))
+        for row in mine:
+            print('%-6d' % row['run'] + ''.join('%21.3f' % row[c] for c in cols))
+        print('%-6s' % 'median'
+              + ''.join('%21.3f' % statistics.median(r[c] for r in mine) for c in cols))
+        # Every run's MatchSets together: a p99 of R times the samples.
+        pooled = {door: [x for r in mine for x in r['samples_ms'][door]] for door in ('zmq', 'ws')}
+        z50, z99 = percentile(pooled['zmq'], 50), percentile(pooled['zmq'], 99)
+        w50, w99 = percentile(pooled['ws'], 50), percentile(pooled['ws'], 99)
+        print('pooled (%d + %d MatchSets): ZeroMQ p50 %.3f p99 %.3f, WebSocket p50 %.3f p99 %.3f, '
+              'added p50 %+.3f p99 %+.3f ms' % (len(pooled['zmq']), len(pooled['ws']), z50, z99,
+                                                 w50, w99, w50 - z50, w99 - z99))
     return 0
 
 
