@@ -31,3 +31,8 @@ kinematch_test(prod_test
     service_drain_test.cc
   LIBS kinematch::stream kinematch::wire kinematch::adapters kinematch::core
        PkgConfig::HTTPLIB_TEST nlohmann_json::nlohmann_json)
+# The in-process door (Service::Inject, ServiceOptions::local_sink) that the
+# WebSocket gateway uses, against the service's own ZeroMQ PUB.
+kinematch_test(service_inject_test
+  SOURCES service_inject_test.cc
+  LIBS kinematch::stream kinematch::wire kinematch::adapters kinematch::core)

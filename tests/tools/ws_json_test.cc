@@ -68,8 +68,9 @@ class Agree {
 
 // A 31-joint frame as clients send it (JSON.stringify / json.dumps).
 std::string Frame(uint64_t seq, bool skeleton, bool time) {
-  std::string s = "{\"type\":\"frame\",\"session\":\"ws3\",\"seq\":" +
-                  std::to_string(seq) + ",\"fps\":120.0,\"positions\":[";
+  std::string s =
+      "{\"type\":\"frame\",\"session\":\"ws3\",\"seq\":" + std::to_string(seq) +
+      ",\"fps\":120.0,\"positions\":[";
   for (int i = 0; i < 93; ++i) {
     char b[40];
     std::snprintf(b, sizeof(b), "%s%.17g", i ? "," : "",
