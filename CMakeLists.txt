@@ -62,6 +62,7 @@ if(CMAKE_CXX_COMPILER_ID MATCHES "Clang")
   endif()
 endif()
 
+include(${PROJECT_SOURCE_DIR}/cmake/KinematchLibrary.cmake)
 add_subdirectory(core)
 add_subdirectory(adapters)
 add_subdirectory(stream)

@@ -2,7 +2,7 @@
 # file and the FlatBuffers wire schema. Depends on core only (and, inside
 # joint_map.cc, on the header-only nlohmann-json for JSON joint-map files).
 find_package(nlohmann_json REQUIRED)
-add_library(kinematch_adapters
+kinematch_library(adapters
   text_scanner.cc
   bvh_reader.cc
   asf_amc_reader.cc
@@ -13,11 +13,6 @@ add_library(kinematch_adapters
   index_file.cc
   version.cc
 )
-add_library(kinematch::adapters ALIAS kinematch_adapters)
-set_target_properties(kinematch_adapters PROPERTIES EXPORT_NAME adapters)
-target_include_directories(kinematch_adapters PUBLIC
-  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
-  $<INSTALL_INTERFACE:${KINEMATCH_INSTALL_INCLUDEDIR}>)
 target_link_libraries(kinematch_adapters
   PUBLIC kinematch::core
   PRIVATE $<BUILD_INTERFACE:kinematch_warnings>

@@ -1,7 +1,7 @@
 # kinematch::core: motion model, kinetic intervals, segmentation, index,
 # matching. Knows Eigen (public) and Ceres (private, inside KI fitting); never
 # files, sockets or log sinks.
-add_library(kinematch_core
+kinematch_library(core
   motion.cc
   distance.cc
   features.cc
@@ -22,12 +22,6 @@ add_library(kinematch_core
   recognizer.cc
   variants.cc
 )
-add_library(kinematch::core ALIAS kinematch_core)
-set_target_properties(kinematch_core PROPERTIES EXPORT_NAME core)
-target_include_directories(kinematch_core PUBLIC
-  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
-  $<INSTALL_INTERFACE:${KINEMATCH_INSTALL_INCLUDEDIR}>)
-target_compile_features(kinematch_core PUBLIC cxx_std_17)
 target_link_libraries(kinematch_core
   PUBLIC Eigen3::Eigen
   PRIVATE Ceres::ceres $<BUILD_INTERFACE:kinematch_warnings>)

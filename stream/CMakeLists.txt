@@ -14,7 +14,7 @@ find_package(Boost 1.71 REQUIRED)
 # liblo (Debian liblo-dev) writes and sends OSC for --osc-out (osc_out.cc).
 pkg_check_modules(LIBLO REQUIRED IMPORTED_TARGET liblo)
 
-add_library(kinematch_stream
+kinematch_library(stream
   frame_subscriber.cc
   match_publisher.cc
   session_manager.cc
@@ -32,12 +32,6 @@ add_library(kinematch_stream
   osc_out.cc
   bridge.cc
 )
-add_library(kinematch::stream ALIAS kinematch_stream)
-set_target_properties(kinematch_stream PROPERTIES EXPORT_NAME stream)
-target_include_directories(kinematch_stream PUBLIC
-  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
-  $<INSTALL_INTERFACE:${KINEMATCH_INSTALL_INCLUDEDIR}>)
-target_compile_features(kinematch_stream PUBLIC cxx_std_17)
 target_link_libraries(kinematch_stream
   PUBLIC kinematch::wire kinematch::adapters kinematch::vendor kinematch::core
          cppzmq

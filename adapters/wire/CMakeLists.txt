@@ -22,15 +22,10 @@ add_custom_command(
   VERBATIM)
 add_custom_target(kinematch_wire_codegen DEPENDS ${KINEMATCH_WIRE_GEN_HEADER})
 
-add_library(kinematch_wire wire_codec.cc ${KINEMATCH_WIRE_GEN_HEADER})
-add_library(kinematch::wire ALIAS kinematch_wire)
+kinematch_library(wire wire_codec.cc ${KINEMATCH_WIRE_GEN_HEADER})
 add_dependencies(kinematch_wire kinematch_wire_codegen)
-set_target_properties(kinematch_wire PROPERTIES EXPORT_NAME wire)
 target_include_directories(kinematch_wire PUBLIC
-  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
-  $<BUILD_INTERFACE:${KINEMATCH_WIRE_GEN_DIR}>
-  $<INSTALL_INTERFACE:${KINEMATCH_INSTALL_INCLUDEDIR}>)
-target_compile_features(kinematch_wire PUBLIC cxx_std_17)
+  $<BUILD_INTERFACE:${KINEMATCH_WIRE_GEN_DIR}>)
 target_link_libraries(kinematch_wire
   PUBLIC kinematch::core flatbuffers::flatbuffers_shared
   PRIVATE $<BUILD_INTERFACE:kinematch_warnings>)
