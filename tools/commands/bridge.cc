@@ -10,6 +10,7 @@
 
 #include "adapters/vendor/vendor.h"
 #include "stream/curve.h"
+#include "tools/cli/client.h"
 #include "tools/cli/common.h"
 #include "tools/cli/flags.h"
 #include "tools/commands/commands.h"
@@ -53,11 +54,8 @@ int RunBridge(const std::vector<std::string>& args) {
   flags.AddString("log-level", &level, "trace, debug, info, warn, error");
   JointMapFlag joint_map;
   joint_map.Register(&flags);
-  std::string curve_server, curve_secret;
-  flags.AddString("curve-server", &curve_server,
-                  "CURVE: the server's public key file; with --curve-secret");
-  flags.AddString("curve-secret", &curve_secret,
-                  "CURVE: this client's secret key file");
+  CurveClientFlags curve_flags;
+  curve_flags.Register(&flags);
   if (int rc = flags.Parse(args); rc >= 0) return rc;
   if (int rc = joint_map.Load(); rc >= 0) return rc;
   if (from.empty()) return flags.UsageError("--from is required");
@@ -72,33 +70,24 @@ int RunBridge(const std::vector<std::string>& args) {
     return flags.UsageError("bridge takes no FILE arguments");
   }
   if (std::string e; !o.IsValid(&e)) return flags.UsageError(e);
-  if (curve_server.empty() != curve_secret.empty()) {
-    return flags.UsageError("--curve-server and --curve-secret go together");
+  if (std::string e = curve_flags.Check(); !e.empty()) {
+    return flags.UsageError(e);
   }
   if (joint_map.get() != nullptr) {
     o.joint_map = std::make_shared<const JointMap>(*joint_map.get());
   }
   spdlog::set_level(spdlog::level::from_str(level));
-  CurveOptions curve;
-  if (!curve_server.empty()) {
-    StatusOr<CurveOptions> c = CurveClientFromFiles(curve_server, curve_secret);
-    if (!c.ok()) {
-      std::fprintf(stderr, "error: %s\n", c.status().ToString().c_str());
-      return kExitBadInput;
-    }
-    curve = std::move(*c);
+  StatusOr<CurveOptions> curve = curve_flags.Load();
+  if (!curve.ok()) {
+    std::fprintf(stderr, "error: %s\n", curve.status().ToString().c_str());
+    return kExitBadInput;
   }
   StatusOr<std::unique_ptr<VendorDecoder>> decoder =
       MakeVendorDecoder(o.from.scheme);
   if (!decoder.ok()) return flags.UsageError(decoder.status().message());
   FramePublisher pub;
-  PublisherOptions p;
-  p.endpoint = to;
-  p.connect = true;
-  p.sndhwm = 10000;
-  p.linger_ms = 2000;
-  p.curve = curve;
-  if (Status st = pub.Open(p); !st.ok()) {
+  if (Status st = pub.Open(ClientPublisherOptions(to, true, *curve));
+      !st.ok()) {
     std::fprintf(stderr, "error: %s\n", st.ToString().c_str());
     return kExitBadInput;
   }

@@ -7,6 +7,7 @@
 #include "stream/bridge.h"
 #include "stream/curve.h"
 #include "stream/replayer.h"
+#include "tools/cli/client.h"
 #include "tools/cli/common.h"
 #include "tools/cli/flags.h"
 #include "tools/commands/commands.h"
@@ -104,11 +105,8 @@ int RunReplay(const std::vector<std::string>& args) {
   flags.AddBool("lz4", &lz4, "with --as rokoko: LZ4-compress each datagram");
   JointMapFlag joint_map;
   joint_map.Register(&flags);
-  std::string curve_server, curve_secret;
-  flags.AddString("curve-server", &curve_server,
-                  "CURVE: the server's public key file; with --curve-secret");
-  flags.AddString("curve-secret", &curve_secret,
-                  "CURVE: this client's secret key file");
+  CurveClientFlags curve_flags;
+  curve_flags.Register(&flags);
   if (int rc = flags.Parse(args); rc >= 0) return rc;
   if (int rc = joint_map.Load(); rc >= 0) return rc;
   if (to.empty()) return flags.UsageError("--to is required");
@@ -121,17 +119,13 @@ int RunReplay(const std::vector<std::string>& args) {
   if (r.session.empty() || r.session.size() > kMaxSessionName) {
     return flags.UsageError("--session must be 1-128 characters");
   }
-  if (curve_server.empty() != curve_secret.empty()) {
-    return flags.UsageError("--curve-server and --curve-secret go together");
+  if (std::string e = curve_flags.Check(); !e.empty()) {
+    return flags.UsageError(e);
   }
-  CurveOptions curve;
-  if (!curve_server.empty()) {
-    StatusOr<CurveOptions> c = CurveClientFromFiles(curve_server, curve_secret);
-    if (!c.ok()) {
-      std::fprintf(stderr, "error: %s\n", c.status().ToString().c_str());
-      return kExitBadInput;
-    }
-    curve = std::move(*c);
+  StatusOr<CurveOptions> curve = curve_flags.Load();
+  if (!curve.ok()) {
+    std::fprintf(stderr, "error: %s\n", curve.status().ToString().c_str());
+    return kExitBadInput;
   }
   std::vector<Motion> motions;
   for (const std::string& path : flags.positional()) {
@@ -143,13 +137,8 @@ int RunReplay(const std::vector<std::string>& args) {
     motions.push_back(std::move(b->motion));
   }
   FramePublisher pub;
-  PublisherOptions p;
-  p.endpoint = to;
-  p.connect = !bind;
+  PublisherOptions p = ClientPublisherOptions(to, !bind, *curve);
   p.nodrop = true;  // --rate 0 waits for the service instead of dropping
-  p.sndhwm = 10000;
-  p.linger_ms = 2000;
-  p.curve = curve;
   if (Status st = pub.Open(p); !st.ok()) {
     std::fprintf(stderr, "error: %s\n", st.ToString().c_str());
     return kExitBadInput;

@@ -8,6 +8,7 @@
 #include "adapters/wire/wire_codec.h"
 #include "core/escape.h"
 #include "stream/frame_subscriber.h"
+#include "tools/cli/client.h"
 #include "tools/cli/common.h"
 #include "tools/cli/flags.h"
 #include "tools/cli/json.h"
@@ -87,7 +88,7 @@ struct WatchFlags {
   int count = 0;
   double timeout = 0;
   std::string http, frames_from, index;
-  std::string curve_server, curve_secret;
+  CurveClientFlags curve;
 
   void Register(Flags* flags) {
     flags->AddString("from", &from,
@@ -107,18 +108,12 @@ struct WatchFlags {
     flags->AddString(
         "index", &index,
         "index the service uses (live page: match poses, timelines)");
-    flags->AddString(
-        "curve-server", &curve_server,
-        "CURVE: the server's public key file; with --curve-secret");
-    flags->AddString("curve-secret", &curve_secret,
-                     "CURVE: this client's secret key file");
+    curve.Register(flags);
   }
   // A usage message, or "" when the flags go together.
   std::string Check() const {
     if (from.empty()) return "--from is required";
-    if (curve_server.empty() != curve_secret.empty()) {
-      return "--curve-server and --curve-secret go together";
-    }
+    if (std::string e = curve.Check(); !e.empty()) return e;
     if (std::string e = EndpointError("from", from); !e.empty()) return e;
     if (!frames_from.empty()) return EndpointError("frames", frames_from);
     return "";
@@ -160,12 +155,9 @@ Status OpenSubscribers(const WatchFlags& wf, MatchSubscriber* sub,
   o.topics = {MatchTopic(wf.session), StatusTopic(wf.session),
               EventTopic(wf.session)};
   o.poll_timeout_ms = wf.frames_from.empty() ? 100 : 5;
-  if (!wf.curve_server.empty()) {
-    StatusOr<CurveOptions> c =
-        CurveClientFromFiles(wf.curve_server, wf.curve_secret);
-    if (!c.ok()) return c.status();
-    o.curve = std::move(*c);
-  }
+  StatusOr<CurveOptions> curve = wf.curve.Load();
+  if (!curve.ok()) return curve.status();
+  o.curve = std::move(*curve);
   return sub->Open(o);
 }
 
