@@ -7,6 +7,8 @@
 #include <cmath>
 #include <utility>
 
+#include "core/segment_batch.h"
+
 namespace kinematch {
 
 bool GaussianSegmenterOptions::IsValid(std::string* error) const {
@@ -124,16 +126,8 @@ std::vector<GaussianSegment> SegmentGaussian(
     const float* frames, int num_frames, int dims,
     const GaussianSegmenterOptions& options, GaussianSegmenterStats* stats) {
   GaussianSegmenter segmenter(dims, options);
-  std::vector<GaussianSegment> segments;
-  GaussianSegment segment;
-  for (int f = 0; f < num_frames; ++f) {
-    segmenter.AddFrame(frames + static_cast<size_t>(f) * dims);
-    while (segmenter.PopSegment(&segment)) segments.push_back(segment);
-  }
-  segmenter.Finish();
-  while (segmenter.PopSegment(&segment)) segments.push_back(segment);
-  if (stats) *stats = segmenter.stats();
-  return segments;
+  return SegmentBatch(&segmenter, &GaussianSegmenter::PopSegment, frames,
+                      num_frames, static_cast<size_t>(dims), stats);
 }
 
 void BodyCentroids(const float* positions, int num_frames, int num_joints,

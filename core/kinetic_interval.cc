@@ -23,6 +23,8 @@
 #include <limits>
 #include <mutex>
 
+#include "core/segment_batch.h"
+
 namespace kinematch {
 
 namespace {
@@ -510,16 +512,9 @@ std::vector<KineticInterval> SegmentKineticIntervals(
     const float* points, int num_frames, int num_tracks,
     const KineticIntervalOptions& options, KineticIntervalStats* stats) {
   KineticIntervalSegmenter segmenter(num_tracks, options);
-  std::vector<KineticInterval> out;
-  KineticInterval interval;
-  for (int f = 0; f < num_frames; ++f) {
-    segmenter.AddFrame(points + static_cast<size_t>(f) * num_tracks * 3);
-    while (segmenter.PopInterval(&interval)) out.push_back(std::move(interval));
-  }
-  segmenter.Finish();
-  while (segmenter.PopInterval(&interval)) out.push_back(std::move(interval));
-  if (stats != nullptr) *stats = segmenter.stats();
-  return out;
+  return SegmentBatch(&segmenter, &KineticIntervalSegmenter::PopInterval,
+                      points, num_frames, static_cast<size_t>(num_tracks) * 3,
+                      stats);
 }
 
 }  // namespace kinematch
