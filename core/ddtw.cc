@@ -189,9 +189,17 @@ inline float Normalised(float raw, DtwNormalization normalization, int path_len,
   return raw;
 }
 
-// The preamble both DTW entry points share: counts the call, turns
-// `abandon_above` into the raw threshold, and runs RunDp with the path length
-// tracked when `options` normalises by it. Counts an abandoned run in *stats.
+// What both DTW entry points do first: a call of two sequences of the same
+// dimension, counted in *stats (when not null).
+inline void CountCall([[maybe_unused]] SeqView a, [[maybe_unused]] SeqView b,
+                      DtwStats* stats) {
+  assert(a.dims == b.dims);
+  if (stats) ++stats->calls;
+}
+
+// The DP both DTW entry points share: turns `abandon_above` into the raw
+// threshold and runs RunDp with the path length tracked when `options`
+// normalises by it. Counts an abandoned run in *stats.
 // REQUIRES: a.length > 0 and b.length > 0.
 template <bool kSub>
 bool RunDpFor(const DtwOptions& options, SeqView a, SeqView b, int w,
@@ -213,8 +221,7 @@ bool RunDpFor(const DtwOptions& options, SeqView a, SeqView b, int w,
 // every end column in scratch->end_cost / end_start. False when abandoned.
 bool RunSubsequence(SeqView query, SeqView series, const DtwOptions& options,
                     DtwScratch* scratch, float abandon_above, DtwStats* stats) {
-  assert(query.dims == series.dims);
-  if (stats) ++stats->calls;
+  CountCall(query, series, stats);
   const int m = query.length;
   const int n = series.length;
   if (m <= 0 || n <= 0) return false;
@@ -296,8 +303,7 @@ void DerivativeTransform(SeqView in, std::vector<float>* out) {
 
 float DtwDistance(SeqView a, SeqView b, const DtwOptions& options,
                   DtwScratch* scratch, float abandon_above, DtwStats* stats) {
-  assert(a.dims == b.dims);
-  if (stats) ++stats->calls;
+  CountCall(a, b, stats);
   const int m = a.length;
   const int n = b.length;
   if (m <= 0 || n <= 0) return (m <= 0 && n <= 0) ? 0.0f : kInf;
