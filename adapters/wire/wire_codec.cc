@@ -15,30 +15,31 @@ Status Bad(size_t size, const std::string& why) {
                             " bytes): " + why);
 }
 
+// A string field's text; "" when the field is absent.
+std::string Str(const flatbuffers::String* s) {
+  return s ? s->str() : std::string();
+}
+
+// A topic: `prefix` followed by the session name.
+std::string Topic(std::string_view prefix, std::string_view session) {
+  std::string t(prefix);
+  t.append(session.data(), session.size());
+  return t;
+}
+
 }  // namespace
 
 std::string FrameTopic(std::string_view session) {
-  std::string t(kFrameTopicPrefix);
-  t.append(session.data(), session.size());
-  return t;
+  return Topic(kFrameTopicPrefix, session);
 }
-
 std::string MatchTopic(std::string_view session) {
-  std::string t(kMatchTopicPrefix);
-  t.append(session.data(), session.size());
-  return t;
+  return Topic(kMatchTopicPrefix, session);
 }
-
 std::string StatusTopic(std::string_view session) {
-  std::string t(kStatusTopicPrefix);
-  t.append(session.data(), session.size());
-  return t;
+  return Topic(kStatusTopicPrefix, session);
 }
-
 std::string EventTopic(std::string_view session) {
-  std::string t(kEventTopicPrefix);
-  t.append(session.data(), session.size());
-  return t;
+  return Topic(kEventTopicPrefix, session);
 }
 
 const char* SessionStateName(wire::SessionState state) {
@@ -83,7 +84,7 @@ Status SkeletonFromWire(const wire::Skeleton& in, Skeleton* out) {
   out->offsets.assign(n, Eigen::Vector3f::Zero());
   for (size_t j = 0; j < n; ++j) {
     const flatbuffers::String* name = names->Get(static_cast<uint32_t>(j));
-    out->names[j] = name ? name->str() : std::string();
+    out->names[j] = Str(name);
     const int p = parents->Get(static_cast<uint32_t>(j));
     if (p < -1 || p >= static_cast<int>(j) || (j == 0) != (p == -1)) {
       return Status::Corruption("skeleton joint " + std::to_string(j) +
@@ -243,12 +244,29 @@ Status VerifyEnvelope(const void* data, size_t size,
   return Status::Ok();
 }
 
-Status DecodeFrame(const void* data, size_t size, FrameView* out) {
+namespace {
+
+// The verified envelope's payload as a T, else an error: the envelope's, or
+// "payload is not a <what>".
+template <typename T>
+Status VerifyPayload(const void* data, size_t size, const char* what,
+                     const T** out) {
   const wire::Envelope* env = nullptr;
-  Status st = VerifyEnvelope(data, size, &env);
-  if (!st.ok()) return st;
-  const wire::Frame* f = env->payload_as_Frame();
-  if (f == nullptr) return Bad(size, "payload is not a Frame");
+  if (Status st = VerifyEnvelope(data, size, &env); !st.ok()) return st;
+  *out = env->payload_as<T>();
+  if (*out == nullptr) {
+    return Bad(size, std::string("payload is not a ") + what);
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
+Status DecodeFrame(const void* data, size_t size, FrameView* out) {
+  const wire::Frame* f = nullptr;
+  if (Status st = VerifyPayload(data, size, "Frame", &f); !st.ok()) {
+    return st;
+  }
   if (f->positions() == nullptr) return Bad(size, "Frame has no positions");
   out->session =
       f->session() ? f->session()->string_view() : std::string_view();
@@ -262,12 +280,11 @@ Status DecodeFrame(const void* data, size_t size, FrameView* out) {
 }
 
 Status DecodeMatchSet(const void* data, size_t size, MatchSetData* out) {
-  const wire::Envelope* env = nullptr;
-  Status st = VerifyEnvelope(data, size, &env);
-  if (!st.ok()) return st;
-  const wire::MatchSet* m = env->payload_as_MatchSet();
-  if (m == nullptr) return Bad(size, "payload is not a MatchSet");
-  out->session = m->session() ? m->session()->str() : std::string();
+  const wire::MatchSet* m = nullptr;
+  if (Status st = VerifyPayload(data, size, "MatchSet", &m); !st.ok()) {
+    return st;
+  }
+  out->session = Str(m->session());
   out->seq = m->seq();
   out->capture_time_us = m->capture_time_us();
   out->window_first_seq = m->window_first_seq();
@@ -278,12 +295,12 @@ Status DecodeMatchSet(const void* data, size_t size, MatchSetData* out) {
     for (const wire::Match* x : *m->matches()) {
       if (x == nullptr) continue;
       MatchData d;
-      d.motion = x->motion() ? x->motion()->str() : std::string();
+      d.motion = Str(x->motion());
       d.start_frame = x->start_frame();
       d.end_frame = x->end_frame();
       d.distance = x->distance();
       d.confidence = x->confidence();
-      d.label = x->label() ? x->label()->str() : std::string();
+      d.label = Str(x->label());
       d.fps = x->fps();
       out->matches.push_back(std::move(d));
     }
@@ -293,15 +310,14 @@ Status DecodeMatchSet(const void* data, size_t size, MatchSetData* out) {
 
 Status DecodeSessionStatus(const void* data, size_t size,
                            SessionStatusData* out) {
-  const wire::Envelope* env = nullptr;
-  Status st = VerifyEnvelope(data, size, &env);
-  if (!st.ok()) return st;
-  const wire::SessionStatus* s = env->payload_as_SessionStatus();
-  if (s == nullptr) return Bad(size, "payload is not a SessionStatus");
-  out->session = s->session() ? s->session()->str() : std::string();
+  const wire::SessionStatus* s = nullptr;
+  if (Status st = VerifyPayload(data, size, "SessionStatus", &s); !st.ok()) {
+    return st;
+  }
+  out->session = Str(s->session());
   out->state = s->state();
-  out->reason = s->reason() ? s->reason()->str() : std::string();
-  out->detail = s->detail() ? s->detail()->str() : std::string();
+  out->reason = Str(s->reason());
+  out->detail = Str(s->detail());
   out->seq = s->seq();
   out->frames_accepted = s->frames_accepted();
   out->frames_dropped = s->frames_dropped();
@@ -310,14 +326,13 @@ Status DecodeSessionStatus(const void* data, size_t size,
 }
 
 Status DecodeRecognition(const void* data, size_t size, RecognitionData* out) {
-  const wire::Envelope* env = nullptr;
-  Status st = VerifyEnvelope(data, size, &env);
-  if (!st.ok()) return st;
-  const wire::Recognition* r = env->payload_as_Recognition();
-  if (r == nullptr) return Bad(size, "payload is not a Recognition");
-  out->session = r->session() ? r->session()->str() : std::string();
-  out->label = r->label() ? r->label()->str() : std::string();
-  out->motion = r->motion() ? r->motion()->str() : std::string();
+  const wire::Recognition* r = nullptr;
+  if (Status st = VerifyPayload(data, size, "Recognition", &r); !st.ok()) {
+    return st;
+  }
+  out->session = Str(r->session());
+  out->label = Str(r->label());
+  out->motion = Str(r->motion());
   out->confidence = r->confidence();
   out->first_seq = r->first_seq();
   out->last_seq = r->last_seq();

@@ -121,6 +121,49 @@ TEST(WireCodec, MatchSetRoundTrips) {
             Status::Code::kCorruption);
 }
 
+// Each decoder takes its own payload only, and says which one it wanted.
+TEST(WireCodec, EachDecoderRefusesTheOtherPayloadsNamingItsOwn) {
+  WireEncoder enc;
+  SessionStatusData status;
+  status.session = "s";
+  const std::string status_bytes(enc.EncodeSessionStatus(status));
+  RecognitionData event;
+  event.session = "s";
+  const std::string event_bytes(enc.EncodeRecognition(event));
+  FrameView frame;
+  MatchSetData set;
+  SessionStatusData status_out;
+  RecognitionData event_out;
+  const Status as_frame =
+      DecodeFrame(status_bytes.data(), status_bytes.size(), &frame);
+  const Status as_set =
+      DecodeMatchSet(event_bytes.data(), event_bytes.size(), &set);
+  const Status as_status =
+      DecodeSessionStatus(event_bytes.data(), event_bytes.size(), &status_out);
+  const Status as_event =
+      DecodeRecognition(status_bytes.data(), status_bytes.size(), &event_out);
+  const std::string n = std::to_string(status_bytes.size());
+  const std::string e = std::to_string(event_bytes.size());
+  EXPECT_EQ(as_frame.message(),
+            "wire message (" + n + " bytes): payload is not a Frame");
+  EXPECT_EQ(as_set.message(),
+            "wire message (" + e + " bytes): payload is not a MatchSet");
+  EXPECT_EQ(as_status.message(),
+            "wire message (" + e + " bytes): payload is not a SessionStatus");
+  EXPECT_EQ(as_event.message(),
+            "wire message (" + n + " bytes): payload is not a Recognition");
+  for (const Status& st : {as_frame, as_set, as_status, as_event}) {
+    EXPECT_EQ(st.code(), Status::Code::kCorruption);
+  }
+  // Their own payloads decode.
+  EXPECT_TRUE(
+      DecodeSessionStatus(status_bytes.data(), status_bytes.size(), &status_out)
+          .ok());
+  EXPECT_TRUE(
+      DecodeRecognition(event_bytes.data(), event_bytes.size(), &event_out)
+          .ok());
+}
+
 TEST(WireCodec, EncoderIsReusable) {
   WireEncoder enc;
   const float pos[3] = {1, 2, 3};
