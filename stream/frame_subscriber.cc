@@ -39,37 +39,22 @@ bool SubscriberOptions::IsValid(std::string* error) const {
 }
 
 Status FrameSubscriber::Open(const SubscriberOptions& options) {
-  if (std::string e; !options.IsValid(&e)) {
-    return Status::InvalidArgument("frames endpoint " + options.endpoint +
-                                   ": " + e);
-  }
-  if (Status st =
-          StartCurve(options.curve, "frames endpoint " + options.endpoint,
-                     &impl_->context, &impl_->zap);
-      !st.ok()) {
-    return st;
-  }
-  try {
-    ApplyCurve(options.curve, &impl_->socket);
-    impl_->socket.set(zmq::sockopt::rcvhwm, options.rcvhwm);
-    impl_->socket.set(zmq::sockopt::rcvtimeo, options.poll_timeout_ms);
-    impl_->socket.set(zmq::sockopt::linger, 0);
+  auto configure = [&options](zmq::socket_t& socket) {
+    socket.set(zmq::sockopt::rcvhwm, options.rcvhwm);
+    socket.set(zmq::sockopt::rcvtimeo, options.poll_timeout_ms);
+    socket.set(zmq::sockopt::linger, 0);
     if (options.max_message_bytes > 0) {
-      impl_->socket.set(zmq::sockopt::maxmsgsize, options.max_message_bytes);
+      socket.set(zmq::sockopt::maxmsgsize, options.max_message_bytes);
     }
-    if (options.topics.empty()) {
-      impl_->socket.set(zmq::sockopt::subscribe, "");
-    }
+    if (options.topics.empty()) socket.set(zmq::sockopt::subscribe, "");
     for (const std::string& t : options.topics) {
-      impl_->socket.set(zmq::sockopt::subscribe, t);
+      socket.set(zmq::sockopt::subscribe, t);
     }
-    endpoint_ = AttachSocket(impl_->socket, options.endpoint, options.connect);
-    impl_->open = true;
-  } catch (const zmq::error_t& e) {
-    return Status::IoError("frames endpoint " + options.endpoint + ": " +
-                           e.what());
-  }
-  return Status::Ok();
+  };
+  Status st = OpenSocket(options, "frames endpoint", &impl_->context,
+                         &impl_->zap, &impl_->socket, configure, &endpoint_);
+  if (st.ok()) impl_->open = true;
+  return st;
 }
 
 FrameSubscriber::Result FrameSubscriber::Receive(std::string_view* topic,

@@ -37,28 +37,15 @@ bool PublisherOptions::IsValid(std::string* error) const {
 
 Status MatchPublisher::Open(const PublisherOptions& options) {
   MutexLock lock(&mu_);
-  if (std::string e; !options.IsValid(&e)) {
-    return Status::InvalidArgument("publish endpoint " + options.endpoint +
-                                   ": " + e);
-  }
-  if (Status st =
-          StartCurve(options.curve, "publish endpoint " + options.endpoint,
-                     &impl_->context, &impl_->zap);
-      !st.ok()) {
-    return st;
-  }
-  try {
-    ApplyCurve(options.curve, &impl_->socket);
-    impl_->socket.set(zmq::sockopt::sndhwm, options.sndhwm);
-    impl_->socket.set(zmq::sockopt::linger, options.linger_ms);
-    if (options.nodrop) impl_->socket.set(zmq::sockopt::xpub_nodrop, 1);
-    endpoint_ = AttachSocket(impl_->socket, options.endpoint, options.connect);
-    impl_->open = true;
-  } catch (const zmq::error_t& e) {
-    return Status::IoError("publish endpoint " + options.endpoint + ": " +
-                           e.what());
-  }
-  return Status::Ok();
+  auto configure = [&options](zmq::socket_t& socket) {
+    socket.set(zmq::sockopt::sndhwm, options.sndhwm);
+    socket.set(zmq::sockopt::linger, options.linger_ms);
+    if (options.nodrop) socket.set(zmq::sockopt::xpub_nodrop, 1);
+  };
+  Status st = OpenSocket(options, "publish endpoint", &impl_->context,
+                         &impl_->zap, &impl_->socket, configure, &endpoint_);
+  if (st.ok()) impl_->open = true;
+  return st;
 }
 
 bool MatchPublisher::Publish(std::string_view topic, std::string_view payload,

@@ -1,5 +1,5 @@
-// stream/zmq_endpoint.h: binding or connecting a ZeroMQ socket, shared by the
-// subscriber and the publisher.
+// stream/zmq_endpoint.h: binding or connecting a ZeroMQ socket, and opening
+// one with its options and CURVE, shared by the subscriber and the publisher.
 //
 // Thread safety: as the socket's (one thread at a time).
 
@@ -8,6 +8,9 @@
 
 #include <string>
 #include <zmq.hpp>
+
+#include "core/status.h"
+#include "stream/curve.h"
 
 namespace kinematch {
 
@@ -23,6 +26,35 @@ inline std::string AttachSocket(zmq::socket_t& socket,
   }
   socket.bind(endpoint);
   return socket.get(zmq::sockopt::last_endpoint);
+}
+
+// Opens `socket` on options.endpoint (SubscriberOptions, PublisherOptions):
+// checks the options (IsValid), starts the CURVE server's ZAP handler in
+// *context (StartCurve), sets CURVE on the socket, then calls
+// configure(socket) for the socket's own options, then binds or connects it
+// (AttachSocket; the endpoint in use goes to *endpoint). An error names the
+// socket as `name` and the endpoint ("frames endpoint tcp://..."):
+// InvalidArgument for options that are not valid, IoError for ZeroMQ's.
+template <typename Options, typename Configure>
+Status OpenSocket(const Options& options, const char* name,
+                  zmq::context_t* context, ZapHandler* zap,
+                  zmq::socket_t* socket, Configure configure,
+                  std::string* endpoint) {
+  const std::string what = std::string(name) + " " + options.endpoint;
+  if (std::string e; !options.IsValid(&e)) {
+    return Status::InvalidArgument(what + ": " + e);
+  }
+  if (Status st = StartCurve(options.curve, what, context, zap); !st.ok()) {
+    return st;
+  }
+  try {
+    ApplyCurve(options.curve, socket);
+    configure(*socket);
+    *endpoint = AttachSocket(*socket, options.endpoint, options.connect);
+  } catch (const zmq::error_t& e) {
+    return Status::IoError(what + ": " + e.what());
+  }
+  return Status::Ok();
 }
 
 }  // namespace kinematch

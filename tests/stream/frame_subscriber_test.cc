@@ -1,6 +1,7 @@
 // tests/stream/frame_subscriber_test.cc: the subscriber's bound on message
 // size (issue 9: bytes per session). A peer that sends more than
 // max_message_bytes never gets that message through; small messages still do.
+// Open's errors, and the publisher's, name the socket and the endpoint.
 #include "stream/frame_subscriber.h"
 
 #include <gtest/gtest.h>
@@ -9,6 +10,8 @@
 #include <chrono>
 #include <string>
 #include <zmq.hpp>
+
+#include "stream/match_publisher.h"
 
 namespace kinematch {
 namespace {
@@ -62,6 +65,47 @@ TEST(FrameSubscriber, MessagesOverTheLimitNeverArrive) {
   // The same traffic without the limit does deliver the big message.
   EXPECT_EQ(largest_open, big.size());
   EXPECT_GT(small_open, 0);
+}
+
+// Both sockets name themselves and the endpoint in an error: bad options
+// before anything opens, ZeroMQ's refusal of the address after. Neither
+// is open afterwards (a Receive is kClosed).
+TEST(FrameSubscriber, OpenErrorsNameTheSocketAndTheEndpoint) {
+  FrameSubscriber sub;
+  SubscriberOptions so;
+  so.endpoint = "tcp://127.0.0.1:*";
+  so.rcvhwm = -1;
+  Status st = sub.Open(so);
+  EXPECT_EQ(st.code(), Status::Code::kInvalidArgument);
+  EXPECT_EQ(st.message(),
+            "frames endpoint tcp://127.0.0.1:*: rcvhwm must be >= 0 (0: no "
+            "limit)");
+  so.rcvhwm = 1000;
+  so.endpoint = "nonsense://here";
+  st = sub.Open(so);
+  EXPECT_EQ(st.code(), Status::Code::kIoError);
+  EXPECT_EQ(st.message().rfind("frames endpoint nonsense://here: ", 0), 0u)
+      << st.message();
+  std::string_view topic, payload;
+  EXPECT_EQ(sub.Receive(&topic, &payload), FrameSubscriber::Result::kClosed);
+
+  MatchPublisher pub;
+  PublisherOptions po;
+  po.endpoint = "tcp://127.0.0.1:*";
+  po.linger_ms = -2;
+  st = pub.Open(po);
+  EXPECT_EQ(st.code(), Status::Code::kInvalidArgument);
+  EXPECT_EQ(st.message(),
+            "publish endpoint tcp://127.0.0.1:*: linger must be >= -1 ms (-1: "
+            "forever)");
+  po.linger_ms = 0;
+  po.endpoint = "nonsense://here";
+  st = pub.Open(po);
+  EXPECT_EQ(st.code(), Status::Code::kIoError);
+  EXPECT_EQ(st.message().rfind("publish endpoint nonsense://here: ", 0), 0u)
+      << st.message();
+  EXPECT_FALSE(pub.Publish("match.x", "payload"));
+  EXPECT_EQ(pub.dropped(), 1u);
 }
 
 }  // namespace
