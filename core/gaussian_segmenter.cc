@@ -8,14 +8,12 @@
 #include <utility>
 
 #include "core/segment_batch.h"
+#include "core/status.h"
 
 namespace kinematch {
 
 bool GaussianSegmenterOptions::IsValid(std::string* error) const {
-  auto fail = [error](const char* message) {
-    if (error) *error = message;
-    return false;
-  };
+  auto fail = [error](const char* m) { return InvalidOption(error, m); };
   if (!(range > 0) || !std::isfinite(range)) {
     return fail("range must be finite and > 0");
   }

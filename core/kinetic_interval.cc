@@ -24,6 +24,7 @@
 #include <mutex>
 
 #include "core/segment_batch.h"
+#include "core/status.h"
 
 namespace kinematch {
 
@@ -130,10 +131,7 @@ void DouglasPeucker(const std::vector<double>& theta, int n, double eps,
 }  // namespace
 
 bool KineticIntervalOptions::IsValid(std::string* error) const {
-  auto fail = [error](const char* msg) {
-    if (error != nullptr) *error = msg;
-    return false;
-  };
+  auto fail = [error](const char* m) { return InvalidOption(error, m); };
   if (!(tau > 0) || !std::isfinite(tau))
     return fail("tau must be > 0 and finite");
   if (min_frames < 1) return fail("min_frames must be >= 1");

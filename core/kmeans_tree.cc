@@ -125,10 +125,7 @@ bool AllFinite(Span<float> v) {
 }  // namespace
 
 bool KMeansTreeOptions::IsValid(std::string* error) const {
-  auto fail = [error](const char* message) {
-    if (error) *error = message;
-    return false;
-  };
+  auto fail = [error](const char* m) { return InvalidOption(error, m); };
   if (branching < 2) return fail("branching must be >= 2");
   if (leaf_size < 1) return fail("leaf_size must be >= 1");
   if (iterations < 0) return fail("iterations must be >= 0");

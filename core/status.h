@@ -94,6 +94,14 @@ class [[nodiscard]] StatusOr {
   std::optional<T> value_;
 };
 
+// What an option struct's IsValid(std::string* error) returns for a bad
+// field: sets *error to `message` (when error is not null), then false.
+//   if (k < 1) return InvalidOption(error, "k must be >= 1");
+inline bool InvalidOption(std::string* error, const std::string& message) {
+  if (error) *error = message;
+  return false;
+}
+
 inline std::string Status::ToString() const {
   const char* name = "OK";
   switch (code_) {

@@ -74,10 +74,7 @@ Status WriteNewFile(const std::string& path, const std::string& text,
 bool IsCurveKey(std::string_view key) { return !DecodeKey(key).empty(); }
 
 bool CurveOptions::IsValid(std::string* error) const {
-  auto fail = [error](const std::string& e) {
-    if (error) *error = e;
-    return false;
-  };
+  auto fail = [error](const std::string& m) { return InvalidOption(error, m); };
   if (is_server() && is_client()) {
     return fail("CURVE: a socket is a server or a client, not both");
   }

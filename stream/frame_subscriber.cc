@@ -21,21 +21,13 @@ FrameSubscriber::FrameSubscriber() : impl_(std::make_unique<Impl>()) {}
 FrameSubscriber::~FrameSubscriber() { Close(); }
 
 bool SubscriberOptions::IsValid(std::string* error) const {
-  auto fail = [error](const char* message) {
-    if (error) *error = message;
-    return false;
-  };
+  auto fail = [error](const char* m) { return InvalidOption(error, m); };
   if (endpoint.empty()) return fail("frames endpoint is empty");
   if (rcvhwm < 0) return fail("rcvhwm must be >= 0 (0: no limit)");
   if (poll_timeout_ms < -1) {
     return fail("poll timeout must be >= -1 ms (-1: wait forever)");
   }
-  std::string curve_error;
-  if (!curve.IsValid(&curve_error)) {
-    if (error) *error = curve_error;
-    return false;
-  }
-  return true;
+  return curve.IsValid(error);
 }
 
 Status FrameSubscriber::Open(const SubscriberOptions& options) {

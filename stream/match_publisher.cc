@@ -20,19 +20,11 @@ MatchPublisher::MatchPublisher() : impl_(std::make_unique<Impl>()) {}
 MatchPublisher::~MatchPublisher() { Close(); }
 
 bool PublisherOptions::IsValid(std::string* error) const {
-  auto fail = [error](const char* message) {
-    if (error) *error = message;
-    return false;
-  };
+  auto fail = [error](const char* m) { return InvalidOption(error, m); };
   if (endpoint.empty()) return fail("publish endpoint is empty");
   if (sndhwm < 0) return fail("sndhwm must be >= 0 (0: no limit)");
   if (linger_ms < -1) return fail("linger must be >= -1 ms (-1: forever)");
-  std::string curve_error;
-  if (!curve.IsValid(&curve_error)) {
-    if (error) *error = curve_error;
-    return false;
-  }
-  return true;
+  return curve.IsValid(error);
 }
 
 Status MatchPublisher::Open(const PublisherOptions& options) {

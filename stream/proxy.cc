@@ -68,10 +68,7 @@ Proxy::Proxy() = default;
 Proxy::~Proxy() { Stop(); }
 
 bool ProxyOptions::IsValid(std::string* error) const {
-  auto fail = [error](const char* message) {
-    if (error) *error = message;
-    return false;
-  };
+  auto fail = [error](const char* m) { return InvalidOption(error, m); };
   if (frontend.empty()) return fail("proxy frontend endpoint is empty");
   if (backend.empty()) return fail("proxy backend endpoint is empty");
   if (hwm < 0) return fail("proxy hwm must be >= 0 (0: no limit)");

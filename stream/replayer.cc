@@ -42,10 +42,7 @@ bool FrameSource::Next(FrameData* out) {
 }
 
 bool ReplayOptions::IsValid(std::string* error) const {
-  auto fail = [error](const char* message) {
-    if (error) *error = message;
-    return false;
-  };
+  auto fail = [error](const char* m) { return InvalidOption(error, m); };
   auto finite_nonnegative = [](double x) { return std::isfinite(x) && x >= 0; };
   if (session.empty()) return fail("replay session name is empty");
   if (!finite_nonnegative(rate)) {

@@ -108,10 +108,7 @@ bool SessionManagerOptions::IsValid(std::string* error) const {
     if (error) *error = "analyzer: " + message;
     return false;
   }
-  auto fail = [error](const char* m) {
-    if (error) *error = m;
-    return false;
-  };
+  auto fail = [error](const char* m) { return InvalidOption(error, m); };
   if (!(idle_timeout_seconds > 0) || !std::isfinite(idle_timeout_seconds)) {
     return fail("idle timeout must be finite and > 0");
   }

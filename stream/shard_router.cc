@@ -15,10 +15,7 @@ struct ShardRouter::Impl {
 };
 
 bool ShardRouterOptions::IsValid(std::string* error) const {
-  auto fail = [error](const char* message) {
-    if (error) *error = message;
-    return false;
-  };
+  auto fail = [error](const char* m) { return InvalidOption(error, m); };
   if (frontend.empty()) return fail("router frontend endpoint is empty");
   if (backend.empty()) return fail("router backend endpoint is empty");
   if (shards < 1 || shards > 4096) {
