@@ -23,6 +23,7 @@
 #include <limits>
 #include <mutex>
 
+#include "core/douglas_peucker.h"
 #include "core/segment_batch.h"
 #include "core/status.h"
 
@@ -96,36 +97,14 @@ double PlaneRms(const std::vector<double>& centred, int n,
 // increasing order, first 0 and last n-1.
 void DouglasPeucker(const std::vector<double>& theta, int n, double eps,
                     std::vector<int>* knots) {
-  knots->clear();
-  if (n <= 0) return;
-  knots->push_back(0);
-  if (n == 1) return;
-  // Explicit stack of segments [a, b]; right halves are pushed first so that
-  // knots come out in order.
-  thread_local std::vector<std::pair<int, int>> stack;
-  stack.clear();
-  stack.emplace_back(0, n - 1);
-  while (!stack.empty()) {
-    const auto [a, b] = stack.back();
-    stack.pop_back();
-    double worst = -1;
-    int worst_i = -1;
+  auto chord = [&theta](int a, int b) {
     const double ta = theta[a];
     const double slope = (theta[b] - ta) / (b - a);
-    for (int i = a + 1; i < b; ++i) {
-      const double e = std::abs(theta[i] - (ta + slope * (i - a)));
-      if (e > worst) {
-        worst = e;
-        worst_i = i;
-      }
-    }
-    if (worst_i >= 0 && worst > eps) {
-      stack.emplace_back(worst_i, b);
-      stack.emplace_back(a, worst_i);
-    } else {
-      knots->push_back(b);
-    }
-  }
+    return [&theta, a, ta, slope](int i) {
+      return std::abs(theta[i] - (ta + slope * (i - a)));
+    };
+  };
+  DouglasPeuckerKnots(n, eps, chord, knots);
 }
 
 }  // namespace

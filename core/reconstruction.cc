@@ -9,6 +9,8 @@
 #include <cmath>
 #include <limits>
 
+#include "core/douglas_peucker.h"
+
 namespace kinematch {
 
 namespace {
@@ -20,20 +22,11 @@ constexpr float kZeroBone = 1e-6f;  // metres: below this a bone is zero-length
 // eps (Euclidean, same time) of every frame. First 0, last n - 1.
 void TimeSeriesKnots(const float* x, int n, int stride, int dims, double eps,
                      std::vector<int>* knots) {
-  knots->clear();
-  if (n <= 0) return;
-  knots->push_back(0);
-  if (n == 1) return;
-  std::vector<std::pair<int, int>> stack = {{0, n - 1}};
-  const double eps2 = eps * eps;
-  while (!stack.empty()) {
-    const auto [a, b] = stack.back();
-    stack.pop_back();
-    double worst = -1;
-    int worst_i = -1;
+  // The squared distance of frame i from the chord's point at its time.
+  auto chord = [x, stride, dims](int a, int b) {
     const float* xa = x + static_cast<size_t>(a) * stride;
     const float* xb = x + static_cast<size_t>(b) * stride;
-    for (int i = a + 1; i < b; ++i) {
+    return [x, stride, dims, a, b, xa, xb](int i) {
       const double w = static_cast<double>(i - a) / (b - a);
       const float* xi = x + static_cast<size_t>(i) * stride;
       double e2 = 0;
@@ -41,18 +34,10 @@ void TimeSeriesKnots(const float* x, int n, int stride, int dims, double eps,
         const double e = xi[d] - (xa[d] + w * (xb[d] - xa[d]));
         e2 += e * e;
       }
-      if (e2 > worst) {
-        worst = e2;
-        worst_i = i;
-      }
-    }
-    if (worst_i >= 0 && worst > eps2) {
-      stack.emplace_back(worst_i, b);
-      stack.emplace_back(a, worst_i);
-    } else {
-      knots->push_back(b);
-    }
-  }
+      return e2;
+    };
+  };
+  DouglasPeuckerKnots(n, eps * eps, chord, knots);
 }
 
 // Makes every field the decoder derives a function of the stored ones: the
