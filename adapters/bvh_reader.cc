@@ -213,6 +213,23 @@ std::string JointOfValue(const BvhDocument& document, int index) {
   return "?";
 }
 
+// The value after `label` ("Frames:", "Time:"): the next token, or the rest
+// of this one where a writer glued them ("Frames:12"). Anything else is an
+// error naming what came instead of the label, which follows `after`.
+Status LabelledValue(TextScanner& scanner, std::string_view label,
+                     const char* after, std::string_view* value) {
+  const std::string_view token = scanner.Next();
+  if (token == label) {
+    *value = scanner.Next();
+  } else if (token.substr(0, label.size()) == label) {
+    *value = token.substr(label.size());
+  } else {
+    return scanner.Error("expected '" + std::string(label) + "' after " +
+                         after + ", found " + QuoteToken(token));
+  }
+  return Status::Ok();
+}
+
 // "MOTION", "Frames: N" and "Frame Time: T" (some writers glue the label
 // and the value: "Frames:12"), with the rate in range and nothing after it.
 Status ParseMotionHeader(TextScanner& scanner, const BvhOptions& options,
@@ -220,16 +237,9 @@ Status ParseMotionHeader(TextScanner& scanner, const BvhOptions& options,
                          double* frame_time) {
   Status s = scanner.Expect("MOTION");
   if (!s.ok()) return s;
-  std::string_view token = scanner.Next();
   std::string_view count_token;
-  if (token == "Frames:") {
-    count_token = scanner.Next();
-  } else if (token.substr(0, 7) == "Frames:") {
-    count_token = token.substr(7);
-  } else {
-    return scanner.Error("expected 'Frames:' after MOTION, found " +
-                         QuoteToken(token));
-  }
+  s = LabelledValue(scanner, "Frames:", "MOTION", &count_token);
+  if (!s.ok()) return s;
   *frames_line = scanner.line();
   std::string problem;
   if (!ParseStrictInt(count_token, 0, options.max_frames, frames, &problem)) {
@@ -237,16 +247,9 @@ Status ParseMotionHeader(TextScanner& scanner, const BvhOptions& options,
   }
   s = scanner.Expect("Frame");
   if (!s.ok()) return s;
-  token = scanner.Next();
   std::string_view time_token;
-  if (token == "Time:") {
-    time_token = scanner.Next();
-  } else if (token.substr(0, 5) == "Time:") {
-    time_token = token.substr(5);
-  } else {
-    return scanner.Error("expected 'Time:' after 'Frame', found " +
-                         QuoteToken(token));
-  }
+  s = LabelledValue(scanner, "Time:", "'Frame'", &time_token);
+  if (!s.ok()) return s;
   if (!ParseStrictDouble(time_token, frame_time, &problem)) {
     return scanner.Error("Frame Time: " + problem);
   }

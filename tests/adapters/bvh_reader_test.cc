@@ -379,6 +379,25 @@ TEST(BvhReaderMalformed, BadFrameHeaderIsAnError) {
   // A huge frame count is refused before anything is allocated.
   ExpectError(Replace(kTwoBone, "Frames: 2", "Frames: 40000000"), "22",
               "cannot fit in a file of");
+  // A missing label names what came instead.
+  ExpectError(Replace(kTwoBone, "Frames: 2", "Count: 2"), "22",
+              "expected 'Frames:' after MOTION, found 'Count:'");
+  ExpectError(Replace(kTwoBone, "Frame Time: 0.04", "Frame Rate: 0.04"), "23",
+              "expected 'Time:' after 'Frame', found 'Rate:'");
+}
+
+// Some writers glue a label and its value ("Frames:2"): the same motion.
+TEST(BvhReader, GluedFrameHeaderLabelsReadTheSame) {
+  StatusOr<Motion> spaced = ParseBvh(kTwoBone, "spaced.bvh");
+  StatusOr<Motion> glued =
+      ParseBvh(Replace(Replace(kTwoBone, "Frames: 2", "Frames:2"),
+                       "Frame Time: 0.04", "Frame Time:0.04"),
+               "glued.bvh");
+  ASSERT_TRUE(spaced.ok()) << spaced.status().ToString();
+  ASSERT_TRUE(glued.ok()) << glued.status().ToString();
+  EXPECT_EQ(glued->num_frames, 2);
+  EXPECT_EQ(glued->fps, spaced->fps);
+  EXPECT_EQ(glued->positions, spaced->positions);
 }
 
 // ---- read_frames: the first frames only, the rest not parsed ----
