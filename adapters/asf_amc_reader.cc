@@ -199,6 +199,15 @@ class AsfParser {
     return Status::Ok();
   }
 
+  // The three numbers t[0], t[1], t[2] into out[0..2]; an error names `what`.
+  Status Number3(const std::string_view* t, const std::string& what,
+                 double* out) const {
+    for (int k = 0; k < 3; ++k) {
+      if (Status s = Number(t[k], what, &out[k]); !s.ok()) return s;
+    }
+    return Status::Ok();
+  }
+
   Status ParseUnits(const std::string_view* t, int n) {
     const std::string key = Lower(t[0]);
     if (key == "length") {
@@ -259,10 +268,8 @@ class AsfParser {
       if (n != 4) return Error("root " + key + " needs 3 numbers");
       double* out = key == "position" ? skeleton_->root_position
                                       : skeleton_->root_orientation;
-      for (int k = 0; k < 3; ++k) {
-        Status s = Number(t[k + 1], "root " + key, &out[k]);
-        if (!s.ok()) return s;
-      }
+      Status s = Number3(t + 1, "root " + key, out);
+      if (!s.ok()) return s;
     }
     return Status::Ok();
   }
@@ -303,11 +310,9 @@ class AsfParser {
       b.name = std::string(t[1]);
     } else if (key == "direction") {
       if (n != 4) return Error("direction needs 3 numbers");
-      for (int k = 0; k < 3; ++k) {
-        Status s =
-            Number(t[k + 1], "direction of bone " + b.name, &b.direction[k]);
-        if (!s.ok()) return s;
-      }
+      Status s =
+          Number3(t + 1, "direction of bone " + b.name, b.direction.data());
+      if (!s.ok()) return s;
       const double norm = b.direction.norm();
       if (norm > 0) b.direction /= norm;
       b.has_direction = true;
@@ -318,11 +323,8 @@ class AsfParser {
       if (b.length < 0) return Error("negative length of bone " + b.name);
     } else if (key == "axis") {
       if (n != 5) return Error("axis needs 3 angles and an order such as XYZ");
-      for (int k = 0; k < 3; ++k) {
-        Status s =
-            Number(t[k + 1], "axis of bone " + b.name, &b.axis_angles[k]);
-        if (!s.ok()) return s;
-      }
+      Status s = Number3(t + 1, "axis of bone " + b.name, b.axis_angles);
+      if (!s.ok()) return s;
       if (!ParseAxisOrder(t[4], b.axis_order)) {
         return Error("axis order of bone " + b.name +
                      " must be like XYZ, got '" + std::string(t[4]) + "'");
