@@ -23,6 +23,10 @@
 #include <limits>
 #include <mutex>
 
+#include "core/douglas_peucker.h"
+#include "core/segment_batch.h"
+#include "core/status.h"
+
 namespace kinematch {
 
 namespace {
@@ -93,45 +97,20 @@ double PlaneRms(const std::vector<double>& centred, int n,
 // increasing order, first 0 and last n-1.
 void DouglasPeucker(const std::vector<double>& theta, int n, double eps,
                     std::vector<int>* knots) {
-  knots->clear();
-  if (n <= 0) return;
-  knots->push_back(0);
-  if (n == 1) return;
-  // Explicit stack of segments [a, b]; right halves are pushed first so that
-  // knots come out in order.
-  thread_local std::vector<std::pair<int, int>> stack;
-  stack.clear();
-  stack.emplace_back(0, n - 1);
-  while (!stack.empty()) {
-    const auto [a, b] = stack.back();
-    stack.pop_back();
-    double worst = -1;
-    int worst_i = -1;
+  auto chord = [&theta](int a, int b) {
     const double ta = theta[a];
     const double slope = (theta[b] - ta) / (b - a);
-    for (int i = a + 1; i < b; ++i) {
-      const double e = std::abs(theta[i] - (ta + slope * (i - a)));
-      if (e > worst) {
-        worst = e;
-        worst_i = i;
-      }
-    }
-    if (worst_i >= 0 && worst > eps) {
-      stack.emplace_back(worst_i, b);
-      stack.emplace_back(a, worst_i);
-    } else {
-      knots->push_back(b);
-    }
-  }
+    return [&theta, a, ta, slope](int i) {
+      return std::abs(theta[i] - (ta + slope * (i - a)));
+    };
+  };
+  DouglasPeuckerKnots(n, eps, chord, knots);
 }
 
 }  // namespace
 
 bool KineticIntervalOptions::IsValid(std::string* error) const {
-  auto fail = [error](const char* msg) {
-    if (error != nullptr) *error = msg;
-    return false;
-  };
+  auto fail = [error](const char* m) { return InvalidOption(error, m); };
   if (!(tau > 0) || !std::isfinite(tau))
     return fail("tau must be > 0 and finite");
   if (min_frames < 1) return fail("min_frames must be >= 1");
@@ -510,16 +489,9 @@ std::vector<KineticInterval> SegmentKineticIntervals(
     const float* points, int num_frames, int num_tracks,
     const KineticIntervalOptions& options, KineticIntervalStats* stats) {
   KineticIntervalSegmenter segmenter(num_tracks, options);
-  std::vector<KineticInterval> out;
-  KineticInterval interval;
-  for (int f = 0; f < num_frames; ++f) {
-    segmenter.AddFrame(points + static_cast<size_t>(f) * num_tracks * 3);
-    while (segmenter.PopInterval(&interval)) out.push_back(std::move(interval));
-  }
-  segmenter.Finish();
-  while (segmenter.PopInterval(&interval)) out.push_back(std::move(interval));
-  if (stats != nullptr) *stats = segmenter.stats();
-  return out;
+  return SegmentBatch(&segmenter, &KineticIntervalSegmenter::PopInterval,
+                      points, num_frames, static_cast<size_t>(num_tracks) * 3,
+                      stats);
 }
 
 }  // namespace kinematch
