@@ -127,19 +127,78 @@ struct Server::Impl {
 
 namespace {
 
+// What an event stream and a WebSocket share: their place in the server's
+// counts and table, the bound on what is queued for them, and a finish
+// that happens once, whatever ends them first.
+class PeerSlot {
+ protected:
+  PeerSlot(Server::Impl* s, std::string peer, uint64_t key)
+      : s_(s),
+        peer_(std::move(peer)),
+        id_(s->next_peer_id.fetch_add(1)),
+        key_(key) {}
+
+  // Any thread: counts a message of `size` bytes into the queue. False when
+  // that passes the bound: the first caller to see it (the slot is closed
+  // to sends from then on) gets the reason in `why`, later ones nothing.
+  bool Enqueue(size_t size, std::string* why) {
+    if (!open_.load()) return false;
+    const size_t bytes = queued_bytes_.fetch_add(size) + size;
+    const size_t msgs = queued_msgs_.fetch_add(1) + 1;
+    if (bytes <= s_->options.max_queue_bytes &&
+        msgs <= s_->options.max_queue_messages) {
+      return true;
+    }
+    if (open_.exchange(false)) {  // once, whichever thread sees it first
+      s_->streams_dropped.fetch_add(1);
+      *why = "slow consumer: " + std::to_string(msgs) + " messages, " +
+             std::to_string(bytes) + " bytes unsent";
+    }
+    return false;
+  }
+  // Server thread: a message of `size` bytes has left the queue.
+  void Dequeued(size_t size) {
+    queued_bytes_.fetch_sub(size);
+    queued_msgs_.fetch_sub(1);
+  }
+  // Server thread: the first call gives the slot's counts back, leaves the
+  // server's table and logs a reason that is not a plain close (`what`
+  // names the kind); true only then.
+  bool Release(const char* what, const std::string& reason) {
+    if (finished_) return false;
+    finished_ = true;
+    open_.store(false);
+    s_->streams_open.fetch_sub(1);
+    s_->connections_open.fetch_sub(1);
+    s_->all.erase(key_);
+    if (reason != "client closed" && reason != "server stopping") {
+      spdlog::info("http: {} {} ({}) closed: {}", what, id_, peer_, reason);
+    }
+    return true;
+  }
+
+  Server::Impl* s_;
+  std::string peer_;
+  uint64_t id_, key_;
+  std::atomic<bool> open_{false};
+  // Server thread only.
+  bool finished_ = false;
+
+ private:
+  std::atomic<size_t> queued_bytes_{0}, queued_msgs_{0};
+};
+
 // An event stream: a raw socket after the response header.
 class StreamPeer : public Peer,
                    public Connection,
+                   public PeerSlot,
                    public std::enable_shared_from_this<StreamPeer> {
  public:
   StreamPeer(Server::Impl* s, tcp::socket socket, std::string peer,
              uint64_t key)
-      : s_(s),
+      : PeerSlot(s, std::move(peer), key),
         socket_(std::move(socket)),
-        timer_(s->ioc),
-        peer_(std::move(peer)),
-        id_(s->next_peer_id.fetch_add(1)),
-        key_(key) {}
+        timer_(s->ioc) {}
 
   void Start(const StreamHandler& on_open) {
     s_->streams_open.fetch_add(1);
@@ -153,16 +212,10 @@ class StreamPeer : public Peer,
   }
 
   bool Send(std::shared_ptr<const std::string> m, bool) override {
-    if (!open_.load() || m == nullptr) return false;
-    const size_t bytes = queued_bytes_.fetch_add(m->size()) + m->size();
-    const size_t msgs = queued_msgs_.fetch_add(1) + 1;
-    if (bytes > s_->options.max_queue_bytes ||
-        msgs > s_->options.max_queue_messages) {
-      if (open_.exchange(false)) {  // once, whichever thread sees it first
-        s_->streams_dropped.fetch_add(1);
-        Close("slow consumer: " + std::to_string(msgs) + " messages, " +
-              std::to_string(bytes) + " bytes unsent");
-      }
+    if (m == nullptr) return false;
+    std::string why;
+    if (!Enqueue(m->size(), &why)) {
+      if (!why.empty()) Close(why);
       return false;
     }
     net::post(s_->ioc, [self = shared_from_this(), m = std::move(m)] {
@@ -201,8 +254,7 @@ class StreamPeer : public Peer,
     writing_ = false;
     timer_.cancel();
     if (!queue_.empty()) {
-      queued_bytes_.fetch_sub(queue_.front()->size());
-      queued_msgs_.fetch_sub(1);
+      Dequeued(queue_.front()->size());
       queue_.pop_front();
     }
     if (ec) return Finish("write failed: " + ec.message());
@@ -218,46 +270,30 @@ class StreamPeer : public Peer,
                             });
   }
   void Finish(const std::string& reason) {
-    if (finished_) return;
-    finished_ = true;
-    open_.store(false);
-    s_->streams_open.fetch_sub(1);
-    s_->connections_open.fetch_sub(1);
-    s_->all.erase(key_);
-    if (reason != "client closed" && reason != "server stopping") {
-      spdlog::info("http: event stream {} ({}) closed: {}", id_, peer_, reason);
-    }
+    if (!Release("event stream", reason)) return;
     error_code ec;
     timer_.cancel();
     socket_.shutdown(tcp::socket::shutdown_both, ec);
     socket_.close(ec);
   }
 
-  Server::Impl* s_;
   tcp::socket socket_;
   net::steady_timer timer_;
-  std::string peer_;
-  uint64_t id_, key_;
-  std::atomic<bool> open_{false};
-  std::atomic<size_t> queued_bytes_{0}, queued_msgs_{0};
   // Server thread only.
   std::deque<std::shared_ptr<const std::string>> queue_;
   bool writing_ = false;
-  bool finished_ = false;
   char scratch_[512];
 };
 
 class WsPeer : public Peer,
                public Connection,
+               public PeerSlot,
                public std::enable_shared_from_this<WsPeer> {
  public:
   WsPeer(Server::Impl* s, beast::tcp_stream stream, std::string peer,
          uint64_t key, const WebSocketHandler* handler)
-      : s_(s),
+      : PeerSlot(s, std::move(peer), key),
         ws_(std::move(stream)),
-        peer_(std::move(peer)),
-        id_(s->next_peer_id.fetch_add(1)),
-        key_(key),
         handler_(handler) {}
 
   void Start(bhttp::request<bhttp::string_body> req) {
@@ -282,16 +318,10 @@ class WsPeer : public Peer,
   }
 
   bool Send(std::shared_ptr<const std::string> m, bool binary) override {
-    if (!open_.load() || m == nullptr) return false;
-    const size_t bytes = queued_bytes_.fetch_add(m->size()) + m->size();
-    const size_t msgs = queued_msgs_.fetch_add(1) + 1;
-    if (bytes > s_->options.max_queue_bytes ||
-        msgs > s_->options.max_queue_messages) {
-      if (open_.exchange(false)) {  // once, whichever thread sees it first
-        s_->streams_dropped.fetch_add(1);
-        const std::string why = "slow consumer: " + std::to_string(msgs) +
-                                " messages, " + std::to_string(bytes) +
-                                " bytes unsent";
+    if (m == nullptr) return false;
+    std::string why;
+    if (!Enqueue(m->size(), &why)) {
+      if (!why.empty()) {
         net::post(s_->ioc,
                   [self = shared_from_this(), why] { self->Finish(why); });
       }
@@ -375,8 +405,7 @@ class WsPeer : public Peer,
   void OnWrite(error_code ec) {
     writing_ = false;
     if (!queue_.empty()) {
-      queued_bytes_.fetch_sub(queue_.front().m->size());
-      queued_msgs_.fetch_sub(1);
+      Dequeued(queue_.front().m->size());
       queue_.pop_front();
     }
     if (ec) return Finish("write failed: " + ec.message());
@@ -393,15 +422,7 @@ class WsPeer : public Peer,
         });
   }
   void Finish(const std::string& reason) {
-    if (finished_) return;
-    finished_ = true;
-    open_.store(false);
-    s_->streams_open.fetch_sub(1);
-    s_->connections_open.fetch_sub(1);
-    s_->all.erase(key_);
-    if (reason != "client closed" && reason != "server stopping") {
-      spdlog::info("http: WebSocket {} ({}) closed: {}", id_, peer_, reason);
-    }
+    if (!Release("WebSocket", reason)) return;
     if (handler_->on_close) handler_->on_close(shared_from_this(), reason);
     error_code ec;
     beast::get_lowest_layer(ws_).socket().shutdown(tcp::socket::shutdown_both,
@@ -409,20 +430,14 @@ class WsPeer : public Peer,
     beast::get_lowest_layer(ws_).socket().close(ec);
   }
 
-  Server::Impl* s_;
   bws::stream<beast::tcp_stream> ws_;
   beast::flat_buffer buffer_;
   bhttp::request<bhttp::string_body> req_;
-  std::string peer_;
-  uint64_t id_, key_;
   const WebSocketHandler* handler_;
-  std::atomic<bool> open_{false};
-  std::atomic<size_t> queued_bytes_{0}, queued_msgs_{0};
   // Server thread only.
   std::deque<Out> queue_;
   bool writing_ = false;
   bool closing_ = false;
-  bool finished_ = false;
   std::string close_reason_;
 };
 

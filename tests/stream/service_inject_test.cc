@@ -83,8 +83,8 @@ TEST(ServiceInject, FramesGoInAndTheSinkSeesWhatThePubSends) {
   // included; and one frame of a session that never sent its skeleton.
   source = FrameSource(&kick, "in1", 1, 0);
   int frames = 0;
-  const auto period = std::chrono::microseconds(
-      static_cast<int64_t>(1e6 / (4 * kick.fps)));
+  const auto period =
+      std::chrono::microseconds(static_cast<int64_t>(1e6 / (4 * kick.fps)));
   auto next = std::chrono::steady_clock::now();
   while (source.Next(&f)) {
     ASSERT_TRUE(service.Inject("frame.in1", encoder.EncodeFrame(f)));
