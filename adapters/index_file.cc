@@ -225,9 +225,9 @@ static_assert(kNumSections == kRadiiSlot + 1);
 // The value columns whose CRC-32C only IndexLoadOptions::verify_checksums
 // checks: nothing in them is a size, an offset or a link, and a damaged
 // float there gives a wrong or non-finite distance, which the search skips
-// (the tree's points must also be finite, KMeansTree::FromArrays). Of the
-// two descriptor columns, the one the tree indexes orders the candidates by
-// votes: ParseMapped checks it on every load, once the options say which.
+// (the tree's points must also be finite, KMeansTree::FromArrays). The
+// votes that order the candidates read the descriptors from the tree's
+// points (core/search.cc), not from these columns.
 bool IsBulkSection(uint32_t id) {
   switch (static_cast<IndexSection>(id)) {
     case IndexSection::kFeatures:
@@ -637,14 +637,6 @@ StatusOr<std::unique_ptr<Database>> ParseMapped(
   if (!r.ok()) return Status::Corruption(r.error());
   if (!r.AtEnd())
     return Status::Corruption(name + ": trailing bytes in the options section");
-  // The descriptors of the tree's units: their distances order candidates
-  // (a NaN there would be a sort key), so they are checked on every load.
-  if (!load.verify_checksums) {
-    const bool by_segments =
-        options.index_unit == DatabaseOptions::IndexUnit::kSegments;
-    const IndexSectionEntry& units = *found[by_segments ? 8 : 5];
-    if (Status s = CheckSectionCrc(data, units, name); !s.ok()) return s;
-  }
 
   std::vector<MotionInfo> infos;
   std::vector<MotionExtent> extents;

@@ -100,11 +100,12 @@ Status SaveIndex(const Database& db, const std::string& path);
 struct IndexLoadOptions {
   // Always checked: the header, the section table, the CRC-32C of every
   // section that holds structure or orders candidates (options, motion
-  // records, names, interval and segment ranges, the descriptors of the
-  // tree's units, the tree's nodes, centroids and permutation, the writer),
-  // and every range and link. With verify_checksums, also the CRC-32C of
-  // the bulk value columns (features, interval arc samples, the other
-  // descriptor column, the tree's copy of the unit descriptors): every byte
+  // records, names, interval and segment ranges, the tree's nodes,
+  // centroids and permutation, the writer), and every range and link; the
+  // tree's points, which the votes read, must be finite. With
+  // verify_checksums, also the CRC-32C of the bulk value columns (features,
+  // interval arc samples, both descriptor columns, the tree's copy of the
+  // unit descriptors): every byte
   // of the file. Without it most of those pages are not even read until a
   // search touches them; a damaged value there gives wrong or non-finite
   // distances (which the search skips), never a crash or an out-of-range

@@ -238,11 +238,17 @@ void CollectCandidates(const Database& db, const MotionView& query,
   const int probes =
       qunits + (segments && o.probe_intervals ? query.num_intervals() : 0);
   const Database::Columns& c = db.columns();
-  // Unit g is row g of these columns.
-  const float* unit_descriptors =
-      segments ? c.segment_descriptors.data() : c.interval_means.data();
   const FrameRange* unit_ranges =
       segments ? c.segments.data() : c.intervals.data();
+  // A found unit's descriptor is read from the tree's own copy (its points,
+  // permuted so that each leaf's are one run, the order Search returns them
+  // in): the same floats as the unit's row of the descriptor column, read
+  // in runs instead of one scattered row per unit, and checked finite when
+  // the tree is loaded (KMeansTree::FromArrays), so a one-shot query does
+  // not touch the column at all (docs/design.md, Start fast).
+  const KMeansTree& tree = *db.tree();
+  const Span<KMeansTreeNode> nodes = tree.nodes();
+  const float* tree_points = tree.points().data();
   LeafBudget budget;
   budget.max_leaves = o.max_leaves;
   budget.min_leaves = o.leaf_ratio > 0 ? o.min_leaves : o.max_leaves;
@@ -255,19 +261,27 @@ void CollectCandidates(const Database& db, const MotionView& query,
                                       : query.interval_means.data() + u * d;
     const FrameRange qr =
         segments && own ? query.segments[u] : query.intervals[u];
-    db.tree()->Search(qd, budget, &s->found, nullptr, &s->tree);
+    tree.Search(qd, budget, &s->found, nullptr, &s->tree);
     stats->candidate_segments += static_cast<int>(s->found.size());
+    // s->found[k]'s tree row: the leaves' runs, in order.
+    s->found_rows.clear();
+    for (int leaf : s->tree.leaves) {
+      for (int r = nodes[leaf].point_begin; r < nodes[leaf].point_end; ++r) {
+        s->found_rows.push_back(r);
+      }
+    }
     if (++s->stamp == INT_MAX) {  // wrapped: no stale stamp may match
       std::fill(s->unit_stamp.begin(), s->unit_stamp.end(), 0);
       s->stamp = 1;
     }
     s->unit_touched.clear();
     float worst = 0;
-    for (int g : s->found) {
+    for (size_t k = 0; k < s->found.size(); ++k) {
+      const int g = s->found[k];
       const int id = db.unit_owner(g);
       if (Excluded(db, o, id)) continue;
-      const float dist =
-          SquaredL2(qd, unit_descriptors + static_cast<size_t>(g) * d, d);
+      const float dist = SquaredL2(
+          qd, tree_points + static_cast<size_t>(s->found_rows[k]) * d, d);
       worst = std::max(worst, dist);
       if (s->unit_stamp[id] != s->stamp) {
         s->unit_stamp[id] = s->stamp;

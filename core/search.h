@@ -265,6 +265,7 @@ struct SearchScratch {
   std::vector<int> touched;       // motions with a region, in first-found order
   std::vector<int> unit_touched;  // motions found by the current query unit
   std::vector<int> found;         // tree units of one query unit
+  std::vector<int> found_rows;    // their rows in the tree's points
   TreeSearchScratch tree;
   std::vector<std::pair<float, int>> order;  // candidates by vote
   std::vector<float> query_derivs;           // Level1Rows' scratch

@@ -456,18 +456,17 @@ TEST_F(IndexFileTest, TruncatedFileOnDiskNamesTheFile) {
 }
 
 // The bulk value columns, whose checksums only verify_checksums checks
-// (index_file.h): every descriptor column but the tree's units'.
-bool IsBulk(uint32_t id, DatabaseOptions::IndexUnit unit) {
-  const bool by_segments = unit == DatabaseOptions::IndexUnit::kSegments;
+// (index_file.h): both descriptor columns (the votes read the tree's
+// units' descriptors from the tree's points, which must be finite), the
+// features, arc samples and the tree's points, whatever the tree's units.
+bool IsBulk(uint32_t id, DatabaseOptions::IndexUnit /*unit*/) {
   switch (static_cast<IndexSection>(id)) {
     case IndexSection::kFeatures:
     case IndexSection::kIntervalSamples:
     case IndexSection::kTreePoints:
-      return true;
     case IndexSection::kIntervalMeans:
-      return by_segments;
     case IndexSection::kSegmentDescriptors:
-      return !by_segments;
+      return true;
     default:
       return false;
   }
@@ -508,14 +507,13 @@ void ExpectFlipsCaught(const std::string& index,
     }
   }
   EXPECT_EQ(verified_by_default,
-            3 * (static_cast<int>(SectionCount(index)) - 4));
+            3 * (static_cast<int>(SectionCount(index)) - 5));
 }
 
 TEST_F(IndexFileTest, FlippedByteInAnySectionIsAChecksumMismatch) {
   ASSERT_EQ(db_->options().index_unit, DatabaseOptions::IndexUnit::kSegments);
   ExpectFlipsCaught(bytes_, DatabaseOptions::IndexUnit::kSegments);
-  // With intervals as the tree's units, their means are checked by default
-  // and the segment descriptors are bulk.
+  // The same with intervals as the tree's units.
   DatabaseOptions by_intervals;
   by_intervals.index_unit = DatabaseOptions::IndexUnit::kIntervals;
   std::unique_ptr<Database> db = BuildDatabase(3, by_intervals);
@@ -527,7 +525,8 @@ TEST_F(IndexFileTest, FlippedByteInAnySectionIsAChecksumMismatch) {
 
 // Without verify_checksums a damaged bulk column loads, and searching it
 // never crashes or reads out of range: garbage, NaN and infinities in every
-// feature, arc sample and (non-unit) interval mean, and finite garbage in
+// feature, arc sample, interval mean and segment descriptor (the tree's
+// units: the votes read the tree's copy instead), and finite garbage in
 // the tree's points, give wrong or no hits. (fault_test's
 // QueryJsonStaysValidJsonOnNonFiniteDistances runs the same through the
 // CLI; the sanitizer build runs this under ASan and UBSan.)
@@ -540,7 +539,8 @@ TEST_F(IndexFileTest, DamagedBulkColumnsLoadUnverifiedAndSearchWithoutCrash) {
     std::string bytes = bytes_;
     for (IndexSection id :
          {IndexSection::kFeatures, IndexSection::kIntervalSamples,
-          IndexSection::kIntervalMeans, IndexSection::kTreePoints}) {
+          IndexSection::kIntervalMeans, IndexSection::kSegmentDescriptors,
+          IndexSection::kTreePoints}) {
       const uint64_t off = SectionOffset(bytes, id);
       const uint64_t size = SectionSize(bytes, id);
       for (uint64_t at = off; at + 4 <= off + size; at += 4) {
@@ -593,6 +593,44 @@ TEST_F(IndexFileTest, DamagedBulkColumnsLoadUnverifiedAndSearchWithoutCrash) {
               << h.start_frame << " " << h.end_frame << " of " << frames;
         }
       }
+    }
+  }
+}
+
+// The two-level search's votes read the tree's units' descriptors from the
+// tree's own copy (its points): with NaN in every segment descriptor (the
+// default units) an unverified load returns exactly the hits of the intact
+// index, the oracle.
+TEST_F(IndexFileTest, VotesDoNotReadTheUnitDescriptorColumn) {
+  ASSERT_EQ(db_->options().index_unit, DatabaseOptions::IndexUnit::kSegments);
+  std::string bytes = bytes_;
+  const uint64_t off = SectionOffset(bytes, IndexSection::kSegmentDescriptors);
+  const uint64_t size = SectionSize(bytes, IndexSection::kSegmentDescriptors);
+  for (uint64_t at = off; at + 4 <= off + size; at += 4) {
+    Put<float>(&bytes, at, std::numeric_limits<float>::quiet_NaN());
+  }
+  StatusOr<std::unique_ptr<Database>> damaged = ParseIndex(bytes, "dmg.kmi");
+  ASSERT_TRUE(damaged.ok()) << damaged.status().ToString();
+  StatusOr<std::unique_ptr<Database>> intact = ParseIndex(bytes_, "ok.kmi");
+  ASSERT_TRUE(intact.ok()) << intact.status().ToString();
+  for (const char* q : kQueries) {
+    SCOPED_TRACE(q);
+    const AnalyzedMotion query = Analyze(q, db_->options());
+    SearchOptions so;
+    so.top_k = 6;
+    so.max_candidates = 1;  // the best-voted motion alone: the votes decide
+    so.sketch_candidates = 0;
+    SearchStats a, b;
+    const std::vector<Hit> want = (*intact)->Search(query, so, &a);
+    const std::vector<Hit> got = (*damaged)->Search(query, so, &b);
+    ASSERT_FALSE(want.empty());
+    EXPECT_GT(a.candidate_motions, 0);
+    EXPECT_EQ(a.candidate_motions, b.candidate_motions);
+    ASSERT_EQ(got.size(), want.size());
+    for (size_t k = 0; k < want.size(); ++k) {
+      EXPECT_EQ(got[k].motion, want[k].motion) << k;
+      EXPECT_EQ(got[k].distance, want[k].distance) << k;
+      EXPECT_EQ(got[k].start_frame, want[k].start_frame) << k;
     }
   }
 }
