@@ -221,6 +221,9 @@ struct ScaleFlags {
   // Where the largest size's segment database goes as an index file ("":
   // nowhere), for `serve --index` and `query` at that size.
   std::string write_index;
+  // --truth-cache: where the exhaustive ground truth is kept between runs
+  // ("": not kept).
+  std::string truth_cache;
   // --sweep: search settings measured in turn, each the search flags above
   // plus its own; empty: the search flags alone. Labels are the flags as
   // given ("" for the base).
@@ -250,6 +253,11 @@ struct ScaleFlags {
                  "search settings measured in turn on the same databases and "
                  "exhaustive truth: search flags per setting, settings "
                  "separated by ';' (e.g. '--refine-top 6;--refine-top 20')");
+    f->AddString("truth-cache", &truth_cache,
+                 "file the exhaustive ground truth is read from when it "
+                 "matches (same database size, queries, top and hub "
+                 "weight) and written to otherwise: a rerun skips the "
+                 "exhaustive searches");
     f->AddString("write-index", &write_index,
                  "write the last size's segment database (KI+GS) to this "
                  "index file (checked, as kinematch build writes; no "
@@ -444,6 +452,74 @@ ExhaustiveTruth SearchExhaustiveTruth(const Database& db,
     truth.ms[q] = (NowSeconds() - t0) * 1e3;
   });
   return truth;
+}
+
+// What the exhaustive truth depends on, as one line: the database's size,
+// the search options exhaustive search reads that the bench varies, and
+// each query's file, length and feature sum. A cached truth is used only
+// when its line is the same.
+std::string TruthKey(const Database& db, const QuerySet& queries,
+                     const SearchOptions& base) {
+  std::string key =
+      "kinematch-truth-v1 motions " + std::to_string(db.num_motions()) +
+      " frames " + std::to_string(db.total_frames()) + " top " +
+      std::to_string(base.top_k) + " hub " + std::to_string(base.hub_weight) +
+      " mode " + MatchModeName(base.match_mode) + " queries " +
+      std::to_string(queries.motions.size());
+  for (size_t q = 0; q < queries.motions.size(); ++q) {
+    double sum = 0;
+    for (float v : queries.motions[q].seq.features) sum += v;
+    char buf[64];
+    std::snprintf(buf, sizeof(buf), " %d:%.9g",
+                  queries.motions[q].seq.num_frames, sum);
+    key += " " + queries.names[q] + buf;
+  }
+  return key;
+}
+
+// --truth-cache: the truth from `path` when its key line is `key` (else
+// have = false). One line per query: time, hit count, then motion id and
+// distance pairs (distances as %.9g: float round trip).
+ExhaustiveTruth ReadTruthCache(const std::string& path, const std::string& key,
+                               size_t queries) {
+  ExhaustiveTruth truth;
+  std::ifstream in(path);
+  std::string line;
+  if (!in || !std::getline(in, line) || line != key) return truth;
+  truth.top.resize(queries);
+  truth.dist.resize(queries);
+  truth.ms.assign(queries, 0);
+  for (size_t q = 0; q < queries; ++q) {
+    size_t n = 0;
+    if (!(in >> truth.ms[q] >> n) || n > 100000) return ExhaustiveTruth();
+    for (size_t k = 0; k < n; ++k) {
+      int id = 0;
+      float d = 0;
+      if (!(in >> id >> d)) return ExhaustiveTruth();
+      truth.top[q].push_back(id);
+      truth.dist[q].push_back(d);
+    }
+  }
+  truth.have = true;
+  return truth;
+}
+
+void WriteTruthCache(const std::string& path, const std::string& key,
+                     const ExhaustiveTruth& truth) {
+  std::FILE* f = std::fopen(path.c_str(), "w");
+  if (f == nullptr) {
+    std::fprintf(stderr, "warning: cannot write %s\n", path.c_str());
+    return;
+  }
+  std::fprintf(f, "%s\n", key.c_str());
+  for (size_t q = 0; q < truth.top.size(); ++q) {
+    std::fprintf(f, "%.3f %zu", truth.ms[q], truth.top[q].size());
+    for (size_t k = 0; k < truth.top[q].size(); ++k) {
+      std::fprintf(f, " %d %.9g", truth.top[q][k], truth.dist[q][k]);
+    }
+    std::fprintf(f, "\n");
+  }
+  std::fclose(f);
 }
 
 // One method's per-query figures, from which its QueryRow is made.
@@ -716,8 +792,22 @@ int MeasureSize(const ScaleInputs& in, const ScalePlan& plan,
     }
     if (!plan.run_queries) continue;
     if (!exh.have && in.sf.exhaustive_threads > 0) {
-      exh = SearchExhaustiveTruth(db, plan.queries, in.sf.options,
-                                  in.sf.exhaustive_threads);
+      const std::string key = in.sf.truth_cache.empty()
+                                  ? ""
+                                  : TruthKey(db, plan.queries, in.sf.options);
+      if (!key.empty()) {
+        exh =
+            ReadTruthCache(in.sf.truth_cache, key, plan.queries.motions.size());
+        if (exh.have) {
+          std::fprintf(stderr, "exhaustive truth from %s\n",
+                       in.sf.truth_cache.c_str());
+        }
+      }
+      if (!exh.have) {
+        exh = SearchExhaustiveTruth(db, plan.queries, in.sf.options,
+                                    in.sf.exhaustive_threads);
+        if (!key.empty()) WriteTruthCache(in.sf.truth_cache, key, exh);
+      }
     }
     for (const MethodSpec& m : in.methods) {
       if (m.unit != unit) continue;
