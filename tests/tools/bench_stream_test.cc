@@ -1,6 +1,8 @@
 // `kinematch bench stream`: reading /metrics (tools/cli/prometheus.h)
-// against the service's own exposition of known samples, and the floor row
-// end to end (a serve child and a proxy child, real sockets).
+// against the service's own exposition of known samples, the floor row
+// end to end (a serve child and a proxy child, real sockets), and
+// --check-sessions (every frame counted, and another client's frames in a
+// session seen as a mix-up).
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -13,6 +15,7 @@
 
 #include "stream/metrics.h"
 #include "tests/test_data.h"
+#include "tests/tools/kinematch_process.h"
 #include "tools/cli/prometheus.h"
 
 namespace kinematch {
@@ -21,6 +24,7 @@ namespace {
 using ::kinematch::testing::DataDir;
 using ::kinematch::testing::Describe;
 using ::kinematch::testing::Kinematch;
+using ::kinematch::testing::Process;
 using ::kinematch::testing::RunResult;
 using ::kinematch::testing::TempDir;
 using tools::HistogramQuantile;
@@ -106,6 +110,106 @@ TEST(BenchStream, TheFloorHandsEveryFrameBackAndServeIsReadFromMetrics) {
   EXPECT_GT(self.at("matches").get<int>(), 0);
   EXPECT_LT(self.at("matches").get<int>(), self.at("frames").get<int>());
   EXPECT_NE(r.out.find("added_p99"), std::string::npos) << r.out;
+}
+
+// The rows of a --json file, by server.
+std::map<std::string, nlohmann::json> JsonRows(const std::string& path) {
+  std::ifstream in(path);
+  std::map<std::string, nlohmann::json> rows;
+  for (std::string line; std::getline(in, line);) {
+    nlohmann::json j = nlohmann::json::parse(line);
+    rows[j.at("server").get<std::string>()] = j;
+  }
+  return rows;
+}
+
+std::string BuildDevIndex(const std::string& dir) {
+  const std::string index = dir + "/dev.kmi";
+  RunResult b = Kinematch({"build", "--quiet", "--out", index, "--root",
+                           DataDir(), DataDir() + "/splits/dev.csv"});
+  EXPECT_EQ(b.code, 0) << Describe(b);
+  return index;
+}
+
+// A clean run: 3 sessions x 120 frames each, all accepted by serve (each
+// session's expiry status counts its 120; oracle: frames sent), nothing
+// mixed up, the expiry of all 3 seen.
+TEST(BenchStream, CheckSessionsCountsEveryFrameOfEachSession) {
+  const std::string dir = TempDir();
+  const std::string index = BuildDevIndex(dir);
+  const std::string json = dir + "/rows.jsonl";
+  RunResult r = Kinematch({"bench",
+                           "stream",
+                           "--index",
+                           index,
+                           "--json",
+                           json,
+                           "--root",
+                           DataDir(),
+                           "--sessions",
+                           "3",
+                           "--seconds",
+                           "1",
+                           "--lockstep",
+                           "--client-process",
+                           "--floor=false",
+                           "--serve-args",
+                           "--idle-timeout 1",
+                           "--check-sessions",
+                           "--check-wait",
+                           "10"});
+  ASSERT_EQ(r.code, 0) << Describe(r);
+  std::map<std::string, nlohmann::json> rows = JsonRows(json);
+  ASSERT_EQ(rows.count("self"), 1u) << r.out;
+  const nlohmann::json& self = rows["self"];
+  EXPECT_EQ(self.at("frames").get<int>(), 3 * 120);
+  EXPECT_EQ(self.at("mixed").get<int>(), 0) << r.out;
+  EXPECT_EQ(self.at("lost").get<int>(), 0) << r.out;
+  EXPECT_EQ(self.at("dropped").get<int>(), 0) << r.out;
+  EXPECT_EQ(self.at("finals").get<int>(), 3) << r.out;
+  EXPECT_GT(self.at("matches").get<int>(), 0);
+  EXPECT_NE(r.out.find("0 mixed up; frames 360 sent, 360 accepted, 0 lost; "
+                       "final status from 3 of 3"),
+            std::string::npos)
+      << r.out;
+}
+
+// Two clients with the same session names on one serve: the second's
+// frames land in the checked run's sessions (seqs 1, 2, ... beside the
+// checked run's 10^9 + 1, ...), and the statuses and MatchSets that carry
+// them are counted as mixed up.
+TEST(BenchStream, CheckSessionsSeesAnotherClientsFramesInASession) {
+  const std::string dir = TempDir();
+  const std::string index = BuildDevIndex(dir);
+  Process serve(
+      {"serve", "--index", index, "--frames", "tcp://127.0.0.1:*", "--matches",
+       "tcp://127.0.0.1:*", "--idle-timeout", "1", "--stats-every", "0"},
+      dir + "/serve.log");
+  const std::string ends = serve.WaitForLog(
+      "serving: (frames on tcp://127\\.0\\.0\\.1:[0-9]+, matches on "
+      "tcp://127\\.0\\.0\\.1:[0-9]+)");
+  ASSERT_FALSE(ends.empty()) << serve.log();
+  const std::string frames =
+      ends.substr(10, ends.find(',') - 10);  // after "frames on "
+  const std::string matches = ends.substr(ends.find("matches on ") + 11);
+  const std::vector<std::string> client = {
+      "bench",   "stream",         "--index", index,        "--root",
+      DataDir(), "--sessions",     "2",       "--lockstep", "--frames-to",
+      frames,    "--matches-from", matches};
+  std::vector<std::string> intruder = client;
+  intruder.insert(intruder.end(), {"--seconds", "6"});
+  Process other(intruder, dir + "/intruder.log");
+  std::vector<std::string> checked = client;
+  checked.insert(checked.end(),
+                 {"--seconds", "3", "--check-sessions", "--check-wait", "0"});
+  RunResult r = Kinematch(checked);
+  ASSERT_EQ(r.code, 0) << Describe(r);
+  const size_t at = r.out.find(" mixed up;");
+  ASSERT_NE(at, std::string::npos) << r.out;
+  const size_t from = r.out.rfind(' ', at - 1) + 1;
+  EXPECT_GT(std::stoi(r.out.substr(from, at - from)), 0) << r.out;
+  EXPECT_NE(r.out.find("mixed up: "), std::string::npos) << r.out;
+  EXPECT_EQ(other.Wait(30), 0) << other.log();
 }
 
 }  // namespace

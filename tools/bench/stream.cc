@@ -29,6 +29,8 @@
 #include "adapters/index_file.h"
 #include "adapters/mapped_file.h"
 #include "adapters/wire/wire_codec.h"
+#include "core/escape.h"
+#include "core/thread_annotations.h"
 #include "stream/curve.h"
 #include "stream/frame_subscriber.h"
 #include "stream/match_publisher.h"
@@ -81,6 +83,12 @@ struct StreamSetup {
   bool floor = false;
   std::string serve_exe, index_path;
   std::vector<std::string> serve_args;
+  // --check-sessions: session s's seqs start at (s + 1) * kCheckSeqStride
+  // + 1, so that every MatchSet and SessionStatus shows whose frames it
+  // describes (SessionCheck); after the frames, up to check_wait_seconds
+  // for each session's expiry status (its count of frames accepted).
+  bool check_sessions = false;
+  double check_wait_seconds = 15;
 };
 
 struct StreamResult {
@@ -99,6 +107,176 @@ struct StreamResult {
   uint64_t coalesced = 0;
   double service_p99_ms = 0;  // frame arrival -> MatchSet sent
   double search_p99_ms = 0;   // Database::Search
+  // --check-sessions only: frames each session published, and the check's
+  // counts (SessionCheck::Report).
+  std::vector<uint64_t> sent_per_session;
+  bool checked = false;
+  uint64_t check_matchsets = 0, check_statuses = 0, check_foreign = 0;
+  uint64_t check_mixed = 0, check_lost = 0, check_resets = 0;
+  int check_finals = 0;  // sessions whose final expiry status came
+  std::vector<std::string> check_examples;  // the first few mix-ups
+};
+
+// --- the session-identity check (--check-sessions) --------------------------
+
+// Session s ("bench<s>") sends seqs (s + 1) * kCheckSeqStride + 1, + 2, ...:
+// disjoint ranges, none below kCheckSeqStride (where other clients' seqs,
+// a replay's or a joiner's, live).
+constexpr uint64_t kCheckSeqStride = 1000000000;
+
+uint64_t CheckSeqBase(int session) {
+  return static_cast<uint64_t>(session + 1) * kCheckSeqStride;
+}
+
+// The session index of "bench<digits>", or -1.
+int BenchSessionIndex(std::string_view name, int sessions) {
+  constexpr std::string_view kPrefix = "bench";
+  if (name.size() <= kPrefix.size() || name.size() > kPrefix.size() + 6 ||
+      name.substr(0, kPrefix.size()) != kPrefix) {
+    return -1;
+  }
+  int s = 0;
+  for (char c : name.substr(kPrefix.size())) {
+    if (c < '0' || c > '9') return -1;
+    s = s * 10 + (c - '0');
+  }
+  if (name.size() > kPrefix.size() + 1 && name[kPrefix.size()] == '0') {
+    return -1;  // "bench01" is nobody's
+  }
+  return s < sessions ? s : -1;
+}
+
+// Checks that every MatchSet and SessionStatus the client receives
+// describes the frames of the session it names: its topic names the same
+// session as its payload; its seq, and a MatchSet's window (window_first_seq
+// .. + window_frames - 1), lie inside that session's range of seqs; and no
+// message naming another client's session carries a seq of this run's.
+// Also keeps, per session, its expiry statuses (frames_accepted at the
+// end): frames lost = sent - accepted.
+// Thread safety: Observe* from one thread (the receiver); the rest from
+// any thread (a mutex).
+class SessionCheck {
+ public:
+  SessionCheck(int sessions, uint64_t ticks)
+      : sessions_(sessions),
+        ticks_(ticks),
+        accepted_(sessions, 0),
+        last_expired_seq_(sessions, 0) {}
+
+  // A MatchSet received on `topic`; true when it is one of this run's
+  // sessions' (its latency counts).
+  bool ObserveMatchSet(std::string_view topic, const MatchSetData& set) {
+    MutexLock lock(&mu_);
+    const int s = Owner(topic, kMatchTopicPrefix, set.session, set.seq,
+                        set.window_first_seq);
+    if (s < 0) return false;
+    ++matchsets_;
+    const uint64_t last =
+        set.window_first_seq + std::max<uint32_t>(set.window_frames, 1) - 1;
+    if (!InRange(s, set.seq) || !InRange(s, set.window_first_seq) ||
+        !InRange(s, last) || set.window_first_seq > set.seq) {
+      Mixed("MatchSet of " + set.session + ": seq " + std::to_string(set.seq) +
+            ", window " + std::to_string(set.window_first_seq) + " + " +
+            std::to_string(set.window_frames) + " frames, outside its seqs " +
+            Range(s));
+    }
+    return true;
+  }
+
+  void ObserveStatus(std::string_view topic, const SessionStatusData& st) {
+    MutexLock lock(&mu_);
+    const int s = Owner(topic, kStatusTopicPrefix, st.session, st.seq, 0);
+    if (s < 0) return;
+    ++statuses_;
+    if (st.seq != 0 && !InRange(s, st.seq)) {
+      Mixed("SessionStatus of " + st.session + ": seq " +
+            std::to_string(st.seq) + " outside its seqs " + Range(s));
+      return;
+    }
+    if (st.state == wire::SessionState::Reset) ++resets_;
+    if (st.state == wire::SessionState::Expired) {
+      // An expiry mid-run starts the count afresh: the sum of every
+      // expiry's count is what the session accepted.
+      accepted_[s] += st.frames_accepted;
+      last_expired_seq_[s] = st.seq;
+    }
+  }
+
+  // How many sessions have expired after their last frame (seq base + sent).
+  int Finals(const std::vector<uint64_t>& sent) const {
+    MutexLock lock(&mu_);
+    int n = 0;
+    for (int s = 0; s < sessions_; ++s) {
+      if (sent[s] > 0 && last_expired_seq_[s] == CheckSeqBase(s) + sent[s]) {
+        ++n;
+      }
+    }
+    return n;
+  }
+
+  void Report(StreamResult* r) const {
+    MutexLock lock(&mu_);
+    r->checked = true;
+    r->check_matchsets = matchsets_;
+    r->check_statuses = statuses_;
+    r->check_foreign = foreign_;
+    r->check_mixed = mixed_;
+    r->check_resets = resets_;
+    r->check_examples = examples_;
+    uint64_t accepted = 0;
+    for (int s = 0; s < sessions_; ++s) {
+      accepted += std::min(accepted_[s], r->sent_per_session[s]);
+    }
+    r->frames_accepted = accepted;
+    r->check_lost = r->frames_sent - std::min(r->frames_sent, accepted);
+  }
+
+ private:
+  // The run's session a message belongs to, or -1 (another client's: then
+  // it must carry none of this run's seqs, else it is a mix-up).
+  int Owner(std::string_view topic, std::string_view prefix,
+            const std::string& session, uint64_t seq, uint64_t first_seq)
+      REQUIRES(mu_) {
+    const bool topic_ok = topic.size() >= prefix.size() &&
+                          topic.substr(0, prefix.size()) == prefix &&
+                          topic.substr(prefix.size()) == session;
+    const int s = BenchSessionIndex(session, sessions_);
+    if (!topic_ok) {
+      Mixed("topic " + std::string(topic) + " carries a message of " + session);
+    }
+    if (s < 0) {
+      ++foreign_;
+      if (seq >= kCheckSeqStride || first_seq >= kCheckSeqStride) {
+        Mixed("a message of " + session + " (not this run's) carries seq " +
+              std::to_string(seq) + ", window from " +
+              std::to_string(first_seq));
+      }
+    }
+    return s;
+  }
+  bool InRange(int s, uint64_t seq) const {
+    return seq > CheckSeqBase(s) && seq <= CheckSeqBase(s) + ticks_;
+  }
+  std::string Range(int s) const {
+    return std::to_string(CheckSeqBase(s) + 1) + ".." +
+           std::to_string(CheckSeqBase(s) + ticks_);
+  }
+  void Mixed(std::string what) REQUIRES(mu_) {
+    ++mixed_;
+    if (examples_.size() < 5) examples_.push_back(std::move(what));
+  }
+
+  const int sessions_;
+  const uint64_t ticks_;
+  mutable Mutex mu_;
+  uint64_t matchsets_ GUARDED_BY(mu_) = 0;
+  uint64_t statuses_ GUARDED_BY(mu_) = 0;
+  uint64_t foreign_ GUARDED_BY(mu_) = 0;
+  uint64_t mixed_ GUARDED_BY(mu_) = 0;
+  uint64_t resets_ GUARDED_BY(mu_) = 0;
+  std::vector<uint64_t> accepted_ GUARDED_BY(mu_);
+  std::vector<uint64_t> last_expired_seq_ GUARDED_BY(mu_);
+  std::vector<std::string> examples_ GUARDED_BY(mu_);
 };
 
 double ProcessCpuSeconds() {
@@ -290,8 +468,12 @@ class ProxyProcess {
 // process on this host).
 class MatchReceiver {
  public:
-  MatchReceiver(MatchSubscriber* sub, bool frames)
-      : sub_(sub), frames_(frames) {
+  // With a check (not owned; may be null), every MatchSet and
+  // SessionStatus goes through it, and only the run's own sessions'
+  // MatchSets are timed and counted.
+  MatchReceiver(MatchSubscriber* sub, bool frames,
+                SessionCheck* check = nullptr)
+      : sub_(sub), frames_(frames), check_(check) {
     thread_ = std::thread([this] { Run(); });
   }
   // Stops once the socket stays quiet for a poll (20 ms).
@@ -305,6 +487,7 @@ class MatchReceiver {
  private:
   void Run() {
     MatchSetData set;
+    SessionStatusData status;
     FrameView frame;
     for (;;) {
       std::string_view topic, payload;
@@ -319,7 +502,15 @@ class MatchReceiver {
           }
           capture = frame.capture_time_us;
         } else if (DecodeMatchSet(payload.data(), payload.size(), &set).ok()) {
+          if (check_ != nullptr && !check_->ObserveMatchSet(topic, set)) {
+            continue;
+          }
           capture = set.capture_time_us;
+        } else if (check_ != nullptr &&
+                   DecodeSessionStatus(payload.data(), payload.size(), &status)
+                       .ok()) {
+          check_->ObserveStatus(topic, status);
+          continue;
         } else {
           continue;
         }
@@ -332,6 +523,7 @@ class MatchReceiver {
   }
   MatchSubscriber* sub_;
   const bool frames_;
+  SessionCheck* const check_;
   std::atomic<bool> done_{false};
   LatencyHistogram latency_;
   uint64_t matches_ = 0;
@@ -377,6 +569,7 @@ void SendFrames(const StreamSetup& setup, const std::vector<Motion>& clips,
   const int64_t period_us = static_cast<int64_t>(1e6 / setup.hz);
   const int64_t t0 = MonotonicMicros();
   const int64_t ticks = static_cast<int64_t>(setup.seconds * setup.hz);
+  res->sent_per_session.assign(n, 0);
   auto wait_until = [](int64_t at) {
     const int64_t now = MonotonicMicros();
     if (at > now)
@@ -391,7 +584,8 @@ void SendFrames(const StreamSetup& setup, const std::vector<Motion>& clips,
       const Motion& m = clips[s % clips.size()];
       FrameData d;
       d.session = names[s];
-      d.seq = static_cast<uint64_t>(k + 1);
+      d.seq = static_cast<uint64_t>(k + 1) +
+              (setup.check_sessions ? CheckSeqBase(s) : 0);
       d.fps = static_cast<float>(setup.hz);
       d.skeleton =
           k % static_cast<int64_t>(setup.hz) == 0 ? &m.skeleton : nullptr;
@@ -403,6 +597,7 @@ void SendFrames(const StreamSetup& setup, const std::vector<Motion>& clips,
       const std::string_view bytes = enc.EncodeFrame(d);
       if (pub->Publish(topics[s], bytes)) {
         ++res->frames_sent;
+        ++res->sent_per_session[s];
         res->wire_bytes += topics[s].size() + bytes.size();
       }
     }
@@ -483,6 +678,9 @@ StreamResult RunStreamOnce(const Database* db, const std::vector<Motion>& clips,
   so.endpoint = e.matches;
   so.connect = true;
   so.topics = {setup.floor ? std::string(kFrameTopicPrefix) : "match."};
+  if (setup.check_sessions && !setup.floor) {
+    so.topics.push_back(std::string(kStatusTopicPrefix));
+  }
   so.poll_timeout_ms = 20;
   so.curve = e.client;
   FramePublisher pub;
@@ -501,18 +699,35 @@ StreamResult RunStreamOnce(const Database* db, const std::vector<Motion>& clips,
         std::chrono::milliseconds(proxied ? 1500 : 500));
   }
 
-  MatchReceiver receiver(&sub, setup.floor);
+  std::unique_ptr<SessionCheck> check;
+  if (setup.check_sessions && !setup.floor) {
+    check = std::make_unique<SessionCheck>(
+        setup.sessions, static_cast<uint64_t>(setup.seconds * setup.hz));
+  }
+  MatchReceiver receiver(&sub, setup.floor, check.get());
   const double cpu0 = RunCpuSeconds(setup, e);
   SendFrames(setup, clips, &pub, &res);
+  if (check != nullptr) {
+    // Each session's expiry status, after its last frame, carries its
+    // count of frames accepted.
+    const int64_t until = MonotonicMicros() +
+                          static_cast<int64_t>(setup.check_wait_seconds * 1e6);
+    while (check->Finals(res.sent_per_session) < setup.sessions &&
+           MonotonicMicros() < until) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+  }
   // External services: their CPU is not measured here; leave it 0.
   res.cpu_seconds = external ? 0 : RunCpuSeconds(setup, e) - cpu0;
   // Let the last frames and matches through, then stop.
   if (!setup.client_process) e.in_process.WaitReceived(res.frames_sent);
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   receiver.Finish(&res);
+  if (check != nullptr) res.check_finals = check->Finals(res.sent_per_session);
   res.ok = StopServices(setup, &e, &res);
+  if (check != nullptr) check->Report(&res);  // frames_accepted, from statuses
   res.frames_dropped =
-      external
+      external && check == nullptr
           ? 0
           : res.frames_sent - std::min(res.frames_sent, res.frames_accepted);
   pub.Close();
@@ -577,6 +792,24 @@ void PrintStreamRow(const StreamServer& server, const StreamSetup& s,
       r.search_p99_ms, r.service_p99_ms,
       static_cast<unsigned long long>(r.coalesced), bytes, cpu,
       r.ok ? "" : "  (failed)");
+  if (r.checked) {
+    std::printf(
+        "sessions check: %d sessions, %llu MatchSets and %llu statuses "
+        "checked (%llu of other clients' sessions), %llu mixed up; frames "
+        "%llu sent, %llu accepted, %llu lost; final status from %d of %d; "
+        "%llu resets\n",
+        s.sessions, static_cast<unsigned long long>(r.check_matchsets),
+        static_cast<unsigned long long>(r.check_statuses),
+        static_cast<unsigned long long>(r.check_foreign),
+        static_cast<unsigned long long>(r.check_mixed),
+        static_cast<unsigned long long>(r.frames_sent),
+        static_cast<unsigned long long>(r.frames_accepted),
+        static_cast<unsigned long long>(r.check_lost), r.check_finals,
+        s.sessions, static_cast<unsigned long long>(r.check_resets));
+    for (const std::string& e : r.check_examples) {
+      std::printf("  mixed up: %s\n", EscapeText(e, 300).c_str());
+    }
+  }
   std::fflush(stdout);
   Json row;
   row["workload"] = "stream";
@@ -593,6 +826,11 @@ void PrintStreamRow(const StreamServer& server, const StreamSetup& s,
   row["p99_ms"] = JsonFixed(p99, 3);
   row["max_ms"] = JsonFixed(max, 3);
   row["ok"] = r.ok;
+  if (r.checked) {
+    row["mixed"] = r.check_mixed;
+    row["lost"] = r.check_lost;
+    row["finals"] = r.check_finals;
+  }
   WriteJsonLine(ctx, row);
 }
 
@@ -644,6 +882,8 @@ struct StreamFlags {
   int workers = ServiceOptions().workers, repeat = 1;
   bool lockstep = false, client_process = false;
   bool floor = true;
+  bool check_sessions = false;
+  double check_wait = 15;
   std::string serve_exe, serve_args, baseline_exe, baseline_args;
   SearchFlags search{SearchOptions::Live()};
   std::string shards_list = "1", frames_to, matches_from, curve = "off";
@@ -704,6 +944,17 @@ void StreamFlags::Register(Flags* flags) {
   flags->AddInt("workers", &workers,
                 "worker threads (0: the service's default, one per core less "
                 "one for ingest)");
+  flags->AddBool("check-sessions", &check_sessions,
+                 "check that no session's MatchSets or statuses are another's: "
+                 "session s sends seqs from (s + 1) x 10^9 + 1, and every "
+                 "MatchSet's seq and window and every status's seq must lie "
+                 "in its session's range (a line 'sessions check: ... N mixed "
+                 "up'); only the run's own MatchSets are timed; frames lost "
+                 "come from each session's expiry status");
+  flags->AddDouble("check-wait", &check_wait,
+                   "with --check-sessions: seconds to wait after the frames "
+                   "for every session's expiry status (the service's "
+                   "--idle-timeout and a little)");
   search.Register(flags);
   flags->AddString("root", &root, "data root (clips: HDM05 dev files, 120 Hz)");
   flags->AddString("curve", &curve,
@@ -728,6 +979,9 @@ std::string StreamFlags::Check() {
                           !serve_args.empty() || !baseline_args.empty())) {
     return "--serve-exe, --serve-args, --baseline-exe and --baseline-args "
            "need --client-process";
+  }
+  if (check_wait < 0 || check_wait > 3600) {
+    return "--check-wait must be in [0, 3600] seconds";
   }
   if (client_process && (!one_shard || !frames_to.empty())) {
     return "--client-process runs one serve, no --frames-to";
@@ -793,6 +1047,8 @@ int BenchStream(BenchContext* ctx) {
   s.hz = f.hz;
   s.seconds = f.seconds;
   s.lockstep = f.lockstep;
+  s.check_sessions = f.check_sessions;
+  s.check_wait_seconds = f.check_wait;
   s.frames_to = f.frames_to;
   s.matches_from = f.matches_from;
   s.client_process = f.client_process;
