@@ -6,8 +6,11 @@
 #     ($SOAK_INDEX, else /work/all.kmi, else one built here from
 #     $KINEMATCH_DATA or ../shared/data);
 #   - 32 sessions x 120 Hz in lock step for the whole run (`kinematch bench
-#     stream --frames-to/--matches-from`: its client, its p99 and its counts
-#     of frames lost);
+#     stream --frames-to/--matches-from --check-sessions`: its client, its
+#     p99, and its session check: session s sends seqs from (s+1) x 10^9 + 1,
+#     every MatchSet and SessionStatus received must name the session whose
+#     seqs it carries (0 mixed up), and each session's expiry status must
+#     count every frame it sent as accepted (0 lost));
 #   - sessions joining and leaving: a `replay` under a new name every 5 s,
 #     5 s long (the service expires it after --idle-timeout);
 #   - an index swap every minute (a copy renamed over the served path: the
@@ -19,8 +22,11 @@
 #   - every 10 s: serve's RSS, descriptors and threads (and watch's RSS),
 #     and /metrics counters, into OUT/samples.csv, plotted into
 #     OUT/soak.svg (`kinematch plot curves`).
-# Prints a summary at the end (growth over the last two thirds, p99, frames
-# lost, reloads, hostile messages sent) and exits 1 when a process died.
+# Prints a summary at the end (growth after the warm-up, the first third:
+# a 30-minute run's last 20 minutes; p99; frames lost; sessions mixed up;
+# reloads; hostile messages sent) and a line of goals, and exits 1 when a
+# process died, a session was mixed up, or a valid frame was lost.
+# SOAK_REF_P99_MS=X (e.g. a 1-minute run's p99) adds the goal p99 <= 1.2 X.
 #
 # Needs: build/bin/kinematch (KINEMATCH=... for another), python3, curl,
 # chromium (the page is skipped, with a note, without it).
@@ -87,7 +93,8 @@ fi
 # The lock-step load for the whole run (its own summary at the end).
 "$KM" bench stream --index "$INDEX" --root "$DATA" --frames-to "$FRAMES" \
   --matches-from "$MATCHES" --sessions 32 --hz 120 --lockstep \
-  --seconds "$SECONDS_TOTAL" >"$OUT/bench.txt" 2>"$OUT/bench.err" &
+  --seconds "$SECONDS_TOTAL" --check-sessions --check-wait 15 \
+  >"$OUT/bench.txt" 2>"$OUT/bench.err" &
 BENCH=$!; pids+=("$BENCH")
 
 # The hostile client: 1 % of 32 x 120 frames/s.
@@ -167,15 +174,65 @@ echo "--- hostile client"
 tail -3 "$OUT/hostile.txt"
 echo "--- index reloads: $(grep -c 'index reloaded' "$OUT/serve.log" || true)," \
   "failed: $(grep -c 'index reload (' "$OUT/serve.log" || true)"
-python3 - "$CSV" <<'EOF'
-import csv, sys
+python3 - "$CSV" "$OUT/bench.txt" "${SOAK_REF_P99_MS:-}" <<'EOF' && status=0 || status=$?
+import csv, re, sys
 rows = list(csv.DictReader(open(sys.argv[1])))
+bench = open(sys.argv[2]).read()
+ok = True
 # After a warm-up of the first third: a 30-minute run's last 20 minutes.
-half = rows[len(rows) // 3:] if len(rows) > 1 else rows
+tail = rows[len(rows) // 3:] if len(rows) > 1 else rows
+span = (float(tail[-1]["t_s"]) - float(tail[0]["t_s"])) / 60 if tail else 0
+# Growth: the median of the window's last minute over its first minute's
+# (the hostile client's connections come and go between samples: a single
+# sample's descriptors swing by 5); the first and last samples beside it.
+def median(v):
+    v = sorted(v)
+    return (v[(len(v) - 1) // 2] + v[len(v) // 2]) / 2
+t0, t1 = float(tail[0]["t_s"]), float(tail[-1]["t_s"])
+head_rows = [r for r in tail if float(r["t_s"]) < t0 + 60] or tail[:1]
+last_rows = [r for r in tail if float(r["t_s"]) > t1 - 60] or tail[-1:]
+growth = {}
 for k in ("rss_mb", "fds", "threads", "watch_rss_mb"):
-    a, b = float(half[0][k]), float(half[-1][k])
-    print(f"{k}: {a:g} -> {b:g} over the last two thirds "
-          f"({(b - a) / a * 100 if a else 0:+.1f} %)")
+    a, b = float(tail[0][k]), float(tail[-1][k])
+    vals = [float(r[k]) for r in tail]
+    ma = median([float(r[k]) for r in head_rows])
+    mb = median([float(r[k]) for r in last_rows])
+    growth[k] = (mb - ma) / ma * 100 if ma else 0
+    print(f"{k}: over the last {span:.1f} min, median of the first minute "
+          f"{ma:g} -> of the last {mb:g} ({growth[k]:+.1f} %); samples "
+          f"{a:g} -> {b:g} ({(b - a) / a * 100 if a else 0:+.1f} %), "
+          f"min {min(vals):g}, max {max(vals):g}")
 print(f"healthz max {max(float(r['healthz_ms']) for r in rows):.1f} ms")
+goals = []
+flat = all(growth[k] <= 2.0 for k in ("rss_mb", "fds", "threads"))
+goals.append("serve rss/fds/threads growth <= 2 % after warm-up: "
+             + ("PASS" if flat else "FAIL"))
+m = re.search(r"(\d+) mixed up; frames (\d+) sent, (\d+) accepted, (\d+) "
+              r"lost; final status from (\d+) of (\d+)", bench)
+if m:
+    mixed, lost = int(m.group(1)), int(m.group(4))
+    finals, n = int(m.group(5)), int(m.group(6))
+    goals.append(f"sessions mixed up {mixed}: "
+                 + ("PASS" if mixed == 0 else "FAIL"))
+    good = lost == 0 and finals == n
+    goals.append(f"valid frames lost {lost} (final status from {finals} of "
+                 f"{n}): " + ("PASS" if good else "FAIL"))
+    ok = ok and mixed == 0 and good
+else:
+    goals.append("session check: no line from bench stream: FAIL")
+    ok = False
+row = re.search(r"^\S+\s+lockstep\s+\d+\s+\d+\s+\S+\s+\d+\s+\d+\s+\d+\s+"
+                r"([\d.]+)\s+([\d.]+)", bench, re.M)
+if row:
+    p99 = float(row.group(2))
+    line = f"p99 {p99:.2f} ms (capture -> MatchSet, at the client)"
+    if sys.argv[3]:
+        ref = float(sys.argv[3])
+        line += (f", {p99 / ref:.2f}x the reference {ref:.2f} ms: "
+                 + ("PASS" if p99 <= 1.2 * ref else "FAIL"))
+    goals.append(line)
+print("goals: " + "; ".join(goals))
+sys.exit(0 if ok else 1)
 EOF
 echo "samples: $CSV, plot: $OUT/soak.svg"
+exit "$status"
