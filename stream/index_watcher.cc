@@ -3,6 +3,9 @@
 
 #include <spdlog/spdlog.h>
 #include <sys/stat.h>
+#ifdef __GLIBC__
+#include <malloc.h>
+#endif
 
 #include <chrono>
 
@@ -23,6 +26,28 @@ FileIdentity StatFile(const std::string& path) {
       static_cast<int64_t>(st.st_mtim.tv_sec) * 1000000000 + st.st_mtim.tv_nsec;
   return id;
 }
+
+namespace {
+
+// Hands the heap's free pages back to the system (glibc: malloc_trim(0),
+// every arena); returns its milliseconds. After a reload, the previous
+// index's tables (or a refused file's) were just freed: without it glibc
+// keeps such pages in its per-thread arenas, and serve's RSS steps up with
+// swaps (issue 26's soak: RSS +20 MB by the 4th swap, 19 MB of it given
+// back by one malloc_trim; the heap in use stayed 12-17 MB).
+double TrimHeap() {
+#ifdef __GLIBC__
+  const auto t0 = std::chrono::steady_clock::now();
+  ::malloc_trim(0);
+  return std::chrono::duration<double, std::milli>(
+             std::chrono::steady_clock::now() - t0)
+      .count();
+#else
+  return 0;
+#endif
+}
+
+}  // namespace
 
 IndexWatcher::IndexWatcher(std::string path, bool log)
     : path_(std::move(path)), log_(log) {}
@@ -62,6 +87,9 @@ Status IndexWatcher::Reload(const std::string& why) {
   const double ms = std::chrono::duration<double, std::milli>(
                         std::chrono::steady_clock::now() - t0)
                         .count();
+  // The previous index (freed in SwapIndex, unless a search still holds
+  // it) or a refused copy: its pages back to the system.
+  const double trim_ms = TrimHeap();
   if (!st.ok()) {
     ++failures_;
     if (log_) {
@@ -69,8 +97,8 @@ Status IndexWatcher::Reload(const std::string& why) {
           service_ != nullptr ? service_->index() : nullptr;
       spdlog::error(
           "index reload ({}) failed: {}; still serving the previous index "
-          "({} motions)",
-          why, st.ToString(), cur != nullptr ? cur->num_motions() : 0);
+          "({} motions; heap trimmed in {:.1f} ms)",
+          why, st.ToString(), cur != nullptr ? cur->num_motions() : 0, trim_ms);
     }
     return st;
   }
@@ -79,8 +107,8 @@ Status IndexWatcher::Reload(const std::string& why) {
   if (log_) {
     spdlog::info(
         "index reloaded ({}): {} ({} motions, {} frames) in {:.1f} ms; live "
-        "sessions kept",
-        why, path_, (*db)->num_motions(), (*db)->total_frames(), ms);
+        "sessions kept; heap trimmed in {:.1f} ms",
+        why, path_, (*db)->num_motions(), (*db)->total_frames(), ms, trim_ms);
   }
   return Status::Ok();
 }
