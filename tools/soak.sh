@@ -19,7 +19,8 @@
 #   - a hostile client at 1 % of the frame traffic (tools/soak_hostile.py:
 #     ZMTP publishers sending garbage, truncated and bit-flipped frames,
 #     mismatched topics, half-open and garbage connections; HTTP garbage);
-#   - every 10 s: serve's RSS, descriptors and threads (and watch's RSS),
+#   - every 10 s: serve's RSS (and its anonymous and file-backed parts),
+#     descriptors and threads (and watch's RSS),
 #     and /metrics counters, into OUT/samples.csv, plotted into
 #     OUT/soak.svg (`kinematch plot curves`).
 # Prints a summary at the end (growth after the warm-up, the first third:
@@ -127,19 +128,21 @@ metric() {  # metric TEXT NAME: the sum of the samples of NAME
   awk -v n="$2" '$1 == n || index($1, n "{") == 1 { s += $NF } END { printf "%d", s }' <<<"$1"
 }
 CSV=$OUT/samples.csv
-echo "t_s,rss_mb,fds,threads,watch_rss_mb,frames_received,frames_accepted,frames_dropped,sessions,sessions_expired,index_swaps,matchsets_published,healthz_ms" >"$CSV"
+echo "t_s,rss_mb,fds,threads,watch_rss_mb,frames_received,frames_accepted,frames_dropped,sessions,sessions_expired,index_swaps,matchsets_published,healthz_ms,rss_anon_mb,rss_file_mb" >"$CSV"
 START=$(date +%s)
 while kill -0 "$BENCH" 2>/dev/null; do
   t=$(( $(date +%s) - START ))
   if ! kill -0 "$SERVE" 2>/dev/null; then echo "soak: serve died"; exit 1; fi
   rss=$(awk '/VmRSS/ {print $2}' "/proc/$SERVE/status")
   thr=$(awk '/Threads/ {print $2}' "/proc/$SERVE/status")
+  ranon=$(awk '/RssAnon/ {print $2}' "/proc/$SERVE/status")
+  rfile=$(awk '/RssFile/ {print $2}' "/proc/$SERVE/status")
   fds=$(ls "/proc/$SERVE/fd" | wc -l)
   wrss=$(awk '/VmRSS/ {print $2}' "/proc/$WATCH/status" 2>/dev/null || echo 0)
   hz=$(curl -s -o /dev/null -w '%{time_total}' --max-time 5 \
     "http://127.0.0.1:$PH/healthz" || echo 5)
   m=$(curl -s --max-time 5 "http://127.0.0.1:$PH/metrics" || true)
-  printf '%d,%.1f,%d,%d,%.1f,%s,%s,%s,%s,%s,%s,%s,%.1f\n' "$t" \
+  printf '%d,%.1f,%d,%d,%.1f,%s,%s,%s,%s,%s,%s,%s,%.1f,%.1f,%.1f\n' "$t" \
     "$(bc -l <<<"$rss/1024")" "$fds" "$thr" "$(bc -l <<<"$wrss/1024")" \
     "$(metric "$m" kinematch_frames_received_total)" \
     "$(metric "$m" kinematch_frames_accepted_total)" \
@@ -148,7 +151,8 @@ while kill -0 "$BENCH" 2>/dev/null; do
     "$(metric "$m" kinematch_sessions_expired_total)" \
     "$(metric "$m" kinematch_index_swaps_total)" \
     "$(metric "$m" kinematch_matchsets_published_total)" \
-    "$(bc -l <<<"$hz*1000")" >>"$CSV"
+    "$(bc -l <<<"$hz*1000")" "$(bc -l <<<"$ranon/1024")" \
+    "$(bc -l <<<"$rfile/1024")" >>"$CSV"
   sleep 10
 done
 wait "$BENCH" || true
@@ -192,7 +196,8 @@ t0, t1 = float(tail[0]["t_s"]), float(tail[-1]["t_s"])
 head_rows = [r for r in tail if float(r["t_s"]) < t0 + 60] or tail[:1]
 last_rows = [r for r in tail if float(r["t_s"]) > t1 - 60] or tail[-1:]
 growth = {}
-for k in ("rss_mb", "fds", "threads", "watch_rss_mb"):
+for k in ("rss_mb", "rss_anon_mb", "rss_file_mb", "fds", "threads",
+          "watch_rss_mb"):
     a, b = float(tail[0][k]), float(tail[-1][k])
     vals = [float(r[k]) for r in tail]
     ma = median([float(r[k]) for r in head_rows])
