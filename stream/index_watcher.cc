@@ -83,13 +83,22 @@ Status IndexWatcher::Reload(const std::string& why) {
   StatusOr<std::shared_ptr<const Database>> db = LoadStable(&id);
   attempted_ = id;
   Status st = db.ok() ? Status::Ok() : db.status();
-  if (st.ok() && service_ != nullptr) st = service_->SwapIndex(*db);
+  std::weak_ptr<const Database> replaced;
+  if (st.ok() && service_ != nullptr) {
+    replaced = service_->index();
+    st = service_->SwapIndex(*db);
+  }
   const double ms = std::chrono::duration<double, std::milli>(
                         std::chrono::steady_clock::now() - t0)
                         .count();
   // The previous index (freed in SwapIndex, unless a search still holds
   // it) or a refused copy: its pages back to the system.
   const double trim_ms = TrimHeap();
+  if (st.ok() && !replaced.expired()) {
+    // A search in flight still holds it: Poll trims once it is gone.
+    replaced_ = std::move(replaced);
+    trim_pending_ = true;
+  }
   if (!st.ok()) {
     ++failures_;
     if (log_) {
@@ -114,6 +123,16 @@ Status IndexWatcher::Reload(const std::string& why) {
 }
 
 bool IndexWatcher::Poll(bool auto_reload) {
+  if (trim_pending_ && replaced_.expired()) {
+    trim_pending_ = false;
+    const double ms = TrimHeap();
+    if (log_) {
+      spdlog::info(
+          "the index the last reload replaced is gone (a search held it "
+          "through the reload): heap trimmed in {:.1f} ms",
+          ms);
+    }
+  }
   const FileIdentity now = StatFile(path_);
   if (now == attempted_) return false;
   if (log_) {

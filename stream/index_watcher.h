@@ -58,7 +58,9 @@ class IndexWatcher {
   // Loads the path now and swaps it in; `why` names the trigger in logs.
   Status Reload(const std::string& why);
   // Checks the path's identity; reloads on a change when auto_reload.
-  // Returns true when it reloaded successfully.
+  // Returns true when it reloaded successfully. Also trims the heap once
+  // the index a reload replaced is gone (a search that held it through the
+  // reload's own trim frees its tables later).
   bool Poll(bool auto_reload);
 
   uint64_t reloads() const { return reloads_; }
@@ -73,6 +75,10 @@ class IndexWatcher {
   FileIdentity loaded_;     // of the index being served
   FileIdentity attempted_;  // of the last load attempt (good or bad)
   uint64_t reloads_ = 0, failures_ = 0;
+  // The index the last reload replaced, while a search may still hold it;
+  // trim_pending_ until Poll has trimmed the heap after its release.
+  std::weak_ptr<const Database> replaced_;
+  bool trim_pending_ = false;
 };
 
 }  // namespace kinematch
