@@ -186,15 +186,18 @@ ok = True
 # After a warm-up of the first third: a 30-minute run's last 20 minutes.
 tail = rows[len(rows) // 3:] if len(rows) > 1 else rows
 span = (float(tail[-1]["t_s"]) - float(tail[0]["t_s"])) / 60 if tail else 0
-# Growth: the median of the window's last minute over its first minute's
-# (the hostile client's connections come and go between samples: a single
-# sample's descriptors swing by 5); the first and last samples beside it.
+# Growth: the median of the window's last 5 minutes over its first 5
+# minutes' (a quarter of the window in shorter runs), beside the first and
+# last samples. Single samples swing: the hostile client's connections come
+# and go (descriptors by 5), and a sample inside a reload sees the new copy
+# beside the old one (+64 MB), so 5 minutes hold 5 swap periods.
 def median(v):
     v = sorted(v)
     return (v[(len(v) - 1) // 2] + v[len(v) // 2]) / 2
 t0, t1 = float(tail[0]["t_s"]), float(tail[-1]["t_s"])
-head_rows = [r for r in tail if float(r["t_s"]) < t0 + 60] or tail[:1]
-last_rows = [r for r in tail if float(r["t_s"]) > t1 - 60] or tail[-1:]
+w = min(300.0, (t1 - t0) / 4)
+head_rows = [r for r in tail if float(r["t_s"]) <= t0 + w] or tail[:1]
+last_rows = [r for r in tail if float(r["t_s"]) >= t1 - w] or tail[-1:]
 growth = {}
 for k in ("rss_mb", "rss_anon_mb", "rss_file_mb", "fds", "threads",
           "watch_rss_mb"):
@@ -203,8 +206,9 @@ for k in ("rss_mb", "rss_anon_mb", "rss_file_mb", "fds", "threads",
     ma = median([float(r[k]) for r in head_rows])
     mb = median([float(r[k]) for r in last_rows])
     growth[k] = (mb - ma) / ma * 100 if ma else 0
-    print(f"{k}: over the last {span:.1f} min, median of the first minute "
-          f"{ma:g} -> of the last {mb:g} ({growth[k]:+.1f} %); samples "
+    print(f"{k}: over the last {span:.1f} min, median of the first "
+          f"{w / 60:.1f} min {ma:g} -> of the last {mb:g} "
+          f"({growth[k]:+.1f} %); samples "
           f"{a:g} -> {b:g} ({(b - a) / a * 100 if a else 0:+.1f} %), "
           f"min {min(vals):g}, max {max(vals):g}")
 print(f"healthz max {max(float(r['healthz_ms']) for r in rows):.1f} ms")
