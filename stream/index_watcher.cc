@@ -94,6 +94,7 @@ Status IndexWatcher::Reload(const std::string& why) {
   // The previous index (freed in SwapIndex, unless a search still holds
   // it) or a refused copy: its pages back to the system.
   const double trim_ms = TrimHeap();
+  ++heap_trims_;
   if (st.ok() && !replaced.expired()) {
     // A search in flight still holds it: Poll trims once it is gone.
     replaced_ = std::move(replaced);
@@ -126,6 +127,7 @@ bool IndexWatcher::Poll(bool auto_reload) {
   if (trim_pending_ && replaced_.expired()) {
     trim_pending_ = false;
     const double ms = TrimHeap();
+    ++heap_trims_;
     if (log_) {
       spdlog::info(
           "the index the last reload replaced is gone (a search held it "

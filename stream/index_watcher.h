@@ -65,6 +65,9 @@ class IndexWatcher {
 
   uint64_t reloads() const { return reloads_; }
   uint64_t failures() const { return failures_; }
+  // Heap trims: one per load attempt, one more when a replaced index
+  // outlived its reload.
+  uint64_t heap_trims() const { return heap_trims_; }
 
  private:
   StatusOr<std::shared_ptr<const Database>> LoadStable(FileIdentity* id);
@@ -74,7 +77,7 @@ class IndexWatcher {
   Service* service_ = nullptr;
   FileIdentity loaded_;     // of the index being served
   FileIdentity attempted_;  // of the last load attempt (good or bad)
-  uint64_t reloads_ = 0, failures_ = 0;
+  uint64_t reloads_ = 0, failures_ = 0, heap_trims_ = 0;
   // The index the last reload replaced, while a search may still hold it;
   // trim_pending_ until Poll has trimmed the heap after its release.
   std::weak_ptr<const Database> replaced_;

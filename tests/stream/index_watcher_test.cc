@@ -188,5 +188,46 @@ TEST(IndexWatcher, RenameReloadsAndInPlaceChangesNeverReachTheServedIndex) {
   EXPECT_EQ(watcher.reloads(), 2u);
 }
 
+// The heap is trimmed after every load attempt, and once more when the
+// index a reload replaced outlived it (a search held it): then at the first
+// Poll after its last holder let go, and only then.
+TEST(IndexWatcher, TrimsTheHeapAgainOnceTheReplacedIndexIsGone) {
+  const std::string dir = testing::TempDir();
+  const std::string path = dir + "/trimmed.kmi";
+  std::shared_ptr<Database> a = BuildDatabase({kKick, kWalk});
+  ASSERT_TRUE(SaveIndex(*a, path).ok());
+  IndexWatcher watcher(path, false);
+  StatusOr<std::shared_ptr<const Database>> first = watcher.LoadInitial();
+  ASSERT_TRUE(first.ok()) << first.status().ToString();
+  Service service(std::move(*first), LoopbackOptions());
+  watcher.set_service(&service);
+
+  // Nobody else holds the served index: one trim, nothing pending.
+  ASSERT_TRUE(watcher.Reload("test").ok());
+  EXPECT_EQ(watcher.heap_trims(), 1u);
+  EXPECT_FALSE(watcher.Poll(true));
+  EXPECT_EQ(watcher.heap_trims(), 1u);
+
+  // A "search" holds the served index through the next reload.
+  std::shared_ptr<const Database> held = service.index();
+  ASSERT_TRUE(watcher.Reload("test").ok());
+  EXPECT_EQ(watcher.heap_trims(), 2u);
+  EXPECT_NE(service.index(), held);
+  EXPECT_FALSE(watcher.Poll(true));
+  EXPECT_EQ(watcher.heap_trims(), 2u);  // still held
+  held.reset();
+  EXPECT_FALSE(watcher.Poll(true));
+  EXPECT_EQ(watcher.heap_trims(), 3u);  // gone: trimmed once
+  EXPECT_FALSE(watcher.Poll(true));
+  EXPECT_EQ(watcher.heap_trims(), 3u);
+
+  // A failed load attempt trims too (its copy was freed), nothing pending.
+  ASSERT_EQ(::truncate(path.c_str(), 0), 0);
+  EXPECT_FALSE(watcher.Reload("test").ok());
+  EXPECT_EQ(watcher.heap_trims(), 4u);
+  EXPECT_FALSE(watcher.Poll(true));
+  EXPECT_EQ(watcher.heap_trims(), 4u);
+}
+
 }  // namespace
 }  // namespace kinematch
