@@ -58,11 +58,16 @@ class IndexWatcher {
   // Loads the path now and swaps it in; `why` names the trigger in logs.
   Status Reload(const std::string& why);
   // Checks the path's identity; reloads on a change when auto_reload.
-  // Returns true when it reloaded successfully.
+  // Returns true when it reloaded successfully. Also trims the heap once
+  // the index a reload replaced is gone (a search that held it through the
+  // reload's own trim frees its tables later).
   bool Poll(bool auto_reload);
 
   uint64_t reloads() const { return reloads_; }
   uint64_t failures() const { return failures_; }
+  // Heap trims: one per load attempt, one more when a replaced index
+  // outlived its reload.
+  uint64_t heap_trims() const { return heap_trims_; }
 
  private:
   StatusOr<std::shared_ptr<const Database>> LoadStable(FileIdentity* id);
@@ -72,7 +77,11 @@ class IndexWatcher {
   Service* service_ = nullptr;
   FileIdentity loaded_;     // of the index being served
   FileIdentity attempted_;  // of the last load attempt (good or bad)
-  uint64_t reloads_ = 0, failures_ = 0;
+  uint64_t reloads_ = 0, failures_ = 0, heap_trims_ = 0;
+  // The index the last reload replaced, while a search may still hold it;
+  // trim_pending_ until Poll has trimmed the heap after its release.
+  std::weak_ptr<const Database> replaced_;
+  bool trim_pending_ = false;
 };
 
 }  // namespace kinematch
