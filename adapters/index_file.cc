@@ -11,6 +11,7 @@
 #include <cstring>
 #include <fstream>
 #include <sstream>
+#include <thread>
 #include <type_traits>
 #include <vector>
 
@@ -759,6 +760,78 @@ StatusOr<std::unique_ptr<Database>> LoadIndex(const std::string& path,
   return ParseMapped(data, size, std::move(*file), path, options);
 }
 
+namespace {
+
+// LoadIndexCopy's private copy of the file: `size` bytes at `data`, inside
+// a mapping of `mapped` bytes at `base` (rounded out to whole huge pages).
+struct Buffer {
+  char* base = nullptr;
+  size_t mapped = 0;
+  char* data = nullptr;
+  size_t size = 0;
+  Buffer() = default;
+  Buffer(const Buffer&) = delete;
+  Buffer& operator=(const Buffer&) = delete;
+  ~Buffer() {
+    if (base != nullptr) ::munmap(base, mapped);
+  }
+};
+
+constexpr size_t kHugePage = size_t{2} << 20;
+
+// Maps `size` > 0 bytes of zeroed private memory into *buf, 2 MiB-aligned
+// and advised into transparent huge pages when the buffer spans at least
+// one, and faults it in (MADV_POPULATE_WRITE, else MAP_POPULATE). Where the
+// kernel has no THP (or it is off), this is the 4 KiB buffer it was.
+Status AllocateHuge(size_t size, Buffer* buf) {
+  const bool huge = size >= kHugePage;
+  const size_t mapped =
+      huge ? (size + kHugePage - 1) / kHugePage * kHugePage + kHugePage : size;
+  int flags = MAP_PRIVATE | MAP_ANONYMOUS;
+#if defined(MAP_POPULATE) && !defined(MADV_POPULATE_WRITE)
+  if (!huge) flags |= MAP_POPULATE;
+#endif
+  void* p = ::mmap(nullptr, mapped, PROT_READ | PROT_WRITE, flags, -1, 0);
+  if (p == MAP_FAILED) {
+    return Status::IoError("cannot allocate " + std::to_string(size) +
+                           " bytes");
+  }
+  buf->base = static_cast<char*>(p);
+  buf->mapped = mapped;
+  buf->data = buf->base;
+  buf->size = size;
+  if (huge) {
+    const uintptr_t at = reinterpret_cast<uintptr_t>(p);
+    buf->data =
+        reinterpret_cast<char*>((at + kHugePage - 1) & ~(kHugePage - 1));
+#ifdef MADV_HUGEPAGE
+    // Advice: failing (no THP in this kernel) leaves 4 KiB pages.
+    (void)::madvise(buf->data, mapped - (buf->data - buf->base), MADV_HUGEPAGE);
+#endif
+  }
+#ifdef MADV_POPULATE_WRITE
+  // Advice too: before Linux 5.14 read() faults the pages in instead.
+  (void)::madvise(buf->data, size, MADV_POPULATE_WRITE);
+#endif
+  return Status::Ok();
+}
+
+// Reads up to `size` bytes of fd from `offset` into `to`; returns how many
+// (fewer: an error, or the file shrank while being read).
+size_t ReadAt(int fd, size_t offset, size_t size, char* to) {
+  size_t got = 0;
+  while (got < size) {
+    const ssize_t n =
+        ::pread(fd, to + got, size - got, static_cast<off_t>(offset + got));
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) break;
+    got += static_cast<size_t>(n);
+  }
+  return got;
+}
+
+}  // namespace
+
 StatusOr<std::unique_ptr<Database>> LoadIndexCopy(const std::string& path) {
   // Never blocks: a FIFO renamed over a watched index is refused here
   // instead of stalling the reload thread until a writer comes.
@@ -770,37 +843,37 @@ StatusOr<std::unique_ptr<Database>> LoadIndexCopy(const std::string& path) {
     return file.status();
   }
   const int fd = file->fd();
-  // Anonymous memory, faulted in at once (MAP_POPULATE): a heap buffer
-  // takes one page fault per 4 KiB on first touch, several times the read.
-  struct Buffer {
-    char* data = nullptr;
-    size_t size = 0;
-    ~Buffer() {
-      if (data != nullptr) ::munmap(data, size);
-    }
-  };
+  // Anonymous memory in transparent huge pages where the kernel has them
+  // (madvise mode), then faulted in at once: a heap buffer of 4 KiB pages
+  // takes one fault per page on first touch, and under a hypervisor with
+  // shadow page tables one trap per page again on the first user-space
+  // touch after read() filled it. At 1.4 GB (10 M frames) those 350 k traps
+  // were most of the load: 2 s of reading and 2 s of checking the CRC of
+  // bytes already read, against 0.3 s and 0.15 s in 2 MiB pages
+  // (docs/operations.md, "Sizing").
   auto buf = std::make_shared<Buffer>();
   const size_t size = static_cast<size_t>(file->size());
   if (size > 0) {
-    int flags = MAP_PRIVATE | MAP_ANONYMOUS;
-#ifdef MAP_POPULATE
-    flags |= MAP_POPULATE;
-#endif
-    void* p = ::mmap(nullptr, size, PROT_READ | PROT_WRITE, flags, -1, 0);
-    if (p == MAP_FAILED) {
-      return Status::IoError(path + ": cannot allocate " +
-                             std::to_string(size) + " bytes");
+    if (Status s = AllocateHuge(size, buf.get()); !s.ok()) {
+      return Status::IoError(path + ": " + s.message());
     }
-    buf->data = static_cast<char*>(p);
-    buf->size = size;
   }
-  size_t got = 0;
-  while (got < size) {
-    const ssize_t n = ::read(fd, buf->data + got, size - got);
-    if (n < 0 && errno == EINTR) continue;
-    if (n <= 0) break;  // error, or the file shrank while being read
-    got += static_cast<size_t>(n);
+  // Two halves at once (a thread costs ~0.1 ms; the file is read once per
+  // serve or reload): the page faults (zeroing) and the copy out of the page
+  // cache are the kernel's work in the reading thread.
+  constexpr size_t kSplitAlign = 4096, kSplit = 2 * kSplitAlign;
+  const size_t half =
+      size >= kSplit ? (size / 2 + kSplitAlign - 1) / kSplitAlign * kSplitAlign
+                     : size;
+  size_t got_front = 0, got_back = 0;
+  std::thread back;
+  if (half < size) {
+    back = std::thread(
+        [&] { got_back = ReadAt(fd, half, size - half, buf->data + half); });
   }
+  got_front = ReadAt(fd, 0, half, buf->data);
+  if (back.joinable()) back.join();
+  const size_t got = got_front + got_back;
   if (got != size) {
     return Status::IoError(path + ": read " + std::to_string(got) + " of " +
                            std::to_string(size) +

@@ -630,6 +630,43 @@ TEST_F(IndexFileTest, OnlyServesCopyKeepsTheIntervalDerivatives) {
   std::remove(path.c_str());
 }
 
+TEST_F(IndexFileTest, ServesCopyHoldsEveryByteAndChecksEachHalf) {
+  // LoadIndexCopy reads the file in two halves at once (from 8 KiB): the
+  // copy serializes back to the file's bytes, and a flipped byte in any
+  // sixteenth of the file is refused.
+  ASSERT_GE(bytes_.size(), size_t{8} << 10);
+  const std::string path = TempDir() + "/halves.kmi";
+  WriteAll(path, bytes_);
+  StatusOr<std::unique_ptr<Database>> copy = LoadIndexCopy(path);
+  ASSERT_TRUE(copy.ok()) << copy.status().ToString();
+  std::string again;
+  ASSERT_TRUE(SerializeIndex(**copy, &again).ok());
+  EXPECT_TRUE(again == bytes_);
+  StatusOr<std::vector<IndexSectionEntry>> table =
+      ReadIndexSections(bytes_.data(), bytes_.size(), "t");
+  ASSERT_TRUE(table.ok());
+  int refused = 0;
+  for (int k = 0; k < 16; ++k) {
+    // The first section byte at or after k/16 of the file.
+    const size_t want = bytes_.size() * k / 16;
+    size_t at = bytes_.size();
+    for (const IndexSectionEntry& e : *table) {
+      if (e.size == 0 || e.offset + e.size <= want) continue;
+      at = std::min<size_t>(at, std::max<size_t>(want, e.offset));
+    }
+    if (at == bytes_.size()) continue;
+    std::string bytes = bytes_;
+    bytes[at] ^= 0x10;
+    WriteAll(path, bytes);
+    StatusOr<std::unique_ptr<Database>> db = LoadIndexCopy(path);
+    ASSERT_FALSE(db.ok()) << "byte " << at << " of " << bytes.size();
+    EXPECT_CONTAINS(db.status().message(), "checksum mismatch");
+    ++refused;
+  }
+  EXPECT_GE(refused, 15);
+  std::remove(path.c_str());
+}
+
 TEST_F(IndexFileTest, FlippedHeaderOrTableByteIsAChecksumMismatch) {
   for (size_t at : {size_t{13}, size_t{40}, size_t{59}}) {
     std::string bytes = bytes_;
