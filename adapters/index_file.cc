@@ -2,6 +2,9 @@
 
 #include <fcntl.h>
 #include <sys/mman.h>
+#ifdef __linux__
+#include <sys/sendfile.h>
+#endif
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -242,13 +245,59 @@ bool IsBulkSection(uint32_t id) {
   }
 }
 
-Status CheckSectionCrc(const char* data, const IndexSectionEntry& e,
-                       const std::string& name) {
-  if (Crc32c(data + e.offset, e.size) == e.crc) return Status::Ok();
+Status CrcMismatch(const IndexSectionEntry& e, const std::string& name) {
   return Status::Corruption(name + ": checksum mismatch in section " +
                             std::to_string(e.id) + " (bytes " +
                             std::to_string(e.offset) + "-" +
                             std::to_string(e.offset + e.size) + ")");
+}
+
+Status CheckSectionCrc(const char* data, const IndexSectionEntry& e,
+                       const std::string& name) {
+  if (Crc32c(data + e.offset, e.size) == e.crc) return Status::Ok();
+  return CrcMismatch(e, name);
+}
+
+// Per entry of `table`: whether its CRC-32C matches, for the sections
+// `load` checks (the others: true). Over 16 MiB to check, on two threads,
+// whole sections each (largest first, to the less loaded): at 10 M frames
+// the first pass over a fresh copy is most of the check (docs/operations.md).
+std::vector<char> CheckCrcs(const char* data,
+                            const std::vector<IndexSectionEntry>& table,
+                            const IndexLoadOptions& load) {
+  std::vector<char> ok(table.size(), 1);
+  std::vector<size_t> todo;
+  uint64_t bytes = 0;
+  for (size_t t = 0; t < table.size(); ++t) {
+    if (load.verify_checksums || !IsBulkSection(table[t].id)) {
+      todo.push_back(t);
+      bytes += table[t].size;
+    }
+  }
+  auto check = [&](const std::vector<size_t>& which) {
+    for (size_t t : which) {
+      const IndexSectionEntry& e = table[t];
+      ok[t] = Crc32c(data + e.offset, e.size) == e.crc;
+    }
+  };
+  constexpr uint64_t kParallelBytes = uint64_t{16} << 20;
+  if (bytes < kParallelBytes) {
+    check(todo);
+    return ok;
+  }
+  std::sort(todo.begin(), todo.end(),
+            [&](size_t a, size_t b) { return table[a].size > table[b].size; });
+  std::vector<size_t> bins[2];
+  uint64_t load_of[2] = {0, 0};
+  for (size_t t : todo) {
+    const int b = load_of[0] <= load_of[1] ? 0 : 1;
+    bins[b].push_back(t);
+    load_of[b] += table[t].size;
+  }
+  std::thread other([&] { check(bins[1]); });
+  check(bins[0]);
+  other.join();
+  return ok;
 }
 
 // The file as pieces: the header and table, and each section's bytes (small
@@ -512,7 +561,9 @@ StatusOr<std::vector<const IndexSectionEntry*>> FindSections(
     const char* data, const std::vector<IndexSectionEntry>& table,
     const std::string& name, const IndexLoadOptions& load) {
   std::vector<const IndexSectionEntry*> found(kNumSections, nullptr);
-  for (const IndexSectionEntry& e : table) {
+  const std::vector<char> crc_ok = CheckCrcs(data, table, load);
+  for (size_t t = 0; t < table.size(); ++t) {
+    const IndexSectionEntry& e = table[t];
     for (size_t k = 0; k < kNumSections; ++k) {
       if (e.id != static_cast<uint32_t>(kSections[k].id)) continue;
       if (found[k] != nullptr) {
@@ -527,9 +578,7 @@ StatusOr<std::vector<const IndexSectionEntry*>> FindSections(
       }
       found[k] = &e;
     }
-    if (load.verify_checksums || !IsBulkSection(e.id)) {
-      if (Status s = CheckSectionCrc(data, e, name); !s.ok()) return s;
-    }
+    if (!crc_ok[t]) return CrcMismatch(e, name);
   }
   for (size_t k = 0; k < kNumSections; ++k) {
     if (found[k] == nullptr && kSections[k].required) {
@@ -762,59 +811,18 @@ StatusOr<std::unique_ptr<Database>> LoadIndex(const std::string& path,
 
 namespace {
 
-// LoadIndexCopy's private copy of the file: `size` bytes at `data`, inside
-// a mapping of `mapped` bytes at `base` (rounded out to whole huge pages).
-struct Buffer {
-  char* base = nullptr;
-  size_t mapped = 0;
+// LoadIndexCopy's private copy of the file, mapped read-only: a sealed
+// memfd (Linux), or anonymous memory where there is none.
+struct PrivateCopy {
   char* data = nullptr;
   size_t size = 0;
-  Buffer() = default;
-  Buffer(const Buffer&) = delete;
-  Buffer& operator=(const Buffer&) = delete;
-  ~Buffer() {
-    if (base != nullptr) ::munmap(base, mapped);
+  PrivateCopy() = default;
+  PrivateCopy(const PrivateCopy&) = delete;
+  PrivateCopy& operator=(const PrivateCopy&) = delete;
+  ~PrivateCopy() {
+    if (data != nullptr) ::munmap(data, size);
   }
 };
-
-constexpr size_t kHugePage = size_t{2} << 20;
-
-// Maps `size` > 0 bytes of zeroed private memory into *buf, 2 MiB-aligned
-// and advised into transparent huge pages when the buffer spans at least
-// one, and faults it in (MADV_POPULATE_WRITE, else MAP_POPULATE). Where the
-// kernel has no THP (or it is off), this is the 4 KiB buffer it was.
-Status AllocateHuge(size_t size, Buffer* buf) {
-  const bool huge = size >= kHugePage;
-  const size_t mapped =
-      huge ? (size + kHugePage - 1) / kHugePage * kHugePage + kHugePage : size;
-  int flags = MAP_PRIVATE | MAP_ANONYMOUS;
-#if defined(MAP_POPULATE) && !defined(MADV_POPULATE_WRITE)
-  if (!huge) flags |= MAP_POPULATE;
-#endif
-  void* p = ::mmap(nullptr, mapped, PROT_READ | PROT_WRITE, flags, -1, 0);
-  if (p == MAP_FAILED) {
-    return Status::IoError("cannot allocate " + std::to_string(size) +
-                           " bytes");
-  }
-  buf->base = static_cast<char*>(p);
-  buf->mapped = mapped;
-  buf->data = buf->base;
-  buf->size = size;
-  if (huge) {
-    const uintptr_t at = reinterpret_cast<uintptr_t>(p);
-    buf->data =
-        reinterpret_cast<char*>((at + kHugePage - 1) & ~(kHugePage - 1));
-#ifdef MADV_HUGEPAGE
-    // Advice: failing (no THP in this kernel) leaves 4 KiB pages.
-    (void)::madvise(buf->data, mapped - (buf->data - buf->base), MADV_HUGEPAGE);
-#endif
-  }
-#ifdef MADV_POPULATE_WRITE
-  // Advice too: before Linux 5.14 read() faults the pages in instead.
-  (void)::madvise(buf->data, size, MADV_POPULATE_WRITE);
-#endif
-  return Status::Ok();
-}
 
 // Reads up to `size` bytes of fd from `offset` into `to`; returns how many
 // (fewer: an error, or the file shrank while being read).
@@ -830,9 +838,151 @@ size_t ReadAt(int fd, size_t offset, size_t size, char* to) {
   return got;
 }
 
+Status ShortRead(const std::string& path, size_t got, size_t size) {
+  return Status::IoError(path + ": read " + std::to_string(got) + " of " +
+                         std::to_string(size) +
+                         " bytes (changed while reading?)");
+}
+
+#ifdef __linux__
+// Copies bytes [from, to) of `in` into the same bytes of `out` (its file
+// offset already at `from`) by sendfile. How many were copied, or -1 with
+// errno set.
+int64_t SendRange(int out, int in, size_t from, size_t to) {
+  off_t at = static_cast<off_t>(from);
+  while (static_cast<size_t>(at) < to) {
+    const ssize_t n = ::sendfile(out, in, &at, to - static_cast<size_t>(at));
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0) return -1;
+    if (n == 0) break;  // the file shrank
+  }
+  return static_cast<int64_t>(at) - static_cast<int64_t>(from);
+}
+
+struct Fd {
+  int fd = -1;
+  explicit Fd(int f) : fd(f) {}
+  Fd(const Fd&) = delete;
+  Fd& operator=(const Fd&) = delete;
+  ~Fd() {
+    if (fd >= 0) ::close(fd);
+  }
+};
+
+// The file's bytes into a memfd by sendfile (the kernel copies page cache
+// to page cache: no user buffer, no zeroing of whole pages; the back half
+// on a second thread through a second open of the memfd), sealed against
+// any change, then mapped read-only and faulted in. NotSupported where the
+// kernel has no memfd or cannot sendfile into one: the caller falls back.
+Status CopyToMemfd(int fd, size_t size, const std::string& path,
+                   PrivateCopy* out) {
+  const Fd mfd(
+      ::memfd_create("kinematch-index", MFD_CLOEXEC | MFD_ALLOW_SEALING));
+  if (mfd.fd < 0) return Status::NotSupported("memfd_create");
+  // The back half's own file offset: a second open file description (no
+  // /proc: one thread does it all).
+  constexpr size_t kAlign = 4096;
+  size_t half =
+      size >= 2 * kAlign ? (size / 2 + kAlign - 1) / kAlign * kAlign : size;
+  const Fd back_fd(
+      half < size ? ::open(("/proc/self/fd/" + std::to_string(mfd.fd)).c_str(),
+                           O_WRONLY | O_CLOEXEC)
+                  : -1);
+  if (back_fd.fd < 0 ||
+      ::lseek(back_fd.fd, static_cast<off_t>(half), SEEK_SET) < 0) {
+    half = size;
+  }
+  int64_t got_back = 0;
+  int back_errno = 0;
+  std::thread back;
+  if (half < size) {
+    back = std::thread([&] {
+      got_back = SendRange(back_fd.fd, fd, half, size);
+      back_errno = errno;
+    });
+  }
+  const int64_t got_front = SendRange(mfd.fd, fd, 0, half);
+  const int front_errno = errno;
+  if (back.joinable()) back.join();
+  for (const auto& [got, err] :
+       {std::pair(got_front, front_errno), std::pair(got_back, back_errno)}) {
+    if (got >= 0) continue;
+    if (err == EINVAL || err == ENOSYS) {
+      return Status::NotSupported("sendfile into a memfd");
+    }
+    if (err == ENOMEM || err == ENOSPC) {
+      return Status::IoError(path + ": cannot allocate " +
+                             std::to_string(size) + " bytes");
+    }
+    return Status::IoError(path + ": cannot copy (" + std::strerror(err) + ")");
+  }
+  const size_t got = static_cast<size_t>(got_front + got_back);
+  struct stat st;
+  if (got != size || ::fstat(mfd.fd, &st) != 0 ||
+      static_cast<size_t>(st.st_size) != size) {
+    return ShortRead(path, got, size);
+  }
+  // Nothing can change the copy now (a write, a truncation, a mapping for
+  // writing); sealing is a guard, so a kernel without it still serves.
+  (void)::fcntl(mfd.fd, F_ADD_SEALS,
+                F_SEAL_SHRINK | F_SEAL_GROW | F_SEAL_WRITE | F_SEAL_SEAL);
+  int flags = MAP_SHARED;
+#ifdef MAP_POPULATE
+  flags |= MAP_POPULATE;
+#endif
+  void* p = ::mmap(nullptr, size, PROT_READ, flags, mfd.fd, 0);
+  if (p == MAP_FAILED) {
+    return Status::IoError(path + ": cannot map its copy (" +
+                           std::strerror(errno) + ")");
+  }
+  out->data = static_cast<char*>(p);
+  out->size = size;
+  return Status::Ok();
+}
+#endif
+
+// The file's bytes into anonymous memory, faulted in at once (MAP_POPULATE:
+// a heap buffer takes one page fault per 4 KiB on first touch, several
+// times the read), read in two halves at once (the faults and the copy are
+// the kernel's work in the reading thread).
+Status CopyToAnonymous(int fd, size_t size, const std::string& path,
+                       PrivateCopy* out) {
+  int flags = MAP_PRIVATE | MAP_ANONYMOUS;
+#ifdef MAP_POPULATE
+  flags |= MAP_POPULATE;
+#endif
+  void* p = ::mmap(nullptr, size, PROT_READ | PROT_WRITE, flags, -1, 0);
+  if (p == MAP_FAILED) {
+    return Status::IoError(path + ": cannot allocate " + std::to_string(size) +
+                           " bytes");
+  }
+  out->data = static_cast<char*>(p);
+  out->size = size;
+  constexpr size_t kAlign = 4096;
+  const size_t half =
+      size >= 2 * kAlign ? (size / 2 + kAlign - 1) / kAlign * kAlign : size;
+  size_t got_back = 0;
+  std::thread back;
+  if (half < size) {
+    back = std::thread(
+        [&] { got_back = ReadAt(fd, half, size - half, out->data + half); });
+  }
+  const size_t got_front = ReadAt(fd, 0, half, out->data);
+  if (back.joinable()) back.join();
+  if (got_front + got_back != size) {
+    return ShortRead(path, got_front + got_back, size);
+  }
+  return Status::Ok();
+}
+
 }  // namespace
 
 StatusOr<std::unique_ptr<Database>> LoadIndexCopy(const std::string& path) {
+  return LoadIndexCopy(path, IndexCopyOptions());
+}
+
+StatusOr<std::unique_ptr<Database>> LoadIndexCopy(
+    const std::string& path, const IndexCopyOptions& options) {
   // Never blocks: a FIFO renamed over a watched index is refused here
   // instead of stalling the reload thread until a writer comes.
   StatusOr<RegularFile> file = OpenRegularFile(path);
@@ -843,45 +993,23 @@ StatusOr<std::unique_ptr<Database>> LoadIndexCopy(const std::string& path) {
     return file.status();
   }
   const int fd = file->fd();
-  // Anonymous memory in transparent huge pages where the kernel has them
-  // (madvise mode), then faulted in at once: a heap buffer of 4 KiB pages
-  // takes one fault per page on first touch, and under a hypervisor with
-  // shadow page tables one trap per page again on the first user-space
-  // touch after read() filled it. At 1.4 GB (10 M frames) those 350 k traps
-  // were most of the load: 2 s of reading and 2 s of checking the CRC of
-  // bytes already read, against 0.3 s and 0.15 s in 2 MiB pages
-  // (docs/operations.md, "Sizing").
-  auto buf = std::make_shared<Buffer>();
+  auto copy = std::make_shared<PrivateCopy>();
   const size_t size = static_cast<size_t>(file->size());
   if (size > 0) {
-    if (Status s = AllocateHuge(size, buf.get()); !s.ok()) {
-      return Status::IoError(path + ": " + s.message());
+    Status s = Status::NotSupported("memfd");
+#ifdef __linux__
+    if (options.memfd) {
+      s = CopyToMemfd(fd, size, path, copy.get());
     }
+#endif
+    if (s.code() == Status::Code::kNotSupported) {
+      s = CopyToAnonymous(fd, size, path, copy.get());
+    }
+    if (!s.ok()) return s;
   }
-  // Two halves at once (a thread costs ~0.1 ms; the file is read once per
-  // serve or reload): the page faults (zeroing) and the copy out of the page
-  // cache are the kernel's work in the reading thread.
-  constexpr size_t kSplitAlign = 4096, kSplit = 2 * kSplitAlign;
-  const size_t half =
-      size >= kSplit ? (size / 2 + kSplitAlign - 1) / kSplitAlign * kSplitAlign
-                     : size;
-  size_t got_front = 0, got_back = 0;
-  std::thread back;
-  if (half < size) {
-    back = std::thread(
-        [&] { got_back = ReadAt(fd, half, size - half, buf->data + half); });
-  }
-  got_front = ReadAt(fd, 0, half, buf->data);
-  if (back.joinable()) back.join();
-  const size_t got = got_front + got_back;
-  if (got != size) {
-    return Status::IoError(path + ": read " + std::to_string(got) + " of " +
-                           std::to_string(size) +
-                           " bytes (changed while reading?)");
-  }
-  const char* data = size > 0 ? buf->data : "";
+  const char* data = size > 0 ? copy->data : "";
   StatusOr<std::unique_ptr<Database>> db = ParseMapped(
-      data, size, std::move(buf), path, IndexLoadOptions::Verified());
+      data, size, std::move(copy), path, IndexLoadOptions::Verified());
   // A copy is for a process that serves many queries.
   if (db.ok()) (*db)->ComputeIntervalDerivatives();
   return db;

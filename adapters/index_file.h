@@ -129,13 +129,26 @@ struct IndexLoadOptions {
 StatusOr<std::unique_ptr<Database>> LoadIndex(
     const std::string& path, const IndexLoadOptions& options = {});
 
-// Reads the whole file into private memory (no mapping) and loads it with
-// every checksum verified, so that a later in-place change of the file
-// (truncation, overwrite) cannot reach the database; costs one copy of the
-// file (docs/design.md), and keeps the interval derivatives level 1 reads
+// Where LoadIndexCopy keeps its copy.
+struct IndexCopyOptions {
+  // Linux: a sealed memfd that the kernel fills page cache to page cache
+  // (sendfile), mapped read-only; else (false, or no memfd in the kernel)
+  // anonymous memory that read() fills. Both are private to the process;
+  // the memfd is 2.6x less CPU at 10 M frames on the development VM
+  // (docs/operations.md, "Sizing").
+  bool memfd = true;
+};
+
+// Copies the whole file into private memory (no mapping of the file) and
+// loads it with every checksum verified, so that a later in-place change of
+// the file (truncation, overwrite) cannot reach the database; costs one
+// copy of the file (docs/design.md; resident, as VmRSS counts it), and
+// keeps the interval derivatives level 1 reads
 // (Database::ComputeIntervalDerivatives). For long-running readers
-// (`serve`).
+// (`serve`, and its reloads).
 StatusOr<std::unique_ptr<Database>> LoadIndexCopy(const std::string& path);
+StatusOr<std::unique_ptr<Database>> LoadIndexCopy(
+    const std::string& path, const IndexCopyOptions& options);
 
 // In-memory forms (tests feed damaged bytes through these; ParseIndex keeps
 // its own copy of the bytes for the database's columns).

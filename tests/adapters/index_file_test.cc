@@ -5,6 +5,7 @@
 #include "adapters/index_file.h"
 
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
@@ -631,40 +632,97 @@ TEST_F(IndexFileTest, OnlyServesCopyKeepsTheIntervalDerivatives) {
 }
 
 TEST_F(IndexFileTest, ServesCopyHoldsEveryByteAndChecksEachHalf) {
-  // LoadIndexCopy reads the file in two halves at once (from 8 KiB): the
-  // copy serializes back to the file's bytes, and a flipped byte in any
-  // sixteenth of the file is refused.
+  // Both kinds of copy (a memfd, anonymous memory) are filled in two halves
+  // at once: the copy serializes back to the file's bytes even after the
+  // file is truncated in place, and a flipped byte in any sixteenth of the
+  // file is refused.
   ASSERT_GE(bytes_.size(), size_t{8} << 10);
-  const std::string path = TempDir() + "/halves.kmi";
-  WriteAll(path, bytes_);
-  StatusOr<std::unique_ptr<Database>> copy = LoadIndexCopy(path);
-  ASSERT_TRUE(copy.ok()) << copy.status().ToString();
-  std::string again;
-  ASSERT_TRUE(SerializeIndex(**copy, &again).ok());
-  EXPECT_TRUE(again == bytes_);
   StatusOr<std::vector<IndexSectionEntry>> table =
       ReadIndexSections(bytes_.data(), bytes_.size(), "t");
   ASSERT_TRUE(table.ok());
-  int refused = 0;
-  for (int k = 0; k < 16; ++k) {
-    // The first section byte at or after k/16 of the file.
-    const size_t want = bytes_.size() * k / 16;
-    size_t at = bytes_.size();
-    for (const IndexSectionEntry& e : *table) {
-      if (e.size == 0 || e.offset + e.size <= want) continue;
-      at = std::min<size_t>(at, std::max<size_t>(want, e.offset));
+  const std::string path = TempDir() + "/halves.kmi";
+  for (bool memfd : {true, false}) {
+    SCOPED_TRACE(memfd ? "memfd" : "anonymous");
+    IndexCopyOptions copy_options;
+    copy_options.memfd = memfd;
+    WriteAll(path, bytes_);
+    StatusOr<std::unique_ptr<Database>> copy =
+        LoadIndexCopy(path, copy_options);
+    ASSERT_TRUE(copy.ok()) << copy.status().ToString();
+    ASSERT_EQ(::truncate(path.c_str(), 0), 0);
+    std::string again;
+    ASSERT_TRUE(SerializeIndex(**copy, &again).ok());
+    EXPECT_TRUE(again == bytes_);
+    int refused = 0;
+    for (int k = 0; k < 16; ++k) {
+      // The first section byte at or after k/16 of the file.
+      const size_t want = bytes_.size() * k / 16;
+      size_t at = bytes_.size();
+      for (const IndexSectionEntry& e : *table) {
+        if (e.size == 0 || e.offset + e.size <= want) continue;
+        at = std::min<size_t>(at, std::max<size_t>(want, e.offset));
+      }
+      if (at == bytes_.size()) continue;
+      std::string bytes = bytes_;
+      bytes[at] ^= 0x10;
+      WriteAll(path, bytes);
+      StatusOr<std::unique_ptr<Database>> db =
+          LoadIndexCopy(path, copy_options);
+      ASSERT_FALSE(db.ok()) << "byte " << at << " of " << bytes.size();
+      EXPECT_CONTAINS(db.status().message(), "checksum mismatch");
+      ++refused;
     }
-    if (at == bytes_.size()) continue;
-    std::string bytes = bytes_;
-    bytes[at] ^= 0x10;
-    WriteAll(path, bytes);
-    StatusOr<std::unique_ptr<Database>> db = LoadIndexCopy(path);
-    ASSERT_FALSE(db.ok()) << "byte " << at << " of " << bytes.size();
-    EXPECT_CONTAINS(db.status().message(), "checksum mismatch");
-    ++refused;
+    EXPECT_GE(refused, 15);
   }
-  EXPECT_GE(refused, 15);
   std::remove(path.c_str());
+}
+
+TEST_F(IndexFileTest, ParallelChecksumsNameTheFirstDamagedSection) {
+  // Over 16 MiB the section CRCs are checked on two threads; the error is
+  // still the first damaged section in table order. The writer section
+  // (optional) becomes an unknown one (loaders skip unknown ids, CRC
+  // included) of 24 MiB at the end of the file.
+  std::string bytes = bytes_;
+  const size_t pad = size_t{24} << 20;
+  const size_t at = bytes.size();  // sections start at multiples of 64
+  ASSERT_EQ(at % 64, 0u);
+  bytes.append(pad, '\x5a');
+  StatusOr<std::vector<IndexSectionEntry>> table =
+      ReadIndexSections(bytes_.data(), bytes_.size(), "t");
+  ASSERT_TRUE(table.ok());
+  size_t writer = table->size();
+  for (size_t k = 0; k < table->size(); ++k) {
+    if ((*table)[k].id == static_cast<uint32_t>(IndexSection::kWriter)) {
+      writer = k;
+    }
+  }
+  ASSERT_LT(writer, table->size());
+  const size_t e = EntryAt(writer);
+  Put<uint32_t>(&bytes, e, 99);
+  Put<uint64_t>(&bytes, e + 8, at);
+  Put<uint64_t>(&bytes, e + 16, pad);
+  Put<uint32_t>(&bytes, e + 24, Crc32cPortable(bytes.data() + at, pad));
+  Put<uint64_t>(&bytes, 16, bytes.size());
+  Put<uint32_t>(&bytes, 28,
+                Crc32cPortable(bytes.data() + kIndexHeaderSize,
+                               table->size() * kIndexSectionEntrySize));
+  Put<uint32_t>(&bytes, 60, BitwiseCrc32c(bytes.data(), 60));
+  StatusOr<std::unique_ptr<Database>> db =
+      ParseIndex(bytes, "big.kmi", IndexLoadOptions::Verified());
+  ASSERT_TRUE(db.ok()) << db.status().ToString();
+  // Damage the big section (checked alone on one thread) and a later small
+  // one: the small one is named only when the big one is whole.
+  std::string both = bytes;
+  both[at + pad / 2] ^= 1;
+  both[SectionOffset(bytes_, IndexSection::kTreePermutation)] ^= 1;
+  db = ParseIndex(both, "big.kmi", IndexLoadOptions::Verified());
+  ASSERT_FALSE(db.ok());
+  EXPECT_CONTAINS(db.status().message(), "checksum mismatch in section 12");
+  std::string big = bytes;
+  big[at + pad / 2] ^= 1;
+  db = ParseIndex(big, "big.kmi", IndexLoadOptions::Verified());
+  ASSERT_FALSE(db.ok());
+  EXPECT_CONTAINS(db.status().message(), "checksum mismatch in section 99");
 }
 
 TEST_F(IndexFileTest, FlippedHeaderOrTableByteIsAChecksumMismatch) {
