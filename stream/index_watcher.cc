@@ -5,6 +5,15 @@
 #include <sys/stat.h>
 
 #include <chrono>
+#include <thread>
+
+#ifdef __linux__
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+
+#include <cerrno>
+#endif
 
 #include "adapters/index_file.h"
 #include "stream/service.h"
@@ -27,10 +36,34 @@ FileIdentity StatFile(const std::string& path) {
 IndexWatcher::IndexWatcher(std::string path, bool log)
     : path_(std::move(path)), log_(log) {}
 
+namespace {
+
+// LoadIndexCopy on a thread of its own at a lower priority (nice +10; its
+// copying and checking threads inherit it): a reload under load takes the
+// CPU the searches leave, instead of half of it (2 cores: the reload's two
+// threads against the worker and the ingest thread).
+StatusOr<std::unique_ptr<Database>> LoadInBackground(const std::string& path) {
+  StatusOr<std::unique_ptr<Database>> db = Status::IoError("not loaded");
+  std::thread loader([&] {
+#ifdef __linux__
+    const id_t tid = static_cast<id_t>(::syscall(SYS_gettid));
+    errno = 0;
+    const int nice = ::getpriority(PRIO_PROCESS, tid);
+    if (errno == 0) (void)::setpriority(PRIO_PROCESS, tid, nice + 10);
+#endif
+    db = LoadIndexCopy(path);
+  });
+  loader.join();
+  return db;
+}
+
+}  // namespace
+
 StatusOr<std::shared_ptr<const Database>> IndexWatcher::LoadStable(
-    FileIdentity* id) {
+    FileIdentity* id, bool background) {
   const FileIdentity before = StatFile(path_);
-  StatusOr<std::unique_ptr<Database>> db = LoadIndexCopy(path_);
+  StatusOr<std::unique_ptr<Database>> db =
+      background ? LoadInBackground(path_) : LoadIndexCopy(path_);
   const FileIdentity after = StatFile(path_);
   *id = after;
   if (before != after) {
@@ -46,7 +79,7 @@ StatusOr<std::shared_ptr<const Database>> IndexWatcher::LoadStable(
 
 StatusOr<std::shared_ptr<const Database>> IndexWatcher::LoadInitial() {
   FileIdentity id;
-  StatusOr<std::shared_ptr<const Database>> db = LoadStable(&id);
+  StatusOr<std::shared_ptr<const Database>> db = LoadStable(&id, false);
   attempted_ = id;
   if (db.ok()) loaded_ = id;
   return db;
@@ -55,13 +88,25 @@ StatusOr<std::shared_ptr<const Database>> IndexWatcher::LoadInitial() {
 Status IndexWatcher::Reload(const std::string& why) {
   FileIdentity id;
   const auto t0 = std::chrono::steady_clock::now();
-  StatusOr<std::shared_ptr<const Database>> db = LoadStable(&id);
+  StatusOr<std::shared_ptr<const Database>> db = LoadStable(&id, true);
   attempted_ = id;
   Status st = db.ok() ? Status::Ok() : db.status();
+  std::shared_ptr<const Database> previous =
+      service_ != nullptr ? service_->index() : nullptr;
   if (st.ok() && service_ != nullptr) st = service_->SwapIndex(*db);
   const double ms = std::chrono::duration<double, std::milli>(
                         std::chrono::steady_clock::now() - t0)
                         .count();
+  if (st.ok()) {
+    // The previous index is freed here, not by the worker whose search
+    // drops the last reference to it (unmapping 1.4 GB stalled a worker's
+    // MatchSets 0.44 s at 10 M frames): searches begun before the swap
+    // end within milliseconds; past 2 s the last of them frees it.
+    for (int i = 0; i < 200 && previous.use_count() > 1; ++i) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+  }
+  previous.reset();
   if (!st.ok()) {
     ++failures_;
     if (log_) {

@@ -12,7 +12,10 @@
 // inode is a replacement (`kinematch build --out` renames, the documented
 // way), the same inode with a new size or mtime is an in-place change,
 // logged as such (and reloaded when auto_reload: once the writer is done, a
-// later poll sees the final identity and loads it).
+// later poll sees the final identity and loads it). A reload copies the
+// file at a lower CPU priority (nice +10) than the searches it runs beside,
+// and frees the index it replaced on the calling thread once the searches
+// that held it are done (at most 2 s later), never in a worker.
 //
 // Thread safety: one thread (serve's main loop) calls everything.
 
@@ -65,7 +68,9 @@ class IndexWatcher {
   uint64_t failures() const { return failures_; }
 
  private:
-  StatusOr<std::shared_ptr<const Database>> LoadStable(FileIdentity* id);
+  // background: on a thread of lower priority (reloads under load).
+  StatusOr<std::shared_ptr<const Database>> LoadStable(FileIdentity* id,
+                                                       bool background);
 
   const std::string path_;
   const bool log_;

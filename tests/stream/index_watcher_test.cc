@@ -5,10 +5,12 @@
 
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <cstdio>
 #include <fstream>
 #include <set>
 #include <string>
+#include <thread>
 
 #include "adapters/index_file.h"
 #include "stream/match_publisher.h"
@@ -186,6 +188,38 @@ TEST(IndexWatcher, RenameReloadsAndInPlaceChangesNeverReachTheServedIndex) {
   EXPECT_TRUE(watcher.Poll(true));
   EXPECT_EQ(service.index()->num_motions(), 4);
   EXPECT_EQ(watcher.reloads(), 2u);
+}
+
+TEST(IndexWatcher, TheReplacedIndexIsFreedByTheReloadNotByASearch) {
+  // A search that still holds the old index when the swap happens lets go
+  // of it 100 ms later; the old index is then freed on the reloading thread
+  // (unmapping a large index would stall a worker), before Reload returns.
+  const std::string dir = testing::TempDir();
+  const std::string path = dir + "/freed.kmi";
+  std::shared_ptr<Database> a = BuildDatabase({kKick, kWalk, kPunch, kBow});
+  ASSERT_TRUE(SaveIndex(*a, path).ok());
+  std::thread::id freed_on;
+  std::atomic<bool> freed{false};
+  auto first = std::shared_ptr<const Database>(
+      a.get(), [&freed_on, &freed, keep = a](const Database*) mutable {
+        freed_on = std::this_thread::get_id();
+        freed = true;
+        keep.reset();
+      });
+  a.reset();
+  Service service(std::move(first), LoopbackOptions());
+  IndexWatcher watcher(path, false);
+  watcher.set_service(&service);
+  std::shared_ptr<const Database> held = service.index();
+  std::thread search([&held] {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    held.reset();
+  });
+  ASSERT_TRUE(watcher.Reload("test").ok());
+  EXPECT_TRUE(freed.load());
+  search.join();
+  EXPECT_EQ(freed_on, std::this_thread::get_id());
+  EXPECT_EQ(service.index()->num_motions(), 4);
 }
 
 }  // namespace
