@@ -39,6 +39,8 @@ bool ParseMatchMode(const std::string& name, MatchMode* out) {
     *out = MatchMode::kClip;
   } else if (name == "auto") {
     *out = MatchMode::kAuto;
+  } else if (name == "prefix") {
+    *out = MatchMode::kPrefix;
   } else {
     return false;
   }
@@ -51,6 +53,8 @@ const char* MatchModeName(MatchMode mode) {
       return "window";
     case MatchMode::kClip:
       return "clip";
+    case MatchMode::kPrefix:
+      return "prefix";
     case MatchMode::kAuto:
       break;
   }
@@ -119,8 +123,13 @@ bool SearchOptions::IsValid(std::string* error) const {
     return false;
   }
   if (match_mode != MatchMode::kWindow && match_mode != MatchMode::kClip &&
-      match_mode != MatchMode::kAuto) {
-    *error = "match mode must be window, clip or auto";
+      match_mode != MatchMode::kAuto && match_mode != MatchMode::kPrefix) {
+    *error = "match mode must be window, clip, auto or prefix";
+    return false;
+  }
+  if (match_mode == MatchMode::kPrefix &&
+      (method != SearchMethod::kTwoLevel || !match_intervals)) {
+    *error = "match mode prefix needs two-level matching of intervals";
     return false;
   }
   if (!std::isfinite(clip_max_ratio) || clip_max_ratio < 0) {
@@ -387,7 +396,13 @@ IntervalView CandidateIntervals(const Database& db, const SearchScratch& s,
   const MotionView m = db.motion(id);
   int a = 0, b = m.num_intervals();
   *clip = o.MatchesAsClip(query_frames, m.num_frames);
-  if (!*clip) {
+  if (o.match_mode == MatchMode::kPrefix) {
+    // From the motion's start, as far as the query could stretch.
+    const double reach = std::max(1.0f, o.clip_max_ratio) * query_frames;
+    while (b > 1 && m.intervals[b - 1].start - m.intervals[0].start >= reach) {
+      --b;
+    }
+  } else if (!*clip) {
     while (a < b && m.intervals[a].end <= s.region_first[id]) ++a;
     while (b > a && m.intervals[b - 1].start >= s.region_last[id]) --b;
   }
@@ -410,11 +425,13 @@ void RankByTwoLevel(const Database& db, const IntervalView& q,
   // Each finished match's level-1 path, for RerankHead to reuse (head is 0
   // where level 2 is the corridor already).
   const bool keep_paths = head > 0;
+  const bool prefix = o.match_mode == MatchMode::kPrefix;
   for (const auto& [negative_gain, id] : s->order) {
     bool clip;
     const IntervalView c = CandidateIntervals(db, *s, o, qframes, id, &clip);
     if (c.count <= 0) continue;
-    tl.open_begin_end = o.match.open_begin_end && !clip;
+    tl.open_begin_end = o.match.open_begin_end && !clip && !prefix;
+    tl.open_end = prefix;
     const float charge = WindowCharge(o, clip, o.match.interval_warp_penalty);
     const float hub = Level2Hub(db, o, id);
     // Ranked by HubScore(r.distance + charge, hub): past the bound, it is
@@ -453,12 +470,14 @@ void RerankHead(const Database& db, const IntervalView& q,
   const int r = std::min<int>(head, s->hits.size());
   s->kept.Reset(o.top_k);
   const int qframes = q.intervals[q.count - 1].end - q.intervals[0].start;
+  const bool prefix = o.match_mode == MatchMode::kPrefix;
   for (int k = 0; k < r; ++k) {
     Hit& h = s->hits[k];
     bool clip;
     const IntervalView c =
         CandidateIntervals(db, *s, o, qframes, h.motion, &clip);
-    fine.open_begin_end = o.match.open_begin_end && !clip;
+    fine.open_begin_end = o.match.open_begin_end && !clip && !prefix;
+    fine.open_end = prefix;
     const float charge = WindowCharge(o, clip, o.match.frame_warp_penalty);
     const float hub = FrameHub(db, o, h.motion);
     const float abandon_above = HubDistanceBound(s->kept.Bound(), hub) - charge;
@@ -607,7 +626,10 @@ void Database::SketchScores(const MotionView& query,
                             std::vector<float>* query_sketch,
                             std::vector<std::pair<float, int>>* out) const {
   out->clear();
-  if (sketches().empty() || options.match_mode == MatchMode::kWindow) return;
+  if (sketches().empty() || options.match_mode == MatchMode::kWindow ||
+      options.match_mode == MatchMode::kPrefix) {
+    return;
+  }
   const int d = query.dims;
   query_sketch->resize(static_cast<size_t>(kSketchFrames) * d);
   ClipSketch(SeqView{query.features.data(), query.num_frames, d},

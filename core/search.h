@@ -51,9 +51,14 @@ const char* SearchMethodName(SearchMethod method);
 //     part of a clip that the query does not cover costs its frames (held
 //     or skipped steps pay the step penalty and their cells);
 //   - kAuto: kClip for a database motion no longer than clip_max_ratio x
-//     the query, kWindow for longer ones; decided per motion.
-enum class MatchMode { kWindow, kClip, kAuto };
-// "window", "clip", "auto". False on anything else.
+//     the query, kWindow for longer ones; decided per motion;
+//   - kPrefix: the query against the best prefix of every motion, the
+//     starts aligned and the motion's end free (a motion under way, whose
+//     start is known, against the start of each whole take; the live
+//     anchored window, docs/design.md); only the motion's first
+//     clip_max_ratio x the query's frames are read. Two-level only.
+enum class MatchMode { kWindow, kClip, kAuto, kPrefix };
+// "window", "clip", "auto", "prefix". False on anything else.
 bool ParseMatchMode(const std::string& name, MatchMode* out);
 const char* MatchModeName(MatchMode mode);
 

@@ -257,7 +257,7 @@ CorridorMatch CorridorDtw(const IntervalView& query,
     prev_hi = hi;
   }
   CorridorMatch m = CorridorEnd(prev, prev_start, prev_lo, prev_hi, c0, c1,
-                                options.open_begin_end);
+                                options.open_begin_end || options.open_end);
   m.distance /= std::max(1, q1 - q0);
   return m;
 }
@@ -604,7 +604,8 @@ TwoLevelResult MatchTwoLevel(const IntervalView& query,
   const float* D = scratch->cost.data();
   result.cells += static_cast<int64_t>(m) * n;
   result.cell_dims += static_cast<int64_t>(m) * n * d * 2;
-  const int end = Level1End(D, m, n, options.open_begin_end);
+  const int end =
+      Level1End(D, m, n, options.open_begin_end || options.open_end);
   const float sim = D[static_cast<size_t>(m - 1) * n + end];
 
   // Level 2 along the path, walked back from (m-1, end).

@@ -20,7 +20,10 @@
 //     short interval sequences confuses a raised arm with a lowered one.
 //   - with open_begin_end the candidate side is free at both ends
 //     (subsequence matching: the query may match any stretch of a longer
-//     database motion); otherwise both sequences are aligned whole.
+//     database motion); with open_end alone its start is aligned and its
+//     end free (prefix matching: the query against the best prefix of the
+//     candidate, the live window of a motion under way against the start
+//     of a whole take); otherwise both sequences are aligned whole.
 //
 // Thread safety: pure functions; each thread brings its own scratch.
 
@@ -117,6 +120,9 @@ struct TwoLevelOptions {
   float interval_warp_penalty = 1.0f;
   // Subsequence alignment (free ends on the candidate side).
   bool open_begin_end = true;
+  // Prefix alignment, read when open_begin_end is false: the candidate's
+  // first interval (frame) is aligned with the query's, its end is free.
+  bool open_end = false;
   // Cap on the resampling grain (min(N, M) samples), bounding level-2 work
   // on very long intervals. 0 = no cap.
   int max_samples = 16;
@@ -209,9 +215,9 @@ inline TwoLevelResult MatchTwoLevel(const IntervalView& query,
 // What MatchTwoLevel returns with options.level2 = Level2::kCorridor for
 // this pair, given the Level1Path an earlier MatchTwoLevel of the same pair
 // found with the same level-1 options (value_weight, interval_warp_penalty,
-// open_begin_end): the same distance and frames, with only the corridor's
-// cells counted, abandoned against abandon_above as MatchTwoLevel is.
-// REQUIRES: frames on both sides; path from that match.
+// open_begin_end, open_end): the same distance and frames, with only the
+// corridor's cells counted, abandoned against abandon_above as MatchTwoLevel
+// is. REQUIRES: frames on both sides; path from that match.
 TwoLevelResult MatchCorridorOnPath(const IntervalView& query,
                                    const IntervalView& candidate,
                                    const TwoLevelOptions& options,

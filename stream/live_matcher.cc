@@ -49,6 +49,14 @@ bool LiveWindowOptions::IsValid(std::string* error) const {
     if (error) *error = "label vote must be in [0, 100]";
     return false;
   }
+  if (!(clip_ratio >= 0 && std::isfinite(clip_ratio))) {
+    if (error) *error = "clip answer ratio must be finite and >= 0";
+    return false;
+  }
+  if (!(end_charge >= 0 && std::isfinite(end_charge))) {
+    if (error) *error = "end charge must be finite and >= 0";
+    return false;
+  }
   if (!(switch_margin >= 0 && switch_margin < 1)) {
     if (error) *error = "switch margin must be in [0, 1)";
     return false;
@@ -104,8 +112,9 @@ void LiveMatcher::ChooseStarts(const LiveAnalyzer& a, int longest) {
 }
 
 void LiveMatcher::Search(const Database& db, const AnalyzedMotion& w, int top_k,
-                         std::vector<Hit>* hits, Matched* m) {
+                         MatchMode mode, std::vector<Hit>* hits, Matched* m) {
   search_.top_k = top_k;
+  search_.match_mode = mode;
   db.Search(ViewOf(w), search_, &scratch_, &stats_, hits);
   ++m->searches;
 }
@@ -119,6 +128,12 @@ void LiveMatcher::MatchAnchored(const LiveAnalyzer& a, const Database& db,
   Matched& m = *out;
   const int fixed = a.window_start();
   int from = std::max(state->anchor, fixed);
+  // Whether the window searched starts at the anchor: not clamped to the
+  // fixed window (an anchor older than `window` seconds), not too short.
+  const double window_frames =
+      a.options().window_seconds * a.options().analysis.normalize.fps;
+  bool at_anchor = a.options().window_seconds <= 0 ||
+                   a.feature_frames() - state->anchor <= window_frames;
   if (from > fixed) {
     // The anchored window replaces the fixed one.
     if (a.BuildWindowFrom(from, &suffix_, min_window_frames_)) {
@@ -126,10 +141,25 @@ void LiveMatcher::MatchAnchored(const LiveAnalyzer& a, const Database& db,
       std::swap(*window, suffix_);
     } else {
       from = fixed;  // too short yet: the fixed window
+      at_anchor = false;
     }
   }
   m.start = from;
-  Search(db, *window, top_k_, hits, &m);
+  const bool charged = at_anchor && options_.end_charge > 0;
+  Search(
+      db, *window,
+      charged ? std::max(top_k_, options_.switch_exclusive) : top_k_,
+      at_anchor && options_.prefix_anchored ? MatchMode::kPrefix : match_mode_,
+      hits, &m);
+  if (charged) Charge(db, *window, hits);
+  if (at_anchor && options_.clip_ratio > 0 && !hits->empty()) {
+    // Is the motion complete? The same window against whole takes.
+    Search(db, *window, top_k_, MatchMode::kClip, &clip_hits_, &m);
+    if (!clip_hits_.empty() &&
+        clip_hits_[0].score <= options_.clip_ratio * (*hits)[0].score) {
+      hits->swap(clip_hits_);
+    }
+  }
   const double anchored = RelativeScore(db, *window, *hits);
   const bool risen =
       !(anchored <= (1.0 + options_.switch_rise) * state->anchor_best);
@@ -148,6 +178,7 @@ void LiveMatcher::MatchAnchored(const LiveAnalyzer& a, const Database& db,
     // As deep as the switch test looks (the first hits of a deeper search
     // are those of a shallower one, core/search.h).
     Search(db, suffix_, std::max(top_k_, options_.switch_exclusive),
+           options_.prefix_suffixes ? MatchMode::kPrefix : match_mode_,
            &suffix_hits_, &m);
     const double score = RelativeScore(db, suffix_, suffix_hits_);
     bool other_label = !suffix_hits_.empty();
@@ -202,7 +233,7 @@ void LiveMatcher::MatchSuffixes(const LiveAnalyzer& a, const Database& db,
                                 Matched* out) {
   Matched& m = *out;
   const int fixed = a.window_start();
-  Search(db, *window, top_k_, hits, &m);
+  Search(db, *window, top_k_, match_mode_, hits, &m);
   if (options_.mode == WindowMode::kSuffixes) {
     ChooseStarts(a, fixed);
     double best = RelativeScore(db, *window, *hits);
@@ -211,7 +242,7 @@ void LiveMatcher::MatchSuffixes(const LiveAnalyzer& a, const Database& db,
         continue;
       }
       const int start = a.window_start();
-      Search(db, suffix_, top_k_, &suffix_hits_, &m);
+      Search(db, suffix_, top_k_, match_mode_, &suffix_hits_, &m);
       const double score = RelativeScore(db, suffix_, suffix_hits_);
       if (score < best) {
         best = score;
@@ -221,6 +252,20 @@ void LiveMatcher::MatchSuffixes(const LiveAnalyzer& a, const Database& db,
       }
     }
   }
+}
+
+void LiveMatcher::Charge(const Database& db, const AnalyzedMotion& w,
+                         std::vector<Hit>* hits) const {
+  if (hits->empty()) return;
+  const double q = std::max(1, w.seq.num_frames) /
+                   static_cast<double>(db.options().normalize.fps);
+  for (Hit& h : *hits) {
+    const MotionInfo& info = db.info(h.motion);
+    const double fps = info.source_fps > 0 ? info.source_fps : 1.0;
+    const double after = std::max(0, info.source_frames - h.end_frame) / fps;
+    h.score = static_cast<float>(h.score + options_.end_charge * after / q);
+  }
+  std::stable_sort(hits->begin(), hits->end(), HitBefore);
 }
 
 void LiveMatcher::VoteLabel(const Database& db, std::vector<Hit>* hits) {
@@ -252,6 +297,7 @@ LiveMatcher::Matched LiveMatcher::Match(
   search_ = search;
   search_.min_confidence = 0;  // every hit; the threshold applies below
   top_k_ = search.top_k;       // the suffixes of kAnchored go deeper
+  match_mode_ = search.match_mode;
   Matched m;
   const int fixed = a.window_start();  // BuildWindow's, on this frame
   m.start = fixed;

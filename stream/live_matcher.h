@@ -83,6 +83,28 @@ struct LiveWindowOptions {
   // few motions per label, most candidates of any search share a label;
   // use a smaller depth there.
   int switch_exclusive = 16;
+  // kAnchored: with clip_ratio > 0, the anchored window (while it starts
+  // at its anchor, not clamped to the fixed window) is also searched as a
+  // clip (MatchMode::kClip: each database motion aligned whole, the
+  // search's clip-sketch candidates among them), and that search's hits
+  // are published (and its top hit's score is the anchored window's) when
+  // its top hit scores at most clip_ratio x the window search's: the
+  // motion is complete, it matches a whole take as closely as a window of
+  // one. At 1 (the default): end-of-clip 0.762 -> 0.812, 0.800 -> 0.825,
+  // 0.738 -> 0.738 on seeds 1-3, events recall +0.03-0.09, single clips
+  // no worse, one more search per MatchSet (docs/design.md "Whole takes
+  // at the end of a motion"). 0: off.
+  float clip_ratio = 1.0f;
+  // Measured and lost (docs/design.md; the replay's flags, not serve's):
+  // prefix_anchored / prefix_suffixes search the anchored window / the
+  // suffixes by prefix (MatchMode::kPrefix: a database motion's start
+  // aligned with the window's, its end free); end_charge > 0 re-ranks the
+  // anchored window's first switch_exclusive hits by score + end_charge x
+  // (seconds of the hit's motion after the matched part) / (the window's
+  // seconds).
+  bool prefix_anchored = false;
+  bool prefix_suffixes = false;
+  float end_charge = 0;
 
   // The published hits' order: with label_vote k >= 2, the label named
   // most often among the first k hits (ties: the one ranked first) leads:
@@ -140,9 +162,13 @@ class LiveMatcher {
                      Matched* m);
   // starts_ = `longest`, then up to max_suffixes - 1 later boundaries.
   void ChooseStarts(const LiveAnalyzer& a, int longest);
-  // One search of `w` keeping top_k hits.
+  // One search of `w` keeping top_k hits, laid against the database
+  // motions as `mode` says.
   void Search(const Database& db, const AnalyzedMotion& w, int top_k,
-              std::vector<Hit>* hits, Matched* m);
+              MatchMode mode, std::vector<Hit>* hits, Matched* m);
+  // end_charge: *hits re-ranked by their charged Hit::score.
+  void Charge(const Database& db, const AnalyzedMotion& w,
+              std::vector<Hit>* hits) const;
   // label_vote: the voted label's best hit to the front.
   void VoteLabel(const Database& db, std::vector<Hit>* hits);
 
@@ -150,6 +176,8 @@ class LiveMatcher {
   const int min_window_frames_;
   SearchOptions search_;  // the caller's, less min_confidence
   int top_k_ = 0;         // the caller's top_k
+  MatchMode match_mode_ = MatchMode::kWindow;  // the caller's
+  std::vector<Hit> clip_hits_;
   SearchScratch scratch_;
   SearchStats stats_;
   std::vector<int> boundaries_, starts_;

@@ -13,6 +13,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -470,6 +471,10 @@ std::string ParseReplayFlags(const std::vector<std::string>& extra,
   flags.AddInt("switch-confirm", &o.window.switch_confirm, "");
   flags.AddFloat("switch-margin", &o.window.switch_margin, "");
   flags.AddInt("label-vote", &o.window.label_vote, "");
+  flags.AddBool("prefix-anchored", &o.window.prefix_anchored, "");
+  flags.AddBool("prefix-suffixes", &o.window.prefix_suffixes, "");
+  flags.AddFloat("end-charge", &o.window.end_charge, "");
+  flags.AddFloat("clip-answer", &o.window.clip_ratio, "");
   flags.AddFloat("event-confidence", &o.recognition.min_confidence, "");
   flags.AddInt("event-confirm", &o.recognition.confirm, "");
   flags.AddInt("event-release", &o.recognition.release, "");
@@ -559,6 +564,36 @@ void ReplaySession(const ReplayOptions& r, const Database& db,
   record(got);
 }
 
+// One line per clip of a performance (PerformanceConfig::clip_log): the
+// session, the clip's label and length, the last MatchSet in it (its label,
+// whether right, where its window starts from the clip's start and its
+// length, seconds). Appended; the error analysis of docs/design.md.
+void LogClipEnds(const PerformanceConfig& config, const Session& s,
+                 const std::vector<ReceivedMatch>& got) {
+  if (config.clip_log.empty()) return;
+  static std::mutex mu;
+  std::lock_guard<std::mutex> lock(mu);
+  FILE* f = std::fopen(config.clip_log.c_str(), "a");
+  if (f == nullptr) return;
+  for (const ClipSpan& sp : s.spans) {
+    const ReceivedMatch* last = nullptr;
+    for (const ReceivedMatch& r : got) {
+      const int64_t at = static_cast<int64_t>(r.seq) - 1;
+      if (at >= sp.begin && at < sp.end) last = &r;
+    }
+    std::fprintf(
+        f, "%s %s %s len %.2f last %s right %d win_off %.2f win %.2f\n",
+        s.name.c_str(), s.source.c_str(), sp.label.c_str(),
+        (sp.end - sp.begin) / config.hz, last ? last->label.c_str() : "-",
+        last != nullptr && last->label == sp.label ? 1 : 0,
+        last ? (static_cast<double>(last->window_first_seq) - 1 - sp.begin) /
+                   config.hz
+             : 0.0,
+        last ? last->window_frames / config.hz : 0.0);
+  }
+  std::fclose(f);
+}
+
 // The run replayed in this process (PerformanceConfig::inprocess): each
 // session on its own, config.threads at a time.
 RunFigures ReplayOnce(const PerformanceConfig& config, std::vector<Fold>* folds,
@@ -603,6 +638,7 @@ RunFigures ReplayOnce(const PerformanceConfig& config, std::vector<Fold>* folds,
     PerformanceScore sc =
         ScorePerformance(s.spans, got[i], got_events[i], config.hz, !s.single);
     fig.events += got_events[i].size();
+    if (!s.single) LogClipEnds(config, s, got[i]);
     fig.match_requests += got[i].size();
     fig.searches += searches[i];
     all_times.insert(all_times.end(), times[i].begin(), times[i].end());
@@ -875,6 +911,9 @@ void PerformanceFlags::Register(Flags* flags) {
                  "performance: skip the single-clip plays");
   flags->AddString("perform-runs", &runs_,
                    "performance: NAME=SERVE FLAGS;... one run each");
+  flags->AddString("perform-clip-log", &clip_log_,
+                   "performance, --perform-inprocess: append each performed "
+                   "clip's last MatchSet (label, window) to this file");
   flags->AddBool("perform-inprocess", &inprocess_,
                  "performance: replay each session in this process on the "
                  "stream's frame clock instead of streaming through serve "
@@ -895,6 +934,7 @@ std::string PerformanceFlags::ToConfig(PerformanceConfig* c) const {
   c->hz = hz_;
   c->single = !no_single_;
   c->inprocess = inprocess_;
+  c->clip_log = clip_log_;
   c->index_dir = index_dir_;
   c->runs.clear();
   c->run_names.clear();

@@ -78,6 +78,9 @@ struct PerformanceConfig {
   // (no wall clock, no coalescing), faster than real time; search
   // quantiles are those of this process.
   bool inprocess = false;
+  // With inprocess: append one line per performed clip (its last MatchSet:
+  // label, right, window start and length) to this file ("" = none).
+  std::string clip_log;
   int threads = 1;  // analysis and index building
   // Where the fold indexes are written; an index already there (same file
   // name) is reused. Delete it when the analysis options change.
@@ -166,6 +169,7 @@ class PerformanceFlags {
   std::string sources_ = "hdm05,bandai2";
   std::string runs_ = "default=;fixed=--window-mode fixed";
   std::string index_dir_ = "/tmp/kinematch-perform";
+  std::string clip_log_;
 };
 
 }  // namespace kinematch::tools
