@@ -13,6 +13,11 @@ bool LiveAnalyzerOptions::IsValid(std::string* error) const {
     if (error) *error = "window_seconds must be finite and at most 3600";
     return false;
   }
+  if (!std::isfinite(history_seconds) || history_seconds < 0 ||
+      history_seconds > kMaxWindowSeconds) {
+    if (error) *error = "history_seconds must be in [0, 3600]";
+    return false;
+  }
   return true;
 }
 
@@ -29,14 +34,20 @@ LiveAnalyzer::LiveAnalyzer(const LiveAnalyzerOptions& options,
                                            options.window_seconds *
                                            options.analysis.normalize.fps)))
                          : 0),
+      history_frames_(
+          window_frames_ > 0
+              ? std::max(window_frames_, static_cast<int>(std::lround(
+                                             options.history_seconds *
+                                             options.analysis.normalize.fps)))
+              : 0),
       normalizer_(options.analysis.normalize, source_fps),
       ki_(options.analysis.normalize.num_joints(),
           EffectiveKiOptions(options.analysis)),
       gs_(3, EffectiveSegmenterOptions(options.analysis)),
       gs_min_frames_(EffectiveSegmenterOptions(options.analysis).min_frames) {
-  if (window_frames_ > 0) {
-    // Two windows plus slack: compaction happens at most every window.
-    const size_t cap = static_cast<size_t>(2 * window_frames_ + 64);
+  if (history_frames_ > 0) {
+    // Two histories plus slack: compaction happens at most every history.
+    const size_t cap = static_cast<size_t>(2 * history_frames_ + 64);
     features_.reserve(cap * dims_);
     tracks_.reserve(cap * num_tracks_ * 3);
   }
@@ -83,8 +94,8 @@ int LiveAnalyzer::AddFrame(const float* body) {
     gs_.AddFrame(centroid_);
     Drain();
   }
-  if (window_frames_ > 0 &&
-      normalizer_.frames_out() - base_ > 2 * window_frames_ + 32) {
+  if (history_frames_ > 0 &&
+      normalizer_.frames_out() - base_ > 2 * history_frames_ + 32) {
     Compact();
   }
   return intervals_closed_ - before;
@@ -97,10 +108,11 @@ void LiveAnalyzer::Finish() {
 }
 
 void LiveAnalyzer::Compact() {
-  // Keep the last window plus the open runs (a provisional tail interval or
-  // segment may start before the window; BuildWindow clips them to it).
+  // Keep the last history (at least a window) plus the open runs (a provisional
+  // tail interval or segment may start before the window; BuildWindow clips
+  // them to it).
   const int now = normalizer_.frames_out();
-  const int keep_from = std::max(base_, now - window_frames_ - 16);
+  const int keep_from = std::max(base_, now - history_frames_ - 16);
   const int drop = keep_from - base_;
   if (drop <= 0) return;
   features_.erase(features_.begin(),
@@ -166,9 +178,14 @@ void LiveAnalyzer::Boundaries(int lo, int hi, bool kinetic, bool gaussian,
   out->erase(std::unique(out->begin(), out->end()), out->end());
 }
 
+int LiveAnalyzer::HistoryStart() const {
+  const int now = normalizer_.frames_out();
+  return history_frames_ > 0 ? std::max(base_, now - history_frames_) : base_;
+}
+
 int LiveAnalyzer::SnapStart(int start) const {
   const int now = normalizer_.frames_out();
-  int w0 = std::min(std::max(start, FixedWindowTarget()), now);
+  int w0 = std::min(std::max(start, HistoryStart()), now);
   const int min_iv = std::max(1, options_.analysis.ki.min_frames);
   for (const KineticInterval& iv : intervals_) {
     if (iv.end <= w0 || iv.start >= w0) continue;

@@ -35,7 +35,8 @@
 // when shorter than ki.min_frames, the window starts at that interval's
 // end instead; SnapStart() says where). Boundaries() lists the candidate
 // starts: where the held kinetic intervals and Gaussian segments begin,
-// closed and open ones.
+// closed and open ones. history_seconds lets such a window reach further
+// back than the sliding window.
 //
 // Memory: with window_seconds > 0 the analyser keeps about two windows of
 // feature frames and compacts in place, so a long session runs in bounded
@@ -69,6 +70,10 @@ struct LiveAnalyzerOptions {
   DatabaseOptions analysis;
   // Length of the sliding window, seconds; <= 0 keeps the whole stream.
   double window_seconds = 4.0;
+  // Frames held for BuildWindowFrom, seconds: a window may start up to
+  // max(window_seconds, history_seconds) back (the live anchored window of
+  // a long motion, stream/live_matcher.h). BuildWindow is unchanged.
+  double history_seconds = 0;
 
   bool IsValid(std::string* error) const;
 };
@@ -98,9 +103,13 @@ class LiveAnalyzer {
   // alone, as BuildWindow. window_start() then gives SnapStart(start).
   bool BuildWindowFrom(int start, AnalyzedMotion* out,
                        int min_frames = 1) const;
-  // Where BuildWindowFrom(start) starts: start clamped to the sliding window
-  // and to now, moved to the end of a closed interval it would cut too short.
+  // Where BuildWindowFrom(start) starts: start clamped to the held history
+  // (HistoryStart()) and to now, moved to the end of a closed interval it
+  // would cut too short.
   int SnapStart(int start) const;
+  // The earliest start BuildWindowFrom takes: now - max(window_seconds,
+  // history_seconds), at least the first held frame.
+  int HistoryStart() const;
   // Where BuildWindow() starts now (absolute feature frame).
   int FixedWindowStart() const;
   // Starts of kinetic intervals (kinetic) and Gaussian segments (gaussian),
@@ -148,7 +157,8 @@ class LiveAnalyzer {
   const double source_fps_;
   const int dims_;
   const int num_tracks_;
-  const int window_frames_;  // 0 = unbounded
+  const int window_frames_;   // 0 = unbounded
+  const int history_frames_;  // >= window_frames_; 0 = unbounded
   FrameNormalizer normalizer_;
   KineticIntervalSegmenter ki_;
   GaussianSegmenter gs_;

@@ -127,14 +127,20 @@ void LiveMatcher::MatchAnchored(const LiveAnalyzer& a, const Database& db,
                                 std::vector<Hit>* hits, Matched* out) {
   Matched& m = *out;
   const int fixed = a.window_start();
-  int from = std::max(state->anchor, fixed);
-  // Whether the window searched starts at the anchor: not clamped to the
-  // fixed window (an anchor older than `window` seconds), not too short.
+  // From the anchor; an anchor older than the window is clamped to the
+  // fixed window, unless the analyser still holds it (a history longer
+  // than the window, LiveAnalyzerOptions::history_seconds): the anchored
+  // window of a long motion grows past the window.
   const double window_frames =
       a.options().window_seconds * a.options().analysis.normalize.fps;
-  bool at_anchor = a.options().window_seconds <= 0 ||
-                   a.feature_frames() - state->anchor <= window_frames;
-  if (from > fixed) {
+  const bool older = a.options().window_seconds > 0 &&
+                     a.feature_frames() - state->anchor > window_frames;
+  const bool held = state->anchor >= a.HistoryStart();
+  int from = older && held ? state->anchor : std::max(state->anchor, fixed);
+  // Whether the window searched starts at the anchor (not clamped, not too
+  // short yet).
+  bool at_anchor = !older || held;
+  if (from != fixed) {
     // The anchored window replaces the fixed one.
     if (a.BuildWindowFrom(from, &suffix_, min_window_frames_)) {
       from = a.window_start();

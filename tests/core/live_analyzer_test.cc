@@ -243,5 +243,54 @@ TEST(LiveAnalyzer, SuffixWindowsStartAtBoundariesAndTile) {
   EXPECT_GT(suffixes, 50);
 }
 
+// history_seconds: BuildWindowFrom reaches back past the sliding window, up
+// to the history (SnapStart clamps there), its features the batch frames
+// from its start; BuildWindow keeps the window; without a history the
+// window is the limit.
+TEST(LiveAnalyzer, HistoryLetsASuffixWindowStartBeforeTheSlidingWindow) {
+  const BodyMotion body = LoadBody(
+      "bandai-namco/dataset/Bandai-Namco-Research-Motiondataset-1/data/"
+      "dataset-1_dance-short_normal_001.bvh");
+  ASSERT_GT(body.num_frames, 0);
+  LiveAnalyzerOptions options;
+  options.window_seconds = 1.0;
+  const int fps = static_cast<int>(options.analysis.normalize.fps);
+  const AnalyzedMotion batch = AnalyzeMotion(body, options.analysis);
+  LiveAnalyzerOptions longer = options;
+  longer.history_seconds = 3.0;
+  std::string error;
+  ASSERT_TRUE(longer.IsValid(&error)) << error;
+  LiveAnalyzer live(options, body.fps), held(longer, body.fps);
+  AnalyzedMotion fixed_a, fixed_b, from;
+  int checked = 0;
+  for (int f = 0; f < body.num_frames; ++f) {
+    const float* frame =
+        body.positions.data() + static_cast<size_t>(f) * kBodyJointCount * 3;
+    live.AddFrame(frame);
+    held.AddFrame(frame);
+    if (f % 7 != 0 || !live.BuildWindow(&fixed_a)) continue;
+    ASSERT_TRUE(held.BuildWindow(&fixed_b));
+    EXPECT_TRUE(SameWindow(fixed_a, fixed_b)) << "frame " << f;
+    const int now = held.feature_frames();
+    if (now < 4 * fps) continue;
+    EXPECT_EQ(live.HistoryStart(), now - fps);
+    EXPECT_EQ(held.HistoryStart(), now - 3 * fps);
+    const int want = now - 2 * fps;  // inside the history, before the window
+    ASSERT_TRUE(held.BuildWindowFrom(want, &from));
+    const int w0 = held.window_start();
+    EXPECT_EQ(w0, held.SnapStart(want));
+    EXPECT_GE(w0, want);
+    EXPECT_LT(w0, now - fps);
+    EXPECT_EQ(from.seq.num_frames, now - w0);
+    EXPECT_TRUE(SameFloats(from.seq.features.data(), batch.seq.feature(w0),
+                           from.seq.features.size()));
+    EXPECT_GE(live.SnapStart(want), now - fps);
+    ++checked;
+  }
+  EXPECT_GT(checked, 10);
+  longer.history_seconds = -1;
+  EXPECT_FALSE(longer.IsValid(&error));
+}
+
 }  // namespace
 }  // namespace kinematch

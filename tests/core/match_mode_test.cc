@@ -57,6 +57,9 @@ TEST(MatchMode, ParsesNamesAndDecidesAutoFromTheLengths) {
   EXPECT_EQ(mode, MatchMode::kWindow);
   ASSERT_TRUE(ParseMatchMode("auto", &mode));
   EXPECT_EQ(mode, MatchMode::kAuto);
+  ASSERT_TRUE(ParseMatchMode("prefix", &mode));
+  EXPECT_EQ(mode, MatchMode::kPrefix);
+  EXPECT_STREQ(MatchModeName(MatchMode::kPrefix), "prefix");
   EXPECT_FALSE(ParseMatchMode("Clip", &mode));
   EXPECT_STREQ(MatchModeName(MatchMode::kClip), "clip");
   SearchOptions o;
@@ -73,6 +76,14 @@ TEST(MatchMode, ParsesNamesAndDecidesAutoFromTheLengths) {
   std::string error;
   o.clip_max_ratio = -1;
   EXPECT_FALSE(o.IsValid(&error));
+  // Prefix matching is two-level only, and never matches a whole clip.
+  SearchOptions prefix;
+  prefix.match_mode = MatchMode::kPrefix;
+  EXPECT_TRUE(prefix.IsValid(&error)) << error;
+  EXPECT_FALSE(prefix.MatchesAsClip(100, 10));
+  prefix.method = SearchMethod::kExhaustive;
+  EXPECT_FALSE(prefix.IsValid(&error));
+  EXPECT_NE(error.find("prefix"), std::string::npos);
 }
 
 class MatchModeOnRealClips : public ::testing::Test {
@@ -179,6 +190,46 @@ TEST_F(MatchModeOnRealClips, WindowModeFindsTheQueryInsideTheWholeClip) {
   o.clip_max_ratio = 2.5f;
   EXPECT_GT(Find(db_->Search(ViewOf(query_), o, nullptr, nullptr), 1)->distance,
             0.1f);
+}
+
+// Prefix matching (two-level): the query is the whole clip's first half,
+// so the whole clip's prefix fits it as a window does, from the motion's
+// first frame, and far below the clip match's charge for the uncovered
+// half; the second half, which a window finds inside the whole clip, must
+// pay for the first half's frames before it.
+TEST_F(MatchModeOnRealClips, PrefixModeAlignsTheStartAndFreesTheEnd) {
+  const std::vector<Hit> prefix =
+      Search(SearchMethod::kTwoLevel, MatchMode::kPrefix);
+  const std::vector<Hit> window =
+      Search(SearchMethod::kTwoLevel, MatchMode::kWindow);
+  const std::vector<Hit> clip =
+      Search(SearchMethod::kTwoLevel, MatchMode::kClip);
+  const Hit* whole = Find(prefix, 1);
+  ASSERT_NE(whole, nullptr);
+  ASSERT_NE(Find(window, 1), nullptr);
+  ASSERT_NE(Find(clip, 1), nullptr);
+  EXPECT_EQ(whole->start_frame, 0);
+  EXPECT_LT(whole->end_frame, whole_.num_frames * 3 / 4);
+  EXPECT_GE(whole->distance, Find(window, 1)->distance * (1 - 1e-5f));
+  EXPECT_LT(whole->distance + 0.5f * SearchOptions().match.frame_warp_penalty,
+            Find(clip, 1)->distance);
+  EXPECT_EQ(Find(prefix, 0)->distance, 0.0f);
+
+  const BodyMotion second =
+      CropBody(whole_, whole_.num_frames / 2, whole_.num_frames);
+  const AnalyzedMotion q = AnalyzeMotion(second, DatabaseOptions());
+  SearchOptions o;
+  o.match_mode = MatchMode::kWindow;
+  const std::vector<Hit> inside = db_->Search(ViewOf(q), o, nullptr, nullptr);
+  const Hit* in_window = Find(inside, 1);
+  o.match_mode = MatchMode::kPrefix;
+  const std::vector<Hit> late = db_->Search(ViewOf(q), o, nullptr, nullptr);
+  const Hit* from_start = Find(late, 1);
+  ASSERT_NE(in_window, nullptr);
+  ASSERT_NE(from_start, nullptr);
+  EXPECT_GT(in_window->start_frame, 0);
+  EXPECT_EQ(from_start->start_frame, 0);
+  EXPECT_GT(from_start->distance, in_window->distance + 0.05f);
 }
 
 // The yaw channel is the last feature dimension.

@@ -194,6 +194,107 @@ TEST(TwoLevelMatcher, LevelOneEqualsNaiveDtwAtUnevenSizes) {
   }
 }
 
+// Prefix alignment (open_end without open_begin_end): level 1 against a
+// double-precision DP written out plainly whose path starts at (0, 0) and
+// may end in any column of the last row; the path found starts at the
+// candidate's first interval and ends where that minimum lies.
+TEST(TwoLevelMatcher, PrefixLevelOneEqualsNaiveDtwWithAFreeEnd) {
+  std::vector<int> la, lb;
+  for (int i = 0; i < 7; ++i) la.push_back(6 + (i * 5) % 7);
+  for (int j = 0; j < 17; ++j) lb.push_back(5 + (j * 3) % 8);
+  const int m = 7, n = 17, d = 4;
+  for (uint32_t seed = 40; seed < 44; ++seed) {
+    const Synthetic a = MakeSynthetic(la, d, seed);
+    const Synthetic b = MakeSynthetic(lb, d, seed + 100);
+    const std::vector<float> da = NaiveDerivative(a.means, m, d);
+    const std::vector<float> db = NaiveDerivative(b.means, n, d);
+    const double alpha = 2, p = 0.4;
+    auto cost = [&](int i, int j) {
+      double c = 0;
+      for (int k = 0; k < d; ++k) {
+        c += std::pow(da[i * d + k] - db[j * d + k], 2) +
+             alpha * std::pow(a.means[i * d + k] - b.means[j * d + k], 2);
+      }
+      return c;
+    };
+    const double inf = std::numeric_limits<double>::infinity();
+    std::vector<std::vector<double>> D(m, std::vector<double>(n, inf));
+    for (int i = 0; i < m; ++i) {
+      for (int j = 0; j < n; ++j) {
+        double best = (i == 0 && j == 0) ? 0 : inf;
+        if (i > 0 && j > 0) best = std::min(best, D[i - 1][j - 1]);
+        if (i > 0) best = std::min(best, D[i - 1][j] + p);
+        if (j > 0) best = std::min(best, D[i][j - 1] + p);
+        D[i][j] = cost(i, j) + best;
+      }
+    }
+    const int end = static_cast<int>(
+        std::min_element(D[m - 1].begin(), D[m - 1].end()) - D[m - 1].begin());
+    TwoLevelOptions o;
+    o.open_begin_end = false;
+    o.open_end = true;
+    o.w_i = 0;
+    o.value_weight = static_cast<float>(alpha);
+    o.interval_warp_penalty = static_cast<float>(p);
+    TwoLevelScratch scratch;
+    const TwoLevelResult r = MatchTwoLevel(a.View(), b.View(), o, &scratch);
+    EXPECT_NEAR(r.level1, D[m - 1][end] / m, 1e-4 * (1 + D[m - 1][end]))
+        << "seed " << seed;
+    EXPECT_EQ(r.first, 0);
+    EXPECT_EQ(r.last, end + 1);
+    // Between the subsequence match (both ends free) and the whole match.
+    o.open_begin_end = true;
+    const float sub = MatchTwoLevel(a.View(), b.View(), o, &scratch).level1;
+    o.open_begin_end = false;
+    o.open_end = false;
+    const float whole = MatchTwoLevel(a.View(), b.View(), o, &scratch).level1;
+    EXPECT_LE(sub, r.level1 * (1 + 1e-5f));
+    EXPECT_LE(r.level1, whole * (1 + 1e-5f));
+  }
+}
+
+// The corridor with a prefix alignment, over one interval on each side (the
+// corridor is the whole frame matrix): a plain frame DP from (0, 0) with
+// the step penalty, the best cell of the last row.
+TEST(TwoLevelMatcher, PrefixCorridorEqualsFrameDtwWithAFreeEnd) {
+  const int m = 19, n = 47, d = 3;
+  const float p = 0.2f;
+  for (uint32_t seed = 50; seed < 54; ++seed) {
+    const Synthetic q = MakeSynthetic({m}, d, seed);
+    const Synthetic c = MakeSynthetic({n}, d, seed + 7);
+    const double inf = std::numeric_limits<double>::infinity();
+    std::vector<std::vector<double>> D(m, std::vector<double>(n, inf));
+    for (int i = 0; i < m; ++i) {
+      for (int j = 0; j < n; ++j) {
+        double cost = 0;
+        for (int k = 0; k < d; ++k) {
+          cost += std::pow(q.frames[i * d + k] - c.frames[j * d + k], 2);
+        }
+        double best = (i == 0 && j == 0) ? 0 : inf;
+        if (i > 0 && j > 0) best = std::min(best, D[i - 1][j - 1]);
+        if (i > 0) best = std::min(best, D[i - 1][j] + p);
+        if (j > 0) best = std::min(best, D[i][j - 1] + p);
+        D[i][j] = cost + best;
+      }
+    }
+    const int end = static_cast<int>(
+        std::min_element(D[m - 1].begin(), D[m - 1].end()) - D[m - 1].begin());
+    TwoLevelOptions o;
+    o.open_begin_end = false;
+    o.open_end = true;
+    o.level2 = Level2::kCorridor;
+    o.corridor_margin = 0;
+    o.frame_warp_penalty = p;
+    o.w_d = 0;
+    TwoLevelScratch scratch;
+    const TwoLevelResult r = MatchTwoLevel(q.View(), c.View(), o, &scratch);
+    EXPECT_NEAR(r.level2, D[m - 1][end] / m, 1e-4 * (1 + D[m - 1][end]))
+        << "seed " << seed;
+    EXPECT_EQ(r.first_frame, 0);
+    EXPECT_EQ(r.last_frame, end + 1);
+  }
+}
+
 TEST(TwoLevelMatcher, SubsequenceFindsAPlantedStretch) {
   const Synthetic c = MakeSynthetic({9, 10, 12, 8, 11, 10, 9, 13, 10}, 4, 4);
   // The query is intervals 3..6 of the candidate, re-based to frame 0.

@@ -313,6 +313,7 @@ TEST(LiveMatcher, AnchoredPublishesTheCallersTopKOfTheWindowSearched) {
   const BodyMotion joined = Join(Body(kKick), Body(kDeposit), &boundary);
   LiveWindowOptions wo;  // switch_exclusive 16
   ASSERT_GT(wo.switch_exclusive, 2);
+  wo.clip_ratio = 0;  // the window search's hits (the clip answer: below)
   int checked = 0;
   PlayChecked(joined, wo, 2,
               [&](const AnalyzedMotion& w, const std::vector<Hit>& hits) {
@@ -330,6 +331,66 @@ TEST(LiveMatcher, AnchoredPublishesTheCallersTopKOfTheWindowSearched) {
                 ++checked;
               });
   EXPECT_GT(checked, 5);
+}
+
+// clip_ratio: the anchored window's hits are those of its search against
+// whole takes (MatchMode::kClip) when that search's top hit scores at most
+// clip_ratio x the window search's, else the window search's (the oracle:
+// both Database::Search calls of the published window). One window per
+// MatchSet (max_suffixes 1), so the anchor stays at the clip's start; the
+// deposit (2.5 s) ends on a whole take, its first second on windows.
+TEST(LiveMatcher, ClipAnswerPublishesTheWholeTakeMatchWhenItIsAsClose) {
+  for (float ratio : {1.0f, 1.5f}) {
+    LiveWindowOptions wo;
+    wo.max_suffixes = 1;
+    wo.clip_ratio = ratio;
+    int as_clip = 0, as_window = 0;
+    for (const char* name : {kKick, kSquat, kDeposit}) {
+      PlayChecked(
+          Body(name), wo, 3,
+          [&](const AnalyzedMotion& w, const std::vector<Hit>& hits) {
+            SearchOptions direct = SearchOptions::Live();
+            direct.top_k = 3;
+            SearchScratch scratch;
+            std::vector<Hit> window, clip;
+            Library().Search(ViewOf(w), direct, &scratch, nullptr, &window);
+            direct.match_mode = MatchMode::kClip;
+            Library().Search(ViewOf(w), direct, &scratch, nullptr, &clip);
+            ASSERT_FALSE(window.empty());
+            ASSERT_FALSE(clip.empty());
+            const bool take = clip[0].score <= ratio * window[0].score;
+            const std::vector<Hit>& want = take ? clip : window;
+            (take ? as_clip : as_window)++;
+            ASSERT_EQ(hits.size(), want.size());
+            for (size_t i = 0; i < hits.size(); ++i) {
+              EXPECT_EQ(hits[i].motion, want[i].motion) << name;
+              EXPECT_EQ(hits[i].score, want[i].score) << name;
+              EXPECT_EQ(hits[i].start_frame, want[i].start_frame) << name;
+            }
+          });
+    }
+    EXPECT_GT(as_clip, 0) << ratio;
+    EXPECT_GT(as_window, 0) << ratio;
+  }
+  // 0 turns it off: the window search's hits, and one search a MatchSet.
+  LiveWindowOptions off;
+  off.max_suffixes = 1;
+  off.clip_ratio = 0;
+  PlayChecked(Body(kDeposit), off, 3,
+              [&](const AnalyzedMotion& w, const std::vector<Hit>& hits) {
+                SearchOptions direct = SearchOptions::Live();
+                direct.top_k = 3;
+                std::vector<Hit> window;
+                Library().Search(ViewOf(w), direct, nullptr, nullptr, &window);
+                ASSERT_EQ(hits.size(), window.size());
+                for (size_t i = 0; i < hits.size(); ++i) {
+                  EXPECT_EQ(hits[i].motion, window[i].motion);
+                }
+              });
+  std::string error;
+  off.clip_ratio = -1;
+  EXPECT_FALSE(off.IsValid(&error));
+  EXPECT_NE(error.find("clip"), std::string::npos);
 }
 
 // label_vote k: the published top hit names the label most frequent among

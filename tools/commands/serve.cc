@@ -66,6 +66,9 @@ void RegisterServeFlags(Flags* flags_ptr, ServeFlags* f) {
                 "connect the match PUB instead of binding (XSUB proxy)");
   flags.AddDouble("window", &o.sessions.analyzer.window_seconds,
                   "sliding window, seconds");
+  flags.AddDouble("anchored-max", &o.sessions.analyzer.history_seconds,
+                  "anchored: the window from where the current motion began "
+                  "may grow to this many seconds (at least --window)");
   flags.AddDouble("rate", &o.match_rate_hz,
                   "periodic MatchSets per session per second between "
                   "interval closes (0: only on closes)");

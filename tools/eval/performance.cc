@@ -462,6 +462,7 @@ std::string ParseReplayFlags(const std::vector<std::string>& extra,
   Flags flags("serve (replayed)", "");
   ServiceOptions& o = r->service;
   flags.AddDouble("window", &o.sessions.analyzer.window_seconds, "");
+  flags.AddDouble("anchored-max", &o.sessions.analyzer.history_seconds, "");
   flags.AddDouble("rate", &o.match_rate_hz, "");
   flags.AddDouble("min-window", &o.min_window_seconds, "");
   flags.AddString("window-mode", &r->window_mode, "");
