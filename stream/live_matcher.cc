@@ -159,8 +159,11 @@ void LiveMatcher::MatchAnchored(const LiveAnalyzer& a, const Database& db,
       hits, &m);
   if (charged) Charge(db, *window, hits);
   if (at_anchor && options_.clip_ratio > 0 && !hits->empty()) {
-    // Is the motion complete? The same window against whole takes.
-    Search(db, *window, top_k_, MatchMode::kClip, &clip_hits_, &m);
+    // Is the motion complete? The same window against whole takes: those
+    // no longer than the search's clip_max_ratio x the window matched
+    // whole (the clip-sketch candidates among them), longer ones as
+    // windows with their charge (MatchMode::kAuto).
+    Search(db, *window, top_k_, MatchMode::kAuto, &clip_hits_, &m);
     if (!clip_hits_.empty() &&
         clip_hits_[0].score <= options_.clip_ratio * (*hits)[0].score) {
       hits->swap(clip_hits_);

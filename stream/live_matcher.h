@@ -25,13 +25,18 @@
 //              anchored window scores above (1 + switch_rise) x its lowest
 //              since the anchor was set, in switch_confirm consecutive
 //              MatchSets, a new motion began: the anchor moves to the first
-//              proposal's start and the suffix is published.
+//              proposal's start and the suffix is published. The anchored
+//              window is also searched as a clip (clip_ratio), and that
+//              answer published when it is as close: the motion is
+//              complete.
 // The published window is the one searched: its start is what the MatchSet's
 // window_first_seq says.
 //
 // Cost: one search per window tried (Matched::searches), so kSuffixes and
-// kAnchored cost up to max_suffixes searches per MatchSet (kAnchored's
-// suffixes keep switch_exclusive hits, so they abandon fewer candidates);
+// kAnchored cost up to max_suffixes searches per MatchSet, kAnchored one
+// more for the clip answer (which matches the search's clip-sketch
+// candidates whole); kAnchored's suffixes keep switch_exclusive hits, so
+// they abandon fewer candidates;
 // no allocation once the scratch has grown. The published hits are the
 // caller's top_k.
 //
@@ -84,16 +89,17 @@ struct LiveWindowOptions {
   // use a smaller depth there.
   int switch_exclusive = 16;
   // kAnchored: with clip_ratio > 0, the anchored window (while it starts
-  // at its anchor, not clamped to the fixed window) is also searched as a
-  // clip (MatchMode::kClip: each database motion aligned whole, the
-  // search's clip-sketch candidates among them), and that search's hits
-  // are published (and its top hit's score is the anchored window's) when
-  // its top hit scores at most clip_ratio x the window search's: the
-  // motion is complete, it matches a whole take as closely as a window of
-  // one. At 1 (the default): end-of-clip 0.762 -> 0.812, 0.800 -> 0.825,
-  // 0.738 -> 0.738 on seeds 1-3, events recall +0.03-0.09, single clips
-  // no worse, one more search per MatchSet (docs/design.md "Whole takes
-  // at the end of a motion"). 0: off.
+  // at its anchor, not clamped to the fixed window) is also searched
+  // against whole takes (MatchMode::kAuto: each database motion no longer
+  // than the search's clip_max_ratio x the window aligned whole, the
+  // search's clip-sketch candidates among them; longer ones as windows
+  // with auto's charge), and that search's hits are published (and its top
+  // hit's score is the anchored window's) when its top hit scores at most
+  // clip_ratio x the window search's: the motion is complete, it matches a
+  // whole take as closely as a window of one. At 1 (the default): end-of-clip
+  // 0.762 -> 0.812, 0.800 -> 0.825, 0.738 -> 0.738 on seeds 1-3, events recall
+  // +0.03-0.09, single clips no worse, one more search per MatchSet
+  // (docs/design.md "Whole takes at the end of a motion"). 0: off.
   float clip_ratio = 1.0f;
   // Measured and lost (docs/design.md; the replay's flags, not serve's):
   // prefix_anchored / prefix_suffixes search the anchored window / the

@@ -334,7 +334,7 @@ TEST(LiveMatcher, AnchoredPublishesTheCallersTopKOfTheWindowSearched) {
 }
 
 // clip_ratio: the anchored window's hits are those of its search against
-// whole takes (MatchMode::kClip) when that search's top hit scores at most
+// whole takes (MatchMode::kAuto) when that search's top hit scores at most
 // clip_ratio x the window search's, else the window search's (the oracle:
 // both Database::Search calls of the published window). One window per
 // MatchSet (max_suffixes 1), so the anchor stays at the clip's start; the
@@ -354,7 +354,7 @@ TEST(LiveMatcher, ClipAnswerPublishesTheWholeTakeMatchWhenItIsAsClose) {
             SearchScratch scratch;
             std::vector<Hit> window, clip;
             Library().Search(ViewOf(w), direct, &scratch, nullptr, &window);
-            direct.match_mode = MatchMode::kClip;
+            direct.match_mode = MatchMode::kAuto;  // whole takes
             Library().Search(ViewOf(w), direct, &scratch, nullptr, &clip);
             ASSERT_FALSE(window.empty());
             ASSERT_FALSE(clip.empty());
