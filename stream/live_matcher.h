@@ -96,11 +96,15 @@ struct LiveWindowOptions {
   // with auto's charge), and that search's hits are published (and its top
   // hit's score is the anchored window's) when its top hit scores at most
   // clip_ratio x the window search's: the motion is complete, it matches a
-  // whole take as closely as a window of one. At 1 (the default): end-of-clip
-  // 0.762 -> 0.812, 0.800 -> 0.825, 0.738 -> 0.738 on seeds 1-3, events recall
-  // +0.03-0.09, single clips no worse, one more search per MatchSet
-  // (docs/design.md "Whole takes at the end of a motion"). 0: off.
-  float clip_ratio = 1.0f;
+  // whole take as closely as a window of one. At 1: end-of-clip 0.762 ->
+  // 0.812, 0.800 -> 0.825, 0.738 -> 0.738 on seeds 1-3 (replays), events
+  // recall +0.03-0.09, single clips no worse; but the second search
+  // matches whole takes and scans the library's clip sketches: on the
+  // 477 k-frame index `bench stream` measured +9.5 ms added p99 over the
+  // floor at 8 sessions against +2.0 ms without it (docs/design.md "Whole
+  // takes at the end of a motion"). 0 (the default): off, the windows'
+  // searches alone, as before.
+  float clip_ratio = 0.0f;
   // Measured and lost (docs/design.md; the replay's flags, not serve's):
   // prefix_anchored / prefix_suffixes search the anchored window / the
   // suffixes by prefix (MatchMode::kPrefix: a database motion's start

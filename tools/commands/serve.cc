@@ -92,10 +92,12 @@ void RegisterServeFlags(Flags* flags_ptr, ServeFlags* f) {
   flags.AddFloat("switch-margin", &o.window.switch_margin,
                  "anchored: a suffix naming another label must score this "
                  "share better to move the anchor");
-  flags.AddFloat("clip-answer", &o.window.clip_ratio,
-                 "anchored: also match the anchored window against whole "
-                 "database motions and publish that when its best scores at "
-                 "most this x the window match's (0: off)");
+  flags.AddFloat(
+      "clip-answer", &o.window.clip_ratio,
+      "anchored: also match the anchored window against whole "
+      "database motions and publish that when its best scores at "
+      "most this x the window match's (0: off; 1 names more whole takes "
+      "at their end, at about twice the search time)");
   flags.AddFloat("event-confidence", &o.recognition.min_confidence,
                  "recognition events: top-hit confidence a vote needs");
   flags.AddInt("event-confirm", &o.recognition.confirm,
