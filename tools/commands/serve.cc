@@ -66,6 +66,9 @@ void RegisterServeFlags(Flags* flags_ptr, ServeFlags* f) {
                 "connect the match PUB instead of binding (XSUB proxy)");
   flags.AddDouble("window", &o.sessions.analyzer.window_seconds,
                   "sliding window, seconds");
+  flags.AddDouble("anchored-max", &o.sessions.analyzer.history_seconds,
+                  "anchored: the window from where the current motion began "
+                  "may grow to this many seconds (at least --window)");
   flags.AddDouble("rate", &o.match_rate_hz,
                   "periodic MatchSets per session per second between "
                   "interval closes (0: only on closes)");
@@ -89,6 +92,12 @@ void RegisterServeFlags(Flags* flags_ptr, ServeFlags* f) {
   flags.AddFloat("switch-margin", &o.window.switch_margin,
                  "anchored: a suffix naming another label must score this "
                  "share better to move the anchor");
+  flags.AddFloat(
+      "clip-answer", &o.window.clip_ratio,
+      "anchored: also match the anchored window against whole "
+      "database motions and publish that when its best scores at "
+      "most this x the window match's (0: off; 1 names more whole takes "
+      "at their end, at about twice the search time)");
   flags.AddFloat("event-confidence", &o.recognition.min_confidence,
                  "recognition events: top-hit confidence a vote needs");
   flags.AddInt("event-confirm", &o.recognition.confirm,
