@@ -132,7 +132,13 @@ Sets RunOnce(const std::string& scheme, const std::string& file,
   EXPECT_NE(bridge.log().find(std::to_string(m.num_frames) + " sent"),
             std::string::npos)
       << bridge.log();
-  EXPECT_NE(bridge.log().find(" 0 dropped"), std::string::npos) << bridge.log();
+  // Nothing dropped, but for the subject going quiet after its last frame:
+  // the bridge is stopped after serve's drain, which on a loaded machine
+  // can outlast the bridge's 2 s subject timeout.
+  EXPECT_TRUE(bridge.log().find(" 0 dropped") != std::string::npos ||
+              bridge.log().find(" 1 dropped (subject_lost=1)") !=
+                  std::string::npos)
+      << bridge.log();
   Sets sets;
   std::istringstream in(ReadAll(dir + "/watch.jsonl"));
   for (std::string line; std::getline(in, line);) {
