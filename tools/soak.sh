@@ -198,6 +198,17 @@ t0, t1 = float(tail[0]["t_s"]), float(tail[-1]["t_s"])
 w = min(300.0, (t1 - t0) / 4)
 head_rows = [r for r in tail if float(r["t_s"]) <= t0 + w] or tail[:1]
 last_rows = [r for r in tail if float(r["t_s"]) >= t1 - w] or tail[-1:]
+# The goal compares like with like: serve settles at one of two levels
+# after each reload, by the reload count's parity (30 minutes at 6305bd0:
+# RSS 92.5 MB after an even count, 95.8 MB after an odd one, 3.3 MB of
+# glibc heap; descriptors 40 / 39), and a window of 5 minutes holds 2.5 of
+# those 2-minute cycles, so its median flips between the levels. Growth is
+# the larger of the two parities' (the median of the window's last minutes
+# over its first minutes' within each), printed beside the plain medians.
+def pct(a, b):
+    return (b - a) / a * 100 if a else 0
+def parity(r):
+    return int(float(r["index_swaps"])) % 2
 growth = {}
 for k in ("rss_mb", "rss_anon_mb", "rss_file_mb", "fds", "threads",
           "watch_rss_mb"):
@@ -205,11 +216,21 @@ for k in ("rss_mb", "rss_anon_mb", "rss_file_mb", "fds", "threads",
     vals = [float(r[k]) for r in tail]
     ma = median([float(r[k]) for r in head_rows])
     mb = median([float(r[k]) for r in last_rows])
-    growth[k] = (mb - ma) / ma * 100 if ma else 0
+    by_parity = []
+    for p in (0, 1):
+        ha = [float(r[k]) for r in head_rows if parity(r) == p]
+        lb = [float(r[k]) for r in last_rows if parity(r) == p]
+        if ha and lb:
+            by_parity.append((p, median(ha), median(lb)))
+    growth[k] = (max(pct(x, y) for _, x, y in by_parity) if by_parity
+                 else pct(ma, mb))
+    per = ", ".join(f"{'even' if p == 0 else 'odd'} reloads {x:g} -> {y:g} "
+                    f"({pct(x, y):+.1f} %)" for p, x, y in by_parity)
     print(f"{k}: over the last {span:.1f} min, median of the first "
           f"{w / 60:.1f} min {ma:g} -> of the last {mb:g} "
-          f"({growth[k]:+.1f} %); samples "
-          f"{a:g} -> {b:g} ({(b - a) / a * 100 if a else 0:+.1f} %), "
+          f"({pct(ma, mb):+.1f} %); by reload parity: {per or 'n/a'}; "
+          f"growth {growth[k]:+.1f} %; samples "
+          f"{a:g} -> {b:g} ({pct(a, b):+.1f} %), "
           f"min {min(vals):g}, max {max(vals):g}")
 print(f"healthz max {max(float(r['healthz_ms']) for r in rows):.1f} ms")
 goals = []
