@@ -53,10 +53,6 @@ bool LiveWindowOptions::IsValid(std::string* error) const {
     if (error) *error = "clip answer ratio must be finite and >= 0";
     return false;
   }
-  if (!(end_charge >= 0 && std::isfinite(end_charge))) {
-    if (error) *error = "end charge must be finite and >= 0";
-    return false;
-  }
   if (!(switch_margin >= 0 && switch_margin < 1)) {
     if (error) *error = "switch margin must be in [0, 1)";
     return false;
@@ -151,13 +147,7 @@ void LiveMatcher::MatchAnchored(const LiveAnalyzer& a, const Database& db,
     }
   }
   m.start = from;
-  const bool charged = at_anchor && options_.end_charge > 0;
-  Search(
-      db, *window,
-      charged ? std::max(top_k_, options_.switch_exclusive) : top_k_,
-      at_anchor && options_.prefix_anchored ? MatchMode::kPrefix : match_mode_,
-      hits, &m);
-  if (charged) Charge(db, *window, hits);
+  Search(db, *window, top_k_, match_mode_, hits, &m);
   if (at_anchor && options_.clip_ratio > 0 && !hits->empty()) {
     // Is the motion complete? The same window against whole takes: those
     // no longer than the search's clip_max_ratio x the window matched
@@ -187,8 +177,7 @@ void LiveMatcher::MatchAnchored(const LiveAnalyzer& a, const Database& db,
     // As deep as the switch test looks (the first hits of a deeper search
     // are those of a shallower one, core/search.h).
     Search(db, suffix_, std::max(top_k_, options_.switch_exclusive),
-           options_.prefix_suffixes ? MatchMode::kPrefix : match_mode_,
-           &suffix_hits_, &m);
+           match_mode_, &suffix_hits_, &m);
     const double score = RelativeScore(db, suffix_, suffix_hits_);
     bool other_label = !suffix_hits_.empty();
     if (other_label && !hits->empty()) {
@@ -261,20 +250,6 @@ void LiveMatcher::MatchSuffixes(const LiveAnalyzer& a, const Database& db,
       }
     }
   }
-}
-
-void LiveMatcher::Charge(const Database& db, const AnalyzedMotion& w,
-                         std::vector<Hit>* hits) const {
-  if (hits->empty()) return;
-  const double q = std::max(1, w.seq.num_frames) /
-                   static_cast<double>(db.options().normalize.fps);
-  for (Hit& h : *hits) {
-    const MotionInfo& info = db.info(h.motion);
-    const double fps = info.source_fps > 0 ? info.source_fps : 1.0;
-    const double after = std::max(0, info.source_frames - h.end_frame) / fps;
-    h.score = static_cast<float>(h.score + options_.end_charge * after / q);
-  }
-  std::stable_sort(hits->begin(), hits->end(), HitBefore);
 }
 
 void LiveMatcher::VoteLabel(const Database& db, std::vector<Hit>* hits) {

@@ -105,16 +105,6 @@ struct LiveWindowOptions {
   // takes at the end of a motion"). 0 (the default): off, the windows'
   // searches alone, as before.
   float clip_ratio = 0.0f;
-  // Measured and lost (docs/design.md; the replay's flags, not serve's):
-  // prefix_anchored / prefix_suffixes search the anchored window / the
-  // suffixes by prefix (MatchMode::kPrefix: a database motion's start
-  // aligned with the window's, its end free); end_charge > 0 re-ranks the
-  // anchored window's first switch_exclusive hits by score + end_charge x
-  // (seconds of the hit's motion after the matched part) / (the window's
-  // seconds).
-  bool prefix_anchored = false;
-  bool prefix_suffixes = false;
-  float end_charge = 0;
 
   // The published hits' order: with label_vote k >= 2, the label named
   // most often among the first k hits (ties: the one ranked first) leads:
@@ -176,9 +166,6 @@ class LiveMatcher {
   // motions as `mode` says.
   void Search(const Database& db, const AnalyzedMotion& w, int top_k,
               MatchMode mode, std::vector<Hit>* hits, Matched* m);
-  // end_charge: *hits re-ranked by their charged Hit::score.
-  void Charge(const Database& db, const AnalyzedMotion& w,
-              std::vector<Hit>* hits) const;
   // label_vote: the voted label's best hit to the front.
   void VoteLabel(const Database& db, std::vector<Hit>* hits);
 

@@ -472,9 +472,6 @@ std::string ParseReplayFlags(const std::vector<std::string>& extra,
   flags.AddInt("switch-confirm", &o.window.switch_confirm, "");
   flags.AddFloat("switch-margin", &o.window.switch_margin, "");
   flags.AddInt("label-vote", &o.window.label_vote, "");
-  flags.AddBool("prefix-anchored", &o.window.prefix_anchored, "");
-  flags.AddBool("prefix-suffixes", &o.window.prefix_suffixes, "");
-  flags.AddFloat("end-charge", &o.window.end_charge, "");
   flags.AddFloat("clip-answer", &o.window.clip_ratio, "");
   flags.AddFloat("event-confidence", &o.recognition.min_confidence, "");
   flags.AddInt("event-confirm", &o.recognition.confirm, "");
