@@ -208,6 +208,206 @@ struct RunRow {
   size_t lost;
 };
 
+// Prints `error: <st>` and returns kExitBadInput.
+int BadInput(const Status& st) {
+  std::fprintf(stderr, "error: %s\n", st.ToString().c_str());
+  return kExitBadInput;
+}
+
+// Sends each of `datagrams` once, in order, to 127.0.0.1:`port`.
+void SendEach(const std::vector<std::vector<uint8_t>>& datagrams, int port) {
+  const int tx = ::socket(AF_INET, SOCK_DGRAM, 0);
+  sockaddr_in to{};
+  to.sin_family = AF_INET;
+  to.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  to.sin_port = htons(static_cast<uint16_t>(port));
+  for (const auto& d : datagrams) {
+    ::sendto(tx, d.data(), d.size(), 0, reinterpret_cast<sockaddr*>(&to),
+             sizeof(to));
+  }
+  ::close(tx);
+}
+
+// The floor: recv() each datagram on `fd` and publish its bytes on `pub`
+// as they are, until *stop.
+void RelayBytes(int fd, FramePublisher* pub, const std::atomic<bool>* stop) {
+  std::vector<uint8_t> buf(65536);
+  while (!stop->load()) {
+    pollfd pf{fd, POLLIN, 0};
+    if (::poll(&pf, 1, 100) <= 0) continue;
+    const ssize_t n = ::recv(fd, buf.data(), buf.size(), 0);
+    if (n <= 0) continue;
+    pub->Publish("frame.floor",
+                 std::string_view(reinterpret_cast<char*>(buf.data()),
+                                  static_cast<size_t>(n)));
+  }
+}
+
+// One scheme's encoded stream: the descriptions, then one datagram a frame.
+struct EncodedStream {
+  std::string scheme;
+  double fps = 0;
+  std::vector<std::vector<uint8_t>> prelude, datagrams;
+};
+
+// One run of both relays, interleaved: *r its row, *dropped += what the
+// bridge dropped. kExitOk, or kExitBadInput with the error printed.
+int MeasureRelaysOnce(const EncodedStream& s, double rate, RunRow* r,
+                      uint64_t* dropped) {
+  PublisherOptions p;
+  p.endpoint = "tcp://127.0.0.1:*";
+  p.sndhwm = 1 << 20;
+  FramePublisher floor_pub, bridge_pub;
+  for (FramePublisher* pub : {&floor_pub, &bridge_pub}) {
+    if (Status st = pub->Open(p); !st.ok()) return BadInput(st);
+  }
+  // Floor: recv -> publish the bytes.
+  int floor_port = 0;
+  const int fd = BoundUdp(&floor_port);
+  if (fd < 0) {
+    std::fprintf(stderr, "error: no UDP socket on 127.0.0.1\n");
+    return kExitBadInput;
+  }
+  std::atomic<bool> stop{false};
+  std::thread floor_relay(RelayBytes, fd, &floor_pub, &stop);
+  // Bridge: recv -> decode -> Frame -> publish.
+  BridgeOptions o;
+  o.from.scheme = s.scheme;
+  o.from.host = "127.0.0.1";
+  o.from.port = 0;
+  o.fps = s.fps;  // no rate estimate: every datagram gives its Frame
+  o.log = false;
+  o.subject_timeout_seconds = 60;
+  Bridge bridge(o, std::move(*MakeVendorDecoder(s.scheme)), &bridge_pub);
+  if (Status st = bridge.Open(); !st.ok()) {
+    std::fprintf(stderr, "error: %s\n", st.ToString().c_str());
+    stop.store(true);
+    floor_relay.join();
+    ::close(fd);
+    return kExitBadInput;
+  }
+  std::thread bridge_relay([&] {
+    Status st = bridge.Run(&stop);
+    (void)st;
+  });
+  // The descriptions first, to the bridge only (they give no Frame).
+  SendEach(s.prelude, bridge.port());
+  Latency floor, bridged;
+  MeasureInterleaved(s.datagrams, floor_port, floor_pub.endpoint(),
+                     "frame.floor", bridge.port(), bridge_pub.endpoint(), rate,
+                     &floor, &bridged);
+  stop.store(true);
+  floor_relay.join();
+  bridge_relay.join();
+  ::close(fd);
+  *dropped += bridge.stats().dropped_total();
+  r->floor_p50 = Percentile(floor.us, 50);
+  r->floor_p99 = Percentile(floor.us, 99);
+  r->bridge_p50 = Percentile(bridged.us, 50);
+  r->bridge_p99 = Percentile(bridged.us, 99);
+  r->added_p99 = r->bridge_p99 - r->floor_p99;
+  r->lost = floor.lost + bridged.lost;
+  return kExitOk;
+}
+
+// The bridge's own work per datagram, in process (decode, Frame,
+// publish), over `runs` runs: *wall in wall time, *cpu in the thread's CPU
+// time, microseconds. kExitOk, or kExitBadInput with the error printed.
+int MeasureBridgeWork(const EncodedStream& s, int runs,
+                      std::vector<double>* wall, std::vector<double>* cpu) {
+  for (int run = 0; run < runs; ++run) {
+    FramePublisher pub;
+    PublisherOptions p;
+    p.endpoint = "tcp://127.0.0.1:*";
+    p.sndhwm = 1 << 20;
+    if (Status st = pub.Open(p); !st.ok()) return BadInput(st);
+    BridgeOptions o;
+    o.from.scheme = s.scheme;
+    o.from.host = "127.0.0.1";
+    o.fps = s.fps;
+    o.log = false;
+    Bridge bridge(o, std::move(*MakeVendorDecoder(s.scheme)), &pub);
+    uint64_t now = 1000000;
+    for (const auto& d : s.prelude) {
+      bridge.HandleDatagram(d.data(), d.size(), now);
+    }
+    for (const auto& d : s.datagrams) {
+      const double c0 = ThreadCpuUs();
+      const auto t0 = Clock::now();
+      bridge.HandleDatagram(d.data(), d.size(), now += 2000);
+      wall->push_back(Us(t0, Clock::now()));
+      cpu->push_back(ThreadCpuUs() - c0);
+    }
+  }
+  return kExitOk;
+}
+
+// Measures one scheme: `runs` interleaved runs (a row each), their
+// medians, the in-process work; prints them and writes the --json row.
+int BenchScheme(BenchContext* ctx, const EncodedStream& s, int frames,
+                double rate, int runs) {
+  const std::string& scheme = s.scheme;
+  std::vector<RunRow> rows;
+  uint64_t dropped = 0;
+  for (int run = 0; run < runs; ++run) {
+    RunRow r;
+    if (int rc = MeasureRelaysOnce(s, rate, &r, &dropped); rc != kExitOk) {
+      return rc;
+    }
+    rows.push_back(r);
+    std::printf(
+        "  %-7s run %-2d floor p50 %7.1f p99 %7.1f us  bridge p50 %7.1f "
+        "p99 %7.1f us  added p99 %7.1f us  lost %zu\n",
+        scheme.c_str(), run + 1, r.floor_p50, r.floor_p99, r.bridge_p50,
+        r.bridge_p99, r.added_p99, r.lost);
+  }
+  auto median_of = [&rows](double RunRow::*field) {
+    std::vector<double> v;
+    for (const RunRow& r : rows) v.push_back(r.*field);
+    return Median(v);
+  };
+  size_t lost = 0;
+  for (const RunRow& r : rows) lost += r.lost;
+  const double fp50 = median_of(&RunRow::floor_p50),
+               fp99 = median_of(&RunRow::floor_p99),
+               bp50 = median_of(&RunRow::bridge_p50),
+               bp99 = median_of(&RunRow::bridge_p99),
+               added = median_of(&RunRow::added_p99);
+  std::printf(
+      "  %-7s median floor p50 %7.1f p99 %7.1f us  bridge p50 %7.1f p99 "
+      "%7.1f us  added p99 %7.1f us  (goal <= 200 us; lost %zu, %llu "
+      "dropped)\n",
+      scheme.c_str(), fp50, fp99, bp50, bp99, added, lost,
+      static_cast<unsigned long long>(dropped));
+  std::vector<double> wall, cpu;
+  if (int rc = MeasureBridgeWork(s, runs, &wall, &cpu); rc != kExitOk) {
+    return rc;
+  }
+  std::printf(
+      "  %-7s work   wall p50 %7.1f p99 %7.1f us  cpu p50 %7.1f p99 %7.1f "
+      "us  (in process, per datagram: decode, Frame, publish)\n",
+      scheme.c_str(), Percentile(wall, 50), Percentile(wall, 99),
+      Percentile(cpu, 50), Percentile(cpu, 99));
+  Json row;
+  row["workload"] = "bridge";
+  row["scheme"] = scheme;
+  row["datagrams"] = frames;
+  row["rate"] = rate;
+  row["runs"] = runs;
+  row["floor_p50_us"] = JsonFixed(fp50, 1);
+  row["floor_p99_us"] = JsonFixed(fp99, 1);
+  row["bridge_p50_us"] = JsonFixed(bp50, 1);
+  row["bridge_p99_us"] = JsonFixed(bp99, 1);
+  row["added_p99_us"] = JsonFixed(added, 1);
+  row["work_p50_us"] = JsonFixed(Percentile(wall, 50), 1);
+  row["work_p99_us"] = JsonFixed(Percentile(wall, 99), 1);
+  row["work_cpu_p50_us"] = JsonFixed(Percentile(cpu, 50), 1);
+  row["work_cpu_p99_us"] = JsonFixed(Percentile(cpu, 99), 1);
+  row["lost"] = static_cast<int64_t>(lost);
+  WriteJsonLine(ctx, row);
+  return kExitOk;
+}
+
 }  // namespace
 
 int BenchBridge(BenchContext* ctx) {
@@ -232,16 +432,10 @@ int BenchBridge(BenchContext* ctx) {
   }
   if (runs < 1 || runs > 99) return flags.UsageError("--runs must be 1 to 99");
   StatusOr<LoadedBody> b = LoadBody(file, kDefaultAmcFps);
-  if (!b.ok()) {
-    std::fprintf(stderr, "error: %s\n", b.status().ToString().c_str());
-    return kExitBadInput;
-  }
+  if (!b.ok()) return BadInput(b.status());
   const Motion& m = b->motion;
   StatusOr<std::vector<int>> map = MapToBody(m.skeleton);
-  if (!map.ok()) {
-    std::fprintf(stderr, "error: %s\n", map.status().ToString().c_str());
-    return kExitBadInput;
-  }
+  if (!map.ok()) return BadInput(map.status());
   std::printf(
       "bridge: %s, %d datagrams per relay and run at %.0f/s each, floor and "
       "bridge interleaved, %d runs, loopback\n",
@@ -249,177 +443,21 @@ int BenchBridge(BenchContext* ctx) {
   std::string rest = schemes;
   while (!rest.empty()) {
     const size_t comma = rest.find(',');
-    const std::string scheme = rest.substr(0, comma);
+    EncodedStream s;
+    s.scheme = rest.substr(0, comma);
+    s.fps = m.fps;
     rest = comma == std::string::npos ? "" : rest.substr(comma + 1);
-    if (VendorDefaultPort(scheme) == 0) {
-      return flags.UsageError("unknown scheme '" + scheme + "'");
+    if (VendorDefaultPort(s.scheme) == 0) {
+      return flags.UsageError("unknown scheme '" + s.scheme + "'");
     }
-    std::vector<std::vector<uint8_t>> prelude, datagrams;
-    if (Status st = EncodeStream(scheme, m, *map, frames, &prelude, &datagrams);
+    if (Status st =
+            EncodeStream(s.scheme, m, *map, frames, &s.prelude, &s.datagrams);
         !st.ok()) {
-      std::fprintf(stderr, "error: %s\n", st.ToString().c_str());
-      return kExitBadInput;
+      return BadInput(st);
     }
-    std::vector<RunRow> rows;
-    uint64_t dropped = 0;
-    for (int run = 0; run < runs; ++run) {
-      PublisherOptions p;
-      p.endpoint = "tcp://127.0.0.1:*";
-      p.sndhwm = 1 << 20;
-      FramePublisher floor_pub, bridge_pub;
-      for (FramePublisher* pub : {&floor_pub, &bridge_pub}) {
-        if (Status st = pub->Open(p); !st.ok()) {
-          std::fprintf(stderr, "error: %s\n", st.ToString().c_str());
-          return kExitBadInput;
-        }
-      }
-      // Floor: recv -> publish the bytes.
-      int floor_port = 0;
-      const int fd = BoundUdp(&floor_port);
-      if (fd < 0) {
-        std::fprintf(stderr, "error: no UDP socket on 127.0.0.1\n");
-        return kExitBadInput;
-      }
-      std::atomic<bool> stop{false};
-      std::thread floor_relay([&] {
-        std::vector<uint8_t> buf(65536);
-        while (!stop.load()) {
-          pollfd pf{fd, POLLIN, 0};
-          if (::poll(&pf, 1, 100) <= 0) continue;
-          const ssize_t n = ::recv(fd, buf.data(), buf.size(), 0);
-          if (n <= 0) continue;
-          floor_pub.Publish(
-              "frame.floor",
-              std::string_view(reinterpret_cast<char*>(buf.data()),
-                               static_cast<size_t>(n)));
-        }
-      });
-      // Bridge: recv -> decode -> Frame -> publish.
-      BridgeOptions o;
-      o.from.scheme = scheme;
-      o.from.host = "127.0.0.1";
-      o.from.port = 0;
-      o.fps = m.fps;  // no rate estimate: every datagram gives its Frame
-      o.log = false;
-      o.subject_timeout_seconds = 60;
-      Bridge bridge(o, std::move(*MakeVendorDecoder(scheme)), &bridge_pub);
-      if (Status st = bridge.Open(); !st.ok()) {
-        std::fprintf(stderr, "error: %s\n", st.ToString().c_str());
-        stop.store(true);
-        floor_relay.join();
-        ::close(fd);
-        return kExitBadInput;
-      }
-      std::thread bridge_relay([&] {
-        Status st = bridge.Run(&stop);
-        (void)st;
-      });
-      {
-        // The descriptions first, to the bridge only (they give no Frame).
-        const int tx = ::socket(AF_INET, SOCK_DGRAM, 0);
-        sockaddr_in to{};
-        to.sin_family = AF_INET;
-        to.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-        to.sin_port = htons(static_cast<uint16_t>(bridge.port()));
-        for (const auto& d : prelude) {
-          ::sendto(tx, d.data(), d.size(), 0, reinterpret_cast<sockaddr*>(&to),
-                   sizeof(to));
-        }
-        ::close(tx);
-      }
-      Latency floor, bridged;
-      MeasureInterleaved(datagrams, floor_port, floor_pub.endpoint(),
-                         "frame.floor", bridge.port(), bridge_pub.endpoint(),
-                         rate, &floor, &bridged);
-      stop.store(true);
-      floor_relay.join();
-      bridge_relay.join();
-      ::close(fd);
-      dropped += bridge.stats().dropped_total();
-      RunRow r;
-      r.floor_p50 = Percentile(floor.us, 50);
-      r.floor_p99 = Percentile(floor.us, 99);
-      r.bridge_p50 = Percentile(bridged.us, 50);
-      r.bridge_p99 = Percentile(bridged.us, 99);
-      r.added_p99 = r.bridge_p99 - r.floor_p99;
-      r.lost = floor.lost + bridged.lost;
-      rows.push_back(r);
-      std::printf(
-          "  %-7s run %-2d floor p50 %7.1f p99 %7.1f us  bridge p50 %7.1f "
-          "p99 %7.1f us  added p99 %7.1f us  lost %zu\n",
-          scheme.c_str(), run + 1, r.floor_p50, r.floor_p99, r.bridge_p50,
-          r.bridge_p99, r.added_p99, r.lost);
+    if (int rc = BenchScheme(ctx, s, frames, rate, runs); rc != kExitOk) {
+      return rc;
     }
-    auto median_of = [&rows](double RunRow::*field) {
-      std::vector<double> v;
-      for (const RunRow& r : rows) v.push_back(r.*field);
-      return Median(v);
-    };
-    size_t lost = 0;
-    for (const RunRow& r : rows) lost += r.lost;
-    const double fp50 = median_of(&RunRow::floor_p50),
-                 fp99 = median_of(&RunRow::floor_p99),
-                 bp50 = median_of(&RunRow::bridge_p50),
-                 bp99 = median_of(&RunRow::bridge_p99),
-                 added = median_of(&RunRow::added_p99);
-    std::printf(
-        "  %-7s median floor p50 %7.1f p99 %7.1f us  bridge p50 %7.1f p99 "
-        "%7.1f us  added p99 %7.1f us  (goal <= 200 us; lost %zu, %llu "
-        "dropped)\n",
-        scheme.c_str(), fp50, fp99, bp50, bp99, added, lost,
-        static_cast<unsigned long long>(dropped));
-    // The bridge's own work per datagram, in process (decode, Frame,
-    // publish): wall time, and the thread's CPU time.
-    std::vector<double> wall, cpu;
-    for (int run = 0; run < runs; ++run) {
-      FramePublisher pub;
-      PublisherOptions p;
-      p.endpoint = "tcp://127.0.0.1:*";
-      p.sndhwm = 1 << 20;
-      if (Status st = pub.Open(p); !st.ok()) {
-        std::fprintf(stderr, "error: %s\n", st.ToString().c_str());
-        return kExitBadInput;
-      }
-      BridgeOptions o;
-      o.from.scheme = scheme;
-      o.from.host = "127.0.0.1";
-      o.fps = m.fps;
-      o.log = false;
-      Bridge bridge(o, std::move(*MakeVendorDecoder(scheme)), &pub);
-      uint64_t now = 1000000;
-      for (const auto& d : prelude) {
-        bridge.HandleDatagram(d.data(), d.size(), now);
-      }
-      for (const auto& d : datagrams) {
-        const double c0 = ThreadCpuUs();
-        const auto t0 = Clock::now();
-        bridge.HandleDatagram(d.data(), d.size(), now += 2000);
-        wall.push_back(Us(t0, Clock::now()));
-        cpu.push_back(ThreadCpuUs() - c0);
-      }
-    }
-    std::printf(
-        "  %-7s work   wall p50 %7.1f p99 %7.1f us  cpu p50 %7.1f p99 %7.1f "
-        "us  (in process, per datagram: decode, Frame, publish)\n",
-        scheme.c_str(), Percentile(wall, 50), Percentile(wall, 99),
-        Percentile(cpu, 50), Percentile(cpu, 99));
-    Json row;
-    row["workload"] = "bridge";
-    row["scheme"] = scheme;
-    row["datagrams"] = frames;
-    row["rate"] = rate;
-    row["runs"] = runs;
-    row["floor_p50_us"] = JsonFixed(fp50, 1);
-    row["floor_p99_us"] = JsonFixed(fp99, 1);
-    row["bridge_p50_us"] = JsonFixed(bp50, 1);
-    row["bridge_p99_us"] = JsonFixed(bp99, 1);
-    row["added_p99_us"] = JsonFixed(added, 1);
-    row["work_p50_us"] = JsonFixed(Percentile(wall, 50), 1);
-    row["work_p99_us"] = JsonFixed(Percentile(wall, 99), 1);
-    row["work_cpu_p50_us"] = JsonFixed(Percentile(cpu, 50), 1);
-    row["work_cpu_p99_us"] = JsonFixed(Percentile(cpu, 99), 1);
-    row["lost"] = static_cast<int64_t>(lost);
-    WriteJsonLine(ctx, row);
   }
   return kExitOk;
 }
