@@ -1079,6 +1079,149 @@ float ClipDistance(const AnalyzedMotion& query, const AnalyzedMotion& target,
   return db.ExhaustiveHit(ViewOf(query), 0, so).distance;
 }
 
+// The median of the finite values of v (NaN when there are none).
+double FiniteMedian(const std::vector<float>& v) {
+  std::vector<double> d;
+  for (float x : v) {
+    if (std::isfinite(x)) d.push_back(x);
+  }
+  return d.empty() ? NAN : Median(d);
+}
+
+// bench variants' measurements: per sampled source file, every kind's
+// distance to it, and that of one other take of its class.
+struct VariantDistances {
+  std::vector<int> sample;               // corpus files
+  std::vector<std::vector<float>> dist;  // [sample][kind], NaN: none
+  std::vector<float> same_class;         // [sample], NaN: no other take
+};
+
+// The files with both donors, the first `files` of the entry order, and
+// their distances (computed on `threads` threads).
+VariantDistances MeasureVariantDistances(const Corpus& corpus,
+                                         const DatabaseOptions& options,
+                                         int files, int threads) {
+  const std::vector<Entry> order = EntryOrder(corpus, {});
+  std::vector<int> donor1(corpus.files.size(), -1),
+      donor2(corpus.files.size(), -1);
+  const std::vector<VariantKind>& kinds = ScaleVariantKinds();
+  for (const Entry& e : order) {
+    if (e.variant == 0 || e.upper < 0) continue;
+    (kinds[e.variant - 1].donor == 1 ? donor1 : donor2)[e.file] = e.upper;
+  }
+  VariantDistances out;
+  std::vector<int>& sample = out.sample;
+  for (int i = 0; i < static_cast<int>(corpus.files.size()) &&
+                  static_cast<int>(sample.size()) < files;
+       ++i) {
+    if (donor2[i] >= 0) sample.push_back(i);
+  }
+  std::map<std::string, std::vector<int>> by_group;
+  for (int i = 0; i < static_cast<int>(corpus.files.size()); ++i) {
+    const std::string& name = corpus.files[i].input.name;
+    by_group[name.substr(0, name.find('/')) + "|" + corpus.files[i].input.label]
+        .push_back(i);
+  }
+  // Per sampled file: every kind's distance, and one other take of its class
+  // (the next in the group's order, cyclically).
+  out.dist.assign(sample.size(), std::vector<float>(kinds.size(), NAN));
+  out.same_class.assign(sample.size(), NAN);
+  ParallelFor(static_cast<int>(sample.size()), threads, [&](int k) {
+    const int f = sample[k];
+    const AnalyzedMotion source = AnalyzeMotion(corpus.files[f].body, options);
+    for (size_t v = 0; v < kinds.size(); ++v) {
+      const Entry e{f, static_cast<int>(v) + 1,
+                    kinds[v].donor == 0   ? -1
+                    : kinds[v].donor == 1 ? donor1[f]
+                                          : donor2[f]};
+      const AnalyzedMotion variant =
+          AnalyzeMotion(EntryBody(corpus, e), options);
+      out.dist[k][v] = ClipDistance(variant, source, options);
+    }
+    const std::string& name = corpus.files[f].input.name;
+    const std::vector<int>& group = by_group[name.substr(0, name.find('/')) +
+                                             "|" + corpus.files[f].input.label];
+    const size_t at = std::find(group.begin(), group.end(), f) - group.begin();
+    const int other = group[(at + 1) % group.size()];
+    if (other != f) {
+      out.same_class[k] = ClipDistance(
+          AnalyzeMotion(corpus.files[other].body, options), source, options);
+    }
+  });
+  return out;
+}
+
+// Prints (and writes to --json) each kind's median distance against the
+// same-class median `same`, then that of every kind.
+void PrintKindMedians(BenchContext* ctx, const VariantDistances& d,
+                      double same) {
+  const std::vector<VariantKind>& kinds = ScaleVariantKinds();
+  const size_t n = d.sample.size();
+  std::printf("%-36s %10s %10s %10s\n", "kind", "median", "vs_class",
+              "below_cls");
+  std::vector<float> all;
+  for (size_t v = 0; v < kinds.size(); ++v) {
+    std::vector<float> col;
+    int below = 0;
+    for (size_t k = 0; k < n; ++k) {
+      col.push_back(d.dist[k][v]);
+      all.push_back(d.dist[k][v]);
+      below += d.dist[k][v] < same;
+    }
+    const double m = FiniteMedian(col);
+    const std::string name =
+        VariantSuffix(kinds[v].recipe, "D" + std::to_string(kinds[v].donor));
+    std::printf("%-36s %10.4f %10.2f %10.3f\n", name.c_str(), m, m / same,
+                static_cast<double>(below) / std::max<size_t>(1, n));
+    WriteJsonLine(ctx, Json{{"workload", "variants"},
+                            {"kind", name},
+                            {"median_distance", JsonNumber(m)},
+                            {"same_class_median", JsonNumber(same)},
+                            {"files", static_cast<int>(n)}});
+  }
+  const double m = FiniteMedian(all);
+  std::printf("%-36s %10.4f %10.2f\n", "every kind", m, m / same);
+}
+
+// The median distance of the library's variants: bench query's entry order
+// (its query pool aside) up to `library` source frames; each kind's samples
+// weigh its entries there. *variants: how many variants the library holds.
+double LibraryVariantMedian(const Corpus& corpus, const VariantDistances& d,
+                            int64_t library, int64_t* variants) {
+  const std::vector<VariantKind>& kinds = ScaleVariantKinds();
+  std::vector<int64_t> count(kinds.size() + 1, 0);
+  {
+    const std::vector<int> pool = QueryPool(corpus, 20, 800);
+    int64_t frames = 0;
+    for (const Entry& e : EntryOrder(corpus, pool)) {
+      if (frames >= library) break;
+      frames += EntryFrames(corpus, e);
+      ++count[e.variant];
+    }
+  }
+  std::vector<std::pair<float, double>> weighted;
+  double total = 0;
+  for (size_t v = 0; v < kinds.size(); ++v) {
+    for (size_t k = 0; k < d.sample.size(); ++k) {
+      if (!std::isfinite(d.dist[k][v]) || count[v + 1] == 0) continue;
+      weighted.emplace_back(d.dist[k][v], static_cast<double>(count[v + 1]));
+      total += count[v + 1];
+    }
+  }
+  std::sort(weighted.begin(), weighted.end());
+  double acc = 0, wm = NAN;
+  for (const auto& [dist, w] : weighted) {
+    acc += w;
+    if (acc >= total / 2) {
+      wm = dist;
+      break;
+    }
+  }
+  *variants = 0;
+  for (size_t v = 1; v < count.size(); ++v) *variants += count[v];
+  return wm;
+}
+
 int RunVariantDistances(BenchContext* ctx) {
   Flags flags("kinematch bench variants [options]",
               "the frame-DTW distance of each ScaleVariantKinds() kind to its "
@@ -1109,127 +1252,19 @@ int RunVariantDistances(BenchContext* ctx) {
     std::fprintf(stderr, "error: %s\n", s.ToString().c_str());
     return kExitBadInput;
   }
-  // The files: those with both donors, the first `files` of the order.
-  const std::vector<Entry> order = EntryOrder(corpus, {});
-  std::vector<int> donor1(corpus.files.size(), -1),
-      donor2(corpus.files.size(), -1);
-  const std::vector<VariantKind>& kinds = ScaleVariantKinds();
-  for (const Entry& e : order) {
-    if (e.variant == 0 || e.upper < 0) continue;
-    (kinds[e.variant - 1].donor == 1 ? donor1 : donor2)[e.file] = e.upper;
-  }
-  std::vector<int> sample;
-  for (int i = 0; i < static_cast<int>(corpus.files.size()) &&
-                  static_cast<int>(sample.size()) < files;
-       ++i) {
-    if (donor2[i] >= 0) sample.push_back(i);
-  }
-  std::map<std::string, std::vector<int>> by_group;
-  for (int i = 0; i < static_cast<int>(corpus.files.size()); ++i) {
-    const std::string& name = corpus.files[i].input.name;
-    by_group[name.substr(0, name.find('/')) + "|" + corpus.files[i].input.label]
-        .push_back(i);
-  }
-  // Per sampled file: every kind's distance, and one other take of its class
-  // (the next in the group's order, cyclically).
-  std::vector<std::vector<float>> dist(sample.size(),
-                                       std::vector<float>(kinds.size(), NAN));
-  std::vector<float> same_class(sample.size(), NAN);
-  ParallelFor(static_cast<int>(sample.size()), threads, [&](int k) {
-    const int f = sample[k];
-    const AnalyzedMotion source = AnalyzeMotion(corpus.files[f].body, options);
-    for (size_t v = 0; v < kinds.size(); ++v) {
-      const Entry e{f, static_cast<int>(v) + 1,
-                    kinds[v].donor == 0   ? -1
-                    : kinds[v].donor == 1 ? donor1[f]
-                                          : donor2[f]};
-      const AnalyzedMotion variant =
-          AnalyzeMotion(EntryBody(corpus, e), options);
-      dist[k][v] = ClipDistance(variant, source, options);
-    }
-    const std::string& name = corpus.files[f].input.name;
-    const std::vector<int>& group = by_group[name.substr(0, name.find('/')) +
-                                             "|" + corpus.files[f].input.label];
-    const size_t at = std::find(group.begin(), group.end(), f) - group.begin();
-    const int other = group[(at + 1) % group.size()];
-    if (other != f) {
-      same_class[k] = ClipDistance(
-          AnalyzeMotion(corpus.files[other].body, options), source, options);
-    }
-  });
-  auto median_of = [](std::vector<float> v) {
-    std::vector<double> d;
-    for (float x : v) {
-      if (std::isfinite(x)) d.push_back(x);
-    }
-    return d.empty() ? NAN : Median(d);
-  };
-  const double same = median_of(same_class);
+  const VariantDistances d =
+      MeasureVariantDistances(corpus, options, files, threads);
+  const double same = FiniteMedian(d.same_class);
   std::printf(
       "variants:  %zu source files with two splice donors; distance = "
       "frame DTW, clip against clip, per query frame (exhaustive search's "
       "distance, no hub correction)\n",
-      sample.size());
+      d.sample.size());
   std::printf("same class, two different takes: median %.4f (%zu pairs)\n",
-              same, sample.size());
-  std::printf("%-36s %10s %10s %10s\n", "kind", "median", "vs_class",
-              "below_cls");
-  std::vector<float> all;
-  for (size_t v = 0; v < kinds.size(); ++v) {
-    std::vector<float> col;
-    int below = 0;
-    for (size_t k = 0; k < sample.size(); ++k) {
-      col.push_back(dist[k][v]);
-      all.push_back(dist[k][v]);
-      below += dist[k][v] < same;
-    }
-    const double m = median_of(col);
-    const std::string name =
-        VariantSuffix(kinds[v].recipe, "D" + std::to_string(kinds[v].donor));
-    std::printf(
-        "%-36s %10.4f %10.2f %10.3f\n", name.c_str(), m, m / same,
-        static_cast<double>(below) / std::max<size_t>(1, sample.size()));
-    WriteJsonLine(ctx, Json{{"workload", "variants"},
-                            {"kind", name},
-                            {"median_distance", JsonNumber(m)},
-                            {"same_class_median", JsonNumber(same)},
-                            {"files", static_cast<int>(sample.size())}});
-  }
-  const double m = median_of(all);
-  std::printf("%-36s %10.4f %10.2f\n", "every kind", m, m / same);
-  // The library's variants: bench query's entry order (its query pool
-  // aside) up to `library` source frames; each kind's samples weigh its
-  // entries there.
-  std::vector<int64_t> count(kinds.size() + 1, 0);
-  {
-    const std::vector<int> pool = QueryPool(corpus, 20, 800);
-    int64_t frames = 0;
-    for (const Entry& e : EntryOrder(corpus, pool)) {
-      if (frames >= library) break;
-      frames += EntryFrames(corpus, e);
-      ++count[e.variant];
-    }
-  }
-  std::vector<std::pair<float, double>> weighted;
-  double total = 0;
-  for (size_t v = 0; v < kinds.size(); ++v) {
-    for (size_t k = 0; k < sample.size(); ++k) {
-      if (!std::isfinite(dist[k][v]) || count[v + 1] == 0) continue;
-      weighted.emplace_back(dist[k][v], static_cast<double>(count[v + 1]));
-      total += count[v + 1];
-    }
-  }
-  std::sort(weighted.begin(), weighted.end());
-  double acc = 0, wm = NAN;
-  for (const auto& [d, w] : weighted) {
-    acc += w;
-    if (acc >= total / 2) {
-      wm = d;
-      break;
-    }
-  }
+              same, d.sample.size());
+  PrintKindMedians(ctx, d, same);
   int64_t variants = 0;
-  for (size_t v = 1; v < count.size(); ++v) variants += count[v];
+  const double wm = LibraryVariantMedian(corpus, d, library, &variants);
   std::printf(
       "library of %lld source frames: %lld variants; their median distance "
       "to the source %.4f = %.2f x the same-class median\n",
