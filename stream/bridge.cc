@@ -279,56 +279,47 @@ int Bridge::HandleDatagram(const uint8_t* data, size_t size, uint64_t now_us) {
   return sent;
 }
 
-int Bridge::HandleFrame(VendorFrame* frame, uint64_t now_us) {
-  {
-    std::lock_guard<std::mutex> lock(stats_mu_);
-    ++stats_.frames_decoded;
+Bridge::Subject* Bridge::FindOrAddSubject(const std::string& subject,
+                                          uint64_t now_us) {
+  auto it = subjects_.find(subject);
+  if (it != subjects_.end()) return it->second.get();
+  if (subjects_.size() >= static_cast<size_t>(options_.max_subjects)) {
+    Count("too_large",
+          "subject '" + subject.substr(0, 64) + "' over the limit of " +
+              std::to_string(options_.max_subjects) + " subjects",
+          now_us);
+    return nullptr;
   }
-  if (frame->skeleton == nullptr ||
-      frame->positions.size() != frame->skeleton->names.size() * 3 ||
-      frame->skeleton->names.empty()) {
-    Count("malformed", "a decoded frame without a matching skeleton", now_us);
-    return 0;
+  auto s = std::make_unique<Subject>();
+  s->session = SessionName(subject);
+  s->fps = options_.fps;
+  if (auto seq = last_seq_.find(s->session); seq != last_seq_.end()) {
+    s->seq = seq->second;
   }
-  auto it = subjects_.find(frame->subject);
-  if (it == subjects_.end()) {
-    if (subjects_.size() >= static_cast<size_t>(options_.max_subjects)) {
-      Count("too_large",
-            "subject '" + frame->subject.substr(0, 64) +
-                "' over the limit of " + std::to_string(options_.max_subjects) +
-                " subjects",
-            now_us);
-      return 0;
-    }
-    auto s = std::make_unique<Subject>();
-    s->session = SessionName(frame->subject);
-    s->fps = options_.fps;
-    if (auto seq = last_seq_.find(s->session); seq != last_seq_.end()) {
-      s->seq = seq->second;
-    }
-    it = subjects_.emplace(frame->subject, std::move(s)).first;
-    std::lock_guard<std::mutex> lock(stats_mu_);
-    ++stats_.subjects;
-  }
-  Subject* s = it->second.get();
-  s->last_seen_us = now_us;
-  // Duplicates and reordering, by the vendor's frame number.
+  it = subjects_.emplace(subject, std::move(s)).first;
+  std::lock_guard<std::mutex> lock(stats_mu_);
+  ++stats_.subjects;
+  return it->second.get();
+}
+
+bool Bridge::TrackFrameNumber(Subject* s, const VendorFrame& frame,
+                              uint64_t now_us) {
   bool backwards = false;
-  if (s->have_number && !frame->ordered &&
-      frame->frame_number <= s->last_number) {
+  if (s->have_number && !frame.ordered &&
+      frame.frame_number <= s->last_number) {
     const bool restart =
-        s->backwards_run > 0 && frame->frame_number > s->backwards_last;
+        s->backwards_run > 0 && frame.frame_number > s->backwards_last;
     s->backwards_run =
         restart || s->backwards_run == 0 ? s->backwards_run + 1 : 1;
-    s->backwards_last = frame->frame_number;
+    s->backwards_last = frame.frame_number;
     if (s->backwards_run >= kRebaseAfter) {
       s->backwards_run = 0;  // a restarted sender: take its numbers
     } else {
       backwards = true;
-      const bool dup = frame->frame_number == s->last_number;
+      const bool dup = frame.frame_number == s->last_number;
       Count(dup ? "duplicate" : "reordered",
             "session " + s->session + ": frame " +
-                std::to_string(frame->frame_number) + " after " +
+                std::to_string(frame.frame_number) + " after " +
                 std::to_string(s->last_number),
             now_us);
     }
@@ -337,51 +328,48 @@ int Bridge::HandleFrame(VendorFrame* frame, uint64_t now_us) {
   }
   if (!backwards) {
     s->have_number = true;
-    s->last_number = frame->frame_number;
+    s->last_number = frame.frame_number;
   }
-  if (!frame->problem.empty()) {
-    Count(VendorDropReason(frame->problem),
-          "session " + s->session + ": " + frame->problem, now_us);
-  } else if (FindBadPosition(frame->positions.data(),
-                             frame->positions.size()) >= 0) {
-    Count("non_finite", "session " + s->session + ": a position is not finite",
-          now_us);
+  return backwards;
+}
+
+void Bridge::PublishBackwards(const Subject& s, const VendorFrame& frame,
+                              uint64_t now_us) {
+  // serve drops a seq at or below the last and tells the client.
+  if (s.seq == 0) return;
+  const std::string topic = FrameTopic(s.session);
+  FrameData d;
+  d.session = s.session;
+  d.seq = s.seq;
+  d.capture_time_us = now_us;
+  d.fps = static_cast<float>(s.fps);
+  d.positions = frame.positions.data();
+  d.num_positions = frame.positions.size();
+  publisher_->Publish(topic, encoder_.EncodeFrame(d));
+}
+
+void Bridge::TakeSkeleton(Subject* s, const VendorFrame& frame,
+                          uint64_t now_us) {
+  if (frame.skeleton == s->vendor_skeleton ||
+      (s->vendor_skeleton != nullptr &&
+       *frame.skeleton == *s->vendor_skeleton)) {
+    return;
   }
-  if (backwards) {
-    // serve drops a seq at or below the last and tells the client.
-    if (s->seq == 0) return 0;
-    const std::string topic = FrameTopic(s->session);
-    FrameData d;
-    d.session = s->session;
-    d.seq = s->seq;
-    d.capture_time_us = now_us;
-    d.fps = static_cast<float>(s->fps);
-    d.positions = frame->positions.data();
-    d.num_positions = frame->positions.size();
-    publisher_->Publish(topic, encoder_.EncodeFrame(d));
-    return 0;
+  if (!s->waiting.empty() &&
+      !(*s->waiting.back().skeleton == *frame.skeleton)) {
+    s->waiting.clear();  // the rig changed before the rate was known
+    s->times.clear();
   }
-  if (frame->skeleton != s->vendor_skeleton &&
-      (s->vendor_skeleton == nullptr ||
-       !(*frame->skeleton == *s->vendor_skeleton))) {
-    if (!s->waiting.empty() &&
-        !(*s->waiting.back().skeleton == *frame->skeleton)) {
-      s->waiting.clear();  // the rig changed before the rate was known
-      s->times.clear();
-    }
-    s->vendor_skeleton = frame->skeleton;
-    s->skeleton.names = frame->skeleton->names;
-    s->skeleton.parents = frame->skeleton->parents;
-    s->skeleton.offsets.assign(frame->skeleton->names.size(),
-                               Eigen::Vector3f::Zero());
-    s->skeleton_changed = true;
-    LogRig(*s, now_us);
-  }
-  if (s->fps <= 0 && frame->fps > 0 && SourceFpsInRange(frame->fps)) {
-    s->fps = frame->fps;
-  }
-  if (s->fps > 0) return Publish(s, *frame, now_us);
-  // Estimate the rate from the first frames' times.
+  s->vendor_skeleton = frame.skeleton;
+  s->skeleton.names = frame.skeleton->names;
+  s->skeleton.parents = frame.skeleton->parents;
+  s->skeleton.offsets.assign(frame.skeleton->names.size(),
+                             Eigen::Vector3f::Zero());
+  s->skeleton_changed = true;
+  LogRig(*s, now_us);
+}
+
+int Bridge::EstimateRate(Subject* s, VendorFrame* frame, uint64_t now_us) {
   s->times.push_back(frame->timestamp_s >= 0 ? frame->timestamp_s
                                              : now_us * 1e-6);
   s->waiting.push_back(std::move(*frame));
@@ -414,6 +402,43 @@ int Bridge::HandleFrame(VendorFrame* frame, uint64_t now_us) {
   s->times.clear();
   for (const VendorFrame& f : waiting) sent += Publish(s, f, now_us);
   return sent;
+}
+
+int Bridge::HandleFrame(VendorFrame* frame, uint64_t now_us) {
+  {
+    std::lock_guard<std::mutex> lock(stats_mu_);
+    ++stats_.frames_decoded;
+  }
+  if (frame->skeleton == nullptr ||
+      frame->positions.size() != frame->skeleton->names.size() * 3 ||
+      frame->skeleton->names.empty()) {
+    Count("malformed", "a decoded frame without a matching skeleton", now_us);
+    return 0;
+  }
+  Subject* s = FindOrAddSubject(frame->subject, now_us);
+  if (s == nullptr) return 0;
+  s->last_seen_us = now_us;
+  // Duplicates and reordering, by the vendor's frame number.
+  const bool backwards = TrackFrameNumber(s, *frame, now_us);
+  if (!frame->problem.empty()) {
+    Count(VendorDropReason(frame->problem),
+          "session " + s->session + ": " + frame->problem, now_us);
+  } else if (FindBadPosition(frame->positions.data(),
+                             frame->positions.size()) >= 0) {
+    Count("non_finite", "session " + s->session + ": a position is not finite",
+          now_us);
+  }
+  if (backwards) {
+    PublishBackwards(*s, *frame, now_us);
+    return 0;
+  }
+  TakeSkeleton(s, *frame, now_us);
+  if (s->fps <= 0 && frame->fps > 0 && SourceFpsInRange(frame->fps)) {
+    s->fps = frame->fps;
+  }
+  if (s->fps > 0) return Publish(s, *frame, now_us);
+  // Estimate the rate from the first frames' times.
+  return EstimateRate(s, frame, now_us);
 }
 
 int Bridge::Publish(Subject* s, const VendorFrame& frame, uint64_t now_us) {

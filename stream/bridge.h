@@ -148,6 +148,21 @@ class Bridge {
  private:
   struct Subject;
   int HandleFrame(VendorFrame* frame, uint64_t now_us);
+  // HandleFrame's steps. The subject's state, added (and counted) on its
+  // first frame; nullptr (counted too_large) beyond max_subjects.
+  Subject* FindOrAddSubject(const std::string& subject, uint64_t now_us);
+  // Follows the vendor's frame numbers; true (counted duplicate or
+  // reordered) when `frame` goes backwards and is not a restarted sender.
+  bool TrackFrameNumber(Subject* s, const VendorFrame& frame, uint64_t now_us);
+  // A backwards frame: sent again with the last seq, which serve drops and
+  // reports to its client (nothing before the first Frame).
+  void PublishBackwards(const Subject& s, const VendorFrame& frame,
+                        uint64_t now_us);
+  // Takes frame's skeleton when it differs from the subject's (a new rig).
+  void TakeSkeleton(Subject* s, const VendorFrame& frame, uint64_t now_us);
+  // Holds *frame until kFpsFrames + 1 frame times give the rate, then
+  // publishes the frames held; the Frames sent.
+  int EstimateRate(Subject* s, VendorFrame* frame, uint64_t now_us);
   int Publish(Subject* s, const VendorFrame& frame, uint64_t now_us);
   void Count(const std::string& reason, const std::string& detail,
              uint64_t now_us);
