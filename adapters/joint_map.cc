@@ -395,105 +395,141 @@ int BodyJointByName(const std::string& name) {
   return -1;
 }
 
+namespace {
+
+// Adds a joint map's entries one by one, refusing an empty rig joint, a
+// name that is no body joint, and a rig or body joint given twice; errors
+// name the map and where in it (`where`: a line number, or " \"key\"").
+class JointMapBuilder {
+ public:
+  JointMapBuilder(JointMap* map, const std::string& name)
+      : map_(map), name_(name), body_seen_(kBodyJointCount, 0) {
+    for (int b = 0; b < kBodyJointCount; ++b) {
+      valid_ += std::string(b ? ", " : "") + BodyJointName(b);
+    }
+  }
+
+  Status Add(const std::string& rig, const std::string& body,
+             const std::string& where) {
+    if (rig.empty()) {
+      return Status::Corruption(name_ + ":" + where + ": empty rig joint name");
+    }
+    const int b = BodyJointByName(body);
+    if (b < 0) {
+      return Status::Corruption(name_ + ":" + where + ": " + QuoteText(body) +
+                                " is not a body joint (one of " + valid_ + ")");
+    }
+    if (body_seen_[b]) {
+      return Status::Corruption(name_ + ":" + where + ": body joint " +
+                                BodyJointName(b) + " is given twice");
+    }
+    for (const auto& e : map_->entries) {
+      if (e.first == rig) {
+        return Status::Corruption(name_ + ":" + where + ": rig joint " +
+                                  QuoteText(rig) + " is given twice");
+      }
+    }
+    body_seen_[b] = 1;
+    map_->entries.emplace_back(rig, b);
+    return Status::Ok();
+  }
+
+ private:
+  JointMap* map_;
+  std::string name_;
+  std::string valid_;  // the body joint names, for the error
+  std::vector<char> body_seen_;
+};
+
+// The JSON form: one object of "rig joint": "body joint" pairs.
+Status ParseJsonJointMap(const std::string& text, const std::string& name,
+                         JointMapBuilder* add) {
+  // nlohmann's object keeps the last of duplicate keys: the parser
+  // callback sees every key of the top-level object, so a rig joint given
+  // twice is refused as in CSV.
+  std::set<std::string> keys;
+  std::string duplicate;
+  const nlohmann::json::parser_callback_t on_key =
+      [&](int depth, nlohmann::json::parse_event_t event,
+          nlohmann::json& parsed) {
+        if (event == nlohmann::json::parse_event_t::key && depth == 1 &&
+            duplicate.empty() &&
+            !keys.insert(parsed.get<std::string>()).second) {
+          duplicate = parsed.get<std::string>();
+        }
+        return true;
+      };
+  nlohmann::json j = nlohmann::json::parse(text, on_key, false);
+  if (j.is_discarded() || !j.is_object()) {
+    return Status::Corruption(name +
+                              ": not a JSON object of "
+                              "\"rig joint\": \"body joint\" pairs");
+  }
+  if (!duplicate.empty()) {
+    return Status::Corruption(name + ": rig joint " + QuoteText(duplicate) +
+                              " is given twice");
+  }
+  for (auto it = j.begin(); it != j.end(); ++it) {
+    if (!it.value().is_string()) {
+      return Status::Corruption(name + ": " + QuoteText(it.key()) +
+                                ": the value must be a body joint name");
+    }
+    Status s = add->Add(it.key(), it.value().get<std::string>(),
+                        " " + QuoteText(it.key()));
+    if (!s.ok()) return s;
+  }
+  return Status::Ok();
+}
+
+// The CSV form: `rig_joint,body_joint` lines, '#' comments and blank lines
+// skipped, an optional header line.
+Status ParseCsvJointMap(const std::string& text, const std::string& name,
+                        JointMapBuilder* add) {
+  std::istringstream in(text);
+  std::string line;
+  int lineno = 0;
+  bool seen_line = false;
+  while (std::getline(in, line)) {
+    ++lineno;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    const size_t start = line.find_first_not_of(" \t");
+    if (start == std::string::npos || line[start] == '#') continue;
+    std::vector<std::string> fields;
+    std::stringstream ss(line);
+    for (std::string f; std::getline(ss, f, ',');) {
+      const size_t a = f.find_first_not_of(" \t\"");
+      const size_t z = f.find_last_not_of(" \t\"");
+      fields.push_back(a == std::string::npos ? "" : f.substr(a, z - a + 1));
+    }
+    if (!line.empty() && line.back() == ',') fields.push_back("");
+    const std::string where = std::to_string(lineno);
+    if (fields.size() != 2) {
+      return Status::Corruption(name + ":" + where +
+                                ": expected `rig_joint,body_joint`, got " +
+                                std::to_string(fields.size()) + " fields");
+    }
+    const bool first_line = !seen_line;
+    seen_line = true;
+    if (first_line && IsHeaderWord(fields[1])) continue;  // a header
+    Status s = add->Add(fields[0], fields[1], where);
+    if (!s.ok()) return s;
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
 StatusOr<JointMap> ParseJointMap(const std::string& text,
                                  const std::string& name) {
   JointMap map;
   map.name = name;
-  std::string valid;
-  for (int b = 0; b < kBodyJointCount; ++b) {
-    valid += std::string(b ? ", " : "") + BodyJointName(b);
-  }
-  std::vector<char> body_seen(kBodyJointCount, 0);
-  auto add = [&](const std::string& rig, const std::string& body,
-                 const std::string& where) -> Status {
-    if (rig.empty()) {
-      return Status::Corruption(name + ":" + where + ": empty rig joint name");
-    }
-    const int b = BodyJointByName(body);
-    if (b < 0) {
-      return Status::Corruption(name + ":" + where + ": " + QuoteText(body) +
-                                " is not a body joint (one of " + valid + ")");
-    }
-    if (body_seen[b]) {
-      return Status::Corruption(name + ":" + where + ": body joint " +
-                                BodyJointName(b) + " is given twice");
-    }
-    for (const auto& e : map.entries) {
-      if (e.first == rig) {
-        return Status::Corruption(name + ":" + where + ": rig joint " +
-                                  QuoteText(rig) + " is given twice");
-      }
-    }
-    body_seen[b] = 1;
-    map.entries.emplace_back(rig, b);
-    return Status::Ok();
-  };
+  JointMapBuilder add(&map, name);
   const size_t first = text.find_first_not_of(" \t\r\n");
-  if (first != std::string::npos && text[first] == '{') {
-    // nlohmann's object keeps the last of duplicate keys: the parser
-    // callback sees every key of the top-level object, so a rig joint given
-    // twice is refused as in CSV.
-    std::set<std::string> keys;
-    std::string duplicate;
-    const nlohmann::json::parser_callback_t on_key =
-        [&](int depth, nlohmann::json::parse_event_t event,
-            nlohmann::json& parsed) {
-          if (event == nlohmann::json::parse_event_t::key && depth == 1 &&
-              duplicate.empty() &&
-              !keys.insert(parsed.get<std::string>()).second) {
-            duplicate = parsed.get<std::string>();
-          }
-          return true;
-        };
-    nlohmann::json j = nlohmann::json::parse(text, on_key, false);
-    if (j.is_discarded() || !j.is_object()) {
-      return Status::Corruption(name +
-                                ": not a JSON object of "
-                                "\"rig joint\": \"body joint\" pairs");
-    }
-    if (!duplicate.empty()) {
-      return Status::Corruption(name + ": rig joint " + QuoteText(duplicate) +
-                                " is given twice");
-    }
-    for (auto it = j.begin(); it != j.end(); ++it) {
-      if (!it.value().is_string()) {
-        return Status::Corruption(name + ": " + QuoteText(it.key()) +
-                                  ": the value must be a body joint name");
-      }
-      Status s = add(it.key(), it.value().get<std::string>(),
-                     " " + QuoteText(it.key()));
-      if (!s.ok()) return s;
-    }
-  } else {
-    std::istringstream in(text);
-    std::string line;
-    int lineno = 0;
-    bool seen_line = false;
-    while (std::getline(in, line)) {
-      ++lineno;
-      if (!line.empty() && line.back() == '\r') line.pop_back();
-      const size_t start = line.find_first_not_of(" \t");
-      if (start == std::string::npos || line[start] == '#') continue;
-      std::vector<std::string> fields;
-      std::stringstream ss(line);
-      for (std::string f; std::getline(ss, f, ',');) {
-        const size_t a = f.find_first_not_of(" \t\"");
-        const size_t z = f.find_last_not_of(" \t\"");
-        fields.push_back(a == std::string::npos ? "" : f.substr(a, z - a + 1));
-      }
-      if (!line.empty() && line.back() == ',') fields.push_back("");
-      const std::string where = std::to_string(lineno);
-      if (fields.size() != 2) {
-        return Status::Corruption(name + ":" + where +
-                                  ": expected `rig_joint,body_joint`, got " +
-                                  std::to_string(fields.size()) + " fields");
-      }
-      const bool first_line = !seen_line;
-      seen_line = true;
-      if (first_line && IsHeaderWord(fields[1])) continue;  // a header
-      Status s = add(fields[0], fields[1], where);
-      if (!s.ok()) return s;
-    }
+  const bool json = first != std::string::npos && text[first] == '{';
+  if (Status s = json ? ParseJsonJointMap(text, name, &add)
+                      : ParseCsvJointMap(text, name, &add);
+      !s.ok()) {
+    return s;
   }
   if (map.entries.empty()) {
     return Status::Corruption(name + ": the joint map has no entries");
