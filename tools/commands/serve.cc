@@ -52,6 +52,7 @@ struct ServeFlags {
   std::vector<std::string> osc_out;  // udp://HOST:PORT, repeatable
 };
 
+// serve's flags, one registration each: a data table (long_functions.py).
 void RegisterServeFlags(Flags* flags_ptr, ServeFlags* f) {
   Flags& flags = *flags_ptr;
   ServiceOptions& o = f->service;
