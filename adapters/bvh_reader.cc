@@ -10,6 +10,7 @@
 
 #include "adapters/mapped_file.h"
 #include "adapters/text_scanner.h"
+#include "core/enum_names.h"
 #include "core/escape.h"
 
 namespace kinematch {
@@ -24,25 +25,17 @@ constexpr double kMaxBvhValue = 1e9;
 constexpr size_t kMaxJointNameBytes = 256;
 constexpr double kDegToRad = 3.14159265358979323846 / 180.0;
 
+constexpr EnumName<BvhChannel> kChannelNames[] = {
+    {BvhChannel::kXposition, "Xposition"},
+    {BvhChannel::kYposition, "Yposition"},
+    {BvhChannel::kZposition, "Zposition"},
+    {BvhChannel::kXrotation, "Xrotation"},
+    {BvhChannel::kYrotation, "Yrotation"},
+    {BvhChannel::kZrotation, "Zrotation"},
+};
+
 bool ChannelFromName(std::string_view name, BvhChannel* channel) {
-  static constexpr struct {
-    const char* name;
-    BvhChannel channel;
-  } kNames[] = {
-      {"Xposition", BvhChannel::kXposition},
-      {"Yposition", BvhChannel::kYposition},
-      {"Zposition", BvhChannel::kZposition},
-      {"Xrotation", BvhChannel::kXrotation},
-      {"Yrotation", BvhChannel::kYrotation},
-      {"Zrotation", BvhChannel::kZrotation},
-  };
-  for (const auto& entry : kNames) {
-    if (name == entry.name) {
-      *channel = entry.channel;
-      return true;
-    }
-  }
-  return false;
+  return ParseEnumName(kChannelNames, name, channel);
 }
 
 bool IsPosition(BvhChannel c) { return c <= BvhChannel::kZposition; }
@@ -434,21 +427,7 @@ bool BvhOptions::IsValid(std::string* error) const {
 }
 
 const char* BvhChannelName(BvhChannel channel) {
-  switch (channel) {
-    case BvhChannel::kXposition:
-      return "Xposition";
-    case BvhChannel::kYposition:
-      return "Yposition";
-    case BvhChannel::kZposition:
-      return "Zposition";
-    case BvhChannel::kXrotation:
-      return "Xrotation";
-    case BvhChannel::kYrotation:
-      return "Yrotation";
-    case BvhChannel::kZrotation:
-      return "Zrotation";
-  }
-  return "?";
+  return EnumNameOf(kChannelNames, channel, "?");
 }
 
 int BvhDocument::FindJoint(std::string_view name) const {

@@ -5,6 +5,8 @@
 #include <cctype>
 #include <cmath>
 
+#include "core/enum_names.h"
+
 namespace kinematch {
 
 namespace {
@@ -54,35 +56,19 @@ float PelvisHeading(const float* body) {
 
 }  // namespace
 
+constexpr EnumName<FeatureSet> kFeatureSetNames[] = {
+    {FeatureSet::kF15, "F15"},
+    {FeatureSet::kF30, "F30"},
+    {FeatureSet::kF39, "F39"},
+    {FeatureSet::kAll, "all"},
+};
+
 bool ParseFeatureSet(const std::string& name, FeatureSet* out) {
-  std::string n;
-  for (char c : name) n += static_cast<char>(std::tolower(c));
-  if (n == "f15") {
-    *out = FeatureSet::kF15;
-  } else if (n == "f30") {
-    *out = FeatureSet::kF30;
-  } else if (n == "f39") {
-    *out = FeatureSet::kF39;
-  } else if (n == "all") {
-    *out = FeatureSet::kAll;
-  } else {
-    return false;
-  }
-  return true;
+  return ParseEnumName(kFeatureSetNames, name, out, NameCase::kIgnore);
 }
 
 const char* FeatureSetName(FeatureSet set) {
-  switch (set) {
-    case FeatureSet::kF15:
-      return "F15";
-    case FeatureSet::kF30:
-      return "F30";
-    case FeatureSet::kF39:
-      return "F39";
-    case FeatureSet::kAll:
-      return "all";
-  }
-  return "?";
+  return EnumNameOf(kFeatureSetNames, set, "?");
 }
 
 const std::vector<int>& FeatureJoints(FeatureSet set) {

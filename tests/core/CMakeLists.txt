@@ -16,6 +16,7 @@ kinematch_test(core_test
     hubness_test.cc
     recall_test.cc
     recognizer_test.cc
+    enum_names_test.cc
   LIBS kinematch::core)
 
 # The live analyser against the batch one on real files (needs the readers).

@@ -6,37 +6,27 @@
 #include <cstdlib>
 
 #include "core/confidence.h"
+#include "core/enum_names.h"
 #include "tools/cli/common.h"
 
 namespace kinematch::tools {
 
 namespace {
 
-// "0"/"arcs", "1"/"frames", "2"/"corridor" (the numbers: the flag's old
+// "arcs", "frames", "corridor", and "0", "1", "2" (the flag's old
 // spelling).
+constexpr EnumName<Level2> kLevel2Names[] = {
+    {Level2::kArcs, "arcs"},         {Level2::kFrames, "frames"},
+    {Level2::kCorridor, "corridor"}, {Level2::kArcs, "0"},
+    {Level2::kFrames, "1"},          {Level2::kCorridor, "2"},
+};
+
 bool ParseLevel2(const std::string& text, Level2* out) {
-  if (text == "0" || text == "arcs") {
-    *out = Level2::kArcs;
-  } else if (text == "1" || text == "frames") {
-    *out = Level2::kFrames;
-  } else if (text == "2" || text == "corridor") {
-    *out = Level2::kCorridor;
-  } else {
-    return false;
-  }
-  return true;
+  return ParseEnumName(kLevel2Names, text, out);
 }
 
 const char* Level2Name(Level2 level2) {
-  switch (level2) {
-    case Level2::kFrames:
-      return "frames";
-    case Level2::kCorridor:
-      return "corridor";
-    case Level2::kArcs:
-      break;
-  }
-  return "arcs";
+  return EnumNameOf(kLevel2Names, level2, "arcs");
 }
 
 }  // namespace

@@ -10,6 +10,7 @@
 #include <fstream>
 #include <limits>
 
+#include "core/enum_names.h"
 #include "tools/cli/flags.h"
 
 namespace kinematch::tools::plot {
@@ -107,16 +108,10 @@ Pose PoseFromFeatures(const FeatureSequence& seq, FeatureSet set,
 }
 
 bool ParseView(const std::string& s, View* v) {
-  if (s == "side") {
-    *v = View::kSide;
-  } else if (s == "front") {
-    *v = View::kFront;
-  } else if (s == "oblique") {
-    *v = View::kOblique;
-  } else {
-    return false;
-  }
-  return true;
+  static constexpr EnumName<View> kViewNames[] = {{View::kSide, "side"},
+                                                  {View::kFront, "front"},
+                                                  {View::kOblique, "oblique"}};
+  return ParseEnumName(kViewNames, s, v);
 }
 
 void DrawPose(Document* doc, const Pose& pose, double cx, double base_y,

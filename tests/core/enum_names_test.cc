@@ -1,0 +1,65 @@
+// core/enum_names.h against hand-written expectations, and the enums whose
+// names it holds (FeatureSet here; BvhChannel, Level2 and View beside their
+// own tests' callers) spelled out by hand.
+#include "core/enum_names.h"
+
+#include <gtest/gtest.h>
+
+#include "core/features.h"
+
+namespace kinematch {
+namespace {
+
+enum class Color { kRed, kGreen, kBlue };
+
+constexpr EnumName<Color> kColors[] = {
+    {Color::kRed, "Red"}, {Color::kGreen, "green"}, {Color::kRed, "0"}};
+
+TEST(EnumNames, ParsesEachRowAndLeavesTheOutputAloneOnAMiss) {
+  Color c = Color::kBlue;
+  EXPECT_TRUE(ParseEnumName(kColors, "green", &c));
+  EXPECT_EQ(c, Color::kGreen);
+  EXPECT_TRUE(ParseEnumName(kColors, "0", &c));  // an alias
+  EXPECT_EQ(c, Color::kRed);
+  c = Color::kBlue;
+  EXPECT_FALSE(ParseEnumName(kColors, "red", &c));  // exact by default
+  EXPECT_FALSE(ParseEnumName(kColors, "gree", &c));
+  EXPECT_FALSE(ParseEnumName(kColors, "greens", &c));
+  EXPECT_FALSE(ParseEnumName(kColors, "", &c));
+  EXPECT_EQ(c, Color::kBlue);
+  EXPECT_TRUE(ParseEnumName(kColors, "rED", &c, NameCase::kIgnore));
+  EXPECT_EQ(c, Color::kRed);
+  EXPECT_TRUE(ParseEnumName(kColors, "GREEN", &c, NameCase::kIgnore));
+  EXPECT_EQ(c, Color::kGreen);
+}
+
+TEST(EnumNames, NamesAValueByItsFirstRow) {
+  EXPECT_STREQ(EnumNameOf(kColors, Color::kRed, "?"), "Red");
+  EXPECT_STREQ(EnumNameOf(kColors, Color::kGreen, "?"), "green");
+  EXPECT_STREQ(EnumNameOf(kColors, Color::kBlue, "none"), "none");
+}
+
+TEST(EnumNames, FeatureSetNamesAreTheDocumentedOnesAndParseBack) {
+  const struct {
+    FeatureSet set;
+    const char* name;
+  } expected[] = {{FeatureSet::kF15, "F15"},
+                  {FeatureSet::kF30, "F30"},
+                  {FeatureSet::kF39, "F39"},
+                  {FeatureSet::kAll, "all"}};
+  for (const auto& e : expected) {
+    EXPECT_STREQ(FeatureSetName(e.set), e.name);
+    FeatureSet parsed = FeatureSet::kF15;
+    ASSERT_TRUE(ParseFeatureSet(e.name, &parsed)) << e.name;
+    EXPECT_EQ(parsed, e.set);
+  }
+  FeatureSet parsed = FeatureSet::kF15;
+  EXPECT_TRUE(ParseFeatureSet("ALL", &parsed));
+  EXPECT_EQ(parsed, FeatureSet::kAll);
+  EXPECT_TRUE(ParseFeatureSet("f39", &parsed));
+  EXPECT_EQ(parsed, FeatureSet::kF39);
+  EXPECT_FALSE(ParseFeatureSet("F 15", &parsed));
+}
+
+}  // namespace
+}  // namespace kinematch
