@@ -7,6 +7,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstdio>
+#include <iterator>
 
 #include "adapters/mapped_file.h"
 #include "adapters/text_scanner.h"
@@ -33,6 +34,9 @@ constexpr EnumName<BvhChannel> kChannelNames[] = {
     {BvhChannel::kYrotation, "Yrotation"},
     {BvhChannel::kZrotation, "Zrotation"},
 };
+// One row per value (a table has no -Wswitch to name a new one).
+static_assert(std::size(kChannelNames) ==
+              static_cast<size_t>(BvhChannel::kZrotation) + 1);
 
 bool ChannelFromName(std::string_view name, BvhChannel* channel) {
   return ParseEnumName(kChannelNames, name, channel);

@@ -4,6 +4,7 @@
 
 #include <cstdio>
 #include <cstdlib>
+#include <iterator>
 
 #include "core/confidence.h"
 #include "core/enum_names.h"
@@ -20,6 +21,9 @@ constexpr EnumName<Level2> kLevel2Names[] = {
     {Level2::kCorridor, "corridor"}, {Level2::kArcs, "0"},
     {Level2::kFrames, "1"},          {Level2::kCorridor, "2"},
 };
+// Two rows per value, the name first.
+static_assert(std::size(kLevel2Names) ==
+              2 * (static_cast<size_t>(Level2::kCorridor) + 1));
 
 bool ParseLevel2(const std::string& text, Level2* out) {
   return ParseEnumName(kLevel2Names, text, out);
