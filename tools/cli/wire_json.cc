@@ -78,6 +78,12 @@ void Key(std::string_view key, bool first, std::string* out) {
   out->append("\":", 2);
 }
 
+// Appends ,"key":v (no comma for the first of an object).
+void Field(std::string_view key, const Json& v, bool first, std::string* out) {
+  Key(key, first, out);
+  Put(v, out);
+}
+
 }  // namespace
 
 void AppendMatchSetJson(const MatchSetData& set, std::string* out) {
@@ -85,18 +91,12 @@ void AppendMatchSetJson(const MatchSetData& set, std::string* out) {
   // document: a MatchSet goes out to WebSocket clients on the service's
   // worker thread, once per subscribed MatchSet).
   out->push_back('{');
-  Key("session", true, out);
-  Put(set.session, out);
-  Key("seq", false, out);
-  Put(set.seq, out);
-  Key("capture_time_us", false, out);
-  Put(set.capture_time_us, out);
-  Key("window_first_seq", false, out);
-  Put(set.window_first_seq, out);
-  Key("window_frames", false, out);
-  Put(set.window_frames, out);
-  Key("reason", false, out);
-  Put(wire::EnumNameMatchReason(set.reason), out);
+  Field("session", set.session, true, out);
+  Field("seq", set.seq, false, out);
+  Field("capture_time_us", set.capture_time_us, false, out);
+  Field("window_first_seq", set.window_first_seq, false, out);
+  Field("window_frames", set.window_frames, false, out);
+  Field("reason", wire::EnumNameMatchReason(set.reason), false, out);
   Key("matches", false, out);
   out->push_back('[');
   bool first = true;
@@ -104,20 +104,15 @@ void AppendMatchSetJson(const MatchSetData& set, std::string* out) {
     if (!first) out->push_back(',');
     first = false;
     out->push_back('{');
-    Key("motion", true, out);
-    Put(m.motion, out);
-    Key("start", false, out);
-    Put(m.start_frame, out);
-    Key("end", false, out);
-    Put(m.end_frame, out);
-    Key("distance", false, out);
-    Put(JsonNumber(m.distance), out);
-    Key("confidence", false, out);
-    Put(m.confidence >= 0 ? JsonFixed(m.confidence, 4) : Json(nullptr), out);
-    Key("label", false, out);
-    Put(m.label, out);
-    Key("fps", false, out);
-    Put(m.fps > 0 ? JsonNumber(m.fps) : Json(nullptr), out);
+    Field("motion", m.motion, true, out);
+    Field("start", m.start_frame, false, out);
+    Field("end", m.end_frame, false, out);
+    Field("distance", JsonNumber(m.distance), false, out);
+    Field("confidence",
+          m.confidence >= 0 ? JsonFixed(m.confidence, 4) : Json(nullptr), false,
+          out);
+    Field("label", m.label, false, out);
+    Field("fps", m.fps > 0 ? JsonNumber(m.fps) : Json(nullptr), false, out);
     out->push_back('}');
   }
   out->append("]}", 2);
