@@ -7,7 +7,6 @@
 #include <charconv>
 #include <cmath>
 #include <cstdio>
-#include <iterator>
 
 #include "adapters/mapped_file.h"
 #include "adapters/text_scanner.h"
@@ -34,9 +33,7 @@ constexpr EnumName<BvhChannel> kChannelNames[] = {
     {BvhChannel::kYrotation, "Yrotation"},
     {BvhChannel::kZrotation, "Zrotation"},
 };
-// One row per value (a table has no -Wswitch to name a new one).
-static_assert(std::size(kChannelNames) ==
-              static_cast<size_t>(BvhChannel::kZrotation) + 1);
+static_assert(OneRowPerValue(kChannelNames, BvhChannel::kZrotation));
 
 bool ChannelFromName(std::string_view name, BvhChannel* channel) {
   return ParseEnumName(kChannelNames, name, channel);

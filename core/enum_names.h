@@ -63,6 +63,19 @@ const char* EnumNameOf(const EnumName<Enum> (&table)[N], Enum value,
   return unknown;
 }
 
+// True when row i of `table` holds the enum's i-th value, 0 to `last`,
+// and there are no others: for a static_assert that a table names every
+// value of a contiguous enum once, in order (what -Wswitch checks of a
+// switch).
+template <typename Enum, size_t N>
+constexpr bool OneRowPerValue(const EnumName<Enum> (&table)[N], Enum last) {
+  if (N != static_cast<size_t>(last) + 1) return false;
+  for (size_t i = 0; i < N; ++i) {
+    if (static_cast<size_t>(table[i].value) != i) return false;
+  }
+  return true;
+}
+
 }  // namespace kinematch
 
 #endif  // KINEMATCH_CORE_ENUM_NAMES_H_

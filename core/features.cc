@@ -4,7 +4,6 @@
 #include <cassert>
 #include <cctype>
 #include <cmath>
-#include <iterator>
 
 #include "core/enum_names.h"
 
@@ -63,9 +62,7 @@ constexpr EnumName<FeatureSet> kFeatureSetNames[] = {
     {FeatureSet::kF39, "F39"},
     {FeatureSet::kAll, "all"},
 };
-// One row per value (a table has no -Wswitch to name a new one).
-static_assert(std::size(kFeatureSetNames) ==
-              static_cast<size_t>(FeatureSet::kAll) + 1);
+static_assert(OneRowPerValue(kFeatureSetNames, FeatureSet::kAll));
 
 bool ParseFeatureSet(const std::string& name, FeatureSet* out) {
   return ParseEnumName(kFeatureSetNames, name, out, NameCase::kIgnore);
