@@ -39,6 +39,20 @@ TEST(EnumNames, NamesAValueByItsFirstRow) {
   EXPECT_STREQ(EnumNameOf(kColors, Color::kBlue, "none"), "none");
 }
 
+TEST(EnumNames, OneRowPerValueWantsEveryValueOnceInOrder) {
+  constexpr EnumName<Color> kInOrder[] = {
+      {Color::kRed, "r"}, {Color::kGreen, "g"}, {Color::kBlue, "b"}};
+  constexpr EnumName<Color> kSwapped[] = {
+      {Color::kGreen, "g"}, {Color::kRed, "r"}, {Color::kBlue, "b"}};
+  constexpr EnumName<Color> kShort[] = {{Color::kRed, "r"},
+                                        {Color::kGreen, "g"}};
+  static_assert(OneRowPerValue(kInOrder, Color::kBlue));
+  static_assert(!OneRowPerValue(kSwapped, Color::kBlue));
+  static_assert(!OneRowPerValue(kShort, Color::kBlue));
+  static_assert(!OneRowPerValue(kColors, Color::kBlue));  // an alias row
+  EXPECT_TRUE(OneRowPerValue(kShort, Color::kGreen));
+}
+
 TEST(EnumNames, FeatureSetNamesAreTheDocumentedOnesAndParseBack) {
   const struct {
     FeatureSet set;
