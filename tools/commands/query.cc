@@ -242,38 +242,44 @@ int QueryPaths(const std::vector<std::string>& positional,
 }
 
 // A one-shot process's heap in transparent huge pages. Where a page fault
-// is dear (the paravirtualised VMs this is measured on: 15-25 us a fresh
+// is dear (the paravirtualised VMs this is measured on: 20-30 us a fresh
 // 4 KB page, against 0.3-2 us per 4 KB of a 2 MB page; docs/design.md,
 // "Start fast"), the few MB a query allocates (the parsed file, its
 // features, the motion names, the search's scratch) fault in as a few huge
 // pages instead of ~1,000 small ones. glibc's main arena grows by 64 MB at
 // once and is never trimmed (address space: untouched, it costs nothing),
 // every thread shares it (the index loader's too), blocks up to 32 MB come
-// from it rather than from mappings of their own, and from the first 2 MB
-// boundary on it is advised MADV_HUGEPAGE (THP's common "madvise" mode).
+// from it rather than from mappings of their own, and from a 2 MB boundary
+// on it is advised MADV_HUGEPAGE (THP's common "madvise" mode).
 // A no-op where any of that is unavailable (another allocator, THP off,
 // a sanitizer build).
-void* g_below_boundary = nullptr;  // UseHugePageHeap's block
+// UseHugePageHeap's block (volatile: a store never read, to a variable of
+// internal linkage, lets the compiler drop the malloc itself).
+void* volatile g_below_boundary = nullptr;
 void UseHugePageHeap() {
 #if defined(__GLIBC__) && defined(MADV_HUGEPAGE) && \
     !defined(__SANITIZE_ADDRESS__)
   constexpr size_t kReserve = size_t{64} << 20, kHuge = size_t{2} << 20;
+  // More than the arena's free top can hold (glibc trims a free top over
+  // M_TRIM_THRESHOLD, 128 KiB, before this sets it), so that the block
+  // below grows the arena.
+  constexpr size_t kMinBelow = size_t{1} << 20;
   mallopt(M_ARENA_MAX, 1);
   mallopt(M_MMAP_THRESHOLD, 32 << 20);
   mallopt(M_TRIM_THRESHOLD, 1 << 30);
   mallopt(M_TOP_PAD, static_cast<int>(kReserve));
   const uintptr_t begin = reinterpret_cast<uintptr_t>(sbrk(0));
-  // One allocation grows the arena by the reserve (volatile: not elided).
-  void* volatile grow = std::malloc(size_t{1} << 20);
-  std::free(grow);
+  const uintptr_t huge = (begin + kMinBelow + kHuge - 1) & ~(kHuge - 1);
+  // One block grows the arena by the reserve and fills it up to the
+  // boundary; it is never touched past its header (kept reachable: this is
+  // not a leak), so what the query allocates lands in the huge pages.
+  // malloc writes only that header and the next chunk's, just below the
+  // boundary: a page touched above it before the advice would make its
+  // 2 MB small pages for good.
+  g_below_boundary = std::malloc(huge - begin - 4096);
   const uintptr_t end = reinterpret_cast<uintptr_t>(sbrk(0));
-  const uintptr_t huge = (begin + kHuge - 1) & ~(kHuge - 1);
   if (end <= huge + kHuge) return;  // no growth, or not by sbrk
   madvise(reinterpret_cast<void*>(huge), end - huge, MADV_HUGEPAGE);
-  // The small pages before the boundary go to one block never touched past
-  // its header, so what the query allocates lands in the huge ones (kept
-  // reachable: this is not a leak).
-  if (huge - begin > 4096) g_below_boundary = std::malloc(huge - begin - 4096);
 #endif
 }
 
