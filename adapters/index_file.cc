@@ -252,17 +252,33 @@ Status CrcMismatch(const IndexSectionEntry& e, const std::string& name) {
                             std::to_string(e.offset + e.size) + ")");
 }
 
-Status CheckSectionCrc(const char* data, const IndexSectionEntry& e,
-                       const std::string& name) {
-  if (Crc32c(data + e.offset, e.size) == e.crc) return Status::Ok();
-  return CrcMismatch(e, name);
-}
+// Where a loaded file's bytes are: `file` holds them all (a mapping or a
+// copy), except the ranges that LoadIndex read into memory of its own
+// (ReadWholeSections), which are read from there instead.
+struct IndexBytes {
+  struct Range {
+    uint64_t offset, size;  // in the file
+    const char* data;       // its bytes
+  };
+  const char* file = nullptr;
+  std::vector<Range> read;  // disjoint
+
+  // The bytes of `e` (within the file: ReadIndexSections checked).
+  const char* At(const IndexSectionEntry& e) const {
+    for (const Range& r : read) {
+      if (e.offset >= r.offset && e.offset + e.size <= r.offset + r.size) {
+        return r.data + (e.offset - r.offset);
+      }
+    }
+    return file + e.offset;
+  }
+};
 
 // Per entry of `table`: whether its CRC-32C matches, for the sections
 // `load` checks (the others: true). Over 16 MiB to check, on two threads,
 // whole sections each (largest first, to the less loaded): at 10 M frames
 // the first pass over a fresh copy is most of the check (docs/operations.md).
-std::vector<char> CheckCrcs(const char* data,
+std::vector<char> CheckCrcs(const IndexBytes& data,
                             const std::vector<IndexSectionEntry>& table,
                             const IndexLoadOptions& load) {
   std::vector<char> ok(table.size(), 1);
@@ -277,7 +293,7 @@ std::vector<char> CheckCrcs(const char* data,
   auto check = [&](const std::vector<size_t>& which) {
     for (size_t t : which) {
       const IndexSectionEntry& e = table[t];
-      ok[t] = Crc32c(data + e.offset, e.size) == e.crc;
+      ok[t] = Crc32c(data.At(e), e.size) == e.crc;
     }
   };
   constexpr uint64_t kParallelBytes = uint64_t{16} << 20;
@@ -558,7 +574,7 @@ StatusOr<ConfidenceCalibration> ReadCalibration(const char* data, size_t size,
 // absent), each checked for its element size and (as `load` asks) its
 // checksum; a repeated, malformed or missing required section is an error.
 StatusOr<std::vector<const IndexSectionEntry*>> FindSections(
-    const char* data, const std::vector<IndexSectionEntry>& table,
+    const IndexBytes& data, const std::vector<IndexSectionEntry>& table,
     const std::string& name, const IndexLoadOptions& load) {
   std::vector<const IndexSectionEntry*> found(kNumSections, nullptr);
   const std::vector<char> crc_ok = CheckCrcs(data, table, load);
@@ -589,11 +605,11 @@ StatusOr<std::vector<const IndexSectionEntry*>> FindSections(
   return found;
 }
 
-// The section's bytes as an array of T (in place: the file's bytes).
+// The section's bytes as an array of T (in place: the file's bytes, or
+// LoadIndex's read of them).
 template <typename T>
-Span<T> SectionSpan(const char* data, const IndexSectionEntry& e) {
-  return Span<T>(reinterpret_cast<const T*>(data + e.offset),
-                 e.size / sizeof(T));
+Span<T> SectionSpan(const IndexBytes& data, const IndexSectionEntry& e) {
+  return Span<T>(reinterpret_cast<const T*>(data.At(e)), e.size / sizeof(T));
 }
 
 // Each motion's name, label and extents from the records and strings
@@ -624,7 +640,7 @@ Status ReadMotions(Span<MotionRecord> records, Span<char> strings,
 
 // Gives *db the tree, and the calibration, sketches and radii where the
 // file has them; the tree and the sketches borrow their arrays from `owner`.
-Status AttachIndex(const char* data,
+Status AttachIndex(const IndexBytes& data,
                    const std::vector<const IndexSectionEntry*>& found,
                    const std::string& name, const DatabaseOptions& options,
                    std::shared_ptr<const void> owner, Database* db) {
@@ -641,9 +657,8 @@ Status AttachIndex(const char* data,
   s = db->SetTree(std::move(tree));
   if (!s.ok()) return s.WithPrefix(name);
   if (found[kCalibrationSlot] != nullptr) {
-    StatusOr<ConfidenceCalibration> cal =
-        ReadCalibration(data + found[kCalibrationSlot]->offset,
-                        found[kCalibrationSlot]->size, name);
+    StatusOr<ConfidenceCalibration> cal = ReadCalibration(
+        data.At(*found[kCalibrationSlot]), found[kCalibrationSlot]->size, name);
     if (!cal.ok()) return cal.status();
     db->SetCalibration(
         std::make_shared<const ConfidenceCalibration>(std::move(*cal)));
@@ -664,25 +679,25 @@ Status AttachIndex(const char* data,
   return Status::Ok();
 }
 
-StatusOr<std::unique_ptr<Database>> ParseMapped(
-    const char* data, size_t size, std::shared_ptr<const void> owner,
-    const std::string& name, const IndexLoadOptions& load) {
-  StatusOr<std::vector<IndexSectionEntry>> table =
-      ReadIndexSections(data, size, name);
-  if (!table.ok()) return table.status();
-  if ((reinterpret_cast<uintptr_t>(data) & 7) != 0) {
+// The database of a file whose section table (ReadIndexSections) is
+// `table` and whose bytes are `data`; `owner` keeps them alive.
+StatusOr<std::unique_ptr<Database>> ParseSections(
+    const IndexBytes& data, const std::vector<IndexSectionEntry>& table,
+    std::shared_ptr<const void> owner, const std::string& name,
+    const IndexLoadOptions& load) {
+  if ((reinterpret_cast<uintptr_t>(data.file) & 7) != 0) {
     return Status::InvalidArgument(
         name + ": index bytes are not 8-byte aligned in memory");
   }
   StatusOr<std::vector<const IndexSectionEntry*>> sections =
-      FindSections(data, *table, name, load);
+      FindSections(data, table, name, load);
   if (!sections.ok()) return sections.status();
   const std::vector<const IndexSectionEntry*>& found = *sections;
   auto span_of = [&](size_t k, auto tag) {
     return SectionSpan<decltype(tag)>(data, *found[k]);
   };
 
-  Reader r(data + found[0]->offset, found[0]->size, name);
+  Reader r(data.At(*found[0]), found[0]->size, name);
   const DatabaseOptions options = ReadOptions(&r);
   if (!r.ok()) return Status::Corruption(r.error());
   if (!r.AtEnd())
@@ -711,6 +726,18 @@ StatusOr<std::unique_ptr<Database>> ParseMapped(
     return s;
   }
   return db;
+}
+
+// ParseSections of index bytes `data` (all of them, in one block).
+StatusOr<std::unique_ptr<Database>> ParseMapped(
+    const char* data, size_t size, std::shared_ptr<const void> owner,
+    const std::string& name, const IndexLoadOptions& load) {
+  StatusOr<std::vector<IndexSectionEntry>> table =
+      ReadIndexSections(data, size, name);
+  if (!table.ok()) return table.status();
+  IndexBytes bytes;
+  bytes.file = data;
+  return ParseSections(bytes, *table, std::move(owner), name, load);
 }
 
 }  // namespace
@@ -782,23 +809,6 @@ StatusOr<std::string> ReadIndexWriter(const std::string& path) {
   StatusOr<std::shared_ptr<MappedFile>> file = MappedFile::Open(path);
   if (!file.ok()) return file.status();
   return ReadIndexWriter((*file)->data(), (*file)->size(), path);
-}
-
-StatusOr<std::unique_ptr<Database>> LoadIndex(const std::string& path,
-                                              const IndexLoadOptions& options) {
-  // Faulting every page in at once pays only when every byte is read.
-  StatusOr<std::shared_ptr<MappedFile>> file = MappedFile::Open(
-      path, options.verify_checksums ? MappedFile::Populate::kAll
-                                     : MappedFile::Populate::kOnTouch);
-  if (!file.ok()) {
-    if (file.status().code() == Status::Code::kNotFound) {
-      return Status::NotFound(path + ": cannot open index");
-    }
-    return file.status();
-  }
-  const char* data = (*file)->data();
-  const size_t size = (*file)->size();
-  return ParseMapped(data, size, std::move(*file), path, options);
 }
 
 namespace {
@@ -967,7 +977,162 @@ Status CopyToAnonymous(int fd, size_t size, const std::string& path,
   return Status::Ok();
 }
 
+// The sections that a load or a one-shot search reads whole: every one
+// the load checks (the structure, the tree, the sketches, the radii), the
+// tree's points (checked finite) and the interval means (level 1 reads
+// every candidate's); 10.2 MB of the 66.8 MB 477 k-frame index. Not the
+// features and the interval arc samples (read only for the candidates
+// ranked in full) or the segment descriptors (the votes read the tree's
+// copy), nor sections this build does not know.
+bool IsReadWhole(uint32_t id) {
+  switch (static_cast<IndexSection>(id)) {
+    case IndexSection::kFeatures:
+    case IndexSection::kIntervalSamples:
+    case IndexSection::kSegmentDescriptors:
+      return false;
+    default:
+      for (const SectionSpec& spec : kSections) {
+        if (static_cast<uint32_t>(spec.id) == id) return true;
+      }
+      return false;
+  }
+}
+
+// Whether anonymous memory advised MADV_HUGEPAGE gets transparent huge
+// pages ("[always]" or "[madvise]" in sysfs; read once).
+bool HugePagesOnAdvice() {
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+  static const bool on = [] {
+    std::string mode;
+    if (!ReadRegularFile("/sys/kernel/mm/transparent_hugepage/enabled", 4096,
+                         &mode)
+             .ok()) {
+      return false;
+    }
+    return mode.find("[always]") != std::string::npos ||
+           mode.find("[madvise]") != std::string::npos;
+  }();
+  return on;
+#else
+  return false;
+#endif
+}
+
+// Anonymous memory in whole 2 MiB transparent huge pages, for the
+// sections LoadIndex reads (unmapped on destruction).
+struct HugeBuffer {
+  static constexpr size_t kHuge = size_t{2} << 20;
+  char* mapping = nullptr;  // what mmap gave (size + kHuge bytes)
+  char* data = nullptr;     // 2 MiB-aligned
+  size_t size = 0;
+  HugeBuffer() = default;
+  HugeBuffer(const HugeBuffer&) = delete;
+  HugeBuffer& operator=(const HugeBuffer&) = delete;
+  ~HugeBuffer() {
+    if (mapping != nullptr) ::munmap(mapping, size + kHuge);
+  }
+  // False (nothing allocated) where there are no huge pages to advise.
+  bool Allocate(size_t bytes) {
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+    const size_t want = (bytes + kHuge - 1) / kHuge * kHuge;
+    void* p = ::mmap(nullptr, want + kHuge, PROT_READ | PROT_WRITE,
+                     MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+    if (p == MAP_FAILED) return false;
+    mapping = static_cast<char*>(p);
+    size = want;
+    const uintptr_t at = reinterpret_cast<uintptr_t>(mapping);
+    data = reinterpret_cast<char*>((at + kHuge - 1) & ~(kHuge - 1));
+    return ::madvise(data, size, MADV_HUGEPAGE) == 0;
+#else
+    (void)bytes;
+    return false;
+#endif
+  }
+};
+
+// A mapped index and the sections LoadIndex read out of it.
+struct MappedIndex {
+  std::shared_ptr<MappedFile> file;
+  HugeBuffer read;
+};
+
+// Reads the IsReadWhole sections of `table` (neighbours less than 64 KiB
+// apart in one pread, with the bytes between) from `fd` into index->read,
+// and says where in *bytes. On this VM a page of a file mapping costs
+// 35-55 us a fault (16 pages mapped) and a fresh 4 KiB anonymous page
+// 20-30 us, while reading into huge pages costs 0.25 ms per MB
+// (docs/design.md, "Start fast"). Leaves *bytes as it is (every section
+// from the mapping) where there are no huge pages; IoError if the file
+// reads short.
+Status ReadWholeSections(int fd, const std::vector<IndexSectionEntry>& table,
+                         const std::string& path, MappedIndex* index,
+                         IndexBytes* bytes) {
+  if (!HugePagesOnAdvice()) return Status::Ok();
+  std::vector<IndexSectionEntry> whole;
+  for (const IndexSectionEntry& e : table) {
+    if (IsReadWhole(e.id) && e.size > 0) whole.push_back(e);
+  }
+  std::sort(whole.begin(), whole.end(),
+            [](const IndexSectionEntry& a, const IndexSectionEntry& b) {
+              return a.offset < b.offset;
+            });
+  constexpr uint64_t kMergeGap = uint64_t{64} << 10;
+  constexpr uint64_t kPage = 4096;
+  std::vector<IndexBytes::Range> ranges;
+  for (const IndexSectionEntry& e : whole) {
+    if (!ranges.empty() &&
+        e.offset <= ranges.back().offset + ranges.back().size + kMergeGap) {
+      ranges.back().size = e.offset + e.size - ranges.back().offset;
+    } else {
+      ranges.push_back({e.offset, e.size, nullptr});
+    }
+  }
+  uint64_t total = 0;
+  for (const IndexBytes::Range& r : ranges) {
+    total += (r.size + kPage - 1) / kPage * kPage;
+  }
+  if (ranges.empty() || !index->read.Allocate(total)) return Status::Ok();
+  char* at = index->read.data;
+  for (IndexBytes::Range& r : ranges) {
+    const size_t got = ReadAt(fd, r.offset, r.size, at);
+    if (got != r.size) return ShortRead(path, got, r.size);
+    r.data = at;
+    at += (r.size + kPage - 1) / kPage * kPage;
+  }
+  bytes->read = std::move(ranges);
+  return Status::Ok();
+}
+
 }  // namespace
+
+StatusOr<std::unique_ptr<Database>> LoadIndex(const std::string& path,
+                                              const IndexLoadOptions& options) {
+  StatusOr<RegularFile> fd = OpenRegularFile(path);
+  if (!fd.ok()) {
+    if (fd.status().code() == Status::Code::kNotFound) {
+      return Status::NotFound(path + ": cannot open index");
+    }
+    return fd.status();
+  }
+  // Faulting every page in at once pays only when every byte is read.
+  StatusOr<std::shared_ptr<MappedFile>> file = MappedFile::Map(
+      *fd, path,
+      options.verify_checksums ? MappedFile::Populate::kAll
+                               : MappedFile::Populate::kOnTouch);
+  if (!file.ok()) return file.status();
+  auto index = std::make_shared<MappedIndex>();
+  index->file = std::move(*file);
+  StatusOr<std::vector<IndexSectionEntry>> table =
+      ReadIndexSections(index->file->data(), index->file->size(), path);
+  if (!table.ok()) return table.status();
+  IndexBytes bytes;
+  bytes.file = index->file->data();
+  if (!options.verify_checksums && options.read_whole_sections) {
+    Status s = ReadWholeSections(fd->fd(), *table, path, index.get(), &bytes);
+    if (!s.ok()) return s;
+  }
+  return ParseSections(bytes, *table, std::move(index), path, options);
+}
 
 StatusOr<std::unique_ptr<Database>> LoadIndexCopy(const std::string& path) {
   return LoadIndexCopy(path, IndexCopyOptions());

@@ -113,6 +113,17 @@ struct IndexLoadOptions {
   // output) and `serve` (LoadIndexCopy, long-running) always do.
   bool verify_checksums = false;
 
+  // LoadIndex only, without verify_checksums: the sections that the load
+  // or a search reads whole (the checked ones, the tree's points and the
+  // interval means; 15 % of the 477 k-frame index) are read with pread
+  // into private transparent huge pages, instead of being faulted in from
+  // the mapping; the features, arc samples and segment descriptors stay
+  // mapped. Where a page fault is dear (the VM this is measured on: 35-55
+  // us a fault) that is several times faster (docs/design.md, "Start
+  // fast"); where the kernel gives no huge pages the whole file is mapped,
+  // as with false. The loaded database is the same either way.
+  bool read_whole_sections = true;
+
   // Every combination is valid (one flag); here so that every options
   // struct can be checked alike.
   bool IsValid(std::string* error) const;
@@ -125,8 +136,10 @@ struct IndexLoadOptions {
 };
 
 // Maps and loads an index written by SaveIndex. Only with verify_checksums
-// are the pages faulted in at once (MAP_POPULATE); otherwise a query maps
-// only the pages it reads.
+// are the pages faulted in at once (MAP_POPULATE); otherwise the sections
+// read whole are read into private memory (read_whole_sections) and a
+// query maps only the pages of the other columns it reads. IoError if the
+// file reads shorter than its mapping (changed while loading).
 StatusOr<std::unique_ptr<Database>> LoadIndex(
     const std::string& path, const IndexLoadOptions& options = {});
 

@@ -111,7 +111,13 @@ StatusOr<std::shared_ptr<MappedFile>> MappedFile::Open(const std::string& path,
                                                        Populate populate) {
   StatusOr<RegularFile> file = OpenRegularFile(path);
   if (!file.ok()) return file.status();
-  const size_t size = static_cast<size_t>(file->size());
+  return Map(*file, path, populate);
+}
+
+StatusOr<std::shared_ptr<MappedFile>> MappedFile::Map(const RegularFile& file,
+                                                      const std::string& path,
+                                                      Populate populate) {
+  const size_t size = static_cast<size_t>(file.size());
   if (size == 0) {
     return std::shared_ptr<MappedFile>(new MappedFile("", 0, false));
   }
@@ -121,7 +127,7 @@ StatusOr<std::shared_ptr<MappedFile>> MappedFile::Open(const std::string& path,
 #else
   (void)populate;
 #endif
-  void* p = ::mmap(nullptr, size, PROT_READ, flags, file->fd(), 0);
+  void* p = ::mmap(nullptr, size, PROT_READ, flags, file.fd(), 0);
   const int err = errno;  // closing `file` after this keeps the mapping
   if (p == MAP_FAILED) {
     return Status::IoError(path + ": cannot map (" + std::strerror(err) + ")");

@@ -75,6 +75,11 @@ class MappedFile {
   // An empty file maps to size() == 0 (data() is then a valid empty string).
   static StatusOr<std::shared_ptr<MappedFile>> Open(
       const std::string& path, Populate populate = Populate::kAll);
+  // Maps an open file (its size as fstat() saw it at open); `path` names it
+  // in the error. The mapping outlives `file`.
+  static StatusOr<std::shared_ptr<MappedFile>> Map(
+      const RegularFile& file, const std::string& path,
+      Populate populate = Populate::kAll);
   ~MappedFile();
   MappedFile(const MappedFile&) = delete;
   MappedFile& operator=(const MappedFile&) = delete;

@@ -654,6 +654,128 @@ TEST_F(IndexFileTest, LoadIndexVerifiesTheBulkColumnsOnlyWhenAsked) {
   std::remove(path.c_str());
 }
 
+// Whether this kernel gives transparent huge pages to memory advised
+// MADV_HUGEPAGE (what LoadIndex's read of the whole sections needs).
+bool HugePagesOnAdvice() {
+  std::ifstream f("/sys/kernel/mm/transparent_hugepage/enabled");
+  std::string mode((std::istreambuf_iterator<char>(f)),
+                   std::istreambuf_iterator<char>());
+  return mode.find("[always]") != std::string::npos ||
+         mode.find("[madvise]") != std::string::npos;
+}
+
+// The path of the file mapped where `p` lies (/proc/self/maps), "" for
+// anonymous memory.
+std::string MappingOf(const void* p) {
+  const uintptr_t at = reinterpret_cast<uintptr_t>(p);
+  std::ifstream maps("/proc/self/maps");
+  std::string line;
+  while (std::getline(maps, line)) {
+    uintptr_t begin = 0, end = 0;
+    if (std::sscanf(line.c_str(), "%lx-%lx", &begin, &end) != 2) continue;
+    if (at < begin || at >= end) continue;
+    const size_t slash = line.find('/');
+    return slash == std::string::npos ? "" : line.substr(slash);
+  }
+  return "(unmapped)";
+}
+
+// LoadIndex reads the sections a load or a search reads whole into memory
+// of its own (IndexLoadOptions::read_whole_sections): the database is the
+// one saved either way (it searches exactly like it and serializes back to
+// the file's bytes), and the features and arc samples stay in the mapping
+// (/proc/self/maps says where each column lies). The fixture's motions
+// eight times over, so that those columns are more than the 64 KiB that
+// one read spans between two whole sections.
+TEST_F(IndexFileTest, LoadIndexReadsTheWholeSectionsIntoItsOwnMemory) {
+  Database big(db_->options());
+  for (int copy = 0; copy < 8; ++copy) {
+    for (int id = 0; id < db_->num_motions(); ++id) {
+      big.Add(db_->info(id), db_->motion(id));
+    }
+  }
+  ASSERT_TRUE(big.BuildIndex().ok());
+  std::string bytes;
+  ASSERT_TRUE(SerializeIndex(big, &bytes).ok());
+  ASSERT_GT(SectionSize(bytes, IndexSection::kIntervalSamples), 64u << 10);
+  const std::string path = TempDir() + "/whole.kmi";
+  WriteAll(path, bytes);
+  IndexLoadOptions mapped_only;
+  mapped_only.read_whole_sections = false;
+  for (const IndexLoadOptions& load : {IndexLoadOptions(), mapped_only}) {
+    SCOPED_TRACE(load.read_whole_sections ? "read" : "mapped");
+    StatusOr<std::unique_ptr<Database>> loaded = LoadIndex(path, load);
+    ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
+    std::string again;
+    ASSERT_TRUE(SerializeIndex(**loaded, &again).ok());
+    EXPECT_TRUE(again == bytes);
+    for (const char* q : kQueries) {
+      const AnalyzedMotion query = Analyze(q, db_->options());
+      for (SearchMethod method :
+           {SearchMethod::kTwoLevel, SearchMethod::kExhaustive}) {
+        SearchOptions so;
+        so.method = method;
+        so.top_k = 6;
+        const std::vector<Hit> saved = big.Search(query, so, nullptr);
+        const std::vector<Hit> hits = (*loaded)->Search(query, so, nullptr);
+        ASSERT_FALSE(saved.empty());
+        ASSERT_EQ(hits.size(), saved.size()) << q;
+        for (size_t r = 0; r < saved.size(); ++r) {
+          EXPECT_EQ(hits[r].motion, saved[r].motion) << q << " rank " << r;
+          EXPECT_EQ(hits[r].start_frame, saved[r].start_frame) << q;
+          EXPECT_EQ(hits[r].end_frame, saved[r].end_frame) << q;
+          EXPECT_EQ(hits[r].distance, saved[r].distance) << q;
+        }
+      }
+    }
+    const Database::Columns& c = (*loaded)->columns();
+    EXPECT_EQ(MappingOf(c.features.data()), path);
+    EXPECT_EQ(MappingOf(c.interval_samples.data()), path);
+    const std::string whole =
+        load.read_whole_sections && HugePagesOnAdvice() ? "" : path;
+    EXPECT_EQ(MappingOf(c.intervals.data()), whole);
+    EXPECT_EQ(MappingOf(c.interval_means.data()), whole);
+    EXPECT_EQ(MappingOf(c.segments.data()), whole);
+    EXPECT_EQ(MappingOf((*loaded)->tree()->points().data()), whole);
+    EXPECT_EQ(MappingOf((*loaded)->sketches().data()), whole);
+  }
+  std::remove(path.c_str());
+}
+
+// Through LoadIndex (the whole sections read, the rest mapped), a flipped
+// first, middle or last byte of every section outside the bulk columns is
+// still a checksum mismatch naming the file and the section, as it is
+// through ParseIndex; a flipped bulk byte loads (verify_checksums checks
+// those, ExpectFlipsCaught).
+TEST_F(IndexFileTest, LoadIndexStillRefusesAFlippedByteInEveryCheckedSection) {
+  const std::string path = TempDir() + "/whole_flip.kmi";
+  int refused = 0;
+  for (uint32_t k = 0; k < SectionCount(bytes_); ++k) {
+    const uint32_t id = Get<uint32_t>(bytes_, EntryAt(k));
+    const uint64_t off = Get<uint64_t>(bytes_, EntryAt(k) + 8);
+    const uint64_t size = Get<uint64_t>(bytes_, EntryAt(k) + 16);
+    for (uint64_t at : {off, off + size / 2, off + size - 1}) {
+      SCOPED_TRACE(::testing::Message() << "section " << id << " byte " << at);
+      std::string bytes = bytes_;
+      bytes[at] ^= 0x10;
+      WriteAll(path, bytes);
+      StatusOr<std::unique_ptr<Database>> db = LoadIndex(path);
+      if (IsBulk(id, db_->options().index_unit)) {
+        EXPECT_TRUE(db.ok()) << db.status().ToString();
+        continue;
+      }
+      ASSERT_FALSE(db.ok());
+      EXPECT_EQ(db.status().code(), Status::Code::kCorruption);
+      EXPECT_CONTAINS(
+          db.status().message(),
+          path + ": checksum mismatch in section " + std::to_string(id));
+      ++refused;
+    }
+  }
+  EXPECT_EQ(refused, 3 * (static_cast<int>(SectionCount(bytes_)) - 5));
+  std::remove(path.c_str());
+}
+
 TEST_F(IndexFileTest, OnlyServesCopyKeepsTheIntervalDerivatives) {
   // A mapped one-shot load transforms candidates per match; serve's copy
   // computes every motion's derivatives once at load.
