@@ -362,7 +362,8 @@ TEST_F(CliTest, BenchLoadTimesEachProcessAgainstHelp) {
   ASSERT_EQ(r.code, 0) << Describe(r);
   for (const char* row :
        {"kinematch --help", "kinematch query ", "kinematch query --verify",
-        "baseline query", "ratio to --help", "1.00x"}) {
+        "baseline query", "ratio to --help", "1.00x",
+        "load average (1 min): "}) {
     EXPECT_CONTAINS(r.out, row);
   }
   const nlohmann::json j = nlohmann::json::parse(ReadAll(json), nullptr, false);
@@ -370,6 +371,10 @@ TEST_F(CliTest, BenchLoadTimesEachProcessAgainstHelp) {
   EXPECT_EQ(j["workload"], "load");
   EXPECT_GT(j["help_process_ms"].get<double>(), 0);
   EXPECT_GT(j["query_faults"].get<double>(), 0);
+  // The machine is shared: the load average beside the timings (Linux has
+  // one; -1 where getloadavg has none).
+  EXPECT_TRUE(j["load_average_before"].is_number());
+  EXPECT_TRUE(j["load_average_after"].is_number());
   EXPECT_NEAR(
       j["query_to_help"].get<double>(),
       j["query_process_ms"].get<double>() / j["help_process_ms"].get<double>(),

@@ -40,9 +40,8 @@ namespace kinematch::tools {
 namespace {
 
 // Wall milliseconds of one child process `argv`, output discarded; < 0 if it
-// could not run or failed.
-// Wall time of one whole process (-1 if it failed); *minor_faults (if not
-// null) gets its page faults (wait4's rusage).
+// could not run or failed. *minor_faults (if not null) gets its page faults
+// (wait4's rusage).
 double SpawnMillis(const std::vector<std::string>& argv,
                    long* minor_faults = nullptr) {
   std::vector<char*> cargv;
@@ -154,51 +153,57 @@ bool TimeProcesses(int repeat, std::vector<ProcessRow>* rows) {
   return true;
 }
 
-}  // namespace
-
-int BenchLoad(BenchContext* ctx) {
-  Flags flags(
-      "kinematch bench load --index INDEX [options]",
-      "Index load time in process, and whole `kinematch query` processes.");
+// Every `bench load` flag's value.
+struct LoadFlags {
   std::string query, range, baseline, baseline_index, root = DefaultDataRoot();
   int repeat = 21, batch = 0;
-  flags.AddString(
-      "query", &query,
-      "query file (default: the first HDM05 file of the dev split)");
-  flags.AddString("range", &range,
-                  "query frames A:B, passed to `query --range`");
-  flags.AddString("root", &root, "data root (for the default query)");
-  flags.AddInt("repeat", &repeat, "runs per measurement (median)");
-  flags.AddInt("batch", &batch,
-               "also time one `query` process of this many queries (the "
-               "query file repeated; 0: no such row)");
-  flags.AddString("baseline", &baseline,
-                  "another kinematch binary to time the same way, interleaved");
-  flags.AddString("baseline-index", &baseline_index,
-                  "the index the baseline reads (default: --index)");
-  if (int rc = flags.Parse(ctx->args); rc >= 0) return rc;
-  if (ctx->index_path.empty()) return flags.UsageError("--index is required");
-  if (repeat < 1) return flags.UsageError("--repeat must be >= 1");
-  if (batch < 0 || batch > 10000) {
-    return flags.UsageError("--batch must be in [0, 10000]");
-  }
-  if (query.empty()) {
-    StatusOr<std::string> q = DefaultLoadQuery(root);
-    if (!q.ok()) {
-      std::fprintf(stderr, "error: %s\n", q.status().ToString().c_str());
-      return kExitBadInput;
-    }
-    query = *q;
-    if (query.empty())
-      return flags.UsageError("no HDM05 query in the dev split; give --query");
-  }
-  if (baseline_index.empty()) baseline_index = ctx->index_path;
 
-  LoadTimes t;
-  if (!TimeLoads(ctx->index_path, repeat, &t)) return kExitBadInput;
+  void Register(Flags* flags) {
+    flags->AddString(
+        "query", &query,
+        "query file (default: the first HDM05 file of the dev split)");
+    flags->AddString("range", &range,
+                     "query frames A:B, passed to `query --range`");
+    flags->AddString("root", &root, "data root (for the default query)");
+    flags->AddInt("repeat", &repeat, "runs per measurement (median)");
+    flags->AddInt("batch", &batch,
+                  "also time one `query` process of this many queries (the "
+                  "query file repeated; 0: no such row)");
+    flags->AddString(
+        "baseline", &baseline,
+        "another kinematch binary to time the same way, interleaved");
+    flags->AddString("baseline-index", &baseline_index,
+                     "the index the baseline reads (default: --index)");
+  }
+  // The checks, and the defaults that depend on other flags; an exit code,
+  // or -1 when fine.
+  int Check(const Flags& flags, const std::string& index) {
+    if (index.empty()) return flags.UsageError("--index is required");
+    if (repeat < 1) return flags.UsageError("--repeat must be >= 1");
+    if (batch < 0 || batch > 10000) {
+      return flags.UsageError("--batch must be in [0, 10000]");
+    }
+    if (query.empty()) {
+      StatusOr<std::string> q = DefaultLoadQuery(root);
+      if (!q.ok()) {
+        std::fprintf(stderr, "error: %s\n", q.status().ToString().c_str());
+        return kExitBadInput;
+      }
+      query = *q;
+      if (query.empty()) {
+        return flags.UsageError(
+            "no HDM05 query in the dev split; give --query");
+      }
+    }
+    if (baseline_index.empty()) baseline_index = index;
+    return -1;
+  }
+};
+
+void PrintLoadTimes(const std::string& index, const LoadTimes& t, int repeat) {
   std::printf(
       "load: %s (%.1f MB, %lld feature frames), CRC-32C %s, median of %d\n",
-      ctx->index_path.c_str(), t.bytes / 1e6, static_cast<long long>(t.frames),
+      index.c_str(), t.bytes / 1e6, static_cast<long long>(t.frames),
       Crc32cIsHardware() ? "SSE4.2" : "tables", repeat);
   std::printf(
       "  in process: map+populate %.2f ms, checksum pass %.2f ms, LoadIndex "
@@ -208,57 +213,99 @@ int BenchLoad(BenchContext* ctx) {
       Median(t.verify_ms), Median(t.copy_ms),
       Median(t.copy_ms) / Median(t.load_ms),
       Median(t.copy_ms) / (t.bytes / 1e9));
+}
 
-  // Whole processes: `kinematch --help` is the floor (exec, dynamic
-  // linking, static initialisers, exit) every command pays.
+// The whole processes timed: `kinematch --help` first (the floor every
+// command pays: exec, dynamic linking, static initialisers, exit), then
+// query, query --verify, the baseline's query (with --baseline) and a batch
+// of --batch queries in one process (its row, or rows.size(), in
+// *batch_row).
+std::vector<ProcessRow> QueryRows(const LoadFlags& f, const std::string& index,
+                                  size_t* batch_row) {
   const std::string self = SelfExe();
-  auto query_argv = [&](const std::string& bin, const std::string& index,
+  auto query_argv = [&](const std::string& bin, const std::string& idx,
                         bool verify) {
-    std::vector<std::string> a = {bin, "query", "--index", index, query};
-    if (!range.empty()) a.insert(a.end(), {"--range", range});
+    std::vector<std::string> a = {bin, "query", "--index", idx, f.query};
+    if (!f.range.empty()) a.insert(a.end(), {"--range", f.range});
     if (verify) a.push_back("--verify");
     return a;
   };
-  std::vector<ProcessRow> rows = {
-      {{self, "--help"}, {}, {}},
-      {query_argv(self, ctx->index_path, false), {}, {}},
-      {query_argv(self, ctx->index_path, true), {}, {}}};
-  if (!baseline.empty())
-    rows.push_back({query_argv(baseline, baseline_index, false), {}, {}});
-  const size_t batch_row = rows.size();
-  if (batch > 0) {
-    std::vector<std::string> a = query_argv(self, ctx->index_path, false);
-    a.insert(a.begin() + 5, batch - 1, query);  // after the first QUERY
+  std::vector<ProcessRow> rows = {{{self, "--help"}, {}, {}},
+                                  {query_argv(self, index, false), {}, {}},
+                                  {query_argv(self, index, true), {}, {}}};
+  if (!f.baseline.empty()) {
+    rows.push_back({query_argv(f.baseline, f.baseline_index, false), {}, {}});
+  }
+  *batch_row = rows.size();
+  if (f.batch > 0) {
+    std::vector<std::string> a = query_argv(self, index, false);
+    a.insert(a.begin() + 5, f.batch - 1, f.query);  // after the first QUERY
     rows.push_back({a, {}, {}});
   }
-  if (!TimeProcesses(repeat, &rows)) return kExitBadInput;
+  return rows;
+}
+
+// The process rows' medians and ratios to --help; the batch's time per
+// query beyond --help (0 without --batch).
+double PrintQueryRows(const LoadFlags& f, const std::vector<ProcessRow>& rows,
+                      size_t batch_row) {
   const double help = Median(rows[0].ms);
   std::printf(
       "  processes (query %s%s%s), median wall time, page faults, "
       "ratio to --help:\n",
-      query.c_str(), range.empty() ? "" : " --range ", range.c_str());
+      f.query.c_str(), f.range.empty() ? "" : " --range ", f.range.c_str());
   const char* names[] = {"kinematch --help", "kinematch query",
                          "kinematch query --verify", "baseline query"};
   for (size_t k = 0; k < rows.size(); ++k) {
     const std::string name =
-        k == batch_row && batch > 0
-            ? "query, " + std::to_string(batch) + " in one process"
-            : names[k];
+        k == batch_row ? "query, " + std::to_string(f.batch) + " in one process"
+                       : names[k];
     std::printf(
         "    %-26s %7.1f ms %7.0f faults %5.2fx%s\n", name.c_str(),
         Median(rows[k].ms), Median(rows[k].faults), Median(rows[k].ms) / help,
-        k == 3 && !baseline.empty() ? (" (" + baseline + ")").c_str() : "");
+        k == 3 && !f.baseline.empty() ? (" (" + f.baseline + ")").c_str() : "");
   }
-  double per_query_batch = 0;
-  if (batch > 0) {
-    // What each query adds beyond the process floor: alone, and in a batch.
-    per_query_batch = (Median(rows[batch_row].ms) - help) / batch;
-    std::printf(
-        "  per query beyond --help: %.2f ms alone, %.2f ms in a batch of %d "
-        "(%.1fx)\n",
-        Median(rows[1].ms) - help, per_query_batch, batch,
-        (Median(rows[1].ms) - help) / per_query_batch);
-  }
+  if (f.batch == 0) return 0;
+  // What each query adds beyond the process floor: alone, and in a batch.
+  const double per_query_batch = (Median(rows[batch_row].ms) - help) / f.batch;
+  std::printf(
+      "  per query beyond --help: %.2f ms alone, %.2f ms in a batch of %d "
+      "(%.1fx)\n",
+      Median(rows[1].ms) - help, per_query_batch, f.batch,
+      (Median(rows[1].ms) - help) / per_query_batch);
+  return per_query_batch;
+}
+
+// The machine's 1-minute load average (getloadavg), -1 if unknown.
+double LoadAverage() {
+  double avg[1] = {-1};
+  return getloadavg(avg, 1) == 1 ? avg[0] : -1;
+}
+
+}  // namespace
+
+int BenchLoad(BenchContext* ctx) {
+  Flags flags(
+      "kinematch bench load --index INDEX [options]",
+      "Index load time in process, and whole `kinematch query` processes.");
+  LoadFlags f;
+  f.Register(&flags);
+  if (int rc = flags.Parse(ctx->args); rc >= 0) return rc;
+  if (int rc = f.Check(flags, ctx->index_path); rc >= 0) return rc;
+  const double load_before = LoadAverage();
+
+  LoadTimes t;
+  if (!TimeLoads(ctx->index_path, f.repeat, &t)) return kExitBadInput;
+  PrintLoadTimes(ctx->index_path, t, f.repeat);
+  size_t batch_row = 0;
+  std::vector<ProcessRow> rows = QueryRows(f, ctx->index_path, &batch_row);
+  if (!TimeProcesses(f.repeat, &rows)) return kExitBadInput;
+  const double per_query_batch = PrintQueryRows(f, rows, batch_row);
+  const double load_after = LoadAverage();
+  std::printf("  load average (1 min): %.2f before, %.2f after\n", load_before,
+              load_after);
+
+  const double help = Median(rows[0].ms);
   Json row;
   row["workload"] = "load";
   row["index"] = ctx->index_path;
@@ -274,11 +321,13 @@ int BenchLoad(BenchContext* ctx) {
   row["help_faults"] = JsonFixed(Median(rows[0].faults), 0);
   row["query_faults"] = JsonFixed(Median(rows[1].faults), 0);
   row["baseline_process_ms"] =
-      JsonFixed(!baseline.empty() ? Median(rows[3].ms) : 0.0, 3);
-  row["batch"] = batch;
+      JsonFixed(!f.baseline.empty() ? Median(rows[3].ms) : 0.0, 3);
+  row["batch"] = f.batch;
   row["batch_process_ms"] =
-      JsonFixed(batch > 0 ? Median(rows[batch_row].ms) : 0.0, 3);
+      JsonFixed(f.batch > 0 ? Median(rows[batch_row].ms) : 0.0, 3);
   row["batch_per_query_ms"] = JsonFixed(per_query_batch, 3);
+  row["load_average_before"] = JsonFixed(load_before, 2);
+  row["load_average_after"] = JsonFixed(load_after, 2);
   WriteJsonLine(ctx, row);
   return kExitOk;
 }
