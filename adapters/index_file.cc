@@ -753,22 +753,81 @@ StatusOr<std::unique_ptr<Database>> ParseIndex(
   return ParseMapped(data, size, std::move(copy), name, options);
 }
 
+namespace {
+
+// Writes to `fd` in whole 2 MiB pieces at 2 MiB-aligned file offsets (the
+// last one shorter), staging what comes in smaller parts: the page cache
+// then takes the new file in 2 MiB folios where the file system can (ext4
+// and xfs on Linux 6.x), so that a reader mapping it (MappedFile) faults in
+// 2 MiB at a time.
+class ChunkedWriter {
+ public:
+  static constexpr size_t kChunk = size_t{2} << 20;
+  explicit ChunkedWriter(int fd) : fd_(fd) {}
+
+  void Write(const char* p, size_t n) {
+    while (n > 0 && error_ == 0) {
+      if (staged_.empty() && n >= kChunk) {  // at a chunk boundary
+        const size_t whole = n / kChunk * kChunk;
+        WriteAll(p, whole);
+        p += whole;
+        n -= whole;
+        continue;
+      }
+      if (staged_.capacity() < kChunk) staged_.reserve(kChunk);
+      const size_t take = std::min(n, kChunk - staged_.size());
+      staged_.insert(staged_.end(), p, p + take);
+      p += take;
+      n -= take;
+      if (staged_.size() == kChunk) Flush();
+    }
+  }
+  // errno of the first failed write, or 0.
+  int Finish() {
+    Flush();
+    return error_;
+  }
+
+ private:
+  void Flush() {
+    WriteAll(staged_.data(), staged_.size());
+    staged_.clear();
+  }
+  void WriteAll(const char* p, size_t n) {
+    while (n > 0 && error_ == 0) {
+      const ssize_t w = ::write(fd_, p, n);
+      if (w < 0 && errno == EINTR) continue;
+      if (w <= 0) {
+        error_ = w < 0 ? errno : EIO;
+        return;
+      }
+      p += w;
+      n -= static_cast<size_t>(w);
+    }
+  }
+
+  int fd_;
+  int error_ = 0;
+  std::vector<char> staged_;
+};
+
+}  // namespace
+
 Status SaveIndex(const Database& db, const std::string& path) {
   if (!db.has_index()) return Status::InvalidArgument("database has no index");
   FileLayout layout;
   LayOut(db, &layout);  // the columns are written from where they lie
   const std::string tmp = path + ".tmp." + std::to_string(::getpid());
-  {
-    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
-    if (!f) return Status::IoError(tmp + ": cannot open for writing");
-    Emit(layout, [&f](const char* p, size_t n) {
-      f.write(p, static_cast<std::streamsize>(n));
-    });
-    f.flush();
-    if (!f) {
-      std::remove(tmp.c_str());
-      return Status::IoError(tmp + ": write failed");
-    }
+  const int fd =
+      ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0666);
+  if (fd < 0) return Status::IoError(tmp + ": cannot open for writing");
+  ChunkedWriter out(fd);
+  Emit(layout, [&out](const char* p, size_t n) { out.Write(p, n); });
+  int err = out.Finish();
+  if (::close(fd) != 0 && err == 0) err = errno;
+  if (err != 0) {
+    std::remove(tmp.c_str());
+    return Status::IoError(tmp + ": write failed (" + std::strerror(err) + ")");
   }
   if (std::rename(tmp.c_str(), path.c_str()) != 0) {
     std::remove(tmp.c_str());
@@ -1127,7 +1186,10 @@ StatusOr<std::unique_ptr<Database>> LoadIndex(const std::string& path,
   if (!table.ok()) return table.status();
   IndexBytes bytes;
   bytes.file = index->file->data();
-  if (!options.verify_checksums && options.read_whole_sections) {
+  // Where the file is mapped in 2 MiB pages, reading it costs less than a
+  // copy would.
+  if (!options.verify_checksums && options.read_whole_sections &&
+      !index->file->FirstHugePageMapped()) {
     Status s = ReadWholeSections(fd->fd(), *table, path, index.get(), &bytes);
     if (!s.ok()) return s;
   }

@@ -2,11 +2,13 @@
 
 #include <fcntl.h>
 #include <sys/mman.h>
+#include <sys/resource.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <cerrno>
+#include <cstdint>
 #include <cstring>
 #include <utility>
 
@@ -114,6 +116,43 @@ StatusOr<std::shared_ptr<MappedFile>> MappedFile::Open(const std::string& path,
   return Map(*file, path, populate);
 }
 
+namespace {
+
+constexpr size_t kHugePage = size_t{2} << 20;
+
+// Maps `size` bytes of fd read-only at a kHugePage-aligned address (a
+// reservation of size + kHugePage, the file mapped over its aligned part,
+// the slack returned), so that a file offset that is a multiple of 2 MiB
+// is too in memory: where the page cache holds the file in 2 MiB folios a
+// fault maps a whole one (a PMD). MAP_FAILED on failure.
+void* MapAligned(int fd, size_t size) {
+  void* reserved = ::mmap(nullptr, size + kHugePage, PROT_NONE,
+                          MAP_PRIVATE | MAP_ANONYMOUS | MAP_NORESERVE, -1, 0);
+  if (reserved == MAP_FAILED) return MAP_FAILED;
+  const uintptr_t r = reinterpret_cast<uintptr_t>(reserved);
+  const uintptr_t at = (r + kHugePage - 1) & ~(kHugePage - 1);
+  void* p = ::mmap(reinterpret_cast<void*>(at), size, PROT_READ,
+                   MAP_PRIVATE | MAP_FIXED, fd, 0);
+  const int err = errno;
+  if (p == MAP_FAILED) {
+    ::munmap(reserved, size + kHugePage);
+    errno = err;
+    return MAP_FAILED;
+  }
+  // The slack on either side, in whole pages (mmap rounds lengths up).
+  const size_t page = static_cast<size_t>(::sysconf(_SC_PAGESIZE));
+  const uintptr_t reserved_end =
+      r + (size + kHugePage + page - 1) / page * page;
+  const uintptr_t end = at + (size + page - 1) / page * page;
+  if (at > r) ::munmap(reserved, at - r);
+  if (reserved_end > end) {
+    ::munmap(reinterpret_cast<void*>(end), reserved_end - end);
+  }
+  return p;
+}
+
+}  // namespace
+
 StatusOr<std::shared_ptr<MappedFile>> MappedFile::Map(const RegularFile& file,
                                                       const std::string& path,
                                                       Populate populate) {
@@ -121,6 +160,23 @@ StatusOr<std::shared_ptr<MappedFile>> MappedFile::Map(const RegularFile& file,
   if (size == 0) {
     return std::shared_ptr<MappedFile>(new MappedFile("", 0, false));
   }
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+  if (size >= kHugePage) {
+    void* p = MapAligned(file.fd(), size);
+    if (p == MAP_FAILED) {
+      return Status::IoError(path + ": cannot map (" + std::strerror(errno) +
+                             ")");
+    }
+    // Advised before any page is touched (a fault before it maps small
+    // pages, and a cold read ahead fills 2 MiB folios only for it).
+    ::madvise(p, size, MADV_HUGEPAGE);
+#ifdef MADV_POPULATE_READ
+    if (populate == Populate::kAll) ::madvise(p, size, MADV_POPULATE_READ);
+#endif
+    return std::shared_ptr<MappedFile>(
+        new MappedFile(static_cast<const char*>(p), size, true));
+  }
+#endif
   int flags = MAP_PRIVATE;
 #ifdef MAP_POPULATE
   if (populate == Populate::kAll) flags |= MAP_POPULATE;
@@ -134,6 +190,22 @@ StatusOr<std::shared_ptr<MappedFile>> MappedFile::Map(const RegularFile& file,
   }
   return std::shared_ptr<MappedFile>(
       new MappedFile(static_cast<const char*>(p), size, true));
+}
+
+bool MappedFile::FirstHugePageMapped() const {
+#if defined(__linux__) && defined(RUSAGE_THREAD)
+  if (size_ < kHugePage) return false;
+  struct rusage before, after;
+  volatile char sink = data_[0];  // maps the first page (or 2 MiB)
+  if (::getrusage(RUSAGE_THREAD, &before) != 0) return false;
+  sink = data_[kHugePage / 2];  // past the 64 KiB a fault maps around
+  (void)sink;
+  if (::getrusage(RUSAGE_THREAD, &after) != 0) return false;
+  return after.ru_minflt == before.ru_minflt &&
+         after.ru_majflt == before.ru_majflt;
+#else
+  return false;
+#endif
 }
 
 MappedFile::~MappedFile() {

@@ -8,7 +8,13 @@
 // faulting them one by one when every byte is read (a checksum pass);
 // kOnTouch maps only the pages a reader touches (the kernel's fault-around
 // maps up to 16 cached pages a fault), which is faster when most are never
-// read (a one-shot query).
+// read (a one-shot query). A file of 2 MiB or more is mapped at a 2 MiB-
+// aligned address and advised MADV_HUGEPAGE (Linux) before any page is
+// touched: where the page cache holds it in 2 MiB folios (SaveIndex writes
+// an index so; a cold file read through such a mapping is read ahead so),
+// a fault maps 2 MiB at once. On the VM this is measured on, touching every
+// page of the 66.8 MB 477 k-frame index then costs 1-1.5 ms against 60-100
+// ms through small pages (docs/design.md, "Start fast").
 //
 // OpenRegularFile() and ReadRegularFile() are how every file the programs
 // read is opened (indexes, keys, joint maps, motion files): open() with
@@ -86,6 +92,13 @@ class MappedFile {
 
   const char* data() const { return data_; }
   size_t size() const { return size_; }
+
+  // Whether the first 2 MiB of the file are mapped by one huge page (the
+  // page cache holds them as one 2 MiB folio; see the class comment):
+  // touches a byte at 0 and at 1 MiB, and says whether the second took no
+  // page fault of this thread (getrusage). False for a smaller file, or
+  // where that cannot be told.
+  bool FirstHugePageMapped() const;
 
  private:
   MappedFile(const char* data, size_t size, bool mapped)

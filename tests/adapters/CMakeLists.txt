@@ -6,6 +6,7 @@ kinematch_test(adapters_test
     motion_io_test.cc
     index_file_test.cc
     index_calibration_test.cc
+    mapped_file_test.cc
   LIBS kinematch::adapters kinematch::core)
 
 add_subdirectory(wire)

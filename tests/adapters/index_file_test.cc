@@ -288,6 +288,45 @@ TEST_F(IndexFileTest, SaveThenLoadKeepsEveryMotion) {
   }
 }
 
+// SaveIndex writes in 2 MiB pieces through a staging buffer (index_file.cc
+// ChunkedWriter): a file of several pieces, whose sections start and end
+// anywhere in them, holds exactly SerializeIndex's bytes, and loads (its
+// mapping 2 MiB-aligned) to the saved database.
+TEST_F(IndexFileTest, SaveIndexWritesEveryByteOfAFileOfSeveralPieces) {
+  Database big(db_->options());
+  for (int copy = 0; copy < 96; ++copy) {
+    for (int id = 0; id < db_->num_motions(); ++id) {
+      big.Add(db_->info(id), db_->motion(id));
+    }
+  }
+  ASSERT_TRUE(big.BuildIndex().ok());
+  std::string bytes;
+  ASSERT_TRUE(SerializeIndex(big, &bytes).ok());
+  ASSERT_GT(bytes.size(), size_t{2} * (2 << 20));
+  const std::string path = TempDir() + "/pieces.kmi";
+  ASSERT_TRUE(SaveIndex(big, path).ok());
+  EXPECT_TRUE(ReadAll(path) == bytes);
+  for (const IndexLoadOptions& load :
+       {IndexLoadOptions(), IndexLoadOptions::Verified()}) {
+    StatusOr<std::unique_ptr<Database>> loaded = LoadIndex(path, load);
+    ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
+    std::string again;
+    ASSERT_TRUE(SerializeIndex(**loaded, &again).ok());
+    EXPECT_TRUE(again == bytes);
+    const AnalyzedMotion query = Analyze(kQueries[2], db_->options());
+    SearchOptions so;
+    so.top_k = 6;
+    const std::vector<Hit> saved = big.Search(query, so, nullptr);
+    const std::vector<Hit> hits = (*loaded)->Search(query, so, nullptr);
+    ASSERT_EQ(hits.size(), saved.size());
+    for (size_t r = 0; r < saved.size(); ++r) {
+      EXPECT_EQ(hits[r].motion, saved[r].motion) << "rank " << r;
+      EXPECT_EQ(hits[r].distance, saved[r].distance) << "rank " << r;
+    }
+  }
+  std::remove(path.c_str());
+}
+
 TEST_F(IndexFileTest, TheTreeAndSegmenterOptionsRoundTrip) {
   // DatabaseOptions holds the tree's and the segmenter's options; the file
   // keeps the fields it always kept, at the values in effect before they
