@@ -116,6 +116,10 @@ StatusOr<std::shared_ptr<MappedFile>> MappedFile::Open(const std::string& path,
   return Map(*file, path, populate);
 }
 
+#if defined(__linux__) && !defined(MADV_POPULATE_READ)
+#define MADV_POPULATE_READ 22  // Linux 5.14 (older kernels: EINVAL)
+#endif
+
 namespace {
 
 constexpr size_t kHugePage = size_t{2} << 20;
@@ -170,9 +174,13 @@ StatusOr<std::shared_ptr<MappedFile>> MappedFile::Map(const RegularFile& file,
     // Advised before any page is touched (a fault before it maps small
     // pages, and a cold read ahead fills 2 MiB folios only for it).
     ::madvise(p, size, MADV_HUGEPAGE);
-#ifdef MADV_POPULATE_READ
-    if (populate == Populate::kAll) ::madvise(p, size, MADV_POPULATE_READ);
-#endif
+    if (populate == Populate::kAll &&
+        ::madvise(p, size, MADV_POPULATE_READ) != 0) {
+      // A kernel before 5.14: fault each page in (what MAP_POPULATE did).
+      const size_t page = static_cast<size_t>(::sysconf(_SC_PAGESIZE));
+      const volatile char* bytes = static_cast<const char*>(p);
+      for (size_t at = 0; at < size; at += page) (void)bytes[at];
+    }
     return std::shared_ptr<MappedFile>(
         new MappedFile(static_cast<const char*>(p), size, true));
   }

@@ -35,11 +35,12 @@ TEST(MappedFile, HoldsEveryByteOfTheFileAtEverySizeAndPopulateMode) {
     WriteAll(path, bytes);
     for (MappedFile::Populate populate :
          {MappedFile::Populate::kAll, MappedFile::Populate::kOnTouch}) {
-      SCOPED_TRACE(::testing::Message()
-                   << size << " bytes, "
-                   << (populate == MappedFile::Populate::kAll ? "all"
-                                                              : "on touch"));
-      StatusOr<std::shared_ptr<MappedFile>> f = MappedFile::Open(path, populate);
+      SCOPED_TRACE(
+          ::testing::Message()
+          << size << " bytes, "
+          << (populate == MappedFile::Populate::kAll ? "all" : "on touch"));
+      StatusOr<std::shared_ptr<MappedFile>> f =
+          MappedFile::Open(path, populate);
       ASSERT_TRUE(f.ok()) << f.status().ToString();
       ASSERT_EQ((*f)->size(), size);
       EXPECT_TRUE(std::string((*f)->data(), (*f)->size()) == bytes);
