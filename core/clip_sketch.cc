@@ -1,6 +1,8 @@
 #include "core/clip_sketch.h"
 
 #include <algorithm>
+#include <cmath>
+#include <limits>
 
 #include "core/distance.h"
 
@@ -26,6 +28,49 @@ void ClipSketch(SeqView seq, float* out) {
 
 float SketchDistance(const float* a, const float* b, int dims) {
   return SquaredL2(a, b, kSketchFrames * dims) / kSketchFrames;
+}
+
+float SketchDtwDistance(const float* query_sketch, int query_frames,
+                        const float* clip_sketch, int clip_frames, int dims,
+                        float warp_penalty, float abandon_above, int* rows) {
+  constexpr int K = kSketchFrames;
+  constexpr float kInf = std::numeric_limits<float>::infinity();
+  const float u = static_cast<float>(query_frames) / K;
+  const float v = static_cast<float>(clip_frames) / K;
+  const float p = warp_penalty;
+  const float diag_w = std::max(u, v), diag_p = p * std::abs(u - v);
+  const float up_p = p * u, left_p = p * v;
+  // Every later query row is entered by a diagonal or an upward step.
+  const float per_row = std::min(diag_p, up_p);
+  // The bound on the raw cost (abandon_above is per query frame), a little
+  // loose so that rounding never abandons a result equal to the bound.
+  const float bound =
+      abandon_above * static_cast<float>(query_frames) * (1.0f + 1e-5f);
+  float prev[K], cur[K];
+  for (int a = 0; a < K; ++a) {
+    const float* q = query_sketch + static_cast<size_t>(a) * dims;
+    float row_min = kInf;
+    for (int b = 0; b < K; ++b) {
+      const float d =
+          SquaredL2(q, clip_sketch + static_cast<size_t>(b) * dims, dims);
+      float best;
+      if (a == 0 && b == 0) {
+        best = diag_w * d + diag_p;
+      } else {
+        best = kInf;
+        if (a > 0 && b > 0) best = prev[b - 1] + diag_w * d + diag_p;
+        if (a > 0) best = std::min(best, prev[b] + u * d + up_p);
+        if (b > 0) best = std::min(best, cur[b - 1] + v * d + left_p);
+      }
+      cur[b] = best;
+      row_min = std::min(row_min, best);
+    }
+    if (rows != nullptr) *rows = a + 1;
+    if (row_min + per_row * (K - 1 - a) > bound) return kInf;
+    std::copy(cur, cur + K, prev);
+  }
+  const float result = prev[K - 1] / static_cast<float>(query_frames);
+  return result > abandon_above ? kInf : result;
 }
 
 }  // namespace kinematch

@@ -32,6 +32,35 @@ void ClipSketch(SeqView seq, float* out);
 // linearly over the other, on the averaged frames.
 float SketchDistance(const float* a, const float* b, int dims);
 
+// Whole-clip DTW as exhaustive search scores a clip (squared L2 cells,
+// `warp_penalty` per non-diagonal step, divided by the query's frames),
+// estimated on the sketches of a query of `query_frames` and a clip of
+// `clip_frames` feature frames: DTW over the kSketchFrames x kSketchFrames
+// sketch rows, each row standing for its span of frames (u = query_frames /
+// K of the query's, v = clip_frames / K of the clip's). A step into row pair
+// (a, b) costs what the frame path through that block costs at least, with
+// the block's frames compared by their row means (d = the rows' squared L2):
+//   - diagonal (and the start): max(u, v) cells and |u - v| held frames,
+//     max(u, v) d + p |u - v|;
+//   - the query's row advancing, the clip's held: u d + p u;
+//   - the clip's row advancing, the query's held: v d + p v.
+// Why (docs/design.md, "Clip sketches"): frame DTW lets a clip much shorter
+// than the query lay its frames anywhere along it at no cost past the
+// |query - clip| held frames it pays anyway, and charges a longer one
+// max(query, clip) cells; laying the rows linearly (SketchDistance) ranks
+// short clips far behind where exhaustive search puts them. For clips of the
+// query's length the diagonal is SketchDistance exactly, and a path off it
+// pays 2 p u per detour, as frame DTW pays 2 p per frame.
+// Returns +inf when the result exceeds abandon_above (from the first row
+// that proves it: costs and penalties are >= 0); *rows
+// (if not null) = the query rows computed, kSketchFrames distance cells
+// each.
+// REQUIRES: query_frames, clip_frames > 0; warp_penalty >= 0.
+float SketchDtwDistance(const float* query_sketch, int query_frames,
+                        const float* clip_sketch, int clip_frames, int dims,
+                        float warp_penalty, float abandon_above,
+                        int* rows = nullptr);
+
 }  // namespace kinematch
 
 #endif  // KINEMATCH_CORE_CLIP_SKETCH_H_

@@ -322,6 +322,62 @@ void OrderByVotes(const SearchOptions& o, SearchScratch* s) {
   std::sort(s->order.begin(), s->order.end());
 }
 
+// The route's score of each motion matched as a clip and not excluded, in
+// motion order, into *out (Database::SketchScores), and the distance cells
+// computed into *cells, the clips scored (those left out included) into
+// *clips. With keep > 0 and the sketch DTW, a clip whose
+// score cannot be among the keep best so far is abandoned and left out: the
+// keep best are those of scoring every clip. `scratch` may be null (no
+// abandoning then).
+void ScoreSketches(const Database& db, const MotionView& query,
+                   const SearchOptions& o, size_t keep, SearchScratch* scratch,
+                   std::vector<float>* query_sketch,
+                   std::vector<std::pair<float, int>>* out, int64_t* cells,
+                   size_t* clips) {
+  out->clear();
+  *cells = 0;
+  *clips = 0;
+  if (db.sketches().empty() || o.match_mode == MatchMode::kWindow ||
+      o.match_mode == MatchMode::kPrefix) {
+    return;
+  }
+  const int d = query.dims;
+  query_sketch->resize(static_cast<size_t>(kSketchFrames) * d);
+  ClipSketch(SeqView{query.features.data(), query.num_frames, d},
+             query_sketch->data());
+  const bool abandon = o.sketch_dtw && keep > 0 && scratch != nullptr;
+  if (abandon) scratch->kept.Reset(static_cast<int>(keep));
+  for (int id = 0; id < db.num_motions(); ++id) {
+    const int frames = db.extent(id).num_frames;
+    if (frames == 0 || !o.MatchesAsClip(query.num_frames, frames)) {
+      continue;
+    }
+    if (Excluded(db, o, id)) continue;
+    ++*clips;
+    // Ranked as the search ranks hits: by the score (the hub correction of
+    // the motion's frame radius on the sketch's per-frame distance).
+    const float hub = FrameHub(db, o, id);
+    float raw;
+    if (o.sketch_dtw) {
+      const float bound =
+          abandon ? HubDistanceBound(scratch->kept.Bound(), hub) : kInf;
+      int rows = 0;
+      raw = SketchDtwDistance(query_sketch->data(), query.num_frames,
+                              db.sketch(id), frames, d,
+                              o.match.frame_warp_penalty, bound, &rows);
+      *cells += static_cast<int64_t>(rows) * kSketchFrames;
+      if (!std::isfinite(raw)) continue;  // abandoned (or not finite)
+    } else {
+      raw = SketchDistance(query_sketch->data(), db.sketch(id), d);
+      *cells += kSketchFrames;
+    }
+    const float dist = HubScore(raw, hub);
+    if (!(dist >= 0)) continue;  // a non-finite feature: never a candidate
+    if (abandon) scratch->kept.Offer(dist);
+    out->emplace_back(dist, id);
+  }
+}
+
 // The sketch_candidates clips whose sketch is closest to the query's join
 // s->order (after the voted ones, those not already there): a clip of the
 // query's kind that the votes missed is still matched. "Closest" by the
@@ -331,14 +387,26 @@ void AddSketchCandidates(const Database& db, const MotionView& query,
                          const SearchOptions& o, SearchScratch* s,
                          SearchStats* stats) {
   if (o.sketch_candidates <= 0) return;
-  db.SketchScores(query, o, &s->query_sketch, &s->sketched);
-  if (s->sketched.empty()) return;
+  // At least as many as the route keeps (the share of every motion, not
+  // only of the clips): the sketch DTW may abandon past the keep_bound-th
+  // best score so far without changing the route's choice.
+  size_t keep_bound = static_cast<size_t>(
+      std::ceil(static_cast<double>(o.sketch_share) * db.num_motions()));
+  if (o.sketch_max > 0) {
+    keep_bound = std::min(keep_bound, static_cast<size_t>(o.sketch_max));
+  }
+  keep_bound = std::max(keep_bound, static_cast<size_t>(o.sketch_candidates));
+  int64_t cells = 0;
+  size_t clips = 0;
+  ScoreSketches(db, query, o, keep_bound, s, &s->query_sketch, &s->sketched,
+                &cells, &clips);
   const int d = query.dims;
-  stats->cells += static_cast<int64_t>(s->sketched.size()) * kSketchFrames;
-  stats->cell_dims +=
-      static_cast<int64_t>(s->sketched.size()) * kSketchFrames * d;
+  stats->cells += cells;
+  stats->cell_dims += cells * d;
+  if (s->sketched.empty()) return;
+  // A share of the clips sketched, abandoned ones included.
   size_t share = static_cast<size_t>(
-      std::ceil(static_cast<double>(o.sketch_share) * s->sketched.size()));
+      std::ceil(static_cast<double>(o.sketch_share) * clips));
   if (o.sketch_max > 0)
     share = std::min(share, static_cast<size_t>(o.sketch_max));
   const size_t keep =
@@ -639,29 +707,10 @@ void Database::SketchScores(const MotionView& query,
                             const SearchOptions& options,
                             std::vector<float>* query_sketch,
                             std::vector<std::pair<float, int>>* out) const {
-  out->clear();
-  if (sketches().empty() || options.match_mode == MatchMode::kWindow ||
-      options.match_mode == MatchMode::kPrefix) {
-    return;
-  }
-  const int d = query.dims;
-  query_sketch->resize(static_cast<size_t>(kSketchFrames) * d);
-  ClipSketch(SeqView{query.features.data(), query.num_frames, d},
-             query_sketch->data());
-  for (int id = 0; id < num_motions(); ++id) {
-    const int frames = extent(id).num_frames;
-    if (frames == 0 || !options.MatchesAsClip(query.num_frames, frames)) {
-      continue;
-    }
-    if (Excluded(*this, options, id)) continue;
-    // Ranked as the search ranks hits: by the score (the hub correction of
-    // the motion's frame radius on the sketch's per-frame distance).
-    const float dist =
-        HubScore(SketchDistance(query_sketch->data(), sketch(id), d),
-                 FrameHub(*this, options, id));
-    if (!(dist >= 0)) continue;  // a non-finite feature: never a candidate
-    out->emplace_back(dist, id);
-  }
+  int64_t cells = 0;
+  size_t clips = 0;
+  ScoreSketches(*this, query, options, 0, nullptr, query_sketch, out, &cells,
+                &clips);
 }
 
 Hit Database::ExhaustiveHit(const MotionView& query, int motion,

@@ -99,6 +99,15 @@ struct SearchOptions {
   // the clips it sends to matching stay bounded at 10 M frames
   // (docs/design.md, "Scale"). At least sketch_candidates whatever the cap.
   int sketch_max = 400;
+  // How the route ranks clips: false (the default), by the rows laid
+  // linearly (SketchDistance); true, by whole-clip DTW over the sketch rows
+  // (SketchDtwDistance, core/clip_sketch.h), with the step costs of
+  // exhaustive search's clip DTW, so that a clip much shorter or longer
+  // than the query is charged as that DTW charges it (its free warping, the
+  // |query - clip| held frames, max(query, clip) cells). 8x the route's
+  // cells; measured at 10 M frames in docs/results.md, and why it is not the
+  // default in docs/design.md ("Clip sketches").
+  bool sketch_dtw = false;
   // How candidates are matched (two-level) and what a DTW step costs:
   //   - eq. 9: Sim' = w_d * Sim + w_i * sum over matched intervals of
   //     speed_ratio * weighted arc distance, per-track weights omega in

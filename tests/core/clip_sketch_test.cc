@@ -1,22 +1,30 @@
 // tests/core/clip_sketch_test.cc: clip sketches (core/clip_sketch.h) and the
 // sketch route of the candidate stage (SearchOptions::sketch_candidates).
 //
-// Oracles: hand-computed bucket means and distances; a search whose tree
-// visits one leaf but whose sketch route takes every clip ranks exactly as a
-// search whose tree visits every leaf (both then match every motion); the
-// route's cost is one cell per sketch frame of every motion matched as a
-// clip, counted by hand.
+// Oracles: hand-computed bucket means and distances; the sketch DTW
+// (SketchDtwDistance) hand-computed on small grids, never below frame DTW
+// (DtwDistance, exhaustive search's clip match) on the rows expanded to
+// frames, and ranking real clips by that DTW at least as well as the linear
+// sketch distance does (pairwise order against exhaustive search); a search
+// whose tree visits one leaf but whose sketch route takes every clip ranks
+// exactly as a search whose tree visits every leaf (both then match every
+// motion); the route's cost is one cell per sketch frame of every motion
+// matched as a clip, counted by hand.
 #include "core/clip_sketch.h"
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <limits>
 #include <memory>
+#include <random>
 #include <set>
 #include <string>
 #include <vector>
 
 #include "adapters/joint_map.h"
 #include "core/database.h"
+#include "core/ddtw.h"
 #include "core/search.h"
 #include "core/variants.h"
 #include "tests/core/real_body.h"
@@ -59,6 +67,106 @@ TEST(ClipSketch, DistanceIsTheMeanSquaredRowDistance) {
   b[0] = 2.0f;                        // row 0: 4
   b[d * (kSketchFrames - 1)] = 1.0f;  // last row: 1
   EXPECT_FLOAT_EQ(SketchDistance(a.data(), b.data(), d), 5.0f / kSketchFrames);
+}
+
+// Each of the kSketchFrames rows of `rows` (dims floats each) repeated
+// `per_row` times: the frames a sketch stands for.
+std::vector<float> Expand(const std::vector<float>& rows, int dims,
+                          int per_row) {
+  std::vector<float> frames;
+  for (int k = 0; k < kSketchFrames; ++k) {
+    for (int r = 0; r < per_row; ++r) {
+      frames.insert(frames.end(), rows.begin() + k * dims,
+                    rows.begin() + (k + 1) * dims);
+    }
+  }
+  return frames;
+}
+
+// Exhaustive search's clip match of two frame sequences: DTW with the warp
+// penalty on every non-diagonal step, per query frame.
+float FrameClipDistance(const std::vector<float>& query, int n,
+                        const std::vector<float>& clip, int m, int dims,
+                        float penalty) {
+  DtwOptions o;
+  o.warp_penalty = penalty;
+  DtwScratch scratch;
+  return DtwDistance(SeqView{query.data(), n, dims},
+                     SeqView{clip.data(), m, dims}, o, &scratch,
+                     std::numeric_limits<float>::infinity(), nullptr) /
+         n;
+}
+
+TEST(SketchDtw, AtTheQuerysLengthTheDiagonalIsTheLinearDistance) {
+  // Query rows all 0, clip rows 0..7 (dims 2): every cell of column b costs
+  // the same, so any detour from the diagonal adds cells and penalties.
+  const int d = 2;
+  std::vector<float> q(kSketchFrames * d, 0.0f), c(kSketchFrames * d);
+  for (int k = 0; k < kSketchFrames * d; ++k) c[k] = 0.25f * k;
+  for (int frames : {8, 80, 123}) {
+    EXPECT_NEAR(SketchDtwDistance(q.data(), frames, c.data(), frames, d, 0.1f,
+                                  std::numeric_limits<float>::infinity()),
+                SketchDistance(q.data(), c.data(), d), 1e-5)
+        << frames;
+  }
+}
+
+TEST(SketchDtw, AShortClipWarpsAsFrameDtwLetsIt) {
+  // Query of 80 frames: rows 0-3 at 0, rows 4-7 at 1; clip of 8 frames: row
+  // 0 at 0, rows 1-7 at 1 (u = 10 query frames a row, v = 1). Laid
+  // linearly, rows 1-3 differ: 3 / 8. The sketch DTW holds clip row 0
+  // through query rows 0-3 (three upward steps, 10 p each), then runs
+  // clip rows 1-7 over query rows 4-7 (4 diagonal steps, 3 leftward,
+  // 1 p each), every cell 0: 5 diagonals (start included) x 9 p + 30 p +
+  // 3 p = 78 p, per query frame 78 x 0.1 / 80. Frame DTW on the expanded
+  // frames pays only the 72 held frames: 7.2 / 80.
+  const std::vector<float> q = {0, 0, 0, 0, 1, 1, 1, 1};
+  const std::vector<float> c = {0, 1, 1, 1, 1, 1, 1, 1};
+  const float p = 0.1f;
+  EXPECT_FLOAT_EQ(SketchDistance(q.data(), c.data(), 1), 3.0f / 8);
+  const float sketch_dtw = SketchDtwDistance(
+      q.data(), 80, c.data(), 8, 1, p, std::numeric_limits<float>::infinity());
+  EXPECT_NEAR(sketch_dtw, 78 * p / 80, 1e-6);
+  const float frames =
+      FrameClipDistance(Expand(q, 1, 10), 80, Expand(c, 1, 1), 8, 1, p);
+  EXPECT_NEAR(frames, 72 * p / 80, 1e-6);
+  // Abandoning: +inf below the result, the result at or above it.
+  int rows = 0;
+  EXPECT_EQ(SketchDtwDistance(q.data(), 80, c.data(), 8, 1, p,
+                              sketch_dtw * 0.99f, &rows),
+            std::numeric_limits<float>::infinity());
+  EXPECT_GE(rows, 1);
+  EXPECT_LE(rows, kSketchFrames);
+  EXPECT_NEAR(SketchDtwDistance(q.data(), 80, c.data(), 8, 1, p,
+                                sketch_dtw * 1.01f, &rows),
+              sketch_dtw, 1e-6);
+  EXPECT_EQ(rows, kSketchFrames);
+}
+
+TEST(SketchDtw, IsTheCostOfAFramePathOnTheExpandedRows) {
+  // Every path of the sketch DTW is a frame path through the expanded
+  // rows costing exactly its steps' charges, so frame DTW (the cheapest
+  // frame path) is never above it. Random rows, clips from 1/8 to 3x the
+  // query's length, several penalties.
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> value(-1.0f, 1.0f);
+  const int d = 3;
+  for (int trial = 0; trial < 60; ++trial) {
+    std::vector<float> q(kSketchFrames * d), c(kSketchFrames * d);
+    for (float& x : q) x = value(rng);
+    for (float& x : c) x = value(rng);
+    const int u = 2 + trial % 7;
+    const int v = 1 + (trial * 5) % 20;
+    const float p = 0.05f * (trial % 4);
+    const int n = u * kSketchFrames, m = v * kSketchFrames;
+    const float coarse = SketchDtwDistance(
+        q.data(), n, c.data(), m, d, p, std::numeric_limits<float>::infinity());
+    const float fine =
+        FrameClipDistance(Expand(q, d, u), n, Expand(c, d, v), m, d, p);
+    EXPECT_GE(coarse, fine - 1e-5) << trial;
+    // It pays at least the |n - m| held frames and the rows' cells.
+    EXPECT_GE(coarse, p * std::abs(n - m) / n - 1e-6) << trial;
+  }
 }
 
 // Real HDM05 clips of several classes (one file each).
@@ -301,6 +409,127 @@ TEST_F(SketchRoute, SketchMaxCapsTheShareNotTheCount) {
   EXPECT_EQ(Candidates(qid, o), want);
   o.sketch_candidates = 4;  // the count above the cap: the count
   EXPECT_EQ(Candidates(qid, o), voted_and_closest(4));
+}
+
+// Every other motion by sketch DTW to motion qid (as the route with
+// sketch_dtw ranks them, no radii), closest first.
+std::vector<std::pair<float, int>> BySketchDtw(const Database& db, int qid,
+                                               float penalty) {
+  std::vector<std::pair<float, int>> order;
+  const MotionView q = db.motion(qid);
+  for (int id = 0; id < db.num_motions(); ++id) {
+    if (id == qid) continue;
+    order.emplace_back(
+        SketchDtwDistance(db.sketch(qid), q.num_frames, db.sketch(id),
+                          db.motion(id).num_frames, q.dims, penalty,
+                          std::numeric_limits<float>::infinity()),
+        id);
+  }
+  std::sort(order.begin(), order.end());
+  return order;
+}
+
+// With sketch_dtw, the route takes the clips closest by sketch DTW
+// (computed here without abandoning), whatever it abandons on the way.
+TEST_F(SketchRoute, WithSketchDtwTheRouteTakesTheClosestBySketchDtw) {
+  for (int qid : {2, 3, 7}) {
+    SCOPED_TRACE(kClips[qid]);
+    SearchOptions o = CandidateSetOptions(qid);
+    o.sketch_dtw = true;
+    o.sketch_share = 0;
+    const std::set<int> voted = Voted(qid);
+    const std::vector<std::pair<float, int>> order =
+        BySketchDtw(*db_, qid, o.match.frame_warp_penalty);
+    for (int k : {1, 2, 4}) {
+      o.sketch_candidates = k;
+      std::set<int> want = voted;
+      for (int j = 0; j < k; ++j) want.insert(order[j].second);
+      EXPECT_EQ(Candidates(qid, o), want) << k;
+    }
+    // A share counts every clip sketched, those abandoned too: ceil(0.5 x
+    // 9) = 5.
+    o.sketch_candidates = 1;
+    o.sketch_share = 0.5f;
+    std::set<int> want = voted;
+    for (int j = 0; j < 5; ++j) want.insert(order[j].second);
+    EXPECT_EQ(Candidates(qid, o), want);
+    // Database::SketchScores (what --diagnose ranks by) scores every clip.
+    std::vector<float> query_sketch;
+    std::vector<std::pair<float, int>> scores;
+    db_->SketchScores(db_->motion(qid), o, &query_sketch, &scores);
+    std::sort(scores.begin(), scores.end());
+    ASSERT_EQ(scores.size(), order.size());
+    for (size_t j = 0; j < order.size(); ++j) {
+      EXPECT_EQ(scores[j].second, order[j].second) << j;
+    }
+  }
+}
+
+// The share of pairs (i, j) that `score` orders as `truth` does.
+double Concordance(const std::vector<float>& score,
+                   const std::vector<float>& truth) {
+  int agree = 0, pairs = 0;
+  for (size_t i = 0; i < truth.size(); ++i) {
+    for (size_t j = i + 1; j < truth.size(); ++j) {
+      if (truth[i] == truth[j]) continue;
+      ++pairs;
+      agree += (score[i] < score[j]) == (truth[i] < truth[j]);
+    }
+  }
+  return pairs > 0 ? static_cast<double>(agree) / pairs : 1.0;
+}
+
+// Against exhaustive search's whole-clip DTW of real clips (every other
+// clip matched as a clip), the sketch DTW orders the clips at least as
+// well as the linear sketch distance, summed over the queries, and better
+// on the clips at most half a query's length, where the linear rows are
+// furthest from how frame DTW lays a clip.
+TEST_F(SketchRoute, SketchDtwOrdersClipsAsExhaustiveSearchDoes) {
+  double linear_all = 0, dtw_all = 0, linear_short = 0, dtw_short = 0;
+  int short_queries = 0;
+  for (int qid = 0; qid < db_->num_motions(); ++qid) {
+    const MotionView q = db_->motion(qid);
+    SearchOptions o;
+    o.match_mode = MatchMode::kClip;
+    o.hub_weight = 0;
+    std::vector<float> truth, linear, dtw, truth_s, linear_s, dtw_s;
+    for (int id = 0; id < db_->num_motions(); ++id) {
+      if (id == qid) continue;
+      const int m = db_->motion(id).num_frames;
+      const float t = db_->ExhaustiveHit(q, id, o).distance;
+      const float l = SketchDistance(db_->sketch(qid), db_->sketch(id), q.dims);
+      const float w = SketchDtwDistance(
+          db_->sketch(qid), q.num_frames, db_->sketch(id), m, q.dims,
+          o.match.frame_warp_penalty, std::numeric_limits<float>::infinity());
+      truth.push_back(t);
+      linear.push_back(l);
+      dtw.push_back(w);
+      if (2 * m <= q.num_frames) {
+        truth_s.push_back(t);
+        linear_s.push_back(l);
+        dtw_s.push_back(w);
+      }
+    }
+    linear_all += Concordance(linear, truth);
+    dtw_all += Concordance(dtw, truth);
+    if (truth_s.size() >= 3) {
+      ++short_queries;
+      linear_short += Concordance(linear_s, truth_s);
+      dtw_short += Concordance(dtw_s, truth_s);
+    }
+  }
+  RecordProperty("linear", std::to_string(linear_all));
+  RecordProperty("dtw", std::to_string(dtw_all));
+  std::printf(
+      "concordance over %d queries: linear %.3f, sketch DTW %.3f; "
+      "short clips (%d queries): %.3f, %.3f\n",
+      db_->num_motions(), linear_all / db_->num_motions(),
+      dtw_all / db_->num_motions(), short_queries,
+      linear_short / std::max(1, short_queries),
+      dtw_short / std::max(1, short_queries));
+  EXPECT_GE(dtw_all, linear_all);
+  ASSERT_GT(short_queries, 0) << "no clip is half as long as another";
+  EXPECT_GT(dtw_short, linear_short);
 }
 
 }  // namespace

@@ -39,6 +39,7 @@ void ExpectSameFlagFields(const SearchOptions& a, const SearchOptions& b) {
   EXPECT_EQ(a.sketch_candidates, b.sketch_candidates);
   EXPECT_EQ(a.sketch_share, b.sketch_share);
   EXPECT_EQ(a.sketch_max, b.sketch_max);
+  EXPECT_EQ(a.sketch_dtw, b.sketch_dtw);
   EXPECT_EQ(a.refine_top, b.refine_top);
   EXPECT_EQ(a.refine_max, b.refine_max);
   EXPECT_EQ(a.refine_share, b.refine_share);

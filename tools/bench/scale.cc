@@ -629,11 +629,16 @@ void DiagnoseQuery(const Database& db, const QuerySet& queries, size_t q,
   for (const Hit& h : db.Search(query, all, nullptr)) {
     is_cand[h.motion] = ++level2_rank;
   }
+  // How many of the returned hits are within 1 % of the exhaustive 10th.
+  const int close1 = static_cast<int>(std::lround(
+      top.size() * EpsilonRecall(ExhaustiveScores(db, query, hits, so),
+                                 dist.back(), static_cast<int>(top.size()),
+                                 0.01)));
   std::printf(
-      "  q%zu %s: %d frames, %zu segments, %d intervals, %zu hits, "
-      "exhaustive top:",
+      "  q%zu %s: %d frames, %zu segments, %d intervals, %zu hits (%d "
+      "within 1 %%), exhaustive top:",
       q, queries.names[q].c_str(), query.seq.num_frames, query.segments.size(),
-      query.num_intervals(), hits.size());
+      query.num_intervals(), hits.size(), close1);
   for (size_t k = 0; k < top.size(); ++k) {
     std::printf(" %.3f%s", dist[k],
                 Returned(hits, top[k]) ? ""
@@ -908,6 +913,7 @@ void WriteQueryJson(BenchContext* ctx, const char* workload, const char* fs,
                 {"sketch_candidates", r.options.sketch_candidates},
                 {"sketch_share", JsonNumber(r.options.sketch_share)},
                 {"sketch_max", r.options.sketch_max},
+                {"sketch_dtw", r.options.sketch_dtw},
                 {"corridor_intervals", r.options.match.corridor_intervals}});
 }
 

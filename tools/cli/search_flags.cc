@@ -93,6 +93,10 @@ void SearchFlags::Register(Flags* flags, bool tuning) {
   flags->AddFloat("clip-ratio", &o.clip_max_ratio,
                   "--match auto: longest motion matched as a clip, in query "
                   "lengths");
+  flags->AddBool("sketch-dtw", &o.sketch_dtw,
+                 "rank the sketch route's clips by DTW over their sketch "
+                 "rows, charged as exhaustive clip DTW is (default: the rows "
+                 "laid linearly)");
   flags->AddFloat("value-weight", &o.match.value_weight,
                   "level-1 value term weight");
   flags->AddFloat("frame-warp-penalty", &o.match.frame_warp_penalty,
