@@ -46,25 +46,56 @@ float SketchDtwDistance(const float* query_sketch, int query_frames,
   // loose so that rounding never abandons a result equal to the bound.
   const float bound =
       abandon_above * static_cast<float>(query_frames) * (1.0f + 1e-5f);
-  float prev[K], cur[K];
+  // The clip's rows transposed (dimension-major, K floats each), so that one
+  // query row's distances to all K clip rows are one vectorisable loop;
+  // wider sketches take the per-pair distance.
+  constexpr int kMaxDims = 64;
+  float clip_t[kMaxDims * K];
+  const bool transposed = dims <= kMaxDims;
+  if (transposed) {
+    for (int b = 0; b < K; ++b) {
+      for (int j = 0; j < dims; ++j) {
+        clip_t[j * K + b] = clip_sketch[static_cast<size_t>(b) * dims + j];
+      }
+    }
+  }
+  float prev[K], cur[K], dist[K];
   for (int a = 0; a < K; ++a) {
     const float* q = query_sketch + static_cast<size_t>(a) * dims;
-    float row_min = kInf;
-    for (int b = 0; b < K; ++b) {
-      const float d =
-          SquaredL2(q, clip_sketch + static_cast<size_t>(b) * dims, dims);
-      float best;
-      if (a == 0 && b == 0) {
-        best = diag_w * d + diag_p;
-      } else {
-        best = kInf;
-        if (a > 0 && b > 0) best = prev[b - 1] + diag_w * d + diag_p;
-        if (a > 0) best = std::min(best, prev[b] + u * d + up_p);
-        if (b > 0) best = std::min(best, cur[b - 1] + v * d + left_p);
+    if (transposed) {
+      for (int b = 0; b < K; ++b) dist[b] = 0.0f;
+      for (int j = 0; j < dims; ++j) {
+        const float x = q[j];
+        const float* column = clip_t + j * K;
+        for (int b = 0; b < K; ++b) {
+          const float t = column[b] - x;
+          dist[b] += t * t;
+        }
       }
-      cur[b] = best;
-      row_min = std::min(row_min, best);
+    } else {
+      for (int b = 0; b < K; ++b) {
+        dist[b] =
+            SquaredL2(q, clip_sketch + static_cast<size_t>(b) * dims, dims);
+      }
     }
+    // Row 0 starts at (0, 0) and runs left to right; later rows come from
+    // the row below (diagonal or upward) or their left neighbour.
+    if (a == 0) {
+      cur[0] = diag_w * dist[0] + diag_p;
+      for (int b = 1; b < K; ++b) {
+        cur[b] = cur[b - 1] + (v * dist[b] + left_p);
+      }
+    } else {
+      cur[0] = prev[0] + (u * dist[0] + up_p);
+      for (int b = 1; b < K; ++b) {
+        const float from_below =
+            std::min(prev[b - 1] + (diag_w * dist[b] + diag_p),
+                     prev[b] + (u * dist[b] + up_p));
+        cur[b] = std::min(from_below, cur[b - 1] + (v * dist[b] + left_p));
+      }
+    }
+    float row_min = cur[0];
+    for (int b = 1; b < K; ++b) row_min = std::min(row_min, cur[b]);
     if (rows != nullptr) *rows = a + 1;
     if (row_min + per_row * (K - 1 - a) > bound) return kInf;
     std::copy(cur, cur + K, prev);
