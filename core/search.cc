@@ -353,26 +353,30 @@ void ScoreSketches(const Database& db, const MotionView& query,
       continue;
     }
     if (Excluded(db, o, id)) continue;
-    ++*clips;
     // Ranked as the search ranks hits: by the score (the hub correction of
-    // the motion's frame radius on the sketch's per-frame distance).
+    // the motion's frame radius on the sketch's per-frame distance). A
+    // non-finite feature (a NaN score) is never a candidate nor counted.
     const float hub = FrameHub(db, o, id);
-    float raw;
+    float dist;
     if (o.sketch_dtw) {
       const float bound =
           abandon ? HubDistanceBound(scratch->kept.Bound(), hub) : kInf;
       int rows = 0;
-      raw = SketchDtwDistance(query_sketch->data(), query.num_frames,
-                              db.sketch(id), frames, d,
-                              o.match.frame_warp_penalty, bound, &rows);
+      const float raw = SketchDtwDistance(
+          query_sketch->data(), query.num_frames, db.sketch(id), frames, d,
+          o.match.frame_warp_penalty, bound, &rows);
       *cells += static_cast<int64_t>(rows) * kSketchFrames;
-      if (!std::isfinite(raw)) continue;  // abandoned (or not finite)
+      if (std::isnan(raw)) continue;
+      ++*clips;
+      if (!std::isfinite(raw)) continue;  // abandoned
+      dist = HubScore(raw, hub);
     } else {
-      raw = SketchDistance(query_sketch->data(), db.sketch(id), d);
+      dist =
+          HubScore(SketchDistance(query_sketch->data(), db.sketch(id), d), hub);
+      if (!(dist >= 0)) continue;
+      ++*clips;
       *cells += kSketchFrames;
     }
-    const float dist = HubScore(raw, hub);
-    if (!(dist >= 0)) continue;  // a non-finite feature: never a candidate
     if (abandon) scratch->kept.Offer(dist);
     out->emplace_back(dist, id);
   }
