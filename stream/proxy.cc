@@ -62,6 +62,18 @@ Status ForwardsToItself(const std::string& what, const std::string& a,
       "different endpoints");
 }
 
+// A side that connects (`connect`) to the other side's own bound endpoint
+// (`other` unset, `other_in_use` resolved, a wildcard port included) would
+// feed the proxy its own output: InvalidArgument as ForwardsToItself.
+Status ConnectsToOwn(const std::string& what, bool connect, bool other,
+                     const std::string& endpoint,
+                     const std::string& other_in_use) {
+  if (connect && !other && Canonical(endpoint) == Canonical(other_in_use)) {
+    return ForwardsToItself(what, endpoint, other_in_use);
+  }
+  return Status::Ok();
+}
+
 }  // namespace
 
 Proxy::Proxy() = default;
@@ -91,7 +103,7 @@ Status Proxy::Start(const ProxyOptions& options) {
   if (running()) return Status::InvalidArgument("proxy already running");
   if (std::string e; !options.IsValid(&e)) return Status::InvalidArgument(e);
   impl_ = std::make_unique<Impl>();
-  try {
+  Status st = CatchZmq("proxy frontend " + options.frontend, [&] {
     for (zmq::socket_t* s : {&impl_->frontend, &impl_->backend}) {
       s->set(zmq::sockopt::sndhwm, options.hwm);
       s->set(zmq::sockopt::rcvhwm, options.hwm);
@@ -106,32 +118,24 @@ Status Proxy::Start(const ProxyOptions& options) {
     impl_->steer.connect(control);
     frontend_endpoint_ = AttachSocket(impl_->frontend, options.frontend,
                                       options.frontend_connect);
-  } catch (const zmq::error_t& e) {
-    impl_.reset();
-    return Status::IoError("proxy frontend " + options.frontend + ": " +
-                           e.what());
+  });
+  if (st.ok()) {
+    st = ConnectsToOwn("backend connects to its own frontend",
+                       options.backend_connect, options.frontend_connect,
+                       options.backend, frontend_endpoint_);
   }
-  // A side that connects to the other side's own bound endpoint (a
-  // resolved wildcard port included) would feed the proxy its own output.
-  if (options.backend_connect && !options.frontend_connect &&
-      Canonical(options.backend) == Canonical(frontend_endpoint_)) {
-    impl_.reset();
-    return ForwardsToItself("backend connects to its own frontend",
-                            options.backend, frontend_endpoint_);
+  if (st.ok()) {
+    st = AttachSide("proxy backend", impl_->backend, options.backend,
+                    options.backend_connect, &backend_endpoint_);
   }
-  try {
-    backend_endpoint_ =
-        AttachSocket(impl_->backend, options.backend, options.backend_connect);
-  } catch (const zmq::error_t& e) {
-    impl_.reset();
-    return Status::IoError("proxy backend " + options.backend + ": " +
-                           e.what());
+  if (st.ok()) {
+    st = ConnectsToOwn("frontend connects to its own backend",
+                       options.frontend_connect, options.backend_connect,
+                       options.frontend, backend_endpoint_);
   }
-  if (options.frontend_connect && !options.backend_connect &&
-      Canonical(options.frontend) == Canonical(backend_endpoint_)) {
+  if (!st.ok()) {
     impl_.reset();
-    return ForwardsToItself("frontend connects to its own backend",
-                            options.frontend, backend_endpoint_);
+    return st;
   }
   Impl* impl = impl_.get();
   thread_ = std::thread([impl] {

@@ -39,7 +39,7 @@ Status ShardRouter::Start(const ShardRouterOptions& options) {
        {&in_messages_, &in_bytes_, &passed_, &malformed_, &subscriptions_}) {
     c->store(0);
   }
-  try {
+  Status st = CatchZmq("router frontend " + options.frontend, [&] {
     for (zmq::socket_t* s : {&impl_->frontend, &impl_->backend}) {
       s->set(zmq::sockopt::sndhwm, options.hwm);
       s->set(zmq::sockopt::rcvhwm, options.hwm);
@@ -50,18 +50,14 @@ Status ShardRouter::Start(const ShardRouterOptions& options) {
     // Everything the sources publish comes here once.
     const char subscribe_all = 1;
     impl_->frontend.send(zmq::buffer(&subscribe_all, 1), zmq::send_flags::none);
-  } catch (const zmq::error_t& e) {
-    impl_.reset();
-    return Status::IoError("router frontend " + options.frontend + ": " +
-                           e.what());
+  });
+  if (st.ok()) {
+    st = AttachSide("router backend", impl_->backend, options.backend,
+                    options.backend_connect, &backend_endpoint_);
   }
-  try {
-    backend_endpoint_ =
-        AttachSocket(impl_->backend, options.backend, options.backend_connect);
-  } catch (const zmq::error_t& e) {
+  if (!st.ok()) {
     impl_.reset();
-    return Status::IoError("router backend " + options.backend + ": " +
-                           e.what());
+    return st;
   }
   stop_.store(false);
   thread_ = std::thread([this] { Loop(); });

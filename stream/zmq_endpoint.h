@@ -1,5 +1,6 @@
 // stream/zmq_endpoint.h: binding or connecting a ZeroMQ socket, and opening
-// one with its options and CURVE, shared by the subscriber and the publisher.
+// one with its options and CURVE, shared by the subscriber and the publisher;
+// ZeroMQ's errors as Status, shared with the proxy and the shard router.
 //
 // Thread safety: as the socket's (one thread at a time).
 
@@ -28,6 +29,30 @@ inline std::string AttachSocket(zmq::socket_t& socket,
   return socket.get(zmq::sockopt::last_endpoint);
 }
 
+// Runs `calls`, ZeroMQ socket calls that throw zmq::error_t, and returns Ok,
+// or IoError naming `what` with ZeroMQ's message ("router backend
+// tcp://127.0.0.1:5555: Address already in use").
+template <typename Calls>
+Status CatchZmq(const std::string& what, Calls calls) {
+  try {
+    calls();
+  } catch (const zmq::error_t& e) {
+    return Status::IoError(what + ": " + e.what());
+  }
+  return Status::Ok();
+}
+
+// Binds or connects one side of a device (Proxy, ShardRouter) on `endpoint`
+// (AttachSocket) and puts the endpoint in use in *in_use. A ZeroMQ error is
+// IoError naming the side and the endpoint, as CatchZmq(side + " " +
+// endpoint).
+inline Status AttachSide(const std::string& side, zmq::socket_t& socket,
+                         const std::string& endpoint, bool connect,
+                         std::string* in_use) {
+  return CatchZmq(side + " " + endpoint,
+                  [&] { *in_use = AttachSocket(socket, endpoint, connect); });
+}
+
 // Opens `socket` on options.endpoint (SubscriberOptions, PublisherOptions):
 // checks the options (IsValid), starts the CURVE server's ZAP handler in
 // *context (StartCurve), sets CURVE on the socket, then calls
@@ -47,14 +72,11 @@ Status OpenSocket(const Options& options, const char* name,
   if (Status st = StartCurve(options.curve, what, context, zap); !st.ok()) {
     return st;
   }
-  try {
+  return CatchZmq(what, [&] {
     ApplyCurve(options.curve, socket);
     configure(*socket);
     *endpoint = AttachSocket(*socket, options.endpoint, options.connect);
-  } catch (const zmq::error_t& e) {
-    return Status::IoError(what + ": " + e.what());
-  }
-  return Status::Ok();
+  });
 }
 
 }  // namespace kinematch
