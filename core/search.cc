@@ -12,53 +12,40 @@
 #include "core/confidence.h"
 #include "core/database.h"
 #include "core/distance.h"
+#include "core/enum_names.h"
 #include "core/hubness.h"
 #include "core/kmeans_tree.h"
 
 namespace kinematch {
 
+constexpr EnumName<SearchMethod> kSearchMethodNames[] = {
+    {SearchMethod::kTwoLevel, "two-level"},
+    {SearchMethod::kExhaustive, "exhaustive"},
+};
+static_assert(OneRowPerValue(kSearchMethodNames, SearchMethod::kExhaustive));
+
 bool ParseSearchMethod(const std::string& name, SearchMethod* out) {
-  if (name == "two-level") {
-    *out = SearchMethod::kTwoLevel;
-  } else if (name == "exhaustive") {
-    *out = SearchMethod::kExhaustive;
-  } else {
-    return false;
-  }
-  return true;
+  return ParseEnumName(kSearchMethodNames, name, out);
 }
 
 const char* SearchMethodName(SearchMethod method) {
-  return method == SearchMethod::kExhaustive ? "exhaustive" : "two-level";
+  return EnumNameOf(kSearchMethodNames, method, "two-level");
 }
 
+constexpr EnumName<MatchMode> kMatchModeNames[] = {
+    {MatchMode::kWindow, "window"},
+    {MatchMode::kClip, "clip"},
+    {MatchMode::kAuto, "auto"},
+    {MatchMode::kPrefix, "prefix"},
+};
+static_assert(OneRowPerValue(kMatchModeNames, MatchMode::kPrefix));
+
 bool ParseMatchMode(const std::string& name, MatchMode* out) {
-  if (name == "window") {
-    *out = MatchMode::kWindow;
-  } else if (name == "clip") {
-    *out = MatchMode::kClip;
-  } else if (name == "auto") {
-    *out = MatchMode::kAuto;
-  } else if (name == "prefix") {
-    *out = MatchMode::kPrefix;
-  } else {
-    return false;
-  }
-  return true;
+  return ParseEnumName(kMatchModeNames, name, out);
 }
 
 const char* MatchModeName(MatchMode mode) {
-  switch (mode) {
-    case MatchMode::kWindow:
-      return "window";
-    case MatchMode::kClip:
-      return "clip";
-    case MatchMode::kPrefix:
-      return "prefix";
-    case MatchMode::kAuto:
-      break;
-  }
-  return "auto";
+  return EnumNameOf(kMatchModeNames, mode, "auto");
 }
 
 SearchOptions SearchOptions::Live() {

@@ -6,26 +6,23 @@
 #include <utility>
 
 #include "core/confidence.h"
+#include "core/enum_names.h"
 
 namespace kinematch {
 
+constexpr EnumName<WindowMode> kWindowModeNames[] = {
+    {WindowMode::kFixed, "fixed"},
+    {WindowMode::kSuffixes, "suffixes"},
+    {WindowMode::kAnchored, "anchored"},
+};
+static_assert(OneRowPerValue(kWindowModeNames, WindowMode::kAnchored));
+
 bool ParseWindowMode(const std::string& name, WindowMode* out) {
-  if (name == "fixed") {
-    *out = WindowMode::kFixed;
-  } else if (name == "suffixes") {
-    *out = WindowMode::kSuffixes;
-  } else if (name == "anchored") {
-    *out = WindowMode::kAnchored;
-  } else {
-    return false;
-  }
-  return true;
+  return ParseEnumName(kWindowModeNames, name, out);
 }
 
 const char* WindowModeName(WindowMode mode) {
-  return mode == WindowMode::kFixed      ? "fixed"
-         : mode == WindowMode::kSuffixes ? "suffixes"
-                                         : "anchored";
+  return EnumNameOf(kWindowModeNames, mode, "anchored");
 }
 
 bool LiveWindowOptions::IsValid(std::string* error) const {

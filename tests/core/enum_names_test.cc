@@ -1,11 +1,12 @@
 // core/enum_names.h against hand-written expectations, and the enums whose
-// names it holds (FeatureSet here; BvhChannel, Level2 and View beside their
-// own tests' callers) spelled out by hand.
+// names it holds (FeatureSet, SearchMethod and MatchMode here; BvhChannel,
+// Level2 and View beside their own tests' callers) spelled out by hand.
 #include "core/enum_names.h"
 
 #include <gtest/gtest.h>
 
 #include "core/features.h"
+#include "core/search.h"
 
 namespace kinematch {
 namespace {
@@ -73,6 +74,44 @@ TEST(EnumNames, FeatureSetNamesAreTheDocumentedOnesAndParseBack) {
   EXPECT_TRUE(ParseFeatureSet("f39", &parsed));
   EXPECT_EQ(parsed, FeatureSet::kF39);
   EXPECT_FALSE(ParseFeatureSet("F 15", &parsed));
+}
+
+TEST(EnumNames, SearchMethodAndMatchModeNamesParseBackExactly) {
+  const struct {
+    SearchMethod method;
+    const char* name;
+  } methods[] = {{SearchMethod::kTwoLevel, "two-level"},
+                 {SearchMethod::kExhaustive, "exhaustive"}};
+  for (const auto& e : methods) {
+    EXPECT_STREQ(SearchMethodName(e.method), e.name);
+    SearchMethod parsed = SearchMethod::kTwoLevel;
+    ASSERT_TRUE(ParseSearchMethod(e.name, &parsed)) << e.name;
+    EXPECT_EQ(parsed, e.method);
+  }
+  const struct {
+    MatchMode mode;
+    const char* name;
+  } modes[] = {{MatchMode::kWindow, "window"},
+               {MatchMode::kClip, "clip"},
+               {MatchMode::kAuto, "auto"},
+               {MatchMode::kPrefix, "prefix"}};
+  for (const auto& e : modes) {
+    EXPECT_STREQ(MatchModeName(e.mode), e.name);
+    MatchMode parsed = MatchMode::kAuto;
+    ASSERT_TRUE(ParseMatchMode(e.name, &parsed)) << e.name;
+    EXPECT_EQ(parsed, e.mode);
+  }
+  SearchMethod method = SearchMethod::kExhaustive;
+  EXPECT_FALSE(ParseSearchMethod("Two-Level", &method));
+  EXPECT_FALSE(ParseSearchMethod("two_level", &method));
+  EXPECT_EQ(method, SearchMethod::kExhaustive);
+  MatchMode mode = MatchMode::kClip;
+  EXPECT_FALSE(ParseMatchMode("AUTO", &mode));
+  EXPECT_EQ(mode, MatchMode::kClip);
+  // A value outside the enum keeps the names the functions gave before the
+  // tables: the default's.
+  EXPECT_STREQ(SearchMethodName(static_cast<SearchMethod>(7)), "two-level");
+  EXPECT_STREQ(MatchModeName(static_cast<MatchMode>(7)), "auto");
 }
 
 }  // namespace
