@@ -112,7 +112,9 @@ bool SameSkeleton(const wire::Skeleton& in, const Skeleton& known) {
   return true;
 }
 
-std::string_view WireEncoder::Finished() {
+std::string_view WireEncoder::Finish(wire::Payload type,
+                                     flatbuffers::Offset<void> message) {
+  wire::FinishEnvelopeBuffer(fbb_, wire::CreateEnvelope(fbb_, type, message));
   return std::string_view(
       reinterpret_cast<const char*>(fbb_.GetBufferPointer()), fbb_.GetSize());
 }
@@ -141,10 +143,7 @@ std::string_view WireEncoder::EncodeFrame(const FrameData& frame) {
   b.add_fps(frame.fps);
   if (frame.skeleton != nullptr) b.add_skeleton(skel);
   b.add_positions(positions);
-  auto f = b.Finish();
-  auto env = wire::CreateEnvelope(fbb_, wire::Payload::Frame, f.Union());
-  wire::FinishEnvelopeBuffer(fbb_, env);
-  return Finished();
+  return Finish(wire::Payload::Frame, b.Finish().Union());
 }
 
 std::string_view WireEncoder::EncodeMatchSet(const MatchSetData& set) {
@@ -167,10 +166,7 @@ std::string_view WireEncoder::EncodeMatchSet(const MatchSetData& set) {
   b.add_matches(matches);
   b.add_reason(set.reason);
   b.add_window_frames(set.window_frames);
-  auto ms = b.Finish();
-  auto env = wire::CreateEnvelope(fbb_, wire::Payload::MatchSet, ms.Union());
-  wire::FinishEnvelopeBuffer(fbb_, env);
-  return Finished();
+  return Finish(wire::Payload::MatchSet, b.Finish().Union());
 }
 
 std::string_view WireEncoder::EncodeSessionStatus(
@@ -188,11 +184,7 @@ std::string_view WireEncoder::EncodeSessionStatus(
   b.add_frames_accepted(status.frames_accepted);
   b.add_frames_dropped(status.frames_dropped);
   b.add_suppressed(status.suppressed);
-  auto st = b.Finish();
-  auto env =
-      wire::CreateEnvelope(fbb_, wire::Payload::SessionStatus, st.Union());
-  wire::FinishEnvelopeBuffer(fbb_, env);
-  return Finished();
+  return Finish(wire::Payload::SessionStatus, b.Finish().Union());
 }
 
 std::string_view WireEncoder::EncodeRecognition(const RecognitionData& event) {
@@ -208,10 +200,7 @@ std::string_view WireEncoder::EncodeRecognition(const RecognitionData& event) {
   b.add_first_seq(event.first_seq);
   b.add_last_seq(event.last_seq);
   b.add_state(event.state);
-  auto r = b.Finish();
-  auto env = wire::CreateEnvelope(fbb_, wire::Payload::Recognition, r.Union());
-  wire::FinishEnvelopeBuffer(fbb_, env);
-  return Finished();
+  return Finish(wire::Payload::Recognition, b.Finish().Union());
 }
 
 const char* RecognitionStateName(wire::RecognitionState state) {
@@ -279,20 +268,20 @@ Status DecodeFrame(const void* data, size_t size, FrameView* out) {
   return Status::Ok();
 }
 
-Status DecodeMatchSet(const void* data, size_t size, MatchSetData* out) {
-  const wire::MatchSet* m = nullptr;
-  if (Status st = VerifyPayload(data, size, "MatchSet", &m); !st.ok()) {
-    return st;
-  }
-  out->session = Str(m->session());
-  out->seq = m->seq();
-  out->capture_time_us = m->capture_time_us();
-  out->window_first_seq = m->window_first_seq();
-  out->reason = m->reason();
-  out->window_frames = m->window_frames();
+namespace {
+
+// A verified message's fields into its decoded struct, one overload per
+// message that DecodeAs decodes.
+void CopyFields(const wire::MatchSet& m, MatchSetData* out) {
+  out->session = Str(m.session());
+  out->seq = m.seq();
+  out->capture_time_us = m.capture_time_us();
+  out->window_first_seq = m.window_first_seq();
+  out->reason = m.reason();
+  out->window_frames = m.window_frames();
   out->matches.clear();
-  if (m->matches() != nullptr) {
-    for (const wire::Match* x : *m->matches()) {
+  if (m.matches() != nullptr) {
+    for (const wire::Match* x : *m.matches()) {
       if (x == nullptr) continue;
       MatchData d;
       d.motion = Str(x->motion());
@@ -305,39 +294,54 @@ Status DecodeMatchSet(const void* data, size_t size, MatchSetData* out) {
       out->matches.push_back(std::move(d));
     }
   }
+}
+
+void CopyFields(const wire::SessionStatus& s, SessionStatusData* out) {
+  out->session = Str(s.session());
+  out->state = s.state();
+  out->reason = Str(s.reason());
+  out->detail = Str(s.detail());
+  out->seq = s.seq();
+  out->frames_accepted = s.frames_accepted();
+  out->frames_dropped = s.frames_dropped();
+  out->suppressed = s.suppressed();
+}
+
+void CopyFields(const wire::Recognition& r, RecognitionData* out) {
+  out->session = Str(r.session());
+  out->label = Str(r.label());
+  out->motion = Str(r.motion());
+  out->confidence = r.confidence();
+  out->first_seq = r.first_seq();
+  out->last_seq = r.last_seq();
+  out->state = r.state();
+}
+
+// The envelope's payload verified as a T (VerifyPayload; its errors), then
+// its fields copied into *out (CopyFields).
+template <typename T, typename Out>
+Status DecodeAs(const void* data, size_t size, const char* what, Out* out) {
+  const T* payload = nullptr;
+  if (Status st = VerifyPayload(data, size, what, &payload); !st.ok()) {
+    return st;
+  }
+  CopyFields(*payload, out);
   return Status::Ok();
+}
+
+}  // namespace
+
+Status DecodeMatchSet(const void* data, size_t size, MatchSetData* out) {
+  return DecodeAs<wire::MatchSet>(data, size, "MatchSet", out);
 }
 
 Status DecodeSessionStatus(const void* data, size_t size,
                            SessionStatusData* out) {
-  const wire::SessionStatus* s = nullptr;
-  if (Status st = VerifyPayload(data, size, "SessionStatus", &s); !st.ok()) {
-    return st;
-  }
-  out->session = Str(s->session());
-  out->state = s->state();
-  out->reason = Str(s->reason());
-  out->detail = Str(s->detail());
-  out->seq = s->seq();
-  out->frames_accepted = s->frames_accepted();
-  out->frames_dropped = s->frames_dropped();
-  out->suppressed = s->suppressed();
-  return Status::Ok();
+  return DecodeAs<wire::SessionStatus>(data, size, "SessionStatus", out);
 }
 
 Status DecodeRecognition(const void* data, size_t size, RecognitionData* out) {
-  const wire::Recognition* r = nullptr;
-  if (Status st = VerifyPayload(data, size, "Recognition", &r); !st.ok()) {
-    return st;
-  }
-  out->session = Str(r->session());
-  out->label = Str(r->label());
-  out->motion = Str(r->motion());
-  out->confidence = r->confidence();
-  out->first_seq = r->first_seq();
-  out->last_seq = r->last_seq();
-  out->state = r->state();
-  return Status::Ok();
+  return DecodeAs<wire::Recognition>(data, size, "Recognition", out);
 }
 
 }  // namespace kinematch

@@ -147,7 +147,10 @@ class WireEncoder {
   std::string_view EncodeRecognition(const RecognitionData& event);
 
  private:
-  std::string_view Finished();
+  // Wraps `message`, a `type` payload, in an Envelope, finishes the buffer
+  // and returns its bytes.
+  std::string_view Finish(wire::Payload type,
+                          flatbuffers::Offset<void> message);
   flatbuffers::FlatBufferBuilder fbb_;
   std::vector<flatbuffers::Offset<flatbuffers::String>> names_;  // scratch
   std::vector<int16_t> parents_;                                 // scratch
