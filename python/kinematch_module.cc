@@ -42,6 +42,7 @@
 #include <string>
 #include <thread>
 #include <utility>
+#include <variant>
 #include <vector>
 
 #include "adapters/index_file.h"
@@ -342,16 +343,77 @@ constexpr const char* kSearchKeywords =
     "interval_warp_penalty, level2, corridor_margin, corridor_intervals, "
     "exclude_name, exclude_variants, exclude_label";
 
+// The search keywords that set one number or flag, and the field each sets:
+// in SearchOptions, or in its TwoLevelOptions (`match`). The field's type
+// says how the value is read: int as AsInt, float as AsDouble, bool as
+// AsBool. SetSearchOption's branches take the others.
+using SearchField = std::variant<int SearchOptions::*, float SearchOptions::*,
+                                 bool SearchOptions::*, int TwoLevelOptions::*,
+                                 float TwoLevelOptions::*>;
+const std::pair<const char*, SearchField> kSearchFields[] = {
+    {"top", &SearchOptions::top_k},
+    {"max_leaves", &SearchOptions::max_leaves},
+    {"min_leaves", &SearchOptions::min_leaves},
+    {"leaf_ratio", &SearchOptions::leaf_ratio},
+    {"probe_intervals", &SearchOptions::probe_intervals},
+    {"max_candidates", &SearchOptions::max_candidates},
+    {"sketch_candidates", &SearchOptions::sketch_candidates},
+    {"sketch_share", &SearchOptions::sketch_share},
+    {"refine_top", &SearchOptions::refine_top},
+    {"refine_max", &SearchOptions::refine_max},
+    {"refine_share", &SearchOptions::refine_share},
+    {"refine_w_d", &SearchOptions::refine_w_d},
+    {"w_d", &TwoLevelOptions::w_d},
+    {"w_i", &TwoLevelOptions::w_i},
+    {"hub_weight", &SearchOptions::hub_weight},
+    {"clip_ratio", &SearchOptions::clip_max_ratio},
+    {"value_weight", &TwoLevelOptions::value_weight},
+    {"warp_penalty", &TwoLevelOptions::frame_warp_penalty},
+    {"interval_warp_penalty", &TwoLevelOptions::interval_warp_penalty},
+    {"corridor_margin", &TwoLevelOptions::corridor_margin},
+    {"corridor_intervals", &TwoLevelOptions::corridor_intervals},
+};
+
+template <typename T>
+T AsField(const py::handle& v, const char* k);
+template <>
+int AsField<int>(const py::handle& v, const char* k) {
+  return AsInt(v, k);
+}
+template <>
+float AsField<float>(const py::handle& v, const char* k) {
+  return static_cast<float>(AsDouble(v, k));
+}
+template <>
+bool AsField<bool>(const py::handle& v, const char* k) {
+  return AsBool(v, k);
+}
+
+template <typename T>
+void SetField(SearchOptions* o, T SearchOptions::*field, const py::handle& v,
+              const char* k) {
+  o->*field = AsField<T>(v, k);
+}
+template <typename T>
+void SetField(SearchOptions* o, T TwoLevelOptions::*field, const py::handle& v,
+              const char* k) {
+  o->match.*field = AsField<T>(v, k);
+}
+
 void SetSearchOption(SearchOptions* o, const std::string& key,
                      const py::handle& v) {
   const char* k = key.c_str();
+  for (const auto& [name, field] : kSearchFields) {
+    if (key == name) {
+      std::visit([&](auto f) { SetField(o, f, v, k); }, field);
+      return;
+    }
+  }
   if (key == "method") {
     const std::string s = AsString(v, k);
     if (!ParseSearchMethod(s, &o->method)) {
       ValueError("method must be two-level or exhaustive, got '" + s + "'");
     }
-  } else if (key == "top") {
-    o->top_k = AsInt(v, k);
   } else if (key == "match") {
     const std::string s = AsString(v, k);
     if (!ParseMatchMode(s, &o->match_mode)) {
@@ -361,32 +423,6 @@ void SetSearchOption(SearchOptions* o, const std::string& key,
     const double c = AsDouble(v, k);
     if (!(c >= 0 && c <= 1)) ValueError("min_confidence must be in [0, 1]");
     o->min_confidence = static_cast<float>(c);
-  } else if (key == "max_leaves") {
-    o->max_leaves = AsInt(v, k);
-  } else if (key == "min_leaves") {
-    o->min_leaves = AsInt(v, k);
-  } else if (key == "leaf_ratio") {
-    o->leaf_ratio = static_cast<float>(AsDouble(v, k));
-  } else if (key == "probe_intervals") {
-    o->probe_intervals = AsBool(v, k);
-  } else if (key == "max_candidates") {
-    o->max_candidates = AsInt(v, k);
-  } else if (key == "sketch_candidates") {
-    o->sketch_candidates = AsInt(v, k);
-  } else if (key == "sketch_share") {
-    o->sketch_share = static_cast<float>(AsDouble(v, k));
-  } else if (key == "refine_top") {
-    o->refine_top = AsInt(v, k);
-  } else if (key == "refine_max") {
-    o->refine_max = AsInt(v, k);
-  } else if (key == "refine_share") {
-    o->refine_share = static_cast<float>(AsDouble(v, k));
-  } else if (key == "refine_w_d") {
-    o->refine_w_d = static_cast<float>(AsDouble(v, k));
-  } else if (key == "w_d") {
-    o->match.w_d = static_cast<float>(AsDouble(v, k));
-  } else if (key == "w_i") {
-    o->match.w_i = static_cast<float>(AsDouble(v, k));
   } else if (key == "joint_weights") {
     o->match.joint_weights.clear();
     if (!v.is_none()) {
@@ -395,16 +431,6 @@ void SetSearchOption(SearchOptions* o, const std::string& key,
             static_cast<float>(AsDouble(w, "joint_weights[i]")));
       }
     }
-  } else if (key == "hub_weight") {
-    o->hub_weight = static_cast<float>(AsDouble(v, k));
-  } else if (key == "clip_ratio") {
-    o->clip_max_ratio = static_cast<float>(AsDouble(v, k));
-  } else if (key == "value_weight") {
-    o->match.value_weight = static_cast<float>(AsDouble(v, k));
-  } else if (key == "warp_penalty") {
-    o->match.frame_warp_penalty = static_cast<float>(AsDouble(v, k));
-  } else if (key == "interval_warp_penalty") {
-    o->match.interval_warp_penalty = static_cast<float>(AsDouble(v, k));
   } else if (key == "level2") {
     const std::string s = AsString(v, k);
     if (s == "arcs") {
@@ -416,10 +442,6 @@ void SetSearchOption(SearchOptions* o, const std::string& key,
     } else {
       ValueError("level2 must be arcs, frames or corridor, got '" + s + "'");
     }
-  } else if (key == "corridor_margin") {
-    o->match.corridor_margin = AsInt(v, k);
-  } else if (key == "corridor_intervals") {
-    o->match.corridor_intervals = AsInt(v, k);
   } else if (key == "exclude_label") {
     o->exclude_label = AsString(v, k);
   } else {
