@@ -304,6 +304,16 @@ T CastOr(const py::handle& obj, const char* what, const char* expected) {
   }
 }
 
+// One MotionInfo string of each motion of `db`, by motion id.
+std::vector<std::string> EachMotion(const Database& db,
+                                    std::string MotionInfo::*field) {
+  std::vector<std::string> column;
+  for (int k = 0; k < db.num_motions(); ++k) {
+    column.push_back(db.info(k).*field);
+  }
+  return column;
+}
+
 // ---------------------------------------------------------------------------
 // Options from keyword arguments.
 
@@ -1217,21 +1227,13 @@ PYBIND11_MODULE(kinematch, m) {
       .def_property_readonly(
           "motions",
           [](const PyIndex& i) {
-            std::vector<std::string> names;
-            for (int k = 0; k < i.db().num_motions(); ++k) {
-              names.push_back(i.db().info(k).name);
-            }
-            return names;
+            return EachMotion(i.db(), &MotionInfo::name);
           },
           "the motions' names, by motion id")
       .def_property_readonly(
           "labels",
           [](const PyIndex& i) {
-            std::vector<std::string> labels;
-            for (int k = 0; k < i.db().num_motions(); ++k) {
-              labels.push_back(i.db().info(k).label);
-            }
-            return labels;
+            return EachMotion(i.db(), &MotionInfo::label);
           },
           "the motions' labels, by motion id")
       .def_property_readonly(
