@@ -54,20 +54,25 @@ TEST(EnumNames, OneRowPerValueWantsEveryValueOnceInOrder) {
   EXPECT_TRUE(OneRowPerValue(kShort, Color::kGreen));
 }
 
-TEST(EnumNames, FeatureSetNamesAreTheDocumentedOnesAndParseBack) {
-  const struct {
-    FeatureSet set;
-    const char* name;
-  } expected[] = {{FeatureSet::kF15, "F15"},
-                  {FeatureSet::kF30, "F30"},
-                  {FeatureSet::kF39, "F39"},
-                  {FeatureSet::kAll, "all"}};
-  for (const auto& e : expected) {
-    EXPECT_STREQ(FeatureSetName(e.set), e.name);
-    FeatureSet parsed = FeatureSet::kF15;
-    ASSERT_TRUE(ParseFeatureSet(e.name, &parsed)) << e.name;
-    EXPECT_EQ(parsed, e.set);
+// Each row of `expected` (spelled out by hand) is named so by name_of and
+// parsed back by parse, which writes the value it parses.
+template <typename Enum, size_t N, typename NameOf, typename Parse>
+void ExpectNamesParseBack(const EnumName<Enum> (&expected)[N], NameOf name_of,
+                          Parse parse) {
+  for (size_t i = 0; i < N; ++i) {
+    EXPECT_STREQ(name_of(expected[i].value), expected[i].name);
+    Enum parsed = expected[(i + 1) % N].value;  // another value
+    ASSERT_TRUE(parse(expected[i].name, &parsed)) << expected[i].name;
+    EXPECT_EQ(parsed, expected[i].value) << expected[i].name;
   }
+}
+
+TEST(EnumNames, FeatureSetNamesAreTheDocumentedOnesAndParseBack) {
+  const EnumName<FeatureSet> expected[] = {{FeatureSet::kF15, "F15"},
+                                           {FeatureSet::kF30, "F30"},
+                                           {FeatureSet::kF39, "F39"},
+                                           {FeatureSet::kAll, "all"}};
+  ExpectNamesParseBack(expected, FeatureSetName, ParseFeatureSet);
   FeatureSet parsed = FeatureSet::kF15;
   EXPECT_TRUE(ParseFeatureSet("ALL", &parsed));
   EXPECT_EQ(parsed, FeatureSet::kAll);
@@ -77,30 +82,15 @@ TEST(EnumNames, FeatureSetNamesAreTheDocumentedOnesAndParseBack) {
 }
 
 TEST(EnumNames, SearchMethodAndMatchModeNamesParseBackExactly) {
-  const struct {
-    SearchMethod method;
-    const char* name;
-  } methods[] = {{SearchMethod::kTwoLevel, "two-level"},
-                 {SearchMethod::kExhaustive, "exhaustive"}};
-  for (const auto& e : methods) {
-    EXPECT_STREQ(SearchMethodName(e.method), e.name);
-    SearchMethod parsed = SearchMethod::kTwoLevel;
-    ASSERT_TRUE(ParseSearchMethod(e.name, &parsed)) << e.name;
-    EXPECT_EQ(parsed, e.method);
-  }
-  const struct {
-    MatchMode mode;
-    const char* name;
-  } modes[] = {{MatchMode::kWindow, "window"},
-               {MatchMode::kClip, "clip"},
-               {MatchMode::kAuto, "auto"},
-               {MatchMode::kPrefix, "prefix"}};
-  for (const auto& e : modes) {
-    EXPECT_STREQ(MatchModeName(e.mode), e.name);
-    MatchMode parsed = MatchMode::kAuto;
-    ASSERT_TRUE(ParseMatchMode(e.name, &parsed)) << e.name;
-    EXPECT_EQ(parsed, e.mode);
-  }
+  const EnumName<SearchMethod> methods[] = {
+      {SearchMethod::kTwoLevel, "two-level"},
+      {SearchMethod::kExhaustive, "exhaustive"}};
+  ExpectNamesParseBack(methods, SearchMethodName, ParseSearchMethod);
+  const EnumName<MatchMode> modes[] = {{MatchMode::kWindow, "window"},
+                                       {MatchMode::kClip, "clip"},
+                                       {MatchMode::kAuto, "auto"},
+                                       {MatchMode::kPrefix, "prefix"}};
+  ExpectNamesParseBack(modes, MatchModeName, ParseMatchMode);
   SearchMethod method = SearchMethod::kExhaustive;
   EXPECT_FALSE(ParseSearchMethod("Two-Level", &method));
   EXPECT_FALSE(ParseSearchMethod("two_level", &method));
