@@ -53,6 +53,13 @@ bool LiveWindowOptions::IsValid(std::string* error) const {
     if (error) *error = "clip answer ratio must be finite and >= 0";
     return false;
   }
+  if (!(clip_cover >= 0) || !(clip_min_seconds >= 0) ||
+      !(clip_backoff >= 0 && std::isfinite(clip_backoff))) {
+    if (error) {
+      *error = "clip answer cover, min seconds and backoff must be >= 0";
+    }
+    return false;
+  }
   if (!(switch_margin >= 0 && switch_margin < 1)) {
     if (error) *error = "switch margin must be in [0, 1)";
     return false;
@@ -115,13 +122,9 @@ void LiveMatcher::Search(const Database& db, const AnalyzedMotion& w, int top_k,
   ++m->searches;
 }
 
-// Anchored mode: the window from the anchor (where the current motion
-// began), and the anchor moved to a suffix's start when a suffix names
-// another motion clearly better, confirmed (see LiveWindowOptions).
-void LiveMatcher::MatchAnchored(const LiveAnalyzer& a, const Database& db,
-                                LiveMatchState* state, AnalyzedMotion* window,
-                                std::vector<Hit>* hits, Matched* out) {
-  Matched& m = *out;
+int LiveMatcher::AnchoredWindow(const LiveAnalyzer& a,
+                                const LiveMatchState& state,
+                                AnalyzedMotion* window, bool* at_anchor) {
   const int fixed = a.window_start();
   // From the anchor; an anchor older than the window is clamped to the
   // fixed window, unless the analyser still holds it (a history longer
@@ -130,12 +133,10 @@ void LiveMatcher::MatchAnchored(const LiveAnalyzer& a, const Database& db,
   const double window_frames =
       a.options().window_seconds * a.options().analysis.normalize.fps;
   const bool older = a.options().window_seconds > 0 &&
-                     a.feature_frames() - state->anchor > window_frames;
-  const bool held = state->anchor >= a.HistoryStart();
-  int from = older && held ? state->anchor : std::max(state->anchor, fixed);
-  // Whether the window searched starts at the anchor (not clamped, not too
-  // short yet).
-  bool at_anchor = !older || held;
+                     a.feature_frames() - state.anchor > window_frames;
+  const bool held = state.anchor >= a.HistoryStart();
+  int from = older && held ? state.anchor : std::max(state.anchor, fixed);
+  *at_anchor = !older || held;
   if (from != fixed) {
     // The anchored window replaces the fixed one.
     if (a.BuildWindowFrom(from, &suffix_, min_window_frames_)) {
@@ -143,30 +144,48 @@ void LiveMatcher::MatchAnchored(const LiveAnalyzer& a, const Database& db,
       std::swap(*window, suffix_);
     } else {
       from = fixed;  // too short yet: the fixed window
-      at_anchor = false;
+      *at_anchor = false;
     }
   }
-  m.start = from;
-  Search(db, *window, top_k_, match_mode_, hits, &m);
-  if (at_anchor && options_.clip_ratio > 0 && !hits->empty()) {
-    // Is the motion complete? The same window against whole takes: those
-    // no longer than the search's clip_max_ratio x the window matched
-    // whole (the clip-sketch candidates among them), longer ones as
-    // windows with their charge (MatchMode::kAuto).
-    Search(db, *window, top_k_, MatchMode::kAuto, &clip_hits_, &m);
-    if (!clip_hits_.empty() &&
-        clip_hits_[0].score <= options_.clip_ratio * (*hits)[0].score) {
-      hits->swap(clip_hits_);
-    }
+  return from;
+}
+
+void LiveMatcher::ClipAnswer(const LiveAnalyzer& a, const Database& db,
+                             LiveMatchState* state,
+                             const AnalyzedMotion& window,
+                             std::vector<Hit>* hits, Matched* m) {
+  if (state->clip_skip > 0) {  // the last clip search lost by far
+    --state->clip_skip;
+    return;
   }
-  const double anchored = RelativeScore(db, *window, *hits);
-  const bool risen =
-      !(anchored <= (1.0 + options_.switch_rise) * state->anchor_best);
-  if (risen)
-    ChooseStarts(a, from);
-  else
-    starts_.assign(1, from);
-  double best = HUGE_VAL;
+  const Hit& top = (*hits)[0];
+  const double take = db.info(top.motion).source_frames;
+  const double min_frames =
+      options_.clip_min_seconds * a.options().analysis.normalize.fps;
+  if (!(top.end_frame - top.start_frame < options_.clip_cover * take) ||
+      window.seq.num_frames < min_frames) {
+    return;
+  }
+  // Is the motion complete? The same window against whole takes: those
+  // no longer than the search's clip_max_ratio x the window matched
+  // whole (the clip-sketch candidates among them), longer ones as
+  // windows with their charge (MatchMode::kAuto).
+  Search(db, window, top_k_, MatchMode::kAuto, &clip_hits_, m);
+  if (clip_hits_.empty()) return;
+  const double r = clip_hits_[0].score / static_cast<double>(top.score);
+  if (options_.clip_backoff > 0 && r > 1) {
+    state->clip_skip = static_cast<int>(
+        std::min(4.0, std::floor((r - 1) / options_.clip_backoff)));
+  }
+  if (clip_hits_[0].score <= options_.clip_ratio * top.score) {
+    hits->swap(clip_hits_);
+  }
+}
+
+int LiveMatcher::BestSuffix(const LiveAnalyzer& a, const Database& db, int from,
+                            const std::vector<Hit>& hits, double anchored,
+                            double* best, Matched* m) {
+  *best = HUGE_VAL;
   int best_start = -1;
   for (size_t i = 1; i < starts_.size(); ++i) {
     if (!a.BuildWindowFrom(starts_[i], &suffix_, min_window_frames_)) {
@@ -177,25 +196,51 @@ void LiveMatcher::MatchAnchored(const LiveAnalyzer& a, const Database& db,
     // As deep as the switch test looks (the first hits of a deeper search
     // are those of a shallower one, core/search.h).
     Search(db, suffix_, std::max(top_k_, options_.switch_exclusive),
-           match_mode_, &suffix_hits_, &m);
+           match_mode_, &suffix_hits_, m);
     const double score = RelativeScore(db, suffix_, suffix_hits_);
     bool other_label = !suffix_hits_.empty();
-    if (other_label && !hits->empty()) {
-      const std::string& current = db.info((*hits)[0].motion).label;
+    if (other_label && !hits.empty()) {
+      const std::string& current = db.info(hits[0].motion).label;
       const size_t top = std::min<size_t>(
           suffix_hits_.size(), std::max(1, options_.switch_exclusive));
       for (size_t h = 0; h < top && other_label; ++h) {
         other_label = db.info(suffix_hits_[h].motion).label != current;
       }
     }
-    if (other_label && score < best &&
+    if (other_label && score < *best &&
         score < (1.0 - options_.switch_margin) * anchored) {
-      best = score;
+      *best = score;
       best_start = start;
       std::swap(best_window_, suffix_);
       best_hits_.swap(suffix_hits_);
     }
   }
+  return best_start;
+}
+
+// Anchored mode: the window from the anchor (where the current motion
+// began), and the anchor moved to a suffix's start when a suffix names
+// another motion clearly better, confirmed (see LiveWindowOptions).
+void LiveMatcher::MatchAnchored(const LiveAnalyzer& a, const Database& db,
+                                LiveMatchState* state, AnalyzedMotion* window,
+                                std::vector<Hit>* hits, Matched* out) {
+  Matched& m = *out;
+  bool at_anchor = false;
+  const int from = AnchoredWindow(a, *state, window, &at_anchor);
+  m.start = from;
+  Search(db, *window, top_k_, match_mode_, hits, &m);
+  if (at_anchor && options_.clip_ratio > 0 && !hits->empty()) {
+    ClipAnswer(a, db, state, *window, hits, &m);
+  }
+  const double anchored = RelativeScore(db, *window, *hits);
+  const bool risen =
+      !(anchored <= (1.0 + options_.switch_rise) * state->anchor_best);
+  if (risen)
+    ChooseStarts(a, from);
+  else
+    starts_.assign(1, from);
+  double best = HUGE_VAL;
+  const int best_start = BestSuffix(a, db, from, *hits, anchored, &best, &m);
   bool moved = false;
   if (best_start >= 0) {
     const std::string& label = db.info(best_hits_[0].motion).label;
@@ -216,6 +261,7 @@ void LiveMatcher::MatchAnchored(const LiveAnalyzer& a, const Database& db,
     state->anchor_best = best;
     state->anchor = std::min(state->proposed_start, best_start);
     state->proposals = 0;
+    state->clip_skip = 0;
     m.start = best_start;
   } else {
     state->anchor_best = std::min(state->anchor_best, anchored);

@@ -38,7 +38,8 @@
 // candidates whole); kAnchored's suffixes keep switch_exclusive hits, so
 // they abandon fewer candidates;
 // no allocation once the scratch has grown. The published hits are the
-// caller's top_k.
+// caller's top_k. The clip answer's search runs on about a fifth of the
+// MatchSets (its gates, LiveWindowOptions::clip_cover).
 //
 // Thread safety: a LiveMatcher is one thread's scratch (a service worker
 // keeps one); Match() reads the analyser and the database only.
@@ -96,15 +97,32 @@ struct LiveWindowOptions {
   // with auto's charge), and that search's hits are published (and its top
   // hit's score is the anchored window's) when its top hit scores at most
   // clip_ratio x the window search's: the motion is complete, it matches a
-  // whole take as closely as a window of one. At 1: end-of-clip 0.762 ->
-  // 0.812, 0.800 -> 0.825, 0.738 -> 0.738 on seeds 1-3 (replays), events
-  // recall +0.03-0.09, single clips no worse; but the second search
-  // matches whole takes and scans the library's clip sketches: on the
-  // 477 k-frame index `bench stream` measured +9.5 ms added p99 over the
-  // floor at 8 sessions against +2.0 ms without it (docs/design.md "Whole
-  // takes at the end of a motion"). 0 (the default): off, the windows'
-  // searches alone, as before.
-  float clip_ratio = 0.0f;
+  // whole take as closely as a window of one. 1 (the default since the
+  // gates below; 0 before): end-of-clip 0.762 -> 0.800, 0.800 -> 0.825,
+  // 0.738 -> 0.750 on seeds 1-3 (replays), single clips no worse
+  // (docs/design.md "Whole takes at the end of a motion"). 0: off, the
+  // windows' searches alone.
+  float clip_ratio = 1.0f;
+  // The gates of that second search (it costs about three window
+  // searches: it scans the clip sketches and matches its candidates
+  // whole). It runs only when
+  //   - the window search's top hit covers less than clip_cover of its
+  //     take's frames (the window may be the start of a longer take, or
+  //     the whole of a take the window search did not find; a window
+  //     covering most of its take gets the same answer as a clip); > 1:
+  //     whatever the cover;
+  //   - the window is at least clip_min_seconds long (shorter windows'
+  //     clip searches won in 10 of 768 MatchSets, seed 1);
+  //   - the session's previous clip search did not lose by far: one whose
+  //     top hit scored r x the window search's (r > 1) skips the next
+  //     min(4, floor((r - 1) / clip_backoff)) MatchSets' clip searches
+  //     (an anchor move ends the skip); 0: no skip.
+  // Defaults 0.5 / 1.5 s / 1: 0.79 -> 0.20 clip searches per MatchSet,
+  // search time per MatchSet p50 1.07-1.13x the windows' alone against
+  // 1.9-2.1x ungated, the same end-of-clip as ungated over six replays.
+  float clip_cover = 0.5f;
+  float clip_min_seconds = 1.5f;
+  float clip_backoff = 1.0f;
 
   // The published hits' order: with label_vote k >= 2, the label named
   // most often among the first k hits (ties: the one ranked first) leads:
@@ -125,6 +143,7 @@ struct LiveMatchState {
   std::string proposed;    // the label a suffix proposed (switch_confirm)
   int proposed_start = 0;  // where it started the first time
   int proposals = 0;       // consecutive MatchSets that proposed it
+  int clip_skip = 0;       // MatchSets whose clip search is skipped
 };
 
 class LiveMatcher {
@@ -157,6 +176,22 @@ class LiveMatcher {
   void MatchAnchored(const LiveAnalyzer& a, const Database& db,
                      LiveMatchState* state, AnalyzedMotion* window,
                      std::vector<Hit>* hits, Matched* m);
+  // kAnchored: builds the anchored window into *window (or leaves the
+  // fixed one) and returns its start; *at_anchor: whether it starts at
+  // the anchor (not clamped, not too short yet).
+  int AnchoredWindow(const LiveAnalyzer& a, const LiveMatchState& state,
+                     AnalyzedMotion* window, bool* at_anchor);
+  // kAnchored: the clip answer (clip_ratio and its gates) of the anchored
+  // window whose window-search hits are *hits.
+  void ClipAnswer(const LiveAnalyzer& a, const Database& db,
+                  LiveMatchState* state, const AnalyzedMotion& window,
+                  std::vector<Hit>* hits, Matched* m);
+  // kAnchored: the best suffix starting after `from` that passes the
+  // switch test against the anchored window (its hits, its relative score
+  // `anchored`), into best_window_ / best_hits_; returns its start, or -1.
+  int BestSuffix(const LiveAnalyzer& a, const Database& db, int from,
+                 const std::vector<Hit>& hits, double anchored, double* best,
+                 Matched* m);
   void MatchSuffixes(const LiveAnalyzer& a, const Database& db,
                      AnalyzedMotion* window, std::vector<Hit>* hits,
                      Matched* m);

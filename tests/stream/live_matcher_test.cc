@@ -344,6 +344,9 @@ TEST(LiveMatcher, ClipAnswerPublishesTheWholeTakeMatchWhenItIsAsClose) {
     LiveWindowOptions wo;
     wo.max_suffixes = 1;
     wo.clip_ratio = ratio;
+    wo.clip_cover = 2;  // ungated: a clip search every MatchSet (gates below)
+    wo.clip_min_seconds = 0;
+    wo.clip_backoff = 0;
     int as_clip = 0, as_window = 0;
     for (const char* name : {kKick, kSquat, kDeposit}) {
       PlayChecked(
@@ -391,6 +394,108 @@ TEST(LiveMatcher, ClipAnswerPublishesTheWholeTakeMatchWhenItIsAsClose) {
   off.clip_ratio = -1;
   EXPECT_FALSE(off.IsValid(&error));
   EXPECT_NE(error.find("clip"), std::string::npos);
+}
+
+// The clip answer's gates: the clip search runs only when the window
+// search's top hit covers less than clip_cover of its take, the window is
+// at least clip_min_seconds long and no earlier loss by r x skips this
+// MatchSet (floor((r - 1) / clip_backoff) MatchSets, at most 4). The oracle
+// replays the rule from both Database::Search calls of the published window
+// and its own skip count, at the defaults (0.5, 1.5 s, 1) and at settings
+// that make each gate fire on these short clips; one window per MatchSet,
+// so the anchor stays at the clip's start.
+TEST(LiveMatcher, ClipAnswerGatesSkipCoveredShortAndFarBehindWindows) {
+  const LiveWindowOptions defaults;
+  ASSERT_EQ(defaults.clip_ratio, 1.0f);
+  ASSERT_EQ(defaults.clip_cover, 0.5f);
+  ASSERT_EQ(defaults.clip_min_seconds, 1.5f);
+  ASSERT_EQ(defaults.clip_backoff, 1.0f);
+  struct Gates {
+    float cover, min_seconds, backoff;
+  };
+  const Database& db = Library();
+  for (const Gates g : {Gates{0.5f, 1.5f, 1.0f}, Gates{2.0f, 1.0f, 0.25f},
+                        Gates{0.9f, 1.0f, 0.0f}}) {
+    LiveWindowOptions wo;
+    wo.max_suffixes = 1;
+    wo.clip_cover = g.cover;
+    wo.clip_min_seconds = g.min_seconds;
+    wo.clip_backoff = g.backoff;
+    int ran = 0, covered = 0, short_windows = 0, backed_off = 0;
+    for (const char* name :
+         {kKick, kSquat, kDeposit, "3/HDM_bd_grabHighR_001_120.amc",
+          "11/HDM_bd_throwBasketball_001_120.amc"}) {
+      const BodyMotion body = Body(name);
+      LiveAnalyzerOptions ao;
+      ao.analysis = db.options();
+      LiveAnalyzer live(ao, body.fps);
+      LiveMatcher matcher(wo, kMinWindow);
+      LiveMatchState state;
+      AnalyzedMotion window;
+      std::vector<Hit> hits;
+      const SearchOptions search = SearchOptions::Live();
+      int skip = 0;  // the oracle's
+      for (int f = 0; f < body.num_frames; ++f) {
+        live.AddFrame(body.positions.data() +
+                      static_cast<size_t>(f) * kBodyJointCount * 3);
+        if ((f + 1) % kEvery != 0 || !live.BuildWindow(&window, kMinWindow)) {
+          continue;
+        }
+        const LiveMatcher::Matched m =
+            matcher.Match(live, db, search, &state, &window, &hits);
+        std::vector<Hit> win, clip;
+        db.Search(ViewOf(window), search, nullptr, nullptr, &win);
+        ASSERT_FALSE(win.empty());
+        const Hit& top = win[0];
+        bool run = false;
+        if (skip > 0) {
+          --skip;
+          ++backed_off;
+        } else if (top.end_frame - top.start_frame >=
+                   g.cover * db.info(top.motion).source_frames) {
+          ++covered;
+        } else if (window.seq.num_frames < g.min_seconds * 30) {
+          ++short_windows;
+        } else {
+          run = true;
+          ++ran;
+        }
+        const std::vector<Hit>* want = &win;
+        if (run) {
+          SearchOptions whole = search;
+          whole.match_mode = MatchMode::kAuto;
+          db.Search(ViewOf(window), whole, nullptr, nullptr, &clip);
+          ASSERT_FALSE(clip.empty());
+          const double r = clip[0].score / static_cast<double>(top.score);
+          if (g.backoff > 0 && r > 1) {
+            skip = static_cast<int>(
+                std::min(4.0, std::floor((r - 1) / g.backoff)));
+          }
+          if (clip[0].score <= top.score) want = &clip;
+        }
+        EXPECT_EQ(m.searches, run ? 2u : 1u) << name << " frame " << f;
+        ASSERT_EQ(hits.size(), want->size());
+        for (size_t i = 0; i < hits.size(); ++i) {
+          EXPECT_EQ(hits[i].motion, (*want)[i].motion) << name;
+          EXPECT_EQ(hits[i].score, (*want)[i].score) << name;
+        }
+      }
+    }
+    EXPECT_GT(ran, 0) << g.cover;
+    if (g.cover == 0.5f) {
+      EXPECT_GT(covered, ran) << "the defaults";
+    } else if (g.cover == 2.0f) {
+      EXPECT_GT(backed_off, 0);
+    } else {
+      EXPECT_GT(short_windows, 0);
+      EXPECT_GT(covered, 0);
+    }
+    std::printf(
+        "gates %.1f / %.1f s / %.2f: %d clip searches, %d covered, "
+        "%d short, %d backed off\n",
+        g.cover, g.min_seconds, g.backoff, ran, covered, short_windows,
+        backed_off);
+  }
 }
 
 // label_vote k: the published top hit names the label most frequent among

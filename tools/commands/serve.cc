@@ -96,8 +96,9 @@ void RegisterServeFlags(Flags* flags_ptr, ServeFlags* f) {
       "clip-answer", &o.window.clip_ratio,
       "anchored: also match the anchored window against whole "
       "database motions and publish that when its best scores at "
-      "most this x the window match's (0: off; 1 names more whole takes "
-      "at their end, at about twice the search time)");
+      "most this x the window match's (0: off; 1, the default, names "
+      "more whole takes at their end; searched on about a fifth of the "
+      "MatchSets, docs/design.md)");
   flags.AddFloat("event-confidence", &o.recognition.min_confidence,
                  "recognition events: top-hit confidence a vote needs");
   flags.AddInt("event-confirm", &o.recognition.confirm,

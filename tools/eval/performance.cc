@@ -236,7 +236,7 @@ struct Session {
 struct RunFigures {
   std::map<std::string, PerformanceScore> perf, single;  // by source
   uint64_t match_requests = 0, searches = 0, events = 0;
-  std::vector<double> search_p50, search_p99, latency_p99;
+  std::vector<double> search_p50, search_p99, latency_p99, search_mean;
 };
 
 // The sessions of a run, one lane per performer (and, with config.single,
@@ -352,6 +352,8 @@ void ReadServeStats(std::vector<std::unique_ptr<ServeProcess>>* serves,
           1e6 * HistogramQuantile(m, "kinematch_search_seconds", 0.5));
       fig->search_p99.push_back(
           1e6 * HistogramQuantile(m, "kinematch_search_seconds", 0.99));
+      fig->search_mean.push_back(1e6 * m["kinematch_search_seconds_sum"] /
+                                 m["kinematch_search_seconds_count"]);
     }
     if (m["kinematch_latency_seconds_count"] > 0) {
       fig->latency_p99.push_back(
@@ -473,6 +475,9 @@ std::string ParseReplayFlags(const std::vector<std::string>& extra,
   flags.AddFloat("switch-margin", &o.window.switch_margin, "");
   flags.AddInt("label-vote", &o.window.label_vote, "");
   flags.AddFloat("clip-answer", &o.window.clip_ratio, "");
+  flags.AddFloat("clip-cover", &o.window.clip_cover, "");
+  flags.AddFloat("clip-min-window", &o.window.clip_min_seconds, "");
+  flags.AddFloat("clip-backoff", &o.window.clip_backoff, "");
   flags.AddFloat("event-confidence", &o.recognition.min_confidence, "");
   flags.AddInt("event-confirm", &o.recognition.confirm, "");
   flags.AddInt("event-release", &o.recognition.release, "");
@@ -493,12 +498,15 @@ std::string ParseReplayFlags(const std::vector<std::string>& extra,
 // every frame analysed, a MatchSet when an interval closed or a periodic
 // slot (every hz / rate frames, the session's golden-ratio phase k) is
 // due, the window chosen and searched by a LiveMatcher, the recogniser
-// fed. Search time per MatchSet (us) appended to *search_us.
+// fed. Search time per MatchSet (us) appended to *search_us; with
+// `bounds`, every motion boundary (a closed interval's or segment's end, a
+// source frame) with the source frame at which it closed.
 void ReplaySession(const ReplayOptions& r, const Database& db,
                    const Motion& motion, double hz, uint64_t k,
                    std::vector<ReceivedMatch>* matches,
                    std::vector<ReceivedEvent>* events, uint64_t* searches,
-                   std::vector<double>* search_us) {
+                   std::vector<double>* search_us,
+                   std::vector<std::pair<int64_t, int64_t>>* bounds) {
   const ServiceOptions& o = r.service;
   StatusOr<std::vector<int>> map = MapToBody(motion.skeleton);
   if (!map.ok()) return;
@@ -522,10 +530,22 @@ void ReplaySession(const ReplayOptions& r, const Database& db,
     for (const Recognition& e : evs)
       events->push_back({e.started, e.label, e.first_seq, e.last_seq});
   };
+  int seen_iv = 0, seen_seg = 0;  // closed intervals / segments seen
   for (int f = 0; f < body.num_frames; ++f) {
     const int closed = live.AddFrame(
         body.positions.data() + static_cast<size_t>(f) * kBodyJointCount * 3);
     if (closed > 0) want_interval = true;
+    if (bounds != nullptr) {
+      // Boundaries as they become known: (source frame, known at).
+      if (live.intervals_closed() > seen_iv) {
+        seen_iv = live.intervals_closed();
+        bounds->push_back({live.SourceFrame(live.intervals().back().end), f});
+      }
+      if (live.segments_closed() > seen_seg) {
+        seen_seg = live.segments_closed();
+        bounds->push_back({live.SourceFrame(live.segments().back().end), f});
+      }
+    }
     const bool periodic = period > 0 && f >= next;
     if (periodic) next += (std::floor((f - next) / period) + 1) * period;
     if (!want_interval && !periodic) continue;
@@ -565,9 +585,14 @@ void ReplaySession(const ReplayOptions& r, const Database& db,
 // One line per clip of a performance (PerformanceConfig::clip_log): the
 // session, the clip's label and length, the last MatchSet in it (its label,
 // whether right, where its window starts from the clip's start and its
-// length, seconds). Appended; the error analysis of docs/design.md.
+// length, seconds), and the timing of its start: the boundary nearest it
+// (`bnd`, seconds from the clip's start, and `known`, when it closed), the
+// first MatchSet whose window starts in the clip (`switch`, from 0.25 s
+// before it) and the first that names it (`onset`). Appended; the error
+// analysis of docs/design.md.
 void LogClipEnds(const PerformanceConfig& config, const Session& s,
-                 const std::vector<ReceivedMatch>& got) {
+                 const std::vector<ReceivedMatch>& got,
+                 const std::vector<std::pair<int64_t, int64_t>>& bounds) {
   if (config.clip_log.empty()) return;
   static std::mutex mu;
   std::lock_guard<std::mutex> lock(mu);
@@ -579,6 +604,29 @@ void LogClipEnds(const PerformanceConfig& config, const Session& s,
       const int64_t at = static_cast<int64_t>(r.seq) - 1;
       if (at >= sp.begin && at < sp.end) last = &r;
     }
+    // The boundary nearest the clip's start, where it lies and when it was
+    // known; the first MatchSet whose window starts in the clip; the first
+    // that names it.
+    double b_at = NAN, b_known = NAN, sw = NAN, onset = NAN;
+    for (const auto& [b, known] : bounds) {
+      if (b < sp.begin - config.hz / 2 || b > sp.begin + config.hz) continue;
+      if (std::isnan(b_at) || std::abs(b - sp.begin) < std::abs(b_at)) {
+        b_at = static_cast<double>(b - sp.begin);
+        b_known = static_cast<double>(known - sp.begin);
+      }
+    }
+    for (const ReceivedMatch& r : got) {
+      const int64_t at = static_cast<int64_t>(r.seq) - 1;
+      if (at < sp.begin || at >= sp.end) continue;
+      const double t = static_cast<double>(at - sp.begin) / config.hz;
+      if (std::isnan(sw) && static_cast<int64_t>(r.window_first_seq) - 1 >=
+                                sp.begin - config.hz / 4) {
+        sw = t;
+      }
+      if (std::isnan(onset) && r.label == sp.label) onset = t;
+    }
+    std::fprintf(f, "bnd %.2f known %.2f switch %.2f onset %.2f ",
+                 b_at / config.hz, b_known / config.hz, sw, onset);
     std::fprintf(
         f, "%s %s %s len %.2f last %s right %d win_off %.2f win %.2f\n",
         s.name.c_str(), s.source.c_str(), sp.label.c_str(),
@@ -619,12 +667,14 @@ RunFigures ReplayOnce(const PerformanceConfig& config, std::vector<Fold>* folds,
   std::vector<std::vector<ReceivedEvent>> got_events(n);
   std::vector<uint64_t> searches(n, 0);
   std::vector<std::vector<double>> times(n);
+  std::vector<std::vector<std::pair<int64_t, int64_t>>> bounds(n);
   std::atomic<size_t> next{0};
   auto work = [&] {
     for (size_t i; (i = next.fetch_add(1)) < n;) {
       const Session& s = sessions[i];
       ReplaySession(r, *dbs[s.fold], *s.motion, config.hz, i, &got[i],
-                    &got_events[i], &searches[i], &times[i]);
+                    &got_events[i], &searches[i], &times[i],
+                    config.clip_log.empty() ? nullptr : &bounds[i]);
     }
   };
   std::vector<std::thread> pool;
@@ -636,7 +686,7 @@ RunFigures ReplayOnce(const PerformanceConfig& config, std::vector<Fold>* folds,
     PerformanceScore sc =
         ScorePerformance(s.spans, got[i], got_events[i], config.hz, !s.single);
     fig.events += got_events[i].size();
-    if (!s.single) LogClipEnds(config, s, got[i]);
+    if (!s.single) LogClipEnds(config, s, got[i], bounds[i]);
     fig.match_requests += got[i].size();
     fig.searches += searches[i];
     all_times.insert(all_times.end(), times[i].begin(), times[i].end());
@@ -645,6 +695,9 @@ RunFigures ReplayOnce(const PerformanceConfig& config, std::vector<Fold>* folds,
     table["all"].Merge(sc);
   }
   if (!all_times.empty()) {
+    double sum = 0;
+    for (double t : all_times) sum += t;
+    fig.search_mean.push_back(sum / all_times.size());
     fig.search_p50.push_back(Percentile(all_times, 50));
     fig.search_p99.push_back(Percentile(all_times, 99));
   }
@@ -880,17 +933,20 @@ Status RunPerformance(const PerformanceConfig& config) {
   }
   std::printf(
       "\n| serve | MatchSets | searches per MatchSet | search us per "
-      "MatchSet p50 / p99 (median over serves) | latency p99 us (max) |\n"
-      "|---|---|---|---|---|\n");
+      "MatchSet p50 / p99 (median over serves) | search us mean | latency "
+      "p99 us (max) |\n"
+      "|---|---|---|---|---|---|\n");
   for (const auto& [name, fig] : results) {
     double lat = 0;
     for (double v : fig.latency_p99) lat = std::max(lat, v);
-    std::printf("| %s | %llu | %.2f | %.0f / %.0f | %.0f |\n", name.c_str(),
+    std::printf("| %s | %llu | %.2f | %.0f / %.0f | %.0f | %.0f |\n",
+                name.c_str(),
                 static_cast<unsigned long long>(fig.match_requests),
                 fig.match_requests
                     ? static_cast<double>(fig.searches) / fig.match_requests
                     : 0.0,
-                Median(fig.search_p50), Median(fig.search_p99), lat);
+                Median(fig.search_p50), Median(fig.search_p99),
+                Median(fig.search_mean), lat);
   }
   return Status::Ok();
 }

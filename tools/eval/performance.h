@@ -79,7 +79,8 @@ struct PerformanceConfig {
   // quantiles are those of this process.
   bool inprocess = false;
   // With inprocess: append one line per performed clip (its last MatchSet:
-  // label, right, window start and length) to this file ("" = none).
+  // label, right, window start and length; the nearest boundary, the first
+  // window inside it, the onset) to this file ("" = none).
   std::string clip_log;
   int threads = 1;  // analysis and index building
   // Where the fold indexes are written; an index already there (same file
