@@ -99,6 +99,14 @@ void RegisterServeFlags(Flags* flags_ptr, ServeFlags* f) {
       "most this x the window match's (0: off; 1, the default, names "
       "more whole takes at their end; searched on about a fifth of the "
       "MatchSets, docs/design.md)");
+  flags.AddFloat("clip-cover", &o.window.clip_cover,
+                 "clip answer: search whole takes only when the window's top "
+                 "hit covers less than this share of its take (> 1: always)");
+  flags.AddFloat("clip-min-window", &o.window.clip_min_seconds,
+                 "clip answer: only for windows at least this long, s");
+  flags.AddFloat("clip-backoff", &o.window.clip_backoff,
+                 "clip answer: a clip search losing by r x skips the next "
+                 "floor((r - 1) / this) MatchSets' (at most 4; 0: none)");
   flags.AddFloat("event-confidence", &o.recognition.min_confidence,
                  "recognition events: top-hit confidence a vote needs");
   flags.AddInt("event-confirm", &o.recognition.confirm,
