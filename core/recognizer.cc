@@ -45,12 +45,15 @@ void Recognizer::Observe(std::string_view label, std::string_view motion,
     std::string_view label;
     uint64_t seq, window_first_seq;
     ~RecordVote() {
-      if (!votes) return;
-      if (label != r->last_vote_label_) {
-        r->last_run_first_ = r->RunStart(label, window_first_seq);
-        r->last_vote_label_.assign(label.data(), label.size());
+      if (votes) {
+        if (label != r->last_vote_label_) {
+          r->last_run_first_ = r->RunStart(label, window_first_seq);
+          r->last_vote_label_.assign(label.data(), label.size());
+        }
+        r->last_vote_seq_ = seq;
       }
-      r->last_vote_seq_ = seq;
+      r->last_window_first_ = window_first_seq;
+      r->answered_ = true;
     }
   } record{this, votes, label, seq, window_first_seq};
   if (!current_.label.empty()) {
@@ -95,12 +98,17 @@ void Recognizer::Observe(std::string_view label, std::string_view motion,
 
 uint64_t Recognizer::RunStart(std::string_view label,
                               uint64_t window_first_seq) const {
-  if (last_vote_label_.empty() || label == last_vote_label_ ||
-      window_first_seq > last_run_first_) {
+  if (last_vote_label_.empty() || label == last_vote_label_) {
     return window_first_seq;
   }
-  // The window reaches back over the whole previous run: the new motion
-  // began after that label was last named.
+  // A window that starts anew (a motion boundary the matcher moved to, or
+  // a sliding window) after the previous run began says where the motion
+  // began. One that reaches back over that whole run, or starts where the
+  // previous answer's did (the same anchored window, its answer flipped),
+  // holds the previous motion too: the new one began after that label was
+  // last named.
+  const bool anew = !answered_ || window_first_seq != last_window_first_;
+  if (anew && window_first_seq > last_run_first_) return window_first_seq;
   return std::max(window_first_seq, last_vote_seq_);
 }
 

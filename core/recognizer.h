@@ -11,8 +11,10 @@
 //   - a label STARTS when it has been the vote of `confirm` consecutive
 //     answers; the event's first_seq is where the recognised motion began:
 //     the window start of the first of them, unless that window reaches
-//     back over the whole run of the previously voted label (a long window
-//     whose answer flipped): then where that label was last named;
+//     back over the whole run of the previously voted label, or starts
+//     where the previous answer's window did (an anchored window whose
+//     answer flipped; it holds the previous motion too): then where that
+//     label was last named;
 //     last_seq is the seq of the answer that confirmed it. If
 //     another label was current it ENDS first;
 //   - the current label ENDS after `release` consecutive answers that do not
@@ -89,7 +91,9 @@ class Recognizer {
   uint64_t RunStart(std::string_view label, uint64_t window_first_seq) const;
   std::string last_vote_label_;  // the latest answer that voted, its seq
   uint64_t last_vote_seq_ = 0;
-  uint64_t last_run_first_ = 0;  // and where its run of votes began
+  uint64_t last_run_first_ = 0;     // and where its run of votes began
+  uint64_t last_window_first_ = 0;  // the previous answer's window start
+  bool answered_ = false;           // whether there was one
 };
 
 }  // namespace kinematch

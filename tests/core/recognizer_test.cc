@@ -60,9 +60,10 @@ TEST(Recognizer, StartsAfterConfirmAndEndsAfterRelease) {
   EXPECT_EQ(ev[3].last_seq, 50u);
 }
 
-// A window that reaches back over the previous label's whole run (its
-// answer flipped): the new label's first_seq is where the previous one was
-// last named. A window starting after that run began keeps its own start.
+// A window that reaches back over the previous label's whole run, or starts
+// where the previous answer's did (its answer flipped): the new label's
+// first_seq is where the previous one was last named. A window starting
+// anew after that run began keeps its own start.
 TEST(Recognizer, FirstSeqOfAFlippedLongWindowIsAfterTheLastOtherVote) {
   RecognizerOptions o;
   Recognizer r(o);
@@ -80,6 +81,17 @@ TEST(Recognizer, FirstSeqOfAFlippedLongWindowIsAfterTheLastOtherVote) {
   r2.Observe("squat", "", 0.9f, 0.1f, 160, 95, &out);
   ASSERT_EQ(out.size(), 1u);
   EXPECT_EQ(out[0].first_seq, 95u);
+  // The same window as the previous answer's (an anchored window from 40,
+  // inside the kick's run, whose answer flipped): after the last kick vote.
+  Recognizer r3(o);
+  out.clear();
+  r3.Observe("kick", "", 0.9f, 0.1f, 100, 1, &out);
+  r3.Observe("kick", "", 0.9f, 0.1f, 130, 40, &out);
+  r3.Observe("squat", "", 0.9f, 0.1f, 160, 40, &out);
+  r3.Observe("squat", "", 0.9f, 0.1f, 190, 40, &out);
+  ASSERT_EQ(out.size(), 3u);  // kick started, ended; squat started
+  EXPECT_EQ(out[2].label, "squat");
+  EXPECT_EQ(out[2].first_seq, 130u);
 }
 
 TEST(Recognizer, OneOffAnswersLowConfidenceAndStillnessStartNothing) {
