@@ -52,6 +52,27 @@ struct ServeFlags {
   std::vector<std::string> osc_out;  // udp://HOST:PORT, repeatable
 };
 
+// The anchored window's whole-take answer and its gates
+// (LiveWindowOptions::clip_ratio, clip_cover, ...).
+void RegisterClipAnswerFlags(Flags* flags_ptr, LiveWindowOptions* w) {
+  Flags& flags = *flags_ptr;
+  flags.AddFloat(
+      "clip-answer", &w->clip_ratio,
+      "anchored: also match the anchored window against whole "
+      "database motions and publish that when its best scores at "
+      "most this x the window match's (0: off; 1, the default, names "
+      "more whole takes at their end; searched on about a fifth of the "
+      "MatchSets, docs/design.md)");
+  flags.AddFloat("clip-cover", &w->clip_cover,
+                 "clip answer: search whole takes only when the window's top "
+                 "hit covers less than this share of its take (> 1: always)");
+  flags.AddFloat("clip-min-window", &w->clip_min_seconds,
+                 "clip answer: only for windows at least this long, s");
+  flags.AddFloat("clip-backoff", &w->clip_backoff,
+                 "clip answer: a clip search losing by r x skips the next "
+                 "floor((r - 1) / this) MatchSets' (at most 4; 0: none)");
+}
+
 void RegisterServeFlags(Flags* flags_ptr, ServeFlags* f) {
   Flags& flags = *flags_ptr;
   ServiceOptions& o = f->service;
@@ -92,21 +113,7 @@ void RegisterServeFlags(Flags* flags_ptr, ServeFlags* f) {
   flags.AddFloat("switch-margin", &o.window.switch_margin,
                  "anchored: a suffix naming another label must score this "
                  "share better to move the anchor");
-  flags.AddFloat(
-      "clip-answer", &o.window.clip_ratio,
-      "anchored: also match the anchored window against whole "
-      "database motions and publish that when its best scores at "
-      "most this x the window match's (0: off; 1, the default, names "
-      "more whole takes at their end; searched on about a fifth of the "
-      "MatchSets, docs/design.md)");
-  flags.AddFloat("clip-cover", &o.window.clip_cover,
-                 "clip answer: search whole takes only when the window's top "
-                 "hit covers less than this share of its take (> 1: always)");
-  flags.AddFloat("clip-min-window", &o.window.clip_min_seconds,
-                 "clip answer: only for windows at least this long, s");
-  flags.AddFloat("clip-backoff", &o.window.clip_backoff,
-                 "clip answer: a clip search losing by r x skips the next "
-                 "floor((r - 1) / this) MatchSets' (at most 4; 0: none)");
+  RegisterClipAnswerFlags(&flags, &o.window);
   flags.AddFloat("event-confidence", &o.recognition.min_confidence,
                  "recognition events: top-hit confidence a vote needs");
   flags.AddInt("event-confirm", &o.recognition.confirm,
