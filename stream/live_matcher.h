@@ -38,7 +38,7 @@
 // candidates whole); kAnchored's suffixes keep switch_exclusive hits, so
 // they abandon fewer candidates;
 // no allocation once the scratch has grown. The published hits are the
-// caller's top_k. The clip answer's search runs on about a fifth of the
+// caller's top_k. The clip answer's search runs on 13-17 % of the
 // MatchSets (its gates, LiveWindowOptions::clip_cover).
 //
 // Thread safety: a LiveMatcher is one thread's scratch (a service worker
@@ -117,7 +117,7 @@ struct LiveWindowOptions {
   //     top hit scored r x the window search's (r > 1) skips the next
   //     min(4, floor((r - 1) / clip_backoff)) MatchSets' clip searches
   //     (an anchor move ends the skip); 0: no skip.
-  // Defaults 0.5 / 1.5 s / 1: 0.79 -> 0.20 clip searches per MatchSet,
+  // Defaults 0.5 / 1.5 s / 1: 0.79 -> 0.13-0.17 clip searches per MatchSet,
   // search time per MatchSet p50 1.07-1.13x the windows' alone against
   // 1.9-2.1x ungated, the same end-of-clip as ungated over six replays.
   float clip_cover = 0.5f;

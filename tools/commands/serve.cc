@@ -61,7 +61,7 @@ void RegisterClipAnswerFlags(Flags* flags_ptr, LiveWindowOptions* w) {
       "anchored: also match the anchored window against whole "
       "database motions and publish that when its best scores at "
       "most this x the window match's (0: off; 1, the default, names "
-      "more whole takes at their end; searched on about a fifth of the "
+      "more whole takes at their end; searched on about one in seven "
       "MatchSets, docs/design.md)");
   flags.AddFloat("clip-cover", &w->clip_cover,
                  "clip answer: search whole takes only when the window's top "
