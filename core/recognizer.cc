@@ -15,6 +15,13 @@ bool RecognizerOptions::IsValid(std::string* error) const {
     if (error) *error = "recognition spread must be >= 0";
     return false;
   }
+  if (!(confirm_seconds >= 0 && std::isfinite(confirm_seconds)) ||
+      !(source_fps >= 0 && std::isfinite(source_fps))) {
+    if (error) {
+      *error = "recognition confirm seconds and source fps must be >= 0";
+    }
+    return false;
+  }
   if (confirm < 1 || confirm > 1000 || release < 1 || release > 1000) {
     if (error) *error = "recognition confirm and release must be in [1, 1000]";
     return false;
@@ -81,11 +88,14 @@ void Recognizer::Observe(std::string_view label, std::string_view motion,
     candidate_.confidence = confidence;
     votes_ = 0;
   }
-  ++votes_;
+  if (++votes_ == 1) first_vote_seq_ = seq;
   candidate_.motion.assign(motion.data(), motion.size());
   candidate_.confidence = std::max(candidate_.confidence, confidence);
   candidate_.last_seq = seq;
-  if (votes_ >= options_.confirm) {
+  const bool spans = options_.source_fps <= 0 ||
+                     static_cast<double>(seq - first_vote_seq_) >=
+                         options_.confirm_seconds * options_.source_fps;
+  if (votes_ >= options_.confirm && spans) {
     End(out);  // a different label was current: it ends first
     current_ = candidate_;
     current_.started = true;

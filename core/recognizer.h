@@ -21,9 +21,9 @@
 //     vote for it (a different label, or no vote), with last_seq the seq of
 //     the last answer that named it; Finish() ends it at the end of the
 //     stream.
-// So a label needs `confirm` answers to start and `release` answers to end:
-// the hysteresis. Defaults and their measurement: docs/design.md
-// "Recognition events".
+// So a label needs `confirm` answers (spanning confirm_seconds, where the
+// rate is known) to start and `release` answers to end: the hysteresis.
+// Defaults and their measurement: docs/design.md "Recognition events".
 //
 // Thread safety: not thread-safe; one Recognizer per session.
 
@@ -47,6 +47,15 @@ struct RecognizerOptions {
   float min_spread = 0.002f;
   int confirm = 2;  // consecutive votes that start a label, >= 1
   int release = 2;  // consecutive answers without its vote that end it, >= 1
+  // The votes that start a label must also span at least confirm_seconds
+  // of the stream (seq difference / source_fps): two answers a frame or
+  // two apart (an interval close beside a periodic slot) see nearly the
+  // same window. Applied only when source_fps (the session's frame rate,
+  // seq units per second) is known, > 0; 0 = unknown. 0.2 s: events
+  // precision +0.03-0.06 at recall -0.00-0.04 over six replays
+  // (docs/design.md "Recognition events"). >= 0.
+  double confirm_seconds = 0.2;
+  double source_fps = 0;
 
   bool IsValid(std::string* error) const;
 };
@@ -85,7 +94,8 @@ class Recognizer {
   Recognition current_;  // label "" when none
   int misses_ = 0;       // consecutive answers without the current's vote
   Recognition candidate_;
-  int votes_ = 0;  // consecutive votes for candidate_.label
+  int votes_ = 0;                // consecutive votes for candidate_.label
+  uint64_t first_vote_seq_ = 0;  // the seq of the first of them
   // Where a run of votes for `label` whose first window starts at
   // window_first_seq began (see the file comment).
   uint64_t RunStart(std::string_view label, uint64_t window_first_seq) const;

@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <string>
 #include <vector>
 
@@ -143,6 +144,35 @@ TEST(Recognizer, ConfirmOneStartsOnTheFirstVote) {
   EXPECT_TRUE(ev[2].started);
 }
 
+// confirm_seconds: with the rate known, the confirming votes must span
+// 0.2 s (24 seqs at 120 Hz); two votes 5 seqs apart wait for a third, the
+// event's first_seq still the first vote's window. Without a rate the rule
+// is off (the second vote starts it).
+TEST(Recognizer, ConfirmingVotesMustSpanConfirmSecondsWhenTheRateIsKnown) {
+  RecognizerOptions o;
+  ASSERT_EQ(o.confirm_seconds, 0.2);
+  o.source_fps = 120;
+  Recognizer r(o);
+  std::vector<Recognition> out;
+  r.Observe("kick", "", 0.9f, 0.1f, 100, 60, &out);
+  r.Observe("kick", "", 0.9f, 0.1f, 105, 60, &out);  // 5 seqs: too close
+  EXPECT_TRUE(out.empty());
+  r.Observe("kick", "", 0.9f, 0.1f, 123, 60, &out);  // 23: still short
+  EXPECT_TRUE(out.empty());
+  r.Observe("kick", "", 0.9f, 0.1f, 124, 60, &out);  // 24 = 0.2 x 120
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_TRUE(out[0].started);
+  EXPECT_EQ(out[0].first_seq, 60u);
+  EXPECT_EQ(out[0].last_seq, 124u);
+  RecognizerOptions unknown;  // source_fps 0
+  Recognizer r2(unknown);
+  out.clear();
+  r2.Observe("kick", "", 0.9f, 0.1f, 100, 60, &out);
+  r2.Observe("kick", "", 0.9f, 0.1f, 105, 60, &out);
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_EQ(out[0].last_seq, 105u);
+}
+
 TEST(Recognizer, OptionsAreChecked) {
   RecognizerOptions o;
   std::string e;
@@ -153,6 +183,13 @@ TEST(Recognizer, OptionsAreChecked) {
   o.min_confidence = 1.5f;
   EXPECT_FALSE(o.IsValid(&e));
   EXPECT_NE(e.find("confidence"), std::string::npos);
+  o = RecognizerOptions();
+  o.confirm_seconds = -1;
+  EXPECT_FALSE(o.IsValid(&e));
+  EXPECT_NE(e.find("confirm seconds"), std::string::npos);
+  o = RecognizerOptions();
+  o.source_fps = NAN;
+  EXPECT_FALSE(o.IsValid(&e));
 }
 
 }  // namespace

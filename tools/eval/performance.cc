@@ -481,6 +481,7 @@ std::string ParseReplayFlags(const std::vector<std::string>& extra,
   flags.AddFloat("event-confidence", &o.recognition.min_confidence, "");
   flags.AddInt("event-confirm", &o.recognition.confirm, "");
   flags.AddInt("event-release", &o.recognition.release, "");
+  flags.AddDouble("event-span", &o.recognition.confirm_seconds, "");
   r->search.Register(&flags,
                      /*tuning=*/true);  // serve's, and the matcher's knobs
   if (flags.Parse(extra) >= 0) return "a run's flags do not parse";
@@ -519,7 +520,9 @@ void ReplaySession(const ReplayOptions& r, const Database& db,
              std::lround(o.min_window_seconds * db.options().normalize.fps)));
   LiveMatcher matcher(o.window, min_window);
   LiveMatchState state;
-  Recognizer recognizer(o.recognition);
+  RecognizerOptions ro = o.recognition;
+  ro.source_fps = hz;  // seq counts the stream's frames
+  Recognizer recognizer(ro);
   AnalyzedMotion window;
   std::vector<Hit> hits;
   std::vector<Recognition> got;
