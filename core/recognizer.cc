@@ -15,6 +15,13 @@ bool RecognizerOptions::IsValid(std::string* error) const {
     if (error) *error = "recognition spread must be >= 0";
     return false;
   }
+  if (!(confirm_seconds >= 0 && std::isfinite(confirm_seconds)) ||
+      !(source_fps >= 0 && std::isfinite(source_fps))) {
+    if (error) {
+      *error = "recognition confirm seconds and source fps must be >= 0";
+    }
+    return false;
+  }
   if (confirm < 1 || confirm > 1000 || release < 1 || release > 1000) {
     if (error) *error = "recognition confirm and release must be in [1, 1000]";
     return false;
@@ -45,12 +52,15 @@ void Recognizer::Observe(std::string_view label, std::string_view motion,
     std::string_view label;
     uint64_t seq, window_first_seq;
     ~RecordVote() {
-      if (!votes) return;
-      if (label != r->last_vote_label_) {
-        r->last_run_first_ = r->RunStart(label, window_first_seq);
-        r->last_vote_label_.assign(label.data(), label.size());
+      if (votes) {
+        if (label != r->last_vote_label_) {
+          r->last_run_first_ = r->RunStart(label, window_first_seq);
+          r->last_vote_label_.assign(label.data(), label.size());
+        }
+        r->last_vote_seq_ = seq;
       }
-      r->last_vote_seq_ = seq;
+      r->last_window_first_ = window_first_seq;
+      r->answered_ = true;
     }
   } record{this, votes, label, seq, window_first_seq};
   if (!current_.label.empty()) {
@@ -78,11 +88,14 @@ void Recognizer::Observe(std::string_view label, std::string_view motion,
     candidate_.confidence = confidence;
     votes_ = 0;
   }
-  ++votes_;
+  if (++votes_ == 1) first_vote_seq_ = seq;
   candidate_.motion.assign(motion.data(), motion.size());
   candidate_.confidence = std::max(candidate_.confidence, confidence);
   candidate_.last_seq = seq;
-  if (votes_ >= options_.confirm) {
+  const bool spans = options_.source_fps <= 0 ||
+                     static_cast<double>(seq - first_vote_seq_) >=
+                         options_.confirm_seconds * options_.source_fps;
+  if (votes_ >= options_.confirm && spans) {
     End(out);  // a different label was current: it ends first
     current_ = candidate_;
     current_.started = true;
@@ -95,12 +108,17 @@ void Recognizer::Observe(std::string_view label, std::string_view motion,
 
 uint64_t Recognizer::RunStart(std::string_view label,
                               uint64_t window_first_seq) const {
-  if (last_vote_label_.empty() || label == last_vote_label_ ||
-      window_first_seq > last_run_first_) {
+  if (last_vote_label_.empty() || label == last_vote_label_) {
     return window_first_seq;
   }
-  // The window reaches back over the whole previous run: the new motion
-  // began after that label was last named.
+  // A window that starts anew (a motion boundary the matcher moved to, or
+  // a sliding window) after the previous run began says where the motion
+  // began. One that reaches back over that whole run, or starts where the
+  // previous answer's did (the same anchored window, its answer flipped),
+  // holds the previous motion too: the new one began after that label was
+  // last named.
+  const bool anew = !answered_ || window_first_seq != last_window_first_;
+  if (anew && window_first_seq > last_run_first_) return window_first_seq;
   return std::max(window_first_seq, last_vote_seq_);
 }
 
