@@ -37,6 +37,11 @@ void Counter(std::string* out, const char* name, const char* help, uint64_t v) {
   Value(out, name, static_cast<double>(v));
 }
 
+void Counter(std::string* out, const char* name, const char* help, double v) {
+  Metric(out, name, "counter", help);
+  Value(out, name, v);
+}
+
 void Gauge(std::string* out, const char* name, const char* help, double v) {
   Metric(out, name, "gauge", help);
   Value(out, name, v);
@@ -130,6 +135,34 @@ std::string FormatPrometheus(const ServiceStats& s, bool ready,
             "frame arrival to MatchSet sent, service clock", s.latency);
   Histogram(&out, "kinematch_search_seconds", "Database::Search time",
             s.search_time);
+  Histogram(&out, "kinematch_queue_wait_seconds",
+            "a MatchSet's newest frame's arrival to its task's start (other "
+            "sessions' tasks before it)",
+            s.queue_wait);
+  Histogram(&out, "kinematch_analysis_seconds",
+            "a MatchSet's task: its frames fed to the analyser",
+            s.analysis_time);
+  Histogram(&out, "kinematch_window_seconds",
+            "a MatchSet's task: building its window", s.window_time);
+  Histogram(&out, "kinematch_publish_seconds",
+            "a MatchSet's encoding and send, events included", s.publish_time);
+  Histogram(&out, "kinematch_arrival_lag_seconds",
+            "a MatchSet's newest frame's capture_time_us to its arrival "
+            "(meaningful only for a source on this host's monotonic clock)",
+            s.arrival_lag);
+  Counter(&out, "kinematch_tasks_total", "session tasks the workers ran",
+          s.tasks);
+  Counter(&out, "kinematch_frames_analyzed_total",
+          "frames those tasks fed to the analysers", s.frames_analyzed);
+  Counter(&out, "kinematch_task_analysis_seconds_total",
+          "those tasks' analysis time",
+          static_cast<double>(s.task_analysis_us) / 1e6);
+  Counter(&out, "kinematch_ingest_frames_analyzed_total",
+          "frames the ingest thread analysed itself (their session had no "
+          "task queued or running)",
+          s.ingest_frames_analyzed);
+  Counter(&out, "kinematch_ingest_analysis_seconds_total", "that analysis time",
+          static_cast<double>(s.ingest_analysis_us) / 1e6);
   Gauge(&out, "kinematch_index_motions", "motions in the index served",
         static_cast<double>(s.index_motions));
   Gauge(&out, "kinematch_index_frames", "feature frames in the index served",

@@ -12,6 +12,24 @@
 
 namespace kinematch {
 
+// A worker's buffers, reused task after task: once warm, a task allocates
+// nothing but what the analyser and the search allocate themselves.
+struct Service::Worker {
+  Worker(const LiveWindowOptions& window, int min_window_frames)
+      : matcher(window, min_window_frames) {}
+  WireEncoder encoder;
+  MatchSetData set;
+  // The window choice and its searches, with their scratch: once warm, a
+  // search allocates nothing (tests/core/allocation_test.cc); it resizes
+  // itself after an index swap.
+  LiveMatcher matcher;
+  std::vector<Recognition> events;  // the recogniser's, per MatchSet
+  RecognitionData event;
+  std::vector<Hit> hits;
+  std::string topic;
+  std::vector<PendingFrame> batch;  // swapped with a session's inbox
+};
+
 int DefaultWorkers() {
   const int cores = static_cast<int>(std::thread::hardware_concurrency());
   return std::clamp(cores - 1, 1, 64);  // one core for the ingest thread
@@ -30,8 +48,10 @@ bool ServiceOptions::IsValid(std::string* error) const {
   };
   if (frames.endpoint.empty()) return fail("frames endpoint is empty");
   if (matches.endpoint.empty()) return fail("matches endpoint is empty");
-  if (workers < 0 || workers > 64) {
-    return fail("workers must be in [0, 64] (0: one per core, less ingest's)");
+  if (workers < -1 || workers > 64) {
+    return fail(
+        "workers must be in [-1, 64] (0: one per core, less ingest's; -1: "
+        "none, ingest matches)");
   }
   if (!(match_rate_hz >= 0) || !std::isfinite(match_rate_hz)) {
     return fail("match rate must be >= 0");
@@ -197,6 +217,10 @@ Status Service::Start() {
   st = publisher_.Open(options_.matches);
   if (!st.ok()) return st;
   started_ = true;
+  if (options_.workers < 0) {
+    inline_worker_ = std::make_unique<Worker>(
+        options_.window, static_cast<int>(min_window_frames_));
+  }
   for (int i = 0; i < options_.workers; ++i) {
     workers_.emplace_back([this] { WorkerLoop(); });
   }
@@ -238,20 +262,51 @@ void Service::Stop() {
 }
 
 bool Service::Enqueue(const std::shared_ptr<Session>& s, int64_t now) {
-  MutexLock lock(&queue_mu_);
-  // Bounded: a session whose worker lags holds at most kMaxPendingFrames;
-  // beyond, ingest waits (the frame socket's queue takes the excess, then
-  // its high-water mark, as when ingest itself was the bottleneck).
-  while (s->inbox.size() >= kMaxPendingFrames && !stop_workers_) {
-    queue_cv_.notify_all();  // the session is queued; make sure it runs
-    lock.WaitFor(&space_cv_, std::chrono::milliseconds(10));
+  {
+    MutexLock lock(&queue_mu_);
+    if (s->scheduled) {
+      // A worker owns its analysis: the frame waits in its inbox.
+      // Bounded: a session whose worker lags holds at most
+      // kMaxPendingFrames; beyond, ingest waits (the frame socket's queue
+      // takes the excess, then its high-water mark, as when ingest itself
+      // was the bottleneck).
+      while (s->inbox.size() >= kMaxPendingFrames && !stop_workers_) {
+        queue_cv_.notify_all();  // the session is queued; make sure it runs
+        lock.WaitFor(&space_cv_, std::chrono::milliseconds(10));
+      }
+      PendingFrame& f = s->inbox.emplace_back();
+      f.seq = s->last_seq;
+      f.capture_time_us = s->last_capture_time_us;
+      f.recv_us = now;
+      std::copy(s->body.begin(), s->body.end(), f.body.begin());
+      return false;
+    }
   }
-  PendingFrame& f = s->inbox.emplace_back();
-  f.seq = s->last_seq;
-  f.capture_time_us = s->last_capture_time_us;
-  f.recv_us = now;
-  std::copy(s->body.begin(), s->body.end(), f.body.begin());
-  if (s->scheduled) return false;
+  // Not scheduled: no worker touches the session's analysis until this
+  // thread schedules it (under queue_mu_), so the frame is analysed here,
+  // with no hand-off; only a MatchSet that falls due goes to a worker.
+  const int64_t start = MonotonicMicros();
+  const int closed = s->Analyze(s->body.data(), s->last_seq);
+  s->analyzed_seq = s->last_seq;
+  s->analyzed_capture_time_us = s->last_capture_time_us;
+  s->analyzed_recv_us = now;
+  const int64_t analyzed = MonotonicMicros();
+  ++ingest_frames_analyzed_;
+  ingest_analysis_us_ += static_cast<uint64_t>(analyzed - start);
+  ingest_intervals_closed_ += static_cast<uint64_t>(closed);
+  if (!PrepareMatch(s.get(), closed, /*final_request=*/false, now)) {
+    return false;
+  }
+  s->job.analysis_us = analyzed - start;
+  s->job.window_us = MonotonicMicros() - analyzed;
+  if (inline_worker_ != nullptr) {
+    // No workers: this thread matches and publishes too.
+    s->job.task_start_us = MonotonicMicros();
+    MatchAndPublish(s.get(), inline_worker_.get());
+    return false;
+  }
+  MutexLock lock(&queue_mu_);
+  s->job_pending = true;
   s->scheduled = true;
   queue_.push_back(s);
   return true;
@@ -428,6 +483,19 @@ void Service::Drain() {
   // 2. A final MatchSet for every session whose newest frame has not been
   // matched yet: each gets one more task (after its pending frames), and
   // the drain waits for every task to finish, up to the deadline.
+  if (inline_worker_ != nullptr) {
+    // No workers (every frame was analysed here): this thread runs them.
+    Worker* w = inline_worker_.get();
+    w->batch.clear();
+    for (const auto& kv : sessions_->sessions()) {
+      if (MonotonicMicros() >= deadline) break;
+      RunSession(kv.second.get(), /*final_request=*/true, w);
+    }
+    CopyIngestStats();
+    MutexLock lock(&stats_mu_);
+    stats_.drained_messages = drained;
+    return;
+  }
   {
     MutexLock lock(&queue_mu_);
     for (const auto& kv : sessions_->sessions()) {
@@ -460,34 +528,18 @@ void Service::CopyIngestStats() {
   MutexLock lock(&stats_mu_);
   stats_.ingest = sessions_->counters();
   // Intervals close where frames are analysed: on the workers.
-  stats_.ingest.intervals_closed = intervals_closed_;
+  stats_.ingest.intervals_closed = intervals_closed_ + ingest_intervals_closed_;
+  stats_.ingest_frames_analyzed = ingest_frames_analyzed_;
+  stats_.ingest_analysis_us = ingest_analysis_us_;
   stats_.sessions_active = sessions_->num_sessions();
   stats_.frames_other_shard = other_shard_;
 }
-
-// A worker's buffers, reused task after task: once warm, a task allocates
-// nothing but what the analyser and the search allocate themselves.
-struct Service::Worker {
-  Worker(const LiveWindowOptions& window, int min_window_frames)
-      : matcher(window, min_window_frames) {}
-  WireEncoder encoder;
-  MatchSetData set;
-  // The window choice and its searches, with their scratch: once warm, a
-  // search allocates nothing (tests/core/allocation_test.cc); it resizes
-  // itself after an index swap.
-  LiveMatcher matcher;
-  std::vector<Recognition> events;  // the recogniser's, per MatchSet
-  RecognitionData event;
-  std::vector<Hit> hits;
-  std::string topic;
-  std::vector<PendingFrame> batch;  // swapped with a session's inbox
-};
 
 void Service::WorkerLoop() {
   Worker w(options_.window, static_cast<int>(min_window_frames_));
   for (;;) {
     std::shared_ptr<Session> s;
-    bool final_request = false;
+    bool final_request = false, job_pending = false;
     {
       MutexLock lock(&queue_mu_);
       while (!stop_workers_ && queue_.empty()) lock.Wait(&queue_cv_);
@@ -499,8 +551,18 @@ void Service::WorkerLoop() {
       if (w.batch.size() >= kMaxPendingFrames) space_cv_.notify_all();
       final_request = s->final_request;
       s->final_request = false;
+      job_pending = s->job_pending;
+      s->job_pending = false;
     }
-    RunSession(s.get(), final_request, &w);
+    if (job_pending) {
+      // The MatchSet ingest prepared, on the analyser as ingest left it
+      // (the frames in the batch are newer: analysed after it).
+      s->job.task_start_us = MonotonicMicros();
+      MatchAndPublish(s.get(), &w);
+    }
+    if (!w.batch.empty() || final_request) {
+      RunSession(s.get(), final_request, &w);
+    }
     bool again = false;
     {
       MutexLock lock(&queue_mu_);
@@ -516,6 +578,7 @@ void Service::WorkerLoop() {
 }
 
 void Service::RunSession(Session* s, bool final_request, Worker* w) {
+  const int64_t start = MonotonicMicros();
   int closed = 0;
   for (const PendingFrame& f : w->batch) {
     closed += s->Analyze(f.body.data(), f.seq);
@@ -526,11 +589,18 @@ void Service::RunSession(Session* s, bool final_request, Worker* w) {
     s->analyzed_capture_time_us = newest.capture_time_us;
     s->analyzed_recv_us = newest.recv_us;
   }
-  if (closed > 0) {
+  const int64_t analyzed = MonotonicMicros();
+  {
     MutexLock lock(&stats_mu_);
     intervals_closed_ += static_cast<uint64_t>(closed);
+    ++stats_.tasks;
+    stats_.frames_analyzed += w->batch.size();
+    stats_.task_analysis_us += static_cast<uint64_t>(analyzed - start);
   }
   if (PrepareMatch(s, closed, final_request, s->analyzed_recv_us)) {
+    s->job.task_start_us = start;
+    s->job.analysis_us = analyzed - start;
+    s->job.window_us = MonotonicMicros() - analyzed;
     MatchAndPublish(s, w);
   }
 }
@@ -633,12 +703,19 @@ void Service::MatchAndPublish(Session* s, Worker* w) {
   const int64_t t2 = MonotonicMicros();
   const uint64_t events =
       options_.events ? PublishEvents(s, set, m.spread, w) : 0;
+  const int64_t t3 = MonotonicMicros();
   MutexLock lock(&stats_mu_);
   stats_.events_published += events;
   ++stats_.match_requests;
   if (ok) {
     ++stats_.matches_published;
     stats_.latency.Add(t2 - job.newest_recv_us);
+    stats_.queue_wait.Add(job.task_start_us - job.newest_recv_us);
+    stats_.analysis_time.Add(job.analysis_us);
+    stats_.window_time.Add(job.window_us);
+    stats_.publish_time.Add(t3 - t1);
+    stats_.arrival_lag.Add(job.newest_recv_us -
+                           static_cast<int64_t>(job.capture_time_us));
   } else {
     ++stats_.matches_dropped;
   }

@@ -2,27 +2,36 @@
 //
 // Threads:
 //   - ingest (one): FrameSubscriber -> SessionManager::Accept (decode,
-//     validate, session table), then the accepted frame goes to its
-//     session's inbox and the session onto the run queue; drops idle
-//     sessions; logs stats. An in-process source's frames (Inject(), the
-//     WebSocket gateway) take the same steps on their caller's thread,
-//     serialised with this one. It never analyses, matches or publishes, so a
-//     slow interval fit or search never delays another session's frames.
+//     validate, session table). An accepted frame of a session that no
+//     worker holds (none queued or running) is analysed right here, and
+//     when a MatchSet falls due its window is built here too; only then is
+//     the session handed to a worker (one wakeup per MatchSet, not per
+//     frame). A frame of a session a worker holds waits in that session's
+//     inbox, for the worker. Also drops idle sessions and logs stats. An
+//     in-process source's frames (Inject(), the WebSocket gateway) take the
+//     same steps on their caller's thread, serialised with this one. It
+//     never searches or publishes MatchSets (unless workers = -1), so a slow
+//     search never delays another session's frames; a frame's analysis is
+//     about a microsecond on average (interval closes' fits included; `bench
+//     stream` prints it).
 //   - workers (options.workers; 0 = DefaultWorkers(): one per core less
-//     the ingest thread's): take a session from the run
-//     queue and run its task: feed its pending frames to its LiveAnalyzer
-//     (interval closes fit their planes here), then, when a MatchSet is
-//     due, build the window, run Database::Search (const, shared index),
-//     encode and publish.
-// A session is in at most one worker at a time (its frames are analysed
-// in order); at most kMaxPendingFrames of its frames wait (beyond, ingest
+//     the ingest thread's; -1 = none: ingest searches and publishes too):
+//     take a session from the run queue and run its task: the MatchSet
+//     ingest prepared (search the window with the LiveMatcher, encode,
+//     publish), then the session's inbox, if frames came meanwhile (fed to
+//     its analyser; a MatchSet when one is due).
+// A session's analysis is owned by ingest or by at most one worker at a time
+// (the hand-over is under the run queue's mutex; its frames are analysed in
+// order); at most kMaxPendingFrames of its frames wait (beyond, ingest
 // waits for the workers, and the frame socket's queue takes the excess); the
-// frames of one instant for different sessions (a capture system sends every
-// actor's frame at once) are separate tasks spread over all workers. Frames
-// that arrive while a session's task runs wait in its inbox and are analysed
-// together by its next task, with one MatchSet on the newer window (coalesced),
-// so matching work is bounded by the number of sessions and a slow search
-// delays only that session.
+// MatchSets of one instant for different sessions (a capture system sends
+// every actor's frame at once) are separate tasks spread over all workers.
+// Frames that arrive while a session's task runs wait in its inbox and are
+// analysed together by its next task, with one MatchSet on the newer window
+// (coalesced), so matching work is bounded by the number of sessions and a
+// slow search delays only that session. Where a MatchSet's latency goes:
+// ServiceStats' arrival_lag, queue_wait, analysis_time, window_time,
+// search_time and publish_time (on /metrics).
 //
 // A MatchSet is requested when a kinetic interval closes (reason
 // IntervalClosed) and otherwise at match_rate_hz per session (Periodic).
@@ -106,7 +115,9 @@ struct ServiceOptions {
   // (core/recognizer.h); events = false publishes none.
   bool events = true;
   RecognizerOptions recognition;
-  int workers = 0;  // match/analysis threads; 0 = DefaultWorkers()
+  // Match threads; 0 = DefaultWorkers(); -1 = none (the ingest thread
+  // searches and publishes each MatchSet itself).
+  int workers = 0;
   double stats_interval_seconds = 10.0;  // 0 = no periodic stats log
   ShardSpec shard;                       // sessions this service serves
   // Frames come from a router (stream/shard_router.h) as
@@ -161,6 +172,26 @@ struct ServiceStats {
   LatencyHistogram search_time;  // Database::Search, us (all suffixes)
   uint64_t searches =
       0;  // Database::Search calls (anchored, suffixes: several per set)
+  // Where a MatchSet's latency goes, per MatchSet published (us):
+  // queue_wait: its newest frame's arrival -> a worker starts its task (the
+  // other sessions' tasks before it); analysis: the task's frames fed to
+  // the analyser; window: BuildWindow; publish: encode and send (events
+  // included). latency ~ queue_wait + analysis + window + search + publish.
+  LatencyHistogram queue_wait;
+  LatencyHistogram analysis_time;
+  LatencyHistogram window_time;
+  LatencyHistogram publish_time;
+  // A MatchSet's newest frame: its capture_time_us to its arrival. Only
+  // meaningful when the source stamps capture times on this host's
+  // monotonic clock (MonotonicMicros(): `bench stream` does).
+  LatencyHistogram arrival_lag;
+  uint64_t tasks = 0;             // session tasks run by the workers
+  uint64_t frames_analyzed = 0;   // frames those tasks fed to analysers
+  uint64_t task_analysis_us = 0;  // their analysis time, summed
+  // Frames analysed by ingest itself (their session had no task queued or
+  // running) and that analysis time, summed.
+  uint64_t ingest_frames_analyzed = 0;
+  uint64_t ingest_analysis_us = 0;
   uint64_t events_published = 0;    // Recognition messages sent
   uint64_t frames_other_shard = 0;  // dropped before decoding (sharding)
   uint64_t drained_messages = 0;    // ingested during Stop()'s drain
@@ -212,27 +243,30 @@ class Service {
   // Stop().
   bool ready() const { return ready_.load(); }
   // A frame from an in-process source (the WebSocket gateway): topic
-  // "frame.<session>" and a wire Envelope, decoded, validated, counted and
-  // queued exactly as one from the frame socket (shard ownership included;
-  // never routed), on the caller's thread, serialised with the ingest
+  // "frame.<session>" and a wire Envelope, decoded, validated, counted,
+  // analysed and queued exactly as one from the frame socket (shard ownership
+  // included; never routed), on the caller's thread, serialised with the ingest
   // thread, with no socket or thread between. Like ingest it waits while
   // that session's inbox is full (kMaxPendingFrames). False when the
   // service is not running (before Start, or once Stop began). Any thread.
   bool Inject(std::string_view topic, std::string_view payload);
-  // Worker threads (options.workers, or DefaultWorkers() for 0).
+  // Worker threads (options.workers, DefaultWorkers() for 0; -1: none).
   int workers() const { return options_.workers; }
 
  private:
   struct Worker;  // a worker thread's reusable buffers
   void IngestLoop();
-  // Returns true when it scheduled a session that was idle. local: from
+  // Returns true when it handed a session to the workers (a MatchSet is
+  // due; a worker may need waking). local: from
   // Inject() (topic never routed). Under ingest_mu_.
   bool HandleMessage(std::string_view topic, std::string_view payload,
                      int64_t now_us, bool local = false);
   // The match PUB, then options_.local_sink.
   bool Publish(std::string_view topic, std::string_view payload);
-  // Appends the session's accepted frame to its inbox and schedules it;
-  // true when it was newly scheduled (a worker may need waking).
+  // The session's accepted frame: analysed here when no worker holds the
+  // session (then, when a MatchSet is due, its window built and the session
+  // queued with job_pending), else appended to its inbox. True when it
+  // queued the session (a worker may need waking).
   bool Enqueue(const std::shared_ptr<Session>& s, int64_t now_us);
   // Wakes up to `n` workers for newly scheduled sessions.
   void Wake(int n);
@@ -267,6 +301,8 @@ class Service {
   bool injecting_ GUARDED_BY(ingest_mu_) = false;  // Inject() admitted
   std::thread ingest_;
   std::vector<std::thread> workers_;
+  // options.workers = -1: the ingest thread's own buffers (it matches).
+  std::unique_ptr<Worker> inline_worker_;
 
   // The run queue; also guards every Session's inbox, scheduled flag and
   // final_request.
@@ -280,7 +316,12 @@ class Service {
   ServiceStats stats_ GUARDED_BY(stats_mu_);
   std::vector<SessionInfo> session_infos_ GUARDED_BY(stats_mu_);
   uint64_t intervals_closed_ GUARDED_BY(stats_mu_) = 0;
-  uint64_t other_shard_ = 0;                  // ingest thread
+  uint64_t other_shard_ = 0;  // ingest thread
+  // Frames analysed on the ingest thread (their sessions were idle), their
+  // analysis time and the intervals they closed (ingest thread).
+  uint64_t ingest_frames_analyzed_ = 0;
+  uint64_t ingest_analysis_us_ = 0;
+  uint64_t ingest_intervals_closed_ = 0;
   std::string unrouted_topic_;                // ingest thread (routed_frames)
   std::atomic<uint64_t> sessions_phased_{0};  // periodic phases handed out
   std::atomic<bool> ready_{false};

@@ -123,6 +123,11 @@ struct MatchJob {
   uint32_t window_frames = 0;  // source frames
   int64_t newest_recv_us = 0;  // service clock when the newest arrived
   bool interval_closed = false;
+  // The task's stage times (ServiceStats' breakdown): when it started, its
+  // analysis and its BuildWindow, us.
+  int64_t task_start_us = 0;
+  int64_t analysis_us = 0;
+  int64_t window_us = 0;
 };
 
 // One accepted frame waiting to be analysed (the service's per-session
@@ -171,6 +176,7 @@ struct Session {
   std::vector<PendingFrame> inbox;
   bool scheduled = false;      // in the run queue or being run by a worker
   bool final_request = false;  // Stop(): match the newest frame once
+  bool job_pending = false;    // `job` is prepared: its task matches first
 
   // Feeds one canonical body frame with its seq to the analyser (the seq
   // ring follows); returns the intervals that closed on it.

@@ -69,15 +69,17 @@ std::vector<Hit> Oracle(const Database& db, const ServiceOptions& options,
   return db.Search(ViewOf(window), options.search, nullptr, nullptr);
 }
 
-TEST(LockStep, FramesOfOneInstantAllGetTheirMatchSets) {
+// `sessions` sessions (session s plays kFiles[s % 8]) in lock step through a
+// service of `workers` workers (-1: none, ingest matches).
+void RunLockStep(int sessions, int workers) {
   std::unique_ptr<Database> db = testing::IndexOfFiles(kDir, kFiles);
   ASSERT_TRUE(db->has_index());
-  const int sessions = 6;
   std::vector<Motion> motions;
   std::vector<BodyMotion> bodies;
   for (int s = 0; s < sessions; ++s) {
-    motions.push_back(testing::LoadDataMotion(std::string(kDir) + kFiles[s]));
-    ASSERT_GT(motions.back().num_frames, 0) << kFiles[s];
+    const std::string& file = kFiles[s % kFiles.size()];
+    motions.push_back(testing::LoadDataMotion(std::string(kDir) + file));
+    ASSERT_GT(motions.back().num_frames, 0) << file;
     StatusOr<std::vector<int>> map = MapToBody(motions.back().skeleton);
     ASSERT_TRUE(map.ok());
     bodies.push_back(ExtractBody(motions.back(), *map));
@@ -91,12 +93,12 @@ TEST(LockStep, FramesOfOneInstantAllGetTheirMatchSets) {
   options.sessions.analyzer.window_seconds = kWindowSeconds;
   options.search.top_k = 3;
   options.match_rate_hz = 4;
-  options.workers = 3;         // more than one task of an instant runs at once
+  options.workers = workers;   // > 1: several tasks of an instant at once
   options.drain_seconds = 30;  // generous: a loaded machine
   options.log = false;
   Service service(db.get(), options);
   ASSERT_TRUE(service.Start().ok());
-  EXPECT_EQ(service.workers(), 3);
+  EXPECT_EQ(service.workers(), workers);
 
   MatchSubscriber sub;
   SubscriberOptions so;
@@ -187,6 +189,9 @@ TEST(LockStep, FramesOfOneInstantAllGetTheirMatchSets) {
   EXPECT_EQ(stats.ingest.dropped_total(), 0u);
   EXPECT_EQ(stats.matches_dropped, 0u);
   EXPECT_GT(stats.ingest.intervals_closed, 0u);
+  // Every accepted frame analysed exactly once: by ingest (its session
+  // idle) or by a worker's task (it arrived while the session was busy).
+  EXPECT_EQ(stats.ingest_frames_analyzed + stats.frames_analyzed, sent);
   uint64_t sets = 0;
   for (int s = 0; s < sessions; ++s) {
     SCOPED_TRACE(names[s]);
@@ -196,6 +201,9 @@ TEST(LockStep, FramesOfOneInstantAllGetTheirMatchSets) {
     for (size_t i = 0; i < got.size(); ++i) {
       EXPECT_EQ(got[i].capture_time_us, CaptureTime(s, got[i].seq));
       EXPECT_LE(got[i].window_first_seq, got[i].seq);
+      // The window's seqs are consecutive up to its newest frame: its
+      // frames were analysed in order, none lost or repeated.
+      EXPECT_EQ(got[i].window_first_seq + got[i].window_frames - 1, got[i].seq);
       if (i > 0) {
         EXPECT_GT(got[i].seq, got[i - 1].seq);  // one at a time
       }
@@ -218,6 +226,22 @@ TEST(LockStep, FramesOfOneInstantAllGetTheirMatchSets) {
     }
   }
   EXPECT_EQ(stats.matches_published, sets);
+}
+
+TEST(LockStep, FramesOfOneInstantAllGetTheirMatchSets) {
+  RunLockStep(/*sessions=*/6, /*workers=*/3);
+}
+
+// More sessions than workers: most of an instant's frames are analysed by
+// ingest, MatchSets queue for the one worker.
+TEST(LockStep, ManySessionsOneWorkerLoseNoFrameAndKeepOrder) {
+  RunLockStep(/*sessions=*/16, /*workers=*/1);
+}
+
+// No workers: ingest analyses, matches and publishes every session, and the
+// drain's final MatchSets too.
+TEST(LockStep, NoWorkersIngestMatchesEverySession) {
+  RunLockStep(/*sessions=*/16, /*workers=*/-1);
 }
 
 }  // namespace

@@ -107,6 +107,11 @@ struct StreamResult {
   uint64_t coalesced = 0;
   double service_p99_ms = 0;  // frame arrival -> MatchSet sent
   double search_p99_ms = 0;   // Database::Search
+  // The service's latency by stage (service.h ServiceStats), when it
+  // reports them: one line, or "".
+  std::string stages;
+  // Lock step: how many ticks carried n MatchSets (n -> ticks).
+  std::map<int, int> burst_sizes;
   // --check-sessions only: frames each session published, and the check's
   // counts (SessionCheck::Report).
   std::vector<uint64_t> sent_per_session;
@@ -379,6 +384,39 @@ class InProcessServices {
     }
     r->service_p99_ms = latency.Percentile(99) / 1e3;
     r->search_p99_ms = search.Percentile(99) / 1e3;
+    LatencyHistogram arrival, wait, analysis, window, publish;
+    uint64_t tasks = 0, frames = 0, analysis_us = 0, ingest_frames = 0,
+             ingest_us = 0;
+    for (auto& s : services_) {
+      const ServiceStats st = s->Snapshot();
+      arrival.Merge(st.arrival_lag);
+      wait.Merge(st.queue_wait);
+      analysis.Merge(st.analysis_time);
+      window.Merge(st.window_time);
+      publish.Merge(st.publish_time);
+      tasks += st.tasks;
+      frames += st.frames_analyzed;
+      analysis_us += st.task_analysis_us;
+      ingest_frames += st.ingest_frames_analyzed;
+      ingest_us += st.ingest_analysis_us;
+    }
+    auto ms = [](const LatencyHistogram& h, double p) {
+      return h.Percentile(p) / 1e3;
+    };
+    r->stages = fmt::format(
+        "stages p50/p99 ms: arrival {:.3f}/{:.3f} queue_wait {:.3f}/{:.3f} "
+        "analysis {:.3f}/{:.3f} "
+        "window {:.3f}/{:.3f} search {:.3f}/{:.3f} publish {:.3f}/{:.3f}; "
+        "tasks {}, {:.2f} frames/task, analysis {:.1f} us/frame; "
+        "ingest analysed {} frames, {:.1f} us/frame",
+        ms(arrival, 50), ms(arrival, 99), ms(wait, 50), ms(wait, 99),
+        ms(analysis, 50), ms(analysis, 99), ms(window, 50), ms(window, 99),
+        ms(search, 50), ms(search, 99), ms(publish, 50), ms(publish, 99), tasks,
+        tasks > 0 ? static_cast<double>(frames) / tasks : 0.0,
+        frames > 0 ? static_cast<double>(analysis_us) / frames : 0.0,
+        ingest_frames,
+        ingest_frames > 0 ? static_cast<double>(ingest_us) / ingest_frames
+                          : 0.0);
   }
 
  private:
@@ -407,6 +445,37 @@ bool ReadMetricsInto(ServeProcess* serve, uint64_t sent, StreamResult* r) {
       1e3 * HistogramQuantile(m, "kinematch_latency_seconds", 0.99);
   r->search_p99_ms =
       1e3 * HistogramQuantile(m, "kinematch_search_seconds", 0.99);
+  if (m.count("kinematch_queue_wait_seconds_count") > 0) {
+    auto q = [&](const char* name, double p) {
+      return 1e3 * HistogramQuantile(m, name, p);
+    };
+    const double frames = m["kinematch_frames_analyzed_total"];
+    const double tasks = m["kinematch_tasks_total"];
+    r->stages = fmt::format(
+        "stages p50/p99 ms: arrival {:.3f}/{:.3f} queue_wait {:.3f}/{:.3f} "
+        "analysis {:.3f}/{:.3f} "
+        "window {:.3f}/{:.3f} search {:.3f}/{:.3f} publish {:.3f}/{:.3f}; "
+        "tasks {:.0f}, {:.2f} frames/task, analysis {:.1f} us/frame; "
+        "ingest analysed {:.0f} frames, {:.1f} us/frame",
+        q("kinematch_arrival_lag_seconds", 0.5),
+        q("kinematch_arrival_lag_seconds", 0.99),
+        q("kinematch_queue_wait_seconds", 0.5),
+        q("kinematch_queue_wait_seconds", 0.99),
+        q("kinematch_analysis_seconds", 0.5),
+        q("kinematch_analysis_seconds", 0.99),
+        q("kinematch_window_seconds", 0.5), q("kinematch_window_seconds", 0.99),
+        q("kinematch_search_seconds", 0.5), q("kinematch_search_seconds", 0.99),
+        q("kinematch_publish_seconds", 0.5),
+        q("kinematch_publish_seconds", 0.99), tasks,
+        tasks > 0 ? frames / tasks : 0.0,
+        frames > 0 ? 1e6 * m["kinematch_task_analysis_seconds_total"] / frames
+                   : 0.0,
+        m["kinematch_ingest_frames_analyzed_total"],
+        m["kinematch_ingest_frames_analyzed_total"] > 0
+            ? 1e6 * m["kinematch_ingest_analysis_seconds_total"] /
+                  m["kinematch_ingest_frames_analyzed_total"]
+            : 0.0);
+  }
   return true;
 }
 
@@ -482,6 +551,9 @@ class MatchReceiver {
     thread_.join();
     r->client = std::move(latency_);
     r->matches = matches_;
+    std::map<int, int> sizes;  // MatchSets in one tick -> ticks
+    for (const auto& kv : per_capture_) ++sizes[kv.second];
+    r->burst_sizes = std::move(sizes);
   }
 
  private:
@@ -515,6 +587,7 @@ class MatchReceiver {
           continue;
         }
         latency_.Add(now - static_cast<int64_t>(capture));
+        if (!frames_) ++per_capture_[capture];
         ++matches_;
       } else if (done_.load()) {
         return;
@@ -527,6 +600,8 @@ class MatchReceiver {
   std::atomic<bool> done_{false};
   LatencyHistogram latency_;
   uint64_t matches_ = 0;
+  // MatchSets per capture time (lock step: per tick), for the burst line.
+  std::map<uint64_t, int> per_capture_;
   std::thread thread_;
 };
 
@@ -792,6 +867,14 @@ void PrintStreamRow(const StreamServer& server, const StreamSetup& s,
       r.search_p99_ms, r.service_p99_ms,
       static_cast<unsigned long long>(r.coalesced), bytes, cpu,
       r.ok ? "" : "  (failed)");
+  if (!r.stages.empty()) std::printf("  %s\n", r.stages.c_str());
+  if (s.lockstep && !r.burst_sizes.empty()) {
+    std::string line;
+    for (const auto& kv : r.burst_sizes) {
+      line += fmt::format(" {}:{}", kv.first, kv.second);
+    }
+    std::printf("  MatchSets per tick (n:ticks):%s\n", line.c_str());
+  }
   if (r.checked) {
     std::printf(
         "sessions check: %d sessions, %llu MatchSets and %llu statuses "
