@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <thread>
 
 #include "adapters/wire/wire_codec.h"
@@ -52,6 +53,9 @@ bool ServiceOptions::IsValid(std::string* error) const {
     return fail(
         "workers must be in [-1, 64] (0: one per core, less ingest's; -1: "
         "none, ingest matches)");
+  }
+  if (!(interval_spread_seconds >= 0) || interval_spread_seconds > 10) {
+    return fail("interval spread must be in [0, 10] s");
   }
   if (!(match_rate_hz >= 0) || !std::isfinite(match_rate_hz)) {
     return fail("match rate must be >= 0");
@@ -162,6 +166,8 @@ Service::Service(std::shared_ptr<const Database> db,
   min_window_frames_ = std::max<int64_t>(
       1,
       std::lround(options_.min_window_seconds * db_->options().normalize.fps));
+  interval_spread_us_ =
+      static_cast<int64_t>(options_.interval_spread_seconds * 1e6);
   period_us_ = options_.match_rate_hz > 0
                    ? static_cast<int64_t>(1e6 / options_.match_rate_hz)
                    : 0;
@@ -607,14 +613,25 @@ void Service::RunSession(Session* s, bool final_request, Worker* w) {
 
 bool Service::PrepareMatch(Session* s, int closed, bool final_request,
                            int64_t now) {
-  if (closed > 0) s->want_interval = true;
-  if (period_us_ > 0 && s->next_periodic_us < 0) {
+  if ((period_us_ > 0 || interval_spread_us_ > 0) && s->next_periodic_us < 0) {
     // This session's phase: golden-ratio offsets spread any number of
     // sessions evenly over the period.
     const uint64_t k = sessions_phased_.fetch_add(1);
-    const double frac = std::fmod(static_cast<double>(k) * 0.6180339887, 1.0);
-    s->next_periodic_us = now + static_cast<int64_t>(frac * period_us_);
+    s->phase = std::fmod(static_cast<double>(k) * 0.6180339887, 1.0);
+    s->next_periodic_us =
+        period_us_ > 0 ? now + static_cast<int64_t>(s->phase * period_us_)
+                       : std::numeric_limits<int64_t>::max();
   }
+  if (closed > 0) {
+    if (!s->want_interval) {
+      s->interval_due_us =
+          now + static_cast<int64_t>(s->phase * interval_spread_us_);
+    }
+    s->want_interval = true;
+  }
+  // An interval close waits for its spread (0: none) unless the drain asks.
+  const bool interval_due =
+      s->want_interval && (now >= s->interval_due_us || final_request);
   const bool periodic_due = period_us_ > 0 && now >= s->next_periodic_us;
   const bool final_due = final_request && s->analyzed_seq != s->matched_seq;
   if (periodic_due) {
@@ -622,7 +639,7 @@ bool Service::PrepareMatch(Session* s, int closed, bool final_request,
     s->next_periodic_us +=
         ((now - s->next_periodic_us) / period_us_ + 1) * period_us_;
   }
-  if (!s->want_interval && !periodic_due && !final_due) return false;
+  if (!interval_due && !periodic_due && !final_due) return false;
   MatchJob& job = s->job;
   if (!s->analyzer->BuildWindow(&job.window,
                                 static_cast<int>(min_window_frames_))) {

@@ -70,8 +70,13 @@ std::vector<Hit> Oracle(const Database& db, const ServiceOptions& options,
 }
 
 // `sessions` sessions (session s plays kFiles[s % 8]) in lock step through a
-// service of `workers` workers (-1: none, ingest matches).
-void RunLockStep(int sessions, int workers) {
+// service of `workers` workers (-1: none, ingest matches), periodic
+// MatchSets at `rate` Hz and interval closes delayed by up to
+// `interval_spread` s. *sets_per_session (if not null): each session's
+// MatchSets.
+void RunLockStep(int sessions, int workers, double rate = 4,
+                 double interval_spread = 0,
+                 std::vector<size_t>* sets_per_session = nullptr) {
   std::unique_ptr<Database> db = testing::IndexOfFiles(kDir, kFiles);
   ASSERT_TRUE(db->has_index());
   std::vector<Motion> motions;
@@ -92,7 +97,8 @@ void RunLockStep(int sessions, int workers) {
   options.matches.sndhwm = 100000;
   options.sessions.analyzer.window_seconds = kWindowSeconds;
   options.search.top_k = 3;
-  options.match_rate_hz = 4;
+  options.match_rate_hz = rate;
+  options.interval_spread_seconds = interval_spread;
   options.workers = workers;   // > 1: several tasks of an instant at once
   options.drain_seconds = 30;  // generous: a loaded machine
   options.log = false;
@@ -198,6 +204,7 @@ void RunLockStep(int sessions, int workers) {
     const std::vector<MatchSetData>& got = received[names[s]].sets;
     ASSERT_FALSE(got.empty());
     sets += got.size();
+    if (sets_per_session != nullptr) sets_per_session->push_back(got.size());
     for (size_t i = 0; i < got.size(); ++i) {
       EXPECT_EQ(got[i].capture_time_us, CaptureTime(s, got[i].seq));
       EXPECT_LE(got[i].window_first_seq, got[i].seq);
@@ -236,6 +243,24 @@ TEST(LockStep, FramesOfOneInstantAllGetTheirMatchSets) {
 // ingest, MatchSets queue for the one worker.
 TEST(LockStep, ManySessionsOneWorkerLoseNoFrameAndKeepOrder) {
   RunLockStep(/*sessions=*/16, /*workers=*/1);
+}
+
+// Interval closes only (no periodic MatchSets): without a spread every
+// session is matched during the stream, not only by the drain; with a
+// spread far longer than the stream, only the session of phase 0 (the
+// first one phased) is, and every other gets just the drain's MatchSet on
+// its newest frame (which still equals the oracle).
+TEST(LockStep, IntervalSpreadDelaysIntervalCloseMatchSets) {
+  std::vector<size_t> now, spread;
+  RunLockStep(/*sessions=*/6, /*workers=*/1, /*rate=*/0, /*spread=*/0, &now);
+  ASSERT_EQ(now.size(), 6u);
+  for (size_t n : now) EXPECT_GT(n, 1u);
+  RunLockStep(/*sessions=*/6, /*workers=*/1, /*rate=*/0, /*spread=*/60,
+              &spread);
+  ASSERT_EQ(spread.size(), 6u);
+  int only_final = 0;
+  for (size_t n : spread) only_final += n == 1 ? 1 : 0;
+  EXPECT_EQ(only_final, 5);
 }
 
 // No workers: ingest analyses, matches and publishes every session, and the

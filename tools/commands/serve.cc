@@ -113,6 +113,9 @@ void RegisterServeFlags(Flags* flags_ptr, ServeFlags* f) {
                "one for ingest, std::thread::hardware_concurrency - 1, at "
                "least 1)");
   f->search.Register(&flags);
+  flags.AddDouble("interval-spread", &o.interval_spread_seconds,
+                  "delay each session's interval-close MatchSets by its "
+                  "phase of this many s (0: none; spreads lock-step bursts)");
   flags.AddInt("sndhwm", &o.matches.sndhwm,
                "match PUB high-water mark, messages");
   flags.AddInt("rcvhwm", &o.frames.rcvhwm,

@@ -16,6 +16,8 @@
 #              chain, plain), then the N shards, in one run: prints each
 #              shard's CPU/s over the single service's.
 #   WORKERS=W  serve --workers W for every service (default 2).
+#   KINEMATCH=EXE  the kinematch binary for every process (default: this
+#              checkout's build/bin/kinematch), e.g. a baseline's.
 #   REPEAT=R   with COMPARE=1: R rounds of (one service, then the N shards),
 #              each round's ratios printed, then the median over the rounds
 #              of each shard's CPU, the single service's CPU and each shard's
@@ -37,7 +39,7 @@
 set -euo pipefail
 INDEX="$1"; SHARDS="$2"; SESSIONS="$3"; SECONDS_RUN="${4:-8}"; BASE="${5:-27400}"
 ROUTE="${ROUTE:-0}"; COMPARE="${COMPARE:-0}"; WORKERS="${WORKERS:-2}"; REPEAT="${REPEAT:-1}"
-K="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)/build/bin/kinematch"
+K="${KINEMATCH:-$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)/build/bin/kinematch}"
 LOGS="$(mktemp -d)"
 TCK="$(getconf CLK_TCK)"
 pids=()
