@@ -255,7 +255,7 @@ TEST(LockStep, IntervalSpreadDelaysIntervalCloseMatchSets) {
   RunLockStep(/*sessions=*/6, /*workers=*/1, /*rate=*/0, /*spread=*/0, &now);
   ASSERT_EQ(now.size(), 6u);
   for (size_t n : now) EXPECT_GT(n, 1u);
-  RunLockStep(/*sessions=*/6, /*workers=*/1, /*rate=*/0, /*spread=*/60,
+  RunLockStep(/*sessions=*/6, /*workers=*/1, /*rate=*/0, /*spread=*/10,
               &spread);
   ASSERT_EQ(spread.size(), 6u);
   int only_final = 0;
