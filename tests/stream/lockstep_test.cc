@@ -246,10 +246,12 @@ TEST(LockStep, ManySessionsOneWorkerLoseNoFrameAndKeepOrder) {
 }
 
 // Interval closes only (no periodic MatchSets): without a spread every
-// session is matched during the stream, not only by the drain; with a
-// spread far longer than the stream, only the session of phase 0 (the
-// first one phased) is, and every other gets just the drain's MatchSet on
-// its newest frame (which still equals the oracle).
+// session is matched during the stream, not only by the drain. With a
+// 10 s spread the six sessions' delays are their golden-ratio phases x 10 s:
+// 0, 6.2, 2.4, 8.5, 4.7 and 0.9 s. The stream lasts about a second, so the
+// four of 2.4 s and more get only the drain's MatchSet on their newest frame
+// (which still equals the oracle). The phase-0 session is matched during the
+// stream, and the one of 0.9 s may be too, on a slow machine.
 TEST(LockStep, IntervalSpreadDelaysIntervalCloseMatchSets) {
   std::vector<size_t> now, spread;
   RunLockStep(/*sessions=*/6, /*workers=*/1, /*rate=*/0, /*spread=*/0, &now);
@@ -260,7 +262,8 @@ TEST(LockStep, IntervalSpreadDelaysIntervalCloseMatchSets) {
   ASSERT_EQ(spread.size(), 6u);
   int only_final = 0;
   for (size_t n : spread) only_final += n == 1 ? 1 : 0;
-  EXPECT_EQ(only_final, 5);
+  EXPECT_GE(only_final, 4);
+  EXPECT_LE(only_final, 5);
 }
 
 // No workers: ingest analyses, matches and publishes every session, and the
