@@ -6,11 +6,30 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <thread>
 
 #include "adapters/wire/wire_codec.h"
 
 namespace kinematch {
+
+// A worker's buffers, reused task after task: once warm, a task allocates
+// nothing but what the analyser and the search allocate themselves.
+struct Service::Worker {
+  Worker(const LiveWindowOptions& window, int min_window_frames)
+      : matcher(window, min_window_frames) {}
+  WireEncoder encoder;
+  MatchSetData set;
+  // The window choice and its searches, with their scratch: once warm, a
+  // search allocates nothing (tests/core/allocation_test.cc); it resizes
+  // itself after an index swap.
+  LiveMatcher matcher;
+  std::vector<Recognition> events;  // the recogniser's, per MatchSet
+  RecognitionData event;
+  std::vector<Hit> hits;
+  std::string topic;
+  std::vector<PendingFrame> batch;  // swapped with a session's inbox
+};
 
 int DefaultWorkers() {
   const int cores = static_cast<int>(std::thread::hardware_concurrency());
@@ -30,8 +49,13 @@ bool ServiceOptions::IsValid(std::string* error) const {
   };
   if (frames.endpoint.empty()) return fail("frames endpoint is empty");
   if (matches.endpoint.empty()) return fail("matches endpoint is empty");
-  if (workers < 0 || workers > 64) {
-    return fail("workers must be in [0, 64] (0: one per core, less ingest's)");
+  if (workers < -1 || workers > 64) {
+    return fail(
+        "workers must be in [-1, 64] (0: one per core, less ingest's; -1: "
+        "none, ingest matches)");
+  }
+  if (!(interval_spread_seconds >= 0) || interval_spread_seconds > 10) {
+    return fail("interval spread must be in [0, 10] s");
   }
   if (!(match_rate_hz >= 0) || !std::isfinite(match_rate_hz)) {
     return fail("match rate must be >= 0");
@@ -142,6 +166,8 @@ Service::Service(std::shared_ptr<const Database> db,
   min_window_frames_ = std::max<int64_t>(
       1,
       std::lround(options_.min_window_seconds * db_->options().normalize.fps));
+  interval_spread_us_ =
+      static_cast<int64_t>(options_.interval_spread_seconds * 1e6);
   period_us_ = options_.match_rate_hz > 0
                    ? static_cast<int64_t>(1e6 / options_.match_rate_hz)
                    : 0;
@@ -197,6 +223,10 @@ Status Service::Start() {
   st = publisher_.Open(options_.matches);
   if (!st.ok()) return st;
   started_ = true;
+  if (options_.workers < 0) {
+    inline_worker_ = std::make_unique<Worker>(
+        options_.window, static_cast<int>(min_window_frames_));
+  }
   for (int i = 0; i < options_.workers; ++i) {
     workers_.emplace_back([this] { WorkerLoop(); });
   }
@@ -238,20 +268,51 @@ void Service::Stop() {
 }
 
 bool Service::Enqueue(const std::shared_ptr<Session>& s, int64_t now) {
-  MutexLock lock(&queue_mu_);
-  // Bounded: a session whose worker lags holds at most kMaxPendingFrames;
-  // beyond, ingest waits (the frame socket's queue takes the excess, then
-  // its high-water mark, as when ingest itself was the bottleneck).
-  while (s->inbox.size() >= kMaxPendingFrames && !stop_workers_) {
-    queue_cv_.notify_all();  // the session is queued; make sure it runs
-    lock.WaitFor(&space_cv_, std::chrono::milliseconds(10));
+  {
+    MutexLock lock(&queue_mu_);
+    if (s->scheduled) {
+      // A worker owns its analysis: the frame waits in its inbox.
+      // Bounded: a session whose worker lags holds at most
+      // kMaxPendingFrames; beyond, ingest waits (the frame socket's queue
+      // takes the excess, then its high-water mark, as when ingest itself
+      // was the bottleneck).
+      while (s->inbox.size() >= kMaxPendingFrames && !stop_workers_) {
+        queue_cv_.notify_all();  // the session is queued; make sure it runs
+        lock.WaitFor(&space_cv_, std::chrono::milliseconds(10));
+      }
+      PendingFrame& f = s->inbox.emplace_back();
+      f.seq = s->last_seq;
+      f.capture_time_us = s->last_capture_time_us;
+      f.recv_us = now;
+      std::copy(s->body.begin(), s->body.end(), f.body.begin());
+      return false;
+    }
   }
-  PendingFrame& f = s->inbox.emplace_back();
-  f.seq = s->last_seq;
-  f.capture_time_us = s->last_capture_time_us;
-  f.recv_us = now;
-  std::copy(s->body.begin(), s->body.end(), f.body.begin());
-  if (s->scheduled) return false;
+  // Not scheduled: no worker touches the session's analysis until this
+  // thread schedules it (under queue_mu_), so the frame is analysed here,
+  // with no hand-off; only a MatchSet that falls due goes to a worker.
+  const int64_t start = MonotonicMicros();
+  const int closed = s->Analyze(s->body.data(), s->last_seq);
+  s->analyzed_seq = s->last_seq;
+  s->analyzed_capture_time_us = s->last_capture_time_us;
+  s->analyzed_recv_us = now;
+  const int64_t analyzed = MonotonicMicros();
+  ++ingest_frames_analyzed_;
+  ingest_analysis_us_ += static_cast<uint64_t>(analyzed - start);
+  ingest_intervals_closed_ += static_cast<uint64_t>(closed);
+  if (!PrepareMatch(s.get(), closed, /*final_request=*/false, now)) {
+    return false;
+  }
+  s->job.analysis_us = analyzed - start;
+  s->job.window_us = MonotonicMicros() - analyzed;
+  if (inline_worker_ != nullptr) {
+    // No workers: this thread matches and publishes too.
+    s->job.task_start_us = MonotonicMicros();
+    MatchAndPublish(s.get(), inline_worker_.get());
+    return false;
+  }
+  MutexLock lock(&queue_mu_);
+  s->job_pending = true;
   s->scheduled = true;
   queue_.push_back(s);
   return true;
@@ -428,6 +489,19 @@ void Service::Drain() {
   // 2. A final MatchSet for every session whose newest frame has not been
   // matched yet: each gets one more task (after its pending frames), and
   // the drain waits for every task to finish, up to the deadline.
+  if (inline_worker_ != nullptr) {
+    // No workers (every frame was analysed here): this thread runs them.
+    Worker* w = inline_worker_.get();
+    w->batch.clear();
+    for (const auto& kv : sessions_->sessions()) {
+      if (MonotonicMicros() >= deadline) break;
+      RunSession(kv.second.get(), /*final_request=*/true, w);
+    }
+    CopyIngestStats();
+    MutexLock lock(&stats_mu_);
+    stats_.drained_messages = drained;
+    return;
+  }
   {
     MutexLock lock(&queue_mu_);
     for (const auto& kv : sessions_->sessions()) {
@@ -460,34 +534,18 @@ void Service::CopyIngestStats() {
   MutexLock lock(&stats_mu_);
   stats_.ingest = sessions_->counters();
   // Intervals close where frames are analysed: on the workers.
-  stats_.ingest.intervals_closed = intervals_closed_;
+  stats_.ingest.intervals_closed = intervals_closed_ + ingest_intervals_closed_;
+  stats_.ingest_frames_analyzed = ingest_frames_analyzed_;
+  stats_.ingest_analysis_us = ingest_analysis_us_;
   stats_.sessions_active = sessions_->num_sessions();
   stats_.frames_other_shard = other_shard_;
 }
-
-// A worker's buffers, reused task after task: once warm, a task allocates
-// nothing but what the analyser and the search allocate themselves.
-struct Service::Worker {
-  Worker(const LiveWindowOptions& window, int min_window_frames)
-      : matcher(window, min_window_frames) {}
-  WireEncoder encoder;
-  MatchSetData set;
-  // The window choice and its searches, with their scratch: once warm, a
-  // search allocates nothing (tests/core/allocation_test.cc); it resizes
-  // itself after an index swap.
-  LiveMatcher matcher;
-  std::vector<Recognition> events;  // the recogniser's, per MatchSet
-  RecognitionData event;
-  std::vector<Hit> hits;
-  std::string topic;
-  std::vector<PendingFrame> batch;  // swapped with a session's inbox
-};
 
 void Service::WorkerLoop() {
   Worker w(options_.window, static_cast<int>(min_window_frames_));
   for (;;) {
     std::shared_ptr<Session> s;
-    bool final_request = false;
+    bool final_request = false, job_pending = false;
     {
       MutexLock lock(&queue_mu_);
       while (!stop_workers_ && queue_.empty()) lock.Wait(&queue_cv_);
@@ -499,8 +557,18 @@ void Service::WorkerLoop() {
       if (w.batch.size() >= kMaxPendingFrames) space_cv_.notify_all();
       final_request = s->final_request;
       s->final_request = false;
+      job_pending = s->job_pending;
+      s->job_pending = false;
     }
-    RunSession(s.get(), final_request, &w);
+    if (job_pending) {
+      // The MatchSet ingest prepared, on the analyser as ingest left it
+      // (the frames in the batch are newer: analysed after it).
+      s->job.task_start_us = MonotonicMicros();
+      MatchAndPublish(s.get(), &w);
+    }
+    if (!w.batch.empty() || final_request) {
+      RunSession(s.get(), final_request, &w);
+    }
     bool again = false;
     {
       MutexLock lock(&queue_mu_);
@@ -516,6 +584,7 @@ void Service::WorkerLoop() {
 }
 
 void Service::RunSession(Session* s, bool final_request, Worker* w) {
+  const int64_t start = MonotonicMicros();
   int closed = 0;
   for (const PendingFrame& f : w->batch) {
     closed += s->Analyze(f.body.data(), f.seq);
@@ -526,25 +595,43 @@ void Service::RunSession(Session* s, bool final_request, Worker* w) {
     s->analyzed_capture_time_us = newest.capture_time_us;
     s->analyzed_recv_us = newest.recv_us;
   }
-  if (closed > 0) {
+  const int64_t analyzed = MonotonicMicros();
+  {
     MutexLock lock(&stats_mu_);
     intervals_closed_ += static_cast<uint64_t>(closed);
+    ++stats_.tasks;
+    stats_.frames_analyzed += w->batch.size();
+    stats_.task_analysis_us += static_cast<uint64_t>(analyzed - start);
   }
   if (PrepareMatch(s, closed, final_request, s->analyzed_recv_us)) {
+    s->job.task_start_us = start;
+    s->job.analysis_us = analyzed - start;
+    s->job.window_us = MonotonicMicros() - analyzed;
     MatchAndPublish(s, w);
   }
 }
 
 bool Service::PrepareMatch(Session* s, int closed, bool final_request,
                            int64_t now) {
-  if (closed > 0) s->want_interval = true;
-  if (period_us_ > 0 && s->next_periodic_us < 0) {
+  if ((period_us_ > 0 || interval_spread_us_ > 0) && s->next_periodic_us < 0) {
     // This session's phase: golden-ratio offsets spread any number of
     // sessions evenly over the period.
     const uint64_t k = sessions_phased_.fetch_add(1);
-    const double frac = std::fmod(static_cast<double>(k) * 0.6180339887, 1.0);
-    s->next_periodic_us = now + static_cast<int64_t>(frac * period_us_);
+    s->phase = std::fmod(static_cast<double>(k) * 0.6180339887, 1.0);
+    s->next_periodic_us =
+        period_us_ > 0 ? now + static_cast<int64_t>(s->phase * period_us_)
+                       : std::numeric_limits<int64_t>::max();
   }
+  if (closed > 0) {
+    if (!s->want_interval) {
+      s->interval_due_us =
+          now + static_cast<int64_t>(s->phase * interval_spread_us_);
+    }
+    s->want_interval = true;
+  }
+  // An interval close waits for its spread (0: none) unless the drain asks.
+  const bool interval_due =
+      s->want_interval && (now >= s->interval_due_us || final_request);
   const bool periodic_due = period_us_ > 0 && now >= s->next_periodic_us;
   const bool final_due = final_request && s->analyzed_seq != s->matched_seq;
   if (periodic_due) {
@@ -552,7 +639,7 @@ bool Service::PrepareMatch(Session* s, int closed, bool final_request,
     s->next_periodic_us +=
         ((now - s->next_periodic_us) / period_us_ + 1) * period_us_;
   }
-  if (!s->want_interval && !periodic_due && !final_due) return false;
+  if (!interval_due && !periodic_due && !final_due) return false;
   MatchJob& job = s->job;
   if (!s->analyzer->BuildWindow(&job.window,
                                 static_cast<int>(min_window_frames_))) {
@@ -633,12 +720,19 @@ void Service::MatchAndPublish(Session* s, Worker* w) {
   const int64_t t2 = MonotonicMicros();
   const uint64_t events =
       options_.events ? PublishEvents(s, set, m.spread, w) : 0;
+  const int64_t t3 = MonotonicMicros();
   MutexLock lock(&stats_mu_);
   stats_.events_published += events;
   ++stats_.match_requests;
   if (ok) {
     ++stats_.matches_published;
     stats_.latency.Add(t2 - job.newest_recv_us);
+    stats_.queue_wait.Add(job.task_start_us - job.newest_recv_us);
+    stats_.analysis_time.Add(job.analysis_us);
+    stats_.window_time.Add(job.window_us);
+    stats_.publish_time.Add(t3 - t1);
+    stats_.arrival_lag.Add(job.newest_recv_us -
+                           static_cast<int64_t>(job.capture_time_us));
   } else {
     ++stats_.matches_dropped;
   }
