@@ -166,8 +166,6 @@ Service::Service(std::shared_ptr<const Database> db,
   min_window_frames_ = std::max<int64_t>(
       1,
       std::lround(options_.min_window_seconds * db_->options().normalize.fps));
-  interval_spread_us_ =
-      static_cast<int64_t>(options_.interval_spread_seconds * 1e6);
   period_us_ = options_.match_rate_hz > 0
                    ? static_cast<int64_t>(1e6 / options_.match_rate_hz)
                    : 0;
@@ -613,7 +611,8 @@ void Service::RunSession(Session* s, bool final_request, Worker* w) {
 
 bool Service::PrepareMatch(Session* s, int closed, bool final_request,
                            int64_t now) {
-  if ((period_us_ > 0 || interval_spread_us_ > 0) && s->next_periodic_us < 0) {
+  if ((period_us_ > 0 || options_.interval_spread_seconds > 0) &&
+      s->next_periodic_us < 0) {
     // This session's phase: golden-ratio offsets spread any number of
     // sessions evenly over the period.
     const uint64_t k = sessions_phased_.fetch_add(1);
@@ -624,14 +623,20 @@ bool Service::PrepareMatch(Session* s, int closed, bool final_request,
   }
   if (closed > 0) {
     if (!s->want_interval) {
-      s->interval_due_us =
-          now + static_cast<int64_t>(s->phase * interval_spread_us_);
+      // On the session's own frame clock, so that the frames a MatchSet
+      // describes do not depend on arrival jitter (the replay of `eval
+      // --protocol performance --perform-inprocess` does the same).
+      s->interval_due_frame =
+          static_cast<double>(s->analyzer->source_frames()) +
+          s->phase * options_.interval_spread_seconds * s->fps;
     }
     s->want_interval = true;
   }
   // An interval close waits for its spread (0: none) unless the drain asks.
   const bool interval_due =
-      s->want_interval && (now >= s->interval_due_us || final_request);
+      s->want_interval && (static_cast<double>(s->analyzer->source_frames()) >=
+                               s->interval_due_frame ||
+                           final_request);
   const bool periodic_due = period_us_ > 0 && now >= s->next_periodic_us;
   const bool final_due = final_request && s->analyzed_seq != s->matched_seq;
   if (periodic_due) {

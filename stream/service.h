@@ -109,15 +109,17 @@ struct ServiceOptions {
   SearchOptions search;             // top_k etc.
   double match_rate_hz = 4.0;       // periodic MatchSets per session; 0 = off
   double min_window_seconds = 0.5;  // no match on less
-  // Interval-close MatchSets of a session wait until its newest frame is
-  // at least phase x interval_spread_seconds after the close (the phase
+  // Interval-close MatchSets of a session wait until it has received
+  // phase x interval_spread_seconds of frames (its own frame clock: its
+  // fps) after the closing frame (the phase
   // in [0, 1): the session's golden-ratio offset, as for periodic slots),
   // so that sessions whose intervals close in the same instant (lock-step
   // sources started together: intervals end at interval_max_seconds) do
-  // not all search in that instant. 0 (the default): on the closing frame.
-  // A cadence change: the replay of `eval --protocol performance
-  // --perform-inprocess` does not model it.
-  double interval_spread_seconds = 0;
+  // not all search in that instant. 0: on the closing frame. The default,
+  // 25 ms (3 frames at 120 Hz), keeps the busiest lock-step tick to about a
+  // third of the sessions (docs/results.md, "Where the lock-step tail goes");
+  // the replay of `eval --protocol performance --perform-inprocess` models it.
+  double interval_spread_seconds = 0.025;
   LiveWindowOptions
       window;  // which window a MatchSet describes (live_matcher.h)
   // Recognition events on "event.<session>" from each session's MatchSets
@@ -336,7 +338,6 @@ class Service {
   std::atomic<bool> ready_{false};
   int64_t min_window_frames_ = 1;
   int64_t period_us_ = 0;
-  int64_t interval_spread_us_ = 0;
   bool started_ = false;
 };
 

@@ -270,7 +270,9 @@ Status SessionManager::NewSession(const std::string& name,
   s->mapping = std::move(mapping.value());
   s->fps = fps;
   s->analyzer = std::make_unique<LiveAnalyzer>(options_.analyzer, fps);
-  s->recognizer = Recognizer(options_.recognition);
+  RecognizerOptions recognition = options_.recognition;
+  recognition.source_fps = fps;  // seq counts the session's frames
+  s->recognizer = Recognizer(recognition);
   s->seq_ring.assign(SeqRingSize(options_.analyzer, fps), 0);
   s->body.assign(kBodyJointCount * 3, 0.0f);
   *out = std::move(s);

@@ -169,7 +169,8 @@ struct Session {
   int64_t next_periodic_us = -1;  // next periodic slot (service; -1: unset)
   bool want_interval = false;     // an interval closed, not yet matched
   double phase = 0;               // golden-ratio phase in [0, 1) (service)
-  int64_t interval_due_us = -1;   // interval_spread: when it may match
+  double interval_due_frame = 0;  // interval_spread: the source frame count
+                                  // at which a close may match
   uint64_t matched_seq = 0;       // newest frame a MatchSet was built on
   MatchJob job;
   Recognizer recognizer;        // its MatchSets' top hits -> recognition events

@@ -247,11 +247,13 @@ TEST(LockStep, ManySessionsOneWorkerLoseNoFrameAndKeepOrder) {
 
 // Interval closes only (no periodic MatchSets): without a spread every
 // session is matched during the stream, not only by the drain. With a
-// 10 s spread the six sessions' delays are their golden-ratio phases x 10 s:
-// 0, 6.2, 2.4, 8.5, 4.7 and 0.9 s. The stream lasts about a second, so the
-// four of 2.4 s and more get only the drain's MatchSet on their newest frame
-// (which still equals the oracle). The phase-0 session is matched during the
-// stream, and the one of 0.9 s may be too, on a slow machine.
+// 10 s spread the six sessions' delays are their golden-ratio phases x 10 s
+// of their own frame clock: 0, 6.2, 2.4, 8.5, 4.7 and 0.9 s. The stream is
+// 150 frames at 30 Hz = 5 s and no interval closes before the 0.5 s
+// minimum window, so the three of 4.7 s and more get only the drain's
+// MatchSet on their newest frame (which still equals the oracle), and the
+// other three are matched during the stream (intervals close at least every
+// 1/3 s), however the machine's timing goes.
 TEST(LockStep, IntervalSpreadDelaysIntervalCloseMatchSets) {
   std::vector<size_t> now, spread;
   RunLockStep(/*sessions=*/6, /*workers=*/1, /*rate=*/0, /*spread=*/0, &now);
@@ -262,8 +264,7 @@ TEST(LockStep, IntervalSpreadDelaysIntervalCloseMatchSets) {
   ASSERT_EQ(spread.size(), 6u);
   int only_final = 0;
   for (size_t n : spread) only_final += n == 1 ? 1 : 0;
-  EXPECT_GE(only_final, 4);
-  EXPECT_LE(only_final, 5);
+  EXPECT_EQ(only_final, 3);
 }
 
 // No workers: ingest analyses, matches and publishes every session, and the

@@ -4,11 +4,13 @@
 // serve, `replay FILE` straight; both sessions must give the same MatchSets:
 // the same seqs, reasons, windows, motions and frames, distances within
 // 1e-4. serve runs with --rate 0 (MatchSets only when a kinetic interval
-// closes, and the final one at drain), so which MatchSets exist depends on
-// the frames alone. The bridge gets --fps with the file's exact rate: VMC
-// carries no rate, and a rate that differs in the 7th digit moves the
-// frames at which intervals close (see docs/sources/vmc.md). Also: bad
-// bridge / replay --as flags are usage errors naming the problem.
+// closes, and the final one at drain) and --interval-spread 0 (two
+// sessions' phases would put their interval MatchSets on different frames),
+// so which MatchSets exist depends on the frames alone. The bridge gets --fps
+// with the file's exact rate: VMC carries no rate, and a rate that differs in
+// the 7th digit moves the frames at which intervals close (see
+// docs/sources/vmc.md). Also: bad bridge / replay --as flags are usage errors
+// naming the problem.
 //
 // To add a scheme (natnet, mvn), add it to kSchemes (its session is
 // "bridged.<replay --session>", unless BridgedSession says otherwise).
@@ -93,10 +95,10 @@ Sets RunOnce(const std::string& scheme, const std::string& file,
   std::filesystem::create_directories(dir);
   char fps[64];
   std::snprintf(fps, sizeof(fps), "%.17g", m.fps);
-  Process serve(
-      {"serve", "--index", DevIndex(), "--frames", "tcp://127.0.0.1:*",
-       "--matches", "tcp://127.0.0.1:*", "--rate", "0", "--stats-every", "0"},
-      dir + "/serve.log");
+  Process serve({"serve", "--index", DevIndex(), "--frames",
+                 "tcp://127.0.0.1:*", "--matches", "tcp://127.0.0.1:*",
+                 "--rate", "0", "--interval-spread", "0", "--stats-every", "0"},
+                dir + "/serve.log");
   const std::string ep = "(tcp://127\\.0\\.0\\.1:[0-9]+)";
   const std::string frames = serve.WaitForLog("serving: frames on " + ep);
   const std::string matches = serve.WaitForLog("matches on " + ep);

@@ -6,7 +6,9 @@ the server's Boost.Beast.
   - Same answers through both doors: one real file streamed (at a quarter
     of its frame rate, the fps it carries unchanged) as JSON frames over the WebSocket (session ws1) and, in the same
     serve at the same time, by `kinematch replay` over ZeroMQ (session zmq1,
-    read back by `kinematch watch --json`) gives the same MatchSets: the
+    read back by `kinematch watch --json`) gives the same MatchSets (serve
+    with --rate 0 --interval-spread 0: MatchSets on interval closes only, on
+    the same frames for both sessions): the
     same windows, motions, frames, and distances to 1e-4.
   - Binary frames: the same file as FlatBuffers Envelopes
     (kinematch.wire.encode_frame) gives MatchSets too.
@@ -445,7 +447,8 @@ def main():
     log = open(tmp + '/serve.log', 'w')
     serve = subprocess.Popen([args.kinematch, 'serve', '--index', index, '--frames', fe,
                               '--matches', args.matches, '--http', '127.0.0.1:0',
-                              '--http-timeout', '1', '--rate', '0', '--stats-every', '0'],
+                              '--http-timeout', '1', '--rate', '0', '--interval-spread', '0',
+                              '--stats-every', '0'],
                              stdout=log, stderr=log)
     open(tmp + '/serve.pid', 'w').write(str(serve.pid))
     try:

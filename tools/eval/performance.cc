@@ -467,6 +467,7 @@ std::string ParseReplayFlags(const std::vector<std::string>& extra,
   flags.AddDouble("anchored-max", &o.sessions.analyzer.history_seconds, "");
   flags.AddDouble("rate", &o.match_rate_hz, "");
   flags.AddDouble("min-window", &o.min_window_seconds, "");
+  flags.AddDouble("interval-spread", &o.interval_spread_seconds, "");
   flags.AddString("window-mode", &r->window_mode, "");
   flags.AddInt("max-suffixes", &o.window.max_suffixes, "");
   flags.AddFloat("switch-rise", &o.window.switch_rise, "");
@@ -528,6 +529,11 @@ void ReplaySession(const ReplayOptions& r, const Database& db,
   std::vector<Recognition> got;
   const double period = o.match_rate_hz > 0 ? hz / o.match_rate_hz : 0;
   double next = period > 0 ? std::fmod(k * 0.6180339887, 1.0) * period : 0;
+  // The service's interval spread (ServiceOptions::interval_spread_seconds)
+  // on the frame clock: a close waits phase x spread of the stream.
+  const double phase = std::fmod(k * 0.6180339887, 1.0);
+  const double spread_frames = o.interval_spread_seconds * hz;
+  double interval_due = 0;
   bool want_interval = false;
   auto record = [&](const std::vector<Recognition>& evs) {
     for (const Recognition& e : evs)
@@ -537,7 +543,10 @@ void ReplaySession(const ReplayOptions& r, const Database& db,
   for (int f = 0; f < body.num_frames; ++f) {
     const int closed = live.AddFrame(
         body.positions.data() + static_cast<size_t>(f) * kBodyJointCount * 3);
-    if (closed > 0) want_interval = true;
+    if (closed > 0) {
+      if (!want_interval) interval_due = f + phase * spread_frames;
+      want_interval = true;
+    }
     if (bounds != nullptr) {
       // Boundaries as they become known: (source frame, known at).
       if (live.intervals_closed() > seen_iv) {
@@ -551,7 +560,8 @@ void ReplaySession(const ReplayOptions& r, const Database& db,
     }
     const bool periodic = period > 0 && f >= next;
     if (periodic) next += (std::floor((f - next) / period) + 1) * period;
-    if (!want_interval && !periodic) continue;
+    const bool interval = want_interval && f >= interval_due;
+    if (!interval && !periodic) continue;
     if (!live.BuildWindow(&window, min_window)) continue;
     want_interval = false;
     if (period > 0 && next < f + period / 2) next += period;
