@@ -126,9 +126,9 @@ void RegisterServeFlags(Flags* flags_ptr, ServeFlags* f) {
   flags.AddInt("max-sessions", &o.sessions.max_sessions,
                "most sessions at once");
   flags.AddInt("workers", &o.workers,
-               "analysis and match worker threads (0: one per core less "
-               "one for ingest, std::thread::hardware_concurrency - 1, at "
-               "least 1)");
+               "match worker threads (0: one per core less one for "
+               "ingest, std::thread::hardware_concurrency - 1, at least 1; "
+               "-1: none, ingest also searches and publishes)");
   f->search.Register(&flags);
   flags.AddDouble("interval-spread", &o.interval_spread_seconds,
                   "delay each session's interval-close MatchSets by its "
