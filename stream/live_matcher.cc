@@ -57,6 +57,10 @@ bool LiveWindowOptions::IsValid(std::string* error) const {
     }
     return false;
   }
+  if (clip_sketch_candidates < 0 || clip_sketch_candidates > 100000) {
+    if (error) *error = "clip sketch candidates must be in [0, 100000]";
+    return false;
+  }
   if (!(switch_margin >= 0 && switch_margin < 1)) {
     if (error) *error = "switch margin must be in [0, 1)";
     return false;
@@ -167,7 +171,15 @@ void LiveMatcher::ClipAnswer(const LiveAnalyzer& a, const Database& db,
   // no longer than the search's clip_max_ratio x the window matched
   // whole (the clip-sketch candidates among them), longer ones as
   // windows with their charge (MatchMode::kAuto).
+  const int candidates = search_.sketch_candidates;
+  const float share = search_.sketch_share;
+  if (options_.clip_sketch_candidates > 0 && candidates > 0) {
+    search_.sketch_candidates = options_.clip_sketch_candidates;
+    search_.sketch_share = 0;
+  }
   Search(db, window, top_k_, MatchMode::kAuto, &clip_hits_, m);
+  search_.sketch_candidates = candidates;
+  search_.sketch_share = share;
   if (clip_hits_.empty()) return;
   const double r = clip_hits_[0].score / static_cast<double>(top.score);
   if (options_.clip_backoff > 0 && r > 1) {

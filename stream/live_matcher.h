@@ -123,6 +123,13 @@ struct LiveWindowOptions {
   float clip_cover = 0.5f;
   float clip_min_seconds = 1.5f;
   float clip_backoff = 1.0f;
+  // The clip search matches exactly this many clip-sketch candidates
+  // (SearchOptions::sketch_candidates with sketch_share 0), not the
+  // search's share of the library, so that its cost does not grow with the
+  // library: on the 10 M-frame index the share's 400 candidates made its
+  // p99 6.5 ms. 32 gives the same replays as the share on the index over
+  // every real file. 0: the search's own sketch options.
+  int clip_sketch_candidates = 32;
 
   // The published hits' order: with label_vote k >= 2, the label named
   // most often among the first k hits (ties: the one ranked first) leads:

@@ -394,6 +394,11 @@ TEST(LiveMatcher, ClipAnswerPublishesTheWholeTakeMatchWhenItIsAsClose) {
   off.clip_ratio = -1;
   EXPECT_FALSE(off.IsValid(&error));
   EXPECT_NE(error.find("clip"), std::string::npos);
+  off.clip_ratio = 1;
+  off.clip_sketch_candidates = -1;
+  error.clear();
+  EXPECT_FALSE(off.IsValid(&error));
+  EXPECT_NE(error.find("clip sketch candidates"), std::string::npos);
 }
 
 // The clip answer's gates: the clip search runs only when the window

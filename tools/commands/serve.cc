@@ -71,6 +71,9 @@ void RegisterClipAnswerFlags(Flags* flags_ptr, LiveWindowOptions* w) {
   flags.AddFloat("clip-backoff", &w->clip_backoff,
                  "clip answer: a clip search losing by r x skips the next "
                  "floor((r - 1) / this) MatchSets' (at most 4; 0: none)");
+  flags.AddInt("clip-candidates", &w->clip_sketch_candidates,
+               "clip answer: clip-sketch candidates it matches (0: the "
+               "search's own share of the library)");
 }
 
 // serve's flags, one registration each: a data table (long_functions.py).

@@ -479,6 +479,7 @@ std::string ParseReplayFlags(const std::vector<std::string>& extra,
   flags.AddFloat("clip-cover", &o.window.clip_cover, "");
   flags.AddFloat("clip-min-window", &o.window.clip_min_seconds, "");
   flags.AddFloat("clip-backoff", &o.window.clip_backoff, "");
+  flags.AddInt("clip-candidates", &o.window.clip_sketch_candidates, "");
   flags.AddFloat("event-confidence", &o.recognition.min_confidence, "");
   flags.AddInt("event-confirm", &o.recognition.confirm, "");
   flags.AddInt("event-release", &o.recognition.release, "");
