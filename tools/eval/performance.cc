@@ -528,11 +528,13 @@ void ReplaySession(const ReplayOptions& r, const Database& db,
   AnalyzedMotion window;
   std::vector<Hit> hits;
   std::vector<Recognition> got;
-  const double period = o.match_rate_hz > 0 ? hz / o.match_rate_hz : 0;
-  double next = period > 0 ? std::fmod(k * 0.6180339887, 1.0) * period : 0;
-  // The service's interval spread (ServiceOptions::interval_spread_seconds)
-  // on the frame clock: a close waits phase x spread of the stream.
+  // The session's golden-ratio phase, as the service gives it: it places
+  // the periodic slots and, with the interval spread
+  // (ServiceOptions::interval_spread_seconds, on the frame clock), how long
+  // a close waits: phase x spread of the stream.
   const double phase = std::fmod(k * 0.6180339887, 1.0);
+  const double period = o.match_rate_hz > 0 ? hz / o.match_rate_hz : 0;
+  double next = phase * period;
   const double spread_frames = o.interval_spread_seconds * hz;
   double interval_due = 0;
   bool want_interval = false;
