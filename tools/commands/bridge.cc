@@ -52,12 +52,9 @@ int RunBridge(const std::vector<std::string>& args) {
   flags.AddDouble("stats-every", &o.stats_every_seconds,
                   "seconds between stats lines (0: at exit only)");
   flags.AddString("log-level", &level, "trace, debug, info, warn, error");
-  JointMapFlag joint_map;
-  joint_map.Register(&flags);
-  CurveClientFlags curve_flags;
-  curve_flags.Register(&flags);
-  if (int rc = flags.Parse(args); rc >= 0) return rc;
-  if (int rc = joint_map.Load(); rc >= 0) return rc;
+  SenderFlags sender;
+  sender.Register(&flags);
+  if (int rc = sender.Parse(&flags, args); rc >= 0) return rc;
   if (from.empty()) return flags.UsageError("--from is required");
   StatusOr<BridgeUrl> url = ParseBridgeUrl(from);
   if (!url.ok()) return flags.UsageError("--from " + url.status().message());
@@ -70,24 +67,17 @@ int RunBridge(const std::vector<std::string>& args) {
     return flags.UsageError("bridge takes no FILE arguments");
   }
   if (std::string e; !o.IsValid(&e)) return flags.UsageError(e);
-  if (std::string e = curve_flags.Check(); !e.empty()) {
-    return flags.UsageError(e);
-  }
-  if (joint_map.get() != nullptr) {
-    o.joint_map = std::make_shared<const JointMap>(*joint_map.get());
+  CurveOptions curve;
+  if (int rc = sender.LoadCurve(flags, &curve); rc >= 0) return rc;
+  if (const JointMap* map = sender.joint_map.get(); map != nullptr) {
+    o.joint_map = std::make_shared<const JointMap>(*map);
   }
   spdlog::set_level(spdlog::level::from_str(level));
-  StatusOr<CurveOptions> curve = curve_flags.Load();
-  if (!curve.ok()) {
-    std::fprintf(stderr, "error: %s\n", curve.status().ToString().c_str());
-    return kExitBadInput;
-  }
   StatusOr<std::unique_ptr<VendorDecoder>> decoder =
       MakeVendorDecoder(o.from.scheme);
   if (!decoder.ok()) return flags.UsageError(decoder.status().message());
   FramePublisher pub;
-  if (Status st = pub.Open(ClientPublisherOptions(to, true, *curve));
-      !st.ok()) {
+  if (Status st = pub.Open(ClientPublisherOptions(to, true, curve)); !st.ok()) {
     std::fprintf(stderr, "error: %s\n", st.ToString().c_str());
     return kExitBadInput;
   }

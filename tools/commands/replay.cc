@@ -103,14 +103,12 @@ int RunReplay(const std::vector<std::string>& args) {
                   "send as a vendor stream: vmc, rokoko, natnet, mvn (--to "
                   "udp://HOST:PORT)");
   flags.AddBool("lz4", &lz4, "with --as rokoko: LZ4-compress each datagram");
-  JointMapFlag joint_map;
-  joint_map.Register(&flags);
-  CurveClientFlags curve_flags;
-  curve_flags.Register(&flags);
-  if (int rc = flags.Parse(args); rc >= 0) return rc;
-  if (int rc = joint_map.Load(); rc >= 0) return rc;
+  SenderFlags sender;
+  sender.Register(&flags);
+  if (int rc = sender.Parse(&flags, args); rc >= 0) return rc;
   if (to.empty()) return flags.UsageError("--to is required");
-  if (!as.empty()) return ReplayAs(flags, r, as, lz4, to, amc_fps, joint_map);
+  if (!as.empty())
+    return ReplayAs(flags, r, as, lz4, to, amc_fps, sender.joint_map);
   if (std::string e = EndpointError("to", to); !e.empty()) {
     return flags.UsageError(e);
   }
@@ -119,17 +117,11 @@ int RunReplay(const std::vector<std::string>& args) {
   if (r.session.empty() || r.session.size() > kMaxSessionName) {
     return flags.UsageError("--session must be 1-128 characters");
   }
-  if (std::string e = curve_flags.Check(); !e.empty()) {
-    return flags.UsageError(e);
-  }
-  StatusOr<CurveOptions> curve = curve_flags.Load();
-  if (!curve.ok()) {
-    std::fprintf(stderr, "error: %s\n", curve.status().ToString().c_str());
-    return kExitBadInput;
-  }
+  CurveOptions curve;
+  if (int rc = sender.LoadCurve(flags, &curve); rc >= 0) return rc;
   std::vector<Motion> motions;
   for (const std::string& path : flags.positional()) {
-    StatusOr<LoadedBody> b = LoadBody(path, amc_fps, 0, joint_map.get());
+    StatusOr<LoadedBody> b = LoadBody(path, amc_fps, 0, sender.joint_map.get());
     if (!b.ok()) {
       std::fprintf(stderr, "error: %s\n", b.status().ToString().c_str());
       return kExitBadInput;
@@ -137,7 +129,7 @@ int RunReplay(const std::vector<std::string>& args) {
     motions.push_back(std::move(b->motion));
   }
   FramePublisher pub;
-  PublisherOptions p = ClientPublisherOptions(to, !bind, *curve);
+  PublisherOptions p = ClientPublisherOptions(to, !bind, curve);
   p.nodrop = true;  // --rate 0 waits for the service instead of dropping
   if (Status st = pub.Open(p); !st.ok()) {
     std::fprintf(stderr, "error: %s\n", st.ToString().c_str());
