@@ -16,6 +16,8 @@
 #include <string>
 #include <utility>
 
+#include "core/enum_names.h"
+
 namespace kinematch {
 
 class [[nodiscard]] Status {
@@ -102,28 +104,21 @@ inline bool InvalidOption(std::string* error, const std::string& message) {
   return false;
 }
 
+// Each code's name, in the table form of core/enum_names.h.
+inline constexpr EnumName<Status::Code> kStatusCodeNames[] = {
+    {Status::Code::kOk, "OK"},
+    {Status::Code::kInvalidArgument, "Invalid argument"},
+    {Status::Code::kCorruption, "Corruption"},
+    {Status::Code::kNotFound, "Not found"},
+    {Status::Code::kIoError, "IO error"},
+    {Status::Code::kNotSupported, "Not supported"},
+};
+static_assert(OneRowPerValue(kStatusCodeNames, Status::Code::kNotSupported));
+
 inline std::string Status::ToString() const {
-  const char* name = "OK";
-  switch (code_) {
-    case Code::kOk:
-      return "OK";
-    case Code::kInvalidArgument:
-      name = "Invalid argument";
-      break;
-    case Code::kCorruption:
-      name = "Corruption";
-      break;
-    case Code::kNotFound:
-      name = "Not found";
-      break;
-    case Code::kIoError:
-      name = "IO error";
-      break;
-    case Code::kNotSupported:
-      name = "Not supported";
-      break;
-  }
-  return std::string(name) + ": " + message_;
+  if (ok()) return "OK";
+  return std::string(EnumNameOf(kStatusCodeNames, code_, "OK")) + ": " +
+         message_;
 }
 
 }  // namespace kinematch
