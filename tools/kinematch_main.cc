@@ -52,9 +52,7 @@ void PrintUsage(std::FILE* out) {
                "usage: kinematch COMMAND [options]\n\n"
                "Motion retrieval by kinetic intervals (Huang et al., ICMI "
                "2012).\n\ncommands:\n");
-  for (const Command& c : kCommands) {
-    std::fprintf(out, "  %-12s %s\n", c.name, c.summary);
-  }
+  kinematch::tools::PrintSummaries(out, kCommands, 12);
   std::fprintf(out,
                "  %-12s %s\n  %-12s %s\n\n"
                "`kinematch COMMAND --help` or `kinematch help COMMAND` "
@@ -64,10 +62,7 @@ void PrintUsage(std::FILE* out) {
 }
 
 const Command* FindCommand(const std::string& name) {
-  for (const Command& c : kCommands) {
-    if (name == c.name) return &c;
-  }
-  return nullptr;
+  return kinematch::tools::FindByName(kCommands, name);
 }
 
 int UnknownCommand(const std::string& name) {

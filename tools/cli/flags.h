@@ -11,6 +11,7 @@
 #ifndef KINEMATCH_TOOLS_CLI_FLAGS_H_
 #define KINEMATCH_TOOLS_CLI_FLAGS_H_
 
+#include <cstddef>
 #include <cstdio>
 #include <cstdlib>
 #include <string>
@@ -89,6 +90,26 @@ class Flags {
   std::vector<std::pair<std::string, std::string>> aliases_;
   std::vector<std::string> positional_;
 };
+
+// A table of subcommands, rows {name, summary, ...} with distinct names
+// (kinematch's commands, bench's workloads).
+//
+// PrintSummaries: one "  NAME SUMMARY" line per row, in order, each name
+// padded to `width`.
+template <typename Row, size_t N>
+void PrintSummaries(std::FILE* out, const Row (&rows)[N], int width) {
+  for (const Row& row : rows) {
+    std::fprintf(out, "  %-*s %s\n", width, row.name, row.summary);
+  }
+}
+// FindByName: the row named `name`, or null.
+template <typename Row, size_t N>
+const Row* FindByName(const Row (&rows)[N], const std::string& name) {
+  for (const Row& row : rows) {
+    if (name == row.name) return &row;
+  }
+  return nullptr;
+}
 
 }  // namespace kinematch::tools
 

@@ -91,9 +91,7 @@ int RunBench(const std::vector<std::string>& args) {
         "usage: kinematch bench WORKLOAD[,WORKLOAD...] [--index INDEX] "
         "[--json OUT.jsonl] [workload options]\n(--index: stream and "
         "load)\n\nworkloads:\n");
-    for (const WorkloadRow& w : kWorkloads) {
-      std::fprintf(out, "  %-10s %s\n", w.name, w.summary);
-    }
+    PrintSummaries(out, kWorkloads, 10);
     std::fprintf(out,
                  "\n`kinematch bench WORKLOAD --help` lists its options.\n");
     return args.empty() ? kExitUsage : kExitOk;
@@ -120,10 +118,7 @@ int RunBench(const std::vector<std::string>& args) {
       std::find(names.begin(), names.end(), "query") != names.end();
   for (const std::string& n : names) {
     if (n == "build" && has_query) continue;
-    const WorkloadRow* row = nullptr;
-    for (const WorkloadRow& w : kWorkloads) {
-      if (n == w.name) row = &w;
-    }
+    const WorkloadRow* row = FindByName(kWorkloads, n);
     if (row == nullptr) {
       std::fprintf(stderr, "error: unknown workload '%s'\n", n.c_str());
       return kExitUsage;
