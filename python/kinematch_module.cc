@@ -41,6 +41,7 @@
 #include <optional>
 #include <string>
 #include <thread>
+#include <type_traits>
 #include <utility>
 #include <variant>
 #include <vector>
@@ -398,6 +399,14 @@ template <>
 bool AsField<bool>(const py::handle& v, const char* k) {
   return AsBool(v, k);
 }
+template <>
+double AsField<double>(const py::handle& v, const char* k) {
+  return AsDouble(v, k);
+}
+template <>
+std::string AsField<std::string>(const py::handle& v, const char* k) {
+  return AsString(v, k);
+}
 
 template <typename T>
 void SetField(SearchOptions* o, T SearchOptions::*field, const py::handle& v,
@@ -460,44 +469,48 @@ void SetSearchOption(SearchOptions* o, const std::string& key,
   }
 }
 
-// Build options: `kinematch build`'s analysis flags, through the CLI's own
-// AnalysisFlags, so that the defaults and checks are the CLI's.
+// Build options: `kinematch build`'s analysis flags with '_' for '-',
+// through the CLI's own AnalysisFlags, so that the defaults and checks are
+// the CLI's. Each keyword and the field of *a it sets; the field's type says
+// how the value is read (AsField).
+using AnalysisField = std::variant<std::string*, double*, float*, int*, bool*>;
+std::vector<std::pair<const char*, AnalysisField>> AnalysisFields(
+    tools::AnalysisFlags* a) {
+  DatabaseOptions& o = a->options;
+  return {{"feature_set", &a->feature_set},
+          {"tau", &o.ki.tau},
+          {"fps", &o.normalize.fps},
+          {"segment_range", &o.segmenter.range},
+          {"segment_min_seconds", &o.segment_min_seconds},
+          {"branching", &o.tree.branching},
+          {"leaf_size", &o.tree.leaf_size},
+          {"interval_max_seconds", &o.interval_max_seconds},
+          {"ki_max_frames", &a->ki_max_frames},
+          {"no_lm", &a->no_lm},
+          {"turn_seconds", &o.normalize.turn_seconds},
+          {"turn_weight", &o.normalize.turn_weight},
+          {"root_weight", &o.normalize.root_weight}};
+}
+
 void SetAnalysisOption(tools::AnalysisFlags* a, const std::string& key,
                        const py::handle& v) {
   const char* k = key.c_str();
-  if (key == "feature_set") {
-    a->feature_set = AsString(v, k);
-  } else if (key == "tau") {
-    a->options.ki.tau = AsDouble(v, k);
-  } else if (key == "fps") {
-    a->options.normalize.fps = AsDouble(v, k);
-  } else if (key == "segment_range") {
-    a->options.segmenter.range = AsDouble(v, k);
-  } else if (key == "segment_min_seconds") {
-    a->options.segment_min_seconds = AsDouble(v, k);
-  } else if (key == "branching") {
-    a->options.tree.branching = AsInt(v, k);
-  } else if (key == "leaf_size") {
-    a->options.tree.leaf_size = AsInt(v, k);
-  } else if (key == "interval_max_seconds") {
-    a->options.interval_max_seconds = AsDouble(v, k);
-  } else if (key == "ki_max_frames") {
-    a->ki_max_frames = AsInt(v, k);
-  } else if (key == "no_lm") {
-    a->no_lm = AsBool(v, k);
-  } else if (key == "turn_seconds") {
-    a->options.normalize.turn_seconds = AsDouble(v, k);
-  } else if (key == "turn_weight") {
-    a->options.normalize.turn_weight = static_cast<float>(AsDouble(v, k));
-  } else if (key == "root_weight") {
-    a->options.normalize.root_weight = static_cast<float>(AsDouble(v, k));
-  } else {
-    throw py::type_error(
-        "unexpected keyword argument '" + key +
-        "' (analysis options: feature_set, tau, fps, segment_range, "
-        "segment_min_seconds, branching, leaf_size, interval_max_seconds, "
-        "ki_max_frames, no_lm, turn_seconds, turn_weight, root_weight)");
+  const std::vector<std::pair<const char*, AnalysisField>> fields =
+      AnalysisFields(a);
+  std::string names;
+  for (const auto& [name, field] : fields) {
+    if (key == name) {
+      std::visit(
+          [&](auto* f) {
+            *f = AsField<std::remove_pointer_t<decltype(f)>>(v, k);
+          },
+          field);
+      return;
+    }
+    names += (names.empty() ? "" : ", ") + std::string(name);
   }
+  throw py::type_error("unexpected keyword argument '" + key +
+                       "' (analysis options: " + names + ")");
 }
 
 DatabaseOptions AnalysisOptionsOf(const py::kwargs& kwargs) {
