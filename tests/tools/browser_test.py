@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
 """tests/tools/browser_test.py: the viewer pages in a real browser.
 
-Headless Chromium, driven over the DevTools protocol (a small WebSocket
-client below, no packages beyond Python's standard library):
+Headless Chromium, driven over the DevTools protocol (the small WebSocket
+client of tools/scripts/ws_client.py, no packages beyond Python's standard
+library):
   - `kinematch view QUERY --index` (report) and `kinematch view FILE` pages
     are self-contained (no http:, https:, src= or fetch in them), load with
     no console message, exception or failed load, draw a non-blank skeleton
@@ -31,6 +32,10 @@ import tempfile
 import time
 import urllib.request
 import zlib
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)),
+                                '..', '..', 'tools', 'scripts'))
+from ws_client import RawWs  # noqa: E402
 
 FAILURES = []
 
@@ -149,21 +154,8 @@ class DevTools:
         page = [t for t in targets if t.get('type') == 'page'][0]
         url = page['webSocketDebuggerUrl']
         path = url[url.index('/devtools/'):]
-        self.sock = socket.create_connection(('127.0.0.1', port), timeout=60)
-        key = base64.b64encode(os.urandom(16)).decode()
-        self.sock.sendall(('GET %s HTTP/1.1\r\nHost: 127.0.0.1:%d\r\n'
-                           'Upgrade: websocket\r\nConnection: Upgrade\r\n'
-                           'Sec-WebSocket-Key: %s\r\nSec-WebSocket-Version: 13'
-                           '\r\n\r\n' % (path, port, key)).encode())
-        resp = b''
-        while b'\r\n\r\n' not in resp:
-            chunk = self.sock.recv(4096)
-            if not chunk:
-                raise RuntimeError('websocket handshake failed')
-            resp += chunk
-        if b' 101 ' not in resp.split(b'\r\n')[0]:
-            raise RuntimeError('websocket handshake: ' + resp.decode(errors='replace'))
-        self.buf = resp[resp.index(b'\r\n\r\n') + 4:]
+        self.ws = RawWs(port, path, timeout=60)
+        self.ws.sock.settimeout(60)
         self.next_id = 0
         self.events = []
         self.call('Runtime.enable')
@@ -173,46 +165,11 @@ class DevTools:
         self.call('Emulation.setDeviceMetricsOverride', width=width, height=height,
                   deviceScaleFactor=1, mobile=False)
 
-    def _recv_exact(self, n):
-        while len(self.buf) < n:
-            chunk = self.sock.recv(1 << 20)
-            if not chunk:
-                raise RuntimeError('websocket closed')
-            self.buf += chunk
-        out, self.buf = self.buf[:n], self.buf[n:]
-        return out
-
     def _recv_message(self):
-        payload = b''
-        while True:
-            b0, b1 = self._recv_exact(2)
-            n = b1 & 127
-            if n == 126:
-                n = struct.unpack('>H', self._recv_exact(2))[0]
-            elif n == 127:
-                n = struct.unpack('>Q', self._recv_exact(8))[0]
-            mask = self._recv_exact(4) if b1 & 128 else None
-            data = self._recv_exact(n)
-            if mask:
-                data = bytes(c ^ mask[i % 4] for i, c in enumerate(data))
-            if b0 & 15 in (0, 1, 2):
-                payload += data
-                if b0 & 128:
-                    return json.loads(payload.decode())
-            # ping/pong/close frames are ignored
+        return json.loads(self.ws.recv()[2].decode())
 
     def _send(self, obj):
-        data = json.dumps(obj).encode()
-        head = bytes([0x81])
-        n = len(data)
-        if n < 126:
-            head += bytes([0x80 | n])
-        elif n < 65536:
-            head += bytes([0x80 | 126]) + struct.pack('>H', n)
-        else:
-            head += bytes([0x80 | 127]) + struct.pack('>Q', n)
-        mask = os.urandom(4)
-        self.sock.sendall(head + mask + bytes(c ^ mask[i % 4] for i, c in enumerate(data)))
+        self.ws.send(json.dumps(obj))
 
     def call(self, method, **params):
         self.next_id += 1
@@ -229,7 +186,7 @@ class DevTools:
 
     def wait_event(self, method, timeout):
         deadline = time.time() + timeout
-        self.sock.settimeout(5)
+        self.ws.sock.settimeout(5)
         try:
             while time.time() < deadline:
                 for i, e in enumerate(self.events):
@@ -241,7 +198,7 @@ class DevTools:
                 except socket.timeout:
                     pass
         finally:
-            self.sock.settimeout(60)
+            self.ws.sock.settimeout(60)
         return None
 
     def navigate(self, url):
@@ -275,7 +232,7 @@ class DevTools:
 
     def close(self):
         try:
-            self.sock.close()
+            self.ws.close()
         finally:
             self.proc.terminate()
             try:
