@@ -25,14 +25,8 @@ namespace kinematch::tools {
 
 namespace {
 
-struct Item {
-  InputFile input;
-  std::string source;  // "hdm05" or "bandai2": a hit of another is irrelevant
-  std::string performer;
-};
+using Item = SourcedFile;
 
-constexpr char kHdm05[] = "hdm05";
-constexpr char kBandai2[] = "bandai2";
 constexpr char kWholeClipName[] = "whole-clip DTW";
 constexpr char kExhaustivePlainName[] = "exhaustive, no hub";
 
@@ -77,25 +71,14 @@ struct Outcomes {
 
 // The protocol's files, from root/labels.csv, labelled by their name.
 Status CollectItems(const EvalConfig& config, std::vector<Item>* items) {
-  std::vector<InputFile> all;
-  if (Status s =
-          CollectInputs({config.root + "/labels.csv"}, config.root, &all);
+  if (Status s = CollectSourcedFiles(
+          config.root,
+          [&](const char* source) {
+            return WantsSource(config.protocol, source);
+          },
+          items);
       !s.ok()) {
     return s;
-  }
-  for (const InputFile& in : all) {
-    const bool hdm = in.name.rfind("hdm05/train/", 0) == 0;
-    const bool b2 = in.name.find("/dataset-2_") != std::string::npos;
-    if (!hdm && !b2) continue;
-    const std::string source = hdm ? kHdm05 : kBandai2;
-    if (WantsSource(config.protocol, source)) {
-      Item it;
-      it.input = in;
-      it.source = source;
-      it.input.label = GuessLabel(in.name);
-      it.performer = GuessPerformer(in.name);
-      items->push_back(std::move(it));
-    }
   }
   if (items->empty()) {
     return Status::NotFound("no files of " + config.protocol + " under " +
@@ -627,6 +610,29 @@ const std::vector<std::string>& EvalProtocols() {
 bool IsEvalProtocol(const std::string& name) {
   const std::vector<std::string>& p = EvalProtocols();
   return std::find(p.begin(), p.end(), name) != p.end();
+}
+
+Status CollectSourcedFiles(const std::string& root,
+                           const std::function<bool(const char*)>& wants,
+                           std::vector<SourcedFile>* out) {
+  std::vector<InputFile> all;
+  if (Status s = CollectInputs({root + "/labels.csv"}, root, &all); !s.ok()) {
+    return s;
+  }
+  for (const InputFile& in : all) {
+    const bool hdm = in.name.rfind("hdm05/train/", 0) == 0;
+    const bool b2 = in.name.find("/dataset-2_") != std::string::npos;
+    if (!hdm && !b2) continue;
+    const char* source = hdm ? kHdm05 : kBandai2;
+    if (!wants(source)) continue;
+    SourcedFile f;
+    f.input = in;
+    f.input.label = GuessLabel(in.name);
+    f.source = source;
+    f.performer = GuessPerformer(in.name);
+    out->push_back(std::move(f));
+  }
+  return Status::Ok();
 }
 
 double AveragePrecision(const std::vector<bool>& relevant, int total_relevant,

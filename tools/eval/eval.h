@@ -54,6 +54,7 @@
 
 #include "core/database.h"
 #include "core/status.h"
+#include "tools/cli/common.h"
 
 namespace kinematch::tools {
 
@@ -173,6 +174,23 @@ std::vector<nlohmann::ordered_json> EvalJsonRows(const EvalResult& result,
 // exhaustive or null rejection rows.
 Status EvaluateAtScale(const EvalConfig& config, int64_t target_frames,
                        EvalResult* result);
+
+// The evaluation data's two sources.
+inline constexpr char kHdm05[] = "hdm05";
+inline constexpr char kBandai2[] = "bandai2";
+
+// A file of root/labels.csv from one of them, labelled by its name.
+struct SourcedFile {
+  InputFile input;        // its label: GuessLabel(name)
+  std::string source;     // kHdm05 or kBandai2: a hit of another is irrelevant
+  std::string performer;  // GuessPerformer(name)
+};
+// The files of root/labels.csv from HDM05's train set and Bandai-Namco's
+// dataset-2 whose source `wants` accepts, appended to *out in the CSV's
+// order; the error of reading the CSV (CollectInputs), else Ok.
+Status CollectSourcedFiles(const std::string& root,
+                           const std::function<bool(const char*)>& wants,
+                           std::vector<SourcedFile>* out);
 
 // Average precision of a ranked relevance list over its first `top` entries,
 // divided by min(total_relevant, top); 0 when nothing is relevant.

@@ -46,9 +46,6 @@ namespace kinematch::tools {
 
 namespace {
 
-constexpr char kHdm05[] = "hdm05";
-constexpr char kBandai2[] = "bandai2";
-
 // Frames of `m` resampled to hz (linear in time; the first frame kept).
 Motion ResampleMotion(const Motion& m, double hz) {
   if (std::abs(m.fps - hz) < 1e-9 || m.num_frames < 2) {
@@ -76,10 +73,7 @@ Motion ResampleMotion(const Motion& m, double hz) {
   return out;
 }
 
-struct Item {
-  InputFile input;
-  std::string source, performer;
-};
+using Item = SourcedFile;
 
 // One performer's performance: its clips (items), its index and streams.
 struct Fold {
@@ -93,24 +87,14 @@ struct Fold {
 };
 
 Status CollectItems(const PerformanceConfig& config, std::vector<Item>* items) {
-  std::vector<InputFile> all;
-  if (Status s =
-          CollectInputs({config.root + "/labels.csv"}, config.root, &all);
+  if (Status s = CollectSourcedFiles(
+          config.root,
+          [&](const char* source) {
+            return config.sources.find(source) != std::string::npos;
+          },
+          items);
       !s.ok()) {
     return s;
-  }
-  const bool want_hdm = config.sources.find(kHdm05) != std::string::npos;
-  const bool want_b2 = config.sources.find(kBandai2) != std::string::npos;
-  for (const InputFile& in : all) {
-    const bool hdm = in.name.rfind("hdm05/train/", 0) == 0;
-    const bool b2 = in.name.find("/dataset-2_") != std::string::npos;
-    if (!(hdm && want_hdm) && !(b2 && want_b2)) continue;
-    Item it;
-    it.input = in;
-    it.input.label = GuessLabel(in.name);
-    it.source = hdm ? kHdm05 : kBandai2;
-    it.performer = GuessPerformer(in.name);
-    items->push_back(std::move(it));
   }
   if (items->empty()) {
     return Status::NotFound("no performance files under " + config.root);
