@@ -365,22 +365,10 @@ void DrawSeries(Document* doc, const CurvesSpec& spec, const CurvesLayout& lay,
 
 void DrawLegend(Document* doc, const CurvesSpec& spec, const CurvesLayout& lay,
                 const std::vector<Series>& series) {
-  const double lx = lay.L + lay.plot_w + 24;
-  doc->Text(lx, lay.T + 4, PrettyField(spec.sf),
-            " font-size=\"12\" font-weight=\"bold\"" + Attr("fill", kInk));
-  for (size_t si = 0; si < series.size(); ++si) {
-    const double ly = lay.T + 24 + 20 * si;
-    const char* color = svg::Palette(static_cast<int>(si));
-    doc->Line(lx, ly, lx + 22, ly,
-              Attr("stroke", color) + " stroke-width=\"2.2\"");
-    doc->Circle(
-        lx + 11, ly, 3.6,
-        " fill=\"#ffffff\"" + Attr("stroke", color) + " stroke-width=\"2\"");
-    doc->Text(
-        lx + 30, ly + 4,
-        series[si].name + "  (" + std::to_string(series[si].pts.size()) + ")",
-        " font-size=\"12\"" + Attr("fill", kInk));
-  }
+  std::vector<LegendEntry> entries;
+  for (const Series& s : series) entries.push_back({s.name, s.pts.size()});
+  DrawSeriesLegend(doc, lay.L + lay.plot_w + 24, lay.T, PrettyField(spec.sf),
+                   entries, /*markers=*/true);
 }
 
 }  // namespace

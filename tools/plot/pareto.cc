@@ -327,19 +327,10 @@ void DrawParetoSeries(const ParetoFlags& f, const ParetoLayout& a,
 
 void DrawParetoLegend(const ParetoFlags& f, const ParetoLayout& a,
                       const std::vector<Series>& series, svg::Document* doc) {
-  const double lx = a.L + a.plot_w + 24;
-  doc->Text(lx, a.T + 4, f.series_field,
-            " font-size=\"12\" font-weight=\"bold\"" + Attr("fill", kInk));
-  for (size_t si = 0; si < series.size(); ++si) {
-    const double ly = a.T + 24 + 20 * si;
-    const char* color = svg::Palette(static_cast<int>(si));
-    doc->Line(lx, ly, lx + 22, ly,
-              Attr("stroke", color) + " stroke-width=\"2.2\"");
-    doc->Text(lx + 30, ly + 4,
-              series[si].name + "  (" +
-                  std::to_string(series[si].points.size()) + ")",
-              " font-size=\"12\"" + Attr("fill", kInk));
-  }
+  std::vector<plot::LegendEntry> entries;
+  for (const Series& s : series) entries.push_back({s.name, s.points.size()});
+  plot::DrawSeriesLegend(doc, a.L + a.plot_w + 24, a.T, f.series_field, entries,
+                         /*markers=*/false);
 }
 
 }  // namespace

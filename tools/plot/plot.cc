@@ -199,4 +199,25 @@ int ReportLoadError(const Status& s) {
   return kExitBadInput;
 }
 
+void DrawSeriesLegend(svg::Document* doc, double x, double top,
+                      const std::string& title,
+                      const std::vector<LegendEntry>& entries, bool markers) {
+  doc->Text(x, top + 4, title,
+            " font-size=\"12\" font-weight=\"bold\"" + svg::Attr("fill", kInk));
+  for (size_t i = 0; i < entries.size(); ++i) {
+    const double y = top + 24 + 20 * i;
+    const char* color = svg::Palette(static_cast<int>(i));
+    doc->Line(x, y, x + 22, y,
+              svg::Attr("stroke", color) + " stroke-width=\"2.2\"");
+    if (markers) {
+      doc->Circle(x + 11, y, 3.6,
+                  " fill=\"#ffffff\"" + svg::Attr("stroke", color) +
+                      " stroke-width=\"2\"");
+    }
+    doc->Text(x + 30, y + 4,
+              entries[i].name + "  (" + std::to_string(entries[i].points) + ")",
+              " font-size=\"12\"" + svg::Attr("fill", kInk));
+  }
+}
+
 }  // namespace kinematch::tools::plot

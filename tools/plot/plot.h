@@ -125,6 +125,19 @@ inline void DrawAxisLines(svg::Document* doc, const PlotArea& a) {
   doc->Line(a.L, a.T, a.L, a.T + a.h, svg::Attr("stroke", kInk));
 }
 
+// One row of a legend: a series' name and its number of points.
+struct LegendEntry {
+  std::string name;
+  size_t points = 0;
+};
+// The legend right of a plot (curves, pareto): `title` in bold at
+// (x, top + 4), then row i at y = top + 24 + 20 i: a line in
+// svg::Palette(i) (with `markers`, the open circle the series draws on its
+// points) and "NAME  (POINTS)".
+void DrawSeriesLegend(svg::Document* doc, double x, double top,
+                      const std::string& title,
+                      const std::vector<LegendEntry>& entries, bool markers);
+
 }  // namespace kinematch::tools::plot
 
 #endif  // KINEMATCH_TOOLS_PLOT_PLOT_H_
