@@ -95,18 +95,17 @@ int Flags::Parse(const std::vector<std::string>& args) {
         static_cast<std::vector<std::string>*>(spec->target)->push_back(value);
         break;
       case Kind::kDouble:
-        if (!ParseDoubleStrict(value, static_cast<double*>(spec->target))) {
-          return UsageError("--" + name + " needs a number, got '" + value +
-                            "'");
-        }
-        break;
       case Kind::kFloat: {
         double v = 0;
         if (!ParseDoubleStrict(value, &v)) {
           return UsageError("--" + name + " needs a number, got '" + value +
                             "'");
         }
-        *static_cast<float*>(spec->target) = static_cast<float>(v);
+        if (spec->kind == Kind::kDouble) {
+          *static_cast<double*>(spec->target) = v;
+        } else {
+          *static_cast<float*>(spec->target) = static_cast<float>(v);
+        }
         break;
       }
       case Kind::kInt:
