@@ -61,6 +61,14 @@ bool LiveWindowOptions::IsValid(std::string* error) const {
     if (error) *error = "clip sketch candidates must be in [0, 100000]";
     return false;
   }
+  if (!(switch_distance >= 0 && switch_distance <= 1)) {
+    if (error) *error = "switch distance must be in [0, 1]";
+    return false;
+  }
+  if (!(switch_distance_spread >= 0 && std::isfinite(switch_distance_spread))) {
+    if (error) *error = "switch distance spread must be finite and >= 0";
+    return false;
+  }
   if (!(switch_margin >= 0 && switch_margin < 1)) {
     if (error) *error = "switch margin must be in [0, 1)";
     return false;
@@ -83,6 +91,7 @@ double LiveMatcher::RelativeScore(const Database& db,
       QuerySpread(SeqView{window.seq.features.data(), window.seq.num_frames,
                           window.seq.dims},
                   &spread_sums_);
+  last_spread_ = spread;
   return hits[0].score / (static_cast<double>(spread) + floor);
 }
 
@@ -207,6 +216,7 @@ int LiveMatcher::BestSuffix(const LiveAnalyzer& a, const Database& db, int from,
     Search(db, suffix_, std::max(top_k_, options_.switch_exclusive),
            match_mode_, &suffix_hits_, m);
     const double score = RelativeScore(db, suffix_, suffix_hits_);
+    suffix_spread_ = last_spread_;
     bool other_label = !suffix_hits_.empty();
     if (other_label && !hits.empty()) {
       const std::string& current = db.info(hits[0].motion).label;
@@ -216,8 +226,36 @@ int LiveMatcher::BestSuffix(const LiveAnalyzer& a, const Database& db, int from,
         other_label = db.info(suffix_hits_[h].motion).label != current;
       }
     }
-    if (other_label && score < *best &&
-        score < (1.0 - options_.switch_margin) * anchored) {
+    const bool closer =
+        score < (1.0 - options_.switch_margin) * anchored ||
+        (!suffix_hits_.empty() && !hits.empty() &&
+         suffix_hits_[0].score < options_.switch_distance * hits[0].score &&
+         suffix_spread_ >= options_.switch_distance_spread);
+    const bool passed = risen_ && other_label && score < *best && closer;
+    if (trace_ != nullptr && !suffix_hits_.empty()) {
+      SwitchTrial t;
+      t.anchor = from;
+      t.start = start;
+      t.risen = risen_;
+      t.exclusive = other_label;
+      t.passed = passed;
+      t.label = db.info(suffix_hits_[0].motion).label;
+      t.score = score;
+      t.distance = suffix_hits_[0].score;
+      t.confidence = suffix_hits_[0].confidence;
+      t.frames = suffix_.seq.num_frames;
+      t.spread = suffix_spread_;
+      if (!hits.empty()) {
+        t.current = db.info(hits[0].motion).label;
+        t.anchored = anchored;
+        t.anchored_distance = hits[0].score;
+        t.anchored_confidence = hits[0].confidence;
+        t.anchored_spread = anchored_spread_;
+      }
+      t.anchored_frames = anchored_frames_;
+      trace_->push_back(t);
+    }
+    if (passed) {
       *best = score;
       best_start = start;
       std::swap(best_window_, suffix_);
@@ -242,9 +280,12 @@ void LiveMatcher::MatchAnchored(const LiveAnalyzer& a, const Database& db,
     ClipAnswer(a, db, state, *window, hits, &m);
   }
   const double anchored = RelativeScore(db, *window, *hits);
+  anchored_spread_ = last_spread_;
   const bool risen =
       !(anchored <= (1.0 + options_.switch_rise) * state->anchor_best);
-  if (risen)
+  risen_ = risen;
+  anchored_frames_ = window->seq.num_frames;
+  if (risen || (trace_ != nullptr && trace_all_))
     ChooseStarts(a, from);
   else
     starts_.assign(1, from);

@@ -73,6 +73,26 @@ struct LiveWindowOptions {
   bool kinetic = true;         // candidate starts: kinetic-interval starts
   bool gaussian = true;        // and Gaussian-segment starts
   float switch_margin = 0.1f;  // kAnchored, in [0, 1)
+  // kAnchored: a suffix also passes the score part of the switch test
+  // when its top hit's score (the cost per query frame, not divided by
+  // the window's spread) is below switch_distance x the anchored window's
+  // top hit's score, in [0, 1]. The relative score rewards spread: a
+  // window spanning two motions has more of it, so the mixed anchored
+  // window's relative score looks as good as the new motion's pure
+  // suffix (1.0-2.3x in the failed switches); the cost per frame does
+  // not. 0.9 (0 before): replays, seeds 1-5, end-of-clip and second half
+  // no worse on any seed, onset median 0.00-0.17 s earlier, single clips
+  // no worse, fewer searches per MatchSet (docs/design.md "The switch
+  // test's score"). 0: off (the relative score alone).
+  float switch_distance = 0.9f;
+  // ... but only for a suffix that moves: QuerySpread >= this. A near-still
+  // suffix (the pose held at the end of a take) lies at a small cost per
+  // frame from the still parts of many takes; it passes by the relative
+  // score alone, whose spread floor is there for it. 0.02: a deposit's
+  // held end (spread 0.012) split from the take at 0.01, not at 0.015-0.03
+  // (tests/stream/live_matcher_test.cc); replays 0.015-0.02 equal, 0.03
+  // one clip lower (docs/design.md).
+  float switch_distance_spread = 0.02f;
   // kAnchored: the anchored window's relative score must also have risen
   // past (1 + switch_rise) x its lowest since the anchor was set (the
   // current motion stopped explaining the window); >= 0, inf = never.
@@ -153,6 +173,22 @@ struct LiveMatchState {
   int clip_skip = 0;       // MatchSets whose clip search is skipped
 };
 
+// kAnchored diagnostics (LiveMatcher::set_trace): one row per suffix
+// searched in the switch test.
+struct SwitchTrial {
+  int anchor = 0, start = 0;       // feature frames: the anchored window's, the
+                                   // suffix's
+  bool risen = false;              // the anchored window's score had risen
+  bool exclusive = false;          // the current label absent from the suffix's
+  bool passed = false;             // the suffix passed the whole test
+  std::string label, current;      // the suffix's top label, the anchored's
+  double score = 0, anchored = 0;  // relative scores
+  double distance = 0, anchored_distance = 0;
+  double spread = 0, anchored_spread = 0;
+  double confidence = 0, anchored_confidence = 0;
+  int frames = 0, anchored_frames = 0;
+};
+
 class LiveMatcher {
  public:
   // min_window_frames: the shortest window, feature frames (>= 1).
@@ -173,6 +209,15 @@ class LiveMatcher {
   Matched Match(const LiveAnalyzer& a, const Database& db,
                 const SearchOptions& search, LiveMatchState* state,
                 AnalyzedMotion* window, std::vector<Hit>* hits);
+
+  // Diagnostics: every suffix the anchored mode searches is appended to
+  // *trace (nullptr: none), and with `all` the suffixes are searched even
+  // while the anchored window's score has not risen (the answers are
+  // unchanged: such a suffix is never taken).
+  void set_trace(std::vector<SwitchTrial>* trace, bool all) {
+    trace_ = trace;
+    trace_all_ = all;
+  }
 
   // The top hit's relative score: its Hit::score / (QuerySpread of the
   // window + the calibration's spread floor); +inf without a hit.
@@ -224,6 +269,13 @@ class LiveMatcher {
   std::vector<Hit> suffix_hits_, best_hits_;
   std::vector<double> spread_sums_;
   std::vector<int> votes_;
+  std::vector<SwitchTrial>* trace_ = nullptr;
+  bool trace_all_ = false;
+  bool risen_ = true;  // of the current MatchSet
+  int anchored_frames_ = 0;
+  // QuerySpread of RelativeScore's last window, the anchored window's and
+  // the suffix's being tested.
+  double last_spread_ = 0, anchored_spread_ = 0, suffix_spread_ = 0;
 };
 
 }  // namespace kinematch

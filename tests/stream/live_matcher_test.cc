@@ -13,6 +13,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <map>
 #include <string>
 #include <thread>
@@ -542,6 +543,110 @@ TEST(LiveMatcher, LabelVoteLeadsWithTheMostFrequentLabel) {
       });
   EXPECT_GT(checked, 5);
   EXPECT_GT(reordered, 0);  // the vote changed some answer
+}
+
+// switch_distance: a suffix that names another label (the current one
+// absent from its first switch_exclusive hits) also passes the switch
+// test's score part when its top hit's cost per frame is under
+// switch_distance x the anchored window's, not only when its relative score
+// is under (1 - switch_margin) x the anchored window's. The oracle: every
+// suffix in the trace rebuilt from its start and searched again here
+// (Database::Search, switch_exclusive deep), its scores recomputed
+// (QuerySpread), and the test's decision replayed from those; the anchor
+// moves exactly when some suffix passed.
+TEST(LiveMatcher, SwitchDistancePassesSuffixesWhosePlainCostIsLower) {
+  const Database& db = Library();
+  int passed_by_distance_only = 0;
+  for (const char* second : {kSquat, kDeposit}) {
+    int boundary = 0;
+    const BodyMotion joined = Join(Body(kKick), Body(second), &boundary);
+    for (float d : {0.0f, 0.9f}) {
+      LiveWindowOptions wo = SmallLibraryWindow();
+      wo.switch_distance = d;
+      LiveAnalyzerOptions ao;
+      ao.analysis = db.options();
+      LiveAnalyzer live(ao, joined.fps);
+      LiveMatcher matcher(wo, kMinWindow);
+      std::vector<SwitchTrial> trace;
+      matcher.set_trace(&trace, /*all=*/false);
+      LiveMatchState state;
+      AnalyzedMotion window, suffix;
+      std::vector<Hit> hits, again;
+      SearchScratch scratch;
+      SearchStats stats;
+      std::vector<double> sums;
+      int by_distance_here = 0;
+      const SearchOptions search = SearchOptions::Live();
+      const double floor = db.calibration()->spread_floor();
+      for (int f = 0; f < joined.num_frames; ++f) {
+        live.AddFrame(joined.positions.data() +
+                      static_cast<size_t>(f) * kBodyJointCount * 3);
+        if ((f + 1) % kEvery != 0 || !live.BuildWindow(&window, kMinWindow)) {
+          continue;
+        }
+        trace.clear();
+        const int anchor_before = state.anchor;
+        const LiveMatcher::Matched m =
+            matcher.Match(live, db, search, &state, &window, &hits);
+        double best = HUGE_VAL;
+        bool any = false;
+        int best_start = -1, first_start = std::numeric_limits<int>::max();
+        for (const SwitchTrial& t : trace) {
+          first_start = std::min(first_start, t.start);
+          ASSERT_TRUE(live.BuildWindowFrom(t.start, &suffix, kMinWindow));
+          SearchOptions deep = search;
+          deep.top_k = std::max(search.top_k, wo.switch_exclusive);
+          db.Search(ViewOf(suffix), deep, &scratch, &stats, &again);
+          ASSERT_FALSE(again.empty());
+          const double spread =
+              QuerySpread(SeqView{suffix.seq.features.data(),
+                                  suffix.seq.num_frames, suffix.seq.dims},
+                          &sums);
+          const double score = again[0].score / (spread + floor);
+          EXPECT_EQ(t.distance, again[0].score);
+          EXPECT_NEAR(t.score, score, 1e-9 * score);
+          EXPECT_NEAR(t.spread, spread, 1e-9);
+          bool exclusive = true;
+          for (int h = 0; h < std::min<int>(wo.switch_exclusive,
+                                            static_cast<int>(again.size()));
+               ++h) {
+            exclusive =
+                exclusive && db.info(again[h].motion).label != t.current;
+          }
+          EXPECT_EQ(t.exclusive, exclusive);
+          const bool by_margin = score < (1 - wo.switch_margin) * t.anchored;
+          const bool by_distance = again[0].score < d * t.anchored_distance &&
+                                   spread >= wo.switch_distance_spread;
+          const bool pass = t.risen && exclusive && score < best &&
+                            (by_margin || by_distance);
+          EXPECT_EQ(t.passed, pass) << "frame " << f;
+          if (pass) {
+            best = score;
+            best_start = live.window_start();  // BuildWindowFrom's
+            any = true;
+            if (!by_margin) ++by_distance_here;
+          }
+        }
+        // switch_confirm 1: the anchor moves exactly when a suffix passed,
+        // to the best one, which is published; else the anchored window
+        // (which starts before every suffix) is.
+        if (any) {
+          EXPECT_EQ(m.start, best_start) << "frame " << f;
+          EXPECT_EQ(state.anchor, best_start) << "frame " << f;
+          EXPECT_GT(state.anchor, anchor_before) << "frame " << f;
+        } else if (!trace.empty()) {
+          EXPECT_LT(m.start, first_start) << "frame " << f;
+        }
+      }
+      if (d == 0) {
+        EXPECT_EQ(by_distance_here, 0);
+      }
+      passed_by_distance_only += by_distance_here;
+    }
+  }
+  // The rule decided somewhere: a suffix that the relative margin alone
+  // would not have taken.
+  EXPECT_GT(passed_by_distance_only, 0);
 }
 
 // The same through the service over loopback: its MatchSets describe the

@@ -117,6 +117,11 @@ void RegisterServeFlags(Flags* flags_ptr, ServeFlags* f) {
   flags.AddFloat("switch-margin", &o.window.switch_margin,
                  "anchored: a suffix naming another label must score this "
                  "share better to move the anchor");
+  flags.AddFloat("switch-distance", &o.window.switch_distance,
+                 "anchored: or its top hit's cost per frame must be under "
+                 "this share of the anchored window's (0: off)");
+  flags.AddFloat("switch-distance-spread", &o.window.switch_distance_spread,
+                 "anchored: the spread a suffix needs for --switch-distance");
   RegisterClipAnswerFlags(&flags, &o.window);
   flags.AddFloat("event-confidence", &o.recognition.min_confidence,
                  "recognition events: top-hit confidence a vote needs");

@@ -474,6 +474,9 @@ std::string ParseReplayFlags(const std::vector<std::string>& extra,
   flags.AddInt("switch-exclusive", &o.window.switch_exclusive, "");
   flags.AddInt("switch-confirm", &o.window.switch_confirm, "");
   flags.AddFloat("switch-margin", &o.window.switch_margin, "");
+  flags.AddFloat("switch-distance", &o.window.switch_distance, "");
+  flags.AddFloat("switch-distance-spread", &o.window.switch_distance_spread,
+                 "");
   flags.AddInt("label-vote", &o.window.label_vote, "");
   flags.AddFloat("clip-answer", &o.window.clip_ratio, "");
   flags.AddFloat("clip-cover", &o.window.clip_cover, "");
@@ -509,7 +512,8 @@ void ReplaySession(const ReplayOptions& r, const Database& db,
                    std::vector<ReceivedMatch>* matches,
                    std::vector<ReceivedEvent>* events, uint64_t* searches,
                    std::vector<double>* search_us,
-                   std::vector<std::pair<int64_t, int64_t>>* bounds) {
+                   std::vector<std::pair<int64_t, int64_t>>* bounds,
+                   std::vector<std::pair<uint64_t, SwitchTrial>>* trials) {
   const ServiceOptions& o = r.service;
   StatusOr<std::vector<int>> map = MapToBody(motion.skeleton);
   if (!map.ok()) return;
@@ -521,6 +525,8 @@ void ReplaySession(const ReplayOptions& r, const Database& db,
       1, static_cast<int>(
              std::lround(o.min_window_seconds * db.options().normalize.fps)));
   LiveMatcher matcher(o.window, min_window);
+  std::vector<SwitchTrial> trace;
+  if (trials != nullptr) matcher.set_trace(&trace, true);
   LiveMatchState state;
   RecognizerOptions ro = o.recognition;
   ro.source_fps = hz;  // seq counts the stream's frames
@@ -575,6 +581,14 @@ void ReplaySession(const ReplayOptions& r, const Database& db,
                              std::chrono::steady_clock::now() - t0)
                              .count());
     *searches += m.searches;
+    if (trials != nullptr) {
+      for (SwitchTrial t : trace) {  // feature frames to source frames
+        t.anchor = static_cast<int>(live.SourceFrame(t.anchor));
+        t.start = static_cast<int>(live.SourceFrame(t.start));
+        trials->push_back({static_cast<uint64_t>(f), t});
+      }
+      trace.clear();
+    }
     ReceivedMatch rm;
     rm.seq = static_cast<uint64_t>(f) + 1;
     const int64_t first = live.SourceFrame(m.start);
@@ -656,6 +670,46 @@ void LogClipEnds(const PerformanceConfig& config, const Session& s,
   std::fclose(f);
 }
 
+// One line per suffix the switch test searched (PerformanceConfig::
+// switch_log), with the truth: the clip performed now, the clip the
+// suffix starts in and how far from that clip's start.
+void LogTrials(const PerformanceConfig& config, const Session& s,
+               const std::vector<std::pair<uint64_t, SwitchTrial>>& trials) {
+  if (config.switch_log.empty() || trials.empty()) return;
+  static std::mutex mu;
+  std::lock_guard<std::mutex> lock(mu);
+  FILE* f = std::fopen(config.switch_log.c_str(), "a");
+  if (f == nullptr) return;
+  auto clip_at = [&](int64_t frame) -> int {
+    for (size_t c = 0; c < s.spans.size(); ++c) {
+      if (frame < s.spans[c].end) return static_cast<int>(c);
+    }
+    return static_cast<int>(s.spans.size()) - 1;
+  };
+  for (const auto& [now, t] : trials) {
+    const int cn = clip_at(static_cast<int64_t>(now));
+    const int cs = clip_at(t.start);
+    const int ca = clip_at(t.anchor);
+    const double hz = config.hz;
+    std::fprintf(
+        f,
+        "%s %s now %.3f clip %d %s in %.3f anchor_clip %d off %.3f "
+        "start_clip %d off %.3f risen %d excl %d passed %d label %s "
+        "current %s score %.5f anchored %.5f dist %.5f adist %.5f spread "
+        "%.5f aspread %.5f conf %.4f aconf %.4f len %.3f alen %.3f cbegin %.3f "
+        "start_t %.3f\n",
+        s.name.c_str(), s.source.c_str(), now / hz, cn,
+        s.spans[cn].label.c_str(), (now - s.spans[cn].begin) / hz, ca,
+        (t.anchor - s.spans[ca].begin) / hz, cs,
+        (t.start - s.spans[cs].begin) / hz, t.risen, t.exclusive, t.passed,
+        t.label.c_str(), t.current.c_str(), t.score, t.anchored, t.distance,
+        t.anchored_distance, t.spread, t.anchored_spread, t.confidence,
+        t.anchored_confidence, t.frames / 30.0, t.anchored_frames / 30.0,
+        s.spans[cn].begin / hz, t.start / hz);
+  }
+  std::fclose(f);
+}
+
 // The run replayed in this process (PerformanceConfig::inprocess): each
 // session on its own, config.threads at a time.
 RunFigures ReplayOnce(const PerformanceConfig& config, std::vector<Fold>* folds,
@@ -684,13 +738,16 @@ RunFigures ReplayOnce(const PerformanceConfig& config, std::vector<Fold>* folds,
   std::vector<uint64_t> searches(n, 0);
   std::vector<std::vector<double>> times(n);
   std::vector<std::vector<std::pair<int64_t, int64_t>>> bounds(n);
+  std::vector<std::vector<std::pair<uint64_t, SwitchTrial>>> trials(n);
   std::atomic<size_t> next{0};
   auto work = [&] {
     for (size_t i; (i = next.fetch_add(1)) < n;) {
       const Session& s = sessions[i];
-      ReplaySession(r, *dbs[s.fold], *s.motion, config.hz, i, &got[i],
-                    &got_events[i], &searches[i], &times[i],
-                    config.clip_log.empty() ? nullptr : &bounds[i]);
+      ReplaySession(
+          r, *dbs[s.fold], *s.motion, config.hz, i, &got[i], &got_events[i],
+          &searches[i], &times[i],
+          config.clip_log.empty() ? nullptr : &bounds[i],
+          config.switch_log.empty() || s.single ? nullptr : &trials[i]);
     }
   };
   std::vector<std::thread> pool;
@@ -703,6 +760,7 @@ RunFigures ReplayOnce(const PerformanceConfig& config, std::vector<Fold>* folds,
         ScorePerformance(s.spans, got[i], got_events[i], config.hz, !s.single);
     fig.events += got_events[i].size();
     if (!s.single) LogClipEnds(config, s, got[i], bounds[i]);
+    if (!s.single) LogTrials(config, s, trials[i]);
     fig.match_requests += got[i].size();
     fig.searches += searches[i];
     all_times.insert(all_times.end(), times[i].begin(), times[i].end());
@@ -984,6 +1042,9 @@ void PerformanceFlags::Register(Flags* flags) {
   flags->AddString("perform-clip-log", &clip_log_,
                    "performance, --perform-inprocess: append each performed "
                    "clip's last MatchSet (label, window) to this file");
+  flags->AddString("perform-switch-log", &switch_log_,
+                   "performance, --perform-inprocess: append every suffix "
+                   "the switch test searched (scores, truth) to this file");
   flags->AddBool("perform-inprocess", &inprocess_,
                  "performance: replay each session in this process on the "
                  "stream's frame clock instead of streaming through serve "
@@ -1005,6 +1066,7 @@ std::string PerformanceFlags::ToConfig(PerformanceConfig* c) const {
   c->single = !no_single_;
   c->inprocess = inprocess_;
   c->clip_log = clip_log_;
+  c->switch_log = switch_log_;
   c->index_dir = index_dir_;
   c->runs.clear();
   c->run_names.clear();

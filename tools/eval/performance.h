@@ -82,6 +82,10 @@ struct PerformanceConfig {
   // label, right, window start and length; the nearest boundary, the first
   // window inside it, the onset) to this file ("" = none).
   std::string clip_log;
+  // With inprocess: append one line per suffix the switch test searched
+  // (searching them even while the anchored score has not risen; the
+  // answers are unchanged), with the truth ("" = none).
+  std::string switch_log;
   int threads = 1;  // analysis and index building
   // Where the fold indexes are written; an index already there (same file
   // name) is reused. Delete it when the analysis options change.
@@ -170,7 +174,7 @@ class PerformanceFlags {
   std::string sources_ = "hdm05,bandai2";
   std::string runs_ = "default=;fixed=--window-mode fixed";
   std::string index_dir_ = "/tmp/kinematch-perform";
-  std::string clip_log_;
+  std::string clip_log_, switch_log_;
 };
 
 }  // namespace kinematch::tools
