@@ -21,7 +21,9 @@
 //              anchor are searched beside it, and when the best of them
 //              names another label (the current one absent from its
 //              first switch_exclusive hits) and scores below (1 -
-//              switch_margin) x the anchored window's relative score, while the
+//              switch_margin) x the anchored window's relative score (or,
+//              when it moves, its cost per frame below switch_distance x
+//              the anchored window's), while the
 //              anchored window scores above (1 + switch_rise) x its lowest
 //              since the anchor was set, in switch_confirm consecutive
 //              MatchSets, a new motion began: the anchor moves to the first
