@@ -649,6 +649,30 @@ TEST(LiveMatcher, SwitchDistancePassesSuffixesWhosePlainCostIsLower) {
   EXPECT_GT(passed_by_distance_only, 0);
 }
 
+// Bad switch-distance settings are refused with an error naming them.
+TEST(LiveMatcher, OptionsRefuseABadSwitchDistance) {
+  LiveWindowOptions o;
+  std::string error;
+  EXPECT_TRUE(o.IsValid(&error)) << error;
+  for (float d : {-0.1f, 1.5f, NAN}) {
+    o = LiveWindowOptions();
+    o.switch_distance = d;
+    error.clear();
+    EXPECT_FALSE(o.IsValid(&error)) << d;
+    EXPECT_NE(error.find("switch distance"), std::string::npos) << error;
+  }
+  for (float v : {-1.0f, INFINITY, NAN}) {
+    o = LiveWindowOptions();
+    o.switch_distance_spread = v;
+    error.clear();
+    EXPECT_FALSE(o.IsValid(&error)) << v;
+    EXPECT_NE(error.find("switch distance spread"), std::string::npos) << error;
+  }
+  o = LiveWindowOptions();
+  o.switch_distance = 0;  // off
+  EXPECT_TRUE(o.IsValid(&error)) << error;
+}
+
 // The same through the service over loopback: its MatchSets describe the
 // window searched (window_frames = seq - window_first_seq + 1 at one frame
 // per seq), the performance's events arrive on event.<session> (a Started
