@@ -57,6 +57,10 @@ bool LiveWindowOptions::IsValid(std::string* error) const {
     }
     return false;
   }
+  if (anchored_run < 0 || anchored_run > 2) {
+    if (error) *error = "anchored run must be 0, 1 or 2";
+    return false;
+  }
   if (clip_sketch_candidates < 0 || clip_sketch_candidates > 100000) {
     if (error) *error = "clip sketch candidates must be in [0, 100000]";
     return false;
@@ -134,7 +138,8 @@ void LiveMatcher::Search(const Database& db, const AnalyzedMotion& w, int top_k,
 
 int LiveMatcher::AnchoredWindow(const LiveAnalyzer& a,
                                 const LiveMatchState& state,
-                                AnalyzedMotion* window, bool* at_anchor) {
+                                AnalyzedMotion* window, bool* at_anchor,
+                                bool* run_held) {
   const int fixed = a.window_start();
   // From the anchor; an anchor older than the window is clamped to the
   // fixed window, unless the analyser still holds it (a history longer
@@ -145,8 +150,10 @@ int LiveMatcher::AnchoredWindow(const LiveAnalyzer& a,
   const bool older = a.options().window_seconds > 0 &&
                      a.feature_frames() - state.anchor > window_frames;
   const bool held = state.anchor >= a.HistoryStart();
-  int from = older && held ? state.anchor : std::max(state.anchor, fixed);
-  *at_anchor = !older || held;
+  *run_held = options_.anchored_run > 0 && older && held;
+  const bool grow = older && held && !options_.anchored_run > 0;
+  int from = grow ? state.anchor : std::max(state.anchor, fixed);
+  *at_anchor = !older || grow;
   if (from != fixed) {
     // The anchored window replaces the fixed one.
     if (a.BuildWindowFrom(from, &suffix_, min_window_frames_)) {
@@ -160,13 +167,35 @@ int LiveMatcher::AnchoredWindow(const LiveAnalyzer& a,
   return from;
 }
 
-void LiveMatcher::ClipAnswer(const LiveAnalyzer& a, const Database& db,
+bool LiveMatcher::RunAnswer(const LiveAnalyzer& a, const Database& db,
+                            LiveMatchState* state, AnalyzedMotion* window,
+                            std::vector<Hit>* hits, Matched* m) {
+  if (!a.BuildWindowFrom(state->anchor, &run_window_, min_window_frames_)) {
+    return false;
+  }
+  const int start = a.window_start();
+  if (options_.anchored_run == 2) {
+    Search(db, run_window_, top_k_, match_mode_, &run_hits_, m);
+    if (run_hits_.empty()) return false;
+    if (options_.clip_ratio > 0) {
+      ClipAnswer(a, db, state, run_window_, &run_hits_, m);
+    }
+    hits->swap(run_hits_);
+  } else if (!ClipAnswer(a, db, state, run_window_, hits, m)) {
+    return false;
+  }
+  std::swap(*window, run_window_);
+  m->start = start;
+  return true;
+}
+
+bool LiveMatcher::ClipAnswer(const LiveAnalyzer& a, const Database& db,
                              LiveMatchState* state,
                              const AnalyzedMotion& window,
                              std::vector<Hit>* hits, Matched* m) {
   if (state->clip_skip > 0) {  // the last clip search lost by far
     --state->clip_skip;
-    return;
+    return false;
   }
   const Hit& top = (*hits)[0];
   const double take = db.info(top.motion).source_frames;
@@ -174,7 +203,7 @@ void LiveMatcher::ClipAnswer(const LiveAnalyzer& a, const Database& db,
       options_.clip_min_seconds * a.options().analysis.normalize.fps;
   if (!(top.end_frame - top.start_frame < options_.clip_cover * take) ||
       window.seq.num_frames < min_frames) {
-    return;
+    return false;
   }
   // Is the motion complete? The same window against whole takes: those
   // no longer than the search's clip_max_ratio x the window matched
@@ -189,7 +218,7 @@ void LiveMatcher::ClipAnswer(const LiveAnalyzer& a, const Database& db,
   Search(db, window, top_k_, MatchMode::kAuto, &clip_hits_, m);
   search_.sketch_candidates = candidates;
   search_.sketch_share = share;
-  if (clip_hits_.empty()) return;
+  if (clip_hits_.empty()) return false;
   const double r = clip_hits_[0].score / static_cast<double>(top.score);
   if (options_.clip_backoff > 0 && r > 1) {
     state->clip_skip = static_cast<int>(
@@ -197,7 +226,9 @@ void LiveMatcher::ClipAnswer(const LiveAnalyzer& a, const Database& db,
   }
   if (clip_hits_[0].score <= options_.clip_ratio * top.score) {
     hits->swap(clip_hits_);
+    return true;
   }
+  return false;
 }
 
 int LiveMatcher::BestSuffix(const LiveAnalyzer& a, const Database& db, int from,
@@ -272,8 +303,8 @@ void LiveMatcher::MatchAnchored(const LiveAnalyzer& a, const Database& db,
                                 LiveMatchState* state, AnalyzedMotion* window,
                                 std::vector<Hit>* hits, Matched* out) {
   Matched& m = *out;
-  bool at_anchor = false;
-  const int from = AnchoredWindow(a, *state, window, &at_anchor);
+  bool at_anchor = false, run_held = false;
+  const int from = AnchoredWindow(a, *state, window, &at_anchor, &run_held);
   m.start = from;
   Search(db, *window, top_k_, match_mode_, hits, &m);
   if (at_anchor && options_.clip_ratio > 0 && !hits->empty()) {
@@ -315,8 +346,13 @@ void LiveMatcher::MatchAnchored(const LiveAnalyzer& a, const Database& db,
     m.start = best_start;
   } else {
     state->anchor_best = std::min(state->anchor_best, anchored);
-    state->anchor = from;
     m.start = from;
+    // anchored_run keeps the held anchor (the run's start) past the window.
+    if (!run_held) state->anchor = from;
+    if (run_held && !hits->empty() &&
+        (options_.clip_ratio > 0 || options_.anchored_run == 2)) {
+      RunAnswer(a, db, state, window, hits, &m);
+    }
   }
 }
 

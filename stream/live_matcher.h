@@ -30,13 +30,18 @@
 //              proposal's start and the suffix is published. The anchored
 //              window is also searched as a clip (clip_ratio), and that
 //              answer published when it is as close: the motion is
-//              complete.
+//              complete. With a history longer than the window (serve's
+//              --anchored-max 8), a motion longer than the window is
+//              searched whole as well, and that run published
+//              (anchored_run).
 // The published window is the one searched: its start is what the MatchSet's
 // window_first_seq says.
 //
 // Cost: one search per window tried (Matched::searches), so kSuffixes and
 // kAnchored cost up to max_suffixes searches per MatchSet, kAnchored one
-// more for the clip answer (which matches the search's clip-sketch
+// more for the run (anchored_run 2, while the anchor is older than the
+// window: 2.23-2.38 -> 2.54-2.68 searches per MatchSet in the replays) and
+// one for the clip answer (which matches the search's clip-sketch
 // candidates whole); kAnchored's suffixes keep switch_exclusive hits, so
 // they abandon fewer candidates;
 // no allocation once the scratch has grown. The published hits are the
@@ -65,6 +70,14 @@ enum class WindowMode : int { kFixed = 0, kSuffixes = 1, kAnchored = 2 };
 // "fixed" / "suffixes" / "anchored"; false for another name.
 bool ParseWindowMode(const std::string& name, WindowMode* out);
 const char* WindowModeName(WindowMode mode);
+
+// The history `serve` gives a session's analyser by default
+// (LiveAnalyzerOptions::history_seconds, --anchored-max): 8 s (0 before),
+// so that an anchored run longer than the window is searched whole
+// (LiveWindowOptions::anchored_run; replays, seeds 1-5, end-of-clip summed
+// 3.924 -> 3.987, docs/design.md "Long takes: the anchored run"). The
+// analyser's own default stays 0 (the window is the limit).
+inline constexpr double kServeAnchoredHistorySeconds = 8;
 
 struct LiveWindowOptions {
   WindowMode mode = WindowMode::kAnchored;
@@ -152,6 +165,29 @@ struct LiveWindowOptions {
   // p99 6.5 ms. 32 gives the same replays as the share on the index over
   // every real file. 0: the search's own sketch options.
   int clip_sketch_candidates = 32;
+  // kAnchored, with the analyser holding more than the window
+  // (LiveAnalyzerOptions::history_seconds, --anchored-max), an anchor
+  // older than the window but still held:
+  //   0  the anchored window grows past the window, from the anchor;
+  //   1  the anchored window stays clamped to the fixed window (its search
+  //      and the switch test as without the history), and only the clip
+  //      answer's search reads the whole anchored run [anchor, now): when
+  //      its top hit scores at most clip_ratio x the clamped window's, the
+  //      run and its hits are published;
+  //   2  as 1, but when the anchor did not move the run is also searched
+  //      as a window (and its clip answer against that), and the run and
+  //      its hits are published: the switch test sees the clamped window,
+  //      the answer the whole motion.
+  // The published window_first_seq is the anchor's under 1 and 2 when the
+  // run is published. A long take clamped to the window is named by its
+  // whole. 2 (with serve's history of 8 s; 0 and no history before): replays,
+  // seeds 1-5, end-of-clip 0.800 / 0.825 / 0.787 / 0.787 / 0.725 -> 0.812 /
+  // 0.838 / 0.800 / 0.787 / 0.750, single clips 2-3 clips higher on every
+  // seed, search time per MatchSet p50 +25-40 % (one more search while the
+  // anchor is older than the window); 0 (growth) and 1 lost
+  // (docs/design.md "Long takes: the anchored run"). Without a history
+  // longer than the window (the analyser's default) it changes nothing.
+  int anchored_run = 2;
 
   // The published hits' order: with label_vote k >= 2, the label named
   // most often among the first k hits (ties: the one ranked first) leads:
@@ -232,12 +268,20 @@ class LiveMatcher {
                      std::vector<Hit>* hits, Matched* m);
   // kAnchored: builds the anchored window into *window (or leaves the
   // fixed one) and returns its start; *at_anchor: whether it starts at
-  // the anchor (not clamped, not too short yet).
+  // the anchor (not clamped, not too short yet); *run_held: anchored_run > 0,
+  // the anchor is older than the window and held (the clip answer reads the
+  // run).
   int AnchoredWindow(const LiveAnalyzer& a, const LiveMatchState& state,
-                     AnalyzedMotion* window, bool* at_anchor);
+                     AnalyzedMotion* window, bool* at_anchor, bool* run_held);
+  // anchored_run > 0: the answer of the anchored run [anchor, now) against
+  // the clamped window's hits *hits; true when it is published (into
+  // *window, *hits; m->start).
+  bool RunAnswer(const LiveAnalyzer& a, const Database& db,
+                 LiveMatchState* state, AnalyzedMotion* window,
+                 std::vector<Hit>* hits, Matched* m);
   // kAnchored: the clip answer (clip_ratio and its gates) of the anchored
-  // window whose window-search hits are *hits.
-  void ClipAnswer(const LiveAnalyzer& a, const Database& db,
+  // window whose window-search hits are *hits; true when it replaced them.
+  bool ClipAnswer(const LiveAnalyzer& a, const Database& db,
                   LiveMatchState* state, const AnalyzedMotion& window,
                   std::vector<Hit>* hits, Matched* m);
   // kAnchored: the best suffix starting after `from` that passes the
@@ -263,11 +307,11 @@ class LiveMatcher {
   SearchOptions search_;  // the caller's, less min_confidence
   int top_k_ = 0;         // the caller's top_k
   MatchMode match_mode_ = MatchMode::kWindow;  // the caller's
-  std::vector<Hit> clip_hits_;
+  std::vector<Hit> clip_hits_, run_hits_;
   SearchScratch scratch_;
   SearchStats stats_;
   std::vector<int> boundaries_, starts_;
-  AnalyzedMotion suffix_, best_window_;
+  AnalyzedMotion suffix_, best_window_, run_window_;
   std::vector<Hit> suffix_hits_, best_hits_;
   std::vector<double> spread_sums_;
   std::vector<int> votes_;

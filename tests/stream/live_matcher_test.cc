@@ -402,6 +402,80 @@ TEST(LiveMatcher, ClipAnswerPublishesTheWholeTakeMatchWhenItIsAsClose) {
   EXPECT_NE(error.find("clip sketch candidates"), std::string::npos);
 }
 
+// anchored_run: with a history longer than the window, an anchor older
+// than the window but held. 2 publishes the whole run from the anchor (the
+// window [SnapStart(anchor), now), longer than the window) with the hits
+// of its own search; 1 (the clip answer off) publishes the clamped fixed
+// window; 0 grows the window to the same run. The oracle: a second
+// analyser fed the same frames, its BuildWindow / BuildWindowFrom(0), and
+// Database::Search of that window. One window per MatchSet, so the anchor
+// stays at the clip's start: the deposit (2.5 s) against a 1.5 s window
+// and a 3 s history.
+TEST(LiveMatcher, AnchoredRunPublishesTheWholeRunPastTheWindow) {
+  LiveWindowOptions defaults;
+  EXPECT_EQ(defaults.anchored_run, 2);
+  EXPECT_EQ(kServeAnchoredHistorySeconds, 8.0);
+  EXPECT_EQ(LiveAnalyzerOptions().history_seconds, 0.0);
+  const Database& db = Library();
+  const BodyMotion body = Body(kDeposit);
+  for (int mode : {0, 1, 2}) {
+    LiveWindowOptions wo;
+    wo.max_suffixes = 1;
+    wo.clip_ratio = 0;
+    wo.anchored_run = mode;
+    LiveAnalyzerOptions ao;
+    ao.analysis = db.options();
+    ao.window_seconds = 1.5;
+    ao.history_seconds = 3;
+    const int window_frames = static_cast<int>(1.5 * ao.analysis.normalize.fps);
+    LiveAnalyzer live(ao, body.fps), oracle(ao, body.fps);
+    LiveMatcher matcher(wo, kMinWindow);
+    LiveMatchState state;
+    AnalyzedMotion window, want;
+    std::vector<Hit> hits, direct;
+    const SearchOptions search = SearchOptions::Live();
+    int past = 0;
+    for (int f = 0; f < body.num_frames; ++f) {
+      const float* frame =
+          body.positions.data() + static_cast<size_t>(f) * kBodyJointCount * 3;
+      live.AddFrame(frame);
+      oracle.AddFrame(frame);
+      if ((f + 1) % kEvery != 0 || !live.BuildWindow(&window, kMinWindow)) {
+        continue;
+      }
+      const int now = live.feature_frames();
+      const LiveMatcher::Matched m =
+          matcher.Match(live, db, search, &state, &window, &hits);
+      const bool run = now > window_frames && mode != 1;
+      if (run) {
+        ASSERT_TRUE(oracle.BuildWindowFrom(0, &want, kMinWindow));
+        EXPECT_EQ(m.start, oracle.window_start()) << mode << " " << f;
+        EXPECT_GT(window.seq.num_frames, window_frames) << mode << " " << f;
+        ++past;
+      } else {
+        ASSERT_TRUE(oracle.BuildWindow(&want, kMinWindow));
+        if (now > window_frames) {
+          EXPECT_EQ(m.start, oracle.FixedWindowStart()) << mode << " " << f;
+          EXPECT_LE(window.seq.num_frames, window_frames + 1) << f;
+        }
+      }
+      ASSERT_EQ(window.seq.num_frames, want.seq.num_frames) << mode << " " << f;
+      db.Search(ViewOf(want), search, nullptr, nullptr, &direct);
+      ASSERT_EQ(hits.size(), direct.size()) << mode << " " << f;
+      for (size_t i = 0; i < hits.size(); ++i) {
+        EXPECT_EQ(hits[i].motion, direct[i].motion) << mode << " " << f;
+        EXPECT_EQ(hits[i].score, direct[i].score) << mode << " " << f;
+      }
+    }
+    if (mode != 1) EXPECT_GT(past, 0) << mode;
+  }
+  std::string error;
+  LiveWindowOptions bad;
+  bad.anchored_run = 3;
+  EXPECT_FALSE(bad.IsValid(&error));
+  EXPECT_NE(error.find("anchored run"), std::string::npos);
+}
+
 // The clip answer's gates: the clip search runs only when the window
 // search's top hit covers less than clip_cover of its take, the window is
 // at least clip_min_seconds long and no earlier loss by r x skips this

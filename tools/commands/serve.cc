@@ -12,6 +12,7 @@
 #include "stream/curve.h"
 #include "stream/glog_to_spdlog.h"
 #include "stream/index_watcher.h"
+#include "stream/live_matcher.h"
 #include "stream/metrics.h"
 #include "stream/osc_out.h"
 #include "stream/service.h"
@@ -74,6 +75,11 @@ void RegisterClipAnswerFlags(Flags* flags_ptr, LiveWindowOptions* w) {
   flags.AddInt("clip-candidates", &w->clip_sketch_candidates,
                "clip answer: clip-sketch candidates it matches (0: the "
                "search's own share of the library)");
+  flags.AddInt("anchored-run", &w->anchored_run,
+               "with --anchored-max: 0 the anchored window grows past "
+               "--window; 1 it stays clamped and the clip search reads "
+               "the whole anchored run; 2 the run is also searched and "
+               "published");
 }
 
 // serve's flags, one registration each: a data table (long_functions.py).
@@ -91,9 +97,11 @@ void RegisterServeFlags(Flags* flags_ptr, ServeFlags* f) {
                 "connect the match PUB instead of binding (XSUB proxy)");
   flags.AddDouble("window", &o.sessions.analyzer.window_seconds,
                   "sliding window, seconds");
+  o.sessions.analyzer.history_seconds = kServeAnchoredHistorySeconds;
   flags.AddDouble("anchored-max", &o.sessions.analyzer.history_seconds,
-                  "anchored: the window from where the current motion began "
-                  "may grow to this many seconds (at least --window)");
+                  "anchored: the run from where the current motion began "
+                  "is searched up to this many seconds back ("
+                  "see --anchored-run; 0: --window)");
   flags.AddDouble("rate", &o.match_rate_hz,
                   "periodic MatchSets per session per second between "
                   "interval closes (0: only on closes)");

@@ -463,6 +463,7 @@ std::string ParseReplayFlags(const std::vector<std::string>& extra,
                              ReplayOptions* r) {
   Flags flags("serve (replayed)", "");
   ServiceOptions& o = r->service;
+  o.sessions.analyzer.history_seconds = kServeAnchoredHistorySeconds;
   flags.AddDouble("window", &o.sessions.analyzer.window_seconds, "");
   flags.AddDouble("anchored-max", &o.sessions.analyzer.history_seconds, "");
   flags.AddDouble("rate", &o.match_rate_hz, "");
@@ -483,6 +484,7 @@ std::string ParseReplayFlags(const std::vector<std::string>& extra,
   flags.AddFloat("clip-min-window", &o.window.clip_min_seconds, "");
   flags.AddFloat("clip-backoff", &o.window.clip_backoff, "");
   flags.AddInt("clip-candidates", &o.window.clip_sketch_candidates, "");
+  flags.AddInt("anchored-run", &o.window.anchored_run, "");
   flags.AddFloat("event-confidence", &o.recognition.min_confidence, "");
   flags.AddInt("event-confirm", &o.recognition.confirm, "");
   flags.AddInt("event-release", &o.recognition.release, "");
