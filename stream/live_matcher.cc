@@ -69,6 +69,10 @@ bool LiveWindowOptions::IsValid(std::string* error) const {
     if (error) *error = "switch distance must be in [0, 1]";
     return false;
   }
+  if (!(switch_min_spread >= 0 && std::isfinite(switch_min_spread))) {
+    if (error) *error = "switch min spread must be finite and >= 0";
+    return false;
+  }
   if (!(switch_distance_spread >= 0 && std::isfinite(switch_distance_spread))) {
     if (error) *error = "switch distance spread must be finite and >= 0";
     return false;
@@ -262,7 +266,8 @@ int LiveMatcher::BestSuffix(const LiveAnalyzer& a, const Database& db, int from,
         (!suffix_hits_.empty() && !hits.empty() &&
          suffix_hits_[0].score < options_.switch_distance * hits[0].score &&
          suffix_spread_ >= options_.switch_distance_spread);
-    const bool passed = risen_ && other_label && score < *best && closer;
+    const bool passed = risen_ && other_label && score < *best && closer &&
+                        suffix_spread_ >= options_.switch_min_spread;
     if (trace_ != nullptr && !suffix_hits_.empty()) {
       SwitchTrial t;
       t.anchor = from;

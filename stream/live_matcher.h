@@ -108,6 +108,10 @@ struct LiveWindowOptions {
   // (tests/stream/live_matcher_test.cc); replays 0.015-0.02 equal, 0.03
   // one clip lower (docs/design.md).
   float switch_distance_spread = 0.02f;
+  // kAnchored: a suffix moves the anchor (by either route) only when its
+  // QuerySpread is at least this; 0 (the default): no floor. Measured and
+  // lost (docs/design.md "Long takes"); eval's --switch-min-spread.
+  float switch_min_spread = 0;
   // kAnchored: the anchored window's relative score must also have risen
   // past (1 + switch_rise) x its lowest since the anchor was set (the
   // current motion stopped explaining the window); >= 0, inf = never.

@@ -485,6 +485,7 @@ std::string ParseReplayFlags(const std::vector<std::string>& extra,
   flags.AddFloat("clip-backoff", &o.window.clip_backoff, "");
   flags.AddInt("clip-candidates", &o.window.clip_sketch_candidates, "");
   flags.AddInt("anchored-run", &o.window.anchored_run, "");
+  flags.AddFloat("switch-min-spread", &o.window.switch_min_spread, "");
   flags.AddFloat("event-confidence", &o.recognition.min_confidence, "");
   flags.AddInt("event-confirm", &o.recognition.confirm, "");
   flags.AddInt("event-release", &o.recognition.release, "");
