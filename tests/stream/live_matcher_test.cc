@@ -742,6 +742,13 @@ TEST(LiveMatcher, OptionsRefuseABadSwitchDistance) {
     EXPECT_FALSE(o.IsValid(&error)) << v;
     EXPECT_NE(error.find("switch distance spread"), std::string::npos) << error;
   }
+  for (float v : {-1.0f, INFINITY, NAN}) {
+    o = LiveWindowOptions();
+    o.switch_min_spread = v;
+    error.clear();
+    EXPECT_FALSE(o.IsValid(&error)) << v;
+    EXPECT_NE(error.find("switch min spread"), std::string::npos) << error;
+  }
   o = LiveWindowOptions();
   o.switch_distance = 0;  // off
   EXPECT_TRUE(o.IsValid(&error)) << error;
