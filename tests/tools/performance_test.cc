@@ -114,6 +114,31 @@ TEST(Performance, ScoresMatchSetsAndEventsByTheClipAtTheirSeq) {
   EXPECT_EQ(never.events, 0);
 }
 
+// The event log's categories, judged 0.5 s after the event's start as the
+// precision is: clips A [0, 40), B [40, 100), C [100, 130) at 10 Hz.
+TEST(Performance, EventCategoryNamesTheClipAHalfSecondIn) {
+  const std::vector<ClipSpan> spans = {
+      {"a", "A", 0, 40}, {"b", "B", 40, 100}, {"c", "C", 100, 130}};
+  auto category = [&](const char* label, uint64_t first_seq, int* clip) {
+    return std::string(
+        EventCategory(spans, {true, label, first_seq, first_seq}, 10, clip));
+  };
+  int clip = -1;
+  EXPECT_EQ(category("B", 37, &clip), "right");  // frame 36 + 5 = 41: B
+  EXPECT_EQ(clip, 1);
+  EXPECT_EQ(category("A", 37, &clip), "late");  // A after B began
+  EXPECT_EQ(category("C", 37, &clip), "early");
+  EXPECT_EQ(category("D", 37, &clip), "other");
+  EXPECT_EQ(category("A", 35, &clip), "right");  // frame 39: still A
+  EXPECT_EQ(clip, 0);
+  EXPECT_EQ(category("B", 35, &clip), "early");
+  EXPECT_EQ(category("C", 120, &clip), "right");  // past the end: the last
+  EXPECT_EQ(clip, 2);
+  EXPECT_EQ(category("B", 120, &clip), "late");
+  EXPECT_EQ(EventCategory({}, {true, "A", 1, 1}, 10, &clip),
+            std::string("other"));
+}
+
 // --perform-inprocess asks for the in-process replay, and the runs' serve
 // flags are split as for the streamed protocol.
 TEST(Performance, FlagsSelectTheReplayAndSplitTheRuns) {

@@ -673,6 +673,42 @@ void LogClipEnds(const PerformanceConfig& config, const Session& s,
   std::fclose(f);
 }
 
+// One line per event started (PerformanceConfig::event_log), with the
+// truth as ScorePerformance judges it: the clip performed 0.5 s after its
+// start, and the category of a wrong one: `late` (the label of the clip
+// before that one: the previous motion, named after it ended), `early`
+// (the next clip's) or `other`; its length (to its end event, or the
+// stream's end) and where it starts from that clip's start, seconds.
+void LogEvents(const PerformanceConfig& config, const Session& s,
+               const std::vector<ReceivedEvent>& events) {
+  if (config.event_log.empty() || s.spans.empty()) return;
+  static std::mutex mu;
+  std::lock_guard<std::mutex> lock(mu);
+  FILE* f = std::fopen(config.event_log.c_str(), "a");
+  if (f == nullptr) return;
+  for (size_t i = 0; i < events.size(); ++i) {
+    const ReceivedEvent& e = events[i];
+    if (!e.started) continue;
+    const int64_t at = static_cast<int64_t>(e.first_seq) - 1;
+    int c = 0;
+    const char* what = EventCategory(s.spans, e, config.hz, &c);
+    double length = NAN;
+    for (size_t j = i + 1; j < events.size(); ++j) {
+      if (!events[j].started && events[j].label == e.label) {
+        length = (static_cast<double>(events[j].last_seq) -
+                  static_cast<double>(e.first_seq)) /
+                 config.hz;
+        break;
+      }
+    }
+    std::fprintf(
+        f, "%s %s event %s %s clip %s off %.3f len %.3f\n", s.name.c_str(),
+        s.source.c_str(), e.label.c_str(), what, s.spans[c].label.c_str(),
+        static_cast<double>(at - s.spans[c].begin) / config.hz, length);
+  }
+  std::fclose(f);
+}
+
 // One line per suffix the switch test searched (PerformanceConfig::
 // switch_log), with the truth: the clip performed now, the clip the
 // suffix starts in and how far from that clip's start.
@@ -764,6 +800,7 @@ RunFigures ReplayOnce(const PerformanceConfig& config, std::vector<Fold>* folds,
     fig.events += got_events[i].size();
     if (!s.single) LogClipEnds(config, s, got[i], bounds[i]);
     if (!s.single) LogTrials(config, s, trials[i]);
+    if (!s.single) LogEvents(config, s, got_events[i]);
     fig.match_requests += got[i].size();
     fig.searches += searches[i];
     all_times.insert(all_times.end(), times[i].begin(), times[i].end());
@@ -895,6 +932,27 @@ Status BuildPerformance(const std::vector<Motion>& clips,
     out->spans.push_back(ClipSpan{names[c], labels[c], boundary, m.num_frames});
   }
   return Status::Ok();
+}
+
+const char* EventCategory(const std::vector<ClipSpan>& spans,
+                          const ReceivedEvent& event, double hz, int* clip) {
+  const int n = static_cast<int>(spans.size());
+  *clip = 0;
+  if (n == 0) return "other";
+  const int64_t f = static_cast<int64_t>(event.first_seq) - 1 +
+                    static_cast<int64_t>(std::lround(0.5 * hz));
+  int c = f < 0 ? 0 : n - 1;  // as ScorePerformance's clip_at
+  for (int k = 0; k < n; ++k) {
+    if (f >= spans[k].begin && f < spans[k].end) {
+      c = k;
+      break;
+    }
+  }
+  *clip = c;
+  if (event.label == spans[c].label) return "right";
+  if (c > 0 && event.label == spans[c - 1].label) return "late";
+  if (c + 1 < n && event.label == spans[c + 1].label) return "early";
+  return "other";
 }
 
 PerformanceScore ScorePerformance(const std::vector<ClipSpan>& spans,
@@ -1048,6 +1106,9 @@ void PerformanceFlags::Register(Flags* flags) {
   flags->AddString("perform-switch-log", &switch_log_,
                    "performance, --perform-inprocess: append every suffix "
                    "the switch test searched (scores, truth) to this file");
+  flags->AddString("perform-event-log", &event_log_,
+                   "performance, in-process: append one line per event "
+                   "started, with the truth and its category, to FILE");
   flags->AddBool("perform-inprocess", &inprocess_,
                  "performance: replay each session in this process on the "
                  "stream's frame clock instead of streaming through serve "
@@ -1070,6 +1131,7 @@ std::string PerformanceFlags::ToConfig(PerformanceConfig* c) const {
   c->inprocess = inprocess_;
   c->clip_log = clip_log_;
   c->switch_log = switch_log_;
+  c->event_log = event_log_;
   c->index_dir = index_dir_;
   c->runs.clear();
   c->run_names.clear();

@@ -86,6 +86,10 @@ struct PerformanceConfig {
   // (searching them even while the anchored score has not risen; the
   // answers are unchanged), with the truth ("" = none).
   std::string switch_log;
+  // With inprocess: append one line per recognition event started, with
+  // the truth and its category (right, late, early, other; docs/design.md)
+  // ("" = none).
+  std::string event_log;
   int threads = 1;  // analysis and index building
   // Where the fold indexes are written; an index already there (same file
   // name) is reused. Delete it when the analysis options change.
@@ -152,6 +156,13 @@ PerformanceScore ScorePerformance(const std::vector<ClipSpan>& spans,
                                   const std::vector<ReceivedEvent>& events,
                                   double hz, bool score_events = true);
 
+// A started event as ScorePerformance judges it, for the event log: "right"
+// when its label is that of the clip performed 0.5 s after its start (frame
+// first_seq - 1 + 0.5 hz), else "late" (the label of the clip before that
+// one), "early" (the clip after it) or "other". *clip: that clip's index.
+const char* EventCategory(const std::vector<ClipSpan>& spans,
+                          const ReceivedEvent& event, double hz, int* clip);
+
 // Runs the protocol (every run in config.runs) and prints its tables to
 // stdout. NotFound when the data is absent, IoError when serve fails.
 Status RunPerformance(const PerformanceConfig& config);
@@ -174,7 +185,7 @@ class PerformanceFlags {
   std::string sources_ = "hdm05,bandai2";
   std::string runs_ = "default=;fixed=--window-mode fixed";
   std::string index_dir_ = "/tmp/kinematch-perform";
-  std::string clip_log_, switch_log_;
+  std::string clip_log_, switch_log_, event_log_;
 };
 
 }  // namespace kinematch::tools
