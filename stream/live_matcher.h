@@ -21,20 +21,27 @@
 //              anchor are searched beside it, and when the best of them
 //              names another label (the current one absent from its
 //              first switch_exclusive hits) and scores below (1 -
-//              switch_margin) x the anchored window's relative score, while the
+//              switch_margin) x the anchored window's relative score (or,
+//              when it moves, its cost per frame below switch_distance x
+//              the anchored window's), while the
 //              anchored window scores above (1 + switch_rise) x its lowest
 //              since the anchor was set, in switch_confirm consecutive
 //              MatchSets, a new motion began: the anchor moves to the first
 //              proposal's start and the suffix is published. The anchored
 //              window is also searched as a clip (clip_ratio), and that
 //              answer published when it is as close: the motion is
-//              complete.
+//              complete. With a history longer than the window (serve's
+//              --anchored-max 8), a motion longer than the window is
+//              searched whole as well, and that run published
+//              (anchored_run).
 // The published window is the one searched: its start is what the MatchSet's
 // window_first_seq says.
 //
 // Cost: one search per window tried (Matched::searches), so kSuffixes and
 // kAnchored cost up to max_suffixes searches per MatchSet, kAnchored one
-// more for the clip answer (which matches the search's clip-sketch
+// more for the run (anchored_run 2, while the anchor is older than the
+// window: 2.23-2.38 -> 2.54-2.68 searches per MatchSet in the replays) and
+// one for the clip answer (which matches the search's clip-sketch
 // candidates whole); kAnchored's suffixes keep switch_exclusive hits, so
 // they abandon fewer candidates;
 // no allocation once the scratch has grown. The published hits are the
@@ -64,6 +71,14 @@ enum class WindowMode : int { kFixed = 0, kSuffixes = 1, kAnchored = 2 };
 bool ParseWindowMode(const std::string& name, WindowMode* out);
 const char* WindowModeName(WindowMode mode);
 
+// The history `serve` gives a session's analyser by default
+// (LiveAnalyzerOptions::history_seconds, --anchored-max): 8 s (0 before),
+// so that an anchored run longer than the window is searched whole
+// (LiveWindowOptions::anchored_run; replays, seeds 1-5, end-of-clip summed
+// 3.924 -> 3.987, docs/design.md "Long takes: the anchored run"). The
+// analyser's own default stays 0 (the window is the limit).
+inline constexpr double kServeAnchoredHistorySeconds = 8;
+
 struct LiveWindowOptions {
   WindowMode mode = WindowMode::kAnchored;
   // Windows searched per MatchSet, [1, 16]. 3 (was 4): with
@@ -73,6 +88,30 @@ struct LiveWindowOptions {
   bool kinetic = true;         // candidate starts: kinetic-interval starts
   bool gaussian = true;        // and Gaussian-segment starts
   float switch_margin = 0.1f;  // kAnchored, in [0, 1)
+  // kAnchored: a suffix also passes the score part of the switch test
+  // when its top hit's score (the cost per query frame, not divided by
+  // the window's spread) is below switch_distance x the anchored window's
+  // top hit's score, in [0, 1]. The relative score rewards spread: a
+  // window spanning two motions has more of it, so the mixed anchored
+  // window's relative score looks as good as the new motion's pure
+  // suffix (1.0-2.3x in the failed switches); the cost per frame does
+  // not. 0.9 (0 before): replays, seeds 1-5, end-of-clip and second half
+  // no worse on any seed, onset median 0.00-0.17 s earlier, single clips
+  // no worse, fewer searches per MatchSet (docs/design.md "The switch
+  // test's score"). 0: off (the relative score alone).
+  float switch_distance = 0.9f;
+  // ... but only for a suffix that moves: QuerySpread >= this. A near-still
+  // suffix (the pose held at the end of a take) lies at a small cost per
+  // frame from the still parts of many takes; it passes by the relative
+  // score alone, whose spread floor is there for it. 0.02: a deposit's
+  // held end (spread 0.012) split from the take at 0.01, not at 0.015-0.03
+  // (tests/stream/live_matcher_test.cc); replays 0.015-0.02 equal, 0.03
+  // one clip lower (docs/design.md).
+  float switch_distance_spread = 0.02f;
+  // kAnchored: a suffix moves the anchor (by either route) only when its
+  // QuerySpread is at least this; 0 (the default): no floor. Measured and
+  // lost (docs/design.md "Long takes"); eval's --switch-min-spread.
+  float switch_min_spread = 0;
   // kAnchored: the anchored window's relative score must also have risen
   // past (1 + switch_rise) x its lowest since the anchor was set (the
   // current motion stopped explaining the window); >= 0, inf = never.
@@ -130,6 +169,29 @@ struct LiveWindowOptions {
   // p99 6.5 ms. 32 gives the same replays as the share on the index over
   // every real file. 0: the search's own sketch options.
   int clip_sketch_candidates = 32;
+  // kAnchored, with the analyser holding more than the window
+  // (LiveAnalyzerOptions::history_seconds, --anchored-max), an anchor
+  // older than the window but still held:
+  //   0  the anchored window grows past the window, from the anchor;
+  //   1  the anchored window stays clamped to the fixed window (its search
+  //      and the switch test as without the history), and only the clip
+  //      answer's search reads the whole anchored run [anchor, now): when
+  //      its top hit scores at most clip_ratio x the clamped window's, the
+  //      run and its hits are published;
+  //   2  as 1, but when the anchor did not move the run is also searched
+  //      as a window (and its clip answer against that), and the run and
+  //      its hits are published: the switch test sees the clamped window,
+  //      the answer the whole motion.
+  // The published window_first_seq is the anchor's under 1 and 2 when the
+  // run is published. A long take clamped to the window is named by its
+  // whole. 2 (with serve's history of 8 s; 0 and no history before): replays,
+  // seeds 1-5, end-of-clip 0.800 / 0.825 / 0.787 / 0.787 / 0.725 -> 0.812 /
+  // 0.838 / 0.800 / 0.787 / 0.750, single clips 2-3 clips higher on every
+  // seed, search time per MatchSet p50 +25-40 % (one more search while the
+  // anchor is older than the window); 0 (growth) and 1 lost
+  // (docs/design.md "Long takes: the anchored run"). Without a history
+  // longer than the window (the analyser's default) it changes nothing.
+  int anchored_run = 2;
 
   // The published hits' order: with label_vote k >= 2, the label named
   // most often among the first k hits (ties: the one ranked first) leads:
@@ -153,6 +215,22 @@ struct LiveMatchState {
   int clip_skip = 0;       // MatchSets whose clip search is skipped
 };
 
+// kAnchored diagnostics (LiveMatcher::set_trace): one row per suffix
+// searched in the switch test.
+struct SwitchTrial {
+  int anchor = 0, start = 0;       // feature frames: the anchored window's, the
+                                   // suffix's
+  bool risen = false;              // the anchored window's score had risen
+  bool exclusive = false;          // the current label absent from the suffix's
+  bool passed = false;             // the suffix passed the whole test
+  std::string label, current;      // the suffix's top label, the anchored's
+  double score = 0, anchored = 0;  // relative scores
+  double distance = 0, anchored_distance = 0;
+  double spread = 0, anchored_spread = 0;
+  double confidence = 0, anchored_confidence = 0;
+  int frames = 0, anchored_frames = 0;
+};
+
 class LiveMatcher {
  public:
   // min_window_frames: the shortest window, feature frames (>= 1).
@@ -174,6 +252,15 @@ class LiveMatcher {
                 const SearchOptions& search, LiveMatchState* state,
                 AnalyzedMotion* window, std::vector<Hit>* hits);
 
+  // Diagnostics: every suffix the anchored mode searches is appended to
+  // *trace (nullptr: none), and with `all` the suffixes are searched even
+  // while the anchored window's score has not risen (the answers are
+  // unchanged: such a suffix is never taken).
+  void set_trace(std::vector<SwitchTrial>* trace, bool all) {
+    trace_ = trace;
+    trace_all_ = all;
+  }
+
   // The top hit's relative score: its Hit::score / (QuerySpread of the
   // window + the calibration's spread floor); +inf without a hit.
   double RelativeScore(const Database& db, const AnalyzedMotion& window,
@@ -185,12 +272,20 @@ class LiveMatcher {
                      std::vector<Hit>* hits, Matched* m);
   // kAnchored: builds the anchored window into *window (or leaves the
   // fixed one) and returns its start; *at_anchor: whether it starts at
-  // the anchor (not clamped, not too short yet).
+  // the anchor (not clamped, not too short yet); *run_held: anchored_run > 0,
+  // the anchor is older than the window and held (the clip answer reads the
+  // run).
   int AnchoredWindow(const LiveAnalyzer& a, const LiveMatchState& state,
-                     AnalyzedMotion* window, bool* at_anchor);
+                     AnalyzedMotion* window, bool* at_anchor, bool* run_held);
+  // anchored_run > 0: the answer of the anchored run [anchor, now) against
+  // the clamped window's hits *hits; true when it is published (into
+  // *window, *hits; m->start).
+  bool RunAnswer(const LiveAnalyzer& a, const Database& db,
+                 LiveMatchState* state, AnalyzedMotion* window,
+                 std::vector<Hit>* hits, Matched* m);
   // kAnchored: the clip answer (clip_ratio and its gates) of the anchored
-  // window whose window-search hits are *hits.
-  void ClipAnswer(const LiveAnalyzer& a, const Database& db,
+  // window whose window-search hits are *hits; true when it replaced them.
+  bool ClipAnswer(const LiveAnalyzer& a, const Database& db,
                   LiveMatchState* state, const AnalyzedMotion& window,
                   std::vector<Hit>* hits, Matched* m);
   // kAnchored: the best suffix starting after `from` that passes the
@@ -216,14 +311,21 @@ class LiveMatcher {
   SearchOptions search_;  // the caller's, less min_confidence
   int top_k_ = 0;         // the caller's top_k
   MatchMode match_mode_ = MatchMode::kWindow;  // the caller's
-  std::vector<Hit> clip_hits_;
+  std::vector<Hit> clip_hits_, run_hits_;
   SearchScratch scratch_;
   SearchStats stats_;
   std::vector<int> boundaries_, starts_;
-  AnalyzedMotion suffix_, best_window_;
+  AnalyzedMotion suffix_, best_window_, run_window_;
   std::vector<Hit> suffix_hits_, best_hits_;
   std::vector<double> spread_sums_;
   std::vector<int> votes_;
+  std::vector<SwitchTrial>* trace_ = nullptr;
+  bool trace_all_ = false;
+  bool risen_ = true;  // of the current MatchSet
+  int anchored_frames_ = 0;
+  // QuerySpread of RelativeScore's last window, the anchored window's and
+  // the suffix's being tested.
+  double last_spread_ = 0, anchored_spread_ = 0, suffix_spread_ = 0;
 };
 
 }  // namespace kinematch

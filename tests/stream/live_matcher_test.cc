@@ -13,6 +13,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <map>
 #include <string>
 #include <thread>
@@ -401,6 +402,80 @@ TEST(LiveMatcher, ClipAnswerPublishesTheWholeTakeMatchWhenItIsAsClose) {
   EXPECT_NE(error.find("clip sketch candidates"), std::string::npos);
 }
 
+// anchored_run: with a history longer than the window, an anchor older
+// than the window but held. 2 publishes the whole run from the anchor (the
+// window [SnapStart(anchor), now), longer than the window) with the hits
+// of its own search; 1 (the clip answer off) publishes the clamped fixed
+// window; 0 grows the window to the same run. The oracle: a second
+// analyser fed the same frames, its BuildWindow / BuildWindowFrom(0), and
+// Database::Search of that window. One window per MatchSet, so the anchor
+// stays at the clip's start: the deposit (2.5 s) against a 1.5 s window
+// and a 3 s history.
+TEST(LiveMatcher, AnchoredRunPublishesTheWholeRunPastTheWindow) {
+  LiveWindowOptions defaults;
+  EXPECT_EQ(defaults.anchored_run, 2);
+  EXPECT_EQ(kServeAnchoredHistorySeconds, 8.0);
+  EXPECT_EQ(LiveAnalyzerOptions().history_seconds, 0.0);
+  const Database& db = Library();
+  const BodyMotion body = Body(kDeposit);
+  for (int mode : {0, 1, 2}) {
+    LiveWindowOptions wo;
+    wo.max_suffixes = 1;
+    wo.clip_ratio = 0;
+    wo.anchored_run = mode;
+    LiveAnalyzerOptions ao;
+    ao.analysis = db.options();
+    ao.window_seconds = 1.5;
+    ao.history_seconds = 3;
+    const int window_frames = static_cast<int>(1.5 * ao.analysis.normalize.fps);
+    LiveAnalyzer live(ao, body.fps), oracle(ao, body.fps);
+    LiveMatcher matcher(wo, kMinWindow);
+    LiveMatchState state;
+    AnalyzedMotion window, want;
+    std::vector<Hit> hits, direct;
+    const SearchOptions search = SearchOptions::Live();
+    int past = 0;
+    for (int f = 0; f < body.num_frames; ++f) {
+      const float* frame =
+          body.positions.data() + static_cast<size_t>(f) * kBodyJointCount * 3;
+      live.AddFrame(frame);
+      oracle.AddFrame(frame);
+      if ((f + 1) % kEvery != 0 || !live.BuildWindow(&window, kMinWindow)) {
+        continue;
+      }
+      const int now = live.feature_frames();
+      const LiveMatcher::Matched m =
+          matcher.Match(live, db, search, &state, &window, &hits);
+      const bool run = now > window_frames && mode != 1;
+      if (run) {
+        ASSERT_TRUE(oracle.BuildWindowFrom(0, &want, kMinWindow));
+        EXPECT_EQ(m.start, oracle.window_start()) << mode << " " << f;
+        EXPECT_GT(window.seq.num_frames, window_frames) << mode << " " << f;
+        ++past;
+      } else {
+        ASSERT_TRUE(oracle.BuildWindow(&want, kMinWindow));
+        if (now > window_frames) {
+          EXPECT_EQ(m.start, oracle.FixedWindowStart()) << mode << " " << f;
+          EXPECT_LE(window.seq.num_frames, window_frames + 1) << f;
+        }
+      }
+      ASSERT_EQ(window.seq.num_frames, want.seq.num_frames) << mode << " " << f;
+      db.Search(ViewOf(want), search, nullptr, nullptr, &direct);
+      ASSERT_EQ(hits.size(), direct.size()) << mode << " " << f;
+      for (size_t i = 0; i < hits.size(); ++i) {
+        EXPECT_EQ(hits[i].motion, direct[i].motion) << mode << " " << f;
+        EXPECT_EQ(hits[i].score, direct[i].score) << mode << " " << f;
+      }
+    }
+    if (mode != 1) EXPECT_GT(past, 0) << mode;
+  }
+  std::string error;
+  LiveWindowOptions bad;
+  bad.anchored_run = 3;
+  EXPECT_FALSE(bad.IsValid(&error));
+  EXPECT_NE(error.find("anchored run"), std::string::npos);
+}
+
 // The clip answer's gates: the clip search runs only when the window
 // search's top hit covers less than clip_cover of its take, the window is
 // at least clip_min_seconds long and no earlier loss by r x skips this
@@ -542,6 +617,141 @@ TEST(LiveMatcher, LabelVoteLeadsWithTheMostFrequentLabel) {
       });
   EXPECT_GT(checked, 5);
   EXPECT_GT(reordered, 0);  // the vote changed some answer
+}
+
+// switch_distance: a suffix that names another label (the current one
+// absent from its first switch_exclusive hits) also passes the switch
+// test's score part when its top hit's cost per frame is under
+// switch_distance x the anchored window's, not only when its relative score
+// is under (1 - switch_margin) x the anchored window's. The oracle: every
+// suffix in the trace rebuilt from its start and searched again here
+// (Database::Search, switch_exclusive deep), its scores recomputed
+// (QuerySpread), and the test's decision replayed from those; the anchor
+// moves exactly when some suffix passed.
+TEST(LiveMatcher, SwitchDistancePassesSuffixesWhosePlainCostIsLower) {
+  const Database& db = Library();
+  int passed_by_distance_only = 0;
+  for (const char* second : {kSquat, kDeposit}) {
+    int boundary = 0;
+    const BodyMotion joined = Join(Body(kKick), Body(second), &boundary);
+    for (float d : {0.0f, 0.9f}) {
+      LiveWindowOptions wo = SmallLibraryWindow();
+      wo.switch_distance = d;
+      LiveAnalyzerOptions ao;
+      ao.analysis = db.options();
+      LiveAnalyzer live(ao, joined.fps);
+      LiveMatcher matcher(wo, kMinWindow);
+      std::vector<SwitchTrial> trace;
+      matcher.set_trace(&trace, /*all=*/false);
+      LiveMatchState state;
+      AnalyzedMotion window, suffix;
+      std::vector<Hit> hits, again;
+      SearchScratch scratch;
+      SearchStats stats;
+      std::vector<double> sums;
+      int by_distance_here = 0;
+      const SearchOptions search = SearchOptions::Live();
+      const double floor = db.calibration()->spread_floor();
+      for (int f = 0; f < joined.num_frames; ++f) {
+        live.AddFrame(joined.positions.data() +
+                      static_cast<size_t>(f) * kBodyJointCount * 3);
+        if ((f + 1) % kEvery != 0 || !live.BuildWindow(&window, kMinWindow)) {
+          continue;
+        }
+        trace.clear();
+        const int anchor_before = state.anchor;
+        const LiveMatcher::Matched m =
+            matcher.Match(live, db, search, &state, &window, &hits);
+        double best = HUGE_VAL;
+        bool any = false;
+        int best_start = -1, first_start = std::numeric_limits<int>::max();
+        for (const SwitchTrial& t : trace) {
+          first_start = std::min(first_start, t.start);
+          ASSERT_TRUE(live.BuildWindowFrom(t.start, &suffix, kMinWindow));
+          SearchOptions deep = search;
+          deep.top_k = std::max(search.top_k, wo.switch_exclusive);
+          db.Search(ViewOf(suffix), deep, &scratch, &stats, &again);
+          ASSERT_FALSE(again.empty());
+          const double spread =
+              QuerySpread(SeqView{suffix.seq.features.data(),
+                                  suffix.seq.num_frames, suffix.seq.dims},
+                          &sums);
+          const double score = again[0].score / (spread + floor);
+          EXPECT_EQ(t.distance, again[0].score);
+          EXPECT_NEAR(t.score, score, 1e-9 * score);
+          EXPECT_NEAR(t.spread, spread, 1e-9);
+          bool exclusive = true;
+          for (int h = 0; h < std::min<int>(wo.switch_exclusive,
+                                            static_cast<int>(again.size()));
+               ++h) {
+            exclusive =
+                exclusive && db.info(again[h].motion).label != t.current;
+          }
+          EXPECT_EQ(t.exclusive, exclusive);
+          const bool by_margin = score < (1 - wo.switch_margin) * t.anchored;
+          const bool by_distance = again[0].score < d * t.anchored_distance &&
+                                   spread >= wo.switch_distance_spread;
+          const bool pass = t.risen && exclusive && score < best &&
+                            (by_margin || by_distance);
+          EXPECT_EQ(t.passed, pass) << "frame " << f;
+          if (pass) {
+            best = score;
+            best_start = live.window_start();  // BuildWindowFrom's
+            any = true;
+            if (!by_margin) ++by_distance_here;
+          }
+        }
+        // switch_confirm 1: the anchor moves exactly when a suffix passed,
+        // to the best one, which is published; else the anchored window
+        // (which starts before every suffix) is.
+        if (any) {
+          EXPECT_EQ(m.start, best_start) << "frame " << f;
+          EXPECT_EQ(state.anchor, best_start) << "frame " << f;
+          EXPECT_GT(state.anchor, anchor_before) << "frame " << f;
+        } else if (!trace.empty()) {
+          EXPECT_LT(m.start, first_start) << "frame " << f;
+        }
+      }
+      if (d == 0) {
+        EXPECT_EQ(by_distance_here, 0);
+      }
+      passed_by_distance_only += by_distance_here;
+    }
+  }
+  // The rule decided somewhere: a suffix that the relative margin alone
+  // would not have taken.
+  EXPECT_GT(passed_by_distance_only, 0);
+}
+
+// Bad switch-distance settings are refused with an error naming them.
+TEST(LiveMatcher, OptionsRefuseABadSwitchDistance) {
+  LiveWindowOptions o;
+  std::string error;
+  EXPECT_TRUE(o.IsValid(&error)) << error;
+  for (float d : {-0.1f, 1.5f, NAN}) {
+    o = LiveWindowOptions();
+    o.switch_distance = d;
+    error.clear();
+    EXPECT_FALSE(o.IsValid(&error)) << d;
+    EXPECT_NE(error.find("switch distance"), std::string::npos) << error;
+  }
+  for (float v : {-1.0f, INFINITY, NAN}) {
+    o = LiveWindowOptions();
+    o.switch_distance_spread = v;
+    error.clear();
+    EXPECT_FALSE(o.IsValid(&error)) << v;
+    EXPECT_NE(error.find("switch distance spread"), std::string::npos) << error;
+  }
+  for (float v : {-1.0f, INFINITY, NAN}) {
+    o = LiveWindowOptions();
+    o.switch_min_spread = v;
+    error.clear();
+    EXPECT_FALSE(o.IsValid(&error)) << v;
+    EXPECT_NE(error.find("switch min spread"), std::string::npos) << error;
+  }
+  o = LiveWindowOptions();
+  o.switch_distance = 0;  // off
+  EXPECT_TRUE(o.IsValid(&error)) << error;
 }
 
 // The same through the service over loopback: its MatchSets describe the

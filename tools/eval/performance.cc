@@ -447,6 +447,7 @@ std::string ParseReplayFlags(const std::vector<std::string>& extra,
                              ReplayOptions* r) {
   Flags flags("serve (replayed)", "");
   ServiceOptions& o = r->service;
+  o.sessions.analyzer.history_seconds = kServeAnchoredHistorySeconds;
   flags.AddDouble("window", &o.sessions.analyzer.window_seconds, "");
   flags.AddDouble("anchored-max", &o.sessions.analyzer.history_seconds, "");
   flags.AddDouble("rate", &o.match_rate_hz, "");
@@ -458,12 +459,17 @@ std::string ParseReplayFlags(const std::vector<std::string>& extra,
   flags.AddInt("switch-exclusive", &o.window.switch_exclusive, "");
   flags.AddInt("switch-confirm", &o.window.switch_confirm, "");
   flags.AddFloat("switch-margin", &o.window.switch_margin, "");
+  flags.AddFloat("switch-distance", &o.window.switch_distance, "");
+  flags.AddFloat("switch-distance-spread", &o.window.switch_distance_spread,
+                 "");
   flags.AddInt("label-vote", &o.window.label_vote, "");
   flags.AddFloat("clip-answer", &o.window.clip_ratio, "");
   flags.AddFloat("clip-cover", &o.window.clip_cover, "");
   flags.AddFloat("clip-min-window", &o.window.clip_min_seconds, "");
   flags.AddFloat("clip-backoff", &o.window.clip_backoff, "");
   flags.AddInt("clip-candidates", &o.window.clip_sketch_candidates, "");
+  flags.AddInt("anchored-run", &o.window.anchored_run, "");
+  flags.AddFloat("switch-min-spread", &o.window.switch_min_spread, "");
   flags.AddFloat("event-confidence", &o.recognition.min_confidence, "");
   flags.AddInt("event-confirm", &o.recognition.confirm, "");
   flags.AddInt("event-release", &o.recognition.release, "");
@@ -493,7 +499,8 @@ void ReplaySession(const ReplayOptions& r, const Database& db,
                    std::vector<ReceivedMatch>* matches,
                    std::vector<ReceivedEvent>* events, uint64_t* searches,
                    std::vector<double>* search_us,
-                   std::vector<std::pair<int64_t, int64_t>>* bounds) {
+                   std::vector<std::pair<int64_t, int64_t>>* bounds,
+                   std::vector<std::pair<uint64_t, SwitchTrial>>* trials) {
   const ServiceOptions& o = r.service;
   StatusOr<std::vector<int>> map = MapToBody(motion.skeleton);
   if (!map.ok()) return;
@@ -505,6 +512,8 @@ void ReplaySession(const ReplayOptions& r, const Database& db,
       1, static_cast<int>(
              std::lround(o.min_window_seconds * db.options().normalize.fps)));
   LiveMatcher matcher(o.window, min_window);
+  std::vector<SwitchTrial> trace;
+  if (trials != nullptr) matcher.set_trace(&trace, true);
   LiveMatchState state;
   RecognizerOptions ro = o.recognition;
   ro.source_fps = hz;  // seq counts the stream's frames
@@ -559,6 +568,14 @@ void ReplaySession(const ReplayOptions& r, const Database& db,
                              std::chrono::steady_clock::now() - t0)
                              .count());
     *searches += m.searches;
+    if (trials != nullptr) {
+      for (SwitchTrial t : trace) {  // feature frames to source frames
+        t.anchor = static_cast<int>(live.SourceFrame(t.anchor));
+        t.start = static_cast<int>(live.SourceFrame(t.start));
+        trials->push_back({static_cast<uint64_t>(f), t});
+      }
+      trace.clear();
+    }
     ReceivedMatch rm;
     rm.seq = static_cast<uint64_t>(f) + 1;
     const int64_t first = live.SourceFrame(m.start);
@@ -640,6 +657,82 @@ void LogClipEnds(const PerformanceConfig& config, const Session& s,
   std::fclose(f);
 }
 
+// One line per event started (PerformanceConfig::event_log), with the
+// truth as ScorePerformance judges it: the clip performed 0.5 s after its
+// start, and the category of a wrong one: `late` (the label of the clip
+// before that one: the previous motion, named after it ended), `early`
+// (the next clip's) or `other`; its length (to its end event, or the
+// stream's end) and where it starts from that clip's start, seconds.
+void LogEvents(const PerformanceConfig& config, const Session& s,
+               const std::vector<ReceivedEvent>& events) {
+  if (config.event_log.empty() || s.spans.empty()) return;
+  static std::mutex mu;
+  std::lock_guard<std::mutex> lock(mu);
+  FILE* f = std::fopen(config.event_log.c_str(), "a");
+  if (f == nullptr) return;
+  for (size_t i = 0; i < events.size(); ++i) {
+    const ReceivedEvent& e = events[i];
+    if (!e.started) continue;
+    const int64_t at = static_cast<int64_t>(e.first_seq) - 1;
+    int c = 0;
+    const char* what = EventCategory(s.spans, e, config.hz, &c);
+    double length = NAN;
+    for (size_t j = i + 1; j < events.size(); ++j) {
+      if (!events[j].started && events[j].label == e.label) {
+        length = (static_cast<double>(events[j].last_seq) -
+                  static_cast<double>(e.first_seq)) /
+                 config.hz;
+        break;
+      }
+    }
+    std::fprintf(
+        f, "%s %s event %s %s clip %s off %.3f len %.3f\n", s.name.c_str(),
+        s.source.c_str(), e.label.c_str(), what, s.spans[c].label.c_str(),
+        static_cast<double>(at - s.spans[c].begin) / config.hz, length);
+  }
+  std::fclose(f);
+}
+
+// One line per suffix the switch test searched (PerformanceConfig::
+// switch_log), with the truth: the clip performed now, the clip the
+// suffix starts in and how far from that clip's start.
+void LogTrials(const PerformanceConfig& config, const Session& s,
+               const std::vector<std::pair<uint64_t, SwitchTrial>>& trials) {
+  if (config.switch_log.empty() || trials.empty()) return;
+  static std::mutex mu;
+  std::lock_guard<std::mutex> lock(mu);
+  FILE* f = std::fopen(config.switch_log.c_str(), "a");
+  if (f == nullptr) return;
+  auto clip_at = [&](int64_t frame) -> int {
+    for (size_t c = 0; c < s.spans.size(); ++c) {
+      if (frame < s.spans[c].end) return static_cast<int>(c);
+    }
+    return static_cast<int>(s.spans.size()) - 1;
+  };
+  for (const auto& [now, t] : trials) {
+    const int cn = clip_at(static_cast<int64_t>(now));
+    const int cs = clip_at(t.start);
+    const int ca = clip_at(t.anchor);
+    const double hz = config.hz;
+    std::fprintf(
+        f,
+        "%s %s now %.3f clip %d %s in %.3f anchor_clip %d off %.3f "
+        "start_clip %d off %.3f risen %d excl %d passed %d label %s "
+        "current %s score %.5f anchored %.5f dist %.5f adist %.5f spread "
+        "%.5f aspread %.5f conf %.4f aconf %.4f len %.3f alen %.3f cbegin %.3f "
+        "start_t %.3f\n",
+        s.name.c_str(), s.source.c_str(), now / hz, cn,
+        s.spans[cn].label.c_str(), (now - s.spans[cn].begin) / hz, ca,
+        (t.anchor - s.spans[ca].begin) / hz, cs,
+        (t.start - s.spans[cs].begin) / hz, t.risen, t.exclusive, t.passed,
+        t.label.c_str(), t.current.c_str(), t.score, t.anchored, t.distance,
+        t.anchored_distance, t.spread, t.anchored_spread, t.confidence,
+        t.anchored_confidence, t.frames / 30.0, t.anchored_frames / 30.0,
+        s.spans[cn].begin / hz, t.start / hz);
+  }
+  std::fclose(f);
+}
+
 // The run replayed in this process (PerformanceConfig::inprocess): each
 // session on its own, config.threads at a time.
 RunFigures ReplayOnce(const PerformanceConfig& config, std::vector<Fold>* folds,
@@ -668,13 +761,16 @@ RunFigures ReplayOnce(const PerformanceConfig& config, std::vector<Fold>* folds,
   std::vector<uint64_t> searches(n, 0);
   std::vector<std::vector<double>> times(n);
   std::vector<std::vector<std::pair<int64_t, int64_t>>> bounds(n);
+  std::vector<std::vector<std::pair<uint64_t, SwitchTrial>>> trials(n);
   std::atomic<size_t> next{0};
   auto work = [&] {
     for (size_t i; (i = next.fetch_add(1)) < n;) {
       const Session& s = sessions[i];
-      ReplaySession(r, *dbs[s.fold], *s.motion, config.hz, i, &got[i],
-                    &got_events[i], &searches[i], &times[i],
-                    config.clip_log.empty() ? nullptr : &bounds[i]);
+      ReplaySession(
+          r, *dbs[s.fold], *s.motion, config.hz, i, &got[i], &got_events[i],
+          &searches[i], &times[i],
+          config.clip_log.empty() ? nullptr : &bounds[i],
+          config.switch_log.empty() || s.single ? nullptr : &trials[i]);
     }
   };
   std::vector<std::thread> pool;
@@ -687,6 +783,8 @@ RunFigures ReplayOnce(const PerformanceConfig& config, std::vector<Fold>* folds,
         ScorePerformance(s.spans, got[i], got_events[i], config.hz, !s.single);
     fig.events += got_events[i].size();
     if (!s.single) LogClipEnds(config, s, got[i], bounds[i]);
+    if (!s.single) LogTrials(config, s, trials[i]);
+    if (!s.single) LogEvents(config, s, got_events[i]);
     fig.match_requests += got[i].size();
     fig.searches += searches[i];
     all_times.insert(all_times.end(), times[i].begin(), times[i].end());
@@ -818,6 +916,27 @@ Status BuildPerformance(const std::vector<Motion>& clips,
     out->spans.push_back(ClipSpan{names[c], labels[c], boundary, m.num_frames});
   }
   return Status::Ok();
+}
+
+const char* EventCategory(const std::vector<ClipSpan>& spans,
+                          const ReceivedEvent& event, double hz, int* clip) {
+  const int n = static_cast<int>(spans.size());
+  *clip = 0;
+  if (n == 0) return "other";
+  const int64_t f = static_cast<int64_t>(event.first_seq) - 1 +
+                    static_cast<int64_t>(std::lround(0.5 * hz));
+  int c = f < 0 ? 0 : n - 1;  // as ScorePerformance's clip_at
+  for (int k = 0; k < n; ++k) {
+    if (f >= spans[k].begin && f < spans[k].end) {
+      c = k;
+      break;
+    }
+  }
+  *clip = c;
+  if (event.label == spans[c].label) return "right";
+  if (c > 0 && event.label == spans[c - 1].label) return "late";
+  if (c + 1 < n && event.label == spans[c + 1].label) return "early";
+  return "other";
 }
 
 PerformanceScore ScorePerformance(const std::vector<ClipSpan>& spans,
@@ -968,6 +1087,12 @@ void PerformanceFlags::Register(Flags* flags) {
   flags->AddString("perform-clip-log", &clip_log_,
                    "performance, --perform-inprocess: append each performed "
                    "clip's last MatchSet (label, window) to this file");
+  flags->AddString("perform-switch-log", &switch_log_,
+                   "performance, --perform-inprocess: append every suffix "
+                   "the switch test searched (scores, truth) to this file");
+  flags->AddString("perform-event-log", &event_log_,
+                   "performance, in-process: append one line per event "
+                   "started, with the truth and its category, to FILE");
   flags->AddBool("perform-inprocess", &inprocess_,
                  "performance: replay each session in this process on the "
                  "stream's frame clock instead of streaming through serve "
@@ -989,6 +1114,8 @@ std::string PerformanceFlags::ToConfig(PerformanceConfig* c) const {
   c->single = !no_single_;
   c->inprocess = inprocess_;
   c->clip_log = clip_log_;
+  c->switch_log = switch_log_;
+  c->event_log = event_log_;
   c->index_dir = index_dir_;
   c->runs.clear();
   c->run_names.clear();
