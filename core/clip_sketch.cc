@@ -8,13 +8,13 @@
 
 namespace kinematch {
 
-void ClipSketch(SeqView seq, float* out) {
+void PiecewiseMeans(SeqView seq, int rows, float* out) {
   const int n = seq.length, d = seq.dims;
-  for (int k = 0; k < kSketchFrames; ++k) {
-    const int a = std::min(
-        n - 1, static_cast<int>(static_cast<int64_t>(k) * n / kSketchFrames));
-    const int b = std::max(a + 1, static_cast<int>(static_cast<int64_t>(k + 1) *
-                                                   n / kSketchFrames));
+  for (int k = 0; k < rows; ++k) {
+    const int a =
+        std::min(n - 1, static_cast<int>(static_cast<int64_t>(k) * n / rows));
+    const int b = std::max(
+        a + 1, static_cast<int>(static_cast<int64_t>(k + 1) * n / rows));
     float* row = out + static_cast<size_t>(k) * d;
     std::fill(row, row + d, 0.0f);
     for (int f = a; f < b; ++f) {
@@ -24,6 +24,30 @@ void ClipSketch(SeqView seq, float* out) {
     const float inv = 1.0f / static_cast<float>(b - a);
     for (int j = 0; j < d; ++j) row[j] *= inv;
   }
+}
+
+void ClipSketch(SeqView seq, float* out) {
+  PiecewiseMeans(seq, kSketchFrames, out);
+}
+
+float ShortClipEstimate(const float* query_means, int query_rows,
+                        int query_frames, const float* clip_sketch,
+                        int clip_frames, int dims, float warp_penalty) {
+  double sum = 0;
+  for (int r = 0; r < query_rows; ++r) {
+    const float* x = query_means + static_cast<size_t>(r) * dims;
+    float best = std::numeric_limits<float>::infinity();
+    for (int k = 0; k < kSketchFrames; ++k) {
+      best = std::min(
+          best,
+          SquaredL2(x, clip_sketch + static_cast<size_t>(k) * dims, dims));
+    }
+    sum += best;
+  }
+  const double u = static_cast<double>(query_frames) / query_rows;
+  return static_cast<float>(
+      (u * sum + warp_penalty * std::abs(query_frames - clip_frames)) /
+      query_frames);
 }
 
 float SketchDistance(const float* a, const float* b, int dims) {
@@ -102,6 +126,50 @@ float SketchDtwDistance(const float* query_sketch, int query_frames,
   }
   const float result = prev[K - 1] / static_cast<float>(query_frames);
   return result > abandon_above ? kInf : result;
+}
+
+float ClipDtwDistance(SeqView query, SeqView clip, float warp_penalty,
+                      float abandon_above, DtwScratch* scratch,
+                      int64_t* cells) {
+  constexpr float kInf = std::numeric_limits<float>::infinity();
+  const int n = query.length, m = clip.length, d = query.dims;
+  const size_t width = static_cast<size_t>(m) + 1;
+  if (scratch->row0.size() < width) scratch->row0.resize(width);
+  if (scratch->row1.size() < width) scratch->row1.resize(width);
+  float* prev = scratch->row0.data();
+  float* curr = scratch->row1.data();
+  // Row -1: only the corner D(-1, -1) = 0 is reachable. Index j + 1 holds
+  // column j, index 0 column -1.
+  prev[0] = 0;
+  std::fill(prev + 1, prev + m + 1, kInf);
+  const double bound = abandon_above;
+  int64_t computed = 0;
+  for (int i = 0; i < n; ++i) {
+    const float* x = query.frame(i);
+    curr[0] = kInf;
+    // The steps still to take past (i, j): |(n - 1 - i) - (m - 1 - j)| of
+    // them non-diagonal at least.
+    const int rows_left = n - 1 - i;
+    float row_min = kInf;
+    for (int j = 0; j < m; ++j) {
+      const float cost = SquaredL2(x, clip.frame(j), d);
+      float best = prev[j];
+      if (prev[j + 1] + warp_penalty < best) best = prev[j + 1] + warp_penalty;
+      if (curr[j] + warp_penalty < best) best = curr[j] + warp_penalty;
+      const float value = cost + best;
+      curr[j + 1] = value;
+      const int detour = std::abs(rows_left - (m - 1 - j));
+      row_min = std::min(row_min, value + warp_penalty * detour);
+    }
+    computed += m;
+    std::swap(prev, curr);
+    if (static_cast<double>(row_min) > bound) {
+      if (cells != nullptr) *cells += computed;
+      return kInf;
+    }
+  }
+  if (cells != nullptr) *cells += computed;
+  return static_cast<double>(prev[m]) > bound ? kInf : prev[m];
 }
 
 }  // namespace kinematch

@@ -16,6 +16,8 @@
 #ifndef KINEMATCH_CORE_CLIP_SKETCH_H_
 #define KINEMATCH_CORE_CLIP_SKETCH_H_
 
+#include <cstdint>
+
 #include "core/ddtw.h"
 
 namespace kinematch {
@@ -26,6 +28,26 @@ constexpr int kSketchFrames = 8;
 // [k n / K, (k + 1) n / K) (at least one frame each; a motion shorter than K
 // frames repeats frames). REQUIRES: seq.length > 0.
 void ClipSketch(SeqView seq, float* out);
+
+// Writes rows x seq.dims floats to out: row k is the mean of frames
+// [k n / rows, (k + 1) n / rows) (at least one frame each); ClipSketch is
+// this at kSketchFrames rows. REQUIRES: seq.length > 0, rows > 0.
+void PiecewiseMeans(SeqView seq, int rows, float* out);
+
+// An estimate of whole-clip DTW (exhaustive search's clip score, per query
+// frame) for a clip much shorter than the query, from the query's
+// `query_rows` piecewise means (PiecewiseMeans of its `query_frames`) and
+// the clip's sketch: each query row costs its span of frames times its
+// squared distance to the nearest clip sketch row, plus the |query - clip|
+// held frames' penalty (every frame path pays them). Frame DTW lets a short
+// clip's frames lie anywhere along the query, and a row's nearest sketch
+// row is what it would hold; the estimate drops only the order of the rows
+// and what varies within them. Not a bound: it orders the short clips
+// (SearchOptions::short_clip_max). query_rows x kSketchFrames distance
+// cells.
+float ShortClipEstimate(const float* query_means, int query_rows,
+                        int query_frames, const float* clip_sketch,
+                        int clip_frames, int dims, float warp_penalty);
 
 // Mean over the kSketchFrames rows of the squared L2 distance between two
 // sketches of `dims` floats per row: the per-frame cost of laying one clip
@@ -60,6 +82,23 @@ float SketchDtwDistance(const float* query_sketch, int query_frames,
                         const float* clip_sketch, int clip_frames, int dims,
                         float warp_penalty, float abandon_above,
                         int* rows = nullptr);
+
+// Whole-clip DTW of `query` (rows) against `clip` (columns), both ends
+// aligned, squared L2 cells and `warp_penalty` per non-diagonal step: the raw
+// path cost, bitwise DtwDistance's with no band and no normalisation (the
+// same recurrence in the same order), for exhaustive search's clip scores of
+// short clips (SearchOptions::short_clip_ratio). It abandons earlier: from
+// cell (i, j) any path to the corner still takes at least |(n - 1 - i) -
+// (m - 1 - j)| non-diagonal steps, so once every cell of a row plus that
+// charge exceeds abandon_above, nothing is (costs and penalties >= 0). It
+// returns +inf whenever the cost exceeds abandon_above, the cost otherwise. For
+// a clip much shorter than the query the charge is the |n - m| held frames that
+// DtwDistance's row minima see only at the end. *cells (if not null) += the
+// distance cells computed. REQUIRES: query.dims == clip.dims, both lengths > 0,
+// warp_penalty >= 0.
+float ClipDtwDistance(SeqView query, SeqView clip, float warp_penalty,
+                      float abandon_above, DtwScratch* scratch,
+                      int64_t* cells = nullptr);
 
 }  // namespace kinematch
 

@@ -91,10 +91,10 @@ bool SearchOptions::IsValid(std::string* error) const {
     return false;
   }
   if (refine_top < 0 || refine_max < 0 || max_candidates < 0 ||
-      sketch_candidates < 0 || sketch_max < 0) {
+      sketch_candidates < 0 || sketch_max < 0 || short_clip_max < 0) {
     *error =
-        "refine_top, refine_max, max_candidates, sketch_candidates and "
-        "sketch_max must be >= 0";
+        "refine_top, refine_max, max_candidates, sketch_candidates, "
+        "sketch_max and short_clip_max must be >= 0";
     return false;
   }
   if (!std::isfinite(refine_share) || refine_share < 0) {
@@ -103,6 +103,10 @@ bool SearchOptions::IsValid(std::string* error) const {
   }
   if (!std::isfinite(sketch_share) || sketch_share < 0) {
     *error = "sketch_share must be finite and >= 0";
+    return false;
+  }
+  if (!std::isfinite(short_clip_ratio) || short_clip_ratio < 0) {
+    *error = "short_clip_ratio must be finite and >= 0";
     return false;
   }
   if (!std::isfinite(refine_w_d) || refine_w_d < 0) {
@@ -492,6 +496,12 @@ void RankByTwoLevel(const Database& db, const IntervalView& q,
                     const SearchOptions& o, int keep, int head,
                     SearchScratch* s, SearchStats* stats) {
   s->kept.Reset(keep);
+  s->short_clips.clear();
+  // Clips of at most this many feature frames go to ScoreShortClips.
+  const double short_frames =
+      head > 0 ? static_cast<double>(o.short_clip_ratio) *
+                     (q.intervals[q.count - 1].end - q.intervals[0].start)
+               : -1.0;
   TwoLevelOptions& tl = s->match_options;
   tl = o.match;
   const int qframes = q.intervals[q.count - 1].end - q.intervals[0].start;
@@ -503,6 +513,11 @@ void RankByTwoLevel(const Database& db, const IntervalView& q,
     bool clip;
     const IntervalView c = CandidateIntervals(db, *s, o, qframes, id, &clip);
     if (c.count <= 0) continue;
+    if (clip && o.match_mode != MatchMode::kPrefix &&
+        db.extent(id).num_frames <= short_frames) {
+      s->short_clips.push_back(id);
+      continue;
+    }
     tl.open_begin_end = o.match.open_begin_end && !clip && !prefix;
     tl.open_end = prefix;
     const float charge = WindowCharge(o, clip, o.match.interval_warp_penalty);
@@ -574,6 +589,74 @@ void RerankHead(const Database& db, const IntervalView& q,
   std::sort(s->hits.begin(), s->hits.begin() + r, HitBefore);
 }
 
+// The query's rows for ShortClipEstimate: 25 frames each for an 800-frame
+// query.
+constexpr int kShortClipQueryRows = 32;
+
+// The short clips RankByTwoLevel set aside (SearchOptions::short_clip_ratio),
+// each scored as exhaustive search scores a clip (ExhaustiveMotionHit's
+// whole-clip DTW over every frame, here ClipDtwDistance) against the top_k-th
+// best of the re-ranked head and the short clips so far (s->kept, as RerankHead
+// left it), and merged into the head's first `head` hits by score; the rest of
+// s->hits keep level 2's order after them. An abandoned clip is worse than
+// top_k hits already there, so it is never returned.
+void ScoreShortClips(const Database& db, const MotionView& query,
+                     const SearchOptions& o, int head, SearchScratch* s,
+                     SearchStats* stats) {
+  if (s->short_clips.empty()) return;
+  const SeqView qv{query.features.data(), query.num_frames, query.dims};
+  int64_t cells = 0;
+  const int r = std::min<int>(head, s->hits.size());
+  const size_t before = s->hits.size();
+  const int d = query.dims;
+  const size_t cap = o.short_clip_max > 0
+                         ? static_cast<size_t>(o.short_clip_max)
+                         : s->short_clips.size();
+  s->short_order.clear();
+  if (s->short_clips.size() > cap && !db.sketches().empty()) {
+    // The cap's share, closest by ShortClipEstimate first.
+    const int rows = std::min(kShortClipQueryRows, query.num_frames);
+    s->query_means.resize(static_cast<size_t>(rows) * d);
+    PiecewiseMeans(qv, rows, s->query_means.data());
+    for (int id : s->short_clips) {
+      s->short_order.emplace_back(
+          ShortClipEstimate(s->query_means.data(), rows, query.num_frames,
+                            db.sketch(id), db.extent(id).num_frames, d,
+                            o.match.frame_warp_penalty),
+          id);
+    }
+    cells += static_cast<int64_t>(rows) * kSketchFrames *
+             static_cast<int64_t>(s->short_clips.size());
+    std::nth_element(s->short_order.begin(), s->short_order.begin() + cap,
+                     s->short_order.end());
+    s->short_order.resize(cap);
+    std::sort(s->short_order.begin(), s->short_order.end());
+  } else {
+    for (size_t k = 0; k < std::min(cap, s->short_clips.size()); ++k) {
+      s->short_order.emplace_back(0.0f, s->short_clips[k]);
+    }
+  }
+  for (const auto& [estimate, id] : s->short_order) {
+    const MotionView m = db.motion(id);
+    const float hub = FrameHub(db, o, id);
+    const float raw = ClipDtwDistance(
+        qv, SeqView{m.features.data(), m.num_frames, m.dims},
+        o.match.frame_warp_penalty,
+        HubDistanceBound(s->kept.Bound(), hub) * qv.length, &s->dtw, &cells);
+    if (!std::isfinite(raw)) continue;
+    const Hit h = Scored(id, 0, m.num_frames, raw / qv.length, hub);
+    s->kept.Offer(h.score);
+    s->hits.push_back(h);
+  }
+  stats->short_clips = static_cast<int>(s->short_order.size());
+  stats->cells += cells;
+  stats->cell_dims += cells * query.dims;
+  // hits = head, rest, short -> head and short by score, then the rest.
+  std::rotate(s->hits.begin() + r, s->hits.begin() + before, s->hits.end());
+  const size_t merged = r + (s->hits.size() - before);
+  std::sort(s->hits.begin(), s->hits.begin() + merged, HitBefore);
+}
+
 void SearchTwoLevel(const Database& db, const MotionView& query,
                     const SearchOptions& o, SearchScratch* s,
                     SearchStats* stats) {
@@ -598,6 +681,7 @@ void SearchTwoLevel(const Database& db, const MotionView& query,
     RankByTwoLevel(db, q, o, std::max(o.top_k, head), head, s, stats);
     if (head > 0) {
       RerankHead(db, q, o, head, s, stats);
+      ScoreShortClips(db, query, o, head, s, stats);
     }
     if (static_cast<int>(s->hits.size()) > o.top_k) s->hits.resize(o.top_k);
   }

@@ -108,6 +108,23 @@ struct SearchOptions {
   // cells; measured at 10 M frames in docs/results.md, and why it is not the
   // default in docs/design.md ("Clip sketches").
   bool sketch_dtw = false;
+  // Candidate clips of at most short_clip_ratio x the query's feature
+  // frames skip level 2 and are scored by exhaustive search's own clip DTW
+  // (every frame, both ends aligned), after the re-ranked head and against
+  // its top_k-th best score (abandoning as exhaustive search does), and join
+  // the head's hits by that score. Level 2 misranks such clips: resampling a
+  // few intervals of a clip of 30-70 frames against a query of 400-800
+  // ranked exhaustive top hits 300th-3,900th at 10 M frames, while their
+  // DTW costs only query x clip cells (docs/design.md, "Short clips"). Only
+  // with a re-ranked head (HeadSize > 0 and level 2 not the corridor); 0 =
+  // off.
+  float short_clip_ratio = 0.0f;
+  // ... at most short_clip_max of them (0 = all), those closest by
+  // ShortClipEstimate (core/clip_sketch.h; in candidate order where the
+  // database has no sketches): a query with nothing close brings hundreds
+  // of short clips within a few per cent of each other, whose DTW barely
+  // abandons (845 of them, 37 M cells, for an 800-frame dance at 10 M).
+  int short_clip_max = 32;
   // How candidates are matched (two-level) and what a DTW step costs:
   //   - eq. 9: Sim' = w_d * Sim + w_i * sum over matched intervals of
   //     speed_ratio * weighted arc distance, per-track weights omega in
@@ -234,6 +251,8 @@ struct SearchStats {
   int candidate_segments = 0;
   int candidate_motions = 0;
   int refined = 0;  // hits the head re-ranked by the frame corridor
+  int short_clips =
+      0;  // candidates scored by clip DTW (short_clip_ratio, _max)
 };
 
 // The k smallest values offered so far, and the k-th of them as the bound a
@@ -288,6 +307,9 @@ struct SearchScratch {
   std::vector<double> spread_sums;  // QuerySpread's (core/confidence.h)
   std::vector<std::pair<float, int>> sketched;  // (sketch distance, motion)
   std::vector<Hit> hits;
+  std::vector<int> short_clips;  // candidates for ScoreShortClips
+  std::vector<std::pair<float, int>> short_order;  // (estimate, motion)
+  std::vector<float> query_means;  // the query's rows for the estimate
   // Level-1 paths of the finished two-level matches, for the re-ranked
   // head: paths[0, num_paths) (slots reused between searches), path_of[motion]
   // its slot or -1.

@@ -532,5 +532,221 @@ TEST_F(SketchRoute, SketchDtwOrdersClipsAsExhaustiveSearchDoes) {
   EXPECT_GT(dtw_short, linear_short);
 }
 
+// short_clip_ratio: a candidate clip of at most that x the query's frames
+// is scored by exhaustive search's clip DTW (the oracle: the exhaustive
+// method, every frame) instead of level 2, and ranks among the re-ranked
+// head by that score.
+TEST_F(SketchRoute, ShortClipsAreScoredByExhaustiveClipDtw) {
+  for (int qid : {2, 3, 7}) {
+    SCOPED_TRACE(kClips[qid]);
+    SearchOptions o;
+    o.match_mode = MatchMode::kClip;
+    o.exclude_motions = MotionsOfFile(*db_, kClips[qid], false);
+    o.sketch_candidates = db_->num_motions();  // every clip a candidate
+    o.hub_weight = 0;
+    o.top_k = 4;
+    o.refine_top = 2;
+    o.refine_share = 0;
+    const MotionView q = db_->motion(qid);
+    SearchOptions exhaustive = o;
+    exhaustive.method = SearchMethod::kExhaustive;
+    // Every clip short: the two-level search returns exhaustive search's
+    // hits, distances and order.
+    o.short_clip_ratio = 100.0f;
+    SearchStats stats;
+    const std::vector<Hit> got = db_->Search(q, o, nullptr, &stats);
+    const std::vector<Hit> want = db_->Search(q, exhaustive, nullptr);
+    EXPECT_EQ(stats.short_clips,
+              db_->num_motions() - static_cast<int>(o.exclude_motions.size()));
+    ASSERT_EQ(got.size(), want.size());
+    for (size_t k = 0; k < want.size(); ++k) {
+      EXPECT_EQ(got[k].motion, want[k].motion) << k;
+      EXPECT_FLOAT_EQ(got[k].distance, want[k].distance) << k;
+      EXPECT_EQ(got[k].start_frame, want[k].start_frame) << k;
+      EXPECT_EQ(got[k].end_frame, want[k].end_frame) << k;
+    }
+    // Some clips short: each returned short clip carries its exhaustive
+    // distance; hits are sorted by score; the short count is those clips.
+    o.top_k = db_->num_motions();
+    int median_frames = 0;
+    {
+      std::vector<int> frames;
+      for (int id = 0; id < db_->num_motions(); ++id) {
+        frames.push_back(db_->motion(id).num_frames);
+      }
+      std::nth_element(frames.begin(), frames.begin() + frames.size() / 2,
+                       frames.end());
+      median_frames = frames[frames.size() / 2];
+    }
+    // The query's frames as the search measures them: its intervals' span;
+    // the ratio half a frame past the median clip, clear of rounding.
+    const int qframes =
+        q.intervals[q.num_intervals() - 1].end - q.intervals[0].start;
+    o.short_clip_ratio = (median_frames + 0.5f) / qframes;
+    const std::vector<Hit> mixed = db_->Search(q, o, nullptr, &stats);
+    auto is_short = [&](int id) {
+      return db_->motion(id).num_frames <= o.short_clip_ratio * qframes;
+    };
+    int shorts = 0;
+    for (int id = 0; id < db_->num_motions(); ++id) {
+      if (std::binary_search(o.exclude_motions.begin(), o.exclude_motions.end(),
+                             id)) {
+        continue;
+      }
+      shorts += is_short(id);
+    }
+    EXPECT_GT(shorts, 0);
+    EXPECT_EQ(stats.short_clips, shorts);
+    int seen_short = 0;
+    for (const Hit& h : mixed) {
+      if (!is_short(h.motion)) continue;
+      ++seen_short;
+      const Hit e = db_->ExhaustiveHit(q, h.motion, exhaustive);
+      EXPECT_FLOAT_EQ(h.distance, e.distance) << h.motion;
+    }
+    EXPECT_GT(seen_short, 0);
+  }
+}
+
+// ClipDtwDistance against DtwDistance (no band, no normalisation: the
+// oracle): the same cost bitwise when it runs to the end, +inf only when
+// that cost exceeds the bound, and never above the bound otherwise. Random
+// sequences, clips from 1 frame to longer than the query.
+TEST(ClipDtw, EqualsDtwDistanceAndAbandonsOnlyAboveTheBound) {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<float> value(-1.0f, 1.0f);
+  const int d = 4;
+  const float kInf = std::numeric_limits<float>::infinity();
+  int abandoned_early = 0;
+  for (int trial = 0; trial < 80; ++trial) {
+    const int n = 5 + trial % 37;
+    const int m = 1 + (trial * 7) % 50;
+    std::vector<float> q(static_cast<size_t>(n) * d),
+        c(static_cast<size_t>(m) * d);
+    for (float& x : q) x = value(rng);
+    for (float& x : c) x = value(rng);
+    const SeqView qv{q.data(), n, d}, cv{c.data(), m, d};
+    DtwOptions options;
+    options.warp_penalty = 0.05f * (trial % 5);
+    DtwScratch scratch;
+    const float want = DtwDistance(qv, cv, options, &scratch, kInf, nullptr);
+    int64_t cells = 0;
+    EXPECT_EQ(
+        ClipDtwDistance(qv, cv, options.warp_penalty, kInf, &scratch, &cells),
+        want)
+        << trial;
+    EXPECT_EQ(cells, static_cast<int64_t>(n) * m);
+    EXPECT_EQ(
+        ClipDtwDistance(qv, cv, options.warp_penalty, want * 1.001f, &scratch),
+        want)
+        << trial;
+    cells = 0;
+    EXPECT_EQ(ClipDtwDistance(qv, cv, options.warp_penalty, want * 0.999f,
+                              &scratch, &cells),
+              kInf)
+        << trial;
+    // DtwDistance's row minima abandon no earlier.
+    DtwStats stats;
+    DtwDistance(qv, cv, options, &scratch, want * 0.5f, &stats);
+    EXPECT_LE(cells, static_cast<int64_t>(n) * m);
+    int64_t half = 0;
+    ClipDtwDistance(qv, cv, options.warp_penalty, want * 0.5f, &scratch, &half);
+    EXPECT_LE(half, stats.cells) << trial;
+    abandoned_early += half < stats.cells;
+  }
+  // The held-frame charge abandons earlier somewhere.
+  EXPECT_GT(abandoned_early, 0);
+}
+
+// A clip much shorter than the query pays p per held frame: a 3-frame clip
+// equal to the query's first frames, the rest of the query equal to the
+// clip's last frame, costs exactly (n - 3) p; bounds under that floor
+// abandon on the first row.
+TEST(ClipDtw, ShortClipPaysItsHeldFramesAndAbandonsOnTheFloor) {
+  const int n = 20, d = 1;
+  std::vector<float> q(n, 2.0f);
+  q[0] = 0;
+  q[1] = 1;
+  const std::vector<float> c = {0, 1, 2};
+  const SeqView qv{q.data(), n, d}, cv{c.data(), 3, d};
+  const float p = 0.1f;
+  DtwScratch scratch;
+  EXPECT_NEAR(ClipDtwDistance(qv, cv, p, std::numeric_limits<float>::infinity(),
+                              &scratch),
+              (n - 3) * p, 1e-5);
+  int64_t cells = 0;
+  EXPECT_EQ(ClipDtwDistance(qv, cv, p, (n - 3) * p * 0.9f, &scratch, &cells),
+            std::numeric_limits<float>::infinity());
+  EXPECT_EQ(cells, 3);
+}
+
+// ShortClipEstimate by hand: a query of 4 rows of 5 frames (values 0, 0, 3,
+// 3 in one dimension) against a clip whose sketch rows are 0 and 2 (four
+// each): rows 0 and 1 hold a 0 row (cost 0), rows 2 and 3 a 2 row (cost 1
+// each, 5 frames each), plus the 20 - 8 held frames' penalty.
+TEST(ShortClipEstimate, HandComputed) {
+  const std::vector<float> means = {0, 0, 3, 3};
+  const std::vector<float> sketch = {0, 0, 0, 0, 2, 2, 2, 2};
+  const float p = 0.1f;
+  EXPECT_NEAR(ShortClipEstimate(means.data(), 4, 20, sketch.data(), 8, 1, p),
+              (5 * 1.0 + 5 * 1.0 + p * 12) / 20, 1e-6);
+  // PiecewiseMeans at kSketchFrames rows is ClipSketch.
+  std::vector<float> frames(37 * 2);
+  for (size_t i = 0; i < frames.size(); ++i) frames[i] = std::sin(0.3f * i);
+  std::vector<float> a(kSketchFrames * 2), b(kSketchFrames * 2);
+  ClipSketch(SeqView{frames.data(), 37, 2}, a.data());
+  PiecewiseMeans(SeqView{frames.data(), 37, 2}, kSketchFrames, b.data());
+  EXPECT_EQ(a, b);
+}
+
+// short_clip_max: of the short clips, only the cap's closest by
+// ShortClipEstimate are scored (and then exactly).
+TEST_F(SketchRoute, ShortClipMaxScoresTheClosestByEstimate) {
+  const int qid = 3;
+  SearchOptions o;
+  o.match_mode = MatchMode::kClip;
+  o.exclude_motions = MotionsOfFile(*db_, kClips[qid], false);
+  o.sketch_candidates = db_->num_motions();
+  o.hub_weight = 0;
+  o.top_k = db_->num_motions();
+  o.refine_top = 2;
+  o.refine_share = 0;
+  o.short_clip_ratio = 100.0f;  // every clip short
+  o.short_clip_max = 3;
+  const MotionView q = db_->motion(qid);
+  std::vector<float> means(32 * q.dims);
+  PiecewiseMeans(SeqView{q.features.data(), q.num_frames, q.dims}, 32,
+                 means.data());
+  std::vector<std::pair<float, int>> by_estimate;
+  for (int id = 0; id < db_->num_motions(); ++id) {
+    if (std::binary_search(o.exclude_motions.begin(), o.exclude_motions.end(),
+                           id)) {
+      continue;
+    }
+    by_estimate.emplace_back(
+        ShortClipEstimate(means.data(), 32, q.num_frames, db_->sketch(id),
+                          db_->motion(id).num_frames, q.dims,
+                          o.match.frame_warp_penalty),
+        id);
+  }
+  std::sort(by_estimate.begin(), by_estimate.end());
+  std::set<int> want;
+  for (int k = 0; k < 3; ++k) want.insert(by_estimate[k].second);
+  SearchStats stats;
+  const std::vector<Hit> hits = db_->Search(q, o, nullptr, &stats);
+  EXPECT_EQ(stats.short_clips, 3);
+  // Every clip skipped level 2, so the hits are the cap's clips, each with
+  // its exhaustive distance.
+  SearchOptions exhaustive = o;
+  exhaustive.method = SearchMethod::kExhaustive;
+  std::set<int> got;
+  for (const Hit& h : hits) {
+    got.insert(h.motion);
+    EXPECT_FLOAT_EQ(h.distance,
+                    db_->ExhaustiveHit(q, h.motion, exhaustive).distance);
+  }
+  EXPECT_EQ(got, want);
+}
+
 }  // namespace
 }  // namespace kinematch

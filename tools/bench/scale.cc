@@ -524,7 +524,7 @@ void WriteTruthCache(const std::string& path, const std::string& key,
 
 // One method's per-query figures, from which its QueryRow is made.
 struct MethodTally {
-  std::vector<double> ms, cells, cand, kth_ratios;
+  std::vector<double> ms, cells, cand, kth_ratios, shorts;
   double recall = 0, eps1 = 0, eps5 = 0;  // sums over queries
   // --diagnose: exhaustive top hits, those never candidates, those ranked out.
   int64_t exh_hits = 0, lost_candidates = 0, lost_ranking = 0;
@@ -690,20 +690,30 @@ QueryRow MeasureMethod(const Database& db, const MethodSpec& m,
     tally.ms.push_back(ms);
     tally.cells.push_back(static_cast<double>(st.cells));
     tally.cand.push_back(st.candidate_motions);
+    tally.shorts.push_back(st.short_clips);
     if (!exh.have || exh.top[q].empty()) continue;
     ScoreQuery(db, queries.motions[q], hits, so, exh.top[q], exh.dist[q],
                &tally);
-    if (sf.diagnose) DiagnoseQuery(db, queries, q, hits, so, exh, &tally);
+    if (sf.diagnose) {
+      std::printf(
+          "  q%zu searched in %.2f ms: %lld cells, %d candidates, %d "
+          "short clips\n",
+          q, ms, static_cast<long long>(st.cells), st.candidate_motions,
+          st.short_clips);
+      DiagnoseQuery(db, queries, q, hits, so, exh, &tally);
+    }
   }
   if (sf.diagnose && tally.exh_hits > 0) {
     std::printf(
         "diagnose %s %s: of %lld exhaustive top hits, %lld never "
-        "candidates (%.3f), %lld candidates ranked out (%.3f)\n",
+        "candidates (%.3f), %lld candidates ranked out (%.3f); median %.0f "
+        "short clips scored by clip DTW\n",
         label.c_str(), m.name.c_str(), static_cast<long long>(tally.exh_hits),
         static_cast<long long>(tally.lost_candidates),
         static_cast<double>(tally.lost_candidates) / tally.exh_hits,
         static_cast<long long>(tally.lost_ranking),
-        static_cast<double>(tally.lost_ranking) / tally.exh_hits);
+        static_cast<double>(tally.lost_ranking) / tally.exh_hits,
+        Median(tally.shorts));
   }
   QueryRow row;
   row.method = m.name;
@@ -914,6 +924,8 @@ void WriteQueryJson(BenchContext* ctx, const char* workload, const char* fs,
                 {"sketch_share", JsonNumber(r.options.sketch_share)},
                 {"sketch_max", r.options.sketch_max},
                 {"sketch_dtw", r.options.sketch_dtw},
+                {"short_clip_ratio", JsonNumber(r.options.short_clip_ratio)},
+                {"short_clip_max", r.options.short_clip_max},
                 {"corridor_intervals", r.options.match.corridor_intervals}});
 }
 

@@ -91,6 +91,13 @@ void SearchFlags::Register(Flags* flags, bool tuning) {
                  "rank the sketch route's clips by DTW over their sketch "
                  "rows, charged as exhaustive clip DTW is (default: the rows "
                  "laid linearly)");
+  flags->AddFloat("short-clip-ratio", &o.short_clip_ratio,
+                  "score candidate clips of at most this x the query's "
+                  "frames by exhaustive clip DTW instead of level 2 (0 = "
+                  "off)");
+  flags->AddInt("short-clip-max", &o.short_clip_max,
+                "... at most this many, the closest by their sketch (0 = "
+                "all)");
   flags->AddFloat("value-weight", &o.match.value_weight,
                   "level-1 value term weight");
   flags->AddFloat("frame-warp-penalty", &o.match.frame_warp_penalty,
