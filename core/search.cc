@@ -91,10 +91,11 @@ bool SearchOptions::IsValid(std::string* error) const {
     return false;
   }
   if (refine_top < 0 || refine_max < 0 || max_candidates < 0 ||
-      sketch_candidates < 0 || sketch_max < 0 || short_clip_max < 0) {
+      sketch_candidates < 0 || sketch_max < 0 || short_clip_max < 0 ||
+      short_route < 0) {
     *error =
         "refine_top, refine_max, max_candidates, sketch_candidates, "
-        "sketch_max and short_clip_max must be >= 0";
+        "sketch_max, short_clip_max and short_route must be >= 0";
     return false;
   }
   if (!std::isfinite(refine_share) || refine_share < 0) {
@@ -421,14 +422,34 @@ void AddSketchCandidates(const Database& db, const MotionView& query,
     s->stamp = 1;
   }
   for (const auto& [negative_gain, id] : s->order) s->unit_stamp[id] = s->stamp;
-  for (size_t k = 0; k < keep; ++k) {
-    const int id = s->sketched[k].second;
-    if (s->unit_stamp[id] == s->stamp) continue;
+  auto add = [&](int id) {
+    if (s->unit_stamp[id] == s->stamp) return;
     if (s->region_first[id] == INT_MAX) s->touched.push_back(id);
     s->region_first[id] = 0;  // matched as a clip: the whole motion
     s->region_last[id] = db.extent(id).num_frames;
     s->order.emplace_back(0.0f, id);
+  };
+  for (size_t k = 0; k < keep; ++k) add(s->sketched[k].second);
+  if (o.short_route <= 0 || !(o.short_clip_ratio > 0) ||
+      keep >= s->sketched.size()) {
+    return;
   }
+  // SearchOptions::short_route: the closest short clips past the keep.
+  const double short_frames = static_cast<double>(o.short_clip_ratio) *
+                              (query.intervals[query.num_intervals() - 1].end -
+                               query.intervals[0].start);
+  const auto rest =
+      std::partition(s->sketched.begin() + keep, s->sketched.end(),
+                     [&](const std::pair<float, int>& e) {
+                       return db.extent(e.second).num_frames <= short_frames;
+                     });
+  const size_t shorts = rest - (s->sketched.begin() + keep);
+  const size_t take = std::min(shorts, static_cast<size_t>(o.short_route));
+  if (take < shorts) {
+    std::nth_element(s->sketched.begin() + keep,
+                     s->sketched.begin() + keep + take, rest);
+  }
+  for (size_t k = keep; k < keep + take; ++k) add(s->sketched[k].second);
 }
 
 // M_GS: frame-level subsequence DTW over each candidate region.
@@ -651,10 +672,25 @@ void ScoreShortClips(const Database& db, const MotionView& query,
   stats->short_clips = static_cast<int>(s->short_order.size());
   stats->cells += cells;
   stats->cell_dims += cells * query.dims;
-  // hits = head, rest, short -> head and short by score, then the rest.
-  std::rotate(s->hits.begin() + r, s->hits.begin() + before, s->hits.end());
-  const size_t merged = r + (s->hits.size() - before);
-  std::sort(s->hits.begin(), s->hits.begin() + merged, HitBefore);
+  // hits = head, rest, short -> head and the short clips that score within
+  // the head's worst re-ranked score, by score; the rest in level 2's order;
+  // then the other short clips by score. A short clip's frame DTW is not
+  // comparable with the level-2 scores of the rest, so it ranks above them
+  // only where it beats a re-ranked hit (a deep search, eval's top 50, keeps
+  // its order below the head as before).
+  float head_worst = r > 0 ? -kInf : kInf;
+  for (int k = 0; k < r; ++k) {
+    if (std::isfinite(s->hits[k].score)) {
+      head_worst = std::max(head_worst, s->hits[k].score);
+    }
+  }
+  const auto late = std::stable_partition(
+      s->hits.begin() + before, s->hits.end(),
+      [head_worst](const Hit& h) { return h.score <= head_worst; });
+  std::sort(late, s->hits.end(), HitBefore);
+  const size_t early = late - (s->hits.begin() + before);
+  std::rotate(s->hits.begin() + r, s->hits.begin() + before, late);
+  std::sort(s->hits.begin(), s->hits.begin() + r + early, HitBefore);
 }
 
 void SearchTwoLevel(const Database& db, const MotionView& query,

@@ -125,6 +125,10 @@ struct SearchOptions {
   // of short clips within a few per cent of each other, whose DTW barely
   // abandons (845 of them, 37 M cells, for an 800-frame dance at 10 M).
   int short_clip_max = 32;
+  // ... and short_route more short clips join those candidates: the closest
+  // by the sketch route's distance past what the route sends to matching
+  // (they skip level 2, so each costs only its ShortClipEstimate). 0 = none.
+  int short_route = 0;
   // How candidates are matched (two-level) and what a DTW step costs:
   //   - eq. 9: Sim' = w_d * Sim + w_i * sum over matched intervals of
   //     speed_ratio * weighted arc distance, per-track weights omega in

@@ -748,5 +748,43 @@ TEST_F(SketchRoute, ShortClipMaxScoresTheClosestByEstimate) {
   EXPECT_EQ(got, want);
 }
 
+// short_route: past the route's own keep, the closest short clips by the
+// route's sketch distance join the candidates too (ranked here by level 2:
+// no head, so none is set aside).
+TEST_F(SketchRoute, ShortRouteAddsTheClosestShortClipsBySketch) {
+  for (int qid : {2, 3, 7}) {
+    SCOPED_TRACE(kClips[qid]);
+    SearchOptions o = CandidateSetOptions(qid);
+    o.sketch_candidates = 1;
+    o.sketch_share = 0;
+    const MotionView q = db_->motion(qid);
+    const int qframes =
+        q.intervals[q.num_intervals() - 1].end - q.intervals[0].start;
+    // Short: the clips no longer than the median clip.
+    std::vector<int> frames;
+    for (int id = 0; id < db_->num_motions(); ++id) {
+      frames.push_back(db_->motion(id).num_frames);
+    }
+    std::nth_element(frames.begin(), frames.begin() + frames.size() / 2,
+                     frames.end());
+    o.short_clip_ratio = (frames[frames.size() / 2] + 0.5f) / qframes;
+    const std::vector<std::pair<float, int>> order = BySketch(qid);
+    for (int n : {1, 2}) {
+      o.short_route = n;
+      std::set<int> want = Voted(qid);
+      want.insert(order[0].second);  // the route's keep of 1
+      int added = 0;
+      for (size_t k = 1; k < order.size() && added < n; ++k) {
+        if (db_->motion(order[k].second).num_frames <=
+            o.short_clip_ratio * qframes) {
+          want.insert(order[k].second);
+          ++added;
+        }
+      }
+      EXPECT_EQ(Candidates(qid, o), want) << n;
+    }
+  }
+}
+
 }  // namespace
 }  // namespace kinematch

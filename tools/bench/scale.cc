@@ -926,6 +926,7 @@ void WriteQueryJson(BenchContext* ctx, const char* workload, const char* fs,
                 {"sketch_dtw", r.options.sketch_dtw},
                 {"short_clip_ratio", JsonNumber(r.options.short_clip_ratio)},
                 {"short_clip_max", r.options.short_clip_max},
+                {"short_route", r.options.short_route},
                 {"corridor_intervals", r.options.match.corridor_intervals}});
 }
 

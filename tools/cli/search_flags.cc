@@ -98,6 +98,10 @@ void SearchFlags::Register(Flags* flags, bool tuning) {
   flags->AddInt("short-clip-max", &o.short_clip_max,
                 "... at most this many, the closest by their sketch (0 = "
                 "all)");
+  flags->AddInt("short-route", &o.short_route,
+                "... from the tree's and the route's candidates and this "
+                "many more short clips, closest by the route's sketch "
+                "distance (0 = none)");
   flags->AddFloat("value-weight", &o.match.value_weight,
                   "level-1 value term weight");
   flags->AddFloat("frame-warp-penalty", &o.match.frame_warp_penalty,
