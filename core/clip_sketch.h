@@ -85,9 +85,11 @@ float SketchDtwDistance(const float* query_sketch, int query_frames,
 
 // Whole-clip DTW of `query` (rows) against `clip` (columns), both ends
 // aligned, squared L2 cells and `warp_penalty` per non-diagonal step: the raw
-// path cost, bitwise DtwDistance's with no band and no normalisation (the
-// same recurrence in the same order), for exhaustive search's clip scores of
-// short clips (SearchOptions::short_clip_ratio). It abandons earlier: from
+// path cost, DtwDistance's with no band and no normalisation to the rounding
+// of the cells (they come from SquaredL2Block, four query rows against the
+// whole clip at a time; the recurrence is the same), for exhaustive search's
+// clip scores of short clips (SearchOptions::short_clip_ratio). It abandons
+// earlier: from
 // cell (i, j) any path to the corner still takes at least |(n - 1 - i) -
 // (m - 1 - j)| non-diagonal steps, so once every cell of a row plus that
 // charge exceeds abandon_above, nothing is (costs and penalties >= 0). It

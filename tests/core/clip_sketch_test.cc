@@ -561,7 +561,8 @@ TEST_F(SketchRoute, ShortClipsAreScoredByExhaustiveClipDtw) {
     ASSERT_EQ(got.size(), want.size());
     for (size_t k = 0; k < want.size(); ++k) {
       EXPECT_EQ(got[k].motion, want[k].motion) << k;
-      EXPECT_FLOAT_EQ(got[k].distance, want[k].distance) << k;
+      EXPECT_NEAR(got[k].distance, want[k].distance, 1e-5 * want[k].distance)
+          << k;
       EXPECT_EQ(got[k].start_frame, want[k].start_frame) << k;
       EXPECT_EQ(got[k].end_frame, want[k].end_frame) << k;
     }
@@ -602,14 +603,14 @@ TEST_F(SketchRoute, ShortClipsAreScoredByExhaustiveClipDtw) {
       if (!is_short(h.motion)) continue;
       ++seen_short;
       const Hit e = db_->ExhaustiveHit(q, h.motion, exhaustive);
-      EXPECT_FLOAT_EQ(h.distance, e.distance) << h.motion;
+      EXPECT_NEAR(h.distance, e.distance, 1e-5 * e.distance) << h.motion;
     }
     EXPECT_GT(seen_short, 0);
   }
 }
 
 // ClipDtwDistance against DtwDistance (no band, no normalisation: the
-// oracle): the same cost bitwise when it runs to the end, +inf only when
+// oracle): the same cost to rounding when it runs to the end, +inf only when
 // that cost exceeds the bound, and never above the bound otherwise. Random
 // sequences, clips from 1 frame to longer than the query.
 TEST(ClipDtw, EqualsDtwDistanceAndAbandonsOnlyAboveTheBound) {
@@ -631,14 +632,16 @@ TEST(ClipDtw, EqualsDtwDistanceAndAbandonsOnlyAboveTheBound) {
     DtwScratch scratch;
     const float want = DtwDistance(qv, cv, options, &scratch, kInf, nullptr);
     int64_t cells = 0;
-    EXPECT_EQ(
+    // Equal to the rounding of the block kernel's cells.
+    const float tol = 1e-5f * std::max(1.0f, want);
+    EXPECT_NEAR(
         ClipDtwDistance(qv, cv, options.warp_penalty, kInf, &scratch, &cells),
-        want)
+        want, tol)
         << trial;
     EXPECT_EQ(cells, static_cast<int64_t>(n) * m);
-    EXPECT_EQ(
+    EXPECT_NEAR(
         ClipDtwDistance(qv, cv, options.warp_penalty, want * 1.001f, &scratch),
-        want)
+        want, tol)
         << trial;
     cells = 0;
     EXPECT_EQ(ClipDtwDistance(qv, cv, options.warp_penalty, want * 0.999f,
@@ -742,8 +745,8 @@ TEST_F(SketchRoute, ShortClipMaxScoresTheClosestByEstimate) {
   std::set<int> got;
   for (const Hit& h : hits) {
     got.insert(h.motion);
-    EXPECT_FLOAT_EQ(h.distance,
-                    db_->ExhaustiveHit(q, h.motion, exhaustive).distance);
+    const float e = db_->ExhaustiveHit(q, h.motion, exhaustive).distance;
+    EXPECT_NEAR(h.distance, e, 1e-5 * e);
   }
   EXPECT_EQ(got, want);
 }
