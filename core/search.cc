@@ -65,6 +65,10 @@ SearchOptions SearchOptions::Live() {
   // were measured with, and the live path was tuned and timed without the
   // correction: off.
   o.hub_weight = 0.0f;
+  // The live clip answer (stream/live_matcher.h) matches clips in kAuto
+  // mode with this preset; it keeps the matching it was tuned and timed
+  // with: no short-clip stage.
+  o.short_clip_ratio = 0.0f;
   return o;
 }
 

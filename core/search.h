@@ -118,8 +118,9 @@ struct SearchOptions {
   // DTW costs only query x clip cells (docs/design.md, "Short clips"). Only
   // with a re-ranked head (HeadSize > 0 and level 2 not the corridor) and
   // clip matching (never in window or prefix mode: the live preset); 0 =
-  // off. A short clip that scores worse than every re-ranked hit ranks after
-  // the rest (whose level-2 scores it does not compare with).
+  // off (SearchOptions::Live(): its clip answer keeps the matching it was
+  // timed with). A short clip that scores worse than every re-ranked hit ranks
+  // after the rest (whose level-2 scores it does not compare with).
   float short_clip_ratio = 0.1f;
   // ... at most short_clip_max of them (0 = all), those closest by
   // ShortClipEstimate (core/clip_sketch.h; in candidate order where the
