@@ -65,6 +65,10 @@ SearchOptions SearchOptions::Live() {
   // were measured with, and the live path was tuned and timed without the
   // correction: off.
   o.hub_weight = 0.0f;
+  // The live clip answer (stream/live_matcher.h) matches clips in kAuto
+  // mode with this preset; it keeps the matching it was tuned and timed
+  // with: no short-clip stage.
+  o.short_clip_ratio = 0.0f;
   return o;
 }
 
@@ -91,10 +95,11 @@ bool SearchOptions::IsValid(std::string* error) const {
     return false;
   }
   if (refine_top < 0 || refine_max < 0 || max_candidates < 0 ||
-      sketch_candidates < 0 || sketch_max < 0) {
+      sketch_candidates < 0 || sketch_max < 0 || short_clip_max < 0 ||
+      short_route < 0) {
     *error =
-        "refine_top, refine_max, max_candidates, sketch_candidates and "
-        "sketch_max must be >= 0";
+        "refine_top, refine_max, max_candidates, sketch_candidates, "
+        "sketch_max, short_clip_max and short_route must be >= 0";
     return false;
   }
   if (!std::isfinite(refine_share) || refine_share < 0) {
@@ -103,6 +108,10 @@ bool SearchOptions::IsValid(std::string* error) const {
   }
   if (!std::isfinite(sketch_share) || sketch_share < 0) {
     *error = "sketch_share must be finite and >= 0";
+    return false;
+  }
+  if (!std::isfinite(short_clip_ratio) || short_clip_ratio < 0) {
+    *error = "short_clip_ratio must be finite and >= 0";
     return false;
   }
   if (!std::isfinite(refine_w_d) || refine_w_d < 0) {
@@ -417,14 +426,34 @@ void AddSketchCandidates(const Database& db, const MotionView& query,
     s->stamp = 1;
   }
   for (const auto& [negative_gain, id] : s->order) s->unit_stamp[id] = s->stamp;
-  for (size_t k = 0; k < keep; ++k) {
-    const int id = s->sketched[k].second;
-    if (s->unit_stamp[id] == s->stamp) continue;
+  auto add = [&](int id) {
+    if (s->unit_stamp[id] == s->stamp) return;
     if (s->region_first[id] == INT_MAX) s->touched.push_back(id);
     s->region_first[id] = 0;  // matched as a clip: the whole motion
     s->region_last[id] = db.extent(id).num_frames;
     s->order.emplace_back(0.0f, id);
+  };
+  for (size_t k = 0; k < keep; ++k) add(s->sketched[k].second);
+  if (o.short_route <= 0 || !(o.short_clip_ratio > 0) ||
+      keep >= s->sketched.size()) {
+    return;
   }
+  // SearchOptions::short_route: the closest short clips past the keep.
+  const double short_frames = static_cast<double>(o.short_clip_ratio) *
+                              (query.intervals[query.num_intervals() - 1].end -
+                               query.intervals[0].start);
+  const auto rest =
+      std::partition(s->sketched.begin() + keep, s->sketched.end(),
+                     [&](const std::pair<float, int>& e) {
+                       return db.extent(e.second).num_frames <= short_frames;
+                     });
+  const size_t shorts = rest - (s->sketched.begin() + keep);
+  const size_t take = std::min(shorts, static_cast<size_t>(o.short_route));
+  if (take < shorts) {
+    std::nth_element(s->sketched.begin() + keep,
+                     s->sketched.begin() + keep + take, rest);
+  }
+  for (size_t k = keep; k < keep + take; ++k) add(s->sketched[k].second);
 }
 
 // M_GS: frame-level subsequence DTW over each candidate region.
@@ -492,6 +521,12 @@ void RankByTwoLevel(const Database& db, const IntervalView& q,
                     const SearchOptions& o, int keep, int head,
                     SearchScratch* s, SearchStats* stats) {
   s->kept.Reset(keep);
+  s->short_clips.clear();
+  // Clips of at most this many feature frames go to ScoreShortClips.
+  const double short_frames =
+      head > 0 ? static_cast<double>(o.short_clip_ratio) *
+                     (q.intervals[q.count - 1].end - q.intervals[0].start)
+               : -1.0;
   TwoLevelOptions& tl = s->match_options;
   tl = o.match;
   const int qframes = q.intervals[q.count - 1].end - q.intervals[0].start;
@@ -503,6 +538,11 @@ void RankByTwoLevel(const Database& db, const IntervalView& q,
     bool clip;
     const IntervalView c = CandidateIntervals(db, *s, o, qframes, id, &clip);
     if (c.count <= 0) continue;
+    if (clip && o.match_mode != MatchMode::kPrefix &&
+        db.extent(id).num_frames <= short_frames) {
+      s->short_clips.push_back(id);
+      continue;
+    }
     tl.open_begin_end = o.match.open_begin_end && !clip && !prefix;
     tl.open_end = prefix;
     const float charge = WindowCharge(o, clip, o.match.interval_warp_penalty);
@@ -574,6 +614,89 @@ void RerankHead(const Database& db, const IntervalView& q,
   std::sort(s->hits.begin(), s->hits.begin() + r, HitBefore);
 }
 
+// The query's rows for ShortClipEstimate: 25 frames each for an 800-frame
+// query.
+constexpr int kShortClipQueryRows = 32;
+
+// The short clips RankByTwoLevel set aside (SearchOptions::short_clip_ratio),
+// each scored as exhaustive search scores a clip (ExhaustiveMotionHit's
+// whole-clip DTW over every frame, here ClipDtwDistance) against the top_k-th
+// best of the re-ranked head and the short clips so far (s->kept, as RerankHead
+// left it), and merged into the head's first `head` hits by score; the rest of
+// s->hits keep level 2's order after them. An abandoned clip is worse than
+// top_k hits already there, so it is never returned.
+void ScoreShortClips(const Database& db, const MotionView& query,
+                     const SearchOptions& o, int head, SearchScratch* s,
+                     SearchStats* stats) {
+  if (s->short_clips.empty()) return;
+  const SeqView qv{query.features.data(), query.num_frames, query.dims};
+  int64_t cells = 0;
+  const int r = std::min<int>(head, s->hits.size());
+  const size_t before = s->hits.size();
+  const int d = query.dims;
+  const size_t cap = o.short_clip_max > 0
+                         ? static_cast<size_t>(o.short_clip_max)
+                         : s->short_clips.size();
+  s->short_order.clear();
+  if (s->short_clips.size() > cap && !db.sketches().empty()) {
+    // The cap's share, closest by ShortClipEstimate first.
+    const int rows = std::min(kShortClipQueryRows, query.num_frames);
+    s->query_means.resize(static_cast<size_t>(rows) * d);
+    PiecewiseMeans(qv, rows, s->query_means.data());
+    for (int id : s->short_clips) {
+      s->short_order.emplace_back(
+          ShortClipEstimate(s->query_means.data(), rows, query.num_frames,
+                            db.sketch(id), db.extent(id).num_frames, d,
+                            o.match.frame_warp_penalty),
+          id);
+    }
+    cells += static_cast<int64_t>(rows) * kSketchFrames *
+             static_cast<int64_t>(s->short_clips.size());
+    std::nth_element(s->short_order.begin(), s->short_order.begin() + cap,
+                     s->short_order.end());
+    s->short_order.resize(cap);
+    std::sort(s->short_order.begin(), s->short_order.end());
+  } else {
+    for (size_t k = 0; k < std::min(cap, s->short_clips.size()); ++k) {
+      s->short_order.emplace_back(0.0f, s->short_clips[k]);
+    }
+  }
+  for (const auto& [estimate, id] : s->short_order) {
+    const MotionView m = db.motion(id);
+    const float hub = FrameHub(db, o, id);
+    const float raw = ClipDtwDistance(
+        qv, SeqView{m.features.data(), m.num_frames, m.dims},
+        o.match.frame_warp_penalty,
+        HubDistanceBound(s->kept.Bound(), hub) * qv.length, &s->dtw, &cells);
+    if (!std::isfinite(raw)) continue;
+    const Hit h = Scored(id, 0, m.num_frames, raw / qv.length, hub);
+    s->kept.Offer(h.score);
+    s->hits.push_back(h);
+  }
+  stats->short_clips = static_cast<int>(s->short_order.size());
+  stats->cells += cells;
+  stats->cell_dims += cells * query.dims;
+  // hits = head, rest, short -> head and the short clips that score within
+  // the head's worst re-ranked score, by score; the rest in level 2's order;
+  // then the other short clips by score. A short clip's frame DTW is not
+  // comparable with the level-2 scores of the rest, so it ranks above them
+  // only where it beats a re-ranked hit (a deep search, eval's top 50, keeps
+  // its order below the head as before).
+  float head_worst = r > 0 ? -kInf : kInf;
+  for (int k = 0; k < r; ++k) {
+    if (std::isfinite(s->hits[k].score)) {
+      head_worst = std::max(head_worst, s->hits[k].score);
+    }
+  }
+  const auto late = std::stable_partition(
+      s->hits.begin() + before, s->hits.end(),
+      [head_worst](const Hit& h) { return h.score <= head_worst; });
+  std::sort(late, s->hits.end(), HitBefore);
+  const size_t early = late - (s->hits.begin() + before);
+  std::rotate(s->hits.begin() + r, s->hits.begin() + before, late);
+  std::sort(s->hits.begin(), s->hits.begin() + r + early, HitBefore);
+}
+
 void SearchTwoLevel(const Database& db, const MotionView& query,
                     const SearchOptions& o, SearchScratch* s,
                     SearchStats* stats) {
@@ -598,6 +721,7 @@ void SearchTwoLevel(const Database& db, const MotionView& query,
     RankByTwoLevel(db, q, o, std::max(o.top_k, head), head, s, stats);
     if (head > 0) {
       RerankHead(db, q, o, head, s, stats);
+      ScoreShortClips(db, query, o, head, s, stats);
     }
     if (static_cast<int>(s->hits.size()) > o.top_k) s->hits.resize(o.top_k);
   }
