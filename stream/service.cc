@@ -649,9 +649,29 @@ bool Service::PrepareMatch(Session* s, int closed, bool final_request,
   if (!s->analyzer->BuildWindow(&job.window,
                                 static_cast<int>(min_window_frames_))) {
     // Too little yet: an interval close tries again on the next frame.
-    if (final_request) s->want_interval = false;  // nothing to match on
+    if (final_request) {
+      s->want_interval = false;  // nothing to match on
+    } else if (interval_due) {
+      s->interval_short = true;
+    }
     return false;
   }
+  if (s->interval_short && !final_request && !periodic_due) {
+    // The window has just reached --min-window with a close pending from
+    // before it did. Sessions that started in the same instant all get here
+    // on the same frame (lock step: the first close comes at
+    // interval_max_seconds, before the minimum window), so the close waits
+    // for its spread again, counted from this frame.
+    s->interval_short = false;
+    s->interval_due_frame =
+        static_cast<double>(s->analyzer->source_frames()) +
+        s->phase * options_.interval_spread_seconds * s->fps;
+    if (static_cast<double>(s->analyzer->source_frames()) <
+        s->interval_due_frame) {
+      return false;
+    }
+  }
+  s->interval_short = false;
   if (closed > 1) {
     MutexLock lock(&stats_mu_);
     stats_.match_coalesced += static_cast<uint64_t>(closed - 1);

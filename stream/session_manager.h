@@ -171,7 +171,10 @@ struct Session {
   double phase = 0;               // golden-ratio phase in [0, 1) (service)
   double interval_due_frame = 0;  // interval_spread: the source frame count
                                   // at which a close may match
-  uint64_t matched_seq = 0;       // newest frame a MatchSet was built on
+  // A due close found the window shorter than --min-window: it is
+  // spread again from the frame where the window first is long enough.
+  bool interval_short = false;
+  uint64_t matched_seq = 0;  // newest frame a MatchSet was built on
   MatchJob job;
   Recognizer recognizer;        // its MatchSets' top hits -> recognition events
   LiveMatchState window_state;  // where its current motion began

@@ -8,6 +8,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <map>
 #include <string>
 #include <thread>
@@ -74,9 +75,11 @@ std::vector<Hit> Oracle(const Database& db, const ServiceOptions& options,
 // MatchSets at `rate` Hz and interval closes delayed by up to
 // `interval_spread` s. *sets_per_session (if not null): each session's
 // MatchSets.
-void RunLockStep(int sessions, int workers, double rate = 4,
-                 double interval_spread = 0,
-                 std::vector<size_t>* sets_per_session = nullptr) {
+void RunLockStep(
+    int sessions, int workers, double rate = 4, double interval_spread = 0,
+    std::vector<size_t>* sets_per_session = nullptr,
+    double min_window_seconds = ServiceOptions().min_window_seconds,
+    std::vector<uint64_t>* first_seqs = nullptr) {
   std::unique_ptr<Database> db = testing::IndexOfFiles(kDir, kFiles);
   ASSERT_TRUE(db->has_index());
   std::vector<Motion> motions;
@@ -99,6 +102,7 @@ void RunLockStep(int sessions, int workers, double rate = 4,
   options.search.top_k = 3;
   options.match_rate_hz = rate;
   options.interval_spread_seconds = interval_spread;
+  options.min_window_seconds = min_window_seconds;
   options.workers = workers;   // > 1: several tasks of an instant at once
   options.drain_seconds = 30;  // generous: a loaded machine
   options.log = false;
@@ -205,6 +209,7 @@ void RunLockStep(int sessions, int workers, double rate = 4,
     ASSERT_FALSE(got.empty());
     sets += got.size();
     if (sets_per_session != nullptr) sets_per_session->push_back(got.size());
+    if (first_seqs != nullptr) first_seqs->push_back(got.front().seq);
     for (size_t i = 0; i < got.size(); ++i) {
       EXPECT_EQ(got[i].capture_time_us, CaptureTime(s, got[i].seq));
       EXPECT_LE(got[i].window_first_seq, got[i].seq);
@@ -265,6 +270,58 @@ TEST(LockStep, IntervalSpreadDelaysIntervalCloseMatchSets) {
   int only_final = 0;
   for (size_t n : spread) only_final += n == 1 ? 1 : 0;
   EXPECT_EQ(only_final, 3);
+}
+
+// A 1.5 s minimum window: every session's first interval closes (at most
+// 1/3 s) before its window is long enough, and all six reach the minimum on
+// frames that a one-thread analyser finds. A close pending from before then
+// waits for its spread again, counted from that frame: session k's first
+// MatchSet (no periodic ones) is phase_k x 0.2 s x fps frames later, the
+// phases the golden-ratio offsets k x 0.618 mod 1 (without that, every
+// session started in the same instant would search in the same instant).
+TEST(LockStep, IntervalSpreadAlsoSpreadsTheFirstMatchSetAtTheMinimumWindow) {
+  constexpr double kMinWindow = 1.5, kSpread = 0.2;
+  std::vector<uint64_t> first;
+  RunLockStep(/*sessions=*/6, /*workers=*/1, /*rate=*/0, kSpread, nullptr,
+              kMinWindow, &first);
+  ASSERT_EQ(first.size(), 6u);
+  std::unique_ptr<Database> db = testing::IndexOfFiles(kDir, kFiles);
+  int pending = 0;
+  for (int s = 0; s < 6; ++s) {
+    SCOPED_TRACE(kFiles[s]);
+    const Motion m = testing::LoadDataMotion(std::string(kDir) + kFiles[s]);
+    StatusOr<std::vector<int>> map = MapToBody(m.skeleton);
+    ASSERT_TRUE(map.ok());
+    const BodyMotion body = ExtractBody(m, *map);
+    LiveAnalyzerOptions lo;
+    lo.analysis = db->options();
+    lo.window_seconds = kWindowSeconds;
+    LiveAnalyzer analyzer(lo, m.fps);
+    const int min_frames =
+        static_cast<int>(std::lround(kMinWindow * db->options().normalize.fps));
+    // The first seq whose window is long enough, and whether an interval
+    // had closed before it.
+    uint64_t reach = 0;
+    bool closed_before = false;
+    AnalyzedMotion window;
+    for (int f = 0; f < kFrames && reach == 0; ++f) {
+      const int looped = f % body.num_frames;
+      closed_before = analyzer.intervals_closed() > 0;
+      analyzer.AddFrame(body.positions.data() +
+                        static_cast<size_t>(looped) * kBodyJointCount * 3);
+      if (analyzer.BuildWindow(&window, min_frames)) {
+        reach = static_cast<uint64_t>(f + 1);
+      }
+    }
+    ASSERT_GT(reach, 0u);
+    if (!closed_before) continue;
+    ++pending;
+    const double phase = std::fmod(s * 0.6180339887, 1.0);
+    const uint64_t wait =
+        static_cast<uint64_t>(std::ceil(phase * kSpread * m.fps - 1e-9));
+    EXPECT_EQ(first[s], reach + wait) << "phase " << phase;
+  }
+  EXPECT_GE(pending, 4);
 }
 
 // No workers: ingest analyses, matches and publishes every session, and the

@@ -538,6 +538,7 @@ void ReplaySession(const ReplayOptions& r, const Database& db,
   const double spread_frames = o.interval_spread_seconds * hz;
   double interval_due = 0;
   bool want_interval = false;
+  bool short_window = false;  // a due close found the window too short
   auto record = [&](const std::vector<Recognition>& evs) {
     for (const Recognition& e : evs)
       events->push_back({e.started, e.label, e.first_seq, e.last_seq});
@@ -565,7 +566,18 @@ void ReplaySession(const ReplayOptions& r, const Database& db,
     if (periodic) next += (std::floor((f - next) / period) + 1) * period;
     const bool interval = want_interval && f >= interval_due;
     if (!interval && !periodic) continue;
-    if (!live.BuildWindow(&window, min_window)) continue;
+    if (!live.BuildWindow(&window, min_window)) {
+      short_window = short_window || interval;
+      continue;
+    }
+    if (short_window && !periodic) {
+      // As the service does: a close pending from before the window reached
+      // the minimum waits for its spread again, counted from here.
+      short_window = false;
+      interval_due = f + phase * spread_frames;
+      if (f < interval_due) continue;
+    }
+    short_window = false;
     want_interval = false;
     if (period > 0 && next < f + period / 2) next += period;
     const auto t0 = std::chrono::steady_clock::now();
