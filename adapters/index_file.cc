@@ -877,11 +877,19 @@ namespace {
 struct PrivateCopy {
   char* data = nullptr;
   size_t size = 0;
+  // What mmap gave, where it is more than [data, data + size) (the huge
+  // page copy's alignment slack); null: the mapping is exactly that.
+  char* mapping = nullptr;
+  size_t mapping_size = 0;
   PrivateCopy() = default;
   PrivateCopy(const PrivateCopy&) = delete;
   PrivateCopy& operator=(const PrivateCopy&) = delete;
   ~PrivateCopy() {
-    if (data != nullptr) ::munmap(data, size);
+    if (mapping != nullptr) {
+      ::munmap(mapping, mapping_size);
+    } else if (data != nullptr) {
+      ::munmap(data, size);
+    }
   }
 };
 
@@ -1001,6 +1009,63 @@ Status CopyToMemfd(int fd, size_t size, const std::string& path,
   return Status::Ok();
 }
 #endif
+
+bool HugePagesOnAdvice();
+
+// The file's bytes into anonymous memory in 2 MiB transparent huge pages
+// (advised before the first touch; the read faults them in, on two threads
+// for the two halves), then made read-only. A 1.4 GB index in 4 KiB pages is
+// 350 k page-table entries, and on the development VM (a PVM guest, shadow
+// paging) a process holding that many was stalled 2-6 ms about twice a
+// second, whichever of its threads ran (docs/design.md, "The 10 M live tail");
+// 2 MiB pages make it 700 entries. NotSupported where transparent huge pages
+// are off or the file is under 2 MiB: the caller falls back.
+Status CopyToHugePages(int fd, size_t size, const std::string& path,
+                       PrivateCopy* out) {
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+  constexpr size_t kHuge = size_t{2} << 20;
+  if (size < kHuge || !HugePagesOnAdvice()) {
+    return Status::NotSupported("transparent huge pages");
+  }
+  const size_t want = (size + kHuge - 1) / kHuge * kHuge;
+  void* p = ::mmap(nullptr, want + kHuge, PROT_READ | PROT_WRITE,
+                   MAP_PRIVATE | MAP_ANONYMOUS | MAP_NORESERVE, -1, 0);
+  if (p == MAP_FAILED) {
+    return Status::IoError(path + ": cannot allocate " + std::to_string(size) +
+                           " bytes");
+  }
+  out->mapping = static_cast<char*>(p);
+  out->mapping_size = want + kHuge;
+  const uintptr_t at = reinterpret_cast<uintptr_t>(p);
+  out->data = reinterpret_cast<char*>((at + kHuge - 1) & ~(kHuge - 1));
+  out->size = size;
+  if (::madvise(out->data, want, MADV_HUGEPAGE) != 0) {
+    return Status::NotSupported("MADV_HUGEPAGE");  // the destructor unmaps
+  }
+  const size_t half =
+      size >= 2 * kHuge ? (size / 2 + kHuge - 1) / kHuge * kHuge : size;
+  size_t got_back = 0;
+  std::thread back;
+  if (half < size) {
+    back = std::thread(
+        [&] { got_back = ReadAt(fd, half, size - half, out->data + half); });
+  }
+  const size_t got_front = ReadAt(fd, 0, half, out->data);
+  if (back.joinable()) back.join();
+  if (got_front + got_back != size) {
+    return ShortRead(path, got_front + got_back, size);
+  }
+  // Read-only from here, as the memfd copy is (a stray write faults).
+  (void)::mprotect(out->data, want, PROT_READ);
+  return Status::Ok();
+#else
+  (void)fd;
+  (void)size;
+  (void)path;
+  (void)out;
+  return Status::NotSupported("transparent huge pages");
+#endif
+}
 
 // The file's bytes into anonymous memory, faulted in at once (MAP_POPULATE:
 // a heap buffer takes one page fault per 4 KiB on first touch, several
@@ -1216,8 +1281,14 @@ StatusOr<std::unique_ptr<Database>> LoadIndexCopy(
   const size_t size = static_cast<size_t>(file->size());
   if (size > 0) {
     Status s = Status::NotSupported("memfd");
+    if (options.huge_pages) {
+      s = CopyToHugePages(fd, size, path, copy.get());
+      if (s.code() == Status::Code::kNotSupported) {
+        copy = std::make_shared<PrivateCopy>();  // nothing of it kept
+      }
+    }
 #ifdef __linux__
-    if (options.memfd) {
+    if (s.code() == Status::Code::kNotSupported && options.memfd) {
       s = CopyToMemfd(fd, size, path, copy.get());
     }
 #endif

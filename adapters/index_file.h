@@ -151,6 +151,12 @@ struct IndexCopyOptions {
   // the memfd is 2.6x less CPU at 10 M frames on the development VM
   // (docs/operations.md, "Sizing").
   bool memfd = true;
+  // Before either: anonymous memory in 2 MiB transparent huge pages, where
+  // the kernel gives them on advice ("[always]" or "[madvise]") and the file
+  // is 2 MiB or more. A large index in 4 KiB pages stalled `serve`'s
+  // threads for milliseconds twice a second on the development VM
+  // (docs/design.md, "The 10 M live tail").
+  bool huge_pages = true;
 };
 
 // Copies the whole file into private memory (no mapping of the file) and

@@ -876,6 +876,66 @@ TEST_F(IndexFileTest, ServesCopyHoldsEveryByteAndChecksEachHalf) {
   std::remove(path.c_str());
 }
 
+TEST_F(IndexFileTest, ServesCopyInHugePagesEqualsTheOtherKinds) {
+  // An index of 2 MiB or more (the writer section made an unknown one of
+  // 3 MiB, as below) is copied into 2 MiB transparent huge pages where the
+  // kernel gives them, else into a memfd or anonymous memory: each kind
+  // loads the same database, and keeps it after the file is truncated.
+  std::string bytes = bytes_;
+  const size_t pad = size_t{3} << 20;
+  const size_t at = bytes.size();
+  ASSERT_EQ(at % 64, 0u);
+  bytes.append(pad, '\x3c');
+  StatusOr<std::vector<IndexSectionEntry>> table =
+      ReadIndexSections(bytes_.data(), bytes_.size(), "t");
+  ASSERT_TRUE(table.ok());
+  size_t writer = table->size();
+  for (size_t k = 0; k < table->size(); ++k) {
+    if ((*table)[k].id == static_cast<uint32_t>(IndexSection::kWriter)) {
+      writer = k;
+    }
+  }
+  ASSERT_LT(writer, table->size());
+  const size_t e = EntryAt(writer);
+  Put<uint32_t>(&bytes, e, 99);
+  Put<uint64_t>(&bytes, e + 8, at);
+  Put<uint64_t>(&bytes, e + 16, pad);
+  Put<uint32_t>(&bytes, e + 24, Crc32cPortable(bytes.data() + at, pad));
+  Put<uint64_t>(&bytes, 16, bytes.size());
+  Put<uint32_t>(&bytes, 28,
+                Crc32cPortable(bytes.data() + kIndexHeaderSize,
+                               table->size() * kIndexSectionEntrySize));
+  Put<uint32_t>(&bytes, 60, BitwiseCrc32c(bytes.data(), 60));
+  StatusOr<std::unique_ptr<Database>> want =
+      ParseIndex(bytes, "big.kmi", IndexLoadOptions::Verified());
+  ASSERT_TRUE(want.ok()) << want.status().ToString();
+  std::string want_bytes;
+  ASSERT_TRUE(SerializeIndex(**want, &want_bytes).ok());
+  const std::string path = TempDir() + "/huge.kmi";
+  struct Kind {
+    const char* name;
+    bool huge_pages, memfd;
+  };
+  for (const Kind& kind :
+       {Kind{"huge pages", true, true}, Kind{"memfd", false, true},
+        Kind{"anonymous", false, false}}) {
+    SCOPED_TRACE(kind.name);
+    WriteAll(path, bytes);
+    IndexCopyOptions options;
+    options.huge_pages = kind.huge_pages;
+    options.memfd = kind.memfd;
+    StatusOr<std::unique_ptr<Database>> copy = LoadIndexCopy(path, options);
+    ASSERT_TRUE(copy.ok()) << copy.status().ToString();
+    ASSERT_EQ(::truncate(path.c_str(), 0), 0);
+    EXPECT_EQ((*copy)->num_motions(), (*want)->num_motions());
+    EXPECT_EQ((*copy)->total_frames(), (*want)->total_frames());
+    std::string again;
+    ASSERT_TRUE(SerializeIndex(**copy, &again).ok());
+    EXPECT_TRUE(again == want_bytes);
+  }
+  std::remove(path.c_str());
+}
+
 TEST_F(IndexFileTest, ParallelChecksumsNameTheFirstDamagedSection) {
   // Over 16 MiB the section CRCs are checked on two threads; the error is
   // still the first damaged section in table order. The writer section
