@@ -58,8 +58,8 @@ double TrimHeap() {
 
 }  // namespace
 
-IndexWatcher::IndexWatcher(std::string path, bool log)
-    : path_(std::move(path)), log_(log) {}
+IndexWatcher::IndexWatcher(std::string path, bool log, IndexCopyOptions copy)
+    : path_(std::move(path)), log_(log), copy_(copy) {}
 
 namespace {
 
@@ -67,7 +67,8 @@ namespace {
 // copying and checking threads inherit it): a reload under load takes the
 // CPU the searches leave, instead of half of it (2 cores: the reload's two
 // threads against the worker and the ingest thread).
-StatusOr<std::unique_ptr<Database>> LoadInBackground(const std::string& path) {
+StatusOr<std::unique_ptr<Database>> LoadInBackground(
+    const std::string& path, const IndexCopyOptions& copy) {
   StatusOr<std::unique_ptr<Database>> db = Status::IoError("not loaded");
   std::thread loader([&] {
 #ifdef __linux__
@@ -76,7 +77,7 @@ StatusOr<std::unique_ptr<Database>> LoadInBackground(const std::string& path) {
     const int nice = ::getpriority(PRIO_PROCESS, tid);
     if (errno == 0) (void)::setpriority(PRIO_PROCESS, tid, nice + 10);
 #endif
-    db = LoadIndexCopy(path);
+    db = LoadIndexCopy(path, copy);
   });
   loader.join();
   return db;
@@ -88,7 +89,7 @@ StatusOr<std::shared_ptr<const Database>> IndexWatcher::LoadStable(
     FileIdentity* id, bool background) {
   const FileIdentity before = StatFile(path_);
   StatusOr<std::unique_ptr<Database>> db =
-      background ? LoadInBackground(path_) : LoadIndexCopy(path_);
+      background ? LoadInBackground(path_, copy_) : LoadIndexCopy(path_, copy_);
   const FileIdentity after = StatFile(path_);
   *id = after;
   if (before != after) {

@@ -26,6 +26,7 @@
 #include <memory>
 #include <string>
 
+#include "adapters/index_file.h"
 #include "core/database.h"
 #include "core/status.h"
 
@@ -51,7 +52,8 @@ FileIdentity StatFile(const std::string& path);
 
 class IndexWatcher {
  public:
-  IndexWatcher(std::string path, bool log);
+  // copy: how each load keeps its private copy (adapters/index_file.h).
+  IndexWatcher(std::string path, bool log, IndexCopyOptions copy = {});
 
   // The first load (no service yet).
   StatusOr<std::shared_ptr<const Database>> LoadInitial();
@@ -79,6 +81,7 @@ class IndexWatcher {
 
   const std::string path_;
   const bool log_;
+  const IndexCopyOptions copy_;
   Service* service_ = nullptr;
   FileIdentity loaded_;     // of the index being served
   FileIdentity attempted_;  // of the last load attempt (good or bad)

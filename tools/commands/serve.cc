@@ -43,6 +43,7 @@ struct ServeFlags {
   bool http_any = false;     // --http on a non-loopback address
   double http_timeout = 10;  // request header; a WebSocket idle 3x this
   bool watch_index = false;
+  bool index_huge_pages = IndexCopyOptions().huge_pages;
   double watch_every = 1.0;
   std::string window_mode = WindowModeName(LiveWindowOptions().mode);
   // Live defaults trade depth of ranking for latency (SearchOptions::Live()).
@@ -158,6 +159,10 @@ void RegisterServeFlags(Flags* flags_ptr, ServeFlags* f) {
   flags.AddDouble("http-timeout", &f->http_timeout,
                   "seconds a connection has for each request header (idle "
                   "keep-alive too); a WebSocket silent for 3x this is closed");
+  flags.AddBool("index-huge-pages", &f->index_huge_pages,
+                "keep the index copy in 2 MiB transparent huge pages where "
+                "the kernel gives them (else a sealed memfd of 4 KiB pages; "
+                "docs/design.md, \"The 10 M live tail\")");
   flags.AddBool("watch-index", &f->watch_index,
                 "reload the index when its file changes (inode, size, mtime)");
   flags.AddDouble("watch-every", &f->watch_every, "index file poll period, s");
@@ -306,7 +311,9 @@ int Serve(const ServeFlags& f, const ShardSpec& shard, ServiceOptions o) {
                  http_server.port());
   }
   // serve searches a private copy of the file (stream/index_watcher.h).
-  IndexWatcher watcher(f.index, true);
+  IndexCopyOptions copy;
+  copy.huge_pages = f.index_huge_pages;
+  IndexWatcher watcher(f.index, true, copy);
   StatusOr<std::shared_ptr<const Database>> db = watcher.LoadInitial();
   if (!db.ok()) {
     spdlog::error("{}", db.status().ToString());
