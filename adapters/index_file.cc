@@ -913,6 +913,27 @@ Status ShortRead(const std::string& path, size_t got, size_t size) {
                          " bytes (changed while reading?)");
 }
 
+// All `size` bytes of fd into `to`, in two halves read at once (the second
+// from an `align`-aligned offset, in a second thread): the page faults and
+// the copy are the kernel's work in the reading thread.
+Status ReadInHalves(int fd, size_t size, size_t align, const std::string& path,
+                    char* to) {
+  const size_t half =
+      size >= 2 * align ? (size / 2 + align - 1) / align * align : size;
+  size_t got_back = 0;
+  std::thread back;
+  if (half < size) {
+    back = std::thread(
+        [&] { got_back = ReadAt(fd, half, size - half, to + half); });
+  }
+  const size_t got_front = ReadAt(fd, 0, half, to);
+  if (back.joinable()) back.join();
+  if (got_front + got_back != size) {
+    return ShortRead(path, got_front + got_back, size);
+  }
+  return Status::Ok();
+}
+
 #ifdef __linux__
 // Copies bytes [from, to) of `in` into the same bytes of `out` (its file
 // offset already at `from`) by sendfile. How many were copied, or -1 with
@@ -1042,19 +1063,8 @@ Status CopyToHugePages(int fd, size_t size, const std::string& path,
   if (::madvise(out->data, want, MADV_HUGEPAGE) != 0) {
     return Status::NotSupported("MADV_HUGEPAGE");  // the destructor unmaps
   }
-  const size_t half =
-      size >= 2 * kHuge ? (size / 2 + kHuge - 1) / kHuge * kHuge : size;
-  size_t got_back = 0;
-  std::thread back;
-  if (half < size) {
-    back = std::thread(
-        [&] { got_back = ReadAt(fd, half, size - half, out->data + half); });
-  }
-  const size_t got_front = ReadAt(fd, 0, half, out->data);
-  if (back.joinable()) back.join();
-  if (got_front + got_back != size) {
-    return ShortRead(path, got_front + got_back, size);
-  }
+  const Status read = ReadInHalves(fd, size, kHuge, path, out->data);
+  if (!read.ok()) return read;
   // Read-only from here, as the memfd copy is (a stray write faults).
   (void)::mprotect(out->data, want, PROT_READ);
   return Status::Ok();
@@ -1084,21 +1094,7 @@ Status CopyToAnonymous(int fd, size_t size, const std::string& path,
   }
   out->data = static_cast<char*>(p);
   out->size = size;
-  constexpr size_t kAlign = 4096;
-  const size_t half =
-      size >= 2 * kAlign ? (size / 2 + kAlign - 1) / kAlign * kAlign : size;
-  size_t got_back = 0;
-  std::thread back;
-  if (half < size) {
-    back = std::thread(
-        [&] { got_back = ReadAt(fd, half, size - half, out->data + half); });
-  }
-  const size_t got_front = ReadAt(fd, 0, half, out->data);
-  if (back.joinable()) back.join();
-  if (got_front + got_back != size) {
-    return ShortRead(path, got_front + got_back, size);
-  }
-  return Status::Ok();
+  return ReadInHalves(fd, size, 4096, path, out->data);
 }
 
 // The sections that a load or a one-shot search reads whole: every one
