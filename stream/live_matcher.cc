@@ -25,29 +25,39 @@ const char* WindowModeName(WindowMode mode) {
   return EnumNameOf(kWindowModeNames, mode, "anchored");
 }
 
+namespace {
+
+// False, with "NAME must be in [lo, hi]" in *error, unless lo <= v <= hi.
+bool IntIn(int v, int lo, int hi, const char* name, std::string* error) {
+  if (v >= lo && v <= hi) return true;
+  if (error) {
+    *error = std::string(name) + " must be in [" + std::to_string(lo) + ", " +
+             std::to_string(hi) + "]";
+  }
+  return false;
+}
+
+// False, with "NAME must be finite and >= 0" in *error, unless it is.
+bool FiniteNonNegative(double v, const char* name, std::string* error) {
+  if (v >= 0 && std::isfinite(v)) return true;
+  if (error) *error = std::string(name) + " must be finite and >= 0";
+  return false;
+}
+
+}  // namespace
+
 bool LiveWindowOptions::IsValid(std::string* error) const {
-  if (max_suffixes < 1 || max_suffixes > 16) {
-    if (error) *error = "max suffixes must be in [1, 16]";
-    return false;
-  }
-  if (switch_exclusive < 1 || switch_exclusive > 100) {
-    if (error) *error = "switch exclusive must be in [1, 100]";
-    return false;
-  }
-  if (switch_confirm < 1 || switch_confirm > 100) {
-    if (error) *error = "switch confirm must be in [1, 100]";
+  if (!IntIn(max_suffixes, 1, 16, "max suffixes", error) ||
+      !IntIn(switch_exclusive, 1, 100, "switch exclusive", error) ||
+      !IntIn(switch_confirm, 1, 100, "switch confirm", error)) {
     return false;
   }
   if (!(switch_rise >= 0)) {
     if (error) *error = "switch rise must be >= 0";
     return false;
   }
-  if (label_vote < 0 || label_vote > 100) {
-    if (error) *error = "label vote must be in [0, 100]";
-    return false;
-  }
-  if (!(clip_ratio >= 0 && std::isfinite(clip_ratio))) {
-    if (error) *error = "clip answer ratio must be finite and >= 0";
+  if (!IntIn(label_vote, 0, 100, "label vote", error) ||
+      !FiniteNonNegative(clip_ratio, "clip answer ratio", error)) {
     return false;
   }
   if (!(clip_cover >= 0) || !(clip_min_seconds >= 0) ||
@@ -57,24 +67,18 @@ bool LiveWindowOptions::IsValid(std::string* error) const {
     }
     return false;
   }
-  if (anchored_run < 0 || anchored_run > 2) {
-    if (error) *error = "anchored run must be 0, 1 or 2";
-    return false;
-  }
-  if (clip_sketch_candidates < 0 || clip_sketch_candidates > 100000) {
-    if (error) *error = "clip sketch candidates must be in [0, 100000]";
+  if (!IntIn(anchored_run, 0, 2, "anchored run", error) ||
+      !IntIn(clip_sketch_candidates, 0, 100000, "clip sketch candidates",
+             error)) {
     return false;
   }
   if (!(switch_distance >= 0 && switch_distance <= 1)) {
     if (error) *error = "switch distance must be in [0, 1]";
     return false;
   }
-  if (!(switch_min_spread >= 0 && std::isfinite(switch_min_spread))) {
-    if (error) *error = "switch min spread must be finite and >= 0";
-    return false;
-  }
-  if (!(switch_distance_spread >= 0 && std::isfinite(switch_distance_spread))) {
-    if (error) *error = "switch distance spread must be finite and >= 0";
+  if (!FiniteNonNegative(switch_min_spread, "switch min spread", error) ||
+      !FiniteNonNegative(switch_distance_spread, "switch distance spread",
+                         error)) {
     return false;
   }
   if (!(switch_margin >= 0 && switch_margin < 1)) {
