@@ -96,10 +96,11 @@ bool SearchOptions::IsValid(std::string* error) const {
   }
   if (refine_top < 0 || refine_max < 0 || max_candidates < 0 ||
       sketch_candidates < 0 || sketch_max < 0 || short_clip_max < 0 ||
-      short_route < 0) {
+      short_route < 0 || short_scale_clips < 0) {
     *error =
         "refine_top, refine_max, max_candidates, sketch_candidates, "
-        "sketch_max, short_clip_max and short_route must be >= 0";
+        "sketch_max, short_clip_max, short_route and short_scale_clips must "
+        "be >= 0";
     return false;
   }
   if (!std::isfinite(refine_share) || refine_share < 0) {
@@ -112,6 +113,10 @@ bool SearchOptions::IsValid(std::string* error) const {
   }
   if (!std::isfinite(short_clip_ratio) || short_clip_ratio < 0) {
     *error = "short_clip_ratio must be finite and >= 0";
+    return false;
+  }
+  if (!std::isfinite(short_route_share) || short_route_share < 0) {
+    *error = "short_route_share must be finite and >= 0";
     return false;
   }
   if (!std::isfinite(refine_w_d) || refine_w_d < 0) {
@@ -386,6 +391,7 @@ void ScoreSketches(const Database& db, const MotionView& query,
 void AddSketchCandidates(const Database& db, const MotionView& query,
                          const SearchOptions& o, SearchScratch* s,
                          SearchStats* stats) {
+  s->short_ratio = o.short_clip_ratio;
   if (o.sketch_candidates <= 0) return;
   // At least as many as the route keeps (the share of every motion, not
   // only of the clips): the sketch DTW may abandon past the keep_bound-th
@@ -404,6 +410,7 @@ void AddSketchCandidates(const Database& db, const MotionView& query,
   stats->cells += cells;
   stats->cell_dims += cells * d;
   if (s->sketched.empty()) return;
+  s->short_ratio = o.ShortClipRatio(clips);
   // A share of the clips sketched, abandoned ones included.
   size_t share = static_cast<size_t>(
       std::ceil(static_cast<double>(o.sketch_share) * clips));
@@ -434,21 +441,21 @@ void AddSketchCandidates(const Database& db, const MotionView& query,
     s->order.emplace_back(0.0f, id);
   };
   for (size_t k = 0; k < keep; ++k) add(s->sketched[k].second);
-  if (o.short_route <= 0 || !(o.short_clip_ratio > 0) ||
-      keep >= s->sketched.size()) {
+  const size_t route = o.ShortRoute(clips);
+  if (route == 0 || !(s->short_ratio > 0) || keep >= s->sketched.size()) {
     return;
   }
   // SearchOptions::short_route: the closest short clips past the keep.
-  const double short_frames = static_cast<double>(o.short_clip_ratio) *
-                              (query.intervals[query.num_intervals() - 1].end -
-                               query.intervals[0].start);
+  const double short_frames =
+      s->short_ratio * (query.intervals[query.num_intervals() - 1].end -
+                        query.intervals[0].start);
   const auto rest =
       std::partition(s->sketched.begin() + keep, s->sketched.end(),
                      [&](const std::pair<float, int>& e) {
                        return db.extent(e.second).num_frames <= short_frames;
                      });
   const size_t shorts = rest - (s->sketched.begin() + keep);
-  const size_t take = std::min(shorts, static_cast<size_t>(o.short_route));
+  const size_t take = std::min(shorts, route);
   if (take < shorts) {
     std::nth_element(s->sketched.begin() + keep,
                      s->sketched.begin() + keep + take, rest);
@@ -524,7 +531,7 @@ void RankByTwoLevel(const Database& db, const IntervalView& q,
   s->short_clips.clear();
   // Clips of at most this many feature frames go to ScoreShortClips.
   const double short_frames =
-      head > 0 ? static_cast<double>(o.short_clip_ratio) *
+      head > 0 ? s->short_ratio *
                      (q.intervals[q.count - 1].end - q.intervals[0].start)
                : -1.0;
   TwoLevelOptions& tl = s->match_options;

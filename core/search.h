@@ -127,11 +127,23 @@ struct SearchOptions {
   // database has no sketches): a query with nothing close brings hundreds
   // of short clips within a few per cent of each other, whose DTW barely
   // abandons (845 of them, 37 M cells, for an 800-frame dance at 10 M).
-  int short_clip_max = 32;
+  int short_clip_max = 24;
   // ... and short_route more short clips join those candidates: the closest
   // by the sketch route's distance past what the route sends to matching
   // (they skip level 2, so each costs only its ShortClipEstimate). 0 = none.
   int short_route = 0;
+  // Both grow with the library, as the sketch route's share does, keyed on
+  // `clips`, the motions the route sketched for this query (matched as
+  // clips; 0 where the route does not run): the route at least
+  // ceil(short_route_share x clips) (ShortRoute), and the ratio
+  // short_clip_ratio x sqrt(clips / short_scale_clips) where that is more,
+  // at most twice short_clip_ratio (ShortClipRatio). At the defaults 1.27 M
+  // frames (~8,400 clips) keep ratio 0.1 with a route of ~63, 10 M frames
+  // (~68,700 clips) get ratio 0.2 and a route of ~515 (docs/design.md,
+  // "Short clips"). short_route_share 0 = exactly short_route;
+  // short_scale_clips 0 = exactly short_clip_ratio.
+  float short_route_share = 0.0075f;
+  int short_scale_clips = 10000;
   // How candidates are matched (two-level) and what a DTW step costs:
   //   - eq. 9: Sim' = w_d * Sim + w_i * sum over matched intervals of
   //     speed_ratio * weighted arc distance, per-track weights omega in
@@ -201,6 +213,26 @@ struct SearchOptions {
         std::ceil(static_cast<double>(refine_share) * std::max(0, candidates));
     return static_cast<int>(std::min<double>(
         std::max(refine_top, refine_max), std::max<double>(refine_top, grown)));
+  }
+
+  // The short-clip ratio for a query whose sketch route sketched `clips`
+  // motions (see short_scale_clips).
+  double ShortClipRatio(size_t clips) const {
+    const double r = short_clip_ratio;
+    if (short_scale_clips <= 0 ||
+        clips <= static_cast<size_t>(short_scale_clips))
+      return r;
+    return r * std::min(2.0, std::sqrt(static_cast<double>(clips) /
+                                       short_scale_clips));
+  }
+  // The short route for a query whose sketch route sketched `clips` motions
+  // (see short_route_share).
+  size_t ShortRoute(size_t clips) const {
+    const size_t fixed = static_cast<size_t>(std::max(0, short_route));
+    if (!(short_route_share > 0)) return fixed;
+    return std::max(
+        fixed, static_cast<size_t>(
+                   std::ceil(static_cast<double>(short_route_share) * clips)));
   }
 
   // True when a database motion of motion_frames is matched as a whole
@@ -315,6 +347,8 @@ struct SearchScratch {
   std::vector<std::pair<float, int>> sketched;  // (sketch distance, motion)
   std::vector<Hit> hits;
   std::vector<int> short_clips;  // candidates for ScoreShortClips
+  // SearchOptions::ShortClipRatio of this query's sketch route.
+  double short_ratio = 0;
   std::vector<std::pair<float, int>> short_order;  // (estimate, motion)
   std::vector<float> query_means;  // the query's rows for the estimate
   // Level-1 paths of the finished two-level matches, for the re-ranked

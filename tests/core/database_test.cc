@@ -163,6 +163,49 @@ TEST(SearchOptions, HeadSizeGrowsWithTheCandidatesBetweenTopAndMax) {
             SearchOptions::Live().refine_top);
 }
 
+// The short route: short_route, grown to ceil(short_route_share x the clips
+// sketched); the short-clip ratio: short_clip_ratio, x sqrt(clips /
+// short_scale_clips) past that many clips, at most x 2 (hand-computed).
+TEST(SearchOptions, ShortRouteAndRatioGrowWithTheClipsSketched) {
+  SearchOptions o;
+  o.short_route = 0;
+  o.short_route_share = 0.01f;
+  EXPECT_EQ(o.ShortRoute(0), 0u);
+  EXPECT_EQ(o.ShortRoute(50), 1u);       // ceil(0.5)
+  EXPECT_EQ(o.ShortRoute(8450), 85u);    // ceil(84.5)
+  EXPECT_EQ(o.ShortRoute(68650), 687u);  // ceil(686.5)
+  o.short_route = 100;                   // at least short_route
+  EXPECT_EQ(o.ShortRoute(8450), 100u);
+  EXPECT_EQ(o.ShortRoute(68650), 687u);
+  o.short_route_share = 0;  // exactly short_route
+  EXPECT_EQ(o.ShortRoute(68650), 100u);
+
+  o.short_clip_ratio = 0.1f;
+  o.short_scale_clips = 10000;
+  const double r = 0.1f;
+  EXPECT_DOUBLE_EQ(o.ShortClipRatio(0), r);
+  EXPECT_DOUBLE_EQ(o.ShortClipRatio(8400), r);
+  EXPECT_DOUBLE_EQ(o.ShortClipRatio(10000), r);
+  EXPECT_DOUBLE_EQ(o.ShortClipRatio(22500), 1.5 * r);  // sqrt(2.25)
+  EXPECT_DOUBLE_EQ(o.ShortClipRatio(40000), 2 * r);    // sqrt(4)
+  EXPECT_DOUBLE_EQ(o.ShortClipRatio(68663), 2 * r);    // sqrt(6.87), capped
+  o.short_scale_clips = 0;                             // fixed
+  EXPECT_DOUBLE_EQ(o.ShortClipRatio(68663), r);
+  o.short_scale_clips = 10000;
+  o.short_clip_ratio = 0;  // off stays off
+  EXPECT_DOUBLE_EQ(o.ShortClipRatio(68663), 0.0);
+  EXPECT_DOUBLE_EQ(SearchOptions::Live().ShortClipRatio(68663), 0.0);
+
+  o.short_route_share = -1;
+  std::string error;
+  EXPECT_FALSE(o.IsValid(&error));
+  EXPECT_NE(error.find("short_route_share"), std::string::npos) << error;
+  o.short_route_share = 0;
+  o.short_scale_clips = -1;
+  EXPECT_FALSE(o.IsValid(&error));
+  EXPECT_NE(error.find("short_scale_clips"), std::string::npos) << error;
+}
+
 // A grown head re-ranks a prefix of level 2's order, so it ranks exactly as
 // the fixed head of the same size (refine_share 0, refine_top = that size),
 // and its size is HeadSize of the candidates found (computed here by hand).

@@ -102,6 +102,13 @@ void SearchFlags::Register(Flags* flags, bool tuning) {
                 "... from the tree's and the route's candidates and this "
                 "many more short clips, closest by the route's sketch "
                 "distance (0 = none)");
+  flags->AddFloat("short-route-share", &o.short_route_share,
+                  "... or, where more, this share of the clips sketched (0 = "
+                  "exactly --short-route)");
+  flags->AddInt("short-scale-clips", &o.short_scale_clips,
+                "past this many clips sketched, the short-clip ratio grows "
+                "with their square root, up to twice --short-clip-ratio (0 = "
+                "fixed)");
   flags->AddFloat("value-weight", &o.match.value_weight,
                   "level-1 value term weight");
   flags->AddFloat("frame-warp-penalty", &o.match.frame_warp_penalty,
