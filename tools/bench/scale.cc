@@ -927,6 +927,8 @@ void WriteQueryJson(BenchContext* ctx, const char* workload, const char* fs,
                 {"short_clip_ratio", JsonNumber(r.options.short_clip_ratio)},
                 {"short_clip_max", r.options.short_clip_max},
                 {"short_route", r.options.short_route},
+                {"short_route_share", JsonNumber(r.options.short_route_share)},
+                {"short_scale_clips", r.options.short_scale_clips},
                 {"corridor_intervals", r.options.match.corridor_intervals}});
 }
 
