@@ -31,7 +31,7 @@
 //              window is also searched as a clip (clip_ratio), and that
 //              answer published when it is as close: the motion is
 //              complete. With a history longer than the window (serve's
-//              --anchored-max 8), a motion longer than the window is
+//              --anchored-max 8, opt-in), a motion longer than the window is
 //              searched whole as well, and that run published
 //              (anchored_run).
 // The published window is the one searched: its start is what the MatchSet's
@@ -72,12 +72,14 @@ bool ParseWindowMode(const std::string& name, WindowMode* out);
 const char* WindowModeName(WindowMode mode);
 
 // The history `serve` gives a session's analyser by default
-// (LiveAnalyzerOptions::history_seconds, --anchored-max): 8 s (0 before),
-// so that an anchored run longer than the window is searched whole
-// (LiveWindowOptions::anchored_run; replays, seeds 1-5, end-of-clip summed
-// 3.924 -> 3.987, docs/design.md "Long takes: the anchored run"). The
-// analyser's own default stays 0 (the window is the limit).
-inline constexpr double kServeAnchoredHistorySeconds = 8;
+// (LiveAnalyzerOptions::history_seconds, --anchored-max): 0, the window is
+// the limit. With 8 (`--anchored-max 8`) an anchored run longer than the
+// window is also searched whole (LiveWindowOptions::anchored_run; replays,
+// seeds 1-5, end-of-clip summed 3.924 -> 3.987), but lock step at 32
+// sessions then adds 3.77-3.90 ms of p99 over the floor against 2.14-2.28
+// (its searches of up to 8 s): opt-in, docs/design.md "Long takes: the
+// anchored run".
+inline constexpr double kServeAnchoredHistorySeconds = 0;
 
 struct LiveWindowOptions {
   WindowMode mode = WindowMode::kAnchored;

@@ -414,7 +414,7 @@ TEST(LiveMatcher, ClipAnswerPublishesTheWholeTakeMatchWhenItIsAsClose) {
 TEST(LiveMatcher, AnchoredRunPublishesTheWholeRunPastTheWindow) {
   LiveWindowOptions defaults;
   EXPECT_EQ(defaults.anchored_run, 2);
-  EXPECT_EQ(kServeAnchoredHistorySeconds, 8.0);
+  EXPECT_EQ(kServeAnchoredHistorySeconds, 0.0);  // opt-in: --anchored-max
   EXPECT_EQ(LiveAnalyzerOptions().history_seconds, 0.0);
   const Database& db = Library();
   const BodyMotion body = Body(kDeposit);

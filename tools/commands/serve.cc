@@ -102,7 +102,8 @@ void RegisterServeFlags(Flags* flags_ptr, ServeFlags* f) {
   flags.AddDouble("anchored-max", &o.sessions.analyzer.history_seconds,
                   "anchored: the run from where the current motion began "
                   "is searched up to this many seconds back ("
-                  "see --anchored-run; 0: --window)");
+                  "see --anchored-run; 0, the default: --window; 8 names "
+                  "long takes better at more search, docs/design.md)");
   flags.AddDouble("rate", &o.match_rate_hz,
                   "periodic MatchSets per session per second between "
                   "interval closes (0: only on closes)");
