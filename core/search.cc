@@ -391,7 +391,10 @@ void ScoreSketches(const Database& db, const MotionView& query,
 void AddSketchCandidates(const Database& db, const MotionView& query,
                          const SearchOptions& o, SearchScratch* s,
                          SearchStats* stats) {
-  s->short_ratio = o.short_clip_ratio;
+  // The query's span in feature frames, which the short-clip ratio scales.
+  const double span =
+      query.intervals[query.num_intervals() - 1].end - query.intervals[0].start;
+  s->short_frames = o.short_clip_ratio * span;
   if (o.sketch_candidates <= 0) return;
   // At least as many as the route keeps (the share of every motion, not
   // only of the clips): the sketch DTW may abandon past the keep_bound-th
@@ -410,7 +413,7 @@ void AddSketchCandidates(const Database& db, const MotionView& query,
   stats->cells += cells;
   stats->cell_dims += cells * d;
   if (s->sketched.empty()) return;
-  s->short_ratio = o.ShortClipRatio(clips);
+  s->short_frames = o.ShortClipRatio(clips) * span;
   // A share of the clips sketched, abandoned ones included.
   size_t share = static_cast<size_t>(
       std::ceil(static_cast<double>(o.sketch_share) * clips));
@@ -442,13 +445,11 @@ void AddSketchCandidates(const Database& db, const MotionView& query,
   };
   for (size_t k = 0; k < keep; ++k) add(s->sketched[k].second);
   const size_t route = o.ShortRoute(clips);
-  if (route == 0 || !(s->short_ratio > 0) || keep >= s->sketched.size()) {
+  if (route == 0 || !(s->short_frames > 0) || keep >= s->sketched.size()) {
     return;
   }
   // SearchOptions::short_route: the closest short clips past the keep.
-  const double short_frames =
-      s->short_ratio * (query.intervals[query.num_intervals() - 1].end -
-                        query.intervals[0].start);
+  const double short_frames = s->short_frames;
   const auto rest =
       std::partition(s->sketched.begin() + keep, s->sketched.end(),
                      [&](const std::pair<float, int>& e) {
@@ -530,10 +531,7 @@ void RankByTwoLevel(const Database& db, const IntervalView& q,
   s->kept.Reset(keep);
   s->short_clips.clear();
   // Clips of at most this many feature frames go to ScoreShortClips.
-  const double short_frames =
-      head > 0 ? s->short_ratio *
-                     (q.intervals[q.count - 1].end - q.intervals[0].start)
-               : -1.0;
+  const double short_frames = head > 0 ? s->short_frames : -1.0;
   TwoLevelOptions& tl = s->match_options;
   tl = o.match;
   const int qframes = q.intervals[q.count - 1].end - q.intervals[0].start;

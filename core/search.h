@@ -347,8 +347,9 @@ struct SearchScratch {
   std::vector<std::pair<float, int>> sketched;  // (sketch distance, motion)
   std::vector<Hit> hits;
   std::vector<int> short_clips;  // candidates for ScoreShortClips
-  // SearchOptions::ShortClipRatio of this query's sketch route.
-  double short_ratio = 0;
+  // Candidate clips of at most this many feature frames are short for this
+  // query: SearchOptions::ShortClipRatio of its sketch route x its span.
+  double short_frames = 0;
   std::vector<std::pair<float, int>> short_order;  // (estimate, motion)
   std::vector<float> query_means;  // the query's rows for the estimate
   // Level-1 paths of the finished two-level matches, for the re-ranked

@@ -159,7 +159,7 @@ int LiveMatcher::AnchoredWindow(const LiveAnalyzer& a,
                      a.feature_frames() - state.anchor > window_frames;
   const bool held = state.anchor >= a.HistoryStart();
   *run_held = options_.anchored_run > 0 && older && held;
-  const bool grow = older && held && !options_.anchored_run > 0;
+  const bool grow = older && held && options_.anchored_run == 0;
   int from = grow ? state.anchor : std::max(state.anchor, fixed);
   *at_anchor = !older || grow;
   if (from != fixed) {

@@ -621,22 +621,19 @@ bool Service::PrepareMatch(Session* s, int closed, bool final_request,
         period_us_ > 0 ? now + static_cast<int64_t>(s->phase * period_us_)
                        : std::numeric_limits<int64_t>::max();
   }
+  // On the session's own frame clock, so that the frames a MatchSet
+  // describes do not depend on arrival jitter (the replay of `eval
+  // --protocol performance --perform-inprocess` does the same).
+  const double frame = static_cast<double>(s->analyzer->source_frames());
+  const double spread_frames =
+      s->phase * options_.interval_spread_seconds * s->fps;
   if (closed > 0) {
-    if (!s->want_interval) {
-      // On the session's own frame clock, so that the frames a MatchSet
-      // describes do not depend on arrival jitter (the replay of `eval
-      // --protocol performance --perform-inprocess` does the same).
-      s->interval_due_frame =
-          static_cast<double>(s->analyzer->source_frames()) +
-          s->phase * options_.interval_spread_seconds * s->fps;
-    }
+    if (!s->want_interval) s->interval_due_frame = frame + spread_frames;
     s->want_interval = true;
   }
   // An interval close waits for its spread (0: none) unless the drain asks.
   const bool interval_due =
-      s->want_interval && (static_cast<double>(s->analyzer->source_frames()) >=
-                               s->interval_due_frame ||
-                           final_request);
+      s->want_interval && (frame >= s->interval_due_frame || final_request);
   const bool periodic_due = period_us_ > 0 && now >= s->next_periodic_us;
   const bool final_due = final_request && s->analyzed_seq != s->matched_seq;
   if (periodic_due) {
@@ -663,13 +660,8 @@ bool Service::PrepareMatch(Session* s, int closed, bool final_request,
     // interval_max_seconds, before the minimum window), so the close waits
     // for its spread again, counted from this frame.
     s->interval_short = false;
-    s->interval_due_frame =
-        static_cast<double>(s->analyzer->source_frames()) +
-        s->phase * options_.interval_spread_seconds * s->fps;
-    if (static_cast<double>(s->analyzer->source_frames()) <
-        s->interval_due_frame) {
-      return false;
-    }
+    s->interval_due_frame = frame + spread_frames;
+    if (frame < s->interval_due_frame) return false;
   }
   s->interval_short = false;
   if (closed > 1) {

@@ -467,7 +467,9 @@ TEST(LiveMatcher, AnchoredRunPublishesTheWholeRunPastTheWindow) {
         EXPECT_EQ(hits[i].score, direct[i].score) << mode << " " << f;
       }
     }
-    if (mode != 1) EXPECT_GT(past, 0) << mode;
+    if (mode != 1) {
+      EXPECT_GT(past, 0) << mode;
+    }
   }
   std::string error;
   LiveWindowOptions bad;
