@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <vector>
 
 #include "core/distance.h"
 
@@ -127,67 +126,6 @@ float SketchDtwDistance(const float* query_sketch, int query_frames,
   }
   const float result = prev[K - 1] / static_cast<float>(query_frames);
   return result > abandon_above ? kInf : result;
-}
-
-float ClipDtwDistance(SeqView query, SeqView clip, float warp_penalty,
-                      float abandon_above, DtwScratch* scratch,
-                      int64_t* cells) {
-  constexpr float kInf = std::numeric_limits<float>::infinity();
-  const int n = query.length, m = clip.length, d = query.dims;
-  // The clip's frames transposed (d x padded, zero columns past m) for
-  // SquaredL2Block, and kL2BlockRows query rows' costs at a time.
-  const int padded =
-      (m + kL2BlockColumns - 1) / kL2BlockColumns * kL2BlockColumns;
-  std::vector<float>& yt = scratch->lower;
-  std::vector<float>& block = scratch->upper;
-  yt.assign(static_cast<size_t>(d) * padded, 0.0f);
-  for (int j = 0; j < m; ++j) {
-    const float* f = clip.frame(j);
-    for (int k = 0; k < d; ++k) yt[static_cast<size_t>(k) * padded + j] = f[k];
-  }
-  block.resize(static_cast<size_t>(kL2BlockRows) * padded);
-  const size_t width = static_cast<size_t>(m) + 1;
-  if (scratch->row0.size() < width) scratch->row0.resize(width);
-  if (scratch->row1.size() < width) scratch->row1.resize(width);
-  float* prev = scratch->row0.data();
-  float* curr = scratch->row1.data();
-  // Row -1: only the corner D(-1, -1) = 0 is reachable. Index j + 1 holds
-  // column j, index 0 column -1.
-  prev[0] = 0;
-  std::fill(prev + 1, prev + m + 1, kInf);
-  const double bound = abandon_above;
-  int64_t computed = 0;
-  for (int i0 = 0; i0 < n; i0 += kL2BlockRows) {
-    const int rows = std::min(kL2BlockRows, n - i0);
-    SquaredL2Block(query.frame(i0), rows, yt.data(), padded, d, block.data());
-    for (int r = 0; r < rows; ++r) {
-      const int i = i0 + r;
-      const float* cost = block.data() + static_cast<size_t>(r) * padded;
-      curr[0] = kInf;
-      // The steps still to take past (i, j): |(n - 1 - i) - (m - 1 - j)| of
-      // them non-diagonal at least.
-      const int rows_left = n - 1 - i;
-      float row_min = kInf;
-      for (int j = 0; j < m; ++j) {
-        float best = prev[j];
-        if (prev[j + 1] + warp_penalty < best)
-          best = prev[j + 1] + warp_penalty;
-        if (curr[j] + warp_penalty < best) best = curr[j] + warp_penalty;
-        const float value = cost[j] + best;
-        curr[j + 1] = value;
-        const int detour = std::abs(rows_left - (m - 1 - j));
-        row_min = std::min(row_min, value + warp_penalty * detour);
-      }
-      computed += m;
-      std::swap(prev, curr);
-      if (static_cast<double>(row_min) > bound) {
-        if (cells != nullptr) *cells += computed;
-        return kInf;
-      }
-    }
-  }
-  if (cells != nullptr) *cells += computed;
-  return static_cast<double>(prev[m]) > bound ? kInf : prev[m];
 }
 
 }  // namespace kinematch

@@ -83,25 +83,6 @@ float SketchDtwDistance(const float* query_sketch, int query_frames,
                         float warp_penalty, float abandon_above,
                         int* rows = nullptr);
 
-// Whole-clip DTW of `query` (rows) against `clip` (columns), both ends
-// aligned, squared L2 cells and `warp_penalty` per non-diagonal step: the raw
-// path cost, DtwDistance's with no band and no normalisation to the rounding
-// of the cells (they come from SquaredL2Block, four query rows against the
-// whole clip at a time; the recurrence is the same), for exhaustive search's
-// clip scores of short clips (SearchOptions::short_clip_ratio). It abandons
-// earlier: from
-// cell (i, j) any path to the corner still takes at least |(n - 1 - i) -
-// (m - 1 - j)| non-diagonal steps, so once every cell of a row plus that
-// charge exceeds abandon_above, nothing is (costs and penalties >= 0). It
-// returns +inf whenever the cost exceeds abandon_above, the cost otherwise. For
-// a clip much shorter than the query the charge is the |n - m| held frames that
-// DtwDistance's row minima see only at the end. *cells (if not null) += the
-// distance cells computed. REQUIRES: query.dims == clip.dims, both lengths > 0,
-// warp_penalty >= 0.
-float ClipDtwDistance(SeqView query, SeqView clip, float warp_penalty,
-                      float abandon_above, DtwScratch* scratch,
-                      int64_t* cells = nullptr);
-
 }  // namespace kinematch
 
 #endif  // KINEMATCH_CORE_CLIP_SKETCH_H_

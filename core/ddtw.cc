@@ -69,18 +69,84 @@ void GrowDpRows(DtwScratch* scratch, size_t width) {
   }
 }
 
+// The last DP row that RunDp leaves: cumulative costs, and the path lengths
+// and start columns when it tracks them (nullptr otherwise).
+struct DpRow {
+  const float* cost = nullptr;
+  const int* len = nullptr;
+  const int* start = nullptr;
+};
+
+// Where RunDp's local costs c(i, j) = |a_i - b_j|^2 come from. It calls
+// Row(i) for i = 0, 1, ... in order, then Cell(j) for that row's columns.
+//
+// FrameCosts: one SquaredL2 per cell, when the cell is needed (DtwDistance,
+// the subsequence DP).
+class FrameCosts {
+ public:
+  FrameCosts(SeqView a, SeqView b) : a_(a), b_(b) {}
+  void Row(int i) { x_ = a_.frame(i); }
+  float Cell(int j) const { return SquaredDistance(x_, b_.frame(j), a_.dims); }
+
+ private:
+  SeqView a_, b_;
+  const float* x_ = nullptr;
+};
+
+// BlockCosts: kL2BlockRows rows of `a` against every frame of `b` at a time
+// (SquaredL2Block on b transposed, d x padded with zero columns past its
+// end, in scratch->clip_t); every column of every row (ClipDtwDistance).
+class BlockCosts {
+ public:
+  BlockCosts(SeqView a, SeqView b, DtwScratch* scratch)
+      : a_(a),
+        padded_((b.length + kL2BlockColumns - 1) / kL2BlockColumns *
+                kL2BlockColumns) {
+    std::vector<float>& yt = scratch->clip_t;
+    yt.assign(static_cast<size_t>(a.dims) * padded_, 0.0f);
+    for (int j = 0; j < b.length; ++j) {
+      const float* f = b.frame(j);
+      for (int k = 0; k < a.dims; ++k) {
+        yt[static_cast<size_t>(k) * padded_ + j] = f[k];
+      }
+    }
+    scratch->cost_block.resize(static_cast<size_t>(kL2BlockRows) * padded_);
+    yt_ = yt.data();
+    block_ = scratch->cost_block.data();
+  }
+  void Row(int i) {
+    const int r = i % kL2BlockRows;
+    if (r == 0) {
+      SquaredL2Block(a_.frame(i), std::min(kL2BlockRows, a_.length - i), yt_,
+                     padded_, a_.dims, block_);
+    }
+    row_ = block_ + static_cast<size_t>(r) * padded_;
+  }
+  float Cell(int j) const { return row_[j]; }
+
+ private:
+  SeqView a_;
+  int padded_;
+  const float* yt_;
+  float* block_;
+  const float* row_ = nullptr;
+};
+
 // The DTW recurrence over rows of `a` (i) and columns of `b` (j), two rows of
-// storage. Storage index j + 1 holds column j; index 0 is column -1 (a
-// sentinel). kLen tracks the path length, kSub runs the subsequence variant
-// (open begin/end along b, no band). Returns false when abandoned; otherwise
-// the last row is left in *last_cost (and *last_len, *last_start).
-template <bool kLen, bool kSub>
-bool RunDp(SeqView a, SeqView b, int w, double abandon_raw, DtwScratch* scratch,
-           DtwStats* stats, const float** last_cost, const int** last_len,
-           const int** last_start, float warp_penalty) {
+// storage, local costs from `costs`. Storage index j + 1 holds column j;
+// index 0 is column -1 (a sentinel). kLen tracks the path length, kSub runs
+// the subsequence variant (open begin/end along b, no band). It abandons
+// once a row's minimum exceeds abandon_raw; with kHeld (full DTW only) a
+// cell (i, j) counts with the warp_penalty of the |(m - 1 - i) - (n - 1 - j)|
+// non-diagonal steps any path from it to the corner still takes. Returns
+// false when abandoned; otherwise the last row is left in *last.
+template <bool kLen, bool kSub, bool kHeld, class Costs>
+bool RunDp(SeqView a, SeqView b, int w, double abandon_raw, Costs* costs,
+           DtwScratch* scratch, DtwStats* stats, DpRow* last,
+           float warp_penalty) {
+  static_assert(!(kSub && kHeld), "the held-frame charge is for full DTW");
   const int m = a.length;
   const int n = b.length;
-  const int dims = a.dims;
   GrowDpRows<kLen, kSub>(scratch, static_cast<size_t>(n) + 2);
   float* prev = scratch->row0.data();
   float* curr = scratch->row1.data();
@@ -93,10 +159,10 @@ bool RunDp(SeqView a, SeqView b, int w, double abandon_raw, DtwScratch* scratch,
   int first_row = 0;
   if (kSub) {
     // Row 0: every column may start a window, D(0, j) = c(0, j).
-    const float* q = a.frame(0);
+    costs->Row(0);
     prev[0] = kInf;  // column -1 of row 0
     for (int j = 0; j < n; ++j) {
-      prev[j + 1] = SquaredDistance(q, b.frame(j), dims);
+      prev[j + 1] = costs->Cell(j);
       if (kLen) prev_len[j + 1] = 1;
       prev_start[j + 1] = j;
     }
@@ -118,11 +184,12 @@ bool RunDp(SeqView a, SeqView b, int w, double abandon_raw, DtwScratch* scratch,
   for (int i = first_row; i < m; ++i) {
     const int jlo = kSub ? 0 : std::max(0, i - w);
     const int jhi = kSub ? n - 1 : std::min(n - 1, i + w);
-    const float* x = a.frame(i);
+    costs->Row(i);
     curr[jlo] = kInf;  // column jlo - 1
+    const int rows_left = m - 1 - i;
     float row_min = kInf;
     for (int j = jlo; j <= jhi; ++j) {
-      const float cost = SquaredDistance(x, b.frame(j), dims);
+      const float cost = costs->Cell(j);
       // Predecessors: diagonal (i-1, j-1), vertical (i-1, j), horizontal
       // (i, j-1); ties prefer that order.
       float best = prev[j];
@@ -147,7 +214,12 @@ bool RunDp(SeqView a, SeqView b, int w, double abandon_raw, DtwScratch* scratch,
                             : pick == 1 ? prev_start[j + 1]
                                         : curr_start[j];
       }
-      row_min = std::min(row_min, value);
+      if (kHeld) {
+        const int detour = std::abs(rows_left - (n - 1 - j));
+        row_min = std::min(row_min, value + warp_penalty * detour);
+      } else {
+        row_min = std::min(row_min, value);
+      }
     }
     if (jhi + 1 < n) curr[jhi + 2] = kInf;  // column jhi + 1, read next row
     cells += jhi - jlo + 1;
@@ -160,19 +232,11 @@ bool RunDp(SeqView a, SeqView b, int w, double abandon_raw, DtwScratch* scratch,
     }
   }
   if (stats) stats->cells += cells;
-  *last_cost = prev + 1;
-  if (kLen) *last_len = prev_len + 1;
-  if (kSub) *last_start = prev_start + 1;
+  last->cost = prev + 1;
+  if (kLen) last->len = prev_len + 1;
+  if (kSub) last->start = prev_start + 1;
   return true;
 }
-
-// The last DP row that RunDp leaves: cumulative costs, and the path lengths
-// and start columns when it tracks them (nullptr otherwise).
-struct DpRow {
-  const float* cost = nullptr;
-  const int* len = nullptr;
-  const int* start = nullptr;
-};
 
 // A raw path cost divided as `normalization` says, for a path of `path_len`
 // cells between `m` query frames and `cols` series frames.
@@ -207,12 +271,13 @@ bool RunDpFor(const DtwOptions& options, SeqView a, SeqView b, int w,
               DpRow* row) {
   const double abandon_raw = AbandonThreshold(abandon_above, a.length, b.length,
                                               options.normalization);
+  FrameCosts costs(a, b);
   const bool done =
       options.normalization == DtwNormalization::kPathLength
-          ? RunDp<true, kSub>(a, b, w, abandon_raw, scratch, stats, &row->cost,
-                              &row->len, &row->start, options.warp_penalty)
-          : RunDp<false, kSub>(a, b, w, abandon_raw, scratch, stats, &row->cost,
-                               &row->len, &row->start, options.warp_penalty);
+          ? RunDp<true, kSub, false>(a, b, w, abandon_raw, &costs, scratch,
+                                     stats, row, options.warp_penalty)
+          : RunDp<false, kSub, false>(a, b, w, abandon_raw, &costs, scratch,
+                                      stats, row, options.warp_penalty);
   if (!done && stats) ++stats->abandoned;
   return done;
 }
@@ -323,6 +388,21 @@ float DdtwDistance(SeqView a, SeqView b, const DtwOptions& options,
   return DtwDistance(SeqView{scratch->deriv_a.data(), a.length, a.dims},
                      SeqView{scratch->deriv_b.data(), b.length, b.dims},
                      options, scratch, abandon_above, stats);
+}
+
+float ClipDtwDistance(SeqView query, SeqView clip, float warp_penalty,
+                      float abandon_above, DtwScratch* scratch,
+                      int64_t* cells) {
+  const int n = query.length, m = clip.length;
+  BlockCosts costs(query, clip, scratch);
+  DtwStats stats;
+  DpRow row;
+  const bool done =
+      RunDp<false, false, true>(query, clip, std::max(n, m), abandon_above,
+                                &costs, scratch, &stats, &row, warp_penalty);
+  if (cells != nullptr) *cells += stats.cells;
+  if (!done || row.cost[m - 1] > abandon_above) return kInf;
+  return row.cost[m - 1];
 }
 
 SubsequenceMatch BestSubsequence(SeqView query, SeqView series,

@@ -82,6 +82,8 @@ struct DtwScratch {
   std::vector<int> start0, start1;  // window start, subsequence only
   std::vector<float> deriv_a, deriv_b;
   std::vector<float> lower, upper;  // LB_Keogh envelope
+  std::vector<float> clip_t;        // ClipDtwDistance: the clip transposed
+  std::vector<float> cost_block;    // ClipDtwDistance: a block of cell rows
   std::vector<float> end_cost;      // subsequence, per end column
   std::vector<int> end_start, end_len;
 };
@@ -111,6 +113,26 @@ float DtwDistance(SeqView a, SeqView b, const DtwOptions& options,
 // DTW of the derivative transforms of a and b.
 float DdtwDistance(SeqView a, SeqView b, const DtwOptions& options,
                    DtwScratch* scratch, float abandon_above, DtwStats* stats);
+
+// Whole-clip DTW for exhaustive search's clip scores of short clips
+// (SearchOptions::short_clip_ratio): DtwDistance's recurrence with no band
+// and no normalisation, `query` (n frames) the rows, `clip` (m frames) the
+// columns, returning the raw path cost. Two things differ, both for speed:
+//   - the cells come from SquaredL2Block, four query rows against the whole
+//     clip at a time, so the result equals DtwDistance's to the rounding of
+//     the cells (one fused multiply-add per term, summed in order);
+//   - it abandons earlier: from cell (i, j) any path to the corner still
+//     takes at least |(n - 1 - i) - (m - 1 - j)| non-diagonal steps, so once
+//     every cell of a row plus that charge exceeds abandon_above, nothing is
+//     below it (costs and penalties >= 0). For a clip much shorter than the
+//     query the charge is the |n - m| held frames that DtwDistance's row
+//     minima see only at the end.
+// Returns +inf whenever the cost exceeds abandon_above, the cost otherwise.
+// *cells (if not null) += the distance cells computed.
+// REQUIRES: query.dims == clip.dims, both lengths > 0, warp_penalty >= 0.
+float ClipDtwDistance(SeqView query, SeqView clip, float warp_penalty,
+                      float abandon_above, DtwScratch* scratch,
+                      int64_t* cells = nullptr);
 
 // The best-matching window series[start, end) for the whole query.
 struct SubsequenceMatch {

@@ -1,4 +1,5 @@
-// tests/core/ddtw_test.cc: DTW / DDTW against a plain full-matrix reference.
+// tests/core/ddtw_test.cc: DTW / DDTW (and ClipDtwDistance) against a plain
+// full-matrix reference.
 
 #include "core/ddtw.h"
 
@@ -45,8 +46,10 @@ Seq RandomSeq(int length, int dims, std::mt19937* rng) {
 }
 
 // The reference: a plain (m+1) x (n+1) matrix, band |i - j| <= w (w < 0 =
-// none), ties diagonal > vertical > horizontal, like the kernel.
-float NaiveDtw(SeqView a, SeqView b, int w, DtwNormalization norm) {
+// none), `warp_penalty` added to a vertical or horizontal step, ties
+// diagonal > vertical > horizontal, like the kernel.
+float NaiveDtw(SeqView a, SeqView b, int w, DtwNormalization norm,
+               float warp_penalty = 0) {
   const int m = a.length, n = b.length;
   std::vector<std::vector<float>> D(m + 1, std::vector<float>(n + 1, kInf));
   std::vector<std::vector<int>> L(m + 1, std::vector<int>(n + 1, 0));
@@ -62,12 +65,12 @@ float NaiveDtw(SeqView a, SeqView b, int w, DtwNormalization norm) {
       }
       float best = D[i - 1][j - 1];
       int len = L[i - 1][j - 1];
-      if (D[i - 1][j] < best) {
-        best = D[i - 1][j];
+      if (D[i - 1][j] + warp_penalty < best) {
+        best = D[i - 1][j] + warp_penalty;
         len = L[i - 1][j];
       }
-      if (D[i][j - 1] < best) {
-        best = D[i][j - 1];
+      if (D[i][j - 1] + warp_penalty < best) {
+        best = D[i][j - 1] + warp_penalty;
         len = L[i][j - 1];
       }
       D[i][j] = cost + best;
@@ -455,6 +458,84 @@ TEST(DtwOptions, Validation) {
   EXPECT_FALSE(error.empty());
   o.band_fraction = std::numeric_limits<double>::infinity();
   EXPECT_FALSE(o.IsValid(&error));
+}
+
+// ClipDtwDistance and DtwDistance (no band, no normalisation), which share
+// one recurrence, against the full-matrix reference with a warp penalty: the
+// same cost to rounding when they run to the end, ClipDtwDistance +inf only
+// when that cost exceeds the bound, and never above the bound otherwise; its
+// held-frame charge abandons no later than DtwDistance's row minima, and
+// somewhere earlier. Random sequences, clips from 1 frame to longer than the
+// query.
+TEST(ClipDtw, EqualsTheReferenceAndAbandonsOnlyAboveTheBound) {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<float> value(-1.0f, 1.0f);
+  const int d = 4;
+  int abandoned_early = 0;
+  for (int trial = 0; trial < 80; ++trial) {
+    const int n = 5 + trial % 37;
+    const int m = 1 + (trial * 7) % 50;
+    std::vector<float> q(static_cast<size_t>(n) * d),
+        c(static_cast<size_t>(m) * d);
+    for (float& x : q) x = value(rng);
+    for (float& x : c) x = value(rng);
+    const SeqView qv{q.data(), n, d}, cv{c.data(), m, d};
+    DtwOptions options;
+    options.warp_penalty = 0.05f * (trial % 5);
+    DtwScratch scratch;
+    const float want =
+        NaiveDtw(qv, cv, -1, DtwNormalization::kNone, options.warp_penalty);
+    // Equal to the rounding of the cells (the block kernel's are fused).
+    const float tol = 1e-5f * std::max(1.0f, want);
+    EXPECT_NEAR(DtwDistance(qv, cv, options, &scratch, kInf, nullptr), want,
+                tol)
+        << trial;
+    int64_t cells = 0;
+    EXPECT_NEAR(
+        ClipDtwDistance(qv, cv, options.warp_penalty, kInf, &scratch, &cells),
+        want, tol)
+        << trial;
+    EXPECT_EQ(cells, static_cast<int64_t>(n) * m);
+    EXPECT_NEAR(
+        ClipDtwDistance(qv, cv, options.warp_penalty, want * 1.001f, &scratch),
+        want, tol)
+        << trial;
+    cells = 0;
+    EXPECT_EQ(ClipDtwDistance(qv, cv, options.warp_penalty, want * 0.999f,
+                              &scratch, &cells),
+              kInf)
+        << trial;
+    EXPECT_LE(cells, static_cast<int64_t>(n) * m);
+    // DtwDistance's row minima abandon no earlier.
+    DtwStats stats;
+    DtwDistance(qv, cv, options, &scratch, want * 0.5f, &stats);
+    int64_t half = 0;
+    ClipDtwDistance(qv, cv, options.warp_penalty, want * 0.5f, &scratch, &half);
+    EXPECT_LE(half, stats.cells) << trial;
+    abandoned_early += half < stats.cells;
+  }
+  // The held-frame charge abandons earlier somewhere.
+  EXPECT_GT(abandoned_early, 0);
+}
+
+// A clip much shorter than the query pays p per held frame: a 3-frame clip
+// equal to the query's first frames, the rest of the query equal to the
+// clip's last frame, costs exactly (n - 3) p; bounds under that floor
+// abandon on the first row.
+TEST(ClipDtw, ShortClipPaysItsHeldFramesAndAbandonsOnTheFloor) {
+  const int n = 20, d = 1;
+  std::vector<float> q(n, 2.0f);
+  q[0] = 0;
+  q[1] = 1;
+  const std::vector<float> c = {0, 1, 2};
+  const SeqView qv{q.data(), n, d}, cv{c.data(), 3, d};
+  const float p = 0.1f;
+  DtwScratch scratch;
+  EXPECT_NEAR(ClipDtwDistance(qv, cv, p, kInf, &scratch), (n - 3) * p, 1e-5);
+  int64_t cells = 0;
+  EXPECT_EQ(ClipDtwDistance(qv, cv, p, (n - 3) * p * 0.9f, &scratch, &cells),
+            kInf);
+  EXPECT_EQ(cells, 3);
 }
 
 }  // namespace
