@@ -958,18 +958,18 @@ void PrintStreamMedians(
 // `bench stream`'s flags.
 struct StreamFlags {
   std::string sessions_list = "1,8,32", root = DefaultDataRoot();
-  double hz = 120, seconds = 10;
+  // What every run shares (--hz, --seconds, --lockstep, --client-process,
+  // --check-sessions, --check-wait, --frames-to, --matches-from), with
+  // StreamSetup's defaults; BenchStream fills in the rest per run.
+  StreamSetup setup;
   // The service's own defaults (stream/service.h).
   double rate = ServiceOptions().match_rate_hz;
   double window = ServiceOptions().sessions.analyzer.window_seconds;
   int workers = ServiceOptions().workers, repeat = 1;
-  bool lockstep = false, client_process = false;
   bool floor = true;
-  bool check_sessions = false;
-  double check_wait = 15;
   std::string serve_exe, serve_args, baseline_exe, baseline_args;
   SearchFlags search{SearchOptions::Live()};
-  std::string shards_list = "1", frames_to, matches_from, curve = "off";
+  std::string shards_list = "1", curve = "off";
   // Parsed by Check().
   std::vector<int> counts, shard_counts;
   std::vector<bool> curve_modes;
@@ -980,12 +980,12 @@ struct StreamFlags {
 };
 
 void StreamFlags::Register(Flags* flags) {
-  flags->AddBool("lockstep", &lockstep,
+  flags->AddBool("lockstep", &setup.lockstep,
                  "every session's frame i is sent at tick i, back to back, "
                  "stamped with one capture time (one capture system for all "
                  "actors); without it sessions are staggered over each "
                  "period, each frame stamped as sent");
-  flags->AddBool("client-process", &client_process,
+  flags->AddBool("client-process", &setup.client_process,
                  "the service is a `kinematch serve` child process (this "
                  "binary, or --serve-exe); this process is only the client");
   flags->AddBool("floor", &floor,
@@ -1008,11 +1008,11 @@ void StreamFlags::Register(Flags* flags) {
                    "extra serve flags for the baseline, space-separated");
   flags->AddInt("repeat", &repeat, "runs of each configuration (medians)");
   flags->AddString(
-      "frames-to", &frames_to,
+      "frames-to", &setup.frames_to,
       "send frames to this endpoint (services run elsewhere, "
       "e.g. tools/scripts/bench_shards.sh; the service columns are then "
       "0)");
-  flags->AddString("matches-from", &matches_from,
+  flags->AddString("matches-from", &setup.matches_from,
                    "with --frames-to: receive MatchSets from this endpoint");
   flags->AddString("sessions", &sessions_list,
                    "session counts, comma-separated");
@@ -1020,21 +1020,21 @@ void StreamFlags::Register(Flags* flags) {
                    "shard counts, comma-separated: N > 1 runs N services "
                    "(--shard i/N) behind two XSUB/XPUB proxies; each session "
                    "count runs with each shard count");
-  flags->AddDouble("hz", &hz, "frames per second per session");
-  flags->AddDouble("seconds", &seconds, "run length per session count");
+  flags->AddDouble("hz", &setup.hz, "frames per second per session");
+  flags->AddDouble("seconds", &setup.seconds, "run length per session count");
   flags->AddDouble("rate", &rate, "periodic MatchSets per session per second");
   flags->AddDouble("window", &window, "sliding window, seconds");
   flags->AddInt("workers", &workers,
                 "worker threads (0: the service's default, one per core less "
                 "one for ingest)");
-  flags->AddBool("check-sessions", &check_sessions,
+  flags->AddBool("check-sessions", &setup.check_sessions,
                  "check that no session's MatchSets or statuses are another's: "
                  "session s sends seqs from (s + 1) x 10^9 + 1, and every "
                  "MatchSet's seq and window and every status's seq must lie "
                  "in its session's range (a line 'sessions check: ... N mixed "
                  "up'); only the run's own MatchSets are timed; frames lost "
                  "come from each session's expiry status");
-  flags->AddDouble("check-wait", &check_wait,
+  flags->AddDouble("check-wait", &setup.check_wait_seconds,
                    "with --check-sessions: seconds to wait after the frames "
                    "for every session's expiry status (the service's "
                    "--idle-timeout and a little)");
@@ -1054,25 +1054,27 @@ std::string StreamFlags::Check() {
   }
   if (shard_counts.empty()) return "--shards is empty";
   const bool one_shard = shard_counts == std::vector<int>{1};
-  if (frames_to.empty() != matches_from.empty()) {
+  if (setup.frames_to.empty() != setup.matches_from.empty()) {
     return "--frames-to and --matches-from go together";
   }
   if (repeat < 1 || repeat > 100) return "--repeat must be in [1, 100]";
-  if (!client_process && (!serve_exe.empty() || !baseline_exe.empty() ||
-                          !serve_args.empty() || !baseline_args.empty())) {
+  if (!setup.client_process &&
+      (!serve_exe.empty() || !baseline_exe.empty() || !serve_args.empty() ||
+       !baseline_args.empty())) {
     return "--serve-exe, --serve-args, --baseline-exe and --baseline-args "
            "need --client-process";
   }
-  if (check_wait < 0 || check_wait > 3600) {
+  if (setup.check_wait_seconds < 0 || setup.check_wait_seconds > 3600) {
     return "--check-wait must be in [0, 3600] seconds";
   }
-  if (client_process && (!one_shard || !frames_to.empty())) {
+  if (setup.client_process && (!one_shard || !setup.frames_to.empty())) {
     return "--client-process runs one serve, no --frames-to";
   }
   if (curve == "off" || curve == "both") curve_modes.push_back(false);
   if (curve == "on" || curve == "both") curve_modes.push_back(true);
   if (curve_modes.empty()) return "--curve must be off, on or both";
-  if (curve != "off" && (!one_shard || !frames_to.empty() || client_process)) {
+  if (curve != "off" &&
+      (!one_shard || !setup.frames_to.empty() || setup.client_process)) {
     return "--curve on/both runs one in-process shard";
   }
   return "";
@@ -1082,7 +1084,7 @@ std::string StreamFlags::Check() {
 // processes (the baseline's first, so each pair runs back to back).
 std::vector<StreamServer> StreamServers(const StreamFlags& f) {
   std::vector<StreamServer> servers;
-  if (!f.client_process) return {{"in-proc", "", {}}};
+  if (!f.setup.client_process) return {{"in-proc", "", {}}};
   // The floor first: each session count's service rows read against it.
   if (f.floor) servers.push_back({"floor", SelfExe(), {}});
   if (!f.baseline_exe.empty()) {
@@ -1115,26 +1117,19 @@ int BenchStream(BenchContext* ctx) {
   std::printf(
       "stream: %zu clips, %.0f Hz, %.0f s per run, window %.1f s, rate %.1f "
       "Hz, %s workers, top %d, max_leaves %d, max_candidates %d, %s, %s\n",
-      clips.size(), f.hz, f.seconds, f.window, f.rate,
+      clips.size(), f.setup.hz, f.setup.seconds, f.window, f.rate,
       f.workers > 0 ? std::to_string(f.workers).c_str() : "default",
       o.search.top_k, o.search.max_leaves, o.search.max_candidates,
-      f.lockstep ? "lock step" : "staggered",
-      f.client_process ? "client process -> serve process (latency: client's "
-                         "CLOCK_MONOTONIC, arrival - capture_time_us)"
-                       : "in process");
+      f.setup.lockstep ? "lock step" : "staggered",
+      f.setup.client_process
+          ? "client process -> serve process (latency: client's "
+            "CLOCK_MONOTONIC, arrival - capture_time_us)"
+          : "in process");
   PrintStreamHeader();
   // runs[count][server][repeat], one shard without CURVE (the medians).
   std::vector<std::vector<std::vector<StreamResult>>> runs(
       f.counts.size(), std::vector<std::vector<StreamResult>>(servers.size()));
-  StreamSetup s;
-  s.hz = f.hz;
-  s.seconds = f.seconds;
-  s.lockstep = f.lockstep;
-  s.check_sessions = f.check_sessions;
-  s.check_wait_seconds = f.check_wait;
-  s.frames_to = f.frames_to;
-  s.matches_from = f.matches_from;
-  s.client_process = f.client_process;
+  StreamSetup s = f.setup;
   s.index_path = ctx->index_path;
   for (size_t c = 0; c < f.counts.size(); ++c) {
     s.sessions = f.counts[c];
