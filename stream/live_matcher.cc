@@ -67,7 +67,8 @@ bool LiveWindowOptions::IsValid(std::string* error) const {
     }
     return false;
   }
-  if (!IntIn(anchored_run, 0, 2, "anchored run", error) ||
+  if (!FiniteNonNegative(clip_warp_penalty, "clip warp penalty", error) ||
+      !IntIn(anchored_run, 0, 2, "anchored run", error) ||
       !IntIn(clip_sketch_candidates, 0, 100000, "clip sketch candidates",
              error)) {
     return false;
@@ -194,6 +195,7 @@ bool LiveMatcher::RunAnswer(const LiveAnalyzer& a, const Database& db,
   }
   std::swap(*window, run_window_);
   m->start = start;
+  last_.route = LastMatch::kRun;
   return true;
 }
 
@@ -201,32 +203,50 @@ bool LiveMatcher::ClipAnswer(const LiveAnalyzer& a, const Database& db,
                              LiveMatchState* state,
                              const AnalyzedMotion& window,
                              std::vector<Hit>* hits, Matched* m) {
-  if (state->clip_skip > 0) {  // the last clip search lost by far
-    --state->clip_skip;
-    return false;
-  }
   const Hit& top = (*hits)[0];
   const double take = db.info(top.motion).source_frames;
+  last_.window_motion = top.motion;
+  last_.window_score = top.score;
+  last_.window_cover = (top.end_frame - top.start_frame) / take;
+  last_.clip_frames = window.seq.num_frames;
+  if (state->clip_skip > 0) {  // the last clip search lost by far
+    --state->clip_skip;
+    last_.clip = LastMatch::kClipBackoff;
+    return false;
+  }
   const double min_frames =
       options_.clip_min_seconds * a.options().analysis.normalize.fps;
-  if (!(top.end_frame - top.start_frame < options_.clip_cover * take) ||
-      window.seq.num_frames < min_frames) {
+  if (!(top.end_frame - top.start_frame < options_.clip_cover * take)) {
+    last_.clip = LastMatch::kClipCovered;
+    return false;
+  }
+  if (window.seq.num_frames < min_frames) {
+    last_.clip = LastMatch::kClipShort;
     return false;
   }
   // Is the motion complete? The same window against whole takes: those
   // no longer than the search's clip_max_ratio x the window matched
   // whole (the clip-sketch candidates among them), longer ones as
-  // windows with their charge (MatchMode::kAuto).
+  // windows with their charge (MatchMode::kAuto), at the clip search's
+  // own warp penalty (clip_warp_penalty).
   const int candidates = search_.sketch_candidates;
   const float share = search_.sketch_share;
   if (options_.clip_sketch_candidates > 0 && candidates > 0) {
     search_.sketch_candidates = options_.clip_sketch_candidates;
     search_.sketch_share = 0;
   }
+  const float warp = search_.match.frame_warp_penalty;
+  if (options_.clip_warp_penalty > 0) {
+    search_.match.frame_warp_penalty = options_.clip_warp_penalty;
+  }
   Search(db, window, top_k_, MatchMode::kAuto, &clip_hits_, m);
+  search_.match.frame_warp_penalty = warp;
   search_.sketch_candidates = candidates;
   search_.sketch_share = share;
+  last_.clip = LastMatch::kClipLost;
   if (clip_hits_.empty()) return false;
+  last_.clip_motion = clip_hits_[0].motion;
+  last_.clip_score = clip_hits_[0].score;
   const double r = clip_hits_[0].score / static_cast<double>(top.score);
   if (options_.clip_backoff > 0 && r > 1) {
     state->clip_skip = static_cast<int>(
@@ -234,6 +254,7 @@ bool LiveMatcher::ClipAnswer(const LiveAnalyzer& a, const Database& db,
   }
   if (clip_hits_[0].score <= options_.clip_ratio * top.score) {
     hits->swap(clip_hits_);
+    last_.clip = LastMatch::kClipWon;
     return true;
   }
   return false;
@@ -353,6 +374,7 @@ void LiveMatcher::MatchAnchored(const LiveAnalyzer& a, const Database& db,
     state->proposals = 0;
     state->clip_skip = 0;
     m.start = best_start;
+    last_.route = LastMatch::kSuffix;
   } else {
     state->anchor_best = std::min(state->anchor_best, anchored);
     m.start = from;
@@ -424,6 +446,7 @@ LiveMatcher::Matched LiveMatcher::Match(
   top_k_ = search.top_k;       // the suffixes of kAnchored go deeper
   match_mode_ = search.match_mode;
   Matched m;
+  last_ = LastMatch();
   const int fixed = a.window_start();  // BuildWindow's, on this frame
   m.start = fixed;
   if (options_.mode == WindowMode::kAnchored) {

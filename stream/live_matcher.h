@@ -164,6 +164,18 @@ struct LiveWindowOptions {
   float clip_cover = 0.5f;
   float clip_min_seconds = 1.5f;
   float clip_backoff = 1.0f;
+  // The clip search's frame_warp_penalty (SearchOptions::match; the
+  // corridor's non-diagonal step and auto's window charge), in place of the
+  // search's own (the live preset's 0.2); 0: the search's. A whole take
+  // performed at another tempo pays for every held or skipped frame; the
+  // best window of a take picks its own tempo. At 0.2 the clip search of a
+  // whole raise-up played alone scored 1.4-3x the window search's (a wave's
+  // raise) and lost the ratio test, while the same search named it right.
+  // 0.01: replays, seeds 1-5, single clips end-of-clip 0.863 / 0.850 /
+  // 0.850 / 0.838 / 0.850 -> 0.925 / 0.875 / 0.850 / 0.887 / 0.900,
+  // performances' end-of-clip no lower on any seed, second half +0.004 to
+  // +0.013 (docs/design.md "The clip answer at its own tempo").
+  float clip_warp_penalty = 0.01f;
   // The clip search matches exactly this many clip-sketch candidates
   // (SearchOptions::sketch_candidates with sketch_share 0), not the
   // search's share of the library, so that its cost does not grow with the
@@ -233,6 +245,28 @@ struct SwitchTrial {
   int frames = 0, anchored_frames = 0;
 };
 
+// What the last Match() did (LiveMatcher::last()), for diagnostics: which
+// route published the window and what the clip answer did.
+struct LastMatch {
+  enum Route : int { kWindow = 0, kSuffix = 1, kRun = 2 };
+  enum Clip : int {
+    kClipOff = 0,      // clip_ratio 0, or the window not at its anchor
+    kClipBackoff = 1,  // skipped: the previous clip search lost by far
+    kClipCovered = 2,  // gate: the window search's top covers its take
+    kClipShort = 3,    // gate: the window is under clip_min_seconds
+    kClipLost = 4,     // searched, its top scored above clip_ratio x
+    kClipWon = 5,      // searched and published
+  };
+  int route = kWindow;
+  int clip = kClipOff;
+  // The window search's top hit (motion -1: none), its score and the share
+  // of its take it covers; the clip search's top hit and score (when it
+  // ran).
+  int window_motion = -1, clip_motion = -1;
+  double window_score = 0, window_cover = 0, clip_score = 0;
+  int clip_frames = 0;  // the window the clip answer was asked of
+};
+
 class LiveMatcher {
  public:
   // min_window_frames: the shortest window, feature frames (>= 1).
@@ -262,6 +296,9 @@ class LiveMatcher {
     trace_ = trace;
     trace_all_ = all;
   }
+
+  // What the last Match() did.
+  const LastMatch& last() const { return last_; }
 
   // The top hit's relative score: its Hit::score / (QuerySpread of the
   // window + the calibration's spread floor); +inf without a hit.
@@ -323,6 +360,7 @@ class LiveMatcher {
   std::vector<int> votes_;
   std::vector<SwitchTrial>* trace_ = nullptr;
   bool trace_all_ = false;
+  LastMatch last_;
   bool risen_ = true;  // of the current MatchSet
   int anchored_frames_ = 0;
   // QuerySpread of RelativeScore's last window, the anchored window's and

@@ -341,14 +341,21 @@ TEST(LiveMatcher, AnchoredPublishesTheCallersTopKOfTheWindowSearched) {
 // MatchSet (max_suffixes 1), so the anchor stays at the clip's start; the
 // deposit (2.5 s) ends on a whole take, its first second on windows.
 TEST(LiveMatcher, ClipAnswerPublishesTheWholeTakeMatchWhenItIsAsClose) {
-  for (float ratio : {1.0f, 1.5f}) {
+  EXPECT_EQ(LiveWindowOptions().clip_warp_penalty, 0.01f);
+  struct Case {
+    float ratio, warp;
+  };
+  // warp 0: the clip search at the live preset's own penalty.
+  for (const Case c : {Case{1.0f, 0.0f}, Case{1.5f, 0.0f}, Case{1.0f, 0.01f}}) {
+    const float ratio = c.ratio;
     LiveWindowOptions wo;
     wo.max_suffixes = 1;
     wo.clip_ratio = ratio;
+    wo.clip_warp_penalty = c.warp;
     wo.clip_cover = 2;  // ungated: a clip search every MatchSet (gates below)
     wo.clip_min_seconds = 0;
     wo.clip_backoff = 0;
-    int as_clip = 0, as_window = 0;
+    int as_clip = 0, as_window = 0, cheaper = 0;
     for (const char* name : {kKick, kSquat, kDeposit}) {
       PlayChecked(
           Body(name), wo, 3,
@@ -359,7 +366,21 @@ TEST(LiveMatcher, ClipAnswerPublishesTheWholeTakeMatchWhenItIsAsClose) {
             std::vector<Hit> window, clip;
             Library().Search(ViewOf(w), direct, &scratch, nullptr, &window);
             direct.match_mode = MatchMode::kAuto;  // whole takes
-            Library().Search(ViewOf(w), direct, &scratch, nullptr, &clip);
+            if (c.warp > 0) {
+              // A cheaper step: no whole take costs more than at the live
+              // preset's 0.2 (the same candidates, a corridor DP whose
+              // steps cost less, a smaller window charge).
+              std::vector<Hit> at_live;
+              Library().Search(ViewOf(w), direct, &scratch, nullptr, &at_live);
+              direct.match.frame_warp_penalty = c.warp;
+              Library().Search(ViewOf(w), direct, &scratch, nullptr, &clip);
+              ASSERT_FALSE(at_live.empty());
+              ASSERT_FALSE(clip.empty());
+              EXPECT_LE(clip[0].score, at_live[0].score + 1e-6f) << name;
+              if (clip[0].score < at_live[0].score) ++cheaper;
+            } else {
+              Library().Search(ViewOf(w), direct, &scratch, nullptr, &clip);
+            }
             ASSERT_FALSE(window.empty());
             ASSERT_FALSE(clip.empty());
             const bool take = clip[0].score <= ratio * window[0].score;
@@ -373,8 +394,11 @@ TEST(LiveMatcher, ClipAnswerPublishesTheWholeTakeMatchWhenItIsAsClose) {
             }
           });
     }
-    EXPECT_GT(as_clip, 0) << ratio;
-    EXPECT_GT(as_window, 0) << ratio;
+    EXPECT_GT(as_clip, 0) << ratio << " " << c.warp;
+    EXPECT_GT(as_window, 0) << ratio << " " << c.warp;
+    if (c.warp > 0) {
+      EXPECT_GT(cheaper, 0);
+    }
   }
   // 0 turns it off: the window search's hits, and one search a MatchSet.
   LiveWindowOptions off;
@@ -546,6 +570,7 @@ TEST(LiveMatcher, ClipAnswerGatesSkipCoveredShortAndFarBehindWindows) {
         if (run) {
           SearchOptions whole = search;
           whole.match_mode = MatchMode::kAuto;
+          whole.match.frame_warp_penalty = defaults.clip_warp_penalty;
           db.Search(ViewOf(window), whole, nullptr, nullptr, &clip);
           ASSERT_FALSE(clip.empty());
           const double r = clip[0].score / static_cast<double>(top.score);

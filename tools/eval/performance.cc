@@ -468,6 +468,7 @@ std::string ParseReplayFlags(const std::vector<std::string>& extra,
   flags.AddFloat("clip-min-window", &o.window.clip_min_seconds, "");
   flags.AddFloat("clip-backoff", &o.window.clip_backoff, "");
   flags.AddInt("clip-candidates", &o.window.clip_sketch_candidates, "");
+  flags.AddFloat("clip-warp", &o.window.clip_warp_penalty, "");
   flags.AddInt("anchored-run", &o.window.anchored_run, "");
   flags.AddFloat("switch-min-spread", &o.window.switch_min_spread, "");
   flags.AddFloat("event-confidence", &o.recognition.min_confidence, "");
@@ -487,6 +488,13 @@ std::string ParseReplayFlags(const std::vector<std::string>& extra,
   return "";
 }
 
+// What the matcher did for one MatchSet (the clip log's diagnosis).
+struct MatchDiag {
+  LastMatch last;
+  std::string window_label, clip_label;
+  int64_t anchor_at = 0;  // the session's anchor after it, a source frame
+};
+
 // One session replayed as the service runs it, on the stream's frame clock:
 // every frame analysed, a MatchSet when an interval closed or a periodic
 // slot (every hz / rate frames, the session's golden-ratio phase k) is
@@ -500,7 +508,8 @@ void ReplaySession(const ReplayOptions& r, const Database& db,
                    std::vector<ReceivedEvent>* events, uint64_t* searches,
                    std::vector<double>* search_us,
                    std::vector<std::pair<int64_t, int64_t>>* bounds,
-                   std::vector<std::pair<uint64_t, SwitchTrial>>* trials) {
+                   std::vector<std::pair<uint64_t, SwitchTrial>>* trials,
+                   std::vector<MatchDiag>* diags = nullptr) {
   const ServiceOptions& o = r.service;
   StatusOr<std::vector<int>> map = MapToBody(motion.skeleton);
   if (!map.ok()) return;
@@ -604,6 +613,19 @@ void ReplaySession(const ReplayOptions& r, const Database& db,
                          rm.window_first_seq, &got);
     }
     matches->push_back(rm);
+    if (diags != nullptr) {
+      const LastMatch& lm = matcher.last();
+      MatchDiag d;
+      d.last = lm;
+      auto name = [&](int motion) {
+        return motion < 0 ? std::string("-") : db.info(motion).label;
+      };
+      d.window_label = name(lm.window_motion);
+      d.clip_label = name(lm.clip_motion);
+      d.anchor_at =
+          live.SourceFrame(std::min(state.anchor, live.feature_frames() - 1));
+      diags->push_back(d);
+    }
     record(got);
   }
   got.clear();
@@ -621,7 +643,8 @@ void ReplaySession(const ReplayOptions& r, const Database& db,
 // analysis of docs/design.md.
 void LogClipEnds(const PerformanceConfig& config, const Session& s,
                  const std::vector<ReceivedMatch>& got,
-                 const std::vector<std::pair<int64_t, int64_t>>& bounds) {
+                 const std::vector<std::pair<int64_t, int64_t>>& bounds,
+                 const std::vector<MatchDiag>* diags = nullptr) {
   if (config.clip_log.empty()) return;
   static std::mutex mu;
   std::lock_guard<std::mutex> lock(mu);
@@ -629,9 +652,14 @@ void LogClipEnds(const PerformanceConfig& config, const Session& s,
   if (f == nullptr) return;
   for (const ClipSpan& sp : s.spans) {
     const ReceivedMatch* last = nullptr;
-    for (const ReceivedMatch& r : got) {
+    const MatchDiag* diag = nullptr;
+    for (size_t i = 0; i < got.size(); ++i) {
+      const ReceivedMatch& r = got[i];
       const int64_t at = static_cast<int64_t>(r.seq) - 1;
-      if (at >= sp.begin && at < sp.end) last = &r;
+      if (at >= sp.begin && at < sp.end) {
+        last = &r;
+        if (diags != nullptr && i < diags->size()) diag = &(*diags)[i];
+      }
     }
     // The boundary nearest the clip's start, where it lies and when it was
     // known; the first MatchSet whose window starts in the clip; the first
@@ -657,7 +685,7 @@ void LogClipEnds(const PerformanceConfig& config, const Session& s,
     std::fprintf(f, "bnd %.2f known %.2f switch %.2f onset %.2f ",
                  b_at / config.hz, b_known / config.hz, sw, onset);
     std::fprintf(
-        f, "%s %s %s len %.2f last %s right %d win_off %.2f win %.2f\n",
+        f, "%s %s %s len %.2f last %s right %d win_off %.2f win %.2f",
         s.name.c_str(), s.source.c_str(), sp.label.c_str(),
         (sp.end - sp.begin) / config.hz, last ? last->label.c_str() : "-",
         last != nullptr && last->label == sp.label ? 1 : 0,
@@ -665,7 +693,82 @@ void LogClipEnds(const PerformanceConfig& config, const Session& s,
                    config.hz
              : 0.0,
         last ? last->window_frames / config.hz : 0.0);
+    if (diag != nullptr) {
+      std::fprintf(f,
+                   " route %d clip %d wlabel %s wscore %.4f wcover %.2f "
+                   "clabel %s cscore %.4f\n",
+                   diag->last.route, diag->last.clip,
+                   diag->window_label.c_str(), diag->last.window_score,
+                   diag->last.window_cover, diag->clip_label.c_str(),
+                   diag->last.clip_score);
+    } else {
+      std::fputc('\n', f);
+    }
   }
+  std::fclose(f);
+}
+
+// The top label of the whole of `motion` searched with `so` (an offline
+// query of the clip's frames), and its score.
+std::pair<std::string, double> WholeClipTop(const Database& db,
+                                            const Motion& motion,
+                                            const SearchOptions& so) {
+  StatusOr<std::vector<int>> map = MapToBody(motion.skeleton);
+  if (!map.ok()) return {"-", 0};
+  const AnalyzedMotion q =
+      AnalyzeMotion(ExtractBody(motion, *map), db.options());
+  SearchScratch scratch;
+  SearchStats stats;
+  const std::vector<Hit> hits = db.Search(ViewOf(q), so, &scratch, &stats);
+  if (hits.empty()) return {"-", 0};
+  return {db.info(hits[0].motion).label, hits[0].score};
+}
+
+// One line per single-clip play (with the clip log): its last MatchSet as
+// LogClipEnds has it, what the matcher did there (route: 0 the anchored
+// window, 1 a suffix, 2 the run; clip: LastMatch::Clip; the window search's
+// top label, score and cover; the clip search's top label and score; the
+// window the clip answer was asked of, seconds), and the whole clip
+// searched offline (`query`'s defaults) and with the live preset as a clip
+// (kAuto, the clip answer's sketch count) and as a window.
+void LogSingleClip(const PerformanceConfig& config, const Session& s,
+                   const std::vector<ReceivedMatch>& got,
+                   const std::vector<MatchDiag>& diags, const Database& db,
+                   const SearchOptions& live) {
+  if (config.clip_log.empty() || s.spans.empty() || got.empty()) return;
+  SearchOptions offline;
+  SearchOptions clip = live;
+  clip.match_mode = MatchMode::kAuto;
+  clip.sketch_candidates = LiveWindowOptions().clip_sketch_candidates;
+  clip.sketch_share = 0;
+  SearchOptions window = live;
+  window.match_mode = MatchMode::kWindow;
+  const auto off = WholeClipTop(db, *s.motion, offline);
+  const auto lc = WholeClipTop(db, *s.motion, clip);
+  const auto lw = WholeClipTop(db, *s.motion, window);
+  static std::mutex mu;
+  std::lock_guard<std::mutex> lock(mu);
+  FILE* f = std::fopen(config.clip_log.c_str(), "a");
+  if (f == nullptr) return;
+  const ClipSpan& sp = s.spans[0];
+  const ReceivedMatch& last = got.back();
+  const MatchDiag& d = diags.back();
+  std::fprintf(
+      f,
+      "single %s %s %s len %.2f last %s right %d win_off %.2f win %.2f "
+      "route %d clip %d wlabel %s wscore %.4f wcover %.2f clabel %s cscore "
+      "%.4f cwin %.2f anchor %.2f offline %s %.4f liveclip %s %.4f "
+      "livewin %s %.4f\n",
+      s.name.c_str(), s.source.c_str(), sp.label.c_str(),
+      (sp.end - sp.begin) / config.hz, last.label.c_str(),
+      last.label == sp.label ? 1 : 0,
+      (static_cast<double>(last.window_first_seq) - 1 - sp.begin) / config.hz,
+      last.window_frames / config.hz, d.last.route, d.last.clip,
+      d.window_label.c_str(), d.last.window_score, d.last.window_cover,
+      d.clip_label.c_str(), d.last.clip_score,
+      d.last.clip_frames / db.options().normalize.fps, d.anchor_at / config.hz,
+      off.first.c_str(), off.second, lc.first.c_str(), lc.second,
+      lw.first.c_str(), lw.second);
   std::fclose(f);
 }
 
@@ -774,6 +877,7 @@ RunFigures ReplayOnce(const PerformanceConfig& config, std::vector<Fold>* folds,
   std::vector<std::vector<double>> times(n);
   std::vector<std::vector<std::pair<int64_t, int64_t>>> bounds(n);
   std::vector<std::vector<std::pair<uint64_t, SwitchTrial>>> trials(n);
+  std::vector<std::vector<MatchDiag>> diags(n);
   std::atomic<size_t> next{0};
   auto work = [&] {
     for (size_t i; (i = next.fetch_add(1)) < n;) {
@@ -782,7 +886,12 @@ RunFigures ReplayOnce(const PerformanceConfig& config, std::vector<Fold>* folds,
           r, *dbs[s.fold], *s.motion, config.hz, i, &got[i], &got_events[i],
           &searches[i], &times[i],
           config.clip_log.empty() ? nullptr : &bounds[i],
-          config.switch_log.empty() || s.single ? nullptr : &trials[i]);
+          config.switch_log.empty() || s.single ? nullptr : &trials[i],
+          config.clip_log.empty() ? nullptr : &diags[i]);
+      if (s.single) {
+        LogSingleClip(config, s, got[i], diags[i], *dbs[s.fold],
+                      r.service.search);
+      }
     }
   };
   std::vector<std::thread> pool;
@@ -794,7 +903,7 @@ RunFigures ReplayOnce(const PerformanceConfig& config, std::vector<Fold>* folds,
     PerformanceScore sc =
         ScorePerformance(s.spans, got[i], got_events[i], config.hz, !s.single);
     fig.events += got_events[i].size();
-    if (!s.single) LogClipEnds(config, s, got[i], bounds[i]);
+    if (!s.single) LogClipEnds(config, s, got[i], bounds[i], &diags[i]);
     if (!s.single) LogTrials(config, s, trials[i]);
     if (!s.single) LogEvents(config, s, got_events[i]);
     fig.match_requests += got[i].size();
