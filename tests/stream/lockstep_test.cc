@@ -100,6 +100,9 @@ void RunLockStep(
   options.matches.sndhwm = 100000;
   options.sessions.analyzer.window_seconds = kWindowSeconds;
   options.search.top_k = 3;
+  // The oracle is the window's search; the whole-take answer has its own
+  // oracle (tests/stream/live_matcher_test.cc "ClipAnswer...").
+  options.window.clip_ratio = 0;
   options.match_rate_hz = rate;
   options.interval_spread_seconds = interval_spread;
   options.min_window_seconds = min_window_seconds;
