@@ -28,7 +28,8 @@
 //              since the anchor was set, in switch_confirm consecutive
 //              MatchSets, a new motion began: the anchor moves to the first
 //              proposal's start and the suffix is published. The anchored
-//              window is also searched as a clip (clip_ratio), and that
+//              window is also searched as a clip (clip_ratio, at the clip
+//              search's own warp penalty clip_warp_penalty), and that
 //              answer published when it is as close: the motion is
 //              complete. With a history longer than the window (serve's
 //              --anchored-max 8, opt-in), a motion longer than the window is
@@ -245,8 +246,10 @@ struct SwitchTrial {
   int frames = 0, anchored_frames = 0;
 };
 
-// What the last Match() did (LiveMatcher::last()), for diagnostics: which
-// route published the window and what the clip answer did.
+// What the last Match() did (LiveMatcher::last()), for diagnostics (the
+// replay's clip log, tools/eval/performance.cc): which route published the
+// window and what the clip answer did. Filled on every Match(), no
+// allocation.
 struct LastMatch {
   enum Route : int { kWindow = 0, kSuffix = 1, kRun = 2 };
   enum Clip : int {
