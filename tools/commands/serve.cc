@@ -77,8 +77,8 @@ void RegisterClipAnswerFlags(Flags* flags_ptr, LiveWindowOptions* w) {
                "clip answer: clip-sketch candidates it matches (0: the "
                "search's own share of the library)");
   flags.AddFloat("clip-warp", &w->clip_warp_penalty,
-                 "clip answer: the clip search's frame warp penalty (0: the "
-                 "live search's 0.2; default 0.01, docs/design.md)");
+                 "clip answer: the clip search's frame warp penalty, its own "
+                 "tempo (0: the live search's 0.2; docs/design.md)");
   flags.AddInt("anchored-run", &w->anchored_run,
                "with --anchored-max: 0 the anchored window grows past "
                "--window; 1 it stays clamped and the clip search reads "
