@@ -16,6 +16,7 @@ kinematch_library(core
   database.cc
   search.cc
   clip_sketch.cc
+  sketch_bound.cc
   confidence.cc
   hubness.cc
   live_analyzer.cc

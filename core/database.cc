@@ -12,6 +12,7 @@
 #include "core/clip_sketch.h"
 #include "core/ddtw.h"
 #include "core/kmeans_tree.h"
+#include "core/sketch_bound.h"
 
 namespace kinematch {
 
@@ -122,6 +123,7 @@ int Database::Add(MotionInfo info, const MotionView& view) {
   sketches_ = Span<float>();
   owned_sketches_.clear();
   sketch_owner_.reset();
+  sketch_bound_.reset();
   AddUnits(num_motions() - 1);
   AddDerivs(num_motions() - 1);
   return num_motions() - 1;
@@ -294,6 +296,8 @@ void Database::ComputeSketches() {
   }
   sketches_ = Span<float>(owned_sketches_.data(), owned_sketches_.size());
   sketch_owner_.reset();
+  sketch_bound_ = SketchBound::Build(sketches_.data(), num_motions(),
+                                     options_.normalize.dims());
 }
 
 Status Database::SetSketches(Span<float> sketches,
@@ -307,6 +311,8 @@ Status Database::SetSketches(Span<float> sketches,
   owned_sketches_.clear();
   sketches_ = sketches;
   sketch_owner_ = std::move(owner);
+  sketch_bound_ = SketchBound::Build(sketches_.data(), num_motions(),
+                                     options_.normalize.dims());
   return Status::Ok();
 }
 

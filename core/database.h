@@ -35,6 +35,7 @@ namespace kinematch {
 
 class ConfidenceCalibration;
 class KMeansTree;
+class SketchBound;
 
 struct MotionInfo {
   std::string name;   // path as given to build
@@ -233,6 +234,10 @@ class Database {
   // memory; `owner` keeps them alive): num_motions() x sketch_floats()
   // floats, else Corruption and the database keeps none.
   Status SetSketches(Span<float> sketches, std::shared_ptr<const void> owner);
+  // The sketches' lower bound (core/sketch_bound.h), built with them by
+  // ComputeSketches and SetSketches; null when there are none. The sketch
+  // route's linear scan computes full distances only past it.
+  const SketchBound* sketch_bound() const { return sketch_bound_.get(); }
 
  private:
   // Copies borrowed columns into owned_ (before the first Add on them).
@@ -260,6 +265,7 @@ class Database {
   Span<float> sketches_;
   std::vector<float> owned_sketches_;
   std::shared_ptr<const void> sketch_owner_;
+  std::shared_ptr<const SketchBound> sketch_bound_;  // or null
   // Total intervals x dims when kept (has_interval_derivs()): each motion's
   // DerivativeTransform of its interval means.
   std::vector<float> interval_derivs_;

@@ -15,6 +15,7 @@
 #include "core/enum_names.h"
 #include "core/hubness.h"
 #include "core/kmeans_tree.h"
+#include "core/sketch_bound.h"
 
 namespace kinematch {
 
@@ -323,13 +324,88 @@ void OrderByVotes(const SearchOptions& o, SearchScratch* s) {
   std::sort(s->order.begin(), s->order.end());
 }
 
+// Whether AddSketchCandidates's short route may read the route's scores past
+// the keep best (SearchOptions::ShortRoute, ShortClipRatio): then every
+// clip's score is needed, not only the keep best.
+bool ShortRouteReadsPastKeep(const SearchOptions& o) {
+  return o.short_clip_ratio > 0 &&
+         (o.short_route > 0 || o.short_route_share > 0);
+}
+
+// ScoreSketches's linear route with the sketches' lower bound: the same keep
+// best clips (and the same count of clips), with only those whose bound can
+// still beat the keep-th best score so far fully scored (docs/design.md,
+// "The 10 M live tail"). The clips are visited in two passes: every
+// kSketchStride-th (ids 0, S, 2S, ...), whose keep best, spread over the
+// whole library, bring the keep-th best down before most bounds are read,
+// then the others in motion order (sequential reads). A clip is skipped where
+// its projected distance passes SketchBound::RawThreshold of
+// HubDistanceBound(the keep-th best score so far, its hub): its score is above
+// that keep-th best, which only falls, so it is none of the keep best by
+// (score, motion). A skipped clip has finite projections, so finite sketches
+// and a score that is not NaN: it counts in *clips as the full scan counts it.
+// *out holds the scored clips, in visiting order; *cells counts their
+// kSketchFrames each (the bounds, kSketchFrames x rank floats each, are not
+// counted).
+constexpr int kSketchStride = 64;
+
+void ScoreSketchesPruned(const Database& db, const MotionView& query,
+                         const SearchOptions& o, size_t keep,
+                         const SketchBound& bound, const float* query_sketch,
+                         SearchScratch* s,
+                         std::vector<std::pair<float, int>>* out,
+                         int64_t* cells, size_t* clips) {
+  const int d = query.dims;
+  s->kept.Reset(static_cast<int>(keep));
+  s->query_projected.resize(bound.projected_floats());
+  const float* qp = s->query_projected.data();
+  const float query_max =
+      bound.Project(query_sketch, s->query_projected.data());
+  // RawThreshold of the last (keep-th best, hub) pair asked for.
+  float last_bound = -1, last_hub = -1;
+  double threshold = kInf;
+  const int n = db.num_motions();
+  for (int pass = 0; pass < 2; ++pass) {
+    for (int id = 0; id < n; id += pass == 0 ? kSketchStride : 1) {
+      if (pass == 1 && id % kSketchStride == 0) continue;
+      const int frames = db.extent(id).num_frames;
+      if (frames == 0 || !o.MatchesAsClip(query.num_frames, frames)) {
+        continue;
+      }
+      if (Excluded(db, o, id)) continue;
+      const float hub = FrameHub(db, o, id);
+      if (s->kept.full()) {
+        const float b = s->kept.Bound();
+        if (b != last_bound || hub != last_hub) {
+          last_bound = b;
+          last_hub = hub;
+          threshold = bound.RawThreshold(HubDistanceBound(b, hub), query_max);
+        }
+        if (bound.Exceeds(qp, id, threshold)) {
+          ++*clips;
+          continue;
+        }
+      }
+      const float dist =
+          HubScore(SketchDistance(query_sketch, db.sketch(id), d), hub);
+      *cells += kSketchFrames;
+      if (!(dist >= 0)) continue;
+      ++*clips;
+      s->kept.Offer(dist);
+      out->emplace_back(dist, id);
+    }
+  }
+}
+
 // The route's score of each motion matched as a clip and not excluded, in
-// motion order, into *out (Database::SketchScores), and the distance cells
-// computed into *cells, the clips scored (those left out included) into
-// *clips. With keep > 0 and the sketch DTW, a clip whose
-// score cannot be among the keep best so far is abandoned and left out: the
-// keep best are those of scoring every clip. `scratch` may be null (no
-// abandoning then).
+// motion order (with the linear route, keep > 0, a scratch, a sketch bound
+// and no short route reading past the keep: only the clips
+// ScoreSketchesPruned scored, in its order), into *out
+// (Database::SketchScores), and the distance cells computed into *cells, the
+// clips scored (those left out included) into *clips. With keep > 0 and the
+// sketch DTW, a clip whose score cannot be among the keep best so far is
+// abandoned and left out: the keep best are those of scoring every clip.
+// `scratch` may be null (no abandoning then).
 void ScoreSketches(const Database& db, const MotionView& query,
                    const SearchOptions& o, size_t keep, SearchScratch* scratch,
                    std::vector<float>* query_sketch,
@@ -348,6 +424,13 @@ void ScoreSketches(const Database& db, const MotionView& query,
              query_sketch->data());
   const bool abandon = o.sketch_dtw && keep > 0 && scratch != nullptr;
   if (abandon) scratch->kept.Reset(static_cast<int>(keep));
+  if (!o.sketch_dtw && keep > 0 && scratch != nullptr &&
+      db.sketch_bound() != nullptr && db.sketch_bound()->dims() == d &&
+      !ShortRouteReadsPastKeep(o)) {
+    ScoreSketchesPruned(db, query, o, keep, *db.sketch_bound(),
+                        query_sketch->data(), scratch, out, cells, clips);
+    return;
+  }
   for (int id = 0; id < db.num_motions(); ++id) {
     const int frames = db.extent(id).num_frames;
     if (frames == 0 || !o.MatchesAsClip(query.num_frames, frames)) {

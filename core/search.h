@@ -345,6 +345,10 @@ struct SearchScratch {
   std::vector<float> query_sketch;
   std::vector<double> spread_sums;  // QuerySpread's (core/confidence.h)
   std::vector<std::pair<float, int>> sketched;  // (sketch distance, motion)
+  // The pruned linear route's (core/sketch_bound.h): the query's projected
+  // sketch and (lower bound of the score, motion) of the clips not yet scored.
+  std::vector<float> query_projected;
+  std::vector<std::pair<float, int>> sketch_lower;
   std::vector<Hit> hits;
   std::vector<int> short_clips;  // candidates for ScoreShortClips
   // Candidate clips of at most this many feature frames are short for this

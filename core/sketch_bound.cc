@@ -1,0 +1,143 @@
+#include "core/sketch_bound.h"
+
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+
+#include "core/clip_sketch.h"
+
+namespace kinematch {
+namespace {
+
+// Twice float's unit roundoff: every rounding error term below is charged
+// at this rate, a margin over the textbook bounds.
+constexpr double kU = 1.0 / (1 << 23);
+
+bool Finite(const float* x, int n) {
+  for (int j = 0; j < n; ++j) {
+    if (!std::isfinite(x[j])) return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+std::unique_ptr<SketchBound> SketchBound::Build(const float* sketches,
+                                                int num, int dims, int rank) {
+  if (num <= 0 || dims <= 0) return nullptr;
+  const int64_t rows = static_cast<int64_t>(num) * kSketchFrames;
+  // The sample: up to kSample rows, evenly spaced, finite ones only.
+  constexpr int64_t kSample = 16384;
+  const int64_t step = std::max<int64_t>(1, rows / kSample);
+  std::vector<int64_t> sample;
+  for (int64_t r = 0; r < rows; r += step) {
+    if (Finite(sketches + r * dims, dims)) sample.push_back(r);
+  }
+  if (sample.empty()) return nullptr;
+  std::unique_ptr<SketchBound> b(new SketchBound);
+  b->num_ = num;
+  b->dims_ = dims;
+  b->rank_ = std::clamp(rank, 1, dims);
+  b->mean_.assign(dims, 0.0);
+  for (int64_t r : sample) {
+    const float* x = sketches + r * dims;
+    for (int j = 0; j < dims; ++j) b->mean_[j] += x[j];
+  }
+  for (double& m : b->mean_) m /= static_cast<double>(sample.size());
+  Eigen::MatrixXd cov = Eigen::MatrixXd::Zero(dims, dims);
+  Eigen::VectorXd y(dims);
+  for (int64_t r : sample) {
+    const float* x = sketches + r * dims;
+    for (int j = 0; j < dims; ++j) y[j] = x[j] - b->mean_[j];
+    cov.selfadjointView<Eigen::Lower>().rankUpdate(y);
+  }
+  cov = cov.selfadjointView<Eigen::Lower>();
+  // Eigenvalues ascending: the last `rank` eigenvectors are the axes.
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(cov);
+  const Eigen::MatrixXd& v = eig.eigenvectors();
+  b->axes_.resize(static_cast<size_t>(b->rank_) * dims);
+  for (int c = 0; c < b->rank_; ++c) {
+    const Eigen::VectorXd axis = v.col(dims - 1 - c).normalized();
+    for (int j = 0; j < dims; ++j) b->axes_[c * dims + j] = axis[j];
+  }
+  const int pf = b->projected_floats();
+  b->head_rank_ = std::min(kHeadRank, b->rank_);
+  const int hf = b->head_floats();
+  b->head_.resize(static_cast<size_t>(num) * hf);
+  b->tail_.resize(static_cast<size_t>(num) * (pf - hf));
+  std::vector<float> p(pf);
+  float max_abs = 0;
+  for (int id = 0; id < num; ++id) {
+    const float m = b->Project(
+        sketches + static_cast<size_t>(id) * kSketchFrames * dims, p.data());
+    if (std::isfinite(m)) max_abs = std::max(max_abs, m);
+    std::copy(p.begin(), p.begin() + hf,
+              b->head_.begin() + static_cast<size_t>(id) * hf);
+    std::copy(p.begin() + hf, p.end(),
+              b->tail_.begin() + static_cast<size_t>(id) * (pf - hf));
+  }
+  b->max_abs_ = max_abs;
+  b->raw_factor_ = 1.0 - (pf + 4) * kU;
+  b->square_factor_ =
+      (1.0 - (8.0 * dims + 8) * kU) / kSketchFrames * (1.0 - 4 * kU);
+  b->root_error_ = std::sqrt(static_cast<double>(pf)) * kU;
+  return b;
+}
+
+float SketchBound::Project(const float* sketch, float* out) const {
+  float max_abs = 0;
+  std::vector<double> y(dims_);
+  for (int k = 0; k < kSketchFrames; ++k) {
+    const float* x = sketch + static_cast<size_t>(k) * dims_;
+    for (int j = 0; j < dims_; ++j) y[j] = x[j] - mean_[j];
+    for (int c = 0; c < rank_; ++c) {
+      const double* axis = axes_.data() + static_cast<size_t>(c) * dims_;
+      double s = 0;
+      for (int j = 0; j < dims_; ++j) s += axis[j] * y[j];
+      const float f = static_cast<float>(s);
+      out[c * kSketchFrames + k] = f;
+      // NaN (a non-finite input) wins over any finite maximum.
+      if (!(std::fabs(f) <= max_abs)) max_abs = std::fabs(f);
+    }
+  }
+  return max_abs;
+}
+
+// Each stored coordinate is within kU x its magnitude of the exact
+// projection (double sums, one rounding to float), so the stored difference
+// vector is within e = sqrt(n) kU (query_max + max_abs_) of the exact one in
+// L2 (triangle inequality); the float sum of its n squares is within
+// (n + 4) kU of its squared norm (raw_factor_); SketchDistance's float sum
+// of 8 x dims squares within (8 dims + 8) kU of the exact distance, which
+// is at least the exact projection's (square_factor_, with the division by
+// kSketchFrames and a final rounding).
+float SketchBound::LinearBound(const float* query_projected, float query_max,
+                               int id) const {
+  const float sum = ProjectedDistance(query_projected, id);
+  if (!std::isfinite(sum) || !std::isfinite(query_max)) {
+    return std::numeric_limits<float>::quiet_NaN();
+  }
+  const double e =
+      root_error_ * (static_cast<double>(query_max) + max_abs_);
+  const double norm = std::sqrt(static_cast<double>(sum) * raw_factor_);
+  const double lower = std::max(0.0, norm - e);
+  return static_cast<float>(lower * lower * square_factor_);
+}
+
+double SketchBound::RawThreshold(float distance, float query_max) const {
+  if (!(distance < std::numeric_limits<float>::infinity()) ||
+      !std::isfinite(query_max)) {
+    return std::numeric_limits<double>::infinity();
+  }
+  // LinearBound > distance iff norm - e > sqrt(distance / square_factor_),
+  // inverted, with a margin for this arithmetic.
+  const double e =
+      root_error_ * (static_cast<double>(query_max) + max_abs_);
+  const double root =
+      std::sqrt(std::max(0.0f, distance) / square_factor_) + e;
+  return root * root / raw_factor_ * (1.0 + 8 * kU);
+}
+
+}  // namespace kinematch
