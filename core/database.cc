@@ -296,8 +296,17 @@ void Database::ComputeSketches() {
   }
   sketches_ = Span<float>(owned_sketches_.data(), owned_sketches_.size());
   sketch_owner_.reset();
+  BuildSketchBound();
+}
+
+void Database::BuildSketchBound() {
+  std::vector<int> frames(num_motions());
+  for (int id = 0; id < num_motions(); ++id) {
+    frames[id] = extents_[id].num_frames;
+  }
   sketch_bound_ = SketchBound::Build(sketches_.data(), num_motions(),
-                                     options_.normalize.dims());
+                                     options_.normalize.dims(),
+                                     SketchBound::kDefaultRank, frames.data());
 }
 
 Status Database::SetSketches(Span<float> sketches,
@@ -311,8 +320,7 @@ Status Database::SetSketches(Span<float> sketches,
   owned_sketches_.clear();
   sketches_ = sketches;
   sketch_owner_ = std::move(owner);
-  sketch_bound_ = SketchBound::Build(sketches_.data(), num_motions(),
-                                     options_.normalize.dims());
+  BuildSketchBound();
   return Status::Ok();
 }
 

@@ -245,6 +245,8 @@ class Database {
   // Points columns_ at owned_.
   void BindOwnedColumns();
   void AddUnits(int id);
+  // sketch_bound_ from sketches_ (ComputeSketches, SetSketches).
+  void BuildSketchBound();
   // Appends motion id's interval_derivs_ rows (DerivativeTransform of its
   // interval means) when they are kept for every motion before it.
   void AddDerivs(int id);

@@ -368,7 +368,8 @@ void ScoreSketchesPruned(const Database& db, const MotionView& query,
   for (int pass = 0; pass < 2; ++pass) {
     for (int id = 0; id < n; id += pass == 0 ? kSketchStride : 1) {
       if (pass == 1 && id % kSketchStride == 0) continue;
-      const int frames = db.extent(id).num_frames;
+      if (pass == 1) bound.Prefetch(id + 16);
+      const int frames = bound.frames(id);
       if (frames == 0 || !o.MatchesAsClip(query.num_frames, frames)) {
         continue;
       }
@@ -426,6 +427,7 @@ void ScoreSketches(const Database& db, const MotionView& query,
   if (abandon) scratch->kept.Reset(static_cast<int>(keep));
   if (!o.sketch_dtw && keep > 0 && scratch != nullptr &&
       db.sketch_bound() != nullptr && db.sketch_bound()->dims() == d &&
+      db.sketch_bound()->num() == db.num_motions() &&
       !ShortRouteReadsPastKeep(o)) {
     ScoreSketchesPruned(db, query, o, keep, *db.sketch_bound(),
                         query_sketch->data(), scratch, out, cells, clips);

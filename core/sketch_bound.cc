@@ -4,7 +4,11 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstdlib>
 #include <limits>
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
 
 #include "core/clip_sketch.h"
 
@@ -24,8 +28,11 @@ bool Finite(const float* x, int n) {
 
 }  // namespace
 
-std::unique_ptr<SketchBound> SketchBound::Build(const float* sketches,
-                                                int num, int dims, int rank) {
+void SketchBound::FreeDeleter::operator()(float* p) const { std::free(p); }
+
+std::unique_ptr<SketchBound> SketchBound::Build(const float* sketches, int num,
+                                                int dims, int rank,
+                                                const int* frames) {
   if (num <= 0 || dims <= 0) return nullptr;
   const int64_t rows = static_cast<int64_t>(num) * kSketchFrames;
   // The sample: up to kSample rows, evenly spaced, finite ones only.
@@ -63,20 +70,40 @@ std::unique_ptr<SketchBound> SketchBound::Build(const float* sketches,
     for (int j = 0; j < dims; ++j) b->axes_[c * dims + j] = axis[j];
   }
   const int pf = b->projected_floats();
-  b->head_rank_ = std::min(kHeadRank, b->rank_);
-  const int hf = b->head_floats();
-  b->head_.resize(static_cast<size_t>(num) * hf);
-  b->tail_.resize(static_cast<size_t>(num) * (pf - hf));
+  b->level_begin_[0] = 0;
+  for (int l = 1; l < kLevels; ++l) {
+    b->level_begin_[l] = kSketchFrames * std::min(kLevelEnds[l - 1], b->rank_);
+  }
+  b->level_begin_[kLevels] = pf;
+  const size_t total = static_cast<size_t>(num) * pf;
+  constexpr size_t kHuge = size_t{2} << 20;
+  const size_t bytes = (total * sizeof(float) + kHuge - 1) / kHuge * kHuge;
+  void* memory = nullptr;
+  if (posix_memalign(&memory, kHuge, bytes) != 0) return nullptr;
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+  madvise(memory, bytes, MADV_HUGEPAGE);  // advice only: ignore a refusal
+#endif
+  b->storage_.reset(static_cast<float*>(memory));
+  float* levels[kLevels];
+  for (int l = 0; l < kLevels; ++l) {
+    levels[l] =
+        b->storage_.get() + static_cast<size_t>(num) * b->level_begin_[l];
+    b->levels_[l] = levels[l];
+  }
+  b->frames_.assign(num, 0);
+  if (frames != nullptr) b->frames_.assign(frames, frames + num);
   std::vector<float> p(pf);
   float max_abs = 0;
   for (int id = 0; id < num; ++id) {
     const float m = b->Project(
         sketches + static_cast<size_t>(id) * kSketchFrames * dims, p.data());
     if (std::isfinite(m)) max_abs = std::max(max_abs, m);
-    std::copy(p.begin(), p.begin() + hf,
-              b->head_.begin() + static_cast<size_t>(id) * hf);
-    std::copy(p.begin() + hf, p.end(),
-              b->tail_.begin() + static_cast<size_t>(id) * (pf - hf));
+    for (int l = 0; l < kLevels; ++l) {
+      const int n = b->level_floats(l);
+      std::copy(p.begin() + b->level_begin_[l],
+                p.begin() + b->level_begin_[l] + n,
+                levels[l] + static_cast<size_t>(id) * n);
+    }
   }
   b->max_abs_ = max_abs;
   b->raw_factor_ = 1.0 - (pf + 4) * kU;
@@ -119,8 +146,7 @@ float SketchBound::LinearBound(const float* query_projected, float query_max,
   if (!std::isfinite(sum) || !std::isfinite(query_max)) {
     return std::numeric_limits<float>::quiet_NaN();
   }
-  const double e =
-      root_error_ * (static_cast<double>(query_max) + max_abs_);
+  const double e = root_error_ * (static_cast<double>(query_max) + max_abs_);
   const double norm = std::sqrt(static_cast<double>(sum) * raw_factor_);
   const double lower = std::max(0.0, norm - e);
   return static_cast<float>(lower * lower * square_factor_);
@@ -133,10 +159,8 @@ double SketchBound::RawThreshold(float distance, float query_max) const {
   }
   // LinearBound > distance iff norm - e > sqrt(distance / square_factor_),
   // inverted, with a margin for this arithmetic.
-  const double e =
-      root_error_ * (static_cast<double>(query_max) + max_abs_);
-  const double root =
-      std::sqrt(std::max(0.0f, distance) / square_factor_) + e;
+  const double e = root_error_ * (static_cast<double>(query_max) + max_abs_);
+  const double root = std::sqrt(std::max(0.0f, distance) / square_factor_) + e;
   return root * root / raw_factor_ * (1.0 + 8 * kU);
 }
 

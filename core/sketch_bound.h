@@ -26,6 +26,7 @@
 #ifndef KINEMATCH_CORE_SKETCH_BOUND_H_
 #define KINEMATCH_CORE_SKETCH_BOUND_H_
 
+#include <Eigen/Core>
 #include <limits>
 #include <memory>
 #include <vector>
@@ -33,30 +34,34 @@
 #include "core/clip_sketch.h"
 #include "core/distance.h"
 
-#include <Eigen/Core>
-
 namespace kinematch {
 
 class SketchBound {
  public:
-  // Axes kept per sketch row by default (a kSketchFrames x 8 float
-  // projection per motion: 256 bytes).
-  static constexpr int kDefaultRank = 8;
-  // Axes in the head array that a scan reads first (kSketchFrames x 2
-  // floats: one 64-byte cache line per motion).
-  static constexpr int kHeadRank = 2;
+  // Axes kept per sketch row by default: kSketchFrames x 12 floats per
+  // motion (384 bytes, against 608 for a 19-dimension sketch).
+  static constexpr int kDefaultRank = 12;
+  // The axes are stored in three arrays, [0, 2), [2, 4) and [4, rank), so
+  // that a scan reads the first 64 bytes of every motion, the next 64 of
+  // those the first two axes do not rule out, and the rest of fewer still
+  // (docs/design.md, "The 10 M live tail": at 10 M frames 23 % and 6.4 %).
+  static constexpr int kLevels = 3;
+  static constexpr int kLevelEnds[kLevels - 1] = {2, 4};
 
   // The bound over `num` sketches of kSketchFrames x dims floats each, in
   // motion order: the principal axes of (up to 16,384 evenly spaced, finite)
   // sketch rows, then every row projected. rank is clamped to [1, dims].
-  // Null when num == 0, dims <= 0 or no row is finite.
+  // `frames` (num ints, or null: all 0) is kept for the scan (frames(id)),
+  // so that it need not read the motions' extents. Null when num == 0,
+  // dims <= 0 or no row is finite.
   static std::unique_ptr<SketchBound> Build(const float* sketches, int num,
-                                            int dims,
-                                            int rank = kDefaultRank);
+                                            int dims, int rank = kDefaultRank,
+                                            const int* frames = nullptr);
 
   int rank() const { return rank_; }
   int dims() const { return dims_; }
   int num() const { return num_; }
+  int frames(int id) const { return frames_[id]; }
   // Floats per projected sketch (kSketchFrames x rank).
   int projected_floats() const { return kSketchFrames * rank_; }
 
@@ -69,27 +74,34 @@ class SketchBound {
   // The squared L2 distance between the query's projection and motion id's
   // (projected_floats() floats), the raw quantity the bound is made of.
   float ProjectedDistance(const float* query_projected, int id) const {
-    return SquaredL2(query_projected, head(id), head_floats()) +
-           SquaredL2(query_projected + head_floats(), tail(id),
-                     projected_floats() - head_floats());
+    float sum = 0;
+    for (int l = 0; l < kLevels; ++l) {
+      sum += SquaredL2(query_projected + level_begin_[l], level(l, id),
+                       level_floats(l));
+    }
+    return sum;
   }
   // Whether ProjectedDistance(query_projected, id) is finite and above
-  // `threshold` (RawThreshold), reading the tail only where the first
-  // kHeadRank axes' share is not already above it (any prefix of the axes
-  // is a projection too, so the head alone is a bound: a scan reads one
-  // cache line for most clips).
+  // `threshold` (RawThreshold), reading a level only where the levels
+  // before it did not already sum above it (the first axes alone are a
+  // projection too, so their share is a bound by itself).
   bool Exceeds(const float* query_projected, int id, double threshold) const {
-    using Head = Eigen::Map<const Eigen::Matrix<float, kSketchFrames * kHeadRank, 1>>;
-    const float h =
-        head_rank_ == kHeadRank
-            ? (Head(query_projected) - Head(head(id))).squaredNorm()
-            : SquaredL2(query_projected, head(id), head_floats());
-    if (h > threshold && h < std::numeric_limits<float>::infinity()) {
-      return true;
+    constexpr float kInf = std::numeric_limits<float>::infinity();
+    float sum = 0;
+    for (int l = 0; l < kLevels; ++l) {
+      const int n = level_floats(l);
+      const float* q = query_projected + level_begin_[l];
+      const float* p = level(l, id);
+      using Line = Eigen::Map<const Eigen::Matrix<float, 16, 1>>;
+      sum += n == 16 ? (Line(q) - Line(p)).squaredNorm() : SquaredL2(q, p, n);
+      if (sum > threshold && sum < kInf) return true;
     }
-    const float t = h + SquaredL2(query_projected + head_floats(), tail(id),
-                                  projected_floats() - head_floats());
-    return t > threshold && t < std::numeric_limits<float>::infinity();
+    return false;
+  }
+  // Asks for motion id's first level ahead of its read (a scan in motion
+  // order calls it a few motions ahead).
+  void Prefetch(int id) const {
+    if (id < num_) __builtin_prefetch(level(0, id));
   }
   // A lower bound of SketchDistance(query, db sketch id, dims) as computed
   // in float, from the query's projection (Project; query_max its return
@@ -97,30 +109,38 @@ class SketchBound {
   float LinearBound(const float* query_projected, float query_max,
                     int id) const;
   // The scan's form of the same bound: where ProjectedDistance(query, id)
-  // > RawThreshold(distance, query_max), LinearBound(query, query_max, id)
-  // > distance, so SketchDistance(query, id) > distance: the clip can be
-  // skipped against a distance bound without the bound's arithmetic per
-  // clip. +inf for distance +inf (nothing skipped).
+  // (or the share of its first levels) > RawThreshold(distance, query_max),
+  // LinearBound(query, query_max, id) > distance, so SketchDistance(query,
+  // id) > distance: the clip can be skipped against a distance bound
+  // without the bound's arithmetic per clip. +inf for distance +inf
+  // (nothing skipped).
   double RawThreshold(float distance, float query_max) const;
 
  private:
   SketchBound() = default;
 
-  int num_ = 0, dims_ = 0, rank_ = 0;
-  std::vector<double> mean_;    // dims: the rows' mean, subtracted first
-  std::vector<double> axes_;    // rank x dims, orthonormal rows
-  int head_floats() const { return kSketchFrames * head_rank_; }
-  const float* head(int id) const {
-    return head_.data() + static_cast<size_t>(id) * head_floats();
+  int level_floats(int l) const {
+    return level_begin_[l + 1] - level_begin_[l];
   }
-  const float* tail(int id) const {
-    return tail_.data() +
-           static_cast<size_t>(id) * (projected_floats() - head_floats());
+  const float* level(int l, int id) const {
+    return levels_[l] + static_cast<size_t>(id) * level_floats(l);
   }
 
-  int head_rank_ = 0;        // min(kHeadRank, rank_)
-  std::vector<float> head_;  // num x kSketchFrames x head_rank_
-  std::vector<float> tail_;  // num x kSketchFrames x (rank_ - head_rank_)
+  int num_ = 0, dims_ = 0, rank_ = 0;
+  std::vector<double> mean_;  // dims: the rows' mean, subtracted first
+  std::vector<double> axes_;  // rank x dims, orthonormal rows
+  std::vector<int> frames_;   // num
+  // Level l holds projected floats [level_begin_[l], level_begin_[l + 1])
+  // of every motion (num x level_floats(l)); a level may be empty.
+  int level_begin_[kLevels + 1] = {};
+  // The levels, one after the other in one allocation (2 MiB-aligned and
+  // advised MADV_HUGEPAGE where the system has it: every scan reads level
+  // 0 whole, and this VM's page walks are dear, docs/design.md).
+  struct FreeDeleter {
+    void operator()(float* p) const;
+  };
+  std::unique_ptr<float[], FreeDeleter> storage_;
+  const float* levels_[kLevels] = {};
   float max_abs_ = 0;  // the largest |projected coordinate| of the database
   // LinearBound's slack: the factors on the raw sum and on the root's
   // square, and the absolute error per unit of |coordinate| on the root.
