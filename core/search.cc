@@ -361,9 +361,18 @@ void ScoreSketchesPruned(const Database& db, const MotionView& query,
   const float* qp = s->query_projected.data();
   const float query_max =
       bound.Project(query_sketch, s->query_projected.data());
-  // RawThreshold of the last (keep-th best, hub) pair asked for.
-  float last_bound = -1, last_hub = -1;
-  double threshold = kInf;
+  // Per clip only what varies: without exclusions and hubs (the live
+  // preset), the threshold is the keep-th best's, renewed after each offer.
+  const bool excluding = !o.exclude_label.empty() || !o.exclude_motions.empty();
+  const bool hubs = o.hub_weight > 0 && db.has_neighbour_radii();
+  const double kNone = std::numeric_limits<double>::infinity();
+  auto threshold_for = [&](float hub) {
+    return s->kept.full()
+               ? bound.RawThreshold(HubDistanceBound(s->kept.Bound(), hub),
+                                    query_max)
+               : kNone;
+  };
+  double threshold = kNone;  // for hub 0
   const int n = db.num_motions();
   for (int pass = 0; pass < 2; ++pass) {
     for (int id = 0; id < n; id += pass == 0 ? kSketchStride : 1) {
@@ -373,19 +382,12 @@ void ScoreSketchesPruned(const Database& db, const MotionView& query,
       if (frames == 0 || !o.MatchesAsClip(query.num_frames, frames)) {
         continue;
       }
-      if (Excluded(db, o, id)) continue;
-      const float hub = FrameHub(db, o, id);
-      if (s->kept.full()) {
-        const float b = s->kept.Bound();
-        if (b != last_bound || hub != last_hub) {
-          last_bound = b;
-          last_hub = hub;
-          threshold = bound.RawThreshold(HubDistanceBound(b, hub), query_max);
-        }
-        if (bound.Exceeds(qp, id, threshold)) {
-          ++*clips;
-          continue;
-        }
+      if (excluding && Excluded(db, o, id)) continue;
+      const float hub = hubs ? FrameHub(db, o, id) : 0.0f;
+      const double t = hubs ? threshold_for(hub) : threshold;
+      if (t < kNone && bound.Exceeds(qp, id, t)) {
+        ++*clips;
+        continue;
       }
       const float dist =
           HubScore(SketchDistance(query_sketch, db.sketch(id), d), hub);
@@ -393,6 +395,7 @@ void ScoreSketchesPruned(const Database& db, const MotionView& query,
       if (!(dist >= 0)) continue;
       ++*clips;
       s->kept.Offer(dist);
+      if (!hubs) threshold = threshold_for(0.0f);
       out->emplace_back(dist, id);
     }
   }

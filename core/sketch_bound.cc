@@ -115,6 +115,7 @@ std::unique_ptr<SketchBound> SketchBound::Build(const float* sketches, int num,
 
 float SketchBound::Project(const float* sketch, float* out) const {
   float max_abs = 0;
+  bool nan = false;  // a non-finite input: NaN wins over any maximum
   std::vector<double> y(dims_);
   for (int k = 0; k < kSketchFrames; ++k) {
     const float* x = sketch + static_cast<size_t>(k) * dims_;
@@ -125,11 +126,14 @@ float SketchBound::Project(const float* sketch, float* out) const {
       for (int j = 0; j < dims_; ++j) s += axis[j] * y[j];
       const float f = static_cast<float>(s);
       out[c * kSketchFrames + k] = f;
-      // NaN (a non-finite input) wins over any finite maximum.
-      if (!(std::fabs(f) <= max_abs)) max_abs = std::fabs(f);
+      if (std::isnan(f)) {
+        nan = true;
+      } else {
+        max_abs = std::max(max_abs, std::fabs(f));
+      }
     }
   }
-  return max_abs;
+  return nan ? std::numeric_limits<float>::quiet_NaN() : max_abs;
 }
 
 // Each stored coordinate is within kU x its magnitude of the exact

@@ -1,0 +1,296 @@
+// tests/core/sketch_bound_test.cc: the sketch route's lower bound
+// (core/sketch_bound.h) and the pruned linear scan built on it
+// (ScoreSketches in core/search.cc).
+//
+// Oracles: SketchDistance itself (the bound is never above it, on random
+// sketches of many scales, near and exact duplicates included, and on real
+// clips; with every axis kept the projection is an isometry, so the bound
+// is the distance to rounding); the scan's threshold form never skips a
+// clip at exactly the threshold's distance; and the clips a search sends on
+// by the pruned route are the brute-force keep best by SketchDistance over
+// every clip (ties by motion), with fewer clips fully scored than the
+// unpruned scan scores.
+#include "core/sketch_bound.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <memory>
+#include <random>
+#include <set>
+#include <vector>
+
+#include "adapters/joint_map.h"
+#include "core/clip_sketch.h"
+#include "core/database.h"
+#include "core/search.h"
+#include "core/variants.h"
+#include "tests/core/real_body.h"
+
+namespace kinematch {
+namespace {
+
+using ::kinematch::testing::LoadBody;
+
+// n random sketches of kSketchFrames x dims floats: a shared offset of
+// `scale` and correlated rows (a few hidden factors), so that a few axes
+// carry most of the variance as in real sketches.
+std::vector<float> RandomSketches(int n, int dims, float scale,
+                                  std::mt19937* rng) {
+  std::normal_distribution<float> g(0.0f, 1.0f);
+  const int factors = 3;
+  std::vector<float> mix(static_cast<size_t>(factors) * dims);
+  for (float& x : mix) x = g(*rng);
+  std::vector<float> out(static_cast<size_t>(n) * kSketchFrames * dims);
+  for (int r = 0; r < n * kSketchFrames; ++r) {
+    float f[factors];
+    for (float& x : f) x = g(*rng);
+    for (int j = 0; j < dims; ++j) {
+      float v = scale + 0.05f * g(*rng);
+      for (int k = 0; k < factors; ++k) v += f[k] * mix[k * dims + j];
+      out[static_cast<size_t>(r) * dims + j] = v;
+    }
+  }
+  return out;
+}
+
+// Checks the bound and its threshold form for query sketch q against
+// every sketch of `db` (num x kSketchFrames x dims).
+void ExpectBelow(const SketchBound& b, const float* q,
+                 const std::vector<float>& db, int num, int dims,
+                 const char* what) {
+  std::vector<float> qp(b.projected_floats());
+  const float qmax = b.Project(q, qp.data());
+  for (int id = 0; id < num; ++id) {
+    const float* s = db.data() + static_cast<size_t>(id) * kSketchFrames * dims;
+    const float full = SketchDistance(q, s, dims);
+    const float lower = b.LinearBound(qp.data(), qmax, id);
+    ASSERT_GE(lower, 0.0f) << what << " " << id;
+    ASSERT_LE(lower, full) << what << " " << id;
+    // A clip at exactly `full` is never skipped against `full`.
+    ASSERT_LE(b.ProjectedDistance(qp.data(), id),
+              b.RawThreshold(full, qmax))
+        << what << " " << id;
+    ASSERT_FALSE(b.Exceeds(qp.data(), id, b.RawThreshold(full, qmax)))
+        << what << " " << id;
+  }
+}
+
+TEST(SketchBound, NeverAboveTheDistanceOnRandomSketches) {
+  std::mt19937 rng(25);
+  for (int dims : {1, 3, 19, 40}) {
+    for (int rank : {1, 4, 12, 64}) {
+      for (float scale : {0.0f, 1.0f, 1000.0f}) {
+        const int n = 60;
+        std::vector<float> db = RandomSketches(n, dims, scale, &rng);
+        // Near and exact duplicates of motion 0.
+        const size_t sf = static_cast<size_t>(kSketchFrames) * dims;
+        std::copy(db.begin(), db.begin() + sf, db.begin() + sf);
+        for (size_t j = 0; j < sf; ++j) {
+          db[2 * sf + j] = std::nextafter(db[j], 1e9f);
+        }
+        std::unique_ptr<SketchBound> b =
+            SketchBound::Build(db.data(), n, dims, rank);
+        ASSERT_NE(b, nullptr);
+        EXPECT_EQ(b->rank(), std::min(rank, dims));
+        ExpectBelow(*b, db.data(), db, n, dims, "motion 0");
+        const std::vector<float> queries = RandomSketches(5, dims, scale, &rng);
+        for (int k = 0; k < 5; ++k) {
+          ExpectBelow(*b, queries.data() + k * sf, db, n, dims, "query");
+        }
+      }
+    }
+  }
+}
+
+TEST(SketchBound, EveryAxisKeptIsTheDistance) {
+  // A complete orthonormal basis keeps the distance: the bound is it, less
+  // only the rounding slack.
+  std::mt19937 rng(7);
+  const int dims = 19, n = 80;
+  std::vector<float> db = RandomSketches(n, dims, 1.0f, &rng);
+  std::unique_ptr<SketchBound> b = SketchBound::Build(db.data(), n, dims, dims);
+  ASSERT_NE(b, nullptr);
+  const std::vector<float> q = RandomSketches(1, dims, 1.0f, &rng);
+  std::vector<float> qp(b->projected_floats());
+  const float qmax = b->Project(q.data(), qp.data());
+  for (int id = 0; id < n; ++id) {
+    const float full =
+        SketchDistance(q.data(), db.data() + id * kSketchFrames * dims, dims);
+    EXPECT_NEAR(b->LinearBound(qp.data(), qmax, id), full, 1e-3 * full) << id;
+  }
+  // Fewer axes bound less.
+  std::unique_ptr<SketchBound> two = SketchBound::Build(db.data(), n, dims, 2);
+  std::vector<float> qp2(two->projected_floats());
+  const float qmax2 = two->Project(q.data(), qp2.data());
+  double all = 0, some = 0;
+  for (int id = 0; id < n; ++id) {
+    all += b->LinearBound(qp.data(), qmax, id);
+    some += two->LinearBound(qp2.data(), qmax2, id);
+  }
+  EXPECT_LT(some, all);
+}
+
+TEST(SketchBound, NonFiniteSketchesAreNeverSkipped) {
+  std::mt19937 rng(3);
+  const int dims = 5, n = 10;
+  std::vector<float> db = RandomSketches(n, dims, 1.0f, &rng);
+  db[3 * kSketchFrames * dims + 2] = std::numeric_limits<float>::quiet_NaN();
+  db[4 * kSketchFrames * dims] = std::numeric_limits<float>::infinity();
+  std::unique_ptr<SketchBound> b = SketchBound::Build(db.data(), n, dims, 3);
+  ASSERT_NE(b, nullptr);
+  std::vector<float> qp(b->projected_floats());
+  const float qmax = b->Project(db.data(), qp.data());
+  EXPECT_TRUE(std::isnan(b->LinearBound(qp.data(), qmax, 3)));
+  EXPECT_TRUE(std::isnan(b->LinearBound(qp.data(), qmax, 4)));
+  EXPECT_FALSE(b->Exceeds(qp.data(), 3, 0.0));
+  EXPECT_FALSE(b->Exceeds(qp.data(), 4, 0.0));
+  // A non-finite query skips nothing.
+  std::vector<float> bad(db.begin(), db.begin() + kSketchFrames * dims);
+  bad[0] = std::numeric_limits<float>::quiet_NaN();
+  const float bad_max = b->Project(bad.data(), qp.data());
+  EXPECT_EQ(b->RawThreshold(0.0f, bad_max),
+            std::numeric_limits<double>::infinity());
+  // Nothing finite to learn the axes from: no bound.
+  std::vector<float> nan(kSketchFrames * dims,
+                         std::numeric_limits<float>::quiet_NaN());
+  EXPECT_EQ(SketchBound::Build(nan.data(), 1, dims), nullptr);
+  EXPECT_EQ(SketchBound::Build(db.data(), 0, dims), nullptr);
+}
+
+// Real HDM05 clips of several classes, with their mirror and two speeds:
+// 48 motions.
+const char* const kFiles[] = {
+    "hdm05/train/1/HDM_bd_depositFloorR_001_120.amc",
+    "hdm05/train/10/HDM_bd_squat1Reps_001_120.amc",
+    "hdm05/train/11/HDM_bd_throwBasketball_001_120.amc",
+    "hdm05/train/3/HDM_bd_grabHighR_002_120.amc",
+    "hdm05/train/4/HDM_bd_hopBothLegs1hops_002_120.amc",
+    "hdm05/train/5/HDM_bd_jogLeftCircle4StepsRstart_001_120.amc",
+    "hdm05/train/6/HDM_bk_kickLFront1Reps_012_120.amc",
+    "hdm05/train/8/HDM_bk_rotateArmsBothBackward1Reps_007_120.amc",
+    "hdm05/train/3/HDM_bk_grabHighR_008_120.amc",
+    "hdm05/train/4/HDM_bk_hopBothLegs1hops_013_120.amc",
+    "hdm05/train/10/HDM_bk_squat1Reps_013_120.amc",
+    "hdm05/train/11/HDM_bk_throwBasketball_004_120.amc",
+};
+
+class PrunedRoute : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    DatabaseOptions options;
+    options.tree.leaf_size = 4;
+    db_ = new Database(options);
+    for (const char* path : kFiles) {
+      const BodyMotion body = LoadBody(path);
+      ASSERT_GT(body.num_frames, 0) << path;
+      const BodyMotion variants[] = {body, MirrorLeftRight(body),
+                                     ResampleSpeed(body, 0.8),
+                                     ResampleSpeed(body, 1.25)};
+      for (const BodyMotion& v : variants) {
+        MotionInfo info;
+        info.name = path;
+        info.source_fps = v.fps;
+        info.source_frames = v.num_frames;
+        db_->Add(info, AnalyzeMotion(v, options));
+      }
+    }
+    ASSERT_TRUE(db_->BuildIndex().ok());
+    ASSERT_EQ(db_->num_motions(), 48);
+  }
+  static void TearDownTestSuite() {
+    delete db_;
+    db_ = nullptr;
+  }
+  // Clip matching, the query's own four motions excluded, one leaf, every
+  // candidate returned: the route's keep best are among the hits. With
+  // `pruned` no short route reads past the keep (short_clip_ratio 0), so the
+  // route takes the pruned scan; without, a short route too short to add a
+  // clip (ratio 1e-6 of the query) makes it score every clip.
+  static SearchOptions Options(int qid, int keep, bool pruned) {
+    SearchOptions o;
+    o.match_mode = MatchMode::kClip;
+    for (int k = 0; k < 4; ++k) o.exclude_motions.push_back(qid / 4 * 4 + k);
+    o.max_leaves = 1;
+    o.top_k = db_->num_motions();
+    o.refine_top = 0;
+    o.sketch_candidates = keep;
+    o.sketch_share = 0;
+    o.short_clip_ratio = pruned ? 0.0f : 1e-6f;
+    o.short_route = 0;
+    o.short_route_share = pruned ? 0.0f : 1.0f;
+    return o;
+  }
+  static std::set<int> Hits(const MotionView& q, const SearchOptions& o,
+                            SearchStats* stats) {
+    SearchScratch scratch;
+    std::set<int> ids;
+    for (const Hit& h : db_->Search(q, o, &scratch, stats)) ids.insert(h.motion);
+    return ids;
+  }
+  static Database* db_;
+};
+Database* PrunedRoute::db_ = nullptr;
+
+TEST_F(PrunedRoute, RealSketchesAreBounded) {
+  const SketchBound* b = db_->sketch_bound();
+  ASSERT_NE(b, nullptr);
+  EXPECT_EQ(b->num(), db_->num_motions());
+  const int d = db_->motion(0).dims;
+  std::vector<float> all(db_->sketches().data(),
+                         db_->sketches().data() + db_->sketches().size());
+  double sum_ratio = 0;
+  int pairs = 0;
+  for (int q = 0; q < db_->num_motions(); ++q) {
+    ExpectBelow(*b, db_->sketch(q), all, db_->num_motions(), d, "real");
+    std::vector<float> qp(b->projected_floats());
+    const float qmax = b->Project(db_->sketch(q), qp.data());
+    for (int id = 0; id < db_->num_motions(); ++id) {
+      const float full = SketchDistance(db_->sketch(q), db_->sketch(id), d);
+      if (full <= 0) continue;
+      sum_ratio += b->LinearBound(qp.data(), qmax, id) / full;
+      ++pairs;
+    }
+  }
+  // Tight on real clips: 12 of 19 axes keep most of the distance.
+  EXPECT_GT(sum_ratio / pairs, 0.8);
+}
+
+TEST_F(PrunedRoute, SendsTheBruteForceKeepBest) {
+  const int d = db_->motion(0).dims;
+  int64_t pruned_cells = 0, full_cells = 0;
+  for (int qid = 0; qid < db_->num_motions(); qid += 3) {
+    // The query: the whole motion, its own four motions excluded.
+    const MotionView m = db_->motion(qid);
+    for (int keep : {1, 3, 8}) {
+      // Brute force: every clip not excluded, by SketchDistance to the
+      // query's sketch (its own, as Search sketches the whole query).
+      std::vector<std::pair<float, int>> order;
+      for (int id = 0; id < db_->num_motions(); ++id) {
+        if (id / 4 == qid / 4) continue;
+        order.emplace_back(SketchDistance(db_->sketch(qid), db_->sketch(id), d),
+                           id);
+      }
+      std::sort(order.begin(), order.end());
+      SearchOptions voted = Options(qid, keep, true);
+      voted.sketch_candidates = 0;
+      std::set<int> expected = Hits(m, voted, nullptr);
+      for (int k = 0; k < keep; ++k) expected.insert(order[k].second);
+      SearchStats pruned_stats, full_stats;
+      EXPECT_EQ(Hits(m, Options(qid, keep, true), &pruned_stats), expected)
+          << qid << " keep " << keep;
+      EXPECT_EQ(Hits(m, Options(qid, keep, false), &full_stats), expected)
+          << qid << " keep " << keep;
+      pruned_cells += pruned_stats.cells;
+      full_cells += full_stats.cells;
+    }
+  }
+  // The same candidates, so the same matching cells: the difference is the
+  // route's, kSketchFrames per clip scored in full; the bound skipped some.
+  EXPECT_LT(pruned_cells, full_cells);
+}
+
+}  // namespace
+}  // namespace kinematch
