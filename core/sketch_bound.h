@@ -38,15 +38,18 @@ namespace kinematch {
 
 class SketchBound {
  public:
-  // Axes kept per sketch row by default: kSketchFrames x 12 floats per
-  // motion (384 bytes, against 608 for a 19-dimension sketch).
-  static constexpr int kDefaultRank = 12;
-  // The axes are stored in three arrays, [0, 2), [2, 4) and [4, rank), so
-  // that a scan reads the first 64 bytes of every motion, the next 64 of
-  // those the first two axes do not rule out, and the rest of fewer still
-  // (docs/design.md, "The 10 M live tail": at 10 M frames 23 % and 6.4 %).
-  static constexpr int kLevels = 3;
-  static constexpr int kLevelEnds[kLevels - 1] = {2, 4};
+  // Axes kept per sketch row by default, at most: every axis of a sketch of
+  // up to 24 dimensions, so that the bound is the distance less rounding and
+  // only the clips at the keep-th best's distance are scored in full (with
+  // fewer, a query far from every clip left 16 % of the library to score
+  // in full, at random places: slower than the plain scan).
+  static constexpr int kDefaultRank = 24;
+  // The axes are stored in kLevels arrays, [0, 2), [2, 4), [4, 8) and
+  // [8, rank), so that a scan reads the first 64 bytes of every motion and
+  // the next ones only of those the axes before did not rule out
+  // (docs/design.md, "The 10 M live tail").
+  static constexpr int kLevels = 4;
+  static constexpr int kLevelEnds[kLevels - 1] = {2, 4, 8};
 
   // The bound over `num` sketches of kSketchFrames x dims floats each, in
   // motion order: the principal axes of (up to 16,384 evenly spaced, finite)
@@ -92,8 +95,12 @@ class SketchBound {
       const int n = level_floats(l);
       const float* q = query_projected + level_begin_[l];
       const float* p = level(l, id);
-      using Line = Eigen::Map<const Eigen::Matrix<float, 16, 1>>;
-      sum += n == 16 ? (Line(q) - Line(p)).squaredNorm() : SquaredL2(q, p, n);
+      // The first levels' sizes at full rank, inlined.
+      using Line16 = Eigen::Map<const Eigen::Matrix<float, 16, 1>>;
+      using Line32 = Eigen::Map<const Eigen::Matrix<float, 32, 1>>;
+      sum += n == 16   ? (Line16(q) - Line16(p)).squaredNorm()
+             : n == 32 ? (Line32(q) - Line32(p)).squaredNorm()
+                       : SquaredL2(q, p, n);
       if (sum > threshold && sum < kInf) return true;
     }
     return false;

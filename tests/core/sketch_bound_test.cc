@@ -70,8 +70,7 @@ void ExpectBelow(const SketchBound& b, const float* q,
     ASSERT_GE(lower, 0.0f) << what << " " << id;
     ASSERT_LE(lower, full) << what << " " << id;
     // A clip at exactly `full` is never skipped against `full`.
-    ASSERT_LE(b.ProjectedDistance(qp.data(), id),
-              b.RawThreshold(full, qmax))
+    ASSERT_LE(b.ProjectedDistance(qp.data(), id), b.RawThreshold(full, qmax))
         << what << " " << id;
     ASSERT_FALSE(b.Exceeds(qp.data(), id, b.RawThreshold(full, qmax)))
         << what << " " << id;
@@ -227,7 +226,8 @@ class PrunedRoute : public ::testing::Test {
                             SearchStats* stats) {
     SearchScratch scratch;
     std::set<int> ids;
-    for (const Hit& h : db_->Search(q, o, &scratch, stats)) ids.insert(h.motion);
+    for (const Hit& h : db_->Search(q, o, &scratch, stats))
+      ids.insert(h.motion);
     return ids;
   }
   static Database* db_;
@@ -254,8 +254,9 @@ TEST_F(PrunedRoute, RealSketchesAreBounded) {
       ++pairs;
     }
   }
-  // Tight on real clips: 12 of 19 axes keep most of the distance.
-  EXPECT_GT(sum_ratio / pairs, 0.8);
+  // Tight on real clips: every axis of a 19-dimension sketch is kept, so
+  // the bound is the distance less its rounding slack.
+  EXPECT_GT(sum_ratio / pairs, 0.999);
 }
 
 TEST_F(PrunedRoute, SendsTheBruteForceKeepBest) {
