@@ -1,0 +1,159 @@
+// core/sketch_bound.h: an exact lower bound of the sketch route's linear
+// clip distance (SketchDistance, core/clip_sketch.h) from a few numbers per
+// sketch row, so that the route computes the full distance only for the
+// clips that can still be among the ones it keeps (GEMINI, Faloutsos et al.
+// 1994: a contractive projection bounds the distance from below).
+//
+// What: every sketch row (dims floats) projected on the first `rank`
+// principal axes of the database's sketch rows (an orthonormal basis P, rank
+// x dims). For any rows a, b: ||P (a - b)||^2 <= ||a - b||^2, so the mean
+// over the kSketchFrames rows of the projected squared distances is at most
+// SketchDistance. The projection is computed in double and stored in float;
+// LinearBound subtracts what that rounding and the float sums of both the
+// bound and SketchDistance can make of it (a small absolute term from the
+// largest projected coordinate, a relative one from the floats summed), so
+// the bound it returns is <= SketchDistance as computed, whatever the data.
+// Why, and what it saves at 10 M frames: docs/design.md, "The 10 M live
+// tail".
+//
+// A sketch with a non-finite value projects to non-finite coordinates
+// (NaN and inf propagate through the sums); LinearBound is then NaN and a
+// caller computes the full distance (which may be NaN itself).
+//
+// Thread safety: immutable once built; LinearBound and Project may be
+// called from many threads at once.
+
+#ifndef KINEMATCH_CORE_SKETCH_BOUND_H_
+#define KINEMATCH_CORE_SKETCH_BOUND_H_
+
+#include <Eigen/Core>
+#include <limits>
+#include <memory>
+#include <vector>
+
+#include "core/clip_sketch.h"
+#include "core/distance.h"
+
+namespace kinematch {
+
+class SketchBound {
+ public:
+  // Axes kept per sketch row by default, at most: every axis of a sketch of
+  // up to 24 dimensions, so that the bound is the distance less rounding and
+  // only the clips at the keep-th best's distance are scored in full (with
+  // fewer, a query far from every clip left 16 % of the library to score
+  // in full, at random places: slower than the plain scan).
+  static constexpr int kDefaultRank = 24;
+  // The axes are stored in kLevels arrays, [0, 2), [2, 4), [4, 8) and
+  // [8, rank), so that a scan reads the first 64 bytes of every motion and
+  // the next ones only of those the axes before did not rule out
+  // (docs/design.md, "The 10 M live tail").
+  static constexpr int kLevels = 4;
+  static constexpr int kLevelEnds[kLevels - 1] = {2, 4, 8};
+
+  // The bound over `num` sketches of kSketchFrames x dims floats each, in
+  // motion order: the principal axes of (up to 16,384 evenly spaced, finite)
+  // sketch rows, then every row projected. rank is clamped to [1, dims].
+  // `frames` (num ints, or null: all 0) is kept for the scan (frames(id)),
+  // so that it need not read the motions' extents. Null when num == 0,
+  // dims <= 0 or no row is finite.
+  static std::unique_ptr<SketchBound> Build(const float* sketches, int num,
+                                            int dims, int rank = kDefaultRank,
+                                            const int* frames = nullptr);
+
+  int rank() const { return rank_; }
+  int dims() const { return dims_; }
+  int num() const { return num_; }
+  int frames(int id) const { return frames_[id]; }
+  // Floats per projected sketch (kSketchFrames x rank).
+  int projected_floats() const { return kSketchFrames * rank_; }
+
+  // Projects a sketch (kSketchFrames x dims floats, a query's) into out
+  // (projected_floats() floats, axis by axis: the kSketchFrames rows'
+  // coordinates on axis 0, then on axis 1, ...) and returns the largest
+  // |coordinate| (NaN or inf where the sketch holds a non-finite value).
+  float Project(const float* sketch, float* out) const;
+
+  // The squared L2 distance between the query's projection and motion id's
+  // (projected_floats() floats), the raw quantity the bound is made of.
+  float ProjectedDistance(const float* query_projected, int id) const {
+    float sum = 0;
+    for (int l = 0; l < kLevels; ++l) {
+      sum += SquaredL2(query_projected + level_begin_[l], level(l, id),
+                       level_floats(l));
+    }
+    return sum;
+  }
+  // Whether ProjectedDistance(query_projected, id) is finite and above
+  // `threshold` (RawThreshold), reading a level only where the levels
+  // before it did not already sum above it (the first axes alone are a
+  // projection too, so their share is a bound by itself).
+  bool Exceeds(const float* query_projected, int id, double threshold) const {
+    constexpr float kInf = std::numeric_limits<float>::infinity();
+    float sum = 0;
+    for (int l = 0; l < kLevels; ++l) {
+      const int n = level_floats(l);
+      const float* q = query_projected + level_begin_[l];
+      const float* p = level(l, id);
+      // The first levels' sizes at full rank, inlined.
+      using Line16 = Eigen::Map<const Eigen::Matrix<float, 16, 1>>;
+      using Line32 = Eigen::Map<const Eigen::Matrix<float, 32, 1>>;
+      sum += n == 16   ? (Line16(q) - Line16(p)).squaredNorm()
+             : n == 32 ? (Line32(q) - Line32(p)).squaredNorm()
+                       : SquaredL2(q, p, n);
+      if (sum > threshold && sum < kInf) return true;
+    }
+    return false;
+  }
+  // Asks for motion id's first level ahead of its read (a scan in motion
+  // order calls it a few motions ahead).
+  void Prefetch(int id) const {
+    if (id < num_) __builtin_prefetch(level(0, id));
+  }
+  // A lower bound of SketchDistance(query, db sketch id, dims) as computed
+  // in float, from the query's projection (Project; query_max its return
+  // value): >= 0, or NaN where either projection is not finite.
+  float LinearBound(const float* query_projected, float query_max,
+                    int id) const;
+  // The scan's form of the same bound: where ProjectedDistance(query, id)
+  // (or the share of its first levels) > RawThreshold(distance, query_max),
+  // LinearBound(query, query_max, id) > distance, so SketchDistance(query,
+  // id) > distance: the clip can be skipped against a distance bound
+  // without the bound's arithmetic per clip. +inf for distance +inf
+  // (nothing skipped).
+  double RawThreshold(float distance, float query_max) const;
+
+ private:
+  SketchBound() = default;
+
+  int level_floats(int l) const {
+    return level_begin_[l + 1] - level_begin_[l];
+  }
+  const float* level(int l, int id) const {
+    return levels_[l] + static_cast<size_t>(id) * level_floats(l);
+  }
+
+  int num_ = 0, dims_ = 0, rank_ = 0;
+  std::vector<double> mean_;  // dims: the rows' mean, subtracted first
+  std::vector<double> axes_;  // rank x dims, orthonormal rows
+  std::vector<int> frames_;   // num
+  // Level l holds projected floats [level_begin_[l], level_begin_[l + 1])
+  // of every motion (num x level_floats(l)); a level may be empty.
+  int level_begin_[kLevels + 1] = {};
+  // The levels, one after the other in one allocation (2 MiB-aligned and
+  // advised MADV_HUGEPAGE where the system has it: every scan reads level
+  // 0 whole, and this VM's page walks are dear, docs/design.md).
+  struct FreeDeleter {
+    void operator()(float* p) const;
+  };
+  std::unique_ptr<float[], FreeDeleter> storage_;
+  const float* levels_[kLevels] = {};
+  float max_abs_ = 0;  // the largest |projected coordinate| of the database
+  // LinearBound's slack: the factors on the raw sum and on the root's
+  // square, and the absolute error per unit of |coordinate| on the root.
+  double raw_factor_ = 1, square_factor_ = 1, root_error_ = 0;
+};
+
+}  // namespace kinematch
+
+#endif  // KINEMATCH_CORE_SKETCH_BOUND_H_
