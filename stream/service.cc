@@ -31,9 +31,16 @@ struct Service::Worker {
   std::vector<PendingFrame> batch;  // swapped with a session's inbox
 };
 
+int DefaultWorkersFor(int cores) {
+  // One core for the ingest thread, but never fewer than two workers where
+  // there are two cores: ingest is idle most of a lock-step tick, and the
+  // tick's MatchSets queue behind one worker.
+  return std::clamp(cores - 1, std::clamp(cores, 1, 2), 64);
+}
+
 int DefaultWorkers() {
-  const int cores = static_cast<int>(std::thread::hardware_concurrency());
-  return std::clamp(cores - 1, 1, 64);  // one core for the ingest thread
+  return DefaultWorkersFor(
+      static_cast<int>(std::thread::hardware_concurrency()));
 }
 
 int64_t MonotonicMicros() {

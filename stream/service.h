@@ -15,7 +15,8 @@
 //     about a microsecond on average (interval closes' fits included; `bench
 //     stream` prints it).
 //   - workers (options.workers; 0 = DefaultWorkers(): one per core less
-//     the ingest thread's; -1 = none: ingest searches and publishes too):
+//     the ingest thread's, at least two on two cores; -1 = none: ingest
+//     searches and publishes too):
 //     take a session from the run queue and run its task: the MatchSet
 //     ingest prepared (search the window with the LiveMatcher, encode,
 //     publish), then the session's inbox, if frames came meanwhile (fed to
@@ -341,11 +342,20 @@ class Service {
   bool started_ = false;
 };
 
-// Worker threads when ServiceOptions::workers is 0: one per core, less one
-// for the ingest thread (std::thread::hardware_concurrency() - 1, at least
-// 1, at most 64). On the 2-core VM one worker beside ingest gave lower
-// lock-step latency than two (docs/results.md "Lock step, client process").
+// Worker threads when ServiceOptions::workers is 0:
+// DefaultWorkersFor(std::thread::hardware_concurrency()).
 int DefaultWorkers();
+
+// The default for `cores` cores: one per core less one for the ingest
+// thread, but at least min(cores, 2) (so 1 on one core or an unknown count
+// (0), 2 on two cores, 3 on four) and at most 64. Two on two cores: ingest
+// analyses a frame in about a microsecond and waits for the next tick the
+// rest of the time, while the MatchSets that fall due in one lock-step tick
+// (up to 12 at 32 sessions) would otherwise queue behind one worker
+// (docs/results.md "Two workers on two cores"; with the older design, where
+// workers analysed every frame, one was faster: docs/results-archive.md
+// "Lock step, client process").
+int DefaultWorkersFor(int cores);
 
 // Microseconds on a monotonic clock (steady_clock).
 int64_t MonotonicMicros();

@@ -130,5 +130,15 @@ TEST(StreamOptions, ServiceOptionsCheckTheSessions) {
   EXPECT_NE(error.find("sessions"), std::string::npos) << error;
 }
 
+// The default worker count, hand-computed from the documented rule (one
+// per core less ingest's, at least min(cores, 2), at most 64).
+TEST(StreamOptions, DefaultWorkersForCores) {
+  const std::pair<int, int> expected[] = {
+      {0, 1}, {1, 1}, {2, 2}, {3, 2}, {4, 3}, {16, 15}, {65, 64}, {256, 64}};
+  for (const auto& [cores, workers] : expected) {
+    EXPECT_EQ(DefaultWorkersFor(cores), workers) << cores << " cores";
+  }
+}
+
 }  // namespace
 }  // namespace kinematch

@@ -145,8 +145,9 @@ void RegisterServeFlags(Flags* flags_ptr, ServeFlags* f) {
                "most sessions at once");
   flags.AddInt("workers", &o.workers,
                "match worker threads (0: one per core less one for "
-               "ingest, std::thread::hardware_concurrency - 1, at least 1; "
-               "-1: none, ingest also searches and publishes)");
+               "ingest, std::thread::hardware_concurrency - 1, at least 2 "
+               "on two cores (1 on one), at most 64; -1: none, ingest also "
+               "searches and publishes)");
   f->search.Register(&flags);
   flags.AddDouble("interval-spread", &o.interval_spread_seconds,
                   "delay each session's interval-close MatchSets by its "
