@@ -247,12 +247,20 @@ bool LiveMatcher::ClipAnswer(const LiveAnalyzer& a, const Database& db,
   if (clip_hits_.empty()) return false;
   last_.clip_motion = clip_hits_[0].motion;
   last_.clip_score = clip_hits_[0].score;
+  last_.clip_confidence = clip_hits_[0].confidence;
   const double r = clip_hits_[0].score / static_cast<double>(top.score);
   if (options_.clip_backoff > 0 && r > 1) {
     state->clip_skip = static_cast<int>(
         std::min(4.0, std::floor((r - 1) / options_.clip_backoff)));
   }
   if (clip_hits_[0].score <= options_.clip_ratio * top.score) {
+    clip_choice_score_ = clip_hits_[0].score;
+    if (options_.clip_rescore && options_.clip_warp_penalty > 0 &&
+        options_.clip_warp_penalty != warp) {
+      RescoreClipHits(db, window, m);
+    }
+    last_.published_score = clip_hits_[0].score;
+    last_.published_confidence = clip_hits_[0].confidence;
     hits->swap(clip_hits_);
     last_.clip = LastMatch::kClipWon;
     return true;
@@ -260,9 +268,56 @@ bool LiveMatcher::ClipAnswer(const LiveAnalyzer& a, const Database& db,
   return false;
 }
 
+void LiveMatcher::RescoreClipHits(const Database& db,
+                                  const AnalyzedMotion& window, Matched* m) {
+  // The clip search again at the search's own warp penalty: the same
+  // candidates (level 2 and the sketches do not read the penalty), its
+  // head re-ranked by the corridor at that penalty. Deeper than the
+  // published hits, so that a hit the penalty pushes down is still found.
+  const int candidates = search_.sketch_candidates;
+  const float share = search_.sketch_share;
+  if (options_.clip_sketch_candidates > 0 && candidates > 0) {
+    search_.sketch_candidates = options_.clip_sketch_candidates;
+    search_.sketch_share = 0;
+  }
+  Search(db, window, std::max(top_k_, options_.switch_exclusive),
+         MatchMode::kAuto, &rescore_hits_, m);
+  search_.sketch_candidates = candidates;
+  search_.sketch_share = share;
+  // Each published hit takes the same take's hit of that search (its
+  // window, distance, score and confidence), in the choice's order; one
+  // that search did not keep (it scored above its deepest hit) goes, but
+  // the top hit stays, at confidence 0 (nothing close at the window's
+  // penalty).
+  size_t kept = 0;
+  for (size_t i = 0; i < clip_hits_.size(); ++i) {
+    const Hit& h = clip_hits_[i];
+    const Hit* found = nullptr;
+    for (const Hit& r : rescore_hits_) {
+      if (r.motion == h.motion) {
+        found = &r;
+        break;
+      }
+    }
+    if (found != nullptr) {
+      clip_hits_[kept++] = *found;
+    } else if (i == 0) {
+      ++last_.rescore_missing;
+      clip_hits_[kept] = h;
+      clip_hits_[kept].score = HUGE_VALF;
+      clip_hits_[kept].distance = HUGE_VALF;
+      clip_hits_[kept++].confidence = 0;
+    } else {
+      ++last_.rescore_missing;
+    }
+  }
+  clip_hits_.resize(kept);
+}
+
 int LiveMatcher::BestSuffix(const LiveAnalyzer& a, const Database& db, int from,
                             const std::vector<Hit>& hits, double anchored,
-                            double* best, Matched* m) {
+                            double anchored_distance, double* best,
+                            Matched* m) {
   *best = HUGE_VAL;
   int best_start = -1;
   for (size_t i = 1; i < starts_.size(); ++i) {
@@ -289,7 +344,7 @@ int LiveMatcher::BestSuffix(const LiveAnalyzer& a, const Database& db, int from,
     const bool closer =
         score < (1.0 - options_.switch_margin) * anchored ||
         (!suffix_hits_.empty() && !hits.empty() &&
-         suffix_hits_[0].score < options_.switch_distance * hits[0].score &&
+         suffix_hits_[0].score < options_.switch_distance * anchored_distance &&
          suffix_spread_ >= options_.switch_distance_spread);
     const bool passed = risen_ && other_label && score < *best && closer &&
                         suffix_spread_ >= options_.switch_min_spread;
@@ -309,7 +364,7 @@ int LiveMatcher::BestSuffix(const LiveAnalyzer& a, const Database& db, int from,
       if (!hits.empty()) {
         t.current = db.info(hits[0].motion).label;
         t.anchored = anchored;
-        t.anchored_distance = hits[0].score;
+        t.anchored_distance = anchored_distance;
         t.anchored_confidence = hits[0].confidence;
         t.anchored_spread = anchored_spread_;
       }
@@ -337,10 +392,22 @@ void LiveMatcher::MatchAnchored(const LiveAnalyzer& a, const Database& db,
   const int from = AnchoredWindow(a, *state, window, &at_anchor, &run_held);
   m.start = from;
   Search(db, *window, top_k_, match_mode_, hits, &m);
+  bool clip_won = false;
   if (at_anchor && options_.clip_ratio > 0 && !hits->empty()) {
-    ClipAnswer(a, db, state, *window, hits, &m);
+    clip_won = ClipAnswer(a, db, state, *window, hits, &m);
   }
-  const double anchored = RelativeScore(db, *window, *hits);
+  // The switch test reads the scores the answer was chosen by: a won clip
+  // answer's at its own penalty (its published ones are rescored).
+  const double anchored_distance =
+      clip_won ? clip_choice_score_
+               : (hits->empty() ? HUGE_VAL : (*hits)[0].score);
+  double anchored = RelativeScore(db, *window, *hits);
+  if (clip_won) {
+    anchored = anchored_distance /
+               (last_spread_ + (db.calibration() != nullptr
+                                    ? db.calibration()->spread_floor()
+                                    : kDefaultSpreadFloor));
+  }
   anchored_spread_ = last_spread_;
   const bool risen =
       !(anchored <= (1.0 + options_.switch_rise) * state->anchor_best);
@@ -351,7 +418,8 @@ void LiveMatcher::MatchAnchored(const LiveAnalyzer& a, const Database& db,
   else
     starts_.assign(1, from);
   double best = HUGE_VAL;
-  const int best_start = BestSuffix(a, db, from, *hits, anchored, &best, &m);
+  const int best_start =
+      BestSuffix(a, db, from, *hits, anchored, anchored_distance, &best, &m);
   bool moved = false;
   if (best_start >= 0) {
     const std::string& label = db.info(best_hits_[0].motion).label;

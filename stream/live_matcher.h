@@ -30,7 +30,8 @@
 //              proposal's start and the suffix is published. The anchored
 //              window is also searched as a clip (clip_ratio, at the clip
 //              search's own warp penalty clip_warp_penalty), and that
-//              answer published when it is as close: the motion is
+//              answer published when it is as close (its hits scored at
+//              the search's penalty, clip_rescore): the motion is
 //              complete. With a history longer than the window (serve's
 //              --anchored-max 8, opt-in), a motion longer than the window is
 //              searched whole as well, and that run published
@@ -43,11 +44,13 @@
 // more for the run (anchored_run 2, while the anchor is older than the
 // window: 2.23-2.38 -> 2.54-2.68 searches per MatchSet in the replays) and
 // one for the clip answer (which matches the search's clip-sketch
-// candidates whole); kAnchored's suffixes keep switch_exclusive hits, so
-// they abandon fewer candidates;
-// no allocation once the scratch has grown. The published hits are the
-// caller's top_k. The clip answer's search runs on 13-17 % of the
-// MatchSets (its gates, LiveWindowOptions::clip_cover).
+// candidates whole), and one more when it wins (its hits rescored at the
+// search's own warp penalty, clip_rescore: 3.6-3.7 % of the MatchSets in
+// the replays, +0.03-0.04 searches per MatchSet); kAnchored's suffixes keep
+// switch_exclusive hits, so they abandon fewer candidates; no allocation once
+// the scratch has grown. The published hits are the caller's top_k. The clip
+// answer's search runs on 13-17 % of the MatchSets (its gates,
+// LiveWindowOptions::clip_cover).
 //
 // Thread safety: a LiveMatcher is one thread's scratch (a service worker
 // keeps one); Match() reads the analyser and the database only.
@@ -184,6 +187,20 @@ struct LiveWindowOptions {
   // p99 6.5 ms. 32 gives the same replays as the share on the index over
   // every real file. 0: the search's own sketch options.
   int clip_sketch_candidates = 32;
+  // What a won clip answer publishes: false, the clip search's hits with
+  // their scores at clip_warp_penalty; true, each of those takes as the
+  // same search scores it at the search's own penalty (one more clip
+  // search, on the MatchSets it wins), in the order chosen at
+  // clip_warp_penalty. The confidence calibration (core/confidence.h) was
+  // drawn by the offline search (penalty 0.1), and every other live hit
+  // is scored at the live preset's 0.2, so reads no higher than
+  // calibrated; at 0.01 the clip answer's top scored 2.2-2.6x lower than
+  // at 0.2 (mean confidence 0.62-0.65 against 0.36-0.37), and 21-30
+  // MatchSets per replay read above the "nothing close" threshold only
+  // because of it (docs/design.md "The clip answer at its own tempo").
+  // The choice (the ratio test, the switch test, the order) reads the
+  // scores at clip_warp_penalty either way.
+  bool clip_rescore = true;
   // kAnchored, with the analyser holding more than the window
   // (LiveAnalyzerOptions::history_seconds, --anchored-max), an anchor
   // older than the window but still held:
@@ -268,6 +285,13 @@ struct LastMatch {
   int window_motion = -1, clip_motion = -1;
   double window_score = 0, window_cover = 0, clip_score = 0;
   int clip_frames = 0;  // the window the clip answer was asked of
+  // The clip search's top hit's confidence (at clip_warp_penalty); when
+  // the clip answer won, the published top hit's score and confidence
+  // (rescored at the search's penalty with clip_rescore) and the
+  // published hits the rescore did not find (LiveWindowOptions).
+  double clip_confidence = 0;
+  double published_score = 0, published_confidence = 0;
+  int rescore_missing = 0;
 };
 
 class LiveMatcher {
@@ -332,10 +356,16 @@ class LiveMatcher {
                   std::vector<Hit>* hits, Matched* m);
   // kAnchored: the best suffix starting after `from` that passes the
   // switch test against the anchored window (its hits, its relative score
-  // `anchored`), into best_window_ / best_hits_; returns its start, or -1.
+  // `anchored` and its top hit's score `anchored_distance`, both as
+  // chosen), into best_window_ / best_hits_; returns its start, or -1.
   int BestSuffix(const LiveAnalyzer& a, const Database& db, int from,
-                 const std::vector<Hit>& hits, double anchored, double* best,
-                 Matched* m);
+                 const std::vector<Hit>& hits, double anchored,
+                 double anchored_distance, double* best, Matched* m);
+  // clip_rescore: clip_hits_ (the clip search's, at clip_warp_penalty)
+  // replaced by the same takes' hits of that search at the search's own
+  // penalty.
+  void RescoreClipHits(const Database& db, const AnalyzedMotion& window,
+                       Matched* m);
   void MatchSuffixes(const LiveAnalyzer& a, const Database& db,
                      AnalyzedMotion* window, std::vector<Hit>* hits,
                      Matched* m);
@@ -353,7 +383,8 @@ class LiveMatcher {
   SearchOptions search_;  // the caller's, less min_confidence
   int top_k_ = 0;         // the caller's top_k
   MatchMode match_mode_ = MatchMode::kWindow;  // the caller's
-  std::vector<Hit> clip_hits_, run_hits_;
+  std::vector<Hit> clip_hits_, run_hits_, rescore_hits_;
+  double clip_choice_score_ = 0;  // a won clip search's top score
   SearchScratch scratch_;
   SearchStats stats_;
   std::vector<int> boundaries_, starts_;

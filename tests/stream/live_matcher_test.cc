@@ -17,6 +17,7 @@
 #include <map>
 #include <string>
 #include <thread>
+#include <type_traits>
 #include <vector>
 
 #include "adapters/joint_map.h"
@@ -283,7 +284,7 @@ TEST(LiveMatcher, StandingStillStartsNoEvent) {
 // searched, hits published) at every MatchSet.
 template <typename Check>
 void PlayChecked(const BodyMotion& body, const LiveWindowOptions& wo, int top_k,
-                 Check check) {
+                 Check check, SearchOptions search = SearchOptions::Live()) {
   const Database& db = Library();
   LiveAnalyzerOptions ao;
   ao.analysis = db.options();
@@ -292,7 +293,6 @@ void PlayChecked(const BodyMotion& body, const LiveWindowOptions& wo, int top_k,
   LiveMatchState state;
   AnalyzedMotion window;
   std::vector<Hit> hits;
-  SearchOptions search = SearchOptions::Live();
   search.top_k = top_k;
   for (int f = 0; f < body.num_frames; ++f) {
     live.AddFrame(body.positions.data() +
@@ -301,7 +301,13 @@ void PlayChecked(const BodyMotion& body, const LiveWindowOptions& wo, int top_k,
       continue;
     }
     matcher.Match(live, db, search, &state, &window, &hits);
-    check(window, hits);
+    if constexpr (std::is_invocable_v<Check, const AnalyzedMotion&,
+                                      const std::vector<Hit>&,
+                                      const LastMatch&>) {
+      check(window, hits, matcher.last());
+    } else {
+      check(window, hits);
+    }
   }
 }
 
@@ -342,16 +348,22 @@ TEST(LiveMatcher, AnchoredPublishesTheCallersTopKOfTheWindowSearched) {
 // deposit (2.5 s) ends on a whole take, its first second on windows.
 TEST(LiveMatcher, ClipAnswerPublishesTheWholeTakeMatchWhenItIsAsClose) {
   EXPECT_EQ(LiveWindowOptions().clip_warp_penalty, 0.01f);
+  EXPECT_TRUE(LiveWindowOptions().clip_rescore);
   struct Case {
     float ratio, warp;
+    bool rescore;
   };
-  // warp 0: the clip search at the live preset's own penalty.
-  for (const Case c : {Case{1.0f, 0.0f}, Case{1.5f, 0.0f}, Case{1.0f, 0.01f}}) {
+  // warp 0: the clip search at the live preset's own penalty. rescore: the
+  // published hits are the clip search's takes, in its order, each with the
+  // hit the same search at the live preset's penalty gives it (16 deep).
+  for (const Case c : {Case{1.0f, 0.0f, true}, Case{1.5f, 0.0f, true},
+                       Case{1.0f, 0.01f, false}, Case{1.0f, 0.01f, true}}) {
     const float ratio = c.ratio;
     LiveWindowOptions wo;
     wo.max_suffixes = 1;
     wo.clip_ratio = ratio;
     wo.clip_warp_penalty = c.warp;
+    wo.clip_rescore = c.rescore;
     wo.clip_cover = 2;  // ungated: a clip search every MatchSet (gates below)
     wo.clip_min_seconds = 0;
     wo.clip_backoff = 0;
@@ -363,10 +375,13 @@ TEST(LiveMatcher, ClipAnswerPublishesTheWholeTakeMatchWhenItIsAsClose) {
             SearchOptions direct = SearchOptions::Live();
             direct.top_k = 3;
             SearchScratch scratch;
-            std::vector<Hit> window, clip;
+            std::vector<Hit> window, clip, deep;
             Library().Search(ViewOf(w), direct, &scratch, nullptr, &window);
             direct.match_mode = MatchMode::kAuto;  // whole takes
             if (c.warp > 0) {
+              SearchOptions rescore = direct;
+              rescore.top_k = 16;
+              Library().Search(ViewOf(w), rescore, &scratch, nullptr, &deep);
               // A cheaper step: no whole take costs more than at the live
               // preset's 0.2 (the same candidates, a corridor DP whose
               // steps cost less, a smaller window charge).
@@ -384,7 +399,19 @@ TEST(LiveMatcher, ClipAnswerPublishesTheWholeTakeMatchWhenItIsAsClose) {
             ASSERT_FALSE(window.empty());
             ASSERT_FALSE(clip.empty());
             const bool take = clip[0].score <= ratio * window[0].score;
-            const std::vector<Hit>& want = take ? clip : window;
+            std::vector<Hit> rescored;
+            if (take && c.warp > 0 && c.rescore) {
+              for (const Hit& h : clip) {
+                auto it = std::find_if(
+                    deep.begin(), deep.end(),
+                    [&](const Hit& d) { return d.motion == h.motion; });
+                ASSERT_TRUE(it != deep.end()) << name;  // 16 deep finds them
+                rescored.push_back(*it);
+              }
+            }
+            const std::vector<Hit>& want = !rescored.empty() ? rescored
+                                           : take            ? clip
+                                                             : window;
             (take ? as_clip : as_window)++;
             ASSERT_EQ(hits.size(), want.size());
             for (size_t i = 0; i < hits.size(); ++i) {
@@ -424,6 +451,71 @@ TEST(LiveMatcher, ClipAnswerPublishesTheWholeTakeMatchWhenItIsAsClose) {
   error.clear();
   EXPECT_FALSE(off.IsValid(&error));
   EXPECT_NE(error.find("clip sketch candidates"), std::string::npos);
+}
+
+// clip_rescore against an oracle outside the top-k search: under
+// exhaustive search (SearchMethod::kExhaustive, every take's own DTW), a
+// won clip answer publishes the takes the clip search chose at
+// clip_warp_penalty, in that order, each with the score
+// Database::ExhaustiveHit gives that take at the live preset's penalty
+// (0.2) and the calibration's confidence of that score, so its "nothing
+// close" threshold reads the scores it was drawn at. The choice's own top
+// (LastMatch::clip_score) scores lower than what is published. Ratio 2 so
+// that whole takes win against exhaustive window matching.
+TEST(LiveMatcher, ClipAnswerPublishesEachTakeScoredAtTheWindowsPenalty) {
+  const Database& db = Library();
+  const ConfidenceCalibration* cal = db.calibration();
+  ASSERT_NE(cal, nullptr);
+  SearchOptions search = SearchOptions::Live();
+  search.method = SearchMethod::kExhaustive;
+  ASSERT_EQ(search.match.frame_warp_penalty, 0.2f);
+  LiveWindowOptions wo;
+  wo.max_suffixes = 1;
+  wo.clip_ratio = 2;
+  wo.clip_cover = 2;  // ungated
+  wo.clip_min_seconds = 0;
+  wo.clip_backoff = 0;
+  int won = 0, higher = 0;
+  for (const char* name : {kKick, kSquat, kDeposit}) {
+    PlayChecked(
+        Body(name), wo, 3,
+        [&](const AnalyzedMotion& w, const std::vector<Hit>& hits,
+            const LastMatch& last) {
+          if (last.clip != LastMatch::kClipWon) return;
+          ++won;
+          SearchOptions choice = search;
+          choice.top_k = 3;
+          choice.match_mode = MatchMode::kAuto;
+          choice.match.frame_warp_penalty = wo.clip_warp_penalty;
+          const std::vector<Hit> chosen = db.Search(ViewOf(w), choice, nullptr);
+          SearchOptions at_window = choice;
+          at_window.match.frame_warp_penalty = 0.2f;
+          std::vector<double> sums;
+          const float spread = QuerySpread(
+              SeqView{w.seq.features.data(), w.seq.num_frames, w.seq.dims},
+              &sums);
+          ASSERT_EQ(hits.size(), chosen.size()) << name;
+          for (size_t i = 0; i < hits.size(); ++i) {
+            EXPECT_EQ(hits[i].motion, chosen[i].motion) << name << " " << i;
+            const Hit e =
+                db.ExhaustiveHit(ViewOf(w), hits[i].motion, at_window);
+            EXPECT_NEAR(hits[i].score, e.score, 1e-5f * std::max(1.0f, e.score))
+                << name << " " << i;
+            EXPECT_EQ(hits[i].start_frame, e.start_frame) << name;
+            EXPECT_EQ(hits[i].end_frame, e.end_frame) << name;
+            EXPECT_NEAR(hits[i].confidence, cal->Confidence(e.score, spread),
+                        1e-5f)
+                << name << " " << i;
+          }
+          EXPECT_EQ(last.clip_score, chosen[0].score);
+          EXPECT_EQ(last.published_score, hits[0].score);
+          EXPECT_LE(hits[0].confidence, chosen[0].confidence);
+          if (hits[0].score > chosen[0].score) ++higher;
+        },
+        search);
+  }
+  EXPECT_GT(won, 0);
+  EXPECT_GT(higher, 0);
 }
 
 // anchored_run: with a history longer than the window, an anchor older
@@ -580,11 +672,18 @@ TEST(LiveMatcher, ClipAnswerGatesSkipCoveredShortAndFarBehindWindows) {
           }
           if (clip[0].score <= top.score) want = &clip;
         }
-        EXPECT_EQ(m.searches, run ? 2u : 1u) << name << " frame " << f;
+        // A won clip answer costs one more search: its hits rescored at
+        // the window's penalty (their scores:
+        // ClipAnswerPublishesEachTakeScoredAtTheWindowsPenalty).
+        const bool won = want == &clip;
+        EXPECT_EQ(m.searches, run ? (won ? 3u : 2u) : 1u)
+            << name << " frame " << f;
         ASSERT_EQ(hits.size(), want->size());
         for (size_t i = 0; i < hits.size(); ++i) {
           EXPECT_EQ(hits[i].motion, (*want)[i].motion) << name;
-          EXPECT_EQ(hits[i].score, (*want)[i].score) << name;
+          if (!won) {
+            EXPECT_EQ(hits[i].score, (*want)[i].score) << name;
+          }
         }
       }
     }
