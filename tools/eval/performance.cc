@@ -217,9 +217,33 @@ struct Session {
   std::string source;
 };
 
+// The MatchSets whose clip answer won (LastMatch::kClipWon) in a replay:
+// the top hit's confidence at the clip search's penalty (the choice) and as
+// published (rescored at the window's with clip_rescore), against the
+// service's min_confidence (kDefaultMinConfidence where it is 0).
+struct ClipWins {
+  uint64_t won = 0;
+  uint64_t choice_kept = 0;     // choice confidence >= min_confidence
+  uint64_t published_kept = 0;  // published confidence >= min_confidence
+  uint64_t crossed = 0;         // kept at the choice, not as published
+  uint64_t missing = 0;         // published hits the rescore did not find
+  double choice_sum = 0, published_sum = 0, ratio_sum = 0;  // conf, score
+  void Merge(const ClipWins& o) {
+    won += o.won;
+    choice_kept += o.choice_kept;
+    published_kept += o.published_kept;
+    crossed += o.crossed;
+    missing += o.missing;
+    choice_sum += o.choice_sum;
+    published_sum += o.published_sum;
+    ratio_sum += o.ratio_sum;
+  }
+};
+
 struct RunFigures {
   std::map<std::string, PerformanceScore> perf, single;  // by source
   uint64_t match_requests = 0, searches = 0, events = 0;
+  ClipWins clip_wins;  // the replays' (in-process only)
   std::vector<double> search_p50, search_p99, latency_p99, search_mean;
 };
 
@@ -469,6 +493,8 @@ std::string ParseReplayFlags(const std::vector<std::string>& extra,
   flags.AddFloat("clip-backoff", &o.window.clip_backoff, "");
   flags.AddInt("clip-candidates", &o.window.clip_sketch_candidates, "");
   flags.AddFloat("clip-warp", &o.window.clip_warp_penalty, "");
+  bool no_rescore = false;
+  flags.AddBool("no-clip-rescore", &no_rescore, "");
   flags.AddInt("anchored-run", &o.window.anchored_run, "");
   flags.AddFloat("switch-min-spread", &o.window.switch_min_spread, "");
   flags.AddFloat("event-confidence", &o.recognition.min_confidence, "");
@@ -478,6 +504,7 @@ std::string ParseReplayFlags(const std::vector<std::string>& extra,
   r->search.Register(&flags,
                      /*tuning=*/true);  // serve's, and the matcher's knobs
   if (flags.Parse(extra) >= 0) return "a run's flags do not parse";
+  if (no_rescore) o.window.clip_rescore = false;
   if (std::string e = r->search.ToOptions(&o.search); !e.empty()) return e;
   if (!ParseWindowMode(r->window_mode, &o.window.mode)) {
     return "--window-mode must be fixed, suffixes or anchored";
@@ -509,7 +536,8 @@ void ReplaySession(const ReplayOptions& r, const Database& db,
                    std::vector<double>* search_us,
                    std::vector<std::pair<int64_t, int64_t>>* bounds,
                    std::vector<std::pair<uint64_t, SwitchTrial>>* trials,
-                   std::vector<MatchDiag>* diags = nullptr) {
+                   std::vector<MatchDiag>* diags = nullptr,
+                   ClipWins* wins = nullptr) {
   const ServiceOptions& o = r.service;
   StatusOr<std::vector<int>> map = MapToBody(motion.skeleton);
   if (!map.ok()) return;
@@ -613,6 +641,23 @@ void ReplaySession(const ReplayOptions& r, const Database& db,
                          rm.window_first_seq, &got);
     }
     matches->push_back(rm);
+    if (wins != nullptr && matcher.last().clip == LastMatch::kClipWon) {
+      const LastMatch& lm = matcher.last();
+      // serve's --min-confidence, or "nothing close" where it is off.
+      const double min = o.search.min_confidence > 0 ? o.search.min_confidence
+                                                     : kDefaultMinConfidence;
+      const bool choice = lm.clip_confidence >= min;
+      const bool published = lm.published_confidence >= min;
+      ++wins->won;
+      wins->choice_kept += choice;
+      wins->published_kept += published;
+      wins->crossed += choice && !published;
+      wins->missing += lm.rescore_missing;
+      wins->choice_sum += lm.clip_confidence;
+      wins->published_sum += lm.published_confidence;
+      if (lm.clip_score > 0)
+        wins->ratio_sum += lm.published_score / lm.clip_score;
+    }
     if (diags != nullptr) {
       const LastMatch& lm = matcher.last();
       MatchDiag d;
@@ -878,6 +923,7 @@ RunFigures ReplayOnce(const PerformanceConfig& config, std::vector<Fold>* folds,
   std::vector<std::vector<std::pair<int64_t, int64_t>>> bounds(n);
   std::vector<std::vector<std::pair<uint64_t, SwitchTrial>>> trials(n);
   std::vector<std::vector<MatchDiag>> diags(n);
+  std::vector<ClipWins> wins(n);
   std::atomic<size_t> next{0};
   auto work = [&] {
     for (size_t i; (i = next.fetch_add(1)) < n;) {
@@ -887,7 +933,7 @@ RunFigures ReplayOnce(const PerformanceConfig& config, std::vector<Fold>* folds,
           &searches[i], &times[i],
           config.clip_log.empty() ? nullptr : &bounds[i],
           config.switch_log.empty() || s.single ? nullptr : &trials[i],
-          config.clip_log.empty() ? nullptr : &diags[i]);
+          config.clip_log.empty() ? nullptr : &diags[i], &wins[i]);
       if (s.single) {
         LogSingleClip(config, s, got[i], diags[i], *dbs[s.fold],
                       r.service.search);
@@ -908,6 +954,7 @@ RunFigures ReplayOnce(const PerformanceConfig& config, std::vector<Fold>* folds,
     if (!s.single) LogEvents(config, s, got_events[i]);
     fig.match_requests += got[i].size();
     fig.searches += searches[i];
+    fig.clip_wins.Merge(wins[i]);
     all_times.insert(all_times.end(), times[i].begin(), times[i].end());
     auto& table = s.single ? fig.single : fig.perf;
     table[s.source].Merge(sc);
@@ -1187,6 +1234,26 @@ Status RunPerformance(const PerformanceConfig& config) {
                     : 0.0,
                 Median(fig.search_p50), Median(fig.search_p99),
                 Median(fig.search_mean), lat);
+  }
+  if (config.inprocess) {
+    std::printf(
+        "\n| serve | clip answers won | top confidence mean: choice / "
+        "published | published / choice score | kept at min confidence: "
+        "choice / published | crossed | rescore missing |\n"
+        "|---|---|---|---|---|---|---|\n");
+    for (const auto& [name, fig] : results) {
+      const ClipWins& w = fig.clip_wins;
+      const double n = w.won > 0 ? static_cast<double>(w.won) : 1.0;
+      std::printf(
+          "| %s | %llu | %.3f / %.3f | %.3f | %llu / %llu | %llu | "
+          "%llu |\n",
+          name.c_str(), static_cast<unsigned long long>(w.won),
+          w.choice_sum / n, w.published_sum / n, w.ratio_sum / n,
+          static_cast<unsigned long long>(w.choice_kept),
+          static_cast<unsigned long long>(w.published_kept),
+          static_cast<unsigned long long>(w.crossed),
+          static_cast<unsigned long long>(w.missing));
+    }
   }
   return Status::Ok();
 }
