@@ -285,10 +285,11 @@ void LiveMatcher::RescoreClipHits(const Database& db,
   search_.sketch_candidates = candidates;
   search_.sketch_share = share;
   // Each published hit takes the same take's hit of that search (its
-  // window, distance, score and confidence), in the choice's order; one
-  // that search did not keep (it scored above its deepest hit) goes, but
-  // the top hit stays, at confidence 0 (nothing close at the window's
-  // penalty).
+  // window, distance, score and confidence); one that search did not keep
+  // (it scored above its deepest hit) goes, but the top hit stays, at
+  // confidence 0 (nothing close at the window's penalty). The choice's top
+  // stays first; the others follow it best first (HitBefore, the wire's
+  // order), and those that now score below it go.
   size_t kept = 0;
   for (size_t i = 0; i < clip_hits_.size(); ++i) {
     const Hit& h = clip_hits_[i];
@@ -312,6 +313,13 @@ void LiveMatcher::RescoreClipHits(const Database& db,
     }
   }
   clip_hits_.resize(kept);
+  if (kept < 2) return;
+  const Hit top = clip_hits_[0];
+  auto below = std::remove_if(clip_hits_.begin() + 1, clip_hits_.end(),
+                              [&](const Hit& h) { return HitBefore(h, top); });
+  last_.rescore_dropped = static_cast<int>(clip_hits_.end() - below);
+  clip_hits_.erase(below, clip_hits_.end());
+  std::sort(clip_hits_.begin() + 1, clip_hits_.end(), HitBefore);
 }
 
 int LiveMatcher::BestSuffix(const LiveAnalyzer& a, const Database& db, int from,

@@ -190,15 +190,17 @@ struct LiveWindowOptions {
   // What a won clip answer publishes: false, the clip search's hits with
   // their scores at clip_warp_penalty; true, each of those takes as the
   // same search scores it at the search's own penalty (one more clip
-  // search, on the MatchSets it wins), in the order chosen at
-  // clip_warp_penalty. The confidence calibration (core/confidence.h) was
+  // search, on the MatchSets it wins): the top hit chosen at
+  // clip_warp_penalty first, the others best first after it (the wire's
+  // order, by the rescored scores), less those that now score below the
+  // top. The confidence calibration (core/confidence.h) was
   // drawn by the offline search (penalty 0.1), and every other live hit
   // is scored at the live preset's 0.2, so reads no higher than
   // calibrated; at 0.01 the clip answer's top scored 2.2-2.6x lower than
   // at 0.2 (mean confidence 0.62-0.65 against 0.36-0.37), and 21-30
   // MatchSets per replay read above the "nothing close" threshold only
   // because of it (docs/design.md "The clip answer at its own tempo").
-  // The choice (the ratio test, the switch test, the order) reads the
+  // The choice (the ratio test, the switch test, the top hit) reads the
   // scores at clip_warp_penalty either way.
   bool clip_rescore = true;
   // kAnchored, with the analyser holding more than the window
@@ -288,10 +290,11 @@ struct LastMatch {
   // The clip search's top hit's confidence (at clip_warp_penalty); when
   // the clip answer won, the published top hit's score and confidence
   // (rescored at the search's penalty with clip_rescore) and the
-  // published hits the rescore did not find (LiveWindowOptions).
+  // published hits the rescore did not find, and those it dropped for
+  // scoring below the choice's top (LiveWindowOptions::clip_rescore).
   double clip_confidence = 0;
   double published_score = 0, published_confidence = 0;
-  int rescore_missing = 0;
+  int rescore_missing = 0, rescore_dropped = 0;
 };
 
 class LiveMatcher {

@@ -399,6 +399,8 @@ TEST(LiveMatcher, ClipAnswerPublishesTheWholeTakeMatchWhenItIsAsClose) {
             ASSERT_FALSE(window.empty());
             ASSERT_FALSE(clip.empty());
             const bool take = clip[0].score <= ratio * window[0].score;
+            // rescore: the chosen top first, then the others that score
+            // no lower than it at 0.2, best first.
             std::vector<Hit> rescored;
             if (take && c.warp > 0 && c.rescore) {
               for (const Hit& h : clip) {
@@ -406,8 +408,11 @@ TEST(LiveMatcher, ClipAnswerPublishesTheWholeTakeMatchWhenItIsAsClose) {
                     deep.begin(), deep.end(),
                     [&](const Hit& d) { return d.motion == h.motion; });
                 ASSERT_TRUE(it != deep.end()) << name;  // 16 deep finds them
-                rescored.push_back(*it);
+                if (rescored.empty() || !HitBefore(*it, rescored[0])) {
+                  rescored.push_back(*it);
+                }
               }
+              std::sort(rescored.begin() + 1, rescored.end(), HitBefore);
             }
             const std::vector<Hit>& want = !rescored.empty() ? rescored
                                            : take            ? clip
@@ -494,9 +499,28 @@ TEST(LiveMatcher, ClipAnswerPublishesEachTakeScoredAtTheWindowsPenalty) {
           const float spread = QuerySpread(
               SeqView{w.seq.features.data(), w.seq.num_frames, w.seq.dims},
               &sums);
-          ASSERT_EQ(hits.size(), chosen.size()) << name;
+          // The chosen top first; then, best first, every other chosen
+          // take that scores no lower than it at 0.2.
+          ASSERT_FALSE(hits.empty());
+          EXPECT_EQ(hits[0].motion, chosen[0].motion) << name;
+          const float top =
+              db.ExhaustiveHit(ViewOf(w), chosen[0].motion, at_window).score;
+          size_t want = 1;
+          for (size_t i = 1; i < chosen.size(); ++i) {
+            const Hit e =
+                db.ExhaustiveHit(ViewOf(w), chosen[i].motion, at_window);
+            if (e.score < top) continue;
+            ++want;
+            EXPECT_TRUE(
+                std::any_of(hits.begin(), hits.end(),
+                            [&](const Hit& h) { return h.motion == e.motion; }))
+                << name;
+          }
+          EXPECT_EQ(hits.size(), want) << name;
+          for (size_t i = 1; i < hits.size(); ++i) {
+            EXPECT_LE(hits[i - 1].score, hits[i].score) << name;
+          }
           for (size_t i = 0; i < hits.size(); ++i) {
-            EXPECT_EQ(hits[i].motion, chosen[i].motion) << name << " " << i;
             const Hit e =
                 db.ExhaustiveHit(ViewOf(w), hits[i].motion, at_window);
             EXPECT_NEAR(hits[i].score, e.score, 1e-5f * std::max(1.0f, e.score))
@@ -678,12 +702,16 @@ TEST(LiveMatcher, ClipAnswerGatesSkipCoveredShortAndFarBehindWindows) {
         const bool won = want == &clip;
         EXPECT_EQ(m.searches, run ? (won ? 3u : 2u) : 1u)
             << name << " frame " << f;
+        if (won) {  // its top; the others rescored and reordered
+          ASSERT_FALSE(hits.empty());
+          EXPECT_LE(hits.size(), want->size());
+          EXPECT_EQ(hits[0].motion, (*want)[0].motion) << name;
+          continue;
+        }
         ASSERT_EQ(hits.size(), want->size());
         for (size_t i = 0; i < hits.size(); ++i) {
           EXPECT_EQ(hits[i].motion, (*want)[i].motion) << name;
-          if (!won) {
-            EXPECT_EQ(hits[i].score, (*want)[i].score) << name;
-          }
+          EXPECT_EQ(hits[i].score, (*want)[i].score) << name;
         }
       }
     }
