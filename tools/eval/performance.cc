@@ -227,6 +227,7 @@ struct ClipWins {
   uint64_t published_kept = 0;  // published confidence >= min_confidence
   uint64_t crossed = 0;         // kept at the choice, not as published
   uint64_t missing = 0;         // published hits the rescore did not find
+  uint64_t dropped = 0;         // ... and dropped for scoring below the top
   double choice_sum = 0, published_sum = 0, ratio_sum = 0;  // conf, score
   void Merge(const ClipWins& o) {
     won += o.won;
@@ -234,6 +235,7 @@ struct ClipWins {
     published_kept += o.published_kept;
     crossed += o.crossed;
     missing += o.missing;
+    dropped += o.dropped;
     choice_sum += o.choice_sum;
     published_sum += o.published_sum;
     ratio_sum += o.ratio_sum;
@@ -653,6 +655,7 @@ void ReplaySession(const ReplayOptions& r, const Database& db,
       wins->published_kept += published;
       wins->crossed += choice && !published;
       wins->missing += lm.rescore_missing;
+      wins->dropped += lm.rescore_dropped;
       wins->choice_sum += lm.clip_confidence;
       wins->published_sum += lm.published_confidence;
       if (lm.clip_score > 0)
@@ -1239,20 +1242,21 @@ Status RunPerformance(const PerformanceConfig& config) {
     std::printf(
         "\n| serve | clip answers won | top confidence mean: choice / "
         "published | published / choice score | kept at min confidence: "
-        "choice / published | crossed | rescore missing |\n"
+        "choice / published | crossed | rescore missing / dropped |\n"
         "|---|---|---|---|---|---|---|\n");
     for (const auto& [name, fig] : results) {
       const ClipWins& w = fig.clip_wins;
       const double n = w.won > 0 ? static_cast<double>(w.won) : 1.0;
       std::printf(
           "| %s | %llu | %.3f / %.3f | %.3f | %llu / %llu | %llu | "
-          "%llu |\n",
+          "%llu / %llu |\n",
           name.c_str(), static_cast<unsigned long long>(w.won),
           w.choice_sum / n, w.published_sum / n, w.ratio_sum / n,
           static_cast<unsigned long long>(w.choice_kept),
           static_cast<unsigned long long>(w.published_kept),
           static_cast<unsigned long long>(w.crossed),
-          static_cast<unsigned long long>(w.missing));
+          static_cast<unsigned long long>(w.missing),
+          static_cast<unsigned long long>(w.dropped));
     }
   }
   return Status::Ok();
