@@ -374,29 +374,44 @@ void ScoreSketchesPruned(const Database& db, const MotionView& query,
   };
   double threshold = kNone;  // for hub 0
   const int n = db.num_motions();
-  for (int pass = 0; pass < 2; ++pass) {
-    for (int id = 0; id < n; id += pass == 0 ? kSketchStride : 1) {
-      if (pass == 1 && id % kSketchStride == 0) continue;
-      if (pass == 1) bound.Prefetch(id + 16);
-      const int frames = bound.frames(id);
-      if (frames == 0 || !o.MatchesAsClip(query.num_frames, frames)) {
-        continue;
-      }
-      if (excluding && Excluded(db, o, id)) continue;
-      const float hub = hubs ? FrameHub(db, o, id) : 0.0f;
-      const double t = hubs ? threshold_for(hub) : threshold;
-      if (t < kNone && bound.Exceeds(qp, id, t)) {
-        ++*clips;
-        continue;
-      }
-      const float dist =
-          HubScore(SketchDistance(query_sketch, db.sketch(id), d), hub);
-      *cells += kSketchFrames;
-      if (!(dist >= 0)) continue;
+  auto visit = [&](int id) {
+    const int frames = bound.frames(id);
+    if (frames == 0 || !o.MatchesAsClip(query.num_frames, frames)) return;
+    if (excluding && Excluded(db, o, id)) return;
+    const float hub = hubs ? FrameHub(db, o, id) : 0.0f;
+    const double t = hubs ? threshold_for(hub) : threshold;
+    if (t < kNone && bound.Exceeds(qp, id, t)) {
       ++*clips;
-      s->kept.Offer(dist);
-      if (!hubs) threshold = threshold_for(0.0f);
-      out->emplace_back(dist, id);
+      return;
+    }
+    const float dist =
+        HubScore(SketchDistance(query_sketch, db.sketch(id), d), hub);
+    *cells += kSketchFrames;
+    if (!(dist >= 0)) return;
+    ++*clips;
+    s->kept.Offer(dist);
+    if (!hubs) threshold = threshold_for(0.0f);
+    out->emplace_back(dist, id);
+  };
+  for (int id = 0; id < n; id += kSketchStride) visit(id);
+  // The others, block by block: without exclusions and hubs, a block whose
+  // box exceeds the threshold (BlockExceeds: Exceeds holds for each of its
+  // motions) and whose motions all match as clips is counted, not read.
+  const int block = bound.block_size();
+  for (int b = 0; b < bound.num_blocks(); ++b) {
+    const int begin = b * block, end = std::min(n, begin + block);
+    const int max_frames = bound.block_max_frames(b);
+    if (!excluding && !hubs && threshold < kNone && max_frames >= 0 &&
+        o.MatchesAsClip(query.num_frames, max_frames) &&
+        bound.BlockExceeds(qp, query_max, b, threshold)) {
+      for (int id = begin; id < end; ++id) {
+        if (id % kSketchStride != 0) ++*clips;
+      }
+      continue;
+    }
+    for (int id = begin; id < end; ++id) {
+      bound.Prefetch(id + 16);
+      if (id % kSketchStride != 0) visit(id);
     }
   }
 }

@@ -32,7 +32,7 @@ void SketchBound::FreeDeleter::operator()(float* p) const { std::free(p); }
 
 std::unique_ptr<SketchBound> SketchBound::Build(const float* sketches, int num,
                                                 int dims, int rank,
-                                                const int* frames) {
+                                                const int* frames, int block) {
   if (num <= 0 || dims <= 0) return nullptr;
   const int64_t rows = static_cast<int64_t>(num) * kSketchFrames;
   // The sample: up to kSample rows, evenly spaced, finite ones only.
@@ -106,6 +106,36 @@ std::unique_ptr<SketchBound> SketchBound::Build(const float* sketches, int num,
     }
   }
   b->max_abs_ = max_abs;
+  // The boxes. Per coordinate, float subtraction is monotone, so the
+  // query's gap to a box is at most its |difference| to every motion in it;
+  // a float sum of n squares is within (n + 4) kU of the exact one, so a
+  // box sum above threshold x (1 + g) / (1 - g) (g = (2 n + 8) kU, a
+  // margin) is above every motion's own sum, which then exceeds threshold.
+  b->block_ = std::max(1, block);
+  const int n0 = b->level_floats(0);
+  const int blocks = (num + b->block_ - 1) / b->block_;
+  b->boxes_.assign(static_cast<size_t>(blocks) * 2 * n0, 0.0f);
+  b->block_max_frames_.assign(blocks, 0);
+  for (int k = 0; k < blocks; ++k) {
+    float* lo = b->boxes_.data() + static_cast<size_t>(k) * 2 * n0;
+    float* hi = lo + n0;
+    std::fill(lo, lo + n0, std::numeric_limits<float>::infinity());
+    std::fill(hi, hi + n0, -std::numeric_limits<float>::infinity());
+    int& max_frames = b->block_max_frames_[k];
+    const int end = std::min(num, (k + 1) * b->block_);
+    for (int id = k * b->block_; id < end; ++id) {
+      const float* c = b->level(0, id);
+      for (int j = 0; j < n0; ++j) {
+        if (!(std::fabs(c[j]) <= kBoxLimit)) max_frames = -1;
+        lo[j] = std::min(lo[j], c[j]);
+        hi[j] = std::max(hi[j], c[j]);
+      }
+      if (b->frames_[id] <= 0) max_frames = -1;
+      if (max_frames >= 0) max_frames = std::max(max_frames, b->frames_[id]);
+    }
+  }
+  const double g = (2.0 * n0 + 8) * kU;
+  b->box_factor_ = (1.0 + g) / (1.0 - g) * (1.0 + 4 * kU);
   b->raw_factor_ = 1.0 - (pf + 4) * kU;
   b->square_factor_ =
       (1.0 - (8.0 * dims + 8) * kU) / kSketchFrames * (1.0 - 4 * kU);

@@ -50,6 +50,10 @@ class SketchBound {
   // (docs/design.md, "The 10 M live tail").
   static constexpr int kLevels = 4;
   static constexpr int kLevelEnds[kLevels - 1] = {2, 4, 8};
+  // Motions per block by default: consecutive motions (in motion order)
+  // share one box of their first level's coordinates, so that a scan can
+  // rule out a whole block with one test (BlockExceeds).
+  static constexpr int kDefaultBlock = 32;
 
   // The bound over `num` sketches of kSketchFrames x dims floats each, in
   // motion order: the principal axes of (up to 16,384 evenly spaced, finite)
@@ -57,9 +61,11 @@ class SketchBound {
   // `frames` (num ints, or null: all 0) is kept for the scan (frames(id)),
   // so that it need not read the motions' extents. Null when num == 0,
   // dims <= 0 or no row is finite.
+  // block (clamped to >= 1) is the motions per block (BlockExceeds).
   static std::unique_ptr<SketchBound> Build(const float* sketches, int num,
                                             int dims, int rank = kDefaultRank,
-                                            const int* frames = nullptr);
+                                            const int* frames = nullptr,
+                                            int block = kDefaultBlock);
 
   int rank() const { return rank_; }
   int dims() const { return dims_; }
@@ -105,6 +111,38 @@ class SketchBound {
     }
     return false;
   }
+  // Blocks: block b holds motions [b x block_size(), min(num, (b + 1) x
+  // block_size())).
+  int block_size() const { return block_; }
+  int num_blocks() const { return static_cast<int>(block_max_frames_.size()); }
+  // The most frames of block b's motions, or -1 where BlockExceeds never
+  // rules the block out (a motion with 0 frames, or a first-level coordinate
+  // that is not finite or beyond kBoxLimit).
+  int block_max_frames(int b) const { return block_max_frames_[b]; }
+  // Whether Exceeds(query_projected, id, threshold) holds for every motion
+  // id of block b, from the squared distance of the query's first level to
+  // the block's box (the per-coordinate minimum and maximum of its motions'
+  // first levels), charged with the rounding that can make it exceed a
+  // motion's own sum. False where block_max_frames(b) is -1 or the query's
+  // largest |coordinate| (query_max) is not within kBoxLimit.
+  bool BlockExceeds(const float* query_projected, float query_max, int b,
+                    double threshold) const {
+    if (block_max_frames_[b] < 0 || !(query_max <= kBoxLimit)) return false;
+    const int n = level_floats(0);
+    const float* lo = boxes_.data() + static_cast<size_t>(b) * 2 * n;
+    const float* hi = lo + n;
+    float sum = 0;
+    for (int j = 0; j < n; ++j) {
+      const float q = query_projected[j];
+      const float g = q < lo[j] ? lo[j] - q : (q > hi[j] ? q - hi[j] : 0.0f);
+      sum += g * g;
+    }
+    return sum > threshold * box_factor_;
+  }
+  // The largest |coordinate| a box (and a query using it) may hold: the
+  // first level's sums of squares stay finite below it.
+  static constexpr float kBoxLimit = 1e17f;
+
   // Asks for motion id's first level ahead of its read (a scan in motion
   // order calls it a few motions ahead).
   void Prefetch(int id) const {
@@ -152,6 +190,13 @@ class SketchBound {
   // LinearBound's slack: the factors on the raw sum and on the root's
   // square, and the absolute error per unit of |coordinate| on the root.
   double raw_factor_ = 1, square_factor_ = 1, root_error_ = 0;
+  // The boxes: per block, the first level's minimum (level_floats(0)
+  // floats), then its maximum; and the factor BlockExceeds charges on the
+  // threshold (a box's float sum against a motion's, both rounded).
+  int block_ = kDefaultBlock;
+  std::vector<float> boxes_;
+  std::vector<int> block_max_frames_;
+  double box_factor_ = 1;
 };
 
 }  // namespace kinematch

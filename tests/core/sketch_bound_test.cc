@@ -159,6 +159,77 @@ TEST(SketchBound, NonFiniteSketchesAreNeverSkipped) {
   EXPECT_EQ(SketchBound::Build(db.data(), 0, dims), nullptr);
 }
 
+// A block's box rules it out only where every motion in it is ruled out:
+// BlockExceeds(t) implies Exceeds(t) for each of the block's motions, for
+// thresholds at and around every motion's own projected distance, on
+// several scales and block sizes (1: the box is the motion itself).
+TEST(SketchBound, ABlockIsSkippedOnlyWhereEachMotionIs) {
+  std::mt19937 rng(11);
+  int skipped = 0;
+  for (float scale : {0.0f, 1.0f, 1000.0f}) {
+    const int dims = 6, n = 40;
+    std::vector<float> db = RandomSketches(n, dims, scale, &rng);
+    std::vector<int> frames(n, 30);
+    for (int block : {1, 3, 7, 32}) {
+      std::unique_ptr<SketchBound> b =
+          SketchBound::Build(db.data(), n, dims, 4, frames.data(), block);
+      ASSERT_NE(b, nullptr);
+      ASSERT_EQ(b->num_blocks(), (n + block - 1) / block);
+      std::vector<float> queries = RandomSketches(4, dims, scale, &rng);
+      queries.insert(queries.end(), db.begin(),
+                     db.begin() + kSketchFrames * dims);  // an exact copy
+      std::vector<float> qp(b->projected_floats());
+      for (int q = 0; q < 5; ++q) {
+        const float qmax =
+            b->Project(queries.data() + q * kSketchFrames * dims, qp.data());
+        for (int k = 0; k < b->num_blocks(); ++k) {
+          EXPECT_EQ(b->block_max_frames(k), 30);
+          const int begin = k * block, end = std::min(n, begin + block);
+          for (int ref = begin; ref < end; ++ref) {
+            const double d = b->ProjectedDistance(qp.data(), ref);
+            for (double t : {0.0, d * 0.25, d * 0.999, d, d * 1.001}) {
+              if (!b->BlockExceeds(qp.data(), qmax, k, t)) continue;
+              ++skipped;
+              for (int id = begin; id < end; ++id) {
+                ASSERT_TRUE(b->Exceeds(qp.data(), id, t))
+                    << scale << " block " << block << " id " << id;
+              }
+            }
+          }
+        }
+      }
+    }
+  }
+  EXPECT_GT(skipped, 0);  // the test is not vacuous
+}
+
+TEST(SketchBound, BlocksWithNonFiniteOrEmptyMotionsAreNeverSkipped) {
+  std::mt19937 rng(5);
+  const int dims = 5, n = 12;
+  std::vector<float> db = RandomSketches(n, dims, 1.0f, &rng);
+  db[1 * kSketchFrames * dims + 3] = std::numeric_limits<float>::quiet_NaN();
+  std::vector<int> frames(n, 20);
+  frames[9] = 0;
+  std::unique_ptr<SketchBound> b =
+      SketchBound::Build(db.data(), n, dims, 3, frames.data(), 4);
+  ASSERT_NE(b, nullptr);
+  ASSERT_EQ(b->num_blocks(), 3);
+  EXPECT_EQ(b->block_max_frames(0), -1);  // motion 1 is NaN
+  EXPECT_EQ(b->block_max_frames(1), 20);
+  EXPECT_EQ(b->block_max_frames(2), -1);  // motion 9 has no frames
+  // A query far from everything: only the clean block is ruled out.
+  std::vector<float> far(kSketchFrames * dims, 1e4f);
+  std::vector<float> qp(b->projected_floats());
+  const float qmax = b->Project(far.data(), qp.data());
+  EXPECT_FALSE(b->BlockExceeds(qp.data(), qmax, 0, 1.0));
+  EXPECT_TRUE(b->BlockExceeds(qp.data(), qmax, 1, 1.0));
+  EXPECT_FALSE(b->BlockExceeds(qp.data(), qmax, 2, 1.0));
+  // A non-finite query rules nothing out.
+  far[0] = std::numeric_limits<float>::infinity();
+  const float bad = b->Project(far.data(), qp.data());
+  EXPECT_FALSE(b->BlockExceeds(qp.data(), bad, 1, 1.0));
+}
+
 // Real HDM05 clips of several classes, with their mirror and two speeds:
 // 48 motions.
 const char* const kFiles[] = {
@@ -291,6 +362,39 @@ TEST_F(PrunedRoute, SendsTheBruteForceKeepBest) {
   // The same candidates, so the same matching cells: the difference is the
   // route's, kSketchFrames per clip scored in full; the bound skipped some.
   EXPECT_LT(pruned_cells, full_cells);
+}
+
+// Without exclusions (the live preset's scan, where whole blocks are ruled
+// out: 48 motions, blocks of 32): each motion's whole take as the query, its
+// own motion included, sends the brute-force keep best by (SketchDistance,
+// motion) over every clip, as the full scan does.
+TEST_F(PrunedRoute, WithoutExclusionsSendsTheBruteForceKeepBest) {
+  const int d = db_->motion(0).dims;
+  for (int qid = 0; qid < db_->num_motions(); qid += 2) {
+    const MotionView m = db_->motion(qid);
+    for (int keep : {1, 2, 5, 12}) {
+      std::vector<std::pair<float, int>> order;
+      for (int id = 0; id < db_->num_motions(); ++id) {
+        order.emplace_back(SketchDistance(db_->sketch(qid), db_->sketch(id), d),
+                           id);
+      }
+      std::sort(order.begin(), order.end());
+      SearchOptions pruned = Options(qid, keep, true);
+      pruned.exclude_motions.clear();
+      SearchOptions full = Options(qid, keep, false);
+      full.exclude_motions.clear();
+      SearchOptions voted = pruned;
+      voted.sketch_candidates = 0;
+      std::set<int> expected = Hits(m, voted, nullptr);
+      for (int k = 0; k < keep; ++k) expected.insert(order[k].second);
+      SearchStats pruned_stats, full_stats;
+      EXPECT_EQ(Hits(m, pruned, &pruned_stats), expected)
+          << qid << " keep " << keep;
+      EXPECT_EQ(Hits(m, full, &full_stats), expected)
+          << qid << " keep " << keep;
+      EXPECT_LE(pruned_stats.cells, full_stats.cells);
+    }
+  }
 }
 
 }  // namespace
