@@ -338,13 +338,16 @@ bool ShortRouteReadsPastKeep(const SearchOptions& o) {
 // "The 10 M live tail"). The clips are visited in two passes: every
 // kSketchStride-th (ids 0, S, 2S, ...), whose keep best, spread over the
 // whole library, bring the keep-th best down before most bounds are read,
-// then the others in motion order (sequential reads). A clip is skipped where
-// its projected distance passes SketchBound::RawThreshold of
-// HubDistanceBound(the keep-th best score so far, its hub): its score is above
-// that keep-th best, which only falls, so it is none of the keep best by
-// (score, motion). A skipped clip has finite projections, so finite sketches
-// and a score that is not NaN: it counts in *clips as the full scan counts it.
-// *out holds the scored clips, in visiting order; *cells counts their
+// then the others block by block (SketchBound's blocks of near first
+// levels), nearest box first (the (box distance, block) pairs in
+// s->sketch_lower). A clip is skipped where its projected distance passes
+// SketchBound::RawThreshold of HubDistanceBound(the keep-th best score so
+// far, its hub): its score is above that keep-th best, which only falls, so
+// it is none of the keep best by (score, motion); without exclusions and
+// hubs, the rest of the blocks are skipped at the first whose box passes it.
+// A skipped clip has finite projections, so finite sketches and a score
+// that is not NaN: it counts in *clips as the full scan counts it. *out
+// holds the scored clips, in visiting order; *cells counts their
 // kSketchFrames each (the bounds, kSketchFrames x rank floats each, are not
 // counted).
 constexpr int kSketchStride = 64;
@@ -394,24 +397,39 @@ void ScoreSketchesPruned(const Database& db, const MotionView& query,
     out->emplace_back(dist, id);
   };
   for (int id = 0; id < n; id += kSketchStride) visit(id);
-  // The others, block by block: without exclusions and hubs, a block whose
-  // box exceeds the threshold (BlockExceeds: Exceeds holds for each of its
-  // motions) and whose motions all match as clips is counted, not read.
-  const int block = bound.block_size();
+  // The others, block by block (SketchBound::block_begin), nearest box
+  // first. Without exclusions and hubs, once a block's box exceeds the
+  // threshold (BlockExceeds: Exceeds holds for each of its motions), so do
+  // the boxes after it (their distances are no smaller, the threshold only
+  // falls): their clips are counted, not read.
+  std::vector<std::pair<float, int>>& blocks = s->sketch_lower;
+  blocks.clear();
   for (int b = 0; b < bound.num_blocks(); ++b) {
-    const int begin = b * block, end = std::min(n, begin + block);
-    const int max_frames = bound.block_max_frames(b);
-    if (!excluding && !hubs && threshold < kNone && max_frames >= 0 &&
-        o.MatchesAsClip(query.num_frames, max_frames) &&
-        bound.BlockExceeds(qp, query_max, b, threshold)) {
-      for (int id = begin; id < end; ++id) {
-        if (id % kSketchStride != 0) ++*clips;
+    blocks.emplace_back(bound.BoxDistance(qp, query_max, b), b);
+  }
+  std::sort(blocks.begin(), blocks.end());
+  const bool skipping = !excluding && !hubs;
+  for (size_t k = 0; k < blocks.size(); ++k) {
+    if (skipping && threshold < kNone &&
+        blocks[k].first > bound.BoxThreshold(threshold)) {
+      for (; k < blocks.size(); ++k) {
+        const int b = blocks[k].second;
+        for (const int* id = bound.block_begin(b); id != bound.block_end(b);
+             ++id) {
+          const int frames = bound.frames(*id);
+          if (*id % kSketchStride != 0 && frames != 0 &&
+              o.MatchesAsClip(query.num_frames, frames)) {
+            ++*clips;
+          }
+        }
       }
-      continue;
+      break;
     }
-    for (int id = begin; id < end; ++id) {
-      bound.Prefetch(id + 16);
-      if (id % kSketchStride != 0) visit(id);
+    const int* begin = bound.block_begin(blocks[k].second);
+    const int* end = bound.block_end(blocks[k].second);
+    for (const int* id = begin; id != end; ++id) {
+      if (id + 8 < end) bound.Prefetch(id[8]);
+      if (*id % kSketchStride != 0) visit(*id);
     }
   }
 }

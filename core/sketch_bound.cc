@@ -6,6 +6,8 @@
 #include <cstdint>
 #include <cstdlib>
 #include <limits>
+#include <utility>
+#include <vector>
 #if defined(__linux__)
 #include <sys/mman.h>
 #endif
@@ -113,25 +115,64 @@ std::unique_ptr<SketchBound> SketchBound::Build(const float* sketches, int num,
   // margin) is above every motion's own sum, which then exceeds threshold.
   b->block_ = std::max(1, block);
   const int n0 = b->level_floats(0);
+  // The order: motions with a coordinate past kBoxLimit (or not finite)
+  // last, in blocks of their own where they fill them; the others split
+  // k-d fashion at a multiple of the block size on their widest coordinate.
+  auto clean = [&](int id) {
+    const float* c = b->level(0, id);
+    for (int j = 0; j < n0; ++j) {
+      if (!(std::fabs(c[j]) <= kBoxLimit)) return false;
+    }
+    return true;
+  };
+  b->order_.resize(num);
+  for (int id = 0; id < num; ++id) b->order_[id] = id;
+  const int finite = static_cast<int>(
+      std::stable_partition(b->order_.begin(), b->order_.end(), clean) -
+      b->order_.begin());
+  std::vector<std::pair<int, int>> todo = {{0, finite}};
+  while (!todo.empty()) {
+    const auto [begin, end] = todo.back();
+    todo.pop_back();
+    if (end - begin <= b->block_) continue;
+    int widest = 0;
+    float width = -1;
+    for (int j = 0; j < n0; ++j) {
+      float lo = std::numeric_limits<float>::infinity(), hi = -lo;
+      for (int k = begin; k < end; ++k) {
+        const float c = b->level(0, b->order_[k])[j];
+        lo = std::min(lo, c);
+        hi = std::max(hi, c);
+      }
+      if (hi - lo > width) {
+        width = hi - lo;
+        widest = j;
+      }
+    }
+    const int half = (end - begin) / 2;
+    const int mid = begin + (half + b->block_ - 1) / b->block_ * b->block_;
+    std::nth_element(b->order_.begin() + begin, b->order_.begin() + mid,
+                     b->order_.begin() + end, [&](int x, int y) {
+                       return b->level(0, x)[widest] < b->level(0, y)[widest];
+                     });
+    todo.emplace_back(begin, mid);
+    todo.emplace_back(mid, end);
+  }
   const int blocks = (num + b->block_ - 1) / b->block_;
   b->boxes_.assign(static_cast<size_t>(blocks) * 2 * n0, 0.0f);
-  b->block_max_frames_.assign(blocks, 0);
+  b->block_ok_.assign(blocks, 1);
   for (int k = 0; k < blocks; ++k) {
     float* lo = b->boxes_.data() + static_cast<size_t>(k) * 2 * n0;
     float* hi = lo + n0;
     std::fill(lo, lo + n0, std::numeric_limits<float>::infinity());
     std::fill(hi, hi + n0, -std::numeric_limits<float>::infinity());
-    int& max_frames = b->block_max_frames_[k];
-    const int end = std::min(num, (k + 1) * b->block_);
-    for (int id = k * b->block_; id < end; ++id) {
-      const float* c = b->level(0, id);
+    for (const int* id = b->block_begin(k); id != b->block_end(k); ++id) {
+      if (!clean(*id)) b->block_ok_[k] = 0;
+      const float* c = b->level(0, *id);
       for (int j = 0; j < n0; ++j) {
-        if (!(std::fabs(c[j]) <= kBoxLimit)) max_frames = -1;
         lo[j] = std::min(lo[j], c[j]);
         hi[j] = std::max(hi[j], c[j]);
       }
-      if (b->frames_[id] <= 0) max_frames = -1;
-      if (max_frames >= 0) max_frames = std::max(max_frames, b->frames_[id]);
     }
   }
   const double g = (2.0 * n0 + 8) * kU;

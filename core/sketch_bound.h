@@ -27,6 +27,7 @@
 #define KINEMATCH_CORE_SKETCH_BOUND_H_
 
 #include <Eigen/Core>
+#include <algorithm>
 #include <limits>
 #include <memory>
 #include <vector>
@@ -50,9 +51,9 @@ class SketchBound {
   // (docs/design.md, "The 10 M live tail").
   static constexpr int kLevels = 4;
   static constexpr int kLevelEnds[kLevels - 1] = {2, 4, 8};
-  // Motions per block by default: consecutive motions (in motion order)
-  // share one box of their first level's coordinates, so that a scan can
-  // rule out a whole block with one test (BlockExceeds).
+  // Motions per block by default: the motions of a block share one box of
+  // their first level's coordinates, so that a scan can rule out a whole
+  // block with one test (BlockExceeds).
   static constexpr int kDefaultBlock = 32;
 
   // The bound over `num` sketches of kSketchFrames x dims floats each, in
@@ -111,23 +112,37 @@ class SketchBound {
     }
     return false;
   }
-  // Blocks: block b holds motions [b x block_size(), min(num, (b + 1) x
-  // block_size())).
+  // Blocks: the motions in an order that puts those with near first
+  // levels together (a k-d split on the first level's widest coordinate,
+  // down to block_size() motions), cut into runs of block_size(): block b
+  // holds motions [block_begin(b), block_end(b)), each motion in exactly
+  // one block.
   int block_size() const { return block_; }
-  int num_blocks() const { return static_cast<int>(block_max_frames_.size()); }
-  // The most frames of block b's motions, or -1 where BlockExceeds never
-  // rules the block out (a motion with 0 frames, or a first-level coordinate
-  // that is not finite or beyond kBoxLimit).
-  int block_max_frames(int b) const { return block_max_frames_[b]; }
+  int num_blocks() const { return static_cast<int>(block_ok_.size()); }
+  const int* block_begin(int b) const {
+    return order_.data() + static_cast<size_t>(b) * block_;
+  }
+  const int* block_end(int b) const {
+    return order_.data() +
+           std::min(order_.size(), static_cast<size_t>(b + 1) * block_);
+  }
   // Whether Exceeds(query_projected, id, threshold) holds for every motion
   // id of block b, from the squared distance of the query's first level to
   // the block's box (the per-coordinate minimum and maximum of its motions'
   // first levels), charged with the rounding that can make it exceed a
-  // motion's own sum. False where block_max_frames(b) is -1 or the query's
+  // motion's own sum. False where a motion of the block has a first-level
+  // coordinate that is not finite or beyond kBoxLimit, or where the query's
   // largest |coordinate| (query_max) is not within kBoxLimit.
   bool BlockExceeds(const float* query_projected, float query_max, int b,
                     double threshold) const {
-    if (block_max_frames_[b] < 0 || !(query_max <= kBoxLimit)) return false;
+    return BoxDistance(query_projected, query_max, b) > BoxThreshold(threshold);
+  }
+  // BlockExceeds in two steps, for a scan that orders the blocks by their
+  // box distance: BoxDistance (0 where BlockExceeds is always false, else
+  // the float sum of the query's squared gaps to the box) > BoxThreshold.
+  float BoxDistance(const float* query_projected, float query_max,
+                    int b) const {
+    if (!block_ok_[b] || !(query_max <= kBoxLimit)) return 0.0f;
     const int n = level_floats(0);
     const float* lo = boxes_.data() + static_cast<size_t>(b) * 2 * n;
     const float* hi = lo + n;
@@ -137,7 +152,10 @@ class SketchBound {
       const float g = q < lo[j] ? lo[j] - q : (q > hi[j] ? q - hi[j] : 0.0f);
       sum += g * g;
     }
-    return sum > threshold * box_factor_;
+    return sum;
+  }
+  double BoxThreshold(double threshold) const {
+    return threshold * box_factor_;
   }
   // The largest |coordinate| a box (and a query using it) may hold: the
   // first level's sums of squares stay finite below it.
@@ -194,8 +212,9 @@ class SketchBound {
   // floats), then its maximum; and the factor BlockExceeds charges on the
   // threshold (a box's float sum against a motion's, both rounded).
   int block_ = kDefaultBlock;
+  std::vector<int> order_;  // num: the motions, block by block
   std::vector<float> boxes_;
-  std::vector<int> block_max_frames_;
+  std::vector<char> block_ok_;
   double box_factor_ = 1;
 };
 

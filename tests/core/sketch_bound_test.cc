@@ -175,6 +175,18 @@ TEST(SketchBound, ABlockIsSkippedOnlyWhereEachMotionIs) {
           SketchBound::Build(db.data(), n, dims, 4, frames.data(), block);
       ASSERT_NE(b, nullptr);
       ASSERT_EQ(b->num_blocks(), (n + block - 1) / block);
+      // Each motion in exactly one block, of block motions but the last.
+      std::vector<int> seen(n, 0);
+      for (int k = 0; k < b->num_blocks(); ++k) {
+        EXPECT_EQ(b->block_end(k) - b->block_begin(k),
+                  std::min(block, n - k * block));
+        for (const int* id = b->block_begin(k); id != b->block_end(k); ++id) {
+          ASSERT_GE(*id, 0);
+          ASSERT_LT(*id, n);
+          ++seen[*id];
+        }
+      }
+      EXPECT_EQ(seen, std::vector<int>(n, 1));
       std::vector<float> queries = RandomSketches(4, dims, scale, &rng);
       queries.insert(queries.end(), db.begin(),
                      db.begin() + kSketchFrames * dims);  // an exact copy
@@ -183,16 +195,16 @@ TEST(SketchBound, ABlockIsSkippedOnlyWhereEachMotionIs) {
         const float qmax =
             b->Project(queries.data() + q * kSketchFrames * dims, qp.data());
         for (int k = 0; k < b->num_blocks(); ++k) {
-          EXPECT_EQ(b->block_max_frames(k), 30);
-          const int begin = k * block, end = std::min(n, begin + block);
-          for (int ref = begin; ref < end; ++ref) {
-            const double d = b->ProjectedDistance(qp.data(), ref);
+          const int* begin = b->block_begin(k);
+          const int* end = b->block_end(k);
+          for (const int* ref = begin; ref != end; ++ref) {
+            const double d = b->ProjectedDistance(qp.data(), *ref);
             for (double t : {0.0, d * 0.25, d * 0.999, d, d * 1.001}) {
               if (!b->BlockExceeds(qp.data(), qmax, k, t)) continue;
               ++skipped;
-              for (int id = begin; id < end; ++id) {
-                ASSERT_TRUE(b->Exceeds(qp.data(), id, t))
-                    << scale << " block " << block << " id " << id;
+              for (const int* id = begin; id != end; ++id) {
+                ASSERT_TRUE(b->Exceeds(qp.data(), *id, t))
+                    << scale << " block " << block << " id " << *id;
               }
             }
           }
@@ -203,31 +215,36 @@ TEST(SketchBound, ABlockIsSkippedOnlyWhereEachMotionIs) {
   EXPECT_GT(skipped, 0);  // the test is not vacuous
 }
 
-TEST(SketchBound, BlocksWithNonFiniteOrEmptyMotionsAreNeverSkipped) {
+TEST(SketchBound, BlocksWithNonFiniteMotionsAreNeverSkipped) {
   std::mt19937 rng(5);
   const int dims = 5, n = 12;
   std::vector<float> db = RandomSketches(n, dims, 1.0f, &rng);
   db[1 * kSketchFrames * dims + 3] = std::numeric_limits<float>::quiet_NaN();
-  std::vector<int> frames(n, 20);
-  frames[9] = 0;
+  db[6 * kSketchFrames * dims] = std::numeric_limits<float>::infinity();
   std::unique_ptr<SketchBound> b =
-      SketchBound::Build(db.data(), n, dims, 3, frames.data(), 4);
+      SketchBound::Build(db.data(), n, dims, 3, nullptr, 4);
   ASSERT_NE(b, nullptr);
   ASSERT_EQ(b->num_blocks(), 3);
-  EXPECT_EQ(b->block_max_frames(0), -1);  // motion 1 is NaN
-  EXPECT_EQ(b->block_max_frames(1), 20);
-  EXPECT_EQ(b->block_max_frames(2), -1);  // motion 9 has no frames
-  // A query far from everything: only the clean block is ruled out.
+  // A query far from everything: only the blocks without motions 1 and 6
+  // are ruled out (they are put in the last block).
   std::vector<float> far(kSketchFrames * dims, 1e4f);
   std::vector<float> qp(b->projected_floats());
   const float qmax = b->Project(far.data(), qp.data());
-  EXPECT_FALSE(b->BlockExceeds(qp.data(), qmax, 0, 1.0));
-  EXPECT_TRUE(b->BlockExceeds(qp.data(), qmax, 1, 1.0));
-  EXPECT_FALSE(b->BlockExceeds(qp.data(), qmax, 2, 1.0));
+  int ruled_out = 0;
+  for (int k = 0; k < b->num_blocks(); ++k) {
+    const bool dirty = std::count(b->block_begin(k), b->block_end(k), 1) +
+                           std::count(b->block_begin(k), b->block_end(k), 6) >
+                       0;
+    EXPECT_EQ(b->BlockExceeds(qp.data(), qmax, k, 1.0), !dirty) << k;
+    ruled_out += !dirty;
+  }
+  EXPECT_EQ(ruled_out, 2);
   // A non-finite query rules nothing out.
   far[0] = std::numeric_limits<float>::infinity();
   const float bad = b->Project(far.data(), qp.data());
-  EXPECT_FALSE(b->BlockExceeds(qp.data(), bad, 1, 1.0));
+  for (int k = 0; k < b->num_blocks(); ++k) {
+    EXPECT_FALSE(b->BlockExceeds(qp.data(), bad, k, 1.0));
+  }
 }
 
 // Real HDM05 clips of several classes, with their mirror and two speeds:
