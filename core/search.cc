@@ -377,13 +377,13 @@ void ScoreSketchesPruned(const Database& db, const MotionView& query,
   };
   double threshold = kNone;  // for hub 0
   const int n = db.num_motions();
-  auto visit = [&](int id) {
-    const int frames = bound.frames(id);
+  auto visit = [&](int id, int pos) {
+    const int frames = bound.frames_at(pos);
     if (frames == 0 || !o.MatchesAsClip(query.num_frames, frames)) return;
     if (excluding && Excluded(db, o, id)) return;
     const float hub = hubs ? FrameHub(db, o, id) : 0.0f;
     const double t = hubs ? threshold_for(hub) : threshold;
-    if (t < kNone && bound.Exceeds(qp, id, t)) {
+    if (t < kNone && bound.ExceedsAt(qp, pos, t)) {
       ++*clips;
       return;
     }
@@ -396,7 +396,9 @@ void ScoreSketchesPruned(const Database& db, const MotionView& query,
     if (!hubs) threshold = threshold_for(0.0f);
     out->emplace_back(dist, id);
   };
-  for (int id = 0; id < n; id += kSketchStride) visit(id);
+  for (int id = 0; id < n; id += kSketchStride) {
+    visit(id, bound.position(id));
+  }
   // The others, block by block (SketchBound::block_begin), nearest box
   // first. Without exclusions and hubs, once a block's box exceeds the
   // threshold (BlockExceeds: Exceeds holds for each of its motions), so do
@@ -414,10 +416,9 @@ void ScoreSketchesPruned(const Database& db, const MotionView& query,
         blocks[k].first > bound.BoxThreshold(threshold)) {
       for (; k < blocks.size(); ++k) {
         const int b = blocks[k].second;
-        for (const int* id = bound.block_begin(b); id != bound.block_end(b);
-             ++id) {
-          const int frames = bound.frames(*id);
-          if (*id % kSketchStride != 0 && frames != 0 &&
+        for (int pos = bound.block_first(b); pos < bound.block_last(b); ++pos) {
+          const int frames = bound.frames_at(pos);
+          if (bound.motion_at(pos) % kSketchStride != 0 && frames != 0 &&
               o.MatchesAsClip(query.num_frames, frames)) {
             ++*clips;
           }
@@ -425,11 +426,11 @@ void ScoreSketchesPruned(const Database& db, const MotionView& query,
       }
       break;
     }
-    const int* begin = bound.block_begin(blocks[k].second);
-    const int* end = bound.block_end(blocks[k].second);
-    for (const int* id = begin; id != end; ++id) {
-      if (id + 8 < end) bound.Prefetch(id[8]);
-      if (*id % kSketchStride != 0) visit(*id);
+    const int b = blocks[k].second;
+    for (int pos = bound.block_first(b); pos < bound.block_last(b); ++pos) {
+      bound.PrefetchAt(pos + 8);
+      const int id = bound.motion_at(pos);
+      if (id % kSketchStride != 0) visit(id, pos);
     }
   }
 }

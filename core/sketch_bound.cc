@@ -118,8 +118,8 @@ std::unique_ptr<SketchBound> SketchBound::Build(const float* sketches, int num,
   // The order: motions with a coordinate past kBoxLimit (or not finite)
   // last, in blocks of their own where they fill them; the others split
   // k-d fashion at a multiple of the block size on their widest coordinate.
-  auto clean = [&](int id) {
-    const float* c = b->level(0, id);
+  auto clean = [&](int pos) {
+    const float* c = b->level(0, pos);
     for (int j = 0; j < n0; ++j) {
       if (!(std::fabs(c[j]) <= kBoxLimit)) return false;
     }
@@ -158,6 +158,26 @@ std::unique_ptr<SketchBound> SketchBound::Build(const float* sketches, int num,
     todo.emplace_back(begin, mid);
     todo.emplace_back(mid, end);
   }
+  // The rows (written in motion order) and frames moved to the block order.
+  {
+    std::vector<float> moved;
+    for (int l = 0; l < kLevels; ++l) {
+      const int n = b->level_floats(l);
+      float* row = levels[l];
+      moved.assign(row, row + static_cast<size_t>(num) * n);
+      for (int pos = 0; pos < num; ++pos) {
+        std::copy_n(moved.data() + static_cast<size_t>(b->order_[pos]) * n, n,
+                    row + static_cast<size_t>(pos) * n);
+      }
+    }
+    std::vector<int> by_position(num);
+    b->position_.resize(num);
+    for (int pos = 0; pos < num; ++pos) {
+      by_position[pos] = b->frames_[b->order_[pos]];
+      b->position_[b->order_[pos]] = pos;
+    }
+    b->frames_.swap(by_position);
+  }
   const int blocks = (num + b->block_ - 1) / b->block_;
   b->boxes_.assign(static_cast<size_t>(blocks) * 2 * n0, 0.0f);
   b->block_ok_.assign(blocks, 1);
@@ -166,9 +186,9 @@ std::unique_ptr<SketchBound> SketchBound::Build(const float* sketches, int num,
     float* hi = lo + n0;
     std::fill(lo, lo + n0, std::numeric_limits<float>::infinity());
     std::fill(hi, hi + n0, -std::numeric_limits<float>::infinity());
-    for (const int* id = b->block_begin(k); id != b->block_end(k); ++id) {
-      if (!clean(*id)) b->block_ok_[k] = 0;
-      const float* c = b->level(0, *id);
+    for (int pos = b->block_first(k); pos < b->block_last(k); ++pos) {
+      if (!clean(pos)) b->block_ok_[k] = 0;
+      const float* c = b->level(0, pos);
       for (int j = 0; j < n0; ++j) {
         lo[j] = std::min(lo[j], c[j]);
         hi[j] = std::max(hi[j], c[j]);

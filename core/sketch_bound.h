@@ -71,7 +71,7 @@ class SketchBound {
   int rank() const { return rank_; }
   int dims() const { return dims_; }
   int num() const { return num_; }
-  int frames(int id) const { return frames_[id]; }
+  int frames(int id) const { return frames_[position_[id]]; }
   // Floats per projected sketch (kSketchFrames x rank).
   int projected_floats() const { return kSketchFrames * rank_; }
 
@@ -86,8 +86,8 @@ class SketchBound {
   float ProjectedDistance(const float* query_projected, int id) const {
     float sum = 0;
     for (int l = 0; l < kLevels; ++l) {
-      sum += SquaredL2(query_projected + level_begin_[l], level(l, id),
-                       level_floats(l));
+      sum += SquaredL2(query_projected + level_begin_[l],
+                       level(l, position_[id]), level_floats(l));
     }
     return sum;
   }
@@ -96,12 +96,25 @@ class SketchBound {
   // before it did not already sum above it (the first axes alone are a
   // projection too, so their share is a bound by itself).
   bool Exceeds(const float* query_projected, int id, double threshold) const {
+    return ExceedsAt(query_projected, position_[id], threshold);
+  }
+  // The scan's forms, by position in the block order (the projected rows
+  // are stored in it, so that a block is read in one run): position pos
+  // holds motion motion_at(pos), of frames_at(pos) frames; block b holds
+  // positions [block_first(b), block_last(b)).
+  int motion_at(int pos) const { return order_[pos]; }
+  int position(int id) const { return position_[id]; }
+  int frames_at(int pos) const { return frames_[pos]; }
+  int block_first(int b) const { return b * block_; }
+  int block_last(int b) const { return std::min(num_, (b + 1) * block_); }
+  bool ExceedsAt(const float* query_projected, int pos,
+                 double threshold) const {
     constexpr float kInf = std::numeric_limits<float>::infinity();
     float sum = 0;
     for (int l = 0; l < kLevels; ++l) {
       const int n = level_floats(l);
       const float* q = query_projected + level_begin_[l];
-      const float* p = level(l, id);
+      const float* p = level(l, pos);
       // The first levels' sizes at full rank, inlined.
       using Line16 = Eigen::Map<const Eigen::Matrix<float, 16, 1>>;
       using Line32 = Eigen::Map<const Eigen::Matrix<float, 32, 1>>;
@@ -161,10 +174,10 @@ class SketchBound {
   // first level's sums of squares stay finite below it.
   static constexpr float kBoxLimit = 1e17f;
 
-  // Asks for motion id's first level ahead of its read (a scan in motion
-  // order calls it a few motions ahead).
-  void Prefetch(int id) const {
-    if (id < num_) __builtin_prefetch(level(0, id));
+  // Asks for position pos's first level ahead of its read (a scan calls it
+  // a few positions ahead).
+  void PrefetchAt(int pos) const {
+    if (pos < num_) __builtin_prefetch(level(0, pos));
   }
   // A lower bound of SketchDistance(query, db sketch id, dims) as computed
   // in float, from the query's projection (Project; query_max its return
@@ -185,14 +198,15 @@ class SketchBound {
   int level_floats(int l) const {
     return level_begin_[l + 1] - level_begin_[l];
   }
-  const float* level(int l, int id) const {
-    return levels_[l] + static_cast<size_t>(id) * level_floats(l);
+  // Level l of position pos.
+  const float* level(int l, int pos) const {
+    return levels_[l] + static_cast<size_t>(pos) * level_floats(l);
   }
 
   int num_ = 0, dims_ = 0, rank_ = 0;
   std::vector<double> mean_;  // dims: the rows' mean, subtracted first
   std::vector<double> axes_;  // rank x dims, orthonormal rows
-  std::vector<int> frames_;   // num
+  std::vector<int> frames_;   // num, by position
   // Level l holds projected floats [level_begin_[l], level_begin_[l + 1])
   // of every motion (num x level_floats(l)); a level may be empty.
   int level_begin_[kLevels + 1] = {};
@@ -212,7 +226,8 @@ class SketchBound {
   // floats), then its maximum; and the factor BlockExceeds charges on the
   // threshold (a box's float sum against a motion's, both rounded).
   int block_ = kDefaultBlock;
-  std::vector<int> order_;  // num: the motions, block by block
+  std::vector<int> order_;     // num: the motion at each position
+  std::vector<int> position_;  // num: the position of each motion
   std::vector<float> boxes_;
   std::vector<char> block_ok_;
   double box_factor_ = 1;
