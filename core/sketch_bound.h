@@ -13,6 +13,10 @@
 // bound and SketchDistance can make of it (a small absolute term from the
 // largest projected coordinate, a relative one from the floats summed), so
 // the bound it returns is <= SketchDistance as computed, whatever the data.
+// The motions are also grouped in blocks of near first levels, each with
+// the box of its first-level coordinates (BlockExceeds), so that a scan can
+// rule out a whole block with one test; the projected rows are stored in
+// the block order.
 // Why, and what it saves at 10 M frames: docs/design.md, "The 10 M live
 // tail".
 //
