@@ -135,19 +135,19 @@ std::unique_ptr<SketchBound> SketchBound::Build(const float* sketches, int num,
     const auto [begin, end] = todo.back();
     todo.pop_back();
     if (end - begin <= b->block_) continue;
+    float lo[kSketchFrames * 2], hi[kSketchFrames * 2];
+    std::fill(lo, lo + n0, std::numeric_limits<float>::infinity());
+    std::fill(hi, hi + n0, -std::numeric_limits<float>::infinity());
+    for (int k = begin; k < end; ++k) {
+      const float* c = b->level(0, b->order_[k]);
+      for (int j = 0; j < n0; ++j) {
+        lo[j] = std::min(lo[j], c[j]);
+        hi[j] = std::max(hi[j], c[j]);
+      }
+    }
     int widest = 0;
-    float width = -1;
-    for (int j = 0; j < n0; ++j) {
-      float lo = std::numeric_limits<float>::infinity(), hi = -lo;
-      for (int k = begin; k < end; ++k) {
-        const float c = b->level(0, b->order_[k])[j];
-        lo = std::min(lo, c);
-        hi = std::max(hi, c);
-      }
-      if (hi - lo > width) {
-        width = hi - lo;
-        widest = j;
-      }
+    for (int j = 1; j < n0; ++j) {
+      if (hi[j] - lo[j] > hi[widest] - lo[widest]) widest = j;
     }
     const int half = (end - begin) / 2;
     const int mid = begin + (half + b->block_ - 1) / b->block_ * b->block_;
