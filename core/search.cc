@@ -338,13 +338,16 @@ bool ShortRouteReadsPastKeep(const SearchOptions& o) {
 // "The 10 M live tail"). The clips are visited in two passes: every
 // kSketchStride-th (ids 0, S, 2S, ...), whose keep best, spread over the
 // whole library, bring the keep-th best down before most bounds are read,
-// then the others in motion order (sequential reads). A clip is skipped where
-// its projected distance passes SketchBound::RawThreshold of
-// HubDistanceBound(the keep-th best score so far, its hub): its score is above
-// that keep-th best, which only falls, so it is none of the keep best by
-// (score, motion). A skipped clip has finite projections, so finite sketches
-// and a score that is not NaN: it counts in *clips as the full scan counts it.
-// *out holds the scored clips, in visiting order; *cells counts their
+// then the others block by block (SketchBound's blocks of near first
+// levels), nearest box first (the (box distance, block) pairs in
+// s->sketch_lower). A clip is skipped where its projected distance passes
+// SketchBound::RawThreshold of HubDistanceBound(the keep-th best score so
+// far, its hub): its score is above that keep-th best, which only falls, so
+// it is none of the keep best by (score, motion); without exclusions and
+// hubs, the rest of the blocks are skipped at the first whose box passes it.
+// A skipped clip has finite projections, so finite sketches and a score
+// that is not NaN: it counts in *clips as the full scan counts it. *out
+// holds the scored clips, in visiting order; *cells counts their
 // kSketchFrames each (the bounds, kSketchFrames x rank floats each, are not
 // counted).
 constexpr int kSketchStride = 64;
@@ -374,29 +377,60 @@ void ScoreSketchesPruned(const Database& db, const MotionView& query,
   };
   double threshold = kNone;  // for hub 0
   const int n = db.num_motions();
-  for (int pass = 0; pass < 2; ++pass) {
-    for (int id = 0; id < n; id += pass == 0 ? kSketchStride : 1) {
-      if (pass == 1 && id % kSketchStride == 0) continue;
-      if (pass == 1) bound.Prefetch(id + 16);
-      const int frames = bound.frames(id);
-      if (frames == 0 || !o.MatchesAsClip(query.num_frames, frames)) {
-        continue;
-      }
-      if (excluding && Excluded(db, o, id)) continue;
-      const float hub = hubs ? FrameHub(db, o, id) : 0.0f;
-      const double t = hubs ? threshold_for(hub) : threshold;
-      if (t < kNone && bound.Exceeds(qp, id, t)) {
-        ++*clips;
-        continue;
-      }
-      const float dist =
-          HubScore(SketchDistance(query_sketch, db.sketch(id), d), hub);
-      *cells += kSketchFrames;
-      if (!(dist >= 0)) continue;
+  auto visit = [&](int id, int pos) {
+    const int frames = bound.frames_at(pos);
+    if (frames == 0 || !o.MatchesAsClip(query.num_frames, frames)) return;
+    if (excluding && Excluded(db, o, id)) return;
+    const float hub = hubs ? FrameHub(db, o, id) : 0.0f;
+    const double t = hubs ? threshold_for(hub) : threshold;
+    if (t < kNone && bound.ExceedsAt(qp, pos, t)) {
       ++*clips;
-      s->kept.Offer(dist);
-      if (!hubs) threshold = threshold_for(0.0f);
-      out->emplace_back(dist, id);
+      return;
+    }
+    const float dist =
+        HubScore(SketchDistance(query_sketch, db.sketch(id), d), hub);
+    *cells += kSketchFrames;
+    if (!(dist >= 0)) return;
+    ++*clips;
+    s->kept.Offer(dist);
+    if (!hubs) threshold = threshold_for(0.0f);
+    out->emplace_back(dist, id);
+  };
+  for (int id = 0; id < n; id += kSketchStride) {
+    visit(id, bound.position(id));
+  }
+  // The others, block by block (SketchBound::block_begin), nearest box
+  // first. Without exclusions and hubs, once a block's box exceeds the
+  // threshold (BlockExceeds: Exceeds holds for each of its motions), so do
+  // the boxes after it (their distances are no smaller, the threshold only
+  // falls): their clips are counted, not read.
+  std::vector<std::pair<float, int>>& blocks = s->sketch_lower;
+  blocks.clear();
+  for (int b = 0; b < bound.num_blocks(); ++b) {
+    blocks.emplace_back(bound.BoxDistance(qp, query_max, b), b);
+  }
+  std::sort(blocks.begin(), blocks.end());
+  const bool skipping = !excluding && !hubs;
+  for (size_t k = 0; k < blocks.size(); ++k) {
+    if (skipping && threshold < kNone &&
+        blocks[k].first > bound.BoxThreshold(threshold)) {
+      for (; k < blocks.size(); ++k) {
+        const int b = blocks[k].second;
+        for (int pos = bound.block_first(b); pos < bound.block_last(b); ++pos) {
+          const int frames = bound.frames_at(pos);
+          if (bound.motion_at(pos) % kSketchStride != 0 && frames != 0 &&
+              o.MatchesAsClip(query.num_frames, frames)) {
+            ++*clips;
+          }
+        }
+      }
+      break;
+    }
+    const int b = blocks[k].second;
+    for (int pos = bound.block_first(b); pos < bound.block_last(b); ++pos) {
+      bound.PrefetchAt(pos + 8);
+      const int id = bound.motion_at(pos);
+      if (id % kSketchStride != 0) visit(id, pos);
     }
   }
 }

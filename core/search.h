@@ -346,7 +346,7 @@ struct SearchScratch {
   std::vector<double> spread_sums;  // QuerySpread's (core/confidence.h)
   std::vector<std::pair<float, int>> sketched;  // (sketch distance, motion)
   // The pruned linear route's (core/sketch_bound.h): the query's projected
-  // sketch and (lower bound of the score, motion) of the clips not yet scored.
+  // sketch and (box distance, block) of the blocks, nearest first.
   std::vector<float> query_projected;
   std::vector<std::pair<float, int>> sketch_lower;
   std::vector<Hit> hits;

@@ -6,6 +6,8 @@
 #include <cstdint>
 #include <cstdlib>
 #include <limits>
+#include <utility>
+#include <vector>
 #if defined(__linux__)
 #include <sys/mman.h>
 #endif
@@ -32,7 +34,7 @@ void SketchBound::FreeDeleter::operator()(float* p) const { std::free(p); }
 
 std::unique_ptr<SketchBound> SketchBound::Build(const float* sketches, int num,
                                                 int dims, int rank,
-                                                const int* frames) {
+                                                const int* frames, int block) {
   if (num <= 0 || dims <= 0) return nullptr;
   const int64_t rows = static_cast<int64_t>(num) * kSketchFrames;
   // The sample: up to kSample rows, evenly spaced, finite ones only.
@@ -106,6 +108,95 @@ std::unique_ptr<SketchBound> SketchBound::Build(const float* sketches, int num,
     }
   }
   b->max_abs_ = max_abs;
+  // The boxes. Per coordinate, float subtraction is monotone, so the
+  // query's gap to a box is at most its |difference| to every motion in it;
+  // a float sum of n squares is within (n + 4) kU of the exact one, so a
+  // box sum above threshold x (1 + g) / (1 - g) (g = (2 n + 8) kU, a
+  // margin) is above every motion's own sum, which then exceeds threshold.
+  b->block_ = std::max(1, block);
+  const int n0 = b->level_floats(0);
+  // The order: motions with a coordinate past kBoxLimit (or not finite)
+  // last, in blocks of their own where they fill them; the others split
+  // k-d fashion at a multiple of the block size on their widest coordinate.
+  auto clean = [&](int pos) {
+    const float* c = b->level(0, pos);
+    for (int j = 0; j < n0; ++j) {
+      if (!(std::fabs(c[j]) <= kBoxLimit)) return false;
+    }
+    return true;
+  };
+  b->order_.resize(num);
+  for (int id = 0; id < num; ++id) b->order_[id] = id;
+  const int finite = static_cast<int>(
+      std::stable_partition(b->order_.begin(), b->order_.end(), clean) -
+      b->order_.begin());
+  std::vector<std::pair<int, int>> todo = {{0, finite}};
+  while (!todo.empty()) {
+    const auto [begin, end] = todo.back();
+    todo.pop_back();
+    if (end - begin <= b->block_) continue;
+    float lo[kSketchFrames * 2], hi[kSketchFrames * 2];
+    std::fill(lo, lo + n0, std::numeric_limits<float>::infinity());
+    std::fill(hi, hi + n0, -std::numeric_limits<float>::infinity());
+    for (int k = begin; k < end; ++k) {
+      const float* c = b->level(0, b->order_[k]);
+      for (int j = 0; j < n0; ++j) {
+        lo[j] = std::min(lo[j], c[j]);
+        hi[j] = std::max(hi[j], c[j]);
+      }
+    }
+    int widest = 0;
+    for (int j = 1; j < n0; ++j) {
+      if (hi[j] - lo[j] > hi[widest] - lo[widest]) widest = j;
+    }
+    const int half = (end - begin) / 2;
+    const int mid = begin + (half + b->block_ - 1) / b->block_ * b->block_;
+    std::nth_element(b->order_.begin() + begin, b->order_.begin() + mid,
+                     b->order_.begin() + end, [&](int x, int y) {
+                       return b->level(0, x)[widest] < b->level(0, y)[widest];
+                     });
+    todo.emplace_back(begin, mid);
+    todo.emplace_back(mid, end);
+  }
+  // The rows (written in motion order) and frames moved to the block order.
+  {
+    std::vector<float> moved;
+    for (int l = 0; l < kLevels; ++l) {
+      const int n = b->level_floats(l);
+      float* row = levels[l];
+      moved.assign(row, row + static_cast<size_t>(num) * n);
+      for (int pos = 0; pos < num; ++pos) {
+        std::copy_n(moved.data() + static_cast<size_t>(b->order_[pos]) * n, n,
+                    row + static_cast<size_t>(pos) * n);
+      }
+    }
+    std::vector<int> by_position(num);
+    b->position_.resize(num);
+    for (int pos = 0; pos < num; ++pos) {
+      by_position[pos] = b->frames_[b->order_[pos]];
+      b->position_[b->order_[pos]] = pos;
+    }
+    b->frames_.swap(by_position);
+  }
+  const int blocks = (num + b->block_ - 1) / b->block_;
+  b->boxes_.assign(static_cast<size_t>(blocks) * 2 * n0, 0.0f);
+  b->block_ok_.assign(blocks, 1);
+  for (int k = 0; k < blocks; ++k) {
+    float* lo = b->boxes_.data() + static_cast<size_t>(k) * 2 * n0;
+    float* hi = lo + n0;
+    std::fill(lo, lo + n0, std::numeric_limits<float>::infinity());
+    std::fill(hi, hi + n0, -std::numeric_limits<float>::infinity());
+    for (int pos = b->block_first(k); pos < b->block_last(k); ++pos) {
+      if (!clean(pos)) b->block_ok_[k] = 0;
+      const float* c = b->level(0, pos);
+      for (int j = 0; j < n0; ++j) {
+        lo[j] = std::min(lo[j], c[j]);
+        hi[j] = std::max(hi[j], c[j]);
+      }
+    }
+  }
+  const double g = (2.0 * n0 + 8) * kU;
+  b->box_factor_ = (1.0 + g) / (1.0 - g) * (1.0 + 4 * kU);
   b->raw_factor_ = 1.0 - (pf + 4) * kU;
   b->square_factor_ =
       (1.0 - (8.0 * dims + 8) * kU) / kSketchFrames * (1.0 - 4 * kU);

@@ -13,6 +13,10 @@
 // bound and SketchDistance can make of it (a small absolute term from the
 // largest projected coordinate, a relative one from the floats summed), so
 // the bound it returns is <= SketchDistance as computed, whatever the data.
+// The motions are also grouped in blocks of near first levels, each with
+// the box of its first-level coordinates (BlockExceeds), so that a scan can
+// rule out a whole block with one test; the projected rows are stored in
+// the block order.
 // Why, and what it saves at 10 M frames: docs/design.md, "The 10 M live
 // tail".
 //
@@ -27,6 +31,7 @@
 #define KINEMATCH_CORE_SKETCH_BOUND_H_
 
 #include <Eigen/Core>
+#include <algorithm>
 #include <limits>
 #include <memory>
 #include <vector>
@@ -50,6 +55,10 @@ class SketchBound {
   // (docs/design.md, "The 10 M live tail").
   static constexpr int kLevels = 4;
   static constexpr int kLevelEnds[kLevels - 1] = {2, 4, 8};
+  // Motions per block by default: the motions of a block share one box of
+  // their first level's coordinates, so that a scan can rule out a whole
+  // block with one test (BlockExceeds).
+  static constexpr int kDefaultBlock = 32;
 
   // The bound over `num` sketches of kSketchFrames x dims floats each, in
   // motion order: the principal axes of (up to 16,384 evenly spaced, finite)
@@ -57,14 +66,16 @@ class SketchBound {
   // `frames` (num ints, or null: all 0) is kept for the scan (frames(id)),
   // so that it need not read the motions' extents. Null when num == 0,
   // dims <= 0 or no row is finite.
+  // block (clamped to >= 1) is the motions per block (BlockExceeds).
   static std::unique_ptr<SketchBound> Build(const float* sketches, int num,
                                             int dims, int rank = kDefaultRank,
-                                            const int* frames = nullptr);
+                                            const int* frames = nullptr,
+                                            int block = kDefaultBlock);
 
   int rank() const { return rank_; }
   int dims() const { return dims_; }
   int num() const { return num_; }
-  int frames(int id) const { return frames_[id]; }
+  int frames(int id) const { return frames_[position_[id]]; }
   // Floats per projected sketch (kSketchFrames x rank).
   int projected_floats() const { return kSketchFrames * rank_; }
 
@@ -79,8 +90,8 @@ class SketchBound {
   float ProjectedDistance(const float* query_projected, int id) const {
     float sum = 0;
     for (int l = 0; l < kLevels; ++l) {
-      sum += SquaredL2(query_projected + level_begin_[l], level(l, id),
-                       level_floats(l));
+      sum += SquaredL2(query_projected + level_begin_[l],
+                       level(l, position_[id]), level_floats(l));
     }
     return sum;
   }
@@ -89,12 +100,25 @@ class SketchBound {
   // before it did not already sum above it (the first axes alone are a
   // projection too, so their share is a bound by itself).
   bool Exceeds(const float* query_projected, int id, double threshold) const {
+    return ExceedsAt(query_projected, position_[id], threshold);
+  }
+  // The scan's forms, by position in the block order (the projected rows
+  // are stored in it, so that a block is read in one run): position pos
+  // holds motion motion_at(pos), of frames_at(pos) frames; block b holds
+  // positions [block_first(b), block_last(b)).
+  int motion_at(int pos) const { return order_[pos]; }
+  int position(int id) const { return position_[id]; }
+  int frames_at(int pos) const { return frames_[pos]; }
+  int block_first(int b) const { return b * block_; }
+  int block_last(int b) const { return std::min(num_, (b + 1) * block_); }
+  bool ExceedsAt(const float* query_projected, int pos,
+                 double threshold) const {
     constexpr float kInf = std::numeric_limits<float>::infinity();
     float sum = 0;
     for (int l = 0; l < kLevels; ++l) {
       const int n = level_floats(l);
       const float* q = query_projected + level_begin_[l];
-      const float* p = level(l, id);
+      const float* p = level(l, pos);
       // The first levels' sizes at full rank, inlined.
       using Line16 = Eigen::Map<const Eigen::Matrix<float, 16, 1>>;
       using Line32 = Eigen::Map<const Eigen::Matrix<float, 32, 1>>;
@@ -105,10 +129,59 @@ class SketchBound {
     }
     return false;
   }
-  // Asks for motion id's first level ahead of its read (a scan in motion
-  // order calls it a few motions ahead).
-  void Prefetch(int id) const {
-    if (id < num_) __builtin_prefetch(level(0, id));
+  // Blocks: the motions in an order that puts those with near first
+  // levels together (a k-d split on the first level's widest coordinate,
+  // down to block_size() motions), cut into runs of block_size(): block b
+  // holds motions [block_begin(b), block_end(b)), each motion in exactly
+  // one block.
+  int block_size() const { return block_; }
+  int num_blocks() const { return static_cast<int>(block_ok_.size()); }
+  const int* block_begin(int b) const {
+    return order_.data() + static_cast<size_t>(b) * block_;
+  }
+  const int* block_end(int b) const {
+    return order_.data() +
+           std::min(order_.size(), static_cast<size_t>(b + 1) * block_);
+  }
+  // Whether Exceeds(query_projected, id, threshold) holds for every motion
+  // id of block b, from the squared distance of the query's first level to
+  // the block's box (the per-coordinate minimum and maximum of its motions'
+  // first levels), charged with the rounding that can make it exceed a
+  // motion's own sum. False where a motion of the block has a first-level
+  // coordinate that is not finite or beyond kBoxLimit, or where the query's
+  // largest |coordinate| (query_max) is not within kBoxLimit.
+  bool BlockExceeds(const float* query_projected, float query_max, int b,
+                    double threshold) const {
+    return BoxDistance(query_projected, query_max, b) > BoxThreshold(threshold);
+  }
+  // BlockExceeds in two steps, for a scan that orders the blocks by their
+  // box distance: BoxDistance (0 where BlockExceeds is always false, else
+  // the float sum of the query's squared gaps to the box) > BoxThreshold.
+  float BoxDistance(const float* query_projected, float query_max,
+                    int b) const {
+    if (!block_ok_[b] || !(query_max <= kBoxLimit)) return 0.0f;
+    const int n = level_floats(0);
+    const float* lo = boxes_.data() + static_cast<size_t>(b) * 2 * n;
+    const float* hi = lo + n;
+    float sum = 0;
+    for (int j = 0; j < n; ++j) {
+      const float q = query_projected[j];
+      const float g = q < lo[j] ? lo[j] - q : (q > hi[j] ? q - hi[j] : 0.0f);
+      sum += g * g;
+    }
+    return sum;
+  }
+  double BoxThreshold(double threshold) const {
+    return threshold * box_factor_;
+  }
+  // The largest |coordinate| a box (and a query using it) may hold: the
+  // first level's sums of squares stay finite below it.
+  static constexpr float kBoxLimit = 1e17f;
+
+  // Asks for position pos's first level ahead of its read (a scan calls it
+  // a few positions ahead).
+  void PrefetchAt(int pos) const {
+    if (pos < num_) __builtin_prefetch(level(0, pos));
   }
   // A lower bound of SketchDistance(query, db sketch id, dims) as computed
   // in float, from the query's projection (Project; query_max its return
@@ -129,14 +202,15 @@ class SketchBound {
   int level_floats(int l) const {
     return level_begin_[l + 1] - level_begin_[l];
   }
-  const float* level(int l, int id) const {
-    return levels_[l] + static_cast<size_t>(id) * level_floats(l);
+  // Level l of position pos.
+  const float* level(int l, int pos) const {
+    return levels_[l] + static_cast<size_t>(pos) * level_floats(l);
   }
 
   int num_ = 0, dims_ = 0, rank_ = 0;
   std::vector<double> mean_;  // dims: the rows' mean, subtracted first
   std::vector<double> axes_;  // rank x dims, orthonormal rows
-  std::vector<int> frames_;   // num
+  std::vector<int> frames_;   // num, by position
   // Level l holds projected floats [level_begin_[l], level_begin_[l + 1])
   // of every motion (num x level_floats(l)); a level may be empty.
   int level_begin_[kLevels + 1] = {};
@@ -152,6 +226,15 @@ class SketchBound {
   // LinearBound's slack: the factors on the raw sum and on the root's
   // square, and the absolute error per unit of |coordinate| on the root.
   double raw_factor_ = 1, square_factor_ = 1, root_error_ = 0;
+  // The boxes: per block, the first level's minimum (level_floats(0)
+  // floats), then its maximum; and the factor BlockExceeds charges on the
+  // threshold (a box's float sum against a motion's, both rounded).
+  int block_ = kDefaultBlock;
+  std::vector<int> order_;     // num: the motion at each position
+  std::vector<int> position_;  // num: the position of each motion
+  std::vector<float> boxes_;
+  std::vector<char> block_ok_;
+  double box_factor_ = 1;
 };
 
 }  // namespace kinematch

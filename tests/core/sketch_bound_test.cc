@@ -159,6 +159,94 @@ TEST(SketchBound, NonFiniteSketchesAreNeverSkipped) {
   EXPECT_EQ(SketchBound::Build(db.data(), 0, dims), nullptr);
 }
 
+// A block's box rules it out only where every motion in it is ruled out:
+// BlockExceeds(t) implies Exceeds(t) for each of the block's motions, for
+// thresholds at and around every motion's own projected distance, on
+// several scales and block sizes (1: the box is the motion itself).
+TEST(SketchBound, ABlockIsSkippedOnlyWhereEachMotionIs) {
+  std::mt19937 rng(11);
+  int skipped = 0;
+  for (float scale : {0.0f, 1.0f, 1000.0f}) {
+    const int dims = 6, n = 40;
+    std::vector<float> db = RandomSketches(n, dims, scale, &rng);
+    std::vector<int> frames(n, 30);
+    for (int block : {1, 3, 7, 32}) {
+      std::unique_ptr<SketchBound> b =
+          SketchBound::Build(db.data(), n, dims, 4, frames.data(), block);
+      ASSERT_NE(b, nullptr);
+      ASSERT_EQ(b->num_blocks(), (n + block - 1) / block);
+      // Each motion in exactly one block, of block motions but the last.
+      std::vector<int> seen(n, 0);
+      for (int k = 0; k < b->num_blocks(); ++k) {
+        EXPECT_EQ(b->block_end(k) - b->block_begin(k),
+                  std::min(block, n - k * block));
+        for (const int* id = b->block_begin(k); id != b->block_end(k); ++id) {
+          ASSERT_GE(*id, 0);
+          ASSERT_LT(*id, n);
+          ++seen[*id];
+        }
+      }
+      EXPECT_EQ(seen, std::vector<int>(n, 1));
+      std::vector<float> queries = RandomSketches(4, dims, scale, &rng);
+      queries.insert(queries.end(), db.begin(),
+                     db.begin() + kSketchFrames * dims);  // an exact copy
+      std::vector<float> qp(b->projected_floats());
+      for (int q = 0; q < 5; ++q) {
+        const float qmax =
+            b->Project(queries.data() + q * kSketchFrames * dims, qp.data());
+        for (int k = 0; k < b->num_blocks(); ++k) {
+          const int* begin = b->block_begin(k);
+          const int* end = b->block_end(k);
+          for (const int* ref = begin; ref != end; ++ref) {
+            const double d = b->ProjectedDistance(qp.data(), *ref);
+            for (double t : {0.0, d * 0.25, d * 0.999, d, d * 1.001}) {
+              if (!b->BlockExceeds(qp.data(), qmax, k, t)) continue;
+              ++skipped;
+              for (const int* id = begin; id != end; ++id) {
+                ASSERT_TRUE(b->Exceeds(qp.data(), *id, t))
+                    << scale << " block " << block << " id " << *id;
+              }
+            }
+          }
+        }
+      }
+    }
+  }
+  EXPECT_GT(skipped, 0);  // the test is not vacuous
+}
+
+TEST(SketchBound, BlocksWithNonFiniteMotionsAreNeverSkipped) {
+  std::mt19937 rng(5);
+  const int dims = 5, n = 12;
+  std::vector<float> db = RandomSketches(n, dims, 1.0f, &rng);
+  db[1 * kSketchFrames * dims + 3] = std::numeric_limits<float>::quiet_NaN();
+  db[6 * kSketchFrames * dims] = std::numeric_limits<float>::infinity();
+  std::unique_ptr<SketchBound> b =
+      SketchBound::Build(db.data(), n, dims, 3, nullptr, 4);
+  ASSERT_NE(b, nullptr);
+  ASSERT_EQ(b->num_blocks(), 3);
+  // A query far from everything: only the blocks without motions 1 and 6
+  // are ruled out (they are put in the last block).
+  std::vector<float> far(kSketchFrames * dims, 1e4f);
+  std::vector<float> qp(b->projected_floats());
+  const float qmax = b->Project(far.data(), qp.data());
+  int ruled_out = 0;
+  for (int k = 0; k < b->num_blocks(); ++k) {
+    const bool dirty = std::count(b->block_begin(k), b->block_end(k), 1) +
+                           std::count(b->block_begin(k), b->block_end(k), 6) >
+                       0;
+    EXPECT_EQ(b->BlockExceeds(qp.data(), qmax, k, 1.0), !dirty) << k;
+    ruled_out += !dirty;
+  }
+  EXPECT_EQ(ruled_out, 2);
+  // A non-finite query rules nothing out.
+  far[0] = std::numeric_limits<float>::infinity();
+  const float bad = b->Project(far.data(), qp.data());
+  for (int k = 0; k < b->num_blocks(); ++k) {
+    EXPECT_FALSE(b->BlockExceeds(qp.data(), bad, k, 1.0));
+  }
+}
+
 // Real HDM05 clips of several classes, with their mirror and two speeds:
 // 48 motions.
 const char* const kFiles[] = {
@@ -291,6 +379,39 @@ TEST_F(PrunedRoute, SendsTheBruteForceKeepBest) {
   // The same candidates, so the same matching cells: the difference is the
   // route's, kSketchFrames per clip scored in full; the bound skipped some.
   EXPECT_LT(pruned_cells, full_cells);
+}
+
+// Without exclusions (the live preset's scan, where whole blocks are ruled
+// out: 48 motions, blocks of 32): each motion's whole take as the query, its
+// own motion included, sends the brute-force keep best by (SketchDistance,
+// motion) over every clip, as the full scan does.
+TEST_F(PrunedRoute, WithoutExclusionsSendsTheBruteForceKeepBest) {
+  const int d = db_->motion(0).dims;
+  for (int qid = 0; qid < db_->num_motions(); qid += 2) {
+    const MotionView m = db_->motion(qid);
+    for (int keep : {1, 2, 5, 12}) {
+      std::vector<std::pair<float, int>> order;
+      for (int id = 0; id < db_->num_motions(); ++id) {
+        order.emplace_back(SketchDistance(db_->sketch(qid), db_->sketch(id), d),
+                           id);
+      }
+      std::sort(order.begin(), order.end());
+      SearchOptions pruned = Options(qid, keep, true);
+      pruned.exclude_motions.clear();
+      SearchOptions full = Options(qid, keep, false);
+      full.exclude_motions.clear();
+      SearchOptions voted = pruned;
+      voted.sketch_candidates = 0;
+      std::set<int> expected = Hits(m, voted, nullptr);
+      for (int k = 0; k < keep; ++k) expected.insert(order[k].second);
+      SearchStats pruned_stats, full_stats;
+      EXPECT_EQ(Hits(m, pruned, &pruned_stats), expected)
+          << qid << " keep " << keep;
+      EXPECT_EQ(Hits(m, full, &full_stats), expected)
+          << qid << " keep " << keep;
+      EXPECT_LE(pruned_stats.cells, full_stats.cells);
+    }
+  }
 }
 
 }  // namespace
