@@ -79,6 +79,10 @@ void RegisterClipAnswerFlags(Flags* flags_ptr, LiveWindowOptions* w) {
   flags.AddFloat("clip-warp", &w->clip_warp_penalty,
                  "clip answer: the clip search's frame warp penalty, its own "
                  "tempo (0: the live search's 0.2; docs/design.md)");
+  flags.AddBool("clip-rescore", &w->clip_rescore,
+                "clip answer: publish its hits scored at the live search's "
+                "own penalty, so their confidence is calibrated (=false: the "
+                "clip search's scores; one search fewer per won MatchSet)");
   flags.AddInt("anchored-run", &w->anchored_run,
                "with --anchored-max: 0 the anchored window grows past "
                "--window; 1 it stays clamped and the clip search reads "
