@@ -199,6 +199,24 @@ class SketchBound {
  private:
   SketchBound() = default;
 
+  // Build's steps, in order. FitAxes: mean_ and axes_ (rank_ of them) from
+  // a sample of the finite sketch rows; false when none is finite.
+  bool FitAxes(const float* sketches, int64_t rows);
+  // One 2 MiB-aligned allocation for the levels (advised MADV_HUGEPAGE),
+  // each motion's projection written in motion order; false when the
+  // allocation fails.
+  bool ProjectAll(const float* sketches, float** levels);
+  // order_: the motions whose first level lies within kBoxLimit first,
+  // split k-d fashion at multiples of block_ on their widest coordinate;
+  // the others last.
+  void KdOrder();
+  // The levels and frames_ moved from motion order to order_'s (and
+  // position_, its inverse), then boxes_ and block_ok_ per block.
+  void MoveToOrder(float* const* levels);
+  void BuildBoxes();
+  // Whether position pos's first level lies within kBoxLimit.
+  bool Clean(int pos) const;
+
   int level_floats(int l) const {
     return level_begin_[l + 1] - level_begin_[l];
   }

@@ -229,6 +229,21 @@ struct ClipWins {
   uint64_t missing = 0;         // published hits the rescore did not find
   uint64_t dropped = 0;         // ... and dropped for scoring below the top
   double choice_sum = 0, published_sum = 0, ratio_sum = 0;  // conf, score
+  // One MatchSet the clip answer won, judged at `min` (serve's
+  // --min-confidence, or "nothing close" where it is off).
+  void Add(const LastMatch& lm, double min) {
+    const bool choice = lm.clip_confidence >= min;
+    const bool published = lm.published_confidence >= min;
+    ++won;
+    choice_kept += choice;
+    published_kept += published;
+    crossed += choice && !published;
+    missing += lm.rescore_missing;
+    dropped += lm.rescore_dropped;
+    choice_sum += lm.clip_confidence;
+    published_sum += lm.published_confidence;
+    if (lm.clip_score > 0) ratio_sum += lm.published_score / lm.clip_score;
+  }
   void Merge(const ClipWins& o) {
     won += o.won;
     choice_kept += o.choice_kept;
@@ -524,6 +539,73 @@ struct MatchDiag {
   int64_t anchor_at = 0;  // the session's anchor after it, a source frame
 };
 
+MatchDiag DiagOf(const LastMatch& lm, const Database& db,
+                 const LiveAnalyzer& live, const LiveMatchState& state) {
+  MatchDiag d;
+  d.last = lm;
+  auto name = [&](int motion) {
+    return motion < 0 ? std::string("-") : db.info(motion).label;
+  };
+  d.window_label = name(lm.window_motion);
+  d.clip_label = name(lm.clip_motion);
+  d.anchor_at =
+      live.SourceFrame(std::min(state.anchor, live.feature_frames() - 1));
+  return d;
+}
+
+// The motion boundaries that closed since *seen_iv / *seen_seg intervals
+// and segments were seen, as (source frame, known at frame f).
+void NoteBoundaries(const LiveAnalyzer& live, int f, int* seen_iv,
+                    int* seen_seg,
+                    std::vector<std::pair<int64_t, int64_t>>* bounds) {
+  if (live.intervals_closed() > *seen_iv) {
+    *seen_iv = live.intervals_closed();
+    bounds->push_back({live.SourceFrame(live.intervals().back().end), f});
+  }
+  if (live.segments_closed() > *seen_seg) {
+    *seen_seg = live.segments_closed();
+    bounds->push_back({live.SourceFrame(live.segments().back().end), f});
+  }
+}
+
+// The switch trials of frame f's MatchSet, feature frames turned into source
+// frames, moved from *trace to *trials.
+void MoveTrials(const LiveAnalyzer& live, int f,
+                std::vector<SwitchTrial>* trace,
+                std::vector<std::pair<uint64_t, SwitchTrial>>* trials) {
+  for (SwitchTrial t : *trace) {
+    t.anchor = static_cast<int>(live.SourceFrame(t.anchor));
+    t.start = static_cast<int>(live.SourceFrame(t.start));
+    trials->push_back({static_cast<uint64_t>(f), t});
+  }
+  trace->clear();
+}
+
+// The MatchSet the service would publish for `m` and `hits` at frame f
+// (seq f + 1), fed to the recogniser (its events into *got).
+ReceivedMatch ReceiveMatch(const Database& db, const LiveAnalyzer& live,
+                           const LiveMatcher::Matched& m,
+                           const std::vector<Hit>& hits, int f,
+                           Recognizer* recognizer,
+                           std::vector<Recognition>* got) {
+  ReceivedMatch rm;
+  rm.seq = static_cast<uint64_t>(f) + 1;
+  const int64_t first = live.SourceFrame(m.start);
+  rm.window_first_seq = static_cast<uint64_t>(first) + 1;
+  rm.window_frames = static_cast<uint32_t>(live.source_frames() - first);
+  got->clear();
+  if (!hits.empty()) {
+    rm.label = db.info(hits[0].motion).label;
+    rm.confidence = hits[0].confidence;
+    recognizer->Observe(rm.label, db.info(hits[0].motion).name, rm.confidence,
+                        m.spread, rm.seq, rm.window_first_seq, got);
+  } else {
+    recognizer->Observe({}, {}, kConfidenceUnknown, m.spread, rm.seq,
+                        rm.window_first_seq, got);
+  }
+  return rm;
+}
+
 // One session replayed as the service runs it, on the stream's frame clock:
 // every frame analysed, a MatchSet when an interval closed or a periodic
 // slot (every hz / rate frames, the session's golden-ratio phase k) is
@@ -583,17 +665,7 @@ void ReplaySession(const ReplayOptions& r, const Database& db,
       if (!want_interval) interval_due = f + phase * spread_frames;
       want_interval = true;
     }
-    if (bounds != nullptr) {
-      // Boundaries as they become known: (source frame, known at).
-      if (live.intervals_closed() > seen_iv) {
-        seen_iv = live.intervals_closed();
-        bounds->push_back({live.SourceFrame(live.intervals().back().end), f});
-      }
-      if (live.segments_closed() > seen_seg) {
-        seen_seg = live.segments_closed();
-        bounds->push_back({live.SourceFrame(live.segments().back().end), f});
-      }
-    }
+    if (bounds != nullptr) NoteBoundaries(live, f, &seen_iv, &seen_seg, bounds);
     const bool periodic = period > 0 && f >= next;
     if (periodic) next += (std::floor((f - next) / period) + 1) * period;
     const bool interval = want_interval && f >= interval_due;
@@ -619,60 +691,15 @@ void ReplaySession(const ReplayOptions& r, const Database& db,
                              std::chrono::steady_clock::now() - t0)
                              .count());
     *searches += m.searches;
-    if (trials != nullptr) {
-      for (SwitchTrial t : trace) {  // feature frames to source frames
-        t.anchor = static_cast<int>(live.SourceFrame(t.anchor));
-        t.start = static_cast<int>(live.SourceFrame(t.start));
-        trials->push_back({static_cast<uint64_t>(f), t});
-      }
-      trace.clear();
-    }
-    ReceivedMatch rm;
-    rm.seq = static_cast<uint64_t>(f) + 1;
-    const int64_t first = live.SourceFrame(m.start);
-    rm.window_first_seq = static_cast<uint64_t>(first) + 1;
-    rm.window_frames = static_cast<uint32_t>(live.source_frames() - first);
-    got.clear();
-    if (!hits.empty()) {
-      rm.label = db.info(hits[0].motion).label;
-      rm.confidence = hits[0].confidence;
-      recognizer.Observe(rm.label, db.info(hits[0].motion).name, rm.confidence,
-                         m.spread, rm.seq, rm.window_first_seq, &got);
-    } else {
-      recognizer.Observe({}, {}, kConfidenceUnknown, m.spread, rm.seq,
-                         rm.window_first_seq, &got);
-    }
-    matches->push_back(rm);
+    if (trials != nullptr) MoveTrials(live, f, &trace, trials);
+    matches->push_back(ReceiveMatch(db, live, m, hits, f, &recognizer, &got));
     if (wins != nullptr && matcher.last().clip == LastMatch::kClipWon) {
-      const LastMatch& lm = matcher.last();
-      // serve's --min-confidence, or "nothing close" where it is off.
-      const double min = o.search.min_confidence > 0 ? o.search.min_confidence
-                                                     : kDefaultMinConfidence;
-      const bool choice = lm.clip_confidence >= min;
-      const bool published = lm.published_confidence >= min;
-      ++wins->won;
-      wins->choice_kept += choice;
-      wins->published_kept += published;
-      wins->crossed += choice && !published;
-      wins->missing += lm.rescore_missing;
-      wins->dropped += lm.rescore_dropped;
-      wins->choice_sum += lm.clip_confidence;
-      wins->published_sum += lm.published_confidence;
-      if (lm.clip_score > 0)
-        wins->ratio_sum += lm.published_score / lm.clip_score;
+      wins->Add(matcher.last(), o.search.min_confidence > 0
+                                    ? o.search.min_confidence
+                                    : kDefaultMinConfidence);
     }
     if (diags != nullptr) {
-      const LastMatch& lm = matcher.last();
-      MatchDiag d;
-      d.last = lm;
-      auto name = [&](int motion) {
-        return motion < 0 ? std::string("-") : db.info(motion).label;
-      };
-      d.window_label = name(lm.window_motion);
-      d.clip_label = name(lm.clip_motion);
-      d.anchor_at =
-          live.SourceFrame(std::min(state.anchor, live.feature_frames() - 1));
-      diags->push_back(d);
+      diags->push_back(DiagOf(matcher.last(), db, live, state));
     }
     record(got);
   }
