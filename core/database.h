@@ -147,6 +147,12 @@ class Database {
   void Search(const MotionView& query, const SearchOptions& options,
               SearchScratch* scratch, SearchStats* stats,
               std::vector<Hit>* hits) const;
+  // Sizes `scratch`'s per-motion arrays for this database, as the first
+  // two-level search with it would: that search then writes no fresh pages
+  // (on the 10 M index the first search of a scratch spent ~4.5 ms here in
+  // first-touch page faults, docs/design.md "The 10 M live tail"). Changes
+  // no search's hits.
+  void PrepareScratch(SearchScratch* scratch) const;
   std::vector<Hit> Search(const MotionView& query, const SearchOptions& options,
                           SearchStats* stats) const {
     return Search(query, options, nullptr, stats);

@@ -967,6 +967,10 @@ Hit Database::ExhaustiveHit(const MotionView& query, int motion,
   return out;
 }
 
+void Database::PrepareScratch(SearchScratch* scratch) const {
+  Prepare(*this, scratch);
+}
+
 std::vector<Hit> Database::Search(const MotionView& query,
                                   const SearchOptions& options,
                                   SearchScratch* scratch,

@@ -310,6 +310,9 @@ class LiveMatcher {
     float spread = 0;       // QuerySpread of the window published (0: frozen)
   };
   // REQUIRES: *window is a.BuildWindow()'s window (built on this frame).
+  // Sizes the searches' scratch for `db` (Database::PrepareScratch), so
+  // that the first Match on it does not pay for it.
+  void Prepare(const Database& db) { db.PrepareScratch(&scratch_); }
   // Searches with `search` (its min_confidence applies to the published
   // window's hits only, after the choice); leaves the published window in
   // *window and its hits, best first, in *hits. *state is the session's

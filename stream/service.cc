@@ -231,6 +231,7 @@ Status Service::Start() {
   if (options_.workers < 0) {
     inline_worker_ = std::make_unique<Worker>(
         options_.window, static_cast<int>(min_window_frames_));
+    inline_worker_->matcher.Prepare(*index());
   }
   for (int i = 0; i < options_.workers; ++i) {
     workers_.emplace_back([this] { WorkerLoop(); });
@@ -548,6 +549,8 @@ void Service::CopyIngestStats() {
 
 void Service::WorkerLoop() {
   Worker w(options_.window, static_cast<int>(min_window_frames_));
+  // Before the first job: the scratch's first touch is not a MatchSet's.
+  w.matcher.Prepare(*index());
   for (;;) {
     std::shared_ptr<Session> s;
     bool final_request = false, job_pending = false;

@@ -225,6 +225,60 @@ TEST(SearchAllocations, AWarmedSearchAllocatesNothing) {
   EXPECT_GT(searched, 6);
 }
 
+TEST(SearchAllocations, APreparedScratchsFirstSearchKeepsItsArrays) {
+  // Database::PrepareScratch sizes the per-motion arrays as the first
+  // two-level search would: that search keeps them (same storage) and finds
+  // the hits of a search with no scratch.
+  DatabaseOptions options;
+  Database db(options);
+  const char* const files[] = {
+      "hdm05/train/10/HDM_bd_squat1Reps_002_120.amc",
+      "hdm05/train/6/HDM_bd_kickLFront1Reps_002_120.amc",
+      "hdm05/train/7/HDM_bd_lieDownFloor_002_120.amc",
+  };
+  for (const char* f : files) {
+    const BodyMotion body = LoadBody(f);
+    MotionInfo info;
+    info.name = f;
+    info.source_fps = body.fps;
+    info.source_frames = body.num_frames;
+    db.Add(info, AnalyzeMotion(body, options));
+  }
+  ASSERT_TRUE(db.BuildIndex().ok());
+  SearchScratch scratch;
+  db.PrepareScratch(&scratch);
+  const size_t n = static_cast<size_t>(db.num_motions());
+  ASSERT_EQ(scratch.region_first.size(), n);
+  ASSERT_EQ(scratch.region_last.size(), n);
+  ASSERT_EQ(scratch.gain.size(), n);
+  ASSERT_EQ(scratch.unit_best.size(), n);
+  ASSERT_EQ(scratch.unit_stamp.size(), n);
+  ASSERT_EQ(scratch.path_of.size(), n);
+  const int* first = scratch.region_first.data();
+  const float* gain = scratch.gain.data();
+  const int* path_of = scratch.path_of.data();
+  const BodyMotion query = LoadBody(kClips[0]);
+  const AnalyzedMotion analyzed = AnalyzeMotion(query, options);
+  const MotionView view = ViewOf(analyzed);
+  for (MatchMode mode : {MatchMode::kWindow, MatchMode::kAuto}) {
+    SearchOptions so = SearchOptions::Live();
+    so.match_mode = mode;
+    std::vector<Hit> hits;
+    db.Search(view, so, &scratch, nullptr, &hits);
+    ASSERT_FALSE(hits.empty());
+    EXPECT_EQ(scratch.region_first.data(), first);
+    EXPECT_EQ(scratch.gain.data(), gain);
+    EXPECT_EQ(scratch.path_of.data(), path_of);
+    const std::vector<Hit> fresh = db.Search(view, so, nullptr, nullptr);
+    ASSERT_EQ(hits.size(), fresh.size());
+    for (size_t k = 0; k < hits.size(); ++k) {
+      EXPECT_EQ(hits[k].motion, fresh[k].motion);
+      EXPECT_EQ(hits[k].distance, fresh[k].distance);
+      EXPECT_EQ(hits[k].start_frame, fresh[k].start_frame);
+    }
+  }
+}
+
 TEST(SessionAllocations, QuietFramesThroughTheSessionManagerAllocateNothing) {
   // A real HDM05 clip as one session's wire frames (the skeleton on the
   // first frame only), encoded beforehand; after 8 s of warm-up, a frame
