@@ -145,6 +145,23 @@ void LiveMatcher::Search(const Database& db, const AnalyzedMotion& w, int top_k,
   ++m->searches;
 }
 
+void LiveMatcher::ClipSearch(const Database& db, const AnalyzedMotion& w,
+                             int top_k, float warp_penalty,
+                             std::vector<Hit>* hits, Matched* m) {
+  const int candidates = search_.sketch_candidates;
+  const float share = search_.sketch_share;
+  const float warp = search_.match.frame_warp_penalty;
+  if (options_.clip_sketch_candidates > 0 && candidates > 0) {
+    search_.sketch_candidates = options_.clip_sketch_candidates;
+    search_.sketch_share = 0;
+  }
+  search_.match.frame_warp_penalty = warp_penalty;
+  Search(db, w, top_k, MatchMode::kAuto, hits, m);
+  search_.match.frame_warp_penalty = warp;
+  search_.sketch_candidates = candidates;
+  search_.sketch_share = share;
+}
+
 int LiveMatcher::AnchoredWindow(const LiveAnalyzer& a,
                                 const LiveMatchState& state,
                                 AnalyzedMotion* window, bool* at_anchor,
@@ -229,20 +246,10 @@ bool LiveMatcher::ClipAnswer(const LiveAnalyzer& a, const Database& db,
   // whole (the clip-sketch candidates among them), longer ones as
   // windows with their charge (MatchMode::kAuto), at the clip search's
   // own warp penalty (clip_warp_penalty).
-  const int candidates = search_.sketch_candidates;
-  const float share = search_.sketch_share;
-  if (options_.clip_sketch_candidates > 0 && candidates > 0) {
-    search_.sketch_candidates = options_.clip_sketch_candidates;
-    search_.sketch_share = 0;
-  }
   const float warp = search_.match.frame_warp_penalty;
-  if (options_.clip_warp_penalty > 0) {
-    search_.match.frame_warp_penalty = options_.clip_warp_penalty;
-  }
-  Search(db, window, top_k_, MatchMode::kAuto, &clip_hits_, m);
-  search_.match.frame_warp_penalty = warp;
-  search_.sketch_candidates = candidates;
-  search_.sketch_share = share;
+  ClipSearch(db, window, top_k_,
+             options_.clip_warp_penalty > 0 ? options_.clip_warp_penalty : warp,
+             &clip_hits_, m);
   last_.clip = LastMatch::kClipLost;
   if (clip_hits_.empty()) return false;
   last_.clip_motion = clip_hits_[0].motion;
@@ -274,16 +281,8 @@ void LiveMatcher::RescoreClipHits(const Database& db,
   // candidates (level 2 and the sketches do not read the penalty), its
   // head re-ranked by the corridor at that penalty. Deeper than the
   // published hits, so that a hit the penalty pushes down is still found.
-  const int candidates = search_.sketch_candidates;
-  const float share = search_.sketch_share;
-  if (options_.clip_sketch_candidates > 0 && candidates > 0) {
-    search_.sketch_candidates = options_.clip_sketch_candidates;
-    search_.sketch_share = 0;
-  }
-  Search(db, window, std::max(top_k_, options_.switch_exclusive),
-         MatchMode::kAuto, &rescore_hits_, m);
-  search_.sketch_candidates = candidates;
-  search_.sketch_share = share;
+  ClipSearch(db, window, std::max(top_k_, options_.switch_exclusive),
+             search_.match.frame_warp_penalty, &rescore_hits_, m);
   // Each published hit takes the same take's hit of that search (its
   // window, distance, score and confidence); one that search did not keep
   // (it scored above its deepest hit) goes, but the top hit stays, at

@@ -381,6 +381,11 @@ class LiveMatcher {
   // motions as `mode` says.
   void Search(const Database& db, const AnalyzedMotion& w, int top_k,
               MatchMode mode, std::vector<Hit>* hits, Matched* m);
+  // The clip search (MatchMode::kAuto, whole takes) of `w` at
+  // `warp_penalty`, with clip_sketch_candidates in place of the search's
+  // sketch share; search_ is left as it was.
+  void ClipSearch(const Database& db, const AnalyzedMotion& w, int top_k,
+                  float warp_penalty, std::vector<Hit>* hits, Matched* m);
   // label_vote: the voted label's best hit to the front.
   void VoteLabel(const Database& db, std::vector<Hit>* hits);
 

@@ -161,6 +161,17 @@ TEST(LiveAllocations, QuietFramesAllocateNothingAndClosesAreBounded) {
                  std::to_string(worst_close));
 }
 
+// Adds the HDM05 clip at `path` (under the data root) to *db, analysed with
+// `options`.
+void AddClip(const char* path, const DatabaseOptions& options, Database* db) {
+  const BodyMotion body = LoadBody(path);
+  MotionInfo info;
+  info.name = path;
+  info.source_fps = body.fps;
+  info.source_frames = body.num_frames;
+  db->Add(info, AnalyzeMotion(body, options));
+}
+
 TEST(SearchAllocations, AWarmedSearchAllocatesNothing) {
   // A small real database (four HDM05 clips) and live
   // windows of another clip as queries, both methods.
@@ -172,14 +183,7 @@ TEST(SearchAllocations, AWarmedSearchAllocatesNothing) {
       "hdm05/train/7/HDM_bd_lieDownFloor_002_120.amc",
       "hdm05/train/11/HDM_bd_throwBasketball_002_120.amc",
   };
-  for (const char* f : files) {
-    const BodyMotion body = LoadBody(f);
-    MotionInfo info;
-    info.name = f;
-    info.source_fps = body.fps;
-    info.source_frames = body.num_frames;
-    db.Add(info, AnalyzeMotion(body, options));
-  }
+  for (const char* f : files) AddClip(f, options, &db);
   ASSERT_TRUE(db.BuildIndex().ok());
   LiveAnalyzerOptions lo;
   lo.analysis = options;
@@ -236,14 +240,7 @@ TEST(SearchAllocations, APreparedScratchsFirstSearchKeepsItsArrays) {
       "hdm05/train/6/HDM_bd_kickLFront1Reps_002_120.amc",
       "hdm05/train/7/HDM_bd_lieDownFloor_002_120.amc",
   };
-  for (const char* f : files) {
-    const BodyMotion body = LoadBody(f);
-    MotionInfo info;
-    info.name = f;
-    info.source_fps = body.fps;
-    info.source_frames = body.num_frames;
-    db.Add(info, AnalyzeMotion(body, options));
-  }
+  for (const char* f : files) AddClip(f, options, &db);
   ASSERT_TRUE(db.BuildIndex().ok());
   SearchScratch scratch;
   db.PrepareScratch(&scratch);
