@@ -118,6 +118,7 @@ struct BridgeStats {
   uint64_t dropped_total() const;
 };
 
+// Not copyable or movable: it owns the UDP socket (docs/design.md, Copying).
 class Bridge {
  public:
   static constexpr int kFpsFrames = 8;
@@ -127,8 +128,6 @@ class Bridge {
   Bridge(BridgeOptions options, std::unique_ptr<VendorDecoder> decoder,
          FramePublisher* publisher);
   ~Bridge();
-  Bridge(const Bridge&) = delete;
-  Bridge& operator=(const Bridge&) = delete;
 
   // Binds the UDP socket (and joins the multicast group).
   Status Open();

@@ -103,12 +103,12 @@ StatusOr<CurveOptions> CurveClientFromFiles(const std::string& server_public,
                                             const std::string& client_secret);
 
 // The ZAP handler of one ZeroMQ context (see the file comment).
+// Not copyable or movable: it owns the handler's socket and thread
+// (docs/design.md, Copying).
 class ZapHandler {
  public:
   ZapHandler();
   ~ZapHandler();  // Stop()
-  ZapHandler(const ZapHandler&) = delete;
-  ZapHandler& operator=(const ZapHandler&) = delete;
 
   // Binds inproc://zeromq.zap.01 in *context (which must outlive Stop())
   // and starts answering. `authorized`: Z85 public keys.

@@ -46,14 +46,13 @@ struct SubscriberOptions {
   bool IsValid(std::string* error) const;
 };
 
+// Not copyable or movable: it owns the socket (docs/design.md, Copying).
 class FrameSubscriber {
  public:
   enum class Result { kMessage, kTimeout, kMalformed, kClosed };
 
   FrameSubscriber();
   ~FrameSubscriber();
-  FrameSubscriber(const FrameSubscriber&) = delete;
-  FrameSubscriber& operator=(const FrameSubscriber&) = delete;
 
   Status Open(const SubscriberOptions& options);
   // The endpoint actually bound (resolves tcp://host:* to the port chosen).

@@ -147,12 +147,12 @@ struct ServerStats {
   uint64_t ws_closed_protocol = 0;  // too big, bad frames
 };
 
+// Not copyable or movable: it owns the listening socket and the I/O threads
+// (docs/design.md, Copying).
 class Server {
  public:
   Server();
   ~Server();  // Stop()
-  Server(const Server&) = delete;
-  Server& operator=(const Server&) = delete;
 
   // Exact paths. Before Start().
   void Get(const std::string& path, Handler handler);

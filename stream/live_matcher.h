@@ -297,6 +297,8 @@ struct LastMatch {
   int rescore_missing = 0, rescore_dropped = 0;
 };
 
+// Not copyable or movable: it owns a session's search scratch. Nothing it holds
+// forbids a copy, so it deletes one (docs/design.md, Copying).
 class LiveMatcher {
  public:
   // min_window_frames: the shortest window, feature frames (>= 1).

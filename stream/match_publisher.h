@@ -43,12 +43,11 @@ struct PublisherOptions {
   bool IsValid(std::string* error) const;
 };
 
+// Not copyable or movable: it owns the socket (docs/design.md, Copying).
 class MatchPublisher {
  public:
   MatchPublisher();
   ~MatchPublisher();
-  MatchPublisher(const MatchPublisher&) = delete;
-  MatchPublisher& operator=(const MatchPublisher&) = delete;
 
   Status Open(const PublisherOptions& options);
   const std::string& endpoint() const { return endpoint_; }

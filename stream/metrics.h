@@ -38,12 +38,11 @@ std::string FormatHttpPrometheus(const http::ServerStats& stats);
 std::string FormatSessionsJson(const std::vector<SessionInfo>& sessions,
                                const std::string& shard);
 
+// Not copyable or movable: it owns the HTTP server (docs/design.md, Copying).
 class HttpServer {
  public:
   HttpServer();
   ~HttpServer();
-  HttpServer(const HttpServer&) = delete;
-  HttpServer& operator=(const HttpServer&) = delete;
 
   // address: "HOST:PORT" (PORT 0 picks a free one; HOST loopback unless
   // options.allow_any_address). Serves 503 until set_service() names a

@@ -101,12 +101,12 @@ struct OscSenderStats {
   uint64_t strings_cut = 0;    // strings shortened to their bound
 };
 
+// Not copyable or movable: it owns the liblo addresses (docs/design.md,
+// Copying).
 class OscSender {
  public:
   OscSender();
   ~OscSender();
-  OscSender(const OscSender&) = delete;
-  OscSender& operator=(const OscSender&) = delete;
 
   // Parses and resolves every target (InvalidArgument naming the URL when
   // one does not parse, its host does not resolve to IPv4 or is an IPv6
@@ -146,12 +146,12 @@ std::string OscOutFlagError(const std::vector<std::string>& values,
 // InvalidArgument for inproc:// (another ZeroMQ context cannot reach it).
 StatusOr<std::string> ConnectableEndpoint(const std::string& bound);
 
+// Not copyable or movable: it owns the subscriber and the relay thread
+// (docs/design.md, Copying).
 class OscRelay {
  public:
   OscRelay();
   ~OscRelay();  // Stop(0) if running
-  OscRelay(const OscRelay&) = delete;
-  OscRelay& operator=(const OscRelay&) = delete;
 
   // Before the service opens its match PUB: opens the sender on the
   // --osc-out values (SplitOscUrls);

@@ -51,12 +51,12 @@ struct ProxyCounters {
   ProxySideCounters backend;   // in: subscriptions; out: forwarded parts
 };
 
+// Not copyable or movable: it owns the sockets and the forwarding thread
+// (docs/design.md, Copying).
 class Proxy {
  public:
   Proxy();
   ~Proxy();
-  Proxy(const Proxy&) = delete;
-  Proxy& operator=(const Proxy&) = delete;
 
   // Binds (or connects) both sides and starts forwarding in a thread.
   Status Start(const ProxyOptions& options);

@@ -223,6 +223,8 @@ struct SessionInfo {
   double idle_seconds = 0;    // since its newest frame
 };
 
+// Not copyable or movable: it owns the ingest and worker threads and both
+// sockets (docs/design.md, Copying).
 class Service {
  public:
   // The service shares ownership of the index (SwapIndex replaces it).
@@ -230,8 +232,6 @@ class Service {
   // db must outlive the service (not owned; SwapIndex may still replace it).
   Service(const Database* db, const ServiceOptions& options);
   ~Service();
-  Service(const Service&) = delete;
-  Service& operator=(const Service&) = delete;
 
   // Binds/connects both endpoints and starts the threads.
   Status Start();

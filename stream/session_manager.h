@@ -222,6 +222,8 @@ inline constexpr size_t kMaxStatusDetailBytes = 1024;
 int64_t EstimateSessionBytes(const Skeleton& skeleton, double fps,
                              const LiveAnalyzerOptions& analyzer);
 
+// Not copyable or movable: it owns every session. Nothing it holds forbids a
+// copy, so it deletes one (docs/design.md, Copying).
 class SessionManager {
  public:
   explicit SessionManager(const SessionManagerOptions& options);

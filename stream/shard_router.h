@@ -53,12 +53,12 @@ struct ShardRouterCounters {
   uint64_t subscriptions = 0;    // (un)subscribe messages from the backend
 };
 
+// Not copyable or movable: it owns the sockets and the routing thread
+// (docs/design.md, Copying).
 class ShardRouter {
  public:
   ShardRouter();
   ~ShardRouter();
-  ShardRouter(const ShardRouter&) = delete;
-  ShardRouter& operator=(const ShardRouter&) = delete;
 
   // Binds (or connects) both sides and starts routing in a thread.
   Status Start(const ShardRouterOptions& options);

@@ -126,3 +126,8 @@ add_dependencies(bridge_cli_test kinematch)
 kinematch_test(ws_json_test
   SOURCES ws_json_test.cc
   LIBS kinematch::tools nlohmann_json::nlohmann_json)
+
+# "Not copyable or movable" in the stream and tools headers, at compile time.
+kinematch_test(noncopyable_test
+  SOURCES noncopyable_test.cc
+  LIBS kinematch::tools)

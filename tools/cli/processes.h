@@ -37,6 +37,8 @@ std::string LoopbackEndpoint(int port);
 
 // A child process, its stdout and stderr in a temporary file (Log()), which
 // is removed with the object. Killed (SIGKILL) if still running then.
+// Not copyable or movable: it owns the child and its log file. Nothing it holds
+// forbids a copy, so it deletes one (docs/design.md, Copying).
 class ChildProcess {
  public:
   ChildProcess() = default;
@@ -60,12 +62,11 @@ class ChildProcess {
 };
 
 // A `kinematch serve` child on free loopback ports with --http.
+// Not copyable or movable: it owns the child process (docs/design.md, Copying).
 class ServeProcess {
  public:
   ServeProcess();
   ~ServeProcess();
-  ServeProcess(const ServeProcess&) = delete;
-  ServeProcess& operator=(const ServeProcess&) = delete;
 
   // Runs `exe serve --index index --frames .. --matches .. --http .. extra`
   // and waits (up to 60 s) for /healthz to answer 200. The error carries

@@ -11,7 +11,7 @@ namespace kinematch::tools {
 SystemdNotifier::SystemdNotifier() {
   const char* socket = std::getenv("NOTIFY_SOCKET");
   if (socket == nullptr || socket[0] == '\0') return;
-  library_ = ::dlopen("libsystemd.so.0", RTLD_NOW | RTLD_LOCAL);
+  library_.reset(::dlopen("libsystemd.so.0", RTLD_NOW | RTLD_LOCAL));
   if (library_ == nullptr) {
     const char* e = ::dlerror();
     error_ = std::string(
@@ -23,13 +23,13 @@ SystemdNotifier::SystemdNotifier() {
   // The prototypes of <systemd/sd-daemon.h> type the symbols.
   using NotifyFn = decltype(&sd_notify);
   using WatchdogFn = decltype(&sd_watchdog_enabled);
-  auto notify = reinterpret_cast<NotifyFn>(::dlsym(library_, "sd_notify"));
-  auto watchdog =
-      reinterpret_cast<WatchdogFn>(::dlsym(library_, "sd_watchdog_enabled"));
+  auto notify =
+      reinterpret_cast<NotifyFn>(::dlsym(library_.get(), "sd_notify"));
+  auto watchdog = reinterpret_cast<WatchdogFn>(
+      ::dlsym(library_.get(), "sd_watchdog_enabled"));
   if (notify == nullptr || watchdog == nullptr) {
     error_ = "libsystemd.so.0 lacks sd_notify or sd_watchdog_enabled";
-    ::dlclose(library_);
-    library_ = nullptr;
+    library_.reset();
     return;
   }
   notify_ = notify;
@@ -39,8 +39,10 @@ SystemdNotifier::SystemdNotifier() {
   }
 }
 
-SystemdNotifier::~SystemdNotifier() {
-  if (library_ != nullptr) ::dlclose(library_);
+SystemdNotifier::~SystemdNotifier() = default;
+
+void SystemdNotifier::CloseLibrary::operator()(void* library) const {
+  ::dlclose(library);
 }
 
 bool SystemdNotifier::Notify(const std::string& state) const {

@@ -20,18 +20,19 @@
 #define KINEMATCH_TOOLS_CLI_SYSTEMD_NOTIFY_H_
 
 #include <chrono>
+#include <memory>
 #include <string>
 
 namespace kinematch::tools {
 
+// Not copyable or movable: it owns libsystemd's dlopen handle (docs/design.md,
+// Copying).
 class SystemdNotifier {
  public:
   // Reads NOTIFY_SOCKET (and, through sd_watchdog_enabled, WATCHDOG_USEC and
   // WATCHDOG_PID) of this process's environment.
   SystemdNotifier();
   ~SystemdNotifier();
-  SystemdNotifier(const SystemdNotifier&) = delete;
-  SystemdNotifier& operator=(const SystemdNotifier&) = delete;
 
   // NOTIFY_SOCKET is set and libsystemd loaded.
   bool enabled() const { return notify_ != nullptr; }
@@ -45,7 +46,10 @@ class SystemdNotifier {
   const std::string& error() const { return error_; }
 
  private:
-  void* library_ = nullptr;
+  struct CloseLibrary {
+    void operator()(void* library) const;  // dlclose
+  };
+  std::unique_ptr<void, CloseLibrary> library_;
   int (*notify_)(int, const char*) = nullptr;
   std::chrono::microseconds watchdog_period_{0};
   std::string error_;

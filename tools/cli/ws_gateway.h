@@ -74,12 +74,12 @@ struct WsGatewayStats {
   uint64_t send_failed = 0;    // frames the service did not take (stopped)
 };
 
+// Not copyable or movable: the HTTP server's WebSocket handlers hold its
+// address (docs/design.md, Copying).
 class WsGateway {
  public:
   explicit WsGateway(const WsGatewayOptions& options = {});
   ~WsGateway();  // Stop()
-  WsGateway(const WsGateway&) = delete;
-  WsGateway& operator=(const WsGateway&) = delete;
 
   // Before the Service is made from *service: sets its local_sink to the
   // gateway's relay and notes whether CURVE is on.

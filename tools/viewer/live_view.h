@@ -54,12 +54,12 @@ namespace kinematch::tools {
 // Sessions the live page keeps at most.
 inline constexpr size_t kMaxLiveSessions = 256;
 
+// Not copyable or movable: it owns the server and the pusher thread
+// (docs/design.md, Copying).
 class LiveView {
  public:
   LiveView();
   ~LiveView();
-  LiveView(const LiveView&) = delete;
-  LiveView& operator=(const LiveView&) = delete;
 
   // listen: "127.0.0.1:PORT" (PORT 0: any free port). db: optional index
   // (match poses and timelines); must outlive the view.
