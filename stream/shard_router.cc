@@ -33,11 +33,10 @@ Status ShardRouter::Start(const ShardRouterOptions& options) {
   if (std::string e; !options.IsValid(&e)) return Status::InvalidArgument(e);
   impl_ = std::make_unique<Impl>();
   shards_ = options.shards;
-  routed_ = std::make_unique<std::atomic<uint64_t>[]>(shards_);
-  for (int i = 0; i < shards_; ++i) routed_[i].store(0);
-  for (std::atomic<uint64_t>* c :
-       {&in_messages_, &in_bytes_, &passed_, &malformed_, &subscriptions_}) {
-    c->store(0);
+  {
+    MutexLock lock(&counts_mu_);
+    counts_ = ShardRouterCounters();
+    counts_.routed.assign(shards_, 0);
   }
   Status st = CatchZmq("router frontend " + options.frontend, [&] {
     for (zmq::socket_t* s : {&impl_->frontend, &impl_->backend}) {
@@ -74,10 +73,11 @@ void ShardRouter::Loop() {
   try {
     while (!stop_.load(std::memory_order_relaxed)) {
       zmq::poll(items, 2, std::chrono::milliseconds(50));
+      MutexLock lock(&counts_mu_);
       if (items[1].revents & ZMQ_POLLIN) {
         // (Un)subscriptions of the shards: the XPUB filters with them.
         while (out.recv(extra, zmq::recv_flags::dontwait)) {
-          subscriptions_.fetch_add(1, std::memory_order_relaxed);
+          ++counts_.subscriptions;
         }
       }
       if (!(items[0].revents & ZMQ_POLLIN)) continue;
@@ -87,19 +87,18 @@ void ShardRouter::Loop() {
         bool two_parts = topic.more() && in.recv(payload) && !payload.more();
         if (!two_parts) {
           while (in.get(zmq::sockopt::rcvmore)) (void)in.recv(extra);
-          malformed_.fetch_add(1, std::memory_order_relaxed);
+          ++counts_.malformed;
           continue;
         }
-        in_messages_.fetch_add(1, std::memory_order_relaxed);
-        in_bytes_.fetch_add(topic.size() + payload.size(),
-                            std::memory_order_relaxed);
+        ++counts_.in_messages;
+        counts_.in_bytes += topic.size() + payload.size();
         int shard = 0;
         if (RouteFrameTopic(topic.to_string_view(), shards_, &routed, &shard)) {
           out.send(zmq::buffer(routed), zmq::send_flags::sndmore);
-          routed_[shard].fetch_add(1, std::memory_order_relaxed);
+          ++counts_.routed[shard];
         } else {
           out.send(topic, zmq::send_flags::sndmore);
-          passed_.fetch_add(1, std::memory_order_relaxed);
+          ++counts_.passed;
         }
         out.send(payload, zmq::send_flags::none);  // moved, not copied
       }
@@ -110,14 +109,8 @@ void ShardRouter::Loop() {
 }
 
 ShardRouterCounters ShardRouter::Counters() const {
-  ShardRouterCounters c;
-  c.in_messages = in_messages_.load();
-  c.in_bytes = in_bytes_.load();
-  c.passed = passed_.load();
-  c.malformed = malformed_.load();
-  c.subscriptions = subscriptions_.load();
-  for (int i = 0; i < shards_; ++i) c.routed.push_back(routed_[i].load());
-  return c;
+  MutexLock lock(&counts_mu_);
+  return counts_;
 }
 
 void ShardRouter::Stop() {

@@ -30,6 +30,7 @@
 #include <vector>
 
 #include "core/status.h"
+#include "core/thread_annotations.h"
 
 namespace kinematch {
 
@@ -81,11 +82,11 @@ class ShardRouter {
   std::thread thread_;
   std::atomic<bool> stop_{false};
   std::string frontend_endpoint_, backend_endpoint_;
-  // Written by the routing thread, read by Counters().
-  std::atomic<uint64_t> in_messages_{0}, in_bytes_{0}, passed_{0},
-      malformed_{0}, subscriptions_{0};
-  std::unique_ptr<std::atomic<uint64_t>[]> routed_;
   int shards_ = 0;
+  // Written by the routing thread, a wake-up's batch under one lock (as
+  // Bridge's stats); Counters() copies it.
+  mutable Mutex counts_mu_;
+  ShardRouterCounters counts_ GUARDED_BY(counts_mu_);
 };
 
 }  // namespace kinematch

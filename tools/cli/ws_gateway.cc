@@ -69,7 +69,7 @@ void WsGateway::Register(http::Server* server) {
     return true;
   };
   h.on_open = [this](const std::shared_ptr<http::Peer>& peer) {
-    clients_opened_.fetch_add(1);
+    Count(&WsGatewayStats::clients);
     MutexLock lock(&mu_);
     clients_[peer->id()].peer = peer;
   };
@@ -97,14 +97,13 @@ void WsGateway::Stop() {
 }
 
 WsGatewayStats WsGateway::stats() const {
-  WsGatewayStats s;
-  s.clients = clients_opened_.load();
-  s.frames_json = frames_json_.load();
-  s.frames_binary = frames_binary_.load();
-  s.refused = refused_.load();
-  s.relayed = relayed_.load();
-  s.send_failed = send_failed_.load();
-  return s;
+  MutexLock lock(&stats_mu_);
+  return stats_;
+}
+
+void WsGateway::Count(uint64_t WsGatewayStats::*counter, uint64_t n) {
+  MutexLock lock(&stats_mu_);
+  stats_.*counter += n;
 }
 
 bool WsGateway::Forward(std::string_view session, std::string_view envelope) {
@@ -115,13 +114,13 @@ bool WsGateway::Forward(std::string_view session, std::string_view envelope) {
       service->Inject(topic_, envelope)) {
     return true;
   }
-  send_failed_.fetch_add(1);
+  Count(&WsGatewayStats::send_failed);
   return false;
 }
 
 void WsGateway::Refuse(const std::shared_ptr<http::Peer>& peer,
                        const std::string& why) {
-  refused_.fetch_add(1);
+  Count(&WsGatewayStats::refused);
   int refusals = 0;
   {
     MutexLock lock(&mu_);
@@ -145,7 +144,7 @@ void WsGateway::OnMessage(const std::shared_ptr<http::Peer>& peer,
     return Refuse(peer, "a binary message must be a KMW1 Frame Envelope: " +
                             Cut(st.message(), 200));
   }
-  if (Forward(frame.session, data)) frames_binary_.fetch_add(1);
+  if (Forward(frame.session, data)) Count(&WsGatewayStats::frames_binary);
 }
 
 std::string WsGateway::OnJson(const std::shared_ptr<http::Peer>& peer,
@@ -154,7 +153,7 @@ std::string WsGateway::OnJson(const std::shared_ptr<http::Peer>& peer,
   if (std::string why = ParseWsRequest(text, &r); !why.empty()) return why;
   if (r.kind == WsRequest::Kind::kFrame) {
     if (Forward(r.session, encoder_.EncodeFrame(r.frame()))) {
-      frames_json_.fetch_add(1);
+      Count(&WsGatewayStats::frames_json);
     }
     return "";
   }
@@ -201,9 +200,11 @@ void WsGateway::OnPublished(std::string_view topic, std::string_view payload) {
   if (to.empty()) return;
   if (WireMessageJson(payload, &json, &name)) {
     auto message = std::make_shared<const std::string>(json);
+    uint64_t relayed = 0;
     for (const std::shared_ptr<http::Peer>& peer : to) {
-      if (peer->Send(message)) relayed_.fetch_add(1);
+      if (peer->Send(message)) ++relayed;
     }
+    Count(&WsGatewayStats::relayed, relayed);
   }
   to.clear();  // holds no peer past the call
 }

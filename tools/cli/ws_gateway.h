@@ -114,6 +114,8 @@ class WsGateway {
   bool Forward(std::string_view session, std::string_view envelope);
   // ServiceOptions::local_sink: one published message to its subscribers.
   void OnPublished(std::string_view topic, std::string_view payload);
+  // Adds n to one counter of stats_ (from any thread).
+  void Count(uint64_t WsGatewayStats::*counter, uint64_t n = 1);
 
   WsGatewayOptions options_;
   http::Server* server_ = nullptr;
@@ -128,8 +130,8 @@ class WsGateway {
   Mutex mu_;
   std::map<uint64_t, Client> clients_ GUARDED_BY(mu_);
 
-  std::atomic<uint64_t> clients_opened_{0}, frames_json_{0}, frames_binary_{0},
-      refused_{0}, relayed_{0}, send_failed_{0};
+  mutable Mutex stats_mu_;
+  WsGatewayStats stats_ GUARDED_BY(stats_mu_);
 };
 
 }  // namespace kinematch::tools
