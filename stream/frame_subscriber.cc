@@ -7,27 +7,20 @@
 
 namespace kinematch {
 
-struct FrameSubscriber::Impl {
-  zmq::context_t context{1};
-  ZapHandler zap;  // CURVE server only; before the socket, after the context
-  zmq::socket_t socket{context, zmq::socket_type::sub};
+struct FrameSubscriber::Impl : EndpointSocket {
+  Impl() : EndpointSocket(zmq::socket_type::sub) {}
   zmq::message_t topic;
   zmq::message_t payload;
   zmq::message_t extra;
-  bool open = false;
 };
 
 FrameSubscriber::FrameSubscriber() : impl_(std::make_unique<Impl>()) {}
 FrameSubscriber::~FrameSubscriber() { Close(); }
 
 bool SubscriberOptions::IsValid(std::string* error) const {
-  auto fail = [error](const char* m) { return InvalidOption(error, m); };
-  if (endpoint.empty()) return fail("frames endpoint is empty");
-  if (rcvhwm < 0) return fail("rcvhwm must be >= 0 (0: no limit)");
-  if (poll_timeout_ms < -1) {
-    return fail("poll timeout must be >= -1 ms (-1: wait forever)");
-  }
-  return curve.IsValid(error);
+  return EndpointOptionsValid(
+      *this, "frames endpoint", "rcvhwm", rcvhwm, poll_timeout_ms,
+      "poll timeout must be >= -1 ms (-1: wait forever)", error);
 }
 
 Status FrameSubscriber::Open(const SubscriberOptions& options) {
@@ -43,10 +36,7 @@ Status FrameSubscriber::Open(const SubscriberOptions& options) {
       socket.set(zmq::sockopt::subscribe, t);
     }
   };
-  Status st = OpenSocket(options, "frames endpoint", &impl_->context,
-                         &impl_->zap, &impl_->socket, configure, &endpoint_);
-  if (st.ok()) impl_->open = true;
-  return st;
+  return impl_->Open(options, "frames endpoint", configure, &endpoint_);
 }
 
 FrameSubscriber::Result FrameSubscriber::Receive(std::string_view* topic,
@@ -80,12 +70,6 @@ FrameSubscriber::Result FrameSubscriber::Receive(std::string_view* topic,
   return Result::kMessage;
 }
 
-void FrameSubscriber::Close() {
-  if (impl_ && impl_->open) {
-    impl_->socket.close();
-    impl_->open = false;
-  }
-  if (impl_) impl_->zap.Stop();
-}
+void FrameSubscriber::Close() { impl_->Close(); }
 
 }  // namespace kinematch

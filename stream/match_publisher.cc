@@ -9,22 +9,17 @@
 
 namespace kinematch {
 
-struct MatchPublisher::Impl {
-  zmq::context_t context{1};
-  ZapHandler zap;  // CURVE server only; before the socket, after the context
-  zmq::socket_t socket{context, zmq::socket_type::pub};
-  bool open = false;
+struct MatchPublisher::Impl : EndpointSocket {
+  Impl() : EndpointSocket(zmq::socket_type::pub) {}
 };
 
 MatchPublisher::MatchPublisher() : impl_(std::make_unique<Impl>()) {}
 MatchPublisher::~MatchPublisher() { Close(); }
 
 bool PublisherOptions::IsValid(std::string* error) const {
-  auto fail = [error](const char* m) { return InvalidOption(error, m); };
-  if (endpoint.empty()) return fail("publish endpoint is empty");
-  if (sndhwm < 0) return fail("sndhwm must be >= 0 (0: no limit)");
-  if (linger_ms < -1) return fail("linger must be >= -1 ms (-1: forever)");
-  return curve.IsValid(error);
+  return EndpointOptionsValid(*this, "publish endpoint", "sndhwm", sndhwm,
+                              linger_ms,
+                              "linger must be >= -1 ms (-1: forever)", error);
 }
 
 Status MatchPublisher::Open(const PublisherOptions& options) {
@@ -34,10 +29,7 @@ Status MatchPublisher::Open(const PublisherOptions& options) {
     socket.set(zmq::sockopt::linger, options.linger_ms);
     if (options.nodrop) socket.set(zmq::sockopt::xpub_nodrop, 1);
   };
-  Status st = OpenSocket(options, "publish endpoint", &impl_->context,
-                         &impl_->zap, &impl_->socket, configure, &endpoint_);
-  if (st.ok()) impl_->open = true;
-  return st;
+  return impl_->Open(options, "publish endpoint", configure, &endpoint_);
 }
 
 bool MatchPublisher::Publish(std::string_view topic, std::string_view payload,
@@ -77,11 +69,7 @@ bool MatchPublisher::Publish(std::string_view topic, std::string_view payload,
 void MatchPublisher::Close() {
   closing_.store(true);
   MutexLock lock(&mu_);
-  if (impl_ && impl_->open) {
-    impl_->socket.close();
-    impl_->open = false;
-  }
-  if (impl_) impl_->zap.Stop();
+  impl_->Close();
 }
 
 }  // namespace kinematch
