@@ -127,10 +127,17 @@ struct Server::Impl {
 
 namespace {
 
-// What an event stream and a WebSocket share: their place in the server's
-// counts and table, the bound on what is queued for them, and a finish
-// that happens once, whatever ends them first.
-class PeerSlot {
+// What an event stream and a WebSocket share: the Peer and the Connection
+// they are, their place in the server's counts and table, the bound on what
+// is queued for them, and a finish that happens once, whatever ends them
+// first (Finish; Abort is Finish("server stopping")).
+class PeerSlot : public Peer, public Connection {
+ public:
+  bool open() const override { return open_.load(); }
+  uint64_t id() const override { return id_; }
+  const std::string& peer_address() const override { return peer_; }
+  void Abort() override { Finish("server stopping"); }
+
  protected:
   PeerSlot(Server::Impl* s, std::string peer, uint64_t key)
       : s_(s),
@@ -177,6 +184,9 @@ class PeerSlot {
     return true;
   }
 
+  // Server thread: ends the connection (once: Release), with `reason`.
+  virtual void Finish(const std::string& reason) = 0;
+
   Server::Impl* s_;
   std::string peer_;
   uint64_t id_, key_;
@@ -189,9 +199,7 @@ class PeerSlot {
 };
 
 // An event stream: a raw socket after the response header.
-class StreamPeer : public Peer,
-                   public Connection,
-                   public PeerSlot,
+class StreamPeer : public PeerSlot,
                    public std::enable_shared_from_this<StreamPeer> {
  public:
   StreamPeer(Server::Impl* s, tcp::socket socket, std::string peer,
@@ -230,10 +238,6 @@ class StreamPeer : public Peer,
     net::post(s_->ioc,
               [self = shared_from_this(), reason] { self->Finish(reason); });
   }
-  bool open() const override { return open_.load(); }
-  uint64_t id() const override { return id_; }
-  const std::string& peer_address() const override { return peer_; }
-  void Abort() override { Finish("server stopping"); }
 
  private:
   void Write() {
@@ -269,7 +273,7 @@ class StreamPeer : public Peer,
                               self->ReadLoop();
                             });
   }
-  void Finish(const std::string& reason) {
+  void Finish(const std::string& reason) override {
     if (!Release("event stream", reason)) return;
     error_code ec;
     timer_.cancel();
@@ -285,10 +289,7 @@ class StreamPeer : public Peer,
   char scratch_[512];
 };
 
-class WsPeer : public Peer,
-               public Connection,
-               public PeerSlot,
-               public std::enable_shared_from_this<WsPeer> {
+class WsPeer : public PeerSlot, public std::enable_shared_from_this<WsPeer> {
  public:
   WsPeer(Server::Impl* s, beast::tcp_stream stream, std::string peer,
          uint64_t key, const WebSocketHandler* handler)
@@ -344,10 +345,6 @@ class WsPeer : public Peer,
       if (!self->writing_) self->SendClose();
     });
   }
-  bool open() const override { return open_.load(); }
-  uint64_t id() const override { return id_; }
-  const std::string& peer_address() const override { return peer_; }
-  void Abort() override { Finish("server stopping"); }
 
  private:
   struct Out {
@@ -421,7 +418,7 @@ class WsPeer : public Peer,
           self->Finish(self->close_reason_);
         });
   }
-  void Finish(const std::string& reason) {
+  void Finish(const std::string& reason) override {
     if (!Release("WebSocket", reason)) return;
     if (handler_->on_close) handler_->on_close(shared_from_this(), reason);
     error_code ec;
