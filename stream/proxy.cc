@@ -170,18 +170,15 @@ ProxyCounters Proxy::Counters() {
   return last_;
 }
 
-void Proxy::Stop() {
-  if (!running()) return;
+void Proxy::Interrupt() {
   Counters();  // keep the final figures
-  {
-    MutexLock lock(&control_mu_);
-    try {
-      impl_->steer.send(zmq::str_buffer("TERMINATE"), zmq::send_flags::none);
-    } catch (const zmq::error_t&) {
-    }
+  MutexLock lock(&control_mu_);
+  try {
+    impl_->steer.send(zmq::str_buffer("TERMINATE"), zmq::send_flags::none);
+  } catch (const zmq::error_t&) {
   }
-  thread_.join();
-  impl_.reset();  // closes the sockets and the context
 }
+
+void Proxy::Close() { impl_.reset(); }  // the sockets and the context
 
 }  // namespace kinematch

@@ -20,10 +20,10 @@
 #include <cstdint>
 #include <memory>
 #include <string>
-#include <thread>
 
 #include "core/status.h"
 #include "core/thread_annotations.h"
+#include "stream/zmq_device.h"
 
 namespace kinematch {
 
@@ -53,30 +53,26 @@ struct ProxyCounters {
 
 // Not copyable or movable: it owns the sockets and the forwarding thread
 // (docs/design.md, Copying).
-class Proxy {
+class Proxy : public ZmqDevice {
  public:
   Proxy();
-  ~Proxy();
+  ~Proxy();  // Stop()
 
   // Binds (or connects) both sides and starts forwarding in a thread.
+  // Stop() (ZmqDevice) ends forwarding and closes the sockets.
   Status Start(const ProxyOptions& options);
-  // Stops forwarding and closes the sockets; idempotent.
-  void Stop();
-  bool running() const { return thread_.joinable(); }
-
-  // Resolved endpoints (ephemeral ports filled in).
-  const std::string& frontend_endpoint() const { return frontend_endpoint_; }
-  const std::string& backend_endpoint() const { return backend_endpoint_; }
 
   // Zero before Start and after Stop (the last figures are kept).
   ProxyCounters Counters();
 
  private:
+  // The last figures (Counters), then TERMINATE on the steering socket.
+  void Interrupt() override;
+  void Close() override;
+
   struct Impl;
   std::unique_ptr<Impl> impl_;
-  std::thread thread_;
   Mutex control_mu_;  // serialises the steering socket (impl_->steer)
-  std::string frontend_endpoint_, backend_endpoint_;
   ProxyCounters last_ GUARDED_BY(control_mu_);
 };
 

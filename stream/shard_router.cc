@@ -113,11 +113,8 @@ ShardRouterCounters ShardRouter::Counters() const {
   return counts_;
 }
 
-void ShardRouter::Stop() {
-  if (!running()) return;
-  stop_.store(true);
-  thread_.join();
-  impl_.reset();  // closes the sockets and the context
-}
+void ShardRouter::Interrupt() { stop_.store(true); }
+
+void ShardRouter::Close() { impl_.reset(); }  // the sockets and the context
 
 }  // namespace kinematch

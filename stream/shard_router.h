@@ -26,11 +26,11 @@
 #include <cstdint>
 #include <memory>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include "core/status.h"
 #include "core/thread_annotations.h"
+#include "stream/zmq_device.h"
 
 namespace kinematch {
 
@@ -56,32 +56,27 @@ struct ShardRouterCounters {
 
 // Not copyable or movable: it owns the sockets and the routing thread
 // (docs/design.md, Copying).
-class ShardRouter {
+class ShardRouter : public ZmqDevice {
  public:
   ShardRouter();
-  ~ShardRouter();
+  ~ShardRouter();  // Stop()
 
-  // Binds (or connects) both sides and starts routing in a thread.
+  // Binds (or connects) both sides and starts routing in a thread. Stop()
+  // (ZmqDevice) ends routing and closes the sockets.
   Status Start(const ShardRouterOptions& options);
-  // Stops routing and closes the sockets; idempotent.
-  void Stop();
-  bool running() const { return thread_.joinable(); }
-
-  // Resolved endpoints (ephemeral ports filled in).
-  const std::string& frontend_endpoint() const { return frontend_endpoint_; }
-  const std::string& backend_endpoint() const { return backend_endpoint_; }
 
   // Counts since Start (kept after Stop).
   ShardRouterCounters Counters() const;
 
  private:
   void Loop();
+  // Sets stop_, which Loop reads at least every 50 ms.
+  void Interrupt() override;
+  void Close() override;
 
   struct Impl;
   std::unique_ptr<Impl> impl_;
-  std::thread thread_;
   std::atomic<bool> stop_{false};
-  std::string frontend_endpoint_, backend_endpoint_;
   int shards_ = 0;
   // Written by the routing thread, a wake-up's batch under one lock (as
   // Bridge's stats); Counters() copies it.
