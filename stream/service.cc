@@ -678,13 +678,8 @@ bool Service::PrepareMatch(Session* s, int closed, bool final_request,
     MutexLock lock(&stats_mu_);
     stats_.match_coalesced += static_cast<uint64_t>(closed - 1);
   }
-  const LiveAnalyzer& a = *s->analyzer;
-  const int64_t first_src = a.SourceFrame(a.window_start());
   job.seq = s->analyzed_seq;
   job.capture_time_us = s->analyzed_capture_time_us;
-  job.window_first_seq = s->SeqOf(first_src);
-  job.window_frames = static_cast<uint32_t>(
-      std::max<int64_t>(0, a.source_frames() - first_src));
   // A live MatchSet's latency runs from its newest frame's arrival; the
   // drain's final one (no new frame) from the request.
   job.newest_recv_us =
@@ -702,11 +697,11 @@ bool Service::PrepareMatch(Session* s, int closed, bool final_request,
   return true;
 }
 
-void Service::SetJobWindow(Session* s, int start) {
+void Service::SetWindow(Session* s, int start, MatchSetData* set) {
   const LiveAnalyzer& a = *s->analyzer;
   const int64_t first_src = a.SourceFrame(start);
-  s->job.window_first_seq = s->SeqOf(first_src);
-  s->job.window_frames = static_cast<uint32_t>(
+  set->window_first_seq = s->SeqOf(first_src);
+  set->window_frames = static_cast<uint32_t>(
       std::max<int64_t>(0, a.source_frames() - first_src));
 }
 
@@ -718,14 +713,12 @@ void Service::MatchAndPublish(Session* s, Worker* w) {
   const LiveMatcher::Matched m =
       w->matcher.Match(*s->analyzer, *db, options_.search, &s->window_state,
                        &job.window, &w->hits);
-  SetJobWindow(s, m.start);
-  const int64_t t1 = MonotonicMicros();
   MatchSetData& set = w->set;
+  SetWindow(s, m.start, &set);
+  const int64_t t1 = MonotonicMicros();
   set.session = s->name;
   set.seq = job.seq;
   set.capture_time_us = job.capture_time_us;
-  set.window_first_seq = job.window_first_seq;
-  set.window_frames = job.window_frames;
   set.reason = job.interval_closed ? wire::MatchReason::IntervalClosed
                                    : wire::MatchReason::Periodic;
   set.matches.resize(w->hits.size());
@@ -778,10 +771,13 @@ uint64_t Service::PublishEvents(Session* s, const MatchSetData& set,
     s->recognizer.Observe(top.label, top.motion, top.confidence, spread,
                           set.seq, set.window_first_seq, &w->events);
   }
+  if (w->events.empty()) return 0;
   uint64_t sent = 0;
+  RecognitionData& d = w->event;
+  d.session = s->name;
+  w->topic.assign(kEventTopicPrefix.data(), kEventTopicPrefix.size());
+  w->topic += s->name;
   for (const Recognition& e : w->events) {
-    RecognitionData& d = w->event;
-    d.session = s->name;
     d.label = e.label;
     d.motion = e.motion;
     d.confidence = e.confidence;
@@ -789,8 +785,6 @@ uint64_t Service::PublishEvents(Session* s, const MatchSetData& set,
     d.last_seq = e.last_seq;
     d.state = e.started ? wire::RecognitionState::Started
                         : wire::RecognitionState::Ended;
-    w->topic.assign(kEventTopicPrefix.data(), kEventTopicPrefix.size());
-    w->topic += s->name;
     if (Publish(w->topic, w->encoder.EncodeRecognition(d))) ++sent;
   }
   return sent;

@@ -292,8 +292,8 @@ class Service {
   bool PrepareMatch(Session* s, int intervals_closed, bool final_request,
                     int64_t recv_us);
   void MatchAndPublish(Session* s, Worker* w);
-  // s->job's window_first_seq / window_frames for a window from `start`.
-  void SetJobWindow(Session* s, int start);
+  // set's window_first_seq / window_frames for s's window from `start`.
+  void SetWindow(Session* s, int start, MatchSetData* set);
   // Feeds the MatchSet to the session's Recognizer and publishes the events
   // it causes on "event.<session>"; returns how many were sent.
   uint64_t PublishEvents(Session* s, const MatchSetData& set, float spread,

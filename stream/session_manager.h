@@ -119,9 +119,7 @@ struct MatchJob {
   AnalyzedMotion window;
   uint64_t seq = 0;              // newest frame
   uint64_t capture_time_us = 0;  // of the newest frame
-  uint64_t window_first_seq = 0;
-  uint32_t window_frames = 0;  // source frames
-  int64_t newest_recv_us = 0;  // service clock when the newest arrived
+  int64_t newest_recv_us = 0;    // service clock when the newest arrived
   bool interval_closed = false;
   // The task's stage times (ServiceStats' breakdown): when it started, its
   // analysis and its BuildWindow, us.
