@@ -60,6 +60,7 @@
 #include "core/variants.h"
 #include "tools/cli/checked_write.h"
 #include "tools/cli/common.h"
+#include "tools/cli/wire_json.h"
 
 namespace py = pybind11;
 
@@ -801,6 +802,27 @@ py::dict SkeletonDict(const wire::Skeleton* s) {
   return d;
 }
 
+// A flat JSON object (strings, numbers, null) as a dict, in its order.
+py::dict DictFromJson(const tools::Json& object) {
+  py::dict d;
+  for (const auto& item : object.items()) {
+    const tools::Json& v = item.value();
+    py::str key(item.key());
+    if (v.is_string()) {
+      d[key] = v.get_ref<const std::string&>();
+    } else if (v.is_number_unsigned()) {
+      d[key] = v.get<uint64_t>();
+    } else if (v.is_number_integer()) {
+      d[key] = v.get<int64_t>();
+    } else if (v.is_number_float()) {
+      d[key] = v.get<double>();
+    } else {
+      d[key] = py::none();
+    }
+  }
+  return d;
+}
+
 py::dict DecodeEnvelope(const py::bytes& data) {
   const std::string_view bytes = data;
   const wire::Envelope* env = nullptr;
@@ -862,15 +884,9 @@ py::dict DecodeEnvelope(const py::bytes& data) {
     case wire::Payload::SessionStatus: {
       SessionStatusData s;
       Check(DecodeSessionStatus(bytes.data(), bytes.size(), &s));
+      // Its JSON's keys and values (docs/wire.md, "JSON"), but the type.
+      d = DictFromJson(tools::SessionStatusJson(s));
       d["type"] = "session_status";
-      d["session"] = s.session;
-      d["state"] = SessionStateName(s.state);
-      d["reason"] = s.reason;
-      d["detail"] = s.detail;
-      d["seq"] = s.seq;
-      d["frames_accepted"] = s.frames_accepted;
-      d["frames_dropped"] = s.frames_dropped;
-      d["suppressed"] = s.suppressed;
       return d;
     }
     default:

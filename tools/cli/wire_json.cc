@@ -27,28 +27,38 @@ Json MatchSetJson(const MatchSetData& set) {
           {"matches", std::move(matches)}};
 }
 
+namespace {
+
+// A SessionStatus's or a Recognition's JSON: what it is, its session and its
+// state's name, then the message's own `fields` in their order.
+Json SessionMessageJson(const char* type, const std::string& session,
+                        const char* state, const Json& fields) {
+  Json j = {{"type", type}, {"session", session}, {"state", state}};
+  j.update(fields);
+  return j;
+}
+
+}  // namespace
+
 Json SessionStatusJson(const SessionStatusData& s) {
-  return {{"type", "status"},
-          {"session", s.session},
-          {"state", SessionStateName(s.state)},
-          {"reason", s.reason},
-          {"detail", s.detail},
-          {"seq", s.seq},
-          {"frames_accepted", s.frames_accepted},
-          {"frames_dropped", s.frames_dropped},
-          {"suppressed", s.suppressed}};
+  return SessionMessageJson("status", s.session, SessionStateName(s.state),
+                            {{"reason", s.reason},
+                             {"detail", s.detail},
+                             {"seq", s.seq},
+                             {"frames_accepted", s.frames_accepted},
+                             {"frames_dropped", s.frames_dropped},
+                             {"suppressed", s.suppressed}});
 }
 
 Json RecognitionJson(const RecognitionData& e) {
-  return {{"type", "event"},
-          {"session", e.session},
-          {"state", RecognitionStateName(e.state)},
-          {"label", e.label},
-          {"motion", e.motion},
-          {"confidence",
-           e.confidence >= 0 ? JsonFixed(e.confidence, 4) : Json(nullptr)},
-          {"first_seq", e.first_seq},
-          {"last_seq", e.last_seq}};
+  return SessionMessageJson(
+      "event", e.session, RecognitionStateName(e.state),
+      {{"label", e.label},
+       {"motion", e.motion},
+       {"confidence",
+        e.confidence >= 0 ? JsonFixed(e.confidence, 4) : Json(nullptr)},
+       {"first_seq", e.first_seq},
+       {"last_seq", e.last_seq}});
 }
 
 namespace {
