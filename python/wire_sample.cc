@@ -42,15 +42,14 @@ int Encode(const std::string& dir) {
   if (!WriteFile(dir + "/match_set.bin", encoder.EncodeMatchSet(set))) {
     return 1;
   }
-  SessionStatusData status;
-  status.session = "actor-1";
-  status.state = wire::SessionState::Dropped;
-  status.reason = "bad_positions";
-  status.detail = "positions[3][1] is not finite";
-  status.seq = 17;
-  status.frames_accepted = 16;
-  status.frames_dropped = 1;
-  status.suppressed = 2;
+  const SessionStatusData status{"actor-1",
+                                 wire::SessionState::Dropped,
+                                 /*reason=*/"bad_positions",
+                                 /*detail=*/"positions[3][1] is not finite",
+                                 /*seq=*/17,
+                                 /*frames_accepted=*/16,
+                                 /*frames_dropped=*/1,
+                                 /*suppressed=*/2};
   if (!WriteFile(dir + "/session_status.bin",
                  encoder.EncodeSessionStatus(status))) {
     return 1;
@@ -59,14 +58,13 @@ int Encode(const std::string& dir) {
   skeleton.names = {"root", "spine", "head"};
   skeleton.parents = {-1, 0, 1};
   const std::vector<float> positions = {0, 1, 0, 0, 1.25f, 0, 0, 1.5f, 0.125f};
-  FrameData frame;
-  frame.session = "actor-1";
-  frame.seq = 3;
-  frame.capture_time_us = 99;
-  frame.fps = 120;
-  frame.skeleton = &skeleton;
-  frame.positions = positions.data();
-  frame.num_positions = positions.size();
+  const FrameData frame{"actor-1",
+                        /*seq=*/3,
+                        /*capture_time_us=*/99,
+                        /*fps=*/120,
+                        &skeleton,
+                        positions.data(),
+                        positions.size()};
   if (!WriteFile(dir + "/frame.bin", encoder.EncodeFrame(frame))) return 1;
 
   Json matches = Json::array();
