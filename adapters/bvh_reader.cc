@@ -25,20 +25,6 @@ constexpr double kMaxBvhValue = 1e9;
 constexpr size_t kMaxJointNameBytes = 256;
 constexpr double kDegToRad = 3.14159265358979323846 / 180.0;
 
-constexpr EnumName<BvhChannel> kChannelNames[] = {
-    {BvhChannel::kXposition, "Xposition"},
-    {BvhChannel::kYposition, "Yposition"},
-    {BvhChannel::kZposition, "Zposition"},
-    {BvhChannel::kXrotation, "Xrotation"},
-    {BvhChannel::kYrotation, "Yrotation"},
-    {BvhChannel::kZrotation, "Zrotation"},
-};
-static_assert(OneRowPerValue(kChannelNames, BvhChannel::kZrotation));
-
-bool ChannelFromName(std::string_view name, BvhChannel* channel) {
-  return ParseEnumName(kChannelNames, name, channel);
-}
-
 bool IsPosition(BvhChannel c) { return c <= BvhChannel::kZposition; }
 
 class HierarchyParser {
@@ -94,7 +80,7 @@ class HierarchyParser {
     for (int64_t c = 0; c < count; ++c) {
       std::string_view channel_name = scanner_.Next();
       BvhChannel channel;
-      if (!ChannelFromName(channel_name, &channel)) {
+      if (!ParseEnum(channel_name, &channel)) {
         return scanner_.ErrorAtLine(
             channels_line, "CHANNELS of " + owner + " says " +
                                std::to_string(count) + " channels but lists " +
@@ -425,10 +411,6 @@ bool BvhOptions::IsValid(std::string* error) const {
     return false;
   }
   return true;
-}
-
-const char* BvhChannelName(BvhChannel channel) {
-  return EnumNameOf(kChannelNames, channel, "?");
 }
 
 int BvhDocument::FindJoint(std::string_view name) const {

@@ -46,6 +46,7 @@
 #include <string_view>
 #include <vector>
 
+#include "core/enum_names.h"
 #include "core/motion.h"
 #include "core/status.h"
 
@@ -74,8 +75,13 @@ enum class BvhChannel : uint8_t {
   kYrotation,
   kZrotation,
 };
-// "Xposition", ..., "Zrotation".
-const char* BvhChannelName(BvhChannel channel);
+template <>
+struct EnumNames<BvhChannel> : EnumNamesBase<BvhChannel> {
+  static constexpr const char* kNames[] = {"Xposition", "Yposition",
+                                           "Zposition", "Xrotation",
+                                           "Yrotation", "Zrotation"};
+  static constexpr BvhChannel kLast = BvhChannel::kZrotation;
+};
 
 struct BvhJoint {
   std::string name;

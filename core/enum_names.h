@@ -1,79 +1,116 @@
-// core/enum_names.h: an enum's names as one table, read both ways.
+// core/enum_names.h: an enum's names, one table read both ways.
 //
-// A name/parse pair over one enum (FeatureSetName and ParseFeatureSet, say)
-// reads one table of {value, name} rows instead of a switch and an if-chain
-// that must be kept in step by hand:
+// An enum whose values run 0, 1, ..., kLast gets its names by specialising
+// EnumNames beside its declaration, one name per value in value order:
 //
-//   constexpr EnumName<Color> kColorNames[] = {
-//       {Color::kRed, "red"}, {Color::kGreen, "green"}, {Color::kRed, "0"}};
-//   ParseEnumName(kColorNames, "0", &c);       // true, c = kRed
-//   EnumNameOf(kColorNames, Color::kRed, "?")  // "red": the first row
+//   enum class Color { kRed, kGreen, kBlue };
+//   template <>
+//   struct EnumNames<Color> : EnumNamesBase<Color> {
+//     static constexpr const char* kNames[] = {"red", "green", "blue"};
+//     static constexpr Color kLast = Color::kBlue;
+//   };
 //
-// A value may have several rows (aliases, old spellings): parsing accepts
-// each, the name is the first. Parsing compares exactly, or ignoring ASCII
-// case (std::tolower on each byte) with NameCase::kIgnore.
+//   EnumName(Color::kGreen)    // "green"
+//   ParseEnum("blue", &color)  // true, color = kBlue
+//
+// The specialisation may also replace EnumNamesBase's defaults:
+//   - kAliases: more {value, name} rows that ParseEnum accepts after the
+//     names (old spellings); EnumName never gives them. Default: none.
+//   - kCase: NameCase::kIgnore has ParseEnum ignore ASCII case
+//     (std::tolower on each byte). Default: kExact.
+//   - kUnknown: EnumName of a value outside 0..kLast. Default: "?".
+// EnumName and ParseEnum static_assert that kNames names every value from 0
+// to kLast once (what -Wswitch checks of a switch).
 //
 // Thread safety: pure functions over constant tables.
 
 #ifndef KINEMATCH_CORE_ENUM_NAMES_H_
 #define KINEMATCH_CORE_ENUM_NAMES_H_
 
+#include <array>
 #include <cctype>
 #include <cstddef>
+#include <iterator>
 #include <string_view>
 
 namespace kinematch {
 
 template <typename Enum>
-struct EnumName {
+struct EnumAlias {
   Enum value;
   const char* name;
 };
 
 enum class NameCase { kExact, kIgnore };
 
-// The value of the first row named `name`; false (and *out untouched) when
-// no row is.
-template <typename Enum, size_t N>
-bool ParseEnumName(const EnumName<Enum> (&table)[N], std::string_view name,
-                   Enum* out, NameCase name_case = NameCase::kExact) {
-  for (const EnumName<Enum>& row : table) {
-    const std::string_view row_name(row.name);
-    bool same = row_name.size() == name.size();
-    for (size_t i = 0; same && i < name.size(); ++i) {
-      same = name_case == NameCase::kExact
-                 ? name[i] == row_name[i]
-                 : std::tolower(name[i]) == std::tolower(row_name[i]);
+// The defaults of an EnumNames specialisation (see above).
+template <typename Enum>
+struct EnumNamesBase {
+  static constexpr std::array<EnumAlias<Enum>, 0> kAliases{};
+  static constexpr NameCase kCase = NameCase::kExact;
+  static constexpr const char* kUnknown = "?";
+};
+
+// Specialised by each named enum, beside its declaration.
+template <typename Enum>
+struct EnumNames;
+
+// True when EnumNames<Enum>::kNames names every value from 0 to kLast once;
+// EnumName and ParseEnum static_assert it.
+template <typename Enum>
+constexpr bool OneNamePerValue() {
+  return std::size(EnumNames<Enum>::kNames) ==
+         static_cast<size_t>(EnumNames<Enum>::kLast) + 1;
+}
+
+namespace enum_names_internal {
+
+inline bool SameName(std::string_view a, std::string_view b, NameCase c) {
+  if (a.size() != b.size()) return false;
+  for (size_t i = 0; i < a.size(); ++i) {
+    const bool same = c == NameCase::kExact
+                          ? a[i] == b[i]
+                          : std::tolower(a[i]) == std::tolower(b[i]);
+    if (!same) return false;
+  }
+  return true;
+}
+
+template <typename Enum>
+constexpr size_t NameCount() {
+  static_assert(OneNamePerValue<Enum>(),
+                "EnumNames: one name for each value, 0 to kLast");
+  return std::size(EnumNames<Enum>::kNames);
+}
+
+}  // namespace enum_names_internal
+
+// The name of `value`; kUnknown when it is outside 0..kLast.
+template <typename Enum>
+const char* EnumName(Enum value) {
+  const size_t i = static_cast<size_t>(value);
+  return i < enum_names_internal::NameCount<Enum>() ? EnumNames<Enum>::kNames[i]
+                                                    : EnumNames<Enum>::kUnknown;
+}
+
+// The value named `name` (a name, then an alias, compared as kCase says);
+// false (and *out untouched) when nothing is.
+template <typename Enum>
+bool ParseEnum(std::string_view name, Enum* out) {
+  using Names = EnumNames<Enum>;
+  for (size_t i = 0; i < enum_names_internal::NameCount<Enum>(); ++i) {
+    if (enum_names_internal::SameName(name, Names::kNames[i], Names::kCase)) {
+      *out = static_cast<Enum>(i);
+      return true;
     }
-    if (same) {
-      *out = row.value;
+  }
+  for (const EnumAlias<Enum>& alias : Names::kAliases) {
+    if (enum_names_internal::SameName(name, alias.name, Names::kCase)) {
+      *out = alias.value;
       return true;
     }
   }
   return false;
-}
-
-// The name of the first row of `value`; `unknown` when no row has it.
-template <typename Enum, size_t N>
-const char* EnumNameOf(const EnumName<Enum> (&table)[N], Enum value,
-                       const char* unknown) {
-  for (const EnumName<Enum>& row : table) {
-    if (row.value == value) return row.name;
-  }
-  return unknown;
-}
-
-// True when row i of `table` holds the enum's i-th value, 0 to `last`,
-// and there are no others: for a static_assert that a table names every
-// value of a contiguous enum once, in order (what -Wswitch checks of a
-// switch).
-template <typename Enum, size_t N>
-constexpr bool OneRowPerValue(const EnumName<Enum> (&table)[N], Enum last) {
-  if (N != static_cast<size_t>(last) + 1) return false;
-  for (size_t i = 0; i < N; ++i) {
-    if (static_cast<size_t>(table[i].value) != i) return false;
-  }
-  return true;
 }
 
 }  // namespace kinematch

@@ -56,22 +56,6 @@ float PelvisHeading(const float* body) {
 
 }  // namespace
 
-constexpr EnumName<FeatureSet> kFeatureSetNames[] = {
-    {FeatureSet::kF15, "F15"},
-    {FeatureSet::kF30, "F30"},
-    {FeatureSet::kF39, "F39"},
-    {FeatureSet::kAll, "all"},
-};
-static_assert(OneRowPerValue(kFeatureSetNames, FeatureSet::kAll));
-
-bool ParseFeatureSet(const std::string& name, FeatureSet* out) {
-  return ParseEnumName(kFeatureSetNames, name, out, NameCase::kIgnore);
-}
-
-const char* FeatureSetName(FeatureSet set) {
-  return EnumNameOf(kFeatureSetNames, set, "?");
-}
-
 const std::vector<int>& FeatureJoints(FeatureSet set) {
   static const std::vector<int> f15 = {kLWrist, kRWrist, kLAnkle, kRAnkle,
                                        kHead};

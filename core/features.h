@@ -39,6 +39,7 @@
 #include <string>
 #include <vector>
 
+#include "core/enum_names.h"
 #include "core/motion.h"
 
 namespace kinematch {
@@ -51,9 +52,16 @@ enum class FeatureSet {
   kAll,  // every canonical body joint except the pelvis (the origin)
 };
 
-// "F15", "F30", "F39", "all" (case-insensitive). False on anything else.
-bool ParseFeatureSet(const std::string& name, FeatureSet* out);
-const char* FeatureSetName(FeatureSet set);
+// "F15", "F30", "F39", "all"; parsed ignoring case.
+template <>
+struct EnumNames<FeatureSet> : EnumNamesBase<FeatureSet> {
+  static constexpr const char* kNames[] = {"F15", "F30", "F39", "all"};
+  static constexpr FeatureSet kLast = FeatureSet::kAll;
+  static constexpr NameCase kCase = NameCase::kIgnore;
+};
+// The name's old function, for python/kinematch_module.cc; other code calls
+// EnumName (core/enum_names.h).
+inline const char* FeatureSetName(FeatureSet set) { return EnumName(set); }
 // The Body joints of a set, in a fixed order.
 const std::vector<int>& FeatureJoints(FeatureSet set);
 

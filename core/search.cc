@@ -12,42 +12,11 @@
 #include "core/confidence.h"
 #include "core/database.h"
 #include "core/distance.h"
-#include "core/enum_names.h"
 #include "core/hubness.h"
 #include "core/kmeans_tree.h"
 #include "core/sketch_bound.h"
 
 namespace kinematch {
-
-constexpr EnumName<SearchMethod> kSearchMethodNames[] = {
-    {SearchMethod::kTwoLevel, "two-level"},
-    {SearchMethod::kExhaustive, "exhaustive"},
-};
-static_assert(OneRowPerValue(kSearchMethodNames, SearchMethod::kExhaustive));
-
-bool ParseSearchMethod(const std::string& name, SearchMethod* out) {
-  return ParseEnumName(kSearchMethodNames, name, out);
-}
-
-const char* SearchMethodName(SearchMethod method) {
-  return EnumNameOf(kSearchMethodNames, method, "two-level");
-}
-
-constexpr EnumName<MatchMode> kMatchModeNames[] = {
-    {MatchMode::kWindow, "window"},
-    {MatchMode::kClip, "clip"},
-    {MatchMode::kAuto, "auto"},
-    {MatchMode::kPrefix, "prefix"},
-};
-static_assert(OneRowPerValue(kMatchModeNames, MatchMode::kPrefix));
-
-bool ParseMatchMode(const std::string& name, MatchMode* out) {
-  return ParseEnumName(kMatchModeNames, name, out);
-}
-
-const char* MatchModeName(MatchMode mode) {
-  return EnumNameOf(kMatchModeNames, mode, "auto");
-}
 
 SearchOptions SearchOptions::Live() {
   SearchOptions o;

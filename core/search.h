@@ -34,14 +34,19 @@
 #include <vector>
 
 #include "core/ddtw.h"
+#include "core/enum_names.h"
 #include "core/kmeans_tree.h"
 #include "core/two_level_matcher.h"
 
 namespace kinematch {
 
 enum class SearchMethod { kTwoLevel, kExhaustive };
-bool ParseSearchMethod(const std::string& name, SearchMethod* out);
-const char* SearchMethodName(SearchMethod method);
+template <>
+struct EnumNames<SearchMethod> : EnumNamesBase<SearchMethod> {
+  static constexpr const char* kNames[] = {"two-level", "exhaustive"};
+  static constexpr SearchMethod kLast = SearchMethod::kExhaustive;
+  static constexpr const char* kUnknown = "two-level";  // the default's
+};
 
 // How a query is laid against a database motion (docs/design.md, "Clips and
 // recordings"):
@@ -58,9 +63,21 @@ const char* SearchMethodName(SearchMethod method);
 //     anchored window, docs/design.md); only the motion's first
 //     clip_max_ratio x the query's frames are read. Two-level only.
 enum class MatchMode { kWindow, kClip, kAuto, kPrefix };
-// "window", "clip", "auto", "prefix". False on anything else.
-bool ParseMatchMode(const std::string& name, MatchMode* out);
-const char* MatchModeName(MatchMode mode);
+template <>
+struct EnumNames<MatchMode> : EnumNamesBase<MatchMode> {
+  static constexpr const char* kNames[] = {"window", "clip", "auto", "prefix"};
+  static constexpr MatchMode kLast = MatchMode::kPrefix;
+  static constexpr const char* kUnknown = "auto";  // the default's
+};
+
+// The names' old functions, for python/kinematch_module.cc; other code
+// calls ParseEnum and EnumName (core/enum_names.h).
+inline bool ParseSearchMethod(const std::string& name, SearchMethod* out) {
+  return ParseEnum(name, out);
+}
+inline bool ParseMatchMode(const std::string& name, MatchMode* out) {
+  return ParseEnum(name, out);
+}
 
 struct SearchOptions {
   SearchMethod method = SearchMethod::kTwoLevel;

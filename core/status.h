@@ -104,21 +104,19 @@ inline bool InvalidOption(std::string* error, const std::string& message) {
   return false;
 }
 
-// Each code's name, in the table form of core/enum_names.h.
-inline constexpr EnumName<Status::Code> kStatusCodeNames[] = {
-    {Status::Code::kOk, "OK"},
-    {Status::Code::kInvalidArgument, "Invalid argument"},
-    {Status::Code::kCorruption, "Corruption"},
-    {Status::Code::kNotFound, "Not found"},
-    {Status::Code::kIoError, "IO error"},
-    {Status::Code::kNotSupported, "Not supported"},
+// Each code's name (core/enum_names.h).
+template <>
+struct EnumNames<Status::Code> : EnumNamesBase<Status::Code> {
+  static constexpr const char* kNames[] = {"OK",         "Invalid argument",
+                                           "Corruption", "Not found",
+                                           "IO error",   "Not supported"};
+  static constexpr Status::Code kLast = Status::Code::kNotSupported;
+  static constexpr const char* kUnknown = "OK";
 };
-static_assert(OneRowPerValue(kStatusCodeNames, Status::Code::kNotSupported));
 
 inline std::string Status::ToString() const {
   if (ok()) return "OK";
-  return std::string(EnumNameOf(kStatusCodeNames, code_, "OK")) + ": " +
-         message_;
+  return std::string(EnumName(code_)) + ": " + message_;
 }
 
 }  // namespace kinematch

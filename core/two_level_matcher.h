@@ -36,6 +36,7 @@
 #include <vector>
 
 #include "core/ddtw.h"
+#include "core/enum_names.h"
 #include "core/kinetic_interval.h"
 
 namespace kinematch {
@@ -101,6 +102,16 @@ enum class Level2 {
   // frame pairs that the level-1 path matched, widened by corridor_margin
   // frames: the refinement a multiresolution DTW would do.
   kCorridor,
+};
+// "arcs", "frames", "corridor", and "0", "1", "2" (--level2's old
+// spelling).
+template <>
+struct EnumNames<Level2> : EnumNamesBase<Level2> {
+  static constexpr const char* kNames[] = {"arcs", "frames", "corridor"};
+  static constexpr Level2 kLast = Level2::kCorridor;
+  static constexpr EnumAlias<Level2> kAliases[] = {
+      {Level2::kArcs, "0"}, {Level2::kFrames, "1"}, {Level2::kCorridor, "2"}};
+  static constexpr const char* kUnknown = "arcs";  // the default's
 };
 
 // Defaults: the values measured best for retrieval (kinematch eval; see

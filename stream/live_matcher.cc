@@ -6,24 +6,8 @@
 #include <utility>
 
 #include "core/confidence.h"
-#include "core/enum_names.h"
 
 namespace kinematch {
-
-constexpr EnumName<WindowMode> kWindowModeNames[] = {
-    {WindowMode::kFixed, "fixed"},
-    {WindowMode::kSuffixes, "suffixes"},
-    {WindowMode::kAnchored, "anchored"},
-};
-static_assert(OneRowPerValue(kWindowModeNames, WindowMode::kAnchored));
-
-bool ParseWindowMode(const std::string& name, WindowMode* out) {
-  return ParseEnumName(kWindowModeNames, name, out);
-}
-
-const char* WindowModeName(WindowMode mode) {
-  return EnumNameOf(kWindowModeNames, mode, "anchored");
-}
 
 namespace {
 

@@ -65,15 +65,19 @@
 
 #include "core/analysis.h"
 #include "core/database.h"
+#include "core/enum_names.h"
 #include "core/live_analyzer.h"
 #include "core/search.h"
 
 namespace kinematch {
 
 enum class WindowMode : int { kFixed = 0, kSuffixes = 1, kAnchored = 2 };
-// "fixed" / "suffixes" / "anchored"; false for another name.
-bool ParseWindowMode(const std::string& name, WindowMode* out);
-const char* WindowModeName(WindowMode mode);
+template <>
+struct EnumNames<WindowMode> : EnumNamesBase<WindowMode> {
+  static constexpr const char* kNames[] = {"fixed", "suffixes", "anchored"};
+  static constexpr WindowMode kLast = WindowMode::kAnchored;
+  static constexpr const char* kUnknown = "anchored";  // the default's
+};
 
 // The history `serve` gives a session's analyser by default
 // (LiveAnalyzerOptions::history_seconds, --anchored-max): 0, the window is

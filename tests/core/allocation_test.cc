@@ -213,8 +213,7 @@ TEST(SearchAllocations, AWarmedSearchAllocatesNothing) {
             [&] { db.Search(view, so, &scratch, &stats, &hits); });
         ASSERT_FALSE(hits.empty());
         if (pass == 0) continue;
-        EXPECT_EQ(n, 0) << "frame " << f << " method "
-                        << SearchMethodName(method);
+        EXPECT_EQ(n, 0) << "frame " << f << " method " << EnumName(method);
         // The same hits as a search with no scratch.
         const std::vector<Hit> fresh = db.Search(view, so, nullptr, nullptr);
         ASSERT_EQ(hits.size(), fresh.size());

@@ -340,8 +340,8 @@ TEST_F(DatabaseTest, MotionsOfFileAreTheNameAndItsHashSuffixesOnly) {
       EXPECT_FALSE(got.count("walk"));
       EXPECT_EQ(got.count("walk#mirror") == 0, variants);
       EXPECT_EQ(got.count("walk#speed0.8") == 0, variants);
-      EXPECT_TRUE(got.count("walkway")) << SearchMethodName(method);
-      EXPECT_TRUE(got.count("wal")) << SearchMethodName(method);
+      EXPECT_TRUE(got.count("walkway")) << EnumName(method);
+      EXPECT_TRUE(got.count("wal")) << EnumName(method);
     }
   }
 }

@@ -1,63 +1,94 @@
-// core/enum_names.h against hand-written expectations, and the enums whose
-// names it holds (FeatureSet, SearchMethod and MatchMode here; BvhChannel,
-// Level2 and View beside their own tests' callers) spelled out by hand.
+// core/enum_names.h against hand-written expectations, and the names of
+// core's enums (FeatureSet, SearchMethod, MatchMode and Level2 here;
+// BvhChannel, WindowMode and View beside their own tests' callers) spelled out
+// by hand.
 #include "core/enum_names.h"
 
 #include <gtest/gtest.h>
 
 #include "core/features.h"
 #include "core/search.h"
+#include "core/two_level_matcher.h"
 
 namespace kinematch {
 namespace {
 
 enum class Color { kRed, kGreen, kBlue };
+enum class Size { kSmall, kLarge };
+enum class Short { kA, kB, kC };
 
-constexpr EnumName<Color> kColors[] = {
-    {Color::kRed, "Red"}, {Color::kGreen, "green"}, {Color::kRed, "0"}};
+}  // namespace
 
-TEST(EnumNames, ParsesEachRowAndLeavesTheOutputAloneOnAMiss) {
+template <>
+struct EnumNames<Color> : EnumNamesBase<Color> {
+  static constexpr const char* kNames[] = {"Red", "green", "blue"};
+  static constexpr Color kLast = Color::kBlue;
+  static constexpr EnumAlias<Color> kAliases[] = {{Color::kRed, "0"},
+                                                  {Color::kBlue, "green"}};
+  static constexpr const char* kUnknown = "none";
+};
+
+template <>
+struct EnumNames<Size> : EnumNamesBase<Size> {
+  static constexpr const char* kNames[] = {"Small", "LARGE"};
+  static constexpr Size kLast = Size::kLarge;
+  static constexpr NameCase kCase = NameCase::kIgnore;
+};
+
+// One name short: OneNamePerValue says so (EnumName and ParseEnum would not
+// compile for it).
+template <>
+struct EnumNames<Short> : EnumNamesBase<Short> {
+  static constexpr const char* kNames[] = {"a", "b"};
+  static constexpr Short kLast = Short::kC;
+};
+
+namespace {
+
+TEST(EnumNames, ParsesNamesThenAliasesAndLeavesTheOutputAloneOnAMiss) {
   Color c = Color::kBlue;
-  EXPECT_TRUE(ParseEnumName(kColors, "green", &c));
+  EXPECT_TRUE(ParseEnum("green", &c));  // the name, not the later alias
   EXPECT_EQ(c, Color::kGreen);
-  EXPECT_TRUE(ParseEnumName(kColors, "0", &c));  // an alias
+  EXPECT_TRUE(ParseEnum("0", &c));  // an alias
   EXPECT_EQ(c, Color::kRed);
   c = Color::kBlue;
-  EXPECT_FALSE(ParseEnumName(kColors, "red", &c));  // exact by default
-  EXPECT_FALSE(ParseEnumName(kColors, "gree", &c));
-  EXPECT_FALSE(ParseEnumName(kColors, "greens", &c));
-  EXPECT_FALSE(ParseEnumName(kColors, "", &c));
+  EXPECT_FALSE(ParseEnum("red", &c));  // exact by default
+  EXPECT_FALSE(ParseEnum("gree", &c));
+  EXPECT_FALSE(ParseEnum("greens", &c));
+  EXPECT_FALSE(ParseEnum("", &c));
   EXPECT_EQ(c, Color::kBlue);
-  EXPECT_TRUE(ParseEnumName(kColors, "rED", &c, NameCase::kIgnore));
-  EXPECT_EQ(c, Color::kRed);
-  EXPECT_TRUE(ParseEnumName(kColors, "GREEN", &c, NameCase::kIgnore));
-  EXPECT_EQ(c, Color::kGreen);
 }
 
-TEST(EnumNames, NamesAValueByItsFirstRow) {
-  EXPECT_STREQ(EnumNameOf(kColors, Color::kRed, "?"), "Red");
-  EXPECT_STREQ(EnumNameOf(kColors, Color::kGreen, "?"), "green");
-  EXPECT_STREQ(EnumNameOf(kColors, Color::kBlue, "none"), "none");
+TEST(EnumNames, ParsesIgnoringCaseWhenTheEnumSaysSo) {
+  Size s = Size::kLarge;
+  EXPECT_TRUE(ParseEnum("sMALL", &s));
+  EXPECT_EQ(s, Size::kSmall);
+  EXPECT_TRUE(ParseEnum("large", &s));
+  EXPECT_EQ(s, Size::kLarge);
+  EXPECT_FALSE(ParseEnum("larg", &s));
+  EXPECT_EQ(s, Size::kLarge);
 }
 
-TEST(EnumNames, OneRowPerValueWantsEveryValueOnceInOrder) {
-  constexpr EnumName<Color> kInOrder[] = {
-      {Color::kRed, "r"}, {Color::kGreen, "g"}, {Color::kBlue, "b"}};
-  constexpr EnumName<Color> kSwapped[] = {
-      {Color::kGreen, "g"}, {Color::kRed, "r"}, {Color::kBlue, "b"}};
-  constexpr EnumName<Color> kShort[] = {{Color::kRed, "r"},
-                                        {Color::kGreen, "g"}};
-  static_assert(OneRowPerValue(kInOrder, Color::kBlue));
-  static_assert(!OneRowPerValue(kSwapped, Color::kBlue));
-  static_assert(!OneRowPerValue(kShort, Color::kBlue));
-  static_assert(!OneRowPerValue(kColors, Color::kBlue));  // an alias row
-  EXPECT_TRUE(OneRowPerValue(kShort, Color::kGreen));
+TEST(EnumNames, NamesAValueByItsNameNeverAnAlias) {
+  EXPECT_STREQ(EnumName(Color::kRed), "Red");
+  EXPECT_STREQ(EnumName(Color::kGreen), "green");
+  EXPECT_STREQ(EnumName(Color::kBlue), "blue");
+  EXPECT_STREQ(EnumName(static_cast<Color>(3)), "none");
+  EXPECT_STREQ(EnumName(static_cast<Color>(-1)), "none");
+  EXPECT_STREQ(EnumName(Size::kLarge), "LARGE");  // as written
+  EXPECT_STREQ(EnumName(static_cast<Size>(2)), "?");
+}
+
+TEST(EnumNames, OneNamePerValueWantsANameForEveryValue) {
+  static_assert(OneNamePerValue<Color>());
+  static_assert(OneNamePerValue<Size>());
+  static_assert(!OneNamePerValue<Short>());
 }
 
 // Each row of `expected` (spelled out by hand) is named so by name_of and
 // parsed back by parse, which writes the value it parses.
 template <typename Enum, size_t N, typename NameOf, typename Parse>
-void ExpectNamesParseBack(const EnumName<Enum> (&expected)[N], NameOf name_of,
+void ExpectNamesParseBack(const EnumAlias<Enum> (&expected)[N], NameOf name_of,
                           Parse parse) {
   for (size_t i = 0; i < N; ++i) {
     EXPECT_STREQ(name_of(expected[i].value), expected[i].name);
@@ -68,40 +99,67 @@ void ExpectNamesParseBack(const EnumName<Enum> (&expected)[N], NameOf name_of,
 }
 
 TEST(EnumNames, FeatureSetNamesAreTheDocumentedOnesAndParseBack) {
-  const EnumName<FeatureSet> expected[] = {{FeatureSet::kF15, "F15"},
-                                           {FeatureSet::kF30, "F30"},
-                                           {FeatureSet::kF39, "F39"},
-                                           {FeatureSet::kAll, "all"}};
-  ExpectNamesParseBack(expected, FeatureSetName, ParseFeatureSet);
+  const EnumAlias<FeatureSet> expected[] = {{FeatureSet::kF15, "F15"},
+                                            {FeatureSet::kF30, "F30"},
+                                            {FeatureSet::kF39, "F39"},
+                                            {FeatureSet::kAll, "all"}};
+  ExpectNamesParseBack(expected, EnumName<FeatureSet>, ParseEnum<FeatureSet>);
   FeatureSet parsed = FeatureSet::kF15;
-  EXPECT_TRUE(ParseFeatureSet("ALL", &parsed));
+  EXPECT_TRUE(ParseEnum("ALL", &parsed));
   EXPECT_EQ(parsed, FeatureSet::kAll);
-  EXPECT_TRUE(ParseFeatureSet("f39", &parsed));
+  EXPECT_TRUE(ParseEnum("f39", &parsed));
   EXPECT_EQ(parsed, FeatureSet::kF39);
-  EXPECT_FALSE(ParseFeatureSet("F 15", &parsed));
+  EXPECT_FALSE(ParseEnum("F 15", &parsed));
 }
 
 TEST(EnumNames, SearchMethodAndMatchModeNamesParseBackExactly) {
-  const EnumName<SearchMethod> methods[] = {
+  const EnumAlias<SearchMethod> methods[] = {
       {SearchMethod::kTwoLevel, "two-level"},
       {SearchMethod::kExhaustive, "exhaustive"}};
-  ExpectNamesParseBack(methods, SearchMethodName, ParseSearchMethod);
-  const EnumName<MatchMode> modes[] = {{MatchMode::kWindow, "window"},
-                                       {MatchMode::kClip, "clip"},
-                                       {MatchMode::kAuto, "auto"},
-                                       {MatchMode::kPrefix, "prefix"}};
-  ExpectNamesParseBack(modes, MatchModeName, ParseMatchMode);
+  ExpectNamesParseBack(methods, EnumName<SearchMethod>,
+                       ParseEnum<SearchMethod>);
+  const EnumAlias<MatchMode> modes[] = {{MatchMode::kWindow, "window"},
+                                        {MatchMode::kClip, "clip"},
+                                        {MatchMode::kAuto, "auto"},
+                                        {MatchMode::kPrefix, "prefix"}};
+  ExpectNamesParseBack(modes, EnumName<MatchMode>, ParseEnum<MatchMode>);
   SearchMethod method = SearchMethod::kExhaustive;
-  EXPECT_FALSE(ParseSearchMethod("Two-Level", &method));
-  EXPECT_FALSE(ParseSearchMethod("two_level", &method));
+  EXPECT_FALSE(ParseEnum("Two-Level", &method));
+  EXPECT_FALSE(ParseEnum("two_level", &method));
   EXPECT_EQ(method, SearchMethod::kExhaustive);
   MatchMode mode = MatchMode::kClip;
-  EXPECT_FALSE(ParseMatchMode("AUTO", &mode));
+  EXPECT_FALSE(ParseEnum("AUTO", &mode));
   EXPECT_EQ(mode, MatchMode::kClip);
   // A value outside the enum keeps the names the functions gave before the
   // tables: the default's.
-  EXPECT_STREQ(SearchMethodName(static_cast<SearchMethod>(7)), "two-level");
-  EXPECT_STREQ(MatchModeName(static_cast<MatchMode>(7)), "auto");
+  EXPECT_STREQ(EnumName(static_cast<SearchMethod>(7)), "two-level");
+  EXPECT_STREQ(EnumName(static_cast<MatchMode>(7)), "auto");
+  // The old functions that python/kinematch_module.cc calls read the same
+  // tables.
+  EXPECT_TRUE(ParseSearchMethod("exhaustive", &method));
+  EXPECT_EQ(method, SearchMethod::kExhaustive);
+  EXPECT_TRUE(ParseMatchMode("prefix", &mode));
+  EXPECT_EQ(mode, MatchMode::kPrefix);
+  EXPECT_STREQ(FeatureSetName(FeatureSet::kF39), "F39");
+}
+
+TEST(EnumNames, Level2NamesAndTheOldDigitSpellingsParseBack) {
+  const EnumAlias<Level2> names[] = {{Level2::kArcs, "arcs"},
+                                     {Level2::kFrames, "frames"},
+                                     {Level2::kCorridor, "corridor"}};
+  ExpectNamesParseBack(names, EnumName<Level2>, ParseEnum<Level2>);
+  const EnumAlias<Level2> digits[] = {
+      {Level2::kArcs, "0"}, {Level2::kFrames, "1"}, {Level2::kCorridor, "2"}};
+  for (const EnumAlias<Level2>& row : digits) {
+    Level2 parsed = Level2::kFrames;
+    ASSERT_TRUE(ParseEnum(row.name, &parsed)) << row.name;
+    EXPECT_EQ(parsed, row.value) << row.name;
+  }
+  Level2 parsed = Level2::kFrames;
+  EXPECT_FALSE(ParseEnum("Arcs", &parsed));
+  EXPECT_FALSE(ParseEnum("3", &parsed));
+  EXPECT_EQ(parsed, Level2::kFrames);
+  EXPECT_STREQ(EnumName(static_cast<Level2>(5)), "arcs");
 }
 
 }  // namespace

@@ -50,9 +50,9 @@ BodyMotion Transform(const BodyMotion& in, float yaw, float scale,
 
 TEST(FeatureSet, ParsesNamesAndSizes) {
   FeatureSet set;
-  ASSERT_TRUE(ParseFeatureSet("f30", &set));
+  ASSERT_TRUE(ParseEnum("f30", &set));
   EXPECT_EQ(set, FeatureSet::kF30);
-  EXPECT_FALSE(ParseFeatureSet("F16", &set));
+  EXPECT_FALSE(ParseEnum("F16", &set));
   EXPECT_EQ(FeatureJoints(FeatureSet::kF15).size() * 3, 15u);
   EXPECT_EQ(FeatureJoints(FeatureSet::kF30).size() * 3, 30u);
   EXPECT_EQ(FeatureJoints(FeatureSet::kF39).size() * 3, 39u);

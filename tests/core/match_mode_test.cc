@@ -51,17 +51,17 @@ constexpr char kJogLeft2[] =
 
 TEST(MatchMode, ParsesNamesAndDecidesAutoFromTheLengths) {
   MatchMode mode;
-  ASSERT_TRUE(ParseMatchMode("clip", &mode));
+  ASSERT_TRUE(ParseEnum("clip", &mode));
   EXPECT_EQ(mode, MatchMode::kClip);
-  ASSERT_TRUE(ParseMatchMode("window", &mode));
+  ASSERT_TRUE(ParseEnum("window", &mode));
   EXPECT_EQ(mode, MatchMode::kWindow);
-  ASSERT_TRUE(ParseMatchMode("auto", &mode));
+  ASSERT_TRUE(ParseEnum("auto", &mode));
   EXPECT_EQ(mode, MatchMode::kAuto);
-  ASSERT_TRUE(ParseMatchMode("prefix", &mode));
+  ASSERT_TRUE(ParseEnum("prefix", &mode));
   EXPECT_EQ(mode, MatchMode::kPrefix);
-  EXPECT_STREQ(MatchModeName(MatchMode::kPrefix), "prefix");
-  EXPECT_FALSE(ParseMatchMode("Clip", &mode));
-  EXPECT_STREQ(MatchModeName(MatchMode::kClip), "clip");
+  EXPECT_STREQ(EnumName(MatchMode::kPrefix), "prefix");
+  EXPECT_FALSE(ParseEnum("Clip", &mode));
+  EXPECT_STREQ(EnumName(MatchMode::kClip), "clip");
   SearchOptions o;
   o.match_mode = MatchMode::kAuto;
   o.clip_max_ratio = 2.0f;
@@ -119,8 +119,7 @@ TEST_F(MatchModeOnRealClips, AClipMatchedAgainstItselfScoresZero) {
        {SearchMethod::kTwoLevel, SearchMethod::kExhaustive}) {
     for (MatchMode mode :
          {MatchMode::kClip, MatchMode::kWindow, MatchMode::kAuto}) {
-      SCOPED_TRACE(std::string(SearchMethodName(method)) + " " +
-                   MatchModeName(mode));
+      SCOPED_TRACE(std::string(EnumName(method)) + " " + EnumName(mode));
       const std::vector<Hit> hits = Search(method, mode);
       ASSERT_FALSE(hits.empty());
       const Hit* self = Find(hits, 0);
@@ -135,7 +134,7 @@ TEST_F(MatchModeOnRealClips, AClipMatchedAgainstItselfScoresZero) {
 TEST_F(MatchModeOnRealClips, ClipModeChargesTheHalfTheQueryDoesNotCover) {
   for (SearchMethod method :
        {SearchMethod::kTwoLevel, SearchMethod::kExhaustive}) {
-    SCOPED_TRACE(SearchMethodName(method));
+    SCOPED_TRACE(EnumName(method));
     const std::vector<Hit> hits = Search(method, MatchMode::kClip);
     const Hit* self = Find(hits, 0);
     const Hit* whole = Find(hits, 1);
@@ -274,8 +273,7 @@ TEST(TurnChannel, ATurningJogAndItsMirrorAreToldApart) {
   for (SearchMethod method :
        {SearchMethod::kTwoLevel, SearchMethod::kExhaustive}) {
     for (MatchMode mode : {MatchMode::kClip, MatchMode::kWindow}) {
-      SCOPED_TRACE(std::string(SearchMethodName(method)) + " " +
-                   MatchModeName(mode));
+      SCOPED_TRACE(std::string(EnumName(method)) + " " + EnumName(mode));
       SearchOptions o;
       o.method = method;
       o.match_mode = mode;

@@ -198,6 +198,23 @@ const char kKick[] = "6/HDM_bd_kickLFront1Reps_001_120.amc";
 const char kSquat[] = "10/HDM_bd_squat1Reps_001_120.amc";
 const char kDeposit[] = "1/HDM_bd_depositFloorR_001_120.amc";  // 2.5 s
 
+TEST(LiveMatcher, WindowModeNamesParseBackExactly) {
+  const EnumAlias<WindowMode> expected[] = {
+      {WindowMode::kFixed, "fixed"},
+      {WindowMode::kSuffixes, "suffixes"},
+      {WindowMode::kAnchored, "anchored"}};
+  for (const EnumAlias<WindowMode>& row : expected) {
+    EXPECT_STREQ(EnumName(row.value), row.name);
+    WindowMode parsed = WindowMode::kSuffixes;
+    ASSERT_TRUE(ParseEnum(row.name, &parsed)) << row.name;
+    EXPECT_EQ(parsed, row.value) << row.name;
+  }
+  WindowMode parsed = WindowMode::kSuffixes;
+  EXPECT_FALSE(ParseEnum("Fixed", &parsed));
+  EXPECT_EQ(parsed, WindowMode::kSuffixes);
+  EXPECT_STREQ(EnumName(static_cast<WindowMode>(3)), "anchored");
+}
+
 TEST(LiveMatcher, WindowStartsAtTheSecondClipOnceItIsOneSecondIn) {
   int boundary = 0;
   const BodyMotion joined = Join(Body(kKick), Body(kDeposit), &boundary);

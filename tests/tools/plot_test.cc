@@ -281,6 +281,10 @@ TEST(PlotIntervals, NoPosesAndBadInputs) {
   r = Kinematch({"plot", "intervals", DataPath(kHop), "--out", out,
                  "--feature-set", "F99"});
   EXPECT_EQ(r.code, 2) << Describe(r);
+  r = Kinematch({"plot", "intervals", DataPath(kHop), "--out", out, "--view",
+                 "Front"});  // the names are exact: "front"
+  EXPECT_EQ(r.code, 2) << Describe(r);
+  EXPECT_CONTAINS(r.err, "--view must be side, front or oblique");
   r = Kinematch({"plot", "intervals", DataPath(kHop), "--out",
                  TempDir() + "/no/such/dir/x.svg"});
   EXPECT_EQ(r.code, 1) << Describe(r);

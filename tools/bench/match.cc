@@ -212,7 +212,7 @@ int BenchMatch(BenchContext* ctx) {
       "match: A = %s, B = %s (%.0f Hz native, features at %.0f Hz, %s, "
       "interval cap %d frames), median of %d\n",
       recs[0].first.c_str(), recs[1].first.c_str(), recs[0].second.fps,
-      options.normalize.fps, FeatureSetName(options.normalize.feature_set),
+      options.normalize.fps, EnumName(options.normalize.feature_set),
       cap_frames, repeat);
   std::printf("%-11s %5s %5s %12s %12s %12s %10s %10s %12s %12s %12s\n", "pair",
               "KI_a", "KI_b", "two-lvl_ms", "dd-ki_ms", "ddtw_ms", "ddtw/2lvl",

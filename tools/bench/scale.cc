@@ -464,7 +464,7 @@ std::string TruthKey(const Database& db, const QuerySet& queries,
       "kinematch-truth-v1 motions " + std::to_string(db.num_motions()) +
       " frames " + std::to_string(db.total_frames()) + " top " +
       std::to_string(base.top_k) + " hub " + std::to_string(base.hub_weight) +
-      " mode " + MatchModeName(base.match_mode) + " queries " +
+      " mode " + EnumName(base.match_mode) + " queries " +
       std::to_string(queries.motions.size());
   for (size_t q = 0; q < queries.motions.size(); ++q) {
     double sum = 0;
@@ -847,7 +847,7 @@ void PrintScaleHeader(const char* workload, const ScaleInputs& in,
   std::printf(
       "%s: feature set %s at %.0f Hz, tau %.3g, %d pre-compute threads, "
       "max_leaves %d, top %d\n",
-      workload, FeatureSetName(in.options.normalize.feature_set),
+      workload, EnumName(in.options.normalize.feature_set),
       in.options.normalize.fps, in.options.ki.tau, sf.threads,
       sf.options.max_leaves, sf.options.top_k);
   if (plan.run_queries) {
@@ -956,7 +956,7 @@ int RunScale(BenchContext* ctx, const char* workload, const ScaleFlags& sf,
   const ScaleInputs in{sf, options, methods, corpus};
   const ScalePlan plan = PlanScale(in, run_queries);
   if (print_header) PrintScaleHeader(workload, in, plan);
-  const char* fs = FeatureSetName(options.normalize.feature_set);
+  const char* fs = EnumName(options.normalize.feature_set);
   Precomputed pre;
   std::vector<QueryRow> query_rows;
   for (const ScaleTarget& target : plan.targets) {

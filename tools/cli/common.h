@@ -139,7 +139,7 @@ StatusOr<std::unique_ptr<Database>> BuildDatabase(
 // A command may change `options` before Register (a different default).
 struct AnalysisFlags {
   DatabaseOptions options;
-  std::string feature_set = FeatureSetName(options.normalize.feature_set);
+  std::string feature_set = EnumName(options.normalize.feature_set);
   int ki_max_frames = -1;  // >= 0 overrides interval_max_seconds
   bool no_lm = !options.ki.refine_with_lm;
 
@@ -175,7 +175,7 @@ struct AnalysisFlags {
   // Returns an error message, or "" when fine.
   std::string ToOptions(DatabaseOptions* o) const {
     *o = options;
-    if (!ParseFeatureSet(feature_set, &o->normalize.feature_set)) {
+    if (!ParseEnum(feature_set, &o->normalize.feature_set)) {
       return "--feature-set must be F15, F30, F39 or all, got '" + feature_set +
              "'";
     }

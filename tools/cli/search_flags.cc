@@ -4,7 +4,6 @@
 
 #include <cstdio>
 #include <cstdlib>
-#include <iterator>
 
 #include "core/confidence.h"
 #include "core/enum_names.h"
@@ -12,34 +11,11 @@
 
 namespace kinematch::tools {
 
-namespace {
-
-// "arcs", "frames", "corridor", and "0", "1", "2" (the flag's old
-// spelling).
-constexpr EnumName<Level2> kLevel2Names[] = {
-    {Level2::kArcs, "arcs"},         {Level2::kFrames, "frames"},
-    {Level2::kCorridor, "corridor"}, {Level2::kArcs, "0"},
-    {Level2::kFrames, "1"},          {Level2::kCorridor, "2"},
-};
-// Two rows per value, the name first.
-static_assert(std::size(kLevel2Names) ==
-              2 * (static_cast<size_t>(Level2::kCorridor) + 1));
-
-bool ParseLevel2(const std::string& text, Level2* out) {
-  return ParseEnumName(kLevel2Names, text, out);
-}
-
-const char* Level2Name(Level2 level2) {
-  return EnumNameOf(kLevel2Names, level2, "arcs");
-}
-
-}  // namespace
-
 SearchFlags::SearchFlags(const SearchOptions& d)
     : options_(d),
-      method_(SearchMethodName(d.method)),
-      level2_(Level2Name(d.match.level2)),
-      match_mode_(MatchModeName(d.match_mode)) {}
+      method_(EnumName(d.method)),
+      level2_(EnumName(d.match.level2)),
+      match_mode_(EnumName(d.match_mode)) {}
 
 void SearchFlags::Register(Flags* flags, bool tuning) {
   SearchOptions& o = options_;
@@ -145,13 +121,13 @@ void SearchFlags::RegisterExperiments(Flags* flags) {
 
 std::string SearchFlags::ToOptions(SearchOptions* out) const {
   SearchOptions o = options_;
-  if (!ParseSearchMethod(method_, &o.method)) {
+  if (!ParseEnum(method_, &o.method)) {
     return "--method must be two-level or exhaustive, got '" + method_ + "'";
   }
-  if (!ParseLevel2(level2_, &o.match.level2)) {
+  if (!ParseEnum(level2_, &o.match.level2)) {
     return "--level2 must be arcs, frames or corridor, got '" + level2_ + "'";
   }
-  if (!ParseMatchMode(match_mode_, &o.match_mode)) {
+  if (!ParseEnum(match_mode_, &o.match_mode)) {
     return "--match must be clip, window or auto, got '" + match_mode_ + "'";
   }
   if (!(o.min_confidence >= 0 && o.min_confidence <= 1)) {

@@ -75,7 +75,7 @@ void PrintSetup(const BenchContext& ctx) {
                 static_cast<long long>(ctx.db->total_frames()),
                 ctx.db->total_segments());
     std::printf("features:  %s at %.0f Hz, tau %.3g\n",
-                FeatureSetName(ctx.db->options().normalize.feature_set),
+                EnumName(ctx.db->options().normalize.feature_set),
                 ctx.db->options().normalize.fps, ctx.db->options().ki.tau);
   }
   std::printf("------------------------------------------------\n");

@@ -35,8 +35,8 @@ void PrintTable(const EvalResult& r, const EvalConfig& config) {
       "%g Hz, max leaves %d\n",
       r.protocol.c_str(),
       config.exclude_same_style ? " (same style excluded)" : "", r.files,
-      r.bad.size(), FeatureSetName(options.normalize.feature_set),
-      options.ki.tau, options.normalize.fps, config.search.max_leaves);
+      r.bad.size(), EnumName(options.normalize.feature_set), options.ki.tau,
+      options.normalize.fps, config.search.max_leaves);
   // Rows: each method over all queries, then per source as "method:source".
   std::vector<std::pair<std::string, const EvalMetrics*>> rows;
   for (const EvalMethod& m : r.methods) {

@@ -64,7 +64,7 @@ int DescribeIndex(const std::string& path, bool json, bool verify) {
     j["motions"] = d.num_motions();
     j["source_frames"] = source_frames;
     j["seconds"] = seconds;
-    j["feature_set"] = FeatureSetName(o.normalize.feature_set);
+    j["feature_set"] = EnumName(o.normalize.feature_set);
     j["dims"] = o.normalize.dims();
     j["feature_fps"] = o.normalize.fps;
     j["feature_frames"] = d.total_frames();
@@ -87,7 +87,7 @@ int DescribeIndex(const std::string& path, bool json, bool verify) {
   std::printf("  motions        %d (%lld source frames, %.1f s of motion)\n",
               d.num_motions(), static_cast<long long>(source_frames), seconds);
   std::printf("  features       %s, %d dims at %g Hz (%lld frames)\n",
-              FeatureSetName(o.normalize.feature_set), o.normalize.dims(),
+              EnumName(o.normalize.feature_set), o.normalize.dims(),
               o.normalize.fps, static_cast<long long>(d.total_frames()));
   std::string joints;
   for (const std::string& n : joint_names) {

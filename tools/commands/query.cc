@@ -151,7 +151,7 @@ int CheckIndexFits(const Database& db, const SearchOptions& so,
       static_cast<int>(so.match.joint_weights.size()) != n.num_joints()) {
     return flags.UsageError(
         "--joint-weights has " + std::to_string(so.match.joint_weights.size()) +
-        " values; the index's feature set " + FeatureSetName(n.feature_set) +
+        " values; the index's feature set " + EnumName(n.feature_set) +
         " has " + std::to_string(n.num_joints()) + " joints");
   }
   return -1;
@@ -354,9 +354,8 @@ int RunQuery(const std::vector<std::string>& args) {
     std::fprintf(stderr,
                  "%s%s: %d candidate motions, %lld distance cells, %.2f ms "
                  "(analysis + search)\n",
-                 prefix.c_str(), SearchMethodName(so.method),
-                 stats.candidate_motions, static_cast<long long>(stats.cells),
-                 seconds * 1e3);
+                 prefix.c_str(), EnumName(so.method), stats.candidate_motions,
+                 static_cast<long long>(stats.cells), seconds * 1e3);
   }
   return exit_code;
 }

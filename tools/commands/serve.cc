@@ -46,7 +46,7 @@ struct ServeFlags {
   bool watch_index = false;
   bool index_huge_pages = IndexCopyOptions().huge_pages;
   double watch_every = 1.0;
-  std::string window_mode = WindowModeName(LiveWindowOptions().mode);
+  std::string window_mode = EnumName(LiveWindowOptions().mode);
   // Live defaults trade depth of ranking for latency (SearchOptions::Live()).
   SearchFlags search{SearchOptions::Live()};
   JointMapFlag joint_map;
@@ -252,7 +252,7 @@ int ServiceOptionsFrom(const ServeFlags& f, const ShardSpec& shard,
   if (std::string e = f.search.ToOptions(&o.search); !e.empty()) {
     return flags->UsageError(e);
   }
-  if (!ParseWindowMode(f.window_mode, &o.window.mode)) {
+  if (!ParseEnum(f.window_mode, &o.window.mode)) {
     return flags->UsageError(
         "--window-mode must be fixed, suffixes or anchored");
   }

@@ -554,7 +554,7 @@ std::vector<nlohmann::ordered_json> EvalJsonRows(const EvalResult& result,
     j["protocol"] = result.protocol;
     j["method"] = method;
     j["source"] = source;
-    j["feature_set"] = FeatureSetName(feature_set);
+    j["feature_set"] = EnumName(feature_set);
     j["queries"] = t.queries;
     j["p1"] = round(t.p1, 1e4);
     j["p5"] = round(t.p5, 1e4);
@@ -574,7 +574,7 @@ std::vector<nlohmann::ordered_json> EvalJsonRows(const EvalResult& result,
     j["protocol"] = result.protocol;
     j["method"] = "two-level";
     j["source"] = source;
-    j["feature_set"] = FeatureSetName(feature_set);
+    j["feature_set"] = EnumName(feature_set);
     j["table"] = "null_rejection";
     j["present"] = n.present;
     j["absent"] = n.absent;

@@ -480,7 +480,7 @@ RunFigures RunOnce(const PerformanceConfig& config, std::vector<Fold>* folds,
 // decide which windows are searched and how (`serve`'s names and defaults).
 struct ReplayOptions {
   ServiceOptions service;
-  std::string window_mode = WindowModeName(LiveWindowOptions().mode);
+  std::string window_mode = EnumName(LiveWindowOptions().mode);
   SearchFlags search{SearchOptions::Live()};
 };
 
@@ -523,7 +523,7 @@ std::string ParseReplayFlags(const std::vector<std::string>& extra,
   if (flags.Parse(extra) >= 0) return "a run's flags do not parse";
   if (no_rescore) o.window.clip_rescore = false;
   if (std::string e = r->search.ToOptions(&o.search); !e.empty()) return e;
-  if (!ParseWindowMode(r->window_mode, &o.window.mode)) {
+  if (!ParseEnum(r->window_mode, &o.window.mode)) {
     return "--window-mode must be fixed, suffixes or anchored";
   }
   if (std::string e; !o.window.IsValid(&e) || !o.recognition.IsValid(&e)) {

@@ -96,8 +96,8 @@ void DrawIntervalsTitle(Document* doc, const IntervalsFigure& fig,
       sub, sizeof(sub),
       "%d frames at %g Hz (%.2f s) · feature set %s · tau %g body "
       "sizes · %s · %d kinetic intervals · %zu Gaussian segments",
-      n, seq.fps, n / seq.fps,
-      FeatureSetName(fig.options.normalize.feature_set), fig.options.ki.tau,
+      n, seq.fps, n / seq.fps, EnumName(fig.options.normalize.feature_set),
+      fig.options.ki.tau,
       EffectiveKiOptions(fig.options).max_frames > 0
           ? ("intervals capped at " +
              std::to_string(EffectiveKiOptions(fig.options).max_frames) +
@@ -413,7 +413,7 @@ int RunPlotIntervals(const std::vector<std::string>& args) {
   if (fig.poses < 0 || fig.poses > 24) {
     return flags.UsageError("--poses must be 0..24");
   }
-  if (!ParseView(view_name, &fig.view)) {
+  if (!ParseEnum(view_name, &fig.view)) {
     return flags.UsageError("--view must be side, front or oblique");
   }
   if (std::string e = analysis.ToOptions(&fig.options); !e.empty()) {

@@ -375,9 +375,8 @@ int WriteMatchPage(const Database& db, const std::string& index,
   std::snprintf(sub, sizeof(sub),
                 "index %s: %d motions · %s search · features %s at %g Hz · "
                 "poses at the same fractions of each window%s",
-                Basename(index).c_str(), db.num_motions(),
-                SearchMethodName(so.method),
-                FeatureSetName(dbo.normalize.feature_set), dbo.normalize.fps,
+                Basename(index).c_str(), db.num_motions(), EnumName(so.method),
+                EnumName(dbo.normalize.feature_set), dbo.normalize.fps,
                 reloaded == static_cast<int>(hits)
                     ? " · full bodies reloaded from the data files"
                     : " · rows marked so drawn from index features");
@@ -442,7 +441,7 @@ int RunPlotMatch(const std::vector<std::string>& args) {
   }
   if (poses < 0 || poses > 12) return flags.UsageError("--poses must be 0..12");
   View view;
-  if (!ParseView(view_name, &view)) {
+  if (!ParseEnum(view_name, &view)) {
     return flags.UsageError("--view must be side, front or oblique");
   }
 

@@ -10,7 +10,6 @@
 #include <fstream>
 #include <limits>
 
-#include "core/enum_names.h"
 #include "tools/cli/flags.h"
 
 namespace kinematch::tools::plot {
@@ -105,13 +104,6 @@ Pose PoseFromFeatures(const FeatureSequence& seq, FeatureSet set,
     pose.valid[joints[i]] = true;
   }
   return pose;
-}
-
-bool ParseView(const std::string& s, View* v) {
-  static constexpr EnumName<View> kViewNames[] = {{View::kSide, "side"},
-                                                  {View::kFront, "front"},
-                                                  {View::kOblique, "oblique"}};
-  return ParseEnumName(kViewNames, s, v);
 }
 
 void DrawPose(Document* doc, const Pose& pose, double cx, double base_y,

@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "core/enum_names.h"
 #include "core/features.h"
 #include "core/motion.h"
 #include "core/status.h"
@@ -65,8 +66,18 @@ Pose PoseFromFeatures(const FeatureSequence& seq, FeatureSet set,
                       float root_weight, int frame);
 
 enum class View { kSide, kFront, kOblique };
-// "side", "front" or "oblique"; false otherwise.
-bool ParseView(const std::string& s, View* v);
+
+}  // namespace kinematch::tools::plot
+
+namespace kinematch {
+template <>
+struct EnumNames<tools::plot::View> : EnumNamesBase<tools::plot::View> {
+  static constexpr const char* kNames[] = {"side", "front", "oblique"};
+  static constexpr tools::plot::View kLast = tools::plot::View::kOblique;
+};
+}  // namespace kinematch
+
+namespace kinematch::tools::plot {
 
 // Draws `pose` with its ground point at (cx, base_y); `scale` px per unit;
 // `size` is the body size in pose units (line widths and head).
