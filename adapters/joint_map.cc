@@ -101,46 +101,30 @@ const std::vector<Rig>& Rigs() {
     r.push_back({"Unreal Mannequin (UE4)", "",
                  RigRules({"pelvis"}, {"spine01"}, {"spine03"}, {"neck01"},
                           {"head"}, unreal)});
-    r.push_back({"OptiTrack Motive", "",
-                 RigRules({"hip"}, {"ab"}, {"chest"}, {"neck"}, {"head"},
-                          {{"uarm"},
-                           {"farm"},
-                           {"hand"},
-                           {"thigh"},
-                           {"shin"},
-                           {"foot"},
-                           {"toe"}})});
-    r.push_back({"Xsens MVN", "",
-                 RigRules({"pelvis"}, {"l5"}, {"t8"}, {"neck"}, {"head"},
-                          {{"upperarm"},
-                           {"forearm"},
-                           {"hand"},
-                           {"upperleg"},
-                           {"lowerleg"},
-                           {"foot"},
-                           {"toe"}})});
+    const LimbNames optitrack = {{"uarm"}, {"farm"}, {"hand"}, {"thigh"},
+                                 {"shin"}, {"foot"}, {"toe"}};
+    r.push_back(
+        {"OptiTrack Motive", "",
+         RigRules({"hip"}, {"ab"}, {"chest"}, {"neck"}, {"head"}, optitrack)});
+    const LimbNames xsens = {{"upperarm"}, {"forearm"}, {"hand"}, {"upperleg"},
+                             {"lowerleg"}, {"foot"},    {"toe"}};
+    r.push_back(
+        {"Xsens MVN", "",
+         RigRules({"pelvis"}, {"l5"}, {"t8"}, {"neck"}, {"head"}, xsens)});
+    const LimbNames rokoko = {{"arm"},           {"forearm"}, {"hand"},
+                              {"thigh"},         {"shin"},    {"foot"},
+                              {"toe", "toebase"}};
     r.push_back({"Rokoko", "",
                  RigRules({"hips"}, {"spine1"}, {"spine4", "spine3", "spine2"},
-                          {"neck"}, {"head"},
-                          {{"arm"},
-                           {"forearm"},
-                           {"hand"},
-                           {"thigh"},
-                           {"shin"},
-                           {"foot"},
-                           {"toe", "toebase"}})});
+                          {"neck"}, {"head"}, rokoko)});
+    const LimbNames mixamo = {{"arm"},           {"forearm"}, {"hand"},
+                              {"upleg"},         {"leg"},     {"foot"},
+                              {"toebase", "toe"}};
     r.push_back({"Mixamo / HumanIK / Vicon", "",
                  RigRules({"hips"}, {"spine"},
                           {"spine9", "spine8", "spine7", "spine6", "spine5",
                            "spine4", "spine3", "spine2", "spine1"},
-                          {"neck"}, {"head"},
-                          {{"arm"},
-                           {"forearm"},
-                           {"hand"},
-                           {"upleg"},
-                           {"leg"},
-                           {"foot"},
-                           {"toebase", "toe"}})});
+                          {"neck"}, {"head"}, mixamo)});
     const LimbNames unity = {{"upperarm"}, {"lowerarm"}, {"hand"}, {"upperleg"},
                              {"lowerleg"}, {"foot"},     {"toes"}};
     r.push_back({"Bandai-Namco", "jointroot",
