@@ -13,6 +13,19 @@
 #include "core/database.h"
 
 namespace kinematch {
+namespace {
+
+// The error when `spread_floor` cannot score (Score): negative or not
+// finite (0 is a version-1 calibration's, raw distances). `error` makes it
+// from `message`: InvalidArgument for a caller's argument, Corruption for
+// a file's field. OK otherwise.
+Status CheckSpreadFloor(float spread_floor, Status (*error)(std::string),
+                        const char* message) {
+  if (spread_floor >= 0 && std::isfinite(spread_floor)) return Status::Ok();
+  return error(message);
+}
+
+}  // namespace
 
 bool CalibrationOptions::IsValid(std::string* error) const {
   if (samples < 2 || quantiles < 2) {
@@ -38,9 +51,11 @@ bool CalibrationOptions::IsValid(std::string* error) const {
 StatusOr<ConfidenceCalibration> ConfidenceCalibration::FromSample(
     std::vector<float> distances, int quantiles, uint64_t seed,
     float spread_floor) {
-  if (!(spread_floor >= 0) || !std::isfinite(spread_floor)) {
-    return Status::InvalidArgument(
-        "a confidence calibration's spread floor must be finite and >= 0");
+  if (Status s = CheckSpreadFloor(
+          spread_floor, Status::InvalidArgument,
+          "a confidence calibration's spread floor must be finite and >= 0");
+      !s.ok()) {
+    return s;
   }
   distances.erase(std::remove_if(distances.begin(), distances.end(),
                                  [](float d) { return !std::isfinite(d); }),
@@ -75,9 +90,11 @@ StatusOr<ConfidenceCalibration> ConfidenceCalibration::FromSample(
 StatusOr<ConfidenceCalibration> ConfidenceCalibration::FromQuantiles(
     std::vector<float> quantiles, uint32_t samples, uint64_t seed,
     float spread_floor) {
-  if (!(spread_floor >= 0) || !std::isfinite(spread_floor)) {
-    return Status::Corruption(
-        "confidence calibration spread floor is negative or not finite");
+  if (Status s = CheckSpreadFloor(
+          spread_floor, Status::Corruption,
+          "confidence calibration spread floor is negative or not finite");
+      !s.ok()) {
+    return s;
   }
   if (quantiles.size() < 2) {
     return Status::Corruption("confidence calibration has " +
