@@ -121,6 +121,36 @@ TEST(SearchFlags, OutOfRangeValuesAreUsageErrors) {
   EXPECT_FALSE(Parse({"--interval-warp-penalty", "-1"}, &o));
 }
 
+TEST(SearchFlags, AFigureCommandsTopRangeIsCheckedAfterTheRest) {
+  // The range and note view and plot match pass, and their messages.
+  struct Case {
+    std::vector<std::string> args;
+    int max_top;
+    std::string note, error;
+  };
+  const std::vector<Case> cases = {
+      {{"--top", "12"}, 12, " for view", ""},
+      {{"--top", "1"}, 20, "", ""},
+      {{"--top", "13"}, 12, " for view", "--top must be 1..12 for view"},
+      {{"--top", "21"}, 20, "", "--top must be 1..20"},
+      // The other flags' errors come first, as ToOptions gives them.
+      {{"--top", "21", "--method", "x"},
+       20,
+       "",
+       "--method must be two-level or exhaustive, got 'x'"},
+  };
+  for (const Case& c : cases) {
+    SearchFlags search(SearchOptions{});
+    Flags flags("test", "test");
+    search.Register(&flags);
+    ASSERT_LT(flags.Parse(c.args), 0);
+    SearchOptions o;
+    o.top_k = 99;  // left alone on an error
+    EXPECT_EQ(search.ToOptions(&o, c.max_top, c.note), c.error);
+    EXPECT_EQ(o.top_k, c.error.empty() ? std::stoi(c.args[1]) : 99);
+  }
+}
+
 TEST(AnalysisFlags, DefaultsAreDatabaseOptionsAndFlagsSetTheNestedFields) {
   const DatabaseOptions d;
   {

@@ -148,4 +148,15 @@ std::string SearchFlags::ToOptions(SearchOptions* out) const {
   return "";
 }
 
+std::string SearchFlags::ToOptions(SearchOptions* out, int max_top,
+                                   const std::string& note) const {
+  SearchOptions o;
+  if (std::string e = ToOptions(&o); !e.empty()) return e;
+  if (o.top_k < 1 || o.top_k > max_top) {
+    return "--top must be 1.." + std::to_string(max_top) + note;
+  }
+  *out = std::move(o);
+  return "";
+}
+
 }  // namespace kinematch::tools

@@ -44,6 +44,11 @@ class SearchFlags {
   // The options the parsed flags give, validated. Returns an error message
   // (for Flags::UsageError), or "" when fine.
   std::string ToOptions(SearchOptions* out) const;
+  // The same for a command that draws its top K matches side by side (view,
+  // plot match): also top_k in [1, max_top], else "--top must be
+  // 1..MAX_TOP" followed by `note`.
+  std::string ToOptions(SearchOptions* out, int max_top,
+                        const std::string& note = "") const;
 
  private:
   // The numeric and boolean fields, bound to their flags directly.

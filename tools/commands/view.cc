@@ -206,11 +206,8 @@ int RunView(const std::vector<std::string>& args) {
     return flags.UsageError("exactly one motion FILE expected");
   }
   SearchOptions so;
-  if (std::string e = search.ToOptions(&so); !e.empty()) {
+  if (std::string e = search.ToOptions(&so, 12, " for view"); !e.empty()) {
     return flags.UsageError(e);
-  }
-  if (so.top_k < 1 || so.top_k > 12) {
-    return flags.UsageError("--top must be 1..12 for view");
   }
   const std::string& qpath = flags.positional()[0];
 

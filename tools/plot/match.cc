@@ -433,11 +433,8 @@ int RunPlotMatch(const std::vector<std::string>& args) {
     return flags.UsageError("exactly one QUERY file expected");
   }
   SearchOptions so;
-  if (std::string e = search.ToOptions(&so); !e.empty()) {
+  if (std::string e = search.ToOptions(&so, 20); !e.empty()) {
     return flags.UsageError(e);
-  }
-  if (so.top_k < 1 || so.top_k > 20) {
-    return flags.UsageError("--top must be 1..20");
   }
   if (poses < 0 || poses > 12) return flags.UsageError("--poses must be 0..12");
   View view;
