@@ -26,6 +26,7 @@ add_custom_command(
 add_library(kinematch_tools STATIC
   cli/flags.cc
   cli/search_flags.cc
+  cli/live_flags.cc
   cli/common.cc
   cli/json.cc
   cli/wire_json.cc

@@ -7,12 +7,14 @@
 
 #include <gtest/gtest.h>
 
+#include <sstream>
 #include <string>
 #include <vector>
 
 #include "core/search.h"
 #include "tools/cli/common.h"
 #include "tools/cli/flags.h"
+#include "tools/cli/live_flags.h"
 
 namespace kinematch::tools {
 namespace {
@@ -149,6 +151,74 @@ TEST(SearchFlags, AFigureCommandsTopRangeIsCheckedAfterTheRest) {
     EXPECT_EQ(search.ToOptions(&o, c.max_top, c.note), c.error);
     EXPECT_EQ(o.top_k, c.error.empty() ? std::stoi(c.args[1]) : 99);
   }
+}
+
+// serve's live flags (also the performance replay's): the defaults are
+// ServiceOptions' with serve's history, and each flag sets the field it
+// names.
+TEST(LiveFlags, DefaultsAreTheOptionsAndEachFlagSetsItsField) {
+  {
+    ServiceOptions o;
+    o.sessions.analyzer.history_seconds = 99;
+    LiveFlags live;
+    Flags flags("test", "test");
+    live.Register(&flags, &o);
+    ASSERT_EQ(flags.Parse({}), -1);
+    ASSERT_EQ(live.ToOptions(&o), "");
+    EXPECT_EQ(o.sessions.analyzer.history_seconds,
+              kServeAnchoredHistorySeconds);
+    EXPECT_EQ(o.window.mode, LiveWindowOptions().mode);
+    EXPECT_EQ(o.window.clip_ratio, LiveWindowOptions().clip_ratio);
+    EXPECT_EQ(o.recognition.confirm, ServiceOptions().recognition.confirm);
+  }
+  ServiceOptions o;
+  LiveFlags live;
+  Flags flags("test", "test");
+  live.Register(&flags, &o);
+  std::vector<std::string> args;
+  std::istringstream words(
+      "--window 3 --anchored-max 8 --rate 5 --min-window 0.75 "
+      "--window-mode fixed --max-suffixes 5 --switch-rise 0.5 "
+      "--switch-exclusive 4 --switch-confirm 2 --switch-margin 0.25 "
+      "--switch-distance 0.625 --switch-distance-spread 0.125 "
+      "--clip-answer 0.875 --clip-cover 0.375 --clip-min-window 2 "
+      "--clip-backoff 3 --clip-candidates 12 --clip-warp 0.0625 "
+      "--clip-rescore=false --anchored-run 1 --event-confidence "
+      "0.4375 --event-confirm 3 --event-release 6");
+  for (std::string w; words >> w;) args.push_back(w);
+  ASSERT_EQ(flags.Parse(args), -1);
+  ASSERT_EQ(live.ToOptions(&o), "");
+  EXPECT_EQ(o.sessions.analyzer.window_seconds, 3);
+  EXPECT_EQ(o.sessions.analyzer.history_seconds, 8);
+  EXPECT_EQ(o.match_rate_hz, 5);
+  EXPECT_EQ(o.min_window_seconds, 0.75);
+  EXPECT_EQ(o.window.mode, WindowMode::kFixed);
+  EXPECT_EQ(o.window.max_suffixes, 5);
+  EXPECT_EQ(o.window.switch_rise, 0.5f);
+  EXPECT_EQ(o.window.switch_exclusive, 4);
+  EXPECT_EQ(o.window.switch_confirm, 2);
+  EXPECT_EQ(o.window.switch_margin, 0.25f);
+  EXPECT_EQ(o.window.switch_distance, 0.625f);
+  EXPECT_EQ(o.window.switch_distance_spread, 0.125f);
+  EXPECT_EQ(o.window.clip_ratio, 0.875f);
+  EXPECT_EQ(o.window.clip_cover, 0.375f);
+  EXPECT_EQ(o.window.clip_min_seconds, 2.0f);
+  EXPECT_EQ(o.window.clip_backoff, 3.0f);
+  EXPECT_EQ(o.window.clip_sketch_candidates, 12);
+  EXPECT_EQ(o.window.clip_warp_penalty, 0.0625f);
+  EXPECT_FALSE(o.window.clip_rescore);
+  EXPECT_EQ(o.window.anchored_run, 1);
+  EXPECT_EQ(o.recognition.min_confidence, 0.4375f);
+  EXPECT_EQ(o.recognition.confirm, 3);
+  EXPECT_EQ(o.recognition.release, 6);
+
+  ServiceOptions bad;
+  LiveFlags bad_live;
+  Flags bad_flags("test", "test");
+  bad_live.Register(&bad_flags, &bad);
+  ASSERT_EQ(bad_flags.Parse({"--window-mode", "Fixed"}), -1);
+  EXPECT_EQ(bad_live.ToOptions(&bad),
+            "--window-mode must be fixed, suffixes or anchored");
 }
 
 TEST(AnalysisFlags, DefaultsAreDatabaseOptionsAndFlagsSetTheNestedFields) {

@@ -34,6 +34,7 @@
 #include "stream/service.h"
 #include "stream/shard.h"
 #include "tools/cli/common.h"
+#include "tools/cli/live_flags.h"
 #include "tools/cli/processes.h"
 #include "tools/cli/prometheus.h"
 #include "tools/cli/search_flags.h"
@@ -480,7 +481,7 @@ RunFigures RunOnce(const PerformanceConfig& config, std::vector<Fold>* folds,
 // decide which windows are searched and how (`serve`'s names and defaults).
 struct ReplayOptions {
   ServiceOptions service;
-  std::string window_mode = EnumName(LiveWindowOptions().mode);
+  LiveFlags live;
   SearchFlags search{SearchOptions::Live()};
 };
 
@@ -488,44 +489,21 @@ std::string ParseReplayFlags(const std::vector<std::string>& extra,
                              ReplayOptions* r) {
   Flags flags("serve (replayed)", "");
   ServiceOptions& o = r->service;
-  o.sessions.analyzer.history_seconds = kServeAnchoredHistorySeconds;
-  flags.AddDouble("window", &o.sessions.analyzer.window_seconds, "");
-  flags.AddDouble("anchored-max", &o.sessions.analyzer.history_seconds, "");
-  flags.AddDouble("rate", &o.match_rate_hz, "");
-  flags.AddDouble("min-window", &o.min_window_seconds, "");
+  r->live.Register(&flags, &o);  // serve's
   flags.AddDouble("interval-spread", &o.interval_spread_seconds, "");
-  flags.AddString("window-mode", &r->window_mode, "");
-  flags.AddInt("max-suffixes", &o.window.max_suffixes, "");
-  flags.AddFloat("switch-rise", &o.window.switch_rise, "");
-  flags.AddInt("switch-exclusive", &o.window.switch_exclusive, "");
-  flags.AddInt("switch-confirm", &o.window.switch_confirm, "");
-  flags.AddFloat("switch-margin", &o.window.switch_margin, "");
-  flags.AddFloat("switch-distance", &o.window.switch_distance, "");
-  flags.AddFloat("switch-distance-spread", &o.window.switch_distance_spread,
-                 "");
+  // The replay's own: knobs serve does not have, and the old spelling of
+  // --clip-rescore=false.
   flags.AddInt("label-vote", &o.window.label_vote, "");
-  flags.AddFloat("clip-answer", &o.window.clip_ratio, "");
-  flags.AddFloat("clip-cover", &o.window.clip_cover, "");
-  flags.AddFloat("clip-min-window", &o.window.clip_min_seconds, "");
-  flags.AddFloat("clip-backoff", &o.window.clip_backoff, "");
-  flags.AddInt("clip-candidates", &o.window.clip_sketch_candidates, "");
-  flags.AddFloat("clip-warp", &o.window.clip_warp_penalty, "");
+  flags.AddFloat("switch-min-spread", &o.window.switch_min_spread, "");
+  flags.AddDouble("event-span", &o.recognition.confirm_seconds, "");
   bool no_rescore = false;
   flags.AddBool("no-clip-rescore", &no_rescore, "");
-  flags.AddInt("anchored-run", &o.window.anchored_run, "");
-  flags.AddFloat("switch-min-spread", &o.window.switch_min_spread, "");
-  flags.AddFloat("event-confidence", &o.recognition.min_confidence, "");
-  flags.AddInt("event-confirm", &o.recognition.confirm, "");
-  flags.AddInt("event-release", &o.recognition.release, "");
-  flags.AddDouble("event-span", &o.recognition.confirm_seconds, "");
   r->search.Register(&flags,
                      /*tuning=*/true);  // serve's, and the matcher's knobs
   if (flags.Parse(extra) >= 0) return "a run's flags do not parse";
   if (no_rescore) o.window.clip_rescore = false;
   if (std::string e = r->search.ToOptions(&o.search); !e.empty()) return e;
-  if (!ParseEnum(r->window_mode, &o.window.mode)) {
-    return "--window-mode must be fixed, suffixes or anchored";
-  }
+  if (std::string e = r->live.ToOptions(&o); !e.empty()) return e;
   if (std::string e; !o.window.IsValid(&e) || !o.recognition.IsValid(&e)) {
     return e;
   }
