@@ -489,10 +489,12 @@ std::string ParseReplayFlags(const std::vector<std::string>& extra,
                              ReplayOptions* r) {
   Flags flags("serve (replayed)", "");
   ServiceOptions& o = r->service;
-  r->live.Register(&flags, &o);  // serve's
+  // serve's flags that decide the matching (--interval-spread is serve's
+  // too, registered apart there)...
+  r->live.Register(&flags, &o);
   flags.AddDouble("interval-spread", &o.interval_spread_seconds, "");
-  // The replay's own: knobs serve does not have, and the old spelling of
-  // --clip-rescore=false.
+  // ... and the replay's own: knobs serve does not have, and
+  // --no-clip-rescore (serve's --clip-rescore=false).
   flags.AddInt("label-vote", &o.window.label_vote, "");
   flags.AddFloat("switch-min-spread", &o.window.switch_min_spread, "");
   flags.AddDouble("event-span", &o.recognition.confirm_seconds, "");
