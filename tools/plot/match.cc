@@ -375,9 +375,8 @@ int WriteMatchPage(const Database& db, const std::string& index,
   std::snprintf(sub, sizeof(sub),
                 "index %s: %d motions · %s search · features %s at %g Hz · "
                 "poses at the same fractions of each window%s",
-                Basename(index).c_str(), db.num_motions(),
-                SearchMethodName(so.method),
-                FeatureSetName(dbo.normalize.feature_set), dbo.normalize.fps,
+                Basename(index).c_str(), db.num_motions(), EnumName(so.method),
+                EnumName(dbo.normalize.feature_set), dbo.normalize.fps,
                 reloaded == static_cast<int>(hits)
                     ? " · full bodies reloaded from the data files"
                     : " · rows marked so drawn from index features");
@@ -434,15 +433,12 @@ int RunPlotMatch(const std::vector<std::string>& args) {
     return flags.UsageError("exactly one QUERY file expected");
   }
   SearchOptions so;
-  if (std::string e = search.ToOptions(&so); !e.empty()) {
+  if (std::string e = search.ToOptions(&so, 20); !e.empty()) {
     return flags.UsageError(e);
-  }
-  if (so.top_k < 1 || so.top_k > 20) {
-    return flags.UsageError("--top must be 1..20");
   }
   if (poses < 0 || poses > 12) return flags.UsageError("--poses must be 0..12");
   View view;
-  if (!ParseView(view_name, &view)) {
+  if (!ParseEnum(view_name, &view)) {
     return flags.UsageError("--view must be side, front or oblique");
   }
 
