@@ -31,8 +31,7 @@ std::string Shown(const std::string& s, size_t max_bytes = 256) {
 
 void PrintStatus(const SessionStatusData& s, bool json) {
   if (json) {
-    const Json line = SessionStatusJson(s);
-    std::printf("%s\n", JsonDump(line).c_str());
+    std::printf("%s\n", JsonDump(SessionStatusJson(s)).c_str());
   } else {
     std::printf("%s status: %s (%s)%s%s", Shown(s.session).c_str(),
                 SessionStateName(s.state), Shown(s.reason).c_str(),
@@ -45,8 +44,7 @@ void PrintStatus(const SessionStatusData& s, bool json) {
 // A Recognition (v1.4, topic event.<session>): a motion started or ended.
 void PrintEvent(const RecognitionData& e, bool json) {
   if (json) {
-    const Json line = RecognitionJson(e);
-    std::printf("%s\n", JsonDump(line).c_str());
+    std::printf("%s\n", JsonDump(RecognitionJson(e)).c_str());
   } else {
     std::printf("%s event: %s %s (frames %llu-%llu", Shown(e.session).c_str(),
                 Shown(e.label).c_str(), RecognitionStateName(e.state),
