@@ -147,6 +147,20 @@ class Database {
   void Search(const MotionView& query, const SearchOptions& options,
               SearchScratch* scratch, SearchStats* stats,
               std::vector<Hit>* hits) const;
+  // The same, keeping or reusing the candidates (SearchCandidates,
+  // core/search.h) in *candidates: where it holds those of a two-level
+  // search on this database of a bit-identical query (features, intervals,
+  // segments, descriptors) under options that collect the same candidates
+  // (SearchOptions::SameCandidates), the search matches them without
+  // collecting them again (no tree descent, no sketch route); otherwise it
+  // collects them as Search does and leaves them in *candidates (an
+  // exhaustive search, or one without an index, clears it). The hits are
+  // Search's either way. `stats` counts the work done: a reused collection
+  // adds no cells (its candidate_segments and candidate_motions are the
+  // candidates'). `candidates` may be null (Search).
+  void Search(const MotionView& query, const SearchOptions& options,
+              SearchScratch* scratch, SearchStats* stats,
+              std::vector<Hit>* hits, SearchCandidates* candidates) const;
   // Sizes `scratch`'s per-motion arrays for this database, as the first
   // two-level search with it would: that search then writes no fresh pages
   // (on the 10 M index the first search of a scratch spent ~4.5 ms here in

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <climits>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <utility>
 
@@ -154,6 +155,27 @@ bool SearchOptions::IsValid(std::string* error) const {
     }
   }
   return match.IsValid(error);
+}
+
+bool SearchOptions::SameCandidates(const SearchOptions& b) const {
+  const SearchOptions& a = *this;
+  return a.method == SearchMethod::kTwoLevel &&
+         b.method == SearchMethod::kTwoLevel && a.max_leaves == b.max_leaves &&
+         a.min_leaves == b.min_leaves && a.leaf_ratio == b.leaf_ratio &&
+         a.probe_intervals == b.probe_intervals &&
+         a.max_candidates == b.max_candidates &&
+         a.sketch_candidates == b.sketch_candidates &&
+         a.sketch_share == b.sketch_share && a.sketch_max == b.sketch_max &&
+         a.sketch_dtw == b.sketch_dtw &&
+         (!a.sketch_dtw ||
+          a.match.frame_warp_penalty == b.match.frame_warp_penalty) &&
+         a.short_clip_ratio == b.short_clip_ratio &&
+         a.short_route == b.short_route &&
+         a.short_route_share == b.short_route_share &&
+         a.short_scale_clips == b.short_scale_clips &&
+         a.exclude_motions == b.exclude_motions &&
+         a.exclude_label == b.exclude_label && a.match_mode == b.match_mode &&
+         a.clip_max_ratio == b.clip_max_ratio && a.hub_weight == b.hub_weight;
 }
 
 float BoundedTopK::Bound() const {
@@ -824,14 +846,89 @@ void ScoreShortClips(const Database& db, const MotionView& query,
   std::sort(s->hits.begin(), s->hits.begin() + r + early, HitBefore);
 }
 
+}  // namespace
+
+// SearchCandidates' fields, for SearchTwoLevel.
+struct SearchCandidatesAccess {
+  // Bit for bit (FrameRange is two int32_t, no padding).
+  template <typename T>
+  static bool Equal(const std::vector<T>& v, Span<T> w) {
+    return v.size() == w.size() &&
+           (v.empty() ||
+            std::memcmp(v.data(), w.begin(), v.size() * sizeof(T)) == 0);
+  }
+  // Whether c holds the candidates of `query` under `o` on db.
+  static bool Fits(const SearchCandidates& c, const Database& db,
+                   const MotionView& query, const SearchOptions& o) {
+    return c.valid_ && c.db_ == &db && c.db_motions_ == db.num_motions() &&
+           c.options_.SameCandidates(o) && c.num_frames_ == query.num_frames &&
+           c.dims_ == query.dims && Equal(c.features_, query.features) &&
+           Equal(c.intervals_, query.intervals) &&
+           Equal(c.interval_means_, query.interval_means) &&
+           Equal(c.segments_, query.segments) &&
+           Equal(c.segment_descriptors_, query.segment_descriptors);
+  }
+  // c = the candidates in s (after AddSketchCandidates).
+  static void Save(const Database& db, const MotionView& query,
+                   const SearchOptions& o, const SearchScratch& s,
+                   const SearchStats& stats, SearchCandidates* c) {
+    c->valid_ = true;
+    c->db_ = &db;
+    c->db_motions_ = db.num_motions();
+    c->options_ = o;
+    c->num_frames_ = query.num_frames;
+    c->dims_ = query.dims;
+    c->features_.assign(query.features.begin(), query.features.end());
+    c->intervals_.assign(query.intervals.begin(), query.intervals.end());
+    c->interval_means_.assign(query.interval_means.begin(),
+                              query.interval_means.end());
+    c->segments_.assign(query.segments.begin(), query.segments.end());
+    c->segment_descriptors_.assign(query.segment_descriptors.begin(),
+                                   query.segment_descriptors.end());
+    c->order_ = s.order;
+    c->regions_.clear();
+    for (const auto& [negative_gain, id] : s.order) {
+      c->regions_.emplace_back(s.region_first[id], s.region_last[id]);
+    }
+    c->short_frames_ = s.short_frames;
+    c->candidate_segments_ = stats.candidate_segments;
+  }
+  // s = c's candidates, as AddSketchCandidates left them for matching.
+  static void Restore(const SearchCandidates& c, SearchScratch* s,
+                      SearchStats* stats) {
+    s->order = c.order_;
+    for (size_t k = 0; k < c.order_.size(); ++k) {
+      const int id = c.order_[k].second;
+      s->touched.push_back(id);
+      s->region_first[id] = c.regions_[k].first;
+      s->region_last[id] = c.regions_[k].second;
+    }
+    s->short_frames = c.short_frames_;
+    stats->candidate_segments += c.candidate_segments_;
+  }
+};
+
+namespace {
+
 void SearchTwoLevel(const Database& db, const MotionView& query,
                     const SearchOptions& o, SearchScratch* s,
-                    SearchStats* stats) {
-  if (db.tree() == nullptr || query.intervals.empty()) return;
+                    SearchStats* stats, SearchCandidates* candidates) {
+  if (db.tree() == nullptr || query.intervals.empty()) {
+    if (candidates != nullptr) candidates->Clear();
+    return;
+  }
   Prepare(db, s);
-  CollectCandidates(db, query, o, s, stats);
-  OrderByVotes(o, s);
-  AddSketchCandidates(db, query, o, s, stats);
+  if (candidates != nullptr &&
+      SearchCandidatesAccess::Fits(*candidates, db, query, o)) {
+    SearchCandidatesAccess::Restore(*candidates, s, stats);
+  } else {
+    CollectCandidates(db, query, o, s, stats);
+    OrderByVotes(o, s);
+    AddSketchCandidates(db, query, o, s, stats);
+    if (candidates != nullptr) {
+      SearchCandidatesAccess::Save(db, query, o, *s, *stats, candidates);
+    }
+  }
   stats->candidate_motions = static_cast<int>(s->order.size());
   if (!o.match_intervals) {
     RankRegionsByFrames(db, query, o, s, stats);
@@ -911,17 +1008,28 @@ void SearchExhaustive(const Database& db, const MotionView& query,
 void Database::Search(const MotionView& query, const SearchOptions& options,
                       SearchScratch* scratch, SearchStats* stats,
                       std::vector<Hit>* hits) const {
+  Search(query, options, scratch, stats, hits, nullptr);
+}
+
+void Database::Search(const MotionView& query, const SearchOptions& options,
+                      SearchScratch* scratch, SearchStats* stats,
+                      std::vector<Hit>* hits,
+                      SearchCandidates* candidates) const {
   hits->clear();
   SearchScratch local_scratch;
   if (scratch == nullptr) scratch = &local_scratch;
   SearchStats local_stats;
   if (stats == nullptr) stats = &local_stats;
-  if (query.num_frames == 0) return;
+  if (query.num_frames == 0) {
+    if (candidates != nullptr) candidates->Clear();
+    return;
+  }
   scratch->hits.clear();
   if (options.method == SearchMethod::kExhaustive) {
+    if (candidates != nullptr) candidates->Clear();
     SearchExhaustive(*this, query, options, scratch, stats);
   } else {
-    SearchTwoLevel(*this, query, options, scratch, stats);
+    SearchTwoLevel(*this, query, options, scratch, stats, candidates);
   }
   // Hits are final here: source frames, a confidence, the threshold.
   const float spread =

@@ -255,6 +255,17 @@ struct SearchOptions {
   // >= 0, enums in range, exclude_motions ascending ids >= 0, and the
   // matcher's own options.
   bool IsValid(std::string* error) const;
+
+  // True when a two-level search under `other` collects the same candidate
+  // motions and regions as one under these options for the same query
+  // (steps 5-6, the clip sketch route and the short-clip frames): equal
+  // method (two-level), leaves, max_candidates, sketch route (and the frame
+  // warp penalty where the route is the sketch DTW, which reads it),
+  // short-clip ratio and route, exclusions, match mode, clip_max_ratio and
+  // hub_weight. The rest (top_k, the matcher's options, the head,
+  // min_confidence) only decide how the candidates are matched
+  // (SearchCandidates).
+  bool SameCandidates(const SearchOptions& other) const;
 };
 
 // Hit::confidence of an index without a confidence calibration.
@@ -322,6 +333,44 @@ class BoundedTopK {
  private:
   int k_ = 0;
   std::vector<float> heap_;
+};
+
+// The candidate motions of one two-level search (steps 5-6 and the clip
+// sketch route: which motions, in matching order, and the region of each),
+// with what they were collected from, so that a second search of the same
+// query that differs only in how candidates are matched (top_k, the frame
+// warp penalty, the head: SearchOptions::SameCandidates) matches them
+// without collecting them again (Database::Search with candidates; the live
+// clip answer's rescore, docs/design.md "The 10 M live tail"). Filled and
+// read only by Database::Search; Clear() empties it (keeps its storage).
+// The database is recognised by its address and size: a caller that keeps
+// one across a database's destruction clears it first.
+//
+// Thread safety: a value; one thread at a time, as a SearchScratch.
+class SearchCandidates {
+ public:
+  bool valid() const { return valid_; }
+  void Clear() { valid_ = false; }
+  // The candidates, (-votes, motion) in matching order (sketch-route clips
+  // at 0), and each one's region (feature frames, end exclusive).
+  const std::vector<std::pair<float, int>>& order() const { return order_; }
+  const std::vector<std::pair<int, int>>& regions() const { return regions_; }
+
+ private:
+  friend struct SearchCandidatesAccess;  // core/search.cc
+  bool valid_ = false;
+  const void* db_ = nullptr;
+  int db_motions_ = 0;
+  SearchOptions options_;
+  // The query: its frames, intervals, segments and descriptors, compared
+  // exactly (the candidates depend on nothing else of it).
+  int num_frames_ = 0, dims_ = 0;
+  std::vector<float> features_, interval_means_, segment_descriptors_;
+  std::vector<FrameRange> intervals_, segments_;
+  std::vector<std::pair<float, int>> order_;
+  std::vector<std::pair<int, int>> regions_;
+  double short_frames_ = 0;
+  int candidate_segments_ = 0;
 };
 
 // Everything a search allocates, kept between searches of one thread. The

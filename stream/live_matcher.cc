@@ -138,16 +138,18 @@ void LiveMatcher::ChooseStarts(const LiveAnalyzer& a, int longest) {
 }
 
 void LiveMatcher::Search(const Database& db, const AnalyzedMotion& w, int top_k,
-                         MatchMode mode, std::vector<Hit>* hits, Matched* m) {
+                         MatchMode mode, std::vector<Hit>* hits, Matched* m,
+                         SearchCandidates* candidates) {
   search_.top_k = top_k;
   search_.match_mode = mode;
-  db.Search(ViewOf(w), search_, &scratch_, &stats_, hits);
+  db.Search(ViewOf(w), search_, &scratch_, &stats_, hits, candidates);
   ++m->searches;
 }
 
 void LiveMatcher::ClipSearch(const Database& db, const AnalyzedMotion& w,
                              int top_k, float warp_penalty,
-                             std::vector<Hit>* hits, Matched* m) {
+                             std::vector<Hit>* hits, Matched* m,
+                             SearchCandidates* kept) {
   const int candidates = search_.sketch_candidates;
   const float share = search_.sketch_share;
   const float warp = search_.match.frame_warp_penalty;
@@ -156,7 +158,7 @@ void LiveMatcher::ClipSearch(const Database& db, const AnalyzedMotion& w,
     search_.sketch_share = 0;
   }
   search_.match.frame_warp_penalty = warp_penalty;
-  Search(db, w, top_k, MatchMode::kAuto, hits, m);
+  Search(db, w, top_k, MatchMode::kAuto, hits, m, kept);
   search_.match.frame_warp_penalty = warp;
   search_.sketch_candidates = candidates;
   search_.sketch_share = share;
@@ -247,9 +249,15 @@ bool LiveMatcher::ClipAnswer(const LiveAnalyzer& a, const Database& db,
   // windows with their charge (MatchMode::kAuto), at the clip search's
   // own warp penalty (clip_warp_penalty).
   const float warp = search_.match.frame_warp_penalty;
+  const bool rescore = options_.clip_rescore &&
+                       options_.clip_warp_penalty > 0 &&
+                       options_.clip_warp_penalty != warp;
+  // A rescore matches the same candidates (SearchCandidates): kept from
+  // this search, for this window only.
+  clip_candidates_.Clear();
   ClipSearch(db, window, top_k_,
              options_.clip_warp_penalty > 0 ? options_.clip_warp_penalty : warp,
-             &clip_hits_, m);
+             &clip_hits_, m, rescore ? &clip_candidates_ : nullptr);
   last_.clip = LastMatch::kClipLost;
   if (clip_hits_.empty()) return false;
   last_.clip_motion = clip_hits_[0].motion;
@@ -262,8 +270,7 @@ bool LiveMatcher::ClipAnswer(const LiveAnalyzer& a, const Database& db,
   }
   if (clip_hits_[0].score <= options_.clip_ratio * top.score) {
     clip_choice_score_ = clip_hits_[0].score;
-    if (options_.clip_rescore && options_.clip_warp_penalty > 0 &&
-        options_.clip_warp_penalty != warp) {
+    if (rescore) {
       RescoreClipHits(db, window, m);
     }
     last_.published_score = clip_hits_[0].score;
@@ -278,11 +285,14 @@ bool LiveMatcher::ClipAnswer(const LiveAnalyzer& a, const Database& db,
 void LiveMatcher::RescoreClipHits(const Database& db,
                                   const AnalyzedMotion& window, Matched* m) {
   // The clip search again at the search's own warp penalty: the same
-  // candidates (level 2 and the sketches do not read the penalty), its
+  // candidates (the tree and the sketches do not read the penalty, nor the
+  // depth; the clip search's, clip_candidates_, not collected again), its
   // head re-ranked by the corridor at that penalty. Deeper than the
   // published hits, so that a hit the penalty pushes down is still found.
   ClipSearch(db, window, std::max(top_k_, options_.switch_exclusive),
-             search_.match.frame_warp_penalty, &rescore_hits_, m);
+             search_.match.frame_warp_penalty, &rescore_hits_, m,
+             &clip_candidates_);
+  clip_candidates_.Clear();
   // Each published hit takes the same take's hit of that search (its
   // window, distance, score and confidence); one that search did not keep
   // (it scored above its deepest hit) goes, but the top hit stays, at

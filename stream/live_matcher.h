@@ -378,14 +378,17 @@ class LiveMatcher {
   // starts_ = `longest`, then up to max_suffixes - 1 later boundaries.
   void ChooseStarts(const LiveAnalyzer& a, int longest);
   // One search of `w` keeping top_k hits, laid against the database
-  // motions as `mode` says.
+  // motions as `mode` says; `candidates` (may be null) kept or reused as
+  // Database::Search says.
   void Search(const Database& db, const AnalyzedMotion& w, int top_k,
-              MatchMode mode, std::vector<Hit>* hits, Matched* m);
+              MatchMode mode, std::vector<Hit>* hits, Matched* m,
+              SearchCandidates* candidates = nullptr);
   // The clip search (MatchMode::kAuto, whole takes) of `w` at
   // `warp_penalty`, with clip_sketch_candidates in place of the search's
-  // sketch share; search_ is left as it was.
+  // sketch share; search_ is left as it was. `kept` as Search's `candidates`.
   void ClipSearch(const Database& db, const AnalyzedMotion& w, int top_k,
-                  float warp_penalty, std::vector<Hit>* hits, Matched* m);
+                  float warp_penalty, std::vector<Hit>* hits, Matched* m,
+                  SearchCandidates* kept);
   // label_vote: the voted label's best hit to the front.
   void VoteLabel(const Database& db, std::vector<Hit>* hits);
 
@@ -397,6 +400,9 @@ class LiveMatcher {
   std::vector<Hit> clip_hits_, run_hits_, rescore_hits_;
   double clip_choice_score_ = 0;  // a won clip search's top score
   SearchScratch scratch_;
+  // The clip answer's candidates, for its rescore (the same window): valid
+  // only between the two searches.
+  SearchCandidates clip_candidates_;
   SearchStats stats_;
   std::vector<int> boundaries_, starts_;
   AnalyzedMotion suffix_, best_window_, run_window_;

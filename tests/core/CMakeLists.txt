@@ -27,7 +27,7 @@ kinematch_test(core_live_test
 # Clip and window matching and the turn channel on real clips.
 kinematch_test(core_match_test
   SOURCES match_mode_test.cc clip_sketch_test.cc variants_real_test.cc
-          sketch_bound_test.cc
+          sketch_bound_test.cc search_candidates_test.cc
   LIBS kinematch::core kinematch::adapters)
 
 # The live path's heap allocations, counted by a replaced global operator
