@@ -46,7 +46,9 @@
 // one for the clip answer (which matches the search's clip-sketch
 // candidates whole), and one more when it wins (its hits rescored at the
 // search's own warp penalty, clip_rescore: 3.6-3.7 % of the MatchSets in
-// the replays, +0.03-0.04 searches per MatchSet); kAnchored's suffixes keep
+// the replays, +0.03-0.04 searches per MatchSet; it matches the clip
+// search's candidates, SearchCandidates, without collecting them again:
+// ~5 % of a clip search at 10 M frames); kAnchored's suffixes keep
 // switch_exclusive hits, so they abandon fewer candidates; no allocation once
 // the scratch has grown. The published hits are the caller's top_k. The clip
 // answer's search runs on 13-17 % of the MatchSets (its gates,
