@@ -147,8 +147,8 @@ TEST_F(SearchCandidatesTest, ReusedCandidatesGiveTheFreshSearchsHits) {
     SearchCandidates candidates;
     for (size_t w = 0; w < windows.size(); ++w) {
       const MotionView q = ViewOf(windows[w]);
-      const std::string what = std::string(p.name) + " window " +
-                               std::to_string(w);
+      const std::string what =
+          std::string(p.name) + " window " + std::to_string(w);
       SearchStats first_stats, fresh_first_stats;
       std::vector<Hit> first;
       db_->Search(q, p.first, &scratch, &first_stats, &first, &candidates);
@@ -165,8 +165,7 @@ TEST_F(SearchCandidatesTest, ReusedCandidatesGiveTheFreshSearchsHits) {
       ExpectSameHits(second, Fresh(q, p.second, &fresh_stats), what);
       EXPECT_EQ(second_stats.candidate_motions, fresh_stats.candidate_motions)
           << what;
-      EXPECT_EQ(second_stats.candidate_segments,
-                fresh_stats.candidate_segments)
+      EXPECT_EQ(second_stats.candidate_segments, fresh_stats.candidate_segments)
           << what;
       // Not collected again: the sketch route's cells (kSketchFrames per
       // clip sketched) are missing where it ran.
@@ -265,8 +264,8 @@ TEST(SearchOptionsSameCandidates, NamesWhatCollectsCandidates) {
       differs([](SearchOptions& o) { o.match_mode = MatchMode::kClip; }));
   EXPECT_TRUE(differs([](SearchOptions& o) { o.clip_max_ratio = 2; }));
   EXPECT_TRUE(differs([](SearchOptions& o) { o.hub_weight = 0; }));
-  EXPECT_TRUE(differs(
-      [](SearchOptions& o) { o.method = SearchMethod::kExhaustive; }));
+  EXPECT_TRUE(
+      differs([](SearchOptions& o) { o.method = SearchMethod::kExhaustive; }));
   // How they are matched does not.
   SearchOptions o = base;
   o.top_k = 3;
