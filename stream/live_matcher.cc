@@ -67,6 +67,10 @@ bool LiveWindowOptions::IsValid(std::string* error) const {
     }
     return false;
   }
+  if (!FiniteNonNegative(clip_short_seconds, "clip short window", error) ||
+      !FiniteNonNegative(clip_short_ratio, "clip short answer ratio", error)) {
+    return false;
+  }
   if (!FiniteNonNegative(clip_warp_penalty, "clip warp penalty", error) ||
       !IntIn(anchored_run, 0, 2, "anchored run", error) ||
       !IntIn(clip_sketch_candidates, 0, 100000, "clip sketch candidates",
@@ -237,10 +241,18 @@ bool LiveMatcher::ClipAnswer(const LiveAnalyzer& a, const Database& db,
     last_.clip = LastMatch::kClipCovered;
     return false;
   }
-  if (window.seq.num_frames < min_frames) {
+  // From clip_short_seconds, a window under clip_min_seconds is searched
+  // too, at its own ratio.
+  const double fps = a.options().analysis.normalize.fps;
+  const bool short_window = window.seq.num_frames < min_frames;
+  if (short_window &&
+      !(options_.clip_short_seconds < options_.clip_min_seconds &&
+        window.seq.num_frames >= options_.clip_short_seconds * fps)) {
     last_.clip = LastMatch::kClipShort;
     return false;
   }
+  const double ratio =
+      short_window ? options_.clip_short_ratio : options_.clip_ratio;
   // Is the motion complete? The same window against whole takes: those
   // no longer than the search's clip_max_ratio x the window matched
   // whole (the clip-sketch candidates among them), longer ones as
@@ -260,8 +272,11 @@ bool LiveMatcher::ClipAnswer(const LiveAnalyzer& a, const Database& db,
     state->clip_skip = static_cast<int>(
         std::min(4.0, std::floor((r - 1) / options_.clip_backoff)));
   }
-  if (clip_hits_[0].score <= options_.clip_ratio * top.score) {
-    clip_choice_score_ = clip_hits_[0].score;
+  if (clip_hits_[0].score <= ratio * top.score) {
+    // The switch test reads the lower of the two searches' scores: a win
+    // at a ratio over 1 (clip_short_ratio) does not make the anchored
+    // window look worse than its window search found it.
+    clip_choice_score_ = std::min(clip_hits_[0].score, top.score);
     if (options_.clip_rescore && options_.clip_warp_penalty > 0 &&
         options_.clip_warp_penalty != warp) {
       RescoreClipHits(db, window, m);

@@ -168,6 +168,25 @@ struct LiveWindowOptions {
   float clip_cover = 0.5f;
   float clip_min_seconds = 1.5f;
   float clip_backoff = 1.0f;
+  // Shorter windows, from clip_short_seconds up to clip_min_seconds (the
+  // other gates as above), run the clip search too, and its answer wins
+  // there when its top hit scores at most clip_short_ratio x the window
+  // search's. A window that short fits a part of many longer takes: a
+  // raise-up of 1-1.5 s lies closer to the raise at a wave take's start
+  // (14-23 % of it) than to any whole raise-up take, by a few per cent to
+  // 1.3x at the clip search's penalty, and window matching names it wave
+  // to its end; the whole raise-up takes are the clip search's top.
+  // When such a win (ratio > 1) sets the anchored window's score for the
+  // switch test, the test reads the window search's, the lower (a clip
+  // answer won at ratio <= 1 gives its own, as before). 0.9 s and 1.5
+  // (1.5 s, i.e. off, before): replays, seeds 1-5, end-of-clip 0.800 /
+  // 0.850 / 0.787 / 0.787 / 0.738 -> 0.800 / 0.875 / 0.812 / 0.800 /
+  // 0.762, events precision +0.02-0.03 on four seeds, single clips +3
+  // over the five seeds (seed 5 one lower), 2.34-2.48 -> 2.49-2.62
+  // searches per MatchSet (docs/design.md "The clip answer on short
+  // windows"). clip_short_seconds >= clip_min_seconds: off.
+  float clip_short_seconds = 0.9f;
+  float clip_short_ratio = 1.5f;
   // The clip search's frame_warp_penalty (SearchOptions::match; the
   // corridor's non-diagonal step and auto's window charge), in place of the
   // search's own (the live preset's 0.2); 0: the search's. A whole take

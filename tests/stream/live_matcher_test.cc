@@ -620,30 +620,38 @@ TEST(LiveMatcher, AnchoredRunPublishesTheWholeRunPastTheWindow) {
 
 // The clip answer's gates: the clip search runs only when the window
 // search's top hit covers less than clip_cover of its take, the window is
-// at least clip_min_seconds long and no earlier loss by r x skips this
-// MatchSet (floor((r - 1) / clip_backoff) MatchSets, at most 4). The oracle
-// replays the rule from both Database::Search calls of the published window
-// and its own skip count, at the defaults (0.5, 1.5 s, 1) and at settings
-// that make each gate fire on these short clips; one window per MatchSet,
-// so the anchor stays at the clip's start.
+// at least clip_min_seconds long (or clip_short_seconds, where it wins at
+// clip_short_ratio instead of clip_ratio) and no earlier loss by r x skips
+// this MatchSet (floor((r - 1) / clip_backoff) MatchSets, at most 4). The
+// oracle replays the rule from both Database::Search calls of the
+// published window and its own skip count, at the defaults (0.5, 1.5 s, 1;
+// short windows from 0.9 s at 1.5) and at settings that make each gate
+// fire on these short clips; one window per MatchSet, so the anchor stays
+// at the clip's start.
 TEST(LiveMatcher, ClipAnswerGatesSkipCoveredShortAndFarBehindWindows) {
   const LiveWindowOptions defaults;
   ASSERT_EQ(defaults.clip_ratio, 1.0f);
   ASSERT_EQ(defaults.clip_cover, 0.5f);
   ASSERT_EQ(defaults.clip_min_seconds, 1.5f);
   ASSERT_EQ(defaults.clip_backoff, 1.0f);
+  ASSERT_EQ(defaults.clip_short_seconds, 0.9f);
+  ASSERT_EQ(defaults.clip_short_ratio, 1.5f);
   struct Gates {
-    float cover, min_seconds, backoff;
+    float cover, min_seconds, backoff, short_seconds, short_ratio;
   };
   const Database& db = Library();
-  for (const Gates g : {Gates{0.5f, 1.5f, 1.0f}, Gates{2.0f, 1.0f, 0.25f},
-                        Gates{0.9f, 1.0f, 0.0f}}) {
+  for (const Gates g :
+       {Gates{0.5f, 1.5f, 1.0f, 0.9f, 1.5f}, Gates{2.0f, 1.0f, 0.25f, 1.0f, 1},
+        Gates{0.9f, 1.0f, 0.0f, 0.75f, 3.0f}}) {
     LiveWindowOptions wo;
     wo.max_suffixes = 1;
     wo.clip_cover = g.cover;
     wo.clip_min_seconds = g.min_seconds;
     wo.clip_backoff = g.backoff;
+    wo.clip_short_seconds = g.short_seconds;
+    wo.clip_short_ratio = g.short_ratio;
     int ran = 0, covered = 0, short_windows = 0, backed_off = 0;
+    int short_ran = 0, short_won = 0;
     for (const char* name :
          {kKick, kSquat, kDeposit, "3/HDM_bd_grabHighR_001_120.amc",
           "11/HDM_bd_throwBasketball_001_120.amc"}) {
@@ -676,12 +684,17 @@ TEST(LiveMatcher, ClipAnswerGatesSkipCoveredShortAndFarBehindWindows) {
         } else if (top.end_frame - top.start_frame >=
                    g.cover * db.info(top.motion).source_frames) {
           ++covered;
-        } else if (window.seq.num_frames < g.min_seconds * 30) {
+        } else if (window.seq.num_frames < g.min_seconds * 30 &&
+                   !(g.short_seconds < g.min_seconds &&
+                     window.seq.num_frames >= g.short_seconds * 30)) {
           ++short_windows;
         } else {
           run = true;
           ++ran;
         }
+        const bool short_run =
+            run && window.seq.num_frames < g.min_seconds * 30;
+        short_ran += short_run;
         const std::vector<Hit>* want = &win;
         if (run) {
           SearchOptions whole = search;
@@ -694,7 +707,9 @@ TEST(LiveMatcher, ClipAnswerGatesSkipCoveredShortAndFarBehindWindows) {
             skip = static_cast<int>(
                 std::min(4.0, std::floor((r - 1) / g.backoff)));
           }
-          if (clip[0].score <= top.score) want = &clip;
+          const float ratio = short_run ? g.short_ratio : 1.0f;
+          if (clip[0].score <= ratio * top.score) want = &clip;
+          short_won += short_run && want == &clip;
         }
         // A won clip answer costs one more search: its hits rescored at
         // the window's penalty (their scores:
@@ -723,13 +738,26 @@ TEST(LiveMatcher, ClipAnswerGatesSkipCoveredShortAndFarBehindWindows) {
     } else {
       EXPECT_GT(short_windows, 0);
       EXPECT_GT(covered, 0);
+      EXPECT_GT(short_won, 0) << "a short window's clip answer at 3x";
+    }
+    if (g.short_seconds < g.min_seconds) {
+      EXPECT_GT(short_ran, 0);
     }
     std::printf(
-        "gates %.1f / %.1f s / %.2f: %d clip searches, %d covered, "
-        "%d short, %d backed off\n",
-        g.cover, g.min_seconds, g.backoff, ran, covered, short_windows,
-        backed_off);
+        "gates %.1f / %.1f s / %.2f, short from %.2f s at %.1f: %d clip "
+        "searches (%d short, %d won), %d covered, %d short, %d backed off\n",
+        g.cover, g.min_seconds, g.backoff, g.short_seconds, g.short_ratio, ran,
+        short_ran, short_won, covered, short_windows, backed_off);
   }
+  std::string error;
+  LiveWindowOptions bad;
+  bad.clip_short_ratio = -1;
+  EXPECT_FALSE(bad.IsValid(&error));
+  EXPECT_NE(error.find("clip short answer ratio"), std::string::npos) << error;
+  bad = LiveWindowOptions();
+  bad.clip_short_seconds = std::nanf("");
+  EXPECT_FALSE(bad.IsValid(&error));
+  EXPECT_NE(error.find("clip short window"), std::string::npos) << error;
 }
 
 // label_vote k: the published top hit names the label most frequent among

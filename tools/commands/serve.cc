@@ -70,6 +70,13 @@ void RegisterClipAnswerFlags(Flags* flags_ptr, LiveWindowOptions* w) {
                  "hit covers less than this share of its take (> 1: always)");
   flags.AddFloat("clip-min-window", &w->clip_min_seconds,
                  "clip answer: only for windows at least this long, s");
+  flags.AddFloat("clip-short-window", &w->clip_short_seconds,
+                 "clip answer: windows from this long up to --clip-min-window "
+                 "are searched too, at --clip-short-answer (>= "
+                 "--clip-min-window: off), s");
+  flags.AddFloat("clip-short-answer", &w->clip_short_ratio,
+                 "clip answer: on those shorter windows it wins when its best "
+                 "scores at most this x the window match's");
   flags.AddFloat("clip-backoff", &w->clip_backoff,
                  "clip answer: a clip search losing by r x skips the next "
                  "floor((r - 1) / this) MatchSets' (at most 4; 0: none)");

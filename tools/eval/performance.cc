@@ -508,6 +508,8 @@ std::string ParseReplayFlags(const std::vector<std::string>& extra,
   flags.AddFloat("clip-cover", &o.window.clip_cover, "");
   flags.AddFloat("clip-min-window", &o.window.clip_min_seconds, "");
   flags.AddFloat("clip-backoff", &o.window.clip_backoff, "");
+  flags.AddFloat("clip-short-window", &o.window.clip_short_seconds, "");
+  flags.AddFloat("clip-short-answer", &o.window.clip_short_ratio, "");
   flags.AddInt("clip-candidates", &o.window.clip_sketch_candidates, "");
   flags.AddFloat("clip-warp", &o.window.clip_warp_penalty, "");
   bool no_rescore = false;
