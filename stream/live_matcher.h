@@ -49,8 +49,9 @@
 // the replays, +0.03-0.04 searches per MatchSet); kAnchored's suffixes keep
 // switch_exclusive hits, so they abandon fewer candidates; no allocation once
 // the scratch has grown. The published hits are the caller's top_k. The clip
-// answer's search runs on 13-17 % of the MatchSets (its gates,
-// LiveWindowOptions::clip_cover).
+// answer's search ran on 13-17 % of the MatchSets at ae0d166 (its gates,
+// LiveWindowOptions::clip_cover); the short windows' clip answer
+// (clip_short_seconds) adds 0.13-0.15 searches per MatchSet.
 //
 // Thread safety: a LiveMatcher is one thread's scratch (a service worker
 // keeps one); Match() reads the analyser and the database only.

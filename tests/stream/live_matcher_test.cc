@@ -760,6 +760,75 @@ TEST(LiveMatcher, ClipAnswerGatesSkipCoveredShortAndFarBehindWindows) {
   EXPECT_NE(error.find("clip short window"), std::string::npos) << error;
 }
 
+// A clip answer won on a short window (clip_short_seconds up to
+// clip_min_seconds) may score above the window search's (clip_short_ratio
+// 1.5); the switch test then reads the lower of the two. The oracle: both
+// Database::Search calls of the anchored window (the live preset, and
+// whole takes at clip_warp_penalty with clip_sketch_candidates) at every
+// MatchSet whose clip answer won, against the anchored score every suffix
+// of that MatchSet was tested with (the trace searches them all).
+TEST(LiveMatcher, ClipAnswerOnAShortWindowLeavesTheSwitchTestTheLowerScore) {
+  const Database& db = Library();
+  const LiveWindowOptions wo;
+  int checked = 0, above = 0;
+  for (const char* name :
+       {kKick, kSquat, kDeposit, "3/HDM_bd_grabHighR_001_120.amc",
+        "11/HDM_bd_throwBasketball_001_120.amc"}) {
+    const BodyMotion body = Body(name);
+    LiveAnalyzerOptions ao;
+    ao.analysis = db.options();
+    LiveAnalyzer live(ao, body.fps);
+    LiveMatcher matcher(wo, kMinWindow);
+    std::vector<SwitchTrial> trace;
+    matcher.set_trace(&trace, /*all=*/true);
+    LiveMatchState state;
+    AnalyzedMotion window;
+    std::vector<Hit> hits, win, clip;
+    const SearchOptions search = SearchOptions::Live();
+    SearchOptions whole = search;
+    whole.match_mode = MatchMode::kAuto;
+    whole.match.frame_warp_penalty = wo.clip_warp_penalty;
+    if (whole.sketch_candidates > 0) {
+      whole.sketch_candidates = wo.clip_sketch_candidates;
+      whole.sketch_share = 0;
+    }
+    for (int f = 0; f < body.num_frames; ++f) {
+      live.AddFrame(body.positions.data() +
+                    static_cast<size_t>(f) * kBodyJointCount * 3);
+      if ((f + 1) % kEvery != 0 || !live.BuildWindow(&window, kMinWindow)) {
+        continue;
+      }
+      trace.clear();
+      matcher.Match(live, db, search, &state, &window, &hits);
+      const LastMatch& last = matcher.last();
+      if (last.clip != LastMatch::kClipWon ||
+          last.route != LastMatch::kWindow || trace.empty()) {
+        continue;
+      }
+      db.Search(ViewOf(window), search, nullptr, nullptr, &win);
+      db.Search(ViewOf(window), whole, nullptr, nullptr, &clip);
+      ASSERT_FALSE(win.empty());
+      ASSERT_FALSE(clip.empty());
+      const bool short_window =
+          window.seq.num_frames < wo.clip_min_seconds * 30;
+      EXPECT_LE(
+          clip[0].score,
+          (short_window ? wo.clip_short_ratio : wo.clip_ratio) * win[0].score)
+          << name << " frame " << f;
+      const double lower = std::min(win[0].score, clip[0].score);
+      above += clip[0].score > win[0].score;
+      for (const SwitchTrial& t : trace) {
+        EXPECT_EQ(t.anchored_distance, lower) << name << " frame " << f;
+      }
+      ++checked;
+    }
+  }
+  EXPECT_GT(checked, 0);
+  EXPECT_GT(above, 0) << "no short-window win above the window search's";
+  std::printf("%d won clip answers with suffixes, %d above the window's\n",
+              checked, above);
+}
+
 // label_vote k: the published top hit names the label most frequent among
 // the window's first k hits (ties: the label ranked first), counted here
 // from the window's own search; the other hits keep their order.
