@@ -158,34 +158,38 @@ struct LiveWindowOptions {
   //     covering most of its take gets the same answer as a clip); > 1:
   //     whatever the cover;
   //   - the window is at least clip_min_seconds long (shorter windows'
-  //     clip searches won in 10 of 768 MatchSets, seed 1);
+  //     clip searches won in 10 of 768 MatchSets, seed 1, at ratio 1), or
+  //     at least clip_short_seconds, at its own ratio (below);
   //   - the session's previous clip search did not lose by far: one whose
   //     top hit scored r x the window search's (r > 1) skips the next
   //     min(4, floor((r - 1) / clip_backoff)) MatchSets' clip searches
   //     (an anchor move ends the skip); 0: no skip.
-  // Defaults 0.5 / 1.5 s / 1: 0.79 -> 0.13-0.17 clip searches per MatchSet,
+  // Defaults 0.5 / 1.5 s / 1 (2 s since the short windows' ratio below):
+  // 0.79 -> 0.13-0.17 clip searches per MatchSet,
   // search time per MatchSet p50 1.07-1.13x the windows' alone against
   // 1.9-2.1x ungated, the same end-of-clip as ungated over six replays.
   float clip_cover = 0.5f;
-  float clip_min_seconds = 1.5f;
+  float clip_min_seconds = 2.0f;
   float clip_backoff = 1.0f;
   // Shorter windows, from clip_short_seconds up to clip_min_seconds (the
   // other gates as above), run the clip search too, and its answer wins
   // there when its top hit scores at most clip_short_ratio x the window
   // search's. A window that short fits a part of many longer takes: a
-  // raise-up of 1-1.5 s lies closer to the raise at a wave take's start
+  // raise-up of 1-1.7 s lies closer to the raise at a wave take's start
   // (14-23 % of it) than to any whole raise-up take, by a few per cent to
   // 1.3x at the clip search's penalty, and window matching names it wave
   // to its end; the whole raise-up takes are the clip search's top.
   // When such a win (ratio > 1) sets the anchored window's score for the
   // switch test, the test reads the window search's, the lower (a clip
-  // answer won at ratio <= 1 gives its own, as before). 0.9 s and 1.5
-  // (1.5 s, i.e. off, before): replays, seeds 1-5, end-of-clip 0.800 /
-  // 0.850 / 0.787 / 0.787 / 0.738 -> 0.800 / 0.875 / 0.812 / 0.800 /
-  // 0.762, events precision +0.02-0.03 on four seeds, single clips +3
-  // over the five seeds (seed 5 one lower), 2.34-2.48 -> 2.49-2.62
-  // searches per MatchSet (docs/design.md "The clip answer on short
-  // windows"). clip_short_seconds >= clip_min_seconds: off.
+  // answer won at ratio <= 1 gives its own, as before). 0.9 s, 1.5, with
+  // clip_min_seconds 2 s (before: no short windows, clip_min_seconds
+  // 1.5 s): replays, seeds 1-5, end-of-clip 0.800 / 0.850 / 0.787 / 0.787
+  // / 0.738 -> 0.812 / 0.875 / 0.812 / 0.800 / 0.762, single clips no
+  // lower on any seed (+1 / +2 / +1 / +1 / 0 clips), events precision
+  // +0.02-0.05 on four seeds but recall 3 clips lower on seeds 2 and 4,
+  // 2.34-2.48 -> 2.52-2.63 searches per MatchSet (docs/design.md "The clip
+  // answer on short windows"). clip_short_seconds >= clip_min_seconds:
+  // off (with clip_min_seconds 1.5: ae0d166's answers).
   float clip_short_seconds = 0.9f;
   float clip_short_ratio = 1.5f;
   // The clip search's frame_warp_penalty (SearchOptions::match; the

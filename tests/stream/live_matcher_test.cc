@@ -624,7 +624,7 @@ TEST(LiveMatcher, AnchoredRunPublishesTheWholeRunPastTheWindow) {
 // clip_short_ratio instead of clip_ratio) and no earlier loss by r x skips
 // this MatchSet (floor((r - 1) / clip_backoff) MatchSets, at most 4). The
 // oracle replays the rule from both Database::Search calls of the
-// published window and its own skip count, at the defaults (0.5, 1.5 s, 1;
+// published window and its own skip count, at the defaults (0.5, 2 s, 1;
 // short windows from 0.9 s at 1.5) and at settings that make each gate
 // fire on these short clips; one window per MatchSet, so the anchor stays
 // at the clip's start.
@@ -632,7 +632,7 @@ TEST(LiveMatcher, ClipAnswerGatesSkipCoveredShortAndFarBehindWindows) {
   const LiveWindowOptions defaults;
   ASSERT_EQ(defaults.clip_ratio, 1.0f);
   ASSERT_EQ(defaults.clip_cover, 0.5f);
-  ASSERT_EQ(defaults.clip_min_seconds, 1.5f);
+  ASSERT_EQ(defaults.clip_min_seconds, 2.0f);
   ASSERT_EQ(defaults.clip_backoff, 1.0f);
   ASSERT_EQ(defaults.clip_short_seconds, 0.9f);
   ASSERT_EQ(defaults.clip_short_ratio, 1.5f);
@@ -641,7 +641,7 @@ TEST(LiveMatcher, ClipAnswerGatesSkipCoveredShortAndFarBehindWindows) {
   };
   const Database& db = Library();
   for (const Gates g :
-       {Gates{0.5f, 1.5f, 1.0f, 0.9f, 1.5f}, Gates{2.0f, 1.0f, 0.25f, 1.0f, 1},
+       {Gates{0.5f, 2.0f, 1.0f, 0.9f, 1.5f}, Gates{2.0f, 1.0f, 0.25f, 1.0f, 1},
         Gates{0.9f, 1.0f, 0.0f, 0.75f, 3.0f}}) {
     LiveWindowOptions wo;
     wo.max_suffixes = 1;

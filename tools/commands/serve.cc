@@ -69,7 +69,8 @@ void RegisterClipAnswerFlags(Flags* flags_ptr, LiveWindowOptions* w) {
                  "clip answer: search whole takes only when the window's top "
                  "hit covers less than this share of its take (> 1: always)");
   flags.AddFloat("clip-min-window", &w->clip_min_seconds,
-                 "clip answer: only for windows at least this long, s");
+                 "clip answer: at --clip-answer for windows at least this "
+                 "long (shorter: --clip-short-window), s");
   flags.AddFloat("clip-short-window", &w->clip_short_seconds,
                  "clip answer: windows from this long up to --clip-min-window "
                  "are searched too, at --clip-short-answer (>= "
