@@ -637,30 +637,38 @@ TEST(LiveMatcher, AnchoredRunPublishesTheWholeRunPastTheWindow) {
 
 // The clip answer's gates: the clip search runs only when the window
 // search's top hit covers less than clip_cover of its take, the window is
-// at least clip_min_seconds long and no earlier loss by r x skips this
-// MatchSet (floor((r - 1) / clip_backoff) MatchSets, at most 4). The oracle
-// replays the rule from both Database::Search calls of the published window
-// and its own skip count, at the defaults (0.5, 1.5 s, 1) and at settings
-// that make each gate fire on these short clips; one window per MatchSet,
-// so the anchor stays at the clip's start.
+// at least clip_min_seconds long (or clip_short_seconds, where it wins at
+// clip_short_ratio instead of clip_ratio) and no earlier loss by r x skips
+// this MatchSet (floor((r - 1) / clip_backoff) MatchSets, at most 4). The
+// oracle replays the rule from both Database::Search calls of the
+// published window and its own skip count, at the defaults (0.5, 2 s, 1;
+// short windows from 0.9 s at 1.5) and at settings that make each gate
+// fire on these short clips; one window per MatchSet, so the anchor stays
+// at the clip's start.
 TEST(LiveMatcher, ClipAnswerGatesSkipCoveredShortAndFarBehindWindows) {
   const LiveWindowOptions defaults;
   ASSERT_EQ(defaults.clip_ratio, 1.0f);
   ASSERT_EQ(defaults.clip_cover, 0.5f);
-  ASSERT_EQ(defaults.clip_min_seconds, 1.5f);
+  ASSERT_EQ(defaults.clip_min_seconds, 2.0f);
   ASSERT_EQ(defaults.clip_backoff, 1.0f);
+  ASSERT_EQ(defaults.clip_short_seconds, 0.9f);
+  ASSERT_EQ(defaults.clip_short_ratio, 1.5f);
   struct Gates {
-    float cover, min_seconds, backoff;
+    float cover, min_seconds, backoff, short_seconds, short_ratio;
   };
   const Database& db = Library();
-  for (const Gates g : {Gates{0.5f, 1.5f, 1.0f}, Gates{2.0f, 1.0f, 0.25f},
-                        Gates{0.9f, 1.0f, 0.0f}}) {
+  for (const Gates g :
+       {Gates{0.5f, 2.0f, 1.0f, 0.9f, 1.5f}, Gates{2.0f, 1.0f, 0.25f, 1.0f, 1},
+        Gates{0.9f, 1.0f, 0.0f, 0.75f, 3.0f}}) {
     LiveWindowOptions wo;
     wo.max_suffixes = 1;
     wo.clip_cover = g.cover;
     wo.clip_min_seconds = g.min_seconds;
     wo.clip_backoff = g.backoff;
+    wo.clip_short_seconds = g.short_seconds;
+    wo.clip_short_ratio = g.short_ratio;
     int ran = 0, covered = 0, short_windows = 0, backed_off = 0;
+    int short_ran = 0, short_won = 0;
     for (const char* name :
          {kKick, kSquat, kDeposit, "3/HDM_bd_grabHighR_001_120.amc",
           "11/HDM_bd_throwBasketball_001_120.amc"}) {
@@ -693,12 +701,17 @@ TEST(LiveMatcher, ClipAnswerGatesSkipCoveredShortAndFarBehindWindows) {
         } else if (top.end_frame - top.start_frame >=
                    g.cover * db.info(top.motion).source_frames) {
           ++covered;
-        } else if (window.seq.num_frames < g.min_seconds * 30) {
+        } else if (window.seq.num_frames < g.min_seconds * 30 &&
+                   !(g.short_seconds < g.min_seconds &&
+                     window.seq.num_frames >= g.short_seconds * 30)) {
           ++short_windows;
         } else {
           run = true;
           ++ran;
         }
+        const bool short_run =
+            run && window.seq.num_frames < g.min_seconds * 30;
+        short_ran += short_run;
         const std::vector<Hit>* want = &win;
         if (run) {
           SearchOptions whole = search;
@@ -711,7 +724,9 @@ TEST(LiveMatcher, ClipAnswerGatesSkipCoveredShortAndFarBehindWindows) {
             skip = static_cast<int>(
                 std::min(4.0, std::floor((r - 1) / g.backoff)));
           }
-          if (clip[0].score <= top.score) want = &clip;
+          const float ratio = short_run ? g.short_ratio : 1.0f;
+          if (clip[0].score <= ratio * top.score) want = &clip;
+          short_won += short_run && want == &clip;
         }
         // A won clip answer costs one more search: its hits rescored at
         // the window's penalty (their scores:
@@ -740,13 +755,95 @@ TEST(LiveMatcher, ClipAnswerGatesSkipCoveredShortAndFarBehindWindows) {
     } else {
       EXPECT_GT(short_windows, 0);
       EXPECT_GT(covered, 0);
+      EXPECT_GT(short_won, 0) << "a short window's clip answer at 3x";
+    }
+    if (g.short_seconds < g.min_seconds) {
+      EXPECT_GT(short_ran, 0);
     }
     std::printf(
-        "gates %.1f / %.1f s / %.2f: %d clip searches, %d covered, "
-        "%d short, %d backed off\n",
-        g.cover, g.min_seconds, g.backoff, ran, covered, short_windows,
-        backed_off);
+        "gates %.1f / %.1f s / %.2f, short from %.2f s at %.1f: %d clip "
+        "searches (%d short, %d won), %d covered, %d short, %d backed off\n",
+        g.cover, g.min_seconds, g.backoff, g.short_seconds, g.short_ratio, ran,
+        short_ran, short_won, covered, short_windows, backed_off);
   }
+  std::string error;
+  LiveWindowOptions bad;
+  bad.clip_short_ratio = -1;
+  EXPECT_FALSE(bad.IsValid(&error));
+  EXPECT_NE(error.find("clip short answer ratio"), std::string::npos) << error;
+  bad = LiveWindowOptions();
+  bad.clip_short_seconds = std::nanf("");
+  EXPECT_FALSE(bad.IsValid(&error));
+  EXPECT_NE(error.find("clip short window"), std::string::npos) << error;
+}
+
+// A clip answer won on a short window (clip_short_seconds up to
+// clip_min_seconds) may score above the window search's (clip_short_ratio
+// 1.5); the switch test then reads the lower of the two. The oracle: both
+// Database::Search calls of the anchored window (the live preset, and
+// whole takes at clip_warp_penalty with clip_sketch_candidates) at every
+// MatchSet whose clip answer won, against the anchored score every suffix
+// of that MatchSet was tested with (the trace searches them all).
+TEST(LiveMatcher, ClipAnswerOnAShortWindowLeavesTheSwitchTestTheLowerScore) {
+  const Database& db = Library();
+  const LiveWindowOptions wo;
+  int checked = 0, above = 0;
+  for (const char* name :
+       {kKick, kSquat, kDeposit, "3/HDM_bd_grabHighR_001_120.amc",
+        "11/HDM_bd_throwBasketball_001_120.amc"}) {
+    const BodyMotion body = Body(name);
+    LiveAnalyzerOptions ao;
+    ao.analysis = db.options();
+    LiveAnalyzer live(ao, body.fps);
+    LiveMatcher matcher(wo, kMinWindow);
+    std::vector<SwitchTrial> trace;
+    matcher.set_trace(&trace, /*all=*/true);
+    LiveMatchState state;
+    AnalyzedMotion window;
+    std::vector<Hit> hits, win, clip;
+    const SearchOptions search = SearchOptions::Live();
+    SearchOptions whole = search;
+    whole.match_mode = MatchMode::kAuto;
+    whole.match.frame_warp_penalty = wo.clip_warp_penalty;
+    if (whole.sketch_candidates > 0) {
+      whole.sketch_candidates = wo.clip_sketch_candidates;
+      whole.sketch_share = 0;
+    }
+    for (int f = 0; f < body.num_frames; ++f) {
+      live.AddFrame(body.positions.data() +
+                    static_cast<size_t>(f) * kBodyJointCount * 3);
+      if ((f + 1) % kEvery != 0 || !live.BuildWindow(&window, kMinWindow)) {
+        continue;
+      }
+      trace.clear();
+      matcher.Match(live, db, search, &state, &window, &hits);
+      const LastMatch& last = matcher.last();
+      if (last.clip != LastMatch::kClipWon ||
+          last.route != LastMatch::kWindow || trace.empty()) {
+        continue;
+      }
+      db.Search(ViewOf(window), search, nullptr, nullptr, &win);
+      db.Search(ViewOf(window), whole, nullptr, nullptr, &clip);
+      ASSERT_FALSE(win.empty());
+      ASSERT_FALSE(clip.empty());
+      const bool short_window =
+          window.seq.num_frames < wo.clip_min_seconds * 30;
+      EXPECT_LE(
+          clip[0].score,
+          (short_window ? wo.clip_short_ratio : wo.clip_ratio) * win[0].score)
+          << name << " frame " << f;
+      const double lower = std::min(win[0].score, clip[0].score);
+      above += clip[0].score > win[0].score;
+      for (const SwitchTrial& t : trace) {
+        EXPECT_EQ(t.anchored_distance, lower) << name << " frame " << f;
+      }
+      ++checked;
+    }
+  }
+  EXPECT_GT(checked, 0);
+  EXPECT_GT(above, 0) << "no short-window win above the window search's";
+  std::printf("%d won clip answers with suffixes, %d above the window's\n",
+              checked, above);
 }
 
 // label_vote k: the published top hit names the label most frequent among
