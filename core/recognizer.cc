@@ -4,11 +4,17 @@
 #include <algorithm>
 #include <cmath>
 
+#include "core/database.h"
+
 namespace kinematch {
 
 bool RecognizerOptions::IsValid(std::string* error) const {
   if (!(min_confidence >= 0 && min_confidence <= 1)) {
     if (error) *error = "recognition confidence must be in [0, 1]";
+    return false;
+  }
+  if (agree_hits < 1 || agree_hits > 1000) {
+    if (error) *error = "recognition agree hits must be in [1, 1000]";
     return false;
   }
   if (!(min_spread >= 0)) {
@@ -40,11 +46,13 @@ void Recognizer::End(std::vector<Recognition>* out) {
 }
 
 void Recognizer::Observe(std::string_view label, std::string_view motion,
-                         float confidence, float spread, uint64_t seq,
-                         uint64_t window_first_seq,
+                         float confidence, Agreement agreement, float spread,
+                         uint64_t seq, uint64_t window_first_seq,
                          std::vector<Recognition>* out) {
+  const bool agrees =
+      agreement.leading >= std::min(options_.agree_hits, agreement.could);
   const bool votes = !label.empty() && confidence >= options_.min_confidence &&
-                     spread >= options_.min_spread;
+                     agrees && spread >= options_.min_spread;
   // After this answer, the latest vote is its own.
   struct RecordVote {
     Recognizer* r;
@@ -123,5 +131,14 @@ uint64_t Recognizer::RunStart(std::string_view label,
 }
 
 void Recognizer::Finish(std::vector<Recognition>* out) { End(out); }
+
+std::unordered_map<std::string, int> LabelCounts(const Database& db) {
+  std::unordered_map<std::string, int> counts;
+  for (int i = 0; i < db.num_motions(); ++i) {
+    const std::string& label = db.info(i).label;
+    if (!label.empty()) ++counts[label];
+  }
+  return counts;
+}
 
 }  // namespace kinematch

@@ -4,10 +4,14 @@
 // wants "what is the performer doing" needs a stable answer instead. The
 // Recognizer turns each MatchSet's top hit into events:
 //   - a vote is the top hit's label when its confidence is at least
-//     min_confidence and the window moves (its QuerySpread, core/confidence.h,
-//     at least min_spread); else no vote: "nothing close" names nothing, and
-//     a performer standing still (whose frozen pose lies at distance ~0 from
-//     the still start of many clips) is not performing any of them;
+//     min_confidence, its first agree_hits hits all name that label (or
+//     all of them, or all the index's motions of the label, if fewer: the
+//     Agreement the caller passes) and the window moves (its QuerySpread,
+//     core/confidence.h, at least min_spread); else no vote: "nothing close"
+//     names nothing, an answer whose runner-up names another label is not sure
+//     of either (its top is right about half as often), and a performer
+//     standing still (whose frozen pose lies at distance ~0 from the still
+//     start of many clips) is not performing any of them;
 //   - a label STARTS when it has been the vote of `confirm` consecutive
 //     answers; the event's first_seq is where the recognised motion began:
 //     the window start of the first of them, unless that window reaches
@@ -30,17 +34,29 @@
 #ifndef KINEMATCH_CORE_RECOGNIZER_H_
 #define KINEMATCH_CORE_RECOGNIZER_H_
 
+#include <algorithm>
 #include <cstdint>
 #include <string>
 #include <string_view>
+#include <unordered_map>
 #include <vector>
 
 namespace kinematch {
 
+class Database;
+
 struct RecognizerOptions {
   // Top-hit confidence a vote needs, in [0, 1] (hits of an index without a
-  // calibration have confidence -1 and never vote unless this is 0).
-  float min_confidence = 0.5f;
+  // calibration have confidence -1 and never vote unless this is 0). 0.2
+  // with agree_hits 2 (0.5 with 1 before): docs/design.md
+  // "Recognition events".
+  float min_confidence = 0.2f;
+  // How many hits from the top must name the top hit's label for a vote
+  // (capped by the hits there are and the index's motions of that label,
+  // Agreement), >= 1 (1: the top alone). 2: in the performance replays a
+  // top whose runner-up names another label is right 35 % of the time
+  // against 68 % otherwise.
+  int agree_hits = 2;
   // The window's spread a vote needs (squared feature units per frame; 0
   // for a frozen pose, >= 0.0136 for the 0.5 s windows of the real clips
   // in tests/stream/live_matcher_test.cc, ~0.1 for whole clips).
@@ -74,13 +90,46 @@ class Recognizer {
   // REQUIRES: options.IsValid().
   explicit Recognizer(const RecognizerOptions& options = RecognizerOptions());
 
+  // How far an answer's hits agree with its top: `leading` hits from the
+  // top name its label, one after another, of the `could` that could (the
+  // hits there are, or the index's motions of that label if fewer).
+  struct Agreement {
+    int leading = 1;
+    int could = 1;
+  };
+  // The Agreement of `hits` (best first), label(hit) naming each, with
+  // `possible` motions of the top's label in the index (LabelCounts(); <=
+  // 0: unknown). {1, 1} when there are none.
+  template <typename Hits, typename LabelOf>
+  static Agreement AgreementOf(const Hits& hits, LabelOf label,
+                               int possible = 0) {
+    Agreement a;
+    if (hits.empty()) return a;
+    const auto& top = label(hits[0]);
+    size_t leading = 1;
+    while (leading < hits.size() && label(hits[leading]) == top) ++leading;
+    size_t could = hits.size();
+    if (possible > 0) could = std::min(could, static_cast<size_t>(possible));
+    a.leading = static_cast<int>(leading);
+    a.could = static_cast<int>(std::max<size_t>(1, could));
+    return a;
+  }
+
   // One answer: its top hit's label, motion and confidence (label empty
-  // when the answer has no hit), its window's spread, the answer's newest
-  // seq and its window's first seq. Appends the events it causes to *out
-  // (not cleared).
+  // when the answer has no hit), how its other hits agree (AgreementOf),
+  // its window's spread, the answer's newest seq and its window's first
+  // seq. Appends the events it causes to *out (not cleared).
+  void Observe(std::string_view label, std::string_view motion,
+               float confidence, Agreement agreement, float spread,
+               uint64_t seq, uint64_t window_first_seq,
+               std::vector<Recognition>* out);
+  // The same for an answer with one hit (agreement {1, 1}).
   void Observe(std::string_view label, std::string_view motion,
                float confidence, float spread, uint64_t seq,
-               uint64_t window_first_seq, std::vector<Recognition>* out);
+               uint64_t window_first_seq, std::vector<Recognition>* out) {
+    Observe(label, motion, confidence, Agreement(), spread, seq,
+            window_first_seq, out);
+  }
   // End of the stream: ends the current label, if any.
   void Finish(std::vector<Recognition>* out);
 
@@ -105,6 +154,10 @@ class Recognizer {
   uint64_t last_window_first_ = 0;  // the previous answer's window start
   bool answered_ = false;           // whether there was one
 };
+
+// How many motions of `db` have each label (unlabelled ones are not
+// counted): Recognizer::AgreementOf's `possible`.
+std::unordered_map<std::string, int> LabelCounts(const Database& db);
 
 }  // namespace kinematch
 

@@ -7,7 +7,9 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <thread>
+#include <unordered_map>
 
 #include "adapters/wire/wire_codec.h"
 
@@ -25,6 +27,10 @@ struct Service::Worker {
   // itself after an index swap.
   LiveMatcher matcher;
   std::vector<Recognition> events;  // the recogniser's, per MatchSet
+  // The motions per label of the index last searched (counted anew when a
+  // swap changes it): the recogniser's agreement is out of them.
+  std::weak_ptr<const Database> counted;
+  std::unordered_map<std::string, int> label_counts;
   RecognitionData event;
   std::vector<Hit> hits;
   std::string topic;
@@ -738,6 +744,10 @@ void Service::MatchAndPublish(Session* s, Worker* w) {
   w->topic += set.session;
   const bool ok = Publish(w->topic, bytes);
   const int64_t t2 = MonotonicMicros();
+  if (options_.events && w->counted.lock() != db) {
+    w->label_counts = LabelCounts(*db);
+    w->counted = db;
+  }
   const uint64_t events =
       options_.events ? PublishEvents(s, set, m.spread, w) : 0;
   const int64_t t3 = MonotonicMicros();
@@ -768,8 +778,13 @@ uint64_t Service::PublishEvents(Session* s, const MatchSetData& set,
                           set.window_first_seq, &w->events);
   } else {
     const MatchData& top = set.matches[0];
-    s->recognizer.Observe(top.label, top.motion, top.confidence, spread,
-                          set.seq, set.window_first_seq, &w->events);
+    const auto count = w->label_counts.find(top.label);
+    const Recognizer::Agreement agreement = Recognizer::AgreementOf(
+        set.matches,
+        [](const MatchData& m) -> const std::string& { return m.label; },
+        count == w->label_counts.end() ? 0 : count->second);
+    s->recognizer.Observe(top.label, top.motion, top.confidence, agreement,
+                          spread, set.seq, set.window_first_seq, &w->events);
   }
   if (w->events.empty()) return 0;
   uint64_t sent = 0;

@@ -16,6 +16,8 @@ struct Answer {
   const char* label;  // "" = no hit
   float confidence;
   float spread = 0.1f;  // a moving window
+  // Its hits from the top naming its label, of those that could.
+  Recognizer::Agreement agreement = {1, 1};
 };
 
 // Answers at seq 10, 20, 30, ... with window starts seq - 5.
@@ -27,8 +29,8 @@ std::vector<Recognition> Play(const RecognizerOptions& o,
   uint64_t seq = 0;
   for (const Answer& a : answers) {
     seq += 10;
-    r.Observe(a.label, std::string(a.label) + ".bvh", a.confidence, a.spread,
-              seq, seq - 5, &out);
+    r.Observe(a.label, std::string(a.label) + ".bvh", a.confidence, a.agreement,
+              a.spread, seq, seq - 5, &out);
   }
   if (finish) r.Finish(&out);
   return out;
@@ -100,13 +102,76 @@ TEST(Recognizer, OneOffAnswersLowConfidenceAndStillnessStartNothing) {
   EXPECT_TRUE(Play(o, {{"kick", 0.9f},
                        {"squat", 0.9f},
                        {"kick", 0.9f},
-                       {"kick", 0.3f},  // below the floor: no vote
+                       {"kick", 0.1f},  // below the floor (0.2): no vote
                        {"kick", 0.9f},
                        {"", -1.0f},  // nothing close
                        {"kick", 0.9f},
                        {"kick", 0.9f, 0.0f},  // standing still: no vote
                        {"kick", 0.9f}})
                   .empty());
+}
+
+// agree_hits 2: an answer whose runner-up names another label does not
+// vote; one whose first two hits name it does, as does one whose label has
+// a single motion in the index (could 1); with agree_hits 1 every one does.
+TEST(Recognizer, AnAnswerWhoseRunnerUpNamesAnotherLabelDoesNotVote) {
+  RecognizerOptions o;  // floor 0.2, agree_hits 2, confirm 2, release 2
+  const std::vector<Answer> answers = {
+      {"walk", 0.9f, 0.1f, {1, 5}},  // 10: runner-up differs, no vote
+      {"walk", 0.9f, 0.1f, {5, 5}},  // 20: vote 1
+      {"walk", 0.9f, 0.1f, {1, 5}},  // 30: no vote: the run of votes breaks
+      {"walk", 0.3f, 0.1f, {2, 5}},  // 40: vote 1
+      {"walk", 0.9f, 0.1f, {3, 5}},  // 50: vote 2: walk starts
+      {"run", 0.9f, 0.1f, {1, 5}},   // 60: miss 1
+      {"run", 0.9f, 0.1f, {1, 5}},   // 70: miss 2: walk ends, nothing starts
+      {"hop", 0.9f, 0.1f, {1, 1}},   // 80: hop has one motion: vote 1
+      {"hop", 0.9f, 0.1f, {1, 1}}};  // 90: vote 2: hop starts
+  const std::vector<Recognition> ev = Play(o, answers);
+  ASSERT_EQ(ev.size(), 4u);
+  EXPECT_TRUE(ev[0].started);
+  EXPECT_EQ(ev[0].label, "walk");
+  EXPECT_EQ(ev[0].first_seq, 35u);  // the window of the answer at 40
+  EXPECT_EQ(ev[0].last_seq, 50u);
+  EXPECT_FALSE(ev[1].started);
+  EXPECT_EQ(ev[1].last_seq, 50u);
+  EXPECT_TRUE(ev[2].started);
+  EXPECT_EQ(ev[2].label, "hop");
+  EXPECT_EQ(ev[2].first_seq, 75u);
+  EXPECT_EQ(ev[2].last_seq, 90u);
+  EXPECT_FALSE(ev[3].started);  // Finish()
+
+  o.agree_hits = 1;  // every answer votes: walk at 20, run at 70, hop at 90
+  const std::vector<Recognition> all = Play(o, answers);
+  ASSERT_EQ(all.size(), 6u);
+  EXPECT_EQ(all[0].label, "walk");
+  EXPECT_EQ(all[0].first_seq, 5u);
+  EXPECT_EQ(all[0].last_seq, 20u);
+  EXPECT_FALSE(all[1].started);  // walk's second miss ends it
+  EXPECT_EQ(all[1].last_seq, 50u);
+  EXPECT_TRUE(all[2].started);
+  EXPECT_EQ(all[2].label, "run");
+  EXPECT_EQ(all[2].last_seq, 70u);
+  EXPECT_FALSE(all[3].started);
+  EXPECT_EQ(all[3].label, "run");
+  EXPECT_TRUE(all[4].started);
+  EXPECT_EQ(all[4].label, "hop");
+  EXPECT_FALSE(all[5].started);  // Finish()
+}
+
+TEST(Recognizer, AgreementCountsTheLeadingHitsNamingTheTopsLabel) {
+  auto same = [](const std::string& l) -> const std::string& { return l; };
+  using V = std::vector<std::string>;
+  Recognizer::Agreement a = Recognizer::AgreementOf(V{}, same);
+  EXPECT_EQ(a.leading, 1);
+  EXPECT_EQ(a.could, 1);
+  a = Recognizer::AgreementOf(V{"a", "a", "b", "a", "a"}, same);
+  EXPECT_EQ(a.leading, 2);  // consecutive from the top
+  EXPECT_EQ(a.could, 5);
+  a = Recognizer::AgreementOf(V{"a", "b", "a"}, same, /*possible=*/2);
+  EXPECT_EQ(a.leading, 1);
+  EXPECT_EQ(a.could, 2);  // 2 motions of "a" in the index
+  a = Recognizer::AgreementOf(V{"a", "b"}, same, /*possible=*/1);
+  EXPECT_EQ(a.could, 1);
 }
 
 TEST(Recognizer, AShortDropoutDoesNotEndTheCurrentLabel) {
@@ -183,6 +248,10 @@ TEST(Recognizer, OptionsAreChecked) {
   o.min_confidence = 1.5f;
   EXPECT_FALSE(o.IsValid(&e));
   EXPECT_NE(e.find("confidence"), std::string::npos);
+  o = RecognizerOptions();
+  o.agree_hits = 0;
+  EXPECT_FALSE(o.IsValid(&e));
+  EXPECT_NE(e.find("agree hits"), std::string::npos);
   o = RecognizerOptions();
   o.confirm_seconds = -1;
   EXPECT_FALSE(o.IsValid(&e));

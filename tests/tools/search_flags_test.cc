@@ -170,6 +170,8 @@ TEST(LiveFlags, DefaultsAreTheOptionsAndEachFlagSetsItsField) {
     EXPECT_EQ(o.window.mode, LiveWindowOptions().mode);
     EXPECT_EQ(o.window.clip_ratio, LiveWindowOptions().clip_ratio);
     EXPECT_EQ(o.recognition.confirm, ServiceOptions().recognition.confirm);
+    EXPECT_EQ(o.recognition.agree_hits,
+              ServiceOptions().recognition.agree_hits);
   }
   ServiceOptions o;
   LiveFlags live;
@@ -185,7 +187,7 @@ TEST(LiveFlags, DefaultsAreTheOptionsAndEachFlagSetsItsField) {
       "--clip-backoff 3 --clip-candidates 12 --clip-warp 0.0625 "
       "--clip-short-window 1.25 --clip-short-answer 1.75 "
       "--clip-rescore=false --anchored-run 1 --event-confidence "
-      "0.4375 --event-confirm 3 --event-release 6");
+      "0.4375 --event-confirm 3 --event-release 6 --event-agree-hits 4");
   for (std::string w; words >> w;) args.push_back(w);
   ASSERT_EQ(flags.Parse(args), -1);
   ASSERT_EQ(live.ToOptions(&o), "");
@@ -214,6 +216,7 @@ TEST(LiveFlags, DefaultsAreTheOptionsAndEachFlagSetsItsField) {
   EXPECT_EQ(o.recognition.min_confidence, 0.4375f);
   EXPECT_EQ(o.recognition.confirm, 3);
   EXPECT_EQ(o.recognition.release, 6);
+  EXPECT_EQ(o.recognition.agree_hits, 4);
 
   ServiceOptions bad;
   LiveFlags bad_live;

@@ -84,6 +84,9 @@ void LiveFlags::Register(Flags* flags_ptr, ServiceOptions* o) {
                "published");
   flags.AddFloat("event-confidence", &o->recognition.min_confidence,
                  "recognition events: top-hit confidence a vote needs");
+  flags.AddInt("event-agree-hits", &o->recognition.agree_hits,
+               "recognition events: hits from the top of a MatchSet that "
+               "must name its top hit's label for it to vote");
   flags.AddInt("event-confirm", &o->recognition.confirm,
                "recognition events: consecutive votes that start a label");
   flags.AddInt("event-release", &o->recognition.release,

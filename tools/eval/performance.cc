@@ -22,6 +22,7 @@
 #include <set>
 #include <sstream>
 #include <thread>
+#include <unordered_map>
 #include <zmq.hpp>
 
 #include "adapters/index_file.h"
@@ -563,22 +564,32 @@ void MoveTrials(const LiveAnalyzer& live, int f,
 
 // The MatchSet the service would publish for `m` and `hits` at frame f
 // (seq f + 1), fed to the recogniser (its events into *got).
-ReceivedMatch ReceiveMatch(const Database& db, const LiveAnalyzer& live,
-                           const LiveMatcher::Matched& m,
-                           const std::vector<Hit>& hits, int f,
-                           Recognizer* recognizer,
-                           std::vector<Recognition>* got) {
+ReceivedMatch ReceiveMatch(
+    const Database& db, const LiveAnalyzer& live, const LiveMatcher::Matched& m,
+    const std::vector<Hit>& hits, int f,
+    const std::unordered_map<std::string, int>& label_counts,
+    Recognizer* recognizer, std::vector<Recognition>* got) {
   ReceivedMatch rm;
   rm.seq = static_cast<uint64_t>(f) + 1;
   const int64_t first = live.SourceFrame(m.start);
   rm.window_first_seq = static_cast<uint64_t>(first) + 1;
   rm.window_frames = static_cast<uint32_t>(live.source_frames() - first);
+  rm.spread = m.spread;
   got->clear();
   if (!hits.empty()) {
     rm.label = db.info(hits[0].motion).label;
     rm.confidence = hits[0].confidence;
+    for (const Hit& h : hits)
+      rm.hits.push_back({db.info(h.motion).label, h.confidence});
+    const auto count = label_counts.find(rm.label);
+    const Recognizer::Agreement agreement = Recognizer::AgreementOf(
+        hits,
+        [&db](const Hit& h) -> const std::string& {
+          return db.info(h.motion).label;
+        },
+        count == label_counts.end() ? 0 : count->second);
     recognizer->Observe(rm.label, db.info(hits[0].motion).name, rm.confidence,
-                        m.spread, rm.seq, rm.window_first_seq, got);
+                        agreement, m.spread, rm.seq, rm.window_first_seq, got);
   } else {
     recognizer->Observe({}, {}, kConfidenceUnknown, m.spread, rm.seq,
                         rm.window_first_seq, got);
@@ -619,6 +630,7 @@ void ReplaySession(const ReplayOptions& r, const Database& db,
   RecognizerOptions ro = o.recognition;
   ro.source_fps = hz;  // seq counts the stream's frames
   Recognizer recognizer(ro);
+  const std::unordered_map<std::string, int> label_counts = LabelCounts(db);
   AnalyzedMotion window;
   std::vector<Hit> hits;
   std::vector<Recognition> got;
@@ -672,7 +684,10 @@ void ReplaySession(const ReplayOptions& r, const Database& db,
                              .count());
     *searches += m.searches;
     if (trials != nullptr) MoveTrials(live, f, &trace, trials);
-    matches->push_back(ReceiveMatch(db, live, m, hits, f, &recognizer, &got));
+    matches->push_back(
+        ReceiveMatch(db, live, m, hits, f, label_counts, &recognizer, &got));
+    matches->back().route = matcher.last().route;
+    matches->back().clip = matcher.last().clip;
     if (wins != nullptr && matcher.last().clip == LastMatch::kClipWon) {
       wins->Add(matcher.last(), o.search.min_confidence > 0
                                     ? o.search.min_confidence
@@ -863,6 +878,43 @@ void LogEvents(const PerformanceConfig& config, const Session& s,
   std::fclose(f);
 }
 
+// One line per MatchSet of a performance (PerformanceConfig::match_log):
+// the session, its seq and window's first seq, spread, route and clip
+// outcome, the clip performed at its seq (index and label, "-" past the
+// end) and its hits as label:confidence, best first; a header line per
+// session lists its clips (index, label, begin and end frames).
+void LogMatches(const PerformanceConfig& config, const Session& s,
+                const std::vector<ReceivedMatch>& got) {
+  if (config.match_log.empty()) return;
+  static std::mutex mu;
+  std::lock_guard<std::mutex> lock(mu);
+  FILE* f = std::fopen(config.match_log.c_str(), "a");
+  if (f == nullptr) return;
+  std::fprintf(f, "session %s %s", s.name.c_str(), s.source.c_str());
+  for (size_t c = 0; c < s.spans.size(); ++c) {
+    std::fprintf(f, " %s:%d:%d", s.spans[c].label.c_str(), s.spans[c].begin,
+                 s.spans[c].end);
+  }
+  std::fprintf(f, "\n");
+  for (const ReceivedMatch& r : got) {
+    const int64_t at = static_cast<int64_t>(r.seq) - 1;
+    int c = -1;
+    for (size_t k = 0; k < s.spans.size(); ++k) {
+      if (at >= s.spans[k].begin && at < s.spans[k].end)
+        c = static_cast<int>(k);
+    }
+    std::fprintf(f, "m %s %llu %llu %.5f %d %d %d %s", s.name.c_str(),
+                 static_cast<unsigned long long>(r.seq),
+                 static_cast<unsigned long long>(r.window_first_seq), r.spread,
+                 r.route, r.clip, c, c < 0 ? "-" : s.spans[c].label.c_str());
+    for (const auto& h : r.hits) {
+      std::fprintf(f, " %s:%.4f", h.first.c_str(), h.second);
+    }
+    std::fprintf(f, "\n");
+  }
+  std::fclose(f);
+}
+
 // One line per suffix the switch test searched (PerformanceConfig::
 // switch_log), with the truth: the clip performed now, the clip the
 // suffix starts in and how far from that clip's start.
@@ -962,6 +1014,7 @@ RunFigures ReplayOnce(const PerformanceConfig& config, std::vector<Fold>* folds,
     if (!s.single) LogClipEnds(config, s, got[i], bounds[i], &diags[i]);
     if (!s.single) LogTrials(config, s, trials[i]);
     if (!s.single) LogEvents(config, s, got_events[i]);
+    if (!s.single) LogMatches(config, s, got[i]);
     fig.match_requests += got[i].size();
     fig.searches += searches[i];
     fig.clip_wins.Merge(wins[i]);
@@ -1292,6 +1345,10 @@ void PerformanceFlags::Register(Flags* flags) {
   flags->AddString("perform-event-log", &event_log_,
                    "performance, in-process: append one line per event "
                    "started, with the truth and its category, to FILE");
+  flags->AddString("perform-match-log", &match_log_,
+                   "performance, in-process: append one line per MatchSet "
+                   "of the performances (hits, spread, window, truth) to "
+                   "FILE");
   flags->AddBool("perform-inprocess", &inprocess_,
                  "performance: replay each session in this process on the "
                  "stream's frame clock instead of streaming through serve "
@@ -1315,6 +1372,7 @@ std::string PerformanceFlags::ToConfig(PerformanceConfig* c) const {
   c->clip_log = clip_log_;
   c->switch_log = switch_log_;
   c->event_log = event_log_;
+  c->match_log = match_log_;
   c->index_dir = index_dir_;
   c->runs.clear();
   c->run_names.clear();

@@ -48,6 +48,7 @@
 
 #include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "core/database.h"
@@ -90,6 +91,9 @@ struct PerformanceConfig {
   // the truth and its category (right, late, early, other; docs/design.md)
   // ("" = none).
   std::string event_log;
+  // In-process: one line per MatchSet of the performances (its hits,
+  // spread, window and the clip performed), the recogniser's input.
+  std::string match_log;
   int threads = 1;  // analysis and index building
   // Where the fold indexes are written; an index already there (same file
   // name) is reused. Delete it when the analysis options change.
@@ -124,6 +128,12 @@ struct ReceivedMatch {
   uint32_t window_frames = 0;
   std::string label;  // the top match's ("" for none)
   float confidence = -1;
+  // In-process replays only (PerformanceConfig::match_log): the window's
+  // spread, its hits' labels and confidences, best first, and the
+  // matcher's route and clip outcome (LastMatch).
+  float spread = 0;
+  std::vector<std::pair<std::string, float>> hits;
+  int route = 0, clip = 0;
 };
 struct ReceivedEvent {
   bool started = true;
@@ -185,7 +195,7 @@ class PerformanceFlags {
   std::string sources_ = "hdm05,bandai2";
   std::string runs_ = "default=;fixed=--window-mode fixed";
   std::string index_dir_ = "/tmp/kinematch-perform";
-  std::string clip_log_, switch_log_, event_log_;
+  std::string clip_log_, switch_log_, event_log_, match_log_;
 };
 
 }  // namespace kinematch::tools
