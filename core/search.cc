@@ -838,9 +838,11 @@ struct SearchCandidatesAccess {
            Equal(c.segment_descriptors_, query.segment_descriptors);
   }
   // c = the candidates in s (after AddSketchCandidates).
+  // segments_found: the candidate segments this search's collection added
+  // to its stats (SearchStats accumulate over a caller's searches).
   static void Save(const Database& db, const MotionView& query,
                    const SearchOptions& o, const SearchScratch& s,
-                   const SearchStats& stats, SearchCandidates* c) {
+                   int segments_found, SearchCandidates* c) {
     c->valid_ = true;
     c->db_ = &db;
     c->db_motions_ = db.num_motions();
@@ -860,7 +862,7 @@ struct SearchCandidatesAccess {
       c->regions_.emplace_back(s.region_first[id], s.region_last[id]);
     }
     c->short_frames_ = s.short_frames;
-    c->candidate_segments_ = stats.candidate_segments;
+    c->candidate_segments_ = segments_found;
   }
   // s = c's candidates, as AddSketchCandidates left them for matching.
   static void Restore(const SearchCandidates& c, SearchScratch* s,
@@ -891,11 +893,14 @@ void SearchTwoLevel(const Database& db, const MotionView& query,
       SearchCandidatesAccess::Fits(*candidates, db, query, o)) {
     SearchCandidatesAccess::Restore(*candidates, s, stats);
   } else {
+    const int segments_before = stats->candidate_segments;
     CollectCandidates(db, query, o, s, stats);
     OrderByVotes(o, s);
     AddSketchCandidates(db, query, o, s, stats);
     if (candidates != nullptr) {
-      SearchCandidatesAccess::Save(db, query, o, *s, *stats, candidates);
+      SearchCandidatesAccess::Save(db, query, o, *s,
+                                   stats->candidate_segments - segments_before,
+                                   candidates);
     }
   }
   stats->candidate_motions = static_cast<int>(s->order.size());

@@ -150,6 +150,9 @@ TEST_F(SearchCandidatesTest, ReusedCandidatesGiveTheFreshSearchsHits) {
       const std::string what =
           std::string(p.name) + " window " + std::to_string(w);
       SearchStats first_stats, fresh_first_stats;
+      // A running total from the caller's earlier searches (LiveMatcher
+      // keeps one SearchStats over all of them).
+      first_stats.candidate_segments = 1000;
       std::vector<Hit> first;
       db_->Search(q, p.first, &scratch, &first_stats, &first, &candidates);
       ExpectSameHits(first, Fresh(q, p.first, &fresh_first_stats), what);
@@ -159,14 +162,20 @@ TEST_F(SearchCandidatesTest, ReusedCandidatesGiveTheFreshSearchsHits) {
       EXPECT_EQ(static_cast<int>(candidates.order().size()),
                 first_stats.candidate_motions)
           << what;
-      SearchStats second_stats, fresh_stats;
+      // The second search adds to the first's stats, as a caller that keeps
+      // one SearchStats over its searches (LiveMatcher) has them: the
+      // segments it adds are the fresh search's, not the running total.
+      SearchStats second_stats = first_stats, fresh_stats;
       std::vector<Hit> second;
       db_->Search(q, p.second, &scratch, &second_stats, &second, &candidates);
       ExpectSameHits(second, Fresh(q, p.second, &fresh_stats), what);
       EXPECT_EQ(second_stats.candidate_motions, fresh_stats.candidate_motions)
           << what;
-      EXPECT_EQ(second_stats.candidate_segments, fresh_stats.candidate_segments)
+      EXPECT_EQ(
+          second_stats.candidate_segments - first_stats.candidate_segments,
+          fresh_stats.candidate_segments)
           << what;
+      second_stats.cells -= first_stats.cells;
       // Not collected again: the sketch route's cells (kSketchFrames per
       // clip sketched) are missing where it ran.
       EXPECT_LE(second_stats.cells, fresh_stats.cells) << what;
