@@ -247,6 +247,72 @@ TEST(SketchBound, BlocksWithNonFiniteMotionsAreNeverSkipped) {
   }
 }
 
+// BlockLevelSums (the scan's batched pass) gives, bit for bit, each
+// position's LevelSum, and LevelSum is the float sum, in coordinate order, of
+// the squared differences to the motion's own projection (Project of its
+// sketch, stored in the block layout and read back), on several dims, ranks,
+// scales and block sizes (the last block partial); ExceedsGiven with those
+// sums is ExceedsAt at thresholds around each motion's distance.
+TEST(SketchBound, BlockLevelSumsAreEachPositionsLevelSums) {
+  std::mt19937 rng(31);
+  int compared = 0;
+  for (int dims : {3, 19}) {
+    for (int rank : {2, 19}) {
+      for (float scale : {0.0f, 1000.0f}) {
+        for (int block : {1, 7, 32}) {
+          const int n = 75;
+          std::vector<float> db = RandomSketches(n, dims, scale, &rng);
+          std::unique_ptr<SketchBound> b =
+              SketchBound::Build(db.data(), n, dims, rank, nullptr, block);
+          ASSERT_NE(b, nullptr);
+          const int pf = b->projected_floats();
+          const std::vector<float> queries =
+              RandomSketches(3, dims, scale, &rng);
+          std::vector<float> qp(pf), mp(pf);
+          std::vector<float> sums(SketchBound::kBatchLevels * block);
+          for (int q = 0; q < 3; ++q) {
+            b->Project(queries.data() + q * kSketchFrames * dims, qp.data());
+            for (int k = 0; k < b->num_blocks(); ++k) {
+              std::fill(sums.begin(), sums.end(), -1.0f);
+              b->BlockLevelSums(qp.data(), k, sums.data());
+              for (int pos = b->block_first(k); pos < b->block_last(k); ++pos) {
+                const int i = pos - b->block_first(k);
+                const int id = b->motion_at(pos);
+                b->Project(db.data() + id * kSketchFrames * dims, mp.data());
+                // The levels: axes [0, 2), [2, 4), ... of 8 rows each.
+                int begin = 0;
+                for (int l = 0; l < SketchBound::kBatchLevels; ++l) {
+                  const int end =
+                      kSketchFrames *
+                      std::min(SketchBound::kLevelEnds[l], b->rank());
+                  float expect = 0;
+                  for (int j = begin; j < end; ++j) {
+                    const float diff = qp[j] - mp[j];
+                    expect += diff * diff;
+                  }
+                  begin = end;
+                  const float got = sums[l * block + i];
+                  ASSERT_EQ(got, b->LevelSum(qp.data(), l, pos));
+                  ASSERT_EQ(got, expect) << "level " << l << " id " << id;
+                  ++compared;
+                }
+                const double d = b->ProjectedDistance(qp.data(), id);
+                for (double t : {0.0, d * 0.5, d * 0.999, d, d * 1.001}) {
+                  ASSERT_EQ(b->ExceedsGiven(qp.data(), pos, t, sums.data() + i,
+                                            block),
+                            b->ExceedsAt(qp.data(), pos, t))
+                      << "id " << id << " t " << t;
+                }
+              }
+            }
+          }
+        }
+      }
+    }
+  }
+  EXPECT_GT(compared, 0);
+}
+
 // Real HDM05 clips of several classes, with their mirror and two speeds:
 // 48 motions.
 const char* const kFiles[] = {
@@ -412,6 +478,102 @@ TEST_F(PrunedRoute, WithoutExclusionsSendsTheBruteForceKeepBest) {
       EXPECT_LE(pruned_stats.cells, full_stats.cells);
     }
   }
+}
+
+// The batched scan (the live preset: no exclusions, no hubs) against its
+// reference form (SearchScratch::sketch_scan_reference: each clip through
+// ExceedsAt alone) on a library of 288 motions (9 blocks: the 48 above and
+// five crops of each): for real windows of 0.4-1.5 s cut at random places
+// and the same windows with noise on every feature, with several keeps,
+// the same clips scored in the same order with the same scores
+// (SearchScratch::sketched), the same cells and the same hits, bit for bit;
+// and fewer clips scored than the full scan scores (the pruning ran).
+TEST(PrunedScan, BatchedIsTheReferenceScanBitForBit) {
+  DatabaseOptions options;
+  options.tree.leaf_size = 4;
+  Database db(options);
+  std::mt19937 rng(9);
+  std::vector<BodyMotion> bodies;
+  for (const char* path : kFiles) {
+    const BodyMotion body = LoadBody(path);
+    ASSERT_GT(body.num_frames, 0) << path;
+    for (const BodyMotion& v :
+         {body, MirrorLeftRight(body), ResampleSpeed(body, 0.8),
+          ResampleSpeed(body, 1.25)}) {
+      bodies.push_back(v);
+      std::vector<std::pair<int, int>> crops = {{0, v.num_frames}};
+      for (int c = 0; c < 5; ++c) {
+        const int len =
+            std::max(20, static_cast<int>(v.num_frames * (0.2 + 0.15 * c)));
+        std::uniform_int_distribution<int> at(0, v.num_frames - len);
+        const int a = at(rng);
+        crops.emplace_back(a, a + len);
+      }
+      for (const auto& [a, e] : crops) {
+        const BodyMotion crop = CropBody(v, a, e);
+        MotionInfo info;
+        info.name = path;
+        info.source_fps = crop.fps;
+        info.source_frames = crop.num_frames;
+        db.Add(info, AnalyzeMotion(crop, options));
+      }
+    }
+  }
+  ASSERT_TRUE(db.BuildIndex().ok());
+  ASSERT_EQ(db.num_motions(), 288);
+  ASSERT_NE(db.sketch_bound(), nullptr);
+  ASSERT_GT(db.sketch_bound()->num_blocks(), 8);
+  SearchScratch batched, reference, full;
+  reference.sketch_scan_reference = true;
+  std::normal_distribution<float> noise(0.0f, 0.05f);
+  int64_t pruned_cells = 0, full_cells = 0;
+  int searches = 0;
+  for (int w = 0; w < 24; ++w) {
+    const BodyMotion& v = bodies[w % bodies.size()];
+    std::uniform_real_distribution<double> seconds(0.4, 1.5);
+    const int len =
+        std::min(v.num_frames - 1, static_cast<int>(seconds(rng) * v.fps));
+    std::uniform_int_distribution<int> at(0, v.num_frames - len);
+    const int a = at(rng);
+    AnalyzedMotion query = AnalyzeMotion(CropBody(v, a, a + len), options);
+    for (int noisy = 0; noisy < 2; ++noisy) {
+      if (noisy) {
+        for (float& f : query.seq.features) f += noise(rng);
+      }
+      const MotionView q = ViewOf(query);
+      for (int keep : {1, 4, 16, 32}) {
+        SearchOptions o = SearchOptions::Live();
+        o.match_mode = MatchMode::kAuto;
+        o.sketch_candidates = keep;
+        o.sketch_share = 0;
+        ASSERT_EQ(o.short_clip_ratio, 0.0f);  // the pruned route
+        SearchStats sb, sr, sf;
+        const std::vector<Hit> hb = db.Search(q, o, &batched, &sb);
+        const std::vector<Hit> hr = db.Search(q, o, &reference, &sr);
+        ASSERT_EQ(batched.sketched, reference.sketched)
+            << "window " << w << " noisy " << noisy << " keep " << keep;
+        ASSERT_EQ(sb.cells, sr.cells);
+        ASSERT_EQ(hb.size(), hr.size());
+        for (size_t k = 0; k < hb.size(); ++k) {
+          ASSERT_EQ(hb[k].motion, hr[k].motion);
+          ASSERT_EQ(hb[k].start_frame, hr[k].start_frame);
+          ASSERT_EQ(hb[k].end_frame, hr[k].end_frame);
+          ASSERT_EQ(hb[k].distance, hr[k].distance);
+          ASSERT_EQ(hb[k].score, hr[k].score);
+        }
+        // The full scan: a short route too short to add a clip.
+        SearchOptions all = o;
+        all.short_clip_ratio = 1e-6f;
+        all.short_route_share = 1.0f;
+        db.Search(q, all, &full, &sf);
+        pruned_cells += sb.cells;
+        full_cells += sf.cells;
+        ++searches;
+      }
+    }
+  }
+  EXPECT_EQ(searches, 24 * 2 * 4);
+  EXPECT_LT(pruned_cells, full_cells);
 }
 
 }  // namespace
