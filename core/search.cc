@@ -402,10 +402,6 @@ void ScoreSketchesPruned(const Database& db, const MotionView& query,
   }
   std::sort(blocks.begin(), blocks.end());
   const bool skipping = !excluding && !hubs;
-  s->sketch_sums.resize(static_cast<size_t>(SketchBound::kBatchLevels) *
-                        bound.block_size());
-  float* const sums = s->sketch_sums.data();
-  s->sketch_open.resize(bound.block_size());
   for (size_t k = 0; k < blocks.size(); ++k) {
     if (skipping && threshold < kNone &&
         blocks[k].first > bound.BoxThreshold(threshold)) {
@@ -422,61 +418,10 @@ void ScoreSketchesPruned(const Database& db, const MotionView& query,
       break;
     }
     const int b = blocks[k].second;
-    if (!skipping || !(threshold < kNone) || s->sketch_scan_reference) {
-      for (int pos = bound.block_first(b); pos < bound.block_last(b); ++pos) {
-        bound.PrefetchAt(pos + 8);
-        const int id = bound.motion_at(pos);
-        if (id % kSketchStride != 0) visit(id, pos);
-      }
-      continue;
-    }
-    // The batched form of the same visits (no exclusions, no hubs, a finite
-    // threshold): the block's first levels summed in one pass; the clips
-    // whose first levels already pass the threshold as it stands at the
-    // block's start are counted (the threshold only falls, so visit would
-    // rule each out); the others are visited in order against the threshold
-    // as it stands there. So the same clips are scored, in the same order,
-    // and the same are counted.
-    const int first = bound.block_first(b);
-    const int lanes = bound.block_last(b) - first;
-    const int stride = bound.block_size();
-    static_assert(SketchBound::kBatchLevels == 2, "the rule-out reads two");
-    bound.BlockLevelSums(qp, b, sums);
-    int* const open = s->sketch_open.data();
-    int num_open = 0;
-    const float kInfF = std::numeric_limits<float>::infinity();
-    size_t ruled_out = 0;
-    for (int i = 0; i < lanes; ++i) {
-      const int pos = first + i;
-      const int frames = bound.frames_at(pos);
-      const bool clip = bound.motion_at(pos) % kSketchStride != 0 &&
-                        frames != 0 &&
-                        o.MatchesAsClip(query.num_frames, frames);
-      const float a = sums[i];
-      const float ab = a + sums[stride + i];
-      const bool over =
-          (a > threshold && a < kInfF) || (ab > threshold && ab < kInfF);
-      ruled_out += clip && over;
-      open[num_open] = i;  // kept only where clip && !over: no branch
-      num_open += clip && !over;
-    }
-    *clips += ruled_out;
-    for (int k = 0; k < num_open; ++k) {
-      const int i = open[k];
-      const int pos = first + i;
+    for (int pos = bound.block_first(b); pos < bound.block_last(b); ++pos) {
+      bound.PrefetchAt(pos + 8);
       const int id = bound.motion_at(pos);
-      if (bound.ExceedsGiven(qp, pos, threshold, sums + i, stride)) {
-        ++*clips;
-        continue;
-      }
-      const float dist =
-          HubScore(SketchDistance(query_sketch, db.sketch(id), d), 0.0f);
-      *cells += kSketchFrames;
-      if (!(dist >= 0)) continue;
-      ++*clips;
-      s->kept.Offer(dist);
-      threshold = threshold_for(0.0f);
-      out->emplace_back(dist, id);
+      if (id % kSketchStride != 0) visit(id, pos);
     }
   }
 }

@@ -415,13 +415,6 @@ struct SearchScratch {
   // sketch and (box distance, block) of the blocks, nearest first.
   std::vector<float> query_projected;
   std::vector<std::pair<float, int>> sketch_lower;
-  // ... the first levels' sums of one block (SketchBound::BlockLevelSums),
-  // and, for tests, whether the scan takes its reference form (each clip
-  // through SketchBound::ExceedsAt alone) instead of the batched one: the
-  // same clips scored, in the same order, and the same counts.
-  std::vector<float> sketch_sums;
-  std::vector<int> sketch_open;  // the lanes of a block still to visit
-  bool sketch_scan_reference = false;
   std::vector<Hit> hits;
   std::vector<int> short_clips;  // candidates for ScoreShortClips
   // Candidate clips of at most this many feature frames are short for this

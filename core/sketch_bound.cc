@@ -45,17 +45,17 @@ std::unique_ptr<SketchBound> SketchBound::Build(const float* sketches, int num,
   }
   b->frames_.assign(num, 0);
   if (frames != nullptr) b->frames_.assign(frames, frames + num);
-  std::vector<float> projected;
-  b->ProjectAll(sketches, &projected);
+  float* levels[kLevels];
+  if (!b->ProjectAll(sketches, levels)) return nullptr;
   // The boxes. Per coordinate, float subtraction is monotone, so the
   // query's gap to a box is at most its |difference| to every motion in it;
   // a float sum of n squares is within (n + 4) kU of the exact one, so a
   // box sum above threshold x (1 + g) / (1 - g) (g = (2 n + 8) kU, a
   // margin) is above every motion's own sum, which then exceeds threshold.
   b->block_ = std::max(1, block);
-  b->KdOrder(projected);
-  if (!b->StoreInOrder(projected)) return nullptr;
-  b->BuildBoxes(projected);
+  b->KdOrder();
+  b->MoveToOrder(levels);
+  b->BuildBoxes();
   const int pf = b->projected_floats();
   const double g = (2.0 * b->level_floats(0) + 8) * kU;
   b->box_factor_ = (1.0 + g) / (1.0 - g) * (1.0 + 4 * kU);
@@ -101,8 +101,7 @@ bool SketchBound::FitAxes(const float* sketches, int64_t rows) {
   return true;
 }
 
-void SketchBound::ProjectAll(const float* sketches,
-                             std::vector<float>* projected) {
+bool SketchBound::ProjectAll(const float* sketches, float** levels) {
   const int num = num_;
   const int pf = projected_floats();
   level_begin_[0] = 0;
@@ -110,35 +109,52 @@ void SketchBound::ProjectAll(const float* sketches,
     level_begin_[l] = kSketchFrames * std::min(kLevelEnds[l - 1], rank_);
   }
   level_begin_[kLevels] = pf;
-  projected->resize(static_cast<size_t>(num) * pf);
+  const size_t total = static_cast<size_t>(num) * pf;
+  constexpr size_t kHuge = size_t{2} << 20;
+  const size_t bytes = (total * sizeof(float) + kHuge - 1) / kHuge * kHuge;
+  void* memory = nullptr;
+  if (posix_memalign(&memory, kHuge, bytes) != 0) return false;
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+  madvise(memory, bytes, MADV_HUGEPAGE);  // advice only: ignore a refusal
+#endif
+  storage_.reset(static_cast<float*>(memory));
+  for (int l = 0; l < kLevels; ++l) {
+    levels[l] = storage_.get() + static_cast<size_t>(num) * level_begin_[l];
+    levels_[l] = levels[l];
+  }
+  std::vector<float> p(pf);
   float max_abs = 0;
   for (int id = 0; id < num; ++id) {
-    const float m =
-        Project(sketches + static_cast<size_t>(id) * kSketchFrames * dims_,
-                projected->data() + static_cast<size_t>(id) * pf);
+    const float m = Project(
+        sketches + static_cast<size_t>(id) * kSketchFrames * dims_, p.data());
     if (std::isfinite(m)) max_abs = std::max(max_abs, m);
+    for (int l = 0; l < kLevels; ++l) {
+      const int n = level_floats(l);
+      std::copy(p.begin() + level_begin_[l], p.begin() + level_begin_[l] + n,
+                levels[l] + static_cast<size_t>(id) * n);
+    }
   }
   max_abs_ = max_abs;
+  return true;
 }
 
-bool SketchBound::Clean(const float* first_level) const {
+bool SketchBound::Clean(int pos) const {
+  const float* c = level(0, pos);
   for (int j = 0; j < level_floats(0); ++j) {
-    if (!(std::fabs(first_level[j]) <= kBoxLimit)) return false;
+    if (!(std::fabs(c[j]) <= kBoxLimit)) return false;
   }
   return true;
 }
 
-void SketchBound::KdOrder(const std::vector<float>& projected) {
+void SketchBound::KdOrder() {
   const int num = num_;
   const int n0 = level_floats(0);
-  const size_t pf = projected_floats();
-  // Motion id's first level: the first n0 floats of its projection.
-  auto first = [&](int id) { return projected.data() + id * pf; };
+  // Before MoveToOrder, position == motion id.
   order_.resize(num);
   for (int id = 0; id < num; ++id) order_[id] = id;
   const int finite = static_cast<int>(
       std::stable_partition(order_.begin(), order_.end(),
-                            [&](int id) { return Clean(first(id)); }) -
+                            [&](int id) { return Clean(id); }) -
       order_.begin());
   std::vector<std::pair<int, int>> todo = {{0, finite}};
   while (!todo.empty()) {
@@ -149,7 +165,7 @@ void SketchBound::KdOrder(const std::vector<float>& projected) {
     std::fill(lo, lo + n0, std::numeric_limits<float>::infinity());
     std::fill(hi, hi + n0, -std::numeric_limits<float>::infinity());
     for (int k = begin; k < end; ++k) {
-      const float* c = first(order_[k]);
+      const float* c = level(0, order_[k]);
       for (int j = 0; j < n0; ++j) {
         lo[j] = std::min(lo[j], c[j]);
         hi[j] = std::max(hi[j], c[j]);
@@ -161,56 +177,26 @@ void SketchBound::KdOrder(const std::vector<float>& projected) {
     }
     const int half = (end - begin) / 2;
     const int mid = begin + (half + block_ - 1) / block_ * block_;
-    std::nth_element(
-        order_.begin() + begin, order_.begin() + mid, order_.begin() + end,
-        [&](int x, int y) { return first(x)[widest] < first(y)[widest]; });
+    std::nth_element(order_.begin() + begin, order_.begin() + mid,
+                     order_.begin() + end, [&](int x, int y) {
+                       return level(0, x)[widest] < level(0, y)[widest];
+                     });
     todo.emplace_back(begin, mid);
     todo.emplace_back(mid, end);
   }
 }
 
-bool SketchBound::StoreInOrder(const std::vector<float>& projected) {
+void SketchBound::MoveToOrder(float* const* levels) {
   const int num = num_;
-  const size_t pf = projected_floats();
-  const size_t blocks = (static_cast<size_t>(num) + block_ - 1) / block_;
-  const size_t padded = blocks * block_;
-  size_t floats[kLevels], total = 0;
+  // The rows (written in motion order) and frames moved to the block order.
+  std::vector<float> moved;
   for (int l = 0; l < kLevels; ++l) {
-    floats[l] = (l < kBatchLevels ? padded : num) * level_floats(l);
-    total += floats[l];
-  }
-  constexpr size_t kHuge = size_t{2} << 20;
-  const size_t bytes =
-      std::max(kHuge, (total * sizeof(float) + kHuge - 1) / kHuge * kHuge);
-  void* memory = nullptr;
-  if (posix_memalign(&memory, kHuge, bytes) != 0) return false;
-#if defined(__linux__) && defined(MADV_HUGEPAGE)
-  madvise(memory, bytes, MADV_HUGEPAGE);  // advice only: ignore a refusal
-#endif
-  storage_.reset(static_cast<float*>(memory));
-  float* levels[kLevels];
-  float* next = storage_.get();
-  for (int l = 0; l < kLevels; ++l) {
-    levels[l] = next;
-    levels_[l] = next;
-    next += floats[l];
-  }
-  for (int l = 0; l < kBatchLevels; ++l) {
-    std::fill(levels[l], levels[l] + floats[l], 0.0f);
-  }
-  for (int pos = 0; pos < num; ++pos) {
-    const float* p = projected.data() + order_[pos] * pf;
-    for (int l = 0; l < kLevels; ++l) {
-      const int n = level_floats(l);
-      const float* from = p + level_begin_[l];
-      if (l < kBatchLevels) {
-        float* to = levels[l] + static_cast<size_t>(pos / block_) * block_ * n +
-                    pos % block_;
-        for (int j = 0; j < n; ++j)
-          to[static_cast<size_t>(j) * block_] = from[j];
-      } else {
-        std::copy_n(from, n, levels[l] + static_cast<size_t>(pos) * n);
-      }
+    const int n = level_floats(l);
+    float* row = levels[l];
+    moved.assign(row, row + static_cast<size_t>(num) * n);
+    for (int pos = 0; pos < num; ++pos) {
+      std::copy_n(moved.data() + static_cast<size_t>(order_[pos]) * n, n,
+                  row + static_cast<size_t>(pos) * n);
     }
   }
   std::vector<int> by_position(num);
@@ -220,12 +206,10 @@ bool SketchBound::StoreInOrder(const std::vector<float>& projected) {
     position_[order_[pos]] = pos;
   }
   frames_.swap(by_position);
-  return true;
 }
 
-void SketchBound::BuildBoxes(const std::vector<float>& projected) {
+void SketchBound::BuildBoxes() {
   const int n0 = level_floats(0);
-  const size_t pf = projected_floats();
   const int blocks = (num_ + block_ - 1) / block_;
   boxes_.assign(static_cast<size_t>(blocks) * 2 * n0, 0.0f);
   block_ok_.assign(blocks, 1);
@@ -235,60 +219,12 @@ void SketchBound::BuildBoxes(const std::vector<float>& projected) {
     std::fill(lo, lo + n0, std::numeric_limits<float>::infinity());
     std::fill(hi, hi + n0, -std::numeric_limits<float>::infinity());
     for (int pos = block_first(k); pos < block_last(k); ++pos) {
-      const float* c = projected.data() + order_[pos] * pf;
-      if (!Clean(c)) block_ok_[k] = 0;
+      if (!Clean(pos)) block_ok_[k] = 0;
+      const float* c = level(0, pos);
       for (int j = 0; j < n0; ++j) {
         lo[j] = std::min(lo[j], c[j]);
         hi[j] = std::max(hi[j], c[j]);
       }
-    }
-  }
-}
-
-namespace {
-
-// BlockLevelSums's pass over one level of one block: lanes positions, n
-// coordinates of `lanes` floats each (rows), one float add per coordinate
-// in coordinate order in every lane, as SketchBound::LevelSum does for one.
-template <int kLanes>
-void LaneSums(const float* q, const float* rows, int n, float* out) {
-  float acc[kLanes];
-  for (int i = 0; i < kLanes; ++i) acc[i] = 0;
-  for (int j = 0; j < n; ++j) {
-    const float qj = q[j];
-    const float* row = rows + static_cast<size_t>(j) * kLanes;
-    for (int i = 0; i < kLanes; ++i) {
-      const float d = qj - row[i];
-      acc[i] += d * d;
-    }
-  }
-  for (int i = 0; i < kLanes; ++i) out[i] = acc[i];
-}
-
-void LaneSums(const float* q, const float* rows, int n, int lanes, float* out) {
-  for (int i = 0; i < lanes; ++i) out[i] = 0;
-  for (int j = 0; j < n; ++j) {
-    const float qj = q[j];
-    const float* row = rows + static_cast<size_t>(j) * lanes;
-    for (int i = 0; i < lanes; ++i) {
-      const float d = qj - row[i];
-      out[i] += d * d;
-    }
-  }
-}
-
-}  // namespace
-
-void SketchBound::BlockLevelSums(const float* query_projected, int b,
-                                 float* sums) const {
-  for (int l = 0; l < kBatchLevels; ++l) {
-    const float* q = query_projected + level_begin_[l];
-    const float* rows = block_rows(l, b);
-    float* out = sums + static_cast<size_t>(l) * block_;
-    if (block_ == kDefaultBlock) {
-      LaneSums<kDefaultBlock>(q, rows, level_floats(l), out);
-    } else {
-      LaneSums(q, rows, level_floats(l), block_, out);
     }
   }
 }

@@ -55,11 +55,6 @@ class SketchBound {
   // (docs/design.md, "The 10 M live tail").
   static constexpr int kLevels = 4;
   static constexpr int kLevelEnds[kLevels - 1] = {2, 4, 8};
-  // The first kBatchLevels levels are stored block by block, coordinate by
-  // coordinate (block_size() floats of coordinate 0, then of 1, ...), so
-  // that a scan sums them for a whole block in one vectorised pass
-  // (BlockLevelSums); the later ones position by position.
-  static constexpr int kBatchLevels = 2;
   // Motions per block by default: the motions of a block share one box of
   // their first level's coordinates, so that a scan can rule out a whole
   // block with one test (BlockExceeds).
@@ -91,12 +86,13 @@ class SketchBound {
   float Project(const float* sketch, float* out) const;
 
   // The squared L2 distance between the query's projection and motion id's
-  // (projected_floats() floats), the raw quantity the bound is made of: the
-  // float sum of the levels' sums (LevelSum), level by level.
+  // (projected_floats() floats), the raw quantity the bound is made of.
   float ProjectedDistance(const float* query_projected, int id) const {
-    const int pos = position_[id];
     float sum = 0;
-    for (int l = 0; l < kLevels; ++l) sum += LevelSum(query_projected, l, pos);
+    for (int l = 0; l < kLevels; ++l) {
+      sum += SquaredL2(query_projected + level_begin_[l],
+                       level(l, position_[id]), level_floats(l));
+    }
     return sum;
   }
   // Whether ProjectedDistance(query_projected, id) is finite and above
@@ -117,61 +113,21 @@ class SketchBound {
   int block_last(int b) const { return std::min(num_, (b + 1) * block_); }
   bool ExceedsAt(const float* query_projected, int pos,
                  double threshold) const {
-    float first[kBatchLevels];
-    for (int l = 0; l < kBatchLevels; ++l) {
-      first[l] = LevelSum(query_projected, l, pos);
-    }
-    return ExceedsGiven(query_projected, pos, threshold, first);
-  }
-  // The batched form (docs/design.md, "The short-window scan in blocks"):
-  // the sums of the first kBatchLevels levels of every position of block b
-  // in one pass over the block's rows, into sums[l * block_size() + i] for
-  // position block_first(b) + i (i < block_last(b) - block_first(b)), each
-  // bit for bit LevelSum(query_projected, l, that position).
-  // ExceedsGiven(query_projected, pos, threshold, those kBatchLevels sums)
-  // is then ExceedsAt(query_projected, pos, threshold), reading only the
-  // later levels. sums holds kBatchLevels x block_size() floats.
-  void BlockLevelSums(const float* query_projected, int b, float* sums) const;
-  bool ExceedsGiven(const float* query_projected, int pos, double threshold,
-                    const float* first) const {
     constexpr float kInf = std::numeric_limits<float>::infinity();
     float sum = 0;
-    for (int l = 0; l < kBatchLevels; ++l) {
-      sum += first[l];
-      if (sum > threshold && sum < kInf) return true;
-    }
-    for (int l = kBatchLevels; l < kLevels; ++l) {
-      sum += LevelSum(query_projected, l, pos);
+    for (int l = 0; l < kLevels; ++l) {
+      const int n = level_floats(l);
+      const float* q = query_projected + level_begin_[l];
+      const float* p = level(l, pos);
+      // The first levels' sizes at full rank, inlined.
+      using Line16 = Eigen::Map<const Eigen::Matrix<float, 16, 1>>;
+      using Line32 = Eigen::Map<const Eigen::Matrix<float, 32, 1>>;
+      sum += n == 16   ? (Line16(q) - Line16(p)).squaredNorm()
+             : n == 32 ? (Line32(q) - Line32(p)).squaredNorm()
+                       : SquaredL2(q, p, n);
       if (sum > threshold && sum < kInf) return true;
     }
     return false;
-  }
-  // ExceedsGiven with the sums strided: first[l * stride].
-  bool ExceedsGiven(const float* query_projected, int pos, double threshold,
-                    const float* first, int stride) const {
-    float f[kBatchLevels];
-    for (int l = 0; l < kBatchLevels; ++l) f[l] = first[l * stride];
-    return ExceedsGiven(query_projected, pos, threshold, f);
-  }
-  // The float sum of the query's squared differences to position pos on
-  // level l: for the batched levels (l < kBatchLevels) in coordinate order,
-  // one float add per coordinate (the order BlockLevelSums keeps in each
-  // lane); for the others Eigen's (vectorised) sum.
-  float LevelSum(const float* query_projected, int l, int pos) const {
-    const int n = level_floats(l);
-    const float* q = query_projected + level_begin_[l];
-    if (l < kBatchLevels) {
-      const float* p = block_rows(l, pos / block_) + pos % block_;
-      float s = 0;
-      for (int j = 0; j < n; ++j) {
-        const float d = q[j] - p[static_cast<size_t>(j) * block_];
-        s += d * d;
-      }
-      return s;
-    }
-    const float* p = level(l, pos);
-    using Line32 = Eigen::Map<const Eigen::Matrix<float, 32, 1>>;
-    return n == 32 ? (Line32(q) - Line32(p)).squaredNorm() : SquaredL2(q, p, n);
   }
   // Blocks: the motions in an order that puts those with near first
   // levels together (a k-d split on the first level's widest coordinate,
@@ -225,9 +181,7 @@ class SketchBound {
   // Asks for position pos's first level ahead of its read (a scan calls it
   // a few positions ahead).
   void PrefetchAt(int pos) const {
-    if (pos < num_) {
-      __builtin_prefetch(block_rows(0, pos / block_) + pos % block_);
-    }
+    if (pos < num_) __builtin_prefetch(level(0, pos));
   }
   // A lower bound of SketchDistance(query, db sketch id, dims) as computed
   // in float, from the query's projection (Project; query_max its return
@@ -248,34 +202,27 @@ class SketchBound {
   // Build's steps, in order. FitAxes: mean_ and axes_ (rank_ of them) from
   // a sample of the finite sketch rows; false when none is finite.
   bool FitAxes(const float* sketches, int64_t rows);
-  // Every motion's projection (projected_floats() each, in motion order)
-  // into *projected, and max_abs_.
-  void ProjectAll(const float* sketches, std::vector<float>* projected);
+  // One 2 MiB-aligned allocation for the levels (advised MADV_HUGEPAGE),
+  // each motion's projection written in motion order; false when the
+  // allocation fails.
+  bool ProjectAll(const float* sketches, float** levels);
   // order_: the motions whose first level lies within kBoxLimit first,
   // split k-d fashion at multiples of block_ on their widest coordinate;
   // the others last.
-  void KdOrder(const std::vector<float>& projected);
-  // One 2 MiB-aligned allocation for the levels (advised MADV_HUGEPAGE),
-  // the projections written in order_'s order (the batched levels block by
-  // block, padded to whole blocks), frames_ moved to it and position_ (its
-  // inverse); false when the allocation fails.
-  bool StoreInOrder(const std::vector<float>& projected);
-  // boxes_ and block_ok_ per block, from the projections in motion order.
-  void BuildBoxes(const std::vector<float>& projected);
-  // Whether a first level (level_floats(0) floats) lies within kBoxLimit.
-  bool Clean(const float* first_level) const;
+  void KdOrder();
+  // The levels and frames_ moved from motion order to order_'s (and
+  // position_, its inverse), then boxes_ and block_ok_ per block.
+  void MoveToOrder(float* const* levels);
+  void BuildBoxes();
+  // Whether position pos's first level lies within kBoxLimit.
+  bool Clean(int pos) const;
 
   int level_floats(int l) const {
     return level_begin_[l + 1] - level_begin_[l];
   }
-  // Level l (l >= kBatchLevels) of position pos.
+  // Level l of position pos.
   const float* level(int l, int pos) const {
     return levels_[l] + static_cast<size_t>(pos) * level_floats(l);
-  }
-  // Batched level l (l < kBatchLevels) of block b: level_floats(l) x
-  // block_ floats, coordinate by coordinate.
-  const float* block_rows(int l, int b) const {
-    return levels_[l] + static_cast<size_t>(b) * block_ * level_floats(l);
   }
 
   int num_ = 0, dims_ = 0, rank_ = 0;
@@ -283,9 +230,7 @@ class SketchBound {
   std::vector<double> axes_;  // rank x dims, orthonormal rows
   std::vector<int> frames_;   // num, by position
   // Level l holds projected floats [level_begin_[l], level_begin_[l + 1])
-  // of every motion (num x level_floats(l), or for a batched level
-  // num_blocks() x block_ x level_floats(l), the last block's lanes past
-  // num zero); a level may be empty.
+  // of every motion (num x level_floats(l)); a level may be empty.
   int level_begin_[kLevels + 1] = {};
   // The levels, one after the other in one allocation (2 MiB-aligned and
   // advised MADV_HUGEPAGE where the system has it: every scan reads level
