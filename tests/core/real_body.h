@@ -9,7 +9,10 @@
 #include <vector>
 
 #include "adapters/motion_io.h"
+#include "core/analysis.h"
+#include "core/database.h"
 #include "core/motion.h"
+#include "core/variants.h"
 #include "tests/test_data.h"
 
 namespace kinematch::testing {
@@ -24,6 +27,24 @@ inline BodyMotion LoadBody(const std::string& relative) {
   EXPECT_TRUE(map.ok()) << map.status().ToString();
   if (!map.ok()) return BodyMotion();
   return ExtractBody(*m, *map);
+}
+
+// Adds `body` to *db as four takes named `name`: itself, its mirror and
+// the two speeds `slow` and `fast` (ResampleSpeed), analysed with `options`
+// (the database's own): takes of several lengths and of both sides.
+inline void AddTakeAndVariants(Database* db, const std::string& name,
+                               const BodyMotion& body, double slow, double fast,
+                               const DatabaseOptions& options) {
+  const BodyMotion variants[] = {body, MirrorLeftRight(body),
+                                 ResampleSpeed(body, slow),
+                                 ResampleSpeed(body, fast)};
+  for (const BodyMotion& v : variants) {
+    MotionInfo info;
+    info.name = name;
+    info.source_fps = v.fps;
+    info.source_frames = v.num_frames;
+    db->Add(info, AnalyzeMotion(v, options));
+  }
 }
 
 }  // namespace kinematch::testing

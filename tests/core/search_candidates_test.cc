@@ -45,16 +45,7 @@ class SearchCandidatesTest : public ::testing::Test {
       bodies_.push_back(body);
       // Takes of several lengths, so that kAuto matches some as clips and
       // some as windows.
-      const BodyMotion variants[] = {body, MirrorLeftRight(body),
-                                     ResampleSpeed(body, 0.6),
-                                     ResampleSpeed(body, 1.6)};
-      for (const BodyMotion& v : variants) {
-        MotionInfo info;
-        info.name = path;
-        info.source_fps = v.fps;
-        info.source_frames = v.num_frames;
-        db_->Add(info, AnalyzeMotion(v, options));
-      }
+      testing::AddTakeAndVariants(db_, path, body, 0.6, 1.6, options);
     }
     ASSERT_TRUE(db_->BuildIndex().ok());
     ASSERT_NE(db_->sketch_bound(), nullptr);

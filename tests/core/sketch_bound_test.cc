@@ -273,16 +273,8 @@ class PrunedRoute : public ::testing::Test {
     for (const char* path : kFiles) {
       const BodyMotion body = LoadBody(path);
       ASSERT_GT(body.num_frames, 0) << path;
-      const BodyMotion variants[] = {body, MirrorLeftRight(body),
-                                     ResampleSpeed(body, 0.8),
-                                     ResampleSpeed(body, 1.25)};
-      for (const BodyMotion& v : variants) {
-        MotionInfo info;
-        info.name = path;
-        info.source_fps = v.fps;
-        info.source_frames = v.num_frames;
-        db_->Add(info, AnalyzeMotion(v, options));
-      }
+      ::kinematch::testing::AddTakeAndVariants(db_, path, body, 0.8, 1.25,
+                                               options);
     }
     ASSERT_TRUE(db_->BuildIndex().ok());
     ASSERT_EQ(db_->num_motions(), 48);

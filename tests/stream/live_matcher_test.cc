@@ -197,6 +197,11 @@ LiveWindowOptions SmallLibraryWindow() {
 const char kKick[] = "6/HDM_bd_kickLFront1Reps_001_120.amc";
 const char kSquat[] = "10/HDM_bd_squat1Reps_001_120.amc";
 const char kDeposit[] = "1/HDM_bd_depositFloorR_001_120.amc";  // 2.5 s
+// Five takes of five classes, 1.5-4 s: the clip answer's gate tests play
+// each through a live matcher.
+const char* const kClipAnswerTakes[] = {
+    kKick, kSquat, kDeposit, "3/HDM_bd_grabHighR_001_120.amc",
+    "11/HDM_bd_throwBasketball_001_120.amc"};
 
 TEST(LiveMatcher, WindowModeNamesParseBackExactly) {
   const EnumAlias<WindowMode> expected[] = {
@@ -669,9 +674,7 @@ TEST(LiveMatcher, ClipAnswerGatesSkipCoveredShortAndFarBehindWindows) {
     wo.clip_short_ratio = g.short_ratio;
     int ran = 0, covered = 0, short_windows = 0, backed_off = 0;
     int short_ran = 0, short_won = 0;
-    for (const char* name :
-         {kKick, kSquat, kDeposit, "3/HDM_bd_grabHighR_001_120.amc",
-          "11/HDM_bd_throwBasketball_001_120.amc"}) {
+    for (const char* name : kClipAnswerTakes) {
       const BodyMotion body = Body(name);
       LiveAnalyzerOptions ao;
       ao.analysis = db.options();
@@ -788,9 +791,7 @@ TEST(LiveMatcher, ClipAnswerOnAShortWindowLeavesTheSwitchTestTheLowerScore) {
   const Database& db = Library();
   const LiveWindowOptions wo;
   int checked = 0, above = 0;
-  for (const char* name :
-       {kKick, kSquat, kDeposit, "3/HDM_bd_grabHighR_001_120.amc",
-        "11/HDM_bd_throwBasketball_001_120.amc"}) {
+  for (const char* name : kClipAnswerTakes) {
     const BodyMotion body = Body(name);
     LiveAnalyzerOptions ao;
     ao.analysis = db.options();
