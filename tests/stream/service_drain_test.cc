@@ -61,17 +61,32 @@ TEST(Drain, StopIngestsWhatWasReceivedAndPublishesTheLastWindow) {
   std::this_thread::sleep_for(std::chrono::milliseconds(100));  // in transit
   const uint64_t before_stop = service.Snapshot().ingest.frames_accepted;
   service.Stop();
-  watch.StopWhenQuiet();
   const ServiceStats st = service.Snapshot();
   EXPECT_EQ(st.ingest.frames_accepted,
             static_cast<uint64_t>(kSessions) * kFrames)
       << before_stop << " accepted when Stop() was called";
   EXPECT_EQ(st.ingest.dropped_total(), 0u);
-  // Every session's newest frame was matched before exit.
-  std::map<std::string, uint64_t> newest;
-  for (const MatchSetData& m : watch.sets()) {
-    newest[m.session] = std::max(newest[m.session], m.seq);
-  }
+  // Every session's newest frame was matched before exit. The final
+  // MatchSets leave as Stop() ends, after the drain's quiet second: wait
+  // for them (not for a quiet collector, whose last message may be older
+  // than that second), up to WaitFor's deadline.
+  const auto newest_seqs = [&] {
+    std::map<std::string, uint64_t> newest;
+    for (const MatchSetData& m : watch.sets()) {
+      newest[m.session] = std::max(newest[m.session], m.seq);
+    }
+    return newest;
+  };
+  WaitFor([&] {
+    const std::map<std::string, uint64_t> newest = newest_seqs();
+    if (newest.size() != static_cast<size_t>(kSessions)) return false;
+    for (const auto& kv : newest) {
+      if (kv.second != kFrames) return false;
+    }
+    return true;
+  });
+  watch.Stop();
+  const std::map<std::string, uint64_t> newest = newest_seqs();
   ASSERT_EQ(newest.size(), static_cast<size_t>(kSessions));
   for (const auto& kv : newest) EXPECT_EQ(kv.second, kFrames) << kv.first;
 }
