@@ -21,6 +21,10 @@ bool RecognizerOptions::IsValid(std::string* error) const {
     if (error) *error = "recognition spread must be >= 0";
     return false;
   }
+  if (!(max_spread >= min_spread)) {
+    if (error) *error = "recognition max spread must be >= its min spread";
+    return false;
+  }
   if (!(confirm_seconds >= 0 && std::isfinite(confirm_seconds)) ||
       !(source_fps >= 0 && std::isfinite(source_fps))) {
     if (error) {
@@ -52,7 +56,8 @@ void Recognizer::Observe(std::string_view label, std::string_view motion,
   const bool agrees =
       agreement.leading >= std::min(options_.agree_hits, agreement.could);
   const bool votes = !label.empty() && confidence >= options_.min_confidence &&
-                     agrees && spread >= options_.min_spread;
+                     agrees && spread >= options_.min_spread &&
+                     spread <= options_.max_spread;
   // After this answer, the latest vote is its own.
   struct RecordVote {
     Recognizer* r;

@@ -7,11 +7,14 @@
 //     min_confidence, its first agree_hits hits all name that label (or
 //     all of them, or all the index's motions of the label, if fewer: the
 //     Agreement the caller passes) and the window moves (its QuerySpread,
-//     core/confidence.h, at least min_spread); else no vote: "nothing close"
-//     names nothing, an answer whose runner-up names another label is not sure
-//     of either (its top is right about half as often), and a performer
-//     standing still (whose frozen pose lies at distance ~0 from the still
-//     start of many clips) is not performing any of them;
+//     core/confidence.h, at least min_spread) but not wildly (at most
+//     max_spread); else no vote: "nothing close" names nothing, an answer
+//     whose runner-up names another label is not sure of either (its top is
+//     right about half as often), a performer standing still (whose frozen
+//     pose lies at distance ~0 from the still start of many clips) is not
+//     performing any of them, and a window whose spread is far above any
+//     one motion's (one that has grown across a change of motion) names
+//     the right label 14 % of the time;
 //   - a label STARTS when it has been the vote of `confirm` consecutive
 //     answers; the event's first_seq is where the recognised motion began:
 //     the window start of the first of them, unless that window reaches
@@ -61,6 +64,12 @@ struct RecognizerOptions {
   // for a frozen pose, >= 0.0136 for the 0.5 s windows of the real clips
   // in tests/stream/live_matcher_test.cc, ~0.1 for whole clips).
   float min_spread = 0.002f;
+  // The largest spread a vote may have, >= min_spread (1e30 or more: no
+  // limit). 1.0, ten times a whole clip's: in the performance replays the
+  // MatchSets above it name the clip performed 14 % of the time (0.3-1:
+  // 39 %, below 0.3: 71 %); events precision +0.04, recall -0.02
+  // (docs/design.md "Recognition events").
+  float max_spread = 1.0f;
   int confirm = 2;  // consecutive votes that start a label, >= 1
   int release = 2;  // consecutive answers without its vote that end it, >= 1
   // The votes that start a label must also span at least confirm_seconds

@@ -238,6 +238,60 @@ TEST(Recognizer, ConfirmingVotesMustSpanConfirmSecondsWhenTheRateIsKnown) {
   EXPECT_EQ(out[0].last_seq, 105u);
 }
 
+// max_spread 1.0: a window grown across a change of motion (spread far
+// above one motion's) does not vote. Hand-worked, confirm 2 / release 2:
+// kick votes at 10 and 20 (started, first_seq 5); the anchored window from 5
+// then spans the change (spread 1.4, 1.8): squat does not vote, kick
+// misses twice and ends at 40 (last named at 20); the anchor moves to 45
+// (spread 0.2): squat votes at 50 and 60 and starts there, first_seq 45.
+// The same answers with the limit off start squat on the long window
+// instead, at 40.
+TEST(Recognizer, AWindowGrownAcrossAChangeOfMotionDoesNotVote) {
+  RecognizerOptions o;
+  ASSERT_FLOAT_EQ(o.max_spread, 1.0f);
+  const struct {
+    const char* label;
+    float spread;
+    uint64_t seq, first;
+  } answers[] = {{"kick", 0.2f, 10, 5},   {"kick", 0.3f, 20, 5},
+                 {"squat", 1.4f, 30, 5},  {"squat", 1.8f, 40, 5},
+                 {"squat", 0.2f, 50, 45}, {"squat", 0.2f, 60, 45}};
+  auto play = [&](const RecognizerOptions& ro) {
+    Recognizer r(ro);
+    std::vector<Recognition> out;
+    for (const auto& a : answers) {
+      r.Observe(a.label, "", 0.9f, a.spread, a.seq, a.first, &out);
+    }
+    return out;
+  };
+  const std::vector<Recognition> ev = play(o);
+  ASSERT_EQ(ev.size(), 3u);
+  EXPECT_TRUE(ev[0].started);
+  EXPECT_EQ(ev[0].label, "kick");
+  EXPECT_EQ(ev[0].first_seq, 5u);
+  EXPECT_EQ(ev[0].last_seq, 20u);
+  EXPECT_FALSE(ev[1].started);
+  EXPECT_EQ(ev[1].label, "kick");
+  EXPECT_EQ(ev[1].last_seq, 20u);
+  EXPECT_TRUE(ev[2].started);
+  EXPECT_EQ(ev[2].label, "squat");
+  EXPECT_EQ(ev[2].first_seq, 45u);
+  EXPECT_EQ(ev[2].last_seq, 60u);
+  // No limit: squat votes at 30 and 40 on the window from 5, the same
+  // window as the kick's answers, so it began after kick was last named
+  // (20); kick ends as squat starts.
+  RecognizerOptions off = o;
+  off.max_spread = 1e30f;
+  const std::vector<Recognition> ev2 = play(off);
+  ASSERT_EQ(ev2.size(), 3u);
+  EXPECT_FALSE(ev2[1].started);
+  EXPECT_EQ(ev2[1].label, "kick");
+  EXPECT_TRUE(ev2[2].started);
+  EXPECT_EQ(ev2[2].label, "squat");
+  EXPECT_EQ(ev2[2].first_seq, 20u);
+  EXPECT_EQ(ev2[2].last_seq, 40u);
+}
+
 TEST(Recognizer, OptionsAreChecked) {
   RecognizerOptions o;
   std::string e;
@@ -258,6 +312,12 @@ TEST(Recognizer, OptionsAreChecked) {
   EXPECT_NE(e.find("confirm seconds"), std::string::npos);
   o = RecognizerOptions();
   o.source_fps = NAN;
+  EXPECT_FALSE(o.IsValid(&e));
+  o = RecognizerOptions();
+  o.max_spread = o.min_spread / 2;
+  EXPECT_FALSE(o.IsValid(&e));
+  EXPECT_NE(e.find("max spread"), std::string::npos);
+  o.max_spread = NAN;
   EXPECT_FALSE(o.IsValid(&e));
 }
 

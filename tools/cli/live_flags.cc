@@ -91,6 +91,10 @@ void LiveFlags::Register(Flags* flags_ptr, ServiceOptions* o) {
                "recognition events: consecutive votes that start a label");
   flags.AddInt("event-release", &o->recognition.release,
                "recognition events: answers without its vote that end it");
+  flags.AddFloat("event-max-spread", &o->recognition.max_spread,
+                 "recognition events: the largest window spread a vote may "
+                 "have (1e30: no limit; a window grown across a change of "
+                 "motion)");
 }
 
 std::string LiveFlags::ToOptions(ServiceOptions* o) const {
