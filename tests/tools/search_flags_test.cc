@@ -187,7 +187,8 @@ TEST(LiveFlags, DefaultsAreTheOptionsAndEachFlagSetsItsField) {
       "--clip-backoff 3 --clip-candidates 12 --clip-warp 0.0625 "
       "--clip-short-window 1.25 --clip-short-answer 1.75 "
       "--clip-rescore=false --anchored-run 1 --event-confidence "
-      "0.4375 --event-confirm 3 --event-release 6 --event-agree-hits 4");
+      "0.4375 --event-confirm 3 --event-release 6 --event-agree-hits 4 "
+      "--event-max-spread 2.5");
   for (std::string w; words >> w;) args.push_back(w);
   ASSERT_EQ(flags.Parse(args), -1);
   ASSERT_EQ(live.ToOptions(&o), "");
@@ -217,6 +218,7 @@ TEST(LiveFlags, DefaultsAreTheOptionsAndEachFlagSetsItsField) {
   EXPECT_EQ(o.recognition.confirm, 3);
   EXPECT_EQ(o.recognition.release, 6);
   EXPECT_EQ(o.recognition.agree_hits, 4);
+  EXPECT_EQ(o.recognition.max_spread, 2.5f);
 
   ServiceOptions bad;
   LiveFlags bad_live;
