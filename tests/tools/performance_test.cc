@@ -107,6 +107,11 @@ TEST(Performance, ScoresMatchSetsAndEventsByTheClipAtTheirSeq) {
   EXPECT_EQ(s.events_right, 2);
   EXPECT_EQ(s.clips_found, 2);
   EXPECT_DOUBLE_EQ(s.recall(), 1.0);
+  // Heard at the Started events' last_seq: A at frame 29 (2.9 s into A), B
+  // at frame 59 (1.9 s into B).
+  ASSERT_EQ(s.event_delays.size(), 2u);
+  EXPECT_DOUBLE_EQ(s.event_delays[0], 2.9);
+  EXPECT_DOUBLE_EQ(s.event_delays[1], 1.9);
   // A clip never named counts as never.
   const PerformanceScore never =
       ScorePerformance(spans, {m(11, "A")}, {}, 10, false);

@@ -1073,6 +1073,8 @@ void PerformanceScore::Merge(const PerformanceScore& o) {
   events += o.events;
   events_right += o.events_right;
   clips_found += o.clips_found;
+  event_delays.insert(event_delays.end(), o.event_delays.begin(),
+                      o.event_delays.end());
   matchsets += o.matchsets;
   window_seconds_sum += o.window_seconds_sum;
 }
@@ -1211,6 +1213,7 @@ PerformanceScore ScorePerformance(const std::vector<ClipSpan>& spans,
   if (!score_events) return s;
   const int lead = static_cast<int>(std::lround(0.5 * hz));
   std::vector<bool> found(spans.size(), false);
+  std::vector<double> delay(spans.size(), 0);
   for (const ReceivedEvent& e : events) {
     if (!e.started) continue;
     ++s.events;
@@ -1219,11 +1222,19 @@ PerformanceScore ScorePerformance(const std::vector<ClipSpan>& spans,
     for (size_t c = 0; c < spans.size(); ++c) {
       if (f >= spans[c].begin - lead && f < spans[c].end &&
           e.label == spans[c].label) {
+        if (!found[c]) {
+          delay[c] =
+              (static_cast<double>(e.last_seq) - 1 - spans[c].begin) / hz;
+        }
         found[c] = true;
       }
     }
   }
-  for (bool b : found) s.clips_found += b ? 1 : 0;
+  for (size_t c = 0; c < spans.size(); ++c) {
+    if (!found[c]) continue;
+    ++s.clips_found;
+    s.event_delays.push_back(delay[c]);
+  }
   return s;
 }
 
@@ -1280,6 +1291,21 @@ Status RunPerformance(const PerformanceConfig& config) {
   for (const auto& [name, fig] : results) {
     PrintRows(name, "performance", fig.perf, true);
     if (config.single) PrintRows(name, "single clips", fig.single, false);
+  }
+  // How late the events come: a found clip's start to the MatchSet that
+  // sent the first Started event that found it (docs/design.md
+  // "Recognition events").
+  std::printf(
+      "\n| serve | source | clips found | event delay median | event delay "
+      "p90 |\n|---|---|---|---|---|\n");
+  for (const auto& [name, fig] : results) {
+    for (const auto& [source, score] : fig.perf) {
+      if (score.event_delays.empty()) continue;
+      std::printf("| %s | %s | %zu | %s | %s |\n", name.c_str(), source.c_str(),
+                  score.event_delays.size(),
+                  Seconds(Percentile(score.event_delays, 50)).c_str(),
+                  Seconds(Percentile(score.event_delays, 90)).c_str());
+    }
   }
   std::printf(
       "\n| serve | MatchSets | searches per MatchSet | search us per "

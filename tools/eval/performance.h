@@ -148,6 +148,10 @@ struct PerformanceScore {
   std::vector<double> onsets;                  // seconds; +inf for never
   int events = 0, events_right = 0;            // Started events
   int clips_found = 0;
+  // Per clip found, in clip order: seconds from its start to the last_seq
+  // (for a Started event, the MatchSet that sent it) of the first event in
+  // arrival order that found it: how late a client hears of it.
+  std::vector<double> event_delays;
   int matchsets = 0;
   double window_seconds_sum = 0;  // of the MatchSets (mean window length)
 
