@@ -513,15 +513,6 @@ void LiveMatcher::MatchAnchored(const LiveAnalyzer& a, const Database& db,
     hits->swap(best_hits_);
     state->anchor_best = best;
     state->anchor = std::min(state->proposed_start, best_start);
-    {
-      static const double kAD =
-          std::getenv("KM_AD") ? std::atof(std::getenv("KM_AD")) : 0;
-      const int d = static_cast<int>(
-          std::lround(kAD * a.options().analysis.normalize.fps));
-      state->anchor = std::max(
-          state->anchor,
-          std::min(state->anchor + d, a.feature_frames() - min_window_frames_));
-    }
     state->proposals = 0;
     state->clip_skip = 0;
     m.start = best_start;
