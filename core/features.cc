@@ -126,25 +126,6 @@ FrameNormalizer::FrameNormalizer(const NormalizeOptions& options,
   pelvis_ring_.assign(2 * (turn_frames_ + 1), 0.0f);
 }
 
-float FrameNormalizer::TurnChannel(const NormalizeOptions& options,
-                                   const double* now, const double* back, int k,
-                                   float body_size) {
-  const int turn_frames = std::max(
-      1, static_cast<int>(std::lround(options.turn_seconds * options.fps)));
-  if (turn_frames == 1 || k < 1) return 0;
-  // As Emit: the same operations in the same types.
-  const float inv = 1.0f / body_size;
-  float yaw_rate =
-      static_cast<float>((now[0] - back[0]) / k * options.fps * kRootSeconds);
-  const float dx = static_cast<float>(now[1]) - static_cast<float>(back[1]);
-  const float dz = static_cast<float>(now[2]) - static_cast<float>(back[2]);
-  const float speed =
-      std::sqrt(dx * dx + dz * dz) * inv * static_cast<float>(options.fps) / k;
-  yaw_rate *= std::min(1.0f, speed / kTurnFullSpeed);
-  yaw_rate *= options.turn_weight;
-  return options.root_weight * yaw_rate;
-}
-
 int FrameNormalizer::Push(const float* body, std::vector<float>* features,
                           std::vector<float>* tracks) {
   const int k = frames_in_++;
@@ -244,11 +225,6 @@ void FrameNormalizer::Emit(const float* body, std::vector<float>* features,
       yaw_rate *= std::min(1.0f, speed / kTurnFullSpeed);
     }
     yaw_rate *= options_.turn_weight;
-  }
-  if (turn_state_ != nullptr) {
-    turn_state_->push_back(unwrapped_yaw_);
-    turn_state_->push_back(px);
-    turn_state_->push_back(pz);
   }
   yaw_ring_[frames_out_ % (turn_frames_ + 1)] = unwrapped_yaw_;
   pelvis_ring_[2 * (frames_out_ % (turn_frames_ + 1))] = px;

@@ -130,20 +130,6 @@ class FrameNormalizer {
   int Push(const float* body, std::vector<float>* features,
            std::vector<float>* tracks);
 
-  // With `out` set, each emitted frame also appends its turn state to
-  // *out: the unwrapped pelvis heading, the pelvis x and z (kTurnState
-  // doubles), what TurnChannel reads (a live window restarting the yaw-rate
-  // channel at its start, LiveAnalyzerOptions::restart_turn). nullptr: none.
-  static constexpr int kTurnState = 3;
-  void set_turn_state(std::vector<double>* out) { turn_state_ = out; }
-  // The yaw-rate feature (the last root channel, weights applied) of a
-  // frame whose turn state is `now`, over the k >= 1 frames since the
-  // state `back`: what Emit computes with `back` k frames earlier. 0 when
-  // turn_seconds selects the old per-frame channel (it has no state).
-  static float TurnChannel(const NormalizeOptions& options, const double* now,
-                           const double* back, int k, float body_size);
-  int turn_frames() const { return turn_frames_; }
-
   float body_size() const { return body_size_; }
   int frames_in() const { return frames_in_; }
   int frames_out() const { return frames_out_; }
@@ -169,7 +155,6 @@ class FrameNormalizer {
   double unwrapped_yaw_ = 0;
   std::vector<double> yaw_ring_;
   std::vector<float> pelvis_ring_;  // pelvis x, z of the same frames
-  std::vector<double>* turn_state_ = nullptr;
 };
 
 // The whole motion through a FrameNormalizer.

@@ -50,9 +50,7 @@ LiveAnalyzer::LiveAnalyzer(const LiveAnalyzerOptions& options,
     const size_t cap = static_cast<size_t>(2 * history_frames_ + 64);
     features_.reserve(cap * dims_);
     tracks_.reserve(cap * num_tracks_ * 3);
-    turn_state_.reserve(cap * FrameNormalizer::kTurnState);
   }
-  normalizer_.set_turn_state(&turn_state_);
 }
 
 const float* LiveAnalyzer::feature(int abs_frame) const {
@@ -121,11 +119,6 @@ void LiveAnalyzer::Compact() {
                   features_.begin() + static_cast<size_t>(drop) * dims_);
   tracks_.erase(tracks_.begin(),
                 tracks_.begin() + static_cast<size_t>(drop) * num_tracks_ * 3);
-  if (!turn_state_.empty()) {
-    turn_state_.erase(turn_state_.begin(),
-                      turn_state_.begin() + static_cast<size_t>(drop) *
-                                                FrameNormalizer::kTurnState);
-  }
   base_ = keep_from;
   while (!intervals_.empty() && intervals_.front().start < base_) {
     intervals_.pop_front();
@@ -205,7 +198,7 @@ int LiveAnalyzer::SnapStart(int start) const {
 }
 
 bool LiveAnalyzer::BuildWindowFrom(int start, AnalyzedMotion* out,
-                                   int min_frames, bool restart_turn) const {
+                                   int min_frames) const {
   const int w0 = SnapStart(start);
   size_t first_iv = intervals_.size();
   int head_end = w0;
@@ -216,12 +209,11 @@ bool LiveAnalyzer::BuildWindowFrom(int start, AnalyzedMotion* out,
     }
     if (intervals_[i].end > w0) head_end = intervals_[i].end;
   }
-  return BuildWindowAt(w0, first_iv, head_end, out, min_frames, restart_turn);
+  return BuildWindowAt(w0, first_iv, head_end, out, min_frames);
 }
 
 bool LiveAnalyzer::BuildWindowAt(int w0, size_t first_iv, int head_end,
-                                 AnalyzedMotion* out, int min_frames,
-                                 bool restart_turn) const {
+                                 AnalyzedMotion* out, int min_frames) const {
   const int now = normalizer_.frames_out();
   const int n = now - w0;
   if (n < std::max(1, min_frames)) return false;
@@ -245,27 +237,6 @@ bool LiveAnalyzer::BuildWindowAt(int w0, size_t first_iv, int head_end,
   s.features.assign(feature(w0), feature(w0) + static_cast<size_t>(n) * dims_);
   s.tracks.assign(track(w0),
                   track(w0) + static_cast<size_t>(n) * num_tracks_ * 3);
-  if (restart_turn && !turn_state_.empty()) {
-    // The root channels as a session starting at w0 has them: no speed on
-    // its first frame, the yaw rate over the frames since w0 only.
-    const NormalizeOptions& no = options_.analysis.normalize;
-    const int root = dims_ - kRootChannels;
-    const int tf = normalizer_.turn_frames();
-    s.features[root + 1] = 0;
-    s.features[root + 2] = 0;
-    s.features[root + 3] = 0;
-    const auto state = [&](int f) {
-      return turn_state_.data() +
-             static_cast<size_t>(f - base_) * FrameNormalizer::kTurnState;
-    };
-    for (int t = 1; t < n && tf > 1; ++t) {
-      const int k = std::min(t, tf);
-      if (k == tf) break;  // from here on the stored channel is the same
-      s.features[static_cast<size_t>(t) * dims_ + root + 3] =
-          FrameNormalizer::TurnChannel(no, state(w0 + t), state(w0 + t - k), k,
-                                       normalizer_.body_size());
-    }
-  }
 
   // Intervals: the head (the part of a closed interval the window cuts,
   // BuildWindowFrom only), the whole closed ones, then the provisional tail.

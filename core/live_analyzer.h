@@ -101,20 +101,8 @@ class LiveAnalyzer {
 
   // The window [SnapStart(start), now) as a query (see above); false, *out
   // alone, as BuildWindow. window_start() then gives SnapStart(start).
-  // With restart_turn the root channels are those of a session starting
-  // at the window's start (as a database take has them at its start): the
-  // first frame's speeds are 0 and frame t's yaw rate is the pelvis
-  // heading change over the min(t, turn_seconds) frames since the start,
-  // not the turn before it (a performance whose next motion is joined
-  // with its heading snapped carries that turn into the motion's first
-  // second otherwise; docs/design.md "The turn before the window"). The
-  // other channels are the same either way.
-  bool BuildWindowFrom(int start, AnalyzedMotion* out, int min_frames,
-                       bool restart_turn) const;
   bool BuildWindowFrom(int start, AnalyzedMotion* out,
-                       int min_frames = 1) const {
-    return BuildWindowFrom(start, out, min_frames, false);
-  }
+                       int min_frames = 1) const;
   // Where BuildWindowFrom(start) starts: start clamped to the held history
   // (HistoryStart()) and to now, moved to the end of a closed interval it
   // would cut too short.
@@ -161,7 +149,7 @@ class LiveAnalyzer {
   // The window [w0, now): closed intervals from first_iv on, a head interval
   // [w0, head_end) when head_end > w0, the provisional tail.
   bool BuildWindowAt(int w0, size_t first_iv, int head_end, AnalyzedMotion* out,
-                     int min_frames, bool restart_turn = false) const;
+                     int min_frames) const;
   // Closed-form arcs (no LM, no knots) of frames [from, from + len).
   void FitOpenArcs(int from, int len, KineticInterval* t) const;
 
@@ -179,8 +167,6 @@ class LiveAnalyzer {
   int base_ = 0;                 // absolute index of features_[0]
   std::vector<float> features_;  // held frames x dims
   std::vector<float> tracks_;    // held frames x num_tracks x 3
-  // restart_turn: held frames x FrameNormalizer::kTurnState.
-  std::vector<double> turn_state_;
   float centroid_[3] = {0, 0, 0};
   std::deque<KineticInterval> intervals_;
   std::vector<FrameRange> segments_;

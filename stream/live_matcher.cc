@@ -3,7 +3,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdlib>
 #include <utility>
 
 #include "core/confidence.h"
@@ -58,7 +57,6 @@ bool LiveWindowOptions::IsValid(std::string* error) const {
   }
   if (!FiniteNonNegative(clip_warp_penalty, "clip warp penalty", error) ||
       !IntIn(anchored_run, 0, 2, "anchored run", error) ||
-      !IntIn(turn_restart, 0, 2, "turn restart", error) ||
       !IntIn(clip_sketch_candidates, 0, 100000, "clip sketch candidates",
              error)) {
     return false;
@@ -70,12 +68,6 @@ bool LiveWindowOptions::IsValid(std::string* error) const {
   if (!FiniteNonNegative(switch_min_spread, "switch min spread", error) ||
       !FiniteNonNegative(switch_distance_spread, "switch distance spread",
                          error)) {
-    return false;
-  }
-  if (!(split_gain >= 0 && split_gain < 1) ||
-      !IntIn(split_exclusive, 1, 100, "split exclusive", error) ||
-      !FiniteNonNegative(split_tolerance_seconds, "split tolerance", error)) {
-    if (error && error->empty()) *error = "split gain must be in [0, 1)";
     return false;
   }
   if (!(switch_margin >= 0 && switch_margin < 1)) {
@@ -128,9 +120,7 @@ void LiveMatcher::ChooseStarts(const LiveAnalyzer& a, int longest) {
         best = i;
       }
     }
-    static const int kDelay =
-        std::getenv("KM_DELAY") ? std::atoi(std::getenv("KM_DELAY")) : 0;
-    starts_.push_back(std::min(boundaries_[best] + kDelay, now - lo_len));
+    starts_.push_back(boundaries_[best]);
     boundaries_.erase(boundaries_.begin() + static_cast<long>(best));
   }
 }
@@ -182,8 +172,7 @@ int LiveMatcher::AnchoredWindow(const LiveAnalyzer& a,
   *at_anchor = !older || grow;
   if (from != fixed) {
     // The anchored window replaces the fixed one.
-    if (a.BuildWindowFrom(from, &suffix_, min_window_frames_,
-                          options_.turn_restart >= 1)) {
+    if (a.BuildWindowFrom(from, &suffix_, min_window_frames_)) {
       from = a.window_start();
       std::swap(*window, suffix_);
     } else {
@@ -197,8 +186,7 @@ int LiveMatcher::AnchoredWindow(const LiveAnalyzer& a,
 bool LiveMatcher::RunAnswer(const LiveAnalyzer& a, const Database& db,
                             LiveMatchState* state, AnalyzedMotion* window,
                             std::vector<Hit>* hits, Matched* m) {
-  if (!a.BuildWindowFrom(state->anchor, &run_window_, min_window_frames_,
-                         options_.turn_restart >= 1)) {
+  if (!a.BuildWindowFrom(state->anchor, &run_window_, min_window_frames_)) {
     return false;
   }
   const int start = a.window_start();
@@ -342,34 +330,14 @@ void LiveMatcher::RescoreClipHits(const Database& db,
   std::sort(clip_hits_.begin() + 1, clip_hits_.end(), HitBefore);
 }
 
-double LiveMatcher::SplitCost(const LiveAnalyzer& a,
-                              const LiveMatchState& state, int from, int start,
-                              double suffix_score) const {
-  const int tol = static_cast<int>(std::lround(
-      options_.split_tolerance_seconds * a.options().analysis.normalize.fps));
-  const LiveMatchState::Past* near = nullptr;
-  for (const LiveMatchState::Past& p : state.past) {
-    if (p.start != from || p.end <= from) continue;
-    if (std::abs(p.end - start) > tol) continue;
-    if (near == nullptr ||
-        std::abs(p.end - start) < std::abs(near->end - start))
-      near = &p;
-  }
-  if (near == nullptr) return -1;
-  const int now = a.feature_frames();
-  const double pre = near->end - from, suf = now - start;
-  return (near->score * pre + suffix_score * suf) / (pre + suf);
-}
-
 int LiveMatcher::BestSuffix(const LiveAnalyzer& a, const Database& db, int from,
                             const std::vector<Hit>& hits, double anchored,
-                            double anchored_distance, double* best, Matched* m,
-                            const LiveMatchState& state, double whole) {
+                            double anchored_distance, double* best,
+                            Matched* m) {
   *best = HUGE_VAL;
   int best_start = -1;
   for (size_t i = 1; i < starts_.size(); ++i) {
-    if (!a.BuildWindowFrom(starts_[i], &suffix_, min_window_frames_,
-                           options_.turn_restart >= 2)) {
+    if (!a.BuildWindowFrom(starts_[i], &suffix_, min_window_frames_)) {
       continue;
     }
     const int start = a.window_start();
@@ -380,38 +348,21 @@ int LiveMatcher::BestSuffix(const LiveAnalyzer& a, const Database& db, int from,
            match_mode_, &suffix_hits_, m);
     const double score = RelativeScore(db, suffix_, suffix_hits_);
     suffix_spread_ = last_spread_;
-    // The first of the suffix's hits naming the current label.
-    size_t first_current = suffix_hits_.size();
-    if (!hits.empty()) {
+    bool other_label = !suffix_hits_.empty();
+    if (other_label && !hits.empty()) {
       const std::string& current = db.info(hits[0].motion).label;
-      for (size_t h = 0; h < suffix_hits_.size(); ++h) {
-        if (db.info(suffix_hits_[h].motion).label == current) {
-          first_current = h;
-          break;
-        }
+      const size_t top = std::min<size_t>(
+          suffix_hits_.size(), std::max(1, options_.switch_exclusive));
+      for (size_t h = 0; h < top && other_label; ++h) {
+        other_label = db.info(suffix_hits_[h].motion).label != current;
       }
-    }
-    const bool other_label =
-        !suffix_hits_.empty() &&
-        first_current >=
-            std::min<size_t>(suffix_hits_.size(),
-                             std::max(1, options_.switch_exclusive));
-    double split = -1;
-    bool split_ok = false;
-    if (options_.split_gain > 0 && !suffix_hits_.empty() && whole > 0 &&
-        first_current >=
-            std::min<size_t>(suffix_hits_.size(), options_.split_exclusive)) {
-      split = SplitCost(a, state, from, start, suffix_hits_[0].score);
-      split_ok = split >= 0 && split < (1.0 - options_.split_gain) * whole &&
-                 (risen_ || !options_.split_rise);
     }
     const bool closer =
         score < (1.0 - options_.switch_margin) * anchored ||
         (!suffix_hits_.empty() && !hits.empty() &&
          suffix_hits_[0].score < options_.switch_distance * anchored_distance &&
          suffix_spread_ >= options_.switch_distance_spread);
-    const bool passed = ((risen_ && other_label && closer) || split_ok) &&
-                        score < *best &&
+    const bool passed = risen_ && other_label && score < *best && closer &&
                         suffix_spread_ >= options_.switch_min_spread;
     if (trace_ != nullptr && !suffix_hits_.empty()) {
       SwitchTrial t;
@@ -434,8 +385,6 @@ int LiveMatcher::BestSuffix(const LiveAnalyzer& a, const Database& db, int from,
         t.anchored_spread = anchored_spread_;
       }
       t.anchored_frames = anchored_frames_;
-      t.split = split;
-      t.whole = whole;
       trace_->push_back(t);
     }
     if (passed) {
@@ -459,10 +408,6 @@ void LiveMatcher::MatchAnchored(const LiveAnalyzer& a, const Database& db,
   const int from = AnchoredWindow(a, *state, window, &at_anchor, &run_held);
   m.start = from;
   Search(db, *window, top_k_, match_mode_, hits, &m);
-  // The window search's top score, for the split route (before the clip
-  // answer: the suffixes and the past windows are window searches too).
-  const double whole =
-      at_anchor && !hits->empty() ? static_cast<double>((*hits)[0].score) : 0;
   bool clip_won = false;
   if (at_anchor && options_.clip_ratio > 0 && !hits->empty()) {
     clip_won = ClipAnswer(a, db, state, *window, hits, &m);
@@ -484,16 +429,13 @@ void LiveMatcher::MatchAnchored(const LiveAnalyzer& a, const Database& db,
       !(anchored <= (1.0 + options_.switch_rise) * state->anchor_best);
   risen_ = risen;
   anchored_frames_ = window->seq.num_frames;
-  const bool split_every =
-      options_.split_gain > 0 && !options_.split_rise && whole > 0;
-  if (risen || split_every || (trace_ != nullptr && trace_all_))
+  if (risen || (trace_ != nullptr && trace_all_))
     ChooseStarts(a, from);
   else
     starts_.assign(1, from);
   double best = HUGE_VAL;
   const int best_start =
-      BestSuffix(a, db, from, *hits, anchored, anchored_distance, &best, &m,
-                 *state, whole);
+      BestSuffix(a, db, from, *hits, anchored, anchored_distance, &best, &m);
   bool moved = false;
   if (best_start >= 0) {
     const std::string& label = db.info(best_hits_[0].motion).label;
@@ -517,17 +459,7 @@ void LiveMatcher::MatchAnchored(const LiveAnalyzer& a, const Database& db,
     state->clip_skip = 0;
     m.start = best_start;
     last_.route = LastMatch::kSuffix;
-    for (LiveMatchState::Past& p : state->past) p = LiveMatchState::Past();
-    if (!hits->empty()) {
-      state->past[0] = {best_start, a.feature_frames(), (*hits)[0].score};
-      state->past_next = 1;
-    }
   } else {
-    if (whole > 0) {
-      state->past[state->past_next] = {from, a.feature_frames(),
-                                       static_cast<float>(whole)};
-      state->past_next = (state->past_next + 1) % LiveMatchState::kPast;
-    }
     state->anchor_best = std::min(state->anchor_best, anchored);
     m.start = from;
     // anchored_run keeps the held anchor (the run's start) past the window.

@@ -265,31 +265,6 @@ struct LiveWindowOptions {
   // has it as --label-vote, serve does not.
   int label_vote = 0;
 
-  // kAnchored, the split route (docs/design.md "The split's cost"): a
-  // suffix [b, now) also moves the anchor when splitting the anchored
-  // window [a, now) at b explains it better than the window whole:
-  //   (s([a, b)) n([a, b)) + s([b, now)) n([b, now))) / n([a, now))
-  //     < (1 - split_gain) s([a, now)),
-  // s the top hit's cost per frame (Hit::score) of each part's search, n
-  // its feature frames; s([a, b)) is that of the anchored window searched
-  // by the MatchSet that ended within split_tolerance_seconds of b
-  // (LiveMatchState::past), so the route costs no search. The suffix's
-  // top must name another label, absent from its first split_exclusive
-  // hits, and the anchored window's score must have risen
-  // (switch_rise) unless split_rise is false. Only while the anchored
-  // window starts at its anchor (not clamped). 0: off.
-  float split_gain = 0;
-  int split_exclusive = 1;
-  bool split_rise = true;
-  float split_tolerance_seconds = 0.2f;
-
-  // kAnchored: which windows read the root channels from their own start
-  // (LiveAnalyzer::BuildWindowFrom's restart_turn: the yaw rate without
-  // the turn before the window, as a session or a database take starting
-  // there): 0 none; 1 the anchored window while it starts at its anchor
-  // (and the anchored run); 2 also the suffixes of the switch test.
-  int turn_restart = 0;
-
   bool IsValid(std::string* error) const;
 };
 
@@ -302,16 +277,6 @@ struct LiveMatchState {
   int proposed_start = 0;  // where it started the first time
   int proposals = 0;       // consecutive MatchSets that proposed it
   int clip_skip = 0;       // MatchSets whose clip search is skipped
-  // The anchored windows searched since the anchor was set (the split
-  // route, LiveWindowOptions::split_gain): feature frames [start, end) and
-  // the window search's top score; a ring of the last kPast.
-  struct Past {
-    int start = -1, end = 0;
-    float score = 0;
-  };
-  static constexpr int kPast = 24;
-  Past past[kPast];
-  int past_next = 0;
 };
 
 // kAnchored diagnostics (LiveMatcher::set_trace): one row per suffix
@@ -328,9 +293,6 @@ struct SwitchTrial {
   double spread = 0, anchored_spread = 0;
   double confidence = 0, anchored_confidence = 0;
   int frames = 0, anchored_frames = 0;
-  // The split route: the split's and the whole window's cost per frame
-  // (split -1: no past window ended near the suffix's start).
-  double split = -1, whole = 0;
 };
 
 // What the last Match() did (LiveMatcher::last()), for diagnostics (the
@@ -436,12 +398,7 @@ class LiveMatcher {
   // chosen), into best_window_ / best_hits_; returns its start, or -1.
   int BestSuffix(const LiveAnalyzer& a, const Database& db, int from,
                  const std::vector<Hit>& hits, double anchored,
-                 double anchored_distance, double* best, Matched* m,
-                 const LiveMatchState& state, double whole);
-  // The split route's cost per frame of [from, now) split at `start`, from
-  // the past window of state ending nearest start; -1 when none is near.
-  double SplitCost(const LiveAnalyzer& a, const LiveMatchState& state, int from,
-                   int start, double suffix_score) const;
+                 double anchored_distance, double* best, Matched* m);
   // clip_rescore: clip_hits_ (the clip search's, at clip_warp_penalty)
   // replaced by the same takes' hits of that search at the search's own
   // penalty.

@@ -91,23 +91,6 @@ void LiveFlags::Register(Flags* flags_ptr, ServiceOptions* o) {
                "recognition events: consecutive votes that start a label");
   flags.AddInt("event-release", &o->recognition.release,
                "recognition events: answers without its vote that end it");
-  // The split route (docs/design.md "The split's cost").
-  flags.AddFloat("switch-split", &o->window.split_gain,
-                 "anchored: a suffix also moves the anchor when the anchored "
-                 "window split at its start costs this share less per frame "
-                 "than whole (0: off)");
-  flags.AddInt("switch-split-exclusive", &o->window.split_exclusive,
-               "anchored: for --switch-split, the current label must be "
-               "absent from this many first hits of the suffix");
-  flags.AddBool("switch-split-rise", &o->window.split_rise,
-                "anchored: --switch-split needs the anchored score risen "
-                "(=false: suffixes searched on every MatchSet)");
-  flags.AddFloat("switch-split-tolerance", &o->window.split_tolerance_seconds,
-                 "anchored: --switch-split reads the past anchored window "
-                 "ending this near the suffix's start, s");
-  flags.AddInt("turn-restart", &o->window.turn_restart,
-               "anchored: windows that read the yaw rate from their own "
-               "start: 0 none, 1 the anchored window, 2 also the suffixes");
 }
 
 std::string LiveFlags::ToOptions(ServiceOptions* o) const {

@@ -604,7 +604,6 @@ ReceivedMatch ReceiveMatch(
 // fed. Search time per MatchSet (us) appended to *search_us; with
 // `bounds`, every motion boundary (a closed interval's or segment's end, a
 // source frame) with the source frame at which it closed.
-thread_local const std::vector<ClipSpan>* g_oracle_spans = nullptr;
 void ReplaySession(const ReplayOptions& r, const Database& db,
                    const Motion& motion, double hz, uint64_t k,
                    std::vector<ReceivedMatch>* matches,
@@ -677,25 +676,6 @@ void ReplaySession(const ReplayOptions& r, const Database& db,
     short_window = false;
     want_interval = false;
     if (period > 0 && next < f + period / 2) next += period;
-    if (g_oracle_spans != nullptr && std::getenv("KM_ORACLE") != nullptr) {
-      const double sh = std::atof(std::getenv("KM_ORACLE"));
-      for (const ClipSpan& sp : *g_oracle_spans) {
-        if (f >= sp.begin && f < sp.end) {
-          const int fa = static_cast<int>(std::ceil(
-              (sp.begin + sh * hz) * db.options().normalize.fps / hz));
-          static thread_local int last_fa = -1;
-          if (fa > state.anchor) {
-            state.anchor = fa;
-            if (fa != last_fa) {
-              state.anchor_best = HUGE_VAL;
-              state.clip_skip = 0;
-            }
-          }
-          last_fa = fa;
-          break;
-        }
-      }
-    }
     const auto t0 = std::chrono::steady_clock::now();
     const LiveMatcher::Matched m =
         matcher.Match(live, db, o.search, &state, &window, &hits);
@@ -962,7 +942,7 @@ void LogTrials(const PerformanceConfig& config, const Session& s,
         "start_clip %d off %.3f risen %d excl %d passed %d label %s "
         "current %s score %.5f anchored %.5f dist %.5f adist %.5f spread "
         "%.5f aspread %.5f conf %.4f aconf %.4f len %.3f alen %.3f cbegin %.3f "
-        "start_t %.3f split %.5f whole %.5f\n",
+        "start_t %.3f\n",
         s.name.c_str(), s.source.c_str(), now / hz, cn,
         s.spans[cn].label.c_str(), (now - s.spans[cn].begin) / hz, ca,
         (t.anchor - s.spans[ca].begin) / hz, cs,
@@ -970,7 +950,7 @@ void LogTrials(const PerformanceConfig& config, const Session& s,
         t.label.c_str(), t.current.c_str(), t.score, t.anchored, t.distance,
         t.anchored_distance, t.spread, t.anchored_spread, t.confidence,
         t.anchored_confidence, t.frames / 30.0, t.anchored_frames / 30.0,
-        s.spans[cn].begin / hz, t.start / hz, t.split, t.whole);
+        s.spans[cn].begin / hz, t.start / hz);
   }
   std::fclose(f);
 }
@@ -1010,7 +990,6 @@ RunFigures ReplayOnce(const PerformanceConfig& config, std::vector<Fold>* folds,
   auto work = [&] {
     for (size_t i; (i = next.fetch_add(1)) < n;) {
       const Session& s = sessions[i];
-      g_oracle_spans = s.single ? nullptr : &s.spans;
       ReplaySession(
           r, *dbs[s.fold], *s.motion, config.hz, i, &got[i], &got_events[i],
           &searches[i], &times[i],
@@ -1141,27 +1120,6 @@ Status BuildPerformance(const std::vector<Motion>& clips,
     }
     const int nj = m.num_joints();
     const int join = m.num_frames - blend;  // first frame of the overlap
-    if (std::getenv("KM_ALIGN") != nullptr) {
-      StatusOr<std::vector<int>> bm = MapToBody(m.skeleton);
-      if (bm.ok()) {
-        const int lh = (*bm)[kLHip], rh = (*bm)[kRHip];
-        auto heading = [&](const float* fr) {
-          return std::atan2(fr[3 * lh + 2] - fr[3 * rh + 2],
-                            fr[3 * lh] - fr[3 * rh]);
-        };
-        const double d = heading(m.frame(join)) - heading(clip.frame(0));
-        // Rotate about +Y by -d in the (x, z) plane so that the hip line's
-        // angle atan2(z, x) increases by d.
-        const float c = std::cos(d), sn = std::sin(d);
-        const float ox = clip.positions[0], oz = clip.positions[2];
-        for (size_t i = 0; i + 2 < clip.positions.size(); i += 3) {
-          const float x = clip.positions[i] - ox,
-                      z = clip.positions[i + 2] - oz;
-          clip.positions[i] = ox + c * x - sn * z;
-          clip.positions[i + 2] = oz + sn * x + c * z;
-        }
-      }
-    }
     // Move the clip on the floor (x, z; Y up) so its root starts where the
     // performance's root is at the join.
     const float* at = m.frame(join);
