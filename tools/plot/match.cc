@@ -14,7 +14,6 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
-#include <deque>
 #include <filesystem>
 #include <memory>
 #include <string>
@@ -43,7 +42,9 @@ struct MatchRow {
   std::vector<std::string> lines;
   std::string label, motion;
   int rank = 0;
-  const FeatureSequence* seq = nullptr;
+  // The row's feature frames, borrowed: the query's AnalyzedMotion or the
+  // database's storage (both outlive the rows).
+  MotionView view;
   int f0 = 0, f1 = 0;  // feature frames of the window
   bool full_body = false;
   BodyMotion body;
@@ -75,7 +76,7 @@ MatchRow QueryRow(const std::string& qpath, const BodyMotion& body,
   r.heading = "Query";
   r.label = GuessLabel(qpath);
   r.motion = qpath;
-  r.seq = &query.seq;
+  r.view = ViewOf(query);
   r.f0 = 0;
   r.f1 = query.seq.num_frames;
   r.full_body = true;
@@ -98,27 +99,19 @@ struct ReloadOptions {
   const JointMap* joint_map = nullptr;
 };
 
-// The row of hit `h` (rank from 1); its features are copied into *seq, which
-// must outlive the row.
+// The row of hit `h` (rank from 1); it borrows the motion's features from
+// db, which must outlive the row.
 MatchRow HitRow(const Database& db, const Hit& h, int rank,
-                const ReloadOptions& reload, FeatureSequence* seq) {
+                const ReloadOptions& reload) {
   const MotionInfo& info = db.info(h.motion);
-  const MotionView view = db.motion(h.motion);
-  seq->fps = view.fps;
-  seq->num_frames = view.num_frames;
-  seq->dims = view.dims;
-  seq->num_tracks = view.num_tracks;
-  seq->body_size = view.body_size;
-  seq->source_fps = info.source_fps;
-  seq->features.assign(view.features.begin(), view.features.end());
   MatchRow r;
   r.rank = rank;
   r.label = info.label.empty() ? GuessLabel(info.name) : info.label;
   r.motion = info.name;
   r.heading = "#" + std::to_string(r.rank) + "  " + r.label;
-  r.seq = seq;
-  FeatureWindow(h.start_frame, h.end_frame, seq->source_fps, seq->fps,
-                seq->num_frames, &r.f0, &r.f1);
+  r.view = db.motion(h.motion);
+  FeatureWindow(h.start_frame, h.end_frame, info.source_fps, r.view.fps,
+                r.view.num_frames, &r.f0, &r.f1);
   if (!reload.features_only && ReloadBody(info, reload.root, reload.amc_fps,
                                           reload.joint_map, &r.body)) {
     r.full_body = true;
@@ -148,7 +141,7 @@ struct Trajectories {
   double ymin = 1e30, ymax = -1e30;
   std::vector<double> yticks;
 
-  double Height(const FeatureSequence& s, int f, int joint) const {
+  double Height(const MotionView& s, int f, int joint) const {
     const int i = static_cast<int>(
         std::find(joints.begin(), joints.end(), joint) - joints.begin());
     const float* v = s.feature(f);
@@ -174,7 +167,7 @@ Trajectories MeasureTrajectories(const std::vector<MatchRow>& rows,
   for (const MatchRow& r : rows) {
     for (int f = r.f0; f < r.f1; ++f) {
       for (const Curve& c : tr.curves) {
-        const double v = tr.Height(*r.seq, f, c.joint);
+        const double v = tr.Height(r.view, f, c.joint);
         tr.ymin = std::min(tr.ymin, v);
         tr.ymax = std::max(tr.ymax, v);
       }
@@ -259,10 +252,10 @@ void DrawRowPoses(Document* doc, const MatchLayout& lay, const MatchRow& r,
       const int src =
           r.s0 + static_cast<int>(std::lround(u * (r.s1 - r.s0 - 1)));
       pose = PoseFromBody(r.body, src, r.ground);
-      size = std::max(r.seq->body_size, 1e-3f);
+      size = std::max(r.view.body_size, 1e-3f);
     } else {
       const int f = r.f0 + static_cast<int>(std::lround(u * (r.f1 - r.f0 - 1)));
-      pose = PoseFromFeatures(*r.seq, lay.feature_set, root_weight, f);
+      pose = PoseFromFeatures(r.view, lay.feature_set, root_weight, f);
       size = 1.0;
     }
     const double scale = fig_h / (1.12 * size);
@@ -310,7 +303,7 @@ void DrawRowTrajectories(Document* doc, const MatchLayout& lay,
     for (int f = m.f0; f < m.f1; ++f) {
       const double u =
           len > 1 ? static_cast<double>(f - m.f0) / (len - 1) : 0.5;
-      pts.emplace_back(PX(u), PY(tr.Height(*m.seq, f, joint)));
+      pts.emplace_back(PX(u), PY(tr.Height(m.view, f, joint)));
     }
     return pts;
   };
@@ -458,11 +451,9 @@ int RunPlotMatch(const std::vector<std::string>& args) {
     return kExitBadInput;
   }
   std::vector<MatchRow> rows = {QueryRow(qpath, q->body, query)};
-  std::deque<FeatureSequence> hit_seqs;  // stable addresses for rows
   int reloaded = 0;
   for (size_t i = 0; i < hits.size(); ++i) {
-    rows.push_back(HitRow(**db, hits[i], static_cast<int>(i + 1), reload,
-                          &hit_seqs.emplace_back()));
+    rows.push_back(HitRow(**db, hits[i], static_cast<int>(i + 1), reload));
     reloaded += rows.back().full_body;
   }
 

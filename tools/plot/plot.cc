@@ -87,8 +87,8 @@ Pose PoseFromBody(const BodyMotion& body, int frame, float ground_y) {
   return pose;
 }
 
-Pose PoseFromFeatures(const FeatureSequence& seq, FeatureSet set,
-                      float root_weight, int frame) {
+Pose PoseFromFeatures(const MotionView& seq, FeatureSet set, float root_weight,
+                      int frame) {
   frame = std::clamp(frame, 0, seq.num_frames - 1);
   const float* f = seq.feature(frame);
   const float height = root_weight > 0

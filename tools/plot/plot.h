@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "core/analysis.h"
 #include "core/enum_names.h"
 #include "core/features.h"
 #include "core/motion.h"
@@ -62,8 +63,8 @@ Pose PoseFromBody(const BodyMotion& body, int frame, float ground_y);
 // The normalised features of a frame (feature-set joints relative to the
 // pelvis, heading frame, body sizes); the pelvis stands at the stored root
 // height.
-Pose PoseFromFeatures(const FeatureSequence& seq, FeatureSet set,
-                      float root_weight, int frame);
+Pose PoseFromFeatures(const MotionView& seq, FeatureSet set, float root_weight,
+                      int frame);
 
 enum class View { kSide, kFront, kOblique };
 
