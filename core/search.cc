@@ -387,6 +387,76 @@ void ScoreSketchesPruned(const Database& db, const MotionView& query,
     if (!hubs) threshold = threshold_for(0.0f);
     out->emplace_back(dist, id);
   };
+  // Without exclusions and hubs, for a finite query: the ring route
+  // (SketchBound's cells). Every clean clip that matches as a clip is
+  // counted up front (a finite sketch against a finite query scores >= 0,
+  // as the full scan counts it); the dirty ones are scored in full. Then
+  // the cells, the 4 nearest centres first, then by the lower bound of
+  // their motions' distance (centre distance less radius), each read only
+  // in its ring: the positions whose centre distance is within the keep-th
+  // best's NormRadius of the query's (RingBand). A cell whose every motion
+  // RingSkips, or a clip outside the band, is provably farther than the
+  // keep-th best so far, which only falls.
+  if (!excluding && !hubs && bound.num_cells() > 0 &&
+      std::isfinite(query_max)) {
+    const int qf = query.num_frames;
+    *clips += bound.CountCleanFrames(
+        [&](int frames) { return o.MatchesAsClip(qf, frames); });
+    for (int pos = bound.clean_end(); pos < n; ++pos) {
+      const int id = bound.motion_at(pos);
+      const int frames = bound.frames_at(pos);
+      if (frames == 0 || !o.MatchesAsClip(qf, frames)) continue;
+      const float dist = SketchDistance(query_sketch, db.sketch(id), d);
+      *cells += kSketchFrames;
+      if (!(dist >= 0)) continue;
+      ++*clips;
+      s->kept.Offer(dist);
+      out->emplace_back(dist, id);
+    }
+    threshold = threshold_for(0.0f);
+    const int num_cells = bound.num_cells();
+    std::vector<double>& centre = s->cell_distance;
+    centre.resize(num_cells);
+    std::vector<std::pair<float, int>>& order = s->sketch_lower;
+    order.clear();
+    for (int c = 0; c < num_cells; ++c) {
+      centre[c] = bound.CentreDistance(query_sketch, c);
+      order.emplace_back(static_cast<float>(centre[c]), c);
+    }
+    constexpr int kSeedCells = 4;
+    const int seeds = std::min(kSeedCells, num_cells);
+    std::partial_sort(order.begin(), order.begin() + seeds, order.end());
+    for (int k = seeds; k < num_cells; ++k) {
+      const int c = order[k].second;
+      order[k].first = static_cast<float>(centre[c] - bound.cell_radius(c));
+    }
+    std::sort(order.begin() + seeds, order.end());
+    for (const auto& [key, c] : order) {
+      double radius = s->kept.full() ? bound.NormRadius(s->kept.Bound())
+                                     : std::numeric_limits<double>::infinity();
+      const double q = centre[c];
+      if (bound.CellSkips(c, q, radius)) continue;
+      auto [first, last] = bound.RingBand(c, q, radius);
+      for (int pos = first; pos < last; ++pos) {
+        const double x = bound.centre_distance_at(pos);
+        if (SketchBound::RingSkips(q, x, radius)) {
+          if (x > q) break;  // ascending: so are the rest of the band
+          continue;
+        }
+        const int frames = bound.frames_at(pos);
+        if (frames == 0 || !o.MatchesAsClip(qf, frames)) continue;
+        if (threshold < kNone && bound.ExceedsAt(qp, pos, threshold)) continue;
+        const int id = bound.motion_at(pos);
+        const float dist = SketchDistance(query_sketch, db.sketch(id), d);
+        *cells += kSketchFrames;
+        s->kept.Offer(dist);
+        out->emplace_back(dist, id);
+        threshold = threshold_for(0.0f);
+        if (s->kept.full()) radius = bound.NormRadius(s->kept.Bound());
+      }
+    }
+    return;
+  }
   for (int id = 0; id < n; id += kSketchStride) {
     visit(id, bound.position(id));
   }

@@ -415,6 +415,7 @@ struct SearchScratch {
   // sketch and (box distance, block) of the blocks, nearest first.
   std::vector<float> query_projected;
   std::vector<std::pair<float, int>> sketch_lower;
+  std::vector<double> cell_distance;  // the query's to each cell's centre
   std::vector<Hit> hits;
   std::vector<int> short_clips;  // candidates for ScoreShortClips
   // Candidate clips of at most this many feature frames are short for this

@@ -53,7 +53,7 @@ std::unique_ptr<SketchBound> SketchBound::Build(const float* sketches, int num,
   // box sum above threshold x (1 + g) / (1 - g) (g = (2 n + 8) kU, a
   // margin) is above every motion's own sum, which then exceeds threshold.
   b->block_ = std::max(1, block);
-  b->KdOrder();
+  b->CellOrder(sketches);
   b->MoveToOrder(levels);
   b->BuildBoxes();
   const int pf = b->projected_floats();
@@ -146,44 +146,174 @@ bool SketchBound::Clean(int pos) const {
   return true;
 }
 
-void SketchBound::KdOrder() {
+void SketchBound::CellOrder(const float* sketches) {
   const int num = num_;
-  const int n0 = level_floats(0);
+  const int pf = projected_floats();
+  const int sf = kSketchFrames * dims_;
   // Before MoveToOrder, position == motion id.
-  order_.resize(num);
-  for (int id = 0; id < num; ++id) order_[id] = id;
-  const int finite = static_cast<int>(
-      std::stable_partition(order_.begin(), order_.end(),
-                            [&](int id) { return Clean(id); }) -
-      order_.begin());
-  std::vector<std::pair<int, int>> todo = {{0, finite}};
-  while (!todo.empty()) {
-    const auto [begin, end] = todo.back();
-    todo.pop_back();
-    if (end - begin <= block_) continue;
-    float lo[kSketchFrames * 2], hi[kSketchFrames * 2];
-    std::fill(lo, lo + n0, std::numeric_limits<float>::infinity());
-    std::fill(hi, hi + n0, -std::numeric_limits<float>::infinity());
-    for (int k = begin; k < end; ++k) {
-      const float* c = level(0, order_[k]);
-      for (int j = 0; j < n0; ++j) {
-        lo[j] = std::min(lo[j], c[j]);
-        hi[j] = std::max(hi[j], c[j]);
+  std::vector<int> clean, dirty;
+  for (int id = 0; id < num; ++id) {
+    if (Finite(sketches + static_cast<size_t>(id) * sf, sf) && Clean(id)) {
+      clean.push_back(id);
+    } else {
+      dirty.push_back(id);
+    }
+  }
+  const int m = static_cast<int>(clean.size());
+  const int cells = m == 0 ? 0
+                           : std::clamp(static_cast<int>(std::lround(
+                                            std::sqrt(static_cast<double>(m)))),
+                                        1, kMaxCells);
+  // k-means on the projections (the sketches' own distances where every
+  // axis is kept; only the grouping depends on it, not what the route
+  // skips): centres from evenly spaced sample motions, a few rounds over
+  // the sample, then every clean motion to its nearest centre.
+  auto gather = [&](const int* ids, int count, Eigen::MatrixXf* x) {
+    x->resize(pf, count);
+    for (int k = 0; k < count; ++k) {
+      float* col = x->data() + static_cast<size_t>(k) * pf;
+      for (int l = 0; l < kLevels; ++l) {
+        std::copy_n(level(l, ids[k]), level_floats(l), col + level_begin_[l]);
       }
     }
-    int widest = 0;
-    for (int j = 1; j < n0; ++j) {
-      if (hi[j] - lo[j] > hi[widest] - lo[widest]) widest = j;
+  };
+  std::vector<int> sample;
+  const int64_t step =
+      std::max<int64_t>(1, (m + kCellSample - 1) / kCellSample);
+  for (int64_t k = 0; k < m; k += step) sample.push_back(clean[k]);
+  const int ns = static_cast<int>(sample.size());
+  Eigen::MatrixXf centre(pf, cells);
+  {
+    Eigen::MatrixXf xs;
+    gather(sample.data(), ns, &xs);
+    for (int c = 0; c < cells; ++c) {
+      centre.col(c) = xs.col(static_cast<int64_t>(c) * ns / cells);
     }
-    const int half = (end - begin) / 2;
-    const int mid = begin + (half + block_ - 1) / block_ * block_;
-    std::nth_element(order_.begin() + begin, order_.begin() + mid,
-                     order_.begin() + end, [&](int x, int y) {
-                       return level(0, x)[widest] < level(0, y)[widest];
-                     });
-    todo.emplace_back(begin, mid);
-    todo.emplace_back(mid, end);
+    std::vector<int> nearest(ns);
+    auto assign = [&](const Eigen::MatrixXf& x, int* out) {
+      const Eigen::VectorXf cn = centre.colwise().squaredNorm().transpose();
+      const Eigen::MatrixXf dot = centre.transpose() * x;  // cells x count
+      for (int k = 0; k < x.cols(); ++k) {
+        int best = 0;
+        float best_d = cn[0] - 2 * dot(0, k);
+        for (int c = 1; c < cells; ++c) {
+          const float dc = cn[c] - 2 * dot(c, k);
+          if (dc < best_d) best_d = dc, best = c;
+        }
+        out[k] = best;
+      }
+    };
+    constexpr int kRounds = 5;
+    for (int round = 0; round < kRounds && cells > 1; ++round) {
+      assign(xs, nearest.data());
+      Eigen::MatrixXf sum = Eigen::MatrixXf::Zero(pf, cells);
+      std::vector<int> count(cells, 0);
+      for (int k = 0; k < ns; ++k) {
+        sum.col(nearest[k]) += xs.col(k);
+        ++count[nearest[k]];
+      }
+      for (int c = 0; c < cells; ++c) {
+        if (count[c] > 0) centre.col(c) = sum.col(c) / count[c];
+      }
+    }
+    // Every clean motion, in chunks.
+    constexpr int kChunk = 4096;
+    std::vector<int> cell_of(m, 0);
+    Eigen::MatrixXf x;
+    for (int k = 0; k < m && cells > 1; k += kChunk) {
+      const int count = std::min(kChunk, m - k);
+      gather(clean.data() + k, count, &x);
+      assign(x, cell_of.data() + k);
+    }
+    // The centres in the sketches' own space, in double: the mean of each
+    // cell's sketches; each motion's distance to its centre.
+    centres_.assign(static_cast<size_t>(cells) * sf, 0.0);
+    std::vector<int> members(cells, 0);
+    for (int k = 0; k < m; ++k) {
+      const float* x = sketches + static_cast<size_t>(clean[k]) * sf;
+      double* c = centres_.data() + static_cast<size_t>(cell_of[k]) * sf;
+      for (int j = 0; j < sf; ++j) c[j] += x[j];
+      ++members[cell_of[k]];
+    }
+    for (int c = 0; c < cells; ++c) {
+      double* mean = centres_.data() + static_cast<size_t>(c) * sf;
+      for (int j = 0; j < sf && members[c] > 0; ++j) mean[j] /= members[c];
+    }
+    std::vector<double> dist(num, 0.0);
+    std::vector<std::pair<int, int>> by_cell(m);  // (cell, motion)
+    for (int k = 0; k < m; ++k) {
+      const int id = clean[k];
+      const float* x = sketches + static_cast<size_t>(id) * sf;
+      const double* c = centres_.data() + static_cast<size_t>(cell_of[k]) * sf;
+      double sum2 = 0;
+      for (int j = 0; j < sf; ++j) {
+        const double t = x[j] - c[j];
+        sum2 += t * t;
+      }
+      dist[id] = std::sqrt(sum2);
+      by_cell[k] = {cell_of[k], id};
+    }
+    std::sort(by_cell.begin(), by_cell.end(),
+              [&](const std::pair<int, int>& a, const std::pair<int, int>& b) {
+                if (a.first != b.first) return a.first < b.first;
+                if (dist[a.second] != dist[b.second]) {
+                  return dist[a.second] < dist[b.second];
+                }
+                return a.second < b.second;
+              });
+    order_.clear();
+    cell_begin_.assign(cells + 1, 0);
+    cell_radius_.assign(cells, -std::numeric_limits<double>::infinity());
+    for (const auto& [c, id] : by_cell) {
+      order_.push_back(id);
+      ++cell_begin_[c + 1];
+      cell_radius_[c] = std::max(cell_radius_[c], dist[id]);
+    }
+    for (int c = 0; c < cells; ++c) cell_begin_[c + 1] += cell_begin_[c];
+    order_.insert(order_.end(), dirty.begin(), dirty.end());
+    centre_distance_.assign(num, 0.0);
+    for (int pos = 0; pos < m; ++pos) centre_distance_[pos] = dist[order_[pos]];
   }
+  clean_frames_.clear();
+  for (int id : clean) {
+    if (frames_[id] >= 1) clean_frames_.push_back(frames_[id]);
+  }
+  std::sort(clean_frames_.begin(), clean_frames_.end());
+}
+
+double SketchBound::CentreDistance(const float* query_sketch, int c) const {
+  const int sf = kSketchFrames * dims_;
+  const double* centre = centres_.data() + static_cast<size_t>(c) * sf;
+  double sum2 = 0;
+  for (int j = 0; j < sf; ++j) {
+    const double t = query_sketch[j] - centre[j];
+    sum2 += t * t;
+  }
+  return std::sqrt(sum2);
+}
+
+// SketchDistance as computed is at least the exact squared norm times
+// square_factor_ (see LinearBound), so a computed distance <= d has an
+// exact norm <= sqrt(d / square_factor_); the factor is a margin for this
+// arithmetic.
+double SketchBound::NormRadius(float distance) const {
+  if (!(distance < std::numeric_limits<float>::infinity())) {
+    return std::numeric_limits<double>::infinity();
+  }
+  return std::sqrt(std::max(0.0f, distance) / square_factor_) *
+         (1.0 + kRingSlack);
+}
+
+std::pair<int, int> SketchBound::RingBand(int c, double q,
+                                          double radius) const {
+  const double widen = 4 * kRingSlack * (q + radius);
+  const double lo = q - radius - widen, hi = q + radius + widen;
+  const double* begin = centre_distance_.data() + cell_first(c);
+  const double* end = centre_distance_.data() + cell_last(c);
+  const double* first = std::lower_bound(begin, end, lo);
+  const double* last = std::upper_bound(first, end, hi);
+  return {static_cast<int>(first - centre_distance_.data()),
+          static_cast<int>(last - centre_distance_.data())};
 }
 
 void SketchBound::MoveToOrder(float* const* levels) {

@@ -32,8 +32,10 @@
 
 #include <Eigen/Core>
 #include <algorithm>
+#include <cmath>
 #include <limits>
 #include <memory>
+#include <utility>
 #include <vector>
 
 #include "core/clip_sketch.h"
@@ -178,6 +180,62 @@ class SketchBound {
   // first level's sums of squares stay finite below it.
   static constexpr float kBoxLimit = 1e17f;
 
+  // Cells (the ring route, docs/design.md "Rings around k-means cells"):
+  // the motions whose sketch is finite and whose first level lies within
+  // kBoxLimit ("clean") are split into num_cells() cells by k-means on
+  // their projections; each cell has a centre (the mean of its motions'
+  // sketches, in double, in the sketches' own space) and each clean motion
+  // its distance to its cell's centre (the L2 norm over its kSketchFrames x
+  // dims floats, in double). The positions are in cell order, and within a
+  // cell in order of that distance, so that the motions of a cell whose
+  // distance to the centre lies in an interval are one run of positions.
+  // The other motions ("dirty") hold positions [clean_end(), num()).
+  // Triangle inequality: ||q - x|| >= | ||q - c|| - ||x - c|| |, so a
+  // motion far from the query's ring around its cell's centre is far from
+  // the query: RingSkips.
+  int num_cells() const { return static_cast<int>(cell_begin_.size()) - 1; }
+  int cell_first(int c) const { return cell_begin_[c]; }
+  int cell_last(int c) const { return cell_begin_[c + 1]; }
+  int clean_end() const { return cell_begin_.back(); }
+  // The largest centre distance of cell c's motions (-inf when empty).
+  double cell_radius(int c) const { return cell_radius_[c]; }
+  // Position pos's distance to its cell's centre (clean positions only).
+  double centre_distance_at(int pos) const { return centre_distance_[pos]; }
+  // ||query - centre of cell c|| in double, query_sketch kSketchFrames x
+  // dims floats (finite: the caller checks).
+  double CentreDistance(const float* query_sketch, int c) const;
+  // The largest exact L2 norm ||q - x|| (over the sketches' floats) of a
+  // motion whose SketchDistance(q, x) as computed in float is <= distance:
+  // a motion whose lower bound on ||q - x|| exceeds it scores above
+  // distance. +inf for distance +inf.
+  double NormRadius(float distance) const;
+  // The rounding slack, relative to ||q - c|| + ||x - c||, that RingSkips
+  // charges: far above what the double sums can err by.
+  static constexpr double kRingSlack = 1e-9;
+  // Whether a motion at centre distance x of a cell at distance q from the
+  // query is provably farther from the query than `radius` (NormRadius).
+  static bool RingSkips(double q, double x, double radius) {
+    return std::abs(q - x) - kRingSlack * (q + x) > radius;
+  }
+  // Whether every motion of cell c RingSkips (q its CentreDistance).
+  bool CellSkips(int c, double q, double radius) const {
+    return cell_first(c) == cell_last(c) ||
+           q - cell_radius_[c] - kRingSlack * (q + cell_radius_[c]) > radius;
+  }
+  // Positions [first, last) of cell c whose centre distance lies in
+  // [q - radius, q + radius] widened by 4 kRingSlack (q + radius): every
+  // motion of the cell outside it RingSkips.
+  std::pair<int, int> RingBand(int c, double q, double radius) const;
+  // The count of clean motions of frames >= 1 for which matches(frames)
+  // holds, where matches is true for a prefix of ascending frame counts
+  // (SearchOptions::MatchesAsClip at a fixed query length).
+  template <typename Pred>
+  int CountCleanFrames(Pred matches) const {
+    return static_cast<int>(std::partition_point(clean_frames_.begin(),
+                                                 clean_frames_.end(), matches) -
+                            clean_frames_.begin());
+  }
+
   // Asks for position pos's first level ahead of its read (a scan calls it
   // a few positions ahead).
   void PrefetchAt(int pos) const {
@@ -206,10 +264,14 @@ class SketchBound {
   // each motion's projection written in motion order; false when the
   // allocation fails.
   bool ProjectAll(const float* sketches, float** levels);
-  // order_: the motions whose first level lies within kBoxLimit first,
-  // split k-d fashion at multiples of block_ on their widest coordinate;
-  // the others last.
-  void KdOrder();
+  // order_: the clean motions (finite sketch, first level within
+  // kBoxLimit) first, by cell (k-means on their projections, at most
+  // kMaxCells cells) and within a cell by distance to its centre; the
+  // others last. Sets the cells' members, centres, radii and distances.
+  void CellOrder(const float* sketches);
+  // Cells at most, and motions sampled to fit their centres.
+  static constexpr int kMaxCells = 512;
+  static constexpr int kCellSample = 8192;
   // The levels and frames_ moved from motion order to order_'s (and
   // position_, its inverse), then boxes_ and block_ok_ per block.
   void MoveToOrder(float* const* levels);
@@ -253,6 +315,14 @@ class SketchBound {
   std::vector<float> boxes_;
   std::vector<char> block_ok_;
   double box_factor_ = 1;
+  // The cells: cell c holds positions [cell_begin_[c], cell_begin_[c + 1]);
+  // its centre (kSketchFrames x dims doubles) and radius; each clean
+  // position's centre distance; the clean motions' frames (>= 1), sorted.
+  std::vector<int> cell_begin_ = {0};
+  std::vector<double> centres_;
+  std::vector<double> cell_radius_;
+  std::vector<double> centre_distance_;
+  std::vector<int> clean_frames_;
 };
 
 }  // namespace kinematch
