@@ -23,6 +23,7 @@
 #include <vector>
 
 #include "adapters/joint_map.h"
+#include "core/analysis.h"
 #include "core/clip_sketch.h"
 #include "core/database.h"
 #include "core/search.h"
@@ -247,6 +248,106 @@ TEST(SketchBound, BlocksWithNonFiniteMotionsAreNeverSkipped) {
   }
 }
 
+// The cells of the ring route: every clean motion in exactly one cell, the
+// dirty ones last, each cell's positions in ascending centre distance
+// (each equal to the double distance to the centre recomputed here, the
+// radius their maximum); and whatever the cells skip (a whole cell, a
+// position outside RingBand, a RingSkips position) scores above the
+// distance, on clustered random sketches of several scales, for queries
+// near and far from them, at thresholds at and around real distances
+// (a clip at exactly the threshold is never skipped).
+TEST(SketchBound, CellsSkipOnlyClipsFartherThanTheThreshold) {
+  std::mt19937 rng(11);
+  for (float scale : {0.0f, 1.0f, 100.0f}) {
+    const int n = 2000, dims = 19, sf = kSketchFrames * dims;
+    std::vector<float> db = RandomSketches(n, dims, scale, &rng);
+    // Clusters: each sketch pulled towards one of 20 random ones; some
+    // exact duplicates; two non-finite sketches.
+    for (int id = 0; id < n; ++id) {
+      const int home = id % 20;
+      for (int j = 0; j < sf; ++j) {
+        float& x = db[static_cast<size_t>(id) * sf + j];
+        x = 0.3f * x + 0.7f * db[static_cast<size_t>(home) * sf + j];
+      }
+    }
+    std::copy_n(db.data() + 5 * sf, sf, db.data() + 6 * sf);
+    db[static_cast<size_t>(7) * sf + 3] = std::nanf("");
+    db[static_cast<size_t>(9) * sf] = std::numeric_limits<float>::infinity();
+    std::vector<int> frames(n);
+    for (int id = 0; id < n; ++id) frames[id] = id % 97;
+    const auto b = SketchBound::Build(db.data(), n, dims,
+                                      SketchBound::kDefaultRank, frames.data());
+    ASSERT_NE(b, nullptr);
+    ASSERT_GT(b->num_cells(), 10);
+    ASSERT_EQ(b->clean_end(), n - 2);
+    std::vector<int> seen(n, 0);
+    for (int pos = 0; pos < n; ++pos) ++seen[b->motion_at(pos)];
+    EXPECT_EQ(std::count(seen.begin(), seen.end(), 1), n);
+    EXPECT_TRUE(b->motion_at(n - 2) == 7 || b->motion_at(n - 1) == 7);
+    EXPECT_TRUE(b->motion_at(n - 2) == 9 || b->motion_at(n - 1) == 9);
+    int clean_frames = 0;
+    for (int pos = 0; pos < b->clean_end(); ++pos) {
+      clean_frames += b->frames_at(pos) >= 1 && b->frames_at(pos) <= 40;
+    }
+    EXPECT_EQ(b->CountCleanFrames([](int f) { return f <= 40; }), clean_frames);
+    for (int c = 0; c < b->num_cells(); ++c) {
+      double radius = -std::numeric_limits<double>::infinity();
+      for (int pos = b->cell_first(c); pos < b->cell_last(c); ++pos) {
+        if (pos > b->cell_first(c)) {
+          EXPECT_LE(b->centre_distance_at(pos - 1), b->centre_distance_at(pos));
+        }
+        radius = std::max(radius, b->centre_distance_at(pos));
+      }
+      EXPECT_EQ(b->cell_radius(c), radius);
+    }
+    // Queries: sketches of the library (distance 0 to themselves), the
+    // same with noise, and new random ones (far).
+    std::vector<float> queries(db.begin() + 100 * sf, db.begin() + 104 * sf);
+    std::normal_distribution<float> g(0.0f, 0.3f);
+    for (int k = 0; k < 4 * sf; ++k) queries.push_back(queries[k] + g(rng));
+    const std::vector<float> far = RandomSketches(4, dims, scale + 3, &rng);
+    queries.insert(queries.end(), far.begin(), far.end());
+    for (size_t qi = 0; qi * sf < queries.size(); ++qi) {
+      const float* q = queries.data() + qi * sf;
+      std::vector<float> dist(n);
+      for (int id = 0; id < n; ++id) {
+        dist[id] =
+            SketchDistance(q, db.data() + static_cast<size_t>(id) * sf, dims);
+      }
+      std::vector<float> finite;
+      for (int id = 0; id < n; ++id) {
+        if (std::isfinite(dist[id])) finite.push_back(dist[id]);
+      }
+      std::sort(finite.begin(), finite.end());
+      for (size_t rank :
+           {size_t{0}, size_t{1}, size_t{31}, finite.size() / 2}) {
+        for (float scaled : {1.0f, 0.999f, 1.001f}) {
+          const float t = finite[rank] * scaled;
+          const double radius = b->NormRadius(t);
+          for (int c = 0; c < b->num_cells(); ++c) {
+            const double cq = b->CentreDistance(q, c);
+            const bool cell = b->CellSkips(c, cq, radius);
+            const auto [first, last] = b->RingBand(c, cq, radius);
+            ASSERT_LE(b->cell_first(c), first);
+            ASSERT_LE(last, b->cell_last(c));
+            for (int pos = b->cell_first(c); pos < b->cell_last(c); ++pos) {
+              const bool ring = SketchBound::RingSkips(
+                  cq, b->centre_distance_at(pos), radius);
+              const bool band = pos < first || pos >= last;
+              if (cell || ring || band) {
+                ASSERT_GT(dist[b->motion_at(pos)], t)
+                    << "scale " << scale << " query " << qi << " cell " << c
+                    << " pos " << pos << (cell ? " cell" : "")
+                    << (ring ? " ring" : "") << (band ? " band" : "");
+              }
+            }
+          }
+        }
+      }
+    }
+  }
+}
+
 // Real HDM05 clips of several classes, with their mirror and two speeds:
 // 48 motions.
 const char* const kFiles[] = {
@@ -273,6 +374,7 @@ class PrunedRoute : public ::testing::Test {
     for (const char* path : kFiles) {
       const BodyMotion body = LoadBody(path);
       ASSERT_GT(body.num_frames, 0) << path;
+      bodies_.push_back(body);
       ::kinematch::testing::AddTakeAndVariants(db_, path, body, 0.8, 1.25,
                                                options);
     }
@@ -282,6 +384,7 @@ class PrunedRoute : public ::testing::Test {
   static void TearDownTestSuite() {
     delete db_;
     db_ = nullptr;
+    bodies_.clear();
   }
   // Clip matching, the query's own four motions excluded, one leaf, every
   // candidate returned: the route's keep best are among the hits. With
@@ -311,8 +414,10 @@ class PrunedRoute : public ::testing::Test {
     return ids;
   }
   static Database* db_;
+  static std::vector<BodyMotion> bodies_;
 };
 Database* PrunedRoute::db_ = nullptr;
+std::vector<BodyMotion> PrunedRoute::bodies_;
 
 TEST_F(PrunedRoute, RealSketchesAreBounded) {
   const SketchBound* b = db_->sketch_bound();
@@ -404,6 +509,70 @@ TEST_F(PrunedRoute, WithoutExclusionsSendsTheBruteForceKeepBest) {
       EXPECT_LE(pruned_stats.cells, full_stats.cells);
     }
   }
+}
+
+// The live clip answer's case (kAuto, no exclusions, no hubs): windows of
+// 0.4-1.5 s cut a third into every file (analysed as the database's
+// motions, so none is a motion of it), keep 1, 4, 16 and a share of the
+// clips sketched (which reads the route's count of clips). The route's
+// keep best (SearchScratch::sketched, its first `keep` after the search)
+// are the brute-force keep best by (SketchDistance, motion) over the clips
+// that match as clips, bit for bit, and the route scored fewer clips in
+// full than the unpruned scan.
+TEST_F(PrunedRoute, WindowsSendTheBruteForceKeepBestOfTheClips) {
+  int64_t pruned_cells = 0, full_cells = 0;
+  int queries = 0;
+  for (const BodyMotion& body : bodies_) {
+    for (const double seconds : {0.4, 0.8, 1.5}) {
+      const int len = static_cast<int>(seconds * body.fps);
+      const int a = body.num_frames / 3;
+      if (a + len > body.num_frames) continue;
+      const AnalyzedMotion w =
+          AnalyzeMotion(CropBody(body, a, a + len), db_->options());
+      const MotionView q = ViewOf(w);
+      if (q.num_frames == 0 || q.num_intervals() == 0) continue;
+      const int d = q.dims;
+      std::vector<float> qs(static_cast<size_t>(kSketchFrames) * d);
+      ClipSketch(SeqView{q.features.data(), q.num_frames, d}, qs.data());
+      for (int keep : {1, 4, 16, -1}) {
+        SearchOptions o = Options(0, keep < 0 ? 2 : keep, true);
+        o.exclude_motions.clear();
+        o.match_mode = MatchMode::kAuto;
+        if (keep < 0) o.sketch_share = 0.3f, o.sketch_max = 0;
+        std::vector<std::pair<float, int>> order;
+        for (int id = 0; id < db_->num_motions(); ++id) {
+          if (!o.MatchesAsClip(q.num_frames, db_->extent(id).num_frames)) {
+            continue;
+          }
+          order.emplace_back(SketchDistance(qs.data(), db_->sketch(id), d), id);
+        }
+        std::sort(order.begin(), order.end());
+        const size_t want =
+            keep > 0
+                ? keep
+                : std::max<size_t>(
+                      2, static_cast<size_t>(std::ceil(0.3 * order.size())));
+        order.resize(std::min(order.size(), want));
+        SearchScratch scratch;
+        SearchStats pruned_stats, full_stats;
+        db_->Search(q, o, &scratch, &pruned_stats);
+        ASSERT_GE(scratch.sketched.size(), order.size());
+        const std::vector<std::pair<float, int>> got(
+            scratch.sketched.begin(), scratch.sketched.begin() + order.size());
+        EXPECT_EQ(got, order) << queries << " len " << len << " keep " << keep;
+        SearchOptions full = o;
+        full.short_clip_ratio = 1e-6f;
+        full.short_route_share = 1.0f;
+        SearchScratch full_scratch;
+        db_->Search(q, full, &full_scratch, &full_stats);
+        pruned_cells += pruned_stats.cells;
+        full_cells += full_stats.cells;
+      }
+      ++queries;
+    }
+  }
+  EXPECT_GT(queries, 20);
+  EXPECT_LT(pruned_cells, full_cells);
 }
 
 }  // namespace
