@@ -326,11 +326,14 @@ bool ShortRouteReadsPastKeep(const SearchOptions& o) {
 // ScoreSketches's linear route with the sketches' lower bound: the same keep
 // best clips (and the same count of clips), with only those whose bound can
 // still beat the keep-th best score so far fully scored (docs/design.md,
-// "The 10 M live tail"). The clips are visited in two passes: every
+// "The 10 M live tail"). Without exclusions and hubs (the live preset)
+// the clips are read by cell, each cell only in the query's ring around
+// its centre (docs/design.md, "Rings around k-means cells"; below).
+// Otherwise they are visited in two passes: every
 // kSketchStride-th (ids 0, S, 2S, ...), whose keep best, spread over the
 // whole library, bring the keep-th best down before most bounds are read,
-// then the others block by block (SketchBound's blocks of near first
-// levels), nearest box first (the (box distance, block) pairs in
+// then the others block by block (SketchBound's blocks of 32 positions in
+// cell order), nearest box first (the (box distance, block) pairs in
 // s->sketch_lower). A clip is skipped where its projected distance passes
 // SketchBound::RawThreshold of HubDistanceBound(the keep-th best score so
 // far, its hub): its score is above that keep-th best, which only falls, so

@@ -318,7 +318,7 @@ std::pair<int, int> SketchBound::RingBand(int c, double q,
 
 void SketchBound::MoveToOrder(float* const* levels) {
   const int num = num_;
-  // The rows (written in motion order) and frames moved to the block order.
+  // The rows (written in motion order) and frames moved to the cell order.
   std::vector<float> moved;
   for (int l = 0; l < kLevels; ++l) {
     const int n = level_floats(l);

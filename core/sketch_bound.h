@@ -13,12 +13,15 @@
 // bound and SketchDistance can make of it (a small absolute term from the
 // largest projected coordinate, a relative one from the floats summed), so
 // the bound it returns is <= SketchDistance as computed, whatever the data.
-// The motions are also grouped in blocks of near first levels, each with
-// the box of its first-level coordinates (BlockExceeds), so that a scan can
-// rule out a whole block with one test; the projected rows are stored in
-// the block order.
+// The motions are also grouped in k-means cells of their projections, each
+// motion with its distance to its cell's centre, so that a scan reads only
+// the motions of a cell that the triangle inequality cannot rule out (the
+// ring route: RingBand, CellSkips); the projected rows are stored in that
+// cell order, cut into blocks of block_size() positions with the box of
+// their first-level coordinates (BlockExceeds) for the scans that cannot
+// take the rings (exclusions, hubs).
 // Why, and what it saves at 10 M frames: docs/design.md, "The 10 M live
-// tail".
+// tail" and "Rings around k-means cells".
 //
 // A sketch with a non-finite value projects to non-finite coordinates
 // (NaN and inf propagate through the sums); LinearBound is then NaN and a
@@ -104,7 +107,7 @@ class SketchBound {
   bool Exceeds(const float* query_projected, int id, double threshold) const {
     return ExceedsAt(query_projected, position_[id], threshold);
   }
-  // The scan's forms, by position in the block order (the projected rows
+  // The scan's forms, by position in the cell order (the projected rows
   // are stored in it, so that a block is read in one run): position pos
   // holds motion motion_at(pos), of frames_at(pos) frames; block b holds
   // positions [block_first(b), block_last(b)).
@@ -131,9 +134,8 @@ class SketchBound {
     }
     return false;
   }
-  // Blocks: the motions in an order that puts those with near first
-  // levels together (a k-d split on the first level's widest coordinate,
-  // down to block_size() motions), cut into runs of block_size(): block b
+  // Blocks: the motions in the cell order (CellOrder; near motions share
+  // a cell), cut into runs of block_size(): block b
   // holds motions [block_begin(b), block_end(b)), each motion in exactly
   // one block.
   int block_size() const { return block_; }
