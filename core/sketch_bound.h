@@ -13,12 +13,15 @@
 // bound and SketchDistance can make of it (a small absolute term from the
 // largest projected coordinate, a relative one from the floats summed), so
 // the bound it returns is <= SketchDistance as computed, whatever the data.
-// The motions are also grouped in blocks of near first levels, each with
-// the box of its first-level coordinates (BlockExceeds), so that a scan can
-// rule out a whole block with one test; the projected rows are stored in
-// the block order.
+// The motions are also grouped in k-means cells of their projections, each
+// motion with its distance to its cell's centre, so that a scan reads only
+// the motions of a cell that the triangle inequality cannot rule out (the
+// ring route: RingBand, CellSkips); the projected rows are stored in that
+// cell order, cut into blocks of block_size() positions with the box of
+// their first-level coordinates (BlockExceeds) for the scans that cannot
+// take the rings (exclusions, hubs).
 // Why, and what it saves at 10 M frames: docs/design.md, "The 10 M live
-// tail".
+// tail" and "Rings around k-means cells".
 //
 // A sketch with a non-finite value projects to non-finite coordinates
 // (NaN and inf propagate through the sums); LinearBound is then NaN and a
@@ -32,8 +35,10 @@
 
 #include <Eigen/Core>
 #include <algorithm>
+#include <cmath>
 #include <limits>
 #include <memory>
+#include <utility>
 #include <vector>
 
 #include "core/clip_sketch.h"
@@ -102,7 +107,7 @@ class SketchBound {
   bool Exceeds(const float* query_projected, int id, double threshold) const {
     return ExceedsAt(query_projected, position_[id], threshold);
   }
-  // The scan's forms, by position in the block order (the projected rows
+  // The scan's forms, by position in the cell order (the projected rows
   // are stored in it, so that a block is read in one run): position pos
   // holds motion motion_at(pos), of frames_at(pos) frames; block b holds
   // positions [block_first(b), block_last(b)).
@@ -129,9 +134,8 @@ class SketchBound {
     }
     return false;
   }
-  // Blocks: the motions in an order that puts those with near first
-  // levels together (a k-d split on the first level's widest coordinate,
-  // down to block_size() motions), cut into runs of block_size(): block b
+  // Blocks: the motions in the cell order (CellOrder; near motions share
+  // a cell), cut into runs of block_size(): block b
   // holds motions [block_begin(b), block_end(b)), each motion in exactly
   // one block.
   int block_size() const { return block_; }
@@ -178,6 +182,62 @@ class SketchBound {
   // first level's sums of squares stay finite below it.
   static constexpr float kBoxLimit = 1e17f;
 
+  // Cells (the ring route, docs/design.md "Rings around k-means cells"):
+  // the motions whose sketch is finite and whose first level lies within
+  // kBoxLimit ("clean") are split into num_cells() cells by k-means on
+  // their projections; each cell has a centre (the mean of its motions'
+  // sketches, in double, in the sketches' own space) and each clean motion
+  // its distance to its cell's centre (the L2 norm over its kSketchFrames x
+  // dims floats, in double). The positions are in cell order, and within a
+  // cell in order of that distance, so that the motions of a cell whose
+  // distance to the centre lies in an interval are one run of positions.
+  // The other motions ("dirty") hold positions [clean_end(), num()).
+  // Triangle inequality: ||q - x|| >= | ||q - c|| - ||x - c|| |, so a
+  // motion far from the query's ring around its cell's centre is far from
+  // the query: RingSkips.
+  int num_cells() const { return static_cast<int>(cell_begin_.size()) - 1; }
+  int cell_first(int c) const { return cell_begin_[c]; }
+  int cell_last(int c) const { return cell_begin_[c + 1]; }
+  int clean_end() const { return cell_begin_.back(); }
+  // The largest centre distance of cell c's motions (-inf when empty).
+  double cell_radius(int c) const { return cell_radius_[c]; }
+  // Position pos's distance to its cell's centre (clean positions only).
+  double centre_distance_at(int pos) const { return centre_distance_[pos]; }
+  // ||query - centre of cell c|| in double, query_sketch kSketchFrames x
+  // dims floats (finite: the caller checks).
+  double CentreDistance(const float* query_sketch, int c) const;
+  // The largest exact L2 norm ||q - x|| (over the sketches' floats) of a
+  // motion whose SketchDistance(q, x) as computed in float is <= distance:
+  // a motion whose lower bound on ||q - x|| exceeds it scores above
+  // distance. +inf for distance +inf.
+  double NormRadius(float distance) const;
+  // The rounding slack, relative to ||q - c|| + ||x - c||, that RingSkips
+  // charges: far above what the double sums can err by.
+  static constexpr double kRingSlack = 1e-9;
+  // Whether a motion at centre distance x of a cell at distance q from the
+  // query is provably farther from the query than `radius` (NormRadius).
+  static bool RingSkips(double q, double x, double radius) {
+    return std::abs(q - x) - kRingSlack * (q + x) > radius;
+  }
+  // Whether every motion of cell c RingSkips (q its CentreDistance).
+  bool CellSkips(int c, double q, double radius) const {
+    return cell_first(c) == cell_last(c) ||
+           q - cell_radius_[c] - kRingSlack * (q + cell_radius_[c]) > radius;
+  }
+  // Positions [first, last) of cell c whose centre distance lies in
+  // [q - radius, q + radius] widened by 4 kRingSlack (q + radius): every
+  // motion of the cell outside it RingSkips.
+  std::pair<int, int> RingBand(int c, double q, double radius) const;
+  // The count of clean motions of frames >= 1 for which matches(frames)
+  // holds, where matches is true for a prefix of ascending frame counts
+  // (SearchOptions::MatchesAsClip at a fixed query length).
+  template <typename Pred>
+  int CountCleanFrames(Pred matches) const {
+    return static_cast<int>(std::partition_point(clean_frames_.begin(),
+                                                 clean_frames_.end(), matches) -
+                            clean_frames_.begin());
+  }
+
   // Asks for position pos's first level ahead of its read (a scan calls it
   // a few positions ahead).
   void PrefetchAt(int pos) const {
@@ -206,10 +266,14 @@ class SketchBound {
   // each motion's projection written in motion order; false when the
   // allocation fails.
   bool ProjectAll(const float* sketches, float** levels);
-  // order_: the motions whose first level lies within kBoxLimit first,
-  // split k-d fashion at multiples of block_ on their widest coordinate;
-  // the others last.
-  void KdOrder();
+  // order_: the clean motions (finite sketch, first level within
+  // kBoxLimit) first, by cell (k-means on their projections, at most
+  // kMaxCells cells) and within a cell by distance to its centre; the
+  // others last. Sets the cells' members, centres, radii and distances.
+  void CellOrder(const float* sketches);
+  // Cells at most, and motions sampled to fit their centres.
+  static constexpr int kMaxCells = 512;
+  static constexpr int kCellSample = 8192;
   // The levels and frames_ moved from motion order to order_'s (and
   // position_, its inverse), then boxes_ and block_ok_ per block.
   void MoveToOrder(float* const* levels);
@@ -253,6 +317,14 @@ class SketchBound {
   std::vector<float> boxes_;
   std::vector<char> block_ok_;
   double box_factor_ = 1;
+  // The cells: cell c holds positions [cell_begin_[c], cell_begin_[c + 1]);
+  // its centre (kSketchFrames x dims doubles) and radius; each clean
+  // position's centre distance; the clean motions' frames (>= 1), sorted.
+  std::vector<int> cell_begin_ = {0};
+  std::vector<double> centres_;
+  std::vector<double> cell_radius_;
+  std::vector<double> centre_distance_;
+  std::vector<int> clean_frames_;
 };
 
 }  // namespace kinematch
