@@ -66,12 +66,12 @@ bool SearchOptions::IsValid(std::string* error) const {
     return false;
   }
   if (refine_top < 0 || refine_max < 0 || max_candidates < 0 ||
-      sketch_candidates < 0 || sketch_max < 0 || short_clip_max < 0 ||
-      short_route < 0 || short_scale_clips < 0) {
+      sketch_candidates < 0 || sketch_max < 0 || sketch_read_max < 0 ||
+      short_clip_max < 0 || short_route < 0 || short_scale_clips < 0) {
     *error =
         "refine_top, refine_max, max_candidates, sketch_candidates, "
-        "sketch_max, short_clip_max, short_route and short_scale_clips must "
-        "be >= 0";
+        "sketch_max, sketch_read_max, short_clip_max, short_route and "
+        "short_scale_clips must be >= 0";
     return false;
   }
   if (!std::isfinite(refine_share) || refine_share < 0) {
@@ -135,6 +135,7 @@ bool SearchOptions::SameCandidates(const SearchOptions& b) const {
          a.max_candidates == b.max_candidates &&
          a.sketch_candidates == b.sketch_candidates &&
          a.sketch_share == b.sketch_share && a.sketch_max == b.sketch_max &&
+         a.sketch_read_max == b.sketch_read_max &&
          a.sketch_dtw == b.sketch_dtw &&
          (!a.sketch_dtw ||
           a.match.frame_warp_penalty == b.match.frame_warp_penalty) &&
@@ -434,7 +435,13 @@ void ScoreSketchesPruned(const Database& db, const MotionView& query,
       order[k].first = static_cast<float>(centre[c] - bound.cell_radius(c));
     }
     std::sort(order.begin() + seeds, order.end());
+    // The read budget (sketch_read_max): clips of the cells read so far.
+    const int64_t budget = o.sketch_read_max > 0
+                               ? o.sketch_read_max
+                               : std::numeric_limits<int64_t>::max();
+    int64_t read = 0;
     for (const auto& [key, c] : order) {
+      if (read >= budget) break;
       double radius = s->kept.full() ? bound.NormRadius(s->kept.Bound())
                                      : std::numeric_limits<double>::infinity();
       const double q = centre[c];
@@ -448,6 +455,8 @@ void ScoreSketchesPruned(const Database& db, const MotionView& query,
         }
         const int frames = bound.frames_at(pos);
         if (frames == 0 || !o.MatchesAsClip(qf, frames)) continue;
+        if (read >= budget) break;
+        ++read;
         if (threshold < kNone && bound.ExceedsAt(qp, pos, threshold)) continue;
         const int id = bound.motion_at(pos);
         const float dist = SketchDistance(query_sketch, db.sketch(id), d);

@@ -116,6 +116,20 @@ struct SearchOptions {
   // the clips it sends to matching stay bounded at 10 M frames
   // (docs/design.md, "Scale"). At least sketch_candidates whatever the cap.
   int sketch_max = 400;
+  // A read budget for the route's ring scan (IVF's nprobe, by clips rather
+  // than cells; docs/design.md "Rings around k-means cells"): 0 (the
+  // default) = exact; n > 0 = the scan stops, mid-cell, once n clips of the
+  // cells have been read (a clip is read when its projection levels are,
+  // ExceedsAt, whether or not it is then scored in full), so the route's
+  // keep best are the keep best of the clips read: the nearest cells' rings
+  // first, then by their lower bound. It changes the candidates only where
+  // more than n clips would be read, so never on a library of at most n
+  // clips. The dirty motions (non-finite sketches) are scored in full, not
+  // counted; the route's count of clips (ShortClipRatio, the share) is every
+  // clip, as without a budget. Only the ring route (no exclusions, no hubs,
+  // a finite query) takes it; the other scans stay exact. The live clip
+  // search sets it (LiveWindowOptions::clip_sketch_reads).
+  int sketch_read_max = 0;
   // How the route ranks clips: false (the default), by the rows laid
   // linearly (SketchDistance); true, by whole-clip DTW over the sketch rows
   // (SketchDtwDistance, core/clip_sketch.h), with the step costs of

@@ -58,7 +58,8 @@ bool LiveWindowOptions::IsValid(std::string* error) const {
   if (!FiniteNonNegative(clip_warp_penalty, "clip warp penalty", error) ||
       !IntIn(anchored_run, 0, 2, "anchored run", error) ||
       !IntIn(clip_sketch_candidates, 0, 100000, "clip sketch candidates",
-             error)) {
+             error) ||
+      !IntIn(clip_sketch_reads, 0, 1 << 30, "clip sketch reads", error)) {
     return false;
   }
   if (!(switch_distance >= 0 && switch_distance <= 1)) {
@@ -141,6 +142,8 @@ void LiveMatcher::ClipSearch(const Database& db, const AnalyzedMotion& w,
   const int candidates = search_.sketch_candidates;
   const float share = search_.sketch_share;
   const float warp = search_.match.frame_warp_penalty;
+  const int reads = search_.sketch_read_max;
+  search_.sketch_read_max = options_.clip_sketch_reads;
   if (options_.clip_sketch_candidates > 0 && candidates > 0) {
     search_.sketch_candidates = options_.clip_sketch_candidates;
     search_.sketch_share = 0;
@@ -150,6 +153,7 @@ void LiveMatcher::ClipSearch(const Database& db, const AnalyzedMotion& w,
   search_.match.frame_warp_penalty = warp;
   search_.sketch_candidates = candidates;
   search_.sketch_share = share;
+  search_.sketch_read_max = reads;
 }
 
 int LiveMatcher::AnchoredWindow(const LiveAnalyzer& a,

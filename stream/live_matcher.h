@@ -217,6 +217,15 @@ struct LiveWindowOptions {
   // p99 6.5 ms. 32 gives the same replays as the share on the index over
   // every real file. 0: the search's own sketch options.
   int clip_sketch_candidates = 32;
+  // The clip search's read budget (SearchOptions::sketch_read_max): its
+  // sketch route's ring scan stops once this many clips have been read, so
+  // a live window far from every clip (whose exact 32 best lie among
+  // thousands of near-equal distances) reads no more. 4,096 is above every
+  // clip of the index over every real file (3,255 motions), so there it
+  // never binds and the answers are the exact scan's; at 10 M frames it
+  // cuts the far windows' reads (median 7.7 k, up to 26 k) (docs/design.md
+  // "Rings around k-means cells"). 0: exact.
+  int clip_sketch_reads = 4096;
   // What a won clip answer publishes: false, the clip search's hits with
   // their scores at clip_warp_penalty; true, each of those takes as the
   // same search scores it at the search's own penalty (one more clip
@@ -417,7 +426,8 @@ class LiveMatcher {
               SearchCandidates* candidates = nullptr);
   // The clip search (MatchMode::kAuto, whole takes) of `w` at
   // `warp_penalty`, with clip_sketch_candidates in place of the search's
-  // sketch share; search_ is left as it was. `kept` as Search's `candidates`.
+  // sketch share and clip_sketch_reads as its sketch_read_max; search_ is
+  // left as it was. `kept` as Search's `candidates`.
   void ClipSearch(const Database& db, const AnalyzedMotion& w, int top_k,
                   float warp_penalty, std::vector<Hit>* hits, Matched* m,
                   SearchCandidates* kept);

@@ -253,6 +253,7 @@ TEST(SearchOptionsSameCandidates, NamesWhatCollectsCandidates) {
   EXPECT_TRUE(differs([](SearchOptions& o) { o.sketch_candidates = 3; }));
   EXPECT_TRUE(differs([](SearchOptions& o) { o.sketch_share = 0.1f; }));
   EXPECT_TRUE(differs([](SearchOptions& o) { o.sketch_max = 9; }));
+  EXPECT_TRUE(differs([](SearchOptions& o) { o.sketch_read_max = 9; }));
   EXPECT_TRUE(differs([](SearchOptions& o) { o.sketch_dtw = true; }));
   EXPECT_TRUE(differs([](SearchOptions& o) { o.short_clip_ratio = 0.3f; }));
   EXPECT_TRUE(differs([](SearchOptions& o) { o.short_route = 4; }));

@@ -575,5 +575,94 @@ TEST_F(PrunedRoute, WindowsSendTheBruteForceKeepBestOfTheClips) {
   EXPECT_LT(pruned_cells, full_cells);
 }
 
+// The read budget (SearchOptions::sketch_read_max), on the live clip
+// answer's case as above (windows cut a third into every file, kAuto, no
+// exclusions: the ring route). A budget of at least every motion never
+// binds: the route's keep best are the brute-force keep best by
+// (SketchDistance, motion) over the clips that match as clips. A budget b
+// of at most the keep binds exactly: the keep never fills, so every clip
+// read is scored, and the route scores exactly min(b, clips) clips (there
+// are no dirty sketches here), each with its true SketchDistance, the
+// first min(keep, scored) sorted. A budget between the keep and the clips
+// scores at most b, each with its true distance. A negative budget is
+// invalid.
+TEST_F(PrunedRoute, ReadBudgetBindsOnlyPastItsCount) {
+  int queries = 0, bound_queries = 0;
+  for (const BodyMotion& body : bodies_) {
+    for (const double seconds : {0.4, 0.8, 1.5}) {
+      const int len = static_cast<int>(seconds * body.fps);
+      const int a = body.num_frames / 3;
+      if (a + len > body.num_frames) continue;
+      const AnalyzedMotion w =
+          AnalyzeMotion(CropBody(body, a, a + len), db_->options());
+      const MotionView q = ViewOf(w);
+      if (q.num_frames == 0 || q.num_intervals() == 0) continue;
+      const int d = q.dims;
+      std::vector<float> qs(static_cast<size_t>(kSketchFrames) * d);
+      ClipSketch(SeqView{q.features.data(), q.num_frames, d}, qs.data());
+      for (int keep : {1, 4, 16}) {
+        SearchOptions o = Options(0, keep, true);
+        o.exclude_motions.clear();
+        o.match_mode = MatchMode::kAuto;
+        std::vector<std::pair<float, int>> order;
+        for (int id = 0; id < db_->num_motions(); ++id) {
+          if (!o.MatchesAsClip(q.num_frames, db_->extent(id).num_frames)) {
+            continue;
+          }
+          order.emplace_back(SketchDistance(qs.data(), db_->sketch(id), d), id);
+        }
+        std::sort(order.begin(), order.end());
+        const size_t clips = order.size();
+        order.resize(std::min(order.size(), static_cast<size_t>(keep)));
+        // Never binding.
+        o.sketch_read_max = db_->num_motions();
+        SearchScratch scratch;
+        db_->Search(q, o, &scratch, nullptr);
+        ASSERT_GE(scratch.sketched.size(), order.size());
+        const std::vector<std::pair<float, int>> got(
+            scratch.sketched.begin(), scratch.sketched.begin() + order.size());
+        EXPECT_EQ(got, order) << queries << " len " << len << " keep " << keep;
+        // Binding.
+        for (int budget : {1, 2, keep, keep + 3}) {
+          SearchOptions b = o;
+          b.sketch_read_max = budget;
+          SearchScratch bs;
+          db_->Search(q, b, &bs, nullptr);
+          const std::vector<std::pair<float, int>>& s = bs.sketched;
+          if (budget <= keep) {
+            EXPECT_EQ(s.size(), std::min(clips, static_cast<size_t>(budget)))
+                << queries << " keep " << keep << " budget " << budget;
+          } else {
+            EXPECT_LE(s.size(), static_cast<size_t>(budget));
+          }
+          std::set<int> ids;
+          for (const auto& [dist, id] : s) {
+            ids.insert(id);
+            EXPECT_TRUE(
+                o.MatchesAsClip(q.num_frames, db_->extent(id).num_frames));
+            EXPECT_EQ(dist, SketchDistance(qs.data(), db_->sketch(id), d));
+          }
+          EXPECT_EQ(ids.size(), s.size()) << "a clip scored twice";
+          const size_t head = std::min(s.size(), static_cast<size_t>(keep));
+          EXPECT_TRUE(std::is_sorted(s.begin(), s.begin() + head));
+          if (head < s.size()) {
+            EXPECT_LE(s[head - 1],
+                      *std::min_element(s.begin() + head, s.end()));
+          }
+          if (s.size() < clips) ++bound_queries;
+        }
+      }
+      ++queries;
+    }
+  }
+  EXPECT_GT(queries, 20);
+  EXPECT_GT(bound_queries, 20);
+  SearchOptions bad;
+  bad.sketch_read_max = -1;
+  std::string error;
+  EXPECT_FALSE(bad.IsValid(&error));
+  EXPECT_NE(error.find("sketch_read_max"), std::string::npos);
+}
+
 }  // namespace
 }  // namespace kinematch

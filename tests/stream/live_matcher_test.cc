@@ -478,6 +478,13 @@ TEST(LiveMatcher, ClipAnswerPublishesTheWholeTakeMatchWhenItIsAsClose) {
   error.clear();
   EXPECT_FALSE(off.IsValid(&error));
   EXPECT_NE(error.find("clip sketch candidates"), std::string::npos);
+  off.clip_sketch_candidates = 32;
+  off.clip_sketch_reads = -1;
+  error.clear();
+  EXPECT_FALSE(off.IsValid(&error));
+  EXPECT_NE(error.find("clip sketch reads"), std::string::npos);
+  off.clip_sketch_reads = 0;
+  EXPECT_TRUE(off.IsValid(&error)) << error;
 }
 
 // clip_rescore against an oracle outside the top-k search: under

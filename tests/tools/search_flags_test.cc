@@ -185,6 +185,7 @@ TEST(LiveFlags, DefaultsAreTheOptionsAndEachFlagSetsItsField) {
       "--switch-distance 0.625 --switch-distance-spread 0.125 "
       "--clip-answer 0.875 --clip-cover 0.375 --clip-min-window 2 "
       "--clip-backoff 3 --clip-candidates 12 --clip-warp 0.0625 "
+      "--clip-sketch-reads 777 "
       "--clip-short-window 1.25 --clip-short-answer 1.75 "
       "--clip-rescore=false --anchored-run 1 --event-confidence "
       "0.4375 --event-confirm 3 --event-release 6 --event-agree-hits 4 "
@@ -211,6 +212,7 @@ TEST(LiveFlags, DefaultsAreTheOptionsAndEachFlagSetsItsField) {
   EXPECT_EQ(o.window.clip_short_seconds, 1.25f);
   EXPECT_EQ(o.window.clip_short_ratio, 1.75f);
   EXPECT_EQ(o.window.clip_sketch_candidates, 12);
+  EXPECT_EQ(o.window.clip_sketch_reads, 777);
   EXPECT_EQ(o.window.clip_warp_penalty, 0.0625f);
   EXPECT_FALSE(o.window.clip_rescore);
   EXPECT_EQ(o.window.anchored_run, 1);

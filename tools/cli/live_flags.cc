@@ -70,6 +70,9 @@ void LiveFlags::Register(Flags* flags_ptr, ServiceOptions* o) {
   flags.AddInt("clip-candidates", &o->window.clip_sketch_candidates,
                "clip answer: clip-sketch candidates it matches (0: the "
                "search's own share of the library)");
+  flags.AddInt("clip-sketch-reads", &o->window.clip_sketch_reads,
+               "clip answer: its sketch scan stops after reading this many "
+               "clips (0: exact; the default never binds on <= 4,096 clips)");
   flags.AddFloat("clip-warp", &o->window.clip_warp_penalty,
                  "clip answer: the clip search's frame warp penalty, its own "
                  "tempo (0: the live search's 0.2; docs/design.md)");
