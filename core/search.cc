@@ -400,7 +400,10 @@ void ScoreSketchesPruned(const Database& db, const MotionView& query,
   // in its ring: the positions whose centre distance is within the keep-th
   // best's NormRadius of the query's (RingBand). A cell whose every motion
   // RingSkips, or a clip outside the band, is provably farther than the
-  // keep-th best so far, which only falls.
+  // keep-th best so far, which only falls. With a read budget
+  // (sketch_read_max > 0) the cells' scan stops, mid-cell, before the
+  // clip past it: a clip is read once it reaches ExceedsAt, so the keep
+  // best are those of the clips read (the dirty ones always scored).
   if (!excluding && !hubs && bound.num_cells() > 0 &&
       std::isfinite(query_max)) {
     const int qf = query.num_frames;

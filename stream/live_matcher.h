@@ -220,12 +220,14 @@ struct LiveWindowOptions {
   // The clip search's read budget (SearchOptions::sketch_read_max): its
   // sketch route's ring scan stops once this many clips have been read, so
   // a live window far from every clip (whose exact 32 best lie among
-  // thousands of near-equal distances) reads no more. 4,096 is above every
+  // thousands of near-equal distances) reads no more. 8,192 is above every
   // clip of the index over every real file (3,255 motions), so there it
-  // never binds and the answers are the exact scan's; at 10 M frames it
-  // cuts the far windows' reads (median 7.7 k, up to 26 k) (docs/design.md
-  // "Rings around k-means cells"). 0: exact.
-  int clip_sketch_reads = 4096;
+  // never binds and the answers are the exact scan's; at 10 M frames the
+  // far windows read up to 26 k. There, on 77 windows of performances,
+  // 8,192 returned 99.1 % of the exact 32 and the same top label for 76;
+  // 4,096, 92.7 % and 73 (docs/design.md "Rings around k-means cells").
+  // 0: exact.
+  int clip_sketch_reads = 8192;
   // What a won clip answer publishes: false, the clip search's hits with
   // their scores at clip_warp_penalty; true, each of those takes as the
   // same search scores it at the search's own penalty (one more clip

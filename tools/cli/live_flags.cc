@@ -72,7 +72,7 @@ void LiveFlags::Register(Flags* flags_ptr, ServiceOptions* o) {
                "search's own share of the library)");
   flags.AddInt("clip-sketch-reads", &o->window.clip_sketch_reads,
                "clip answer: its sketch scan stops after reading this many "
-               "clips (0: exact; the default never binds on <= 4,096 clips)");
+               "clips (0: exact; the default never binds on <= 8,192 clips)");
   flags.AddFloat("clip-warp", &o->window.clip_warp_penalty,
                  "clip answer: the clip search's frame warp penalty, its own "
                  "tempo (0: the live search's 0.2; docs/design.md)");
