@@ -811,6 +811,7 @@ void LogSingleClip(const PerformanceConfig& config, const Session& s,
   clip.match_mode = MatchMode::kAuto;
   clip.sketch_candidates = LiveWindowOptions().clip_sketch_candidates;
   clip.sketch_share = 0;
+  clip.sketch_read_max = LiveWindowOptions().clip_sketch_reads;
   SearchOptions window = live;
   window.match_mode = MatchMode::kWindow;
   const auto off = WholeClipTop(db, *s.motion, offline);
