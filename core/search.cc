@@ -347,6 +347,103 @@ bool ShortRouteReadsPastKeep(const SearchOptions& o) {
 // counted).
 constexpr int kSketchStride = 64;
 
+// ScoreSketchesPruned without exclusions and hubs, for a finite query
+// (query_max, s->query_projected and s->kept set up): the ring route
+// (SketchBound's cells). Every clean clip that matches as a clip is
+// counted up front (a finite sketch against a finite query scores >= 0,
+// as the full scan counts it); the dirty ones are scored in full. Then
+// the cells, the 4 nearest centres first, then by the lower bound of
+// their motions' distance (centre distance less radius), each read only
+// in its ring: the positions whose centre distance is within the keep-th
+// best's NormRadius of the query's (RingBand). A cell whose every motion
+// RingSkips, or a clip outside the band, is provably farther than the
+// keep-th best so far, which only falls. With a read budget
+// (sketch_read_max > 0) the cells' scan stops, mid-cell, before the
+// clip past it: a clip is read once it reaches ExceedsAt, so the keep
+// best are those of the clips read (the dirty ones always scored).
+void ScoreSketchesInRings(const Database& db, const MotionView& query,
+                          const SearchOptions& o, const SketchBound& bound,
+                          const float* query_sketch, float query_max,
+                          SearchScratch* s,
+                          std::vector<std::pair<float, int>>* out,
+                          int64_t* cells, size_t* clips) {
+  const int d = query.dims;
+  const int n = db.num_motions();
+  const float* qp = s->query_projected.data();
+  const double kNone = std::numeric_limits<double>::infinity();
+  auto threshold_for = [&] {
+    return s->kept.full()
+               ? bound.RawThreshold(HubDistanceBound(s->kept.Bound(), 0.0f),
+                                    query_max)
+               : kNone;
+  };
+  double threshold = kNone;
+  const int qf = query.num_frames;
+  *clips += bound.CountCleanFrames(
+      [&](int frames) { return o.MatchesAsClip(qf, frames); });
+  for (int pos = bound.clean_end(); pos < n; ++pos) {
+    const int id = bound.motion_at(pos);
+    const int frames = bound.frames_at(pos);
+    if (frames == 0 || !o.MatchesAsClip(qf, frames)) continue;
+    const float dist = SketchDistance(query_sketch, db.sketch(id), d);
+    *cells += kSketchFrames;
+    if (!(dist >= 0)) continue;
+    ++*clips;
+    s->kept.Offer(dist);
+    out->emplace_back(dist, id);
+  }
+  threshold = threshold_for();
+  const int num_cells = bound.num_cells();
+  std::vector<double>& centre = s->cell_distance;
+  centre.resize(num_cells);
+  std::vector<std::pair<float, int>>& order = s->sketch_lower;
+  order.clear();
+  for (int c = 0; c < num_cells; ++c) {
+    centre[c] = bound.CentreDistance(query_sketch, c);
+    order.emplace_back(static_cast<float>(centre[c]), c);
+  }
+  constexpr int kSeedCells = 4;
+  const int seeds = std::min(kSeedCells, num_cells);
+  std::partial_sort(order.begin(), order.begin() + seeds, order.end());
+  for (int k = seeds; k < num_cells; ++k) {
+    const int c = order[k].second;
+    order[k].first = static_cast<float>(centre[c] - bound.cell_radius(c));
+  }
+  std::sort(order.begin() + seeds, order.end());
+  // The read budget (sketch_read_max): clips of the cells read so far.
+  const int64_t budget = o.sketch_read_max > 0
+                             ? o.sketch_read_max
+                             : std::numeric_limits<int64_t>::max();
+  int64_t read = 0;
+  for (const auto& [key, c] : order) {
+    if (read >= budget) break;
+    double radius = s->kept.full() ? bound.NormRadius(s->kept.Bound())
+                                   : std::numeric_limits<double>::infinity();
+    const double q = centre[c];
+    if (bound.CellSkips(c, q, radius)) continue;
+    auto [first, last] = bound.RingBand(c, q, radius);
+    for (int pos = first; pos < last; ++pos) {
+      const double x = bound.centre_distance_at(pos);
+      if (SketchBound::RingSkips(q, x, radius)) {
+        if (x > q) break;  // ascending: so are the rest of the band
+        continue;
+      }
+      const int frames = bound.frames_at(pos);
+      if (frames == 0 || !o.MatchesAsClip(qf, frames)) continue;
+      if (read >= budget) break;
+      ++read;
+      if (threshold < kNone && bound.ExceedsAt(qp, pos, threshold)) continue;
+      const int id = bound.motion_at(pos);
+      const float dist = SketchDistance(query_sketch, db.sketch(id), d);
+      *cells += kSketchFrames;
+      s->kept.Offer(dist);
+      out->emplace_back(dist, id);
+      threshold = threshold_for();
+      if (s->kept.full()) radius = bound.NormRadius(s->kept.Bound());
+    }
+  }
+}
+
 void ScoreSketchesPruned(const Database& db, const MotionView& query,
                          const SearchOptions& o, size_t keep,
                          const SketchBound& bound, const float* query_sketch,
@@ -363,6 +460,12 @@ void ScoreSketchesPruned(const Database& db, const MotionView& query,
   // preset), the threshold is the keep-th best's, renewed after each offer.
   const bool excluding = !o.exclude_label.empty() || !o.exclude_motions.empty();
   const bool hubs = o.hub_weight > 0 && db.has_neighbour_radii();
+  if (!excluding && !hubs && bound.num_cells() > 0 &&
+      std::isfinite(query_max)) {
+    ScoreSketchesInRings(db, query, o, bound, query_sketch, query_max, s, out,
+                         cells, clips);
+    return;
+  }
   const double kNone = std::numeric_limits<double>::infinity();
   auto threshold_for = [&](float hub) {
     return s->kept.full()
@@ -391,87 +494,6 @@ void ScoreSketchesPruned(const Database& db, const MotionView& query,
     if (!hubs) threshold = threshold_for(0.0f);
     out->emplace_back(dist, id);
   };
-  // Without exclusions and hubs, for a finite query: the ring route
-  // (SketchBound's cells). Every clean clip that matches as a clip is
-  // counted up front (a finite sketch against a finite query scores >= 0,
-  // as the full scan counts it); the dirty ones are scored in full. Then
-  // the cells, the 4 nearest centres first, then by the lower bound of
-  // their motions' distance (centre distance less radius), each read only
-  // in its ring: the positions whose centre distance is within the keep-th
-  // best's NormRadius of the query's (RingBand). A cell whose every motion
-  // RingSkips, or a clip outside the band, is provably farther than the
-  // keep-th best so far, which only falls. With a read budget
-  // (sketch_read_max > 0) the cells' scan stops, mid-cell, before the
-  // clip past it: a clip is read once it reaches ExceedsAt, so the keep
-  // best are those of the clips read (the dirty ones always scored).
-  if (!excluding && !hubs && bound.num_cells() > 0 &&
-      std::isfinite(query_max)) {
-    const int qf = query.num_frames;
-    *clips += bound.CountCleanFrames(
-        [&](int frames) { return o.MatchesAsClip(qf, frames); });
-    for (int pos = bound.clean_end(); pos < n; ++pos) {
-      const int id = bound.motion_at(pos);
-      const int frames = bound.frames_at(pos);
-      if (frames == 0 || !o.MatchesAsClip(qf, frames)) continue;
-      const float dist = SketchDistance(query_sketch, db.sketch(id), d);
-      *cells += kSketchFrames;
-      if (!(dist >= 0)) continue;
-      ++*clips;
-      s->kept.Offer(dist);
-      out->emplace_back(dist, id);
-    }
-    threshold = threshold_for(0.0f);
-    const int num_cells = bound.num_cells();
-    std::vector<double>& centre = s->cell_distance;
-    centre.resize(num_cells);
-    std::vector<std::pair<float, int>>& order = s->sketch_lower;
-    order.clear();
-    for (int c = 0; c < num_cells; ++c) {
-      centre[c] = bound.CentreDistance(query_sketch, c);
-      order.emplace_back(static_cast<float>(centre[c]), c);
-    }
-    constexpr int kSeedCells = 4;
-    const int seeds = std::min(kSeedCells, num_cells);
-    std::partial_sort(order.begin(), order.begin() + seeds, order.end());
-    for (int k = seeds; k < num_cells; ++k) {
-      const int c = order[k].second;
-      order[k].first = static_cast<float>(centre[c] - bound.cell_radius(c));
-    }
-    std::sort(order.begin() + seeds, order.end());
-    // The read budget (sketch_read_max): clips of the cells read so far.
-    const int64_t budget = o.sketch_read_max > 0
-                               ? o.sketch_read_max
-                               : std::numeric_limits<int64_t>::max();
-    int64_t read = 0;
-    for (const auto& [key, c] : order) {
-      if (read >= budget) break;
-      double radius = s->kept.full() ? bound.NormRadius(s->kept.Bound())
-                                     : std::numeric_limits<double>::infinity();
-      const double q = centre[c];
-      if (bound.CellSkips(c, q, radius)) continue;
-      auto [first, last] = bound.RingBand(c, q, radius);
-      for (int pos = first; pos < last; ++pos) {
-        const double x = bound.centre_distance_at(pos);
-        if (SketchBound::RingSkips(q, x, radius)) {
-          if (x > q) break;  // ascending: so are the rest of the band
-          continue;
-        }
-        const int frames = bound.frames_at(pos);
-        if (frames == 0 || !o.MatchesAsClip(qf, frames)) continue;
-        if (read >= budget) break;
-        ++read;
-        if (threshold < kNone && bound.ExceedsAt(qp, pos, threshold)) continue;
-        const int id = bound.motion_at(pos);
-        const float dist = SketchDistance(query_sketch, db.sketch(id), d);
-        *cells += kSketchFrames;
-        s->kept.Offer(dist);
-        out->emplace_back(dist, id);
-        threshold = threshold_for(0.0f);
-        if (s->kept.full()) radius = bound.NormRadius(s->kept.Bound());
-      }
-    }
-    return;
-  }
   for (int id = 0; id < n; id += kSketchStride) {
     visit(id, bound.position(id));
   }

@@ -146,24 +146,10 @@ bool SketchBound::Clean(int pos) const {
   return true;
 }
 
-void SketchBound::CellOrder(const float* sketches) {
-  const int num = num_;
-  const int pf = projected_floats();
-  const int sf = kSketchFrames * dims_;
-  // Before MoveToOrder, position == motion id.
-  std::vector<int> clean, dirty;
-  for (int id = 0; id < num; ++id) {
-    if (Finite(sketches + static_cast<size_t>(id) * sf, sf) && Clean(id)) {
-      clean.push_back(id);
-    } else {
-      dirty.push_back(id);
-    }
-  }
+std::vector<int> SketchBound::KMeansCells(const std::vector<int>& clean,
+                                          int cells) const {
   const int m = static_cast<int>(clean.size());
-  const int cells = m == 0 ? 0
-                           : std::clamp(static_cast<int>(std::lround(
-                                            std::sqrt(static_cast<double>(m)))),
-                                        1, kMaxCells);
+  const int pf = projected_floats();
   // k-means on the projections (the sketches' own distances where every
   // axis is kept; only the grouping depends on it, not what the route
   // skips): centres from evenly spaced sample motions, a few rounds over
@@ -183,48 +169,69 @@ void SketchBound::CellOrder(const float* sketches) {
   for (int64_t k = 0; k < m; k += step) sample.push_back(clean[k]);
   const int ns = static_cast<int>(sample.size());
   Eigen::MatrixXf centre(pf, cells);
-  {
-    Eigen::MatrixXf xs;
-    gather(sample.data(), ns, &xs);
+  Eigen::MatrixXf xs;
+  gather(sample.data(), ns, &xs);
+  for (int c = 0; c < cells; ++c) {
+    centre.col(c) = xs.col(static_cast<int64_t>(c) * ns / cells);
+  }
+  std::vector<int> nearest(ns);
+  auto assign = [&](const Eigen::MatrixXf& x, int* out) {
+    const Eigen::VectorXf cn = centre.colwise().squaredNorm().transpose();
+    const Eigen::MatrixXf dot = centre.transpose() * x;  // cells x count
+    for (int k = 0; k < x.cols(); ++k) {
+      int best = 0;
+      float best_d = cn[0] - 2 * dot(0, k);
+      for (int c = 1; c < cells; ++c) {
+        const float dc = cn[c] - 2 * dot(c, k);
+        if (dc < best_d) best_d = dc, best = c;
+      }
+      out[k] = best;
+    }
+  };
+  constexpr int kRounds = 5;
+  for (int round = 0; round < kRounds && cells > 1; ++round) {
+    assign(xs, nearest.data());
+    Eigen::MatrixXf sum = Eigen::MatrixXf::Zero(pf, cells);
+    std::vector<int> count(cells, 0);
+    for (int k = 0; k < ns; ++k) {
+      sum.col(nearest[k]) += xs.col(k);
+      ++count[nearest[k]];
+    }
     for (int c = 0; c < cells; ++c) {
-      centre.col(c) = xs.col(static_cast<int64_t>(c) * ns / cells);
+      if (count[c] > 0) centre.col(c) = sum.col(c) / count[c];
     }
-    std::vector<int> nearest(ns);
-    auto assign = [&](const Eigen::MatrixXf& x, int* out) {
-      const Eigen::VectorXf cn = centre.colwise().squaredNorm().transpose();
-      const Eigen::MatrixXf dot = centre.transpose() * x;  // cells x count
-      for (int k = 0; k < x.cols(); ++k) {
-        int best = 0;
-        float best_d = cn[0] - 2 * dot(0, k);
-        for (int c = 1; c < cells; ++c) {
-          const float dc = cn[c] - 2 * dot(c, k);
-          if (dc < best_d) best_d = dc, best = c;
-        }
-        out[k] = best;
-      }
-    };
-    constexpr int kRounds = 5;
-    for (int round = 0; round < kRounds && cells > 1; ++round) {
-      assign(xs, nearest.data());
-      Eigen::MatrixXf sum = Eigen::MatrixXf::Zero(pf, cells);
-      std::vector<int> count(cells, 0);
-      for (int k = 0; k < ns; ++k) {
-        sum.col(nearest[k]) += xs.col(k);
-        ++count[nearest[k]];
-      }
-      for (int c = 0; c < cells; ++c) {
-        if (count[c] > 0) centre.col(c) = sum.col(c) / count[c];
-      }
+  }
+  // Every clean motion, in chunks.
+  constexpr int kChunk = 4096;
+  std::vector<int> cell_of(m, 0);
+  Eigen::MatrixXf x;
+  for (int k = 0; k < m && cells > 1; k += kChunk) {
+    const int count = std::min(kChunk, m - k);
+    gather(clean.data() + k, count, &x);
+    assign(x, cell_of.data() + k);
+  }
+  return cell_of;
+}
+
+void SketchBound::CellOrder(const float* sketches) {
+  const int num = num_;
+  const int sf = kSketchFrames * dims_;
+  // Before MoveToOrder, position == motion id.
+  std::vector<int> clean, dirty;
+  for (int id = 0; id < num; ++id) {
+    if (Finite(sketches + static_cast<size_t>(id) * sf, sf) && Clean(id)) {
+      clean.push_back(id);
+    } else {
+      dirty.push_back(id);
     }
-    // Every clean motion, in chunks.
-    constexpr int kChunk = 4096;
-    std::vector<int> cell_of(m, 0);
-    Eigen::MatrixXf x;
-    for (int k = 0; k < m && cells > 1; k += kChunk) {
-      const int count = std::min(kChunk, m - k);
-      gather(clean.data() + k, count, &x);
-      assign(x, cell_of.data() + k);
-    }
+  }
+  const int m = static_cast<int>(clean.size());
+  const int cells = m == 0 ? 0
+                           : std::clamp(static_cast<int>(std::lround(
+                                            std::sqrt(static_cast<double>(m)))),
+                                        1, kMaxCells);
+  {
+    const std::vector<int> cell_of = KMeansCells(clean, cells);
     // The centres in the sketches' own space, in double: the mean of each
     // cell's sketches; each motion's distance to its centre.
     centres_.assign(static_cast<size_t>(cells) * sf, 0.0);

@@ -271,6 +271,11 @@ class SketchBound {
   // kMaxCells cells) and within a cell by distance to its centre; the
   // others last. Sets the cells' members, centres, radii and distances.
   void CellOrder(const float* sketches);
+  // CellOrder's grouping: each of the clean motions' cell (of `cells`), by
+  // k-means on their projections (centres from evenly spaced sample
+  // motions, a few rounds over the sample, then every clean motion to its
+  // nearest centre). Before MoveToOrder (position == motion id).
+  std::vector<int> KMeansCells(const std::vector<int>& clean, int cells) const;
   // Cells at most, and motions sampled to fit their centres.
   static constexpr int kMaxCells = 512;
   static constexpr int kCellSample = 8192;

@@ -1239,52 +1239,14 @@ PerformanceScore ScorePerformance(const std::vector<ClipSpan>& spans,
   return s;
 }
 
-Status RunPerformance(const PerformanceConfig& config) {
-  std::vector<Item> items;
-  if (Status s = CollectItems(config, &items); !s.ok()) return s;
-  std::vector<Fold> folds = MakeFolds(config, items);
-  if (Status s = BuildIndexes(config, items, folds); !s.ok()) return s;
-  for (Fold& f : folds) {
-    std::vector<Motion> clips;
-    std::vector<std::string> names, labels;
-    for (int i : f.queries) {
-      StatusOr<LoadedBody> b = LoadBody(items[i].input.path, 120);
-      if (!b.ok()) return b.status();
-      clips.push_back(std::move(b->motion));
-      names.push_back(items[i].input.name);
-      labels.push_back(items[i].input.label);
-    }
-    if (Status s = BuildPerformance(clips, names, labels, config.hz,
-                                    config.blend_seconds, &f.performance);
-        !s.ok()) {
-      return s;
-    }
-    for (const Motion& c : clips)
-      f.singles.push_back(ResampleMotion(c, config.hz));
-    f.single_labels = labels;
-  }
-  int total_clips = 0;
-  double seconds = 0;
-  for (const Fold& f : folds) {
-    total_clips += static_cast<int>(f.queries.size());
-    seconds = std::max(seconds, f.performance.motion.num_frames / config.hz);
-  }
-  std::printf(
-      "performance protocol: %zu performances (%s), %d clips, seed %llu, "
-      "%.2f s blends, %.0f Hz lock step, longest %.1f s\n",
-      folds.size(), config.sources.c_str(), total_clips,
-      static_cast<unsigned long long>(config.seed), config.blend_seconds,
-      config.hz, seconds);
-  std::vector<std::pair<std::string, RunFigures>> results;
-  for (size_t r = 0; r < config.runs.size(); ++r) {
-    Status st;
-    std::fprintf(stderr, "run %s ...\n", config.run_names[r].c_str());
-    RunFigures fig = config.inprocess
-                         ? ReplayOnce(config, &folds, config.runs[r], &st)
-                         : RunOnce(config, &folds, config.runs[r], &st);
-    if (!st.ok()) return st;
-    results.emplace_back(config.run_names[r], std::move(fig));
-  }
+namespace {
+
+// The replay's tables, one row per run (and source): the MatchSets' and
+// events' accuracy, how late the events come, the search cost and, in
+// process, the clip answer's wins.
+void PrintTables(
+    const PerformanceConfig& config,
+    const std::vector<std::pair<std::string, RunFigures>>& results) {
   std::printf(
       "\n| serve | play | source | clips | end-of-clip | second-half (sets) | "
       "onset median | onset p90 | mean window | event precision (events) | "
@@ -1346,6 +1308,57 @@ Status RunPerformance(const PerformanceConfig& config) {
           static_cast<unsigned long long>(w.dropped));
     }
   }
+}
+
+}  // namespace
+
+Status RunPerformance(const PerformanceConfig& config) {
+  std::vector<Item> items;
+  if (Status s = CollectItems(config, &items); !s.ok()) return s;
+  std::vector<Fold> folds = MakeFolds(config, items);
+  if (Status s = BuildIndexes(config, items, folds); !s.ok()) return s;
+  for (Fold& f : folds) {
+    std::vector<Motion> clips;
+    std::vector<std::string> names, labels;
+    for (int i : f.queries) {
+      StatusOr<LoadedBody> b = LoadBody(items[i].input.path, 120);
+      if (!b.ok()) return b.status();
+      clips.push_back(std::move(b->motion));
+      names.push_back(items[i].input.name);
+      labels.push_back(items[i].input.label);
+    }
+    if (Status s = BuildPerformance(clips, names, labels, config.hz,
+                                    config.blend_seconds, &f.performance);
+        !s.ok()) {
+      return s;
+    }
+    for (const Motion& c : clips)
+      f.singles.push_back(ResampleMotion(c, config.hz));
+    f.single_labels = labels;
+  }
+  int total_clips = 0;
+  double seconds = 0;
+  for (const Fold& f : folds) {
+    total_clips += static_cast<int>(f.queries.size());
+    seconds = std::max(seconds, f.performance.motion.num_frames / config.hz);
+  }
+  std::printf(
+      "performance protocol: %zu performances (%s), %d clips, seed %llu, "
+      "%.2f s blends, %.0f Hz lock step, longest %.1f s\n",
+      folds.size(), config.sources.c_str(), total_clips,
+      static_cast<unsigned long long>(config.seed), config.blend_seconds,
+      config.hz, seconds);
+  std::vector<std::pair<std::string, RunFigures>> results;
+  for (size_t r = 0; r < config.runs.size(); ++r) {
+    Status st;
+    std::fprintf(stderr, "run %s ...\n", config.run_names[r].c_str());
+    RunFigures fig = config.inprocess
+                         ? ReplayOnce(config, &folds, config.runs[r], &st)
+                         : RunOnce(config, &folds, config.runs[r], &st);
+    if (!st.ok()) return st;
+    results.emplace_back(config.run_names[r], std::move(fig));
+  }
+  PrintTables(config, results);
   return Status::Ok();
 }
 
