@@ -413,6 +413,40 @@ class PrunedRoute : public ::testing::Test {
       ids.insert(h.motion);
     return ids;
   }
+  // The live clip answer's case: windows of 0.4, 0.8 and 1.5 s cut a third
+  // into every file, analysed as the database's motions (so none is a
+  // motion of it), those with an interval.
+  static std::vector<AnalyzedMotion> CutWindows() {
+    std::vector<AnalyzedMotion> out;
+    for (const BodyMotion& body : bodies_) {
+      for (const double seconds : {0.4, 0.8, 1.5}) {
+        const int len = static_cast<int>(seconds * body.fps);
+        const int a = body.num_frames / 3;
+        if (a + len > body.num_frames) continue;
+        AnalyzedMotion w =
+            AnalyzeMotion(CropBody(body, a, a + len), db_->options());
+        const MotionView q = ViewOf(w);
+        if (q.num_frames == 0 || q.num_intervals() == 0) continue;
+        out.push_back(std::move(w));
+      }
+    }
+    return out;
+  }
+  // q's clip sketch into *qs, and the brute-force order by (SketchDistance,
+  // motion) of the motions that match q as clips under o.
+  static std::vector<std::pair<float, int>> BruteForceOrder(
+      const MotionView& q, const SearchOptions& o, std::vector<float>* qs) {
+    const int d = q.dims;
+    qs->assign(static_cast<size_t>(kSketchFrames) * d, 0.0f);
+    ClipSketch(SeqView{q.features.data(), q.num_frames, d}, qs->data());
+    std::vector<std::pair<float, int>> order;
+    for (int id = 0; id < db_->num_motions(); ++id) {
+      if (!o.MatchesAsClip(q.num_frames, db_->extent(id).num_frames)) continue;
+      order.emplace_back(SketchDistance(qs->data(), db_->sketch(id), d), id);
+    }
+    std::sort(order.begin(), order.end());
+    return order;
+  }
   static Database* db_;
   static std::vector<BodyMotion> bodies_;
 };
@@ -522,54 +556,37 @@ TEST_F(PrunedRoute, WithoutExclusionsSendsTheBruteForceKeepBest) {
 TEST_F(PrunedRoute, WindowsSendTheBruteForceKeepBestOfTheClips) {
   int64_t pruned_cells = 0, full_cells = 0;
   int queries = 0;
-  for (const BodyMotion& body : bodies_) {
-    for (const double seconds : {0.4, 0.8, 1.5}) {
-      const int len = static_cast<int>(seconds * body.fps);
-      const int a = body.num_frames / 3;
-      if (a + len > body.num_frames) continue;
-      const AnalyzedMotion w =
-          AnalyzeMotion(CropBody(body, a, a + len), db_->options());
-      const MotionView q = ViewOf(w);
-      if (q.num_frames == 0 || q.num_intervals() == 0) continue;
-      const int d = q.dims;
-      std::vector<float> qs(static_cast<size_t>(kSketchFrames) * d);
-      ClipSketch(SeqView{q.features.data(), q.num_frames, d}, qs.data());
-      for (int keep : {1, 4, 16, -1}) {
-        SearchOptions o = Options(0, keep < 0 ? 2 : keep, true);
-        o.exclude_motions.clear();
-        o.match_mode = MatchMode::kAuto;
-        if (keep < 0) o.sketch_share = 0.3f, o.sketch_max = 0;
-        std::vector<std::pair<float, int>> order;
-        for (int id = 0; id < db_->num_motions(); ++id) {
-          if (!o.MatchesAsClip(q.num_frames, db_->extent(id).num_frames)) {
-            continue;
-          }
-          order.emplace_back(SketchDistance(qs.data(), db_->sketch(id), d), id);
-        }
-        std::sort(order.begin(), order.end());
-        const size_t want =
-            keep > 0
-                ? keep
-                : std::max<size_t>(
-                      2, static_cast<size_t>(std::ceil(0.3 * order.size())));
-        order.resize(std::min(order.size(), want));
-        SearchScratch scratch;
-        SearchStats pruned_stats, full_stats;
-        db_->Search(q, o, &scratch, &pruned_stats);
-        ASSERT_GE(scratch.sketched.size(), order.size());
-        const std::vector<std::pair<float, int>> got(
-            scratch.sketched.begin(), scratch.sketched.begin() + order.size());
-        EXPECT_EQ(got, order) << queries << " len " << len << " keep " << keep;
-        SearchOptions full = o;
-        full.short_clip_ratio = 1e-6f;
-        full.short_route_share = 1.0f;
-        SearchScratch full_scratch;
-        db_->Search(q, full, &full_scratch, &full_stats);
-        pruned_cells += pruned_stats.cells;
-        full_cells += full_stats.cells;
-      }
-      ++queries;
+  for (const AnalyzedMotion& w : CutWindows()) {
+    const MotionView q = ViewOf(w);
+    const int len = q.num_frames;
+    std::vector<float> qs;
+    for (int keep : {1, 4, 16, -1}) {
+      SearchOptions o = Options(0, keep < 0 ? 2 : keep, true);
+      o.exclude_motions.clear();
+      o.match_mode = MatchMode::kAuto;
+      if (keep < 0) o.sketch_share = 0.3f, o.sketch_max = 0;
+      std::vector<std::pair<float, int>> order = BruteForceOrder(q, o, &qs);
+      const size_t want =
+          keep > 0 ? keep
+                   : std::max<size_t>(
+                         2, static_cast<size_t>(std::ceil(0.3 * order.size())));
+      order.resize(std::min(order.size(), want));
+      SearchScratch scratch;
+      SearchStats pruned_stats, full_stats;
+      db_->Search(q, o, &scratch, &pruned_stats);
+      ASSERT_GE(scratch.sketched.size(), order.size());
+      const std::vector<std::pair<float, int>> got(
+          scratch.sketched.begin(), scratch.sketched.begin() + order.size());
+      EXPECT_EQ(got, order) << queries << " len " << len << " keep " << keep;
+      SearchOptions full = o;
+      full.short_clip_ratio = 1e-6f;
+      full.short_route_share = 1.0f;
+      SearchScratch full_scratch;
+      db_->Search(q, full, &full_scratch, &full_stats);
+      pruned_cells += pruned_stats.cells;
+      full_cells += full_stats.cells;
     }
+    ++queries;
   }
   EXPECT_GT(queries, 20);
   EXPECT_LT(pruned_cells, full_cells);
@@ -588,72 +605,56 @@ TEST_F(PrunedRoute, WindowsSendTheBruteForceKeepBestOfTheClips) {
 // invalid.
 TEST_F(PrunedRoute, ReadBudgetBindsOnlyPastItsCount) {
   int queries = 0, bound_queries = 0;
-  for (const BodyMotion& body : bodies_) {
-    for (const double seconds : {0.4, 0.8, 1.5}) {
-      const int len = static_cast<int>(seconds * body.fps);
-      const int a = body.num_frames / 3;
-      if (a + len > body.num_frames) continue;
-      const AnalyzedMotion w =
-          AnalyzeMotion(CropBody(body, a, a + len), db_->options());
-      const MotionView q = ViewOf(w);
-      if (q.num_frames == 0 || q.num_intervals() == 0) continue;
-      const int d = q.dims;
-      std::vector<float> qs(static_cast<size_t>(kSketchFrames) * d);
-      ClipSketch(SeqView{q.features.data(), q.num_frames, d}, qs.data());
-      for (int keep : {1, 4, 16}) {
-        SearchOptions o = Options(0, keep, true);
-        o.exclude_motions.clear();
-        o.match_mode = MatchMode::kAuto;
-        std::vector<std::pair<float, int>> order;
-        for (int id = 0; id < db_->num_motions(); ++id) {
-          if (!o.MatchesAsClip(q.num_frames, db_->extent(id).num_frames)) {
-            continue;
-          }
-          order.emplace_back(SketchDistance(qs.data(), db_->sketch(id), d), id);
+  for (const AnalyzedMotion& w : CutWindows()) {
+    const MotionView q = ViewOf(w);
+    const int len = q.num_frames;
+    const int d = q.dims;
+    std::vector<float> qs;
+    for (int keep : {1, 4, 16}) {
+      SearchOptions o = Options(0, keep, true);
+      o.exclude_motions.clear();
+      o.match_mode = MatchMode::kAuto;
+      std::vector<std::pair<float, int>> order = BruteForceOrder(q, o, &qs);
+      const size_t clips = order.size();
+      order.resize(std::min(order.size(), static_cast<size_t>(keep)));
+      // Never binding.
+      o.sketch_read_max = db_->num_motions();
+      SearchScratch scratch;
+      db_->Search(q, o, &scratch, nullptr);
+      ASSERT_GE(scratch.sketched.size(), order.size());
+      const std::vector<std::pair<float, int>> got(
+          scratch.sketched.begin(), scratch.sketched.begin() + order.size());
+      EXPECT_EQ(got, order) << queries << " len " << len << " keep " << keep;
+      // Binding.
+      for (int budget : {1, 2, keep, keep + 3}) {
+        SearchOptions b = o;
+        b.sketch_read_max = budget;
+        SearchScratch bs;
+        db_->Search(q, b, &bs, nullptr);
+        const std::vector<std::pair<float, int>>& s = bs.sketched;
+        if (budget <= keep) {
+          EXPECT_EQ(s.size(), std::min(clips, static_cast<size_t>(budget)))
+              << queries << " keep " << keep << " budget " << budget;
+        } else {
+          EXPECT_LE(s.size(), static_cast<size_t>(budget));
         }
-        std::sort(order.begin(), order.end());
-        const size_t clips = order.size();
-        order.resize(std::min(order.size(), static_cast<size_t>(keep)));
-        // Never binding.
-        o.sketch_read_max = db_->num_motions();
-        SearchScratch scratch;
-        db_->Search(q, o, &scratch, nullptr);
-        ASSERT_GE(scratch.sketched.size(), order.size());
-        const std::vector<std::pair<float, int>> got(
-            scratch.sketched.begin(), scratch.sketched.begin() + order.size());
-        EXPECT_EQ(got, order) << queries << " len " << len << " keep " << keep;
-        // Binding.
-        for (int budget : {1, 2, keep, keep + 3}) {
-          SearchOptions b = o;
-          b.sketch_read_max = budget;
-          SearchScratch bs;
-          db_->Search(q, b, &bs, nullptr);
-          const std::vector<std::pair<float, int>>& s = bs.sketched;
-          if (budget <= keep) {
-            EXPECT_EQ(s.size(), std::min(clips, static_cast<size_t>(budget)))
-                << queries << " keep " << keep << " budget " << budget;
-          } else {
-            EXPECT_LE(s.size(), static_cast<size_t>(budget));
-          }
-          std::set<int> ids;
-          for (const auto& [dist, id] : s) {
-            ids.insert(id);
-            EXPECT_TRUE(
-                o.MatchesAsClip(q.num_frames, db_->extent(id).num_frames));
-            EXPECT_EQ(dist, SketchDistance(qs.data(), db_->sketch(id), d));
-          }
-          EXPECT_EQ(ids.size(), s.size()) << "a clip scored twice";
-          const size_t head = std::min(s.size(), static_cast<size_t>(keep));
-          EXPECT_TRUE(std::is_sorted(s.begin(), s.begin() + head));
-          if (head < s.size()) {
-            EXPECT_LE(s[head - 1],
-                      *std::min_element(s.begin() + head, s.end()));
-          }
-          if (s.size() < clips) ++bound_queries;
+        std::set<int> ids;
+        for (const auto& [dist, id] : s) {
+          ids.insert(id);
+          EXPECT_TRUE(
+              o.MatchesAsClip(q.num_frames, db_->extent(id).num_frames));
+          EXPECT_EQ(dist, SketchDistance(qs.data(), db_->sketch(id), d));
         }
+        EXPECT_EQ(ids.size(), s.size()) << "a clip scored twice";
+        const size_t head = std::min(s.size(), static_cast<size_t>(keep));
+        EXPECT_TRUE(std::is_sorted(s.begin(), s.begin() + head));
+        if (head < s.size()) {
+          EXPECT_LE(s[head - 1], *std::min_element(s.begin() + head, s.end()));
+        }
+        if (s.size() < clips) ++bound_queries;
       }
-      ++queries;
     }
+    ++queries;
   }
   EXPECT_GT(queries, 20);
   EXPECT_GT(bound_queries, 20);
