@@ -105,6 +105,7 @@ void WriteOptions(Writer* w, const DatabaseOptions& o) {
   w->Pod(o.interval_max_seconds);
   w->Pod(o.normalize.turn_seconds);  // appended; see ReadOptions
   w->Pod(o.normalize.turn_weight);
+  w->Pod(o.normalize.turn_rate_cap);  // appended after them
 }
 
 DatabaseOptions ReadOptions(Reader* r) {
@@ -139,6 +140,12 @@ DatabaseOptions ReadOptions(Reader* r) {
   if (r->ok() && !r->AtEnd()) {
     o.normalize.turn_seconds = r->Pod<double>("turn seconds");
     o.normalize.turn_weight = r->Pod<float>("turn weight");
+  }
+  // Appended after them: a file written before it has no cap on the
+  // heading rate.
+  o.normalize.turn_rate_cap = 0;
+  if (r->ok() && !r->AtEnd()) {
+    o.normalize.turn_rate_cap = r->Pod<double>("turn rate cap");
   }
   std::string error;
   if (r->ok() && !o.IsValid(&error)) r->Fail("options: " + error);

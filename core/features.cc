@@ -100,6 +100,10 @@ bool NormalizeOptions::IsValid(std::string* error) const {
     *error = "turn_seconds must be in [0, 10]";
     return false;
   }
+  if (!(turn_rate_cap >= 0 && std::isfinite(turn_rate_cap))) {
+    *error = "turn_rate_cap must be finite and >= 0 (0 = no cap)";
+    return false;
+  }
   return true;
 }
 
@@ -123,6 +127,7 @@ FrameNormalizer::FrameNormalizer(const NormalizeOptions& options,
   turn_frames_ = std::max(
       1, static_cast<int>(std::lround(options.turn_seconds * options.fps)));
   yaw_ring_.assign(turn_frames_ + 1, 0.0);
+  turn_step_cap_ = static_cast<float>(options.turn_rate_cap / options.fps);
   pelvis_ring_.assign(2 * (turn_frames_ + 1), 0.0f);
 }
 
@@ -161,6 +166,11 @@ int FrameNormalizer::Push(const float* body, std::vector<float>* features,
     std::copy(body, body + kBodyJointCount * 3, prev_in_.begin());
   }
   return frames_out_ - before;
+}
+
+float FrameNormalizer::CapTurn(float delta) const {
+  if (turn_step_cap_ <= 0) return delta;
+  return std::clamp(delta, -turn_step_cap_, turn_step_cap_);
 }
 
 void FrameNormalizer::Emit(const float* body, std::vector<float>* features,
@@ -204,11 +214,11 @@ void FrameNormalizer::Emit(const float* body, std::vector<float>* features,
     fwd *= scale;
     lat *= scale;
     if (turn_frames_ == 1) {
-      yaw_rate = WrapAngle(yaw - prev_yaw_) * static_cast<float>(options_.fps) *
-                 kRootSeconds;
+      yaw_rate = CapTurn(WrapAngle(yaw - prev_yaw_)) *
+                 static_cast<float>(options_.fps) * kRootSeconds;
     } else {
       // Mean rate over the last min(frames_out_, turn_frames_) frames.
-      unwrapped_yaw_ += WrapAngle(pelvis_yaw - prev_pelvis_yaw_);
+      unwrapped_yaw_ += CapTurn(WrapAngle(pelvis_yaw - prev_pelvis_yaw_));
       const int k = std::min(frames_out_, turn_frames_);
       const int ring = turn_frames_ + 1;
       const int back = (frames_out_ - k) % ring;

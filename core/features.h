@@ -12,7 +12,9 @@
 //     is what tells walk-turn-left from walk-turn-right once the heading is
 //     normalised away: it is the heading change of the pelvis (hip line)
 //     over the last turn_seconds per quarter second (the gait's own sway
-//     averages out; a causal window, so live and batch agree), signed (left
+//     averages out; a causal window, so live and batch agree), each frame's
+//     change capped at turn_rate_cap / fps (a heading that snaps between
+//     two frames is not a turn a body makes), signed (left
 //     positive, so a mirror flips it), times turn_weight, and scaled down
 //     when the pelvis travels slower than half a body size per second over
 //     that window (turning on the spot in a throw or a twist is not a turn
@@ -82,6 +84,14 @@ struct NormalizeOptions {
   // them).
   double turn_seconds = 1.0;
   float turn_weight = 2.0f;
+  // Cap on the heading rate that enters the yaw-rate channel, rad/s: each
+  // feature frame's heading change counts at most turn_rate_cap / fps, so
+  // a heading that snaps (two poses facing apart joined by a short blend)
+  // adds at most turn_rate_cap x the snap's duration. 8 lies above every
+  // frame of HDM05 (max 4.1) and Bandai-2 (max 6.5, a walk turn); see
+  // docs/design.md "A heading snap at a join". 0 = no cap, which index
+  // files written before this field had (index_file.cc reads 0).
+  double turn_rate_cap = 8.0;
 
   bool IsValid(std::string* error) const;
   int num_joints() const {
@@ -138,6 +148,8 @@ class FrameNormalizer {
  private:
   void Emit(const float* body, std::vector<float>* features,
             std::vector<float>* tracks);
+  // One frame's heading change, clamped to +-turn_step_cap_ (0: as is).
+  float CapTurn(float delta) const;
 
   const NormalizeOptions options_;
   const double source_fps_;
@@ -151,6 +163,7 @@ class FrameNormalizer {
   // Unwrapped heading of the last turn_frames_ + 1 emitted frames (a ring
   // indexed by frames_out_), for the windowed yaw rate.
   int turn_frames_ = 1;
+  float turn_step_cap_ = 0;  // turn_rate_cap / fps, rad per feature frame
   float prev_pelvis_yaw_ = 0;
   double unwrapped_yaw_ = 0;
   std::vector<double> yaw_ring_;

@@ -490,6 +490,7 @@ std::vector<std::pair<const char*, AnalysisField>> AnalysisFields(
           {"no_lm", &a->no_lm},
           {"turn_seconds", &o.normalize.turn_seconds},
           {"turn_weight", &o.normalize.turn_weight},
+          {"turn_rate_cap", &o.normalize.turn_rate_cap},
           {"root_weight", &o.normalize.root_weight}};
 }
 
@@ -779,6 +780,7 @@ py::dict OptionsDict(const DatabaseOptions& o) {
   d["no_lm"] = !o.ki.refine_with_lm;
   d["turn_seconds"] = o.normalize.turn_seconds;
   d["turn_weight"] = o.normalize.turn_weight;
+  d["turn_rate_cap"] = o.normalize.turn_rate_cap;
   d["root_weight"] = o.normalize.root_weight;
   return d;
 }
@@ -1226,7 +1228,8 @@ PYBIND11_MODULE(kinematch, m) {
           "'_' for '-': feature_set ('F15', 'F30', 'F39', 'all'), tau, fps, "
           "segment_range, segment_min_seconds, branching, leaf_size, "
           "interval_max_seconds, ki_max_frames, no_lm, turn_seconds, "
-          "turn_weight, root_weight; defaults as the CLI's. The GIL is "
+          "turn_weight, turn_rate_cap, root_weight; defaults as the CLI's. The "
+          "GIL is "
           "released while it runs.")
       .def("query", &PyIndex::Query, py::arg("q"), py::kw_only(),
            py::arg("fps") = 0.0, py::arg("joints") = py::none(),

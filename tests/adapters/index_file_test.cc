@@ -1304,6 +1304,58 @@ TEST_F(IndexFileTest, BadSourceRateIsCorruption) {
   }
 }
 
+// The yaw-rate channel's fields are the last of the options section
+// (index_file.cc): turn_seconds (f64), turn_weight (f32), then
+// turn_rate_cap (f64). A value written there is the one loaded; a file
+// written before a field (its options section shorter by it) reads it as
+// the channel its motions were analysed with: no cap, and before the turn
+// fields the per-frame rate at weight 1.
+TEST_F(IndexFileTest, TurnOptionsRoundTripAndAnOlderFileReadsThemOff) {
+  const size_t at = SectionOffset(bytes_, IndexSection::kOptions);
+  const size_t size = SectionSize(bytes_, IndexSection::kOptions);
+  const NormalizeOptions& saved = db_->options().normalize;
+  ASSERT_EQ(Get<double>(bytes_, at + size - 8), saved.turn_rate_cap);
+  ASSERT_EQ(Get<float>(bytes_, at + size - 12), saved.turn_weight);
+  ASSERT_EQ(Get<double>(bytes_, at + size - 20), saved.turn_seconds);
+  {
+    std::string bytes = bytes_;
+    Put<double>(&bytes, at + size - 8, 5.5);
+    Reseal(&bytes);
+    StatusOr<std::unique_ptr<Database>> db = ParseIndex(bytes, "cap.kmi");
+    ASSERT_TRUE(db.ok()) << db.status().ToString();
+    EXPECT_EQ((*db)->options().normalize.turn_rate_cap, 5.5);
+    EXPECT_EQ((*db)->options().normalize.turn_weight, saved.turn_weight);
+  }
+  const size_t entry = EntryAt(IndexOf(IndexSection::kOptions));
+  {
+    std::string old = bytes_;  // before turn_rate_cap
+    Put<uint64_t>(&old, entry + 16, size - 8);
+    Reseal(&old);
+    StatusOr<std::unique_ptr<Database>> db = ParseIndex(old, "old.kmi");
+    ASSERT_TRUE(db.ok()) << db.status().ToString();
+    const NormalizeOptions& o = (*db)->options().normalize;
+    EXPECT_EQ(o.turn_rate_cap, 0.0);
+    EXPECT_EQ(o.turn_seconds, saved.turn_seconds);
+    EXPECT_EQ(o.turn_weight, saved.turn_weight);
+  }
+  {
+    std::string older = bytes_;  // before turn_seconds and turn_weight
+    Put<uint64_t>(&older, entry + 16, size - 20);
+    Reseal(&older);
+    StatusOr<std::unique_ptr<Database>> db = ParseIndex(older, "older.kmi");
+    ASSERT_TRUE(db.ok()) << db.status().ToString();
+    const NormalizeOptions& o = (*db)->options().normalize;
+    EXPECT_EQ(o.turn_rate_cap, 0.0);
+    EXPECT_EQ(o.turn_seconds, 0.0);
+    EXPECT_EQ(o.turn_weight, 1.0f);
+  }
+  {
+    std::string bad = bytes_;  // a negative cap is corruption
+    Put<double>(&bad, at + size - 8, -1.0);
+    EXPECT_CONTAINS(ExpectCorruptResealed(bad), "turn_rate_cap");
+  }
+}
+
 TEST_F(IndexFileTest, UnknownFeatureSetIsCorruption) {
   std::string bytes = bytes_;
   Put<int32_t>(&bytes, SectionOffset(bytes_, IndexSection::kOptions), 99);

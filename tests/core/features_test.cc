@@ -4,7 +4,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <random>
+#include <string>
 
 #include "tests/core/standing_body.h"
 
@@ -213,6 +215,93 @@ TEST(FrameNormalizer, YawChannelIsTheTurnRateOfTheTravellingPelvis) {
   o.turn_weight = 1;
   EXPECT_NEAR(channel(TurningBody(240, 120, 0.0f, omega), 40), omega * 0.25f,
               1e-4);
+}
+
+// The standing body at `fps` (the feature rate, so no resampling), its
+// pelvis carried along +Z at 0.8 m/s (over the full-turn speed), facing +Z
+// until frame `at`, then turned left by `snap` radians about the pelvis'
+// vertical axis in one frame: the heading snaps between two frames, as at a
+// join of two clips that face apart.
+BodyMotion SnappingBody(int frames, double fps, int at, float snap) {
+  const auto& kRest = testing::kStandingBody;
+  BodyMotion m;
+  m.fps = fps;
+  m.num_frames = frames;
+  for (int f = 0; f < frames; ++f) {
+    const float t = static_cast<float>(f / fps);
+    const float a = f < at ? 0.0f : snap, c = std::cos(a), s = std::sin(a);
+    for (int b = 0; b < kBodyJointCount; ++b) {
+      const float x = kRest[b][0] - kRest[kPelvis][0];
+      const float z = kRest[b][2] - kRest[kPelvis][2];
+      m.positions.push_back(kRest[kPelvis][0] + c * x + s * z);
+      m.positions.push_back(kRest[b][1]);
+      m.positions.push_back(kRest[kPelvis][2] - s * x + c * z + 0.8f * t);
+    }
+  }
+  return m;
+}
+
+// Hand-computed: a 2 rad snap between feature frames 29 and 30 at 30 Hz
+// is a 60 rad/s turn for one frame. The 1 s channel (30 frames) reads it for
+// the 30 frames whose window holds it: uncapped, turn_weight x 2 rad / 1 s
+// x 0.25 s = 1.0; capped at 8 rad/s the frame counts 8 / 30 rad, so
+// turn_weight x (8 / 30) / 1 s x 0.25 s = 0.1333. Then 0 either way. A turn
+// slower than the cap (6.5 rad/s, the fastest walk turn of the real data,
+// docs/design.md "A heading snap at a join") reads as without the cap; a
+// turn faster than it (12 rad/s) reads as the cap.
+TEST(FrameNormalizer, TurnRateCapBoundsAHeadingSnap) {
+  NormalizeOptions o;
+  o.turn_rate_cap = 0;
+  const int yaw = o.dims() - 1;
+  const BodyMotion snap = SnappingBody(90, 30, 30, 2.0f);
+  const FeatureSequence raw = NormalizeMotion(snap, o);
+  o.turn_rate_cap = 8;
+  const FeatureSequence capped = NormalizeMotion(snap, o);
+  ASSERT_EQ(raw.num_frames, 90);
+  ASSERT_EQ(capped.num_frames, 90);
+  for (int f = 0; f < 90; ++f) {
+    SCOPED_TRACE(f);
+    const bool inside = f >= 30 && f < 60;
+    EXPECT_NEAR(raw.feature(f)[yaw], inside ? 1.0f : 0.0f, 1e-4);
+    EXPECT_NEAR(capped.feature(f)[yaw], inside ? 2.0f * 8 / 30 * 0.25f : 0.0f,
+                1e-4);
+    // The cap touches only the yaw channel.
+    for (int d = 0; d < yaw; ++d) {
+      EXPECT_EQ(capped.feature(f)[d], raw.feature(f)[d]) << "dim " << d;
+    }
+  }
+  // Real-sized and too-fast turns, 120 Hz in, 30 Hz features.
+  auto channel_at_40 = [&](float omega, double cap) {
+    o.turn_rate_cap = cap;
+    return NormalizeMotion(TurningBody(240, 120, 0.8f, omega), o)
+        .feature(40)[yaw];
+  };
+  EXPECT_NEAR(channel_at_40(6.5f, 8), o.turn_weight * 6.5f * 0.25f, 1e-3);
+  EXPECT_EQ(channel_at_40(6.5f, 8), channel_at_40(6.5f, 0));
+  EXPECT_NEAR(channel_at_40(12.0f, 8), o.turn_weight * 8.0f * 0.25f, 1e-3);
+  EXPECT_NEAR(channel_at_40(-12.0f, 8), -o.turn_weight * 8.0f * 0.25f, 1e-3);
+  // The old per-frame channel (turn_seconds 0) is capped the same way: the
+  // snap frame reads 8 / 30 rad per frame x 30 Hz x 0.25 s.
+  o.turn_seconds = 0;
+  o.turn_weight = 1;
+  o.turn_rate_cap = 8;
+  EXPECT_NEAR(NormalizeMotion(snap, o).feature(30)[yaw], 8.0f * 0.25f, 1e-4);
+  o.turn_rate_cap = 0;
+  EXPECT_NEAR(NormalizeMotion(snap, o).feature(30)[yaw], 2.0f * 30 * 0.25f,
+              1e-3);
+}
+
+TEST(NormalizeOptions, TurnRateCapMustBeFiniteAndNonNegative) {
+  NormalizeOptions o;
+  std::string error;
+  for (double bad : {-1.0, std::numeric_limits<double>::infinity(),
+                     std::numeric_limits<double>::quiet_NaN()}) {
+    o.turn_rate_cap = bad;
+    EXPECT_FALSE(o.IsValid(&error)) << bad;
+    EXPECT_NE(error.find("turn_rate_cap"), std::string::npos) << error;
+  }
+  o.turn_rate_cap = 0;
+  EXPECT_TRUE(o.IsValid(&error));
 }
 
 }  // namespace

@@ -247,6 +247,7 @@ TEST(AnalysisFlags, DefaultsAreDatabaseOptionsAndFlagsSetTheNestedFields) {
     EXPECT_EQ(o.segment_min_seconds, d.segment_min_seconds);
     EXPECT_EQ(o.interval_max_seconds, d.interval_max_seconds);
     EXPECT_EQ(o.normalize.turn_weight, d.normalize.turn_weight);
+    EXPECT_EQ(o.normalize.turn_rate_cap, d.normalize.turn_rate_cap);
     EXPECT_EQ(o.normalize.root_weight, d.normalize.root_weight);
     EXPECT_EQ(o.ki.tau, d.ki.tau);
     EXPECT_EQ(o.ki.refine_with_lm, d.ki.refine_with_lm);

@@ -168,6 +168,9 @@ struct AnalysisFlags {
                      "yaw-rate channel: heading change over this long");
     flags->AddFloat("turn-weight", &options.normalize.turn_weight,
                     "yaw-rate channel weight");
+    flags->AddDouble("turn-rate-cap", &options.normalize.turn_rate_cap,
+                     "yaw-rate channel: count a heading turning faster than "
+                     "this (rad/s) as this (0 = no cap)");
     flags->AddFloat("root-weight", &options.normalize.root_weight,
                     "weight of the four root channels (height, speeds, yaw "
                     "rate) against the pose");
