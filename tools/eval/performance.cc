@@ -139,7 +139,17 @@ std::vector<Fold> MakeFolds(const PerformanceConfig& config,
           static_cast<int>(f.queries.size()) > config.clips) {
         f.queries.resize(config.clips);
       }
-      f.index_path = config.index_dir + "/" + source + "-" + p + ".kmi";
+      // The name carries the heading-rate cap: an index written before
+      // the cap reads as uncapped (adapters/index_file.cc), so a capped run
+      // must not reuse it, nor an uncapped one overwrite it.
+      std::string cap;
+      if (config.options.normalize.turn_rate_cap > 0) {
+        char buffer[32];
+        std::snprintf(buffer, sizeof(buffer), "-cap%g",
+                      config.options.normalize.turn_rate_cap);
+        cap = buffer;
+      }
+      f.index_path = config.index_dir + "/" + source + "-" + p + cap + ".kmi";
       folds.push_back(std::move(f));
     }
   }

@@ -96,7 +96,8 @@ struct PerformanceConfig {
   std::string match_log;
   int threads = 1;  // analysis and index building
   // Where the fold indexes are written; an index already there (same file
-  // name) is reused. Delete it when the analysis options change.
+  // name) is reused. Delete it when the analysis options change (the name
+  // carries options.normalize.turn_rate_cap when it is on: "-cap8").
   std::string index_dir = "/tmp/kinematch-perform";
   DatabaseOptions options;
 };
