@@ -1228,9 +1228,8 @@ PYBIND11_MODULE(kinematch, m) {
           "'_' for '-': feature_set ('F15', 'F30', 'F39', 'all'), tau, fps, "
           "segment_range, segment_min_seconds, branching, leaf_size, "
           "interval_max_seconds, ki_max_frames, no_lm, turn_seconds, "
-          "turn_weight, turn_rate_cap, root_weight; defaults as the CLI's. The "
-          "GIL is "
-          "released while it runs.")
+          "turn_weight, turn_rate_cap, root_weight; defaults as the CLI's. "
+          "The GIL is released while it runs.")
       .def("query", &PyIndex::Query, py::arg("q"), py::kw_only(),
            py::arg("fps") = 0.0, py::arg("joints") = py::none(),
            py::arg("parents") = py::none(), py::arg("amc_fps") = 120.0,
