@@ -136,8 +136,9 @@ struct SearchOptions {
   // exhaustive search's clip DTW, so that a clip much shorter or longer
   // than the query is charged as that DTW charges it (its free warping, the
   // |query - clip| held frames, max(query, clip) cells). 8x the route's
-  // cells; measured at 10 M frames in docs/results.md, and why it is not the
-  // default in docs/design.md ("Clip sketches").
+  // cells; measured at 10 M frames in docs/results-archive.md ("10 M frames,
+  // the sketch DTW"), and why it is not the default in docs/design.md ("Clip
+  // sketches").
   bool sketch_dtw = false;
   // Candidate clips of at most short_clip_ratio x the query's feature
   // frames skip level 2 and are scored by exhaustive search's own clip DTW

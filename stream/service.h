@@ -118,7 +118,8 @@ struct ServiceOptions {
   // sources started together: intervals end at interval_max_seconds) do
   // not all search in that instant. 0: on the closing frame. The default,
   // 25 ms (3 frames at 120 Hz), keeps the busiest lock-step tick to about a
-  // third of the sessions (docs/results.md, "Where the lock-step tail goes");
+  // third of the sessions (docs/results-archive.md, "Where the lock-step tail
+  // goes");
   // the replay of `eval --protocol performance --perform-inprocess` models it.
   double interval_spread_seconds = 0.025;
   LiveWindowOptions
