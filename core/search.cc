@@ -434,7 +434,8 @@ void ScoreSketchesInRings(const Database& db, const MotionView& query,
       ++read;
       if (threshold < kNone && bound.ExceedsAt(qp, pos, threshold)) continue;
       const int id = bound.motion_at(pos);
-      const float dist = SketchDistance(query_sketch, db.sketch(id), d);
+      // The same floats as db.sketch(id), stored by position (sketch_at).
+      const float dist = SketchDistance(query_sketch, bound.sketch_at(pos), d);
       *cells += kSketchFrames;
       s->kept.Offer(dist);
       out->emplace_back(dist, id);

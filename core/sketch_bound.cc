@@ -55,6 +55,7 @@ std::unique_ptr<SketchBound> SketchBound::Build(const float* sketches, int num,
   b->block_ = std::max(1, block);
   b->CellOrder(sketches);
   b->MoveToOrder(levels);
+  if (!b->CopySketchesToOrder(sketches)) return nullptr;
   b->BuildBoxes();
   const int pf = b->projected_floats();
   const double g = (2.0 * b->level_floats(0) + 8) * kU;
@@ -101,6 +102,30 @@ bool SketchBound::FitAxes(const float* sketches, int64_t rows) {
   return true;
 }
 
+std::unique_ptr<float[], SketchBound::FreeDeleter> SketchBound::AllocateHuge(
+    size_t floats) {
+  constexpr size_t kHuge = size_t{2} << 20;
+  const size_t bytes =
+      std::max(kHuge, (floats * sizeof(float) + kHuge - 1) / kHuge * kHuge);
+  void* memory = nullptr;
+  if (posix_memalign(&memory, kHuge, bytes) != 0) return nullptr;
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+  madvise(memory, bytes, MADV_HUGEPAGE);  // advice only: ignore a refusal
+#endif
+  return std::unique_ptr<float[], FreeDeleter>(static_cast<float*>(memory));
+}
+
+bool SketchBound::CopySketchesToOrder(const float* sketches) {
+  const size_t sf = static_cast<size_t>(kSketchFrames) * dims_;
+  sketch_rows_ = AllocateHuge(static_cast<size_t>(num_) * sf);
+  if (sketch_rows_ == nullptr) return false;
+  for (int pos = 0; pos < num_; ++pos) {
+    std::copy_n(sketches + static_cast<size_t>(order_[pos]) * sf, sf,
+                sketch_rows_.get() + static_cast<size_t>(pos) * sf);
+  }
+  return true;
+}
+
 bool SketchBound::ProjectAll(const float* sketches, float** levels) {
   const int num = num_;
   const int pf = projected_floats();
@@ -109,15 +134,8 @@ bool SketchBound::ProjectAll(const float* sketches, float** levels) {
     level_begin_[l] = kSketchFrames * std::min(kLevelEnds[l - 1], rank_);
   }
   level_begin_[kLevels] = pf;
-  const size_t total = static_cast<size_t>(num) * pf;
-  constexpr size_t kHuge = size_t{2} << 20;
-  const size_t bytes = (total * sizeof(float) + kHuge - 1) / kHuge * kHuge;
-  void* memory = nullptr;
-  if (posix_memalign(&memory, kHuge, bytes) != 0) return false;
-#if defined(__linux__) && defined(MADV_HUGEPAGE)
-  madvise(memory, bytes, MADV_HUGEPAGE);  // advice only: ignore a refusal
-#endif
-  storage_.reset(static_cast<float*>(memory));
+  storage_ = AllocateHuge(static_cast<size_t>(num) * pf);
+  if (storage_ == nullptr) return false;
   for (int l = 0; l < kLevels; ++l) {
     levels[l] = storage_.get() + static_cast<size_t>(num) * level_begin_[l];
     levels_[l] = levels[l];

@@ -114,6 +114,15 @@ class SketchBound {
   int motion_at(int pos) const { return order_[pos]; }
   int position(int id) const { return position_[id]; }
   int frames_at(int pos) const { return frames_[pos]; }
+  // Motion motion_at(pos)'s sketch (kSketchFrames x dims floats): a copy,
+  // float for float, of the one Build was given, stored in position order,
+  // so that the clips a ring band scores in full are read from one run of
+  // memory rather than from wherever their motions lie (docs/design.md,
+  // "The cold 10 M search").
+  const float* sketch_at(int pos) const {
+    return sketch_rows_.get() +
+           static_cast<size_t>(pos) * kSketchFrames * dims_;
+  }
   int block_first(int b) const { return b * block_; }
   int block_last(int b) const { return std::min(num_, (b + 1) * block_); }
   bool ExceedsAt(const float* query_projected, int pos,
@@ -266,6 +275,9 @@ class SketchBound {
   // each motion's projection written in motion order; false when the
   // allocation fails.
   bool ProjectAll(const float* sketches, float** levels);
+  // sketch_rows_: the sketches copied into position order (after
+  // MoveToOrder); false when the allocation fails.
+  bool CopySketchesToOrder(const float* sketches);
   // order_: the clean motions (finite sketch, first level within
   // kBoxLimit) first, by cell (k-means on their projections, at most
   // kMaxCells cells) and within a cell by distance to its centre; the
@@ -308,6 +320,11 @@ class SketchBound {
     void operator()(float* p) const;
   };
   std::unique_ptr<float[], FreeDeleter> storage_;
+  // sketch_at's rows (num x kSketchFrames x dims floats), by position.
+  std::unique_ptr<float[], FreeDeleter> sketch_rows_;
+  // A 2 MiB-aligned allocation of at least `floats` floats, advised
+  // MADV_HUGEPAGE where the system has it; null when it fails.
+  static std::unique_ptr<float[], FreeDeleter> AllocateHuge(size_t floats);
   const float* levels_[kLevels] = {};
   float max_abs_ = 0;  // the largest |projected coordinate| of the database
   // LinearBound's slack: the factors on the raw sum and on the root's

@@ -16,6 +16,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <memory>
 #include <random>
@@ -256,6 +257,33 @@ TEST(SketchBound, BlocksWithNonFiniteMotionsAreNeverSkipped) {
 // distance, on clustered random sketches of several scales, for queries
 // near and far from them, at thresholds at and around real distances
 // (a clip at exactly the threshold is never skipped).
+// SketchBound::sketch_at: each position holds, byte for byte, the sketch
+// Build was given for the motion at that position (NaN and inf included),
+// for random sketches at three scales with exact duplicates.
+TEST(SketchBound, SketchAtIsTheMotionsOwnSketchByPosition) {
+  std::mt19937 rng(23);
+  for (float scale : {0.0f, 1.0f, 100.0f}) {
+    const int n = 700, dims = 19, sf = kSketchFrames * dims;
+    std::vector<float> db = RandomSketches(n, dims, scale, &rng);
+    std::copy_n(db.data() + 2 * sf, sf, db.data() + 3 * sf);
+    db[static_cast<size_t>(4) * sf + 5] = std::nanf("");
+    db[static_cast<size_t>(8) * sf] = -std::numeric_limits<float>::infinity();
+    const auto b = SketchBound::Build(db.data(), n, dims);
+    ASSERT_NE(b, nullptr);
+    int moved = 0;
+    for (int pos = 0; pos < n; ++pos) {
+      const int id = b->motion_at(pos);
+      moved += id != pos;
+      EXPECT_EQ(std::memcmp(b->sketch_at(pos),
+                            db.data() + static_cast<size_t>(id) * sf,
+                            sf * sizeof(float)),
+                0)
+          << "scale " << scale << " position " << pos << " motion " << id;
+    }
+    EXPECT_GT(moved, n / 2);  // the cell order is not the motion order
+  }
+}
+
 TEST(SketchBound, CellsSkipOnlyClipsFartherThanTheThreshold) {
   std::mt19937 rng(11);
   for (float scale : {0.0f, 1.0f, 100.0f}) {
@@ -590,6 +618,38 @@ TEST_F(PrunedRoute, WindowsSendTheBruteForceKeepBestOfTheClips) {
   }
   EXPECT_GT(queries, 20);
   EXPECT_LT(pruned_cells, full_cells);
+}
+
+// On real sketches: sketch_at(pos) is the database's sketch of
+// motion_at(pos) float for float, so SketchDistance from a cut window's
+// sketch to either is the same float (the ring route scores clips by
+// position).
+TEST_F(PrunedRoute, SketchAtGivesTheDatabaseSketchsDistance) {
+  const SketchBound* b = db_->sketch_bound();
+  ASSERT_NE(b, nullptr);
+  const int d = db_->motion(0).dims;
+  const size_t bytes = static_cast<size_t>(kSketchFrames) * d * sizeof(float);
+  for (int pos = 0; pos < b->num(); ++pos) {
+    ASSERT_EQ(
+        std::memcmp(b->sketch_at(pos), db_->sketch(b->motion_at(pos)), bytes),
+        0)
+        << pos;
+  }
+  int windows = 0;
+  for (const AnalyzedMotion& w : CutWindows()) {
+    const MotionView q = ViewOf(w);
+    std::vector<float> qs(static_cast<size_t>(kSketchFrames) * d);
+    ClipSketch(SeqView{q.features.data(), q.num_frames, d}, qs.data());
+    for (int pos = 0; pos < b->num(); ++pos) {
+      const float by_position = SketchDistance(qs.data(), b->sketch_at(pos), d);
+      const float by_id =
+          SketchDistance(qs.data(), db_->sketch(b->motion_at(pos)), d);
+      ASSERT_EQ(std::memcmp(&by_position, &by_id, sizeof(float)), 0)
+          << windows << " " << pos;
+    }
+    ++windows;
+  }
+  EXPECT_GT(windows, 20);
 }
 
 // The read budget (SearchOptions::sketch_read_max), on the live clip
