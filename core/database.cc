@@ -118,6 +118,7 @@ int Database::Add(MotionInfo info, const MotionView& view) {
   infos_.push_back(std::move(info));
   extents_.push_back(e);
   tree_.reset();
+  SetTreeRows();
   calibration_.reset();
   neighbour_radii_.clear();
   sketches_ = Span<float>();
@@ -275,8 +276,24 @@ Status Database::BuildIndex() {
   Status s = tree->Build(points.data(), n, d, options_.tree, nullptr);
   if (!s.ok()) return s;
   tree_ = std::move(tree);
+  SetTreeRows();
   ComputeSketches();
   return Status::Ok();
+}
+
+void Database::SetTreeRows() {
+  tree_row_owners_.clear();
+  tree_row_ranges_.clear();
+  if (tree_ == nullptr) return;
+  const Span<FrameRange> units =
+      BySegments(options_) ? columns_.segments : columns_.intervals;
+  const Span<int> permutation = tree_->permutation();
+  tree_row_owners_.reserve(permutation.size());
+  tree_row_ranges_.reserve(permutation.size());
+  for (const int g : permutation) {
+    tree_row_owners_.push_back(unit_owner_[g]);
+    tree_row_ranges_.push_back(units[g]);
+  }
 }
 
 int Database::sketch_floats() const {
@@ -362,6 +379,7 @@ Status Database::SetTree(std::unique_ptr<KMeansTree> tree) {
                               std::to_string(options_.normalize.dims()));
   }
   tree_ = std::move(tree);
+  SetTreeRows();
   return Status::Ok();
 }
 

@@ -205,6 +205,13 @@ class Database {
   Status SetTree(std::unique_ptr<KMeansTree> tree);
   // Unit g (a row of the segment or interval columns) -> its motion.
   int unit_owner(int g) const { return unit_owner_[g]; }
+  // The same by tree row (r of the tree's points(): unit permutation()[r]):
+  // its motion and its frame range (the segment's or interval's), copied in
+  // the tree's leaf order when the tree is set, so that the units a search
+  // finds in a leaf are read as one run rather than scattered by unit id
+  // (docs/design.md, "The cold 10 M search"). Empty without a tree.
+  Span<int> tree_row_owners() const { return tree_row_owners_; }
+  Span<FrameRange> tree_row_ranges() const { return tree_row_ranges_; }
 
   // The confidence calibration hits are scored with (core/confidence.h), or
   // null: then every hit's confidence is kConfidenceUnknown. Add() drops it
@@ -280,6 +287,10 @@ class Database {
   // Global unit id (segment or interval row) -> motion.
   std::vector<int> unit_owner_;
   std::unique_ptr<KMeansTree> tree_;
+  // tree_row_owners() and tree_row_ranges(), set with tree_ (SetTreeRows).
+  std::vector<int> tree_row_owners_;
+  std::vector<FrameRange> tree_row_ranges_;
+  void SetTreeRows();
   std::shared_ptr<const ConfidenceCalibration> calibration_;
   // num_motions x 2 (frame, level-2 radius), or empty.
   std::vector<float> neighbour_radii_;

@@ -240,9 +240,11 @@ void CollectCandidates(const Database& db, const MotionView& query,
   // its kinetic intervals' means in the same descriptor space.
   const int probes =
       qunits + (segments && o.probe_intervals ? query.num_intervals() : 0);
-  const Database::Columns& c = db.columns();
-  const FrameRange* unit_ranges =
-      segments ? c.segments.data() : c.intervals.data();
+  // Each found unit's motion and frame range, by tree row: the copies in
+  // the leaves' order (Database::tree_row_owners, tree_row_ranges), read in
+  // runs as the descriptors below are.
+  const int* row_owner = db.tree_row_owners().data();
+  const FrameRange* row_range = db.tree_row_ranges().data();
   // A found unit's descriptor is read from the tree's own copy (its points,
   // permuted so that each leaf's are one run, the order Search returns them
   // in): the same floats as the unit's row of the descriptor column, read
@@ -280,11 +282,11 @@ void CollectCandidates(const Database& db, const MotionView& query,
     s->unit_touched.clear();
     float worst = 0;
     for (size_t k = 0; k < s->found.size(); ++k) {
-      const int g = s->found[k];
-      const int id = db.unit_owner(g);
+      const int row = s->found_rows[k];
+      const int id = row_owner[row];
       if (Excluded(db, o, id)) continue;
-      const float dist = SquaredL2(
-          qd, tree_points + static_cast<size_t>(s->found_rows[k]) * d, d);
+      const float dist =
+          SquaredL2(qd, tree_points + static_cast<size_t>(row) * d, d);
       worst = std::max(worst, dist);
       if (s->unit_stamp[id] != s->stamp) {
         s->unit_stamp[id] = s->stamp;
@@ -293,7 +295,7 @@ void CollectCandidates(const Database& db, const MotionView& query,
       } else {
         s->unit_best[id] = std::min(s->unit_best[id], dist);
       }
-      const FrameRange r = unit_ranges[g];
+      const FrameRange r = row_range[row];
       if (s->region_first[id] == INT_MAX) s->touched.push_back(id);
       s->region_first[id] = std::min(s->region_first[id], r.start - qr.end);
       s->region_last[id] =

@@ -572,6 +572,50 @@ TEST_F(DatabaseTest, SetTreeRefusesATreeThatDoesNotFitTheUnits) {
   EXPECT_TRUE(db_.SetTree(std::move(fits)).ok());
 }
 
+// Database::tree_row_owners / tree_row_ranges: row r of the tree is unit
+// permutation()[r], so its copies hold that unit's motion (unit_owner) and
+// its segment's frame range, for the tree BuildIndex built, for a tree
+// installed by SetTree (another permutation), and none once Add drops the
+// tree.
+TEST_F(DatabaseTest, TreeRowsHoldEachRowsUnitInLeafOrder) {
+  auto expect_rows = [&](const char* what) {
+    const Span<int> perm = db_.tree()->permutation();
+    ASSERT_EQ(db_.tree_row_owners().size(), perm.size()) << what;
+    ASSERT_EQ(db_.tree_row_ranges().size(), perm.size()) << what;
+    int moved = 0;
+    for (size_t r = 0; r < perm.size(); ++r) {
+      const int g = perm[r];
+      moved += g != static_cast<int>(r);
+      EXPECT_EQ(db_.tree_row_owners()[r], db_.unit_owner(g)) << what << r;
+      EXPECT_EQ(db_.tree_row_ranges()[r].start, db_.columns().segments[g].start)
+          << what << r;
+      EXPECT_EQ(db_.tree_row_ranges()[r].end, db_.columns().segments[g].end)
+          << what << r;
+    }
+    EXPECT_GT(moved, static_cast<int>(perm.size()) / 2) << what;
+  };
+  expect_rows("built ");
+  const int d = options_.normalize.dims();
+  const int units = db_.total_units();
+  KMeansTreeOptions other;
+  other.branching = 3;
+  auto tree = std::make_unique<KMeansTree>();
+  ASSERT_TRUE(tree->Build(db_.columns().segment_descriptors.data(), units, d,
+                          other, nullptr)
+                  .ok());
+  ASSERT_TRUE(db_.SetTree(std::move(tree)).ok());
+  expect_rows("set ");
+  MotionInfo info;
+  info.name = "one_more";
+  info.label = "class_0";
+  info.source_fps = bodies_[0].fps;
+  info.source_frames = bodies_[0].num_frames;
+  db_.Add(info, AnalyzeMotion(bodies_[0], options_));
+  EXPECT_FALSE(db_.has_index());
+  EXPECT_TRUE(db_.tree_row_owners().empty());
+  EXPECT_TRUE(db_.tree_row_ranges().empty());
+}
+
 // This thread's CPU time, seconds: the clock AnalysisTimes reads.
 double ThreadCpuSeconds() {
   timespec ts;
