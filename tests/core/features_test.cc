@@ -158,9 +158,10 @@ TEST(FrameNormalizer, WorkPerSourceFrameIsBounded) {
 }
 
 // The standing body, its pelvis carried along +Z at `speed` m/s while the
-// whole body turns about the pelvis' vertical axis at `omega` rad/s (left
-// positive): the heading changes at exactly omega, the path stays straight.
-BodyMotion TurningBody(int frames, double fps, float speed, float omega) {
+// whole body is turned about the pelvis' vertical axis by heading(t) radians
+// (left positive) at time t: the path stays straight whatever the heading.
+template <typename Heading>
+BodyMotion TurnedBody(int frames, double fps, float speed, Heading heading) {
   const auto& kRest = testing::kStandingBody;
   BodyMotion m;
   m.fps = fps;
@@ -169,7 +170,7 @@ BodyMotion TurningBody(int frames, double fps, float speed, float omega) {
     const float t = static_cast<float>(f / fps);
     // A body facing +Z with its left on +X turns left (counter-clockwise
     // seen from above, +Y up) when its facing rotates from +Z towards +X.
-    const float a = omega * t, c = std::cos(a), s = std::sin(a);
+    const float a = heading(f, t), c = std::cos(a), s = std::sin(a);
     for (int b = 0; b < kBodyJointCount; ++b) {
       const float x = kRest[b][0] - kRest[kPelvis][0];
       const float z = kRest[b][2] - kRest[kPelvis][2];
@@ -179,6 +180,12 @@ BodyMotion TurningBody(int frames, double fps, float speed, float omega) {
     }
   }
   return m;
+}
+
+// Turning at `omega` rad/s: the heading changes at exactly omega.
+BodyMotion TurningBody(int frames, double fps, float speed, float omega) {
+  return TurnedBody(frames, fps, speed,
+                    [omega](int, float t) { return omega * t; });
 }
 
 // Hand-computed: the yaw channel is turn_weight x omega x 0.25 s once the
@@ -223,22 +230,8 @@ TEST(FrameNormalizer, YawChannelIsTheTurnRateOfTheTravellingPelvis) {
 // vertical axis in one frame: the heading snaps between two frames, as at a
 // join of two clips that face apart.
 BodyMotion SnappingBody(int frames, double fps, int at, float snap) {
-  const auto& kRest = testing::kStandingBody;
-  BodyMotion m;
-  m.fps = fps;
-  m.num_frames = frames;
-  for (int f = 0; f < frames; ++f) {
-    const float t = static_cast<float>(f / fps);
-    const float a = f < at ? 0.0f : snap, c = std::cos(a), s = std::sin(a);
-    for (int b = 0; b < kBodyJointCount; ++b) {
-      const float x = kRest[b][0] - kRest[kPelvis][0];
-      const float z = kRest[b][2] - kRest[kPelvis][2];
-      m.positions.push_back(kRest[kPelvis][0] + c * x + s * z);
-      m.positions.push_back(kRest[b][1]);
-      m.positions.push_back(kRest[kPelvis][2] - s * x + c * z + 0.8f * t);
-    }
-  }
-  return m;
+  return TurnedBody(frames, fps, 0.8f,
+                    [at, snap](int f, float) { return f < at ? 0.0f : snap; });
 }
 
 // Hand-computed: a 2 rad snap between feature frames 29 and 30 at 30 Hz
