@@ -650,6 +650,7 @@ Status ReadMotions(Span<MotionRecord> records, Span<char> strings,
 Status AttachIndex(const IndexBytes& data,
                    const std::vector<const IndexSectionEntry*>& found,
                    const std::string& name, const DatabaseOptions& options,
+                   const IndexLoadOptions& load,
                    std::shared_ptr<const void> owner, Database* db) {
   auto span_of = [&](size_t k, auto tag) {
     return SectionSpan<decltype(tag)>(data, *found[k]);
@@ -671,7 +672,8 @@ Status AttachIndex(const IndexBytes& data,
         std::make_shared<const ConfidenceCalibration>(std::move(*cal)));
   }
   if (found[kSketchSlot] != nullptr) {
-    s = db->SetSketches(span_of(kSketchSlot, float{}), owner_copy);
+    s = db->SetSketches(span_of(kSketchSlot, float{}), owner_copy,
+                        load.sketch_bound);
     if (!s.ok()) return s.WithPrefix(name);
   }
   if (found[kRadiiSlot] != nullptr) {
@@ -727,8 +729,8 @@ StatusOr<std::unique_ptr<Database>> ParseSections(
   StatusOr<std::unique_ptr<Database>> db = Database::FromColumns(
       options, std::move(infos), std::move(extents), c, owner);
   if (!db.ok()) return db.status().WithPrefix(name);
-  if (Status s =
-          AttachIndex(data, found, name, options, std::move(owner), db->get());
+  if (Status s = AttachIndex(data, found, name, options, load, std::move(owner),
+                             db->get());
       !s.ok()) {
     return s;
   }

@@ -124,6 +124,17 @@ struct IndexLoadOptions {
   // as with false. The loaded database is the same either way.
   bool read_whole_sections = true;
 
+  // Build the clip sketches' lower bound (Database::sketch_bound, the
+  // sketch route's ring scan: principal axes, k-means cells and copies in
+  // scan order) at load: 20-30 ms of a one-shot `query` at 477 k frames,
+  // 0.6-0.8 s at 10 M. false: none, and every search scores each clip's
+  // sketch instead (about 1 ms a search at 477 k), with the same candidates
+  // unless the search sets a read budget (SearchOptions::sketch_read_max,
+  // which only the ring scan reads). `serve` builds it (its clip answer
+  // reads with a budget); `query` and `info` do not (docs/design.md, "A
+  // query process without the sketch bound").
+  bool sketch_bound = true;
+
   // Every combination is valid (one flag); here so that every options
   // struct can be checked alike.
   bool IsValid(std::string* error) const;

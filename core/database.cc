@@ -327,7 +327,8 @@ void Database::BuildSketchBound() {
 }
 
 Status Database::SetSketches(Span<float> sketches,
-                             std::shared_ptr<const void> owner) {
+                             std::shared_ptr<const void> owner,
+                             bool build_bound) {
   const size_t want = static_cast<size_t>(num_motions()) * sketch_floats();
   if (sketches.size() != want) {
     return Status::Corruption(
@@ -337,7 +338,11 @@ Status Database::SetSketches(Span<float> sketches,
   owned_sketches_.clear();
   sketches_ = sketches;
   sketch_owner_ = std::move(owner);
-  BuildSketchBound();
+  if (build_bound) {
+    BuildSketchBound();
+  } else {
+    sketch_bound_.reset();
+  }
   return Status::Ok();
 }
 

@@ -259,11 +259,17 @@ class Database {
   void ComputeSketches();
   // Installs sketches that live elsewhere (an index file mapped into
   // memory; `owner` keeps them alive): num_motions() x sketch_floats()
-  // floats, else Corruption and the database keeps none.
-  Status SetSketches(Span<float> sketches, std::shared_ptr<const void> owner);
+  // floats, else Corruption and the database keeps none. build_bound: also
+  // build their SketchBound (below); false leaves none.
+  Status SetSketches(Span<float> sketches, std::shared_ptr<const void> owner,
+                     bool build_bound = true);
   // The sketches' lower bound (core/sketch_bound.h), built with them by
-  // ComputeSketches and SetSketches; null when there are none. The sketch
-  // route's linear scan computes full distances only past it.
+  // ComputeSketches and SetSketches; null when there are none (or
+  // SetSketches was told not to build it). The sketch route's scan computes
+  // full distances only past it; without it every clip's sketch is scored,
+  // which sends the same candidates when the search sets no read budget
+  // (SearchOptions::sketch_read_max 0: the budget binds only in the bound's
+  // ring scan).
   const SketchBound* sketch_bound() const { return sketch_bound_.get(); }
 
  private:

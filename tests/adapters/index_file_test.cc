@@ -1137,6 +1137,48 @@ TEST_F(IndexFileTest, ClipSketchesRoundTripAndAreOptional) {
   for (size_t k = 0; k < a.size(); ++k) EXPECT_EQ(a[k].motion, b[k].motion);
 }
 
+// IndexLoadOptions::sketch_bound false: the sketches load, their bound is
+// not built, and every search scores each clip's sketch instead; without a
+// read budget that sends the same candidates, so the same hits as the
+// database loaded with its bound (and as the built one).
+TEST_F(IndexFileTest, LoadingWithoutTheSketchBoundSearchesTheSame) {
+  StatusOr<std::unique_ptr<Database>> with = ParseIndex(bytes_, "b.kmi");
+  ASSERT_TRUE(with.ok()) << with.status().ToString();
+  IndexLoadOptions load;
+  load.sketch_bound = false;
+  StatusOr<std::unique_ptr<Database>> without =
+      ParseIndex(bytes_, "nb.kmi", load);
+  ASSERT_TRUE(without.ok()) << without.status().ToString();
+  ASSERT_NE((*with)->sketch_bound(), nullptr);
+  EXPECT_EQ((*without)->sketch_bound(), nullptr);
+  ASSERT_EQ((*without)->sketches().size(), db_->sketches().size());
+  for (const char* q : kQueries) {
+    const AnalyzedMotion query = Analyze(q, db_->options());
+    for (MatchMode mode : {MatchMode::kAuto, MatchMode::kClip}) {
+      SCOPED_TRACE(q);
+      SearchOptions so;
+      so.match_mode = mode;
+      so.top_k = 6;
+      SearchStats bound_stats, scan_stats;
+      SearchScratch a, b;
+      const std::vector<Hit> expected =
+          (*with)->Search(ViewOf(query), so, &a, &bound_stats);
+      const std::vector<Hit> got =
+          (*without)->Search(ViewOf(query), so, &b, &scan_stats);
+      ASSERT_FALSE(expected.empty());
+      ASSERT_EQ(got.size(), expected.size());
+      for (size_t r = 0; r < got.size(); ++r) {
+        EXPECT_EQ(got[r].motion, expected[r].motion) << "rank " << r;
+        EXPECT_EQ(got[r].start_frame, expected[r].start_frame) << "rank " << r;
+        EXPECT_EQ(got[r].end_frame, expected[r].end_frame) << "rank " << r;
+        EXPECT_EQ(got[r].distance, expected[r].distance) << "rank " << r;
+      }
+      // The scan scored every clip in full; the bound never more.
+      EXPECT_GE(scan_stats.cells, bound_stats.cells);
+    }
+  }
+}
+
 TEST_F(IndexFileTest, DamagedClipSketchesAreCorruption) {
   const uint32_t n = SectionCount(bytes_);
   const uint64_t off = Get<uint64_t>(bytes_, EntryAt(n - 1) + 8);

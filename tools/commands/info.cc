@@ -32,6 +32,7 @@ bool LooksLikeIndex(const std::string& path) {
 int DescribeIndex(const std::string& path, bool json, bool verify) {
   IndexLoadOptions load;
   load.verify_checksums = verify;
+  load.sketch_bound = false;  // it searches nothing
   StatusOr<std::unique_ptr<Database>> db = LoadIndex(path, load);
   if (!db.ok()) {
     std::fprintf(stderr, "error: %s\n", db.status().ToString().c_str());

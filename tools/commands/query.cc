@@ -319,6 +319,11 @@ int RunQuery(const std::vector<std::string>& args) {
   // fast).
   IndexLoadOptions load;
   load.verify_checksums = f.verify;
+  // No sketch bound (IndexLoadOptions::sketch_bound): building it is most
+  // of a one-shot query's load, and an offline search without a read
+  // budget is no faster with it, with the same candidates either way
+  // (docs/design.md, "A query process without the sketch bound").
+  load.sketch_bound = so.sketch_read_max > 0;
   StatusOr<std::unique_ptr<Database>> db = Status::IoError("not loaded");
   std::thread loader([&] { db = LoadIndex(f.index, load); });
   BodyMotion first;
