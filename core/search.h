@@ -159,7 +159,10 @@ struct SearchOptions {
   // database has no sketches): a query with nothing close brings hundreds
   // of short clips within a few per cent of each other, whose DTW barely
   // abandons (845 of them, 37 M cells, for an 800-frame dance at 10 M).
-  int short_clip_max = 24;
+  // 40 with short_route_share 0.0125 (round 3, docs/design.md "Short
+  // clips"): 10 M ε1 0.905 -> 0.950 once the yaw-rate cap had moved the
+  // near-ties; 24 and 0.0075 before.
+  int short_clip_max = 40;
   // ... and short_route more short clips join those candidates: the closest
   // by the sketch route's distance past what the route sends to matching
   // (they skip level 2, so each costs only its ShortClipEstimate). 0 = none.
@@ -170,11 +173,11 @@ struct SearchOptions {
   // ceil(short_route_share x clips) (ShortRoute), and the ratio
   // short_clip_ratio x sqrt(clips / short_scale_clips) where that is more,
   // at most twice short_clip_ratio (ShortClipRatio). At the defaults 1.27 M
-  // frames (~8,400 clips) keep ratio 0.1 with a route of ~63, 10 M frames
-  // (~68,700 clips) get ratio 0.2 and a route of ~515 (docs/design.md,
+  // frames (~8,400 clips) keep ratio 0.1 with a route of ~105, 10 M frames
+  // (~68,700 clips) get ratio 0.2 and a route of ~859 (docs/design.md,
   // "Short clips"). short_route_share 0 = exactly short_route;
   // short_scale_clips 0 = exactly short_clip_ratio.
-  float short_route_share = 0.0075f;
+  float short_route_share = 0.0125f;
   int short_scale_clips = 10000;
   // How candidates are matched (two-level) and what a DTW step costs:
   //   - eq. 9: Sim' = w_d * Sim + w_i * sum over matched intervals of
