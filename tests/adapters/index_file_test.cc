@@ -374,6 +374,19 @@ TEST_F(IndexFileTest, LoadedDatabaseBorrowsTheMappedBytes) {
   EXPECT_TRUE(db.BuildIndex().ok());
 }
 
+// The same hits, rank for rank: motion, frames and distance (none empty).
+void ExpectSameHits(const std::vector<Hit>& expected,
+                    const std::vector<Hit>& got) {
+  ASSERT_FALSE(expected.empty());
+  ASSERT_EQ(got.size(), expected.size());
+  for (size_t r = 0; r < got.size(); ++r) {
+    EXPECT_EQ(got[r].motion, expected[r].motion) << "rank " << r;
+    EXPECT_EQ(got[r].start_frame, expected[r].start_frame) << "rank " << r;
+    EXPECT_EQ(got[r].end_frame, expected[r].end_frame) << "rank " << r;
+    EXPECT_EQ(got[r].distance, expected[r].distance) << "rank " << r;
+  }
+}
+
 TEST_F(IndexFileTest, LoadedIndexSearchesExactlyLikeTheBuiltOne) {
   StatusOr<std::unique_ptr<Database>> loaded = ParseIndex(bytes_, "mem");
   ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
@@ -387,16 +400,8 @@ TEST_F(IndexFileTest, LoadedIndexSearchesExactlyLikeTheBuiltOne) {
       SearchOptions so;
       so.method = method;
       so.top_k = 6;
-      const std::vector<Hit> before = db_->Search(query, so, nullptr);
-      const std::vector<Hit> after = (*loaded)->Search(query, so, nullptr);
-      ASSERT_FALSE(before.empty());
-      ASSERT_EQ(after.size(), before.size());
-      for (size_t r = 0; r < before.size(); ++r) {
-        EXPECT_EQ(after[r].motion, before[r].motion) << "rank " << r;
-        EXPECT_EQ(after[r].start_frame, before[r].start_frame) << "rank " << r;
-        EXPECT_EQ(after[r].end_frame, before[r].end_frame) << "rank " << r;
-        EXPECT_EQ(after[r].distance, before[r].distance) << "rank " << r;
-      }
+      ExpectSameHits(db_->Search(query, so, nullptr),
+                     (*loaded)->Search(query, so, nullptr));
     }
   }
 }
@@ -1161,18 +1166,8 @@ TEST_F(IndexFileTest, LoadingWithoutTheSketchBoundSearchesTheSame) {
       so.top_k = 6;
       SearchStats bound_stats, scan_stats;
       SearchScratch a, b;
-      const std::vector<Hit> expected =
-          (*with)->Search(ViewOf(query), so, &a, &bound_stats);
-      const std::vector<Hit> got =
-          (*without)->Search(ViewOf(query), so, &b, &scan_stats);
-      ASSERT_FALSE(expected.empty());
-      ASSERT_EQ(got.size(), expected.size());
-      for (size_t r = 0; r < got.size(); ++r) {
-        EXPECT_EQ(got[r].motion, expected[r].motion) << "rank " << r;
-        EXPECT_EQ(got[r].start_frame, expected[r].start_frame) << "rank " << r;
-        EXPECT_EQ(got[r].end_frame, expected[r].end_frame) << "rank " << r;
-        EXPECT_EQ(got[r].distance, expected[r].distance) << "rank " << r;
-      }
+      ExpectSameHits((*with)->Search(ViewOf(query), so, &a, &bound_stats),
+                     (*without)->Search(ViewOf(query), so, &b, &scan_stats));
       // The scan scored every clip in full; the bound never more.
       EXPECT_GE(scan_stats.cells, bound_stats.cells);
     }
