@@ -126,13 +126,13 @@ struct IndexLoadOptions {
 
   // Build the clip sketches' lower bound (Database::sketch_bound, the
   // sketch route's ring scan: principal axes, k-means cells and copies in
-  // scan order) at load: 20-30 ms of a one-shot `query` at 477 k frames,
-  // 0.6-0.8 s at 10 M. false: none, and every search scores each clip's
-  // sketch instead (about 1 ms a search at 477 k), with the same candidates
-  // unless the search sets a read budget (SearchOptions::sketch_read_max,
-  // which only the ring scan reads). `serve` builds it (its clip answer
-  // reads with a budget); `query` and `info` do not (docs/design.md, "A
-  // query process without the sketch bound").
+  // scan order) at load: about 15 ms of a one-shot `query` at 477 k frames,
+  // about 0.3 s at 10 M. false: none, and every search scores each clip's
+  // sketch instead (an offline search measured no slower), with the same
+  // candidates unless the search sets a read budget
+  // (SearchOptions::sketch_read_max, which only the ring scan reads). `serve`
+  // builds it (its clip answer reads with a budget); `query` and `info` do not
+  // (docs/design.md, "A query process without the sketch bound").
   bool sketch_bound = true;
 
   // Every combination is valid (one flag); here so that every options
