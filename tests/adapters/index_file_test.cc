@@ -1364,28 +1364,25 @@ TEST_F(IndexFileTest, TurnOptionsRoundTripAndAnOlderFileReadsThemOff) {
     EXPECT_EQ((*db)->options().normalize.turn_weight, saved.turn_weight);
   }
   const size_t entry = EntryAt(IndexOf(IndexSection::kOptions));
-  {
-    std::string old = bytes_;  // before turn_rate_cap
-    Put<uint64_t>(&old, entry + 16, size - 8);
+  // The options section cut by `cut` bytes (a file from before its last
+  // fields), loaded: its normaliser's options.
+  auto load_cut = [&](uint64_t cut, NormalizeOptions* o) {
+    std::string old = bytes_;
+    Put<uint64_t>(&old, entry + 16, size - cut);
     Reseal(&old);
     StatusOr<std::unique_ptr<Database>> db = ParseIndex(old, "old.kmi");
     ASSERT_TRUE(db.ok()) << db.status().ToString();
-    const NormalizeOptions& o = (*db)->options().normalize;
-    EXPECT_EQ(o.turn_rate_cap, 0.0);
-    EXPECT_EQ(o.turn_seconds, saved.turn_seconds);
-    EXPECT_EQ(o.turn_weight, saved.turn_weight);
-  }
-  {
-    std::string older = bytes_;  // before turn_seconds and turn_weight
-    Put<uint64_t>(&older, entry + 16, size - 20);
-    Reseal(&older);
-    StatusOr<std::unique_ptr<Database>> db = ParseIndex(older, "older.kmi");
-    ASSERT_TRUE(db.ok()) << db.status().ToString();
-    const NormalizeOptions& o = (*db)->options().normalize;
-    EXPECT_EQ(o.turn_rate_cap, 0.0);
-    EXPECT_EQ(o.turn_seconds, 0.0);
-    EXPECT_EQ(o.turn_weight, 1.0f);
-  }
+    *o = (*db)->options().normalize;
+  };
+  NormalizeOptions o;
+  load_cut(8, &o);  // before turn_rate_cap
+  EXPECT_EQ(o.turn_rate_cap, 0.0);
+  EXPECT_EQ(o.turn_seconds, saved.turn_seconds);
+  EXPECT_EQ(o.turn_weight, saved.turn_weight);
+  load_cut(20, &o);  // before turn_seconds and turn_weight
+  EXPECT_EQ(o.turn_rate_cap, 0.0);
+  EXPECT_EQ(o.turn_seconds, 0.0);
+  EXPECT_EQ(o.turn_weight, 1.0f);
   {
     std::string bad = bytes_;  // a negative cap is corruption
     Put<double>(&bad, at + size - 8, -1.0);
