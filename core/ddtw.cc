@@ -77,7 +77,7 @@ struct DpRow {
   const int* start = nullptr;
 };
 
-// Where RunDp's local costs c(i, j) = |a_i - b_j|^2 come from. It calls
+// Where the DPs' local costs c(i, j) = |a_i - b_j|^2 come from. RunDp calls
 // Row(i) for i = 0, 1, ... in order, then Cell(j) for that row's columns.
 //
 // FrameCosts: one SquaredL2 per cell, when the cell is needed (DtwDistance,
@@ -95,7 +95,8 @@ class FrameCosts {
 
 // BlockCosts: kL2BlockRows rows of `a` against every frame of `b` at a time
 // (SquaredL2Block on b transposed, d x padded with zero columns past its
-// end, in scratch->clip_t); every column of every row (ClipDtwDistance).
+// end, in scratch->clip_t); every column of every row (ClipDtwDistance's
+// RunClipDp, which reads a row's cells whole after Row(i)).
 class BlockCosts {
  public:
   BlockCosts(SeqView a, SeqView b, DtwScratch* scratch)
@@ -122,7 +123,8 @@ class BlockCosts {
     }
     row_ = block_ + static_cast<size_t>(r) * padded_;
   }
-  float Cell(int j) const { return row_[j]; }
+  // The cells of the row Row() last made current.
+  const float* row() const { return row_; }
 
  private:
   SeqView a_;
@@ -136,15 +138,13 @@ class BlockCosts {
 // storage, local costs from `costs`. Storage index j + 1 holds column j;
 // index 0 is column -1 (a sentinel). kLen tracks the path length, kSub runs
 // the subsequence variant (open begin/end along b, no band). It abandons
-// once a row's minimum exceeds abandon_raw; with kHeld (full DTW only) a
-// cell (i, j) counts with the warp_penalty of the |(m - 1 - i) - (n - 1 - j)|
-// non-diagonal steps any path from it to the corner still takes. Returns
-// false when abandoned; otherwise the last row is left in *last.
-template <bool kLen, bool kSub, bool kHeld, class Costs>
+// once a row's minimum exceeds abandon_raw (RunClipDp, below, is the
+// whole-clip form with a sharper check). Returns false when abandoned;
+// otherwise the last row is left in *last.
+template <bool kLen, bool kSub, class Costs>
 bool RunDp(SeqView a, SeqView b, int w, double abandon_raw, Costs* costs,
            DtwScratch* scratch, DtwStats* stats, DpRow* last,
            float warp_penalty) {
-  static_assert(!(kSub && kHeld), "the held-frame charge is for full DTW");
   const int m = a.length;
   const int n = b.length;
   GrowDpRows<kLen, kSub>(scratch, static_cast<size_t>(n) + 2);
@@ -186,7 +186,6 @@ bool RunDp(SeqView a, SeqView b, int w, double abandon_raw, Costs* costs,
     const int jhi = kSub ? n - 1 : std::min(n - 1, i + w);
     costs->Row(i);
     curr[jlo] = kInf;  // column jlo - 1
-    const int rows_left = m - 1 - i;
     float row_min = kInf;
     for (int j = jlo; j <= jhi; ++j) {
       const float cost = costs->Cell(j);
@@ -214,12 +213,7 @@ bool RunDp(SeqView a, SeqView b, int w, double abandon_raw, Costs* costs,
                             : pick == 1 ? prev_start[j + 1]
                                         : curr_start[j];
       }
-      if (kHeld) {
-        const int detour = std::abs(rows_left - (n - 1 - j));
-        row_min = std::min(row_min, value + warp_penalty * detour);
-      } else {
-        row_min = std::min(row_min, value);
-      }
+      row_min = std::min(row_min, value);
     }
     if (jhi + 1 < n) curr[jhi + 2] = kInf;  // column jhi + 1, read next row
     cells += jhi - jlo + 1;
@@ -235,6 +229,88 @@ bool RunDp(SeqView a, SeqView b, int w, double abandon_raw, Costs* costs,
   last->cost = prev + 1;
   if (kLen) last->len = prev_len + 1;
   if (kSub) last->start = prev_start + 1;
+  return true;
+}
+
+// K query rows r0 .. r0 + K - 1 of ClipDtwDistance's DP (RunClipDp), each
+// cell computed as RunDp computes it: c + the least of the diagonal, the cell
+// above + penalty and the cell to the left + penalty, compared in that order.
+// `row` holds row r0 - 1 (index j + 1 for column j, 0 for column -1) and
+// receives row r0 + K - 1; cells[k] are row r0 + k's costs; row_min[k] its
+// least cell plus its held-frame charge, held_at[rows_left + j] (RunClipDp).
+// The DP's carried term (the cell to the left) makes each row a chain of
+// dependent adds; row k + 1 reads row k's cell j as soon as it is final, so
+// the K chains overlap.
+template <int K>
+void ClipRows(const float* const* cells, int cols, float penalty,
+              const float* held_at, int rows_left, float* row, float* row_min) {
+  float diag = row[0];  // row r0 - 1, column j - 1
+  row[0] = kInf;        // column -1 of row r0 + K - 1
+  float left[K], least[K];
+  for (int k = 0; k < K; ++k) left[k] = least[k] = kInf;
+  for (int j = 0; j < cols; ++j) {
+    float up = row[j + 1];  // row r0 - 1, column j
+    for (int k = 0; k < K; ++k) {
+      float best = diag;
+      if (up + penalty < best) best = up + penalty;
+      if (left[k] + penalty < best) best = left[k] + penalty;
+      const float v = cells[k][j] + best;
+      diag = left[k];  // row r0 + k, column j - 1: row k + 1's diagonal
+      up = v;
+      left[k] = v;
+      least[k] = std::min(least[k], v + held_at[rows_left - k + j]);
+    }
+    diag = row[j + 1];
+    row[j + 1] = up;
+  }
+  for (int k = 0; k < K; ++k) row_min[k] = least[k];
+}
+
+// ClipDtwDistance's DP: RunDp<false, false>'s recurrence and row checks,
+// with the held-frame charge (ddtw.h), over `rows` query rows and `cols`
+// clip columns, no band, in blocks of kL2BlockRows rows (ClipRows). Every
+// cell is RunDp's, so are the cost, the abandoning row and the cells
+// counted. Returns false when a row's minimum (held frames charged) exceeds
+// abandon_raw, after counting the cells of the rows up to it; else *cost =
+// the corner's.
+bool RunClipDp(int rows, int cols, double abandon_raw, float penalty,
+               BlockCosts* costs, DtwScratch* scratch, int64_t* cells,
+               float* cost) {
+  GrowDpRows<false, false>(scratch, static_cast<size_t>(cols) + 2);
+  float* row = scratch->row0.data();
+  row[0] = 0;  // row -1: only the corner D(-1, -1) = 0 is reachable
+  std::fill(row + 1, row + cols + 1, kInf);
+  // The charge of cell (r, j): any path from it still takes
+  // |(rows - 1 - r) - (cols - 1 - j)| non-diagonal steps, penalty x that
+  // (the same float product as computing it in place), at
+  // held_charge[(rows - 1 - r) + j].
+  std::vector<float>& charge = scratch->held_charge;
+  charge.resize(static_cast<size_t>(rows) + cols);
+  for (int k = 0; k < rows + cols; ++k) {
+    charge[k] = penalty * std::abs(k - (cols - 1));
+  }
+  constexpr int kBlock = kL2BlockRows;
+  const float* block[kBlock];
+  float row_min[kBlock];
+  for (int i = 0; i < rows;) {
+    const int k_rows = rows - i >= kBlock ? kBlock : 1;
+    for (int k = 0; k < k_rows; ++k) {
+      costs->Row(i + k);
+      block[k] = costs->row();
+    }
+    if (k_rows == kBlock) {
+      ClipRows<kBlock>(block, cols, penalty, charge.data(), rows - 1 - i, row,
+                       row_min);
+    } else {
+      ClipRows<1>(block, cols, penalty, charge.data(), rows - 1 - i, row,
+                  row_min);
+    }
+    for (int k = 0; k < k_rows; ++k, ++i) {
+      *cells += cols;
+      if (static_cast<double>(row_min[k]) > abandon_raw) return false;
+    }
+  }
+  *cost = row[cols];
   return true;
 }
 
@@ -274,10 +350,10 @@ bool RunDpFor(const DtwOptions& options, SeqView a, SeqView b, int w,
   FrameCosts costs(a, b);
   const bool done =
       options.normalization == DtwNormalization::kPathLength
-          ? RunDp<true, kSub, false>(a, b, w, abandon_raw, &costs, scratch,
-                                     stats, row, options.warp_penalty)
-          : RunDp<false, kSub, false>(a, b, w, abandon_raw, &costs, scratch,
-                                      stats, row, options.warp_penalty);
+          ? RunDp<true, kSub>(a, b, w, abandon_raw, &costs, scratch, stats, row,
+                              options.warp_penalty)
+          : RunDp<false, kSub>(a, b, w, abandon_raw, &costs, scratch, stats,
+                               row, options.warp_penalty);
   if (!done && stats) ++stats->abandoned;
   return done;
 }
@@ -395,14 +471,13 @@ float ClipDtwDistance(SeqView query, SeqView clip, float warp_penalty,
                       int64_t* cells) {
   const int n = query.length, m = clip.length;
   BlockCosts costs(query, clip, scratch);
-  DtwStats stats;
-  DpRow row;
-  const bool done =
-      RunDp<false, false, true>(query, clip, std::max(n, m), abandon_above,
-                                &costs, scratch, &stats, &row, warp_penalty);
-  if (cells != nullptr) *cells += stats.cells;
-  if (!done || row.cost[m - 1] > abandon_above) return kInf;
-  return row.cost[m - 1];
+  int64_t computed = 0;
+  float cost = kInf;
+  const bool done = RunClipDp(n, m, abandon_above, warp_penalty, &costs,
+                              scratch, &computed, &cost);
+  if (cells != nullptr) *cells += computed;
+  if (!done || cost > abandon_above) return kInf;
+  return cost;
 }
 
 SubsequenceMatch BestSubsequence(SeqView query, SeqView series,

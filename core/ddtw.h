@@ -84,6 +84,7 @@ struct DtwScratch {
   std::vector<float> lower, upper;  // LB_Keogh envelope
   std::vector<float> clip_t;        // ClipDtwDistance: the clip transposed
   std::vector<float> cost_block;    // ClipDtwDistance: a block of cell rows
+  std::vector<float> held_charge;   // ClipDtwDistance: per held-frame count
   std::vector<float> end_cost;      // subsequence, per end column
   std::vector<int> end_start, end_len;
 };

@@ -4,6 +4,9 @@
 // given length (F15-like 45 channels would be heavier; 3 channels shows the
 // recurrence itself). Counters: cells/s ("distance cells computed").
 // BM_Subsequence: a 60-frame query over the given series length.
+// BM_ClipDtw: ClipDtwDistance of an 800-frame query against a clip of the
+// given length, 19 channels (F15's feature frames), run to the end (the
+// short-clip stage's DTW); counter: cells/s.
 // BM_Level1Cells / BM_Level1Block: the level-1 cell costs of a 48-interval
 // query against a candidate of the given intervals, 98 floats a row (F15's
 // [derivative, mean] width), one SquaredL2 per cell against
@@ -90,6 +93,23 @@ void BM_Subsequence(benchmark::State& state) {
       static_cast<double>(stats.cells), benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_Subsequence)->Arg(2000)->Arg(10000);
+
+void BM_ClipDtw(benchmark::State& state) {
+  const int m = static_cast<int>(state.range(0)), n = 800, d = 19;
+  const std::vector<float> q = Walk(n, d, 102);
+  const std::vector<float> c = Walk(m, d, 103);
+  DtwScratch scratch;
+  int64_t cells = 0;
+  for (auto _ : state) {
+    const float r =
+        ClipDtwDistance(SeqView{q.data(), n, d}, SeqView{c.data(), m, d}, 0.05f,
+                        1e30f, &scratch, &cells);
+    benchmark::DoNotOptimize(r);
+  }
+  state.counters["cells/s"] = benchmark::Counter(static_cast<double>(cells),
+                                                 benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_ClipDtw)->Arg(40)->Arg(200);
 
 void RunLevel1(benchmark::State& state, bool block) {
   const int m = 48, n = static_cast<int>(state.range(0)), w = 98;
