@@ -36,12 +36,14 @@ typedef float Float4 __attribute__((vector_size(16)));
 typedef float Float8 __attribute__((vector_size(32)));
 static_assert(kL2BlockColumns % 8 == 0, "column tiles of Float4 and Float8");
 
-// R query rows against n columns, one V of columns at a time: the tile's R
-// sums stay in registers while k runs over the w terms (one load of the
-// tile's column values and R broadcasts per k).
+// R query rows against n columns (term k of column j at yt[k * stride + j]),
+// one V of columns at a time: the tile's R sums stay in registers while k
+// runs over the w terms (one load of the tile's column values and R
+// broadcasts per k).
 template <int R, typename V>
 KINEMATCH_ALWAYS_INLINE void Block(const float* __restrict x,
-                                   const float* __restrict yt, int n, int w,
+                                   const float* __restrict yt, int n,
+                                   size_t stride, int w,
                                    float* __restrict out) {
   constexpr int kLanes = sizeof(V) / sizeof(float);
   for (int j0 = 0; j0 < n; j0 += kLanes) {
@@ -49,7 +51,7 @@ KINEMATCH_ALWAYS_INLINE void Block(const float* __restrict x,
     for (int r = 0; r < R; ++r) acc[r] = V{};
     for (int k = 0; k < w; ++k) {
       V c;
-      std::memcpy(&c, yt + static_cast<size_t>(k) * n + j0, sizeof c);
+      std::memcpy(&c, yt + k * stride + j0, sizeof c);
       for (int r = 0; r < R; ++r) {
         const V t = x[static_cast<size_t>(r) * w + k] - c;
         acc[r] += t * t;
@@ -64,19 +66,19 @@ KINEMATCH_ALWAYS_INLINE void Block(const float* __restrict x,
 
 template <typename V>
 KINEMATCH_ALWAYS_INLINE void Rows(const float* x, int rows, const float* yt,
-                                  int n, int w, float* out) {
+                                  int n, size_t stride, int w, float* out) {
   switch (rows) {
     case 4:
-      Block<4, V>(x, yt, n, w, out);
+      Block<4, V>(x, yt, n, stride, w, out);
       break;
     case 3:
-      Block<3, V>(x, yt, n, w, out);
+      Block<3, V>(x, yt, n, stride, w, out);
       break;
     case 2:
-      Block<2, V>(x, yt, n, w, out);
+      Block<2, V>(x, yt, n, stride, w, out);
       break;
     default:
-      Block<1, V>(x, yt, n, w, out);
+      Block<1, V>(x, yt, n, stride, w, out);
       break;
   }
 }
@@ -84,8 +86,9 @@ KINEMATCH_ALWAYS_INLINE void Rows(const float* x, int rows, const float* yt,
 #if KINEMATCH_L2_AVX2
 __attribute__((target("avx2,fma"))) void BlockAvx2(const float* x, int rows,
                                                    const float* yt, int n,
-                                                   int w, float* out) {
-  Rows<Float8>(x, rows, yt, n, w, out);
+                                                   size_t stride, int w,
+                                                   float* out) {
+  Rows<Float8>(x, rows, yt, n, stride, w, out);
 }
 
 bool CpuHasAvx2() {
@@ -100,7 +103,7 @@ namespace internal {
 
 void SquaredL2BlockBaseline(const float* x, int rows, const float* yt, int n,
                             int w, float* out) {
-  Rows<Float4>(x, rows, yt, n, w, out);
+  Rows<Float4>(x, rows, yt, n, static_cast<size_t>(n), w, out);
 }
 
 bool SquaredL2BlockUsesAvx2() {
@@ -116,13 +119,18 @@ bool SquaredL2BlockUsesAvx2() {
 
 void SquaredL2Block(const float* x, int rows, const float* yt, int n, int w,
                     float* out) {
+  SquaredL2BlockStrided(x, rows, yt, static_cast<size_t>(n), n, w, out);
+}
+
+void SquaredL2BlockStrided(const float* x, int rows, const float* yt,
+                           size_t stride, int n, int w, float* out) {
 #if KINEMATCH_L2_AVX2
   if (internal::SquaredL2BlockUsesAvx2()) {
-    BlockAvx2(x, rows, yt, n, w, out);
+    BlockAvx2(x, rows, yt, n, stride, w, out);
     return;
   }
 #endif
-  internal::SquaredL2BlockBaseline(x, rows, yt, n, w, out);
+  Rows<Float4>(x, rows, yt, n, stride, w, out);
 }
 
 }  // namespace kinematch

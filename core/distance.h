@@ -15,6 +15,7 @@
 #define KINEMATCH_CORE_DISTANCE_H_
 
 #include <Eigen/Core>
+#include <cstddef>
 
 namespace kinematch {
 
@@ -44,6 +45,12 @@ constexpr int kL2BlockColumns = 8;
 // holds rows x n floats and does not overlap x or yt.
 void SquaredL2Block(const float* x, int rows, const float* yt, int n, int w,
                     float* out);
+
+// SquaredL2Block over columns of a wider transposed array: term k of column
+// j at yt[k * stride + j] (a tile of a w x stride array starting at column
+// yt - base), the same sums. REQUIRES: stride >= n, and SquaredL2Block's.
+void SquaredL2BlockStrided(const float* x, int rows, const float* yt,
+                           size_t stride, int n, int w, float* out);
 
 namespace internal {
 // SquaredL2Block's baseline build, whatever the CPU (for tests).

@@ -14,10 +14,6 @@ namespace {
 inline float SquaredDistance(const float* x, const float* y, int n) {
   return SquaredL2(x, y, n);
 }
-inline float WeightedSquaredDistance(const float* x, const float* y,
-                                     const float* w, int n) {
-  return WeightedSquaredL2(x, y, w, n);
-}
 }  // namespace
 
 TwoLevelOptions TwoLevelOptions::Paper() {
@@ -169,9 +165,116 @@ CorridorMatch CorridorEnd(const float* row, const int* start, int lo, int hi,
   return m;
 }
 
+// Each query row's corridor [lo, hi) of candidate frames, rows q0 .. q1 - 1
+// into scratch->corridor_lo / corridor_hi (index r - q0): the candidate
+// intervals jlo[i] .. jhi[i] of the row's query interval i, widened by
+// corridor_intervals and corridor_margin, within [c0, c1). *span_lo /
+// *span_hi: the least lo and the greatest hi.
+void CorridorRanges(const IntervalView& query, const IntervalView& candidate,
+                    const TwoLevelOptions& options, const int* jlo,
+                    const int* jhi, TwoLevelScratch* scratch, int* span_lo,
+                    int* span_hi) {
+  const int q0 = query.intervals[0].start;
+  const int q1 = query.intervals[query.count - 1].end;
+  const int c0 = candidate.intervals[0].start;
+  const int c1 = candidate.intervals[candidate.count - 1].end;
+  scratch->corridor_lo.resize(q1 - q0);
+  scratch->corridor_hi.resize(q1 - q0);
+  *span_lo = c1;
+  *span_hi = c0;
+  int qi = 0;
+  for (int r = q0; r < q1; ++r) {
+    while (r >= query.intervals[qi].end) ++qi;
+    const int jl = std::max(0, jlo[qi] - options.corridor_intervals);
+    const int jh =
+        std::min(candidate.count - 1, jhi[qi] + options.corridor_intervals);
+    const int lo =
+        std::max(c0, candidate.intervals[jl].start - options.corridor_margin);
+    const int hi =
+        std::min(c1, candidate.intervals[jh].end + options.corridor_margin);
+    scratch->corridor_lo[r - q0] = lo;
+    scratch->corridor_hi[r - q0] = hi;
+    *span_lo = std::min(*span_lo, lo);
+    *span_hi = std::max(*span_hi, hi);
+  }
+}
+
+// The candidate's frames span_lo .. span_hi - 1 transposed for
+// SquaredL2BlockStrided, each dimension scaled by the square root of its
+// weight (none without joint weights), columns padded with zeros to a
+// multiple of kL2BlockColumns: scratch->corridor_t, d x the returned stride.
+int TransposeCorridor(const IntervalView& candidate,
+                      const std::vector<float>& root_weights, int span_lo,
+                      int span_hi, TwoLevelScratch* scratch) {
+  const int d = candidate.dims;
+  const int cols = std::max(0, span_hi - span_lo);
+  const int stride =
+      (cols + kL2BlockColumns - 1) / kL2BlockColumns * kL2BlockColumns;
+  std::vector<float>& yt = scratch->corridor_t;
+  yt.assign(static_cast<size_t>(d) * stride, 0.0f);
+  for (int c = 0; c < cols; ++c) {
+    const float* y = candidate.frames + static_cast<size_t>(span_lo + c) * d;
+    for (int k = 0; k < d; ++k) {
+      yt[static_cast<size_t>(k) * stride + c] =
+          root_weights.empty() ? y[k] : y[k] * root_weights[k];
+    }
+  }
+  return stride;
+}
+
+// One DP row of CorridorDtw over its corridor [lo, hi): costs cost[c - base]
+// (c in [lo, hi)), the previous row's cells allowed over [prev_lo, prev_hi)
+// (none on the first row, `first`), storage index c - c0 + 1 (0 a
+// sentinel). Returns the row's least cell.
+float CorridorRow(const float* cost, int base, int lo, int hi, int c0,
+                  bool first, bool open_begin_end, float penalty,
+                  const float* prev, const int* prev_start, int prev_lo,
+                  int prev_hi, float* curr, int* curr_start) {
+  const float kInf = std::numeric_limits<float>::infinity();
+  curr[lo - c0] = kInf;
+  float row_min = kInf;
+  for (int c = lo; c < hi; ++c) {
+    const int s = c - c0 + 1;
+    float best;
+    int start;
+    if (first) {
+      if (open_begin_end || c == c0) {
+        best = 0;
+        start = c;
+      } else {
+        best = curr[s - 1] + penalty;
+        start = curr_start[s - 1];
+      }
+    } else {
+      const float diag =
+          (c - 1 >= prev_lo && c - 1 < prev_hi) ? prev[s - 1] : kInf;
+      const float up = (c >= prev_lo && c < prev_hi) ? prev[s] + penalty : kInf;
+      const float left = c > lo ? curr[s - 1] + penalty : kInf;
+      best = diag;
+      start = prev_start[s - 1];
+      if (up < best) {
+        best = up;
+        start = prev_start[s];
+      }
+      if (left < best) {
+        best = left;
+        start = curr_start[s - 1];
+      }
+    }
+    curr[s] = cost[c - base] + best;
+    curr_start[s] = start;
+    row_min = std::min(row_min, curr[s]);
+  }
+  return row_min;
+}
+
 // jlo / jhi: per query interval, its candidate intervals on the level-1
 // path. abandon_raw: the DP stops (distance +inf) once a row's minimum
-// exceeds it.
+// exceeds it. The cells' costs come kL2BlockRows query rows at a time from
+// SquaredL2BlockStrided over the union of the rows' corridors (the
+// candidate's frames transposed once per match), so they equal the
+// per-cell squared distance to the rounding of one fused multiply-add per
+// term; a joint weight w scales both sides' dimensions by sqrt(w).
 CorridorMatch CorridorDtw(const IntervalView& query,
                           const IntervalView& candidate,
                           const TwoLevelOptions& options, const int* jlo,
@@ -184,9 +287,14 @@ CorridorMatch CorridorDtw(const IntervalView& query,
   const int c1 = candidate.intervals[candidate.count - 1].end;
   const int width = c1 - c0;
   const float kInf = std::numeric_limits<float>::infinity();
-  const float penalty = options.frame_warp_penalty;
-  std::vector<float>& weights = scratch->dim_weights;
-  CorridorWeights(query, options, &weights);
+  std::vector<float>& root_weights = scratch->dim_weights;
+  CorridorWeights(query, options, &root_weights);
+  for (float& w : root_weights) w = std::sqrt(w);
+  int span_lo, span_hi;
+  CorridorRanges(query, candidate, options, jlo, jhi, scratch, &span_lo,
+                 &span_hi);
+  const int stride =
+      TransposeCorridor(candidate, root_weights, span_lo, span_hi, scratch);
   scratch->row0.assign(width + 1, kInf);
   scratch->row1.assign(width + 1, kInf);
   scratch->start0.assign(width + 1, c0);
@@ -197,64 +305,53 @@ CorridorMatch CorridorDtw(const IntervalView& query,
       scratch->start0.data();  // first candidate frame of the path
   int* curr_start = scratch->start1.data();
   int prev_lo = 0, prev_hi = 0;  // allowed [lo, hi) of the last row
-  int qi = 0;
-  for (int r = q0; r < q1; ++r) {
-    while (r >= query.intervals[qi].end) ++qi;
-    const int jl = std::max(0, jlo[qi] - options.corridor_intervals);
-    const int jh =
-        std::min(candidate.count - 1, jhi[qi] + options.corridor_intervals);
-    const int lo =
-        std::max(c0, candidate.intervals[jl].start - options.corridor_margin);
-    const int hi =
-        std::min(c1, candidate.intervals[jh].end + options.corridor_margin);
-    const float* x = query.frames + static_cast<size_t>(r) * d;
-    curr[lo - c0] = kInf;
-    float row_min = kInf;
-    for (int c = lo; c < hi; ++c) {
-      const float* y = candidate.frames + static_cast<size_t>(c) * d;
-      const float cost = weights.empty()
-                             ? SquaredDistance(x, y, d)
-                             : WeightedSquaredDistance(x, y, weights.data(), d);
-      const int s = c - c0 + 1;
-      float best;
-      int start;
-      if (r == q0) {
-        if (options.open_begin_end || c == c0) {
-          best = 0;
-          start = c;
-        } else {
-          best = curr[s - 1] + penalty;
-          start = curr_start[s - 1];
-        }
-      } else {
-        const float diag =
-            (c - 1 >= prev_lo && c - 1 < prev_hi) ? prev[s - 1] : kInf;
-        const float up =
-            (c >= prev_lo && c < prev_hi) ? prev[s] + penalty : kInf;
-        const float left = c > lo ? curr[s - 1] + penalty : kInf;
-        best = diag;
-        start = prev_start[s - 1];
-        if (up < best) {
-          best = up;
-          start = prev_start[s];
-        }
-        if (left < best) {
-          best = left;
-          start = curr_start[s - 1];
-        }
+  const int* lo_of = scratch->corridor_lo.data();
+  const int* hi_of = scratch->corridor_hi.data();
+  for (int b = q0; b < q1; b += kL2BlockRows) {
+    const int rows = std::min(kL2BlockRows, q1 - b);
+    // The block's columns: the union of its rows' corridors, in whole tiles
+    // of kL2BlockColumns from span_lo.
+    int ulo = span_hi, uhi = span_lo;
+    for (int k = 0; k < rows; ++k) {
+      ulo = std::min(ulo, lo_of[b - q0 + k]);
+      uhi = std::max(uhi, hi_of[b - q0 + k]);
+    }
+    const int t0 =
+        std::max(0, ulo - span_lo) / kL2BlockColumns * kL2BlockColumns;
+    const int t1 =
+        std::min(stride, (std::max(0, uhi - span_lo) + kL2BlockColumns - 1) /
+                             kL2BlockColumns * kL2BlockColumns);
+    const int n = std::max(0, t1 - t0);
+    scratch->corridor_cells.resize(static_cast<size_t>(rows) * n);
+    const float* x = query.frames + static_cast<size_t>(b) * d;
+    if (!root_weights.empty()) {
+      scratch->corridor_x.assign(x, x + static_cast<size_t>(rows) * d);
+      for (int k = 0; k < rows * d; ++k) {
+        scratch->corridor_x[k] *= root_weights[k % d];
       }
-      curr[s] = cost + best;
-      curr_start[s] = start;
-      row_min = std::min(row_min, curr[s]);
+      x = scratch->corridor_x.data();
     }
-    *cells += hi - lo;
-    if (static_cast<double>(row_min) > abandon_raw) {
-      return CorridorMatch{kInf, -1, -1};
+    if (n > 0) {
+      SquaredL2BlockStrided(x, rows, scratch->corridor_t.data() + t0, stride, n,
+                            d, scratch->corridor_cells.data());
     }
-    std::swap(prev, curr);
-    std::swap(prev_start, curr_start);
-    prev_lo = lo;
-    prev_hi = hi;
+    for (int k = 0; k < rows; ++k) {
+      const int r = b + k;
+      const int lo = lo_of[r - q0], hi = hi_of[r - q0];
+      const float row_min = CorridorRow(
+          scratch->corridor_cells.data() + static_cast<size_t>(k) * n,
+          span_lo + t0, lo, hi, c0, r == q0, options.open_begin_end,
+          options.frame_warp_penalty, prev, prev_start, prev_lo, prev_hi, curr,
+          curr_start);
+      *cells += hi - lo;
+      if (static_cast<double>(row_min) > abandon_raw) {
+        return CorridorMatch{kInf, -1, -1};
+      }
+      std::swap(prev, curr);
+      std::swap(prev_start, curr_start);
+      prev_lo = lo;
+      prev_hi = hi;
+    }
   }
   CorridorMatch m = CorridorEnd(prev, prev_start, prev_lo, prev_hi, c0, c1,
                                 options.open_begin_end || options.open_end);

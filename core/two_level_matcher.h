@@ -185,7 +185,12 @@ struct TwoLevelScratch {
   std::vector<int> jlo, jhi;        // level-1 path: candidate range per row
   std::vector<float> row0, row1;    // corridor DP rows
   std::vector<int> start0, start1;  // corridor: first frame of each path
-  std::vector<float> dim_weights;   // corridor: omega per feature dimension
+  std::vector<float> dim_weights;   // corridor: sqrt(omega) per dimension
+  // Corridor: each query row's candidate frames [lo, hi); the candidate's
+  // frames transposed (d x stride); a block of query rows (weighted) and
+  // their cell costs.
+  std::vector<int> corridor_lo, corridor_hi;
+  std::vector<float> corridor_t, corridor_x, corridor_cells;
 };
 
 // The level-1 alignment a finished match took: enough to score the same

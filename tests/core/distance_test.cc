@@ -65,5 +65,39 @@ TEST(SquaredL2Block, ZeroColumnsCostTheRowsSquaredNorm) {
   for (float v : out) EXPECT_FLOAT_EQ(v, 1 + 4 + 0.25f + 9);
 }
 
+// SquaredL2BlockStrided on a tile in the middle of a wider transposed
+// array (CorridorDtw's use) equals SquaredL2Block on that tile copied out,
+// bit for bit (the same sums), and writes only its rows x n outputs.
+TEST(SquaredL2BlockStrided, EqualsTheBlockOnTheTileCopiedOut) {
+  std::mt19937 rng(21);
+  std::normal_distribution<float> g(0.0f, 1.0f);
+  const int w = 19, stride = 6 * kL2BlockColumns;
+  std::vector<float> yt(static_cast<size_t>(w) * stride);
+  for (float& v : yt) v = g(rng);
+  std::vector<float> x(static_cast<size_t>(kL2BlockRows) * w);
+  for (float& v : x) v = g(rng);
+  for (int rows = 1; rows <= kL2BlockRows; ++rows) {
+    for (int t0 : {0, kL2BlockColumns, 3 * kL2BlockColumns}) {
+      const int n = 2 * kL2BlockColumns;
+      std::vector<float> tile(static_cast<size_t>(w) * n);
+      for (int k = 0; k < w; ++k) {
+        for (int j = 0; j < n; ++j) {
+          tile[static_cast<size_t>(k) * n + j] =
+              yt[static_cast<size_t>(k) * stride + t0 + j];
+        }
+      }
+      std::vector<float> want(static_cast<size_t>(rows) * n);
+      SquaredL2Block(x.data(), rows, tile.data(), n, w, want.data());
+      std::vector<float> got(static_cast<size_t>(rows) * n + 1, -7.0f);
+      SquaredL2BlockStrided(x.data(), rows, yt.data() + t0, stride, n, w,
+                            got.data());
+      for (size_t i = 0; i < want.size(); ++i) {
+        EXPECT_EQ(got[i], want[i]) << rows << " rows, tile " << t0;
+      }
+      EXPECT_EQ(got.back(), -7.0f);
+    }
+  }
+}
+
 }  // namespace
 }  // namespace kinematch
