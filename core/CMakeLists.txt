@@ -14,6 +14,7 @@ kinematch_library(core
   two_level_matcher.cc
   analysis.cc
   database.cc
+  match_lanes.cc
   search.cc
   clip_sketch.cc
   sketch_bound.cc
@@ -24,5 +25,5 @@ kinematch_library(core
   variants.cc
 )
 target_link_libraries(kinematch_core
-  PUBLIC Eigen3::Eigen
+  PUBLIC Eigen3::Eigen Threads::Threads
   PRIVATE Ceres::ceres $<BUILD_INTERFACE:kinematch_warnings>)

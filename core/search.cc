@@ -3,10 +3,12 @@
 #include "core/search.h"
 
 #include <algorithm>
+#include <atomic>
 #include <climits>
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <memory>
 #include <utility>
 
 #include "core/clip_sketch.h"
@@ -55,6 +57,10 @@ bool SearchOptions::IsValid(std::string* error) const {
   }
   if (max_leaves < 1) {
     *error = "max leaves must be >= 1";
+    return false;
+  }
+  if (match_threads < 1 || match_threads > 64) {
+    *error = "match threads must be in [1, 64]";
     return false;
   }
   if (!std::isfinite(leaf_ratio) || leaf_ratio < 0) {
@@ -742,26 +748,120 @@ IntervalView CandidateIntervals(const Database& db, const SearchScratch& s,
   return IntervalsOf(m, a, b);
 }
 
+// The least bound any matching lane has reached (SearchOptions::
+// match_threads): a lane abandons against the lesser of its own kept bound
+// and this, which is never below the bound of one thread matching them
+// all (each lane's k-th best is at least the k-th best of every hit).
+class SharedBound {
+ public:
+  explicit SharedBound(float bound) : bound_(bound) {}
+  float Get() const { return bound_.load(std::memory_order_relaxed); }
+  void Lower(float bound) {
+    float now = bound_.load(std::memory_order_relaxed);
+    while (bound < now && !bound_.compare_exchange_weak(
+                              now, bound, std::memory_order_relaxed)) {
+    }
+  }
+
+ private:
+  std::atomic<float> bound_;
+};
+
+// Runs body(lane, &next) on up to o.match_threads lanes, at most `count`:
+// lane 0 is s itself on the calling thread, lane l > 0 s->lanes[l - 1] on a
+// helper of s->match_lanes (started here if there are none yet; a search
+// uses the helpers serving when it starts). Each lane takes index next++
+// until it reaches count. Returns the lanes used.
+template <class Body>
+int RunLanes(const SearchOptions& o, int count, SearchScratch* s,
+             const Body& body) {
+  int lanes = std::max(1, std::min(o.match_threads, count));
+  if (lanes > 1) {
+    if (s->match_lanes == nullptr)
+      s->match_lanes = std::make_unique<MatchLanes>();
+    s->match_lanes->Start(o.match_threads - 1);
+    lanes = std::min(lanes, 1 + s->match_lanes->helpers());
+  }
+  std::atomic<int> next{0};
+  if (lanes == 1) {
+    body(s, &next);
+    return 1;
+  }
+  while (static_cast<int>(s->lanes.size()) < lanes - 1) {
+    s->lanes.push_back(std::make_unique<SearchScratch>());
+  }
+  s->match_lanes->Run(
+      lanes, [&](int l) { body(l == 0 ? s : s->lanes[l - 1].get(), &next); });
+  return lanes;
+}
+
+// RankByTwoLevel's matching on one lane: candidates s.to_match[next++],
+// each abandoning against the lesser of the keep-th best this lane has kept
+// and the shared bound. Its hits, level-1 paths (in its own slots; the slot
+// into (*path_of)[motion], which only the lane that matched the motion
+// writes) and cells go into the lane.
+void MatchCandidates(const Database& db, const IntervalView& q,
+                     const SearchOptions& o, int keep, bool keep_paths,
+                     const SearchScratch& s, std::vector<int>* path_of,
+                     SharedBound* bound, std::atomic<int>* next,
+                     SearchScratch* lane) {
+  lane->kept.Reset(keep);
+  lane->hits.clear();
+  lane->num_paths = 0;
+  lane->lane_cells = lane->lane_cell_dims = 0;
+  TwoLevelOptions& tl = lane->match_options;
+  tl = o.match;
+  const int qframes = q.intervals[q.count - 1].end - q.intervals[0].start;
+  const bool prefix = o.match_mode == MatchMode::kPrefix;
+  const int count = static_cast<int>(s.to_match.size());
+  for (int k; (k = next->fetch_add(1, std::memory_order_relaxed)) < count;) {
+    const int id = s.to_match[k];
+    bool clip;
+    const IntervalView c = CandidateIntervals(db, s, o, qframes, id, &clip);
+    tl.open_begin_end = o.match.open_begin_end && !clip && !prefix;
+    tl.open_end = prefix;
+    const float charge = WindowCharge(o, clip, o.match.interval_warp_penalty);
+    const float hub = Level2Hub(db, o, id);
+    // Ranked by HubScore(r.distance + charge, hub): past the bound, it is
+    // not kept.
+    const float abandon_above =
+        HubDistanceBound(std::min(lane->kept.Bound(), bound->Get()), hub) -
+        charge;
+    if (keep_paths && lane->num_paths == static_cast<int>(lane->paths.size())) {
+      lane->paths.emplace_back();
+    }
+    const TwoLevelResult r =
+        MatchTwoLevel(q, c, tl, abandon_above, &lane->two_level,
+                      keep_paths ? &lane->paths[lane->num_paths] : nullptr);
+    lane->lane_cells += r.cells;
+    lane->lane_cell_dims += r.cell_dims;
+    if (!std::isfinite(r.distance)) continue;  // abandoned: not among the kept
+    if (keep_paths) (*path_of)[id] = lane->num_paths++;
+    const Hit h = Scored(id, c.intervals[r.first].start,
+                         c.intervals[r.last - 1].end, r.distance + charge, hub);
+    lane->kept.Offer(h.score);
+    bound->Lower(lane->kept.Bound());
+    lane->hits.push_back(h);
+  }
+}
+
 // Step 7: two-level matching of each candidate region, best-voted first.
 // Only the best `keep` distances matter (the re-ranked head and the returned
 // hits), so each match may abandon against the keep-th best so far: the
 // kept hits are exactly those of matching every candidate to the end, and
-// matching the best-voted first makes that bound tight early. Leaves the
-// best `keep` hits in s->hits, in feature frames.
+// matching the best-voted first makes that bound tight early. Clips of at
+// most s->short_frames feature frames are set aside for ScoreShortClips
+// first (with a head). The matching runs on SearchOptions::match_threads
+// lanes (MatchCandidates); their hits and level-1 paths are gathered into
+// s. Leaves the best `keep` hits in s->hits, in feature frames.
 void RankByTwoLevel(const Database& db, const IntervalView& q,
                     const SearchOptions& o, int keep, int head,
                     SearchScratch* s, SearchStats* stats) {
-  s->kept.Reset(keep);
   s->short_clips.clear();
+  s->to_match.clear();
   // Clips of at most this many feature frames go to ScoreShortClips.
   const double short_frames = head > 0 ? s->short_frames : -1.0;
-  TwoLevelOptions& tl = s->match_options;
-  tl = o.match;
   const int qframes = q.intervals[q.count - 1].end - q.intervals[0].start;
-  // Each finished match's level-1 path, for RerankHead to reuse (head is 0
-  // where level 2 is the corridor already).
-  const bool keep_paths = head > 0;
-  const bool prefix = o.match_mode == MatchMode::kPrefix;
   for (const auto& [negative_gain, id] : s->order) {
     bool clip;
     const IntervalView c = CandidateIntervals(db, *s, o, qframes, id, &clip);
@@ -769,74 +869,104 @@ void RankByTwoLevel(const Database& db, const IntervalView& q,
     if (clip && o.match_mode != MatchMode::kPrefix &&
         db.extent(id).num_frames <= short_frames) {
       s->short_clips.push_back(id);
-      continue;
+    } else {
+      s->to_match.push_back(id);
     }
-    tl.open_begin_end = o.match.open_begin_end && !clip && !prefix;
-    tl.open_end = prefix;
-    const float charge = WindowCharge(o, clip, o.match.interval_warp_penalty);
-    const float hub = Level2Hub(db, o, id);
-    // Ranked by HubScore(r.distance + charge, hub): past the bound, it is
-    // not kept.
-    const float abandon_above = HubDistanceBound(s->kept.Bound(), hub) - charge;
-    if (keep_paths && s->num_paths == static_cast<int>(s->paths.size())) {
-      s->paths.emplace_back();
+  }
+  // Each finished match's level-1 path, for RerankHead to reuse (head is 0
+  // where level 2 is the corridor already).
+  const bool keep_paths = head > 0;
+  SharedBound bound(kInf);
+  const int lanes = RunLanes(o, static_cast<int>(s->to_match.size()), s,
+                             [&](SearchScratch* lane, std::atomic<int>* next) {
+                               MatchCandidates(db, q, o, keep, keep_paths, *s,
+                                               &s->path_of, &bound, next, lane);
+                             });
+  // Lane 0 matched into s itself; each other lane's paths move into s's
+  // slots after those already there (its motions' path_of shifted by as
+  // many), and its hits join s's.
+  stats->cells += s->lane_cells;
+  stats->cell_dims += s->lane_cell_dims;
+  for (int l = 1; l < lanes; ++l) {
+    SearchScratch* lane = s->lanes[l - 1].get();
+    if (keep_paths) {
+      for (const Hit& h : lane->hits) s->path_of[h.motion] += s->num_paths;
+      for (int p = 0; p < lane->num_paths; ++p) {
+        if (s->num_paths == static_cast<int>(s->paths.size())) {
+          s->paths.emplace_back();
+        }
+        std::swap(s->paths[s->num_paths++], lane->paths[p]);
+      }
     }
-    const TwoLevelResult r =
-        MatchTwoLevel(q, c, tl, abandon_above, &s->two_level,
-                      keep_paths ? &s->paths[s->num_paths] : nullptr);
-    stats->cells += r.cells;
-    stats->cell_dims += r.cell_dims;
-    if (!std::isfinite(r.distance)) continue;  // abandoned: not among the kept
-    if (keep_paths) s->path_of[id] = s->num_paths++;
-    const Hit h = Scored(id, c.intervals[r.first].start,
-                         c.intervals[r.last - 1].end, r.distance + charge, hub);
-    s->kept.Offer(h.score);
-    s->hits.push_back(h);
+    s->hits.insert(s->hits.end(), lane->hits.begin(), lane->hits.end());
+    stats->cells += lane->lane_cells;
+    stats->cell_dims += lane->lane_cell_dims;
   }
   KeepTop(&s->hits, keep);
 }
 
 // Re-ranks the first `head` hits (SearchOptions::HeadSize) by the frame
 // corridor of their level-1 path, in level-2 order, each abandoning against
-// the top_k-th best corridor distance so far: an abandoned hit is worse than
-// top_k re-ranked ones, so it is never returned (it sorts last with
-// distance +inf and is cut).
+// the top_k-th best corridor distance so far (of its lane, or shared,
+// whichever is less; RunLanes): an abandoned hit is worse than top_k
+// re-ranked ones, so it is never returned (it sorts last with distance +inf
+// and is cut). Leaves s->kept holding the re-ranked scores' top_k.
 void RerankHead(const Database& db, const IntervalView& q,
                 const SearchOptions& o, int head, SearchScratch* s,
                 SearchStats* stats) {
-  TwoLevelOptions& fine = s->match_options;
-  fine = o.match;
-  fine.level2 = Level2::kCorridor;
-  fine.w_d = o.refine_w_d;
   const int r = std::min<int>(head, s->hits.size());
-  s->kept.Reset(o.top_k);
   const int qframes = q.intervals[q.count - 1].end - q.intervals[0].start;
   const bool prefix = o.match_mode == MatchMode::kPrefix;
-  for (int k = 0; k < r; ++k) {
-    Hit& h = s->hits[k];
-    bool clip;
-    const IntervalView c =
-        CandidateIntervals(db, *s, o, qframes, h.motion, &clip);
-    fine.open_begin_end = o.match.open_begin_end && !clip && !prefix;
-    fine.open_end = prefix;
-    const float charge = WindowCharge(o, clip, o.match.frame_warp_penalty);
-    const float hub = FrameHub(db, o, h.motion);
-    const float abandon_above = HubDistanceBound(s->kept.Bound(), hub) - charge;
-    // The level-1 path RankByTwoLevel found (same level-1 options), so only
-    // the corridor is computed (and counted) here.
-    const int p = s->path_of[h.motion];
-    const TwoLevelResult rr =
-        p >= 0 ? MatchCorridorOnPath(q, c, fine, s->paths[p], abandon_above,
-                                     &s->two_level)
-               : MatchTwoLevel(q, c, fine, abandon_above, &s->two_level);
-    stats->cells += rr.cells;
-    stats->cell_dims += rr.cell_dims;
-    h.distance = rr.distance + charge;
-    h.score = HubScore(h.distance, hub);
-    if (!std::isfinite(rr.distance)) continue;
-    h.start_frame = rr.first_frame;  // the frame-precise window
-    h.end_frame = rr.last_frame;
-    s->kept.Offer(h.score);
+  SharedBound bound(kInf);
+  auto rerank = [&](SearchScratch* lane, std::atomic<int>* next) {
+    TwoLevelOptions& fine = lane->match_options;
+    fine = o.match;
+    fine.level2 = Level2::kCorridor;
+    fine.w_d = o.refine_w_d;
+    lane->kept.Reset(o.top_k);
+    lane->lane_cells = lane->lane_cell_dims = 0;
+    for (int k; (k = next->fetch_add(1, std::memory_order_relaxed)) < r;) {
+      Hit& h = s->hits[k];  // this lane's alone
+      bool clip;
+      const IntervalView c =
+          CandidateIntervals(db, *s, o, qframes, h.motion, &clip);
+      fine.open_begin_end = o.match.open_begin_end && !clip && !prefix;
+      fine.open_end = prefix;
+      const float charge = WindowCharge(o, clip, o.match.frame_warp_penalty);
+      const float hub = FrameHub(db, o, h.motion);
+      const float abandon_above =
+          HubDistanceBound(std::min(lane->kept.Bound(), bound.Get()), hub) -
+          charge;
+      // The level-1 path RankByTwoLevel found (same level-1 options), so
+      // only the corridor is computed (and counted) here.
+      const int p = s->path_of[h.motion];
+      const TwoLevelResult rr =
+          p >= 0 ? MatchCorridorOnPath(q, c, fine, s->paths[p], abandon_above,
+                                       &lane->two_level)
+                 : MatchTwoLevel(q, c, fine, abandon_above, &lane->two_level);
+      lane->lane_cells += rr.cells;
+      lane->lane_cell_dims += rr.cell_dims;
+      h.distance = rr.distance + charge;
+      h.score = HubScore(h.distance, hub);
+      if (!std::isfinite(rr.distance)) continue;
+      h.start_frame = rr.first_frame;  // the frame-precise window
+      h.end_frame = rr.last_frame;
+      lane->kept.Offer(h.score);
+      bound.Lower(lane->kept.Bound());
+    }
+  };
+  const int lanes = RunLanes(o, r, s, rerank);
+  for (int l = 0; l < lanes; ++l) {
+    const SearchScratch* lane = l == 0 ? s : s->lanes[l - 1].get();
+    stats->cells += lane->lane_cells;
+    stats->cell_dims += lane->lane_cell_dims;
+  }
+  // The top_k of every lane's re-ranked scores (one lane's own already).
+  if (lanes > 1) {
+    s->kept.Reset(o.top_k);
+    for (int k = 0; k < r; ++k) {
+      if (std::isfinite(s->hits[k].score)) s->kept.Offer(s->hits[k].score);
+    }
   }
   stats->refined = r;
   std::sort(s->hits.begin(), s->hits.begin() + r, HitBefore);
@@ -889,17 +1019,40 @@ void ScoreShortClips(const Database& db, const MotionView& query,
       s->short_order.emplace_back(0.0f, s->short_clips[k]);
     }
   }
-  for (const auto& [estimate, id] : s->short_order) {
-    const MotionView m = db.motion(id);
-    const float hub = FrameHub(db, o, id);
-    const float raw = ClipDtwDistance(
-        qv, SeqView{m.features.data(), m.num_frames, m.dims},
-        o.match.frame_warp_penalty,
-        HubDistanceBound(s->kept.Bound(), hub) * qv.length, &s->dtw, &cells);
-    if (!std::isfinite(raw)) continue;
-    const Hit h = Scored(id, 0, m.num_frames, raw / qv.length, hub);
-    s->kept.Offer(h.score);
-    s->hits.push_back(h);
+  // Each lane keeps the head's top_k (s->kept as RerankHead left it, read
+  // by every lane, written by none) and its own clips' in clip_kept, its
+  // hits in clip_hits; they go after s->hits's, lane by lane.
+  SharedBound bound(s->kept.Bound());
+  auto score = [&](SearchScratch* lane, std::atomic<int>* next) {
+    lane->clip_kept = s->kept;
+    lane->clip_hits.clear();
+    lane->lane_cells = 0;
+    const int count = static_cast<int>(s->short_order.size());
+    for (int k; (k = next->fetch_add(1, std::memory_order_relaxed)) < count;) {
+      const int id = s->short_order[k].second;
+      const MotionView m = db.motion(id);
+      const float hub = FrameHub(db, o, id);
+      const float raw = ClipDtwDistance(
+          qv, SeqView{m.features.data(), m.num_frames, m.dims},
+          o.match.frame_warp_penalty,
+          HubDistanceBound(std::min(lane->clip_kept.Bound(), bound.Get()),
+                           hub) *
+              qv.length,
+          &lane->dtw, &lane->lane_cells);
+      if (!std::isfinite(raw)) continue;
+      const Hit h = Scored(id, 0, m.num_frames, raw / qv.length, hub);
+      lane->clip_kept.Offer(h.score);
+      bound.Lower(lane->clip_kept.Bound());
+      lane->clip_hits.push_back(h);
+    }
+  };
+  const int lanes =
+      RunLanes(o, static_cast<int>(s->short_order.size()), s, score);
+  for (int l = 0; l < lanes; ++l) {
+    const SearchScratch* lane = l == 0 ? s : s->lanes[l - 1].get();
+    s->hits.insert(s->hits.end(), lane->clip_hits.begin(),
+                   lane->clip_hits.end());
+    cells += lane->lane_cells;
   }
   stats->short_clips = static_cast<int>(s->short_order.size());
   stats->cells += cells;

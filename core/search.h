@@ -30,12 +30,14 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "core/ddtw.h"
 #include "core/enum_names.h"
 #include "core/kmeans_tree.h"
+#include "core/match_lanes.h"
 #include "core/two_level_matcher.h"
 
 namespace kinematch {
@@ -239,6 +241,17 @@ struct SearchOptions {
   // Both methods; 0, or a database without radii (an index written before
   // them), ranks by the distance.
   float hub_weight = 1.0f;
+  // Threads that match one query's candidates (two-level): the calling
+  // thread and match_threads - 1 more, started for each matching stage
+  // (the two-level pass, the re-ranked head, the short clips) and joined
+  // before it ends. Each takes the next candidate of the stage's order and
+  // abandons against the best bound any of them has reached, so the hits
+  // are those of one thread (a match abandons only above a bound no lower
+  // than the one thread's), and only the cells counted can differ. For a
+  // one-shot search on an idle machine (`kinematch query --threads`); 1
+  // where searches already run side by side (serve, eval, bench). In
+  // [1, 64].
+  int match_threads = 1;
 
   // How many of level 2's best hits the head re-ranks among `candidates`
   // candidate motions (see refine_share).
@@ -454,6 +467,21 @@ struct SearchScratch {
   TwoLevelOptions match_options;
   DtwScratch dtw;
   int stamp = 0;
+  // SearchOptions::match_threads > 1: the helper threads (started by the
+  // first such search, or lent to it before: `kinematch query` lends its
+  // index loader), and the lanes past the calling thread's, each with its
+  // own scratch (only paths, kept, hits, two_level, match_options, dtw,
+  // clip_kept, clip_hits and the lane cells are used).
+  std::vector<std::unique_ptr<SearchScratch>> lanes;
+  std::unique_ptr<MatchLanes> match_lanes;  // stopped first when destroyed
+  // The candidates RankByTwoLevel matches (not set aside as short clips),
+  // in order.
+  std::vector<int> to_match;
+  // ScoreShortClips' lane: the head's top_k and its own clips', its hits.
+  BoundedTopK clip_kept;
+  std::vector<Hit> clip_hits;
+  // The cells a lane counted in the stage that ran last.
+  int64_t lane_cells = 0, lane_cell_dims = 0;
 };
 
 }  // namespace kinematch

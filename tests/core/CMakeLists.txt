@@ -17,6 +17,7 @@ kinematch_test(core_test
     recall_test.cc
     recognizer_test.cc
     enum_names_test.cc
+    match_lanes_test.cc
   LIBS kinematch::core)
 
 # The live analyser against the batch one on real files (needs the readers).

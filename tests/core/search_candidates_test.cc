@@ -7,9 +7,12 @@
 
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <cmath>
 #include <cstring>
+#include <memory>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "adapters/joint_map.h"
@@ -237,6 +240,63 @@ TEST_F(SearchCandidatesTest, AnotherQueryOrOptionCollectsAgain) {
 
 // Which options collect candidates: each changed alone (hand-listed from
 // CollectCandidates, OrderByVotes and AddSketchCandidates).
+// SearchOptions::match_threads: the hits of 2 and 3 matching threads are
+// one thread's, bit for bit (the oracle: a fresh one-thread search), for
+// the offline defaults (hubs, a re-ranked head, short clips), a deep search
+// with every short clip scored, and the live preset; one scratch (and its
+// helpers) kept over all the searches of a thread count.
+TEST_F(SearchCandidatesTest, MatchThreadsGiveOneThreadsHits) {
+  const std::vector<AnalyzedMotion> windows = Windows();
+  SearchOptions offline;
+  SearchOptions deep = offline;
+  deep.top_k = 30;
+  deep.short_clip_ratio = 0.5f;
+  deep.short_clip_max = 0;
+  deep.hub_weight = 0;
+  SearchOptions live = SearchOptions::Live();
+  live.match_mode = MatchMode::kAuto;
+  int searches = 0;
+  for (const SearchOptions& base : {offline, deep, live}) {
+    for (int threads : {2, 3}) {
+      SearchOptions o = base;
+      o.match_threads = threads;
+      std::string error;
+      ASSERT_TRUE(o.IsValid(&error)) << error;
+      // The helpers serving before the first search (a search uses those
+      // serving when it starts).
+      SearchScratch scratch;
+      scratch.match_lanes = std::make_unique<MatchLanes>();
+      scratch.match_lanes->Start(threads - 1);
+      for (int i = 0; i < 20000 && scratch.match_lanes->helpers() < threads - 1;
+           ++i) {
+        std::this_thread::sleep_for(std::chrono::microseconds(100));
+      }
+      ASSERT_EQ(scratch.match_lanes->helpers(), threads - 1);
+      for (size_t w = 0; w < windows.size(); ++w) {
+        const MotionView q = ViewOf(windows[w]);
+        const std::string what =
+            std::to_string(threads) + " threads, window " + std::to_string(w);
+        SearchStats stats, one_stats;
+        std::vector<Hit> hits;
+        db_->Search(q, o, &scratch, &stats, &hits);
+        ExpectSameHits(hits, Fresh(q, base, &one_stats), what);
+        EXPECT_EQ(stats.candidate_motions, one_stats.candidate_motions) << what;
+        EXPECT_EQ(stats.refined, one_stats.refined) << what;
+        EXPECT_EQ(stats.short_clips, one_stats.short_clips) << what;
+        ++searches;
+      }
+      EXPECT_EQ(scratch.match_lanes->helpers(), threads - 1);
+    }
+  }
+  EXPECT_GT(searches, 100);
+  SearchOptions bad;
+  std::string error;
+  bad.match_threads = 0;
+  EXPECT_FALSE(bad.IsValid(&error));
+  bad.match_threads = 65;
+  EXPECT_FALSE(bad.IsValid(&error));
+}
+
 TEST(SearchOptionsSameCandidates, NamesWhatCollectsCandidates) {
   const SearchOptions base;
   auto differs = [&](auto&& change) {

@@ -1,0 +1,111 @@
+// core/match_lanes.cc: see match_lanes.h.
+
+#include "core/match_lanes.h"
+
+#include <chrono>
+
+namespace kinematch {
+namespace {
+
+// A spin-wait step: the x86 pause hint (a sibling hyperthread runs on),
+// else nothing.
+inline void CpuRelax() {
+#if defined(__x86_64__) || defined(__i386__)
+  __builtin_ia32_pause();
+#endif
+}
+
+}  // namespace
+
+void MatchLanes::Start(int helpers) {
+  if (stop_.load(std::memory_order_acquire)) return;
+  // Counted once each is serving (Help), so a Run right after this may
+  // find fewer: the search then uses the lanes there are.
+  while (static_cast<int>(started_.size()) +
+             lent_.load(std::memory_order_acquire) <
+         helpers) {
+    started_.emplace_back([this] { Help(); });
+  }
+}
+
+void MatchLanes::Serve() {
+  lent_.fetch_add(1, std::memory_order_acq_rel);
+  Help();
+  lent_.fetch_sub(1, std::memory_order_acq_rel);
+}
+
+void MatchLanes::Help() {
+  // The generation seen before counting in: a Run that counts this helper
+  // is a later one, which it will take a lane of.
+  uint64_t seen = GenerationOf(claim_.load(std::memory_order_acquire));
+  helpers_.fetch_add(1, std::memory_order_acq_rel);
+  using Clock = std::chrono::steady_clock;
+  while (true) {
+    // Wait for the next Run: spinning, then asleep.
+    const Clock::time_point until =
+        Clock::now() + std::chrono::microseconds(spin_us_);
+    uint64_t claim = claim_.load(std::memory_order_acquire);
+    for (int spins = 0; GenerationOf(claim) == seen &&
+                        !stop_.load(std::memory_order_acquire);
+         ++spins) {
+      CpuRelax();
+      if ((spins & 255) == 255 && Clock::now() >= until) {
+        std::unique_lock<std::mutex> lock(mutex_);
+        wake_.wait(lock, [&] {
+          return GenerationOf(claim_.load(std::memory_order_acquire)) !=
+                     seen ||
+                 stop_.load(std::memory_order_acquire);
+        });
+      }
+      claim = claim_.load(std::memory_order_acquire);
+    }
+    if (stop_.load(std::memory_order_acquire)) break;
+    seen = GenerationOf(claim);
+    // Take lanes of this Run while it has some.
+    while (GenerationOf(claim) == seen) {
+      const int lanes = static_cast<int>((claim >> 16) & 0xffff);
+      const int lane = static_cast<int>(claim & 0xffff);
+      if (lane >= lanes) break;
+      if (claim_.compare_exchange_weak(claim, claim + 1,
+                                       std::memory_order_acq_rel)) {
+        (*body_)(lane);
+        running_.fetch_sub(1, std::memory_order_acq_rel);
+        claim = claim_.load(std::memory_order_acquire);
+      }
+    }
+  }
+  helpers_.fetch_sub(1, std::memory_order_acq_rel);
+}
+
+void MatchLanes::Stop() {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    stop_.store(true, std::memory_order_release);
+  }
+  wake_.notify_all();
+  for (std::thread& t : started_) t.join();
+  started_.clear();
+  // Lent helpers return from Serve on their own threads.
+  while (helpers_.load(std::memory_order_acquire) > 0 ||
+         lent_.load(std::memory_order_acquire) > 0) {
+    std::this_thread::yield();
+  }
+}
+
+void MatchLanes::Run(int lanes, const std::function<void(int)>& body) {
+  if (lanes > 1) {
+    body_ = &body;
+    running_.store(lanes - 1, std::memory_order_relaxed);
+    const uint64_t generation =
+        GenerationOf(claim_.load(std::memory_order_relaxed)) + 1;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      claim_.store(Claim(generation, lanes, 1), std::memory_order_release);
+    }
+    wake_.notify_all();
+  }
+  body(0);
+  while (running_.load(std::memory_order_acquire) > 0) CpuRelax();
+}
+
+}  // namespace kinematch

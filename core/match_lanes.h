@@ -1,0 +1,83 @@
+// core/match_lanes.h: the threads that match one search's candidates
+// together (SearchOptions::match_threads).
+//
+// A fork-join group: Run(lanes, body) calls body(0) on the calling thread
+// and body(1), ..., body(lanes - 1) on helper threads, and returns once
+// every call has returned. A helper is a thread the group starts
+// (Start) or one a caller lends it (Serve: a thread whose own work is done,
+// such as a one-shot query's index loader).
+//
+// Between stages a helper waits spinning for up to spin_us, then sleeps on
+// a condition variable, as OpenMP runtimes do by default (libgomp's
+// GOMP_SPINCOUNT): a search's stages are a few milliseconds apart, and on
+// the shared VMs this is measured on, a thread woken on an idle vCPU
+// started 2-4 ms late in about half the searches (docs/design.md, "Matching
+// on both cores"), longer than the stage it was woken for.
+//
+// Thread safety: Run, Start and Stop are called by one thread at a time
+// (the search's); Serve by any thread, once per helper.
+
+#ifndef KINEMATCH_CORE_MATCH_LANES_H_
+#define KINEMATCH_CORE_MATCH_LANES_H_
+
+#include <atomic>
+#include <condition_variable>
+#include <cstdint>
+#include <functional>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+namespace kinematch {
+
+class MatchLanes {
+ public:
+  // spin_us: how long an idle helper spins before it sleeps.
+  explicit MatchLanes(int spin_us = 10000) : spin_us_(spin_us) {}
+  MatchLanes(const MatchLanes&) = delete;
+  MatchLanes& operator=(const MatchLanes&) = delete;
+  ~MatchLanes() { Stop(); }
+
+  // Starts threads of the group's own until it has `helpers`, those lent
+  // included. A started thread serves (helpers() counts it) once it runs.
+  void Start(int helpers);
+  // Lends the calling thread as a helper until Stop (returns then).
+  void Serve();
+  // Helpers leave: the lent ones return from Serve, the started ones are
+  // joined; a thread lent later returns at once, and Start starts none.
+  void Stop();
+  // The helpers serving now (started or lent).
+  int helpers() const { return helpers_.load(std::memory_order_acquire); }
+
+  // body(l) for l in [0, lanes): 0 here, the rest on helpers; returns when
+  // all have returned. REQUIRES: 1 <= lanes <= 1 + helpers().
+  void Run(int lanes, const std::function<void(int)>& body);
+
+ private:
+  void Help();  // a helper's loop, until Stop
+
+  // The Run a helper may take a lane of: bits 32-63 its generation (one
+  // more per Run), 16-31 its lanes, 0-15 the next lane to take. A helper
+  // takes lane l by a compare-exchange of this word, so it never takes a
+  // lane of a Run other than the one it read, and body_ is that Run's.
+  static uint64_t Claim(uint64_t generation, int lanes, int next) {
+    return generation << 32 | static_cast<uint64_t>(lanes) << 16 |
+           static_cast<uint64_t>(next);
+  }
+  static uint64_t GenerationOf(uint64_t claim) { return claim >> 32; }
+
+  const int spin_us_;
+  std::mutex mutex_;
+  std::condition_variable wake_;
+  std::atomic<uint64_t> claim_{0};
+  std::atomic<bool> stop_{false};
+  std::atomic<int> helpers_{0};  // serving now
+  std::atomic<int> lent_{0};     // threads in Serve
+  std::atomic<int> running_{0};  // helper lanes of this Run not yet returned
+  const std::function<void(int)>* body_ = nullptr;  // this Run's
+  std::vector<std::thread> started_;
+};
+
+}  // namespace kinematch
+
+#endif  // KINEMATCH_CORE_MATCH_LANES_H_
