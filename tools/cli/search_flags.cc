@@ -60,6 +60,9 @@ void SearchFlags::Register(Flags* flags, bool tuning) {
                   "neighbourhood radius (0 = by distance; an index without "
                   "radii ranks by distance)");
   if (!tuning) return;
+  flags->AddInt("match-threads", &o.match_threads,
+                "threads that match each query's candidates, 1 to 64 (the "
+                "same hits; `query --threads`)");
   flags->AddFloat("clip-ratio", &o.clip_max_ratio,
                   "--match auto: longest motion matched as a clip, in query "
                   "lengths");

@@ -1,4 +1,5 @@
 // kinematch query: rank the database motions of an index against a query file.
+#include <sched.h>
 #include <sys/mman.h>
 #include <unistd.h>
 
@@ -10,6 +11,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <future>
 #include <thread>
 
 #if defined(__GLIBC__)
@@ -92,6 +94,9 @@ struct QueryFlags {
   SearchFlags search;
   bool json = false, quiet = false, verify = false;
   double amc_fps = kDefaultAmcFps;
+  // SearchOptions::match_threads: the hardware threads, at most 4.
+  int threads =
+      static_cast<int>(std::clamp(std::thread::hardware_concurrency(), 1u, 4u));
   JointMapFlag joint_map;
   // Set by Check: --range A:B, or -1, -1.
   int range_a = -1, range_b = -1;
@@ -111,6 +116,9 @@ struct QueryFlags {
                      "data root that the paths of a CSV of queries are "
                      "relative to");
     search.Register(flags);
+    flags->AddInt("threads", &threads,
+                  "threads that match each query's candidates, 1 to 64 "
+                  "(the same hits whatever the count)");
     flags->AddDouble("amc-fps", &amc_fps, "frame rate of an AMC query");
     joint_map.Register(flags);
   }
@@ -125,6 +133,10 @@ struct QueryFlags {
     if (std::string e = search.ToOptions(so); !e.empty()) {
       return flags.UsageError(e);
     }
+    if (threads < 1 || threads > 64) {
+      return flags.UsageError("--threads must be in [1, 64]");
+    }
+    so->match_threads = threads;
     if (!range.empty()) {
       if (std::sscanf(range.c_str(), "%d:%d", &range_a, &range_b) != 2 ||
           range_a < 0 || range_b <= range_a) {
@@ -283,6 +295,62 @@ void UseHugePageHeap() {
 #endif
 }
 
+// Moves the calling thread off `cpu` (the query thread's, when the
+// loader starts) where the process may run elsewhere: a thread created on
+// this VM shared its creator's vCPU for milliseconds, the other one idle,
+// which doubled the parse it ran beside (docs/design.md, "Matching on both
+// cores"). A no-op on one CPU, or where the affinity cannot be read.
+void AvoidCpu(int cpu) {
+#if defined(__linux__)
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  if (cpu < 0 || sched_getaffinity(0, sizeof set, &set) != 0) return;
+  if (!CPU_ISSET(cpu, &set) || CPU_COUNT(&set) < 2) return;
+  CPU_CLR(cpu, &set);
+  sched_setaffinity(0, sizeof set, &set);
+#else
+  (void)cpu;
+#endif
+}
+
+// The index, loaded on a thread of its own while the caller parses the
+// first query file. Where the caller's scratch has match lanes, the thread
+// then serves them (core/match_lanes.h) until this is destroyed: a thread
+// already running on the other core, where a new one may start
+// milliseconds late (docs/design.md, "Matching on both cores").
+class IndexLoader {
+ public:
+  IndexLoader(const std::string& path, const IndexLoadOptions& options,
+              SearchScratch* scratch)
+      : scratch_(scratch) {
+    const int caller_cpu = sched_getcpu();
+    thread_ = std::thread([this, path, options, caller_cpu] {
+      AvoidCpu(caller_cpu);
+      db_ = LoadIndex(path, options);
+      loaded_.set_value();
+      if (scratch_->match_lanes != nullptr) scratch_->match_lanes->Serve();
+    });
+  }
+  IndexLoader(const IndexLoader&) = delete;
+  IndexLoader& operator=(const IndexLoader&) = delete;
+  ~IndexLoader() {
+    if (scratch_->match_lanes != nullptr) scratch_->match_lanes->Stop();
+    thread_.join();
+  }
+  // The loaded index (or why not), once loaded.
+  StatusOr<std::unique_ptr<Database>>& Wait() {
+    loaded_future_.wait();
+    return db_;
+  }
+
+ private:
+  SearchScratch* scratch_;
+  StatusOr<std::unique_ptr<Database>> db_ = Status::IoError("not loaded");
+  std::promise<void> loaded_;
+  std::future<void> loaded_future_ = loaded_.get_future();
+  std::thread thread_;
+};
+
 }  // namespace
 
 int RunQuery(const std::vector<std::string>& args) {
@@ -324,18 +392,22 @@ int RunQuery(const std::vector<std::string>& args) {
   // budget is no faster with it, with the same candidates either way
   // (docs/design.md, "A query process without the sketch bound").
   load.sketch_bound = so.sketch_read_max > 0;
-  StatusOr<std::unique_ptr<Database>> db = Status::IoError("not loaded");
-  std::thread loader([&] { db = LoadIndex(f.index, load); });
+  // With --threads > 1 the loader then stays, lent to the search as a
+  // matching helper (IndexLoader).
+  SearchScratch scratch;
+  if (so.match_threads > 1) {
+    scratch.match_lanes = std::make_unique<MatchLanes>();
+  }
+  IndexLoader loader(f.index, load, &scratch);
   BodyMotion first;
   const int first_rc = LoadQuery(paths[0], f, &first);
-  loader.join();
+  StatusOr<std::unique_ptr<Database>>& db = loader.Wait();
   if (!db.ok()) {
     std::fprintf(stderr, "error: %s\n", db.status().ToString().c_str());
     return kExitBadInput;
   }
   if (int rc = CheckIndexFits(**db, so, f.index, flags); rc >= 0) return rc;
   int exit_code = kExitOk;
-  SearchScratch scratch;
   for (size_t q = 0; q < paths.size(); ++q) {
     BodyMotion body;
     const int rc = q == 0 ? first_rc : LoadQuery(paths[q], f, &body);
