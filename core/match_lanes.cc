@@ -2,6 +2,10 @@
 
 #include "core/match_lanes.h"
 
+#if defined(__linux__)
+#include <sched.h>
+#endif
+
 #include <chrono>
 
 namespace kinematch {
@@ -17,14 +21,35 @@ inline void CpuRelax() {
 
 }  // namespace
 
+void MoveOffCpu(int cpu) {
+#if defined(__linux__)
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  if (cpu < 0 || sched_getaffinity(0, sizeof set, &set) != 0) return;
+  if (!CPU_ISSET(cpu, &set) || CPU_COUNT(&set) < 2) return;
+  CPU_CLR(cpu, &set);
+  sched_setaffinity(0, sizeof set, &set);
+#else
+  (void)cpu;
+#endif
+}
+
 void MatchLanes::Start(int helpers) {
   if (stop_.load(std::memory_order_acquire)) return;
-  // Counted once each is serving (Help), so a Run right after this may
-  // find fewer: the search then uses the lanes there are.
+    // Counted once each is serving (Help), so a Run right after this may
+    // find fewer: the search then uses the lanes there are.
+#if defined(__linux__)
+  const int caller_cpu = sched_getcpu();
+#else
+  const int caller_cpu = -1;
+#endif
   while (static_cast<int>(started_.size()) +
              lent_.load(std::memory_order_acquire) <
          helpers) {
-    started_.emplace_back([this] { Help(); });
+    started_.emplace_back([this, caller_cpu] {
+      MoveOffCpu(caller_cpu);
+      Help();
+    });
   }
 }
 
@@ -45,15 +70,14 @@ void MatchLanes::Help() {
     const Clock::time_point until =
         Clock::now() + std::chrono::microseconds(spin_us_);
     uint64_t claim = claim_.load(std::memory_order_acquire);
-    for (int spins = 0; GenerationOf(claim) == seen &&
-                        !stop_.load(std::memory_order_acquire);
+    for (int spins = 0;
+         GenerationOf(claim) == seen && !stop_.load(std::memory_order_acquire);
          ++spins) {
       CpuRelax();
       if ((spins & 255) == 255 && Clock::now() >= until) {
         std::unique_lock<std::mutex> lock(mutex_);
         wake_.wait(lock, [&] {
-          return GenerationOf(claim_.load(std::memory_order_acquire)) !=
-                     seen ||
+          return GenerationOf(claim_.load(std::memory_order_acquire)) != seen ||
                  stop_.load(std::memory_order_acquire);
         });
       }

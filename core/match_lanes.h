@@ -39,7 +39,8 @@ class MatchLanes {
   ~MatchLanes() { Stop(); }
 
   // Starts threads of the group's own until it has `helpers`, those lent
-  // included. A started thread serves (helpers() counts it) once it runs.
+  // included. A started thread moves off the caller's CPU (MoveOffCpu) and
+  // serves (helpers() counts it) once it runs.
   void Start(int helpers);
   // Lends the calling thread as a helper until Stop (returns then).
   void Serve();
@@ -77,6 +78,15 @@ class MatchLanes {
   const std::function<void(int)>* body_ = nullptr;  // this Run's
   std::vector<std::thread> started_;
 };
+
+// Moves the calling thread off `cpu` (its creator's, read with
+// sched_getcpu() before the thread started), onto the others the process
+// may run on: on the VMs this is measured on, a new thread shared its
+// creator's vCPU for milliseconds while the other stayed idle (a query's
+// parse beside its index loader took twice as long). MatchLanes::Start's
+// helpers do this; so does `kinematch query`'s loader. A no-op off Linux,
+// on one CPU, or where the affinity cannot be read.
+void MoveOffCpu(int cpu);
 
 }  // namespace kinematch
 

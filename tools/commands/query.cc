@@ -295,24 +295,6 @@ void UseHugePageHeap() {
 #endif
 }
 
-// Moves the calling thread off `cpu` (the query thread's, when the
-// loader starts) where the process may run elsewhere: a thread created on
-// this VM shared its creator's vCPU for milliseconds, the other one idle,
-// which doubled the parse it ran beside (docs/design.md, "Matching on both
-// cores"). A no-op on one CPU, or where the affinity cannot be read.
-void AvoidCpu(int cpu) {
-#if defined(__linux__)
-  cpu_set_t set;
-  CPU_ZERO(&set);
-  if (cpu < 0 || sched_getaffinity(0, sizeof set, &set) != 0) return;
-  if (!CPU_ISSET(cpu, &set) || CPU_COUNT(&set) < 2) return;
-  CPU_CLR(cpu, &set);
-  sched_setaffinity(0, sizeof set, &set);
-#else
-  (void)cpu;
-#endif
-}
-
 // The index, loaded on a thread of its own while the caller parses the
 // first query file. Where the caller's scratch has match lanes, the thread
 // then serves them (core/match_lanes.h) until this is destroyed: a thread
@@ -325,7 +307,7 @@ class IndexLoader {
       : scratch_(scratch) {
     const int caller_cpu = sched_getcpu();
     thread_ = std::thread([this, path, options, caller_cpu] {
-      AvoidCpu(caller_cpu);
+      MoveOffCpu(caller_cpu);  // core/match_lanes.h
       db_ = LoadIndex(path, options);
       loaded_.set_value();
       if (scratch_->match_lanes != nullptr) scratch_->match_lanes->Serve();
