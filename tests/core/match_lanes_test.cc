@@ -1,13 +1,13 @@
 // tests/core/match_lanes_test.cc: MatchLanes against a count of what ran:
-// every lane of every Run runs exactly once, on helper threads besides the
-// caller's, started or lent; Stop ends lent helpers and later ones.
+// every lane of every Run runs exactly once, lane 0 on the caller's thread
+// and the others on helpers (started or lent); Stop ends lent helpers and
+// later ones.
 
 #include "core/match_lanes.h"
 
 #include <gtest/gtest.h>
 
 #include <atomic>
-#include <set>
 #include <thread>
 #include <vector>
 
@@ -37,9 +37,9 @@ TEST(MatchLanes, EveryLaneOfEveryRunRunsOnceOnItsOwnThread) {
     });
     for (int l = 0; l < n; ++l) ASSERT_EQ(ran[l].load(), 1) << run << " " << l;
     EXPECT_EQ(on[0], caller);
-    std::set<std::thread::id> threads(on.begin(), on.end());
     for (int l = 1; l < n; ++l) EXPECT_NE(on[l], caller) << run;
-    if (run % 97 == 0) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    if (run % 97 == 0)
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
   }
   lanes.Stop();
   EXPECT_EQ(lanes.helpers(), 0);
