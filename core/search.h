@@ -242,8 +242,10 @@ struct SearchOptions {
   // them), ranks by the distance.
   float hub_weight = 1.0f;
   // Threads that match one query's candidates (two-level): the calling
-  // thread and match_threads - 1 more, started for each matching stage
-  // (the two-level pass, the re-ranked head, the short clips) and joined
+  // thread and up to match_threads - 1 helpers of the scratch's MatchLanes
+  // (SearchScratch::match_lanes, started by the first such search unless
+  // the caller lent threads before), which every matching stage (the
+  // two-level pass, the re-ranked head, the short clips) forks to and joins
   // before it ends. Each takes the next candidate of the stage's order and
   // abandons against the best bound any of them has reached, so the hits
   // are those of one thread (a match abandons only above a bound no lower
