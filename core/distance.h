@@ -25,13 +25,6 @@ inline float SquaredL2(const float* x, const float* y, int n) {
   return (V(x, n) - V(y, n)).squaredNorm();
 }
 
-// sum_k w[k] (x[k] - y[k])^2 over n floats.
-inline float WeightedSquaredL2(const float* x, const float* y, const float* w,
-                               int n) {
-  using V = Eigen::Map<const Eigen::VectorXf>;
-  return (V(w, n).array() * (V(x, n) - V(y, n)).array().square()).sum();
-}
-
 // The most query rows SquaredL2Block takes per call, and the multiple of
 // columns it takes (pad the candidate side with columns of zeros).
 constexpr int kL2BlockRows = 4;

@@ -961,12 +961,10 @@ void RerankHead(const Database& db, const IntervalView& q,
     stats->cells += lane->lane_cells;
     stats->cell_dims += lane->lane_cell_dims;
   }
-  // The top_k of every lane's re-ranked scores (one lane's own already).
-  if (lanes > 1) {
-    s->kept.Reset(o.top_k);
-    for (int k = 0; k < r; ++k) {
-      if (std::isfinite(s->hits[k].score)) s->kept.Offer(s->hits[k].score);
-    }
+  // The top_k of every lane's re-ranked scores, for ScoreShortClips.
+  s->kept.Reset(o.top_k);
+  for (int k = 0; k < r; ++k) {
+    if (std::isfinite(s->hits[k].score)) s->kept.Offer(s->hits[k].score);
   }
   stats->refined = r;
   std::sort(s->hits.begin(), s->hits.begin() + r, HitBefore);
