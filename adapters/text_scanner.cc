@@ -7,6 +7,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <system_error>
 
 #include "adapters/mapped_file.h"
@@ -70,6 +71,7 @@ Status CheckNotUtf16(std::string_view text, std::string_view source_name) {
 
 bool ParseStrictDouble(std::string_view token, double* value,
                        std::string* problem) {
+  if (ParsePlainDecimal(token, value)) return true;
   if (token.empty()) {
     *problem = "expected a number, found the end of the input";
     return false;
@@ -219,7 +221,14 @@ bool TextScanner::NextLine(std::string_view* line) {
   if (pos_ >= text_.size()) return false;
   token_line_ = line_;
   const size_t start = pos_;
-  while (pos_ < text_.size() && !IsBreak(text_[pos_])) ++pos_;
+  // memchr for the "\n", then for a "\r" before it (a lone "\r" ends a
+  // line too): both vectorised, where a frame line is 10^3 bytes.
+  const char* begin = text_.data() + start;
+  const void* lf = std::memchr(begin, '\n', text_.size() - start);
+  const size_t n = lf == nullptr ? text_.size() - start
+                                 : static_cast<const char*>(lf) - begin;
+  const void* cr = std::memchr(begin, '\r', n);
+  pos_ = start + (cr == nullptr ? n : static_cast<const char*>(cr) - begin);
   *line = text_.substr(start, pos_ - start);
   ConsumeLineBreak();
   return true;

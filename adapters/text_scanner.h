@@ -46,6 +46,82 @@ Status CheckNotUtf16(std::string_view text, std::string_view source_name);
 // finite number (NaN and infinity are not allowed)".
 bool ParseStrictDouble(std::string_view token, double* value,
                        std::string* problem);
+// The readers' fast path for a number: the end of the plain decimal that
+// starts at `p` (before `end`), with its value in *value, or null. A plain
+// decimal is an optional '-', digits with an optional '.', an optional
+// exponent ("-12.5", "0.000069", "5.1072e-06"), whose value is one exact
+// IEEE operation, m * 10^p or m / 10^-p with the significand m <= 2^53
+// and |p| <= 22 (Clinger's fast path). That operation is correctly
+// rounded, so the value is the one std::from_chars gives, bit for bit.
+// Null for anything else (more digits, a larger exponent, a '+', no
+// digit), and the caller falls back to ParseStrictDouble. Motion files
+// hold 10^5-10^6 numbers, and scanning and converting in one pass is
+// about twice as fast as finding the token, then from_chars.
+inline const char* ParsePlainDecimalPrefix(const char* p, const char* end,
+                                           double* value) {
+  const bool negative = p < end && *p == '-';
+  p += negative;
+  uint64_t m = 0;
+  int digits = 0, significant = 0, fraction = 0;
+  unsigned d;
+  for (; p < end && (d = static_cast<unsigned>(*p - '0')) <= 9; ++p) {
+    ++digits;
+    if (m == 0 && d == 0) continue;          // a leading zero
+    if (++significant > 19) return nullptr;  // m would overflow
+    m = m * 10 + d;
+  }
+  if (p < end && *p == '.') {
+    for (++p; p < end && (d = static_cast<unsigned>(*p - '0')) <= 9; ++p) {
+      ++digits;
+      ++fraction;
+      if (m == 0 && d == 0) continue;
+      if (++significant > 19) return nullptr;
+      m = m * 10 + d;
+    }
+  }
+  if (digits == 0) return nullptr;
+  int exponent = 0;
+  if (p < end && (*p == 'e' || *p == 'E')) {
+    ++p;
+    const bool negative_exponent = p < end && *p == '-';
+    p += p < end && (*p == '-' || *p == '+');
+    int exponent_digits = 0;
+    for (; p < end && (d = static_cast<unsigned>(*p - '0')) <= 9; ++p) {
+      if (++exponent_digits > 4) return nullptr;
+      exponent = exponent * 10 + static_cast<int>(d);
+    }
+    if (exponent_digits == 0) return nullptr;
+    if (negative_exponent) exponent = -exponent;
+  }
+  if (m > (uint64_t{1} << 53)) return nullptr;
+  static constexpr double kPowers[] = {
+      1e0,  1e1,  1e2,  1e3,  1e4,  1e5,  1e6,  1e7,  1e8,  1e9,  1e10, 1e11,
+      1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22};
+  const int power = exponent - fraction;
+  double v = static_cast<double>(m);  // exact: m <= 2^53
+  if (m == 0) {
+    v = 0;
+  } else if (power >= 0 && power <= 22) {
+    v *= kPowers[power];
+  } else if (power < 0 && power >= -22) {
+    v /= kPowers[-power];
+  } else {
+    return nullptr;
+  }
+  *value = negative ? -v : v;
+  return p;
+}
+
+// ParsePlainDecimalPrefix of all of `token`: false unless the whole token
+// is a plain decimal.
+inline bool ParsePlainDecimal(std::string_view token, double* value) {
+  const char* end = token.data() + token.size();
+  double v = 0;
+  if (ParsePlainDecimalPrefix(token.data(), end, &v) != end) return false;
+  *value = v;
+  return true;
+}
+
 // Same for a decimal integer in [min_value, max_value].
 bool ParseStrictInt(std::string_view token, int64_t min_value,
                     int64_t max_value, int64_t* value, std::string* problem);

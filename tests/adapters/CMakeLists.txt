@@ -7,6 +7,7 @@ kinematch_test(adapters_test
     index_file_test.cc
     index_calibration_test.cc
     mapped_file_test.cc
+    text_scanner_test.cc
   LIBS kinematch::adapters kinematch::core)
 
 add_subdirectory(wire)
