@@ -39,8 +39,8 @@ class MatchLanes {
   ~MatchLanes() { Stop(); }
 
   // Starts threads of the group's own until it has `helpers`, those lent
-  // included. A started thread moves off the caller's CPU (MoveOffCpu) and
-  // serves (helpers() counts it) once it runs.
+  // included. A started thread is moved off the caller's CPU (MoveOffCpu)
+  // and serves (helpers() counts it) once it runs.
   void Start(int helpers);
   // Lends the calling thread as a helper until Stop (returns then).
   void Serve();
@@ -54,39 +54,54 @@ class MatchLanes {
   // all have returned. REQUIRES: 1 <= lanes <= 1 + helpers().
   void Run(int lanes, const std::function<void(int)>& body);
 
+  // item(i) for each i in [0, count), once each, in claim order: on this
+  // thread and on every helper serving now or starting to serve before the
+  // items run out (a query's index loader, still loading when its query's
+  // parse begins, takes the parse's last items once it has loaded). Returns
+  // when every item taken has returned. With no helper it is a loop here.
+  void Share(int count, const std::function<void(int)>& item);
+
  private:
   void Help();  // a helper's loop, until Stop
 
   // The Run a helper may take a lane of: bits 32-63 its generation (one
-  // more per Run), 16-31 its lanes, 0-15 the next lane to take. A helper
-  // takes lane l by a compare-exchange of this word, so it never takes a
-  // lane of a Run other than the one it read, and body_ is that Run's.
+  // more per Run or Share), 16-30 its lanes, 0-15 the next lane to take,
+  // bit 31 set for a Share. A helper takes lane l by a compare-exchange of
+  // this word, so it never takes a lane of a Run other than the one it
+  // read, and body_ is that Run's.
+  static constexpr uint64_t kShared = uint64_t{1} << 31;
   static uint64_t Claim(uint64_t generation, int lanes, int next) {
     return generation << 32 | static_cast<uint64_t>(lanes) << 16 |
            static_cast<uint64_t>(next);
   }
   static uint64_t GenerationOf(uint64_t claim) { return claim >> 32; }
+  static int LanesOf(uint64_t claim) {
+    return static_cast<int>((claim >> 16) & 0x7fff);
+  }
+  static int NextOf(uint64_t claim) { return static_cast<int>(claim & 0xffff); }
 
   const int spin_us_;
   std::mutex mutex_;
   std::condition_variable wake_;
   std::atomic<uint64_t> claim_{0};
   std::atomic<bool> stop_{false};
-  std::atomic<int> helpers_{0};  // serving now
-  std::atomic<int> lent_{0};     // threads in Serve
-  std::atomic<int> running_{0};  // helper lanes of this Run not yet returned
+  std::atomic<int> helpers_{0};    // serving now
+  std::atomic<int> lent_{0};       // threads in Serve
+  std::atomic<int> running_{0};    // helper lanes of this Run not yet returned
+  std::atomic<int> sharing_{0};    // helpers in (or entering) a Share's lane
+  std::atomic<int> next_item_{0};  // this Share's next item
   const std::function<void(int)>* body_ = nullptr;  // this Run's
   std::vector<std::thread> started_;
 };
 
-// Moves the calling thread off `cpu` (its creator's, read with
-// sched_getcpu() before the thread started), onto the others the process
-// may run on: on the VMs this is measured on, a new thread shared its
-// creator's vCPU for milliseconds while the other stayed idle (a query's
-// parse beside its index loader took twice as long). MatchLanes::Start's
+// Moves `thread` off the calling thread's CPU, onto the others the process
+// may run on, from the caller, right after creating it: on the VMs this is
+// measured on, a new thread waited on its creator's vCPU for 2-4 ms while
+// the other stayed idle (a query's index loader started that late beside
+// the parse; moving itself once it ran was too late). MatchLanes::Start's
 // helpers do this; so does `kinematch query`'s loader. A no-op off Linux,
 // on one CPU, or where the affinity cannot be read.
-void MoveOffCpu(int cpu);
+void MoveOffCpu(std::thread* thread);
 
 }  // namespace kinematch
 

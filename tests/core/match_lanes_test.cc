@@ -68,5 +68,65 @@ TEST(MatchLanes, ALentThreadHelpsUntilStopAndOneLentAfterReturns) {
   EXPECT_EQ(ran, 1);
 }
 
+TEST(MatchLanes, ShareRunsEveryItemOnceWithAndWithoutHelpers) {
+  MatchLanes alone;
+  std::vector<int> order;
+  alone.Share(5, [&](int i) { order.push_back(i); });  // no helper: in order
+  EXPECT_EQ(order, (std::vector<int>{0, 1, 2, 3, 4}));
+  alone.Share(0, [&](int) { ADD_FAILURE(); });
+
+  MatchLanes lanes(/*spin_us=*/200);
+  lanes.Start(2);
+  ASSERT_TRUE(WaitForHelpers(lanes, 2));
+  std::atomic<int> elsewhere{0};
+  const std::thread::id caller = std::this_thread::get_id();
+  for (int share = 0; share < 1000; ++share) {
+    const int n = 1 + share % 37;
+    std::vector<std::atomic<int>> ran(n);
+    lanes.Share(n, [&](int i) {
+      ran[i].fetch_add(1);
+      if (std::this_thread::get_id() != caller) elsewhere.fetch_add(1);
+    });
+    for (int i = 0; i < n; ++i)
+      ASSERT_EQ(ran[i].load(), 1) << share << " " << i;
+    // Runs still work between Shares.
+    if (share % 10 == 0) {
+      std::atomic<int> lanes_ran{0};
+      lanes.Run(3, [&](int) { lanes_ran.fetch_add(1); });
+      ASSERT_EQ(lanes_ran.load(), 3);
+    }
+  }
+  EXPECT_GT(elsewhere.load(), 0);
+  lanes.Stop();
+}
+
+// A thread lent while a Share is under way takes part: here the caller is
+// held in item 0 until an item has run elsewhere, which only the late
+// helper can do.
+TEST(MatchLanes, AHelperLentDuringAShareTakesItsItems) {
+  MatchLanes lanes;
+  const std::thread::id caller = std::this_thread::get_id();
+  std::atomic<int> elsewhere{0};
+  std::vector<std::atomic<int>> ran(50);
+  std::thread late;
+  lanes.Share(50, [&](int i) {
+    ran[i].fetch_add(1);
+    if (std::this_thread::get_id() != caller) {
+      elsewhere.fetch_add(1);
+      return;
+    }
+    if (i == 0) {
+      late = std::thread([&] { lanes.Serve(); });
+      for (int k = 0; k < 100000 && elsewhere.load() == 0; ++k) {
+        std::this_thread::sleep_for(std::chrono::microseconds(100));
+      }
+    }
+  });
+  EXPECT_GT(elsewhere.load(), 0);
+  for (int i = 0; i < 50; ++i) EXPECT_EQ(ran[i].load(), 1) << i;
+  lanes.Stop();
+  late.join();
+}
+
 }  // namespace
 }  // namespace kinematch

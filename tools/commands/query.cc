@@ -305,13 +305,12 @@ class IndexLoader {
   IndexLoader(const std::string& path, const IndexLoadOptions& options,
               SearchScratch* scratch)
       : scratch_(scratch) {
-    const int caller_cpu = sched_getcpu();
-    thread_ = std::thread([this, path, options, caller_cpu] {
-      MoveOffCpu(caller_cpu);  // core/match_lanes.h
+    thread_ = std::thread([this, path, options] {
       db_ = LoadIndex(path, options);
       loaded_.set_value();
       if (scratch_->match_lanes != nullptr) scratch_->match_lanes->Serve();
     });
+    MoveOffCpu(&thread_);  // core/match_lanes.h
   }
   IndexLoader(const IndexLoader&) = delete;
   IndexLoader& operator=(const IndexLoader&) = delete;
