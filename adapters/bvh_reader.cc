@@ -24,6 +24,9 @@ constexpr double kMaxBvhValue = 1e9;
 // Longest joint name (real rigs: under 40 bytes).
 constexpr size_t kMaxJointNameBytes = 256;
 constexpr double kDegToRad = 3.14159265358979323846 / 180.0;
+// Frames a chunk of the parse and of forward kinematics holds
+// (BvhOptions::share): 0.1-0.2 ms of work each on a 30-joint rig.
+constexpr int kFramesPerChunk = 32;
 
 bool IsPosition(BvhChannel c) { return c <= BvhChannel::kZposition; }
 
@@ -256,10 +259,11 @@ Status ParseMotionHeader(TextScanner& scanner, const BvhOptions& options,
 
 bool IsBlank(char c) { return c == ' ' || c == '\t' || c == '\v' || c == '\f'; }
 
-// Frame f's line (0-based): exactly document.num_channels finite values
-// within +-kMaxBvhValue, into out.
-Status ParseFrameLine(const TextScanner& scanner, std::string_view line, int f,
-                      const BvhDocument& document, double* out) {
+// Frame f's line (0-based; line `line_number` of the file): exactly
+// document.num_channels finite values within +-kMaxBvhValue, into out.
+Status ParseFrameLine(const TextScanner& scanner, std::string_view line,
+                      int line_number, int f, const BvhDocument& document,
+                      double* out) {
   const int channels = document.num_channels;
   std::string problem;
   const char* p = line.data();
@@ -269,27 +273,37 @@ Status ParseFrameLine(const TextScanner& scanner, std::string_view line, int f,
     while (p < end && IsBlank(*p)) ++p;
     if (p >= end) break;
     const char* start = p;
+    double v = 0;
+    // Fast path: a plain decimal, scanned and converted in one pass
+    // (adapters/text_scanner.h); the strict parser does the rest and
+    // explains.
+    const char* number_end =
+        n < channels ? ParsePlainDecimalPrefix(p, end, &v) : nullptr;
+    if (number_end != nullptr && (number_end == end || IsBlank(*number_end)) &&
+        std::abs(v) <= kMaxBvhValue) {
+      p = number_end;
+      out[n] = v;
+      ++n;
+      continue;
+    }
     while (p < end && !IsBlank(*p)) ++p;
     if (n >= channels) {
       ++n;
       continue;  // counting the surplus for the message
     }
-    double v = 0;
     std::string_view token_view(start, static_cast<size_t>(p - start));
-    // Fast path: from_chars on a plain token; the strict parser explains.
-    auto [ptr, ec] = std::from_chars(start, p, v);
-    if (ec != std::errc() || ptr != p || !std::isfinite(v)) {
-      if (!ParseStrictDouble(token_view, &v, &problem)) {
-        return scanner.Error("frame " + std::to_string(f + 1) + ", value " +
-                             std::to_string(n + 1) + " (joint " +
-                             JointOfValue(document, n) + "): " + problem);
-      }
+    if (!ParseStrictDouble(token_view, &v, &problem)) {
+      return scanner.ErrorAtLine(
+          line_number, "frame " + std::to_string(f + 1) + ", value " +
+                           std::to_string(n + 1) + " (joint " +
+                           JointOfValue(document, n) + "): " + problem);
     }
     if (!(std::abs(v) <= kMaxBvhValue)) {
       char buffer[64];
       std::snprintf(buffer, sizeof(buffer), "%g is beyond +-%g", v,
                     kMaxBvhValue);
-      return scanner.Error("frame " + std::to_string(f + 1) + ", value " +
+      return scanner.ErrorAtLine(
+          line_number, "frame " + std::to_string(f + 1) + ", value " +
                            std::to_string(n + 1) + " (joint " +
                            JointOfValue(document, n) + "): " + buffer);
     }
@@ -303,7 +317,7 @@ Status ParseFrameLine(const TextScanner& scanner, std::string_view line, int f,
     if (n < channels) {
       message += " (ran out in joint " + JointOfValue(document, n) + ")";
     }
-    return scanner.Error(message);
+    return scanner.ErrorAtLine(line_number, message);
   }
   return Status::Ok();
 }
@@ -344,25 +358,42 @@ Status ParseMotion(TextScanner& scanner, const BvhOptions& options,
   document->frame_time = frame_time;
   document->values.resize(static_cast<size_t>(frames * document->num_channels));
 
-  double* out = document->values.data();
+  // The frame lines, found one after another, then parsed in chunks of
+  // frames (BvhOptions::share); the error is the first bad frame's, as
+  // when parsed in order.
+  struct FrameLine {
+    std::string_view text;
+    int line;
+  };
+  std::vector<FrameLine> lines;
+  lines.reserve(static_cast<size_t>(frames));
   std::string_view line;
-  for (int f = 0; f < frames; ++f) {
-    // Skip blank lines between frames.
-    bool got = false;
-    while (scanner.NextLine(&line)) {
-      if (!IsBlankLine(line)) {
-        got = true;
-        break;
+  while (static_cast<int64_t>(lines.size()) < frames &&
+         scanner.NextLine(&line)) {
+    if (!IsBlankLine(line)) lines.push_back({line, scanner.line()});
+  }
+  const int found = static_cast<int>(lines.size());
+  const int chunks = (found + kFramesPerChunk - 1) / kFramesPerChunk;
+  std::vector<Status> errors(static_cast<size_t>(chunks));
+  ShareItems(options.share, chunks, [&](int c) {
+    const int end = std::min(found, (c + 1) * kFramesPerChunk);
+    for (int f = c * kFramesPerChunk; f < end; ++f) {
+      Status s =
+          ParseFrameLine(scanner, lines[f].text, lines[f].line, f, *document,
+                         document->values.data() +
+                             static_cast<size_t>(f) * document->num_channels);
+      if (!s.ok()) {
+        errors[c] = std::move(s);
+        return;
       }
     }
-    if (!got) {
-      return scanner.Error("file ends after " + std::to_string(f) + " of " +
-                           std::to_string(frames) + " frames (truncated?)");
-    }
-    if (Status s = ParseFrameLine(scanner, line, f, *document, out); !s.ok()) {
-      return s;
-    }
-    out += document->num_channels;
+  });
+  for (Status& s : errors) {
+    if (!s.ok()) return std::move(s);
+  }
+  if (found < frames) {
+    return scanner.Error("file ends after " + std::to_string(found) + " of " +
+                         std::to_string(frames) + " frames (truncated?)");
   }
   if (frames < declared) return Status::Ok();  // read_frames: stop here
   while (scanner.NextLine(&line)) {
@@ -397,6 +428,68 @@ inline void RotateColumns(Eigen::Matrix3d* m, BvhChannel channel,
   const Eigen::Vector3d ca = m->col(a), cb = m->col(b);
   m->col(a) = c * ca + s * cb;
   m->col(b) = c * cb - s * ca;
+}
+
+// Per joint, decided once: which values feed its translation and rotation.
+struct FkPlan {
+  int position_value[3];  // value index per axis, -1 if none
+  int rotation_begin;     // into the rotation steps
+  int rotation_end;
+};
+struct FkRotationStep {
+  BvhChannel axis;
+  int value;
+};
+
+// Forward kinematics of frames [begin, end) into positions (num_frames x
+// joints x 3): BvhToMotion's loop, for one chunk of frames.
+void FramesToPositions(const BvhDocument& document, const FkPlan* plans,
+                       const FkRotationStep* rotation_steps, double scale,
+                       int begin, int end, float* positions) {
+  const int n = static_cast<int>(document.joints.size());
+  std::vector<Eigen::Matrix3d> rotation(n);
+  std::vector<Eigen::Vector3d> position(n);
+  for (int f = begin; f < end; ++f) {
+    const double* values =
+        document.values.data() + static_cast<size_t>(f) * document.num_channels;
+    float* out = positions + static_cast<size_t>(f) * n * 3;
+    for (int j = 0; j < n; ++j) {
+      const BvhJoint& joint = document.joints[j];
+      const FkPlan& plan = plans[j];
+      Eigen::Vector3d t;
+      for (int k = 0; k < 3; ++k) {
+        const int v = plan.position_value[k];
+        if (v < 0) {
+          t[k] = joint.offset[k];
+        } else if (joint.parent < 0) {
+          t[k] = joint.offset[k] + values[v];
+        } else {
+          t[k] = values[v];
+        }
+      }
+      t *= scale;
+      // global = parent global * R_1 * R_2 * R_3, each axis rotation applied
+      // in place (it changes two columns): a third of the multiplications of
+      // composing 3x3 matrices (perf: FK was the largest cost of reading a
+      // 100-joint CMU file).
+      Eigen::Matrix3d& g = rotation[j];
+      if (joint.parent < 0) {
+        position[j] = t;
+        g.setIdentity();
+      } else {
+        const int p = joint.parent;
+        position[j] = position[p] + rotation[p] * t;
+        g = rotation[p];
+      }
+      for (int r = plan.rotation_begin; r < plan.rotation_end; ++r) {
+        RotateColumns(&g, rotation_steps[r].axis,
+                      values[rotation_steps[r].value]);
+      }
+      out[3 * j + 0] = ClampToFloat(position[j].x());
+      out[3 * j + 1] = ClampToFloat(position[j].y());
+      out[3 * j + 2] = ClampToFloat(position[j].z());
+    }
+  }
 }
 
 }  // namespace
@@ -483,7 +576,8 @@ double DetectBvhScale(const BvhDocument& document) {
   return 0.01;
 }
 
-Motion BvhToMotion(const BvhDocument& document, double scale_to_metres) {
+Motion BvhToMotion(const BvhDocument& document, double scale_to_metres,
+                   const ShareFn& share) {
   const double scale =
       scale_to_metres > 0 ? scale_to_metres : DetectBvhScale(document);
   const int n = static_cast<int>(document.joints.size());
@@ -501,21 +595,11 @@ Motion BvhToMotion(const BvhDocument& document, double scale_to_metres) {
         ClampToFloat(o.x()), ClampToFloat(o.y()), ClampToFloat(o.z()));
   }
 
-  // Per joint, decided once: which values feed its translation and rotation.
-  struct Plan {
-    int position_value[3];  // value index per axis, -1 if none
-    int rotation_begin;     // into rotation_steps
-    int rotation_end;
-  };
-  struct RotationStep {
-    BvhChannel axis;
-    int value;
-  };
-  std::vector<Plan> plans(n);
-  std::vector<RotationStep> rotation_steps;
+  std::vector<FkPlan> plans(n);
+  std::vector<FkRotationStep> rotation_steps;
   for (int j = 0; j < n; ++j) {
     const BvhJoint& joint = document.joints[j];
-    Plan& plan = plans[j];
+    FkPlan& plan = plans[j];
     plan.position_value[0] = plan.position_value[1] = plan.position_value[2] =
         -1;
     plan.rotation_begin = static_cast<int>(rotation_steps.size());
@@ -531,49 +615,14 @@ Motion BvhToMotion(const BvhDocument& document, double scale_to_metres) {
   }
 
   motion.positions.resize(static_cast<size_t>(document.num_frames) * n * 3);
-  std::vector<Eigen::Matrix3d> rotation(n);
-  std::vector<Eigen::Vector3d> position(n);
-  for (int f = 0; f < document.num_frames; ++f) {
-    const double* values =
-        document.values.data() + static_cast<size_t>(f) * document.num_channels;
-    float* out = motion.positions.data() + static_cast<size_t>(f) * n * 3;
-    for (int j = 0; j < n; ++j) {
-      const BvhJoint& joint = document.joints[j];
-      const Plan& plan = plans[j];
-      Eigen::Vector3d t;
-      for (int k = 0; k < 3; ++k) {
-        const int v = plan.position_value[k];
-        if (v < 0) {
-          t[k] = joint.offset[k];
-        } else if (joint.parent < 0) {
-          t[k] = joint.offset[k] + values[v];
-        } else {
-          t[k] = values[v];
-        }
-      }
-      t *= scale;
-      // global = parent global * R_1 * R_2 * R_3, each axis rotation applied
-      // in place (it changes two columns): a third of the multiplications of
-      // composing 3x3 matrices (perf: FK was the largest cost of reading a
-      // 100-joint CMU file).
-      Eigen::Matrix3d& g = rotation[j];
-      if (joint.parent < 0) {
-        position[j] = t;
-        g.setIdentity();
-      } else {
-        const int p = joint.parent;
-        position[j] = position[p] + rotation[p] * t;
-        g = rotation[p];
-      }
-      for (int r = plan.rotation_begin; r < plan.rotation_end; ++r) {
-        RotateColumns(&g, rotation_steps[r].axis,
-                      values[rotation_steps[r].value]);
-      }
-      out[3 * j + 0] = ClampToFloat(position[j].x());
-      out[3 * j + 1] = ClampToFloat(position[j].y());
-      out[3 * j + 2] = ClampToFloat(position[j].z());
-    }
-  }
+  const int chunks =
+      (document.num_frames + kFramesPerChunk - 1) / kFramesPerChunk;
+  ShareItems(share, chunks, [&](int c) {
+    FramesToPositions(document, plans.data(), rotation_steps.data(), scale,
+                      c * kFramesPerChunk,
+                      std::min(document.num_frames, (c + 1) * kFramesPerChunk),
+                      motion.positions.data());
+  });
   return motion;
 }
 
@@ -581,7 +630,8 @@ StatusOr<Motion> ParseBvh(std::string_view text, const std::string& source_name,
                           const BvhOptions& options) {
   StatusOr<BvhDocument> document = ParseBvhDocument(text, source_name, options);
   if (!document.ok()) return document.status();
-  Motion motion = BvhToMotion(*document, options.scale_to_metres);
+  Motion motion =
+      BvhToMotion(*document, options.scale_to_metres, options.share);
   if (Status s = CheckMotionPositions(motion); !s.ok()) {
     return s.WithPrefix(EscapeText(source_name, kMaxErrorBytes / 4));
   }

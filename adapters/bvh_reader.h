@@ -48,6 +48,7 @@
 
 #include "core/enum_names.h"
 #include "core/motion.h"
+#include "core/share.h"
 #include "core/status.h"
 
 namespace kinematch {
@@ -63,6 +64,10 @@ struct BvhOptions {
   // (a query of the first B frames need not parse the rest; anything after
   // them, damage included, is not looked at). 0 = every frame.
   int64_t read_frames = 0;
+  // Threads for the frames (core/share.h): set, the frame lines are parsed
+  // and forward kinematics runs in chunks of frames through it, with the
+  // same result and the same first error as on one thread. Empty: one.
+  ShareFn share;
 
   bool IsValid(std::string* error) const;
 };
@@ -123,8 +128,10 @@ StatusOr<BvhDocument> ParseBvhDocument(std::string_view text,
 double DetectBvhScale(const BvhDocument& document);
 
 // Forward kinematics of every frame. `scale_to_metres` 0 = DetectBvhScale.
+// With `share`, in chunks of frames through it (the same positions).
 // REQUIRES: `document` came from ParseBvhDocument (or is as consistent).
-Motion BvhToMotion(const BvhDocument& document, double scale_to_metres);
+Motion BvhToMotion(const BvhDocument& document, double scale_to_metres,
+                   const ShareFn& share = {});
 
 // ParseBvhDocument + BvhToMotion.
 StatusOr<Motion> ParseBvh(std::string_view text, const std::string& source_name,

@@ -6,10 +6,13 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <string>
+#include <thread>
 
 #include "adapters/text_scanner.h"
 #include "tests/test_data.h"
@@ -538,6 +541,96 @@ TEST(BvhReaderBounds, JointsAndJointNamesAreBounded) {
   EXPECT_EQ(BvhOptions().max_joints, kMaxSkeletonJoints);
   ExpectError(Replace(kTwoBone, "JOINT Knee", "JOINT " + std::string(300, 'k')),
               "6", "is 300 bytes, over the limit of 256");
+}
+
+// ---- Frames in chunks on several threads (BvhOptions::share).
+
+// A ShareFn that runs the items last first on two threads of its own, so
+// that a later chunk finishes (and fails) before an earlier one.
+ShareFn TwoThreadsBackwards() {
+  return [](int count, const std::function<void(int)>& item) {
+    std::atomic<int> next{count - 1};
+    auto drain = [&] {
+      for (int i; (i = next.fetch_sub(1)) >= 0;) item(i);
+    };
+    std::thread other(drain);
+    drain();
+    other.join();
+  };
+}
+
+TEST(BvhReaderShared, ChunkedFramesEqualTheSerialRead) {
+  for (const char* relative :
+       {kBandaiWalk, "cmu-iclone/All_BVH/subjects/002/002_01.bvh",
+        "peer/test_mocapbank.bvh"}) {
+    SCOPED_TRACE(relative);
+    const std::string path = DataPath(relative);
+    std::string text;
+    ASSERT_TRUE(ReadTextFile(path, &text).ok());
+    StatusOr<BvhDocument> serial = ParseBvhDocument(text, path);
+    ASSERT_TRUE(serial.ok()) << serial.status().ToString();
+    BvhOptions shared;
+    shared.share = TwoThreadsBackwards();
+    StatusOr<BvhDocument> chunked = ParseBvhDocument(text, path, shared);
+    ASSERT_TRUE(chunked.ok()) << chunked.status().ToString();
+    EXPECT_GT(serial->num_frames, 100);
+    EXPECT_EQ(chunked->values, serial->values);
+    const Motion a = BvhToMotion(*serial, 0);
+    const Motion b = BvhToMotion(*serial, 0, shared.share);
+    EXPECT_EQ(a.positions, b.positions);
+    StatusOr<Motion> read = ReadBvhFile(path, shared);
+    ASSERT_TRUE(read.ok());
+    EXPECT_EQ(read->positions, a.positions);
+  }
+}
+
+// Two bad frames in different chunks: the error is the first one's, as a
+// read in order gives, though the later chunk failed first.
+TEST(BvhReaderShared, TheFirstBadFrameIsTheErrorWhateverFinishesFirst) {
+  std::string text = kTwoBone;
+  text = Replace(text, "Frames: 2", "Frames: 300");
+  const std::string frames = "Frame Time: 0.04\n";
+  std::string body;
+  for (int f = 0; f < 300; ++f) {
+    if (f == 41) {
+      body += "1 2 3 4 5 6 7 8 9 10 11 1x2\n";
+    } else if (f == 250) {
+      body += "1 2 3 4 5 6 7 8 9 10 11\n";
+    } else {
+      // Wide enough that 300 frames would fit in 200 (the size check).
+      body += "0.25 0.25 0.25 0.25 0.25 0.25 0.25 0.25 0.25 0.25 0.25 " +
+              std::to_string(f) + "\n";
+    }
+  }
+  text = text.substr(0, text.find(frames) + frames.size()) + body;
+  BvhOptions shared;
+  shared.share = TwoThreadsBackwards();
+  for (const BvhOptions& o : {BvhOptions(), shared}) {
+    StatusOr<BvhDocument> d = ParseBvhDocument(text, "bad.bvh", o);
+    ASSERT_FALSE(d.ok());
+    // Frame 42 is on line 24 + 41.
+    EXPECT_NE(d.status().message().find("bad.bvh:65: frame 42, value 12 "
+                                        "(joint Ankle): '1x2' is not a "
+                                        "number"),
+              std::string::npos)
+        << d.status().ToString();
+  }
+  // Truncated after a bad frame: the bad frame is the error; after good
+  // ones, the truncation.
+  const std::string cut =
+      text.substr(0, text.find("0.25 200\n") - 10 * std::strlen("0.25 "));
+  for (const BvhOptions& o : {BvhOptions(), shared}) {
+    StatusOr<BvhDocument> d = ParseBvhDocument(cut, "bad.bvh", o);
+    ASSERT_FALSE(d.ok());
+    EXPECT_NE(d.status().message().find("frame 42"), std::string::npos)
+        << d.status().ToString();
+    const std::string fixed = Replace(cut, " 1x2", " 12");
+    d = ParseBvhDocument(fixed, "bad.bvh", o);
+    ASSERT_FALSE(d.ok());
+    EXPECT_NE(d.status().message().find("file ends after 200 of 300 frames"),
+              std::string::npos)
+        << d.status().ToString();
+  }
 }
 
 }  // namespace

@@ -210,10 +210,12 @@ int CheckAmcFpsFlag(const Flags& flags, double amc_fps) {
 }
 
 StatusOr<LoadedBody> LoadBody(const std::string& path, double amc_fps,
-                              int64_t read_frames, const JointMap* joint_map) {
+                              int64_t read_frames, const JointMap* joint_map,
+                              const ShareFn& share) {
   LoadOptions lo;
   lo.amc_fps = amc_fps;
   lo.read_frames = read_frames;
+  lo.bvh.share = share;
   StatusOr<Motion> motion = LoadMotionFile(path, lo);
   if (!motion.ok()) return motion.status();
   if (motion->num_frames < 2) {

@@ -25,6 +25,7 @@
 #include "core/database.h"
 #include "core/features.h"
 #include "core/motion.h"
+#include "core/share.h"
 #include "core/status.h"
 #include "tools/cli/flags.h"
 
@@ -68,9 +69,11 @@ int CheckAmcFpsFlag(const Flags& flags, double amc_fps);
 // read_frames > 0: only the first read_frames frames are read (see
 // LoadOptions::read_frames).
 // joint_map: a user's joint map (--joint-map), or null (adapters/joint_map.h).
+// share: threads for a BVH file's frames (BvhOptions::share), or empty.
 StatusOr<LoadedBody> LoadBody(const std::string& path, double amc_fps,
                               int64_t read_frames = 0,
-                              const JointMap* joint_map = nullptr);
+                              const JointMap* joint_map = nullptr,
+                              const ShareFn& share = {});
 
 // --joint-map FILE, shared by every command that reads motion.
 struct JointMapFlag {
