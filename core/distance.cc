@@ -36,32 +36,55 @@ typedef float Float4 __attribute__((vector_size(16)));
 typedef float Float8 __attribute__((vector_size(32)));
 static_assert(kL2BlockColumns % 8 == 0, "column tiles of Float4 and Float8");
 
-// R query rows against n columns (term k of column j at yt[k * stride + j]),
-// one V of columns at a time: the tile's R sums stay in registers while k
-// runs over the w terms (one load of the tile's column values and R
-// broadcasts per k).
+// R query rows against T * V columns from column j0 (term k of column j at
+// yt[k * stride + j]): the tile's R * T sums stay in registers while k runs
+// over the w terms (T loads of column values and R broadcasts per k). Each
+// cell's terms are summed in order k = 0, 1, ..., whatever the tile.
+template <int R, int T, typename V>
+KINEMATCH_ALWAYS_INLINE void Tile(const float* __restrict x,
+                                  const float* __restrict yt, int j0, int n,
+                                  size_t stride, int w, float* __restrict out) {
+  constexpr int kLanes = sizeof(V) / sizeof(float);
+  V acc[R][T];
+  for (int r = 0; r < R; ++r) {
+    for (int t = 0; t < T; ++t) acc[r][t] = V{};
+  }
+  for (int k = 0; k < w; ++k) {
+    V c[T];
+    for (int t = 0; t < T; ++t) {
+      std::memcpy(&c[t], yt + k * stride + j0 + t * kLanes, sizeof c[t]);
+    }
+    for (int r = 0; r < R; ++r) {
+      const float xr = x[static_cast<size_t>(r) * w + k];
+      for (int t = 0; t < T; ++t) {
+        const V d = xr - c[t];
+        acc[r][t] += d * d;
+      }
+    }
+  }
+  for (int r = 0; r < R; ++r) {
+    for (int t = 0; t < T; ++t) {
+      std::memcpy(out + static_cast<size_t>(r) * n + j0 + t * kLanes,
+                  &acc[r][t], sizeof acc[r][t]);
+    }
+  }
+}
+
+// R query rows against n columns: two vectors of columns a tile, so that
+// 2R sums are in flight (with R of them, each k waited for the last FMA's
+// latency: the 4-row AVX2 block went from 3.6 to ~2 ns a 98-float cell),
+// then a last single vector where n is an odd multiple of it.
 template <int R, typename V>
 KINEMATCH_ALWAYS_INLINE void Block(const float* __restrict x,
                                    const float* __restrict yt, int n,
                                    size_t stride, int w,
                                    float* __restrict out) {
   constexpr int kLanes = sizeof(V) / sizeof(float);
-  for (int j0 = 0; j0 < n; j0 += kLanes) {
-    V acc[R];
-    for (int r = 0; r < R; ++r) acc[r] = V{};
-    for (int k = 0; k < w; ++k) {
-      V c;
-      std::memcpy(&c, yt + k * stride + j0, sizeof c);
-      for (int r = 0; r < R; ++r) {
-        const V t = x[static_cast<size_t>(r) * w + k] - c;
-        acc[r] += t * t;
-      }
-    }
-    for (int r = 0; r < R; ++r) {
-      std::memcpy(out + static_cast<size_t>(r) * n + j0, &acc[r],
-                  sizeof acc[r]);
-    }
+  int j0 = 0;
+  for (; j0 + 2 * kLanes <= n; j0 += 2 * kLanes) {
+    Tile<R, 2, V>(x, yt, j0, n, stride, w, out);
   }
+  for (; j0 < n; j0 += kLanes) Tile<R, 1, V>(x, yt, j0, n, stride, w, out);
 }
 
 template <typename V>

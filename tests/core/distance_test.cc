@@ -48,6 +48,32 @@ TEST_P(SquaredL2BlockTest, EqualsThePlainSumForEveryRowAndColumn) {
   }
 }
 
+// The AVX2 block sums each cell's terms in order, k = 0, 1, ..., one fused
+// multiply-add each, whatever its tile: bit for bit that sequence of
+// std::fma (so that widening the tile changed no distance).
+TEST_P(SquaredL2BlockTest, AvxCellsAreTheFusedSumInOrder) {
+  if (!internal::SquaredL2BlockUsesAvx2()) GTEST_SKIP() << "no AVX2 here";
+  const auto [rows, n, w] = GetParam();
+  std::mt19937 rng(static_cast<uint32_t>(7 + rows * 1000 + n * 10 + w));
+  std::normal_distribution<float> g(0.0f, 1.0f);
+  std::vector<float> x(static_cast<size_t>(rows) * w),
+      yt(static_cast<size_t>(w) * n);
+  for (float& v : x) v = g(rng);
+  for (float& v : yt) v = g(rng);
+  std::vector<float> fast(static_cast<size_t>(rows) * n);
+  SquaredL2Block(x.data(), rows, yt.data(), n, w, fast.data());
+  for (int r = 0; r < rows; ++r) {
+    for (int j = 0; j < n; ++j) {
+      float sum = 0;
+      for (int k = 0; k < w; ++k) {
+        const float d = x[r * w + k] - yt[static_cast<size_t>(k) * n + j];
+        sum = std::fma(d, d, sum);
+      }
+      ASSERT_EQ(fast[r * n + j], sum) << "row " << r << " col " << j;
+    }
+  }
+}
+
 INSTANTIATE_TEST_SUITE_P(
     RowsColumnsWidths, SquaredL2BlockTest,
     ::testing::Combine(::testing::Values(1, 2, 3, 4),
