@@ -1,5 +1,4 @@
 // kinematch query: rank the database motions of an index against a query file.
-#include <sched.h>
 #include <sys/mman.h>
 #include <unistd.h>
 
@@ -171,9 +170,17 @@ int CheckIndexFits(const Database& db, const SearchOptions& so,
 
 // The query file on the canonical body, cropped to --range (only its first
 // B frames are parsed). kExitBadInput after printing the error, or -1.
-int LoadQuery(const std::string& path, const QueryFlags& f, BodyMotion* out) {
-  StatusOr<LoadedBody> q = LoadBody(
-      path, f.amc_fps, f.range_a >= 0 ? f.range_b : 0, f.joint_map.get());
+int LoadQuery(const std::string& path, const QueryFlags& f, MatchLanes* lanes,
+              BodyMotion* out) {
+  ShareFn share;
+  if (lanes != nullptr) {
+    share = [lanes](int count, const std::function<void(int)>& item) {
+      lanes->Share(count, item);
+    };
+  }
+  StatusOr<LoadedBody> q =
+      LoadBody(path, f.amc_fps, f.range_a >= 0 ? f.range_b : 0,
+               f.joint_map.get(), share);
   if (!q.ok()) {
     std::fprintf(stderr, "error: %s\n", q.status().ToString().c_str());
     return kExitBadInput;
@@ -381,7 +388,10 @@ int RunQuery(const std::vector<std::string>& args) {
   }
   IndexLoader loader(f.index, load, &scratch);
   BodyMotion first;
-  const int first_rc = LoadQuery(paths[0], f, &first);
+  // Its frames in chunks on both threads: the loader takes the chunks
+  // left once it has loaded (MatchLanes::Share).
+  const int first_rc =
+      LoadQuery(paths[0], f, scratch.match_lanes.get(), &first);
   StatusOr<std::unique_ptr<Database>>& db = loader.Wait();
   if (!db.ok()) {
     std::fprintf(stderr, "error: %s\n", db.status().ToString().c_str());
@@ -391,7 +401,9 @@ int RunQuery(const std::vector<std::string>& args) {
   int exit_code = kExitOk;
   for (size_t q = 0; q < paths.size(); ++q) {
     BodyMotion body;
-    const int rc = q == 0 ? first_rc : LoadQuery(paths[q], f, &body);
+    const int rc =
+        q == 0 ? first_rc
+               : LoadQuery(paths[q], f, scratch.match_lanes.get(), &body);
     if (rc >= 0) {
       exit_code = rc;  // the error is printed; the other queries go on
       continue;
@@ -415,6 +427,13 @@ int RunQuery(const std::vector<std::string>& args) {
                  prefix.c_str(), EnumName(so.method), stats.candidate_motions,
                  static_cast<long long>(stats.cells), seconds * 1e3);
   }
+  // The index is left to the process's exit: unmapping it here, with the
+  // loader's thread still alive on the other CPU, cost 0.3-1 ms of TLB
+  // shootdown and frees that the exit does at once, after the threads are
+  // gone (docs/design.md, "Start fast"). Not a leak a tool reports: the
+  // pointer stays reachable from a static.
+  static auto* const kept = new std::vector<Database*>;
+  kept->push_back(db->release());
   return exit_code;
 }
 
