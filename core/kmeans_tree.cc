@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <deque>
 #include <functional>
 #include <numeric>
@@ -115,9 +117,20 @@ int KMeans(const float* points, int d, const int* ids, int n, int k,
   return run;
 }
 
+// Whether no value is an infinity or NaN (exponent bits all ones), tested
+// on the bits a block at a time without a branch per value, so that it
+// vectorises: a load checks the tree's 10^5-10^7 point values.
 bool AllFinite(Span<float> v) {
-  for (float x : v) {
-    if (!std::isfinite(x)) return false;
+  constexpr size_t kBlock = 4096;
+  for (size_t begin = 0; begin < v.size(); begin += kBlock) {
+    const size_t end = std::min(v.size(), begin + kBlock);
+    uint32_t non_finite = 0;
+    for (size_t i = begin; i < end; ++i) {
+      uint32_t bits;
+      std::memcpy(&bits, &v[i], sizeof bits);
+      non_finite |= static_cast<uint32_t>((bits & 0x7f800000u) == 0x7f800000u);
+    }
+    if (non_finite != 0) return false;
   }
   return true;
 }
@@ -293,32 +306,33 @@ Status CheckTreeArrays(int dim, Span<KMeansTreeNode> nodes,
   std::vector<int> parents(num_nodes, 0);
   for (int64_t i = 0; i < num_nodes; ++i) {
     const KMeansTreeNode& node = nodes[i];
-    const std::string where = "node " + std::to_string(i) + ": ";
+    // Spelled out only for an error: a load checks 10^3-10^5 nodes.
+    const auto where = [i] { return "node " + std::to_string(i) + ": "; };
     if (node.point_begin < 0 || node.point_end > n ||
         node.point_begin > node.point_end) {
-      return bad(where + "bad point range");
+      return bad(where() + "bad point range");
     }
-    if (node.num_children < 0) return bad(where + "negative child count");
+    if (node.num_children < 0) return bad(where() + "negative child count");
     if (node.num_children == 0) {
       if (node.point_begin == node.point_end && n > 0) {
-        return bad(where + "empty leaf");
+        return bad(where() + "empty leaf");
       }
       continue;
     }
     const int64_t first = node.first_child;
     if (first <= i || first + node.num_children > num_nodes) {
-      return bad(where + "child link out of range");
+      return bad(where() + "child link out of range");
     }
     int expect = node.point_begin;
     for (int64_t c = first; c < first + node.num_children; ++c) {
       ++parents[c];
       if (nodes[c].point_begin != expect || nodes[c].point_end <= expect) {
-        return bad(where + "children's point ranges do not tile it");
+        return bad(where() + "children's point ranges do not tile it");
       }
       expect = nodes[c].point_end;
     }
     if (expect != node.point_end) {
-      return bad(where + "children's point ranges do not tile it");
+      return bad(where() + "children's point ranges do not tile it");
     }
   }
   for (int64_t i = 1; i < num_nodes; ++i) {

@@ -5,6 +5,8 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cstdint>
+#include <cstring>
 #include <limits>
 #include <numeric>
 #include <random>
@@ -90,6 +92,57 @@ TEST(KMeansTree, BuildsAValidFlatTree) {
   EXPECT_TRUE(copy.FromArrays(d, Vec(tree.nodes()), Vec(tree.centroids()),
                               Vec(tree.permutation()), Vec(tree.points()))
                   .ok());
+}
+
+// A non-finite value anywhere in the points or centroids (first, inside a
+// later block of the check, last; NaN, +inf, -inf, a NaN's other payloads)
+// is refused by name; the largest finite values and the smallest subnormal
+// pass. A bad node is named by its index.
+TEST(KMeansTree, FromArraysRefusesEveryNonFiniteValueAndNamesABadNode) {
+  const int d = 3;
+  const std::vector<float> x = Clustered(3000, d, 10, 4);
+  const KMeansTree tree = BuildTree(x, d, KMeansTreeOptions(), nullptr);
+  const std::vector<float> points = Vec(tree.points());
+  ASSERT_GT(points.size(), 8192u);  // more than two blocks of the check
+  auto load = [&](std::vector<float> p, std::vector<float> c) {
+    KMeansTree copy;
+    return copy.FromArrays(d, Vec(tree.nodes()), std::move(c),
+                           Vec(tree.permutation()), std::move(p));
+  };
+  uint32_t other_nan_bits = 0x7fc00123u;
+  float other_nan;
+  std::memcpy(&other_nan, &other_nan_bits, sizeof other_nan);
+  for (size_t at : {size_t{0}, size_t{4095}, size_t{4096}, size_t{6001},
+                    points.size() - 1}) {
+    for (float bad : {std::numeric_limits<float>::quiet_NaN(),
+                      std::numeric_limits<float>::infinity(),
+                      -std::numeric_limits<float>::infinity(), other_nan}) {
+      std::vector<float> p = points;
+      p[at] = bad;
+      const Status s = load(p, Vec(tree.centroids()));
+      EXPECT_NE(s.ToString().find("non-finite point"), std::string::npos)
+          << at << " " << bad << ": " << s.ToString();
+    }
+  }
+  std::vector<float> c = Vec(tree.centroids());
+  c.back() = std::numeric_limits<float>::infinity();
+  EXPECT_NE(load(points, c).ToString().find("non-finite centroid"),
+            std::string::npos);
+  std::vector<float> p = points;
+  p[1] = std::numeric_limits<float>::max();
+  p[2] = -std::numeric_limits<float>::max();
+  p[3] = std::numeric_limits<float>::denorm_min();
+  EXPECT_TRUE(load(p, Vec(tree.centroids())).ok());
+
+  std::vector<KMeansTreeNode> nodes = Vec(tree.nodes());
+  ASSERT_GT(nodes.size(), 3u);
+  nodes[2].num_children = -1;
+  KMeansTree copy;
+  const Status s = copy.FromArrays(d, nodes, Vec(tree.centroids()),
+                                   Vec(tree.permutation()), points);
+  EXPECT_NE(s.ToString().find("node 2: negative child count"),
+            std::string::npos)
+      << s.ToString();
 }
 
 TEST(KMeansTree, AllLeavesReturnEveryPointAndExactKnn) {
