@@ -105,7 +105,7 @@ KineticIntervalOptions EffectiveKiOptions(const DatabaseOptions& options) {
 
 AnalyzedMotion AnalyzeMotion(const BodyMotion& motion,
                              const DatabaseOptions& options,
-                             AnalysisTimes* times) {
+                             AnalysisTimes* times, const ShareFn& share) {
   AnalysisTimes local;
   if (times == nullptr) times = &local;
   AnalyzedMotion out;
@@ -117,7 +117,7 @@ AnalyzedMotion AnalyzeMotion(const BodyMotion& motion,
   if (n == 0) return out;
   out.intervals =
       SegmentKineticIntervals(out.seq.tracks.data(), n, out.seq.num_tracks,
-                              EffectiveKiOptions(options), nullptr);
+                              EffectiveKiOptions(options), nullptr, share);
   t0 = ThreadSeconds();
   times->ki += t0 - t1;
   // Gaussian segmentation of the normalised centroid of the feature joints.

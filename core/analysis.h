@@ -27,6 +27,7 @@
 #include "core/kinetic_interval.h"
 #include "core/kmeans_tree.h"
 #include "core/motion.h"
+#include "core/share.h"
 #include "core/span.h"
 #include "core/two_level_matcher.h"
 
@@ -149,9 +150,12 @@ struct AnalysisTimes {
 
 // Analyses a whole body motion (steps 1–2, or 4 for a query). With `times`,
 // adds each step's thread CPU time to it (for `kinematch bench build`).
+// With `share` (core/share.h), the interval arcs are fitted through it
+// (SegmentKineticIntervals): the same result.
 AnalyzedMotion AnalyzeMotion(const BodyMotion& motion,
                              const DatabaseOptions& options,
-                             AnalysisTimes* times = nullptr);
+                             AnalysisTimes* times = nullptr,
+                             const ShareFn& share = {});
 // Fills interval_ranges, interval_means, interval_samples and
 // segment_descriptors from seq, intervals and segments.
 void ComputeSummaries(AnalyzedMotion* motion);

@@ -447,6 +447,34 @@ void KineticIntervalSegmenter::AddFrame(const float* points) {
   stats_.frames = frames_seen_;
 }
 
+namespace {
+
+// The arcs of `interval` (every track), its frames' points from `points`
+// (frame 0 of the interval first, 3 * num_tracks floats a frame), with the
+// LM counts added to *stats.
+void FitIntervalArcs(const float* points, int num_tracks,
+                     const KineticIntervalOptions& options,
+                     KineticInterval* interval, KineticIntervalStats* stats) {
+  const int len = interval->length();
+  const double knot_tol =
+      options.knot_tolerance == 0 ? options.tau : options.knot_tolerance;
+  interval->arcs.resize(num_tracks);
+  for (int t = 0; t < num_tracks; ++t) {
+    bool converged = true, ran = false;
+    interval->arcs[t] =
+        FitArc(points + 3 * t, len, 3 * num_tracks, options.refine_with_lm,
+               &converged, knot_tol, &ran);
+    if (ran) {
+      ++stats->lm_refinements;
+      if (!converged) ++stats->lm_not_converged;
+    } else if (options.refine_with_lm && len >= 3) {
+      ++stats->lm_seed_optimal;
+    }
+  }
+}
+
+}  // namespace
+
 void KineticIntervalSegmenter::CloseInterval() {
   const int len = frames_seen_ - open_start_;
   if (len <= 0) return;
@@ -454,21 +482,8 @@ void KineticIntervalSegmenter::CloseInterval() {
   interval.start = open_start_;
   interval.end = frames_seen_;
   if (options_.fit_arcs) {
-    const double knot_tol =
-        options_.knot_tolerance == 0 ? options_.tau : options_.knot_tolerance;
-    interval.arcs.resize(num_tracks_);
-    for (int t = 0; t < num_tracks_; ++t) {
-      bool converged = true, ran = false;
-      interval.arcs[t] =
-          FitArc(open_points_.data() + 3 * t, len, 3 * num_tracks_,
-                 options_.refine_with_lm, &converged, knot_tol, &ran);
-      if (ran) {
-        ++stats_.lm_refinements;
-        if (!converged) ++stats_.lm_not_converged;
-      } else if (options_.refine_with_lm && len >= 3) {
-        ++stats_.lm_seed_optimal;
-      }
-    }
+    FitIntervalArcs(open_points_.data(), num_tracks_, options_, &interval,
+                    &stats_);
   }
   ready_.push_back(std::move(interval));
   ++stats_.intervals;
@@ -487,11 +502,35 @@ bool KineticIntervalSegmenter::PopInterval(KineticInterval* out) {
 
 std::vector<KineticInterval> SegmentKineticIntervals(
     const float* points, int num_frames, int num_tracks,
-    const KineticIntervalOptions& options, KineticIntervalStats* stats) {
-  KineticIntervalSegmenter segmenter(num_tracks, options);
-  return SegmentBatch(&segmenter, &KineticIntervalSegmenter::PopInterval,
-                      points, num_frames, static_cast<size_t>(num_tracks) * 3,
-                      stats);
+    const KineticIntervalOptions& options, KineticIntervalStats* stats,
+    const ShareFn& share) {
+  if (!share || !options.fit_arcs) {
+    KineticIntervalSegmenter segmenter(num_tracks, options);
+    return SegmentBatch(&segmenter, &KineticIntervalSegmenter::PopInterval,
+                        points, num_frames, static_cast<size_t>(num_tracks) * 3,
+                        stats);
+  }
+  // Boundaries first (the moments alone decide them), then the fits.
+  KineticIntervalOptions boundaries = options;
+  boundaries.fit_arcs = false;
+  KineticIntervalSegmenter segmenter(num_tracks, boundaries);
+  std::vector<KineticInterval> out =
+      SegmentBatch(&segmenter, &KineticIntervalSegmenter::PopInterval, points,
+                   num_frames, static_cast<size_t>(num_tracks) * 3, stats);
+  std::vector<KineticIntervalStats> fits(out.size());
+  const size_t frame_floats = static_cast<size_t>(num_tracks) * 3;
+  share(static_cast<int>(out.size()), [&](int i) {
+    FitIntervalArcs(points + static_cast<size_t>(out[i].start) * frame_floats,
+                    num_tracks, options, &out[i], &fits[i]);
+  });
+  if (stats != nullptr) {
+    for (const KineticIntervalStats& f : fits) {
+      stats->lm_refinements += f.lm_refinements;
+      stats->lm_not_converged += f.lm_not_converged;
+      stats->lm_seed_optimal += f.lm_seed_optimal;
+    }
+  }
+  return out;
 }
 
 }  // namespace kinematch

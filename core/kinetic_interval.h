@@ -34,6 +34,8 @@
 #include <string>
 #include <vector>
 
+#include "core/share.h"
+
 namespace kinematch {
 
 struct KineticIntervalOptions {
@@ -142,9 +144,14 @@ class KineticIntervalSegmenter {
 };
 
 // Batch form: the segmenter fed frame by frame, then Finish().
+// With `share` (core/share.h) and options.fit_arcs, the boundaries come
+// first (they depend only on the moments), then the arcs are fitted, an
+// interval an item, through `share`: the same intervals, arcs and stats as
+// fitting each as it closes.
 std::vector<KineticInterval> SegmentKineticIntervals(
     const float* points, int num_frames, int num_tracks,
-    const KineticIntervalOptions& options, KineticIntervalStats* stats);
+    const KineticIntervalOptions& options, KineticIntervalStats* stats,
+    const ShareFn& share = {});
 
 // Fits an arc to `n` points, point i at points + i * stride_floats (3
 // floats). The plane seed is closed form (mean + smallest eigenvector of the

@@ -4,10 +4,13 @@
 
 #include <Eigen/Dense>
 #include <Eigen/Geometry>
+#include <atomic>
 #include <cmath>
 #include <cstring>
+#include <functional>
 #include <limits>
 #include <random>
+#include <thread>
 #include <vector>
 
 namespace kinematch {
@@ -274,6 +277,49 @@ TEST(KineticInterval, IncrementalEqualsBatchBitForBit) {
     EXPECT_EQ(batch.back().end, frames);
     for (size_t i = 1; i < batch.size(); ++i)
       EXPECT_EQ(batch[i].start, batch[i - 1].end);
+  }
+}
+
+// The arcs fitted after the boundaries, through a ShareFn that runs them
+// last first on two threads, are the arcs fitted as each interval closes,
+// bit for bit, with the same stats.
+TEST(KineticInterval, SharedFitsEqualFitsAsIntervalsClose) {
+  const int frames = 400, tracks = 5;
+  const std::vector<float> pts = RandomMotion(frames, tracks, 11);
+  const ShareFn backwards = [](int count,
+                               const std::function<void(int)>& item) {
+    std::atomic<int> next{count - 1};
+    auto drain = [&] {
+      for (int i; (i = next.fetch_sub(1)) >= 0;) item(i);
+    };
+    std::thread other(drain);
+    drain();
+    other.join();
+  };
+  for (int max_frames : {0, 23}) {
+    KineticIntervalOptions opt;
+    opt.tau = 0.004;
+    opt.max_frames = max_frames;
+    KineticIntervalStats as_closed, shared_stats;
+    const auto a =
+        SegmentKineticIntervals(pts.data(), frames, tracks, opt, &as_closed);
+    const auto b = SegmentKineticIntervals(pts.data(), frames, tracks, opt,
+                                           &shared_stats, backwards);
+    ASSERT_EQ(a.size(), b.size());
+    ASSERT_GT(a.size(), 5u);
+    for (size_t i = 0; i < a.size(); ++i) {
+      EXPECT_EQ(a[i].start, b[i].start);
+      EXPECT_EQ(a[i].end, b[i].end);
+      ASSERT_EQ(b[i].arcs.size(), static_cast<size_t>(tracks));
+      for (int t = 0; t < tracks; ++t)
+        ExpectSameArc(a[i].arcs[t], b[i].arcs[t]);
+    }
+    EXPECT_EQ(as_closed.intervals, shared_stats.intervals);
+    EXPECT_EQ(as_closed.frames, shared_stats.frames);
+    EXPECT_EQ(as_closed.lm_refinements, shared_stats.lm_refinements);
+    EXPECT_EQ(as_closed.lm_not_converged, shared_stats.lm_not_converged);
+    EXPECT_EQ(as_closed.lm_seed_optimal, shared_stats.lm_seed_optimal);
+    EXPECT_GT(as_closed.lm_refinements + as_closed.lm_seed_optimal, 0);
   }
 }
 

@@ -170,14 +170,16 @@ int CheckIndexFits(const Database& db, const SearchOptions& so,
 
 // The query file on the canonical body, cropped to --range (only its first
 // B frames are parsed). kExitBadInput after printing the error, or -1.
-int LoadQuery(const std::string& path, const QueryFlags& f, MatchLanes* lanes,
-              BodyMotion* out) {
-  ShareFn share;
-  if (lanes != nullptr) {
-    share = [lanes](int count, const std::function<void(int)>& item) {
-      lanes->Share(count, item);
-    };
-  }
+// The threads of `lanes` as a ShareFn (core/share.h); empty without lanes.
+ShareFn LanesShare(MatchLanes* lanes) {
+  if (lanes == nullptr) return {};
+  return [lanes](int count, const std::function<void(int)>& item) {
+    lanes->Share(count, item);
+  };
+}
+
+int LoadQuery(const std::string& path, const QueryFlags& f,
+              const ShareFn& share, BodyMotion* out) {
   StatusOr<LoadedBody> q =
       LoadBody(path, f.amc_fps, f.range_a >= 0 ? f.range_b : 0,
                f.joint_map.get(), share);
@@ -390,8 +392,8 @@ int RunQuery(const std::vector<std::string>& args) {
   BodyMotion first;
   // Its frames in chunks on both threads: the loader takes the chunks
   // left once it has loaded (MatchLanes::Share).
-  const int first_rc =
-      LoadQuery(paths[0], f, scratch.match_lanes.get(), &first);
+  const ShareFn share = LanesShare(scratch.match_lanes.get());
+  const int first_rc = LoadQuery(paths[0], f, share, &first);
   StatusOr<std::unique_ptr<Database>>& db = loader.Wait();
   if (!db.ok()) {
     std::fprintf(stderr, "error: %s\n", db.status().ToString().c_str());
@@ -401,16 +403,16 @@ int RunQuery(const std::vector<std::string>& args) {
   int exit_code = kExitOk;
   for (size_t q = 0; q < paths.size(); ++q) {
     BodyMotion body;
-    const int rc =
-        q == 0 ? first_rc
-               : LoadQuery(paths[q], f, scratch.match_lanes.get(), &body);
+    const int rc = q == 0 ? first_rc : LoadQuery(paths[q], f, share, &body);
     if (rc >= 0) {
       exit_code = rc;  // the error is printed; the other queries go on
       continue;
     }
     if (q == 0) body = std::move(first);
     const double t0 = NowSeconds();
-    const AnalyzedMotion query = AnalyzeMotion(body, (*db)->options());
+    // Its arcs fitted on both threads (SegmentKineticIntervals).
+    const AnalyzedMotion query =
+        AnalyzeMotion(body, (*db)->options(), nullptr, share);
     SearchStats stats;
     const std::vector<Hit> hits =
         (*db)->Search(ViewOf(query), so, &scratch, &stats);
