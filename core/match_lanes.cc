@@ -8,6 +8,7 @@
 #endif
 
 #include <chrono>
+#include <future>
 
 namespace kinematch {
 namespace {
@@ -36,6 +37,17 @@ void MoveOffCpu(std::thread* thread) {
 #endif
 }
 
+std::thread StartOffCpu(std::function<void()> fn) {
+  std::promise<void> moved;
+  std::thread thread([fn = std::move(fn), go = moved.get_future()] {
+    go.wait();
+    fn();
+  });
+  MoveOffCpu(&thread);
+  moved.set_value();
+  return thread;
+}
+
 void MatchLanes::Start(int helpers) {
   if (stop_.load(std::memory_order_acquire)) return;
   // Counted once each is serving (Help), so a Run right after this may
@@ -43,8 +55,7 @@ void MatchLanes::Start(int helpers) {
   while (static_cast<int>(started_.size()) +
              lent_.load(std::memory_order_acquire) <
          helpers) {
-    started_.emplace_back([this] { Help(); });
-    MoveOffCpu(&started_.back());
+    started_.push_back(StartOffCpu([this] { Help(); }));
   }
 }
 

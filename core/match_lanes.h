@@ -39,7 +39,7 @@ class MatchLanes {
   ~MatchLanes() { Stop(); }
 
   // Starts threads of the group's own until it has `helpers`, those lent
-  // included. A started thread is moved off the caller's CPU (MoveOffCpu)
+  // included. A started thread runs off the caller's CPU (StartOffCpu)
   // and serves (helpers() counts it) once it runs.
   void Start(int helpers);
   // Lends the calling thread as a helper until Stop (returns then).
@@ -102,6 +102,14 @@ class MatchLanes {
 // helpers do this; so does `kinematch query`'s loader. A no-op off Linux,
 // on one CPU, or where the affinity cannot be read.
 void MoveOffCpu(std::thread* thread);
+
+// A new thread running `fn` once it has been moved off the calling
+// thread's CPU (MoveOffCpu): it waits, asleep, until then. A thread that
+// the kernel ran first on its creator's vCPU would otherwise hold that
+// vCPU, spinning or loading, until its time slice ended (a query's main
+// thread stalled 4.5 ms after starting its loader, once in 16 processes;
+// not once in 60 since).
+std::thread StartOffCpu(std::function<void()> fn);
 
 }  // namespace kinematch
 

@@ -314,12 +314,11 @@ class IndexLoader {
   IndexLoader(const std::string& path, const IndexLoadOptions& options,
               SearchScratch* scratch)
       : scratch_(scratch) {
-    thread_ = std::thread([this, path, options] {
+    thread_ = StartOffCpu([this, path, options] {  // core/match_lanes.h
       db_ = LoadIndex(path, options);
       loaded_.set_value();
       if (scratch_->match_lanes != nullptr) scratch_->match_lanes->Serve();
     });
-    MoveOffCpu(&thread_);  // core/match_lanes.h
   }
   IndexLoader(const IndexLoader&) = delete;
   IndexLoader& operator=(const IndexLoader&) = delete;
