@@ -447,8 +447,23 @@ void FramesToPositions(const BvhDocument& document, const FkPlan* plans,
                        const FkRotationStep* rotation_steps, double scale,
                        int begin, int end, float* positions) {
   const int n = static_cast<int>(document.joints.size());
-  std::vector<Eigen::Matrix3d> rotation(n);
-  std::vector<Eigen::Vector3d> position(n);
+  // The joints' global frames, on the stack for any usual rig: a chunk
+  // allocates nothing, so it never waits on the heap's lock, which a
+  // query's index loader takes thousands of times beside it (its motion
+  // names).
+  constexpr int kStackJoints = 256;
+  Eigen::Matrix3d stack_rotation[kStackJoints];
+  Eigen::Vector3d stack_position[kStackJoints];
+  std::vector<Eigen::Matrix3d> heap_rotation;
+  std::vector<Eigen::Vector3d> heap_position;
+  Eigen::Matrix3d* rotation = stack_rotation;
+  Eigen::Vector3d* position = stack_position;
+  if (n > kStackJoints) {
+    heap_rotation.resize(n);
+    heap_position.resize(n);
+    rotation = heap_rotation.data();
+    position = heap_position.data();
+  }
   for (int f = begin; f < end; ++f) {
     const double* values =
         document.values.data() + static_cast<size_t>(f) * document.num_channels;
