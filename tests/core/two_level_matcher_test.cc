@@ -147,16 +147,26 @@ TEST(TwoLevelMatcher, LevelOneEqualsNaiveDtwOnDerivativeAndValue) {
   EXPECT_FLOAT_EQ(r.distance, r.level1);
 }
 
+void ExpectLevelOneEqualsNaiveDtw(int m);
+
 // Level 1 against a double-precision DP written out plainly, both ends
 // aligned and free, at sizes that cross FillLevel1's row blocks
-// (kL2BlockRows) and column padding (kL2BlockColumns) unevenly.
+// (kL2BlockRows), its groups of four rows, pairs and last single row, and
+// the column padding (kL2BlockColumns) unevenly.
 TEST(TwoLevelMatcher, LevelOneEqualsNaiveDtwAtUnevenSizes) {
+  for (int m : {2, 3, 4, 5, 6, 8, 11, 14}) {
+    SCOPED_TRACE(m);
+    ExpectLevelOneEqualsNaiveDtw(m);
+  }
+}
+
+void ExpectLevelOneEqualsNaiveDtw(int m) {
   std::vector<int> la, lb;
-  for (int i = 0; i < 11; ++i) la.push_back(6 + (i * 5) % 7);
+  for (int i = 0; i < m; ++i) la.push_back(6 + (i * 5) % 7);
   for (int j = 0; j < 19; ++j) lb.push_back(5 + (j * 3) % 8);
   const Synthetic a = MakeSynthetic(la, 7, 4);
   const Synthetic b = MakeSynthetic(lb, 7, 5);
-  const int m = 11, n = 19, d = 7;
+  const int n = 19, d = 7;
   const std::vector<float> da = NaiveDerivative(a.means, m, d);
   const std::vector<float> db = NaiveDerivative(b.means, n, d);
   const double alpha = 3, p = 0.2;
