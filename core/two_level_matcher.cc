@@ -455,40 +455,6 @@ void TransposedLevel1Rows(const IntervalView& candidate, float root_alpha,
   }
 }
 
-// K consecutive rows of FillLevel1's DP below the final row `up` (rows of
-// n), written after it: each cell as FillLevel1's pairs compute it, the K
-// rows' chains a column apart in effect (row k reads row k - 1's cell j as
-// its up, and row k - 1's cell j - 1 as its diagonal), so K chains are in
-// flight instead of two. row_min[k]: row k's least cell.
-template <int K>
-inline void Level1Wavefront(const float* const* cells, float* up, int n,
-                            float penalty, float* row_min) {
-  float left[K];
-  float* rows[K];
-  float above = up[0];
-  for (int k = 0; k < K; ++k) {
-    rows[k] = up + static_cast<size_t>(k + 1) * n;
-    left[k] = cells[k][0] + (above + penalty);
-    rows[k][0] = left[k];
-    row_min[k] = left[k];
-    above = left[k];
-  }
-  for (int j = 1; j < n; ++j) {
-    float up_cell = up[j], diagonal = up[j - 1];
-    for (int k = 0; k < K; ++k) {
-      const float c = cells[k][j];
-      const float previous = left[k];  // row k, column j - 1
-      const float v = std::min(c + std::min(up_cell + penalty, diagonal),
-                               previous + (c + penalty));
-      left[k] = v;
-      rows[k][j] = v;
-      row_min[k] = std::min(row_min[k], v);
-      up_cell = v;
-      diagonal = previous;
-    }
-  }
-}
-
 // Level 1: (D)DTW on the interval means into scratch->cost (m x n
 // accumulated costs). Returns the number of rows filled: m, or fewer when a
 // row minimum exceeded abandon_l1 (the match is abandoned). *cost_rows: the
@@ -547,22 +513,10 @@ int FillLevel1(const IntervalView& query, const IntervalView& candidate,
   // D[i][j] = c + min(up + penalty, diagonal, left + penalty), computed as
   // min(c + min(up + penalty, diagonal), left + (c + penalty)): equal to
   // rounding, and the left term, the only one carried along the row, costs
-  // one add and one min a cell. Rows go four at a time (Level1Wavefront),
-  // then in pairs, each one column behind the one above in effect, so their
-  // chains overlap (a row reads the one above's cell j as soon as it is
-  // final). The groups of four start at rows 1, 5, 9, ...: each is one block
-  // of cost rows.
+  // one add and one min a cell. Rows go in pairs, the second one column
+  // behind the first in effect, so the two rows' chains overlap (the second
+  // reads the first's cell j as soon as it is final).
   int i = 1;
-  for (; i + 3 < m; i += 4) {
-    const float* cells[4] = {cost_row(i), cost_row(i + 1), cost_row(i + 2),
-                             cost_row(i + 3)};
-    float row_min[4];
-    Level1Wavefront<4>(cells, D + static_cast<size_t>(i - 1) * n, n, penalty,
-                       row_min);
-    for (int k = 0; k < 4; ++k) {
-      if (static_cast<double>(row_min[k]) > abandon_l1) return i + k + 1;
-    }
-  }
   for (; i + 1 < m; i += 2) {
     const float* ca = cost_row(i);
     const float* cb = cost_row(i + 1);
