@@ -6,15 +6,14 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <string>
-#include <thread>
 
 #include "adapters/text_scanner.h"
+#include "tests/backwards_share.h"
 #include "tests/test_data.h"
 
 namespace kinematch {
@@ -545,20 +544,6 @@ TEST(BvhReaderBounds, JointsAndJointNamesAreBounded) {
 
 // ---- Frames in chunks on several threads (BvhOptions::share).
 
-// A ShareFn that runs the items last first on two threads of its own, so
-// that a later chunk finishes (and fails) before an earlier one.
-ShareFn TwoThreadsBackwards() {
-  return [](int count, const std::function<void(int)>& item) {
-    std::atomic<int> next{count - 1};
-    auto drain = [&] {
-      for (int i; (i = next.fetch_sub(1)) >= 0;) item(i);
-    };
-    std::thread other(drain);
-    drain();
-    other.join();
-  };
-}
-
 TEST(BvhReaderShared, ChunkedFramesEqualTheSerialRead) {
   for (const char* relative :
        {kBandaiWalk, "cmu-iclone/All_BVH/subjects/002/002_01.bvh",
@@ -570,7 +555,7 @@ TEST(BvhReaderShared, ChunkedFramesEqualTheSerialRead) {
     StatusOr<BvhDocument> serial = ParseBvhDocument(text, path);
     ASSERT_TRUE(serial.ok()) << serial.status().ToString();
     BvhOptions shared;
-    shared.share = TwoThreadsBackwards();
+    shared.share = testing::TwoThreadsBackwards();
     StatusOr<BvhDocument> chunked = ParseBvhDocument(text, path, shared);
     ASSERT_TRUE(chunked.ok()) << chunked.status().ToString();
     EXPECT_GT(serial->num_frames, 100);
@@ -604,7 +589,7 @@ TEST(BvhReaderShared, TheFirstBadFrameIsTheErrorWhateverFinishesFirst) {
   }
   text = text.substr(0, text.find(frames) + frames.size()) + body;
   BvhOptions shared;
-  shared.share = TwoThreadsBackwards();
+  shared.share = testing::TwoThreadsBackwards();
   for (const BvhOptions& o : {BvhOptions(), shared}) {
     StatusOr<BvhDocument> d = ParseBvhDocument(text, "bad.bvh", o);
     ASSERT_FALSE(d.ok());

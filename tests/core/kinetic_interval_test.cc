@@ -4,14 +4,13 @@
 
 #include <Eigen/Dense>
 #include <Eigen/Geometry>
-#include <atomic>
 #include <cmath>
 #include <cstring>
-#include <functional>
 #include <limits>
 #include <random>
-#include <thread>
 #include <vector>
+
+#include "tests/backwards_share.h"
 
 namespace kinematch {
 namespace {
@@ -286,16 +285,7 @@ TEST(KineticInterval, IncrementalEqualsBatchBitForBit) {
 TEST(KineticInterval, SharedFitsEqualFitsAsIntervalsClose) {
   const int frames = 400, tracks = 5;
   const std::vector<float> pts = RandomMotion(frames, tracks, 11);
-  const ShareFn backwards = [](int count,
-                               const std::function<void(int)>& item) {
-    std::atomic<int> next{count - 1};
-    auto drain = [&] {
-      for (int i; (i = next.fetch_sub(1)) >= 0;) item(i);
-    };
-    std::thread other(drain);
-    drain();
-    other.join();
-  };
+  const ShareFn backwards = testing::TwoThreadsBackwards();
   for (int max_frames : {0, 23}) {
     KineticIntervalOptions opt;
     opt.tau = 0.004;
