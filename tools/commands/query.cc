@@ -168,8 +168,6 @@ int CheckIndexFits(const Database& db, const SearchOptions& so,
   return -1;
 }
 
-// The query file on the canonical body, cropped to --range (only its first
-// B frames are parsed). kExitBadInput after printing the error, or -1.
 // The threads of `lanes` as a ShareFn (core/share.h); empty without lanes.
 ShareFn LanesShare(MatchLanes* lanes) {
   if (lanes == nullptr) return {};
@@ -178,6 +176,9 @@ ShareFn LanesShare(MatchLanes* lanes) {
   };
 }
 
+// The query file on the canonical body, cropped to --range (only its first
+// B frames are parsed), its frames parsed through `share`. kExitBadInput
+// after printing the error, or -1.
 int LoadQuery(const std::string& path, const QueryFlags& f,
               const ShareFn& share, BodyMotion* out) {
   StatusOr<LoadedBody> q =
