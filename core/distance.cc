@@ -72,8 +72,9 @@ KINEMATCH_ALWAYS_INLINE void Tile(const float* __restrict x,
 
 // R query rows against n columns: two vectors of columns a tile, so that
 // 2R sums are in flight (with R of them, each k waited for the last FMA's
-// latency: the 4-row AVX2 block went from 3.6 to ~2 ns a 98-float cell),
-// then a last single vector where n is an odd multiple of it.
+// latency; kernels_benchmark's BM_Level1Block/200, the same hour: 143 ->
+// 224 M cells/s), then a last single vector where n is an odd multiple of
+// it.
 template <int R, typename V>
 KINEMATCH_ALWAYS_INLINE void Block(const float* __restrict x,
                                    const float* __restrict yt, int n,
