@@ -6,6 +6,7 @@
 #include <cassert>
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <utility>
 
 #include "core/distance.h"
@@ -266,14 +267,106 @@ void ClipRows(const float* const* cells, int cols, float penalty,
   for (int k = 0; k < K; ++k) row_min[k] = least[k];
 }
 
+// The clip's frames in kClipBoundPieces pieces, each piece's per-dimension
+// lo then hi, into *box (pieces x 2 dims). A clip of fewer frames than
+// pieces repeats frames (a piece of one frame's box then): the pieces still
+// cover every frame, which is all the bound needs.
+void ClipPieceBoxes(SeqView clip, std::vector<float>* box) {
+  const int d = clip.dims, n = clip.length;
+  box->resize(static_cast<size_t>(kClipBoundPieces) * 2 * d);
+  for (int p = 0; p < kClipBoundPieces; ++p) {
+    const int a = std::min(n - 1, static_cast<int>(static_cast<int64_t>(n) * p /
+                                                   kClipBoundPieces));
+    const int b = std::max(a + 1, static_cast<int>(static_cast<int64_t>(n) *
+                                                   (p + 1) / kClipBoundPieces));
+    float* lo = box->data() + static_cast<size_t>(p) * 2 * d;
+    float* hi = lo + d;
+    std::copy(clip.frame(a), clip.frame(a) + d, lo);
+    std::copy(clip.frame(a), clip.frame(a) + d, hi);
+    for (int j = a + 1; j < b; ++j) {
+      const float* f = clip.frame(j);
+      for (int k = 0; k < d; ++k) {
+        lo[k] = f[k] < lo[k] ? f[k] : lo[k];
+        hi[k] = f[k] > hi[k] ? f[k] : hi[k];
+      }
+    }
+  }
+}
+
+// ClipDtwDistance's per-row abandon limits, into scratch->row_limit: row i
+// may abandon once its minimum exceeds
+//   min(abandon_above, abandon_above / (1 - eps) - S_i),
+// S_i = (1 - 1e-3) x the gaps of the rows after i (each its block's least
+// squared gap to a piece's box, which no cell of the row is below).
+//   - Why it holds: from the row's best cell (its charge included in the
+//     minimum) a path still pays at least S_i in cells, so the exact cost
+//     is at least minimum + S_i; the float DP rounds each of its at most
+//     2 (rows + cols) additions of non-negative terms by at most 2^-24
+//     relative, which eps = (rows + cols + 8) x 2^-21 covers 4 times over,
+//     and 1e-3 covers the rounding of the gaps and of the cells' sums.
+//   - abandon_above itself is the plain check (ddtw.h), so no row abandons
+//     later than without the bound.
+// Returns false when S_-1, the gaps of every row, already proves the cost
+// exceeds abandon_above: no row needs computing.
+bool ClipRowLimits(const ClipQueryBoxes& q, SeqView clip, float abandon_above,
+                   DtwScratch* scratch) {
+  const int d = q.dims;
+  ClipPieceBoxes(clip, &scratch->piece_box);
+  // best[b]: block b's least gap over the pieces, four blocks at a time
+  // (the lanes of an SSE vector; the blocks past q.blocks are padding, never
+  // read), each piece's gap summed over the dimensions in its own
+  // accumulator.
+  typedef float Float4 __attribute__((vector_size(16)));
+  const int stride = q.stride;
+  std::vector<float>& gap = scratch->block_gap;
+  gap.resize(stride);
+  const float* box = scratch->piece_box.data();
+  for (int b = 0; b < stride; b += 4) {
+    Float4 sum[kClipBoundPieces] = {};
+    for (int k = 0; k < d; ++k) {
+      Float4 qlo, qhi;
+      std::memcpy(&qlo, q.lo.data() + static_cast<size_t>(k) * stride + b,
+                  sizeof(qlo));
+      std::memcpy(&qhi, q.hi.data() + static_cast<size_t>(k) * stride + b,
+                  sizeof(qhi));
+      for (int p = 0; p < kClipBoundPieces; ++p) {
+        const float* lo = box + static_cast<size_t>(p) * 2 * d;
+        const Float4 above = qlo - lo[d + k], below = lo[k] - qhi;
+        Float4 g = above > below ? above : below;
+        g = g > 0.0f ? g : 0.0f;
+        sum[p] += g * g;
+      }
+    }
+    Float4 best = sum[0];
+    for (int p = 1; p < kClipBoundPieces; ++p) {
+      best = sum[p] < best ? sum[p] : best;
+    }
+    std::memcpy(gap.data() + b, &best, sizeof(best));
+  }
+  const float* best = gap.data();
+  const int n = q.length;
+  const double above = static_cast<double>(abandon_above);
+  const double eps = (n + clip.length + 8) * std::ldexp(1.0, -21);
+  const double relaxed = above / (1.0 - eps);
+  std::vector<double>& limit = scratch->row_limit;
+  limit.resize(n);
+  double later = 0;  // the gaps of the rows after i
+  for (int i = n - 1; i >= 0; --i) {
+    limit[i] = std::min(above, relaxed - later * (1.0 - 1e-3));
+    later += best[i / kClipBoundRows];
+  }
+  return !(later * (1.0 - 1e-3) > relaxed);
+}
+
 // ClipDtwDistance's DP: RunDp<false, false>'s recurrence and row checks,
 // with the held-frame charge (ddtw.h), over `rows` query rows and `cols`
 // clip columns, no band, in blocks of kL2BlockRows rows (ClipRows). Every
-// cell is RunDp's, so are the cost, the abandoning row and the cells
-// counted. Returns false when a row's minimum (held frames charged) exceeds
-// abandon_raw, after counting the cells of the rows up to it; else *cost =
+// cell is RunDp's, and so is the cost. Returns false when row i's minimum
+// (held frames charged) exceeds limit[i] (at most abandon_raw: with limit
+// abandon_raw for every row, the abandoning row and the cells counted are
+// RunDp's too), after counting the cells of the rows up to it; else *cost =
 // the corner's.
-bool RunClipDp(int rows, int cols, double abandon_raw, float penalty,
+bool RunClipDp(int rows, int cols, const double* limit, float penalty,
                BlockCosts* costs, DtwScratch* scratch, int64_t* cells,
                float* cost) {
   GrowDpRows<false, false>(scratch, static_cast<size_t>(cols) + 2);
@@ -307,7 +400,7 @@ bool RunClipDp(int rows, int cols, double abandon_raw, float penalty,
     }
     for (int k = 0; k < k_rows; ++k, ++i) {
       *cells += cols;
-      if (static_cast<double>(row_min[k]) > abandon_raw) return false;
+      if (static_cast<double>(row_min[k]) > limit[i]) return false;
     }
   }
   *cost = row[cols];
@@ -467,17 +560,48 @@ float DdtwDistance(SeqView a, SeqView b, const DtwOptions& options,
 }
 
 float ClipDtwDistance(SeqView query, SeqView clip, float warp_penalty,
-                      float abandon_above, DtwScratch* scratch,
-                      int64_t* cells) {
+                      float abandon_above, DtwScratch* scratch, int64_t* cells,
+                      const ClipQueryBoxes* boxes) {
   const int n = query.length, m = clip.length;
+  assert(boxes == nullptr || (boxes->length == n && boxes->dims == query.dims));
+  std::vector<double>& limit = scratch->row_limit;
+  if (boxes != nullptr) {
+    if (!ClipRowLimits(*boxes, clip, abandon_above, scratch)) return kInf;
+  } else {
+    limit.assign(n, static_cast<double>(abandon_above));
+  }
   BlockCosts costs(query, clip, scratch);
   int64_t computed = 0;
   float cost = kInf;
-  const bool done = RunClipDp(n, m, abandon_above, warp_penalty, &costs,
-                              scratch, &computed, &cost);
+  const bool done = RunClipDp(n, m, limit.data(), warp_penalty, &costs, scratch,
+                              &computed, &cost);
   if (cells != nullptr) *cells += computed;
   if (!done || cost > abandon_above) return kInf;
   return cost;
+}
+
+void BuildClipQueryBoxes(SeqView query, ClipQueryBoxes* out) {
+  const int d = query.dims, n = query.length;
+  const int nb = (n + kClipBoundRows - 1) / kClipBoundRows;
+  out->dims = d;
+  out->length = n;
+  out->blocks = nb;
+  out->stride = (nb + 3) / 4 * 4;
+  const int stride = out->stride;
+  out->lo.assign(static_cast<size_t>(d) * stride, 0.0f);
+  out->hi.assign(static_cast<size_t>(d) * stride, 0.0f);
+  for (int b = 0; b < nb; ++b) {
+    const int i1 = std::min(n, (b + 1) * kClipBoundRows);
+    for (int k = 0; k < d; ++k) {
+      float lo = query.frame(b * kClipBoundRows)[k], hi = lo;
+      for (int i = b * kClipBoundRows + 1; i < i1; ++i) {
+        lo = std::min(lo, query.frame(i)[k]);
+        hi = std::max(hi, query.frame(i)[k]);
+      }
+      out->lo[static_cast<size_t>(k) * stride + b] = lo;
+      out->hi[static_cast<size_t>(k) * stride + b] = hi;
+    }
+  }
 }
 
 SubsequenceMatch BestSubsequence(SeqView query, SeqView series,

@@ -85,6 +85,9 @@ struct DtwScratch {
   std::vector<float> clip_t;        // ClipDtwDistance: the clip transposed
   std::vector<float> cost_block;    // ClipDtwDistance: a block of cell rows
   std::vector<float> held_charge;   // ClipDtwDistance: per held-frame count
+  std::vector<float> piece_box;     // ClipDtwDistance: the clip pieces' boxes
+  std::vector<float> block_gap;     // ClipDtwDistance: per query block
+  std::vector<double> row_limit;    // ClipDtwDistance: per query row
   std::vector<float> end_cost;      // subsequence, per end column
   std::vector<int> end_start, end_len;
 };
@@ -115,6 +118,24 @@ float DtwDistance(SeqView a, SeqView b, const DtwOptions& options,
 float DdtwDistance(SeqView a, SeqView b, const DtwOptions& options,
                    DtwScratch* scratch, float abandon_above, DtwStats* stats);
 
+// ClipDtwDistance's bound on the query side: its frames in blocks of
+// kClipBoundRows (the last may be shorter), each block's per-dimension
+// [lo, hi]. lo and hi are dims x stride (blocks rounded up to a multiple of
+// 4, zeros past them), dimension-major, so that a clip's gaps to every
+// block are computed along the blocks, four at a time. Built once per
+// query.
+constexpr int kClipBoundRows = 4;
+// The clip side: its frames in this many pieces, each piece's [lo, hi].
+constexpr int kClipBoundPieces = 4;
+struct ClipQueryBoxes {
+  int dims = 0;
+  int length = 0;  // query frames
+  int blocks = 0;
+  int stride = 0;
+  std::vector<float> lo, hi;
+};
+void BuildClipQueryBoxes(SeqView query, ClipQueryBoxes* out);
+
 // Whole-clip DTW for exhaustive search's clip scores of short clips
 // (SearchOptions::short_clip_ratio): DtwDistance's recurrence with no band
 // and no normalisation, `query` (n frames) the rows, `clip` (m frames) the
@@ -128,12 +149,20 @@ float DdtwDistance(SeqView a, SeqView b, const DtwOptions& options,
 //     below it (costs and penalties >= 0). For a clip much shorter than the
 //     query the charge is the |n - m| held frames that DtwDistance's row
 //     minima see only at the end.
+// With `boxes` (BuildClipQueryBoxes of `query`) it abandons earlier still:
+// each query row's cell on the path costs at least the squared gap between
+// its block's box and the nearest of kClipBoundPieces boxes of the clip's
+// frames, so once a row's minimum plus the later rows' gaps exceeds
+// abandon_above (with slack for float rounding, ClipRowLimits), so does the
+// cost; where the gaps alone do, no cell is computed. The cost is the same.
 // Returns +inf whenever the cost exceeds abandon_above, the cost otherwise.
 // *cells (if not null) += the distance cells computed.
-// REQUIRES: query.dims == clip.dims, both lengths > 0, warp_penalty >= 0.
+// REQUIRES: query.dims == clip.dims, both lengths > 0, warp_penalty >= 0;
+// boxes null or built from `query`.
 float ClipDtwDistance(SeqView query, SeqView clip, float warp_penalty,
                       float abandon_above, DtwScratch* scratch,
-                      int64_t* cells = nullptr);
+                      int64_t* cells = nullptr,
+                      const ClipQueryBoxes* boxes = nullptr);
 
 // The best-matching window series[start, end) for the whole query.
 struct SubsequenceMatch {

@@ -1017,6 +1017,9 @@ void ScoreShortClips(const Database& db, const MotionView& query,
       s->short_order.emplace_back(0.0f, s->short_clips[k]);
     }
   }
+  // The query's blocks' boxes, which bound each clip's rows
+  // (ClipDtwDistance): built once, read by every lane.
+  if (!s->short_order.empty()) BuildClipQueryBoxes(qv, &s->query_boxes);
   // Each lane keeps the head's top_k (s->kept as RerankHead left it, read
   // by every lane, written by none) and its own clips' in clip_kept, its
   // hits in clip_hits; they go after s->hits's, lane by lane.
@@ -1036,7 +1039,7 @@ void ScoreShortClips(const Database& db, const MotionView& query,
           HubDistanceBound(std::min(lane->clip_kept.Bound(), bound.Get()),
                            hub) *
               qv.length,
-          &lane->dtw, &lane->lane_cells);
+          &lane->dtw, &lane->lane_cells, &s->query_boxes);
       if (!std::isfinite(raw)) continue;
       const Hit h = Scored(id, 0, m.num_frames, raw / qv.length, hub);
       lane->clip_kept.Offer(h.score);

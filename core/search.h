@@ -456,6 +456,7 @@ struct SearchScratch {
   double short_frames = 0;
   std::vector<std::pair<float, int>> short_order;  // (estimate, motion)
   std::vector<float> query_means;  // the query's rows for the estimate
+  ClipQueryBoxes query_boxes;      // the query's, for ClipDtwDistance
   // Level-1 paths of the finished two-level matches, for the re-ranked
   // head: paths[0, num_paths) (slots reused between searches), path_of[motion]
   // its slot or -1.

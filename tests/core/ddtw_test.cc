@@ -538,5 +538,72 @@ TEST(ClipDtw, ShortClipPaysItsHeldFramesAndAbandonsOnTheFloor) {
   EXPECT_EQ(cells, 3);
 }
 
+// ClipDtwDistance with the query's boxes (BuildClipQueryBoxes) against
+// itself without them, the oracle: the same cost, bit for bit, whenever it
+// is within the bound (the bound equal to the cost included: the slack for
+// rounding never abandons it), +inf only when the cost exceeds the bound,
+// and never more cells. Random sequences, some shifted apart so that the
+// boxes' gaps bite, and constant ones, where every cell equals the gap
+// (the bound is tight, so only the slack keeps an equal bound from
+// abandoning). Queries of 5 to 41 frames (blocks of 4 and a shorter last),
+// clips of 1 to 50.
+TEST(ClipDtw, QueryBoxesGiveTheSameCostAndAbandonOnlyAboveTheBound) {
+  std::mt19937 rng(23);
+  std::uniform_real_distribution<float> value(-1.0f, 1.0f);
+  const int d = 5;
+  int fewer_cells = 0, no_cells = 0;
+  for (int trial = 0; trial < 120; ++trial) {
+    const int n = 5 + trial % 37;
+    const int m = 1 + (trial * 7) % 50;
+    std::vector<float> q(static_cast<size_t>(n) * d),
+        c(static_cast<size_t>(m) * d);
+    const bool constant = trial % 4 == 3;
+    const float shift = trial % 3 == 0 ? 0.0f : 0.5f * (trial % 3);
+    for (int i = 0; i < n; ++i) {
+      for (int k = 0; k < d; ++k) {
+        q[static_cast<size_t>(i) * d + k] = constant ? 0.25f * k : value(rng);
+      }
+    }
+    for (int j = 0; j < m; ++j) {
+      for (int k = 0; k < d; ++k) {
+        c[static_cast<size_t>(j) * d + k] =
+            (constant ? -0.125f * k : value(rng)) + shift;
+      }
+    }
+    const SeqView qv{q.data(), n, d}, cv{c.data(), m, d};
+    const float p = 0.05f * (trial % 5);
+    ClipQueryBoxes boxes;
+    BuildClipQueryBoxes(qv, &boxes);
+    DtwScratch scratch;
+    int64_t plain_cells = 0, box_cells = 0;
+    const float want = ClipDtwDistance(qv, cv, p, kInf, &scratch);
+    ASSERT_TRUE(std::isfinite(want)) << trial;
+    EXPECT_EQ(ClipDtwDistance(qv, cv, p, kInf, &scratch, nullptr, &boxes), want)
+        << trial;
+    EXPECT_EQ(ClipDtwDistance(qv, cv, p, want, &scratch, nullptr, &boxes), want)
+        << trial;
+    for (const float f : {0.999f, 0.9f, 0.5f}) {
+      const float bound = want * f;
+      plain_cells = box_cells = 0;
+      const float plain =
+          ClipDtwDistance(qv, cv, p, bound, &scratch, &plain_cells);
+      const float boxed =
+          ClipDtwDistance(qv, cv, p, bound, &scratch, &box_cells, &boxes);
+      if (want > bound) {
+        EXPECT_EQ(boxed, kInf) << trial;
+      } else {
+        EXPECT_EQ(boxed, want) << trial;  // want == 0: every bound >= 0
+      }
+      EXPECT_EQ(plain, boxed) << trial;
+      EXPECT_LE(box_cells, plain_cells) << trial;
+      fewer_cells += box_cells < plain_cells;
+      no_cells += box_cells == 0;
+    }
+  }
+  // The boxes abandon earlier somewhere, and somewhere before any cell.
+  EXPECT_GT(fewer_cells, 20);
+  EXPECT_GT(no_cells, 5);
+}
+
 }  // namespace
 }  // namespace kinematch
