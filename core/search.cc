@@ -999,13 +999,21 @@ void ScoreShortClips(const Database& db, const MotionView& query,
     const int rows = std::min(kShortClipQueryRows, query.num_frames);
     s->query_means.resize(static_cast<size_t>(rows) * d);
     PiecewiseMeans(qv, rows, s->query_means.data());
-    for (int id : s->short_clips) {
-      s->short_order.emplace_back(
-          ShortClipEstimate(s->query_means.data(), rows, query.num_frames,
-                            db.sketch(id), db.extent(id).num_frames, d,
-                            o.match.frame_warp_penalty),
-          id);
-    }
+    // One estimate an item, on the matching lanes (RunLanes), each into its
+    // own slot: the same values as one thread's, in the clips' order.
+    const int count = static_cast<int>(s->short_clips.size());
+    s->short_order.resize(count);
+    RunLanes(o, count, s, [&](SearchScratch*, std::atomic<int>* next) {
+      for (int k;
+           (k = next->fetch_add(1, std::memory_order_relaxed)) < count;) {
+        const int id = s->short_clips[k];
+        s->short_order[k] = {
+            ShortClipEstimate(s->query_means.data(), rows, query.num_frames,
+                              db.sketch(id), db.extent(id).num_frames, d,
+                              o.match.frame_warp_penalty),
+            id};
+      }
+    });
     cells += static_cast<int64_t>(rows) * kSketchFrames *
              static_cast<int64_t>(s->short_clips.size());
     std::nth_element(s->short_order.begin(), s->short_order.begin() + cap,
