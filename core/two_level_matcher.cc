@@ -226,18 +226,24 @@ int TransposeCorridor(const IntervalView& candidate,
 // (c in [lo, hi)), the previous row's cells allowed over [prev_lo, prev_hi)
 // (none on the first row, `first`), storage index c - c0 + 1 (0 a
 // sentinel). Returns the row's least cell.
+//
+// The previous row's storage outside [prev_lo, prev_hi) holds older rows'
+// cells; those this row reads (index lo - c0 to hi - c0) are set to +inf
+// first, so that every cell takes the least of the diagonal, up + penalty
+// and left + penalty (in that order, ties to the first) with no range
+// checks: +inf where a neighbour is not allowed, as the checks gave.
 float CorridorRow(const float* cost, int base, int lo, int hi, int c0,
-                  bool first, bool open_begin_end, float penalty,
-                  const float* prev, const int* prev_start, int prev_lo,
-                  int prev_hi, float* curr, int* curr_start) {
+                  bool first, bool open_begin_end, float penalty, float* prev,
+                  const int* prev_start, int prev_lo, int prev_hi, float* curr,
+                  int* curr_start) {
   const float kInf = std::numeric_limits<float>::infinity();
   curr[lo - c0] = kInf;
   float row_min = kInf;
-  for (int c = lo; c < hi; ++c) {
-    const int s = c - c0 + 1;
-    float best;
-    int start;
-    if (first) {
+  if (first) {
+    for (int c = lo; c < hi; ++c) {
+      const int s = c - c0 + 1;
+      float best;
+      int start;
       if (open_begin_end || c == c0) {
         best = 0;
         start = c;
@@ -245,25 +251,33 @@ float CorridorRow(const float* cost, int base, int lo, int hi, int c0,
         best = curr[s - 1] + penalty;
         start = curr_start[s - 1];
       }
-    } else {
-      const float diag =
-          (c - 1 >= prev_lo && c - 1 < prev_hi) ? prev[s - 1] : kInf;
-      const float up = (c >= prev_lo && c < prev_hi) ? prev[s] + penalty : kInf;
-      const float left = c > lo ? curr[s - 1] + penalty : kInf;
-      best = diag;
-      start = prev_start[s - 1];
-      if (up < best) {
-        best = up;
-        start = prev_start[s];
-      }
-      if (left < best) {
-        best = left;
-        start = curr_start[s - 1];
-      }
+      curr[s] = cost[c - base] + best;
+      curr_start[s] = start;
+      row_min = std::min(row_min, curr[s]);
     }
-    curr[s] = cost[c - base] + best;
+    return row_min;
+  }
+  for (int c = lo - 1; c < std::min(hi, prev_lo); ++c) prev[c - c0 + 1] = kInf;
+  for (int c = std::max(lo - 1, prev_hi); c < hi; ++c) prev[c - c0 + 1] = kInf;
+  float left = kInf;  // curr[s - 1] + penalty
+  for (int c = lo; c < hi; ++c) {
+    const int s = c - c0 + 1;
+    float best = prev[s - 1];
+    int start = prev_start[s - 1];
+    const float up = prev[s] + penalty;
+    if (up < best) {
+      best = up;
+      start = prev_start[s];
+    }
+    if (left < best) {
+      best = left;
+      start = curr_start[s - 1];
+    }
+    const float v = cost[c - base] + best;
+    curr[s] = v;
     curr_start[s] = start;
-    row_min = std::min(row_min, curr[s]);
+    left = v + penalty;
+    row_min = std::min(row_min, v);
   }
   return row_min;
 }

@@ -359,6 +359,87 @@ TEST(TwoLevelMatcher, CorridorOverEverythingEqualsFrameSubsequenceDtw) {
   EXPECT_EQ(r.last_frame, best.end);
 }
 
+// The corridor on a given level-1 path (random staircases over several
+// intervals, so that each row's corridor shifts against the last one's)
+// against a plain frame DP over the whole matrix, the cells outside each
+// row's corridor +inf: the rows of query interval i may use candidate frames
+// from the start of interval jlo[i] - corridor_intervals to the end of
+// jhi[i] + corridor_intervals, widened by corridor_margin frames, within the
+// candidate's frames. Both ends free, and both aligned.
+TEST(TwoLevelMatcher, CorridorOnAShiftingPathEqualsAMaskedFrameDp) {
+  const double inf = std::numeric_limits<double>::infinity();
+  std::mt19937 rng(31);
+  int checked = 0;
+  for (int trial = 0; trial < 24; ++trial) {
+    const int d = 3;
+    const Synthetic q = MakeSynthetic({7, 11, 5, 9, 8}, d, 60 + trial);
+    const Synthetic c =
+        MakeSynthetic({6, 9, 4, 12, 7, 10, 5, 8}, d, 90 + trial);
+    const int m = static_cast<int>(q.intervals.size());
+    const int n = static_cast<int>(c.intervals.size());
+    Level1Path path;
+    path.jlo.resize(m);
+    path.jhi.resize(m);
+    int j = static_cast<int>(rng() % 3);
+    for (int i = 0; i < m; ++i) {
+      path.jlo[i] = j;
+      j = std::min(n - 1, j + static_cast<int>(rng() % 3));
+      path.jhi[i] = j;
+    }
+    path.first = path.jlo[0];
+    path.last = path.jhi[m - 1] + 1;
+    TwoLevelOptions o;
+    o.level2 = Level2::kCorridor;
+    o.corridor_intervals = trial % 2;
+    o.corridor_margin = trial % 3;
+    o.frame_warp_penalty = 0.15f;
+    o.open_begin_end = trial % 4 < 2;
+    o.w_d = 0;
+    const int qf = q.ranges.back().end, cf = c.ranges.back().end;
+    std::vector<int> lo(qf), hi(qf);
+    for (int i = 0; i < m; ++i) {
+      const int jl = std::max(0, path.jlo[i] - o.corridor_intervals);
+      const int jh = std::min(n - 1, path.jhi[i] + o.corridor_intervals);
+      for (int r = q.ranges[i].start; r < q.ranges[i].end; ++r) {
+        lo[r] = std::max(0, c.ranges[jl].start - o.corridor_margin);
+        hi[r] = std::min(cf, c.ranges[jh].end + o.corridor_margin);
+      }
+    }
+    std::vector<std::vector<double>> D(qf, std::vector<double>(cf, inf));
+    for (int r = 0; r < qf; ++r) {
+      for (int f = lo[r]; f < hi[r]; ++f) {
+        double cost = 0;
+        for (int k = 0; k < d; ++k) {
+          cost += std::pow(q.frames[r * d + k] - c.frames[f * d + k], 2);
+        }
+        double best = inf;
+        if (r == 0) {
+          best = (o.open_begin_end || f == 0) ? 0 : inf;
+        } else if (f > 0) {
+          best = D[r - 1][f - 1];
+        }
+        if (r > 0) best = std::min(best, D[r - 1][f] + o.frame_warp_penalty);
+        if (f > lo[r])
+          best = std::min(best, D[r][f - 1] + o.frame_warp_penalty);
+        D[r][f] = cost + best;
+      }
+    }
+    const double want =
+        o.open_begin_end ? *std::min_element(D[qf - 1].begin(), D[qf - 1].end())
+                         : D[qf - 1][cf - 1];
+    TwoLevelScratch scratch;
+    const TwoLevelResult r =
+        MatchCorridorOnPath(q.View(), c.View(), o, path, &scratch);
+    if (!std::isfinite(want)) {
+      EXPECT_TRUE(std::isinf(r.distance)) << trial;
+      continue;
+    }
+    ++checked;
+    EXPECT_NEAR(r.level2, want / qf, 1e-4 * (1 + want / qf)) << trial;
+  }
+  EXPECT_GT(checked, 12);
+}
+
 // The search's re-rank: the corridor scored on the path an arcs match found
 // equals the corridor match computed from scratch (distance, both levels,
 // frames), both ends free and aligned, with and without a level-1 share;
