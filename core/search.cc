@@ -974,22 +974,15 @@ void RerankHead(const Database& db, const IntervalView& q,
 // query.
 constexpr int kShortClipQueryRows = 32;
 
-// The short clips RankByTwoLevel set aside (SearchOptions::short_clip_ratio),
-// each scored as exhaustive search scores a clip (ExhaustiveMotionHit's
-// whole-clip DTW over every frame, here ClipDtwDistance) against the top_k-th
-// best of the re-ranked head and the short clips so far (s->kept, as RerankHead
-// left it), and merged into the head's first `head` hits by score; the rest of
-// s->hits keep level 2's order after them. An abandoned clip is worse than
-// top_k hits already there, so it is never returned.
-void ScoreShortClips(const Database& db, const MotionView& query,
-                     const SearchOptions& o, int head, SearchScratch* s,
-                     SearchStats* stats) {
-  if (s->short_clips.empty()) return;
+// The short clips ScoreShortClips scores, into s->short_order: all of
+// s->short_clips up to short_clip_max, or, where there are more and the
+// index has sketches, the short_clip_max closest by ShortClipEstimate, by
+// estimate. Returns the estimate's cells.
+int64_t OrderShortClips(const Database& db, const MotionView& query,
+                        const SearchOptions& o, SearchScratch* s) {
   const SeqView qv{query.features.data(), query.num_frames, query.dims};
-  int64_t cells = 0;
-  const int r = std::min<int>(head, s->hits.size());
-  const size_t before = s->hits.size();
   const int d = query.dims;
+  int64_t cells = 0;
   const size_t cap = o.short_clip_max > 0
                          ? static_cast<size_t>(o.short_clip_max)
                          : s->short_clips.size();
@@ -1025,6 +1018,25 @@ void ScoreShortClips(const Database& db, const MotionView& query,
       s->short_order.emplace_back(0.0f, s->short_clips[k]);
     }
   }
+  return cells;
+}
+
+// The short clips RankByTwoLevel set aside (SearchOptions::short_clip_ratio),
+// each scored as exhaustive search scores a clip (ExhaustiveMotionHit's
+// whole-clip DTW over every frame, here ClipDtwDistance) against the top_k-th
+// best of the re-ranked head and the short clips so far (s->kept, as RerankHead
+// left it), and merged into the head's first `head` hits by score; the rest of
+// s->hits keep level 2's order after them. An abandoned clip is worse than
+// top_k hits already there, so it is never returned.
+void ScoreShortClips(const Database& db, const MotionView& query,
+                     const SearchOptions& o, int head, SearchScratch* s,
+                     SearchStats* stats) {
+  if (s->short_clips.empty()) return;
+  const SeqView qv{query.features.data(), query.num_frames, query.dims};
+  int64_t cells = 0;
+  const int r = std::min<int>(head, s->hits.size());
+  const size_t before = s->hits.size();
+  cells += OrderShortClips(db, query, o, s);
   // The query's blocks' boxes, which bound each clip's rows
   // (ClipDtwDistance): built once, read by every lane.
   if (!s->short_order.empty()) BuildClipQueryBoxes(qv, &s->query_boxes);
