@@ -144,23 +144,22 @@ void CorridorWeights(const IntervalView& query, const TwoLevelOptions& options,
   }
 }
 
-// The best path of the last DP row (costs `row`, path starts `start`, both
-// indexed c - c0 + 1, allowed over [lo, hi)): the cheapest cell with an open
-// end, else the last frame c1 if the corridor reaches it (+inf otherwise).
-CorridorMatch CorridorEnd(const float* row, const int* start, int lo, int hi,
-                          int c0, int c1, bool open_end) {
+// The end of the best path in the last DP row (costs `row`, indexed
+// c - c0 + 1, allowed over [lo, hi)): the cheapest cell with an open end
+// (the first of equals), else the last frame c1 if the corridor reaches it
+// (+inf otherwise). `first` is left to CorridorStart.
+CorridorMatch CorridorEnd(const float* row, int lo, int hi, int c0, int c1,
+                          bool open_end) {
   CorridorMatch m{std::numeric_limits<float>::infinity(), c0, c1};
   if (open_end) {
     for (int c = lo; c < hi; ++c) {
       if (row[c - c0 + 1] < m.distance) {
         m.distance = row[c - c0 + 1];
-        m.first = start[c - c0 + 1];
         m.last = c + 1;
       }
     }
   } else if (hi == c1) {
     m.distance = row[c1 - c0];
-    m.first = start[c1 - c0];
   }
   return m;
 }
@@ -229,30 +228,23 @@ int TransposeCorridor(const IntervalView& candidate,
 //
 // The previous row's storage outside [prev_lo, prev_hi) holds older rows'
 // cells; those this row reads (index lo - c0 to hi - c0) are set to +inf
-// first, so that every cell takes the least of the diagonal, up + penalty
-// and left + penalty (in that order, ties to the first) with no range
-// checks: +inf where a neighbour is not allowed, as the checks gave.
+// first, so that every cell is its cost plus the least of the diagonal,
+// up + penalty and left + penalty with no range checks (+inf where a
+// neighbour is not allowed, as the checks gave) and no branches: which
+// neighbour it took is recovered afterwards, for the best path alone
+// (CorridorStart).
 float CorridorRow(const float* cost, int base, int lo, int hi, int c0,
                   bool first, bool open_begin_end, float penalty, float* prev,
-                  const int* prev_start, int prev_lo, int prev_hi, float* curr,
-                  int* curr_start) {
+                  int prev_lo, int prev_hi, float* curr) {
   const float kInf = std::numeric_limits<float>::infinity();
   curr[lo - c0] = kInf;
   float row_min = kInf;
   if (first) {
     for (int c = lo; c < hi; ++c) {
       const int s = c - c0 + 1;
-      float best;
-      int start;
-      if (open_begin_end || c == c0) {
-        best = 0;
-        start = c;
-      } else {
-        best = curr[s - 1] + penalty;
-        start = curr_start[s - 1];
-      }
+      const float best =
+          (open_begin_end || c == c0) ? 0.0f : curr[s - 1] + penalty;
       curr[s] = cost[c - base] + best;
-      curr_start[s] = start;
       row_min = std::min(row_min, curr[s]);
     }
     return row_min;
@@ -262,24 +254,46 @@ float CorridorRow(const float* cost, int base, int lo, int hi, int c0,
   float left = kInf;  // curr[s - 1] + penalty
   for (int c = lo; c < hi; ++c) {
     const int s = c - c0 + 1;
-    float best = prev[s - 1];
-    int start = prev_start[s - 1];
-    const float up = prev[s] + penalty;
-    if (up < best) {
-      best = up;
-      start = prev_start[s];
-    }
-    if (left < best) {
-      best = left;
-      start = curr_start[s - 1];
-    }
-    const float v = cost[c - base] + best;
+    const float v = cost[c - base] +
+                    std::min(std::min(prev[s - 1], prev[s] + penalty), left);
     curr[s] = v;
-    curr_start[s] = start;
     left = v + penalty;
     row_min = std::min(row_min, v);
   }
   return row_min;
+}
+
+// The first candidate frame of the best path ending at column `end` of the
+// last row, walked back through the rows CorridorDtw kept (row r's cells
+// over [lo_of[r], hi_of[r]) at hist + offset[r]): at each cell the
+// neighbour the DP took, the diagonal unless up + penalty is less, then
+// left + penalty unless it is less still (the same floats, compared in the
+// order the forward pass once did); on the first row the path starts where
+// it stands with a free beginning, else at c0.
+int CorridorStart(const float* hist, const int* offset, const int* lo_of,
+                  const int* hi_of, int rows, int c0, bool open_begin,
+                  float penalty, int end) {
+  const float kInf = std::numeric_limits<float>::infinity();
+  auto at = [&](int r, int c) {
+    return c >= lo_of[r] && c < hi_of[r] ? hist[offset[r] + c - lo_of[r]]
+                                         : kInf;
+  };
+  int r = rows - 1, c = end;
+  while (r > 0) {
+    const float diag = at(r - 1, c - 1);
+    const float up = at(r - 1, c) + penalty;
+    const float left = c > lo_of[r] ? at(r, c - 1) + penalty : kInf;
+    float best = diag;
+    int step = 0;  // 0 diagonal, 1 up, 2 left
+    if (up < best) {
+      best = up;
+      step = 1;
+    }
+    if (left < best) step = 2;
+    if (step != 1) --c;
+    if (step != 2) --r;
+  }
+  return open_begin ? c : c0;
 }
 
 // jlo / jhi: per query interval, its candidate intervals on the level-1
@@ -311,16 +325,21 @@ CorridorMatch CorridorDtw(const IntervalView& query,
       TransposeCorridor(candidate, root_weights, span_lo, span_hi, scratch);
   scratch->row0.assign(width + 1, kInf);
   scratch->row1.assign(width + 1, kInf);
-  scratch->start0.assign(width + 1, c0);
-  scratch->start1.assign(width + 1, c0);
   float* prev = scratch->row0.data();  // index c - c0 + 1; 0 is a sentinel
   float* curr = scratch->row1.data();
-  int* prev_start =
-      scratch->start0.data();  // first candidate frame of the path
-  int* curr_start = scratch->start1.data();
   int prev_lo = 0, prev_hi = 0;  // allowed [lo, hi) of the last row
   const int* lo_of = scratch->corridor_lo.data();
   const int* hi_of = scratch->corridor_hi.data();
+  // Every row's cells, kept for CorridorStart: row r - q0 at offset[r - q0].
+  std::vector<int>& offset = scratch->corridor_offset;
+  offset.resize(q1 - q0);
+  int total = 0;
+  for (int r = 0; r < q1 - q0; ++r) {
+    offset[r] = total;
+    total += std::max(0, hi_of[r] - lo_of[r]);
+  }
+  scratch->corridor_hist.resize(total);
+  float* hist = scratch->corridor_hist.data();
   for (int b = q0; b < q1; b += kL2BlockRows) {
     const int rows = std::min(kL2BlockRows, q1 - b);
     // The block's columns: the union of its rows' corridors, in whole tiles
@@ -355,20 +374,27 @@ CorridorMatch CorridorDtw(const IntervalView& query,
       const float row_min = CorridorRow(
           scratch->corridor_cells.data() + static_cast<size_t>(k) * n,
           span_lo + t0, lo, hi, c0, r == q0, options.open_begin_end,
-          options.frame_warp_penalty, prev, prev_start, prev_lo, prev_hi, curr,
-          curr_start);
+          options.frame_warp_penalty, prev, prev_lo, prev_hi, curr);
       *cells += hi - lo;
       if (static_cast<double>(row_min) > abandon_raw) {
         return CorridorMatch{kInf, -1, -1};
       }
+      if (hi > lo) {
+        std::copy(curr + (lo - c0 + 1), curr + (hi - c0 + 1),
+                  hist + offset[r - q0]);
+      }
       std::swap(prev, curr);
-      std::swap(prev_start, curr_start);
       prev_lo = lo;
       prev_hi = hi;
     }
   }
-  CorridorMatch m = CorridorEnd(prev, prev_start, prev_lo, prev_hi, c0, c1,
+  CorridorMatch m = CorridorEnd(prev, prev_lo, prev_hi, c0, c1,
                                 options.open_begin_end || options.open_end);
+  if (std::isfinite(m.distance)) {
+    m.first = CorridorStart(hist, offset.data(), lo_of, hi_of, q1 - q0, c0,
+                            options.open_begin_end, options.frame_warp_penalty,
+                            m.last - 1);
+  }
   m.distance /= std::max(1, q1 - q0);
   return m;
 }

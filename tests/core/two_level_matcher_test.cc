@@ -365,7 +365,9 @@ TEST(TwoLevelMatcher, CorridorOverEverythingEqualsFrameSubsequenceDtw) {
 // row's corridor +inf: the rows of query interval i may use candidate frames
 // from the start of interval jlo[i] - corridor_intervals to the end of
 // jhi[i] + corridor_intervals, widened by corridor_margin frames, within the
-// candidate's frames. Both ends free, and both aligned.
+// candidate's frames. The distance, and the best path's first and last
+// frames (tracked forward here, walked back by CorridorStart there). Both
+// ends free, and both aligned.
 TEST(TwoLevelMatcher, CorridorOnAShiftingPathEqualsAMaskedFrameDp) {
   const double inf = std::numeric_limits<double>::infinity();
   std::mt19937 rng(31);
@@ -405,7 +407,9 @@ TEST(TwoLevelMatcher, CorridorOnAShiftingPathEqualsAMaskedFrameDp) {
         hi[r] = std::min(cf, c.ranges[jh].end + o.corridor_margin);
       }
     }
+    // D and the first frame of each cell's best path.
     std::vector<std::vector<double>> D(qf, std::vector<double>(cf, inf));
+    std::vector<std::vector<int>> S(qf, std::vector<int>(cf, 0));
     for (int r = 0; r < qf; ++r) {
       for (int f = lo[r]; f < hi[r]; ++f) {
         double cost = 0;
@@ -413,20 +417,34 @@ TEST(TwoLevelMatcher, CorridorOnAShiftingPathEqualsAMaskedFrameDp) {
           cost += std::pow(q.frames[r * d + k] - c.frames[f * d + k], 2);
         }
         double best = inf;
+        int start = 0;
         if (r == 0) {
-          best = (o.open_begin_end || f == 0) ? 0 : inf;
+          if (o.open_begin_end || f == 0) {
+            best = 0;
+            start = f;
+          }
         } else if (f > 0) {
           best = D[r - 1][f - 1];
+          start = S[r - 1][f - 1];
         }
-        if (r > 0) best = std::min(best, D[r - 1][f] + o.frame_warp_penalty);
-        if (f > lo[r])
-          best = std::min(best, D[r][f - 1] + o.frame_warp_penalty);
+        if (r > 0 && D[r - 1][f] + o.frame_warp_penalty < best) {
+          best = D[r - 1][f] + o.frame_warp_penalty;
+          start = S[r - 1][f];
+        }
+        if (f > lo[r] && D[r][f - 1] + o.frame_warp_penalty < best) {
+          best = D[r][f - 1] + o.frame_warp_penalty;
+          start = S[r][f - 1];
+        }
         D[r][f] = cost + best;
+        S[r][f] = start;
       }
     }
-    const double want =
-        o.open_begin_end ? *std::min_element(D[qf - 1].begin(), D[qf - 1].end())
-                         : D[qf - 1][cf - 1];
+    const int end = o.open_begin_end
+                        ? static_cast<int>(std::min_element(D[qf - 1].begin(),
+                                                            D[qf - 1].end()) -
+                                           D[qf - 1].begin())
+                        : cf - 1;
+    const double want = D[qf - 1][end];
     TwoLevelScratch scratch;
     const TwoLevelResult r =
         MatchCorridorOnPath(q.View(), c.View(), o, path, &scratch);
@@ -436,6 +454,9 @@ TEST(TwoLevelMatcher, CorridorOnAShiftingPathEqualsAMaskedFrameDp) {
     }
     ++checked;
     EXPECT_NEAR(r.level2, want / qf, 1e-4 * (1 + want / qf)) << trial;
+    // The same path's ends (random costs: no near ties).
+    EXPECT_EQ(r.first_frame, S[qf - 1][end]) << trial;
+    EXPECT_EQ(r.last_frame, end + 1) << trial;
   }
   EXPECT_GT(checked, 12);
 }
