@@ -263,6 +263,41 @@ float CorridorRow(const float* cost, int base, int lo, int hi, int c0,
   return row_min;
 }
 
+// Two DP rows of CorridorDtw over the same corridor [lo, hi), a then b
+// (b's previous row is a): CorridorRow's cells for each, computed side by
+// side, b one column behind a in effect, so that the two rows' chains of
+// dependent additions overlap. b's cell takes a's as its diagonal and up,
+// the same floats CorridorRow would read from a's storage. *min_a and
+// *min_b: each row's least cell.
+void CorridorRowPair(const float* cost_a, const float* cost_b, int base, int lo,
+                     int hi, int c0, float penalty, float* prev, int prev_lo,
+                     int prev_hi, float* row_a, float* row_b, float* min_a,
+                     float* min_b) {
+  const float kInf = std::numeric_limits<float>::infinity();
+  for (int c = lo - 1; c < std::min(hi, prev_lo); ++c) prev[c - c0 + 1] = kInf;
+  for (int c = std::max(lo - 1, prev_hi); c < hi; ++c) prev[c - c0 + 1] = kInf;
+  row_a[lo - c0] = kInf;
+  row_b[lo - c0] = kInf;
+  float left_a = kInf, left_b = kInf, diag_b = kInf;
+  float least_a = kInf, least_b = kInf;
+  for (int c = lo; c < hi; ++c) {
+    const int s = c - c0 + 1;
+    const float va = cost_a[c - base] +
+                     std::min(std::min(prev[s - 1], prev[s] + penalty), left_a);
+    row_a[s] = va;
+    left_a = va + penalty;
+    least_a = std::min(least_a, va);
+    const float vb =
+        cost_b[c - base] + std::min(std::min(diag_b, va + penalty), left_b);
+    row_b[s] = vb;
+    left_b = vb + penalty;
+    least_b = std::min(least_b, vb);
+    diag_b = va;
+  }
+  *min_a = least_a;
+  *min_b = least_b;
+}
+
 // The first candidate frame of the best path ending at column `end` of the
 // last row, walked back through the rows CorridorDtw kept (row r's cells
 // over [lo_of[r], hi_of[r]) at hist + offset[r]): at each cell the
@@ -325,9 +360,11 @@ CorridorMatch CorridorDtw(const IntervalView& query,
       TransposeCorridor(candidate, root_weights, span_lo, span_hi, scratch);
   scratch->row0.assign(width + 1, kInf);
   scratch->row1.assign(width + 1, kInf);
+  scratch->row2.assign(width + 1, kInf);
   float* prev = scratch->row0.data();  // index c - c0 + 1; 0 is a sentinel
   float* curr = scratch->row1.data();
-  int prev_lo = 0, prev_hi = 0;  // allowed [lo, hi) of the last row
+  float* next = scratch->row2.data();  // a pair's second row
+  int prev_lo = 0, prev_hi = 0;        // allowed [lo, hi) of the last row
   const int* lo_of = scratch->corridor_lo.data();
   const int* hi_of = scratch->corridor_hi.data();
   // Every row's cells, kept for CorridorStart: row r - q0 at offset[r - q0].
@@ -368,22 +405,45 @@ CorridorMatch CorridorDtw(const IntervalView& query,
       SquaredL2BlockStrided(x, rows, scratch->corridor_t.data() + t0, stride, n,
                             d, scratch->corridor_cells.data());
     }
-    for (int k = 0; k < rows; ++k) {
-      const int r = b + k;
-      const int lo = lo_of[r - q0], hi = hi_of[r - q0];
-      const float row_min = CorridorRow(
-          scratch->corridor_cells.data() + static_cast<size_t>(k) * n,
-          span_lo + t0, lo, hi, c0, r == q0, options.open_begin_end,
-          options.frame_warp_penalty, prev, prev_lo, prev_hi, curr);
+    // One finished row r (its cells in `row`, least `row_min`): counted,
+    // checked, kept. False when it abandons.
+    auto finish = [&](int r, int lo, int hi, const float* row, float row_min) {
       *cells += hi - lo;
-      if (static_cast<double>(row_min) > abandon_raw) {
-        return CorridorMatch{kInf, -1, -1};
-      }
+      if (static_cast<double>(row_min) > abandon_raw) return false;
       if (hi > lo) {
-        std::copy(curr + (lo - c0 + 1), curr + (hi - c0 + 1),
+        std::copy(row + (lo - c0 + 1), row + (hi - c0 + 1),
                   hist + offset[r - q0]);
       }
-      std::swap(prev, curr);
+      return true;
+    };
+    for (int k = 0; k < rows;) {
+      const int r = b + k;
+      const int lo = lo_of[r - q0], hi = hi_of[r - q0];
+      const float* cost =
+          scratch->corridor_cells.data() + static_cast<size_t>(k) * n;
+      // Two rows of one query interval (the same corridor) side by side.
+      if (k + 1 < rows && r != q0 && lo_of[r + 1 - q0] == lo &&
+          hi_of[r + 1 - q0] == hi) {
+        float min_a, min_b;
+        CorridorRowPair(cost, cost + n, span_lo + t0, lo, hi, c0,
+                        options.frame_warp_penalty, prev, prev_lo, prev_hi,
+                        curr, next, &min_a, &min_b);
+        if (!finish(r, lo, hi, curr, min_a) ||
+            !finish(r + 1, lo, hi, next, min_b)) {
+          return CorridorMatch{kInf, -1, -1};
+        }
+        std::swap(prev, next);  // the pair's second row is the last
+        k += 2;
+      } else {
+        const float row_min = CorridorRow(
+            cost, span_lo + t0, lo, hi, c0, r == q0, options.open_begin_end,
+            options.frame_warp_penalty, prev, prev_lo, prev_hi, curr);
+        if (!finish(r, lo, hi, curr, row_min)) {
+          return CorridorMatch{kInf, -1, -1};
+        }
+        std::swap(prev, curr);
+        k += 1;
+      }
       prev_lo = lo;
       prev_hi = hi;
     }

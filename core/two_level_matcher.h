@@ -180,11 +180,11 @@ struct TwoLevelScratch {
   // Level-1 rows [derivative, sqrt(alpha) x mean]: the query's (m x 2d) and
   // the candidate's transposed (2d x n); `cells` the cost rows being filled.
   std::vector<float> lq, lc, cells;
-  std::vector<float> cost;         // m x n accumulated costs
-  std::vector<int> start;          // m x n path starts (subsequence)
-  std::vector<int> jlo, jhi;       // level-1 path: candidate range per row
-  std::vector<float> row0, row1;   // corridor DP rows
-  std::vector<float> dim_weights;  // corridor: sqrt(omega) per dimension
+  std::vector<float> cost;              // m x n accumulated costs
+  std::vector<int> start;               // m x n path starts (subsequence)
+  std::vector<int> jlo, jhi;            // level-1 path: candidate range per row
+  std::vector<float> row0, row1, row2;  // corridor DP rows
+  std::vector<float> dim_weights;       // corridor: sqrt(omega) per dimension
   // Corridor: each query row's candidate frames [lo, hi); the candidate's
   // frames transposed (d x stride); a block of query rows (weighted) and
   // their cell costs.
