@@ -221,6 +221,29 @@ int TransposeCorridor(const IntervalView& candidate,
   return stride;
 }
 
+// Sets the cells of the previous row's storage that a row over [lo, hi)
+// reads (columns lo - 1 to hi - 1) but that lie outside the previous row's
+// corridor [prev_lo, prev_hi) to +inf (CorridorRow).
+void ClearOutsidePrevious(float* prev, int lo, int hi, int prev_lo, int prev_hi,
+                          int c0) {
+  const float kInf = std::numeric_limits<float>::infinity();
+  for (int c = lo - 1; c < std::min(hi, prev_lo); ++c) prev[c - c0 + 1] = kInf;
+  for (int c = std::max(lo - 1, prev_hi); c < hi; ++c) prev[c - c0 + 1] = kInf;
+}
+
+// One corridor cell, into *out: its cost plus the least of the diagonal,
+// the cell above plus the penalty and *left (the cell to the left plus the
+// penalty), which then becomes this cell plus the penalty; *least keeps the
+// row's least cell. Returns the cell.
+inline float CorridorStep(float cost, float diag, float above, float penalty,
+                          float* left, float* least, float* out) {
+  const float v = cost + std::min(std::min(diag, above + penalty), *left);
+  *out = v;
+  *left = v + penalty;
+  *least = std::min(*least, v);
+  return v;
+}
+
 // One DP row of CorridorDtw over its corridor [lo, hi): costs cost[c - base]
 // (c in [lo, hi)), the previous row's cells allowed over [prev_lo, prev_hi)
 // (none on the first row, `first`), storage index c - c0 + 1 (0 a
@@ -249,16 +272,12 @@ float CorridorRow(const float* cost, int base, int lo, int hi, int c0,
     }
     return row_min;
   }
-  for (int c = lo - 1; c < std::min(hi, prev_lo); ++c) prev[c - c0 + 1] = kInf;
-  for (int c = std::max(lo - 1, prev_hi); c < hi; ++c) prev[c - c0 + 1] = kInf;
+  ClearOutsidePrevious(prev, lo, hi, prev_lo, prev_hi, c0);
   float left = kInf;  // curr[s - 1] + penalty
   for (int c = lo; c < hi; ++c) {
     const int s = c - c0 + 1;
-    const float v = cost[c - base] +
-                    std::min(std::min(prev[s - 1], prev[s] + penalty), left);
-    curr[s] = v;
-    left = v + penalty;
-    row_min = std::min(row_min, v);
+    CorridorStep(cost[c - base], prev[s - 1], prev[s], penalty, &left, &row_min,
+                 &curr[s]);
   }
   return row_min;
 }
@@ -274,24 +293,17 @@ void CorridorRowPair(const float* cost_a, const float* cost_b, int base, int lo,
                      int prev_hi, float* row_a, float* row_b, float* min_a,
                      float* min_b) {
   const float kInf = std::numeric_limits<float>::infinity();
-  for (int c = lo - 1; c < std::min(hi, prev_lo); ++c) prev[c - c0 + 1] = kInf;
-  for (int c = std::max(lo - 1, prev_hi); c < hi; ++c) prev[c - c0 + 1] = kInf;
+  ClearOutsidePrevious(prev, lo, hi, prev_lo, prev_hi, c0);
   row_a[lo - c0] = kInf;
   row_b[lo - c0] = kInf;
   float left_a = kInf, left_b = kInf, diag_b = kInf;
   float least_a = kInf, least_b = kInf;
   for (int c = lo; c < hi; ++c) {
     const int s = c - c0 + 1;
-    const float va = cost_a[c - base] +
-                     std::min(std::min(prev[s - 1], prev[s] + penalty), left_a);
-    row_a[s] = va;
-    left_a = va + penalty;
-    least_a = std::min(least_a, va);
-    const float vb =
-        cost_b[c - base] + std::min(std::min(diag_b, va + penalty), left_b);
-    row_b[s] = vb;
-    left_b = vb + penalty;
-    least_b = std::min(least_b, vb);
+    const float va = CorridorStep(cost_a[c - base], prev[s - 1], prev[s],
+                                  penalty, &left_a, &least_a, &row_a[s]);
+    CorridorStep(cost_b[c - base], diag_b, va, penalty, &left_b, &least_b,
+                 &row_b[s]);
     diag_b = va;
   }
   *min_a = least_a;
@@ -331,6 +343,44 @@ int CorridorStart(const float* hist, const int* offset, const int* lo_of,
   return open_begin ? c : c0;
 }
 
+// The cell costs of CorridorDtw's query rows b .. b + rows - 1 (q0 = the
+// query's first frame) over the union of their corridors, in whole tiles of
+// kL2BlockColumns from span_lo: scratch->corridor_cells, rows x *n, column
+// 0 at tile offset *t0 of the transposed candidate (stride wide). Each
+// query frame is scaled by the root weights first, when there are any.
+void CorridorBlockCells(const IntervalView& query,
+                        const std::vector<float>& root_weights, int b, int rows,
+                        int span_lo, int span_hi, int stride,
+                        TwoLevelScratch* scratch, int* t0, int* n) {
+  const int d = query.dims;
+  const int q0 = query.intervals[0].start;
+  const int* lo_of = scratch->corridor_lo.data();
+  const int* hi_of = scratch->corridor_hi.data();
+  int ulo = span_hi, uhi = span_lo;
+  for (int k = 0; k < rows; ++k) {
+    ulo = std::min(ulo, lo_of[b - q0 + k]);
+    uhi = std::max(uhi, hi_of[b - q0 + k]);
+  }
+  *t0 = std::max(0, ulo - span_lo) / kL2BlockColumns * kL2BlockColumns;
+  const int t1 =
+      std::min(stride, (std::max(0, uhi - span_lo) + kL2BlockColumns - 1) /
+                           kL2BlockColumns * kL2BlockColumns);
+  *n = std::max(0, t1 - *t0);
+  scratch->corridor_cells.resize(static_cast<size_t>(rows) * *n);
+  const float* x = query.frames + static_cast<size_t>(b) * d;
+  if (!root_weights.empty()) {
+    scratch->corridor_x.assign(x, x + static_cast<size_t>(rows) * d);
+    for (int k = 0; k < rows * d; ++k) {
+      scratch->corridor_x[k] *= root_weights[k % d];
+    }
+    x = scratch->corridor_x.data();
+  }
+  if (*n > 0) {
+    SquaredL2BlockStrided(x, rows, scratch->corridor_t.data() + *t0, stride, *n,
+                          d, scratch->corridor_cells.data());
+  }
+}
+
 // jlo / jhi: per query interval, its candidate intervals on the level-1
 // path. abandon_raw: the DP stops (distance +inf) once a row's minimum
 // exceeds it. The cells' costs come kL2BlockRows query rows at a time from
@@ -343,7 +393,6 @@ CorridorMatch CorridorDtw(const IntervalView& query,
                           const TwoLevelOptions& options, const int* jlo,
                           const int* jhi, double abandon_raw,
                           TwoLevelScratch* scratch, int64_t* cells) {
-  const int d = query.dims;
   const int q0 = query.intervals[0].start;
   const int q1 = query.intervals[query.count - 1].end;
   const int c0 = candidate.intervals[0].start;
@@ -379,32 +428,9 @@ CorridorMatch CorridorDtw(const IntervalView& query,
   float* hist = scratch->corridor_hist.data();
   for (int b = q0; b < q1; b += kL2BlockRows) {
     const int rows = std::min(kL2BlockRows, q1 - b);
-    // The block's columns: the union of its rows' corridors, in whole tiles
-    // of kL2BlockColumns from span_lo.
-    int ulo = span_hi, uhi = span_lo;
-    for (int k = 0; k < rows; ++k) {
-      ulo = std::min(ulo, lo_of[b - q0 + k]);
-      uhi = std::max(uhi, hi_of[b - q0 + k]);
-    }
-    const int t0 =
-        std::max(0, ulo - span_lo) / kL2BlockColumns * kL2BlockColumns;
-    const int t1 =
-        std::min(stride, (std::max(0, uhi - span_lo) + kL2BlockColumns - 1) /
-                             kL2BlockColumns * kL2BlockColumns);
-    const int n = std::max(0, t1 - t0);
-    scratch->corridor_cells.resize(static_cast<size_t>(rows) * n);
-    const float* x = query.frames + static_cast<size_t>(b) * d;
-    if (!root_weights.empty()) {
-      scratch->corridor_x.assign(x, x + static_cast<size_t>(rows) * d);
-      for (int k = 0; k < rows * d; ++k) {
-        scratch->corridor_x[k] *= root_weights[k % d];
-      }
-      x = scratch->corridor_x.data();
-    }
-    if (n > 0) {
-      SquaredL2BlockStrided(x, rows, scratch->corridor_t.data() + t0, stride, n,
-                            d, scratch->corridor_cells.data());
-    }
+    int t0, n;
+    CorridorBlockCells(query, root_weights, b, rows, span_lo, span_hi, stride,
+                       scratch, &t0, &n);
     // One finished row r (its cells in `row`, least `row_min`): counted,
     // checked, kept. False when it abandons.
     auto finish = [&](int r, int lo, int hi, const float* row, float row_min) {
